@@ -1,0 +1,32 @@
+# Every install step of the project lives here: `make run` and `make test` work on a fresh machine.
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+PIP := $(PY) -m pip
+STAMP := $(VENV)/.installed
+
+.PHONY: install run test lint bench clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PIP) install --quiet --upgrade pip
+	$(PIP) install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+# The main job (for now: check the shipped restaurant spec and print its constraint table).
+run: $(STAMP)
+	$(VENV)/bin/snippet compile specs/restaurant.yaml
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+
+test: lint
+	$(PY) -m pytest
+
+bench: $(STAMP)
+	$(PY) benchmarks/bench_constraints.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info

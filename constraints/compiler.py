@@ -1,0 +1,284 @@
+"""Compile a spec and a keyframe sequence into constraint instances with vectorised cost closures.
+
+One :class:`ConstraintGroup` per (template, category of u, category of v, rules applied): every
+instance in a group shares one closure, evaluated over a whole batch of states at once. Position
+costs are Eq. 6, orientation costs Eq. 7; attachments (section 6.1.3) are not costs but hard links
+for the solver, listed in :attr:`CompiledConstraints.attachments`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from constraints.errors import CompileError
+from constraints.evaluate import compile_expression, static_value
+from dsl import ast
+from dsl.errors import did_you_mean
+from dsl.spec import Category, Spec, Template
+from snippet.model import KeyframeDescription
+
+
+def position_cost(d, D, lam=1.0):
+    """Eq. 6: ``C_p = max(1 - exp(λD - d), 0)``: zero while ``d <= λD``, approaching 1 beyond.
+
+    Examples
+    --------
+    >>> float(position_cost(0.3, 0.4)), round(float(position_cost(1.4, 0.4)), 6)
+    (0.0, 0.632121)
+    >>> round(float(position_cost(1.4, 0.4, lam=2.0)), 6)  # relaxed: the target becomes 0.8
+    0.451188
+    """
+    # the exponent is clipped above: beyond it the max(., 0) is 0 anyway, and exp would overflow
+    return np.maximum(1.0 - np.exp(np.minimum(lam * D - d, 50.0)), 0.0)
+
+
+def orientation_cost(s):
+    """Eq. 7: ``C_o = (1 - s) / 2`` with the suitability s clipped to [-1, 1].
+
+    >>> float(orientation_cost(1.0)), float(orientation_cost(0.0)), float(orientation_cost(-1.0))
+    (0.0, 0.5, 1.0)
+    """
+    return (1.0 - np.clip(s, -1.0, 1.0)) / 2.0
+
+
+@dataclass(frozen=True)
+class ConstraintInstance:
+    """One constraint: a template applied to an edge (explicit or implicit) in one keyframe."""
+
+    frame: int
+    u: str
+    v: str
+    edge: str
+    template: str  # the template's name
+    kind: str
+    implicit: str | None = None  # the implicit rule that added the edge, if any
+
+
+@dataclass(frozen=True)
+class Attachment:
+    """A hard link (section 6.1.3): ``child`` follows ``parent`` in ``frame``."""
+
+    frame: int
+    child: str
+    parent: str
+    anchor: str  # seat | hand | top | position
+    free: bool  # the child slides on the parent's top surface rather than being fixed to it
+    edge: str
+
+
+@dataclass
+class ConstraintGroup:
+    """Instances of one template between one pair of categories, evaluated together."""
+
+    template: Template
+    u_category: Category
+    v_category: Category
+    expression: ast.Node  # d or s after the spec's rules
+    D: float
+    instances: list[ConstraintInstance] = field(default_factory=list)
+    frames: np.ndarray = None
+    u_index: np.ndarray = None
+    v_index: np.ndarray = None
+    _fn: object = None
+
+    @property
+    def kind(self) -> str:
+        return self.template.kind
+
+    def finalise(self, index: dict[str, int]):
+        self.frames = np.array([c.frame for c in self.instances], dtype=np.intp)
+        self.u_index = np.array([index[c.u] for c in self.instances], dtype=np.intp)
+        self.v_index = np.array([index[c.v] for c in self.instances], dtype=np.intp)
+        self._fn = compile_expression(self.expression, self.u_category, self.v_category)
+
+    def values(self, state: np.ndarray) -> np.ndarray:
+        """d(u, v) or s(u, v) for every state and instance: ``(B, M)``."""
+        U = state[:, self.frames, self.u_index]
+        V = state[:, self.frames, self.v_index]
+        return np.broadcast_to(self._fn(U, V), U.shape[:2])
+
+    def costs(self, state: np.ndarray, lam: float | None = None) -> np.ndarray:
+        """Unweighted cost of every instance: ``(B, M)``; ``lam`` overrides the template's λ."""
+        values = self.values(state)
+        if self.kind == "position":
+            return position_cost(values, self.D, self.template.lam if lam is None else lam)
+        return orientation_cost(values)
+
+    def cost(self, state: np.ndarray, lam: float | None = None) -> np.ndarray:
+        """Weighted total over the group's instances: ``(B,)``."""
+        return self.template.weight * self.costs(state, lam).sum(axis=1)
+
+
+@dataclass
+class CompiledConstraints:
+    """Everything the solver needs from a spec and a keyframe sequence, and nothing about syntax."""
+
+    spec: Spec
+    keyframes: tuple[KeyframeDescription, ...]
+    instances: list[str]  # node ids; the N axis of a state batch
+    categories: list[Category]  # per instance
+    groups: list[ConstraintGroup]
+    attachments: list[Attachment]
+    present: np.ndarray  # (F, N) bool: which instances exist in which keyframe
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.keyframes)
+
+    @property
+    def constraints(self) -> list[ConstraintInstance]:
+        return [c for g in self.groups for c in g.instances]
+
+    def cost(self, state: np.ndarray, lam: float | None = None,
+             kinds: Sequence[str] = ("position", "orientation")) -> np.ndarray:
+        """Total weighted cost ``(B,)`` of a batch of states ``(B, F, N, 5)``."""
+        state = np.asarray(state, dtype=float)
+        total = np.zeros(state.shape[0])
+        for group in self.groups:
+            if group.kind in kinds:
+                total += group.cost(state, lam)
+        return total
+
+    def report(self, state: np.ndarray, lam: float | None = None, tolerance: float = 1e-6):
+        """Per-constraint costs of one state ``(F, N, 5)``: a list of (instance, cost, satisfied)."""
+        batch = np.asarray(state, dtype=float)[None]
+        rows = []
+        for group in self.groups:
+            costs = group.costs(batch, lam)[0]
+            rows.extend((c, float(x), bool(x <= tolerance)) for c, x in zip(group.instances, costs, strict=True))
+        return rows
+
+    def zero_state(self, batch: int = 1) -> np.ndarray:
+        return np.zeros((batch, self.n_frames, len(self.instances), 5))
+
+
+def compile_constraints(spec: Spec, keyframes: Sequence[KeyframeDescription]) -> CompiledConstraints:
+    """Check keyframe descriptions against the spec and compile their constraints.
+
+    Raises :class:`~constraints.errors.CompileError` naming the keyframe, node or edge that does not
+    fit (unknown category, a status used as an interaction, an edge the spec does not allow).
+    """
+    keyframes = tuple(keyframes)
+    if not keyframes:
+        raise CompileError("the keyframe sequence is empty", "$.keyframes")
+    instances: dict[str, Category] = {}
+    for k, frame in enumerate(keyframes):
+        _check_frame(spec, frame, k, instances)
+    ids = list(instances)
+    index = {node_id: i for i, node_id in enumerate(ids)}
+    present = np.zeros((len(keyframes), len(ids)), dtype=bool)
+    for k, frame in enumerate(keyframes):
+        for node in frame.nodes:
+            present[k, index[node.id]] = True
+
+    groups: dict[tuple, ConstraintGroup] = {}
+    attachments: list[Attachment] = []
+    for k, frame in enumerate(keyframes):
+        for u, v, category, implicit in _edges_with_implicit(spec, keyframes, k):
+            cu, cv = instances[u], instances[v]
+            edge = spec.edges[category]
+            facts = _facts(keyframes, k, u, v)
+            where = f"$.keyframes[{k}].edges"
+            if spec.condition(edge.when, cu, cv, facts) is False:
+                raise CompileError(f"{u} -> {v} ({cu.name} -> {cv.name}): the spec does not allow "
+                                   f"{category!r} between these categories (when: {ast.unparse(edge.when)})",
+                                   where)
+            for template in edge.templates:
+                if not spec.condition(template.when, cu, cv, facts):
+                    continue
+                if template.kind == "attachment":
+                    child, parent = (v, u) if template.parent == "u" else (u, v)
+                    attachments.append(Attachment(k, child, parent, template.anchor, template.free, category))
+                    continue
+                d, s = spec.bind(template, cu, cv, facts)
+                expression = d if template.kind == "position" else s
+                key = (category, template.name, cu.name, cv.name, ast.unparse(expression))
+                group = groups.get(key)
+                if group is None:
+                    D = static_value(template.D_expr, cu, cv) if template.D_expr is not None else template.D
+                    group = groups[key] = ConstraintGroup(template, cu, cv, expression, D)
+                group.instances.append(ConstraintInstance(k, u, v, category, template.name, template.kind,
+                                                          implicit))
+    _check_attachments(attachments)
+    for group in groups.values():
+        group.finalise(index)
+    return CompiledConstraints(spec, keyframes, ids, [instances[i] for i in ids], list(groups.values()),
+                               attachments, present)
+
+
+def _check_frame(spec: Spec, frame: KeyframeDescription, k: int, instances: dict[str, Category]):
+    for i, node in enumerate(frame.nodes):
+        where = f"$.keyframes[{k}].nodes[{i}]"
+        if node.category not in spec.categories:
+            raise CompileError(f"node {node.id!r}: unknown category {node.category!r} in venue "
+                               f"{spec.venue!r}; {did_you_mean(node.category, spec.categories)}", where)
+        previous = instances.get(node.id)
+        if previous is not None and previous.name != node.category:
+            raise CompileError(f"node {node.id!r} is a {node.category!r} here but a {previous.name!r} in an "
+                               "earlier keyframe", where)
+        instances[node.id] = spec.categories[node.category]
+    for edge in frame.edges:
+        where = f"$.keyframes[{k}].edges"
+        for category in sorted(edge.categories):
+            if category not in spec.edges:
+                raise CompileError(f"{edge.source} -> {edge.target}: unknown edge category {category!r}; "
+                                   f"{did_you_mean(category, spec.edges)}", where)
+            is_status = spec.edges[category].is_self
+            if is_status and not edge.is_self:
+                raise CompileError(f"{edge.source} -> {edge.target}: {category!r} is a status and only goes on a "
+                                   f"self edge ({edge.source} -> {edge.source})", where)
+            if edge.is_self and not is_status:
+                raise CompileError(f"{edge.source} -> {edge.target}: {category!r} is an interaction and cannot "
+                                   "be a self edge", where)
+
+
+def _facts(keyframes, k: int, u: str, v: str):
+    def facts(when: str, category: str) -> bool:
+        j = {"had": k - 1, "has": k, "will": k + 1}[when]
+        if not 0 <= j < len(keyframes):
+            return False
+        return keyframes[j].has(u, v, category)
+    return facts
+
+
+def _edges_with_implicit(spec: Spec, keyframes, k: int):
+    """The interactions of keyframe k, then the implicit ones the spec's rules add (section 6.1.1)."""
+    frame = keyframes[k]
+    for u, v, category in frame.interactions():
+        yield u, v, category, None
+    if not spec.implicit:
+        return
+    added = set()
+    nodes = frame.nodes
+    for rule in spec.implicit:
+        for nu in nodes:
+            for nv in nodes:
+                if nu.id == nv.id or frame.has(nu.id, nv.id, rule.add) or (nu.id, nv.id, rule.add) in added:
+                    continue
+                cu, cv = spec.categories[nu.category], spec.categories[nv.category]
+                if spec.condition(rule.when, cu, cv, _facts(keyframes, k, nu.id, nv.id)):
+                    added.add((nu.id, nv.id, rule.add))
+                    yield nu.id, nv.id, rule.add, rule.name
+
+
+def _check_attachments(attachments: list[Attachment]):
+    parents: dict[tuple[int, str], Attachment] = {}
+    for a in attachments:
+        key = (a.frame, a.child)
+        other = parents.get(key)
+        if other is not None and other.parent != a.parent:
+            raise CompileError(f"{a.child!r} is attached to both {other.parent!r} ({other.edge}) and "
+                               f"{a.parent!r} ({a.edge}) in one keyframe", f"$.keyframes[{a.frame}].edges")
+        parents[key] = a
+    # an attachment cycle (a holds b, b holds a) cannot be merged into one hierarchy
+    for (frame, child), a in parents.items():
+        seen = {child}
+        node = a.parent
+        while (frame, node) in parents:
+            if node in seen:
+                raise CompileError(f"attachments form a cycle through {node!r}", f"$.keyframes[{frame}].edges")
+            seen.add(node)
+            node = parents[(frame, node)].parent

@@ -1,0 +1,91 @@
+"""Unit-test a spec's constraints on hand-placed instances.
+
+A spec author checks that a template means what they intended without running the solver:
+
+>>> import math
+>>> from constraints.testing import cost, place
+>>> spec = "specs/restaurant.yaml"
+>>> waiter = place("waiter", 0.0, 0.0, facing=0.0)             # at the origin, facing +x
+>>> menu = place("menu", 1.0, 0.0, facing=math.pi)             # 1 m ahead, facing back at him
+>>> cost(spec, "look at", waiter, menu)
+0.0
+>>> cost(spec, "look at", waiter, place("menu", -1.0, 0.0, facing=0.0))   # behind him, facing him
+1.0
+>>> costs(spec, "look at", waiter, menu)
+{'orientation1': 0.0, 'orientation2': 0.0}
+
+``cost`` sums the templates of one edge category that apply to the pair (position costs use the
+template's λ unless ``lam`` is given); ``costs`` gives them one by one. Attachments are hard links,
+not costs, and do not appear.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from constraints.compiler import compile_constraints
+from constraints.state import HEAD, X, Y, YAW, Z
+from dsl.spec import Spec, load_spec
+from snippet.model import Edge, KeyframeDescription, Node
+
+
+@dataclass(frozen=True)
+class Placed:
+    """An instance placed by hand: category, position, body (or object) yaw, head yaw (relative)."""
+
+    category: str
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 0.0
+    facing: float = 0.0
+    head: float = 0.0
+
+
+def place(category: str, x: float = 0.0, y: float = 0.0, *, z: float = 0.0, facing: float = 0.0,
+          head: float = 0.0) -> Placed:
+    """An instance of ``category`` at (x, y, z) facing ``facing`` radians from +x, head turned ``head``."""
+    return Placed(category, float(x), float(y), float(z), float(facing), float(head))
+
+
+@lru_cache(maxsize=32)
+def _load(path: str) -> Spec:
+    return load_spec(path)
+
+
+def _spec(spec: Spec | str | Path) -> Spec:
+    return spec if isinstance(spec, Spec) else _load(str(spec))
+
+
+def costs(spec: Spec | str | Path, edge: str, u: Placed, v: Placed, *, lam: float | None = None) -> dict[str, float]:
+    """Cost of each template of ``edge`` that applies to ``u -> v``, by template name."""
+    spec = _spec(spec)
+    frame = KeyframeDescription((Node("u", u.category), Node("v", v.category)),
+                                (Edge("u", "v", frozenset({edge})),))
+    compiled = compile_constraints(spec, [frame])
+    state = compiled.zero_state()
+    for i, placed in ((compiled.instances.index("u"), u), (compiled.instances.index("v"), v)):
+        state[0, 0, i, [X, Y, Z, YAW, HEAD]] = placed.x, placed.y, placed.z, placed.facing, placed.head
+    out: dict[str, float] = {}
+    for group in compiled.groups:
+        for instance, value in zip(group.instances, group.costs(state, lam)[0], strict=True):
+            if instance.implicit is None and instance.edge == edge:
+                out[instance.template] = out.get(instance.template, 0.0) + float(value)
+    return out
+
+
+def cost(spec: Spec | str | Path, edge: str, u: Placed, v: Placed, *, template: str | None = None,
+         lam: float | None = None) -> float:
+    """Weighted total cost of ``edge``'s applicable templates for ``u -> v`` (or of one template)."""
+    spec_obj = _spec(spec)
+    by_template = costs(spec_obj, edge, u, v, lam=lam)
+    if template is not None:
+        if template not in by_template:
+            raise KeyError(f"template {template!r} of {edge!r} does not apply to {u.category} -> {v.category}; "
+                           f"applicable: {sorted(by_template)}")
+        return by_template[template]
+    weights = {t.name: t.weight for t in spec_obj.edges[edge].templates}
+    return float(np.sum([weights[name] * value for name, value in by_template.items()]))

@@ -1,0 +1,69 @@
+"""A plain-data summary of a checked spec: what ``snippet compile`` prints as a table or JSON."""
+
+from __future__ import annotations
+
+from dsl import ast
+from dsl.spec import Spec
+
+
+def _text(node) -> str:
+    return "" if node is None else ast.unparse(node)
+
+
+def describe_templates(spec: Spec) -> list[dict]:
+    """One row per template (and one per status category).
+
+    Examples
+    --------
+    >>> from dsl.spec import load_spec
+    >>> rows = describe_templates(load_spec("specs/restaurant.yaml"))
+    >>> [r for r in rows if r["edge"] == "in contact with"][0]["distance"]
+    'dist(u.position, v.position)'
+    """
+    rows = []
+    for edge in spec.edges.values():
+        if edge.is_self:
+            rows.append({"edge": edge.name, "template": "", "kind": "status", "D": None, "lambda": None,
+                         "distance": "", "suitability": "", "conditions": "", "reverse": None,
+                         "weight": None, "auxiliary": False})
+            continue
+        for t in edge.templates:
+            parts = [c for c in (edge.when, t.when) if c is not None]
+            conditions = " and ".join(
+                f"({_text(c)})" if len(parts) > 1 and isinstance(c, ast.BoolOp) and c.op == "or" else _text(c)
+                for c in parts)
+            extra = ""
+            if t.kind == "attachment":
+                extra = f"parent {t.parent}, anchor {t.anchor}" + (", free on the surface" if t.free else "")
+            rows.append({
+                "edge": edge.name, "template": t.name, "kind": t.kind,
+                "D": (_text(t.D_expr) if t.D_expr is not None else t.D) if t.kind == "position" else None,
+                "lambda": t.lam if t.kind == "position" else None,
+                "distance": _text(t.d), "suitability": _text(t.s) or extra,
+                "conditions": conditions, "reverse": edge.reverse, "weight": t.weight,
+                "auxiliary": t.auxiliary,
+            })
+    return rows
+
+
+def describe_rules(spec: Spec) -> dict:
+    return {
+        "sides": [{"edges": sorted(r.edges) if r.edges else None, "when": _text(r.when), "side": r.side}
+                  for r in spec.side_rules],
+        "regions": [{"edges": sorted(r.edges) if r.edges else None, "when": _text(r.when), "point": r.point}
+                    for r in spec.region_rules],
+        "surfaces": [{"when": _text(r.when), "on": list(r.on)} for r in spec.surface_rules],
+        "implicit": [{"name": r.name, "when": _text(r.when), "add": r.add} for r in spec.implicit],
+    }
+
+
+def describe_categories(spec: Spec) -> list[dict]:
+    rows = []
+    for c in spec.categories.values():
+        fp = c.footprint
+        shape = {"box": lambda: f"box {fp.size[0]:g} x {fp.size[1]:g}", "circle": lambda: f"circle r {fp.radius:g}",
+                 "polygon": lambda: f"polygon ({len(fp.vertices)} vertices)"}[fp.shape]()
+        rows.append({"category": c.name, "kind": c.kind, "roles": sorted(c.roles), "footprint": shape,
+                     "bands": [[b.name, b.low, b.high] for b in c.bands], "tops": sorted(c.tops),
+                     "sides": sorted(c.sides), "radius": round(c.radius, 4)})
+    return rows

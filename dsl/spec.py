@@ -1,0 +1,727 @@
+"""The checked venue spec: load YAML, validate its layout, parse and type-check every expression.
+
+``load_spec(path)`` returns a :class:`Spec` or raises one :class:`~dsl.errors.SpecError` that names
+the file, line and column of the first problem. Everything that can be checked without keyframes is
+checked here: layout and types (JSON Schema), names of kinds, roles, categories, sides and anchors,
+and the type of every expression for every pair of categories a template may apply to.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from importlib import resources
+from pathlib import Path
+
+import jsonschema
+
+from dsl import ast
+from dsl.errors import SpecError, did_you_mean
+from dsl.geometry import Anchor, Band, Footprint, Surface
+from dsl.parser import parse_condition, parse_expression
+from dsl.signatures import (
+    ATTRIBUTES, CONSTANTS, FUNCTIONS, OPERATORS, POINT, SCALAR, SHAPE, VECTOR, describe_signatures,
+    match_call,
+)
+from dsl.source import Document, load_document
+from snippet.model import CHARACTER, OBJECT, Vocabulary
+
+FORMAT = "activity-snippets/spec"
+KIND_LABELS = {
+    "character": frozenset({"character"}),
+    "furniture": frozenset({"object", "furniture"}),
+    "item": frozenset({"object", "item", "graspable", "movable"}),
+}
+ALL_KIND_LABELS = frozenset().union(*KIND_LABELS.values())
+EDGE_TESTS = ("had", "has", "will")
+
+
+@dataclass(frozen=True, eq=False)
+class Category:
+    """A node category with its kind, roles and geometry (compared and hashed by identity)."""
+
+    name: str
+    kind: str  # "character" | "furniture" | "item"
+    roles: frozenset[str]
+    footprint: Footprint
+    bands: tuple[Band, ...]
+    tops: dict[str, Surface]
+    sides: dict[str, tuple[tuple[float, float], ...]]
+    seat: Anchor | None = None
+    head: Anchor | None = None
+    hand: Anchor | None = None
+
+    @property
+    def labels(self) -> frozenset[str]:
+        """What ``u is X`` accepts for this category: its name, its kind's labels and its roles."""
+        return frozenset({self.name}) | KIND_LABELS[self.kind] | self.roles
+
+    @property
+    def is_character(self) -> bool:
+        return self.kind == "character"
+
+    @property
+    def radius(self) -> float:
+        return self.footprint.bounding_radius()
+
+    @property
+    def height(self) -> float:
+        heights = [b.high for b in self.bands] + [s.height for s in self.tops.values()]
+        if self.head:
+            heights.append(self.head.height)
+        return max(heights, default=0.0)
+
+    def has(self, need: str | None) -> bool:
+        return need is None or bool(getattr(self, need))
+
+
+@dataclass(frozen=True)
+class Template:
+    """One constraint template of an edge category (section 6.1)."""
+
+    edge: str
+    index: int
+    kind: str  # "position" | "orientation" | "attachment"
+    name: str
+    path: tuple  # key path in the spec, for messages
+    D: float = 0.0
+    D_expr: ast.Node | None = None  # when D is written as a (static) expression
+    lam: float = 1.0
+    d: ast.Node | None = None
+    s: ast.Node | None = None
+    when: ast.Node | None = None
+    weight: float = 1.0
+    auxiliary: bool = False
+    parent: str | None = None  # attachment: "u" or "v"
+    anchor: str | None = None
+    free: bool = False
+    source: dict = field(default_factory=dict, compare=False, repr=False)  # the text as written
+
+    @property
+    def key(self) -> str:
+        return f"{self.edge}/{self.name}"
+
+
+@dataclass(frozen=True)
+class EdgeCategory:
+    name: str
+    is_self: bool
+    reverse: str | None
+    templates: tuple[Template, ...]
+    when: ast.Node | None = None  # which (u, v) pairs the category may connect
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class SideRule:
+    edges: frozenset[str] | None
+    when: ast.Node
+    side: str
+    path: tuple
+
+
+@dataclass(frozen=True)
+class RegionRule:
+    edges: frozenset[str] | None
+    when: ast.Node
+    point: str
+    path: tuple
+
+
+@dataclass(frozen=True)
+class SurfaceRule:
+    when: ast.Node
+    on: tuple[str, ...]
+    path: tuple
+
+
+@dataclass(frozen=True)
+class ImplicitRule:
+    name: str
+    when: ast.Node
+    add: str
+    path: tuple
+
+
+EdgeFacts = Callable[[str, str], bool | None]  # (when: had|has|will, category) -> known truth or None
+
+
+def _unknown_facts(when: str, category: str) -> None:
+    return None
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A checked venue spec."""
+
+    path: str
+    venue: str
+    description: str
+    room_size: tuple[float, float]
+    center: str | None
+    categories: dict[str, Category]
+    edges: dict[str, EdgeCategory]
+    side_rules: tuple[SideRule, ...]
+    region_rules: tuple[RegionRule, ...]
+    surface_rules: tuple[SurfaceRule, ...]
+    implicit: tuple[ImplicitRule, ...]
+    document: Document = field(compare=False, repr=False)
+
+    @cached_property
+    def vocabulary(self) -> Vocabulary:
+        kinds = {name: CHARACTER if c.is_character else OBJECT for name, c in self.categories.items()}
+        reverse = {name: e.reverse for name, e in self.edges.items() if not e.is_self}
+        statuses = {name for name, e in self.edges.items() if e.is_self}
+        return Vocabulary(kinds, reverse, frozenset(statuses))
+
+    @property
+    def templates(self) -> list[Template]:
+        return [t for e in self.edges.values() for t in e.templates]
+
+    @cached_property
+    def labels(self) -> frozenset[str]:
+        """Every label a condition's ``is`` may name."""
+        return frozenset(ALL_KIND_LABELS).union(*(c.labels for c in self.categories.values()))
+
+    def error(self, path, message: str, node: ast.Node | None = None) -> SpecError:
+        if node is not None:
+            return SpecError(message, self.document.path, node.line, node.column, self.document.text)
+        return self.document.error(path, message)
+
+    # -- semantics shared by the checker and the compiler ----------------------------------------------
+
+    def condition(self, cond: ast.Node | None, u: Category, v: Category,
+                  facts: EdgeFacts = _unknown_facts) -> bool | None:
+        """Evaluate a condition for a pair of categories: True, False, or None when it depends on
+        edges that ``facts`` does not know (three-valued logic)."""
+        if cond is None:
+            return True
+        if isinstance(cond, ast.Const):
+            return cond.value
+        if isinstance(cond, ast.Is):
+            category = u if cond.subject == "u" else v
+            return (cond.label in category.labels) != cond.negated
+        if isinstance(cond, ast.EdgeTest):
+            return facts(cond.when, cond.category)
+        if isinstance(cond, ast.Not):
+            inner = self.condition(cond.operand, u, v, facts)
+            return None if inner is None else not inner
+        left = self.condition(cond.left, u, v, facts)
+        right = self.condition(cond.right, u, v, facts)
+        if cond.op == "and":
+            if left is False or right is False:
+                return False
+            return None if left is None or right is None else True
+        if left is True or right is True:
+            return True
+        return None if left is None or right is None else False
+
+    def may_connect(self, edge: EdgeCategory, u: Category, v: Category) -> bool:
+        return self.condition(edge.when, u, v) is not False
+
+    def bind(self, template: Template, u: Category, v: Category,
+             facts: EdgeFacts = _unknown_facts) -> tuple[ast.Node | None, ast.Node | None]:
+        """The template's ``d`` and ``s`` for this pair after the side and region rules.
+
+        The first matching side rule narrows ``v.boundary`` to ``v.side(...)``; the first matching
+        region rule turns ``v.position`` into ``v.head`` (or hand, seat).
+        """
+        side = next((r.side for r in self.side_rules if (r.edges is None or template.edge in r.edges)
+                     and self.condition(r.when, u, v, facts)), None)
+        point = next((r.point for r in self.region_rules if (r.edges is None or template.edge in r.edges)
+                      and self.condition(r.when, u, v, facts)), None)
+        if side is None and point in (None, "position"):
+            return template.d, template.s
+
+        def rewrite(node):
+            if node is None:
+                return None
+            if isinstance(node, ast.Attr):
+                is_v = isinstance(node.target, ast.Name) and node.target.name == "v"
+                if is_v and side and node.name in ("boundary", "footprint"):
+                    return replace(node, name="side", label=side)
+                if is_v and point not in (None, "position") and node.name in ("position", "p"):
+                    return replace(node, name=point)
+                return node
+            if isinstance(node, ast.Call):
+                return replace(node, args=tuple(rewrite(a) for a in node.args))
+            if isinstance(node, ast.BinOp):
+                return replace(node, left=rewrite(node.left), right=rewrite(node.right))
+            if isinstance(node, ast.Neg):
+                return replace(node, operand=rewrite(node.operand))
+            return node
+
+        return rewrite(template.d), rewrite(template.s)
+
+    def pairs(self, edge: EdgeCategory, template: Template | None = None) -> Iterable[tuple[Category, Category]]:
+        """Category pairs an edge (and a template of it) may apply to."""
+        for u in self.categories.values():
+            for v in self.categories.values():
+                if not self.may_connect(edge, u, v):
+                    continue
+                if template is not None and self.condition(template.when, u, v) is False:
+                    continue
+                yield u, v
+
+    def surfaces_for(self, item: Category) -> list[str]:
+        """Furniture categories whose top surfaces an unattached item may rest on."""
+        with_tops = [c.name for c in self.categories.values() if c.kind == "furniture" and c.tops]
+        for rule in self.surface_rules:
+            if self.condition(rule.when, item, item):
+                return [name for name in with_tops if self.categories[name].labels & set(rule.on)]
+        return with_tops
+
+
+# -- loading --------------------------------------------------------------------------------------------
+
+
+def load_spec(path: str | Path) -> Spec:
+    """Load and check a venue spec file.
+
+    Examples
+    --------
+    >>> spec = load_spec("specs/restaurant.yaml")
+    >>> spec.categories["table"].kind, spec.edges["look at"].reverse
+    ('furniture', 'looked at by')
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SpecError("no such spec file", str(path)) from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise SpecError(f"cannot read the spec: {error}", str(path)) from None
+    return parse_spec(text, str(path))
+
+
+def parse_spec(text: str, path: str = "<spec>") -> Spec:
+    """Check spec text; see :func:`load_spec`."""
+    document = load_document(text, path)
+    _validate_layout(document)
+    return _Checker(document).build()
+
+
+def _spec_schema() -> dict:
+    return json.loads(resources.files("dsl").joinpath("schemas/spec.schema.json").read_text())
+
+
+_VALIDATOR = None
+
+
+def _validate_layout(document: Document) -> None:
+    global _VALIDATOR
+    if _VALIDATOR is None:
+        _VALIDATOR = jsonschema.Draft202012Validator(_spec_schema())
+    errors = sorted(_VALIDATOR.iter_errors(document.data), key=lambda e: (len(e.absolute_path), e.path))
+    if not errors:
+        return
+    # the deepest, earliest error explains most
+    error = min(errors, key=lambda e: (document.place(tuple(e.absolute_path)).line, -len(e.absolute_path)))
+    raise _layout_error(document, error)
+
+
+def _layout_error(document: Document, error: jsonschema.ValidationError) -> SpecError:
+    path = tuple(error.absolute_path)
+    schema = error.schema
+    if error.validator == "additionalProperties":
+        allowed = sorted(schema.get("properties", {}))
+        extra = sorted(set(error.instance) - set(allowed))
+        if extra and allowed:
+            return document.error(path + (extra[0],), f"unknown key {extra[0]!r}; "
+                                  f"{did_you_mean(extra[0], allowed)}", key=True)
+    if error.validator == "required":
+        missing = error.message.split("'")[1] if "'" in error.message else error.message
+        return document.error(path, f"missing key {missing!r}")
+    if error.validator == "enum":
+        return document.error(path, f"{error.instance!r} is not allowed; "
+                              f"{did_you_mean(str(error.instance), map(str, schema['enum']))}")
+    if error.validator == "const":
+        return document.error(path, f"must be {schema['const']!r}, not {error.instance!r}")
+    if error.validator == "type":
+        expected = schema["type"]
+        expected = " or ".join(expected) if isinstance(expected, list) else expected
+        return document.error(path, f"expected {_a(expected)}, got {_json_type(error.instance)}")
+    if error.validator in ("minProperties", "maxProperties") and path and path[-1] == "footprint" or \
+            error.validator in ("minProperties", "maxProperties") and "box" in schema.get("properties", {}):
+        return document.error(path, "a footprint is exactly one of: box: [x, y], circle: r, polygon: [[x, y], ...]")
+    return document.error(path, error.message)
+
+
+def _a(word: str) -> str:
+    return ("an " if word[0] in "aeiou" else "a ") + word
+
+
+def _json_type(value) -> str:
+    return {dict: "a mapping", list: "a list", str: "text", bool: "true/false", int: "a number",
+            float: "a number", type(None): "nothing"}.get(type(value), type(value).__name__)
+
+
+def _footprint(data: dict, offset=(0.0, 0.0)) -> Footprint:
+    offset = tuple(map(float, offset))
+    if "box" in data:
+        return Footprint("box", size=tuple(map(float, data["box"])), offset=offset)
+    if "circle" in data:
+        return Footprint("circle", radius=float(data["circle"]), offset=offset)
+    return Footprint("polygon", vertices=tuple(tuple(map(float, p)) for p in data["polygon"]), offset=offset)
+
+
+def _anchor(data: dict | None) -> Anchor | None:
+    if data is None:
+        return None
+    return Anchor(float(data["height"]), tuple(map(float, data.get("offset", (0.0, 0.0)))))
+
+
+class _Checker:
+    def __init__(self, document: Document):
+        self.doc = document
+        self.data = document.data
+
+    def error(self, path, message, node: ast.Node | None = None) -> SpecError:
+        if node is not None:
+            return SpecError(message, self.doc.path, node.line, node.column, self.doc.text)
+        return self.doc.error(path, message)
+
+    def expression(self, path) -> ast.Node:
+        return parse_expression(_get(self.data, path), self.doc.origin(path))
+
+    def cond(self, path) -> ast.Node | None:
+        text = _get(self.data, path, None)
+        return None if text is None else parse_condition(text, self.doc.origin(path))
+
+    # -- building ---------------------------------------------------------------------------------------
+
+    def build(self) -> Spec:
+        data = self.data
+        categories = {name: self.category(name) for name in data["nodes"]}
+        self.categories = categories
+        edges = {name: self.edge(name) for name in data["edges"]}
+        self.edges = edges
+        self.check_reverse_names(edges)
+        rules = data.get("rules", {})
+        room = data.get("room", {})
+        spec = Spec(
+            path=self.doc.path, venue=data["venue"], description=data.get("description", ""),
+            room_size=tuple(map(float, room.get("size", (10.0, 10.0)))), center=room.get("center"),
+            categories=categories, edges=edges,
+            side_rules=tuple(SideRule(self.names(("rules", "sides", i, "edges")), self.cond(("rules", "sides", i, "when")),
+                                      r["side"], ("rules", "sides", i)) for i, r in enumerate(rules.get("sides", []))),
+            region_rules=tuple(RegionRule(self.names(("rules", "regions", i, "edges")),
+                                          self.cond(("rules", "regions", i, "when")), r["point"],
+                                          ("rules", "regions", i)) for i, r in enumerate(rules.get("regions", []))),
+            surface_rules=tuple(SurfaceRule(self.cond(("rules", "surfaces", i, "when")), tuple(r["on"]),
+                                            ("rules", "surfaces", i)) for i, r in enumerate(rules.get("surfaces", []))),
+            implicit=tuple(ImplicitRule(r["name"], self.cond(("implicit", i, "when")), r["add"], ("implicit", i))
+                           for i, r in enumerate(data.get("implicit", []))),
+            document=self.doc,
+        )
+        self.spec = spec
+        self.check_room(spec)
+        for edge in edges.values():
+            self.check_condition(edge.when, ("edges", edge.name, "when"))
+            for template in edge.templates:
+                self.check_template(edge, template)
+        self.check_rules(spec)
+        return spec
+
+    def category(self, name: str) -> Category:
+        data = self.data["nodes"][name]
+        path = ("nodes", name)
+        kind = data["kind"]
+        defaults = self.data.get("characters", {}) if kind == "character" else {}
+        footprint_data = data.get("footprint", defaults.get("footprint"))
+        if footprint_data is None:
+            if kind == "character":
+                footprint_data = {"circle": 0.25}
+            else:
+                raise self.error(path, "missing key 'footprint' (objects need one: box, circle or polygon)")
+        footprint = _footprint(footprint_data)
+        if footprint.shape == "polygon":
+            self.check_polygon(footprint, path + ("footprint", "polygon"))
+        bands_data = data.get("bands", defaults.get("bands"))
+        bands = []
+        for i, band in enumerate(bands_data or []):
+            if band["to"] <= band["from"]:
+                bands_path = (path if "bands" in data else ("characters",)) + ("bands", i, "to")
+                raise self.error(bands_path, f"a band ends above where it starts: from {band['from']} to {band['to']}")
+            band_fp = _footprint(band["footprint"], band.get("offset", (0, 0))) if "footprint" in band else \
+                replace(footprint, offset=tuple(map(float, band.get("offset", footprint.offset))))
+            bands.append(Band(band.get("name", f"band{i}"), float(band["from"]), float(band["to"]), band_fp))
+        if not bands:  # a category without bands is one solid block of its own height
+            height = 1.7 if kind == "character" else 0.05 if kind == "item" else 0.75
+            bands.append(Band("body", 0.0, height, footprint))
+        tops = {}
+        for top_name, top in data.get("tops", {}).items():
+            top_fp = _footprint(top["footprint"], top.get("offset", (0, 0))) if "footprint" in top else footprint
+            tops[top_name] = Surface(top_name, float(top["height"]), top_fp)
+        if tops and kind != "furniture":
+            raise self.error(path + ("tops",), "only furniture has top surfaces")
+        sides = dict(footprint.default_sides())
+        for side_name, points in data.get("sides", {}).items():
+            sides[side_name] = tuple(tuple(map(float, p)) for p in points)
+        head = _anchor(data.get("head", defaults.get("head")))
+        hand = _anchor(data.get("hand", defaults.get("hand")))
+        if kind == "character":
+            head = head or Anchor(1.6, (0.05, 0.0))
+            hand = hand or Anchor(1.0, (0.3, 0.0))
+        elif "head" in data or "hand" in data:
+            raise self.error(path + ("head" if "head" in data else "hand",), "only characters have a head and hands")
+        return Category(name, kind, frozenset(data.get("roles", [])), footprint, tuple(bands), tops, sides,
+                        _anchor(data.get("seat")), head, hand)
+
+    def check_polygon(self, footprint: Footprint, path):
+        from dsl.geometry import signed_area
+        if abs(signed_area(footprint.vertices)) < 1e-9:
+            raise self.error(path, "the polygon has no area")
+
+    def edge(self, name: str) -> EdgeCategory:
+        data = self.data["edges"][name]
+        path = ("edges", name)
+        is_self = bool(data.get("self", False))
+        if is_self:
+            if "reverse" in data:
+                raise self.error(path + ("reverse",), "a self (status) category has no reverse")
+            if data.get("templates"):
+                raise self.error(path + ("templates",), "self (status) edges drive animation labels and "
+                                 "take no constraint templates (section 6.1)")
+        elif "reverse" not in data:
+            raise self.error(path, "missing key 'reverse': an interaction category needs the name of its "
+                             "reverse category (used for message passing), or 'self: true' for a status")
+        templates = []
+        seen_names = set()
+        raw = data.get("templates", [])
+        kinds = [t.get("kind") for t in raw]
+        for i, t in enumerate(raw):
+            if "name" not in t:  # default names: the kind, numbered when an edge has several of it
+                same = [j for j, k in enumerate(kinds) if k == t.get("kind")]
+                t = {**t, "name": t.get("kind") if len(same) == 1 else f"{t.get('kind')}{same.index(i) + 1}"}
+            template = self.template(name, i, t, path + ("templates", i))
+            if template.name in seen_names:
+                raise self.error(path + ("templates", i, "name"), f"two templates named {template.name!r}")
+            seen_names.add(template.name)
+            templates.append(template)
+        return EdgeCategory(name, is_self, data.get("reverse"), tuple(templates), self.cond(path + ("when",)),
+                            data.get("description", ""))
+
+    def template(self, edge: str, index: int, data: dict, path) -> Template:
+        kind = data["kind"]
+        needs = {"position": ("D", "d"), "orientation": ("s",), "attachment": ("parent", "anchor")}[kind]
+        for key in needs:
+            if key not in data:
+                raise self.error(path, f"missing key {key!r}: a {kind} template needs {', '.join(needs)}")
+        forbidden = {"position": ("s", "parent", "anchor", "free"), "orientation": ("D", "d", "parent", "anchor", "free"),
+                     "attachment": ("D", "d", "s", "lambda")}[kind]
+        for key in forbidden:
+            if key in data:
+                raise self.doc.error(path + (key,), f"a {kind} template takes no {key!r}", key=True)
+        D, D_expr = 0.0, None
+        if "D" in data:
+            if isinstance(data["D"], str):
+                D_expr = self.expression(path + ("D",))
+            else:
+                D = float(data["D"])
+                if D < 0:
+                    raise self.error(path + ("D",), f"the target distance D must be >= 0, not {D}")
+        return Template(
+            edge=edge, index=index, kind=kind, name=data.get("name", f"{kind}{index}"), path=path,
+            D=D, D_expr=D_expr, lam=float(data.get("lambda", 1.0)),
+            d=self.expression(path + ("d",)) if "d" in data else None,
+            s=self.expression(path + ("s",)) if "s" in data else None,
+            when=self.cond(path + ("when",)), weight=float(data.get("weight", 1.0)),
+            auxiliary=bool(data.get("auxiliary", False)), parent=data.get("parent"), anchor=data.get("anchor"),
+            free=bool(data.get("free", False)), source=dict(data),
+        )
+
+    def names(self, path) -> frozenset[str] | None:
+        names = _get(self.data, path, None)
+        if names is None:
+            return None
+        for i, name in enumerate(names):
+            self.check_edge_name(name, path + (i,), interaction=True)
+        return frozenset(names)
+
+    # -- checking ---------------------------------------------------------------------------------------
+
+    def check_reverse_names(self, edges: dict[str, EdgeCategory]):
+        seen: dict[str, str] = {}
+        for edge in edges.values():
+            if edge.reverse is None:
+                continue
+            path = ("edges", edge.name, "reverse")
+            if edge.reverse in edges:
+                raise self.error(path, f"reverse name {edge.reverse!r} is already an edge category")
+            if edge.reverse in seen:
+                raise self.error(path, f"reverse name {edge.reverse!r} is also the reverse of {seen[edge.reverse]!r}"
+                                 " (f_ia must be a bijection)")
+            seen[edge.reverse] = edge.name
+
+    def check_room(self, spec: Spec):
+        if spec.center is not None:
+            self.check_category_name(spec.center, ("room", "center"))
+            if spec.categories[spec.center].kind != "furniture":
+                raise self.error(("room", "center"), f"the centre {spec.center!r} must be furniture")
+
+    def check_category_name(self, name, path):
+        if name not in self.categories:
+            raise self.error(path, f"unknown node category {name!r}; {did_you_mean(name, self.categories)}")
+
+    def check_edge_name(self, name, path, *, interaction=False, node: ast.Node | None = None):
+        if name not in self.edges:
+            raise self.error(path, f"unknown edge category {name!r}; {did_you_mean(name, self.edges)}", node)
+        if interaction and self.edges[name].is_self:
+            raise self.error(path, f"{name!r} is a status (self) category; an interaction category is needed", node)
+
+    def check_condition(self, cond: ast.Node | None, path):
+        if cond is None:
+            return
+        for node in ast.walk(cond):
+            if isinstance(node, ast.Is):
+                if node.subject not in ("u", "v"):
+                    raise self.error(path, f"conditions test 'u' or 'v', not {node.subject!r}", node)
+                if node.label not in self.spec.labels:
+                    raise self.error(path, f"unknown category, kind or role {node.label!r}; "
+                                     f"{did_you_mean(node.label, self.spec.labels)}", node)
+            elif isinstance(node, ast.EdgeTest):
+                if node.when not in EDGE_TESTS:
+                    raise self.error(path, f"unknown test {node.when!r}; {did_you_mean(node.when, EDGE_TESTS)}"
+                                     " (had, has, will test an edge u -> v in the previous, current, next keyframe)",
+                                     node)
+                self.check_edge_name(node.category, path, interaction=True, node=node)
+
+    def check_template(self, edge: EdgeCategory, template: Template):
+        path = template.path
+        self.check_condition(template.when, path + ("when",))
+        pairs = list(self.spec.pairs(edge, template))
+        if template.kind == "attachment":
+            need = {"seat": "seat", "hand": "hand", "top": "tops", "position": None}[template.anchor]
+            for u, v in pairs:
+                parent = u if template.parent == "u" else v
+                if not parent.has(need):
+                    raise self.error(path + ("anchor",), f"{template.edge!r} may connect {u.name!r} -> {v.name!r}, "
+                                     f"but the parent {parent.name!r} has no {template.anchor}; narrow the edge's "
+                                     f"or the template's 'when', or give {parent.name!r} a {need}")
+            if template.free and template.anchor != "top":
+                raise self.error(path + ("free",), "'free' applies to anchor: top (the child slides on the surface)")
+            return
+        if template.D_expr is not None:
+            for u, v in pairs or [(None, None)]:
+                self.type_of(template.D_expr, u, v, path + ("D",), static=True, want=SCALAR)
+        key = "d" if template.kind == "position" else "s"
+        for u, v in pairs:
+            for expr in self.spec.bind(template, u, v):
+                if expr is not None:
+                    self.type_of(expr, u, v, path + (key,), want=SCALAR)
+
+    def check_rules(self, spec: Spec):
+        for rule in spec.side_rules:
+            self.check_condition(rule.when, rule.path + ("when",))
+            for u in spec.categories.values():
+                for v in spec.categories.values():
+                    if spec.condition(rule.when, u, v) is not False and rule.side not in v.sides:
+                        raise self.error(rule.path + ("side",), f"the rule applies to {u.name!r} -> {v.name!r} but "
+                                         f"{v.name!r} has no side {rule.side!r}; "
+                                         f"{did_you_mean(rule.side, v.sides) if v.sides else 'it has no sides'}")
+        for rule in spec.region_rules:
+            self.check_condition(rule.when, rule.path + ("when",))
+            for u in spec.categories.values():
+                for v in spec.categories.values():
+                    if spec.condition(rule.when, u, v) is not False and not v.has(
+                            None if rule.point == "position" else rule.point):
+                        raise self.error(rule.path + ("point",), f"the rule applies to {u.name!r} -> {v.name!r} but "
+                                         f"{v.name!r} has no {rule.point}")
+        for rule in spec.surface_rules:
+            self.check_condition(rule.when, rule.path + ("when",))
+            for i, label in enumerate(rule.on):
+                holders = [c for c in spec.categories.values() if label in c.labels]
+                if not holders:
+                    raise self.error(rule.path + ("on", i), f"unknown category or role {label!r}; "
+                                     f"{did_you_mean(label, spec.labels)}")
+                if not any(c.tops for c in holders):
+                    raise self.error(rule.path + ("on", i), f"no {label!r} has a top surface")
+        for rule in spec.implicit:
+            self.check_condition(rule.when, rule.path + ("when",))
+            self.check_edge_name(rule.add, rule.path + ("add",), interaction=True)
+
+    def type_of(self, node: ast.Node, u: Category | None, v: Category | None, path, *, static=False,
+                want: str | None = None) -> str:
+        result = self._type(node, u, v, path, static)
+        if want is not None and result != want:
+            raise self.error(path, f"this expression gives a {result}, but a {want} is needed here", node)
+        return result
+
+    def _type(self, node, u, v, path, static) -> str:
+        if isinstance(node, ast.Number):
+            return SCALAR
+        if isinstance(node, ast.Name):
+            if node.name in CONSTANTS:
+                return SCALAR
+            if node.name in ("u", "v"):
+                raise self.error(path, f"{node.name!r} is an instance: use one of its attributes, such as "
+                                 f"{node.name}.position", node)
+            raise self.error(path, f"unknown name {node.name!r}; {did_you_mean(node.name, ['u', 'v', *CONSTANTS])}",
+                             node)
+        if isinstance(node, ast.Attr):
+            if not (isinstance(node.target, ast.Name) and node.target.name in ("u", "v")):
+                raise self.error(path, "attributes belong to the instances 'u' and 'v'", node)
+            if node.name not in ATTRIBUTES:
+                raise self.error(path, f"unknown attribute {node.name!r}; {did_you_mean(node.name, ATTRIBUTES)}",
+                                 node)
+            result, takes_label, is_static, need = ATTRIBUTES[node.name]
+            if static and not is_static:
+                raise self.error(path, f"D must not depend on poses: {node.target.name}.{node.name} moves; "
+                                 "use numbers, radius and height", node)
+            if takes_label == "no" and node.label is not None:
+                raise self.error(path, f"{node.name!r} takes no argument", node)
+            if takes_label == "required" and node.label is None:
+                raise self.error(path, f"{node.name!r} needs a name, as in {node.target.name}.{node.name}(front)", node)
+            category = u if node.target.name == "u" else v
+            if category is None:
+                return result
+            if not category.has(need):
+                raise self.error(path, f"{node.target.name} may be a {category.name!r}, which has no {need}: "
+                                 "narrow the template's 'when' or declare it", node)
+            if node.name == "side" and node.label not in category.sides:
+                raise self.error(path, f"{category.name!r} has no side {node.label!r}; "
+                                 f"{did_you_mean(node.label, category.sides)}", node)
+            if node.name == "top" and node.label is not None and node.label not in category.tops:
+                raise self.error(path, f"{category.name!r} has no top surface {node.label!r}; "
+                                 f"{did_you_mean(node.label, category.tops)}", node)
+            return result
+        if isinstance(node, ast.Call):
+            if node.function not in FUNCTIONS:
+                raise self.error(path, f"unknown function {node.function!r}; {did_you_mean(node.function, FUNCTIONS)}",
+                                 node)
+            arg_types = tuple(self._type(a, u, v, path, static) for a in node.args)
+            result = match_call(node.function, arg_types)
+            if result is None:
+                raise self.error(path, f"{node.function}({', '.join(arg_types)}) does not fit; "
+                                 f"use {describe_signatures(node.function)}", node)
+            return result
+        if isinstance(node, ast.Neg):
+            operand = self._type(node.operand, u, v, path, static)
+            if operand not in (SCALAR, VECTOR):
+                raise self.error(path, f"cannot negate a {operand}", node)
+            return operand
+        if isinstance(node, ast.BinOp):
+            left = self._type(node.left, u, v, path, static)
+            right = self._type(node.right, u, v, path, static)
+            result = OPERATORS.get((left, node.op, right))
+            if result is None:
+                raise self.error(path, f"cannot compute {left} {node.op} {right}", node)
+            return result
+        raise self.error(path, f"a condition is not allowed here: {ast.unparse(node)}", node)
+
+
+def _get(data, path, default=KeyError):
+    for part in path:
+        try:
+            data = data[part]
+        except (KeyError, IndexError, TypeError):
+            if default is KeyError:
+                raise
+            return default
+    return data
+
+
+_ = (POINT, SHAPE, VECTOR)  # re-exported names used by the compiler's type switch

@@ -1,0 +1,5 @@
+import sys
+
+from snippet.cli import main
+
+sys.exit(main())

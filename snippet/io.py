@@ -1,0 +1,170 @@
+"""The snippet file format: versioned JSON, validated against ``schemas/snippet.schema.json`` on load.
+
+One format serves keyframe description files (no ``poses``) and instantiated snippets (``poses``
+per keyframe). A bad file raises :class:`~snippet.errors.DataError` naming the file and the JSON path.
+Writes are atomic: the file appears complete or not at all.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from functools import cache
+from importlib import resources
+from pathlib import Path
+
+import jsonschema
+
+from snippet.errors import DataError
+from snippet.model import CharacterPose, Edge, KeyframeDescription, Node, ObjectPose, Snippet
+
+FORMAT = "activity-snippets/snippet"
+VERSION = 1
+
+
+@cache
+def _validator() -> jsonschema.Draft202012Validator:
+    schema = json.loads(resources.files("snippet").joinpath("schemas/snippet.schema.json").read_text())
+    return jsonschema.Draft202012Validator(schema)
+
+
+def json_path(parts) -> str:
+    """``$.keyframes[2].edges[0].target`` from a sequence of keys and indices.
+
+    >>> json_path(["keyframes", 2, "edges", 0, "target"])
+    '$.keyframes[2].edges[0].target'
+    """
+    text = "$"
+    for part in parts:
+        text += f"[{part}]" if isinstance(part, int) else f".{part}"
+    return text
+
+
+def snippet_from_dict(data, name: str = "<snippet>") -> Snippet:
+    """Validate plain data and build a :class:`Snippet`."""
+    if isinstance(data, dict) and data.get("format") not in (None, FORMAT):
+        raise DataError(f"{name}: $.format: this is a {data.get('format')!r} file, not {FORMAT!r}")
+    if isinstance(data, dict) and data.get("format") == FORMAT and data.get("version") not in (None, VERSION):
+        raise DataError(f"{name}: $.version: version {data.get('version')!r} is not supported (this is "
+                        f"version {VERSION})")
+    errors = list(_validator().iter_errors(data))
+    if errors:
+        error = max(errors, key=lambda e: len(e.absolute_path))
+        if error.validator == "oneOf" and error.context:
+            error = max(error.context, key=lambda e: len(e.absolute_path))
+        raise DataError(f"{name}: {json_path(error.absolute_path)}: {error.message}")
+    keyframes = []
+    for k, frame in enumerate(data["keyframes"]):
+        ids = set()
+        nodes = []
+        for i, n in enumerate(frame["nodes"]):
+            if n["id"] in ids:
+                raise DataError(f"{name}: {json_path(['keyframes', k, 'nodes', i, 'id'])}: node id {n['id']!r} "
+                                "appears twice in this keyframe")
+            ids.add(n["id"])
+            nodes.append(Node(n["id"], n["category"], n.get("fixed", False)))
+        edges = []
+        for j, e in enumerate(frame.get("edges", [])):
+            for end in ("source", "target"):
+                if e[end] not in ids:
+                    raise DataError(f"{name}: {json_path(['keyframes', k, 'edges', j, end])}: no node "
+                                    f"{e[end]!r} in this keyframe")
+            edges.append(Edge(e["source"], e["target"], frozenset(e["categories"]), e.get("fixed", False)))
+        keyframes.append(KeyframeDescription(tuple(nodes), tuple(edges)))
+    poses = None
+    if "poses" in data:
+        if len(data["poses"]) != len(keyframes):
+            raise DataError(f"{name}: $.poses: {len(data['poses'])} pose sets for {len(keyframes)} keyframes")
+        poses = []
+        for k, frame_poses in enumerate(data["poses"]):
+            frame = keyframes[k]
+            converted = {}
+            for node_id, pose in frame_poses.items():
+                if node_id not in frame:
+                    raise DataError(f"{name}: {json_path(['poses', k, node_id])}: no node {node_id!r} in keyframe {k}")
+                position = tuple(float(x) for x in pose["position"])
+                converted[node_id] = (CharacterPose(position, float(pose["body"]), float(pose["head"]))
+                                      if "body" in pose else ObjectPose(position, float(pose["orientation"])))
+            poses.append(converted)
+    return Snippet(data["label"], data["venue"], tuple(keyframes), None if poses is None else tuple(poses),
+                   data.get("source"))
+
+
+def snippet_to_dict(snippet: Snippet) -> dict:
+    data = {"format": FORMAT, "version": VERSION, "label": snippet.label, "venue": snippet.venue}
+    if snippet.source:
+        data["source"] = snippet.source
+    data["keyframes"] = [keyframe_to_dict(frame) for frame in snippet.keyframes]
+    if snippet.poses is not None:
+        data["poses"] = [{node_id: _pose_to_dict(p) for node_id, p in frame.items()} for frame in snippet.poses]
+    return data
+
+
+def keyframe_to_dict(frame: KeyframeDescription) -> dict:
+    nodes = []
+    for n in frame.nodes:
+        entry = {"id": n.id, "category": n.category}
+        if n.fixed:
+            entry["fixed"] = True
+        nodes.append(entry)
+    edges = []
+    for e in frame.edges:
+        entry = {"source": e.source, "target": e.target, "categories": sorted(e.categories)}
+        if e.fixed:
+            entry["fixed"] = True
+        edges.append(entry)
+    return {"nodes": nodes, "edges": edges}
+
+
+def _round(x: float) -> float:
+    # fixed precision keeps files stable across platforms' last-bit differences
+    value = round(float(x), 9)
+    return 0.0 if value == 0 else value
+
+
+def _pose_to_dict(pose) -> dict:
+    position = [_round(x) for x in pose.position]
+    if isinstance(pose, CharacterPose):
+        return {"position": position, "body": _round(pose.body), "head": _round(pose.head)}
+    return {"position": position, "orientation": _round(pose.orientation)}
+
+
+def read_snippet(path: str | Path) -> Snippet:
+    """Read and validate a snippet (or keyframe description) file."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise DataError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise DataError(f"{path}: cannot read: {error}") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise DataError(f"{path}:{error.lineno}:{error.colno}: not valid JSON: {error.msg}") from None
+    return snippet_from_dict(data, str(path))
+
+
+def dumps(data) -> str:
+    return json.dumps(data, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
+
+
+def write_snippet(snippet: Snippet, path: str | Path) -> None:
+    atomic_write_text(path, dumps(snippet_to_dict(snippet)))
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write a file so that readers (and an interrupted run) see all of it or none of it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            handle.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+

@@ -1,0 +1,171 @@
+# A restaurant: tables and chairs, customers and serving staff, plates, menus, wine.
+# Units are metres and radians. Local frames: +x is an instance's forward direction, +y its left.
+format: activity-snippets/spec
+version: 1
+venue: restaurant
+description: Dining room with tables, chairs, customers, waiters and waitresses.
+
+room:
+  size: [8.0, 6.0]          # x and y extent, centred on the origin
+  center: table             # the furniture category fixed at the room's centre
+
+# Geometry shared by every character category (each may override any part).
+characters:
+  footprint: {circle: 0.25}             # the bounding circle of the coarse 2D stage
+  bands:                                # colliders of the fine 3D stage
+    - {name: legs, from: 0.0, to: 0.6, footprint: {circle: 0.14}, offset: [0.05, 0.0]}
+    - {name: torso, from: 0.6, to: 1.45, footprint: {circle: 0.2}}
+  head: {height: 1.6, offset: [0.05, 0.0]}
+  hand: {height: 1.0, offset: [0.3, -0.15]}
+
+nodes:
+  customer: {kind: character, roles: [guest]}
+  waiter: {kind: character, roles: [staff]}
+  waitress: {kind: character, roles: [staff]}
+
+  table:
+    kind: furniture
+    roles: [surface]
+    footprint: {box: [0.8, 1.2]}
+    bands:
+      - {name: top, from: 0.7, to: 0.75}            # free space under the top: legs fit
+      - {name: legs, from: 0.0, to: 0.7, footprint: {circle: 0.06}}
+    tops:
+      top: {height: 0.75}
+  chair:
+    kind: furniture
+    roles: [seating]
+    footprint: {box: [0.45, 0.45]}
+    bands:
+      - {name: seat, from: 0.0, to: 0.47}
+      - {name: back, from: 0.47, to: 0.95, footprint: {box: [0.06, 0.45]}, offset: [-0.2, 0.0]}
+    seat: {height: 0.47}
+
+  plate: {kind: item, footprint: {circle: 0.13}, bands: [{from: 0.0, to: 0.03}]}
+  food: {kind: item, footprint: {circle: 0.1}, bands: [{from: 0.0, to: 0.08}]}
+  menu: {kind: item, roles: [facing], footprint: {box: [0.3, 0.22]}, bands: [{from: 0.0, to: 0.01}]}
+  wine glass: {kind: item, footprint: {circle: 0.04}, bands: [{from: 0.0, to: 0.2}]}
+  bottle: {kind: item, footprint: {circle: 0.05}, bands: [{from: 0.0, to: 0.32}]}
+
+edges:
+  on the side of:
+    reverse: has at its side
+    templates:
+      # Section 6.1.1: the nearest point on the furniture's boundary (rules.sides may narrow it)
+      - kind: position
+        D: 0.4
+        d: dist(u.position, nearest(v.boundary, u.position))
+        when: v is furniture
+      - kind: position
+        D: 0.4
+        d: dist(u.position, v.position)
+        when: v is not furniture
+      # Section 6.1.2: face the furniture, against the boundary's normal at the nearest point
+      - kind: orientation
+        s: dot(u.forward, -normal(v.boundary, u.position))
+        when: u is character and v is furniture
+
+  in contact with:
+    reverse: contacted by
+    templates:
+      - kind: position
+        D: 0.3
+        d: dist(u.position, v.position)
+
+  belong:
+    reverse: owns
+    templates:
+      - kind: position
+        D: 0.3
+        d: dist(u.position, v.position)
+
+  next to:
+    reverse: has next to it
+    templates:
+      - kind: position
+        D: 0.8
+        d: dist(u.position, nearest(v.boundary, u.position))
+        when: v is furniture
+      - kind: position
+        D: 0.8
+        d: dist(u.position, v.position)
+        when: v is not furniture
+
+  look at:
+    reverse: looked at by
+    templates:
+      - kind: orientation
+        s: dot(u.head_forward, dir(u.head, v.position))
+        when: u is character
+      # auxiliary (6.1.2): an object with a front that is looked at faces back
+      - kind: orientation
+        auxiliary: true
+        s: dot(v.forward, dir(v.position, u.position))
+        when: v is facing
+
+  talk to:
+    reverse: talked to by
+    templates:
+      - kind: orientation
+        s: dot(u.head_forward, dir(u.head, v.head))
+        when: u is character and v is character
+      - kind: position
+        D: 1.5
+        d: dist(u.position, v.position)
+
+  sit on:
+    reverse: sat on by
+    when: u is character and v is seating
+    templates:
+      - kind: attachment      # section 6.1.3: the sitter is merged with the chair
+        parent: v
+        anchor: seat
+      - kind: orientation     # auxiliary: a sitter faces the way the chair faces
+        auxiliary: true
+        s: dot(u.forward, v.forward)
+
+  hold:
+    reverse: held by
+    when: u is character and v is item
+    templates:
+      - kind: attachment      # the held item follows the holder's hand
+        parent: u
+        anchor: hand
+
+  above:
+    reverse: below
+    when: u is item and v is surface
+    templates:
+      - kind: attachment      # the child slides freely on the parent's top surface
+        parent: v
+        anchor: top
+        free: true
+      - kind: position
+        D: 0.0
+        d: dist(u.position, v.top)
+
+  # statuses: self edges, used for animation labels only
+  walking: {self: true}
+  standing: {self: true}
+  sitting: {self: true}
+  eating: {self: true}
+  drinking: {self: true}
+  ordering: {self: true}
+  pouring: {self: true}
+
+rules:
+  # which point of v a contact reaches
+  regions: []
+  # where an unattached movable item may be bound
+  surfaces:
+    - when: u is item
+      on: [table]
+
+implicit:
+  # Section 6.1.1: after a character puts an item down, or before it picks one up, it is near the item
+  - name: just put down
+    when: u is character and had(hold) and not has(hold)
+    add: in contact with
+  - name: about to pick up
+    when: u is character and will(hold) and not has(hold)
+    add: in contact with

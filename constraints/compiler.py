@@ -176,7 +176,7 @@ def compile_constraints(spec: Spec, keyframes: Sequence[KeyframeDescription]) ->
 
     groups: dict[tuple, ConstraintGroup] = {}
     attachments: list[Attachment] = []
-    for k, frame in enumerate(keyframes):
+    for k in range(len(keyframes)):
         for u, v, category, implicit in _edges_with_implicit(spec, keyframes, k):
             cu, cv = instances[u], instances[v]
             edge = spec.edges[category]

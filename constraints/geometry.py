@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from constraints.state import HEAD, X, Y, YAW, Z
+from constraints.state import HEAD, YAW, X, Y, Z
 from dsl.geometry import Anchor, Footprint
 
 EPS = 1e-12

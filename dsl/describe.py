@@ -61,8 +61,12 @@ def describe_categories(spec: Spec) -> list[dict]:
     rows = []
     for c in spec.categories.values():
         fp = c.footprint
-        shape = {"box": lambda: f"box {fp.size[0]:g} x {fp.size[1]:g}", "circle": lambda: f"circle r {fp.radius:g}",
-                 "polygon": lambda: f"polygon ({len(fp.vertices)} vertices)"}[fp.shape]()
+        if fp.shape == "box":
+            shape = f"box {fp.size[0]:g} x {fp.size[1]:g}"
+        elif fp.shape == "circle":
+            shape = f"circle r {fp.radius:g}"
+        else:
+            shape = f"polygon ({len(fp.vertices)} vertices)"
         rows.append({"category": c.name, "kind": c.kind, "roles": sorted(c.roles), "footprint": shape,
                      "bands": [[b.name, b.low, b.high] for b in c.bands], "tops": sorted(c.tops),
                      "sides": sorted(c.sides), "radius": round(c.radius, 4)})

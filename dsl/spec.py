@@ -22,7 +22,15 @@ from dsl.errors import SpecError, did_you_mean
 from dsl.geometry import Anchor, Band, Footprint, Surface
 from dsl.parser import parse_condition, parse_expression
 from dsl.signatures import (
-    ATTRIBUTES, CONSTANTS, FUNCTIONS, OPERATORS, POINT, SCALAR, SHAPE, VECTOR, describe_signatures,
+    ATTRIBUTES,
+    CONSTANTS,
+    FUNCTIONS,
+    OPERATORS,
+    POINT,
+    SCALAR,
+    SHAPE,
+    VECTOR,
+    describe_signatures,
     match_call,
 )
 from dsl.source import Document, load_document
@@ -405,8 +413,9 @@ class _Checker:
             path=self.doc.path, venue=data["venue"], description=data.get("description", ""),
             room_size=tuple(map(float, room.get("size", (10.0, 10.0)))), center=room.get("center"),
             categories=categories, edges=edges,
-            side_rules=tuple(SideRule(self.names(("rules", "sides", i, "edges")), self.cond(("rules", "sides", i, "when")),
-                                      r["side"], ("rules", "sides", i)) for i, r in enumerate(rules.get("sides", []))),
+            side_rules=tuple(SideRule(self.names(("rules", "sides", i, "edges")),
+                                      self.cond(("rules", "sides", i, "when")), r["side"], ("rules", "sides", i))
+                             for i, r in enumerate(rules.get("sides", []))),
             region_rules=tuple(RegionRule(self.names(("rules", "regions", i, "edges")),
                                           self.cond(("rules", "regions", i, "when")), r["point"],
                                           ("rules", "regions", i)) for i, r in enumerate(rules.get("regions", []))),
@@ -510,7 +519,8 @@ class _Checker:
         for key in needs:
             if key not in data:
                 raise self.error(path, f"missing key {key!r}: a {kind} template needs {', '.join(needs)}")
-        forbidden = {"position": ("s", "parent", "anchor", "free"), "orientation": ("D", "d", "parent", "anchor", "free"),
+        forbidden = {"position": ("s", "parent", "anchor", "free"),
+                     "orientation": ("D", "d", "parent", "anchor", "free"),
                      "attachment": ("D", "d", "s", "lambda")}[kind]
         for key in forbidden:
             if key in data:

@@ -84,10 +84,12 @@ def _compile(args) -> int:
     print(format_table(["edge category", "kind", "D", "λ", "distance d(u,v) / suitability s(u,v)", "conditions"],
                        rows))
     rules = describe_rules(spec)
-    lines = [f"  side: {r['side']} of v when {r['when']}" + (f" (edges: {', '.join(r['edges'])})" if r["edges"] else "")
-             for r in rules["sides"]]
-    lines += [f"  region: v.{r['point']} when {r['when']}" + (f" (edges: {', '.join(r['edges'])})" if r["edges"] else "")
-              for r in rules["regions"]]
+
+    def scope(rule):
+        return f" (edges: {', '.join(rule['edges'])})" if rule["edges"] else ""
+
+    lines = [f"  side: {r['side']} of v when {r['when']}{scope(r)}" for r in rules["sides"]]
+    lines += [f"  region: v.{r['point']} when {r['when']}{scope(r)}" for r in rules["regions"]]
     lines += [f"  surface: on {', '.join(r['on'])} when {r['when']}" for r in rules["surfaces"]]
     lines += [f"  implicit {r['name']!r}: add {r['add']!r} when {r['when']}" for r in rules["implicit"]]
     if lines:

@@ -1,0 +1,1 @@
+"""The keyframe description generator (torch): model, training, sampling, datasets and metrics."""

@@ -29,7 +29,31 @@ def build_parser() -> argparse.ArgumentParser:
     compile_.add_argument("--keyframes", metavar="FILE",
                           help="also list the constraint instances this keyframe file yields")
     compile_.set_defaults(run=_compile)
+
+    inst = commands.add_parser("instantiate", help="place and pose the instances of a keyframe file (section 6.2)")
+    inst.add_argument("keyframes", help="keyframe description file (JSON)")
+    inst.add_argument("--spec", required=True, help="venue spec (YAML)")
+    inst.add_argument("-o", "--output", required=True, help="snippet file to write (JSON, with poses)")
+    inst.add_argument("--backend", default="anneal", help="anneal (default), basinhopping or dual_annealing")
+    inst.add_argument("--stages", type=int, choices=(1, 2), default=2,
+                      help="2: coarse 2D then fine 3D (default); 1: straight to 3D (the Fig. 9 ablation)")
+    inst.add_argument("--seed", type=int, default=0, help="random seed (default 0); same seed, same output")
+    inst.add_argument("--iterations", type=_positive_int, default=None,
+                      help="iteration budget over both stages (anneal default 3000)")
+    inst.add_argument("--report", metavar="FILE", help="also write the per-constraint report (JSON)")
+    inst.add_argument("--quiet", action="store_true", help="no progress display")
+    inst.set_defaults(run=_instantiate)
     return parser
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 2:
+        raise argparse.ArgumentTypeError(f"must be at least 2, got {value}")
+    return value
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -50,22 +74,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _compile(args) -> int:
-    from constraints.compiler import compile_constraints
     from dsl.describe import describe_categories, describe_rules, describe_templates
     from dsl.spec import load_spec
-    from snippet.io import read_snippet
 
-    spec = load_spec(args.spec)
     compiled = None
     if args.keyframes:
-        snippet = read_snippet(args.keyframes)
-        if snippet.venue != spec.venue:
-            raise UserError(f"{args.keyframes}: $.venue: the keyframes are for venue {snippet.venue!r}, "
-                            f"the spec is for {spec.venue!r}")
-        try:
-            compiled = compile_constraints(spec, snippet.keyframes)
-        except UserError as error:
-            raise UserError(f"{args.keyframes}: {error}") from None
+        spec, _, compiled = _load_for(args.spec, args.keyframes)
+    else:
+        spec = load_spec(args.spec)
     templates = describe_templates(spec)
     if args.json:
         out = {"spec": spec.path, "venue": spec.venue, "categories": describe_categories(spec),
@@ -108,6 +124,90 @@ def _compile(args) -> int:
             print()
             print(format_table(["frame", "child", "parent", "edge", "anchor"], rows))
     return 0
+
+
+def _load_for(spec_path: str, keyframes_path: str):
+    from constraints.compiler import compile_constraints
+    from dsl.spec import load_spec
+    from snippet.io import read_snippet
+
+    spec = load_spec(spec_path)
+    snippet = read_snippet(keyframes_path)
+    if snippet.venue != spec.venue:
+        raise UserError(f"{keyframes_path}: $.venue: the keyframes are for venue {snippet.venue!r}, "
+                        f"the spec is for {spec.venue!r}")
+    try:
+        compiled = compile_constraints(spec, snippet.keyframes)
+    except UserError as error:
+        raise UserError(f"{keyframes_path}: {error}") from None
+    return spec, snippet, compiled
+
+
+# -- instantiate -----------------------------------------------------------------------------------------
+
+
+def _instantiate(args) -> int:
+    from snippet.io import atomic_write_text, dumps, write_snippet
+    from snippet.progress import ProgressBar
+    from solver.backends import get_backend
+    from solver.pipeline import DEFAULT_ITERATIONS, instantiate
+
+    get_backend(args.backend)  # an unknown name fails before any work
+    _, snippet, compiled = _load_for(args.spec, args.keyframes)
+    iterations = args.iterations or (DEFAULT_ITERATIONS if args.backend == "anneal" else 100)
+    bar = None if args.quiet else ProgressBar(iterations, f"instantiating ({args.backend})")
+    offset = {"2d": 0}
+
+    def on_progress(p):
+        if bar is not None:
+            done = p.iteration + (offset["2d"] if p.stage == "3d" else 0)
+            if p.stage == "2d":
+                offset["2d"] = p.iteration
+            bar.update(done, f"{p.stage} best {p.best:.3f}")
+
+    result = instantiate(compiled, backend=args.backend, stages=args.stages, seed=args.seed, iterations=iterations,
+                         callback=on_progress, label=snippet.label, source=snippet.source)
+    if bar is not None:
+        bar.close()
+    write_snippet(result.snippet, args.output)
+    if args.report:
+        atomic_write_text(args.report, dumps(report_dict(result)))
+    print(summary(result, args.output))
+    return 0
+
+
+def report_dict(result) -> dict:
+    """The per-constraint report as plain data (deterministic: no timings)."""
+    return {
+        "backend": result.backend, "stages": result.n_stages, "seed": result.seed,
+        "satisfied": result.satisfied, "total": result.total, "collisions": len(result.collisions),
+        "cost": round(result.fun, 9), "iterations": result.nit, "evaluations": result.nfev,
+        "stop_reason": result.stop_reason,
+        "constraints": [{**_instance_row(r.constraint), "cost": round(r.cost, 9), "satisfied": r.satisfied}
+                        for r in result.report],
+        "collision_pairs": [{"frame": c.frame, "a": c.a, "b": c.b, "depth": round(c.depth, 6)}
+                            for c in result.collisions],
+        "supports": result.supports,
+    }
+
+
+def summary(result, output: str) -> str:
+    lines = [f"wrote {output}",
+             f"constraints satisfied: {result.satisfied}/{result.total}"
+             f" ({result.satisfied / max(result.total, 1):.1%})",
+             f"collisions: {len(result.collisions)}",
+             f"final cost: {result.fun:.4f}",
+             f"time: {result.seconds:.2f} s ({result.nit} iterations, {result.nfev} evaluations, "
+             f"stopped: {result.stop_reason})"]
+    if result.unmet:
+        lines.append("unmet constraints:")
+        rows = [[str(r.constraint.frame), r.constraint.edge, f"{r.constraint.u} -> {r.constraint.v}",
+                 r.constraint.template + (f" (implicit: {r.constraint.implicit})" if r.constraint.implicit else ""),
+                 f"{r.cost:.3f}"] for r in sorted(result.unmet, key=lambda r: (r.constraint.frame, r.constraint.edge))]
+        lines.append(format_table(["keyframe", "edge", "pair", "template", "cost"], rows))
+    for c in result.collisions:
+        lines.append(f"collision in keyframe {c.frame}: {c.a} and {c.b} overlap by {c.depth * 100:.1f} cm")
+    return "\n".join(lines)
 
 
 def _instance_row(c) -> dict:

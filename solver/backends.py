@@ -1,0 +1,365 @@
+"""Minimisation backends behind one interface, registered by name.
+
+A backend sees a :class:`~solver.problem.Problem` and a stage, never the spec or the graph. Every
+backend takes one ``rng`` (a seed or a ``numpy.random.Generator``), one budget in iterations (never
+wall time, so results do not depend on the machine), an optional start population and one callback
+signature, and returns a :class:`StageResult`.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from solver.errors import SolverError
+from solver.problem import STAGE_2D, Problem
+
+
+@dataclass
+class Progress:
+    """What a callback receives: return True from the callback to stop early."""
+
+    stage: str
+    iteration: int
+    iterations: int
+    best: float
+    temperature: float | None = None
+    lam: float | None = None
+
+
+Callback = Callable[[Progress], bool | None]
+
+
+@dataclass
+class StageResult:
+    """One stage's outcome, in the spirit of scipy's ``OptimizeResult``."""
+
+    x: np.ndarray  # best parameter vector found
+    fun: float  # its cost under the stage's final objective (λ = 1)
+    nit: int
+    nfev: int  # states evaluated
+    history: np.ndarray  # best cost after each iteration
+    stop_reason: str
+    population: np.ndarray = None  # final states of all chains, to start the next stage from
+    backend: str = ""
+    stage: str = ""
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def success(self) -> bool:
+        return self.stop_reason in ("budget", "converged", "callback")
+
+
+def normalise_rng(rng) -> np.random.Generator:
+    """One place that turns a seed (int, None) or a Generator into a Generator."""
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if rng is None or isinstance(rng, int | np.integer):
+        return np.random.default_rng(rng)
+    raise SolverError(f"rng must be an integer seed or a numpy Generator, not {type(rng).__name__}")
+
+
+BACKENDS: dict[str, type[Backend]] = {}
+
+
+def register(cls):
+    BACKENDS[cls.name] = cls
+    return cls
+
+
+def get_backend(name: str, **options) -> Backend:
+    """The backend registered as ``name``, configured with ``options``.
+
+    >>> get_backend("annealing")
+    Traceback (most recent call last):
+    ...
+    solver.errors.SolverError: unknown backend 'annealing'; valid: anneal, basinhopping, dual_annealing
+    """
+    if name not in BACKENDS:
+        raise SolverError(f"unknown backend {name!r}; valid: {', '.join(sorted(BACKENDS))}")
+    return BACKENDS[name](**options)
+
+
+class Backend:
+    name = ""
+    defaults: dict = {}
+
+    def __init__(self, **options):
+        unknown = sorted(set(options) - set(self.defaults))
+        if unknown:
+            warnings.warn(f"backend {self.name!r} ignores option(s) {', '.join(unknown)}; it takes "
+                          f"{', '.join(sorted(self.defaults)) or 'none'}", stacklevel=2)
+        self.options = {**self.defaults, **{k: v for k, v in options.items() if k in self.defaults}}
+
+    def minimize(self, problem: Problem, stage: str, *, iterations: int, rng, x0: np.ndarray | None = None,
+                 lambda_start: float = 1.0, callback: Callback | None = None) -> StageResult:
+        raise NotImplementedError
+
+
+def _active_dims(problem: Problem, stage: str) -> np.ndarray:
+    roles = ("x", "y", "sx", "sy", "surface") if stage == STAGE_2D else None
+    return np.array([i for i, d in enumerate(problem.dims) if roles is None or d.role in roles], dtype=np.intp)
+
+
+class _Moves:
+    """Vectorised proposals: one move per chain, on one randomly picked variable (section 6.2)."""
+
+    ROLES = ("x", "y", "yaw", "head", "sx", "sy", "surface")
+
+    def __init__(self, problem: Problem, stage: str, step: float, angle_step: float):
+        self.problem, self.stage = problem, stage
+        self.step, self.angle_step = step, angle_step
+        self.movable = problem.movable(stage)
+        table = -np.ones((len(problem.variables), len(self.ROLES)), dtype=np.intp)
+        for vi, var in enumerate(problem.variables):
+            for r, role in enumerate(self.ROLES):
+                table[vi, r] = var.params.get(role, -1)
+        self.table = table
+        self.n_candidates = np.array([max(len(v.candidates), 1) for v in problem.variables])
+        self.character = np.array([v.character for v in problem.variables])
+
+    def propose(self, X: np.ndarray, rng: np.random.Generator, lam: float) -> np.ndarray:
+        B = X.shape[0]
+        new = X.copy()
+        if len(self.movable) == 0:
+            return new
+        var = self.movable[rng.integers(len(self.movable), size=B)]
+        idx = self.table[var]  # (B, roles)
+        rows = np.arange(B)
+        ix, iy, iyaw, ihead, isx, isy, isurf = idx.T
+        has_pos = (ix >= 0) | (isx >= 0)
+        if self.stage == STAGE_2D:
+            move_pos = has_pos
+            move_rot = np.zeros(B, dtype=bool)
+        else:
+            # fine stage: position 0.2 / rotation 0.8; a character's rotation is body 0.7 / head 0.3
+            u = rng.random(B)
+            move_pos = has_pos & (u < 0.2)
+            move_rot = ~move_pos
+        step = self.step * lam
+        noise = rng.normal(0.0, step, size=(B, 2))
+        for column, target in ((0, ix), (1, iy)):
+            m = move_pos & (target >= 0)
+            new[rows[m], target[m]] += noise[m, column]
+        # items on surfaces: local coordinates in [-1, 1]; sometimes jump to another surface
+        jump = move_pos & (isurf >= 0) & (rng.random(B) < 0.25)
+        for column, target in ((0, isx), (1, isy)):
+            m = move_pos & (target >= 0)
+            new[rows[m], target[m]] += noise[m, column] * 2.0
+            new[rows[jump], target[jump]] = rng.uniform(-1, 1, size=jump.sum())
+        new[rows[jump], isurf[jump]] = rng.integers(0, self.n_candidates[var[jump]]) + 0.5
+        if move_rot.any():
+            head = move_rot & (ihead >= 0) & (rng.random(B) < 0.3)
+            body = move_rot & ~head & (iyaw >= 0)
+            angle = rng.normal(0.0, self.angle_step * lam, size=B)
+            wild = rng.random(B) < 0.1  # now and then a fresh direction, to leave a wrong basin
+            angle[wild] = rng.uniform(-np.pi, np.pi, size=wild.sum())
+            new[rows[body], iyaw[body]] += angle[body]
+            new[rows[head], ihead[head]] += angle[head] * 0.5
+        return self.problem.clip(new)
+
+
+@register
+class SimulatedAnnealing(Backend):
+    """Simulated annealing with Metropolis-Hastings acceptance (Eq. 8-9) and progressive relaxation.
+
+    The temperature decays geometrically from ``t_start`` to ``t_end`` over the budget. The schedule is
+    cut into ``phases`` at temperature thresholds; λ goes from ``lambda_start`` down to 1 evenly across
+    the phase changes and scales the move ranges; each phase starts where the previous one ended, at its
+    final temperature (section 6.2.1). ``chains`` independent chains run side by side on one batched
+    cost evaluation; the best state of the final phase over all chains is returned.
+    """
+
+    name = "anneal"
+    defaults = {"chains": 16, "t_start": 0.5, "t_end": 1e-3, "phases": 3, "step": 0.35, "angle_step": 0.6}
+
+    def minimize(self, problem, stage, *, iterations, rng, x0=None, lambda_start=1.0, callback=None):
+        rng = normalise_rng(rng)
+        o = self.options
+        chains = int(o["chains"])
+        if iterations < 1:
+            raise SolverError(f"iterations must be at least 1, not {iterations}")
+        X = problem.random_params(rng, chains, stage) if x0 is None else np.array(
+            np.broadcast_to(x0, (chains, problem.dim)) if np.ndim(x0) == 1 else x0[np.arange(chains) % len(x0)])
+        if stage == STAGE_2D:  # orientation plays no part in 2D
+            X = X.copy()
+        moves = _Moves(problem, stage, o["step"], o["angle_step"])
+        phases = max(int(o["phases"]), 1) if lambda_start > 1 else 1
+        lams = [lambda_start - (lambda_start - 1.0) * p / max(phases - 1, 1) for p in range(phases)]
+        if phases == 1:
+            lams = [1.0] if lambda_start <= 1 else [lambda_start]
+        decay = (o["t_end"] / o["t_start"]) ** (1.0 / max(iterations - 1, 1))
+        phase = 0
+        lam = lams[0]
+        C = problem.cost(X, lam, stage)
+        nfev = chains
+        best_x, best_c = None, math.inf
+        if lams[-1] == 1.0 and phases == 1:
+            j = int(np.argmin(C))
+            best_x, best_c = X[j].copy(), float(C[j])
+        history = np.empty(iterations)
+        stop = "budget"
+        t = o["t_start"]
+        nit = 0
+        for i in range(iterations):
+            p = min(i * phases // iterations, phases - 1)
+            if p != phase:  # a tighter landscape: re-evaluate the current states under the new λ
+                phase, lam = p, lams[p]
+                C = problem.cost(X, lam, stage)
+                nfev += chains
+                if phase == phases - 1:
+                    j = int(np.argmin(C))
+                    best_x, best_c = X[j].copy(), float(C[j])
+            proposal = moves.propose(X, rng, lam)
+            C_new = problem.cost(proposal, lam, stage)
+            nfev += chains
+            # Eq. 9: accept with probability min(exp((C - C') / t), 1)
+            accept = rng.random(chains) < np.exp(np.minimum((C - C_new) / t, 0.0))
+            X[accept] = proposal[accept]
+            C[accept] = C_new[accept]
+            if phase == phases - 1:
+                j = int(np.argmin(C))
+                if C[j] < best_c:
+                    best_x, best_c = X[j].copy(), float(C[j])
+            shown = best_c if best_c < math.inf else float(C.min())  # before the final phase: the current best
+            history[i] = shown
+            nit = i + 1
+            t *= decay
+            if callback is not None and callback(Progress(stage, nit, iterations, shown, t, lam)):
+                stop = "callback"
+                break
+            if best_c <= 0.0:
+                stop = "converged"
+                break
+        if lams[-1] != 1.0:  # a one-phase relaxed run: report the result under λ = 1
+            C1 = problem.cost(X, 1.0, stage)
+            nfev += chains
+            j = int(np.argmin(C1))
+            best_x, best_c = X[j].copy(), float(C1[j])
+        return StageResult(best_x, best_c, nit, nfev, history[:nit], stop, X.copy(), self.name, stage,
+                           {"chains": chains, "phases": phases, "lambdas": lams})
+
+
+@register
+class BasinHopping(Backend):
+    """``scipy.optimize.basinhopping`` over the same cost: random hops (the same moves as ``anneal``)
+    followed by L-BFGS-B with gradients from one batched finite-difference evaluation.
+    ``iterations`` is the number of hops."""
+
+    name = "basinhopping"
+    defaults = {"T": 0.3, "local_iterations": 30, "step": 0.35, "angle_step": 0.6}
+
+    def minimize(self, problem, stage, *, iterations, rng, x0=None, lambda_start=1.0, callback=None):
+        from scipy.optimize import basinhopping
+
+        rng = normalise_rng(rng)
+        o = self.options
+        active = _active_dims(problem, stage)
+        base = problem.random_params(rng, 1, stage)[0] if x0 is None else np.array(np.atleast_2d(x0)[0])
+        counter = {"nfev": 0}
+        history = []
+        best = {"c": math.inf, "x": base.copy()}
+
+        def full(z):
+            x = base.copy()
+            x[active] = z
+            return x
+
+        def cost_batch(Z):
+            Xf = np.repeat(base[None], len(Z), axis=0)
+            Xf[:, active] = Z
+            counter["nfev"] += len(Z)
+            return problem.cost(problem.clip(Xf), 1.0, stage)
+
+        def fun(z):
+            c = float(cost_batch(z[None])[0])
+            if c < best["c"]:
+                best["c"], best["x"] = c, full(z)
+            return c
+
+        def jac(z, eps=1e-5):
+            Z = np.repeat(z[None], len(z) + 1, axis=0)
+            Z[1:] += np.eye(len(z)) * eps
+            c = cost_batch(Z)
+            return (c[1:] - c[0]) / eps
+
+        moves = _Moves(problem, stage, o["step"], o["angle_step"])
+
+        class Step:
+            stepsize = 1.0
+
+            def __call__(self, z):
+                return moves.propose(full(z)[None], rng, self.stepsize)[0][active]
+
+        stopped = {"flag": False}
+
+        def on_minimum(z, f, accepted):
+            history.append(best["c"])
+            if callback is not None and callback(Progress(stage, len(history), iterations, best["c"])):
+                stopped["flag"] = True
+                return True
+            return best["c"] <= 0.0
+
+        bounds = list(zip(problem.lower[active], problem.upper[active], strict=True))
+        result = basinhopping(fun, base[active], niter=iterations, T=o["T"], take_step=Step(), seed=rng,
+                              callback=on_minimum, minimizer_kwargs={
+                                  "method": "L-BFGS-B", "jac": jac, "bounds": bounds,
+                                  "options": {"maxiter": int(o["local_iterations"])}})
+        stop = "callback" if stopped["flag"] else "converged" if best["c"] <= 0.0 else "budget"
+        del result
+        x = problem.clip(best["x"][None])[0]
+        return StageResult(x, best["c"], len(history), counter["nfev"], np.array(history), stop, x[None].copy(),
+                           self.name, stage)
+
+
+@register
+class DualAnnealing(Backend):
+    """``scipy.optimize.dual_annealing`` over the same cost; ``iterations`` is its ``maxiter``."""
+
+    name = "dual_annealing"
+    defaults = {"no_local_search": False, "maxfun": None}
+
+    def minimize(self, problem, stage, *, iterations, rng, x0=None, lambda_start=1.0, callback=None):
+        from scipy.optimize import dual_annealing
+
+        rng = normalise_rng(rng)
+        active = _active_dims(problem, stage)
+        base = problem.random_params(rng, 1, stage)[0] if x0 is None else np.array(np.atleast_2d(x0)[0])
+        counter = {"nfev": 0}
+        best = {"c": math.inf, "x": base.copy()}
+        history = []
+
+        def fun(z):
+            x = base.copy()
+            x[active] = z
+            counter["nfev"] += 1
+            c = float(problem.cost(x[None], 1.0, stage)[0])
+            if c < best["c"]:
+                best["c"], best["x"] = c, x
+            return c
+
+        stopped = {"flag": False}
+
+        def on_step(z, f, context):
+            history.append(best["c"])
+            if callback is not None and callback(Progress(stage, len(history), iterations, best["c"])):
+                stopped["flag"] = True
+                return True
+            return best["c"] <= 0.0
+
+        kwargs = {"maxiter": iterations, "seed": rng, "x0": np.clip(base[active], problem.lower[active],
+                                                                    problem.upper[active]),
+                  "callback": on_step, "no_local_search": bool(self.options["no_local_search"])}
+        if self.options["maxfun"]:
+            kwargs["maxfun"] = int(self.options["maxfun"])
+        dual_annealing(fun, list(zip(problem.lower[active], problem.upper[active], strict=True)), **kwargs)
+        stop = "callback" if stopped["flag"] else "converged" if best["c"] <= 0.0 else "budget"
+        x = problem.clip(best["x"][None])[0]
+        return StageResult(x, best["c"], len(history), counter["nfev"], np.array(history), stop, x[None].copy(),
+                           self.name, stage)
+
+

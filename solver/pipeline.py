@@ -1,0 +1,149 @@
+"""The two-stage instantiation (section 6.2): coarse 2D, then fine 3D; or the one-stage ablation.
+
+``instantiate(compiled, ...)`` returns an :class:`Instantiation`: the best poses found, the final
+cost, each stage's result, collisions and a per-constraint report. An unsatisfiable constraint set
+is not an error: the result is the best effort, and the report says what is unmet.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from constraints.compiler import CompiledConstraints, ConstraintInstance
+from constraints.state import HEAD, YAW, X, Y, Z
+from snippet.model import CharacterPose, ObjectPose, Snippet, wrap_angle
+from solver.backends import Callback, StageResult, get_backend, normalise_rng
+from solver.errors import SolverError
+from solver.problem import STAGE_2D, STAGE_3D, Problem
+
+# what "satisfied" means in the report: a position within 1 cm of its target distance (Eq. 6 cost
+# <= 0.01), an orientation within 15 degrees (Eq. 7 cost <= (1 - cos 15°) / 2)
+POSITION_TOLERANCE = 0.01
+ORIENTATION_TOLERANCE = float((1 - np.cos(np.radians(15))) / 2)
+COLLISION_TOLERANCE = 0.01  # metres of penetration that count as a collision
+DEFAULT_ITERATIONS = 3000
+SHARE_2D = 0.4  # of the iteration budget, in the two-stage pipeline
+
+
+@dataclass
+class ConstraintReport:
+    constraint: ConstraintInstance
+    cost: float
+    satisfied: bool
+
+
+@dataclass
+class Collision:
+    frame: int
+    a: str
+    b: str
+    depth: float
+
+
+@dataclass
+class Instantiation:
+    snippet: Snippet  # with poses
+    fun: float
+    stages: list[StageResult]
+    report: list[ConstraintReport]
+    collisions: list[Collision]
+    seconds: float
+    backend: str
+    seed: int | None
+    n_stages: int
+    supports: list[dict[str, str]] = field(default_factory=list)
+
+    @property
+    def satisfied(self) -> int:
+        return sum(r.satisfied for r in self.report)
+
+    @property
+    def total(self) -> int:
+        return len(self.report)
+
+    @property
+    def unmet(self) -> list[ConstraintReport]:
+        return [r for r in self.report if not r.satisfied]
+
+    @property
+    def nit(self) -> int:
+        return sum(s.nit for s in self.stages)
+
+    @property
+    def nfev(self) -> int:
+        return sum(s.nfev for s in self.stages)
+
+    @property
+    def stop_reason(self) -> str:
+        return self.stages[-1].stop_reason
+
+
+def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stages: int = 2, seed: int | None = 0,
+                iterations: int = DEFAULT_ITERATIONS, options: dict | None = None,
+                callback: Callback | None = None, label: str = "", source: str | None = None) -> Instantiation:
+    """Place and pose every instance of every keyframe."""
+    if stages not in (1, 2):
+        raise SolverError(f"stages must be 1 or 2, not {stages}")
+    if iterations < 2:
+        raise SolverError(f"iterations must be at least 2, not {iterations}")
+    started = time.perf_counter()
+    solver = get_backend(backend, **(options or {}))
+    rng = normalise_rng(seed)
+    problem = Problem(compiled)
+    results = []
+    if stages == 2:
+        n2 = max(int(iterations * SHARE_2D), 1)
+        coarse = solver.minimize(problem, STAGE_2D, iterations=n2, rng=rng, lambda_start=2.0, callback=callback)
+        results.append(coarse)
+        start = coarse.population.copy()
+        # orientations were not part of the 2D stage: start the fine stage from random ones
+        start[:, problem.circular] = rng.uniform(-np.pi, np.pi, size=(len(start), problem.circular.sum()))
+        fine = solver.minimize(problem, STAGE_3D, iterations=iterations - n2, rng=rng, x0=start,
+                               lambda_start=1.0, callback=callback)
+        results.append(fine)
+    else:  # the ablation of Fig. 9: straight to 3D, with the same relaxation schedule
+        results.append(solver.minimize(problem, STAGE_3D, iterations=iterations, rng=rng, lambda_start=2.0,
+                                       callback=callback))
+    best = results[-1].x
+    state = problem.decode(best[None])[0]
+    fun = float(problem.cost(best[None], 1.0, STAGE_3D)[0])
+    tolerance = {"position": POSITION_TOLERANCE, "orientation": ORIENTATION_TOLERANCE}
+    report = [ConstraintReport(c, cost, bool(cost <= tolerance[c.kind])) for c, cost, _ in compiled.report(state)]
+    collisions = find_collisions(problem, state)
+    snippet = Snippet(label, compiled.spec.venue, compiled.keyframes, poses_from_state(compiled, state), source)
+    return Instantiation(snippet, fun, results, report, collisions, time.perf_counter() - started, backend,
+                         seed if isinstance(seed, int) else None, stages, problem.supports(best))
+
+
+def find_collisions(problem: Problem, state: np.ndarray) -> list[Collision]:
+    depth = problem.collision_depth(state[None], STAGE_3D)[0]
+    worst: dict[tuple[int, int, int], float] = {}
+    offset = 0
+    for _, frames, a, b, _, _ in problem.band_pairs.parts:
+        for m in range(len(frames)):
+            d = depth[offset + m]
+            if d > COLLISION_TOLERANCE:
+                key = (int(frames[m]), *sorted((int(a[m]), int(b[m]))))
+                worst[key] = max(worst.get(key, 0.0), float(d))
+        offset += len(frames)
+    names = problem.compiled.instances
+    return [Collision(k, names[i], names[j], d) for (k, i, j), d in sorted(worst.items())]
+
+
+def poses_from_state(compiled: CompiledConstraints, state: np.ndarray) -> tuple[dict, ...]:
+    frames = []
+    for k, frame in enumerate(compiled.keyframes):
+        poses = {}
+        for node in frame.nodes:
+            i = compiled.instances.index(node.id)
+            row = state[k, i]
+            position = (float(row[X]), float(row[Y]), float(row[Z]))
+            if compiled.categories[i].is_character:
+                poses[node.id] = CharacterPose(position, wrap_angle(float(row[YAW])), wrap_angle(float(row[HEAD])))
+            else:
+                poses[node.id] = ObjectPose(position, wrap_angle(float(row[YAW])))
+        frames.append(poses)
+    return tuple(frames)

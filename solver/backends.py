@@ -15,6 +15,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from constraints.state import YAW as YAW_COL
+from constraints.state import X as X_COL
+from constraints.state import Y as Y_COL
 from solver.errors import SolverError
 from solver.problem import STAGE_2D, Problem
 
@@ -106,13 +109,18 @@ def _active_dims(problem: Problem, stage: str) -> np.ndarray:
 
 
 class _Moves:
-    """Vectorised proposals: one move per chain, on one randomly picked variable (section 6.2)."""
+    """Vectorised proposals: one move per chain, on one randomly picked variable (section 6.2).
+
+    Besides the paper's random moves (p -> p + λδp; θ -> θ + δθ), a share ``guided`` of the moves is
+    data-driven: a position jumps next to one of the variable's constraint partners, or a body (or
+    head) turns to face one. These proposals shorten the search; acceptance stays Metropolis-Hastings.
+    """
 
     ROLES = ("x", "y", "yaw", "head", "sx", "sy", "surface")
 
-    def __init__(self, problem: Problem, stage: str, step: float, angle_step: float):
+    def __init__(self, problem: Problem, stage: str, step: float, angle_step: float, guided: float = 0.3):
         self.problem, self.stage = problem, stage
-        self.step, self.angle_step = step, angle_step
+        self.step, self.angle_step, self.guided = step, angle_step, guided
         self.movable = problem.movable(stage)
         table = -np.ones((len(problem.variables), len(self.ROLES)), dtype=np.intp)
         for vi, var in enumerate(problem.variables):
@@ -120,14 +128,25 @@ class _Moves:
                 table[vi, r] = var.params.get(role, -1)
         self.table = table
         self.n_candidates = np.array([max(len(v.candidates), 1) for v in problem.variables])
-        self.character = np.array([v.character for v in problem.variables])
+        # partners: for each variable, (frame, own instance, partner instance, reach) of its constraints
+        partners = problem.partners()
+        self.partner_count = np.array([len(partners[v]) for v in range(len(problem.variables))])
+        width = max(self.partner_count.max(initial=0), 1)
+        self.partner = np.zeros((len(problem.variables), width, 4))
+        for vi, rows in enumerate(partners):
+            for m, row in enumerate(rows):
+                self.partner[vi, m] = row
 
-    def propose(self, X: np.ndarray, rng: np.random.Generator, lam: float) -> np.ndarray:
+    def propose(self, X: np.ndarray, rng: np.random.Generator, lam: float, var: np.ndarray | None = None,
+                state: np.ndarray | None = None) -> np.ndarray:
+        """One move per row of ``X``; ``var`` picks the variable of each row (random when omitted);
+        ``state`` is ``X`` decoded, when the caller has it."""
         B = X.shape[0]
         new = X.copy()
         if len(self.movable) == 0:
             return new
-        var = self.movable[rng.integers(len(self.movable), size=B)]
+        if var is None:
+            var = self.movable[rng.integers(len(self.movable), size=B)]
         idx = self.table[var]  # (B, roles)
         rows = np.arange(B)
         ix, iy, iyaw, ihead, isx, isy, isurf = idx.T
@@ -152,15 +171,42 @@ class _Moves:
             new[rows[m], target[m]] += noise[m, column] * 2.0
             new[rows[jump], target[jump]] = rng.uniform(-1, 1, size=jump.sum())
         new[rows[jump], isurf[jump]] = rng.integers(0, self.n_candidates[var[jump]]) + 0.5
+        head = move_rot & (ihead >= 0) & (rng.random(B) < 0.3)
+        body = move_rot & ~head & (iyaw >= 0)
         if move_rot.any():
-            head = move_rot & (ihead >= 0) & (rng.random(B) < 0.3)
-            body = move_rot & ~head & (iyaw >= 0)
             angle = rng.normal(0.0, self.angle_step * lam, size=B)
             wild = rng.random(B) < 0.1  # now and then a fresh direction, to leave a wrong basin
             angle[wild] = rng.uniform(-np.pi, np.pi, size=wild.sum())
             new[rows[body], iyaw[body]] += angle[body]
             new[rows[head], ihead[head]] += angle[head] * 0.5
+        guided = (rng.random(B) < self.guided) & (self.partner_count[var] > 0)
+        if guided.any():
+            self._guide(X if state is None else None, state, new, rng, var, idx, guided & move_pos & (ix >= 0),
+                        guided & body, guided & head)
         return self.problem.clip(new)
+
+    def _guide(self, X, state, new, rng, var, idx, position, body, head):
+        """Data-driven moves toward (or facing) a random constraint partner in the current state."""
+        if state is None:
+            state = self.problem.decode(X)
+        B = len(var)
+        pick = (rng.random(B) * self.partner_count[var]).astype(np.intp)
+        frame, own, other, reach = self.partner[var, pick].T
+        frame, own, other = frame.astype(np.intp), own.astype(np.intp), other.astype(np.intp)
+        rows = np.arange(B)
+        target = state[rows, frame, other]
+        me = state[rows, frame, own]
+        ix, iy, iyaw, ihead = idx[:, 0], idx[:, 1], idx[:, 2], idx[:, 3]
+        if position.any():
+            direction = rng.uniform(-np.pi, np.pi, size=B)
+            radius = reach * rng.uniform(0.5, 1.0, size=B)
+            m = position
+            new[rows[m], ix[m]] = target[m, X_COL] + radius[m] * np.cos(direction[m])
+            new[rows[m], iy[m]] = target[m, Y_COL] + radius[m] * np.sin(direction[m])
+        facing = np.arctan2(target[:, Y_COL] - me[:, Y_COL], target[:, X_COL] - me[:, X_COL])
+        facing += rng.normal(0.0, 0.1, size=B)
+        new[rows[body], iyaw[body]] = facing[body]
+        new[rows[head], ihead[head]] = facing[head] - me[head, YAW_COL]
 
 
 @register
@@ -175,7 +221,8 @@ class SimulatedAnnealing(Backend):
     """
 
     name = "anneal"
-    defaults = {"chains": 16, "t_start": 0.5, "t_end": 1e-3, "phases": 3, "step": 0.35, "angle_step": 0.6}
+    defaults = {"chains": 16, "t_start": 0.5, "t_end": 1e-3, "phases": 3, "step": 0.35, "angle_step": 0.6,
+                "refine_t_start": 0.05, "refine_step": 0.1}
 
     def minimize(self, problem, stage, *, iterations, rng, x0=None, lambda_start=1.0, callback=None):
         rng = normalise_rng(rng)
@@ -187,15 +234,19 @@ class SimulatedAnnealing(Backend):
             np.broadcast_to(x0, (chains, problem.dim)) if np.ndim(x0) == 1 else x0[np.arange(chains) % len(x0)])
         if stage == STAGE_2D:  # orientation plays no part in 2D
             X = X.copy()
-        moves = _Moves(problem, stage, o["step"], o["angle_step"])
+        # a fine stage that starts from a coarse result refines it: cooler, with shorter steps
+        refine = stage != STAGE_2D and x0 is not None
+        t_start = o["refine_t_start"] if refine else o["t_start"]
+        moves = _Moves(problem, stage, o["refine_step"] if refine else o["step"], o["angle_step"])
         phases = max(int(o["phases"]), 1) if lambda_start > 1 else 1
         lams = [lambda_start - (lambda_start - 1.0) * p / max(phases - 1, 1) for p in range(phases)]
         if phases == 1:
             lams = [1.0] if lambda_start <= 1 else [lambda_start]
-        decay = (o["t_end"] / o["t_start"]) ** (1.0 / max(iterations - 1, 1))
+        decay = (o["t_end"] / t_start) ** (1.0 / max(iterations - 1, 1))
         phase = 0
         lam = lams[0]
         C = problem.cost(X, lam, stage)
+        S = problem.decode(X)
         nfev = chains
         best_x, best_c = None, math.inf
         if lams[-1] == 1.0 and phases == 1:
@@ -203,7 +254,7 @@ class SimulatedAnnealing(Backend):
             best_x, best_c = X[j].copy(), float(C[j])
         history = np.empty(iterations)
         stop = "budget"
-        t = o["t_start"]
+        t = t_start
         nit = 0
         for i in range(iterations):
             p = min(i * phases // iterations, phases - 1)
@@ -214,12 +265,20 @@ class SimulatedAnnealing(Backend):
                 if phase == phases - 1:
                     j = int(np.argmin(C))
                     best_x, best_c = X[j].copy(), float(C[j])
-            proposal = moves.propose(X, rng, lam)
-            C_new = problem.cost(proposal, lam, stage)
+            # one variable per iteration, the same in every chain, so that only the constraints and
+            # collider pairs it touches are evaluated: C' = C - local(X) + local(X')
+            vi = int(moves.movable[rng.integers(len(moves.movable))]) if len(moves.movable) else -1
+            if vi < 0:
+                break
+            proposal = moves.propose(X, rng, lam, np.full(chains, vi), state=S)
+            S_new = problem.decode(proposal)
+            local = problem.local_cost(np.concatenate([S, S_new]), vi, lam, stage)
+            C_new = C + local[chains:] - local[:chains]
             nfev += chains
             # Eq. 9: accept with probability min(exp((C - C') / t), 1)
             accept = rng.random(chains) < np.exp(np.minimum((C - C_new) / t, 0.0))
             X[accept] = proposal[accept]
+            S[accept] = S_new[accept]
             C[accept] = C_new[accept]
             if phase == phases - 1:
                 j = int(np.argmin(C))
@@ -235,6 +294,8 @@ class SimulatedAnnealing(Backend):
             if best_c <= 0.0:
                 stop = "converged"
                 break
+        if best_x is not None:  # the incremental sums drift by rounding: report the exact cost
+            best_c = float(problem.cost(best_x[None], 1.0 if lams[-1] == 1.0 else lams[-1], stage)[0])
         if lams[-1] != 1.0:  # a one-phase relaxed run: report the result under λ = 1
             C1 = problem.cost(X, 1.0, stage)
             nfev += chains

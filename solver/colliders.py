@@ -38,6 +38,11 @@ class CirclePairs:
     b: np.ndarray
     reach: np.ndarray  # sum of radii
 
+    def subset(self, affected: set[tuple[int, int]]) -> CirclePairs:
+        keep = np.array([m for m in range(len(self.frames)) if (self.frames[m], self.a[m]) in affected
+                         or (self.frames[m], self.b[m]) in affected], dtype=np.intp)
+        return CirclePairs(self.frames[keep], self.a[keep], self.b[keep], self.reach[keep])
+
     def penetration(self, state: np.ndarray) -> np.ndarray:
         """(B, P) overlap depth of each pair."""
         if len(self.frames) == 0:
@@ -66,6 +71,17 @@ class BandPairs:
 
     def __len__(self):
         return self.count
+
+    def subset(self, affected: set[tuple[int, int]]) -> BandPairs:
+        out = BandPairs.__new__(BandPairs)
+        out.parts = []
+        for kind, frames, a, b, sa, sb in self.parts:
+            keep = np.array([m for m in range(len(frames)) if (frames[m], a[m]) in affected
+                             or (frames[m], b[m]) in affected], dtype=np.intp)
+            if len(keep):
+                out.parts.append((kind, frames[keep], a[keep], b[keep], sa[keep], sb[keep]))
+        out.count = sum(len(p[1]) for p in out.parts)
+        return out
 
     def penetration(self, state: np.ndarray) -> np.ndarray:
         """(B, P) overlap depth of each band pair whose world height ranges overlap."""

@@ -98,9 +98,8 @@ def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stage
         n2 = max(int(iterations * SHARE_2D), 1)
         coarse = solver.minimize(problem, STAGE_2D, iterations=n2, rng=rng, lambda_start=2.0, callback=callback)
         results.append(coarse)
-        start = coarse.population.copy()
-        # orientations were not part of the 2D stage: start the fine stage from random ones
-        start[:, problem.circular] = rng.uniform(-np.pi, np.pi, size=(len(start), problem.circular.sum()))
+        # orientations were not part of the 2D stage: give the fine stage greedy ones to start from
+        start = problem.orient_greedily(coarse.population)
         fine = solver.minimize(problem, STAGE_3D, iterations=iterations - n2, rng=rng, x0=start,
                                lambda_start=1.0, callback=callback)
         results.append(fine)

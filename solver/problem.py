@@ -21,6 +21,7 @@ import numpy as np
 
 from constraints.compiler import CompiledConstraints, ConstraintGroup
 from constraints.state import HEAD, YAW, X, Y, Z
+from dsl import ast
 from solver.colliders import BandPairs, CirclePairs, band_rows
 
 COLLISION_WEIGHT = 10.0  # cost per metre of penetration: one 10 cm overlap weighs one unmet constraint
@@ -305,6 +306,7 @@ class Problem:
     def _build_colliders(self):
         cats = self.compiled.categories
         circles, bands_a, bands_b, band_pairs = [], [], [], []
+        seen: set = set()
         for k in range(self.n_frames):
             ids = [i for i in range(self.n_instances) if self.compiled.present[k, i]]
             for x, i in enumerate(ids):
@@ -318,6 +320,10 @@ class Problem:
                     # 3D: every band pair; held items ride in a hand and are left out
                     if self._held(k, i) or self._held(k, j):
                         continue
+                    signature = (self._signature(k, i), self._signature(k, j))
+                    if signature in seen:  # the same variables in an earlier keyframe: counted once
+                        continue
+                    seen.add(signature)
                     for ra in band_rows(cats[i]):
                         for rb in band_rows(cats[j]):
                             band_pairs.append((k, i, j))
@@ -348,9 +354,14 @@ class Problem:
         return own
 
     def _build_groups(self):
-        """Drop constraint instances that repeat another frame's instance on the same variables."""
-        self.groups: list[ConstraintGroup] = []
-        self.group_weights: list[np.ndarray] = []
+        """Constraint groups as the solver evaluates them.
+
+        Two reductions: an instance that repeats another frame's instance on the same variables is
+        counted once (section 6.2.1), and groups whose closure does not depend on the categories that
+        split them (``dist(u.position, v.position)`` is the same for any u) are merged, so one batched
+        evaluation serves them all.
+        """
+        merged: dict[tuple, list] = {}
         for group in self.compiled.groups:
             seen = set()
             keep = []
@@ -359,13 +370,111 @@ class Problem:
                 if key not in seen:
                     seen.add(key)
                     keep.append(m)
-            keep = np.array(keep, dtype=np.intp)
-            if len(keep) == len(group.instances):
-                self.groups.append(group)
-            else:
-                self.groups.append(replace(group, instances=[group.instances[m] for m in keep],
-                                           frames=group.frames[keep], u_index=group.u_index[keep],
-                                           v_index=group.v_index[keep]))
+            u_dep, v_dep = _category_dependence(group.expression)
+            key = (group.template.key, ast.unparse(group.expression), group.D,
+                   group.u_category.name if u_dep else None, group.v_category.name if v_dep else None)
+            merged.setdefault(key, []).append((group, keep))
+        self.groups: list[ConstraintGroup] = []
+        for parts in merged.values():
+            first = parts[0][0]
+            instances, frames, u_index, v_index = [], [], [], []
+            for group, keep in parts:
+                instances += [group.instances[m] for m in keep]
+                frames.append(group.frames[keep])
+                u_index.append(group.u_index[keep])
+                v_index.append(group.v_index[keep])
+            self.groups.append(replace(first, instances=instances, frames=np.concatenate(frames),
+                                       u_index=np.concatenate(u_index), v_index=np.concatenate(v_index)))
+
+    def partners(self) -> list[list[tuple[int, int, int, float]]]:
+        """Per variable: (frame, own instance, partner instance, reach) for each of its constraints.
+
+        ``reach`` is how far from the partner's position the variable's instance may stand: the
+        target distance plus the partner's radius (a boundary distance is measured from its edge).
+        """
+        cats = self.compiled.categories
+        out: list[list] = [[] for _ in self.variables]
+        for group in self.groups:
+            for c in group.instances:
+                u, v = self.index[c.u], self.index[c.v]
+                reach = max(group.D, 0.1) + cats[v].radius if group.kind == "position" else 0.8
+                for own, other in ((u, v), (v, u)):
+                    vi = self.var_of[c.frame, own]
+                    out[vi].append((c.frame, own, other, reach))
+        return out
+
+    # -- incremental evaluation ----------------------------------------------------------------------------
+
+    def _affected(self, vi: int) -> set[tuple[int, int]]:
+        """(frame, instance) pairs whose pose changes when variable ``vi`` changes: its own instance in
+        its frames and, in each, every instance placed relative to it (sitters, held items, items on it)."""
+        var = self.variables[vi]
+        out = set()
+        for k in var.frames:
+            out.add((k, var.instance))
+            changed = True
+            while changed:
+                changed = False
+                for i in range(self.n_instances):
+                    if (k, i) in out or self.var_of[k, i] < 0:
+                        continue
+                    if any(s in {self.var_of[k, j] for (kk, j) in out if kk == k}
+                           for s in self._signature(k, i)[1:]):
+                        out.add((k, i))
+                        changed = True
+        return out
+
+    def local_terms(self, vi: int):
+        """The constraint instances and collider pairs that variable ``vi`` moves (cached)."""
+        cache = self.__dict__.setdefault("_local_cache", {})
+        if vi in cache:
+            return cache[vi]
+        affected = self._affected(vi)
+        groups = []
+        for group in self.groups:
+            keep = [m for m, c in enumerate(group.instances)
+                    if (c.frame, self.index[c.u]) in affected or (c.frame, self.index[c.v]) in affected]
+            if keep:
+                keep = np.array(keep, dtype=np.intp)
+                groups.append(replace(group, instances=[group.instances[m] for m in keep],
+                                      frames=group.frames[keep], u_index=group.u_index[keep],
+                                      v_index=group.v_index[keep]))
+        circles = self.circle_pairs.subset(affected)
+        bands = self.band_pairs.subset(affected)
+        cache[vi] = (groups, circles, bands)
+        return cache[vi]
+
+    def local_cost(self, state: np.ndarray, vi: int, lam: float | None, stage: str) -> np.ndarray:
+        """The part of :meth:`cost` that variable ``vi`` can change, for a batch of decoded states."""
+        groups, circles, bands = self.local_terms(vi)
+        kinds = ("position",) if stage == STAGE_2D else ("position", "orientation")
+        total = np.zeros(state.shape[0])
+        for group in groups:
+            if group.kind in kinds:
+                total += group.cost(state, lam)
+        pairs = circles if stage == STAGE_2D else bands
+        return total + self.collision_weight * pairs.penetration(state).sum(axis=1)
+
+    def orient_greedily(self, params: np.ndarray, directions: int = 16, sweeps: int = 2) -> np.ndarray:
+        """Starting orientations for the fine stage: each variable's yaw (then head) in turn takes the best
+        of ``directions`` evenly spaced angles, for every row of the batch at once."""
+        X = np.array(params, dtype=float, copy=True)
+        B = X.shape[0]
+        angles = np.linspace(-np.pi, np.pi, directions, endpoint=False)
+        for _ in range(sweeps):
+            for vi, var in enumerate(self.variables):
+                for role in ("yaw", "head"):
+                    if role not in var.params:
+                        continue
+                    p = var.params[role]
+                    trial = np.repeat(X, directions, axis=0)
+                    values = np.tile(angles, B)
+                    if role == "head":
+                        values = np.clip(values, -HEAD_LIMIT, HEAD_LIMIT)
+                    trial[:, p] = values
+                    cost = self.local_cost(self.decode(trial), vi, 1.0, STAGE_3D).reshape(B, directions)
+                    X[:, p] = values.reshape(B, directions)[np.arange(B), np.argmin(cost, axis=1)]
+        return X
 
     # -- cost ----------------------------------------------------------------------------------------------
 
@@ -412,3 +521,15 @@ class Problem:
             X0[:, self.circular] = 0.0
             X0[:, [d.role == "head" for d in self.dims]] = 0.0
         return X0
+
+
+_POSE_ONLY = {"position", "p", "forward", "head_forward"}
+
+
+def _category_dependence(expression) -> tuple[bool, bool]:
+    """Whether an expression's value depends on u's and on v's category (geometry, anchors, sizes)."""
+    depends = {"u": False, "v": False}
+    for node in ast.walk(expression):
+        if isinstance(node, ast.Attr) and isinstance(node.target, ast.Name) and node.name not in _POSE_ONLY:
+            depends[node.target.name] = True
+    return depends["u"], depends["v"]

@@ -68,9 +68,10 @@ edges:
   in contact with:
     reverse: contacted by
     templates:
+      # within reach: v's footprint no further than 0.3 m from u (section 6.1.1's D for contact)
       - kind: position
         D: 0.3
-        d: dist(u.position, v.position)
+        d: dist(u.position, v.boundary)
 
   belong:
     reverse: owns

@@ -181,7 +181,7 @@ class _Moves:
             new[rows[head], ihead[head]] += angle[head] * 0.5
         guided = (rng.random(B) < self.guided) & (self.partner_count[var] > 0)
         if guided.any():
-            self._guide(X if state is None else None, state, new, rng, var, idx, guided & move_pos & (ix >= 0),
+            self._guide(X if state is None else None, state, new, rng, var, idx, guided & move_pos & has_pos,
                         guided & body, guided & head)
         return self.problem.clip(new)
 
@@ -196,16 +196,26 @@ class _Moves:
         rows = np.arange(B)
         target = state[rows, frame, other]
         me = state[rows, frame, own]
-        ix, iy, iyaw, ihead = idx[:, 0], idx[:, 1], idx[:, 2], idx[:, 3]
+        ix, iy, iyaw, ihead, isx, isy = idx[:, 0], idx[:, 1], idx[:, 2], idx[:, 3], idx[:, 4], idx[:, 5]
         if position.any():
             direction = rng.uniform(-np.pi, np.pi, size=B)
             radius = reach * rng.uniform(0.5, 1.0, size=B)
-            m = position
-            new[rows[m], ix[m]] = target[m, X_COL] + radius[m] * np.cos(direction[m])
-            new[rows[m], iy[m]] = target[m, Y_COL] + radius[m] * np.sin(direction[m])
+            wanted_x = target[:, X_COL] + radius * np.cos(direction)
+            wanted_y = target[:, Y_COL] + radius * np.sin(direction)
+            m = position & (ix >= 0)
+            new[rows[m], ix[m]] = wanted_x[m]
+            new[rows[m], iy[m]] = wanted_y[m]
+            m = position & (isx >= 0)
+            if m.any():  # an item on a surface: the surface point under the wanted position
+                sx, sy = self.problem.surface_coordinates(new[m], var[m], wanted_x[m], wanted_y[m], frame[m],
+                                                          state[m])
+                new[rows[m], isx[m]] = sx
+                new[rows[m], isy[m]] = sy
         facing = np.arctan2(target[:, Y_COL] - me[:, Y_COL], target[:, X_COL] - me[:, X_COL])
         facing += rng.normal(0.0, 0.1, size=B)
-        new[rows[body], iyaw[body]] = facing[body]
+        # parameters may be relative to a parent's yaw: turn by the difference to the wanted world yaw
+        turn = facing - me[:, YAW_COL]
+        new[rows[body], iyaw[body]] = new[rows[body], iyaw[body]] + turn[body]
         new[rows[head], ihead[head]] = facing[head] - me[head, YAW_COL]
 
 
@@ -217,7 +227,11 @@ class SimulatedAnnealing(Backend):
     cut into ``phases`` at temperature thresholds; λ goes from ``lambda_start`` down to 1 evenly across
     the phase changes and scales the move ranges; each phase starts where the previous one ended, at its
     final temperature (section 6.2.1). ``chains`` independent chains run side by side on one batched
-    cost evaluation; the best state of the final phase over all chains is returned.
+    cost evaluation; the best state of the final phase over all chains is returned, not the last.
+
+    Each iteration moves one variable, the same in every chain (a random one each time), so only the
+    constraint instances and collider pairs that variable touches are evaluated: C' = C - local(X) +
+    local(X'). Over an iteration budget this is the paper's one-instance-per-proposal scheme.
     """
 
     name = "anneal"

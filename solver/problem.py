@@ -7,7 +7,8 @@ Variables. An instance gets one pose variable per *run*: consecutive keyframes i
 interactions (edges in and out, and its attachment) stay the same, so one move moves it in all of
 them (cross-frame links, section 6.2.1); furniture keeps one variable for the whole snippet. An
 attached child (a sitter on a chair, an item in a hand) has no position of its own: it is placed at
-its parent's anchor; in the fine stage it keeps its own orientation (section 6.1.3). A child ``above``
+its parent's anchor; in the fine stage it keeps its own orientation (section 6.1.3), kept relative to
+the parent's so that turning a chair turns its sitter. A child ``above``
 a furniture slides on the parent's top surface in the parent's frame; a movable item attached to
 nobody is bound to one of the furniture top surfaces the spec allows and may jump between them. One
 centre furniture is fixed at the origin. Positions stay inside the room.
@@ -258,6 +259,7 @@ class Problem:
                 state[:, f, child, X] = P[..., X] + c * ox - s * oy
                 state[:, f, child, Y] = P[..., Y] + s * ox + c * oy
                 state[:, f, child, Z] = P[..., Z] + h
+                state[:, f, child, YAW] += P[..., YAW]  # a child's yaw is kept in its parent's frame
             f, child, surface_param, sx_param, sy_param, count, cand_parent, cand_row = level["surface"]
             if len(f):
                 choice = np.zeros((B, len(f)), dtype=np.intp)
@@ -274,6 +276,7 @@ class Problem:
                 state[:, f, child, X] = P[..., X] + c * lx - s * ly
                 state[:, f, child, Y] = P[..., Y] + s * lx + c * ly
                 state[:, f, child, Z] = P[..., Z] + row[..., 5]
+                state[:, f, child, YAW] += P[..., YAW]
         return state
 
     def supports(self, params: np.ndarray) -> list[dict[str, str]]:
@@ -376,15 +379,8 @@ class Problem:
             merged.setdefault(key, []).append((group, keep))
         self.groups: list[ConstraintGroup] = []
         for parts in merged.values():
-            first = parts[0][0]
-            instances, frames, u_index, v_index = [], [], [], []
-            for group, keep in parts:
-                instances += [group.instances[m] for m in keep]
-                frames.append(group.frames[keep])
-                u_index.append(group.u_index[keep])
-                v_index.append(group.v_index[keep])
-            self.groups.append(replace(first, instances=instances, frames=np.concatenate(frames),
-                                       u_index=np.concatenate(u_index), v_index=np.concatenate(v_index)))
+            instances = [group.instances[m] for group, keep in parts for m in keep]
+            self.groups.append(_regroup(parts[0][0], instances, self.index))
 
     def partners(self) -> list[list[tuple[int, int, int, float]]]:
         """Per variable: (frame, own instance, partner instance, reach) for each of its constraints.
@@ -402,6 +398,25 @@ class Problem:
                     vi = self.var_of[c.frame, own]
                     out[vi].append((c.frame, own, other, reach))
         return out
+
+    def surface_coordinates(self, params, variables, x, y, frames, state):
+        """Local surface coordinates (in [-1, 1]) of the world points (x, y) on each row's chosen surface."""
+        sx = np.zeros(len(variables))
+        sy = np.zeros(len(variables))
+        for r, vi in enumerate(variables):
+            var = self.variables[vi]
+            c = 0
+            if "surface" in var.params:
+                c = int(np.clip(np.floor(params[r, var.params["surface"]]), 0, len(var.candidates) - 1))
+            parent, row = var.candidates[c]
+            surface = self.surfaces[row]
+            P = state[r, frames[r], parent]
+            dx, dy = x[r] - P[X], y[r] - P[Y]
+            cos, sin = np.cos(P[YAW]), np.sin(P[YAW])
+            lx, ly = cos * dx + sin * dy, -sin * dx + cos * dy
+            sx[r] = np.clip((lx - surface[1]) / surface[3], -1, 1)
+            sy[r] = np.clip((ly - surface[2]) / surface[4], -1, 1)
+        return sx, sy
 
     # -- incremental evaluation ----------------------------------------------------------------------------
 
@@ -435,10 +450,7 @@ class Problem:
             keep = [m for m, c in enumerate(group.instances)
                     if (c.frame, self.index[c.u]) in affected or (c.frame, self.index[c.v]) in affected]
             if keep:
-                keep = np.array(keep, dtype=np.intp)
-                groups.append(replace(group, instances=[group.instances[m] for m in keep],
-                                      frames=group.frames[keep], u_index=group.u_index[keep],
-                                      v_index=group.v_index[keep]))
+                groups.append(_regroup(group, [group.instances[m] for m in keep], self.index))
         circles = self.circle_pairs.subset(affected)
         bands = self.band_pairs.subset(affected)
         cache[vi] = (groups, circles, bands)
@@ -533,3 +545,12 @@ def _category_dependence(expression) -> tuple[bool, bool]:
         if isinstance(node, ast.Attr) and isinstance(node.target, ast.Name) and node.name not in _POSE_ONLY:
             depends[node.target.name] = True
     return depends["u"], depends["v"]
+
+
+def _regroup(group: ConstraintGroup, instances: list, index: dict[str, int]) -> ConstraintGroup:
+    """A group of the same template and closure over other constraint instances."""
+    if instances == group.instances:
+        return group
+    out = replace(group, instances=list(instances))
+    out.finalise(index)
+    return out

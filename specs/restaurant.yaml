@@ -76,9 +76,10 @@ edges:
   belong:
     reverse: owns
     templates:
+      # the object is within its owner's reach (measured to its footprint, as for contact)
       - kind: position
         D: 0.3
-        d: dist(u.position, v.position)
+        d: dist(v.position, u.boundary)
 
   next to:
     reverse: has next to it

@@ -417,6 +417,15 @@ class DualAnnealing(Backend):
                 best["c"], best["x"] = c, x
             return c
 
+        def jac(z, eps=1e-5):  # one batched evaluation for the whole finite-difference gradient
+            Z = np.repeat(z[None], len(z) + 1, axis=0)
+            Z[1:] += np.eye(len(z)) * eps
+            X_full = np.repeat(base[None], len(Z), axis=0)
+            X_full[:, active] = Z
+            counter["nfev"] += len(Z)
+            c = problem.cost(problem.clip(X_full), 1.0, stage)
+            return (c[1:] - c[0]) / eps
+
         stopped = {"flag": False}
 
         def on_step(z, f, context):
@@ -428,7 +437,9 @@ class DualAnnealing(Backend):
 
         kwargs = {"maxiter": iterations, "seed": rng, "x0": np.clip(base[active], problem.lower[active],
                                                                     problem.upper[active]),
-                  "callback": on_step, "no_local_search": bool(self.options["no_local_search"])}
+                  "callback": on_step, "no_local_search": bool(self.options["no_local_search"]),
+                  "minimizer_kwargs": {"method": "L-BFGS-B", "jac": jac,
+                                       "bounds": list(zip(problem.lower[active], problem.upper[active], strict=True))}}
         if self.options["maxfun"]:
             kwargs["maxfun"] = int(self.options["maxfun"])
         dual_annealing(fun, list(zip(problem.lower[active], problem.upper[active], strict=True)), **kwargs)

@@ -345,13 +345,15 @@ class Problem:
 
     # -- constraints counted once across linked frames ----------------------------------------------------
 
-    def _signature(self, k: int, i: int) -> tuple:
-        """The variables that place instance i in keyframe k (its own and its ancestors')."""
+    def _signature(self, k: int, i: int, position_only: bool = False) -> tuple:
+        """The variables that place instance i in keyframe k (its own and its ancestors'). With
+        ``position_only``, those that set its position: an attached child's own variable holds only
+        its orientation."""
         var = self.variables[self.var_of[k, i]]
         own = (self.var_of[k, i],)
         if var.kind == "attached":
             parent = self.index[self._attach[(k, self.compiled.instances[i])].parent]
-            return own + self._signature(k, parent)
+            return (() if position_only else own) + self._signature(k, parent)
         if var.kind == "surface":
             return own + tuple(s for p, _ in var.candidates for s in self._signature(k, p))
         return own
@@ -368,8 +370,10 @@ class Problem:
         for group in self.compiled.groups:
             seen = set()
             keep = []
+            u_only, v_only = _position_only(group.expression)
             for m, c in enumerate(group.instances):
-                key = (self._signature(c.frame, self.index[c.u]), self._signature(c.frame, self.index[c.v]))
+                key = (self._signature(c.frame, self.index[c.u], u_only),
+                       self._signature(c.frame, self.index[c.v], v_only))
                 if key not in seen:
                     seen.add(key)
                     keep.append(m)
@@ -536,6 +540,15 @@ class Problem:
 
 
 _POSE_ONLY = {"position", "p", "forward", "head_forward"}
+
+
+def _position_only(expression) -> tuple[bool, bool]:
+    """Whether an expression reads nothing of u (and of v) but its position."""
+    used = {"u": set(), "v": set()}
+    for node in ast.walk(expression):
+        if isinstance(node, ast.Attr) and isinstance(node.target, ast.Name):
+            used[node.target.name].add(node.name)
+    return used["u"] <= {"position", "p"}, used["v"] <= {"position", "p"}
 
 
 def _category_dependence(expression) -> tuple[bool, bool]:

@@ -13,7 +13,7 @@ room:
 characters:
   footprint: {circle: 0.25}             # the bounding circle of the coarse 2D stage
   bands:                                # colliders of the fine 3D stage
-    - {name: legs, from: 0.0, to: 0.6, footprint: {circle: 0.14}, offset: [0.05, 0.0]}
+    - {name: legs, from: 0.0, to: 0.6, footprint: {circle: 0.14}, offset: [0.15, 0.0]}   # knees reach forward
     - {name: torso, from: 0.6, to: 1.45, footprint: {circle: 0.2}}
   head: {height: 1.6, offset: [0.05, 0.0]}
   hand: {height: 1.0, offset: [0.3, -0.15]}

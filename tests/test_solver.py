@@ -1,0 +1,192 @@
+"""The instantiation problem, the backends (each over the same reference suite) and the pipeline."""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from constraints.compiler import compile_constraints
+from constraints.state import HEAD, YAW, X, Y, Z
+from dsl.spec import load_spec
+from snippet.examples import reference_problems
+from snippet.io import read_snippet
+from solver.backends import BACKENDS, StageResult, get_backend
+from solver.errors import SolverError
+from solver.pipeline import instantiate
+from solver.problem import STAGE_2D, STAGE_3D, Problem
+
+PROBLEMS = reference_problems()
+
+
+def compiled_for(problem):
+    return compile_constraints(load_spec(problem.spec), read_snippet(problem.keyframes).keyframes)
+
+
+@pytest.fixture(scope="module")
+def take_orders():
+    problem = next(p for p in PROBLEMS if p.name == "take-orders")
+    compiled = compiled_for(problem)
+    return compiled, Problem(compiled)
+
+
+def variable(problem, instance, frame):
+    return problem.variables[problem.var_of[frame, problem.index[instance]]]
+
+
+def test_the_suite_covers_the_papers_activities():
+    labels = {p.label for p in PROBLEMS}
+    assert {"take orders", "serve food", "serve wine", "front desk reception", "barber service",
+            "presentation"} <= labels
+
+
+def test_variables_follow_runs_and_attachments(take_orders):
+    compiled, problem = take_orders
+    table = variable(problem, "table", 0)
+    assert table.kind == "fixed" and table.frames == [0, 1, 2, 3]  # the centre furniture
+    chair = variable(problem, "chair1", 0)
+    assert chair.kind == "free" and chair.frames == [0, 1, 2, 3]  # furniture: one variable throughout
+    sitter = variable(problem, "customer1", 0)
+    assert sitter.kind == "attached" and set(sitter.params) == {"yaw", "head"}  # no position of its own
+    # customer2 keeps the same interactions in keyframes 0 and 1: one variable links them
+    assert variable(problem, "customer2", 0) is variable(problem, "customer2", 1)
+    assert variable(problem, "customer2", 1) is not variable(problem, "customer2", 2)
+    assert variable(problem, "menu1", 0).kind == "attached"  # held
+    assert variable(problem, "menu1", 2).kind == "surface"  # put on the table
+
+
+def test_decoding_places_children_at_their_anchors(take_orders):
+    compiled, problem = take_orders
+    rng = np.random.default_rng(3)
+    params = problem.random_params(rng, 4, STAGE_3D)
+    state = problem.decode(params)
+    spec = compiled.spec
+    i = problem.index
+    chair, sitter, menu = i["chair1"], i["customer1"], i["menu1"]
+    np.testing.assert_allclose(state[:, 0, sitter, [X, Y]], state[:, 0, chair, [X, Y]])  # seat at the centre
+    hand = spec.categories["customer"].hand
+    yaw = state[:, 0, sitter, YAW]
+    expected_x = state[:, 0, sitter, X] + np.cos(yaw) * hand.offset[0] - np.sin(yaw) * hand.offset[1]
+    np.testing.assert_allclose(state[:, 0, menu, X], expected_x)
+    np.testing.assert_allclose(state[:, 0, menu, Z], hand.height)
+    # an item put on the table lies on its top: at the top's height, inside its footprint
+    table = i["table"]
+    np.testing.assert_allclose(state[:, 2, menu, Z], 0.75)
+    assert np.all(np.abs(state[:, 2, menu, X] - state[:, 2, table, X]) <= 0.4 + 1e-9)
+    assert np.all(np.abs(state[:, 2, menu, Y] - state[:, 2, table, Y]) <= 0.6 + 1e-9)
+    assert np.all(np.abs(state[..., HEAD]) <= math.pi / 2 + 1e-9)
+
+
+def test_linked_frames_count_their_constraints_once(take_orders):
+    compiled, problem = take_orders
+    assert sum(len(g.instances) for g in problem.groups) < len(compiled.constraints)
+    kept = {(c.frame, c.u, c.v, c.edge, c.template) for g in problem.groups for c in g.instances}
+    # the table does not move and the chair neither: customer1's side-of-table constraint is counted
+    # once per run of customer1's variable, not once per keyframe
+    side = [k for (k, u, v, e, t) in kept if u == "customer1" and e == "on the side of" and t.startswith("position")]
+    assert len(side) == 1
+
+
+def test_problem_cost_is_constraints_plus_collisions(take_orders):
+    compiled, problem = take_orders
+    params = problem.random_params(np.random.default_rng(0), 5, STAGE_3D)
+    state = problem.decode(params)
+    expected = problem.constraint_cost(state, 1.0, STAGE_3D) + problem.collision_weight * \
+        problem.collision_depth(state, STAGE_3D).sum(axis=1)
+    np.testing.assert_allclose(problem.cost(params, 1.0, STAGE_3D), expected)
+    # the incremental evaluation agrees with the full one for every variable
+    other = problem.clip(params + np.random.default_rng(1).normal(0, 0.3, params.shape))
+    for vi in range(len(problem.variables)):
+        moved = params.copy()
+        for p in problem.variables[vi].params.values():
+            moved[:, p] = other[:, p]
+        full = problem.cost(moved, 1.0, STAGE_3D) - problem.cost(params, 1.0, STAGE_3D)
+        local = (problem.local_cost(problem.decode(moved), vi, 1.0, STAGE_3D)
+                 - problem.local_cost(state, vi, 1.0, STAGE_3D))
+        np.testing.assert_allclose(local, full, atol=1e-9)
+
+
+def test_legs_fit_under_a_table_top_but_a_torso_does_not(take_orders):
+    compiled, problem = take_orders
+    state = compiled.zero_state()
+    i = problem.index
+    for name in compiled.instances:  # everyone far apart
+        state[0, :, i[name], X] = 10.0 * (i[name] + 1)
+    state[0, :, i["table"], [X, Y]] = 0.0
+    # chair1 0.22 m beyond the table's edge (x = 0.4), facing the table; its sitter's legs (0-0.6 m,
+    # 0.15 m ahead) reach under the top (0.70-0.75 m) in plan, its torso (0.6-1.45 m) stays clear
+    for name in ("chair1", "customer1"):
+        state[0, 0, i[name], X] = 0.62
+        state[0, 0, i[name], YAW] = math.pi
+    legs = compiled.categories[i["customer1"]].bands[0]
+    assert 0.62 - legs.footprint.offset[0] - legs.footprint.radius < 0.4  # overlapping in plan
+    assert problem.collision_depth(state, STAGE_3D)[0].max() < 1e-9
+    for name in ("chair1", "customer1"):  # now the torso stands inside the table top
+        state[0, 0, i[name], X] = 0.3
+    assert problem.collision_depth(state, STAGE_3D)[0].max() > 0.1
+
+
+@pytest.mark.parametrize("backend", sorted(BACKENDS))
+@pytest.mark.parametrize("problem_ref", PROBLEMS, ids=[p.name for p in PROBLEMS])
+def test_every_backend_improves_every_reference_problem(backend, problem_ref):
+    problem = Problem(compiled_for(problem_ref))
+    budget = {"anneal": 150, "basinhopping": 2, "dual_annealing": 2}[backend]
+    options = {"basinhopping": {"local_iterations": 3}, "dual_annealing": {"maxfun": 400, "no_local_search": True}}.get(backend, {})
+    solver = get_backend(backend, **options)
+    start = problem.random_params(np.random.default_rng(0), 1, STAGE_2D)
+    result = solver.minimize(problem, STAGE_2D, iterations=budget, rng=7, x0=start, lambda_start=1.0)
+    assert isinstance(result, StageResult)
+    assert result.x.shape == (problem.dim,) and result.nit >= 1 and result.nfev >= result.nit
+    assert result.stop_reason in ("budget", "converged", "callback")
+    assert np.all(result.x >= problem.lower - 1e-9) and np.all(result.x <= problem.upper + 1e-9)
+    assert result.fun == pytest.approx(float(problem.cost(result.x[None], 1.0, STAGE_2D)[0]))
+    assert result.fun <= float(problem.cost(start, 1.0, STAGE_2D)[0]) + 1e-9
+    again = solver.minimize(problem, STAGE_2D, iterations=budget, rng=7, x0=start, lambda_start=1.0)
+    np.testing.assert_array_equal(again.x, result.x)  # one seed, one answer
+
+
+def test_unknown_backend_lists_the_valid_ones():
+    with pytest.raises(SolverError, match="valid: anneal, basinhopping, dual_annealing"):
+        get_backend("simulated")
+
+
+def test_ignored_options_are_warned_about():
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        get_backend("anneal", chains=4, temperature=3)
+    assert any("ignores option(s) temperature" in str(w.message) for w in caught)
+
+
+def test_callback_stops_a_run(take_orders):
+    compiled, _ = take_orders
+    calls = []
+    result = instantiate(compiled, iterations=400, seed=1, callback=lambda p: calls.append(p) or len(calls) >= 10)
+    assert result.stages[0].stop_reason == "callback" and result.stages[0].nit == 10
+
+
+def test_two_stage_anneal_solves_take_orders(take_orders):
+    compiled, _ = take_orders
+    result = instantiate(compiled, iterations=1500, seed=0)
+    assert result.collisions == []
+    assert result.satisfied / result.total >= 0.9
+    assert len(result.report) == len(compiled.constraints)
+    # the best state is returned: its cost is the final cost reported
+    assert result.fun <= min(result.stages[-1].history) + 1e-6
+    again = instantiate(compiled, iterations=1500, seed=0)
+    assert again.snippet == result.snippet
+
+
+def test_unsatisfiable_constraints_are_a_report_not_an_error():
+    spec = load_spec("specs/restaurant.yaml")
+    frames = read_snippet("examples/take-orders.json").keyframes[:1]
+    from snippet.model import Edge, KeyframeDescription
+    frame = frames[0]
+    # the waiter must stand at the table's side and within 0.3 m of both chairs' far corners at once
+    extra = (Edge("waiter", "chair1", frozenset({"in contact with"})),
+             Edge("waiter", "chair2", frozenset({"in contact with"})),
+             Edge("waiter", "table", frozenset({"on the side of"})))
+    impossible = KeyframeDescription(frame.nodes, frame.edges + extra)
+    compiled = compile_constraints(spec, [impossible])
+    result = instantiate(compiled, iterations=300, seed=0)
+    assert result.total == len(compiled.constraints)
+    assert all(r.cost >= 0 for r in result.report)

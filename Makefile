@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install run test lint bench clean
+.PHONY: install run test lint bench bench-constraints bench-solver clean
 
 install: $(STAMP)
 
@@ -25,8 +25,13 @@ lint: $(STAMP)
 test: lint
 	$(PY) -m pytest
 
-bench: $(STAMP)
+bench: bench-constraints bench-solver
+
+bench-constraints: $(STAMP)
 	$(PY) benchmarks/bench_constraints.py
+
+bench-solver: $(STAMP)
+	$(PY) benchmarks/bench_solver.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info

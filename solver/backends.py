@@ -66,6 +66,17 @@ def normalise_rng(rng) -> np.random.Generator:
     raise SolverError(f"rng must be an integer seed or a numpy Generator, not {type(rng).__name__}")
 
 
+class _Stopped(Exception):
+    """Raised inside a scipy objective to end its run when the callback asks to stop."""
+
+
+def _poll(callback, counter: dict, progress: Progress, every: int = 50) -> None:
+    """Between a scipy backend's own iterations, ask the callback every ``every`` evaluations."""
+    counter["polls"] = counter.get("polls", 0) + 1
+    if callback is not None and counter["polls"] % every == 0 and callback(progress):
+        raise _Stopped
+
+
 BACKENDS: dict[str, type[Backend]] = {}
 
 
@@ -354,6 +365,7 @@ class BasinHopping(Backend):
             c = float(cost_batch(z[None])[0])
             if c < best["c"]:
                 best["c"], best["x"] = c, full(z)
+            _poll(callback, counter, Progress(stage, len(history), iterations, best["c"]))
             return c
 
         def jac(z, eps=1e-5):
@@ -380,12 +392,14 @@ class BasinHopping(Backend):
             return best["c"] <= 0.0
 
         bounds = list(zip(problem.lower[active], problem.upper[active], strict=True))
-        result = basinhopping(fun, base[active], niter=iterations, T=o["T"], take_step=Step(), seed=rng,
-                              callback=on_minimum, minimizer_kwargs={
-                                  "method": "L-BFGS-B", "jac": jac, "bounds": bounds,
-                                  "options": {"maxiter": int(o["local_iterations"])}})
+        try:
+            basinhopping(fun, base[active], niter=iterations, T=o["T"], take_step=Step(), seed=rng,
+                         callback=on_minimum, minimizer_kwargs={
+                             "method": "L-BFGS-B", "jac": jac, "bounds": bounds,
+                             "options": {"maxiter": int(o["local_iterations"])}})
+        except _Stopped:
+            stopped["flag"] = True
         stop = "callback" if stopped["flag"] else "converged" if best["c"] <= 0.0 else "budget"
-        del result
         x = problem.clip(best["x"][None])[0]
         return StageResult(x, best["c"], len(history), counter["nfev"], np.array(history), stop, x[None].copy(),
                            self.name, stage)
@@ -415,6 +429,7 @@ class DualAnnealing(Backend):
             c = float(problem.cost(x[None], 1.0, stage)[0])
             if c < best["c"]:
                 best["c"], best["x"] = c, x
+            _poll(callback, counter, Progress(stage, len(history), iterations, best["c"]))
             return c
 
         def jac(z, eps=1e-5):  # one batched evaluation for the whole finite-difference gradient
@@ -442,7 +457,10 @@ class DualAnnealing(Backend):
                                        "bounds": list(zip(problem.lower[active], problem.upper[active], strict=True))}}
         if self.options["maxfun"]:
             kwargs["maxfun"] = int(self.options["maxfun"])
-        dual_annealing(fun, list(zip(problem.lower[active], problem.upper[active], strict=True)), **kwargs)
+        try:
+            dual_annealing(fun, list(zip(problem.lower[active], problem.upper[active], strict=True)), **kwargs)
+        except _Stopped:
+            stopped["flag"] = True
         stop = "callback" if stopped["flag"] else "converged" if best["c"] <= 0.0 else "budget"
         x = problem.clip(best["x"][None])[0]
         return StageResult(x, best["c"], len(history), counter["nfev"], np.array(history), stop, x[None].copy(),

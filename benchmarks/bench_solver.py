@@ -1,0 +1,125 @@
+"""Benchmark the instantiation backends over the reference problems (run by `make bench-solver`).
+
+For every reference problem (examples/*.json with a shipped spec), every backend, two-stage and
+one-stage, and five seeds: the fraction of constraints satisfied, collisions, final cost, wall time and
+proposals (evaluated states) per second. Then, side by side: scipy's dual_annealing over the same
+cost, stopped at the wall time anneal took, and the time anneal needs to reach the best final cost of
+any scipy backend. Prints a table and writes benchmarks/results/solver.json. Measures; asserts nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):  # one core
+    os.environ.setdefault(_name, "1")
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from constraints.compiler import compile_constraints  # noqa: E402
+from dsl.spec import load_spec  # noqa: E402
+from snippet.examples import reference_problems  # noqa: E402
+from snippet.io import read_snippet  # noqa: E402
+from solver.pipeline import instantiate  # noqa: E402
+
+BUDGETS = {"anneal": 2000, "basinhopping": 30, "dual_annealing": 60}
+
+
+def run(compiled, backend, stages, seed, iterations, deadline=None):
+    started = time.perf_counter()
+    trace = []  # (seconds, best cost under the final objective)
+
+    def callback(progress):
+        now = time.perf_counter() - started
+        if progress.stage == "3d":
+            trace.append((now, progress.best))
+        return deadline is not None and now >= deadline
+
+    result = instantiate(compiled, backend=backend, stages=stages, seed=seed, iterations=iterations,
+                         callback=callback)
+    return result, time.perf_counter() - started, trace
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--problems", nargs="*", help="names of reference problems (default: all)")
+    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "solver.json"))
+    args = parser.parse_args()
+    problems = [p for p in reference_problems() if not args.problems or p.name in args.problems]
+    rows, comparisons = [], []
+    for problem in problems:
+        compiled = compile_constraints(load_spec(problem.spec), read_snippet(problem.keyframes).keyframes)
+        anneal_times, anneal_traces = [], []
+        scipy_best = {}
+        for backend in ("anneal", "basinhopping"):
+            for stages in (2, 1):
+                runs = []
+                for seed in range(args.seeds):
+                    result, seconds, trace = run(compiled, backend, stages, seed, BUDGETS[backend])
+                    runs.append((result, seconds))
+                    if backend == "anneal" and stages == 2:
+                        anneal_times.append(seconds)
+                        anneal_traces.append(trace)
+                    if backend != "anneal":
+                        scipy_best.setdefault(backend, []).append(result.fun)
+                rows.append(summarise(problem.name, backend, stages, runs))
+                print(format_row(rows[-1]), flush=True)
+        # dual_annealing over the same cost, stopped at anneal's median wall time
+        deadline = statistics.median(anneal_times)
+        runs = []
+        for seed in range(args.seeds):
+            result, seconds, _ = run(compiled, "dual_annealing", 1, seed, BUDGETS["dual_annealing"], deadline)
+            runs.append((result, seconds))
+            scipy_best.setdefault("dual_annealing (same time)", []).append(result.fun)
+        rows.append(summarise(problem.name, "dual_annealing (same time)", 1, runs))
+        print(format_row(rows[-1]), flush=True)
+        # time for two-stage anneal to reach the best scipy backend's median final cost
+        target_backend, target = min(((b, statistics.median(v)) for b, v in scipy_best.items()), key=lambda x: x[1])
+        scipy_seconds = next(r["median_seconds"] for r in rows if r["problem"] == problem.name
+                             and r["backend"] == target_backend and r["stages"] == (1 if "same time" in target_backend
+                                                                                     else 2))
+        reach = [next((t for t, c in trace if c <= target), None) for trace in anneal_traces]
+        reached = [t for t in reach if t is not None]
+        comparisons.append({
+            "problem": problem.name, "best_scipy_backend": target_backend, "best_scipy_median_cost": target,
+            "scipy_median_seconds": scipy_seconds, "anneal_reached": f"{len(reached)}/{len(reach)}",
+            "anneal_median_seconds_to_reach": statistics.median(reached) if reached else None,
+            "speedup": scipy_seconds / statistics.median(reached) if reached else None,
+        })
+        print("   ", comparisons[-1], flush=True)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps({"seeds": args.seeds, "budgets": BUDGETS, "rows": rows,
+                                          "anneal_vs_scipy": comparisons}, indent=2) + "\n")
+    print(f"wrote {args.out}")
+    return 0
+
+
+def summarise(problem, backend, stages, runs):
+    fractions = [r.satisfied / max(r.total, 1) for r, _ in runs]
+    seconds = [s for _, s in runs]
+    return {
+        "problem": problem, "backend": backend, "stages": stages,
+        "median_satisfied": statistics.median(fractions), "min_satisfied": min(fractions),
+        "collisions": [len(r.collisions) for r, _ in runs],
+        "median_cost": statistics.median(r.fun for r, _ in runs),
+        "median_seconds": statistics.median(seconds),
+        "proposals_per_second": statistics.median(r.nfev / s for r, s in runs),
+    }
+
+
+def format_row(r):
+    return (f"{r['problem']:<22} {r['backend']:<27} {r['stages']}  satisfied {r['median_satisfied']:6.1%} "
+            f"(min {r['min_satisfied']:6.1%})  collisions {max(r['collisions'])}  cost {r['median_cost']:7.3f}  "
+            f"{r['median_seconds']:6.2f} s  {r['proposals_per_second']:9.0f} proposals/s")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

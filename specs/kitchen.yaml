@@ -1,0 +1,219 @@
+# An Overcooked-style kitchen (section 7.2): counters, pots on stoves, onion, tomato and dish dispensers,
+# a serving window; chefs carry onions and tomatoes to the pots and serve soups in dishes.
+# Units are metres and radians. Local frames: +x is an instance's forward direction, +y its left.
+# Every piece of furniture is one 0.6 m grid tile, as in the game.
+format: activity-snippets/spec
+version: 1
+venue: kitchen
+description: Overcooked-style kitchen with counters, pots, dispensers, a serving window and chefs.
+
+room:
+  size: [4.8, 3.6]          # x and y extent, centred on the origin
+  center: counter           # the furniture category fixed at the room's centre (an island counter)
+
+# Geometry shared by every character category (each may override any part).
+characters:
+  footprint: {circle: 0.25}             # the bounding circle of the coarse 2D stage
+  bands:                                # colliders of the fine 3D stage
+    - {name: legs, from: 0.0, to: 0.6, footprint: {circle: 0.14}, offset: [0.05, 0.0]}
+    - {name: torso, from: 0.6, to: 1.45, footprint: {circle: 0.2}}
+  head: {height: 1.6, offset: [0.05, 0.0]}
+  hand: {height: 1.0, offset: [0.3, -0.15]}
+
+nodes:
+  chef: {kind: character, roles: [staff]}
+
+  counter:
+    kind: furniture
+    roles: [surface]
+    footprint: {box: [0.6, 0.6]}
+    bands:
+      - {name: body, from: 0.0, to: 0.9}
+    tops:
+      top: {height: 0.9}
+  pot:
+    # a pot on its stove; its top surface is the inside of the pot, where ingredients and soup go
+    kind: furniture
+    roles: [surface, container, cooker]
+    footprint: {box: [0.6, 0.6]}
+    bands:
+      - {name: stove, from: 0.0, to: 0.9}
+      - {name: pot, from: 0.9, to: 1.15, footprint: {circle: 0.18}}
+    tops:
+      inside: {height: 0.95, footprint: {circle: 0.16}}
+  onion dispenser:
+    kind: furniture
+    roles: [dispenser]
+    footprint: {box: [0.6, 0.6]}
+    bands: [{name: crate, from: 0.0, to: 0.9}]
+  tomato dispenser:
+    kind: furniture
+    roles: [dispenser]
+    footprint: {box: [0.6, 0.6]}
+    bands: [{name: crate, from: 0.0, to: 0.9}]
+  dish dispenser:
+    kind: furniture
+    roles: [dispenser]
+    footprint: {box: [0.6, 0.6]}
+    bands: [{name: rack, from: 0.0, to: 0.9}]
+  serving window:
+    kind: furniture
+    roles: [surface]
+    footprint: {box: [0.6, 1.2]}
+    bands:
+      - {name: sill, from: 0.0, to: 1.0}
+    tops:
+      top: {height: 1.0}
+
+  onion: {kind: item, roles: [ingredient], footprint: {circle: 0.05}, bands: [{from: 0.0, to: 0.09}]}
+  tomato: {kind: item, roles: [ingredient], footprint: {circle: 0.05}, bands: [{from: 0.0, to: 0.08}]}
+  dish: {kind: item, roles: [container], footprint: {circle: 0.13}, bands: [{from: 0.0, to: 0.03}]}
+  soup: {kind: item, roles: [food], footprint: {circle: 0.11}, bands: [{from: 0.0, to: 0.06}]}
+
+edges:
+  on the side of:
+    reverse: has at its side
+    templates:
+      # Section 6.1.1: the nearest point on the furniture's boundary
+      - name: near the furniture
+        kind: position
+        D: 0.4
+        d: dist(u.position, nearest(v.boundary, u.position))
+        when: v is furniture
+      - name: near
+        kind: position
+        D: 0.4
+        d: dist(u.position, v.position)
+        when: v is not furniture
+      # Section 6.1.2: face the furniture, against the boundary's normal at the nearest point
+      - name: face the furniture
+        kind: orientation
+        s: dot(u.forward, -normal(v.boundary, u.position))
+        when: u is character and v is furniture
+
+  in contact with:
+    reverse: contacted by
+    templates:
+      # within reach: v's footprint no further than 0.3 m (section 6.1.1's D for contact). Measured from u's
+      # position elsewhere; a chef reaches with the hand, because what sits in a pot is 0.3 m into a 0.6 m
+      # tile that the chef's body (0.2 m) cannot enter
+      - name: reach with the hand
+        kind: position
+        D: 0.3
+        d: dist(u.hand, v.boundary)
+        when: u is character and v is not character
+      - name: reach
+        kind: position
+        D: 0.3
+        d: dist(u.position, v.boundary)
+        when: u is not character and v is not character
+      # two torsos (0.2 m each) keep their centres 0.4 m apart; an arm reaches 0.2 m further
+      - name: reach a person
+        kind: position
+        D: 0.6
+        d: dist(u.position, v.position)
+        when: v is character
+
+  belong:
+    reverse: owns
+    templates:
+      # the object is within its owner's reach (measured to its footprint, as for contact)
+      - name: reachable by the owner
+        kind: position
+        D: 0.3
+        d: dist(v.position, u.boundary)
+
+  next to:
+    reverse: has next to it
+    templates:
+      - name: near the furniture
+        kind: position
+        D: 0.8
+        d: dist(u.position, nearest(v.boundary, u.position))
+        when: v is furniture
+      - name: near
+        kind: position
+        D: 0.8
+        d: dist(u.position, v.position)
+        when: v is not furniture
+
+  look at:
+    reverse: looked at by
+    templates:
+      - name: head towards
+        kind: orientation
+        s: dot(u.head_forward, dir(u.head, v.position))
+        when: u is character
+      # no auxiliary "faces back" here: nothing in this kitchen has a front to turn (section 6.1.2)
+
+  talk to:
+    reverse: talked to by
+    templates:
+      - name: head towards
+        kind: orientation
+        s: dot(u.head_forward, dir(u.head, v.head))
+        when: u is character and v is character
+      - name: within earshot
+        kind: position
+        D: 1.5
+        d: dist(u.position, v.position)
+
+  hold:
+    reverse: held by
+    when: u is character and v is item
+    templates:
+      - kind: attachment      # the held item follows the holder's hand
+        parent: u
+        anchor: hand
+
+  above:
+    reverse: below
+    when: u is item and v is surface
+    templates:
+      - kind: attachment      # the child slides freely on the parent's top surface
+        parent: v
+        anchor: top
+        free: true
+      - name: on the top
+        kind: position
+        D: 0.0
+        d: dist(u.position, v.top)
+
+  inside:
+    reverse: contains
+    when: u is item and v is container
+    templates:
+      - name: in the pot      # ingredients and soup sit in the pot on the stove
+        kind: attachment
+        parent: v
+        anchor: top
+        when: v is furniture
+      - name: in the dish     # a soup served in a dish moves with the dish
+        kind: attachment
+        parent: v
+        anchor: position
+        when: v is item
+
+  # statuses: self edges, used for animation labels only
+  walking: {self: true}
+  standing: {self: true}
+  cooking: {self: true}      # a pot (or the chef minding it) while the soup cooks
+  ready: {self: true}        # a soup that is done
+  chopping: {self: true}
+
+rules:
+  # which point of v a contact reaches
+  regions: []
+  # where an unattached movable item may be bound
+  surfaces:
+    - when: u is item
+      on: [counter, serving window]
+
+implicit:
+  # Section 6.1.1: after a character puts an item down, or before it picks one up, it is near the item
+  - name: just put down
+    when: u is character and had(hold) and not has(hold)
+    add: in contact with
+  - name: about to pick up
+    when: u is character and will(hold) and not has(hold)
+    add: in contact with

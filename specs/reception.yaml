@@ -1,0 +1,201 @@
+# A front desk reception (the paper's Fig. 8): a receptionist behind a desk, customers and the staff who
+# guide them in front of it, bags and documents on the desk's two top surfaces.
+# Units are metres and radians. Local frames: +x is an instance's forward direction, +y its left.
+format: activity-snippets/spec
+version: 1
+venue: reception
+description: Front desk reception with a receptionist, customers, a guiding waiter, bags and documents.
+
+room:
+  size: [8.0, 6.0]          # x and y extent, centred on the origin
+  center: desk              # the furniture category fixed at the room's centre
+
+# Geometry shared by every character category (each may override any part).
+characters:
+  footprint: {circle: 0.25}             # the bounding circle of the coarse 2D stage
+  bands:                                # colliders of the fine 3D stage
+    - {name: legs, from: 0.0, to: 0.6, footprint: {circle: 0.14}, offset: [0.05, 0.0]}
+    - {name: torso, from: 0.6, to: 1.45, footprint: {circle: 0.2}}
+  head: {height: 1.6, offset: [0.05, 0.0]}
+  hand: {height: 1.0, offset: [0.3, -0.15]}
+
+nodes:
+  receptionist: {kind: character, roles: [staff]}
+  customer: {kind: character, roles: [guest]}
+  waiter: {kind: character, roles: [staff, guide]}    # guides a customer to the desk, then leaves
+
+  desk:
+    kind: furniture
+    roles: [surface]
+    # 0.8 m deep, 2 m wide. The customer side is the front (+x), the receptionist side the back (-x).
+    footprint: {box: [0.8, 2.0]}
+    bands:
+      # the customer-side counter rises to the upper surface
+      - {name: counter, from: 0.0, to: 1.1, footprint: {box: [0.3, 2.0]}, offset: [0.25, 0.0]}
+      # the receptionist's worktop, with free space under it: legs fit
+      - {name: worktop, from: 0.72, to: 0.75, footprint: {box: [0.5, 2.0]}, offset: [-0.15, 0.0]}
+    tops:
+      # two top surfaces (section 6.2.1): the upper one is reachable from the front, the lower from the back
+      upper: {height: 1.1, footprint: {box: [0.3, 2.0]}, offset: [0.25, 0.0]}
+      lower: {height: 0.75, footprint: {box: [0.5, 2.0]}, offset: [-0.15, 0.0]}
+    sides:
+      front: [[0.4, -1.0], [0.4, 1.0]]     # where customers and guides stand
+      back: [[-0.4, 1.0], [-0.4, -1.0]]    # where the receptionist stands
+
+  bag: {kind: item, footprint: {box: [0.35, 0.15]}, bands: [{from: 0.0, to: 0.3}]}
+  documents: {kind: item, roles: [facing], footprint: {box: [0.3, 0.21]}, bands: [{from: 0.0, to: 0.01}]}
+
+edges:
+  on the side of:
+    reverse: has at its side
+    templates:
+      # Section 6.1.1: the nearest point on the furniture's boundary; rules.sides narrows it to the
+      # desk's back side for the receptionist and to its front side for everybody else
+      - name: near the furniture
+        kind: position
+        D: 0.4
+        d: dist(u.position, nearest(v.boundary, u.position))
+        when: v is furniture and not (u is character and v is desk)
+      # A desk is served across its front or back, not round its ends. Beyond an end of the side, u's
+      # offset from the nearest side point has a part along the desk (across v.forward); it counts three
+      # times more, so u stays within 0.1 m of the side's span. Between the ends that part is zero and
+      # this is the template above.
+      - name: across the desk
+        kind: position
+        D: 0.4
+        d: >-
+          dist(u.position, nearest(v.boundary, u.position))
+          + 3 * norm(u.position - nearest(v.boundary, u.position)
+                 - dot(u.position - nearest(v.boundary, u.position), v.forward) * v.forward)
+        when: u is character and v is desk
+      - name: near
+        kind: position
+        D: 0.4
+        d: dist(u.position, v.position)
+        when: v is not furniture
+      # Section 6.1.2: face the furniture, against the boundary's normal at the nearest point
+      - name: face the furniture
+        kind: orientation
+        s: dot(u.forward, -normal(v.boundary, u.position))
+        when: u is character and v is furniture
+
+  in contact with:
+    reverse: contacted by
+    templates:
+      # within reach: v's footprint no further than 0.3 m from u (section 6.1.1's D for contact)
+      - name: reach
+        kind: position
+        D: 0.3
+        d: dist(u.position, v.boundary)
+        when: v is not character
+      # two torsos (0.2 m each) keep their centres 0.4 m apart; an arm reaches 0.2 m further
+      - name: reach a person
+        kind: position
+        D: 0.6
+        d: dist(u.position, v.position)
+        when: v is character
+
+  belong:
+    reverse: owns
+    templates:
+      # the object is within its owner's reach (measured to its footprint, as for contact)
+      - name: reachable by the owner
+        kind: position
+        D: 0.3
+        d: dist(v.position, u.boundary)
+
+  next to:
+    reverse: has next to it
+    templates:
+      - name: near the furniture
+        kind: position
+        D: 0.8
+        d: dist(u.position, nearest(v.boundary, u.position))
+        when: v is furniture
+      - name: near
+        kind: position
+        D: 0.8
+        d: dist(u.position, v.position)
+        when: v is not furniture
+
+  look at:
+    reverse: looked at by
+    templates:
+      - name: head towards
+        kind: orientation
+        s: dot(u.head_forward, dir(u.head, v.position))
+        when: u is character
+      # auxiliary (6.1.2): an object with a front that is looked at faces back
+      - name: faces back
+        kind: orientation
+        auxiliary: true
+        s: dot(v.forward, dir(v.position, u.position))
+        when: v is facing
+
+  talk to:
+    reverse: talked to by
+    templates:
+      - name: head towards
+        kind: orientation
+        s: dot(u.head_forward, dir(u.head, v.head))
+        when: u is character and v is character
+      # across the desk: 0.8 m of desk plus a body on each side
+      - name: within earshot
+        kind: position
+        D: 1.6
+        d: dist(u.position, v.position)
+
+  hold:
+    reverse: held by
+    when: u is character and v is item
+    templates:
+      - kind: attachment      # the held item follows the holder's hand
+        parent: u
+        anchor: hand
+
+  above:
+    reverse: below
+    when: u is item and v is surface
+    templates:
+      - kind: attachment      # the child slides freely on the parent's top surface
+        parent: v
+        anchor: top
+        free: true
+      # on either top surface of the desk: which one follows from the item's other constraints (a
+      # customer's bag is reachable from the front, so it lands on the upper surface; section 6.2.1)
+      - name: on a top surface
+        kind: position
+        D: 0.0
+        d: min(dist(u.position, v.top(upper)), dist(u.position, v.top(lower)))
+
+  # statuses: self edges, used for animation labels only
+  walking: {self: true}
+  standing: {self: true}
+  greeting: {self: true}
+  waiting: {self: true}
+  writing: {self: true}
+
+rules:
+  # Section 6.1.1: which side of the desk a character's nearest point lies on (first match wins)
+  sides:
+    - edges: [on the side of, next to]
+      when: u is receptionist and v is desk
+      side: back
+    - edges: [on the side of, next to]
+      when: u is character and v is desk
+      side: front
+  # which point of v a contact reaches
+  regions: []
+  # where an unattached movable item may be bound
+  surfaces:
+    - when: u is item
+      on: [desk]
+
+implicit:
+  # Section 6.1.1: after a character puts an item down, or before it picks one up, it is near the item
+  - name: just put down
+    when: u is character and had(hold) and not has(hold)
+    add: in contact with
+  - name: about to pick up
+    when: u is character and will(hold) and not has(hold)
+    add: in contact with

@@ -240,6 +240,9 @@ class SimulatedAnnealing(Backend):
     final temperature (section 6.2.1). ``chains`` independent chains run side by side on one batched
     cost evaluation; the best state of the final phase over all chains is returned, not the last.
 
+    Every ``resample`` iterations the worse half of the chains restart from copies of the better half
+    (a selection step, as in population annealing), which concentrates the budget on promising states.
+
     Each iteration moves one variable, the same in every chain (a random one each time), so only the
     constraint instances and collider pairs that variable touches are evaluated: C' = C - local(X) +
     local(X'). Over an iteration budget this is the paper's one-instance-per-proposal scheme.
@@ -247,7 +250,7 @@ class SimulatedAnnealing(Backend):
 
     name = "anneal"
     defaults = {"chains": 16, "t_start": 0.5, "t_end": 1e-3, "phases": 3, "step": 0.35, "angle_step": 0.6,
-                "refine_t_start": 0.05, "refine_step": 0.1}
+                "refine_t_start": 0.05, "refine_step": 0.1, "resample": 100}
 
     def minimize(self, problem, stage, *, iterations, rng, x0=None, lambda_start=1.0, callback=None):
         rng = normalise_rng(rng)
@@ -309,6 +312,12 @@ class SimulatedAnnealing(Backend):
                 j = int(np.argmin(C))
                 if C[j] < best_c:
                     best_x, best_c = X[j].copy(), float(C[j])
+            if o["resample"] and nit and nit % o["resample"] == 0 and chains > 1:
+                # selection: the worse half of the chains continue from copies of the better half
+                order = np.argsort(C, kind="stable")
+                half = chains // 2
+                worse, better = order[chains - half:], order[:half]
+                X[worse], S[worse], C[worse] = X[better], S[better], C[better]
             shown = best_c if best_c < math.inf else float(C.min())  # before the final phase: the current best
             history[i] = shown
             nit = i + 1
@@ -316,8 +325,8 @@ class SimulatedAnnealing(Backend):
             if callback is not None and callback(Progress(stage, nit, iterations, shown, t, lam)):
                 stop = "callback"
                 break
-            if best_c <= 0.0:
-                stop = "converged"
+            if best_x is not None and (best_c <= 0.0 or nit % 25 == 0 and problem.met(best_x[None], stage)[0]):
+                stop = "converged"  # every constraint within tolerance and nothing colliding
                 break
         if best_x is not None:  # the incremental sums drift by rounding: report the exact cost
             best_c = float(problem.cost(best_x[None], 1.0 if lams[-1] == 1.0 else lams[-1], stage)[0])

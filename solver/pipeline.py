@@ -17,13 +17,8 @@ from constraints.state import HEAD, YAW, X, Y, Z
 from snippet.model import CharacterPose, ObjectPose, Snippet, wrap_angle
 from solver.backends import Callback, StageResult, get_backend, normalise_rng
 from solver.errors import SolverError
-from solver.problem import STAGE_2D, STAGE_3D, Problem
+from solver.problem import COLLISION_TOLERANCE, STAGE_2D, STAGE_3D, TOLERANCE, Problem
 
-# what "satisfied" means in the report: a position within 1 cm of its target distance (Eq. 6 cost
-# <= 0.01), an orientation within 15 degrees (Eq. 7 cost <= (1 - cos 15°) / 2)
-POSITION_TOLERANCE = 0.01
-ORIENTATION_TOLERANCE = float((1 - np.cos(np.radians(15))) / 2)
-COLLISION_TOLERANCE = 0.01  # metres of penetration that count as a collision
 DEFAULT_ITERATIONS = 3000
 SHARE_2D = 0.4  # of the iteration budget, in the two-stage pipeline
 
@@ -109,8 +104,7 @@ def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stage
     best = results[-1].x
     state = problem.decode(best[None])[0]
     fun = float(problem.cost(best[None], 1.0, STAGE_3D)[0])
-    tolerance = {"position": POSITION_TOLERANCE, "orientation": ORIENTATION_TOLERANCE}
-    report = [ConstraintReport(c, cost, bool(cost <= tolerance[c.kind])) for c, cost, _ in compiled.report(state)]
+    report = [ConstraintReport(c, cost, bool(cost <= TOLERANCE[c.kind])) for c, cost, _ in compiled.report(state)]
     collisions = find_collisions(problem, state)
     snippet = Snippet(label, compiled.spec.venue, compiled.keyframes, poses_from_state(compiled, state), source)
     return Instantiation(snippet, fun, results, report, collisions, time.perf_counter() - started, backend,

@@ -28,6 +28,10 @@ from solver.colliders import BandPairs, CirclePairs, band_rows
 COLLISION_WEIGHT = 10.0  # cost per metre of penetration: one 10 cm overlap weighs one unmet constraint
 HEAD_LIMIT = np.pi / 2  # a head turns at most 90 degrees from the body
 STAGE_2D, STAGE_3D = "2d", "3d"
+# what "satisfied" means: a position within 1 cm of its target distance (Eq. 6 cost <= 0.01), an
+# orientation within 15 degrees (Eq. 7 cost <= (1 - cos 15°) / 2); a collision is 1 cm of overlap
+TOLERANCE = {"position": 0.01, "orientation": float((1 - np.cos(np.radians(15))) / 2)}
+COLLISION_TOLERANCE = 0.01
 
 
 @dataclass
@@ -512,6 +516,17 @@ class Problem:
         state = self.decode(params)
         penetration = self.collision_depth(state, stage).sum(axis=1)
         return self.constraint_cost(state, lam, stage) + self.collision_weight * penetration
+
+    def met(self, params: np.ndarray, stage: str) -> np.ndarray:
+        """Whether every constraint of the stage is within tolerance and nothing collides: ``(B,)``."""
+        state = self.decode(params)
+        kinds = ("position",) if stage == STAGE_2D else ("position", "orientation")
+        ok = np.ones(state.shape[0], dtype=bool)
+        for group in self.groups:
+            if group.kind in kinds:
+                ok &= (group.costs(state, 1.0) <= TOLERANCE[group.kind]).all(axis=1)
+        depth = self.collision_depth(state, stage)
+        return ok & (depth <= COLLISION_TOLERANCE).all(axis=1)
 
     def clip(self, params: np.ndarray) -> np.ndarray:
         """Wrap angles into (-π, π] and clip everything else into bounds."""

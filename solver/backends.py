@@ -139,6 +139,8 @@ class _Moves:
                 table[vi, r] = var.params.get(role, -1)
         self.table = table
         self.n_candidates = np.array([max(len(v.candidates), 1) for v in problem.variables])
+        self.furniture = np.array([problem.compiled.categories[v.instance].kind == "furniture" and "yaw" in v.params
+                                   for v in problem.variables], dtype=bool)
         # partners: for each variable, (frame, own instance, partner instance, reach) of its constraints
         partners = problem.partners()
         self.partner_count = np.array([len(partners[v]) for v in range(len(problem.variables))])
@@ -163,8 +165,10 @@ class _Moves:
         ix, iy, iyaw, ihead, isx, isy, isurf = idx.T
         has_pos = (ix >= 0) | (isx >= 0)
         if self.stage == STAGE_2D:
-            move_pos = has_pos
-            move_rot = np.zeros(B, dtype=bool)
+            # positions only, but a furniture's yaw turns its boundary, sides and tops, on which position
+            # constraints are measured: it may turn in 2D too
+            move_rot = self.furniture[var] & (rng.random(B) < 0.3)
+            move_pos = has_pos & ~move_rot
         else:
             # fine stage: position 0.2 / rotation 0.8; a character's rotation is body 0.7 / head 0.3
             u = rng.random(B)
@@ -216,6 +220,11 @@ class _Moves:
             m = position & (ix >= 0)
             new[rows[m], ix[m]] = wanted_x[m]
             new[rows[m], iy[m]] = wanted_y[m]
+            # half of these jumps also turn to face the partner from the new place: a position and an
+            # orientation that only pay off together (a mirror moved in front of its chair)
+            turn = m & (iyaw >= 0) & (rng.random(B) < 0.5)
+            facing = np.arctan2(target[:, Y_COL] - wanted_y, target[:, X_COL] - wanted_x)
+            new[rows[turn], iyaw[turn]] = facing[turn]
             m = position & (isx >= 0)
             if m.any():  # an item on a surface: the surface point under the wanted position
                 sx, sy = self.problem.surface_coordinates(new[m], var[m], wanted_x[m], wanted_y[m], frame[m],

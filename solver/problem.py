@@ -546,11 +546,13 @@ class Problem:
         return np.array(keep, dtype=np.intp)
 
     def random_params(self, rng: np.random.Generator, batch: int, stage: str) -> np.ndarray:
-        """Random start: positions uniform in bounds; in 2D orientations start at 0."""
+        """Random start: uniform in bounds; in 2D only furniture has an orientation other than 0."""
         X0 = rng.uniform(self.lower, self.upper, size=(batch, self.dim))
-        if stage == STAGE_2D:
-            X0[:, self.circular] = 0.0
-            X0[:, [d.role == "head" for d in self.dims]] = 0.0
+        if stage == STAGE_2D:  # only furniture turns in 2D (its boundary carries position constraints)
+            cats = self.compiled.categories
+            still = [d.role == "head" or d.role == "yaw" and
+                     cats[self.variables[d.variable].instance].kind != "furniture" for d in self.dims]
+            X0[:, still] = 0.0
         return X0
 
 

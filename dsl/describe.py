@@ -17,8 +17,10 @@ def describe_templates(spec: Spec) -> list[dict]:
     --------
     >>> from dsl.spec import load_spec
     >>> rows = describe_templates(load_spec("specs/restaurant.yaml"))
-    >>> [r for r in rows if r["edge"] == "in contact with"][0]["distance"]
-    'dist(u.position, v.position)'
+    >>> sorted({r["kind"] for r in rows})
+    ['attachment', 'orientation', 'position', 'status']
+    >>> [(r["kind"], r["conditions"]) for r in rows if r["edge"] == "hold"]
+    [('attachment', 'u is character and v is item')]
     """
     rows = []
     for edge in spec.edges.values():

@@ -6,6 +6,7 @@ checker and the compiler can point at the exact place of a mistake.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 
@@ -134,8 +135,14 @@ def unparse(node: Node) -> str:
 _PRECEDENCE = {"+": 1, "-": 1, "*": 2, "/": 2, "^": 4, "or": 1, "and": 2}
 
 
+_KEYWORDS = frozenset({"and", "or", "not", "is", "true", "false"})
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")  # the grammar's NAME: ASCII only, unlike str.isidentifier
+
+
 def _label(text: str) -> str:
-    return text if text.isidentifier() else f'"{text}"'
+    if _NAME.fullmatch(text) and text not in _KEYWORDS:
+        return text
+    return f"'{text}'" if '"' in text else f'"{text}"'
 
 
 def _unparse(node: Node, outer: int) -> str:
@@ -145,18 +152,23 @@ def _unparse(node: Node, outer: int) -> str:
     if isinstance(node, Name):
         return node.name
     if isinstance(node, Attr):
-        base = f"{_unparse(node.target, 5)}.{node.name}"
+        target = _unparse(node.target, 5)
+        base = f"{f'({target})' if isinstance(node.target, Number) else target}.{node.name}"
         return base if node.label is None else f"{base}({_label(node.label)})"
     if isinstance(node, Call):
         return f"{node.function}({', '.join(_unparse(a, 0) for a in node.args)})"
     if isinstance(node, Neg):
-        return f"-{_unparse(node.operand, 3)}"
+        # a power's base and an attribute's owner are postfix expressions: a sign needs parentheses there
+        text = f"-{_unparse(node.operand, 3)}"
+        return f"({text})" if outer >= 5 else text
     if isinstance(node, Not):
         return f"not {_unparse(node.operand, 3)}"
     if isinstance(node, BinOp | BoolOp):
         prec = _PRECEDENCE[node.op]
-        # left-associative: the right operand needs parentheses at equal precedence
-        text = f"{_unparse(node.left, prec)} {node.op} {_unparse(node.right, prec + 1)}"
+        if node.op == "^":  # right-associative: the left operand needs parentheses at equal precedence
+            text = f"{_unparse(node.left, prec + 1)} ^ {_unparse(node.right, prec)}"
+        else:  # left-associative: the right operand needs parentheses at equal precedence
+            text = f"{_unparse(node.left, prec)} {node.op} {_unparse(node.right, prec + 1)}"
         return f"({text})" if prec < outer else text
     if isinstance(node, Is):
         return f"{node.subject} is {'not ' if node.negated else ''}{_label(node.label)}"

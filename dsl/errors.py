@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import difflib
+import re
 from collections.abc import Iterable
 
 from snippet.errors import UserError
+
+_LINE_BREAK = re.compile("\r\n|[\n\r\x85\u2028\u2029]")
 
 
 class SpecError(UserError):
@@ -34,7 +37,7 @@ class SpecError(UserError):
         head = f"{self.path}:{self.line}:{self.column}: {self.message}"
         if self.source is None:
             return head
-        lines = self.source.splitlines()
+        lines = _LINE_BREAK.split(self.source)  # YAML's line breaks, not all of str.splitlines()
         if not 0 < self.line <= len(lines):
             return head
         text = lines[self.line - 1].rstrip("\n").expandtabs(1)

@@ -6,7 +6,8 @@ tokens, shifted to the place of the expression inside the spec file.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 from functools import cache
 from importlib import resources
 
@@ -18,15 +19,24 @@ from dsl.errors import SpecError
 
 @dataclass(frozen=True)
 class Origin:
-    """Where an expression's text starts inside a spec file (1-based line and column)."""
+    """Where an expression's text starts inside a spec file (1-based line and column).
+
+    ``positions``, when known, holds the file position of every character of the expression's text
+    (and one more for its end): a YAML scalar's value is not always a verbatim copy of the file
+    (quotes, block indentation, lines folded into one).
+    """
 
     path: str = "<expression>"
     line: int = 1
     column: int = 1
     source: str | None = None  # the whole file, for the caret display
+    positions: tuple[tuple[int, int], ...] | None = field(default=None, repr=False, compare=False)
 
-    def at(self, line: int, column: int) -> tuple[int, int]:
-        """File position of a position (1-based) inside the expression's text."""
+    def at(self, line: int, column: int, offset: int | None = None) -> tuple[int, int]:
+        """File position of a position inside the expression's text: 1-based line and column, or the
+        0-based character ``offset`` when known."""
+        if self.positions and offset is not None:
+            return self.positions[max(0, min(offset, len(self.positions) - 1))]
         if line == 1:
             return self.line, self.column + column - 1
         return self.line + line - 1, column
@@ -62,11 +72,16 @@ class _ToAst(lark.Transformer):
     def _pos(self, meta_or_token) -> tuple[int, int]:
         line = getattr(meta_or_token, "line", 1)
         column = getattr(meta_or_token, "column", 1)
-        return self.origin.at(line, column)
+        return self.origin.at(line, column, getattr(meta_or_token, "start_pos", None))
 
     @lark.v_args(meta=True)
     def number(self, meta, children):
-        return ast.Number(*self._pos(meta), float(children[0]))
+        value = float(children[0])
+        if not math.isfinite(value):
+            line, column = self._pos(meta)
+            raise SpecError(f"the number {str(children[0])[:20]} is too large", self.origin.path, line, column,
+                            self.origin.source)
+        return ast.Number(*self._pos(meta), value)
 
     @lark.v_args(meta=True)
     def name(self, meta, children):
@@ -155,23 +170,33 @@ def _parse(text: str, start: str, origin: Origin) -> ast.Node:
     except lark.exceptions.UnexpectedToken as error:
         expected = _describe_expected(error.expected)
         if error.token.type == "$END":
-            last = text.rstrip().splitlines()[-1]
-            line, column = origin.at(len(text.rstrip().splitlines()), len(last) + 1)
+            lines = text.rstrip().splitlines()
+            line, column = origin.at(len(lines), len(lines[-1]) + 1, len(text.rstrip()))
             raise SpecError(f"expression {text!r} ends too early; expected {expected}",
                             origin.path, line, column, origin.source) from None
-        line, column = origin.at(error.line, error.column)
+        line, column = origin.at(error.line, error.column, error.token.start_pos)
         raise SpecError(f"unexpected {str(error.token)!r} in expression {text!r}; expected {expected}",
                         origin.path, line, column, origin.source) from None
     except lark.exceptions.UnexpectedCharacters as error:
-        line, column = origin.at(error.line, error.column)
-        raise SpecError(f"unexpected character {text[error.pos_in_stream]!r} in expression {text!r}",
+        line, column = origin.at(error.line, error.column, error.pos_in_stream)
+        expected = f"; expected {_describe_expected(error.allowed)}" if error.allowed else ""
+        raise SpecError(f"unexpected character {text[error.pos_in_stream]!r} in expression {text!r}{expected}",
                         origin.path, line, column, origin.source) from None
     except lark.exceptions.UnexpectedEOF as error:
-        line, column = origin.at(1, len(text) + 1)
+        line, column = origin.at(1, len(text) + 1, len(text))
         raise SpecError(f"expression {text!r} ends too early; expected "
                         f"{_describe_expected(error.expected)}", origin.path, line, column,
                         origin.source) from None
-    return _ToAst(origin).transform(tree)
+    try:
+        return _ToAst(origin).transform(tree)
+    except (RecursionError, lark.exceptions.VisitError) as error:
+        # the transformer recurses once per nesting level; Lark wraps errors raised inside it
+        if isinstance(error, lark.exceptions.VisitError) and isinstance(error.orig_exc, SpecError):
+            raise error.orig_exc from None
+        if isinstance(error, lark.exceptions.VisitError) and not isinstance(error.orig_exc, RecursionError):
+            raise
+        raise SpecError(f"expression nested too deeply ({len(text)} characters)", origin.path, origin.line,
+                        origin.column, origin.source) from None
 
 
 def parse_expression(text: str, origin: Origin = Origin()) -> ast.Node:

@@ -7,6 +7,7 @@ line, column and scalar style, so later passes can report ``file:line:col``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import yaml
@@ -33,6 +34,7 @@ class Document:
     data: object
     places: dict[Path, Place] = field(default_factory=dict)
     key_places: dict[Path, Place] = field(default_factory=dict)
+    spans: dict[Path, tuple[int, int]] = field(default_factory=dict)  # scalars: start and end index in text
 
     def place(self, path: Path) -> Place:
         """The place of the value at ``path``, or of its closest enclosing value."""
@@ -49,19 +51,82 @@ class Document:
                          place.line, place.column, self.text)
 
     def origin(self, path: Path) -> Origin:
-        """Where the text of the expression stored at ``path`` starts, for the expression parser."""
+        """Where the text of the expression stored at ``path`` starts, for the expression parser.
+
+        The origin also maps every character of the value back to the file, so that positions stay
+        right inside quoted scalars, block scalars (``|``, ``>``) and plain scalars folded over lines.
+
+        Examples
+        --------
+        >>> doc = load_document("d: |\\n  dist(u.position,\\n       v.position)\\n")
+        >>> origin = doc.origin(("d",))
+        >>> origin.at(2, 6, offset=doc.data["d"].index("v."))
+        (3, 8)
+        """
+        path = tuple(path)
         place = self.place(path)
+        value = _lookup(self.data, path)
+        positions = None
+        if isinstance(value, str) and path in self.spans:
+            positions = _value_positions(self.text, *self.spans[path], place, value)
         line, column = place.line, place.column
-        if place.style in ("'", '"'):
+        if positions:
+            line, column = positions[0]
+        elif place.style in ("'", '"'):
             column += 1
-        elif place.style in ("|", ">"):
-            # block scalars start on the next line; their indentation is the column of the text
-            line += 1
-            lines = self.text.splitlines()
-            if line <= len(lines):
-                body = lines[line - 1]
-                column = len(body) - len(body.lstrip()) + 1
-        return Origin(self.path, line, column, self.text)
+        return Origin(self.path, line, column, self.text, positions)
+
+
+def _lookup(data, path: Path):
+    for part in path:
+        try:
+            data = data[part]
+        except (KeyError, IndexError, TypeError):
+            return None
+    return data
+
+
+def _advance(text: str, index: int, line: int, column: int, stop: int) -> tuple[int, int]:
+    """Line and column of ``text[stop]`` given those of ``text[index]``, counting breaks as YAML does."""
+    for k in range(index, stop):
+        ch = text[k]
+        if ch in "\n\x85\u2028\u2029" or (ch == "\r" and text[k + 1:k + 2] != "\n"):
+            line, column = line + 1, 1
+        elif ch != "\ufeff":
+            column += 1
+    return line, column
+
+
+def _value_positions(text: str, start: int, end: int, place: Place, value: str) -> tuple[tuple[int, int], ...]:
+    """The file position of each character of a scalar's value, plus one for the end of the value.
+
+    Folding and block indentation only add or drop white space, so each visible character of the
+    value is the next equal character of the scalar's source; white space takes the place just after
+    the previous visible character. (An escape sequence in a double-quoted scalar is not found and
+    keeps the previous place.)
+    """
+    index, line, column = start, place.line, place.column
+    if place.style in ("'", '"'):
+        skip = start + 1
+    elif place.style in ("|", ">"):  # the text starts on the line after the header (`|`, `>-`, `|2 # ...`)
+        breaks = [k for k in (text.find(c, start, end) for c in "\n\r\x85\u2028\u2029") if k >= 0]
+        skip = min(breaks) + 1 if breaks else start
+    else:
+        skip = start
+    line, column = _advance(text, index, line, column, skip)
+    index = skip
+    positions = []
+    for ch in value:
+        if not ch.isspace():
+            found = text.find(ch, index, end)
+            if found >= 0:
+                line, column = _advance(text, index, line, column, found)
+                positions.append((line, column))
+                index, column = found + 1, column + 1
+                continue
+        positions.append((line, column))
+    positions.append((line, column))
+    return tuple(positions)
 
 
 def format_path(path: Path) -> str:
@@ -100,45 +165,79 @@ def load_document(text: str, path: str = "<spec>") -> Document:
         problem = error.problem or error.context or "invalid YAML"
         line, column = (mark.line + 1, mark.column + 1) if mark else (0, 0)
         raise SpecError(f"invalid YAML: {problem}", path, line, column, text) from None
+    except yaml.reader.ReaderError as error:  # a character YAML does not allow, such as a control character
+        line, column = _advance(text, 0, 1, 1, min(error.position, len(text)))
+        code = error.character if isinstance(error.character, int) else ord(error.character)
+        raise SpecError(f"invalid YAML: the character {chr(code)!r} (U+{code:04X}) is not allowed", path, line,
+                        column, text) from None
     except yaml.YAMLError as error:
         raise SpecError(f"invalid YAML: {error}", path) from None
+    except RecursionError:
+        raise SpecError(f"invalid YAML: nested more deeply than {MAX_DEPTH} levels", path) from None
     document = Document(path, text, None)
-    document.data = {} if root is None else _convert(root, (), document)
+    document.data = {} if root is None else _convert(root, (), document, _Budget())
     return document
 
 
-def _convert(node: yaml.Node, path: Path, document: Document):
+MAX_DEPTH = 100  # no spec needs more; it keeps aliases and deep nesting from exhausting the stack
+MAX_VALUES = 200_000  # aliases can expand exponentially ("billion laughs"); a real spec has a few thousand
+
+
+class _Budget:
+    def __init__(self):
+        self.values = 0
+        self.open: set[int] = set()  # ids of the collections being converted, to catch recursive aliases
+
+
+def _convert_error(node: yaml.Node, document: Document, message: str) -> SpecError:
+    mark = node.start_mark
+    return SpecError(message, document.path, mark.line + 1, mark.column + 1, document.text)
+
+
+def _convert(node: yaml.Node, path: Path, document: Document, budget: _Budget):
     mark = node.start_mark
     document.places[path] = Place(mark.line + 1, mark.column + 1, getattr(node, "style", None))
-    if isinstance(node, yaml.MappingNode):
-        result = {}
-        for key_node, value_node in node.value:
-            if not isinstance(key_node, yaml.ScalarNode):
-                raise SpecError("mapping keys must be plain text", document.path,
-                                key_node.start_mark.line + 1, key_node.start_mark.column + 1,
-                                document.text)
-            # keys are names: keep their text, so that YAML 1.1 does not turn `on:` into True
-            key = str(key_node.value)
-            if key in result:
-                raise SpecError(f"{format_path(path + (key,)) }: duplicate key {key!r}", document.path,
-                                key_node.start_mark.line + 1, key_node.start_mark.column + 1,
-                                document.text)
-            document.key_places[path + (key,)] = Place(key_node.start_mark.line + 1,
-                                                       key_node.start_mark.column + 1)
-            result[key] = _convert(value_node, path + (key,), document)
-        return result
-    if isinstance(node, yaml.SequenceNode):
-        return [_convert(item, path + (i,), document) for i, item in enumerate(node.value)]
-    return _scalar(node, document)
+    budget.values += 1
+    if budget.values > MAX_VALUES:
+        raise _convert_error(node, document, f"the spec holds more than {MAX_VALUES} values (aliases that "
+                             "expand too far?)")
+    if len(path) > MAX_DEPTH:
+        raise _convert_error(node, document, f"values nested more deeply than {MAX_DEPTH} levels")
+    if isinstance(node, yaml.ScalarNode):
+        document.spans[path] = (mark.index, node.end_mark.index)
+        return _scalar(node, document)
+    if id(node) in budget.open:
+        raise _convert_error(node, document, "an alias refers to a value that contains it")
+    budget.open.add(id(node))
+    try:
+        if isinstance(node, yaml.MappingNode):
+            result = {}
+            for key_node, value_node in node.value:
+                if not isinstance(key_node, yaml.ScalarNode):
+                    raise _convert_error(key_node, document, "mapping keys must be plain text")
+                # keys are names: keep their text, so that YAML 1.1 does not turn `on:` into True
+                key = str(key_node.value)
+                if key in result:
+                    raise _convert_error(key_node, document, f"{format_path(path + (key,))}: duplicate key {key!r}")
+                document.key_places[path + (key,)] = Place(key_node.start_mark.line + 1,
+                                                           key_node.start_mark.column + 1)
+                result[key] = _convert(value_node, path + (key,), document, budget)
+            return result
+        return [_convert(item, path + (i,), document, budget) for i, item in enumerate(node.value)]
+    finally:
+        budget.open.discard(id(node))
 
 
 def _scalar(node: yaml.ScalarNode, document: Document):
     loader = _Loader("")
     try:
-        return loader.construct_object(node, deep=True)
+        value = loader.construct_object(node, deep=True)
     except yaml.constructor.ConstructorError as error:
-        mark = node.start_mark
-        raise SpecError(f"invalid YAML value: {error.problem}", document.path, mark.line + 1,
-                        mark.column + 1, document.text) from None
+        raise _convert_error(node, document, f"invalid YAML value: {error.problem}") from None
     finally:
         loader.dispose()
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 1e300:
+        raise _convert_error(node, document, f"the number {node.value[:20]}... is too large")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise _convert_error(node, document, f"{node.value!r}: numbers must be finite")
+    return value

@@ -33,7 +33,7 @@ from dsl.signatures import (
     describe_signatures,
     match_call,
 )
-from dsl.source import Document, load_document
+from dsl.source import Document, format_path, load_document
 from snippet.model import CHARACTER, OBJECT, Vocabulary
 
 FORMAT = "activity-snippets/spec"
@@ -341,7 +341,7 @@ def _layout_error(document: Document, error: jsonschema.ValidationError) -> Spec
                                   f"{did_you_mean(extra[0], allowed)}", key=True)
     if error.validator == "required":
         missing = error.message.split("'")[1] if "'" in error.message else error.message
-        return document.error(path, f"missing key {missing!r}")
+        return document.error(path, f"missing key {missing!r}", key=True)
     if error.validator == "enum":
         return document.error(path, f"{error.instance!r} is not allowed; "
                               f"{did_you_mean(str(error.instance), map(str, schema['enum']))}")
@@ -387,16 +387,24 @@ class _Checker:
         self.data = document.data
 
     def error(self, path, message, node: ast.Node | None = None) -> SpecError:
-        if node is not None:
-            return SpecError(message, self.doc.path, node.line, node.column, self.doc.text)
+        if node is not None:  # at the node inside the expression, named by the expression's key path
+            return SpecError(f"{format_path(path)}: {message}" if path else message, self.doc.path, node.line,
+                             node.column, self.doc.text)
         return self.doc.error(path, message)
 
     def expression(self, path) -> ast.Node:
-        return parse_expression(_get(self.data, path), self.doc.origin(path))
+        return self._parse(parse_expression, path, _get(self.data, path))
 
     def cond(self, path) -> ast.Node | None:
         text = _get(self.data, path, None)
-        return None if text is None else parse_condition(text, self.doc.origin(path))
+        return None if text is None else self._parse(parse_condition, path, text)
+
+    def _parse(self, parse, path, text) -> ast.Node:
+        try:
+            return parse(text, self.doc.origin(path))
+        except SpecError as error:
+            raise SpecError(f"{format_path(path)}: {error.message}", error.path, error.line, error.column,
+                            error.source) from None
 
     # -- building ---------------------------------------------------------------------------------------
 
@@ -429,9 +437,11 @@ class _Checker:
         self.check_room(spec)
         for edge in edges.values():
             self.check_condition(edge.when, ("edges", edge.name, "when"))
+        # the rules first: checking a template applies them (spec.bind), so a broken rule would show up there
+        self.check_rules(spec)
+        for edge in edges.values():
             for template in edge.templates:
                 self.check_template(edge, template)
-        self.check_rules(spec)
         return spec
 
     def category(self, name: str) -> Category:
@@ -495,8 +505,9 @@ class _Checker:
                 raise self.error(path + ("templates",), "self (status) edges drive animation labels and "
                                  "take no constraint templates (section 6.1)")
         elif "reverse" not in data:
-            raise self.error(path, "missing key 'reverse': an interaction category needs the name of its "
-                             "reverse category (used for message passing), or 'self: true' for a status")
+            raise self.doc.error(path, "missing key 'reverse': an interaction category needs the name of its "
+                                 "reverse category (used for message passing), or 'self: true' for a status",
+                                 key=True)
         templates = []
         seen_names = set()
         raw = data.get("templates", [])
@@ -518,13 +529,13 @@ class _Checker:
         needs = {"position": ("D", "d"), "orientation": ("s",), "attachment": ("parent", "anchor")}[kind]
         for key in needs:
             if key not in data:
-                raise self.error(path, f"missing key {key!r}: a {kind} template needs {', '.join(needs)}")
+                raise self.error(path, f"missing key {key!r}: {_a(kind)} template needs {', '.join(needs)}")
         forbidden = {"position": ("s", "parent", "anchor", "free"),
                      "orientation": ("D", "d", "parent", "anchor", "free"),
                      "attachment": ("D", "d", "s", "lambda")}[kind]
         for key in forbidden:
             if key in data:
-                raise self.doc.error(path + (key,), f"a {kind} template takes no {key!r}", key=True)
+                raise self.doc.error(path + (key,), f"{_a(kind)} template takes no {key!r}", key=True)
         D, D_expr = 0.0, None
         if "D" in data:
             if isinstance(data["D"], str):
@@ -719,8 +730,45 @@ class _Checker:
             result = OPERATORS.get((left, node.op, right))
             if result is None:
                 raise self.error(path, f"cannot compute {left} {node.op} {right}", node)
+            if node.op == "/" and _constant(node.right, u, v) == 0:
+                pair = f" for {u.name!r} -> {v.name!r}" if u is not None and v is not None else ""
+                always = "" if isinstance(node.right, ast.Number) else f": {ast.unparse(node.right)} is always 0"
+                raise self.error(path, f"division by zero{pair}{always}", node.right)
             return result
         raise self.error(path, f"a condition is not allowed here: {ast.unparse(node)}", node)
+
+
+def _constant(node: ast.Node, u: Category | None, v: Category | None) -> float | None:
+    """The value of an expression that does not depend on poses (numbers, pi, radius, height), else None."""
+    if isinstance(node, ast.Number):
+        return node.value
+    if isinstance(node, ast.Name):
+        return CONSTANTS.get(node.name)
+    if isinstance(node, ast.Attr) and node.name in ("radius", "height") and isinstance(node.target, ast.Name):
+        category = u if node.target.name == "u" else v
+        return None if category is None else getattr(category, node.name)
+    if isinstance(node, ast.Neg):
+        value = _constant(node.operand, u, v)
+        return None if value is None else -value
+    if isinstance(node, ast.BinOp):
+        left, right = _constant(node.left, u, v), _constant(node.right, u, v)
+        if left is None or right is None:
+            return None
+        try:
+            if node.op == "+":
+                value = left + right
+            elif node.op == "-":
+                value = left - right
+            elif node.op == "*":
+                value = left * right
+            elif node.op == "/":
+                value = left / right
+            else:
+                value = left ** right
+        except (ArithmeticError, ValueError):
+            return None
+        return value if isinstance(value, float | int) else None  # a negative base's root is complex
+    return None
 
 
 def _get(data, path, default=KeyError):

@@ -65,7 +65,8 @@ def keyframes(frames):
 
 
 @pytest.mark.parametrize("frames, expected", [
-    ([{"nodes": [{"id": "t", "category": "tabel"}]}], "unknown category 'tabel' in venue 'restaurant'; did you mean 'table'?"),
+    ([{"nodes": [{"id": "t", "category": "tabel"}]}],
+     "unknown category 'tabel' in venue 'restaurant'; did you mean 'table'?"),
     ([{"nodes": [{"id": "t", "category": "table"}],
        "edges": [{"source": "w", "target": "t", "categories": ["next to"]}]}], "no node 'w' in this keyframe"),
     ([], "the keyframe sequence is empty"),

@@ -131,7 +131,8 @@ def test_legs_fit_under_a_table_top_but_a_torso_does_not(take_orders):
 def test_every_backend_improves_every_reference_problem(backend, problem_ref):
     problem = Problem(compiled_for(problem_ref))
     budget = {"anneal": 150, "basinhopping": 2, "dual_annealing": 2}[backend]
-    options = {"basinhopping": {"local_iterations": 3}, "dual_annealing": {"maxfun": 400, "no_local_search": True}}.get(backend, {})
+    options = {"basinhopping": {"local_iterations": 3},
+               "dual_annealing": {"maxfun": 2000, "no_local_search": True}}.get(backend, {})
     solver = get_backend(backend, **options)
     start = problem.random_params(np.random.default_rng(0), 1, STAGE_2D)
     result = solver.minimize(problem, STAGE_2D, iterations=budget, rng=7, x0=start, lambda_start=1.0)

@@ -475,13 +475,16 @@ class DualAnnealing(Backend):
                                        "bounds": list(zip(problem.lower[active], problem.upper[active], strict=True))}}
         if self.options["maxfun"]:
             kwargs["maxfun"] = int(self.options["maxfun"])
+        nit = None
         try:
-            dual_annealing(fun, list(zip(problem.lower[active], problem.upper[active], strict=True)), **kwargs)
+            nit = dual_annealing(fun, list(zip(problem.lower[active], problem.upper[active], strict=True)),
+                                 **kwargs).nit
         except _Stopped:
             stopped["flag"] = True
         stop = "callback" if stopped["flag"] else "converged" if best["c"] <= 0.0 else "budget"
         x = problem.clip(best["x"][None])[0]
-        return StageResult(x, best["c"], len(history), counter["nfev"], np.array(history), stop, x[None].copy(),
-                           self.name, stage)
+        # scipy calls back at new minima only: the history is the best cost at each of them
+        return StageResult(x, best["c"], max(nit if nit is not None else len(history), 1), counter["nfev"],
+                           np.array(history if history else [best["c"]]), stop, x[None].copy(), self.name, stage)
 
 

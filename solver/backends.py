@@ -484,7 +484,7 @@ class DualAnnealing(Backend):
         stop = "callback" if stopped["flag"] else "converged" if best["c"] <= 0.0 else "budget"
         x = problem.clip(best["x"][None])[0]
         # scipy calls back at new minima only: the history is the best cost at each of them
-        return StageResult(x, best["c"], max(nit if nit is not None else len(history), 1), counter["nfev"],
+        return StageResult(x, best["c"], nit if nit is not None else len(history), counter["nfev"],
                            np.array(history if history else [best["c"]]), stop, x[None].copy(), self.name, stage)
 
 

@@ -63,6 +63,9 @@ def _spec(spec: Spec | str | Path) -> Spec:
 def costs(spec: Spec | str | Path, edge: str, u: Placed, v: Placed, *, lam: float | None = None) -> dict[str, float]:
     """Cost of each template of ``edge`` that applies to ``u -> v``, by template name."""
     spec = _spec(spec)
+    if edge in spec.edges and spec.edges[edge].templates and \
+            all(t.kind == "attachment" for t in spec.edges[edge].templates):
+        raise ValueError(f"{edge!r} has only attachment templates: hard links for the solver, not costs")
     frame = KeyframeDescription((Node("u", u.category), Node("v", v.category)),
                                 (Edge("u", "v", frozenset({edge})),))
     compiled = compile_constraints(spec, [frame])

@@ -663,6 +663,13 @@ class _Checker:
         for rule in spec.implicit:
             self.check_condition(rule.when, rule.path + ("when",))
             self.check_edge_name(rule.add, rule.path + ("add",), interaction=True)
+            edge = spec.edges[rule.add]
+            for u in spec.categories.values():
+                for v in spec.categories.values():
+                    if spec.condition(rule.when, u, v) is not False and not spec.may_connect(edge, u, v):
+                        raise self.error(rule.path + ("when",), f"the rule may add {rule.add!r} from {u.name!r} to "
+                                         f"{v.name!r}, which {rule.add!r} does not allow (its when: "
+                                         f"{ast.unparse(edge.when)}); narrow the rule's 'when'")
 
     def type_of(self, node: ast.Node, u: Category | None, v: Category | None, path, *, static=False,
                 want: str | None = None) -> str:

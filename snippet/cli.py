@@ -95,10 +95,11 @@ def _compile(args) -> int:
           f"{sum(not e.is_self for e in spec.edges.values())} interaction and "
           f"{sum(e.is_self for e in spec.edges.values())} status categories, {len(spec.templates)} templates")
     print()
-    rows = [[r["edge"], r["kind"] + (" (aux)" if r["auxiliary"] else ""), _num(r["D"]), _num(r["lambda"]),
-             r["distance"] or r["suitability"], r["conditions"]] for r in templates]
-    print(format_table(["edge category", "kind", "D", "λ", "distance d(u,v) / suitability s(u,v)", "conditions"],
-                       rows))
+    rows = [[r["edge"], r["template"], r["kind"] + (" (aux)" if r["auxiliary"] else ""), _num(r["D"]),
+             _num(r["lambda"]), _num(r["weight"]), r["distance"] or r["suitability"], r["conditions"]]
+            for r in templates]
+    print(format_table(["edge category", "template", "kind", "D", "λ", "weight",
+                        "distance d(u,v) / suitability s(u,v)", "conditions"], rows))
     rules = describe_rules(spec)
 
     def scope(rule):

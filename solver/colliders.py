@@ -85,53 +85,56 @@ class BandPairs:
 
     def penetration(self, state: np.ndarray) -> np.ndarray:
         """(B, P) overlap depth of each band pair whose world height ranges overlap."""
-        out = [np.zeros((state.shape[0], 0))]
+        out = []
         for kind, frames, a, b, sa, sb in self.parts:
             pa = state[:, frames, a]
             pb = state[:, frames, b]
             za, zb = pa[..., Z], pb[..., Z]
-            vertical = (np.minimum(za + sa[:, 6], zb + sb[:, 6]) - np.maximum(za + sa[:, 5], zb + sb[:, 5])) > 1e-9
-            ca, ua, va = _frame(pa, sa)
-            cb, ub, vb = _frame(pb, sb)
+            overlap = np.minimum(za + sa[:, 6], zb + sb[:, 6]) - np.maximum(za + sa[:, 5], zb + sb[:, 5])
+            ax, ay, ac, as_ = _frame(pa, sa)
+            bx, by, bc, bs = _frame(pb, sb)
+            dx, dy = bx - ax, by - ay
             if kind == "cc":
-                pen = np.maximum(sa[:, 3] + sb[:, 3] - np.linalg.norm(ca - cb, axis=-1), 0.0)
+                pen = sa[:, 3] + sb[:, 3] - np.sqrt(dx * dx + dy * dy)
             elif kind == "bc":
-                pen = _box_circle(ca, ua, va, sa[:, 3], sa[:, 4], cb, sb[:, 3])
+                pen = _box_circle(dx, dy, ac, as_, sa[:, 3], sa[:, 4], sb[:, 3])
             else:
-                pen = _box_box(ca, ua, va, sa[:, 3], sa[:, 4], cb, ub, vb, sb[:, 3], sb[:, 4])
-            out.append(np.where(vertical, pen, 0.0))
-        return np.concatenate(out, axis=1)
+                pen = _box_box(dx, dy, ac, as_, sa[:, 3], sa[:, 4], bc, bs, sb[:, 3], sb[:, 4])
+            np.maximum(pen, 0.0, out=pen)
+            pen[overlap <= 1e-9] = 0.0
+            out.append(pen)
+        if not out:
+            return np.zeros((state.shape[0], 0))
+        return out[0] if len(out) == 1 else np.concatenate(out, axis=1)
 
 
 def _frame(pose, shape):
-    """World centre and axes of band footprints."""
+    """World centre (x, y) and the cosine and sine of the yaw of band footprints."""
     c, s = np.cos(pose[..., YAW]), np.sin(pose[..., YAW])
     ox, oy = shape[:, 1], shape[:, 2]
-    centre = np.stack([pose[..., X] + c * ox - s * oy, pose[..., Y] + s * ox + c * oy], axis=-1)
-    u = np.stack([c, s], axis=-1)
-    v = np.stack([-s, c], axis=-1)
-    return centre, u, v
+    return pose[..., X] + c * ox - s * oy, pose[..., Y] + s * ox + c * oy, c, s
 
 
-def _box_circle(bc, bu, bv, hx, hy, cc, r):
-    delta = cc - bc
-    lx = np.abs(np.sum(delta * bu, -1)) - hx
-    ly = np.abs(np.sum(delta * bv, -1)) - hy
+def _box_circle(dx, dy, c, s, hx, hy, r):
+    """Overlap of a box (half sizes hx, hy, turned by (c, s)) and a circle whose centre is (dx, dy) away."""
+    lx = np.abs(c * dx + s * dy) - hx
+    ly = np.abs(-s * dx + c * dy) - hy
     outside = np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0))
     inside = np.minimum(np.maximum(lx, ly), 0.0)
-    return np.maximum(r - (outside + inside), 0.0)
+    return r - (outside + inside)
 
 
-def _box_box(c1, u1, v1, hx1, hy1, c2, u2, v2, hx2, hy2):
-    """Separating-axis test: the smallest overlap over the four candidate axes (0 if separated)."""
-    delta = c2 - c1
+def _box_box(dx, dy, c1, s1, hx1, hy1, c2, s2, hx2, hy2):
+    """Separating-axis test: the smallest overlap over the four candidate axes (negative if separated)."""
+    # |cos| and |sin| of the angle between the boxes give each box's extent along the other's axes
+    cross = np.abs(c1 * c2 + s1 * s2)
+    skew = np.abs(s1 * c2 - c1 * s2)
     overlap = None
-    for axis in (u1, v1, u2, v2):
-        r1 = hx1 * np.abs(np.sum(axis * u1, -1)) + hy1 * np.abs(np.sum(axis * v1, -1))
-        r2 = hx2 * np.abs(np.sum(axis * u2, -1)) + hy2 * np.abs(np.sum(axis * v2, -1))
-        gap = r1 + r2 - np.abs(np.sum(axis * delta, -1))
+    for ux, uy, r1, r2 in ((c1, s1, hx1, hx2 * cross + hy2 * skew), (-s1, c1, hy1, hx2 * skew + hy2 * cross),
+                           (c2, s2, hx1 * cross + hy1 * skew, hx2), (-s2, c2, hx1 * skew + hy1 * cross, hy2)):
+        gap = r1 + r2 - np.abs(ux * dx + uy * dy)
         overlap = gap if overlap is None else np.minimum(overlap, gap)
-    return np.maximum(overlap, 0.0)
+    return overlap
 
 
 def band_rows(category) -> list[tuple]:

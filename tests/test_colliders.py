@@ -1,0 +1,68 @@
+"""Band colliders against hand-computed overlaps (section 6.2.2's 3D stage)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from solver.colliders import BOX, CIRCLE, BandPairs, CirclePairs
+
+
+def pairs(shape_a, shape_b):
+    one = np.array([0], dtype=np.intp)
+    return BandPairs(one, one, one + 1, np.array([shape_a], float), np.array([shape_b], float))
+
+
+def state(pose_a, pose_b):
+    s = np.zeros((1, 1, 2, 5))
+    s[0, 0, 0, [0, 1, 2, 3]] = pose_a
+    s[0, 0, 1, [0, 1, 2, 3]] = pose_b
+    return s
+
+
+BOX_1 = (BOX, 0, 0, 0.5, 0.5, 0.0, 1.0)  # a 1 m cube
+CIRCLE_R = (CIRCLE, 0, 0, 0.3, 0.3, 0.0, 1.0)
+
+
+@pytest.mark.parametrize("x, expected", [(0.8, 0.2), (1.0, 0.0), (1.5, 0.0), (0.0, 1.0)])
+def test_axis_aligned_boxes(x, expected):
+    depth = pairs(BOX_1, BOX_1).penetration(state((0, 0, 0, 0), (x, 0, 0, 0)))
+    assert depth[0, 0] == pytest.approx(expected)
+
+
+def test_a_turned_box_reaches_further():
+    # turned by 45 degrees, the second cube's corner reaches sqrt(2)/2 from its centre
+    depth = pairs(BOX_1, BOX_1).penetration(state((0, 0, 0, 0), (1.1, 0, 0, math.pi / 4)))
+    assert depth[0, 0] == pytest.approx(0.5 + math.sqrt(2) / 2 - 1.1)
+
+
+@pytest.mark.parametrize("where, expected", [((0.7, 0.0), 0.1), ((0.9, 0.0), 0.0),
+                                             ((0.6, 0.6), 0.3 - math.hypot(0.1, 0.1)), ((0.0, 0.0), 0.8)])
+def test_box_and_circle(where, expected):
+    depth = pairs(BOX_1, CIRCLE_R).penetration(state((0, 0, 0, 0), (*where, 0, 0)))
+    assert depth[0, 0] == pytest.approx(max(expected, 0.0))
+    flipped = pairs(CIRCLE_R, BOX_1).penetration(state((*where, 0, 0), (0, 0, 0, 0)))
+    assert flipped[0, 0] == pytest.approx(depth[0, 0])
+
+
+def test_bands_at_different_heights_never_collide():
+    low = (BOX, 0, 0, 0.5, 0.5, 0.0, 0.6)
+    high = (BOX, 0, 0, 0.5, 0.5, 0.7, 0.75)
+    assert pairs(low, high).penetration(state((0, 0, 0, 0), (0.1, 0, 0, 0)))[0, 0] == 0.0
+    # lifted by its base height (an item on a table), the low band meets the high one
+    assert pairs(low, high).penetration(state((0, 0, 0.5, 0), (0.1, 0, 0, 0)))[0, 0] > 0
+
+
+def test_offsets_turn_with_the_instance():
+    legs = (CIRCLE, 0.3, 0.0, 0.1, 0.1, 0.0, 0.6)  # 0.3 m ahead of the owner
+    post = (CIRCLE, 0.0, 0.0, 0.1, 0.1, 0.0, 2.0)
+    facing_it = pairs(legs, post).penetration(state((0, 0, 0, 0), (0.35, 0, 0, 0)))
+    facing_away = pairs(legs, post).penetration(state((0, 0, 0, math.pi), (0.35, 0, 0, 0)))
+    assert facing_it[0, 0] == pytest.approx(0.15) and facing_away[0, 0] == 0.0
+
+
+def test_circle_pairs():
+    one = np.array([0], dtype=np.intp)
+    circles = CirclePairs(one, one, one + 1, np.array([0.5]))
+    assert circles.penetration(state((0, 0, 0, 0), (0.3, 0.4, 0, 0)))[0, 0] == pytest.approx(0.0)
+    assert circles.penetration(state((0, 0, 0, 0), (0.3, 0.0, 0, 0)))[0, 0] == pytest.approx(0.2)

@@ -10,11 +10,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
+from constraints import geometry as geo
 from constraints.errors import CompileError
-from constraints.evaluate import compile_expression, static_value
+from constraints.evaluate import compile_batch, static_value
+from constraints.state import COLUMNS, HEAD, YAW
 from dsl import ast
 from dsl.errors import did_you_mean
 from dsl.spec import Category, Spec, Template
@@ -31,8 +34,9 @@ def position_cost(d, D, lam=1.0):
     >>> round(float(position_cost(1.4, 0.4, lam=2.0)), 6)  # relaxed: the target becomes 0.8
     0.451188
     """
-    # the exponent is clipped above: beyond it the max(., 0) is 0 anyway, and exp would overflow
-    return np.maximum(1.0 - np.exp(np.minimum(lam * D - d, 50.0)), 0.0)
+    # exp(x) >= 1 for x >= 0, where the max(., 0) gives 0: clipping the exponent at 0 gives the same
+    # cost without overflow, and 1 - exp(0) is exactly 0
+    return 1.0 - np.exp(np.minimum(lam * D - d, 0.0))
 
 
 def orientation_cost(s):
@@ -69,6 +73,111 @@ class Attachment:
     edge: str
 
 
+class StateBatch:
+    """A batch of states ``(B, F, N, 5)`` prepared once for all the groups that evaluate it.
+
+    Each group reads the poses of its instances, and one pose (a table in a keyframe) is read by
+    many groups. Here every column is stored transposed, ``(F * N, B)``, so that a group's gather
+    copies whole contiguous rows, and the cosine and sine of a pose's yaw are computed once, when a
+    group first needs them, for every group after it. The groups then compute on ``(M, B)`` arrays.
+    The batch copies the state: changing the state array afterwards does not change the batch.
+    """
+
+    _BLOCK = 32  # pose rows transposed per step: small enough for the cache
+
+    def __init__(self, state: np.ndarray):
+        state = np.asarray(state, dtype=float)
+        if state.ndim != 4 or state.shape[3] != COLUMNS:
+            raise ValueError(f"a state batch has shape (B, F, N, {COLUMNS}), not {state.shape}")
+        self.shape = state.shape
+        batch, frames, n, columns = state.shape
+        rows = state.reshape(batch, frames * n, columns)
+        self.table = np.empty((columns, frames * n, batch))
+        for start in range(0, frames * n, self._BLOCK):
+            self.table[:, start:start + self._BLOCK] = rows[:, start:start + self._BLOCK].transpose(2, 1, 0)
+        self._trig: dict[bool, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def column(self, k: int, rows: np.ndarray) -> np.ndarray:
+        return np.take(self.table[k], rows, axis=0)
+
+    def cos_sin(self, rows: np.ndarray, unique_rows: np.ndarray, head: bool):
+        """Cosine and sine of the yaw (with ``head``: body plus head yaw) of pose rows: ``(M, B)`` each."""
+        entry = self._trig.get(head)
+        if entry is None:
+            shape = self.table.shape[1:]
+            entry = self._trig[head] = (np.empty(shape), np.empty(shape), np.zeros(shape[0], dtype=bool))
+        cos, sin, done = entry
+        missing = unique_rows[~done[unique_rows]]
+        if len(missing):
+            yaw = self.table[YAW][missing]
+            if head:
+                yaw += self.table[HEAD][missing]
+            cos[missing] = np.cos(yaw)
+            sin[missing] = np.sin(yaw)
+            done[missing] = True
+        return np.take(cos, rows, axis=0), np.take(sin, rows, axis=0)
+
+
+class _Side:
+    """Where one side (u or v) of a group's instances lives in a state batch."""
+
+    def __init__(self, frames: np.ndarray, index: np.ndarray, n_instances: int):
+        self.rows = frames * n_instances + index  # (keyframe, instance) pose rows
+        self.offsets = self.rows * COLUMNS  # positions in a flattened state row (F * N * 5,)
+        unique, inverse = np.unique(self.rows, return_inverse=True)
+        self.unique_rows = unique
+        # several instances of the group may share a pose (one table, many plates on it): their
+        # cosines and sines are computed once and then copied
+        self.shared = len(unique) < len(self.rows)
+        self.inverse = inverse.reshape(-1)
+
+
+class _BatchPoses(geo.Poses):
+    """The poses of one side of a group read from a :class:`StateBatch`: ``(M, B)`` arrays."""
+
+    def __init__(self, batch: StateBatch, side: _Side):
+        self.batch = batch
+        self.side = side
+
+    def column(self, k: int) -> np.ndarray:
+        return self.batch.column(k, self.side.rows)
+
+    @cached_property
+    def cos_sin(self):
+        return self.batch.cos_sin(self.side.rows, self.side.unique_rows, False)
+
+    @cached_property
+    def head_cos_sin(self):
+        return self.batch.cos_sin(self.side.rows, self.side.unique_rows, True)
+
+
+class _GatheredPoses(geo.Poses):
+    """The poses of one side of a group gathered from a C-ordered state batch: ``(B, M)`` arrays."""
+
+    def __init__(self, flat: np.ndarray, side: _Side):
+        self.flat = flat  # (B, F * N * 5)
+        self.side = side
+
+    def column(self, k: int) -> np.ndarray:
+        return np.take(self.flat, self.side.offsets + k, axis=1)
+
+    def _trig(self, angle):
+        side = self.side
+        if not side.shared:
+            yaw = angle(self.column)
+            return np.cos(yaw), np.sin(yaw)
+        yaw = angle(lambda k: np.take(self.flat, side.unique_rows * COLUMNS + k, axis=1))
+        return np.take(np.cos(yaw), side.inverse, axis=1), np.take(np.sin(yaw), side.inverse, axis=1)
+
+    @cached_property
+    def cos_sin(self):
+        return self._trig(lambda column: column(YAW))
+
+    @cached_property
+    def head_cos_sin(self):
+        return self._trig(lambda column: column(YAW) + column(HEAD))
+
+
 @dataclass
 class ConstraintGroup:
     """Instances of one template between one pair of categories, evaluated together."""
@@ -83,6 +192,9 @@ class ConstraintGroup:
     u_index: np.ndarray = None
     v_index: np.ndarray = None
     _fn: object = None
+    _n_instances: int = field(default=0, repr=False)
+    _u_side: _Side = field(default=None, repr=False)
+    _v_side: _Side = field(default=None, repr=False)
 
     @property
     def kind(self) -> str:
@@ -92,22 +204,50 @@ class ConstraintGroup:
         self.frames = np.array([c.frame for c in self.instances], dtype=np.intp)
         self.u_index = np.array([index[c.u] for c in self.instances], dtype=np.intp)
         self.v_index = np.array([index[c.v] for c in self.instances], dtype=np.intp)
-        self._fn = compile_expression(self.expression, self.u_category, self.v_category)
+        self._n_instances = len(index)
+        self._u_side = _Side(self.frames, self.u_index, self._n_instances)
+        self._v_side = _Side(self.frames, self.v_index, self._n_instances)
+        self._fn = compile_batch(self.expression, self.u_category, self.v_category)
 
-    def values(self, state: np.ndarray) -> np.ndarray:
+    def _evaluate(self, state: np.ndarray | StateBatch) -> tuple[np.ndarray, bool]:
+        """The closure's values and whether they are laid out ``(M, B)`` (from a :class:`StateBatch`)."""
+        if isinstance(state, StateBatch):
+            self._check_shape(state.shape)
+            return self._fn(_BatchPoses(state, self._u_side), _BatchPoses(state, self._v_side)), True
+        state = np.asarray(state, dtype=float)
+        self._check_shape(state.shape)
+        if state.flags.c_contiguous:
+            flat = state.reshape(state.shape[0], -1)
+            return self._fn(_GatheredPoses(flat, self._u_side), _GatheredPoses(flat, self._v_side)), False
+        return self._fn(geo.ArrayPoses(state[:, self.frames, self.u_index]),
+                        geo.ArrayPoses(state[:, self.frames, self.v_index])), False
+
+    def _check_shape(self, shape):
+        if len(shape) != 4 or shape[2:] != (self._n_instances, COLUMNS):
+            raise ValueError(f"a state batch has shape (B, F, {self._n_instances}, {COLUMNS}), not {shape}")
+
+    def values(self, state: np.ndarray | StateBatch) -> np.ndarray:
         """d(u, v) or s(u, v) for every state and instance: ``(B, M)``."""
-        U = state[:, self.frames, self.u_index]
-        V = state[:, self.frames, self.v_index]
-        return np.broadcast_to(self._fn(U, V), U.shape[:2])
+        values, transposed = self._evaluate(state)
+        shape = (state.shape[0], len(self.instances))
+        if transposed and np.ndim(values) == 2:
+            values = values.T
+        return np.broadcast_to(values, shape)
 
-    def costs(self, state: np.ndarray, lam: float | None = None) -> np.ndarray:
+    def costs(self, state: np.ndarray | StateBatch, lam: float | None = None) -> np.ndarray:
         """Unweighted cost of every instance: ``(B, M)``; ``lam`` overrides the template's λ."""
         values = self.values(state)
         if self.kind == "position":
-            return position_cost(values, self.D, self.template.lam if lam is None else lam)
-        return orientation_cost(values)
+            lam = self.template.lam if lam is None else lam
+            cost = np.subtract(lam * self.D, values)  # Eq. 6, in place: see position_cost
+            np.minimum(cost, 0.0, out=cost)
+            np.exp(cost, out=cost)
+            return np.subtract(1.0, cost, out=cost)
+        cost = np.clip(values, -1.0, 1.0)  # Eq. 7
+        np.subtract(1.0, cost, out=cost)
+        return np.multiply(cost, 0.5, out=cost)
 
-    def cost(self, state: np.ndarray, lam: float | None = None) -> np.ndarray:
+    def cost(self, state: np.ndarray | StateBatch, lam: float | None = None) -> np.ndarray:
         """Weighted total over the group's instances: ``(B,)``."""
         return self.template.weight * self.costs(state, lam).sum(axis=1)
 
@@ -135,11 +275,11 @@ class CompiledConstraints:
     def cost(self, state: np.ndarray, lam: float | None = None,
              kinds: Sequence[str] = ("position", "orientation")) -> np.ndarray:
         """Total weighted cost ``(B,)`` of a batch of states ``(B, F, N, 5)``."""
-        state = np.asarray(state, dtype=float)
-        total = np.zeros(state.shape[0])
+        batch = state if isinstance(state, StateBatch) else StateBatch(state)  # read once for every group
+        total = np.zeros(batch.shape[0])
         for group in self.groups:
             if group.kind in kinds:
-                total += group.cost(state, lam)
+                total += group.cost(batch, lam)
         return total
 
     def report(self, state: np.ndarray, lam: float | None = None, tolerance: float = 1e-6):
@@ -182,6 +322,8 @@ def compile_constraints(spec: Spec, keyframes: Sequence[KeyframeDescription]) ->
             edge = spec.edges[category]
             facts = _facts(keyframes, k, u, v)
             where = f"$.keyframes[{k}].edges"
+            if implicit is not None and spec.condition(edge.when, cu, cv, facts) is False:
+                continue  # an implied edge the category does not allow here: the rule does not apply
             if spec.condition(edge.when, cu, cv, facts) is False:
                 raise CompileError(f"{u} -> {v} ({cu.name} -> {cv.name}): the spec does not allow "
                                    f"{category!r} between these categories (when: {ast.unparse(edge.when)})",
@@ -233,6 +375,12 @@ def _check_frame(spec: Spec, frame: KeyframeDescription, k: int, instances: dict
             if edge.is_self and not is_status:
                 raise CompileError(f"{edge.source} -> {edge.target}: {category!r} is an interaction and cannot "
                                    "be a self edge", where)
+            status = spec.edges[category]
+            if is_status and status.when is not None:
+                node = spec.categories[frame.node(edge.source).category]
+                if spec.condition(status.when, node, node) is False:
+                    raise CompileError(f"{edge.source}: the status {category!r} does not apply to a {node.name!r} "
+                                       f"(when: {ast.unparse(status.when)})", where)
 
 
 def _facts(keyframes, k: int, u: str, v: str):

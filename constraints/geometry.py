@@ -2,11 +2,21 @@
 
 Everything works on a batch: arrays whose leading axes are ``(B, M)`` (states x constraint
 instances). Points and vectors are 3D (``[..., 3]``); the planar functions use x and y only.
+
+Two layers. The public functions (:func:`nearest`, :func:`normal`, :func:`dist_to_shape`, ...)
+take and return arrays with a trailing coordinate axis. Under them, the ``*_xy`` functions work on
+one ``(B, M)`` array per coordinate, which is what the compiled cost closures use: a coordinate
+column is contiguous, so every numpy operation streams, and nothing is stacked or gathered twice.
+Poses come in as :class:`Poses`, which computes each column and each cosine and sine once, on first
+use. Polygon and polyline queries run in the shape's local frame, where the segments are constants
+(one loop step per segment, with the arithmetic of axis-aligned segments left out), so a posed
+shape's vertices are never computed at all.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -14,6 +24,25 @@ from constraints.state import HEAD, YAW, X, Y, Z
 from dsl.geometry import Anchor, Footprint
 
 EPS = 1e-12
+# Squared distances (m^2) this close to the smallest count as a tie, which goes to the first segment:
+# at a polygon's corner both segments reach the same point, and which one rounding favours must not
+# decide the normal.
+TIE = 1e-12
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One segment of a local shape: start ``a``, direction ``e = b - a``, outward unit normal ``n``."""
+
+    ax: float
+    ay: float
+    bx: float
+    by: float
+    ex: float
+    ey: float
+    inverse_length2: float  # 1 / max(|e|^2, EPS)
+    nx: float
+    ny: float
 
 
 @dataclass(frozen=True)
@@ -54,21 +83,176 @@ class LocalShape:
         normals[flip] *= -1
         return cls(False, height, a, b, normals)
 
+    @cached_property
+    def segments(self) -> tuple[Segment, ...]:
+        """The segments as plain floats, for the per-segment loops of the ``*_xy`` functions."""
+        if self.a is None:
+            return ()
+        out = []
+        for (ax, ay), (bx, by), (nx, ny) in zip(self.a.tolist(), self.b.tolist(), self.normals.tolist(), strict=True):
+            ex, ey = bx - ax, by - ay
+            out.append(Segment(ax, ay, bx, by, ex, ey, 1.0 / max(ex * ex + ey * ey, EPS), nx, ny))
+        return tuple(out)
 
-@dataclass
+    @cached_property
+    def centre_xy(self) -> tuple[float, float]:
+        return float(self.centre[0]), float(self.centre[1])
+
+
+class Poses:
+    """The poses of a batch of instances, one ``(B, M)`` array per column, each computed on first use.
+
+    Subclasses say where a column comes from (:meth:`column`); :class:`ArrayPoses` reads it from a
+    ``(B, M, 5)`` array.
+    """
+
+    def column(self, k: int) -> np.ndarray:
+        raise NotImplementedError
+
+    @cached_property
+    def x(self) -> np.ndarray:
+        return self.column(X)
+
+    @cached_property
+    def y(self) -> np.ndarray:
+        return self.column(Y)
+
+    @cached_property
+    def z(self) -> np.ndarray:
+        return self.column(Z)
+
+    @cached_property
+    def yaw(self) -> np.ndarray:
+        return self.column(YAW)
+
+    @cached_property
+    def head(self) -> np.ndarray:
+        return self.column(HEAD)
+
+    @cached_property
+    def cos_sin(self) -> tuple[np.ndarray, np.ndarray]:
+        """Cosine and sine of the body (or object) yaw."""
+        return np.cos(self.yaw), np.sin(self.yaw)
+
+    @cached_property
+    def head_cos_sin(self) -> tuple[np.ndarray, np.ndarray]:
+        """Cosine and sine of the head's world yaw (body yaw plus head yaw)."""
+        yaw = self.yaw + self.head
+        return np.cos(yaw), np.sin(yaw)
+
+
+class ArrayPoses(Poses):
+    """:class:`Poses` read from an array ``(..., 5)``."""
+
+    def __init__(self, pose: np.ndarray):
+        self.pose = np.asarray(pose, dtype=float)
+
+    def column(self, k: int) -> np.ndarray:
+        return self.pose[..., k]
+
+
 class PosedShape:
-    """A :class:`LocalShape` placed by a batch of poses: arrays with leading axes ``(B, M)``."""
+    """A :class:`LocalShape` placed by a batch of its owner's poses.
 
-    local: LocalShape
-    a: np.ndarray | None  # (B, M, K, 2)
-    b: np.ndarray | None
-    normals: np.ndarray | None
-    centre: np.ndarray | None  # (B, M, 2)
-    z: np.ndarray  # (B, M): the height of the shape in the world
+    The queries work in the local frame and need only the owner's pose; the world coordinates of the
+    vertices (``a``, ``b``, ``normals``: ``(B, M, K, 2)``; ``centre``: ``(B, M, 2)``) are computed
+    only when asked for.
+    """
+
+    def __init__(self, local: LocalShape, poses: Poses):
+        self.local = local
+        self.poses = poses
 
     @property
     def closed(self) -> bool:
         return self.local.closed
+
+    @cached_property
+    def z(self) -> np.ndarray:
+        """The height of the shape in the world: ``(B, M)``."""
+        return self.poses.z + self.local.height if self.local.height else self.poses.z
+
+    @cached_property
+    def centre_xy(self) -> tuple[np.ndarray, np.ndarray]:
+        """A circle's centre in the world, one array per coordinate."""
+        ox, oy = self.local.centre_xy
+        return to_world(self.poses, ox, oy)
+
+    # -- world coordinates, for callers that want the posed vertices themselves --------------------------
+
+    def _place(self, points: np.ndarray, translate: bool) -> np.ndarray:
+        c, s = self.poses.cos_sin
+        c, s = c[..., None], s[..., None]
+        x = c * points[:, 0] - s * points[:, 1]
+        y = s * points[:, 0] + c * points[:, 1]
+        if translate:
+            x += self.poses.x[..., None]
+            y += self.poses.y[..., None]
+        return np.stack([x, y], axis=-1)
+
+    @cached_property
+    def a(self) -> np.ndarray | None:
+        return None if self.local.a is None else self._place(self.local.a, True)
+
+    @cached_property
+    def b(self) -> np.ndarray | None:
+        return None if self.local.b is None else self._place(self.local.b, True)
+
+    @cached_property
+    def normals(self) -> np.ndarray | None:
+        return None if self.local.normals is None else self._place(self.local.normals, False)
+
+    @cached_property
+    def centre(self) -> np.ndarray | None:
+        if self.local.centre is None:
+            return None
+        return np.stack(np.broadcast_arrays(*self.centre_xy), axis=-1)
+
+
+# -- poses ------------------------------------------------------------------------------------------------
+
+
+def to_world(poses: Poses, local_x: float, local_y: float) -> tuple[np.ndarray, np.ndarray]:
+    """A constant local point (+x forward, +y left) of every posed instance, in the world plane."""
+    if local_x == 0.0 and local_y == 0.0:  # the pose's own position: no rotation needed
+        return poses.x, poses.y
+    c, s = poses.cos_sin
+    x, y = poses.x, poses.y
+    if local_x:
+        x = x + c * local_x
+        y = y + s * local_x
+    if local_y:
+        x = x - s * local_y
+        y = y + c * local_y
+    return x, y
+
+
+def to_local(poses: Poses, qx, qy) -> tuple[np.ndarray, np.ndarray]:
+    """World points ``(qx, qy)`` in the local frames of the posed instances."""
+    c, s = poses.cos_sin
+    dx = qx - poses.x
+    dy = qy - poses.y
+    lx = c * dx
+    lx += s * dy
+    ly = c * dy
+    ly -= s * dx
+    return lx, ly
+
+
+def rotate(poses: Poses, local_x, local_y) -> tuple[np.ndarray, np.ndarray]:
+    """Local vectors turned into the world by the instances' yaws."""
+    c, s = poses.cos_sin
+    x = c * local_x
+    x -= s * local_y
+    y = s * local_x
+    y += c * local_y
+    return x, y
+
+
+def anchor_xyz(anchor: Anchor, poses: Poses):
+    """World position of an anchor (head, hand, seat), one array per coordinate."""
+    x, y = to_world(poses, *anchor.offset)
+    return x, y, poses.z + anchor.height
 
 
 def rotation(pose: np.ndarray):
@@ -76,34 +260,14 @@ def rotation(pose: np.ndarray):
     return np.cos(yaw), np.sin(yaw)
 
 
-def pose_shape(local: LocalShape, pose: np.ndarray) -> PosedShape:
-    """Place a local shape with poses ``(B, M, 5)``."""
-    c, s = rotation(pose)
-    px, py = pose[..., X], pose[..., Y]
-    z = pose[..., Z] + local.height
-
-    def place(points):  # (K, 2) -> (B, M, K, 2)
-        x = px[..., None] + c[..., None] * points[:, 0] - s[..., None] * points[:, 1]
-        y = py[..., None] + s[..., None] * points[:, 0] + c[..., None] * points[:, 1]
-        return np.stack([x, y], axis=-1)
-
-    def turn(vectors):
-        x = c[..., None] * vectors[:, 0] - s[..., None] * vectors[:, 1]
-        y = s[..., None] * vectors[:, 0] + c[..., None] * vectors[:, 1]
-        return np.stack([x, y], axis=-1)
-
-    if local.centre is not None:
-        centre = place(local.centre[None, :])[..., 0, :]
-        return PosedShape(local, None, None, None, centre, z)
-    return PosedShape(local, place(local.a), place(local.b), turn(local.normals), None, z)
+def pose_shape(local: LocalShape, pose: np.ndarray | Poses) -> PosedShape:
+    """Place a local shape with poses ``(B, M, 5)`` (or :class:`Poses`)."""
+    return PosedShape(local, pose if isinstance(pose, Poses) else ArrayPoses(pose))
 
 
 def anchor_point(anchor: Anchor, pose: np.ndarray) -> np.ndarray:
     """World position ``(B, M, 3)`` of an anchor (head, hand, seat) of instances posed by ``pose``."""
-    c, s = rotation(pose)
-    ox, oy = anchor.offset
-    return np.stack([pose[..., X] + c * ox - s * oy, pose[..., Y] + s * ox + c * oy,
-                     pose[..., Z] + anchor.height], axis=-1)
+    return _stack(anchor_xyz(anchor, ArrayPoses(pose)))
 
 
 def forward(pose: np.ndarray, head: bool = False) -> np.ndarray:
@@ -115,79 +279,230 @@ def position(pose: np.ndarray) -> np.ndarray:
     return pose[..., :3]
 
 
-def _segment_nearest(shape: PosedShape, q: np.ndarray):
-    """Nearest point on the segments, its squared distance and the index of its segment."""
-    a, b = shape.a, shape.b
-    ab = b - a
-    aq = q[..., None, :] - a
-    t = np.clip(np.sum(aq * ab, -1) / np.maximum(np.sum(ab * ab, -1), EPS), 0.0, 1.0)
-    proj = a + t[..., None] * ab
-    d2 = np.sum((q[..., None, :] - proj) ** 2, -1)
-    k = np.argmin(d2, axis=-1)
-    nearest = np.take_along_axis(proj, k[..., None, None], axis=-2)[..., 0, :]
-    best = np.take_along_axis(d2, k[..., None], axis=-1)[..., 0]
-    return nearest, best, k
+def _stack(components) -> np.ndarray:
+    return np.stack(np.broadcast_arrays(*components), axis=-1)
+
+
+# -- shapes, one array per coordinate ----------------------------------------------------------------------
+
+
+def planar_length(dx, dy):
+    """``sqrt(dx^2 + dy^2)`` (no overflow guard: coordinates are metres)."""
+    out = dx * dx
+    out += dy * dy
+    return np.sqrt(out, out=out) if isinstance(out, np.ndarray) else np.sqrt(out)
+
+
+def _segment_residuals(local: LocalShape, lx, ly):
+    """Per segment, in the local frame: squared distance from q to the segment and ``q - nearest``."""
+    out = []
+    for seg in local.segments:
+        dx = lx - seg.ax if seg.ax else lx
+        dy = ly - seg.ay if seg.ay else ly
+        if seg.ey == 0.0:
+            t = dx * (seg.ex * seg.inverse_length2)
+        elif seg.ex == 0.0:
+            t = dy * (seg.ey * seg.inverse_length2)
+        else:
+            t = dx * (seg.ex * seg.inverse_length2)
+            t += dy * (seg.ey * seg.inverse_length2)
+        np.clip(t, 0.0, 1.0, out=t)
+        rx = dx - t * seg.ex if seg.ex else dx
+        ry = dy - t * seg.ey if seg.ey else dy
+        d2 = rx * rx
+        d2 += ry * ry
+        out.append((d2, rx, ry))
+    return out
+
+
+def _smallest(arrays):
+    best = np.minimum(arrays[0], arrays[1]) if len(arrays) > 1 else arrays[0].copy()
+    for array in arrays[2:]:
+        np.minimum(best, array, out=best)
+    return best
+
+
+def _first_nearest(residuals):
+    """0/1 weights, one per segment, marking the nearest segment (ties: the first, see :data:`TIE`)."""
+    d2s = [d2 for d2, _, _ in residuals]
+    if len(d2s) == 1:
+        return [1.0]
+    threshold = _smallest(d2s)
+    threshold += TIE
+    weights = []
+    remaining = None  # not yet taken by an earlier segment
+    for d2 in d2s[:-1]:
+        within = d2 <= threshold
+        take = within if remaining is None else within & remaining
+        remaining = ~within if remaining is None else remaining & ~within
+        weights.append(take.astype(float))
+    weights.append(remaining.astype(float))
+    return weights
+
+
+def _weighted(weights, values):
+    """``sum_k weights[k] * values[k]`` skipping constant zeros."""
+    total = None
+    for weight, value in zip(weights, values, strict=True):
+        if isinstance(value, float) and value == 0.0:
+            continue
+        total = accumulate(total, weight * value)
+    return 0.0 if total is None else total
+
+
+def accumulate(total, term):
+    """``total + term``, in place where ``total`` is an array of the result's shape (it must be a temporary)."""
+    if total is None:
+        return term
+    if isinstance(total, np.ndarray) and np.shape(term) == total.shape:
+        return np.add(total, term, out=total)
+    return total + term
+
+
+def _circle_unit(shape: PosedShape, qx, qy):
+    """Unit direction from a circle's centre to q: world +x where q is at the centre."""
+    cx, cy = shape.centre_xy
+    dx, dy = qx - cx, qy - cy
+    length = planar_length(dx, dy)
+    at_centre = length <= EPS
+    np.maximum(length, EPS, out=length)
+    ux, uy = dx / length, dy / length
+    if np.any(at_centre):
+        ux, uy = np.where(at_centre, 1.0, ux), np.where(at_centre, 0.0, uy)
+    return ux, uy, length
+
+
+def nearest_xy(shape: PosedShape, qx, qy):
+    """The boundary point nearest to ``(qx, qy)``, in the plane (see :func:`nearest`)."""
+    if shape.local.centre is not None:
+        ux, uy, _ = _circle_unit(shape, qx, qy)
+        cx, cy = shape.centre_xy
+        return cx + shape.local.radius * ux, cy + shape.local.radius * uy
+    residuals = _segment_residuals(shape.local, *to_local(shape.poses, qx, qy))
+    weights = _first_nearest(residuals)
+    rx = _weighted(weights, [r for _, r, _ in residuals])
+    ry = _weighted(weights, [r for _, _, r in residuals])
+    wx, wy = rotate(shape.poses, rx, ry)  # q - nearest, in the world
+    return qx - wx, qy - wy
+
+
+def normal_xy(shape: PosedShape, qx, qy):
+    """The outward unit normal at the boundary point nearest to ``(qx, qy)`` (see :func:`normal`)."""
+    if shape.local.centre is not None:
+        ux, uy, _ = _circle_unit(shape, qx, qy)
+        return ux, uy
+    weights = _first_nearest(_segment_residuals(shape.local, *to_local(shape.poses, qx, qy)))
+    segments = shape.local.segments
+    nx = _weighted(weights, [s.nx for s in segments])
+    ny = _weighted(weights, [s.ny for s in segments])
+    return rotate(shape.poses, nx, ny)
+
+
+def _inside_local(local: LocalShape, lx, ly):
+    """Even-odd crossing test of local points against a closed local polygon."""
+    odd = None
+    for seg in local.segments:
+        if seg.ay == seg.by:  # a horizontal segment never straddles the ray
+            continue
+        low, high = min(seg.ay, seg.by), max(seg.ay, seg.by)
+        straddles = ly >= low
+        straddles &= ly < high
+        if seg.ex == 0.0:
+            left = lx < seg.ax
+        else:
+            x_cross = ly - seg.ay
+            x_cross *= seg.ex / seg.ey
+            x_cross += seg.ax
+            left = lx < x_cross
+        straddles &= left
+        odd = straddles if odd is None else np.logical_xor(odd, straddles, out=odd)
+    return np.zeros(np.shape(lx), dtype=bool) if odd is None else odd
+
+
+def distance_xy(shape: PosedShape, qx, qy):
+    """Planar distance from ``(qx, qy)`` to a shape: 0 inside a closed shape (see :func:`dist_to_shape`)."""
+    if shape.local.centre is not None:
+        cx, cy = shape.centre_xy
+        d = planar_length(qx - cx, qy - cy)
+        d -= shape.local.radius
+        return np.maximum(d, 0.0, out=d) if isinstance(d, np.ndarray) else max(d, 0.0)
+    lx, ly = to_local(shape.poses, qx, qy)
+    d = np.sqrt(_smallest([d2 for d2, _, _ in _segment_residuals(shape.local, lx, ly)]))
+    if shape.closed:
+        d *= ~_inside_local(shape.local, lx, ly)
+    return d
+
+
+def boundary_distance_xy(shape: PosedShape, qx, qy):
+    """Planar distance from ``(qx, qy)`` to the shape's boundary, inside or not: ``dist(q, nearest(S, q))``."""
+    if shape.local.centre is not None:
+        cx, cy = shape.centre_xy
+        length = planar_length(qx - cx, qy - cy)
+        # at the centre, the nearest point is the one towards +x, a radius away
+        length -= shape.local.radius
+        return np.abs(length, out=length) if isinstance(length, np.ndarray) else abs(length)
+    residuals = _segment_residuals(shape.local, *to_local(shape.poses, qx, qy))
+    best = _smallest([d2 for d2, _, _ in residuals])
+    return np.sqrt(best, out=best)
+
+
+# -- the public, trailing-axis functions --------------------------------------------------------------------
 
 
 def nearest(shape: PosedShape, point: np.ndarray) -> np.ndarray:
     """The boundary point of ``shape`` nearest to ``point`` (planar), at the shape's height."""
-    q = point[..., :2]
-    if shape.centre is not None:
-        delta = q - shape.centre
-        length = np.linalg.norm(delta, axis=-1, keepdims=True)
-        unit = np.where(length > EPS, delta / np.maximum(length, EPS), np.array([1.0, 0.0]))
-        planar = shape.centre + shape.local.radius * unit
-    else:
-        planar, _, _ = _segment_nearest(shape, q)
-    return np.concatenate([planar, shape.z[..., None]], axis=-1)
+    x, y = nearest_xy(shape, point[..., 0], point[..., 1])
+    return _stack((x, y, shape.z))
 
 
 def normal(shape: PosedShape, point: np.ndarray) -> np.ndarray:
     """Outward unit normal of the boundary at the point nearest to ``point`` (z = 0)."""
-    q = point[..., :2]
-    if shape.centre is not None:
-        delta = q - shape.centre
-        length = np.linalg.norm(delta, axis=-1, keepdims=True)
-        planar = np.where(length > EPS, delta / np.maximum(length, EPS), np.array([1.0, 0.0]))
-    else:
-        _, _, k = _segment_nearest(shape, q)
-        planar = np.take_along_axis(shape.normals, k[..., None, None], axis=-2)[..., 0, :]
-    return np.concatenate([planar, np.zeros(planar.shape[:-1] + (1,))], axis=-1)
+    x, y = normal_xy(shape, point[..., 0], point[..., 1])
+    return _stack((x, y, 0.0))
 
 
 def inside(shape: PosedShape, q: np.ndarray) -> np.ndarray:
     """Whether planar points ``q`` (B, M, 2) lie inside a closed shape (crossing-number test)."""
-    if shape.centre is not None:
-        return np.sum((q - shape.centre) ** 2, -1) <= shape.local.radius ** 2
-    a, b = shape.a, shape.b
-    qx, qy = q[..., None, 0], q[..., None, 1]
-    ax, ay, bx, by = a[..., 0], a[..., 1], b[..., 0], b[..., 1]
-    straddles = (ay > qy) != (by > qy)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x_cross = ax + (qy - ay) * (bx - ax) / np.where(by != ay, by - ay, 1.0)
-    crossings = np.sum(straddles & (qx < x_cross), axis=-1)
-    return crossings % 2 == 1
+    if shape.local.centre is not None:
+        cx, cy = shape.centre_xy
+        dx, dy = q[..., 0] - cx, q[..., 1] - cy
+        return dx * dx + dy * dy <= shape.local.radius ** 2
+    return _inside_local(shape.local, *to_local(shape.poses, q[..., 0], q[..., 1]))
 
 
 def dist_to_shape(point: np.ndarray, shape: PosedShape) -> np.ndarray:
     """Planar distance from points to a shape: 0 inside a closed shape, else to its boundary."""
-    q = point[..., :2]
-    if shape.centre is not None:
-        return np.maximum(np.linalg.norm(q - shape.centre, axis=-1) - shape.local.radius, 0.0)
-    _, d2, _ = _segment_nearest(shape, q)
-    d = np.sqrt(d2)
-    if shape.closed:
-        d = np.where(inside(shape, q), 0.0, d)
-    return d
+    return distance_xy(shape, point[..., 0], point[..., 1])
 
 
 def planar_dist(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    return np.hypot(p[..., 0] - q[..., 0], p[..., 1] - q[..., 1])
+    return planar_length(p[..., 0] - q[..., 0], p[..., 1] - q[..., 1])
 
 
 def direction(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Unit planar direction from p to q (zero when they coincide)."""
-    delta = q[..., :2] - p[..., :2]
-    length = np.linalg.norm(delta, axis=-1, keepdims=True)
-    planar = delta / np.maximum(length, EPS)
-    return np.concatenate([planar, np.zeros(planar.shape[:-1] + (1,))], axis=-1)
+    """Unit planar direction from p to q (zero when they coincide, to within ``EPS``)."""
+    return _stack(direction_xy(p[..., 0], p[..., 1], q[..., 0], q[..., 1]) + (0.0,))
+
+
+def direction_xy(px, py, qx, qy):
+    """``(q - p) / |q - p|`` in the plane, one array per coordinate; zero where ``|q - p| <= EPS``."""
+    dx, dy = qx - px, qy - py
+    return normalised((dx, dy), planar_length(dx, dy))
+
+
+def normalised(components, length):
+    """Each component divided by ``length``, and 0 where ``length <= EPS``: a direction between
+    points that coincide (up to rounding) is zero, not the rounding noise scaled up."""
+    if not isinstance(length, np.ndarray):
+        return tuple(x / length if length > EPS else 0.0 * x for x in components)
+    far = length > EPS
+    safe = np.maximum(length, EPS)
+    out = []
+    for x in components:
+        if isinstance(x, float) and x == 0.0:
+            out.append(0.0)
+            continue
+        x = x / safe
+        x *= far
+        out.append(x)
+    return tuple(out)

@@ -1,0 +1,472 @@
+"""A scalar reference evaluator: one state, one constraint instance at a time, in plain Python.
+
+This is an oracle for the vectorised closures of :mod:`constraints.evaluate` and
+:mod:`constraints.geometry`. It is written from the meaning of the spec language (the functions and
+attributes of :mod:`dsl.signatures`, the geometry of :mod:`dsl.geometry`) with the ``math`` module
+only, so that an agreement between the two is evidence that both are right, and a disagreement
+names the instance to look at.
+
+Values are Python floats (scalars), 3-tuples (points and vectors) and :class:`WorldShape` (a
+boundary, side or top surface placed in the world). Arithmetic follows IEEE rules as numpy does: a
+division by zero gives an infinity, ``log(0)`` gives ``-inf``, ``sqrt(-1)`` gives ``nan``; no
+exception escapes for a value.
+
+Examples
+--------
+>>> from constraints.compiler import compile_constraints
+>>> from dsl.spec import load_spec
+>>> from snippet.model import KeyframeDescription
+>>> spec = load_spec("specs/restaurant.yaml")
+>>> frame = KeyframeDescription.build([("w", "waiter"), ("t", "table")], [("w", "t", "on the side of")])
+>>> compiled = compile_constraints(spec, [frame])
+>>> state = compiled.zero_state(1)[0]
+>>> state[0, 0, :2] = 1.0, 0.0                       # the waiter 0.6 m in front of the table's front side
+>>> [round(c, 6) for c in reference_costs(compiled, state)]   # position (Eq. 6), orientation (Eq. 7)
+[0.181269, 1.0]
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from functools import cache
+
+from dsl import ast
+from dsl.geometry import Footprint
+from dsl.signatures import CONSTANTS
+from dsl.spec import Category
+
+EPS = 1e-12  # lengths below this count as zero when normalising
+TIE = 1e-12  # squared distances (m^2) this close to the smallest count as a tie: the first segment wins
+
+NAN = math.nan
+INF = math.inf
+
+Vector = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Pose:
+    """One instance's row of a state: position, body (or object) yaw, head yaw relative to the body."""
+
+    x: float
+    y: float
+    z: float
+    yaw: float
+    head: float
+
+    def to_world(self, local_x: float, local_y: float) -> tuple[float, float]:
+        """A point of the instance's local frame (+x forward, +y left) in the world plane."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return self.x + c * local_x - s * local_y, self.y + s * local_x + c * local_y
+
+
+@dataclass(frozen=True)
+class WorldShape:
+    """A shape placed in the world.
+
+    ``segments`` holds ``(ax, ay, bx, by, nx, ny)`` per segment (start, end, outward unit normal);
+    a circle has ``centre`` and ``radius`` instead. ``closed`` shapes have an inside (distance 0).
+    """
+
+    closed: bool
+    z: float
+    segments: tuple[tuple[float, float, float, float, float, float], ...] = ()
+    centre: tuple[float, float] | None = None
+    radius: float = 0.0
+
+
+# -- local shapes, as the spec declares them -----------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _LocalShape:
+    closed: bool
+    height: float
+    points: tuple[tuple[float, float], ...] = ()  # polygon vertices (closed) or polyline points (open)
+    centre: tuple[float, float] | None = None
+    radius: float = 0.0
+    inside: tuple[float, float] = (0.0, 0.0)  # for open polylines: the point their normals turn from
+
+
+def _closed(footprint: Footprint, height: float) -> _LocalShape:
+    vertices = footprint.polygon()  # counter-clockwise
+    if vertices is None:
+        return _LocalShape(True, height, centre=tuple(footprint.offset), radius=float(footprint.radius))
+    return _LocalShape(True, height, tuple(vertices))
+
+
+@cache
+def _local_shape(category: Category, name: str, label: str | None) -> _LocalShape:
+    if name in ("boundary", "footprint"):
+        return _closed(category.footprint, 0.0)
+    if name == "side":
+        return _LocalShape(False, 0.0, tuple(category.sides[label]), inside=tuple(category.footprint.centroid()))
+    surface = category.tops[label] if label is not None else next(iter(category.tops.values()))
+    return _closed(surface.footprint, surface.height)
+
+
+def _right_normal(ax: float, ay: float, bx: float, by: float) -> tuple[float, float]:
+    """The unit vector a quarter turn clockwise from a -> b (outward for a counter-clockwise polygon)."""
+    ex, ey = bx - ax, by - ay
+    length = math.hypot(ex, ey)
+    if length <= EPS:
+        return 0.0, 0.0
+    return ey / length, -ex / length
+
+
+def place(local: _LocalShape, pose: Pose) -> WorldShape:
+    """The shape of an instance posed by ``pose``."""
+    z = pose.z + local.height
+    if local.centre is not None:
+        return WorldShape(True, z, centre=pose.to_world(*local.centre), radius=local.radius)
+    world = [pose.to_world(px, py) for px, py in local.points]
+    if local.closed:
+        pairs = list(zip(world, world[1:] + world[:1], strict=True))
+        segments = tuple((ax, ay, bx, by, *_right_normal(ax, ay, bx, by)) for (ax, ay), (bx, by) in pairs)
+        return WorldShape(True, z, segments)
+    # an open polyline (a named side): each normal points away from the footprint's centre, decided in
+    # the local frame where the spec wrote the side
+    segments = []
+    ix, iy = local.inside
+    for (lax, lay), (lbx, lby), (ax, ay), (bx, by) in zip(local.points, local.points[1:], world, world[1:],
+                                                          strict=False):
+        nx, ny = _right_normal(ax, ay, bx, by)
+        local_nx, local_ny = _right_normal(lax, lay, lbx, lby)
+        if local_nx * ((lax + lbx) / 2 - ix) + local_ny * ((lay + lby) / 2 - iy) < 0:
+            nx, ny = -nx, -ny
+        segments.append((ax, ay, bx, by, nx, ny))
+    return WorldShape(False, z, tuple(segments))
+
+
+# -- geometry on world shapes --------------------------------------------------------------------------
+
+
+def _closest_on_segments(shape: WorldShape, qx: float, qy: float):
+    """(squared distance, nearest x, nearest y, segment) over the segments; ties go to the first segment."""
+    candidates = []
+    for i, (ax, ay, bx, by, _, _) in enumerate(shape.segments):
+        ex, ey = bx - ax, by - ay
+        t = ((qx - ax) * ex + (qy - ay) * ey) / max(ex * ex + ey * ey, EPS)
+        t = min(max(t, 0.0), 1.0)
+        px, py = ax + t * ex, ay + t * ey
+        candidates.append(((qx - px) ** 2 + (qy - py) ** 2, px, py, i))
+    smallest = min(c[0] for c in candidates)
+    return next(c for c in candidates if c[0] <= smallest + TIE)
+
+
+def _inside(shape: WorldShape, qx: float, qy: float) -> bool:
+    """Even-odd rule: a ray from q towards +x crosses the boundary an odd number of times."""
+    if shape.centre is not None:
+        cx, cy = shape.centre
+        return (qx - cx) ** 2 + (qy - cy) ** 2 <= shape.radius ** 2
+    crossings = 0
+    for ax, ay, bx, by, _, _ in shape.segments:
+        if (ay > qy) != (by > qy):
+            x_cross = ax + (qy - ay) * (bx - ax) / (by - ay)
+            if qx < x_cross:
+                crossings += 1
+    return crossings % 2 == 1
+
+
+def _circle_direction(shape: WorldShape, qx: float, qy: float) -> tuple[float, float]:
+    """Unit direction from a circle's centre to q; +x when q is at the centre."""
+    dx, dy = qx - shape.centre[0], qy - shape.centre[1]
+    length = math.hypot(dx, dy)
+    if length <= EPS:
+        return 1.0, 0.0
+    return dx / length, dy / length
+
+
+def nearest(shape: WorldShape, point: Vector) -> Vector:
+    """The point of the shape's boundary nearest to ``point`` in the plane, at the shape's height."""
+    qx, qy = point[0], point[1]
+    if shape.centre is not None:
+        ux, uy = _circle_direction(shape, qx, qy)
+        return shape.centre[0] + shape.radius * ux, shape.centre[1] + shape.radius * uy, shape.z
+    _, px, py, _ = _closest_on_segments(shape, qx, qy)
+    return px, py, shape.z
+
+
+def normal(shape: WorldShape, point: Vector) -> Vector:
+    """The outward unit normal of the boundary where it is nearest to ``point`` (horizontal)."""
+    qx, qy = point[0], point[1]
+    if shape.centre is not None:
+        ux, uy = _circle_direction(shape, qx, qy)
+        return ux, uy, 0.0
+    _, _, _, i = _closest_on_segments(shape, qx, qy)
+    return shape.segments[i][4], shape.segments[i][5], 0.0
+
+
+def distance_to_shape(point: Vector, shape: WorldShape) -> float:
+    """Planar distance from a point to a shape: 0 inside a closed shape, else to its boundary."""
+    qx, qy = point[0], point[1]
+    if shape.centre is not None:
+        return max(math.hypot(qx - shape.centre[0], qy - shape.centre[1]) - shape.radius, 0.0)
+    if shape.closed and _inside(shape, qx, qy):
+        return 0.0
+    return math.sqrt(_closest_on_segments(shape, qx, qy)[0])
+
+
+# -- scalar arithmetic with IEEE results instead of exceptions -----------------------------------------
+
+
+def _is_vector(x) -> bool:
+    return isinstance(x, tuple)
+
+
+def _divide(a: float, b: float) -> float:
+    if b == 0.0:
+        if a == 0.0 or math.isnan(a):
+            return NAN
+        return math.copysign(INF, a) * math.copysign(1.0, b)
+    return a / b
+
+
+def _power(a: float, b: float) -> float:
+    try:
+        return math.pow(a, b)
+    except OverflowError:
+        odd = float(b).is_integer() and int(b) % 2 == 1
+        return -INF if a < 0 and odd else INF
+    except ValueError:  # 0 to a negative power, or a negative base to a fractional one
+        return INF if a == 0.0 else NAN
+
+
+def _exp(a: float) -> float:
+    try:
+        return math.exp(a)
+    except OverflowError:
+        return INF
+
+
+def _log(a: float) -> float:
+    if math.isnan(a) or a < 0:
+        return NAN
+    return -INF if a == 0.0 else math.log(a)
+
+
+def _sqrt(a: float) -> float:
+    return NAN if a < 0 else math.sqrt(a)
+
+
+def _periodic(fn):
+    def apply(a: float) -> float:
+        return NAN if math.isinf(a) or math.isnan(a) else fn(a)
+    return apply
+
+
+def _smallest(*values: float) -> float:
+    return NAN if any(math.isnan(x) for x in values) else min(values)
+
+
+def _largest(*values: float) -> float:
+    return NAN if any(math.isnan(x) for x in values) else max(values)
+
+
+def _clip(x: float, low: float, high: float) -> float:
+    return _smallest(_largest(x, low), high)
+
+
+def _add(a, b):
+    if _is_vector(a):
+        return a[0] + b[0], a[1] + b[1], a[2] + b[2]
+    return a + b
+
+
+def _subtract(a, b):
+    if _is_vector(a):
+        return a[0] - b[0], a[1] - b[1], a[2] - b[2]
+    return a - b
+
+
+def _multiply(a, b):
+    if _is_vector(a):
+        return a[0] * b, a[1] * b, a[2] * b
+    if _is_vector(b):
+        return a * b[0], a * b[1], a * b[2]
+    return a * b
+
+
+def _quotient(a, b):
+    if _is_vector(a):
+        return _divide(a[0], b), _divide(a[1], b), _divide(a[2], b)
+    return _divide(a, b)
+
+
+def _negate(a):
+    if _is_vector(a):
+        return -a[0], -a[1], -a[2]
+    return -a
+
+
+def _length(a: Vector) -> float:
+    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+
+
+def _unit(a: Vector) -> Vector:
+    """``a / |a|``; the zero vector (shorter than EPS) stays zero."""
+    length = _length(a)
+    if length <= EPS:
+        return 0.0, 0.0, 0.0
+    return a[0] / length, a[1] / length, a[2] / length
+
+
+def _dist(a: Vector, b) -> float:
+    if isinstance(b, WorldShape):
+        return distance_to_shape(a, b)
+    return math.hypot(a[0] - b[0], a[1] - b[1])
+
+
+def _direction(p: Vector, q: Vector) -> Vector:
+    """Unit planar direction from p to q; zero when they are no more than EPS apart."""
+    dx, dy = q[0] - p[0], q[1] - p[1]
+    length = math.hypot(dx, dy)
+    if length <= EPS:
+        return 0.0, 0.0, 0.0
+    return dx / length, dy / length, 0.0
+
+
+FUNCTIONS: dict[str, Callable] = {
+    "dist": _dist,
+    "dist3": lambda a, b: _length(_subtract(a, b)),
+    "dot": lambda a, b: a[0] * b[0] + a[1] * b[1] + a[2] * b[2],
+    "dir": _direction,
+    "norm": _length,
+    "unit": _unit,
+    "nearest": nearest,
+    "normal": normal,
+    "exp": _exp, "log": _log, "sqrt": _sqrt, "abs": abs,
+    "cos": _periodic(math.cos), "sin": _periodic(math.sin),
+    "min": _smallest, "max": _largest, "clip": _clip,
+}
+
+OPERATORS: dict[str, Callable] = {"+": _add, "-": _subtract, "*": _multiply, "/": _quotient, "^": _power}
+
+
+# -- expressions -----------------------------------------------------------------------------------------
+
+ScalarClosure = Callable[[Pose, Pose], object]
+
+
+def _attribute(node: ast.Attr, category: Category) -> ScalarClosure:
+    is_u = node.target.name == "u"
+    name = node.name
+
+    def pick(u: Pose, v: Pose) -> Pose:
+        return u if is_u else v
+
+    if name in ("position", "p"):
+        return lambda u, v: (pick(u, v).x, pick(u, v).y, pick(u, v).z)
+    if name in ("forward", "head_forward"):
+        with_head = name == "head_forward"
+
+        def facing(u, v):
+            pose = pick(u, v)
+            yaw = pose.yaw + pose.head if with_head else pose.yaw
+            return math.cos(yaw), math.sin(yaw), 0.0
+        return facing
+    if name in ("head", "hand", "seat"):
+        anchor = getattr(category, name)
+
+        def anchored(u, v):
+            pose = pick(u, v)
+            return (*pose.to_world(*anchor.offset), pose.z + anchor.height)
+        return anchored
+    if name in ("radius", "height"):
+        value = float(getattr(category, name))
+        return lambda u, v: value
+    local = _local_shape(category, name, node.label)
+    return lambda u, v: place(local, pick(u, v))
+
+
+def scalar_expression(node: ast.Node, u: Category | None, v: Category | None) -> ScalarClosure:
+    """Turn a checked expression into ``fn(u_pose, v_pose)`` over single :class:`Pose` values."""
+    categories = {"u": u, "v": v}
+
+    def build(n: ast.Node) -> ScalarClosure:
+        if isinstance(n, ast.Number):
+            value = float(n.value)
+            return lambda a, b: value
+        if isinstance(n, ast.Name):
+            value = float(CONSTANTS[n.name])
+            return lambda a, b: value
+        if isinstance(n, ast.Attr):
+            return _attribute(n, categories[n.target.name])
+        if isinstance(n, ast.Call):
+            function = FUNCTIONS[n.function]
+            arguments = [build(a) for a in n.args]
+            return lambda a, b: function(*[argument(a, b) for argument in arguments])
+        if isinstance(n, ast.Neg):
+            operand = build(n.operand)
+            return lambda a, b: _negate(operand(a, b))
+        if isinstance(n, ast.BinOp):
+            operator = OPERATORS[n.op]
+            left, right = build(n.left), build(n.right)
+            return lambda a, b: operator(left(a, b), right(a, b))
+        raise TypeError(f"not a cost expression: {n!r}")
+
+    return build(node)
+
+
+# -- costs -------------------------------------------------------------------------------------------------
+
+
+def position_cost(d: float, D: float, lam: float) -> float:
+    """Eq. 6, ``C_p = max(1 - exp(λD - d), 0)``: zero within λD, then ``-expm1(λD - d)``."""
+    if math.isnan(d):
+        return NAN
+    excess = lam * D - d
+    return 0.0 if excess >= 0.0 else -math.expm1(excess)
+
+
+def orientation_cost(s: float) -> float:
+    """Eq. 7, ``C_o = (1 - s) / 2`` with s limited to [-1, 1]."""
+    return (1.0 - _clip(s, -1.0, 1.0)) / 2.0
+
+
+class ReferenceEvaluator:
+    """Every constraint of a compiled snippet, evaluated one state and one instance at a time."""
+
+    def __init__(self, compiled):
+        index = {node_id: i for i, node_id in enumerate(compiled.instances)}
+        self.rows: list[tuple[int, int, int, ScalarClosure, str, float, float]] = []
+        for group in compiled.groups:
+            template = group.template
+            fn = scalar_expression(group.expression, group.u_category, group.v_category)
+            if template.D_expr is not None:
+                D = float(scalar_expression(template.D_expr, group.u_category, group.v_category)(None, None))
+            else:
+                D = float(template.D)
+            for instance in group.instances:
+                self.rows.append((instance.frame, index[instance.u], index[instance.v], fn, template.kind, D,
+                                  float(template.lam)))
+
+    def values(self, state) -> list[float]:
+        """d(u, v) or s(u, v) of every constraint for one state ``(F, N, 5)``."""
+        rows = state.tolist() if hasattr(state, "tolist") else state
+        poses: dict[tuple[int, int], Pose] = {}
+
+        def pose(frame: int, i: int) -> Pose:
+            key = (frame, i)
+            if key not in poses:
+                poses[key] = Pose(*map(float, rows[frame][i][:5]))
+            return poses[key]
+
+        return [float(fn(pose(frame, u), pose(frame, v))) for frame, u, v, fn, _, _, _ in self.rows]
+
+    def costs(self, state, lam: float | None = None) -> list[float]:
+        """Unweighted cost of every constraint (Eq. 6 or Eq. 7) for one state ``(F, N, 5)``."""
+        out = []
+        for value, (_, _, _, _, kind, D, template_lam) in zip(self.values(state), self.rows, strict=True):
+            if kind == "position":
+                out.append(position_cost(value, D, template_lam if lam is None else lam))
+            else:
+                out.append(orientation_cost(value))
+        return out
+
+
+def reference_costs(compiled, state: Sequence, lam: float | None = None) -> list[float]:
+    """Per-constraint costs of one state ``(F, N, 5)``, in the order of ``compiled.constraints``."""
+    return ReferenceEvaluator(compiled).costs(state, lam)

@@ -253,3 +253,43 @@ def test_reference_arithmetic_gives_ieee_results():
     assert ref._exp(1e6) == math.inf and math.isnan(ref._power(-8.0, 1 / 3)) and ref._power(0.0, -1.0) == math.inf
     assert math.isnan(ref._smallest(1.0, math.nan)) and math.isnan(ref.position_cost(math.nan, 0.4, 1.0))
     assert ref.position_cost(0.3, 0.4, 1.0) == 0.0 and ref.orientation_cost(5.0) == 0.0
+
+
+@given(seed=st.integers(0, 2 ** 32 - 1))
+@settings(max_examples=15, deadline=None)
+def test_public_geometry_functions_match_the_reference(seed):
+    """The trailing-axis functions of constraints.geometry, for every zoo shape, against the oracle."""
+    from constraints import geometry as geo
+    from constraints.evaluate import local_geometry
+    from constraints.reference import _local_shape
+    rng = np.random.default_rng(seed)
+    spec = _compiled("zoo").spec
+    poses = np.concatenate([rng.uniform(-1, 1, (2, 3, 3)), rng.uniform(-4, 4, (2, 3, 2))], axis=-1)
+    points = rng.uniform(-1.5, 1.5, (2, 3, 3))
+    for category, name, label in [("counter", "boundary", None), ("counter", "side", "bend"),
+                                  ("counter", "side", "west"), ("counter", "top", "round"), ("counter", "top", "slab"),
+                                  ("stool", "boundary", None), ("cup", "boundary", None)]:
+        local = local_geometry(spec.categories[category])
+        shape = {"boundary": local.boundary, "side": local.sides.get(label), "top": local.tops.get(label)}[name]
+        posed = geo.pose_shape(shape, poses)
+        got = {"nearest": geo.nearest(posed, points), "normal": geo.normal(posed, points),
+               "dist": geo.dist_to_shape(points, posed)}
+        for b in range(2):
+            for m in range(3):
+                world = place(_local_shape(spec.categories[category], name, label), ReferencePose(*poses[b, m]))
+                q = tuple(points[b, m])
+                assert np.allclose(got["nearest"][b, m], nearest(world, q), atol=1e-12)
+                assert np.allclose(got["normal"][b, m], normal(world, q), atol=1e-12)
+                assert math.isclose(got["dist"][b, m], distance_to_shape(q, world), abs_tol=1e-12)
+                if world.centre is None:  # the posed vertices and normals, in the world
+                    segments = np.array(world.segments)
+                    assert np.allclose(posed.a[b, m], segments[:, :2]) and np.allclose(posed.b[b, m], segments[:, 2:4])
+                    assert np.allclose(posed.normals[b, m], segments[:, 4:])
+                else:
+                    assert np.allclose(posed.centre[b, m], world.centre)
+    heads = geo.anchor_point(spec.categories["robot"].head, poses)
+    assert np.allclose(heads[..., :2], poses[..., :2] + 0.05 * np.stack([np.cos(poses[..., 3]),
+                                                                         np.sin(poses[..., 3])], axis=-1))
+    delta = (points - poses[..., :3])[..., :2]
+    assert np.allclose(geo.direction(poses[..., :3], points)[..., :2],
+                       delta / np.linalg.norm(delta, axis=-1, keepdims=True))

@@ -20,7 +20,7 @@ from solver.errors import SolverError
 from solver.problem import COLLISION_TOLERANCE, STAGE_2D, STAGE_3D, TOLERANCE, Problem
 
 DEFAULT_ITERATIONS = 3000
-SHARE_2D = 0.4  # of the iteration budget, in the two-stage pipeline
+SHARE_2D = 0.25  # of the iteration budget, in the two-stage pipeline
 
 
 @dataclass

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from constraints.compiler import CompiledConstraints, ConstraintGroup
+from constraints.compiler import CompiledConstraints, ConstraintGroup, StateBatch
 from constraints.state import HEAD, YAW, X, Y, Z
 from dsl import ast
 from solver.colliders import BandPairs, CirclePairs, band_rows
@@ -469,9 +469,10 @@ class Problem:
         groups, circles, bands = self.local_terms(vi)
         kinds = ("position",) if stage == STAGE_2D else ("position", "orientation")
         total = np.zeros(state.shape[0])
+        batch = StateBatch(state)  # read once for all groups, with shared cos/sin
         for group in groups:
             if group.kind in kinds:
-                total += group.cost(state, lam)
+                total += group.cost(batch, lam)
         pairs = circles if stage == STAGE_2D else bands
         return total + self.collision_weight * pairs.penetration(state).sum(axis=1)
 

@@ -348,6 +348,68 @@ class SimulatedAnnealing(Backend):
                            {"chains": chains, "phases": phases, "lambdas": lams})
 
 
+class _Objective:
+    """The stage's cost as scipy sees it: a function of the active dimensions only, one state per call,
+    its gradient from one batched finite-difference evaluation, the best state seen, progress polls."""
+
+    def __init__(self, problem: Problem, stage: str, base: np.ndarray, iterations: int, callback):
+        self.problem, self.stage, self.iterations, self.callback = problem, stage, iterations, callback
+        self.active = _active_dims(problem, stage)
+        self.base = base
+        self.counter = {"nfev": 0}
+        self.best_c, self.best_x = math.inf, base.copy()
+        self.history: list[float] = []
+
+    @property
+    def bounds(self):
+        return list(zip(self.problem.lower[self.active], self.problem.upper[self.active], strict=True))
+
+    def full(self, z: np.ndarray) -> np.ndarray:
+        x = self.base.copy()
+        x[self.active] = z
+        return x
+
+    def batch(self, Z: np.ndarray) -> np.ndarray:
+        X = np.repeat(self.base[None], len(Z), axis=0)
+        X[:, self.active] = Z
+        self.counter["nfev"] += len(Z)
+        return self.problem.cost(self.problem.clip(X), 1.0, self.stage)
+
+    def __call__(self, z: np.ndarray) -> float:
+        c = float(self.batch(z[None])[0])
+        if c < self.best_c:
+            self.best_c, self.best_x = c, self.full(z)
+        _poll(self.callback, self.counter, self.progress())
+        return c
+
+    def gradient(self, z: np.ndarray, eps: float = 1e-5) -> np.ndarray:
+        Z = np.repeat(z[None], len(z) + 1, axis=0)
+        Z[1:] += np.eye(len(z)) * eps
+        c = self.batch(Z)
+        return (c[1:] - c[0]) / eps
+
+    def progress(self) -> Progress:
+        return Progress(self.stage, len(self.history), self.iterations, self.best_c)
+
+    def record(self) -> bool:
+        """At each of scipy's own iterations: note the best cost; True asks scipy to stop."""
+        self.history.append(self.best_c)
+        if self.callback is not None and self.callback(self.progress()):
+            raise _Stopped
+        return self.best_c <= 0.0
+
+    def result(self, backend: str, nit: int | None, stopped: bool) -> StageResult:
+        stop = "callback" if stopped else "converged" if self.best_c <= 0.0 else "budget"
+        x = self.problem.clip(self.best_x[None])[0]
+        history = np.array(self.history if self.history else [self.best_c])
+        return StageResult(x, self.best_c, len(self.history) if nit is None else nit, self.counter["nfev"],
+                           history, stop, x[None].copy(), backend, self.stage)
+
+
+def _start(problem: Problem, stage: str, rng, x0) -> np.ndarray:
+    return problem.random_params(rng, 1, stage)[0] if x0 is None else np.array(np.atleast_2d(x0)[0], dtype=float)
+
+
 @register
 class BasinHopping(Backend):
     """``scipy.optimize.basinhopping`` over the same cost: random hops (the same moves as ``anneal``)
@@ -362,70 +424,30 @@ class BasinHopping(Backend):
 
         rng = normalise_rng(rng)
         o = self.options
-        active = _active_dims(problem, stage)
-        base = problem.random_params(rng, 1, stage)[0] if x0 is None else np.array(np.atleast_2d(x0)[0])
-        counter = {"nfev": 0}
-        history = []
-        best = {"c": math.inf, "x": base.copy()}
-
-        def full(z):
-            x = base.copy()
-            x[active] = z
-            return x
-
-        def cost_batch(Z):
-            Xf = np.repeat(base[None], len(Z), axis=0)
-            Xf[:, active] = Z
-            counter["nfev"] += len(Z)
-            return problem.cost(problem.clip(Xf), 1.0, stage)
-
-        def fun(z):
-            c = float(cost_batch(z[None])[0])
-            if c < best["c"]:
-                best["c"], best["x"] = c, full(z)
-            _poll(callback, counter, Progress(stage, len(history), iterations, best["c"]))
-            return c
-
-        def jac(z, eps=1e-5):
-            Z = np.repeat(z[None], len(z) + 1, axis=0)
-            Z[1:] += np.eye(len(z)) * eps
-            c = cost_batch(Z)
-            return (c[1:] - c[0]) / eps
-
+        objective = _Objective(problem, stage, _start(problem, stage, rng, x0), iterations, callback)
         moves = _Moves(problem, stage, o["step"], o["angle_step"])
 
         class Step:
             stepsize = 1.0
 
             def __call__(self, z):
-                return moves.propose(full(z)[None], rng, self.stepsize)[0][active]
+                return moves.propose(objective.full(z)[None], rng, self.stepsize)[0][objective.active]
 
-        stopped = {"flag": False}
-
-        def on_minimum(z, f, accepted):
-            history.append(best["c"])
-            if callback is not None and callback(Progress(stage, len(history), iterations, best["c"])):
-                stopped["flag"] = True
-                return True
-            return best["c"] <= 0.0
-
-        bounds = list(zip(problem.lower[active], problem.upper[active], strict=True))
+        stopped = False
         try:
-            basinhopping(fun, base[active], niter=iterations, T=o["T"], take_step=Step(), seed=rng,
-                         callback=on_minimum, minimizer_kwargs={
-                             "method": "L-BFGS-B", "jac": jac, "bounds": bounds,
-                             "options": {"maxiter": int(o["local_iterations"])}})
+            basinhopping(objective, objective.base[objective.active], niter=iterations, T=o["T"], take_step=Step(),
+                         seed=rng, callback=lambda z, f, accepted: objective.record(),
+                         minimizer_kwargs={"method": "L-BFGS-B", "jac": objective.gradient, "bounds": objective.bounds,
+                                           "options": {"maxiter": int(o["local_iterations"])}})
         except _Stopped:
-            stopped["flag"] = True
-        stop = "callback" if stopped["flag"] else "converged" if best["c"] <= 0.0 else "budget"
-        x = problem.clip(best["x"][None])[0]
-        return StageResult(x, best["c"], len(history), counter["nfev"], np.array(history), stop, x[None].copy(),
-                           self.name, stage)
+            stopped = True
+        return objective.result(self.name, None, stopped)
 
 
 @register
 class DualAnnealing(Backend):
-    """``scipy.optimize.dual_annealing`` over the same cost; ``iterations`` is its ``maxiter``."""
+    """``scipy.optimize.dual_annealing`` over the same cost; ``iterations`` is its ``maxiter``. Its local
+    searches get the same batched finite-difference gradient."""
 
     name = "dual_annealing"
     defaults = {"no_local_search": False, "maxfun": None}
@@ -434,57 +456,19 @@ class DualAnnealing(Backend):
         from scipy.optimize import dual_annealing
 
         rng = normalise_rng(rng)
-        active = _active_dims(problem, stage)
-        base = problem.random_params(rng, 1, stage)[0] if x0 is None else np.array(np.atleast_2d(x0)[0])
-        counter = {"nfev": 0}
-        best = {"c": math.inf, "x": base.copy()}
-        history = []
-
-        def fun(z):
-            x = base.copy()
-            x[active] = z
-            counter["nfev"] += 1
-            c = float(problem.cost(x[None], 1.0, stage)[0])
-            if c < best["c"]:
-                best["c"], best["x"] = c, x
-            _poll(callback, counter, Progress(stage, len(history), iterations, best["c"]))
-            return c
-
-        def jac(z, eps=1e-5):  # one batched evaluation for the whole finite-difference gradient
-            Z = np.repeat(z[None], len(z) + 1, axis=0)
-            Z[1:] += np.eye(len(z)) * eps
-            X_full = np.repeat(base[None], len(Z), axis=0)
-            X_full[:, active] = Z
-            counter["nfev"] += len(Z)
-            c = problem.cost(problem.clip(X_full), 1.0, stage)
-            return (c[1:] - c[0]) / eps
-
-        stopped = {"flag": False}
-
-        def on_step(z, f, context):
-            history.append(best["c"])
-            if callback is not None and callback(Progress(stage, len(history), iterations, best["c"])):
-                stopped["flag"] = True
-                return True
-            return best["c"] <= 0.0
-
-        kwargs = {"maxiter": iterations, "seed": rng, "x0": np.clip(base[active], problem.lower[active],
-                                                                    problem.upper[active]),
-                  "callback": on_step, "no_local_search": bool(self.options["no_local_search"]),
-                  "minimizer_kwargs": {"method": "L-BFGS-B", "jac": jac,
-                                       "bounds": list(zip(problem.lower[active], problem.upper[active], strict=True))}}
+        objective = _Objective(problem, stage, _start(problem, stage, rng, x0), iterations, callback)
+        active = objective.active
+        kwargs = {"maxiter": iterations, "seed": rng,
+                  "x0": np.clip(objective.base[active], problem.lower[active], problem.upper[active]),
+                  "callback": lambda z, f, context: objective.record(),
+                  "no_local_search": bool(self.options["no_local_search"]),
+                  "minimizer_kwargs": {"method": "L-BFGS-B", "jac": objective.gradient, "bounds": objective.bounds}}
         if self.options["maxfun"]:
             kwargs["maxfun"] = int(self.options["maxfun"])
-        nit = None
+        nit, stopped = None, False
         try:
-            nit = dual_annealing(fun, list(zip(problem.lower[active], problem.upper[active], strict=True)),
-                                 **kwargs).nit
+            # scipy calls back at new minima only: the history is the best cost at each of them
+            nit = dual_annealing(objective, objective.bounds, **kwargs).nit
         except _Stopped:
-            stopped["flag"] = True
-        stop = "callback" if stopped["flag"] else "converged" if best["c"] <= 0.0 else "budget"
-        x = problem.clip(best["x"][None])[0]
-        # scipy calls back at new minima only: the history is the best cost at each of them
-        return StageResult(x, best["c"], nit if nit is not None else len(history), counter["nfev"],
-                           np.array(history if history else [best["c"]]), stop, x[None].copy(), self.name, stage)
-
-
+            stopped = True
+        return objective.result(self.name, nit, stopped)

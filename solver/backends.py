@@ -51,10 +51,23 @@ class StageResult:
     backend: str = ""
     stage: str = ""
     extra: dict = field(default_factory=dict)
+    poses: np.ndarray = None  # x decoded: (F, N, 5)
+    report: list = field(default_factory=list)  # (constraint instance, cost, satisfied) for the stage's kinds
 
     @property
     def success(self) -> bool:
         return self.stop_reason in ("budget", "converged", "callback")
+
+    @property
+    def message(self) -> str:
+        return {"budget": "iteration budget spent", "converged": "every constraint met, nothing colliding",
+                "callback": "stopped by the callback"}.get(self.stop_reason, self.stop_reason)
+
+    def finish(self, problem: Problem) -> StageResult:
+        """Fill in the poses and the per-constraint report of the best state (the same for every backend)."""
+        self.poses = problem.decode(self.x[None])[0]
+        self.report = problem.stage_report(self.poses, self.stage)
+        return self
 
 
 def normalise_rng(rng) -> np.random.Generator:
@@ -339,13 +352,13 @@ class SimulatedAnnealing(Backend):
                 break
         if best_x is not None:  # the incremental sums drift by rounding: report the exact cost
             best_c = float(problem.cost(best_x[None], 1.0 if lams[-1] == 1.0 else lams[-1], stage)[0])
-        if lams[-1] != 1.0:  # a one-phase relaxed run: report the result under λ = 1
+        if best_x is None or lams[-1] != 1.0:  # stopped before the final phase, or a relaxed run: judge at λ = 1
             C1 = problem.cost(X, 1.0, stage)
             nfev += chains
             j = int(np.argmin(C1))
             best_x, best_c = X[j].copy(), float(C1[j])
         return StageResult(best_x, best_c, nit, nfev, history[:nit], stop, X.copy(), self.name, stage,
-                           {"chains": chains, "phases": phases, "lambdas": lams})
+                           {"chains": chains, "phases": phases, "lambdas": lams}).finish(problem)
 
 
 class _Objective:
@@ -403,7 +416,7 @@ class _Objective:
         x = self.problem.clip(self.best_x[None])[0]
         history = np.array(self.history if self.history else [self.best_c])
         return StageResult(x, self.best_c, len(self.history) if nit is None else nit, self.counter["nfev"],
-                           history, stop, x[None].copy(), backend, self.stage)
+                           history, stop, x[None].copy(), backend, self.stage).finish(self.problem)
 
 
 def _start(problem: Problem, stage: str, rng, x0) -> np.ndarray:

@@ -518,6 +518,11 @@ class Problem:
         penetration = self.collision_depth(state, stage).sum(axis=1)
         return self.constraint_cost(state, lam, stage) + self.collision_weight * penetration
 
+    def stage_report(self, state: np.ndarray, stage: str) -> list[tuple]:
+        """(constraint instance, cost, satisfied) of every constraint a stage optimises, in one state."""
+        kinds = ("position",) if stage == STAGE_2D else ("position", "orientation")
+        return [(c, cost, cost <= TOLERANCE[c.kind]) for c, cost, _ in self.compiled.report(state) if c.kind in kinds]
+
     def met(self, params: np.ndarray, stage: str) -> np.ndarray:
         """Whether every constraint of the stage is within tolerance and nothing collides: ``(B,)``."""
         state = self.decode(params)

@@ -142,6 +142,10 @@ def test_every_backend_improves_every_reference_problem(backend, problem_ref):
     assert np.all(result.x >= problem.lower - 1e-9) and np.all(result.x <= problem.upper + 1e-9)
     assert result.fun == pytest.approx(float(problem.cost(result.x[None], 1.0, STAGE_2D)[0]))
     assert result.fun <= float(problem.cost(start, 1.0, STAGE_2D)[0]) + 1e-9
+    # the same report for every backend: the best state's poses and its position constraints
+    assert result.poses.shape == (problem.n_frames, problem.n_instances, 5)
+    positions = [c for c in problem.compiled.constraints if c.kind == "position"]
+    assert [row[0] for row in result.report] == positions and result.message
     again = solver.minimize(problem, STAGE_2D, iterations=budget, rng=7, x0=start, lambda_start=1.0)
     np.testing.assert_array_equal(again.x, result.x)  # one seed, one answer
 

@@ -43,7 +43,38 @@ def build_parser() -> argparse.ArgumentParser:
     inst.add_argument("--report", metavar="FILE", help="also write the per-constraint report (JSON)")
     inst.add_argument("--quiet", action="store_true", help="no progress display")
     inst.set_defaults(run=_instantiate)
+
+    data = commands.add_parser("data", help="training datasets: convert, simulate, inspect")
+    sources = data.add_subparsers(dest="source", required=True, parser_class=_Parser)
+    stats = sources.add_parser("stats", help="counts per label, category, keyframes and edits of a dataset")
+    stats.add_argument("file", help="dataset (JSON Lines)")
+    stats.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    stats.set_defaults(run=lambda args: _data("stats", args))
+    overcooked = sources.add_parser("overcooked", help="real human-human Overcooked play (overcooked-ai 1.1.0)")
+    overcooked.add_argument("-o", "--output", required=True, help="dataset to write (JSON Lines)")
+    overcooked.add_argument("--trials", metavar="DIR", help="folder with clean_{train,test}_trials.pickle "
+                            "(default: the installed overcooked-ai package's human_data)")
+    overcooked.add_argument("--seed", type=int, default=0, help="seed of the train/validation split")
+    overcooked.set_defaults(run=lambda args: _data("overcooked", args))
+    moma = sources.add_parser("moma", help="MOMA / MOMA-LRG annotations")
+    moma.add_argument("annotations", help="the annotation file (JSON)")
+    moma.add_argument("-o", "--output", required=True, help="dataset to write (JSON Lines)")
+    moma.add_argument("--seed", type=int, default=0, help="seed of the split")
+    moma.set_defaults(run=lambda args: _data("moma", args))
+    synthetic = sources.add_parser("synthetic", help="simulated venue activities (rule-based, seeded)")
+    synthetic.add_argument("--venue", required=True, help="venue to simulate (restaurant, reception, ...)")
+    synthetic.add_argument("-o", "--output", required=True, help="dataset to write (JSON Lines)")
+    synthetic.add_argument("--sequences", type=_positive_int, default=None, help="sequences per label")
+    synthetic.add_argument("--seed", type=int, default=0, help="random seed")
+    synthetic.set_defaults(run=lambda args: _data("synthetic", args))
     return parser
+
+
+def _data(source: str, args) -> int:
+    """``snippet data SOURCE``: each source lives in ``generator/data/<source>.py`` as ``run(args)``."""
+    import importlib
+
+    return importlib.import_module(f"generator.data.{source}").run(args)
 
 
 def _positive_int(text: str) -> int:

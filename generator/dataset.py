@@ -1,0 +1,229 @@
+"""Training datasets: JSON Lines, one activity sequence per line (``schemas/dataset.schema.json``).
+
+Each line is one object ``{"format": "activity-snippets/dataset", "version": 1, "label", "venue", "source",
+"split", "id", "keyframes"}``; the keyframe objects are those of the snippet format
+(``snippet/schemas/snippet.schema.json``, referenced, not copied). Files are read whole and validated line by
+line: a bad line raises :class:`~generator.errors.DatasetError` as ``FILE:LINE: $.json.path: message``.
+Writes are atomic and deterministic (same sequences, same bytes).
+
+Examples
+--------
+>>> from snippet.model import KeyframeDescription, Snippet
+>>> g = KeyframeDescription.build([("c", "chef"), ("p", "pot")], [("c", "p", "look at")])
+>>> sequence = Sequence("trial-1/0", "train", Snippet("cook onion soup", "kitchen", (g,), source="synthetic"))
+>>> import tempfile, pathlib
+>>> path = pathlib.Path(tempfile.mkdtemp()) / "data.jsonl"
+>>> write_dataset(path, [sequence])
+1
+>>> read_dataset(path) == [sequence]
+True
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Iterable, Mapping
+from collections.abc import Sequence as SequenceOf
+from dataclasses import dataclass
+from functools import cache
+from importlib import resources
+from pathlib import Path
+
+import jsonschema
+from referencing import Registry, Resource
+
+from generator.errors import DatasetError
+from snippet.io import atomic_write_text, json_path, keyframe_to_dict
+from snippet.model import Edge, KeyframeDescription, Node, Snippet
+
+FORMAT = "activity-snippets/dataset"
+VERSION = 1
+SPLITS = ("train", "validation", "test")
+
+
+@dataclass(frozen=True)
+class Sequence:
+    """One activity sequence of a dataset: an id unique in its file, a split, and the snippet (no poses).
+
+    The snippet's ``source`` says where the sequence came from (``"overcooked-human"``, ``"moma"``,
+    ``"synthetic"``) and must be set.
+    """
+
+    id: str
+    split: str
+    snippet: Snippet
+
+    def __post_init__(self):
+        if not self.id:
+            raise ValueError("a sequence needs a non-empty id")
+        if self.split not in SPLITS:
+            raise ValueError(f"sequence {self.id!r}: split {self.split!r} is not one of {', '.join(SPLITS)}")
+        if not self.snippet.source:
+            raise ValueError(f"sequence {self.id!r}: the snippet has no source")
+        if self.snippet.poses is not None:
+            raise ValueError(f"sequence {self.id!r}: datasets hold keyframe descriptions only, not poses")
+        if not self.snippet.keyframes:
+            raise ValueError(f"sequence {self.id!r}: no keyframes")
+
+
+@cache
+def _validator() -> jsonschema.Draft202012Validator:
+    snippet_schema = json.loads(resources.files("snippet").joinpath("schemas/snippet.schema.json").read_text())
+    schema = json.loads(resources.files("generator").joinpath("schemas/dataset.schema.json").read_text())
+    registry = Registry().with_resource(snippet_schema["$id"], Resource.from_contents(snippet_schema))
+    return jsonschema.Draft202012Validator(schema, registry=registry)
+
+
+def sequence_to_dict(sequence: Sequence) -> dict:
+    snippet = sequence.snippet
+    return {"format": FORMAT, "version": VERSION, "label": snippet.label, "venue": snippet.venue,
+            "source": snippet.source, "split": sequence.split, "id": sequence.id,
+            "keyframes": [keyframe_to_dict(frame) for frame in snippet.keyframes]}
+
+
+def sequence_from_dict(data, where: str) -> Sequence:
+    """Validate one decoded line; ``where`` (``FILE:LINE``) starts every error message."""
+    if isinstance(data, dict) and data.get("format") != FORMAT and isinstance(data.get("format"), str):
+        raise DatasetError(f"{where}: $.format: this is an {data['format']!r} record, not {FORMAT!r}")
+    if isinstance(data, dict) and data.get("format") == FORMAT and data.get("version") != VERSION:
+        raise DatasetError(f"{where}: $.version: version {data.get('version')!r} is not supported "
+                           f"(this is version {VERSION})")
+    errors = list(_validator().iter_errors(data))
+    if errors:
+        error = max(errors, key=lambda e: len(e.absolute_path))
+        raise DatasetError(f"{where}: {json_path(error.absolute_path)}: {error.message}")
+    keyframes = tuple(_keyframe(frame, k, where) for k, frame in enumerate(data["keyframes"]))
+    return Sequence(data["id"], data["split"],
+                    Snippet(data["label"], data["venue"], keyframes, source=data["source"]))
+
+
+def _keyframe(frame: dict, k: int, where: str) -> KeyframeDescription:
+    ids: set[str] = set()
+    nodes = []
+    for i, n in enumerate(frame["nodes"]):
+        if n["id"] in ids:
+            raise DatasetError(f"{where}: {json_path(['keyframes', k, 'nodes', i, 'id'])}: node id {n['id']!r} "
+                               "appears twice in this keyframe")
+        ids.add(n["id"])
+        nodes.append(Node(n["id"], n["category"], n.get("fixed", False)))
+    edges = []
+    for j, e in enumerate(frame.get("edges", [])):
+        for end in ("source", "target"):
+            if e[end] not in ids:
+                raise DatasetError(f"{where}: {json_path(['keyframes', k, 'edges', j, end])}: no node "
+                                   f"{e[end]!r} in this keyframe")
+        edges.append(Edge(e["source"], e["target"], frozenset(e["categories"]), e.get("fixed", False)))
+    return KeyframeDescription(tuple(nodes), tuple(edges))
+
+
+def dumps_sequence(sequence: Sequence) -> str:
+    """One line of a dataset file (no newline)."""
+    return json.dumps(sequence_to_dict(sequence), ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+
+
+def write_dataset(path: str | Path, sequences: Iterable[Sequence]) -> int:
+    """Write sequences, in the given order, as one JSON Lines file; atomic. Returns the number written.
+
+    Ids must be unique in the file (``ValueError`` otherwise: that is a converter's bug, not a user's).
+    """
+    lines = []
+    seen: set[str] = set()
+    for sequence in sequences:
+        if sequence.id in seen:
+            raise ValueError(f"sequence id {sequence.id!r} appears twice")
+        seen.add(sequence.id)
+        lines.append(dumps_sequence(sequence) + "\n")
+    atomic_write_text(path, "".join(lines))
+    return len(lines)
+
+
+def read_dataset(path: str | Path) -> list[Sequence]:
+    """Read and validate a dataset file. Blank lines are skipped; ids must be unique."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise DatasetError(f"{path}: is a folder, not a dataset file") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise DatasetError(f"{path}: cannot read: {error}") from None
+    sequences = []
+    first_line: dict[str, int] = {}
+    for number, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        where = f"{path}:{number}"
+        try:
+            data = json.loads(line)
+        except json.JSONDecodeError as error:
+            raise DatasetError(f"{where}:{error.colno}: not valid JSON: {error.msg}") from None
+        sequence = sequence_from_dict(data, where)
+        if sequence.id in first_line:
+            raise DatasetError(f"{where}: $.id: id {sequence.id!r} already appears on line {first_line[sequence.id]}")
+        first_line[sequence.id] = number
+        sequences.append(sequence)
+    return sequences
+
+
+def split_of(key: str, fractions: SequenceOf[float] = (0.8, 0.1, 0.1), seed: int = 0) -> str:
+    """The split of one key, from a hash of ``seed`` and the key alone: stable as a dataset grows.
+
+    ``fractions`` are the shares of train, validation and test (summing to 1; a share may be 0).
+
+    >>> split_of("trial-17"), split_of("trial-17", seed=1) in SPLITS
+    ('train', True)
+    >>> split_of("anything", fractions=(0, 0, 1))
+    'test'
+    """
+    if len(fractions) != len(SPLITS) or any(f < 0 for f in fractions) or abs(sum(fractions) - 1) > 1e-9:
+        raise ValueError(f"fractions must be three non-negative shares summing to 1, got {tuple(fractions)}")
+    digest = hashlib.sha256(f"{seed}\0{key}".encode()).digest()
+    u = int.from_bytes(digest[:8], "big") / 2**64  # uniform in [0, 1)
+    edge = 0.0
+    for split, fraction in zip(SPLITS, fractions, strict=True):
+        edge += fraction
+        if u < edge and fraction > 0:
+            return split
+    return next(s for s, f in zip(reversed(SPLITS), reversed(fractions), strict=True) if f > 0)
+
+
+def split_by_hash(keys: Iterable[str], fractions: SequenceOf[float] = (0.8, 0.1, 0.1),
+                  seed: int = 0) -> dict[str, str]:
+    """``{key: split}`` for sources without a split of their own (see :func:`split_of`).
+
+    >>> splits = split_by_hash([f"video-{i}" for i in range(1000)])
+    >>> sorted(set(splits.values()))
+    ['test', 'train', 'validation']
+    >>> 700 < sum(s == "train" for s in splits.values()) < 900
+    True
+    """
+    return {key: split_of(key, fractions, seed) for key in keys}
+
+
+def drop_repeats(keyframes: Iterable[KeyframeDescription]) -> tuple[KeyframeDescription, ...]:
+    """Drop each keyframe whose structure equals its predecessor's (section 5.4: redundant graphs).
+
+    >>> a = KeyframeDescription.build([("c", "chef")], [("c", "c", "walking")])
+    >>> b = KeyframeDescription.build([("c", "chef")], [("c", "c", "standing")])
+    >>> [f.statuses("c") for f in drop_repeats([a, a, b, b, a])] == [{"walking"}, {"standing"}, {"walking"}]
+    True
+    """
+    kept: list[KeyframeDescription] = []
+    previous = None
+    for frame in keyframes:
+        structure = frame.structure()
+        if structure != previous:
+            kept.append(frame)
+        previous = structure
+    return tuple(kept)
+
+
+def count_by(sequences: Iterable[Sequence], key) -> Mapping[str, int]:
+    """``{key(sequence): count}`` sorted by key."""
+    counts: dict[str, int] = {}
+    for sequence in sequences:
+        value = key(sequence)
+        counts[value] = counts.get(value, 0) + 1
+    return dict(sorted(counts.items()))

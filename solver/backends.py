@@ -272,7 +272,7 @@ class SimulatedAnnealing(Backend):
 
     name = "anneal"
     defaults = {"chains": 16, "t_start": 0.5, "t_end": 1e-3, "phases": 3, "step": 0.35, "angle_step": 0.6,
-                "refine_t_start": 0.05, "refine_step": 0.1, "resample": 100}
+                "refine_t_start": 0.05, "refine_step": 0.1, "resample": 100, "guided": 0.3}
 
     def minimize(self, problem, stage, *, iterations, rng, x0=None, lambda_start=1.0, callback=None):
         rng = normalise_rng(rng)
@@ -287,7 +287,7 @@ class SimulatedAnnealing(Backend):
         # a fine stage that starts from a coarse result refines it: cooler, with shorter steps
         refine = stage != STAGE_2D and x0 is not None
         t_start = o["refine_t_start"] if refine else o["t_start"]
-        moves = _Moves(problem, stage, o["refine_step"] if refine else o["step"], o["angle_step"])
+        moves = _Moves(problem, stage, o["refine_step"] if refine else o["step"], o["angle_step"], o["guided"])
         phases = max(int(o["phases"]), 1) if lambda_start > 1 else 1
         lams = [lambda_start - (lambda_start - 1.0) * p / max(phases - 1, 1) for p in range(phases)]
         if phases == 1:

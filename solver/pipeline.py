@@ -101,7 +101,8 @@ def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stage
     else:  # the ablation of Fig. 9: straight to 3D, with the same relaxation schedule
         results.append(solver.minimize(problem, STAGE_3D, iterations=iterations, rng=rng, lambda_start=2.0,
                                        callback=callback))
-    best = results[-1].x
+    # the same local polish after every backend: small turns and shifts, one variable at a time
+    best = problem.polish(results[-1].x)
     state = problem.decode(best[None])[0]
     fun = float(problem.cost(best[None], 1.0, STAGE_3D)[0])
     report = [ConstraintReport(c, cost, bool(cost <= TOLERANCE[c.kind])) for c, cost, _ in compiled.report(state)]

@@ -426,6 +426,27 @@ class Problem:
             sy[r] = np.clip((ly - surface[2]) / surface[4], -1, 1)
         return sx, sy
 
+    def polish(self, params: np.ndarray, sweeps: int = 2) -> np.ndarray:
+        """A deterministic local search on one parameter vector: each variable in turn takes the best of a
+        small pattern of nearby values (turns of up to 20 degrees, shifts of up to 5 cm), judged by the
+        terms it touches. It never raises the cost: the current value is one of the candidates."""
+        x = np.array(params, dtype=float, copy=True)
+        turns = np.radians(np.arange(-20, 21, 2.5))
+        shifts = np.array([(dx, dy) for dx in (-0.05, -0.02, 0, 0.02, 0.05) for dy in (-0.05, -0.02, 0, 0.02, 0.05)])
+        for _ in range(sweeps):
+            for vi, var in enumerate(self.variables):
+                for roles, pattern in ((("yaw",), turns[:, None]), (("head",), turns[:, None]),
+                                       (("x", "y"), shifts), (("sx", "sy"), shifts * 4)):
+                    if not all(r in var.params for r in roles):
+                        continue
+                    columns = [var.params[r] for r in roles]
+                    trial = np.repeat(x[None], len(pattern), axis=0)
+                    trial[:, columns] += pattern
+                    trial = self.clip(trial)
+                    cost = self.local_cost(self.decode(trial), vi, 1.0, STAGE_3D)
+                    x = trial[int(np.argmin(cost))]
+        return x
+
     # -- incremental evaluation ----------------------------------------------------------------------------
 
     def _affected(self, vi: int) -> set[tuple[int, int]]:

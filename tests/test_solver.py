@@ -195,3 +195,13 @@ def test_unsatisfiable_constraints_are_a_report_not_an_error():
     result = instantiate(compiled, iterations=300, seed=0)
     assert result.total == len(compiled.constraints)
     assert all(r.cost >= 0 for r in result.report)
+
+
+def test_polish_never_raises_the_cost(take_orders):
+    _, problem = take_orders
+    for seed in range(3):
+        x = problem.random_params(np.random.default_rng(seed), 1, STAGE_3D)[0]
+        polished = problem.polish(x, sweeps=1)
+        before, after = problem.cost(np.stack([x, polished]), 1.0, STAGE_3D)
+        assert after <= before + 1e-12
+        assert np.all(polished >= problem.lower) and np.all(polished <= problem.upper)

@@ -27,9 +27,9 @@ from constraints.compiler import compile_constraints  # noqa: E402
 from dsl.spec import load_spec  # noqa: E402
 from snippet.examples import reference_problems  # noqa: E402
 from snippet.io import read_snippet  # noqa: E402
-from solver.pipeline import instantiate  # noqa: E402
+from solver.pipeline import DEFAULT_ITERATIONS, instantiate  # noqa: E402
 
-BUDGETS = {"anneal": 2000, "basinhopping": 30, "dual_annealing": 60}
+BUDGETS = {"anneal": DEFAULT_ITERATIONS, "basinhopping": 30, "dual_annealing": 60}  # iterations (hops)
 
 
 def run(compiled, backend, stages, seed, iterations, deadline=None):

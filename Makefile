@@ -5,14 +5,15 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install run test lint bench bench-constraints bench-solver clean
+.PHONY: install run test lint bench bench-constraints bench-solver data clean
 
 install: $(STAMP)
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install --quiet --upgrade pip
-	$(PIP) install --quiet -e '.[dev]'
+	$(PIP) install --quiet -e '.[dev,data]'
+	$(PIP) install --quiet --no-deps overcooked-ai==1.1.0
 	touch $(STAMP)
 
 # The main job (for now: check the shipped restaurant spec and print its constraint table).
@@ -32,6 +33,10 @@ bench-constraints: $(STAMP)
 
 bench-solver: $(STAMP)
 	$(PY) benchmarks/bench_solver.py
+
+# Training datasets (README, "Training data"): one line per dataset, each written whole or not at all.
+data: $(STAMP)
+	$(VENV)/bin/snippet data overcooked -o data/overcooked-human.jsonl
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info

@@ -202,6 +202,27 @@ def split_by_hash(keys: Iterable[str], fractions: SequenceOf[float] = (0.8, 0.1,
     return {key: split_of(key, fractions, seed) for key in keys}
 
 
+def split_exactly(keys: Iterable[str], fractions: SequenceOf[float] = (0.8, 0.1, 0.1),
+                  seed: int = 0) -> dict[str, str]:
+    """``{key: split}`` with the shares met as closely as whole keys allow, for few keys (trials, videos).
+
+    Keys are ranked by a seeded hash; the first ``round(n * validation)`` go to validation, the next
+    ``round(n * test)`` to test, the rest to train. Deterministic for the same set of keys and seed.
+
+    >>> splits = split_exactly([f"trial-{i}" for i in range(39)], (0.9, 0.1, 0.0))
+    >>> sum(s == "validation" for s in splits.values()), sum(s == "train" for s in splits.values())
+    (4, 35)
+    """
+    split_of("", fractions)  # checks the fractions
+    keys = sorted(set(keys), key=lambda key: (hashlib.sha256(f"{seed}\0{key}".encode()).digest(), key))
+    n_validation = round(len(keys) * fractions[1])
+    n_test = min(round(len(keys) * fractions[2]), len(keys) - n_validation)
+    out = {}
+    for rank, key in enumerate(keys):
+        out[key] = ("validation" if rank < n_validation else "test" if rank < n_validation + n_test else "train")
+    return out
+
+
 def drop_repeats(keyframes: Iterable[KeyframeDescription]) -> tuple[KeyframeDescription, ...]:
     """Drop each keyframe whose structure equals its predecessor's (section 5.4: redundant graphs).
 

@@ -89,13 +89,58 @@ def sequence_from_dict(data, where: str) -> Sequence:
     if isinstance(data, dict) and data.get("format") == FORMAT and data.get("version") != VERSION:
         raise DatasetError(f"{where}: $.version: version {data.get('version')!r} is not supported "
                            f"(this is version {VERSION})")
-    errors = list(_validator().iter_errors(data))
-    if errors:
-        error = max(errors, key=lambda e: len(e.absolute_path))
-        raise DatasetError(f"{where}: {json_path(error.absolute_path)}: {error.message}")
+    if not _plainly_valid(data):  # the schema's own message for whatever is wrong
+        errors = list(_validator().iter_errors(data))
+        if errors:
+            error = max(errors, key=lambda e: len(e.absolute_path))
+            raise DatasetError(f"{where}: {json_path(error.absolute_path)}: {error.message}")
     keyframes = tuple(_keyframe(frame, k, where) for k, frame in enumerate(data["keyframes"]))
     return Sequence(data["id"], data["split"],
                     Snippet(data["label"], data["venue"], keyframes, source=data["source"]))
+
+
+_TOP_KEYS = frozenset({"format", "version", "label", "venue", "source", "split", "id", "keyframes"})
+_NODE_KEYS, _EDGE_KEYS = frozenset({"id", "category", "fixed"}), frozenset({"source", "target", "categories", "fixed"})
+
+
+def _text(value) -> bool:
+    return type(value) is str and value != ""
+
+
+def _plainly_valid(data) -> bool:
+    """The schema's conditions checked directly: jsonschema takes 10 ms a line, this a tenth of that.
+
+    True only where the schema holds (tests/test_dataset.py checks the two agree on every invalid case); a line
+    this rejects goes to jsonschema for the message.
+    """
+    if type(data) is not dict or data.keys() != _TOP_KEYS:
+        return False
+    if data["format"] != FORMAT or type(data["version"]) is not int or data["version"] != VERSION:
+        return False
+    if not all(_text(data[key]) for key in ("label", "venue", "source", "id")) or data["split"] not in SPLITS:
+        return False
+    frames = data["keyframes"]
+    if type(frames) is not list or not frames:
+        return False
+    for frame in frames:
+        if type(frame) is not dict or "nodes" not in frame or not frame.keys() <= {"nodes", "edges"}:
+            return False
+        nodes, edges = frame["nodes"], frame.get("edges", [])
+        if type(nodes) is not list or type(edges) is not list:
+            return False
+        for node in nodes:
+            if (type(node) is not dict or not node.keys() <= _NODE_KEYS or not _text(node.get("id"))
+                    or not _text(node.get("category")) or type(node.get("fixed", False)) is not bool):
+                return False
+        for edge in edges:
+            if (type(edge) is not dict or not edge.keys() <= _EDGE_KEYS or not _text(edge.get("source"))
+                    or not _text(edge.get("target")) or type(edge.get("fixed", False)) is not bool):
+                return False
+            categories = edge.get("categories")
+            if (type(categories) is not list or not categories or not all(_text(c) for c in categories)
+                    or len(set(categories)) != len(categories)):
+                return False
+    return True
 
 
 def _keyframe(frame: dict, k: int, where: str) -> KeyframeDescription:

@@ -1,9 +1,14 @@
 """The dataset format (JSON Lines): round trips, validation errors with line numbers, splits, repeats, stats."""
 
+import copy
 import json
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from generator import dataset
+from generator.data.stats import dataset_stats
 from generator.dataset import (
     FORMAT,
     Sequence,
@@ -15,6 +20,7 @@ from generator.dataset import (
     write_dataset,
 )
 from generator.errors import DatasetError
+from snippet.cli import main
 from snippet.errors import DataError
 from snippet.model import KeyframeDescription, Snippet
 
@@ -154,3 +160,94 @@ def test_drop_repeats_keeps_first_of_each_run():
     kept = drop_repeats([first, same_as_first, second, third, third, first])
     assert kept == (first, second, third, first)
     assert drop_repeats([]) == ()
+
+
+# -- the fast schema check agrees with the schema ------------------------------------------------------------
+
+JSON_VALUES = st.recursive(st.none() | st.booleans() | st.integers(-2, 2) | st.sampled_from(["", "x", "train", 1.5]),
+                           lambda inner: st.lists(inner, max_size=3) | st.dictionaries(
+                               st.sampled_from(["id", "category", "nodes", "edges", "x"]), inner, max_size=3),
+                           max_leaves=6)
+
+
+def paths(value, prefix=()):
+    yield prefix
+    if isinstance(value, dict):
+        for key, item in value.items():
+            yield from paths(item, (*prefix, key))
+    elif isinstance(value, list):
+        for index, item in enumerate(value):
+            yield from paths(item, (*prefix, index))
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.data())
+def test_plain_check_never_passes_what_the_schema_rejects(data):
+    record = good_record()
+    path = data.draw(st.sampled_from(list(paths(record))[1:]))
+    parent = record
+    for part in path[:-1]:
+        parent = parent[part]
+    action = data.draw(st.sampled_from(["replace", "delete", "add", "duplicate"]))
+    if action == "duplicate" and isinstance(parent, list):  # uniqueItems, duplicate ids
+        parent.append(copy.deepcopy(parent[path[-1]]))
+    elif action == "replace":
+        parent[path[-1]] = data.draw(JSON_VALUES)
+    elif action == "delete":
+        del parent[path[-1]]
+    elif isinstance(parent, dict):
+        parent[data.draw(st.sampled_from(["extra", "fixed", "edges", "nodes"]))] = data.draw(JSON_VALUES)
+    else:
+        parent.append(data.draw(JSON_VALUES))
+    if dataset._plainly_valid(record):
+        assert dataset._validator().is_valid(record), record
+
+
+def test_plain_check_takes_good_records():
+    assert dataset._plainly_valid(good_record())
+    assert all(dataset._plainly_valid(json.loads(dumps_sequence(s))) for s in sequences())
+
+
+# -- snippet data stats -------------------------------------------------------------------------------------
+
+
+def test_stats_counts(tmp_path):
+    stats = dataset_stats(sequences())
+    assert stats["sequences"] == 3 and stats["keyframes"] == 6 and stats["transitions"] == 3
+    assert stats["labels"] == {"cook onion soup": 2, "cook tomato soup": 1}
+    assert stats["splits"] == {"train": 1, "validation": 1, "test": 1}
+    assert stats["sources"] == {"test": 2, "other": 1}
+    # node occurrences over the keyframes (first, second, third), (third), (second, third)
+    assert stats["node_categories"] == {"chef": 6, "pot": 6, "onion": 3}
+    # most frequent first, ties by name; a merged edge counts each of its categories
+    assert list(stats["edge_categories"].items()) == [("look at", 3), ("in contact with", 2), ("inside", 2),
+                                                      ("hold", 1)]
+    assert stats["status_categories"] == {"cooking": 3, "walking": 1}
+    assert stats["keyframes_per_sequence"] == {"min": 1, "median": 2, "max": 3, "mean": 2.0}
+    # transitions: first -> second (2 edges deleted, 2 added), second -> third twice (the onion deleted with its
+    # inside edge, the two chef -> pot categories deleted, cooking added)
+    edits = stats["edits_per_transition"]
+    assert edits["deleted_nodes"] == {"min": 0, "median": 1, "max": 1, "mean": 0.667}
+    assert edits["deleted_edges"] == {"min": 2, "median": 2, "max": 2, "mean": 2.0}
+    assert edits["added_edges"] == {"min": 1, "median": 1, "max": 2, "mean": 1.333}
+    assert edits["total"] == {"min": 4, "median": 4, "max": 4, "mean": 4.0}
+
+
+def test_stats_cli_tables_and_json(tmp_path, capsys):
+    path = tmp_path / "d.jsonl"
+    write_dataset(path, sequences())
+    assert main(["data", "stats", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"{path}: 3 sequences, 6 keyframes, 3 transitions")
+    assert "cook tomato soup  1" in out and "deleted nodes" in out and "status" in out
+    assert main(["data", "stats", str(path), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["file"] == str(path) and data == {"file": str(path), **dataset_stats(sequences())}
+
+
+def test_stats_cli_bad_file(tmp_path, capsys):
+    path = tmp_path / "d.jsonl"
+    write_lines(path, [good_record(), bad(lambda r: r.update(split="dev"))])
+    assert main(["data", "stats", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {path}:2: $.split:") and err.count("\n") == 1

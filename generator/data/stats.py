@@ -1,0 +1,113 @@
+"""``snippet data stats FILE``: what a dataset holds, as tables or ``--json``.
+
+Counts per label, split, source and venue; node categories (node occurrences over all keyframes) and edge
+categories (stored edges over all keyframes, statuses marked; an interaction's reverse is implicit and not
+counted); keyframes per sequence; edits per transition (section 5.4's four sets, between consecutive
+keyframes of a sequence).
+
+Examples
+--------
+>>> from generator.dataset import Sequence
+>>> from snippet.model import KeyframeDescription, Snippet
+>>> g1 = KeyframeDescription.build([("c", "chef"), ("o", "onion")], [("c", "o", "hold")])
+>>> g2 = KeyframeDescription.build([("c", "chef")], [("c", "c", "walking")])
+>>> s = dataset_stats([Sequence("1", "train", Snippet("cook", "kitchen", (g1, g2), source="test"))])
+>>> s["labels"], s["node_categories"], s["keyframes_per_sequence"]
+({'cook': 1}, {'chef': 2, 'onion': 1}, {'min': 2, 'median': 2, 'max': 2, 'mean': 2.0})
+>>> s["edits_per_transition"]["deleted_nodes"]["max"], s["edits_per_transition"]["added_edges"]["max"]
+(1, 1)
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+from collections import Counter
+from collections.abc import Iterable
+
+from generator.dataset import SPLITS, Sequence, read_dataset
+from generator.transitions import sequence_transitions
+
+EDITS = ("deleted_nodes", "deleted_edges", "added_nodes", "added_edges")
+
+
+def _summary(values: list[int]) -> dict:
+    if not values:
+        return {"min": 0, "median": 0, "max": 0, "mean": 0.0}
+    median = statistics.median(values)
+    return {"min": min(values), "median": int(median) if median == int(median) else median, "max": max(values),
+            "mean": round(statistics.fmean(values), 3)}
+
+
+def _by_count(counter: Counter) -> dict:
+    return dict(sorted(counter.items(), key=lambda kv: (-kv[1], kv[0])))
+
+
+def dataset_stats(sequences: Iterable[Sequence]) -> dict:
+    """The statistics of a dataset as plain data (deterministic)."""
+    sequences = list(sequences)
+    labels, splits, sources, venues = Counter(), Counter(), Counter(), Counter()
+    nodes, interactions, statuses = Counter(), Counter(), Counter()
+    frames_per_sequence = []
+    edits = {name: [] for name in EDITS}
+    edits["total"] = []
+    for sequence in sequences:
+        snippet = sequence.snippet
+        labels[snippet.label] += 1
+        splits[sequence.split] += 1
+        sources[snippet.source] += 1
+        venues[snippet.venue] += 1
+        frames_per_sequence.append(len(snippet.keyframes))
+        for frame in snippet.keyframes:
+            nodes.update(n.category for n in frame.nodes)
+            for edge in frame.edges:
+                (statuses if edge.is_self else interactions).update(edge.categories)
+        for t in sequence_transitions(snippet.keyframes):
+            for name in EDITS:
+                edits[name].append(len(getattr(t, name)))
+            edits["total"].append(t.size)
+    return {
+        "sequences": len(sequences),
+        "keyframes": sum(frames_per_sequence),
+        "transitions": len(edits["total"]),
+        "labels": _by_count(labels),
+        "splits": {s: splits[s] for s in SPLITS},
+        "sources": _by_count(sources),
+        "venues": _by_count(venues),
+        "node_categories": _by_count(nodes),
+        "edge_categories": _by_count(interactions),
+        "status_categories": _by_count(statuses),
+        "keyframes_per_sequence": _summary(frames_per_sequence),
+        "edits_per_transition": {name: _summary(values) for name, values in edits.items()},
+    }
+
+
+def format_stats(path: str, stats: dict) -> str:
+    from snippet.cli import format_table
+
+    def counts(title: str, mapping: dict) -> str:
+        return format_table([title, "count"], [[name, str(n)] for name, n in mapping.items()])
+
+    def summary_row(name: str, s: dict) -> list[str]:
+        return [name, str(s["min"]), f"{s['median']:g}", str(s["max"]), f"{s['mean']:g}"]
+
+    parts = [f"{path}: {stats['sequences']} sequences, {stats['keyframes']} keyframes, "
+             f"{stats['transitions']} transitions",
+             counts("label", stats["labels"]), counts("split", stats["splits"]), counts("source", stats["sources"]),
+             counts("venue", stats["venues"]), counts("node category", stats["node_categories"]),
+             counts("edge category", stats["edge_categories"]), counts("status", stats["status_categories"]),
+             format_table(["per sequence", "min", "median", "max", "mean"],
+                          [summary_row("keyframes", stats["keyframes_per_sequence"])]),
+             format_table(["per transition", "min", "median", "max", "mean"],
+                          [summary_row(name.replace("_", " "), s)
+                           for name, s in stats["edits_per_transition"].items()])]
+    return "\n\n".join(parts)
+
+
+def run(args) -> int:
+    stats = dataset_stats(read_dataset(args.file))
+    if args.json:
+        print(json.dumps({"file": args.file, **stats}, indent=2))
+    else:
+        print(format_stats(args.file, stats))
+    return 0

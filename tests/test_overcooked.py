@@ -12,6 +12,7 @@ from generator.data import overcooked
 from generator.data.overcooked import Trial, parse_state, trial_events, trial_snippets
 from generator.dataset import read_dataset
 from generator.errors import MissingPackageError, SourceError
+from generator.transitions import apply, decision_sequence
 from snippet.cli import main
 
 pandas = pytest.importorskip("pandas")
@@ -294,6 +295,8 @@ def test_real_trials_convert_and_compile(package_files):
             compile_constraints(KITCHEN, snippet.keyframes)
             structures = [f.structure() for f in snippet.keyframes]
             assert all(a != b for a, b in zip(structures, structures[1:], strict=False))
+            for k, (g_k, g_next) in enumerate(zip(snippet.keyframes, snippet.keyframes[1:], strict=False)):
+                assert apply(g_k, decision_sequence(g_k, g_next, rng=k)).structure() == g_next.structure()
             # it ends with the dish set on a serving window
             assert any("above" in e.categories and e.target.startswith("serving_window")
                        for e in snippet.keyframes[-1].edges)

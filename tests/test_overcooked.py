@@ -3,6 +3,7 @@
 import os
 import pickle
 import re
+import sys
 
 import pytest
 
@@ -310,3 +311,11 @@ def test_real_conversion_keeps_the_package_split(package_files):
     test = [s for s in sequences if s.id.startswith("clean_test_trials/")]
     assert train and test and len(train) + len(test) == len(sequences)
     assert {s.split for s in test} == {"test"} and {s.split for s in train} == {"train"}
+
+
+def test_missing_pandas_is_one_message(tmp_path, capsys, monkeypatch):
+    folder = write_tables(tmp_path / "trials", [hand_made_game()], [hand_made_game()])
+    monkeypatch.setitem(sys.modules, "pandas", None)  # `import pandas` now fails as if it were not installed
+    out = tmp_path / "o.jsonl"
+    assert main(["data", "overcooked", "--trials", str(folder), "-o", str(out)]) == 2
+    assert "pandas is not installed: run `make install`" in capsys.readouterr().err and not out.exists()

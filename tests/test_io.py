@@ -228,3 +228,16 @@ def test_pose_values_are_written_with_fixed_precision(tmp_path):
     data = snippet_to_dict(Snippet(snippet.label, snippet.venue, snippet.keyframes, poses))
     assert data["poses"][0]["t"] == {"position": [0.333333333, 0.0, 0.0], "orientation": 0.666666667}
     assert json.loads(io.dumps(data)) == data
+
+
+def test_written_files_get_the_ordinary_mode(tmp_path):
+    import os
+    import stat
+
+    from snippet.io import atomic_write_text
+
+    path = tmp_path / "x.json"
+    atomic_write_text(path, "{}")
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask

@@ -123,8 +123,8 @@ def test_cli_writes_a_dataset_that_reads_back(tmp_path, capsys):
     out = tmp_path / "moma.jsonl"
     assert main(["data", "moma", str(NEWER), "-o", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert printed.startswith(f"wrote {out}: 3 sequences, 6 keyframes, 3 labels")
-    assert "1 sub-activities without interactions skipped" in printed
+    assert printed == (f"wrote {out}: 3 sequences, 6 keyframes, 3 labels (3 train, 0 validation, 0 test); "
+                       "1 sub-activity without interactions skipped\n")
     assert read_dataset(out) == convert(load_annotations(NEWER))
     again = tmp_path / "again.jsonl"
     assert main(["data", "moma", str(OLDER), "-o", str(again)]) == 0

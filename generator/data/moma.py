@@ -41,7 +41,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from generator.dataset import Sequence, drop_repeats, split_by_hash, write_dataset
+from generator.dataset import SPLITS, Sequence, drop_repeats, split_by_hash, write_dataset
 from generator.errors import SourceError
 from snippet.errors import DataError
 from snippet.io import json_path
@@ -393,7 +393,10 @@ def run(args) -> int:
     count = write(args.output, sequences)
     keyframes = sum(len(s.snippet.keyframes) for s in sequences)
     skipped = len(sub_activities) - count
-    note = f"; {skipped} sub-activities without interactions skipped" if skipped else ""
+    note = f"; {skipped} {'sub-activity' if skipped == 1 else 'sub-activities'} without interactions skipped" \
+        if skipped else ""
+    labels = len({s.snippet.label for s in sequences})
+    splits = ", ".join(f"{sum(s.split == split for s in sequences)} {split}" for split in SPLITS)
     print(f"wrote {args.output}: {count} sequences, {keyframes} keyframes, "
-          f"{len({s.snippet.label for s in sequences})} labels{note}")
+          f"{labels} label{'s' * (labels != 1)} ({splits}){note}")
     return 0

@@ -82,7 +82,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from generator.dataset import Sequence, drop_repeats, split_by_hash, write_dataset
+from generator.dataset import SPLITS, Sequence, drop_repeats, split_by_hash, write_dataset
 from snippet.errors import DataError, UserError
 from snippet.model import Edge, KeyframeDescription, Node, Snippet
 
@@ -992,5 +992,7 @@ def run(args) -> int:
     count = write(args.output, sequences)
     keyframes = sum(len(s.snippet.keyframes) for s in sequences)
     labels = sorted({s.snippet.label for s in sequences})
-    print(f"wrote {args.output}: {count} sequences, {keyframes} keyframes ({', '.join(labels)})")
+    splits = ", ".join(f"{sum(s.split == split for s in sequences)} {split}" for split in SPLITS)
+    print(f"wrote {args.output}: {count} sequences, {keyframes} keyframes, "
+          f"{len(labels)} label{'s' * (len(labels) != 1)} ({', '.join(labels)}; {splits})")
     return 0

@@ -37,6 +37,8 @@ bench-solver: $(STAMP)
 # Training datasets (README, "Training data"): one line per dataset, each written whole or not at all.
 data: $(STAMP)
 	$(VENV)/bin/snippet data overcooked -o data/overcooked-human.jsonl
+	$(VENV)/bin/snippet data synthetic --venue all -o data/synthetic.jsonl
+	$(if $(MOMA),$(VENV)/bin/snippet data moma $(MOMA) -o data/moma.jsonl,@echo "data/moma.jsonl: skipped (MOMA is not downloadable here; make data MOMA=path/to/anns.json)")
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info

@@ -64,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     synthetic = sources.add_parser("synthetic", help="simulated venue activities (rule-based, seeded)")
     synthetic.add_argument("--venue", required=True, help="venue to simulate (restaurant, reception, ...)")
     synthetic.add_argument("-o", "--output", required=True, help="dataset to write (JSON Lines)")
-    synthetic.add_argument("--sequences", type=_positive_int, default=None, help="sequences per label")
+    synthetic.add_argument("--sequences", type=_count, default=None, help="sequences per label")
     synthetic.add_argument("--seed", type=int, default=0, help="random seed")
     synthetic.set_defaults(run=lambda args: _data("synthetic", args))
     return parser
@@ -75,6 +75,16 @@ def _data(source: str, args) -> int:
     import importlib
 
     return importlib.import_module(f"generator.data.{source}").run(args)
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
 
 
 def _positive_int(text: str) -> int:

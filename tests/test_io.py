@@ -241,3 +241,17 @@ def test_written_files_get_the_ordinary_mode(tmp_path):
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask
+
+
+def test_writing_to_a_folder_or_an_unwritable_place_is_a_data_error(tmp_path):
+    import pytest
+
+    from snippet.errors import DataError
+    from snippet.io import atomic_write_text
+
+    with pytest.raises(DataError, match="is a folder"):
+        atomic_write_text(tmp_path, "{}")
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(DataError, match="cannot write"):
+        atomic_write_text(blocker / "inside.json", "{}")

@@ -244,5 +244,5 @@ def test_a_failed_conversion_leaves_an_existing_output_untouched(tmp_path, capsy
 
 def test_an_output_that_cannot_be_written_is_one_message(tmp_path, capsys):
     assert main(["data", "moma", str(OLDER), "-o", str(tmp_path)]) == 2
-    assert capsys.readouterr().err == f"error: {tmp_path}: cannot write the dataset: Is a directory\n"
+    assert capsys.readouterr().err == f"error: {tmp_path}: is a folder; give a file name to write\n"
     assert list(tmp_path.iterdir()) == []

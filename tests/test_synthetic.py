@@ -259,5 +259,5 @@ def test_unknown_venue_is_one_message_and_exit_2(tmp_path, capsys):
 
 def test_an_output_that_cannot_be_written_is_one_message(tmp_path, capsys):
     assert main(["data", "synthetic", "--venue", "barber", "-o", str(tmp_path), "--sequences", "2"]) == 2
-    assert capsys.readouterr().err == f"error: {tmp_path}: cannot write the dataset: Is a directory\n"
+    assert capsys.readouterr().err == f"error: {tmp_path}: is a folder; give a file name to write\n"
     assert list(tmp_path.iterdir()) == []  # no temporary file left behind

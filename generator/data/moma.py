@@ -43,7 +43,6 @@ from pathlib import Path
 
 from generator.dataset import SPLITS, Sequence, drop_repeats, split_by_hash, write_dataset
 from generator.errors import SourceError
-from snippet.errors import DataError
 from snippet.io import json_path
 from snippet.model import Edge, KeyframeDescription, Node, Snippet
 
@@ -377,20 +376,12 @@ def convert(sub_activities: Iterable[SubActivity], seed: int = 0) -> list[Sequen
     return sequences
 
 
-def write(path, sequences) -> int:
-    """:func:`write_dataset`, with a path that cannot be written reported as the user's mistake."""
-    try:
-        return write_dataset(path, sequences)
-    except OSError as error:
-        raise DataError(f"{path}: cannot write the dataset: {error.strerror or error}") from None
-
-
 def run(args) -> int:
     sub_activities = load_annotations(args.annotations)
     sequences = convert(sub_activities, seed=args.seed)
     if not sequences:
         raise SourceError(f"{args.annotations}: no sub-activity has an annotated interaction; nothing to write")
-    count = write(args.output, sequences)
+    count = write_dataset(args.output, sequences)
     keyframes = sum(len(s.snippet.keyframes) for s in sequences)
     skipped = len(sub_activities) - count
     note = f"; {skipped} {'sub-activity' if skipped == 1 else 'sub-activities'} without interactions skipped" \

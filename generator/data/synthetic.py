@@ -83,7 +83,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from generator.dataset import SPLITS, Sequence, drop_repeats, split_by_hash, write_dataset
-from snippet.errors import DataError, UserError
+from snippet.errors import UserError
 from snippet.model import Edge, KeyframeDescription, Node, Snippet
 
 SOURCE = "synthetic"
@@ -979,17 +979,9 @@ def simulate(venue: str, sequences: int = DEFAULT_SEQUENCES, seed: int = 0) -> l
     return [Sequence(key, splits[key], snippet) for key, snippet in snippets.items()]
 
 
-def write(path, sequences) -> int:
-    """:func:`write_dataset`, with a path that cannot be written reported as the user's mistake."""
-    try:
-        return write_dataset(path, sequences)
-    except OSError as error:
-        raise DataError(f"{path}: cannot write the dataset: {error.strerror or error}") from None
-
-
 def run(args) -> int:
     sequences = simulate(args.venue, args.sequences or DEFAULT_SEQUENCES, args.seed)
-    count = write(args.output, sequences)
+    count = write_dataset(args.output, sequences)
     keyframes = sum(len(s.snippet.keyframes) for s in sequences)
     labels = sorted({s.snippet.label for s in sequences})
     splits = ", ".join(f"{sum(s.split == split for s in sequences)} {split}" for split in SPLITS)

@@ -69,7 +69,7 @@ def main() -> int:
                         anneal_times.append(seconds)
                         anneal_traces.append(trace)
                     if backend != "anneal":
-                        scipy_best.setdefault(backend, []).append(result.fun)
+                        scipy_best.setdefault(f"{backend}, {stages}-stage", []).append((result.fun, seconds))
                 rows.append(summarise(problem.name, backend, stages, runs))
                 print(format_row(rows[-1]), flush=True)
         # dual_annealing over the same cost, stopped at anneal's median wall time
@@ -78,14 +78,13 @@ def main() -> int:
         for seed in range(args.seeds):
             result, seconds, _ = run(compiled, "dual_annealing", 1, seed, BUDGETS["dual_annealing"], deadline)
             runs.append((result, seconds))
-            scipy_best.setdefault("dual_annealing (same time)", []).append(result.fun)
+            scipy_best.setdefault("dual_annealing (same time), 1-stage", []).append((result.fun, seconds))
         rows.append(summarise(problem.name, "dual_annealing (same time)", 1, runs))
         print(format_row(rows[-1]), flush=True)
-        # time for two-stage anneal to reach the best scipy backend's median final cost
-        target_backend, target = min(((b, statistics.median(v)) for b, v in scipy_best.items()), key=lambda x: x[1])
-        scipy_seconds = next(r["median_seconds"] for r in rows if r["problem"] == problem.name
-                             and r["backend"] == target_backend and r["stages"] == (1 if "same time" in target_backend
-                                                                                     else 2))
+        # time for two-stage anneal to reach the median final cost of the best scipy configuration
+        target_backend, target, scipy_seconds = min(
+            ((name, statistics.median(c for c, _ in runs), statistics.median(t for _, t in runs))
+             for name, runs in scipy_best.items()), key=lambda x: x[1])
         reach = [next((t for t, c in trace if c <= target), None) for trace in anneal_traces]
         reached = [t for t in reach if t is not None]
         comparisons.append({

@@ -34,8 +34,8 @@ import jsonschema
 from referencing import Registry, Resource
 
 from generator.errors import DatasetError
-from snippet.io import atomic_write_text, json_path, keyframe_to_dict
-from snippet.model import Edge, KeyframeDescription, Node, Snippet
+from snippet.io import atomic_write_text, json_path, keyframe_from_dict, keyframe_to_dict
+from snippet.model import KeyframeDescription, Snippet
 
 FORMAT = "activity-snippets/dataset"
 VERSION = 1
@@ -144,22 +144,7 @@ def _plainly_valid(data) -> bool:
 
 
 def _keyframe(frame: dict, k: int, where: str) -> KeyframeDescription:
-    ids: set[str] = set()
-    nodes = []
-    for i, n in enumerate(frame["nodes"]):
-        if n["id"] in ids:
-            raise DatasetError(f"{where}: {json_path(['keyframes', k, 'nodes', i, 'id'])}: node id {n['id']!r} "
-                               "appears twice in this keyframe")
-        ids.add(n["id"])
-        nodes.append(Node(n["id"], n["category"], n.get("fixed", False)))
-    edges = []
-    for j, e in enumerate(frame.get("edges", [])):
-        for end in ("source", "target"):
-            if e[end] not in ids:
-                raise DatasetError(f"{where}: {json_path(['keyframes', k, 'edges', j, end])}: no node "
-                                   f"{e[end]!r} in this keyframe")
-        edges.append(Edge(e["source"], e["target"], frozenset(e["categories"]), e.get("fixed", False)))
-    return KeyframeDescription(tuple(nodes), tuple(edges))
+    return keyframe_from_dict(frame, k, where, DatasetError)
 
 
 def dumps_sequence(sequence: Sequence) -> str:

@@ -38,7 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     inst.add_argument("--stages", type=int, choices=(1, 2), default=2,
                       help="2: coarse 2D then fine 3D (default); 1: straight to 3D (the Fig. 9 ablation)")
     inst.add_argument("--seed", type=int, default=0, help="random seed (default 0); same seed, same output")
-    inst.add_argument("--iterations", type=_positive_int, default=None,
+    inst.add_argument("--iterations", type=_at_least(2), default=None,
                       help="iteration budget over both stages (anneal default 3000)")
     inst.add_argument("--report", metavar="FILE", help="also write the per-constraint report (JSON)")
     inst.add_argument("--quiet", action="store_true", help="no progress display")
@@ -64,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     synthetic = sources.add_parser("synthetic", help="simulated venue activities (rule-based, seeded)")
     synthetic.add_argument("--venue", required=True, help="venue to simulate (restaurant, reception, ...)")
     synthetic.add_argument("-o", "--output", required=True, help="dataset to write (JSON Lines)")
-    synthetic.add_argument("--sequences", type=_count, default=None, help="sequences per label")
+    synthetic.add_argument("--sequences", type=_at_least(1), default=None, help="sequences per label")
     synthetic.add_argument("--seed", type=int, default=0, help="random seed")
     synthetic.set_defaults(run=lambda args: _data("synthetic", args))
     return parser
@@ -77,24 +77,17 @@ def _data(source: str, args) -> int:
     return importlib.import_module(f"generator.data.{source}").run(args)
 
 
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 2:
-        raise argparse.ArgumentTypeError(f"must be at least 2, got {value}")
-    return value
+def _at_least(lowest: int):
+    """An argparse type: a whole number no smaller than ``lowest``."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if value < lowest:
+            raise argparse.ArgumentTypeError(f"must be at least {lowest}, got {value}")
+        return value
+    return parse
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -54,24 +54,7 @@ def snippet_from_dict(data, name: str = "<snippet>") -> Snippet:
         if error.validator == "oneOf" and error.context:
             error = max(error.context, key=lambda e: len(e.absolute_path))
         raise DataError(f"{name}: {json_path(error.absolute_path)}: {error.message}")
-    keyframes = []
-    for k, frame in enumerate(data["keyframes"]):
-        ids = set()
-        nodes = []
-        for i, n in enumerate(frame["nodes"]):
-            if n["id"] in ids:
-                raise DataError(f"{name}: {json_path(['keyframes', k, 'nodes', i, 'id'])}: node id {n['id']!r} "
-                                "appears twice in this keyframe")
-            ids.add(n["id"])
-            nodes.append(Node(n["id"], n["category"], n.get("fixed", False)))
-        edges = []
-        for j, e in enumerate(frame.get("edges", [])):
-            for end in ("source", "target"):
-                if e[end] not in ids:
-                    raise DataError(f"{name}: {json_path(['keyframes', k, 'edges', j, end])}: no node "
-                                    f"{e[end]!r} in this keyframe")
-            edges.append(Edge(e["source"], e["target"], frozenset(e["categories"]), e.get("fixed", False)))
-        keyframes.append(KeyframeDescription(tuple(nodes), tuple(edges)))
+    keyframes = [keyframe_from_dict(frame, k, name) for k, frame in enumerate(data["keyframes"])]
     poses = None
     if "poses" in data:
         if len(data["poses"]) != len(keyframes):
@@ -89,6 +72,26 @@ def snippet_from_dict(data, name: str = "<snippet>") -> Snippet:
             poses.append(converted)
     return Snippet(data["label"], data["venue"], tuple(keyframes), None if poses is None else tuple(poses),
                    data.get("source"))
+
+
+def keyframe_from_dict(frame: dict, k: int, name: str, error: type[DataError] = DataError) -> KeyframeDescription:
+    """One schema-valid keyframe object (the k-th of file ``name``): ids unique, edges between its nodes."""
+    ids: set[str] = set()
+    nodes = []
+    for i, n in enumerate(frame["nodes"]):
+        if n["id"] in ids:
+            raise error(f"{name}: {json_path(['keyframes', k, 'nodes', i, 'id'])}: node id {n['id']!r} "
+                        "appears twice in this keyframe")
+        ids.add(n["id"])
+        nodes.append(Node(n["id"], n["category"], n.get("fixed", False)))
+    edges = []
+    for j, e in enumerate(frame.get("edges", [])):
+        for end in ("source", "target"):
+            if e[end] not in ids:
+                raise error(f"{name}: {json_path(['keyframes', k, 'edges', j, end])}: no node "
+                            f"{e[end]!r} in this keyframe")
+        edges.append(Edge(e["source"], e["target"], frozenset(e["categories"]), e.get("fixed", False)))
+    return KeyframeDescription(tuple(nodes), tuple(edges))
 
 
 def snippet_to_dict(snippet: Snippet) -> dict:

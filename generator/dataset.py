@@ -34,7 +34,7 @@ import jsonschema
 from referencing import Registry, Resource
 
 from generator.errors import DatasetError
-from snippet.io import atomic_write_text, json_path, keyframe_from_dict, keyframe_to_dict
+from snippet.io import atomic_write_text, json_path, keyframe_from_dict, keyframe_to_dict, read_text
 from snippet.model import KeyframeDescription, Snippet
 
 FORMAT = "activity-snippets/dataset"
@@ -171,14 +171,7 @@ def write_dataset(path: str | Path, sequences: Iterable[Sequence]) -> int:
 def read_dataset(path: str | Path) -> list[Sequence]:
     """Read and validate a dataset file. Blank lines are skipped; ids must be unique."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise DatasetError(f"{path}: is a folder, not a dataset file") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise DatasetError(f"{path}: cannot read: {error}") from None
+    text = read_text(path, DatasetError, folder="is a folder, not a dataset file")
     sequences = []
     first_line: dict[str, int] = {}
     for number, line in enumerate(text.splitlines(), start=1):

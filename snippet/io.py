@@ -133,20 +133,37 @@ def _pose_to_dict(pose) -> dict:
     return {"position": position, "orientation": _round(pose.orientation)}
 
 
+def read_text(path: str | Path, error: type[DataError] = DataError, *, folder: str | None = None,
+              binary: str | None = None) -> str:
+    """A UTF-8 file's text; a missing, unreadable or undecodable file is one ``error`` naming it.
+
+    ``folder`` and ``binary`` replace the generic "cannot read" message for a folder and for a file
+    that is not UTF-8 text.
+    """
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise error(f"{path}: no such file") from None
+    except IsADirectoryError as problem:
+        raise error(f"{path}: {folder or f'cannot read: {problem}'}") from None
+    except UnicodeDecodeError as problem:
+        raise error(f"{path}: {binary or f'cannot read: {problem}'}") from None
+    except OSError as problem:
+        raise error(f"{path}: cannot read: {problem}") from None
+
+
+def read_json(path: str | Path, error: type[DataError] = DataError, **hints):
+    """A JSON file's data (:func:`read_text`); invalid JSON is reported at its line and column."""
+    text = read_text(path, error, **hints)
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as problem:
+        raise error(f"{path}:{problem.lineno}:{problem.colno}: not valid JSON: {problem.msg}") from None
+
+
 def read_snippet(path: str | Path) -> Snippet:
     """Read and validate a snippet (or keyframe description) file."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise DataError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise DataError(f"{path}: cannot read: {error}") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise DataError(f"{path}:{error.lineno}:{error.colno}: not valid JSON: {error.msg}") from None
-    return snippet_from_dict(data, str(path))
+    return snippet_from_dict(read_json(path), str(path))
 
 
 def dumps(data) -> str:

@@ -43,7 +43,7 @@ from pathlib import Path
 
 from generator.dataset import SPLITS, Sequence, drop_repeats, split_by_hash, write_dataset
 from generator.errors import SourceError
-from snippet.io import json_path
+from snippet.io import json_path, read_json
 from snippet.model import Edge, KeyframeDescription, Node, Snippet
 
 VENUE = "moma"
@@ -345,21 +345,8 @@ def parse_annotations(data, name: str = "<annotations>") -> list[SubActivity]:
 
 def load_annotations(path: str | Path) -> list[SubActivity]:
     """Read and check an annotation file (:func:`parse_annotations`)."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SourceError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise SourceError(f"{path}: is a folder; give the annotation file (anns.json)") from None
-    except UnicodeDecodeError:
-        raise SourceError(f"{path}: not a text file (MOMA annotations are JSON)") from None
-    except OSError as error:
-        raise SourceError(f"{path}: cannot read: {error.strerror}") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise SourceError(f"{path}:{error.lineno}:{error.colno}: not valid JSON: {error.msg}") from None
+    data = read_json(path, SourceError, folder="is a folder; give the annotation file (anns.json)",
+                     binary="not a text file (MOMA annotations are JSON)")
     return parse_annotations(data, str(path))
 
 

@@ -5,16 +5,27 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install run test lint bench bench-constraints bench-solver data clean
+.PHONY: install browser run test lint bench bench-constraints bench-solver data clean
 
 install: $(STAMP)
 
-$(STAMP): pyproject.toml
+SUDO := $(if $(filter 0,$(shell id -u)),,sudo)
+
+$(STAMP): pyproject.toml package.json package-lock.json
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install --quiet --upgrade pip
+	# the CPU build of torch that lies on disk, before the project's own range could pull a CUDA build
+	$(PIP) install --quiet torch==2.13.0
 	$(PIP) install --quiet -e '.[dev,data]'
 	$(PIP) install --quiet --no-deps overcooked-ai==1.1.0
+	# three.js for the browser viewer, the Khronos glTF validator for the tests (package-lock.json pins both)
+	npm ci --silent --no-audit --no-fund
 	touch $(STAMP)
+
+# Debian's chromium and its driver: the browser viewer's tests run in it headless.
+browser:
+	@command -v chromium >/dev/null && command -v chromedriver >/dev/null || \
+	  ($(SUDO) apt-get update -q && $(SUDO) apt-get install -y -q chromium chromium-driver)
 
 # The main job (for now: check the shipped restaurant spec and print its constraint table).
 run: $(STAMP)
@@ -23,7 +34,7 @@ run: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
-test: lint
+test: lint browser
 	$(PY) -m pytest
 
 bench: bench-constraints bench-solver

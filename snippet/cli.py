@@ -67,7 +67,20 @@ def build_parser() -> argparse.ArgumentParser:
     synthetic.add_argument("--sequences", type=_at_least(1), default=None, help="sequences per label")
     synthetic.add_argument("--seed", type=int, default=0, help="random seed")
     synthetic.set_defaults(run=lambda args: _data("synthetic", args))
+
+    export = commands.add_parser("export", help="an instantiated snippet as glTF 2.0 binary (.glb) for any 3D tool")
+    export.add_argument("snippet", help="instantiated snippet file (JSON, with poses)")
+    export.add_argument("-o", "--output", required=True, help="file to write (.glb)")
+    export.add_argument("--spec", help="venue spec (YAML; default: the shipped spec of the snippet's venue)")
+    export.set_defaults(run=lambda args: _module("snippet.gltf", args))
     return parser
+
+
+def _module(name: str, args) -> int:
+    """A command whose work lives in module ``name`` as ``run(args)``: imported only when it runs."""
+    import importlib
+
+    return importlib.import_module(name).run(args)
 
 
 def _data(source: str, args) -> int:

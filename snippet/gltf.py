@@ -1,0 +1,497 @@
+"""glTF 2.0 binary (``.glb``) export of an instantiated snippet, for Blender, Unity or any engine.
+
+One scene: a floor the size of the spec's room, and one node per instance whose mesh is built from
+the spec's geometry (each height band extruded from its footprint: boxes, cylinders, prisms). A
+character's node carries its body; a child node carries its head, so the head's yaw relative to the
+body (section 4.2, θ_ch) animates on its own. One animation moves every instance: translation and
+rotation at the sample times, and scale 0 (STEP) while an instance is absent from the keyframes.
+
+The project's frame is z-up (positions ``(x, y, z)``, yaw about +z, +x forward); glTF is y-up with
++z towards the viewer, so a point ``(x, y, z)`` is written as ``(x, z, -y)`` — a proper rotation, so
+triangle winding and handedness survive — and a yaw θ about +z becomes a rotation by θ about +Y.
+
+The bytes are deterministic: same snippet, spec and samples, same file.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import struct
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from snippet.errors import DataError, UserError
+from snippet.model import CharacterPose, Snippet
+
+SECONDS_PER_KEYFRAME = 2.0
+CIRCLE_SEGMENTS = 24
+HEAD_SIZE = (0.2, 0.17, 0.22)  # x (forward), y, z: the head's box around the head anchor
+FLOOR_THICKNESS = 0.02
+
+# glTF enums
+_FLOAT, _UNSIGNED_SHORT, _UNSIGNED_INT = 5126, 5123, 5125
+_ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
+_TRIANGLES = 4
+
+# base colours (linear RGBA): characters blue, furniture wood, items red as in the paper's figures
+FURNITURE_COLOUR = (0.45, 0.30, 0.17, 1.0)
+ITEM_COLOUR = (0.80, 0.16, 0.12, 1.0)
+FLOOR_COLOUR = (0.62, 0.62, 0.60, 1.0)
+NOSE_COLOUR = (0.05, 0.05, 0.12, 1.0)
+CHARACTER_COLOURS = ((0.10, 0.30, 0.85, 1.0), (0.15, 0.55, 0.90, 1.0), (0.25, 0.20, 0.70, 1.0),
+                     (0.05, 0.45, 0.65, 1.0), (0.35, 0.45, 0.95, 1.0))
+
+
+# -- samples: what the animation channels carry ---------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class KeyframeTrack:
+    """One instance's poses at the keyframes only: the fields of ``snippet.animation.Track`` that export reads."""
+
+    id: str
+    category: str
+    kind: str  # "character" | "object"
+    positions: np.ndarray  # (K, 3) world metres, z-up
+    yaw: np.ndarray  # (K,) body or object yaw
+    head: np.ndarray  # (K,) head yaw relative to the body
+    visible: np.ndarray  # (K,) bool
+
+
+@dataclass(frozen=True)
+class KeyframeSamples:
+    """Samples at the keyframes themselves: ``times == keyframe_times``."""
+
+    times: np.ndarray
+    keyframe_times: np.ndarray
+    tracks: dict[str, KeyframeTrack]
+
+
+def keyframe_samples(snippet: Snippet, seconds_per_keyframe: float = SECONDS_PER_KEYFRAME) -> KeyframeSamples:
+    """The keyframe poses as samples, one every ``seconds_per_keyframe`` seconds.
+
+    An instance absent from a keyframe keeps the pose of the nearest keyframe where it is present (so
+    it neither slides in from the origin nor jumps while invisible) and is marked invisible there.
+
+    Examples
+    --------
+    >>> from snippet.model import KeyframeDescription, ObjectPose
+    >>> frames = (KeyframeDescription.build([("t", "table")]), KeyframeDescription.build([]))
+    >>> s = keyframe_samples(Snippet("x", "restaurant", frames, ({"t": ObjectPose((1.0, 2.0, 0.0), 0.5)}, {})))
+    >>> s.times.tolist(), s.tracks["t"].visible.tolist(), s.tracks["t"].positions[1].tolist()
+    ([0.0, 2.0], [True, False], [1.0, 2.0, 0.0])
+    """
+    if snippet.poses is None:
+        raise DataError("the snippet has no poses: instantiate it first (snippet instantiate KEYFRAMES --spec ...)")
+    n = len(snippet.keyframes)
+    times = np.arange(n, dtype=float) * seconds_per_keyframe
+    tracks = {}
+    for node_id in snippet.instance_ids:
+        present = [k for k in range(n) if node_id in snippet.poses[k]]
+        if not present:
+            continue
+        category = next(f.node(node_id).category for f in snippet.keyframes if node_id in f)
+        first = snippet.poses[present[0]][node_id]
+        kind = "character" if isinstance(first, CharacterPose) else "object"
+        positions, yaw, head, visible = np.zeros((n, 3)), np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
+        for k in range(n):
+            nearest = min(present, key=lambda j, k=k: (abs(j - k), j))
+            pose = snippet.poses[nearest][node_id]
+            positions[k] = pose.position
+            if isinstance(pose, CharacterPose):
+                yaw[k], head[k] = pose.body, pose.head
+            else:
+                yaw[k] = pose.orientation
+            visible[k] = nearest == k
+        tracks[node_id] = KeyframeTrack(node_id, category, kind, positions, yaw, head, visible)
+    return KeyframeSamples(times, times.copy(), tracks)
+
+
+# -- geometry ---------------------------------------------------------------------------------------------------
+
+
+def footprint_outline(footprint) -> tuple[np.ndarray, bool]:
+    """The footprint as a counter-clockwise polygon (N, 2) in the owner's frame, and whether it is round.
+
+    >>> from dsl.geometry import Footprint
+    >>> outline, round_ = footprint_outline(Footprint("circle", radius=1.0, offset=(2.0, 0.0)))
+    >>> len(outline), round_, round(float(outline[:, 0].max()), 6)
+    (24, True, 3.0)
+    """
+    if footprint.shape == "circle":
+        angles = np.arange(CIRCLE_SEGMENTS) * (2 * math.pi / CIRCLE_SEGMENTS)
+        ring = np.stack([np.cos(angles), np.sin(angles)], axis=1) * footprint.radius
+        return ring + np.asarray(footprint.offset, dtype=float), True
+    return np.asarray(footprint.polygon(), dtype=float), False
+
+
+def triangulate(polygon: np.ndarray) -> list[tuple[int, int, int]]:
+    """Ear clipping of a simple counter-clockwise polygon: triangles of vertex indices, counter-clockwise.
+
+    >>> triangulate(np.array([[0, 0], [2, 0], [2, 2], [1, 1], [0, 2]], dtype=float))
+    [(1, 2, 3), (0, 1, 3), (0, 3, 4)]
+    """
+    remaining = list(range(len(polygon)))
+    triangles = []
+
+    def cross(a, b, c):
+        return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+
+    while len(remaining) > 3:
+        for i in range(len(remaining)):
+            a, b, c = remaining[i - 1], remaining[i], remaining[(i + 1) % len(remaining)]
+            pa, pb, pc = polygon[a], polygon[b], polygon[c]
+            if cross(pa, pb, pc) <= 1e-12:
+                continue  # a reflex or flat corner is no ear
+            inside = any(cross(pa, pb, polygon[j]) >= 0 and cross(pb, pc, polygon[j]) >= 0
+                         and cross(pc, pa, polygon[j]) >= 0 for j in remaining if j not in (a, b, c))
+            if not inside:
+                triangles.append((a, b, c))
+                remaining.pop(i)
+                break
+        else:  # numerically degenerate leftovers: a fan keeps the mesh closed
+            triangles += [(remaining[0], remaining[j], remaining[j + 1]) for j in range(1, len(remaining) - 1)]
+            return triangles
+    triangles.append(tuple(remaining))
+    return triangles
+
+
+@dataclass
+class MeshPart:
+    """Triangles in the project's z-up frame: positions (N, 3), normals (N, 3), indices (M,)."""
+
+    positions: np.ndarray
+    normals: np.ndarray
+    indices: np.ndarray
+
+    @staticmethod
+    def merge(parts: list[MeshPart]) -> MeshPart:
+        offsets = np.cumsum([0] + [len(p.positions) for p in parts])
+        return MeshPart(np.concatenate([p.positions for p in parts]), np.concatenate([p.normals for p in parts]),
+                        np.concatenate([p.indices + o for p, o in zip(parts, offsets, strict=False)]))
+
+
+def prism(outline: np.ndarray, low: float, high: float, smooth: bool = False) -> MeshPart:
+    """A closed prism: ``outline`` (counter-clockwise) extruded from height ``low`` to ``high``.
+
+    ``smooth`` gives the sides radial normals (a cylinder); otherwise each side is flat.
+
+    >>> part = prism(np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=float), 0.0, 2.0)
+    >>> len(part.positions), len(part.indices) // 3
+    (24, 12)
+    """
+    n = len(outline)
+    positions, normals, indices = [], [], []
+
+    def add(vertices, normal_list, triangles):
+        base = sum(len(p) for p in positions)
+        positions.append(np.asarray(vertices, dtype=float))
+        normals.append(np.asarray(normal_list, dtype=float))
+        indices.append(np.asarray(triangles, dtype=np.int64).reshape(-1) + base)
+
+    caps = triangulate(outline)
+    add([(x, y, high) for x, y in outline], [(0, 0, 1)] * n, caps)
+    add([(x, y, low) for x, y in outline], [(0, 0, -1)] * n, [(a, c, b) for a, b, c in caps])
+    centre = outline.mean(axis=0)
+    for i in range(n):
+        a, b = outline[i], outline[(i + 1) % n]
+        dx, dy = b - a
+        length = math.hypot(dx, dy)
+        if length < 1e-12:
+            continue
+        if smooth:
+            ra, rb = a - centre, b - centre
+            na, nb = (*(ra / np.linalg.norm(ra)), 0), (*(rb / np.linalg.norm(rb)), 0)
+        else:
+            na = nb = (dy / length, -dx / length, 0)  # outward: the interior is on the left of a -> b
+        add([(*a, low), (*b, low), (*b, high), (*a, high)], [na, nb, nb, na], [(0, 1, 2), (0, 2, 3)])
+    return MeshPart(np.concatenate(positions), np.concatenate(normals), np.concatenate(indices))
+
+
+def box(size: tuple[float, float, float], centre: tuple[float, float, float]) -> MeshPart:
+    """An axis-aligned box of ``size`` around ``centre`` (z-up)."""
+    hx, hy, hz = (s / 2 for s in size)
+    cx, cy, cz = centre
+    outline = np.array([[cx + hx, cy - hy], [cx + hx, cy + hy], [cx - hx, cy + hy], [cx - hx, cy - hy]])
+    return prism(outline, cz - hz, cz + hz)
+
+
+def category_parts(category) -> MeshPart:
+    """Every height band of a category, each its footprint extruded between the band's heights."""
+    parts = []
+    for band in category.bands:
+        outline, smooth = footprint_outline(band.footprint)
+        parts.append(prism(outline, band.low, band.high, smooth))
+    return MeshPart.merge(parts)
+
+
+def head_parts(category) -> tuple[MeshPart, MeshPart]:
+    """A character's head around its head anchor (the head node's origin) and a nose showing where it looks."""
+    head = box(HEAD_SIZE, (0.0, 0.0, 0.0))
+    nose = box((0.06, 0.05, 0.05), (HEAD_SIZE[0] / 2 + 0.02, 0.0, -0.02))
+    return head, nose
+
+
+def to_y_up(points: np.ndarray) -> np.ndarray:
+    """``(x, y, z)`` z-up to glTF's y-up ``(x, z, -y)``.
+
+    >>> to_y_up(np.array([[1.0, 2.0, 3.0]])).tolist()
+    [[1.0, 3.0, -2.0]]
+    """
+    points = np.asarray(points, dtype=float)
+    return np.stack([points[..., 0], points[..., 2], -points[..., 1]], axis=-1)
+
+
+def yaw_quaternions(yaw: np.ndarray) -> np.ndarray:
+    """Yaw about the project's +z as glTF quaternions ``(x, y, z, w)`` about +Y, each in the hemisphere of the one
+    before so that linear (slerp) interpolation turns the short way.
+
+    >>> yaw_quaternions(np.array([0.0, math.pi])).round(6).tolist()
+    [[0.0, 0.0, 0.0, 1.0], [0.0, 1.0, 0.0, 0.0]]
+    """
+    yaw = np.asarray(yaw, dtype=float)
+    quats = np.zeros((len(yaw), 4))
+    quats[:, 1], quats[:, 3] = np.sin(yaw / 2), np.cos(yaw / 2)
+    for i in range(1, len(quats)):
+        if np.dot(quats[i], quats[i - 1]) < 0:
+            quats[i] = -quats[i]
+    return quats
+
+
+# -- the glb writer ---------------------------------------------------------------------------------------------
+
+
+class _Builder:
+    """Accumulates glTF JSON and one binary buffer; every view starts on a 4-byte boundary."""
+
+    def __init__(self):
+        self.blob = bytearray()
+        self.gltf: dict = {"asset": {"version": "2.0", "generator": "activity-snippets snippet.gltf"},
+                           "scene": 0, "scenes": [], "nodes": [], "meshes": [], "materials": [],
+                           "accessors": [], "bufferViews": [], "buffers": []}
+        self.material_index: dict[str, int] = {}
+
+    def view(self, data: bytes, target: int | None = None) -> int:
+        self.blob += b"\0" * (-len(self.blob) % 4)
+        view = {"buffer": 0, "byteOffset": len(self.blob), "byteLength": len(data)}
+        if target is not None:
+            view["target"] = target
+        self.blob += data
+        self.gltf["bufferViews"].append(view)
+        return len(self.gltf["bufferViews"]) - 1
+
+    def accessor(self, array: np.ndarray, kind: str, target: int | None = None, bounds: bool = False) -> int:
+        if kind == "SCALAR_INDEX":
+            component = _UNSIGNED_SHORT if array.max(initial=0) < 65535 else _UNSIGNED_INT
+            data = array.astype(np.uint16 if component == _UNSIGNED_SHORT else np.uint32)
+            kind = "SCALAR"
+        else:
+            component, data = _FLOAT, np.asarray(array, dtype=np.float32)
+        data = np.ascontiguousarray(data)
+        accessor = {"bufferView": self.view(data.tobytes(), target), "componentType": component,
+                    "count": int(len(data)), "type": kind}
+        if bounds:
+            flat = data.reshape(len(data), -1)
+            accessor["min"] = [float(x) for x in flat.min(axis=0)]
+            accessor["max"] = [float(x) for x in flat.max(axis=0)]
+        self.gltf["accessors"].append(accessor)
+        return len(self.gltf["accessors"]) - 1
+
+    def material(self, name: str, colour) -> int:
+        if name not in self.material_index:
+            self.gltf["materials"].append({"name": name, "pbrMetallicRoughness": {
+                "baseColorFactor": [float(c) for c in colour], "metallicFactor": 0.0, "roughnessFactor": 0.85}})
+            self.material_index[name] = len(self.gltf["materials"]) - 1
+        return self.material_index[name]
+
+    def mesh(self, name: str, parts: list[tuple[MeshPart, int]]) -> int:
+        primitives = []
+        for part, material in parts:
+            position = self.accessor(to_y_up(part.positions), "VEC3", _ARRAY_BUFFER, bounds=True)
+            normal = self.accessor(to_y_up(part.normals), "VEC3", _ARRAY_BUFFER)
+            indices = self.accessor(part.indices, "SCALAR_INDEX", _ELEMENT_ARRAY_BUFFER)
+            primitives.append({"attributes": {"POSITION": position, "NORMAL": normal}, "indices": indices,
+                               "material": material, "mode": _TRIANGLES})
+        self.gltf["meshes"].append({"name": name, "primitives": primitives})
+        return len(self.gltf["meshes"]) - 1
+
+    def node(self, node: dict) -> int:
+        self.gltf["nodes"].append(node)
+        return len(self.gltf["nodes"]) - 1
+
+    def glb(self) -> bytes:
+        self.blob += b"\0" * (-len(self.blob) % 4)
+        self.gltf["buffers"] = [{"byteLength": len(self.blob)}]
+        text = json.dumps(self.gltf, separators=(",", ":"), ensure_ascii=False, allow_nan=False).encode("utf-8")
+        text += b" " * (-len(text) % 4)
+        total = 12 + 8 + len(text) + 8 + len(self.blob)
+        return b"".join([struct.pack("<4sII", b"glTF", 2, total),
+                         struct.pack("<I4s", len(text), b"JSON"), text,
+                         struct.pack("<I4s", len(self.blob), b"BIN\0"), bytes(self.blob)])
+
+
+def _fill_hidden(values: np.ndarray, visible: np.ndarray) -> np.ndarray:
+    """Non-finite samples (an absent instance) take the nearest finite sample, so nothing flies in from NaN."""
+    values = np.array(values, dtype=float)
+    finite = np.isfinite(values).reshape(len(values), -1).all(axis=1)
+    if finite.all() or not finite.any():
+        return np.nan_to_num(values)
+    good = np.flatnonzero(finite)
+    for i in np.flatnonzero(~finite):
+        values[i] = values[good[np.argmin(np.abs(good - i))]]
+    return values
+
+
+def export_glb(snippet: Snippet, spec, samples=None) -> bytes:
+    """The snippet as glTF 2.0 binary bytes.
+
+    Parameters
+    ----------
+    snippet:
+        An instantiated snippet (with poses).
+    spec:
+        The checked venue spec (``dsl.spec.Spec``) whose categories give the meshes.
+    samples:
+        What the animation channels carry: anything with ``times``, ``keyframe_times`` and ``tracks`` (id ->
+        track with ``positions``, ``yaw``, ``head``, ``visible``), such as ``snippet.animation.animate``'s
+        result; default: the keyframe poses alone (:func:`keyframe_samples`).
+    """
+    if snippet.venue != spec.venue:
+        raise UserError(f"the snippet is for venue {snippet.venue!r}, the spec ({spec.path}) for {spec.venue!r}")
+    if samples is None:
+        samples = keyframe_samples(snippet)
+    unknown = sorted({t.category for t in samples.tracks.values()} - set(spec.categories))
+    if unknown:
+        raise UserError(f"{spec.path}: no category {unknown[0]!r} in venue {spec.venue!r} "
+                        f"(it has: {', '.join(sorted(spec.categories))})")
+    times = np.asarray(samples.times, dtype=float)
+    if len(times) == 0 or np.any(np.diff(times) <= 0):
+        raise ValueError("sample times must be non-empty and strictly increasing")
+
+    builder = _Builder()
+    character_names = sorted(name for name, c in spec.categories.items() if c.is_character)
+    meshes: dict[str, tuple[int, int | None]] = {}
+    for track in samples.tracks.values():
+        if track.category in meshes:
+            continue
+        category = spec.categories[track.category]
+        if category.is_character:
+            colour = CHARACTER_COLOURS[character_names.index(track.category) % len(CHARACTER_COLOURS)]
+            body = builder.mesh(track.category, [(category_parts(category), builder.material(track.category, colour))])
+            head, nose = head_parts(category)
+            head_mesh = builder.mesh(f"{track.category} head", [
+                (head, builder.material(f"{track.category} head", tuple(min(1.0, c * 1.3) for c in colour[:3]) + (1,))),
+                (nose, builder.material("nose", NOSE_COLOUR))])
+            meshes[track.category] = (body, head_mesh)
+        else:
+            kind_colour = FURNITURE_COLOUR if category.kind == "furniture" else ITEM_COLOUR
+            meshes[track.category] = (builder.mesh(track.category, [
+                (category_parts(category), builder.material(category.kind, kind_colour))]), None)
+
+    width, depth = spec.room_size
+    floor = builder.mesh("floor", [(box((width, depth, FLOOR_THICKNESS), (0.0, 0.0, -FLOOR_THICKNESS / 2)),
+                                    builder.material("floor", FLOOR_COLOUR))])
+    roots = [builder.node({"name": "floor", "mesh": floor})]
+
+    time_accessor = builder.accessor(times, "SCALAR", bounds=True)
+    samplers, channels = [], []
+
+    def channel(node: int, path: str, values: np.ndarray, kind: str, interpolation: str = "LINEAR"):
+        samplers.append({"input": time_accessor, "output": builder.accessor(values, kind),
+                         "interpolation": interpolation})
+        channels.append({"sampler": len(samplers) - 1, "target": {"node": node, "path": path}})
+
+    for node_id, track in samples.tracks.items():
+        visible = np.asarray(track.visible, dtype=bool)
+        positions = to_y_up(_fill_hidden(track.positions, visible))
+        body_q = yaw_quaternions(_fill_hidden(track.yaw, visible))
+        scale = np.repeat(visible.astype(float)[:, None], 3, axis=1)
+        body_mesh, head_mesh = meshes[track.category]
+        node = {"name": node_id, "mesh": body_mesh, "translation": [float(np.float32(x)) for x in positions[0]],
+                "rotation": [float(np.float32(x)) for x in body_q[0]], "scale": [float(x) for x in scale[0]],
+                "extras": {"id": node_id, "category": track.category, "kind": track.kind}}
+        index = builder.node(node)
+        roots.append(index)
+        channel(index, "translation", positions, "VEC3")
+        channel(index, "rotation", body_q, "VEC4")
+        channel(index, "scale", scale, "VEC3", "STEP")
+        if head_mesh is not None:
+            category = spec.categories[track.category]
+            anchor = to_y_up(np.array([[*category.head.offset, category.head.height]]))[0]
+            head_q = yaw_quaternions(_fill_hidden(track.head, visible))
+            head = builder.node({"name": f"{node_id} head", "mesh": head_mesh,
+                                 "translation": [float(x) for x in anchor],
+                                 "rotation": [float(np.float32(x)) for x in head_q[0]],
+                                 "extras": {"id": node_id, "part": "head"}})
+            node["children"] = [head]
+            channel(head, "rotation", head_q, "VEC4")
+
+    builder.gltf["scenes"].append({"name": snippet.label, "nodes": roots, "extras": {
+        "label": snippet.label, "venue": snippet.venue, "source": snippet.source,
+        "keyframe_times": [float(t) for t in np.asarray(samples.keyframe_times, dtype=float)],
+        "frame": "y-up; the project's (x, y, z) z-up is written (x, z, -y)"}})
+    builder.gltf["animations"] = [{"name": snippet.label, "samplers": samplers, "channels": channels}]
+    return builder.glb()
+
+
+def write_bytes(path: str | Path, data: bytes) -> None:
+    """Write a binary file atomically: readers (and an interrupted run) see all of it or none of it."""
+    path = Path(path)
+    if path.is_dir():
+        raise DataError(f"{path}: is a folder; give a file name to write")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as error:
+        raise DataError(f"{path}: cannot write: {error.strerror or error}") from None
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 would make the file private
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+# -- the command ------------------------------------------------------------------------------------------------
+
+
+def load_posed(snippet_path: str, spec_path: str | None):
+    """The instantiated snippet of ``snippet_path`` and its spec: ``spec_path`` or the shipped spec of its venue."""
+    from dsl.spec import load_spec
+    from snippet.io import read_snippet
+
+    snippet = read_snippet(snippet_path)
+    if snippet.poses is None:
+        raise DataError(f"{snippet_path}: the snippet has no poses: instantiate it first "
+                        f"(snippet instantiate {snippet_path} --spec SPEC -o POSED.json)")
+    if spec_path is None:
+        from snippet.venues import shipped_spec
+
+        spec_path = shipped_spec(snippet.venue)
+    spec = load_spec(spec_path)
+    if snippet.venue != spec.venue:
+        raise UserError(f"{snippet_path}: $.venue: the snippet is for venue {snippet.venue!r}, the spec "
+                        f"{spec_path} is for {spec.venue!r}")
+    return snippet, spec
+
+
+def run(args) -> int:
+    """``snippet export SNIPPET -o FILE.glb [--spec SPEC]``."""
+    output = Path(args.output)
+    if output.is_dir():
+        raise DataError(f"{output}: is a folder; give a file name to write")
+    snippet, spec = load_posed(args.snippet, args.spec)
+    data = export_glb(snippet, spec)
+    write_bytes(output, data)
+    print(f"wrote {output} ({len(data)} bytes: {len(snippet.instance_ids)} instances, "
+          f"{len(snippet.keyframes)} keyframes)")
+    return 0

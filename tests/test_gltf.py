@@ -1,0 +1,257 @@
+"""glTF export: the Khronos validator finds no errors, pygltflib reads back what was written (nodes, keyframe
+times, poses in y-up, visibility), the meshes have the spec's sizes and face outwards, the bytes are
+deterministic, and `snippet export` handles bad input with one message."""
+
+import json
+import math
+import shutil
+import subprocess
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pygltflib
+import pytest
+
+from constraints.compiler import compile_constraints
+from dsl.spec import load_spec
+from snippet import gltf
+from snippet.cli import main
+from snippet.examples import reference_problems
+from snippet.io import read_snippet, write_snippet
+from snippet.model import CharacterPose
+from solver.pipeline import instantiate
+
+ROOT = Path(__file__).resolve().parent.parent
+VALIDATOR = ROOT / "tests" / "js" / "validate_gltf.mjs"
+
+
+def _posed(example: str, spec_path: str, iterations: int = 300):
+    spec = load_spec(spec_path)
+    keyframes = read_snippet(ROOT / "examples" / example)
+    result = instantiate(compile_constraints(spec, keyframes.keyframes), seed=0, iterations=iterations,
+                         label=keyframes.label, source=keyframes.source)
+    return result.snippet, spec
+
+
+@pytest.fixture(scope="module")
+def serve_food():
+    """A restaurant snippet in which plate2 is absent from the first three keyframes."""
+    return _posed("serve-food.json", "specs/restaurant.yaml")
+
+
+@pytest.fixture(scope="module")
+def serve_food_glb(serve_food, tmp_path_factory):
+    snippet, spec = serve_food
+    path = tmp_path_factory.mktemp("glb") / "serve-food.glb"
+    gltf.write_bytes(path, gltf.export_glb(snippet, spec))
+    return path
+
+
+def validate(path: Path) -> dict:
+    node = shutil.which("node")
+    if node is None or not (ROOT / "node_modules" / "gltf-validator").is_dir():
+        pytest.skip("node or node_modules/gltf-validator is missing (make install runs npm ci)")
+    done = subprocess.run([node, str(VALIDATOR), str(path)], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout)
+
+
+def test_khronos_validator_finds_no_errors(serve_food_glb):
+    report = validate(serve_food_glb)
+    issues = report["issues"]
+    for message in issues["messages"]:
+        if message["severity"] >= 1:  # 0 errors, 1 warnings, 2 infos, 3 hints: show everything else
+            warnings.warn(f"gltf-validator: {message['code']} at {message.get('pointer')}: {message['message']}",
+                          stacklevel=1)
+    errors = [m for m in issues["messages"] if m["severity"] == 0]
+    assert issues["numErrors"] == 0, errors
+    assert report["info"]["animationCount"] == 1 and report["info"]["totalTriangleCount"] > 100
+
+
+def test_the_validator_does_catch_a_broken_file(serve_food, tmp_path):
+    """The zero-errors check above could fail: a non-unit rotation quaternion is an error."""
+    snippet, spec = serve_food
+    data = gltf.export_glb(snippet, spec)
+    length = int.from_bytes(data[12:16], "little")
+    document = json.loads(data[20:20 + length])
+    document["nodes"][1]["rotation"] = [0.0, 0.9, 0.0, 0.9]
+    text = json.dumps(document, separators=(",", ":")).encode()
+    text += b" " * (-len(text) % 4)
+    blob = data[20 + length:]
+    broken = (b"glTF" + (2).to_bytes(4, "little") + (12 + 8 + len(text) + len(blob)).to_bytes(4, "little")
+              + len(text).to_bytes(4, "little") + b"JSON" + text + blob)
+    path = tmp_path / "broken.glb"
+    path.write_bytes(broken)
+    report = validate(path)
+    assert report["issues"]["numErrors"] >= 1
+    assert any(m["pointer"].startswith("/nodes/1/rotation") for m in report["issues"]["messages"] if m["severity"] == 0)
+
+
+def _accessor(document: pygltflib.GLTF2, index: int) -> np.ndarray:
+    accessor = document.accessors[index]
+    view = document.bufferViews[accessor.bufferView]
+    blob = document.binary_blob()
+    dtype = {5126: np.float32, 5123: np.uint16, 5125: np.uint32}[accessor.componentType]
+    width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[accessor.type]
+    start = view.byteOffset + (accessor.byteOffset or 0)
+    values = np.frombuffer(blob, dtype=dtype, count=accessor.count * width, offset=start)
+    return values.reshape(accessor.count, width) if width > 1 else values
+
+
+def _channels(document, node_index):
+    animation = document.animations[0]
+    return {c.target.path: animation.samplers[c.sampler] for c in animation.channels if c.target.node == node_index}
+
+
+def test_reloads_with_one_node_per_instance_and_keyframe_times(serve_food, serve_food_glb):
+    snippet, spec = serve_food
+    document = pygltflib.GLTF2().load(str(serve_food_glb))
+    names = [n.name for n in document.nodes]
+    ids = snippet.instance_ids
+    characters = [i for i in ids if spec.categories[_category(snippet, i)].is_character]
+    assert len(document.nodes) == 1 + len(ids) + len(characters)  # floor, instances, heads
+    assert all(names.count(i) == 1 for i in ids)
+    assert sorted(n for n in names if n.endswith(" head")) == sorted(f"{c} head" for c in characters)
+    scene = document.scenes[document.scene]
+    assert {document.nodes[i].name for i in scene.nodes} == {"floor", *ids}
+    keyframe_times = np.arange(len(snippet.keyframes)) * gltf.SECONDS_PER_KEYFRAME
+    assert scene.extras["keyframe_times"] == keyframe_times.tolist()
+    for sampler in document.animations[0].samplers:
+        assert _accessor(document, sampler.input).tolist() == keyframe_times.tolist()
+
+
+def _category(snippet, node_id):
+    return next(f.node(node_id).category for f in snippet.keyframes if node_id in f)
+
+
+def test_translation_rotation_and_head_match_the_poses_in_y_up(serve_food, serve_food_glb):
+    snippet, _ = serve_food
+    document = pygltflib.GLTF2().load(str(serve_food_glb))
+    index = {n.name: i for i, n in enumerate(document.nodes)}
+    checked = 0
+    for k, poses in enumerate(snippet.poses):
+        for node_id, pose in poses.items():
+            channels = _channels(document, index[node_id])
+            x, y, z = pose.position
+            translation = _accessor(document, channels["translation"].output)[k]
+            np.testing.assert_allclose(translation, [x, z, -y], atol=1e-6)
+            yaw = pose.body if isinstance(pose, CharacterPose) else pose.orientation
+            q = _accessor(document, channels["rotation"].output)[k]
+            # a yaw about +z is a turn about glTF's +Y: forward +x goes to (cos, 0, -sin) = project (cos, sin, 0)
+            assert abs(q[0]) < 1e-7 and abs(q[2]) < 1e-7
+            assert math.isclose(math.cos(2 * math.atan2(q[1], q[3])), math.cos(yaw), abs_tol=1e-5)
+            assert math.isclose(math.sin(2 * math.atan2(q[1], q[3])), math.sin(yaw), abs_tol=1e-5)
+            if isinstance(pose, CharacterPose):
+                head = _channels(document, index[f"{node_id} head"])["rotation"]
+                qh = _accessor(document, head.output)[k]
+                assert math.isclose(2 * math.atan2(qh[1], qh[3]) % (2 * math.pi), pose.head % (2 * math.pi),
+                                    abs_tol=1e-5)
+            checked += 1
+    assert checked == sum(len(p) for p in snippet.poses)
+
+
+def test_an_absent_instance_has_scale_zero_and_stays_where_it_appears(serve_food, serve_food_glb):
+    snippet, _ = serve_food
+    document = pygltflib.GLTF2().load(str(serve_food_glb))
+    index = {n.name: i for i, n in enumerate(document.nodes)}
+    channels = _channels(document, index["plate2"])
+    assert channels["scale"].interpolation == "STEP"
+    scale = _accessor(document, channels["scale"].output)
+    present = [("plate2" in f) for f in snippet.keyframes]
+    assert present[:4] == [False, False, False, True]
+    assert scale[:, 0].tolist() == [1.0 if p else 0.0 for p in present]
+    translation = _accessor(document, channels["translation"].output)
+    np.testing.assert_allclose(translation[0], translation[3], atol=1e-7)  # no slide in from elsewhere
+    assert document.nodes[index["plate2"]].scale == [0.0, 0.0, 0.0]
+    assert document.nodes[index["table"]].scale == [1.0, 1.0, 1.0]
+
+
+def test_meshes_have_the_spec_sizes_and_face_outwards(serve_food, serve_food_glb):
+    _, spec = serve_food
+    document = pygltflib.GLTF2().load(str(serve_food_glb))
+    meshes = {m.name: m for m in document.meshes}
+    table = meshes["table"].primitives[0]
+    position = document.accessors[table.attributes.POSITION]
+    # table: box 0.8 (x) by 1.2 (y), bands up to 0.75 m: in y-up x stays, height is Y, the project's y is -Z
+    np.testing.assert_allclose(position.min, [-0.4, 0.0, -0.6], atol=1e-6)
+    np.testing.assert_allclose(position.max, [0.4, 0.75, 0.6], atol=1e-6)
+    waitress = document.accessors[meshes["waitress"].primitives[0].attributes.POSITION]
+    assert math.isclose(waitress.max[1], 1.45, abs_tol=1e-6)  # the torso band's top
+    for mesh in document.meshes:
+        for primitive in mesh.primitives:
+            points = _accessor(document, primitive.attributes.POSITION).astype(float)
+            normals = _accessor(document, primitive.attributes.NORMAL).astype(float)
+            triangles = _accessor(document, primitive.indices).reshape(-1, 3)
+            a, b, c = points[triangles[:, 0]], points[triangles[:, 1]], points[triangles[:, 2]]
+            face = np.cross(b - a, c - a)
+            assert (np.einsum("ij,ij->i", face, normals[triangles].mean(axis=1)) > 0).all(), mesh.name
+
+
+def test_same_snippet_same_bytes(serve_food):
+    snippet, spec = serve_food
+    assert gltf.export_glb(snippet, spec) == gltf.export_glb(snippet, spec)
+
+
+def test_a_concave_polygon_footprint_triangulates_inside():
+    l_shape = np.array([[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]], dtype=float)
+    triangles = gltf.triangulate(l_shape)
+    assert len(triangles) == 4
+    def doubled_area(a, b, c):
+        (x0, y0), (x1, y1) = l_shape[b] - l_shape[a], l_shape[c] - l_shape[a]
+        return x0 * y1 - x1 * y0
+
+    assert all(doubled_area(*t) > 0 for t in triangles)  # counter-clockwise, as the caps need
+    area = sum(doubled_area(*t) for t in triangles) / 2
+    assert math.isclose(area, 3.0)
+    for a, b, c in triangles:  # every triangle's centroid lies in the L, not in its missing corner
+        cx, cy = (l_shape[a] + l_shape[b] + l_shape[c]) / 3
+        assert not (cx > 1 and cy > 1)
+
+
+# -- the command --------------------------------------------------------------------------------------------
+
+
+def test_export_command_writes_a_valid_glb(serve_food, tmp_path, capsys):
+    snippet, _ = serve_food
+    write_snippet(snippet, tmp_path / "s.json")
+    out = tmp_path / "sub" / "s.glb"
+    assert main(["export", str(tmp_path / "s.json"), "-o", str(out), "--spec", "specs/restaurant.yaml"]) == 0
+    assert out.read_bytes()[:4] == b"glTF"
+    assert str(out) in capsys.readouterr().out
+    assert validate(out)["issues"]["numErrors"] == 0
+
+
+@pytest.mark.parametrize("problem, expected", [
+    ("no poses", "has no poses"),
+    ("other venue", "venue 'restaurant'"),
+    ("folder", "is a folder"),
+    ("missing", "no such file"),
+])
+def test_bad_input_is_one_message_and_exit_2(serve_food, tmp_path, capsys, problem, expected):
+    snippet, _ = serve_food
+    source = tmp_path / "s.json"
+    write_snippet(snippet, source)
+    out, spec = tmp_path / "out.glb", "specs/restaurant.yaml"
+    if problem == "no poses":
+        source = ROOT / "examples" / "serve-food.json"
+    elif problem == "other venue":
+        spec = "specs/kitchen.yaml"
+    elif problem == "folder":
+        out = tmp_path
+    elif problem == "missing":
+        source = tmp_path / "nothing.json"
+    code = main(["export", str(source), "-o", str(out), "--spec", spec])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("error: ") and expected in err, err
+    assert "Traceback" not in err
+    assert not (tmp_path / "out.glb").exists()
+
+
+@pytest.mark.parametrize("problem", reference_problems(), ids=lambda p: p.name)
+def test_every_reference_problem_exports_without_validator_errors(problem, tmp_path):
+    snippet, spec = _posed(problem.keyframes.name, str(problem.spec), iterations=40)
+    path = tmp_path / f"{problem.name}.glb"
+    gltf.write_bytes(path, gltf.export_glb(snippet, spec))
+    issues = validate(path)["issues"]
+    assert issues["numErrors"] == 0 and issues["numWarnings"] == 0, issues["messages"]

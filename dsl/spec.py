@@ -60,6 +60,7 @@ class Category:
     seat: Anchor | None = None
     head: Anchor | None = None
     hand: Anchor | None = None
+    produces: frozenset[str] = frozenset()  # item categories this one is a source of (dispenser, pot)
 
     @property
     def labels(self) -> frozenset[str]:
@@ -412,6 +413,7 @@ class _Checker:
         data = self.data
         categories = {name: self.category(name) for name in data["nodes"]}
         self.categories = categories
+        self.check_produces()
         edges = {name: self.edge(name) for name in data["edges"]}
         self.edges = edges
         self.check_reverse_names(edges)
@@ -487,7 +489,13 @@ class _Checker:
         elif "head" in data or "hand" in data:
             raise self.error(path + ("head" if "head" in data else "hand",), "only characters have a head and hands")
         return Category(name, kind, frozenset(data.get("roles", [])), footprint, tuple(bands), tops, sides,
-                        _anchor(data.get("seat")), head, hand)
+                        _anchor(data.get("seat")), head, hand, frozenset(data.get("produces", [])))
+
+    def check_produces(self):
+        """Every name under ``produces`` is a node category (the causality metric's sources, section 8)."""
+        for name in self.data["nodes"]:
+            for i, produced in enumerate(self.data["nodes"][name].get("produces", [])):
+                self.check_category_name(produced, ("nodes", name, "produces", i))
 
     def check_polygon(self, footprint: Footprint, path):
         from dsl.geometry import signed_area

@@ -35,6 +35,7 @@ nodes:
     # a pot on its stove; its top surface is the inside of the pot, where ingredients and soup go
     kind: furniture
     roles: [surface, container, cooker]
+    produces: [soup]          # three ingredients in it cook into a soup (the evaluation's causality sources)
     footprint: {box: [0.6, 0.6]}
     bands:
       - {name: stove, from: 0.0, to: 0.9}
@@ -44,16 +45,19 @@ nodes:
   onion dispenser:
     kind: furniture
     roles: [dispenser]
+    produces: [onion]
     footprint: {box: [0.6, 0.6]}
     bands: [{name: crate, from: 0.0, to: 0.9}]
   tomato dispenser:
     kind: furniture
     roles: [dispenser]
+    produces: [tomato]
     footprint: {box: [0.6, 0.6]}
     bands: [{name: crate, from: 0.0, to: 0.9}]
   dish dispenser:
     kind: furniture
     roles: [dispenser]
+    produces: [dish]
     footprint: {box: [0.6, 0.6]}
     bands: [{name: rack, from: 0.0, to: 0.9}]
   serving window:

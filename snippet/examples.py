@@ -9,7 +9,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
+from snippet.venues import shipped_specs
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -30,10 +30,7 @@ def reference_problems(root: Path = ROOT) -> list[ReferenceProblem]:
     >>> "take-orders" in names
     True
     """
-    specs = {}
-    for spec in sorted((root / "specs").glob("*.yaml")):
-        venue = (yaml.safe_load(spec.read_text(encoding="utf-8")) or {}).get("venue")
-        specs.setdefault(venue, spec)
+    specs = shipped_specs(root)
     out = []
     for path in sorted((root / "examples").glob("*.json")):
         data = json.loads(path.read_text(encoding="utf-8"))

@@ -1,0 +1,221 @@
+"""Animation between keyframes: walks around furniture, exact keyframes, attachments, turning, labels."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from constraints import geometry as geo
+from dsl.spec import load_spec
+from snippet.animation import animate, compose_pose, relative_pose
+from snippet.errors import UserError
+from snippet.io import read_snippet
+from snippet.model import CharacterPose, KeyframeDescription, ObjectPose, Snippet
+
+ROOT = Path(__file__).resolve().parent.parent
+WALK = ROOT / "tests" / "data" / "restaurant-walk.json"  # written by tests/data/make_restaurant_walk.py
+
+
+@pytest.fixture(scope="module")
+def spec():
+    return load_spec(ROOT / "specs" / "restaurant.yaml")
+
+
+@pytest.fixture(scope="module")
+def snippet():
+    return read_snippet(WALK)
+
+
+@pytest.fixture(scope="module")
+def animation(snippet, spec):
+    return animate(snippet, spec)
+
+
+def _pose_rows(track) -> np.ndarray:
+    return np.column_stack([track.positions, track.yaw, track.head])
+
+
+def _wrapped(d):
+    return np.abs(np.remainder(d + np.pi, 2 * np.pi) - np.pi)
+
+
+def test_keyframe_times_reproduce_the_keyframe_poses_exactly(snippet, animation):
+    assert np.all(np.diff(animation.times) > 0)
+    assert len(animation.keyframe_times) == len(snippet.keyframes)
+    for k, frame_poses in enumerate(snippet.poses):
+        state = animation.at(float(animation.keyframe_times[k]))
+        start = animation.keyframe_frames[k]
+        for node_id, pose in frame_poses.items():
+            yaw = pose.body if isinstance(pose, CharacterPose) else pose.orientation
+            assert state[node_id].position == pose.position
+            assert state[node_id].yaw == yaw
+            assert state[node_id].visible
+            track = animation.tracks[node_id]
+            # held still for the whole hold
+            for i in range(start, start + animation.hold_frames):
+                assert tuple(track.positions[i]) == pose.position and track.yaw[i] == yaw
+
+
+def test_the_walk_goes_around_the_table_not_through_it(spec, snippet, animation):
+    waiter = animation.tracks["waiter"]
+    table = animation.tracks["table"]
+    shape = geo.pose_shape(geo.LocalShape.from_footprint(spec.categories["table"].footprint), _pose_rows(table))
+    clearance = geo.distance_xy(shape, waiter.positions[:, 0], waiter.positions[:, 1])
+    assert clearance.min() > 0.2  # never inside, and about a body's radius off the edge
+    chair = geo.pose_shape(geo.LocalShape.from_footprint(spec.categories["chair"].footprint),
+                           _pose_rows(animation.tracks["chair1"]))
+    assert geo.distance_xy(chair, waiter.positions[:, 0], waiter.positions[:, 1]).min() > 0.2
+    # it did get to the other side: the straight line would have crossed the table
+    first, second = animation.keyframe_frames[:2]
+    leg = waiter.positions[first:second + 1, :2]
+    assert leg[0, 0] < -1 and leg[-1, 0] > 1
+    walked = np.hypot(*np.diff(leg, axis=0).T).sum()
+    assert 2.8 < walked < 4.5  # a detour, but not a wild one
+    assert leg[:, 1].min() < -0.8  # south of the table: the seated customer blocks the north
+
+
+def test_walking_speed_is_bounded(animation):
+    speed = 1.2
+    for track in animation.tracks.values():
+        if track.kind == "character":
+            steps = np.hypot(*np.diff(track.positions[:, :2], axis=0).T)
+            assert steps.max() <= speed / animation.fps + 1e-9
+
+
+def test_held_items_stay_at_the_hand(spec, animation):
+    hand = spec.categories["waiter"].hand
+    plate = animation.tracks["plate1"]
+    held = [i for i, anchor in enumerate(plate.anchors) if anchor == "hand"]
+    assert len(held) > 40
+    assert {plate.parent[i] for i in held} == {"waiter"}
+    waiter = _pose_rows(animation.tracks["waiter"])
+    expected = geo.anchor_point(hand, waiter[held])
+    assert np.abs(expected - plate.positions[held]).max() < 1e-9
+    # the plate was carried, not only held still
+    assert np.ptp(plate.positions[held, 0]) > 2.0
+    assert all(plate.labels[i] == "held" for i in held)
+
+
+def test_a_put_down_item_ends_on_the_table_without_jumps(animation):
+    plate = animation.tracks["plate1"]
+    last = animation.keyframe_frames[2]
+    assert plate.parent[last] == "table" and plate.anchors[last] == "top"
+    jumps = np.linalg.norm(np.diff(plate.positions, axis=0), axis=1)
+    assert jumps.max() < 0.15  # it travels from the hand to the table, it does not teleport
+    # passed over near the end of the walk, where the hand is closest to the spot on the table
+    second = animation.keyframe_frames[1]
+    free = [i for i in range(second, last) if plate.parent[i] != "waiter"]
+    assert free and min(free) > (second + last) / 2
+
+
+def test_the_seated_customer_stays_on_the_seat(spec, animation):
+    customer = animation.tracks["customer1"]
+    chair = _pose_rows(animation.tracks["chair1"])
+    seat = geo.anchor_point(spec.categories["chair"].seat, chair)
+    assert np.abs(customer.positions[:, :2] - seat[:, :2]).max() < 1e-9
+    assert set(customer.parent) == {"chair1"}
+
+
+def test_turning_is_bounded_per_frame_and_smooth(animation):
+    limit = math.pi / animation.fps  # the default turn rate: half a turn per second
+    for track in animation.tracks.values():
+        if track.kind != "character":
+            continue
+        assert _wrapped(np.diff(track.yaw)).max() <= limit + 1e-9
+        assert np.abs(np.diff(track.head)).max() <= limit + 1e-9
+    # the waiter faces the way it walks while walking
+    waiter = animation.tracks["waiter"]
+    velocity = np.diff(waiter.positions[:, :2], axis=0)
+    fast = np.hypot(*velocity.T) > 0.9 * 1.2 / animation.fps
+    heading = np.arctan2(velocity[fast, 1], velocity[fast, 0])
+    assert np.median(_wrapped(heading - waiter.yaw[1:][fast])) < math.radians(10)
+    assert _wrapped(heading - waiter.yaw[1:][fast]).max() < math.radians(60)
+
+
+def test_instances_appear_and_disappear_at_their_keyframes(animation):
+    menu = animation.tracks["menu1"]
+    first, second, third = animation.keyframe_frames
+    hold = animation.hold_frames
+    assert not menu.visible[:second].any()
+    assert menu.visible[second:second + hold].all()
+    assert not menu.visible[second + hold:].any()
+    assert menu.parent[second] == "table"
+    assert all(menu.parent[i] is None for i in np.flatnonzero(~menu.visible))
+    assert animation.tracks["waiter"].visible.all()
+
+
+def test_labels_come_from_statuses_and_motion(animation):
+    first, second, third = animation.keyframe_frames
+    waiter = animation.tracks["waiter"]
+    customer = animation.tracks["customer1"]
+    assert waiter.labels[first] == "walking"  # its status in keyframe 0
+    assert waiter.labels[second] == "standing"  # no status, not seated
+    assert waiter.labels[third] == "standing"
+    assert customer.labels[first] == "sitting" and customer.labels[third] == "eating"
+    moving = np.hypot(*np.diff(waiter.positions[:, :2], axis=0).T) > 1e-4
+    assert moving.sum() > 20
+    assert all(waiter.labels[i + 1] == "walking" for i in np.flatnonzero(moving))
+    assert animation.tracks["table"].labels[0] == "idle"
+
+
+def test_animate_is_deterministic(snippet, spec, animation):
+    again = animate(snippet, spec)
+    assert np.array_equal(again.times, animation.times)
+    for node_id, track in animation.tracks.items():
+        other = again.tracks[node_id]
+        for field in ("positions", "yaw", "head", "visible"):
+            assert np.array_equal(getattr(track, field), getattr(other, field))
+        assert track.labels == other.labels and track.parent == other.parent
+
+
+def test_interpolation_between_samples(animation):
+    i = int(animation.keyframe_frames[1]) - 5
+    t = (animation.times[i] + animation.times[i + 1]) / 2
+    waiter = animation.tracks["waiter"]
+    state = animation.at(t)["waiter"]
+    assert np.allclose(state.position, (waiter.positions[i] + waiter.positions[i + 1]) / 2)
+    assert animation.at(-5.0)["waiter"].position == tuple(waiter.positions[0])
+    assert animation.at(1e9)["waiter"].position == tuple(waiter.positions[-1])
+
+
+def test_a_shorter_hold_and_a_faster_walk_give_a_shorter_animation(snippet, spec, animation):
+    quick = animate(snippet, spec, hold=0.2, speed=2.0)
+    assert quick.duration < animation.duration - 2.0
+    assert quick.hold_frames == 4
+
+
+def test_a_snippet_without_poses_is_a_user_error(snippet, spec):
+    with pytest.raises(UserError, match="no poses"):
+        animate(replace(snippet, poses=None), spec)
+
+
+def test_a_snippet_of_another_venue_is_a_user_error(snippet):
+    kitchen = load_spec(ROOT / "specs" / "kitchen.yaml")
+    with pytest.raises(UserError, match="venue"):
+        animate(snippet, kitchen)
+
+
+def test_a_walk_with_no_free_way_still_arrives():
+    # a waiter boxed in by four tables: no free path, so it squeezes through, and still arrives
+    spec = load_spec(ROOT / "specs" / "restaurant.yaml")
+    tables = {f"t{i}": (x, y, yaw) for i, (x, y, yaw) in
+              enumerate([(0.0, 0.75, math.pi / 2), (0.0, -0.75, math.pi / 2), (0.75, 0.0, 0.0), (-0.75, 0.0, 0.0)])}
+    nodes = [(name, "table") for name in tables] + [("w", "waiter")]
+    frames = (KeyframeDescription.build(nodes), KeyframeDescription.build(nodes))
+    poses = tuple({**{n: ObjectPose((x, y, 0.0), yaw) for n, (x, y, yaw) in tables.items()},
+                   "w": CharacterPose(position, 0.0, 0.0)} for position in ((0.0, 0.0, 0.0), (3.0, 2.0, 0.0)))
+    animation = animate(Snippet("serve food", "restaurant", frames, poses), spec)
+    track = animation.tracks["w"]
+    assert tuple(track.positions[-1]) == (3.0, 2.0, 0.0)
+    assert np.hypot(*np.diff(track.positions[:, :2], axis=0).T).max() <= 1.2 / animation.fps + 1e-9
+
+
+def test_relative_and_composed_poses_are_inverse():
+    rng = np.random.default_rng(0)
+    parent = rng.normal(size=(20, 5))
+    child = rng.normal(size=(20, 5))
+    assert np.allclose(compose_pose(parent, relative_pose(parent, child)), child)

@@ -1,6 +1,6 @@
-"""Errors of the generator package: every one is a :class:`snippet.errors.DataError` (exit code 2 at the CLI)."""
+"""Errors of the generator package: every one is a :class:`snippet.errors.UserError` (exit code 2 at the CLI)."""
 
-from snippet.errors import DataError
+from snippet.errors import DataError, UserError
 
 
 class DatasetError(DataError):
@@ -13,3 +13,11 @@ class SourceError(DataError):
 
 class MissingPackageError(SourceError):
     """A source whose data ships in a package that is not installed (``overcooked-ai``)."""
+
+
+class CheckpointError(DataError):
+    """A model file that is not a generator checkpoint of this version: truncated, foreign, or another version."""
+
+
+class GenerationError(UserError):
+    """A generation request the model cannot serve: an unknown label, a partial graph it cannot complete."""

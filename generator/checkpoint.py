@@ -1,0 +1,197 @@
+"""Generator checkpoints: one ``torch.save`` file of plain data, loaded with ``weights_only=True``.
+
+Contents: ``format``/``version``; the model's ``config`` and ``vocabulary`` (plain lists); ``state_dict``, the
+weights with the best validation loss; ``training`` — the command, the data file and its SHA-256, epochs,
+the loss history, the seed; and, while training is unfinished, ``resume`` — the current weights, the
+optimiser's state and the early-stopping counters, so ``snippet train --resume`` picks up where it stopped.
+A finished checkpoint drops ``resume``: what ships is the best weights and how they were made.
+
+Writes are atomic (a temporary file beside the target, then a rename). Anything else — a truncated file, a
+file that is not a checkpoint, a checkpoint of another format version or whose weights do not fit the model
+it describes — raises :class:`~generator.errors.CheckpointError` with one clear message.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import pickle
+import tempfile
+import zipfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from generator.encoding import encode, transition_nll
+from generator.errors import CheckpointError, GenerationError
+from generator.model import GraphGenerator, ModelConfig
+from generator.sampling import generate
+from generator.vocabulary import GeneratorVocabulary
+from snippet.model import KeyframeDescription
+
+FORMAT = "activity-snippets/generator"
+VERSION = 1
+MODELS = Path(__file__).resolve().parent / "models"  # the default models shipped with the package
+
+
+def file_sha256(path: str | Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def save_checkpoint(path: str | Path, model: GraphGenerator, training: dict, resume: dict | None = None) -> None:
+    """Write a checkpoint atomically; ``model`` holds the weights to ship (the best so far)."""
+    path = Path(path)
+    data = {"format": FORMAT, "version": VERSION, "config": model.config.to_dict(),
+            "vocabulary": model.vocabulary.to_dict(),
+            "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()},
+            "training": training}
+    if resume is not None:
+        data["resume"] = resume
+    folder = path.parent if str(path.parent) else Path(".")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=folder)
+    except OSError as error:
+        raise CheckpointError(f"{path}: cannot write here: {error.strerror or error}") from None
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(data, f)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def read_checkpoint(path: str | Path) -> dict:
+    """Load and check a checkpoint file's plain data (no model built)."""
+    path = Path(path)
+    if not path.exists():
+        raise CheckpointError(f"{path}: no such model file")
+    if path.is_dir():
+        raise CheckpointError(f"{path}: is a folder, not a model file")
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, zipfile.BadZipFile, ValueError, OSError) as error:
+        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        truncated = "central directory" in first or "failed finding" in first or isinstance(error, EOFError)
+        what = "a truncated or damaged checkpoint" if truncated else "not a generator checkpoint"
+        raise CheckpointError(f"{path}: {what} ({first[:160]})") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        found = data.get("format") if isinstance(data, dict) else None
+        detail = f"its format is {found!r}" if isinstance(found, str) else "it has no generator format tag"
+        raise CheckpointError(f"{path}: not a generator checkpoint ({detail}; expected {FORMAT!r})")
+    if data.get("version") != VERSION:
+        raise CheckpointError(f"{path}: checkpoint version {data.get('version')!r} is not supported (this is "
+                              f"version {VERSION}); retrain it with `snippet train`")
+    for key in ("config", "vocabulary", "state_dict", "training"):
+        if not isinstance(data.get(key), dict):
+            raise CheckpointError(f"{path}: not a complete generator checkpoint (no {key!r})")
+    return data
+
+
+def model_from(data: dict, path: str | Path, state: str = "state_dict") -> GraphGenerator:
+    try:
+        model = GraphGenerator(GeneratorVocabulary.from_dict(data["vocabulary"]),
+                               ModelConfig.from_dict(data["config"]))
+    except (KeyError, TypeError, ValueError) as error:
+        raise CheckpointError(f"{path}: the checkpoint's model description is unreadable ({error})") from None
+    try:
+        model.load_state_dict(data[state] if state == "state_dict" else data["resume"][state])
+    except (RuntimeError, KeyError) as error:
+        first = str(error).strip().splitlines()[0]
+        raise CheckpointError(f"{path}: the weights do not fit this version's model ({first[:200]}); "
+                              "retrain it with `snippet train`") from None
+    return model.eval()
+
+
+class TrainedGenerator:
+    """A loaded generator behind the evaluation protocol: ``labels``, ``transition_nll``, ``sample``."""
+
+    def __init__(self, model: GraphGenerator, path: str | Path | None = None, info: dict | None = None):
+        self.model = model
+        self.path = None if path is None else Path(path)
+        self.info = info or {}
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return self.model.vocabulary.labels
+
+    @property
+    def vocabulary(self) -> GeneratorVocabulary:
+        return self.model.vocabulary
+
+    @property
+    def name(self) -> str:
+        return self.path.stem if self.path else "generator"
+
+    def _check(self, keyframes: Sequence[KeyframeDescription], label: str) -> None:
+        vocabulary = self.vocabulary
+        if label not in vocabulary.label_index:
+            raise GenerationError(f"unknown activity label {label!r}; this model knows: {', '.join(self.labels)}")
+        for k, frame in enumerate(keyframes):
+            for node in frame.nodes:
+                if node.category not in vocabulary.node_index:
+                    raise GenerationError(f"keyframe {k + 1}: node category {node.category!r} is unknown to "
+                                          f"this model")
+            for edge in frame.edges:
+                for c in edge.categories:
+                    if c not in (vocabulary.statuses if edge.is_self else vocabulary.interactions):
+                        raise GenerationError(f"keyframe {k + 1}: edge category {c!r} is unknown to this model")
+
+    def transition_nll(self, keyframes: Sequence[KeyframeDescription], label: str, rng=None) -> list[float]:
+        """NLL (nats) of each transition G_k → G_{k+1} (G_0 empty) for one random order drawn from ``rng``."""
+        return self.batch_transition_nll([(keyframes, label)], rng)[0]
+
+    def batch_transition_nll(self, sequences: Sequence[tuple[Sequence[KeyframeDescription], str]], rng=None,
+                             batch: int = 16) -> list[list[float]]:
+        rng = np.random.default_rng(rng)
+        out: list[list[float]] = []
+        for keyframes, label in sequences:
+            self._check(keyframes, label)
+        with torch.no_grad():
+            for start in range(0, len(sequences), batch):
+                chunk = sequences[start:start + batch]
+                encoded = encode(self.vocabulary, chunk, rng)
+                nll = transition_nll(self.model, encoded).tolist()
+                offset = 0
+                for keyframes, _ in chunk:
+                    out.append(nll[offset:offset + len(keyframes)])
+                    offset += len(keyframes)
+        return out
+
+    def sample(self, label: str, rng=None, temperature: float = 1.0, max_keyframes: int = 20,
+               init: KeyframeDescription | None = None) -> list[KeyframeDescription]:
+        return generate(self.model, label, rng=rng, temperature=temperature, max_keyframes=max_keyframes,
+                        init=init).keyframes
+
+
+def load_model(path: str | Path) -> TrainedGenerator:
+    """A checkpoint's best weights as a :class:`TrainedGenerator`."""
+    data = read_checkpoint(path)
+    return TrainedGenerator(model_from(data, path), path, data["training"])
+
+
+def shipped_models() -> list[Path]:
+    """The default models shipped with the package (``generator/models/*.pt``), sorted."""
+    return sorted(MODELS.glob("*.pt"))
+
+
+def default_model_for(label: str) -> TrainedGenerator:
+    """The shipped model that knows ``label``; an unknown label lists every shipped label."""
+    known: list[str] = []
+    for path in shipped_models():
+        model = load_model(path)
+        if label in model.labels:
+            return model
+        known.extend(model.labels)
+    if not known:
+        raise GenerationError(f"no default models in {MODELS}; run `make models` or pass --model")
+    raise GenerationError(f"unknown activity {label!r}; the default models know: "
+                          f"{', '.join(repr(x) for x in sorted(set(known)))}")

@@ -1,0 +1,339 @@
+"""Teacher forcing (section 5.4): sequences and their decision orders as tensors, and their likelihood.
+
+For each sequence G_1..G_K (with G_0 the empty graph) and each transition G_k → G_{k+1}, one random valid
+decision order (:func:`generator.transitions.decision_sequence`) fixes the graph each module starts from:
+G_k for *delete nodes*, G_k less the deleted nodes for *delete edges*, that less the deleted edges for *add
+nodes*, and that plus the new nodes (no new edges yet) for *add edges*. All those graphs of a batch are one
+disjoint union, propagated in one pass; the new nodes' starting states (f_init) depend on the add-nodes
+module's queries, so the add-edges graphs are a second union propagated after it.
+
+:func:`transition_nll` returns the negative log-likelihood of every transition: each module's choices and its
+STOP, plus the termination decision made before the transition ("continue"), and for the last transition of
+a sequence also the final "stop".
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from generator.model import GraphGenerator
+from generator.transitions import AddEdge, AddNode, DeleteEdge, DeleteNode, decision_sequence
+from generator.vocabulary import GeneratorVocabulary
+from snippet.model import KeyframeDescription
+
+NEG = -1e9  # a masked score: exp underflows to exactly 0 after log_softmax, and 0 * NEG stays finite
+
+
+class GraphUnion:
+    """A disjoint union of graphs being built: node categories, message edges with multi-hot categories."""
+
+    def __init__(self, vocabulary: GeneratorVocabulary):
+        self.vocabulary = vocabulary
+        self.categories: list[int] = []
+        self.graph: list[int] = []
+        self.source: list[int] = []
+        self.target: list[int] = []
+        self.features: list[tuple[int, int]] = []  # (message edge row, category column)
+        self.n_graphs = 0
+
+    def add(self, nodes: dict[str, str], edges: dict[tuple[str, str], set[str]]) -> dict[str, int]:
+        """Add one graph; returns ``{node id: row}``. Unknown categories raise ``KeyError``."""
+        g = self.n_graphs
+        self.n_graphs += 1
+        rows = {}
+        for node, category in nodes.items():
+            rows[node] = len(self.categories)
+            self.categories.append(self.vocabulary.node_index[category])
+            self.graph.append(g)
+        n_edges = self.vocabulary.n_edge_categories
+        messages: dict[tuple[int, int], set[int]] = {}
+        for (s, t), categories in edges.items():
+            forward = messages.setdefault((rows[s], rows[t]), set())
+            reverse = messages.setdefault((rows[t], rows[s]), set()) if s != t else None
+            for c in categories:
+                index = self.vocabulary.edge_index[c]
+                forward.add(index)
+                if reverse is not None:  # f_ia(e): the reverse direction's own embedding
+                    reverse.add(n_edges + index)
+        for (s, t), columns in sorted(messages.items()):
+            row = len(self.source)
+            self.source.append(s)
+            self.target.append(t)
+            self.features.extend((row, c) for c in sorted(columns))
+        return rows
+
+    def tensors(self) -> dict[str, torch.Tensor]:
+        features = torch.zeros((len(self.source), 2 * self.vocabulary.n_edge_categories))
+        if self.features:
+            rows, columns = zip(*self.features, strict=True)
+            features[list(rows), list(columns)] = 1.0
+        return {"categories": torch.tensor(self.categories, dtype=torch.long),
+                "graph": torch.tensor(self.graph, dtype=torch.long),
+                "source": torch.tensor(self.source, dtype=torch.long),
+                "target": torch.tensor(self.target, dtype=torch.long),
+                "features": features, "n_graphs": self.n_graphs}
+
+
+def graph_state(g: KeyframeDescription) -> tuple[dict[str, str], dict[tuple[str, str], set[str]]]:
+    """A keyframe as mutable plain data: ``{id: category}`` in node order and ``{(s, t): {categories}}``."""
+    return {n.id: n.category for n in g.nodes}, {(e.source, e.target): set(e.categories) for e in g.edges}
+
+
+def stored_edges(edges: dict[tuple[str, str], set[str]]) -> list[tuple[str, str, str]]:
+    """Every stored (source, target, category), sorted: the delete-edges module's candidates in order."""
+    return sorted((s, t, c) for (s, t), categories in edges.items() for c in categories)
+
+
+@dataclass
+class TeacherBatch:
+    """Tensors of a batch of sequences (see the module docstring); built by :func:`encode`."""
+
+    phase1: dict
+    phase2: dict
+    labels: torch.Tensor  # (B,)
+    lengths: torch.Tensor  # (B,) K of each sequence
+    sequence_graphs: torch.Tensor  # (B, Kmax + 1) phase-1 graph of G_0..G_K, -1 padding
+    transition_sequence: torch.Tensor  # (T,)
+    transition_k: torch.Tensor  # (T,)
+    graph_a: torch.Tensor
+    graph_b: torch.Tensor
+    graph_c: torch.Tensor
+    graph_d: torch.Tensor  # phase-2 graph of each transition
+    dn_candidates: torch.Tensor  # (T, N) phase-1 rows, -1 padding
+    dn_targets: torch.Tensor  # (T, S) 0 = STOP, j + 1 = candidate j, -1 padding
+    de_u: torch.Tensor  # (T, E) phase-1 rows
+    de_v: torch.Tensor
+    de_category: torch.Tensor  # (T, E) edge category index, -1 padding
+    de_targets: torch.Tensor
+    an_targets: torch.Tensor  # (T, S) 0 = STOP, category + 1, -1 padding
+    an_rows: torch.Tensor  # (T, S) phase-2 row of the node each add-node step makes, -1 otherwise
+    ae_nodes: torch.Tensor  # (T, N) phase-2 rows, -1 padding
+    ae_invalid: torch.Tensor  # (T, 1 + N·N·|E|) bool: padding, wrong kind of category, existing edges
+    ae_targets: torch.Tensor  # (T, S) 0 = STOP, 1 + flat (u, v, e)
+
+    @property
+    def n_transitions(self) -> int:
+        return int(self.transition_sequence.numel())
+
+    def to(self, device) -> TeacherBatch:
+        """The same batch on ``device`` (a no-op on the CPU)."""
+        if torch.device(device).type == "cpu":
+            return self
+        moved = {}
+        for name, value in vars(self).items():
+            if isinstance(value, dict):
+                value = {k: v.to(device) if isinstance(v, torch.Tensor) else v for k, v in value.items()}
+            elif isinstance(value, torch.Tensor):
+                value = value.to(device)
+            moved[name] = value
+        return TeacherBatch(**moved)
+
+
+def _pad(rows: list[list[int]], fill: int = -1, width: int | None = None) -> torch.Tensor:
+    width = max([len(r) for r in rows] + [1]) if width is None else width
+    out = torch.full((len(rows), width), fill, dtype=torch.long)
+    for i, r in enumerate(rows):
+        if r:
+            out[i, :len(r)] = torch.tensor(r, dtype=torch.long)
+    return out
+
+
+def encode(vocabulary: GeneratorVocabulary, sequences: Sequence[tuple[Sequence[KeyframeDescription], str]],
+           rng=None, orders: Sequence[Sequence[Sequence]] | None = None) -> TeacherBatch:
+    """Encode ``(keyframes, label)`` pairs with one random decision order per transition drawn from ``rng``,
+    or with the given ``orders`` (per sequence, per transition, the decisions in order)."""
+    rng = np.random.default_rng(rng)
+    phase1, phase2 = GraphUnion(vocabulary), GraphUnion(vocabulary)
+    n_interactions, n_edges = len(vocabulary.interactions), vocabulary.n_edge_categories
+    labels, lengths, sequence_graphs = [], [], []
+    t_seq, t_k, ga, gb, gc, gd = [], [], [], [], [], []
+    dn_c, dn_t, de_u, de_v, de_cat, de_t, an_t, an_rows, ae_nodes, ae_existing, ae_t = ([] for _ in range(11))
+    for b, (keyframes, label) in enumerate(sequences):
+        labels.append(vocabulary.label_index[label])
+        lengths.append(len(keyframes))
+        frames = [KeyframeDescription(()), *keyframes]
+        graphs, rows_of = [], []
+        for frame in frames:
+            nodes, edges = graph_state(frame)
+            rows_of.append(phase1.add(nodes, edges))
+            graphs.append(phase1.n_graphs - 1)
+        sequence_graphs.append(graphs)
+        for k in range(len(keyframes)):
+            decisions = (decision_sequence(frames[k], frames[k + 1], rng) if orders is None
+                         else list(orders[b][k]))
+            nodes, edges = graph_state(frames[k])
+            t_seq.append(b)
+            t_k.append(k)
+            ga.append(graphs[k])
+            # delete nodes, from G_k
+            order = list(nodes)
+            dn_c.append([rows_of[k][n] for n in order])
+            dn_t.append([order.index(d.node) + 1 for d in decisions if isinstance(d, DeleteNode)] + [0])
+            for d in decisions:
+                if isinstance(d, DeleteNode):
+                    del nodes[d.node]
+                    edges = {pair: c for pair, c in edges.items() if d.node not in pair}
+            # delete edges
+            rows = phase1.add(nodes, edges)
+            gb.append(phase1.n_graphs - 1)
+            candidates = stored_edges(edges)
+            de_u.append([rows[s] for s, _, _ in candidates])
+            de_v.append([rows[t] for _, t, _ in candidates])
+            de_cat.append([vocabulary.edge_index[c] for _, _, c in candidates])
+            de_t.append([candidates.index((d.source, d.target, d.category)) + 1
+                         for d in decisions if isinstance(d, DeleteEdge)] + [0])
+            for d in decisions:
+                if isinstance(d, DeleteEdge):
+                    edges[(d.source, d.target)].discard(d.category)
+            edges = {pair: c for pair, c in edges.items() if c}
+            # add nodes
+            phase1.add(nodes, edges)
+            gc.append(phase1.n_graphs - 1)
+            added = [d for d in decisions if isinstance(d, AddNode)]
+            an_t.append([vocabulary.node_index[d.category] + 1 for d in added] + [0])
+            for d in added:
+                nodes[d.node] = d.category
+            # add edges, from that graph plus the new nodes
+            rows = phase2.add(nodes, edges)
+            gd.append(phase2.n_graphs - 1)
+            an_rows.append([rows[d.node] for d in added] + [-1])
+            order = list(nodes)
+            local = {n: i for i, n in enumerate(order)}
+            ae_nodes.append([rows[n] for n in order])
+            ae_existing.append([(local[s], local[t], vocabulary.edge_index[c]) for s, t, c in stored_edges(edges)])
+            ae_t.append([(local[d.source], local[d.target], vocabulary.edge_index[d.category])
+                         for d in decisions if isinstance(d, AddEdge)])
+    n_max = max([len(r) for r in ae_nodes] + [1])
+    ae_nodes_t = _pad(ae_nodes, width=n_max)
+    # candidate validity of add edges: (T, N, N, E)
+    real = ae_nodes_t >= 0
+    pair_real = real[:, :, None] & real[:, None, :]
+    self_pair = torch.eye(n_max, dtype=torch.bool)[None]
+    is_status = torch.arange(n_edges) >= n_interactions
+    valid = pair_real[..., None] & (self_pair[..., None] == is_status[None, None, None, :])
+    for t, existing in enumerate(ae_existing):
+        for u, v, c in existing:
+            valid[t, u, v, c] = False
+    invalid = torch.cat([torch.zeros((len(ae_nodes), 1), dtype=torch.bool), ~valid.flatten(1)], dim=1)
+
+    def flat(u, v, c):
+        return 1 + (u * n_max + v) * n_edges + c
+
+    ae_targets = _pad([[flat(*x) for x in steps] + [0] for steps in ae_t])
+    return TeacherBatch(
+        phase1.tensors(), phase2.tensors(), torch.tensor(labels, dtype=torch.long),
+        torch.tensor(lengths, dtype=torch.long), _pad(sequence_graphs), torch.tensor(t_seq, dtype=torch.long),
+        torch.tensor(t_k, dtype=torch.long), torch.tensor(ga), torch.tensor(gb), torch.tensor(gc), torch.tensor(gd),
+        _pad(dn_c), _pad(dn_t), _pad(de_u), _pad(de_v), _pad(de_cat), _pad(de_t), _pad(an_t), _pad(an_rows),
+        ae_nodes_t, invalid, ae_targets)
+
+
+def _gather_rows(h: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """``h[index]`` with -1 meaning a zero row: ``(..., H)``."""
+    padded = torch.cat([h, h.new_zeros((1, h.shape[1]))], dim=0)
+    return padded[torch.where(index >= 0, index, h.shape[0])]
+
+
+def _exclusive_cumsum(x: torch.Tensor, dim: int = 1) -> torch.Tensor:
+    return torch.cumsum(x, dim=dim) - x
+
+
+def _choice_nll(scores: torch.Tensor, targets: torch.Tensor, invalid: torch.Tensor | None = None) -> torch.Tensor:
+    """Sum over steps of -log p(target): ``scores (T, S, C)``, ``targets (T, S)`` with -1 padding, ``invalid``
+    ``(T, C)`` or ``(T, S, C)``. Each step also excludes the candidates chosen at earlier steps (never STOP,
+    which ends a module)."""
+    steps = targets >= 0
+    safe = targets.clamp(min=0)
+    chosen = F.one_hot(safe, scores.shape[-1]).bool() & steps[..., None]
+    before = _exclusive_cumsum(chosen.to(torch.int32), dim=1) > 0
+    mask = before if invalid is None else before | (invalid if invalid.dim() == 3 else invalid[:, None, :])
+    logp = torch.log_softmax(scores.masked_fill(mask, NEG), dim=-1)
+    picked = logp.gather(-1, safe[..., None]).squeeze(-1)
+    return -(picked * steps).sum(dim=1)
+
+
+def transition_nll(model: GraphGenerator, batch: TeacherBatch) -> torch.Tensor:
+    """The negative log-likelihood (nats) of every transition of the batch, ``(T,)``; differentiable."""
+    H = model.config.hidden
+    p1 = batch.phase1
+    h1 = model.propagate(model.node_states(p1["categories"]), p1["source"], p1["target"], p1["features"])
+    summary1 = model.summarise(h1, p1["graph"], p1["n_graphs"])
+
+    # Eq. 5 over every sequence: s^{k+1} from h_G of G_k, k = 0..K
+    B, width = batch.sequence_graphs.shape
+    state = model.start(B)
+    signals, stop_logits = [], []
+    for k in range(width):
+        s, state = model.step(_gather_rows(summary1, batch.sequence_graphs[:, k]), batch.labels, state)
+        signals.append(s)
+        stop_logits.append(model.stop_logit(s))
+    signals = torch.stack(signals, dim=1)  # (B, Kmax + 1, H)
+    stop_logits = torch.stack(stop_logits, dim=1)
+    s_t = signals[batch.transition_sequence, batch.transition_k]  # (T, H)
+    nll = F.softplus(stop_logits[batch.transition_sequence, batch.transition_k])  # -log(1 - p_stop): continue
+    last = batch.transition_k == batch.lengths[batch.transition_sequence] - 1
+    final = stop_logits[batch.transition_sequence, batch.transition_k + 1]
+    nll = nll + torch.where(last, F.softplus(-final), torch.zeros_like(final))  # -log p_stop after G_K
+
+    def queries(summary, memory):
+        T, S = memory.shape[:2]
+        return torch.cat([summary[:, None, :].expand(T, S, H), s_t[:, None, :].expand(T, S, H), memory], dim=-1)
+
+    # delete nodes
+    h_candidates = _gather_rows(h1, batch.dn_candidates)  # (T, N, H)
+    chosen = _gather_rows(torch.cat([h1.new_zeros((1, H)), h1]), _candidate_rows(batch.dn_candidates,
+                                                                                  batch.dn_targets))
+    q = queries(summary1[batch.graph_a], _exclusive_cumsum(model.delete_node_memory(chosen)))
+    invalid = torch.cat([torch.zeros_like(batch.dn_candidates[:, :1], dtype=torch.bool), batch.dn_candidates < 0], 1)
+    nll = nll + _choice_nll(model.delete_node_scores(q, h_candidates), batch.dn_targets, invalid)
+
+    # delete edges
+    keys = model.delete_edge_keys_of(_gather_rows(h1, batch.de_u), _gather_rows(h1, batch.de_v),
+                                     batch.de_category.clamp(min=0))  # (T, E, H)
+    keys = keys * (batch.de_category >= 0)[..., None]
+    padded_keys = torch.cat([keys.new_zeros((keys.shape[0], 1, H)), keys], dim=1)
+    chosen = padded_keys.gather(1, batch.de_targets.clamp(min=0)[..., None].expand(-1, -1, H))
+    chosen = chosen * (batch.de_targets > 0)[..., None]
+    q = queries(summary1[batch.graph_b], _exclusive_cumsum(chosen))
+    invalid = torch.cat([torch.zeros_like(batch.de_category[:, :1], dtype=torch.bool), batch.de_category < 0], 1)
+    nll = nll + _choice_nll(model.delete_edge_scores(q, keys), batch.de_targets, invalid)
+
+    # add nodes
+    categories = (batch.an_targets - 1).clamp(min=0)
+    chosen = model.node_embedding(categories) * (batch.an_targets > 0)[..., None]
+    q = queries(summary1[batch.graph_c], _exclusive_cumsum(chosen))
+    scores = model.add_node_scores(q)
+    steps = batch.an_targets >= 0
+    logp = torch.log_softmax(scores, dim=-1).gather(-1, batch.an_targets.clamp(min=0)[..., None]).squeeze(-1)
+    nll = nll - (logp * steps).sum(dim=1)
+
+    # the new nodes' states, then add edges over the second union
+    p2 = batch.phase2
+    h0 = model.node_states(p2["categories"])
+    made = batch.an_rows >= 0
+    if made.any():
+        h0 = h0.index_put((batch.an_rows[made],), model.new_node_state(categories[made], q[made]))
+    h2 = model.propagate(h0, p2["source"], p2["target"], p2["features"])
+    summary2 = model.summarise(h2, p2["graph"], p2["n_graphs"])
+    pairs = model.add_edge_pairs(_gather_rows(h2, batch.ae_nodes))  # (T, N, N, H)
+    T, n_max = batch.ae_nodes.shape
+    n_edges = model.n_edge_categories
+    flat = (batch.ae_targets - 1).clamp(min=0)
+    pair_index = flat // n_edges
+    chosen_pairs = pairs.flatten(1, 2).gather(1, pair_index[..., None].expand(-1, -1, H))
+    chosen = model.add_edge_memory(chosen_pairs, flat % n_edges) * (batch.ae_targets > 0)[..., None]
+    q = queries(summary2[batch.graph_d], _exclusive_cumsum(chosen))
+    nll = nll + _choice_nll(model.add_edge_scores(q, pairs), batch.ae_targets, batch.ae_invalid)
+    return nll
+
+
+def _candidate_rows(candidates: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+    """The row (+1, 0 for none) of each step's chosen candidate: ``(T, S)``."""
+    padded = torch.cat([torch.full_like(candidates[:, :1], -1), candidates], dim=1)
+    rows = padded.gather(1, targets.clamp(min=0))
+    return torch.where(targets > 0, rows + 1, torch.zeros_like(rows))

@@ -1,0 +1,206 @@
+"""The keyframe description generator (section 5): a DGMG-style model that edits G_k into G_{k+1}.
+
+Parts, by the paper's equations:
+
+- Node states start from the node category embedding x_v (new nodes from ``f_init``, section 5.2 (3)).
+- Edge features, Eq. 2: the categories on one directed pair are aggregated as
+  ``h_(u,v) = Σ_e σ(g_e(x_e)) ⊙ f_e(x_e)``; each interaction has a second embedding for its reverse
+  ``f_ia(e)``, which message passing sends the other way.
+- Message passing, Eq. 1: T rounds (``config.rounds``, 3 by default) of
+  ``a_v = Σ_(u,v) f_msg(h_u, h_v, h_(u,v))`` and ``h_v ← GRU(a_v, h_v)``, own parameters per round.
+- Graph summary, Eq. 4: ``h_G = Σ_v σ(g_G(h_v)) ⊙ f_G(h_v)``; the query of every module is the augmented
+  summary ``[h_G, s]`` and, within a module, a memory ``m`` of what that module chose so far (below).
+- Attention, Eq. 3: ``softmax_k((q W_q)(k W_k)^T / √d)`` over the candidates, with a learned key for STOP
+  (the paper's "empty feature").
+- Temporal signal, Eq. 5: ``s^{k+1} = LSTM(f_t(h_G^k, c), s^k)`` with c the activity label's embedding;
+  ``f_termin(s^{k+1})`` decides whether G_{k+1} is made at all. ``config.temporal = False`` is the ablation
+  without the temporal module: ``s^{k+1} = f_t(h_G^k, c)``, no memory of earlier keyframes.
+
+The four modules (section 5.2), in order, each repeating until STOP: delete nodes (keys ``h_v``), delete edges
+(keys ``[h_u, h_v, x_e]``), add nodes (``softmax(f_an([h_G, s, m]))`` over categories and STOP), add edges (keys
+``[h_u, h_v, x_e]`` over every ordered pair: self pairs with status categories only, other pairs with
+interaction categories only, existing edges excluded). Pair keys are a two-layer network of ``[h_u, h_v]``
+multiplied elementwise by a per-module category embedding, which scores all N²·|E| candidates in one
+product (the paper's section 5.2 suggests a learned scoring function for the many edge candidates).
+
+One deliberate simplification of DGMG, for speed: node states are propagated once when each module starts
+(four times per transition) rather than after every decision; within a module, the decisions already taken
+reach later ones through the memory m (the sum of the chosen keys) and the chosen candidates are masked.
+With teacher forcing every module's starting graph is known in advance, so training propagates all of them
+in one batched pass (:mod:`generator.encoding`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import nn
+
+from generator.vocabulary import GeneratorVocabulary
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Sizes of the model. ``hidden`` is every state's width (node, summary, temporal, keys)."""
+
+    hidden: int = 64
+    rounds: int = 3  # T, section 5.5
+    temporal: bool = True  # False: the ablation without the temporal module (Eq. 5)
+
+    def __post_init__(self):
+        if self.hidden < 1 or self.rounds < 1:
+            raise ValueError(f"hidden and rounds must be positive, got {self.hidden} and {self.rounds}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> ModelConfig:
+        return cls(**data)
+
+
+def mlp(inputs: int, hidden: int, outputs: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(inputs, hidden), nn.ReLU(), nn.Linear(hidden, outputs))
+
+
+class PairKeys(nn.Module):
+    """Keys of (u, v, e) candidates: ``pair(h_u, h_v) ⊙ x_e`` with ``pair`` a two-layer network.
+
+    The first layer is split as ``A h_u + B h_v`` so the keys of all N² pairs cost two products of N rows.
+    """
+
+    def __init__(self, hidden: int, n_edge_categories: int):
+        super().__init__()
+        self.source = nn.Linear(hidden, hidden)
+        self.target = nn.Linear(hidden, hidden, bias=False)
+        self.out = nn.Linear(hidden, hidden)
+        self.category = nn.Embedding(n_edge_categories, hidden)
+
+    def pairs(self, h_u: torch.Tensor, h_v: torch.Tensor) -> torch.Tensor:
+        """``(..., H)`` pair features of matching rows."""
+        return self.out(torch.relu(self.source(h_u) + self.target(h_v)))
+
+    def all_pairs(self, h: torch.Tensor) -> torch.Tensor:
+        """``(..., N, N, H)`` pair features of every ordered pair of the rows of ``h`` ``(..., N, H)``."""
+        return self.out(torch.relu(self.source(h).unsqueeze(-2) + self.target(h).unsqueeze(-3)))
+
+
+class GraphGenerator(nn.Module):
+    """The generator's parameters and its differentiable parts; sampling is :mod:`generator.sampling`."""
+
+    def __init__(self, vocabulary: GeneratorVocabulary, config: ModelConfig = ModelConfig()):
+        super().__init__()
+        self.vocabulary = vocabulary
+        self.config = config
+        H = config.hidden
+        n_nodes, n_edges = len(vocabulary.node_categories), vocabulary.n_edge_categories
+        self.n_node_categories, self.n_edge_categories = n_nodes, n_edges
+        self.node_embedding = nn.Embedding(n_nodes, H)
+        self.edge_embedding = nn.Embedding(2 * n_edges, H)  # [forward categories, reverse categories]
+        self.edge_gate, self.edge_feature = nn.Linear(H, H), nn.Linear(H, H)  # Eq. 2
+        self.messages = nn.ModuleList(mlp(3 * H, H, H) for _ in range(config.rounds))  # f_msg, Eq. 1
+        self.updates = nn.ModuleList(nn.GRUCell(H, H) for _ in range(config.rounds))  # f_n
+        self.summary_gate, self.summary_feature = nn.Linear(H, H), nn.Linear(H, H)  # aggr_G, Eq. 4
+        self.label_embedding = nn.Embedding(len(vocabulary.labels), H)  # c
+        self.combine = mlp(2 * H, H, H)  # f_t, Eq. 5
+        self.temporal = nn.LSTMCell(H, H) if config.temporal else None  # f_temp
+        self.initial_state = nn.Parameter(torch.zeros(2, H))  # s^0 and the LSTM's cell state, learned
+        self.termination = mlp(H, H, 1)  # f_termin: logit of "stop"
+        query = 3 * H  # [h_G, s, m]
+        self.delete_node_query, self.delete_node_key = nn.Linear(query, H), nn.Linear(H, H)
+        self.delete_edge_query, self.delete_edge_keys = nn.Linear(query, H), PairKeys(H, n_edges)
+        self.add_node = mlp(query, H, n_nodes + 1)  # f_an; the last logit is STOP
+        self.init_node = mlp(H + query, H, H)  # f_init(x_u, [h_G, s, m])
+        self.add_edge_query, self.add_edge_keys = nn.Linear(query, H), PairKeys(H, n_edges)
+        self.stop_keys = nn.Parameter(torch.randn(3, H) * 0.1)  # STOP of delete nodes, delete edges, add edges
+        self.scale = 1.0 / math.sqrt(H)
+
+    # -- graphs -------------------------------------------------------------------------------------
+
+    def node_states(self, categories: torch.Tensor) -> torch.Tensor:
+        return self.node_embedding(categories)
+
+    def propagate(self, h: torch.Tensor, source: torch.Tensor, target: torch.Tensor,
+                  edge_features: torch.Tensor) -> torch.Tensor:
+        """T rounds of Eq. 1 over message edges ``source -> target`` with multi-hot ``edge_features``
+        ``(M, 2|E|)``; returns the node states ``(N, H)``."""
+        if source.numel() == 0:
+            zero = h.new_zeros(h.shape)
+            for update in self.updates:
+                h = update(zero, h)
+            return h
+        table = torch.sigmoid(self.edge_gate(self.edge_embedding.weight)) * self.edge_feature(
+            self.edge_embedding.weight)  # Eq. 2 per category; a sum over a pair's categories is a product
+        h_edge = edge_features @ table
+        for message, update in zip(self.messages, self.updates, strict=True):
+            m = message(torch.cat([h[source], h[target], h_edge], dim=1))
+            a = h.new_zeros(h.shape).index_add(0, target, m)
+            h = update(a, h)
+        return h
+
+    def summarise(self, h: torch.Tensor, graph: torch.Tensor, n_graphs: int) -> torch.Tensor:
+        """``h_G`` of every graph, Eq. 4: ``(n_graphs, H)``; an empty graph's summary is zero."""
+        gated = torch.sigmoid(self.summary_gate(h)) * self.summary_feature(h)
+        return h.new_zeros((n_graphs, h.shape[1])).index_add(0, graph, gated)
+
+    # -- time ----------------------------------------------------------------------------------------
+
+    def start(self, batch: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """The temporal state before G_0: (s^0, LSTM cell state) for ``batch`` sequences."""
+        return (self.initial_state[0].expand(batch, -1), self.initial_state[1].expand(batch, -1))
+
+    def step(self, summary: torch.Tensor, labels: torch.Tensor, state):
+        """Eq. 5: (s^{k+1}, next state) from h_G^k ``(B, H)``, label indices ``(B,)`` and the state."""
+        x = self.combine(torch.cat([summary, self.label_embedding(labels)], dim=1))
+        if self.temporal is None:
+            return x, state
+        s, cell = self.temporal(x, state)
+        return s, (s, cell)
+
+    def stop_logit(self, s: torch.Tensor) -> torch.Tensor:
+        return self.termination(s).squeeze(-1)
+
+    # -- modules (scores before masking; the last axis is [STOP, candidates...]) ------------------------
+
+    def delete_node_scores(self, query: torch.Tensor, h_candidates: torch.Tensor) -> torch.Tensor:
+        """``query (R, S, 3H)``, candidate node states ``(R, N, H)`` → ``(R, S, 1 + N)``."""
+        keys = torch.cat([self.stop_keys[0].expand(h_candidates.shape[0], 1, -1),
+                          self.delete_node_key(h_candidates)], dim=1)
+        return torch.einsum("rsh,rnh->rsn", self.delete_node_query(query), keys) * self.scale
+
+    def delete_node_memory(self, h_chosen: torch.Tensor) -> torch.Tensor:
+        return h_chosen
+
+    def delete_edge_keys_of(self, h_u: torch.Tensor, h_v: torch.Tensor, categories: torch.Tensor) -> torch.Tensor:
+        return self.delete_edge_keys.pairs(h_u, h_v) * self.delete_edge_keys.category(categories)
+
+    def delete_edge_scores(self, query: torch.Tensor, keys: torch.Tensor) -> torch.Tensor:
+        """``query (R, S, 3H)``, candidate edge keys ``(R, E, H)`` → ``(R, S, 1 + E)``."""
+        keys = torch.cat([self.stop_keys[1].expand(keys.shape[0], 1, -1), keys], dim=1)
+        return torch.einsum("rsh,reh->rse", self.delete_edge_query(query), keys) * self.scale
+
+    def add_node_scores(self, query: torch.Tensor) -> torch.Tensor:
+        """``(..., 3H)`` → ``(..., 1 + n_node_categories)``: STOP first, like the attention modules."""
+        logits = self.add_node(query)
+        return torch.cat([logits[..., -1:], logits[..., :-1]], dim=-1)
+
+    def new_node_state(self, categories: torch.Tensor, query: torch.Tensor) -> torch.Tensor:
+        """f_init(x_u, h*_G), section 5.2 (3)."""
+        return self.init_node(torch.cat([self.node_embedding(categories), query], dim=-1))
+
+    def add_edge_pairs(self, h: torch.Tensor) -> torch.Tensor:
+        return self.add_edge_keys.all_pairs(h)
+
+    def add_edge_scores(self, query: torch.Tensor, pairs: torch.Tensor) -> torch.Tensor:
+        """``query (R, S, 3H)``, pair features ``(R, N, N, H)`` → ``(R, S, 1 + N·N·|E|)``, candidates in
+        (u, v, e) row-major order."""
+        q = self.add_edge_query(query)  # (R, S, H)
+        stop = torch.einsum("rsh,h->rs", q, self.stop_keys[2]).unsqueeze(-1)
+        qe = q.unsqueeze(2) * self.add_edge_keys.category.weight  # (R, S, E, H)
+        scores = torch.einsum("rseh,ruvh->rsuve", qe, pairs).flatten(2)
+        return torch.cat([stop, scores], dim=-1) * self.scale
+
+    def add_edge_memory(self, pairs_chosen: torch.Tensor, categories: torch.Tensor) -> torch.Tensor:
+        return pairs_chosen * self.add_edge_keys.category(categories)

@@ -1,0 +1,370 @@
+"""Sampling keyframe description sequences from a trained generator (sections 5.2, 5.3, 7.3, 7.4).
+
+Each transition runs the four modules in order, each until it picks STOP, with the model's probabilities
+divided in log space by ``temperature``. What a user fixed is never touched: ``fixed`` nodes (and the ends of
+``fixed`` edges) get probability zero of being deleted, ``fixed`` edges of losing a category, in every
+transition.
+
+A partial graph (``init``) is the start of the first transition: its nodes and edges are taken as that
+transition's first decisions, already made (add nodes, then add edges, as in a training order), and the
+model continues from there (section 7.3, step 2) — it adds what the activity needs and stops. For an
+interactive step (section 7.3), :func:`continue_sequence` does the same from the last keyframe of a
+sequence with the player's changes as the transition's forced first decisions.
+
+Sampling is restricted to the training support (see :mod:`generator.vocabulary`): node categories seen with
+the label, edge triples seen in its venue; ``restrict=False`` samples the model's unrestricted distribution
+(whose log-probability then equals the teacher-forced likelihood of the same decisions, which the tests use).
+
+Budgets are counts, never time: at most ``max_keyframes`` keyframes, and per module at most
+:data:`MAX_STEPS` decisions, so sampling always ends.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from generator.encoding import GraphUnion, stored_edges
+from generator.errors import GenerationError
+from generator.model import GraphGenerator
+from generator.transitions import AddEdge, AddNode, Decision, DeleteEdge, DeleteNode
+from snippet.model import Edge, KeyframeDescription, Node
+
+MAX_STEPS = 64  # decisions per module per transition
+MAX_NODES = 64  # nodes per keyframe
+
+
+@dataclass
+class SampleResult:
+    """A sampled sequence, its log-probability (nats, under the distribution sampled from) and its decisions."""
+
+    keyframes: list[KeyframeDescription]
+    log_probability: float
+    decisions: list[list[Decision]]  # per transition, in the order taken (forced ones included)
+    stopped: str  # "terminated" (f_termin chose to stop) or "max keyframes"
+
+
+@dataclass
+class _Graph:
+    nodes: dict[str, str] = field(default_factory=dict)  # id -> category, in order
+    edges: dict[tuple[str, str], set[str]] = field(default_factory=dict)
+    fixed_nodes: set[str] = field(default_factory=set)
+    fixed_pairs: set[tuple[str, str]] = field(default_factory=set)
+
+    @classmethod
+    def of(cls, g: KeyframeDescription) -> _Graph:
+        fixed_pairs = {(e.source, e.target) for e in g.edges if e.fixed}
+        fixed_nodes = {n.id for n in g.nodes if n.fixed} | {x for pair in fixed_pairs for x in pair}
+        return cls({n.id: n.category for n in g.nodes}, {(e.source, e.target): set(e.categories) for e in g.edges},
+                   fixed_nodes, fixed_pairs)
+
+    def keyframe(self) -> KeyframeDescription:
+        return KeyframeDescription(
+            tuple(Node(i, c, i in self.fixed_nodes) for i, c in self.nodes.items()),
+            tuple(Edge(s, t, frozenset(c), (s, t) in self.fixed_pairs) for (s, t), c in self.edges.items() if c))
+
+    def copy(self) -> _Graph:
+        return _Graph(dict(self.nodes), {k: set(v) for k, v in self.edges.items()}, set(self.fixed_nodes),
+                      set(self.fixed_pairs))
+
+
+class Sampler:
+    """Draws sequences from ``model`` for one label; ``rng`` a seed or ``numpy.random.Generator``."""
+
+    def __init__(self, model: GraphGenerator, label: str, rng=None, temperature: float = 1.0, restrict: bool = True):
+        vocabulary = model.vocabulary
+        if label not in vocabulary.label_index:
+            raise GenerationError(f"unknown activity label {label!r}; this model knows: "
+                                  f"{', '.join(repr(x) for x in vocabulary.labels)}")
+        if not temperature > 0:
+            raise GenerationError(f"temperature must be positive, got {temperature}")
+        self.model = model.eval()
+        self.vocabulary = vocabulary
+        self.label = label
+        self.label_tensor = torch.tensor([vocabulary.label_index[label]])
+        self.rng = np.random.default_rng(rng)
+        self.temperature = temperature
+        self.H = model.config.hidden
+        n_nodes, n_edges = model.n_node_categories, model.n_edge_categories
+        self.node_allowed = torch.ones(n_nodes, dtype=torch.bool)
+        self.triples: set[tuple[int, int, int]] | None = None
+        if restrict:
+            self.node_allowed[:] = False
+            for c in vocabulary.categories_of(label):
+                self.node_allowed[vocabulary.node_index[c]] = True
+            self.triples = {(vocabulary.node_index[u], vocabulary.node_index[v], vocabulary.edge_index[e])
+                            for u, v, e in vocabulary.triples_of(vocabulary.venue_of(label))}
+        self.n_edges = n_edges
+        self.n_interactions = len(vocabulary.interactions)
+        self.counter = 0
+
+    # -- checks -------------------------------------------------------------------------------------
+
+    def check(self, g: KeyframeDescription, where: str) -> None:
+        """A partial graph must use known categories of the right kind, and fixed nodes the label can use."""
+        vocabulary = self.vocabulary
+        for node in g.nodes:
+            if node.category not in vocabulary.node_index:
+                raise GenerationError(f"{where}: node {node.id!r} has category {node.category!r}, which this model "
+                                      f"does not know; known: {', '.join(vocabulary.node_categories)}")
+            if node.fixed and not self.node_allowed[vocabulary.node_index[node.category]]:
+                raise GenerationError(f"{where}: fixed node {node.id!r} ({node.category!r}) never takes part in "
+                                      f"{self.label!r} in the training data; the label uses: "
+                                      f"{', '.join(vocabulary.categories_of(self.label))}")
+        for edge in g.edges:
+            kinds = vocabulary.statuses if edge.is_self else vocabulary.interactions
+            for c in sorted(edge.categories):
+                if c not in kinds:
+                    what = "status (self edge)" if edge.is_self else "interaction"
+                    raise GenerationError(f"{where}: edge {edge.source} -> {edge.target} has category {c!r}, which "
+                                          f"is not a known {what}; known: {', '.join(kinds)}")
+
+    # -- one graph's states ----------------------------------------------------------------------------
+
+    def _propagate(self, g: _Graph, new_states: dict[str, torch.Tensor] | None = None):
+        union = GraphUnion(self.vocabulary)
+        rows = union.add(g.nodes, g.edges)
+        t = union.tensors()
+        h = self.model.node_states(t["categories"])
+        if new_states:
+            index = torch.tensor([rows[n] for n in new_states])
+            h = h.index_put((index,), torch.stack(list(new_states.values())))
+        h = self.model.propagate(h, t["source"], t["target"], t["features"])
+        return h, self.model.summarise(h, t["graph"], 1)[0], rows
+
+    def _query(self, summary, s, memory):
+        return torch.cat([summary, s, memory])[None, None, :]
+
+    def _choose(self, scores: torch.Tensor, invalid: torch.Tensor) -> tuple[int, float]:
+        """Sample an index of ``scores`` (1-D) where not ``invalid``; returns it and its log-probability."""
+        logits = (scores / self.temperature).masked_fill(invalid, float("-inf"))
+        logp = torch.log_softmax(logits.double(), dim=0)
+        p = torch.exp(logp).numpy()
+        index = int(self.rng.choice(len(p), p=p / p.sum()))
+        return index, float(logp[index])
+
+    def _new_id(self, g: _Graph, category: str) -> str:
+        stem = re.sub(r"[^a-z0-9]+", "-", category.lower()).strip("-") or "node"
+        while True:
+            self.counter += 1
+            candidate = f"{stem}-{self.counter}"
+            if candidate not in g.nodes:
+                return candidate
+
+    # -- a transition ---------------------------------------------------------------------------------
+
+    def transition(self, g: _Graph, s: torch.Tensor, forced: Sequence[Decision] = ()) -> tuple[_Graph, float, list]:
+        """G_{k+1} from G_k: the four modules, ``forced`` decisions first in their modules."""
+        model, H = self.model, self.H
+        g = g.copy()
+        logp_total, taken = 0.0, []
+        forced_by = {kind: [d for d in forced if isinstance(d, kind)] for kind in (DeleteNode, DeleteEdge, AddNode,
+                                                                                     AddEdge)}
+        # (1) delete nodes
+        h, summary, rows = self._propagate(g)
+        order = list(g.nodes)
+        memory = h.new_zeros(H)
+        deleted: set[str] = set()
+        for d in forced_by[DeleteNode]:
+            deleted.add(d.node)
+            memory = memory + h[rows[d.node]]
+            taken.append(d)
+        h_nodes = h[[rows[n] for n in order]] if order else h.new_zeros((0, H))
+        blocked = torch.tensor([False] + [n in g.fixed_nodes or n in deleted for n in order])
+        for _ in range(MAX_STEPS):
+            if blocked[1:].all():
+                break
+            scores = model.delete_node_scores(self._query(summary, s, memory), h_nodes[None])[0, 0]
+            index, logp = self._choose(scores, blocked)
+            logp_total += logp
+            if index == 0:
+                break
+            node = order[index - 1]
+            deleted.add(node)
+            blocked[index] = True
+            memory = memory + h_nodes[index - 1]
+            taken.append(DeleteNode(node))
+        for node in deleted:
+            del g.nodes[node]
+        g.edges = {pair: c for pair, c in g.edges.items() if pair[0] in g.nodes and pair[1] in g.nodes}
+        g.fixed_pairs = {pair for pair in g.fixed_pairs if pair in g.edges}
+
+        # (2) delete edges (a stored category; the reverse is implicit and goes with it)
+        h, summary, rows = self._propagate(g)
+        candidates = stored_edges(g.edges)
+        memory = h.new_zeros(H)
+        if candidates:
+            keys = model.delete_edge_keys_of(h[[rows[u] for u, _, _ in candidates]],
+                                             h[[rows[v] for _, v, _ in candidates]],
+                                             torch.tensor([self.vocabulary.edge_index[c] for _, _, c in candidates]))
+        blocked = torch.tensor([False] + [(u, v) in g.fixed_pairs for u, v, _ in candidates])
+        for d in forced_by[DeleteEdge]:
+            i = candidates.index((d.source, d.target, d.category))
+            blocked[i + 1] = True
+            memory = memory + keys[i]
+            taken.append(d)
+        for _ in range(MAX_STEPS):
+            if blocked[1:].all():
+                break
+            index, logp = self._choose(model.delete_edge_scores(self._query(summary, s, memory), keys[None])[0, 0],
+                                       blocked)
+            logp_total += logp
+            if index == 0:
+                break
+            blocked[index] = True
+            memory = memory + keys[index - 1]
+            taken.append(DeleteEdge(*candidates[index - 1]))
+        for i, (u, v, c) in enumerate(candidates):
+            if blocked[i + 1] and (u, v) not in g.fixed_pairs:
+                g.edges[(u, v)].discard(c)
+        g.edges = {pair: c for pair, c in g.edges.items() if c}
+
+        # (3) add nodes
+        h, summary, rows = self._propagate(g)
+        memory = h.new_zeros(H)
+        new_states: dict[str, torch.Tensor] = {}
+
+        def add(node: str, category: str, memory):
+            query = self._query(summary, s, memory)[0, 0]
+            c = torch.tensor(self.vocabulary.node_index[category])
+            new_states[node] = model.new_node_state(c, query)
+            g.nodes[node] = category
+            return memory + model.node_embedding(c)
+
+        for d in forced_by[AddNode]:
+            memory = add(d.node, d.category, memory)
+            taken.append(d)
+        invalid = torch.cat([torch.tensor([False]), ~self.node_allowed])
+        for _ in range(MAX_STEPS):
+            full = len(g.nodes) >= MAX_NODES
+            scores = model.add_node_scores(self._query(summary, s, memory))[0, 0]
+            index, logp = self._choose(scores, invalid | torch.tensor([False] + [full] * (len(invalid) - 1)))
+            logp_total += logp
+            if index == 0:
+                break
+            category = self.vocabulary.node_categories[index - 1]
+            node = self._new_id(g, category)
+            memory = add(node, category, memory)
+            taken.append(AddNode(node, category))
+
+        # (4) add edges, over every ordered pair
+        h, summary, rows = self._propagate(g, new_states)
+        order = list(g.nodes)
+        n, E = len(order), self.n_edges
+        memory = h.new_zeros(H)
+        if n:
+            pairs = model.add_edge_pairs(h[[rows[x] for x in order]])[None]  # (1, n, n, H)
+            invalid = self._edge_invalid(g, order)
+            local = {x: i for i, x in enumerate(order)}
+            for d in forced_by[AddEdge]:
+                u, v, c = local[d.source], local[d.target], self.vocabulary.edge_index[d.category]
+                invalid[1 + (u * n + v) * E + c] = True
+                memory = memory + model.add_edge_memory(pairs[0, u, v], torch.tensor(c))
+                g.edges.setdefault((d.source, d.target), set()).add(d.category)
+                taken.append(d)
+            for _ in range(MAX_STEPS):
+                if invalid[1:].all():
+                    break
+                index, logp = self._choose(model.add_edge_scores(self._query(summary, s, memory), pairs)[0, 0],
+                                           invalid)
+                logp_total += logp
+                if index == 0:
+                    break
+                invalid[index] = True
+                u, rest = divmod(index - 1, n * E)
+                v, c = divmod(rest, E)
+                memory = memory + model.add_edge_memory(pairs[0, u, v], torch.tensor(c))
+                category = self.vocabulary.edge_categories[c]
+                g.edges.setdefault((order[u], order[v]), set()).add(category)
+                taken.append(AddEdge(order[u], order[v], category))
+        return g, logp_total, taken
+
+    def _edge_invalid(self, g: _Graph, order: list[str]) -> torch.Tensor:
+        """``(1 + n·n·|E|,)``: candidates that may not be added (wrong kind of category, existing, off support)."""
+        n, E = len(order), self.n_edges
+        is_status = torch.arange(E) >= self.n_interactions
+        self_pair = torch.eye(n, dtype=torch.bool)
+        valid = self_pair[..., None] == is_status[None, None, :]
+        local = {x: i for i, x in enumerate(order)}
+        for (s, t), categories in g.edges.items():
+            for c in categories:
+                valid[local[s], local[t], self.vocabulary.edge_index[c]] = False
+        if self.triples is not None:
+            cats = [self.vocabulary.node_index[g.nodes[x]] for x in order]
+            support = torch.zeros((len(self.vocabulary.node_categories),) * 2 + (E,), dtype=torch.bool)
+            for u, v, e in self.triples:
+                support[u, v, e] = True
+            index = torch.tensor(cats)
+            valid &= support[index][:, index]
+        return torch.cat([torch.tensor([False]), ~valid.flatten()])
+
+    # -- a sequence ----------------------------------------------------------------------------------
+
+    @torch.inference_mode()
+    def sample(self, max_keyframes: int = 20, init: KeyframeDescription | None = None,
+               history: Sequence[KeyframeDescription] = (), forced: Sequence[Decision] = ()) -> SampleResult:
+        """A sequence of at most ``max_keyframes`` keyframes after ``history`` (which it does not repeat).
+
+        ``init``: a partial first keyframe (see the module docstring). ``history`` with ``forced``: continue
+        a sequence, the next transition starting with the ``forced`` decisions (section 7.3).
+        """
+        if max_keyframes < 1:
+            raise GenerationError(f"max keyframes must be at least 1, got {max_keyframes}")
+        model = self.model
+        state = model.start(1)
+        g = _Graph()
+        first_forced: list[Decision] = list(forced)
+        for k, frame in enumerate(history):
+            self.check(frame, f"keyframe {k + 1}")
+            _, summary, _ = self._propagate(g)
+            _, state = model.step(summary[None], self.label_tensor, state)
+            g = _Graph.of(frame)
+        if init is not None:
+            self.check(init, "the partial graph")
+            if history:
+                raise GenerationError("a partial graph starts a sequence; it cannot follow history")
+            first_forced = ([AddNode(n.id, n.category) for n in init.nodes]
+                            + [AddEdge(e.source, e.target, c) for e in init.edges for c in sorted(e.categories)])
+        keyframes, decisions, total = [], [], 0.0
+        stopped = "max keyframes"
+        for k in range(max_keyframes):
+            _, summary, _ = self._propagate(g)
+            s, state = model.step(summary[None], self.label_tensor, state)
+            stop = torch.sigmoid(model.stop_logit(s) / self.temperature).double().item()
+            if k > 0 or history:  # a sequence has at least one keyframe: G_0 never ends it
+                if self.rng.random() < stop:
+                    total += float(np.log(stop))
+                    stopped = "terminated"
+                    break
+                total += float(np.log1p(-stop))
+            else:
+                total += float(np.log1p(-stop))
+            g_next, logp, taken = self.transition(g, s[0], first_forced if k == 0 else ())
+            if init is not None and k == 0:
+                g_next.fixed_nodes |= {n.id for n in init.nodes if n.fixed}
+                g_next.fixed_pairs |= {(e.source, e.target) for e in init.edges if e.fixed}
+                g_next.fixed_nodes |= {x for pair in g_next.fixed_pairs for x in pair}
+            total += logp
+            keyframes.append(g_next.keyframe())
+            decisions.append(taken)
+            g = g_next
+        return SampleResult(keyframes, total, decisions, stopped)
+
+
+def generate(model: GraphGenerator, label: str, *, rng=None, temperature: float = 1.0, max_keyframes: int = 20,
+             init: KeyframeDescription | None = None, restrict: bool = True) -> SampleResult:
+    """One sequence for ``label`` (see :class:`Sampler`)."""
+    return Sampler(model, label, rng, temperature, restrict).sample(max_keyframes, init)
+
+
+def continue_sequence(model: GraphGenerator, label: str, history: Sequence[KeyframeDescription],
+                      forced: Sequence[Decision] = (), *, rng=None, temperature: float = 1.0,
+                      max_keyframes: int = 1, restrict: bool = True) -> SampleResult:
+    """The next ``max_keyframes`` keyframes after ``history``, the first transition starting with ``forced``."""
+    if not history:
+        raise GenerationError("continuing needs at least one keyframe of history")
+    return Sampler(model, label, rng, temperature, restrict).sample(max_keyframes, history=history, forced=forced)

@@ -1,0 +1,122 @@
+"""What a generator knows: node and edge categories, activity labels, and the support seen in training.
+
+Built from a training set, stored in the checkpoint as plain lists (``to_dict``/``from_dict``), so a model
+never depends on a spec or a dataset file being present when it samples.
+
+Edge categories are split by how they occur: a category seen on a self edge is a *status*
+(``E_self``), one seen between two nodes an *interaction* (``E_ia``). Reverse interactions (``f_ia``) need no
+names here: message passing gives every interaction a second embedding for the reverse direction.
+
+The *support* is what sampling is restricted to: the node categories seen with each label and the
+(source category, target category, edge category) triples seen in each venue. Likelihoods (training, NLL)
+are never restricted, so a test sequence with an unseen combination still has a finite NLL.
+
+Examples
+--------
+>>> from snippet.model import KeyframeDescription, Snippet
+>>> from generator.dataset import Sequence
+>>> g = KeyframeDescription.build([("c", "chef"), ("o", "onion")], [("c", "o", "hold"), ("c", "c", "walking")])
+>>> vocab = GeneratorVocabulary.from_sequences([Sequence("s", "train", Snippet("cook", "kitchen", (g,), source="x"))])
+>>> vocab.node_categories, vocab.interactions, vocab.statuses
+(('chef', 'onion'), ('hold',), ('walking',))
+>>> vocab.edge_index["walking"], vocab.n_edge_categories
+(1, 2)
+>>> GeneratorVocabulary.from_dict(vocab.to_dict()) == vocab
+True
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from generator.errors import DatasetError
+
+
+@dataclass(frozen=True)
+class GeneratorVocabulary:
+    node_categories: tuple[str, ...]
+    interactions: tuple[str, ...]
+    statuses: tuple[str, ...]
+    labels: tuple[str, ...]
+    label_venues: tuple[str, ...]  # the venue of each label (its most common one in training)
+    label_node_categories: tuple[tuple[str, ...], ...]  # per label: node categories seen with it
+    venue_triples: tuple[tuple[str, tuple[tuple[str, str, str], ...]], ...]  # per venue: (cat u, cat v, edge cat)
+    node_index: dict = field(init=False, repr=False, compare=False)
+    edge_index: dict = field(init=False, repr=False, compare=False)
+    label_index: dict = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "node_index", {c: i for i, c in enumerate(self.node_categories)})
+        object.__setattr__(self, "edge_index", {c: i for i, c in enumerate(self.edge_categories)})
+        object.__setattr__(self, "label_index", {c: i for i, c in enumerate(self.labels)})
+
+    @property
+    def edge_categories(self) -> tuple[str, ...]:
+        """Interactions first, then statuses: the index of an edge category in every edge table."""
+        return self.interactions + self.statuses
+
+    @property
+    def n_edge_categories(self) -> int:
+        return len(self.interactions) + len(self.statuses)
+
+    def venue_of(self, label: str) -> str:
+        return self.label_venues[self.label_index[label]]
+
+    def categories_of(self, label: str) -> tuple[str, ...]:
+        return self.label_node_categories[self.label_index[label]]
+
+    def triples_of(self, venue: str) -> tuple[tuple[str, str, str], ...]:
+        return dict(self.venue_triples).get(venue, ())
+
+    @classmethod
+    def from_sequences(cls, sequences: Iterable) -> GeneratorVocabulary:
+        """The vocabulary of a dataset's sequences (all splits: a category only in the test split still gets
+        an embedding, untrained, so its NLL is finite); the support comes from the train split alone."""
+        nodes: set[str] = set()
+        interactions: set[str] = set()
+        statuses: set[str] = set()
+        venues: dict[str, Counter] = {}
+        label_nodes: dict[str, set[str]] = {}
+        triples: dict[str, set[tuple[str, str, str]]] = {}
+        for sequence in sequences:
+            snippet = sequence.snippet
+            venues.setdefault(snippet.label, Counter())[snippet.venue] += 1
+            seen_nodes = label_nodes.setdefault(snippet.label, set())
+            seen_triples = triples.setdefault(snippet.venue, set())
+            train = sequence.split == "train"
+            for frame in snippet.keyframes:
+                for node in frame.nodes:
+                    nodes.add(node.category)
+                    if train:
+                        seen_nodes.add(node.category)
+                for edge in frame.edges:
+                    (statuses if edge.is_self else interactions).update(edge.categories)
+                    if train:
+                        u, v = frame.node(edge.source).category, frame.node(edge.target).category
+                        seen_triples.update((u, v, c) for c in edge.categories)
+        both = interactions & statuses
+        if both:
+            raise DatasetError(f"edge categories {sorted(both)} occur both as statuses (self edges) and as "
+                               "interactions; a category must be one or the other")
+        if not venues:
+            raise DatasetError("no sequences to build a vocabulary from")
+        labels = tuple(sorted(venues))
+        return cls(tuple(sorted(nodes)), tuple(sorted(interactions)), tuple(sorted(statuses)), labels,
+                   tuple(venues[label].most_common(1)[0][0] for label in labels),
+                   tuple(tuple(sorted(label_nodes[label])) for label in labels),
+                   tuple((venue, tuple(sorted(t))) for venue, t in sorted(triples.items())))
+
+    def to_dict(self) -> dict:
+        return {"node_categories": list(self.node_categories), "interactions": list(self.interactions),
+                "statuses": list(self.statuses), "labels": list(self.labels), "label_venues": list(self.label_venues),
+                "label_node_categories": [list(c) for c in self.label_node_categories],
+                "venue_triples": [[venue, [list(t) for t in triples]] for venue, triples in self.venue_triples]}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> GeneratorVocabulary:
+        return cls(tuple(data["node_categories"]), tuple(data["interactions"]), tuple(data["statuses"]),
+                   tuple(data["labels"]), tuple(data["label_venues"]),
+                   tuple(tuple(c) for c in data["label_node_categories"]),
+                   tuple((venue, tuple(tuple(t) for t in triples)) for venue, triples in data["venue_triples"]))

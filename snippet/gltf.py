@@ -335,15 +335,20 @@ class _Builder:
                          struct.pack("<I4s", len(self.blob), b"BIN\0"), bytes(self.blob)])
 
 
-def _fill_hidden(values: np.ndarray, visible: np.ndarray) -> np.ndarray:
-    """Non-finite samples (an absent instance) take the nearest finite sample, so nothing flies in from NaN."""
+def fill_hidden(values: np.ndarray, visible: np.ndarray) -> np.ndarray:
+    """Samples where the instance is absent (or not finite) take the nearest good sample, so that an instance
+    appears where it will be rather than sliding in from wherever it was parked.
+
+    >>> fill_hidden(np.array([0.0, 0.0, 3.0, np.nan, 5.0]), np.array([False, False, True, True, True])).tolist()
+    [3.0, 3.0, 3.0, 3.0, 5.0]
+    """
     values = np.array(values, dtype=float)
-    finite = np.isfinite(values).reshape(len(values), -1).all(axis=1)
-    if finite.all() or not finite.any():
+    good = np.asarray(visible, dtype=bool) & np.isfinite(values).reshape(len(values), -1).all(axis=1)
+    if good.all() or not good.any():
         return np.nan_to_num(values)
-    good = np.flatnonzero(finite)
-    for i in np.flatnonzero(~finite):
-        values[i] = values[good[np.argmin(np.abs(good - i))]]
+    indices = np.flatnonzero(good)
+    for i in np.flatnonzero(~good):
+        values[i] = values[indices[np.argmin(np.abs(indices - i))]]
     return values
 
 
@@ -408,8 +413,8 @@ def export_glb(snippet: Snippet, spec, samples=None) -> bytes:
 
     for node_id, track in samples.tracks.items():
         visible = np.asarray(track.visible, dtype=bool)
-        positions = to_y_up(_fill_hidden(track.positions, visible))
-        body_q = yaw_quaternions(_fill_hidden(track.yaw, visible))
+        positions = to_y_up(fill_hidden(track.positions, visible))
+        body_q = yaw_quaternions(fill_hidden(track.yaw, visible))
         scale = np.repeat(visible.astype(float)[:, None], 3, axis=1)
         body_mesh, head_mesh = meshes[track.category]
         node = {"name": node_id, "mesh": body_mesh, "translation": [float(np.float32(x)) for x in positions[0]],
@@ -423,7 +428,7 @@ def export_glb(snippet: Snippet, spec, samples=None) -> bytes:
         if head_mesh is not None:
             category = spec.categories[track.category]
             anchor = to_y_up(np.array([[*category.head.offset, category.head.height]]))[0]
-            head_q = yaw_quaternions(_fill_hidden(track.head, visible))
+            head_q = yaw_quaternions(fill_hidden(track.head, visible))
             head = builder.node({"name": f"{node_id} head", "mesh": head_mesh,
                                  "translation": [float(x) for x in anchor],
                                  "rotation": [float(np.float32(x)) for x in head_q[0]],
@@ -485,13 +490,19 @@ def load_posed(snippet_path: str, spec_path: str | None):
 
 
 def run(args) -> int:
-    """``snippet export SNIPPET -o FILE.glb [--spec SPEC]``."""
+    """``snippet export SNIPPET -o FILE.glb [--spec SPEC] [--keyframes-only]``."""
     output = Path(args.output)
     if output.is_dir():
         raise DataError(f"{output}: is a folder; give a file name to write")
     snippet, spec = load_posed(args.snippet, args.spec)
-    data = export_glb(snippet, spec)
+    if args.keyframes_only:
+        samples = keyframe_samples(snippet)
+    else:
+        from snippet.animation import animate
+
+        samples = animate(snippet, spec)
+    data = export_glb(snippet, spec, samples)
     write_bytes(output, data)
-    print(f"wrote {output} ({len(data)} bytes: {len(snippet.instance_ids)} instances, "
-          f"{len(snippet.keyframes)} keyframes)")
+    print(f"wrote {output} ({len(data) / 1e3:.0f} kB: {len(samples.tracks)} instances, {len(snippet.keyframes)} "
+          f"keyframes, {len(samples.times)} samples over {float(samples.times[-1]):.1f} s)")
     return 0

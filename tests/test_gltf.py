@@ -23,6 +23,7 @@ from snippet.model import CharacterPose
 from solver.pipeline import instantiate
 
 ROOT = Path(__file__).resolve().parent.parent
+POSED = ROOT / "tests" / "data" / "serve-food-posed.json"
 VALIDATOR = ROOT / "tests" / "js" / "validate_gltf.mjs"
 
 
@@ -36,8 +37,9 @@ def _posed(example: str, spec_path: str, iterations: int = 300):
 
 @pytest.fixture(scope="module")
 def serve_food():
-    """A restaurant snippet in which plate2 is absent from the first three keyframes."""
-    return _posed("serve-food.json", "specs/restaurant.yaml")
+    """examples/serve-food.json as instantiated (`snippet instantiate ... --seed 0`): plate2 is absent from the
+    first three keyframes."""
+    return read_snippet(POSED), load_spec("specs/restaurant.yaml")
 
 
 @pytest.fixture(scope="module")
@@ -212,6 +214,29 @@ def test_a_concave_polygon_footprint_triangulates_inside():
 # -- the command --------------------------------------------------------------------------------------------
 
 
+def test_the_interpolated_animation_exports_with_its_samples(serve_food, tmp_path):
+    """With animate()'s samples the channels carry the walks; at each keyframe's sample the pose is the keyframe's."""
+    from snippet.animation import animate
+
+    snippet, spec = serve_food
+    animation = animate(snippet, spec)
+    path = tmp_path / "dense.glb"
+    gltf.write_bytes(path, gltf.export_glb(snippet, spec, animation))
+    assert validate(path)["issues"]["numErrors"] == 0
+    document = pygltflib.GLTF2().load(str(path))
+    sampler = document.animations[0].samplers[0]
+    np.testing.assert_allclose(_accessor(document, sampler.input), animation.times, atol=1e-5)
+    np.testing.assert_allclose(document.scenes[0].extras["keyframe_times"], animation.keyframe_times)
+    index = {n.name: i for i, n in enumerate(document.nodes)}
+    channels = _channels(document, index["waitress"])
+    translation = _accessor(document, channels["translation"].output)
+    for k, frame in enumerate(animation.keyframe_frames):
+        x, y, z = snippet.poses[k]["waitress"].position
+        np.testing.assert_allclose(translation[frame], [x, z, -y], atol=1e-5)
+    steps = np.linalg.norm(np.diff(translation, axis=0), axis=1)
+    assert steps.max() < 0.2 and steps.sum() > 1.0  # walks in small steps, and does walk
+
+
 def test_export_command_writes_a_valid_glb(serve_food, tmp_path, capsys):
     snippet, _ = serve_food
     write_snippet(snippet, tmp_path / "s.json")
@@ -220,6 +245,18 @@ def test_export_command_writes_a_valid_glb(serve_food, tmp_path, capsys):
     assert out.read_bytes()[:4] == b"glTF"
     assert str(out) in capsys.readouterr().out
     assert validate(out)["issues"]["numErrors"] == 0
+    document = pygltflib.GLTF2().load(str(out))
+    assert document.accessors[document.animations[0].samplers[0].input].count > 10 * len(snippet.keyframes)
+
+
+def test_export_keyframes_only_with_the_shipped_spec(serve_food, tmp_path):
+    snippet, _ = serve_food
+    write_snippet(snippet, tmp_path / "s.json")
+    out = tmp_path / "k.glb"
+    assert main(["export", str(tmp_path / "s.json"), "-o", str(out), "--keyframes-only"]) == 0  # no --spec
+    document = pygltflib.GLTF2().load(str(out))
+    times = _accessor(document, document.animations[0].samplers[0].input)
+    assert times.tolist() == (np.arange(len(snippet.keyframes)) * gltf.SECONDS_PER_KEYFRAME).tolist()
 
 
 @pytest.mark.parametrize("problem, expected", [

@@ -1,0 +1,273 @@
+"""The browser viewer: one self-contained HTML file that plays a snippet in 3D (three.js).
+
+The page needs no network when it is viewed: three.js (read from ``node_modules/three`` when the page
+is made) is inlined as ES modules through an import map of ``data:`` URLs, and the snippet travels as
+JSON inside the page — the venue's floor, each category's mesh (the same extruded height bands as the
+glTF export), the animation samples of :func:`snippet.animation.animate` and the keyframe graphs.
+
+Playback pauses at each keyframe, as in the paper's video, while the side panel shows that
+keyframe's graph (characters blue, objects red, edges coloured by category, statuses under their
+node) and every instance's animation label. The page exposes ``window.snippetViewer`` (``seek(t)``,
+``instancePosition(id)``, ``keyframe()``, ...) for tests and scripting.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from snippet import gltf
+from snippet.errors import DataError, UserError
+from snippet.io import atomic_write_text
+from snippet.model import Snippet
+
+ROOT = Path(__file__).resolve().parent.parent
+THREE_ENV = "SNIPPET_THREE"  # a folder holding three's package (node_modules/three), to override the search
+CORE_IMPORT = "'./three.core.js'"
+# edge categories get colours from this palette, in the spec's sorted category order (no blue or red:
+# those are the node colours of the paper's figures)
+EDGE_PALETTE = ("#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f",
+                "#d4a017", "#006d5b", "#a0522d", "#6a3d9a")
+
+
+# -- three.js ---------------------------------------------------------------------------------------------------
+
+
+def find_three() -> Path:
+    """The installed three.js package folder (the one holding ``build/three.module.js``).
+
+    Looked for in ``$SNIPPET_THREE``, then ``node_modules/three`` beside this checkout (``make install`` runs
+    ``npm ci`` there), then in the working directory's ``node_modules``.
+    """
+    candidates = []
+    if os.environ.get(THREE_ENV):
+        candidates.append(Path(os.environ[THREE_ENV]))
+    candidates += [ROOT / "node_modules" / "three", Path.cwd() / "node_modules" / "three"]
+    for folder in candidates:
+        if (folder / "build" / "three.module.js").is_file():
+            return folder
+    looked = ", ".join(str(c) for c in dict.fromkeys(candidates))
+    raise UserError(f"three.js is not installed (looked in {looked}): run `make install` (or `npm ci`) in the "
+                    f"repository root, or set {THREE_ENV} to a folder holding three's package")
+
+
+def three_import_map(folder: Path | None = None) -> dict:
+    """An import map whose ``three`` is the installed three.js as a ``data:`` URL module.
+
+    three 0.16x+ splits the library into ``three.module.js`` and ``three.core.js``; a module at a ``data:``
+    URL cannot import a relative path, so the core is mapped to the bare name ``three/core`` and the one
+    import of it rewritten.
+    """
+    folder = folder or find_three()
+    build = folder / "build"
+    try:
+        module = (build / "three.module.js").read_text(encoding="utf-8")
+        core = (build / "three.core.js").read_text(encoding="utf-8") if CORE_IMPORT in module else None
+    except OSError as error:
+        raise UserError(f"cannot read three.js in {build}: {error.strerror or error}") from None
+    imports = {}
+    if core is not None:
+        module = module.replace(f"from {CORE_IMPORT}", "from 'three/core'")
+        if CORE_IMPORT in module:
+            raise UserError(f"{build / 'three.module.js'}: an unexpected layout (three.core.js is loaded in a way "
+                            "this viewer does not know); install the three version of package-lock.json")
+        imports["three/core"] = _data_url(core)
+    imports["three"] = _data_url(module)
+    return {"imports": dict(sorted(imports.items()))}
+
+
+def _data_url(source: str) -> str:
+    return "data:text/javascript;base64," + base64.b64encode(source.encode("utf-8")).decode("ascii")
+
+
+# -- the snippet as page data -----------------------------------------------------------------------------------
+
+
+def _mesh_data(part: gltf.MeshPart) -> dict:
+    return {"positions": _rounded(gltf.to_y_up(part.positions)), "normals": _rounded(gltf.to_y_up(part.normals)),
+            "indices": [int(i) for i in part.indices]}
+
+
+def _rounded(array, digits: int = 4) -> list[float]:
+    # a fixed precision keeps the page small and its bytes stable across platforms' last-bit differences
+    return [0.0 if v == 0 else v for v in np.round(np.asarray(array, dtype=float).reshape(-1), digits).tolist()]
+
+
+def _hex(colour) -> list[float]:
+    return [round(float(c), 4) for c in colour[:3]]
+
+
+def edge_colours(spec) -> dict[str, str]:
+    """A colour per interaction category, fixed by the spec (the same category, the same colour, in any snippet).
+
+    >>> from dsl.spec import load_spec
+    >>> edge_colours(load_spec("specs/restaurant.yaml"))["above"]
+    '#2ca02c'
+    """
+    names = sorted(name for name, edge in spec.edges.items() if not edge.is_self)
+    return {name: EDGE_PALETTE[i % len(EDGE_PALETTE)] for i, name in enumerate(names)}
+
+
+def viewer_data(snippet: Snippet, spec, animation) -> dict:
+    """Everything the page shows, as plain JSON-ready data (positions in the project's z-up frame)."""
+    if snippet.venue != spec.venue:
+        raise UserError(f"the snippet is for venue {snippet.venue!r}, the spec ({spec.path}) for {spec.venue!r}")
+    times = np.asarray(animation.times, dtype=float)
+    keyframe_times = np.asarray(animation.keyframe_times, dtype=float)
+    if len(keyframe_times) != len(snippet.keyframes):
+        raise ValueError(f"{len(keyframe_times)} keyframe times for {len(snippet.keyframes)} keyframes")
+    hold_ends = keyframe_times.copy()
+    frames = getattr(animation, "keyframe_frames", None)
+    if frames is not None:  # the last sample of each keyframe's hold (animate() rests on every keyframe)
+        hold_ends = times[np.minimum(np.asarray(frames) + max(getattr(animation, "hold_frames", 1), 1) - 1,
+                                     len(times) - 1)]
+    character_names = sorted(name for name, c in spec.categories.items() if c.is_character)
+    categories, label_names, instances = {}, [], []
+    for node_id, track in animation.tracks.items():
+        if track.category not in spec.categories:
+            raise UserError(f"{spec.path}: no category {track.category!r} in venue {spec.venue!r} "
+                            f"(it has: {', '.join(sorted(spec.categories))})")
+        category = spec.categories[track.category]
+        if track.category not in categories:
+            entry = {"kind": category.kind, "body": _mesh_data(gltf.category_parts(category)),
+                     "height": round(category.height, 4)}
+            if category.is_character:
+                colour = gltf.CHARACTER_COLOURS[character_names.index(track.category) % len(gltf.CHARACTER_COLOURS)]
+                head, nose = gltf.head_parts(category)
+                entry.update(colour=_hex(colour), head=_mesh_data(head), nose=_mesh_data(nose),
+                             headColour=_hex(tuple(min(1.0, c * 1.3) for c in colour[:3])),
+                             headAnchor=_rounded(gltf.to_y_up(np.array([[*category.head.offset,
+                                                                         category.head.height]]))))
+            else:
+                entry["colour"] = _hex(gltf.FURNITURE_COLOUR if category.kind == "furniture" else gltf.ITEM_COLOUR)
+            categories[track.category] = entry
+        visible = np.asarray(track.visible, dtype=bool)
+        labels = []
+        for label in track.labels:
+            label = label or ""
+            if label not in label_names:
+                label_names.append(label)
+            labels.append(label_names.index(label))
+        instances.append({
+            "id": node_id, "category": track.category, "kind": track.kind,
+            "positions": _rounded(gltf.fill_hidden(track.positions, visible)),
+            "yaw": _rounded(gltf.fill_hidden(track.yaw, visible)),
+            "head": _rounded(gltf.fill_hidden(track.head, visible)),
+            "visible": [int(v) for v in visible], "labels": labels})
+    keyframes = []
+    for frame in snippet.keyframes:
+        keyframes.append({"nodes": [{"id": n.id, "category": n.category,
+                                     "character": spec.categories[n.category].is_character} for n in frame.nodes],
+                          "edges": [{"source": e.source, "target": e.target, "categories": sorted(e.categories)}
+                                    for e in frame.edges]})
+    return {"label": snippet.label, "venue": snippet.venue, "source": snippet.source,
+            "room": [float(x) for x in spec.room_size], "floorColour": _hex(gltf.FLOOR_COLOUR),
+            "times": _rounded(times), "keyframeTimes": _rounded(keyframe_times), "holdEnds": _rounded(hold_ends),
+            "categories": categories, "instances": instances, "labelNames": label_names,
+            "keyframes": keyframes, "edgeColours": edge_colours(spec)}
+
+
+# -- the page -------------------------------------------------------------------------------------------------------
+
+
+_PAGE = """<!doctype html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>@TITLE@</title>
+<link rel="icon" href="data:,">
+<style>
+  html, body { margin: 0; height: 100%; font: 13px/1.4 system-ui, sans-serif; color: #222; background: #f4f4f2; }
+  #app { display: grid; grid-template-columns: 1fr 380px; grid-template-rows: 1fr auto; height: 100vh; }
+  #view { position: relative; overflow: hidden; background: #dfe3e8; }
+  #view canvas { display: block; width: 100%; height: 100%; cursor: grab; }
+  #labels { position: absolute; inset: 0; pointer-events: none; }
+  .tag { position: absolute; transform: translate(-50%, -100%); white-space: nowrap; padding: 1px 4px;
+         border-radius: 3px; background: rgba(255,255,255,.8); font-size: 11px; }
+  .tag b { font-weight: 600; } .tag i { color: #555; }
+  #panel { grid-row: 1 / span 2; grid-column: 2; overflow: auto; padding: 10px 12px; background: #fff;
+           border-left: 1px solid #ccc; }
+  #panel h1 { font-size: 16px; margin: 0 0 2px; } #panel h2 { font-size: 13px; margin: 12px 0 4px; }
+  #meta { color: #666; }
+  #graph { width: 100%; height: auto; border: 1px solid #e4e4e4; background: #fcfcfc; }
+  #legend span { display: inline-block; margin: 0 10px 2px 0; }
+  #legend i { display: inline-block; width: 14px; height: 3px; vertical-align: middle; margin-right: 4px; }
+  #states { border-collapse: collapse; width: 100%; } #states td { padding: 1px 4px; border-top: 1px solid #eee; }
+  #bar { grid-column: 1; display: flex; gap: 8px; align-items: center; padding: 6px 10px; background: #fff;
+         border-top: 1px solid #ccc; }
+  #timeline { flex: 1; } #clock { font-variant-numeric: tabular-nums; min-width: 9em; }
+  #keys button { padding: 1px 5px; } #keys button.on { background: #2a5bd7; color: #fff; }
+  #message { position: absolute; top: 40%; width: 100%; text-align: center; color: #a00; }
+</style>
+<script type="importmap">@IMPORTMAP@</script>
+<script type="application/json" id="snippet-data">@DATA@</script>
+</head>
+<body>
+<div id="app">
+  <div id="view"><div id="labels"></div></div>
+  <div id="panel">
+    <h1 id="title"></h1>
+    <div id="meta"></div>
+    <h2 id="keyframe-title">keyframe</h2>
+    <svg id="graph" viewBox="0 0 360 360" role="img" aria-label="keyframe graph"></svg>
+    <div id="legend"></div>
+    <h2>animation labels</h2>
+    <table id="states"></table>
+  </div>
+  <div id="bar">
+    <button id="play" type="button">play</button>
+    <input id="timeline" type="range" min="0" step="0.01" value="0" list="keyframe-ticks" aria-label="time">
+    <datalist id="keyframe-ticks"></datalist>
+    <span id="clock"></span>
+    <label title="playback rests on each keyframe anyway; this stops it there"><input id="stop" type="checkbox">
+      stop at keyframes</label>
+    <label><input id="show-tags" type="checkbox" checked> labels</label>
+    <span id="keys"></span>
+  </div>
+</div>
+<script type="module">
+@VIEWER@
+</script>
+</body>
+</html>
+"""
+
+
+def render_html(snippet: Snippet, spec, animation, *, three: Path | None = None) -> str:
+    """The complete page for a snippet, its spec and its animation."""
+    data = json.dumps(viewer_data(snippet, spec, animation), separators=(",", ":"), ensure_ascii=False,
+                      allow_nan=False)
+    viewer = resources.files("snippet").joinpath("viewer.js").read_text(encoding="utf-8")
+    if "</script" in viewer.lower() or "<!--" in viewer:
+        raise AssertionError("viewer.js must not contain '</script' or '<!--': it is inlined into a script element")
+    title = f"{snippet.label} ({snippet.venue})".replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+    # every '<' in the JSON is inside a string: \\u003c keeps the script element's content from ending early
+    return (_PAGE.replace("@TITLE@", title)
+            .replace("@IMPORTMAP@", json.dumps(three_import_map(three), separators=(",", ":")))
+            .replace("@VIEWER@", viewer)
+            .replace("@DATA@", data.replace("<", "\\u003c")))
+
+
+# -- the command ------------------------------------------------------------------------------------------------
+
+
+def run(args) -> int:
+    """``snippet view SNIPPET -o FILE.html [--spec SPEC]``."""
+    from snippet.animation import animate
+
+    output = Path(args.output)
+    if output.is_dir():
+        raise DataError(f"{output}: is a folder; give a file name to write")
+    three = find_three()  # before any work: a missing three.js is the user's set-up, not their snippet
+    snippet, spec = gltf.load_posed(args.snippet, args.spec)
+    page = render_html(snippet, spec, animate(snippet, spec), three=three)
+    atomic_write_text(output, page)
+    print(f"wrote {output} ({len(page.encode('utf-8')) / 1e6:.1f} MB: {len(snippet.instance_ids)} instances, "
+          f"{len(snippet.keyframes)} keyframes; open it in a browser, no network needed)")
+    return 0

@@ -83,6 +83,11 @@ def test_the_data_carries_the_animation_and_the_keyframe_graphs(serve_food, page
     assert data["categories"]["table"]["kind"] == "furniture"
 
 
+def test_same_snippet_same_page(serve_food, page):
+    snippet, spec, animation = serve_food
+    assert viewer.render_html(snippet, spec, animation) == page.read_text(encoding="utf-8")
+
+
 def test_a_less_than_sign_in_the_data_cannot_end_the_script(serve_food):
     snippet, spec, animation = serve_food
     from dataclasses import replace

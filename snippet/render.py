@@ -1,0 +1,586 @@
+"""Pictures of an instantiated snippet: keyframe figures like the paper's Fig. 3 and Fig. 8, and a GIF.
+
+Per keyframe, the keyframe description graph (characters blue, objects red, interaction edges
+coloured by category, statuses written on their nodes, a legend) beside a top-down view of the
+instantiated scene: footprints from the spec's geometry, each character's body direction (arrow) and
+head direction (orange line from the head), held items at the hand and tied to their holder by a line,
+seated characters on a seat outlined in the sitter's colour. ``snippet.gif`` plays the animation of
+:mod:`snippet.animation` top-down, pausing at each keyframe, with every instance's animation label.
+
+``snippet render SNIPPET.json -o OUT/`` writes ``OUT/keyframes.png`` (every keyframe, in a grid),
+``OUT/keyframe-NN.png`` (one per keyframe) and ``OUT/snippet.gif``. The output folder appears
+complete or not at all. Same input, same bytes: PNGs and the GIF carry no timestamps or versions.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only: never a window
+
+import matplotlib.pyplot as plt  # noqa: E402
+import networkx as nx  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib import font_manager, patches  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from PIL import Image, ImageDraw, ImageFont  # noqa: E402
+
+from constraints import geometry as geo  # noqa: E402
+from dsl.spec import Category, Spec  # noqa: E402
+from snippet.animation import Animation, animate  # noqa: E402
+from snippet.errors import UserError  # noqa: E402
+from snippet.model import CharacterPose, Snippet  # noqa: E402
+
+CHARACTER_COLOUR = "#2f6fd0"  # blue nodes (Fig. 3)
+OBJECT_COLOUR = "#d8413a"  # red nodes (Fig. 3)
+FURNITURE_FILL = "#e9dcc6"
+FURNITURE_EDGE = "#8a6f4d"
+ITEM_FILL = "#f4b3ad"
+HEAD_COLOUR = "#f08c00"
+BODY_COLOUR = "#12326b"
+ATTACH_COLOUR = "#333333"
+DPI = 100
+GIF_FPS = 10.0
+
+
+# -- colours and layout shared by every keyframe ------------------------------------------------------------
+
+
+def edge_colours(spec: Spec) -> dict[str, str]:
+    """A fixed colour per interaction category of the spec, in the spec's order (the same in every
+    picture of a venue).
+
+    >>> from dsl.spec import load_spec
+    >>> colours = edge_colours(load_spec("specs/restaurant.yaml"))
+    >>> colours["look at"] != colours["hold"], "walking" in colours
+    (True, False)
+    """
+    names = [name for name, edge in spec.edges.items() if not edge.is_self]
+    palette = [plt.get_cmap("tab10")(i) for i in range(10)] + [plt.get_cmap("Dark2")(i) for i in range(8)]
+    palette += [plt.get_cmap("Set1")(i) for i in range(9)]
+    return {name: matplotlib.colors.to_hex(palette[i % len(palette)]) for i, name in enumerate(names)}
+
+
+def graph_layout(snippet: Snippet) -> dict[str, np.ndarray]:
+    """Node positions for the graph panels: one layout of the union of all keyframes, so an instance
+    stays in its place from keyframe to keyframe (Kamada-Kawai: deterministic)."""
+    union = nx.Graph()
+    for node_id in snippet.instance_ids:
+        union.add_node(node_id)
+    for frame in snippet.keyframes:
+        for u, v, _ in frame.interactions():
+            union.add_edge(u, v)
+    if len(union) == 1:
+        return {next(iter(union)): np.zeros(2)}
+    start = nx.circular_layout(sorted(union))
+    layout = nx.kamada_kawai_layout(union, pos=start)
+    return {n: np.asarray(p, float) for n, p in layout.items()}
+
+
+def _categories(snippet: Snippet, spec: Spec) -> dict[str, Category]:
+    out = {}
+    for k, frame in enumerate(snippet.keyframes):
+        for i, node in enumerate(frame.nodes):
+            if node.category not in spec.categories:
+                raise UserError(f"$.keyframes[{k}].nodes[{i}].category: {node.category!r} is not a category of "
+                                f"the {spec.venue!r} spec ({spec.path})")
+            out.setdefault(node.id, spec.categories[node.category])
+    return out
+
+
+# -- the graph panel -------------------------------------------------------------------------------------------
+
+
+def draw_graph(ax, frame, layout: Mapping[str, np.ndarray], spec: Spec, colours: Mapping[str, str]):
+    """One keyframe description: nodes at ``layout``, one arrow per interaction category."""
+    categories = {name: spec.categories[name] for name in {n.category for n in frame.nodes}}
+    pairs: dict[tuple[str, str], list[str]] = {}
+    for u, v, category in frame.interactions():
+        pairs.setdefault((u, v), []).append(category)
+    for (u, v), names in pairs.items():
+        for m, name in enumerate(names):
+            # several categories between one pair: side by side arcs (section 4.1 merges them into one edge)
+            rad = 0.12 + 0.14 * m
+            ax.add_patch(patches.FancyArrowPatch(
+                layout[u], layout[v], arrowstyle="-|>", mutation_scale=11, lw=1.5, color=colours.get(name, "k"),
+                connectionstyle=f"arc3,rad={rad}", shrinkA=11, shrinkB=11, zorder=2))
+    for node in frame.nodes:
+        x, y = layout[node.id]
+        colour = CHARACTER_COLOUR if categories[node.category].is_character else OBJECT_COLOUR
+        ax.scatter([x], [y], s=260, c=colour, edgecolors="white", linewidths=1.5, zorder=3)
+        name = node.id if node.id == node.category else f"{node.id}\n({node.category})"
+        ax.text(x, y - 0.09, name, ha="center", va="top", fontsize=7, zorder=4)
+        statuses = sorted(frame.statuses(node.id))
+        if statuses:
+            ax.text(x, y + 0.08, ", ".join(statuses), ha="center", va="bottom", fontsize=7, style="italic",
+                    color="#114", zorder=4, bbox={"boxstyle": "round,pad=0.15", "fc": "#fff6bf", "ec": "#c9b458",
+                                                  "lw": 0.6})
+    points = np.array(list(layout.values()))
+    lo, hi = points.min(0), points.max(0)
+    pad = 0.3 + 0.1 * float(np.max(hi - lo))
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    for side in ax.spines.values():
+        side.set_visible(False)
+
+
+def legend_handles(snippet: Snippet, colours: Mapping[str, str]) -> list:
+    """Legend entries: the two node kinds and every interaction category the snippet uses."""
+    used = sorted({c for frame in snippet.keyframes for _, _, c in frame.interactions()},
+                  key=lambda c: list(colours).index(c) if c in colours else len(colours))
+    handles = [Line2D([], [], marker="o", ls="", color=CHARACTER_COLOUR, label="character", markersize=8),
+               Line2D([], [], marker="o", ls="", color=OBJECT_COLOUR, label="object", markersize=8)]
+    handles += [Line2D([], [], color=colours.get(c, "k"), lw=2, label=c) for c in used]
+    return handles
+
+
+# -- the top-down panel ----------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Mark:
+    """One thing drawn in the top-down view, in world coordinates (metres), for either painter.
+
+    ``kind``: ``polygon`` (``points``), ``circle`` (``points[0]``, ``radius``), ``line`` (``points``)
+    or ``text`` (``points[0]``, ``text``, ``size`` in points, ``anchor`` as PIL's: ``mt`` middle-top, ...).
+    Widths are in points.
+    """
+
+    kind: str
+    points: tuple[tuple[float, float], ...]
+    zorder: float
+    fill: str | None = None
+    edge: str | None = None
+    width: float = 1.0
+    radius: float = 0.0
+    text: str = ""
+    size: float = 6.5
+    anchor: str = "mm"
+    box: bool = False
+
+
+def _footprint_mark(category: Category, pose: np.ndarray, **style) -> Mark:
+    shape = geo.pose_shape(geo.LocalShape.from_footprint(category.footprint), pose)
+    if shape.local.centre is not None:
+        return Mark("circle", (tuple(float(c) for c in shape.centre),), radius=shape.local.radius, **style)
+    return Mark("polygon", tuple((float(a), float(b)) for a, b in shape.a), **style)
+
+
+def scene_marks(categories: Mapping[str, Category], poses: Mapping[str, np.ndarray],
+                attachments: Mapping[str, tuple[str, str]], labels: Mapping[str, str] | None = None,
+                only: set[str] | None = None) -> list[Mark]:
+    """What the top-down view shows, in drawing order: ``poses`` id -> (x, y, z, yaw, head);
+    ``attachments`` child -> (parent, anchor); ``labels`` id -> text after the id (statuses or the
+    animation label); ``only`` keeps the marks of some ids."""
+    marks: list[Mark] = []
+    seats = {parent for parent, anchor in attachments.values() if anchor == "seat"}
+    held = {child for child, (_, anchor) in attachments.items() if anchor == "hand"}
+    for node_id in sorted(poses):
+        if only is not None and node_id not in only:
+            continue
+        category, pose = categories[node_id], np.asarray(poses[node_id], float)
+        x, y = float(pose[0]), float(pose[1])
+        text = labels.get(node_id) if labels else None
+        label = node_id if not text or text == "idle" else f"{node_id}: {text}"
+        if category.kind == "furniture":
+            seat = node_id in seats  # the seat of a sitter: outlined in the sitter's colour
+            marks.append(_footprint_mark(category, pose, zorder=1, fill=FURNITURE_FILL,
+                                         edge=CHARACTER_COLOUR if seat else FURNITURE_EDGE, width=2.2 if seat else 1.0))
+            front = category.sides.get("front")
+            if front:  # which way it faces: its front side, drawn heavier
+                world = tuple(tuple(float(v) for v in geo.to_world(geo.ArrayPoses(pose), px, py)) for px, py in front)
+                marks.append(Mark("line", world, 1.1, edge=FURNITURE_EDGE, width=2.4))
+            if not seat:
+                marks.append(Mark("text", ((x, y),), 1.2, text=label, size=6, edge="#5a4630"))
+        elif category.kind == "item":
+            z = 6 if node_id in held else 3
+            marks.append(_footprint_mark(category, pose, zorder=z, fill=ITEM_FILL, edge=OBJECT_COLOUR))
+            marks.append(Mark("text", ((x, y - category.radius - 0.04),), z + 0.1, text=label, size=6,
+                              edge=OBJECT_COLOUR, anchor="mt", box=True))
+        else:
+            radius = category.radius
+            marks.append(Mark("circle", ((x, y),), 4, fill=CHARACTER_COLOUR, edge="white", radius=radius))
+            body = float(pose[3])
+            c, si = math.cos(body), math.sin(body)
+            # body direction: a wide dark nose on the body's front rim
+            nose = ((x + 1.45 * radius * c, y + 1.45 * radius * si),
+                    (x + 0.55 * radius * c - 0.5 * radius * si, y + 0.55 * radius * si + 0.5 * radius * c),
+                    (x + 0.55 * radius * c + 0.5 * radius * si, y + 0.55 * radius * si - 0.5 * radius * c))
+            marks.append(Mark("polygon", nose, 5, fill=BODY_COLOUR))
+            # head direction: an orange line from a small head disk at the head anchor
+            hx, hy = x, y
+            if category.head is not None:
+                hx, hy, _ = (float(v) for v in geo.anchor_point(category.head, pose))
+            gaze = body + float(pose[4])
+            marks.append(Mark("circle", ((hx, hy),), 5.4, fill="white", edge=HEAD_COLOUR, width=1.2,
+                              radius=0.32 * radius))
+            tip = (hx + 1.9 * radius * math.cos(gaze), hy + 1.9 * radius * math.sin(gaze))
+            marks.append(Mark("line", ((hx, hy), tip), 5.5, edge=HEAD_COLOUR, width=1.6))
+            marks.append(Mark("text", ((x, y + radius + 0.05),), 7, text=label, size=6.5, edge=BODY_COLOUR,
+                              anchor="mb", box=True))
+    for child, (parent, anchor) in sorted(attachments.items()):
+        if only is not None and child not in only and parent not in only:
+            continue
+        if anchor == "hand" and child in poses and parent in poses:  # held: tied to the holder
+            c, p = poses[child], poses[parent]
+            marks.append(Mark("line", ((float(p[0]), float(p[1])), (float(c[0]), float(c[1]))), 6.2,
+                              edge=ATTACH_COLOUR, width=1.2))
+            marks.append(Mark("circle", ((float(c[0]), float(c[1])),), 6.5, fill=ATTACH_COLOUR, radius=0.025))
+    return sorted(marks, key=lambda m: m.zorder)  # stable: ties keep their order
+
+
+def paint_matplotlib(ax, marks: list[Mark]):
+    """Draw marks on matplotlib axes in data coordinates."""
+    for m in marks:
+        if m.kind == "polygon":
+            ax.add_patch(patches.Polygon(m.points, closed=True, fc=m.fill or "none", ec=m.edge or "none", lw=m.width,
+                                         zorder=m.zorder))
+        elif m.kind == "circle":
+            ax.add_patch(patches.Circle(m.points[0], m.radius, fc=m.fill or "none", ec=m.edge or "none", lw=m.width,
+                                        zorder=m.zorder))
+        elif m.kind == "line":
+            xs, ys = zip(*m.points, strict=True)
+            ax.add_line(Line2D(xs, ys, color=m.edge, lw=m.width, solid_capstyle="butt", zorder=m.zorder))
+        else:
+            ha = {"l": "left", "m": "center", "r": "right"}[m.anchor[0]]
+            va = {"t": "top", "m": "center", "b": "bottom"}[m.anchor[1]]
+            box = {"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.75} if m.box else None
+            ax.text(*m.points[0], m.text, ha=ha, va=va, fontsize=m.size, color=m.edge, zorder=m.zorder, bbox=box)
+
+
+class PilPainter:
+    """Draw marks straight into a PIL image through the affine map of matplotlib axes (world -> pixels):
+    about a hundred times faster than matplotlib for a GIF's hundreds of frames."""
+
+    def __init__(self, ax, height: int, dpi: float):
+        origin, ex, ey = ax.transData.transform([(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)])
+        self.origin = np.array([origin[0], height - origin[1]])
+        self.ex = np.array([ex[0] - origin[0], origin[1] - ex[1]])
+        self.ey = np.array([ey[0] - origin[0], origin[1] - ey[1]])
+        self.scale = float(np.hypot(*self.ex))  # pixels per metre
+        self.points_px = dpi / 72.0
+        self.fonts: dict[float, ImageFont.FreeTypeFont] = {}
+
+    def px(self, point) -> tuple[float, float]:
+        x, y = point
+        p = self.origin + x * self.ex + y * self.ey
+        return float(p[0]), float(p[1])
+
+    def font(self, size: float):
+        if size not in self.fonts:
+            path = font_manager.findfont(font_manager.FontProperties(family="DejaVu Sans"))
+            self.fonts[size] = ImageFont.truetype(path, max(6, int(round(size * self.points_px))))
+        return self.fonts[size]
+
+    def paint(self, image: Image.Image, marks: list[Mark]):
+        draw = ImageDraw.Draw(image)
+        for m in marks:
+            width = max(1, int(round(m.width * self.points_px)))
+            if m.kind == "polygon":
+                draw.polygon([self.px(p) for p in m.points], fill=m.fill, outline=m.edge,
+                             width=width if m.edge else 0)
+            elif m.kind == "circle":
+                cx, cy = self.px(m.points[0])
+                r = m.radius * self.scale
+                draw.ellipse((cx - r, cy - r, cx + r, cy + r), fill=m.fill, outline=m.edge,
+                             width=width if m.edge else 0)
+            elif m.kind == "line":
+                draw.line([self.px(p) for p in m.points], fill=m.edge, width=width)
+            else:
+                at = self.px(m.points[0])
+                font = self.font(m.size)
+                if m.box:
+                    left, top, right, bottom = draw.textbbox(at, m.text, font=font, anchor=m.anchor)
+                    draw.rectangle((left - 2, top - 1, right + 2, bottom + 1), fill="white")
+                draw.text(at, m.text, fill=m.edge, font=font, anchor=m.anchor)
+
+
+def scene_bounds(spec: Spec, categories: Mapping[str, Category], points: np.ndarray, ids: list[str],
+                 margin: float = 0.5, smallest: float = 3.0) -> tuple[float, float, float, float]:
+    """The part of the room to show: every instance's footprint at ``points`` (rows of x, y for
+    ``ids``) with a margin, at least ``smallest`` metres across, within the room's walls.
+
+    >>> from dsl.spec import load_spec
+    >>> spec = load_spec("specs/restaurant.yaml")
+    >>> bounds = scene_bounds(spec, spec.categories, np.array([[0.0, 0.0], [1.0, 0.5]]), ["table", "waiter"])
+    >>> [round(b, 2) for b in bounds]  # the table's bounding circle (0.72 m) and the waiter's, 3 m across
+    [-1.24, 1.76, -1.49, 1.51]
+    """
+    hx, hy = spec.room_size[0] / 2 + 0.1, spec.room_size[1] / 2 + 0.1
+    radius = np.array([categories[i].radius for i in ids])
+    lo = np.min(points - radius[:, None], axis=0) - margin
+    hi = np.max(points + radius[:, None], axis=0) + margin
+    for axis in range(2):
+        if hi[axis] - lo[axis] < smallest:
+            middle = (hi[axis] + lo[axis]) / 2
+            lo[axis], hi[axis] = middle - smallest / 2, middle + smallest / 2
+    lo = np.maximum(lo, (-hx, -hy))
+    hi = np.minimum(hi, (hx, hy))
+    return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
+
+
+def _setup_scene_axes(ax, spec: Spec, bounds: tuple[float, float, float, float]):
+    hx, hy = spec.room_size[0] / 2, spec.room_size[1] / 2
+    ax.add_patch(patches.Rectangle((-hx, -hy), 2 * hx, 2 * hy, fc="#fbfbf8", ec="#666666", lw=2.0, zorder=0))
+    ax.set_xlim(bounds[0], bounds[1])
+    ax.set_ylim(bounds[2], bounds[3])
+    ax.set_aspect("equal")
+    ax.tick_params(labelsize=6)
+    ax.set_xlabel("x (m)", fontsize=7)
+    ax.set_ylabel("y (m)", fontsize=7)
+
+
+def _pose_rows(snippet_poses: Mapping) -> dict[str, np.ndarray]:
+    out = {}
+    for node_id, pose in snippet_poses.items():
+        if isinstance(pose, CharacterPose):
+            out[node_id] = np.array([*pose.position, pose.body, pose.head])
+        else:
+            out[node_id] = np.array([*pose.position, pose.orientation, 0.0])
+    return out
+
+
+# -- keyframe pictures -------------------------------------------------------------------------------------------
+
+
+def keyframe_figure(snippet: Snippet, spec: Spec, k: int, animation: Animation, layout, colours,
+                    bounds: tuple[float, float, float, float]) -> Figure:
+    """The graph of keyframe k beside its instantiated scene (``bounds``: the part of the room shown),
+    with a legend underneath."""
+    categories = _categories(snippet, spec)
+    frame = snippet.keyframes[k]
+    fig = Figure(figsize=(11, 5.5), dpi=DPI)
+    graph_ax, scene_ax = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.25]})
+    draw_graph(graph_ax, frame, layout, spec, colours)
+    graph_ax.set_title(f"keyframe {k + 1} of {len(snippet.keyframes)}: description", fontsize=9)
+    _setup_scene_axes(scene_ax, spec, bounds)
+    i = int(animation.keyframe_frames[k])
+    attachments = {node_id: (t.parent[i], t.anchors[i]) for node_id, t in animation.tracks.items()
+                   if t.visible[i] and t.parent[i] is not None}
+    paint_matplotlib(scene_ax, scene_marks(categories, _pose_rows(snippet.poses[k]), attachments,
+                                           {n.id: ", ".join(sorted(frame.statuses(n.id))) for n in frame.nodes}))
+    scene_ax.set_title(f"instantiated ({snippet.venue})", fontsize=9)
+    handles = legend_handles(snippet, colours)
+    handles += [Line2D([], [], color=BODY_COLOUR, marker=">", ls="", label="body direction"),
+                Line2D([], [], color=HEAD_COLOUR, lw=2, label="head direction"),
+                Line2D([], [], color=ATTACH_COLOUR, lw=1.2, marker="o", ms=3, label="held (at the hand)"),
+                patches.Patch(fc=FURNITURE_FILL, ec=CHARACTER_COLOUR, lw=2, label="occupied seat")]
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 7), fontsize=7, frameon=False)
+    fig.suptitle(f"{snippet.label!r}", fontsize=10)
+    fig.subplots_adjust(left=0.02, right=0.98, top=0.91, bottom=0.14, wspace=0.08)
+    return fig
+
+
+def _figure_image(fig: Figure) -> Image.Image:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    return Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy())
+
+
+def _png_bytes(image: Image.Image) -> bytes:
+    buffer = io.BytesIO()
+    image.save(buffer, format="PNG", optimize=False, compress_level=6)  # no text chunks, no time stamp
+    return buffer.getvalue()
+
+
+def keyframe_images(snippet: Snippet, spec: Spec, animation: Animation) -> list[Image.Image]:
+    layout = graph_layout(snippet)
+    colours = edge_colours(spec)
+    categories = _categories(snippet, spec)
+    images = []
+    for k, frame in enumerate(snippet.poses):
+        # each keyframe's own view: one for all would shrink a scene to the far end of the longest walk
+        bounds = scene_bounds(spec, categories, np.array([p.position[:2] for p in frame.values()]), list(frame))
+        images.append(_figure_image(keyframe_figure(snippet, spec, k, animation, layout, colours, bounds)))
+    return images
+
+
+def grid_image(images: list[Image.Image], columns: int = 2) -> Image.Image:
+    """Keyframe pictures side by side, ``columns`` to a row, on white."""
+    width, height = images[0].size
+    rows = math.ceil(len(images) / columns)
+    columns = min(columns, len(images))
+    sheet = Image.new("RGB", (columns * width, rows * height), "white")
+    for m, image in enumerate(images):
+        sheet.paste(image, ((m % columns) * width, (m // columns) * height))
+    return sheet
+
+
+# -- the GIF ----------------------------------------------------------------------------------------------------
+
+
+def gif_frames(snippet: Snippet, spec: Spec, animation: Animation) -> list[Image.Image]:
+    """Top-down frames of the animation, one per sample. Matplotlib draws the axes, the room and the
+    furniture that never changes once; each frame draws the rest over a copy of that (:class:`PilPainter`)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    categories = _categories(snippet, spec)
+    tracks = animation.tracks
+    n = len(animation.times)
+    static = {i for i, t in tracks.items() if categories[i].kind == "furniture" and t.visible.all()
+              and np.ptp(t.positions, axis=0).max() == 0 and np.ptp(t.yaw) == 0 and len(set(t.labels)) == 1}
+    # a seat's outline changes with its sitter: such furniture is redrawn
+    static -= {p for t in tracks.values() for p, a in zip(t.parent, t.anchors, strict=True) if a == "seat"}
+
+    def state(i: int):
+        poses = {node_id: np.array([*t.positions[i], t.yaw[i], t.head[i]]) for node_id, t in tracks.items()
+                 if t.visible[i]}
+        attachments = {node_id: (t.parent[i], t.anchors[i]) for node_id, t in tracks.items()
+                       if t.visible[i] and t.parent[i] is not None and t.parent[i] in poses}
+        labels = {node_id: tracks[node_id].labels[i] for node_id in poses}
+        return poses, attachments, labels
+
+    ids = [i for i, t in tracks.items() for _ in range(int(t.visible.sum()))]
+    points = np.concatenate([t.positions[t.visible, :2] for t in tracks.values()])
+    bounds = scene_bounds(spec, categories, points, ids)
+    # the picture takes the shape of the part of the room it shows
+    aspect = float(np.clip((bounds[3] - bounds[2]) / (bounds[1] - bounds[0]), 0.45, 1.3))
+    dpi, width = 90, 6.4
+    axes_height = 0.89 * width * aspect  # inches; 0.45 in below for the ticks, 0.55 in above for the titles
+    height = axes_height + 1.0
+    fig = Figure(figsize=(width, height), dpi=dpi)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.09, 0.45 / height, 0.89, axes_height / height))
+    _setup_scene_axes(ax, spec, bounds)
+    poses, attachments, labels = state(0)
+    paint_matplotlib(ax, scene_marks(categories, poses, {}, labels, only=static))
+    fig.text(0.5, 1 - 0.45 / height, f"{snippet.label!r} ({snippet.venue})", ha="center", va="center", fontsize=8,
+             color="#555555")
+    canvas.draw()
+    background = Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy())
+    painter = PilPainter(ax, background.height, dpi)
+    title_at = (background.width / 2, 0.2 * dpi)
+    frames = []
+    for i in range(n):
+        poses, attachments, labels = state(i)
+        image = background.copy()
+        painter.paint(image, scene_marks(categories, poses, attachments, labels, only=set(poses) - static))
+        k = animation.keyframe_at(i)
+        # a held keyframe's frames are all alike (its time is when it is reached), so they merge into one
+        # long GIF frame: the pause
+        if k is not None:
+            heading = f"t = {animation.keyframe_times[k]:4.1f} s   keyframe {k + 1} / {len(animation.keyframe_times)}"
+        else:
+            heading = f"t = {animation.times[i]:4.1f} s   transition"
+        ImageDraw.Draw(image).text(title_at, heading, fill="#b00020" if k is not None else "#222222",
+                                   font=painter.font(10), anchor="mm")
+        frames.append(image)
+    return frames
+
+
+def gif_bytes(frames: list[Image.Image], fps: float) -> bytes:
+    """An endlessly looping GIF, one shared palette, repeated frames merged into longer ones."""
+    # one palette for every frame, from a sample of them: colours stay put from frame to frame
+    sample = frames[:: max(1, len(frames) // 8)]
+    width, height = frames[0].size
+    mosaic = Image.new("RGB", (width, height * len(sample)))
+    for m, image in enumerate(sample):
+        mosaic.paste(image, (0, m * height))
+    palette = mosaic.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    indexed, durations = [], []
+    step = int(round(1000 / fps))
+    previous = None
+    for image in frames:
+        data = image.tobytes()
+        if data == previous:
+            durations[-1] += step
+            continue
+        previous = data
+        indexed.append(image.quantize(palette=palette, dither=Image.Dither.NONE))
+        durations.append(step)
+    buffer = io.BytesIO()
+    indexed[0].save(buffer, format="GIF", save_all=True, append_images=indexed[1:], duration=durations, loop=0,
+                    optimize=False, disposal=1)
+    return buffer.getvalue()
+
+
+# -- writing a folder ---------------------------------------------------------------------------------------------
+
+
+def render_files(snippet: Snippet, spec: Spec, *, gif: bool = True) -> dict[str, bytes]:
+    """Every output file's name and bytes (nothing is written)."""
+    animation = animate(snippet, spec, fps=GIF_FPS)
+    images = keyframe_images(snippet, spec, animation)
+    files = {f"keyframe-{k + 1:02d}.png": _png_bytes(image) for k, image in enumerate(images)}
+    files["keyframes.png"] = _png_bytes(grid_image(images))
+    if gif:
+        files["snippet.gif"] = gif_bytes(gif_frames(snippet, spec, animation), GIF_FPS)
+    return files
+
+
+def write_folder(files: Mapping[str, bytes], out: str | os.PathLike, *, force: bool = False) -> Path:
+    """Write files into a new folder ``out`` atomically: into a temporary folder beside it, renamed into
+    place when complete. An existing ``out`` is replaced only with ``force``."""
+    out = Path(out)
+    if out.exists() and not force:
+        raise UserError(f"{out}: the output folder exists; pass --force to replace it")
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: exists and is not a folder")
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise UserError(f"{out}: no such folder {parent}")
+    try:
+        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+    except OSError as error:
+        raise UserError(f"{out}: cannot write here: {error.strerror or error}") from None
+    try:
+        os.chmod(staging, 0o755)  # mkdtemp's 0700 is for secrets, not pictures
+        for name, data in files.items():
+            (staging / name).write_bytes(data)
+        if out.exists():
+            retired = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=parent))
+            os.rename(out, retired / out.name)
+            os.rename(staging, out)
+            shutil.rmtree(retired, ignore_errors=True)
+        else:
+            os.rename(staging, out)
+    except OSError as error:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise UserError(f"{out}: cannot write: {error.strerror or error}") from None
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return out
+
+
+# -- the command --------------------------------------------------------------------------------------------------
+
+
+def run(args) -> int:
+    """``snippet render SNIPPET.json -o OUT/ [--spec SPEC.yaml] [--force] [--no-gif]``."""
+    from dsl.spec import load_spec
+    from snippet.io import read_snippet
+    from snippet.venues import shipped_spec
+
+    snippet = read_snippet(args.snippet)
+    if snippet.poses is None:
+        raise UserError(f"{args.snippet}: $.poses: this file has keyframe descriptions but no poses; instantiate "
+                        f"it first: snippet instantiate {args.snippet} --spec SPEC.yaml -o SNIPPET.json")
+    out = Path(args.output)
+    if out.exists() and not args.force:  # before any work
+        raise UserError(f"{out}: the output folder exists; pass --force to replace it")
+    spec = load_spec(args.spec if args.spec else shipped_spec(snippet.venue))
+    if spec.venue != snippet.venue:
+        raise UserError(f"{args.snippet}: $.venue: the snippet is for venue {snippet.venue!r}, the spec "
+                        f"({spec.path}) for {spec.venue!r}")
+    try:
+        files = render_files(snippet, spec, gif=not args.no_gif)
+    except UserError as error:
+        raise UserError(f"{args.snippet}: {error}") from None
+    write_folder(files, out, force=args.force)
+    print(f"wrote {out}/: " + ", ".join(sorted(files)))
+    return 0

@@ -27,6 +27,7 @@ nodes:
   desk:
     kind: furniture
     roles: [surface]
+    produces: [documents]     # the receptionist's forms come out of the desk (the evaluation's causality sources)
     # 0.8 m deep, 2 m wide. The customer side is the front (+x), the receptionist side the back (-x).
     footprint: {box: [0.8, 2.0]}
     bands:

@@ -84,7 +84,37 @@ def graph_layout(snippet: Snippet) -> dict[str, np.ndarray]:
         return {next(iter(union)): np.zeros(2)}
     start = nx.circular_layout(sorted(union))
     layout = nx.kamada_kawai_layout(union, pos=start)
-    return {n: np.asarray(p, float) for n, p in layout.items()}
+    names = sorted(layout)
+    points = _spread(np.array([layout[n] for n in names], dtype=float))
+    return {n: points[m] for m, n in enumerate(names)}
+
+
+def _spread(points: np.ndarray, spacing: float = 0.5, rounds: int = 300) -> np.ndarray:
+    """Push nodes apart until no two are closer than ``spacing`` (in a layout scaled to [-1, 1]), so their
+    labels do not pile up; Kamada-Kawai puts the neighbours of a busy node close together.
+
+    >>> out = _spread(np.array([[0.0, 0.0], [0.01, 0.0], [1.0, 1.0]]))
+    >>> bool(np.hypot(*(out[0] - out[1])) >= 0.5 - 1e-6)
+    True
+    """
+    points = points - points.mean(axis=0)
+    extent = float(np.abs(points).max()) or 1.0
+    points = points / extent
+    n = len(points)
+    # coincident nodes part along a fixed direction of their own, so the result does not depend on luck
+    nudge = np.stack([np.cos(np.arange(n) * 2.4), np.sin(np.arange(n) * 2.4)], axis=1) * 1e-3
+    for _ in range(rounds):
+        delta = points[:, None, :] - points[None, :, :]
+        distance = np.hypot(delta[..., 0], delta[..., 1])
+        np.fill_diagonal(distance, np.inf)
+        short = distance < spacing
+        if not short.any():
+            break
+        safe = np.where(distance > 1e-9, distance, 1.0)
+        direction = np.where((distance > 1e-9)[..., None], delta / safe[..., None], nudge[:, None, :] * 1e3)
+        push = np.where(short, (spacing - np.minimum(distance, spacing)) / 2, 0.0)
+        points = points + (direction * push[..., None]).sum(axis=1) * 0.5
+    return points
 
 
 def _categories(snippet: Snippet, spec: Spec) -> dict[str, Category]:

@@ -81,6 +81,20 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("-o", "--output", required=True, help="file to write (.html)")
     view.add_argument("--spec", help="venue spec (YAML; default: the shipped spec of the snippet's venue)")
     view.set_defaults(run=lambda args: _module("snippet.viewer", args))
+
+    evaluation = commands.add_parser("eval", help="the generator against its baselines on a test split (NLL, "
+                                     "distance, novelty, validity, causality, labels)")
+    evaluation.add_argument("--model", help="generator checkpoint (without it: the Markov baseline alone)")
+    evaluation.add_argument("--data", required=True, help="dataset (JSON Lines) with train and test splits")
+    evaluation.add_argument("--ablation", metavar="MODEL_NO_TEMPORAL",
+                            help="also a checkpoint trained without the temporal module")
+    evaluation.add_argument("--samples", type=_at_least(1), default=20,
+                            help="generated sequences per label (default 20)")
+    evaluation.add_argument("--max-keyframes", type=_at_least(1), default=20,
+                            help="longest generated sequence (default 20)")
+    evaluation.add_argument("--seed", type=int, default=0, help="random seed (default 0); same seed, same output")
+    evaluation.add_argument("--json", metavar="OUT", help="also write the report as JSON")
+    evaluation.set_defaults(run=lambda args: _module("generator.evaluate", args))
     return parser
 
 

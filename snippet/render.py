@@ -33,7 +33,7 @@ import numpy as np  # noqa: E402
 from matplotlib import font_manager, patches  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
-from PIL import Image, ImageDraw, ImageFont  # noqa: E402
+from PIL import Image, ImageColor, ImageDraw, ImageFont  # noqa: E402
 
 from constraints import geometry as geo  # noqa: E402
 from dsl.spec import Category, Spec  # noqa: E402
@@ -48,7 +48,12 @@ FURNITURE_EDGE = "#8a6f4d"
 ITEM_FILL = "#f4b3ad"
 HEAD_COLOUR = "#f08c00"
 BODY_COLOUR = "#12326b"
+FURNITURE_TEXT = "#5a4630"
+TITLE = "#222222"
+KEYFRAME_TITLE = "#b00020"
 ATTACH_COLOUR = "#333333"
+MARK_COLOURS = (CHARACTER_COLOUR, OBJECT_COLOUR, FURNITURE_FILL, FURNITURE_EDGE, ITEM_FILL, HEAD_COLOUR,
+                BODY_COLOUR, ATTACH_COLOUR, FURNITURE_TEXT, TITLE, KEYFRAME_TITLE, "#ffffff")
 DPI = 100
 GIF_FPS = 10.0
 
@@ -233,7 +238,7 @@ def scene_marks(categories: Mapping[str, Category], poses: Mapping[str, np.ndarr
                 world = tuple(tuple(float(v) for v in geo.to_world(geo.ArrayPoses(pose), px, py)) for px, py in front)
                 marks.append(Mark("line", world, 1.1, edge=FURNITURE_EDGE, width=2.4))
             if not seat:
-                marks.append(Mark("text", ((x, y),), 1.2, text=label, size=6, edge="#5a4630"))
+                marks.append(Mark("text", ((x, y),), 1.2, text=label, size=6, edge=FURNITURE_TEXT))
         elif category.kind == "item":
             z = 6 if node_id in held else 3
             marks.append(_footprint_mark(category, pose, zorder=z, fill=ITEM_FILL, edge=OBJECT_COLOUR))
@@ -333,7 +338,7 @@ class PilPainter:
                 font = self.font(m.size)
                 if m.box:
                     left, top, right, bottom = draw.textbbox(at, m.text, font=font, anchor=m.anchor)
-                    draw.rectangle((left - 2, top - 1, right + 2, bottom + 1), fill="white")
+                    draw.rectangle((left - 2, top - 1, right + 2, bottom + 1), fill="#ffffff")
                 draw.text(at, m.text, fill=m.edge, font=font, anchor=m.anchor)
 
 
@@ -491,7 +496,13 @@ def gif_frames(snippet: Snippet, spec: Spec, animation: Animation) -> list[Image
     fig.text(0.5, 1 - 0.45 / height, f"{snippet.label!r} ({snippet.venue})", ha="center", va="center", fontsize=8,
              color="#555555")
     canvas.draw()
-    background = Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy())
+    rgb = Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy())
+    # frames are painted in palette mode: the background's colours plus the marks' own, one palette for
+    # every frame, and no frame to quantize
+    background = rgb.quantize(colors=256 - len(MARK_COLOURS), method=Image.Quantize.MEDIANCUT,
+                              dither=Image.Dither.NONE)
+    for colour in MARK_COLOURS:
+        background.palette.getcolor(ImageColor.getrgb(colour), background)
     painter = PilPainter(ax, background.height, dpi)
     title_at = (background.width / 2, 0.2 * dpi)
     frames = []
@@ -506,21 +517,15 @@ def gif_frames(snippet: Snippet, spec: Spec, animation: Animation) -> list[Image
             heading = f"t = {animation.keyframe_times[k]:4.1f} s   keyframe {k + 1} / {len(animation.keyframe_times)}"
         else:
             heading = f"t = {animation.times[i]:4.1f} s   transition"
-        ImageDraw.Draw(image).text(title_at, heading, fill="#b00020" if k is not None else "#222222",
+        ImageDraw.Draw(image).text(title_at, heading, fill=KEYFRAME_TITLE if k is not None else TITLE,
                                    font=painter.font(10), anchor="mm")
         frames.append(image)
     return frames
 
 
 def gif_bytes(frames: list[Image.Image], fps: float) -> bytes:
-    """An endlessly looping GIF, one shared palette, repeated frames merged into longer ones."""
-    # one palette for every frame, from a sample of them: colours stay put from frame to frame
-    sample = frames[:: max(1, len(frames) // 8)]
-    width, height = frames[0].size
-    mosaic = Image.new("RGB", (width, height * len(sample)))
-    for m, image in enumerate(sample):
-        mosaic.paste(image, (0, m * height))
-    palette = mosaic.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    """An endlessly looping GIF of palette frames (as :func:`gif_frames` paints them), repeated frames
+    merged into longer ones."""
     indexed, durations = [], []
     step = int(round(1000 / fps))
     previous = None
@@ -530,7 +535,7 @@ def gif_bytes(frames: list[Image.Image], fps: float) -> bytes:
             durations[-1] += step
             continue
         previous = data
-        indexed.append(image.quantize(palette=palette, dither=Image.Dither.NONE))
+        indexed.append(image)
         durations.append(step)
     buffer = io.BytesIO()
     indexed[0].save(buffer, format="GIF", save_all=True, append_images=indexed[1:], duration=durations, loop=0,

@@ -101,15 +101,19 @@ def test_render_is_deterministic(rendered):
         assert (out / name).read_bytes() == data, name
 
 
-def test_an_existing_output_folder_is_kept_without_force(rendered, tmp_path, capsys):
+def test_an_existing_output_folder_is_kept_without_force(tmp_path, capsys):
+    data = json.loads(WALK.read_text())
+    data["keyframes"], data["poses"] = data["keyframes"][:1], data["poses"][:1]  # one keyframe: quicker
+    path = tmp_path / "one.json"
+    path.write_text(json.dumps(data))
     out = tmp_path / "out"
     out.mkdir()
     (out / "mine.txt").write_text("keep me")
-    assert main(["render", str(WALK), "-o", str(out), "--no-gif"]) == 2
+    assert main(["render", str(path), "-o", str(out)]) == 2
     assert "exists" in capsys.readouterr().err and (out / "mine.txt").exists()
-    assert main(["render", str(WALK), "-o", str(out), "--no-gif", "--force"]) == 0
-    assert sorted(p.name for p in out.iterdir())[-1] == "keyframes.png" and not (out / "mine.txt").exists()
-    assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no staging folder left beside it
+    assert main(["render", str(path), "-o", str(out), "--no-gif", "--force"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["keyframe-01.png", "keyframes.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["one.json", "out"]  # no staging folder left beside it
 
 
 def test_a_file_without_poses_is_refused_with_exit_2(tmp_path, capsys):

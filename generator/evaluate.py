@@ -30,6 +30,7 @@ import numpy as np
 from generator.baselines import MarkovEditModel
 from generator.metrics import (
     CausalityReport,
+    EditDistance,
     LabelClassifier,
     StructureIndex,
     ValidityReport,
@@ -43,8 +44,6 @@ from snippet.errors import UserError
 ALPHAS = (1.0, 0.1, 0.01, 0.001)  # the Markov baseline's smoothing, chosen on the validation split
 DEFAULT_ALPHA = 0.01  # when there is no validation split
 REFERENCE = "test data"
-
-Frames = Sequence  # of KeyframeDescription
 
 
 @dataclass(frozen=True)
@@ -168,13 +167,16 @@ class SampleMetrics:
 
 def sample_metrics(by_label: Mapping[str, list], train_by_label: Mapping[str, list], specs: Mapping[str, object],
                    classifier: LabelClassifier, distance_by_label: Mapping[str, list] | None = None,
-                   progress: Callable[[int], None] | None = None) -> SampleMetrics:
+                   progress: Callable[[int], None] | None = None, distances: EditDistance | None = None,
+                   structures: dict | None = None) -> SampleMetrics:
     """Distance, novelty, uniqueness, validity, causality and label accuracy of sequences grouped by label.
 
     ``train_by_label``: the training keyframe sequences per label; ``specs``: the checked spec per label (or
     None). ``distance_by_label``: the sequences to use for distance, novelty and uniqueness when they are a
-    subset (the reference column); by default ``by_label`` itself.
+    subset (the reference column); by default ``by_label`` itself. ``distances`` and ``structures`` (label ->
+    :class:`StructureIndex` of its training sequences, filled as needed) are caches to share between calls.
     """
+    structures = {} if structures is None else structures
     out = SampleMetrics()
     valid = ValidityReport(0, 0, 0, 0, Counter())
     caused = CausalityReport(0, 0, Counter())
@@ -188,10 +190,12 @@ def sample_metrics(by_label: Mapping[str, list], train_by_label: Mapping[str, li
         compared = [s for s in (distance_by_label or {}).get(label, nonempty) if len(s)]
         out.compared += len(compared)
         training = train_by_label.get(label, [])
-        report = mean_closest_distance(compared, training)
+        report = mean_closest_distance(compared, training, distances)
         out.distances.extend(report.distances)
         out.other_length += report.other_length
-        index = StructureIndex(training)
+        index = structures.get(label)
+        if index is None:
+            index = structures[label] = StructureIndex(training)
         out.novel += sum(s not in index for s in compared)
         out.distinct += StructureIndex(compared).classes
         spec = specs.get(label)
@@ -275,6 +279,7 @@ def evaluate(models: Mapping[str, SequenceModel], sequences, samples: int = 20, 
     report["spec_notes"] = notes
     classifier = LabelClassifier.fit([s.snippet.keyframes for s in parts["train"]],
                                      [s.snippet.label for s in parts["train"]])
+    caches = {"distances": EditDistance(), "structures": {}}  # the training side, prepared once for all
     results: dict[str, dict] = {}
     for name, model in models.items():
         progress, update = bar(len(parts["test"]), f"{name}: test NLL")
@@ -287,7 +292,7 @@ def evaluate(models: Mapping[str, SequenceModel], sequences, samples: int = 20, 
         if progress:
             progress.close()
         progress, update = bar(len(known), f"{name}: metrics")
-        metrics = sample_metrics(generated, train_by_label, specs, classifier, progress=update)
+        metrics = sample_metrics(generated, train_by_label, specs, classifier, progress=update, **caches)
         if progress:
             progress.close()
         results[name] = {"nll_per_transition": nll.per_transition, "nll_transitions": nll.transitions,
@@ -306,7 +311,7 @@ def evaluate(models: Mapping[str, SequenceModel], sequences, samples: int = 20, 
         subset[label] = [items[i] for i in chosen]
     progress, update = bar(len(test_by_label), f"{REFERENCE}: metrics")
     reference = sample_metrics(test_by_label, train_by_label, specs, classifier, distance_by_label=subset,
-                               progress=update)
+                               progress=update, **caches)
     if progress:
         progress.close()
     results[REFERENCE] = {"nll_per_transition": math.nan, "nll_transitions": 0, "nll_infinite": 0,

@@ -304,17 +304,19 @@ class DistanceReport:
     other_length: int  # generated sequences compared with a training sequence of another length
 
 
-def mean_closest_distance(generated: Sequence[Frames], training: Sequence[Frames]) -> DistanceReport:
+def mean_closest_distance(generated: Sequence[Frames], training: Sequence[Frames],
+                          distances: EditDistance | None = None) -> DistanceReport:
     """The mean over ``generated`` of :func:`closest_training_distance` to ``training``.
 
-    Callers compare sequences of one activity label with the training sequences of that label.
+    Callers compare sequences of one activity label with the training sequences of that label. ``distances``:
+    an :class:`EditDistance` to share its cache of prepared keyframes between calls.
 
     >>> from snippet.model import KeyframeDescription as G
     >>> a, b = G.build([("w", "waiter")]), G.build([("t", "table")])
     >>> mean_closest_distance([[a], [b], [a, b, b]], [[a], [a, b]])
     DistanceReport(mean=0.16666666666666666, distances=(0.0, 0.5, 0.0), other_length=1)
     """
-    cache = EditDistance()
+    cache = distances or EditDistance()
     results = [cache.closest(g, training) for g in generated]
     distances = tuple(d for d, _ in results)
     finite = [d for d in distances if not math.isnan(d)]

@@ -89,6 +89,38 @@ def stored_edges(edges: dict[tuple[str, str], set[str]]) -> list[tuple[str, str,
     return sorted((s, t, c) for (s, t), categories in edges.items() for c in categories)
 
 
+def support_by_pair(vocabulary: GeneratorVocabulary, venue: str) -> dict[tuple[str, str], tuple[str, ...]]:
+    """The venue's supported edge categories per (source category, target category)."""
+    out: dict[tuple[str, str], list[str]] = {}
+    for u, v, c in vocabulary.triples_of(venue):
+        out.setdefault((u, v), []).append(c)
+    return {pair: tuple(sorted(c)) for pair, c in out.items()}
+
+
+def add_edge_candidates(vocabulary: GeneratorVocabulary, support: dict, nodes: dict[str, str],
+                        excluded: set[tuple[str, str, str]]) -> tuple[list[tuple[str, str, str]], int]:
+    """The add-edges module's supported candidates (in node order, then category) and how many others there are.
+
+    A candidate is a (source, target, category) with a status category on a self pair or an interaction on
+    two nodes, not in ``excluded`` (existing or deleted in this transition; all of those are valid triples).
+    """
+    statuses, interactions = set(vocabulary.statuses), set(vocabulary.interactions)
+    by_category: dict[str, list[str]] = {}
+    for node, category in nodes.items():
+        by_category.setdefault(category, []).append(node)
+    position = {node: i for i, node in enumerate(nodes)}
+    candidates = []
+    for (cu, cv), categories in support.items():
+        for u in by_category.get(cu, ()):
+            for v in by_category.get(cv, ()):
+                kinds = statuses if u == v else interactions
+                candidates.extend((u, v, c) for c in categories if c in kinds and (u, v, c) not in excluded)
+    candidates.sort(key=lambda t: (position[t[0]], position[t[1]], t[2]))
+    n = len(nodes)
+    n_valid = n * (n - 1) * len(interactions) + n * len(statuses) - len(excluded)
+    return candidates, n_valid - len(candidates)
+
+
 @dataclass
 class TeacherBatch:
     """Tensors of a batch of sequences (see the module docstring); built by :func:`encode`."""
@@ -112,9 +144,13 @@ class TeacherBatch:
     de_targets: torch.Tensor
     an_targets: torch.Tensor  # (T, S) 0 = STOP, category + 1, -1 padding
     an_rows: torch.Tensor  # (T, S) phase-2 row of the node each add-node step makes, -1 otherwise
-    ae_nodes: torch.Tensor  # (T, N) phase-2 rows, -1 padding
-    ae_invalid: torch.Tensor  # (T, 1 + N·N·|E|) bool: padding, wrong kind of category, existing edges
-    ae_targets: torch.Tensor  # (T, S) 0 = STOP, 1 + flat (u, v, e)
+    ae_u: torch.Tensor  # (T, K) phase-2 rows of the supported candidates, then of off-support targets
+    ae_v: torch.Tensor
+    ae_category: torch.Tensor  # (T, K) edge category, -1 padding
+    ae_hidden: torch.Tensor  # (T, K) bool: not a candidate of its own (an off-support target, or padding)
+    ae_targets: torch.Tensor  # (T, S) 0 = STOP, 1 = OTHER, 2 + k = candidate k, -1 padding
+    ae_chosen: torch.Tensor  # (T, S) 2 + k of the triple each step adds (also for OTHER), -1 for STOP
+    ae_other: torch.Tensor  # (T, S) candidates left in OTHER at each step (0: OTHER impossible)
 
     @property
     def n_transitions(self) -> int:
@@ -149,10 +185,11 @@ def encode(vocabulary: GeneratorVocabulary, sequences: Sequence[tuple[Sequence[K
     or with the given ``orders`` (per sequence, per transition, the decisions in order)."""
     rng = np.random.default_rng(rng)
     phase1, phase2 = GraphUnion(vocabulary), GraphUnion(vocabulary)
-    n_interactions, n_edges = len(vocabulary.interactions), vocabulary.n_edge_categories
     labels, lengths, sequence_graphs = [], [], []
     t_seq, t_k, ga, gb, gc, gd = [], [], [], [], [], []
-    dn_c, dn_t, de_u, de_v, de_cat, de_t, an_t, an_rows, ae_nodes, ae_existing, ae_t = ([] for _ in range(11))
+    dn_c, dn_t, de_u, de_v, de_cat, de_t, an_t, an_rows = ([] for _ in range(8))
+    ae_u, ae_v, ae_cat, ae_hidden, ae_t, ae_chosen, ae_other = ([] for _ in range(7))
+    supports = {}
     for b, (keyframes, label) in enumerate(sequences):
         labels.append(vocabulary.label_index[label])
         lengths.append(len(keyframes))
@@ -178,9 +215,13 @@ def encode(vocabulary: GeneratorVocabulary, sequences: Sequence[tuple[Sequence[K
                 if isinstance(d, DeleteNode):
                     del nodes[d.node]
                     edges = {pair: c for pair, c in edges.items() if d.node not in pair}
-            # delete edges
-            rows = phase1.add(nodes, edges)
-            gb.append(phase1.n_graphs - 1)
+            # delete edges (from G_k itself when no node was deleted: the same graph, propagated once)
+            if any(isinstance(d, DeleteNode) for d in decisions):
+                rows = phase1.add(nodes, edges)
+                gb.append(phase1.n_graphs - 1)
+            else:
+                rows = rows_of[k]
+                gb.append(graphs[k])
             candidates = stored_edges(edges)
             de_u.append([rows[s] for s, _, _ in candidates])
             de_v.append([rows[t] for _, t, _ in candidates])
@@ -192,8 +233,11 @@ def encode(vocabulary: GeneratorVocabulary, sequences: Sequence[tuple[Sequence[K
                     edges[(d.source, d.target)].discard(d.category)
             edges = {pair: c for pair, c in edges.items() if c}
             # add nodes
-            phase1.add(nodes, edges)
-            gc.append(phase1.n_graphs - 1)
+            if any(isinstance(d, DeleteEdge) for d in decisions):
+                phase1.add(nodes, edges)
+                gc.append(phase1.n_graphs - 1)
+            else:
+                gc.append(gb[-1])
             added = [d for d in decisions if isinstance(d, AddNode)]
             an_t.append([vocabulary.node_index[d.category] + 1 for d in added] + [0])
             for d in added:
@@ -202,35 +246,44 @@ def encode(vocabulary: GeneratorVocabulary, sequences: Sequence[tuple[Sequence[K
             rows = phase2.add(nodes, edges)
             gd.append(phase2.n_graphs - 1)
             an_rows.append([rows[d.node] for d in added] + [-1])
-            order = list(nodes)
-            local = {n: i for i, n in enumerate(order)}
-            ae_nodes.append([rows[n] for n in order])
-            ae_existing.append([(local[s], local[t], vocabulary.edge_index[c]) for s, t, c in stored_edges(edges)])
-            ae_t.append([(local[d.source], local[d.target], vocabulary.edge_index[d.category])
-                         for d in decisions if isinstance(d, AddEdge)])
-    n_max = max([len(r) for r in ae_nodes] + [1])
-    ae_nodes_t = _pad(ae_nodes, width=n_max)
-    # candidate validity of add edges: (T, N, N, E)
-    real = ae_nodes_t >= 0
-    pair_real = real[:, :, None] & real[:, None, :]
-    self_pair = torch.eye(n_max, dtype=torch.bool)[None]
-    is_status = torch.arange(n_edges) >= n_interactions
-    valid = pair_real[..., None] & (self_pair[..., None] == is_status[None, None, None, :])
-    for t, existing in enumerate(ae_existing):
-        for u, v, c in existing:
-            valid[t, u, v, c] = False
-    invalid = torch.cat([torch.zeros((len(ae_nodes), 1), dtype=torch.bool), ~valid.flatten(1)], dim=1)
-
-    def flat(u, v, c):
-        return 1 + (u * n_max + v) * n_edges + c
-
-    ae_targets = _pad([[flat(*x) for x in steps] + [0] for steps in ae_t])
+            venue = vocabulary.venue_of(label)
+            if venue not in supports:
+                supports[venue] = support_by_pair(vocabulary, venue)
+            # an edge deleted in this transition is no candidate either: re-adding it would undo a decision
+            excluded = set(stored_edges(edges)) | {(d.source, d.target, d.category) for d in decisions
+                                                   if isinstance(d, DeleteEdge)}
+            candidates, n_other = add_edge_candidates(vocabulary, supports[venue], nodes, excluded)
+            index = {c: i for i, c in enumerate(candidates)}
+            targets, chosen, other = [], [], []
+            hidden = [False] * len(candidates)
+            for d in decisions:
+                if not isinstance(d, AddEdge):
+                    continue
+                triple = (d.source, d.target, d.category)
+                other.append(n_other)
+                if triple in index:
+                    targets.append(2 + index[triple])
+                    chosen.append(2 + index[triple])
+                else:  # off the support: OTHER, then uniform among n_other
+                    targets.append(1)
+                    chosen.append(2 + len(candidates))
+                    candidates.append(triple)
+                    hidden.append(True)
+                    n_other -= 1
+            ae_t.append(targets + [0])
+            ae_chosen.append(chosen + [-1])
+            ae_other.append(other + [n_other])
+            ae_u.append([rows[u] for u, _, _ in candidates])
+            ae_v.append([rows[v] for _, v, _ in candidates])
+            ae_cat.append([vocabulary.edge_index[c] for _, _, c in candidates])
+            ae_hidden.append(hidden)
     return TeacherBatch(
         phase1.tensors(), phase2.tensors(), torch.tensor(labels, dtype=torch.long),
         torch.tensor(lengths, dtype=torch.long), _pad(sequence_graphs), torch.tensor(t_seq, dtype=torch.long),
         torch.tensor(t_k, dtype=torch.long), torch.tensor(ga), torch.tensor(gb), torch.tensor(gc), torch.tensor(gd),
         _pad(dn_c), _pad(dn_t), _pad(de_u), _pad(de_v), _pad(de_cat), _pad(de_t), _pad(an_t), _pad(an_rows),
-        ae_nodes_t, invalid, ae_targets)
+        _pad(ae_u), _pad(ae_v), _pad(ae_cat), _pad(ae_hidden, fill=1).bool(), _pad(ae_t), _pad(ae_chosen),
+        _pad(ae_other, fill=0))
 
 
 def _gather_rows(h: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
@@ -320,15 +373,23 @@ def transition_nll(model: GraphGenerator, batch: TeacherBatch) -> torch.Tensor:
         h0 = h0.index_put((batch.an_rows[made],), model.new_node_state(categories[made], q[made]))
     h2 = model.propagate(h0, p2["source"], p2["target"], p2["features"])
     summary2 = model.summarise(h2, p2["graph"], p2["n_graphs"])
-    pairs = model.add_edge_pairs(_gather_rows(h2, batch.ae_nodes))  # (T, N, N, H)
-    T, n_max = batch.ae_nodes.shape
-    n_edges = model.n_edge_categories
-    flat = (batch.ae_targets - 1).clamp(min=0)
-    pair_index = flat // n_edges
-    chosen_pairs = pairs.flatten(1, 2).gather(1, pair_index[..., None].expand(-1, -1, H))
-    chosen = model.add_edge_memory(chosen_pairs, flat % n_edges) * (batch.ae_targets > 0)[..., None]
+    keys = model.add_edge_keys_of(_gather_rows(h2, batch.ae_u), _gather_rows(h2, batch.ae_v),
+                                  batch.ae_category.clamp(min=0))  # (T, K, H)
+    padded_keys = torch.cat([keys.new_zeros((keys.shape[0], 2, H)), keys], dim=1)
+    chosen = padded_keys.gather(1, batch.ae_chosen.clamp(min=0)[..., None].expand(-1, -1, H))
+    chosen = chosen * (batch.ae_chosen >= 0)[..., None]
     q = queries(summary2[batch.graph_d], _exclusive_cumsum(chosen))
-    nll = nll + _choice_nll(model.add_edge_scores(q, pairs), batch.ae_targets, batch.ae_invalid)
+    scores = model.add_edge_scores(q, keys)  # (T, S, 2 + K)
+    steps = batch.ae_targets >= 0
+    taken = F.one_hot(batch.ae_chosen.clamp(min=0), scores.shape[-1]).bool() & (batch.ae_chosen >= 0)[..., None]
+    mask = _exclusive_cumsum(taken.to(torch.int32), dim=1) > 0
+    fixed_columns = torch.zeros((batch.ae_hidden.shape[0], 2), dtype=torch.bool, device=batch.ae_hidden.device)
+    mask = mask | torch.cat([fixed_columns, batch.ae_hidden], dim=1)[:, None, :]
+    other_empty = F.pad((batch.ae_other == 0)[..., None], (1, scores.shape[-1] - 2))  # column 1 only
+    logp = torch.log_softmax(scores.masked_fill(mask | other_empty, NEG), dim=-1)
+    picked = logp.gather(-1, batch.ae_targets.clamp(min=0)[..., None]).squeeze(-1)
+    uniform = torch.log(batch.ae_other.clamp(min=1).to(picked.dtype)) * (batch.ae_targets == 1)
+    nll = nll - (picked * steps).sum(dim=1) + uniform.sum(dim=1)
     return nll
 
 

@@ -19,9 +19,14 @@ Parts, by the paper's equations:
 The four modules (section 5.2), in order, each repeating until STOP: delete nodes (keys ``h_v``), delete edges
 (keys ``[h_u, h_v, x_e]``), add nodes (``softmax(f_an([h_G, s, m]))`` over categories and STOP), add edges (keys
 ``[h_u, h_v, x_e]`` over every ordered pair: self pairs with status categories only, other pairs with
-interaction categories only, existing edges excluded). Pair keys are a two-layer network of ``[h_u, h_v]``
-multiplied elementwise by a per-module category embedding, which scores all N²·|E| candidates in one
-product (the paper's section 5.2 suggests a learned scoring function for the many edge candidates).
+interaction categories only, existing edges excluded). Edge keys are a two-layer network of ``[h_u, h_v]``
+multiplied elementwise by a per-module category embedding.
+
+The add-edges module's candidates are many (N²·|E|, over a thousand for a kitchen) but few are ever used:
+about 6% of them are (source category, target category, edge category) triples seen in training. Those are
+scored one by one; all the others share one OTHER candidate, within which the choice is uniform. This is the
+paper's remark on too many keys (section 5.2) made exact: it is still a distribution over every candidate
+(a test sequence with an unseen triple has a finite NLL), at a twentieth of the cost.
 
 One deliberate simplification of DGMG, for speed: node states are propagated once when each module starts
 (four times per transition) rather than after every decision; within a module, the decisions already taken
@@ -66,10 +71,7 @@ def mlp(inputs: int, hidden: int, outputs: int) -> nn.Sequential:
 
 
 class PairKeys(nn.Module):
-    """Keys of (u, v, e) candidates: ``pair(h_u, h_v) ⊙ x_e`` with ``pair`` a two-layer network.
-
-    The first layer is split as ``A h_u + B h_v`` so the keys of all N² pairs cost two products of N rows.
-    """
+    """Keys of (u, v, e) candidates: ``pair(h_u, h_v) ⊙ x_e`` with ``pair`` a two-layer network."""
 
     def __init__(self, hidden: int, n_edge_categories: int):
         super().__init__()
@@ -81,10 +83,6 @@ class PairKeys(nn.Module):
     def pairs(self, h_u: torch.Tensor, h_v: torch.Tensor) -> torch.Tensor:
         """``(..., H)`` pair features of matching rows."""
         return self.out(torch.relu(self.source(h_u) + self.target(h_v)))
-
-    def all_pairs(self, h: torch.Tensor) -> torch.Tensor:
-        """``(..., N, N, H)`` pair features of every ordered pair of the rows of ``h`` ``(..., N, H)``."""
-        return self.out(torch.relu(self.source(h).unsqueeze(-2) + self.target(h).unsqueeze(-3)))
 
 
 class GraphGenerator(nn.Module):
@@ -114,7 +112,8 @@ class GraphGenerator(nn.Module):
         self.add_node = mlp(query, H, n_nodes + 1)  # f_an; the last logit is STOP
         self.init_node = mlp(H + query, H, H)  # f_init(x_u, [h_G, s, m])
         self.add_edge_query, self.add_edge_keys = nn.Linear(query, H), PairKeys(H, n_edges)
-        self.stop_keys = nn.Parameter(torch.randn(3, H) * 0.1)  # STOP of delete nodes, delete edges, add edges
+        # STOP of delete nodes, delete edges and add edges, and add edges' OTHER (see add_edge_scores)
+        self.stop_keys = nn.Parameter(torch.randn(4, H) * 0.1)
         self.scale = 1.0 / math.sqrt(H)
 
     # -- graphs -------------------------------------------------------------------------------------
@@ -190,17 +189,11 @@ class GraphGenerator(nn.Module):
         """f_init(x_u, h*_G), section 5.2 (3)."""
         return self.init_node(torch.cat([self.node_embedding(categories), query], dim=-1))
 
-    def add_edge_pairs(self, h: torch.Tensor) -> torch.Tensor:
-        return self.add_edge_keys.all_pairs(h)
+    def add_edge_keys_of(self, h_u: torch.Tensor, h_v: torch.Tensor, categories: torch.Tensor) -> torch.Tensor:
+        return self.add_edge_keys.pairs(h_u, h_v) * self.add_edge_keys.category(categories)
 
-    def add_edge_scores(self, query: torch.Tensor, pairs: torch.Tensor) -> torch.Tensor:
-        """``query (R, S, 3H)``, pair features ``(R, N, N, H)`` → ``(R, S, 1 + N·N·|E|)``, candidates in
-        (u, v, e) row-major order."""
-        q = self.add_edge_query(query)  # (R, S, H)
-        stop = torch.einsum("rsh,h->rs", q, self.stop_keys[2]).unsqueeze(-1)
-        qe = q.unsqueeze(2) * self.add_edge_keys.category.weight  # (R, S, E, H)
-        scores = torch.einsum("rseh,ruvh->rsuve", qe, pairs).flatten(2)
-        return torch.cat([stop, scores], dim=-1) * self.scale
-
-    def add_edge_memory(self, pairs_chosen: torch.Tensor, categories: torch.Tensor) -> torch.Tensor:
-        return pairs_chosen * self.add_edge_keys.category(categories)
+    def add_edge_scores(self, query: torch.Tensor, keys: torch.Tensor) -> torch.Tensor:
+        """``query (R, S, 3H)``, keys of the supported candidates ``(R, K, H)`` → ``(R, S, 2 + K)``: STOP, OTHER
+        (every candidate off the support, together), then the candidates."""
+        fixed = self.stop_keys[2:4].expand(keys.shape[0], 2, -1)
+        return torch.einsum("rsh,rkh->rsk", self.add_edge_query(query), torch.cat([fixed, keys], dim=1)) * self.scale

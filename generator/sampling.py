@@ -12,8 +12,9 @@ interactive step (section 7.3), :func:`continue_sequence` does the same from the
 sequence with the player's changes as the transition's forced first decisions.
 
 Sampling is restricted to the training support (see :mod:`generator.vocabulary`): node categories seen with
-the label, edge triples seen in its venue; ``restrict=False`` samples the model's unrestricted distribution
-(whose log-probability then equals the teacher-forced likelihood of the same decisions, which the tests use).
+the label, and no add-edges OTHER choice (edge triples never seen in the venue); ``restrict=False`` samples
+the model's whole distribution (whose log-probability then equals the teacher-forced likelihood of the same
+decisions, which the tests use).
 
 Budgets are counts, never time: at most ``max_keyframes`` keyframes, and per module at most
 :data:`MAX_STEPS` decisions, so sampling always ends.
@@ -28,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from generator.encoding import GraphUnion, stored_edges
+from generator.encoding import GraphUnion, add_edge_candidates, stored_edges, support_by_pair
 from generator.errors import GenerationError
 from generator.model import GraphGenerator
 from generator.transitions import AddEdge, AddNode, Decision, DeleteEdge, DeleteNode
@@ -91,13 +92,12 @@ class Sampler:
         self.H = model.config.hidden
         n_nodes, n_edges = model.n_node_categories, model.n_edge_categories
         self.node_allowed = torch.ones(n_nodes, dtype=torch.bool)
-        self.triples: set[tuple[int, int, int]] | None = None
+        self.restrict = restrict
         if restrict:
             self.node_allowed[:] = False
             for c in vocabulary.categories_of(label):
                 self.node_allowed[vocabulary.node_index[c]] = True
-            self.triples = {(vocabulary.node_index[u], vocabulary.node_index[v], vocabulary.edge_index[e])
-                            for u, v, e in vocabulary.triples_of(vocabulary.venue_of(label))}
+        self.support = support_by_pair(vocabulary, vocabulary.venue_of(label))
         self.n_edges = n_edges
         self.n_interactions = len(vocabulary.interactions)
         self.counter = 0
@@ -218,9 +218,11 @@ class Sampler:
             blocked[index] = True
             memory = memory + keys[index - 1]
             taken.append(DeleteEdge(*candidates[index - 1]))
+        undone = []
         for i, (u, v, c) in enumerate(candidates):
             if blocked[i + 1] and (u, v) not in g.fixed_pairs:
                 g.edges[(u, v)].discard(c)
+                undone.append((u, v, c))
         g.edges = {pair: c for pair, c in g.edges.items() if c}
 
         # (3) add nodes
@@ -251,56 +253,71 @@ class Sampler:
             memory = add(node, category, memory)
             taken.append(AddNode(node, category))
 
-        # (4) add edges, over every ordered pair
+        # (4) add edges: the supported candidates one by one, all others together as OTHER (generator.model)
         h, summary, rows = self._propagate(g, new_states)
-        order = list(g.nodes)
-        n, E = len(order), self.n_edges
         memory = h.new_zeros(H)
-        if n:
-            pairs = model.add_edge_pairs(h[[rows[x] for x in order]])[None]  # (1, n, n, H)
-            invalid = self._edge_invalid(g, order)
-            local = {x: i for i, x in enumerate(order)}
-            for d in forced_by[AddEdge]:
-                u, v, c = local[d.source], local[d.target], self.vocabulary.edge_index[d.category]
-                invalid[1 + (u * n + v) * E + c] = True
-                memory = memory + model.add_edge_memory(pairs[0, u, v], torch.tensor(c))
-                g.edges.setdefault((d.source, d.target), set()).add(d.category)
-                taken.append(d)
-            for _ in range(MAX_STEPS):
-                if invalid[1:].all():
-                    break
-                index, logp = self._choose(model.add_edge_scores(self._query(summary, s, memory), pairs)[0, 0],
-                                           invalid)
+        excluded = set(stored_edges(g.edges)) | set(undone)
+        candidates, n_other = add_edge_candidates(self.vocabulary, self.support, g.nodes, excluded)
+        index_of = {t: i for i, t in enumerate(candidates)}
+        keys = self._edge_keys(candidates, h, rows)
+        blocked = torch.tensor([False, self.restrict or n_other == 0] + [False] * len(candidates))
+        other_taken: set[tuple[str, str, str]] = set()
+
+        def add_edge(triple, memory):
+            g.edges.setdefault((triple[0], triple[1]), set()).add(triple[2])
+            i = index_of.get(triple)
+            key = keys[i] if i is not None else self._edge_keys([triple], h, rows)[0]
+            return memory + key
+
+        for d in forced_by[AddEdge]:
+            triple = (d.source, d.target, d.category)
+            if triple in index_of:
+                blocked[2 + index_of[triple]] = True
+            elif triple not in excluded and triple not in other_taken:
+                other_taken.add(triple)
+                n_other -= 1
+                blocked[1] = blocked[1] or n_other == 0
+            memory = add_edge(triple, memory)
+            taken.append(d)
+        for _ in range(MAX_STEPS):
+            if blocked[1:].all():
+                break
+            scores = model.add_edge_scores(self._query(summary, s, memory), keys[None])[0, 0]
+            index, logp = self._choose(scores, blocked)
+            if index == 0:
                 logp_total += logp
-                if index == 0:
-                    break
-                invalid[index] = True
-                u, rest = divmod(index - 1, n * E)
-                v, c = divmod(rest, E)
-                memory = memory + model.add_edge_memory(pairs[0, u, v], torch.tensor(c))
-                category = self.vocabulary.edge_categories[c]
-                g.edges.setdefault((order[u], order[v]), set()).add(category)
-                taken.append(AddEdge(order[u], order[v], category))
+                break
+            if index == 1:  # OTHER: uniform among the candidates off the support
+                pool = self._off_support(g, excluded | other_taken, index_of)
+                triple = pool[int(self.rng.integers(len(pool)))]
+                logp -= float(np.log(n_other))
+                other_taken.add(triple)
+                n_other -= 1
+                blocked[1] = n_other == 0
+            else:
+                triple = candidates[index - 2]
+                blocked[index] = True
+            logp_total += logp
+            memory = add_edge(triple, memory)
+            taken.append(AddEdge(*triple))
         return g, logp_total, taken
 
-    def _edge_invalid(self, g: _Graph, order: list[str]) -> torch.Tensor:
-        """``(1 + n·n·|E|,)``: candidates that may not be added (wrong kind of category, existing, off support)."""
-        n, E = len(order), self.n_edges
-        is_status = torch.arange(E) >= self.n_interactions
-        self_pair = torch.eye(n, dtype=torch.bool)
-        valid = self_pair[..., None] == is_status[None, None, :]
-        local = {x: i for i, x in enumerate(order)}
-        for (s, t), categories in g.edges.items():
-            for c in categories:
-                valid[local[s], local[t], self.vocabulary.edge_index[c]] = False
-        if self.triples is not None:
-            cats = [self.vocabulary.node_index[g.nodes[x]] for x in order]
-            support = torch.zeros((len(self.vocabulary.node_categories),) * 2 + (E,), dtype=torch.bool)
-            for u, v, e in self.triples:
-                support[u, v, e] = True
-            index = torch.tensor(cats)
-            valid &= support[index][:, index]
-        return torch.cat([torch.tensor([False]), ~valid.flatten()])
+    def _edge_keys(self, triples, h, rows) -> torch.Tensor:
+        if not triples:
+            return h.new_zeros((0, self.H))
+        return self.model.add_edge_keys_of(h[[rows[u] for u, _, _ in triples]], h[[rows[v] for _, v, _ in triples]],
+                                           torch.tensor([self.vocabulary.edge_index[c] for _, _, c in triples]))
+
+    def _off_support(self, g: _Graph, excluded, supported) -> list[tuple[str, str, str]]:
+        """Every valid (source, target, category) off the support, in node order then category."""
+        out = []
+        for u in g.nodes:
+            for v in g.nodes:
+                for c in (self.vocabulary.statuses if u == v else self.vocabulary.interactions):
+                    triple = (u, v, c)
+                    if triple not in excluded and triple not in supported:
+                        out.append(triple)
+        return out
 
     # -- a sequence ----------------------------------------------------------------------------------
 
@@ -335,14 +352,12 @@ class Sampler:
             _, summary, _ = self._propagate(g)
             s, state = model.step(summary[None], self.label_tensor, state)
             stop = torch.sigmoid(model.stop_logit(s) / self.temperature).double().item()
-            if k > 0 or history:  # a sequence has at least one keyframe: G_0 never ends it
-                if self.rng.random() < stop:
-                    total += float(np.log(stop))
-                    stopped = "terminated"
-                    break
-                total += float(np.log1p(-stop))
-            else:
-                total += float(np.log1p(-stop))
+            # a sequence has at least one keyframe, and forced decisions (a player's move) always make one
+            if (k > 0 or (history and not first_forced)) and self.rng.random() < stop:
+                total += float(np.log(stop))
+                stopped = "terminated"
+                break
+            total += float(np.log1p(-stop))
             g_next, logp, taken = self.transition(g, s[0], first_forced if k == 0 else ())
             if init is not None and k == 0:
                 g_next.fixed_nodes |= {n.id for n in init.nodes if n.fixed}

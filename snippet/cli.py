@@ -68,6 +68,35 @@ def build_parser() -> argparse.ArgumentParser:
     synthetic.add_argument("--seed", type=int, default=0, help="random seed")
     synthetic.set_defaults(run=lambda args: _data("synthetic", args))
 
+    train = commands.add_parser("train", help="train a keyframe description generator on a dataset (section 5)")
+    train.add_argument("--data", required=True, help="dataset (JSON Lines) with train and validation splits")
+    train.add_argument("--out", required=True, help="checkpoint to write (rewritten after every epoch)")
+    train.add_argument("--epochs", type=_at_least(1), default=30, help="most epochs (default 30)")
+    train.add_argument("--batch", type=_at_least(1), default=8, help="sequences per step (default 8)")
+    train.add_argument("--lr", type=float, default=2e-3, help="Adam learning rate (default 0.002)")
+    train.add_argument("--patience", type=_at_least(1), default=4,
+                       help="epochs without a better validation NLL before stopping (default 4)")
+    train.add_argument("--hidden", type=_at_least(1), default=64, help="width of every state (default 64)")
+    train.add_argument("--rounds", type=_at_least(1), default=3, help="message passing rounds T (default 3)")
+    train.add_argument("--no-temporal", action="store_true",
+                       help="the ablation without the temporal module (Eq. 5): no memory of earlier keyframes")
+    train.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    train.add_argument("--resume", action="store_true", help="continue the unfinished training in --out")
+    train.add_argument("--device", default="cpu", help="torch device (default cpu; e.g. cuda)")
+    train.add_argument("--quiet", action="store_true", help="no progress display")
+    train.set_defaults(run=lambda args: _module("generator.training", args))
+
+    generate = commands.add_parser("generate", help="sample a keyframe description sequence for an activity")
+    generate.add_argument("--activity", required=True, help='activity label, e.g. "serve food"')
+    generate.add_argument("--model", help="checkpoint (default: the shipped model that knows the activity)")
+    generate.add_argument("-o", "--output", required=True, help="keyframe description file to write (JSON)")
+    generate.add_argument("--seed", type=int, default=0, help="random seed (default 0); same seed, same output")
+    generate.add_argument("--temperature", type=float, default=1.0, help="sampling temperature (default 1)")
+    generate.add_argument("--max-keyframes", type=_at_least(1), default=20, help="most keyframes (default 20)")
+    generate.add_argument("--init", metavar="PARTIAL.json",
+                          help="a partial keyframe description to complete; its fixed nodes and edges are kept")
+    generate.set_defaults(run=lambda args: _module("generator.generate", args))
+
     export = commands.add_parser("export", help="an instantiated snippet as glTF 2.0 binary (.glb) for any 3D tool")
     export.add_argument("snippet", help="instantiated snippet file (JSON, with poses)")
     export.add_argument("-o", "--output", required=True, help="file to write (.glb)")
@@ -81,6 +110,16 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("-o", "--output", required=True, help="file to write (.html)")
     view.add_argument("--spec", help="venue spec (YAML; default: the shipped spec of the snippet's venue)")
     view.set_defaults(run=lambda args: _module("snippet.viewer", args))
+
+    render = commands.add_parser("render", help="keyframe pictures (PNG, as the paper's Fig. 3 / 8) and a GIF "
+                                 "of an instantiated snippet")
+    render.add_argument("snippet", help="instantiated snippet file (JSON, with poses)")
+    render.add_argument("-o", "--output", required=True,
+                        help="folder to write: keyframes.png, keyframe-NN.png, snippet.gif")
+    render.add_argument("--spec", help="venue spec (YAML; default: the shipped spec of the snippet's venue)")
+    render.add_argument("--force", action="store_true", help="replace the output folder if it exists")
+    render.add_argument("--no-gif", action="store_true", help="keyframe pictures only")
+    render.set_defaults(run=lambda args: _module("snippet.render", args))
 
     evaluation = commands.add_parser("eval", help="the generator against its baselines on a test split (NLL, "
                                      "distance, novelty, validity, causality, labels)")
@@ -127,6 +166,7 @@ def _at_least(lowest: int):
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # recorded by commands that store how they were run
     try:
         return args.run(args) or 0
     except UserError as error:

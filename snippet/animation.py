@@ -469,7 +469,8 @@ class _Animator:
                 if abs(base[Z] + top.height - pose[Z]) > 0.02:
                     continue
                 shape = geo.pose_shape(geo.LocalShape.from_footprint(top.footprint), base)
-                if float(geo.distance_xy(shape, pose[X], pose[Y])) <= 1e-6:
+                # one-element arrays: the polygon distance works in place, which numpy scalars refuse
+                if float(geo.distance_xy(shape, pose[X:X + 1], pose[Y:Y + 1])[0]) <= 1e-6:
                     return other.id
         return None
 

@@ -219,3 +219,16 @@ def test_relative_and_composed_poses_are_inverse():
     parent = rng.normal(size=(20, 5))
     child = rng.normal(size=(20, 5))
     assert np.allclose(compose_pose(parent, relative_pose(parent, child)), child)
+
+
+def test_a_loose_item_on_a_box_top_rides_on_that_table(spec):
+    # no "above" edge: the animation finds the table top the plate rests on (the box's polygon distance)
+    nodes = [("t", "table"), ("p", "plate")]
+    frames = (KeyframeDescription.build(nodes), KeyframeDescription.build(nodes))
+    top = spec.categories["table"].tops["top"].height
+    poses = tuple({"t": ObjectPose((x, 0.0, 0.0), 0.0), "p": ObjectPose((x + 0.2, 0.1, top), 0.0)}
+                  for x in (0.0, 1.0))
+    animation = animate(Snippet("serve food", "restaurant", frames, poses), spec)
+    plate = animation.tracks["p"]
+    assert set(plate.parent) == {"t"}
+    assert np.allclose(plate.positions - animation.tracks["t"].positions, (0.2, 0.1, top))

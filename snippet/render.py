@@ -354,6 +354,8 @@ def scene_bounds(spec: Spec, categories: Mapping[str, Category], points: np.ndar
     [-1.24, 1.76, -1.49, 1.51]
     """
     hx, hy = spec.room_size[0] / 2 + 0.1, spec.room_size[1] / 2 + 0.1
+    if not ids:  # an empty keyframe (a generator may sample one): the whole room
+        return -hx, hx, -hy, hy
     radius = np.array([categories[i].radius for i in ids])
     lo = np.min(points - radius[:, None], axis=0) - margin
     hi = np.max(points + radius[:, None], axis=0) + margin

@@ -179,3 +179,16 @@ def test_the_gif_view_holds_every_walk():
     x0, x1, y0, y1 = render.scene_bounds(spec, categories, points, ids)
     assert x0 < points[:, 0].min() and points[:, 0].max() < x1
     assert y0 < points[:, 1].min() and points[:, 1].max() < y1
+
+
+def test_an_empty_keyframe_shows_the_whole_room():
+    # a generator may sample a keyframe with no instances: its picture is the empty room, not a crash
+    from snippet.model import CharacterPose, KeyframeDescription, ObjectPose, Snippet
+
+    spec = load_spec(ROOT / "specs" / "restaurant.yaml")
+    frames = (KeyframeDescription.build([]), KeyframeDescription.build([("t", "table"), ("w", "waiter")]))
+    poses = ({}, {"t": ObjectPose((0.0, 0.0, 0.0), 0.0), "w": CharacterPose((1.0, 0.0, 0.0), 3.14, 0.0)})
+    files = render.render_files(Snippet("serve food", "restaurant", frames, poses), spec)
+    assert sorted(files) == ["keyframe-01.png", "keyframe-02.png", "keyframes.png", "snippet.gif"]
+    hx, hy = spec.room_size[0] / 2 + 0.1, spec.room_size[1] / 2 + 0.1
+    assert render.scene_bounds(spec, spec.categories, np.zeros((0, 2)), []) == (-hx, hx, -hy, hy)

@@ -15,9 +15,8 @@ from __future__ import annotations
 
 import hashlib
 import os
-import pickle
 import tempfile
-import zipfile
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -77,10 +76,17 @@ def read_checkpoint(path: str | Path) -> dict:
     if path.is_dir():
         raise CheckpointError(f"{path}: is a folder, not a model file")
     try:
-        data = torch.load(path, map_location="cpu", weights_only=True)
-    except (pickle.UnpicklingError, RuntimeError, EOFError, zipfile.BadZipFile, ValueError, OSError) as error:
+        with warnings.catch_warnings():  # torch's remarks on foreign pickles: the message below says it all
+            warnings.simplefilter("ignore")
+            data = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as error:  # noqa: BLE001 - a foreign file fails torch.load in any way (KeyError for plain text)
         first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        truncated = "central directory" in first or "failed finding" in first or isinstance(error, EOFError)
+        with open(path, "rb") as f:
+            zipped = f.read(4) == b"PK\x03\x04"  # torch.save's container: a zip file that does not open is cut short
+        if "Weights only load failed" in first:
+            raise CheckpointError(f"{path}: not a generator checkpoint (it holds Python objects a checkpoint never "
+                                  "contains; refused without running them)") from None
+        truncated = zipped or isinstance(error, EOFError)
         what = "a truncated or damaged checkpoint" if truncated else "not a generator checkpoint"
         raise CheckpointError(f"{path}: {what} ({first[:160]})") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:

@@ -23,6 +23,22 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="snippet", description="Generate and instantiate activity snippets.")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
+    main_job = commands.add_parser("run", help="the main job: generate an activity, instantiate it in its venue and "
+                                   "write keyframes, snippet, report, pictures, GIF, 3D page and glTF to a folder")
+    main_job.add_argument("--activity", required=True, help='activity label, e.g. "serve food"')
+    main_job.add_argument("--venue", help="shipped venue whose spec instantiates it (default: the venue the model "
+                          "learnt the activity in)")
+    main_job.add_argument("--seed", type=int, default=0, help="random seed of generation and instantiation "
+                          "(default 0); same seed, same files")
+    main_job.add_argument("--model", help="generator checkpoint (default: the shipped model that knows the activity)")
+    main_job.add_argument("--iterations", type=_at_least(2), default=None,
+                          help="the solver's iteration budget over both stages (default 3000)")
+    main_job.add_argument("--max-keyframes", type=_at_least(1), default=20, help="most keyframes (default 20)")
+    main_job.add_argument("-o", "--output", required=True, help="folder to write (made whole or not at all)")
+    main_job.add_argument("--force", action="store_true", help="replace the output folder if it exists")
+    main_job.add_argument("--quiet", action="store_true", help="no progress display on stderr")
+    main_job.set_defaults(run=lambda args: _module("snippet.run", args))
+
     compile_ = commands.add_parser("compile", help="check a venue spec and print its constraint table")
     compile_.add_argument("spec", help="venue spec (YAML)")
     compile_.add_argument("--json", action="store_true", help="print JSON instead of a table")

@@ -1,0 +1,465 @@
+"""``snippet run``: the main job end to end — an activity label in, a folder with the snippet in every form out.
+
+``snippet run --activity "serve food" -o OUT/`` samples a keyframe description sequence with the default
+model that knows the label (section 5; ``--model`` for another checkpoint), places and poses every instance
+with the venue's shipped spec (section 6.2; the venue is the one the model learnt the label in, ``--venue``
+picks another shipped spec), and writes::
+
+    OUT/keyframes.json     the generated keyframe descriptions (snippet format, no poses)
+    OUT/snippet.json       the instantiated snippet (poses per keyframe)
+    OUT/report.json        constraints met, collisions, seeds, model and spec files with their SHA-256,
+                           the solver's budget, versions, the SHA-256 of every other file, and timings
+    OUT/keyframes.png      every keyframe's graph beside its top-down scene (Fig. 3 / Fig. 8), in a grid
+    OUT/keyframe-NN.png    the same, one picture per keyframe
+    OUT/snippet.gif        the animation between keyframes, top-down
+    OUT/snippet.html       the self-contained 3D viewer (no network needed)
+    OUT/snippet.glb        glTF 2.0 binary for Blender, Unity or any engine
+
+Each file is what the single-purpose command makes from the one before it: ``snippet instantiate
+OUT/keyframes.json --spec SPEC --seed N --iterations I`` gives ``snippet.json``, and ``snippet render`` /
+``view`` / ``export`` of ``snippet.json`` give the pictures, the page and the glTF file.
+
+Determinism: the same arguments, model and spec give byte-identical files. The one exception is the
+``timings`` entry of ``report.json`` (seconds per phase); everything else in the report is deterministic, so
+``{k: v for k, v in report.items() if k != "timings"}`` can be compared across runs.
+
+Every file is built in memory and written into a temporary folder beside ``OUT``, which is renamed into
+place when complete: a failed or interrupted run leaves the previous state (no ``OUT``, or the old one
+untouched). An existing ``OUT`` is replaced only with ``--force``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+import sys
+import time
+from collections.abc import Sequence
+from importlib import metadata
+from pathlib import Path
+
+from snippet.errors import UserError
+from snippet.model import KeyframeDescription, Snippet
+
+ROOT = Path(__file__).resolve().parent.parent
+REPORT_FORMAT = "activity-snippets/run-report"
+REPORT_VERSION = 1
+# The solver's budget for `snippet run`. The instantiation benchmark (README, "Instantiation") runs
+# 3,000 iterations; the run's phases after it (pictures, GIF, page, glTF) take a large share of the 30 s
+# the main job may take, so the run keeps the same budget only where the measured total allows.
+RUN_ITERATIONS = 3000
+PHASES = ("load", "generate", "instantiate", "animate", "render", "gif", "html", "glb", "write")
+LINE_WIDTH = 110  # the summary's keyframe lines are cut to this width
+VERSIONED = ("activity-snippets", "numpy", "scipy", "torch", "matplotlib", "pillow", "pygltflib")
+
+
+# -- what happened, per keyframe ------------------------------------------------------------------------------
+
+
+def keyframe_lines(keyframes: Sequence[KeyframeDescription], width: int = LINE_WIDTH) -> list[str]:
+    """One line per keyframe saying what changed from the keyframe before (the first: what is there).
+
+    New instances are marked ``+id`` (with the category where the id does not say it), vanished ones
+    ``-id``; then, for each instance that starts a status or an interaction, its new statuses and
+    ``category target`` pairs. A keyframe that only ends relations says which (``ends: ...``). Lines
+    longer than ``width`` are cut with ``…``.
+
+    Examples
+    --------
+    >>> g1 = KeyframeDescription.build([("w", "waiter"), ("t", "table")], [("w", "w", "walking")])
+    >>> g2 = KeyframeDescription.build([("w", "waiter"), ("t", "table"), ("m", "menu")],
+    ...                                [("w", "w", "standing"), ("w", "t", "on the side of"), ("w", "m", "hold")])
+    >>> g3 = KeyframeDescription.build([("w", "waiter"), ("t", "table"), ("m", "menu")],
+    ...                                [("w", "w", "standing"), ("w", "t", "on the side of")])
+    >>> for line in keyframe_lines([g1, g2, g3]):
+    ...     print(line)
+    +w (waiter), +t (table); w: walking
+    +m (menu); w: standing, hold m, on the side of t
+    ends: w hold m
+    """
+    lines = []
+    previous = KeyframeDescription.build([], [])
+    for frame in keyframes:
+        before_nodes = {n.id for n in previous.nodes}
+        now_nodes = {n.id for n in frame.nodes}
+        parts = [f"+{_named(n)}" for n in frame.nodes if n.id not in before_nodes]
+        parts += [f"-{n.id}" for n in previous.nodes if n.id not in now_nodes]
+        head = ", ".join(parts)
+        old = {(u, v, c) for u, v, c in _relations(previous)}
+        new = [(u, v, c) for u, v, c in _relations(frame) if (u, v, c) not in old]
+        changes = []
+        for node in frame.nodes:
+            mine = [c if u == v else f"{c} {v}" for u, v, c in new if u == node.id]
+            if mine:
+                changes.append(f"{node.id}: {', '.join(mine)}")
+        line = "; ".join(x for x in (head, "; ".join(changes)) if x)
+        if not changes:
+            kept = {(u, v, c) for u, v, c in _relations(frame)}
+            ended = [f"{u} {c}" if u == v else f"{u} {c} {v}" for u, v, c in _relations(previous)
+                     if (u, v, c) not in kept and u in now_nodes]
+            tail = f"ends: {', '.join(ended)}" if ended else "no change" if previous.nodes else ""
+            line = "; ".join(x for x in (line, tail) if x) or "empty"
+        lines.append(line if len(line) <= width else line[:width - 1] + "…")
+        previous = frame
+    return lines
+
+
+def _named(node) -> str:
+    """A node's id, with its category unless the id already says it (the generator's ``customer-3``)."""
+    if node.id.replace("-", " ").replace("_", " ").startswith(node.category):
+        return node.id
+    return f"{node.id} ({node.category})"
+
+
+def _relations(frame: KeyframeDescription) -> list[tuple[str, str, str]]:
+    """(source, target, category) of every edge of a keyframe, statuses (self edges) first per source."""
+    out = []
+    for e in sorted(frame.edges, key=lambda e: (e.source, not e.is_self, e.target)):
+        out.extend((e.source, e.target, c) for c in sorted(e.categories))
+    return out
+
+
+# -- the report -------------------------------------------------------------------------------------------------
+
+
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def _shown_path(path: Path) -> str:
+    """A path as the report shows it: relative to the project for shipped files (the same on any checkout)."""
+    resolved = path.resolve()
+    try:
+        return resolved.relative_to(ROOT).as_posix()
+    except ValueError:
+        return str(path)
+
+
+def versions(three: Path | None = None) -> dict[str, str]:
+    """The versions of Python, of the packages whose code makes the files and of the three.js inlined
+    into the page (``three``: its package folder)."""
+    out = {"python": platform.python_version()}
+    for name in VERSIONED:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    if three is not None:
+        try:
+            out["three"] = json.loads((three / "package.json").read_text(encoding="utf-8"))["version"]
+        except (OSError, ValueError, KeyError):
+            out["three"] = "unknown"
+    return out
+
+
+def _round(x: float, digits: int = 9) -> float:
+    value = round(float(x), digits)
+    return 0.0 if value == 0 else value
+
+
+def build_report(*, activity, venue, seed, model, spec_path, sample, max_keyframes, result, iterations,
+                 lines, files, timings, versions) -> dict:
+    """``report.json``: everything but ``timings`` is deterministic for the same inputs."""
+    per_frame = [{"satisfied": 0, "total": 0} for _ in result.snippet.keyframes]
+    for r in result.report:
+        per_frame[r.constraint.frame]["total"] += 1
+        per_frame[r.constraint.frame]["satisfied"] += int(r.satisfied)
+    return {
+        "format": REPORT_FORMAT, "version": REPORT_VERSION,
+        "activity": activity, "venue": venue,
+        "seeds": {"generator": seed, "solver": seed},
+        "model": {"file": _shown_path(model.path), "sha256": model.sha256, "name": model.name,
+                  "venue_of_activity": model.vocabulary.venue_of(activity)},
+        "spec": {"file": _shown_path(spec_path), "sha256": _sha256(spec_path.read_bytes())},
+        "generation": {"keyframes": len(sample.keyframes), "stopped": sample.stopped,
+                       "max_keyframes": max_keyframes, "temperature": 1.0,
+                       "log_probability": _round(sample.log_probability, 6)},
+        "solver": {"backend": result.backend, "stages": result.n_stages, "iterations": iterations,
+                   "iterations_run": result.nit, "evaluations": result.nfev, "stop_reason": result.stop_reason,
+                   "cost": _round(result.fun)},
+        "constraints": {"satisfied": result.satisfied, "total": result.total},
+        "collisions": [{"keyframe": c.frame + 1, "a": c.a, "b": c.b, "depth": _round(c.depth, 6)}
+                       for c in result.collisions],
+        "unmet": [{"keyframe": r.constraint.frame + 1, "u": r.constraint.u, "v": r.constraint.v,
+                   "edge": r.constraint.edge, "template": r.constraint.template, "kind": r.constraint.kind,
+                   "cost": _round(r.cost)}
+                  for r in sorted(result.unmet, key=lambda r: (r.constraint.frame, r.constraint.edge,
+                                                               r.constraint.u, r.constraint.v))],
+        "keyframes": [{"keyframe": k + 1, "what": line, **per_frame[k]} for k, line in enumerate(lines)],
+        "files": {name: _sha256(data) for name, data in sorted(files.items())},
+        "versions": versions,
+        "timings": {name: round(seconds, 3) for name, seconds in timings.items()},
+    }
+
+
+# -- progress and the summary ---------------------------------------------------------------------------------
+
+
+class _Phases:
+    """Times each phase and says on stderr what it is doing (nothing with ``quiet``)."""
+
+    def __init__(self, quiet: bool, stream=None):
+        self.quiet = quiet
+        self.stream = stream or sys.stderr
+        self.seconds: dict[str, float] = {}
+        self.started = time.perf_counter()
+
+    def start(self, name: str, what: str) -> None:
+        self.name, self.t0 = name, time.perf_counter()
+        if not self.quiet:
+            self.stream.write(f"[{PHASES.index(name) + 1}/{len(PHASES)}] {what}\n")
+            self.stream.flush()
+
+    def done(self, note: str = "") -> None:
+        seconds = time.perf_counter() - self.t0
+        self.seconds[self.name] = seconds
+        if not self.quiet:
+            self.stream.write(f"      {seconds:.1f} s{f': {note}' if note else ''}\n")
+            self.stream.flush()
+
+    def total(self) -> float:
+        return time.perf_counter() - self.started
+
+
+def summary(out: Path, report: dict, lines: list[str], seconds: float) -> str:
+    """The one screen printed at the end of a run."""
+    c = report["constraints"]
+    g = report["generation"]
+    rows = [f"{report['activity']!r} in the {report['venue']} — {g['keyframes']} keyframes "
+            f"({'the model ended it' if g['stopped'] == 'terminated' else 'cut at --max-keyframes'}), "
+            f"model {report['model']['name']}, seed {report['seeds']['generator']}"]
+    for k, (line, frame) in enumerate(zip(lines, report["keyframes"], strict=True)):
+        rows.append(f"  {k + 1:2d} [{frame['satisfied']:3d}/{frame['total']:<3d}] {line}")
+    rows.append(f"constraints met: {c['satisfied']}/{c['total']} ({c['satisfied'] / max(c['total'], 1):.1%})"
+                f", collisions: {len(report['collisions'])}")
+    for collision in report["collisions"]:
+        rows.append(f"  collision in keyframe {collision['keyframe']}: {collision['a']} and {collision['b']} "
+                    f"overlap by {collision['depth'] * 100:.1f} cm")
+    timings = report["timings"]
+    rows.append(f"time: {seconds:.1f} s (" + ", ".join(f"{name} {timings[name]:.1f}" for name in PHASES
+                                                    if name in timings) + ")")
+    names = sorted(report["files"]) + ["report.json"]
+    pictures = [n for n in names if n.startswith("keyframe-")]
+    shown = [n for n in names if not n.startswith("keyframe-")]
+    if pictures:
+        shown.append(f"{pictures[0]} … {pictures[-1]}" if len(pictures) > 1 else pictures[0])
+    rows.append(f"wrote {out}/: {', '.join(shown)}")
+    rows.append(f"open {out}/snippet.html in a browser to watch it in 3D")
+    return "\n".join(rows)
+
+
+# -- the command --------------------------------------------------------------------------------------------------
+
+
+class _Model:
+    """The generator used, with the file it came from and that file's SHA-256."""
+
+    def __init__(self, trained, path: Path):
+        self.trained = trained
+        self.path = path
+        self.sha256 = _file_sha256(path)
+
+    @property
+    def name(self) -> str:
+        return self.trained.name
+
+    @property
+    def vocabulary(self):
+        return self.trained.vocabulary
+
+
+def _file_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _check_output(out: Path, force: bool) -> None:
+    """Before any work: the output folder must be new, or replaceable with ``--force``."""
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: exists and is not a folder")
+    if out.exists() and not force:
+        raise UserError(f"{out}: the output folder exists; pass --force to replace it")
+    for parent in out.resolve().parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise UserError(f"{out}: {parent} is not a folder")
+            break
+
+
+def _load_model(activity: str, model_path: str | None) -> _Model:
+    from generator.checkpoint import default_model_for, load_model
+
+    if model_path:
+        trained = load_model(model_path)
+        if activity not in trained.labels:
+            raise UserError(f"unknown activity {activity!r}; {model_path} knows: "
+                            f"{', '.join(repr(x) for x in trained.labels)}")
+    else:
+        trained = default_model_for(activity)  # an unknown label lists every shipped model's labels
+    return _Model(trained, Path(trained.path))
+
+
+def _spec_path(venue: str) -> Path:
+    from snippet.venues import known_venues, shipped_spec
+
+    if venue not in known_venues():
+        raise UserError(f"unknown venue {venue!r}; shipped venues: {', '.join(known_venues())}")
+    return shipped_spec(venue)
+
+
+def run(args) -> int:
+    """``snippet run --activity LABEL [--venue V] [--seed N] [--model M] [--iterations N] [--force] -o OUT/``."""
+    out = Path(args.output)
+    _check_output(out, args.force)
+    phases = _Phases(args.quiet)
+    activity = args.activity
+    seed = args.seed
+    iterations = args.iterations or RUN_ITERATIONS
+
+    phases.start("load", "loading the generator and the venue's spec")
+    from constraints.compiler import compile_constraints
+    from dsl.spec import load_spec
+    from snippet import viewer
+
+    three = viewer.find_three()  # before any work: a missing three.js is the set-up, found at once
+    model = _load_model(activity, args.model)
+    venue = args.venue or model.vocabulary.venue_of(activity)
+    spec_path = _spec_path(venue)
+    spec = load_spec(spec_path)
+    phases.done(f"model {_shown_path(model.path)}, spec {_shown_path(spec_path)}")
+
+    phases.start("generate", f"generating keyframe descriptions for {activity!r} (seed {seed})")
+    sample = _sample(model, activity, seed, args.max_keyframes)
+    keyframes = Snippet(activity, spec.venue, tuple(sample.keyframes), source=f"generated by {model.name}")
+    phases.done(f"{len(sample.keyframes)} keyframes, {len(keyframes.instance_ids)} instances")
+
+    phases.start("instantiate", f"placing and posing every instance in the {spec.venue} ({iterations} iterations)")
+    try:
+        compiled = compile_constraints(spec, keyframes.keyframes)
+    except UserError as error:
+        learnt = model.vocabulary.venue_of(activity)
+        hint = (f"; the model learnt {activity!r} in the {learnt}: leave out --venue or pass --venue {learnt!r}"
+                if learnt != spec.venue else f"; the model's sample for seed {seed} breaks the spec's rules: "
+                "try another --seed")
+        raise UserError(f"the keyframes generated for {activity!r} do not fit the {spec.venue} spec "
+                        f"({_shown_path(spec_path)}): {error}{hint}") from None
+    result = _instantiate(compiled, seed, iterations, activity, keyframes.source, args.quiet)
+    phases.done(f"{result.satisfied}/{result.total} constraints met, {len(result.collisions)} collisions")
+
+    from snippet import gltf, render
+    from snippet.animation import animate
+    from snippet.io import dumps, snippet_from_dict, snippet_to_dict
+
+    files: dict[str, bytes] = {
+        "keyframes.json": dumps(snippet_to_dict(keyframes)).encode("utf-8"),
+        "snippet.json": dumps(snippet_to_dict(result.snippet)).encode("utf-8"),
+    }
+    # everything after this is made from snippet.json as written (poses rounded to 1e-9), so that
+    # `snippet render` / `view` / `export` of that file give these very bytes
+    posed = snippet_from_dict(json.loads(files["snippet.json"]), "snippet.json")
+
+    phases.start("animate", "animating between keyframes")
+    # the pictures and the GIF sample at render's frame rate; the page and the glTF file at animate's
+    # default one, so that `snippet view` / `snippet export` of snippet.json give the same bytes
+    pictures = animate(posed, spec, fps=render.GIF_FPS)
+    motion = animate(posed, spec)
+    phases.done(f"{motion.duration:.1f} s of animation")
+
+    phases.start("render", f"drawing {len(posed.keyframes)} keyframe pictures")
+    images = render.keyframe_images(posed, spec, pictures)
+    # render's own encoder, so the pictures are byte for byte those of `snippet render OUT/snippet.json`
+    for k, image in enumerate(images):
+        files[f"keyframe-{k + 1:02d}.png"] = render._png_bytes(image)
+    files["keyframes.png"] = render._png_bytes(render.grid_image(images))
+    phases.done()
+
+    phases.start("gif", "painting the GIF")
+    files["snippet.gif"] = render.gif_bytes(render.gif_frames(posed, spec, pictures), render.GIF_FPS)
+    phases.done(f"{len(pictures.times)} frames")
+
+    phases.start("html", "making the 3D viewer page")
+    files["snippet.html"] = viewer.render_html(posed, spec, motion, three=three).encode("utf-8")
+    phases.done()
+
+    phases.start("glb", "exporting glTF")
+    files["snippet.glb"] = gltf.export_glb(posed, spec, motion)
+    phases.done()
+
+    phases.start("write", f"writing {out}/")
+    lines = keyframe_lines(posed.keyframes)
+    timings = {**phases.seconds, "total": phases.total()}  # the total up to here: writing the folder is not in it
+    report = build_report(activity=activity, venue=spec.venue, seed=seed, model=model, spec_path=Path(spec_path),
+                          sample=sample, max_keyframes=args.max_keyframes, result=result, iterations=iterations,
+                          lines=lines, files=files, timings=timings,
+                          versions=versions(three))
+    files["report.json"] = dumps(report).encode("utf-8")
+    write_folder(files, out, force=args.force)
+    phases.done()
+    print(summary(out, report, lines, phases.total()))
+    return 0
+
+
+def _sample(model: _Model, activity: str, seed: int, max_keyframes: int):
+    """One sequence from the generator, on one thread.
+
+    Sampling runs one graph at a time: tensors of a few dozen rows, where torch's thread pool only adds
+    waiting — on the 2-core development machine, shared with other jobs, the first sample of a run took
+    15 s with two threads and 0.15 s with one.
+    """
+    import torch
+
+    from generator.sampling import Sampler
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return Sampler(model.trained.model, activity, seed, 1.0).sample(max_keyframes)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _instantiate(compiled, seed: int, iterations: int, label: str, source: str, quiet: bool):
+    from snippet.progress import ProgressBar
+    from solver.pipeline import instantiate
+
+    bar = None if quiet else ProgressBar(iterations, "      solving")
+    offset = {"2d": 0}
+
+    def on_progress(p):
+        if bar is not None:
+            if p.stage == "2d":
+                offset["2d"] = p.iteration
+            bar.update(p.iteration + (offset["2d"] if p.stage == "3d" else 0), f"{p.stage} best {p.best:.3f}")
+
+    result = instantiate(compiled, backend="anneal", stages=2, seed=seed, iterations=iterations,
+                         callback=on_progress, label=label, source=source)
+    if bar is not None:
+        bar.close()
+    return result
+
+
+def write_folder(files: dict[str, bytes], out: Path, *, force: bool) -> Path:
+    """Write ``files`` as the folder ``out``, complete or not at all (:func:`snippet.render.write_folder`),
+    creating the folders above it first (``-o out/serve-food`` on a fresh checkout)."""
+    from snippet import render
+
+    parent = out.parent if str(out.parent) else Path(".")
+    created = [p for p in [parent, *parent.parents] if not p.exists()]
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise UserError(f"{out}: cannot create {parent}: {error.strerror or error}") from None
+    try:
+        return render.write_folder(files, out, force=force)
+    except BaseException:
+        for folder in created:  # innermost first: only the folders this run made, and only if still empty
+            try:
+                folder.rmdir()
+            except OSError:
+                break
+        raise
+

@@ -1,0 +1,251 @@
+"""`snippet run` end to end with a tiny generator: every file, the report, determinism, --force, bad input, failures."""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import io
+import json
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+import torch
+from PIL import Image
+
+import generator.checkpoint
+from constraints.compiler import compile_constraints
+from dsl.spec import load_spec
+from generator.checkpoint import load_model
+from generator.sampling import Sampler
+from snippet.cli import main
+from snippet.errors import UserError
+from snippet.io import read_snippet
+from snippet.run import PHASES
+
+ROOT = Path(__file__).resolve().parent.parent
+RESTAURANT = ROOT / "specs" / "restaurant.yaml"
+LABEL = "serve food"
+ITERATIONS = 60  # a small budget: the test is about the files, not the quality of the placement
+MAX_KEYFRAMES = 3
+FILES = {"keyframes.json", "snippet.json", "report.json", "keyframes.png", "snippet.gif", "snippet.html",
+         "snippet.glb"}
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@pytest.fixture(scope="module")
+def model(tiny_model_path, tmp_path_factory) -> Path:
+    """The tiny model as the only shipped one (a copy in a folder of its own)."""
+    folder = tmp_path_factory.mktemp("models")
+    shutil.copy(tiny_model_path, folder / "tiny.pt")
+    return folder / "tiny.pt"
+
+
+@pytest.fixture(scope="module")
+def seed(model) -> int:
+    """The first seed whose sample has two keyframes or more, each with a few instances, and compiles against
+    the restaurant spec: a tiny model's samples can break the spec's rules (two seats for one sitter), which
+    `snippet run` reports as bad input."""
+    spec = load_spec(RESTAURANT)
+    trained = load_model(model)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # as `snippet run` samples: one graph at a time is quicker on one thread
+    try:
+        return _first_seed(trained, spec)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _first_seed(trained, spec) -> int:
+    for s in range(50):
+        keyframes = Sampler(trained.model, LABEL, s, 1.0).sample(MAX_KEYFRAMES).keyframes
+        # a walk to animate, something to draw in every keyframe, and few instances (a quick test)
+        if len(keyframes) < 2 or not all(0 < len(f.nodes) <= 12 for f in keyframes):
+            continue
+        try:
+            compile_constraints(spec, keyframes)
+        except UserError:
+            continue
+        return s
+    pytest.fail("no seed in 0..49 gives the tiny model a sample the restaurant spec compiles")
+
+
+def _run(out: Path, *extra: str, model: Path | None = None, seed: int = 0) -> int:
+    argv = ["run", "--activity", LABEL, "--seed", str(seed), "--iterations", str(ITERATIONS),
+            "--max-keyframes", str(MAX_KEYFRAMES), "-o", str(out), *extra]
+    return main(argv + (["--model", str(model)] if model else []))
+
+
+@pytest.fixture(scope="module")
+def ran(model, seed, tmp_path_factory):
+    """One run with the default model (the tiny one shipped in a monkeypatched models folder), into a folder
+    whose parent does not exist yet."""
+    out = tmp_path_factory.mktemp("run") / "new" / "serve-food"
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(generator.checkpoint, "MODELS", model.parent)
+        with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+            code = _run(out, seed=seed)
+    return code, out, stdout.getvalue(), stderr.getvalue()
+
+
+def test_every_file_is_written_and_valid(ran, seed):
+    code, out, stdout, _ = ran
+    assert code == 0, stdout
+    names = {p.name for p in out.iterdir()}
+    keyframes = read_snippet(out / "keyframes.json")
+    posed = read_snippet(out / "snippet.json")
+    assert keyframes.poses is None and posed.poses is not None
+    assert posed.keyframes == keyframes.keyframes and posed.label == LABEL and posed.venue == "restaurant"
+    pictures = {f"keyframe-{k + 1:02d}.png" for k in range(len(posed.keyframes))}
+    assert names == FILES | pictures
+    for name in pictures | {"keyframes.png"}:
+        with Image.open(out / name) as image:
+            image.load()
+            assert image.format == "PNG" and image.width > 500
+    with Image.open(out / "keyframes.png") as grid, Image.open(out / "keyframe-01.png") as first:
+        assert grid.height >= first.height * ((len(pictures) + 1) // 2)
+    with Image.open(out / "snippet.gif") as gif:
+        assert gif.format == "GIF" and gif.n_frames > 1
+    glb = (out / "snippet.glb").read_bytes()
+    assert glb[:4] == b"glTF" and int.from_bytes(glb[4:8], "little") == 2
+    assert int.from_bytes(glb[8:12], "little") == len(glb)
+    html = (out / "snippet.html").read_text(encoding="utf-8")
+    assert "<canvas" in html or "snippetViewer" in html
+    assert not re.search(r"<script[^>]*\bsrc\s*=\s*[\"']?https?://", html, re.IGNORECASE)
+    assert not [p for p in out.parent.iterdir() if p.name != out.name]  # no staging folder left beside it
+
+
+def test_the_report_says_what_was_done(ran, seed, model):
+    _, out, _, _ = ran
+    report = json.loads((out / "report.json").read_text(encoding="utf-8"))
+    posed = read_snippet(out / "snippet.json")
+    assert report["activity"] == LABEL and report["venue"] == "restaurant"
+    assert report["seeds"] == {"generator": seed, "solver": seed}
+    assert report["model"]["sha256"] == _sha256(model) and report["model"]["file"] == str(model)
+    assert report["spec"] == {"file": "specs/restaurant.yaml", "sha256": _sha256(RESTAURANT)}
+    assert report["solver"]["iterations"] == ITERATIONS and report["solver"]["backend"] == "anneal"
+    compiled = compile_constraints(load_spec(RESTAURANT), posed.keyframes)
+    assert report["constraints"]["total"] == len(compiled.constraints)
+    assert 0 <= report["constraints"]["satisfied"] <= report["constraints"]["total"]
+    assert sum(k["total"] for k in report["keyframes"]) == report["constraints"]["total"]
+    assert len(report["unmet"]) == report["constraints"]["total"] - report["constraints"]["satisfied"]
+    assert isinstance(report["collisions"], list)
+    assert report["generation"]["keyframes"] == len(posed.keyframes) <= MAX_KEYFRAMES
+    assert set(report["files"]) == {p.name for p in out.iterdir()} - {"report.json"}
+    assert all(_sha256(out / name) == digest for name, digest in report["files"].items())
+    assert {"python", "torch", "numpy", "three"} <= set(report["versions"])
+    assert set(report["timings"]) == set(PHASES) - {"write"} | {"total"}
+    assert all(seconds >= 0 for seconds in report["timings"].values())
+
+
+def test_progress_goes_to_stderr_and_a_summary_to_stdout(ran):
+    _, out, stdout, stderr = ran
+    for i, _ in enumerate(PHASES):
+        assert f"[{i + 1}/{len(PHASES)}]" in stderr
+    report = json.loads((out / "report.json").read_text(encoding="utf-8"))
+    for k, entry in enumerate(report["keyframes"]):  # one line per keyframe, with its constraints
+        assert f"{k + 1:2d} [{entry['satisfied']:3d}/{entry['total']:<3d}] {entry['what']}" in stdout
+    c = report["constraints"]
+    assert f"constraints met: {c['satisfied']}/{c['total']}" in stdout
+    assert f"collisions: {len(report['collisions'])}" in stdout and f"wrote {out}/" in stdout
+    assert len(stdout.splitlines()) <= 30  # one screen
+
+
+def test_the_files_are_those_the_single_commands_make(ran, seed, tmp_path):
+    _, out, _, _ = ran
+    again = tmp_path / "again.json"
+    assert main(["instantiate", str(out / "keyframes.json"), "--spec", str(RESTAURANT), "--seed", str(seed),
+                 "--iterations", str(ITERATIONS), "-o", str(again), "--quiet"]) == 0
+    assert again.read_bytes() == (out / "snippet.json").read_bytes()
+    assert main(["export", str(out / "snippet.json"), "-o", str(tmp_path / "x.glb")]) == 0
+    assert (tmp_path / "x.glb").read_bytes() == (out / "snippet.glb").read_bytes()
+
+
+def test_an_existing_folder_is_kept_without_force_and_replaced_with_it(ran, model, seed, tmp_path, capsys):
+    _, first, _, _ = ran
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "mine.txt").write_text("keep me")
+    assert _run(out, model=model, seed=seed) == 2
+    assert "exists; pass --force" in capsys.readouterr().err
+    assert [p.name for p in out.iterdir()] == ["mine.txt"]
+    # with --force: replaced whole, and the same seed gives the same bytes as the first run
+    assert _run(out, "--force", "--quiet", model=model, seed=seed) == 0
+    assert sorted(p.name for p in out.iterdir()) == sorted(p.name for p in first.iterdir())
+    for path in first.iterdir():
+        if path.name != "report.json":
+            assert (out / path.name).read_bytes() == path.read_bytes(), path.name
+    a, b = (json.loads((d / "report.json").read_text(encoding="utf-8")) for d in (first, out))
+    assert a.pop("timings").keys() == b.pop("timings").keys()
+    assert a == b
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]
+
+
+def test_an_unknown_activity_lists_the_known_ones(model, tmp_path, capsys):
+    assert main(["run", "--activity", "juggling", "--model", str(model), "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown activity 'juggling'" in err and "'serve food'" in err and "'take orders'" in err
+    assert "Traceback" not in err and not (tmp_path / "out").exists()
+
+
+def test_an_unknown_activity_lists_what_the_default_models_know(model, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(generator.checkpoint, "MODELS", model.parent)
+    assert main(["run", "--activity", "juggling", "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown activity 'juggling'" in err and "'serve food'" in err and "'take orders'" in err
+
+
+def test_an_unknown_venue_lists_the_shipped_ones(model, tmp_path, capsys):
+    assert _run(tmp_path / "out", "--venue", "moon base", model=model) == 2
+    err = capsys.readouterr().err
+    assert "unknown venue 'moon base'" in err
+    assert all(venue in err for venue in ("restaurant", "kitchen", "barber shop"))
+    assert not (tmp_path / "out").exists()
+
+
+def test_keyframes_another_venue_cannot_compile_get_one_message(model, seed, tmp_path, capsys):
+    assert _run(tmp_path / "out", "--venue", "kitchen", "--quiet", model=model, seed=seed) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: the keyframes generated for 'serve food' do not fit the kitchen spec")
+    assert "--venue 'restaurant'" in err and err.count("\n") == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_output_path_that_is_a_file_is_refused(model, tmp_path, capsys):
+    (tmp_path / "out").write_text("a file")
+    assert _run(tmp_path / "out", "--force", model=model) == 2
+    assert "is not a folder" in capsys.readouterr().err
+    assert (tmp_path / "out").read_text() == "a file"
+
+
+def test_a_failure_midway_leaves_no_folder(model, seed, tmp_path, monkeypatch):
+    from snippet import gltf
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("the glTF writer broke")
+
+    monkeypatch.setattr(gltf, "export_glb", broken)
+    with pytest.raises(RuntimeError, match="glTF writer broke"):
+        _run(tmp_path / "deeper" / "out", "--quiet", model=model, seed=seed)
+    assert list(tmp_path.iterdir()) == []  # neither the folder, nor a staging folder, nor the new parent
+
+
+def test_an_interrupted_forced_run_keeps_the_old_folder(model, seed, tmp_path, monkeypatch, capsys):
+    from snippet import render
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "old.txt").write_text("the previous run")
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(render, "gif_bytes", interrupted)
+    assert _run(out, "--force", "--quiet", model=model, seed=seed) == 130
+    assert "interrupted" in capsys.readouterr().err
+    assert [p.name for p in tmp_path.iterdir()] == ["out"] and [p.name for p in out.iterdir()] == ["old.txt"]

@@ -27,9 +27,9 @@ browser:
 	@command -v chromium >/dev/null && command -v chromedriver >/dev/null || \
 	  ($(SUDO) apt-get update -q && $(SUDO) apt-get install -y -q chromium chromium-driver)
 
-# The main job (for now: check the shipped restaurant spec and print its constraint table).
+# The main job (README, "Using it"): generate "serve food", instantiate it in the restaurant, write every file.
 run: $(STAMP)
-	$(VENV)/bin/snippet compile specs/restaurant.yaml
+	$(VENV)/bin/snippet run --activity "serve food" -o out/serve-food --force
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -36,11 +36,17 @@ import platform
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from snippet.errors import UserError
 from snippet.model import KeyframeDescription, Snippet
+
+if TYPE_CHECKING:  # the heavy packages are imported when a run needs them
+    from constraints.compiler import CompiledConstraints
+    from generator.sampling import SampleResult
 
 ROOT = Path(__file__).resolve().parent.parent
 REPORT_FORMAT = "activity-snippets/run-report"
@@ -50,6 +56,7 @@ REPORT_VERSION = 1
 # the main job may take, so the run keeps the same budget only where the measured total allows.
 RUN_ITERATIONS = 3000
 PHASES = ("load", "generate", "instantiate", "animate", "render", "gif", "html", "glb", "write")
+MAX_DRAWS = 10  # samples drawn for a description the venue's spec compiles (see draw_keyframes)
 LINE_WIDTH = 110  # the summary's keyframe lines are cut to this width
 VERSIONED = ("activity-snippets", "numpy", "scipy", "torch", "matplotlib", "pillow", "pygltflib")
 
@@ -58,7 +65,8 @@ VERSIONED = ("activity-snippets", "numpy", "scipy", "torch", "matplotlib", "pill
 
 
 def keyframe_lines(keyframes: Sequence[KeyframeDescription], width: int = LINE_WIDTH) -> list[str]:
-    """One line per keyframe saying what changed from the keyframe before (the first: what is there).
+    """One line per keyframe saying what changed from the keyframe before (the first: how many instances
+    and what they do).
 
     New instances are marked ``+id`` (with the category where the id does not say it), vanished ones
     ``-id``; then, for each instance that starts a status or an interaction, its new statuses and
@@ -74,7 +82,7 @@ def keyframe_lines(keyframes: Sequence[KeyframeDescription], width: int = LINE_W
     ...                                [("w", "w", "standing"), ("w", "t", "on the side of")])
     >>> for line in keyframe_lines([g1, g2, g3]):
     ...     print(line)
-    +w (waiter), +t (table); w: walking
+    2 instances; w: walking
     +m (menu); w: standing, hold m, on the side of t
     ends: w hold m
     """
@@ -83,9 +91,12 @@ def keyframe_lines(keyframes: Sequence[KeyframeDescription], width: int = LINE_W
     for frame in keyframes:
         before_nodes = {n.id for n in previous.nodes}
         now_nodes = {n.id for n in frame.nodes}
-        parts = [f"+{_named(n)}" for n in frame.nodes if n.id not in before_nodes]
-        parts += [f"-{n.id}" for n in previous.nodes if n.id not in now_nodes]
-        head = ", ".join(parts)
+        if previous.nodes:
+            parts = [f"+{_named(n)}" for n in frame.nodes if n.id not in before_nodes]
+            parts += [f"-{n.id}" for n in previous.nodes if n.id not in now_nodes]
+            head = ", ".join(parts)
+        else:  # the first keyframe (or one after an empty one): what is there is in the pictures
+            head = f"{len(frame.nodes)} instance{'s' if len(frame.nodes) != 1 else ''}" if frame.nodes else ""
         old = {(u, v, c) for u, v, c in _relations(previous)}
         new = [(u, v, c) for u, v, c in _relations(frame) if (u, v, c) not in old]
         changes = []
@@ -158,7 +169,7 @@ def _round(x: float, digits: int = 9) -> float:
     return 0.0 if value == 0 else value
 
 
-def build_report(*, activity, venue, seed, model, spec_path, sample, max_keyframes, result, iterations,
+def build_report(*, activity, venue, seed, model, spec_path, drawn, max_keyframes, result, iterations,
                  lines, files, timings, versions) -> dict:
     """``report.json``: everything but ``timings`` is deterministic for the same inputs."""
     per_frame = [{"satisfied": 0, "total": 0} for _ in result.snippet.keyframes]
@@ -172,9 +183,10 @@ def build_report(*, activity, venue, seed, model, spec_path, sample, max_keyfram
         "model": {"file": _shown_path(model.path), "sha256": model.sha256, "name": model.name,
                   "venue_of_activity": model.vocabulary.venue_of(activity)},
         "spec": {"file": _shown_path(spec_path), "sha256": _sha256(spec_path.read_bytes())},
-        "generation": {"keyframes": len(sample.keyframes), "stopped": sample.stopped,
+        "generation": {"keyframes": len(drawn.sample.keyframes), "stopped": drawn.sample.stopped,
                        "max_keyframes": max_keyframes, "temperature": 1.0,
-                       "log_probability": _round(sample.log_probability, 6)},
+                       "log_probability": _round(drawn.sample.log_probability, 6),
+                       "draws": len(drawn.rejected) + 1, "rejected": list(drawn.rejected)},
         "solver": {"backend": result.backend, "stages": result.n_stages, "iterations": iterations,
                    "iterations_run": result.nit, "evaluations": result.nfev, "stop_reason": result.stop_reason,
                    "cost": _round(result.fun)},
@@ -229,6 +241,9 @@ def summary(out: Path, report: dict, lines: list[str], seconds: float) -> str:
     rows = [f"{report['activity']!r} in the {report['venue']} — {g['keyframes']} keyframes "
             f"({'the model ended it' if g['stopped'] == 'terminated' else 'cut at --max-keyframes'}), "
             f"model {report['model']['name']}, seed {report['seeds']['generator']}"]
+    if g["draws"] > 1:
+        rows.append(f"  (sample {g['draws']} of the seed: the earlier ones broke the spec's rules, see report.json "
+                    "generation.rejected)")
     for k, (line, frame) in enumerate(zip(lines, report["keyframes"], strict=True)):
         rows.append(f"  {k + 1:2d} [{frame['satisfied']:3d}/{frame['total']:<3d}] {line}")
     rows.append(f"constraints met: {c['satisfied']}/{c['total']} ({c['satisfied'] / max(c['total'], 1):.1%})"
@@ -321,7 +336,6 @@ def run(args) -> int:
     iterations = args.iterations or RUN_ITERATIONS
 
     phases.start("load", "loading the generator and the venue's spec")
-    from constraints.compiler import compile_constraints
     from dsl.spec import load_spec
     from snippet import viewer
 
@@ -333,20 +347,20 @@ def run(args) -> int:
     phases.done(f"model {_shown_path(model.path)}, spec {_shown_path(spec_path)}")
 
     phases.start("generate", f"generating keyframe descriptions for {activity!r} (seed {seed})")
-    sample = _sample(model, activity, seed, args.max_keyframes)
-    keyframes = Snippet(activity, spec.venue, tuple(sample.keyframes), source=f"generated by {model.name}")
-    phases.done(f"{len(sample.keyframes)} keyframes, {len(keyframes.instance_ids)} instances")
-
-    phases.start("instantiate", f"placing and posing every instance in the {spec.venue} ({iterations} iterations)")
     try:
-        compiled = compile_constraints(spec, keyframes.keyframes)
+        drawn = draw_keyframes(model.trained.model, activity, seed, args.max_keyframes, spec)
     except UserError as error:
         learnt = model.vocabulary.venue_of(activity)
         hint = (f"; the model learnt {activity!r} in the {learnt}: leave out --venue or pass --venue {learnt!r}"
-                if learnt != spec.venue else f"; the model's sample for seed {seed} breaks the spec's rules: "
-                "try another --seed")
+                if learnt != spec.venue else "; try another --seed")
         raise UserError(f"the keyframes generated for {activity!r} do not fit the {spec.venue} spec "
                         f"({_shown_path(spec_path)}): {error}{hint}") from None
+    sample, compiled = drawn.sample, drawn.compiled
+    keyframes = Snippet(activity, spec.venue, tuple(sample.keyframes), source=f"generated by {model.name}")
+    redrawn = f", {len(drawn.rejected)} earlier draws broke the spec's rules" if drawn.rejected else ""
+    phases.done(f"{len(sample.keyframes)} keyframes, {len(keyframes.instance_ids)} instances{redrawn}")
+
+    phases.start("instantiate", f"placing and posing every instance in the {spec.venue} ({iterations} iterations)")
     result = _instantiate(compiled, seed, iterations, activity, keyframes.source, args.quiet)
     phases.done(f"{result.satisfied}/{result.total} constraints met, {len(result.collisions)} collisions")
 
@@ -393,7 +407,7 @@ def run(args) -> int:
     lines = keyframe_lines(posed.keyframes)
     timings = {**phases.seconds, "total": phases.total()}  # the total up to here: writing the folder is not in it
     report = build_report(activity=activity, venue=spec.venue, seed=seed, model=model, spec_path=Path(spec_path),
-                          sample=sample, max_keyframes=args.max_keyframes, result=result, iterations=iterations,
+                          drawn=drawn, max_keyframes=args.max_keyframes, result=result, iterations=iterations,
                           lines=lines, files=files, timings=timings,
                           versions=versions(three))
     files["report.json"] = dumps(report).encode("utf-8")
@@ -403,23 +417,51 @@ def run(args) -> int:
     return 0
 
 
-def _sample(model: _Model, activity: str, seed: int, max_keyframes: int):
-    """One sequence from the generator, on one thread.
+@dataclass(frozen=True)
+class Drawn:
+    """The keyframes ``snippet run`` instantiates: the first sample the venue's spec compiles."""
 
-    Sampling runs one graph at a time: tensors of a few dozen rows, where torch's thread pool only adds
-    waiting — on the 2-core development machine, shared with other jobs, the first sample of a run took
-    15 s with two threads and 0.15 s with one.
+    sample: SampleResult
+    compiled: CompiledConstraints
+    rejected: tuple[str, ...]  # why each earlier draw was refused (the spec compiler's message)
+
+
+def draw_keyframes(model, activity: str, seed: int, max_keyframes: int, spec, draws: int = MAX_DRAWS) -> Drawn:
+    """Sample keyframe descriptions until one compiles against ``spec``; at most ``draws`` samples.
+
+    The generator can sample a description the venue's rules forbid (an item held by one character and
+    inside a pot in the same keyframe: an instance attached to two parents); such a sample cannot be
+    instantiated (section 6.1.3), so it is drawn again from the same seeded sampler — deterministic, and
+    the first draw is what ``snippet generate --seed`` gives. The report records every rejected draw.
+
+    Sampling runs on one thread: one graph at a time is tensors of a few dozen rows, where torch's thread
+    pool only adds waiting (on the 2-core development machine, shared with other jobs, the first sample
+    of a run took 15 s with two threads and 0.15 s with one).
+
+    Raises
+    ------
+    UserError
+        No draw compiles; the message is the first draw's problem and the number of draws.
     """
     import torch
 
+    from constraints.compiler import compile_constraints
     from generator.sampling import Sampler
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        return Sampler(model.trained.model, activity, seed, 1.0).sample(max_keyframes)
+        sampler = Sampler(model, activity, seed, 1.0)
+        rejected: list[str] = []
+        for _ in range(draws):
+            sample = sampler.sample(max_keyframes)
+            try:
+                return Drawn(sample, compile_constraints(spec, sample.keyframes), tuple(rejected))
+            except UserError as error:
+                rejected.append(str(error))
     finally:
         torch.set_num_threads(threads)
+    raise UserError(f"{rejected[0]} (and {draws - 1} more draws failed too)" if draws > 1 else rejected[0])
 
 
 def _instantiate(compiled, seed: int, iterations: int, label: str, source: str, quiet: bool):

@@ -11,7 +11,6 @@ import shutil
 from pathlib import Path
 
 import pytest
-import torch
 from PIL import Image
 
 import generator.checkpoint
@@ -22,7 +21,7 @@ from generator.sampling import Sampler
 from snippet.cli import main
 from snippet.errors import UserError
 from snippet.io import read_snippet
-from snippet.run import PHASES
+from snippet.run import MAX_DRAWS, PHASES, draw_keyframes
 
 ROOT = Path(__file__).resolve().parent.parent
 RESTAURANT = ROOT / "specs" / "restaurant.yaml"
@@ -47,31 +46,18 @@ def model(tiny_model_path, tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def seed(model) -> int:
-    """The first seed whose sample has two keyframes or more, each with a few instances, and compiles against
-    the restaurant spec: a tiny model's samples can break the spec's rules (two seats for one sitter), which
-    `snippet run` reports as bad input."""
+    """The first seed whose keyframes (the first sample the restaurant spec compiles) are two or more, each
+    with a few instances: a walk to animate, something to draw, and a quick test."""
     spec = load_spec(RESTAURANT)
     trained = load_model(model)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # as `snippet run` samples: one graph at a time is quicker on one thread
-    try:
-        return _first_seed(trained, spec)
-    finally:
-        torch.set_num_threads(threads)
-
-
-def _first_seed(trained, spec) -> int:
     for s in range(50):
-        keyframes = Sampler(trained.model, LABEL, s, 1.0).sample(MAX_KEYFRAMES).keyframes
-        # a walk to animate, something to draw in every keyframe, and few instances (a quick test)
-        if len(keyframes) < 2 or not all(0 < len(f.nodes) <= 12 for f in keyframes):
-            continue
         try:
-            compile_constraints(spec, keyframes)
+            keyframes = draw_keyframes(trained.model, LABEL, s, MAX_KEYFRAMES, spec).sample.keyframes
         except UserError:
             continue
-        return s
-    pytest.fail("no seed in 0..49 gives the tiny model a sample the restaurant spec compiles")
+        if len(keyframes) >= 2 and all(0 < len(f.nodes) <= 12 for f in keyframes):
+            return s
+    pytest.fail("no seed in 0..49 gives the tiny model a sample fit for this test")
 
 
 def _run(out: Path, *extra: str, model: Path | None = None, seed: int = 0) -> int:
@@ -136,6 +122,7 @@ def test_the_report_says_what_was_done(ran, seed, model):
     assert len(report["unmet"]) == report["constraints"]["total"] - report["constraints"]["satisfied"]
     assert isinstance(report["collisions"], list)
     assert report["generation"]["keyframes"] == len(posed.keyframes) <= MAX_KEYFRAMES
+    assert report["generation"]["draws"] == len(report["generation"]["rejected"]) + 1
     assert set(report["files"]) == {p.name for p in out.iterdir()} - {"report.json"}
     assert all(_sha256(out / name) == digest for name, digest in report["files"].items())
     assert {"python", "torch", "numpy", "three"} <= set(report["versions"])
@@ -212,6 +199,7 @@ def test_keyframes_another_venue_cannot_compile_get_one_message(model, seed, tmp
     assert _run(tmp_path / "out", "--venue", "kitchen", "--quiet", model=model, seed=seed) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: the keyframes generated for 'serve food' do not fit the kitchen spec")
+    assert f"(and {MAX_DRAWS - 1} more draws failed too)" in err
     assert "--venue 'restaurant'" in err and err.count("\n") == 1
     assert list(tmp_path.iterdir()) == []
 
@@ -249,3 +237,28 @@ def test_an_interrupted_forced_run_keeps_the_old_folder(model, seed, tmp_path, m
     assert _run(out, "--force", "--quiet", model=model, seed=seed) == 130
     assert "interrupted" in capsys.readouterr().err
     assert [p.name for p in tmp_path.iterdir()] == ["out"] and [p.name for p in out.iterdir()] == ["old.txt"]
+
+
+def test_a_sample_the_spec_refuses_is_drawn_again_from_the_same_stream(model):
+    spec = load_spec(RESTAURANT)
+    trained = load_model(model)
+    for s in range(50):  # a seed whose first sample breaks the spec's rules and a later one does not
+        sampler = Sampler(trained.model, LABEL, s, 1.0)
+        fits = []
+        for _ in range(MAX_DRAWS):
+            keyframes = sampler.sample(MAX_KEYFRAMES).keyframes
+            try:
+                compile_constraints(spec, keyframes)
+                fits.append(True)
+                break
+            except UserError:
+                fits.append(False)
+        if fits[0] is False and fits[-1] is True:
+            break
+    else:
+        pytest.fail("the tiny model's first sample fits the spec for every seed in 0..49")
+    drawn = draw_keyframes(trained.model, LABEL, s, MAX_KEYFRAMES, spec)
+    assert drawn.sample.keyframes == keyframes and len(drawn.rejected) == len(fits) - 1
+    assert drawn.rejected[0].startswith("$.keyframes[")  # the compiler names the keyframe and its part
+    with pytest.raises(UserError, match=re.escape(drawn.rejected[0])):
+        draw_keyframes(trained.model, LABEL, s, MAX_KEYFRAMES, spec, draws=1)

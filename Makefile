@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install browser run test lint bench bench-constraints bench-solver data clean
+.PHONY: install browser run test lint bench bench-constraints bench-solver bench-generator data models eval clean
 
 install: $(STAMP)
 
@@ -37,7 +37,7 @@ lint: $(STAMP)
 test: lint browser
 	$(PY) -m pytest
 
-bench: bench-constraints bench-solver
+bench: bench-constraints bench-solver bench-generator
 
 bench-constraints: $(STAMP)
 	$(PY) benchmarks/bench_constraints.py
@@ -45,11 +45,31 @@ bench-constraints: $(STAMP)
 bench-solver: $(STAMP)
 	$(PY) benchmarks/bench_solver.py
 
+bench-generator: $(STAMP)
+	$(PY) benchmarks/bench_generator.py
+
 # Training datasets (README, "Training data"): one line per dataset, each written whole or not at all.
 data: $(STAMP)
 	$(VENV)/bin/snippet data overcooked -o data/overcooked-human.jsonl
 	$(VENV)/bin/snippet data synthetic --venue all -o data/synthetic.jsonl
 	$(if $(MOMA),$(VENV)/bin/snippet data moma $(MOMA) -o data/moma.jsonl,@echo "data/moma.jsonl: skipped (MOMA is not downloadable here; make data MOMA=path/to/anns.json)")
+
+# The default generators shipped in generator/models (README, "Generator"): real Overcooked play, and the
+# synthetic venue activities. Each checkpoint records its command, data hash and loss history.
+EPOCHS ?= 8
+models: $(STAMP) data
+	$(VENV)/bin/snippet train --data data/overcooked-human.jsonl --out generator/models/kitchen.pt --epochs $(EPOCHS)
+	$(VENV)/bin/snippet train --data data/synthetic.jsonl --out generator/models/venues.pt --epochs $(EPOCHS)
+
+# The evaluation of issue 5 (README, "Generator"): each model against the Markov baseline and its own
+# ablation without the temporal module (trained here into data/, not shipped).
+eval: $(STAMP)
+	test -f data/kitchen-no-temporal.pt || $(VENV)/bin/snippet train --no-temporal --epochs $(EPOCHS) \
+	  --data data/overcooked-human.jsonl --out data/kitchen-no-temporal.pt
+	$(VENV)/bin/snippet eval --model generator/models/kitchen.pt --ablation data/kitchen-no-temporal.pt \
+	  --data data/overcooked-human.jsonl --json benchmarks/results/eval-kitchen.json
+	$(VENV)/bin/snippet eval --model generator/models/venues.pt --data data/synthetic.jsonl \
+	  --json benchmarks/results/eval-venues.json
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info

@@ -318,10 +318,14 @@ def _load_model(activity: str, model_path: str | None) -> _Model:
     return _Model(trained, Path(trained.path))
 
 
-def _spec_path(venue: str) -> Path:
+def _spec_path(venue: str, learnt: str | None = None) -> Path:
+    """The shipped spec of ``venue``; ``learnt`` says where the venue came from when the user did not name it."""
     from snippet.venues import known_venues, shipped_spec
 
     if venue not in known_venues():
+        if learnt:
+            raise UserError(f"{learnt} venue {venue!r}, which has no shipped spec; pass --venue, one of: "
+                            f"{', '.join(known_venues())}")
         raise UserError(f"unknown venue {venue!r}; shipped venues: {', '.join(known_venues())}")
     return shipped_spec(venue)
 
@@ -340,9 +344,11 @@ def run(args) -> int:
     from snippet import viewer
 
     three = viewer.find_three()  # before any work: a missing three.js is the set-up, found at once
+    if args.venue:
+        _spec_path(args.venue)  # an unknown venue, before the models are read
     model = _load_model(activity, args.model)
     venue = args.venue or model.vocabulary.venue_of(activity)
-    spec_path = _spec_path(venue)
+    spec_path = _spec_path(venue, None if args.venue else f"the model learnt {activity!r} in")
     spec = load_spec(spec_path)
     phases.done(f"model {_shown_path(model.path)}, spec {_shown_path(spec_path)}")
 

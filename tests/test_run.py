@@ -151,6 +151,11 @@ def test_the_files_are_those_the_single_commands_make(ran, seed, tmp_path):
     assert again.read_bytes() == (out / "snippet.json").read_bytes()
     assert main(["export", str(out / "snippet.json"), "-o", str(tmp_path / "x.glb")]) == 0
     assert (tmp_path / "x.glb").read_bytes() == (out / "snippet.glb").read_bytes()
+    assert main(["view", str(out / "snippet.json"), "-o", str(tmp_path / "x.html")]) == 0
+    assert (tmp_path / "x.html").read_bytes() == (out / "snippet.html").read_bytes()
+    assert main(["render", str(out / "snippet.json"), "-o", str(tmp_path / "pictures")]) == 0
+    for picture in (tmp_path / "pictures").iterdir():
+        assert picture.read_bytes() == (out / picture.name).read_bytes(), picture.name
 
 
 def test_an_existing_folder_is_kept_without_force_and_replaced_with_it(ran, model, seed, tmp_path, capsys):

@@ -132,124 +132,182 @@ def _active_dims(problem: Problem, stage: str) -> np.ndarray:
     return np.array([i for i, d in enumerate(problem.dims) if roles is None or d.role in roles], dtype=np.intp)
 
 
-class _Moves:
-    """Vectorised proposals: one move per chain, on one randomly picked variable (section 6.2).
+def _wrap(angle):
+    """Angles into [-π, π)."""
+    return (angle + np.pi) % (2 * np.pi) - np.pi
 
-    Besides the paper's random moves (p -> p + λδp; θ -> θ + δθ), a share ``guided`` of the moves is
-    data-driven: a position jumps next to one of the variable's constraint partners, or a body (or
-    head) turns to face one. These proposals shorten the search; acceptance stays Metropolis-Hastings.
+
+class _Moves:
+    """Proposals (section 6.2): each moves one variable, the same one in every chain, in one way.
+
+    A move is one of: ``position`` (p -> p + λδp; for an item on a surface, its place on it), ``jump``
+    (an item to another surface), ``yaw`` (θ -> θ + δθ; a body turn for a character), ``head`` (a head
+    turn), ``place`` (a position and the yaw that faces a constraint partner from there: a mirror moved
+    in front of its chair, turned to it), and ``carry``, added to a furniture's position, yaw or place
+    move, which keeps the items lying on it where they are in the world (a turned mirror station keeps
+    the tools within the barber's reach). In the fine stage position moves have probability 0.2 and
+    rotations 0.8, a character's rotations body 0.7 / head 0.3 (section 6.2.2); in the coarse stage
+    positions move, and furniture also turns (0.3): position constraints are measured on its boundary
+    and sides.
+
+    Within a move, a share ``guided`` of the chains make a data-driven proposal: a position jumps next
+    to a constraint partner (half of the time in front of it) or steps toward it, a body or head turns
+    to face one. A variable that places others (a chair its sitter) has their partners too. These
+    shorten the search; acceptance stays Metropolis-Hastings (Eq. 9).
     """
 
-    ROLES = ("x", "y", "yaw", "head", "sx", "sy", "surface")
+    # the pose columns each move can change, as Problem.local knows them
+    TERMS = {"position": "position", "yaw": "yaw", "head": "head", "jump": "all", "place": "all"}
 
-    def __init__(self, problem: Problem, stage: str, step: float, angle_step: float, guided: float = 0.3):
+    def __init__(self, problem: Problem, stage: str, step: float, angle_step: float, guided: float = 0.3,
+                 place: float = 0.25, carry: float = 0.5):
         self.problem, self.stage = problem, stage
-        self.step, self.angle_step, self.guided = step, angle_step, guided
+        self.step, self.angle_step, self.guided, self.place, self.carry = step, angle_step, guided, place, carry
         self.movable = problem.movable(stage)
-        table = -np.ones((len(problem.variables), len(self.ROLES)), dtype=np.intp)
-        for vi, var in enumerate(problem.variables):
-            for r, role in enumerate(self.ROLES):
-                table[vi, r] = var.params.get(role, -1)
-        self.table = table
-        self.n_candidates = np.array([max(len(v.candidates), 1) for v in problem.variables])
-        self.furniture = np.array([problem.compiled.categories[v.instance].kind == "furniture" and "yaw" in v.params
-                                   for v in problem.variables], dtype=bool)
-        # partners: for each variable, (frame, own instance, partner instance, reach) of its constraints
-        partners = problem.partners()
-        self.partner_count = np.array([len(partners[v]) for v in range(len(problem.variables))])
-        width = max(self.partner_count.max(initial=0), 1)
-        self.partner = np.zeros((len(problem.variables), width, 4))
-        for vi, rows in enumerate(partners):
-            for m, row in enumerate(rows):
-                self.partner[vi, m] = row
+        cats = problem.compiled.categories
+        self.params = [var.params for var in problem.variables]
+        self.furniture = [cats[var.instance].kind == "furniture" and "yaw" in var.params for var in problem.variables]
+        # items that may lie on a free furniture, for carry moves
+        self.children = [problem.children(vi) if self.furniture[vi] and "x" in var.params else []
+                         for vi, var in enumerate(problem.variables)]
+        # partners: for each variable, (frames, own instances, partner instances, reaches) of its constraints
+        self.partners = []
+        for rows in problem.partners():
+            table = np.array(rows, dtype=float).reshape(-1, 4)
+            self.partners.append((table[:, 0].astype(np.intp), table[:, 1].astype(np.intp),
+                                  table[:, 2].astype(np.intp), table[:, 3].copy()))
 
-    def propose(self, X: np.ndarray, rng: np.random.Generator, lam: float, var: np.ndarray | None = None,
-                state: np.ndarray | None = None) -> np.ndarray:
-        """One move per row of ``X``; ``var`` picks the variable of each row (random when omitted);
-        ``state`` is ``X`` decoded, when the caller has it."""
-        B = X.shape[0]
-        new = X.copy()
-        if len(self.movable) == 0:
-            return new
-        if var is None:
-            var = self.movable[rng.integers(len(self.movable), size=B)]
-        idx = self.table[var]  # (B, roles)
-        rows = np.arange(B)
-        ix, iy, iyaw, ihead, isx, isy, isurf = idx.T
-        has_pos = (ix >= 0) | (isx >= 0)
+    def pick(self, rng: np.random.Generator, vi: int) -> tuple[str, bool]:
+        """A move for variable ``vi``: its name, and whether it carries the items lying on the variable."""
+        params = self.params[vi]
+        has_position = "x" in params or "sx" in params
         if self.stage == STAGE_2D:
-            # positions only, but a furniture's yaw turns its boundary, sides and tops, on which position
-            # constraints are measured: it may turn in 2D too
-            move_rot = self.furniture[var] & (rng.random(B) < 0.3)
-            move_pos = has_pos & ~move_rot
+            move = "yaw" if self.furniture[vi] and rng.random() < 0.3 else "position"
+        elif has_position and rng.random() < 0.2:
+            move = "position"
         else:
-            # fine stage: position 0.2 / rotation 0.8; a character's rotation is body 0.7 / head 0.3
-            u = rng.random(B)
-            move_pos = has_pos & (u < 0.2)
-            move_rot = ~move_pos
-        step = self.step * lam
-        noise = rng.normal(0.0, step, size=(B, 2))
-        for column, target in ((0, ix), (1, iy)):
-            m = move_pos & (target >= 0)
-            new[rows[m], target[m]] += noise[m, column]
-        # items on surfaces: local coordinates in [-1, 1]; sometimes jump to another surface
-        jump = move_pos & (isurf >= 0) & (rng.random(B) < 0.25)
-        for column, target in ((0, isx), (1, isy)):
-            m = move_pos & (target >= 0)
-            new[rows[m], target[m]] += noise[m, column] * 2.0
-            new[rows[jump], target[jump]] = rng.uniform(-1, 1, size=jump.sum())
-        new[rows[jump], isurf[jump]] = rng.integers(0, self.n_candidates[var[jump]]) + 0.5
-        head = move_rot & (ihead >= 0) & (rng.random(B) < 0.3)
-        body = move_rot & ~head & (iyaw >= 0)
-        if move_rot.any():
-            angle = rng.normal(0.0, self.angle_step * lam, size=B)
-            wild = rng.random(B) < 0.1  # now and then a fresh direction, to leave a wrong basin
-            angle[wild] = rng.uniform(-np.pi, np.pi, size=wild.sum())
-            new[rows[body], iyaw[body]] += angle[body]
-            new[rows[head], ihead[head]] += angle[head] * 0.5
-        guided = (rng.random(B) < self.guided) & (self.partner_count[var] > 0)
-        if guided.any():
-            self._guide(X if state is None else None, state, new, rng, var, idx, guided & move_pos & has_pos,
-                        guided & body, guided & head)
-        return self.problem.clip(new)
+            move = "head" if "head" in params and rng.random() < 0.3 else "yaw"
+        if move == "position":
+            if "surface" in params and rng.random() < 0.25:
+                move = "jump"
+            elif ("x" in params and "yaw" in params and len(self.partners[vi][0])
+                  and (self.stage != STAGE_2D or self.furniture[vi]) and rng.random() < self.place):
+                move = "place"
+        carry = bool(self.children[vi]) and move != "head" and rng.random() < self.carry
+        return move, carry
 
-    def _guide(self, X, state, new, rng, var, idx, position, body, head):
-        """Data-driven moves toward (or facing) a random constraint partner in the current state."""
+    def terms(self, move: str, carry: bool) -> str:
+        """Which of :meth:`Problem.local`'s term sets a move needs."""
+        return "all" if carry else self.TERMS[move]
+
+    def propose(self, X: np.ndarray, rng: np.random.Generator, lam: float, state: np.ndarray | None = None,
+                vi: int | None = None, move: tuple[str, bool] | None = None) -> np.ndarray:
+        """One move of one variable in every row of ``X`` (random when ``vi`` and ``move`` are not given);
+        ``state`` is ``X`` decoded, when the caller has it."""
+        if len(self.movable) == 0:
+            return X.copy()
+        if vi is None:
+            vi = int(self.movable[rng.integers(len(self.movable))])
+        if move is None:
+            move = self.pick(rng, vi)
         if state is None:
             state = self.problem.decode(X)
-        B = len(var)
-        pick = (rng.random(B) * self.partner_count[var]).astype(np.intp)
-        frame, own, other, reach = self.partner[var, pick].T
-        frame, own, other = frame.astype(np.intp), own.astype(np.intp), other.astype(np.intp)
+        name, carry = move
+        new = X.copy()
+        B = len(X)
+        p = self.params[vi]
+        problem = self.problem
+        guided = rng.random(B) < self.guided if len(self.partners[vi][0]) else None
+        if guided is not None and not guided.any():
+            guided = None
+        if name == "position" and "x" in p:
+            columns = [p["x"], p["y"]]
+            values = X[:, columns] + rng.normal(0.0, self.step * lam, size=(B, 2))
+            if guided is not None:
+                wx, wy, _, _ = self._near_partner(state, rng, vi, B, approach=True)
+                values[guided, 0], values[guided, 1] = wx[guided], wy[guided]
+            new[:, columns] = np.clip(values, problem.lower[columns], problem.upper[columns])
+        elif name == "position":  # an item on a surface: its local coordinates in [-1, 1]
+            columns = [p["sx"], p["sy"]]
+            values = X[:, columns] + rng.normal(0.0, 2.0 * self.step * lam, size=(B, 2))
+            if guided is not None:
+                wx, wy, _, _ = self._near_partner(state, rng, vi, B, approach=True)
+                frame = problem.variables[vi].frames[0]
+                parent = state[np.arange(B), frame, problem.chosen_parent(vi, X)]
+                sx, sy = problem.surface_coordinates(vi, X, wx, wy, parent)
+                values[guided, 0], values[guided, 1] = sx[guided], sy[guided]
+            new[:, columns] = np.clip(values, -1.0, 1.0)
+        elif name == "jump":
+            new[:, p["surface"]] = rng.integers(0, len(problem.variables[vi].candidates), size=B) + 0.5
+            new[:, p["sx"]] = rng.uniform(-1.0, 1.0, size=B)
+            new[:, p["sy"]] = rng.uniform(-1.0, 1.0, size=B)
+        elif name == "place":
+            wx, wy, target, _ = self._near_partner(state, rng, vi, B)
+            columns = [p["x"], p["y"]]
+            new[:, columns] = np.clip(np.stack([wx, wy], axis=1), problem.lower[columns], problem.upper[columns])
+            facing = np.arctan2(target[:, Y_COL] - new[:, p["y"]], target[:, X_COL] - new[:, p["x"]])
+            new[:, p["yaw"]] = _wrap(facing + rng.normal(0.0, 0.1, size=B))
+        else:  # a turn of the body (or object) or of the head
+            column = p[name]
+            angle = rng.normal(0.0, self.angle_step * lam * (0.5 if name == "head" else 1.0), size=B)
+            wild = rng.random(B) < 0.1  # now and then a fresh direction, to leave a wrong basin
+            if wild.any():
+                angle[wild] = rng.uniform(-np.pi, np.pi, size=int(wild.sum()))
+            values = X[:, column] + angle
+            if guided is not None:
+                _, _, target, me = self._near_partner(state, rng, vi, B)
+                facing = np.arctan2(target[:, Y_COL] - me[:, Y_COL], target[:, X_COL] - me[:, X_COL])
+                facing += rng.normal(0.0, 0.1, size=B)
+                # parameters may be relative to a parent's yaw: turn by the difference to the wanted world yaw
+                wanted = X[:, column] + facing - me[:, YAW_COL] if name == "yaw" else facing - me[:, YAW_COL]
+                values[guided] = wanted[guided]
+            if name == "head":
+                new[:, column] = np.clip(values, problem.lower[column], problem.upper[column])
+            else:
+                new[:, column] = _wrap(values)
+        if carry:
+            self._carry(X, new, state, vi)
+        return new
+
+    def _near_partner(self, state, rng, vi, B, approach=False):
+        """Per chain, a random constraint partner of ``vi``: a wanted position within reach of it (half of
+        the time in front of it: where one stands to face what faces one), the partner's pose and the
+        variable's own pose, in the partner's keyframe. With ``approach``, a third of the wanted
+        positions are a step from the own position toward the partner instead: a small move that keeps
+        the rest of the arrangement (two seated guests drawing their chairs closer to talk)."""
+        frames, owners, others, reaches = self.partners[vi]
+        pick = (rng.random(B) * len(frames)).astype(np.intp)
+        frame = frames[pick]
         rows = np.arange(B)
-        target = state[rows, frame, other]
-        me = state[rows, frame, own]
-        ix, iy, iyaw, ihead, isx, isy = idx[:, 0], idx[:, 1], idx[:, 2], idx[:, 3], idx[:, 4], idx[:, 5]
-        if position.any():
-            direction = rng.uniform(-np.pi, np.pi, size=B)
-            radius = reach * rng.uniform(0.5, 1.0, size=B)
-            wanted_x = target[:, X_COL] + radius * np.cos(direction)
-            wanted_y = target[:, Y_COL] + radius * np.sin(direction)
-            m = position & (ix >= 0)
-            new[rows[m], ix[m]] = wanted_x[m]
-            new[rows[m], iy[m]] = wanted_y[m]
-            # half of these jumps also turn to face the partner from the new place: a position and an
-            # orientation that only pay off together (a mirror moved in front of its chair)
-            turn = m & (iyaw >= 0) & (rng.random(B) < 0.5)
-            facing = np.arctan2(target[:, Y_COL] - wanted_y, target[:, X_COL] - wanted_x)
-            new[rows[turn], iyaw[turn]] = facing[turn]
-            m = position & (isx >= 0)
-            if m.any():  # an item on a surface: the surface point under the wanted position
-                sx, sy = self.problem.surface_coordinates(new[m], var[m], wanted_x[m], wanted_y[m], frame[m],
-                                                          state[m])
-                new[rows[m], isx[m]] = sx
-                new[rows[m], isy[m]] = sy
-        facing = np.arctan2(target[:, Y_COL] - me[:, Y_COL], target[:, X_COL] - me[:, X_COL])
-        facing += rng.normal(0.0, 0.1, size=B)
-        # parameters may be relative to a parent's yaw: turn by the difference to the wanted world yaw
-        turn = facing - me[:, YAW_COL]
-        new[rows[body], iyaw[body]] = new[rows[body], iyaw[body]] + turn[body]
-        new[rows[head], ihead[head]] = facing[head] - me[head, YAW_COL]
+        target = state[rows, frame, others[pick]]
+        me = state[rows, frame, owners[pick]]
+        direction = np.where(rng.random(B) < 0.5, target[:, YAW_COL] + rng.normal(0.0, 0.6, size=B),
+                             rng.uniform(-np.pi, np.pi, size=B))
+        radius = reaches[pick] * rng.uniform(0.5, 1.0, size=B)
+        wx, wy = target[:, X_COL] + radius * np.cos(direction), target[:, Y_COL] + radius * np.sin(direction)
+        if approach:
+            closer = rng.random(B) < 1 / 3
+            step = rng.uniform(0.05, 0.5, size=B)
+            wx = np.where(closer, me[:, X_COL] + step * (target[:, X_COL] - me[:, X_COL]), wx)
+            wy = np.where(closer, me[:, Y_COL] + step * (target[:, Y_COL] - me[:, Y_COL]), wy)
+        return wx, wy, target, me
+
+    def _carry(self, X, new, state, vi):
+        """Items lying on furniture ``vi`` keep their world positions as it moves (clipped to its top)."""
+        problem = self.problem
+        p = self.params[vi]
+        instance = problem.variables[vi].instance
+        pose = np.zeros((len(X), 5))
+        pose[:, X_COL], pose[:, Y_COL], pose[:, YAW_COL] = new[:, p["x"]], new[:, p["y"]], new[:, p["yaw"]]
+        for child in self.children[vi]:
+            on = problem.chosen_parent(child, X) == instance
+            if not on.any():
+                continue
+            var = problem.variables[child]
+            here = state[:, var.frames[0], var.instance]
+            sx, sy = problem.surface_coordinates(child, X, here[:, X_COL], here[:, Y_COL], pose)
+            new[on, var.params["sx"]] = sx[on]
+            new[on, var.params["sy"]] = sy[on]
 
 
 @register
@@ -265,14 +323,31 @@ class SimulatedAnnealing(Backend):
     Every ``resample`` iterations the worse half of the chains restart from copies of the better half
     (a selection step, as in population annealing), which concentrates the budget on promising states.
 
-    Each iteration moves one variable, the same in every chain (a random one each time), so only the
-    constraint instances and collider pairs that variable touches are evaluated: C' = C - local(X) +
-    local(X'). Over an iteration budget this is the paper's one-instance-per-proposal scheme.
+    Each iteration moves one variable in one way (:class:`_Moves`), the same in every chain, so only the
+    constraint instances and collider pairs that move can change are evaluated, on the pose rows it
+    changes: C' = C - local(X) + local(X'). Over an iteration budget this is the paper's
+    one-instance-per-proposal scheme. Which variable: with probability ``focus`` one drawn in proportion
+    to the cost of the terms it can change (measured at every selection step, over all chains), else
+    one drawn uniformly, so the budget goes where constraints are unmet.
+
+    The evaluations are small and cost about the same for one candidate or several, so each chain
+    draws ``tries`` candidate moves of that variable in the same batch and proposes one of them, picked
+    with probability proportional to exp(-C'/t) (the Boltzmann weights of Eq. 8); Eq. 9 then accepts or
+    rejects it. This is a multiple-try proposal: at a high temperature the pick is nearly uniform, at a
+    low one nearly the best candidate.
+
+    The search stops when every constraint is within tolerance and nothing collides (checked on the
+    best state every 25 iterations in which it improved). In the fine stage's final phase, every
+    ``polish_every`` iterations a best state that is not there yet gets the pipeline's local polish
+    (small turns and shifts, :meth:`Problem.polish`) on the variables of its unmet terms only, and the
+    worst chain continues from the result: the last few degrees and centimetres are where random moves
+    are slowest.
     """
 
     name = "anneal"
     defaults = {"chains": 16, "t_start": 0.5, "t_end": 1e-3, "phases": 3, "step": 0.35, "angle_step": 0.6,
-                "refine_t_start": 0.05, "refine_step": 0.1, "resample": 100, "guided": 0.3}
+                "refine_t_start": 0.05, "refine_step": 0.1, "resample": 100, "guided": 0.3, "place": 0.25,
+                "carry": 0.5, "focus": 0.5, "tries": 3, "polish_every": 100}
 
     def minimize(self, problem, stage, *, iterations, rng, x0=None, lambda_start=1.0, callback=None):
         rng = normalise_rng(rng)
@@ -282,12 +357,12 @@ class SimulatedAnnealing(Backend):
             raise SolverError(f"iterations must be at least 1, not {iterations}")
         X = problem.random_params(rng, chains, stage) if x0 is None else np.array(
             np.broadcast_to(x0, (chains, problem.dim)) if np.ndim(x0) == 1 else x0[np.arange(chains) % len(x0)])
-        if stage == STAGE_2D:  # orientation plays no part in 2D
-            X = X.copy()
+        X = np.array(X, dtype=float)  # a private, writable copy
         # a fine stage that starts from a coarse result refines it: cooler, with shorter steps
         refine = stage != STAGE_2D and x0 is not None
         t_start = o["refine_t_start"] if refine else o["t_start"]
-        moves = _Moves(problem, stage, o["refine_step"] if refine else o["step"], o["angle_step"], o["guided"])
+        moves = _Moves(problem, stage, o["refine_step"] if refine else o["step"], o["angle_step"], o["guided"],
+                       o["place"], o["carry"])
         phases = max(int(o["phases"]), 1) if lambda_start > 1 else 1
         lams = [lambda_start - (lambda_start - 1.0) * p / max(phases - 1, 1) for p in range(phases)]
         if phases == 1:
@@ -295,18 +370,38 @@ class SimulatedAnnealing(Backend):
         decay = (o["t_end"] / t_start) ** (1.0 / max(iterations - 1, 1))
         phase = 0
         lam = lams[0]
+        tries = max(int(o["tries"]), 1)
+        W = np.empty((chains * (1 + tries), problem.n_frames, problem.n_instances, 5))
+        S = W[:chains]  # the chains' decoded states, a view: candidates follow them in W
+        S[:] = problem.decode(X)
         C = problem.cost(X, lam, stage)
-        S = problem.decode(X)
         nfev = chains
+        movable = moves.movable
+        incidence = problem.incidence(stage)[:, movable] if len(movable) else None
+        focus = float(o["focus"])
+        cumulative = None
+
+        def refocus():  # selection weights: uniform, plus the cost of the terms each variable can change
+            heat = problem.term_costs(S, lam, stage).mean(axis=0) @ incidence
+            total = heat.sum()
+            weights = np.full(len(movable), 1.0 / len(movable))
+            if total > 0 and focus > 0:
+                weights = (1.0 - focus) * weights + focus * heat / total
+            return np.cumsum(weights)
+
         best_x, best_c = None, math.inf
         if lams[-1] == 1.0 and phases == 1:
             j = int(np.argmin(C))
             best_x, best_c = X[j].copy(), float(C[j])
+        checked = math.inf  # the best cost at the last convergence check
+        polish_every, polished = int(o["polish_every"]), 0
         history = np.empty(iterations)
         stop = "budget"
         t = t_start
         nit = 0
         for i in range(iterations):
+            if not len(movable):
+                break
             p = min(i * phases // iterations, phases - 1)
             if p != phase:  # a tighter landscape: re-evaluate the current states under the new λ
                 phase, lam = p, lams[p]
@@ -315,31 +410,44 @@ class SimulatedAnnealing(Backend):
                 if phase == phases - 1:
                     j = int(np.argmin(C))
                     best_x, best_c = X[j].copy(), float(C[j])
-            # one variable per iteration, the same in every chain, so that only the constraints and
-            # collider pairs it touches are evaluated: C' = C - local(X) + local(X')
-            vi = int(moves.movable[rng.integers(len(moves.movable))]) if len(moves.movable) else -1
-            if vi < 0:
-                break
-            proposal = moves.propose(X, rng, lam, np.full(chains, vi), state=S)
-            S_new = problem.decode(proposal)
-            local = problem.local_cost(np.concatenate([S, S_new]), vi, lam, stage)
-            C_new = C + local[chains:] - local[:chains]
-            nfev += chains
+            if cumulative is None:
+                cumulative = refocus()
+            vi = int(movable[min(int(np.searchsorted(cumulative, rng.random() * cumulative[-1], side="right")),
+                                 len(movable) - 1)])
+            move = moves.pick(rng, vi)
+            kind = moves.terms(*move)
+            # the current states and, after them, `tries` candidates per chain, in one batch: only the
+            # candidates' rows that the move changes are decoded again
+            W[chains:].reshape(chains, tries, *S.shape[1:])[:] = S[:, None]
+            proposal = moves.propose(np.repeat(X, tries, axis=0) if tries > 1 else X, rng, lam, W[chains:], vi, move)
+            problem.decode_move(proposal, W[chains:], vi, kind)
+            local = problem.local_cost(W, vi, lam, stage, kind)
+            if tries > 1:  # one candidate per chain, drawn by its Boltzmann weight (Gumbel-max)
+                C_new = np.repeat(C - local[:chains], tries) + local[chains:]
+                score = (C_new.min() - C_new) / t + rng.gumbel(size=chains * tries)
+                pick = np.arange(chains) * tries + np.argmax(score.reshape(chains, tries), axis=1)
+                proposal, S_new, C_new = proposal[pick], W[chains + pick], C_new[pick]
+            else:
+                C_new = C + local[chains:] - local[:chains]
+                S_new = W[chains:]
+            nfev += chains * tries
             # Eq. 9: accept with probability min(exp((C - C') / t), 1)
             accept = rng.random(chains) < np.exp(np.minimum((C - C_new) / t, 0.0))
-            X[accept] = proposal[accept]
-            S[accept] = S_new[accept]
-            C[accept] = C_new[accept]
-            if phase == phases - 1:
-                j = int(np.argmin(C))
-                if C[j] < best_c:
-                    best_x, best_c = X[j].copy(), float(C[j])
-            if o["resample"] and nit and nit % o["resample"] == 0 and chains > 1:
-                # selection: the worse half of the chains continue from copies of the better half
-                order = np.argsort(C, kind="stable")
-                half = chains // 2
-                worse, better = order[chains - half:], order[:half]
-                X[worse], S[worse], C[worse] = X[better], S[better], C[better]
+            if accept.any():
+                X[accept] = proposal[accept]
+                S[accept] = S_new[accept]
+                C[accept] = C_new[accept]
+                if phase == phases - 1:
+                    j = int(np.argmin(C))
+                    if C[j] < best_c:
+                        best_x, best_c = X[j].copy(), float(C[j])
+            if o["resample"] and (i + 1) % o["resample"] == 0:
+                if chains > 1:  # selection: the worse half of the chains continue from copies of the better half
+                    order = np.argsort(C, kind="stable")
+                    half = chains // 2
+                    worse, better = order[chains - half:], order[:half]
+                    X[worse], S[worse], C[worse] = X[better], S[better], C[better]
+                cumulative = refocus()
             shown = best_c if best_c < math.inf else float(C.min())  # before the final phase: the current best
             history[i] = shown
             nit = i + 1
@@ -347,9 +455,30 @@ class SimulatedAnnealing(Backend):
             if callback is not None and callback(Progress(stage, nit, iterations, shown, t, lam)):
                 stop = "callback"
                 break
-            if best_x is not None and (best_c <= 0.0 or nit % 25 == 0 and problem.met(best_x[None], stage)[0]):
-                stop = "converged"  # every constraint within tolerance and nothing colliding
-                break
+            if best_x is not None and (best_c <= 0.0 or nit % 25 == 0 and best_c < checked):
+                checked = best_c
+                violated = problem.violations(best_x[None], stage)[0]
+                nfev += 1
+                if best_c <= 0.0 or not violated.any():
+                    stop = "converged"  # every constraint within tolerance and nothing colliding
+                    break
+                if polish_every and stage != STAGE_2D and lam == 1.0 and nit - polished >= polish_every:
+                    # a nearly met state often needs only small turns and shifts of the variables of its
+                    # unmet terms: polish those, and let the worst chain continue from the result
+                    polished = nit
+                    touched = movable[incidence[violated].any(axis=0)]
+                    x = problem.polish(best_x, 1, touched)
+                    c = float(problem.cost(x[None], 1.0, stage)[0])
+                    nfev += problem.polish_evaluations(1, touched) + 1
+                    if c < best_c:
+                        w = int(np.argmax(C))
+                        X[w], S[w], C[w] = x, problem.decode(x[None])[0], c
+                        best_x, best_c = x.copy(), c
+                        history[i] = best_c
+                        nfev += 1
+                        if not problem.violations(x[None], stage)[0].any():
+                            stop = "converged"
+                            break
         if best_x is not None:  # the incremental sums drift by rounding: report the exact cost
             best_c = float(problem.cost(best_x[None], 1.0 if lams[-1] == 1.0 else lams[-1], stage)[0])
         if best_x is None or lams[-1] != 1.0:  # stopped before the final phase, or a relaxed run: judge at λ = 1

@@ -7,8 +7,6 @@ under a table top (0.70-0.75 m) while the torso may not cross it (section 6.2.2)
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from constraints.state import YAW, X, Y, Z
@@ -29,18 +27,17 @@ def _band_shape(footprint: Footprint) -> tuple[int, float, float, float, float]:
     return BOX, float(centre[0]), float(centre[1]), float(half[0]), float(half[1])
 
 
-@dataclass
 class CirclePairs:
     """2D: pairs of bounding circles in the same keyframe."""
 
-    frames: np.ndarray
-    a: np.ndarray
-    b: np.ndarray
-    reach: np.ndarray  # sum of radii
+    def __init__(self, frames: np.ndarray, a: np.ndarray, b: np.ndarray, reach: np.ndarray):
+        self.frames, self.a, self.b, self.reach = frames, a, b, reach  # reach: the sum of the radii
 
-    def subset(self, affected: set[tuple[int, int]]) -> CirclePairs:
-        keep = np.array([m for m in range(len(self.frames)) if (self.frames[m], self.a[m]) in affected
-                         or (self.frames[m], self.b[m]) in affected], dtype=np.intp)
+    def __len__(self):
+        return len(self.frames)
+
+    def select(self, keep: np.ndarray) -> CirclePairs:
+        """The pairs where the boolean mask ``keep`` (one entry per pair) is true."""
         return CirclePairs(self.frames[keep], self.a[keep], self.b[keep], self.reach[keep])
 
     def penetration(self, state: np.ndarray) -> np.ndarray:
@@ -53,66 +50,113 @@ class CirclePairs:
         return np.maximum(self.reach - d, 0.0)
 
 
-class BandPairs:
-    """3D: pairs of height bands of instances in the same keyframe, split by shape types at build time."""
+class _Part:
+    """Band pairs of one shape combination: ``bc`` (a box, or a circle, against a circle) or ``bb``."""
 
-    def __init__(self, frames, a, b, shape_a, shape_b):
+    def __init__(self, kind, order, frames, a, b, shape_a, shape_b, check):
+        self.kind, self.order, self.frames, self.a, self.b = kind, order, frames, a, b
+        self.shape_a, self.shape_b, self.check = shape_a, shape_b, check
+        self.checked = bool(check.any())  # whether any pair's height ranges may miss each other
+        # constants as contiguous columns, read once per evaluation
+        self.ox_a, self.oy_a, self.hx_a, self.hy_a, self.lo_a, self.hi_a = (shape_a[:, c].copy() for c in range(1, 7))
+        self.ox_b, self.oy_b, self.hx_b, self.hy_b, self.lo_b, self.hi_b = (shape_b[:, c].copy() for c in range(1, 7))
+        if kind == "bc":
+            # a circle against a circle is a box of no size against a circle of both radii: one formula
+            circle = shape_a[:, 0] == CIRCLE
+            self.radius = np.where(circle, shape_a[:, 3] + shape_b[:, 3], shape_b[:, 3])
+            self.hx_a = np.where(circle, 0.0, self.hx_a)
+            self.hy_a = np.where(circle, 0.0, self.hy_a)
+        # which trigonometry the part needs: offsets turn with their owner, boxes are turned
+        self.offset_a = bool(np.any(self.ox_a) or np.any(self.oy_a))
+        self.offset_b = bool(np.any(self.ox_b) or np.any(self.oy_b))
+        self.turn_a = kind == "bb" or bool(np.any(self.hx_a) or np.any(self.hy_a))
+        self.turn_b = kind == "bb"
+
+    def select(self, keep: np.ndarray) -> _Part | None:
+        keep = keep[self.order]
+        if not keep.any():
+            return None
+        return _Part(self.kind, self.order[keep], self.frames[keep], self.a[keep], self.b[keep], self.shape_a[keep],
+                     self.shape_b[keep], self.check[keep])
+
+    def penetration(self, state: np.ndarray) -> np.ndarray:
+        pa = state[:, self.frames, self.a]
+        pb = state[:, self.frames, self.b]
+        ax, ay, ac, as_ = _frame(pa, self.ox_a, self.oy_a, self.offset_a, self.turn_a)
+        bx, by, bc, bs = _frame(pb, self.ox_b, self.oy_b, self.offset_b, self.turn_b)
+        dx, dy = bx - ax, by - ay
+        if self.kind == "bb":
+            pen = _box_box(dx, dy, ac, as_, self.hx_a, self.hy_a, bc, bs, self.hx_b, self.hy_b)
+        elif self.turn_a:
+            pen = _box_circle(dx, dy, ac, as_, self.hx_a, self.hy_a, self.radius)
+        else:  # circles only
+            pen = self.radius - np.sqrt(dx * dx + dy * dy)
+        np.maximum(pen, 0.0, out=pen)
+        if self.checked:
+            za, zb = pa[..., Z], pb[..., Z]
+            overlap = np.minimum(za + self.hi_a, zb + self.hi_b) - np.maximum(za + self.lo_a, zb + self.lo_b)
+            pen[overlap <= 1e-9] = 0.0
+        return pen
+
+
+class BandPairs:
+    """3D: pairs of height bands of instances in the same keyframe, split by shape types at build time.
+
+    ``penetration`` lists the pairs part by part (:attr:`parts`), not in the order given; each part's
+    ``order`` holds the pairs' places in that order. ``check`` says which pairs need their height
+    ranges compared (default: all); a caller that knows two bands always share heights leaves it out.
+    """
+
+    def __init__(self, frames, a, b, shape_a, shape_b, check=None):
         self.count = len(frames)
+        check = np.ones(len(frames), dtype=bool) if check is None else np.asarray(check, dtype=bool)
         ta = shape_a[:, 0] if len(frames) else np.zeros(0)
         tb = shape_b[:, 0] if len(frames) else np.zeros(0)
+        order = np.arange(len(frames))
         self.parts = []
-        for kind, mask in (("cc", (ta == CIRCLE) & (tb == CIRCLE)), ("bc", (ta == BOX) & (tb == CIRCLE)),
-                           ("cb", (ta == CIRCLE) & (tb == BOX)), ("bb", (ta == BOX) & (tb == BOX))):
-            if mask.any():
-                if kind == "cb":  # put the box first
-                    self.parts.append(("bc", frames[mask], b[mask], a[mask], shape_b[mask], shape_a[mask]))
-                else:
-                    self.parts.append((kind, frames[mask], a[mask], b[mask], shape_a[mask], shape_b[mask]))
+        box_first = (ta == BOX) & (tb == CIRCLE)
+        circle_first = (ta == CIRCLE) & (tb == BOX)
+        both_circles = (ta == CIRCLE) & (tb == CIRCLE)
+        bc = box_first | both_circles | circle_first
+        if bc.any():
+            swap = circle_first[bc]  # put the box first
+            turn = swap[:, None]
+            first = (frames[bc], np.where(swap, b[bc], a[bc]), np.where(swap, a[bc], b[bc]),
+                     np.where(turn, shape_b[bc], shape_a[bc]), np.where(turn, shape_a[bc], shape_b[bc]))
+            self.parts.append(_Part("bc", order[bc], *first, check[bc]))
+        bb = (ta == BOX) & (tb == BOX)
+        if bb.any():
+            self.parts.append(_Part("bb", order[bb], frames[bb], a[bb], b[bb], shape_a[bb], shape_b[bb], check[bb]))
 
     def __len__(self):
         return self.count
 
-    def subset(self, affected: set[tuple[int, int]]) -> BandPairs:
+    def select(self, keep: np.ndarray) -> BandPairs:
+        """The pairs where the boolean mask ``keep`` (one entry per pair, in the given order) is true."""
         out = BandPairs.__new__(BandPairs)
-        out.parts = []
-        for kind, frames, a, b, sa, sb in self.parts:
-            keep = np.array([m for m in range(len(frames)) if (frames[m], a[m]) in affected
-                             or (frames[m], b[m]) in affected], dtype=np.intp)
-            if len(keep):
-                out.parts.append((kind, frames[keep], a[keep], b[keep], sa[keep], sb[keep]))
-        out.count = sum(len(p[1]) for p in out.parts)
+        out.parts = [p for p in (part.select(keep) for part in self.parts) if p is not None]
+        out.count = sum(len(p.frames) for p in out.parts)
         return out
 
     def penetration(self, state: np.ndarray) -> np.ndarray:
         """(B, P) overlap depth of each band pair whose world height ranges overlap."""
-        out = []
-        for kind, frames, a, b, sa, sb in self.parts:
-            pa = state[:, frames, a]
-            pb = state[:, frames, b]
-            za, zb = pa[..., Z], pb[..., Z]
-            overlap = np.minimum(za + sa[:, 6], zb + sb[:, 6]) - np.maximum(za + sa[:, 5], zb + sb[:, 5])
-            ax, ay, ac, as_ = _frame(pa, sa)
-            bx, by, bc, bs = _frame(pb, sb)
-            dx, dy = bx - ax, by - ay
-            if kind == "cc":
-                pen = sa[:, 3] + sb[:, 3] - np.sqrt(dx * dx + dy * dy)
-            elif kind == "bc":
-                pen = _box_circle(dx, dy, ac, as_, sa[:, 3], sa[:, 4], sb[:, 3])
-            else:
-                pen = _box_box(dx, dy, ac, as_, sa[:, 3], sa[:, 4], bc, bs, sb[:, 3], sb[:, 4])
-            np.maximum(pen, 0.0, out=pen)
-            pen[overlap <= 1e-9] = 0.0
-            out.append(pen)
+        out = [part.penetration(state) for part in self.parts]
         if not out:
             return np.zeros((state.shape[0], 0))
         return out[0] if len(out) == 1 else np.concatenate(out, axis=1)
 
 
-def _frame(pose, shape):
-    """World centre (x, y) and the cosine and sine of the yaw of band footprints."""
-    c, s = np.cos(pose[..., YAW]), np.sin(pose[..., YAW])
-    ox, oy = shape[:, 1], shape[:, 2]
-    return pose[..., X] + c * ox - s * oy, pose[..., Y] + s * ox + c * oy, c, s
+def _frame(pose, ox, oy, offset: bool, turn: bool):
+    """World centre (x, y) of band footprints, and the cosine and sine of their yaw where ``turn`` (else
+    None); ``offset`` says whether any band sits off its owner's centre."""
+    x, y = pose[..., X], pose[..., Y]
+    if not (offset or turn):
+        return x, y, None, None
+    yaw = pose[..., YAW]
+    c, s = np.cos(yaw), np.sin(yaw)
+    if offset:
+        x, y = x + c * ox - s * oy, y + s * ox + c * oy
+    return x, y, c, s
 
 
 def _box_circle(dx, dy, c, s, hx, hy, r):

@@ -19,8 +19,8 @@ from solver.backends import Callback, StageResult, get_backend, normalise_rng
 from solver.errors import SolverError
 from solver.problem import COLLISION_TOLERANCE, STAGE_2D, STAGE_3D, TOLERANCE, Problem
 
-DEFAULT_ITERATIONS = 3000
-SHARE_2D = 0.25  # of the iteration budget, in the two-stage pipeline
+DEFAULT_ITERATIONS = 2000
+SHARE_2D = 0.2  # of the iteration budget, in the two-stage pipeline
 
 
 @dataclass
@@ -116,13 +116,13 @@ def find_collisions(problem: Problem, state: np.ndarray) -> list[Collision]:
     depth = problem.collision_depth(state[None], STAGE_3D)[0]
     worst: dict[tuple[int, int, int], float] = {}
     offset = 0
-    for _, frames, a, b, _, _ in problem.band_pairs.parts:
-        for m in range(len(frames)):
+    for part in problem.band_pairs.parts:
+        for m in range(len(part.frames)):
             d = depth[offset + m]
             if d > COLLISION_TOLERANCE:
-                key = (int(frames[m]), *sorted((int(a[m]), int(b[m]))))
+                key = (int(part.frames[m]), *sorted((int(part.a[m]), int(part.b[m]))))
                 worst[key] = max(worst.get(key, 0.0), float(d))
-        offset += len(frames)
+        offset += len(part.frames)
     names = problem.compiled.instances
     return [Collision(k, names[i], names[j], d) for (k, i, j), d in sorted(worst.items())]
 

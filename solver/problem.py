@@ -12,6 +12,13 @@ the parent's so that turning a chair turns its sitter. A child ``above``
 a furniture slides on the parent's top surface in the parent's frame; a movable item attached to
 nobody is bound to one of the furniture top surfaces the spec allows and may jump between them. One
 centre furniture is fixed at the origin. Positions stay inside the room.
+
+Incremental evaluation. A move changes one variable, and only some pose columns of some rows: a head
+turn only the head column of its own rows; a body turn the yaw, and the places of what hangs on it.
+:meth:`Problem.local` knows which columns each constraint and collider reads (from the expression:
+``dist(u.position, v.position)`` reads no yaw; a circle band on its owner's centre ignores the yaw) and
+keeps, per variable and kind of move, only the terms that can change and a decoder of only the rows
+that change, so the solvers' cost differences are exact and cheap.
 """
 
 from __future__ import annotations
@@ -20,10 +27,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from constraints.compiler import CompiledConstraints, ConstraintGroup, StateBatch
+from constraints.compiler import CompiledConstraints, ConstraintGroup
 from constraints.state import HEAD, YAW, X, Y, Z
 from dsl import ast
-from solver.colliders import BandPairs, CirclePairs, band_rows
+from solver.colliders import CIRCLE, BandPairs, CirclePairs, band_rows
 
 COLLISION_WEIGHT = 10.0  # cost per metre of penetration: one 10 cm overlap weighs one unmet constraint
 HEAD_LIMIT = np.pi / 2  # a head turns at most 90 degrees from the body
@@ -32,6 +39,17 @@ STAGE_2D, STAGE_3D = "2d", "3d"
 # orientation within 15 degrees (Eq. 7 cost <= (1 - cos 15°) / 2); a collision is 1 cm of overlap
 TOLERANCE = {"position": 0.01, "orientation": float((1 - np.cos(np.radians(15))) / 2)}
 COLLISION_TOLERANCE = 0.01
+
+# pose columns as bits: what a move changes, what a term reads
+_BIT = {c: 1 << c for c in (X, Y, Z, YAW, HEAD)}
+XY = _BIT[X] | _BIT[Y]
+XYZ = XY | _BIT[Z]
+ALL = XYZ | _BIT[YAW] | _BIT[HEAD]
+# a position move shifts x and y (within one surface, for an item); "all" is a jump between surfaces
+# or a compound move
+MOVE_COLUMNS = {"position": XY, "yaw": _BIT[YAW], "head": _BIT[HEAD], "all": ALL}
+_READS = {"position": XYZ, "p": XYZ, "forward": _BIT[YAW], "head_forward": _BIT[YAW] | _BIT[HEAD],
+          "radius": 0, "height": 0}
 
 
 @dataclass
@@ -57,9 +75,11 @@ class Dim:
 class Problem:
     """The cost landscape of one snippet's instantiation."""
 
-    def __init__(self, compiled: CompiledConstraints, *, collision_weight: float = COLLISION_WEIGHT):
+    def __init__(self, compiled: CompiledConstraints, *, collision_weight: float = COLLISION_WEIGHT,
+                 prune: bool = True):
         self.compiled = compiled
         self.collision_weight = collision_weight
+        self.prune = prune  # leave out band pairs that can never meet (see _build_colliders)
         spec = compiled.spec
         self.n_frames = F = compiled.n_frames
         self.n_instances = N = len(compiled.instances)
@@ -177,13 +197,19 @@ class Problem:
         return len(self.dims)
 
     def _build_decoder(self):
+        """Record how every pose row is made from the parameters, then build the full decoder.
+
+        Direct entries copy a parameter into a column; derived rows (a sitter at its chair's seat, an
+        item on a table top) are placed from their parents' rows, level by level. The same records
+        give the restricted decoders of single moves (:meth:`local`).
+        """
         cats = self.compiled.categories
-        direct: dict[int, list[tuple[int, int, int]]] = {X: [], Y: [], YAW: [], HEAD: []}
+        direct = []  # (column, keyframe, instance, parameter)
         for var in self.variables:
             for role, column in (("x", X), ("y", Y), ("yaw", YAW), ("head", HEAD)):
                 if role in var.params:
-                    direct[column].extend((k, var.instance, var.params[role]) for k in var.frames)
-        self._direct = {c: tuple(np.array(a, dtype=np.intp).reshape(-1, 3).T) for c, a in direct.items()}
+                    direct.extend((column, k, var.instance, var.params[role]) for k in var.frames)
+        self._direct_array = np.array(direct, dtype=np.intp).reshape(-1, 4)
 
         # derived placements, in dependency levels (parents before children)
         depth = np.zeros((self.n_frames, self.n_instances), dtype=int)
@@ -192,6 +218,7 @@ class Problem:
                 depth[k, i] = self._depth(k, i, set())
         rigid_levels: dict[int, list] = {}
         surface_levels: dict[int, list] = {}
+        self._parents: dict[tuple[int, int], tuple[int, ...]] = {}  # (keyframe, child) -> parent instances
         for var in self.variables:
             for k in var.frames:
                 level = depth[k, var.instance]
@@ -209,30 +236,62 @@ class Problem:
                     if a.anchor == "seat":
                         height = 0.0  # a sitter's own frame stays on the floor; its bands start there
                     rigid_levels.setdefault(level, []).append((k, var.instance, parent, offset[0], offset[1], height))
+                    self._parents[(k, var.instance)] = (parent,)
                 elif var.kind == "surface":
                     surface_levels.setdefault(level, []).append((k, var.instance, var))
-        self._rigid_levels = []
-        for level in sorted(set(rigid_levels) | set(surface_levels)):
-            rigid = np.array(rigid_levels.get(level, []), dtype=float).reshape(-1, 6)
-            entries = surface_levels.get(level, [])
-            width = max((len(v.candidates) for _, _, v in entries), default=1)
-            cand_parent = np.zeros((len(entries), width), dtype=np.intp)
-            cand_row = np.zeros((len(entries), width), dtype=np.intp)
-            for e, (_, _, var) in enumerate(entries):
-                for c in range(width):
-                    parent, row = var.candidates[min(c, len(var.candidates) - 1)]
-                    cand_parent[e, c], cand_row[e, c] = parent, row
-            self._rigid_levels.append({
-                "rigid": (rigid[:, 0].astype(np.intp), rigid[:, 1].astype(np.intp), rigid[:, 2].astype(np.intp),
-                          rigid[:, 3], rigid[:, 4], rigid[:, 5]),
-                "surface": (np.array([k for k, _, _ in entries], dtype=np.intp),
-                            np.array([i for _, i, _ in entries], dtype=np.intp),
-                            np.array([v.params.get("surface", -1) for _, _, v in entries], dtype=np.intp),
-                            np.array([v.params["sx"] for _, _, v in entries], dtype=np.intp),
-                            np.array([v.params["sy"] for _, _, v in entries], dtype=np.intp),
-                            np.array([len(v.candidates) for _, _, v in entries], dtype=np.intp),
-                            cand_parent, cand_row),
-            })
+                    self._parents[(k, var.instance)] = tuple(sorted({p for p, _ in var.candidates}))
+        self._level_entries = [(rigid_levels.get(level, []), surface_levels.get(level, []))
+                               for level in sorted(set(rigid_levels) | set(surface_levels))]
+        self._children: dict[tuple[int, int], list[int]] = {}
+        for (k, child), parents in self._parents.items():
+            for parent in parents:
+                self._children.setdefault((k, parent), []).append(child)
+        self._decoder = self._make_decoder(np.ones((self.n_frames, self.n_instances), dtype=bool))
+
+        # the heights an instance's base can take (items may jump between surfaces of different heights)
+        self._heights: dict[tuple[int, int], set[float]] = {}
+        for rigid, surface in self._level_entries:
+            for k, child, parent, _, _, h in rigid:
+                self._heights[(k, child)] = {z + h for z in self._heights.get((k, parent), {0.0})}
+            for k, child, var in surface:
+                self._heights[(k, child)] = {z + self.surfaces[row, 5] for parent, row in var.candidates
+                                             for z in self._heights.get((k, parent), {0.0})}
+
+    def _make_decoder(self, keep: np.ndarray, head_only: bool = False) -> _Decoder:
+        """A decoder of the rows where ``keep`` ``(F, N)`` is true; with ``head_only``, of their head columns
+        only (a head turn changes nothing else, and nothing is placed from a head)."""
+        direct = self._direct_array
+        direct = direct[keep[direct[:, 1], direct[:, 2]] & ((direct[:, 0] == HEAD) | (not head_only))]
+        direct_arrays = tuple(direct[:, m].copy() for m in range(4))
+        levels = []
+        for rigid_entries, surface_entries in () if head_only else self._level_entries:
+            rigid = np.array([e for e in rigid_entries if keep[e[0], e[1]]], dtype=float).reshape(-1, 6)
+            entries = [e for e in surface_entries if keep[e[0], e[1]]]
+            if not len(rigid) and not entries:
+                continue
+            rigid_arrays = None
+            if len(rigid):
+                rigid_arrays = (rigid[:, 0].astype(np.intp), rigid[:, 1].astype(np.intp), rigid[:, 2].astype(np.intp),
+                                rigid[:, 3], rigid[:, 4], rigid[:, 5])
+            surface_arrays = None
+            if entries:
+                width = max(len(v.candidates) for _, _, v in entries)
+                cand_parent = np.zeros((len(entries), width), dtype=np.intp)
+                cand_row = np.zeros((len(entries), width), dtype=np.intp)
+                for e, (_, _, var) in enumerate(entries):
+                    for c in range(width):
+                        parent, row = var.candidates[min(c, len(var.candidates) - 1)]
+                        cand_parent[e, c], cand_row[e, c] = parent, row
+                surface_param = np.array([v.params.get("surface", -1) for _, _, v in entries], dtype=np.intp)
+                surface_arrays = (np.array([k for k, _, _ in entries], dtype=np.intp),
+                                  np.array([i for _, i, _ in entries], dtype=np.intp),
+                                  surface_param, surface_param >= 0,
+                                  np.array([v.params["sx"] for _, _, v in entries], dtype=np.intp),
+                                  np.array([v.params["sy"] for _, _, v in entries], dtype=np.intp),
+                                  np.array([len(v.candidates) for _, _, v in entries], dtype=np.intp),
+                                  cand_parent, cand_row, np.arange(len(entries)))
+            levels.append((rigid_arrays, surface_arrays))
+        return _Decoder(direct_arrays if len(direct) else None, levels)
 
     def _depth(self, k: int, i: int, seen: set) -> int:
         var_index = self.var_of[k, i]
@@ -249,38 +308,14 @@ class Problem:
     def decode(self, params: np.ndarray) -> np.ndarray:
         """Parameter vectors ``(B, dim)`` -> state batch ``(B, F, N, 5)``."""
         params = np.atleast_2d(params)
-        B = params.shape[0]
-        state = np.zeros((B, self.n_frames, self.n_instances, 5))
-        for column, (f, n, p) in self._direct.items():
-            if len(f):
-                state[:, f, n, column] = params[:, p]
-        rows = np.arange(B)[:, None]
-        for level in self._rigid_levels:
-            f, child, parent, ox, oy, h = level["rigid"]
-            if len(f):
-                P = state[:, f, parent]
-                c, s = np.cos(P[..., YAW]), np.sin(P[..., YAW])
-                state[:, f, child, X] = P[..., X] + c * ox - s * oy
-                state[:, f, child, Y] = P[..., Y] + s * ox + c * oy
-                state[:, f, child, Z] = P[..., Z] + h
-                state[:, f, child, YAW] += P[..., YAW]  # a child's yaw is kept in its parent's frame
-            f, child, surface_param, sx_param, sy_param, count, cand_parent, cand_row = level["surface"]
-            if len(f):
-                choice = np.zeros((B, len(f)), dtype=np.intp)
-                multi = surface_param >= 0
-                if multi.any():
-                    raw = params[:, surface_param[multi]]
-                    choice[:, multi] = np.clip(np.floor(raw).astype(np.intp), 0, count[multi] - 1)
-                parent = cand_parent[np.arange(len(f)), choice]  # (B, E)
-                row = self.surfaces[cand_row[np.arange(len(f)), choice]]  # (B, E, 6)
-                P = state[rows, f[None, :], parent]
-                lx = row[..., 1] + params[:, sx_param] * row[..., 3]
-                ly = row[..., 2] + params[:, sy_param] * row[..., 4]
-                c, s = np.cos(P[..., YAW]), np.sin(P[..., YAW])
-                state[:, f, child, X] = P[..., X] + c * lx - s * ly
-                state[:, f, child, Y] = P[..., Y] + s * lx + c * ly
-                state[:, f, child, Z] = P[..., Z] + row[..., 5]
-                state[:, f, child, YAW] += P[..., YAW]
+        state = np.zeros((params.shape[0], self.n_frames, self.n_instances, 5))
+        _apply(self._decoder, params, state, self.surfaces)
+        return state
+
+    def decode_move(self, params: np.ndarray, state: np.ndarray, vi: int, kind: str = "all") -> np.ndarray:
+        """Bring ``state`` (the decoding of parameters that differ from ``params`` only in what a move of
+        kind ``kind`` on variable ``vi`` changes) up to date with ``params``, in place; returns it."""
+        _apply(self.local(vi, kind).decoder, params, state, self.surfaces)
         return state
 
     def supports(self, params: np.ndarray) -> list[dict[str, str]]:
@@ -311,8 +346,11 @@ class Problem:
         return bool(set(root_chain(i)) & set(root_chain(j)))
 
     def _build_colliders(self):
+        """Collider pairs of both stages. A 3D band pair whose height ranges cannot overlap at any base
+        height the two instances can take (a seat under a table top) is left out: it is always zero; one
+        whose ranges always overlap skips the height comparison."""
         cats = self.compiled.categories
-        circles, bands_a, bands_b, band_pairs = [], [], [], []
+        circles, bands_a, bands_b, band_pairs, check = [], [], [], [], []
         seen: set = set()
         for k in range(self.n_frames):
             ids = [i for i in range(self.n_instances) if self.compiled.present[k, i]]
@@ -331,17 +369,30 @@ class Problem:
                     if signature in seen:  # the same variables in an earlier keyframe: counted once
                         continue
                     seen.add(signature)
+                    zi, zj = self._heights.get((k, i), {0.0}), self._heights.get((k, j), {0.0})
                     for ra in band_rows(cats[i]):
                         for rb in band_rows(cats[j]):
+                            meet = [min(a + ra[6], b + rb[6]) - max(a + ra[5], b + rb[5]) > 1e-9
+                                    for a in zi for b in zj]
+                            if self.prune and not any(meet):
+                                continue
                             band_pairs.append((k, i, j))
+                            check.append(not (self.prune and all(meet)))
                             bands_a.append(ra)
                             bands_b.append(rb)
         c = np.array(circles, dtype=float).reshape(-1, 4)
         self.circle_pairs = CirclePairs(c[:, 0].astype(np.intp), c[:, 1].astype(np.intp), c[:, 2].astype(np.intp),
                                         c[:, 3])
         p = np.array(band_pairs, dtype=np.intp).reshape(-1, 3)
-        self.band_pairs = BandPairs(p[:, 0], p[:, 1], p[:, 2], np.array(bands_a, dtype=float).reshape(-1, 7),
-                                    np.array(bands_b, dtype=float).reshape(-1, 7))
+        shape_a = np.array(bands_a, dtype=float).reshape(-1, 7)
+        shape_b = np.array(bands_b, dtype=float).reshape(-1, 7)
+        self.band_pairs = BandPairs(p[:, 0], p[:, 1], p[:, 2], shape_a, shape_b, np.array(check, dtype=bool))
+
+        # what each pair reads: positions, and the yaw unless the band is a circle on the instance's centre
+        def reads(shape):
+            turns = (shape[:, 0] != CIRCLE) | (shape[:, 1] != 0) | (shape[:, 2] != 0)
+            return np.where(turns, XYZ | _BIT[YAW], XYZ)
+        self._band_reads = (p[:, 0], p[:, 1], p[:, 2], reads(shape_a).astype(np.int64), reads(shape_b).astype(np.int64))
 
     def _held(self, k: int, i: int) -> bool:
         a = self._attach.get((k, self.compiled.instances[i]))
@@ -366,9 +417,9 @@ class Problem:
         """Constraint groups as the solver evaluates them.
 
         Two reductions: an instance that repeats another frame's instance on the same variables is
-        counted once (section 6.2.1), and groups whose closure does not depend on the categories that
-        split them (``dist(u.position, v.position)`` is the same for any u) are merged, so one batched
-        evaluation serves them all.
+        counted once (section 6.2.1), and groups whose closures compute the same function are merged,
+        so one batched evaluation serves them all: ``dist(u.position, v.position)`` is the same for any
+        u, and ``u.head`` for any two characters with the same head anchor (see :func:`_geometry`).
         """
         merged: dict[tuple, list] = {}
         for group in self.compiled.groups:
@@ -381,127 +432,220 @@ class Problem:
                 if key not in seen:
                     seen.add(key)
                     keep.append(m)
-            u_dep, v_dep = _category_dependence(group.expression)
-            key = (group.template.key, ast.unparse(group.expression), group.D,
-                   group.u_category.name if u_dep else None, group.v_category.name if v_dep else None)
+            expression = group.expression
+            key = (group.template.key, ast.unparse(expression), group.D,
+                   _geometry(expression, group.u_category, "u"), _geometry(expression, group.v_category, "v"))
             merged.setdefault(key, []).append((group, keep))
         self.groups: list[ConstraintGroup] = []
         for parts in merged.values():
             instances = [group.instances[m] for group, keep in parts for m in keep]
             self.groups.append(_regroup(parts[0][0], instances, self.index))
+        self._group_reads = [_reads(group.expression) for group in self.groups]
 
     def partners(self) -> list[list[tuple[int, int, int, float]]]:
         """Per variable: (frame, own instance, partner instance, reach) for each of its constraints.
 
         ``reach`` is how far from the partner's position the variable's instance may stand: the
-        target distance plus the partner's radius (a boundary distance is measured from its edge).
+        target distance plus the partner's radius (a boundary distance is measured from its edge); for
+        an orientation, 2 m. A variable that places others (a chair its sitter) also gets their
+        partners, with itself as the own instance: moving the chair is how the sitter gets there.
         """
         cats = self.compiled.categories
         out: list[list] = [[] for _ in self.variables]
         for group in self.groups:
             for c in group.instances:
                 u, v = self.index[c.u], self.index[c.v]
-                reach = max(group.D, 0.1) + cats[v].radius if group.kind == "position" else 0.8
+                reach = max(group.D, 0.1) + cats[v].radius if group.kind == "position" else 2.0
                 for own, other in ((u, v), (v, u)):
                     vi = self.var_of[c.frame, own]
                     out[vi].append((c.frame, own, other, reach))
+                    chain, placed = [own], own
+                    while self.variables[self.var_of[c.frame, placed]].kind == "attached":
+                        placed = self._parents[(c.frame, placed)][0]
+                        chain.append(placed)
+                    if placed != own and other not in chain:
+                        out[self.var_of[c.frame, placed]].append((c.frame, placed, other, reach))
         return out
 
-    def surface_coordinates(self, params, variables, x, y, frames, state):
-        """Local surface coordinates (in [-1, 1]) of the world points (x, y) on each row's chosen surface."""
-        sx = np.zeros(len(variables))
-        sy = np.zeros(len(variables))
-        for r, vi in enumerate(variables):
-            var = self.variables[vi]
-            c = 0
-            if "surface" in var.params:
-                c = int(np.clip(np.floor(params[r, var.params["surface"]]), 0, len(var.candidates) - 1))
-            parent, row = var.candidates[c]
-            surface = self.surfaces[row]
-            P = state[r, frames[r], parent]
-            dx, dy = x[r] - P[X], y[r] - P[Y]
-            cos, sin = np.cos(P[YAW]), np.sin(P[YAW])
-            lx, ly = cos * dx + sin * dy, -sin * dx + cos * dy
-            sx[r] = np.clip((lx - surface[1]) / surface[3], -1, 1)
-            sy[r] = np.clip((ly - surface[2]) / surface[4], -1, 1)
-        return sx, sy
+    def children(self, vi: int) -> list[int]:
+        """Surface-bound variables that may rest on variable ``vi``'s instance (items on a table)."""
+        var = self.variables[vi]
+        out = []
+        for k in var.frames:
+            for child in self._children.get((k, var.instance), []):
+                cv = self.var_of[k, child]
+                if self.variables[cv].kind == "surface" and cv not in out:
+                    out.append(cv)
+        return out
 
-    def polish(self, params: np.ndarray, sweeps: int = 2) -> np.ndarray:
-        """A deterministic local search on one parameter vector: each variable in turn takes the best of a
-        small pattern of nearby values (turns of up to 20 degrees, shifts of up to 5 cm), judged by the
-        terms it touches. It never raises the cost: the current value is one of the candidates."""
+    def surface_coordinates(self, vi: int, params: np.ndarray, x: np.ndarray, y: np.ndarray,
+                            parent_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Local coordinates (in [-1, 1]) of world points ``(x, y)`` on the surface that surface variable
+        ``vi`` has chosen in each row of ``params``, its parent posed at ``parent_pose`` ``(B, 5)``."""
+        var = self.variables[vi]
+        choice = np.zeros(len(params), dtype=np.intp)
+        if "surface" in var.params:
+            choice = np.clip(np.floor(params[:, var.params["surface"]]).astype(np.intp), 0, len(var.candidates) - 1)
+        rows = self.surfaces[np.array([r for _, r in var.candidates], dtype=np.intp)[choice]]
+        dx, dy = x - parent_pose[:, X], y - parent_pose[:, Y]
+        cos, sin = np.cos(parent_pose[:, YAW]), np.sin(parent_pose[:, YAW])
+        lx, ly = cos * dx + sin * dy, -sin * dx + cos * dy
+        return np.clip((lx - rows[:, 1]) / rows[:, 3], -1, 1), np.clip((ly - rows[:, 2]) / rows[:, 4], -1, 1)
+
+    def chosen_parent(self, vi: int, params: np.ndarray) -> np.ndarray:
+        """The instance a surface variable rests on, per row of ``params``."""
+        var = self.variables[vi]
+        parents = np.array([p for p, _ in var.candidates], dtype=np.intp)
+        if "surface" not in var.params:
+            return np.full(len(params), parents[0])
+        return parents[np.clip(np.floor(params[:, var.params["surface"]]).astype(np.intp), 0, len(parents) - 1)]
+
+    def polish(self, params: np.ndarray, sweeps: int = 2, variables=None) -> np.ndarray:
+        """A deterministic local search on one parameter vector: each variable (of ``variables``, default
+        all) in turn takes the best of a small pattern of nearby values (turns of up to 20 degrees, shifts
+        of up to 5 cm), judged by the terms it touches. It never raises the cost: the current value is
+        one of the candidates."""
         x = np.array(params, dtype=float, copy=True)
-        turns = np.radians(np.arange(-20, 21, 2.5))
-        shifts = np.array([(dx, dy) for dx in (-0.05, -0.02, 0, 0.02, 0.05) for dy in (-0.05, -0.02, 0, 0.02, 0.05)])
+        state = self.decode(x[None])
         for _ in range(sweeps):
-            for vi, var in enumerate(self.variables):
-                for roles, pattern in ((("yaw",), turns[:, None]), (("head",), turns[:, None]),
-                                       (("x", "y"), shifts), (("sx", "sy"), shifts * 4)):
-                    if not all(r in var.params for r in roles):
-                        continue
-                    columns = [var.params[r] for r in roles]
-                    trial = np.repeat(x[None], len(pattern), axis=0)
-                    trial[:, columns] += pattern
-                    trial = self.clip(trial)
-                    cost = self.local_cost(self.decode(trial), vi, 1.0, STAGE_3D)
-                    x = trial[int(np.argmin(cost))]
+            for vi, roles, pattern, kind in self._polish_steps(variables):
+                columns = np.array([self.variables[vi].params[r] for r in roles])
+                trial = np.repeat(x[None], len(pattern), axis=0)
+                trial[:, columns] = self.clip_columns(x[columns] + pattern, columns)
+                trial_state = self.decode_move(trial, np.repeat(state, len(pattern), axis=0), vi, kind)
+                best = int(np.argmin(self.local_cost(trial_state, vi, 1.0, STAGE_3D, kind)))
+                x, state = trial[best], trial_state[best:best + 1]
         return x
+
+    _TURNS = np.radians(np.arange(-20, 21, 2.5))[:, None]
+    _SHIFTS = np.array([(dx, dy) for dx in (-0.05, -0.02, 0, 0.02, 0.05) for dy in (-0.05, -0.02, 0, 0.02, 0.05)])
+
+    def _polish_steps(self, variables=None):
+        """(variable, roles, pattern, kind of move) of one polish sweep."""
+        for vi in range(len(self.variables)) if variables is None else variables:
+            var = self.variables[vi]
+            for roles, pattern, kind in ((("yaw",), self._TURNS, "yaw"), (("head",), self._TURNS, "head"),
+                                         (("x", "y"), self._SHIFTS, "position"),
+                                         (("sx", "sy"), self._SHIFTS * 4, "position")):
+                if all(r in var.params for r in roles):
+                    yield int(vi), roles, pattern, kind
+
+    def polish_evaluations(self, sweeps: int = 2, variables=None) -> int:
+        """How many states :meth:`polish` evaluates."""
+        return sweeps * sum(len(pattern) for _, _, pattern, _ in self._polish_steps(variables))
 
     # -- incremental evaluation ----------------------------------------------------------------------------
 
-    def _affected(self, vi: int) -> set[tuple[int, int]]:
-        """(frame, instance) pairs whose pose changes when variable ``vi`` changes: its own instance in
-        its frames and, in each, every instance placed relative to it (sitters, held items, items on it)."""
+    def changed(self, vi: int, kind: str = "all") -> np.ndarray:
+        """``(F, N)``: the pose columns (bit masks) that a move of ``kind`` on variable ``vi`` can change
+        in each keyframe and instance: the moved instance's own in its frames and, through the attachment
+        hierarchy, those of everything placed on it. A head turn changes only its own head column."""
         var = self.variables[vi]
-        out = set()
-        for k in var.frames:
-            out.add((k, var.instance))
-            changed = True
-            while changed:
-                changed = False
-                for i in range(self.n_instances):
-                    if (k, i) in out or self.var_of[k, i] < 0:
-                        continue
-                    if any(s in {self.var_of[k, j] for (kk, j) in out if kk == k}
-                           for s in self._signature(k, i)[1:]):
-                        out.add((k, i))
-                        changed = True
+        out = np.zeros((self.n_frames, self.n_instances), dtype=np.int64)
+        stack = [(k, var.instance, MOVE_COLUMNS[kind]) for k in var.frames]
+        while stack:
+            k, i, mask = stack.pop()
+            if int(out[k, i]) | mask == int(out[k, i]):
+                continue
+            out[k, i] |= mask
+            below = (XY if mask & (XY | _BIT[YAW]) else 0) | (mask & (_BIT[Z] | _BIT[YAW]))
+            if below:
+                stack.extend((k, child, below) for child in self._children.get((k, i), []))
         return out
 
-    def local_terms(self, vi: int):
-        """The constraint instances and collider pairs that variable ``vi`` moves (cached)."""
-        cache = self.__dict__.setdefault("_local_cache", {})
-        if vi in cache:
-            return cache[vi]
-        affected = self._affected(vi)
-        groups = []
-        for group in self.groups:
-            keep = [m for m, c in enumerate(group.instances)
-                    if (c.frame, self.index[c.u]) in affected or (c.frame, self.index[c.v]) in affected]
-            if keep:
-                groups.append(_regroup(group, [group.instances[m] for m in keep], self.index))
-        circles = self.circle_pairs.subset(affected)
-        bands = self.band_pairs.subset(affected)
-        cache[vi] = (groups, circles, bands)
-        return cache[vi]
+    @staticmethod
+    def _touched(changed: np.ndarray, frames, a, b, reads_a, reads_b) -> np.ndarray:
+        """Which terms (over rows ``(frames, a)`` and ``(frames, b)``, reading those columns) a change sees."""
+        frames = np.asarray(frames, dtype=np.intp)
+        if not len(frames):
+            return np.zeros(0, dtype=bool)
+        return ((changed[frames, np.asarray(a, dtype=np.intp)] & reads_a)
+                | (changed[frames, np.asarray(b, dtype=np.intp)] & reads_b)) != 0
 
-    def local_cost(self, state: np.ndarray, vi: int, lam: float | None, stage: str) -> np.ndarray:
-        """The part of :meth:`cost` that variable ``vi`` can change, for a batch of decoded states."""
-        groups, circles, bands = self.local_terms(vi)
-        kinds = ("position",) if stage == STAGE_2D else ("position", "orientation")
+    def local(self, vi: int, kind: str = "all") -> LocalTerms:
+        """The constraint instances and collider pairs that a move of ``kind`` on variable ``vi`` can
+        change, and the decoder of the pose rows it changes (cached). A term is left out when none of the
+        columns it reads changes: ``dist(u.position, v.position)`` ignores a turn, a centred circle band
+        ignores its owner's yaw, only head-forward terms see a head turn."""
+        key = (vi, kind)
+        cache = self.__dict__.setdefault("_local_cache", {})
+        if key in cache:
+            return cache[key]
+        changed = self.changed(vi, kind)
+        groups = []
+        for group, (u_reads, v_reads) in zip(self.groups, self._group_reads, strict=True):
+            keep = self._touched(changed, group.frames, group.u_index, group.v_index, u_reads, v_reads)
+            if keep.any():
+                groups.append(_regroup(group, [c for c, k in zip(group.instances, keep, strict=True) if k], self.index))
+        cp = self.circle_pairs
+        circles = cp.select(self._touched(changed, cp.frames, cp.a, cp.b, XY, XY))
+        bands = self.band_pairs.select(self._touched(changed, *self._band_reads))
+        rows = changed != 0
+        decoder = self._make_decoder(rows, kind == "head")
+        cache[key] = LocalTerms([g for g in groups if g.kind == "position"], groups, circles, bands, decoder)
+        return cache[key]
+
+    def local_cost(self, state: np.ndarray, vi: int, lam: float | None, stage: str, kind: str = "all") -> np.ndarray:
+        """The part of :meth:`cost` that a move of ``kind`` on variable ``vi`` can change, for a batch of
+        decoded states."""
+        terms = self.local(vi, kind)
         total = np.zeros(state.shape[0])
-        batch = StateBatch(state)  # read once for all groups, with shared cos/sin
-        for group in groups:
+        for group in terms.groups_2d if stage == STAGE_2D else terms.groups_3d:
+            total += group.cost(state, lam)
+        pairs = terms.circles if stage == STAGE_2D else terms.bands
+        if len(pairs):
+            total += self.collision_weight * pairs.penetration(state).sum(axis=1)
+        return total
+
+    def term_costs(self, state: np.ndarray, lam: float | None, stage: str) -> np.ndarray:
+        """Every term of the stage's cost, ``(B, T)``: each constraint instance (weighted), then each
+        collider pair (weighted penetration), in the order of :meth:`incidence`."""
+        kinds = ("position",) if stage == STAGE_2D else ("position", "orientation")
+        parts = [group.template.weight * group.costs(state, lam) for group in self.groups if group.kind in kinds]
+        parts.append(self.collision_weight * self.collision_depth(state, stage))
+        return np.concatenate(parts, axis=1)
+
+    def violations(self, params: np.ndarray, stage: str) -> np.ndarray:
+        """``(B, T)``: which terms of :meth:`term_costs` are unmet (a constraint beyond its tolerance, a
+        collision deeper than 1 cm) in each parameter vector."""
+        state = self.decode(params)
+        kinds = ("position",) if stage == STAGE_2D else ("position", "orientation")
+        parts = [group.costs(state, 1.0) > TOLERANCE[group.kind] for group in self.groups if group.kind in kinds]
+        parts.append(self.collision_depth(state, stage) > COLLISION_TOLERANCE)
+        return np.concatenate(parts, axis=1)
+
+    def incidence(self, stage: str) -> np.ndarray:
+        """``(T, V)``: 1 where a move of variable v can change term t of :meth:`term_costs` (cached)."""
+        cache = self.__dict__.setdefault("_incidence", {})
+        if stage in cache:
+            return cache[stage]
+        kinds = ("position",) if stage == STAGE_2D else ("position", "orientation")
+        blocks = []
+        changed = [self.changed(vi, "all") for vi in range(len(self.variables))]
+
+        def block(*rows):
+            return np.stack([self._touched(moved, *rows) for moved in changed], axis=1).astype(float)
+
+        for group, (u_reads, v_reads) in zip(self.groups, self._group_reads, strict=True):
             if group.kind in kinds:
-                total += group.cost(batch, lam)
-        pairs = circles if stage == STAGE_2D else bands
-        return total + self.collision_weight * pairs.penetration(state).sum(axis=1)
+                blocks.append(block(group.frames, group.u_index, group.v_index, u_reads, v_reads))
+        if stage == STAGE_2D:
+            cp = self.circle_pairs
+            blocks.append(block(cp.frames, cp.a, cp.b, XY, XY))
+        else:
+            pairs = block(*self._band_reads)
+            order = [part.order for part in self.band_pairs.parts]
+            blocks.append(pairs[np.concatenate(order)] if order else pairs)
+        cache[stage] = np.concatenate(blocks, axis=0)
+        return cache[stage]
 
     def orient_greedily(self, params: np.ndarray, directions: int = 16, sweeps: int = 2) -> np.ndarray:
         """Starting orientations for the fine stage: each variable's yaw (then head) in turn takes the best
-        of ``directions`` evenly spaced angles, for every row of the batch at once."""
-        X = np.array(params, dtype=float, copy=True)
+        of ``directions`` evenly spaced angles, for every row of the batch at once (rows that repeat
+        another, as a population after selection does, are worked out once)."""
+        X, again = np.unique(np.asarray(params, dtype=float), axis=0, return_inverse=True)
         B = X.shape[0]
+        state = self.decode(X)
         angles = np.linspace(-np.pi, np.pi, directions, endpoint=False)
         for _ in range(sweeps):
             for vi, var in enumerate(self.variables):
@@ -514,9 +658,11 @@ class Problem:
                     if role == "head":
                         values = np.clip(values, -HEAD_LIMIT, HEAD_LIMIT)
                     trial[:, p] = values
-                    cost = self.local_cost(self.decode(trial), vi, 1.0, STAGE_3D).reshape(B, directions)
-                    X[:, p] = values.reshape(B, directions)[np.arange(B), np.argmin(cost, axis=1)]
-        return X
+                    trial_state = self.decode_move(trial, np.repeat(state, directions, axis=0), vi, role)
+                    cost = self.local_cost(trial_state, vi, 1.0, STAGE_3D, role).reshape(B, directions)
+                    pick = np.arange(B) * directions + np.argmin(cost, axis=1)
+                    X, state = trial[pick], trial_state[pick]
+        return X[again.reshape(-1)]
 
     # -- cost ----------------------------------------------------------------------------------------------
 
@@ -561,6 +707,18 @@ class Problem:
         out[..., self.circular] = (out[..., self.circular] + np.pi) % (2 * np.pi) - np.pi
         return np.clip(out, self.lower, self.upper)
 
+    def clip_columns(self, values: np.ndarray, columns) -> np.ndarray:
+        """:meth:`clip` for the given parameter columns only: ``values`` is ``(..., len(columns))``, or
+        ``(...)`` for one column given as an integer."""
+        if np.ndim(columns) == 0:
+            return self.clip_columns(np.asarray(values)[..., None], [columns])[..., 0]
+        columns = np.asarray(columns)
+        out = np.array(values, dtype=float, copy=True)
+        circular = self.circular[columns]
+        if circular.any():
+            out[..., circular] = (out[..., circular] + np.pi) % (2 * np.pi) - np.pi
+        return np.clip(out, self.lower[columns], self.upper[columns])
+
     # -- moves ---------------------------------------------------------------------------------------------
 
     def movable(self, stage: str) -> np.ndarray:
@@ -583,6 +741,72 @@ class Problem:
         return X0
 
 
+@dataclass
+class _Decoder:
+    """How to compute some pose rows from parameters: direct copies, then derived rows level by level."""
+
+    direct: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None  # (columns, keyframes, instances, params)
+    levels: list[tuple]  # per level: (rigid arrays or None, surface arrays or None)
+
+
+@dataclass
+class LocalTerms:
+    """What one kind of move on one variable can change (see :meth:`Problem.local`)."""
+
+    groups_2d: list[ConstraintGroup]  # the position groups
+    groups_3d: list[ConstraintGroup]  # all of them
+    circles: CirclePairs
+    bands: BandPairs
+    decoder: _Decoder
+
+
+def _apply(decoder: _Decoder, params: np.ndarray, state: np.ndarray, surfaces: np.ndarray) -> None:
+    """Write the rows ``decoder`` covers into ``state`` ``(B, F, N, 5)`` from ``params`` ``(B, dim)``."""
+    if decoder.direct is not None:
+        column, f, n, p = decoder.direct
+        state[:, f, n, column] = params[:, p]
+    B = params.shape[0]
+    for rigid, surface in decoder.levels:
+        if rigid is not None:
+            f, child, parent, ox, oy, h = rigid
+            P = state[:, f, parent]
+            yaw = P[..., YAW]
+            c, s = np.cos(yaw), np.sin(yaw)
+            state[:, f, child, X] = P[..., X] + c * ox - s * oy
+            state[:, f, child, Y] = P[..., Y] + s * ox + c * oy
+            state[:, f, child, Z] = P[..., Z] + h
+            state[:, f, child, YAW] += yaw  # a child's yaw is kept in its parent's frame
+        if surface is not None:
+            f, child, surface_param, multi, sx_param, sy_param, count, cand_parent, cand_row, entries = surface
+            choice = np.zeros((B, len(f)), dtype=np.intp)
+            if multi.any():
+                raw = params[:, surface_param[multi]]
+                choice[:, multi] = np.clip(np.floor(raw).astype(np.intp), 0, count[multi] - 1)
+            parent = cand_parent[entries, choice]  # (B, E)
+            row = surfaces[cand_row[entries, choice]]  # (B, E, 6)
+            P = state[np.arange(B)[:, None], f[None, :], parent]
+            lx = row[..., 1] + params[:, sx_param] * row[..., 3]
+            ly = row[..., 2] + params[:, sy_param] * row[..., 4]
+            yaw = P[..., YAW]
+            c, s = np.cos(yaw), np.sin(yaw)
+            state[:, f, child, X] = P[..., X] + c * lx - s * ly
+            state[:, f, child, Y] = P[..., Y] + s * lx + c * ly
+            state[:, f, child, Z] = P[..., Z] + row[..., 5]
+            state[:, f, child, YAW] += yaw
+
+
+def _reads(expression) -> tuple[int, int]:
+    """The pose columns (bit masks) an expression reads of u and of v. Anchors (head, hand, seat) and
+    shapes (boundary, sides, tops) read the position and the yaw; anything unknown reads everything."""
+    used = {"u": 0, "v": 0}
+    for node in ast.walk(expression):
+        if isinstance(node, ast.Attr) and isinstance(node.target, ast.Name):
+            default = XYZ | _BIT[YAW] if node.name in ("head", "hand", "seat", "boundary", "footprint", "side",
+                                                       "top") else ALL
+            used[node.target.name] |= _READS.get(node.name, default)
+    return used["u"], used["v"]
+
+
 _POSE_ONLY = {"position", "p", "forward", "head_forward"}
 
 
@@ -595,13 +819,31 @@ def _position_only(expression) -> tuple[bool, bool]:
     return used["u"] <= {"position", "p"}, used["v"] <= {"position", "p"}
 
 
-def _category_dependence(expression) -> tuple[bool, bool]:
-    """Whether an expression's value depends on u's and on v's category (geometry, anchors, sizes)."""
-    depends = {"u": False, "v": False}
+def _geometry(expression, category, target: str) -> tuple:
+    """What of ``category``'s geometry an expression reads of ``target`` (u or v): anchors, sizes,
+    shapes, by value. Two categories that agree on it give the same closure (two characters with the
+    same head anchor look at things alike), so their constraint instances are evaluated together."""
+    key = set()
     for node in ast.walk(expression):
-        if isinstance(node, ast.Attr) and isinstance(node.target, ast.Name) and node.name not in _POSE_ONLY:
-            depends[node.target.name] = True
-    return depends["u"], depends["v"]
+        if not (isinstance(node, ast.Attr) and isinstance(node.target, ast.Name) and node.target.name == target):
+            continue
+        name = node.name
+        if name in _POSE_ONLY:
+            continue
+        if name in ("head", "hand", "seat"):
+            key.add((name, getattr(category, name)))
+        elif name in ("radius", "height"):
+            key.add((name, float(getattr(category, name))))
+        elif name in ("boundary", "footprint"):
+            key.add((name, category.footprint))
+        elif name == "side":  # a side is measured against the footprint's inside
+            key.add((name, node.label, category.footprint, category.sides[node.label]))
+        elif name == "top":
+            top = category.tops[node.label] if node.label else next(iter(category.tops.values()))
+            key.add((name, node.label, top))
+        else:  # anything else: the category itself
+            key.add((name, node.label, category.name))
+    return tuple(sorted(key, key=repr))
 
 
 def _regroup(group: ConstraintGroup, instances: list, index: dict[str, int]) -> ConstraintGroup:

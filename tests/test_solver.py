@@ -106,6 +106,144 @@ def test_problem_cost_is_constraints_plus_collisions(take_orders):
         np.testing.assert_allclose(local, full, atol=1e-9)
 
 
+@pytest.mark.parametrize("problem_ref", PROBLEMS, ids=[p.name for p in PROBLEMS])
+def test_merged_groups_cost_what_the_compiled_ones_do(problem_ref):
+    # groups of different categories with the same geometry share one closure: every constraint
+    # instance must still cost exactly what its own compiled group says
+    compiled = compiled_for(problem_ref)
+    problem = Problem(compiled)
+    assert len(problem.groups) < len(compiled.groups)
+    state = problem.decode(problem.random_params(np.random.default_rng(8), 10, STAGE_3D))
+    expected = {c: costs for g in compiled.groups for c, costs in zip(g.instances, g.costs(state, 1.0).T, strict=True)}
+    for group in problem.groups:
+        for c, costs in zip(group.instances, group.costs(state, 1.0).T, strict=True):
+            np.testing.assert_allclose(costs, expected[c], rtol=0, atol=1e-12)
+
+
+MOVE_ROLES = {"position": ("x", "y", "sx", "sy"), "yaw": ("yaw",), "head": ("head",)}
+
+
+@pytest.mark.parametrize("problem_ref", PROBLEMS, ids=[p.name for p in PROBLEMS])
+def test_each_kind_of_move_evaluates_only_what_it_can_change(problem_ref):
+    # a turn, a head turn or a shift sees only the terms reading what it changes, and re-decodes only
+    # the rows it changes; the differences must still be exactly those of the full cost
+    problem = Problem(compiled_for(problem_ref))
+    rng = np.random.default_rng(2)
+    params = problem.random_params(rng, 6, STAGE_3D)
+    state = problem.decode(params)
+    other = problem.clip(params + rng.normal(0, 0.4, params.shape))
+    skipped = 0
+    for vi, var in enumerate(problem.variables):
+        for kind, roles in MOVE_ROLES.items():
+            columns = [var.params[r] for r in roles if r in var.params]
+            if not columns:
+                continue
+            moved = params.copy()
+            moved[:, columns] = other[:, columns]
+            decoded = problem.decode_move(moved, state.copy(), vi, kind)
+            np.testing.assert_array_equal(decoded, problem.decode(moved))
+            for stage in (STAGE_2D, STAGE_3D):
+                full = problem.cost(moved, 1.0, stage) - problem.cost(params, 1.0, stage)
+                local = (problem.local_cost(decoded, vi, 1.0, stage, kind)
+                         - problem.local_cost(state, vi, 1.0, stage, kind))
+                np.testing.assert_allclose(local, full, atol=1e-9)
+            terms = problem.local(vi, kind)
+            skipped += sum(len(g.instances) for g in problem.local(vi, "all").groups_3d) - \
+                sum(len(g.instances) for g in terms.groups_3d)
+    assert skipped > 0  # some terms ignore some moves (a distance between positions ignores a turn)
+
+
+def test_band_pairs_that_can_never_meet_are_left_out():
+    problem_ref = next(p for p in PROBLEMS if p.name == "serve-food")
+    compiled = compiled_for(problem_ref)
+    pruned, full = Problem(compiled), Problem(compiled, prune=False)
+    assert len(pruned.band_pairs) < len(full.band_pairs)
+    rng = np.random.default_rng(4)
+    for stage_params in (pruned.random_params(rng, 20, STAGE_3D), pruned.random_params(rng, 20, STAGE_2D)):
+        state = pruned.decode(stage_params)
+        np.testing.assert_allclose(pruned.collision_depth(state, STAGE_3D).sum(axis=1),
+                                   full.collision_depth(state, STAGE_3D).sum(axis=1), atol=1e-12)
+
+
+def test_violations_are_what_met_denies_and_incidence_says_who_can_fix_them(take_orders):
+    _, problem = take_orders
+    rng = np.random.default_rng(5)
+    params = problem.random_params(rng, 8, STAGE_3D)
+    for stage in (STAGE_2D, STAGE_3D):
+        violated = problem.violations(params, stage)
+        np.testing.assert_array_equal(violated.any(axis=1), ~problem.met(params, stage))
+        incidence = problem.incidence(stage)
+        assert incidence.shape == (violated.shape[1], len(problem.variables))
+        base = problem.term_costs(problem.decode(params), 1.0, stage)
+        np.testing.assert_allclose(base.sum(axis=1), problem.cost(params, 1.0, stage))
+        other = problem.clip(params + rng.normal(0, 0.4, params.shape))
+        for vi, var in enumerate(problem.variables):
+            moved = params.copy()
+            for p in var.params.values():
+                moved[:, p] = other[:, p]
+            change = np.abs(problem.term_costs(problem.decode(moved), 1.0, stage) - base).max(axis=0)
+            assert np.all(change[incidence[:, vi] == 0] == 0)  # a term a variable cannot change stays put
+
+
+@pytest.mark.parametrize("stage", [STAGE_2D, STAGE_3D])
+def test_moves_stay_in_bounds_and_touch_one_variable(stage):
+    from solver.backends import _Moves
+
+    problem = Problem(compiled_for(next(p for p in PROBLEMS if p.name == "barber-service")))
+    moves = _Moves(problem, stage, 0.35, 0.6)
+    rng = np.random.default_rng(6)
+    X = problem.random_params(rng, 8, stage)
+    S = problem.decode(X)
+    seen = set()
+    for _ in range(300):
+        vi = int(moves.movable[rng.integers(len(moves.movable))])
+        move = moves.pick(rng, vi)
+        seen.add(move)
+        new = moves.propose(X, rng, 2.0, S, vi, move)
+        assert np.all(new >= problem.lower) and np.all(new <= problem.upper)
+        allowed = set(problem.variables[vi].params.values())
+        if move[1]:  # carried items get new places on the turned or moved furniture
+            allowed |= {c for child in moves.children[vi] for c in problem.variables[child].params.values()}
+        changed = set(np.flatnonzero((new != X).any(axis=0)))
+        assert changed <= allowed
+    names = {name for name, _ in seen}
+    assert {"position", "yaw"} <= names and (stage == STAGE_2D or {"head", "place"} <= names)
+
+
+def test_a_carried_furniture_keeps_the_items_on_it_in_place():
+    # the mirror station turns; the tools lying on its counter stay where they are in the world
+    from solver.backends import _Moves
+
+    problem = Problem(compiled_for(next(p for p in PROBLEMS if p.name == "barber-service")))
+    moves = _Moves(problem, STAGE_3D, 0.35, 0.6)
+    mirror = problem.var_of[0, problem.index["mirror"]]
+    assert moves.children[mirror]
+    rng = np.random.default_rng(7)
+    X = problem.random_params(rng, 16, STAGE_3D)
+    # every tool 0.1 m from the middle of the 0.4 x 0.9 m counter: any turn keeps it on the top
+    for child in moves.children[mirror]:
+        var = problem.variables[child]
+        X[:, var.params["sx"]], X[:, var.params["sy"]] = 0.5, 0.0
+        if "surface" in var.params:
+            X[:, var.params["surface"]] = 0.5
+    S = problem.decode(X)
+    for carry, still in ((True, True), (False, False)):
+        new = X.copy()
+        turn = rng.uniform(0.5, 1.5, size=len(X))
+        new[:, problem.variables[mirror].params["yaw"]] = problem.clip_columns(
+            X[:, problem.variables[mirror].params["yaw"]] + turn, problem.variables[mirror].params["yaw"])
+        if carry:
+            moves._carry(X, new, S, mirror)
+        after = problem.decode(new)
+        for child in moves.children[mirror]:
+            var = problem.variables[child]
+            on = problem.chosen_parent(child, X) == problem.index["mirror"]
+            k, i = var.frames[0], var.instance
+            shift = np.hypot(after[:, k, i, 0] - S[:, k, i, 0], after[:, k, i, 1] - S[:, k, i, 1])
+            assert on.any()
+            assert np.all(shift[on] < 1e-9) if still else np.all(shift[on] > 0.04)
+
+
 def test_legs_fit_under_a_table_top_but_a_torso_does_not(take_orders):
     compiled, problem = take_orders
     state = compiled.zero_state()

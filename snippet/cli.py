@@ -32,7 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "(default 0); same seed, same files")
     main_job.add_argument("--model", help="generator checkpoint (default: the shipped model that knows the activity)")
     main_job.add_argument("--iterations", type=_at_least(2), default=None,
-                          help="the solver's iteration budget over both stages (default 3000)")
+                          help="the solver's iteration budget over both stages (default: the solver's default)")
     main_job.add_argument("--max-keyframes", type=_at_least(1), default=20, help="most keyframes (default 20)")
     main_job.add_argument("-o", "--output", required=True, help="folder to write (made whole or not at all)")
     main_job.add_argument("--force", action="store_true", help="replace the output folder if it exists")

@@ -51,10 +51,6 @@ if TYPE_CHECKING:  # the heavy packages are imported when a run needs them
 ROOT = Path(__file__).resolve().parent.parent
 REPORT_FORMAT = "activity-snippets/run-report"
 REPORT_VERSION = 1
-# The solver's budget for `snippet run`. The instantiation benchmark (README, "Instantiation") runs
-# 3,000 iterations; the run's phases after it (pictures, GIF, page, glTF) take a large share of the 30 s
-# the main job may take, so the run keeps the same budget only where the measured total allows.
-RUN_ITERATIONS = 3000
 PHASES = ("load", "generate", "instantiate", "animate", "render", "gif", "html", "glb", "write")
 MAX_DRAWS = 10  # samples drawn for a description the venue's spec compiles (see draw_keyframes)
 LINE_WIDTH = 110  # the summary's keyframe lines are cut to this width
@@ -337,7 +333,11 @@ def run(args) -> int:
     phases = _Phases(args.quiet)
     activity = args.activity
     seed = args.seed
-    iterations = args.iterations or RUN_ITERATIONS
+    # the solver's own default budget (the one its benchmark measures): the main job stays within its 30 s
+    # with it, the pictures and the GIF taking more of the time than the solver (README, "The main job")
+    from solver.pipeline import DEFAULT_ITERATIONS
+
+    iterations = args.iterations or DEFAULT_ITERATIONS
 
     phases.start("load", "loading the generator and the venue's spec")
     from dsl.spec import load_spec

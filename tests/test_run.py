@@ -17,7 +17,6 @@ import generator.checkpoint
 from constraints.compiler import compile_constraints
 from dsl.spec import load_spec
 from generator.checkpoint import load_model
-from generator.sampling import Sampler
 from snippet.cli import main
 from snippet.errors import UserError
 from snippet.io import read_snippet
@@ -244,26 +243,32 @@ def test_an_interrupted_forced_run_keeps_the_old_folder(model, seed, tmp_path, m
     assert [p.name for p in tmp_path.iterdir()] == ["out"] and [p.name for p in out.iterdir()] == ["old.txt"]
 
 
-def test_a_sample_the_spec_refuses_is_drawn_again_from_the_same_stream(model):
+def test_a_sample_the_spec_refuses_is_drawn_again_from_the_same_stream(monkeypatch):
+    # a scripted sampler: the model's quality decides how often this happens, not whether it is handled
+    import generator.sampling
+    from generator.sampling import SampleResult
+    from snippet.model import KeyframeDescription
+
+    nodes = [("c", "customer"), ("s1", "chair"), ("s2", "chair")]
+    two_seats = KeyframeDescription.build(nodes, [("c", "s1", "sit on"), ("c", "s2", "sit on")])
+    one_seat = KeyframeDescription.build(nodes, [("c", "s1", "sit on")])
+    script = [[two_seats], [one_seat, two_seats], [one_seat], [two_seats]]
+    seeds = []
+
+    class Scripted:
+        def __init__(self, model, label, rng, temperature):
+            seeds.append(rng)
+            self.draws = iter(script)
+
+        def sample(self, max_keyframes):
+            return SampleResult(next(self.draws), -1.0, [], "terminated")
+
+    monkeypatch.setattr(generator.sampling, "Sampler", Scripted)
     spec = load_spec(RESTAURANT)
-    trained = load_model(model)
-    for s in range(50):  # a seed whose first sample breaks the spec's rules and a later one does not
-        sampler = Sampler(trained.model, LABEL, s, 1.0)
-        fits = []
-        for _ in range(MAX_DRAWS):
-            keyframes = sampler.sample(MAX_KEYFRAMES).keyframes
-            try:
-                compile_constraints(spec, keyframes)
-                fits.append(True)
-                break
-            except UserError:
-                fits.append(False)
-        if fits[0] is False and fits[-1] is True:
-            break
-    else:
-        pytest.fail("the tiny model's first sample fits the spec for every seed in 0..49")
-    drawn = draw_keyframes(trained.model, LABEL, s, MAX_KEYFRAMES, spec)
-    assert drawn.sample.keyframes == keyframes and len(drawn.rejected) == len(fits) - 1
-    assert drawn.rejected[0].startswith("$.keyframes[")  # the compiler names the keyframe and its part
-    with pytest.raises(UserError, match=re.escape(drawn.rejected[0])):
-        draw_keyframes(trained.model, LABEL, s, MAX_KEYFRAMES, spec, draws=1)
+    drawn = draw_keyframes(None, LABEL, 7, MAX_KEYFRAMES, spec)
+    assert drawn.sample.keyframes == [one_seat] and seeds == [7]  # the third draw of one seeded sampler
+    assert len(drawn.rejected) == 2
+    assert all(r.startswith("$.keyframes[") and "is attached to both" in r for r in drawn.rejected)
+    assert len(drawn.compiled.constraints) > 0
+    with pytest.raises(UserError, match=r"is attached to both .* \(and 1 more draws failed too\)"):
+        draw_keyframes(None, LABEL, 7, MAX_KEYFRAMES, spec, draws=2)

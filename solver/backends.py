@@ -325,10 +325,12 @@ class SimulatedAnnealing(Backend):
 
     Each iteration moves one variable in one way (:class:`_Moves`), the same in every chain, so only the
     constraint instances and collider pairs that move can change are evaluated, on the pose rows it
-    changes: C' = C - local(X) + local(X'). Over an iteration budget this is the paper's
-    one-instance-per-proposal scheme. Which variable: with probability ``focus`` one drawn in proportion
-    to the cost of the terms it can change (measured at every selection step, over all chains), else
-    one drawn uniformly, so the budget goes where constraints are unmet.
+    changes: C' = C - local(X) + local(X'). Every term of every chain's current state is kept, so
+    local(X) is read rather than evaluated, and the kept terms also say which constraints of the best
+    state are unmet. Over an iteration budget this is the paper's one-instance-per-proposal scheme.
+    Which variable: with probability ``focus`` one drawn in proportion to the cost of the terms it can
+    change (averaged over the chains at every selection step), else one drawn uniformly, so the budget
+    goes where constraints are unmet.
 
     The evaluations are small and cost about the same for one candidate or several, so each chain
     draws ``tries`` candidate moves of that variable in the same batch and proposes one of them, picked
@@ -374,79 +376,87 @@ class SimulatedAnnealing(Backend):
         W = np.empty((chains * (1 + tries), problem.n_frames, problem.n_instances, 5))
         S = W[:chains]  # the chains' decoded states, a view: candidates follow them in W
         S[:] = problem.decode(X)
-        C = problem.cost(X, lam, stage)
+        # every term of every chain's cost (constraint costs, penetration depths), kept up to date move by
+        # move: a move's old terms are read here, only its candidates are evaluated
+        _, _, weights, tolerance = problem.term_layout(stage)
+        T = problem.term_costs(S, lam, stage, weighted=False)
+        C = T @ weights
         nfev = chains
         movable = moves.movable
         incidence = problem.incidence(stage)[:, movable] if len(movable) else None
         focus = float(o["focus"])
-        cumulative = None
 
         def refocus():  # selection weights: uniform, plus the cost of the terms each variable can change
-            heat = problem.term_costs(S, lam, stage).mean(axis=0) @ incidence
+            heat = (T.mean(axis=0) * weights) @ incidence
             total = heat.sum()
-            weights = np.full(len(movable), 1.0 / len(movable))
+            share = np.full(len(movable), 1.0 / len(movable))
             if total > 0 and focus > 0:
-                weights = (1.0 - focus) * weights + focus * heat / total
-            return np.cumsum(weights)
+                share = (1.0 - focus) * share + focus * heat / total
+            return np.cumsum(share)
 
-        best_x, best_c = None, math.inf
+        best_x, best_c, best_t = None, math.inf, None
         if lams[-1] == 1.0 and phases == 1:
             j = int(np.argmin(C))
-            best_x, best_c = X[j].copy(), float(C[j])
+            best_x, best_c, best_t = X[j].copy(), float(C[j]), T[j].copy()
         checked = math.inf  # the best cost at the last convergence check
         polish_every, polished = int(o["polish_every"]), 0
         history = np.empty(iterations)
         stop = "budget"
         t = t_start
         nit = 0
+        cumulative = None
         for i in range(iterations):
             if not len(movable):
                 break
             p = min(i * phases // iterations, phases - 1)
             if p != phase:  # a tighter landscape: re-evaluate the current states under the new λ
                 phase, lam = p, lams[p]
-                C = problem.cost(X, lam, stage)
+                T = problem.term_costs(S, lam, stage, weighted=False)
+                C = T @ weights
                 nfev += chains
                 if phase == phases - 1:
                     j = int(np.argmin(C))
-                    best_x, best_c = X[j].copy(), float(C[j])
+                    best_x, best_c, best_t = X[j].copy(), float(C[j]), T[j].copy()
             if cumulative is None:
                 cumulative = refocus()
             vi = int(movable[min(int(np.searchsorted(cumulative, rng.random() * cumulative[-1], side="right")),
                                  len(movable) - 1)])
             move = moves.pick(rng, vi)
             kind = moves.terms(*move)
-            # the current states and, after them, `tries` candidates per chain, in one batch: only the
-            # candidates' rows that the move changes are decoded again
+            # `tries` candidates per chain after the current states in W: only the rows the move changes
+            # are decoded again, only the terms it can change are evaluated
             W[chains:].reshape(chains, tries, *S.shape[1:])[:] = S[:, None]
             proposal = moves.propose(np.repeat(X, tries, axis=0) if tries > 1 else X, rng, lam, W[chains:], vi, move)
             problem.decode_move(proposal, W[chains:], vi, kind)
-            local = problem.local_cost(W, vi, lam, stage, kind)
+            places = problem.local(vi, kind).places(stage)
+            new_terms = problem.local_term_costs(W[chains:], vi, lam, stage, kind)
+            C_new = np.repeat(C - T[:, places] @ weights[places], tries) + new_terms @ weights[places]
+            nfev += chains * tries
             if tries > 1:  # one candidate per chain, drawn by its Boltzmann weight (Gumbel-max)
-                C_new = np.repeat(C - local[:chains], tries) + local[chains:]
                 score = (C_new.min() - C_new) / t + rng.gumbel(size=chains * tries)
                 pick = np.arange(chains) * tries + np.argmax(score.reshape(chains, tries), axis=1)
-                proposal, S_new, C_new = proposal[pick], W[chains + pick], C_new[pick]
+                proposal, new_terms, C_new = proposal[pick], new_terms[pick], C_new[pick]
+                S_new = W[chains + pick]
             else:
-                C_new = C + local[chains:] - local[:chains]
                 S_new = W[chains:]
-            nfev += chains * tries
             # Eq. 9: accept with probability min(exp((C - C') / t), 1)
             accept = rng.random(chains) < np.exp(np.minimum((C - C_new) / t, 0.0))
             if accept.any():
                 X[accept] = proposal[accept]
                 S[accept] = S_new[accept]
+                T[np.ix_(accept, places)] = new_terms[accept]
                 C[accept] = C_new[accept]
                 if phase == phases - 1:
                     j = int(np.argmin(C))
                     if C[j] < best_c:
-                        best_x, best_c = X[j].copy(), float(C[j])
+                        best_x, best_c, best_t = X[j].copy(), float(C[j]), T[j].copy()
             if o["resample"] and (i + 1) % o["resample"] == 0:
                 if chains > 1:  # selection: the worse half of the chains continue from copies of the better half
                     order = np.argsort(C, kind="stable")
                     half = chains // 2
                     worse, better = order[chains - half:], order[:half]
-                    X[worse], S[worse], C[worse] = X[better], S[better], C[better]
+                    X[worse], S[worse], T[worse] = X[better], S[better], T[better]
+                C = T @ weights  # exact sums again, rather than sums of differences
                 cumulative = refocus()
             shown = best_c if best_c < math.inf else float(C.min())  # before the final phase: the current best
             history[i] = shown
@@ -455,28 +465,28 @@ class SimulatedAnnealing(Backend):
             if callback is not None and callback(Progress(stage, nit, iterations, shown, t, lam)):
                 stop = "callback"
                 break
+            # the best state is only kept in the final phase, where λ = 1: its terms say what is unmet
             if best_x is not None and (best_c <= 0.0 or nit % 25 == 0 and best_c < checked):
                 checked = best_c
-                violated = problem.violations(best_x[None], stage)[0]
-                nfev += 1
+                violated = best_t > tolerance
                 if best_c <= 0.0 or not violated.any():
                     stop = "converged"  # every constraint within tolerance and nothing colliding
                     break
-                if polish_every and stage != STAGE_2D and lam == 1.0 and nit - polished >= polish_every:
+                if polish_every and stage != STAGE_2D and nit - polished >= polish_every:
                     # a nearly met state often needs only small turns and shifts of the variables of its
                     # unmet terms: polish those, and let the worst chain continue from the result
                     polished = nit
                     touched = movable[incidence[violated].any(axis=0)]
                     x = problem.polish(best_x, 1, touched)
-                    c = float(problem.cost(x[None], 1.0, stage)[0])
+                    terms = problem.term_costs(problem.decode(x[None]), 1.0, stage, weighted=False)[0]
                     nfev += problem.polish_evaluations(1, touched) + 1
-                    if c < best_c:
+                    if terms @ weights < best_c:
                         w = int(np.argmax(C))
-                        X[w], S[w], C[w] = x, problem.decode(x[None])[0], c
-                        best_x, best_c = x.copy(), c
+                        X[w], S[w], T[w] = x, problem.decode(x[None])[0], terms
+                        C[w] = terms @ weights
+                        best_x, best_c, best_t = x.copy(), float(C[w]), terms.copy()
                         history[i] = best_c
-                        nfev += 1
-                        if not problem.violations(x[None], stage)[0].any():
+                        if not (terms > tolerance).any():
                             stop = "converged"
                             break
         if best_x is not None:  # the incremental sums drift by rounding: report the exact cost

@@ -51,7 +51,7 @@ class CirclePairs:
 
 
 class _Part:
-    """Band pairs of one shape combination: ``bc`` (a box, or a circle, against a circle) or ``bb``."""
+    """Band pairs of one shape combination: ``cc`` (two circles), ``bc`` (a box and a circle) or ``bb``."""
 
     def __init__(self, kind, order, frames, a, b, shape_a, shape_b, check):
         self.kind, self.order, self.frames, self.a, self.b = kind, order, frames, a, b
@@ -60,17 +60,18 @@ class _Part:
         # constants as contiguous columns, read once per evaluation
         self.ox_a, self.oy_a, self.hx_a, self.hy_a, self.lo_a, self.hi_a = (shape_a[:, c].copy() for c in range(1, 7))
         self.ox_b, self.oy_b, self.hx_b, self.hy_b, self.lo_b, self.hi_b = (shape_b[:, c].copy() for c in range(1, 7))
-        if kind == "bc":
-            # a circle against a circle is a box of no size against a circle of both radii: one formula
-            circle = shape_a[:, 0] == CIRCLE
-            self.radius = np.where(circle, shape_a[:, 3] + shape_b[:, 3], shape_b[:, 3])
-            self.hx_a = np.where(circle, 0.0, self.hx_a)
-            self.hy_a = np.where(circle, 0.0, self.hy_a)
-        # which trigonometry the part needs: offsets turn with their owner, boxes are turned
+        self.radius = shape_b[:, 3] + (shape_a[:, 3] if kind == "cc" else 0.0)
+        # which trigonometry the part needs: offsets turn with their owner, boxes are turned. Each pair's
+        # formula depends only on its own shapes, so a pair costs the same bits in any subset of pairs
         self.offset_a = bool(np.any(self.ox_a) or np.any(self.oy_a))
         self.offset_b = bool(np.any(self.ox_b) or np.any(self.oy_b))
-        self.turn_a = kind == "bb" or bool(np.any(self.hx_a) or np.any(self.hy_a))
+        self.turn_a = kind != "cc"
         self.turn_b = kind == "bb"
+        # the pose rows the part reads, each once: many pairs share one (a sitter against every table band)
+        n = int(max(a.max(initial=0), b.max(initial=0))) + 1
+        rows, where = np.unique(np.concatenate([frames * n + a, frames * n + b]), return_inverse=True)
+        self.row_frames, self.row_instances = rows // n, rows % n
+        self.in_a, self.in_b = where[:len(frames)], where[len(frames):]
 
     def select(self, keep: np.ndarray) -> _Part | None:
         keep = keep[self.order]
@@ -80,20 +81,25 @@ class _Part:
                      self.shape_b[keep], self.check[keep])
 
     def penetration(self, state: np.ndarray) -> np.ndarray:
-        pa = state[:, self.frames, self.a]
-        pb = state[:, self.frames, self.b]
-        ax, ay, ac, as_ = _frame(pa, self.ox_a, self.oy_a, self.offset_a, self.turn_a)
-        bx, by, bc, bs = _frame(pb, self.ox_b, self.oy_b, self.offset_b, self.turn_b)
+        poses = state[:, self.row_frames, self.row_instances]  # (B, rows, 5)
+        x, y = poses[..., X], poses[..., Y]
+        trig = None
+        if self.turn_a or self.offset_a or self.turn_b or self.offset_b:
+            yaw = poses[..., YAW]
+            trig = np.cos(yaw), np.sin(yaw)
+        ax, ay, ac, as_ = _frame(x, y, trig, self.in_a, self.ox_a, self.oy_a, self.offset_a, self.turn_a)
+        bx, by, bc, bs = _frame(x, y, trig, self.in_b, self.ox_b, self.oy_b, self.offset_b, self.turn_b)
         dx, dy = bx - ax, by - ay
         if self.kind == "bb":
             pen = _box_box(dx, dy, ac, as_, self.hx_a, self.hy_a, bc, bs, self.hx_b, self.hy_b)
-        elif self.turn_a:
+        elif self.kind == "bc":
             pen = _box_circle(dx, dy, ac, as_, self.hx_a, self.hy_a, self.radius)
-        else:  # circles only
+        else:
             pen = self.radius - np.sqrt(dx * dx + dy * dy)
         np.maximum(pen, 0.0, out=pen)
         if self.checked:
-            za, zb = pa[..., Z], pb[..., Z]
+            z = poses[..., Z]
+            za, zb = np.take(z, self.in_a, axis=1), np.take(z, self.in_b, axis=1)
             overlap = np.minimum(za + self.hi_a, zb + self.hi_b) - np.maximum(za + self.lo_a, zb + self.lo_b)
             pen[overlap <= 1e-9] = 0.0
         return pen
@@ -114,10 +120,11 @@ class BandPairs:
         tb = shape_b[:, 0] if len(frames) else np.zeros(0)
         order = np.arange(len(frames))
         self.parts = []
-        box_first = (ta == BOX) & (tb == CIRCLE)
+        cc = (ta == CIRCLE) & (tb == CIRCLE)
+        if cc.any():
+            self.parts.append(_Part("cc", order[cc], frames[cc], a[cc], b[cc], shape_a[cc], shape_b[cc], check[cc]))
         circle_first = (ta == CIRCLE) & (tb == BOX)
-        both_circles = (ta == CIRCLE) & (tb == CIRCLE)
-        bc = box_first | both_circles | circle_first
+        bc = ((ta == BOX) & (tb == CIRCLE)) | circle_first
         if bc.any():
             swap = circle_first[bc]  # put the box first
             turn = swap[:, None]
@@ -146,14 +153,14 @@ class BandPairs:
         return out[0] if len(out) == 1 else np.concatenate(out, axis=1)
 
 
-def _frame(pose, ox, oy, offset: bool, turn: bool):
-    """World centre (x, y) of band footprints, and the cosine and sine of their yaw where ``turn`` (else
-    None); ``offset`` says whether any band sits off its owner's centre."""
-    x, y = pose[..., X], pose[..., Y]
+def _frame(x, y, trig, rows, ox, oy, offset: bool, turn: bool):
+    """World centre (x, y) of one side's band footprints, and the cosine and sine of their yaw where
+    ``turn`` (else None), from the part's pose rows: ``rows`` picks each pair's; ``offset`` says whether
+    any band sits off its owner's centre."""
+    x, y = np.take(x, rows, axis=1), np.take(y, rows, axis=1)
     if not (offset or turn):
         return x, y, None, None
-    yaw = pose[..., YAW]
-    c, s = np.cos(yaw), np.sin(yaw)
+    c, s = np.take(trig[0], rows, axis=1), np.take(trig[1], rows, axis=1)
     if offset:
         x, y = x + c * ox - s * oy, y + s * ox + c * oy
     return x, y, c, s

@@ -572,18 +572,71 @@ class Problem:
         if key in cache:
             return cache[key]
         changed = self.changed(vi, kind)
-        groups = []
-        for group, (u_reads, v_reads) in zip(self.groups, self._group_reads, strict=True):
+        groups, kept = [], []
+        for gi, (group, (u_reads, v_reads)) in enumerate(zip(self.groups, self._group_reads, strict=True)):
             keep = self._touched(changed, group.frames, group.u_index, group.v_index, u_reads, v_reads)
             if keep.any():
                 groups.append(_regroup(group, [c for c, k in zip(group.instances, keep, strict=True) if k], self.index))
+                kept.append((gi, np.flatnonzero(keep)))
         cp = self.circle_pairs
-        circles = cp.select(self._touched(changed, cp.frames, cp.a, cp.b, XY, XY))
+        circle_keep = self._touched(changed, cp.frames, cp.a, cp.b, XY, XY)
+        circles = cp.select(circle_keep)
         bands = self.band_pairs.select(self._touched(changed, *self._band_reads))
         rows = changed != 0
         decoder = self._make_decoder(rows, kind == "head")
-        cache[key] = LocalTerms([g for g in groups if g.kind == "position"], groups, circles, bands, decoder)
+        # where the local terms sit in the stage's term vector (term_costs), in local order
+        places = {}
+        for stage, pairs in ((STAGE_2D, np.flatnonzero(circle_keep)),
+                             (STAGE_3D, np.concatenate([p.order for p in bands.parts] or [np.zeros(0, np.intp)]))):
+            offsets, pair_place, _, _ = self.term_layout(stage)
+            index = [offsets[gi] + m for gi, m in kept if gi in offsets] + [pair_place[pairs]]
+            places[stage] = np.concatenate(index).astype(np.intp)
+        cache[key] = LocalTerms([g for g in groups if g.kind == "position"], groups, circles, bands, decoder,
+                                places[STAGE_2D], places[STAGE_3D])
         return cache[key]
+
+    def term_layout(self, stage: str):
+        """The stage's term vector (see :meth:`term_costs`): the offset of each group's instances in it
+        (by group index), the place of each collider pair (in the order given to the pair list), and
+        each term's weight and tolerance (cached)."""
+        cache = self.__dict__.setdefault("_term_layout", {})
+        if stage in cache:
+            return cache[stage]
+        kinds = ("position",) if stage == STAGE_2D else ("position", "orientation")
+        offsets, weights, tolerance, n = {}, [], [], 0
+        for gi, group in enumerate(self.groups):
+            if group.kind in kinds:
+                offsets[gi] = n
+                n += len(group.instances)
+                weights += [group.template.weight] * len(group.instances)
+                tolerance += [TOLERANCE[group.kind]] * len(group.instances)
+        if stage == STAGE_2D:
+            pairs = len(self.circle_pairs)
+            place = n + np.arange(pairs)
+        else:
+            pairs = len(self.band_pairs)
+            place = np.zeros(pairs, dtype=np.intp)
+            at = n
+            for part in self.band_pairs.parts:
+                place[part.order] = at + np.arange(len(part.order))
+                at += len(part.order)
+        weights += [self.collision_weight] * pairs
+        tolerance += [COLLISION_TOLERANCE] * pairs
+        cache[stage] = (offsets, place, np.array(weights), np.array(tolerance))
+        return cache[stage]
+
+    def local_term_costs(self, state: np.ndarray, vi: int, lam: float | None, stage: str,
+                         kind: str = "all") -> np.ndarray:
+        """``(B, L)``: the unweighted costs (constraint costs, penetration depths) of the terms that a move
+        of ``kind`` on variable ``vi`` can change, in the order of ``local(vi, kind).terms(stage)``."""
+        terms = self.local(vi, kind)
+        parts = [group.costs(state, lam) for group in (terms.groups_2d if stage == STAGE_2D else terms.groups_3d)]
+        pairs = terms.circles if stage == STAGE_2D else terms.bands
+        if len(pairs):
+            parts.append(pairs.penetration(state))
+        if not parts:
+            return np.zeros((state.shape[0], 0))
+        return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)
 
     def local_cost(self, state: np.ndarray, vi: int, lam: float | None, stage: str, kind: str = "all") -> np.ndarray:
         """The part of :meth:`cost` that a move of ``kind`` on variable ``vi`` can change, for a batch of
@@ -597,13 +650,14 @@ class Problem:
             total += self.collision_weight * pairs.penetration(state).sum(axis=1)
         return total
 
-    def term_costs(self, state: np.ndarray, lam: float | None, stage: str) -> np.ndarray:
-        """Every term of the stage's cost, ``(B, T)``: each constraint instance (weighted), then each
-        collider pair (weighted penetration), in the order of :meth:`incidence`."""
+    def term_costs(self, state: np.ndarray, lam: float | None, stage: str, weighted: bool = True) -> np.ndarray:
+        """Every term of the stage's cost, ``(B, T)``: each constraint instance, then each collider pair's
+        penetration, weighted as in :meth:`cost` (or not), in the order of :meth:`incidence`."""
         kinds = ("position",) if stage == STAGE_2D else ("position", "orientation")
-        parts = [group.template.weight * group.costs(state, lam) for group in self.groups if group.kind in kinds]
-        parts.append(self.collision_weight * self.collision_depth(state, stage))
-        return np.concatenate(parts, axis=1)
+        parts = [group.costs(state, lam) for group in self.groups if group.kind in kinds]
+        parts.append(self.collision_depth(state, stage))
+        out = np.concatenate(parts, axis=1)
+        return out * self.term_layout(stage)[2] if weighted else out
 
     def violations(self, params: np.ndarray, stage: str) -> np.ndarray:
         """``(B, T)``: which terms of :meth:`term_costs` are unmet (a constraint beyond its tolerance, a
@@ -758,6 +812,11 @@ class LocalTerms:
     circles: CirclePairs
     bands: BandPairs
     decoder: _Decoder
+    places_2d: np.ndarray  # where each term sits in the stage's term vector (Problem.term_layout)
+    places_3d: np.ndarray
+
+    def places(self, stage: str) -> np.ndarray:
+        return self.places_2d if stage == STAGE_2D else self.places_3d
 
 
 def _apply(decoder: _Decoder, params: np.ndarray, state: np.ndarray, surfaces: np.ndarray) -> None:

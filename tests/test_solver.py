@@ -147,6 +147,14 @@ def test_each_kind_of_move_evaluates_only_what_it_can_change(problem_ref):
                 local = (problem.local_cost(decoded, vi, 1.0, stage, kind)
                          - problem.local_cost(state, vi, 1.0, stage, kind))
                 np.testing.assert_allclose(local, full, atol=1e-9)
+                # the same terms, one by one, where the stage's term vector has them; the others stay put
+                places = problem.local(vi, kind).places(stage)
+                before = problem.term_costs(state, 1.0, stage, weighted=False)
+                after = problem.term_costs(decoded, 1.0, stage, weighted=False)
+                np.testing.assert_array_equal(problem.local_term_costs(decoded, vi, 1.0, stage, kind),
+                                              after[:, places])
+                others = np.setdiff1d(np.arange(before.shape[1]), places)
+                np.testing.assert_array_equal(after[:, others], before[:, others])
             terms = problem.local(vi, kind)
             skipped += sum(len(g.instances) for g in problem.local(vi, "all").groups_3d) - \
                 sum(len(g.instances) for g in terms.groups_3d)

@@ -12,9 +12,14 @@ interactive step (section 7.3), :func:`continue_sequence` does the same from the
 sequence with the player's changes as the transition's forced first decisions.
 
 Sampling is restricted to the training support (see :mod:`generator.vocabulary`): node categories seen with
-the label, and no add-edges OTHER choice (edge triples never seen in the venue); ``restrict=False`` samples
-the model's whole distribution (whose log-probability then equals the teacher-forced likelihood of the same
-decisions, which the tests use).
+the label; no add-edges OTHER choice (edge triples never seen in the venue); no edge that gives a node a
+combination of signatures its category never carries (in a hand and on a counter, held twice); and no STOP
+in *add edges* while a node added after the first keyframe has not arrived one of the ways its category
+arrives in training (held by a character, inside the pot that makes it) when a candidate would give it one;
+a transition whose new nodes still did not arrive so is drawn again (rejection, :data:`RETRIES` times), and
+failing that, such nodes are left out of it.
+``restrict=False`` samples the model's whole distribution (whose log-probability then equals the
+teacher-forced likelihood of the same decisions, which the tests use).
 
 Budgets are counts, never time: at most ``max_keyframes`` keyframes, and per module at most
 :data:`MAX_STEPS` decisions, so sampling always ends.
@@ -37,11 +42,13 @@ from snippet.model import Edge, KeyframeDescription, Node
 
 MAX_STEPS = 64  # decisions per module per transition
 MAX_NODES = 64  # nodes per keyframe
+RETRIES = 10  # draws of a transition until its new nodes all arrived a learned way (restricted sampling)
 
 
 @dataclass
 class SampleResult:
-    """A sampled sequence, its log-probability (nats, under the distribution sampled from) and its decisions."""
+    """A sampled sequence, its log-probability (nats, of the decisions taken, not renormalised for the
+    restrictions) and its decisions."""
 
     keyframes: list[KeyframeDescription]
     log_probability: float
@@ -98,6 +105,7 @@ class Sampler:
             for c in vocabulary.categories_of(label):
                 self.node_allowed[vocabulary.node_index[c]] = True
         self.support = support_by_pair(vocabulary, vocabulary.venue_of(label))
+        self.signature_rules = {c: vocabulary.signatures_of(c) for c in vocabulary.node_categories}
         self.n_edges = n_edges
         self.n_interactions = len(vocabulary.interactions)
         self.counter = 0
@@ -157,8 +165,10 @@ class Sampler:
 
     # -- a transition ---------------------------------------------------------------------------------
 
-    def transition(self, g: _Graph, s: torch.Tensor, forced: Sequence[Decision] = ()) -> tuple[_Graph, float, list]:
-        """G_{k+1} from G_k: the four modules, ``forced`` decisions first in their modules."""
+    def transition(self, g: _Graph, s: torch.Tensor, forced: Sequence[Decision] = (),
+                   arrivals: bool = True) -> tuple[_Graph, float, list]:
+        """G_{k+1} from G_k: the four modules, ``forced`` decisions first in their modules. ``arrivals``: new nodes
+        must arrive one of the ways their category does (not for the first keyframe, which sets the scene)."""
         model, H = self.model, self.H
         g = g.copy()
         logp_total, taken = 0.0, []
@@ -279,11 +289,16 @@ class Sampler:
                 blocked[1] = blocked[1] or n_other == 0
             memory = add_edge(triple, memory)
             taken.append(d)
+        arrived = [n for n in new_states if arrivals]
         for _ in range(MAX_STEPS):
-            if blocked[1:].all():
+            mask = blocked.clone()
+            if self.restrict:  # the learned structure: signatures that go together, ways of arriving
+                mask[2:] |= torch.tensor([not self._fits(g, t) for t in candidates], dtype=torch.bool)
+                mask[0] = self._must_continue(g, arrived, candidates, mask)
+            if mask[1:].all() and not mask[0]:
                 break
             scores = model.add_edge_scores(self._query(summary, s, memory), keys[None])[0, 0]
-            index, logp = self._choose(scores, blocked)
+            index, logp = self._choose(scores, mask)
             if index == 0:
                 logp_total += logp
                 break
@@ -302,6 +317,54 @@ class Sampler:
             taken.append(AddEdge(*triple))
         return g, logp_total, taken
 
+    def _fits(self, g: _Graph, triple: tuple[str, str, str]) -> bool:
+        """Whether adding ``triple`` keeps both ends within the signatures their categories carry in training."""
+        u, v, c = triple
+        ends = [(u, ("self", c))] if u == v else [(u, ("out", c)), (v, ("in", c))]
+        for node, sig in ends:
+            repeated, together = self.signature_rules[g.nodes[node]]
+            present = self._signatures(g, node)
+            if sig in present and sig not in repeated:
+                return False
+            if any(other != sig and frozenset((other, sig)) not in together for other in present):
+                return False
+        return True
+
+    def _signatures(self, g: _Graph, node: str) -> set[tuple[str, str]]:
+        out = set()
+        for (s, t), categories in g.edges.items():
+            direction = ("self" if s == node else None) if s == t else "out" if s == node else "in" if t == node \
+                else None
+            if direction is not None:
+                out.update((direction, c) for c in categories)
+        return out
+
+    def _arrived_well(self, g: _Graph, node: str) -> bool:
+        ways = self.vocabulary.introductions_of(g.nodes[node])
+        if not ways:
+            return True
+        for (s, t), categories in g.edges.items():
+            if s != t and node in (s, t):
+                other, direction = (t, "out") if s == node else (s, "in")
+                if any((direction, c, g.nodes[other]) in ways for c in categories):
+                    return True
+        return False
+
+    def _must_continue(self, g: _Graph, arrived: list[str], candidates, mask) -> bool:
+        """STOP is barred while a node added in this transition has not arrived one of its category's ways and a
+        remaining candidate would give it one (items do not appear from nowhere)."""
+        for node in arrived:
+            if self._arrived_well(g, node):
+                continue
+            ways = self.vocabulary.introductions_of(g.nodes[node])
+            for i, (u, v, c) in enumerate(candidates):
+                if mask[2 + i] or node not in (u, v) or u == v:
+                    continue
+                way = ("out", c, g.nodes[v]) if u == node else ("in", c, g.nodes[u])
+                if way in ways:
+                    return True
+        return False
+
     def _edge_keys(self, triples, h, rows) -> torch.Tensor:
         if not triples:
             return h.new_zeros((0, self.H))
@@ -318,6 +381,25 @@ class Sampler:
                     if triple not in excluded and triple not in supported:
                         out.append(triple)
         return out
+
+    def _transition_with_arrivals(self, g: _Graph, s: torch.Tensor, forced, arrivals: bool):
+        """A transition whose new nodes all arrived a learned way (restricted sampling): rejection, up to
+        :data:`RETRIES` draws, so the result is the model's transition conditioned on that; if every draw
+        fails, the last one without the nodes that did not arrive properly (and their edges)."""
+        for _ in range(RETRIES if self.restrict and arrivals else 1):
+            g_next, logp, taken = self.transition(g, s, forced, arrivals)
+            if not (self.restrict and arrivals):
+                return g_next, logp, taken
+            stray = {d.node for d in taken if isinstance(d, AddNode) and d not in forced
+                     and not self._arrived_well(g_next, d.node)}
+            if not stray:
+                return g_next, logp, taken
+        for node in stray:
+            del g_next.nodes[node]
+        g_next.edges = {pair: c for pair, c in g_next.edges.items() if not stray & set(pair)}
+        taken = [d for d in taken if not (isinstance(d, AddNode) and d.node in stray)
+                 and not (isinstance(d, AddEdge) and stray & {d.source, d.target})]
+        return g_next, logp, taken
 
     # -- a sequence ----------------------------------------------------------------------------------
 
@@ -358,7 +440,8 @@ class Sampler:
                 stopped = "terminated"
                 break
             total += float(np.log1p(-stop))
-            g_next, logp, taken = self.transition(g, s[0], first_forced if k == 0 else ())
+            g_next, logp, taken = self._transition_with_arrivals(g, s[0], first_forced if k == 0 else (),
+                                                                 arrivals=k > 0 or bool(history))
             if init is not None and k == 0:
                 g_next.fixed_nodes |= {n.id for n in init.nodes if n.fixed}
                 g_next.fixed_pairs |= {(e.source, e.target) for e in init.edges if e.fixed}

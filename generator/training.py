@@ -138,7 +138,7 @@ def train(data: str | Path, out: str | Path, options: TrainingOptions = Training
             break
     else:  # nothing left to do (a resume with no epochs left)
         record["finished"] = True
-        record.setdefault("stop_reason", "epochs")
+        record["stop_reason"] = record.get("stop_reason") or "epochs"
         _write(out, model, best, optimizer, record, bad_epochs, final=True)
     return record
 

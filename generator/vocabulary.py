@@ -7,9 +7,20 @@ Edge categories are split by how they occur: a category seen on a self edge is a
 (``E_self``), one seen between two nodes an *interaction* (``E_ia``). Reverse interactions (``f_ia``) need no
 names here: message passing gives every interaction a second embedding for the reverse direction.
 
-The *support* is what sampling is restricted to: the node categories seen with each label and the
-(source category, target category, edge category) triples seen in each venue. Likelihoods (training, NLL)
-are never restricted, so a test sequence with an unseen combination still has a finite NLL.
+The *support* is what sampling is restricted to, all of it learned from the train split:
+
+- the node categories seen with each label, and the (source category, target category, edge category)
+  triples seen in each venue;
+- how each kind of node *enters* a sequence (:meth:`GeneratorVocabulary.introductions_of`): the edges a node
+  of that category carries in the keyframe that adds it, after the first keyframe. Where nearly every such
+  node arrives the same few ways (an onion is held by a chef; a soup is inside a pot), a sampled node must
+  arrive one of those ways — so items do not appear from nowhere, the paper's named failure;
+- which edge *signatures* (direction and category, ``("out", "hold")``) a node of each category carries
+  together, or twice (:meth:`GeneratorVocabulary.signatures_of`): an item is never in a hand and on a
+  counter at once, never held by two characters, a chef never stands and walks at once.
+
+Likelihoods (training, NLL) are never restricted, so a test sequence with an unseen combination still has a
+finite NLL.
 
 Examples
 --------
@@ -43,6 +54,11 @@ class GeneratorVocabulary:
     label_venues: tuple[str, ...]  # the venue of each label (its most common one in training)
     label_node_categories: tuple[tuple[str, ...], ...]  # per label: node categories seen with it
     venue_triples: tuple[tuple[str, tuple[tuple[str, str, str], ...]], ...]  # per venue: (cat u, cat v, edge cat)
+    # per node category: the (direction, edge category, other category) ways it enters a sequence
+    introductions: tuple[tuple[str, tuple[tuple[str, str, str], ...]], ...] = ()
+    # per node category: signatures seen twice on one node, and pairs of signatures seen together
+    repeated: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = ()
+    together: tuple[tuple[str, tuple[tuple[tuple[str, str], tuple[str, str]], ...]], ...] = ()
     node_index: dict = field(init=False, repr=False, compare=False)
     edge_index: dict = field(init=False, repr=False, compare=False)
     label_index: dict = field(init=False, repr=False, compare=False)
@@ -70,6 +86,15 @@ class GeneratorVocabulary:
     def triples_of(self, venue: str) -> tuple[tuple[str, str, str], ...]:
         return dict(self.venue_triples).get(venue, ())
 
+    def introductions_of(self, category: str) -> frozenset[tuple[str, str, str]]:
+        """The ways a node of ``category`` enters a sequence; empty when it has no consistent way."""
+        return frozenset(dict(self.introductions).get(category, ()))
+
+    def signatures_of(self, category: str) -> tuple[frozenset, frozenset]:
+        """(signatures seen twice on one node, pairs of signatures seen together) for ``category``."""
+        return (frozenset(dict(self.repeated).get(category, ())),
+                frozenset(frozenset(p) for p in dict(self.together).get(category, ())))
+
     @classmethod
     def from_sequences(cls, sequences: Iterable) -> GeneratorVocabulary:
         """The vocabulary of a dataset's sequences (all splits: a category only in the test split still gets
@@ -96,6 +121,7 @@ class GeneratorVocabulary:
                     if train:
                         u, v = frame.node(edge.source).category, frame.node(edge.target).category
                         seen_triples.update((u, v, c) for c in edge.categories)
+        introductions, repeated, together = _structure([s for s in sequences if s.split == "train"])
         both = interactions & statuses
         if both:
             raise DatasetError(f"edge categories {sorted(both)} occur both as statuses (self edges) and as "
@@ -106,17 +132,81 @@ class GeneratorVocabulary:
         return cls(tuple(sorted(nodes)), tuple(sorted(interactions)), tuple(sorted(statuses)), labels,
                    tuple(venues[label].most_common(1)[0][0] for label in labels),
                    tuple(tuple(sorted(label_nodes[label])) for label in labels),
-                   tuple((venue, tuple(sorted(t))) for venue, t in sorted(triples.items())))
+                   tuple((venue, tuple(sorted(t))) for venue, t in sorted(triples.items())),
+                   introductions, repeated, together)
 
     def to_dict(self) -> dict:
         return {"node_categories": list(self.node_categories), "interactions": list(self.interactions),
                 "statuses": list(self.statuses), "labels": list(self.labels), "label_venues": list(self.label_venues),
                 "label_node_categories": [list(c) for c in self.label_node_categories],
-                "venue_triples": [[venue, [list(t) for t in triples]] for venue, triples in self.venue_triples]}
+                "venue_triples": [[venue, [list(t) for t in triples]] for venue, triples in self.venue_triples],
+                "introductions": [[c, [list(p) for p in ways]] for c, ways in self.introductions],
+                "repeated": [[c, [list(x) for x in sigs]] for c, sigs in self.repeated],
+                "together": [[c, [[list(a), list(b)] for a, b in pairs]] for c, pairs in self.together]}
 
     @classmethod
     def from_dict(cls, data: dict) -> GeneratorVocabulary:
         return cls(tuple(data["node_categories"]), tuple(data["interactions"]), tuple(data["statuses"]),
                    tuple(data["labels"]), tuple(data["label_venues"]),
                    tuple(tuple(c) for c in data["label_node_categories"]),
-                   tuple((venue, tuple(tuple(t) for t in triples)) for venue, triples in data["venue_triples"]))
+                   tuple((venue, tuple(tuple(t) for t in triples)) for venue, triples in data["venue_triples"]),
+                   tuple((c, tuple(tuple(p) for p in ways)) for c, ways in data["introductions"]),
+                   tuple((c, tuple(tuple(x) for x in sigs)) for c, sigs in data["repeated"]),
+                   tuple((c, tuple((tuple(a), tuple(b)) for a, b in pairs)) for c, pairs in data["together"]))
+
+
+INTRODUCTION_SHARE = 0.05  # a way of entering counts when at least this share of a category's arrivals use it
+INTRODUCTION_COVER = 0.95  # a category has a rule when those ways cover at least this share of its arrivals
+
+
+def signatures(frame, node: str) -> list[tuple[str, str]]:
+    """The (direction, edge category) of every edge at ``node``: ``out``, ``in``, or ``self`` for statuses."""
+    out = []
+    for edge in frame.edges:
+        if edge.is_self:
+            direction = "self" if edge.source == node else None
+        else:
+            direction = "out" if edge.source == node else "in" if edge.target == node else None
+        if direction is not None:
+            out.extend((direction, c) for c in sorted(edge.categories))
+    return out
+
+
+def _structure(train) -> tuple:
+    arrivals: dict[str, list[set]] = {}  # per category: the ways each arriving node carried
+    repeated: dict[str, set] = {}
+    together: dict[str, set] = {}
+    for sequence in train:
+        frames = sequence.snippet.keyframes
+        for k, frame in enumerate(frames):
+            for node in frame.nodes:
+                seen: set = set()
+                for sig in signatures(frame, node.id):
+                    if sig in seen:
+                        repeated.setdefault(node.category, set()).add(sig)
+                    seen.add(sig)
+                pairs = together.setdefault(node.category, set())
+                pairs.update((a, b) for a in seen for b in seen if a < b)
+                if k == 0 or node.id in frames[k - 1]:
+                    continue
+                here = set()
+                for edge in frame.edges:
+                    if edge.is_self:
+                        continue
+                    if edge.source == node.id:
+                        here.update(("out", c, frame.node(edge.target).category) for c in edge.categories)
+                    elif edge.target == node.id:
+                        here.update(("in", c, frame.node(edge.source).category) for c in edge.categories)
+                arrivals.setdefault(node.category, []).append(here)
+    rules = []
+    for category, each in sorted(arrivals.items()):
+        counts: dict[tuple[str, str, str], int] = {}
+        for here in each:
+            for way in here:
+                counts[way] = counts.get(way, 0) + 1
+        common = {w for w, count in counts.items() if count >= INTRODUCTION_SHARE * len(each)}
+        covered = sum(bool(here & common) for here in each)
+        if common and covered >= INTRODUCTION_COVER * len(each):
+            rules.append((category, tuple(sorted(common))))
+    return (tuple(rules), tuple((c, tuple(sorted(s))) for c, s in sorted(repeated.items()) if s),
+            tuple((c, tuple(sorted(s))) for c, s in sorted(together.items()) if s))

@@ -1,0 +1,82 @@
+"""The generator's vocabulary and the structure it learns for restricted sampling."""
+
+from __future__ import annotations
+
+import pytest
+
+from generator.dataset import Sequence, read_dataset
+from generator.errors import DatasetError
+from generator.sampling import generate
+from generator.vocabulary import GeneratorVocabulary, signatures
+from snippet.model import KeyframeDescription, Snippet
+
+
+def _seq(i, frames, split="train"):
+    return Sequence(f"s{i}", split, Snippet("cook", "kitchen", tuple(frames), source="test"))
+
+
+def kitchen_frames(i):
+    start = KeyframeDescription.build([("c", "chef"), ("d", "onion dispenser"), ("k", "counter")],
+                                      [("c", "c", "standing")])
+    held = KeyframeDescription.build([("c", "chef"), ("d", "onion dispenser"), ("k", "counter"), (f"o{i}", "onion")],
+                                     [("c", "c", "walking"), ("c", f"o{i}", "hold")])
+    down = KeyframeDescription.build([("c", "chef"), ("d", "onion dispenser"), ("k", "counter"), (f"o{i}", "onion")],
+                                     [("c", "c", "standing"), (f"o{i}", "k", "above")])
+    return [start, held, down]
+
+
+def test_arrival_ways_and_signatures_are_learned_from_the_train_split():
+    vocabulary = GeneratorVocabulary.from_sequences([_seq(i, kitchen_frames(i)) for i in range(5)])
+    assert vocabulary.introductions_of("onion") == {("in", "hold", "chef")}
+    assert vocabulary.introductions_of("chef") == frozenset()  # chefs never arrive after the first keyframe
+    repeated, together = vocabulary.signatures_of("chef")
+    assert frozenset({("self", "walking"), ("out", "hold")}) in together
+    assert frozenset({("self", "walking"), ("self", "standing")}) not in together  # never both at once
+    repeated, together = vocabulary.signatures_of("onion")
+    assert frozenset({("in", "hold"), ("out", "above")}) not in together and not repeated
+
+
+def test_an_inconsistent_way_of_arriving_makes_no_rule():
+    odd = kitchen_frames(9)
+    odd[1] = KeyframeDescription.build([("c", "chef"), ("d", "onion dispenser"), ("k", "counter"), ("o9", "onion")])
+    sequences = [_seq(i, kitchen_frames(i)) for i in range(3)] + [_seq(9, odd), _seq(10, odd[:2])]
+    # 2 of 5 onions arrive with no edge at all: the common way (held) covers 60%, too few for a rule
+    assert GeneratorVocabulary.from_sequences(sequences).introductions_of("onion") == frozenset()
+    other = kitchen_frames(9)
+    other[1] = KeyframeDescription.build([("c", "chef"), ("d", "onion dispenser"), ("k", "counter"), ("o9", "onion")],
+                                         [("o9", "k", "above")])
+    sequences = [_seq(i, kitchen_frames(i)) for i in range(3)] + [_seq(9, other)]
+    # two consistent ways (held, or put on a counter): both are ways
+    assert GeneratorVocabulary.from_sequences(sequences).introductions_of("onion") == {("in", "hold", "chef"),
+                                                                                     ("out", "above", "counter")}
+
+
+def test_status_and_interaction_use_of_one_category_is_refused():
+    g = KeyframeDescription.build([("a", "chef"), ("b", "chef")], [("a", "b", "walking"), ("a", "a", "walking")])
+    with pytest.raises(DatasetError, match="both as statuses"):
+        GeneratorVocabulary.from_sequences([_seq(0, [g])])
+
+
+def test_signatures():
+    g = KeyframeDescription.build([("c", "chef"), ("o", "onion")], [("c", "o", "hold"), ("c", "c", "walking")])
+    assert sorted(signatures(g, "c")) == [("out", "hold"), ("self", "walking")]
+    assert signatures(g, "o") == [("in", "hold")]
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_restricted_samples_keep_the_learned_structure(tiny_model, tiny_dataset, seed):
+    vocabulary = tiny_model.vocabulary
+    frames = generate(tiny_model.model, "serve food", rng=seed, max_keyframes=10).keyframes
+    for k, frame in enumerate(frames):
+        for node in frame.nodes:
+            sigs = signatures(frame, node.id)
+            repeated, together = vocabulary.signatures_of(node.category)
+            assert all(sigs.count(s) == 1 or s in repeated for s in sigs)
+            assert all(frozenset((a, b)) in together for a in set(sigs) for b in set(sigs) if a != b)
+            ways = vocabulary.introductions_of(node.category)
+            if k > 0 and node.id not in frames[k - 1] and ways:
+                here = {("out", c, frame.node(e.target).category) if e.source == node.id
+                        else ("in", c, frame.node(e.source).category)
+                        for e in frame.edges if not e.is_self and node.id in (e.source, e.target) for c in e.categories}
+                assert here & ways, (k, node)
+    assert read_dataset(tiny_dataset)  # the fixture the model was trained on

@@ -105,7 +105,7 @@ def keyframe_lines(keyframes: Sequence[KeyframeDescription], width: int = LINE_W
             kept = {(u, v, c) for u, v, c in _relations(frame)}
             ended = [f"{u} {c}" if u == v else f"{u} {c} {v}" for u, v, c in _relations(previous)
                      if (u, v, c) not in kept and u in now_nodes]
-            tail = f"ends: {', '.join(ended)}" if ended else "no change" if previous.nodes else ""
+            tail = f"ends: {', '.join(ended)}" if ended else "" if head or not previous.nodes else "no change"
             line = "; ".join(x for x in (line, tail) if x) or "empty"
         lines.append(line if len(line) <= width else line[:width - 1] + "…")
         previous = frame

@@ -403,9 +403,20 @@ class Sampler:
 
     # -- a sequence ----------------------------------------------------------------------------------
 
-    @torch.inference_mode()
     def sample(self, max_keyframes: int = 20, init: KeyframeDescription | None = None,
                history: Sequence[KeyframeDescription] = (), forced: Sequence[Decision] = ()) -> SampleResult:
+        """See :meth:`_sample`; runs on one torch thread: the tensors are tiny, and a second thread only waits
+        (on a busy machine, thread hand-offs cost more than the arithmetic)."""
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            with torch.inference_mode():
+                return self._sample(max_keyframes, init, history, forced)
+        finally:
+            torch.set_num_threads(threads)
+
+    def _sample(self, max_keyframes: int = 20, init: KeyframeDescription | None = None,
+                history: Sequence[KeyframeDescription] = (), forced: Sequence[Decision] = ()) -> SampleResult:
         """A sequence of at most ``max_keyframes`` keyframes after ``history`` (which it does not repeat).
 
         ``init``: a partial first keyframe (see the module docstring). ``history`` with ``forced``: continue

@@ -115,14 +115,17 @@ def main() -> int:
 
 
 def two_against_one(problem, two, one):
-    """Two-stage anneal against the one-stage ablation at the same budget: more constraints satisfied
-    (median over the seeds), or as many at a lower median final cost, is better."""
+    """Two-stage anneal against the one-stage ablation at the same budget. What a user sees decides, in
+    this order: constraints satisfied (median over the seeds, then the worst seed), collisions (the
+    worst seed), then how soon the run ends (both stop once everything is met). Final costs are
+    reported but do not decide: below the tolerances they are residues, not unmet constraints."""
     def key(r):
-        return r["median_satisfied"], -r["median_cost"]
+        return r["median_satisfied"], r["min_satisfied"], -max(r["collisions"]), -r["median_seconds"]
 
     verdict = "better" if key(two) > key(one) else "worse" if key(two) < key(one) else "equal"
     return {"problem": problem, "two_stage_satisfied": two["median_satisfied"], "one_stage_satisfied":
             one["median_satisfied"], "two_stage_cost": two["median_cost"], "one_stage_cost": one["median_cost"],
+            "two_stage_min_satisfied": two["min_satisfied"], "one_stage_min_satisfied": one["min_satisfied"],
             "two_stage_seconds": two["median_seconds"], "one_stage_seconds": one["median_seconds"],
             "two_stage": verdict}
 

@@ -293,7 +293,8 @@ class Sampler:
         for _ in range(MAX_STEPS):
             mask = blocked.clone()
             if self.restrict:  # the learned structure: signatures that go together, ways of arriving
-                mask[2:] |= torch.tensor([not self._fits(g, t) for t in candidates], dtype=torch.bool)
+                present = self._all_signatures(g)
+                mask[2:] |= torch.tensor([not self._fits(g, t, present) for t in candidates], dtype=torch.bool)
                 mask[0] = self._must_continue(g, arrived, candidates, mask)
             if mask[1:].all() and not mask[0]:
                 break
@@ -317,26 +318,29 @@ class Sampler:
             taken.append(AddEdge(*triple))
         return g, logp_total, taken
 
-    def _fits(self, g: _Graph, triple: tuple[str, str, str]) -> bool:
-        """Whether adding ``triple`` keeps both ends within the signatures their categories carry in training."""
+    def _fits(self, g: _Graph, triple: tuple[str, str, str], present: dict[str, set]) -> bool:
+        """Whether adding ``triple`` keeps both ends within the signatures their categories carry in training;
+        ``present``: every node's signatures now (:meth:`_all_signatures`)."""
         u, v, c = triple
         ends = [(u, ("self", c))] if u == v else [(u, ("out", c)), (v, ("in", c))]
         for node, sig in ends:
             repeated, together = self.signature_rules[g.nodes[node]]
-            present = self._signatures(g, node)
-            if sig in present and sig not in repeated:
+            here = present.get(node, ())
+            if sig in here and sig not in repeated:
                 return False
-            if any(other != sig and frozenset((other, sig)) not in together for other in present):
+            if any(other != sig and frozenset((other, sig)) not in together for other in here):
                 return False
         return True
 
-    def _signatures(self, g: _Graph, node: str) -> set[tuple[str, str]]:
-        out = set()
+    @staticmethod
+    def _all_signatures(g: _Graph) -> dict[str, set[tuple[str, str]]]:
+        out: dict[str, set[tuple[str, str]]] = {}
         for (s, t), categories in g.edges.items():
-            direction = ("self" if s == node else None) if s == t else "out" if s == node else "in" if t == node \
-                else None
-            if direction is not None:
-                out.update((direction, c) for c in categories)
+            if s == t:
+                out.setdefault(s, set()).update(("self", c) for c in categories)
+            else:
+                out.setdefault(s, set()).update(("out", c) for c in categories)
+                out.setdefault(t, set()).update(("in", c) for c in categories)
         return out
 
     def _arrived_well(self, g: _Graph, node: str) -> bool:

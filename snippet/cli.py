@@ -55,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="2: coarse 2D then fine 3D (default); 1: straight to 3D (the Fig. 9 ablation)")
     inst.add_argument("--seed", type=int, default=0, help="random seed (default 0); same seed, same output")
     inst.add_argument("--iterations", type=_at_least(2), default=None,
-                      help="iteration budget over both stages (anneal default 3000)")
+                      help="iteration budget over both stages (anneal default 2000)")
     inst.add_argument("--report", metavar="FILE", help="also write the per-constraint report (JSON)")
     inst.add_argument("--quiet", action="store_true", help="no progress display")
     inst.set_defaults(run=_instantiate)

@@ -58,8 +58,8 @@ data: $(STAMP)
 # synthetic venue activities. Each checkpoint records its command, data hash and loss history.
 # Epoch budgets as the shipped files were trained (training was measured on a shared, loaded machine).
 KITCHEN_EPOCHS ?= 8
-VENUES_EPOCHS ?= 2
-ABLATION_EPOCHS ?= 2
+VENUES_EPOCHS ?= 8
+ABLATION_EPOCHS ?= 8
 models: $(STAMP) data
 	$(VENV)/bin/snippet train --data data/overcooked-human.jsonl --out generator/models/kitchen.pt \
 	  --epochs $(KITCHEN_EPOCHS)

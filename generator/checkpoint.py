@@ -14,8 +14,7 @@ it describes — raises :class:`~generator.errors.CheckpointError` with one clea
 from __future__ import annotations
 
 import hashlib
-import os
-import tempfile
+import io
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -28,6 +27,7 @@ from generator.errors import CheckpointError, GenerationError
 from generator.model import GraphGenerator, ModelConfig
 from generator.sampling import generate
 from generator.vocabulary import GeneratorVocabulary
+from snippet.io import atomic_write_bytes
 from snippet.model import KeyframeDescription
 
 FORMAT = "activity-snippets/generator"
@@ -52,20 +52,9 @@ def save_checkpoint(path: str | Path, model: GraphGenerator, training: dict, res
             "training": training}
     if resume is not None:
         data["resume"] = resume
-    folder = path.parent if str(path.parent) else Path(".")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=folder)
-    except OSError as error:
-        raise CheckpointError(f"{path}: cannot write here: {error.strerror or error}") from None
-    try:
-        with os.fdopen(fd, "wb") as f:
-            torch.save(data, f)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    buffer = io.BytesIO()
+    torch.save(data, buffer)
+    atomic_write_bytes(path, buffer.getvalue())
 
 
 def read_checkpoint(path: str | Path) -> dict:

@@ -17,15 +17,14 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import struct
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from snippet.errors import DataError, UserError
+from snippet.io import atomic_write_bytes
 from snippet.model import CharacterPose, Snippet
 
 SECONDS_PER_KEYFRAME = 2.0
@@ -444,28 +443,6 @@ def export_glb(snippet: Snippet, spec, samples=None) -> bytes:
     return builder.glb()
 
 
-def write_bytes(path: str | Path, data: bytes) -> None:
-    """Write a binary file atomically: readers (and an interrupted run) see all of it or none of it."""
-    path = Path(path)
-    if path.is_dir():
-        raise DataError(f"{path}: is a folder; give a file name to write")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except OSError as error:
-        raise DataError(f"{path}: cannot write: {error.strerror or error}") from None
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 would make the file private
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 # -- the command ------------------------------------------------------------------------------------------------
 
 
@@ -502,7 +479,7 @@ def run(args) -> int:
 
         samples = animate(snippet, spec)
     data = export_glb(snippet, spec, samples)
-    write_bytes(output, data)
+    atomic_write_bytes(output, data)
     print(f"wrote {output} ({len(data) / 1e3:.0f} kB: {len(samples.tracks)} instances, {len(snippet.keyframes)} "
           f"keyframes, {len(samples.times)} samples over {float(samples.times[-1]):.1f} s)")
     return 0

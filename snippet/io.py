@@ -175,6 +175,11 @@ def write_snippet(snippet: Snippet, path: str | Path) -> None:
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write a UTF-8 text file so that readers (and an interrupted run) see all of it or none of it."""
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     """Write a file so that readers (and an interrupted run) see all of it or none of it."""
     path = Path(path)
     if path.is_dir():
@@ -185,8 +190,8 @@ def atomic_write_text(path: str | Path, text: str) -> None:
     except OSError as error:
         raise DataError(f"{path}: cannot write: {error.strerror or error}") from None
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
         # mkstemp makes the file private (0600): give it the mode an ordinary open() would
         umask = os.umask(0)
         os.umask(umask)

@@ -18,7 +18,7 @@ from dsl.spec import load_spec
 from snippet import gltf
 from snippet.cli import main
 from snippet.examples import reference_problems
-from snippet.io import read_snippet, write_snippet
+from snippet.io import atomic_write_bytes, read_snippet, write_snippet
 from snippet.model import CharacterPose
 from solver.pipeline import instantiate
 
@@ -46,7 +46,7 @@ def serve_food():
 def serve_food_glb(serve_food, tmp_path_factory):
     snippet, spec = serve_food
     path = tmp_path_factory.mktemp("glb") / "serve-food.glb"
-    gltf.write_bytes(path, gltf.export_glb(snippet, spec))
+    atomic_write_bytes(path, gltf.export_glb(snippet, spec))
     return path
 
 
@@ -221,7 +221,7 @@ def test_the_interpolated_animation_exports_with_its_samples(serve_food, tmp_pat
     snippet, spec = serve_food
     animation = animate(snippet, spec)
     path = tmp_path / "dense.glb"
-    gltf.write_bytes(path, gltf.export_glb(snippet, spec, animation))
+    atomic_write_bytes(path, gltf.export_glb(snippet, spec, animation))
     assert validate(path)["issues"]["numErrors"] == 0
     document = pygltflib.GLTF2().load(str(path))
     sampler = document.animations[0].samplers[0]
@@ -289,6 +289,6 @@ def test_bad_input_is_one_message_and_exit_2(serve_food, tmp_path, capsys, probl
 def test_every_reference_problem_exports_without_validator_errors(problem, tmp_path):
     snippet, spec = _posed(problem.keyframes.name, str(problem.spec), iterations=40)
     path = tmp_path / f"{problem.name}.glb"
-    gltf.write_bytes(path, gltf.export_glb(snippet, spec))
+    atomic_write_bytes(path, gltf.export_glb(snippet, spec))
     issues = validate(path)["issues"]
     assert issues["numErrors"] == 0 and issues["numWarnings"] == 0, issues["messages"]

@@ -18,6 +18,11 @@ in *add edges* while a node added after the first keyframe has not arrived one o
 arrives in training (held by a character, inside the pot that makes it) when a candidate would give it one;
 a transition whose new nodes still did not arrive so is drawn again (rejection, :data:`RETRIES` times), and
 failing that, such nodes are left out of it.
+What a user or a player controls is locked (:class:`Locks`, sections 7.3 and 7.4): a locked node (a real
+person or object, the player's character, what the player just acted on) is never deleted and the model
+neither adds nor removes its outgoing edges and statuses — only what others do to it (a virtual waiter
+may talk to a real customer); and no edge of an ``attaching`` category (``hold``: the target rides on the
+source) is added to a locked target, which must stay where it was measured or put.
 ``restrict=False`` samples the model's whole distribution (whose log-probability then equals the
 teacher-forced likelihood of the same decisions, which the tests use).
 
@@ -54,6 +59,24 @@ class SampleResult:
     log_probability: float
     decisions: list[list[Decision]]  # per transition, in the order taken (forced ones included)
     stopped: str  # "terminated" (f_termin chose to stop) or "max keyframes"
+
+
+@dataclass(frozen=True)
+class Locks:
+    """What the model may not touch in a transition (see the module docstring)."""
+
+    nodes: frozenset[str] = frozenset()
+    attaching: frozenset[str] = frozenset()  # edge categories whose target becomes attached to the source
+
+    def allows(self, u: str, v: str, category: str) -> bool:
+        """Whether the model may add or delete the edge ``u -> v`` of ``category``."""
+        return u not in self.nodes and not (v in self.nodes and category in self.attaching)
+
+    def __bool__(self) -> bool:
+        return bool(self.nodes)
+
+
+NO_LOCKS = Locks()
 
 
 @dataclass
@@ -166,9 +189,10 @@ class Sampler:
     # -- a transition ---------------------------------------------------------------------------------
 
     def transition(self, g: _Graph, s: torch.Tensor, forced: Sequence[Decision] = (),
-                   arrivals: bool = True) -> tuple[_Graph, float, list]:
+                   arrivals: bool = True, locks: Locks = NO_LOCKS) -> tuple[_Graph, float, list]:
         """G_{k+1} from G_k: the four modules, ``forced`` decisions first in their modules. ``arrivals``: new nodes
-        must arrive one of the ways their category does (not for the first keyframe, which sets the scene)."""
+        must arrive one of the ways their category does (not for the first keyframe, which sets the scene).
+        ``locks``: what the model's own decisions may not touch (forced decisions may)."""
         model, H = self.model, self.H
         g = g.copy()
         logp_total, taken = 0.0, []
@@ -184,7 +208,7 @@ class Sampler:
             memory = memory + h[rows[d.node]]
             taken.append(d)
         h_nodes = h[[rows[n] for n in order]] if order else h.new_zeros((0, H))
-        blocked = torch.tensor([False] + [n in g.fixed_nodes or n in deleted for n in order])
+        blocked = torch.tensor([False] + [n in g.fixed_nodes or n in deleted or n in locks.nodes for n in order])
         for _ in range(MAX_STEPS):
             if blocked[1:].all():
                 break
@@ -211,7 +235,8 @@ class Sampler:
             keys = model.delete_edge_keys_of(h[[rows[u] for u, _, _ in candidates]],
                                              h[[rows[v] for _, v, _ in candidates]],
                                              torch.tensor([self.vocabulary.edge_index[c] for _, _, c in candidates]))
-        blocked = torch.tensor([False] + [(u, v) in g.fixed_pairs for u, v, _ in candidates])
+        blocked = torch.tensor([False] + [(u, v) in g.fixed_pairs or not locks.allows(u, v, c)
+                                          for u, v, c in candidates])
         for d in forced_by[DeleteEdge]:
             i = candidates.index((d.source, d.target, d.category))
             blocked[i + 1] = True
@@ -229,8 +254,9 @@ class Sampler:
             memory = memory + keys[index - 1]
             taken.append(DeleteEdge(*candidates[index - 1]))
         undone = []
-        for i, (u, v, c) in enumerate(candidates):
-            if blocked[i + 1] and (u, v) not in g.fixed_pairs:
+        chosen = {(d.source, d.target, d.category) for d in taken if isinstance(d, DeleteEdge)}
+        for u, v, c in candidates:
+            if (u, v, c) in chosen and (u, v) not in g.fixed_pairs:
                 g.edges[(u, v)].discard(c)
                 undone.append((u, v, c))
         g.edges = {pair: c for pair, c in g.edges.items() if c}
@@ -270,7 +296,8 @@ class Sampler:
         candidates, n_other = add_edge_candidates(self.vocabulary, self.support, g.nodes, excluded)
         index_of = {t: i for i, t in enumerate(candidates)}
         keys = self._edge_keys(candidates, h, rows)
-        blocked = torch.tensor([False, self.restrict or n_other == 0] + [False] * len(candidates))
+        blocked = torch.tensor([False, self.restrict or n_other == 0 or bool(locks)]
+                               + [not locks.allows(*t) for t in candidates])
         other_taken: set[tuple[str, str, str]] = set()
 
         def add_edge(triple, memory):
@@ -386,12 +413,12 @@ class Sampler:
                         out.append(triple)
         return out
 
-    def _transition_with_arrivals(self, g: _Graph, s: torch.Tensor, forced, arrivals: bool):
+    def _transition_with_arrivals(self, g: _Graph, s: torch.Tensor, forced, arrivals: bool, locks: Locks = NO_LOCKS):
         """A transition whose new nodes all arrived a learned way (restricted sampling): rejection, up to
         :data:`RETRIES` draws, so the result is the model's transition conditioned on that; if every draw
         fails, the last one without the nodes that did not arrive properly (and their edges)."""
         for _ in range(RETRIES if self.restrict and arrivals else 1):
-            g_next, logp, taken = self.transition(g, s, forced, arrivals)
+            g_next, logp, taken = self.transition(g, s, forced, arrivals, locks)
             if not (self.restrict and arrivals):
                 return g_next, logp, taken
             stray = {d.node for d in taken if isinstance(d, AddNode) and d not in forced
@@ -408,23 +435,26 @@ class Sampler:
     # -- a sequence ----------------------------------------------------------------------------------
 
     def sample(self, max_keyframes: int = 20, init: KeyframeDescription | None = None,
-               history: Sequence[KeyframeDescription] = (), forced: Sequence[Decision] = ()) -> SampleResult:
+               history: Sequence[KeyframeDescription] = (), forced: Sequence[Decision] = (),
+               locks: Locks = NO_LOCKS) -> SampleResult:
         """See :meth:`_sample`; runs on one torch thread: the tensors are tiny, and a second thread only waits
         (on a busy machine, thread hand-offs cost more than the arithmetic)."""
         threads = torch.get_num_threads()
         torch.set_num_threads(1)
         try:
             with torch.inference_mode():
-                return self._sample(max_keyframes, init, history, forced)
+                return self._sample(max_keyframes, init, history, forced, locks)
         finally:
             torch.set_num_threads(threads)
 
     def _sample(self, max_keyframes: int = 20, init: KeyframeDescription | None = None,
-                history: Sequence[KeyframeDescription] = (), forced: Sequence[Decision] = ()) -> SampleResult:
+                history: Sequence[KeyframeDescription] = (), forced: Sequence[Decision] = (),
+                locks: Locks = NO_LOCKS) -> SampleResult:
         """A sequence of at most ``max_keyframes`` keyframes after ``history`` (which it does not repeat).
 
         ``init``: a partial first keyframe (see the module docstring). ``history`` with ``forced``: continue
-        a sequence, the next transition starting with the ``forced`` decisions (section 7.3).
+        a sequence, the next transition starting with the ``forced`` decisions (section 7.3). ``locks``: in
+        every transition (:class:`Locks`).
         """
         if max_keyframes < 1:
             raise GenerationError(f"max keyframes must be at least 1, got {max_keyframes}")
@@ -456,7 +486,7 @@ class Sampler:
                 break
             total += float(np.log1p(-stop))
             g_next, logp, taken = self._transition_with_arrivals(g, s[0], first_forced if k == 0 else (),
-                                                                 arrivals=k > 0 or bool(history))
+                                                                 arrivals=k > 0 or bool(history), locks=locks)
             if init is not None and k == 0:
                 g_next.fixed_nodes |= {n.id for n in init.nodes if n.fixed}
                 g_next.fixed_pairs |= {(e.source, e.target) for e in init.edges if e.fixed}
@@ -469,15 +499,16 @@ class Sampler:
 
 
 def generate(model: GraphGenerator, label: str, *, rng=None, temperature: float = 1.0, max_keyframes: int = 20,
-             init: KeyframeDescription | None = None, restrict: bool = True) -> SampleResult:
+             init: KeyframeDescription | None = None, restrict: bool = True, locks: Locks = NO_LOCKS) -> SampleResult:
     """One sequence for ``label`` (see :class:`Sampler`)."""
-    return Sampler(model, label, rng, temperature, restrict).sample(max_keyframes, init)
+    return Sampler(model, label, rng, temperature, restrict).sample(max_keyframes, init, locks=locks)
 
 
 def continue_sequence(model: GraphGenerator, label: str, history: Sequence[KeyframeDescription],
                       forced: Sequence[Decision] = (), *, rng=None, temperature: float = 1.0,
-                      max_keyframes: int = 1, restrict: bool = True) -> SampleResult:
+                      max_keyframes: int = 1, restrict: bool = True, locks: Locks = NO_LOCKS) -> SampleResult:
     """The next ``max_keyframes`` keyframes after ``history``, the first transition starting with ``forced``."""
     if not history:
         raise GenerationError("continuing needs at least one keyframe of history")
-    return Sampler(model, label, rng, temperature, restrict).sample(max_keyframes, history=history, forced=forced)
+    return Sampler(model, label, rng, temperature, restrict).sample(max_keyframes, history=history, forced=forced,
+                                                                    locks=locks)

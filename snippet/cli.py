@@ -34,6 +34,9 @@ def build_parser() -> argparse.ArgumentParser:
     main_job.add_argument("--iterations", type=_at_least(2), default=None,
                           help="the solver's iteration budget over both stages (default: the solver's default)")
     main_job.add_argument("--max-keyframes", type=_at_least(1), default=20, help="most keyframes (default 20)")
+    main_job.add_argument("--scene", metavar="ROOM.json",
+                          help="a real scene (section 7.4): measured instances and relations that stay as they are; "
+                               "the generator adds virtual ones around them")
     main_job.add_argument("-o", "--output", required=True, help="folder to write (made whole or not at all)")
     main_job.add_argument("--force", action="store_true", help="replace the output folder if it exists")
     main_job.add_argument("--quiet", action="store_true", help="no progress display on stderr")

@@ -410,6 +410,7 @@ def export_glb(snippet: Snippet, spec, samples=None) -> bytes:
                          "interpolation": interpolation})
         channels.append({"sampler": len(samplers) - 1, "target": {"node": node, "path": path}})
 
+    real = snippet.fixed_ids  # a real scene's instances (section 7.4), marked in their extras
     for node_id, track in samples.tracks.items():
         visible = np.asarray(track.visible, dtype=bool)
         positions = to_y_up(fill_hidden(track.positions, visible))
@@ -418,7 +419,8 @@ def export_glb(snippet: Snippet, spec, samples=None) -> bytes:
         body_mesh, head_mesh = meshes[track.category]
         node = {"name": node_id, "mesh": body_mesh, "translation": [float(np.float32(x)) for x in positions[0]],
                 "rotation": [float(np.float32(x)) for x in body_q[0]], "scale": [float(x) for x in scale[0]],
-                "extras": {"id": node_id, "category": track.category, "kind": track.kind}}
+                "extras": {"id": node_id, "category": track.category, "kind": track.kind,
+                           "real": node_id in real}}
         index = builder.node(node)
         roots.append(index)
         channel(index, "translation", positions, "VEC3")

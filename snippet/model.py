@@ -263,3 +263,8 @@ class Snippet:
             for node in frame.nodes:
                 seen.setdefault(node.id)
         return list(seen)
+
+    @property
+    def fixed_ids(self) -> frozenset[str]:
+        """Ids of nodes ``fixed`` in some keyframe: in a snippet made from a real scene, the real instances."""
+        return frozenset(node.id for frame in self.keyframes for node in frame.nodes if node.fixed)

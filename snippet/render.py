@@ -2,7 +2,8 @@
 
 Per keyframe, the keyframe description graph (characters blue, objects red, interaction edges
 coloured by category, statuses written on their nodes, a legend) beside a top-down view of the
-instantiated scene: footprints from the spec's geometry, each character's body direction (arrow) and
+instantiated scene (real instances of a scene file, ``fixed`` nodes, are squares in the graph and virtual
+ones circles, as in the paper's Fig. 13): footprints from the spec's geometry, each character's body direction (arrow) and
 head direction (orange line from the head), held items at the hand and tied to their holder by a line,
 seated characters on a seat outlined in the sitter's colour. ``snippet.gif`` plays the animation of
 :mod:`snippet.animation` top-down, pausing at each keyframe, with every instance's animation label.
@@ -152,7 +153,9 @@ def draw_graph(ax, frame, layout: Mapping[str, np.ndarray], spec: Spec, colours:
     for node in frame.nodes:
         x, y = layout[node.id]
         colour = CHARACTER_COLOUR if categories[node.category].is_character else OBJECT_COLOUR
-        ax.scatter([x], [y], s=260, c=colour, edgecolors="white", linewidths=1.5, zorder=3)
+        # real (fixed) instances are squares, virtual ones circles (Fig. 13)
+        ax.scatter([x], [y], s=260, c=colour, marker="s" if node.fixed else "o", edgecolors="white",
+                   linewidths=1.5, zorder=3)
         name = node.id if node.id == node.category else f"{node.id}\n({node.category})"
         ax.text(x, y - 0.09, name, ha="center", va="top", fontsize=7, zorder=4)
         statuses = sorted(frame.statuses(node.id))
@@ -177,6 +180,9 @@ def legend_handles(snippet: Snippet, colours: Mapping[str, str]) -> list:
                   key=lambda c: list(colours).index(c) if c in colours else len(colours))
     handles = [Line2D([], [], marker="o", ls="", color=CHARACTER_COLOUR, label="character", markersize=8),
                Line2D([], [], marker="o", ls="", color=OBJECT_COLOUR, label="object", markersize=8)]
+    if any(node.fixed for frame in snippet.keyframes for node in frame.nodes):
+        handles += [Line2D([], [], marker="s", ls="", color="#777", label="real", markersize=8),
+                    Line2D([], [], marker="o", ls="", color="#777", label="virtual", markersize=8)]
     handles += [Line2D([], [], color=colours.get(c, "k"), lw=2, label=c) for c in used]
     return handles
 

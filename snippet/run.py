@@ -166,7 +166,7 @@ def _round(x: float, digits: int = 9) -> float:
 
 
 def build_report(*, activity, venue, seed, model, spec_path, drawn, max_keyframes, result, iterations,
-                 lines, files, timings, versions) -> dict:
+                 lines, files, timings, versions, scene=None) -> dict:
     """``report.json``: everything but ``timings`` is deterministic for the same inputs."""
     per_frame = [{"satisfied": 0, "total": 0} for _ in result.snippet.keyframes]
     for r in result.report:
@@ -179,6 +179,8 @@ def build_report(*, activity, venue, seed, model, spec_path, drawn, max_keyframe
         "model": {"file": _shown_path(model.path), "sha256": model.sha256, "name": model.name,
                   "venue_of_activity": model.vocabulary.venue_of(activity)},
         "spec": {"file": _shown_path(spec_path), "sha256": _sha256(spec_path.read_bytes())},
+        **({"scene": {"file": _shown_path(Path(scene.path)), "sha256": _sha256(Path(scene.path).read_bytes()),
+                      "real": sorted(scene.ids)}} if scene is not None else {}),
         "generation": {"keyframes": len(drawn.sample.keyframes), "stopped": drawn.sample.stopped,
                        "max_keyframes": max_keyframes, "temperature": 1.0,
                        "log_probability": _round(drawn.sample.log_probability, 6),
@@ -350,11 +352,22 @@ def run(args) -> int:
     venue = args.venue or model.vocabulary.venue_of(activity)
     spec_path = _spec_path(venue, None if args.venue else f"the model learnt {activity!r} in")
     spec = load_spec(spec_path)
-    phases.done(f"model {_shown_path(model.path)}, spec {_shown_path(spec_path)}")
+    scene = None
+    if getattr(args, "scene", None):
+        from snippet.scene import read_scene
 
-    phases.start("generate", f"generating keyframe descriptions for {activity!r} (seed {seed})")
+        scene = read_scene(args.scene, spec)
+        from generator.sampling import Sampler
+
+        # categories the model does not know, or real instances the activity never has, before any work
+        Sampler(model.trained.model, activity).check(scene.partial_graph(), f"{args.scene}: the real scene")
+    phases.done(f"model {_shown_path(model.path)}, spec {_shown_path(spec_path)}"
+                + (f", real scene {args.scene} ({len(scene.nodes)} instances)" if scene else ""))
+
+    phases.start("generate", f"generating keyframe descriptions for {activity!r} (seed {seed})"
+                 + (" around the real scene" if scene else ""))
     try:
-        drawn = draw_keyframes(model.trained.model, activity, seed, args.max_keyframes, spec)
+        drawn = draw_keyframes(model.trained.model, activity, seed, args.max_keyframes, spec, scene=scene)
     except UserError as error:
         learnt = model.vocabulary.venue_of(activity)
         hint = (f"; the model learnt {activity!r} in the {learnt}: leave out --venue or pass --venue {learnt!r}"
@@ -367,7 +380,8 @@ def run(args) -> int:
     phases.done(f"{len(sample.keyframes)} keyframes, {len(keyframes.instance_ids)} instances{redrawn}")
 
     phases.start("instantiate", f"placing and posing every instance in the {spec.venue} ({iterations} iterations)")
-    result = _instantiate(compiled, seed, iterations, activity, keyframes.source, args.quiet)
+    result = _instantiate(compiled, seed, iterations, activity, keyframes.source, args.quiet,
+                          pinned=scene.poses() if scene else None)
     phases.done(f"{result.satisfied}/{result.total} constraints met, {len(result.collisions)} collisions")
 
     from snippet import gltf, render
@@ -415,7 +429,7 @@ def run(args) -> int:
     report = build_report(activity=activity, venue=spec.venue, seed=seed, model=model, spec_path=Path(spec_path),
                           drawn=drawn, max_keyframes=args.max_keyframes, result=result, iterations=iterations,
                           lines=lines, files=files, timings=timings,
-                          versions=versions(three))
+                          versions=versions(three), scene=scene)
     files["report.json"] = dumps(report).encode("utf-8")
     write_folder(files, out, force=args.force)
     phases.done()
@@ -432,8 +446,12 @@ class Drawn:
     rejected: tuple[str, ...]  # why each earlier draw was refused (the spec compiler's message)
 
 
-def draw_keyframes(model, activity: str, seed: int, max_keyframes: int, spec, draws: int = MAX_DRAWS) -> Drawn:
+def draw_keyframes(model, activity: str, seed: int, max_keyframes: int, spec, draws: int = MAX_DRAWS,
+                   scene=None) -> Drawn:
     """Sample keyframe descriptions until one compiles against ``spec``; at most ``draws`` samples.
+
+    ``scene``: a real scene (:class:`snippet.scene.Scene`, section 7.4), the partial first keyframe whose
+    instances and relations the generator keeps and never acts for (:func:`snippet.scene.locks_for`).
 
     The generator can sample a description the venue's rules forbid (an item held by one character and
     inside a pot in the same keyframe: an instance attached to two parents); such a sample cannot be
@@ -458,9 +476,14 @@ def draw_keyframes(model, activity: str, seed: int, max_keyframes: int, spec, dr
     torch.set_num_threads(1)
     try:
         sampler = Sampler(model, activity, seed, 1.0)
+        init, locks = None, None
+        if scene is not None:
+            from snippet.scene import locks_for
+
+            init, locks = scene.partial_graph(), locks_for(scene, spec)
         rejected: list[str] = []
         for _ in range(draws):
-            sample = sampler.sample(max_keyframes)
+            sample = sampler.sample(max_keyframes, init, locks=locks) if locks else sampler.sample(max_keyframes)
             try:
                 return Drawn(sample, compile_constraints(spec, sample.keyframes), tuple(rejected))
             except UserError as error:
@@ -470,7 +493,7 @@ def draw_keyframes(model, activity: str, seed: int, max_keyframes: int, spec, dr
     raise UserError(f"{rejected[0]} (and {draws - 1} more draws failed too)" if draws > 1 else rejected[0])
 
 
-def _instantiate(compiled, seed: int, iterations: int, label: str, source: str, quiet: bool):
+def _instantiate(compiled, seed: int, iterations: int, label: str, source: str, quiet: bool, pinned=None):
     from snippet.progress import ProgressBar
     from solver.pipeline import instantiate
 
@@ -484,7 +507,7 @@ def _instantiate(compiled, seed: int, iterations: int, label: str, source: str, 
             bar.update(p.iteration + (offset["2d"] if p.stage == "3d" else 0), f"{p.stage} best {p.best:.3f}")
 
     result = instantiate(compiled, backend="anneal", stages=2, seed=seed, iterations=iterations,
-                         callback=on_progress, label=label, source=source)
+                         callback=on_progress, label=label, source=source, pinned=pinned)
     if bar is not None:
         bar.close()
     return result

@@ -311,7 +311,13 @@ function drawGraph(k) {
   for (const node of frame.nodes) {
     const [x, y] = layout.get(node.id);
     const group = svgElement("g", { "data-id": node.id }, nodes);
-    svgElement("circle", { cx: x, cy: y, r: NODE_RADIUS, fill: node.character ? CHARACTER_NODE : OBJECT_NODE }, group);
+    const fill = node.character ? CHARACTER_NODE : OBJECT_NODE;
+    if (node.real) { // a real instance of a scene file: a square, virtual ones circles (the paper's Fig. 13)
+      svgElement("rect", { x: x - NODE_RADIUS, y: y - NODE_RADIUS, width: 2 * NODE_RADIUS, height: 2 * NODE_RADIUS,
+        fill, "data-real": "1" }, group);
+    } else {
+      svgElement("circle", { cx: x, cy: y, r: NODE_RADIUS, fill }, group);
+    }
     const name = svgElement("text", { x, y: y + NODE_RADIUS + 11, "text-anchor": "middle", "font-size": "11" }, group);
     name.textContent = node.id;
     if (statuses.has(node.id)) {
@@ -333,6 +339,7 @@ function drawGraph(k) {
   };
   entry(CHARACTER_NODE, "character", true);
   entry(OBJECT_NODE, "object", true);
+  if (frame.nodes.some((n) => n.real)) { entry("#777", "real", false); entry("#777", "virtual", true); }
   for (const category of Object.keys(DATA.edgeColours)) if (used.has(category)) entry(DATA.edgeColours[category], category);
 }
 
@@ -361,7 +368,7 @@ const stateRows = new Map();
 for (const inst of DATA.instances) {
   const row = document.createElement("tr");
   const name = document.createElement("td");
-  name.textContent = inst.id;
+  name.textContent = inst.real ? `${inst.id} (real)` : inst.id;
   const label = document.createElement("td");
   row.append(name, label);
   $("states").appendChild(row);

@@ -128,6 +128,7 @@ def viewer_data(snippet: Snippet, spec, animation) -> dict:
                                      len(times) - 1)]
     character_names = sorted(name for name, c in spec.categories.items() if c.is_character)
     categories, label_names, instances = {}, [], []
+    real = snippet.fixed_ids
     for node_id, track in animation.tracks.items():
         if track.category not in spec.categories:
             raise UserError(f"{spec.path}: no category {track.category!r} in venue {spec.venue!r} "
@@ -155,6 +156,7 @@ def viewer_data(snippet: Snippet, spec, animation) -> dict:
             labels.append(label_names.index(label))
         instances.append({
             "id": node_id, "category": track.category, "kind": track.kind,
+            **({"real": True} if node_id in real else {}),
             "positions": _rounded(gltf.fill_hidden(track.positions, visible)),
             "yaw": _rounded(gltf.fill_hidden(track.yaw, visible)),
             "head": _rounded(gltf.fill_hidden(track.head, visible)),
@@ -162,7 +164,8 @@ def viewer_data(snippet: Snippet, spec, animation) -> dict:
     keyframes = []
     for frame in snippet.keyframes:
         keyframes.append({"nodes": [{"id": n.id, "category": n.category,
-                                     "character": spec.categories[n.category].is_character} for n in frame.nodes],
+                                     "character": spec.categories[n.category].is_character,
+                                     **({"real": True} if n.fixed else {})} for n in frame.nodes],
                           "edges": [{"source": e.source, "target": e.target, "categories": sorted(e.categories)}
                                     for e in frame.edges]})
     return {"label": snippet.label, "venue": snippet.venue, "source": snippet.source,

@@ -78,8 +78,14 @@ class Instantiation:
 
 def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stages: int = 2, seed: int | None = 0,
                 iterations: int = DEFAULT_ITERATIONS, options: dict | None = None,
-                callback: Callback | None = None, label: str = "", source: str | None = None) -> Instantiation:
-    """Place and pose every instance of every keyframe."""
+                callback: Callback | None = None, label: str = "", source: str | None = None,
+                pinned=None) -> Instantiation:
+    """Place and pose every instance of every keyframe.
+
+    ``pinned``: poses that stay exactly as given (real instances, section 7.4; the player's character,
+    section 7.3): one mapping ``instance id -> Pose`` for every keyframe the instance is in, or a sequence
+    of such mappings, one per keyframe.
+    """
     if stages not in (1, 2):
         raise SolverError(f"stages must be 1 or 2, not {stages}")
     if iterations < 2:
@@ -87,7 +93,7 @@ def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stage
     started = time.perf_counter()
     solver = get_backend(backend, **(options or {}))
     rng = normalise_rng(seed)
-    problem = Problem(compiled)
+    problem = Problem(compiled, pinned=pin_rows(compiled, pinned))
     results = []
     if stages == 2:
         n2 = max(int(iterations * SHARE_2D), 1)
@@ -110,6 +116,28 @@ def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stage
     snippet = Snippet(label, compiled.spec.venue, compiled.keyframes, poses_from_state(compiled, state), source)
     return Instantiation(snippet, fun, results, report, collisions, time.perf_counter() - started, backend,
                          seed if isinstance(seed, int) else None, stages, problem.supports(best))
+
+
+def pin_rows(compiled: CompiledConstraints, pinned) -> dict[tuple[int, str], tuple[float, ...]]:
+    """``pinned`` (see :func:`instantiate`) as ``(keyframe, id) -> (x, y, z, yaw, head)`` rows."""
+    if not pinned:
+        return {}
+    per_frame = [pinned] * compiled.n_frames if isinstance(pinned, dict) else list(pinned)
+    if len(per_frame) != compiled.n_frames:
+        raise SolverError(f"pinned poses for {len(per_frame)} keyframes, but the snippet has {compiled.n_frames}")
+    rows = {}
+    for k, poses in enumerate(per_frame):
+        present = {node.id for node in compiled.keyframes[k].nodes}
+        for node_id, pose in poses.items():
+            if node_id not in present:
+                if isinstance(pinned, dict):
+                    continue  # one mapping for all keyframes: an instance pins where it is present
+                raise SolverError(f"pinned {node_id!r} is not in keyframe {k + 1}")
+            if isinstance(pose, CharacterPose):
+                rows[(k, node_id)] = (*pose.position, pose.body, pose.head)
+            else:
+                rows[(k, node_id)] = (*pose.position, pose.orientation, 0.0)
+    return rows
 
 
 def find_collisions(problem: Problem, state: np.ndarray) -> list[Collision]:

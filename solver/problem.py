@@ -13,6 +13,12 @@ a furniture slides on the parent's top surface in the parent's frame; a movable 
 nobody is bound to one of the furniture top surfaces the spec allows and may jump between them. One
 centre furniture is fixed at the origin. Positions stay inside the room.
 
+Pinned instances (real ones measured in a room, section 7.4; the player's character, section 7.3) have
+no parameters: ``Problem(compiled, pinned=...)`` gives their pose per keyframe and the decoder writes it
+as given (``z`` included), so they stay exactly where they were measured or put; what is attached to
+them (an item in a real person's hand) is placed from that pose. A pinned instance anchors the room's
+frame, so with any pin no centre furniture is fixed.
+
 Incremental evaluation. A move changes one variable, and only some pose columns of some rows: a head
 turn only the head column of its own rows; a body turn the yaw, and the places of what hangs on it.
 :meth:`Problem.local` knows which columns each constraint and collider reads (from the expression:
@@ -58,7 +64,7 @@ class Variable:
 
     instance: int
     frames: list[int]
-    kind: str  # "free" | "attached" | "surface" | "fixed"
+    kind: str  # "free" | "attached" | "surface" | "fixed" | "pinned"
     character: bool
     params: dict[str, int] = field(default_factory=dict)  # role -> index in the parameter vector
     candidates: list[tuple[int, int]] = field(default_factory=list)  # surface: (parent instance, surface row)
@@ -76,7 +82,8 @@ class Problem:
     """The cost landscape of one snippet's instantiation."""
 
     def __init__(self, compiled: CompiledConstraints, *, collision_weight: float = COLLISION_WEIGHT,
-                 prune: bool = True):
+                 prune: bool = True, pinned: dict[tuple[int, str], tuple[float, ...]] | None = None):
+        """``pinned``: ``(keyframe, instance id) -> (x, y, z, yaw, head)``, poses that stay as given."""
         self.compiled = compiled
         self.collision_weight = collision_weight
         self.prune = prune  # leave out band pairs that can never meet (see _build_colliders)
@@ -90,11 +97,16 @@ class Problem:
         self._attach = attach
         index = {node_id: i for i, node_id in enumerate(compiled.instances)}
         self.index = index
+        self.pinned: dict[tuple[int, int], tuple[float, ...]] = {}
+        for (k, node_id), pose in (pinned or {}).items():
+            if node_id not in index or not 0 <= k < F or not present[k, index[node_id]]:
+                raise ValueError(f"pinned {node_id!r} in keyframe {k} is not an instance of that keyframe")
+            self.pinned[(k, index[node_id])] = tuple(float(x) for x in pose)
 
         # the centre furniture: the first instance of the spec's centre category (else of any furniture)
         centre = None
         for i, c in enumerate(cats):
-            if c.kind == "furniture" and (spec.center is None or c.name == spec.center):
+            if not self.pinned and c.kind == "furniture" and (spec.center is None or c.name == spec.center):
                 centre = i
                 break
         self.centre = centre
@@ -123,6 +135,8 @@ class Problem:
 
         def classify(k: int, i: int):
             a = attach.get((k, compiled.instances[i]))
+            if (k, i) in self.pinned:
+                return ("pinned", self.pinned[(k, i)])
             if i == centre:
                 return ("fixed",)
             if a is not None:
@@ -178,7 +192,7 @@ class Problem:
                     add(vi, "surface", 0.0, len(var.candidates) - 1e-9)
                 add(vi, "sx", -1.0, 1.0)
                 add(vi, "sy", -1.0, 1.0)
-            if var.kind != "fixed":
+            if var.kind not in ("fixed", "pinned"):
                 add(vi, "yaw", -np.pi, np.pi)
                 if var.character:
                     add(vi, "head", -HEAD_LIMIT, HEAD_LIMIT)
@@ -247,9 +261,13 @@ class Problem:
             for parent in parents:
                 self._children.setdefault((k, parent), []).append(child)
         self._decoder = self._make_decoder(np.ones((self.n_frames, self.n_instances), dtype=bool))
+        # what every decoding starts from: zeros, and the pinned rows as given
+        self._base = np.zeros((self.n_frames, self.n_instances, 5))
+        for (k, i), pose in self.pinned.items():
+            self._base[k, i, [X, Y, Z, YAW, HEAD]] = pose
 
         # the heights an instance's base can take (items may jump between surfaces of different heights)
-        self._heights: dict[tuple[int, int], set[float]] = {}
+        self._heights: dict[tuple[int, int], set[float]] = {key: {pose[Z]} for key, pose in self.pinned.items()}
         for rigid, surface in self._level_entries:
             for k, child, parent, _, _, h in rigid:
                 self._heights[(k, child)] = {z + h for z in self._heights.get((k, parent), {0.0})}
@@ -308,7 +326,7 @@ class Problem:
     def decode(self, params: np.ndarray) -> np.ndarray:
         """Parameter vectors ``(B, dim)`` -> state batch ``(B, F, N, 5)``."""
         params = np.atleast_2d(params)
-        state = np.zeros((params.shape[0], self.n_frames, self.n_instances, 5))
+        state = np.repeat(self._base[None], params.shape[0], axis=0)
         _apply(self._decoder, params, state, self.surfaces)
         return state
 
@@ -360,7 +378,7 @@ class Problem:
                         continue
                     vi, vj = self.variables[self.var_of[k, i]], self.variables[self.var_of[k, j]]
                     # 2D: only placed roots (characters, furniture, loose items); items on surfaces are skipped
-                    if vi.kind in ("free", "fixed") and vj.kind in ("free", "fixed"):
+                    if self._placed_root(vi) and self._placed_root(vj):
                         circles.append((k, i, j, cats[i].radius + cats[j].radius))
                     # 3D: every band pair; held items ride in a hand and are left out
                     if self._held(k, i) or self._held(k, j):
@@ -393,6 +411,13 @@ class Problem:
             turns = (shape[:, 0] != CIRCLE) | (shape[:, 1] != 0) | (shape[:, 2] != 0)
             return np.where(turns, XYZ | _BIT[YAW], XYZ)
         self._band_reads = (p[:, 0], p[:, 1], p[:, 2], reads(shape_a).astype(np.int64), reads(shape_b).astype(np.int64))
+
+    def _placed_root(self, var: Variable) -> bool:
+        """Whether a variable takes part in the 2D stage's circle colliders: free and fixed ones, and pinned
+        ones standing on the floor (a pinned item on a real table is not a floor obstacle)."""
+        if var.kind == "pinned":
+            return self.compiled.categories[var.instance].kind != "item"
+        return var.kind in ("free", "fixed")
 
     def _held(self, k: int, i: int) -> bool:
         a = self._attach.get((k, self.compiled.instances[i]))

@@ -67,13 +67,14 @@ class Locks:
 
     nodes: frozenset[str] = frozenset()
     attaching: frozenset[str] = frozenset()  # edge categories whose target becomes attached to the source
+    kept: frozenset[str] = frozenset()  # nodes that are only kept: never deleted, their edges free
 
     def allows(self, u: str, v: str, category: str) -> bool:
         """Whether the model may add or delete the edge ``u -> v`` of ``category``."""
         return u not in self.nodes and not (v in self.nodes and category in self.attaching)
 
     def __bool__(self) -> bool:
-        return bool(self.nodes)
+        return bool(self.nodes or self.kept)
 
 
 NO_LOCKS = Locks()
@@ -132,6 +133,8 @@ class Sampler:
         self.n_edges = n_edges
         self.n_interactions = len(vocabulary.interactions)
         self.counter = 0
+        # every id this sampler has seen or made: a new node never takes the id of one that left earlier
+        self.used_ids: set[str] = set()
 
     # -- checks -------------------------------------------------------------------------------------
 
@@ -183,7 +186,8 @@ class Sampler:
         while True:
             self.counter += 1
             candidate = f"{stem}-{self.counter}"
-            if candidate not in g.nodes:
+            if candidate not in g.nodes and candidate not in self.used_ids:
+                self.used_ids.add(candidate)
                 return candidate
 
     # -- a transition ---------------------------------------------------------------------------------
@@ -208,7 +212,8 @@ class Sampler:
             memory = memory + h[rows[d.node]]
             taken.append(d)
         h_nodes = h[[rows[n] for n in order]] if order else h.new_zeros((0, H))
-        blocked = torch.tensor([False] + [n in g.fixed_nodes or n in deleted or n in locks.nodes for n in order])
+        blocked = torch.tensor([False] + [n in g.fixed_nodes or n in deleted or n in locks.nodes or n in locks.kept
+                                          for n in order])
         for _ in range(MAX_STEPS):
             if blocked[1:].all():
                 break
@@ -274,6 +279,7 @@ class Sampler:
             return memory + model.node_embedding(c)
 
         for d in forced_by[AddNode]:
+            self.used_ids.add(d.node)
             memory = add(d.node, d.category, memory)
             taken.append(d)
         invalid = torch.cat([torch.tensor([False]), ~self.node_allowed])
@@ -436,25 +442,26 @@ class Sampler:
 
     def sample(self, max_keyframes: int = 20, init: KeyframeDescription | None = None,
                history: Sequence[KeyframeDescription] = (), forced: Sequence[Decision] = (),
-               locks: Locks = NO_LOCKS) -> SampleResult:
+               locks: Locks = NO_LOCKS, terminate: bool = True) -> SampleResult:
         """See :meth:`_sample`; runs on one torch thread: the tensors are tiny, and a second thread only waits
         (on a busy machine, thread hand-offs cost more than the arithmetic)."""
         threads = torch.get_num_threads()
         torch.set_num_threads(1)
         try:
             with torch.inference_mode():
-                return self._sample(max_keyframes, init, history, forced, locks)
+                return self._sample(max_keyframes, init, history, forced, locks, terminate)
         finally:
             torch.set_num_threads(threads)
 
     def _sample(self, max_keyframes: int = 20, init: KeyframeDescription | None = None,
                 history: Sequence[KeyframeDescription] = (), forced: Sequence[Decision] = (),
-                locks: Locks = NO_LOCKS) -> SampleResult:
+                locks: Locks = NO_LOCKS, terminate: bool = True) -> SampleResult:
         """A sequence of at most ``max_keyframes`` keyframes after ``history`` (which it does not repeat).
 
         ``init``: a partial first keyframe (see the module docstring). ``history`` with ``forced``: continue
         a sequence, the next transition starting with the ``forced`` decisions (section 7.3). ``locks``: in
-        every transition (:class:`Locks`).
+        every transition (:class:`Locks`). ``terminate=False``: f_termin is not consulted, the sequence runs to
+        ``max_keyframes`` (an interactive step always makes its keyframe).
         """
         if max_keyframes < 1:
             raise GenerationError(f"max keyframes must be at least 1, got {max_keyframes}")
@@ -464,11 +471,13 @@ class Sampler:
         first_forced: list[Decision] = list(forced)
         for k, frame in enumerate(history):
             self.check(frame, f"keyframe {k + 1}")
+            self.used_ids.update(node.id for node in frame.nodes)
             _, summary, _ = self._propagate(g)
             _, state = model.step(summary[None], self.label_tensor, state)
             g = _Graph.of(frame)
         if init is not None:
             self.check(init, "the partial graph")
+            self.used_ids.update(node.id for node in init.nodes)
             if history:
                 raise GenerationError("a partial graph starts a sequence; it cannot follow history")
             first_forced = ([AddNode(n.id, n.category) for n in init.nodes]
@@ -480,7 +489,7 @@ class Sampler:
             s, state = model.step(summary[None], self.label_tensor, state)
             stop = torch.sigmoid(model.stop_logit(s) / self.temperature).double().item()
             # a sequence has at least one keyframe, and forced decisions (a player's move) always make one
-            if (k > 0 or (history and not first_forced)) and self.rng.random() < stop:
+            if terminate and (k > 0 or (history and not first_forced)) and self.rng.random() < stop:
                 total += float(np.log(stop))
                 stopped = "terminated"
                 break

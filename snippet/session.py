@@ -1,0 +1,716 @@
+"""Interactive activity snippets (section 7.3): a player acts, the generator and the solver answer.
+
+``Session(model, spec, label)`` starts an activity: the generator draws the first keyframe description
+(around a real scene's instances if ``scene`` is given, section 7.4), the solver places it, and one of its
+characters becomes the player's. Then, at each keyframe:
+
+1. the player moves their character (:meth:`Session.move`, no new keyframe) and picks a symbolic action
+   (:meth:`Session.actions` lists the legal ones: get an item from a dispenser, pick one up, put one on or
+   in something, serve, take a product into a held container, start a status such as cooking or chopping,
+   look at or talk to someone, or wait);
+2. the action becomes a partial next keyframe description — the player's character's edges are the
+   player's alone (where they stand: ``on the side of`` the furniture within reach; what they act on:
+   ``look at``, ``in contact with``; what they hold) — whose difference from the current keyframe is turned
+   into a random transition order as in section 5.4 (:func:`generator.transitions.decision_sequence`);
+3. the generator completes the transition from those forced decisions (section 7.3, step 2), with the
+   player's character, what the action touched and the real instances locked
+   (:class:`generator.sampling.Locks`: the model never deletes them nor acts for them);
+4. the solver poses the new keyframe (section 6.2) with the player's character pinned where the player
+   put it (turned to what it acts on), furniture and real instances where they are, and every instance
+   whose relations did not change (nor those of what it relates to) where it was; the others are placed
+   afresh, warm from nothing but cheap: one keyframe, :data:`STEP_ITERATIONS` iterations.
+
+Every action is derived from the venue's spec and the model's learnt vocabulary, not from a list per
+venue: ``get`` needs a furniture whose spec ``produces`` the item and has the ``dispenser`` role, ``put``
+the (item, target, edge) triple the model saw in training, statuses those the categories carry. An
+illegal action — a third item in hand, acting on something that is not there or out of reach, moving a
+real instance — raises :class:`IllegalAction` (a :class:`~snippet.errors.UserError`) with a message for the
+player, and the session goes on unchanged.
+
+Same model, spec, seed and actions: the same keyframes and poses.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from snippet.errors import UserError
+from snippet.model import CharacterPose, Edge, KeyframeDescription, Node, ObjectPose, Pose, Snippet
+
+HANDS = 2  # items a character can hold at once
+REACH = 0.6  # metres from a character's centre to what it can act on (its body radius and an arm)
+EARSHOT = 3.0  # metres within which a character can talk to another
+STEP_ITERATIONS = 300  # solver budget of one interactive step (one keyframe; 200 already met as many)
+FIRST_ITERATIONS = 2000  # of the first keyframe, which places everything
+MAX_DRAWS = 10  # generator draws of a step until one the venue's spec compiles
+POSTURES = ("standing", "walking", "sitting")
+STATUS_VERBS = {"cooking": "cook", "chopping": "chop", "pouring": "pour", "writing": "write", "cutting": "cut",
+                "combing": "comb", "eating": "eat", "drinking": "drink", "ordering": "order", "mixing": "mix",
+                "baking": "bake", "frying": "fry"}
+SUPPORT_EDGES = ("above", "inside")  # attachment edges whose target carries the source
+
+
+class IllegalAction(UserError):
+    """An action the player may not take now; the message says why. The session is unchanged."""
+
+
+@dataclass(frozen=True)
+class Action:
+    """One symbolic action of the player.
+
+    ``verb``: ``get`` (a new ``category`` item from the dispenser ``target``), ``pick up`` (``item`` from
+    where it lies), ``put`` / ``serve`` (the held ``item`` ``edge`` the ``target``: above a counter, inside a
+    pot), ``take`` (the ``item`` inside ``target`` into the held container ``into``), a status verb such as
+    ``cook`` / ``chop`` (``edge`` is the status; on ``target`` furniture, or on the player acting at
+    ``target``), ``look at`` / ``talk to`` (``target``), ``wait``.
+    """
+
+    verb: str
+    target: str | None = None
+    item: str | None = None
+    category: str | None = None
+    edge: str | None = None
+    into: str | None = None
+
+    @property
+    def text(self) -> str:
+        """What the page shows: ``get onion from onion-dispenser-1``."""
+        if self.verb == "get":
+            return f"get {self.category} from {self.target}"
+        if self.verb in ("put", "serve"):
+            where = "in" if self.edge == "inside" else "on"
+            return f"{self.verb} {self.item} {where} {self.target}"
+        if self.verb == "pick up":
+            return f"pick up {self.item}"
+        if self.verb == "take":
+            return f"take {self.item} from {self.target} into {self.into}"
+        if self.verb == "wait":
+            return "wait"
+        return f"{self.verb} {self.target}" if self.target else self.verb
+
+    def to_dict(self) -> dict:
+        return {k: v for k, v in (("verb", self.verb), ("target", self.target), ("item", self.item),
+                                  ("category", self.category), ("edge", self.edge), ("into", self.into))
+                if v is not None}
+
+    @classmethod
+    def from_dict(cls, data) -> Action:
+        if not isinstance(data, Mapping) or not isinstance(data.get("verb"), str):
+            raise IllegalAction("an action is an object with a \"verb\"")
+        unknown = set(data) - {"verb", "target", "item", "category", "edge", "into"}
+        if unknown:
+            raise IllegalAction(f"unknown action field {sorted(unknown)[0]!r}")
+        for key, value in data.items():
+            if value is not None and not isinstance(value, str):
+                raise IllegalAction(f"action field {key!r} must be a string")
+        return cls(**dict(data))
+
+
+@dataclass
+class Step:
+    """What one step made: the new keyframe, its poses, what the model added, and how long it took."""
+
+    action: Action
+    keyframe: KeyframeDescription
+    poses: dict[str, Pose]
+    satisfied: int
+    total: int
+    seconds: dict[str, float] = field(default_factory=dict)  # generate, instantiate, total
+    draws: int = 1
+
+
+class Session:
+    """An interactive snippet of ``label`` in the venue of ``spec`` with the generator ``model``.
+
+    Parameters
+    ----------
+    model:
+        A :class:`generator.model.GraphGenerator` (or a loaded checkpoint with ``.model``).
+    spec:
+        The venue's checked spec (:func:`dsl.spec.load_spec`).
+    label:
+        An activity label the model knows.
+    seed:
+        Seeds the generator and the solver; the same seed and actions give the same session.
+    scene:
+        A real scene (:class:`snippet.scene.Scene`) to start from: its instances stay where they are.
+    player:
+        The id of the player's character in the first keyframe (default: its first virtual character).
+    """
+
+    def __init__(self, model, spec, label: str, *, seed: int = 0, scene=None, player: str | None = None,
+                 step_iterations: int = STEP_ITERATIONS, first_iterations: int = FIRST_ITERATIONS,
+                 max_keyframes: int = 200):
+        from generator.sampling import Sampler
+        from snippet.scene import attaching_categories
+
+        self.model = getattr(model, "model", model)
+        self.spec = spec
+        self.label = label
+        self.seed = seed
+        self.scene = scene
+        self.step_iterations = step_iterations
+        self.max_keyframes = max_keyframes
+        vocabulary = self.model.vocabulary
+        if label not in vocabulary.label_index:
+            raise UserError(f"unknown activity {label!r}; the model knows: "
+                            f"{', '.join(repr(x) for x in vocabulary.labels)}")
+        self.vocabulary = vocabulary
+        self.triples = frozenset(vocabulary.triples_of(spec.venue))
+        if not self.triples:
+            raise UserError(f"the model never saw the {spec.venue!r} venue; it learnt {label!r} in the "
+                            f"{vocabulary.venue_of(label)!r}")
+        self.attaching = attaching_categories(spec)
+        self.real = scene.ids if scene is not None else frozenset()
+        self.sampler = Sampler(self.model, label, seed)
+        self.solver_rng = np.random.default_rng(seed)
+        self.keyframes: list[KeyframeDescription] = []
+        self.poses: list[dict[str, Pose]] = []
+        self.actions_taken: list[Action] = []
+        self.steps: list[Step] = []
+        self._first(player, first_iterations)
+
+    # -- the first keyframe ------------------------------------------------------------------------------------
+
+    def _first(self, player: str | None, iterations: int) -> None:
+        from constraints.compiler import compile_constraints
+        from snippet.scene import locks_for
+
+        init = self.scene.partial_graph() if self.scene is not None else None
+        locks = locks_for(self.scene, self.spec)
+        problems = []
+        for _ in range(MAX_DRAWS):
+            sample = self.sampler.sample(1, init, locks=locks, terminate=False)
+            frame = sample.keyframes[0]
+            try:
+                compiled = compile_constraints(self.spec, [frame])
+            except UserError as error:
+                problems.append(str(error))
+                continue
+            chosen = self._choose_player(frame, player)
+            if chosen is None:
+                problems.append("no character the player could take")
+                continue
+            break
+        else:
+            raise UserError(f"could not start {self.label!r} in the {self.spec.venue}: {problems[0]}")
+        self.player = chosen
+        poses, _, _ = self._solve(compiled, self.scene.poses() if self.scene is not None else {}, iterations)
+        self.keyframes.append(frame)
+        self.poses.append(poses)
+        self.player_pose: CharacterPose = poses[self.player]
+
+    def _choose_player(self, frame: KeyframeDescription, wanted: str | None) -> str | None:
+        characters = [n.id for n in frame.nodes if self.spec.categories[n.category].is_character]
+        if wanted is not None:
+            if wanted not in characters:
+                raise UserError(f"the player {wanted!r} is not a character of the first keyframe; it has: "
+                                f"{', '.join(characters) or 'none'}")
+            return wanted
+        virtual = [c for c in characters if c not in self.real]
+        return virtual[0] if virtual else None
+
+    # -- state ---------------------------------------------------------------------------------------------------
+
+    @property
+    def keyframe(self) -> KeyframeDescription:
+        return self.keyframes[-1]
+
+    def snippet(self) -> Snippet:
+        """The session so far as an instantiated snippet (the player's last move not yet a keyframe)."""
+        return Snippet(self.label, self.spec.venue, tuple(self.keyframes), tuple(self.poses),
+                       f"interactive session, player {self.player}")
+
+    def category(self, node_id: str):
+        return self.spec.categories[self.keyframe.node(node_id).category]
+
+    def held(self) -> list[str]:
+        """What the player's character holds now."""
+        return [e.target for e in self.keyframe.edges if e.source == self.player and "hold" in e.categories]
+
+    def view_poses(self) -> dict[str, Pose]:
+        """The current keyframe's poses with the player's character where the player moved it since, and what
+        it holds at its hand."""
+        poses = dict(self.poses[-1])
+        before = poses[self.player]
+        poses[self.player] = self.player_pose
+        for item in self.held():
+            old = poses.get(item)
+            if old is None:
+                continue
+            # the same offset in the holder's frame as in the keyframe
+            dx, dy = old.position[0] - before.position[0], old.position[1] - before.position[1]
+            c, s = math.cos(before.body), math.sin(before.body)
+            lx, ly = c * dx + s * dy, -s * dx + c * dy
+            c, s = math.cos(self.player_pose.body), math.sin(self.player_pose.body)
+            x, y, _ = self.player_pose.position
+            poses[item] = ObjectPose((x + c * lx - s * ly, y + s * lx + c * ly, old.position[2]),
+                                     old.orientation + self.player_pose.body - before.body)
+        return poses
+
+    # -- geometry ----------------------------------------------------------------------------------------------
+
+    def _pose_of(self, node_id: str) -> Pose:
+        return self.view_poses()[node_id]
+
+    def distance(self, node_id: str) -> float:
+        """From the player's character's centre to ``node_id``'s footprint (0 inside it), in metres."""
+        x, y, _ = self.player_pose.position
+        return _footprint_distance((x, y), self.category(node_id), self._pose_of(node_id))
+
+    def _in_reach(self, node_id: str) -> bool:
+        return self.distance(node_id) <= REACH
+
+    def _support_of(self, item: str) -> tuple[str, str] | None:
+        """(edge, target) of what carries ``item`` now (above a counter, inside a pot), if anything."""
+        for e in self.keyframe.edges:
+            if e.source == item and not e.is_self:
+                for c in SUPPORT_EDGES:
+                    if c in e.categories:
+                        return c, e.target
+        return None
+
+    def _holder_of(self, item: str) -> str | None:
+        for e in self.keyframe.edges:
+            if e.target == item and "hold" in e.categories:
+                return e.source
+        return None
+
+    # -- actions -----------------------------------------------------------------------------------------------
+
+    def actions(self) -> list[Action]:
+        """Every action the player may take now, in a stable order."""
+        frame, player = self.keyframe, self.player
+        me = frame.node(player).category
+        held = self.held()
+        out: list[Action] = []
+        ids = [n.id for n in frame.nodes if n.id != player]
+        reach = {n: self._in_reach(n) for n in ids}
+        labels = set(self.vocabulary.categories_of(self.label))
+        for node_id in ids:
+            category = self.spec.categories[frame.node(node_id).category]
+            if not reach[node_id]:
+                continue
+            if category.kind == "furniture" and "dispenser" in category.roles and len(held) < HANDS:
+                for produced in sorted(category.produces):
+                    if produced in labels and (me, produced, "hold") in self.triples:
+                        out.append(Action("get", target=node_id, category=produced))
+            if category.kind == "item" and node_id not in held and node_id not in self.real \
+                    and self._holder_of(node_id) is None and len(held) < HANDS \
+                    and (me, category.name, "hold") in self.triples:
+                out.append(Action("pick up", item=node_id))
+        for item in held:
+            item_category = frame.node(item).category
+            for node_id in ids:
+                if node_id == item or not reach[node_id]:
+                    continue
+                target = self.spec.categories[frame.node(node_id).category]
+                for edge in SUPPORT_EDGES:
+                    if (item_category, target.name, edge) in self.triples and self._holder_of(node_id) is None:
+                        verb = "serve" if "serving" in target.roles else "put"
+                        out.append(Action(verb, target=node_id, item=item, edge=edge))
+            # a product inside something within reach, into the held container (a soup into a dish)
+            for node_id in ids:
+                support = self._support_of(node_id)
+                if support is None or support[1] == item or not reach[support[1]]:
+                    continue
+                if (frame.node(node_id).category, item_category, "inside") in self.triples:
+                    out.append(Action("take", target=support[1], item=node_id, into=item))
+        statuses = {e.source: set(e.categories) for e in frame.edges if e.is_self}
+        for node_id in ids:
+            category = frame.node(node_id).category
+            if not reach[node_id] or self.spec.categories[category].kind != "furniture" or node_id in self.real:
+                continue
+            for status in self.vocabulary.statuses:
+                if (category, category, status) in self.triples and status not in statuses.get(node_id, ()):
+                    out.append(Action(STATUS_VERBS.get(status, status), target=node_id, edge=status))
+        for status in self.vocabulary.statuses:
+            if status in POSTURES or (me, me, status) not in self.triples:
+                continue
+            for node_id in ids:
+                if reach[node_id] and self.spec.categories[frame.node(node_id).category].kind != "character":
+                    out.append(Action(STATUS_VERBS.get(status, status), target=node_id, edge=status))
+        for node_id in ids:
+            category = frame.node(node_id).category
+            if not self.spec.categories[category].is_character:
+                continue
+            near = self.distance(node_id) <= EARSHOT
+            for verb in ("look at", "talk to"):
+                if (me, category, verb) in self.triples and (verb == "look at" or near):
+                    out.append(Action(verb, target=node_id))
+        out.append(Action("wait"))
+        return out
+
+    def _check(self, action: Action) -> None:
+        """Why ``action`` is illegal now, as :class:`IllegalAction`; nothing if it is legal."""
+        frame = self.keyframe
+        for role in ("target", "item", "into"):
+            node_id = getattr(action, role)
+            if node_id is not None and node_id not in frame:
+                raise IllegalAction(f"there is no {node_id!r} in the {self.spec.venue} now")
+        if action.verb in ("get", "pick up") and len(self.held()) >= HANDS:
+            raise IllegalAction(f"{self.player}'s hands are full (holding {' and '.join(self.held())}): put "
+                                "something down first")
+        moved = action.item if action.verb in ("pick up", "take") else None
+        if moved is not None and moved in self.real:
+            raise IllegalAction(f"{moved!r} is a real {frame.node(moved).category}: the player cannot move it")
+        if action.verb in ("put", "serve") and action.item not in self.held():
+            raise IllegalAction(f"{self.player} does not hold {action.item!r}")
+        if action.verb == "take" and action.into not in self.held():
+            raise IllegalAction(f"{self.player} does not hold {action.into!r}")
+        for node_id in (action.target, action.item if action.verb == "pick up" else None):
+            if node_id is not None and action.verb not in ("look at", "talk to") and not self._in_reach(node_id):
+                raise IllegalAction(f"{node_id!r} is {self.distance(node_id):.1f} m away: walk to it first")
+        if action not in self.actions():
+            raise IllegalAction(f"{action.text!r} is not something {self.player} can do in {self.label!r} now")
+
+    # -- the partial next keyframe -----------------------------------------------------------------------------
+
+    def partial(self, action: Action) -> tuple[KeyframeDescription, set[str], set[str]]:
+        """The current keyframe with the player's action applied (section 7.3, step 1); the ids the model may
+        not act for in this transition (the player, what they hold or moved: :class:`~generator.sampling.Locks`
+        ``nodes``), and the ids it must only keep (what the action was done at: ``kept``)."""
+        frame, player = self.keyframe, self.player
+        me = frame.node(player).category
+        nodes = list(frame.nodes)
+        edges: dict[tuple[str, str], set[str]] = {(e.source, e.target): set(e.categories) for e in frame.edges}
+        fixed = {(e.source, e.target) for e in frame.edges if e.fixed}
+        touched = {player}
+
+        def drop(u, v, c):
+            if c in edges.get((u, v), ()):
+                edges[(u, v)].discard(c)
+
+        def add(u, v, c):
+            edges.setdefault((u, v), set()).add(c)
+
+        # the player's own edges are rebuilt: what they hold stays, where they are and look is new
+        for (u, v), cats in edges.items():
+            if u == player:
+                keep = {"hold"} if u != v else set()
+                cats &= keep
+        held = set(self.held())
+        if action.verb == "get":
+            new_id = self._new_id(action.category)
+            nodes.append(Node(new_id, action.category))
+            add(player, new_id, "hold")
+            touched.add(new_id)
+        elif action.verb == "pick up":
+            for (u, v), cats in edges.items():
+                if u == action.item and u != v:
+                    cats -= set(SUPPORT_EDGES) | {"belong"}
+            add(player, action.item, "hold")
+            touched.add(action.item)
+        elif action.verb in ("put", "serve"):
+            drop(player, action.item, "hold")
+            add(action.item, action.target, action.edge)
+            touched.add(action.item)
+            held.discard(action.item)
+        elif action.verb == "take":
+            for c in SUPPORT_EDGES:
+                drop(action.item, action.target, c)
+            add(action.item, action.into, "inside")
+            touched |= {action.item, action.into}
+        elif action.edge is not None and action.target is not None and \
+                self.spec.categories[frame.node(action.target).category].kind == "furniture" and \
+                (frame.node(action.target).category,) * 2 + (action.edge,) in self.triples:
+            add(action.target, action.target, action.edge)  # the pot starts cooking
+        elif action.edge is not None:
+            add(player, player, action.edge)  # the player chops
+        touched |= held
+        kept = {x for x in (action.target, action.into) if x is not None} - touched
+        # where the player stands and what they face
+        spot = self._furniture_at()
+        if spot is not None and (me, frame.node(spot).category, "on the side of") in self.triples:
+            add(player, spot, "on the side of")
+        focus = action.target if action.verb not in ("pick up",) else (self._support_of(action.item) or (None, None))[1]
+        if focus is None and action.verb == "pick up":
+            focus = action.item
+        if focus is not None:
+            category = frame.node(focus).category
+            if action.verb != "talk to" and (me, category, "look at") in self.triples:
+                add(player, focus, "look at")
+            if action.verb not in ("look at", "talk to", "wait") and (me, category, "in contact with") in self.triples:
+                add(player, focus, "in contact with")
+            if action.verb == "talk to":
+                add(player, focus, "talk to")
+        if (me, me, "standing") in self.triples and not any(
+                c in POSTURES for c in edges.get((player, player), ())):
+            add(player, player, "standing")
+        keep_ids = {n.id for n in nodes}
+        out = KeyframeDescription(
+            tuple(nodes),
+            tuple(Edge(u, v, frozenset(c), (u, v) in fixed) for (u, v), c in edges.items()
+                  if c and u in keep_ids and v in keep_ids))
+        return out, touched, kept
+
+    def _furniture_at(self) -> str | None:
+        """The furniture the player stands at: the nearest one within reach."""
+        best, best_d = None, REACH
+        for node in self.keyframe.nodes:
+            if self.spec.categories[node.category].kind == "furniture":
+                d = self.distance(node.id)
+                if d <= best_d:
+                    best, best_d = node.id, d
+        return best
+
+    def _new_id(self, category: str) -> str:
+        stem = "-".join(category.lower().split())
+        used = {n.id for f in self.keyframes for n in f.nodes} | self.sampler.used_ids
+        n = 1
+        while f"{stem}-{n}" in used:
+            n += 1
+        return f"{stem}-{n}"
+
+    # -- moving and stepping -----------------------------------------------------------------------------------
+
+    def move(self, x: float, y: float, body: float | None = None) -> CharacterPose:
+        """Put the player's character at ``(x, y)`` facing ``body`` (radians; default: the way it moved).
+        No keyframe is made; the next action happens there. Refused (:class:`IllegalAction`) outside the room
+        or into furniture or another character."""
+        if not all(math.isfinite(v) for v in (x, y) + ((body,) if body is not None else ())):
+            raise IllegalAction("a move needs finite coordinates")
+        me = self.spec.categories[self.keyframe.node(self.player).category]
+        radius = me.radius
+        hx, hy = self.spec.room_size[0] / 2 - radius, self.spec.room_size[1] / 2 - radius
+        if not (-hx <= x <= hx and -hy <= y <= hy):
+            raise IllegalAction(f"({x:.2f}, {y:.2f}) is outside the {self.spec.venue}")
+        poses = self.view_poses()
+        held = set(self.held())
+        for node in self.keyframe.nodes:
+            if node.id == self.player or node.id in held:
+                continue
+            category = self.spec.categories[node.category]
+            if category.kind == "item":
+                continue
+            # a chair is pulled back by its sitter's own motion, furniture and people block
+            gap = _footprint_distance((x, y), category, poses[node.id])
+            if gap < radius - 0.05:
+                raise IllegalAction(f"{self.player} would bump into {node.id}")
+        px, py, pz = self.player_pose.position
+        if body is None:
+            body = math.atan2(y - py, x - px) if (x, y) != (px, py) else self.player_pose.body
+        self.player_pose = CharacterPose((float(x), float(y), pz), float(body), 0.0)
+        return self.player_pose
+
+    def step(self, action: Action | Mapping) -> Step:
+        """Take ``action`` (section 7.3): the partial next keyframe, completed by the generator, posed by the solver.
+
+        Raises :class:`IllegalAction` (and changes nothing) if the action is not legal now."""
+        from constraints.compiler import compile_constraints
+        from generator.sampling import Locks
+        from generator.transitions import decision_sequence
+
+        started = time.perf_counter()
+        if not isinstance(action, Action):
+            action = Action.from_dict(action)
+        if len(self.keyframes) >= self.max_keyframes:
+            raise IllegalAction(f"the session has reached its {self.max_keyframes} keyframes")
+        self._check(action)
+        partial, touched, kept = self.partial(action)
+        # the player's changes as decisions, in a random order of each module (section 5.4)
+        forced = decision_sequence(self.keyframe, partial, rng=self.sampler.rng)
+        locks = Locks(frozenset(touched) | self.real, self.attaching, frozenset(kept))
+        problems = []
+        for draw in range(MAX_DRAWS):
+            sample = self.sampler.sample(1, history=self.keyframes, forced=forced, locks=locks, terminate=False)
+            frame = sample.keyframes[0]
+            try:
+                compiled = compile_constraints(self.spec, [frame])
+                break
+            except UserError as error:
+                problems.append(str(error))
+        else:
+            raise IllegalAction(f"the activity cannot go on from {action.text!r}: {problems[0]}")
+        generated = time.perf_counter()
+        pinned = self._pins(frame, action)
+        poses, satisfied, total = self._solve(compiled, pinned, self.step_iterations)
+        done = time.perf_counter()
+        self.keyframes.append(frame)
+        self.poses.append(poses)
+        self.player_pose = poses[self.player]
+        self.actions_taken.append(action)
+        step = Step(action, frame, poses, satisfied, total,
+                    {"generate": generated - started, "instantiate": done - generated, "total": done - started},
+                    draw + 1)
+        self.steps.append(step)
+        return step
+
+    def _pins(self, frame: KeyframeDescription, action: Action) -> dict[str, Pose]:
+        """What stays where it is in the new keyframe: the player (turned to what they act on), furniture, real
+        instances, and every instance whose own relations and those of what it relates to did not change."""
+        before = self.keyframe
+        old = self.view_poses()
+        pins: dict[str, Pose] = {self.player: self._player_pose_for(frame, action, old)}
+        if self.scene is not None:
+            pins.update({i: p for i, p in self.scene.poses().items() if i in frame})
+        present = {n.id for n in frame.nodes}
+
+        def relations(g: KeyframeDescription, node_id: str) -> frozenset:
+            out = set()
+            for e in g.edges:
+                if e.source == node_id:
+                    out.update(("out", c, e.target) for c in e.categories)
+                elif e.target == node_id and e.categories & self.attaching:
+                    out.update(("in", c, e.source) for c in e.categories & self.attaching)
+            return frozenset(out)
+
+        settled = set()
+        for node in frame.nodes:
+            if node.id in before and node.id != self.player and node.id in old:
+                if self.spec.categories[node.category].kind == "furniture" or \
+                        relations(before, node.id) == relations(frame, node.id):
+                    settled.add(node.id)
+        previous = self.poses[-1][self.player]
+        player_moved = previous.position != pins[self.player].position or previous.body != pins[self.player].body
+        changed = True
+        while changed:  # an instance stays only if everything it relates to stays
+            changed = False
+            for node_id in sorted(settled):
+                if self.spec.categories[frame.node(node_id).category].kind == "furniture":
+                    continue
+                others = {other for _, _, other in relations(frame, node_id) if other != node_id}
+                if any(o not in settled and not (o == self.player and not player_moved) for o in others):
+                    settled.discard(node_id)
+                    changed = True
+        for node_id in settled:
+            if node_id in present and node_id not in pins:
+                pins[node_id] = old[node_id]
+        return pins
+
+    def _player_pose_for(self, frame: KeyframeDescription, action: Action, old: Mapping[str, Pose]) -> CharacterPose:
+        """Where the player's character is in the new keyframe: where the player put it, the body turned to the
+        furniture it stands at (against the nearest side, as ``on the side of`` asks, section 6.1.2), the head to
+        what it acts on (within the neck's 90 degrees); with no furniture at hand, the body to the focus."""
+        px, py, pz = self.player_pose.position
+        body = self.player_pose.body
+        spot = next((e.target for e in frame.edges if e.source == self.player and "on the side of" in e.categories),
+                    None)
+        focus = action.target if action.verb != "pick up" else action.item
+        if spot is not None and spot in old:
+            nearest = _nearest_point((px, py), self.spec.categories[frame.node(spot).category], old[spot])
+            if nearest is not None:
+                body = math.atan2(nearest[1] - py, nearest[0] - px)
+        elif focus is not None and focus in old:
+            fx, fy, _ = old[focus].position
+            if math.hypot(fx - px, fy - py) > 1e-6:
+                body = math.atan2(fy - py, fx - px)
+        head = 0.0
+        if focus is not None and focus in old:
+            fx, fy, _ = old[focus].position
+            if math.hypot(fx - px, fy - py) > 1e-6:
+                head = (math.atan2(fy - py, fx - px) - body + math.pi) % (2 * math.pi) - math.pi
+                head = max(-math.pi / 2, min(math.pi / 2, head))
+        return CharacterPose(self.player_pose.position, body, head)
+
+    def _solve(self, compiled, pinned: dict[str, Pose], iterations: int):
+        from solver.pipeline import instantiate
+
+        seed = int(self.solver_rng.integers(2**31))
+        result = instantiate(compiled, backend="anneal", stages=2, seed=seed, iterations=iterations,
+                             pinned=pinned or None, label=self.label)
+        return dict(result.snippet.poses[0]), result.satisfied, result.total
+
+
+def _footprint_distance(point: tuple[float, float], category, pose: Pose) -> float:
+    """Distance from ``point`` to a posed category's footprint (0 inside it)."""
+    nearest = _nearest_point(point, category, pose)
+    return 0.0 if nearest is None else math.hypot(point[0] - nearest[0], point[1] - nearest[1])
+
+
+def _nearest_point(point: tuple[float, float], category, pose: Pose) -> tuple[float, float] | None:
+    """The point of a posed category's footprint boundary nearest to ``point``; ``None`` if inside it."""
+    x, y, _ = pose.position
+    yaw = pose.body if isinstance(pose, CharacterPose) else pose.orientation
+    c, s = math.cos(yaw), math.sin(yaw)
+    dx, dy = point[0] - x, point[1] - y
+    lx, ly = c * dx + s * dy, -s * dx + c * dy  # into the instance's frame
+    footprint = category.footprint
+    if footprint.shape == "circle":
+        ox, oy = footprint.offset
+        r = math.hypot(lx - ox, ly - oy)
+        if r <= footprint.radius:
+            return None
+        nx, ny = ox + (lx - ox) * footprint.radius / r, oy + (ly - oy) * footprint.radius / r
+    else:
+        poly = footprint.polygon()
+        if _inside(poly, lx, ly):
+            return None
+        nx, ny = min((_segment_point(lx, ly, poly[i], poly[(i + 1) % len(poly)]) for i in range(len(poly))),
+                     key=lambda q: math.hypot(lx - q[0], ly - q[1]))
+    return x + c * nx - s * ny, y + s * nx + c * ny
+
+
+def _inside(poly: Sequence[tuple[float, float]], x: float, y: float) -> bool:
+    """Point in a counter-clockwise convex or simple polygon (ray crossing)."""
+    inside = False
+    for i in range(len(poly)):
+        (x1, y1), (x2, y2) = poly[i], poly[(i + 1) % len(poly)]
+        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
+            inside = not inside
+    return inside
+
+
+def _segment_point(x: float, y: float, a, b) -> tuple[float, float]:
+    """The point of segment ``a``-``b`` nearest to ``(x, y)``."""
+    ax, ay = a
+    bx, by = b
+    vx, vy = bx - ax, by - ay
+    length = vx * vx + vy * vy
+    t = 0.0 if length == 0 else max(0.0, min(1.0, ((x - ax) * vx + (y - ay) * vy) / length))
+    return ax + t * vx, ay + t * vy
+
+
+# -- what a page shows ------------------------------------------------------------------------------------------
+
+
+def _pose_dict(pose: Pose) -> dict:
+    x, y, z = (round(float(v), 4) for v in pose.position)
+    if isinstance(pose, CharacterPose):
+        return {"x": x, "y": y, "z": z, "yaw": round(pose.body, 4), "head": round(pose.head, 4)}
+    return {"x": x, "y": y, "z": z, "yaw": round(pose.orientation, 4)}
+
+
+def _footprint_dict(category) -> dict:
+    footprint = category.footprint
+    if footprint.shape == "circle":
+        return {"circle": round(footprint.radius, 4), "offset": [round(v, 4) for v in footprint.offset]}
+    return {"polygon": [[round(a, 4), round(b, 4)] for a, b in footprint.polygon()]}
+
+
+def session_state(session: Session, message: str = "") -> dict:
+    """Plain JSON-ready data of the session now, for the play page: the venue (room, each category's kind and
+    footprint in its own frame), the current keyframe description (real nodes marked, what changed), the
+    poses to draw (the player's where it was moved to), the legal actions with their text, and the last
+    step's timings and constraints met."""
+    from snippet.run import keyframe_lines
+
+    frame = session.keyframe
+    categories = {}
+    for node in frame.nodes:
+        c = session.spec.categories[node.category]
+        categories.setdefault(node.category, {"kind": c.kind, "footprint": _footprint_dict(c),
+                                              "height": round(c.height, 4)})
+    last = session.steps[-1] if session.steps else None
+    return {
+        "label": session.label, "venue": session.spec.venue,
+        "room": [float(v) for v in session.spec.room_size],
+        "player": session.player, "keyframe": len(session.keyframes),
+        "categories": categories,
+        "nodes": [{"id": n.id, "category": n.category, "kind": session.spec.categories[n.category].kind,
+                   **({"real": True} if n.id in session.real else {})} for n in frame.nodes],
+        "edges": [{"source": e.source, "target": e.target, "categories": sorted(e.categories)} for e in frame.edges],
+        "poses": {node_id: _pose_dict(pose) for node_id, pose in session.view_poses().items()},
+        "held": session.held(),
+        "actions": [{"index": i, "text": a.text, **a.to_dict()} for i, a in enumerate(session.actions())],
+        "history": keyframe_lines(session.keyframes),
+        "last": None if last is None else {
+            "action": last.action.text, "satisfied": last.satisfied, "total": last.total,
+            "seconds": {k: round(v, 3) for k, v in last.seconds.items()}},
+        "message": message,
+    }

@@ -516,8 +516,8 @@ class Session:
         # the player's changes as decisions, in a random order of each module (section 5.4)
         forced = decision_sequence(self.keyframe, partial, rng=self.sampler.rng)
         locks = Locks(frozenset(touched) | self.real, self.attaching, frozenset(kept))
-        problems = []
-        for draw in range(MAX_DRAWS):
+        problems: list[str] = []
+        for _ in range(MAX_DRAWS):
             sample = self.sampler.sample(1, history=self.keyframes, forced=forced, locks=locks, terminate=False)
             frame = sample.keyframes[0]
             try:
@@ -537,7 +537,7 @@ class Session:
         self.actions_taken.append(action)
         step = Step(action, frame, poses, satisfied, total,
                     {"generate": generated - started, "instantiate": done - generated, "total": done - started},
-                    draw + 1)
+                    len(problems) + 1)
         self.steps.append(step)
         return step
 

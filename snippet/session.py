@@ -317,7 +317,8 @@ class Session:
             # a product inside something within reach, into the held container (a soup into a dish)
             for node_id in ids:
                 support = self._support_of(node_id)
-                if support is None or support[1] == item or not reach[support[1]]:
+                if support is None or support[1] == item or not reach[support[1]] or \
+                        self.category(support[1]).kind != "furniture":
                     continue
                 if (frame.node(node_id).category, item_category, "inside") in self.triples:
                     out.append(Action("take", target=support[1], item=node_id, into=item))
@@ -425,7 +426,7 @@ class Session:
         touched |= held
         kept = {x for x in (action.target, action.into) if x is not None} - touched
         # where the player stands and what they face
-        spot = self._furniture_at()
+        spot = self._furniture_at(action)
         if spot is not None and (me, frame.node(spot).category, "on the side of") in self.triples:
             add(player, spot, "on the side of")
         focus = action.target if action.verb not in ("pick up",) else (self._support_of(action.item) or (None, None))[1]
@@ -449,8 +450,14 @@ class Session:
                   if c and u in keep_ids and v in keep_ids))
         return out, touched, kept
 
-    def _furniture_at(self) -> str | None:
-        """The furniture the player stands at: the nearest one within reach."""
+    def _furniture_at(self, action: Action | None = None) -> str | None:
+        """The furniture the player stands at: the one the action is done at (the dispenser, the pot; where a
+        picked-up item lay) when within reach, else the nearest one within reach."""
+        at = action.target if action is not None else None
+        if action is not None and action.verb == "pick up":
+            at = (self._support_of(action.item) or (None, None))[1]
+        if at is not None and at in self.keyframe and self.category(at).kind == "furniture" and self._in_reach(at):
+            return at
         best, best_d = None, REACH
         for node in self.keyframe.nodes:
             if self.spec.categories[node.category].kind == "furniture":

@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install browser run test lint bench bench-constraints bench-solver bench-generator data models eval clean
+.PHONY: install browser run test lint bench bench-constraints bench-solver bench-generator bench-play data models eval clean
 
 install: $(STAMP)
 
@@ -37,7 +37,7 @@ lint: $(STAMP)
 test: lint browser
 	$(PY) -m pytest
 
-bench: bench-constraints bench-solver bench-generator
+bench: bench-constraints bench-solver bench-generator bench-play
 
 bench-constraints: $(STAMP)
 	$(PY) benchmarks/bench_constraints.py
@@ -47,6 +47,11 @@ bench-solver: $(STAMP)
 
 bench-generator: $(STAMP)
 	$(PY) benchmarks/bench_generator.py
+
+# 20 scripted interactive sessions of 21 keyframes per label (needs the training data: make data)
+PLAY_LABELS ?= "cook onion soup"
+bench-play: $(STAMP)
+	$(PY) benchmarks/bench_play.py --labels $(PLAY_LABELS) --sessions 20 --steps 20
 
 # Training datasets (README, "Training data"): one line per dataset, each written whole or not at all.
 data: $(STAMP)

@@ -345,7 +345,7 @@ class Session:
                 if (me, category, verb) in self.triples and (verb == "look at" or near):
                     out.append(Action(verb, target=node_id))
         out.append(Action("wait"))
-        return out
+        return list(dict.fromkeys(out))  # one entry per action (a status on a pot and on its chef read alike)
 
     def _check(self, action: Action) -> None:
         """Why ``action`` is illegal now, as :class:`IllegalAction`; nothing if it is legal."""

@@ -14,7 +14,11 @@ Parts, by the paper's equations:
   (the paper's "empty feature").
 - Temporal signal, Eq. 5: ``s^{k+1} = LSTM(f_t(h_G^k, c), s^k)`` with c the activity label's embedding;
   ``f_termin(s^{k+1})`` decides whether G_{k+1} is made at all. ``config.temporal = False`` is the ablation
-  without the temporal module: ``s^{k+1} = f_t(h_G^k, c)``, no memory of earlier keyframes.
+  without the temporal module: ``s^{k+1} = f_t(h_G^k, c)``, no memory of earlier keyframes. With
+  ``config.residual`` (new models) the LSTM's output is added to ``f_t``'s rather than replacing it,
+  ``s^{k+1} = f_t(h_G^k, c) + LSTM(f_t(h_G^k, c), s^k)``: the memory is a correction on top of what the current
+  keyframe says, so the model contains the ablation (an LSTM that outputs zero) instead of having to pass the
+  present through the LSTM's squashing gates.
 
 The four modules (section 5.2), in order, each repeating until STOP: delete nodes (keys ``h_v``), delete edges
 (keys ``[h_u, h_v, x_e]``), add nodes (``softmax(f_an([h_G, s, m]))`` over categories and STOP), add edges (keys
@@ -53,6 +57,7 @@ class ModelConfig:
     hidden: int = 64
     rounds: int = 3  # T, section 5.5
     temporal: bool = True  # False: the ablation without the temporal module (Eq. 5)
+    residual: bool = True  # the temporal signal adds to f_t's output (see the module docstring)
 
     def __post_init__(self):
         if self.hidden < 1 or self.rounds < 1:
@@ -63,7 +68,8 @@ class ModelConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> ModelConfig:
-        return cls(**data)
+        # checkpoints written before ``residual`` existed were trained without it
+        return cls(**{"residual": False, **data})
 
 
 def mlp(inputs: int, hidden: int, outputs: int) -> nn.Sequential:
@@ -156,7 +162,7 @@ class GraphGenerator(nn.Module):
         if self.temporal is None:
             return x, state
         s, cell = self.temporal(x, state)
-        return s, (s, cell)
+        return (x + s if self.config.residual else s), (s, cell)
 
     def stop_logit(self, s: torch.Tensor) -> torch.Tensor:
         return self.termination(s).squeeze(-1)

@@ -42,6 +42,7 @@ class TrainingOptions:
     hidden: int = 64
     rounds: int = 3
     temporal: bool = True
+    residual: bool = True  # ModelConfig.residual
     clip: float = 5.0  # gradient norm
 
 
@@ -77,7 +78,7 @@ def train(data: str | Path, out: str | Path, options: TrainingOptions = Training
     data_hash = file_sha256(data)
     vocabulary = GeneratorVocabulary.from_sequences(sequences)
     torch.manual_seed(options.seed)
-    config = ModelConfig(options.hidden, options.rounds, options.temporal)
+    config = ModelConfig(options.hidden, options.rounds, options.temporal, options.residual)
     model = GraphGenerator(vocabulary, config)
     optimizer = torch.optim.Adam(model.parameters(), lr=options.learning_rate)
     record = {"command": list(command or []), "data": str(data), "data_sha256": data_hash,

@@ -8,8 +8,10 @@ anything — and every action it could take there, scores each action by how muc
 (serve before taking a product into a dish, before putting an ingredient into a pot, before starting a
 cooker, before getting something, before picking up or putting down, before looking and talking, before
 waiting), picks one with probability proportional to ``exp(score / temperature)``, walks there and acts.
-It never cheats: every move and action goes through :meth:`Session.move` and :meth:`Session.step`, which
-refuse what a human player could not do.
+It does not undo itself: an action it took in the last :data:`MEMORY` steps, picking up again an item it
+put down there, or taking back what was served scores :data:`REPEAT_PENALTY` less. It never cheats: every
+move and action goes through :meth:`Session.move` and :meth:`Session.step`, which refuse what a human
+player could not do.
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ SCORES = {"serve": 6.0, "take": 5.0, "put inside": 4.5, "cook": 3.5, "get": 3.0,
           "put": 1.0, "chop": 3.5, "look at": 0.0, "talk to": 0.5, "wait": -1.0}
 STAND_OFF = 0.4  # metres from a furniture side where the player stands to use it
 TEMPERATURE = 1.0
+MEMORY = 4  # steps the player remembers what it did
+REPEAT_PENALTY = 4.0
 
 
 def score(action: Action, session: Session | None = None) -> float:
@@ -106,9 +110,21 @@ class ScriptedPlayer:
             session.player_pose = start  # looking around is not moving
         return out
 
+    def _score(self, action: Action) -> float:
+        value = score(action, self.session)
+        recent = self.session.actions_taken[-MEMORY:]
+        put_down = {a.item for a in recent if a.verb in ("put", "serve")}
+        if action in recent or (action.verb == "pick up" and action.item in put_down):
+            value -= REPEAT_PENALTY
+        if action.verb == "pick up":  # what was served is the customers'
+            support = self.session._support_of(action.item)
+            if support is not None and "serving" in self.session.category(support[1]).roles:
+                value -= REPEAT_PENALTY
+        return value
+
     def choose(self) -> Choice:
         choices = self.choices()
-        scores = np.array([score(c.action, self.session) for c in choices]) / self.temperature
+        scores = np.array([self._score(c.action) for c in choices]) / self.temperature
         p = np.exp(scores - scores.max())
         return choices[int(self.rng.choice(len(choices), p=p / p.sum()))]
 

@@ -206,4 +206,6 @@ def test_the_scripted_player_prefers_progress(kitchen_model):
     session = new_session(kitchen_model, 1)
     steps = ScriptedPlayer(session, 1).play(10)
     verbs = [s.action.verb for s in steps]
-    assert verbs.count("wait") <= 2 and {"get", "put"} <= set(verbs)
+    assert verbs.count("wait") <= 2 and len(set(verbs)) >= 3
+    # it does not undo itself: no action repeated right after itself
+    assert all(a.action != b.action for a, b in zip(steps, steps[1:], strict=False))

@@ -1,5 +1,8 @@
 # An Overcooked-style kitchen (section 7.2): counters, pots on stoves, onion, tomato and dish dispensers,
 # a serving window; chefs carry onions and tomatoes to the pots and serve soups in dishes.
+# Two synthetic recipes add their own fixtures and items (generator/data/synthetic.py): a cake (chocolate,
+# chopped honeycomb, flour and eggs mixed into batter, baked in the oven) and a burger (a bun, chopped
+# lettuce and a chopped, fried patty of meat assembled on a dish).
 # Units are metres and radians. Local frames: +x is an instance's forward direction, +y its left.
 # Every piece of furniture is one 0.6 m grid tile, as in the game.
 format: activity-snippets/spec
@@ -69,10 +72,108 @@ nodes:
     tops:
       top: {height: 1.0}
 
+  # -- the synthetic recipes' fixtures (prepare cake, cook burger), one tile each --
+  chocolate dispenser:
+    kind: furniture
+    roles: [dispenser]
+    produces: [chocolate]
+    footprint: {box: [0.6, 0.6]}
+    bands: [{name: crate, from: 0.0, to: 0.9}]
+  honeycomb dispenser:
+    kind: furniture
+    roles: [dispenser]
+    produces: [honeycomb]
+    footprint: {box: [0.6, 0.6]}
+    bands: [{name: crate, from: 0.0, to: 0.9}]
+  flour dispenser:
+    kind: furniture
+    roles: [dispenser]
+    produces: [flour]
+    footprint: {box: [0.6, 0.6]}
+    bands: [{name: crate, from: 0.0, to: 0.9}]
+  egg dispenser:
+    kind: furniture
+    roles: [dispenser]
+    produces: [egg]
+    footprint: {box: [0.6, 0.6]}
+    bands: [{name: crate, from: 0.0, to: 0.9}]
+  bun dispenser:
+    kind: furniture
+    roles: [dispenser]
+    produces: [bun]
+    footprint: {box: [0.6, 0.6]}
+    bands: [{name: crate, from: 0.0, to: 0.9}]
+  meat dispenser:
+    kind: furniture
+    roles: [dispenser]
+    produces: [meat]
+    footprint: {box: [0.6, 0.6]}
+    bands: [{name: crate, from: 0.0, to: 0.9}]
+  lettuce dispenser:
+    kind: furniture
+    roles: [dispenser]
+    produces: [lettuce]
+    footprint: {box: [0.6, 0.6]}
+    bands: [{name: crate, from: 0.0, to: 0.9}]
+  chopping board:
+    # a counter with a board on it: an item lies on the board while a chef chops it (chopping keeps the
+    # item, so the board produces nothing)
+    kind: furniture
+    roles: [surface]
+    footprint: {box: [0.6, 0.6]}
+    bands:
+      - {name: body, from: 0.0, to: 0.9}
+      - {name: board, from: 0.9, to: 0.93, footprint: {box: [0.45, 0.3]}}
+    tops:
+      top: {height: 0.93, footprint: {box: [0.4, 0.26]}}
+  mixer:
+    # a stand mixer's bowl on a counter: chocolate, honeycomb, flour and egg in it mix (`cooking`) into batter
+    kind: furniture
+    roles: [surface, container, cooker]
+    produces: [batter]
+    footprint: {box: [0.6, 0.6]}
+    bands:
+      - {name: stand, from: 0.0, to: 0.9}
+      - {name: bowl, from: 0.9, to: 1.15, footprint: {circle: 0.17}}
+    tops:
+      inside: {height: 0.95, footprint: {circle: 0.14}}
+  oven:
+    # batter in the oven's chamber bakes (`cooking`) into a cake
+    kind: furniture
+    roles: [surface, container, cooker]
+    produces: [cake]
+    footprint: {box: [0.6, 0.6]}
+    bands:
+      - {name: cabinet, from: 0.0, to: 0.9}
+    tops:
+      inside: {height: 0.45, footprint: {circle: 0.2}}
+  frying pan:
+    # a pan on its stove: a chopped patty of meat fries (`cooking`) until `ready`; it stays meat, and the
+    # burger is assembled on the dish that takes it (the carried dish is the burger's cause)
+    kind: furniture
+    roles: [surface, container, cooker]
+    footprint: {box: [0.6, 0.6]}
+    bands:
+      - {name: stove, from: 0.0, to: 0.9}
+      - {name: pan, from: 0.9, to: 0.97, footprint: {circle: 0.2}}
+    tops:
+      inside: {height: 0.92, footprint: {circle: 0.17}}
+
   onion: {kind: item, roles: [ingredient], footprint: {circle: 0.05}, bands: [{from: 0.0, to: 0.09}]}
   tomato: {kind: item, roles: [ingredient], footprint: {circle: 0.05}, bands: [{from: 0.0, to: 0.08}]}
   dish: {kind: item, roles: [container], footprint: {circle: 0.13}, bands: [{from: 0.0, to: 0.03}]}
   soup: {kind: item, roles: [food], footprint: {circle: 0.11}, bands: [{from: 0.0, to: 0.06}]}
+  # the synthetic recipes' items
+  chocolate: {kind: item, roles: [ingredient], footprint: {circle: 0.06}, bands: [{from: 0.0, to: 0.03}]}
+  honeycomb: {kind: item, roles: [ingredient], footprint: {circle: 0.06}, bands: [{from: 0.0, to: 0.05}]}
+  flour: {kind: item, roles: [ingredient], footprint: {circle: 0.08}, bands: [{from: 0.0, to: 0.15}]}
+  egg: {kind: item, roles: [ingredient], footprint: {circle: 0.03}, bands: [{from: 0.0, to: 0.05}]}
+  batter: {kind: item, roles: [ingredient], footprint: {circle: 0.1}, bands: [{from: 0.0, to: 0.06}]}
+  cake: {kind: item, roles: [food], footprint: {circle: 0.11}, bands: [{from: 0.0, to: 0.1}]}
+  bun: {kind: item, roles: [ingredient], footprint: {circle: 0.06}, bands: [{from: 0.0, to: 0.06}]}
+  meat: {kind: item, roles: [ingredient], footprint: {circle: 0.05}, bands: [{from: 0.0, to: 0.02}]}
+  lettuce: {kind: item, roles: [ingredient], footprint: {circle: 0.06}, bands: [{from: 0.0, to: 0.05}]}
+  burger: {kind: item, roles: [food], footprint: {circle: 0.06}, bands: [{from: 0.0, to: 0.09}]}
 
 edges:
   on the side of:

@@ -12,10 +12,12 @@ from constraints.compiler import compile_constraints
 from dsl.spec import load_spec
 from generator.data.synthetic import ALL, VENUES, simulate, simulate_one, venues
 from generator.dataset import read_dataset
+from generator.metrics import causality
 from snippet.cli import main
 
 SPECS = Path(__file__).resolve().parent.parent / "specs"
 LABELS = [(venue, label) for venue in VENUES for label, _ in venue.labels]
+CUSTOMER_LABELS = [(venue, label) for venue, label in LABELS if venue.stem != "kitchen"]  # the kitchen has chefs
 SEEDS = range(60)
 POSTURES = {"walking", "standing", "sitting"}
 PEOPLE = {"customer", "audience member"}  # the one to four varied per sequence
@@ -56,8 +58,9 @@ def ever(snippet, u=None, category=None, v=None) -> bool:
 def test_simulated_venues_are_the_shipped_specs():
     for venue in VENUES:
         assert spec_of(venue.stem).venue == venue.name
-    assert sorted(label for _, label in LABELS) == ["barber service", "front desk reception", "presentation",
-                                                    "serve food", "serve wine", "take orders"]
+    assert sorted(label for _, label in LABELS) == ["barber service", "cook burger", "front desk reception",
+                                                    "prepare cake", "presentation", "serve food", "serve wine",
+                                                    "take orders"]
     assert [v.name for v in venues("presentation")] == [v.name for v in venues("presentation room")]
 
 
@@ -105,7 +108,7 @@ def test_every_keyframe_is_physically_consistent(venue, label):
 # -- variety ------------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("venue, label", LABELS, ids=[label for _, label in LABELS])
+@pytest.mark.parametrize("venue, label", CUSTOMER_LABELS, ids=[label for _, label in CUSTOMER_LABELS])
 def test_sequences_differ_and_have_one_to_four_people(venue, label):
     snippets = sample(label)
     structures = {tuple(frame.structure() for frame in s.keyframes) for s in snippets}
@@ -196,6 +199,24 @@ EVENTS = {
         "no applause": lambda s: not ever(s, category="clapping"),
     },
 }
+KITCHEN_EVENTS = {
+    "one chef": lambda s: len(chefs(s)) == 1,
+    "three chefs": lambda s: len(chefs(s)) == 3,
+    "a counter stop": lambda s: counter_stops(s) > 0,
+    "handed over": lambda s: any(len({h for h, _, j in all_facts(s, "hold") if j == i}) >= 2 for i in items(s)),
+    "a leftover on a counter": lambda s: any(c == "above" and kind(s.keyframes[0], v) == "counter"
+                                             for _, c, v in facts(s.keyframes[0])),
+    "a chef turns to another": lambda s: any(c == "look at" and kind(f, v) == "chef" for f in s.keyframes
+                                             for _, c, v in facts(f)),
+    "walking": lambda s: ever(s, category="walking"),
+    "two chefs acting at once": lambda s: any(len(actors(f)) >= 2 for f in s.keyframes),
+}
+EVENTS["prepare cake"] = {**KITCHEN_EVENTS, "two in one trip": lambda s: any(
+    len([1 for h, _, _ in facts_of(f, "hold") if h == c]) == 2 for f in s.keyframes for c in chefs(s))}
+EVENTS["cook burger"] = {**KITCHEN_EVENTS, "no lettuce": lambda s: not any(kind(f, n.id) == "lettuce" for f in
+                                                                             s.keyframes for n in f.nodes),
+                         "two chopping boards": lambda s: sum(kind(s.keyframes[0], n.id) == "chopping board"
+                                                              for n in s.keyframes[0].nodes) == 2}
 
 
 @pytest.mark.parametrize("label", sorted(EVENTS))
@@ -208,6 +229,205 @@ def test_optional_events_occur_but_not_always(label):
 def test_customers_are_served_in_different_orders():
     firsts = collections.Counter(first_to_order(s) for s in sample("take orders") if len(people(s)) >= 3)
     assert len(firsts) >= 3, firsts  # not always the first seat
+
+
+# -- the kitchen ----------------------------------------------------------------------------------------------
+
+KITCHEN = [label for venue, label in LABELS if venue.stem == "kitchen"]
+APPLIANCES = {"mixer": "batter", "oven": "cake", "frying pan": "meat"}  # and what waits ready in each
+CHOPPED = {"prepare cake": {"honeycomb"}, "cook burger": {"meat", "lettuce"}}
+PRODUCT = {"prepare cake": "cake", "cook burger": "burger"}
+
+
+@cache
+def kitchen_fixtures() -> frozenset[str]:
+    return frozenset(n for n, c in spec_of("kitchen").categories.items() if c.kind == "furniture")
+
+
+FIXTURES = kitchen_fixtures()
+
+
+def kind(frame, node_id: str) -> str:
+    return frame.node(node_id).category
+
+
+def FIXTURE_IDS(frame) -> list[str]:  # noqa: N802 (reads like the constant it complements)
+    return [n.id for n in frame.nodes if n.category in FIXTURES]
+
+
+def chefs(snippet) -> set[str]:
+    return {n.id for f in snippet.keyframes for n in f.nodes if n.category == "chef"}
+
+
+def items(snippet) -> set[str]:
+    return {n.id for f in snippet.keyframes for n in f.nodes if n.category not in FIXTURES | {"chef"}}
+
+
+def facts_of(frame, category: str) -> list[tuple[str, str, str]]:
+    return [f for f in facts(frame) if f[1] == category]
+
+
+def all_facts(snippet, category: str) -> set[tuple[str, str, str]]:
+    return {f for frame in snippet.keyframes for f in facts_of(frame, category)}
+
+
+def actors(frame) -> set[str]:
+    """Chefs in contact with a fixture: the ones acting in this keyframe."""
+    return {u for u, _, v in facts_of(frame, "in contact with") if kind(frame, u) == "chef" and kind(frame, v) in
+            FIXTURES}
+
+
+def was_held(snippet, k: int, item: str) -> bool:
+    return any(frame.has(h, item, "hold") for frame in snippet.keyframes[:k] for h in chefs(snippet) if h in frame)
+
+
+def counter_stops(snippet) -> int:
+    """Counters items were put on after being held; the burger's dish waits on one to be filled."""
+    stops = {(i, c) for k, frame in enumerate(snippet.keyframes) for i, cc, c in facts(frame)
+             if cc == "above" and kind(frame, c) == "counter" and was_held(snippet, k, i)}
+    return len(stops) - (snippet.label == "cook burger")
+
+
+def place_of(frame, item: str) -> list[tuple[str, str]]:
+    """Every place of ``item``: ("hold", chef), ("above", surface), ("inside", container)."""
+    return ([("hold", u) for u, c, v in facts(frame) if c == "hold" and v == item]
+            + [(c, v) for u, c, v in facts(frame) if u == item and c in ("above", "inside")])
+
+
+@pytest.mark.parametrize("label", KITCHEN)
+def test_kitchen_keyframes_keep_the_games_physics(label):
+    """One place per item, one item per hand, one tile per chef, and statuses only where they make sense."""
+    spec = spec_of("kitchen")
+    produces = {name: c.produces for name, c in spec.categories.items()}
+    for i, snippet in enumerate(sample(label)):
+        for k, frame in enumerate(snippet.keyframes):
+            where = (label, i, k)
+            for node in frame.nodes:
+                if node.category in FIXTURES or node.category == "chef":
+                    continue
+                places = place_of(frame, node.id)
+                assert len(places) == 1, (where, node.id, places)  # held by one chef at most, or lying somewhere
+                how, at = places[0]
+                if how == "above":
+                    assert spec.categories[kind(frame, at)].tops, (where, node.id, at)
+                if how == "inside":
+                    assert "container" in spec.categories[kind(frame, at)].roles, (where, node.id, at)
+            on_top = collections.Counter(v for u, c, v in facts(frame) if c == "above" and kind(frame, v) != "dish")
+            assert all(n == 1 for n in on_top.values()), (where, on_top)  # one item per counter or board
+            for chef in (n.id for n in frame.nodes if n.category == "chef"):
+                mine = [(c, v) for u, c, v in facts(frame) if u == chef and v != chef]
+                assert len([v for c, v in mine if c == "hold"]) <= 2, (where, chef)  # one item in each hand
+                sides = [v for c, v in mine if c == "on the side of"]
+                assert len(sides) <= 1 and all(kind(frame, v) in FIXTURES for v in sides), (where, chef, sides)
+                for c, v in mine:
+                    if c == "in contact with":  # acting on a fixture: at it and facing it
+                        assert frame.has(chef, v, "on the side of") and frame.has(chef, v, "look at"), (where, v)
+                    if c == "on the side of" and not any(kind(frame, t) == "chef" for cc, t in mine if cc == "look at"):
+                        assert frame.has(chef, v, "look at"), (where, chef, v)
+                if "chopping" in frame.statuses(chef):  # at a board, with an item on it
+                    boards = [v for c, v in mine if c == "in contact with" and kind(frame, v) == "chopping board"]
+                    assert boards and any(frame.has(x, boards[0], "above") for x in items(snippet) if x in frame), where
+            crowd = collections.Counter(v for _, c, v in facts(frame) if c == "on the side of")
+            assert max(crowd.values(), default=0) <= 2, (where, crowd)  # two chefs to a tile
+            assert all(n == 1 for n in collections.Counter(v for _, v in
+                       [(u, v) for u, c, v in facts(frame) if c == "in contact with" and u in actors(frame)]).values())
+            for node in frame.nodes:
+                statuses = frame.statuses(node.id)
+                if "cooking" in statuses:  # an appliance with something in it
+                    assert node.category in APPLIANCES and any(frame.has(x, node.id, "inside") for x in
+                                                               items(snippet) if x in frame), where
+                if "ready" in statuses:  # a product waiting in the appliance that makes it (or the fried meat)
+                    pan = [v for _, c, v in facts(frame) if c == "inside" and _ == node.id]
+                    assert len(pan) == 1 and APPLIANCES.get(kind(frame, pan[0])) == node.category, (where, node.id)
+                    assert node.category in produces[kind(frame, pan[0])] or node.category == "meat"
+
+
+@pytest.mark.parametrize("label", KITCHEN)
+def test_every_added_item_comes_from_its_source(label):
+    """A new ingredient or dish is held by the chef at the dispenser that produces it; batter and cake
+    appear inside their appliance as its ingredients vanish; a burger inside the carried dish at the pan as
+    the meat, the bun and the lettuce vanish. Nothing else arrives: the evaluation's causality is clean."""
+    spec = spec_of("kitchen")
+    sequences = sample(label)
+    report = causality(spec, [s.keyframes for s in sequences])
+    assert report.added >= 3 * len(sequences) and report.uncaused == 0, report
+    for i, snippet in enumerate(sequences):
+        for k in range(1, len(snippet.keyframes)):
+            before, frame = snippet.keyframes[k - 1], snippet.keyframes[k]
+            for node in frame.nodes:
+                if node.id in before:
+                    continue
+                where, category = (label, i, k, node.id), node.category
+                (how, at), = place_of(frame, node.id)
+                if category in ("batter", "cake"):
+                    assert how == "inside" and category in spec.categories[kind(frame, at)].produces, where
+                    gone = [x for x in items(snippet) if x in before and before.has(x, at, "inside")]
+                    assert gone and not any(x in frame for x in gone), where  # its ingredients became it
+                    assert "cooking" in before.statuses(at) and "cooking" not in frame.statuses(at), where
+                elif category == "burger":
+                    assert how == "inside" and kind(frame, at) == "dish", where
+                    chef = next(u for u, c, v in facts(frame) if c == "hold" and v == at)
+                    pan = next(v for u, c, v in facts(frame) if u == chef and c == "in contact with")
+                    assert kind(frame, pan) == "frying pan", where
+                    parts = [x for x in items(snippet) if x in before and (before.has(x, at, "inside")
+                                                                           or before.has(x, pan, "inside"))]
+                    assert sorted(kind(before, x) for x in parts) in (["bun", "lettuce", "meat"], ["bun", "meat"])
+                    assert not any(x in frame for x in parts), where
+                else:
+                    assert how == "hold", where
+                    sources = [v for u, c, v in facts(frame) if u == at and c == "in contact with"]
+                    assert len(sources) == 1 and spec.categories[kind(frame, sources[0])].produces == {category}, \
+                        where
+        # the scene opens with, at most, one ingredient left on a counter (and what the first actions took)
+        first = snippet.keyframes[0]
+        lying = [x for x in items(snippet) if x in first and place_of(first, x)[0][0] != "hold"]
+        assert len(lying) <= 1 and all(kind(first, place_of(first, x)[0][1]) == "counter" for x in lying)
+
+
+@pytest.mark.parametrize("label", KITCHEN)
+def test_the_recipe_is_followed_and_served(label):
+    """Chopped ingredients are chopped on a board before they are used; the product is served in a dish
+    on the serving window, then dish and food are gone; every chef of a two-chef kitchen usually works."""
+    for i, snippet in enumerate(sample(label)):
+        frames = snippet.keyframes
+        product = PRODUCT[label]
+        served = frames[-2]
+        dish = next(u for u, c, v in facts(served) if c == "above" and kind(served, v) == "serving window")
+        assert kind(served, dish) == "dish" and any(kind(served, u) == product and served.has(u, dish, "inside")
+                                                    for u, _, _ in facts(served)), (label, i)
+        assert not any(n.category in ("dish", product) for n in frames[-1].nodes), (label, i)
+        assert sum(any(n.category == product for n in f.nodes) for f in frames) >= 2
+        for x in items(snippet):
+            category = next(kind(f, x) for f in frames if x in f)
+            if category not in CHOPPED[label]:
+                continue
+            chopped = [k for k, f in enumerate(frames) if x in f and any(
+                f.has(x, b, "above") and kind(f, b) == "chopping board" and any(
+                    f.has(c, b, "in contact with") and "chopping" in f.statuses(c) for c in chefs(snippet) if c in f)
+                for b in FIXTURE_IDS(f))]
+            used = [k for k, f in enumerate(frames) if x in f and any(
+                f.has(x, v, "inside") and kind(f, v) in ("mixer", "frying pan", "dish") for v in FIXTURE_IDS(f) +
+                [n.id for n in f.nodes if n.category == "dish"])]
+            assert chopped and used and max(chopped) < min(used), (label, i, x, chopped, used)
+    pairs = [s for s in sample(label) if len(chefs(s)) == 2]
+    both = [s for s in pairs if all(any(c in actors(f) for f in s.keyframes) for c in chefs(s))]
+    assert len(both) >= 0.8 * len(pairs), (len(both), len(pairs))
+
+
+@pytest.mark.parametrize("label", KITCHEN)
+def test_kitchen_sequences_vary(label):
+    snippets = sample(label)
+    structures = {tuple(frame.structure() for frame in s.keyframes) for s in snippets}
+    assert len(structures) == len(snippets)
+    counts = collections.Counter(len(chefs(s)) for s in snippets)
+    assert set(counts) == {1, 2, 3} and counts.most_common(1)[0][0] == 2, counts
+    lengths = [len(s.keyframes) for s in snippets]
+    assert len(set(lengths)) >= 5 and 14 <= sum(lengths) / len(lengths) <= 24, lengths  # the paper's 19 and 21
+    # the division of work changes: who first takes the chopped ingredient
+    chopped = {"prepare cake": "honeycomb", "cook burger": "meat"}[label]
+    takers = collections.Counter(next(u for f in s.keyframes for u, c, v in facts(f) if c == "hold"
+                                      and kind(f, v) == chopped) for s in snippets if len(chefs(s)) >= 2)
+    assert takers["chef1"] >= 5 and takers["chef2"] >= 5, takers
 
 
 # -- seeds and the command ----------------------------------------------------------------------------------
@@ -244,16 +464,16 @@ def test_venue_by_spec_name_or_file_stem_or_all(tmp_path, capsys):
     assert by_name.read_bytes() == by_stem.read_bytes()
     assert main(["data", "synthetic", "--venue", ALL, "-o", str(every), "--sequences", "4"]) == 0
     sequences = read_dataset(every)
-    assert len(sequences) == 24 and {s.snippet.venue for s in sequences} == {v.name for v in VENUES}
+    assert len(sequences) == 4 * len(LABELS) and {s.snippet.venue for s in sequences} == {v.name for v in VENUES}
     assert {s.split for s in sequences} <= {"train", "validation", "test"}
 
 
 def test_unknown_venue_is_one_message_and_exit_2(tmp_path, capsys):
     out = tmp_path / "x.jsonl"
-    assert main(["data", "synthetic", "--venue", "kitchen", "-o", str(out)]) == 2
+    assert main(["data", "synthetic", "--venue", "garage", "-o", str(out)]) == 2
     err = capsys.readouterr().err
-    assert err == ("error: --venue: no simulated venue 'kitchen'; choose one of all, barber, barber shop, "
-                   "presentation, presentation room, reception, restaurant\n")
+    assert err == ("error: --venue: no simulated venue 'garage'; choose one of all, barber, barber shop, "
+                   "kitchen, presentation, presentation room, reception, restaurant\n")
     assert not out.exists()
 
 

@@ -8,14 +8,16 @@ categories, nothing else). Every record is labelled source ``"synthetic"``. ``--
 hash of the id (80/10/10). The same ``--seed`` gives the same file, byte for byte; sequence ``i`` of a label
 depends only on the seed, the label and ``i`` (its own ``numpy`` generator), so a larger ``--sequences``
 extends a dataset without changing its first sequences. Each chance is written where it is drawn
-(``_chance(rng, p)``); the number of customers is uniform over one to four.
+(``_chance(rng, p)``); the number of customers is uniform over one to four, the kitchen has one, two or three
+chefs (20%, 60%, 20%).
 
 The stage (:class:`Stage`)
 --------------------------
 - What persists: who is present, who sits on which seat (``sit on``; at a table also ``on the side of`` it),
   who stands where (``on the side of`` / ``next to``), who walks, where each item is (held: ``hold``; on a
-  top surface: ``above``; worn: ``wear``) and whose it is (``belong``, item -> owner, while it lies on a
-  surface; section 5.4's affiliation edge). An item has exactly one place, a person at most one seat.
+  top surface: ``above``; worn: ``wear``; in a container: ``inside``) and whose it is (``belong``, item ->
+  owner, while it lies on a surface; section 5.4's affiliation edge). An item has exactly one place, a person
+  at most one seat.
 - Every character has one posture status in every keyframe: ``sitting`` on a seat, ``walking`` when moving,
   else ``standing`` (the reception has no seats and no ``sitting``).
 - What lasts one keyframe: looks (``look at``), conversations (``talk to``, both ways, or one way with the
@@ -66,6 +68,45 @@ presentation room, *presentation*
     raises a hand and asks (the others turn), two members whisper, a member leaves early, applause at the
     end.
 
+The kitchen (section 7.2's synthetic Overcooked recipes; one to three chefs)
+------------------------------------------------------------------------------
+Written in the graph style of the real Overcooked play (``snippet data overcooked``, the same spec): the
+fixtures are present in every keyframe; a chef stands ``on the side of`` and ``look at`` the fixture it is at,
+and is ``in contact with`` it in the keyframe it acts on it; ``hold`` for what it carries (one item per hand,
+so at most two); ingredients and products ``inside`` an appliance or a dish, items ``above`` a counter, a
+chopping board or the serving window (one item per counter or board, as in the game); ``standing`` or
+``walking`` per chef, ``chopping`` on a chef while it chops the item on the board, ``cooking`` on an appliance
+from the keyframe its last ingredient goes in until its product appears, ``ready`` on the product (and the
+fried meat) while it waits there. A product appears inside the appliance in the keyframe its ingredients
+vanish, an event of its own (taken out at the next one); a new item arrives held by the chef in contact with
+its dispenser; a dish comes from the dish dispenser; serving puts the dish with the food on the serving
+window, and both are gone in the last keyframe.
+
+A recipe is a set of *routes*, one per item (take it at its dispenser, chop it, put it in the appliance,
+...). Each route is cut into *segments* at counter stops (a carried item put on a spare counter and taken
+up again later, chance 0.12 after a pick-up, at most two stops; the rest of the route goes to another chef
+with chance 0.6) and each segment is given to a random chef (the division of work). One random order of all
+segments that keeps each after what it needs (the batter after the four ingredients, ...) gives each chef
+its work list, so some chef can always go on; at each keyframe one chef whose next action is possible acts
+(others at the same moment with chance 0.3), an appliance finishes with chance 0.35 per keyframe (at once
+when nobody can act), and the others stay where they are, turn to another chef (``look at``, often
+``next to``), walk (sometimes ``on the side of`` the fixture they pass or reach) or wait at the fixture of
+their next action; a third chef at one tile is still walking. Sometimes an ingredient was fetched before
+the scene and lies on a counter; one or two spare counters stand about; the first counter is the island.
+
+kitchen, *prepare cake* (Fig. 12: "get chocolate, chop honeycomb")
+    Chocolate, honeycomb, flour and an egg go into the mixer; the honeycomb is chopped on the chopping board
+    first (one or two keyframes). The four in the mixer mix (``cooking``) into batter, which a chef takes to
+    the oven, where it bakes into a cake; a chef with a dish from the dish dispenser (often fetched while the
+    cake bakes) takes the cake out into the dish and serves it. Optional: one chef brings two of chocolate,
+    flour and egg in one trip, one in each hand (chance 0.25).
+kitchen, *cook burger* (Fig. 11's "prepare burger", with meat, lettuce and a bun)
+    A chef puts a dish from the dish dispenser on a counter; a bun and (chance 0.7) lettuce, chopped on a
+    board, go into it; the meat is chopped and fried in the frying pan until ``ready``. A chef takes the filled
+    dish to the pan: the meat, bun and lettuce become a burger inside the carried dish (the burger's cause is
+    the chef carrying it: the evaluation's causality check), served at the window. With lettuce there is one
+    chopping board or two (chance 0.4; with one, the second chopped item waits for the board).
+
 Examples
 --------
 >>> sequences = simulate("restaurant", sequences=2, seed=7)
@@ -78,7 +119,7 @@ True
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -125,7 +166,7 @@ class Stage:
         return node_id
 
     def leave(self, node_id: str):
-        """``node_id`` leaves the scene with whatever it holds or wears."""
+        """``node_id`` leaves the scene with whatever it holds or wears or has inside it."""
         self.present.remove(node_id)
         self.seat.pop(node_id, None)
         self.place.pop(node_id, None)
@@ -133,7 +174,7 @@ class Stage:
         self.location.pop(node_id, None)
         self.owner.pop(node_id, None)
         for item, (how, where) in list(self.location.items()):
-            if where == node_id and how in ("hold", "wear"):
+            if where == node_id and how in ("hold", "wear", "inside"):
                 self.leave(item)
         for item, owner in list(self.owner.items()):
             if owner == node_id:
@@ -921,6 +962,384 @@ def presentation(rng: np.random.Generator) -> Stage:
     return s
 
 
+# -- kitchen ------------------------------------------------------------------------------------------------
+
+APPLIANCES = ("mixer", "oven", "frying pan")  # what is put on them goes inside; on other fixtures, above
+DETOUR = 0.12  # the chance of a stop at a counter after each pick-up of a route
+CHEF_COUNTS = ((1, 0.2), (2, 0.6), (3, 0.2))
+
+
+@dataclass
+class Op:
+    """One action of a chef at a fixture: ``take`` an item (from a dispenser, a surface or, once it is ready,
+    an appliance), ``put`` the held item (above a counter or board, inside an appliance), ``chop`` the item on
+    the board, ``fill`` the held item into the dish ``into`` lying on the counter, ``plate`` (the held dish
+    takes the appliance's ready product; ``makes`` names a product assembled from everything in the dish) or
+    ``serve`` (the held dish goes on the serving window)."""
+
+    verb: str
+    item: str  # the item taken, put, chopped or filled in; for plate and serve the dish
+    fixture: str
+    into: str = ""  # fill: the dish
+    needs: tuple[str, ...] = ()  # take: items that must be inside ``item`` first (a dish being filled)
+    makes: str = ""  # plate: the assembled product
+
+
+@dataclass
+class Segment:
+    """Ops one chef does in a row; ``after``: the segments that come before it in every order."""
+
+    ops: list[Op]
+    after: set[int] = field(default_factory=set)
+    chef: str = ""
+
+
+class Kitchen:
+    """A kitchen over a :class:`Stage`: its fixtures (present in every keyframe, as in the real data), one to
+    three chefs, what each appliance turns which ingredients into, what cooks and what is ready."""
+
+    def __init__(self, rng: np.random.Generator):
+        self.rng = rng
+        self.stage = Stage(rng)
+        self.numbers: dict[str, int] = {}
+        self.kinds: dict[str, str] = {}  # id -> category, for every fixture and item of the plan
+        self.furniture: list[str] = []
+        self.leftovers: dict[str, str] = {}  # item -> counter it lies on when the scene opens
+        count = int(rng.choice([n for n, _ in CHEF_COUNTS], p=[p for _, p in CHEF_COUNTS]))
+        self.chefs = [f"chef{i}" for i in range(1, count + 1)]
+        self.recipes: dict[str, tuple[tuple[str, ...], str]] = {}  # appliance -> (ingredients, product)
+        self.cooking: set[str] = set()
+        self.ready: set[str] = set()
+        self.fresh: set[str] = set()  # made in this keyframe: its appearance is an event of its own
+        self.acting: set[str] = set()  # chefs who act in this keyframe
+        self.served: list[str] = []  # dishes put on the serving window in this keyframe
+
+    # -- what there is ----------------------------------------------------------------------------------
+
+    def new(self, category: str) -> str:
+        """A fresh id, numbered per category in the real data's style (``chopping_board1``)."""
+        self.numbers[category] = self.numbers.get(category, 0) + 1
+        node_id = f"{category.replace(' ', '_')}{self.numbers[category]}"
+        self.kinds[node_id] = category
+        return node_id
+
+    def fixture(self, category: str) -> str:
+        node_id = self.new(category)
+        self.furniture.append(node_id)
+        return node_id
+
+    def open(self):
+        """The scene as the first keyframe finds it: chefs standing at fixtures, leftovers on counters."""
+        s = self.stage
+        for chef in self.chefs:
+            s.enter(chef, "chef", True)
+        for fixture in _shuffled(self.rng, self.furniture):
+            s.enter(fixture, self.kinds[fixture])
+        for item, counter in self.leftovers.items():
+            s.put(s.enter(item, self.kinds[item]), counter)
+        for chef in self.chefs:
+            s.stand(chef, "on the side of", str(self.rng.choice(self.furniture)))
+
+    def contents(self, place: str) -> list[str]:
+        """The present items above or inside ``place``."""
+        s = self.stage
+        return [i for i, (how, where) in s.location.items()
+                if where == place and how in ("above", "inside") and s.here(i)]
+
+    # -- the recipe's physics ------------------------------------------------------------------------------
+
+    def possible(self, chef: str, op: Op) -> bool:
+        """Whether ``chef`` can do ``op`` now (what it needs is where it must be)."""
+        s = self.stage
+        kind = self.kinds[op.fixture]
+        if op.verb == "take":
+            if len(s.held_by(chef)) >= 2:  # one item in each hand
+                return False
+            if not s.here(op.item):
+                return kind.endswith("dispenser")  # a product does not exist before it is made
+            at_fixture = s.location.get(op.item, ("", ""))[1] == op.fixture
+            done = kind not in APPLIANCES or op.item in self.ready - self.fresh
+            return at_fixture and done and all(s.location.get(i) == ("inside", op.item) for i in op.needs)
+        if op.verb == "put":
+            if kind in APPLIANCES:
+                return kind == "mixer" or not self.contents(op.fixture)
+            return not self.contents(op.fixture)  # one item per counter or board, as in the game
+        if op.verb == "fill":
+            return s.location.get(op.into) == ("above", op.fixture)
+        if op.verb == "plate":
+            return any(i in self.ready - self.fresh for i in self.contents(op.fixture))
+        return True  # chop, serve
+
+    def act(self, chef: str, op: Op):
+        """``chef`` stands at the side of the fixture facing it, reaches it, and does ``op``."""
+        s = self.stage
+        self.acting.add(chef)
+        s.stand(chef, "on the side of", op.fixture)
+        s.look(chef, op.fixture)
+        s.touch(chef, op.fixture)
+        if op.verb == "take":
+            if not s.here(op.item):  # a dispenser gives a new one
+                s.enter(op.item, self.kinds[op.item])
+            self.ready.discard(op.item)
+            s.hold(chef, op.item)
+        elif op.verb == "put":
+            if self.kinds[op.fixture] in APPLIANCES:
+                s.location[op.item] = ("inside", op.fixture)
+                ingredients, _ = self.recipes[op.fixture]
+                if all(s.here(i) and s.location[i] == ("inside", op.fixture) for i in ingredients):
+                    self.cooking.add(op.fixture)  # the last ingredient starts it, as the third onion a pot
+            else:
+                s.put(op.item, op.fixture)
+        elif op.verb == "chop":
+            s.do(chef, "chopping")
+        elif op.verb == "fill":
+            s.location[op.item] = ("inside", op.into)
+        elif op.verb == "plate":
+            product = next(i for i in self.contents(op.fixture) if i in self.ready)
+            self.ready.discard(product)
+            if op.makes:  # everything in the dish and the product become one dish (the burger)
+                for part in [*self.contents(op.item), product]:
+                    s.leave(part)
+                product = s.enter(op.makes, self.kinds[op.makes])
+            s.location[product] = ("inside", op.item)
+        else:  # serve
+            s.put(op.item, op.fixture)
+            self.served.append(op.item)
+
+    def finish(self, appliance: str):
+        """The appliance is done: its ingredients become the product, inside it and ready."""
+        s = self.stage
+        self.cooking.discard(appliance)
+        ingredients, product = self.recipes[appliance]
+        for item in ingredients:
+            if item != product:
+                s.leave(item)
+        if not s.here(product):
+            s.location[s.enter(product, self.kinds[product])] = ("inside", appliance)
+        self.ready.add(product)
+        self.fresh.add(product)
+
+    # -- the chefs not acting in a keyframe --------------------------------------------------------------
+
+    def background(self, chef: str, op: Op | None):
+        """Where a chef who does not act this keyframe is: still where they were, turned to another chef,
+        on the way to their next fixture (walking) or waiting at it."""
+        s, rng = self.stage, self.rng
+        others = [c for c in self.chefs if c != chef]
+        here = s.place.get(chef, (None, None))[1]
+        r = rng.random()
+        if others and r < 0.12:  # turns to a partner (in the real data, away from any fixture)
+            other = str(rng.choice(others))
+            s.stand(chef)
+            s.look(chef, other)
+            if _chance(rng, 0.6):
+                s.near(chef, other)
+        elif r < 0.5 and here is not None:  # stays
+            s.stand(chef, "on the side of", here)
+        else:
+            target = op.fixture if op is not None else str(rng.choice(self.furniture))
+            if r < (0.75 if op is not None else 0.85):
+                s.stand(chef, "on the side of", target)  # there, waiting for the next action
+            else:
+                s.walk(chef)
+                if _chance(rng, 0.5):  # passing by or arriving, as the real data's walking chefs
+                    s.place[chef] = ("on the side of", target)
+
+    def shoot(self):
+        s = self.stage
+        at: dict[str, list[str]] = {}
+        for chef in sorted(self.chefs, key=lambda c: c not in self.acting):
+            if chef in s.place:
+                at.setdefault(s.place[chef][1], []).append(chef)
+        for chefs in at.values():
+            for chef in chefs[2:]:  # a tile has room for two chefs: a third one is still on the way
+                s.walk(chef)
+        first_at: dict[str, str] = {}
+        for chef in self.chefs:
+            if chef in s.place:
+                fixture = s.place[chef][1]
+                if chef not in s.gaze:
+                    s.look(chef, fixture)  # a chef faces the fixture it stands at
+                if fixture in first_at:  # two chefs at one tile's sides are neighbours
+                    s.near(chef, first_at[fixture])
+                first_at.setdefault(fixture, chef)
+        s.facts += [(a, "cooking") for a in sorted(self.cooking)]
+        s.facts += [(i, "ready") for i in sorted(self.ready) if s.here(i)]
+        s.shoot()
+        self.acting = set()
+
+    # -- running a plan ------------------------------------------------------------------------------------
+
+    def run(self, segments: list[Segment]) -> Stage:
+        """Every chef works through its segments in one random order of them all that keeps each segment
+        after what it needs (so some chef can always go on); a keyframe per event, ending with the served
+        dish gone from the window."""
+        rng = self.rng
+        order: list[int] = []
+        while len(order) < len(segments):
+            free = [i for i in range(len(segments)) if i not in order and segments[i].after <= set(order)]
+            order.append(free[int(rng.integers(len(free)))])
+        todo = {chef: [op for i in order if segments[i].chef == chef for op in segments[i].ops]
+                for chef in self.chefs}
+        self.open()
+        while True:
+            self.fresh.clear()
+            can = [c for c in self.chefs if todo[c] and self.possible(c, todo[c][0])]
+            finished = [a for a in sorted(self.cooking) if not can or _chance(rng, 0.35)]
+            for appliance in finished:  # done at some event, or at once when nobody can act
+                self.finish(appliance)
+            can = [c for c in self.chefs if todo[c] and self.possible(c, todo[c][0])]
+            acting: list[str] = []
+            for chef in _shuffled(rng, can):  # one acts; others at the same moment now and then
+                if (not acting or _chance(rng, 0.3)) and todo[chef][0].fixture not in \
+                        {todo[a][0].fixture for a in acting}:
+                    acting.append(chef)
+            if not acting and not finished:  # the order of segments rules this out: a bug
+                raise RuntimeError(f"the kitchen script is stuck: {todo}")
+            for chef in acting:
+                self.act(chef, todo[chef].pop(0))
+            for chef in self.chefs:
+                if chef not in acting:
+                    self.background(chef, todo[chef][0] if todo[chef] else None)
+            self.shoot()
+            if self.served:
+                break
+        for dish in self.served:  # the served dish and what is in it are gone
+            self.stage.leave(dish)
+        for chef in self.chefs:
+            self.background(chef, None)
+        self.shoot()
+        return self.stage
+
+
+class Plan:
+    """The segments of a recipe: each item's route (its ops in order) cut into segments at counter stops,
+    each segment given to a chef; ``require`` orders the segments of two ops."""
+
+    def __init__(self, kitchen: Kitchen, detours: int = 2):
+        self.kitchen = kitchen
+        self.segments: list[Segment] = []
+        self.segment_of: dict[int, int] = {}  # id(op) -> segment index
+        self.detours = detours  # counter stops left
+
+    def route(self, ops: list[Op], cut: Iterable[int] = (), stops: bool = True) -> list[Op]:
+        """Add one route, cut into segments before the ops at ``cut`` and at counter stops (a pick-up
+        followed by a put on a spare counter and a later pick-up there), each segment by a random chef."""
+        k, rng = self.kitchen, self.kitchen.rng
+        cut = set(cut)
+        pieces: list[list[Op]] = [[]]
+        for n, op in enumerate(ops):
+            if n in cut and pieces[-1]:
+                pieces.append([])
+            pieces[-1].append(op)
+            last = n == len(ops) - 1
+            if stops and not last and op.verb in ("take", "plate") and self.detours and _chance(rng, DETOUR):
+                self.detours -= 1
+                counter = k.fixture("counter")
+                carried = op.item
+                pieces[-1].append(Op("put", carried, counter))
+                pieces.append([Op("take", carried, counter)])
+        chef = str(rng.choice(k.chefs))
+        previous = None
+        for piece in pieces:
+            if previous is not None and len(k.chefs) > 1 and _chance(rng, 0.6):  # handed over on the counter
+                chef = str(rng.choice([c for c in k.chefs if c != chef]))
+            index = len(self.segments)
+            self.segments.append(Segment(piece, set() if previous is None else {previous}, chef))
+            for op in piece:
+                self.segment_of[id(op)] = index
+            previous = index
+        return [op for piece in pieces for op in piece]
+
+    def require(self, later: Op, earlier: Op):
+        i, j = self.segment_of[id(later)], self.segment_of[id(earlier)]
+        if i != j:
+            self.segments[i].after.add(j)
+
+
+def _fetch(k: Kitchen, item: str, chopped: bool, board: str) -> list[Op]:
+    """Taking a raw ingredient (from its dispenser, or the counter it was left on) and, when the recipe
+    chops it, chopping it on the board (one or two keyframes) and taking it up again."""
+    dispenser = k.fixture(f"{k.kinds[item]} dispenser")  # in the kitchen even when a leftover is used
+    source = k.leftovers.get(item, dispenser)
+    ops = [Op("take", item, source)]
+    if chopped:
+        ops += [Op("put", item, board)] + [Op("chop", item, board)] * int(k.rng.integers(1, 3))
+        ops.append(Op("take", item, board))
+    return ops
+
+
+def _leftover(k: Kitchen, items: list[str], p: float = 0.2):
+    """Sometimes one raw ingredient was fetched before the scene and lies on a counter."""
+    if _chance(k.rng, p):
+        k.leftovers[str(k.rng.choice(items))] = k.fixture("counter")
+
+
+def prepare_cake(rng: np.random.Generator) -> Stage:
+    k = Kitchen(rng)
+    plan = Plan(k)
+    mixer, oven, board = k.fixture("mixer"), k.fixture("oven"), k.fixture("chopping board")
+    window, dishes = k.fixture("serving window"), k.fixture("dish dispenser")
+    ingredients = [k.new(name) for name in ("chocolate", "honeycomb", "flour", "egg")]
+    batter, cake, dish = k.new("batter"), k.new("cake"), k.new("dish")
+    k.recipes[mixer] = (tuple(ingredients), batter)
+    k.recipes[oven] = ((batter,), cake)
+    _leftover(k, ingredients)
+    routes = {item: _fetch(k, item, k.kinds[item] == "honeycomb", board) + [Op("put", item, mixer)]
+              for item in ingredients}
+    simple = [i for i in ingredients if len(routes[i]) == 2 and i not in k.leftovers]
+    into_mixer = [route[-1] for route in routes.values()]
+    if len(simple) >= 2 and _chance(rng, 0.25):  # one chef brings two in one trip, one in each hand
+        a, b = (str(x) for x in rng.choice(simple, size=2, replace=False))
+        (take_a, put_a), (take_b, put_b) = routes.pop(a), routes.pop(b)
+        plan.route([take_a, take_b, *_shuffled(rng, [put_a, put_b])], stops=False)
+    for item in _shuffled(rng, list(routes)):
+        plan.route(routes[item])
+    take_batter, put_batter = Op("take", batter, mixer), Op("put", batter, oven)
+    plan.route([take_batter, put_batter])
+    for op in into_mixer:
+        plan.require(take_batter, op)
+    plate = Op("plate", dish, oven)
+    plan.route([Op("take", dish, dishes), plate, Op("serve", dish, window)])
+    plan.require(plate, put_batter)
+    for _ in range(int(rng.integers(0, 2))):  # a spare counter or none
+        k.fixture("counter")
+    if "counter" not in k.numbers:
+        k.fixture("counter")  # the island in the middle of the room (the spec's centre)
+    return k.run(plan.segments)
+
+
+def cook_burger(rng: np.random.Generator) -> Stage:
+    k = Kitchen(rng)
+    plan = Plan(k)
+    with_lettuce = _chance(rng, 0.7)
+    pan = k.fixture("frying pan")
+    boards = [k.fixture("chopping board") for _ in range(2 if with_lettuce and _chance(rng, 0.4) else 1)]
+    window, dishes = k.fixture("serving window"), k.fixture("dish dispenser")
+    plating = k.fixture("counter")  # the dish is filled here
+    meat, bun = k.new("meat"), k.new("bun")
+    toppings = [bun] + ([k.new("lettuce")] if with_lettuce else [])
+    dish, burger = k.new("dish"), k.new("burger")
+    k.recipes[pan] = ((meat,), meat)  # the chopped patty fries; it stays meat, then ready
+    _leftover(k, [meat, *toppings])
+    put_dish = Op("put", dish, plating)
+    take_dish = Op("take", dish, plating, needs=tuple(toppings))
+    plate = Op("plate", dish, pan, makes=burger)
+    # the empty dish goes down first; whoever fills it last need not be who takes it to the pan
+    plan.route([Op("take", dish, dishes), put_dish, take_dish, plate, Op("serve", dish, window)], cut=[2])
+    frying = Op("put", meat, pan)
+    plan.route(_fetch(k, meat, True, boards[0]) + [frying])
+    plan.require(plate, frying)
+    for item in _shuffled(rng, toppings):
+        fill = Op("fill", item, plating, into=dish)
+        plan.route(_fetch(k, item, k.kinds[item] == "lettuce", boards[-1]) + [fill])
+        plan.require(fill, put_dish)
+        plan.require(take_dish, fill)
+    for _ in range(int(rng.integers(0, 2))):
+        k.fixture("counter")
+    return k.run(plan.segments)
+
+
 # -- venues, labels, the command -----------------------------------------------------------------------------
 
 
@@ -937,6 +1356,7 @@ VENUES = (
     Venue("reception", "reception", (("front desk reception", front_desk_reception),)),
     Venue("barber shop", "barber", (("barber service", barber_service),)),
     Venue("presentation room", "presentation", (("presentation", presentation),)),
+    Venue("kitchen", "kitchen", (("prepare cake", prepare_cake), ("cook burger", cook_burger))),
 )
 ALL = "all"
 
@@ -945,7 +1365,7 @@ def venues(name: str) -> list[Venue]:
     """The venues ``name`` selects: a spec's venue name, its file stem, or ``all``.
 
     >>> [v.name for v in venues("barber")], len(venues("all"))
-    (['barber shop'], 4)
+    (['barber shop'], 5)
     """
     if name == ALL:
         return list(VENUES)

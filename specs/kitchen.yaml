@@ -65,7 +65,7 @@ nodes:
     bands: [{name: rack, from: 0.0, to: 0.9}]
   serving window:
     kind: furniture
-    roles: [surface]
+    roles: [surface, serving]   # serving: what is put here is served (the interactive player's "serve")
     footprint: {box: [0.6, 1.2]}
     bands:
       - {name: sill, from: 0.0, to: 1.0}

@@ -103,6 +103,8 @@ def _spread(points: np.ndarray, spacing: float = 0.5, rounds: int = 300) -> np.n
     >>> bool(np.hypot(*(out[0] - out[1])) >= 0.5 - 1e-6)
     True
     """
+    if len(points) == 0:  # a snippet with no instances at all: nothing to spread
+        return points.reshape(0, 2)
     points = points - points.mean(axis=0)
     extent = float(np.abs(points).max()) or 1.0
     points = points / extent

@@ -453,7 +453,8 @@ def draw_keyframes(model, activity: str, seed: int, max_keyframes: int, spec, dr
     ``scene``: a real scene (:class:`snippet.scene.Scene`, section 7.4), the partial first keyframe whose
     instances and relations the generator keeps and never acts for (:func:`snippet.scene.locks_for`).
 
-    The generator can sample a description the venue's rules forbid (an item held by one character and
+    A sample with an empty keyframe (no instances: nothing to place) is drawn again too. The generator can
+    sample a description the venue's rules forbid (an item held by one character and
     inside a pot in the same keyframe: an instance attached to two parents); such a sample cannot be
     instantiated (section 6.1.3), so it is drawn again from the same seeded sampler — deterministic, and
     the first draw is what ``snippet generate --seed`` gives. The report records every rejected draw.
@@ -484,6 +485,10 @@ def draw_keyframes(model, activity: str, seed: int, max_keyframes: int, spec, dr
         rejected: list[str] = []
         for _ in range(draws):
             sample = sampler.sample(max_keyframes, init, locks=locks) if locks else sampler.sample(max_keyframes)
+            empty = next((k for k, frame in enumerate(sample.keyframes) if not frame.nodes), None)
+            if empty is not None:  # nothing to place or show: a degenerate sample, drawn again like a misfit
+                rejected.append(f"keyframe {empty + 1} of the sample has no instances")
+                continue
             try:
                 return Drawn(sample, compile_constraints(spec, sample.keyframes), tuple(rejected))
             except UserError as error:

@@ -42,6 +42,18 @@ def build_parser() -> argparse.ArgumentParser:
     main_job.add_argument("--quiet", action="store_true", help="no progress display on stderr")
     main_job.set_defaults(run=lambda args: _module("snippet.run", args))
 
+    play = commands.add_parser("play", help="play an activity (section 7.3): a local page where you move one "
+                               "character with the keyboard and pick its actions; the rest of the scene answers")
+    play.add_argument("--activity", required=True, help='activity label, e.g. "cook onion soup"')
+    play.add_argument("--venue", help="shipped venue to play in (default: the venue the model learnt the activity in)")
+    play.add_argument("--model", help="generator checkpoint (default: the shipped model that knows the activity)")
+    play.add_argument("--scene", metavar="ROOM.json",
+                      help="a real scene (section 7.4) to start from: its instances stay where they were measured")
+    play.add_argument("--seed", type=int, default=0, help="random seed (default 0); same seed and actions, same game")
+    play.add_argument("--port", type=_port, default=0,
+                      help="port on 127.0.0.1 to serve the page on (default 0: a free one, printed)")
+    play.set_defaults(run=lambda args: _module("snippet.play", args))
+
     compile_ = commands.add_parser("compile", help="check a venue spec and print its constraint table")
     compile_.add_argument("spec", help="venue spec (YAML)")
     compile_.add_argument("--json", action="store_true", help="print JSON instead of a table")
@@ -181,6 +193,17 @@ def _at_least(lowest: int):
             raise argparse.ArgumentTypeError(f"must be at least {lowest}, got {value}")
         return value
     return parse
+
+
+def _port(text: str) -> int:
+    """An argparse type: a TCP port, 0 to 65535 (0: any free one)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"a port is 0 to 65535, got {value}")
+    return value
 
 
 def main(argv: Sequence[str] | None = None) -> int:

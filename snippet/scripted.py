@@ -24,7 +24,7 @@ import numpy as np
 from snippet.session import Action, IllegalAction, Session
 
 SCORES = {"serve": 6.0, "take": 5.0, "put inside": 4.5, "cook": 3.5, "get": 3.0, "pick up": 2.0,
-          "put": 1.0, "chop": 3.5, "look at": 0.0, "talk to": 0.5, "wait": -1.0}
+          "put": 1.0, "chop": 2.5, "look at": 0.0, "talk to": 0.5, "wait": -1.0}
 STAND_OFF = 0.4  # metres from a furniture side where the player stands to use it
 TEMPERATURE = 1.0
 MEMORY = 4  # steps the player remembers what it did

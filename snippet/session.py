@@ -235,7 +235,14 @@ class Session:
 
     def view_poses(self) -> dict[str, Pose]:
         """The current keyframe's poses with the player's character where the player moved it since, and what
-        it holds at its hand."""
+        it holds at its hand (a copy; computed once per keyframe and player pose)."""
+        key = (len(self.keyframes), self.player_pose)
+        cached = getattr(self, "_view", None)
+        if cached is None or cached[0] != key:
+            self._view = cached = (key, self._view_poses())
+        return dict(cached[1])
+
+    def _view_poses(self) -> dict[str, Pose]:
         poses = dict(self.poses[-1])
         before = poses[self.player]
         poses[self.player] = self.player_pose
@@ -256,7 +263,10 @@ class Session:
     # -- geometry ----------------------------------------------------------------------------------------------
 
     def _pose_of(self, node_id: str) -> Pose:
-        return self.view_poses()[node_id]
+        key = (len(self.keyframes), self.player_pose)
+        if getattr(self, "_view", None) is None or self._view[0] != key:
+            self.view_poses()
+        return self._view[1][node_id]
 
     def distance(self, node_id: str) -> float:
         """From the player's character's centre to ``node_id``'s footprint (0 inside it), in metres."""
@@ -330,12 +340,17 @@ class Session:
             for status in self.vocabulary.statuses:
                 if (category, category, status) in self.triples and status not in statuses.get(node_id, ()):
                     out.append(Action(STATUS_VERBS.get(status, status), target=node_id, edge=status))
+        # the player's own activity statuses (chop, eat, write): at an item lying within reach (the honeycomb on
+        # the chopping board), or with nothing in particular when no item lies there
+        lying = [n for n in ids if reach[n] and self.category(n).kind == "item" and self._holder_of(n) is None
+                 and self._support_of(n) is not None]
         for status in self.vocabulary.statuses:
             if status in POSTURES or (me, me, status) not in self.triples:
                 continue
-            for node_id in ids:
-                if reach[node_id] and self.spec.categories[frame.node(node_id).category].kind != "character":
-                    out.append(Action(STATUS_VERBS.get(status, status), target=node_id, edge=status))
+            verb = STATUS_VERBS.get(status, status)
+            out.extend(Action(verb, target=n, edge=status) for n in lying)
+            if not lying:
+                out.append(Action(verb, edge=status))
         for node_id in ids:
             category = frame.node(node_id).category
             if not self.spec.categories[category].is_character:
@@ -429,9 +444,7 @@ class Session:
         spot = self._furniture_at(action)
         if spot is not None and (me, frame.node(spot).category, "on the side of") in self.triples:
             add(player, spot, "on the side of")
-        focus = action.target if action.verb not in ("pick up",) else (self._support_of(action.item) or (None, None))[1]
-        if focus is None and action.verb == "pick up":
-            focus = action.item
+        focus = self._acted_at(action)
         if focus is not None:
             category = frame.node(focus).category
             if action.verb != "talk to" and (me, category, "look at") in self.triples:
@@ -450,12 +463,20 @@ class Session:
                   if c and u in keep_ids and v in keep_ids))
         return out, touched, kept
 
+    def _acted_at(self, action: Action) -> str | None:
+        """What the player turns to and touches: the action's target, except for an item that lies on something
+        (picked up, chopped), where it is the furniture under it."""
+        item = action.item if action.verb == "pick up" else action.target if action.edge in self.vocabulary.statuses \
+            else None
+        if item is not None and item in self.keyframe and self.category(item).kind == "item":
+            support = self._support_of(item)
+            return support[1] if support is not None else item
+        return action.target
+
     def _furniture_at(self, action: Action | None = None) -> str | None:
         """The furniture the player stands at: the one the action is done at (the dispenser, the pot; where a
         picked-up item lay) when within reach, else the nearest one within reach."""
-        at = action.target if action is not None else None
-        if action is not None and action.verb == "pick up":
-            at = (self._support_of(action.item) or (None, None))[1]
+        at = self._acted_at(action) if action is not None else None
         if at is not None and at in self.keyframe and self.category(at).kind == "furniture" and self._in_reach(at):
             return at
         best, best_d = None, REACH

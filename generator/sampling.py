@@ -243,6 +243,8 @@ class Sampler:
         blocked = torch.tensor([False] + [(u, v) in g.fixed_pairs or not locks.allows(u, v, c)
                                           for u, v, c in candidates])
         for d in forced_by[DeleteEdge]:
+            if (d.source, d.target, d.category) not in candidates:  # gone with a node deleted in module 1
+                continue
             i = candidates.index((d.source, d.target, d.category))
             blocked[i + 1] = True
             memory = memory + keys[i]

@@ -543,7 +543,11 @@ class Session:
         partial, touched, kept = self.partial(action)
         # the player's changes as decisions, in a random order of each module (section 5.4)
         forced = decision_sequence(self.keyframe, partial, rng=self.sampler.rng)
-        locks = Locks(frozenset(touched) | self.real, self.attaching, frozenset(kept))
+        # what the player's decisions name stays for them: the model may not delete the pot the player just
+        # stopped standing at before the forced deletion of that edge comes
+        named = {x for d in forced for x in (getattr(d, "source", None), getattr(d, "target", None),
+                                              getattr(d, "node", None)) if x is not None and x in self.keyframe}
+        locks = Locks(frozenset(touched) | self.real, self.attaching, frozenset(kept | named) - frozenset(touched))
         problems: list[str] = []
         for _ in range(MAX_DRAWS):
             sample = self.sampler.sample(1, history=self.keyframes, forced=forced, locks=locks, terminate=False)

@@ -209,3 +209,17 @@ def test_the_scripted_player_prefers_progress(kitchen_model):
     assert verbs.count("wait") <= 2 and len(set(verbs)) >= 3
     # it does not undo itself: no action repeated right after itself
     assert all(a.action != b.action for a, b in zip(steps, steps[1:], strict=False))
+
+
+def test_a_forced_edge_deletion_whose_node_went_first_is_no_error(kitchen_model):
+    """A forced decision may name an edge that an earlier decision of the transition removed with its node."""
+    from generator.sampling import Sampler
+    from generator.transitions import DeleteEdge, DeleteNode
+
+    session = new_session(kitchen_model)
+    frame = session.keyframe
+    edge = next(e for e in frame.edges if not e.is_self)
+    category = sorted(edge.categories)[0]
+    forced = [DeleteNode(edge.target), DeleteEdge(edge.source, edge.target, category)]
+    sample = Sampler(kitchen_model.model, LABEL, 0).sample(1, history=[frame], forced=forced, terminate=False)
+    assert edge.target not in sample.keyframes[0]

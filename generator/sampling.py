@@ -13,7 +13,9 @@ sequence with the player's changes as the transition's forced first decisions.
 
 Sampling is restricted to the training support (see :mod:`generator.vocabulary`): node categories seen with
 the label; no add-edges OTHER choice (edge triples never seen in the venue); no edge that gives a node a
-combination of signatures its category never carries (in a hand and on a counter, held twice); and no STOP
+combination of signatures its category never carries (in a hand and on a counter, held twice); no edge that
+points one of a pair of interactions elsewhere than the other when training always has them on one target (a
+chef on the side of one fixture and in contact with another); and no STOP
 in *add edges* while a node added after the first keyframe has not arrived one of the ways its category
 arrives in training (held by a character, inside the pot that makes it) when a candidate would give it one;
 a transition whose new nodes still did not arrive so is drawn again (rejection, :data:`RETRIES` times), and
@@ -130,6 +132,7 @@ class Sampler:
                 self.node_allowed[vocabulary.node_index[c]] = True
         self.support = support_by_pair(vocabulary, vocabulary.venue_of(label))
         self.signature_rules = {c: vocabulary.signatures_of(c) for c in vocabulary.node_categories}
+        self.co_target_rules = {c: vocabulary.co_targets_of(c) for c in vocabulary.node_categories}
         self.n_edges = n_edges
         self.n_interactions = len(vocabulary.interactions)
         self.counter = 0
@@ -243,8 +246,14 @@ class Sampler:
         blocked = torch.tensor([False] + [(u, v) in g.fixed_pairs or not locks.allows(u, v, c)
                                           for u, v, c in candidates])
         for d in forced_by[DeleteEdge]:
-            if (d.source, d.target, d.category) not in candidates:  # gone with a node deleted in module 1
-                continue
+            if (d.source, d.target, d.category) not in candidates:
+                if {d.source, d.target} & deleted:  # gone with a node deleted in module 1
+                    continue
+                raise GenerationError(f"a forced decision deletes {d.category!r} from {d.source} -> {d.target}, "
+                                      "which the graph does not have")
+            if (d.source, d.target) in g.fixed_pairs:
+                raise GenerationError(f"a forced decision deletes {d.category!r} from the fixed edge {d.source} -> "
+                                      f"{d.target}")
             i = candidates.index((d.source, d.target, d.category))
             blocked[i + 1] = True
             memory = memory + keys[i]
@@ -328,8 +337,9 @@ class Sampler:
         for _ in range(MAX_STEPS):
             mask = blocked.clone()
             if self.restrict:  # the learned structure: signatures that go together, ways of arriving
-                present = self._all_signatures(g)
-                mask[2:] |= torch.tensor([not self._fits(g, t, present) for t in candidates], dtype=torch.bool)
+                present, targets = self._all_signatures(g), self._out_targets(g)
+                mask[2:] |= torch.tensor([not self._fits(g, t, present, targets) for t in candidates],
+                                         dtype=torch.bool)
                 mask[0] = self._must_continue(g, arrived, candidates, mask)
             if mask[1:].all() and not mask[0]:
                 break
@@ -353,10 +363,19 @@ class Sampler:
             taken.append(AddEdge(*triple))
         return g, logp_total, taken
 
-    def _fits(self, g: _Graph, triple: tuple[str, str, str], present: dict[str, set]) -> bool:
-        """Whether adding ``triple`` keeps both ends within the signatures their categories carry in training;
-        ``present``: every node's signatures now (:meth:`_all_signatures`)."""
+    def _fits(self, g: _Graph, triple: tuple[str, str, str], present: dict[str, set],
+              targets: dict[str, dict[str, set[str]]] | None = None) -> bool:
+        """Whether adding ``triple`` keeps both ends within the signatures their categories carry in training,
+        and the source's interactions that always share a target on one target; ``present``: every node's
+        signatures now (:meth:`_all_signatures`), ``targets`` every node's interaction targets
+        (:meth:`_out_targets`)."""
         u, v, c = triple
+        if u != v and targets is not None:
+            pairs = self.co_target_rules[g.nodes[u]]
+            if pairs:
+                for other, where in targets.get(u, {}).items():
+                    if other != c and frozenset((c, other)) in pairs and where != {v}:
+                        return False
         ends = [(u, ("self", c))] if u == v else [(u, ("out", c)), (v, ("in", c))]
         for node, sig in ends:
             repeated, together = self.signature_rules[g.nodes[node]]
@@ -366,6 +385,16 @@ class Sampler:
             if any(other != sig and frozenset((other, sig)) not in together for other in here):
                 return False
         return True
+
+    @staticmethod
+    def _out_targets(g: _Graph) -> dict[str, dict[str, set[str]]]:
+        """Per node, per outgoing interaction category, its targets."""
+        out: dict[str, dict[str, set[str]]] = {}
+        for (s, t), categories in g.edges.items():
+            if s != t:
+                for c in categories:
+                    out.setdefault(s, {}).setdefault(c, set()).add(t)
+        return out
 
     @staticmethod
     def _all_signatures(g: _Graph) -> dict[str, set[tuple[str, str]]]:

@@ -23,21 +23,26 @@ of the venue's spec); a character has ``body`` and ``head`` (relative to the bod
 and the solver keeps every real instance exactly where it was measured (:meth:`Scene.poses`).
 
 Checked on reading, each problem reported with the entry it is in (``ROOM.json: $.instances[2] ('sofa'):
-...``): the layout (JSON Schema), unique ids, categories the venue knows, relations between listed
-instances in categories the venue allows between them, poses inside the room, and real instances that
-overlap at their measured poses (their 3D colliders, the solver's own, more than 1 cm deep) — a
-measurement error the solver could not repair, since it may not move them.
+...``): the layout (JSON Schema), finite numbers, unique ids, categories the venue knows, relations between
+listed instances in categories the venue allows between them, footprints inside the room, furniture and
+characters on the floor (``z`` 0) and items not below it, attachments that hold at the measured poses (a
+held item at its holder's hand, a sitter on its seat, an item on or in what carries it: within
+:data:`ANCHOR_TOLERANCE` of where the venue's geometry puts it), and real instances that overlap at their
+measured poses (their 3D colliders, the solver's own, more than 1 cm deep) — measurement errors the solver
+could not repair, since it may not move real instances.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from functools import cache
 from importlib import resources
 from pathlib import Path
 
 import jsonschema
+import numpy as np
 
 from snippet.errors import DataError
 from snippet.io import json_path, read_json
@@ -45,6 +50,8 @@ from snippet.model import CharacterPose, Edge, KeyframeDescription, Node, Object
 
 FORMAT = "activity-snippets/scene"
 VERSION = 1
+ANCHOR_TOLERANCE = 0.15  # metres between a real child and where its real parent's anchor puts it (hand, seat)
+SURFACE_TOLERANCE = 0.03  # metres off a top surface's footprint or height for an item resting on it
 
 
 class SceneError(DataError):
@@ -116,6 +123,10 @@ def scene_from_dict(data, spec, path: str = "<scene>") -> Scene:
             raise SceneError(f"{where}: unknown category {name!r}; the {spec.venue} knows: "
                              f"{', '.join(sorted(spec.categories))}")
         position = tuple(float(x) for x in entry["position"])
+        for key in ("position", "orientation", "body", "head"):
+            values = entry.get(key)
+            if values is not None and not all(math.isfinite(v) for v in (values if key == "position" else [values])):
+                raise SceneError(f"{where}: {key} must be finite numbers, not {values!r}")
         if category.is_character:
             if "orientation" in entry or "body" not in entry:
                 raise SceneError(f"{where}: {name!r} is a character: give its \"body\" (and \"head\") yaw, "
@@ -125,10 +136,19 @@ def scene_from_dict(data, spec, path: str = "<scene>") -> Scene:
             if "body" in entry or "head" in entry or "orientation" not in entry:
                 raise SceneError(f"{where}: {name!r} is an object: give its \"orientation\", not \"body\"/\"head\"")
             pose = ObjectPose(position, float(entry["orientation"]))
-        x, y = position[0], position[1]
+        x, y, z = position
         if not (-hx <= x <= hx and -hy <= y <= hy):
             raise SceneError(f"{where}: position ({x:g}, {y:g}) is outside the room, which spans "
                              f"[{-hx:g}, {hx:g}] x [{-hy:g}, {hy:g}] m")
+        corners = _footprint_corners(category, pose)
+        if any(abs(cx) > hx + 0.01 or abs(cy) > hy + 0.01 for cx, cy in corners):
+            raise SceneError(f"{where}: its footprint reaches outside the room, which spans "
+                             f"[{-hx:g}, {hx:g}] x [{-hy:g}, {hy:g}] m")
+        if category.kind != "item" and abs(z) > 1e-6:
+            raise SceneError(f"{where}: a {category.kind} stands on the floor: its z must be 0, not {z:g} (a sitter's "
+                             "height comes from its seat)")
+        if z < 0:
+            raise SceneError(f"{where}: z {z:g} is below the floor")
         nodes.append(Node(node_id, name, True))
         poses[node_id] = pose
 
@@ -158,6 +178,65 @@ def scene_from_dict(data, spec, path: str = "<scene>") -> Scene:
     return scene
 
 
+def _footprint_corners(category, pose: Pose) -> list[tuple[float, float]]:
+    """World points of a posed footprint's outline (a circle by eight points of its bounding square)."""
+    x, y, _ = pose.position
+    yaw = pose.body if isinstance(pose, CharacterPose) else pose.orientation
+    c, s = math.cos(yaw), math.sin(yaw)
+    footprint = category.footprint
+    if footprint.shape == "circle":
+        r, (ox, oy) = footprint.radius, footprint.offset
+        local = [(ox + r * math.cos(a), oy + r * math.sin(a)) for a in np.linspace(0, 2 * math.pi, 8, endpoint=False)]
+    else:
+        local = list(footprint.polygon())
+    return [(x + c * lx - s * ly, y + s * lx + c * ly) for lx, ly in local]
+
+
+def _check_attachments(scene: Scene, spec, compiled, data: dict) -> None:
+    """Each real attachment must hold where its child and parent were measured (section 6.1.3's hard links
+    are not solved for real instances: both stay put)."""
+    index = [n.id for n in scene.nodes]
+    poses = scene.poses()
+    for a in compiled.attachments:
+        child, parent = poses[a.child], poses[a.parent]
+        pc = spec.categories[scene.partial_graph().node(a.parent).category]
+        cx, cy, cz = child.position
+        px, py, pz = parent.position
+        yaw = parent.body if isinstance(parent, CharacterPose) else parent.orientation
+        c, s = math.cos(yaw), math.sin(yaw)
+        # the child in the parent's frame
+        lx, ly = c * (cx - px) + s * (cy - py), -s * (cx - px) + c * (cy - py)
+        problem = None
+        if a.anchor in ("hand", "seat"):
+            anchor = pc.hand if a.anchor == "hand" else pc.seat
+            gap = math.hypot(lx - anchor.offset[0], ly - anchor.offset[1])
+            if a.anchor == "hand":
+                gap = math.hypot(gap, cz - pz - anchor.height)
+            if gap > ANCHOR_TOLERANCE:
+                problem = f"is {gap:.2f} m from the {a.anchor} of {a.parent!r} ({a.edge!r})"
+        elif a.anchor == "top":
+            top = next(iter(pc.tops.values()))
+            fp = top.footprint
+            if fp.shape == "circle":
+                off = max(math.hypot(lx - fp.offset[0], ly - fp.offset[1]) - fp.radius, 0.0)
+            else:
+                poly = np.asarray(fp.polygon())
+                lo, hi = poly.min(0), poly.max(0)
+                off = math.hypot(max(lo[0] - lx, 0, lx - hi[0]), max(lo[1] - ly, 0, ly - hi[1]))
+            height = abs(cz - pz - top.height)
+            if off > SURFACE_TOLERANCE or height > SURFACE_TOLERANCE:
+                problem = (f"is not on the top of {a.parent!r} ({a.edge!r}): {off:.2f} m off its surface and "
+                           f"{height:.2f} m off its height {pz + top.height:g} m")
+        else:  # inside an item (a soup in a dish): at its position
+            gap = math.hypot(lx, ly)
+            if gap > pc.radius or abs(cz - pz) > SURFACE_TOLERANCE + 0.05:
+                problem = f"is not at {a.parent!r} ({a.edge!r}): {gap:.2f} m away"
+        if problem is not None:
+            i = index.index(a.child)
+            raise SceneError(f"{_where(scene.path, ['instances', i], data['instances'][i])}: {problem} at the "
+                             "measured poses")
+
+
 def _check_overlaps(scene: Scene, spec, data: dict) -> None:
     """Real instances must not overlap where they were measured (the solver's colliders, all pinned)."""
     if not scene.nodes:
@@ -172,6 +251,7 @@ def _check_overlaps(scene: Scene, spec, data: dict) -> None:
         compiled = compile_constraints(spec, [frame])
     except UserError as error:
         raise SceneError(f"{scene.path}: the real scene does not fit the {spec.venue} spec: {error}") from None
+    _check_attachments(scene, spec, compiled, data)
     problem = Problem(compiled, pinned=pin_rows(compiled, scene.poses()))
     state = problem.decode(problem.lower[None])[0]  # every variable pinned: the parameters are empty
     collisions = find_collisions(problem, state)

@@ -211,6 +211,9 @@ class Session:
             if wanted not in characters:
                 raise UserError(f"the player {wanted!r} is not a character of the first keyframe; it has: "
                                 f"{', '.join(characters) or 'none'}")
+            if wanted in self.real:
+                raise UserError(f"the player {wanted!r} is a real instance of the scene, which stays as measured; "
+                                "the player takes a virtual character")
             return wanted
         virtual = [c for c in characters if c not in self.real]
         return virtual[0] if virtual else None
@@ -327,7 +330,7 @@ class Session:
             # a product inside something within reach, into the held container (a soup into a dish)
             for node_id in ids:
                 support = self._support_of(node_id)
-                if support is None or support[1] == item or not reach[support[1]] or \
+                if support is None or support[1] == item or not reach[support[1]] or node_id in self.real or \
                         self.category(support[1]).kind != "furniture":
                     continue
                 if (frame.node(node_id).category, item_category, "inside") in self.triples:
@@ -405,10 +408,15 @@ class Session:
         def add(u, v, c):
             edges.setdefault((u, v), set()).add(c)
 
-        # the player's own edges are rebuilt: what they hold stays, where they are and look is new
+        # the player's own edges are rebuilt: what they hold stays, where they are and look is new; a seated
+        # player who has not moved stays seated (their seat, posture and place at the table)
+        seated = self._seated() and not self._moved()
         for (u, v), cats in edges.items():
             if u == player:
-                keep = {"hold"} if u != v else set()
+                if u == v:
+                    keep = set(POSTURES) if seated else set()
+                else:
+                    keep = {"hold", "sit on", "on the side of"} if seated else {"hold"}
                 cats &= keep
         held = set(self.held())
         if action.verb == "get":
@@ -439,9 +447,8 @@ class Session:
         elif action.edge is not None:
             add(player, player, action.edge)  # the player chops
         touched |= held
-        kept = {x for x in (action.target, action.into) if x is not None} - touched
         # where the player stands and what they face
-        spot = self._furniture_at(action)
+        spot = None if seated else self._furniture_at(action)
         if spot is not None and (me, frame.node(spot).category, "on the side of") in self.triples:
             add(player, spot, "on the side of")
         focus = self._acted_at(action)
@@ -457,11 +464,22 @@ class Session:
                 c in POSTURES for c in edges.get((player, player), ())):
             add(player, player, "standing")
         keep_ids = {n.id for n in nodes}
+        # what the action was done at, and whatever the player's edges point at, is only kept: never deleted
+        kept = ({x for x in (action.target, action.into) if x is not None}
+                | {v for (u, v), c in edges.items() if u == player and c}) - touched
         out = KeyframeDescription(
             tuple(nodes),
             tuple(Edge(u, v, frozenset(c), (u, v) in fixed) for (u, v), c in edges.items()
                   if c and u in keep_ids and v in keep_ids))
         return out, touched, kept
+
+    def _seated(self) -> bool:
+        return any(e.source == self.player and "sit on" in e.categories for e in self.keyframe.edges)
+
+    def _moved(self) -> bool:
+        """Whether the player moved their character since the current keyframe."""
+        before = self.poses[-1][self.player]
+        return before.position != self.player_pose.position or before.body != self.player_pose.body
 
     def _acted_at(self, action: Action) -> str | None:
         """What the player turns to and touches: the action's target, except for an item that lies on something
@@ -501,8 +519,9 @@ class Session:
         """Put the player's character at ``(x, y)`` facing ``body`` (radians; default: the way it moved).
         No keyframe is made; the next action happens there. Refused (:class:`IllegalAction`) outside the room
         or into furniture or another character."""
-        if not all(math.isfinite(v) for v in (x, y) + ((body,) if body is not None else ())):
-            raise IllegalAction("a move needs finite coordinates")
+        values = (x, y) + ((body,) if body is not None else ())
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values):
+            raise IllegalAction("a move needs finite numbers")
         me = self.spec.categories[self.keyframe.node(self.player).category]
         radius = me.radius
         hx, hy = self.spec.room_size[0] / 2 - radius, self.spec.room_size[1] / 2 - radius
@@ -510,8 +529,9 @@ class Session:
             raise IllegalAction(f"({x:.2f}, {y:.2f}) is outside the {self.spec.venue}")
         poses = self.view_poses()
         held = set(self.held())
+        seat = {e.target for e in self.keyframe.edges if e.source == self.player and "sit on" in e.categories}
         for node in self.keyframe.nodes:
-            if node.id == self.player or node.id in held:
+            if node.id == self.player or node.id in held or node.id in seat:  # one gets up from one's own chair
                 continue
             category = self.spec.categories[node.category]
             if category.kind == "item":
@@ -624,11 +644,17 @@ class Session:
         spot = next((e.target for e in frame.edges if e.source == self.player and "on the side of" in e.categories),
                     None)
         focus = action.target if action.verb != "pick up" else action.item
+        seated = any(e.source == self.player and "sit on" in e.categories for e in frame.edges)
+        if seated:  # the body stays as it sits; only the head turns to what the player acts on
+            spot = None
+            focus = focus if focus in old else None
+            if focus is None:
+                return CharacterPose(self.player_pose.position, body, self.player_pose.head)
         if spot is not None and spot in old:
             nearest = _nearest_point((px, py), self.spec.categories[frame.node(spot).category], old[spot])
             if nearest is not None:
                 body = math.atan2(nearest[1] - py, nearest[0] - px)
-        elif focus is not None and focus in old:
+        elif focus is not None and focus in old and not seated:
             fx, fy, _ = old[focus].position
             if math.hypot(fx - px, fy - py) > 1e-6:
                 body = math.atan2(fy - py, fx - px)

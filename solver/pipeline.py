@@ -122,6 +122,10 @@ def pin_rows(compiled: CompiledConstraints, pinned) -> dict[tuple[int, str], tup
     """``pinned`` (see :func:`instantiate`) as ``(keyframe, id) -> (x, y, z, yaw, head)`` rows."""
     if not pinned:
         return {}
+    if isinstance(pinned, dict):
+        unknown = sorted(set(pinned) - set(compiled.instances))
+        if unknown:
+            raise SolverError(f"pinned {unknown[0]!r} is not an instance of the snippet")
     per_frame = [pinned] * compiled.n_frames if isinstance(pinned, dict) else list(pinned)
     if len(per_frame) != compiled.n_frames:
         raise SolverError(f"pinned poses for {len(per_frame)} keyframes, but the snippet has {compiled.n_frames}")

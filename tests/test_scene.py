@@ -8,7 +8,6 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from constraints.compiler import compile_constraints
@@ -81,6 +80,20 @@ def test_a_sitter_on_its_chair_is_no_overlap():
     (lambda d: d.update(venue="kitchen"), "the spec is of the 'restaurant'"),
     (lambda d: d["instances"][1].update(extra=1), "Additional properties"),
     (lambda d: d.update(format="activity-snippets/snippet"), "not 'activity-snippets/scene'"),
+    (lambda d: d["instances"][0].update(orientation=float("nan")), "orientation must be finite"),
+    (lambda d: d["instances"][0].update(position=[1.2, float("inf"), 0.0]), "position must be finite"),
+    (lambda d: d["instances"][0].update(position=[3.8, 2.7, 0.0]), "footprint reaches outside the room"),
+    (lambda d: d["instances"][0].update(position=[1.2, 0.5, -2.0]), "its z must be 0"),
+    (lambda d: d["instances"][3].update(position=[0.55, 0.5, 1.5]), "its z must be 0"),
+    (lambda d: d["instances"][3].update(position=[0.0, -0.5, 0.0]), "from the seat of 'real-chair-1' ('sit on')"),
+    (lambda d: (d["instances"].append({"id": "plate", "category": "plate", "position": [3.0, 2.0, 0.0],
+                                       "orientation": 0.0}),
+                d["relations"].append({"source": "me", "target": "plate", "categories": ["hold"]})),
+     "$.instances[4] ('plate'): is 2.89 m from the hand of 'me' ('hold')"),
+    (lambda d: (d["instances"].append({"id": "plate", "category": "plate", "position": [1.2, 0.5, 0.4],
+                                       "orientation": 0.0}),
+                d["relations"].append({"source": "plate", "target": "real-table", "categories": ["above"]})),
+     "is not on the top of 'real-table' ('above')"),
 ])
 def test_bad_scenes_get_one_message_naming_what_and_where(change, expected):
     data = copy.deepcopy(example())
@@ -113,8 +126,11 @@ def test_pinned_instances_stay_exactly_and_what_they_carry_follows():
         # the sitter sits on the pinned chair, the held plate is at the pinned waiter's hand
         assert math.dist(frame["c"].position[:2], frame["chair"].position[:2]) < 0.3
         assert math.dist(frame["p"].position[:2], frame["w"].position[:2]) < 0.5
-    # no centre furniture was forced to the origin: the pinned table anchors the room
-    assert result.snippet.poses[0]["table"].position != (0.0, 0.0, 0.0)
+    # with pins no centre furniture is fixed at the origin; without them the table (the centre category) is
+    from solver.problem import Problem
+
+    assert Problem(compiled, pinned={(0, "w"): (2.2, -0.4, 0.0, 2.0, 0.4)}).centre is None
+    assert Problem(compiled).centre == compiled.instances.index("table")
 
 
 def test_pinning_per_keyframe_lets_an_instance_move_between_keyframes():
@@ -240,4 +256,14 @@ def test_scene_positions_are_checked_as_numbers():
     data = example()
     data["instances"][0]["position"] = [0.0, "x", 0.0]
     assert "$.instances[0].position[1]" in _error(data)
-    assert np.isfinite(read_scene(EXAMPLE, RESTAURANT).poses()["me"].position).all()
+
+
+def test_an_item_on_a_real_table_at_its_top_is_accepted():
+    data = example()
+    top = RESTAURANT.categories["table"].tops
+    height = next(iter(top.values())).height
+    data["instances"].append({"id": "plate", "category": "plate", "position": [1.3, 0.6, height],
+                              "orientation": 0.0})
+    data["relations"].append({"source": "plate", "target": "real-table", "categories": ["above"]})
+    scene = scene_from_dict(data, RESTAURANT, "room.json")
+    assert scene.poses()["plate"].position == (1.3, 0.6, height)

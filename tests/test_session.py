@@ -40,7 +40,7 @@ def walk_to(session: Session, node_id: str) -> None:
             continue
         if session.distance(node_id) <= 0.6:
             return
-    pytest.skip(f"no free spot in front of {node_id} in this generated kitchen")
+    pytest.fail(f"no free spot in front of {node_id} in this generated kitchen")
 
 
 def first_of(session: Session, category: str) -> str:
@@ -135,6 +135,8 @@ def test_moves_are_refused_outside_the_room_and_into_furniture(kitchen_model):
         session.move(counter.position[0], counter.position[1])
     with pytest.raises(IllegalAction, match="finite"):
         session.move(float("nan"), 0.0)
+    with pytest.raises(IllegalAction, match="finite numbers"):
+        session.move("a", 0.0)
     assert session.player_pose == start
 
 
@@ -223,3 +225,47 @@ def test_a_forced_edge_deletion_whose_node_went_first_is_no_error(kitchen_model)
     forced = [DeleteNode(edge.target), DeleteEdge(edge.source, edge.target, category)]
     sample = Sampler(kitchen_model.model, LABEL, 0).sample(1, history=[frame], forced=forced, terminate=False)
     assert edge.target not in sample.keyframes[0]
+
+
+@pytest.fixture(scope="module")
+def venues_model():
+    return load_model(ROOT / "generator" / "models" / "venues.pt")
+
+
+def test_a_seated_player_stays_seated_until_they_walk_away(venues_model):
+    restaurant = load_spec(ROOT / "specs" / "restaurant.yaml")
+    for seed in range(20):
+        session = Session(venues_model, restaurant, "serve food", seed=seed)
+        if session._seated():
+            break
+    else:
+        pytest.fail("no seed in 0..19 seats the player")
+    seat = next(e.target for e in session.keyframe.edges if e.source == session.player and "sit on" in e.categories)
+    step = session.step(Action("wait"))
+    mine = {(e.target, c) for e in step.keyframe.edges if e.source == session.player for c in e.categories}
+    assert (seat, "sit on") in mine and (session.player, "sitting") in mine
+    assert step.poses[session.player] == session.poses[-2][session.player]
+    x, y, _ = session.player_pose.position
+    for angle in range(0, 360, 30):  # get up and step away from the chair
+        try:
+            session.move(x + 0.7 * math.cos(math.radians(angle)), y + 0.7 * math.sin(math.radians(angle)))
+            break
+        except IllegalAction:
+            continue
+    else:
+        pytest.fail("the seated player cannot step away in any direction")
+    step = session.step(Action("wait"))
+    mine = {(e.target, c) for e in step.keyframe.edges if e.source == session.player for c in e.categories}
+    assert not any(c in ("sit on", "sitting") for _, c in mine)
+    me = session.keyframe.node(session.player).category
+    assert ((session.player, "standing") in mine) == ((me, me, "standing") in session.triples)
+    assert step.poses[session.player].position == session.player_pose.position
+
+
+def test_a_real_character_cannot_be_the_player(kitchen_model):
+    scene = scene_from_dict({"venue": "kitchen", "instances": [
+        {"id": "real-chef", "category": "chef", "position": [1.5, 1.0, 0.0], "body": 0.0}]}, KITCHEN, "room.json")
+    with pytest.raises(UserError, match="real instance"):
+        new_session(kitchen_model, scene=scene, player="real-chef")
+    session = new_session(kitchen_model, scene=scene)
+    assert session.player != "real-chef"

@@ -17,7 +17,11 @@ The *support* is what sampling is restricted to, all of it learned from the trai
   arrive one of those ways — so items do not appear from nowhere, the paper's named failure;
 - which edge *signatures* (direction and category, ``("out", "hold")``) a node of each category carries
   together, or twice (:meth:`GeneratorVocabulary.signatures_of`): an item is never in a hand and on a
-  counter at once, never held by two characters, a chef never stands and walks at once.
+  counter at once, never held by two characters, a chef never stands and walks at once;
+- which pairs of a category's outgoing interactions always point at one target when a node carries both
+  (:meth:`GeneratorVocabulary.co_targets_of`): a chef is ``on the side of``, ``looks at`` and is ``in
+  contact with`` one fixture, never three different ones (seen at least :data:`CO_TARGET_SUPPORT` times
+  with no exception).
 
 Likelihoods (training, NLL) are never restricted, so a test sequence with an unseen combination still has a
 finite NLL.
@@ -59,6 +63,8 @@ class GeneratorVocabulary:
     # per node category: signatures seen twice on one node, and pairs of signatures seen together
     repeated: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = ()
     together: tuple[tuple[str, tuple[tuple[tuple[str, str], tuple[str, str]], ...]], ...] = ()
+    # per node category: pairs of outgoing interaction categories that always share their target
+    co_targets: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = ()
     node_index: dict = field(init=False, repr=False, compare=False)
     edge_index: dict = field(init=False, repr=False, compare=False)
     label_index: dict = field(init=False, repr=False, compare=False)
@@ -95,6 +101,10 @@ class GeneratorVocabulary:
         return (frozenset(dict(self.repeated).get(category, ())),
                 frozenset(frozenset(p) for p in dict(self.together).get(category, ())))
 
+    def co_targets_of(self, category: str) -> frozenset[frozenset[str]]:
+        """Pairs of outgoing interaction categories a node of ``category`` only ever carries to one target."""
+        return frozenset(frozenset(pair) for pair in dict(self.co_targets).get(category, ()))
+
     @classmethod
     def from_sequences(cls, sequences: Iterable) -> GeneratorVocabulary:
         """The vocabulary of a dataset's sequences (all splits: a category only in the test split still gets
@@ -121,7 +131,8 @@ class GeneratorVocabulary:
                     if train:
                         u, v = frame.node(edge.source).category, frame.node(edge.target).category
                         seen_triples.update((u, v, c) for c in edge.categories)
-        introductions, repeated, together = _structure([s for s in sequences if s.split == "train"])
+        train_set = [s for s in sequences if s.split == "train"]
+        introductions, repeated, together = _structure(train_set)
         both = interactions & statuses
         if both:
             raise DatasetError(f"edge categories {sorted(both)} occur both as statuses (self edges) and as "
@@ -133,7 +144,7 @@ class GeneratorVocabulary:
                    tuple(venues[label].most_common(1)[0][0] for label in labels),
                    tuple(tuple(sorted(label_nodes[label])) for label in labels),
                    tuple((venue, tuple(sorted(t))) for venue, t in sorted(triples.items())),
-                   introductions, repeated, together)
+                   introductions, repeated, together, _co_targets(train_set))
 
     def to_dict(self) -> dict:
         return {"node_categories": list(self.node_categories), "interactions": list(self.interactions),
@@ -142,7 +153,8 @@ class GeneratorVocabulary:
                 "venue_triples": [[venue, [list(t) for t in triples]] for venue, triples in self.venue_triples],
                 "introductions": [[c, [list(p) for p in ways]] for c, ways in self.introductions],
                 "repeated": [[c, [list(x) for x in sigs]] for c, sigs in self.repeated],
-                "together": [[c, [[list(a), list(b)] for a, b in pairs]] for c, pairs in self.together]}
+                "together": [[c, [[list(a), list(b)] for a, b in pairs]] for c, pairs in self.together],
+                "co_targets": [[c, [list(p) for p in pairs]] for c, pairs in self.co_targets]}
 
     @classmethod
     def from_dict(cls, data: dict) -> GeneratorVocabulary:
@@ -152,9 +164,12 @@ class GeneratorVocabulary:
                    tuple((venue, tuple(tuple(t) for t in triples)) for venue, triples in data["venue_triples"]),
                    tuple((c, tuple(tuple(p) for p in ways)) for c, ways in data["introductions"]),
                    tuple((c, tuple(tuple(x) for x in sigs)) for c, sigs in data["repeated"]),
-                   tuple((c, tuple((tuple(a), tuple(b)) for a, b in pairs)) for c, pairs in data["together"]))
+                   tuple((c, tuple((tuple(a), tuple(b)) for a, b in pairs)) for c, pairs in data["together"]),
+                   # checkpoints written before the field existed sample without the rule
+                   tuple((c, tuple(tuple(p) for p in pairs)) for c, pairs in data.get("co_targets", ())))
 
 
+CO_TARGET_SUPPORT = 20  # keyframes a pair must be seen in, always on one target, to become a rule
 INTRODUCTION_SHARE = 0.05  # a way of entering counts when at least this share of a category's arrivals use it
 INTRODUCTION_COVER = 0.95  # a category has a rule when those ways cover at least this share of its arrivals
 
@@ -210,3 +225,34 @@ def _structure(train) -> tuple:
             rules.append((category, tuple(sorted(common))))
     return (tuple(rules), tuple((c, tuple(sorted(s))) for c, s in sorted(repeated.items()) if s),
             tuple((c, tuple(sorted(s))) for c, s in sorted(together.items()) if s))
+
+
+def _co_targets(train) -> tuple:
+    """Per category, the pairs of outgoing interaction categories that, whenever a node carries both, point at
+    one target — seen on at least :data:`CO_TARGET_SUPPORT` nodes, never otherwise."""
+    same: Counter = Counter()
+    different: Counter = Counter()
+    for sequence in train:
+        for frame in sequence.snippet.keyframes:
+            out: dict[str, list[tuple[str, str]]] = {}
+            for edge in frame.edges:
+                if not edge.is_self:
+                    out.setdefault(edge.source, []).extend((c, edge.target) for c in edge.categories)
+            for node, edges in out.items():
+                category = frame.node(node).category
+                targets: dict[str, set[str]] = {}
+                for c, target in edges:
+                    targets.setdefault(c, set()).add(target)
+                names = sorted(targets)
+                for i, a in enumerate(names):
+                    for b in names[i + 1:]:
+                        key = (category, a, b)
+                        if len(targets[a]) == 1 and targets[a] == targets[b]:
+                            same[key] += 1
+                        else:
+                            different[key] += 1
+    rules: dict[str, list[tuple[str, str]]] = {}
+    for (category, a, b), count in sorted(same.items()):
+        if count >= CO_TARGET_SUPPORT and not different[(category, a, b)]:
+            rules.setdefault(category, []).append((a, b))
+    return tuple((c, tuple(pairs)) for c, pairs in sorted(rules.items()))

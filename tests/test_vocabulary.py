@@ -80,3 +80,64 @@ def test_restricted_samples_keep_the_learned_structure(tiny_model, tiny_dataset,
                         for e in frame.edges if not e.is_self and node.id in (e.source, e.target) for c in e.categories}
                 assert here & ways, (k, node)
     assert read_dataset(tiny_dataset)  # the fixture the model was trained on
+
+
+def _at_frames(i, same: bool):
+    """A chef on the side of one counter and looking at it (or, with ``same`` false, at the other one)."""
+    return [KeyframeDescription.build([("c", "chef"), ("k", "counter"), ("m", "counter")],
+                                      [("c", "k", "on the side of"), ("c", "k" if same else "m", "look at"),
+                                       ("c", "c", "standing")])]
+
+
+def test_interactions_that_always_share_a_target_become_a_rule():
+    from generator.vocabulary import CO_TARGET_SUPPORT
+
+    always = [_seq(i, _at_frames(i, True)) for i in range(CO_TARGET_SUPPORT)]
+    vocabulary = GeneratorVocabulary.from_sequences(always)
+    assert vocabulary.co_targets_of("chef") == {frozenset({"on the side of", "look at"})}
+    assert vocabulary.co_targets_of("counter") == frozenset()
+    assert GeneratorVocabulary.from_dict(vocabulary.to_dict()) == vocabulary
+    # one exception, too little support, or the exception only outside the train split
+    assert not GeneratorVocabulary.from_sequences(always + [_seq(99, _at_frames(99, False))]).co_targets_of("chef")
+    assert not GeneratorVocabulary.from_sequences(always[1:]).co_targets_of("chef")
+    assert GeneratorVocabulary.from_sequences(always + [_seq(99, _at_frames(99, False), "test")]).co_targets_of("chef")
+    # a checkpoint written before the rule existed has none
+    old = vocabulary.to_dict()
+    del old["co_targets"]
+    assert GeneratorVocabulary.from_dict(old).co_targets_of("chef") == frozenset()
+
+
+def _co_target_breaks(vocabulary, frames) -> int:
+    breaks = 0
+    for frame in frames:
+        for node in frame.nodes:
+            pairs = vocabulary.co_targets_of(node.category)
+            targets: dict[str, set] = {}
+            for e in frame.edges:
+                if e.source == node.id and not e.is_self:
+                    for c in e.categories:
+                        targets.setdefault(c, set()).add(e.target)
+            for a in targets:
+                for b in targets:
+                    if a < b and frozenset((a, b)) in pairs and (targets[a] != targets[b] or len(targets[a]) > 1):
+                        breaks += 1
+    return breaks
+
+
+def test_restricted_samples_keep_interactions_that_share_a_target_on_one_target():
+    """The shipped kitchen model: a chef at one fixture looks at and touches that fixture; sampling the
+    model's whole distribution does break the rule (so this test can fail)."""
+    from pathlib import Path
+
+    from generator.checkpoint import load_model
+
+    trained = load_model(Path(__file__).resolve().parent.parent / "generator" / "models" / "kitchen.pt")
+    assert trained.vocabulary.co_targets_of("chef")
+    restricted = unrestricted = 0
+    for seed in range(4):
+        restricted += _co_target_breaks(trained.vocabulary, generate(trained.model, "cook onion soup", rng=seed,
+                                                                     max_keyframes=10).keyframes)
+        unrestricted += _co_target_breaks(trained.vocabulary, generate(trained.model, "cook onion soup", rng=seed,
+                                                                       max_keyframes=10, restrict=False).keyframes)
+    assert restricted == 0
+    assert unrestricted > 0

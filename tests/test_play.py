@@ -508,10 +508,13 @@ def test_the_page_plays(browser, server, kitchen):
     assert "there is no 'ghost-99' in the kitchen now" in message.text
     assert message.get_attribute("data-refused") == "1"
     assert driver.find_element("id", "keyframe").text == "4" and len(session.keyframes) == 4
-    # and it goes on: a move back up clears the message
-    canvas.send_keys(Keys.ARROW_UP)
-    _idle(driver)
-    assert message.get_attribute("data-refused") == ""
+    # and it goes on: a move that is possible (back up, or sideways when the wall is close above) clears it
+    for key in (Keys.ARROW_UP, Keys.ARROW_LEFT, Keys.ARROW_RIGHT):
+        canvas.send_keys(key)
+        _idle(driver)
+        if message.get_attribute("data-refused") == "":
+            break
+    assert message.get_attribute("data-refused") == "", (message.text, session.player_pose)
     # the refusals are 409 answers, which Chromium logs as failed loads; nothing else went wrong
     errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE" and "409" not in e["message"]]
     assert errors == [], errors

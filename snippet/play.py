@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import json
 import math
+import signal
 import sys
 import threading
 import traceback
@@ -295,10 +296,15 @@ def run(args) -> int:
         raise UserError(f"cannot listen on {HOST}:{args.port}: {error.strerror or error}") from None
     print(f"playing {activity!r} in the {spec.venue} as {session.player}: open {server.url} (Ctrl-C to stop)",
           flush=True)
+    def stop(signum, frame):  # SIGTERM (a service manager, `kill`) ends the game as Ctrl-C does
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, stop)
     try:
         server.serve_forever()
     except KeyboardInterrupt:
         say(f"stopped after {len(session.keyframes)} keyframes")
     finally:
+        signal.signal(signal.SIGTERM, previous)
         server.server_close()
     return 0

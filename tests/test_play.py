@@ -328,7 +328,8 @@ def test_a_real_scene_marks_its_instances_real():
 # -- the command -----------------------------------------------------------------------------------------------
 
 
-def test_snippet_play_serves_until_ctrl_c_and_exits_0():
+@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_snippet_play_serves_until_ctrl_c_and_exits_0(stop):
     process = subprocess.Popen([sys.executable, "-m", "snippet", "play", "--activity", LABEL, "--port", "0"],
                                cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -340,7 +341,7 @@ def test_snippet_play_serves_until_ctrl_c_and_exits_0():
         state = json.loads(connection.getresponse().read())
         connection.close()
         assert state["label"] == LABEL and state["keyframe"] == 1
-        process.send_signal(signal.SIGINT)
+        process.send_signal(stop)
         _, err = process.communicate(timeout=30)
     finally:
         if process.poll() is None:

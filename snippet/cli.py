@@ -50,6 +50,8 @@ def build_parser() -> argparse.ArgumentParser:
     play.add_argument("--scene", metavar="ROOM.json",
                       help="a real scene (section 7.4) to start from: its instances stay where they were measured")
     play.add_argument("--seed", type=int, default=0, help="random seed (default 0); same seed and actions, same game")
+    play.add_argument("--player", metavar="ID", help="the character you play, an id of the first keyframe (default: "
+                      "its first virtual character); an unknown id lists the characters")
     play.add_argument("--port", type=_port, default=0,
                       help="port on 127.0.0.1 to serve the page on (default 0: a free one, printed)")
     play.set_defaults(run=lambda args: _module("snippet.play", args))

@@ -289,7 +289,7 @@ def run(args) -> int:
     # one graph at a time is a few dozen rows: torch's thread pool only adds waiting (see run.draw_keyframes)
     torch.set_num_threads(1)
     say(f"starting {activity!r} in the {spec.venue} (seed {args.seed})")
-    session = Session(model.trained, spec, activity, seed=args.seed, scene=scene)
+    session = Session(model.trained, spec, activity, seed=args.seed, scene=scene, player=getattr(args, "player", None))
     try:
         server = PlayServer(session, args.port, log=sys.stderr)
     except OSError as error:

@@ -356,6 +356,7 @@ def test_snippet_play_serves_until_ctrl_c_and_exits_0(stop):
     (["--activity", LABEL, "--venue", "moon"], "unknown venue 'moon'"),
     (["--activity", "juggle"], "unknown activity 'juggle'"),
     (["--activity", LABEL, "--scene", "no-such-room.json"], "no-such-room.json"),
+    (["--activity", LABEL, "--player", "nobody"], "the player 'nobody' is not a character of the first keyframe"),
 ])
 def test_bad_input_is_one_message_and_exit_2(argv, expected, capsys):
     assert main(["play", *argv]) == 2

@@ -223,10 +223,11 @@ def _footprint_mark(category: Category, pose: np.ndarray, **style) -> Mark:
 
 def scene_marks(categories: Mapping[str, Category], poses: Mapping[str, np.ndarray],
                 attachments: Mapping[str, tuple[str, str]], labels: Mapping[str, str] | None = None,
-                only: set[str] | None = None) -> list[Mark]:
+                only: set[str] | None = None, real: frozenset[str] = frozenset()) -> list[Mark]:
     """What the top-down view shows, in drawing order: ``poses`` id -> (x, y, z, yaw, head);
     ``attachments`` child -> (parent, anchor); ``labels`` id -> text after the id (statuses or the
-    animation label); ``only`` keeps the marks of some ids."""
+    animation label); ``only`` keeps the marks of some ids; ``real`` ids (a real scene's instances) are
+    labelled ``(real)``."""
     marks: list[Mark] = []
     seats = {parent for parent, anchor in attachments.values() if anchor == "seat"}
     held = {child for child, (_, anchor) in attachments.items() if anchor == "hand"}
@@ -236,7 +237,8 @@ def scene_marks(categories: Mapping[str, Category], poses: Mapping[str, np.ndarr
         category, pose = categories[node_id], np.asarray(poses[node_id], float)
         x, y = float(pose[0]), float(pose[1])
         text = labels.get(node_id) if labels else None
-        label = node_id if not text or text == "idle" else f"{node_id}: {text}"
+        name = f"{node_id} (real)" if node_id in real else node_id
+        label = name if not text or text == "idle" else f"{name}: {text}"
         if category.kind == "furniture":
             seat = node_id in seats  # the seat of a sitter: outlined in the sitter's colour
             marks.append(_footprint_mark(category, pose, zorder=1, fill=FURNITURE_FILL,
@@ -415,7 +417,8 @@ def keyframe_figure(snippet: Snippet, spec: Spec, k: int, animation: Animation, 
     attachments = {node_id: (t.parent[i], t.anchors[i]) for node_id, t in animation.tracks.items()
                    if t.visible[i] and t.parent[i] is not None}
     paint_matplotlib(scene_ax, scene_marks(categories, _pose_rows(snippet.poses[k]), attachments,
-                                           {n.id: ", ".join(sorted(frame.statuses(n.id))) for n in frame.nodes}))
+                                           {n.id: ", ".join(sorted(frame.statuses(n.id))) for n in frame.nodes},
+                                           real=snippet.fixed_ids))
     scene_ax.set_title(f"instantiated ({snippet.venue})", fontsize=9)
     handles = legend_handles(snippet, colours)
     handles += [Line2D([], [], color=BODY_COLOUR, marker=">", ls="", label="body direction"),
@@ -502,7 +505,7 @@ def gif_frames(snippet: Snippet, spec: Spec, animation: Animation) -> list[Image
     ax = fig.add_axes((0.09, 0.45 / height, 0.89, axes_height / height))
     _setup_scene_axes(ax, spec, bounds)
     poses, attachments, labels = state(0)
-    paint_matplotlib(ax, scene_marks(categories, poses, {}, labels, only=static))
+    paint_matplotlib(ax, scene_marks(categories, poses, {}, labels, only=static, real=snippet.fixed_ids))
     fig.text(0.5, 1 - 0.45 / height, f"{snippet.label!r} ({snippet.venue})", ha="center", va="center", fontsize=8,
              color="#555555")
     canvas.draw()
@@ -519,7 +522,8 @@ def gif_frames(snippet: Snippet, spec: Spec, animation: Animation) -> list[Image
     for i in range(n):
         poses, attachments, labels = state(i)
         image = background.copy()
-        painter.paint(image, scene_marks(categories, poses, attachments, labels, only=set(poses) - static))
+        painter.paint(image, scene_marks(categories, poses, attachments, labels, only=set(poses) - static,
+                                         real=snippet.fixed_ids))
         k = animation.keyframe_at(i)
         # a held keyframe's frames are all alike (its time is when it is reached), so they merge into one
         # long GIF frame: the pause

@@ -8,6 +8,7 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from constraints.compiler import compile_constraints
@@ -267,3 +268,12 @@ def test_an_item_on_a_real_table_at_its_top_is_accepted():
     data["relations"].append({"source": "plate", "target": "real-table", "categories": ["above"]})
     scene = scene_from_dict(data, RESTAURANT, "room.json")
     assert scene.poses()["plate"].position == (1.3, 0.6, height)
+
+
+def test_top_down_pictures_label_real_instances():
+    from snippet.render import scene_marks
+
+    categories = {"me": RESTAURANT.categories["customer"], "w": RESTAURANT.categories["waiter"]}
+    poses = {"me": np.zeros(5), "w": np.array([1.0, 0.0, 0.0, 0.0, 0.0])}
+    texts = {m.text for m in scene_marks(categories, poses, {}, real=frozenset({"me"})) if m.kind == "text"}
+    assert texts == {"me (real)", "w"}

@@ -257,30 +257,15 @@ def _number(request: dict, key: str) -> float:
 
 def run(args) -> int:
     """``snippet play --activity LABEL [--venue V] [--model CKPT] [--scene ROOM.json] [--seed N] [--port P]``."""
-    from snippet.run import _load_model, _shown_path, _spec_path
+    from snippet.run import load_inputs, loaded_note
 
     def say(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
 
     activity = args.activity
     say("loading the generator and the venue's spec")
-    from dsl.spec import load_spec
-
-    if args.venue:
-        _spec_path(args.venue)  # an unknown venue, before the models are read
-    model = _load_model(activity, args.model)
-    venue = args.venue or model.vocabulary.venue_of(activity)
-    spec_path = _spec_path(venue, None if args.venue else f"the model learnt {activity!r} in")
-    spec = load_spec(spec_path)
-    scene = None
-    if args.scene:
-        from generator.sampling import Sampler
-        from snippet.scene import read_scene
-
-        scene = read_scene(args.scene, spec)
-        Sampler(model.trained.model, activity).check(scene.partial_graph(), f"{args.scene}: the real scene")
-    say(f"  model {_shown_path(model.path)}, spec {_shown_path(spec_path)}"
-        + (f", real scene {args.scene} ({len(scene.nodes)} instances)" if scene else ""))
+    model, spec_path, spec, scene = load_inputs(activity, args.venue, args.model, args.scene)
+    say(f"  {loaded_note(model, spec_path, scene)}")
 
     import torch
 

@@ -328,6 +328,37 @@ def _spec_path(venue: str, learnt: str | None = None) -> Path:
     return shipped_spec(venue)
 
 
+def load_inputs(activity: str, venue: str | None, model_path: str | None, scene_path: str | None):
+    """What ``snippet run`` and ``snippet play`` start from: ``(model, spec path, spec, scene or None)``.
+
+    The model is ``model_path`` or the shipped one that knows ``activity``; the spec the shipped one of
+    ``venue``, or of the venue the model learnt the activity in; the scene, read and checked against both
+    (categories the model does not know, real instances the activity never has), before any work.
+    """
+    from dsl.spec import load_spec
+
+    if venue:
+        _spec_path(venue)  # an unknown venue, before the models are read
+    model = _load_model(activity, model_path)
+    spec_path = _spec_path(venue or model.vocabulary.venue_of(activity),
+                           None if venue else f"the model learnt {activity!r} in")
+    spec = load_spec(spec_path)
+    scene = None
+    if scene_path:
+        from generator.sampling import Sampler
+        from snippet.scene import read_scene
+
+        scene = read_scene(scene_path, spec)
+        Sampler(model.trained.model, activity).check(scene.partial_graph(), f"{scene_path}: the real scene")
+    return model, spec_path, spec, scene
+
+
+def loaded_note(model: _Model, spec_path: Path, scene) -> str:
+    """The line that says what :func:`load_inputs` loaded."""
+    return (f"model {_shown_path(model.path)}, spec {_shown_path(spec_path)}"
+            + (f", real scene {scene.path} ({len(scene.nodes)} instances)" if scene else ""))
+
+
 def run(args) -> int:
     """``snippet run --activity LABEL [--venue V] [--seed N] [--model M] [--iterations N] [--force] -o OUT/``."""
     out = Path(args.output)
@@ -342,27 +373,11 @@ def run(args) -> int:
     iterations = args.iterations or DEFAULT_ITERATIONS
 
     phases.start("load", "loading the generator and the venue's spec")
-    from dsl.spec import load_spec
     from snippet import viewer
 
     three = viewer.find_three()  # before any work: a missing three.js is the set-up, found at once
-    if args.venue:
-        _spec_path(args.venue)  # an unknown venue, before the models are read
-    model = _load_model(activity, args.model)
-    venue = args.venue or model.vocabulary.venue_of(activity)
-    spec_path = _spec_path(venue, None if args.venue else f"the model learnt {activity!r} in")
-    spec = load_spec(spec_path)
-    scene = None
-    if getattr(args, "scene", None):
-        from snippet.scene import read_scene
-
-        scene = read_scene(args.scene, spec)
-        from generator.sampling import Sampler
-
-        # categories the model does not know, or real instances the activity never has, before any work
-        Sampler(model.trained.model, activity).check(scene.partial_graph(), f"{args.scene}: the real scene")
-    phases.done(f"model {_shown_path(model.path)}, spec {_shown_path(spec_path)}"
-                + (f", real scene {args.scene} ({len(scene.nodes)} instances)" if scene else ""))
+    model, spec_path, spec, scene = load_inputs(activity, args.venue, args.model, getattr(args, "scene", None))
+    phases.done(loaded_note(model, spec_path, scene))
 
     phases.start("generate", f"generating keyframe descriptions for {activity!r} (seed {seed})"
                  + (" around the real scene" if scene else ""))

@@ -41,18 +41,32 @@ def json_path(parts) -> str:
     return text
 
 
+def check_format(data, name: str, fmt: str, version: int, error: type[DataError] = DataError) -> None:
+    """A versioned file's ``format`` and ``version``, when given, must be ``fmt`` and ``version``."""
+    if isinstance(data, dict) and data.get("format") not in (None, fmt):
+        raise error(f"{name}: $.format: this is a {data.get('format')!r} file, not {fmt!r}")
+    if isinstance(data, dict) and data.get("format") == fmt and data.get("version") not in (None, version):
+        raise error(f"{name}: $.version: version {data.get('version')!r} is not supported (this is "
+                    f"version {version})")
+
+
+def schema_error(validator: jsonschema.Draft202012Validator, data) -> jsonschema.ValidationError | None:
+    """The most specific of ``data``'s schema errors (the deepest path; inside a ``oneOf``, its deepest
+    alternative's), or ``None`` for valid data."""
+    errors = list(validator.iter_errors(data))
+    if not errors:
+        return None
+    error = max(errors, key=lambda e: len(e.absolute_path))
+    if error.validator == "oneOf" and error.context:
+        error = max(error.context, key=lambda e: len(e.absolute_path))
+    return error
+
+
 def snippet_from_dict(data, name: str = "<snippet>") -> Snippet:
     """Validate plain data and build a :class:`Snippet`."""
-    if isinstance(data, dict) and data.get("format") not in (None, FORMAT):
-        raise DataError(f"{name}: $.format: this is a {data.get('format')!r} file, not {FORMAT!r}")
-    if isinstance(data, dict) and data.get("format") == FORMAT and data.get("version") not in (None, VERSION):
-        raise DataError(f"{name}: $.version: version {data.get('version')!r} is not supported (this is "
-                        f"version {VERSION})")
-    errors = list(_validator().iter_errors(data))
-    if errors:
-        error = max(errors, key=lambda e: len(e.absolute_path))
-        if error.validator == "oneOf" and error.context:
-            error = max(error.context, key=lambda e: len(e.absolute_path))
+    check_format(data, name, FORMAT, VERSION)
+    error = schema_error(_validator(), data)
+    if error is not None:
         raise DataError(f"{name}: {json_path(error.absolute_path)}: {error.message}")
     keyframes = [keyframe_from_dict(frame, k, name) for k, frame in enumerate(data["keyframes"])]
     poses = None

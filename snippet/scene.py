@@ -45,7 +45,7 @@ import jsonschema
 import numpy as np
 
 from snippet.errors import DataError
-from snippet.io import json_path, read_json
+from snippet.io import check_format, json_path, read_json, schema_error
 from snippet.model import CharacterPose, Edge, KeyframeDescription, Node, ObjectPose, Pose
 
 FORMAT = "activity-snippets/scene"
@@ -94,16 +94,9 @@ def _where(path: str, parts, entry: dict | None = None) -> str:
 
 def scene_from_dict(data, spec, path: str = "<scene>") -> Scene:
     """Validate plain data against the venue ``spec`` and build a :class:`Scene`; :class:`SceneError` if bad."""
-    if isinstance(data, dict) and data.get("format") not in (None, FORMAT):
-        raise SceneError(f"{path}: $.format: this is a {data.get('format')!r} file, not {FORMAT!r}")
-    if isinstance(data, dict) and data.get("format") == FORMAT and data.get("version") not in (None, VERSION):
-        raise SceneError(f"{path}: $.version: version {data.get('version')!r} is not supported (this is "
-                         f"version {VERSION})")
-    errors = list(_validator().iter_errors(data))
-    if errors:
-        error = max(errors, key=lambda e: len(e.absolute_path))
-        if error.validator == "oneOf" and error.context:
-            error = max(error.context, key=lambda e: len(e.absolute_path))
+    check_format(data, path, FORMAT, VERSION, SceneError)
+    error = schema_error(_validator(), data)
+    if error is not None:
         parts = list(error.absolute_path)
         entry = data.get(parts[0])[parts[1]] if len(parts) >= 2 and parts[0] in ("instances", "relations") else None
         raise SceneError(f"{_where(path, parts, entry)}: {error.message}")
@@ -179,7 +172,7 @@ def scene_from_dict(data, spec, path: str = "<scene>") -> Scene:
 
 
 def _footprint_corners(category, pose: Pose) -> list[tuple[float, float]]:
-    """World points of a posed footprint's outline (a circle by eight points of its bounding square)."""
+    """World points of a posed footprint's outline (a circle by eight points on it)."""
     x, y, _ = pose.position
     yaw = pose.body if isinstance(pose, CharacterPose) else pose.orientation
     c, s = math.cos(yaw), math.sin(yaw)

@@ -34,11 +34,12 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from constraints import geometry as geo
 from snippet.errors import UserError
 from snippet.model import CharacterPose, Edge, KeyframeDescription, Node, ObjectPose, Pose, Snippet
 
@@ -239,11 +240,14 @@ class Session:
     def view_poses(self) -> dict[str, Pose]:
         """The current keyframe's poses with the player's character where the player moved it since, and what
         it holds at its hand (a copy; computed once per keyframe and player pose)."""
+        return dict(self._cached_view())
+
+    def _cached_view(self) -> dict[str, Pose]:
         key = (len(self.keyframes), self.player_pose)
         cached = getattr(self, "_view", None)
         if cached is None or cached[0] != key:
             self._view = cached = (key, self._view_poses())
-        return dict(cached[1])
+        return cached[1]
 
     def _view_poses(self) -> dict[str, Pose]:
         poses = dict(self.poses[-1])
@@ -266,10 +270,7 @@ class Session:
     # -- geometry ----------------------------------------------------------------------------------------------
 
     def _pose_of(self, node_id: str) -> Pose:
-        key = (len(self.keyframes), self.player_pose)
-        if getattr(self, "_view", None) is None or self._view[0] != key:
-            self.view_poses()
-        return self._view[1][node_id]
+        return self._cached_view()[node_id]
 
     def distance(self, node_id: str) -> float:
         """From the player's character's centre to ``node_id``'s footprint (0 inside it), in metres."""
@@ -675,53 +676,23 @@ class Session:
         return dict(result.snippet.poses[0]), result.satisfied, result.total
 
 
+def _shape(category, pose: Pose):
+    """A posed category's footprint as the constraint geometry's shape (:mod:`constraints.geometry`)."""
+    yaw = pose.body if isinstance(pose, CharacterPose) else pose.orientation
+    return geo.pose_shape(geo.LocalShape.from_footprint(category.footprint), np.array([[*pose.position, yaw, 0.0]]))
+
+
 def _footprint_distance(point: tuple[float, float], category, pose: Pose) -> float:
     """Distance from ``point`` to a posed category's footprint (0 inside it)."""
-    nearest = _nearest_point(point, category, pose)
-    return 0.0 if nearest is None else math.hypot(point[0] - nearest[0], point[1] - nearest[1])
+    return float(geo.distance_xy(_shape(category, pose), np.array([point[0]]), np.array([point[1]]))[0])
 
 
 def _nearest_point(point: tuple[float, float], category, pose: Pose) -> tuple[float, float] | None:
     """The point of a posed category's footprint boundary nearest to ``point``; ``None`` if inside it."""
-    x, y, _ = pose.position
-    yaw = pose.body if isinstance(pose, CharacterPose) else pose.orientation
-    c, s = math.cos(yaw), math.sin(yaw)
-    dx, dy = point[0] - x, point[1] - y
-    lx, ly = c * dx + s * dy, -s * dx + c * dy  # into the instance's frame
-    footprint = category.footprint
-    if footprint.shape == "circle":
-        ox, oy = footprint.offset
-        r = math.hypot(lx - ox, ly - oy)
-        if r <= footprint.radius:
-            return None
-        nx, ny = ox + (lx - ox) * footprint.radius / r, oy + (ly - oy) * footprint.radius / r
-    else:
-        poly = footprint.polygon()
-        if _inside(poly, lx, ly):
-            return None
-        nx, ny = min((_segment_point(lx, ly, poly[i], poly[(i + 1) % len(poly)]) for i in range(len(poly))),
-                     key=lambda q: math.hypot(lx - q[0], ly - q[1]))
-    return x + c * nx - s * ny, y + s * nx + c * ny
-
-
-def _inside(poly: Sequence[tuple[float, float]], x: float, y: float) -> bool:
-    """Point in a counter-clockwise convex or simple polygon (ray crossing)."""
-    inside = False
-    for i in range(len(poly)):
-        (x1, y1), (x2, y2) = poly[i], poly[(i + 1) % len(poly)]
-        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
-            inside = not inside
-    return inside
-
-
-def _segment_point(x: float, y: float, a, b) -> tuple[float, float]:
-    """The point of segment ``a``-``b`` nearest to ``(x, y)``."""
-    ax, ay = a
-    bx, by = b
-    vx, vy = bx - ax, by - ay
-    length = vx * vx + vy * vy
-    t = 0.0 if length == 0 else max(0.0, min(1.0, ((x - ax) * vx + (y - ay) * vy) / length))
-    return ax + t * vx, ay + t * vy
+    if _footprint_distance(point, category, pose) == 0:
+        return None
+    x, y = geo.nearest_xy(_shape(category, pose), np.array([point[0]]), np.array([point[1]]))
+    return float(x[0]), float(y[0])
 
 
 # -- what a page shows ------------------------------------------------------------------------------------------

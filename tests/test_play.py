@@ -7,17 +7,16 @@ import http.client
 import json
 import math
 import re
-import shutil
 import signal
 import socket
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from pathlib import Path
 
 import pytest
+from chromium import headless_chromium
 
 from dsl.spec import load_spec
 from generator.checkpoint import load_model
@@ -28,10 +27,6 @@ from snippet.session import IllegalAction, Session
 
 ROOT = Path(__file__).resolve().parent.parent
 LABEL = "cook onion soup"  # the shipped kitchen model's label
-CHROMIUM, CHROMEDRIVER = shutil.which("chromium") or "/usr/bin/chromium", shutil.which("chromedriver") or \
-    "/usr/bin/chromedriver"
-FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--no-first-run",
-         "--disable-component-update", "--disable-sync", "--window-size=1280,900")
 
 
 @pytest.fixture(scope="module")
@@ -54,24 +49,25 @@ def _serve(session) -> PlayServer:
     return server
 
 
-@pytest.fixture
-def server(kitchen):
-    """A fresh session behind a server on a free port; its player holds one item, next to a dispenser."""
+def _kitchen_server(kitchen):
+    """A session of the kitchen fixture's seed behind a server on a free port, stopped afterwards."""
     model, spec, seed = kitchen
     served = _serve(Session(model, spec, LABEL, seed=seed))
     yield served
     served.shutdown()
     served.server_close()
+
+
+@pytest.fixture
+def server(kitchen):
+    """A fresh session behind a server on a free port; its player holds one item, next to a dispenser."""
+    yield from _kitchen_server(kitchen)
 
 
 @pytest.fixture(scope="module")
 def unchanged(kitchen):
     """One server for the tests of requests that must change nothing (each asserts that nothing changed)."""
-    model, spec, seed = kitchen
-    served = _serve(Session(model, spec, LABEL, seed=seed))
-    yield served
-    served.shutdown()
-    served.server_close()
+    yield from _kitchen_server(kitchen)
 
 
 def _call(server, method: str, path: str, body=None, *, raw: bytes | None = None, headers=None):
@@ -388,24 +384,7 @@ def test_a_port_in_use_is_one_message(capsys):
 
 @pytest.fixture(scope="module")
 def browser():
-    if not (Path(CHROMIUM).exists() and Path(CHROMEDRIVER).exists()):
-        pytest.skip(f"chromium or chromedriver is missing ({CHROMIUM}, {CHROMEDRIVER}): `make browser` installs them")
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-
-    options = webdriver.ChromeOptions()
-    options.binary_location = CHROMIUM
-    for flag in FLAGS:
-        options.add_argument(flag)
-    profile = tempfile.mkdtemp(prefix="snippet-play-chromium-")
-    options.add_argument(f"--user-data-dir={profile}")
-    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
-    driver.set_page_load_timeout(30)
-    driver.set_script_timeout(30)
-    yield driver
-    driver.quit()
-    shutil.rmtree(profile, ignore_errors=True)
+    yield from headless_chromium("snippet-play-chromium-", ("--window-size=1280,900",), script_timeout=30)
 
 
 def _wait(driver, script: str, what: str, seconds: float = 20) -> None:

@@ -6,13 +6,12 @@ import base64
 import io
 import json
 import re
-import shutil
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from chromium import headless_chromium
 
 from dsl.spec import load_spec
 from snippet import viewer
@@ -23,12 +22,6 @@ from snippet.io import read_snippet, write_snippet
 
 ROOT = Path(__file__).resolve().parent.parent
 POSED = ROOT / "tests" / "data" / "serve-food-posed.json"
-CHROMIUM, CHROMEDRIVER = shutil.which("chromium") or "/usr/bin/chromium", shutil.which("chromedriver") or \
-    "/usr/bin/chromedriver"
-FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--no-first-run",
-         "--disable-component-update", "--disable-sync",
-         # WebGL on the CPU (SwiftShader): without this flag Chromium warns that its automatic fallback is deprecated
-         "--enable-unsafe-swiftshader", "--window-size=1200,760")
 
 
 @pytest.fixture(scope="module")
@@ -153,23 +146,8 @@ def test_view_command_defaults_to_the_shipped_spec(serve_food, tmp_path, capsys)
 
 @pytest.fixture(scope="module")
 def browser():
-    if not (Path(CHROMIUM).exists() and Path(CHROMEDRIVER).exists()):
-        pytest.skip(f"chromium or chromedriver is missing ({CHROMIUM}, {CHROMEDRIVER}): `make browser` installs them")
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-
-    options = webdriver.ChromeOptions()
-    options.binary_location = CHROMIUM
-    for flag in FLAGS:
-        options.add_argument(flag)
-    profile = tempfile.mkdtemp(prefix="snippet-viewer-chromium-")
-    options.add_argument(f"--user-data-dir={profile}")
-    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
-    driver.set_page_load_timeout(30)
-    yield driver
-    driver.quit()
-    shutil.rmtree(profile, ignore_errors=True)
+    # WebGL on the CPU (SwiftShader): without this flag Chromium warns that its automatic fallback is deprecated
+    yield from headless_chromium("snippet-viewer-chromium-", ("--enable-unsafe-swiftshader", "--window-size=1200,760"))
 
 
 @pytest.fixture(scope="module")

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import statistics
 import sys
@@ -82,7 +83,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     results = [bench_label(label, args.sessions, args.steps) for label in args.labels]
     report = {"benchmark": "play", "python": platform.python_version(), "machine": platform.machine(),
-              "cpus": __import__("os").cpu_count(), "results": results}
+              "cpus": os.cpu_count(), "results": results}
     Path(args.out).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
     for r in results:
         s = r["step_seconds"]

@@ -17,11 +17,11 @@ import numpy as np
 from constraints import geometry as geo
 from constraints.errors import CompileError
 from constraints.evaluate import compile_batch, static_value
-from constraints.state import COLUMNS, HEAD, YAW
 from dsl import ast
 from dsl.errors import did_you_mean
 from dsl.spec import Category, Spec, Template
 from snippet.model import KeyframeDescription
+from snippet.state import COLUMNS, HEAD, YAW
 
 
 def position_cost(d, D, lam=1.0):

@@ -20,8 +20,8 @@ from functools import cached_property
 
 import numpy as np
 
-from constraints.state import HEAD, YAW, X, Y, Z
 from dsl.geometry import Anchor, Footprint
+from snippet.state import HEAD, YAW, X, Y, Z
 
 EPS = 1e-12
 # Squared distances (m^2) this close to the smallest count as a tie, which goes to the first segment:

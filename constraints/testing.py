@@ -28,9 +28,9 @@ from pathlib import Path
 import numpy as np
 
 from constraints.compiler import compile_constraints
-from constraints.state import HEAD, YAW, X, Y, Z
 from dsl.spec import Spec, load_spec
 from snippet.model import Edge, KeyframeDescription, Node
+from snippet.state import HEAD, YAW, X, Y, Z
 
 
 @dataclass(frozen=True)

@@ -45,10 +45,10 @@ from scipy.sparse.csgraph import dijkstra
 
 from constraints import geometry as geo
 from constraints.compiler import compile_constraints
-from constraints.state import HEAD, YAW, X, Y, Z
 from dsl.spec import Category, Spec
 from snippet.errors import UserError
 from snippet.model import CHARACTER, OBJECT, CharacterPose, Snippet, wrap_angle
+from snippet.state import HEAD, YAW, X, Y, Z
 
 # statuses that say only a posture: a more specific status (eating, cooking, ...) names the animation
 POSTURES = ("walking", "sitting", "standing")
@@ -177,7 +177,7 @@ def animate(snippet: Snippet, spec: Spec, *, fps: float = 20.0, hold: float = 1.
 
 
 def _pose_array(pose) -> np.ndarray:
-    """(x, y, z, yaw, head) of a keyframe pose, in the layout of :mod:`constraints.state`."""
+    """(x, y, z, yaw, head) of a keyframe pose, in the layout of :mod:`snippet.state`."""
     out = np.zeros(5)
     out[[X, Y, Z]] = pose.position
     if isinstance(pose, CharacterPose):

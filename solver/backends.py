@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from constraints.state import YAW as YAW_COL
-from constraints.state import X as X_COL
-from constraints.state import Y as Y_COL
+from snippet.state import YAW as YAW_COL
+from snippet.state import X as X_COL
+from snippet.state import Y as Y_COL
 from solver.errors import SolverError
 from solver.problem import STAGE_2D, Problem
 

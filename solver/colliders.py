@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from constraints.state import YAW, X, Y, Z
 from dsl.geometry import Footprint
+from snippet.state import YAW, X, Y, Z
 
 CIRCLE, BOX = 0, 1
 

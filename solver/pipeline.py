@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from constraints.compiler import CompiledConstraints, ConstraintInstance
-from constraints.state import HEAD, YAW, X, Y, Z
 from snippet.model import CharacterPose, ObjectPose, Snippet, wrap_angle
+from snippet.state import HEAD, YAW, X, Y, Z
 from solver.backends import Callback, StageResult, get_backend, normalise_rng
 from solver.errors import SolverError
 from solver.problem import COLLISION_TOLERANCE, STAGE_2D, STAGE_3D, TOLERANCE, Problem

@@ -34,8 +34,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from constraints.compiler import CompiledConstraints, ConstraintGroup
-from constraints.state import HEAD, YAW, X, Y, Z
 from dsl import ast
+from snippet.state import HEAD, YAW, X, Y, Z
 from solver.colliders import CIRCLE, BandPairs, CirclePairs, band_rows
 
 COLLISION_WEIGHT = 10.0  # cost per metre of penetration: one 10 cm overlap weighs one unmet constraint

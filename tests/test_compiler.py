@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from constraints.compiler import CompileError, compile_constraints, orientation_cost, position_cost
-from constraints.state import HEAD, YAW, X, Y
 from dsl.spec import load_spec, parse_spec
 from snippet.errors import UserError
 from snippet.io import read_snippet
 from snippet.model import KeyframeDescription
+from snippet.state import HEAD, YAW, X, Y
 
 LAB = parse_spec("""\
 format: activity-snippets/spec

@@ -19,12 +19,12 @@ import numpy as np
 import pytest
 
 from constraints.compiler import CompiledConstraints, compile_constraints
-from constraints.state import YAW, X, Z
 from constraints.testing import cost, place
 from dsl import ast
 from dsl.spec import Spec, load_spec
 from snippet.cli import main
 from snippet.io import read_snippet
+from snippet.state import YAW, X, Z
 
 ROOT = Path(__file__).resolve().parent.parent
 SPEC_FILES = sorted((ROOT / "specs").glob("*.yaml"))

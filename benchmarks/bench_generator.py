@@ -22,8 +22,9 @@ import torch
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from generator.checkpoint import load_model, shipped_models  # noqa: E402
+from generator.checkpoint import load_model  # noqa: E402
 from generator.sampling import Sampler  # noqa: E402
+from snippet.resources import shipped_models  # noqa: E402
 
 
 class _NoStop:

@@ -1,7 +1,7 @@
 """Benchmark: interactive sessions (section 7.3) played by the scripted player.
 
 For each label: ``--sessions`` sessions (seeds 0, 1, ...), each ``--steps`` actions of
-:class:`snippet.scripted.ScriptedPlayer` after the first keyframe (so ``steps + 1`` keyframes; the paper's
+:class:`app.interactive.scripted.ScriptedPlayer` after the first keyframe (so ``steps + 1`` keyframes; the paper's
 interaction has 21). Recorded: the wall time of every :meth:`Session.step` (generation + instantiation of one
 keyframe; the issue asks for at most 0.5 s), the constraints met, and the mean normalised GED of the
 sessions' keyframe sequences to the closest training sequence of the label
@@ -25,13 +25,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from app.interactive.scripted import ScriptedPlayer  # noqa: E402
+from app.interactive.session import Session  # noqa: E402
 from dsl.spec import load_spec  # noqa: E402
 from generator.checkpoint import default_model_for  # noqa: E402
 from generator.dataset import read_dataset  # noqa: E402
 from generator.metrics import EditDistance, mean_closest_distance, novelty  # noqa: E402
-from snippet.scripted import ScriptedPlayer  # noqa: E402
-from snippet.session import Session  # noqa: E402
-from snippet.venues import shipped_spec  # noqa: E402
+from snippet.resources import shipped_spec  # noqa: E402
 
 
 def quantile(values: list[float], q: float) -> float:

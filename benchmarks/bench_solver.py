@@ -28,8 +28,8 @@ sys.path.insert(0, str(ROOT))
 
 from constraints.compiler import compile_constraints  # noqa: E402
 from dsl.spec import load_spec  # noqa: E402
-from snippet.examples import reference_problems  # noqa: E402
 from snippet.io import read_snippet  # noqa: E402
+from snippet.resources import reference_problems  # noqa: E402
 from solver.pipeline import DEFAULT_ITERATIONS, instantiate  # noqa: E402
 
 BUDGETS = {"anneal": DEFAULT_ITERATIONS, "basinhopping": 30, "dual_annealing": 60}  # iterations (hops)

@@ -29,10 +29,10 @@ from generator.sampling import generate
 from generator.vocabulary import GeneratorVocabulary
 from snippet.io import atomic_write_bytes
 from snippet.model import KeyframeDescription
+from snippet.resources import models_folder, shipped_models
 
 FORMAT = "activity-snippets/generator"
 VERSION = 1
-MODELS = Path(__file__).resolve().parent / "models"  # the default models shipped with the package
 
 
 def file_sha256(path: str | Path) -> str:
@@ -173,11 +173,6 @@ def load_model(path: str | Path) -> TrainedGenerator:
     return TrainedGenerator(model_from(data, path), path, data["training"])
 
 
-def shipped_models() -> list[Path]:
-    """The default models shipped with the package (``generator/models/*.pt``), sorted."""
-    return sorted(MODELS.glob("*.pt"))
-
-
 def default_model_for(label: str) -> TrainedGenerator:
     """The shipped model that knows ``label``; an unknown label lists every shipped label."""
     known: list[str] = []
@@ -187,6 +182,6 @@ def default_model_for(label: str) -> TrainedGenerator:
             return model
         known.extend(model.labels)
     if not known:
-        raise GenerationError(f"no default models in {MODELS}; run `make models` or pass --model")
+        raise GenerationError(f"no default models in {models_folder()}; run `make models` or give a checkpoint")
     raise GenerationError(f"unknown activity {label!r}; the default models know: "
                           f"{', '.join(repr(x) for x in sorted(set(known)))}")

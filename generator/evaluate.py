@@ -17,13 +17,11 @@ Everything is deterministic for a seed; the progress display goes to stderr.
 
 from __future__ import annotations
 
-import json
 import math
 import textwrap
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -40,6 +38,7 @@ from generator.metrics import (
 )
 from generator.protocol import SequenceModel
 from snippet.errors import UserError
+from snippet.text import format_table
 
 ALPHAS = (1.0, 0.1, 0.01, 0.001)  # the Markov baseline's smoothing, chosen on the validation split
 DEFAULT_ALPHA = 0.01  # when there is no validation split
@@ -223,7 +222,7 @@ def _specs_for(sequences) -> tuple[dict[str, object], dict[str, str]]:
     """The shipped spec of each label's venue (its most common venue in ``sequences``); labels whose venue has
     no shipped spec map to None, with the reason."""
     from dsl.spec import load_spec
-    from snippet.venues import shipped_spec
+    from snippet.resources import shipped_spec
 
     venues: dict[str, Counter] = {}
     for sequence in sequences:
@@ -351,7 +350,6 @@ ROWS = (
 
 def format_report(report: dict, data: str = "") -> str:
     """The report as text: one table, models side by side, then the notes."""
-    from snippet.cli import format_table
 
     results = report["results"]
     names = list(results)
@@ -404,48 +402,13 @@ def format_report(report: dict, data: str = "") -> str:
     return "\n".join(lines)
 
 
-def _json_safe(value):
+def json_safe(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None if math.isnan(value) else ("inf" if value > 0 else "-inf")
     if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
+        return {str(k): json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
+        return [json_safe(v) for v in value]
     if isinstance(value, np.floating | np.integer):
-        return _json_safe(value.item())
+        return json_safe(value.item())
     return value
-
-
-def run(args) -> int:
-    """``snippet eval``: load the data and the models, evaluate, print the table (and write ``--json``)."""
-    from generator.dataset import read_dataset
-    from snippet.io import atomic_write_text
-
-    if args.json and Path(args.json).is_dir():
-        raise UserError(f"{args.json}: is a folder; give a file name for the JSON report")
-    sequences = read_dataset(args.data)
-    if not sequences:
-        raise UserError(f"{args.data}: the dataset holds no sequences")
-    models: dict[str, SequenceModel] = {}
-    for option, path, name in (("--model", args.model, "model"), ("--ablation", args.ablation, "no temporal")):
-        if path is None:
-            continue
-        if not Path(path).is_file():
-            raise UserError(f"{path}: no such model file ({option})")
-        from generator.checkpoint import load_model
-
-        models[name] = load_model(path)
-    for name, model in models.items():
-        if not set(model.labels) & {s.snippet.label for s in sequences}:
-            raise UserError(f"the {name} knows the labels {', '.join(model.labels)}; {args.data} has none of them")
-    try:
-        report = evaluate(models, sequences, samples=args.samples, seed=args.seed,
-                          max_keyframes=args.max_keyframes)
-    except UserError as error:
-        raise UserError(f"{args.data}: {error}") from None
-    report["data"] = str(args.data)
-    report["models"] = {"model": args.model, "ablation": args.ablation}
-    if args.json:
-        atomic_write_text(args.json, json.dumps(_json_safe(report), indent=2, allow_nan=False) + "\n")
-    print(format_report(report, str(args.data)))
-    return 0

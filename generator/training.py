@@ -203,18 +203,3 @@ def _device(name: str) -> torch.device:
     if device.type not in ("cpu", "cuda"):
         raise UserError(f"--device {name}: only cpu and cuda are supported")
     return device
-
-
-def run(args) -> int:
-    """``snippet train``."""
-    options = TrainingOptions(epochs=args.epochs, batch=args.batch, learning_rate=args.lr, patience=args.patience,
-                              seed=args.seed, hidden=args.hidden, rounds=args.rounds, temporal=not args.no_temporal)
-    if not args.lr > 0:
-        raise UserError(f"--lr must be positive, got {args.lr}")
-    command = ["snippet", *getattr(args, "argv", ["train"])]
-    record = train(args.data, args.out, options, resume=args.resume, device=args.device, command=command,
-                   progress=not args.quiet)
-    print(f"wrote {args.out}: best validation NLL {record['best_validation_nll']:.3f} nats/transition at epoch "
-          f"{record['best_epoch']} of {record['epochs_done']} ({record['stop_reason']}), "
-          f"{record['seconds']:.0f} s")
-    return 0

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from app.animation import animate, compose_pose, relative_pose
 from constraints import geometry as geo
 from dsl.spec import load_spec
-from snippet.animation import animate, compose_pose, relative_pose
 from snippet.errors import UserError
 from snippet.io import read_snippet
 from snippet.model import CharacterPose, KeyframeDescription, ObjectPose, Snippet

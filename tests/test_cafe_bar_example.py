@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from app.cli import main
 from constraints.testing import cost, costs, place
 from dsl.signatures import ATTRIBUTES, FUNCTIONS
-from snippet.cli import main
 
 SPEC = "docs/examples/cafe-bar.yaml"
 DOC = Path("docs/spec-language.md")

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
+from app.cli import main
 from constraints.compiler import compile_constraints
 from dsl.spec import load_spec
-from snippet.cli import main
 from snippet.io import read_snippet
 
 SPECS = sorted(str(p) for p in Path("specs").glob("*.yaml"))
@@ -221,11 +221,13 @@ def test_a_broken_spec_in_a_real_process(tmp_path, kind):
     assert result.stderr.splitlines()[2].strip() == "^"
 
 
-def test_python_dash_m_snippet_reports_bad_keyframes_without_a_traceback(tmp_path):
+def test_python_dash_m_app_reports_bad_keyframes_without_a_traceback(tmp_path):
+    # `python -m app` is the command line without the console script (the ground package `snippet` cannot
+    # import the application that sits on it)
     path = tmp_path / "orders.json"
     path.write_text("{}")
     env = {**os.environ, "PYTHONPATH": os.getcwd()}
-    result = subprocess.run([sys.executable, "-m", "snippet", "compile", "specs/restaurant.yaml", "--keyframes",
+    result = subprocess.run([sys.executable, "-m", "app", "compile", "specs/restaurant.yaml", "--keyframes",
                              str(path)], capture_output=True, text=True, timeout=120, env=env)
     assert result.returncode == 2
     assert result.stderr == f"error: {path}: $: 'format' is a required property\n"

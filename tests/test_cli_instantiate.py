@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from snippet import cli
+from app import cli
 from snippet.io import read_snippet
 
 ARGS = ["examples/take-orders.json", "--spec", "specs/restaurant.yaml", "--iterations", "300", "--quiet"]

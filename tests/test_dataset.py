@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from app.cli import main
 from generator import dataset
 from generator.data.stats import dataset_stats
 from generator.dataset import (
@@ -20,7 +21,6 @@ from generator.dataset import (
     write_dataset,
 )
 from generator.errors import DatasetError
-from snippet.cli import main
 from snippet.errors import DataError
 from snippet.model import KeyframeDescription, Snippet
 

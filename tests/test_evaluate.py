@@ -7,6 +7,7 @@ from functools import cache
 
 import pytest
 
+from app.cli import main
 from generator.baselines import MarkovEditModel
 from generator.data.synthetic import simulate
 from generator.dataset import write_dataset
@@ -20,7 +21,6 @@ from generator.evaluate import (
     sequences_nll,
     split,
 )
-from snippet.cli import main
 
 
 @cache

@@ -6,10 +6,11 @@ import json
 
 import pytest
 
-from generator.checkpoint import default_model_for, load_model, shipped_models
+from app.cli import main
+from generator.checkpoint import default_model_for, load_model
 from generator.errors import GenerationError
-from snippet.cli import main
 from snippet.io import read_snippet
+from snippet.resources import shipped_models
 
 
 def test_train_writes_a_loadable_checkpoint_that_records_its_command(tiny_dataset, tmp_path, capsys):

@@ -13,13 +13,13 @@ import numpy as np
 import pygltflib
 import pytest
 
+from app.cli import main
+from app.export import gltf
 from constraints.compiler import compile_constraints
 from dsl.spec import load_spec
-from snippet import gltf
-from snippet.cli import main
-from snippet.examples import reference_problems
 from snippet.io import atomic_write_bytes, read_snippet, write_snippet
 from snippet.model import CharacterPose
+from snippet.resources import reference_problems
 from solver.pipeline import instantiate
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -216,7 +216,7 @@ def test_a_concave_polygon_footprint_triangulates_inside():
 
 def test_the_interpolated_animation_exports_with_its_samples(serve_food, tmp_path):
     """With animate()'s samples the channels carry the walks; at each keyframe's sample the pose is the keyframe's."""
-    from snippet.animation import animate
+    from app.animation import animate
 
     snippet, spec = serve_food
     animation = animate(snippet, spec)

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 
+from app.cli import main
 from generator.data.moma import Box, Entity, Interaction, affiliations, convert, load_annotations, parse_annotations
 from generator.dataset import read_dataset
 from generator.errors import SourceError
-from snippet.cli import main
 
 DATA = Path(__file__).parent / "data"
 OLDER = DATA / "moma-v1.json"  # transitive_actions / intransitive_actions as their own lists

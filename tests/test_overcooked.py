@@ -7,6 +7,7 @@ import sys
 
 import pytest
 
+from app.cli import main
 from constraints.compiler import compile_constraints
 from dsl.spec import load_spec
 from generator.data import overcooked
@@ -14,7 +15,6 @@ from generator.data.overcooked import Trial, parse_state, trial_events, trial_sn
 from generator.dataset import read_dataset
 from generator.errors import MissingPackageError, SourceError
 from generator.transitions import apply, decision_sequence
-from snippet.cli import main
 
 pandas = pytest.importorskip("pandas")
 

@@ -18,12 +18,12 @@ from pathlib import Path
 import pytest
 from chromium import headless_chromium
 
+from app.cli import main
+from app.interactive.play import HOST, MAX_BODY, MOVE_STEP, PlayServer
+from app.interactive.session import IllegalAction, Session
+from app.run import keyframe_lines
 from dsl.spec import load_spec
 from generator.checkpoint import load_model
-from snippet.cli import main
-from snippet.play import HOST, MAX_BODY, MOVE_STEP, PlayServer
-from snippet.run import keyframe_lines
-from snippet.session import IllegalAction, Session
 
 ROOT = Path(__file__).resolve().parent.parent
 LABEL = "cook onion soup"  # the shipped kitchen model's label
@@ -305,7 +305,7 @@ def test_the_page_and_its_script_are_served_and_self_contained(unchanged):
 
 
 def test_a_real_scene_marks_its_instances_real():
-    from snippet.scene import read_scene
+    from app.scene import read_scene
 
     spec = load_spec(ROOT / "specs" / "restaurant.yaml")
     scene = read_scene(ROOT / "examples" / "scenes" / "restaurant-corner.json", spec)

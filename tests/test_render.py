@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from app.animation import animate
+from app.cli import main
+from app.export import render
 from dsl.spec import load_spec
-from snippet import render
-from snippet.animation import animate
-from snippet.cli import main
 from snippet.io import read_snippet
 
 ROOT = Path(__file__).resolve().parent.parent

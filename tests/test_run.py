@@ -14,13 +14,13 @@ import pytest
 from PIL import Image
 
 import generator.checkpoint
+from app.cli import main
+from app.run import MAX_DRAWS, PHASES, draw_keyframes
 from constraints.compiler import compile_constraints
 from dsl.spec import load_spec
 from generator.checkpoint import load_model
-from snippet.cli import main
 from snippet.errors import UserError
 from snippet.io import read_snippet
-from snippet.run import MAX_DRAWS, PHASES, draw_keyframes
 
 ROOT = Path(__file__).resolve().parent.parent
 RESTAURANT = ROOT / "specs" / "restaurant.yaml"
@@ -216,7 +216,7 @@ def test_an_output_path_that_is_a_file_is_refused(model, tmp_path, capsys):
 
 
 def test_a_failure_midway_leaves_no_folder(model, seed, tmp_path, monkeypatch):
-    from snippet import gltf
+    from app.export import gltf
 
     def broken(*args, **kwargs):
         raise RuntimeError("the glTF writer broke")
@@ -228,7 +228,7 @@ def test_a_failure_midway_leaves_no_folder(model, seed, tmp_path, monkeypatch):
 
 
 def test_an_interrupted_forced_run_keeps_the_old_folder(model, seed, tmp_path, monkeypatch, capsys):
-    from snippet import render
+    from app.export import render
 
     out = tmp_path / "out"
     out.mkdir()

@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from app.cli import main
+from app.scene import SceneError, attaching_categories, locks_for, read_scene, scene_from_dict
 from constraints.compiler import compile_constraints
 from dsl.spec import load_spec
 from generator.sampling import Locks, Sampler
-from snippet.cli import main
 from snippet.model import CharacterPose, KeyframeDescription, ObjectPose
-from snippet.scene import SceneError, attaching_categories, locks_for, read_scene, scene_from_dict
 from solver.pipeline import instantiate
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -271,7 +271,7 @@ def test_an_item_on_a_real_table_at_its_top_is_accepted():
 
 
 def test_top_down_pictures_label_real_instances():
-    from snippet.render import scene_marks
+    from app.export.render import scene_marks
 
     categories = {"me": RESTAURANT.categories["customer"], "w": RESTAURANT.categories["waiter"]}
     poses = {"me": np.zeros(5), "w": np.array([1.0, 0.0, 0.0, 0.0, 0.0])}

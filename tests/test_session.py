@@ -8,12 +8,12 @@ from pathlib import Path
 
 import pytest
 
+from app.interactive.scripted import ScriptedPlayer, score
+from app.interactive.session import HANDS, Action, IllegalAction, Session, session_state
+from app.scene import scene_from_dict
 from dsl.spec import load_spec
 from generator.checkpoint import load_model
 from snippet.errors import UserError
-from snippet.scene import scene_from_dict
-from snippet.scripted import ScriptedPlayer, score
-from snippet.session import HANDS, Action, IllegalAction, Session, session_state
 
 ROOT = Path(__file__).resolve().parent.parent
 KITCHEN = load_spec(ROOT / "specs" / "kitchen.yaml")

@@ -2,7 +2,7 @@
 
 import json
 
-from snippet.cli import main
+from app.cli import main
 
 
 def test_compile_prints_table(capsys):

@@ -8,8 +8,8 @@ import pytest
 
 from constraints.compiler import compile_constraints
 from dsl.spec import load_spec
-from snippet.examples import reference_problems
 from snippet.io import read_snippet
+from snippet.resources import reference_problems
 from snippet.state import HEAD, YAW, X, Y, Z
 from solver.backends import BACKENDS, StageResult, get_backend
 from solver.errors import SolverError

@@ -18,11 +18,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from app.cli import main
 from constraints.compiler import CompiledConstraints, compile_constraints
 from constraints.testing import cost, place
 from dsl import ast
 from dsl.spec import Spec, load_spec
-from snippet.cli import main
 from snippet.io import read_snippet
 from snippet.state import YAW, X, Z
 

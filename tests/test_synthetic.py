@@ -8,12 +8,12 @@ from pathlib import Path
 
 import pytest
 
+from app.cli import main
 from constraints.compiler import compile_constraints
 from dsl.spec import load_spec
 from generator.data.synthetic import ALL, VENUES, simulate, simulate_one, venues
 from generator.dataset import read_dataset
 from generator.metrics import causality
-from snippet.cli import main
 
 SPECS = Path(__file__).resolve().parent.parent / "specs"
 LABELS = [(venue, label) for venue in VENUES for label, _ in venue.labels]

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from chromium import headless_chromium
 
+from app.animation import animate
+from app.cli import main
+from app.export import viewer
 from dsl.spec import load_spec
-from snippet import viewer
-from snippet.animation import animate
-from snippet.cli import main
 from snippet.errors import UserError
 from snippet.io import read_snippet, write_snippet
 

@@ -41,7 +41,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from generator.dataset import SPLITS, Sequence, drop_repeats, split_by_hash, write_dataset
+from generator.dataset import Sequence, drop_repeats, split_by_hash
 from generator.errors import SourceError
 from snippet.io import json_path, read_json
 from snippet.model import Edge, KeyframeDescription, Node, Snippet
@@ -361,20 +361,3 @@ def convert(sub_activities: Iterable[SubActivity], seed: int = 0) -> list[Sequen
             sequences.append(Sequence(f"moma/{sub.activity_id}/{sub.id}", splits[sub.activity_id],
                                       Snippet(sub.class_name, VENUE, frames, source=SOURCE)))
     return sequences
-
-
-def run(args) -> int:
-    sub_activities = load_annotations(args.annotations)
-    sequences = convert(sub_activities, seed=args.seed)
-    if not sequences:
-        raise SourceError(f"{args.annotations}: no sub-activity has an annotated interaction; nothing to write")
-    count = write_dataset(args.output, sequences)
-    keyframes = sum(len(s.snippet.keyframes) for s in sequences)
-    skipped = len(sub_activities) - count
-    note = f"; {skipped} {'sub-activity' if skipped == 1 else 'sub-activities'} without interactions skipped" \
-        if skipped else ""
-    labels = len({s.snippet.label for s in sequences})
-    splits = ", ".join(f"{sum(s.split == split for s in sequences)} {split}" for split in SPLITS)
-    print(f"wrote {args.output}: {count} sequences, {keyframes} keyframes, "
-          f"{labels} label{'s' * (labels != 1)} ({splits}){note}")
-    return 0

@@ -48,7 +48,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from generator.dataset import Sequence, drop_repeats, split_exactly, write_dataset
+from generator.dataset import Sequence, drop_repeats, split_exactly
 from generator.errors import MissingPackageError, SourceError
 from snippet.model import Edge, KeyframeDescription, Node, Snippet
 
@@ -561,13 +561,3 @@ def convert(directory: str | Path | None = None, seed: int = 0, limit: int | Non
             for n, snippet in enumerate(trial_snippets(trial), start=1):
                 sequences.append(Sequence(f"{trial.key}/dish{n:02d}", splits[trial.key], snippet))
     return sequences
-
-
-def run(args) -> int:
-    sequences = convert(args.trials, seed=args.seed)
-    count = write_dataset(args.output, sequences)
-    frames = sum(len(s.snippet.keyframes) for s in sequences)
-    by_split = {split: sum(s.split == split for s in sequences) for split in ("train", "validation", "test")}
-    print(f"wrote {args.output}: {count} sequences, {frames} keyframes "
-          f"({', '.join(f'{n} {s}' for s, n in by_split.items())})")
-    return 0

@@ -20,13 +20,13 @@ Examples
 
 from __future__ import annotations
 
-import json
 import statistics
 from collections import Counter
 from collections.abc import Iterable
 
-from generator.dataset import SPLITS, Sequence, read_dataset
+from generator.dataset import SPLITS, Sequence
 from generator.transitions import sequence_transitions
+from snippet.text import format_table
 
 EDITS = ("deleted_nodes", "deleted_edges", "added_nodes", "added_edges")
 
@@ -83,7 +83,6 @@ def dataset_stats(sequences: Iterable[Sequence]) -> dict:
 
 
 def format_stats(path: str, stats: dict) -> str:
-    from snippet.cli import format_table
 
     def counts(title: str, mapping: dict) -> str:
         return format_table([title, "count"], [[name, str(n)] for name, n in mapping.items()])
@@ -102,12 +101,3 @@ def format_stats(path: str, stats: dict) -> str:
                           [summary_row(name.replace("_", " "), s)
                            for name, s in stats["edits_per_transition"].items()])]
     return "\n\n".join(parts)
-
-
-def run(args) -> int:
-    stats = dataset_stats(read_dataset(args.file))
-    if args.json:
-        print(json.dumps({"file": args.file, **stats}, indent=2))
-    else:
-        print(format_stats(args.file, stats))
-    return 0

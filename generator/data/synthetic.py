@@ -123,7 +123,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from generator.dataset import SPLITS, Sequence, drop_repeats, split_by_hash, write_dataset
+from generator.dataset import Sequence, drop_repeats, split_by_hash
 from snippet.errors import UserError
 from snippet.model import Edge, KeyframeDescription, Node, Snippet
 
@@ -1397,14 +1397,3 @@ def simulate(venue: str, sequences: int = DEFAULT_SEQUENCES, seed: int = 0) -> l
                 snippets[f"synthetic/{v.stem}/{slug}/{i:05d}"] = simulate_one(label, seed, i)
     splits = split_by_hash(snippets, seed=seed)
     return [Sequence(key, splits[key], snippet) for key, snippet in snippets.items()]
-
-
-def run(args) -> int:
-    sequences = simulate(args.venue, args.sequences or DEFAULT_SEQUENCES, args.seed)
-    count = write_dataset(args.output, sequences)
-    keyframes = sum(len(s.snippet.keyframes) for s in sequences)
-    labels = sorted({s.snippet.label for s in sequences})
-    splits = ", ".join(f"{sum(s.split == split for s in sequences)} {split}" for split in SPLITS)
-    print(f"wrote {args.output}: {count} sequences, {keyframes} keyframes, "
-          f"{len(labels)} label{'s' * (len(labels) != 1)} ({', '.join(labels)}; {splits})")
-    return 0

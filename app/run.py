@@ -42,13 +42,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from snippet.errors import UserError
-from snippet.model import KeyframeDescription, Snippet
+from snippet.model import KeyframeDescription
+from snippet.resources import shown_path
 
 if TYPE_CHECKING:  # the heavy packages are imported when a run needs them
     from constraints.compiler import CompiledConstraints
     from generator.sampling import SampleResult
 
-ROOT = Path(__file__).resolve().parent.parent
 REPORT_FORMAT = "activity-snippets/run-report"
 REPORT_VERSION = 1
 PHASES = ("load", "generate", "instantiate", "animate", "render", "gif", "html", "glb", "write")
@@ -134,15 +134,6 @@ def _sha256(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def _shown_path(path: Path) -> str:
-    """A path as the report shows it: relative to the project for shipped files (the same on any checkout)."""
-    resolved = path.resolve()
-    try:
-        return resolved.relative_to(ROOT).as_posix()
-    except ValueError:
-        return str(path)
-
-
 def versions(three: Path | None = None) -> dict[str, str]:
     """The versions of Python, of the packages whose code makes the files and of the three.js inlined
     into the page (``three``: its package folder)."""
@@ -176,10 +167,10 @@ def build_report(*, activity, venue, seed, model, spec_path, drawn, max_keyframe
         "format": REPORT_FORMAT, "version": REPORT_VERSION,
         "activity": activity, "venue": venue,
         "seeds": {"generator": seed, "solver": seed},
-        "model": {"file": _shown_path(model.path), "sha256": model.sha256, "name": model.name,
+        "model": {"file": shown_path(model.path), "sha256": model.sha256, "name": model.name,
                   "venue_of_activity": model.vocabulary.venue_of(activity)},
-        "spec": {"file": _shown_path(spec_path), "sha256": _sha256(spec_path.read_bytes())},
-        **({"scene": {"file": _shown_path(Path(scene.path)), "sha256": _sha256(Path(scene.path).read_bytes()),
+        "spec": {"file": shown_path(spec_path), "sha256": _sha256(spec_path.read_bytes())},
+        **({"scene": {"file": shown_path(Path(scene.path)), "sha256": _sha256(Path(scene.path).read_bytes()),
                       "real": sorted(scene.ids)}} if scene is not None else {}),
         "generation": {"keyframes": len(drawn.sample.keyframes), "stopped": drawn.sample.stopped,
                        "max_keyframes": max_keyframes, "temperature": 1.0,
@@ -206,7 +197,7 @@ def build_report(*, activity, venue, seed, model, spec_path, drawn, max_keyframe
 # -- progress and the summary ---------------------------------------------------------------------------------
 
 
-class _Phases:
+class Phases:
     """Times each phase and says on stderr what it is doing (nothing with ``quiet``)."""
 
     def __init__(self, quiet: bool, stream=None):
@@ -290,7 +281,7 @@ def _file_sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
-def _check_output(out: Path, force: bool) -> None:
+def check_output(out: Path, force: bool) -> None:
     """Before any work: the output folder must be new, or replaceable with ``--force``."""
     if out.exists() and not out.is_dir():
         raise UserError(f"{out}: exists and is not a folder")
@@ -318,7 +309,7 @@ def _load_model(activity: str, model_path: str | None) -> _Model:
 
 def _spec_path(venue: str, learnt: str | None = None) -> Path:
     """The shipped spec of ``venue``; ``learnt`` says where the venue came from when the user did not name it."""
-    from snippet.venues import known_venues, shipped_spec
+    from snippet.resources import known_venues, shipped_spec
 
     if venue not in known_venues():
         if learnt:
@@ -345,8 +336,8 @@ def load_inputs(activity: str, venue: str | None, model_path: str | None, scene_
     spec = load_spec(spec_path)
     scene = None
     if scene_path:
+        from app.scene import read_scene
         from generator.sampling import Sampler
-        from snippet.scene import read_scene
 
         scene = read_scene(scene_path, spec)
         Sampler(model.trained.model, activity).check(scene.partial_graph(), f"{scene_path}: the real scene")
@@ -355,101 +346,10 @@ def load_inputs(activity: str, venue: str | None, model_path: str | None, scene_
 
 def loaded_note(model: _Model, spec_path: Path, scene) -> str:
     """The line that says what :func:`load_inputs` loaded."""
-    return (f"model {_shown_path(model.path)}, spec {_shown_path(spec_path)}"
+    return (f"model {shown_path(model.path)}, spec {shown_path(spec_path)}"
             + (f", real scene {scene.path} ({len(scene.nodes)} instances)" if scene else ""))
 
 
-def run(args) -> int:
-    """``snippet run --activity LABEL [--venue V] [--seed N] [--model M] [--iterations N] [--force] -o OUT/``."""
-    out = Path(args.output)
-    _check_output(out, args.force)
-    phases = _Phases(args.quiet)
-    activity = args.activity
-    seed = args.seed
-    # the solver's own default budget (the one its benchmark measures): the main job stays within its 30 s
-    # with it, the pictures and the GIF taking more of the time than the solver (README, "The main job")
-    from solver.pipeline import DEFAULT_ITERATIONS
-
-    iterations = args.iterations or DEFAULT_ITERATIONS
-
-    phases.start("load", "loading the generator and the venue's spec")
-    from snippet import viewer
-
-    three = viewer.find_three()  # before any work: a missing three.js is the set-up, found at once
-    model, spec_path, spec, scene = load_inputs(activity, args.venue, args.model, getattr(args, "scene", None))
-    phases.done(loaded_note(model, spec_path, scene))
-
-    phases.start("generate", f"generating keyframe descriptions for {activity!r} (seed {seed})"
-                 + (" around the real scene" if scene else ""))
-    try:
-        drawn = draw_keyframes(model.trained.model, activity, seed, args.max_keyframes, spec, scene=scene)
-    except UserError as error:
-        learnt = model.vocabulary.venue_of(activity)
-        hint = (f"; the model learnt {activity!r} in the {learnt}: leave out --venue or pass --venue {learnt!r}"
-                if learnt != spec.venue else "; try another --seed")
-        raise UserError(f"the keyframes generated for {activity!r} do not fit the {spec.venue} spec "
-                        f"({_shown_path(spec_path)}): {error}{hint}") from None
-    sample, compiled = drawn.sample, drawn.compiled
-    keyframes = Snippet(activity, spec.venue, tuple(sample.keyframes), source=f"generated by {model.name}")
-    redrawn = f", {len(drawn.rejected)} earlier draws broke the spec's rules" if drawn.rejected else ""
-    phases.done(f"{len(sample.keyframes)} keyframes, {len(keyframes.instance_ids)} instances{redrawn}")
-
-    phases.start("instantiate", f"placing and posing every instance in the {spec.venue} ({iterations} iterations)")
-    result = _instantiate(compiled, seed, iterations, activity, keyframes.source, args.quiet,
-                          pinned=scene.poses() if scene else None)
-    phases.done(f"{result.satisfied}/{result.total} constraints met, {len(result.collisions)} collisions")
-
-    from snippet import gltf, render
-    from snippet.animation import animate
-    from snippet.io import dumps, snippet_from_dict, snippet_to_dict
-
-    files: dict[str, bytes] = {
-        "keyframes.json": dumps(snippet_to_dict(keyframes)).encode("utf-8"),
-        "snippet.json": dumps(snippet_to_dict(result.snippet)).encode("utf-8"),
-    }
-    # everything after this is made from snippet.json as written (poses rounded to 1e-9), so that
-    # `snippet render` / `view` / `export` of that file give these very bytes
-    posed = snippet_from_dict(json.loads(files["snippet.json"]), "snippet.json")
-
-    phases.start("animate", "animating between keyframes")
-    # the pictures and the GIF sample at render's frame rate; the page and the glTF file at animate's
-    # default one, so that `snippet view` / `snippet export` of snippet.json give the same bytes
-    pictures = animate(posed, spec, fps=render.GIF_FPS)
-    motion = animate(posed, spec)
-    phases.done(f"{motion.duration:.1f} s of animation")
-
-    phases.start("render", f"drawing {len(posed.keyframes)} keyframe pictures")
-    images = render.keyframe_images(posed, spec, pictures)
-    # render's own encoder, so the pictures are byte for byte those of `snippet render OUT/snippet.json`
-    for k, image in enumerate(images):
-        files[f"keyframe-{k + 1:02d}.png"] = render._png_bytes(image)
-    files["keyframes.png"] = render._png_bytes(render.grid_image(images))
-    phases.done()
-
-    phases.start("gif", "painting the GIF")
-    files["snippet.gif"] = render.gif_bytes(render.gif_frames(posed, spec, pictures), render.GIF_FPS)
-    phases.done(f"{len(pictures.times)} frames")
-
-    phases.start("html", "making the 3D viewer page")
-    files["snippet.html"] = viewer.render_html(posed, spec, motion, three=three).encode("utf-8")
-    phases.done()
-
-    phases.start("glb", "exporting glTF")
-    files["snippet.glb"] = gltf.export_glb(posed, spec, motion)
-    phases.done()
-
-    phases.start("write", f"writing {out}/")
-    lines = keyframe_lines(posed.keyframes)
-    timings = {**phases.seconds, "total": phases.total()}  # the total up to here: writing the folder is not in it
-    report = build_report(activity=activity, venue=spec.venue, seed=seed, model=model, spec_path=Path(spec_path),
-                          drawn=drawn, max_keyframes=args.max_keyframes, result=result, iterations=iterations,
-                          lines=lines, files=files, timings=timings,
-                          versions=versions(three), scene=scene)
-    files["report.json"] = dumps(report).encode("utf-8")
-    write_folder(files, out, force=args.force)
-    phases.done()
-    print(summary(out, report, lines, phases.total()))
-    return 0
 
 
 @dataclass(frozen=True)
@@ -465,8 +365,8 @@ def draw_keyframes(model, activity: str, seed: int, max_keyframes: int, spec, dr
                    scene=None) -> Drawn:
     """Sample keyframe descriptions until one compiles against ``spec``; at most ``draws`` samples.
 
-    ``scene``: a real scene (:class:`snippet.scene.Scene`, section 7.4), the partial first keyframe whose
-    instances and relations the generator keeps and never acts for (:func:`snippet.scene.locks_for`).
+    ``scene``: a real scene (:class:`app.scene.Scene`, section 7.4), the partial first keyframe whose
+    instances and relations the generator keeps and never acts for (:func:`app.scene.locks_for`).
 
     A sample with an empty keyframe (no instances: nothing to place) is drawn again too. The generator can
     sample a description the venue's rules forbid (an item held by one character and
@@ -494,7 +394,7 @@ def draw_keyframes(model, activity: str, seed: int, max_keyframes: int, spec, dr
         sampler = Sampler(model, activity, seed, 1.0)
         init, locks = None, None
         if scene is not None:
-            from snippet.scene import locks_for
+            from app.scene import locks_for
 
             init, locks = scene.partial_graph(), locks_for(scene, spec)
         rejected: list[str] = []
@@ -513,7 +413,7 @@ def draw_keyframes(model, activity: str, seed: int, max_keyframes: int, spec, dr
     raise UserError(f"{rejected[0]} (and {draws - 1} more draws failed too)" if draws > 1 else rejected[0])
 
 
-def _instantiate(compiled, seed: int, iterations: int, label: str, source: str, quiet: bool, pinned=None):
+def instantiate_keyframes(compiled, seed: int, iterations: int, label: str, source: str, quiet: bool, pinned=None):
     from snippet.progress import ProgressBar
     from solver.pipeline import instantiate
 
@@ -534,9 +434,9 @@ def _instantiate(compiled, seed: int, iterations: int, label: str, source: str, 
 
 
 def write_folder(files: dict[str, bytes], out: Path, *, force: bool) -> Path:
-    """Write ``files`` as the folder ``out``, complete or not at all (:func:`snippet.render.write_folder`),
+    """Write ``files`` as the folder ``out``, complete or not at all (:func:`app.export.render.write_folder`),
     creating the folders above it first (``-o out/serve-food`` on a fresh checkout)."""
-    from snippet import render
+    from app.export import render
 
     parent = out.parent if str(out.parent) else Path(".")
     created = [p for p in [parent, *parent.parents] if not p.exists()]
@@ -553,4 +453,3 @@ def write_folder(files: dict[str, bytes], out: Path, *, force: bool) -> Path:
             except OSError:
                 break
         raise
-

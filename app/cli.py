@@ -1,9 +1,9 @@
-"""The ``snippet`` command line. Every user mistake ends in one message on stderr and exit code 2."""
+"""The ``snippet`` command line: the parser and ``main``. Each command's work is an adapter in :mod:`app.commands`;
+every user mistake ends in one message on stderr and exit code 2."""
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections.abc import Sequence
 
@@ -40,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     main_job.add_argument("-o", "--output", required=True, help="folder to write (made whole or not at all)")
     main_job.add_argument("--force", action="store_true", help="replace the output folder if it exists")
     main_job.add_argument("--quiet", action="store_true", help="no progress display on stderr")
-    main_job.set_defaults(run=lambda args: _module("snippet.run", args))
+    main_job.set_defaults(run=_command("run_main"))
 
     play = commands.add_parser("play", help="play an activity (section 7.3): a local page where you move one "
                                "character with the keyboard and pick its actions; the rest of the scene answers")
@@ -54,14 +54,14 @@ def build_parser() -> argparse.ArgumentParser:
                       "its first virtual character); an unknown id lists the characters")
     play.add_argument("--port", type=_port, default=0,
                       help="port on 127.0.0.1 to serve the page on (default 0: a free one, printed)")
-    play.set_defaults(run=lambda args: _module("snippet.play", args))
+    play.set_defaults(run=_command("play"))
 
     compile_ = commands.add_parser("compile", help="check a venue spec and print its constraint table")
     compile_.add_argument("spec", help="venue spec (YAML)")
     compile_.add_argument("--json", action="store_true", help="print JSON instead of a table")
     compile_.add_argument("--keyframes", metavar="FILE",
                           help="also list the constraint instances this keyframe file yields")
-    compile_.set_defaults(run=_compile)
+    compile_.set_defaults(run=_command("compile_spec"))
 
     inst = commands.add_parser("instantiate", help="place and pose the instances of a keyframe file (section 6.2)")
     inst.add_argument("keyframes", help="keyframe description file (JSON)")
@@ -75,31 +75,31 @@ def build_parser() -> argparse.ArgumentParser:
                       help="iteration budget over both stages (anneal default 2000)")
     inst.add_argument("--report", metavar="FILE", help="also write the per-constraint report (JSON)")
     inst.add_argument("--quiet", action="store_true", help="no progress display")
-    inst.set_defaults(run=_instantiate)
+    inst.set_defaults(run=_command("instantiate"))
 
     data = commands.add_parser("data", help="training datasets: convert, simulate, inspect")
     sources = data.add_subparsers(dest="source", required=True, parser_class=_Parser)
     stats = sources.add_parser("stats", help="counts per label, category, keyframes and edits of a dataset")
     stats.add_argument("file", help="dataset (JSON Lines)")
     stats.add_argument("--json", action="store_true", help="print JSON instead of tables")
-    stats.set_defaults(run=lambda args: _data("stats", args))
+    stats.set_defaults(run=_command("data_stats"))
     overcooked = sources.add_parser("overcooked", help="real human-human Overcooked play (overcooked-ai 1.1.0)")
     overcooked.add_argument("-o", "--output", required=True, help="dataset to write (JSON Lines)")
     overcooked.add_argument("--trials", metavar="DIR", help="folder with clean_{train,test}_trials.pickle "
                             "(default: the installed overcooked-ai package's human_data)")
     overcooked.add_argument("--seed", type=int, default=0, help="seed of the train/validation split")
-    overcooked.set_defaults(run=lambda args: _data("overcooked", args))
+    overcooked.set_defaults(run=_command("data_overcooked"))
     moma = sources.add_parser("moma", help="MOMA / MOMA-LRG annotations")
     moma.add_argument("annotations", help="the annotation file (JSON)")
     moma.add_argument("-o", "--output", required=True, help="dataset to write (JSON Lines)")
     moma.add_argument("--seed", type=int, default=0, help="seed of the split")
-    moma.set_defaults(run=lambda args: _data("moma", args))
+    moma.set_defaults(run=_command("data_moma"))
     synthetic = sources.add_parser("synthetic", help="simulated venue activities (rule-based, seeded)")
     synthetic.add_argument("--venue", required=True, help="venue to simulate (restaurant, reception, ...)")
     synthetic.add_argument("-o", "--output", required=True, help="dataset to write (JSON Lines)")
     synthetic.add_argument("--sequences", type=_at_least(1), default=None, help="sequences per label")
     synthetic.add_argument("--seed", type=int, default=0, help="random seed")
-    synthetic.set_defaults(run=lambda args: _data("synthetic", args))
+    synthetic.set_defaults(run=_command("data_synthetic"))
 
     train = commands.add_parser("train", help="train a keyframe description generator on a dataset (section 5)")
     train.add_argument("--data", required=True, help="dataset (JSON Lines) with train and validation splits")
@@ -117,7 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--resume", action="store_true", help="continue the unfinished training in --out")
     train.add_argument("--device", default="cpu", help="torch device (default cpu; e.g. cuda)")
     train.add_argument("--quiet", action="store_true", help="no progress display")
-    train.set_defaults(run=lambda args: _module("generator.training", args))
+    train.set_defaults(run=_command("train"))
 
     generate = commands.add_parser("generate", help="sample a keyframe description sequence for an activity")
     generate.add_argument("--activity", required=True, help='activity label, e.g. "serve food"')
@@ -128,7 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
     generate.add_argument("--max-keyframes", type=_at_least(1), default=20, help="most keyframes (default 20)")
     generate.add_argument("--init", metavar="PARTIAL.json",
                           help="a partial keyframe description to complete; its fixed nodes and edges are kept")
-    generate.set_defaults(run=lambda args: _module("generator.generate", args))
+    generate.set_defaults(run=_command("generate"))
 
     export = commands.add_parser("export", help="an instantiated snippet as glTF 2.0 binary (.glb) for any 3D tool")
     export.add_argument("snippet", help="instantiated snippet file (JSON, with poses)")
@@ -136,13 +136,13 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--spec", help="venue spec (YAML; default: the shipped spec of the snippet's venue)")
     export.add_argument("--keyframes-only", action="store_true",
                         help="animate only the keyframe poses (default: the interpolated animation, walks included)")
-    export.set_defaults(run=lambda args: _module("snippet.gltf", args))
+    export.set_defaults(run=_command("export"))
 
     view = commands.add_parser("view", help="an instantiated snippet as one self-contained HTML page (3D, timeline)")
     view.add_argument("snippet", help="instantiated snippet file (JSON, with poses)")
     view.add_argument("-o", "--output", required=True, help="file to write (.html)")
     view.add_argument("--spec", help="venue spec (YAML; default: the shipped spec of the snippet's venue)")
-    view.set_defaults(run=lambda args: _module("snippet.viewer", args))
+    view.set_defaults(run=_command("view"))
 
     render = commands.add_parser("render", help="keyframe pictures (PNG, as the paper's Fig. 3 / 8) and a GIF "
                                  "of an instantiated snippet")
@@ -152,7 +152,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--spec", help="venue spec (YAML; default: the shipped spec of the snippet's venue)")
     render.add_argument("--force", action="store_true", help="replace the output folder if it exists")
     render.add_argument("--no-gif", action="store_true", help="keyframe pictures only")
-    render.set_defaults(run=lambda args: _module("snippet.render", args))
+    render.set_defaults(run=_command("render"))
 
     evaluation = commands.add_parser("eval", help="the generator against its baselines on a test split (NLL, "
                                      "distance, novelty, validity, causality, labels)")
@@ -166,22 +166,18 @@ def build_parser() -> argparse.ArgumentParser:
                             help="longest generated sequence (default 20)")
     evaluation.add_argument("--seed", type=int, default=0, help="random seed (default 0); same seed, same output")
     evaluation.add_argument("--json", metavar="OUT", help="also write the report as JSON")
-    evaluation.set_defaults(run=lambda args: _module("generator.evaluate", args))
+    evaluation.set_defaults(run=_command("evaluate"))
     return parser
 
 
-def _module(name: str, args) -> int:
-    """A command whose work lives in module ``name`` as ``run(args)``: imported only when it runs."""
-    import importlib
+def _command(name: str):
+    """The adapter ``app.commands.<name>(args)`` of a command, imported only when the command runs: parsing
+    the arguments (``--help``, a usage error) needs none of the packages behind it."""
+    def run(args) -> int:
+        from app import commands
 
-    return importlib.import_module(name).run(args)
-
-
-def _data(source: str, args) -> int:
-    """``snippet data SOURCE``: each source lives in ``generator/data/<source>.py`` as ``run(args)``."""
-    import importlib
-
-    return importlib.import_module(f"generator.data.{source}").run(args)
+        return getattr(commands, name)(args)
+    return run
 
 
 def _at_least(lowest: int):
@@ -221,172 +217,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:  # `snippet compile ... | head`
         return 0
-
-
-# -- compile -----------------------------------------------------------------------------------------
-
-
-def _compile(args) -> int:
-    from dsl.describe import describe_categories, describe_rules, describe_templates
-    from dsl.spec import load_spec
-
-    compiled = None
-    if args.keyframes:
-        spec, _, compiled = _load_for(args.spec, args.keyframes)
-    else:
-        spec = load_spec(args.spec)
-    templates = describe_templates(spec)
-    if args.json:
-        out = {"spec": spec.path, "venue": spec.venue, "categories": describe_categories(spec),
-               "templates": templates, "rules": describe_rules(spec)}
-        if compiled is not None:
-            out["instances"] = [_instance_row(c) for c in compiled.constraints]
-            out["attachments"] = [vars(a) for a in compiled.attachments]
-        print(json.dumps(out, indent=2))
-        return 0
-    print(f"venue {spec.venue!r} ({spec.path}): {len(spec.categories)} node categories, "
-          f"{sum(not e.is_self for e in spec.edges.values())} interaction and "
-          f"{sum(e.is_self for e in spec.edges.values())} status categories, {len(spec.templates)} templates")
-    print()
-    rows = [[r["edge"], r["template"], r["kind"] + (" (aux)" if r["auxiliary"] else ""), _num(r["D"]),
-             _num(r["lambda"]), _num(r["weight"]), r["distance"] or r["suitability"], r["conditions"]]
-            for r in templates]
-    print(format_table(["edge category", "template", "kind", "D", "λ", "weight",
-                        "distance d(u,v) / suitability s(u,v)", "conditions"], rows))
-    rules = describe_rules(spec)
-
-    def scope(rule):
-        return f" (edges: {', '.join(rule['edges'])})" if rule["edges"] else ""
-
-    lines = [f"  side: {r['side']} of v when {r['when']}{scope(r)}" for r in rules["sides"]]
-    lines += [f"  region: v.{r['point']} when {r['when']}{scope(r)}" for r in rules["regions"]]
-    lines += [f"  surface: on {', '.join(r['on'])} when {r['when']}" for r in rules["surfaces"]]
-    lines += [f"  implicit {r['name']!r}: add {r['add']!r} when {r['when']}" for r in rules["implicit"]]
-    if lines:
-        print("\nrules:")
-        print("\n".join(lines))
-    if compiled is not None:
-        print(f"\n{args.keyframes}: {compiled.n_frames} keyframes, {len(compiled.instances)} instances, "
-              f"{len(compiled.constraints)} constraints in {len(compiled.groups)} groups, "
-              f"{len(compiled.attachments)} attachments")
-        rows = [[str(c.frame), c.u, c.v, c.edge, c.template, c.kind, c.implicit or ""]
-                for c in sorted(compiled.constraints, key=lambda c: (c.frame, c.u, c.v, c.edge, c.template))]
-        print(format_table(["frame", "u", "v", "edge", "template", "kind", "implicit rule"], rows))
-        if compiled.attachments:
-            rows = [[str(a.frame), a.child, a.parent, a.edge, a.anchor + (" (free)" if a.free else "")]
-                    for a in compiled.attachments]
-            print()
-            print(format_table(["frame", "child", "parent", "edge", "anchor"], rows))
-    return 0
-
-
-def _load_for(spec_path: str, keyframes_path: str):
-    from constraints.compiler import compile_constraints
-    from dsl.spec import load_spec
-    from snippet.io import read_snippet
-
-    spec = load_spec(spec_path)
-    snippet = read_snippet(keyframes_path)
-    if snippet.venue != spec.venue:
-        raise UserError(f"{keyframes_path}: $.venue: the keyframes are for venue {snippet.venue!r}, "
-                        f"the spec is for {spec.venue!r}")
-    try:
-        compiled = compile_constraints(spec, snippet.keyframes)
-    except UserError as error:
-        raise UserError(f"{keyframes_path}: {error}") from None
-    return spec, snippet, compiled
-
-
-# -- instantiate -----------------------------------------------------------------------------------------
-
-
-def _instantiate(args) -> int:
-    from snippet.io import atomic_write_text, dumps, write_snippet
-    from snippet.progress import ProgressBar
-    from solver.backends import get_backend
-    from solver.pipeline import DEFAULT_ITERATIONS, instantiate
-
-    get_backend(args.backend)  # an unknown name fails before any work
-    _, snippet, compiled = _load_for(args.spec, args.keyframes)
-    iterations = args.iterations or (DEFAULT_ITERATIONS if args.backend == "anneal" else 100)
-    bar = None if args.quiet else ProgressBar(iterations, f"instantiating ({args.backend})")
-    offset = {"2d": 0}
-
-    def on_progress(p):
-        if bar is not None:
-            done = p.iteration + (offset["2d"] if p.stage == "3d" else 0)
-            if p.stage == "2d":
-                offset["2d"] = p.iteration
-            bar.update(done, f"{p.stage} best {p.best:.3f}")
-
-    result = instantiate(compiled, backend=args.backend, stages=args.stages, seed=args.seed, iterations=iterations,
-                         callback=on_progress, label=snippet.label, source=snippet.source)
-    if bar is not None:
-        bar.close()
-    write_snippet(result.snippet, args.output)
-    if args.report:
-        atomic_write_text(args.report, dumps(report_dict(result)))
-    print(summary(result, args.output))
-    return 0
-
-
-def report_dict(result) -> dict:
-    """The per-constraint report as plain data (deterministic: no timings)."""
-    return {
-        "backend": result.backend, "stages": result.n_stages, "seed": result.seed,
-        "satisfied": result.satisfied, "total": result.total, "collisions": len(result.collisions),
-        "cost": round(result.fun, 9), "iterations": result.nit, "evaluations": result.nfev,
-        "stop_reason": result.stop_reason,
-        "constraints": [{**_instance_row(r.constraint), "cost": round(r.cost, 9), "satisfied": r.satisfied}
-                        for r in result.report],
-        "collision_pairs": [{"frame": c.frame, "a": c.a, "b": c.b, "depth": round(c.depth, 6)}
-                            for c in result.collisions],
-        "supports": result.supports,
-    }
-
-
-def summary(result, output: str) -> str:
-    lines = [f"wrote {output}",
-             f"constraints satisfied: {result.satisfied}/{result.total}"
-             f" ({result.satisfied / max(result.total, 1):.1%})",
-             f"collisions: {len(result.collisions)}",
-             f"final cost: {result.fun:.4f}",
-             f"time: {result.seconds:.2f} s ({result.nit} iterations, {result.nfev} evaluations, "
-             f"stopped: {result.stop_reason})"]
-    if result.unmet:
-        lines.append("unmet constraints:")
-        rows = [[str(r.constraint.frame), r.constraint.edge, f"{r.constraint.u} -> {r.constraint.v}",
-                 r.constraint.template + (f" (implicit: {r.constraint.implicit})" if r.constraint.implicit else ""),
-                 f"{r.cost:.3f}"] for r in sorted(result.unmet, key=lambda r: (r.constraint.frame, r.constraint.edge))]
-        lines.append(format_table(["keyframe", "edge", "pair", "template", "cost"], rows))
-    for c in result.collisions:
-        lines.append(f"collision in keyframe {c.frame}: {c.a} and {c.b} overlap by {c.depth * 100:.1f} cm")
-    return "\n".join(lines)
-
-
-def _instance_row(c) -> dict:
-    return {"frame": c.frame, "u": c.u, "v": c.v, "edge": c.edge, "template": c.template, "kind": c.kind,
-            "implicit": c.implicit}
-
-
-def _num(x) -> str:
-    if x is None:
-        return ""
-    return f"{x:g}" if isinstance(x, float | int) else str(x)
-
-
-def format_table(header: list[str], rows: list[list[str]]) -> str:
-    """A plain-text table with aligned columns.
-
-    >>> print(format_table(["a", "bb"], [["xyz", "1"]]))
-    a    bb
-    ---  --
-    xyz  1
-    """
-    widths = [max(len(str(cell)) for cell in column) for column in zip(header, *rows, strict=True)]
-    lines = ["  ".join(str(c).ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
-             for row in [header, ["-" * w for w in widths], *rows]]
-    return "\n".join(lines)
 
 
 if __name__ == "__main__":

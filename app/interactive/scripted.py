@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from snippet.session import Action, IllegalAction, Session
+from app.interactive.session import Action, IllegalAction, Session
 
 SCORES = {"serve": 6.0, "take": 5.0, "put inside": 4.5, "cook": 3.5, "get": 3.0, "pick up": 2.0,
           "put": 1.0, "chop": 2.5, "look at": 0.0, "talk to": 0.5, "wait": -1.0}

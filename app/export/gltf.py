@@ -19,12 +19,10 @@ import json
 import math
 import struct
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from snippet.errors import DataError, UserError
-from snippet.io import atomic_write_bytes
 from snippet.model import CharacterPose, Snippet
 
 SECONDS_PER_KEYFRAME = 2.0
@@ -51,7 +49,7 @@ CHARACTER_COLOURS = ((0.10, 0.30, 0.85, 1.0), (0.15, 0.55, 0.90, 1.0), (0.25, 0.
 
 @dataclass(frozen=True)
 class KeyframeTrack:
-    """One instance's poses at the keyframes only: the fields of ``snippet.animation.Track`` that export reads."""
+    """One instance's poses at the keyframes only: the fields of ``app.animation.Track`` that export reads."""
 
     id: str
     category: str
@@ -270,7 +268,7 @@ class _Builder:
 
     def __init__(self):
         self.blob = bytearray()
-        self.gltf: dict = {"asset": {"version": "2.0", "generator": "activity-snippets snippet.gltf"},
+        self.gltf: dict = {"asset": {"version": "2.0", "generator": "activity-snippets app.export.gltf"},
                            "scene": 0, "scenes": [], "nodes": [], "meshes": [], "materials": [],
                            "accessors": [], "bufferViews": [], "buffers": []}
         self.material_index: dict[str, int] = {}
@@ -362,7 +360,7 @@ def export_glb(snippet: Snippet, spec, samples=None) -> bytes:
         The checked venue spec (``dsl.spec.Spec``) whose categories give the meshes.
     samples:
         What the animation channels carry: anything with ``times``, ``keyframe_times`` and ``tracks`` (id ->
-        track with ``positions``, ``yaw``, ``head``, ``visible``), such as ``snippet.animation.animate``'s
+        track with ``positions``, ``yaw``, ``head``, ``visible``), such as ``app.animation.animate``'s
         result; default: the keyframe poses alone (:func:`keyframe_samples`).
     """
     if snippet.venue != spec.venue:
@@ -458,7 +456,7 @@ def load_posed(snippet_path: str, spec_path: str | None):
         raise DataError(f"{snippet_path}: the snippet has no poses: instantiate it first "
                         f"(snippet instantiate {snippet_path} --spec SPEC -o POSED.json)")
     if spec_path is None:
-        from snippet.venues import shipped_spec
+        from snippet.resources import shipped_spec
 
         spec_path = shipped_spec(snippet.venue)
     spec = load_spec(spec_path)
@@ -466,22 +464,3 @@ def load_posed(snippet_path: str, spec_path: str | None):
         raise UserError(f"{snippet_path}: $.venue: the snippet is for venue {snippet.venue!r}, the spec "
                         f"{spec_path} is for {spec.venue!r}")
     return snippet, spec
-
-
-def run(args) -> int:
-    """``snippet export SNIPPET -o FILE.glb [--spec SPEC] [--keyframes-only]``."""
-    output = Path(args.output)
-    if output.is_dir():
-        raise DataError(f"{output}: is a folder; give a file name to write")
-    snippet, spec = load_posed(args.snippet, args.spec)
-    if args.keyframes_only:
-        samples = keyframe_samples(snippet)
-    else:
-        from snippet.animation import animate
-
-        samples = animate(snippet, spec)
-    data = export_glb(snippet, spec, samples)
-    atomic_write_bytes(output, data)
-    print(f"wrote {output} ({len(data) / 1e3:.0f} kB: {len(samples.tracks)} instances, {len(snippet.keyframes)} "
-          f"keyframes, {len(samples.times)} samples over {float(samples.times[-1]):.1f} s)")
-    return 0

@@ -1,11 +1,11 @@
 // The play page of `snippet play` (section 7.3): the venue from above, the current keyframe description, the
-// player's actions and the history. Everything comes from the local server's /api endpoints (snippet/play.py);
+// player's actions and the history. Everything comes from the local server's /api endpoints (app/interactive/play.py);
 // nothing is fetched from anywhere else.
 "use strict";
 
 (() => {
   const SVG_NS = "http://www.w3.org/2000/svg";
-  const CHARACTER = "#2f6fd0"; // blue nodes and characters (Fig. 3), as snippet/render.py draws them
+  const CHARACTER = "#2f6fd0"; // blue nodes and characters (Fig. 3), as app/export/render.py draws them
   const OBJECT = "#d8413a"; // red nodes
   const FURNITURE_FILL = "#e9dcc6";
   const FURNITURE_EDGE = "#8a6f4d";

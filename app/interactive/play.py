@@ -2,7 +2,7 @@
 
 ``snippet play --activity "cook onion soup"`` loads the default model that knows the label (``--model`` for
 another checkpoint) and the shipped spec of the venue it learnt the label in (``--venue`` for another), starts
-a :class:`snippet.session.Session` (around a real scene with ``--scene ROOM.json``, section 7.4) and serves
+a :class:`app.interactive.session.Session` (around a real scene with ``--scene ROOM.json``, section 7.4) and serves
 the play page on ``http://127.0.0.1:PORT/`` until Ctrl-C. On the page the player moves their character with
 the arrow keys or WASD and picks symbolic actions with the mouse; each action is one new keyframe, which the
 generator completes and the solver poses (section 7.3, steps 1-3).
@@ -12,10 +12,10 @@ thread-safe, so every request takes one lock. It writes no files and evaluates n
 endpoints, each answering JSON but the first two:
 
 ``GET /``, ``GET /play.js``
-    the page (``snippet/play.html``) and its script (``snippet/play.js``), self-contained: nothing is
+    the page (``app/interactive/play.html``) and its script (``app/interactive/play.js``), self-contained: nothing is
     fetched from anywhere but this server.
 ``GET /api/state``
-    :func:`snippet.session.session_state` of the session, with ``reach`` (metres within which the player can
+    :func:`app.interactive.session.session_state` of the session, with ``reach`` (metres within which the player can
     act), ``move_step`` (how far the player's character moves per key press) and ``edge_colours`` (the
     3D viewer's colour of each edge category) added for the page.
 ``POST /api/move`` ``{"x": X, "y": Y, "body": RADIANS?}``
@@ -23,7 +23,7 @@ endpoints, each answering JSON but the first two:
 ``POST /api/step`` ``{"action": {"verb": ..., ...}}`` or ``{"index": I}``
     take an action, given in full or as an index into the state's current ``actions``.
 
-A move or an action the session refuses (:class:`snippet.session.IllegalAction`) answers ``409`` with the
+A move or an action the session refuses (:class:`app.interactive.session.IllegalAction`) answers ``409`` with the
 unchanged state and its ``message`` saying why; the session goes on. A request that is not what these
 endpoints take (not JSON, a missing or mistyped field) answers ``400`` with ``{"message": ...}``; a POST
 that is not ``application/json`` ``415`` (which also keeps other sites' pages from posting forms to it); a
@@ -34,15 +34,12 @@ from __future__ import annotations
 
 import json
 import math
-import signal
 import sys
 import threading
 import traceback
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
-
-from snippet.errors import UserError
 
 HOST = "127.0.0.1"  # the loopback interface only: the page is for the person at this machine
 MOVE_STEP = 0.15  # metres the player's character moves per key press on the page
@@ -62,7 +59,7 @@ class BadRequest(Exception):
 
 
 class PlayServer(ThreadingHTTPServer):
-    """The play page's server: one :class:`~snippet.session.Session` behind one lock, on ``127.0.0.1`` only.
+    """The play page's server: one :class:`~app.interactive.session.Session` behind one lock, on ``127.0.0.1`` only.
 
     Parameters
     ----------
@@ -80,10 +77,11 @@ class PlayServer(ThreadingHTTPServer):
         self.session = session
         self.lock = threading.Lock()
         self.log = log
-        from snippet.viewer import edge_colours
+        from app.export.viewer import edge_colours
 
         self.edge_colours = edge_colours(session.spec)  # the 3D viewer's colours: the same category, the same colour
-        self.files = {path: resources.files("snippet").joinpath(name).read_bytes() for path, (name, _) in PAGES.items()}
+        page = resources.files("app.interactive")
+        self.files = {path: page.joinpath(name).read_bytes() for path, (name, _) in PAGES.items()}
         super().__init__((HOST, port), PlayHandler)
 
     @property
@@ -94,13 +92,13 @@ class PlayServer(ThreadingHTTPServer):
     # -- what the endpoints do (each under the lock) ------------------------------------------------------------
 
     def state(self, message: str = "") -> dict:
-        from snippet.session import REACH, session_state
+        from app.interactive.session import REACH, session_state
 
         return {**session_state(self.session, message), "reach": REACH, "move_step": MOVE_STEP,
                 "edge_colours": self.edge_colours}
 
     def move(self, request: dict) -> tuple[HTTPStatus, dict]:
-        from snippet.session import IllegalAction
+        from app.interactive.session import IllegalAction
 
         _only(request, ("x", "y", "body"), "a move")
         x, y = _number(request, "x"), _number(request, "y")
@@ -113,7 +111,7 @@ class PlayServer(ThreadingHTTPServer):
             return HTTPStatus.OK, self.state()
 
     def step(self, request: dict) -> tuple[HTTPStatus, dict]:
-        from snippet.session import Action, IllegalAction
+        from app.interactive.session import Action, IllegalAction
 
         _only(request, ("action", "index"), "a step")
         if ("action" in request) == ("index" in request):
@@ -253,43 +251,3 @@ def _number(request: dict, key: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise BadRequest(f"{key!r} must be a finite number (metres or radians), got {json.dumps(value)}")
     return float(value)
-
-
-def run(args) -> int:
-    """``snippet play --activity LABEL [--venue V] [--model CKPT] [--scene ROOM.json] [--seed N] [--port P]``."""
-    from snippet.run import load_inputs, loaded_note
-
-    def say(text: str) -> None:
-        print(text, file=sys.stderr, flush=True)
-
-    activity = args.activity
-    say("loading the generator and the venue's spec")
-    model, spec_path, spec, scene = load_inputs(activity, args.venue, args.model, args.scene)
-    say(f"  {loaded_note(model, spec_path, scene)}")
-
-    import torch
-
-    from snippet.session import Session
-
-    # one graph at a time is a few dozen rows: torch's thread pool only adds waiting (see run.draw_keyframes)
-    torch.set_num_threads(1)
-    say(f"starting {activity!r} in the {spec.venue} (seed {args.seed})")
-    session = Session(model.trained, spec, activity, seed=args.seed, scene=scene, player=getattr(args, "player", None))
-    try:
-        server = PlayServer(session, args.port, log=sys.stderr)
-    except OSError as error:
-        raise UserError(f"cannot listen on {HOST}:{args.port}: {error.strerror or error}") from None
-    print(f"playing {activity!r} in the {spec.venue} as {session.player}: open {server.url} (Ctrl-C to stop)",
-          flush=True)
-    def stop(signum, frame):  # SIGTERM (a service manager, `kill`) ends the game as Ctrl-C does
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, stop)
-    try:
-        server.serve_forever()
-    except KeyboardInterrupt:
-        say(f"stopped after {len(session.keyframes)} keyframes")
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        server.server_close()
-    return 0

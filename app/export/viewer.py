@@ -3,7 +3,7 @@
 The page needs no network when it is viewed: three.js (read from ``node_modules/three`` when the page
 is made) is inlined as ES modules through an import map of ``data:`` URLs, and the snippet travels as
 JSON inside the page — the venue's floor, each category's mesh (the same extruded height bands as the
-glTF export), the animation samples of :func:`snippet.animation.animate` and the keyframe graphs.
+glTF export), the animation samples of :func:`app.animation.animate` and the keyframe graphs.
 
 Playback pauses at each keyframe, as in the paper's video, while the side panel shows that
 keyframe's graph (characters blue, objects red, edges coloured by category, statuses under their
@@ -21,12 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-from snippet import gltf
-from snippet.errors import DataError, UserError
-from snippet.io import atomic_write_text
+from app.export import gltf
+from snippet.errors import UserError
 from snippet.model import Snippet
+from snippet.resources import shipped_root
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = shipped_root()  # the checkout in a source or editable install, where `make install` puts node_modules
 THREE_ENV = "SNIPPET_THREE"  # a folder holding three's package (node_modules/three), to override the search
 CORE_IMPORT = "'./three.core.js'"
 # edge categories get colours from this palette, in the spec's sorted category order (no blue or red:
@@ -246,7 +246,7 @@ def render_html(snippet: Snippet, spec, animation, *, three: Path | None = None)
     """The complete page for a snippet, its spec and its animation."""
     data = json.dumps(viewer_data(snippet, spec, animation), separators=(",", ":"), ensure_ascii=False,
                       allow_nan=False)
-    viewer = resources.files("snippet").joinpath("viewer.js").read_text(encoding="utf-8")
+    viewer = resources.files("app.export").joinpath("viewer.js").read_text(encoding="utf-8")
     if "</script" in viewer.lower() or "<!--" in viewer:
         raise AssertionError("viewer.js must not contain '</script' or '<!--': it is inlined into a script element")
     title = f"{snippet.label} ({snippet.venue})".replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
@@ -258,19 +258,3 @@ def render_html(snippet: Snippet, spec, animation, *, three: Path | None = None)
 
 
 # -- the command ------------------------------------------------------------------------------------------------
-
-
-def run(args) -> int:
-    """``snippet view SNIPPET -o FILE.html [--spec SPEC]``."""
-    from snippet.animation import animate
-
-    output = Path(args.output)
-    if output.is_dir():
-        raise DataError(f"{output}: is a folder; give a file name to write")
-    three = find_three()  # before any work: a missing three.js is the user's set-up, not their snippet
-    snippet, spec = gltf.load_posed(args.snippet, args.spec)
-    page = render_html(snippet, spec, animate(snippet, spec), three=three)
-    atomic_write_text(output, page)
-    print(f"wrote {output} ({len(page.encode('utf-8')) / 1e6:.1f} MB: {len(snippet.instance_ids)} instances, "
-          f"{len(snippet.keyframes)} keyframes; open it in a browser, no network needed)")
-    return 0

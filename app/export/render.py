@@ -6,7 +6,7 @@ instantiated scene (real instances of a scene file, ``fixed`` nodes, are squares
 ones circles, as in the paper's Fig. 13): footprints from the spec's geometry, each character's body
 direction (arrow) and head direction (orange line from the head), held items at the hand and tied to their
 holder by a line, seated characters on a seat outlined in the sitter's colour. ``snippet.gif`` plays the animation of
-:mod:`snippet.animation` top-down, pausing at each keyframe, with every instance's animation label.
+:mod:`app.animation` top-down, pausing at each keyframe, with every instance's animation label.
 
 ``snippet render SNIPPET.json -o OUT/`` writes ``OUT/keyframes.png`` (every keyframe, in a grid),
 ``OUT/keyframe-NN.png`` (one per keyframe) and ``OUT/snippet.gif``. The output folder appears
@@ -36,9 +36,9 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from PIL import Image, ImageColor, ImageDraw, ImageFont  # noqa: E402
 
+from app.animation import Animation, animate  # noqa: E402
 from constraints import geometry as geo  # noqa: E402
 from dsl.spec import Category, Spec  # noqa: E402
-from snippet.animation import Animation, animate  # noqa: E402
 from snippet.errors import UserError  # noqa: E402
 from snippet.model import CharacterPose, Snippet  # noqa: E402
 
@@ -607,29 +607,3 @@ def write_folder(files: Mapping[str, bytes], out: str | os.PathLike, *, force: b
 
 
 # -- the command --------------------------------------------------------------------------------------------------
-
-
-def run(args) -> int:
-    """``snippet render SNIPPET.json -o OUT/ [--spec SPEC.yaml] [--force] [--no-gif]``."""
-    from dsl.spec import load_spec
-    from snippet.io import read_snippet
-    from snippet.venues import shipped_spec
-
-    snippet = read_snippet(args.snippet)
-    if snippet.poses is None:
-        raise UserError(f"{args.snippet}: $.poses: this file has keyframe descriptions but no poses; instantiate "
-                        f"it first: snippet instantiate {args.snippet} --spec SPEC.yaml -o SNIPPET.json")
-    out = Path(args.output)
-    if out.exists() and not args.force:  # before any work
-        raise UserError(f"{out}: the output folder exists; pass --force to replace it")
-    spec = load_spec(args.spec if args.spec else shipped_spec(snippet.venue))
-    if spec.venue != snippet.venue:
-        raise UserError(f"{args.snippet}: $.venue: the snippet is for venue {snippet.venue!r}, the spec "
-                        f"({spec.path}) for {spec.venue!r}")
-    try:
-        files = render_files(snippet, spec, gif=not args.no_gif)
-    except UserError as error:
-        raise UserError(f"{args.snippet}: {error}") from None
-    write_folder(files, out, force=args.force)
-    print(f"wrote {out}/: " + ", ".join(sorted(files)))
-    return 0

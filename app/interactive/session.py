@@ -139,7 +139,7 @@ class Session:
     seed:
         Seeds the generator and the solver; the same seed and actions give the same session.
     scene:
-        A real scene (:class:`snippet.scene.Scene`) to start from: its instances stay where they are.
+        A real scene (:class:`app.scene.Scene`) to start from: its instances stay where they are.
     player:
         The id of the player's character in the first keyframe (default: its first virtual character).
     """
@@ -147,8 +147,8 @@ class Session:
     def __init__(self, model, spec, label: str, *, seed: int = 0, scene=None, player: str | None = None,
                  step_iterations: int = STEP_ITERATIONS, first_iterations: int = FIRST_ITERATIONS,
                  max_keyframes: int = 200):
+        from app.scene import attaching_categories
         from generator.sampling import Sampler
-        from snippet.scene import attaching_categories
 
         self.model = getattr(model, "model", model)
         self.spec = spec
@@ -179,8 +179,8 @@ class Session:
     # -- the first keyframe ------------------------------------------------------------------------------------
 
     def _first(self, player: str | None, iterations: int) -> None:
+        from app.scene import locks_for
         from constraints.compiler import compile_constraints
-        from snippet.scene import locks_for
 
         init = self.scene.partial_graph() if self.scene is not None else None
         locks = locks_for(self.scene, self.spec)
@@ -717,7 +717,7 @@ def session_state(session: Session, message: str = "") -> dict:
     footprint in its own frame), the current keyframe description (real nodes marked, what changed), the
     poses to draw (the player's where it was moved to), the legal actions with their text, and the last
     step's timings and constraints met."""
-    from snippet.run import keyframe_lines
+    from app.run import keyframe_lines
 
     frame = session.keyframe
     categories = {}

@@ -1,0 +1,1 @@
+"""Exports of an instantiated snippet: keyframe pictures and the GIF, the browser viewer, glTF."""

@@ -1,0 +1,1 @@
+"""The venue specs shipped with activity-snippets (package data: ``*.yaml``), found by :mod:`snippet.resources`."""

@@ -1,9 +1,11 @@
 """Compile a spec and a keyframe sequence into constraint instances with vectorised cost closures.
 
 One :class:`ConstraintGroup` per (template, category of u, category of v, rules applied): every
-instance in a group shares one closure, evaluated over a whole batch of states at once. Position
-costs are Eq. 6, orientation costs Eq. 7; attachments (section 6.1.3) are not costs but hard links
-for the solver, listed in :attr:`CompiledConstraints.attachments`.
+instance in a group shares one closure, evaluated over a whole batch of states at once, for d(u, v)
+or s(u, v); :meth:`ConstraintGroup.costs` turns those into position costs with :func:`position_cost`
+(Eq. 6) and orientation costs with :func:`orientation_cost` (Eq. 7), the only implementations of the
+two equations the solver runs. Attachments (section 6.1.3) are not costs but hard links for the
+solver, listed in :attr:`CompiledConstraints.attachments`.
 """
 
 from __future__ import annotations
@@ -35,8 +37,14 @@ def position_cost(d, D, lam=1.0):
     0.451188
     """
     # exp(x) >= 1 for x >= 0, where the max(., 0) gives 0: clipping the exponent at 0 gives the same
-    # cost without overflow, and 1 - exp(0) is exactly 0
-    return 1.0 - np.exp(np.minimum(lam * D - d, 0.0))
+    # cost without overflow, and 1 - exp(0) is exactly 0. This is the one implementation: the compiled
+    # groups (ConstraintGroup.costs) call it on their (B, M) values, so the steps after the first work
+    # in place on the one new array (never on ``d``); a scalar ``d`` gives a scalar
+    cost = np.subtract(lam * D, d, dtype=float)
+    out = cost if isinstance(cost, np.ndarray) else None
+    cost = np.minimum(cost, 0.0, out=out)
+    cost = np.exp(cost, out=out)
+    return np.subtract(1.0, cost, out=out)
 
 
 def orientation_cost(s):
@@ -45,7 +53,11 @@ def orientation_cost(s):
     >>> float(orientation_cost(1.0)), float(orientation_cost(0.0)), float(orientation_cost(-1.0))
     (0.0, 0.5, 1.0)
     """
-    return (1.0 - np.clip(s, -1.0, 1.0)) / 2.0
+    # the one implementation (ConstraintGroup.costs calls it): in place after the clip, which copies
+    cost = np.clip(s, -1.0, 1.0)
+    out = cost if isinstance(cost, np.ndarray) and cost.dtype == float else None
+    cost = np.subtract(1.0, cost, out=out)
+    return np.multiply(cost, 0.5, out=out)
 
 
 @dataclass(frozen=True)
@@ -238,14 +250,8 @@ class ConstraintGroup:
         """Unweighted cost of every instance: ``(B, M)``; ``lam`` overrides the template's λ."""
         values = self.values(state)
         if self.kind == "position":
-            lam = self.template.lam if lam is None else lam
-            cost = np.subtract(lam * self.D, values)  # Eq. 6, in place: see position_cost
-            np.minimum(cost, 0.0, out=cost)
-            np.exp(cost, out=cost)
-            return np.subtract(1.0, cost, out=cost)
-        cost = np.clip(values, -1.0, 1.0)  # Eq. 7
-        np.subtract(1.0, cost, out=cost)
-        return np.multiply(cost, 0.5, out=cost)
+            return position_cost(values, self.D, self.template.lam if lam is None else lam)  # Eq. 6
+        return orientation_cost(values)  # Eq. 7
 
     def cost(self, state: np.ndarray | StateBatch, lam: float | None = None) -> np.ndarray:
         """Weighted total over the group's instances: ``(B,)``."""

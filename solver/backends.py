@@ -1,9 +1,12 @@
 """Minimisation backends behind one interface, registered by name.
 
-A backend sees a :class:`~solver.problem.Problem` and a stage, never the spec or the graph. Every
-backend takes one ``rng`` (a seed or a ``numpy.random.Generator``), one budget in iterations (never
-wall time, so results do not depend on the machine), an optional start population and one callback
-signature, and returns a :class:`StageResult`.
+A backend sees a :class:`~solver.problem.Problem` and a stage, not the graph, and of the spec only
+which instances are furniture (the moves turn furniture). Every backend takes one ``rng`` (a seed or a
+``numpy.random.Generator``), one budget in iterations (never wall time, so results do not depend on
+the machine), an optional start population (the scipy backends start from its first state) and one
+callback signature, and returns a :class:`StageResult`. ``anneal`` is the paper's solver: its
+acceptance is :class:`solver.metropolis.Metropolis` (Eq. 8-9); the scipy backends optimise the
+final objective (λ = 1) with scipy's own acceptance tests.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from snippet.state import YAW as YAW_COL
 from snippet.state import X as X_COL
 from snippet.state import Y as Y_COL
 from solver.errors import SolverError
+from solver.metropolis import Metropolis
 from solver.problem import STAGE_2D, Problem
 
 
@@ -153,7 +157,8 @@ class _Moves:
     Within a move, a share ``guided`` of the chains make a data-driven proposal: a position jumps next
     to a constraint partner (half of the time in front of it) or steps toward it, a body or head turns
     to face one. A variable that places others (a chair its sitter) has their partners too. These
-    shorten the search; acceptance stays Metropolis-Hastings (Eq. 9).
+    shorten the search; acceptance stays Eq. 9's (:meth:`Metropolis.accept`), with no Hastings
+    correction for these asymmetric proposals: a search heuristic, not an exact sampler.
     """
 
     # the pose columns each move can change, as Problem.local knows them
@@ -334,16 +339,17 @@ class SimulatedAnnealing(Backend):
 
     The evaluations are small and cost about the same for one candidate or several, so each chain
     draws ``tries`` candidate moves of that variable in the same batch and proposes one of them, picked
-    with probability proportional to exp(-C'/t) (the Boltzmann weights of Eq. 8); Eq. 9 then accepts or
-    rejects it. This is a multiple-try proposal: at a high temperature the pick is nearly uniform, at a
-    low one nearly the best candidate.
+    with probability proportional to exp(-C'/t) (the Boltzmann weights of Eq. 8,
+    :meth:`Metropolis.choose`); Eq. 9 then accepts or rejects it (:meth:`Metropolis.accept`). This is a
+    multiple-try proposal: at a high temperature the pick is nearly uniform, at a low one nearly the
+    best candidate.
 
     The search stops when every constraint is within tolerance and nothing collides (checked on the
-    best state every 25 iterations in which it improved). In the fine stage's final phase, every
-    ``polish_every`` iterations a best state that is not there yet gets the pipeline's local polish
-    (small turns and shifts, :meth:`Problem.polish`) on the variables of its unmet terms only, and the
-    worst chain continues from the result: the last few degrees and centimetres are where random moves
-    are slowest.
+    best state every 25th iteration, when it improved since the last check, and at once when its cost is
+    0). In the fine stage's final phase, at such a check and at most every ``polish_every`` iterations,
+    a best state that is not there yet gets the pipeline's local polish (small turns and shifts,
+    :meth:`Problem.polish`) on the variables of its unmet terms only, and the worst chain continues from
+    the result if it is better: the last few degrees and centimetres are where random moves are slowest.
     """
 
     name = "anneal"
@@ -402,7 +408,7 @@ class SimulatedAnnealing(Backend):
         polish_every, polished = int(o["polish_every"]), 0
         history = np.empty(iterations)
         stop = "budget"
-        t = t_start
+        metropolis = Metropolis(t_start)  # Eq. 8-9 at the current temperature
         nit = 0
         cumulative = None
         for i in range(iterations):
@@ -432,15 +438,13 @@ class SimulatedAnnealing(Backend):
             new_terms = problem.local_term_costs(W[chains:], vi, lam, stage, kind)
             C_new = np.repeat(C - T[:, places] @ weights[places], tries) + new_terms @ weights[places]
             nfev += chains * tries
-            if tries > 1:  # one candidate per chain, drawn by its Boltzmann weight (Gumbel-max)
-                score = (C_new.min() - C_new) / t + rng.gumbel(size=chains * tries)
-                pick = np.arange(chains) * tries + np.argmax(score.reshape(chains, tries), axis=1)
+            if tries > 1:  # one candidate per chain, drawn by its Boltzmann weight (Eq. 8)
+                pick = np.arange(chains) * tries + metropolis.choose(C_new.reshape(chains, tries), rng)
                 proposal, new_terms, C_new = proposal[pick], new_terms[pick], C_new[pick]
                 S_new = W[chains + pick]
             else:
                 S_new = W[chains:]
-            # Eq. 9: accept with probability min(exp((C - C') / t), 1)
-            accept = rng.random(chains) < np.exp(np.minimum((C - C_new) / t, 0.0))
+            accept = metropolis.accept(C, C_new, rng)  # Eq. 9
             if accept.any():
                 X[accept] = proposal[accept]
                 S[accept] = S_new[accept]
@@ -461,8 +465,8 @@ class SimulatedAnnealing(Backend):
             shown = best_c if best_c < math.inf else float(C.min())  # before the final phase: the current best
             history[i] = shown
             nit = i + 1
-            t *= decay
-            if callback is not None and callback(Progress(stage, nit, iterations, shown, t, lam)):
+            metropolis.cool(decay)
+            if callback is not None and callback(Progress(stage, nit, iterations, shown, metropolis.t, lam)):
                 stop = "callback"
                 break
             # the best state is only kept in the final phase, where λ = 1: its terms say what is unmet

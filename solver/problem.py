@@ -1,7 +1,12 @@
 """The instantiation problem (section 6.2): variables, their decoding into poses, a batched cost.
 
-Backends see only this object: a flat parameter vector per state, its bounds, a batched cost
-``cost(X, lam)`` and a move proposal ``propose(X, rng, lam)``. They never see the spec or the graph.
+Backends work on this object: a flat parameter vector per state (``dim``, bounds ``lower``/``upper``,
+``random_params(rng, batch, stage)``, ``clip``), its decoding into poses (``decode``), a batched cost
+``cost(X, lam, stage)`` (Eq. 6 and Eq. 7 through the compiled groups, plus collisions) and its terms
+(``term_costs``, and their incremental form, below). The problem proposes no moves: the annealer's
+proposals (:class:`solver.backends._Moves`) are built from what it tells about its variables
+(``variables``, ``movable(stage)``, ``partners()``, ``children(vi)``), and the backends read nothing
+of the spec themselves but which instances are furniture (``compiled.categories``).
 
 Variables. An instance gets one pose variable per *run*: consecutive keyframes in which its
 interactions (edges in and out, and its attachment) stay the same, so one move moves it in all of
@@ -24,7 +29,9 @@ turn only the head column of its own rows; a body turn the yaw, and the places o
 :meth:`Problem.local` knows which columns each constraint and collider reads (from the expression:
 ``dist(u.position, v.position)`` reads no yaw; a circle band on its owner's centre ignores the yaw) and
 keeps, per variable and kind of move, only the terms that can change and a decoder of only the rows
-that change, so the solvers' cost differences are exact and cheap.
+that change (:meth:`Problem.decode_move`); :meth:`Problem.local_term_costs` evaluates those terms with
+the same group costs (Eq. 6, Eq. 7) and penetrations as :meth:`Problem.term_costs`, so the solvers'
+cost differences are exact and cheap.
 """
 
 from __future__ import annotations
@@ -33,8 +40,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from constraints.analysis import dependencies
 from constraints.compiler import CompiledConstraints, ConstraintGroup
-from dsl import ast
 from snippet.state import HEAD, YAW, X, Y, Z
 from solver.colliders import CIRCLE, BandPairs, CirclePairs, band_rows
 
@@ -54,8 +61,6 @@ ALL = XYZ | _BIT[YAW] | _BIT[HEAD]
 # a position move shifts x and y (within one surface, for an item); "all" is a jump between surfaces
 # or a compound move
 MOVE_COLUMNS = {"position": XY, "yaw": _BIT[YAW], "head": _BIT[HEAD], "all": ALL}
-_READS = {"position": XYZ, "p": XYZ, "forward": _BIT[YAW], "head_forward": _BIT[YAW] | _BIT[HEAD],
-          "radius": 0, "height": 0}
 
 
 @dataclass
@@ -444,28 +449,30 @@ class Problem:
         Two reductions: an instance that repeats another frame's instance on the same variables is
         counted once (section 6.2.1), and groups whose closures compute the same function are merged,
         so one batched evaluation serves them all: ``dist(u.position, v.position)`` is the same for any
-        u, and ``u.head`` for any two characters with the same head anchor (see :func:`_geometry`).
+        u, and ``u.head`` for any two characters with the same head anchor (the ``key`` of
+        :func:`constraints.analysis.dependencies`).
         """
         merged: dict[tuple, list] = {}
+        reads: dict[tuple, tuple[int, int]] = {}
         for group in self.compiled.groups:
             seen = set()
             keep = []
-            u_only, v_only = _position_only(group.expression)
+            depends = dependencies(group.expression, group.u_category, group.v_category)
             for m, c in enumerate(group.instances):
-                key = (self._signature(c.frame, self.index[c.u], u_only),
-                       self._signature(c.frame, self.index[c.v], v_only))
+                key = (self._signature(c.frame, self.index[c.u], depends.position_only_u),
+                       self._signature(c.frame, self.index[c.v], depends.position_only_v))
                 if key not in seen:
                     seen.add(key)
                     keep.append(m)
-            expression = group.expression
-            key = (group.template.key, ast.unparse(expression), group.D,
-                   _geometry(expression, group.u_category, "u"), _geometry(expression, group.v_category, "v"))
+            key = (group.template.key, group.D, depends.key)
             merged.setdefault(key, []).append((group, keep))
+            reads.setdefault(key, (depends.reads_u, depends.reads_v))
         self.groups: list[ConstraintGroup] = []
-        for parts in merged.values():
+        self._group_reads: list[tuple[int, int]] = []  # the pose columns (bit masks) each group reads of u and v
+        for key, parts in merged.items():
             instances = [group.instances[m] for group, keep in parts for m in keep]
             self.groups.append(_regroup(parts[0][0], instances, self.index))
-        self._group_reads = [_reads(group.expression) for group in self.groups]
+            self._group_reads.append(reads[key])
 
     def partners(self) -> list[list[tuple[int, int, int, float]]]:
         """Per variable: (frame, own instance, partner instance, reach) for each of its constraints.
@@ -877,57 +884,6 @@ def _apply(decoder: _Decoder, params: np.ndarray, state: np.ndarray, surfaces: n
             state[:, f, child, Y] = P[..., Y] + s * lx + c * ly
             state[:, f, child, Z] = P[..., Z] + row[..., 5]
             state[:, f, child, YAW] += yaw
-
-
-def _reads(expression) -> tuple[int, int]:
-    """The pose columns (bit masks) an expression reads of u and of v. Anchors (head, hand, seat) and
-    shapes (boundary, sides, tops) read the position and the yaw; anything unknown reads everything."""
-    used = {"u": 0, "v": 0}
-    for node in ast.walk(expression):
-        if isinstance(node, ast.Attr) and isinstance(node.target, ast.Name):
-            default = XYZ | _BIT[YAW] if node.name in ("head", "hand", "seat", "boundary", "footprint", "side",
-                                                       "top") else ALL
-            used[node.target.name] |= _READS.get(node.name, default)
-    return used["u"], used["v"]
-
-
-_POSE_ONLY = {"position", "p", "forward", "head_forward"}
-
-
-def _position_only(expression) -> tuple[bool, bool]:
-    """Whether an expression reads nothing of u (and of v) but its position."""
-    used = {"u": set(), "v": set()}
-    for node in ast.walk(expression):
-        if isinstance(node, ast.Attr) and isinstance(node.target, ast.Name):
-            used[node.target.name].add(node.name)
-    return used["u"] <= {"position", "p"}, used["v"] <= {"position", "p"}
-
-
-def _geometry(expression, category, target: str) -> tuple:
-    """What of ``category``'s geometry an expression reads of ``target`` (u or v): anchors, sizes,
-    shapes, by value. Two categories that agree on it give the same closure (two characters with the
-    same head anchor look at things alike), so their constraint instances are evaluated together."""
-    key = set()
-    for node in ast.walk(expression):
-        if not (isinstance(node, ast.Attr) and isinstance(node.target, ast.Name) and node.target.name == target):
-            continue
-        name = node.name
-        if name in _POSE_ONLY:
-            continue
-        if name in ("head", "hand", "seat"):
-            key.add((name, getattr(category, name)))
-        elif name in ("radius", "height"):
-            key.add((name, float(getattr(category, name))))
-        elif name in ("boundary", "footprint"):
-            key.add((name, category.footprint))
-        elif name == "side":  # a side is measured against the footprint's inside
-            key.add((name, node.label, category.footprint, category.sides[node.label]))
-        elif name == "top":
-            top = category.tops[node.label] if node.label else next(iter(category.tops.values()))
-            key.add((name, node.label, top))
-        else:  # anything else: the category itself
-            key.add((name, node.label, category.name))
-    return tuple(sorted(key, key=repr))
 
 
 def _regroup(group: ConstraintGroup, instances: list, index: dict[str, int]) -> ConstraintGroup:

@@ -227,6 +227,10 @@ def train(args) -> int:
                                        temporal=not args.no_temporal)
     if not args.lr > 0:
         raise UserError(f"--lr must be positive, got {args.lr}")
+    try:
+        training.torch_device(args.device)  # before the data is read
+    except UserError as error:
+        raise UserError(f"--device {args.device}: {error}") from None
     command = ["snippet", *getattr(args, "argv", ["train"])]
     record = training.train(args.data, args.out, options, resume=args.resume, device=args.device, command=command,
                    progress=not args.quiet)
@@ -302,6 +306,10 @@ def data_synthetic(args) -> int:
     from generator.data import synthetic
     from generator.dataset import SPLITS, write_dataset
 
+    try:
+        synthetic.venues(args.venue)
+    except UserError as error:
+        raise UserError(f"--venue: {error}") from None
     sequences = synthetic.simulate(args.venue, args.sequences or synthetic.DEFAULT_SEQUENCES, args.seed)
     count = write_dataset(args.output, sequences)
     keyframes = sum(len(s.snippet.keyframes) for s in sequences)

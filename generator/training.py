@@ -67,7 +67,7 @@ def train(data: str | Path, out: str | Path, options: TrainingOptions = Training
           device: str = "cpu", command: list[str] | None = None, progress: bool = True, stream=None) -> dict:
     """Train on ``data``'s train split, validate on its validation split, write ``out``; returns the record."""
     stream = stream or sys.stderr
-    device = _device(device)
+    device = torch_device(device)
     sequences = read_dataset(data)
     train_set = [s for s in sequences if s.split == "train"]
     validation = [s for s in sequences if s.split == "validation"]
@@ -159,7 +159,7 @@ def _resume(out: Path, data_hash: str, model, optimizer, options: TrainingOption
     record = data["training"]
     if record.get("data_sha256") != data_hash:
         raise CheckpointError(f"{out}: this checkpoint was trained on other data (SHA-256 "
-                              f"{str(record.get('data_sha256'))[:12]}…); resume with the same --data")
+                              f"{str(record.get('data_sha256'))[:12]}…); resume with the same dataset")
     saved = {k: v for k, v in record.get("options", {}).items() if k != "epochs"}
     wanted = {k: v for k, v in asdict(options).items() if k != "epochs"}
     if saved != wanted:
@@ -193,13 +193,14 @@ def _optimizer_to(optimizer, device):
                 state[k] = v.to(device)
 
 
-def _device(name: str) -> torch.device:
+def torch_device(name: str) -> torch.device:
+    """The torch device ``name`` names, where training can run; anything else is a :class:`UserError`."""
     try:
         device = torch.device(name)
     except RuntimeError as error:
-        raise UserError(f"--device: {error}") from None
+        raise UserError(str(error)) from None
     if device.type == "cuda" and not torch.cuda.is_available():
-        raise UserError(f"--device {name}: no CUDA device is available here (this torch build: {torch.__version__})")
+        raise UserError(f"no CUDA device is available here (this torch build: {torch.__version__})")
     if device.type not in ("cpu", "cuda"):
-        raise UserError(f"--device {name}: only cpu and cuda are supported")
+        raise UserError("only cpu and cuda are supported")
     return device

@@ -124,7 +124,7 @@ def package_trials_dir() -> Path:
     spec = importlib.util.find_spec(PACKAGE)
     if spec is None or not spec.submodule_search_locations:
         raise MissingPackageError(f"the {DISTRIBUTION} package is not installed: run `make install` (or "
-                                  f"pip install --no-deps {DISTRIBUTION}), or pass --trials DIR")
+                                  f"pip install --no-deps {DISTRIBUTION}), or give the folder of the trial pickles")
     return Path(next(iter(spec.submodule_search_locations))) / "data" / "human_data"
 
 

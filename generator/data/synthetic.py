@@ -1373,7 +1373,7 @@ def venues(name: str) -> list[Venue]:
         if name in (venue.name, venue.stem):
             return [venue]
     choices = ", ".join(sorted({v.name for v in VENUES} | {v.stem for v in VENUES} | {ALL}))
-    raise UserError(f"--venue: no simulated venue {name!r}; choose one of {choices}")
+    raise UserError(f"no simulated venue {name!r}; choose one of {choices}")
 
 
 def simulate_one(label: str, seed: int, index: int) -> Snippet:

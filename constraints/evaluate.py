@@ -7,8 +7,11 @@ pose arrays of shape ``(B, M, 5)``; scalars come back as ``(B, M)``, points and 
 Inside, :func:`compile_batch` builds the closure the constraint groups call: ``fn(u, v)`` over two
 :class:`~constraints.geometry.Poses`, with points and vectors as tuples of one ``(B, M)`` array per
 coordinate (a coordinate that is exactly zero, such as the z of a forward vector, stays the float
-``0.0`` and drops out of the arithmetic). ``dist(p, nearest(S, p))`` is compiled as the distance from
-p to the boundary of S, without computing the nearest point.
+``0.0`` and drops out of the arithmetic). Each function, operator and attribute is compiled to its
+vectorised form as :mod:`dsl.signatures` declares it; a shape attribute's spec data becomes a
+:class:`~constraints.geometry.LocalShape` once (:func:`local_shape`). The one rewrite of this pass:
+``dist(p, nearest(S, p))`` is compiled as the distance from p to the boundary of S, without computing
+the nearest point.
 """
 
 from __future__ import annotations
@@ -20,130 +23,24 @@ import numpy as np
 
 from constraints import geometry as geo
 from dsl import ast
-from dsl.signatures import CONSTANTS
+from dsl.geometry import Footprint, Side, Surface
+from dsl.signatures import ATTRIBUTES, CONSTANTS, FUNCTIONS, NEGATION, OPERATORS, SHAPE
 from dsl.spec import Category
 
 Closure = Callable[[np.ndarray, np.ndarray], object]
 BatchClosure = Callable[[geo.Poses, geo.Poses], object]
 
 
-class LocalGeometry:
-    """A category's shapes in its local frame, built once per category."""
-
-    def __init__(self, category: Category):
-        self.category = category
-        self.boundary = geo.LocalShape.from_footprint(category.footprint)
-        inside = category.footprint.centroid()
-        self.sides = {name: geo.LocalShape.from_polyline(points, inside)
-                      for name, points in category.sides.items()}
-        self.tops = {name: geo.LocalShape.from_footprint(s.footprint, s.height)
-                     for name, s in category.tops.items()}
-
-    def top(self, name: str | None) -> geo.LocalShape:
-        return self.tops[name] if name is not None else next(iter(self.tops.values()))
-
-
 @cache
-def local_geometry(category: Category) -> LocalGeometry:
-    return LocalGeometry(category)
-
-
-def _is_zero(x) -> bool:
-    return isinstance(x, float) and x == 0.0
-
-
-def _dist(a, b):
-    if isinstance(b, geo.PosedShape):
-        return geo.distance_xy(b, a[0], a[1])
-    return geo.planar_length(a[0] - b[0], a[1] - b[1])
-
-
-def _dot(a, b):
-    total = None
-    for x, y in zip(a, b, strict=True):
-        if _is_zero(x) or _is_zero(y):
-            continue
-        total = geo.accumulate(total, x * y)
-    return 0.0 if total is None else total
-
-
-def _norm(a):
-    return np.sqrt(_dot(a, a))
-
-
-def _unit(a):
-    return geo.normalised(a, _norm(a))  # the zero vector (to within EPS) stays zero
-
-
-def _nearest(shape, point):
-    x, y = geo.nearest_xy(shape, point[0], point[1])
-    return x, y, shape.z
-
-
-def _normal(shape, point):
-    x, y = geo.normal_xy(shape, point[0], point[1])
-    return x, y, 0.0
-
-
-_FUNCTIONS = {
-    "dist": _dist,
-    "dist3": lambda a, b: _norm(_subtract(a, b)),
-    "dot": _dot,
-    "dir": lambda p, q: geo.direction_xy(p[0], p[1], q[0], q[1]) + (0.0,),
-    "norm": _norm,
-    "unit": _unit,
-    "nearest": _nearest,
-    "normal": _normal,
-    "exp": np.exp, "log": np.log, "sqrt": np.sqrt, "abs": np.abs, "cos": np.cos, "sin": np.sin,
-    "min": lambda *args: _fold(np.minimum, args),
-    "max": lambda *args: _fold(np.maximum, args),
-    "clip": np.clip,
-}
-
-
-def _fold(fn, args):
-    result = args[0]
-    for arg in args[1:]:
-        result = fn(result, arg)
-    return result
-
-
-def _add(x, y):
-    if isinstance(x, tuple):
-        return tuple(b if _is_zero(a) else a if _is_zero(b) else a + b for a, b in zip(x, y, strict=True))
-    return x + y
-
-
-def _subtract(x, y):
-    if isinstance(x, tuple):
-        return tuple(-b if _is_zero(a) else a if _is_zero(b) else a - b for a, b in zip(x, y, strict=True))
-    return x - y
-
-
-def _scale(x, y):
-    """Scalar times vector, in either order, or scalar times scalar."""
-    if isinstance(x, tuple):
-        return tuple(0.0 if _is_zero(a) else a * y for a in x)
-    if isinstance(y, tuple):
-        return tuple(0.0 if _is_zero(b) else x * b for b in y)
-    return x * y
-
-
-def _divide(x, y):
-    if isinstance(x, tuple):
-        return tuple(0.0 if _is_zero(a) else a / y for a in x)
-    return x / y
-
-
-def _negate(x):
-    if isinstance(x, tuple):
-        return tuple(0.0 if _is_zero(a) else -a for a in x)
-    return -x
-
-
-_OPERATORS = {
-    "+": _add, "-": _subtract, "*": _scale, "/": _divide, "^": np.power,
-}
+def local_shape(outline: Footprint | Surface | Side) -> geo.LocalShape:
+    """The local shape made of a shape attribute's spec data (see :class:`dsl.signatures.Attribute`),
+    built once per distinct value: a footprint's boundary on the floor, a top surface at its height, a
+    named side with its normals turned away from the footprint's centroid."""
+    if isinstance(outline, Side):
+        return geo.LocalShape.from_polyline(outline.points, outline.footprint.centroid())
+    if isinstance(outline, Surface):
+        return geo.LocalShape.from_footprint(outline.footprint, outline.height)
+    return geo.LocalShape.from_footprint(outline)
 
 
 def compile_expression(node: ast.Node, u: Category | None, v: Category | None) -> Closure:
@@ -199,7 +96,7 @@ def compile_batch(node: ast.Node, u: Category | None, v: Category | None) -> Bat
                     p = point(U, V)
                     return geo.boundary_distance_xy(shape(U, V), p[0], p[1])
                 return boundary_distance
-            fn = _FUNCTIONS[n.function]
+            fn = FUNCTIONS[n.function].batch
             args = [build(a) for a in n.args]
             if len(args) == 1:
                 (a0,) = args
@@ -209,10 +106,10 @@ def compile_batch(node: ast.Node, u: Category | None, v: Category | None) -> Bat
                 return lambda U, V: fn(a0(U, V), a1(U, V))
             return lambda U, V: fn(*(a(U, V) for a in args))
         if isinstance(n, ast.Neg):
-            operand = build(n.operand)
-            return lambda U, V: _negate(operand(U, V))
+            negate, operand = NEGATION.batch, build(n.operand)
+            return lambda U, V: negate(operand(U, V))
         if isinstance(n, ast.BinOp):
-            op = _OPERATORS[n.op]
+            op = OPERATORS[n.op].batch
             left, right = build(n.left), build(n.right)
             return lambda U, V: op(left(U, V), right(U, V))
         raise TypeError(f"cannot compile {n!r}")
@@ -229,34 +126,14 @@ def _is_boundary_distance(n: ast.Call) -> bool:
 
 
 def _attribute(node: ast.Attr, category: Category, is_u: bool) -> BatchClosure:
-    name = node.name
-
-    def pick(U, V) -> geo.Poses:
-        return U if is_u else V
-
-    if name in ("position", "p"):
-        def position(U, V):
-            poses = pick(U, V)
-            return poses.x, poses.y, poses.z
-        return position
-    if name == "forward":
-        return lambda U, V: pick(U, V).cos_sin + (0.0,)
-    if name == "head_forward":
-        return lambda U, V: pick(U, V).head_cos_sin + (0.0,)
-    if name in ("head", "hand", "seat"):
-        anchor = getattr(category, name)
-        return lambda U, V: geo.anchor_xyz(anchor, pick(U, V))
-    if name in ("radius", "height"):
-        value = float(getattr(category, name))
-        return lambda U, V: value
-    local = local_geometry(category)
-    if name in ("boundary", "footprint"):
-        shape = local.boundary
-    elif name == "side":
-        shape = local.sides[node.label]
-    else:  # top
-        shape = local.top(node.label)
-    return lambda U, V: geo.PosedShape(shape, pick(U, V))
+    attribute = ATTRIBUTES[node.name]
+    form = attribute.batch
+    data = None if attribute.of is None else attribute.of(category, node.label)
+    if attribute.type == SHAPE:
+        data = local_shape(data)
+    if is_u:
+        return lambda U, V: form(U, data)
+    return lambda U, V: form(V, data)
 
 
 def static_value(node: ast.Node, u: Category | None, v: Category | None) -> float:

@@ -11,6 +11,11 @@ Poses come in as :class:`Poses`, which computes each column and each cosine and 
 use. Polygon and polyline queries run in the shape's local frame, where the segments are constants
 (one loop step per segment, with the arithmetic of axis-aligned segments left out), so a posed
 shape's vertices are never computed at all.
+
+The shape-free planar math (:func:`~dsl.planar.planar_length`, :func:`~dsl.planar.to_world`,
+:func:`~dsl.planar.anchor_xyz`, ...) lives in :mod:`dsl.planar`, shared with the language's vectorised
+forms, and is imported here. Those forms reach a shape only through :meth:`LocalShape.posed` and the
+:class:`PosedShape` queries ``distance_xy``, ``nearest_xy``, ``normal_xy`` and ``z``.
 """
 
 from __future__ import annotations
@@ -21,9 +26,9 @@ from functools import cached_property
 import numpy as np
 
 from dsl.geometry import Anchor, Footprint
+from dsl.planar import EPS, accumulate, anchor_xyz, direction_xy, planar_length, to_world
 from snippet.state import HEAD, YAW, X, Y, Z
 
-EPS = 1e-12
 # Squared distances (m^2) this close to the smallest count as a tie, which goes to the first segment:
 # at a polygon's corner both segments reach the same point, and which one rounding favours must not
 # decide the normal.
@@ -97,6 +102,10 @@ class LocalShape:
     @cached_property
     def centre_xy(self) -> tuple[float, float]:
         return float(self.centre[0]), float(self.centre[1])
+
+    def posed(self, poses: Poses) -> PosedShape:
+        """This shape placed by a batch of its owner's poses."""
+        return PosedShape(self, poses)
 
 
 class Poses:
@@ -178,6 +187,20 @@ class PosedShape:
         ox, oy = self.local.centre_xy
         return to_world(self.poses, ox, oy)
 
+    # -- the queries the language's vectorised forms ask of a shape (dsl.signatures) ---------------------
+
+    def distance_xy(self, qx, qy):
+        """See :func:`distance_xy`."""
+        return distance_xy(self, qx, qy)
+
+    def nearest_xy(self, qx, qy):
+        """See :func:`nearest_xy`."""
+        return nearest_xy(self, qx, qy)
+
+    def normal_xy(self, qx, qy):
+        """See :func:`normal_xy`."""
+        return normal_xy(self, qx, qy)
+
     # -- world coordinates, for callers that want the posed vertices themselves --------------------------
 
     def _place(self, points: np.ndarray, translate: bool) -> np.ndarray:
@@ -212,21 +235,6 @@ class PosedShape:
 # -- poses ------------------------------------------------------------------------------------------------
 
 
-def to_world(poses: Poses, local_x: float, local_y: float) -> tuple[np.ndarray, np.ndarray]:
-    """A constant local point (+x forward, +y left) of every posed instance, in the world plane."""
-    if local_x == 0.0 and local_y == 0.0:  # the pose's own position: no rotation needed
-        return poses.x, poses.y
-    c, s = poses.cos_sin
-    x, y = poses.x, poses.y
-    if local_x:
-        x = x + c * local_x
-        y = y + s * local_x
-    if local_y:
-        x = x - s * local_y
-        y = y + c * local_y
-    return x, y
-
-
 def to_local(poses: Poses, qx, qy) -> tuple[np.ndarray, np.ndarray]:
     """World points ``(qx, qy)`` in the local frames of the posed instances."""
     c, s = poses.cos_sin
@@ -247,12 +255,6 @@ def rotate(poses: Poses, local_x, local_y) -> tuple[np.ndarray, np.ndarray]:
     y = s * local_x
     y += c * local_y
     return x, y
-
-
-def anchor_xyz(anchor: Anchor, poses: Poses):
-    """World position of an anchor (head, hand, seat), one array per coordinate."""
-    x, y = to_world(poses, *anchor.offset)
-    return x, y, poses.z + anchor.height
 
 
 def rotation(pose: np.ndarray):
@@ -284,13 +286,6 @@ def _stack(components) -> np.ndarray:
 
 
 # -- shapes, one array per coordinate ----------------------------------------------------------------------
-
-
-def planar_length(dx, dy):
-    """``sqrt(dx^2 + dy^2)`` (no overflow guard: coordinates are metres)."""
-    out = dx * dx
-    out += dy * dy
-    return np.sqrt(out, out=out) if isinstance(out, np.ndarray) else np.sqrt(out)
 
 
 def _segment_residuals(local: LocalShape, lx, ly):
@@ -348,15 +343,6 @@ def _weighted(weights, values):
             continue
         total = accumulate(total, weight * value)
     return 0.0 if total is None else total
-
-
-def accumulate(total, term):
-    """``total + term``, in place where ``total`` is an array of the result's shape (it must be a temporary)."""
-    if total is None:
-        return term
-    if isinstance(total, np.ndarray) and np.shape(term) == total.shape:
-        return np.add(total, term, out=total)
-    return total + term
 
 
 def _circle_unit(shape: PosedShape, qx, qy):
@@ -482,27 +468,3 @@ def planar_dist(p: np.ndarray, q: np.ndarray) -> np.ndarray:
 def direction(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Unit planar direction from p to q (zero when they coincide, to within ``EPS``)."""
     return _stack(direction_xy(p[..., 0], p[..., 1], q[..., 0], q[..., 1]) + (0.0,))
-
-
-def direction_xy(px, py, qx, qy):
-    """``(q - p) / |q - p|`` in the plane, one array per coordinate; zero where ``|q - p| <= EPS``."""
-    dx, dy = qx - px, qy - py
-    return normalised((dx, dy), planar_length(dx, dy))
-
-
-def normalised(components, length):
-    """Each component divided by ``length``, and 0 where ``length <= EPS``: a direction between
-    points that coincide (up to rounding) is zero, not the rounding noise scaled up."""
-    if not isinstance(length, np.ndarray):
-        return tuple(x / length if length > EPS else 0.0 * x for x in components)
-    far = length > EPS
-    safe = np.maximum(length, EPS)
-    out = []
-    for x in components:
-        if isinstance(x, float) and x == 0.0:
-            out.append(0.0)
-            continue
-        x = x / safe
-        x *= far
-        out.append(x)
-    return tuple(out)

@@ -1,10 +1,11 @@
 """A scalar reference evaluator: one state, one constraint instance at a time, in plain Python.
 
 This is an oracle for the vectorised closures of :mod:`constraints.evaluate` and
-:mod:`constraints.geometry`. It is written from the meaning of the spec language (the functions and
-attributes of :mod:`dsl.signatures`, the geometry of :mod:`dsl.geometry`) with the ``math`` module
-only, so that an agreement between the two is evidence that both are right, and a disagreement
-names the instance to look at.
+:mod:`constraints.geometry`. It evaluates each function, operator and attribute by the *scalar* form
+its declaration in :mod:`dsl.signatures` carries, written from the meaning of the spec language with
+the ``math`` module only, and the shapes (the geometry of :mod:`dsl.geometry`) with the plain-Python
+polygon code below, so that an agreement with the vectorised forms is evidence that both are right,
+and a disagreement names the instance to look at.
 
 Values are Python floats (scalars), 3-tuples (points and vectors) and :class:`WorldShape` (a
 boundary, side or top surface placed in the world). Arithmetic follows IEEE rules as numpy does: a
@@ -33,15 +34,11 @@ from dataclasses import dataclass
 from functools import cache
 
 from dsl import ast
-from dsl.geometry import Footprint
-from dsl.signatures import CONSTANTS
+from dsl.geometry import Footprint, Side, Surface
+from dsl.signatures import ATTRIBUTES, CONSTANTS, EPS, FUNCTIONS, NAN, NEGATION, OPERATORS, SHAPE
 from dsl.spec import Category
 
-EPS = 1e-12  # lengths below this count as zero when normalising
 TIE = 1e-12  # squared distances (m^2) this close to the smallest count as a tie: the first segment wins
-
-NAN = math.nan
-INF = math.inf
 
 Vector = tuple[float, float, float]
 
@@ -76,6 +73,20 @@ class WorldShape:
     centre: tuple[float, float] | None = None
     radius: float = 0.0
 
+    # the queries the language's scalar forms ask of a shape (dsl.signatures)
+
+    def distance(self, point: Vector) -> float:
+        """See :func:`distance_to_shape`."""
+        return distance_to_shape(point, self)
+
+    def nearest(self, point: Vector) -> Vector:
+        """See :func:`nearest`."""
+        return nearest(self, point)
+
+    def normal(self, point: Vector) -> Vector:
+        """See :func:`normal`."""
+        return normal(self, point)
+
 
 # -- local shapes, as the spec declares them -----------------------------------------------------------
 
@@ -89,6 +100,10 @@ class _LocalShape:
     radius: float = 0.0
     inside: tuple[float, float] = (0.0, 0.0)  # for open polylines: the point their normals turn from
 
+    def posed(self, pose: Pose) -> WorldShape:
+        """This shape placed by ``pose`` (see :func:`place`)."""
+        return place(self, pose)
+
 
 def _closed(footprint: Footprint, height: float) -> _LocalShape:
     vertices = footprint.polygon()  # counter-clockwise
@@ -98,13 +113,13 @@ def _closed(footprint: Footprint, height: float) -> _LocalShape:
 
 
 @cache
-def _local_shape(category: Category, name: str, label: str | None) -> _LocalShape:
-    if name in ("boundary", "footprint"):
-        return _closed(category.footprint, 0.0)
-    if name == "side":
-        return _LocalShape(False, 0.0, tuple(category.sides[label]), inside=tuple(category.footprint.centroid()))
-    surface = category.tops[label] if label is not None else next(iter(category.tops.values()))
-    return _closed(surface.footprint, surface.height)
+def local_shape(outline: Footprint | Surface | Side) -> _LocalShape:
+    """The local shape made of a shape attribute's spec data (see :class:`dsl.signatures.Attribute`)."""
+    if isinstance(outline, Side):
+        return _LocalShape(False, 0.0, tuple(outline.points), inside=tuple(outline.footprint.centroid()))
+    if isinstance(outline, Surface):
+        return _closed(outline.footprint, outline.height)
+    return _closed(outline, 0.0)
 
 
 def _right_normal(ax: float, ay: float, bx: float, by: float) -> tuple[float, float]:
@@ -209,176 +224,20 @@ def distance_to_shape(point: Vector, shape: WorldShape) -> float:
     return math.sqrt(_closest_on_segments(shape, qx, qy)[0])
 
 
-# -- scalar arithmetic with IEEE results instead of exceptions -----------------------------------------
-
-
-def _is_vector(x) -> bool:
-    return isinstance(x, tuple)
-
-
-def _divide(a: float, b: float) -> float:
-    if b == 0.0:
-        if a == 0.0 or math.isnan(a):
-            return NAN
-        return math.copysign(INF, a) * math.copysign(1.0, b)
-    return a / b
-
-
-def _power(a: float, b: float) -> float:
-    try:
-        return math.pow(a, b)
-    except OverflowError:
-        odd = float(b).is_integer() and int(b) % 2 == 1
-        return -INF if a < 0 and odd else INF
-    except ValueError:  # 0 to a negative power, or a negative base to a fractional one
-        return INF if a == 0.0 else NAN
-
-
-def _exp(a: float) -> float:
-    try:
-        return math.exp(a)
-    except OverflowError:
-        return INF
-
-
-def _log(a: float) -> float:
-    if math.isnan(a) or a < 0:
-        return NAN
-    return -INF if a == 0.0 else math.log(a)
-
-
-def _sqrt(a: float) -> float:
-    return NAN if a < 0 else math.sqrt(a)
-
-
-def _periodic(fn):
-    def apply(a: float) -> float:
-        return NAN if math.isinf(a) or math.isnan(a) else fn(a)
-    return apply
-
-
-def _smallest(*values: float) -> float:
-    return NAN if any(math.isnan(x) for x in values) else min(values)
-
-
-def _largest(*values: float) -> float:
-    return NAN if any(math.isnan(x) for x in values) else max(values)
-
-
-def _clip(x: float, low: float, high: float) -> float:
-    return _smallest(_largest(x, low), high)
-
-
-def _add(a, b):
-    if _is_vector(a):
-        return a[0] + b[0], a[1] + b[1], a[2] + b[2]
-    return a + b
-
-
-def _subtract(a, b):
-    if _is_vector(a):
-        return a[0] - b[0], a[1] - b[1], a[2] - b[2]
-    return a - b
-
-
-def _multiply(a, b):
-    if _is_vector(a):
-        return a[0] * b, a[1] * b, a[2] * b
-    if _is_vector(b):
-        return a * b[0], a * b[1], a * b[2]
-    return a * b
-
-
-def _quotient(a, b):
-    if _is_vector(a):
-        return _divide(a[0], b), _divide(a[1], b), _divide(a[2], b)
-    return _divide(a, b)
-
-
-def _negate(a):
-    if _is_vector(a):
-        return -a[0], -a[1], -a[2]
-    return -a
-
-
-def _length(a: Vector) -> float:
-    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-
-
-def _unit(a: Vector) -> Vector:
-    """``a / |a|``; the zero vector (shorter than EPS) stays zero."""
-    length = _length(a)
-    if length <= EPS:
-        return 0.0, 0.0, 0.0
-    return a[0] / length, a[1] / length, a[2] / length
-
-
-def _dist(a: Vector, b) -> float:
-    if isinstance(b, WorldShape):
-        return distance_to_shape(a, b)
-    return math.hypot(a[0] - b[0], a[1] - b[1])
-
-
-def _direction(p: Vector, q: Vector) -> Vector:
-    """Unit planar direction from p to q; zero when they are no more than EPS apart."""
-    dx, dy = q[0] - p[0], q[1] - p[1]
-    length = math.hypot(dx, dy)
-    if length <= EPS:
-        return 0.0, 0.0, 0.0
-    return dx / length, dy / length, 0.0
-
-
-FUNCTIONS: dict[str, Callable] = {
-    "dist": _dist,
-    "dist3": lambda a, b: _length(_subtract(a, b)),
-    "dot": lambda a, b: a[0] * b[0] + a[1] * b[1] + a[2] * b[2],
-    "dir": _direction,
-    "norm": _length,
-    "unit": _unit,
-    "nearest": nearest,
-    "normal": normal,
-    "exp": _exp, "log": _log, "sqrt": _sqrt, "abs": abs,
-    "cos": _periodic(math.cos), "sin": _periodic(math.sin),
-    "min": _smallest, "max": _largest, "clip": _clip,
-}
-
-OPERATORS: dict[str, Callable] = {"+": _add, "-": _subtract, "*": _multiply, "/": _quotient, "^": _power}
-
-
 # -- expressions -----------------------------------------------------------------------------------------
 
 ScalarClosure = Callable[[Pose, Pose], object]
 
 
 def _attribute(node: ast.Attr, category: Category) -> ScalarClosure:
-    is_u = node.target.name == "u"
-    name = node.name
-
-    def pick(u: Pose, v: Pose) -> Pose:
-        return u if is_u else v
-
-    if name in ("position", "p"):
-        return lambda u, v: (pick(u, v).x, pick(u, v).y, pick(u, v).z)
-    if name in ("forward", "head_forward"):
-        with_head = name == "head_forward"
-
-        def facing(u, v):
-            pose = pick(u, v)
-            yaw = pose.yaw + pose.head if with_head else pose.yaw
-            return math.cos(yaw), math.sin(yaw), 0.0
-        return facing
-    if name in ("head", "hand", "seat"):
-        anchor = getattr(category, name)
-
-        def anchored(u, v):
-            pose = pick(u, v)
-            return (*pose.to_world(*anchor.offset), pose.z + anchor.height)
-        return anchored
-    if name in ("radius", "height"):
-        value = float(getattr(category, name))
-        return lambda u, v: value
-    local = _local_shape(category, name, node.label)
-    return lambda u, v: place(local, pick(u, v))
+    attribute = ATTRIBUTES[node.name]
+    form = attribute.scalar
+    data = None if attribute.of is None else attribute.of(category, node.label)
+    if attribute.type == SHAPE:
+        data = local_shape(data)
+    if node.target.name == "u":
+        return lambda u, v: form(u, data)
+    return lambda u, v: form(v, data)
 
 
 def scalar_expression(node: ast.Node, u: Category | None, v: Category | None) -> ScalarClosure:
@@ -395,14 +254,14 @@ def scalar_expression(node: ast.Node, u: Category | None, v: Category | None) ->
         if isinstance(n, ast.Attr):
             return _attribute(n, categories[n.target.name])
         if isinstance(n, ast.Call):
-            function = FUNCTIONS[n.function]
+            function = FUNCTIONS[n.function].scalar
             arguments = [build(a) for a in n.args]
             return lambda a, b: function(*[argument(a, b) for argument in arguments])
         if isinstance(n, ast.Neg):
-            operand = build(n.operand)
-            return lambda a, b: _negate(operand(a, b))
+            negate, operand = NEGATION.scalar, build(n.operand)
+            return lambda a, b: negate(operand(a, b))
         if isinstance(n, ast.BinOp):
-            operator = OPERATORS[n.op]
+            operator = OPERATORS[n.op].scalar
             left, right = build(n.left), build(n.right)
             return lambda a, b: operator(left(a, b), right(a, b))
         raise TypeError(f"not a cost expression: {n!r}")
@@ -423,7 +282,7 @@ def position_cost(d: float, D: float, lam: float) -> float:
 
 def orientation_cost(s: float) -> float:
     """Eq. 7, ``C_o = (1 - s) / 2`` with s limited to [-1, 1]."""
-    return (1.0 - _clip(s, -1.0, 1.0)) / 2.0
+    return (1.0 - FUNCTIONS["clip"].scalar(s, -1.0, 1.0)) / 2.0
 
 
 class ReferenceEvaluator:

@@ -100,6 +100,14 @@ class Surface:
 
 
 @dataclass(frozen=True)
+class Side:
+    """A named side of a footprint: an open polyline whose normals point away from the footprint's centroid."""
+
+    points: tuple[Point2, ...]
+    footprint: Footprint
+
+
+@dataclass(frozen=True)
 class Anchor:
     """A point of an instance (head, hand, seat): local planar offset and height."""
 

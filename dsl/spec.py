@@ -25,6 +25,7 @@ from dsl.signatures import (
     ATTRIBUTES,
     CONSTANTS,
     FUNCTIONS,
+    NEGATION,
     OPERATORS,
     POINT,
     SCALAR,
@@ -703,27 +704,27 @@ class _Checker:
             if node.name not in ATTRIBUTES:
                 raise self.error(path, f"unknown attribute {node.name!r}; {did_you_mean(node.name, ATTRIBUTES)}",
                                  node)
-            result, takes_label, is_static, need = ATTRIBUTES[node.name]
-            if static and not is_static:
+            attribute = ATTRIBUTES[node.name]
+            if static and not attribute.static:
                 raise self.error(path, f"D must not depend on poses: {node.target.name}.{node.name} moves; "
                                  "use numbers, radius and height", node)
-            if takes_label == "no" and node.label is not None:
+            if attribute.label == "no" and node.label is not None:
                 raise self.error(path, f"{node.name!r} takes no argument", node)
-            if takes_label == "required" and node.label is None:
+            if attribute.label == "required" and node.label is None:
                 raise self.error(path, f"{node.name!r} needs a name, as in {node.target.name}.{node.name}(front)", node)
             category = u if node.target.name == "u" else v
             if category is None:
-                return result
+                return attribute.type
+            need = attribute.needs
             if not category.has(need):
                 raise self.error(path, f"{node.target.name} may be a {category.name!r}, which has no {need}: "
                                  "narrow the template's 'when' or declare it", node)
-            if node.name == "side" and node.label not in category.sides:
-                raise self.error(path, f"{category.name!r} has no side {node.label!r}; "
-                                 f"{did_you_mean(node.label, category.sides)}", node)
-            if node.name == "top" and node.label is not None and node.label not in category.tops:
-                raise self.error(path, f"{category.name!r} has no top surface {node.label!r}; "
-                                 f"{did_you_mean(node.label, category.tops)}", node)
-            return result
+            if node.label is not None and attribute.label != "no":  # a named side or surface: its names
+                names = getattr(category, need)
+                if node.label not in names:
+                    raise self.error(path, f"{category.name!r} has no {attribute.label_noun} {node.label!r}; "
+                                     f"{did_you_mean(node.label, names)}", node)
+            return attribute.type
         if isinstance(node, ast.Call):
             if node.function not in FUNCTIONS:
                 raise self.error(path, f"unknown function {node.function!r}; {did_you_mean(node.function, FUNCTIONS)}",
@@ -736,13 +737,14 @@ class _Checker:
             return result
         if isinstance(node, ast.Neg):
             operand = self._type(node.operand, u, v, path, static)
-            if operand not in (SCALAR, VECTOR):
+            result = NEGATION.result(operand)
+            if result is None:
                 raise self.error(path, f"cannot negate a {operand}", node)
-            return operand
+            return result
         if isinstance(node, ast.BinOp):
             left = self._type(node.left, u, v, path, static)
             right = self._type(node.right, u, v, path, static)
-            result = OPERATORS.get((left, node.op, right))
+            result = OPERATORS[node.op].result(left, right)
             if result is None:
                 raise self.error(path, f"cannot compute {left} {node.op} {right}", node)
             if node.op == "/" and _constant(node.right, u, v) == 0:
@@ -759,30 +761,20 @@ def _constant(node: ast.Node, u: Category | None, v: Category | None) -> float |
         return node.value
     if isinstance(node, ast.Name):
         return CONSTANTS.get(node.name)
-    if isinstance(node, ast.Attr) and node.name in ("radius", "height") and isinstance(node.target, ast.Name):
+    if isinstance(node, ast.Attr) and isinstance(node.target, ast.Name) and node.name in ATTRIBUTES:
+        attribute = ATTRIBUTES[node.name]
+        if not attribute.static:
+            return None
         category = u if node.target.name == "u" else v
-        return None if category is None else getattr(category, node.name)
+        return None if category is None else attribute.of(category, node.label)
     if isinstance(node, ast.Neg):
         value = _constant(node.operand, u, v)
-        return None if value is None else -value
+        return None if value is None else NEGATION.scalar(value)
     if isinstance(node, ast.BinOp):
         left, right = _constant(node.left, u, v), _constant(node.right, u, v)
         if left is None or right is None:
             return None
-        try:
-            if node.op == "+":
-                value = left + right
-            elif node.op == "-":
-                value = left - right
-            elif node.op == "*":
-                value = left * right
-            elif node.op == "/":
-                value = left / right
-            else:
-                value = left ** right
-        except (ArithmeticError, ValueError):
-            return None
-        return value if isinstance(value, float | int) else None  # a negative base's root is complex
+        return OPERATORS[node.op].scalar(left, right)  # the scalar forms: inf or nan, never an exception
     return None
 
 

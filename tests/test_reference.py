@@ -21,8 +21,9 @@ from constraints.compiler import CompiledConstraints, StateBatch, compile_constr
 from constraints.reference import Pose as ReferencePose
 from constraints.reference import ReferenceEvaluator, distance_to_shape, nearest, normal, place, reference_costs
 from constraints.reference import _closed as reference_closed
-from constraints.reference import _local_shape as reference_local_shape
+from constraints.reference import local_shape as reference_local_shape
 from dsl.geometry import Footprint
+from dsl.signatures import ATTRIBUTES, FUNCTIONS, OPERATORS
 from dsl.spec import load_spec, parse_spec
 from snippet.io import read_snippet
 from snippet.model import KeyframeDescription
@@ -232,26 +233,28 @@ def test_corner_ties_go_to_the_first_segment():
     both evaluators (front, +x, before left, +y), not whichever rounding favours."""
     compiled = _compiled("zoo")
     cup = compiled.spec.categories["cup"]
-    box = place(reference_local_shape(cup, "boundary", None), ReferencePose(0, 0, 0, 0, 0))
+    box = place(reference_local_shape(cup.footprint), ReferencePose(0, 0, 0, 0, 0))
     corner = (0.05, 0.04)
     for step in (0.01, 0.3, 1.7):
         assert normal(box, (corner[0] + step, corner[1] + step, 0.0))[:2] == pytest.approx((1.0, 0.0))
     # the same tie in the vectorised geometry
     from constraints import geometry as geo
-    from constraints.evaluate import local_geometry
-    shape = geo.pose_shape(local_geometry(cup).boundary, np.zeros((1, 3, 5)))
+    from constraints.evaluate import local_shape
+    shape = geo.pose_shape(local_shape(cup.footprint), np.zeros((1, 3, 5)))
     points = np.array([[[corner[0] + s, corner[1] + s, 0.0] for s in (0.01, 0.3, 1.7)]])
     assert np.allclose(geo.normal(shape, points)[..., :2], [[1.0, 0.0]] * 3)
 
 
 def test_reference_arithmetic_gives_ieee_results():
-    """Where numpy would give inf or nan, the oracle does too, instead of raising."""
+    """Where numpy would give inf or nan, the oracle (the declarations' scalar forms) does too, instead of raising."""
     from constraints import reference as ref
-    assert ref._divide(1.0, 0.0) == math.inf and ref._divide(-1.0, 0.0) == -math.inf
-    assert math.isnan(ref._divide(0.0, 0.0))
-    assert ref._log(0.0) == -math.inf and math.isnan(ref._log(-1.0)) and math.isnan(ref._sqrt(-1.0))
-    assert ref._exp(1e6) == math.inf and math.isnan(ref._power(-8.0, 1 / 3)) and ref._power(0.0, -1.0) == math.inf
-    assert math.isnan(ref._smallest(1.0, math.nan)) and math.isnan(ref.position_cost(math.nan, 0.4, 1.0))
+    divide, power = OPERATORS["/"].scalar, OPERATORS["^"].scalar
+    log, sqrt, exp, smallest = (FUNCTIONS[name].scalar for name in ("log", "sqrt", "exp", "min"))
+    assert divide(1.0, 0.0) == math.inf and divide(-1.0, 0.0) == -math.inf
+    assert math.isnan(divide(0.0, 0.0))
+    assert log(0.0) == -math.inf and math.isnan(log(-1.0)) and math.isnan(sqrt(-1.0))
+    assert exp(1e6) == math.inf and math.isnan(power(-8.0, 1 / 3)) and power(0.0, -1.0) == math.inf
+    assert math.isnan(smallest(1.0, math.nan)) and math.isnan(ref.position_cost(math.nan, 0.4, 1.0))
     assert ref.position_cost(0.3, 0.4, 1.0) == 0.0 and ref.orientation_cost(5.0) == 0.0
 
 
@@ -260,8 +263,7 @@ def test_reference_arithmetic_gives_ieee_results():
 def test_public_geometry_functions_match_the_reference(seed):
     """The trailing-axis functions of constraints.geometry, for every zoo shape, against the oracle."""
     from constraints import geometry as geo
-    from constraints.evaluate import local_geometry
-    from constraints.reference import _local_shape
+    from constraints.evaluate import local_shape
     rng = np.random.default_rng(seed)
     spec = _compiled("zoo").spec
     poses = np.concatenate([rng.uniform(-1, 1, (2, 3, 3)), rng.uniform(-4, 4, (2, 3, 2))], axis=-1)
@@ -269,14 +271,13 @@ def test_public_geometry_functions_match_the_reference(seed):
     for category, name, label in [("counter", "boundary", None), ("counter", "side", "bend"),
                                   ("counter", "side", "west"), ("counter", "top", "round"), ("counter", "top", "slab"),
                                   ("stool", "boundary", None), ("cup", "boundary", None)]:
-        local = local_geometry(spec.categories[category])
-        shape = {"boundary": local.boundary, "side": local.sides.get(label), "top": local.tops.get(label)}[name]
-        posed = geo.pose_shape(shape, poses)
+        outline = ATTRIBUTES[name].of(spec.categories[category], label)
+        posed = geo.pose_shape(local_shape(outline), poses)
         got = {"nearest": geo.nearest(posed, points), "normal": geo.normal(posed, points),
                "dist": geo.dist_to_shape(points, posed)}
         for b in range(2):
             for m in range(3):
-                world = place(_local_shape(spec.categories[category], name, label), ReferencePose(*poses[b, m]))
+                world = place(reference_local_shape(outline), ReferencePose(*poses[b, m]))
                 q = tuple(points[b, m])
                 assert np.allclose(got["nearest"][b, m], nearest(world, q), atol=1e-12)
                 assert np.allclose(got["normal"][b, m], normal(world, q), atol=1e-12)

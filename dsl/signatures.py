@@ -10,7 +10,8 @@ is to know about it: its type signatures and help text, read by the type checker
 its *vectorised* form, read by the batch compiler (:mod:`constraints.evaluate`); its *scalar* form,
 read by the reference evaluator (:mod:`constraints.reference`); and, for an attribute, what it depends
 on (the pose columns it reads, the category data it needs), read by the dependency analysis
-(:mod:`constraints.analysis`). Nothing else lists the functions or attributes.
+(:mod:`constraints.analysis`). No other table lists them; docs/spec-language.md describes them, and
+a test checks that it names every one.
 
 The two forms compute the same values by two independent routes:
 

@@ -43,6 +43,10 @@ NOSE_COLOUR = (0.05, 0.05, 0.12, 1.0)
 CHARACTER_COLOURS = ((0.10, 0.30, 0.85, 1.0), (0.15, 0.55, 0.90, 1.0), (0.25, 0.20, 0.70, 1.0),
                      (0.05, 0.45, 0.65, 1.0), (0.35, 0.45, 0.95, 1.0))
 
+# asset.generator: the name the files have carried since the exporter was snippet.gltf, kept so that the files
+# stay byte for byte the same across the move to app/
+GENERATOR = "activity-snippets snippet.gltf"
+
 
 # -- samples: what the animation channels carry ---------------------------------------------------------------
 
@@ -268,7 +272,7 @@ class _Builder:
 
     def __init__(self):
         self.blob = bytearray()
-        self.gltf: dict = {"asset": {"version": "2.0", "generator": "activity-snippets app.export.gltf"},
+        self.gltf: dict = {"asset": {"version": "2.0", "generator": GENERATOR},
                            "scene": 0, "scenes": [], "nodes": [], "meshes": [], "materials": [],
                            "accessors": [], "bufferViews": [], "buffers": []}
         self.material_index: dict[str, int] = {}

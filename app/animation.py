@@ -36,7 +36,6 @@ Yaws in the tracks lie in (-π, π]: compare them with wrapped differences.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -813,8 +812,3 @@ class _Segment:
     def __init__(self, frames: int):
         self.frames = frames
         self.tracks: dict[str, _Entry] = {}
-
-
-def keyframe_state(animation: Animation, k: int) -> Mapping[str, InstanceState]:
-    """The state of every instance when keyframe k is shown."""
-    return animation.at(float(animation.keyframe_times[k]))

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from collections.abc import Sequence as SequenceOf
 from dataclasses import dataclass
 from functools import cache
@@ -262,12 +262,3 @@ def drop_repeats(keyframes: Iterable[KeyframeDescription]) -> tuple[KeyframeDesc
             kept.append(frame)
         previous = structure
     return tuple(kept)
-
-
-def count_by(sequences: Iterable[Sequence], key) -> Mapping[str, int]:
-    """``{key(sequence): count}`` sorted by key."""
-    counts: dict[str, int] = {}
-    for sequence in sequences:
-        value = key(sequence)
-        counts[value] = counts.get(value, 0) + 1
-    return dict(sorted(counts.items()))

@@ -7,7 +7,7 @@ Markov baseline over edit operations fitted here on the train split, :mod:`gener
   the same random decision order for every model: one seeded generator per test sequence);
 - for N sequences generated per activity label (the same seeds for every model), the mean normalised graph
   edit distance to the closest training sequence of the label and of the same length
-  (:func:`generator.metrics.sequence_distance`: Σ_k GED / Σ_k (|V| + |E| of both), in [0, 1]), novelty,
+  (:meth:`generator.metrics.EditDistance.sequences`: Σ_k GED / Σ_k (|V| + |E| of both), in [0, 1]), novelty,
   uniqueness, validity against the venue's shipped spec, causality of added items and label recognisability
   (a logistic regression trained on the real training sequences);
 - the same sample metrics of the real test sequences as the reference column.

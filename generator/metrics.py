@@ -10,12 +10,13 @@ Examples
 >>> from snippet.model import KeyframeDescription as G
 >>> a = G.build([("c", "chef"), ("o", "onion")], [("c", "o", "hold")])
 >>> b = G.build([("x", "chef"), ("y", "onion")], [("x", "y", "hold"), ("x", "x", "walking")])
->>> graph_edit_distance(a, b)
+>>> distances = EditDistance()
+>>> distances.keyframes(a, b)
 1.0
->>> sequence_distance([a, a], [a, b])  # 1 edit over the 3 + 3 + 3 + 4 nodes and edges of both sequences
+>>> distances.sequences([a, a], [a, b])  # 1 edit over the 3 + 3 + 3 + 4 nodes and edges of both sequences
 0.07692307692307693
->>> novelty([[b]], training=[[a], [b]]), uniqueness([[a], [a], [b], [b]])
-(0.0, 0.5)
+>>> novelty([[b]], training=[[a], [b]]), StructureIndex([[a], [a], [b], [b]]).classes
+(0.0, 2)
 """
 
 from __future__ import annotations
@@ -37,15 +38,6 @@ _BIG = 1e6  # an impossible assignment (a node deleted in the place of another)
 
 
 # -- graph edit distance ---------------------------------------------------------------------------------
-
-
-def keyframe_size(g: KeyframeDescription) -> int:
-    """|V| + |E| of a keyframe description; an edge is one ordered pair with its set of categories.
-
-    >>> keyframe_size(KeyframeDescription.build([("a", "chef")], [("a", "a", "walking"), ("a", "a", "standing")]))
-    2
-    """
-    return len(g.nodes) + len(g.edges)
 
 
 class _Prepared:
@@ -113,7 +105,15 @@ class EditDistance:
         return entry[1]
 
     def keyframes(self, a: KeyframeDescription, b: KeyframeDescription) -> float:
-        """The approximate graph edit distance between two keyframe descriptions."""
+        """The approximate graph edit distance between two keyframe descriptions: at most |V| + |E| of both
+        (delete everything, insert everything).
+
+        >>> from snippet.model import KeyframeDescription as G
+        >>> a = G.build([("w", "waiter"), ("t", "table")], [("w", "t", "on the side of")])
+        >>> b = G.build([("w", "waiter"), ("t", "table"), ("p", "plate")], [("w", "t", "look at"), ("p", "t", "above")])
+        >>> EditDistance().keyframes(a, a), EditDistance().keyframes(a, b)  # a plate and its edge, one relabel
+        (0.0, 3.0)
+        """
         return self._distance(self.prepare(a), self.prepare(b))
 
     @staticmethod
@@ -190,7 +190,21 @@ class EditDistance:
         return max(pa.n, pb.n) - same + abs(pa.n_edges - pb.n_edges)
 
     def sequences(self, a: Frames, b: Frames) -> float:
-        """:func:`sequence_distance` with this cache."""
+        """Normalised edit distance of two sequences of the same length, in [0, 1].
+
+        The sum over keyframes of :meth:`keyframes` (G_k of ``a`` against G_k of ``b``) divided by the sum over
+        keyframes of |V| + |E| of both, i.e. Σ_k GED(a_k, b_k) / Σ_k (|V_ak| + |E_ak| + |V_bk| + |E_bk|): 0 for
+        identical sequences, never above 1 since deleting all of ``a`` and inserting all of ``b`` is an edit
+        path of exactly that cost. A node turned into one of another category costs 1, half of deleting and
+        inserting it. Two empty sequences are at distance 0.
+
+        >>> from snippet.model import KeyframeDescription as G
+        >>> a = G.build([("w", "waiter")], [("w", "w", "walking")])
+        >>> b = G.build([("t", "table")])
+        >>> d = EditDistance()
+        >>> d.sequences([a], [a]), d.sequences([a], [b]), d.sequences([a], [G(())])
+        (0.0, 0.6666666666666666, 1.0)
+        """
         if len(a) != len(b):
             raise ValueError(f"sequences of different lengths ({len(a)} and {len(b)}): compare equal lengths")
         pa, pb = [self.prepare(g) for g in a], [self.prepare(g) for g in b]
@@ -200,7 +214,21 @@ class EditDistance:
         return sum(self._distance(x, y) for x, y in zip(pa, pb, strict=True)) / total
 
     def closest(self, generated: Frames, training: Sequence[Frames]) -> tuple[float, int]:
-        """(distance, length compared) to the closest of ``training`` (see :func:`closest_training_distance`)."""
+        """The :meth:`sequences` distance from ``generated`` to the closest sequence of ``training``.
+
+        Compared with the training sequences of the same length; when none has that length, with those of the
+        closest length (both, when two lengths are equally close), over the shorter length (the longer one is
+        truncated to its first keyframes). Returns ``(distance, compared length)``; ``(nan, 0)`` when
+        ``training`` is empty. Candidates are visited in order of a lower bound and dropped once the bound
+        reaches the best distance found, so the result equals the minimum over all candidates.
+
+        >>> from snippet.model import KeyframeDescription as G
+        >>> a, b = G.build([("w", "waiter")]), G.build([("t", "table")])
+        >>> EditDistance().closest([a, b], [[a, a], [a, b], [b]])
+        (0.0, 2)
+        >>> EditDistance().closest([a, a, a], [[b], [a, b]])  # no length 3: the first two keyframes
+        (0.25, 2)
+        """
         if not training or not generated:
             return math.nan, 0
         lengths = {len(t) for t in training}
@@ -231,70 +259,6 @@ class EditDistance:
         return best, best_length
 
 
-def graph_edit_distance(a: KeyframeDescription, b: KeyframeDescription) -> float:
-    """Approximate graph edit distance with unit costs between two keyframe descriptions.
-
-    Nodes are compared by category, edges as ordered pairs with a set of categories; the node mapping is a
-    bipartite assignment, so the result is an upper bound of the exact distance (see :class:`EditDistance`).
-    It is at most ``keyframe_size(a) + keyframe_size(b)`` (delete everything, insert everything).
-
-    Examples
-    --------
-    >>> from snippet.model import KeyframeDescription as G
-    >>> a = G.build([("w", "waiter"), ("t", "table")], [("w", "t", "on the side of")])
-    >>> graph_edit_distance(a, a)
-    0.0
-    >>> b = G.build([("w", "waiter"), ("t", "table"), ("p", "plate")], [("w", "t", "look at"), ("p", "t", "above")])
-    >>> graph_edit_distance(a, b)  # a plate and its edge inserted, one edge relabelled
-    3.0
-    >>> graph_edit_distance(a, G(())) == keyframe_size(a)
-    True
-    """
-    return EditDistance().keyframes(a, b)
-
-
-def sequence_distance(a: Frames, b: Frames) -> float:
-    """Normalised edit distance of two sequences of the same length, in [0, 1].
-
-    The sum over keyframes of :func:`graph_edit_distance` (G_k of ``a`` against G_k of ``b``) divided by the
-    sum over keyframes of ``keyframe_size`` of both, i.e. Σ_k GED(a_k, b_k) / Σ_k (|V_ak| + |E_ak| + |V_bk| +
-    |E_bk|): 0 for identical sequences, never above 1 since deleting all of ``a`` and inserting all of ``b`` is
-    an edit path of exactly that cost. A node turned into one of another category costs 1, half of deleting and
-    inserting it. Two empty sequences are at distance 0.
-
-    Examples
-    --------
-    >>> from snippet.model import KeyframeDescription as G
-    >>> a = G.build([("w", "waiter")], [("w", "w", "walking")])
-    >>> b = G.build([("t", "table")])
-    >>> sequence_distance([a], [a]), sequence_distance([a], [b]), sequence_distance([a], [G(())])
-    (0.0, 0.6666666666666666, 1.0)
-    """
-    return EditDistance().sequences(a, b)
-
-
-def closest_training_distance(generated: Frames, training: Sequence[Frames],
-                              distances: EditDistance | None = None) -> tuple[float, int]:
-    """The :func:`sequence_distance` from ``generated`` to the closest sequence of ``training``.
-
-    Compared with the training sequences of the same length; when none has that length, with those of the
-    closest length (both, when two lengths are equally close), over the shorter length (the longer one is
-    truncated to its first keyframes). Returns ``(distance, compared length)``; ``(nan, 0)`` when
-    ``training`` is empty. Candidates are visited in order of a lower bound and dropped once the bound
-    reaches the best distance found, so the result equals the minimum over all candidates.
-
-    Examples
-    --------
-    >>> from snippet.model import KeyframeDescription as G
-    >>> a, b = G.build([("w", "waiter")]), G.build([("t", "table")])
-    >>> closest_training_distance([a, b], [[a, a], [a, b], [b]])
-    (0.0, 2)
-    >>> closest_training_distance([a, a, a], [[b], [a, b]])  # no length 3: the first two keyframes
-    (0.25, 2)
-    """
-    return (distances or EditDistance()).closest(generated, training)
-
-
 @dataclass(frozen=True)
 class DistanceReport:
     """:func:`mean_closest_distance`'s result: the mean and, per generated sequence, its distance."""
@@ -306,7 +270,7 @@ class DistanceReport:
 
 def mean_closest_distance(generated: Sequence[Frames], training: Sequence[Frames],
                           distances: EditDistance | None = None) -> DistanceReport:
-    """The mean over ``generated`` of :func:`closest_training_distance` to ``training``.
+    """The mean over ``generated`` of the distance to the closest of ``training`` (:meth:`EditDistance.closest`).
 
     Callers compare sequences of one activity label with the training sequences of that label. ``distances``:
     an :class:`EditDistance` to share its cache of prepared keyframes between calls.
@@ -349,7 +313,18 @@ def _temporal_graph(frames: Frames) -> nx.DiGraph:
 
 class StructureIndex:
     """Sequences grouped by structure up to a renaming of ids: a Weisfeiler-Lehman hash of the sequence's
-    temporal graph, confirmed by an exact isomorphism test among sequences of one hash."""
+    temporal graph, confirmed by an exact isomorphism test among sequences of one hash. Two sequences have one
+    structure when they are identical up to a renaming of node ids (categories, edges, and which instance is
+    which across keyframes); ``classes`` counts the structures added (uniqueness: classes / sequences).
+
+    >>> from snippet.model import KeyframeDescription as G
+    >>> [G.build([("a", "chef"), ("b", "pot")], [("a", "b", "look at")])] in StructureIndex(
+    ...     [[G.build([("p", "pot"), ("q", "chef")], [("q", "p", "look at")])]])
+    True
+    >>> [G.build([("a", "chef")]), G.build([("a", "chef")])] in StructureIndex(
+    ...     [[G.build([("a", "chef")]), G.build([("b", "chef")])]])  # another chef: not the same
+    False
+    """
 
     def __init__(self, sequences: Iterable[Frames] = ()):
         self._groups: dict[tuple, list[nx.DiGraph]] = {}
@@ -387,24 +362,9 @@ def _same_label(a: dict, b: dict) -> bool:
     return a["label"] == b["label"]
 
 
-def same_structure(a: Frames, b: Frames) -> bool:
-    """Whether two sequences are identical up to a renaming of node ids (categories, edges, and which
-    instance is which across keyframes).
-
-    >>> from snippet.model import KeyframeDescription as G
-    >>> same_structure([G.build([("a", "chef"), ("b", "pot")], [("a", "b", "look at")])],
-    ...                [G.build([("p", "pot"), ("q", "chef")], [("q", "p", "look at")])])
-    True
-    >>> same_structure([G.build([("a", "chef")]), G.build([("a", "chef")])],
-    ...                [G.build([("a", "chef")]), G.build([("b", "chef")])])  # another chef: not the same
-    False
-    """
-    return a in StructureIndex([b])
-
-
 def novelty(generated: Sequence[Frames], training: Iterable[Frames] | StructureIndex) -> float:
-    """The fraction of ``generated`` sequences identical in structure (:func:`same_structure`) to none of
-    ``training``; nan for no generated sequences.
+    """The fraction of ``generated`` sequences identical in structure (up to a renaming of ids, see
+    :class:`StructureIndex`) to none of ``training``; nan for no generated sequences.
 
     >>> from snippet.model import KeyframeDescription as G
     >>> a, b = G.build([("w", "waiter")]), G.build([("t", "table")])
@@ -415,19 +375,6 @@ def novelty(generated: Sequence[Frames], training: Iterable[Frames] | StructureI
         return math.nan
     index = training if isinstance(training, StructureIndex) else StructureIndex(training)
     return sum(g not in index for g in generated) / len(generated)
-
-
-def uniqueness(generated: Sequence[Frames]) -> float:
-    """The fraction of distinct sequences among ``generated`` (distinct structures / count); nan for none.
-
-    >>> from snippet.model import KeyframeDescription as G
-    >>> a, b = G.build([("w", "waiter")]), G.build([("t", "table")])
-    >>> uniqueness([[a], [a], [b]])
-    0.6666666666666666
-    """
-    if not generated:
-        return math.nan
-    return StructureIndex(generated).classes / len(generated)
 
 
 # -- validity against a venue spec -----------------------------------------------------------------------
@@ -793,9 +740,3 @@ class LabelClassifier:
             return []
         scores = self._matrix(sequences) @ self.weights
         return [self.labels[i] for i in np.argmax(scores, axis=1)]
-
-    def accuracy(self, sequences: Sequence[Frames], labels: Sequence[str]) -> float:
-        """The fraction of ``sequences`` predicted as their ``labels`` (nan for none)."""
-        if not sequences:
-            return math.nan
-        return float(np.mean([p == t for p, t in zip(self.predict(sequences), labels, strict=True)]))

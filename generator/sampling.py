@@ -8,8 +8,8 @@ transition.
 A partial graph (``init``) is the start of the first transition: its nodes and edges are taken as that
 transition's first decisions, already made (add nodes, then add edges, as in a training order), and the
 model continues from there (section 7.3, step 2) — it adds what the activity needs and stops. For an
-interactive step (section 7.3), :func:`continue_sequence` does the same from the last keyframe of a
-sequence with the player's changes as the transition's forced first decisions.
+interactive step (section 7.3), :meth:`Sampler.sample` with ``history`` and ``forced`` does the same from the
+last keyframe of a sequence with the player's changes as the transition's forced first decisions.
 
 Sampling is restricted to the training support (see :mod:`generator.vocabulary`): node categories seen with
 the label; no add-edges OTHER choice (edge triples never seen in the venue); no edge that gives a node a
@@ -134,7 +134,6 @@ class Sampler:
         self.signature_rules = {c: vocabulary.signatures_of(c) for c in vocabulary.node_categories}
         self.co_target_rules = {c: vocabulary.co_targets_of(c) for c in vocabulary.node_categories}
         self.n_edges = n_edges
-        self.n_interactions = len(vocabulary.interactions)
         self.counter = 0
         # every id this sampler has seen or made: a new node never takes the id of one that left earlier
         self.used_ids: set[str] = set()
@@ -542,13 +541,3 @@ def generate(model: GraphGenerator, label: str, *, rng=None, temperature: float 
              init: KeyframeDescription | None = None, restrict: bool = True, locks: Locks = NO_LOCKS) -> SampleResult:
     """One sequence for ``label`` (see :class:`Sampler`)."""
     return Sampler(model, label, rng, temperature, restrict).sample(max_keyframes, init, locks=locks)
-
-
-def continue_sequence(model: GraphGenerator, label: str, history: Sequence[KeyframeDescription],
-                      forced: Sequence[Decision] = (), *, rng=None, temperature: float = 1.0,
-                      max_keyframes: int = 1, restrict: bool = True, locks: Locks = NO_LOCKS) -> SampleResult:
-    """The next ``max_keyframes`` keyframes after ``history``, the first transition starting with ``forced``."""
-    if not history:
-        raise GenerationError("continuing needs at least one keyframe of history")
-    return Sampler(model, label, rng, temperature, restrict).sample(max_keyframes, history=history, forced=forced,
-                                                                    locks=locks)

@@ -74,7 +74,6 @@ class AddEdge:
 
 
 Decision = DeleteNode | DeleteEdge | AddNode | AddEdge
-MODULES = (DeleteNode, DeleteEdge, AddNode, AddEdge)  # section 5.2's order
 
 
 @dataclass(frozen=True)

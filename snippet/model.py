@@ -2,8 +2,8 @@
 
 Plain, immutable data. A :class:`KeyframeDescription` is a set of nodes and a set of edges; several
 categories between one ordered pair live on one :class:`Edge` with a set of categories; statuses are
-self edges ``(v, v)``. Reverse interaction categories (the f_ia bijection) are not stored: they are
-derived for message passing by :meth:`KeyframeDescription.message_edges`.
+self edges ``(v, v)``. Reverse interaction categories (the f_ia bijection) are not stored here: the
+generator derives them for message passing (:mod:`generator.encoding`).
 """
 
 from __future__ import annotations
@@ -11,8 +11,6 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-
-import networkx as nx
 
 CHARACTER = "character"
 OBJECT = "object"
@@ -126,63 +124,10 @@ class KeyframeDescription:
                 for category in sorted(edge.categories):
                     yield edge.source, edge.target, category
 
-    def message_edges(self, vocabulary: Vocabulary) -> list[tuple[str, str, frozenset[str]]]:
-        """Edges for message passing: each interaction edge plus its reverse (f_ia), and self edges.
-
-        Examples
-        --------
-        >>> vocab = Vocabulary({"waiter": "character", "table": "object"},
-        ...                    {"look at": "looked at by"}, {"walking"})
-        >>> g = KeyframeDescription.build([("w", "waiter"), ("t", "table")],
-        ...                               [("w", "t", "look at"), ("w", "w", "walking")])
-        >>> g.message_edges(vocab)  # doctest: +NORMALIZE_WHITESPACE
-        [('t', 'w', frozenset({'looked at by'})), ('w', 't', frozenset({'look at'})),
-         ('w', 'w', frozenset({'walking'}))]
-        """
-        out: dict[tuple[str, str], set[str]] = {}
-        for edge in self.edges:
-            out.setdefault((edge.source, edge.target), set()).update(edge.categories)
-            if not edge.is_self:
-                reverse = {vocabulary.reverse[c] for c in edge.categories}
-                out.setdefault((edge.target, edge.source), set()).update(reverse)
-        return [(s, t, frozenset(c)) for (s, t), c in sorted(out.items())]
-
     def structure(self) -> tuple:
         """A hashable summary that ignores ids' spelling order: used to drop repeated keyframes."""
         return (tuple(sorted((n.id, n.category) for n in self.nodes)),
                 tuple(sorted((e.source, e.target, tuple(sorted(e.categories))) for e in self.edges)))
-
-    # -- networkx ---------------------------------------------------------------------------------
-
-    def to_networkx(self) -> nx.DiGraph:
-        """A ``networkx.DiGraph``: node attributes ``category``, ``fixed``; edge ``categories``, ``fixed``.
-
-        Examples
-        --------
-        >>> g = KeyframeDescription.build([("a", "customer"), ("c", "chair")], [("a", "c", "sit on")])
-        >>> graph = g.to_networkx()
-        >>> graph.nodes["a"]["category"], sorted(graph.edges["a", "c"]["categories"])
-        ('customer', ['sit on'])
-        >>> KeyframeDescription.from_networkx(graph) == g
-        True
-        """
-        graph = nx.DiGraph()
-        for node in self.nodes:
-            graph.add_node(node.id, category=node.category, fixed=node.fixed)
-        for edge in self.edges:
-            graph.add_edge(edge.source, edge.target, categories=set(edge.categories), fixed=edge.fixed)
-        return graph
-
-    @classmethod
-    def from_networkx(cls, graph: nx.DiGraph) -> KeyframeDescription:
-        nodes = [Node(str(n), data["category"], bool(data.get("fixed", False)))
-                 for n, data in graph.nodes(data=True)]
-        edges = []
-        for s, t, data in graph.edges(data=True):
-            categories = data.get("categories", data.get("category"))
-            categories = {categories} if isinstance(categories, str) else set(categories)
-            edges.append(Edge(str(s), str(t), frozenset(categories), bool(data.get("fixed", False))))
-        return cls(tuple(nodes), tuple(edges))
 
 
 @dataclass(frozen=True)
@@ -211,10 +156,6 @@ class CharacterPose:
     position: tuple[float, float, float]
     body: float
     head: float = 0.0
-
-    @property
-    def head_world(self) -> float:
-        return self.body + self.head
 
 
 @dataclass(frozen=True)

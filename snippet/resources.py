@@ -153,12 +153,3 @@ def reference_problems() -> list[ReferenceProblem]:
         if data.get("format") == "activity-snippets/snippet" and spec is not None:
             out.append(ReferenceProblem(path.stem, data["label"], data["venue"], path, spec))
     return out
-
-
-def example_scenes() -> list[Path]:
-    """The shipped example real scenes (``examples/scenes/*.json``), sorted.
-
-    >>> [p.name for p in example_scenes()]
-    ['restaurant-corner.json']
-    """
-    return sorted((examples_folder() / "scenes").glob("*.json"))

@@ -17,17 +17,12 @@ from generator.data.synthetic import simulate
 from generator.metrics import (
     EditDistance,
     LabelClassifier,
+    StructureIndex,
     attachments,
     causality,
-    closest_training_distance,
-    graph_edit_distance,
     keyframe_problems,
-    keyframe_size,
     mean_closest_distance,
     novelty,
-    same_structure,
-    sequence_distance,
-    uniqueness,
     validity,
 )
 from snippet.model import KeyframeDescription as G
@@ -84,10 +79,10 @@ def exact_ged(a: G, b: G) -> float:
 @settings(max_examples=40, deadline=None)
 @given(small_graphs(), small_graphs())
 def test_edit_distance_is_an_edit_path_no_shorter_than_the_exact_distance(a, b):
-    approximate = graph_edit_distance(a, b)
-    assert exact_ged(a, b) <= approximate + 1e-9
-    assert approximate <= keyframe_size(a) + keyframe_size(b)
     distances = EditDistance()
+    approximate = distances.keyframes(a, b)
+    assert exact_ged(a, b) <= approximate + 1e-9
+    assert approximate <= len(a.nodes) + len(a.edges) + len(b.nodes) + len(b.edges)
     assert distances.lower_bound(distances.prepare(a), distances.prepare(b)) <= approximate
 
 
@@ -98,8 +93,8 @@ def test_a_renamed_copy_is_at_distance_zero(g, random):
     shuffled = ids[:]
     random.shuffle(shuffled)
     copy = rename(g, {a: f"x{b}" for a, b in zip(ids, shuffled, strict=True)})
-    assert graph_edit_distance(g, copy) == 0.0
-    assert sequence_distance([g, g], [copy, copy]) == 0.0
+    assert EditDistance().keyframes(g, copy) == 0.0
+    assert EditDistance().sequences([g, g], [copy, copy]) == 0.0
 
 
 def test_symmetric_holders_are_matched_by_the_refinement_rounds():
@@ -108,20 +103,21 @@ def test_symmetric_holders_are_matched_by_the_refinement_rounds():
     a = G.build([("c1", "chef"), ("c2", "chef"), ("o1", "onion"), ("o2", "onion")],
                 [("c1", "o1", "hold"), ("c2", "o2", "hold")])
     b = rename(a, {"c1": "k2", "c2": "k1", "o1": "p1", "o2": "p2"})
-    assert graph_edit_distance(a, b) == 0.0
+    assert EditDistance().keyframes(a, b) == 0.0
     moved = G.build([("c1", "chef"), ("c2", "chef"), ("o1", "onion"), ("o2", "onion")],
                     [("c1", "o1", "hold"), ("c1", "o2", "hold")])
-    assert graph_edit_distance(a, moved) == 2.0  # one hold deleted, one inserted
+    assert EditDistance().keyframes(a, moved) == 2.0  # one hold deleted, one inserted
 
 
 def test_sequence_distance_is_normalised_by_both_sizes():
     a = G.build([("c", "chef")], [("c", "c", "walking")])
     b = G.build([("c", "chef")], [("c", "c", "standing")])
-    assert sequence_distance([a, a], [a, b]) == pytest.approx(1 / 8)  # one relabelled status over 2+2+2+2
-    assert sequence_distance([a], [G(())]) == 1.0
-    assert sequence_distance([G(())], [G(())]) == 0.0
+    distances = EditDistance()
+    assert distances.sequences([a, a], [a, b]) == pytest.approx(1 / 8)  # one relabelled status over 2+2+2+2
+    assert distances.sequences([a], [G(())]) == 1.0
+    assert distances.sequences([G(())], [G(())]) == 0.0
     with pytest.raises(ValueError, match="different lengths"):
-        sequence_distance([a], [a, a])
+        distances.sequences([a], [a, a])
 
 
 def test_closest_training_distance_equals_the_brute_force_minimum():
@@ -133,8 +129,8 @@ def test_closest_training_distance_equals_the_brute_force_minimum():
         same = [t for t in train if len(t) == len(frames)]
         if not same:
             continue
-        brute = min(sequence_distance(frames, t) for t in same)
-        distance, length = closest_training_distance(frames, train)
+        brute = min(EditDistance().sequences(frames, t) for t in same)
+        distance, length = EditDistance().closest(frames, train)
         assert length == len(frames)
         assert distance == pytest.approx(brute)
         assert 0.0 <= distance <= 1.0
@@ -144,10 +140,11 @@ def test_closest_training_distance_equals_the_brute_force_minimum():
 
 def test_closest_length_is_used_and_truncated_when_no_training_sequence_has_the_length():
     a, b = G.build([("w", "waiter")]), G.build([("t", "table")])
-    assert closest_training_distance([a, b, b, b], [[a, b], [b]]) == (0.0, 2)
+    distances = EditDistance()
+    assert distances.closest([a, b, b, b], [[a, b], [b]]) == (0.0, 2)
     # lengths 1 and 3 are equally close to 2: both are candidates
-    assert closest_training_distance([b, a], [[b], [a, a, a]]) == (0.0, 1)
-    assert math.isnan(closest_training_distance([a], [])[0])
+    assert distances.closest([b, a], [[b], [a, a, a]]) == (0.0, 1)
+    assert math.isnan(distances.closest([a], [])[0])
     report = mean_closest_distance([[a], [a, b, b]], [[a], [a, b]])
     assert report.distances == (0.0, 0.0) and report.other_length == 1
 
@@ -162,15 +159,15 @@ def test_structure_identity_is_up_to_renaming_and_keeps_instances_apart():
     ids = sorted({n.id for g in frames for n in g.nodes})
     names = {node_id: f"renamed-{i}" for i, node_id in enumerate(reversed(ids))}
     copy = [rename(g, names) for g in frames]
-    assert same_structure(frames, copy)
+    assert copy in StructureIndex([frames])
     assert novelty([copy], train) == 0.0
-    assert uniqueness([frames, copy, train[1]]) == pytest.approx(2 / 3)
+    assert StructureIndex([frames, copy, train[1]]).classes == 2
     # the same keyframes one by one, but the second chef is another instance: not the same sequence
     one = [G.build([("a", "chef")]), G.build([("a", "chef")])]
     two = [G.build([("a", "chef")]), G.build([("b", "chef")])]
-    assert not same_structure(one, two)
+    assert two not in StructureIndex([one])
     assert novelty([two], [one]) == 1.0
-    assert math.isnan(novelty([], [one])) and math.isnan(uniqueness([]))
+    assert math.isnan(novelty([], [one]))
 
 
 # -- validity ---------------------------------------------------------------------------------------------
@@ -299,8 +296,8 @@ def test_the_label_classifier_recognises_held_out_sequences():
     held_out = [s for s in sequences if s.split != "train"]
     classifier = LabelClassifier.fit([s.snippet.keyframes for s in train], [s.snippet.label for s in train])
     assert classifier.labels == ("serve food", "serve wine", "take orders")
-    accuracy = classifier.accuracy([s.snippet.keyframes for s in held_out], [s.snippet.label for s in held_out])
-    assert accuracy >= 0.8
+    predicted = classifier.predict([s.snippet.keyframes for s in held_out])
+    assert np.mean([p == s.snippet.label for p, s in zip(predicted, held_out, strict=True)]) >= 0.8
     again = LabelClassifier.fit([s.snippet.keyframes for s in train], [s.snippet.label for s in train])
     assert np.array_equal(again.weights, classifier.weights)
     single = LabelClassifier.fit([s.snippet.keyframes for s in train[:3]], ["x"] * 3)

@@ -1,13 +1,11 @@
-"""The shared data model (section 4): keyframe descriptions, vocabularies, poses, snippets."""
+"""The shared data model (section 4): keyframe descriptions, poses, snippets."""
 
 import math
 
-import networkx as nx
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from dsl.spec import load_spec
 from snippet.model import (
     CharacterPose,
     Edge,
@@ -15,14 +13,8 @@ from snippet.model import (
     Node,
     ObjectPose,
     Snippet,
-    Vocabulary,
     wrap_angle,
 )
-
-VOCABULARY = Vocabulary({"waiter": "character", "customer": "character", "table": "object", "menu": "object"},
-                        {"look at": "looked at by", "talk to": "talked to by", "hold": "held by",
-                         "on the side of": "has at its side"},
-                        {"walking", "standing"})
 
 
 def frame(edges=(), nodes=(("w", "waiter"), ("c", "customer"), ("t", "table"), ("m", "menu"))):
@@ -89,42 +81,7 @@ def test_interactions_leave_out_self_edges_in_a_stable_order():
     assert list(g.interactions()) == [("c", "m", "hold"), ("w", "t", "look at"), ("w", "t", "on the side of")]
 
 
-# -- reverse edges for message passing -----------------------------------------------------------------------
-
-
-def test_message_edges_add_the_reverse_of_every_interaction():
-    g = frame([("w", "t", "look at"), ("w", "t", "on the side of"), ("w", "w", "walking")])
-    edges = {(s, t): c for s, t, c in g.message_edges(VOCABULARY)}
-    assert edges == {("w", "t"): {"look at", "on the side of"},
-                     ("t", "w"): {"looked at by", "has at its side"},
-                     ("w", "w"): {"walking"}}
-    # reverses are derived, never stored in the description itself
-    assert g.edge("t", "w") is None
-
-
-def test_a_reverse_merges_with_an_edge_already_going_back():
-    g = frame([("w", "c", "talk to"), ("c", "w", "talk to")])
-    edges = {(s, t): c for s, t, c in g.message_edges(VOCABULARY)}
-    assert edges == {("w", "c"): {"talk to", "talked to by"}, ("c", "w"): {"talk to", "talked to by"}}
-
-
-def test_a_status_gets_no_reverse():
-    g = frame([("m", "m", "walking")])
-    assert g.message_edges(VOCABULARY) == [("m", "m", frozenset({"walking"}))]
-
-
-def test_message_edges_with_the_restaurant_vocabulary():
-    vocabulary = load_spec("specs/restaurant.yaml").vocabulary
-    assert vocabulary.reverse["hold"] == "held by"
-    assert "walking" in vocabulary.statuses and "walking" not in vocabulary.interactions
-    assert vocabulary.is_character("waiter") and not vocabulary.is_character("table")
-    # f_ia is a bijection: no two categories share a reverse
-    assert len(set(vocabulary.reverse.values())) == len(vocabulary.reverse)
-    g = KeyframeDescription.build([("c", "customer"), ("m", "menu")], [("c", "m", "hold"), ("c", "m", "look at")])
-    assert ("m", "c", frozenset({"held by", "looked at by"})) in g.message_edges(vocabulary)
-
-
-# -- fixed flags, structure, networkx -----------------------------------------------------------------------
+# -- fixed flags, structure ------------------------------------------------------------------------------
 
 
 def test_fixed_flags_are_kept():
@@ -141,33 +98,11 @@ def test_structure_ignores_the_order_nodes_are_listed_in():
     assert a.structure() != frame([("w", "t", "on the side of")]).structure()
 
 
-def test_networkx_round_trip_keeps_everything():
-    g = KeyframeDescription.build([("w", "waiter", True), ("t", "table"), ("c", "customer")],
-                                  [("w", "t", "look at", True), ("w", "t", "on the side of"), ("w", "w", "walking"),
-                                   ("c", "w", "talk to")])
-    graph = g.to_networkx()
-    assert isinstance(graph, nx.DiGraph)
-    assert graph.nodes["w"] == {"category": "waiter", "fixed": True}
-    assert graph.edges["w", "t"] == {"categories": {"look at", "on the side of"}, "fixed": True}
-    assert graph.has_edge("w", "w") and not graph.has_edge("t", "w")
-    assert KeyframeDescription.from_networkx(graph) == g
-
-
-def test_from_networkx_accepts_a_single_category_attribute():
-    graph = nx.DiGraph()
-    graph.add_node("a", category="customer")
-    graph.add_node(7, category="chair")  # ids become text
-    graph.add_edge("a", 7, category="sit on")
-    g = KeyframeDescription.from_networkx(graph)
-    assert g.edge("a", "7").categories == {"sit on"}
-    assert g.node("7").category == "chair" and not g.node("7").fixed
-
-
 @given(st.lists(st.tuples(st.sampled_from("abcd"), st.sampled_from("abcd"),
                           st.sampled_from(["look at", "hold", "talk to", "walking"])), max_size=12))
-def test_networkx_round_trip_of_random_descriptions(edges):
+def test_build_keeps_every_edge_category_given_and_nothing_else(edges):
     g = KeyframeDescription.build([(n, "waiter") for n in "abcd"], edges)
-    assert KeyframeDescription.from_networkx(g.to_networkx()) == g
+    assert len({(e.source, e.target) for e in g.edges}) == len(g.edges)  # one edge per ordered pair
     # every (source, target, category) given is still there, and nothing else
     assert {(s, t, c) for s, t, c in edges} == {(e.source, e.target, c) for e in g.edges for c in e.categories}
 
@@ -175,9 +110,9 @@ def test_networkx_round_trip_of_random_descriptions(edges):
 # -- poses and snippets -------------------------------------------------------------------------------------
 
 
-def test_character_head_is_relative_to_the_body():
+def test_poses_keep_their_yaws():
     pose = CharacterPose((1.0, 2.0, 0.0), body=math.pi / 2, head=-math.pi / 4)
-    assert pose.head_world == pytest.approx(math.pi / 4)
+    assert (pose.body, pose.head) == (math.pi / 2, -math.pi / 4)
     assert ObjectPose((0.0, 0.0, 0.75), 1.0).orientation == 1.0
 
 

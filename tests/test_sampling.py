@@ -6,7 +6,7 @@ import pytest
 
 from generator.dataset import read_dataset
 from generator.errors import GenerationError
-from generator.sampling import Sampler, continue_sequence, generate
+from generator.sampling import Sampler, generate
 from generator.transitions import AddEdge, AddNode, transition
 from snippet.model import Edge, KeyframeDescription, Node
 
@@ -78,7 +78,7 @@ def test_forced_decisions_start_the_next_transition(tiny_model, tiny_dataset):
                   for c in vocabulary.interactions
                   if (u.category, v.category, c) in support and not last.has(u.id, v.id, c))
     for seed in range(3):
-        result = continue_sequence(tiny_model.model, LABEL, history, [forced], rng=seed)
+        result = Sampler(tiny_model.model, LABEL, seed).sample(1, history=history, forced=[forced])
         assert len(result.keyframes) == 1
         assert result.keyframes[0].has(forced.source, forced.target, forced.category)
         assert forced in result.decisions[0]

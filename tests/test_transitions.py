@@ -5,7 +5,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from generator.transitions import (
-    MODULES,
     AddEdge,
     AddNode,
     DeleteEdge,
@@ -16,6 +15,8 @@ from generator.transitions import (
     transition,
 )
 from snippet.model import KeyframeDescription
+
+MODULES = (DeleteNode, DeleteEdge, AddNode, AddEdge)  # section 5.2's order
 
 IDS = ["a", "b", "c", "d", "e", "f"]
 CATEGORIES = ["chef", "pot", "onion"]

@@ -66,7 +66,6 @@ MIN_KEYFRAMES = 2  # a dish served in its only event (plated before the previous
 # grid letters -> specs/kitchen.yaml node categories
 FIXTURES = {"X": "counter", "P": "pot", "O": "onion dispenser", "T": "tomato dispenser", "D": "dish dispenser",
             "S": "serving window"}
-DISPENSED = {"onion dispenser": "onion", "tomato dispenser": "tomato", "dish dispenser": "dish"}
 INGREDIENTS = ("onion", "tomato")
 HELD_KINDS = (*INGREDIENTS, "dish", "soup")
 

@@ -46,11 +46,9 @@ from constraints import geometry as geo
 from constraints.compiler import compile_constraints
 from dsl.spec import Category, Spec
 from snippet.errors import UserError
-from snippet.model import CHARACTER, OBJECT, CharacterPose, Snippet, wrap_angle
-from snippet.state import HEAD, YAW, X, Y, Z
+from snippet.model import CHARACTER, OBJECT, POSTURES, Snippet, shortest_turn, wrap_angle
+from snippet.state import HEAD, YAW, X, Y, Z, pose_row
 
-# statuses that say only a posture: a more specific status (eating, cooking, ...) names the animation
-POSTURES = ("walking", "sitting", "standing")
 MIN_SPEED = 1e-4  # metres per sample below which a character counts as standing still
 
 
@@ -175,17 +173,6 @@ def animate(snippet: Snippet, spec: Spec, *, fps: float = 20.0, hold: float = 1.
 # -- poses as arrays -----------------------------------------------------------------------------------------
 
 
-def _pose_array(pose) -> np.ndarray:
-    """(x, y, z, yaw, head) of a keyframe pose, in the layout of :mod:`snippet.state`."""
-    out = np.zeros(5)
-    out[[X, Y, Z]] = pose.position
-    if isinstance(pose, CharacterPose):
-        out[YAW], out[HEAD] = pose.body, pose.head
-    else:
-        out[YAW] = pose.orientation
-    return out
-
-
 def relative_pose(parent: np.ndarray, child: np.ndarray) -> np.ndarray:
     """The child's pose in its parent's local frame (rows ``(..., 5)``).
 
@@ -231,7 +218,7 @@ def _blend(a: np.ndarray, b: np.ndarray, w) -> np.ndarray:
     """Poses between a and b (w in [0, 1]); yaws along the shorter arc."""
     w = np.asarray(w, float)[..., None] if np.ndim(w) else w
     out = a + (b - a) * w
-    dyaw = np.remainder(b[..., YAW] - a[..., YAW] + np.pi, 2 * np.pi) - np.pi
+    dyaw = shortest_turn(a[..., YAW], b[..., YAW])
     out[..., YAW] = a[..., YAW] + dyaw * (w[..., 0] if np.ndim(w) else w)
     return out
 
@@ -428,7 +415,7 @@ class _Animator:
         self.min_frames = max(1, int(round(min_transition * fps)))
         self.ids = list(compiled.instances)
         self.categories: dict[str, Category] = dict(zip(compiled.instances, compiled.categories, strict=True))
-        self.poses = [{i: _pose_array(p) for i, p in frame.items()} for frame in snippet.poses]
+        self.poses = [{i: pose_row(p) for i, p in frame.items()} for frame in snippet.poses]
         for k, frame in enumerate(snippet.keyframes):
             missing = [n.id for n in frame.nodes if n.id not in self.poses[k]]
             if missing:

@@ -46,7 +46,7 @@ import numpy as np
 
 from snippet.errors import DataError
 from snippet.io import check_format, json_path, read_json, schema_error
-from snippet.model import CharacterPose, Edge, KeyframeDescription, Node, ObjectPose, Pose
+from snippet.model import CharacterPose, Edge, KeyframeDescription, Node, ObjectPose, Pose, local_point, world_point
 
 FORMAT = "activity-snippets/scene"
 VERSION = 1
@@ -173,16 +173,13 @@ def scene_from_dict(data, spec, path: str = "<scene>") -> Scene:
 
 def _footprint_corners(category, pose: Pose) -> list[tuple[float, float]]:
     """World points of a posed footprint's outline (a circle by eight points on it)."""
-    x, y, _ = pose.position
-    yaw = pose.body if isinstance(pose, CharacterPose) else pose.orientation
-    c, s = math.cos(yaw), math.sin(yaw)
     footprint = category.footprint
     if footprint.shape == "circle":
         r, (ox, oy) = footprint.radius, footprint.offset
         local = [(ox + r * math.cos(a), oy + r * math.sin(a)) for a in np.linspace(0, 2 * math.pi, 8, endpoint=False)]
     else:
         local = list(footprint.polygon())
-    return [(x + c * lx - s * ly, y + s * lx + c * ly) for lx, ly in local]
+    return [world_point(pose, lx, ly) for lx, ly in local]
 
 
 def _check_attachments(scene: Scene, spec, compiled, data: dict) -> None:
@@ -194,11 +191,8 @@ def _check_attachments(scene: Scene, spec, compiled, data: dict) -> None:
         child, parent = poses[a.child], poses[a.parent]
         pc = spec.categories[scene.partial_graph().node(a.parent).category]
         cx, cy, cz = child.position
-        px, py, pz = parent.position
-        yaw = parent.body if isinstance(parent, CharacterPose) else parent.orientation
-        c, s = math.cos(yaw), math.sin(yaw)
-        # the child in the parent's frame
-        lx, ly = c * (cx - px) + s * (cy - py), -s * (cx - px) + c * (cy - py)
+        pz = parent.position[2]
+        lx, ly = local_point(parent, cx, cy)  # the child in the parent's frame
         problem = None
         if a.anchor in ("hand", "seat"):
             anchor = pc.hand if a.anchor == "hand" else pc.seat

@@ -14,6 +14,9 @@ from dataclasses import dataclass, field
 
 CHARACTER = "character"
 OBJECT = "object"
+# statuses that say only a posture, in the order a character's animation label prefers them; any other status
+# (eating, cooking, ...) says what a character does
+POSTURES = ("walking", "sitting", "standing")
 
 
 @dataclass(frozen=True)
@@ -157,6 +160,11 @@ class CharacterPose:
     body: float
     head: float = 0.0
 
+    @property
+    def yaw(self) -> float:
+        """The yaw that turns the character's footprint: its body's."""
+        return self.body
+
 
 @dataclass(frozen=True)
 class ObjectPose:
@@ -165,8 +173,35 @@ class ObjectPose:
     position: tuple[float, float, float]
     orientation: float
 
+    @property
+    def yaw(self) -> float:
+        return self.orientation
+
 
 Pose = CharacterPose | ObjectPose
+
+
+def local_point(pose: Pose, x: float, y: float) -> tuple[float, float]:
+    """The world point ``(x, y)`` in the frame of ``pose``: origin at its position, +x along its yaw.
+
+    >>> [round(v, 6) for v in local_point(ObjectPose((1.0, 0.0, 0.0), math.pi / 2), 1.0, 2.0)]
+    [2.0, 0.0]
+    """
+    px, py, _ = pose.position
+    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+    dx, dy = x - px, y - py
+    return c * dx + s * dy, -s * dx + c * dy
+
+
+def world_point(pose: Pose, x: float, y: float) -> tuple[float, float]:
+    """The point ``(x, y)`` of the frame of ``pose`` in the world: the inverse of :func:`local_point`.
+
+    >>> [round(v, 6) for v in world_point(ObjectPose((1.0, 0.0, 0.0), math.pi / 2), 2.0, 0.0)]
+    [1.0, 2.0]
+    """
+    px, py, _ = pose.position
+    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+    return px + c * x - s * y, py + s * x + c * y
 
 
 def wrap_angle(theta: float) -> float:
@@ -177,6 +212,15 @@ def wrap_angle(theta: float) -> float:
     """
     wrapped = math.remainder(theta, 2 * math.pi)
     return math.pi if wrapped == -math.pi else wrapped
+
+
+def shortest_turn(a, b):
+    """The signed turn from yaw ``a`` to yaw ``b`` the short way, in [-π, π); floats or numpy arrays alike.
+
+    >>> round(shortest_turn(3.0, -3.0), 6), shortest_turn(0.0, math.pi)
+    (0.283185, -3.141592653589793)
+    """
+    return (b - a + math.pi) % (2 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)

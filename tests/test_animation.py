@@ -50,7 +50,7 @@ def test_keyframe_times_reproduce_the_keyframe_poses_exactly(snippet, animation)
         state = animation.at(float(animation.keyframe_times[k]))
         start = animation.keyframe_frames[k]
         for node_id, pose in frame_poses.items():
-            yaw = pose.body if isinstance(pose, CharacterPose) else pose.orientation
+            yaw = pose.yaw
             assert state[node_id].position == pose.position
             assert state[node_id].yaw == yaw
             assert state[node_id].visible

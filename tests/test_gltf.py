@@ -138,7 +138,7 @@ def test_translation_rotation_and_head_match_the_poses_in_y_up(serve_food, serve
             x, y, z = pose.position
             translation = _accessor(document, channels["translation"].output)[k]
             np.testing.assert_allclose(translation, [x, z, -y], atol=1e-6)
-            yaw = pose.body if isinstance(pose, CharacterPose) else pose.orientation
+            yaw = pose.yaw
             q = _accessor(document, channels["rotation"].output)[k]
             # a yaw about +z is a turn about glTF's +Y: forward +x goes to (cos, 0, -sin) = project (cos, sin, 0)
             assert abs(q[0]) < 1e-7 and abs(q[2]) < 1e-7

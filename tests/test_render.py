@@ -14,6 +14,7 @@ from app.cli import main
 from app.export import render
 from dsl.spec import load_spec
 from snippet.io import read_snippet
+from snippet.state import pose_row
 
 ROOT = Path(__file__).resolve().parent.parent
 WALK = ROOT / "tests" / "data" / "restaurant-walk.json"  # a waiter carries a plate around a table
@@ -78,7 +79,7 @@ def test_held_items_are_tied_to_the_holder_and_seats_outlined():
     spec = load_spec(ROOT / "specs" / "restaurant.yaml")
     snippet = read_snippet(WALK)
     categories = {n.id: spec.categories[n.category] for f in snippet.keyframes for n in f.nodes}
-    poses = render._pose_rows(snippet.poses[0])
+    poses = {node_id: pose_row(pose) for node_id, pose in snippet.poses[0].items()}
     attachments = {"plate1": ("waiter", "hand"), "customer1": ("chair1", "seat")}
     marks = render.scene_marks(categories, poses, attachments, {"waiter": "walking"})
     tie = [m for m in marks if m.kind == "line" and m.edge == render.ATTACH_COLOUR]

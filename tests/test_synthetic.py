@@ -14,12 +14,12 @@ from dsl.spec import load_spec
 from generator.data.synthetic import ALL, VENUES, simulate, simulate_one, venues
 from generator.dataset import read_dataset
 from generator.metrics import causality
+from snippet.model import POSTURES
 
 SPECS = Path(__file__).resolve().parent.parent / "specs"
 LABELS = [(venue, label) for venue in VENUES for label, _ in venue.labels]
 CUSTOMER_LABELS = [(venue, label) for venue, label in LABELS if venue.stem != "kitchen"]  # the kitchen has chefs
 SEEDS = range(60)
-POSTURES = {"walking", "standing", "sitting"}
 PEOPLE = {"customer", "audience member"}  # the one to four varied per sequence
 
 
@@ -81,7 +81,7 @@ def test_every_sequence_compiles_against_its_venue_spec(venue, label):
 def test_every_keyframe_is_physically_consistent(venue, label):
     spec = spec_of(venue.stem)
     characters = {name for name, c in spec.categories.items() if c.kind == "character"}
-    postures = POSTURES & set(spec.edges)
+    postures = set(POSTURES) & set(spec.edges)
     for snippet in sample(label):
         for k, frame in enumerate(snippet.keyframes):
             where = f"{label} keyframe {k}"

@@ -24,6 +24,7 @@ import numpy as np
 
 from snippet.errors import DataError, UserError
 from snippet.model import CharacterPose, Snippet
+from snippet.state import HEAD, YAW, X, Y, Z, pose_row
 
 SECONDS_PER_KEYFRAME = 2.0
 CIRCLE_SEGMENTS = 24
@@ -102,12 +103,8 @@ def keyframe_samples(snippet: Snippet, seconds_per_keyframe: float = SECONDS_PER
         positions, yaw, head, visible = np.zeros((n, 3)), np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
         for k in range(n):
             nearest = min(present, key=lambda j, k=k: (abs(j - k), j))
-            pose = snippet.poses[nearest][node_id]
-            positions[k] = pose.position
-            if isinstance(pose, CharacterPose):
-                yaw[k], head[k] = pose.body, pose.head
-            else:
-                yaw[k] = pose.orientation
+            row = pose_row(snippet.poses[nearest][node_id])
+            positions[k], yaw[k], head[k] = row[[X, Y, Z]], row[YAW], row[HEAD]
             visible[k] = nearest == k
         tracks[node_id] = KeyframeTrack(node_id, category, kind, positions, yaw, head, visible)
     return KeyframeSamples(times, times.copy(), tracks)

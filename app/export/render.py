@@ -40,7 +40,8 @@ from app.animation import Animation, animate  # noqa: E402
 from constraints import geometry as geo  # noqa: E402
 from dsl.spec import Category, Spec  # noqa: E402
 from snippet.errors import UserError  # noqa: E402
-from snippet.model import CharacterPose, Snippet  # noqa: E402
+from snippet.model import Snippet  # noqa: E402
+from snippet.state import pose_row  # noqa: E402
 
 CHARACTER_COLOUR = "#2f6fd0"  # blue nodes (Fig. 3)
 OBJECT_COLOUR = "#d8413a"  # red nodes (Fig. 3)
@@ -389,16 +390,6 @@ def _setup_scene_axes(ax, spec: Spec, bounds: tuple[float, float, float, float])
     ax.set_ylabel("y (m)", fontsize=7)
 
 
-def _pose_rows(snippet_poses: Mapping) -> dict[str, np.ndarray]:
-    out = {}
-    for node_id, pose in snippet_poses.items():
-        if isinstance(pose, CharacterPose):
-            out[node_id] = np.array([*pose.position, pose.body, pose.head])
-        else:
-            out[node_id] = np.array([*pose.position, pose.orientation, 0.0])
-    return out
-
-
 # -- keyframe pictures -------------------------------------------------------------------------------------------
 
 
@@ -416,7 +407,8 @@ def keyframe_figure(snippet: Snippet, spec: Spec, k: int, animation: Animation, 
     i = int(animation.keyframe_frames[k])
     attachments = {node_id: (t.parent[i], t.anchors[i]) for node_id, t in animation.tracks.items()
                    if t.visible[i] and t.parent[i] is not None}
-    paint_matplotlib(scene_ax, scene_marks(categories, _pose_rows(snippet.poses[k]), attachments,
+    rows = {node_id: pose_row(pose) for node_id, pose in snippet.poses[k].items()}
+    paint_matplotlib(scene_ax, scene_marks(categories, rows, attachments,
                                            {n.id: ", ".join(sorted(frame.statuses(n.id))) for n in frame.nodes},
                                            real=snippet.fixed_ids))
     scene_ax.set_title(f"instantiated ({snippet.venue})", fontsize=9)

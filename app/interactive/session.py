@@ -41,7 +41,20 @@ import numpy as np
 
 from constraints import geometry as geo
 from snippet.errors import UserError
-from snippet.model import CharacterPose, Edge, KeyframeDescription, Node, ObjectPose, Pose, Snippet
+from snippet.model import (
+    POSTURES,
+    CharacterPose,
+    Edge,
+    KeyframeDescription,
+    Node,
+    ObjectPose,
+    Pose,
+    Snippet,
+    local_point,
+    shortest_turn,
+    world_point,
+)
+from snippet.state import pose_row
 
 HANDS = 2  # items a character can hold at once
 REACH = 0.6  # metres from a character's centre to what it can act on (its body radius and an arm)
@@ -49,7 +62,6 @@ EARSHOT = 3.0  # metres within which a character can talk to another
 STEP_ITERATIONS = 300  # solver budget of one interactive step (one keyframe; 200 already met as many)
 FIRST_ITERATIONS = 2000  # of the first keyframe, which places everything
 MAX_DRAWS = 10  # generator draws of a step until one the venue's spec compiles
-POSTURES = ("standing", "walking", "sitting")
 STATUS_VERBS = {"cooking": "cook", "chopping": "chop", "pouring": "pour", "writing": "write", "cutting": "cut",
                 "combing": "comb", "eating": "eat", "drinking": "drink", "ordering": "order", "mixing": "mix",
                 "baking": "bake", "frying": "fry"}
@@ -258,13 +270,8 @@ class Session:
             if old is None:
                 continue
             # the same offset in the holder's frame as in the keyframe
-            dx, dy = old.position[0] - before.position[0], old.position[1] - before.position[1]
-            c, s = math.cos(before.body), math.sin(before.body)
-            lx, ly = c * dx + s * dy, -s * dx + c * dy
-            c, s = math.cos(self.player_pose.body), math.sin(self.player_pose.body)
-            x, y, _ = self.player_pose.position
-            poses[item] = ObjectPose((x + c * lx - s * ly, y + s * lx + c * ly, old.position[2]),
-                                     old.orientation + self.player_pose.body - before.body)
+            x, y = world_point(self.player_pose, *local_point(before, old.position[0], old.position[1]))
+            poses[item] = ObjectPose((x, y, old.position[2]), old.orientation + self.player_pose.body - before.body)
         return poses
 
     # -- geometry ----------------------------------------------------------------------------------------------
@@ -663,7 +670,7 @@ class Session:
         if focus is not None and focus in old:
             fx, fy, _ = old[focus].position
             if math.hypot(fx - px, fy - py) > 1e-6:
-                head = (math.atan2(fy - py, fx - px) - body + math.pi) % (2 * math.pi) - math.pi
+                head = shortest_turn(body, math.atan2(fy - py, fx - px))
                 head = max(-math.pi / 2, min(math.pi / 2, head))
         return CharacterPose(self.player_pose.position, body, head)
 
@@ -678,8 +685,7 @@ class Session:
 
 def _shape(category, pose: Pose):
     """A posed category's footprint as the constraint geometry's shape (:mod:`constraints.geometry`)."""
-    yaw = pose.body if isinstance(pose, CharacterPose) else pose.orientation
-    return geo.pose_shape(geo.LocalShape.from_footprint(category.footprint), np.array([[*pose.position, yaw, 0.0]]))
+    return geo.pose_shape(geo.LocalShape.from_footprint(category.footprint), pose_row(pose)[None])
 
 
 def _footprint_distance(point: tuple[float, float], category, pose: Pose) -> float:
@@ -700,9 +706,10 @@ def _nearest_point(point: tuple[float, float], category, pose: Pose) -> tuple[fl
 
 def _pose_dict(pose: Pose) -> dict:
     x, y, z = (round(float(v), 4) for v in pose.position)
+    out = {"x": x, "y": y, "z": z, "yaw": round(pose.yaw, 4)}
     if isinstance(pose, CharacterPose):
-        return {"x": x, "y": y, "z": z, "yaw": round(pose.body, 4), "head": round(pose.head, 4)}
-    return {"x": x, "y": y, "z": z, "yaw": round(pose.orientation, 4)}
+        out["head"] = round(pose.head, 4)
+    return out
 
 
 def _footprint_dict(category) -> dict:

@@ -14,6 +14,7 @@ import pytest
 from PIL import Image
 
 import generator.checkpoint
+import snippet.resources
 from app.cli import main
 from app.run import MAX_DRAWS, PHASES, draw_keyframes
 from constraints.compiler import compile_constraints
@@ -59,6 +60,12 @@ def seed(model) -> int:
     pytest.fail("no seed in 0..49 gives the tiny model a sample fit for this test")
 
 
+def _ship_only(patch, model: Path) -> None:
+    """Make ``model``'s folder the shipped models' folder."""
+    patch.setattr(snippet.resources, "models_folder", lambda: model.parent)
+    patch.setattr(generator.checkpoint, "models_folder", lambda: model.parent)
+
+
 def _run(out: Path, *extra: str, model: Path | None = None, seed: int = 0) -> int:
     argv = ["run", "--activity", LABEL, "--seed", str(seed), "--iterations", str(ITERATIONS),
             "--max-keyframes", str(MAX_KEYFRAMES), "-o", str(out), *extra]
@@ -72,7 +79,7 @@ def ran(model, seed, tmp_path_factory):
     out = tmp_path_factory.mktemp("run") / "new" / "serve-food"
     stdout, stderr = io.StringIO(), io.StringIO()
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(generator.checkpoint, "MODELS", model.parent)
+        _ship_only(patch, model)
         with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
             code = _run(out, seed=seed)
     return code, out, stdout.getvalue(), stderr.getvalue()
@@ -185,7 +192,7 @@ def test_an_unknown_activity_lists_the_known_ones(model, tmp_path, capsys):
 
 
 def test_an_unknown_activity_lists_what_the_default_models_know(model, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(generator.checkpoint, "MODELS", model.parent)
+    _ship_only(monkeypatch, model)
     assert main(["run", "--activity", "juggling", "-o", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert "unknown activity 'juggling'" in err and "'serve food'" in err and "'take orders'" in err

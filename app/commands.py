@@ -136,13 +136,9 @@ def play(args) -> int:
     model, spec_path, spec, scene = end_to_end.load_inputs(activity, args.venue, args.model, args.scene)
     say(f"  {end_to_end.loaded_note(model, spec_path, scene)}")
 
-    import torch
-
     from app.interactive.play import HOST, PlayServer
     from app.interactive.session import Session
 
-    # one graph at a time is a few dozen rows: torch's thread pool only adds waiting (see run.draw_keyframes)
-    torch.set_num_threads(1)
     say(f"starting {activity!r} in the {spec.venue} (seed {args.seed})")
     session = Session(model.trained, spec, activity, seed=args.seed, scene=scene, player=args.player)
     try:

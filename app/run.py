@@ -35,26 +35,28 @@ import json
 import platform
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
+from app.scene import locks_for
+from constraints.compiler import CompiledConstraints, compile_constraints
 from snippet.errors import UserError
 from snippet.model import KeyframeDescription
 from snippet.resources import shown_path
 
-if TYPE_CHECKING:  # the heavy packages are imported when a run needs them
-    from constraints.compiler import CompiledConstraints
+if TYPE_CHECKING:  # torch: generator.sampling is imported when a run samples
     from generator.sampling import SampleResult
 
 REPORT_FORMAT = "activity-snippets/run-report"
 REPORT_VERSION = 1
 PHASES = ("load", "generate", "instantiate", "animate", "render", "gif", "html", "glb", "write")
-MAX_DRAWS = 10  # samples drawn for a description the venue's spec compiles (see draw_keyframes)
+MAX_DRAWS = 10  # samples drawn for one the venue's spec accepts (see draw_accepted)
 LINE_WIDTH = 110  # the summary's keyframe lines are cut to this width
 VERSIONED = ("activity-snippets", "numpy", "scipy", "torch", "matplotlib", "pillow", "pygltflib")
+T = TypeVar("T")
 
 
 # -- what happened, per keyframe ------------------------------------------------------------------------------
@@ -352,6 +354,53 @@ def loaded_note(model: _Model, spec_path: Path, scene) -> str:
 
 
 
+class Refused(UserError):
+    """A drawn sample that is not used; the message says why (the spec compiler's, or the caller's own)."""
+
+
+class AllRefused(UserError):
+    """Every draw of :func:`draw_accepted` was refused; ``reasons`` says why, one per draw, the first first."""
+
+    def __init__(self, reasons: Sequence[str]):
+        super().__init__(reasons[0])
+        self.reasons = tuple(reasons)
+
+
+def draw_accepted(draw: Callable[[], SampleResult], accept: Callable[[SampleResult], T],
+                  draws: int = MAX_DRAWS) -> tuple[SampleResult, T, tuple[str, ...]]:
+    """Draw again until a sample is accepted: ``draw()`` at most ``draws`` times, each sample given to
+    ``accept``, which returns what it makes of it or raises :class:`Refused` (:func:`spec_accepts`: the venue's
+    spec does not compile it). Returns ``(sample, what accept made, why each earlier draw was refused)``.
+
+    The generator can sample a description the venue's rules forbid (an item held by one character and inside a
+    pot in the same keyframe: an instance attached to two parents); such a sample cannot be instantiated
+    (section 6.1.3), so it is drawn again from the same seeded sampler: deterministic, and the first draw is what
+    the sampler gives first (``snippet generate --seed``).
+
+    Raises
+    ------
+    AllRefused
+        No draw was accepted.
+    """
+    rejected: list[str] = []
+    for _ in range(draws):
+        sample = draw()
+        try:
+            return sample, accept(sample), tuple(rejected)
+        except Refused as refusal:
+            rejected.append(str(refusal))
+    raise AllRefused(rejected)
+
+
+def spec_accepts(spec, keyframes: Sequence[KeyframeDescription]) -> CompiledConstraints:
+    """The constraints of ``keyframes`` in the venue of ``spec`` (:func:`constraints.compiler.compile_constraints`);
+    :class:`Refused` with the compiler's message where the spec does not accept them."""
+    try:
+        return compile_constraints(spec, keyframes)
+    except UserError as error:
+        raise Refused(str(error)) from None
+
+
 @dataclass(frozen=True)
 class Drawn:
     """The keyframes ``snippet run`` instantiates: the first sample the venue's spec compiles."""
@@ -363,54 +412,39 @@ class Drawn:
 
 def draw_keyframes(model, activity: str, seed: int, max_keyframes: int, spec, draws: int = MAX_DRAWS,
                    scene=None) -> Drawn:
-    """Sample keyframe descriptions until one compiles against ``spec``; at most ``draws`` samples.
+    """Sample keyframe descriptions until one compiles against ``spec`` (:func:`draw_accepted`); at most
+    ``draws`` samples.
 
     ``scene``: a real scene (:class:`app.scene.Scene`, section 7.4), the partial first keyframe whose
     instances and relations the generator keeps and never acts for (:func:`app.scene.locks_for`).
 
-    A sample with an empty keyframe (no instances: nothing to place) is drawn again too. The generator can
-    sample a description the venue's rules forbid (an item held by one character and
-    inside a pot in the same keyframe: an instance attached to two parents); such a sample cannot be
-    instantiated (section 6.1.3), so it is drawn again from the same seeded sampler — deterministic, and
-    the first draw is what ``snippet generate --seed`` gives. The report records every rejected draw.
-
-    Sampling runs on one thread: one graph at a time is tensors of a few dozen rows, where torch's thread
-    pool only adds waiting (on the 2-core development machine, shared with other jobs, the first sample
-    of a run took 15 s with two threads and 0.15 s with one).
+    A sample with an empty keyframe (no instances: nothing to place) is drawn again too. The report records
+    every rejected draw.
 
     Raises
     ------
     UserError
         No draw compiles; the message is the first draw's problem and the number of draws.
     """
-    import torch
+    from generator.sampling import Sampler  # torch: loaded when a run samples
 
-    from constraints.compiler import compile_constraints
-    from generator.sampling import Sampler
+    sampler = Sampler(model, activity, seed, 1.0)
+    init, locks = (scene.partial_graph(), locks_for(scene, spec)) if scene is not None else (None, None)
 
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
+    def draw() -> SampleResult:
+        return sampler.sample(max_keyframes, init, locks=locks) if locks else sampler.sample(max_keyframes)
+
+    def accept(sample: SampleResult) -> CompiledConstraints:
+        empty = next((k for k, frame in enumerate(sample.keyframes) if not frame.nodes), None)
+        if empty is not None:  # nothing to place or show: a degenerate sample, drawn again like a misfit
+            raise Refused(f"keyframe {empty + 1} of the sample has no instances")
+        return spec_accepts(spec, sample.keyframes)
+
     try:
-        sampler = Sampler(model, activity, seed, 1.0)
-        init, locks = None, None
-        if scene is not None:
-            from app.scene import locks_for
-
-            init, locks = scene.partial_graph(), locks_for(scene, spec)
-        rejected: list[str] = []
-        for _ in range(draws):
-            sample = sampler.sample(max_keyframes, init, locks=locks) if locks else sampler.sample(max_keyframes)
-            empty = next((k for k, frame in enumerate(sample.keyframes) if not frame.nodes), None)
-            if empty is not None:  # nothing to place or show: a degenerate sample, drawn again like a misfit
-                rejected.append(f"keyframe {empty + 1} of the sample has no instances")
-                continue
-            try:
-                return Drawn(sample, compile_constraints(spec, sample.keyframes), tuple(rejected))
-            except UserError as error:
-                rejected.append(str(error))
-    finally:
-        torch.set_num_threads(threads)
-    raise UserError(f"{rejected[0]} (and {draws - 1} more draws failed too)" if draws > 1 else rejected[0])
+        return Drawn(*draw_accepted(draw, accept, draws))
+    except AllRefused as refused:
+        first = refused.reasons[0]
+        raise UserError(f"{first} (and {draws - 1} more draws failed too)" if draws > 1 else first) from None
 
 
 def instantiate_keyframes(compiled, seed: int, iterations: int, label: str, source: str, quiet: bool, pinned=None):

@@ -474,7 +474,9 @@ class Sampler:
                history: Sequence[KeyframeDescription] = (), forced: Sequence[Decision] = (),
                locks: Locks = NO_LOCKS, terminate: bool = True) -> SampleResult:
         """See :meth:`_sample`; runs on one torch thread: the tensors are tiny, and a second thread only waits
-        (on a busy machine, thread hand-offs cost more than the arithmetic)."""
+        (on a busy machine, thread hand-offs cost more than the arithmetic: on the 2-core development machine,
+        shared with other jobs, the first sample of a run took 15 s with two threads and 0.15 s with one). Every
+        caller (``snippet run``, ``generate``, ``play``) samples through here."""
         threads = torch.get_num_threads()
         torch.set_num_threads(1)
         try:

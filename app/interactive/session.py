@@ -39,7 +39,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from app.run import AllRefused, Refused, draw_accepted, keyframe_lines, spec_accepts
+from app.scene import attaching_categories, locks_for
 from constraints import geometry as geo
+from generator.transitions import decision_sequence
 from snippet.errors import UserError
 from snippet.model import (
     POSTURES,
@@ -55,13 +58,13 @@ from snippet.model import (
     world_point,
 )
 from snippet.state import pose_row
+from solver.pipeline import instantiate
 
 HANDS = 2  # items a character can hold at once
 REACH = 0.6  # metres from a character's centre to what it can act on (its body radius and an arm)
 EARSHOT = 3.0  # metres within which a character can talk to another
 STEP_ITERATIONS = 300  # solver budget of one interactive step (one keyframe; 200 already met as many)
 FIRST_ITERATIONS = 2000  # of the first keyframe, which places everything
-MAX_DRAWS = 10  # generator draws of a step until one the venue's spec compiles
 STATUS_VERBS = {"cooking": "cook", "chopping": "chop", "pouring": "pour", "writing": "write", "cutting": "cut",
                 "combing": "comb", "eating": "eat", "drinking": "drink", "ordering": "order", "mixing": "mix",
                 "baking": "bake", "frying": "fry"}
@@ -159,8 +162,7 @@ class Session:
     def __init__(self, model, spec, label: str, *, seed: int = 0, scene=None, player: str | None = None,
                  step_iterations: int = STEP_ITERATIONS, first_iterations: int = FIRST_ITERATIONS,
                  max_keyframes: int = 200):
-        from app.scene import attaching_categories
-        from generator.sampling import Sampler
+        from generator.sampling import Sampler  # torch: loaded when a session starts
 
         self.model = getattr(model, "model", model)
         self.spec = spec
@@ -191,27 +193,22 @@ class Session:
     # -- the first keyframe ------------------------------------------------------------------------------------
 
     def _first(self, player: str | None, iterations: int) -> None:
-        from app.scene import locks_for
-        from constraints.compiler import compile_constraints
-
         init = self.scene.partial_graph() if self.scene is not None else None
         locks = locks_for(self.scene, self.spec)
-        problems = []
-        for _ in range(MAX_DRAWS):
-            sample = self.sampler.sample(1, init, locks=locks, terminate=False)
-            frame = sample.keyframes[0]
-            try:
-                compiled = compile_constraints(self.spec, [frame])
-            except UserError as error:
-                problems.append(str(error))
-                continue
-            chosen = self._choose_player(frame, player)
+
+        def accept(sample):
+            compiled = spec_accepts(self.spec, sample.keyframes)
+            chosen = self._choose_player(sample.keyframes[0], player)
             if chosen is None:
-                problems.append("no character the player could take")
-                continue
-            break
-        else:
-            raise UserError(f"could not start {self.label!r} in the {self.spec.venue}: {problems[0]}")
+                raise Refused("no character the player could take")
+            return compiled, chosen
+
+        try:
+            sample, (compiled, chosen), _ = draw_accepted(
+                lambda: self.sampler.sample(1, init, locks=locks, terminate=False), accept)
+        except AllRefused as refused:
+            raise UserError(f"could not start {self.label!r} in the {self.spec.venue}: {refused.reasons[0]}") from None
+        frame = sample.keyframes[0]
         self.player = chosen
         poses, _, _ = self._solve(compiled, self.scene.poses() if self.scene is not None else {}, iterations)
         self.keyframes.append(frame)
@@ -558,9 +555,7 @@ class Session:
         """Take ``action`` (section 7.3): the partial next keyframe, completed by the generator, posed by the solver.
 
         Raises :class:`IllegalAction` (and changes nothing) if the action is not legal now."""
-        from constraints.compiler import compile_constraints
-        from generator.sampling import Locks
-        from generator.transitions import decision_sequence
+        from generator.sampling import Locks  # torch: as the session's sampler
 
         started = time.perf_counter()
         if not isinstance(action, Action):
@@ -576,17 +571,13 @@ class Session:
         named = {x for d in forced for x in (getattr(d, "source", None), getattr(d, "target", None),
                                               getattr(d, "node", None)) if x is not None and x in self.keyframe}
         locks = Locks(frozenset(touched) | self.real, self.attaching, frozenset(kept | named) - frozenset(touched))
-        problems: list[str] = []
-        for _ in range(MAX_DRAWS):
-            sample = self.sampler.sample(1, history=self.keyframes, forced=forced, locks=locks, terminate=False)
-            frame = sample.keyframes[0]
-            try:
-                compiled = compile_constraints(self.spec, [frame])
-                break
-            except UserError as error:
-                problems.append(str(error))
-        else:
-            raise IllegalAction(f"the activity cannot go on from {action.text!r}: {problems[0]}")
+        try:
+            sample, compiled, refused = draw_accepted(
+                lambda: self.sampler.sample(1, history=self.keyframes, forced=forced, locks=locks, terminate=False),
+                lambda sample: spec_accepts(self.spec, sample.keyframes))
+        except AllRefused as failed:
+            raise IllegalAction(f"the activity cannot go on from {action.text!r}: {failed.reasons[0]}") from None
+        frame = sample.keyframes[0]
         generated = time.perf_counter()
         pinned = self._pins(frame, action)
         poses, satisfied, total = self._solve(compiled, pinned, self.step_iterations)
@@ -597,7 +588,7 @@ class Session:
         self.actions_taken.append(action)
         step = Step(action, frame, poses, satisfied, total,
                     {"generate": generated - started, "instantiate": done - generated, "total": done - started},
-                    len(problems) + 1)
+                    len(refused) + 1)
         self.steps.append(step)
         return step
 
@@ -675,8 +666,6 @@ class Session:
         return CharacterPose(self.player_pose.position, body, head)
 
     def _solve(self, compiled, pinned: dict[str, Pose], iterations: int):
-        from solver.pipeline import instantiate
-
         seed = int(self.solver_rng.integers(2**31))
         result = instantiate(compiled, backend="anneal", stages=2, seed=seed, iterations=iterations,
                              pinned=pinned or None, label=self.label)
@@ -724,8 +713,6 @@ def session_state(session: Session, message: str = "") -> dict:
     footprint in its own frame), the current keyframe description (real nodes marked, what changed), the
     poses to draw (the player's where it was moved to), the legal actions with their text, and the last
     step's timings and constraints met."""
-    from app.run import keyframe_lines
-
     frame = session.keyframe
     categories = {}
     for node in frame.nodes:

@@ -93,11 +93,8 @@ def run_main(args) -> int:
     phases.done(f"{motion.duration:.1f} s of animation")
 
     phases.start("render", f"drawing {len(posed.keyframes)} keyframe pictures")
-    images = render.keyframe_images(posed, spec, pictures)
-    # render's own encoder, so the pictures are byte for byte those of `snippet render OUT/snippet.json`
-    for k, image in enumerate(images):
-        files[f"keyframe-{k + 1:02d}.png"] = render._png_bytes(image)
-    files["keyframes.png"] = render._png_bytes(render.grid_image(images))
+    # render's own files, so the pictures are byte for byte those of `snippet render OUT/snippet.json`
+    files.update(render.picture_files(render.keyframe_images(posed, spec, pictures)))
     phases.done()
 
     phases.start("gif", "painting the GIF")

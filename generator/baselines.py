@@ -142,7 +142,7 @@ class MarkovEditModel:
             tokens = [(TERM, CONTINUE)]
             phase_tokens = {p: [] for p in PHASES}
             for decision in decision_sequence(previous_frame, frame, rng):
-                phase, index, _ = self._token_of(decision, previous_frame, frame)
+                phase, index, _ = self.token_of(decision, previous_frame, frame)
                 phase_tokens[phase].append((phase, index))
             for phase in PHASES:
                 tokens += phase_tokens[phase] + [(phase, self.sizes[phase] - 1)]
@@ -162,7 +162,7 @@ class MarkovEditModel:
         return (self.node_index[source_category] * C + self.node_index[target_category]) * E + \
             self.interaction_index[category]
 
-    def _token_of(self, decision, before: KeyframeDescription, after: KeyframeDescription):
+    def token_of(self, decision, before: KeyframeDescription, after: KeyframeDescription):
         """(phase, token index, readable token) of one decision; categories come from the graph it acts on."""
         match decision:
             case DeleteNode(node=node):
@@ -199,7 +199,7 @@ class MarkovEditModel:
             table = self._tables[key] = (indices, values)
         return table
 
-    def _log_probability(self, label: str, previous, index: int, feasible: np.ndarray) -> float:
+    def log_probability(self, label: str, previous, index: int, feasible: np.ndarray) -> float:
         """log p(token | previous, label) over the feasible tokens (``feasible``: this phase's boolean mask)."""
         if not feasible[index]:
             return -math.inf
@@ -254,24 +254,24 @@ class MarkovEditModel:
                 out.append(math.inf)
                 before, previous_token = after, (AE, self.sizes[AE] - 1)
                 continue
-            state = _State(self, before)
-            nll = -self._log_probability(label, previous_token, CONTINUE, state.feasible(TERM, k))
+            state = EditState(self, before)
+            nll = -self.log_probability(label, previous_token, CONTINUE, state.feasible(TERM, k))
             previous_token = (TERM, CONTINUE)
             phase_of = {DeleteNode: DN, DeleteEdge: DE, AddNode: AN, AddEdge: AE}
             queue = list(decisions)
             for phase in PHASES:
                 while queue and phase_of[type(queue[0])] == phase:
                     decision = queue.pop(0)
-                    _, index, _ = self._token_of(decision, before, after)
-                    nll -= self._log_probability(label, previous_token, index, state.feasible(phase))
+                    _, index, _ = self.token_of(decision, before, after)
+                    nll -= self.log_probability(label, previous_token, index, state.feasible(phase))
                     nll += math.log(state.candidates(phase, index))  # the uniform concrete choice
                     state.apply(decision, index)
                     previous_token = (phase, index)
                 stop = self.sizes[phase] - 1
-                nll -= self._log_probability(label, previous_token, stop, state.feasible(phase))
+                nll -= self.log_probability(label, previous_token, stop, state.feasible(phase))
                 previous_token = (phase, stop)
             if k == len(keyframes) - 1:
-                nll -= self._log_probability(label, previous_token, END, state.feasible(TERM, k + 1))
+                nll -= self.log_probability(label, previous_token, END, state.feasible(TERM, k + 1))
             out.append(float(nll))
             before = after
         return out
@@ -291,7 +291,7 @@ class MarkovEditModel:
         graph = init if init is not None else KeyframeDescription(())
         if not self.knows(graph):
             raise ValueError("the initial graph has categories the model does not know")
-        state = _State(self, graph)
+        state = EditState(self, graph)
         frames: list[KeyframeDescription] = []
         previous = BOS
         def feasible(phase: str, frames_so_far: int = 0) -> np.ndarray:
@@ -316,7 +316,7 @@ class MarkovEditModel:
         return frames
 
 
-class _State:
+class EditState:
     """A graph being edited, with per-token counts of what each token could act on (for feasibility)."""
 
     def __init__(self, model: MarkovEditModel, graph: KeyframeDescription):

@@ -68,7 +68,8 @@ class Sequence:
 
 
 @cache
-def _validator() -> jsonschema.Draft202012Validator:
+def schema_validator() -> jsonschema.Draft202012Validator:
+    """The JSON Schema of a dataset line (``schemas/dataset.schema.json``, with the snippet schema it refers to)."""
     snippet_schema = json.loads(resources.files("snippet").joinpath("schemas/snippet.schema.json").read_text())
     schema = json.loads(resources.files("generator").joinpath("schemas/dataset.schema.json").read_text())
     registry = Registry().with_resource(snippet_schema["$id"], Resource.from_contents(snippet_schema))
@@ -89,8 +90,8 @@ def sequence_from_dict(data, where: str) -> Sequence:
     if isinstance(data, dict) and data.get("format") == FORMAT and data.get("version") != VERSION:
         raise DatasetError(f"{where}: $.version: version {data.get('version')!r} is not supported "
                            f"(this is version {VERSION})")
-    if not _plainly_valid(data):  # the schema's own message for whatever is wrong
-        errors = list(_validator().iter_errors(data))
+    if not plainly_valid(data):  # the schema's own message for whatever is wrong
+        errors = list(schema_validator().iter_errors(data))
         if errors:
             error = max(errors, key=lambda e: len(e.absolute_path))
             raise DatasetError(f"{where}: {json_path(error.absolute_path)}: {error.message}")
@@ -107,7 +108,7 @@ def _text(value) -> bool:
     return type(value) is str and value != ""
 
 
-def _plainly_valid(data) -> bool:
+def plainly_valid(data) -> bool:
     """The schema's conditions checked directly: jsonschema takes 10 ms a line, this a tenth of that.
 
     True only where the schema holds (tests/test_dataset.py checks the two agree on every invalid case); a line

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from generator.baselines import AE, AN, DE, DN, MarkovEditModel, _State
+from generator.baselines import AE, AN, DE, DN, EditState, MarkovEditModel
 from generator.data.synthetic import simulate
 from generator.dataset import Sequence
 from generator.protocol import SequenceModel
@@ -90,7 +90,7 @@ def test_all_outcomes_of_one_step_sum_to_one():
         assert sum(math.exp(-s) for s in steps) + p_end == pytest.approx(1.0)
 
 
-def _concrete_decisions(state: _State, phase: str, model: MarkovEditModel):
+def _concrete_decisions(state: EditState, phase: str, model: MarkovEditModel):
     """Every decision a phase could take in this state, enumerated from the graph itself (STOP excluded)."""
     cats = model.node_categories
     nodes = {v: cats[c] for v, c in state.nodes.items()}
@@ -114,26 +114,26 @@ def test_each_decision_distribution_sums_to_one_over_concrete_choices():
     frames = s.snippet.keyframes
     for k in (1, 3):
         before, after = frames[k], frames[k + 1]
-        state = _State(m, before)
+        state = EditState(m, before)
         previous = ("add edge", m.sizes[AE] - 1)
         checked = 0
         decisions = decision_sequence(before, after, 0)
         for phase in (DN, DE, AN, AE):
-            total = math.exp(m._log_probability(s.snippet.label, previous, m.sizes[phase] - 1, state.feasible(phase)))
+            total = math.exp(m.log_probability(s.snippet.label, previous, m.sizes[phase] - 1, state.feasible(phase)))
             for d in _concrete_decisions(state, phase, m):
                 graph = state.graph()
                 if isinstance(d, AddNode):
                     index = m.node_index[d.category]
                 else:
-                    index = m._token_of(d, graph, graph)[1]
-                total += math.exp(m._log_probability(s.snippet.label, previous, index, state.feasible(phase))
+                    index = m.token_of(d, graph, graph)[1]
+                total += math.exp(m.log_probability(s.snippet.label, previous, index, state.feasible(phase))
                                   - math.log(state.candidates(phase, index)))
             assert total == pytest.approx(1.0), phase
             checked += 1
             # move on as the data does: its decisions of this phase
             for d in [d for d in decisions if {DeleteNode: DN, DeleteEdge: DE, AddNode: AN, AddEdge: AE}[type(d)]
                       == phase]:
-                index = m._token_of(d, before, after)[1]
+                index = m.token_of(d, before, after)[1]
                 state.apply(d, index)
                 previous = (phase, index)
             previous = (phase, m.sizes[phase] - 1)  # and its STOP

@@ -199,13 +199,13 @@ def test_plain_check_never_passes_what_the_schema_rejects(data):
         parent[data.draw(st.sampled_from(["extra", "fixed", "edges", "nodes"]))] = data.draw(JSON_VALUES)
     else:
         parent.append(data.draw(JSON_VALUES))
-    if dataset._plainly_valid(record):
-        assert dataset._validator().is_valid(record), record
+    if dataset.plainly_valid(record):
+        assert dataset.schema_validator().is_valid(record), record
 
 
 def test_plain_check_takes_good_records():
-    assert dataset._plainly_valid(good_record())
-    assert all(dataset._plainly_valid(json.loads(dumps_sequence(s))) for s in sequences())
+    assert dataset.plainly_valid(good_record())
+    assert all(dataset.plainly_valid(json.loads(dumps_sequence(s))) for s in sequences())
 
 
 # -- snippet data stats -------------------------------------------------------------------------------------

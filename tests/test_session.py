@@ -236,7 +236,7 @@ def test_a_seated_player_stays_seated_until_they_walk_away(venues_model):
     restaurant = load_spec(ROOT / "specs" / "restaurant.yaml")
     for seed in range(20):
         session = Session(venues_model, restaurant, "serve food", seed=seed)
-        if session._seated():
+        if session.seated():
             break
     else:
         pytest.fail("no seed in 0..19 seats the player")

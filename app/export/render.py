@@ -431,7 +431,8 @@ def _figure_image(fig: Figure) -> Image.Image:
     return Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy())
 
 
-def _png_bytes(image: Image.Image) -> bytes:
+def png_bytes(image: Image.Image) -> bytes:
+    """The PNG file of ``image`` as every picture of the project is encoded: the same image, the same bytes."""
     buffer = io.BytesIO()
     image.save(buffer, format="PNG", optimize=False, compress_level=6)  # no text chunks, no time stamp
     return buffer.getvalue()
@@ -552,12 +553,17 @@ def gif_bytes(frames: list[Image.Image], fps: float) -> bytes:
 # -- writing a folder ---------------------------------------------------------------------------------------------
 
 
+def picture_files(images: list[Image.Image]) -> dict[str, bytes]:
+    """The keyframe pictures as files: ``keyframe-NN.png`` each, and ``keyframes.png`` (all of them in a grid)."""
+    files = {f"keyframe-{k + 1:02d}.png": png_bytes(image) for k, image in enumerate(images)}
+    files["keyframes.png"] = png_bytes(grid_image(images))
+    return files
+
+
 def render_files(snippet: Snippet, spec: Spec, *, gif: bool = True) -> dict[str, bytes]:
     """Every output file's name and bytes (nothing is written)."""
     animation = animate(snippet, spec, fps=GIF_FPS)
-    images = keyframe_images(snippet, spec, animation)
-    files = {f"keyframe-{k + 1:02d}.png": _png_bytes(image) for k, image in enumerate(images)}
-    files["keyframes.png"] = _png_bytes(grid_image(images))
+    files = picture_files(keyframe_images(snippet, spec, animation))
     if gif:
         files["snippet.gif"] = gif_bytes(gif_frames(snippet, spec, animation), GIF_FPS)
     return files

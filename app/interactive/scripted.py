@@ -117,7 +117,7 @@ class ScriptedPlayer:
         if action in recent or (action.verb == "pick up" and action.item in put_down):
             value -= REPEAT_PENALTY
         if action.verb == "pick up":  # what was served is the customers'
-            support = self.session._support_of(action.item)
+            support = self.session.support_of(action.item)
             if support is not None and "serving" in self.session.category(support[1]).roles:
                 value -= REPEAT_PENALTY
         return value

@@ -284,7 +284,7 @@ class Session:
     def _in_reach(self, node_id: str) -> bool:
         return self.distance(node_id) <= REACH
 
-    def _support_of(self, item: str) -> tuple[str, str] | None:
+    def support_of(self, item: str) -> tuple[str, str] | None:
         """(edge, target) of what carries ``item`` now (above a counter, inside a pot), if anything."""
         for e in self.keyframe.edges:
             if e.source == item and not e.is_self:
@@ -334,7 +334,7 @@ class Session:
                         out.append(Action(verb, target=node_id, item=item, edge=edge))
             # a product inside something within reach, into the held container (a soup into a dish)
             for node_id in ids:
-                support = self._support_of(node_id)
+                support = self.support_of(node_id)
                 if support is None or support[1] == item or not reach[support[1]] or node_id in self.real or \
                         self.category(support[1]).kind != "furniture":
                     continue
@@ -351,7 +351,7 @@ class Session:
         # the player's own activity statuses (chop, eat, write): at an item lying within reach (the honeycomb on
         # the chopping board), or with nothing in particular when no item lies there
         lying = [n for n in ids if reach[n] and self.category(n).kind == "item" and self._holder_of(n) is None
-                 and self._support_of(n) is not None]
+                 and self.support_of(n) is not None]
         for status in self.vocabulary.statuses:
             if status in POSTURES or (me, me, status) not in self.triples:
                 continue
@@ -415,7 +415,7 @@ class Session:
 
         # the player's own edges are rebuilt: what they hold stays, where they are and look is new; a seated
         # player who has not moved stays seated (their seat, posture and place at the table)
-        seated = self._seated() and not self._moved()
+        seated = self.seated() and not self._moved()
         for (u, v), cats in edges.items():
             if u == player:
                 if u == v:
@@ -478,7 +478,8 @@ class Session:
                   if c and u in keep_ids and v in keep_ids))
         return out, touched, kept
 
-    def _seated(self) -> bool:
+    def seated(self) -> bool:
+        """Whether the player's character sits on something in the current keyframe."""
         return any(e.source == self.player and "sit on" in e.categories for e in self.keyframe.edges)
 
     def _moved(self) -> bool:
@@ -492,7 +493,7 @@ class Session:
         item = action.item if action.verb == "pick up" else action.target if action.edge in self.vocabulary.statuses \
             else None
         if item is not None and item in self.keyframe and self.category(item).kind == "item":
-            support = self._support_of(item)
+            support = self.support_of(item)
             return support[1] if support is not None else item
         return action.target
 

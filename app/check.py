@@ -1,0 +1,819 @@
+"""An independent plausibility check of an instantiated snippet: what a person would see is wrong.
+
+``check_snippet(snippet, spec)`` measures the solver's output the way a viewer sees it and returns a
+:class:`Verdict`: every failure with the keyframe (1-based, as the pictures are numbered) or the
+animation time, the instances, its kind and its size in metres. ``format_verdict`` prints it for the
+terminal; :meth:`Verdict.to_dict` is for ``report.json``.
+
+The check shares no code with the cost closures: it imports nothing of ``constraints/`` or
+``solver/``. It reads the spec's declared data (footprints, height bands, tops, anchors, the attachment
+templates of its edge categories) and does its own geometry with shapely.
+
+What it measures, per keyframe:
+
+* **Bodies.** Every instance is the stack of its category's height bands, each band its footprint
+  posed at the instance's pose (x, y, yaw) and spanning ``z + from`` to ``z + to``, ``z`` the pose's base
+  height as written (0 for the floor; the top of the furniture an item rests on; hand height for a held
+  item). A sitter's frame stays at its seat's base, as the solver writes it: its bands start on the
+  floor and its legs go under a table top.
+* **collision.** For every pair of instances with bands whose height ranges overlap by more than 1 mm,
+  the *penetration depth*: the length of the shortest horizontal translation that separates the two
+  posed band footprints (the minimum translation distance, the distance from the origin to the
+  boundary of their Minkowski difference), the largest over the pair's band pairs. It is exact for
+  circles and convex polygons (every shipped footprint); a non-convex polygon is cut into triangles and
+  the depth is the largest over the pieces, a lower bound. Only the direct attachment pair is exempt
+  (a sitter and its seat, a holder and the held item, an item and what it rests on or in; an item
+  worn at its wearer's position shares the wearer's exemptions). Two plates on one table or two people
+  at one table are not exempt.
+* **Support.** An item ``above`` a top, or in a container's top (``anchor: top`` in the spec), must have
+  its base at the top's height (else **unsupported**, by the vertical gap), its centre on the top (else
+  **unsupported**: it would fall) and its footprint wholly on it (else **overhang**, by the largest
+  distance from a point of its footprint to the top's polygon). An item on or in another *item*
+  (``anchor: position``: soup in a dish) rests on the parent's top, at the parent's base plus the
+  parent's height, within the parent's footprint. A loose item (nobody holds it, no edge places it)
+  must rest on some furniture top; on the floor it is **unsupported** where the spec gives it a
+  surface to rest on and one is in the keyframe.
+* **off-seat / off-hand / off-anchor.** A sitter at its seat anchor (the seat's planar point, at the
+  seat's base height), a held item at its holder's hand anchor, a worn item at its wearer's position:
+  the 3D distance from where it should be.
+* **out-of-room.** Every band footprint inside the spec's room rectangle: how far it reaches outside.
+* **description.** Statuses and attachments that contradict each other, by the rules of :data:`RULES`.
+
+Over the animation (every sample of ``app.animation.animate`` between keyframes; the keyframes
+themselves are checked above): **walker-clearance**, the torso circles of a walking character and any
+other character must not overlap (clearance = centre distance − r_a − r_b ≥ 0; the failure's depth is
+the overlap), and **walker-collision**, a walking character's bands against furniture bands (the
+penetration depth above; its own seat of either end of the walk is exempt). One failure per pair and
+transition, at its worst sample, and only where the walk is worse than the two keyframes it joins.
+
+A failure is reported when its size exceeds ``tolerance`` (1 cm); a description failure always is.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+from functools import cache
+
+import numpy as np
+import shapely
+from shapely.geometry import MultiPoint, Point, Polygon
+from shapely.geometry import box as shapely_box
+
+from app.animation import Animation, animate
+from dsl.geometry import Footprint
+from dsl.spec import Category, Spec
+from snippet.errors import UserError
+from snippet.model import CHARACTER, CharacterPose, KeyframeDescription, Snippet
+
+__all__ = ["KINDS", "RULES", "Failure", "Link", "Rule", "Shape", "Verdict", "attachments", "check_snippet",
+           "format_verdict", "penetration_depth", "pose_footprint"]
+
+# every kind of failure, in the order counts and equal-sized failures are listed
+KINDS = ("description", "out-of-room", "collision", "unsupported", "overhang", "off-seat", "off-hand",
+         "off-anchor", "walker-clearance", "walker-collision")
+VERTICAL_CONTACT = 1e-3  # bands meeting over less height than this (a plate on a table top) only touch
+CIRCLE_SEGMENTS = 16  # shapely quad_segs: circles as 64-gons where a polygon is needed (error < 0.02 %)
+
+
+# -- the description rules -------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Rule:
+    """One description rule: how many attachment links a node may have, by their spec anchor.
+
+    A node (with ``status`` among its statuses, or every node when ``status`` is None) must be the
+    ``role`` (``"child"`` or ``"parent"``) of at least ``least`` and at most ``most`` links whose anchor
+    is one of ``anchors``. Anchors are those of the spec's attachment templates (``seat``, ``hand``,
+    ``top``, ``position``), so the rules hold in any venue whatever its edges are called: ``seat`` links
+    are the restaurant's and barber shop's ``sit on``.
+    """
+
+    name: str
+    status: str | None
+    anchors: frozenset[str]
+    role: str = "child"
+    least: int = 0
+    most: int | None = None
+
+
+# Simple universal rules until a spec can declare its own (a later spec field extends this table; pass
+# ``rules=RULES + more`` to check_snippet meanwhile).
+RULES: tuple[Rule, ...] = (
+    Rule("sitting needs a seat", "sitting", frozenset({"seat"}), "child", least=1),
+    Rule("standing is not seated", "standing", frozenset({"seat"}), "child", most=0),
+    Rule("walking is not seated", "walking", frozenset({"seat"}), "child", most=0),
+    Rule("one seat at a time", None, frozenset({"seat"}), "child", most=1),
+    Rule("at most two items in hand", None, frozenset({"hand"}), "parent", most=2),
+    Rule("held, or on or in one thing", None, frozenset({"hand", "top", "position"}), "child", most=1),
+)
+
+
+# -- the verdict ------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Failure:
+    """One thing wrong: its kind, the instances, the size in metres (None for a description failure) and
+    where: ``keyframe`` (1-based) or ``time`` (seconds into the animation)."""
+
+    kind: str
+    instances: tuple[str, ...]
+    depth: float | None
+    keyframe: int | None = None
+    time: float | None = None
+    detail: str = ""
+
+    @property
+    def where(self) -> str:
+        return f"keyframe {self.keyframe}" if self.keyframe is not None else f"t = {self.time:.2f} s"
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "instances": list(self.instances),
+                "depth": None if self.depth is None else round(float(self.depth), 6),
+                "keyframe": self.keyframe, "time": None if self.time is None else round(float(self.time), 6),
+                "detail": self.detail}
+
+
+def _order(failure: Failure) -> tuple:
+    return (failure.keyframe if failure.keyframe is not None else math.inf,
+            failure.time if failure.time is not None else -1.0, KINDS.index(failure.kind), failure.instances,
+            -(failure.depth or 0.0), failure.detail)
+
+
+def _severity(failure: Failure) -> tuple:
+    """Worst first: description failures, then by size, then in the verdict's order."""
+    return (-(math.inf if failure.depth is None else failure.depth), _order(failure))
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Everything wrong with a snippet, in a deterministic order (by keyframe, then animation time, kind,
+    instances)."""
+
+    failures: tuple[Failure, ...]
+    tolerance: float
+    keyframes: int
+    samples: int = 0  # animation samples between keyframes that were checked
+
+    @property
+    def passed(self) -> bool:
+        return not self.failures
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Failures per kind, every kind listed."""
+        counts = dict.fromkeys(KINDS, 0)
+        for failure in self.failures:
+            counts[failure.kind] += 1
+        return counts
+
+    def worst(self, n: int | None = None) -> list[Failure]:
+        ranked = sorted(self.failures, key=_severity)
+        return ranked if n is None else ranked[:n]
+
+    def to_dict(self) -> dict:
+        return {"passed": self.passed, "tolerance": self.tolerance, "keyframes": self.keyframes,
+                "samples": self.samples, "counts": self.counts,
+                "failures": [f.to_dict() for f in self.failures]}
+
+
+def format_verdict(verdict: Verdict, limit: int = 20) -> str:
+    """The verdict for the terminal: a summary line, then one line per failure, worst first (description
+    failures, then by size), at most ``limit`` lines and "… and N more" failures.
+
+    A failure repeated unchanged (the same kind, instances, size and detail) over consecutive keyframes
+    is one line naming the keyframes: ``keyframes 3–7``.
+
+    >>> from dataclasses import replace
+    >>> sitting = Failure("description", ("customer-3",), None, keyframe=1, detail="sitting on nothing")
+    >>> v = Verdict((sitting, Failure("collision", ("plate-1", "plate-2"), 0.104, keyframe=2, detail="band0 / band0"),
+    ...              replace(sitting, keyframe=2), replace(sitting, keyframe=3)), 0.01, 3)
+    >>> print(format_verdict(v, limit=1))
+    plausibility: 4 failures in 3 keyframes (description 3, collision 1)
+      keyframes 1–3  description  customer-3: sitting on nothing
+      … and 1 more
+    """
+    counts = ", ".join(f"{kind} {n}" for kind, n in verdict.counts.items() if n)
+    span = f"{verdict.keyframes} keyframe{'s' if verdict.keyframes != 1 else ''}"
+    if verdict.samples:
+        span += f" and {verdict.samples} animation samples"
+    if verdict.passed:
+        return f"plausibility: passed ({span}, tolerance {verdict.tolerance * 100:g} cm)"
+    lines = [f"plausibility: {len(verdict.failures)} failure{'s' if len(verdict.failures) != 1 else ''} in "
+             f"{span} ({counts})"]
+    runs: list[list[Failure]] = []
+    open_runs: dict[tuple, list[Failure]] = {}
+    for failure in sorted(verdict.failures, key=_order):
+        if failure.keyframe is None:
+            runs.append([failure])
+            continue
+        key = (failure.kind, failure.instances, failure.detail,
+               None if failure.depth is None else round(failure.depth, 3))
+        run = open_runs.get(key)
+        if run is not None and run[-1].keyframe == failure.keyframe - 1:
+            run.append(failure)
+        else:
+            open_runs[key] = run = [failure]
+            runs.append(run)
+    runs.sort(key=lambda run: _severity(max(run, key=lambda f: -1 if f.depth is None else f.depth)))
+    shown = 0
+    for run in runs[:limit]:
+        first = run[0]
+        where = first.where if len(run) == 1 else f"keyframes {first.keyframe}–{run[-1].keyframe}"
+        size = "" if first.depth is None else f" {max(f.depth for f in run) * 100:.1f} cm"
+        text = f"  {where}  {first.kind}{size}  {' / '.join(first.instances)}"
+        lines.append(f"{text}: {first.detail}" if first.detail else text)
+        shown += len(run)
+    if shown < len(verdict.failures):
+        lines.append(f"  … and {len(verdict.failures) - shown} more")
+    return "\n".join(lines)
+
+
+# -- posed shapes ------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Shape:
+    """A footprint posed in the world over a height range: a circle (``radius`` set) or a polygon.
+
+    ``polygon`` is always there (a circle as a 64-gon) for containment and distances; ``pieces`` are the
+    convex parts of a polygon's world vertices; ``reach`` bounds the shape around ``centre``.
+    """
+
+    centre: tuple[float, float]
+    radius: float | None
+    polygon: Polygon
+    pieces: tuple[np.ndarray, ...] = ()
+    reach: float = 0.0
+    low: float = 0.0
+    high: float = 0.0
+    name: str = ""
+
+
+@cache
+def _local_pieces(footprint: Footprint) -> tuple[np.ndarray, ...]:
+    """Convex parts of a polygon footprint in its local frame: itself when convex, else triangles."""
+    vertices = np.asarray(footprint.polygon(), dtype=float)
+    polygon = Polygon(vertices)
+    if polygon.convex_hull.area - polygon.area <= 1e-12 * max(polygon.area, 1.0):
+        return (vertices,)
+    triangles = shapely.constrained_delaunay_triangles(polygon)
+    return tuple(np.asarray(t.exterior.coords[:-1], dtype=float) for t in triangles.geoms)
+
+
+def pose_footprint(footprint: Footprint, x: float, y: float, yaw: float, low: float = 0.0, high: float = 0.0,
+                   name: str = "") -> Shape:
+    """A footprint (local frame: +x forward, offset included) posed at ``(x, y)`` turned by ``yaw``.
+
+    >>> from dsl.geometry import Footprint
+    >>> s = pose_footprint(Footprint("box", size=(2.0, 1.0)), 1.0, 0.0, math.pi / 2)
+    >>> [tuple(round(float(c), 6) + 0.0 for c in p) for p in s.pieces[0]]
+    [(1.5, 1.0), (0.5, 1.0), (0.5, -1.0), (1.5, -1.0)]
+    >>> knees = Footprint("circle", radius=0.2, offset=(0.1, 0.0))
+    >>> [round(c, 6) + 0.0 for c in pose_footprint(knees, 0.0, 0.0, math.pi).centre]
+    [-0.1, 0.0]
+    """
+    c, s = math.cos(yaw), math.sin(yaw)
+    if footprint.shape == "circle":
+        ox, oy = footprint.offset
+        centre = (x + c * ox - s * oy + 0.0, y + s * ox + c * oy + 0.0)
+        polygon = Point(centre).buffer(footprint.radius, quad_segs=CIRCLE_SEGMENTS)
+        return Shape(centre, footprint.radius, polygon, (), footprint.radius, low, high, name)
+    rotation = np.array([[c, -s], [s, c]])
+    pieces = tuple(p @ rotation.T + (x, y) for p in _local_pieces(footprint))
+    vertices = np.asarray(footprint.polygon(), dtype=float) @ rotation.T + (x, y)
+    polygon = Polygon(vertices)
+    centre = (float(vertices[:, 0].mean()), float(vertices[:, 1].mean()))
+    reach = float(np.hypot(vertices[:, 0] - centre[0], vertices[:, 1] - centre[1]).max())
+    return Shape(centre, None, polygon, pieces, reach, low, high, name)
+
+
+def _circle_into_convex(centre, radius: float, vertices: np.ndarray) -> float:
+    """Depth of a circle in a convex polygon: r − the centre's signed distance (negative inside)."""
+    piece = Polygon(vertices)
+    point = Point(centre)
+    inside = bool(shapely.contains_xy(piece, *centre))
+    signed = -piece.exterior.distance(point) if inside else piece.distance(point)
+    return max(radius - signed, 0.0)
+
+
+def _convex_mtd(a: np.ndarray, b: np.ndarray) -> float:
+    """Minimum translation distance of two convex polygons: the origin's distance to the boundary of
+    their Minkowski difference (the hull of the vertex differences), 0 when the origin is outside it."""
+    hull = MultiPoint((a[:, None, :] - b[None, :, :]).reshape(-1, 2)).convex_hull
+    if hull.geom_type != "Polygon" or not shapely.contains_xy(hull, 0.0, 0.0):
+        return 0.0
+    return float(hull.exterior.distance(Point(0.0, 0.0)))
+
+
+def penetration_depth(a: Shape, b: Shape) -> float:
+    """The length of the shortest horizontal translation that separates two posed footprints (0 when
+    they do not overlap). Exact for circles and convex polygons; a lower bound for non-convex ones.
+
+    >>> from dsl.geometry import Footprint
+    >>> plate = Footprint("circle", radius=0.13)
+    >>> round(penetration_depth(pose_footprint(plate, 0, 0, 0), pose_footprint(plate, 0.16, 0, 0)), 6)
+    0.1
+    >>> table = Footprint("box", size=(0.8, 1.2))
+    >>> torso = Footprint("circle", radius=0.2)
+    >>> round(penetration_depth(pose_footprint(table, 0, 0, 0), pose_footprint(torso, 0.5, 0, 0)), 6)
+    0.1
+    >>> square = Footprint("box", size=(1.0, 1.0))
+    >>> round(penetration_depth(pose_footprint(square, 0, 0, 0), pose_footprint(square, 0.7, 0.2, 0)), 6)
+    0.3
+    """
+    if math.hypot(a.centre[0] - b.centre[0], a.centre[1] - b.centre[1]) >= a.reach + b.reach:
+        return 0.0
+    if a.radius is not None and b.radius is not None:
+        return max(a.radius + b.radius - math.hypot(a.centre[0] - b.centre[0], a.centre[1] - b.centre[1]), 0.0)
+    if a.radius is not None or b.radius is not None:
+        circle, polygon = (a, b) if a.radius is not None else (b, a)
+        return max(_circle_into_convex(circle.centre, circle.radius, p) for p in polygon.pieces)
+    return max(_convex_mtd(p, q) for p in a.pieces for q in b.pieces)
+
+
+def _outside(polygon: Polygon, region: Polygon) -> float:
+    """How far ``polygon`` reaches outside ``region``: the largest distance from a vertex of the part of
+    ``polygon`` outside ``region`` to ``region`` (exact for a convex region)."""
+    if region.covers(polygon):
+        return 0.0
+    rest = polygon.difference(region)
+    points = shapely.get_coordinates(rest)
+    if len(points) == 0:
+        return 0.0
+    return float(shapely.distance(region, shapely.points(points)).max())
+
+
+def _pose(pose) -> tuple[float, float, float, float]:
+    yaw = pose.body if isinstance(pose, CharacterPose) else pose.orientation
+    return float(pose.position[0]), float(pose.position[1]), float(pose.position[2]), float(yaw)
+
+
+def _bands(category: Category, pose) -> list[Shape]:
+    x, y, z, yaw = _pose(pose)
+    return [pose_footprint(b.footprint, x, y, yaw, z + b.low, z + b.high, b.name) for b in category.bands]
+
+
+def _anchor_point(anchor, pose) -> np.ndarray:
+    x, y, z, yaw = _pose(pose)
+    ox, oy = anchor.offset if anchor is not None else (0.0, 0.0)
+    height = anchor.height if anchor is not None else 0.0
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([x + c * ox - s * oy, y + s * ox + c * oy, z + height])
+
+
+def _reach(category: Category) -> float:
+    """Radius around the instance's position that holds every band."""
+    out = category.radius
+    for band in category.bands:
+        fp = band.footprint
+        if fp.shape == "circle":
+            out = max(out, math.hypot(*fp.offset) + fp.radius)
+        else:
+            out = max(out, max(math.hypot(px, py) for px, py in fp.polygon()))
+    return out
+
+
+def _collision(a: list[Shape], b: list[Shape]) -> tuple[float, Shape | None, Shape | None, float]:
+    """The deepest penetration between two band stacks: (depth, band of a, band of b, height overlap)."""
+    best = (0.0, None, None, 0.0)
+    for sa in a:
+        for sb in b:
+            overlap = min(sa.high, sb.high) - max(sa.low, sb.low)
+            if overlap <= VERTICAL_CONTACT:
+                continue
+            depth = penetration_depth(sa, sb)
+            if depth > best[0]:
+                best = (depth, sa, sb, overlap)
+    return best
+
+
+# -- attachments as the spec declares them -------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Link:
+    """An attachment of keyframe description edge ``edge``: ``child`` hangs on ``parent`` at ``anchor``."""
+
+    child: str
+    parent: str
+    anchor: str
+    edge: str
+    free: bool = False
+
+
+def attachments(spec: Spec, keyframes: tuple[KeyframeDescription, ...] | list, k: int) -> list[Link]:
+    """The attachment links of keyframe ``k`` (0-based): each interaction whose edge category has an
+    attachment template that applies to the pair (its ``when`` and the template's, ``had``/``has``/
+    ``will`` read from the neighbouring keyframes), read from the spec's declarations.
+
+    >>> from dsl.spec import load_spec
+    >>> from snippet.resources import shipped_spec
+    >>> spec = load_spec(shipped_spec("restaurant"))
+    >>> frame = KeyframeDescription.build([("c", "customer"), ("s", "chair"), ("p", "plate")],
+    ...                                   [("c", "s", "sit on"), ("c", "p", "hold")])
+    >>> [(link.child, link.parent, link.anchor) for link in attachments(spec, [frame], 0)]
+    [('p', 'c', 'hand'), ('c', 's', 'seat')]
+    """
+    frame = keyframes[k]
+    out = []
+    for u, v, name in frame.interactions():
+        edge = spec.edges.get(name)
+        if edge is None or edge.is_self:
+            continue
+        cu, cv = spec.categories[frame.node(u).category], spec.categories[frame.node(v).category]
+
+        def facts(when: str, category: str, u=u, v=v) -> bool:
+            j = {"had": k - 1, "has": k, "will": k + 1}[when]
+            return 0 <= j < len(keyframes) and keyframes[j].has(u, v, category)
+
+        if spec.condition(edge.when, cu, cv, facts) is False:
+            continue
+        for template in edge.templates:
+            if template.kind != "attachment" or not spec.condition(template.when, cu, cv, facts):
+                continue
+            parent, child = (u, v) if template.parent == "u" else (v, u)
+            out.append(Link(child, parent, template.anchor, name, template.free))
+    return out
+
+
+# -- the check --------------------------------------------------------------------------------------------------
+
+
+def check_snippet(snippet: Snippet, spec: Spec, animation: Animation | None = None, *, tolerance: float = 0.01,
+                  walks: bool = True, rules: Iterable[Rule] = RULES) -> Verdict:
+    """Check an instantiated snippet as a viewer sees it (see the module's docstring for each measure).
+
+    Parameters
+    ----------
+    snippet : Snippet
+        An instantiated snippet (with ``poses``) of the spec's venue.
+    spec : Spec
+        The venue spec: its declared geometry and attachment templates are what the poses are held to.
+    animation : Animation, optional
+        The snippet's animation; ``app.animation.animate(snippet, spec)`` when not given.
+    tolerance : float
+        Metres a measure may be off before it is a failure (a description failure always is one).
+    walks : bool
+        False checks the keyframes only (no animation is made or read).
+    rules : iterable of Rule
+        The description rules (:data:`RULES`).
+
+    Returns
+    -------
+    Verdict
+        The failures over the tolerance, in keyframe, time, kind and instance order.
+
+    Raises
+    ------
+    UserError
+        The snippet has no poses, or does not fit the spec (another venue, an unknown category, a
+        node without a pose).
+
+    Examples
+    --------
+    Two plates on a table, 16 cm apart centre to centre (each 13 cm in radius), and a customer
+    ``sitting`` with no seat:
+
+    >>> from dsl.spec import load_spec
+    >>> from snippet.model import CharacterPose, ObjectPose
+    >>> from snippet.resources import shipped_spec
+    >>> spec = load_spec(shipped_spec("restaurant"))
+    >>> frame = KeyframeDescription.build(
+    ...     [("table", "table"), ("plate-1", "plate"), ("plate-2", "plate"), ("ann", "customer")],
+    ...     [("plate-1", "table", "above"), ("plate-2", "table", "above"), ("ann", "ann", "sitting")])
+    >>> poses = {"table": ObjectPose((0.0, 0.0, 0.0), 0.0), "plate-1": ObjectPose((-0.08, 0.0, 0.75), 0.0),
+    ...          "plate-2": ObjectPose((0.08, 0.0, 0.75), 0.0), "ann": CharacterPose((0.0, 1.2, 0.0), -1.5708)}
+    >>> verdict = check_snippet(Snippet("demo", "restaurant", (frame,), (poses,)), spec)
+    >>> verdict.passed, verdict.counts["collision"], verdict.counts["description"]
+    (False, 1, 1)
+    >>> print(format_verdict(verdict))
+    plausibility: 2 failures in 1 keyframe (description 1, collision 1)
+      keyframe 1  description  ann: sitting needs a seat: is sitting, but the child of 0 'sit on' links (at least 1)
+      keyframe 1  collision 10.0 cm  plate-1 / plate-2: band0 of plate-1 into band0 of plate-2 (0.030 m of height ...)
+    """
+    if snippet.poses is None:
+        raise UserError("the snippet has no poses: instantiate it before checking it")
+    if snippet.venue != spec.venue:
+        raise UserError(f"the snippet is for venue {snippet.venue!r}, the spec ({spec.path}) for {spec.venue!r}")
+    rules = tuple(rules)
+    failures: list[Failure] = []
+    for k in range(len(snippet.keyframes)):
+        failures.extend(_check_keyframe(snippet, spec, k, tolerance, rules))
+    samples = 0
+    if walks and len(snippet.keyframes) > 1:
+        if animation is None:
+            animation = animate(snippet, spec)
+        walk_failures, samples = _check_walks(snippet, spec, animation, tolerance)
+        failures.extend(walk_failures)
+    return Verdict(tuple(sorted(failures, key=_order)), tolerance, len(snippet.keyframes), samples)
+
+
+def _category(spec: Spec, frame: KeyframeDescription, node_id: str, k: int) -> Category:
+    name = frame.node(node_id).category
+    if name not in spec.categories:
+        raise UserError(f"$.keyframes[{k}]: node {node_id!r}: unknown category {name!r} in venue {spec.venue!r}")
+    return spec.categories[name]
+
+
+def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float, rules: tuple[Rule, ...]) -> list[Failure]:
+    frame = snippet.keyframes[k]
+    poses = snippet.poses[k]
+    number = k + 1
+    ids = [n.id for n in frame.nodes]
+    missing = [i for i in ids if i not in poses]
+    if missing:
+        raise UserError(f"$.poses[{k}]: no pose for {', '.join(missing)} (every node of a keyframe needs one)")
+    cats = {i: _category(spec, frame, i, k) for i in ids}
+    links = attachments(spec, snippet.keyframes, k)
+    out: list[Failure] = []
+
+    def fail(kind, instances, depth, detail):
+        out.append(Failure(kind, tuple(instances), None if depth is None else float(depth), keyframe=number,
+                           detail=detail))
+
+    # description rules
+    for node_id in ids:
+        statuses = frame.statuses(node_id)
+        for rule in rules:
+            if rule.status is not None and rule.status not in statuses:
+                continue
+            mine = [link for link in links if link.anchor in rule.anchors
+                    and (link.child if rule.role == "child" else link.parent) == node_id]
+            n = len(mine)
+            if n >= rule.least and (rule.most is None or n <= rule.most):
+                continue
+            names = sorted({e.name for e in spec.edges.values() for t in e.templates
+                            if t.kind == "attachment" and t.anchor in rule.anchors}) or sorted(rule.anchors)
+            edges = " or ".join(f"{name!r}" for name in names)
+            bound = f"at least {rule.least}" if n < rule.least else f"at most {rule.most}"
+            others = sorted(link.parent if rule.role == "child" else link.child for link in mine)
+            what = f"is {rule.status}, but " if rule.status else ""
+            listed = f": {', '.join(others)}" if others else ""
+            fail("description", [node_id, *others], None,
+                 f"{rule.name}: {what}the {rule.role} of {n} {edges} link{'s' if n != 1 else ''}{listed} ({bound})")
+
+    shapes = {i: _bands(cats[i], poses[i]) for i in ids}
+
+    # the room
+    hx, hy = spec.room_size[0] / 2, spec.room_size[1] / 2
+    room = shapely_box(-hx, -hy, hx, hy)
+    for node_id in ids:
+        worst = max((_outside(s.polygon, room), s.name) for s in shapes[node_id])
+        if worst[0] > tolerance:
+            fail("out-of-room", [node_id], worst[0],
+                 f"its {worst[1]} reaches {worst[0]:.3f} m outside the {spec.room_size[0]:g} × "
+                 f"{spec.room_size[1]:g} m room")
+
+    # attachments: where each child should be
+    exempt: set[frozenset[str]] = set()
+    parent_of: dict[str, Link] = {}
+    for link in links:
+        exempt.add(frozenset((link.child, link.parent)))
+        parent_of.setdefault(link.child, link)
+        child, parent = link.child, link.parent
+        cc, pc = cats[child], cats[parent]
+        here = np.array(poses[child].position, dtype=float)
+        if link.anchor in ("seat", "hand") or (link.anchor == "position" and pc.kind != "item"):
+            if link.anchor == "seat":
+                target = _anchor_point(pc.seat, poses[parent])
+                target[2] = poses[parent].position[2]  # a sitter's frame stays at its seat's base
+                kind, what = "off-seat", f"the seat of {parent}"
+            elif link.anchor == "hand":
+                target = _anchor_point(pc.hand, poses[parent])
+                kind, what = "off-hand", f"the hand of {parent}"
+            else:
+                target = np.array(poses[parent].position, dtype=float)
+                kind, what = "off-anchor", f"the position of {parent}"
+            distance = float(np.linalg.norm(here - target))
+            if distance > tolerance:
+                fail(kind, [child, parent], distance, f"{distance:.3f} m from {what} ({link.edge})")
+            continue
+        if cc.kind == "character":
+            continue  # a character on a top: not something the shipped specs declare
+        # an item on (or in) a top, or on another item
+        if pc.kind == "item":
+            px, py, pz, pyaw = _pose(poses[parent])
+            tops = [(pose_footprint(pc.footprint, px, py, pyaw).polygon, pz + pc.height, f"the top of {parent}")]
+        else:
+            tops = _tops(pc, poses[parent], parent)
+        failure = _support(child, cc, poses[child], tops, tolerance)
+        if failure is not None:
+            kind, depth, detail = failure
+            fail(kind, [child, parent], depth, f"{detail} ({link.edge})")
+
+    # worn items (attached at a character's position) share their wearer's exemptions
+    worn = {link.child: link.parent for link in links if link.anchor == "position" and cats[link.parent].kind != "item"}
+
+    # loose items: on some furniture top, or on the floor where the venue has nowhere for them
+    for node_id in ids:
+        category = cats[node_id]
+        if category.kind != "item" or node_id in parent_of:
+            continue
+        x, y, z, _ = _pose(poses[node_id])
+        candidates = []
+        for other in ids:
+            if other != node_id and cats[other].kind == "furniture":
+                for polygon, height, name in _tops(cats[other], poses[other], other):
+                    candidates.append((other, polygon, height, name))
+        resting = [c for c in candidates if abs(z - c[2]) <= tolerance and shapely.intersects_xy(c[1], x, y)]
+        if resting:
+            footprint = pose_footprint(category.footprint, x, y, _pose(poses[node_id])[3]).polygon
+            chosen = min(resting, key=lambda c: (_outside(footprint, c[1]), c[0]))
+            exempt.add(frozenset((node_id, chosen[0])))
+            failure = _support(node_id, category, poses[node_id], [chosen[1:]], tolerance)
+            if failure is not None:
+                fail(failure[0], [node_id, chosen[0]], failure[1], f"{failure[2]} (resting there, no edge)")
+            continue
+        allowed = set(spec.surfaces_for(category))
+        if z <= tolerance:
+            places = [c for c in candidates if cats[c[0]].name in allowed]
+            if places:
+                gap = min(abs(c[2] - z) for c in places)
+                fail("unsupported", [node_id], gap,
+                     f"on the floor, though a loose {category.name} rests on "
+                     f"{' or '.join(sorted({cats[c[0]].name for c in places}))} in this venue")
+            continue
+        if candidates:
+            gap = min(max(abs(z - c[2]), c[1].distance(Point(x, y))) for c in candidates)
+        else:
+            gap = z
+        fail("unsupported", [node_id], gap, f"its base floats at z = {z:.3f} m over nothing that holds it")
+
+    for child, wearer in worn.items():
+        for pair in list(exempt):
+            if wearer in pair and child not in pair:
+                other = next(iter(pair - {wearer}), None)
+                if other is not None:
+                    exempt.add(frozenset((child, other)))
+
+    # collisions
+    reach = {i: _reach(cats[i]) for i in ids}
+    for a_index, a in enumerate(ids):
+        xa, ya = poses[a].position[0], poses[a].position[1]
+        for b in ids[a_index + 1:]:
+            if frozenset((a, b)) in exempt:
+                continue
+            xb, yb = poses[b].position[0], poses[b].position[1]
+            if math.hypot(xa - xb, ya - yb) >= reach[a] + reach[b]:
+                continue
+            first, second = sorted((a, b))  # named in id order, whatever the order of the nodes
+            depth, sa, sb, overlap = _collision(shapes[first], shapes[second])
+            if depth > tolerance:
+                fail("collision", [first, second], depth,
+                     f"{sa.name} of {first} into {sb.name} of {second} ({overlap:.3f} m of height in common)")
+    return out
+
+
+def _tops(category: Category, pose, owner: str) -> list[tuple[Polygon, float, str]]:
+    """The furniture's top surfaces posed: (polygon, world height, name)."""
+    x, y, z, yaw = _pose(pose)
+    return [(pose_footprint(top.footprint, x, y, yaw).polygon, z + top.height, f"the {name} of {owner}")
+            for name, top in category.tops.items()]
+
+
+def _support(node_id: str, category: Category, pose, tops: list[tuple[Polygon, float, str]],
+             tolerance: float) -> tuple[str, float, str] | None:
+    """Whether an item rests wholly on one of ``tops`` at its height: None, or (kind, depth, detail)."""
+    if not tops:
+        return ("unsupported", _pose(pose)[2], "its parent has no top to rest on")
+    x, y, z, yaw = _pose(pose)
+    footprint = pose_footprint(category.footprint, x, y, yaw).polygon
+    polygon, height, name = min(tops, key=lambda t: (abs(z - t[1]), _outside(footprint, t[0])))
+    gap = z - height
+    if abs(gap) > tolerance:
+        return ("unsupported", abs(gap), f"its base is at z = {z:.3f} m, {name} at {height:.3f} m "
+                                         f"({abs(gap):.3f} m {'above' if gap > 0 else 'below'} it)")
+    beyond = _outside(footprint, polygon)
+    if not shapely.intersects_xy(polygon, x, y):  # its centre on the edge still holds it, half off
+        off = polygon.distance(Point(x, y))
+        return ("unsupported", beyond, f"its centre is {off:.3f} m off {name}: it would fall "
+                                       f"(it reaches {beyond:.3f} m beyond the edge)")
+    if beyond > tolerance:
+        return ("overhang", beyond, f"it reaches {beyond:.3f} m beyond the edge of {name}")
+    return None
+
+
+# -- the animation --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Episode:
+    depth: float = 0.0
+    time: float = 0.0
+    first: float = math.inf
+    last: float = -math.inf
+    detail: str = ""
+
+
+def _torso(category: Category):
+    """The torso band of a character: the band named ``torso``, else its widest one."""
+    bands = list(category.bands)
+    named = [b for b in bands if b.name == "torso"]
+    return named[0] if named else max(bands, key=lambda b: b.footprint.bounding_radius())
+
+
+def _check_walks(snippet: Snippet, spec: Spec, animation: Animation, tolerance: float) -> tuple[list[Failure], int]:
+    tracks = animation.tracks
+    categories = {i: spec.categories[t.category] for i, t in tracks.items()}
+    characters = sorted(i for i, t in tracks.items() if t.kind == CHARACTER)
+    furniture = sorted(i for i, c in categories.items() if c.kind == "furniture")
+    torsos = {}
+    for i in characters:
+        band = _torso(categories[i])
+        fp = band.footprint
+        if fp.shape == "circle":
+            torsos[i] = (fp.offset, fp.radius, band.low, band.high)
+        else:
+            torsos[i] = (fp.centroid(), max(math.hypot(px - fp.centroid()[0], py - fp.centroid()[1])
+                                            for px, py in fp.polygon()), band.low, band.high)
+    reach = {i: _reach(categories[i]) for i in tracks}
+    frames = [int(f) for f in animation.keyframe_frames]
+    hold = animation.hold_frames
+    failures: list[Failure] = []
+    checked = 0
+
+    def centres(i: str, rows: np.ndarray) -> np.ndarray:
+        track = tracks[i]
+        (ox, oy), _, _, _ = torsos[i]
+        yaw = track.yaw[rows]
+        return np.column_stack([track.positions[rows, 0] + np.cos(yaw) * ox - np.sin(yaw) * oy,
+                                track.positions[rows, 1] + np.sin(yaw) * ox + np.cos(yaw) * oy])
+
+    def bands_at(i: str, row: int) -> list[Shape]:
+        track = tracks[i]
+        x, y, z = (float(v) for v in track.positions[row])
+        yaw = float(track.yaw[row])
+        return [pose_footprint(b.footprint, x, y, yaw, z + b.low, z + b.high, b.name) for b in categories[i].bands]
+
+    for k in range(len(frames) - 1):
+        rows = np.arange(frames[k] + hold, frames[k + 1])
+        if len(rows) == 0:
+            continue
+        checked += len(rows)
+        ends = np.array([frames[k], frames[k + 1]])
+        walking = {i: np.array([tracks[i].labels[r] == "walking" for r in rows]) & tracks[i].visible[rows]
+                   for i in characters}
+        # walker-clearance: torso circles of a walker and any other character
+        for x_index, a in enumerate(characters):
+            for b in characters[x_index + 1:]:
+                both = tracks[a].visible[rows] & tracks[b].visible[rows] & (walking[a] | walking[b])
+                if not both.any():
+                    continue
+                (_, ra, la, ha), (_, rb, lb, hb) = torsos[a], torsos[b]
+                za, zb = tracks[a].positions[rows, 2], tracks[b].positions[rows, 2]
+                meets = np.minimum(za + ha, zb + hb) - np.maximum(za + la, zb + lb) > VERTICAL_CONTACT
+                distance = np.hypot(*(centres(a, rows) - centres(b, rows)).T)
+                overlap = np.where(both & meets, ra + rb - distance, -np.inf)
+                worst = int(np.argmax(overlap))
+                if overlap[worst] <= tolerance:
+                    continue
+                shown = tracks[a].visible[ends] & tracks[b].visible[ends]
+                at_ends = np.where(shown, ra + rb - np.hypot(*(centres(a, ends) - centres(b, ends)).T), 0.0)
+                if overlap[worst] <= max(float(at_ends.max()), 0.0) + tolerance:
+                    continue  # no worse than a keyframe it joins (reported there)
+                bad = rows[overlap > tolerance]
+                times = animation.times
+                failures.append(Failure(
+                    "walker-clearance", (a, b), float(overlap[worst]), time=float(times[rows[worst]]),
+                    detail=f"torso centres {distance[worst]:.3f} m apart (radii {ra:g} + {rb:g} m), "
+                           f"overlapping from {times[bad[0]]:.2f} s to {times[bad[-1]]:.2f} s, walking from "
+                           f"keyframe {k + 1} to {k + 2}"))
+        # walker-collision: a walker's bands against furniture
+        linked = set()
+        for frame in (k, k + 1):
+            for link in attachments(spec, snippet.keyframes, frame):
+                linked.add(frozenset((link.child, link.parent)))
+        for a in characters:
+            if not walking[a].any():
+                continue
+            for f in furniture:
+                if frozenset((a, f)) in linked:
+                    continue
+                episode = _Episode()
+                for j in np.flatnonzero(walking[a] & tracks[f].visible[rows]):
+                    row = int(rows[j])
+                    pa, pf = tracks[a].positions[row], tracks[f].positions[row]
+                    if math.hypot(pa[0] - pf[0], pa[1] - pf[1]) >= reach[a] + reach[f]:
+                        continue
+                    depth, sa, sf, _ = _collision(bands_at(a, row), bands_at(f, row))
+                    if depth > tolerance:
+                        t = float(animation.times[row])
+                        episode.first, episode.last = min(episode.first, t), max(episode.last, t)
+                        if depth > episode.depth:
+                            episode.depth, episode.time = depth, t
+                            episode.detail = f"{sa.name} of {a} into {sf.name} of {f}"
+                if episode.depth <= tolerance:
+                    continue
+                at_ends = max((_collision(bands_at(a, int(r)), bands_at(f, int(r)))[0] for r in ends
+                               if tracks[a].visible[r] and tracks[f].visible[r]), default=0.0)
+                if episode.depth <= at_ends + tolerance:
+                    continue
+                failures.append(Failure(
+                    "walker-collision", (a, f), episode.depth, time=episode.time,
+                    detail=f"{episode.detail}, from {episode.first:.2f} s to {episode.last:.2f} s, walking from "
+                           f"keyframe {k + 1} to {k + 2}"))
+    return failures, checked

@@ -133,6 +133,7 @@ def play(args) -> int:
     model, spec_path, spec, scene = end_to_end.load_inputs(activity, args.venue, args.model, args.scene)
     say(f"  {end_to_end.loaded_note(model, spec_path, scene)}")
 
+    # the server (http.server) and the session (its sampler loads torch): only `snippet play` needs them
     from app.interactive.play import HOST, PlayServer
     from app.interactive.session import Session
 
@@ -161,7 +162,7 @@ def play(args) -> int:
 
 def render(args) -> int:
     """``snippet render SNIPPET.json -o OUT/ [--spec SPEC.yaml] [--force] [--no-gif]``."""
-    from app.export import render as pictures  # matplotlib
+    from app.export import render as pictures  # matplotlib: only the commands that draw load it
 
     snippet = read_snippet(args.snippet)
     if snippet.poses is None:
@@ -213,7 +214,7 @@ def view(args) -> int:
 
 def train(args) -> int:
     """``snippet train``."""
-    from generator import training
+    from generator import training  # torch: only the generator's commands load the generator
 
     options = training.TrainingOptions(epochs=args.epochs, batch=args.batch, learning_rate=args.lr,
                                        patience=args.patience, seed=args.seed, hidden=args.hidden, rounds=args.rounds,
@@ -235,6 +236,7 @@ def train(args) -> int:
 
 def evaluate(args) -> int:
     """``snippet eval``: load the data and the models, evaluate, print the table (and write ``--json``)."""
+    # torch: only the generator's commands load the generator
     from generator import evaluate as evaluation
     from generator.checkpoint import load_model
     from generator.dataset import read_dataset
@@ -269,6 +271,7 @@ def evaluate(args) -> int:
 
 def data_stats(args) -> int:
     """``snippet data stats FILE [--json]``."""
+    # the generator's data packages load with the commands that use them, as the generator itself (torch)
     from generator.data import stats as dataset_stats
     from generator.dataset import read_dataset
 
@@ -282,6 +285,7 @@ def data_stats(args) -> int:
 
 def data_overcooked(args) -> int:
     """``snippet data overcooked -o FILE [--trials DIR] [--seed N]``."""
+    # the generator's data packages load with the commands that use them, as the generator itself (torch)
     from generator.data import overcooked
     from generator.dataset import write_dataset
 
@@ -296,6 +300,7 @@ def data_overcooked(args) -> int:
 
 def data_synthetic(args) -> int:
     """``snippet data synthetic --venue V -o FILE [--sequences N] [--seed N]``."""
+    # the generator's data packages load with the commands that use them, as the generator itself (torch)
     from generator.data import synthetic
     from generator.dataset import SPLITS, write_dataset
 
@@ -315,6 +320,7 @@ def data_synthetic(args) -> int:
 
 def data_moma(args) -> int:
     """``snippet data moma ANNOTATIONS.json -o FILE [--seed N]``."""
+    # the generator's data packages load with the commands that use them, as the generator itself (torch)
     from generator.data import moma
     from generator.dataset import SPLITS, write_dataset
     from generator.errors import SourceError
@@ -337,6 +343,7 @@ def data_moma(args) -> int:
 
 def generate(args) -> int:
     """``snippet generate --activity LABEL -o FILE [--model M] [--seed N] [--temperature T] [--init PARTIAL]``."""
+    # torch: only the generator's commands load the generator
     from generator.checkpoint import default_model_for, load_model
     from generator.errors import GenerationError
     from generator.sampling import Sampler

@@ -41,11 +41,14 @@ from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING, TypeVar
 
-from app.scene import locks_for
+from app.scene import locks_for, read_scene
 from constraints.compiler import CompiledConstraints, compile_constraints
+from dsl.spec import load_spec
 from snippet.errors import UserError
 from snippet.model import KeyframeDescription
-from snippet.resources import shown_path
+from snippet.progress import ProgressBar
+from snippet.resources import known_venues, shipped_spec, shown_path
+from solver.pipeline import instantiate
 
 if TYPE_CHECKING:  # torch: generator.sampling is imported when a run samples
     from generator.sampling import SampleResult
@@ -297,7 +300,7 @@ def check_output(out: Path, force: bool) -> None:
 
 
 def _load_model(activity: str, model_path: str | None) -> _Model:
-    from generator.checkpoint import default_model_for, load_model
+    from generator.checkpoint import default_model_for, load_model  # torch: loaded when a model is
 
     if model_path:
         trained = load_model(model_path)
@@ -311,8 +314,6 @@ def _load_model(activity: str, model_path: str | None) -> _Model:
 
 def _spec_path(venue: str, learnt: str | None = None) -> Path:
     """The shipped spec of ``venue``; ``learnt`` says where the venue came from when the user did not name it."""
-    from snippet.resources import known_venues, shipped_spec
-
     if venue not in known_venues():
         if learnt:
             raise UserError(f"{learnt} venue {venue!r}, which has no shipped spec; pass --venue, one of: "
@@ -328,8 +329,6 @@ def load_inputs(activity: str, venue: str | None, model_path: str | None, scene_
     ``venue``, or of the venue the model learnt the activity in; the scene, read and checked against both
     (categories the model does not know, real instances the activity never has), before any work.
     """
-    from dsl.spec import load_spec
-
     if venue:
         _spec_path(venue)  # an unknown venue, before the models are read
     model = _load_model(activity, model_path)
@@ -338,8 +337,7 @@ def load_inputs(activity: str, venue: str | None, model_path: str | None, scene_
     spec = load_spec(spec_path)
     scene = None
     if scene_path:
-        from app.scene import read_scene
-        from generator.sampling import Sampler
+        from generator.sampling import Sampler  # torch: as the model
 
         scene = read_scene(scene_path, spec)
         Sampler(model.trained.model, activity).check(scene.partial_graph(), f"{scene_path}: the real scene")
@@ -448,9 +446,6 @@ def draw_keyframes(model, activity: str, seed: int, max_keyframes: int, spec, dr
 
 
 def instantiate_keyframes(compiled, seed: int, iterations: int, label: str, source: str, quiet: bool, pinned=None):
-    from snippet.progress import ProgressBar
-    from solver.pipeline import instantiate
-
     bar = None if quiet else ProgressBar(iterations, "      solving")
     offset = {"2d": 0}
 
@@ -470,7 +465,7 @@ def instantiate_keyframes(compiled, seed: int, iterations: int, label: str, sour
 def write_folder(files: dict[str, bytes], out: Path, *, force: bool) -> Path:
     """Write ``files`` as the folder ``out``, complete or not at all (:func:`app.export.render.write_folder`),
     creating the folders above it first (``-o out/serve-food`` on a fresh checkout)."""
-    from app.export import render
+    from app.export import render  # matplotlib: the run has drawn its pictures with it by now
 
     parent = out.parent if str(out.parent) else Path(".")
     created = [p for p in [parent, *parent.parents] if not p.exists()]

@@ -44,9 +44,12 @@ from pathlib import Path
 import jsonschema
 import numpy as np
 
-from snippet.errors import DataError
+from constraints.compiler import compile_constraints
+from snippet.errors import DataError, UserError
 from snippet.io import check_format, json_path, read_json, schema_error
 from snippet.model import CharacterPose, Edge, KeyframeDescription, Node, ObjectPose, Pose, local_point, world_point
+from solver.pipeline import find_collisions, pin_rows
+from solver.problem import Problem
 
 FORMAT = "activity-snippets/scene"
 VERSION = 1
@@ -228,11 +231,6 @@ def _check_overlaps(scene: Scene, spec, data: dict) -> None:
     """Real instances must not overlap where they were measured (the solver's colliders, all pinned)."""
     if not scene.nodes:
         return
-    from constraints.compiler import compile_constraints
-    from snippet.errors import UserError
-    from solver.pipeline import find_collisions, pin_rows
-    from solver.problem import Problem
-
     frame = scene.partial_graph()
     try:
         compiled = compile_constraints(spec, [frame])
@@ -265,7 +263,7 @@ def attaching_categories(spec) -> frozenset[str]:
 
 def locks_for(scene: Scene | None, spec, extra=()):
     """The generator's :class:`~generator.sampling.Locks` for a scene's real instances (and ``extra`` ids)."""
-    from generator.sampling import Locks
+    from generator.sampling import Locks  # torch: loaded when something samples
 
     ids = frozenset(extra) | (scene.ids if scene is not None else frozenset())
     return Locks(ids, attaching_categories(spec))

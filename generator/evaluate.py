@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dsl.spec import load_spec
 from generator.baselines import MarkovEditModel
 from generator.metrics import (
     CausalityReport,
@@ -38,6 +39,8 @@ from generator.metrics import (
 )
 from generator.protocol import SequenceModel
 from snippet.errors import UserError
+from snippet.progress import ProgressBar
+from snippet.resources import shipped_spec
 from snippet.text import format_table
 
 ALPHAS = (1.0, 0.1, 0.01, 0.001)  # the Markov baseline's smoothing, chosen on the validation split
@@ -221,9 +224,6 @@ def sample_metrics(by_label: Mapping[str, list], train_by_label: Mapping[str, li
 def _specs_for(sequences) -> tuple[dict[str, object], dict[str, str]]:
     """The shipped spec of each label's venue (its most common venue in ``sequences``); labels whose venue has
     no shipped spec map to None, with the reason."""
-    from dsl.spec import load_spec
-    from snippet.resources import shipped_spec
-
     venues: dict[str, Counter] = {}
     for sequence in sequences:
         venues.setdefault(sequence.snippet.label, Counter())[sequence.snippet.venue] += 1
@@ -245,8 +245,6 @@ def evaluate(models: Mapping[str, SequenceModel], sequences, samples: int = 20, 
     """Evaluate ``models`` (name -> model) and, with ``markov``, the Markov baseline fitted on the train split;
     returns the report as plain data (see :func:`format_report`). Raises :class:`UserError` for a dataset
     without a train or a test split."""
-    from snippet.progress import ProgressBar
-
     parts = split(sequences)
     if not parts["test"]:
         raise UserError("the dataset has no test split (no sequence with split 'test'): nothing held out to "

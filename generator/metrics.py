@@ -29,8 +29,9 @@ from dataclasses import dataclass, field
 
 import networkx as nx
 import numpy as np
-from scipy.optimize import linear_sum_assignment
+from scipy.optimize import linear_sum_assignment, minimize
 
+from generator.transitions import sequence_transitions
 from snippet.model import KeyframeDescription
 
 Frames = Sequence[KeyframeDescription]
@@ -647,8 +648,6 @@ def sequence_features(frames: Frames) -> Counter:
     >>> f["node:chef"], f["+edge:walking"], round(f["length"], 3)
     (1.0, 1.0, 0.693)
     """
-    from generator.transitions import sequence_transitions
-
     features: Counter = Counter()
     K = max(len(frames), 1)
     for frame in frames:
@@ -705,8 +704,6 @@ class LabelClassifier:
 
     @classmethod
     def fit(cls, sequences: Sequence[Frames], labels: Sequence[str], l2: float = 1e-2) -> LabelClassifier:
-        from scipy.optimize import minimize
-
         if len(sequences) != len(labels) or not sequences:
             raise ValueError("one label per sequence, and at least one sequence")
         classes = sorted(set(labels))

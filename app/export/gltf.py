@@ -22,8 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dsl.spec import load_spec
 from snippet.errors import DataError, UserError
+from snippet.io import read_snippet
 from snippet.model import CharacterPose, Snippet
+from snippet.resources import shipped_spec
 from snippet.state import HEAD, YAW, X, Y, Z, pose_row
 
 SECONDS_PER_KEYFRAME = 2.0
@@ -449,16 +452,11 @@ def export_glb(snippet: Snippet, spec, samples=None) -> bytes:
 
 def load_posed(snippet_path: str, spec_path: str | None):
     """The instantiated snippet of ``snippet_path`` and its spec: ``spec_path`` or the shipped spec of its venue."""
-    from dsl.spec import load_spec
-    from snippet.io import read_snippet
-
     snippet = read_snippet(snippet_path)
     if snippet.poses is None:
         raise DataError(f"{snippet_path}: the snippet has no poses: instantiate it first "
                         f"(snippet instantiate {snippet_path} --spec SPEC -o POSED.json)")
     if spec_path is None:
-        from snippet.resources import shipped_spec
-
         spec_path = shipped_spec(snippet.venue)
     spec = load_spec(spec_path)
     if snippet.venue != spec.venue:

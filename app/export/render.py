@@ -32,6 +32,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import networkx as nx  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib import font_manager, patches  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from PIL import Image, ImageColor, ImageDraw, ImageFont  # noqa: E402
@@ -424,8 +425,6 @@ def keyframe_figure(snippet: Snippet, spec: Spec, k: int, animation: Animation, 
 
 
 def _figure_image(fig: Figure) -> Image.Image:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
     canvas = FigureCanvasAgg(fig)
     canvas.draw()
     return Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy())
@@ -467,8 +466,6 @@ def grid_image(images: list[Image.Image], columns: int = 2) -> Image.Image:
 def gif_frames(snippet: Snippet, spec: Spec, animation: Animation) -> list[Image.Image]:
     """Top-down frames of the animation, one per sample. Matplotlib draws the axes, the room and the
     furniture that never changes once; each frame draws the rest over a copy of that (:class:`PilPainter`)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
     categories = _categories(snippet, spec)
     tracks = animation.tracks
     n = len(animation.times)

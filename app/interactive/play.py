@@ -41,6 +41,9 @@ from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
 
+from app.export.viewer import edge_colours
+from app.interactive.session import REACH, Action, IllegalAction, session_state
+
 HOST = "127.0.0.1"  # the loopback interface only: the page is for the person at this machine
 MOVE_STEP = 0.15  # metres the player's character moves per key press on the page
 MAX_BODY = 64 * 1024  # bytes of a request body; the largest real one is an action of a few hundred
@@ -77,8 +80,6 @@ class PlayServer(ThreadingHTTPServer):
         self.session = session
         self.lock = threading.Lock()
         self.log = log
-        from app.export.viewer import edge_colours
-
         self.edge_colours = edge_colours(session.spec)  # the 3D viewer's colours: the same category, the same colour
         page = resources.files("app.interactive")
         self.files = {path: page.joinpath(name).read_bytes() for path, (name, _) in PAGES.items()}
@@ -92,14 +93,10 @@ class PlayServer(ThreadingHTTPServer):
     # -- what the endpoints do (each under the lock) ------------------------------------------------------------
 
     def state(self, message: str = "") -> dict:
-        from app.interactive.session import REACH, session_state
-
         return {**session_state(self.session, message), "reach": REACH, "move_step": MOVE_STEP,
                 "edge_colours": self.edge_colours}
 
     def move(self, request: dict) -> tuple[HTTPStatus, dict]:
-        from app.interactive.session import IllegalAction
-
         _only(request, ("x", "y", "body"), "a move")
         x, y = _number(request, "x"), _number(request, "y")
         body = _number(request, "body") if request.get("body") is not None else None
@@ -111,8 +108,6 @@ class PlayServer(ThreadingHTTPServer):
             return HTTPStatus.OK, self.state()
 
     def step(self, request: dict) -> tuple[HTTPStatus, dict]:
-        from app.interactive.session import Action, IllegalAction
-
         _only(request, ("action", "index"), "a step")
         if ("action" in request) == ("index" in request):
             raise BadRequest('a step is {"action": {"verb": ...}} or {"index": N}, one of the two')

@@ -110,7 +110,7 @@ class TrialsUnpickler(pickle.Unpickler):
 
 
 def _require_pandas():
-    try:
+    try:  # an optional package (the `data` extra), and a heavy one: only the converter needs it
         import pandas
     except ImportError:
         raise MissingPackageError("pandas is not installed: run `make install` (or pip install "

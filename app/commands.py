@@ -184,11 +184,17 @@ def render(args) -> int:
     return 0
 
 
-def export(args) -> int:
-    """``snippet export SNIPPET -o FILE.glb [--spec SPEC] [--keyframes-only]``."""
-    output = Path(args.output)
+def _file_to_write(path: str) -> Path:
+    """The one output file of a command (``-o``), which must not be a folder."""
+    output = Path(path)
     if output.is_dir():
         raise DataError(f"{output}: is a folder; give a file name to write")
+    return output
+
+
+def export(args) -> int:
+    """``snippet export SNIPPET -o FILE.glb [--spec SPEC] [--keyframes-only]``."""
+    output = _file_to_write(args.output)
     snippet, spec = gltf.load_posed(args.snippet, args.spec)
     samples = gltf.keyframe_samples(snippet) if args.keyframes_only else animate(snippet, spec)
     data = gltf.export_glb(snippet, spec, samples)
@@ -200,9 +206,7 @@ def export(args) -> int:
 
 def view(args) -> int:
     """``snippet view SNIPPET -o FILE.html [--spec SPEC]``."""
-    output = Path(args.output)
-    if output.is_dir():
-        raise DataError(f"{output}: is a folder; give a file name to write")
+    output = _file_to_write(args.output)
     three = viewer.find_three()  # before any work: a missing three.js is the user's set-up, not their snippet
     snippet, spec = gltf.load_posed(args.snippet, args.spec)
     page = viewer.render_html(snippet, spec, animate(snippet, spec), three=three)

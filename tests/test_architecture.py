@@ -21,8 +21,9 @@ PAGE = ROOT / "docs" / "architecture.md"
 def allowed_imports(page: str) -> dict[str, set[str]]:
     """The page's table of layers: package -> the project packages it may import.
 
-    >>> allowed_imports("| `a/` | x | nothing |\\n| `b/` | y | a |\\n| `c/` | z | a, b |")
-    {'a': set(), 'b': {'a'}, 'c': {'a', 'b'}}
+    >>> {package: sorted(may) for package, may in allowed_imports("| `a/` | x | nothing |\\n| `b/` | y | a |\\n"
+    ...                                                                  "| `c/` | z | a, b |").items()}
+    {'a': [], 'b': ['a'], 'c': ['a', 'b']}
     >>> allowed_imports("| `a/` | x | nothing |\\n| `z/` | y | anything |")["z"]
     {'a'}
     """

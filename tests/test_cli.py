@@ -196,7 +196,7 @@ def test_usage_errors_exit_with_2(capsys):
 
 def snippet_command() -> list[str]:
     script = Path(sys.executable).parent / "snippet"
-    return [str(script)] if script.exists() else [sys.executable, "-m", "snippet"]
+    return [str(script)] if script.exists() else [sys.executable, "-m", "app"]
 
 
 def run_process(*argv):

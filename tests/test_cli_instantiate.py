@@ -94,7 +94,7 @@ def test_interrupting_a_run_leaves_no_output(tmp_path, monkeypatch):
 
 def test_no_traceback_through_a_real_process(tmp_path):
     path = write(tmp_path, keyframes([{"nodes": [{"id": "t", "category": "sofa"}]}]))
-    done = subprocess.run([sys.executable, "-m", "snippet", "instantiate", str(path), "--spec", "specs/restaurant.yaml",
+    done = subprocess.run([sys.executable, "-m", "app", "instantiate", str(path), "--spec", "specs/restaurant.yaml",
                            "-o", str(tmp_path / "o.json")], capture_output=True, text=True)
     assert done.returncode == 2
     assert "unknown category 'sofa'" in done.stderr and "Traceback" not in done.stderr

@@ -326,7 +326,7 @@ def test_a_real_scene_marks_its_instances_real():
 
 @pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
 def test_snippet_play_serves_until_ctrl_c_and_exits_0(stop):
-    process = subprocess.Popen([sys.executable, "-m", "snippet", "play", "--activity", LABEL, "--port", "0"],
+    process = subprocess.Popen([sys.executable, "-m", "app", "play", "--activity", LABEL, "--port", "0"],
                                cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         line = process.stdout.readline()  # printed once the page is served

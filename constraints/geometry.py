@@ -461,10 +461,6 @@ def dist_to_shape(point: np.ndarray, shape: PosedShape) -> np.ndarray:
     return distance_xy(shape, point[..., 0], point[..., 1])
 
 
-def planar_dist(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    return planar_length(p[..., 0] - q[..., 0], p[..., 1] - q[..., 1])
-
-
 def direction(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Unit planar direction from p to q (zero when they coincide, to within ``EPS``)."""
     return _stack(direction_xy(p[..., 0], p[..., 1], q[..., 0], q[..., 1]) + (0.0,))

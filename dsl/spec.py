@@ -35,7 +35,6 @@ from dsl.signatures import (
     match_call,
 )
 from dsl.source import Document, format_path, load_document
-from snippet.model import CHARACTER, OBJECT, Vocabulary
 
 FORMAT = "activity-snippets/spec"
 KIND_LABELS = {
@@ -178,13 +177,6 @@ class Spec:
     surface_rules: tuple[SurfaceRule, ...]
     implicit: tuple[ImplicitRule, ...]
     document: Document = field(compare=False, repr=False)
-
-    @cached_property
-    def vocabulary(self) -> Vocabulary:
-        kinds = {name: CHARACTER if c.is_character else OBJECT for name, c in self.categories.items()}
-        reverse = {name: e.reverse for name, e in self.edges.items() if not e.is_self}
-        statuses = {name for name, e in self.edges.items() if e.is_self}
-        return Vocabulary(kinds, reverse, frozenset(statuses))
 
     @property
     def templates(self) -> list[Template]:

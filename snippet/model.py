@@ -132,24 +132,43 @@ class KeyframeDescription:
         return (tuple(sorted((n.id, n.category) for n in self.nodes)),
                 tuple(sorted((e.source, e.target, tuple(sorted(e.categories))) for e in self.edges)))
 
+    # -- networkx ---------------------------------------------------------------------------------
 
-@dataclass(frozen=True)
-class Vocabulary:
-    """Node categories (with their kind), interaction categories with reverses, self categories."""
+    def to_networkx(self):
+        """A ``networkx.DiGraph``: node attributes ``category``, ``fixed``; edge ``categories``, ``fixed``.
 
-    node_kinds: Mapping[str, str]  # category -> "character" | "object" (or a finer kind)
-    reverse: Mapping[str, str]  # interaction category -> reverse category (f_ia)
-    statuses: frozenset[str] = frozenset()
+        For users' own graph analyses; networkx is loaded only when this is called.
 
-    def __post_init__(self):
-        object.__setattr__(self, "statuses", frozenset(self.statuses))
+        Examples
+        --------
+        >>> g = KeyframeDescription.build([("a", "customer"), ("c", "chair")], [("a", "c", "sit on")])
+        >>> graph = g.to_networkx()
+        >>> graph.nodes["a"]["category"], sorted(graph.edges["a", "c"]["categories"])
+        ('customer', ['sit on'])
+        >>> KeyframeDescription.from_networkx(graph) == g
+        True
+        """
+        import networkx as nx  # only for this conversion: the ground's other users never load it
 
-    @property
-    def interactions(self) -> frozenset[str]:
-        return frozenset(self.reverse)
+        graph = nx.DiGraph()
+        for node in self.nodes:
+            graph.add_node(node.id, category=node.category, fixed=node.fixed)
+        for edge in self.edges:
+            graph.add_edge(edge.source, edge.target, categories=set(edge.categories), fixed=edge.fixed)
+        return graph
 
-    def is_character(self, category: str) -> bool:
-        return self.node_kinds.get(category) == CHARACTER
+    @classmethod
+    def from_networkx(cls, graph) -> KeyframeDescription:
+        """The keyframe description of a ``networkx.DiGraph`` as :meth:`to_networkx` writes it (an edge's
+        ``categories`` may also be one ``category`` string)."""
+        nodes = [Node(str(n), data["category"], bool(data.get("fixed", False)))
+                 for n, data in graph.nodes(data=True)]
+        edges = []
+        for s, t, data in graph.edges(data=True):
+            categories = data.get("categories", data.get("category"))
+            categories = {categories} if isinstance(categories, str) else set(categories)
+            edges.append(Edge(str(s), str(t), frozenset(categories), bool(data.get("fixed", False))))
+        return cls(tuple(nodes), tuple(edges))
 
 
 @dataclass(frozen=True)

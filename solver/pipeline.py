@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from constraints.compiler import CompiledConstraints, ConstraintInstance
-from snippet.model import CharacterPose, ObjectPose, Snippet, wrap_angle
-from snippet.state import HEAD, YAW, X, Y, Z
+from snippet.model import Snippet
+from snippet.state import pose_from_row, pose_row
 from solver.backends import Callback, StageResult, get_backend, normalise_rng
 from solver.errors import SolverError
 from solver.problem import COLLISION_TOLERANCE, STAGE_2D, STAGE_3D, TOLERANCE, Problem
@@ -137,10 +137,7 @@ def pin_rows(compiled: CompiledConstraints, pinned) -> dict[tuple[int, str], tup
                 if isinstance(pinned, dict):
                     continue  # one mapping for all keyframes: an instance pins where it is present
                 raise SolverError(f"pinned {node_id!r} is not in keyframe {k + 1}")
-            if isinstance(pose, CharacterPose):
-                rows[(k, node_id)] = (*pose.position, pose.body, pose.head)
-            else:
-                rows[(k, node_id)] = (*pose.position, pose.orientation, 0.0)
+            rows[(k, node_id)] = tuple(pose_row(pose).tolist())
     return rows
 
 
@@ -165,11 +162,6 @@ def poses_from_state(compiled: CompiledConstraints, state: np.ndarray) -> tuple[
         poses = {}
         for node in frame.nodes:
             i = compiled.instances.index(node.id)
-            row = state[k, i]
-            position = (float(row[X]), float(row[Y]), float(row[Z]))
-            if compiled.categories[i].is_character:
-                poses[node.id] = CharacterPose(position, wrap_angle(float(row[YAW])), wrap_angle(float(row[HEAD])))
-            else:
-                poses[node.id] = ObjectPose(position, wrap_angle(float(row[YAW])))
+            poses[node.id] = pose_from_row(state[k, i], compiled.categories[i].is_character)
         frames.append(poses)
     return tuple(frames)

@@ -37,7 +37,8 @@ What it measures, per keyframe:
   seat's base height), a held item at its holder's hand anchor, a worn item at its wearer's position:
   the 3D distance from where it should be.
 * **out-of-room.** Every band footprint inside the spec's room rectangle: how far it reaches outside.
-* **description.** Statuses and attachments that contradict each other, by the rules of :data:`RULES`.
+* **description.** Statuses and attachments that contradict each other, by the spec's description rules
+  (:mod:`dsl.descriptions`: a sitter has a seat, two hands at most, held or on one thing, ...).
 
 Over the animation (every sample of ``app.animation.animate`` between keyframes; the keyframes
 themselves are checked above): **walker-clearance**, the torso circles of a walking character and any
@@ -52,7 +53,6 @@ A failure is reported when its size exceeds ``tolerance`` (1 cm); a description 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cache
 
@@ -62,53 +62,20 @@ from shapely.geometry import MultiPoint, Point, Polygon
 from shapely.geometry import box as shapely_box
 
 from app.animation import Animation, animate
+from dsl.descriptions import Link, attachments, violations
 from dsl.geometry import Footprint
 from dsl.spec import Category, Spec
 from snippet.errors import UserError
 from snippet.model import CHARACTER, CharacterPose, KeyframeDescription, Snippet
 
-__all__ = ["KINDS", "RULES", "Failure", "Link", "Rule", "Shape", "Verdict", "attachments", "check_snippet",
-           "format_verdict", "penetration_depth", "pose_footprint"]
+__all__ = ["KINDS", "Failure", "Shape", "Verdict", "check_snippet", "format_verdict", "penetration_depth",
+           "pose_footprint"]
 
 # every kind of failure, in the order counts and equal-sized failures are listed
 KINDS = ("description", "out-of-room", "collision", "unsupported", "overhang", "off-seat", "off-hand",
          "off-anchor", "walker-clearance", "walker-collision")
 VERTICAL_CONTACT = 1e-3  # bands meeting over less height than this (a plate on a table top) only touch
 CIRCLE_SEGMENTS = 16  # shapely quad_segs: circles as 64-gons where a polygon is needed (error < 0.02 %)
-
-
-# -- the description rules -------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Rule:
-    """One description rule: how many attachment links a node may have, by their spec anchor.
-
-    A node (with ``status`` among its statuses, or every node when ``status`` is None) must be the
-    ``role`` (``"child"`` or ``"parent"``) of at least ``least`` and at most ``most`` links whose anchor
-    is one of ``anchors``. Anchors are those of the spec's attachment templates (``seat``, ``hand``,
-    ``top``, ``position``), so the rules hold in any venue whatever its edges are called: ``seat`` links
-    are the restaurant's and barber shop's ``sit on``.
-    """
-
-    name: str
-    status: str | None
-    anchors: frozenset[str]
-    role: str = "child"
-    least: int = 0
-    most: int | None = None
-
-
-# Simple universal rules until a spec can declare its own (a later spec field extends this table; pass
-# ``rules=RULES + more`` to check_snippet meanwhile).
-RULES: tuple[Rule, ...] = (
-    Rule("sitting needs a seat", "sitting", frozenset({"seat"}), "child", least=1),
-    Rule("standing is not seated", "standing", frozenset({"seat"}), "child", most=0),
-    Rule("walking is not seated", "walking", frozenset({"seat"}), "child", most=0),
-    Rule("one seat at a time", None, frozenset({"seat"}), "child", most=1),
-    Rule("at most two items in hand", None, frozenset({"hand"}), "parent", most=2),
-    Rule("held, or on or in one thing", None, frozenset({"hand", "top", "position"}), "child", most=1),
-)
 
 
 # -- the verdict ------------------------------------------------------------------------------------------------
@@ -394,57 +361,11 @@ def _collision(a: list[Shape], b: list[Shape]) -> tuple[float, Shape | None, Sha
 # -- attachments as the spec declares them -------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class Link:
-    """An attachment of keyframe description edge ``edge``: ``child`` hangs on ``parent`` at ``anchor``."""
-
-    child: str
-    parent: str
-    anchor: str
-    edge: str
-    free: bool = False
-
-
-def attachments(spec: Spec, keyframes: tuple[KeyframeDescription, ...] | list, k: int) -> list[Link]:
-    """The attachment links of keyframe ``k`` (0-based): each interaction whose edge category has an
-    attachment template that applies to the pair (its ``when`` and the template's, ``had``/``has``/
-    ``will`` read from the neighbouring keyframes), read from the spec's declarations.
-
-    >>> from dsl.spec import load_spec
-    >>> from snippet.resources import shipped_spec
-    >>> spec = load_spec(shipped_spec("restaurant"))
-    >>> frame = KeyframeDescription.build([("c", "customer"), ("s", "chair"), ("p", "plate")],
-    ...                                   [("c", "s", "sit on"), ("c", "p", "hold")])
-    >>> [(link.child, link.parent, link.anchor) for link in attachments(spec, [frame], 0)]
-    [('p', 'c', 'hand'), ('c', 's', 'seat')]
-    """
-    frame = keyframes[k]
-    out = []
-    for u, v, name in frame.interactions():
-        edge = spec.edges.get(name)
-        if edge is None or edge.is_self:
-            continue
-        cu, cv = spec.categories[frame.node(u).category], spec.categories[frame.node(v).category]
-
-        def facts(when: str, category: str, u=u, v=v) -> bool:
-            j = {"had": k - 1, "has": k, "will": k + 1}[when]
-            return 0 <= j < len(keyframes) and keyframes[j].has(u, v, category)
-
-        if spec.condition(edge.when, cu, cv, facts) is False:
-            continue
-        for template in edge.templates:
-            if template.kind != "attachment" or not spec.condition(template.when, cu, cv, facts):
-                continue
-            parent, child = (u, v) if template.parent == "u" else (v, u)
-            out.append(Link(child, parent, template.anchor, name, template.free))
-    return out
-
-
 # -- the check --------------------------------------------------------------------------------------------------
 
 
 def check_snippet(snippet: Snippet, spec: Spec, animation: Animation | None = None, *, tolerance: float = 0.01,
-                  walks: bool = True, rules: Iterable[Rule] = RULES) -> Verdict:
+                  walks: bool = True) -> Verdict:
     """Check an instantiated snippet as a viewer sees it (see the module's docstring for each measure).
 
     Parameters
@@ -459,8 +380,6 @@ def check_snippet(snippet: Snippet, spec: Spec, animation: Animation | None = No
         Metres a measure may be off before it is a failure (a description failure always is one).
     walks : bool
         False checks the keyframes only (no animation is made or read).
-    rules : iterable of Rule
-        The description rules (:data:`RULES`).
 
     Returns
     -------
@@ -492,17 +411,16 @@ def check_snippet(snippet: Snippet, spec: Spec, animation: Animation | None = No
     (False, 1, 1)
     >>> print(format_verdict(verdict))
     plausibility: 2 failures in 1 keyframe (description 1, collision 1)
-      keyframe 1  description  ann: sitting needs a seat: is sitting, but the child of 0 'sit on' links (at least 1)
+      keyframe 1  description  ann: sitting needs a seat: is sitting but the child of no 'sit on' link (at least 1)
       keyframe 1  collision 10.0 cm  plate-1 / plate-2: band0 of plate-1 into band0 of plate-2 (0.030 m of height ...)
     """
     if snippet.poses is None:
         raise UserError("the snippet has no poses: instantiate it before checking it")
     if snippet.venue != spec.venue:
         raise UserError(f"the snippet is for venue {snippet.venue!r}, the spec ({spec.path}) for {spec.venue!r}")
-    rules = tuple(rules)
     failures: list[Failure] = []
     for k in range(len(snippet.keyframes)):
-        failures.extend(_check_keyframe(snippet, spec, k, tolerance, rules))
+        failures.extend(_check_keyframe(snippet, spec, k, tolerance))
     samples = 0
     if walks and len(snippet.keyframes) > 1:
         if animation is None:
@@ -519,7 +437,7 @@ def _category(spec: Spec, frame: KeyframeDescription, node_id: str, k: int) -> C
     return spec.categories[name]
 
 
-def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float, rules: tuple[Rule, ...]) -> list[Failure]:
+def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> list[Failure]:
     frame = snippet.keyframes[k]
     poses = snippet.poses[k]
     number = k + 1
@@ -535,26 +453,9 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float, rule
         out.append(Failure(kind, tuple(instances), None if depth is None else float(depth), keyframe=number,
                            detail=detail))
 
-    # description rules
-    for node_id in ids:
-        statuses = frame.statuses(node_id)
-        for rule in rules:
-            if rule.status is not None and rule.status not in statuses:
-                continue
-            mine = [link for link in links if link.anchor in rule.anchors
-                    and (link.child if rule.role == "child" else link.parent) == node_id]
-            n = len(mine)
-            if n >= rule.least and (rule.most is None or n <= rule.most):
-                continue
-            names = sorted({e.name for e in spec.edges.values() for t in e.templates
-                            if t.kind == "attachment" and t.anchor in rule.anchors}) or sorted(rule.anchors)
-            edges = " or ".join(f"{name!r}" for name in names)
-            bound = f"at least {rule.least}" if n < rule.least else f"at most {rule.most}"
-            others = sorted(link.parent if rule.role == "child" else link.child for link in mine)
-            what = f"is {rule.status}, but " if rule.status else ""
-            listed = f": {', '.join(others)}" if others else ""
-            fail("description", [node_id, *others], None,
-                 f"{rule.name}: {what}the {rule.role} of {n} {edges} link{'s' if n != 1 else ''}{listed} ({bound})")
+    # description rules: the spec's, as the compiler applies them to what it compiles
+    for broken in violations(spec, frame, links, k):
+        fail("description", [broken.node, *sorted(broken.partners)], None, f"{broken.rule.name}: {broken.reason}")
 
     shapes = {i: _bands(cats[i], poses[i]) for i in ids}
 

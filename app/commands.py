@@ -412,6 +412,8 @@ def compile_spec(args) -> int:
     lines += [f"  region: v.{r['point']} when {r['when']}{scope(r)}" for r in rules["regions"]]
     lines += [f"  surface: on {', '.join(r['on'])} when {r['when']}" for r in rules["surfaces"]]
     lines += [f"  implicit {r['name']!r}: add {r['add']!r} when {r['when']}" for r in rules["implicit"]]
+    lines += [f"  description {r['name']!r}{' (default)' if r['default'] else ''}: {r['rule']}"
+              + (f", except {', '.join(r['except'])}" if r.get("except") else "") for r in rules["descriptions"]]
     if lines:
         print("\nrules:")
         print("\n".join(lines))

@@ -56,6 +56,8 @@ def describe_rules(spec: Spec) -> dict:
                     for r in spec.region_rules],
         "surfaces": [{"when": _text(r.when), "on": list(r.on)} for r in spec.surface_rules],
         "implicit": [{"name": r.name, "when": _text(r.when), "add": r.add} for r in spec.implicit],
+        "descriptions": [{"name": r.name, "rule": r.describe(), "default": not r.path,
+                          **({"except": sorted(r.exempt)} if r.exempt else {})} for r in spec.description_rules],
     }
 
 

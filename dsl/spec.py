@@ -19,6 +19,7 @@ import jsonschema
 
 from dsl import ast
 from dsl.errors import SpecError, did_you_mean
+from dsl.descriptions import ANCHORS, DEFAULT_RULES, DescriptionRule, rules_for
 from dsl.geometry import Anchor, Band, Footprint, Surface
 from dsl.parser import parse_condition, parse_expression
 from dsl.signatures import (
@@ -203,6 +204,8 @@ class Spec:
         if isinstance(cond, ast.Const):
             return cond.value
         if isinstance(cond, ast.Is):
+    # what a keyframe description must obey: the defaults that apply here and the spec's own `descriptions`
+    description_rules: tuple[DescriptionRule, ...] = ()
             category = u if cond.subject == "u" else v
             return (cond.label in category.labels) != cond.negated
         if isinstance(cond, ast.EdgeTest):
@@ -458,6 +461,7 @@ class _Checker:
         for i, band in enumerate(bands_data or []):
             if band["to"] <= band["from"]:
                 bands_path = (path if "bands" in data else ("characters",)) + ("bands", i, "to")
+            description_rules=self.description_rules(edges),
                 raise self.error(bands_path, f"a band ends above where it starts: from {band['from']} to {band['to']}")
             band_fp = _footprint(band["footprint"], band.get("offset", (0, 0))) if "footprint" in band else \
                 replace(footprint, offset=tuple(map(float, band.get("offset", footprint.offset))))
@@ -617,6 +621,61 @@ class _Checker:
         pairs = list(self.spec.pairs(edge, template))
         if template.kind == "attachment":
             need = {"seat": "seat", "hand": "hand", "top": "tops", "position": None}[template.anchor]
+    def spec_labels(self) -> frozenset[str]:
+        """Every label an ``is`` (or a rule's ``except``) may name, before the spec is built."""
+        return frozenset(ALL_KIND_LABELS).union(*(c.labels for c in self.categories.values()))
+
+    def description_rules(self, edges: dict[str, EdgeCategory]) -> tuple[DescriptionRule, ...]:
+        """The spec's ``descriptions`` (see :mod:`dsl.descriptions`), checked, with the defaults that apply."""
+        attaching = {e.name: {t.anchor for t in e.templates if t.kind == "attachment"} for e in edges.values()}
+        attaching = {name: anchors for name, anchors in attaching.items() if anchors}
+        anchors = set().union(*attaching.values())
+        statuses = [e.name for e in edges.values() if e.is_self]
+        defaults = {rule.name for rule in DEFAULT_RULES}
+        own, off = [], []
+        for i, data in enumerate(self.data.get("descriptions", [])):
+            path = ("descriptions", i)
+            name = data["name"]
+            if data.get("off"):
+                if name not in defaults:
+                    raise self.error(path + ("name",), f"'off' switches off a default rule, and there is none "
+                                     f"named {name!r}; {did_you_mean(name, defaults)}")
+                off.append(name)
+                continue
+            if "links" not in data:
+                raise self.error(path, "a description rule names the 'links' it counts: attachment anchors "
+                                 f"({', '.join(ANCHORS)}) or edge categories with an attachment template")
+            for j, link in enumerate(data["links"]):
+                if link in ANCHORS:
+                    if link not in anchors:
+                        raise self.error(path + ("links", j), f"no attachment template of this spec has the anchor "
+                                         f"{link!r}; its anchors: {', '.join(sorted(anchors)) or 'none'}")
+                elif link not in attaching:
+                    raise self.error(path + ("links", j), f"{link!r} is neither an anchor ({', '.join(ANCHORS)}) "
+                                     "nor an edge category with an attachment template; "
+                                     f"{did_you_mean(link, [*ANCHORS, *attaching])}")
+            when = data.get("when")
+            if when is not None and when not in statuses:
+                raise self.error(path + ("when",), f"'when' names a status, and {when!r} is none; "
+                                 f"{did_you_mean(when, statuses)}")
+            least, most = data.get("at least", 0), data.get("at most")
+            if most is not None and least > most:
+                raise self.error(path + ("at most",), f"'at most' ({most}) is below 'at least' ({least})")
+            if "at least" not in data and most is None:
+                raise self.error(path, "a description rule gives 'at least', 'at most' or both")
+            exempt = data.get("except", [])
+            for j, label in enumerate(exempt):
+                if label not in self.spec_labels():
+                    raise self.error(path + ("except", j), f"unknown category or role {label!r}; "
+                                     f"{did_you_mean(label, self.spec_labels())}")
+            own.append(DescriptionRule(name, frozenset(data["links"]), data.get("role", "child"), when, least, most,
+                                       path, frozenset(exempt)))
+        names = [rule.name for rule in own]
+        for i, rule in enumerate(own):
+            if rule.name in names[:i]:
+                raise self.error(rule.path + ("name",), f"a second description rule named {rule.name!r}")
+        return rules_for(own, off, statuses, anchors, attaching)
+
             for u, v in pairs:
                 parent = u if template.parent == "u" else v
                 if not parent.has(need):

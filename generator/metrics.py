@@ -31,6 +31,7 @@ import networkx as nx
 import numpy as np
 from scipy.optimize import linear_sum_assignment, minimize
 
+from dsl.descriptions import attachments, edge_facts, violations
 from generator.transitions import sequence_transitions
 from snippet.model import KeyframeDescription
 
@@ -381,51 +382,15 @@ def novelty(generated: Sequence[Frames], training: Iterable[Frames] | StructureI
 # -- validity against a venue spec -----------------------------------------------------------------------
 
 
-def _facts(frames: Frames, k: int, u: str, v: str):
-    """The had/has/will tests of a spec condition for u -> v in keyframe k (as the constraint compiler)."""
-    def facts(when: str, category: str) -> bool:
-        j = {"had": k - 1, "has": k, "will": k + 1}[when]
-        return 0 <= j < len(frames) and frames[j].has(u, v, category)
-    return facts
-
-
-def attachments(spec, frames: Frames, k: int) -> list[tuple[str, str, str]]:
-    """``(child, parent, edge category)`` of every attachment in keyframe k (section 6.1.3): the spec's
-    attachment templates (``sit on``, ``hold``, ``above``, ``inside``, ...) whose conditions hold.
-
-    Edges with unknown categories, and edges the spec does not allow, attach nothing.
-
-    >>> from dsl.spec import load_spec
-    >>> from snippet.model import KeyframeDescription as G
-    >>> g = G.build([("c", "chef"), ("d", "dish"), ("s", "soup")], [("c", "d", "hold"), ("s", "d", "inside")])
-    >>> attachments(load_spec("specs/kitchen.yaml"), [g], 0)
-    [('d', 'c', 'hold'), ('s', 'd', 'inside')]
-    """
-    frame = frames[k]
-    out = []
-    for u, v, category in frame.interactions():
-        edge = spec.edges.get(category)
-        cu, cv = spec.categories.get(frame.node(u).category), spec.categories.get(frame.node(v).category)
-        if edge is None or edge.is_self or cu is None or cv is None:
-            continue
-        facts = _facts(frames, k, u, v)
-        if spec.condition(edge.when, cu, cv, facts) is False:
-            continue
-        for template in edge.templates:
-            if template.kind == "attachment" and spec.condition(template.when, cu, cv, facts):
-                child, parent = (v, u) if template.parent == "u" else (u, v)
-                out.append((child, parent, category))
-    return out
-
-
 def keyframe_problems(spec, frames: Frames, k: int) -> list[str]:
     """Why keyframe k of a sequence does not fit the venue spec (empty when it fits).
 
     Checked: node categories known to the spec; each node keeps its category through the sequence; edge
     categories known, statuses only on self edges and interactions only between two nodes; each edge
     category allowed between its nodes' categories (the edge's ``when``, and a status's ``when`` for its
-    node); attachments consistent (one parent per child, no cycle); no item held by two characters. The
-    reasons name categories, not ids, so that they add up over many sequences.
+    node); attachments consistent (one parent per child, no cycle); no item held by two characters; the spec's
+    description rules (:mod:`dsl.descriptions`: a sitter has a seat, two hands at most, ...). The reasons name
+    categories, not ids, so that they add up over many sequences.
 
     Examples
     --------
@@ -463,14 +428,15 @@ def keyframe_problems(spec, frames: Frames, k: int) -> list[str]:
                 problems.append(f"interaction {category!r} on a self edge")
             elif cu is None or cv is None:
                 continue  # the unknown node category is the problem
-            elif spec.condition(definition.when, cu, cv, _facts(frames, k, edge.source, edge.target)) is False:
+            elif spec.condition(definition.when, cu, cv, edge_facts(frames, k, edge.source, edge.target)) is False:
                 if definition.is_self:
                     problems.append(f"status {category!r} not for {cu.name!r}")
                 else:
                     problems.append(f"{category!r} not allowed from {cu.name!r} to {cv.name!r}")
     parents: dict[str, set[str]] = {}
     holders: dict[str, set[str]] = {}
-    for child, parent, _ in attachments(spec, frames, k):
+    links = attachments(spec, frames, k)
+    for child, parent in ((link.child, link.parent) for link in links):
         parents.setdefault(child, set()).add(parent)
         if spec.categories[frame.node(parent).category].is_character:
             holders.setdefault(child, set()).add(parent)
@@ -491,6 +457,10 @@ def keyframe_problems(spec, frames: Frames, k: int) -> list[str]:
                 break  # a cycle not through start: reported from its own members
             seen.add(node)
             node = single[node]
+    for broken in violations(spec, frame, links, k):
+        if broken.rule.role == "child" and len(parents.get(broken.node, ())) > 1:
+            continue  # reported above as two holders or two parents
+        problems.append(f"{broken.category!r} breaks the rule {broken.rule.name!r}")
     return problems
 
 
@@ -577,7 +547,7 @@ def item_causes(spec, frames: Frames, k: int, item: str) -> list[str]:
     frame = frames[k]
     category = frame.node(item).category
     parents: dict[str, list[str]] = {}
-    for child, parent, _ in attachments(spec, frames, k):
+    for child, parent in ((link.child, link.parent) for link in attachments(spec, frames, k)):
         parents.setdefault(child, []).append(parent)
     chain, todo = [], [item]
     while todo:  # the item and everything it hangs from

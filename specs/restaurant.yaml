@@ -163,6 +163,16 @@ rules:
     - when: u is item
       on: [table]
 
+# What a keyframe description must obey besides the defaults (a sitter has a seat, one seat at a time, held
+# or on one thing: docs/spec-language.md, "Description rules"). Two items in hand at most, as by default,
+# but menus stack: a waiter collects a whole table's menus in one hand.
+descriptions:
+  - name: at most two items in hand
+    links: [hand]
+    role: parent
+    at most: 2
+    except: [menu]
+
 implicit:
   # Section 6.1.1: after a character puts an item down, or before it picks one up, it is near the item
   - name: just put down

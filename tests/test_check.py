@@ -12,15 +12,14 @@ import pytest
 from app.animation import animate
 from app.check import (
     KINDS,
-    RULES,
     Failure,
-    Rule,
     Verdict,
     check_snippet,
     format_verdict,
     penetration_depth,
     pose_footprint,
 )
+from dsl.descriptions import DescriptionRule
 from dsl.geometry import Footprint
 from dsl.spec import load_spec
 from snippet.errors import UserError
@@ -278,13 +277,15 @@ def test_the_description_rules(restaurant):
     assert {f.instances for f in failures if f.kind == "collision"} >= {("glass", "plate-3")}
 
 
-def test_the_rules_table_can_be_extended(restaurant):
+def test_a_spec_rule_is_checked(restaurant):
+    # the spec's own description rules are the checker's: a rule added to the spec is checked
     nodes, edges, poses = dinner()
     edges = edges + [("waiter", "waiter", "eating")]
     assert check_snippet(one(nodes, edges, poses), restaurant).passed
-    rules = RULES + (Rule("eating needs a seat", "eating", frozenset({"seat"}), "child", least=1),)
-    failure = only(check_snippet(one(nodes, edges, poses), restaurant, rules=rules), "description")
-    assert failure.instances == ("waiter",) and failure.detail.startswith("eating needs a seat")
+    strict = replace(restaurant, description_rules=restaurant.description_rules + (
+        DescriptionRule("eating needs a seat", frozenset({"seat"}), "child", when="eating", least=1),))
+    failure = only(check_snippet(one(nodes, edges, poses), strict), "description")
+    assert failure.instances == ("waiter",) and failure.detail.startswith("eating needs a seat: is eating but")
 
 
 # -- the measure itself --------------------------------------------------------------------------------------------

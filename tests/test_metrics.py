@@ -239,7 +239,8 @@ def test_attachments_follow_the_template_conditions():
     # inside: a pot is the parent of what is in it, a dish of the soup in it (two templates, two conditions)
     g = G.build([("p", "pot"), ("o", "onion"), ("d", "dish"), ("s", "soup")], [("o", "p", "inside"),
                                                                                ("s", "d", "inside")])
-    assert attachments(spec("kitchen"), [g], 0) == [("o", "p", "inside"), ("s", "d", "inside")]
+    links = attachments(spec("kitchen"), [g], 0)
+    assert [(a.child, a.parent, a.edge) for a in links] == [("o", "p", "inside"), ("s", "d", "inside")]
 
 
 # -- causality -------------------------------------------------------------------------------------------

@@ -1,0 +1,203 @@
+"""The rules a keyframe description must obey: a sitter has a seat, two hands at most, held or put down.
+
+A description rule counts a node's *attachment links* (section 6.1.3): the links of the spec's attachment
+templates whose conditions hold in the keyframe, each with its ``anchor`` (``seat``, ``hand``, ``top``,
+``position``) and its edge category. A rule names which links it counts (anchors or edge categories), the
+node's role in them (the ``child`` that is attached, or the ``parent`` it is attached to), optionally a
+status the node must have for the rule to apply, and the bounds: ``at least`` and ``at most``. Counting by
+anchor keeps the rules the same in every venue, whatever its edges are called: the restaurant's and the
+barber shop's ``sit on`` are both ``seat`` links.
+
+Every spec has the :data:`DEFAULT_RULES` wherever the statuses and anchors they name exist in it; its own
+``descriptions:`` add more, replace a default of the same name, or switch one off (``off: true``). The
+rules are checked by the constraint compiler (so ``snippet compile --keyframes``, ``snippet instantiate``
+and every sample ``snippet run`` or a session draws, which is drawn again when it breaks one), by the
+generator's validity metric, and by ``snippet check``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+from snippet.model import KeyframeDescription
+
+ANCHORS = ("seat", "hand", "top", "position")  # what an attachment template's anchor may be
+ROLES = ("child", "parent")
+
+
+@dataclass(frozen=True)
+class Link:
+    """One attachment in a keyframe: ``child`` follows ``parent`` at the parent's ``anchor``, through ``edge``."""
+
+    child: str
+    parent: str
+    edge: str
+    anchor: str
+
+
+@dataclass(frozen=True)
+class DescriptionRule:
+    """A node with ``when`` among its statuses (every node when ``when`` is None) is the ``role`` of links,
+    whose anchor or edge category is one of ``links``, to at least ``least`` and at most ``most`` others."""
+
+    name: str
+    links: frozenset[str]
+    role: str = "child"
+    when: str | None = None
+    least: int = 0
+    most: int | None = None
+    path: tuple = ()  # where the spec declares it (empty for a default rule)
+    exempt: frozenset[str] = frozenset()  # categories or roles of partners that are not counted (menus stack)
+
+    def counts(self, link: Link) -> bool:
+        return link.anchor in self.links or link.edge in self.links
+
+    def describe(self) -> str:
+        """What the rule asks, in words.
+
+        >>> for rule in DEFAULT_RULES[:2] + DEFAULT_RULES[4:5]:
+        ...     print(rule.describe())
+        a 'sitting' node is the child of >= 1 seat link
+        a 'standing' node is the child of no seat link
+        every node is the parent of <= 2 hand links
+        """
+        who = f"a {self.when!r} node" if self.when else "every node"
+        if self.most is None:
+            bounds, n = f">= {self.least}", self.least
+        elif self.least == self.most:
+            bounds, n = (f"exactly {self.least}" if self.least else "no"), self.least or 1
+        else:
+            bounds, n = (f"{self.least} to {self.most}" if self.least else f"<= {self.most}"), self.most
+        return f"{who} is the {self.role} of {bounds} {'/'.join(sorted(self.links))} link{'s' * (n != 1)}"
+
+
+# Universal rules of plausible descriptions; a spec gets each one where the status and anchors it names exist.
+DEFAULT_RULES: tuple[DescriptionRule, ...] = (
+    DescriptionRule("sitting needs a seat", frozenset({"seat"}), "child", when="sitting", least=1),
+    DescriptionRule("standing is not seated", frozenset({"seat"}), "child", when="standing", most=0),
+    DescriptionRule("walking is not seated", frozenset({"seat"}), "child", when="walking", most=0),
+    DescriptionRule("one seat at a time", frozenset({"seat"}), "child", most=1),
+    DescriptionRule("at most two items in hand", frozenset({"hand"}), "parent", most=2),
+    DescriptionRule("held, or on or in one thing", frozenset({"hand", "top", "position"}), "child", most=1),
+)
+
+
+@dataclass(frozen=True)
+class Violation:
+    """A rule broken by one node of one keyframe (``keyframe`` 0-based)."""
+
+    rule: DescriptionRule
+    keyframe: int
+    node: str
+    category: str
+    count: int  # how many others the node is linked to (the bounds are on this)
+    partners: tuple[str, ...]  # those others
+    edges: tuple[str, ...] = ()  # the spec's edge categories whose links the rule counts
+
+    @property
+    def reason(self) -> str:
+        """``is sitting but the child of no 'sit on' link (at least 1)``."""
+        kinds = " or ".join(repr(e) for e in self.edges) or "/".join(sorted(self.rule.links))
+        if self.count == 0:
+            has = f"the {self.rule.role} of no {kinds} link"
+        else:
+            has = (f"the {self.rule.role} of {self.count} {kinds} link{'s' * (self.count != 1)} "
+                   f"({', '.join(self.partners)})")
+        bound = f"at least {self.rule.least}" if self.count < self.rule.least else f"at most {self.rule.most}"
+        return f"{f'is {self.rule.when} but ' if self.rule.when else 'is '}{has} ({bound})"
+
+    @property
+    def message(self) -> str:
+        """``'customer-7' (customer) is sitting but the child of no 'sit on' link (at least 1; rule 'sitting needs
+        a seat')``."""
+        return f"{self.node!r} ({self.category}) {self.reason[:-1]}; rule {self.rule.name!r})"
+
+
+def edge_facts(frames: Sequence[KeyframeDescription], k: int, u: str, v: str):
+    """The had/has/will tests of a spec condition for u -> v in keyframe k (as the constraint compiler)."""
+    def facts(when: str, category: str) -> bool:
+        j = {"had": k - 1, "has": k, "will": k + 1}[when]
+        return 0 <= j < len(frames) and frames[j].has(u, v, category)
+    return facts
+
+
+def attachments(spec, frames: Sequence[KeyframeDescription], k: int) -> list[Link]:
+    """Every attachment link of keyframe k: the spec's attachment templates (``sit on``, ``hold``, ``above``,
+    ``inside``, ...) whose conditions hold. Edges with unknown categories, and edges the spec does not allow,
+    attach nothing.
+
+    >>> from dsl.spec import load_spec
+    >>> from snippet.model import KeyframeDescription as G
+    >>> g = G.build([("c", "chef"), ("d", "dish"), ("s", "soup")], [("c", "d", "hold"), ("s", "d", "inside")])
+    >>> [(a.child, a.parent, a.edge, a.anchor) for a in attachments(load_spec("specs/kitchen.yaml"), [g], 0)]
+    [('d', 'c', 'hold', 'hand'), ('s', 'd', 'inside', 'position')]
+    """
+    frame = frames[k]
+    out = []
+    for u, v, category in frame.interactions():
+        edge = spec.edges.get(category)
+        cu, cv = spec.categories.get(frame.node(u).category), spec.categories.get(frame.node(v).category)
+        if edge is None or edge.is_self or cu is None or cv is None:
+            continue
+        facts = edge_facts(frames, k, u, v)
+        if spec.condition(edge.when, cu, cv, facts) is False:
+            continue
+        for template in edge.templates:
+            if template.kind == "attachment" and spec.condition(template.when, cu, cv, facts):
+                child, parent = (v, u) if template.parent == "u" else (u, v)
+                out.append(Link(child, parent, category, template.anchor))
+    return out
+
+
+def violations(spec, frame: KeyframeDescription, links: Iterable[Link], k: int = 0) -> list[Violation]:
+    """The description rules of ``spec`` that the nodes of ``frame`` break, given the frame's attachment
+    ``links`` (:func:`attachments`, or the compiler's own); in node order, then rule order.
+
+    >>> from dsl.spec import load_spec
+    >>> from snippet.model import KeyframeDescription as G
+    >>> restaurant = load_spec("specs/restaurant.yaml")
+    >>> g = G.build([("c", "customer"), ("t", "table")], [("c", "c", "sitting"), ("c", "t", "look at")])
+    >>> for v in violations(restaurant, g, attachments(restaurant, [g], 0)):
+    ...     print(v.message)
+    'c' (customer) is sitting but the child of no 'sit on' link (at least 1; rule 'sitting needs a seat')
+    """
+    links = list(links)
+    out = []
+    for node in frame.nodes:
+        statuses = frame.statuses(node.id)
+        for rule in spec.description_rules:
+            if rule.when is not None and rule.when not in statuses:
+                continue
+            # the other ends, each once: two links to one parent (held and also touching it) are one attachment
+            partners = tuple(dict.fromkeys(link.parent if rule.role == "child" else link.child for link in links
+                                           if rule.counts(link) and getattr(link, rule.role) == node.id))
+            if rule.exempt:
+                partners = tuple(p for p in partners if not rule.exempt & _labels(spec, frame, p))
+            if len(partners) < rule.least or (rule.most is not None and len(partners) > rule.most):
+                edges = tuple(sorted(e.name for e in spec.edges.values() if e.name in rule.links or any(
+                    t.kind == "attachment" and t.anchor in rule.links for t in e.templates)))
+                out.append(Violation(rule, k, node.id, node.category, len(partners), partners, edges))
+    return out
+
+
+def _labels(spec, frame: KeyframeDescription, node_id: str) -> frozenset[str]:
+    category = spec.categories.get(frame.node(node_id).category)
+    return category.labels if category is not None else frozenset()
+
+
+def rules_for(spec_rules: Sequence[DescriptionRule], off: Iterable[str], statuses: Iterable[str],
+              anchors: Iterable[str], edges: Iterable[str]) -> tuple[DescriptionRule, ...]:
+    """A spec's rules: the defaults that apply to it (their status is one of its ``statuses`` and one of the
+    links they count is among its attachment ``anchors`` or ``edges``), less those switched ``off`` or
+    replaced by one of the spec's own of the same name, then the spec's own.
+
+    >>> [r.name for r in rules_for([], ["one seat at a time"], ["standing"], ["hand", "top"], ["hold"])]
+    ['at most two items in hand', 'held, or on or in one thing']
+    """
+    own = {rule.name for rule in spec_rules}
+    off, statuses, known = set(off), set(statuses), set(anchors) | set(edges)
+    defaults = tuple(rule for rule in DEFAULT_RULES
+                     if rule.name not in own and rule.name not in off
+                     and (rule.when is None or rule.when in statuses) and rule.links & known)
+    return defaults + tuple(spec_rules)

@@ -77,6 +77,17 @@ def build_parser() -> argparse.ArgumentParser:
     inst.add_argument("--quiet", action="store_true", help="no progress display")
     inst.set_defaults(run=_command("instantiate"))
 
+    check = commands.add_parser("check", help="the independent verdict on an instantiated snippet: collisions, "
+                                "support, anchors, room, description rules, walks (exit 1 when something fails)")
+    check.add_argument("snippet", help="a run's output folder (its snippet.json) or an instantiated snippet file")
+    check.add_argument("--spec", help="venue spec (YAML; default: the shipped spec of the snippet's venue)")
+    check.add_argument("--json", action="store_true", help="print the verdict as JSON")
+    check.add_argument("--keyframes-only", action="store_true", help="check the keyframes, not the walks between")
+    check.add_argument("--tolerance", type=float, default=0.01,
+                       help="metres a measure may be off before it fails (default 0.01)")
+    check.add_argument("--limit", type=_at_least(1), default=20, help="failures listed, worst first (default 20)")
+    check.set_defaults(run=_command("check"))
+
     data = commands.add_parser("data", help="training datasets: convert, simulate, inspect")
     sources = data.add_subparsers(dest="source", required=True, parser_class=_Parser)
     stats = sources.add_parser("stats", help="counts per label, category, keyframes and edits of a dataset")

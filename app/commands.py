@@ -18,8 +18,9 @@ from pathlib import Path
 
 from app import run as end_to_end
 from app.animation import animate
+from app.check import check_snippet, format_verdict
 from app.export import gltf, viewer
-from constraints.compiler import compile_constraints
+from constraints.compiler import check_descriptions, compile_constraints
 from dsl.describe import describe_categories, describe_rules, describe_templates
 from dsl.spec import load_spec
 from snippet.errors import DataError, UserError
@@ -92,6 +93,10 @@ def run_main(args) -> int:
     motion = animate(posed, spec)
     phases.done(f"{motion.duration:.1f} s of animation")
 
+    phases.start("check", "checking what was made, keyframes and walks (independently of the solver)")
+    verdict = check_snippet(posed, spec, motion)
+    phases.done("passed" if verdict.passed else f"{len(verdict.failures)} failures")
+
     phases.start("render", f"drawing {len(posed.keyframes)} keyframe pictures")
     # render's own files, so the pictures are byte for byte those of `snippet render OUT/snippet.json`
     files.update(render.picture_files(render.keyframe_images(posed, spec, pictures)))
@@ -115,11 +120,11 @@ def run_main(args) -> int:
     report = end_to_end.build_report(activity=activity, venue=spec.venue, seed=seed, model=model,
                                      spec_path=Path(spec_path), drawn=drawn, max_keyframes=args.max_keyframes,
                                      result=result, iterations=iterations, lines=lines, files=files, timings=timings,
-                                     versions=end_to_end.versions(three), scene=scene)
+                                     versions=end_to_end.versions(three), verdict=verdict, scene=scene)
     files["report.json"] = dumps(report).encode("utf-8")
     end_to_end.write_folder(files, out, force=args.force)
     phases.done()
-    print(end_to_end.summary(out, report, lines, phases.total()))
+    print(end_to_end.summary(out, report, lines, phases.total(), verdict))
     return 0
 
 
@@ -440,6 +445,7 @@ def _load_for(spec_path: str, keyframes_path: str):
                         f"the spec is for {spec.venue!r}")
     try:
         compiled = compile_constraints(spec, snippet.keyframes)
+        check_descriptions(spec, snippet.keyframes)
     except UserError as error:
         raise UserError(f"{keyframes_path}: {error}") from None
     return spec, snippet, compiled
@@ -448,7 +454,7 @@ def _load_for(spec_path: str, keyframes_path: str):
 def instantiate(args) -> int:
     """``snippet instantiate KEYFRAMES --spec SPEC -o OUT [--backend B] [--stages S] [--seed N] ...``."""
     get_backend(args.backend)  # an unknown name fails before any work
-    _, snippet, compiled = _load_for(args.spec, args.keyframes)
+    spec, snippet, compiled = _load_for(args.spec, args.keyframes)
     iterations = args.iterations or (pipeline.DEFAULT_ITERATIONS if args.backend == "anneal" else 100)
     bar = None if args.quiet else ProgressBar(iterations, f"instantiating ({args.backend})")
     offset = {"2d": 0}
@@ -465,11 +471,33 @@ def instantiate(args) -> int:
                                   source=snippet.source)
     if bar is not None:
         bar.close()
+    verdict = check_snippet(result.snippet, spec)
     write_snippet(result.snippet, args.output)
     if args.report:
-        atomic_write_text(args.report, dumps(report_dict(result)))
+        atomic_write_text(args.report, dumps({**report_dict(result), "plausibility": verdict.to_dict()}))
     print(summary(result, args.output))
+    print(format_verdict(verdict, limit=end_to_end.SUMMARY_FAILURES))
     return 0
+
+
+def check(args) -> int:
+    """``snippet check OUT/ | SNIPPET.json [--spec SPEC] [--json] [--keyframes-only] [--tolerance M]``: the
+    independent verdict; exit 0 when it passes, 1 when it finds failures (2 for bad input, as everywhere)."""
+    path = Path(args.snippet)
+    if path.is_dir():
+        path = path / "snippet.json"
+        if not path.is_file():
+            raise UserError(f"{args.snippet}: no snippet.json in this folder (give a run's output folder or an "
+                            "instantiated snippet file)")
+    if not args.tolerance >= 0:
+        raise UserError(f"--tolerance must be 0 or more metres, got {args.tolerance}")
+    snippet, spec = gltf.load_posed(str(path), args.spec)
+    verdict = check_snippet(snippet, spec, tolerance=args.tolerance, walks=not args.keyframes_only)
+    if args.json:
+        print(json.dumps({"snippet": str(path), "spec": shown_path(spec.path), **verdict.to_dict()}, indent=2))
+    else:
+        print(f"{path}: {format_verdict(verdict, limit=args.limit)}")
+    return 0 if verdict.passed else 1
 
 
 def report_dict(result) -> dict:
@@ -491,7 +519,7 @@ def summary(result, output: str) -> str:
     lines = [f"wrote {output}",
              f"constraints satisfied: {result.satisfied}/{result.total}"
              f" ({result.satisfied / max(result.total, 1):.1%})",
-             f"collisions: {len(result.collisions)}",
+             f"collisions (the solver's colliders): {len(result.collisions)}",
              f"final cost: {result.fun:.4f}",
              f"time: {result.seconds:.2f} s ({result.nit} iterations, {result.nfev} evaluations, "
              f"stopped: {result.stop_reason})"]

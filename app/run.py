@@ -41,8 +41,9 @@ from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING, TypeVar
 
+from app.check import format_verdict
 from app.scene import locks_for, read_scene
-from constraints.compiler import CompiledConstraints, compile_constraints
+from constraints.compiler import CompiledConstraints, check_descriptions, compile_constraints
 from dsl.spec import load_spec
 from snippet.errors import UserError
 from snippet.model import KeyframeDescription
@@ -55,8 +56,11 @@ if TYPE_CHECKING:  # torch: generator.sampling is imported when a run samples
 
 REPORT_FORMAT = "activity-snippets/run-report"
 REPORT_VERSION = 1
-PHASES = ("load", "generate", "instantiate", "animate", "render", "gif", "html", "glb", "write")
+PHASES = ("load", "generate", "instantiate", "animate", "check", "render", "gif", "html", "glb", "write")
+# the checker's kinds that report.json lists as collisions: instances in one another, at keyframes or walking
+COLLISION_KINDS = ("collision", "walker-collision", "walker-clearance")
 MAX_DRAWS = 10  # samples drawn for one the venue's spec accepts (see draw_accepted)
+SUMMARY_FAILURES = 8  # the check's failures the summary lists (report.json has every one)
 LINE_WIDTH = 110  # the summary's keyframe lines are cut to this width
 VERSIONED = ("activity-snippets", "numpy", "scipy", "torch", "matplotlib", "pillow", "pygltflib")
 T = TypeVar("T")
@@ -162,8 +166,12 @@ def _round(x: float, digits: int = 9) -> float:
 
 
 def build_report(*, activity, venue, seed, model, spec_path, drawn, max_keyframes, result, iterations,
-                 lines, files, timings, versions, scene=None) -> dict:
-    """``report.json``: everything but ``timings`` is deterministic for the same inputs."""
+                 lines, files, timings, versions, verdict, scene=None) -> dict:
+    """``report.json``: everything but ``timings`` is deterministic for the same inputs.
+
+    ``constraints`` and ``unmet`` are the solver's own account (its costs within their tolerances);
+    ``plausibility`` and ``collisions`` are the independent check's (:func:`app.check.check_snippet`), which is
+    what the run's verdict is."""
     per_frame = [{"satisfied": 0, "total": 0} for _ in result.snippet.keyframes]
     for r in result.report:
         per_frame[r.constraint.frame]["total"] += 1
@@ -183,10 +191,12 @@ def build_report(*, activity, venue, seed, model, spec_path, drawn, max_keyframe
                        "draws": len(drawn.rejected) + 1, "rejected": list(drawn.rejected)},
         "solver": {"backend": result.backend, "stages": result.n_stages, "iterations": iterations,
                    "iterations_run": result.nit, "evaluations": result.nfev, "stop_reason": result.stop_reason,
-                   "cost": _round(result.fun)},
+                   "cost": _round(result.fun),
+                   "collisions": [{"keyframe": c.frame + 1, "a": c.a, "b": c.b, "depth": _round(c.depth, 6)}
+                                  for c in result.collisions]},
         "constraints": {"satisfied": result.satisfied, "total": result.total},
-        "collisions": [{"keyframe": c.frame + 1, "a": c.a, "b": c.b, "depth": _round(c.depth, 6)}
-                       for c in result.collisions],
+        "plausibility": verdict.to_dict(),
+        "collisions": [f.to_dict() for f in verdict.failures if f.kind in COLLISION_KINDS],
         "unmet": [{"keyframe": r.constraint.frame + 1, "u": r.constraint.u, "v": r.constraint.v,
                    "edge": r.constraint.edge, "template": r.constraint.template, "kind": r.constraint.kind,
                    "cost": _round(r.cost)}
@@ -228,8 +238,9 @@ class Phases:
         return time.perf_counter() - self.started
 
 
-def summary(out: Path, report: dict, lines: list[str], seconds: float) -> str:
-    """The one screen printed at the end of a run."""
+def summary(out: Path, report: dict, lines: list[str], seconds: float, verdict=None) -> str:
+    """The one screen printed at the end of a run: what happened per keyframe, the solver's constraints, the
+    independent check's verdict (``verdict``, :class:`app.check.Verdict`), times and files."""
     c = report["constraints"]
     g = report["generation"]
     rows = [f"{report['activity']!r} in the {report['venue']} — {g['keyframes']} keyframes "
@@ -240,11 +251,10 @@ def summary(out: Path, report: dict, lines: list[str], seconds: float) -> str:
                     "generation.rejected)")
     for k, (line, frame) in enumerate(zip(lines, report["keyframes"], strict=True)):
         rows.append(f"  {k + 1:2d} [{frame['satisfied']:3d}/{frame['total']:<3d}] {line}")
-    rows.append(f"constraints met: {c['satisfied']}/{c['total']} ({c['satisfied'] / max(c['total'], 1):.1%})"
-                f", collisions: {len(report['collisions'])}")
-    for collision in report["collisions"]:
-        rows.append(f"  collision in keyframe {collision['keyframe']}: {collision['a']} and {collision['b']} "
-                    f"overlap by {collision['depth'] * 100:.1f} cm")
+    rows.append(f"constraints met (the solver's costs): {c['satisfied']}/{c['total']} "
+                f"({c['satisfied'] / max(c['total'], 1):.1%})")
+    if verdict is not None:
+        rows.append(format_verdict(verdict, limit=SUMMARY_FAILURES))
     timings = report["timings"]
     rows.append(f"time: {seconds:.1f} s (" + ", ".join(f"{name} {timings[name]:.1f}" for name in PHASES
                                                     if name in timings) + ")")
@@ -394,9 +404,11 @@ def spec_accepts(spec, keyframes: Sequence[KeyframeDescription]) -> CompiledCons
     """The constraints of ``keyframes`` in the venue of ``spec`` (:func:`constraints.compiler.compile_constraints`);
     :class:`Refused` with the compiler's message where the spec does not accept them."""
     try:
-        return compile_constraints(spec, keyframes)
+        compiled = compile_constraints(spec, keyframes)
+        check_descriptions(spec, keyframes)
     except UserError as error:
         raise Refused(str(error)) from None
+    return compiled
 
 
 @dataclass(frozen=True)

@@ -178,6 +178,8 @@ class Spec:
     surface_rules: tuple[SurfaceRule, ...]
     implicit: tuple[ImplicitRule, ...]
     document: Document = field(compare=False, repr=False)
+    # what a keyframe description must obey: the defaults that apply here and the spec's own `descriptions`
+    description_rules: tuple[DescriptionRule, ...] = ()
 
     @property
     def templates(self) -> list[Template]:
@@ -204,8 +206,6 @@ class Spec:
         if isinstance(cond, ast.Const):
             return cond.value
         if isinstance(cond, ast.Is):
-    # what a keyframe description must obey: the defaults that apply here and the spec's own `descriptions`
-    description_rules: tuple[DescriptionRule, ...] = ()
             category = u if cond.subject == "u" else v
             return (cond.label in category.labels) != cond.negated
         if isinstance(cond, ast.EdgeTest):
@@ -430,6 +430,7 @@ class _Checker:
             implicit=tuple(ImplicitRule(r["name"], self.cond(("implicit", i, "when")), r["add"], ("implicit", i))
                            for i, r in enumerate(data.get("implicit", []))),
             document=self.doc,
+            description_rules=self.description_rules(edges),
         )
         self.spec = spec
         self.check_room(spec)
@@ -461,7 +462,6 @@ class _Checker:
         for i, band in enumerate(bands_data or []):
             if band["to"] <= band["from"]:
                 bands_path = (path if "bands" in data else ("characters",)) + ("bands", i, "to")
-            description_rules=self.description_rules(edges),
                 raise self.error(bands_path, f"a band ends above where it starts: from {band['from']} to {band['to']}")
             band_fp = _footprint(band["footprint"], band.get("offset", (0, 0))) if "footprint" in band else \
                 replace(footprint, offset=tuple(map(float, band.get("offset", footprint.offset))))
@@ -567,60 +567,6 @@ class _Checker:
             self.check_edge_name(name, path + (i,), interaction=True)
         return frozenset(names)
 
-    # -- checking ---------------------------------------------------------------------------------------
-
-    def check_reverse_names(self, edges: dict[str, EdgeCategory]):
-        seen: dict[str, str] = {}
-        for edge in edges.values():
-            if edge.reverse is None:
-                continue
-            path = ("edges", edge.name, "reverse")
-            if edge.reverse in edges:
-                raise self.error(path, f"reverse name {edge.reverse!r} is already an edge category")
-            if edge.reverse in seen:
-                raise self.error(path, f"reverse name {edge.reverse!r} is also the reverse of {seen[edge.reverse]!r}"
-                                 " (f_ia must be a bijection)")
-            seen[edge.reverse] = edge.name
-
-    def check_room(self, spec: Spec):
-        if spec.center is not None:
-            self.check_category_name(spec.center, ("room", "center"))
-            if spec.categories[spec.center].kind != "furniture":
-                raise self.error(("room", "center"), f"the centre {spec.center!r} must be furniture")
-
-    def check_category_name(self, name, path):
-        if name not in self.categories:
-            raise self.error(path, f"unknown node category {name!r}; {did_you_mean(name, self.categories)}")
-
-    def check_edge_name(self, name, path, *, interaction=False, node: ast.Node | None = None):
-        if name not in self.edges:
-            raise self.error(path, f"unknown edge category {name!r}; {did_you_mean(name, self.edges)}", node)
-        if interaction and self.edges[name].is_self:
-            raise self.error(path, f"{name!r} is a status (self) category; an interaction category is needed", node)
-
-    def check_condition(self, cond: ast.Node | None, path):
-        if cond is None:
-            return
-        for node in ast.walk(cond):
-            if isinstance(node, ast.Is):
-                if node.subject not in ("u", "v"):
-                    raise self.error(path, f"conditions test 'u' or 'v', not {node.subject!r}", node)
-                if node.label not in self.spec.labels:
-                    raise self.error(path, f"unknown category, kind or role {node.label!r}; "
-                                     f"{did_you_mean(node.label, self.spec.labels)}", node)
-            elif isinstance(node, ast.EdgeTest):
-                if node.when not in EDGE_TESTS:
-                    raise self.error(path, f"unknown test {node.when!r}; {did_you_mean(node.when, EDGE_TESTS)}"
-                                     " (had, has, will test an edge u -> v in the previous, current, next keyframe)",
-                                     node)
-                self.check_edge_name(node.category, path, interaction=True, node=node)
-
-    def check_template(self, edge: EdgeCategory, template: Template):
-        path = template.path
-        self.check_condition(template.when, path + ("when",))
-        pairs = list(self.spec.pairs(edge, template))
-        if template.kind == "attachment":
-            need = {"seat": "seat", "hand": "hand", "top": "tops", "position": None}[template.anchor]
     def spec_labels(self) -> frozenset[str]:
         """Every label an ``is`` (or a rule's ``except``) may name, before the spec is built."""
         return frozenset(ALL_KIND_LABELS).union(*(c.labels for c in self.categories.values()))
@@ -676,6 +622,60 @@ class _Checker:
                 raise self.error(rule.path + ("name",), f"a second description rule named {rule.name!r}")
         return rules_for(own, off, statuses, anchors, attaching)
 
+    # -- checking ---------------------------------------------------------------------------------------
+
+    def check_reverse_names(self, edges: dict[str, EdgeCategory]):
+        seen: dict[str, str] = {}
+        for edge in edges.values():
+            if edge.reverse is None:
+                continue
+            path = ("edges", edge.name, "reverse")
+            if edge.reverse in edges:
+                raise self.error(path, f"reverse name {edge.reverse!r} is already an edge category")
+            if edge.reverse in seen:
+                raise self.error(path, f"reverse name {edge.reverse!r} is also the reverse of {seen[edge.reverse]!r}"
+                                 " (f_ia must be a bijection)")
+            seen[edge.reverse] = edge.name
+
+    def check_room(self, spec: Spec):
+        if spec.center is not None:
+            self.check_category_name(spec.center, ("room", "center"))
+            if spec.categories[spec.center].kind != "furniture":
+                raise self.error(("room", "center"), f"the centre {spec.center!r} must be furniture")
+
+    def check_category_name(self, name, path):
+        if name not in self.categories:
+            raise self.error(path, f"unknown node category {name!r}; {did_you_mean(name, self.categories)}")
+
+    def check_edge_name(self, name, path, *, interaction=False, node: ast.Node | None = None):
+        if name not in self.edges:
+            raise self.error(path, f"unknown edge category {name!r}; {did_you_mean(name, self.edges)}", node)
+        if interaction and self.edges[name].is_self:
+            raise self.error(path, f"{name!r} is a status (self) category; an interaction category is needed", node)
+
+    def check_condition(self, cond: ast.Node | None, path):
+        if cond is None:
+            return
+        for node in ast.walk(cond):
+            if isinstance(node, ast.Is):
+                if node.subject not in ("u", "v"):
+                    raise self.error(path, f"conditions test 'u' or 'v', not {node.subject!r}", node)
+                if node.label not in self.spec.labels:
+                    raise self.error(path, f"unknown category, kind or role {node.label!r}; "
+                                     f"{did_you_mean(node.label, self.spec.labels)}", node)
+            elif isinstance(node, ast.EdgeTest):
+                if node.when not in EDGE_TESTS:
+                    raise self.error(path, f"unknown test {node.when!r}; {did_you_mean(node.when, EDGE_TESTS)}"
+                                     " (had, has, will test an edge u -> v in the previous, current, next keyframe)",
+                                     node)
+                self.check_edge_name(node.category, path, interaction=True, node=node)
+
+    def check_template(self, edge: EdgeCategory, template: Template):
+        path = template.path
+        self.check_condition(template.when, path + ("when",))
+        pairs = list(self.spec.pairs(edge, template))
+        if template.kind == "attachment":
+            need = {"seat": "seat", "hand": "hand", "top": "tops", "position": None}[template.anchor]
             for u, v in pairs:
                 parent = u if template.parent == "u" else v
                 if not parent.has(need):

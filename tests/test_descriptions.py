@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from app.cli import main
-from constraints.compiler import compile_constraints
+from constraints.compiler import check_descriptions, compile_constraints
 from constraints.errors import CompileError
 from dsl.descriptions import DEFAULT_RULES, attachments, violations
 from dsl.errors import SpecError
@@ -121,9 +121,11 @@ def sitting_without_a_chair() -> Snippet:
     return Snippet("take orders", "restaurant", frames)
 
 
-def test_the_compiler_refuses_a_keyframe_that_breaks_a_rule():
+def test_check_descriptions_refuses_a_keyframe_that_breaks_a_rule():
+    keyframes = sitting_without_a_chair().keyframes
+    compile_constraints(RESTAURANT, keyframes)  # the constraints compile: what animates a snippet needs no more
     with pytest.raises(CompileError) as info:
-        compile_constraints(RESTAURANT, sitting_without_a_chair().keyframes)
+        check_descriptions(RESTAURANT, keyframes)
     assert str(info.value) == ("$.keyframes[0]: keyframe 1: 'c' (customer) is sitting but the child of no 'sit on' "
                                "link (at least 1; rule 'sitting needs a seat')")
 

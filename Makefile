@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install browser run test lint bench bench-constraints bench-solver bench-generator bench-play data models eval clean
+.PHONY: install browser run test lint bench bench-constraints bench-solver bench-generator bench-play bench-plausibility data models eval clean
 
 install: $(STAMP)
 
@@ -37,7 +37,7 @@ lint: $(STAMP)
 test: lint browser
 	$(PY) -m pytest
 
-bench: bench-constraints bench-solver bench-generator bench-play
+bench: bench-constraints bench-solver bench-generator bench-play bench-plausibility
 
 bench-constraints: $(STAMP)
 	$(PY) benchmarks/bench_constraints.py
@@ -47,6 +47,10 @@ bench-solver: $(STAMP)
 
 bench-generator: $(STAMP)
 	$(PY) benchmarks/bench_generator.py
+
+# the independent check over generated snippets (8 labels x 10 seeds), the reference problems and crowded scenes
+bench-plausibility: $(STAMP)
+	$(PY) benchmarks/bench_plausibility.py
 
 # 20 scripted interactive sessions of 21 keyframes per label (needs the training data: make data)
 PLAY_LABELS ?= "cook onion soup"

@@ -115,7 +115,7 @@ def generated(seeds: int, iterations: int) -> list[dict]:
             out.append(row(label, seed, verdict, result, draws=len(drawn.rejected) + 1, solve_s=round(solved, 2),
                            animate_s=round(animated, 2), check_s=round(checked, 2),
                            keyframes=len(result.snippet.keyframes)))
-            print(f"  {label} seed {seed}: {'pass' if verdict['passed'] else _nonzero(verdict['counts'])}", file=sys.stderr)
+            print(f"  {label} seed {seed}: {_nonzero(verdict['counts']) or 'pass'}", file=sys.stderr)
     return out
 
 
@@ -135,7 +135,7 @@ def fixed(problems: dict[str, tuple[Snippet, object]], seeds: int, iterations: i
             verdict, animated, checked = judge(result.snippet, spec)
             out.append(row(name, seed, verdict, result, solve_s=round(solved, 2), animate_s=round(animated, 2),
                            check_s=round(checked, 2), keyframes=len(snippet.keyframes)))
-            print(f"  {name} seed {seed}: {'pass' if verdict['passed'] else _nonzero(verdict['counts'])}", file=sys.stderr)
+            print(f"  {name} seed {seed}: {_nonzero(verdict['counts']) or 'pass'}", file=sys.stderr)
     return out
 
 

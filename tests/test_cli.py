@@ -59,7 +59,8 @@ def test_json_output_parses_and_matches_the_spec(capsys, path):
             assert row["distance"] and row["D"] is not None and row["lambda"] >= 1
         if row["kind"] == "orientation":
             assert row["suitability"] and row["D"] is None
-    assert set(data["rules"]) == {"sides", "regions", "surfaces", "implicit"}
+    assert set(data["rules"]) == {"sides", "regions", "surfaces", "implicit", "descriptions"}
+    assert [r["name"] for r in data["rules"]["descriptions"]] == [r.name for r in spec.description_rules]
 
 
 def test_the_restaurant_table_shows_the_templates(capsys):

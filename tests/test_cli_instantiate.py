@@ -25,7 +25,8 @@ def test_writes_a_posed_snippet_and_a_summary(tmp_path, capsys):
     assert snippet.poses is not None and len(snippet.poses) == len(snippet.keyframes) == 4
     assert set(snippet.poses[0]) == {n.id for n in snippet.keyframes[0].nodes}
     text = capsys.readouterr().out
-    assert "constraints satisfied:" in text and "collisions:" in text and "final cost:" in text
+    assert "constraints satisfied:" in text and "collisions (the solver's colliders):" in text and "final cost:" in text
+    assert "plausibility: " in text  # the independent check's verdict follows the solver's
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["total"] == len(report["constraints"]) and 0 <= report["satisfied"] <= report["total"]
     assert report["satisfied"] == sum(c["satisfied"] for c in report["constraints"])

@@ -144,8 +144,14 @@ def test_progress_goes_to_stderr_and_a_summary_to_stdout(ran):
     for k, entry in enumerate(report["keyframes"]):  # one line per keyframe, with its constraints
         assert f"{k + 1:2d} [{entry['satisfied']:3d}/{entry['total']:<3d}] {entry['what']}" in stdout
     c = report["constraints"]
-    assert f"constraints met: {c['satisfied']}/{c['total']}" in stdout
-    assert f"collisions: {len(report['collisions'])}" in stdout and f"wrote {out}/" in stdout
+    assert f"constraints met (the solver's costs): {c['satisfied']}/{c['total']}" in stdout
+    # the verdict is the independent check's: its first line, as report.json has it
+    verdict = report["plausibility"]
+    assert ("plausibility: passed" in stdout) == verdict["passed"]
+    if not verdict["passed"]:
+        assert f"plausibility: {len(verdict['failures'])} failure" in stdout
+    assert all(f["kind"] in ("collision", "walker-collision", "walker-clearance") for f in report["collisions"])
+    assert f"wrote {out}/" in stdout
     assert len(stdout.splitlines()) <= 30  # one screen
 
 

@@ -139,9 +139,15 @@ def play(args) -> int:
     say(f"  {end_to_end.loaded_note(model, spec_path, scene)}")
 
     # the server (http.server) and the session (its sampler loads torch): only `snippet play` needs them
+    import torch
+
     from app.interactive.play import HOST, PlayServer
     from app.interactive.session import Session
 
+    # one torch thread for the whole game, set once here: the server steps the session from its request
+    # threads, and each sample resizing torch's pool there (Sampler.sample's own guard) raced its shutdown
+    # (the process aborted on SIGTERM, exit -6, when the machine was loaded)
+    torch.set_num_threads(1)
     say(f"starting {activity!r} in the {spec.venue} (seed {args.seed})")
     session = Session(model.trained, spec, activity, seed=args.seed, scene=scene, player=args.player)
     try:

@@ -7,28 +7,63 @@
 How the instances move between keyframe k and k + 1:
 
 * A character whose placement changes (it is not seated on the same chair at both ends) **walks**:
-  a shortest path on an occupancy grid of the room, around the furniture footprints of the spec and
-  the characters that stand still, each inflated by the walker's radius (Dijkstra; blocked cells are
-  expensive rather than forbidden, so a walk that starts or ends close to furniture, or inside an
-  inflated zone, still has a path and leaves it the shortest way). The grid path is pulled straight
-  wherever a straight segment is no worse, then walked at ``speed`` with a trapezoid speed profile.
-  The body first turns on the spot toward the way it walks, turns with the path (at most
-  ``turn_rate``), and at the end turns into the keyframe's body yaw; the head relaxes to the front
-  while walking and turns into the keyframe's head yaw at the end. A character that only shifts a
-  little (under ``step`` metres) steps there without turning to the walking direction.
+  a shortest path on an occupancy grid of the room, around the furniture of the spec and the
+  characters that stand still (Dijkstra; blocked cells are expensive rather than forbidden, so a walk
+  that starts or ends close to furniture, or inside an inflated zone, still has a path and leaves it
+  the shortest way). Each furniture band is inflated by the reach of the walker's bands that share its
+  heights (the torso passes over a seat, the knees do not), a standing character by both torsos and
+  ``clearance``, the room's walls by the walker's whole reach. The grid path is pulled straight
+  wherever a straight segment costs no more, in all and at its worst, then walked at ``speed`` with a
+  trapezoid speed profile (``accel``). The body first turns on the spot toward the way it walks, turns
+  with the path (at most ``turn_rate``), turns toward the keyframe's body yaw over the last ``step``
+  metres and then into it; the head relaxes to the front while walking and turns into the keyframe's
+  head yaw at the end. A character that only shifts a little (under ``step`` metres) turns on the spot
+  into the keyframe's yaws and steps there.
+* **Walkers avoid each other** (prioritised planning in space-time). The walks and steps of a
+  transition are planned one after another, the longest first (arrivals last, ties in instance order);
+  each treats the sampled trajectories of those planned before it as moving obstacles whose torso
+  circles it keeps ``clearance`` metres from (less only where both keyframes of the transition already
+  put the two closer: then no closer than there), and goes round the places where those still to be
+  planned stand when the transition starts. A walk whose trapezoid would come too close is timed again
+  by a search over (sample, distance along its path, speed) within the speed and acceleration limits:
+  it waits, slows down, stops and goes on, and arrives only where it can then stand for good; a step
+  waits until it is clear. When waiting on its way is not enough (the way is taken for long, or
+  someone stands on it), it also tries two detours, around the places where the others stand and also
+  around where they walk, and takes whichever arrives first. A walk that finds no way at all is moved
+  to the front of the order once and the transition is planned again; one that still finds none keeps
+  what it can (the torsos touching, then less), and is reported.
+* Characters that **leave** (in keyframe k, not in k + 1) walk to the nearest point of the room's edge
+  (nearest by walking; a spec declares no doors) and vanish there; characters that **arrive** appear
+  at the edge point nearest their pose (by walking), as late as lets them arrive soonest, and walk in.
+  Items held (or worn) by them come and go with them. Presence is ``Track.visible`` per sample, as
+  every consumer (pictures, GIF, page, glTF) reads it.
 * Attached instances (section 6.1.3: a sitter on its seat, an item in a hand, an item ``above`` a
   surface) keep their pose relative to the parent and follow the parent's motion. An item that changes
   parent (picked up, put down, handed over) follows the old placement, then the new one, and is passed
   over during ``grasp`` seconds around the moment the two placements are closest (a waiter picking a
   plate up from the table he stands at takes it at once; putting one down happens on arrival).
 * Everything else (furniture, loose items) eases from one pose to the next.
-* The transition lasts as long as its longest walk or turn (at least ``min_transition`` seconds).
-* An instance added in keyframe k + 1 appears when k + 1 is reached; one removed disappears when the
-  transition from k starts.
+* The transition lasts as long as its longest walk or turn, waits included (at least
+  ``min_transition`` seconds). A walk is never cut short and nobody is teleported: what the keyframes
+  show is what the animation reaches, at every keyframe exactly, so a walk that needs longer (a long
+  way, a wait) makes its transition longer.
+* Any other instance added in keyframe k + 1 appears when k + 1 is reached; one removed disappears when
+  the transition from k starts.
+
+What a walk could not do is reported in ``Animation.problems`` (:class:`WalkProblem`: the character,
+the transition, the kind, why, when, who else), for the run's report to show, instead of hidden:
+``blocked`` when no way to its pose (or out of the room, or in) keeps out of the furniture and the
+characters standing still — it squeezes through where that hurts least, and the problem says by how
+much and past what; ``crowded`` when it could not keep the clearance from another walker — how close
+they come, and when.
 
 Each instance gets a symbolic animation label per sample: the keyframe's self statuses (the most
-specific one: ``eating`` over ``sitting``), ``walking`` while a character actually moves, otherwise
-``sitting`` (on a seat) / ``standing`` for characters and ``held`` / ``idle`` for objects.
+specific one: ``eating`` over ``sitting``), ``walking`` while a character walks (waits on the way
+included), otherwise ``sitting`` (on a seat) / ``standing`` for characters and ``held`` / ``idle`` for
+objects, ``absent`` while not there.
+
+Deterministic: no randomness, no clocks, and every choice (order, ties) is by instance order and index,
+so the same snippet and parameters give the same samples, bit for bit.
 
 Yaws in the tracks lie in (-π, π]: compare them with wrapped differences.
 """
@@ -36,9 +71,10 @@ Yaws in the tracks lie in (-π, π]: compare them with wrapped differences.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.ndimage import distance_transform_edt
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
@@ -50,6 +86,11 @@ from snippet.model import CHARACTER, OBJECT, POSTURES, Snippet, shortest_turn, w
 from snippet.state import HEAD, YAW, X, Y, Z, pose_row
 
 MIN_SPEED = 1e-4  # metres per sample below which a character counts as standing still
+DEFAULT_CLEARANCE = 0.05  # metres between two characters' torsos that walkers keep
+VERTICAL_CONTACT = 1e-3  # bands meeting over less height than this only touch
+PATIENCE = 1.0  # seconds of waiting on the shortest path accepted before detours are tried
+DWELL = 0.5  # seconds a walker stands in one place before others plan around that place
+DETOUR_COST = 3.0  # extra cost per metre of walking where another walker walks
 
 
 @dataclass(frozen=True)
@@ -86,11 +127,41 @@ class InstanceState:
 
 
 @dataclass(frozen=True)
+class WalkProblem:
+    """Something a walk between keyframes ``transition`` and ``transition + 1`` (0-based) could not do.
+
+    ``kind`` is ``blocked`` (no way keeps out of the furniture and the characters standing still: it
+    squeezes through) or ``crowded`` (it could not keep the clearance from the walkers in ``others``);
+    ``why`` says it in words, with sizes; ``time`` is the animation time (seconds) where it is worst.
+
+    >>> print(WalkProblem("waiter-2", 3, "crowded", "comes within 0.31 m of customer-1", 12.5, ("customer-1",)))
+    waiter-2, keyframe 4 → 5, t = 12.50 s: comes within 0.31 m of customer-1
+    """
+
+    character: str
+    transition: int
+    kind: str  # "blocked" | "crowded"
+    why: str
+    time: float | None = None
+    others: tuple[str, ...] = ()
+
+    def __str__(self) -> str:
+        when = "" if self.time is None else f", t = {self.time:.2f} s"
+        return f"{self.character}, keyframe {self.transition + 1} → {self.transition + 2}{when}: {self.why}"
+
+    def to_dict(self) -> dict:
+        return {"character": self.character, "transition": self.transition, "kind": self.kind, "why": self.why,
+                "time": None if self.time is None else round(float(self.time), 6), "others": list(self.others)}
+
+
+@dataclass(frozen=True)
 class Animation:
     """Sampled tracks of every instance of a snippet, with the times its keyframes are shown.
 
     ``keyframe_times[k]`` is the first sample of keyframe k's hold (``keyframe_frames[k]`` its index):
-    from there for ``hold`` seconds every pose equals keyframe k's pose.
+    from there for ``hold`` seconds every pose equals keyframe k's pose. ``problems`` lists what the
+    walks could not do (in transition, time and character order); ``clearance`` is the distance the
+    walkers kept between torsos.
     """
 
     times: np.ndarray  # (T,) seconds, increasing
@@ -99,6 +170,8 @@ class Animation:
     fps: float
     keyframe_frames: np.ndarray = None  # (K,) sample index of each keyframe
     hold_frames: int = 1  # samples each keyframe is held
+    problems: tuple[WalkProblem, ...] = ()
+    clearance: float = DEFAULT_CLEARANCE
 
     @property
     def duration(self) -> float:
@@ -131,18 +204,20 @@ class Animation:
         return out
 
 
+
+
 # -- the entry point -------------------------------------------------------------------------------------------
 
 
 def animate(snippet: Snippet, spec: Spec, *, fps: float = 20.0, hold: float = 1.0, speed: float = 1.2,
             accel: float = 1.5, turn_rate: float = math.pi, step: float = 0.3, grasp: float = 0.5,
-            min_transition: float = 0.5, resolution: float = 0.05) -> Animation:
+            min_transition: float = 0.5, resolution: float = 0.05, clearance: float | None = None) -> Animation:
     """Interpolate an instantiated snippet into an animation (deterministic: no randomness).
 
     Parameters
     ----------
     snippet : an instantiated :class:`~snippet.model.Snippet` (with ``poses``).
-    spec : the checked venue spec whose geometry (footprints, anchors) and attachments apply.
+    spec : the checked venue spec whose geometry (footprints, bands, anchors) and attachments apply.
     fps : samples per second.
     hold : seconds each keyframe is held still.
     speed, accel : walking speed (m/s) and acceleration (m/s²).
@@ -152,6 +227,8 @@ def animate(snippet: Snippet, spec: Spec, *, fps: float = 20.0, hold: float = 1.
     grasp : seconds an item takes to pass from one holder / surface to the next.
     min_transition : the shortest transition (seconds).
     resolution : cell size of the walking grid (metres).
+    clearance : metres kept between two characters' torso circles while one of them walks (None:
+        :data:`DEFAULT_CLEARANCE`, 5 cm).
 
     Raises
     ------
@@ -165,9 +242,13 @@ def animate(snippet: Snippet, spec: Spec, *, fps: float = 20.0, hold: float = 1.
         raise UserError(f"the snippet is for venue {snippet.venue!r}, the spec ({spec.path}) for {spec.venue!r}")
     if fps <= 0 or hold < 0 or speed <= 0 or accel <= 0 or turn_rate <= 0 or resolution <= 0:
         raise ValueError("fps, speed, accel, turn_rate and resolution must be positive and hold not negative")
+    clearance = DEFAULT_CLEARANCE if clearance is None else float(clearance)
+    if not clearance >= 0:
+        raise ValueError(f"clearance must be a distance in metres, not negative: {clearance!r}")
     compiled = compile_constraints(spec, snippet.keyframes)
     return _Animator(snippet, spec, compiled, fps=fps, hold=hold, speed=speed, accel=accel, turn_rate=turn_rate,
-                     step=step, grasp=grasp, min_transition=min_transition, resolution=resolution).run()
+                     step=step, grasp=grasp, min_transition=min_transition, resolution=resolution,
+                     clearance=clearance).run()
 
 
 # -- poses as arrays -----------------------------------------------------------------------------------------
@@ -231,11 +312,14 @@ def _approach(current: float, target: float, limit: float, circular: bool) -> fl
     return current + math.copysign(limit, diff)
 
 
+
+
 # -- walking -------------------------------------------------------------------------------------------------
 
 
 class _Grid:
-    """Cell centres of the room at a resolution, and the 8-neighbour steps between them."""
+    """Cell centres of the room at a resolution, and the 8-neighbour steps between them (a CSR layout,
+    built once: only the weights change from one walk to the next)."""
 
     def __init__(self, room: tuple[float, float], resolution: float):
         self.hx, self.hy = room[0] / 2, room[1] / 2
@@ -257,9 +341,10 @@ class _Grid:
                 sources.append(a.ravel())
                 targets.append(b.ravel())
                 lengths.append(np.full(a.size, math.hypot(dx * self.rx, dy * self.ry)))
-        self.sources = np.concatenate(sources)
-        self.targets = np.concatenate(targets)
-        self.lengths = np.concatenate(lengths)
+        sources, targets, lengths = np.concatenate(sources), np.concatenate(targets), np.concatenate(lengths)
+        order = np.lexsort((targets, sources))
+        self.sources, self.targets, self.lengths = sources[order], targets[order], lengths[order]
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(self.sources, minlength=self.nx * self.ny))])
 
     def cell(self, x: float, y: float) -> tuple[int, int]:
         i = int(np.clip(math.floor((y + self.hy) / self.ry), 0, self.ny - 1))
@@ -275,13 +360,23 @@ class _Grid:
         i, j = divmod(int(flat), self.nx)
         return np.array([self.gx[i, j], self.gy[i, j]])
 
+    def dijkstra(self, cost: np.ndarray, source: int, limit: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
+        """Cheapest walks from ``source`` (a flat cell index) over a cost field: (costs, predecessors);
+        cells dearer than ``limit`` are left unreached (inf)."""
+        flat = cost.ravel()
+        weights = self.lengths * 0.5 * (flat[self.sources] + flat[self.targets])
+        n = self.nx * self.ny
+        graph = csr_matrix((weights, self.targets, self.indptr), shape=(n, n))
+        return dijkstra(graph, directed=True, indices=source, return_predecessors=True, limit=limit)
+
 
 def walking_cost(clearance: np.ndarray, radius: float, margin: float = 0.1) -> np.ndarray:
     """Cost per metre of walking through a place ``clearance`` metres from the nearest obstacle.
 
     1 in the open; up to 5 within ``margin`` of the inflated obstacles (paths keep a little off the
     furniture); from 200 upwards where the walker's body would overlap an obstacle, growing with the
-    depth so that a walk starting inside leaves the shortest way.
+    depth so that a walk starting inside leaves the shortest way. (The animation passes a field of
+    slack, the clearance already less the reach, with ``radius`` 0.)
 
     >>> walking_cost(np.array([1.0, 0.3, 0.25, 0.1, 0.0]), 0.25).round(2).tolist()
     [1.0, 3.0, 5.0, 350.0, 450.0]
@@ -291,71 +386,222 @@ def walking_cost(clearance: np.ndarray, radius: float, margin: float = 0.1) -> n
     return np.where(clearance < radius, 200.0 + 1000.0 * (radius - clearance), near)
 
 
-class _Planner:
-    """Shortest walks in one transition, around the obstacles of that transition."""
+@dataclass(frozen=True)
+class _Body:
+    """What of a character's body meets what while it walks: per band its height range and its reach
+    (the radius around the position that holds it, whatever the body's yaw), the whole body's reach,
+    and its torso circle's reach (the torso band, else the widest, as ``app.check`` measures it)."""
 
-    def __init__(self, grid: _Grid, obstacles: dict[str, np.ndarray]):
-        self.grid = grid
-        self.obstacles = obstacles  # id -> clearance field (ny, nx): distance to the obstacle's footprint
+    reach: float
+    bands: tuple[tuple[float, float, float], ...]  # (low, high, reach)
+    torso: float
 
-    def cost_field(self, radius: float, exclude: set[str]) -> np.ndarray:
-        clearance = self.grid.walls.copy()
-        for node_id, field in self.obstacles.items():
-            if node_id not in exclude:
-                np.minimum(clearance, field, out=clearance)
-        return walking_cost(clearance, radius)
+    @classmethod
+    def of(cls, category: Category) -> _Body:
+        bands = tuple((b.low, b.high, b.footprint.bounding_radius()) for b in category.bands)
+        named = [b for b in category.bands if b.name == "torso"]
+        band = named[0] if named else max(category.bands, key=lambda b: b.footprint.bounding_radius())
+        fp = band.footprint
+        if fp.shape == "circle":
+            torso = math.hypot(*fp.offset) + fp.radius
+        else:
+            cx, cy = fp.centroid()
+            torso = math.hypot(cx, cy) + max(math.hypot(px - cx, py - cy) for px, py in fp.polygon())
+        return cls(max(r for *_, r in bands), bands, torso)
 
-    def path(self, start: np.ndarray, goal: np.ndarray, radius: float, exclude: set[str]) -> np.ndarray:
-        """A walk from ``start`` to ``goal`` (planar points): a polyline ``(M, 2)`` that begins and ends
-        exactly there."""
-        grid = self.grid
-        cost = self.cost_field(radius, exclude)
-        flat = cost.ravel()
-        weights = grid.lengths * 0.5 * (flat[grid.sources] + flat[grid.targets])
-        n = grid.nx * grid.ny
-        graph = csr_matrix((weights, (grid.sources, grid.targets)), shape=(n, n))
-        si, sj = grid.cell(*start)
-        gi, gj = grid.cell(*goal)
-        source, target = si * grid.nx + sj, gi * grid.nx + gj
-        _, predecessors = dijkstra(graph, directed=True, indices=source, return_predecessors=True)
-        cells = [target]
-        while cells[-1] != source:
-            previous = predecessors[cells[-1]]
-            if previous < 0:  # unreachable: cannot happen on a connected grid, but never loop forever
-                cells = [target, source]
+    def reach_between(self, low: float, high: float) -> float | None:
+        """The reach of the bands that share more than a touch of height with ``[low, high]`` (heights
+        relative to the walker's base), None when none does.
+
+        >>> body = _Body(0.29, ((0.0, 0.6, 0.29), (0.6, 1.45, 0.2)), 0.2)
+        >>> body.reach_between(0.0, 0.47), body.reach_between(0.7, 0.75), body.reach_between(1.5, 2.0)
+        (0.29, 0.2, None)
+        """
+        best = None
+        for lo, hi, reach in self.bands:
+            if min(hi, high) - max(lo, low) > VERTICAL_CONTACT:
+                best = reach if best is None else max(best, reach)
+        return best
+
+
+@dataclass
+class _Obstacle:
+    """A still obstacle of a transition: a furniture band (``field`` the signed distance to its posed
+    footprint, negative inside; ``low``/``high`` its world heights) or a standing character (``field``
+    the distance to its position, ``torso`` its torso's reach)."""
+
+    node_id: str
+    field: np.ndarray
+    low: float = 0.0
+    high: float = 0.0
+    torso: float | None = None
+
+
+@dataclass
+class _Route:
+    """A walk's way: a polyline from ``start`` to ``end`` (pose rows; an arrival's start and a leaver's
+    end are the edge points the route chose)."""
+
+    points: np.ndarray  # (M >= 2, 2)
+    start: np.ndarray
+    end: np.ndarray
+
+    def __post_init__(self):
+        self.cumulative = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(self.points, axis=0).T))])
+        self.length = float(self.cumulative[-1])
+
+    def at(self, s):
+        """Points ``s`` metres along (a float gives one point (2,), an array (n, 2))."""
+        x = np.interp(s, self.cumulative, self.points[:, 0])
+        y = np.interp(s, self.cumulative, self.points[:, 1])
+        return np.array([x, y]) if np.ndim(s) == 0 else np.column_stack([x, y])
+
+    def heading(self, s: float) -> float:
+        here = self.at(s)
+        ahead = self.at(min(s + 0.4, self.length))
+        if np.hypot(*(ahead - here)) < 1e-6:
+            ahead, here = self.points[-1], self.points[-2]
+        return math.atan2(ahead[1] - here[1], ahead[0] - here[0])
+
+
+@dataclass
+class _Job:
+    """One character to walk in a transition: ``walk`` (in both keyframes), ``exit`` or ``enter``."""
+
+    node_id: str
+    mode: str
+    start: np.ndarray | None  # keyframe k's pose (None for an arrival)
+    end: np.ndarray | None  # keyframe k + 1's pose (None for a leaver)
+    body: _Body
+    exclude: frozenset[str]
+    index: int
+    slack: np.ndarray | None = None
+    cost: np.ndarray | None = None
+    route: _Route | None = None
+    nominal: tuple[np.ndarray, int] | None = None  # the trapezoid: distance per sample, samples of turning
+    obstacles: list[_Obstacle] = field(default_factory=list)
+
+    @property
+    def z(self) -> float:
+        return float((self.start if self.start is not None else self.end)[Z])
+
+
+@dataclass
+class _Mover:
+    """A planned motion as an obstacle to those planned after it: per sample from the transition's start;
+    after its last sample it stays where it ended (``stays``) or is gone."""
+
+    node_id: str
+    positions: np.ndarray  # (n, 2)
+    visible: np.ndarray  # (n,) bool
+    stays: bool
+    torso: float
+    start: np.ndarray | None  # where keyframe k has it (None: not in keyframe k)
+    end: np.ndarray | None  # where keyframe k + 1 has it
+
+    def extended(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        m = len(self.positions)
+        if n <= m:
+            return self.positions[:n], self.visible[:n]
+        return (np.concatenate([self.positions, np.repeat(self.positions[-1:], n - m, axis=0)]),
+                np.concatenate([self.visible, np.full(n - m, self.stays)]))
+
+
+def _closest(positions: np.ndarray, visible: np.ndarray, stays: bool, other: _Mover) -> tuple[float, int]:
+    """The least distance between a motion and a mover over the samples where both are there, and its
+    sample (inf, -1 when they never are there together)."""
+    me = _Mover("", positions, visible, stays, 0.0, None, None)
+    n = max(len(positions), len(other.positions)) + 1
+    p, pv = me.extended(n)
+    q, qv = other.extended(n)
+    distance = np.where(pv & qv, np.hypot(*(p - q).T), np.inf)
+    worst = int(np.argmin(distance))
+    return float(distance[worst]), (worst if np.isfinite(distance[worst]) else -1)
+
+
+def _schedule(free: np.ndarray, static: np.ndarray, levels: int, start: int, *, park: bool, flexible: bool,
+              horizon: int) -> tuple[np.ndarray, int] | None:
+    """The earliest timing of a walk along a fixed path, in space-time (a breadth-first search over
+    (sample, distance along the path, speed)).
+
+    The path is cut into units; the walker moves ``v`` units a sample, ``v`` in 0..``levels`` and
+    changing by at most one a sample (the speed and acceleration limits). ``free[t, s]`` says whether
+    it may be at unit ``s`` at sample ``t`` (t up to ``len(free) - 1``; ``static`` from then on). It
+    stands at unit 0 until sample ``start`` (there it must be free), or, ``flexible`` (an arrival, not
+    there before), may first be there at any sample from ``start``. It must stop at the last unit at a
+    sample from which, if ``park``, it may stay there for good. Returns (the unit per sample from the
+    first sample it is there to its arrival, that first sample), or None when no timing up to
+    ``horizon`` works.
+
+    Among the earliest timings it keeps its speed where it can, and waits as late as it can.
+
+    >>> free = np.ones((30, 21), dtype=bool)
+    >>> free[5:15, 8:13] = False  # someone crosses the middle of the path from sample 5 to 14
+    >>> units, first = _schedule(free, free[-1], 2, 0, park=True, flexible=False, horizon=100)
+    >>> units.tolist()  # it waits, then passes behind at full speed
+    [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 20, 20]
+    >>> units, first = _schedule(free, free[-1], 2, 0, park=True, flexible=True, horizon=100)
+    >>> first, units.tolist()  # an arrival comes in later instead
+    (10, [0, 1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 20, 20])
+    >>> _schedule(free, np.zeros(21, dtype=bool), 2, 0, park=True, flexible=False, horizon=100) is None
+    True
+    """
+    last = free.shape[0] - 1
+    S = free.shape[1] - 1
+    V = levels
+
+    def row(t: int) -> np.ndarray:
+        return free[t] if t <= last else static
+
+    if not flexible and not all(row(t)[0] for t in range(start + 1)):
+        return None
+    if park:
+        if not static[S]:
+            return None
+        ok = np.logical_and.accumulate(free[::-1, S])[::-1] & static[S]  # the end is free from t on
+    reach = np.zeros((V + 1, S + 1), dtype=bool)
+    reach[0, 0] = row(start)[0]
+    history = [reach]
+    t = start
+    top = min(V, S)
+    while True:
+        if reach[0, S] and (not park or t > last or ok[t]):
+            break
+        if t >= horizon:
+            return None
+        choice = reach.copy()  # the speeds it may take next: the same, one more or one less
+        choice[1:] |= reach[:-1]
+        choice[:-1] |= reach[1:]
+        nxt = np.zeros_like(reach)
+        nxt[0] = choice[0]
+        for v in range(1, top + 1):
+            nxt[v, v:] = choice[v, :S + 1 - v]
+        nxt &= row(t + 1)
+        if flexible:
+            nxt[0, 0] |= row(t + 1)[0]
+        t += 1
+        if t > last + 1 and np.array_equal(nxt, reach):
+            return None  # the world stands still and so does every reachable state: never
+        reach = nxt
+        history.append(reach)
+        if not flexible and not reach.any():
+            return None
+    units = [S]
+    s, v = S, 0
+    i = len(history) - 1
+    while i > 0 and not (flexible and s == 0 and v == 0):
+        previous = history[i - 1]
+        sp = s - v
+        for vp in (v, v + 1, v - 1):
+            if 0 <= vp <= V and previous[vp, sp]:
                 break
-            cells.append(int(previous))
-        cells.reverse()
-        points = np.array([grid.centre(c) for c in cells])
-        points[0], points[-1] = start, goal
-        point_cost = flat[np.asarray(cells)]
-        return self._pull(points, point_cost, cost)
-
-    def _segment_cost(self, cost: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-        length = float(np.hypot(*(b - a)))
-        n = max(2, int(math.ceil(length / (0.5 * min(self.grid.rx, self.grid.ry)))) + 1)
-        w = np.linspace(0.0, 1.0, n)
-        i, j = self.grid.cells(a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]))
-        return float(cost[i, j].max())
-
-    def _pull(self, points: np.ndarray, point_cost: np.ndarray, cost: np.ndarray) -> np.ndarray:
-        """String pulling: from each corner, go straight to the farthest later point of the grid path
-        whose straight segment crosses nothing costlier than the stretch of path it replaces."""
-        out = [points[0]]
-        i, n = 0, len(points)
-        while i < n - 1:
-            best = i + 1
-            j = i + 2
-            while j < n:
-                worst = float(point_cost[i:j + 1].max())
-                if self._segment_cost(cost, points[i], points[j]) <= worst + 1e-9:
-                    best = j
-                    j += 1
-                else:
-                    break
-            out.append(points[best])
-            i = best
-        return np.array(out)
+        else:  # pragma: no cover - every reachable state has a predecessor
+            raise AssertionError("a reachable state without a predecessor")
+        s, v = sp, vp
+        units.append(s)
+        i -= 1
+    units.reverse()
+    return np.array(units, dtype=int), start + i
 
 
 def _trapezoid(length: float, speed: float, accel: float) -> tuple[float, callable]:
@@ -388,10 +634,6 @@ def _trapezoid(length: float, speed: float, accel: float) -> tuple[float, callab
     return total, s_trapezoid
 
 
-def _along(points: np.ndarray, cumulative: np.ndarray, s: float) -> np.ndarray:
-    return np.array([np.interp(s, cumulative, points[:, 0]), np.interp(s, cumulative, points[:, 1])])
-
-
 # -- the animator ----------------------------------------------------------------------------------------------
 
 
@@ -401,9 +643,16 @@ class _Placement:
     anchor: str | None = None
 
 
+@dataclass
+class _Plan:
+    motion: _Motion
+    mover: _Mover
+    problems: list[tuple[str, str, str, int, tuple[str, ...]]]  # (character, kind, why, sample, others)
+
+
 class _Animator:
     def __init__(self, snippet: Snippet, spec: Spec, compiled, *, fps, hold, speed, accel, turn_rate, step, grasp,
-                 min_transition, resolution):
+                 min_transition, resolution, clearance=DEFAULT_CLEARANCE):
         self.snippet = snippet
         self.spec = spec
         self.fps = float(fps)
@@ -413,6 +662,10 @@ class _Animator:
         self.step = step
         self.grasp_frames = max(1, int(round(grasp * fps)))
         self.min_frames = max(1, int(round(min_transition * fps)))
+        self.clearance = clearance
+        # the timing search's speeds: 0..levels units a sample, one level more or less a sample at most
+        self.levels = max(1, int(math.ceil(speed * self.fps / accel - 1e-9)))
+        self.unit = speed / (self.fps * self.levels)  # metres; a level a sample is then at most ``accel``
         self.ids = list(compiled.instances)
         self.categories: dict[str, Category] = dict(zip(compiled.instances, compiled.categories, strict=True))
         self.poses = [{i: pose_row(p) for i, p in frame.items()} for frame in snippet.poses]
@@ -422,7 +675,9 @@ class _Animator:
                 raise UserError(f"$.poses[{k}]: no pose for {', '.join(missing)} (every node of a keyframe needs one)")
         self.placements = self._placements(compiled)
         self.grid = _Grid(spec.room_size, resolution)
-        self.shapes = {i: geo.LocalShape.from_footprint(c.footprint) for i, c in self.categories.items()}
+        self.bodies: dict[str, _Body] = {}
+        self.fields: dict[tuple, np.ndarray] = {}  # distance fields of posed bands, by instance, band and pose
+
 
     # -- who hangs on whom --------------------------------------------------------------------------------
 
@@ -487,6 +742,7 @@ class _Animator:
         first = {i: next(k for k in range(K) if i in self.poses[k]) for i in self.ids}
         last_seen = {i: self.poses[first[i]][i] for i in self.ids}
         keyframe_frames = []
+        problems: list[WalkProblem] = []
         n = 0
         for k in range(K):
             keyframe_frames.append(n)
@@ -507,6 +763,9 @@ class _Animator:
                 break
             segment = self._transition(k)
             length = segment.frames
+            # sample j of the transition is sample n - 1 + j of the animation
+            for character, kind, why, j, others in segment.problems:
+                problems.append(WalkProblem(character, k, kind, why, (n - 1 + j) / self.fps, others))
             for node_id in self.ids:
                 entry = segment.tracks.get(node_id)
                 for j in range(1, length):
@@ -542,55 +801,456 @@ class _Animator:
                 head=rows[:, HEAD].copy() if category.is_character else np.zeros(n),
                 visible=np.array(visible[node_id], dtype=bool), labels=tuple(labels[node_id]),
                 parent=tuple(parents[node_id]), anchors=tuple(anchors[node_id]))
+        order = {node_id: i for i, node_id in enumerate(self.ids)}
+        problems.sort(key=lambda p: (p.transition, p.time, order[p.character], p.kind))
         return Animation(times=times, keyframe_times=times[frames], tracks=tracks, fps=self.fps,
-                         keyframe_frames=frames, hold_frames=self.hold_frames)
+                         keyframe_frames=frames, hold_frames=self.hold_frames, problems=tuple(problems),
+                         clearance=self.clearance)
 
     # -- one transition ---------------------------------------------------------------------------------------
 
     def _transition(self, k: int) -> _Segment:
         a, b = self.poses[k], self.poses[k + 1]
         pa, pb = self.placements[k], self.placements[k + 1]
-        both = [i for i in self.ids if i in a and i in b]
-        characters = [i for i in both if self.categories[i].is_character]
-        walkers = [i for i in characters
-                   if not (pa[i].parent is not None and pa[i].parent == pb[i].parent and pa[i].anchor == pb[i].anchor)]
-        movers = {i for i in walkers if np.hypot(*(b[i][:2] - a[i][:2])) > 1e-3}
-        planner = self._planner(k, movers)
         own: dict[str, _Motion] = {}
-        for i in walkers:
-            own[i] = self._walk(k, i, planner)
-        for i in characters:
-            if i not in own:  # seated on the same seat at both ends: turns in its seat
-                own[i] = self._turn_in_place(relative_pose(a[pa[i].parent], a[i]),
-                                             relative_pose(b[pb[i].parent], b[i]))
+        jobs: list[_Job] = []
+        still: list[str] = []  # characters that stand (or sit) where they are: obstacles to the walkers
+        for index, i in enumerate(self.ids):
+            if not self.categories[i].is_character or (i not in a and i not in b):
+                continue
+            if i not in b or i not in a:
+                jobs.append(self._job(k, i, "exit" if i in a else "enter", index))
+                continue
+            if pa[i].parent is not None and pa[i].parent == pb[i].parent and pa[i].anchor == pb[i].anchor:
+                # seated on the same seat at both ends: turns in its seat
+                own[i] = self._turn_in_place(relative_pose(a[pa[i].parent], a[i]), relative_pose(b[pb[i].parent], b[i]))
+                still.append(i)
+                continue
+            distance = float(np.hypot(*(b[i][:2] - a[i][:2])))
+            if distance <= 1e-3:
+                own[i] = self._turn_in_place(a[i], b[i])
+                still.append(i)
+                continue
+            jobs.append(self._job(k, i, "walk" if distance >= self.step else "step", index))
+        problems = []
+        if jobs:
+            obstacles = self._obstacles(k, set(still))
+            for job in jobs:
+                self._prepare(job, obstacles)
+            plans = self._plan_all(jobs)
+            for job in jobs:
+                own[job.node_id] = plans[job.node_id].motion
+                problems += plans[job.node_id].problems
         frames = max([self.min_frames] + [len(m.poses) - 1 for m in own.values()])
         segment = _Segment(frames)
+        segment.problems = problems
         for i in self.ids:
             if i in a or i in b:
                 self._resolve(k, i, segment, own)
         return segment
 
-    def _planner(self, k: int, movers: set[str]) -> _Planner:
-        """Obstacles of a transition: furniture in either keyframe, and characters that stay put."""
-        fields = {}
+    # -- the still world of a transition -------------------------------------------------------------------------
+
+    def _body(self, category: Category) -> _Body:
+        if category.name not in self.bodies:
+            self.bodies[category.name] = _Body.of(category)
+        return self.bodies[category.name]
+
+    def _obstacles(self, k: int, still: set[str]) -> list[_Obstacle]:
+        """Obstacles of a transition: furniture in either keyframe (each band), and the characters that
+        stand still."""
+        grid = self.grid
+        out = []
         for frame in (k, k + 1):
             for node in self.snippet.keyframes[frame].nodes:
-                category = self.categories[node.id]
-                if category.kind == "item" or node.id in movers:
+                node_id = node.id
+                category = self.categories[node_id]
+                if category.kind == "item" or (category.is_character and node_id not in still):
                     continue
-                key = node.id if frame == k else f"{node.id}@next"
-                if frame == k + 1 and node.id in self.poses[k] and np.array_equal(
-                        self.poses[k][node.id], self.poses[k + 1][node.id]):
+                pose = self.poses[frame][node_id]
+                if frame == k + 1 and node_id in self.poses[k] and np.array_equal(self.poses[k][node_id], pose):
                     continue  # the same obstacle at both ends
-                shape = geo.pose_shape(self.shapes[node.id], self.poses[frame][node.id])
-                fields[key] = geo.distance_xy(shape, self.grid.gx, self.grid.gy)
-        return _Planner(self.grid, fields)
+                if category.is_character:
+                    key = (node_id, "position", pose[:2].tobytes())
+                    if key not in self.fields:
+                        self.fields[key] = np.hypot(grid.gx - pose[X], grid.gy - pose[Y])
+                    out.append(_Obstacle(node_id, self.fields[key], torso=self._body(category).torso))
+                    continue
+                for index, band in enumerate(category.bands):
+                    key = (node_id, index, pose.tobytes())
+                    if key not in self.fields:
+                        shape = geo.pose_shape(geo.LocalShape.from_footprint(band.footprint), pose)
+                        d = geo.distance_xy(shape, grid.gx, grid.gy)
+                        inside = d <= 0
+                        if inside.any():  # signed: a walk that starts inside leaves the shortest way
+                            d = np.where(inside, -geo.boundary_distance_xy(shape, grid.gx, grid.gy), d)
+                        self.fields[key] = d
+                    out.append(_Obstacle(node_id, self.fields[key], pose[Z] + band.low, pose[Z] + band.high))
+        return out
 
-    def _turn_in_place(self, start: np.ndarray, end: np.ndarray) -> _Motion:
+    def _slack(self, obstacles: list[_Obstacle], job: _Job) -> np.ndarray:
+        """Per cell, how far the walker's body would be from touching anything still (negative: inside)."""
+        body = job.body
+        slack = self.grid.walls - body.reach
+        for obstacle in obstacles:
+            if obstacle.node_id in job.exclude:
+                continue
+            if obstacle.torso is not None:
+                margin = obstacle.torso + body.torso + self.clearance
+            else:
+                margin = body.reach_between(obstacle.low - job.z, obstacle.high - job.z)
+                if margin is None:
+                    continue
+            np.minimum(slack, obstacle.field - margin, out=slack)
+        return slack
+
+    def _culprit(self, obstacles: list[_Obstacle], job: _Job, i: int, j: int) -> str:
+        """What is nearest the walker's body at cell (i, j)."""
+        body = job.body
+        best, name = float(self.grid.walls[i, j] - body.reach), "the wall"
+        for obstacle in obstacles:
+            if obstacle.node_id in job.exclude:
+                continue
+            if obstacle.torso is not None:
+                margin = obstacle.torso + body.torso + self.clearance
+            else:
+                margin = body.reach_between(obstacle.low - job.z, obstacle.high - job.z)
+                if margin is None:
+                    continue
+            value = float(obstacle.field[i, j] - margin)
+            if value < best:
+                best, name = value, obstacle.node_id
+        return name
+
+    # -- routes ----------------------------------------------------------------------------------------------
+
+    def _job(self, k: int, node_id: str, mode: str, index: int) -> _Job:
+        start = self.poses[k][node_id] if mode != "enter" else None
+        end = self.poses[k + 1][node_id] if mode != "exit" else None
+        exclude = {node_id}  # its own seats (left or reached) are no obstacle, nor is the walker itself
+        for placement in (self.placements[k].get(node_id), self.placements[k + 1].get(node_id)):
+            if placement is not None and placement.parent is not None:
+                exclude.add(placement.parent)
+        return _Job(node_id, mode, start, end, self._body(self.categories[node_id]), frozenset(exclude), index)
+
+    def _prepare(self, job: _Job, obstacles: list[_Obstacle]) -> None:
+        job.obstacles = obstacles
+        if job.mode == "step":  # a short shift: no way to find, only when to make it
+            job.route = _Route(np.array([job.start[:2], job.end[:2]]), job.start, job.end)
+            job.nominal = (np.zeros(len(self._step_over(job.start, job.end).poses)), 0)
+            return
+        job.slack = self._slack(obstacles, job)
+        job.cost = walking_cost(job.slack, 0.0)
+        job.route = self._route(job, job.cost)
+        job.nominal = self._nominal(job, job.route)
+
+    def _route(self, job: _Job, cost: np.ndarray) -> _Route:
+        """The cheapest walk over ``cost``: to the keyframe's pose, or between it and the room's edge."""
+        grid = self.grid
+        flat = cost.ravel()
+        here = job.start if job.mode != "enter" else job.end
+        si, sj = grid.cell(here[X], here[Y])
+        source = si * grid.nx + sj
+        if job.mode == "walk":
+            gi, gj = grid.cell(job.end[X], job.end[Y])
+            target = gi * grid.nx + gj
+            # the cheapest walk costs little more than the straight one: search no further than that
+            bound = 1.2 * self._segment_cost(cost, grid.centre(source), grid.centre(target))[0] + 1.0
+            costs, predecessors = grid.dijkstra(cost, source, bound)
+            if not np.isfinite(costs[target]):
+                costs, predecessors = grid.dijkstra(cost, source)
+        else:  # the edge cell cheapest to reach, where the body is just inside the walls
+            costs, predecessors = grid.dijkstra(cost, source)
+            ring = (grid.walls >= job.body.reach) & (grid.walls < job.body.reach + 1.5 * max(grid.rx, grid.ry))
+            if not ring.any():
+                ring = grid.walls >= grid.walls.max() - 1e-9
+            open_ring = ring & (job.slack >= 0)
+            candidates = np.flatnonzero(open_ring if open_ring.any() else ring)
+            target = int(candidates[np.argmin(costs[candidates])])
+        cells = [target]
+        while cells[-1] != source:
+            previous = predecessors[cells[-1]]
+            if previous < 0:  # unreachable: cannot happen on a connected grid, but never loop forever
+                cells = [target, source]
+                break
+            cells.append(int(previous))
+        if job.mode != "enter":
+            cells.reverse()  # an arrival's cells already run from the edge to its pose
+        points = np.array([grid.centre(c) for c in cells])
+        if len(points) == 1:
+            points = np.repeat(points, 2, axis=0)
+        if job.mode == "walk":
+            points[0], points[-1] = job.start[:2], job.end[:2]
+        elif job.mode == "exit":
+            points[0] = job.start[:2]
+        else:
+            points[-1] = job.end[:2]
+        points = self._pull(points, flat[np.asarray(cells if len(cells) > 1 else cells * 2)], cost)
+        if len(points) == 1:
+            points = np.repeat(points, 2, axis=0)
+        route = _Route(points, job.start, job.end)
+        if job.mode == "enter":
+            route.start = np.array([points[0][0], points[0][1], job.end[Z], route.heading(0.0), 0.0])
+        elif job.mode == "exit":
+            route.end = np.array([points[-1][0], points[-1][1], job.start[Z], route.heading(route.length), 0.0])
+        return route
+
+    def _segment_cost(self, cost: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+        """The cost of walking straight from a to b (the trapezoid rule over half-cell samples), and the
+        highest cost per metre on the way."""
+        length = float(np.hypot(*(b - a)))
+        n = max(2, int(math.ceil(length / (0.5 * min(self.grid.rx, self.grid.ry)))) + 1)
+        w = np.linspace(0.0, 1.0, n)
+        i, j = self.grid.cells(a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]))
+        c = cost[i, j]
+        return length * (float(c.sum()) - 0.5 * float(c[0] + c[-1])) / (n - 1), float(c.max())
+
+    def _pull(self, points: np.ndarray, point_cost: np.ndarray, cost: np.ndarray) -> np.ndarray:
+        """String pulling: from each corner, go straight to the farthest later point of the grid path
+        whose straight segment costs no more than the stretch of path it replaces, in all and at its worst
+        (so a walk that starts inside an inflated zone leaves it as the grid path does, cuts no other
+        corner and squeezes no deeper)."""
+        steps = np.hypot(*np.diff(points, axis=0).T) * 0.5 * (point_cost[:-1] + point_cost[1:])
+        spent = np.concatenate([[0.0], np.cumsum(steps)])
+        out = [points[0]]
+        i, n = 0, len(points)
+        while i < n - 1:
+            best = i + 1
+            j = i + 2
+            while j < n:
+                total, worst = self._segment_cost(cost, points[i], points[j])
+                if (total <= (spent[j] - spent[i]) * (1 + 1e-9) + 1e-9
+                        and worst <= float(point_cost[i:j + 1].max()) + 1e-9):
+                    best = j
+                    j += 1
+                else:
+                    break
+            out.append(points[best])
+            i = best
+        return np.array(out)
+
+    # -- timing -----------------------------------------------------------------------------------------------
+
+    def _turn_frames(self, start: np.ndarray, target: float) -> int:
+        """Samples of turning on the spot toward the way out (within 30°), the head to the front."""
+        yaw, head, n = float(start[YAW]), float(start[HEAD]), 0
+        while abs(wrap_angle(target - yaw)) > math.radians(30) or head != 0.0:
+            yaw = _approach(yaw, target, self.turn_step, True)
+            head = _approach(head, 0.0, self.turn_step, False)
+            n += 1
+            if n > 10 * self.fps:  # pragma: no cover - a turn takes at most π / turn_rate
+                break
+        return n
+
+    def _nominal(self, job: _Job, route: _Route) -> tuple[np.ndarray, int]:
+        """The walk on its own: turn, then the trapezoid: distance along the route per sample."""
+        turn = 0 if job.mode == "enter" else self._turn_frames(route.start, route.heading(0.0))
+        total, travelled = _trapezoid(route.length, self.speed, self.accel)
+        walk = int(math.ceil(total * self.fps))
+        s = [0.0] * (turn + 1) + [travelled(j / self.fps) for j in range(1, walk)] + ([route.length] if walk else [])
+        return np.array(s), turn
+
+    def _timed(self, job: _Job, route: _Route, movers: list[_Mover], needs: list[float]
+               ) -> tuple[np.ndarray, int, int] | None:
+        """The earliest timing along ``route`` that keeps ``needs[m]`` from each mover: (distance per
+        sample, samples of turning, first sample there), or None."""
+        length = route.length
+        S = int(math.ceil(length / self.unit - 1e-9)) if length > 0 else 0
+        unit = length / S if S else 0.0
+        points = route.at(np.arange(S + 1) * unit)
+        turn = 0 if job.mode == "enter" else self._turn_frames(route.start, route.heading(0.0))
+        last = max(len(m.positions) for m in movers)
+        free = np.ones((last + 1, S + 1), dtype=bool)
+        low, high = points.min(axis=0), points.max(axis=0)
+        for mover, need in zip(movers, needs, strict=True):
+            if need <= 0:
+                continue
+            p, shown = mover.extended(last + 1)
+            near = shown & np.all(p > low - need, axis=1) & np.all(p < high + need, axis=1)
+            rows = np.flatnonzero(near)
+            if len(rows):
+                dx = points[None, :, 0] - p[rows, None, 0]
+                dy = points[None, :, 1] - p[rows, None, 1]
+                free[rows] &= dx * dx + dy * dy >= need * need
+        walk = int(math.ceil(_trapezoid(length, self.speed, self.accel)[0] * self.fps))
+        result = _schedule(free, free[last], self.levels, turn, park=job.mode != "exit", flexible=job.mode == "enter",
+                           horizon=turn + last + walk + 2 * self.levels + 10)
+        if result is None:
+            return None
+        units, first = result
+        s = np.concatenate([np.zeros(first), units * unit])
+        s[-1] = length
+        return s, turn, first
+
+    # -- planning the walkers of a transition -------------------------------------------------------------------
+
+    def _need(self, job: _Job, mover: _Mover) -> float:
+        """How far apart the two torsos' centres stay: both torsos and the clearance, or less where both
+        keyframes of the transition already have them closer."""
+        need = job.body.torso + mover.torso + self.clearance
+        if job.mode != "enter" and mover.start is not None:
+            need = min(need, float(np.hypot(*(job.start[:2] - mover.start))) - 1e-6)
+        if job.mode != "exit" and mover.end is not None:
+            need = min(need, float(np.hypot(*(job.end[:2] - mover.end))) - 1e-6)
+        return max(need, 0.0)
+
+    def _plan_all(self, jobs: list[_Job]) -> dict[str, _Plan]:
+        """Prioritised planning: the longest walk first (arrivals last), each around those before it. A
+        walk that finds no way goes to the front once and all are planned again; at the front again and
+        still without a way, it keeps what distance it can."""
+        order = sorted(jobs, key=lambda j: (j.mode == "enter", -len(j.nominal[0]), j.index))
+        promoted: set[str] = set()
+        while True:
+            movers: list[_Mover] = []
+            plans: dict[str, _Plan] = {}
+            failed = None
+            for index, job in enumerate(order):
+                plan = self._plan(job, movers, order[index + 1:], relax=job.node_id in promoted)
+                if plan is None:
+                    failed = job
+                    break
+                plans[job.node_id] = plan
+                movers.append(plan.mover)
+            if failed is None:
+                return plans
+            promoted.add(failed.node_id)
+            order = [failed] + [j for j in order if j is not failed]
+
+    def _plan(self, job: _Job, movers: list[_Mover], later: list[_Job], relax: bool) -> _Plan | None:
+        """One walk around the movers planned before it (None: no way found, unless ``relax``)."""
+        needs = [self._need(job, m) for m in movers]
+        if job.mode == "step":
+            return self._plan_step(job, movers, needs, relax)
+        route, slack = self._around_the_waiting(job, later)
+        s, turn = job.nominal if route is job.route else self._nominal(job, route)
+        motion = self._walk_motion(job, route, s, turn, 0)
+        if all(_closest(motion.positions, np.array(motion.visible), motion.after, m)[0] >= need - 1e-9
+               for m, need in zip(movers, needs, strict=True)):
+            return self._finish(job, route, motion, movers, needs)
+        patience = len(s) - 1 + PATIENCE * self.fps
+        best = None
+        base = route
+        for route in self._candidates(job, base, slack, movers, needs):
+            timed = self._timed(job, route, movers, needs)
+            if timed is not None and (best is None or len(timed[0]) < len(best[1][0])):
+                best = (route, timed)
+            if best is not None and len(best[1][0]) - 1 <= patience:
+                break
+        if best is None and relax:
+            for share in (1.0, 0.75, 0.5, 0.25, 0.0):  # the torsos touching, then overlapping more and more
+                relaxed = [min(need, share * (job.body.torso + m.torso)) for m, need in zip(movers, needs, strict=True)]
+                timed = self._timed(job, base, movers, relaxed)
+                if timed is not None:
+                    best = (base, timed)
+                    break
+        if best is None:
+            return None
+        route, (s, turn, first) = best
+        return self._finish(job, route, self._walk_motion(job, route, s, turn, first), movers, needs)
+
+    def _plan_step(self, job: _Job, movers: list[_Mover], needs: list[float], relax: bool) -> _Plan | None:
+        """A short shift, made as soon as it keeps clear of the movers (it waits for them to pass)."""
+        shift = self._step_over(job.start, job.end)
+        last = max((len(m.positions) for m in movers), default=0)
+        for delay in range(last + 2):
+            motion = _Motion([job.start.copy()] * delay + shift.poses, [False] * delay + shift.moving)
+            visible = np.ones(len(motion.poses), dtype=bool)
+            if all(_closest(motion.positions, visible, True, m)[0] >= need - 1e-9
+                   for m, need in zip(movers, needs, strict=True)):
+                return self._finish(job, job.route, motion, movers, needs)
+        return self._finish(job, job.route, shift, movers, needs) if relax else None
+
+    def _around_the_waiting(self, job: _Job, later: list[_Job]) -> tuple[_Route, np.ndarray]:
+        """The walk's way around the places where the walkers planned after it stand when the transition
+        starts (they have not moved yet as far as it knows), and its slack field: its shortest way and its
+        own slack when none stands near that way."""
+        grid = self.grid
+        near = []
+        along = job.route.at(np.append(np.arange(0.0, job.route.length, 0.02), job.route.length))
+        for other in later:
+            if other.mode == "enter":
+                continue
+            where = other.start[:2]
+            need = job.body.torso + other.body.torso + self.clearance
+            for mine in (job.start if job.mode != "enter" else None, job.end if job.mode != "exit" else None):
+                if mine is not None:  # never a wall around its own ends
+                    need = min(need, float(np.hypot(*(mine[:2] - where))) - 1e-6)
+            if need > 0 and float(np.hypot(*(along - where).T).min()) < need + 0.1:
+                near.append((where, need))
+        if not near:
+            return job.route, job.slack
+        slack = job.slack.copy()
+        for (x, y), need in near:
+            np.minimum(slack, np.hypot(grid.gx - x, grid.gy - y) - need, out=slack)
+        return self._route(job, walking_cost(slack, 0.0)), slack
+
+    def _candidates(self, job: _Job, route: _Route, slack: np.ndarray, movers: list[_Mover], needs: list[float]):
+        """Ways to try: ``route``, then around where the others stand for a while, then also around where
+        they walk."""
+        yield route
+        grid = self.grid
+        slack = slack.copy()
+        swept = np.zeros(slack.shape, dtype=bool)
+        dwell = max(1, int(round(DWELL * self.fps)))
+        for mover, need in zip(movers, needs, strict=True):
+            if need <= 0:
+                continue
+            places = []
+            still = np.concatenate([[False], np.hypot(*np.diff(mover.positions, axis=0).T) <= MIN_SPEED])
+            run = 0
+            for t in range(len(mover.positions)):
+                run = run + 1 if still[t] and mover.visible[t] else 0
+                if run == dwell:
+                    places.append(mover.positions[t])
+            if mover.stays:
+                places.append(mover.positions[-1])
+            for x, y in places:
+                np.minimum(slack, np.hypot(grid.gx - x, grid.gy - y) - need, out=slack)
+            shown = mover.positions[mover.visible]
+            if len(shown):
+                mask = np.zeros(slack.shape, dtype=bool)
+                mask[grid.cells(shown[:, 0], shown[:, 1])] = True
+                swept |= distance_transform_edt(~mask, sampling=(grid.ry, grid.rx)) < need
+        cost = walking_cost(slack, 0.0)
+        yield self._route(job, cost)
+        yield self._route(job, cost + DETOUR_COST * swept)
+
+    def _finish(self, job: _Job, route: _Route, motion: _Motion, movers: list[_Mover], needs: list[float]) -> _Plan:
+        """The plan of a walk, with what it could not do."""
+        problems = []
+        positions = motion.positions
+        # squeezed past furniture or standing characters, more than at its ends
+        if route.length > 0 and job.mode != "step":
+            s = np.append(np.arange(0.0, route.length, 0.02), route.length)
+            along = route.at(s)
+            i, j = self.grid.cells(along[:, 0], along[:, 1])
+            slack = job.slack[i, j]
+            worst = int(np.argmin(slack))
+            if slack[worst] < min(slack[0], slack[-1], 0.0) - 0.01:
+                culprit = self._culprit(job.obstacles, job, int(i[worst]), int(j[worst]))
+                where = {"walk": "to its pose", "exit": "out of the room", "enter": "in from the room's edge"}[job.mode]
+                sample = int(np.argmin(np.hypot(*(positions - along[worst]).T)))
+                problems.append((job.node_id, "blocked", f"no way {where} keeps clear of the furniture and the "
+                                 f"characters standing still: it squeezes {-slack[worst] * 100:.0f} cm into "
+                                 f"{culprit}'s room", sample, (culprit,)))
+        visible = np.array(motion.visible if motion.visible is not None else [True] * len(motion.poses))
+        for mover, need in zip(movers, needs, strict=True):
+            distance, sample = _closest(positions, visible, motion.after, mover)
+            if distance < need - 0.005:
+                problems.append((job.node_id, "crowded", f"cannot keep clear of {mover.node_id}: their torso "
+                                 f"centres come {distance:.2f} m apart ({need:.2f} m kept elsewhere)", sample,
+                                 (mover.node_id,)))
+        mover = _Mover(job.node_id, positions, visible, motion.after, job.body.torso,
+                       None if job.mode == "enter" else job.start[:2], None if job.mode == "exit" else job.end[:2])
+        return _Plan(motion, mover, problems)
+
+    # -- motions ------------------------------------------------------------------------------------------------
+
+    def _turn_in_place(self, start: np.ndarray, end: np.ndarray, peak: float = 1.0) -> _Motion:
         """A pose that turns body and head (rate-limited) and shifts (eased) from start to end, in
-        whatever frame both are given."""
+        whatever frame both are given; the shift's mean speed is ``speed / peak``."""
         shift = float(np.linalg.norm(end[:3] - start[:3]))
-        move_frames = int(math.ceil(shift / self.speed * self.fps)) if shift > 0 else 0
+        move_frames = int(math.ceil(peak * shift / self.speed * self.fps)) if shift > 0 else 0
         poses = [start.copy()]
         current = start.copy()
         j = 0
@@ -610,55 +1270,49 @@ class _Animator:
                             for t in range(1, len(poses))]
         return _Motion(poses, moving)
 
-    def _walk(self, k: int, node_id: str, planner: _Planner) -> _Motion:
-        start, end = self.poses[k][node_id], self.poses[k + 1][node_id]
-        distance = float(np.hypot(*(end[:2] - start[:2])))
-        if distance < self.step:
-            return self._turn_in_place(start, end)
-        radius = self.categories[node_id].radius
-        # its own seats (left or reached) are no obstacle, nor is the walker itself
-        exclude = {node_id, f"{node_id}@next"}
-        for placement in (self.placements[k][node_id], self.placements[k + 1][node_id]):
-            if placement.parent is not None:
-                exclude |= {placement.parent, f"{placement.parent}@next"}
-        points = planner.path(start[:2], end[:2], radius, exclude)
-        cumulative = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
-        length = float(cumulative[-1])
-        total, travelled = _trapezoid(length, self.speed, self.accel)
+    def _step_over(self, start: np.ndarray, end: np.ndarray) -> _Motion:
+        """A short shift: it turns on the spot into the keyframe's yaws, then steps over (eased), so that
+        what reaches forward (the knees) points where the keyframe has it while it steps."""
+        turned = start.copy()
+        turned[YAW], turned[HEAD] = end[YAW], end[HEAD]
+        turn = self._turn_in_place(start, turned)
+        step = self._turn_in_place(turned, end, peak=1.5)  # the smoothstep's fastest is 1.5 times its mean
+        return _Motion(turn.poses + step.poses[1:], turn.moving + step.moving[1:])
 
-        def heading(s: float) -> float:
-            here = _along(points, cumulative, s)
-            ahead = _along(points, cumulative, min(s + 0.4, length))
-            if np.hypot(*(ahead - here)) < 1e-6:
-                ahead, here = points[-1], points[-2]
-            return math.atan2(ahead[1] - here[1], ahead[0] - here[0])
-
+    def _walk_motion(self, job: _Job, route: _Route, s: np.ndarray, turn: int, first: int) -> _Motion:
+        """The samples of a walk along ``route``: ``s[t]`` metres along at sample t; it turns on the spot
+        for samples 1..``turn`` and is not there before sample ``first`` (an arrival); then it turns into
+        the keyframe's pose, or (a leaver) is gone the sample after it reaches the edge."""
+        start, end = route.start, route.end
+        length = route.length
         poses = [start.copy()]
         moving = [False]
         current = start.copy()
-        # turn on the spot toward the way out, the head to the front
-        target = heading(0.0)
-        while abs(wrap_angle(target - current[YAW])) > math.radians(30) or current[HEAD] != 0.0:
+        for t in range(1, len(s)):
             current = current.copy()
-            current[YAW] = _approach(current[YAW], target, self.turn_step, True)
-            current[HEAD] = _approach(current[HEAD], 0.0, self.turn_step, False)
+            if t <= turn:  # turn on the spot toward the way out, the head to the front
+                current[YAW] = _approach(current[YAW], route.heading(0.0), self.turn_step, True)
+                current[HEAD] = _approach(current[HEAD], 0.0, self.turn_step, False)
+                moving.append(False)
+            else:  # walk, turning with the path
+                current[[X, Y]] = route.at(float(s[t]))
+                current[Z] = start[Z] + (end[Z] - start[Z]) * (s[t] / length if length > 0 else 1.0)
+                if s[t] < length - 1e-6:
+                    # the last ``step`` metres it steps into the keyframe's pose already turning to its yaw
+                    near = job.mode != "exit" and length - s[t] < self.step
+                    target = end[YAW] if near else route.heading(float(s[t]))
+                    current[YAW] = _approach(current[YAW], target, self.turn_step, True)
+                moving.append(t >= first)
             poses.append(current)
-            moving.append(False)
-            if len(poses) > 10 * self.fps:  # pragma: no cover - a turn takes at most π / turn_rate
-                break
-        # walk, turning with the path
-        walk_frames = int(math.ceil(total * self.fps))
-        for j in range(1, walk_frames + 1):
-            s = travelled(j / self.fps) if j < walk_frames else length
-            current = current.copy()
-            current[[X, Y]] = _along(points, cumulative, s)
-            current[Z] = start[Z] + (end[Z] - start[Z]) * (s / length if length > 0 else 1.0)
-            if s < length - 1e-6:
-                current[YAW] = _approach(current[YAW], heading(s), self.turn_step, True)
-            poses.append(current)
-            moving.append(True)
         current = current.copy()
         current[[X, Y, Z]] = end[[X, Y, Z]]
+        visible = [t >= max(first, job.mode == "enter") for t in range(len(poses))]  # sample 0 is keyframe k
+        if job.mode == "exit":  # gone the sample after it got there
+            poses[-1] = current
+            poses.append(current.copy())
+            moving.append(False)
+            visible.append(False)
+            return _Motion(poses, moving, path=route.points, visible=visible, after=False)
         # turn into the keyframe's body and head yaw
         while current[YAW] != end[YAW] or current[HEAD] != end[HEAD]:
             current = current.copy()
@@ -666,8 +1320,9 @@ class _Animator:
             current[HEAD] = _approach(current[HEAD], end[HEAD], self.turn_step, False)
             poses.append(current)
             moving.append(False)
+            visible.append(True)
         poses[-1] = end.copy()
-        return _Motion(poses, moving, path=points)
+        return _Motion(poses, moving, path=route.points, visible=visible)
 
     # -- everyone's samples in one transition --------------------------------------------------------------------
 
@@ -682,9 +1337,27 @@ class _Animator:
         in_a, in_b = node_id in a, node_id in b
         label_a = self.label(k, node_id) if in_a else "absent"
         label_b = self.label(k + 1, node_id) if in_b else "absent"
+        if node_id in own and not (in_a and in_b):  # a character walking out of the room or into it
+            entry = self._comes_or_goes(own[node_id], n, pa, pb, label_a, label_b)
+            segment.tracks[node_id] = entry
+            return entry
         if not (in_a and in_b):
             pose = a[node_id] if in_a else b[node_id]
             placement = pa if in_a else pb
+            holder = placement.parent
+            if (holder is not None and holder in own and (holder in a) != (holder in b)
+                    and (holder in a) == in_a and placement.anchor in ("hand", "position")):
+                # held (or worn) by a character that leaves or arrives: comes and goes with it
+                parent = self._resolve(k, holder, segment, own)
+                rel = relative_pose((a if in_a else b)[holder], pose)
+                label = label_a if in_a else label_b
+                shown = list(parent.visible)
+                entry = _Entry([compose_pose(parent.poses[j], rel) for j in range(n + 1)], shown,
+                               [label if v else "absent" for v in shown],
+                               [holder if v else None for v in shown],
+                               [placement.anchor if v else None for v in shown])
+                segment.tracks[node_id] = entry
+                return entry
             hidden = [None] * (n - 1)  # a hidden instance hangs on nobody
             entry = _Entry([pose] * (n + 1), [in_a] + [False] * (n - 1) + [in_b],
                            [label_a] + ["absent"] * (n - 1) + [label_b],
@@ -779,11 +1452,49 @@ class _Animator:
         return entry
 
 
+    def _comes_or_goes(self, motion: _Motion, n: int, pa: _Placement, pb: _Placement, label_a: str,
+                       label_b: str) -> _Entry:
+        """The samples of a character that walks out (seen until it reaches the edge) or in (seen from
+        when it enters): its keyframe's label and placement at its end of the walk, walking between."""
+        pad = n + 1 - len(motion.poses)
+        poses = motion.poses + [motion.poses[-1]] * pad
+        moving = motion.moving + [False] * pad
+        shown = motion.visible + [motion.after] * pad
+        started = any(moving)
+        first_move = moving.index(True) if started else 0
+        last_move = len(moving) - 1 - moving[::-1].index(True) if started else n
+        labels, parents, anchors = [], [], []
+        for j in range(n + 1):
+            if not shown[j]:
+                labels.append("absent")
+                parents.append(None)
+                anchors.append(None)
+            elif j < first_move:
+                labels.append(label_a)
+                parents.append(pa.parent)
+                anchors.append(pa.anchor)
+            elif j <= last_move:
+                labels.append("walking")
+                parents.append(None)
+                anchors.append(None)
+            else:
+                labels.append(label_b)
+                parents.append(pb.parent)
+                anchors.append(pb.anchor)
+        return _Entry(poses, shown, labels, parents, anchors)
+
+
 @dataclass
 class _Motion:
     poses: list[np.ndarray]  # from the start pose to the end pose, one per sample
     moving: list[bool]
     path: np.ndarray | None = None
+    visible: list[bool] | None = None  # None: there all along
+    after: bool = True  # there after its last sample (False: a leaver, gone)
+
+    @property
+    def positions(self) -> np.ndarray:
+        return np.array([p[:2] for p in self.poses])
 
 
 @dataclass
@@ -799,3 +1510,4 @@ class _Segment:
     def __init__(self, frames: int):
         self.frames = frames
         self.tracks: dict[str, _Entry] = {}
+        self.problems: list[tuple[str, str, str, int, tuple[str, ...]]] = []

@@ -1,4 +1,5 @@
-"""Animation between keyframes: walks around furniture, exact keyframes, attachments, turning, labels."""
+"""Animation between keyframes: walks around furniture and each other, leaving and arriving, exact keyframes,
+attachments, turning, labels, the problems a walk reports."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 
 from app.animation import animate, compose_pose, relative_pose
+from app.check import check_snippet
 from constraints import geometry as geo
 from dsl.spec import load_spec
 from snippet.errors import UserError
@@ -232,3 +234,189 @@ def test_a_loose_item_on_a_box_top_rides_on_that_table(spec):
     plate = animation.tracks["p"]
     assert set(plate.parent) == {"t"}
     assert np.allclose(plate.positions - animation.tracks["t"].positions, (0.2, 0.1, top))
+
+
+# -- walkers among walkers ---------------------------------------------------------------------------------------
+
+
+def _two(start: dict, end: dict, nodes=(("a", "waiter"), ("b", "waiter"))) -> Snippet:
+    frame = KeyframeDescription.build(list(nodes))
+    return Snippet("serve food", "restaurant", (frame, frame), (start, end))
+
+
+def _distances(animation, first: str, second: str) -> np.ndarray:
+    """Centre distances of two characters over the samples where both are there (the torsos have no offset)."""
+    a, b = animation.tracks[first], animation.tracks[second]
+    both = a.visible & b.visible
+    return np.hypot(*(a.positions[both, :2] - b.positions[both, :2]).T)
+
+
+def _arrival(track) -> int:
+    """The sample of its last step."""
+    return int(np.flatnonzero(np.hypot(*np.diff(track.positions[:, :2], axis=0).T) > 1e-4)[-1]) + 1
+
+
+def _walked(track) -> float:
+    return float(np.hypot(*np.diff(track.positions[:, :2], axis=0).T).sum())
+
+
+def _alone(snippet: Snippet, spec, node_id: str):
+    """The character's track in the same snippet without the other characters."""
+    keep = [[n.id for n in f.nodes if n.id == node_id or n.category not in ("waiter", "customer")]
+            for f in snippet.keyframes]
+    frames = tuple(KeyframeDescription.build([(n.id, n.category) for n in f.nodes if n.id in ids])
+                   for f, ids in zip(snippet.keyframes, keep, strict=True))
+    poses = tuple({i: p for i, p in frame.items() if i in ids} for frame, ids in zip(snippet.poses, keep, strict=True))
+    return animate(Snippet(snippet.label, snippet.venue, frames, poses), spec).tracks[node_id]
+
+
+CROSSING = ({"a": CharacterPose((-1.5, 0.0, 0.0), 0.0), "b": CharacterPose((0.0, -1.5, 0.0), math.pi / 2)},
+            {"a": CharacterPose((1.5, 0.0, 0.0), 0.0), "b": CharacterPose((0.0, 1.5, 0.0), math.pi / 2)})
+
+
+def test_walkers_whose_straight_paths_cross_at_the_same_time_keep_the_clearance(spec):
+    # alone, each would walk straight through the middle at the same moment
+    snippet = _two(*CROSSING)
+    animation = animate(snippet, spec)
+    assert check_snippet(snippet, spec, animation).passed
+    torsos = 0.2 + 0.2  # the restaurant's torso radii
+    assert _distances(animation, "a", "b").min() >= torsos + 0.05 - 1e-9  # the default clearance
+    assert animation.clearance == 0.05 and animation.problems == ()
+    # one of them gives way: it arrives later than it would alone (it waits), or goes round
+    a, b = animation.tracks["a"], animation.tracks["b"]
+    gives_way = [_arrival(t) > _arrival(_alone(snippet, spec, i)) + 5 or _walked(t) > 3.05
+                 for i, t in (("a", a), ("b", b))]
+    assert any(gives_way)
+    for track in (a, b):  # and both still arrive exactly, within the speed limit
+        assert np.hypot(*np.diff(track.positions[:, :2], axis=0).T).max() <= 1.2 / animation.fps + 1e-9
+    assert tuple(a.positions[-1]) == (1.5, 0.0, 0.0) and tuple(b.positions[-1]) == (0.0, 1.5, 0.0)
+    # a wider clearance is kept as well
+    wide = animate(snippet, spec, clearance=0.4)
+    assert _distances(wide, "a", "b").min() >= torsos + 0.4 - 1e-9 and wide.problems == ()
+
+
+def test_a_walker_waits_for_another_to_pass(spec):
+    # a long walk across the room, and a short one across its path at the same moment: the short one waits
+    start = {"a": CharacterPose((-0.8, 0.0, 0.0), 0.0), "b": CharacterPose((0.0, -0.8, 0.0), math.pi / 2)}
+    end = {"a": CharacterPose((3.0, 0.0, 0.0), 0.0), "b": CharacterPose((0.0, 0.8, 0.0), math.pi / 2)}
+    snippet = _two(start, end)
+    animation = animate(snippet, spec)
+    assert check_snippet(snippet, spec, animation).passed
+    assert _distances(animation, "a", "b").min() >= 0.45 - 1e-9
+    a, b = animation.tracks["a"], animation.tracks["b"]
+    assert np.array_equal(a.positions, _alone(snippet, spec, "a").positions)  # the long walk goes first, as alone
+    assert np.all(np.abs(b.positions[:, 0]) < 1e-9) and _walked(b) < 1.6 + 1e-9  # b goes straight across ...
+    assert _arrival(b) > _arrival(_alone(snippet, spec, "b")) + 5  # ... later: it waits for a
+    crossing = int(np.flatnonzero(b.positions[:, 1] > 0.0)[0])
+    assert a.positions[crossing, 0] > 0.45  # and crosses behind a
+
+
+def test_walkers_swapping_places_go_round_each_other(spec):
+    # head on: each starts where the other is going, so waiting alone cannot do
+    start = {"a": CharacterPose((-1.5, 0.0, 0.0), 0.0), "b": CharacterPose((1.5, 0.0, 0.0), math.pi)}
+    end = {"a": CharacterPose((1.5, 0.0, 0.0), 0.0), "b": CharacterPose((-1.5, 0.0, 0.0), math.pi)}
+    snippet = _two(start, end)
+    animation = animate(snippet, spec)
+    assert check_snippet(snippet, spec, animation).passed
+    assert _distances(animation, "a", "b").min() >= 0.45 - 1e-9 and animation.problems == ()
+    sideways = max(np.abs(t.positions[:, 1]).max() for t in animation.tracks.values())
+    assert sideways >= 0.2  # somebody steps out of the other's way
+
+
+def test_a_leaving_character_walks_out_of_the_room(spec):
+    # keyframe 1 has a waiter near the east wall holding a plate; keyframe 2 has neither
+    hand = spec.categories["waiter"].hand
+    waiter = np.array([2.5, 0.5, 0.0, math.pi / 2, 0.0])
+    plate = geo.anchor_point(hand, waiter)
+    frames = (KeyframeDescription.build([("w", "waiter"), ("p", "plate"), ("t", "table")], [("w", "p", "hold")]),
+              KeyframeDescription.build([("t", "table")]))
+    poses = ({"w": CharacterPose((2.5, 0.5, 0.0), math.pi / 2, 0.0), "p": ObjectPose(tuple(plate), math.pi / 2),
+              "t": ObjectPose((0.0, 0.0, 0.0), 0.0)}, {"t": ObjectPose((0.0, 0.0, 0.0), 0.0)})
+    snippet = Snippet("serve food", "restaurant", frames, poses)
+    animation = animate(snippet, spec)
+    w, p = animation.tracks["w"], animation.tracks["p"]
+    first, second = animation.keyframe_frames
+    shown = np.flatnonzero(w.visible)
+    last = int(shown[-1])
+    assert first < last < second  # seen walking out during the transition, not in keyframe 2
+    assert not w.visible[last + 1:].any()
+    x, y = w.positions[last, :2]
+    reach = 0.15 + 0.14  # the restaurant is 8 × 6 m; the knees reach furthest from the centre
+    assert 4.0 - reach - 0.08 < x <= 4.0 - reach and abs(y - 0.5) < 0.1  # at the nearest edge, the body inside
+    steps = np.hypot(*np.diff(w.positions[shown, :2], axis=0).T)
+    assert steps.max() <= 1.2 / animation.fps + 1e-9  # it walks there: no jump
+    assert w.labels[last] == "walking" and w.labels[last + 1] == "absent"
+    # the plate goes with it, at its hand, and vanishes with it
+    assert np.array_equal(p.visible, w.visible)
+    assert np.abs(geo.anchor_point(hand, _pose_rows(w)[shown]) - p.positions[shown]).max() < 1e-9
+    assert check_snippet(snippet, spec, animation).passed
+
+
+def test_an_arriving_character_walks_in_from_the_edge(spec):
+    frames = (KeyframeDescription.build([("t", "table")]),
+              KeyframeDescription.build([("t", "table"), ("w", "waiter")]))
+    poses = ({"t": ObjectPose((0.0, 0.0, 0.0), 0.0)},
+             {"t": ObjectPose((0.0, 0.0, 0.0), 0.0), "w": CharacterPose((-0.8, -1.8, 0.0), 0.3, 0.2)})
+    animation = animate(Snippet("serve food", "restaurant", frames, poses), spec)
+    w = animation.tracks["w"]
+    first, second = animation.keyframe_frames
+    shown = np.flatnonzero(w.visible)
+    assert first < shown[0] < second and np.all(np.diff(shown) == 1)  # there from its entry on
+    x, y = w.positions[shown[0], :2]
+    assert -3.0 + 0.29 <= y < -3.0 + 0.29 + 0.08 and abs(x + 0.8) < 0.1  # at the south wall, the nearest
+    assert w.labels[shown[0]] == "walking"
+    assert np.hypot(*np.diff(w.positions[shown, :2], axis=0).T).max() <= 1.2 / animation.fps + 1e-9
+    assert tuple(w.positions[second]) == (-0.8, -1.8, 0.0) and w.yaw[second] == 0.3
+
+
+def test_a_pose_that_cannot_be_reached_clear_is_reported(spec):
+    # the boxed-in waiter of test_a_walk_with_no_free_way_still_arrives: it still arrives, and says so
+    tables = {f"t{i}": (x, y, yaw) for i, (x, y, yaw) in
+              enumerate([(0.0, 0.75, math.pi / 2), (0.0, -0.75, math.pi / 2), (0.75, 0.0, 0.0), (-0.75, 0.0, 0.0)])}
+    nodes = [(name, "table") for name in tables] + [("w", "waiter")]
+    frames = (KeyframeDescription.build(nodes), KeyframeDescription.build(nodes))
+    poses = tuple({**{n: ObjectPose((x, y, 0.0), yaw) for n, (x, y, yaw) in tables.items()},
+                   "w": CharacterPose(position, 0.0, 0.0)} for position in ((0.0, 0.0, 0.0), (3.0, 2.0, 0.0)))
+    animation = animate(Snippet("serve food", "restaurant", frames, poses), spec)
+    [problem] = animation.problems
+    assert problem.character == "w" and problem.transition == 0 and problem.kind == "blocked"
+    assert problem.others and problem.others[0] in tables and "squeezes" in problem.why
+    assert animation.keyframe_times[0] < problem.time < animation.keyframe_times[1]
+    assert str(problem).startswith("w, keyframe 1 → 2, t = ")
+    assert problem.to_dict()["kind"] == "blocked"
+
+
+def test_a_clearance_that_cannot_be_kept_is_reported(spec):
+    # a dead end one person wide, between three tables: the two inside cannot swap places without meeting
+    tables = {"n": ObjectPose((0.0, 0.65, 0.0), math.pi / 2), "s": ObjectPose((0.0, -0.65, 0.0), math.pi / 2),
+              "e": ObjectPose((-1.0, 0.0, 0.0), 0.0)}
+    nodes = [(i, "table") for i in tables] + [("a", "waiter"), ("b", "waiter")]
+    inner, outer = CharacterPose((-0.35, 0.0, 0.0), 0.0), CharacterPose((0.25, 0.0, 0.0), math.pi)
+    snippet = _two({**tables, "a": inner, "b": outer}, {**tables, "a": replace(outer, body=0.0),
+                                                       "b": replace(inner, body=math.pi)}, nodes)
+    animation = animate(snippet, spec)
+    [problem] = animation.problems
+    assert problem.kind == "crowded" and {problem.character, *problem.others} == {"a", "b"}
+    assert "cannot keep clear" in problem.why and problem.transition == 0
+    failure = check_snippet(snippet, spec, animation).failures[0]
+    assert failure.kind == "walker-clearance"  # what the checker sees is what was reported
+    assert abs(failure.time - problem.time) < 0.3
+    with pytest.raises(ValueError, match="clearance"):
+        animate(snippet, spec, clearance=-0.1)
+
+
+def test_walkers_among_walkers_are_deterministic(spec):
+    start, end = CROSSING
+    nodes = [("a", "waiter"), ("b", "waiter"), ("c", "customer"), ("t", "table")]
+    frames = (KeyframeDescription.build(nodes), KeyframeDescription.build(nodes[:2] + nodes[3:]))
+    table = ObjectPose((1.2, 1.6, 0.0), 0.3)
+    snippet = Snippet("serve food", "restaurant", frames,
+                      ({**start, "c": CharacterPose((1.0, 0.5, 0.0), 2.0), "t": table}, {**end, "t": table}))
+    first, second = animate(snippet, spec), animate(snippet, spec)
+    assert first.times.tobytes() == second.times.tobytes() and first.problems == second.problems
+    for node_id, track in first.tracks.items():
+        other = second.tracks[node_id]
+        for name in ("positions", "yaw", "head", "visible"):
+            assert getattr(track, name).tobytes() == getattr(other, name).tobytes()
+        assert (track.labels, track.parent, track.anchors) == (other.labels, other.parent, other.anchors)
+    assert check_snippet(snippet, spec, first).passed

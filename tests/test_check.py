@@ -184,6 +184,11 @@ def test_walkers_whose_paths_cross_at_the_same_time(restaurant):
     frame = KeyframeDescription.build(nodes, edges)
     snippet = Snippet("test", "restaurant", (frame, frame), (start, crossing))
     animation = animate(snippet, restaurant)
+    assert check_snippet(snippet, restaurant, animation).passed  # the animation has them keep clear
+    # waiter-b walking as waiter-a does, turned by a quarter: the two meet in the middle
+    a, b = animation.tracks["waiter-a"], animation.tracks["waiter-b"]
+    met = replace(b, positions=a.positions[:, [1, 0, 2]], yaw=HALF_PI - a.yaw, labels=a.labels)
+    animation = replace(animation, tracks=dict(animation.tracks, **{"waiter-b": met}))
     verdict = check_snippet(snippet, restaurant, animation)
     failure = only(verdict, "walker-clearance")
     assert failure.instances == ("waiter-a", "waiter-b") and failure.keyframe is None

@@ -120,7 +120,8 @@ def run_main(args) -> int:
     report = end_to_end.build_report(activity=activity, venue=spec.venue, seed=seed, model=model,
                                      spec_path=Path(spec_path), drawn=drawn, max_keyframes=args.max_keyframes,
                                      result=result, iterations=iterations, lines=lines, files=files, timings=timings,
-                                     versions=end_to_end.versions(three), verdict=verdict, scene=scene)
+                                     versions=end_to_end.versions(three), verdict=verdict, motion=motion,
+                                     scene=scene)
     files["report.json"] = dumps(report).encode("utf-8")
     end_to_end.write_folder(files, out, force=args.force)
     phases.done()

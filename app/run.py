@@ -35,6 +35,7 @@ import json
 import platform
 import sys
 import time
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib import metadata
@@ -166,12 +167,13 @@ def _round(x: float, digits: int = 9) -> float:
 
 
 def build_report(*, activity, venue, seed, model, spec_path, drawn, max_keyframes, result, iterations,
-                 lines, files, timings, versions, verdict, scene=None) -> dict:
+                 lines, files, timings, versions, verdict, motion=None, scene=None) -> dict:
     """``report.json``: everything but ``timings`` is deterministic for the same inputs.
 
     ``constraints`` and ``unmet`` are the solver's own account (its costs within their tolerances);
     ``plausibility`` and ``collisions`` are the independent check's (:func:`app.check.check_snippet`), which is
-    what the run's verdict is."""
+    what the run's verdict is. ``animation`` says what the walks between keyframes could not do (``motion``:
+    :class:`app.animation.Animation`): a way blocked, a clearance not kept."""
     per_frame = [{"satisfied": 0, "total": 0} for _ in result.snippet.keyframes]
     for r in result.report:
         per_frame[r.constraint.frame]["total"] += 1
@@ -196,6 +198,8 @@ def build_report(*, activity, venue, seed, model, spec_path, drawn, max_keyframe
                                   for c in result.collisions]},
         "constraints": {"satisfied": result.satisfied, "total": result.total},
         "plausibility": verdict.to_dict(),
+        **({"animation": {"duration": _round(motion.duration, 6), "clearance": motion.clearance,
+                          "problems": [p.to_dict() for p in motion.problems]}} if motion is not None else {}),
         "collisions": [f.to_dict() for f in verdict.failures if f.kind in COLLISION_KINDS],
         "unmet": [{"keyframe": r.constraint.frame + 1, "u": r.constraint.u, "v": r.constraint.v,
                    "edge": r.constraint.edge, "template": r.constraint.template, "kind": r.constraint.kind,
@@ -255,6 +259,10 @@ def summary(out: Path, report: dict, lines: list[str], seconds: float, verdict=N
                 f"({c['satisfied'] / max(c['total'], 1):.1%})")
     if verdict is not None:
         rows.append(format_verdict(verdict, limit=SUMMARY_FAILURES))
+    problems = report.get("animation", {}).get("problems", [])
+    if problems:
+        kinds = ", ".join(f"{kind} {n}" for kind, n in sorted(Counter(p["kind"] for p in problems).items()))
+        rows.append(f"walks: {len(problems)} could not keep clear ({kinds}; report.json animation.problems)")
     timings = report["timings"]
     rows.append(f"time: {seconds:.1f} s (" + ", ".join(f"{name} {timings[name]:.1f}" for name in PHASES
                                                     if name in timings) + ")")

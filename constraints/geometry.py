@@ -33,6 +33,9 @@ from snippet.state import HEAD, YAW, X, Y, Z
 # at a polygon's corner both segments reach the same point, and which one rounding favours must not
 # decide the normal.
 TIE = 1e-12
+# A point is beyond a segment's outer side when its offset from the nearest point makes more than this
+# cosine with the outward normal: on the side's own line (a tie inside a corner) rounding decides nothing.
+SIDE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -102,6 +105,18 @@ class LocalShape:
     @cached_property
     def centre_xy(self) -> tuple[float, float]:
         return float(self.centre[0]), float(self.centre[1])
+
+    @cached_property
+    def rectangle(self) -> tuple[float, float, float, float] | None:
+        """(centre x, centre y, half x, half y) when the shape is a closed rectangle along its local axes
+        (every box footprint and top), else None: the shortcut of :func:`overhang_xy`."""
+        if not self.closed or self.a is None or len(self.a) != 4:
+            return None
+        if not all(s.ex == 0.0 or s.ey == 0.0 for s in self.segments):
+            return None
+        lo, hi = self.a.min(axis=0), self.a.max(axis=0)
+        return float((lo[0] + hi[0]) / 2), float((lo[1] + hi[1]) / 2), float((hi[0] - lo[0]) / 2), \
+            float((hi[1] - lo[1]) / 2)
 
     def posed(self, poses: Poses) -> PosedShape:
         """This shape placed by a batch of its owner's poses."""
@@ -200,6 +215,10 @@ class PosedShape:
     def normal_xy(self, qx, qy):
         """See :func:`normal_xy`."""
         return normal_xy(self, qx, qy)
+
+    def overhang_xy(self, inner: PosedShape):
+        """See :func:`overhang_xy`: how far ``inner`` reaches outside this shape."""
+        return overhang_xy(self, inner)
 
     # -- world coordinates, for callers that want the posed vertices themselves --------------------------
 
@@ -372,15 +391,56 @@ def nearest_xy(shape: PosedShape, qx, qy):
     return qx - wx, qy - wy
 
 
+def _tied_nearest(residuals):
+    """0/1 weights marking every segment within :data:`TIE` of the nearest (two at a corner)."""
+    d2s = [d2 for d2, _, _ in residuals]
+    if len(d2s) == 1:
+        return [1.0]
+    threshold = _smallest(d2s)
+    threshold += TIE
+    return [(d2 <= threshold).astype(float) for d2 in d2s]
+
+
 def normal_xy(shape: PosedShape, qx, qy):
-    """The outward unit normal at the boundary point nearest to ``(qx, qy)`` (see :func:`normal`)."""
+    """The outward unit normal at the boundary point nearest to ``(qx, qy)`` (see :func:`normal`).
+
+    Off a segment's outer side, it is the unit direction from the nearest boundary point to q: the
+    segment's normal where that point lies inside the segment, and at a corner a direction that turns
+    continuously from one side's normal to the other's (the bisector on the diagonal), so that the
+    nearest corner is faced, not the first of its two sides. On the inner side (inside a footprint,
+    behind a named side) and on the boundary itself, it is the normal of the nearest segment; where
+    two segments are equally near, their normals' bisector.
+    """
     if shape.local.centre is not None:
         ux, uy, _ = _circle_unit(shape, qx, qy)
         return ux, uy
-    weights = _first_nearest(_segment_residuals(shape.local, *to_local(shape.poses, qx, qy)))
+    residuals = _segment_residuals(shape.local, *to_local(shape.poses, qx, qy))
     segments = shape.local.segments
-    nx = _weighted(weights, [s.nx for s in segments])
-    ny = _weighted(weights, [s.ny for s in segments])
+    first = _first_nearest(residuals)
+    tied = _tied_nearest(residuals)
+    nx = _weighted(tied, [s.nx for s in segments])
+    ny = _weighted(tied, [s.ny for s in segments])
+    length = planar_length(nx, ny)
+    if len(segments) > 1:  # opposite normals cancel (a sliver): the first nearest segment's then
+        cancel = length <= EPS
+        if np.any(cancel):
+            nx = np.where(cancel, _weighted(first, [s.nx for s in segments]), nx)
+            ny = np.where(cancel, _weighted(first, [s.ny for s in segments]), ny)
+            length = np.where(cancel, 1.0, length)
+        nx, ny = nx / length, ny / length
+    rx = _weighted(first, [r for _, r, _ in residuals])  # q - nearest, local
+    ry = _weighted(first, [r for _, _, r in residuals])
+    distance = planar_length(rx, ry)
+    # beyond a corner: clearly on the outer side (not by rounding), and off the normal's line (in front of a
+    # segment the offset is its normal, exactly)
+    scale = SIDE * distance
+    corner = rx * nx + ry * ny > scale
+    corner &= np.abs(rx * ny - ry * nx) > scale
+    corner &= distance > EPS
+    if np.any(corner):
+        safe = np.maximum(distance, EPS)
+        nx = np.where(corner, rx / safe, nx)
+        ny = np.where(corner, ry / safe, ny)
     return rotate(shape.poses, nx, ny)
 
 
@@ -403,6 +463,65 @@ def _inside_local(local: LocalShape, lx, ly):
         straddles &= left
         odd = straddles if odd is None else np.logical_xor(odd, straddles, out=odd)
     return np.zeros(np.shape(lx), dtype=bool) if odd is None else odd
+
+
+def signed_distance_xy(shape: PosedShape, qx, qy):
+    """Planar distance from ``(qx, qy)`` to the shape's boundary, negative inside a closed shape."""
+    if shape.local.centre is not None:
+        cx, cy = shape.centre_xy
+        d = planar_length(qx - cx, qy - cy)
+        d -= shape.local.radius
+        return d
+    lx, ly = to_local(shape.poses, qx, qy)
+    d = np.sqrt(_smallest([d2 for d2, _, _ in _segment_residuals(shape.local, lx, ly)]))
+    if shape.closed:
+        d = np.where(_inside_local(shape.local, lx, ly), -d, d)
+    return d
+
+
+def overhang_xy(outer: PosedShape, inner: PosedShape):
+    """How far the shape ``inner`` reaches outside the closed shape ``outer``, in the plane: 0 when it
+    lies wholly inside, else the largest distance from a point of ``inner`` to ``outer``.
+
+    A circle reaches its radius beyond its centre's signed distance to the boundary; a polygon (or
+    polyline) as far as its farthest vertex. Exact for a convex ``outer`` (every box and circle); for a
+    non-convex one a polygon's edge may leave it between two vertices inside. Against an open shape (a
+    named side) every point counts as outside.
+    """
+    local = inner.local
+    box = outer.local.rectangle
+    if local.centre is not None:
+        cx, cy = inner.centre_xy
+        if outer.local.centre is not None:
+            ox, oy = outer.centre_xy
+            d = planar_length(cx - ox, cy - oy)
+            d += local.radius - outer.local.radius
+        elif box is not None:  # the signed distance to a rectangle, in its frame
+            gx, gy = _rectangle_gaps(outer, box, cx, cy)
+            d = planar_length(np.maximum(gx, 0.0), np.maximum(gy, 0.0))
+            d += np.minimum(np.maximum(gx, gy), 0.0)
+            d += local.radius
+        else:
+            d = signed_distance_xy(outer, cx, cy) + local.radius
+        return np.maximum(d, 0.0)
+    vertices = local.a.tolist() + ([] if local.closed else [local.b[-1].tolist()])
+    worst = None
+    for px, py in vertices:
+        qx, qy = to_world(inner.poses, px, py)
+        if box is not None:
+            gx, gy = _rectangle_gaps(outer, box, qx, qy)
+            d = planar_length(np.maximum(gx, 0.0), np.maximum(gy, 0.0))
+        else:
+            d = distance_xy(outer, qx, qy)
+        worst = d if worst is None else np.maximum(worst, d)
+    return worst
+
+
+def _rectangle_gaps(shape: PosedShape, box, qx, qy):
+    """How far points lie beyond a rectangle's sides along its local x and y (negative inside)."""
+    lx, ly = to_local(shape.poses, qx, qy)
+    cx, cy, hx, hy = box
+    return np.abs(lx - cx) - hx, np.abs(ly - cy) - hy
 
 
 def distance_xy(shape: PosedShape, qx, qy):

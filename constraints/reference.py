@@ -39,6 +39,7 @@ from dsl.signatures import ATTRIBUTES, CONSTANTS, EPS, FUNCTIONS, NAN, NEGATION,
 from dsl.spec import Category
 
 TIE = 1e-12  # squared distances (m^2) this close to the smallest count as a tie: the first segment wins
+SIDE = 1e-9  # the cosine beyond which a point counts as off a segment's outer side (see normal)
 
 Vector = tuple[float, float, float]
 
@@ -86,6 +87,10 @@ class WorldShape:
     def normal(self, point: Vector) -> Vector:
         """See :func:`normal`."""
         return normal(self, point)
+
+    def overhang(self, inner: WorldShape) -> float:
+        """See :func:`overhang`: how far ``inner`` reaches outside this shape."""
+        return overhang(self, inner)
 
 
 # -- local shapes, as the spec declares them -----------------------------------------------------------
@@ -205,13 +210,60 @@ def nearest(shape: WorldShape, point: Vector) -> Vector:
 
 
 def normal(shape: WorldShape, point: Vector) -> Vector:
-    """The outward unit normal of the boundary where it is nearest to ``point`` (horizontal)."""
+    """The outward unit normal of the boundary where it is nearest to ``point`` (horizontal).
+
+    Beyond the nearest segment's outer side: the unit vector from the nearest boundary point to the point
+    (at a corner, between the two sides' normals). Elsewhere: the nearest segment's normal, or the
+    bisector of the normals of the segments equally near.
+    """
     qx, qy = point[0], point[1]
     if shape.centre is not None:
         ux, uy = _circle_direction(shape, qx, qy)
         return ux, uy, 0.0
-    _, _, _, i = _closest_on_segments(shape, qx, qy)
-    return shape.segments[i][4], shape.segments[i][5], 0.0
+    d2s = [_closest_on_segment(segment, qx, qy)[0] for segment in shape.segments]
+    smallest = min(d2s)
+    tied = [i for i, d2 in enumerate(d2s) if d2 <= smallest + TIE]
+    nx = sum(shape.segments[i][4] for i in tied)
+    ny = sum(shape.segments[i][5] for i in tied)
+    length = math.hypot(nx, ny)
+    if length <= EPS:  # opposite sides cancel: the first one's
+        nx, ny = shape.segments[tied[0]][4], shape.segments[tied[0]][5]
+    else:
+        nx, ny = nx / length, ny / length
+    _, px, py = _closest_on_segment(shape.segments[tied[0]], qx, qy)
+    rx, ry = qx - px, qy - py
+    distance = math.hypot(rx, ry)
+    if distance > EPS and rx * nx + ry * ny > SIDE * distance and abs(rx * ny - ry * nx) > SIDE * distance:
+        return rx / distance, ry / distance, 0.0
+    return nx, ny, 0.0
+
+
+def _closest_on_segment(segment, qx: float, qy: float) -> tuple[float, float, float]:
+    """(squared distance, nearest x, nearest y) from q to one segment."""
+    ax, ay, bx, by = segment[:4]
+    ex, ey = bx - ax, by - ay
+    t = min(max(((qx - ax) * ex + (qy - ay) * ey) / max(ex * ex + ey * ey, EPS), 0.0), 1.0)
+    px, py = ax + t * ex, ay + t * ey
+    return (qx - px) ** 2 + (qy - py) ** 2, px, py
+
+
+def overhang(outer: WorldShape, inner: WorldShape) -> float:
+    """How far ``inner`` reaches outside the closed shape ``outer`` in the plane (0 when inside): for a
+    circle, its radius plus its centre's signed distance to the boundary (negative inside); for a polygon
+    or polyline, the distance of its farthest vertex."""
+    if inner.centre is not None:
+        cx, cy = inner.centre
+        if outer.centre is not None:
+            reach = math.hypot(cx - outer.centre[0], cy - outer.centre[1]) - outer.radius
+        else:
+            reach = math.sqrt(_closest_on_segments(outer, cx, cy)[0])
+            if outer.closed and _inside(outer, cx, cy):
+                reach = -reach
+        return max(reach + inner.radius, 0.0)
+    points = [(ax, ay) for ax, ay, *_ in inner.segments]
+    if not inner.closed:
+        points.append(inner.segments[-1][2:4])
+    return max(distance_to_shape((x, y, 0.0), outer) for x, y in points)
 
 
 def distance_to_shape(point: Vector, shape: WorldShape) -> float:

@@ -21,13 +21,15 @@ def describe_templates(spec: Spec) -> list[dict]:
     ['attachment', 'orientation', 'position', 'status']
     >>> [(r["kind"], r["conditions"]) for r in rows if r["edge"] == "hold"]
     [('attachment', 'u is character and v is item')]
+    >>> [(r["template"], r["tolerance"], r["tolerance unit"]) for r in rows if r["edge"] == "talk to"]
+    [('orientation', 15.0, 'degrees'), ('position', 0.01005, 'm')]
     """
     rows = []
     for edge in spec.edges.values():
         if edge.is_self:
             rows.append({"edge": edge.name, "template": "", "kind": "status", "D": None, "lambda": None,
                          "distance": "", "suitability": "", "conditions": "", "reverse": None,
-                         "weight": None, "auxiliary": False})
+                         "weight": None, "auxiliary": False, "tolerance": None, "tolerance unit": None})
             continue
         for t in edge.templates:
             parts = [c for c in (edge.when, t.when) if c is not None]
@@ -44,6 +46,9 @@ def describe_templates(spec: Spec) -> list[dict]:
                 "distance": _text(t.d), "suitability": _text(t.s) or extra,
                 "conditions": conditions, "reverse": edge.reverse, "weight": t.weight,
                 "auxiliary": t.auxiliary,
+                # when it counts as met, in its unit (the default filled in; see Template.cost_tolerance)
+                "tolerance": None if t.kind == "attachment" else round(t.met_within, 6),
+                "tolerance unit": {"position": "m", "orientation": "degrees"}.get(t.kind),
             })
     return rows
 
@@ -55,7 +60,7 @@ def describe_rules(spec: Spec) -> dict:
         "regions": [{"edges": sorted(r.edges) if r.edges else None, "when": _text(r.when), "point": r.point}
                     for r in spec.region_rules],
         "surfaces": [{"when": _text(r.when), "on": list(r.on)} for r in spec.surface_rules],
-        "implicit": [{"name": r.name, "when": _text(r.when), "add": r.add} for r in spec.implicit],
+        "implicit": [{"name": r.name, "when": _text(r.when), "add": r.add, "via": r.via} for r in spec.implicit],
         "descriptions": [{"name": r.name, "rule": r.describe(), "default": not r.path,
                           **({"except": sorted(r.exempt)} if r.exempt else {})} for r in spec.description_rules],
     }

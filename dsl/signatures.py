@@ -26,9 +26,10 @@ Shapes are where the two evaluators differ in representation, so the forms reach
 interface. An attribute of type ``shape`` declares, through ``of``, the spec data its shape is made of
 (a :class:`~dsl.geometry.Footprint`, a :class:`~dsl.geometry.Surface` or a :class:`~dsl.geometry.Side`);
 each evaluator turns that once into its own local shape, whose ``posed(pose)`` places it. A posed batch
-shape answers ``distance_xy(qx, qy)``, ``nearest_xy(qx, qy)``, ``normal_xy(qx, qy)`` and has ``z``
-(:class:`constraints.geometry.PosedShape`); a posed scalar shape answers ``distance(point)``,
-``nearest(point)``, ``normal(point)`` (:class:`constraints.reference.WorldShape`). A batch of poses
+shape answers ``distance_xy(qx, qy)``, ``nearest_xy(qx, qy)``, ``normal_xy(qx, qy)``,
+``overhang_xy(inner)`` and has ``z`` (:class:`constraints.geometry.PosedShape`); a posed scalar shape
+answers ``distance(point)``, ``nearest(point)``, ``normal(point)``, ``overhang(inner)``
+(:class:`constraints.reference.WorldShape`). A batch of poses
 has ``x``, ``y``, ``z``, ``cos_sin`` and ``head_cos_sin`` (:class:`constraints.geometry.Poses`); one
 scalar pose has ``x``, ``y``, ``z``, ``yaw``, ``head`` and ``to_world(local_x, local_y)``
 (:class:`constraints.reference.Pose`).
@@ -367,6 +368,9 @@ FUNCTIONS: dict[str, Function] = {f.name: f for f in (
     Function("normal", (((SHAPE, POINT), VECTOR),),
              "outward unit normal of a shape's boundary at the point nearest to a point",
              _normal, lambda shape, point: shape.normal(point)),
+    Function("overhang", (((SHAPE, SHAPE), SCALAR),),
+             "how far the first shape reaches outside the second, a closed shape: 0 when it lies wholly inside",
+             lambda inner, outer: outer.overhang_xy(inner), lambda inner, outer: outer.overhang(inner)),
     Function("exp", _one(), "e to the power x", np.exp, _exp),
     Function("log", _one(), "natural logarithm", np.log, _log),
     Function("sqrt", _one(), "square root", np.sqrt, _sqrt),

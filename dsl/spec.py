@@ -9,6 +9,7 @@ and the type of every expression for every pair of categories a template may app
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from functools import cached_property
@@ -18,8 +19,8 @@ from pathlib import Path
 import jsonschema
 
 from dsl import ast
-from dsl.errors import SpecError, did_you_mean
 from dsl.descriptions import ANCHORS, DEFAULT_RULES, DescriptionRule, rules_for
+from dsl.errors import SpecError, did_you_mean
 from dsl.geometry import Anchor, Band, Footprint, Surface
 from dsl.parser import parse_condition, parse_expression
 from dsl.signatures import (
@@ -45,6 +46,9 @@ KIND_LABELS = {
 }
 ALL_KIND_LABELS = frozenset().union(*KIND_LABELS.values())
 EDGE_TESTS = ("had", "has", "will")
+# a template's tolerance when it declares none: metres of distance beyond λD (a cost of 0.01, as the solver
+# has always counted a position as met), degrees of turn
+DEFAULT_TOLERANCE = {"position": -math.log(0.99), "orientation": 15.0}
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,6 +66,8 @@ class Category:
     head: Anchor | None = None
     hand: Anchor | None = None
     produces: frozenset[str] = frozenset()  # item categories this one is a source of (dispenser, pot)
+    hands: tuple[Anchor, ...] = ()  # a character's hands, the first is ``hand``: where held items go, in turn
+    stacks: bool = False  # items of this category attached to one parent may overlap each other (a pile of menus)
 
     @property
     def labels(self) -> frozenset[str]:
@@ -107,11 +113,30 @@ class Template:
     parent: str | None = None  # attachment: "u" or "v"
     anchor: str | None = None
     free: bool = False
+    tolerance: float | None = None  # as written: metres (position) or degrees (orientation); None: the default
     source: dict = field(default_factory=dict, compare=False, repr=False)  # the text as written
 
     @property
     def key(self) -> str:
         return f"{self.edge}/{self.name}"
+
+    @property
+    def met_within(self) -> float:
+        """The tolerance in the template's own unit: metres beyond λD (position), degrees (orientation)."""
+        if self.tolerance is not None:
+            return self.tolerance
+        return DEFAULT_TOLERANCE[self.kind] if self.kind in DEFAULT_TOLERANCE else 0.0
+
+    @property
+    def cost_tolerance(self) -> float:
+        """The largest cost (Eq. 6 or Eq. 7, at λ = 1) at which the constraint counts as met: a position
+        ``tolerance`` of t metres is ``1 - exp(-t)`` (d at most t beyond λD), an orientation one of a
+        degrees ``(1 - cos a) / 2`` (s at least cos a). Without one: 0.01 and 15 degrees."""
+        if self.kind == "position":
+            return 0.01 if self.tolerance is None else -math.expm1(-self.tolerance)
+        if self.kind == "orientation":
+            return (1.0 - math.cos(math.radians(self.met_within))) / 2.0
+        return 0.0
 
 
 @dataclass(frozen=True)
@@ -153,6 +178,7 @@ class ImplicitRule:
     when: ast.Node
     add: str
     path: tuple
+    via: str | None = None  # u stands in for w, the source of an edge w -> u of this category: had/has/will test w -> v
 
 
 EdgeFacts = Callable[[str, str], bool | None]  # (when: had|has|will, category) -> known truth or None
@@ -372,6 +398,11 @@ def _footprint(data: dict, offset=(0.0, 0.0)) -> Footprint:
     return Footprint("polygon", vertices=tuple(tuple(map(float, p)) for p in data["polygon"]), offset=offset)
 
 
+def _mirror_pair(hand: Anchor) -> tuple[Anchor, Anchor]:
+    """A hand and its mirror image across the body's forward axis (a right hand and the left one)."""
+    return hand, Anchor(hand.height, (hand.offset[0], -hand.offset[1]))
+
+
 def _anchor(data: dict | None) -> Anchor | None:
     if data is None:
         return None
@@ -427,8 +458,8 @@ class _Checker:
                                           ("rules", "regions", i)) for i, r in enumerate(rules.get("regions", []))),
             surface_rules=tuple(SurfaceRule(self.cond(("rules", "surfaces", i, "when")), tuple(r["on"]),
                                             ("rules", "surfaces", i)) for i, r in enumerate(rules.get("surfaces", []))),
-            implicit=tuple(ImplicitRule(r["name"], self.cond(("implicit", i, "when")), r["add"], ("implicit", i))
-                           for i, r in enumerate(data.get("implicit", []))),
+            implicit=tuple(ImplicitRule(r["name"], self.cond(("implicit", i, "when")), r["add"], ("implicit", i),
+                                        r.get("via")) for i, r in enumerate(data.get("implicit", []))),
             document=self.doc,
             description_rules=self.description_rules(edges),
         )
@@ -479,14 +510,31 @@ class _Checker:
         for side_name, points in data.get("sides", {}).items():
             sides[side_name] = tuple(tuple(map(float, p)) for p in points)
         head = _anchor(data.get("head", defaults.get("head")))
-        hand = _anchor(data.get("hand", defaults.get("hand")))
+        hands = self.hands(data, defaults, path)
         if kind == "character":
             head = head or Anchor(1.6, (0.05, 0.0))
-            hand = hand or Anchor(1.0, (0.3, 0.0))
-        elif "head" in data or "hand" in data:
-            raise self.error(path + ("head" if "head" in data else "hand",), "only characters have a head and hands")
+            hands = hands or _mirror_pair(Anchor(1.0, (0.3, 0.0)))
+        elif "head" in data or "hand" in data or "hands" in data:
+            key = next(k for k in ("head", "hand", "hands") if k in data)
+            raise self.error(path + (key,), "only characters have a head and hands")
+        if data.get("stacks") and kind != "item":
+            raise self.error(path + ("stacks",), "only items stack")
         return Category(name, kind, frozenset(data.get("roles", [])), footprint, tuple(bands), tops, sides,
-                        _anchor(data.get("seat")), head, hand, frozenset(data.get("produces", [])))
+                        _anchor(data.get("seat")), head, hands[0] if hands else None,
+                        frozenset(data.get("produces", [])), hands, bool(data.get("stacks", False)))
+
+    def hands(self, data: dict, defaults: dict, path) -> tuple[Anchor, ...]:
+        """A character's hands: its own ``hands`` (or ``hand`` and its mirror image), else the ``characters``
+        block's; empty when neither declares any."""
+        for where, block in ((path, data), (("characters",), defaults)):
+            if "hand" in block and "hands" in block:
+                raise self.error(where + ("hands",), "give 'hand' (one hand: the other is its mirror image) or "
+                                 "'hands' (every hand, the first is u.hand), not both")
+            if "hands" in block:
+                return tuple(_anchor(h) for h in block["hands"])
+            if "hand" in block:
+                return _mirror_pair(_anchor(block["hand"]))
+        return ()
 
     def check_produces(self):
         """Every name under ``produces`` is a node category (the causality metric's sources, section 8)."""
@@ -537,7 +585,7 @@ class _Checker:
                 raise self.error(path, f"missing key {key!r}: {_a(kind)} template needs {', '.join(needs)}")
         forbidden = {"position": ("s", "parent", "anchor", "free"),
                      "orientation": ("D", "d", "parent", "anchor", "free"),
-                     "attachment": ("D", "d", "s", "lambda")}[kind]
+                     "attachment": ("D", "d", "s", "lambda", "tolerance")}[kind]
         for key in forbidden:
             if key in data:
                 raise self.doc.error(path + (key,), f"{_a(kind)} template takes no {key!r}", key=True)
@@ -549,6 +597,12 @@ class _Checker:
                 D = float(data["D"])
                 if D < 0:
                     raise self.error(path + ("D",), f"the target distance D must be >= 0, not {D}")
+        tolerance = data.get("tolerance")
+        if tolerance is not None:
+            tolerance = float(tolerance)
+            if kind == "orientation" and tolerance > 180:
+                raise self.error(path + ("tolerance",), f"an orientation tolerance is in degrees, from 0 to 180, "
+                                 f"not {tolerance:g}")
         return Template(
             edge=edge, index=index, kind=kind, name=data.get("name", f"{kind}{index}"), path=path,
             D=D, D_expr=D_expr, lam=float(data.get("lambda", 1.0)),
@@ -556,7 +610,7 @@ class _Checker:
             s=self.expression(path + ("s",)) if "s" in data else None,
             when=self.cond(path + ("when",)), weight=float(data.get("weight", 1.0)),
             auxiliary=bool(data.get("auxiliary", False)), parent=data.get("parent"), anchor=data.get("anchor"),
-            free=bool(data.get("free", False)), source=dict(data),
+            free=bool(data.get("free", False)), tolerance=tolerance, source=dict(data),
         )
 
     def names(self, path) -> frozenset[str] | None:
@@ -723,6 +777,8 @@ class _Checker:
         for rule in spec.implicit:
             self.check_condition(rule.when, rule.path + ("when",))
             self.check_edge_name(rule.add, rule.path + ("add",), interaction=True)
+            if rule.via is not None:
+                self.check_edge_name(rule.via, rule.path + ("via",), interaction=True)
             edge = spec.edges[rule.add]
             for u in spec.categories.values():
                 for v in spec.categories.values():

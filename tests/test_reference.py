@@ -85,6 +85,9 @@ edges:
       - name: towards
         kind: orientation
         s: "dot(dir(u.position, nearest(v.boundary, u.position)), normal(v.boundary, u.position)) * 1.5"
+      - {name: on the slab, kind: position, D: 0.0, d: "overhang(u.footprint, v.top(slab))"}
+      - {name: over the counter, kind: position, D: 0.1, d: "overhang(u.boundary, v.boundary)"}
+      - {name: side in reach, kind: position, D: 0.5, d: "overhang(v.side(bend), u.boundary)"}
   visit:
     reverse: visited by
     when: u is character and v is stool
@@ -93,12 +96,22 @@ edges:
       - {name: disc, kind: position, D: 0.0, d: "dist(u.hand, v.boundary)"}
       - {name: face, kind: orientation, s: "dot(u.forward, -normal(v.boundary, u.position))"}
       - {name: seat, kind: orientation, s: "dot(u.head_forward, dir(u.head, v.seat))"}
+      - {name: within the stool, kind: position, D: 0.0, d: "overhang(u.footprint, v.boundary)"}
   carry:
     reverse: carried by
     when: u is character and v is item
     templates:
       - {name: near, kind: position, D: 0.3, d: "dist(u.hand, nearest(v.boundary, u.hand))"}
       - {name: look, kind: orientation, s: "dot(u.head_forward, unit(v.position - u.head))"}
+      - {name: in the arms, kind: position, D: 0.0, d: "overhang(v.footprint, u.boundary)"}
+  rest:
+    reverse: rested on by
+    when: u is item and v is counter
+    templates:
+      - {name: on the slab, kind: position, D: 0.0, d: "overhang(u.footprint, v.top(slab))"}
+      - {name: on the round top, kind: position, D: 0.0, d: "overhang(u.footprint, v.top(round))"}
+      - {name: on the counter, kind: position, D: 0.0, d: "overhang(u.footprint, v.boundary)"}
+      - {name: by the bend, kind: position, D: 0.0, d: "overhang(u.footprint, v.side(bend))"}
   status: {self: true}
 """
 
@@ -107,7 +120,7 @@ def _zoo_keyframes() -> list[KeyframeDescription]:
     nodes = [("r1", "robot"), ("r2", "robot"), ("counter", "counter"), ("stool", "stool"), ("cup", "cup")]
     return [
         KeyframeDescription.build(nodes, [("r1", "counter", "probe"), ("r2", "stool", "visit"),
-                                          ("r2", "cup", "carry"), ("r1", "r1", "status")]),
+                                          ("r2", "cup", "carry"), ("r1", "r1", "status"), ("cup", "counter", "rest")]),
         KeyframeDescription.build(nodes, [("r2", "counter", "probe"), ("r1", "stool", "visit"),
                                           ("r1", "cup", "carry"), ("r1", "counter", "probe")]),
     ]
@@ -225,24 +238,54 @@ def test_reference_box_geometry_by_hand(values, depth, width):
         assert math.isclose(px, min(max(qx, -depth / 2), depth / 2), abs_tol=1e-12)
         assert math.isclose(py, min(max(qy, -width / 2), width / 2), abs_tol=1e-12)
     nx, ny, nz = normal(box, (qx, qy, 0.0))
-    assert nz == 0.0 and math.isclose(math.hypot(nx, ny), 1.0) and (nx == 0.0 or ny == 0.0 or abs(nx * ny) < 1e-12)
+    assert nz == 0.0 and math.isclose(math.hypot(nx, ny), 1.0)
+    if expected > 1e-6:  # outside: from the nearest point to q, the side's normal or a corner's direction
+        assert math.isclose(nx, (qx - px) / expected, abs_tol=1e-9) and math.isclose(ny, (qy - py) / expected,
+                                                                                     abs_tol=1e-9)
+    elif min(depth / 2 - abs(qx), width / 2 - abs(qy)) > 1e-6:  # inside: the nearest side's normal
+        assert nx == 0.0 or ny == 0.0 or abs(abs(nx) - abs(ny)) < 1e-9  # (the bisector where two are as near)
 
 
-def test_corner_ties_go_to_the_first_segment():
-    """On a box's diagonal beyond a corner, both sides are nearest; the normal is the first side's in
-    both evaluators (front, +x, before left, +y), not whichever rounding favours."""
+def test_a_corner_is_faced_as_a_corner():
+    """Beyond a box's corner the normal is the direction from the corner to the point, in both evaluators:
+    on the diagonal the bisector, and turning continuously from one side's normal to the other's, where
+    the first of two equally near sides used to win."""
     compiled = _compiled("zoo")
     cup = compiled.spec.categories["cup"]
     box = place(reference_local_shape(cup.footprint), ReferencePose(0, 0, 0, 0, 0))
     corner = (0.05, 0.04)
+    diagonal = (math.sqrt(0.5), math.sqrt(0.5))
     for step in (0.01, 0.3, 1.7):
-        assert normal(box, (corner[0] + step, corner[1] + step, 0.0))[:2] == pytest.approx((1.0, 0.0))
-    # the same tie in the vectorised geometry
+        assert normal(box, (corner[0] + step, corner[1] + step, 0.0))[:2] == pytest.approx(diagonal)
+    turning = [normal(box, (corner[0] + 0.2 * math.cos(a), corner[1] + 0.2 * math.sin(a), 0.0))[:2]
+               for a in np.linspace(0.0, math.pi / 2, 9)]
+    assert turning == [pytest.approx((math.cos(a), math.sin(a))) for a in np.linspace(0.0, math.pi / 2, 9)]
+    assert normal(box, (*corner, 0.0))[:2] == pytest.approx(diagonal)  # on the corner itself
+    assert normal(box, (0.0, 0.0, 0.0))[:2] == pytest.approx((0.0, 1.0))  # inside, nearer the left side
+    # the same in the vectorised geometry
     from constraints import geometry as geo
     from constraints.evaluate import local_shape
-    shape = geo.pose_shape(local_shape(cup.footprint), np.zeros((1, 3, 5)))
-    points = np.array([[[corner[0] + s, corner[1] + s, 0.0] for s in (0.01, 0.3, 1.7)]])
-    assert np.allclose(geo.normal(shape, points)[..., :2], [[1.0, 0.0]] * 3)
+    shape = geo.pose_shape(local_shape(cup.footprint), np.zeros((1, 4, 5)))
+    points = np.array([[[corner[0] + s, corner[1] + s, 0.0] for s in (0.01, 0.3, 1.7)] + [[*corner, 0.0]]])
+    assert np.allclose(geo.normal(shape, points)[..., :2], [[diagonal] * 4])
+
+
+@given(x=st.floats(-0.6, 0.6), y=st.floats(-0.6, 0.6), r=st.floats(0.01, 0.3), yaw=st.floats(-4.0, 4.0))
+@settings(max_examples=60, deadline=None)
+def test_overhang_is_zero_exactly_when_the_footprint_is_inside(x, y, r, yaw):
+    """overhang(circle, box): 0 when the disc lies in the box, else how far its farthest point is from it."""
+    from constraints.reference import overhang
+    top = place(reference_closed(Footprint("box", size=(0.8, 1.2)), 0.75), ReferencePose(0, 0, 0, 0, 0))
+    disc = place(reference_closed(Footprint("circle", radius=r), 0.0), ReferencePose(x, y, 0.75, yaw, 0))
+    gx, gy = abs(x) - 0.4, abs(y) - 0.6
+    farthest = math.hypot(max(gx, 0.0), max(gy, 0.0)) + min(max(gx, gy), 0.0) + r  # centre's signed distance + r
+    assert math.isclose(overhang(top, disc), max(farthest, 0.0), abs_tol=1e-12)
+    assert (overhang(top, disc) == 0.0) == (max(gx, gy) <= -r)
+    plate = place(reference_closed(Footprint("box", size=(2 * r, r)), 0.0), ReferencePose(x, y, 0.75, yaw, 0))
+    corners = [(x + dx * math.cos(yaw) - dy * math.sin(yaw), y + dx * math.sin(yaw) + dy * math.cos(yaw))
+               for dx in (-r, r) for dy in (-r / 2, r / 2)]
+    beyond = max(math.hypot(max(abs(px) - 0.4, 0.0), max(abs(py) - 0.6, 0.0)) for px, py in corners)
+    assert math.isclose(overhang(top, plate), beyond, abs_tol=1e-12)
 
 
 def test_reference_arithmetic_gives_ieee_results():

@@ -66,7 +66,8 @@ def test_every_shipped_spec_has_cases():
 
 
 class Ambiguous(Exception):
-    """The nearest point of a shape is not unique (a corner): the normal there depends on a tie-break."""
+    """The nearest point of a shape is not unique (inside, equally near two sides): the normal there is a
+    tie-break's."""
 
 
 class Shape:
@@ -77,7 +78,8 @@ class Shape:
         self.inside_point = inside  # the owner's footprint centre: open polylines face away from it
 
     def nearest(self, p):
-        """Nearest boundary point, its distance, and the outward unit normal there."""
+        """Nearest boundary point, its distance, and the outward unit normal there: beyond the nearest
+        segment's outer side, the direction from that point to p (a corner is faced as a corner)."""
         if self.kind == "circle":
             dx, dy = p[0] - self.centre[0], p[1] - self.centre[1]
             length = math.hypot(dx, dy)
@@ -97,10 +99,39 @@ class Shape:
                     nx, ny = -nx, -ny
             found.append((math.hypot(p[0] - qx, p[1] - qy), (qx, qy), (nx, ny)))
         found.sort(key=lambda f: f[0])
+        distance, point, normal = found[0]
+        beyond = (p[0] - point[0]) * normal[0] + (p[1] - point[1]) * normal[1]
+        if distance > 1e-6 and beyond > 1e-6 * distance:
+            return point, distance, ((p[0] - point[0]) / distance, (p[1] - point[1]) / distance)
         if len(found) > 1 and found[1][0] - found[0][0] < 1e-6 and found[1][2] != found[0][2]:
             raise Ambiguous
-        distance, point, normal = found[0]
         return point, distance, normal
+
+    def signed_distance(self, p):
+        """Distance to the boundary, negative inside."""
+        d = self.nearest_distance(p)
+        return -d if self.contains(p) else d
+
+    def nearest_distance(self, p):
+        if self.kind == "circle":
+            return abs(math.hypot(p[0] - self.centre[0], p[1] - self.centre[1]) - self.radius)
+        best = math.inf
+        for (ax, ay), (bx, by) in self.segments:
+            ex, ey = bx - ax, by - ay
+            t = max(0.0, min(1.0, ((p[0] - ax) * ex + (p[1] - ay) * ey) / (ex * ex + ey * ey)))
+            best = min(best, math.hypot(p[0] - ax - t * ex, p[1] - ay - t * ey))
+        return best
+
+    def distance(self, p):
+        return 0.0 if self.contains(p) else self.nearest_distance(p)
+
+    def overhang(self, inner):
+        """How far the shape ``inner`` reaches outside this one: a circle's radius beyond its centre's
+        signed distance, a polygon's farthest corner."""
+        if inner.kind == "circle":
+            return max(self.signed_distance(inner.centre) + inner.radius, 0.0)
+        corners = [a for a, _ in inner.segments] + ([inner.segments[-1][1]] if inner.kind == "open" else [])
+        return max(self.distance(c) for c in corners)
 
     def contains(self, p):
         if self.kind == "circle":
@@ -194,6 +225,8 @@ class Oracle:
                 return (*point, args[0].z)
             if f == "normal":
                 return (*args[0].nearest(args[1])[2], 0.0)
+            if f == "overhang":
+                return args[1].overhang(args[0])
             if f == "dir":
                 dx, dy = args[1][0] - args[0][0], args[1][1] - args[0][1]
                 length = math.hypot(dx, dy)
@@ -247,8 +280,12 @@ POINTS = ("position", "p", "head", "hand", "seat")
 
 def measured(d, oracle):
     """The first ``dist(X.a, Y)`` of d: the instance X that moves ("u" or "v"), its point a, and what the
-    distance is measured to: a point, or a shape (its boundary)."""
+    distance is measured to: a point, or a shape (its boundary). For ``overhang(X.footprint, S)``: X's
+    position, and the shape S it should lie in."""
     for node in ast.walk(d):
+        if isinstance(node, ast.Call) and node.function == "overhang" and isinstance(node.args[0], ast.Attr) \
+                and isinstance(node.args[0].target, ast.Name):
+            return node.args[0].target.name, "position", oracle(node.args[1])
         if isinstance(node, ast.Call) and node.function == "dist" and isinstance(node.args[0], ast.Attr) \
                 and isinstance(node.args[0].target, ast.Name) and node.args[0].name in POINTS:
             target = node.args[1]
@@ -317,7 +354,7 @@ def test_position_templates(path, edge, template, data, fixed_at, start, away, m
                 assert cost > 0.0
                 if previous is not None and expected_d > previous[0] + 1e-6:
                     assert cost > previous[1], ("the cost must grow with the violation", r)
-            if r == 0.0:  # at the point (on the boundary) it measures to, the distance is 0: the relation holds
+            if r == 0.0 and "overhang" not in ast.unparse(d):  # at the point it measures to, the distance is 0
                 assert expected_d == pytest.approx(0.0, abs=1e-9) and cost <= 1e-9
             previous = (expected_d, cost)
 

@@ -11,7 +11,7 @@ solver, listed in :attr:`CompiledConstraints.attachments`.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -84,6 +84,7 @@ class Attachment:
     anchor: str  # seat | hand | top | position
     free: bool  # the child slides on the parent's top surface rather than being fixed to it
     edge: str
+    hand: int = 0  # anchor hand: which of the parent's hands (Category.hands) holds the child
 
 
 class StateBatch:
@@ -213,6 +214,11 @@ class ConstraintGroup:
     def kind(self) -> str:
         return self.template.kind
 
+    @property
+    def tolerance(self) -> float:
+        """The largest cost at which an instance counts as met (the template's ``tolerance``)."""
+        return self.template.cost_tolerance
+
     def finalise(self, index: dict[str, int]):
         self.frames = np.array([c.frame for c in self.instances], dtype=np.intp)
         self.u_index = np.array([index[c.u] for c in self.instances], dtype=np.intp)
@@ -289,13 +295,15 @@ class CompiledConstraints:
                 total += group.cost(batch, lam)
         return total
 
-    def report(self, state: np.ndarray, lam: float | None = None, tolerance: float = 1e-6):
-        """Per-constraint costs of one state ``(F, N, 5)``: a list of (instance, cost, satisfied)."""
+    def report(self, state: np.ndarray, lam: float | None = None, tolerance: float | None = None):
+        """Per-constraint costs of one state ``(F, N, 5)``: a list of (instance, cost, satisfied), satisfied
+        within ``tolerance`` (a cost), or by default within each template's own tolerance."""
         batch = np.asarray(state, dtype=float)[None]
         rows = []
         for group in self.groups:
             costs = group.costs(batch, lam)[0]
-            rows.extend((c, float(x), bool(x <= tolerance)) for c, x in zip(group.instances, costs, strict=True))
+            limit = group.tolerance if tolerance is None else tolerance
+            rows.extend((c, float(x), bool(x <= limit)) for c, x in zip(group.instances, costs, strict=True))
         return rows
 
     def zero_state(self, batch: int = 1) -> np.ndarray:
@@ -352,6 +360,7 @@ def compile_constraints(spec: Spec, keyframes: Sequence[KeyframeDescription]) ->
                 group.instances.append(ConstraintInstance(k, u, v, category, template.name, template.kind,
                                                           implicit))
     _check_attachments(attachments)
+    attachments = _assign_hands(attachments, instances)
     for group in groups.values():
         group.finalise(index)
     return CompiledConstraints(spec, keyframes, ids, [instances[i] for i in ids], list(groups.values()),
@@ -408,13 +417,17 @@ def _edges_with_implicit(spec: Spec, keyframes, k: int):
         return
     added = set()
     nodes = frame.nodes
+    interactions = list(frame.interactions())
     for rule in spec.implicit:
         for nu in nodes:
+            # whose edges the rule reads: u's own, or with `via`, those of each w with an edge w -> u of that category
+            readers = [nu.id] if rule.via is None else [w for w, x, c in interactions if x == nu.id and c == rule.via]
             for nv in nodes:
                 if nu.id == nv.id or frame.has(nu.id, nv.id, rule.add) or (nu.id, nv.id, rule.add) in added:
                     continue
                 cu, cv = spec.categories[nu.category], spec.categories[nv.category]
-                if spec.condition(rule.when, cu, cv, _facts(keyframes, k, nu.id, nv.id)):
+                if any(w != nv.id and spec.condition(rule.when, cu, cv, _facts(keyframes, k, w, nv.id))
+                       for w in readers):
                     added.add((nu.id, nv.id, rule.add))
                     yield nu.id, nv.id, rule.add, rule.name
 
@@ -435,6 +448,34 @@ def check_descriptions(spec: Spec, keyframes: Sequence[KeyframeDescription]) -> 
         if broken:
             more = f" (and {len(broken) - 1} more in this keyframe)" if len(broken) > 1 else ""
             raise CompileError(f"keyframe {k + 1}: {broken[0].message}{more}", f"$.keyframes[{k}]")
+
+
+def _assign_hands(attachments: list[Attachment], categories: dict[str, Category]) -> list[Attachment]:
+    """Which hand holds each held item (``Attachment.hand``): the one it was in the keyframe before, else
+    a free one (the first free of the holder's ``hands``, items in id order); an item of a category that
+    ``stacks`` joins a hand that holds its category already. With every hand taken, the least loaded."""
+    out = list(attachments)
+    before: dict[tuple[str, str], int] = {}
+    for k in sorted({a.frame for a in attachments}):
+        held = [(n, a) for n, a in enumerate(out) if a.frame == k and a.anchor == "hand"]
+        now: dict[tuple[str, str], int] = {}
+        for parent in dict.fromkeys(a.parent for _, a in held):
+            items = sorted(((n, a) for n, a in held if a.parent == parent),
+                           key=lambda item: ((item[1].child, parent) not in before, item[1].child))
+            count = max(len(categories[parent].hands), 1)
+            load: dict[int, list[str]] = {h: [] for h in range(count)}
+            for n, a in items:
+                kind = categories[a.child]
+                hand = before.get((a.child, parent))
+                if hand is None or hand >= count or (load[hand] and not (kind.stacks and kind.name in load[hand])):
+                    piles = [h for h in range(count) if kind.stacks and kind.name in load[h]]
+                    free = [h for h in range(count) if not load[h]]
+                    hand = (piles or free or [min(range(count), key=lambda h: len(load[h]))])[0]
+                load[hand].append(kind.name)
+                now[(a.child, parent)] = hand
+                out[n] = replace(a, hand=hand)
+        before = now
+    return out
 
 
 def _check_attachments(attachments: list[Attachment]):

@@ -29,9 +29,9 @@ from dsl.geometry import Anchor, Footprint
 from dsl.planar import EPS, accumulate, anchor_xyz, direction_xy, planar_length, to_world
 from snippet.state import HEAD, YAW, X, Y, Z
 
-# Squared distances (m^2) this close to the smallest count as a tie, which goes to the first segment:
-# at a polygon's corner both segments reach the same point, and which one rounding favours must not
-# decide the normal.
+# Squared distances (m^2) this close to the smallest count as a tie: the nearest point is the first tied
+# segment's (at a polygon's corner both reach the same point), the normal the tied segments' bisector
+# where it is not the direction from the nearest point (see normal_xy), so rounding decides neither.
 TIE = 1e-12
 # A point is beyond a segment's outer side when its offset from the nearest point makes more than this
 # cosine with the outward normal: on the side's own line (a tie inside a corner) rounding decides nothing.

@@ -17,7 +17,7 @@ from snippet.model import Snippet
 from snippet.state import pose_from_row, pose_row
 from solver.backends import Callback, StageResult, get_backend, normalise_rng
 from solver.errors import SolverError
-from solver.problem import COLLISION_TOLERANCE, STAGE_2D, STAGE_3D, TOLERANCE, Problem
+from solver.problem import COLLISION_TOLERANCE, STAGE_2D, STAGE_3D, Problem
 
 DEFAULT_ITERATIONS = 2000
 SHARE_2D = 0.2  # of the iteration budget, in the two-stage pipeline
@@ -111,7 +111,7 @@ def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stage
     best = problem.polish(results[-1].x)
     state = problem.decode(best[None])[0]
     fun = float(problem.cost(best[None], 1.0, STAGE_3D)[0])
-    report = [ConstraintReport(c, cost, bool(cost <= TOLERANCE[c.kind])) for c, cost, _ in compiled.report(state)]
+    report = [ConstraintReport(c, cost, ok) for c, cost, ok in compiled.report(state)]  # each template's tolerance
     collisions = find_collisions(problem, state)
     snippet = Snippet(label, compiled.spec.venue, compiled.keyframes, poses_from_state(compiled, state), source)
     return Instantiation(snippet, fun, results, report, collisions, time.perf_counter() - started, backend,

@@ -12,11 +12,20 @@ Variables. An instance gets one pose variable per *run*: consecutive keyframes i
 interactions (edges in and out, and its attachment) stay the same, so one move moves it in all of
 them (cross-frame links, section 6.2.1); furniture keeps one variable for the whole snippet. An
 attached child (a sitter on a chair, an item in a hand) has no position of its own: it is placed at
-its parent's anchor; in the fine stage it keeps its own orientation (section 6.1.3), kept relative to
-the parent's so that turning a chair turns its sitter. A child ``above``
-a furniture slides on the parent's top surface in the parent's frame; a movable item attached to
-nobody is bound to one of the furniture top surfaces the spec allows and may jump between them. One
-centre furniture is fixed at the origin. Positions stay inside the room.
+its parent's anchor (a held item at the hand the compiler gave it, ``Attachment.hand``; an item on an
+item on top of it, at the parent's height); in the fine stage it keeps its own orientation (section
+6.1.3), kept relative to the parent's so that turning a chair turns its sitter. A child ``above`` a
+furniture (or ``free`` in a container) slides on the parent's top surface in the parent's frame; a
+movable item attached to nobody is bound to one of the furniture top surfaces the spec allows and may
+jump between them. Either way its centre ranges over the top's box shrunk by its footprint's extent at
+its turn, so that the whole footprint stays on the top. One centre furniture is fixed at the origin.
+Positions stay inside the room with every band and everything carried. A character's head has a
+variable only where a constraint reads it (a gaze); elsewhere it looks ahead (head yaw 0).
+
+Colliders. Every pair of instances in a keyframe collides, held items included, except a child and its
+direct parent (or the tops it may rest on), a worn item and what its wearer is exempt from, and items
+of a category that ``stacks`` piled in one hand: two plates on a table, three onions in a pot and a held
+plate against a guest are kept apart.
 
 Pinned instances (real ones measured in a room, section 7.4; the player's character, section 7.3) have
 no parameters: ``Problem(compiled, pinned=...)`` gives their pose per keyframe and the decoder writes it
@@ -48,9 +57,10 @@ from solver.colliders import CIRCLE, BandPairs, CirclePairs, band_rows
 COLLISION_WEIGHT = 10.0  # cost per metre of penetration: one 10 cm overlap weighs one unmet constraint
 HEAD_LIMIT = np.pi / 2  # a head turns at most 90 degrees from the body
 STAGE_2D, STAGE_3D = "2d", "3d"
-# what "satisfied" means: a position within 1 cm of its target distance (Eq. 6 cost <= 0.01), an
-# orientation within 15 degrees (Eq. 7 cost <= (1 - cos 15°) / 2); a collision is 1 cm of overlap
-TOLERANCE = {"position": 0.01, "orientation": float((1 - np.cos(np.radians(15))) / 2)}
+# what "satisfied" means for a template without a `tolerance` of its own (Template.cost_tolerance): a
+# position within 1 cm of its target distance (Eq. 6 cost <= 0.01), an orientation within 15 degrees
+# (Eq. 7 cost <= (1 - cos 15°) / 2); a collision is 1 cm of overlap
+TOLERANCE = {"position": 0.01, "orientation": float((1 - np.cos(np.radians(15))) / 2)}  # the defaults
 COLLISION_TOLERANCE = 0.01
 
 # pose columns as bits: what a move changes, what a term reads
@@ -187,9 +197,10 @@ class Problem:
             variables[var_index].params[role] = len(dims)
             dims.append(Dim(lo, hi, role, var_index))
 
+        gaze = self._gaze_rows()
         for vi, var in enumerate(variables):
-            if var.kind == "free":
-                radius = cats[var.instance].radius
+            if var.kind == "free":  # inside the room with every band and everything it carries
+                radius = min(max(self._reach(k, var.instance) for k in var.frames), hx, hy)
                 add(vi, "x", -hx + radius, hx - radius)
                 add(vi, "y", -hy + radius, hy - radius)
             if var.kind == "surface":
@@ -199,7 +210,7 @@ class Problem:
                 add(vi, "sy", -1.0, 1.0)
             if var.kind not in ("fixed", "pinned"):
                 add(vi, "yaw", -np.pi, np.pi)
-                if var.character:
+                if var.character and gaze[var.frames, var.instance].any():
                     add(vi, "head", -HEAD_LIMIT, HEAD_LIMIT)
         self.dims = dims
         self.lower = np.array([d.lo for d in dims])
@@ -208,6 +219,32 @@ class Problem:
         self._build_decoder()
         self._build_colliders()
         self._build_groups()
+
+    def _reach(self, k: int, i: int) -> float:
+        """How far from its position an instance's bands reach in keyframe k, with the bands of what hangs on
+        it (a sitter, the items in its hands: a held bag must not poke through a wall either)."""
+        cats = self.compiled.categories
+        out = _band_reach(cats[i])
+        for (frame, child), a in self._attach.items():
+            if frame != k or self.index[a.parent] != i or a.free or a.anchor == "top":
+                continue
+            hands = cats[i].hands or (cats[i].hand,)
+            anchor = {"seat": cats[i].seat, "hand": hands[a.hand % len(hands)]}.get(a.anchor)
+            offset = float(np.hypot(*anchor.offset)) if anchor is not None else 0.0
+            out = max(out, offset + self._reach(k, self.index[child]))
+        return out
+
+    def _gaze_rows(self) -> np.ndarray:
+        """``(F, N)``: where some constraint reads an instance's head yaw (a ``look at``, a ``talk to``). A
+        character's head turns only there: with nothing to look at it keeps looking ahead (head yaw 0)."""
+        out = np.zeros((self.n_frames, self.n_instances), dtype=bool)
+        for group in self.compiled.groups:
+            depends = dependencies(group.expression, group.u_category, group.v_category)
+            if depends.reads_u & _BIT[HEAD]:
+                out[group.frames, group.u_index] = True
+            if depends.reads_v & _BIT[HEAD]:
+                out[group.frames, group.v_index] = True
+        return out
 
     # -- decoding ------------------------------------------------------------------------------------------
 
@@ -244,12 +281,14 @@ class Problem:
                 if var.kind == "attached":
                     a = self._attach[(k, self.compiled.instances[var.instance])]
                     parent = self.index[a.parent]
-                    anchor = {"seat": cats[parent].seat, "hand": cats[parent].hand}.get(a.anchor)
+                    hands = cats[parent].hands or (cats[parent].hand,)
+                    anchor = {"seat": cats[parent].seat, "hand": hands[a.hand % len(hands)]}.get(a.anchor)
                     if a.anchor == "top":
                         row = self.surfaces[[r for r in range(len(self.surfaces)) if self.surfaces[r, 0] == parent][0]]
                         offset, height = (row[1], row[2]), row[5]
                     elif anchor is None:
-                        offset, height = (0.0, 0.0), 0.0
+                        # at the parent's position: on top of an item (soup in a dish), at a wearer's base
+                        offset, height = (0.0, 0.0), cats[parent].height if cats[parent].kind == "item" else 0.0
                     else:
                         offset, height = anchor.offset, anchor.height
                     if a.anchor == "seat":
@@ -306,15 +345,31 @@ class Problem:
                         parent, row = var.candidates[min(c, len(var.candidates) - 1)]
                         cand_parent[e, c], cand_row[e, c] = parent, row
                 surface_param = np.array([v.params.get("surface", -1) for _, _, v in entries], dtype=np.intp)
+                radius, vertices = self._extent_shapes([i for _, i, _ in entries])
                 surface_arrays = (np.array([k for k, _, _ in entries], dtype=np.intp),
                                   np.array([i for _, i, _ in entries], dtype=np.intp),
                                   surface_param, surface_param >= 0,
                                   np.array([v.params["sx"] for _, _, v in entries], dtype=np.intp),
                                   np.array([v.params["sy"] for _, _, v in entries], dtype=np.intp),
                                   np.array([len(v.candidates) for _, _, v in entries], dtype=np.intp),
-                                  cand_parent, cand_row, np.arange(len(entries)))
+                                  cand_parent, cand_row, np.arange(len(entries)),
+                                  np.array([v.params["yaw"] for _, _, v in entries], dtype=np.intp), radius, vertices)
             levels.append((rigid_arrays, surface_arrays))
         return _Decoder(direct_arrays if len(direct) else None, levels)
+
+    def _extent_shapes(self, instances) -> tuple[np.ndarray, np.ndarray]:
+        """The footprints of items that rest on surfaces, for :func:`_extents`: a reach around the position
+        that turns with nothing (a circle's radius plus its offset, 0 for a polygon) ``(E,)`` and polygon
+        vertices ``(E, K, 2)`` (a circle has none; shorter lists repeat their first vertex)."""
+        radius, polygons = [], []
+        for i in instances:
+            fp = self.compiled.categories[i].footprint
+            poly = fp.polygon()
+            radius.append(0.0 if poly is not None else fp.radius + float(np.hypot(*fp.offset)))
+            polygons.append(np.asarray(poly if poly is not None else [(0.0, 0.0)], dtype=float))
+        width = max(len(p) for p in polygons)
+        vertices = np.stack([np.concatenate([p, np.repeat(p[:1], width - len(p), axis=0)]) for p in polygons])
+        return np.asarray(radius, dtype=float), vertices
 
     def _depth(self, k: int, i: int, seen: set) -> int:
         var_index = self.var_of[k, i]
@@ -357,16 +412,43 @@ class Problem:
 
     # -- colliders -----------------------------------------------------------------------------------------
 
-    def _related(self, k: int, i: int, j: int) -> bool:
-        """Whether two instances belong to one attachment hierarchy in keyframe k (never collide)."""
-        def root_chain(x):
-            chain = [x]
-            while True:
-                a = self._attach.get((k, self.compiled.instances[chain[-1]]))
-                if a is None:
-                    return chain
-                chain.append(self.index[a.parent])
-        return bool(set(root_chain(i)) & set(root_chain(j)))
+    def _exempt(self, k: int, i: int, j: int) -> bool:
+        """Whether two instances never collide in keyframe k: a child and its direct parent (a sitter and
+        its seat, a holder and what it holds, an item and what it rests on or in, a loose item and the
+        surfaces it may rest on); an item worn at its wearer's position and whatever the wearer is exempt
+        from; two items of one category that ``stacks`` on one parent (a pile of menus). Anything else
+        collides: two plates on one table, a held plate and a seated guest, three onions in one pot."""
+        if j in self._supports(k, i) or i in self._supports(k, j):
+            return True
+        for child, other in ((i, j), (j, i)):
+            wearer = self._wearer(k, child)
+            if wearer is not None and wearer != other and self._exempt(k, wearer, other):
+                return True
+        cats = self.compiled.categories
+        if cats[i] is cats[j] and cats[i].stacks:  # piled in one hand
+            a, b = self._attach.get((k, self.compiled.instances[i])), self._attach.get((k, self.compiled.instances[j]))
+            return (a is not None and b is not None and a.anchor == b.anchor == "hand" and a.parent == b.parent
+                    and a.hand == b.hand)
+        return False
+
+    def _supports(self, k: int, i: int) -> set[int]:
+        """What an instance hangs on or rests on in keyframe k: its attachment's parent (pinned or not), or
+        the furniture a surface-bound item may rest on."""
+        out = set()
+        a = self._attach.get((k, self.compiled.instances[i]))
+        if a is not None:
+            out.add(self.index[a.parent])
+        var = self.variables[self.var_of[k, i]]
+        if var.kind == "surface":
+            out.update(p for p, _ in var.candidates)
+        return out
+
+    def _wearer(self, k: int, i: int) -> int | None:
+        """The character an item is worn by (attached at its position) in keyframe k, if any."""
+        a = self._attach.get((k, self.compiled.instances[i]))
+        if a is None or a.anchor != "position" or not self.compiled.categories[self.index[a.parent]].is_character:
+            return None
+        return self.index[a.parent]
 
     def _build_colliders(self):
         """Collider pairs of both stages. A 3D band pair whose height ranges cannot overlap at any base
@@ -379,15 +461,13 @@ class Problem:
             ids = [i for i in range(self.n_instances) if self.compiled.present[k, i]]
             for x, i in enumerate(ids):
                 for j in ids[x + 1:]:
-                    if self._related(k, i, j):
+                    if self._exempt(k, i, j):
                         continue
                     vi, vj = self.variables[self.var_of[k, i]], self.variables[self.var_of[k, j]]
                     # 2D: only placed roots (characters, furniture, loose items); items on surfaces are skipped
                     if self._placed_root(vi) and self._placed_root(vj):
                         circles.append((k, i, j, cats[i].radius + cats[j].radius))
-                    # 3D: every band pair; held items ride in a hand and are left out
-                    if self._held(k, i) or self._held(k, j):
-                        continue
+                    # 3D: every band pair, held items' too
                     signature = (self._signature(k, i), self._signature(k, j))
                     if signature in seen:  # the same variables in an earlier keyframe: counted once
                         continue
@@ -423,10 +503,6 @@ class Problem:
         if var.kind == "pinned":
             return self.compiled.categories[var.instance].kind != "item"
         return var.kind in ("free", "fixed")
-
-    def _held(self, k: int, i: int) -> bool:
-        a = self._attach.get((k, self.compiled.instances[i]))
-        return a is not None and a.anchor == "hand"
 
     # -- constraints counted once across linked frames ----------------------------------------------------
 
@@ -522,7 +598,11 @@ class Problem:
         dx, dy = x - parent_pose[:, X], y - parent_pose[:, Y]
         cos, sin = np.cos(parent_pose[:, YAW]), np.sin(parent_pose[:, YAW])
         lx, ly = cos * dx + sin * dy, -sin * dx + cos * dy
-        return np.clip((lx - rows[:, 1]) / rows[:, 3], -1, 1), np.clip((ly - rows[:, 2]) / rows[:, 4], -1, 1)
+        radius, vertices = self._extent_shapes([var.instance])
+        ex, ey = _extents(params[:, var.params["yaw"]][:, None], radius, vertices)
+        hx = np.maximum(rows[:, 3] - ex[:, 0], 1e-9)
+        hy = np.maximum(rows[:, 4] - ey[:, 0], 1e-9)
+        return np.clip((lx - rows[:, 1]) / hx, -1, 1), np.clip((ly - rows[:, 2]) / hy, -1, 1)
 
     def chosen_parent(self, vi: int, params: np.ndarray) -> np.ndarray:
         """The instance a surface variable rests on, per row of ``params``."""
@@ -574,7 +654,10 @@ class Problem:
         hierarchy, those of everything placed on it. A head turn changes only its own head column."""
         var = self.variables[vi]
         out = np.zeros((self.n_frames, self.n_instances), dtype=np.int64)
-        stack = [(k, var.instance, MOVE_COLUMNS[kind]) for k in var.frames]
+        mask = MOVE_COLUMNS[kind]
+        if var.kind == "surface" and mask & _BIT[YAW]:
+            mask |= XY  # its place on the surface depends on its turn (see _extents)
+        stack = [(k, var.instance, mask) for k in var.frames]
         while stack:
             k, i, mask = stack.pop()
             if int(out[k, i]) | mask == int(out[k, i]):
@@ -641,7 +724,7 @@ class Problem:
                 offsets[gi] = n
                 n += len(group.instances)
                 weights += [group.template.weight] * len(group.instances)
-                tolerance += [TOLERANCE[group.kind]] * len(group.instances)
+                tolerance += [group.tolerance] * len(group.instances)
         if stage == STAGE_2D:
             pairs = len(self.circle_pairs)
             place = n + np.arange(pairs)
@@ -696,7 +779,7 @@ class Problem:
         collision deeper than 1 cm) in each parameter vector."""
         state = self.decode(params)
         kinds = ("position",) if stage == STAGE_2D else ("position", "orientation")
-        parts = [group.costs(state, 1.0) > TOLERANCE[group.kind] for group in self.groups if group.kind in kinds]
+        parts = [group.costs(state, 1.0) > group.tolerance for group in self.groups if group.kind in kinds]
         parts.append(self.collision_depth(state, stage) > COLLISION_TOLERANCE)
         return np.concatenate(parts, axis=1)
 
@@ -774,7 +857,7 @@ class Problem:
     def stage_report(self, state: np.ndarray, stage: str) -> list[tuple]:
         """(constraint instance, cost, satisfied) of every constraint a stage optimises, in one state."""
         kinds = ("position",) if stage == STAGE_2D else ("position", "orientation")
-        return [(c, cost, cost <= TOLERANCE[c.kind]) for c, cost, _ in self.compiled.report(state) if c.kind in kinds]
+        return [(c, cost, ok) for c, cost, ok in self.compiled.report(state) if c.kind in kinds]
 
     def met(self, params: np.ndarray, stage: str) -> np.ndarray:
         """Whether every constraint of the stage is within tolerance and nothing collides: ``(B,)``."""
@@ -783,7 +866,7 @@ class Problem:
         ok = np.ones(state.shape[0], dtype=bool)
         for group in self.groups:
             if group.kind in kinds:
-                ok &= (group.costs(state, 1.0) <= TOLERANCE[group.kind]).all(axis=1)
+                ok &= (group.costs(state, 1.0) <= group.tolerance).all(axis=1)
         depth = self.collision_depth(state, stage)
         return ok & (depth <= COLLISION_TOLERANCE).all(axis=1)
 
@@ -868,7 +951,8 @@ def _apply(decoder: _Decoder, params: np.ndarray, state: np.ndarray, surfaces: n
             state[:, f, child, Z] = P[..., Z] + h
             state[:, f, child, YAW] += yaw  # a child's yaw is kept in its parent's frame
         if surface is not None:
-            f, child, surface_param, multi, sx_param, sy_param, count, cand_parent, cand_row, entries = surface
+            (f, child, surface_param, multi, sx_param, sy_param, count, cand_parent, cand_row, entries, yaw_param,
+             radius, vertices) = surface
             choice = np.zeros((B, len(f)), dtype=np.intp)
             if multi.any():
                 raw = params[:, surface_param[multi]]
@@ -876,14 +960,38 @@ def _apply(decoder: _Decoder, params: np.ndarray, state: np.ndarray, surfaces: n
             parent = cand_parent[entries, choice]  # (B, E)
             row = surfaces[cand_row[entries, choice]]  # (B, E, 6)
             P = state[np.arange(B)[:, None], f[None, :], parent]
-            lx = row[..., 1] + params[:, sx_param] * row[..., 3]
-            ly = row[..., 2] + params[:, sy_param] * row[..., 4]
+            # the item's centre ranges over the surface's box shrunk by the item's extent at its turn, so that
+            # its whole footprint stays on a box top (and in a round one: the box is the circle's inner square)
+            ex, ey = _extents(params[:, yaw_param], radius, vertices)
+            lx = row[..., 1] + params[:, sx_param] * np.maximum(row[..., 3] - ex, 0.0)
+            ly = row[..., 2] + params[:, sy_param] * np.maximum(row[..., 4] - ey, 0.0)
             yaw = P[..., YAW]
             c, s = np.cos(yaw), np.sin(yaw)
             state[:, f, child, X] = P[..., X] + c * lx - s * ly
             state[:, f, child, Y] = P[..., Y] + s * lx + c * ly
             state[:, f, child, Z] = P[..., Z] + row[..., 5]
             state[:, f, child, YAW] += yaw
+
+
+def _band_reach(category) -> float:
+    """The radius around an instance's position that holds its footprint and every band's."""
+    out = category.radius
+    for band in category.bands:
+        fp = band.footprint
+        poly = fp.polygon()
+        out = max(out, float(np.hypot(*fp.offset)) + fp.radius if poly is None else
+                  max(float(np.hypot(x, y)) for x, y in poly))
+    return out
+
+
+def _extents(yaw: np.ndarray, radius: np.ndarray, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """How far footprints turned by ``yaw`` ``(B, E)`` (relative to their surface) reach from their
+    position along the surface's x and y axes, either way: ``(B, E)`` each (see :meth:`Problem._extent_shapes`)."""
+    c, s = np.cos(yaw)[..., None], np.sin(yaw)[..., None]
+    vx, vy = vertices[..., 0], vertices[..., 1]
+    ex = np.abs(c * vx - s * vy).max(axis=-1)
+    ey = np.abs(s * vx + c * vy).max(axis=-1)
+    return np.maximum(ex, radius), np.maximum(ey, radius)
 
 
 def _regroup(group: ConstraintGroup, instances: list, index: dict[str, int]) -> ConstraintGroup:

@@ -228,10 +228,11 @@ def test_a_carried_furniture_keeps_the_items_on_it_in_place():
     assert moves.children[mirror]
     rng = np.random.default_rng(7)
     X = problem.random_params(rng, 16, STAGE_3D)
-    # every tool 0.1 m from the middle of the 0.4 x 0.9 m counter: any turn keeps it on the top
+    # every tool along the counter's axes, half way from the middle to where its footprint would reach the
+    # edge of the 0.4 x 0.9 m top (2.5 to 8 cm): any turn keeps it on the top
     for child in moves.children[mirror]:
         var = problem.variables[child]
-        X[:, var.params["sx"]], X[:, var.params["sy"]] = 0.5, 0.0
+        X[:, var.params["sx"]], X[:, var.params["sy"]], X[:, var.params["yaw"]] = 0.5, 0.0, 0.0
         if "surface" in var.params:
             X[:, var.params["surface"]] = 0.5
     S = problem.decode(X)
@@ -249,7 +250,7 @@ def test_a_carried_furniture_keeps_the_items_on_it_in_place():
             k, i = var.frames[0], var.instance
             shift = np.hypot(after[:, k, i, 0] - S[:, k, i, 0], after[:, k, i, 1] - S[:, k, i, 1])
             assert on.any()
-            assert np.all(shift[on] < 1e-9) if still else np.all(shift[on] > 0.04)
+            assert np.all(shift[on] < 1e-9) if still else np.all(shift[on] > 0.01)
 
 
 def test_legs_fit_under_a_table_top_but_a_torso_does_not(take_orders):

@@ -17,7 +17,9 @@ characters:
     - {name: legs, from: 0.0, to: 0.6, footprint: {circle: 0.14}, offset: [0.05, 0.0]}
     - {name: torso, from: 0.6, to: 1.45, footprint: {circle: 0.2}}
   head: {height: 1.6, offset: [0.05, 0.0]}
-  hand: {height: 1.0, offset: [0.3, -0.15]}
+  hands:                                # held items go to the first free hand: right, then left
+    - {height: 1.0, offset: [0.3, -0.15]}
+    - {height: 1.0, offset: [0.3, 0.15]}
 
 nodes:
   barber: {kind: character, roles: [staff]}
@@ -129,6 +131,13 @@ edges:
         auxiliary: true
         s: dot(v.forward, dir(v.position, u.position))
         when: v is facing
+      # a seat turns to what its sitter watches (the implicit rule "the chair faces the mirror"): the 0.9 m
+      # mirror station a metre away spans 25 degrees either way of its centre
+      - name: the seat turns to it
+        kind: orientation
+        s: dot(u.forward, dir(u.position, v.position))
+        when: u is seating
+        tolerance: 25
 
   talk to:
     reverse: talked to by
@@ -178,10 +187,10 @@ edges:
         parent: v
         anchor: top
         free: true
-      - name: on the top
+      - name: on the top      # its whole footprint on the top: none of it in the air
         kind: position
         D: 0.0
-        d: dist(u.position, v.top)
+        d: overhang(u.footprint, v.top)
 
   # statuses: self edges, used for animation labels only
   walking: {self: true}
@@ -216,3 +225,8 @@ implicit:
   - name: about to pick up
     when: u is character and will(hold) and not has(hold)
     add: in contact with
+  # the barber chair faces the mirror its customer looks into, itself, not only through the sitter
+  - name: the chair faces the mirror
+    via: sit on
+    when: u is seating and v is mirror and has("look at")
+    add: look at

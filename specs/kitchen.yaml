@@ -21,7 +21,9 @@ characters:
     - {name: legs, from: 0.0, to: 0.6, footprint: {circle: 0.14}, offset: [0.05, 0.0]}
     - {name: torso, from: 0.6, to: 1.45, footprint: {circle: 0.2}}
   head: {height: 1.6, offset: [0.05, 0.0]}
-  hand: {height: 1.0, offset: [0.3, -0.15]}
+  hands:                                # held items go to the first free hand: right, then left
+    - {height: 1.0, offset: [0.3, -0.15]}
+    - {height: 1.0, offset: [0.3, 0.15]}
 
 nodes:
   chef: {kind: character, roles: [staff]}
@@ -279,24 +281,35 @@ edges:
         parent: v
         anchor: top
         free: true
-      - name: on the top
+      - name: on the top      # its whole footprint on the top: none of it in the air
         kind: position
         D: 0.0
-        d: dist(u.position, v.top)
+        d: overhang(u.footprint, v.top)
 
   inside:
     reverse: contains
     when: u is item and v is container
     templates:
-      - name: in the pot      # ingredients and soup sit in the pot on the stove
+      - name: in the pot      # ingredients and soup sit in the pot on the stove, side by side
         kind: attachment
         parent: v
         anchor: top
+        free: true
         when: v is furniture
-      - name: in the dish     # a soup served in a dish moves with the dish
+      - name: within the pot  # wholly inside it
+        kind: position
+        D: 0.0
+        d: overhang(u.footprint, v.top)
+        when: v is furniture
+      - name: in the dish     # a soup served in a dish moves with the dish, on top of it
         kind: attachment
         parent: v
         anchor: position
+        when: v is item
+      - name: within the dish
+        kind: position
+        D: 0.0
+        d: overhang(u.footprint, v.footprint)
         when: v is item
 
   # statuses: self edges, used for animation labels only

@@ -17,7 +17,9 @@ characters:
     - {name: legs, from: 0.0, to: 0.6, footprint: {circle: 0.14}, offset: [0.05, 0.0]}
     - {name: torso, from: 0.6, to: 1.45, footprint: {circle: 0.2}}
   head: {height: 1.6, offset: [0.05, 0.0]}
-  hand: {height: 1.0, offset: [0.3, -0.15]}
+  hands:                                # held items go to the first free hand: right, then left
+    - {height: 1.0, offset: [0.3, -0.15]}
+    - {height: 1.0, offset: [0.3, 0.15]}
 
 nodes:
   presenter: {kind: character, roles: [speaker]}
@@ -132,6 +134,11 @@ edges:
         auxiliary: true
         s: min(dot(v.forward, dir(v.position, u.position)) / 0.866, 1)
         when: v is screen and u is not presenter
+      # a seat turns to what it is placed for (the implicit rule "an occupied chair faces the screen")
+      - name: the seat turns to it
+        kind: orientation
+        s: dot(u.forward, dir(u.position, v.position))
+        when: u is seating
 
   talk to:
     reverse: talked to by
@@ -173,10 +180,10 @@ edges:
         parent: v
         anchor: top
         free: true
-      - name: on the top
+      - name: on the top      # its whole footprint on the top: none of it in the air
         kind: position
         D: 0.0
-        d: dist(u.position, v.top)
+        d: overhang(u.footprint, v.top)
 
   # statuses: self edges, used for animation labels only
   walking: {self: true}
@@ -203,3 +210,8 @@ implicit:
   - name: about to pick up
     when: u is character and will(hold) and not has(hold)
     add: in contact with
+  # an audience chair with someone on it faces the screen, itself, not only through its sitter
+  - name: an occupied chair faces the screen
+    via: sit on
+    when: u is seating and v is screen
+    add: look at

@@ -17,7 +17,9 @@ characters:
     - {name: legs, from: 0.0, to: 0.6, footprint: {circle: 0.14}, offset: [0.05, 0.0]}
     - {name: torso, from: 0.6, to: 1.45, footprint: {circle: 0.2}}
   head: {height: 1.6, offset: [0.05, 0.0]}
-  hand: {height: 1.0, offset: [0.3, -0.15]}
+  hands:                                # held items go to the first free hand: right, then left
+    - {height: 1.0, offset: [0.3, -0.15]}
+    - {height: 1.0, offset: [0.3, 0.15]}
 
 nodes:
   receptionist: {kind: character, roles: [staff]}
@@ -167,7 +169,7 @@ edges:
       - name: on a top surface
         kind: position
         D: 0.0
-        d: min(dist(u.position, v.top(upper)), dist(u.position, v.top(lower)))
+        d: min(overhang(u.footprint, v.top(upper)), overhang(u.footprint, v.top(lower)))
 
   # statuses: self edges, used for animation labels only
   walking: {self: true}

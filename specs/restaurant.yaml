@@ -16,7 +16,9 @@ characters:
     - {name: legs, from: 0.0, to: 0.6, footprint: {circle: 0.14}, offset: [0.15, 0.0]}   # knees reach forward
     - {name: torso, from: 0.6, to: 1.45, footprint: {circle: 0.2}}
   head: {height: 1.6, offset: [0.05, 0.0]}
-  hand: {height: 1.0, offset: [0.3, -0.15]}
+  hands:                                # held items go to the first free hand: right, then left
+    - {height: 1.0, offset: [0.3, -0.15]}
+    - {height: 1.0, offset: [0.3, 0.15]}
 
 nodes:
   customer: {kind: character, roles: [guest]}
@@ -43,7 +45,7 @@ nodes:
 
   plate: {kind: item, footprint: {circle: 0.13}, bands: [{from: 0.0, to: 0.03}]}
   food: {kind: item, footprint: {circle: 0.1}, bands: [{from: 0.0, to: 0.08}]}
-  menu: {kind: item, roles: [facing], footprint: {box: [0.3, 0.22]}, bands: [{from: 0.0, to: 0.01}]}
+  menu: {kind: item, roles: [facing], stacks: true, footprint: {box: [0.3, 0.22]}, bands: [{from: 0.0, to: 0.01}]}
   wine glass: {kind: item, footprint: {circle: 0.04}, bands: [{from: 0.0, to: 0.2}]}
   bottle: {kind: item, footprint: {circle: 0.05}, bands: [{from: 0.0, to: 0.32}]}
 
@@ -60,10 +62,11 @@ edges:
         D: 0.4
         d: dist(u.position, v.position)
         when: v is not furniture
-      # Section 6.1.2: face the furniture, against the boundary's normal at the nearest point
+      # Section 6.1.2: face the furniture, against the boundary's normal at the nearest point (at a corner:
+      # towards the corner). A chair at a table faces it too (the implicit rule "the seat faces the table")
       - kind: orientation
         s: dot(u.forward, -normal(v.boundary, u.position))
-        when: u is character and v is furniture
+        when: (u is character or u is seating) and v is furniture
 
   in contact with:
     reverse: contacted by
@@ -142,9 +145,9 @@ edges:
         parent: v
         anchor: top
         free: true
-      - kind: position
+      - kind: position        # and its whole footprint stays on the top: none of it in the air
         D: 0.0
-        d: dist(u.position, v.top)
+        d: overhang(u.footprint, v.top)
 
   # statuses: self edges, used for animation labels only
   walking: {self: true}
@@ -181,3 +184,9 @@ implicit:
   - name: about to pick up
     when: u is character and will(hold) and not has(hold)
     add: in contact with
+  # a chair whose sitter is at the side of a table stands at that side and faces the table itself, not only
+  # through its sitter's "sit on" (which allows 15 degrees each way)
+  - name: the seat faces the table
+    via: sit on
+    when: u is seating and v is furniture and has("on the side of")
+    add: on the side of

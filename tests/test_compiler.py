@@ -195,7 +195,8 @@ def test_an_implicit_constraint_is_not_added_twice():
 def test_implicit_constraints_in_the_take_orders_example():
     snippet = read_snippet("examples/take-orders.json")
     compiled = compile_constraints(load_spec("specs/restaurant.yaml"), snippet.keyframes)
-    implicit = {(c.frame, c.u, c.v, c.implicit) for c in compiled.constraints if c.implicit}
+    implicit = {(c.frame, c.u, c.v, c.implicit) for c in compiled.constraints
+                if c.implicit in ("just put down", "about to pick up")}
     # derived from the file: every (frame, holder, item) with hold before and not now, or hold next and not now
     expected = set()
     frames = snippet.keyframes
@@ -208,6 +209,11 @@ def test_implicit_constraints_in_the_take_orders_example():
             elif k + 1 < len(frames) and frames[k + 1].has(u, v, "hold"):
                 expected.add((k, u, v, "about to pick up"))
     assert implicit == expected and expected
+    # and through a sitter ("via: sit on"): each occupied chair is at the side of the table its sitter is at
+    seats = {(c.frame, c.u, c.v) for c in compiled.constraints if c.implicit == "the seat faces the table"}
+    assert seats == {(k, chair, table) for k, f in enumerate(frames) for who, chair, c in f.interactions()
+                     if c == "sit on" for w, table, e in f.interactions() if w == who and e == "on the side of"}
+    assert len(seats) == 2 * len(frames)
 
 
 # -- attachments (section 6.1.3) ----------------------------------------------------------------------------

@@ -82,7 +82,7 @@ def test_spec_imitates_the_restaurant(path):
     spec = spec_for(path)
     assert spec.center is not None and spec.categories[spec.center].kind == "furniture"
     assert any(c.is_character for c in spec.categories.values())
-    assert {r.name for r in spec.implicit} == {"just put down", "about to pick up"}
+    assert {r.name for r in spec.implicit} >= {"just put down", "about to pick up"}
     for edge in spec.edges.values():  # templates carry a name and sit under a category with a reverse
         assert edge.is_self or edge.reverse
     # the surfaces rule names furniture that really has top surfaces
@@ -237,8 +237,9 @@ def test_reception_bag_ends_on_the_upper_surface_by_the_customer():
     state[:, :, index["receptionist"], [X, YAW]] = -0.6, 0.0
     state[:, :, index["customer1"], [X, YAW]] = 0.6, math.pi
     upper, lower = (0.3, 1.1), (-0.2, 0.75)  # the two top surfaces' x and height
-    for b, (x, z) in enumerate((upper, lower)):
+    for b, (x, z) in enumerate((upper, lower)):  # along the desk: the 0.35 m bag fits on the 0.3 m upper top
         state[b, :, index["bag1"], X], state[b, :, index["bag1"], Z] = x, z
+        state[b, :, index["bag1"], YAW] = math.pi / 2
     bag_costs = np.zeros(2)
     for group in compiled.groups:
         mask = (group.frames == last) & (group.u_index == index["bag1"])

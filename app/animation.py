@@ -80,13 +80,13 @@ from scipy.sparse.csgraph import dijkstra
 
 from constraints import geometry as geo
 from constraints.compiler import compile_constraints
-from dsl.spec import Category, Spec
+from dsl.spec import WALKING_CLEARANCE, Category, Spec
 from snippet.errors import UserError
 from snippet.model import CHARACTER, OBJECT, POSTURES, Snippet, shortest_turn, wrap_angle
 from snippet.state import HEAD, YAW, X, Y, Z, pose_row
 
 MIN_SPEED = 1e-4  # metres per sample below which a character counts as standing still
-DEFAULT_CLEARANCE = 0.05  # metres between two characters' torsos that walkers keep
+DEFAULT_CLEARANCE = WALKING_CLEARANCE  # metres between two characters' torsos that walkers keep (dsl.spec's)
 VERTICAL_CONTACT = 1e-3  # bands meeting over less height than this only touch
 PATIENCE = 1.0  # seconds of waiting on the shortest path accepted before detours are tried
 DWELL = 0.5  # seconds a walker stands in one place before others plan around that place
@@ -227,8 +227,8 @@ def animate(snippet: Snippet, spec: Spec, *, fps: float = 20.0, hold: float = 1.
     grasp : seconds an item takes to pass from one holder / surface to the next.
     min_transition : the shortest transition (seconds).
     resolution : cell size of the walking grid (metres).
-    clearance : metres kept between two characters' torso circles while one of them walks (None:
-        :data:`DEFAULT_CLEARANCE`, 5 cm).
+    clearance : metres kept between two characters' torso circles while one of them walks (None: the
+        spec's ``walking: clearance``, 5 cm when it sets none).
 
     Raises
     ------
@@ -242,7 +242,7 @@ def animate(snippet: Snippet, spec: Spec, *, fps: float = 20.0, hold: float = 1.
         raise UserError(f"the snippet is for venue {snippet.venue!r}, the spec ({spec.path}) for {spec.venue!r}")
     if fps <= 0 or hold < 0 or speed <= 0 or accel <= 0 or turn_rate <= 0 or resolution <= 0:
         raise ValueError("fps, speed, accel, turn_rate and resolution must be positive and hold not negative")
-    clearance = DEFAULT_CLEARANCE if clearance is None else float(clearance)
+    clearance = spec.walking_clearance if clearance is None else float(clearance)
     if not clearance >= 0:
         raise ValueError(f"clearance must be a distance in metres, not negative: {clearance!r}")
     compiled = compile_constraints(spec, snippet.keyframes)

@@ -50,6 +50,7 @@ EDGE_TESTS = ("had", "has", "will")
 # has always counted a position as met), degrees of turn
 DEFAULT_TOLERANCE = {"position": -math.log(0.99), "orientation": 15.0}
 
+WALKING_CLEARANCE = 0.05  # metres between two characters' torsos while one walks, when the spec sets none
 
 @dataclass(frozen=True, eq=False)
 class Category:
@@ -206,6 +207,8 @@ class Spec:
     document: Document = field(compare=False, repr=False)
     # what a keyframe description must obey: the defaults that apply here and the spec's own `descriptions`
     description_rules: tuple[DescriptionRule, ...] = ()
+    # metres every walker keeps between its torso and another character's (the spec's `walking: clearance`)
+    walking_clearance: float = WALKING_CLEARANCE
 
     @property
     def templates(self) -> list[Template]:
@@ -462,6 +465,7 @@ class _Checker:
                                         r.get("via")) for i, r in enumerate(data.get("implicit", []))),
             document=self.doc,
             description_rules=self.description_rules(edges),
+            walking_clearance=float(data.get("walking", {}).get("clearance", WALKING_CLEARANCE)),
         )
         self.spec = spec
         self.check_room(spec)

@@ -13,7 +13,8 @@ import pytest
 from app.animation import animate, compose_pose, relative_pose
 from app.check import check_snippet
 from constraints import geometry as geo
-from dsl.spec import load_spec
+from dsl.errors import SpecError
+from dsl.spec import load_spec, parse_spec
 from snippet.errors import UserError
 from snippet.io import read_snippet
 from snippet.model import CharacterPose, KeyframeDescription, ObjectPose, Snippet
@@ -293,6 +294,19 @@ def test_walkers_whose_straight_paths_cross_at_the_same_time_keep_the_clearance(
     # a wider clearance is kept as well
     wide = animate(snippet, spec, clearance=0.4)
     assert _distances(wide, "a", "b").min() >= torsos + 0.4 - 1e-9 and wide.problems == ()
+
+
+def test_the_spec_sets_the_clearance(spec):
+    # `walking: clearance` in the spec is what animate keeps when the caller names none
+    text = Path("specs/restaurant.yaml").read_text(encoding="utf-8")
+    wide = parse_spec(text + "\nwalking:\n  clearance: 0.4\n", "wide.yaml")
+    assert spec.walking_clearance == 0.05 and wide.walking_clearance == 0.4
+    snippet = replace(_two(*CROSSING), venue=wide.venue)
+    animation = animate(snippet, wide)
+    assert animation.clearance == 0.4 and _distances(animation, "a", "b").min() >= 0.2 + 0.2 + 0.4 - 1e-9
+    with pytest.raises(SpecError) as info:
+        parse_spec(text + "\nwalking:\n  clearance: -1\n", "bad.yaml")
+    assert info.value.message.startswith("walking.clearance:")
 
 
 def test_a_walker_waits_for_another_to_pass(spec):

@@ -190,8 +190,8 @@ class _Moves:
             move = "yaw" if self.furniture[vi] and rng.random() < 0.3 else "position"
         elif has_position and rng.random() < 0.2:
             move = "position"
-        else:
-            move = "head" if "head" in params and rng.random() < 0.3 else "yaw"
+        else:  # (an item lying square on a top has no yaw of its own)
+            move = "head" if "head" in params and rng.random() < 0.3 else "yaw" if "yaw" in params else "position"
         if move == "position":
             if "surface" in params and rng.random() < 0.25:
                 move = "jump"

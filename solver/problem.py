@@ -18,7 +18,8 @@ item on top of it, at the parent's height); in the fine stage it keeps its own o
 furniture (or ``free`` in a container) slides on the parent's top surface in the parent's frame; a
 movable item attached to nobody is bound to one of the furniture top surfaces the spec allows and may
 jump between them. Either way its centre ranges over the top's box shrunk by its footprint's extent at
-its turn, so that the whole footprint stays on the top. One centre furniture is fixed at the origin.
+its turn, and a turn at which it would not fit becomes the nearest one at which it does, so that the
+whole footprint stays on the top; with no constraint that turns it, it lies square to the top. One centre furniture is fixed at the origin.
 Positions stay inside the room with every band and everything carried. A character's head has a
 variable only where a constraint reads it (a gaze); elsewhere it looks ahead (head yaw 0).
 
@@ -197,7 +198,7 @@ class Problem:
             variables[var_index].params[role] = len(dims)
             dims.append(Dim(lo, hi, role, var_index))
 
-        gaze = self._gaze_rows()
+        gaze, turned = self._reading_rows(HEAD), self._reading_rows(YAW)
         for vi, var in enumerate(variables):
             if var.kind == "free":  # inside the room with every band and everything it carries
                 radius = min(max(self._reach(k, var.instance) for k in var.frames), hx, hy)
@@ -208,8 +209,11 @@ class Problem:
                     add(vi, "surface", 0.0, len(var.candidates) - 1e-9)
                 add(vi, "sx", -1.0, 1.0)
                 add(vi, "sy", -1.0, 1.0)
-            if var.kind not in ("fixed", "pinned"):
+            # an item on a top that no constraint turns lies square to it, the way it fits best (_fit_yaw)
+            square = var.kind == "surface" and not turned[var.frames, var.instance].any()
+            if var.kind not in ("fixed", "pinned") and not square:
                 add(vi, "yaw", -np.pi, np.pi)
+            if var.kind not in ("fixed", "pinned"):
                 if var.character and gaze[var.frames, var.instance].any():
                     add(vi, "head", -HEAD_LIMIT, HEAD_LIMIT)
         self.dims = dims
@@ -234,17 +238,47 @@ class Problem:
             out = max(out, offset + self._reach(k, self.index[child]))
         return out
 
-    def _gaze_rows(self) -> np.ndarray:
-        """``(F, N)``: where some constraint reads an instance's head yaw (a ``look at``, a ``talk to``). A
-        character's head turns only there: with nothing to look at it keeps looking ahead (head yaw 0)."""
+    def _reading_rows(self, column: int) -> np.ndarray:
+        """``(F, N)``: where some constraint reads a pose column of an instance. A character's head turns
+        only where one reads it (a gaze: ``look at``, ``talk to``); with nothing to look at it looks ahead
+        (head yaw 0). An item on a top turns only where one reads its yaw."""
         out = np.zeros((self.n_frames, self.n_instances), dtype=bool)
         for group in self.compiled.groups:
             depends = dependencies(group.expression, group.u_category, group.v_category)
-            if depends.reads_u & _BIT[HEAD]:
+            if depends.reads_u & _BIT[column]:
                 out[group.frames, group.u_index] = True
-            if depends.reads_v & _BIT[HEAD]:
+            if depends.reads_v & _BIT[column]:
                 out[group.frames, group.v_index] = True
         return out
+
+    def _fitting_turns(self, i: int, row: int) -> np.ndarray:
+        """``(360,)``: for each 1-degree bin of turns relative to surface ``row`` (from -180), the nearest
+        turn at which instance i's footprint fits the surface's box; nan where none does (cached)."""
+        cache = self.__dict__.setdefault("_turn_tables", {})
+        key = (self.compiled.categories[i].name, row)
+        if key not in cache:
+            angles = np.radians(np.arange(360) - 179.5)
+            radius, vertices = self._extent_shapes([i])
+            ex, ey = _extents(angles[:, None], radius, vertices)
+            fits = (ex[:, 0] <= self.surfaces[row, 3] + 1e-12) & (ey[:, 0] <= self.surfaces[row, 4] + 1e-12)
+            table = np.full(360, np.nan)
+            if fits.any():
+                good = np.flatnonzero(fits)
+                gap = np.abs(np.arange(360)[:, None] - good[None, :])
+                table = angles[good[np.argmin(np.minimum(gap, 360 - gap), axis=1)]]
+            cache[key] = table
+        return cache[key]
+
+    def _fit_yaw(self, i: int, row: int) -> float:
+        """The turn relative to surface ``row`` (0 or a quarter turn) at which instance i's footprint fits
+        its box best."""
+        radius, vertices = self._extent_shapes([i])
+        half = self.surfaces[row, 3:5]
+        fits = []
+        for yaw in (0.0, np.pi / 2):
+            ex, ey = _extents(np.array([[yaw]]), radius, vertices)
+            fits.append(max(float(ex[0, 0]) - half[0], float(ey[0, 0]) - half[1]))
+        return 0.0 if fits[0] <= fits[1] + 1e-12 else float(np.pi / 2)
 
     # -- decoding ------------------------------------------------------------------------------------------
 
@@ -340,10 +374,14 @@ class Problem:
                 width = max(len(v.candidates) for _, _, v in entries)
                 cand_parent = np.zeros((len(entries), width), dtype=np.intp)
                 cand_row = np.zeros((len(entries), width), dtype=np.intp)
-                for e, (_, _, var) in enumerate(entries):
+                cand_fit = np.zeros((len(entries), width))  # the turn of an item with no yaw of its own
+                cand_turns = np.zeros((len(entries), width, 360))  # where a turn does not fit: the nearest that does
+                for e, (_, i, var) in enumerate(entries):
                     for c in range(width):
                         parent, row = var.candidates[min(c, len(var.candidates) - 1)]
                         cand_parent[e, c], cand_row[e, c] = parent, row
+                        cand_fit[e, c] = self._fit_yaw(i, row)
+                        cand_turns[e, c] = self._fitting_turns(i, row)
                 surface_param = np.array([v.params.get("surface", -1) for _, _, v in entries], dtype=np.intp)
                 radius, vertices = self._extent_shapes([i for _, i, _ in entries])
                 surface_arrays = (np.array([k for k, _, _ in entries], dtype=np.intp),
@@ -353,7 +391,8 @@ class Problem:
                                   np.array([v.params["sy"] for _, _, v in entries], dtype=np.intp),
                                   np.array([len(v.candidates) for _, _, v in entries], dtype=np.intp),
                                   cand_parent, cand_row, np.arange(len(entries)),
-                                  np.array([v.params["yaw"] for _, _, v in entries], dtype=np.intp), radius, vertices)
+                                  np.array([v.params.get("yaw", -1) for _, _, v in entries], dtype=np.intp), radius,
+                                  vertices, cand_fit, cand_turns)
             levels.append((rigid_arrays, surface_arrays))
         return _Decoder(direct_arrays if len(direct) else None, levels)
 
@@ -599,7 +638,12 @@ class Problem:
         cos, sin = np.cos(parent_pose[:, YAW]), np.sin(parent_pose[:, YAW])
         lx, ly = cos * dx + sin * dy, -sin * dx + cos * dy
         radius, vertices = self._extent_shapes([var.instance])
-        ex, ey = _extents(params[:, var.params["yaw"]][:, None], radius, vertices)
+        if "yaw" in var.params:
+            turn = params[:, var.params["yaw"]]
+        else:
+            turn = np.array([self._fit_yaw(var.instance, var.candidates[c][1]) for c in choice])
+        turns = np.stack([self._fitting_turns(var.instance, r) for _, r in var.candidates])
+        _, ex, ey = _fitting(turn[:, None], radius, vertices, rows[:, 3:4], rows[:, 4:5], turns, (choice[:, None],))
         hx = np.maximum(rows[:, 3] - ex[:, 0], 1e-9)
         hy = np.maximum(rows[:, 4] - ey[:, 0], 1e-9)
         return np.clip((lx - rows[:, 1]) / hx, -1, 1), np.clip((ly - rows[:, 2]) / hy, -1, 1)
@@ -616,12 +660,16 @@ class Problem:
         """A deterministic local search on one parameter vector: each variable (of ``variables``, default
         all) in turn takes the best of a small pattern of nearby values (turns of up to 20 degrees, shifts
         of up to 5 cm), judged by the terms it touches. It never raises the cost: the current value is
-        one of the candidates."""
+        one of the candidates. An item on a top also tries the four turns square to the top (a bag along a
+        narrow counter)."""
         x = np.array(params, dtype=float, copy=True)
         state = self.decode(x[None])
         for _ in range(sweeps):
             for vi, roles, pattern, kind in self._polish_steps(variables):
                 columns = np.array([self.variables[vi].params[r] for r in roles])
+                if pattern is self._SQUARE:
+                    x, state = self._square_up(vi, x, state)
+                    continue
                 trial = np.repeat(x[None], len(pattern), axis=0)
                 trial[:, columns] = self.clip_columns(x[columns] + pattern, columns)
                 trial_state = self.decode_move(trial, np.repeat(state, len(pattern), axis=0), vi, kind)
@@ -631,6 +679,7 @@ class Problem:
 
     _TURNS = np.radians(np.arange(-20, 21, 2.5))[:, None]
     _SHIFTS = np.array([(dx, dy) for dx in (-0.05, -0.02, 0, 0.02, 0.05) for dy in (-0.05, -0.02, 0, 0.02, 0.05)])
+    _SQUARE = np.array([0.0, np.pi / 2, np.pi, -np.pi / 2])[:, None]
 
     def _polish_steps(self, variables=None):
         """(variable, roles, pattern, kind of move) of one polish sweep."""
@@ -641,10 +690,29 @@ class Problem:
                                          (("sx", "sy"), self._SHIFTS * 4, "position")):
                 if all(r in var.params for r in roles):
                     yield int(vi), roles, pattern, kind
+            if var.kind == "surface" and "yaw" in var.params:
+                yield int(vi), ("yaw",), self._SQUARE, "all"
+
+    def _square_up(self, vi: int, x: np.ndarray, state: np.ndarray):
+        """The polish step of an item on a top: the current parameters, or the item turned in place square to
+        the top (four turns, each keeping its world position where the turn lets it), whichever costs least."""
+        var = self.variables[vi]
+        trial = np.repeat(x[None], 1 + len(self._SQUARE), axis=0)
+        trial[1:, var.params["yaw"]] = self._SQUARE[:, 0]
+        k = var.frames[0]
+        here = state[0, k, var.instance]
+        parent = state[0, k, int(self.chosen_parent(vi, x[None])[0])]
+        sx, sy = self.surface_coordinates(vi, trial[1:], np.full(len(self._SQUARE), here[X]),
+                                          np.full(len(self._SQUARE), here[Y]), np.repeat(parent[None], 4, axis=0))
+        trial[1:, var.params["sx"]], trial[1:, var.params["sy"]] = sx, sy
+        trial_state = self.decode_move(trial, np.repeat(state, len(trial), axis=0), vi, "all")
+        best = int(np.argmin(self.local_cost(trial_state, vi, 1.0, STAGE_3D, "all")))
+        return trial[best], trial_state[best:best + 1]
 
     def polish_evaluations(self, sweeps: int = 2, variables=None) -> int:
         """How many states :meth:`polish` evaluates."""
-        return sweeps * sum(len(pattern) for _, _, pattern, _ in self._polish_steps(variables))
+        return sweeps * sum(len(pattern) + (pattern is self._SQUARE) for _, _, pattern, _ in
+                            self._polish_steps(variables))
 
     # -- incremental evaluation ----------------------------------------------------------------------------
 
@@ -952,7 +1020,7 @@ def _apply(decoder: _Decoder, params: np.ndarray, state: np.ndarray, surfaces: n
             state[:, f, child, YAW] += yaw  # a child's yaw is kept in its parent's frame
         if surface is not None:
             (f, child, surface_param, multi, sx_param, sy_param, count, cand_parent, cand_row, entries, yaw_param,
-             radius, vertices) = surface
+             radius, vertices, cand_fit, cand_turns) = surface
             choice = np.zeros((B, len(f)), dtype=np.intp)
             if multi.any():
                 raw = params[:, surface_param[multi]]
@@ -962,7 +1030,8 @@ def _apply(decoder: _Decoder, params: np.ndarray, state: np.ndarray, surfaces: n
             P = state[np.arange(B)[:, None], f[None, :], parent]
             # the item's centre ranges over the surface's box shrunk by the item's extent at its turn, so that
             # its whole footprint stays on a box top (and in a round one: the box is the circle's inner square)
-            ex, ey = _extents(params[:, yaw_param], radius, vertices)
+            turn = np.where(yaw_param >= 0, params[:, yaw_param], cand_fit[entries, choice])  # relative to the top
+            turn, ex, ey = _fitting(turn, radius, vertices, row[..., 3], row[..., 4], cand_turns, (entries, choice))
             lx = row[..., 1] + params[:, sx_param] * np.maximum(row[..., 3] - ex, 0.0)
             ly = row[..., 2] + params[:, sy_param] * np.maximum(row[..., 4] - ey, 0.0)
             yaw = P[..., YAW]
@@ -970,7 +1039,25 @@ def _apply(decoder: _Decoder, params: np.ndarray, state: np.ndarray, surfaces: n
             state[:, f, child, X] = P[..., X] + c * lx - s * ly
             state[:, f, child, Y] = P[..., Y] + s * lx + c * ly
             state[:, f, child, Z] = P[..., Z] + row[..., 5]
-            state[:, f, child, YAW] += yaw
+            state[:, f, child, YAW] = turn + yaw
+
+
+def _fitting(turn, radius, vertices, half_x, half_y, table, index):
+    """Turns of items on tops made to fit: where a footprint turned by ``turn`` ``(B, E)`` overflows the
+    top's box (half sizes ``(B, E)``) along an axis, the nearest turn at which it fits (``table[*index,
+    bin]``: :meth:`Problem._fitting_turns` by 1-degree bin; nan: none fits, and the turn stays). Returns
+    the turns and the footprints' extents at them (see :func:`_extents`)."""
+    ex, ey = _extents(turn, radius, vertices)
+    over = (ex > half_x + 1e-12) | (ey > half_y + 1e-12)
+    if over.any():
+        wrapped = (turn + np.pi) % (2 * np.pi) - np.pi
+        bins = np.clip(np.floor(np.degrees(wrapped) + 180.0).astype(np.intp), 0, 359)
+        snapped = table[(*index, bins)]
+        use = over & ~np.isnan(snapped)
+        if use.any():
+            turn = np.where(use, snapped, turn)
+            ex, ey = _extents(turn, radius, vertices)
+    return turn, ex, ey
 
 
 def _band_reach(category) -> float:

@@ -161,26 +161,30 @@ def test_inside_keeps_an_onion_in_the_pot_and_a_soup_on_its_dish():
     assert costs(KITCHEN, "inside", place("soup", 0.05, 0.0, z=0.93), dish)["within the dish"] > 0.0
 
 
-@pytest.mark.parametrize("spec, top, items, turn", [
-    (RESTAURANT, ("table", "table"), ["plate", "menu", "wine glass", "menu"], None),
-    (KITCHEN, ("pot", "pot"), ["onion", "onion", "tomato"], None),
-    ("specs/reception.yaml", ("desk", "desk"), ["bag", "documents"], math.pi / 2),  # along the narrow tops
+@pytest.mark.parametrize("spec, top, items", [
+    (RESTAURANT, ("table", "table"), ["plate", "menu", "wine glass", "menu"]),
+    (KITCHEN, ("pot", "pot"), ["onion", "onion", "tomato"]),
+    ("specs/reception.yaml", ("desk", "desk"), ["bag", "documents"]),  # 0.35 and 0.3 m long, a 0.3 m upper top
 ])
-def test_items_on_a_top_lie_wholly_on_it_whatever_the_parameters(spec, top, items, turn):
-    """The solver's placement keeps the footprint of an item on its top by construction, at any turn at
-    which it fits (``turn``: relative to the top; None: any)."""
+def test_items_on_a_top_lie_wholly_on_it_whatever_the_parameters(spec, top, items):
+    """The solver's placement keeps the footprint of an item on its top by construction: its centre within
+    the top's box shrunk by its extent, at a turn at which it fits (the nearest to its own)."""
     edge = "inside" if top[1] == "pot" else "above"
     ids = [f"i{n}" for n in range(len(items))]
     compiled, problem = solve_problem(spec, ([top] + list(zip(ids, items, strict=True)),
                                              [(i, top[0], edge) for i in ids]))
     params = problem.random_params(np.random.default_rng(5), 64, STAGE_3D)
-    if turn is not None:
-        for i in ids:
-            put(problem, params, i, yaw=turn)
     state = problem.decode(params)
     for group in compiled.groups:
         if "overhang" in repr(group.expression) and group.template.kind == "position":
             assert group.values(state).max() <= 1e-9, group.template.key
+    # a loose bag (no edge: no constraint turns it) lies square to the desk, the way it fits
+    if top[0] == "desk":
+        _, loose = solve_problem(spec, ([top, ("bag", "bag")], []))
+        var = loose.variables[loose.var_of[0, loose.index["bag"]]]
+        assert var.kind == "surface" and "yaw" not in var.params
+        turned = loose.decode(loose.random_params(np.random.default_rng(2), 16, STAGE_3D))[:, 0, loose.index["bag"]]
+        assert np.allclose(np.abs(np.sin(turned[:, YAW])), 1.0)  # along the desk's length
 
 
 def test_a_soup_in_a_dish_lies_on_the_dish():

@@ -34,7 +34,7 @@ What it measures, per keyframe:
   must rest on some furniture top; on the floor it is **unsupported** where the spec gives it a
   surface to rest on and one is in the keyframe.
 * **off-seat / off-hand / off-anchor.** A sitter at its seat anchor (the seat's planar point, at the
-  seat's base height), a held item at its holder's hand anchor, a worn item at its wearer's position:
+  seat's base height), a held item at one of its holder's hand anchors, a worn item at its wearer's position:
   the 3D distance from where it should be.
 * **out-of-room.** Every band footprint inside the spec's room rectangle: how far it reaches outside.
 * **description.** Statuses and attachments that contradict each other, by the spec's description rules
@@ -483,9 +483,10 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> l
                 target = _anchor_point(pc.seat, poses[parent])
                 target[2] = poses[parent].position[2]  # a sitter's frame stays at its seat's base
                 kind, what = "off-seat", f"the seat of {parent}"
-            elif link.anchor == "hand":
-                target = _anchor_point(pc.hand, poses[parent])
-                kind, what = "off-hand", f"the hand of {parent}"
+            elif link.anchor == "hand":  # whichever of the holder's hands is nearest
+                hands = [_anchor_point(hand, poses[parent]) for hand in (pc.hands or (pc.hand,))]
+                target = min(hands, key=lambda point: float(np.linalg.norm(here - point)))
+                kind, what = "off-hand", f"the nearest hand of {parent}"
             else:
                 target = np.array(poses[parent].position, dtype=float)
                 kind, what = "off-anchor", f"the position of {parent}"

@@ -344,3 +344,19 @@ def test_a_snippet_without_poses_or_of_another_venue_is_refused(restaurant):
         check_snippet(Snippet("test", "restaurant", (frame,)), restaurant)
     with pytest.raises(UserError, match="venue"):
         check_snippet(Snippet("test", "kitchen", (frame,), ({"table": ObjectPose((0, 0, 0), 0)},)), restaurant)
+
+
+def test_a_held_item_may_be_in_either_hand(restaurant):
+    waiter = restaurant.categories["waiter"]
+    assert len(waiter.hands) == 2
+    frame = KeyframeDescription.build([("w", "waiter"), ("p", "plate")], [("w", "p", "hold"), ("w", "w", "standing")])
+    body = CharacterPose((0.0, 0.0, 0.0), 0.0)
+    for hand in waiter.hands:  # at the body's yaw 0 a hand's world point is its offset, at its height
+        at = ObjectPose((hand.offset[0], hand.offset[1], hand.height), 0.0)
+        snippet = Snippet("serve food", "restaurant", (frame,), ({"w": body, "p": at},))
+        assert check_snippet(snippet, restaurant, walks=False).counts["off-hand"] == 0
+    between = ObjectPose((waiter.hands[0].offset[0], 0.6, waiter.hands[0].height), 0.0)
+    snippet = Snippet("serve food", "restaurant", (frame,), ({"w": body, "p": between},))
+    failure = only(check_snippet(snippet, restaurant, walks=False), "off-hand")
+    nearest = min(abs(0.6 - h.offset[1]) for h in waiter.hands)
+    assert failure.depth == pytest.approx(nearest, abs=1e-9)

@@ -19,7 +19,8 @@ furniture (or ``free`` in a container) slides on the parent's top surface in the
 movable item attached to nobody is bound to one of the furniture top surfaces the spec allows and may
 jump between them. Either way its centre ranges over the top's box shrunk by its footprint's extent at
 its turn, and a turn at which it would not fit becomes the nearest one at which it does, so that the
-whole footprint stays on the top; with no constraint that turns it, it lies square to the top. One centre furniture is fixed at the origin.
+whole footprint stays on the top; with no constraint that turns it, it lies square to the top. One
+centre furniture is fixed at the origin.
 Positions stay inside the room with every band and everything carried. A character's head has a
 variable only where a constraint reads it (a gaze); elsewhere it looks ahead (head yaw 0).
 

@@ -23,8 +23,9 @@ What it measures, per keyframe:
   circles and convex polygons (every shipped footprint); a non-convex polygon is cut into triangles and
   the depth is the largest over the pieces, a lower bound. Only the direct attachment pair is exempt
   (a sitter and its seat, a holder and the held item, an item and what it rests on or in; an item
-  worn at its wearer's position shares the wearer's exemptions). Two plates on one table or two people
-  at one table are not exempt.
+  worn at its wearer's position shares the wearer's exemptions), and what the spec lets share a place
+  (items in one container whose top ``shares``, items of a category that ``stacks`` in one hand). Two
+  plates on one table or two people at one table are not exempt.
 * **Support.** An item ``above`` a top, or in a container's top (``anchor: top`` in the spec), must have
   its base at the top's height (else **unsupported**, by the vertical gap), its centre on the top (else
   **unsupported**: it would fall) and its footprint wholly on it (else **overhang**, by the largest
@@ -544,6 +545,18 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> l
         else:
             gap = z
         fail("unsupported", [node_id], gap, f"its base floats at z = {z:.3f} m over nothing that holds it")
+
+    # what the spec lets share a place: items on or in one parent whose top shares (ingredients mixing in a
+    # bowl), and items of one category that stacks held by one holder (a pile of menus in one hand)
+    by_parent: dict[tuple[str, str], list[str]] = {}
+    for link in links:
+        by_parent.setdefault((link.parent, link.anchor), []).append(link.child)
+    for (parent, anchor), children in by_parent.items():
+        for i, a in enumerate(children):
+            for b in children[i + 1:]:
+                if (anchor == "top" and cats[parent].shares) or (
+                        anchor == "hand" and cats[a] is cats[b] and cats[a].stacks):
+                    exempt.add(frozenset((a, b)))
 
     for child, wearer in worn.items():
         for pair in list(exempt):

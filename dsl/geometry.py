@@ -97,6 +97,7 @@ class Surface:
     name: str
     height: float
     footprint: Footprint
+    shares: bool = False  # what rests on or in it may overlap (ingredients mixing in a bowl)
 
 
 @dataclass(frozen=True)

@@ -80,6 +80,11 @@ class Category:
         return self.kind == "character"
 
     @property
+    def shares(self) -> bool:
+        """Whether what rests on or in this category may overlap: one of its tops ``shares`` (a mixing bowl)."""
+        return any(top.shares for top in self.tops.values())
+
+    @property
     def radius(self) -> float:
         return self.footprint.bounding_radius()
 
@@ -507,7 +512,7 @@ class _Checker:
         tops = {}
         for top_name, top in data.get("tops", {}).items():
             top_fp = _footprint(top["footprint"], top.get("offset", (0, 0))) if "footprint" in top else footprint
-            tops[top_name] = Surface(top_name, float(top["height"]), top_fp)
+            tops[top_name] = Surface(top_name, float(top["height"]), top_fp, bool(top.get("shares", False)))
         if tops and kind != "furniture":
             raise self.error(path + ("tops",), "only furniture has top surfaces")
         sides = dict(footprint.default_sides())

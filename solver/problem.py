@@ -456,7 +456,8 @@ class Problem:
         """Whether two instances never collide in keyframe k: a child and its direct parent (a sitter and
         its seat, a holder and what it holds, an item and what it rests on or in, a loose item and the
         surfaces it may rest on); an item worn at its wearer's position and whatever the wearer is exempt
-        from; two items of one category that ``stacks`` on one parent (a pile of menus). Anything else
+        from; two items of one category that ``stacks`` on one parent (a pile of menus); two items on or in
+        one parent whose top ``shares`` (ingredients mixing in a bowl). Anything else
         collides: two plates on one table, a held plate and a seated guest, three onions in one pot."""
         if j in self._supports(k, i) or i in self._supports(k, j):
             return True
@@ -465,8 +466,11 @@ class Problem:
             if wearer is not None and wearer != other and self._exempt(k, wearer, other):
                 return True
         cats = self.compiled.categories
+        a, b = self._attach.get((k, self.compiled.instances[i])), self._attach.get((k, self.compiled.instances[j]))
+        if (a is not None and b is not None and a.parent == b.parent and a.anchor == b.anchor == "top"
+                and cats[self.index[a.parent]].shares):  # mixing in one bowl
+            return True
         if cats[i] is cats[j] and cats[i].stacks:  # piled in one hand
-            a, b = self._attach.get((k, self.compiled.instances[i])), self._attach.get((k, self.compiled.instances[j]))
             return (a is not None and b is not None and a.anchor == b.anchor == "hand" and a.parent == b.parent
                     and a.hand == b.hand)
         return False

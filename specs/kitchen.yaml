@@ -138,7 +138,8 @@ nodes:
       - {name: stand, from: 0.0, to: 0.9}
       - {name: bowl, from: 0.9, to: 1.15, footprint: {circle: 0.17}}
     tops:
-      inside: {height: 0.95, footprint: {circle: 0.14}}
+      # what goes into the bowl mixes: chocolate, honeycomb, flour and an egg overlap there, as they do
+      inside: {height: 0.95, footprint: {circle: 0.14}, shares: true}
   oven:
     # batter in the oven's chamber bakes (`cooking`) into a cake
     kind: furniture

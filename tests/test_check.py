@@ -360,3 +360,28 @@ def test_a_held_item_may_be_in_either_hand(restaurant):
     failure = only(check_snippet(snippet, restaurant, walks=False), "off-hand")
     nearest = min(abs(0.6 - h.offset[1]) for h in waiter.hands)
     assert failure.depth == pytest.approx(nearest, abs=1e-9)
+
+
+def test_what_the_spec_lets_share_a_place_is_no_collision():
+    kitchen = load_spec(shipped_spec("kitchen"))
+    assert kitchen.categories["mixer"].shares and not kitchen.categories["pot"].shares
+    for appliance, shared in (("mixer", True), ("pot", False)):
+        frame = KeyframeDescription.build([("m", appliance), ("a", "flour"), ("b", "chocolate")],
+                                          [("a", "m", "inside"), ("b", "m", "inside")])
+        top = kitchen.categories[appliance].tops["inside"].height
+        poses = {"m": ObjectPose((0.0, 0.0, 0.0), 0.0), "a": ObjectPose((-0.03, 0.0, top), 0.0),
+                 "b": ObjectPose((0.03, 0.0, top), 0.0)}
+        verdict = check_snippet(Snippet("prepare cake", "kitchen", (frame,), (poses,)), kitchen, walks=False)
+        assert (verdict.counts["collision"] == 0) == shared, format_verdict(verdict)
+
+
+def test_menus_piled_in_one_hand_do_not_collide_plates_do(restaurant):
+    waiter = restaurant.categories["waiter"]
+    hand = waiter.hands[0]
+    at = ObjectPose((hand.offset[0], hand.offset[1], hand.height), 0.0)
+    for item, stacks in (("menu", True), ("plate", False)):
+        frame = KeyframeDescription.build([("w", "waiter"), ("x", item), ("y", item)],
+                                          [("w", "x", "hold"), ("w", "y", "hold"), ("w", "w", "standing")])
+        poses = {"w": CharacterPose((0.0, 0.0, 0.0), 0.0), "x": at, "y": at}
+        verdict = check_snippet(Snippet("take orders", "restaurant", (frame,), (poses,)), restaurant, walks=False)
+        assert (verdict.counts["collision"] == 0) == stacks, format_verdict(verdict)

@@ -72,6 +72,20 @@ def test_three_onions_in_one_pot_lie_side_by_side():
     assert max(np.linalg.norm(c - pot) for c in centres) + 0.05 <= 0.16 + 1e-9  # wholly in the pot
 
 
+def test_what_mixes_in_a_bowl_may_overlap():
+    # the mixer's bowl shares: four ingredients that cannot lie side by side in it (a 0.14 m bowl) go in
+    ingredients = [("c", "chocolate"), ("h", "honeycomb"), ("f", "flour"), ("e", "egg")]
+    compiled, problem = solve_problem(KITCHEN, ([("mixer", "mixer")] + ingredients,
+                                                [(i, "mixer", "inside") for i, _ in ingredients]))
+    assert not {pair for pair in colliding_pairs(problem) if "mixer" not in pair}
+    result = instantiate(compiled, seed=0, iterations=600)
+    assert not result.collisions and result.satisfied == result.total
+    # in a pot, which does not share, two onions collide
+    _, pot = solve_problem(KITCHEN, ([("pot", "pot"), ("a", "onion"), ("b", "onion")],
+                                     [("a", "pot", "inside"), ("b", "pot", "inside")]))
+    assert ("a", "b") in colliding_pairs(pot)
+
+
 def test_a_held_plate_collides_with_a_guest_but_not_with_its_holder():
     _, problem = solve_problem(RESTAURANT, (TABLE + [("w", "waitress"), ("p", "plate"), ("c", "customer"),
                                                      ("s", "chair")],

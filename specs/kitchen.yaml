@@ -328,6 +328,16 @@ rules:
     - when: u is item
       on: [counter, serving window]
 
+# What a keyframe description must obey besides the defaults (two items in hand, held or in one thing:
+# docs/spec-language.md, "Description rules"): one dish of food in a pot or a dish at a time; the
+# ingredients that cook into it are not counted.
+descriptions:
+  - name: one food in a container
+    links: [inside]
+    role: parent
+    except: [ingredient]
+    at most: 1
+
 implicit:
   # Section 6.1.1: after a character puts an item down, or before it picks one up, it is near the item
   - name: just put down

@@ -411,9 +411,9 @@ def compile_spec(args) -> int:
           f"{sum(e.is_self for e in spec.edges.values())} status categories, {len(spec.templates)} templates")
     print()
     rows = [[r["edge"], r["template"], r["kind"] + (" (aux)" if r["auxiliary"] else ""), _num(r["D"]),
-             _num(r["lambda"]), _num(r["weight"]), r["distance"] or r["suitability"], r["conditions"]]
+             _num(r["lambda"]), _num(r["weight"]), _tolerance(r), r["distance"] or r["suitability"], r["conditions"]]
             for r in templates]
-    print(format_table(["edge category", "template", "kind", "D", "λ", "weight",
+    print(format_table(["edge category", "template", "kind", "D", "λ", "weight", "met within",
                         "distance d(u,v) / suitability s(u,v)", "conditions"], rows))
     rules = describe_rules(spec)
 
@@ -423,7 +423,8 @@ def compile_spec(args) -> int:
     lines = [f"  side: {r['side']} of v when {r['when']}{scope(r)}" for r in rules["sides"]]
     lines += [f"  region: v.{r['point']} when {r['when']}{scope(r)}" for r in rules["regions"]]
     lines += [f"  surface: on {', '.join(r['on'])} when {r['when']}" for r in rules["surfaces"]]
-    lines += [f"  implicit {r['name']!r}: add {r['add']!r} when {r['when']}" for r in rules["implicit"]]
+    lines += [f"  implicit {r['name']!r}: add {r['add']!r} when {r['when']}"
+              + (f" (via {r['via']!r})" if r.get("via") else "") for r in rules["implicit"]]
     lines += [f"  description {r['name']!r}{' (default)' if r['default'] else ''}: {r['rule']}"
               + (f", except {', '.join(r['except'])}" if r.get("except") else "") for r in rules["descriptions"]]
     if lines:
@@ -544,6 +545,13 @@ def summary(result, output: str) -> str:
 def _instance_row(c) -> dict:
     return {"frame": c.frame, "u": c.u, "v": c.v, "edge": c.edge, "template": c.template, "kind": c.kind,
             "implicit": c.implicit}
+
+
+def _tolerance(row: dict) -> str:
+    """A template's tolerance as the compile table shows it: ``0.01 m``, ``15°``."""
+    if row["tolerance"] is None:
+        return ""
+    return f"{row['tolerance']:g}°" if row["tolerance unit"] == "degrees" else f"{row['tolerance']:.3g} m"
 
 
 def _num(x) -> str:

@@ -37,8 +37,8 @@ def test_every_shipped_spec_compiles(capsys, path):
     spec = load_spec(path)
     assert out.startswith(f"venue {spec.venue!r} ({path}): {len(spec.categories)} node categories")
     header = next(line for line in out.splitlines() if line.startswith("edge category"))
-    assert header.split() == ["edge", "category", "template", "kind", "D", "λ", "weight", "distance", "d(u,v)", "/",
-                              "suitability", "s(u,v)", "conditions"]
+    assert header.split() == ["edge", "category", "template", "kind", "D", "λ", "weight", "met", "within", "distance",
+                              "d(u,v)", "/", "suitability", "s(u,v)", "conditions"]
     for edge in spec.edges:
         assert re.search(rf"^{re.escape(edge)}\s", out, re.M), edge
 

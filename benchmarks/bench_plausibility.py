@@ -171,15 +171,15 @@ def main() -> int:
     if "generated" in args.sets:
         rows += generated(args.seeds, args.iterations)
     if "reference" in args.sets:
-        problems = {p.name: (read_snippet(p.keyframes), load_spec(p.spec)) for p in reference_problems()}
+        problems = {f"reference {p.name}": (read_snippet(p.keyframes), load_spec(p.spec)) for p in reference_problems()}
         rows += fixed(problems, args.reference_seeds, args.iterations)
     if "crowded" in args.sets:
         crowded = {name: (snippet, load_spec(shipped_spec(venue))) for name, (snippet, venue) in CROWDED.items()}
         rows += fixed(crowded, args.reference_seeds, args.iterations)
     table = summarise(rows)
-    print(f"{'set':28s} {'pass':>9s} {'met':>7s} {'solve s':>8s} {'check s':>8s}  failures")
+    print(f"{'set':32s} {'pass':>9s} {'met':>7s} {'solve s':>8s} {'check s':>8s}  failures")
     for t in table:
-        print(f"{t['set']:28s} {t['passed']:>3d} / {t['runs']:<3d} {t['constraints_met']:7.1%} {t['solve_s']:8.2f} "
+        print(f"{t['set']:32s} {t['passed']:>3d} / {t['runs']:<3d} {t['constraints_met']:7.1%} {t['solve_s']:8.2f} "
               f"{t['check_s']:8.2f}  {', '.join(f'{k} {n}' for k, n in t['failures'].items())}"
               + (f"  ({t['errors']} could not run)" if t["errors"] else ""))
     total = sum(t["runs"] for t in table)

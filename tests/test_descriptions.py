@@ -38,7 +38,9 @@ def test_a_spec_gets_the_defaults_whose_statuses_and_anchors_it_has():
     # MINI has sit on (seat), hold (hand), walking; no sitting, no standing, nothing on a top
     assert names == ["walking is not seated", "one seat at a time", "at most two items in hand",
                      "held, or on or in one thing"]
-    assert [r.name for r in KITCHEN.description_rules] == ["at most two items in hand", "held, or on or in one thing"]
+    assert [r.name for r in KITCHEN.description_rules if not r.path] == ["at most two items in hand",
+                                                                          "held, or on or in one thing"]
+    assert [r.name for r in KITCHEN.description_rules if r.path] == ["one food in a container"]
     assert {r.name for r in DEFAULT_RULES} >= {r.name for r in RESTAURANT.description_rules if not r.path}
 
 

@@ -888,6 +888,13 @@ class _Animator:
                     out.append(_Obstacle(node_id, self.fields[key], pose[Z] + band.low, pose[Z] + band.high))
         return out
 
+    def _margin(self, obstacle: _Obstacle, job: _Job) -> float | None:
+        """How far the walker's centre must stay from an obstacle's: torsos plus the clearance for a standing
+        character, the body's reach at the obstacle's heights for furniture (None: it passes over or under)."""
+        if obstacle.torso is not None:
+            return obstacle.torso + job.body.torso + self.clearance
+        return job.body.reach_between(obstacle.low - job.z, obstacle.high - job.z)
+
     def _slack(self, obstacles: list[_Obstacle], job: _Job) -> np.ndarray:
         """Per cell, how far the walker's body would be from touching anything still (negative: inside)."""
         body = job.body
@@ -895,12 +902,9 @@ class _Animator:
         for obstacle in obstacles:
             if obstacle.node_id in job.exclude:
                 continue
-            if obstacle.torso is not None:
-                margin = obstacle.torso + body.torso + self.clearance
-            else:
-                margin = body.reach_between(obstacle.low - job.z, obstacle.high - job.z)
-                if margin is None:
-                    continue
+            margin = self._margin(obstacle, job)
+            if margin is None:
+                continue
             np.minimum(slack, obstacle.field - margin, out=slack)
         return slack
 
@@ -911,12 +915,9 @@ class _Animator:
         for obstacle in obstacles:
             if obstacle.node_id in job.exclude:
                 continue
-            if obstacle.torso is not None:
-                margin = obstacle.torso + body.torso + self.clearance
-            else:
-                margin = body.reach_between(obstacle.low - job.z, obstacle.high - job.z)
-                if margin is None:
-                    continue
+            margin = self._margin(obstacle, job)
+            if margin is None:
+                continue
             value = float(obstacle.field[i, j] - margin)
             if value < best:
                 best, name = value, obstacle.node_id

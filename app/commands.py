@@ -4,8 +4,9 @@ This is the only module that reads an argparse namespace or names a command-line
 plain values. Each adapter prints what it wrote and returns the exit code; a user's mistake is a
 :class:`~snippet.errors.UserError`, which :func:`app.cli.main` prints as one message with exit code 2.
 
-The packages behind the commands that need torch (the generator) or matplotlib (the pictures) are imported inside
-those adapters, so that the other commands start without them.
+The packages behind the commands that need torch (the generator), matplotlib (the pictures), or the animation,
+the check and the exports (scipy.ndimage, shapely) are imported inside those adapters, so that the other commands
+(``snippet compile``, ``instantiate``'s loading, the data commands) start without them.
 """
 
 from __future__ import annotations
@@ -16,10 +17,6 @@ import sys
 import time
 from pathlib import Path
 
-from app import run as end_to_end
-from app.animation import animate
-from app.check import check_snippet, format_verdict
-from app.export import gltf, viewer
 from constraints.compiler import check_descriptions, compile_constraints
 from dsl.describe import describe_categories, describe_rules, describe_templates
 from dsl.spec import load_spec
@@ -43,6 +40,12 @@ from solver.backends import get_backend
 
 def run_main(args) -> int:
     """``snippet run --activity LABEL [--venue V] [--seed N] [--model M] [--iterations N] [--force] -o OUT/``."""
+    # what animates, checks and exports (scipy.ndimage, shapely): only the commands that do it load it
+    from app import run as end_to_end
+    from app.animation import animate
+    from app.check import check_snippet
+    from app.export import gltf, viewer
+
     out = Path(args.output)
     end_to_end.check_output(out, args.force)
     phases = end_to_end.Phases(args.quiet)
@@ -131,6 +134,9 @@ def run_main(args) -> int:
 
 def play(args) -> int:
     """``snippet play --activity LABEL [--venue V] [--model CKPT] [--scene ROOM.json] [--seed N] [--port P]``."""
+    # what animates, checks and exports (scipy.ndimage, shapely): only the commands that do it load it
+    from app import run as end_to_end
+
     def say(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
 
@@ -206,6 +212,10 @@ def _file_to_write(path: str) -> Path:
 
 def export(args) -> int:
     """``snippet export SNIPPET -o FILE.glb [--spec SPEC] [--keyframes-only]``."""
+    # what animates, checks and exports (scipy.ndimage, shapely): only the commands that do it load it
+    from app.animation import animate
+    from app.export import gltf
+
     output = _file_to_write(args.output)
     snippet, spec = gltf.load_posed(args.snippet, args.spec)
     samples = gltf.keyframe_samples(snippet) if args.keyframes_only else animate(snippet, spec)
@@ -218,6 +228,10 @@ def export(args) -> int:
 
 def view(args) -> int:
     """``snippet view SNIPPET -o FILE.html [--spec SPEC]``."""
+    # what animates, checks and exports (scipy.ndimage, shapely): only the commands that do it load it
+    from app.animation import animate
+    from app.export import gltf, viewer
+
     output = _file_to_write(args.output)
     three = viewer.find_three()  # before any work: a missing three.js is the user's set-up, not their snippet
     snippet, spec = gltf.load_posed(args.snippet, args.spec)
@@ -461,6 +475,10 @@ def _load_for(spec_path: str, keyframes_path: str):
 
 def instantiate(args) -> int:
     """``snippet instantiate KEYFRAMES --spec SPEC -o OUT [--backend B] [--stages S] [--seed N] ...``."""
+    # what animates, checks and exports (scipy.ndimage, shapely): only the commands that do it load it
+    from app.check import check_snippet, format_verdict
+    from app.run import SUMMARY_FAILURES
+
     get_backend(args.backend)  # an unknown name fails before any work
     spec, snippet, compiled = _load_for(args.spec, args.keyframes)
     iterations = args.iterations or (pipeline.DEFAULT_ITERATIONS if args.backend == "anneal" else 100)
@@ -484,13 +502,17 @@ def instantiate(args) -> int:
     if args.report:
         atomic_write_text(args.report, dumps({**report_dict(result), "plausibility": verdict.to_dict()}))
     print(summary(result, args.output))
-    print(format_verdict(verdict, limit=end_to_end.SUMMARY_FAILURES))
+    print(format_verdict(verdict, limit=SUMMARY_FAILURES))
     return 0
 
 
 def check(args) -> int:
     """``snippet check OUT/ | SNIPPET.json [--spec SPEC] [--json] [--keyframes-only] [--tolerance M]``: the
     independent verdict; exit 0 when it passes, 1 when it finds failures (2 for bad input, as everywhere)."""
+    # what animates, checks and exports (scipy.ndimage, shapely): only the commands that do it load it
+    from app.check import check_snippet, format_verdict
+    from app.export import gltf
+
     path = Path(args.snippet)
     if path.is_dir():
         path = path / "snippet.json"

@@ -95,9 +95,8 @@ class Violation:
     partners: tuple[str, ...]  # those others
     edges: tuple[str, ...] = ()  # the spec's edge categories whose links the rule counts
 
-    @property
-    def reason(self) -> str:
-        """``is sitting but the child of no 'sit on' link (at least 1)``."""
+    def _what(self) -> tuple[str, str]:
+        """``("is sitting but the child of no 'sit on' link", "at least 1")``: what the node has, and the bound."""
         kinds = " or ".join(repr(e) for e in self.edges) or "/".join(sorted(self.rule.links))
         if self.count == 0:
             has = f"the {self.rule.role} of no {kinds} link"
@@ -105,13 +104,20 @@ class Violation:
             has = (f"the {self.rule.role} of {self.count} {kinds} link{'s' * (self.count != 1)} "
                    f"({', '.join(self.partners)})")
         bound = f"at least {self.rule.least}" if self.count < self.rule.least else f"at most {self.rule.most}"
-        return f"{f'is {self.rule.when} but ' if self.rule.when else 'is '}{has} ({bound})"
+        return f"{f'is {self.rule.when} but ' if self.rule.when else 'is '}{has}", bound
+
+    @property
+    def reason(self) -> str:
+        """``is sitting but the child of no 'sit on' link (at least 1)``."""
+        what, bound = self._what()
+        return f"{what} ({bound})"
 
     @property
     def message(self) -> str:
         """``'customer-7' (customer) is sitting but the child of no 'sit on' link (at least 1; rule 'sitting needs
         a seat')``."""
-        return f"{self.node!r} ({self.category}) {self.reason[:-1]}; rule {self.rule.name!r})"
+        what, bound = self._what()
+        return f"{self.node!r} ({self.category}) {what} ({bound}; rule {self.rule.name!r})"
 
 
 def edge_facts(frames: Sequence[KeyframeDescription], k: int, u: str, v: str):

@@ -52,6 +52,11 @@ DEFAULT_TOLERANCE = {"position": -math.log(0.99), "orientation": 15.0}
 
 WALKING_CLEARANCE = 0.05  # metres between two characters' torsos while one walks, when the spec sets none
 
+
+def labels_of(categories: dict) -> frozenset[str]:
+    """Every label an ``is`` (or a description rule's ``except``) may name: the kinds' and each category's."""
+    return frozenset(ALL_KIND_LABELS).union(*(c.labels for c in categories.values()))
+
 @dataclass(frozen=True, eq=False)
 class Category:
     """A node category with its kind, roles and geometry (compared and hashed by identity)."""
@@ -222,7 +227,7 @@ class Spec:
     @cached_property
     def labels(self) -> frozenset[str]:
         """Every label a condition's ``is`` may name."""
-        return frozenset(ALL_KIND_LABELS).union(*(c.labels for c in self.categories.values()))
+        return labels_of(self.categories)
 
     def error(self, path, message: str, node: ast.Node | None = None) -> SpecError:
         if node is not None:
@@ -630,10 +635,6 @@ class _Checker:
             self.check_edge_name(name, path + (i,), interaction=True)
         return frozenset(names)
 
-    def spec_labels(self) -> frozenset[str]:
-        """Every label an ``is`` (or a rule's ``except``) may name, before the spec is built."""
-        return frozenset(ALL_KIND_LABELS).union(*(c.labels for c in self.categories.values()))
-
     def description_rules(self, edges: dict[str, EdgeCategory]) -> tuple[DescriptionRule, ...]:
         """The spec's ``descriptions`` (see :mod:`dsl.descriptions`), checked, with the defaults that apply."""
         attaching = {e.name: {t.anchor for t in e.templates if t.kind == "attachment"} for e in edges.values()}
@@ -674,9 +675,9 @@ class _Checker:
                 raise self.error(path, "a description rule gives 'at least', 'at most' or both")
             exempt = data.get("except", [])
             for j, label in enumerate(exempt):
-                if label not in self.spec_labels():
+                if label not in labels_of(self.categories):
                     raise self.error(path + ("except", j), f"unknown category or role {label!r}; "
-                                     f"{did_you_mean(label, self.spec_labels())}")
+                                     f"{did_you_mean(label, labels_of(self.categories))}")
             own.append(DescriptionRule(name, frozenset(data["links"]), data.get("role", "child"), when, least, most,
                                        path, frozenset(exempt)))
         names = [rule.name for rule in own]

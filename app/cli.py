@@ -26,8 +26,11 @@ def build_parser() -> argparse.ArgumentParser:
     main_job = commands.add_parser("run", help="the main job: generate an activity, instantiate it in its venue and "
                                    "write keyframes, snippet, report, pictures, GIF, 3D page and glTF to a folder")
     main_job.add_argument("--activity", required=True, help='activity label, e.g. "serve food"')
-    main_job.add_argument("--venue", help="shipped venue whose spec instantiates it (default: the venue the model "
-                          "learnt the activity in)")
+    where = main_job.add_mutually_exclusive_group()
+    where.add_argument("--venue", help="shipped venue whose spec instantiates it (default: the venue the model "
+                       "learnt the activity in)")
+    where.add_argument("--spec", metavar="SPEC.yaml", help="your own venue spec; its venue: must be the one the "
+                       "model learnt the activity in")
     main_job.add_argument("--seed", type=int, default=0, help="random seed of generation and instantiation "
                           "(default 0); same seed, same files")
     main_job.add_argument("--model", help="generator checkpoint (default: the shipped model that knows the activity)")
@@ -45,7 +48,10 @@ def build_parser() -> argparse.ArgumentParser:
     play = commands.add_parser("play", help="play an activity (section 7.3): a local page where you move one "
                                "character with the keyboard and pick its actions; the rest of the scene answers")
     play.add_argument("--activity", required=True, help='activity label, e.g. "cook onion soup"')
-    play.add_argument("--venue", help="shipped venue to play in (default: the venue the model learnt the activity in)")
+    where = play.add_mutually_exclusive_group()
+    where.add_argument("--venue", help="shipped venue to play in (default: the venue the model learnt the activity in)")
+    where.add_argument("--spec", metavar="SPEC.yaml", help="your own venue spec to play in; its venue: must be the one "
+                       "the model learnt the activity in")
     play.add_argument("--model", help="generator checkpoint (default: the shipped model that knows the activity)")
     play.add_argument("--scene", metavar="ROOM.json",
                       help="a real scene (section 7.4) to start from: its instances stay where they were measured")
@@ -93,6 +99,9 @@ def build_parser() -> argparse.ArgumentParser:
     stats = sources.add_parser("stats", help="counts per label, category, keyframes and edits of a dataset")
     stats.add_argument("file", help="dataset (JSON Lines)")
     stats.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    stats.add_argument("--spec", metavar="SPEC.yaml", action="append",
+                       help="check every sequence against this venue spec: a node, edge or status category it lacks "
+                            "is refused with its line (repeat for a dataset of several venues)")
     stats.set_defaults(run=_command("data_stats"))
     overcooked = sources.add_parser("overcooked", help="real human-human Overcooked play (overcooked-ai 1.1.0)")
     overcooked.add_argument("-o", "--output", required=True, help="dataset to write (JSON Lines)")
@@ -139,6 +148,9 @@ def build_parser() -> argparse.ArgumentParser:
     generate.add_argument("--max-keyframes", type=_at_least(1), default=20, help="most keyframes (default 20)")
     generate.add_argument("--init", metavar="PARTIAL.json",
                           help="a partial keyframe description to complete; its fixed nodes and edges are kept")
+    generate.add_argument("--spec", metavar="SPEC.yaml",
+                          help="write only keyframes this venue spec accepts (drawn again, as snippet run does, up "
+                               "to 10 times); its venue: must be the one the model learnt the activity in")
     generate.set_defaults(run=_command("generate"))
 
     export = commands.add_parser("export", help="an instantiated snippet as glTF 2.0 binary (.glb) for any 3D tool")
@@ -176,6 +188,9 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation.add_argument("--max-keyframes", type=_at_least(1), default=20,
                             help="longest generated sequence (default 20)")
     evaluation.add_argument("--seed", type=int, default=0, help="random seed (default 0); same seed, same output")
+    evaluation.add_argument("--spec", metavar="SPEC.yaml", action="append",
+                            help="the venue spec that judges validity and causality for its venue (default: the "
+                                 "shipped spec of each venue; repeat for several venues)")
     evaluation.add_argument("--json", metavar="OUT", help="also write the report as JSON")
     evaluation.set_defaults(run=_command("evaluate"))
     return parser

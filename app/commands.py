@@ -57,7 +57,7 @@ def run_main(args) -> int:
 
     phases.start("load", "loading the generator and the venue's spec")
     three = viewer.find_three()  # before any work: a missing three.js is the set-up, found at once
-    model, spec_path, spec, scene = end_to_end.load_inputs(activity, args.venue, args.model, args.scene)
+    model, spec_path, spec, scene = end_to_end.load_inputs(activity, args.venue, args.model, args.scene, args.spec)
     phases.done(end_to_end.loaded_note(model, spec_path, scene))
 
     phases.start("generate", f"generating keyframe descriptions for {activity!r} (seed {seed})"
@@ -142,7 +142,7 @@ def play(args) -> int:
 
     activity = args.activity
     say("loading the generator and the venue's spec")
-    model, spec_path, spec, scene = end_to_end.load_inputs(activity, args.venue, args.model, args.scene)
+    model, spec_path, spec, scene = end_to_end.load_inputs(activity, args.venue, args.model, args.scene, args.spec)
     say(f"  {end_to_end.loaded_note(model, spec_path, scene)}")
 
     # the server (http.server) and the session (its sampler loads torch): only `snippet play` needs them
@@ -273,6 +273,7 @@ def evaluate(args) -> int:
 
     if args.json and Path(args.json).is_dir():
         raise UserError(f"{args.json}: is a folder; give a file name for the JSON report")
+    specs = [load_spec(path) for path in args.spec or ()]  # a mistake in a spec, before the data is read
     sequences = read_dataset(args.data)
     if not sequences:
         raise UserError(f"{args.data}: the dataset holds no sequences")
@@ -286,9 +287,14 @@ def evaluate(args) -> int:
     for name, model in models.items():
         if not set(model.labels) & {s.snippet.label for s in sequences}:
             raise UserError(f"the {name} knows the labels {', '.join(model.labels)}; {args.data} has none of them")
+    learnt = {model.vocabulary.venue_of(label) for model in models.values() for label in model.labels}
+    for spec in specs:  # the venue names in the checkpoints, matched to the specs given
+        if models and spec.venue not in learnt:
+            raise UserError(f"{spec.path}: the spec is of venue {spec.venue!r}, but the model learnt its "
+                            f"activities in {', '.join(repr(v) for v in sorted(learnt))}")
     try:
         report = evaluation.evaluate(models, sequences, samples=args.samples, seed=args.seed,
-                                     max_keyframes=args.max_keyframes)
+                                     max_keyframes=args.max_keyframes, specs=specs)
     except UserError as error:
         raise UserError(f"{args.data}: {error}") from None
     report["data"] = str(args.data)
@@ -305,11 +311,16 @@ def data_stats(args) -> int:
     from generator.data import stats as dataset_stats
     from generator.dataset import read_dataset
 
-    stats = dataset_stats.dataset_stats(read_dataset(args.file))
+    specs = [load_spec(path) for path in args.spec or ()]  # a mistake in a spec, before the data is read
+    check = (lambda line: dataset_stats.spec_problem(line, specs)) if specs else None
+    stats = dataset_stats.dataset_stats(read_dataset(args.file, check))
     if args.json:
-        print(json.dumps({"file": args.file, **stats}, indent=2))
+        print(json.dumps({"file": args.file, **({"specs": [s.path for s in specs]} if specs else {}), **stats},
+                         indent=2))
     else:
         print(dataset_stats.format_stats(args.file, stats))
+        if specs:
+            print(f"\nevery node, edge and status category is in {', '.join(shown_path(s.path) for s in specs)}")
     return 0
 
 
@@ -372,13 +383,20 @@ def data_moma(args) -> int:
 
 
 def generate(args) -> int:
-    """``snippet generate --activity LABEL -o FILE [--model M] [--seed N] [--temperature T] [--init PARTIAL]``."""
+    """``snippet generate --activity LABEL -o FILE [--model M] [--seed N] [--temperature T] [--init PARTIAL]
+    [--spec SPEC]``: with ``--spec``, the first sample that venue spec accepts (:func:`app.run.draw_accepted`)."""
     # torch: only the generator's commands load the generator
     from generator.checkpoint import default_model_for, load_model
     from generator.errors import GenerationError
     from generator.sampling import Sampler
 
+    spec = load_spec(args.spec) if args.spec else None  # a mistake in the spec, before the model is read
     model = load_model(args.model) if args.model else default_model_for(args.activity)
+    venue = model.vocabulary.venue_of(args.activity) if args.activity in model.labels else None
+    if spec is not None and venue is not None:
+        from app.run import match_venue
+
+        match_venue(spec, venue, f"the model learnt {args.activity!r} in")
     init = None
     if args.init:
         partial = read_snippet(args.init)
@@ -388,8 +406,19 @@ def generate(args) -> int:
         init = partial.keyframes[0]
     started = time.perf_counter()
     sampler = Sampler(model.model, args.activity, args.seed, args.temperature)
+    rejected: tuple[str, ...] = ()
     try:
-        result = sampler.sample(args.max_keyframes, init)
+        if spec is None:
+            result = sampler.sample(args.max_keyframes, init)
+        else:
+            from app.run import MAX_DRAWS, AllRefused, draw_accepted, spec_accepts
+
+            try:
+                result, _, rejected = draw_accepted(lambda: sampler.sample(args.max_keyframes, init),
+                                                    lambda sample: spec_accepts(spec, sample.keyframes))
+            except AllRefused as refused:
+                raise UserError(f"none of {MAX_DRAWS} samples of {args.activity!r} fits {spec.path}; the first: "
+                                f"{refused.reasons[0]}") from None
     except GenerationError as error:
         raise GenerationError(f"{args.init}: {error}" if args.init and not str(error).startswith(args.init)
                               else str(error)) from None
@@ -398,9 +427,13 @@ def generate(args) -> int:
     snippet = Snippet(args.activity, venue, tuple(result.keyframes), source=f"generated by {model.name}")
     write_snippet(snippet, args.output)
     nodes = len(snippet.instance_ids)
+    checked = ""
+    if spec is not None:
+        checked = f"; {shown_path(spec.path)} accepts it" + (
+            f" ({len(rejected)} earlier draw{'s' * (len(rejected) != 1)} broke its rules)" if rejected else "")
     print(f"wrote {args.output}: {len(result.keyframes)} keyframes, {nodes} instances, venue {venue!r} "
           f"({'the model ended it' if result.stopped == 'terminated' else 'stopped at --max-keyframes'}; "
-          f"model {model.name}, seed {args.seed}, {seconds * 1000:.0f} ms)")
+          f"model {model.name}, seed {args.seed}, {seconds * 1000:.0f} ms{checked})")
     return 0
 
 

@@ -334,25 +334,45 @@ def _spec_path(venue: str, learnt: str | None = None) -> Path:
     """The shipped spec of ``venue``; ``learnt`` says where the venue came from when the user did not name it."""
     if venue not in known_venues():
         if learnt:
-            raise UserError(f"{learnt} venue {venue!r}, which has no shipped spec; pass --venue, one of: "
-                            f"{', '.join(known_venues())}")
-        raise UserError(f"unknown venue {venue!r}; shipped venues: {', '.join(known_venues())}")
+            raise UserError(f"{learnt} venue {venue!r}, which has no shipped spec; pass --spec with your spec of "
+                            f"it (venue: {venue!r}), or --venue, one of: {', '.join(known_venues())}")
+        raise UserError(f"unknown venue {venue!r}; shipped venues: {', '.join(known_venues())} "
+                        "(or pass --spec with your own spec file)")
     return shipped_spec(venue)
 
 
-def load_inputs(activity: str, venue: str | None, model_path: str | None, scene_path: str | None):
+def match_venue(spec, learnt: str, what: str) -> None:
+    """A spec the user gave must be of the venue the model learnt its activity in (``learnt``, from the
+    checkpoint's vocabulary); ``what`` says what learnt it (``the model learnt 'nurse rounds' in``)."""
+    if spec.venue != learnt:
+        raise UserError(f"{spec.path}: the spec is of venue {spec.venue!r}, but {what} venue {learnt!r}; give the "
+                        f"spec whose venue: is {learnt!r}")
+
+
+def load_inputs(activity: str, venue: str | None, model_path: str | None, scene_path: str | None,
+                spec_file: str | Path | None = None):
     """What ``snippet run`` and ``snippet play`` start from: ``(model, spec path, spec, scene or None)``.
 
-    The model is ``model_path`` or the shipped one that knows ``activity``; the spec the shipped one of
+    The model is ``model_path`` or the shipped one that knows ``activity``; the spec is ``spec_file`` (the
+    user's own venue: it must be of the venue the model learnt the activity in), or the shipped one of
     ``venue``, or of the venue the model learnt the activity in; the scene, read and checked against both
     (categories the model does not know, real instances the activity never has), before any work.
     """
-    if venue:
+    if venue and spec_file:
+        raise UserError("give --venue (a shipped venue) or --spec (a spec file), not both")
+    given = None
+    if spec_file:
+        given = load_spec(spec_file)  # a mistake in the user's spec, before the models are read
+    elif venue:
         _spec_path(venue)  # an unknown venue, before the models are read
     model = _load_model(activity, model_path)
-    spec_path = _spec_path(venue or model.vocabulary.venue_of(activity),
-                           None if venue else f"the model learnt {activity!r} in")
-    spec = load_spec(spec_path)
+    learnt = model.vocabulary.venue_of(activity)
+    if given is not None:
+        match_venue(given, learnt, f"the model learnt {activity!r} in")
+        spec_path, spec = Path(spec_file), given
+    else:
+        spec_path = _spec_path(venue or learnt, None if venue else f"the model learnt {activity!r} in")
+        spec = load_spec(spec_path)
     scene = None
     if scene_path:
         from generator.sampling import Sampler  # torch: as the model

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from collections.abc import Sequence as SequenceOf
 from dataclasses import dataclass
 from functools import cache
@@ -169,8 +169,13 @@ def write_dataset(path: str | Path, sequences: Iterable[Sequence]) -> int:
     return len(lines)
 
 
-def read_dataset(path: str | Path) -> list[Sequence]:
-    """Read and validate a dataset file. Blank lines are skipped; ids must be unique."""
+def read_dataset(path: str | Path, check: Callable[[dict], str | None] | None = None) -> list[Sequence]:
+    """Read and validate a dataset file. Blank lines are skipped; ids must be unique.
+
+    ``check``: a further test of each line's data once it is valid (the categories of a venue spec, ``snippet
+    data stats --spec``), which returns what is wrong with it, ``$.json.path: message`` with the file's own
+    indices, or None; a problem is a :class:`DatasetError` at the line, as the schema's are.
+    """
     path = Path(path)
     text = read_text(path, DatasetError, folder="is a folder, not a dataset file")
     sequences = []
@@ -187,6 +192,9 @@ def read_dataset(path: str | Path) -> list[Sequence]:
         if sequence.id in first_line:
             raise DatasetError(f"{where}: $.id: id {sequence.id!r} already appears on line {first_line[sequence.id]}")
         first_line[sequence.id] = number
+        problem = check(data) if check is not None else None
+        if problem:
+            raise DatasetError(f"{where}: {problem}")
         sequences.append(sequence)
     return sequences
 

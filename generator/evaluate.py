@@ -221,13 +221,24 @@ def sample_metrics(by_label: Mapping[str, list], train_by_label: Mapping[str, li
     return out
 
 
-def _specs_for(sequences) -> tuple[dict[str, object], dict[str, str]]:
-    """The shipped spec of each label's venue (its most common venue in ``sequences``); labels whose venue has
-    no shipped spec map to None, with the reason."""
+def _specs_for(sequences, given: Sequence = ()) -> tuple[dict[str, object], dict[str, str]]:
+    """The spec of each label's venue (its most common venue in ``sequences``): the one of ``given`` (checked
+    specs, the user's own) whose ``venue`` it is, else the shipped one; labels whose venue has neither map to
+    None, with the reason. A given spec of a venue no sequence has is a :class:`UserError`."""
     venues: dict[str, Counter] = {}
     for sequence in sequences:
         venues.setdefault(sequence.snippet.label, Counter())[sequence.snippet.venue] += 1
-    specs, notes, loaded = {}, {}, {}
+    seen = sorted({venue for counter in venues.values() for venue in counter})
+    loaded: dict[str, object] = {}
+    for spec in given:
+        if spec.venue not in seen:
+            raise UserError(f"{spec.path}: the spec is of venue {spec.venue!r}, which no sequence of the dataset "
+                            f"has; its venues: {', '.join(repr(v) for v in seen)}")
+        if spec.venue in loaded:
+            raise UserError(f"{spec.path}: a second spec of venue {spec.venue!r} (the first: "
+                            f"{loaded[spec.venue].path})")
+        loaded[spec.venue] = spec
+    specs, notes = {}, {}
     for label, counter in sorted(venues.items()):
         venue = counter.most_common(1)[0][0]
         if venue not in loaded:
@@ -241,10 +252,12 @@ def _specs_for(sequences) -> tuple[dict[str, object], dict[str, str]]:
 
 
 def evaluate(models: Mapping[str, SequenceModel], sequences, samples: int = 20, seed: int = 0,
-             max_keyframes: int = 20, markov: bool = True, show_progress: bool = True, stream=None) -> dict:
+             max_keyframes: int = 20, markov: bool = True, show_progress: bool = True, stream=None,
+             specs: Sequence = ()) -> dict:
     """Evaluate ``models`` (name -> model) and, with ``markov``, the Markov baseline fitted on the train split;
-    returns the report as plain data (see :func:`format_report`). Raises :class:`UserError` for a dataset
-    without a train or a test split."""
+    returns the report as plain data (see :func:`format_report`). ``specs``: checked specs (the user's own
+    venues) that judge validity and causality for their venue instead of the shipped ones. Raises
+    :class:`UserError` for a dataset without a train or a test split, or a spec of a venue it does not have."""
     parts = split(sequences)
     if not parts["test"]:
         raise UserError("the dataset has no test split (no sequence with split 'test'): nothing held out to "
@@ -252,6 +265,8 @@ def evaluate(models: Mapping[str, SequenceModel], sequences, samples: int = 20, 
     if not parts["train"]:
         raise UserError("the dataset has no train split (no sequence with split 'train'): the Markov baseline, "
                         "the distance to the training data and the label classifier need one")
+
+    specs, notes = _specs_for(sequences, tuple(specs))  # a spec of a venue the data lacks: before any work
 
     def bar(total: int, label: str):
         if not show_progress:
@@ -272,8 +287,8 @@ def evaluate(models: Mapping[str, SequenceModel], sequences, samples: int = 20, 
     train_by_label: dict[str, list] = {}
     for s in parts["train"]:
         train_by_label.setdefault(s.snippet.label, []).append(s.snippet.keyframes)
-    specs, notes = _specs_for(sequences)
     report["spec_notes"] = notes
+    report["specs"] = {label: spec.path for label, spec in specs.items() if spec is not None}
     classifier = LabelClassifier.fit([s.snippet.keyframes for s in parts["train"]],
                                      [s.snippet.label for s in parts["train"]])
     caches = {"distances": EditDistance(), "structures": {}}  # the training side, prepared once for all
@@ -394,7 +409,8 @@ def format_report(report: dict, data: str = "") -> str:
         if r["empty"]:
             notes.append(f"{r['empty']} generated sequences without keyframes")
         if r["labels_without_spec"]:
-            notes.append("no shipped spec (no validity, causality) for: " + ", ".join(r["labels_without_spec"]))
+            notes.append("no spec of their venue, shipped or given (no validity, causality) for: "
+                         + ", ".join(r["labels_without_spec"]))
         for note in notes:
             lines.append(textwrap.fill(f"{name}: {note}", 110, subsequent_indent="  "))
     return "\n".join(lines)

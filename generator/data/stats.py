@@ -24,11 +24,54 @@ import statistics
 from collections import Counter
 from collections.abc import Iterable
 
+from dsl.errors import did_you_mean
 from generator.dataset import SPLITS, Sequence
 from generator.transitions import sequence_transitions
 from snippet.text import format_table
 
 EDITS = ("deleted_nodes", "deleted_edges", "added_nodes", "added_edges")
+
+
+def spec_problem(data: dict, specs) -> str | None:
+    """What a dataset line (``data``, valid against the schema) uses that its venue's spec (the one of ``specs``
+    whose ``venue`` it is) lacks: the venue itself, a node category, an edge category, a status on an edge
+    between two nodes or an interaction on a self edge. Returns ``$.json.path: message``, with the line's own
+    indices, naming the instance or the edge and the closest names; None when the spec has everything.
+
+    Examples
+    --------
+    >>> from dsl.spec import load_spec
+    >>> kitchen = load_spec("specs/kitchen.yaml")
+    >>> line = {"venue": "kitchen", "keyframes": [{"nodes": [{"id": "c", "category": "chef"},
+    ...         {"id": "o", "category": "onion"}], "edges": [{"source": "c", "target": "o", "categories": ["holds"]}]}]}
+    >>> print(spec_problem(line, [kitchen]))
+    $.keyframes[0].edges[0] (c -> o, 'holds'): edge category 'holds' is not in the kitchen's spec \
+(specs/kitchen.yaml); did you mean 'hold'?
+    """
+    spec = next((s for s in specs if s.venue == data["venue"]), None)
+    if spec is None:
+        venues = ", ".join(repr(s.venue) for s in specs)
+        return f"$.venue: {data['venue']!r}, and no spec given is of that venue (theirs: {venues})"
+    where = f"the {spec.venue}'s spec ({spec.path})"
+    for k, frame in enumerate(data["keyframes"]):
+        for i, node in enumerate(frame["nodes"]):
+            if node["category"] not in spec.categories:
+                return (f"$.keyframes[{k}].nodes[{i}] ({node['id']!r}): node category {node['category']!r} is not "
+                        f"in {where}; {did_you_mean(node['category'], spec.categories)}")
+        for j, edge in enumerate(frame.get("edges", [])):
+            is_self = edge["source"] == edge["target"]
+            for category in edge["categories"]:
+                definition = spec.edges.get(category)
+                named = f"$.keyframes[{k}].edges[{j}] ({edge['source']} -> {edge['target']}, {category!r})"
+                if definition is None:
+                    kind = "status" if is_self else "edge"
+                    names = [e.name for e in spec.edges.values() if e.is_self == is_self]
+                    return f"{named}: {kind} category {category!r} is not in {where}; {did_you_mean(category, names)}"
+                if definition.is_self and not is_self:
+                    return f"{named}: {category!r} is a status of one instance (source = target), not an interaction"
+                if is_self and not definition.is_self:
+                    return f"{named}: {category!r} is an interaction between two instances, not a status"
+    return None
 
 
 def _summary(values: list[int]) -> dict:

@@ -98,9 +98,9 @@ def row(name: str, seed: int, verdict: dict, result, **extra) -> dict:
             "constraints": [result.satisfied, result.total], **extra}
 
 
-def generated(seeds: int, iterations: int) -> list[dict]:
+def generated(seeds: int, iterations: int, labels=LABELS) -> list[dict]:
     out = []
-    for label in LABELS:
+    for label in labels:
         model, _, spec, _ = load_inputs(label, None, None, None)
         for seed in range(seeds):
             try:
@@ -164,12 +164,13 @@ def main() -> int:
     parser.add_argument("--reference-seeds", type=int, default=5)
     parser.add_argument("--iterations", type=int, default=DEFAULT_ITERATIONS)
     parser.add_argument("--sets", nargs="*", default=["generated", "reference", "crowded"])
+    parser.add_argument("--labels", nargs="*", default=list(LABELS), help="the generated labels (default: all eight)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "plausibility.json"))
     args = parser.parse_args()
     started = time.perf_counter()
     rows: list[dict] = []
     if "generated" in args.sets:
-        rows += generated(args.seeds, args.iterations)
+        rows += generated(args.seeds, args.iterations, args.labels)
     if "reference" in args.sets:
         problems = {f"reference {p.name}": (read_snippet(p.keyframes), load_spec(p.spec)) for p in reference_problems()}
         rows += fixed(problems, args.reference_seeds, args.iterations)

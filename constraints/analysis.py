@@ -24,7 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from dsl import ast
-from dsl.signatures import ATTRIBUTES
+from dsl.signatures import ATTRIBUTES, NAMES
 from dsl.spec import Category
 from snippet.state import X, Y, Z
 
@@ -48,17 +48,21 @@ class Dependencies:
     position_only_u: bool
     position_only_v: bool
     key: tuple
+    names_room: bool = False  # it reads the room's geometry (``room``, ``walls``): where an instance stands in it
 
 
 def dependencies(expression: ast.Node, u: Category, v: Category) -> Dependencies:
     """The :class:`Dependencies` of a checked expression between instances of categories ``u`` and ``v``."""
     used: dict[str, list[tuple[str, str | None]]] = {"u": [], "v": []}
+    room = False
     for node in ast.walk(expression):
         if isinstance(node, ast.Attr) and isinstance(node.target, ast.Name):
             used[node.target.name].append((node.name, node.label))
+        elif isinstance(node, ast.Name) and node.name in NAMES:
+            room = True
     reads_u, only_u, data_u = _target(used["u"], u)
     reads_v, only_v, data_v = _target(used["v"], v)
-    return Dependencies(reads_u, reads_v, only_u, only_v, (ast.unparse(expression), data_u, data_v))
+    return Dependencies(reads_u, reads_v, only_u, only_v, (ast.unparse(expression), data_u, data_v), room)
 
 
 def _target(attributes: list[tuple[str, str | None]], category: Category) -> tuple[int, bool, tuple]:

@@ -22,6 +22,7 @@ from constraints.evaluate import compile_batch, static_value
 from dsl import ast
 from dsl.descriptions import attachments, violations
 from dsl.errors import did_you_mean
+from dsl.geometry import Room
 from dsl.spec import Category, Spec, Template
 from snippet.model import KeyframeDescription
 from snippet.state import COLUMNS, HEAD, YAW
@@ -202,6 +203,7 @@ class ConstraintGroup:
     expression: ast.Node  # d or s after the spec's rules
     D: float
     instances: list[ConstraintInstance] = field(default_factory=list)
+    room: Room | None = None  # the spec's room, which the names room and walls stand for
     frames: np.ndarray = None
     u_index: np.ndarray = None
     v_index: np.ndarray = None
@@ -226,7 +228,7 @@ class ConstraintGroup:
         self._n_instances = len(index)
         self._u_side = _Side(self.frames, self.u_index, self._n_instances)
         self._v_side = _Side(self.frames, self.v_index, self._n_instances)
-        self._fn = compile_batch(self.expression, self.u_category, self.v_category)
+        self._fn = compile_batch(self.expression, self.u_category, self.v_category, self.room)
 
     def _evaluate(self, state: np.ndarray | StateBatch) -> tuple[np.ndarray, bool]:
         """The closure's values and whether they are laid out ``(M, B)`` (from a :class:`StateBatch`)."""
@@ -359,9 +361,26 @@ def compile_constraints(spec: Spec, keyframes: Sequence[KeyframeDescription]) ->
                     group = groups[key] = ConstraintGroup(template, cu, cv, expression, D)
                 group.instances.append(ConstraintInstance(k, u, v, category, template.name, template.kind,
                                                           implicit))
+        # placement: where each instance stands on its own (a shelf with its back to a wall), u = v; furniture
+        # keeps one pose through the snippet, so its placement is one constraint, where it first appears
+        for node in keyframes[k].nodes:
+            category = instances[node.id]
+            if category.kind == "furniture" and k and present[:k, index[node.id]].any():
+                continue
+            for template in spec.placement_for(category):
+                expression = template.d if template.kind == "position" else template.s
+                key = ("placement", template.edge, template.name, category.name)
+                group = groups.get(key)
+                if group is None:
+                    D = static_value(template.D_expr, category, category) if template.D_expr is not None \
+                        else template.D
+                    group = groups[key] = ConstraintGroup(template, category, category, expression, D)
+                group.instances.append(ConstraintInstance(k, node.id, node.id, template.edge, template.name,
+                                                          template.kind))
     _check_attachments(attachments)
     attachments = _assign_hands(attachments, instances)
     for group in groups.values():
+        group.room = spec.room
         group.finalise(index)
     return CompiledConstraints(spec, keyframes, ids, [instances[i] for i in ids], list(groups.values()),
                                attachments, present)

@@ -23,8 +23,8 @@ import numpy as np
 
 from constraints import geometry as geo
 from dsl import ast
-from dsl.geometry import Footprint, Side, Surface
-from dsl.signatures import ATTRIBUTES, CONSTANTS, FUNCTIONS, NEGATION, OPERATORS, SHAPE
+from dsl.geometry import Footprint, Room, Side, Surface, Walls
+from dsl.signatures import ATTRIBUTES, CONSTANTS, FUNCTIONS, NAMES, NEGATION, OPERATORS, SHAPE
 from dsl.spec import Category
 
 Closure = Callable[[np.ndarray, np.ndarray], object]
@@ -32,10 +32,12 @@ BatchClosure = Callable[[geo.Poses, geo.Poses], object]
 
 
 @cache
-def local_shape(outline: Footprint | Surface | Side) -> geo.LocalShape:
+def local_shape(outline: Footprint | Surface | Side | Walls) -> geo.LocalShape:
     """The local shape made of a shape attribute's spec data (see :class:`dsl.signatures.Attribute`),
     built once per distinct value: a footprint's boundary on the floor, a top surface at its height, a
-    named side with its normals turned away from the footprint's centroid."""
+    named side with its normals turned away from the footprint's centroid, the room's walls."""
+    if isinstance(outline, Walls):
+        return geo.LocalShape.from_segments(outline.segments, outline.normals)
     if isinstance(outline, Side):
         return geo.LocalShape.from_polyline(outline.points, outline.footprint.centroid())
     if isinstance(outline, Surface):
@@ -43,7 +45,7 @@ def local_shape(outline: Footprint | Surface | Side) -> geo.LocalShape:
     return geo.LocalShape.from_footprint(outline)
 
 
-def compile_expression(node: ast.Node, u: Category | None, v: Category | None) -> Closure:
+def compile_expression(node: ast.Node, u: Category | None, v: Category | None, room: Room | None = None) -> Closure:
     """Translate ``node`` into ``fn(U, V)`` for instances of categories ``u`` and ``v``.
 
     Examples
@@ -60,7 +62,7 @@ def compile_expression(node: ast.Node, u: Category | None, v: Category | None) -
     >>> compile_expression(parse_expression("u.forward"), spec.categories["waiter"], None)(U, V)
     array([[[1., 0., 0.]]])
     """
-    batch = compile_batch(node, u, v)
+    batch = compile_batch(node, u, v, room)
 
     def fn(U, V):
         value = batch(geo.ArrayPoses(U), geo.ArrayPoses(V))
@@ -71,11 +73,12 @@ def compile_expression(node: ast.Node, u: Category | None, v: Category | None) -
     return fn
 
 
-def compile_batch(node: ast.Node, u: Category | None, v: Category | None) -> BatchClosure:
+def compile_batch(node: ast.Node, u: Category | None, v: Category | None, room: Room | None = None) -> BatchClosure:
     """Translate ``node`` into ``fn(u_poses, v_poses)`` over :class:`~constraints.geometry.Poses`.
 
     Scalars come back as ``(B, M)`` arrays (or floats, when constant), points and vectors as tuples
-    of three, shapes as :class:`~constraints.geometry.PosedShape`.
+    of three, shapes as :class:`~constraints.geometry.PosedShape`. ``room`` is the spec's
+    :class:`~dsl.geometry.Room`, which ``room`` and ``walls`` name.
     """
     categories = {"u": u, "v": v}
 
@@ -83,6 +86,11 @@ def compile_batch(node: ast.Node, u: Category | None, v: Category | None) -> Bat
         if isinstance(n, ast.Number):
             value = float(n.value)
             return lambda U, V: value
+        if isinstance(n, ast.Name) and n.name in NAMES:
+            if room is None:
+                raise ValueError(f"{n.name!r} names the room's geometry: compile with the spec's room")
+            shape = local_shape(NAMES[n.name].of(room)).posed(geo.STILL)
+            return lambda U, V: shape
         if isinstance(n, ast.Name):
             value = float(CONSTANTS[n.name])
             return lambda U, V: value

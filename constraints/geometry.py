@@ -79,6 +79,12 @@ class LocalShape:
         return cls(True, height, a, b, normals)
 
     @classmethod
+    def from_segments(cls, segments, normals, height: float = 0.0) -> LocalShape:
+        """Separate segments with their outward normals, as given (the room's walls)."""
+        pts = np.asarray(segments, float).reshape(-1, 2, 2)
+        return cls(False, height, pts[:, 0].copy(), pts[:, 1].copy(), np.asarray(normals, float).reshape(-1, 2))
+
+    @classmethod
     def from_polyline(cls, points, inside: tuple[float, float], height: float = 0.0) -> LocalShape:
         """An open polyline (a named side); normals point away from ``inside`` (the footprint centre)."""
         pts = np.asarray(points, float)
@@ -165,6 +171,21 @@ class Poses:
         return np.cos(yaw), np.sin(yaw)
 
 
+class StillPoses(Poses):
+    """The one pose of what never moves, the room's floor and walls: the origin, facing +x. Its columns are
+    0-d arrays, which broadcast against any batch."""
+
+    def column(self, k: int) -> np.ndarray:
+        return np.zeros(())
+
+    @cached_property
+    def cos_sin(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.ones(()), np.zeros(())
+
+
+STILL = StillPoses()
+
+
 class ArrayPoses(Poses):
     """:class:`Poses` read from an array ``(..., 5)``."""
 
@@ -219,6 +240,10 @@ class PosedShape:
     def overhang_xy(self, inner: PosedShape):
         """See :func:`overhang_xy`: how far ``inner`` reaches outside this shape."""
         return overhang_xy(self, inner)
+
+    def shape_distance_xy(self, other: PosedShape):
+        """See :func:`shape_distance_xy`: the planar distance between ``other`` and this shape."""
+        return shape_distance_xy(other, self)
 
     # -- world coordinates, for callers that want the posed vertices themselves --------------------------
 
@@ -515,6 +540,44 @@ def overhang_xy(outer: PosedShape, inner: PosedShape):
             d = distance_xy(outer, qx, qy)
         worst = d if worst is None else np.maximum(worst, d)
     return worst
+
+
+def _vertices(local: LocalShape) -> list[tuple[float, float]]:
+    """Every segment end of a polygon or polyline (the walls' pieces apart), in its local frame."""
+    points = local.a.tolist() + ([] if local.closed else local.b.tolist())
+    return list(dict.fromkeys(map(tuple, points)))
+
+
+def shape_distance_xy(first: PosedShape, second: PosedShape):
+    """The planar distance between two shapes: 0 where they touch, cross or one lies in the other (a closed
+    one), else the shortest distance between their boundaries.
+
+    Circles reach their radius beyond their centres. Between two polygons (or polylines) the shortest
+    distance is from a vertex of one to the other, unless two segments cross, which gives 0.
+    """
+    for shape, other in ((first, second), (second, first)):
+        if shape.local.centre is not None:
+            cx, cy = shape.centre_xy
+            if other.local.centre is not None:
+                ox, oy = other.centre_xy
+                d = planar_length(cx - ox, cy - oy) - (shape.local.radius + other.local.radius)
+            else:
+                d = distance_xy(other, cx, cy) - shape.local.radius
+            return np.maximum(d, 0.0)
+    best = None
+    for shape, other in ((first, second), (second, first)):
+        for px, py in _vertices(shape.local):
+            d = distance_xy(other, *to_world(shape.poses, px, py))
+            best = d if best is None else np.minimum(best, d)
+    # two segments that cross properly (no end of one on the other: that one's distance is 0 already)
+    pa, pb = first.a[..., :, None, :], first.b[..., :, None, :]
+    qa, qb = second.a[..., None, :, :], second.b[..., None, :, :]
+
+    def cross(o, p, q):
+        return (p[..., 0] - o[..., 0]) * (q[..., 1] - o[..., 1]) - (p[..., 1] - o[..., 1]) * (q[..., 0] - o[..., 0])
+
+    crossing = (cross(qa, qb, pa) * cross(qa, qb, pb) < 0) & (cross(pa, pb, qa) * cross(pa, pb, qb) < 0)
+    return np.where(crossing.any(axis=(-2, -1)), 0.0, best)
 
 
 def _rectangle_gaps(shape: PosedShape, box, qx, qy):

@@ -34,8 +34,8 @@ from dataclasses import dataclass
 from functools import cache
 
 from dsl import ast
-from dsl.geometry import Footprint, Side, Surface
-from dsl.signatures import ATTRIBUTES, CONSTANTS, EPS, FUNCTIONS, NAN, NEGATION, OPERATORS, SHAPE
+from dsl.geometry import Footprint, Room, Side, Surface, Walls
+from dsl.signatures import ATTRIBUTES, CONSTANTS, EPS, FUNCTIONS, NAMES, NAN, NEGATION, OPERATORS, SHAPE
 from dsl.spec import Category
 
 TIE = 1e-12  # squared distances (m^2) this close to the smallest count as a tie: the first segment wins
@@ -92,6 +92,10 @@ class WorldShape:
         """See :func:`overhang`: how far ``inner`` reaches outside this shape."""
         return overhang(self, inner)
 
+    def shape_distance(self, other: WorldShape) -> float:
+        """See :func:`shape_distance`: the planar distance between ``other`` and this shape."""
+        return shape_distance(other, self)
+
 
 # -- local shapes, as the spec declares them -----------------------------------------------------------
 
@@ -104,6 +108,7 @@ class _LocalShape:
     centre: tuple[float, float] | None = None
     radius: float = 0.0
     inside: tuple[float, float] = (0.0, 0.0)  # for open polylines: the point their normals turn from
+    pieces: tuple = ()  # separate segments with their own outward normals, ((ax, ay, bx, by, nx, ny), ...): walls
 
     def posed(self, pose: Pose) -> WorldShape:
         """This shape placed by ``pose`` (see :func:`place`)."""
@@ -118,8 +123,11 @@ def _closed(footprint: Footprint, height: float) -> _LocalShape:
 
 
 @cache
-def local_shape(outline: Footprint | Surface | Side) -> _LocalShape:
+def local_shape(outline: Footprint | Surface | Side | Walls) -> _LocalShape:
     """The local shape made of a shape attribute's spec data (see :class:`dsl.signatures.Attribute`)."""
+    if isinstance(outline, Walls):
+        pieces = zip(outline.segments, outline.normals, strict=True)
+        return _LocalShape(False, 0.0, pieces=tuple((a[0], a[1], b[0], b[1], n[0], n[1]) for (a, b), n in pieces))
     if isinstance(outline, Side):
         return _LocalShape(False, 0.0, tuple(outline.points), inside=tuple(outline.footprint.centroid()))
     if isinstance(outline, Surface):
@@ -141,6 +149,10 @@ def place(local: _LocalShape, pose: Pose) -> WorldShape:
     z = pose.z + local.height
     if local.centre is not None:
         return WorldShape(True, z, centre=pose.to_world(*local.centre), radius=local.radius)
+    if local.pieces:
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        return WorldShape(False, z, tuple((*pose.to_world(ax, ay), *pose.to_world(bx, by), c * nx - s * ny,
+                                           s * nx + c * ny) for ax, ay, bx, by, nx, ny in local.pieces))
     world = [pose.to_world(px, py) for px, py in local.points]
     if local.closed:
         pairs = list(zip(world, world[1:] + world[:1], strict=True))
@@ -266,6 +278,31 @@ def overhang(outer: WorldShape, inner: WorldShape) -> float:
     return max(distance_to_shape((x, y, 0.0), outer) for x, y in points)
 
 
+def shape_distance(first: WorldShape, second: WorldShape) -> float:
+    """The planar distance between two shapes: 0 where they touch, cross, or one lies inside the other (a
+    closed one); else the least distance between any point of one and the other."""
+    for shape, other in ((first, second), (second, first)):
+        if shape.centre is not None:
+            return max(distance_to_shape((*shape.centre, 0.0), other) - shape.radius, 0.0)
+    best = math.inf
+    for shape, other in ((first, second), (second, first)):
+        for ax, ay, bx, by, _, _ in shape.segments:
+            best = min(best, distance_to_shape((ax, ay, 0.0), other), distance_to_shape((bx, by, 0.0), other))
+    for p in first.segments:
+        for q in second.segments:
+            if _segments_cross(p[:4], q[:4]):
+                return 0.0
+    return best
+
+
+def _segments_cross(p, q) -> bool:
+    """Whether two segments cross at a point inside both."""
+    def side(ox, oy, ax, ay, bx, by):
+        return (ax - ox) * (by - oy) - (ay - oy) * (bx - ox)
+    return (side(q[0], q[1], q[2], q[3], p[0], p[1]) * side(q[0], q[1], q[2], q[3], p[2], p[3]) < 0
+            and side(p[0], p[1], p[2], p[3], q[0], q[1]) * side(p[0], p[1], p[2], p[3], q[2], q[3]) < 0)
+
+
 def distance_to_shape(point: Vector, shape: WorldShape) -> float:
     """Planar distance from a point to a shape: 0 inside a closed shape, else to its boundary."""
     qx, qy = point[0], point[1]
@@ -292,14 +329,19 @@ def _attribute(node: ast.Attr, category: Category) -> ScalarClosure:
     return lambda u, v: form(v, data)
 
 
-def scalar_expression(node: ast.Node, u: Category | None, v: Category | None) -> ScalarClosure:
-    """Turn a checked expression into ``fn(u_pose, v_pose)`` over single :class:`Pose` values."""
+def scalar_expression(node: ast.Node, u: Category | None, v: Category | None,
+                      room: Room | None = None) -> ScalarClosure:
+    """Turn a checked expression into ``fn(u_pose, v_pose)`` over single :class:`Pose` values; ``room`` is
+    the spec's room, which the names ``room`` and ``walls`` stand for."""
     categories = {"u": u, "v": v}
 
     def build(n: ast.Node) -> ScalarClosure:
         if isinstance(n, ast.Number):
             value = float(n.value)
             return lambda a, b: value
+        if isinstance(n, ast.Name) and n.name in NAMES:
+            shape = place(local_shape(NAMES[n.name].of(room)), Pose(0.0, 0.0, 0.0, 0.0, 0.0))
+            return lambda a, b: shape
         if isinstance(n, ast.Name):
             value = float(CONSTANTS[n.name])
             return lambda a, b: value
@@ -345,7 +387,7 @@ class ReferenceEvaluator:
         self.rows: list[tuple[int, int, int, ScalarClosure, str, float, float]] = []
         for group in compiled.groups:
             template = group.template
-            fn = scalar_expression(group.expression, group.u_category, group.v_category)
+            fn = scalar_expression(group.expression, group.u_category, group.v_category, compiled.spec.room)
             if template.D_expr is not None:
                 D = float(scalar_expression(template.D_expr, group.u_category, group.v_category)(None, None))
             else:

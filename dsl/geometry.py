@@ -114,3 +114,79 @@ class Anchor:
 
     height: float
     offset: Point2 = (0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Door:
+    """An opening in a wall: its centre ``at`` (on the wall) and its ``width``."""
+
+    at: Point2
+    width: float
+
+
+@dataclass(frozen=True)
+class Walls:
+    """The room's walls: the segments of its outline that no door opens, each with its outward unit normal
+    (pointing out of the room). ``walls`` in an expression (``dsl.signatures.NAMES``)."""
+
+    segments: tuple[tuple[Point2, Point2], ...]
+    normals: tuple[Point2, ...]
+
+
+@dataclass(frozen=True)
+class Room:
+    """The venue's floor: a ``size`` (x, y) rectangle centred on the origin, its walls and its doors.
+
+    Examples
+    --------
+    >>> room = Room((4.0, 2.0), (Door((0.0, -1.0), 1.0),))
+    >>> room.outline()
+    ((2.0, -1.0), (2.0, 1.0), (-2.0, 1.0), (-2.0, -1.0))
+    >>> [(a, b) for a, b in room.walls().segments][-2:]          # the south wall, split by the door
+    [((-2.0, -1.0), (-0.5, -1.0)), ((0.5, -1.0), (2.0, -1.0))]
+    >>> room.walls().normals[-1]
+    (0.0, -1.0)
+    """
+
+    size: Point2
+    doors: tuple[Door, ...] = ()
+
+    def outline(self) -> tuple[Point2, ...]:
+        """The floor's corners, counter-clockwise (as a footprint's ``polygon``)."""
+        return Footprint("box", size=self.size).polygon()
+
+    def floor(self) -> Footprint:
+        """The floor as a closed shape: ``room`` in an expression."""
+        return Footprint("polygon", vertices=self.outline())
+
+    def wall_of(self, point: Point2, tolerance: float = 1e-6) -> int | None:
+        """The index of the outline edge (``outline()[i]`` to the next corner) that ``point`` lies on."""
+        corners = self.outline()
+        for i, (a, b) in enumerate(zip(corners, corners[1:] + corners[:1], strict=True)):
+            if _segment_distance(point, a, b) <= tolerance:
+                return i
+        return None
+
+    def walls(self) -> Walls:
+        corners = self.outline()
+        segments, normals = [], []
+        for i, (a, b) in enumerate(zip(corners, corners[1:] + corners[:1], strict=True)):
+            length = math.dist(a, b)
+            ex, ey = (b[0] - a[0]) / length, (b[1] - a[1]) / length
+            cuts = sorted((t - door.width / 2, t + door.width / 2) for door in self.doors
+                          if self.wall_of(door.at) == i
+                          for t in (ex * (door.at[0] - a[0]) + ey * (door.at[1] - a[1]),))
+            start = 0.0
+            for low, high in cuts + [(length, length)]:
+                if low > start + 1e-9:
+                    segments.append(((a[0] + ex * start, a[1] + ey * start), (a[0] + ex * low, a[1] + ey * low)))
+                    normals.append((ey, -ex))  # counter-clockwise outline: outward is the edge turned clockwise
+                start = max(start, high)
+        return Walls(tuple(segments), tuple(normals))
+
+
+def _segment_distance(p: Point2, a: Point2, b: Point2) -> float:
+    ex, ey = b[0] - a[0], b[1] - a[1]
+    t = ((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / max(ex * ex + ey * ey, 1e-18)
+    t = min(max(t, 0.0), 1.0)
+    return math.hypot(p[0] - a[0] - t * ex, p[1] - a[1] - t * ey)

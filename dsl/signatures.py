@@ -35,7 +35,7 @@ scalar pose has ``x``, ``y``, ``z``, ``yaw``, ``head`` and ``to_world(local_x, l
 (:class:`constraints.reference.Pose`).
 
 >>> FUNCTIONS["dist"].signatures
-((('point', 'point'), 'scalar'), (('point', 'shape'), 'scalar'))
+((('point', 'point'), 'scalar'), (('point', 'shape'), 'scalar'), (('shape', 'shape'), 'scalar'))
 >>> FUNCTIONS["clip"].scalar(2.0, 0.0, 1.0), float(FUNCTIONS["clip"].batch(2.0, 0.0, 1.0))
 (1.0, 1.0)
 >>> ATTRIBUTES["head_forward"].reads, ATTRIBUTES["head_forward"].needs, ATTRIBUTES["radius"].static
@@ -241,12 +241,16 @@ NEGATION = Operator("-", (((SCALAR,), SCALAR), ((VECTOR,), VECTOR)), "negation o
 def _dist(a, b):
     if isinstance(b, tuple):
         return planar.planar_length(a[0] - b[0], a[1] - b[1])
+    if not isinstance(a, tuple):  # two shapes
+        return b.shape_distance_xy(a)
     return b.distance_xy(a[0], a[1])
 
 
 def _scalar_dist(a, b) -> float:
     if _is_vector(b):
         return math.hypot(a[0] - b[0], a[1] - b[1])
+    if not _is_vector(a):
+        return b.shape_distance(a)
     return b.distance(a)
 
 
@@ -353,8 +357,9 @@ def _one(kind: str = SCALAR) -> tuple[Signature, ...]:
 
 
 FUNCTIONS: dict[str, Function] = {f.name: f for f in (
-    Function("dist", (((POINT, POINT), SCALAR), ((POINT, SHAPE), SCALAR)),
-             "planar distance between two points, or from a point to a shape (0 inside a closed shape)",
+    Function("dist", (((POINT, POINT), SCALAR), ((POINT, SHAPE), SCALAR), ((SHAPE, SHAPE), SCALAR)),
+             "planar distance between two points, from a point to a shape (0 inside a closed shape), or between "
+             "two shapes (0 where they touch or overlap)",
              _dist, _scalar_dist),
     Function("dist3", (((POINT, POINT), SCALAR),), "3D distance between two points",
              lambda a, b: _norm(_subtract(a, b)), lambda a, b: _scalar_length(_scalar_subtract(a, b))),
@@ -443,6 +448,27 @@ ATTRIBUTES: dict[str, Attribute] = {a.name: a for a in (
               _PLACED, _top, needs="tops", label="optional", label_noun="top surface"),
     _size("radius", "the bounding-circle radius (static)"),
     _size("height", "the instance's height: the top of its highest band (static)"),
+)}
+
+
+@dataclass(frozen=True)
+class RoomValue:
+    """A name of the room's geometry, the same in every expression: ``room``, ``walls``.
+
+    ``of(room)`` is the spec data its shape is made of (a :class:`~dsl.geometry.Footprint` for the floor, the
+    :class:`~dsl.geometry.Walls`), from the spec's :class:`~dsl.geometry.Room`; each evaluator turns it
+    into its own local shape once and places it at the room's origin (it never moves)."""
+
+    name: str
+    type: str
+    help: str
+    of: Callable[[Any], Any]
+
+
+NAMES: dict[str, RoomValue] = {n.name: n for n in (
+    RoomValue("room", SHAPE, "the room's floor: a closed shape, its outline", lambda room: room.floor()),
+    RoomValue("walls", SHAPE, "the room's walls: the outline's segments that no door opens, with their normals "
+              "pointing out of the room", lambda room: room.walls()),
 )}
 
 

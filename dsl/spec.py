@@ -21,12 +21,13 @@ import jsonschema
 from dsl import ast
 from dsl.descriptions import ANCHORS, DEFAULT_RULES, DescriptionRule, rules_for
 from dsl.errors import SpecError, did_you_mean
-from dsl.geometry import Anchor, Band, Footprint, Surface
+from dsl.geometry import Anchor, Band, Door, Footprint, Room, Surface
 from dsl.parser import parse_condition, parse_expression
 from dsl.signatures import (
     ATTRIBUTES,
     CONSTANTS,
     FUNCTIONS,
+    NAMES,
     NEGATION,
     OPERATORS,
     POINT,
@@ -192,6 +193,17 @@ class ImplicitRule:
     via: str | None = None  # u stands in for w, the source of an edge w -> u of this category: had/has/will test w -> v
 
 
+@dataclass(frozen=True)
+class PlacementRule:
+    """Where an instance stands on its own, whatever its edges (``placement:``): a shelf with its back to a
+    wall, a counter square to the room. Its templates are position and orientation templates of u alone."""
+
+    name: str
+    when: ast.Node | None
+    templates: tuple[Template, ...]
+    path: tuple
+
+
 EdgeFacts = Callable[[str, str], bool | None]  # (when: had|has|will, category) -> known truth or None
 
 
@@ -219,6 +231,17 @@ class Spec:
     description_rules: tuple[DescriptionRule, ...] = ()
     # metres every walker keeps between its torso and another character's (the spec's `walking: clearance`)
     walking_clearance: float = WALKING_CLEARANCE
+    placement: tuple[PlacementRule, ...] = ()
+    room: Room | None = None  # the floor, its walls and doors (room_size is its size)
+
+    def __post_init__(self):
+        if self.room is None:
+            object.__setattr__(self, "room", Room(self.room_size))
+
+    def placement_for(self, category: Category) -> list[Template]:
+        """The placement templates that apply to instances of a category, rule by rule."""
+        return [t for rule in self.placement if self.condition(rule.when, category, category) is not False
+                for t in rule.templates if self.condition(t.when, category, category) is not False]
 
     @property
     def templates(self) -> list[Template]:
@@ -459,9 +482,10 @@ class _Checker:
         self.check_reverse_names(edges)
         rules = data.get("rules", {})
         room = data.get("room", {})
+        size = tuple(map(float, room.get("size", (10.0, 10.0))))
         spec = Spec(
             path=self.doc.path, venue=data["venue"], description=data.get("description", ""),
-            room_size=tuple(map(float, room.get("size", (10.0, 10.0)))), center=room.get("center"),
+            room_size=size, center=room.get("center"),
             categories=categories, edges=edges,
             side_rules=tuple(SideRule(self.names(("rules", "sides", i, "edges")),
                                       self.cond(("rules", "sides", i, "when")), r["side"], ("rules", "sides", i))
@@ -476,6 +500,8 @@ class _Checker:
             document=self.doc,
             description_rules=self.description_rules(edges),
             walking_clearance=float(data.get("walking", {}).get("clearance", WALKING_CLEARANCE)),
+            placement=tuple(self.placement_rule(i, r) for i, r in enumerate(data.get("placement", []))),
+            room=Room(size, tuple(Door(tuple(map(float, d["at"])), float(d["width"])) for d in room.get("doors", []))),
         )
         self.spec = spec
         self.check_room(spec)
@@ -486,7 +512,59 @@ class _Checker:
         for edge in edges.values():
             for template in edge.templates:
                 self.check_template(edge, template)
+        for rule in spec.placement:
+            self.check_placement(rule)
+        self.check_fits(spec)
         return spec
+
+    def placement_rule(self, index: int, data: dict) -> PlacementRule:
+        path = ("placement", index)
+        templates = []
+        for j, t in enumerate(data["templates"]):
+            if t["kind"] == "attachment":
+                raise self.error(path + ("templates", j, "kind"), "a placement template is a position or an "
+                                 "orientation template: an attachment needs an edge between two instances")
+            templates.append(self.template(data["name"], j, t, path + ("templates", j)))
+        return PlacementRule(data["name"], self.cond(path + ("when",)), tuple(templates), path)
+
+    def check_placement(self, rule: PlacementRule):
+        self.check_condition(rule.when, rule.path + ("when",))
+        for template in rule.templates:
+            self.check_condition(template.when, template.path + ("when",))
+            key = "d" if template.kind == "position" else "s"
+            if template.D_expr is not None:
+                for c in self.categories.values():
+                    self.type_of(template.D_expr, c, c, template.path + ("D",), static=True, want=SCALAR)
+            for c in self.categories.values():
+                if self.spec.condition(rule.when, c, c) is False or self.spec.condition(template.when, c, c) is False:
+                    continue
+                for node in ast.walk(template.d if key == "d" else template.s):
+                    if isinstance(node, ast.Attr) and isinstance(node.target, ast.Name) and node.target.name == "v":
+                        raise self.error(template.path + (key,), "a placement template is about u alone: "
+                                         "write u, not v", node)
+                self.type_of(template.d if key == "d" else template.s, c, c, template.path + (key,), want=SCALAR)
+
+    def check_fits(self, spec: Spec):
+        """Everything that stands on the floor fits in the room, and every door lies on a wall."""
+        hx, hy = spec.room_size[0] / 2, spec.room_size[1] / 2
+        for name, category in self.categories.items():
+            if category.kind == "item":
+                continue
+            extent = _floor_extent(category)
+            if extent > min(hx, hy) and name != spec.center:
+                raise self.error(("nodes", name, "footprint"), f"{name!r} reaches {extent:.3g} m from its centre, "
+                                 f"more than half of the {spec.room_size[0]:g} x {spec.room_size[1]:g} m room: it "
+                                 "cannot stand in it at every turn; make the room bigger or the footprint smaller")
+        walls = spec.room.walls()
+        for i, door in enumerate(spec.room.doors):
+            if spec.room.wall_of(door.at, 0.01) is None:
+                raise self.error(("room", "doors", i, "at"), f"the door at {list(door.at)} is not on a wall of the "
+                                 f"{spec.room_size[0]:g} x {spec.room_size[1]:g} m room (walls at x = ±{hx:g}, "
+                                 f"y = ±{hy:g})")
+            if door.width <= 0:
+                raise self.error(("room", "doors", i, "width"), f"a door's width must be > 0, not {door.width:g}")
+        if spec.room.doors and not walls.segments:
+            raise self.error(("room", "doors"), "the doors leave no wall")
 
     def category(self, name: str) -> Category:
         data = self.data["nodes"][name]
@@ -810,11 +888,13 @@ class _Checker:
         if isinstance(node, ast.Name):
             if node.name in CONSTANTS:
                 return SCALAR
+            if node.name in NAMES:
+                return NAMES[node.name].type
             if node.name in ("u", "v"):
                 raise self.error(path, f"{node.name!r} is an instance: use one of its attributes, such as "
                                  f"{node.name}.position", node)
-            raise self.error(path, f"unknown name {node.name!r}; {did_you_mean(node.name, ['u', 'v', *CONSTANTS])}",
-                             node)
+            names = ["u", "v", *CONSTANTS, *NAMES]
+            raise self.error(path, f"unknown name {node.name!r}; {did_you_mean(node.name, names)}", node)
         if isinstance(node, ast.Attr):
             if not (isinstance(node.target, ast.Name) and node.target.name in ("u", "v")):
                 raise self.error(path, "attributes belong to the instances 'u' and 'v'", node)
@@ -870,6 +950,11 @@ class _Checker:
                 raise self.error(path, f"division by zero{pair}{always}", node.right)
             return result
         raise self.error(path, f"a condition is not allowed here: {ast.unparse(node)}", node)
+
+
+def _floor_extent(category: Category) -> float:
+    """How far a furniture's (or character's) footprint and bands reach from its position."""
+    return max([category.footprint.bounding_radius()] + [b.footprint.bounding_radius() for b in category.bands])
 
 
 def _constant(node: ast.Node, u: Category | None, v: Category | None) -> float | None:

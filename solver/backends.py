@@ -162,7 +162,7 @@ class _Moves:
     """
 
     # the pose columns each move can change, as Problem.local knows them
-    TERMS = {"position": "position", "yaw": "yaw", "head": "head", "jump": "all", "place": "all"}
+    TERMS = {"position": "position", "yaw": "yaw", "head": "head", "jump": "all", "place": "all", "wall": "all"}
 
     def __init__(self, problem: Problem, stage: str, step: float, angle_step: float, guided: float = 0.3,
                  place: float = 0.25, carry: float = 0.5):
@@ -172,6 +172,9 @@ class _Moves:
         cats = problem.compiled.categories
         self.params = [var.params for var in problem.variables]
         self.furniture = [cats[var.instance].kind == "furniture" and "yaw" in var.params for var in problem.variables]
+        # what a constraint places in the room (against a wall) may also jump to a fresh place along the walls
+        self.walled = [bool(problem.walled[var.instance]) and {"x", "y", "yaw"} <= var.params.keys()
+                       and bool(problem.walls.segments) for var in problem.variables]
         # items that may lie on a free furniture, for carry moves
         self.children = [problem.children(vi) if self.furniture[vi] and "x" in var.params else []
                          for vi, var in enumerate(problem.variables)]
@@ -192,6 +195,8 @@ class _Moves:
             move = "position"
         else:  # (an item lying square on a top has no yaw of its own)
             move = "head" if "head" in params and rng.random() < 0.3 else "yaw" if "yaw" in params else "position"
+        if move in ("position", "yaw") and self.walled[vi] and rng.random() < 0.5:
+            move = "wall"
         if move == "position":
             if "surface" in params and rng.random() < 0.25:
                 move = "jump"
@@ -246,6 +251,14 @@ class _Moves:
             new[:, p["surface"]] = rng.integers(0, len(problem.variables[vi].candidates), size=B) + 0.5
             new[:, p["sx"]] = rng.uniform(-1.0, 1.0, size=B)
             new[:, p["sy"]] = rng.uniform(-1.0, 1.0, size=B)
+        elif name == "wall":
+            var = problem.variables[vi]
+            here = state[:, var.frames[0], var.instance]
+            x, y, yaw = problem.wall_move(rng, var.instance, B, here=(here[:, X_COL], here[:, Y_COL]),
+                                          step=self.step * lam)
+            columns = [p["x"], p["y"]]
+            new[:, columns] = np.clip(np.stack([x, y], axis=1), problem.lower[columns], problem.upper[columns])
+            new[:, p["yaw"]] = yaw
         elif name == "place":
             wx, wy, target, _ = self._near_partner(state, rng, vi, B)
             columns = [p["x"], p["y"]]

@@ -120,13 +120,22 @@ class Problem:
                 raise ValueError(f"pinned {node_id!r} in keyframe {k} is not an instance of that keyframe")
             self.pinned[(k, index[node_id])] = tuple(float(x) for x in pose)
 
+        # instances a constraint places in the room itself (a shelf with its back to a wall): they may stand
+        # as close to a wall as their footprint lets them, and the room, not a centre, anchors the frame
+        self.walled = np.zeros(N, dtype=bool)
+        for group in compiled.groups:
+            if dependencies(group.expression, group.u_category, group.v_category).names_room:
+                self.walled[group.u_index] = True
         # the centre furniture: the first instance of the spec's centre category (else of any furniture)
+        # that no constraint places in the room
         centre = None
         for i, c in enumerate(cats):
-            if not self.pinned and c.kind == "furniture" and (spec.center is None or c.name == spec.center):
+            if not self.pinned and c.kind == "furniture" and (spec.center is None or c.name == spec.center) \
+                    and not self.walled[i]:
                 centre = i
                 break
         self.centre = centre
+        self.walls = spec.room.walls()
 
         # top surfaces of furniture instances: rows (instance, centre x, centre y, half x, half y, height)
         surfaces: list[tuple] = []
@@ -203,6 +212,8 @@ class Problem:
         for vi, var in enumerate(variables):
             if var.kind == "free":  # inside the room with every band and everything it carries
                 radius = min(max(self._reach(k, var.instance) for k in var.frames), hx, hy)
+                if self.walled[var.instance]:  # its own constraints keep the rest inside (overhang of room)
+                    radius = min(radius, _inscribed(cats[var.instance]))
                 add(vi, "x", -hx + radius, hx - radius)
                 add(vi, "y", -hy + radius, hy - radius)
             if var.kind == "surface":
@@ -980,7 +991,40 @@ class Problem:
             still = [d.role == "head" or d.role == "yaw" and
                      cats[self.variables[d.variable].instance].kind != "furniture" for d in self.dims]
             X0[:, still] = 0.0
+        # what stands against a wall starts against a random one, facing the room
+        for var in self.variables:
+            if self.walled[var.instance] and {"x", "y", "yaw"} <= var.params.keys() and self.walls.segments:
+                x, y, yaw = self.wall_move(rng, var.instance, batch, turns=False)
+                cols = [var.params["x"], var.params["y"]]
+                X0[:, cols] = np.clip(np.stack([x, y], axis=1), self.lower[cols], self.upper[cols])
+                X0[:, var.params["yaw"]] = yaw
         return X0
+
+    def wall_move(self, rng: np.random.Generator, i: int, batch: int, turns: bool = True,
+                  here: tuple[np.ndarray, np.ndarray] | None = None, step: float = 0.3):
+        """``batch`` random poses of instance i flush against the walls (a segment drawn by its length), facing
+        the room or, with ``turns``, a quarter turn from it a quarter of the time each way and back. Given
+        its positions ``here`` (x, y arrays), half of the rows slide instead: along the nearest wall, by a
+        normal step of ``step`` metres, facing the room."""
+        segments = np.asarray(self.walls.segments, dtype=float)  # (S, 2, 2)
+        lengths = np.hypot(*(segments[:, 1] - segments[:, 0]).T)
+        piece = rng.choice(len(lengths), size=batch, p=lengths / lengths.sum())
+        along = rng.random(batch)
+        turn = np.zeros(batch)
+        if turns:
+            turn = np.where(rng.random(batch) < 0.5, 0.0, rng.integers(1, 4, size=batch).astype(float))
+        if here is not None:
+            a, e = segments[:, 0], segments[:, 1] - segments[:, 0]
+            qx, qy = here[0][:, None] - a[None, :, 0], here[1][:, None] - a[None, :, 1]
+            t = np.clip((qx * e[:, 0] + qy * e[:, 1]) / np.maximum(lengths ** 2, 1e-12), 0.0, 1.0)
+            gap = np.hypot(qx - t * e[:, 0], qy - t * e[:, 1])
+            nearest = np.argmin(gap, axis=1)
+            slide = rng.random(batch) < 0.5
+            piece = np.where(slide, nearest, piece)
+            moved = t[np.arange(batch), nearest] + rng.normal(0.0, step, size=batch) / lengths[nearest]
+            along = np.where(slide, np.clip(moved, 0.0, 1.0), along)
+            turn = np.where(slide, 0.0, turn)
+        return wall_poses(self.compiled.categories[i], self.walls, piece, along, turn)
 
 
 @dataclass
@@ -1063,6 +1107,43 @@ def _fitting(turn, radius, vertices, half_x, half_y, table, index):
             turn = np.where(use, snapped, turn)
             ex, ey = _extents(turn, radius, vertices)
     return turn, ex, ey
+
+
+def _inscribed(category) -> float:
+    """How near a wall an instance's position may come at its best turn: the least half-extent of its
+    footprint and bands along its own axes."""
+    out = 0.0
+    for fp in [category.footprint] + [band.footprint for band in category.bands]:
+        poly = fp.polygon()
+        if poly is None:
+            ox, oy = fp.offset
+            out = max(out, fp.radius + min(abs(ox), abs(oy)))
+        else:
+            xs, ys = [x for x, _ in poly], [y for _, y in poly]
+            out = max(out, min(max(abs(v) for v in xs), max(abs(v) for v in ys)))
+    return out
+
+
+def wall_poses(category, walls, piece: np.ndarray, along: np.ndarray, turn: np.ndarray):
+    """Poses flush against walls: for each row, wall segment ``piece`` at ``along`` (0 to 1 of its length)
+    and a quarter turn ``turn`` (0: facing into the room), the position at which the turned footprint
+    touches the wall. ``(x, y, yaw)`` arrays."""
+    a = np.asarray([seg[0] for seg in walls.segments], dtype=float)[piece]
+    b = np.asarray([seg[1] for seg in walls.segments], dtype=float)[piece]
+    normal = np.asarray(walls.normals, dtype=float)[piece]  # out of the room
+    yaw = np.arctan2(-normal[:, 1], -normal[:, 0]) + turn * (np.pi / 2)
+    poly = category.footprint.polygon()
+    points = np.asarray(poly if poly is not None else [category.footprint.offset], dtype=float)
+    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+    wx = c * points[None, :, 0] - s * points[None, :, 1]
+    wy = s * points[None, :, 0] + c * points[None, :, 1]
+    reach = np.max(wx * normal[:, :1] + wy * normal[:, 1:], axis=1)  # how far it reaches toward the wall
+    if poly is None:
+        reach = reach + category.footprint.radius
+    point = a + (b - a) * along[:, None]
+    x = point[:, 0] - normal[:, 0] * reach
+    y = point[:, 1] - normal[:, 1] * reach
+    return x, y, (yaw + np.pi) % (2 * np.pi) - np.pi
 
 
 def _band_reach(category) -> float:

@@ -11,8 +11,9 @@ venue: kitchen
 description: Overcooked-style kitchen with counters, pots, dispensers, a serving window and chefs.
 
 room:
-  size: [4.8, 3.6]          # x and y extent, centred on the origin
-  center: counter           # the furniture category fixed at the room's centre (an island counter)
+  size: [6.0, 4.2]          # x and y extent, centred on the origin: 10 x 7 tiles
+  doors:                    # where chefs come in and leave: the middle of the south wall
+    - {at: [0.0, -2.1], width: 0.9}
 
 # Geometry shared by every character category (each may override any part).
 characters:
@@ -337,6 +338,43 @@ descriptions:
     role: parent
     except: [ingredient]
     at most: 1
+
+# Where the fixtures stand, whatever the keyframes say: as in the game, along the walls, each with its back to
+# one and its front to the room, which leaves the middle of the kitchen free for the chefs to walk; counters
+# may also stand in the middle as islands, square to the walls.
+placement:
+  - name: square to the walls
+    when: u is counter
+    templates:
+      - name: square
+        kind: orientation
+        # cos(4a) of the angle a between the counter's forward and the nearest wall's normal: 1 at every
+        # quarter turn, -1 half-way between
+        s: 2 * (2 * dot(u.forward, normal(walls, u.position)) ^ 2 - 1) ^ 2 - 1
+      - name: within the room
+        kind: position
+        D: 0.0
+        d: overhang(u.footprint, room)
+        weight: 5
+  - name: along the walls
+    when: u is furniture and u is not counter
+    templates:
+      # a fixture is one constraint each (furniture keeps its pose through the snippet), against the chefs'
+      # edges to it in every keyframe: it weighs as much as several of them
+      - name: back to a wall
+        kind: position
+        D: 0.0
+        d: dist(u.side(back), walls)
+        weight: 5
+      - name: facing the room
+        kind: orientation
+        s: dot(u.forward, -normal(walls, u.position))
+        weight: 5
+      - name: within the room
+        kind: position
+        D: 0.0
+        d: overhang(u.footprint, room)
+        weight: 5
 
 implicit:
   # Section 6.1.1: after a character puts an item down, or before it picks one up, it is near the item

@@ -177,7 +177,7 @@ def test_unknown_function():
 
 def test_unknown_name():
     check(broken("d: dist(u.position, v.position)", "d: dist(u.position, v.position) * tau"),
-          "edges.near.templates[0].d: unknown name 'tau'; valid: 'pi', 'u', 'v'", "tau")
+          "edges.near.templates[0].d: unknown name 'tau'; valid: 'pi', 'room', 'u', 'v', 'walls'", "tau")
 
 
 def test_wrong_argument_types():
@@ -187,7 +187,8 @@ def test_wrong_argument_types():
 
 def test_wrong_number_of_arguments():
     check(broken("d: dist(u.position, v.position)", "d: dist(u.position)"),
-          "edges.near.templates[0].d: dist(point) does not fit; use dist(point, point) | dist(point, shape)", "dist(")
+          "edges.near.templates[0].d: dist(point) does not fit; use dist(point, point) | dist(point, shape) | "
+          "dist(shape, shape)", "dist(")
 
 
 def test_an_expression_of_the_wrong_type():

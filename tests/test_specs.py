@@ -78,9 +78,10 @@ def test_spec_loads_and_compile_prints_its_table(path, capsys):
 
 @pytest.mark.parametrize("path", SPEC_FILES, ids=lambda p: p.stem)
 def test_spec_imitates_the_restaurant(path):
-    """Each venue keeps the restaurant's shape: a room with a centre, characters, and the implicit rules."""
+    """Each venue keeps the restaurant's shape: a room held in place (a centre, or placement against its walls),
+    characters, and the implicit rules."""
     spec = spec_for(path)
-    assert spec.center is not None and spec.categories[spec.center].kind == "furniture"
+    assert spec.center is not None and spec.categories[spec.center].kind == "furniture" or spec.placement
     assert any(c.is_character for c in spec.categories.values())
     assert {r.name for r in spec.implicit} >= {"just put down", "about to pick up"}
     for edge in spec.edges.values():  # templates carry a name and sit under a category with a reverse

@@ -4,12 +4,23 @@ every user mistake ends in one message on stderr and exit code 2."""
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from snippet.errors import UserError
 
 EXIT_USAGE = 2
+EXIT_BUG = 70  # EX_SOFTWARE: an internal error, not the user's
+REPORT_TO = "the project's issue tracker (README, \"Reporting a bug\")"
+# Bounds of the numeric options (README, "Limits"): each keeps a command's work and memory within reach.
+MAX_SEED = 2**32 - 1
+MAX_ITERATIONS = 10_000_000
+MAX_KEYFRAMES = 200  # snippet.io.MAX_KEYFRAMES: the most a keyframe file may hold
+MAX_HIDDEN = 1024  # generator.model.MAX_HIDDEN: a checkpoint's config is held to the same bounds
+MAX_ROUNDS = 16  # generator.model.MAX_ROUNDS
+MIN_TEMPERATURE, MAX_TEMPERATURE = 0.01, 100.0
 
 
 class _Parser(argparse.ArgumentParser):
@@ -31,12 +42,13 @@ def build_parser() -> argparse.ArgumentParser:
                        "learnt the activity in)")
     where.add_argument("--spec", metavar="SPEC.yaml", help="your own venue spec; its venue: must be the one the "
                        "model learnt the activity in")
-    main_job.add_argument("--seed", type=int, default=0, help="random seed of generation and instantiation "
+    main_job.add_argument("--seed", type=_seed, default=0, help="random seed of generation and instantiation "
                           "(default 0); same seed, same files")
     main_job.add_argument("--model", help="generator checkpoint (default: the shipped model that knows the activity)")
-    main_job.add_argument("--iterations", type=_at_least(2), default=None,
+    main_job.add_argument("--iterations", type=_at_least(2, MAX_ITERATIONS), default=None,
                           help="the solver's iteration budget over both stages (default: the solver's default)")
-    main_job.add_argument("--max-keyframes", type=_at_least(1), default=20, help="most keyframes (default 20)")
+    main_job.add_argument("--max-keyframes", type=_at_least(1, MAX_KEYFRAMES), default=20,
+                          help="most keyframes (default 20)")
     main_job.add_argument("--scene", metavar="ROOM.json",
                           help="a real scene (section 7.4): measured instances and relations that stay as they are; "
                                "the generator adds virtual ones around them")
@@ -55,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     play.add_argument("--model", help="generator checkpoint (default: the shipped model that knows the activity)")
     play.add_argument("--scene", metavar="ROOM.json",
                       help="a real scene (section 7.4) to start from: its instances stay where they were measured")
-    play.add_argument("--seed", type=int, default=0, help="random seed (default 0); same seed and actions, same game")
+    play.add_argument("--seed", type=_seed, default=0, help="random seed (default 0); same seed and actions, same game")
     play.add_argument("--player", metavar="ID", help="the character you play, an id of the first keyframe (default: "
                       "its first virtual character); an unknown id lists the characters")
     play.add_argument("--port", type=_port, default=0,
@@ -76,8 +88,8 @@ def build_parser() -> argparse.ArgumentParser:
     inst.add_argument("--backend", default="anneal", help="anneal (default), basinhopping or dual_annealing")
     inst.add_argument("--stages", type=int, choices=(1, 2), default=2,
                       help="2: coarse 2D then fine 3D (default); 1: straight to 3D (the Fig. 9 ablation)")
-    inst.add_argument("--seed", type=int, default=0, help="random seed (default 0); same seed, same output")
-    inst.add_argument("--iterations", type=_at_least(2), default=None,
+    inst.add_argument("--seed", type=_seed, default=0, help="random seed (default 0); same seed, same output")
+    inst.add_argument("--iterations", type=_at_least(2, MAX_ITERATIONS), default=None,
                       help="iteration budget over both stages (anneal default 2000)")
     inst.add_argument("--report", metavar="FILE", help="also write the per-constraint report (JSON)")
     inst.add_argument("--quiet", action="store_true", help="no progress display")
@@ -89,9 +101,10 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--spec", help="venue spec (YAML; default: the shipped spec of the snippet's venue)")
     check.add_argument("--json", action="store_true", help="print the verdict as JSON")
     check.add_argument("--keyframes-only", action="store_true", help="check the keyframes, not the walks between")
-    check.add_argument("--tolerance", type=float, default=0.01,
+    check.add_argument("--tolerance", type=_number(0, 10, "metres"), default=0.01,
                        help="metres a measure may be off before it fails (default 0.01)")
-    check.add_argument("--limit", type=_at_least(1), default=20, help="failures listed, worst first (default 20)")
+    check.add_argument("--limit", type=_at_least(1, 100_000), default=20,
+                       help="failures listed, worst first (default 20)")
     check.set_defaults(run=_command("check"))
 
     data = commands.add_parser("data", help="training datasets: convert, simulate, inspect")
@@ -107,33 +120,35 @@ def build_parser() -> argparse.ArgumentParser:
     overcooked.add_argument("-o", "--output", required=True, help="dataset to write (JSON Lines)")
     overcooked.add_argument("--trials", metavar="DIR", help="folder with clean_{train,test}_trials.pickle "
                             "(default: the installed overcooked-ai package's human_data)")
-    overcooked.add_argument("--seed", type=int, default=0, help="seed of the train/validation split")
+    overcooked.add_argument("--seed", type=_seed, default=0, help="seed of the train/validation split")
     overcooked.set_defaults(run=_command("data_overcooked"))
     moma = sources.add_parser("moma", help="MOMA / MOMA-LRG annotations")
     moma.add_argument("annotations", help="the annotation file (JSON)")
     moma.add_argument("-o", "--output", required=True, help="dataset to write (JSON Lines)")
-    moma.add_argument("--seed", type=int, default=0, help="seed of the split")
+    moma.add_argument("--seed", type=_seed, default=0, help="seed of the split")
     moma.set_defaults(run=_command("data_moma"))
     synthetic = sources.add_parser("synthetic", help="simulated venue activities (rule-based, seeded)")
     synthetic.add_argument("--venue", required=True, help="venue to simulate (restaurant, reception, ...)")
     synthetic.add_argument("-o", "--output", required=True, help="dataset to write (JSON Lines)")
-    synthetic.add_argument("--sequences", type=_at_least(1), default=None, help="sequences per label")
-    synthetic.add_argument("--seed", type=int, default=0, help="random seed")
+    synthetic.add_argument("--sequences", type=_at_least(1, 100_000), default=None, help="sequences per label")
+    synthetic.add_argument("--seed", type=_seed, default=0, help="random seed")
     synthetic.set_defaults(run=_command("data_synthetic"))
 
     train = commands.add_parser("train", help="train a keyframe description generator on a dataset (section 5)")
     train.add_argument("--data", required=True, help="dataset (JSON Lines) with train and validation splits")
     train.add_argument("--out", required=True, help="checkpoint to write (rewritten after every epoch)")
-    train.add_argument("--epochs", type=_at_least(1), default=30, help="most epochs (default 30)")
-    train.add_argument("--batch", type=_at_least(1), default=8, help="sequences per step (default 8)")
-    train.add_argument("--lr", type=float, default=2e-3, help="Adam learning rate (default 0.002)")
-    train.add_argument("--patience", type=_at_least(1), default=4,
+    train.add_argument("--epochs", type=_at_least(1, 100_000), default=30, help="most epochs (default 30)")
+    train.add_argument("--batch", type=_at_least(1, 4096), default=8, help="sequences per step (default 8)")
+    train.add_argument("--lr", type=_number(0, 1, "", low_open=True), default=2e-3,
+                       help="Adam learning rate (default 0.002)")
+    train.add_argument("--patience", type=_at_least(1, 100_000), default=4,
                        help="epochs without a better validation NLL before stopping (default 4)")
-    train.add_argument("--hidden", type=_at_least(1), default=64, help="width of every state (default 64)")
-    train.add_argument("--rounds", type=_at_least(1), default=3, help="message passing rounds T (default 3)")
+    train.add_argument("--hidden", type=_at_least(1, MAX_HIDDEN), default=64, help="width of every state (default 64)")
+    train.add_argument("--rounds", type=_at_least(1, MAX_ROUNDS), default=3,
+                       help="message passing rounds T (default 3)")
     train.add_argument("--no-temporal", action="store_true",
                        help="the ablation without the temporal module (Eq. 5): no memory of earlier keyframes")
-    train.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    train.add_argument("--seed", type=_seed, default=0, help="random seed (default 0)")
     train.add_argument("--resume", action="store_true", help="continue the unfinished training in --out")
     train.add_argument("--device", default="cpu", help="torch device (default cpu; e.g. cuda)")
     train.add_argument("--quiet", action="store_true", help="no progress display")
@@ -143,9 +158,11 @@ def build_parser() -> argparse.ArgumentParser:
     generate.add_argument("--activity", required=True, help='activity label, e.g. "serve food"')
     generate.add_argument("--model", help="checkpoint (default: the shipped model that knows the activity)")
     generate.add_argument("-o", "--output", required=True, help="keyframe description file to write (JSON)")
-    generate.add_argument("--seed", type=int, default=0, help="random seed (default 0); same seed, same output")
-    generate.add_argument("--temperature", type=float, default=1.0, help="sampling temperature (default 1)")
-    generate.add_argument("--max-keyframes", type=_at_least(1), default=20, help="most keyframes (default 20)")
+    generate.add_argument("--seed", type=_seed, default=0, help="random seed (default 0); same seed, same output")
+    generate.add_argument("--temperature", type=_number(MIN_TEMPERATURE, MAX_TEMPERATURE, ""), default=1.0,
+                          help="sampling temperature (default 1)")
+    generate.add_argument("--max-keyframes", type=_at_least(1, MAX_KEYFRAMES), default=20,
+                          help="most keyframes (default 20)")
     generate.add_argument("--init", metavar="PARTIAL.json",
                           help="a partial keyframe description to complete; its fixed nodes and edges are kept")
     generate.add_argument("--spec", metavar="SPEC.yaml",
@@ -183,11 +200,11 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation.add_argument("--data", required=True, help="dataset (JSON Lines) with train and test splits")
     evaluation.add_argument("--ablation", metavar="MODEL_NO_TEMPORAL",
                             help="also a checkpoint trained without the temporal module")
-    evaluation.add_argument("--samples", type=_at_least(1), default=20,
+    evaluation.add_argument("--samples", type=_at_least(1, 10_000), default=20,
                             help="generated sequences per label (default 20)")
-    evaluation.add_argument("--max-keyframes", type=_at_least(1), default=20,
+    evaluation.add_argument("--max-keyframes", type=_at_least(1, MAX_KEYFRAMES), default=20,
                             help="longest generated sequence (default 20)")
-    evaluation.add_argument("--seed", type=int, default=0, help="random seed (default 0); same seed, same output")
+    evaluation.add_argument("--seed", type=_seed, default=0, help="random seed (default 0); same seed, same output")
     evaluation.add_argument("--spec", metavar="SPEC.yaml", action="append",
                             help="the venue spec that judges validity and causality for its venue (default: the "
                                  "shipped spec of each venue; repeat for several venues)")
@@ -206,8 +223,8 @@ def _command(name: str):
     return run
 
 
-def _at_least(lowest: int):
-    """An argparse type: a whole number no smaller than ``lowest``."""
+def _at_least(lowest: int, highest: int | None = None):
+    """An argparse type: a whole number no smaller than ``lowest`` (and no larger than ``highest``)."""
     def parse(text: str) -> int:
         try:
             value = int(text)
@@ -215,8 +232,43 @@ def _at_least(lowest: int):
             raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
         if value < lowest:
             raise argparse.ArgumentTypeError(f"must be at least {lowest}, got {value}")
+        if highest is not None and value > highest:
+            raise argparse.ArgumentTypeError(f"must be at most {highest:,}, got {_short(value)}")
         return value
     return parse
+
+
+def _seed(text: str) -> int:
+    """An argparse type: a random seed, a whole number 0 to 2**32 - 1 (what every generator the project
+    seeds accepts)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"a seed is 0 to {MAX_SEED} (2**32 - 1), got {_short(value)}")
+    return value
+
+
+def _number(lowest: float, highest: float, unit: str, *, low_open: bool = False):
+    """An argparse type: a finite number from ``lowest`` (excluded with ``low_open``) to ``highest``."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        within = (lowest < value if low_open else lowest <= value) and value <= highest  # False for NaN
+        if not within:
+            low = f"above {lowest:g}" if low_open else f"at least {lowest:g}"
+            raise argparse.ArgumentTypeError(f"must be {low} and at most {highest:g}{' ' + unit if unit else ''}, "
+                                             f"got {text[:40]!r}")
+        return value
+    return parse
+
+
+def _short(value: int) -> str:
+    text = str(value)
+    return text if len(text) <= 24 else f"{text[:12]}... ({len(text)} digits)"
 
 
 def _port(text: str) -> int:
@@ -243,6 +295,36 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:  # `snippet compile ... | head`
         return 0
+    except Exception as error:  # noqa: BLE001 - what no check foresaw: a bug, said in one line, logged in full
+        if os.environ.get("SNIPPET_TRACEBACK"):
+            raise
+        print(bug_report(error, args.argv), file=sys.stderr)
+        return EXIT_BUG
+
+
+def bug_report(error: BaseException, argv: Sequence[str]) -> str:
+    """Write ``error``'s traceback to a log file and return the one line that says it is a bug and where
+    the log is. ``SNIPPET_TRACEBACK=1`` makes :func:`main` raise the error instead (the tests do)."""
+    import datetime
+    import tempfile
+    import traceback
+
+    text = (f"snippet {' '.join(argv)}\n{datetime.datetime.now().isoformat(timespec='seconds')}\n"
+            f"python {sys.version.split()[0]}\n\n"
+            + "".join(traceback.format_exception(type(error), error, error.__traceback__)))
+    folder = Path(os.environ.get("SNIPPET_LOG_DIR") or Path(tempfile.gettempdir()) / "snippet-logs")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        handle = tempfile.NamedTemporaryFile("w", prefix="crash-", suffix=".log", dir=folder, delete=False,
+                                             encoding="utf-8")
+        with handle:
+            handle.write(text)
+        where = f"the traceback is in {handle.name}"
+    except OSError as problem:
+        where = f"the traceback could not be logged ({problem.strerror or problem})"
+    summary = f"{type(error).__name__}: {str(error).splitlines()[0][:160]}" if str(error) else type(error).__name__
+    return (f"error: a bug in snippet, not in your input ({summary}); {where}; please report it with that file "
+            f"to {REPORT_TO}")
 
 
 if __name__ == "__main__":

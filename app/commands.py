@@ -21,6 +21,7 @@ from constraints.compiler import check_descriptions, compile_constraints
 from dsl.describe import describe_categories, describe_rules, describe_templates
 from dsl.spec import load_spec
 from snippet.errors import DataError, UserError
+from snippet.guard import check_output_file
 from snippet.io import (
     atomic_write_bytes,
     atomic_write_text,
@@ -36,6 +37,8 @@ from snippet.resources import shipped_spec, shown_path
 from snippet.text import format_table
 from solver import pipeline
 from solver.backends import get_backend
+
+MAX_CONSTRAINTS = 10_000  # constraint instances of one keyframe file (1,136 for 64 instances in 8 keyframes: 45 s)
 
 
 def run_main(args) -> int:
@@ -180,6 +183,7 @@ def play(args) -> int:
 
 def render(args) -> int:
     """``snippet render SNIPPET.json -o OUT/ [--spec SPEC.yaml] [--force] [--no-gif]``."""
+    from app import run as end_to_end
     from app.export import render as pictures  # matplotlib: only the commands that draw load it
 
     snippet = read_snippet(args.snippet)
@@ -187,12 +191,14 @@ def render(args) -> int:
         raise UserError(f"{args.snippet}: $.poses: this file has keyframe descriptions but no poses; instantiate "
                         f"it first: snippet instantiate {args.snippet} --spec SPEC.yaml -o SNIPPET.json")
     out = Path(args.output)
-    if out.exists() and not args.force:  # before any work
-        raise UserError(f"{out}: the output folder exists; pass --force to replace it")
+    end_to_end.check_output(out, args.force)  # before any work: new, or a folder snippet wrote, and writable
     spec = load_spec(args.spec if args.spec else shipped_spec(snippet.venue))
     if spec.venue != snippet.venue:
         raise UserError(f"{args.snippet}: $.venue: the snippet is for venue {snippet.venue!r}, the spec "
                         f"({spec.path}) for {spec.venue!r}")
+    from app.export.gltf import check_within_reach
+
+    check_within_reach(snippet, spec, args.snippet)  # a pose kilometres away would overflow the drawing
     try:
         files = pictures.render_files(snippet, spec, gif=not args.no_gif)
     except UserError as error:
@@ -203,11 +209,9 @@ def render(args) -> int:
 
 
 def _file_to_write(path: str) -> Path:
-    """The one output file of a command (``-o``), which must not be a folder."""
-    output = Path(path)
-    if output.is_dir():
-        raise DataError(f"{output}: is a folder; give a file name to write")
-    return output
+    """Before any work: an output file of a command (``-o``), which must be new or a regular file, in a place
+    this process can write (:func:`snippet.guard.check_output_file`: never a folder, a device or a FIFO)."""
+    return check_output_file(path, DataError)
 
 
 def export(args) -> int:
@@ -246,6 +250,8 @@ def train(args) -> int:
     """``snippet train``."""
     from generator import training  # torch: only the generator's commands load the generator
 
+    _file_to_write(args.out)  # before the data is read: a place that takes the checkpoint
+
     options = training.TrainingOptions(epochs=args.epochs, batch=args.batch, learning_rate=args.lr,
                                        patience=args.patience, seed=args.seed, hidden=args.hidden, rounds=args.rounds,
                                        temporal=not args.no_temporal)
@@ -273,6 +279,8 @@ def evaluate(args) -> int:
 
     if args.json and Path(args.json).is_dir():
         raise UserError(f"{args.json}: is a folder; give a file name for the JSON report")
+    if args.json:
+        _file_to_write(args.json)
     specs = [load_spec(path) for path in args.spec or ()]  # a mistake in a spec, before the data is read
     sequences = read_dataset(args.data)
     if not sequences:
@@ -330,6 +338,7 @@ def data_overcooked(args) -> int:
     from generator.data import overcooked
     from generator.dataset import write_dataset
 
+    _file_to_write(args.output)
     sequences = overcooked.convert(args.trials, seed=args.seed)
     count = write_dataset(args.output, sequences)
     frames = sum(len(s.snippet.keyframes) for s in sequences)
@@ -345,6 +354,7 @@ def data_synthetic(args) -> int:
     from generator.data import synthetic
     from generator.dataset import SPLITS, write_dataset
 
+    _file_to_write(args.output)
     try:
         synthetic.venues(args.venue)
     except UserError as error:
@@ -366,6 +376,7 @@ def data_moma(args) -> int:
     from generator.dataset import SPLITS, write_dataset
     from generator.errors import SourceError
 
+    _file_to_write(args.output)
     sub_activities = moma.load_annotations(args.annotations)
     sequences = moma.convert(sub_activities, seed=args.seed)
     if not sequences:
@@ -390,6 +401,7 @@ def generate(args) -> int:
     from generator.errors import GenerationError
     from generator.sampling import Sampler
 
+    _file_to_write(args.output)
     spec = load_spec(args.spec) if args.spec else None  # a mistake in the spec, before the model is read
     model = load_model(args.model) if args.model else default_model_for(args.activity)
     venue = model.vocabulary.venue_of(args.activity) if args.activity in model.labels else None
@@ -503,6 +515,9 @@ def _load_for(spec_path: str, keyframes_path: str):
         check_descriptions(spec, snippet.keyframes)
     except UserError as error:
         raise UserError(f"{keyframes_path}: {error}") from None
+    if len(compiled.constraints) > MAX_CONSTRAINTS:  # README, "Limits": refused before the solver starts
+        raise UserError(f"{keyframes_path}: {len(compiled.constraints)} constraint instances; at most "
+                        f"{MAX_CONSTRAINTS} are solved (split the keyframes into several files)")
     return spec, snippet, compiled
 
 
@@ -513,6 +528,9 @@ def instantiate(args) -> int:
     from app.run import SUMMARY_FAILURES
 
     get_backend(args.backend)  # an unknown name fails before any work
+    for output in (args.output, args.report):
+        if output:
+            _file_to_write(output)
     spec, snippet, compiled = _load_for(args.spec, args.keyframes)
     iterations = args.iterations or (pipeline.DEFAULT_ITERATIONS if args.backend == "anneal" else 100)
     bar = None if args.quiet else ProgressBar(iterations, f"instantiating ({args.backend})")

@@ -46,6 +46,7 @@ from app.check import format_verdict
 from app.scene import locks_for, read_scene
 from constraints.compiler import CompiledConstraints, check_descriptions, compile_constraints
 from dsl.spec import load_spec
+from snippet import guard
 from snippet.errors import UserError
 from snippet.model import KeyframeDescription
 from snippet.progress import ProgressBar
@@ -305,16 +306,12 @@ def _file_sha256(path: Path) -> str:
 
 
 def check_output(out: Path, force: bool) -> None:
-    """Before any work: the output folder must be new, or replaceable with ``--force``."""
-    if out.exists() and not out.is_dir():
-        raise UserError(f"{out}: exists and is not a folder")
-    if out.exists() and not force:
-        raise UserError(f"{out}: the output folder exists; pass --force to replace it")
-    for parent in out.resolve().parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise UserError(f"{out}: {parent} is not a folder")
-            break
+    """Before any work: the output folder must be new, or one this project wrote, replaceable with ``--force``
+    (:func:`snippet.guard.check_output_folder`: its place writable, its name one the file system takes)."""
+    try:
+        guard.check_output_folder(out, force)
+    except guard.FolderExists as exists:
+        raise UserError(f"{exists}; pass --force to replace it") from None
 
 
 def _load_model(activity: str, model_path: str | None) -> _Model:

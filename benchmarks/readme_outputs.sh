@@ -32,7 +32,7 @@ S generate --activity nonexistent -o "$OUT/x.json"
 S compile /nonexistent.yaml
 cd "$OUT"
 sed -i -E 's/[0-9]+\.[0-9]+ (s|ms)\b/T \1/g; s#'"$SRC"'#SRC#g' log.txt err.txt
-find . -type f ! -name '*.sha' | sort | while read -r f; do
+find . -type f ! -name '*.sha' ! -name .snippet-output.json | sort | while read -r f; do  # the manifest holds report.json's hash
   if [ "$(basename "$f")" = report.json ]; then
     "$PY" -c "import json,sys,hashlib; d=json.load(open(sys.argv[1])); d.pop('timings',None); print(hashlib.sha256(json.dumps(d,sort_keys=True).encode()).hexdigest(), sys.argv[1])" "$f"
   else sha256sum "$f"; fi

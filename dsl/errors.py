@@ -41,7 +41,11 @@ class SpecError(UserError):
         if not 0 < self.line <= len(lines):
             return head
         text = lines[self.line - 1].rstrip("\n").expandtabs(1)
-        caret = " " * max(self.column - 1, 0) + "^"
+        column = max(self.column - 1, 0)
+        if len(text) > 1000:  # a line of thousands of characters (a hostile one): the 160 around the place
+            start = max(0, min(column - 40, len(text) - 160))
+            text, column = text[start:start + 160], column - start
+        caret = " " * column + "^"
         return f"{head}\n    {text}\n    {caret}"
 
 

@@ -180,6 +180,8 @@ def load_document(text: str, path: str = "<spec>") -> Document:
 
 
 MAX_DEPTH = 100  # no spec needs more; it keeps aliases and deep nesting from exhausting the stack
+MAX_NUMBER = 1e6  # a spec's sizes, angles, weights and rates: a room of 1e308 m would overflow the solver
+MAX_INT_DIGITS = 40  # as snippet.guard's for JSON: no spec number needs more
 MAX_VALUES = 200_000  # aliases can expand exponentially ("billion laughs"); a real spec has a few thousand
 
 
@@ -229,6 +231,9 @@ def _convert(node: yaml.Node, path: Path, document: Document, budget: _Budget):
 
 
 def _scalar(node: yaml.ScalarNode, document: Document):
+    digits = sum(c.isdigit() for c in node.value) if node.tag.endswith(":int") else 0
+    if digits > MAX_INT_DIGITS:  # int() of it would refuse (or take quadratic time), before any message
+        raise _convert_error(node, document, f"the number {node.value[:20]}... is too large")
     loader = _Loader("")
     try:
         value = loader.construct_object(node, deep=True)
@@ -240,4 +245,7 @@ def _scalar(node: yaml.ScalarNode, document: Document):
         raise _convert_error(node, document, f"the number {node.value[:20]}... is too large")
     if isinstance(value, float) and not math.isfinite(value):
         raise _convert_error(node, document, f"{node.value!r}: numbers must be finite")
+    if isinstance(value, int | float) and not isinstance(value, bool) and abs(value) > MAX_NUMBER:
+        raise _convert_error(node, document, f"the number {node.value[:24]} is beyond ±{MAX_NUMBER:g} (metres, "
+                             "radians, weights and counts of a spec are all far smaller)")
     return value

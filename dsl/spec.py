@@ -38,6 +38,10 @@ from dsl.signatures import (
     match_call,
 )
 from dsl.source import Document, format_path, load_document
+from snippet import guard
+from snippet.errors import UserError
+
+MAX_SPEC_BYTES = 4 * 1024 * 1024  # the largest shipped spec is under 40 kB
 
 FORMAT = "activity-snippets/spec"
 KIND_LABELS = {
@@ -354,12 +358,12 @@ def load_spec(path: str | Path) -> Spec:
     ('furniture', 'looked at by')
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SpecError("no such spec file", str(path)) from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise SpecError(f"cannot read the spec: {error}", str(path)) from None
+    try:  # a regular file of at most 4 MB (snippet.guard): a spec linked to /dev/zero is refused, not read
+        text = guard.read_text(path, UserError, limit=MAX_SPEC_BYTES)
+    except UserError as error:
+        problem = str(error).removeprefix(f"{path}: ")
+        raise SpecError("no such spec file" if problem == "no such file" else
+                        f"cannot read the spec: {problem.removeprefix('cannot read: ')}", str(path)) from None
     return parse_spec(text, str(path))
 
 

@@ -24,9 +24,10 @@ import torch
 
 from generator.encoding import encode, transition_nll
 from generator.errors import CheckpointError, GenerationError
-from generator.model import GraphGenerator, ModelConfig
+from generator.model import MAX_VOCABULARY, GraphGenerator, ModelConfig
 from generator.sampling import generate
 from generator.vocabulary import GeneratorVocabulary
+from snippet import guard
 from snippet.io import atomic_write_bytes
 from snippet.model import KeyframeDescription
 from snippet.resources import models_folder, shipped_models
@@ -64,6 +65,7 @@ def read_checkpoint(path: str | Path) -> dict:
         raise CheckpointError(f"{path}: no such model file")
     if path.is_dir():
         raise CheckpointError(f"{path}: is a folder, not a model file")
+    guard.regular_file(path, CheckpointError, limit=guard.MAX_DATA_BYTES)  # no device, no FIFO, a bounded size
     try:
         with warnings.catch_warnings():  # torch's remarks on foreign pickles: the message below says it all
             warnings.simplefilter("ignore")
@@ -93,13 +95,27 @@ def read_checkpoint(path: str | Path) -> dict:
 
 def model_from(data: dict, path: str | Path, state: str = "state_dict") -> GraphGenerator:
     try:
-        model = GraphGenerator(GeneratorVocabulary.from_dict(data["vocabulary"]),
-                               ModelConfig.from_dict(data["config"]))
-    except (KeyError, TypeError, ValueError) as error:
-        raise CheckpointError(f"{path}: the checkpoint's model description is unreadable ({error})") from None
+        # the configuration and the vocabulary are bounded before the model (and any tensor) is made
+        config = ModelConfig.from_dict(data["config"])
+        vocabulary = GeneratorVocabulary.from_dict(data["vocabulary"])
+        for name in ("node_categories", "interactions", "statuses", "labels"):
+            if len(getattr(vocabulary, name)) > MAX_VOCABULARY:
+                raise ValueError(f"{len(getattr(vocabulary, name))} {name.replace('_', ' ')}, at most "
+                                 f"{MAX_VOCABULARY}")
+    except (KeyError, TypeError, ValueError, AttributeError) as error:
+        raise CheckpointError(f"{path}: the checkpoint's model description is unreadable ({str(error)[:200]})") \
+            from None
+    model = GraphGenerator(vocabulary, config)
     try:
-        model.load_state_dict(data[state] if state == "state_dict" else data["resume"][state])
-    except (RuntimeError, KeyError) as error:
+        weights = data[state] if state == "state_dict" else data["resume"][state]
+        bad = next((name for name, value in weights.items()
+                    if isinstance(value, torch.Tensor) and value.is_floating_point()
+                    and not bool(torch.isfinite(value).all())), None)
+        if bad is not None:
+            raise CheckpointError(f"{path}: the weight {bad!r} holds NaN or infinite values (a training that "
+                                  "diverged); retrain it with `snippet train`, a smaller --lr")
+        model.load_state_dict(weights)
+    except (RuntimeError, KeyError, AttributeError) as error:
         first = str(error).strip().splitlines()[0]
         raise CheckpointError(f"{path}: the weights do not fit this version's model ({first[:200]}); "
                               "retrain it with `snippet train`") from None

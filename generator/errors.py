@@ -21,3 +21,7 @@ class CheckpointError(DataError):
 
 class GenerationError(UserError):
     """A generation request the model cannot serve: an unknown label, a partial graph it cannot complete."""
+
+
+class TrainingError(UserError):
+    """A training that cannot go on: its loss or weights went non-finite (a learning rate too large)."""

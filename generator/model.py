@@ -49,6 +49,10 @@ from torch import nn
 
 from generator.vocabulary import GeneratorVocabulary
 
+MAX_HIDDEN = 1024  # app.cli's --hidden bound; the shipped models have 64
+MAX_ROUNDS = 16  # app.cli's --rounds bound; the shipped models have 3
+MAX_VOCABULARY = 10_000  # categories, interactions, statuses or labels a checkpoint may name
+
 
 @dataclass(frozen=True)
 class ModelConfig:
@@ -60,8 +64,14 @@ class ModelConfig:
     residual: bool = True  # the temporal signal adds to f_t's output (see the module docstring)
 
     def __post_init__(self):
-        if self.hidden < 1 or self.rounds < 1:
-            raise ValueError(f"hidden and rounds must be positive, got {self.hidden} and {self.rounds}")
+        # a checkpoint's config is the file's word: checked before any tensor is made (rounds = 10**9 or
+        # hidden = 100000 would take the memory of the machine)
+        for name, value, highest in (("hidden", self.hidden, MAX_HIDDEN), ("rounds", self.rounds, MAX_ROUNDS)):
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= highest:
+                raise ValueError(f"{name} must be a whole number 1 to {highest}, got {str(value)[:40]}")
+        for name in ("temporal", "residual"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false, got {str(getattr(self, name))[:40]}")
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -23,7 +23,7 @@ import torch
 from generator.checkpoint import file_sha256, model_from, read_checkpoint, save_checkpoint
 from generator.dataset import read_dataset
 from generator.encoding import encode, transition_nll
-from generator.errors import CheckpointError, DatasetError
+from generator.errors import CheckpointError, DatasetError, TrainingError
 from generator.model import GraphGenerator, ModelConfig
 from generator.vocabulary import GeneratorVocabulary
 from snippet.errors import UserError
@@ -106,6 +106,8 @@ def train(data: str | Path, out: str | Path, options: TrainingOptions = Training
             encoded = encode(vocabulary, chunk, rng).to(device)
             nll = transition_nll(model, encoded)
             loss = nll.sum() / encoded.n_transitions
+            if not bool(torch.isfinite(loss)):  # nothing is written: the checkpoint keeps its last finite epoch
+                _diverged(f"the training loss is {float(loss)} at epoch {epoch}, batch {b + 1}", options)
             optimizer.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), options.clip)
@@ -116,7 +118,11 @@ def train(data: str | Path, out: str | Path, options: TrainingOptions = Training
                 bar.update(b + 1, f"train NLL {total / count:.3f}/transition")
         if bar is not None:
             bar.close()
+        if not all(bool(torch.isfinite(p).all()) for p in model.parameters()):
+            _diverged(f"the weights went non-finite in epoch {epoch}", options)
         validation_nll = evaluate_nll(model, validation_pairs, [options.seed, VALIDATION_ORDERS], device)
+        if not math.isfinite(validation_nll):
+            _diverged(f"the validation NLL is {validation_nll} after epoch {epoch}", options)
         improved = record["best_validation_nll"] is None or validation_nll < record["best_validation_nll"] - 1e-4
         if improved:
             best = copy.deepcopy({k: v.detach().cpu() for k, v in model.state_dict().items()})
@@ -142,6 +148,11 @@ def train(data: str | Path, out: str | Path, options: TrainingOptions = Training
         record["stop_reason"] = record.get("stop_reason") or "epochs"
         _write(out, model, best, optimizer, record, bad_epochs, final=True)
     return record
+
+
+def _diverged(what: str, options: TrainingOptions):
+    raise TrainingError(f"training stopped: {what} (learning rate {options.learning_rate:g}); no checkpoint was "
+                        "written for it: train again with a smaller learning rate")
 
 
 def _write(out, model, best, optimizer, record, bad_epochs, final):

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 from generator.data.synthetic import simulate
 from generator.dataset import Sequence, write_dataset
 
 TINY_LABELS = ("serve food", "take orders")
+
+# an unforeseen error raises out of app.cli.main in the tests, as it did before main learnt to log it as a bug
+# (tests/test_hostile.py turns this off where it tests that one-line report)
+os.environ.setdefault("SNIPPET_TRACEBACK", "1")
 
 
 @pytest.fixture(scope="session")

@@ -50,11 +50,15 @@ def test_generate_completes_a_partial_graph(tiny_model_path, tmp_path):
 
 @pytest.mark.parametrize("extra, message", [
     (["--activity", "juggling"], "unknown activity label 'juggling'; this model knows: 'serve food', 'take orders'"),
-    (["--activity", "serve food", "--temperature", "-1"], "temperature must be positive"),
+    (["--activity", "serve food", "--temperature", "-1"], "argument --temperature: must be at least 0.01"),
 ])
 def test_generate_refuses_bad_requests_with_one_message(tiny_model_path, tmp_path, capsys, extra, message):
     out = tmp_path / "out.json"
-    assert main(["generate", "--model", str(tiny_model_path), "-o", str(out), *extra]) == 2
+    try:
+        code = main(["generate", "--model", str(tiny_model_path), "-o", str(out), *extra])
+    except SystemExit as usage:  # argparse's own checks of an option
+        code = usage.code
+    assert code == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
     assert not out.exists()

@@ -13,6 +13,7 @@ from app.animation import animate
 from app.cli import main
 from app.export import render
 from dsl.spec import load_spec
+from snippet.guard import MANIFEST
 from snippet.io import read_snippet
 from snippet.state import pose_row
 
@@ -36,7 +37,8 @@ def test_render_writes_keyframe_pictures_and_a_gif(rendered, capsys):
     code, out = rendered
     assert code == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["keyframe-01.png", "keyframe-02.png", "keyframe-03.png", "keyframes.png", "snippet.gif"]
+    assert names == [MANIFEST, "keyframe-01.png", "keyframe-02.png", "keyframe-03.png", "keyframes.png",
+                     "snippet.gif"]
     single = Image.open(out / "keyframe-01.png")
     single.load()
     assert single.format == "PNG" and 800 <= single.width <= 2000 and 400 <= single.height <= 1200
@@ -112,9 +114,16 @@ def test_an_existing_output_folder_is_kept_without_force(tmp_path, capsys):
     (out / "mine.txt").write_text("keep me")
     assert main(["render", str(path), "-o", str(out)]) == 2
     assert "exists" in capsys.readouterr().err and (out / "mine.txt").exists()
-    assert main(["render", str(path), "-o", str(out), "--no-gif", "--force"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["keyframe-01.png", "keyframes.png"]
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["one.json", "out"]  # no staging folder left beside it
+    # --force replaces only a folder snippet wrote: this one is the user's
+    assert main(["render", str(path), "-o", str(out), "--no-gif", "--force"]) == 2
+    assert "not a folder snippet wrote" in capsys.readouterr().err
+    assert [p.name for p in out.iterdir()] == ["mine.txt"] and (out / "mine.txt").read_text() == "keep me"
+    ours = tmp_path / "ours"
+    assert main(["render", str(path), "-o", str(ours)]) == 0
+    assert main(["render", str(path), "-o", str(ours), "--no-gif", "--force"]) == 0
+    assert sorted(p.name for p in ours.iterdir()) == [MANIFEST, "keyframe-01.png", "keyframes.png"]
+    # no staging folder left beside them
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["one.json", "ours", "out"]
 
 
 def test_a_file_without_poses_is_refused_with_exit_2(tmp_path, capsys):

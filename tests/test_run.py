@@ -20,6 +20,7 @@ from app.run import MAX_DRAWS, PHASES, draw_keyframes
 from constraints.compiler import compile_constraints
 from dsl.spec import load_spec
 from generator.checkpoint import load_model
+from snippet import guard
 from snippet.errors import UserError
 from snippet.io import read_snippet
 
@@ -94,7 +95,7 @@ def test_every_file_is_written_and_valid(ran, seed):
     assert keyframes.poses is None and posed.poses is not None
     assert posed.keyframes == keyframes.keyframes and posed.label == LABEL and posed.venue == "restaurant"
     pictures = {f"keyframe-{k + 1:02d}.png" for k in range(len(posed.keyframes))}
-    assert names == FILES | pictures
+    assert names == FILES | pictures | {guard.MANIFEST}
     for name in pictures | {"keyframes.png"}:
         with Image.open(out / name) as image:
             image.load()
@@ -129,7 +130,7 @@ def test_the_report_says_what_was_done(ran, seed, model):
     assert isinstance(report["collisions"], list)
     assert report["generation"]["keyframes"] == len(posed.keyframes) <= MAX_KEYFRAMES
     assert report["generation"]["draws"] == len(report["generation"]["rejected"]) + 1
-    assert set(report["files"]) == {p.name for p in out.iterdir()} - {"report.json"}
+    assert set(report["files"]) == {p.name for p in out.iterdir()} - {"report.json", guard.MANIFEST}
     assert all(_sha256(out / name) == digest for name, digest in report["files"].items())
     assert {"python", "torch", "numpy", "three"} <= set(report["versions"])
     assert set(report["timings"]) == set(PHASES) - {"write"} | {"total"}
@@ -167,6 +168,8 @@ def test_the_files_are_those_the_single_commands_make(ran, seed, tmp_path):
     assert (tmp_path / "x.html").read_bytes() == (out / "snippet.html").read_bytes()
     assert main(["render", str(out / "snippet.json"), "-o", str(tmp_path / "pictures")]) == 0
     for picture in (tmp_path / "pictures").iterdir():
+        if picture.name == guard.MANIFEST:  # render's lists its own files, the run's all of the run's
+            continue
         assert picture.read_bytes() == (out / picture.name).read_bytes(), picture.name
 
 
@@ -178,11 +181,18 @@ def test_an_existing_folder_is_kept_without_force_and_replaced_with_it(ran, mode
     assert _run(out, model=model, seed=seed) == 2
     assert "exists; pass --force" in capsys.readouterr().err
     assert [p.name for p in out.iterdir()] == ["mine.txt"]
+    # --force replaces only a folder snippet wrote: the user's is refused before any work
+    assert _run(out, "--force", "--quiet", model=model, seed=seed) == 2
+    assert "not a folder snippet wrote" in capsys.readouterr().err
+    assert [p.name for p in out.iterdir()] == ["mine.txt"]
+    (out / "mine.txt").unlink()
+    out.rmdir()
+    shutil.copytree(first, out)  # a folder snippet wrote (its manifest came along)
     # with --force: replaced whole, and the same seed gives the same bytes as the first run
     assert _run(out, "--force", "--quiet", model=model, seed=seed) == 0
     assert sorted(p.name for p in out.iterdir()) == sorted(p.name for p in first.iterdir())
     for path in first.iterdir():
-        if path.name != "report.json":
+        if path.name not in ("report.json", guard.MANIFEST):  # the manifest holds report.json's hash
             assert (out / path.name).read_bytes() == path.read_bytes(), path.name
     a, b = (json.loads((d / "report.json").read_text(encoding="utf-8")) for d in (first, out))
     assert a.pop("timings").keys() == b.pop("timings").keys()
@@ -244,8 +254,7 @@ def test_an_interrupted_forced_run_keeps_the_old_folder(model, seed, tmp_path, m
     from app.export import render
 
     out = tmp_path / "out"
-    out.mkdir()
-    (out / "old.txt").write_text("the previous run")
+    guard.write_folder({"old.txt": b"the previous run"}, out)  # a folder snippet wrote, so --force may replace it
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
@@ -253,7 +262,9 @@ def test_an_interrupted_forced_run_keeps_the_old_folder(model, seed, tmp_path, m
     monkeypatch.setattr(render, "gif_bytes", interrupted)
     assert _run(out, "--force", "--quiet", model=model, seed=seed) == 130
     assert "interrupted" in capsys.readouterr().err
-    assert [p.name for p in tmp_path.iterdir()] == ["out"] and [p.name for p in out.iterdir()] == ["old.txt"]
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]
+    assert sorted(p.name for p in out.iterdir()) == [guard.MANIFEST, "old.txt"]
+    assert (out / "old.txt").read_bytes() == b"the previous run"
 
 
 def test_a_sample_the_spec_refuses_is_drawn_again_from_the_same_stream(monkeypatch):

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dsl.spec import load_spec
+from dsl.spec import Spec, load_spec
 from snippet.errors import DataError, UserError
 from snippet.io import read_snippet
 from snippet.model import CharacterPose, Snippet
@@ -462,4 +462,18 @@ def load_posed(snippet_path: str, spec_path: str | None):
     if snippet.venue != spec.venue:
         raise UserError(f"{snippet_path}: $.venue: the snippet is for venue {snippet.venue!r}, the spec "
                         f"{spec_path} is for {spec.venue!r}")
+    check_within_reach(snippet, spec, snippet_path)
     return snippet, spec
+
+
+def check_within_reach(snippet: Snippet, spec: Spec, name: str) -> None:
+    """Every pose lies within the room grown by its own size on every side (and 0 to 100 m up): a posed
+    instance kilometres away is a broken file, and drawing or animating it would take unbounded memory."""
+    half = np.asarray(spec.room_size[:2], dtype=float) * 1.5
+    for k, frame in enumerate(snippet.poses or ()):
+        for node_id, pose in frame.items():
+            x, y, z = pose.position
+            if abs(x) > half[0] or abs(y) > half[1] or not -1.0 <= z <= 100.0:
+                raise DataError(f"{name}: $.poses[{k}].{node_id}.position: ({x:g}, {y:g}, {z:g}) lies far outside "
+                                f"the {spec.room_size[0]:g} x {spec.room_size[1]:g} m room of the {spec.venue} "
+                                f"(at most {half[0]:g}, {half[1]:g} m from its centre)")

@@ -18,8 +18,6 @@ from __future__ import annotations
 import io
 import math
 import os
-import shutil
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,6 +38,7 @@ from PIL import Image, ImageColor, ImageDraw, ImageFont  # noqa: E402
 from app.animation import Animation, animate  # noqa: E402
 from constraints import geometry as geo  # noqa: E402
 from dsl.spec import Category, Spec  # noqa: E402
+from snippet import guard  # noqa: E402
 from snippet.errors import UserError  # noqa: E402
 from snippet.model import Snippet  # noqa: E402
 from snippet.state import pose_row  # noqa: E402
@@ -569,38 +568,13 @@ def render_files(snippet: Snippet, spec: Spec, *, gif: bool = True) -> dict[str,
 
 
 def write_folder(files: Mapping[str, bytes], out: str | os.PathLike, *, force: bool = False) -> Path:
-    """Write files into a new folder ``out`` atomically: into a temporary folder beside it, renamed into
-    place when complete. An existing ``out`` is replaced only with ``force``."""
-    out = Path(out)
-    if out.exists() and not force:
-        raise UserError(f"{out}: the output folder exists; pass --force to replace it")
-    if out.exists() and not out.is_dir():
-        raise UserError(f"{out}: exists and is not a folder")
-    parent = out.parent if str(out.parent) else Path(".")
-    if not parent.is_dir():
-        raise UserError(f"{out}: no such folder {parent}")
+    """Write files into a new folder ``out`` atomically, with the manifest that marks it as this project's
+    (:func:`snippet.guard.write_folder`). An existing ``out`` is replaced only with ``force``, and only if this
+    project wrote it and nothing else was put in it."""
     try:
-        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
-    except OSError as error:
-        raise UserError(f"{out}: cannot write here: {error.strerror or error}") from None
-    try:
-        os.chmod(staging, 0o755)  # mkdtemp's 0700 is for secrets, not pictures
-        for name, data in files.items():
-            (staging / name).write_bytes(data)
-        if out.exists():
-            retired = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=parent))
-            os.rename(out, retired / out.name)
-            os.rename(staging, out)
-            shutil.rmtree(retired, ignore_errors=True)
-        else:
-            os.rename(staging, out)
-    except OSError as error:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise UserError(f"{out}: cannot write: {error.strerror or error}") from None
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
-    return out
+        return guard.write_folder(files, out, force=force)
+    except guard.FolderExists as exists:
+        raise UserError(f"{exists}; pass --force to replace it") from None
 
 
 # -- the command --------------------------------------------------------------------------------------------------

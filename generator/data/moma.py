@@ -43,6 +43,7 @@ from pathlib import Path
 
 from generator.dataset import Sequence, drop_repeats, split_by_hash
 from generator.errors import SourceError
+from snippet.guard import MAX_DATA_BYTES
 from snippet.io import json_path, read_json
 from snippet.model import Edge, KeyframeDescription, Node, Snippet
 
@@ -346,7 +347,7 @@ def parse_annotations(data, name: str = "<annotations>") -> list[SubActivity]:
 def load_annotations(path: str | Path) -> list[SubActivity]:
     """Read and check an annotation file (:func:`parse_annotations`)."""
     data = read_json(path, SourceError, folder="is a folder; give the annotation file (anns.json)",
-                     binary="not a text file (MOMA annotations are JSON)")
+                     binary="not a text file (MOMA annotations are JSON)", limit=MAX_DATA_BYTES)
     return parse_annotations(data, str(path))
 
 

@@ -50,10 +50,12 @@ from pathlib import Path
 
 from generator.dataset import Sequence, drop_repeats, split_exactly
 from generator.errors import MissingPackageError, SourceError
+from snippet import guard
 from snippet.model import Edge, KeyframeDescription, Node, Snippet
 
 PACKAGE = "overcooked_ai_py"
 DISTRIBUTION = "overcooked-ai==1.1.0"
+MAX_STATE_CHARS = 100_000  # one state string; the human trials' longest is a few thousand
 TRIAL_FILES = {"train": "clean_train_trials.pickle", "test": "clean_test_trials.pickle"}
 REQUIRED_COLUMNS = ("state", "layout", "layout_name", "workerid_num", "cur_gameloop")
 SOURCE = "overcooked-human"
@@ -143,6 +145,7 @@ def load_trials_table(path: str | Path):
     """The DataFrame of one pickle, checked to be a trials table."""
     pandas = _require_pandas()
     path = Path(path)
+    guard.regular_file(path, SourceError, limit=guard.MAX_DATA_BYTES)  # no device, no FIFO, a bounded size
     try:
         with path.open("rb") as handle:
             table = TrialsUnpickler(handle).load()
@@ -192,10 +195,14 @@ def trials_of(table, name: str, where: str, limit: int | None = None) -> list[Tr
 def _literal(text, where: str):
     if not isinstance(text, str):
         return text
+    if len(text) > MAX_STATE_CHARS:
+        raise SourceError(f"{where}: a state of {len(text):,} characters (at most {MAX_STATE_CHARS:,})")
     try:
         return json.loads(text)
     except ValueError:
         pass
+    except RecursionError:
+        raise SourceError(f"{where}: nested too deeply to be a state") from None
     try:  # the 2019 files hold Python literals ('False', single quotes): parsed, never evaluated
         return ast.literal_eval(text)
     except (ValueError, SyntaxError, MemoryError, RecursionError):
@@ -217,9 +224,12 @@ def parse_state(text, where: str) -> dict:
         raise SourceError(f"{where}: state has no list of two players")
     objects = state.get("objects", {})
     objects = list(objects.values()) if isinstance(objects, dict) else objects
-    for item in (*objects, *(p.get("held_object") or {} for p in state["players"] if isinstance(p, dict))):
-        if item and (not isinstance(item, dict) or item.get("name") not in HELD_KINDS):
-            raise SourceError(f"{where}: unknown object {item!r}")
+    if not isinstance(objects, list | tuple):
+        raise SourceError(f"{where}: objects is not a list or mapping of objects")
+    held = [p.get("held_object") or {} for p in state["players"] if isinstance(p, dict)]
+    for item in (*objects, *(h for h in held if h)):  # every object, and what is held (nothing is None)
+        if not isinstance(item, dict) or item.get("name") not in HELD_KINDS:
+            raise SourceError(f"{where}: unknown object {str(item)[:80]}")
     for player in state["players"]:
         if not (isinstance(player, dict) and _is_cell(player.get("position"))
                 and _is_cell(player.get("orientation"))):

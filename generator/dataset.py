@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from collections.abc import Callable, Iterable
 from collections.abc import Sequence as SequenceOf
 from dataclasses import dataclass
@@ -34,6 +35,7 @@ import jsonschema
 from referencing import Registry, Resource
 
 from generator.errors import DatasetError
+from snippet import guard
 from snippet.io import atomic_write_text, json_path, keyframe_from_dict, keyframe_to_dict, read_text
 from snippet.model import KeyframeDescription, Snippet
 
@@ -101,11 +103,16 @@ def sequence_from_dict(data, where: str) -> Sequence:
 
 
 _TOP_KEYS = frozenset({"format", "version", "label", "venue", "source", "split", "id", "keyframes"})
+_CONTROL = re.compile("[\x00-\x1f\x7f]")
 _NODE_KEYS, _EDGE_KEYS = frozenset({"id", "category", "fixed"}), frozenset({"source", "target", "categories", "fixed"})
 
 
 def _text(value) -> bool:
     return type(value) is str and value != ""
+
+
+def _id(value) -> bool:  # the snippet schema's $defs/id
+    return _text(value) and len(value) <= 200 and not _CONTROL.search(value)
 
 
 def plainly_valid(data) -> bool:
@@ -130,12 +137,12 @@ def plainly_valid(data) -> bool:
         if type(nodes) is not list or type(edges) is not list:
             return False
         for node in nodes:
-            if (type(node) is not dict or not node.keys() <= _NODE_KEYS or not _text(node.get("id"))
+            if (type(node) is not dict or not node.keys() <= _NODE_KEYS or not _id(node.get("id"))
                     or not _text(node.get("category")) or type(node.get("fixed", False)) is not bool):
                 return False
         for edge in edges:
-            if (type(edge) is not dict or not edge.keys() <= _EDGE_KEYS or not _text(edge.get("source"))
-                    or not _text(edge.get("target")) or type(edge.get("fixed", False)) is not bool):
+            if (type(edge) is not dict or not edge.keys() <= _EDGE_KEYS or not _id(edge.get("source"))
+                    or not _id(edge.get("target")) or type(edge.get("fixed", False)) is not bool):
                 return False
             categories = edge.get("categories")
             if (type(categories) is not list or not categories or not all(_text(c) for c in categories)
@@ -177,17 +184,14 @@ def read_dataset(path: str | Path, check: Callable[[dict], str | None] | None = 
     indices, or None; a problem is a :class:`DatasetError` at the line, as the schema's are.
     """
     path = Path(path)
-    text = read_text(path, DatasetError, folder="is a folder, not a dataset file")
+    text = read_text(path, DatasetError, folder="is a folder, not a dataset file", limit=guard.MAX_DATA_BYTES)
     sequences = []
     first_line: dict[str, int] = {}
     for number, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
             continue
         where = f"{path}:{number}"
-        try:
-            data = json.loads(line)
-        except json.JSONDecodeError as error:
-            raise DatasetError(f"{where}:{error.colno}: not valid JSON: {error.msg}") from None
+        data = guard.loads_json(line, str(path), DatasetError, first_line=number)
         sequence = sequence_from_dict(data, where)
         if sequence.id in first_line:
             raise DatasetError(f"{where}: $.id: id {sequence.id!r} already appears on line {first_line[sequence.id]}")

@@ -8,19 +8,24 @@ Writes are atomic: the file appears complete or not at all.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from functools import cache
 from importlib import resources
 from pathlib import Path
 
 import jsonschema
 
+from snippet import guard
 from snippet.errors import DataError
 from snippet.model import CharacterPose, Edge, KeyframeDescription, Node, ObjectPose, Snippet
 
 FORMAT = "activity-snippets/snippet"
 VERSION = 1
+# Bounded work (README, "Limits"): a file over these is refused as it is read, before any compiling or solving.
+# 64 instances in each of 8 keyframes solve in 45 s and 250 MB; 1,000 in one keyframe never finished.
+MAX_INSTANCES = 100  # instances in one keyframe
+MAX_EDGES = 1000  # edges in one keyframe
+MAX_KEYFRAMES = 200  # keyframes in one file
+MAX_PLACEMENTS = 1000  # instances summed over a file's keyframes: what the solver places
 
 
 @cache
@@ -68,7 +73,14 @@ def snippet_from_dict(data, name: str = "<snippet>") -> Snippet:
     error = schema_error(_validator(), data)
     if error is not None:
         raise DataError(f"{name}: {json_path(error.absolute_path)}: {error.message}")
+    if len(data["keyframes"]) > MAX_KEYFRAMES:
+        raise DataError(f"{name}: $.keyframes: {len(data['keyframes'])} keyframes; a file holds at most "
+                        f"{MAX_KEYFRAMES}")
     keyframes = [keyframe_from_dict(frame, k, name) for k, frame in enumerate(data["keyframes"])]
+    placements = sum(len(frame.nodes) for frame in keyframes)
+    if placements > MAX_PLACEMENTS:
+        raise DataError(f"{name}: $.keyframes: {placements} instances over {len(keyframes)} keyframes; a file holds "
+                        f"at most {MAX_PLACEMENTS} (summed over its keyframes)")
     poses = None
     if "poses" in data:
         if len(data["poses"]) != len(keyframes):
@@ -90,6 +102,12 @@ def snippet_from_dict(data, name: str = "<snippet>") -> Snippet:
 
 def keyframe_from_dict(frame: dict, k: int, name: str, error: type[DataError] = DataError) -> KeyframeDescription:
     """One schema-valid keyframe object (the k-th of file ``name``): ids unique, edges between its nodes."""
+    if len(frame["nodes"]) > MAX_INSTANCES:
+        raise error(f"{name}: {json_path(['keyframes', k, 'nodes'])}: {len(frame['nodes'])} instances; a keyframe "
+                    f"holds at most {MAX_INSTANCES}")
+    if len(frame.get("edges", [])) > MAX_EDGES:
+        raise error(f"{name}: {json_path(['keyframes', k, 'edges'])}: {len(frame['edges'])} edges; a keyframe "
+                    f"holds at most {MAX_EDGES}")
     ids: set[str] = set()
     nodes = []
     for i, n in enumerate(frame["nodes"]):
@@ -148,31 +166,19 @@ def _pose_to_dict(pose) -> dict:
 
 
 def read_text(path: str | Path, error: type[DataError] = DataError, *, folder: str | None = None,
-              binary: str | None = None) -> str:
-    """A UTF-8 file's text; a missing, unreadable or undecodable file is one ``error`` naming it.
+              binary: str | None = None, limit: int = guard.MAX_BYTES) -> str:
+    """A regular UTF-8 file's text (:func:`snippet.guard.read_text`: no device, no FIFO, at most ``limit``
+    bytes); a missing, unreadable or undecodable file is one ``error`` naming it.
 
-    ``folder`` and ``binary`` replace the generic "cannot read" message for a folder and for a file
-    that is not UTF-8 text.
+    ``folder`` and ``binary`` replace the generic message for a folder and for a file that is not UTF-8 text.
     """
-    try:
-        return Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise error(f"{path}: no such file") from None
-    except IsADirectoryError as problem:
-        raise error(f"{path}: {folder or f'cannot read: {problem}'}") from None
-    except UnicodeDecodeError as problem:
-        raise error(f"{path}: {binary or f'cannot read: {problem}'}") from None
-    except OSError as problem:
-        raise error(f"{path}: cannot read: {problem}") from None
+    return guard.read_text(path, error, limit=limit, folder=folder, binary=binary)
 
 
 def read_json(path: str | Path, error: type[DataError] = DataError, **hints):
-    """A JSON file's data (:func:`read_text`); invalid JSON is reported at its line and column."""
-    text = read_text(path, error, **hints)
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as problem:
-        raise error(f"{path}:{problem.lineno}:{problem.colno}: not valid JSON: {problem.msg}") from None
+    """A JSON file's data (:func:`read_text`, :func:`snippet.guard.loads_json`); invalid JSON, nesting too deep,
+    an integer too long or a NaN is reported at its line and column."""
+    return guard.loads_json(read_text(path, error, **hints), str(path), error)
 
 
 def read_snippet(path: str | Path) -> Snippet:
@@ -194,25 +200,6 @@ def atomic_write_text(path: str | Path, text: str) -> None:
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
-    """Write a file so that readers (and an interrupted run) see all of it or none of it."""
-    path = Path(path)
-    if path.is_dir():
-        raise DataError(f"{path}: is a folder; give a file name to write")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except OSError as error:
-        raise DataError(f"{path}: cannot write: {error.strerror or error}") from None
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-        # mkstemp makes the file private (0600): give it the mode an ordinary open() would
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
+    """Write a file so that readers (and an interrupted run) see all of it or none of it
+    (:func:`snippet.guard.write_file`: a device or a folder is never replaced, a full disk is one error)."""
+    guard.write_file(path, data, DataError)

@@ -675,6 +675,8 @@ class _Animator:
                 raise UserError(f"$.poses[{k}]: no pose for {', '.join(missing)} (every node of a keyframe needs one)")
         self.placements = self._placements(compiled)
         self.grid = _Grid(spec.room_size, resolution)
+        # the doors, where leavers go out and arrivals come in: (centre x, centre y, half width)
+        self.doors = [(door.at[0], door.at[1], door.width / 2) for door in spec.room.doors]
         self.bodies: dict[str, _Body] = {}
         self.fields: dict[tuple, np.ndarray] = {}  # distance fields of posed bands, by instance, band and pose
 
@@ -965,6 +967,13 @@ class _Animator:
             ring = (grid.walls >= job.body.reach) & (grid.walls < job.body.reach + 1.5 * max(grid.rx, grid.ry))
             if not ring.any():
                 ring = grid.walls >= grid.walls.max() - 1e-9
+            if self.doors:  # through a door: the ring's cells in front of one, the body within its opening
+                at_door = np.zeros_like(ring)
+                for dx, dy, half in self.doors:
+                    at_door |= np.hypot(grid.gx - dx, grid.gy - dy) <= max(half - job.body.reach, 0.0) + \
+                        job.body.reach + 1.5 * max(grid.rx, grid.ry)
+                if (ring & at_door).any():
+                    ring = ring & at_door
             open_ring = ring & (job.slack >= 0)
             candidates = np.flatnonzero(open_ring if open_ring.any() else ring)
             target = int(candidates[np.argmin(costs[candidates])])

@@ -16,7 +16,11 @@ A spec author checks that a template means what they intended without running th
 
 ``cost`` sums the templates of one edge category that apply to the pair (position costs use the
 template's λ unless ``lam`` is given); ``costs`` gives them one by one. Attachments are hard links,
-not costs, and do not appear.
+not costs, and do not appear. ``placement_costs`` gives the costs of the spec's placement templates for
+one instance alone (a shelf with its back to a wall):
+
+>>> placement_costs("specs/kitchen.yaml", place("oven", 0.0, 2.1 - 0.3, facing=-math.pi / 2))
+{'back to a wall': 0.0, 'facing the room': 0.0, 'within the room': 0.0}
 """
 
 from __future__ import annotations
@@ -77,6 +81,19 @@ def costs(spec: Spec | str | Path, edge: str, u: Placed, v: Placed, *, lam: floa
         for instance, value in zip(group.instances, group.costs(state, lam)[0], strict=True):
             if instance.implicit is None and instance.edge == edge:
                 out[instance.template] = out.get(instance.template, 0.0) + float(value)
+    return out
+
+
+def placement_costs(spec: Spec | str | Path, u: Placed, *, lam: float | None = None) -> dict[str, float]:
+    """Cost of each placement template (``placement:``) that applies to ``u``, by template name."""
+    spec = _spec(spec)
+    compiled = compile_constraints(spec, [KeyframeDescription((Node("u", u.category),), ())])
+    state = compiled.zero_state()
+    state[0, 0, 0, [X, Y, Z, YAW, HEAD]] = u.x, u.y, u.z, u.facing, u.head
+    out: dict[str, float] = {}
+    for group in compiled.groups:
+        for instance, value in zip(group.instances, group.costs(state, lam)[0], strict=True):
+            out[instance.template] = out.get(instance.template, 0.0) + float(value)
     return out
 
 

@@ -21,10 +21,12 @@ from constraints import reference as ref
 from constraints.analysis import dependencies
 from constraints.compiler import compile_constraints
 from dsl.errors import SpecError
+from dsl.geometry import Door, Room
 from dsl.parser import parse_expression
 from dsl.signatures import (
     ATTRIBUTES,
     FUNCTIONS,
+    NAMES,
     NEGATION,
     OPERATORS,
     POINT,
@@ -93,8 +95,12 @@ def _values(rng, kind: str):
         if kind == VECTOR and rng.random() < 0.5:  # a planar vector: z is the constant 0.0 in the batch form
             xyz[2] = 0.0
         return tuple(xyz), lambda b, m: tuple(float(np.broadcast_to(c, (B, M))[b, m]) for c in xyz)
-    category, name, label = _shapes()[rng.integers(len(_shapes()))]
-    outline = ATTRIBUTES[name].of(_spec().categories[category], label)
+    if rng.random() < 0.2:  # the room's shapes (NAMES): its walls, split by a door, or its floor
+        room = Room((3.0, 2.0), (Door((0.5, -1.0), 0.8),))
+        outline = NAMES["walls" if rng.random() < 0.5 else "room"].of(room)
+    else:
+        category, name, label = _shapes()[rng.integers(len(_shapes()))]
+        outline = ATTRIBUTES[name].of(_spec().categories[category], label)
     poses = np.concatenate([rng.uniform(-1, 1, (B, M, 3)), rng.uniform(-4, 4, (B, M, 2))], axis=-1)
     batch = evaluate.local_shape(outline).posed(geo.ArrayPoses(poses))
     return batch, lambda b, m: ref.local_shape(outline).posed(ref.Pose(*map(float, poses[b, m])))

@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 from constraints.compiler import check_descriptions, compile_constraints
+from constraints.errors import CompileError
 from dsl.describe import describe_categories, describe_rules, describe_templates
 from dsl.spec import load_spec
 from snippet.errors import DataError, UserError
@@ -26,6 +27,8 @@ from snippet.io import (
     atomic_write_bytes,
     atomic_write_text,
     dumps,
+    edge_place,
+    read_json,
     read_snippet,
     snippet_from_dict,
     snippet_to_dict,
@@ -513,6 +516,9 @@ def _load_for(spec_path: str, keyframes_path: str):
     try:
         compiled = compile_constraints(spec, snippet.keyframes)
         check_descriptions(spec, snippet.keyframes)
+    except CompileError as error:  # an edge is named by its place as written in the file
+        where = edge_place(read_json(keyframes_path), *error.edge) if error.edge else None
+        raise UserError(f"{keyframes_path}: {where or error.where}: {error.message}") from None
     except UserError as error:
         raise UserError(f"{keyframes_path}: {error}") from None
     if len(compiled.constraints) > MAX_CONSTRAINTS:  # README, "Limits": refused before the solver starts

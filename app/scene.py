@@ -46,7 +46,7 @@ import numpy as np
 
 from constraints.compiler import compile_constraints
 from snippet.errors import DataError, UserError
-from snippet.io import check_format, json_path, read_json, schema_error
+from snippet.io import check_format, json_path, read_json, schema_error, schema_message
 from snippet.model import CharacterPose, Edge, KeyframeDescription, Node, ObjectPose, Pose, local_point, world_point
 from solver.pipeline import find_collisions, pin_rows
 from solver.problem import Problem
@@ -102,7 +102,7 @@ def scene_from_dict(data, spec, path: str = "<scene>") -> Scene:
     if error is not None:
         parts = list(error.absolute_path)
         entry = data.get(parts[0])[parts[1]] if len(parts) >= 2 and parts[0] in ("instances", "relations") else None
-        raise SceneError(f"{_where(path, parts, entry)}: {error.message}")
+        raise SceneError(f"{_where(path, parts, entry)}: {schema_message(error, _validator().schema)}")
     if data["venue"] != spec.venue:
         raise SceneError(f"{path}: $.venue: the scene is a {data['venue']!r}, but the spec is of the {spec.venue!r}")
 

@@ -17,7 +17,7 @@ from functools import cached_property
 import numpy as np
 
 from constraints import geometry as geo
-from constraints.errors import CompileError
+from constraints.errors import CompileError, edge_where
 from constraints.evaluate import compile_batch, static_value
 from dsl import ast
 from dsl.descriptions import attachments, violations
@@ -338,13 +338,11 @@ def compile_constraints(spec: Spec, keyframes: Sequence[KeyframeDescription]) ->
             cu, cv = instances[u], instances[v]
             edge = spec.edges[category]
             facts = _facts(keyframes, k, u, v)
-            where = f"$.keyframes[{k}].edges"
             if implicit is not None and spec.condition(edge.when, cu, cv, facts) is False:
                 continue  # an implied edge the category does not allow here: the rule does not apply
             if spec.condition(edge.when, cu, cv, facts) is False:
-                raise CompileError(f"{u} -> {v} ({cu.name} -> {cv.name}): the spec does not allow "
-                                   f"{category!r} between these categories (when: {ast.unparse(edge.when)})",
-                                   where)
+                raise CompileError(f"the spec does not allow {category!r} from a {cu.name!r} to a {cv.name!r} "
+                                   f"(when: {ast.unparse(edge.when)})", *edge_where(keyframes[k], k, u, v, category))
             for template in edge.templates:
                 if not spec.condition(template.when, cu, cv, facts):
                     continue
@@ -377,7 +375,7 @@ def compile_constraints(spec: Spec, keyframes: Sequence[KeyframeDescription]) ->
                     group = groups[key] = ConstraintGroup(template, category, category, expression, D)
                 group.instances.append(ConstraintInstance(k, node.id, node.id, template.edge, template.name,
                                                           template.kind))
-    _check_attachments(attachments)
+    _check_attachments(attachments, keyframes)
     attachments = _assign_hands(attachments, instances)
     for group in groups.values():
         group.room = spec.room
@@ -398,24 +396,23 @@ def _check_frame(spec: Spec, frame: KeyframeDescription, k: int, instances: dict
                                "earlier keyframe", where)
         instances[node.id] = spec.categories[node.category]
     for edge in frame.edges:
-        where = f"$.keyframes[{k}].edges"
         for category in sorted(edge.categories):
+            where = edge_where(frame, k, edge.source, edge.target, category)
             if category not in spec.edges:
-                raise CompileError(f"{edge.source} -> {edge.target}: unknown edge category {category!r}; "
-                                   f"{did_you_mean(category, spec.edges)}", where)
+                raise CompileError(f"unknown edge category {category!r}; {did_you_mean(category, spec.edges)}",
+                                   *where)
             is_status = spec.edges[category].is_self
             if is_status and not edge.is_self:
-                raise CompileError(f"{edge.source} -> {edge.target}: {category!r} is a status and only goes on a "
-                                   f"self edge ({edge.source} -> {edge.source})", where)
+                raise CompileError(f"{category!r} is a status and only goes on a self edge ({edge.source} -> "
+                                   f"{edge.source})", *where)
             if edge.is_self and not is_status:
-                raise CompileError(f"{edge.source} -> {edge.target}: {category!r} is an interaction and cannot "
-                                   "be a self edge", where)
+                raise CompileError(f"{category!r} is an interaction and cannot be a self edge", *where)
             status = spec.edges[category]
             if is_status and status.when is not None:
                 node = spec.categories[frame.node(edge.source).category]
                 if spec.condition(status.when, node, node) is False:
-                    raise CompileError(f"{edge.source}: the status {category!r} does not apply to a {node.name!r} "
-                                       f"(when: {ast.unparse(status.when)})", where)
+                    raise CompileError(f"the status {category!r} does not apply to a {node.name!r} "
+                                       f"(when: {ast.unparse(status.when)})", *where)
 
 
 def _facts(keyframes, k: int, u: str, v: str):
@@ -497,14 +494,18 @@ def _assign_hands(attachments: list[Attachment], categories: dict[str, Category]
     return out
 
 
-def _check_attachments(attachments: list[Attachment]):
+def _check_attachments(attachments: list[Attachment], keyframes: Sequence[KeyframeDescription]):
     parents: dict[tuple[int, str], Attachment] = {}
     for a in attachments:
         key = (a.frame, a.child)
         other = parents.get(key)
         if other is not None and other.parent != a.parent:
+            frame = keyframes[a.frame]  # the second link's edge: either way round, as its template's parent says
+            source, target = next(((e.source, e.target) for e in frame.edges if {e.source, e.target} ==
+                                   {a.child, a.parent} and a.edge in e.categories), (a.parent, a.child))
             raise CompileError(f"{a.child!r} is attached to both {other.parent!r} ({other.edge}) and "
-                               f"{a.parent!r} ({a.edge}) in one keyframe", f"$.keyframes[{a.frame}].edges")
+                               f"{a.parent!r} ({a.edge}) in one keyframe",
+                               *edge_where(frame, a.frame, source, target, a.edge))
         parents[key] = a
     # an attachment cycle (a holds b, b holds a) cannot be merged into one hierarchy
     for (frame, child), a in parents.items():

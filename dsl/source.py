@@ -147,6 +147,24 @@ class _Loader(yaml.SafeLoader):
     pass
 
 
+def _plain_problem(error: yaml.MarkedYAMLError, problem: str) -> str:
+    """The parser's problem in words a spec's author acts on: indentation (the commonest YAML mistake, which
+    PyYAML reports in its grammar's terms) says which column the entries of the enclosing block start at."""
+    context = error.context_mark
+    if problem.startswith("expected <block end>, but found") and context is not None and error.problem_mark:
+        block = "list" if "sequence" in (error.context or "") else "mapping"
+        return (f"bad indentation: this line starts at column {error.problem_mark.column + 1}, but the entries of the "
+                f"{block} it is in (from line {context.line + 1}) start at column {context.column + 1}; YAML counts "
+                "the spaces: line it up with them, or indent it under a key that ends with ':'")
+    if problem == "mapping values are not allowed here":
+        return ("a ':' where no key may start: a line indented deeper than the one above continues that line's "
+                "value, so line this key up with the keys above it (or end the line above with ':' to nest it); "
+                "a value that holds ': ' needs quotes")
+    if problem == "found character '\\t' that cannot start any token":
+        return "a tab: YAML indents with spaces only, never tabs"
+    return problem
+
+
 def load_document(text: str, path: str = "<spec>") -> Document:
     """Parse YAML text into a :class:`Document`; YAML errors become :class:`SpecError`.
 
@@ -164,7 +182,7 @@ def load_document(text: str, path: str = "<spec>") -> Document:
         mark = error.problem_mark or error.context_mark
         problem = error.problem or error.context or "invalid YAML"
         line, column = (mark.line + 1, mark.column + 1) if mark else (0, 0)
-        raise SpecError(f"invalid YAML: {problem}", path, line, column, text) from None
+        raise SpecError(f"invalid YAML: {_plain_problem(error, problem)}", path, line, column, text) from None
     except yaml.reader.ReaderError as error:  # a character YAML does not allow, such as a control character
         line, column = _advance(text, 0, 1, 1, min(error.position, len(text)))
         code = error.character if isinstance(error.character, int) else ord(error.character)

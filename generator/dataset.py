@@ -36,7 +36,14 @@ from referencing import Registry, Resource
 
 from generator.errors import DatasetError
 from snippet import guard
-from snippet.io import atomic_write_text, json_path, keyframe_from_dict, keyframe_to_dict, read_text
+from snippet.io import (
+    atomic_write_text,
+    json_path,
+    keyframe_from_dict,
+    keyframe_to_dict,
+    read_text,
+    schema_message,
+)
 from snippet.model import KeyframeDescription, Snippet
 
 FORMAT = "activity-snippets/dataset"
@@ -78,6 +85,17 @@ def schema_validator() -> jsonschema.Draft202012Validator:
     return jsonschema.Draft202012Validator(schema, registry=registry)
 
 
+def _schema_message(error: jsonschema.ValidationError) -> str:
+    """A schema error that names the expected value (:func:`snippet.io.schema_message`); the local references
+    (``#/$defs/id``) of the keyframes are the snippet schema's."""
+    return schema_message(error, _snippet_schema())
+
+
+@cache
+def _snippet_schema() -> dict:
+    return json.loads(resources.files("snippet").joinpath("schemas/snippet.schema.json").read_text())
+
+
 def sequence_to_dict(sequence: Sequence) -> dict:
     snippet = sequence.snippet
     return {"format": FORMAT, "version": VERSION, "label": snippet.label, "venue": snippet.venue,
@@ -96,7 +114,7 @@ def sequence_from_dict(data, where: str) -> Sequence:
         errors = list(schema_validator().iter_errors(data))
         if errors:
             error = max(errors, key=lambda e: len(e.absolute_path))
-            raise DatasetError(f"{where}: {json_path(error.absolute_path)}: {error.message}")
+            raise DatasetError(f"{where}: {json_path(error.absolute_path)}: {_schema_message(error)}")
     keyframes = tuple(_keyframe(frame, k, where) for k, frame in enumerate(data["keyframes"]))
     return Sequence(data["id"], data["split"],
                     Snippet(data["label"], data["venue"], keyframes, source=data["source"]))

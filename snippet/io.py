@@ -67,12 +67,89 @@ def schema_error(validator: jsonschema.Draft202012Validator, data) -> jsonschema
     return error
 
 
+_JSON_TYPES = {"object": "an object", "array": "a list", "string": "text", "number": "a number",
+               "integer": "a whole number", "boolean": "true or false", "null": "null"}
+
+
+def _json_type(value) -> str:
+    """What a decoded JSON value is, as messages say it: the value itself when it is short."""
+    if isinstance(value, bool) or value is None:
+        return json.dumps(value)
+    if isinstance(value, int | float):
+        return f"the number {value!r}"
+    if isinstance(value, str):
+        return f"the text {value!r}" if len(value) <= 40 else "a text"
+    return {dict: "an object", list: "a list"}.get(type(value), type(value).__name__)
+
+
+def _expected(schema: dict, root: dict) -> str:
+    """What a schema asks for, in words: ``'activity-snippets/snippet'``, ``one of 'train', 'test'``, ``text``."""
+    while "$ref" in schema and schema["$ref"].startswith("#/"):  # a local definition ($defs/id)
+        for part in schema["$ref"][2:].split("/"):
+            root_part = root.get(part, {}) if isinstance(root, dict) else {}
+            root = root_part
+        schema = root if isinstance(root, dict) else {}
+    if "const" in schema:
+        return repr(schema["const"])
+    if "enum" in schema:
+        return "one of " + ", ".join(repr(v) for v in schema["enum"])
+    kind = schema.get("type")
+    if isinstance(kind, str):
+        what = _JSON_TYPES.get(kind, kind)
+        if kind == "string" and schema.get("minLength"):
+            what = "non-empty text"
+        elif kind == "array" and schema.get("minItems"):
+            least, most = schema["minItems"], schema.get("maxItems")
+            what = f"a list of {least}" if least == most else f"a list of at least {least}"
+            if _expected(schema.get("items", {}), root) in ("a number", "text"):
+                what += " numbers" if _expected(schema["items"], root) == "a number" else " texts"
+        return what
+    return "given"
+
+
+def schema_message(error: jsonschema.ValidationError, root: dict | None = None) -> str:
+    """A schema error as one message that names what was expected (``root``: the whole schema, for its
+    ``$defs``); jsonschema's own text where it says it already.
+
+    >>> schema = {"type": "object", "required": ["format", "split"],
+    ...           "properties": {"format": {"const": "activity-snippets/dataset"},
+    ...                          "split": {"enum": ["train", "validation", "test"]}}}
+    >>> validator = jsonschema.Draft202012Validator(schema)
+    >>> schema_message(schema_error(validator, {"split": "train"}), schema)
+    "'format' is required: it must be 'activity-snippets/dataset'"
+    >>> schema_message(schema_error(validator, {"format": "activity-snippets/dataset", "split": "dev"}), schema)
+    "'dev' is not one of 'train', 'validation', 'test'"
+    """
+    root = root if root is not None else error.schema
+    schema = error.schema if isinstance(error.schema, dict) else {}
+    if error.validator == "required":
+        present = error.instance if isinstance(error.instance, dict) else {}
+        missing = next((key for key in schema.get("required", ()) if key not in present), None)
+        if missing is not None:
+            expected = _expected(schema.get("properties", {}).get(missing, {}), root)
+            return f"{missing!r} is required: it must be {expected}" if expected != "given" else \
+                f"{missing!r} is required"
+    if error.validator == "const":
+        return f"{error.instance!r}: it must be {error.validator_value!r}"
+    if error.validator == "enum":
+        return f"{error.instance!r} is not one of {', '.join(repr(v) for v in error.validator_value)}"
+    if error.validator == "type":
+        return f"expected {_expected(schema, root)}, got {_json_type(error.instance)}"
+    if error.validator == "additionalProperties" and isinstance(error.instance, dict):
+        known = schema.get("properties", {})
+        extra = sorted(key for key in error.instance if key not in known)
+        if extra:
+            return (f"unknown field {extra[0]!r}; the fields here are: "
+                    + ", ".join(repr(key) for key in known))
+    return error.message
+
+
 def snippet_from_dict(data, name: str = "<snippet>") -> Snippet:
     """Validate plain data and build a :class:`Snippet`."""
     check_format(data, name, FORMAT, VERSION)
     error = schema_error(_validator(), data)
     if error is not None:
-        raise DataError(f"{name}: {json_path(error.absolute_path)}: {error.message}")
+        raise DataError(f"{name}: {json_path(error.absolute_path)}: {schema_message(error, _validator().schema)}")
     if len(data["keyframes"]) > MAX_KEYFRAMES:
         raise DataError(f"{name}: $.keyframes: {len(data['keyframes'])} keyframes; a file holds at most "
                         f"{MAX_KEYFRAMES}")
@@ -124,6 +201,28 @@ def keyframe_from_dict(frame: dict, k: int, name: str, error: type[DataError] = 
                             f"{e[end]!r} in this keyframe")
         edges.append(Edge(e["source"], e["target"], frozenset(e["categories"]), e.get("fixed", False)))
     return KeyframeDescription(tuple(nodes), tuple(edges))
+
+
+def edge_place(data, k: int, source: str, target: str, category: str) -> str | None:
+    """``$.keyframes[k].edges[j] (source -> target, 'category')`` with ``j`` the place of that edge as written
+    in ``data`` (a keyframe file's decoded JSON): the first entry from ``source`` to ``target`` that names
+    ``category``, else the first between them; None when the file has none (an implied edge).
+
+    >>> frame = {"nodes": [], "edges": [{"source": "w", "target": "w", "categories": ["standing"]},
+    ...                                 {"source": "w", "target": "t", "categories": ["hold"]}]}
+    >>> edge_place({"keyframes": [frame]}, 0, "w", "t", "hold")
+    "$.keyframes[0].edges[1] (w -> t, 'hold')"
+    """
+    try:
+        entries = list(data["keyframes"][k].get("edges", []))
+    except (KeyError, IndexError, TypeError, AttributeError):
+        return None
+    between = [j for j, e in enumerate(entries) if isinstance(e, dict) and e.get("source") == source
+               and e.get("target") == target]
+    named = [j for j in between if category in (entries[j].get("categories") or ())]
+    if not (named or between):
+        return None
+    return f"$.keyframes[{k}].edges[{(named or between)[0]}] ({source} -> {target}, {category!r})"
 
 
 def snippet_to_dict(snippet: Snippet) -> dict:

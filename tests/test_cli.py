@@ -231,4 +231,5 @@ def test_python_dash_m_app_reports_bad_keyframes_without_a_traceback(tmp_path):
     result = subprocess.run([sys.executable, "-m", "app", "compile", "specs/restaurant.yaml", "--keyframes",
                              str(path)], capture_output=True, text=True, timeout=120, env=env)
     assert result.returncode == 2
-    assert result.stderr == f"error: {path}: $: 'format' is a required property\n"
+    assert result.stderr == (f"error: {path}: $: 'format' is required: it must be "
+                             "'activity-snippets/snippet'\n")

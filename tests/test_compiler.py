@@ -234,7 +234,8 @@ def test_attachments_are_listed_with_child_parent_anchor_and_free():
 def test_a_child_attached_to_two_parents():
     with pytest.raises(CompileError) as info:
         compiled_for(frame(("p", "c", "hold"), ("g", "c", "hold")))
-    assert info.value.where == "$.keyframes[0].edges"
+    assert info.value.where == "$.keyframes[0].edges[1] (p -> c, 'hold')"  # the second link, named
+    assert info.value.edge == (0, "p", "c", "hold")
     assert "'c' is attached to both 'g' (hold) and 'p' (hold)" in info.value.message
     with pytest.raises(CompileError, match=r"'c' is attached to both 'd' \(above\) and 'p' \(hold\) in one keyframe"):
         compiled_for(frame(), frame(("p", "c", "hold"), ("c", "d", "above")))
@@ -279,26 +280,26 @@ def test_an_unknown_node_category():
 
 def test_an_unknown_edge_category():
     e = compile_error(frame(("p", "g", "nera")))
-    assert e.where == "$.keyframes[0].edges"
-    assert e.message == "p -> g: unknown edge category 'nera'; did you mean 'near'?"
+    assert e.where == "$.keyframes[0].edges[0] (p -> g, 'nera')" and e.edge == (0, "p", "g", "nera")
+    assert e.message == "unknown edge category 'nera'; did you mean 'near'?"
 
 
 def test_a_status_on_an_interaction_edge():
     e = compile_error(frame(("p", "g", "walking")))
-    assert e.where == "$.keyframes[0].edges"
-    assert e.message == "p -> g: 'walking' is a status and only goes on a self edge (p -> p)"
+    assert e.where == "$.keyframes[0].edges[0] (p -> g, 'walking')"
+    assert e.message == "'walking' is a status and only goes on a self edge (p -> p)"
 
 
 def test_an_interaction_on_a_self_edge():
     e = compile_error(frame(("p", "p", "walking")), frame(("p", "p", "near")))
-    assert e.where == "$.keyframes[1].edges"
-    assert e.message == "p -> p: 'near' is an interaction and cannot be a self edge"
+    assert e.where == "$.keyframes[1].edges[0] (p -> p, 'near')"
+    assert e.message == "'near' is an interaction and cannot be a self edge"
 
 
 def test_an_edge_outside_the_categorys_when():
     e = compile_error(frame(("p", "d", "sit on")))
-    assert e.where == "$.keyframes[0].edges"
-    assert e.message == ("p -> d (person -> desk): the spec does not allow 'sit on' between these categories "
+    assert e.where == "$.keyframes[0].edges[0] (p -> d, 'sit on')"
+    assert e.message == ("the spec does not allow 'sit on' from a 'person' to a 'desk' "
                          "(when: u is character and v is seating)")
     assert "'hold'" in compile_error(frame(("c", "p", "hold"))).message
 

@@ -101,9 +101,9 @@ def bad(record_change):
 
 
 @pytest.mark.parametrize("change, message", [
-    (lambda r: r.update(split="dev"), r"\$\.split: 'dev' is not one of"),
-    (lambda r: r.pop("label"), r"\$: 'label' is a required property"),
-    (lambda r: r.update(extra=1), r"\$: Additional properties are not allowed \('extra'"),
+    (lambda r: r.update(split="dev"), r"\$\.split: 'dev' is not one of 'train', 'validation', 'test'"),
+    (lambda r: r.pop("label"), r"\$: 'label' is required: it must be non-empty text"),
+    (lambda r: r.update(extra=1), r"\$: unknown field 'extra'; the fields here are: 'format', 'version'"),
     (lambda r: r["keyframes"][1]["nodes"][0].update(category=""), r"\$\.keyframes\[1\]\.nodes\[0\]\.category"),
     (lambda r: r["keyframes"][0]["edges"][0].update(categories=[]), r"\$\.keyframes\[0\]\.edges\[0\]\.categories"),
     (lambda r: r["keyframes"][0]["edges"][0].update(target="ghost"),

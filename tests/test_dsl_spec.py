@@ -450,8 +450,22 @@ def test_an_unclosed_bracket():
 
 
 def test_a_bad_indentation():
-    check(broken("venue: test", "venue: test\n  bad: indent"), "invalid YAML: mapping values are not allowed here",
-          ": indent")
+    check(broken("venue: test", "venue: test\n  bad: indent"), "invalid YAML: a ':' where no key may start: a line "
+          "indented deeper than the one above continues that line's value, so line this key up with the keys above "
+          "it (or end the line above with ':' to nest it); a value that holds ': ' needs quotes", ": indent")
+
+
+def test_a_key_indented_one_space_too_far_names_the_column_of_its_siblings():
+    cup = "cup: {kind: item, footprint: {circle: 0.05}}\n"
+    text = broken("  " + cup, "   " + cup)
+    with pytest.raises(SpecError) as info:
+        parse_spec(text, "mini.yaml")
+    e = info.value
+    assert (e.line, e.column) == place_of(text, "cup: {kind")
+    assert e.message.startswith("invalid YAML: bad indentation: this line starts at column 4, but the entries of the "
+                                "mapping it is in (from line ")
+    assert e.message.endswith(") start at column 3; YAML counts the spaces: line it up with them, or indent it "
+                              "under a key that ends with ':'")
 
 
 def test_a_tab_where_yaml_forbids_one():
@@ -459,7 +473,7 @@ def test_a_tab_where_yaml_forbids_one():
     with pytest.raises(SpecError) as info:
         parse_spec(text, "mini.yaml")
     e = info.value
-    assert e.message == "invalid YAML: found character '\\t' that cannot start any token"
+    assert e.message == "invalid YAML: a tab: YAML indents with spaces only, never tabs"
     assert (e.line, e.column) == place_of(text, "\t")
     assert str(e).splitlines()[1:] == ["     - kind: position", "    ^"]  # the tab is shown as one space
 

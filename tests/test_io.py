@@ -91,21 +91,22 @@ def error_for(mutate) -> str:
 
 def test_a_missing_field():
     message = error_for(lambda d: d.pop("label"))
-    assert message == "orders.json: $: 'label' is a required property"
+    assert message == "orders.json: $: 'label' is required: it must be non-empty text"
     message = error_for(lambda d: d["keyframes"][2]["edges"][1].pop("target"))
-    assert message.startswith("orders.json: $.keyframes[2].edges[1]: 'target' is a required property")
+    assert message.startswith("orders.json: $.keyframes[2].edges[1]: 'target' is required: it must be non-empty text")
 
 
 def test_a_wrong_type():
     message = error_for(lambda d: d["keyframes"][1]["nodes"][2].update(id=3))
-    assert message == "orders.json: $.keyframes[1].nodes[2].id: 3 is not of type 'string'"
+    assert message == "orders.json: $.keyframes[1].nodes[2].id: expected non-empty text, got the number 3"
     message = error_for(lambda d: d["keyframes"][0]["nodes"][0].update(fixed="yes"))
-    assert message.startswith("orders.json: $.keyframes[0].nodes[0].fixed: 'yes' is not of type 'boolean'")
+    assert message.startswith("orders.json: $.keyframes[0].nodes[0].fixed: expected true or false, got the text 'yes'")
 
 
 def test_an_unknown_field():
     message = error_for(lambda d: d["keyframes"][0]["edges"][0].update(weight=1))
-    assert message.startswith("orders.json: $.keyframes[0].edges[0]: ") and "'weight' was unexpected" in message
+    assert message.startswith("orders.json: $.keyframes[0].edges[0]: ")
+    assert "unknown field 'weight'; the fields here are: 'source', 'target'" in message
 
 
 def test_an_edge_to_a_missing_node():
@@ -130,7 +131,7 @@ def test_a_wrong_format_or_version():
         "orders.json: $.format: this is a 'activity-snippets/spec' file, not 'activity-snippets/snippet'")
     assert error_for(lambda d: d.update(version=7)) == (
         "orders.json: $.version: version 7 is not supported (this is version 1)")
-    assert error_for(lambda d: d.pop("version")) == "orders.json: $: 'version' is a required property"
+    assert error_for(lambda d: d.pop("version")) == "orders.json: $: 'version' is required: it must be 1"
 
 
 def test_bad_poses():
@@ -146,7 +147,7 @@ def test_bad_poses():
 
 
 def test_not_an_object_at_all():
-    with pytest.raises(DataError, match=r"^x\.json: \$: \[1, 2\] is not of type 'object'$"):
+    with pytest.raises(DataError, match=r"^x\.json: \$: expected an object, got a list$"):
         snippet_from_dict([1, 2], "x.json")
 
 

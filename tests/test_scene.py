@@ -79,7 +79,7 @@ def test_a_sitter_on_its_chair_is_no_overlap():
     (lambda d: d["relations"].append({"source": "real-table", "target": "me", "categories": ["hold"]}),
      "does not allow 'hold' from a table to a customer"),
     (lambda d: d.update(venue="kitchen"), "the spec is of the 'restaurant'"),
-    (lambda d: d["instances"][1].update(extra=1), "Additional properties"),
+    (lambda d: d["instances"][1].update(extra=1), "unknown field 'extra'; the fields here are: 'id', 'category'"),
     (lambda d: d.update(format="activity-snippets/snippet"), "not 'activity-snippets/scene'"),
     (lambda d: d["instances"][0].update(orientation=float("nan")), "orientation must be finite"),
     (lambda d: d["instances"][0].update(position=[1.2, float("inf"), 0.0]), "position must be finite"),

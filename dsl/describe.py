@@ -50,6 +50,20 @@ def describe_templates(spec: Spec) -> list[dict]:
                 "tolerance": None if t.kind == "attachment" else round(t.met_within, 6),
                 "tolerance unit": {"position": "m", "orientation": "degrees"}.get(t.kind),
             })
+    for rule in spec.placement:  # templates of one instance alone: its edge column names the rule
+        for t in rule.templates:
+            parts = [c for c in (rule.when, t.when) if c is not None]
+            rows.append({
+                "edge": f"placement: {rule.name}", "template": t.name, "kind": t.kind,
+                "D": (_text(t.D_expr) if t.D_expr is not None else t.D) if t.kind == "position" else None,
+                "lambda": t.lam if t.kind == "position" else None,
+                "distance": _text(t.d), "suitability": _text(t.s),
+                "conditions": " and ".join(f"({_text(c)})" if len(parts) > 1 and isinstance(c, ast.BoolOp)
+                                           and c.op == "or" else _text(c) for c in parts),
+                "reverse": None, "weight": t.weight, "auxiliary": t.auxiliary,
+                "tolerance": round(t.met_within, 6),
+                "tolerance unit": {"position": "m", "orientation": "degrees"}[t.kind],
+            })
     return rows
 
 
@@ -61,6 +75,9 @@ def describe_rules(spec: Spec) -> dict:
                     for r in spec.region_rules],
         "surfaces": [{"when": _text(r.when), "on": list(r.on)} for r in spec.surface_rules],
         "implicit": [{"name": r.name, "when": _text(r.when), "add": r.add, "via": r.via} for r in spec.implicit],
+        "placement": [{"name": r.name, "when": _text(r.when), "templates": [t.name for t in r.templates]}
+                      for r in spec.placement],
+        "doors": [{"at": list(d.at), "width": d.width} for d in spec.room.doors],
         "descriptions": [{"name": r.name, "rule": r.describe(), "default": not r.path,
                           **({"except": sorted(r.exempt)} if r.exempt else {})} for r in spec.description_rules],
     }

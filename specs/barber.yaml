@@ -9,6 +9,8 @@ description: Barber shop with a barber chair, a mirror station, waiting chairs, 
 room:
   size: [6.0, 5.0]          # x and y extent, centred on the origin
   center: barber chair      # the furniture category fixed at the room's centre
+  doors:                    # customers come in and leave through the shop door, in the middle of the south wall
+    - {at: [0.0, -2.5], width: 1.0}
 
 # Geometry shared by every character category (each may override any part).
 characters:

@@ -9,6 +9,8 @@ description: Presentation room with a screen, a lectern, audience chairs, a pres
 room:
   size: [9.0, 7.0]          # x and y extent, centred on the origin
   center: screen            # the furniture category fixed at the room's centre
+  doors:                    # the audience comes in through the door at the back, in the middle of the south wall
+    - {at: [0.0, -3.5], width: 1.0}
 
 # Geometry shared by every character category (each may override any part).
 characters:

@@ -9,6 +9,8 @@ description: Front desk reception with a receptionist, customers, a guiding wait
 room:
   size: [8.0, 6.0]          # x and y extent, centred on the origin
   center: desk              # the furniture category fixed at the room's centre
+  doors:                    # guests come in from the street through the front door, in the middle of the south wall
+    - {at: [0.0, -3], width: 1.0}
 
 # Geometry shared by every character category (each may override any part).
 characters:

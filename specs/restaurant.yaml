@@ -8,6 +8,8 @@ description: Dining room with tables, chairs, customers, waiters and waitresses.
 room:
   size: [8.0, 6.0]          # x and y extent, centred on the origin
   center: table             # the furniture category fixed at the room's centre
+  doors:                    # guests come in and leave through the front door, in the middle of the south wall
+    - {at: [0.0, -3], width: 1.0}
 
 # Geometry shared by every character category (each may override any part).
 characters:

@@ -356,7 +356,9 @@ def test_a_leaving_character_walks_out_of_the_room(spec):
     assert not w.visible[last + 1:].any()
     x, y = w.positions[last, :2]
     reach = 0.15 + 0.14  # the restaurant is 8 × 6 m; the knees reach furthest from the centre
-    assert 4.0 - reach - 0.08 < x <= 4.0 - reach and abs(y - 0.5) < 0.1  # at the nearest edge, the body inside
+    door = spec.room.doors[0]  # the front door, 1 m wide in the middle of the south wall: it leaves through it
+    assert door.at == (0.0, -3.0)
+    assert abs(x - door.at[0]) < door.width / 2 and -3.0 + reach - 0.01 <= y < -3.0 + reach + 0.08
     steps = np.hypot(*np.diff(w.positions[shown, :2], axis=0).T)
     assert steps.max() <= 1.2 / animation.fps + 1e-9  # it walks there: no jump
     assert w.labels[last] == "walking" and w.labels[last + 1] == "absent"
@@ -377,7 +379,8 @@ def test_an_arriving_character_walks_in_from_the_edge(spec):
     shown = np.flatnonzero(w.visible)
     assert first < shown[0] < second and np.all(np.diff(shown) == 1)  # there from its entry on
     x, y = w.positions[shown[0], :2]
-    assert -3.0 + 0.29 <= y < -3.0 + 0.29 + 0.08 and abs(x + 0.8) < 0.1  # at the south wall, the nearest
+    door = spec.room.doors[0]  # it comes in through the front door, in the middle of the south wall
+    assert -3.0 + 0.29 - 0.01 <= y < -3.0 + 0.29 + 0.08 and abs(x - door.at[0]) < door.width / 2
     assert w.labels[shown[0]] == "walking"
     assert np.hypot(*np.diff(w.positions[shown, :2], axis=0).T).max() <= 1.2 / animation.fps + 1e-9
     assert tuple(w.positions[second]) == (-0.8, -1.8, 0.0) and w.yaw[second] == 0.3

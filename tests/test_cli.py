@@ -52,14 +52,15 @@ def test_json_output_parses_and_matches_the_spec(capsys, path):
     assert data["venue"] == spec.venue and data["spec"] == path
     assert {row["category"] for row in data["categories"]} == set(spec.categories)
     statuses = sum(e.is_self for e in spec.edges.values())
-    assert len(data["templates"]) == len(spec.templates) + statuses
+    placed = sum(len(rule.templates) for rule in spec.placement)
+    assert len(data["templates"]) == len(spec.templates) + statuses + placed
     for row in data["templates"]:
         assert row["kind"] in ("position", "orientation", "attachment", "status")
         if row["kind"] == "position":
             assert row["distance"] and row["D"] is not None and row["lambda"] >= 1
         if row["kind"] == "orientation":
             assert row["suitability"] and row["D"] is None
-    assert set(data["rules"]) == {"sides", "regions", "surfaces", "implicit", "descriptions"}
+    assert set(data["rules"]) == {"sides", "regions", "surfaces", "implicit", "descriptions", "placement", "doors"}
     assert [r["name"] for r in data["rules"]["descriptions"]] == [r.name for r in spec.description_rules]
 
 

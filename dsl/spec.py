@@ -80,7 +80,7 @@ class Category:
     hands: tuple[Anchor, ...] = ()  # a character's hands, the first is ``hand``: where held items go, in turn
     stacks: bool = False  # items of this category attached to one parent may overlap each other (a pile of menus)
 
-    @property
+    @cached_property  # read for every category pair a condition is evaluated for: built once
     def labels(self) -> frozenset[str]:
         """What ``u is X`` accepts for this category: its name, its kind's labels and its roles."""
         return frozenset({self.name}) | KIND_LABELS[self.kind] | self.roles
@@ -819,7 +819,7 @@ class _Checker:
     def check_template(self, edge: EdgeCategory, template: Template):
         path = template.path
         self.check_condition(template.when, path + ("when",))
-        pairs = list(self.spec.pairs(edge, template))
+        pairs = self.pair_representatives(edge, template)
         if template.kind == "attachment":
             need = {"seat": "seat", "hand": "hand", "top": "tops", "position": None}[template.anchor]
             for u, v in pairs:
@@ -840,19 +840,59 @@ class _Checker:
                 if expr is not None:
                     self.type_of(expr, u, v, path + (key,), want=SCALAR)
 
+    # -- category pairs, grouped --------------------------------------------------------------------------
+    # A template is checked for every category pair it may apply to, and a vocabulary of hundreds of categories
+    # has ~10^5 pairs; but what the check reads of a category is little: the labels its conditions (and the
+    # side and region rules that rewrite it) test, what it has (a head, sides, tops, ...), the names of its sides
+    # and tops, and the value of a static attribute a divisor reads. Categories alike in all of that are
+    # checked once, as their group's first member: the groups are met in the order of their first members, so
+    # the first pair that fails is the one the plain double loop over the categories would fail at, with the
+    # same names in its message.
+
+    def pair_representatives(self, edge: EdgeCategory, template: Template) -> list[tuple[Category, Category]]:
+        """The category pairs ``spec.pairs(edge, template)`` yields, one per pair of groups of categories that
+        no check of this template tells apart (:meth:`category_groups`), in the order the plain loop meets them."""
+        rules = [r for r in (*self.spec.side_rules, *self.spec.region_rules)
+                 if r.edges is None or template.edge in r.edges]
+        lens = _tested_labels(edge.when, template.when, *(r.when for r in rules))
+        divisors = _divisor_attributes(template.d, template.s, template.D_expr)
+        out = []
+        for group_u in self.category_groups(lens, divisors["u"]):
+            for group_v in self.category_groups(lens, divisors["v"]):
+                u, v = group_u[0], group_v[0]
+                if self.spec.may_connect(edge, u, v) and self.spec.condition(template.when, u, v) is not False:
+                    out.append((u, v))
+        return out
+
+    def category_groups(self, lens: frozenset[str], divisors: frozenset = frozenset()) -> list[list[Category]]:
+        """The categories in groups that a condition testing only the labels ``lens`` and a type check cannot
+        tell apart (the same of: those labels, what they have, their side and top names, the static attributes
+        ``divisors``, ``(name, label)``, a divisor reads), each group in spec order, ordered by its first member.
+        """
+        memo = self.__dict__.setdefault("_groups", {})
+        key = (lens, divisors)
+        if key not in memo:
+            groups: dict[tuple, list[Category]] = {}
+            for category in self.categories.values():
+                groups.setdefault(_type_signature(category, lens, divisors), []).append(category)
+            memo[key] = list(groups.values())
+        return memo[key]
+
     def check_rules(self, spec: Spec):
         for rule in spec.side_rules:
             self.check_condition(rule.when, rule.path + ("when",))
-            for u in spec.categories.values():
-                for v in spec.categories.values():
+            groups = [g[0] for g in self.category_groups(_tested_labels(rule.when))]  # sides: in the signature
+            for u in groups:
+                for v in groups:
                     if spec.condition(rule.when, u, v) is not False and rule.side not in v.sides:
                         raise self.error(rule.path + ("side",), f"the rule applies to {u.name!r} -> {v.name!r} but "
                                          f"{v.name!r} has no side {rule.side!r}; "
                                          f"{did_you_mean(rule.side, v.sides) if v.sides else 'it has no sides'}")
         for rule in spec.region_rules:
             self.check_condition(rule.when, rule.path + ("when",))
-            for u in spec.categories.values():
-                for v in spec.categories.values():
+            groups = [g[0] for g in self.category_groups(_tested_labels(rule.when))]  # what it has: too
+            for u in groups:
+                for v in groups:
                     if spec.condition(rule.when, u, v) is not False and not v.has(
                             None if rule.point == "position" else rule.point):
                         raise self.error(rule.path + ("point",), f"the rule applies to {u.name!r} -> {v.name!r} but "
@@ -872,8 +912,9 @@ class _Checker:
             if rule.via is not None:
                 self.check_edge_name(rule.via, rule.path + ("via",), interaction=True)
             edge = spec.edges[rule.add]
-            for u in spec.categories.values():
-                for v in spec.categories.values():
+            groups = [g[0] for g in self.category_groups(_tested_labels(rule.when, edge.when))]
+            for u in groups:
+                for v in groups:
                     if spec.condition(rule.when, u, v) is not False and not spec.may_connect(edge, u, v):
                         raise self.error(rule.path + ("when",), f"the rule may add {rule.add!r} from {u.name!r} to "
                                          f"{v.name!r}, which {rule.add!r} does not allow (its when: "
@@ -959,6 +1000,47 @@ class _Checker:
 def _floor_extent(category: Category) -> float:
     """How far a furniture's (or character's) footprint and bands reach from its position."""
     return max([category.footprint.bounding_radius()] + [b.footprint.bounding_radius() for b in category.bands])
+
+
+def _tested_labels(*conditions: ast.Node | None) -> frozenset[str]:
+    """The labels the ``is`` tests of these conditions name: all of a category a condition can see (its edge
+    tests are unknown without keyframes, the same for every category)."""
+    return frozenset(node.label for cond in conditions if cond is not None
+                     for node in ast.walk(cond) if isinstance(node, ast.Is))
+
+
+def _divisor_attributes(*expressions: ast.Node | None) -> dict[str, frozenset]:
+    """Per instance (``u``, ``v``), the ``(name, label)`` of the static attributes read on the right of a ``/``
+    in these expressions: their values decide the type check's division by zero."""
+    out: dict[str, set] = {"u": set(), "v": set()}
+    for expression in expressions:
+        if expression is None:
+            continue
+        for node in ast.walk(expression):
+            if isinstance(node, ast.BinOp) and node.op == "/":
+                for inner in ast.walk(node.right):
+                    if (isinstance(inner, ast.Attr) and isinstance(inner.target, ast.Name)
+                            and inner.target.name in out and inner.name in ATTRIBUTES
+                            and ATTRIBUTES[inner.name].static):
+                        out[inner.target.name].add((inner.name, inner.label))
+    return {name: frozenset(found) for name, found in out.items()}
+
+
+_NEEDS = tuple(sorted({a.needs for a in ATTRIBUTES.values() if a.needs} | {"seat", "hand", "head", "tops", "sides"}))
+_NAMED = tuple(sorted({a.needs for a in ATTRIBUTES.values() if a.needs and a.label != "no"}))
+
+
+def _type_signature(category: Category, lens: frozenset[str], divisors: frozenset) -> tuple:
+    """All that a condition testing the labels ``lens`` and the type check of an expression read of a category
+    (see :meth:`_Checker.category_groups`)."""
+    values = []
+    for name, label in sorted(divisors, key=repr):
+        attribute = ATTRIBUTES[name]
+        usable = category.has(attribute.needs) and (label is None or label in (getattr(category, attribute.needs)
+                                                                               if attribute.needs else ()))
+        values.append(attribute.of(category, label) if usable else None)
+    return (category.labels & lens, tuple(category.has(need) for need in _NEEDS),
+            tuple(frozenset(getattr(category, need) or ()) for need in _NAMED), tuple(values))
 
 
 def _constant(node: ast.Node, u: Category | None, v: Category | None) -> float | None:

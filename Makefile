@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install browser run test lint bench bench-constraints bench-solver bench-generator bench-play bench-plausibility data models eval clean
+.PHONY: install browser run test lint bench bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size data models eval clean
 
 install: $(STAMP)
 
@@ -37,7 +37,7 @@ lint: $(STAMP)
 test: lint browser
 	$(PY) -m pytest
 
-bench: bench-constraints bench-solver bench-generator bench-play bench-plausibility
+bench: bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size
 
 bench-constraints: $(STAMP)
 	$(PY) benchmarks/bench_constraints.py
@@ -51,6 +51,10 @@ bench-generator: $(STAMP)
 # the independent check over generated snippets (8 labels x 10 seeds), the reference problems and crowded scenes
 bench-plausibility: $(STAMP)
 	$(PY) benchmarks/bench_plausibility.py
+
+# loading and checking a generated spec of 10 to 400 node categories and 30 edge categories
+bench-spec-size: $(STAMP)
+	$(PY) benchmarks/bench_spec_size.py
 
 # 20 scripted interactive sessions of 21 keyframes per label (needs the training data: make data)
 PLAY_LABELS ?= "cook onion soup"

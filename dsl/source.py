@@ -147,6 +147,23 @@ class _Loader(yaml.SafeLoader):
     pass
 
 
+_FastLoader = getattr(yaml, "CSafeLoader", None)  # libyaml's parser, where PyYAML was built with it
+
+
+def _compose(text: str):
+    """The YAML node tree of ``text``: libyaml's parser first (a tenth of the time: a 400-category spec's
+    text took 1.0 s in PyYAML's pure-Python parser, 0.12 s in libyaml's), PyYAML's own where libyaml is
+    missing, the text has a byte order mark (libyaml leaves it out of the marks' indices) or anything goes
+    wrong, so that every error is PyYAML's, with its messages and places; both resolve the same tags and
+    give the same marks (a plain scalar's style is '' in one and None in the other: Place keeps None)."""
+    if _FastLoader is not None and "\ufeff" not in text:
+        try:
+            return yaml.compose(text, Loader=_FastLoader)
+        except Exception:  # noqa: BLE001 - PyYAML's parser says what is wrong, below
+            pass
+    return yaml.compose(text, Loader=_Loader)
+
+
 def _plain_problem(error: yaml.MarkedYAMLError, problem: str) -> str:
     """The parser's problem in words a spec's author acts on: indentation (the commonest YAML mistake, which
     PyYAML reports in its grammar's terms) says which column the entries of the enclosing block start at."""
@@ -177,7 +194,7 @@ def load_document(text: str, path: str = "<spec>") -> Document:
     Place(line=2, column=10, style="'")
     """
     try:
-        root = yaml.compose(text, Loader=_Loader)
+        root = _compose(text)
     except yaml.MarkedYAMLError as error:
         mark = error.problem_mark or error.context_mark
         problem = error.problem or error.context or "invalid YAML"
@@ -216,7 +233,7 @@ def _convert_error(node: yaml.Node, document: Document, message: str) -> SpecErr
 
 def _convert(node: yaml.Node, path: Path, document: Document, budget: _Budget):
     mark = node.start_mark
-    document.places[path] = Place(mark.line + 1, mark.column + 1, getattr(node, "style", None))
+    document.places[path] = Place(mark.line + 1, mark.column + 1, getattr(node, "style", None) or None)
     budget.values += 1
     if budget.values > MAX_VALUES:
         raise _convert_error(node, document, f"the spec holds more than {MAX_VALUES} values (aliases that "

@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install browser run test lint bench bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size data models eval clean
+.PHONY: install browser run test lint fuzz bench bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size data models eval clean
 
 install: $(STAMP)
 
@@ -36,6 +36,11 @@ lint: $(STAMP)
 
 test: lint browser
 	$(PY) -m pytest
+
+# Hostile input, faults and load (README, "Hostile input"): every case of tests/test_hostile.py with the long
+# hypothesis runs and the play server at 50/100/200 clients; results in benchmarks/results/fuzz.json.
+fuzz: $(STAMP)
+	$(PY) benchmarks/fuzz.py
 
 bench: bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size
 

@@ -107,7 +107,7 @@ def train(data: str | Path, out: str | Path, options: TrainingOptions = Training
             nll = transition_nll(model, encoded)
             loss = nll.sum() / encoded.n_transitions
             if not bool(torch.isfinite(loss)):  # nothing is written: the checkpoint keeps its last finite epoch
-                _diverged(f"the training loss is {float(loss)} at epoch {epoch}, batch {b + 1}", options)
+                _diverged(f"the training loss is {float(loss.detach())} at epoch {epoch}, batch {b + 1}", options)
             optimizer.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), options.clip)

@@ -244,6 +244,8 @@ def check_output_file(path: str | os.PathLike, error: type[UserError] = DataErro
         info = os.stat(path)
     except FileNotFoundError:
         info = None
+    except NotADirectoryError:
+        raise error(f"{path}: {_nearest_existing(path)} is not a folder") from None
     except OSError as problem:
         raise error(f"{path}: cannot write: {problem.strerror or problem}") from None
     if info is not None and stat.S_ISDIR(info.st_mode):

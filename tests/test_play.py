@@ -249,7 +249,7 @@ def test_a_blocked_move_is_refused_and_the_player_stays(unchanged, where, expect
     ("/api/move", b'{"x": 0}', "'y' must be a finite number"),
     ("/api/move", b'{"x": "left", "y": 0}', "'x' must be a finite number"),
     ("/api/move", b'{"x": NaN, "y": 0}', "not JSON"),
-    ("/api/move", b'{"x": 1e999, "y": 0}', "'x' must be a finite number"),
+    ("/api/move", b'{"x": 1e999, "y": 0}', "too large to be finite"),
     ("/api/move", b'{"x": 0, "y": 0, "z": 1}', "unknown field 'z'"),
     ("/api/move", b"\xff\xfe", "not JSON"),
 ])

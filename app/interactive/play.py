@@ -27,7 +27,13 @@ A move or an action the session refuses (:class:`app.interactive.session.Illegal
 unchanged state and its ``message`` saying why; the session goes on. A request that is not what these
 endpoints take (not JSON, a missing or mistyped field) answers ``400`` with ``{"message": ...}``; a POST
 that is not ``application/json`` ``415`` (which also keeps other sites' pages from posting forms to it); a
-``Host`` header other than this server's ``403`` (against DNS rebinding); any other path ``404``.
+``Host`` header other than this server's ``403`` (against DNS rebinding), and so does a POST whose ``Origin`` is
+another site's; any other path ``404``. A body nested more than 8 levels deep, with NaN or an integer of more than
+40 digits is a ``400`` (:func:`snippet.guard.loads_json`).
+
+Under load it stays bounded: 16 worker threads answer every connection (the others wait in a listen backlog of
+512, not the standard 5 that reset them), a connection idle or sending too slowly for 15 s is closed, and a
+client that went away mid-answer (a closed tab: a broken pipe, a reset) is no traceback on the terminal.
 """
 
 from __future__ import annotations
@@ -37,16 +43,24 @@ import math
 import sys
 import threading
 import traceback
+from concurrent.futures import ThreadPoolExecutor
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
 
 from app.export.viewer import edge_colours
 from app.interactive.session import REACH, Action, IllegalAction, session_state
+from snippet import guard
+from snippet.errors import UserError
 
 HOST = "127.0.0.1"  # the loopback interface only: the page is for the person at this machine
 MOVE_STEP = 0.15  # metres the player's character moves per key press on the page
 MAX_BODY = 64 * 1024  # bytes of a request body; the largest real one is an action of a few hundred
+MAX_BODY_DEPTH = 8  # levels of JSON nesting of a request body; an action has 3
+WORKERS = 16  # threads answering requests: a page keeps one or two connections; more wait their turn
+BACKLOG = 512  # connections the kernel queues while the workers are busy (the standard server's 5 reset them)
+IDLE_SECONDS = 15  # a connection that sends nothing (or a request too slowly) for this long is closed
+GONE = (BrokenPipeError, ConnectionResetError, ConnectionAbortedError, TimeoutError)  # a client that went away
 PAGES = {"/": ("play.html", "text/html; charset=utf-8"), "/play.js": ("play.js", "text/javascript; charset=utf-8")}
 # the browser lets the page load from and talk to this server only, so a page that needed the network would fail
 CONTENT_SECURITY_POLICY = ("default-src 'none'; script-src 'self'; connect-src 'self'; style-src 'unsafe-inline'; "
@@ -75,8 +89,11 @@ class PlayServer(ThreadingHTTPServer):
     """
 
     daemon_threads = True  # a browser's open connection never keeps Ctrl-C waiting
+    request_queue_size = BACKLOG
 
     def __init__(self, session, port: int = 0, log=None):
+        # a bounded pool instead of a thread per connection: 300 idle connections are 16 threads, not 301
+        self.pool = ThreadPoolExecutor(max_workers=WORKERS, thread_name_prefix="play")
         self.session = session
         self.lock = threading.Lock()
         self.log = log
@@ -84,6 +101,18 @@ class PlayServer(ThreadingHTTPServer):
         page = resources.files("app.interactive")
         self.files = {path: page.joinpath(name).read_bytes() for path, (name, _) in PAGES.items()}
         super().__init__((HOST, port), PlayHandler)
+
+    def process_request(self, request, client_address):  # socketserver's hook: one pool task per connection
+        self.pool.submit(self.process_request_thread, request, client_address)
+
+    def handle_error(self, request, client_address):  # a client that went away is no error of the game
+        error = sys.exc_info()[1]
+        if not isinstance(error, GONE):
+            super().handle_error(request, client_address)
+
+    def server_close(self):
+        super().server_close()
+        self.pool.shutdown(wait=False, cancel_futures=True)
 
     @property
     def url(self) -> str:
@@ -146,6 +175,13 @@ class PlayHandler(BaseHTTPRequestHandler):
     server: PlayServer
     protocol_version = "HTTP/1.1"  # keep-alive: a held arrow key is one request per press
     server_version = "snippet-play"
+    timeout = IDLE_SECONDS  # the socket's timeout: an idle or slow connection is closed, its worker freed
+
+    def handle_one_request(self):
+        try:
+            super().handle_one_request()
+        except GONE:  # the browser closed the tab mid-answer: nothing to tell anyone
+            self.close_connection = True
 
     def do_GET(self):  # noqa: N802 (http.server's name)
         if not self._host_allowed():
@@ -161,7 +197,7 @@ class PlayHandler(BaseHTTPRequestHandler):
             self._json(HTTPStatus.NOT_FOUND, {"message": f"no page {path!r} here; the game is at /"})
 
     def do_POST(self):  # noqa: N802
-        if not self._host_allowed():
+        if not self._host_allowed() or not self._origin_allowed():
             return
         path = self.path.split("?", 1)[0]
         endpoint = {"/api/move": self.server.move, "/api/step": self.server.step}.get(path)
@@ -188,6 +224,17 @@ class PlayHandler(BaseHTTPRequestHandler):
         self.close_connection = True
         return False
 
+    def _origin_allowed(self) -> bool:
+        """A POST from another site's page (its ``Origin``) is refused: only this server's page may act."""
+        origin = self.headers.get("Origin")
+        port = self.server.server_address[1]
+        if origin is None or origin in (f"http://{HOST}:{port}", f"http://localhost:{port}"):
+            return True
+        self._json(HTTPStatus.FORBIDDEN, {"message": f"requests from {origin[:80]!r} are refused; the game's page "
+                                                     f"is http://{HOST}:{port}/"})
+        self.close_connection = True
+        return False
+
     def _read_body(self) -> bytes:
         length = self.headers.get("Content-Length")
         try:
@@ -206,9 +253,11 @@ class PlayHandler(BaseHTTPRequestHandler):
             raise BadRequest(f"send JSON (Content-Type: application/json), not {kind or 'no type'!r}",
                              HTTPStatus.UNSUPPORTED_MEDIA_TYPE)
         try:
-            data = json.loads(raw.decode("utf-8"), parse_constant=_no_constant)
-        except (UnicodeDecodeError, ValueError) as error:
+            data = guard.loads_json(raw.decode("utf-8"), "the request body", max_depth=MAX_BODY_DEPTH)
+        except UnicodeDecodeError as error:
             raise BadRequest(f"the request body is not JSON: {error}") from None
+        except UserError as error:  # not JSON, nested too deeply, NaN, an integer of thousands of digits
+            raise BadRequest(f"the request body is not JSON this server takes: {error}") from None
         if not isinstance(data, dict):
             raise BadRequest(f"the request body must be a JSON object, not {type(data).__name__}")
         return data
@@ -229,10 +278,6 @@ class PlayHandler(BaseHTTPRequestHandler):
 
     def log_message(self, format, *args):  # noqa: A002 (http.server's name)
         pass  # one line per key press would bury the step lines; errors are printed where they happen
-
-
-def _no_constant(name: str):
-    raise ValueError(f"{name} is not a number JSON allows")
 
 
 def _only(request: dict, fields: tuple[str, ...], what: str) -> None:

@@ -355,7 +355,7 @@ placement:
         kind: position
         D: 0.0
         d: overhang(u.footprint, room)
-        weight: 5
+        weight: 20            # a centimetre through a wall weighs as much as a 2 cm collision
   - name: along the walls
     when: u is furniture and u is not counter
     templates:
@@ -374,7 +374,7 @@ placement:
         kind: position
         D: 0.0
         d: overhang(u.footprint, room)
-        weight: 5
+        weight: 20            # a centimetre through a wall weighs as much as a 2 cm collision
 
 implicit:
   # Section 6.1.1: after a character puts an item down, or before it picks one up, it is near the item

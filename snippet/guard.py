@@ -245,7 +245,7 @@ def check_output_file(path: str | os.PathLike, error: type[UserError] = DataErro
     except FileNotFoundError:
         info = None
     except NotADirectoryError:
-        raise error(f"{path}: {_nearest_existing(path)} is not a folder") from None
+        raise error(f"{path}: cannot write: {_nearest_existing(path)} is not a folder") from None
     except OSError as problem:
         raise error(f"{path}: cannot write: {problem.strerror or problem}") from None
     if info is not None and stat.S_ISDIR(info.st_mode):
@@ -394,7 +394,7 @@ def _check_writable(path: Path, error: type[UserError]) -> None:
     """The nearest existing folder above ``path`` is a folder this process can create files in (tried)."""
     parent = _nearest_existing(path.parent if str(path.parent) else Path("."))
     if not parent.is_dir():
-        raise error(f"{path}: {parent} is not a folder")
+        raise error(f"{path}: cannot write: {parent} is not a folder")
     try:
         fd, probe = tempfile.mkstemp(prefix=".snippet-probe.", dir=parent)
     except OSError as problem:

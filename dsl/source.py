@@ -35,16 +35,46 @@ class Document:
     places: dict[Path, Place] = field(default_factory=dict)
     key_places: dict[Path, Place] = field(default_factory=dict)
     spans: dict[Path, tuple[int, int]] = field(default_factory=dict)  # scalars: start and end index in text
+    # a merged document (a spec that ``extends`` another): the document and key path each entry came from, by
+    # the entry's path here; a path under none of them is the extending file's own (``own``), at the same path
+    sources: dict[Path, tuple[Document, Path]] = field(default_factory=dict)
+    own: Document | None = None
+
+    def locate(self, path: Path) -> tuple[Document, Path]:
+        """The file's document a value at ``path`` was written in, and its key path there.
+
+        Examples
+        --------
+        >>> base = load_document("implicit: [{name: a}]\\n", "base.yaml")
+        >>> own = load_document("implicit: [{name: b}]\\n", "own.yaml")
+        >>> sources = {("implicit", 0): (base, ("implicit", 0)), ("implicit", 1): (own, ("implicit", 0))}
+        >>> merged = Document("own.yaml", own.text, {"implicit": [{"name": "a"}, {"name": "b"}]}, own=own,
+        ...                   sources=sources)
+        >>> [(doc.path, where) for doc, where in map(merged.locate, [("implicit", 1, "name"), ("implicit", 0)])]
+        [('own.yaml', ('implicit', 0, 'name')), ('base.yaml', ('implicit', 0))]
+        """
+        path = tuple(path)
+        for n in range(len(path), 0, -1):
+            found = self.sources.get(path[:n])
+            if found is not None:
+                document, prefix = found
+                return document.locate(prefix + path[n:])
+        return (self.own.locate(path) if self.own is not None else (self, path))
 
     def place(self, path: Path) -> Place:
         """The place of the value at ``path``, or of its closest enclosing value."""
-        path = tuple(path)
+        document, path = self.locate(path)
+        if document is not self:
+            return document.place(path)
         while path and path not in self.places:
             path = path[:-1]
         return self.places.get(path, Place(1, 1))
 
     def error(self, path: Path, message: str, *, key: bool = False) -> SpecError:
         """A :class:`SpecError` at the value (or, with ``key``, the key) at ``path``."""
+        document, path = self.locate(path)
+        if document is not self:
+            return document.error(path, message, key=key)
         place = self.key_places.get(tuple(path)) if key else None
         place = place or self.place(path)
         return SpecError(f"{format_path(path)}: {message}" if path else message, self.path,
@@ -63,7 +93,9 @@ class Document:
         >>> origin.at(2, 6, offset=doc.data["d"].index("v."))
         (3, 8)
         """
-        path = tuple(path)
+        document, path = self.locate(path)
+        if document is not self:
+            return document.origin(path)
         place = self.place(path)
         value = _lookup(self.data, path)
         positions = None

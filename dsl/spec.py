@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from functools import cached_property
@@ -257,8 +258,9 @@ class Spec:
         return labels_of(self.categories)
 
     def error(self, path, message: str, node: ast.Node | None = None) -> SpecError:
-        if node is not None:
-            return SpecError(message, self.document.path, node.line, node.column, self.document.text)
+        if node is not None:  # in the file the expression was written in (a base spec's, for an inherited one)
+            document = self.document.locate(path or ())[0]
+            return SpecError(message, document.path, node.line, node.column, document.text)
         return self.document.error(path, message)
 
     # -- semantics shared by the checker and the compiler ----------------------------------------------
@@ -368,10 +370,115 @@ def load_spec(path: str | Path) -> Spec:
 
 
 def parse_spec(text: str, path: str = "<spec>") -> Spec:
-    """Check spec text; see :func:`load_spec`."""
+    """Check spec text; see :func:`load_spec`. A spec that ``extends`` another is checked merged with it."""
     document = load_document(text, path)
     _validate_layout(document)
-    return _Checker(document).build()
+    return _Checker(_extended(document, ())).build()
+
+
+# -- extends: one spec built on another ------------------------------------------------------------------------
+# What a spec takes from the one it extends, and how its own entries combine with the base's:
+#   by key (its own entry replaces the base's of that key, new keys come after the base's): nodes, edges, and the
+#     keys of characters, room and walking (characters' hand and hands replace each other);
+#   by name (its own rule replaces the base's of that name in place, the others come after): descriptions,
+#     implicit, placement;
+#   its own first (the first matching rule decides, so its own win): rules.sides, rules.regions, rules.surfaces.
+# format, version, venue and description are the spec's own.
+BY_KEY = ("nodes", "edges", "characters", "room", "walking")
+BY_NAME = ("descriptions", "implicit", "placement")
+RULE_LISTS = ("sides", "regions", "surfaces")
+
+
+def _extended(document: Document, chain: tuple[tuple[str, str], ...]) -> Document:
+    """The document merged with the spec it ``extends`` (and that one's base, and so on), or itself. ``chain``
+    holds the (resolved, shown) paths of the specs that extend this one, to refuse a cycle."""
+    name = document.data.get("extends")
+    if name is None:
+        return document
+    chain = (*chain, (_resolved(document.path), document.path))
+    folder = Path(".") if document.path.startswith("<") else Path(document.path).parent
+    base_path = Path(os.path.normpath(folder / name))
+    resolved = [key for key, _ in chain]
+    if _resolved(str(base_path)) in resolved:
+        shown = [path for _, path in chain[resolved.index(_resolved(str(base_path))):]]
+        raise document.error(("extends",), f"a cycle of extends: {' extends '.join([*shown, str(base_path)])}")
+    try:  # the project's guarded reader, as for any spec: a regular file of at most 4 MB
+        text = guard.read_text(base_path, UserError, limit=MAX_SPEC_BYTES)
+    except UserError as error:
+        problem = str(error).removeprefix(f"{base_path}: ")
+        if problem == "no such file":
+            near = sorted(p.name for p in base_path.parent.glob("*.yaml") if _resolved(str(p)) not in resolved) \
+                if base_path.parent.is_dir() else []  # the specs there, but not one that would make a cycle
+            hint = f"; {did_you_mean(base_path.name, near)}" if near else ""
+            raise document.error(("extends",), f"no such spec file {name!r} (looked for {base_path}, the path is "
+                                 f"relative to this spec's folder){hint}") from None
+        raise document.error(("extends",), f"cannot read the spec {name!r}: "
+                             f"{problem.removeprefix('cannot read: ')}") from None
+    base = load_document(text, str(base_path))
+    _validate_layout(base)
+    return _merge(_extended(base, chain), document)
+
+
+def _resolved(path: str) -> str:
+    return path if path.startswith("<") else str(Path(path).resolve())
+
+
+def _merge(base: Document, own: Document) -> Document:
+    """One document of a base spec's data and an extending spec's, remembering where each entry came from."""
+    data: dict = {key: value for key, value in own.data.items() if key not in (*BY_KEY, *BY_NAME, "rules")}
+    sources: dict = {}
+
+    def take(path, document, where):
+        sources[path] = (document, where)  # own entries too: their path may differ from the one in their file
+
+    for section in BY_KEY:
+        mine, theirs = own.data.get(section), base.data.get(section)
+        if mine is None and theirs is None:
+            continue
+        merged: dict = {}
+        for key, value in (theirs or {}).items():
+            if section == "characters" and key in ("hand", "hands") and {"hand", "hands"} & set(mine or {}):
+                continue  # the spec's own hands replace the base's, whichever way either declares them
+            merged[key] = value
+            take((section, key), base, (section, key))
+        for key, value in (mine or {}).items():
+            merged[key] = value
+            take((section, key), own, (section, key))
+        data[section] = merged
+    for section in BY_NAME:
+        mine, theirs = own.data.get(section, []), base.data.get(section, [])
+        if not mine and not theirs:
+            continue
+        names = {entry["name"]: j for j, entry in enumerate(mine)}
+        merged, origins = [], []
+        for j, entry in enumerate(theirs):
+            if entry["name"] in names:
+                k = names.pop(entry["name"])
+                merged.append(mine[k])
+                origins.append((own, (section, k)))
+            else:
+                merged.append(entry)
+                origins.append((base, (section, j)))
+        for k in names.values():
+            merged.append(mine[k])
+            origins.append((own, (section, k)))
+        data[section] = merged
+        for i, origin in enumerate(origins):
+            take((section, i), *origin)
+    rules = {}
+    for section in RULE_LISTS:
+        mine = own.data.get("rules", {}).get(section, [])
+        theirs = base.data.get("rules", {}).get(section, [])
+        if not mine and not theirs:
+            continue
+        rules[section] = [*mine, *theirs]
+        for i in range(len(mine)):
+            take(("rules", section, i), own, ("rules", section, i))
+        for j in range(len(theirs)):
+            take(("rules", section, len(mine) + j), base, ("rules", section, j))
+    if rules:
+        data["rules"] = rules
+    return Document(own.path, own.text, data, sources=sources, own=own)
 
 
 def _spec_schema() -> dict:
@@ -455,9 +562,10 @@ class _Checker:
         self.data = document.data
 
     def error(self, path, message, node: ast.Node | None = None) -> SpecError:
-        if node is not None:  # at the node inside the expression, named by the expression's key path
-            return SpecError(f"{format_path(path)}: {message}" if path else message, self.doc.path, node.line,
-                             node.column, self.doc.text)
+        if node is not None:  # at the node inside the expression, named by the expression's key path in its file
+            document, where = self.doc.locate(path)
+            return SpecError(f"{format_path(where)}: {message}" if where else message, document.path, node.line,
+                             node.column, document.text)
         return self.doc.error(path, message)
 
     def expression(self, path) -> ast.Node:

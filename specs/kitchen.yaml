@@ -188,7 +188,18 @@ edges:
         kind: position
         D: 0.4
         d: dist(u.position, nearest(v.boundary, u.position))
-        when: v is furniture
+        when: v is furniture and u is not character
+      # a chef stands at the fixture's front (the side rule below), facing it, not beyond either end of it:
+      # beyond an end the offset from the nearest point of the front has a part along the front (across
+      # v.forward), which counts three times more, so the chef stays within 0.1 m of the front's span
+      - name: in front of the fixture
+        kind: position
+        D: 0.4
+        d: >-
+          dist(u.position, nearest(v.boundary, u.position))
+          + 3 * norm(u.position - nearest(v.boundary, u.position)
+                 - dot(u.position - nearest(v.boundary, u.position), v.forward) * v.forward)
+        when: v is furniture and u is character
       - name: near
         kind: position
         D: 0.4
@@ -322,6 +333,12 @@ edges:
   chopping: {self: true}
 
 rules:
+  # a chef works at a fixture's front, the side it turns to the room, never at its end against the next one
+  # or in a corner beside it, where there is no way out
+  sides:
+    - edges: [on the side of, next to]
+      when: u is character and v is furniture
+      side: front
   # which point of v a contact reaches
   regions: []
   # where an unattached movable item may be bound

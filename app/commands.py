@@ -472,7 +472,8 @@ def compile_spec(args) -> int:
           f"{sum(not e.is_self for e in spec.edges.values())} interaction and "
           f"{sum(e.is_self for e in spec.edges.values())} status categories, {len(spec.templates)} templates")
     print()
-    rows = [[r["edge"], r["template"], r["kind"] + (" (aux)" if r["auxiliary"] else ""), _num(r["D"]),
+    rows = [[r["edge"], r["template"], r["kind"] + (" (at least)" if r["at least"] else "")
+             + (" (aux)" if r["auxiliary"] else ""), _num(r["D"]),
              _num(r["lambda"]), _num(r["weight"]), _tolerance(r), r["distance"] or r["suitability"], r["conditions"]]
             for r in templates]
     print(format_table(["edge category", "template", "kind", "D", "λ", "weight", "met within",

@@ -3,9 +3,10 @@
 One :class:`ConstraintGroup` per (template, category of u, category of v, rules applied): every
 instance in a group shares one closure, evaluated over a whole batch of states at once, for d(u, v)
 or s(u, v); :meth:`ConstraintGroup.costs` turns those into position costs with :func:`position_cost`
-(Eq. 6) and orientation costs with :func:`orientation_cost` (Eq. 7), the only implementations of the
-two equations the solver runs. Attachments (section 6.1.3) are not costs but hard links for the
-solver, listed in :attr:`CompiledConstraints.attachments`.
+(Eq. 6; :func:`separation_cost` for an ``at least`` template) and orientation costs with
+:func:`orientation_cost` (Eq. 7), the only implementations of the equations the solver runs.
+Attachments (section 6.1.3) are not costs but hard links for the solver, listed in
+:attr:`CompiledConstraints.attachments`.
 """
 
 from __future__ import annotations
@@ -43,6 +44,27 @@ def position_cost(d, D, lam=1.0):
     # groups (ConstraintGroup.costs) call it on their (B, M) values, so the steps after the first work
     # in place on the one new array (never on ``d``); a scalar ``d`` gives a scalar
     cost = np.subtract(lam * D, d, dtype=float)
+    out = cost if isinstance(cost, np.ndarray) else None
+    cost = np.minimum(cost, 0.0, out=out)
+    cost = np.exp(cost, out=out)
+    return np.subtract(1.0, cost, out=out)
+
+
+def separation_cost(d, D, lam=1.0):
+    """Eq. 6 turned round, for a position template with ``at least: true``: ``C_p = max(1 - exp(d - D/λ), 0)``:
+    zero while ``d >= D/λ`` (u keeps at least D from v), approaching 1 as d falls to 0 and below.
+
+    λ divides rather than multiplies D so that relaxing (λ > 1, section 6.2.1) asks for less here too.
+
+    Examples
+    --------
+    >>> float(separation_cost(0.6, 0.5)), round(float(separation_cost(0.2, 0.5)), 6)
+    (0.0, 0.259182)
+    >>> float(separation_cost(0.3, 0.5, lam=2.0))  # relaxed: the bound becomes 0.25
+    0.0
+    """
+    # as position_cost: clip the exponent at 0 (d beyond D/λ) and work in place on the one new array
+    cost = np.subtract(d, D / lam, dtype=float)
     out = cost if isinstance(cost, np.ndarray) else None
     cost = np.minimum(cost, 0.0, out=out)
     cost = np.exp(cost, out=out)
@@ -259,6 +281,8 @@ class ConstraintGroup:
         """Unweighted cost of every instance: ``(B, M)``; ``lam`` overrides the template's λ."""
         values = self.values(state)
         if self.kind == "position":
+            if self.template.at_least:  # Eq. 6 turned round: u keeps at least D from v
+                return separation_cost(values, self.D, self.template.lam if lam is None else lam)
             return position_cost(values, self.D, self.template.lam if lam is None else lam)  # Eq. 6
         return orientation_cost(values)  # Eq. 7
 

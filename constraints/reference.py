@@ -374,6 +374,14 @@ def position_cost(d: float, D: float, lam: float) -> float:
     return 0.0 if excess >= 0.0 else -math.expm1(excess)
 
 
+def separation_cost(d: float, D: float, lam: float) -> float:
+    """Eq. 6 turned round (``at least: true``), ``C_p = max(1 - exp(d - D/λ), 0)``: zero from D/λ on."""
+    if math.isnan(d):
+        return NAN
+    shortfall = d - D / lam
+    return 0.0 if shortfall >= 0.0 else -math.expm1(shortfall)
+
+
 def orientation_cost(s: float) -> float:
     """Eq. 7, ``C_o = (1 - s) / 2`` with s limited to [-1, 1]."""
     return (1.0 - FUNCTIONS["clip"].scalar(s, -1.0, 1.0)) / 2.0
@@ -393,7 +401,8 @@ class ReferenceEvaluator:
             else:
                 D = float(template.D)
             for instance in group.instances:
-                self.rows.append((instance.frame, index[instance.u], index[instance.v], fn, template.kind, D,
+                kind = "separation" if template.kind == "position" and template.at_least else template.kind
+                self.rows.append((instance.frame, index[instance.u], index[instance.v], fn, kind, D,
                                   float(template.lam)))
 
     def values(self, state) -> list[float]:
@@ -415,6 +424,8 @@ class ReferenceEvaluator:
         for value, (_, _, _, _, kind, D, template_lam) in zip(self.values(state), self.rows, strict=True):
             if kind == "position":
                 out.append(position_cost(value, D, template_lam if lam is None else lam))
+            elif kind == "separation":
+                out.append(separation_cost(value, D, template_lam if lam is None else lam))
             else:
                 out.append(orientation_cost(value))
         return out

@@ -29,7 +29,8 @@ def describe_templates(spec: Spec) -> list[dict]:
         if edge.is_self:
             rows.append({"edge": edge.name, "template": "", "kind": "status", "D": None, "lambda": None,
                          "distance": "", "suitability": "", "conditions": "", "reverse": None,
-                         "weight": None, "auxiliary": False, "tolerance": None, "tolerance unit": None})
+                         "weight": None, "auxiliary": False, "at least": False, "tolerance": None,
+                         "tolerance unit": None})
             continue
         for t in edge.templates:
             parts = [c for c in (edge.when, t.when) if c is not None]
@@ -45,7 +46,7 @@ def describe_templates(spec: Spec) -> list[dict]:
                 "lambda": t.lam if t.kind == "position" else None,
                 "distance": _text(t.d), "suitability": _text(t.s) or extra,
                 "conditions": conditions, "reverse": edge.reverse, "weight": t.weight,
-                "auxiliary": t.auxiliary,
+                "auxiliary": t.auxiliary, "at least": t.at_least,
                 # when it counts as met, in its unit (the default filled in; see Template.cost_tolerance)
                 "tolerance": None if t.kind == "attachment" else round(t.met_within, 6),
                 "tolerance unit": {"position": "m", "orientation": "degrees"}.get(t.kind),
@@ -60,7 +61,7 @@ def describe_templates(spec: Spec) -> list[dict]:
                 "distance": _text(t.d), "suitability": _text(t.s),
                 "conditions": " and ".join(f"({_text(c)})" if len(parts) > 1 and isinstance(c, ast.BoolOp)
                                            and c.op == "or" else _text(c) for c in parts),
-                "reverse": None, "weight": t.weight, "auxiliary": t.auxiliary,
+                "reverse": None, "weight": t.weight, "auxiliary": t.auxiliary, "at least": t.at_least,
                 "tolerance": round(t.met_within, 6),
                 "tolerance unit": {"position": "m", "orientation": "degrees"}[t.kind],
             })

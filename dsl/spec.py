@@ -131,6 +131,7 @@ class Template:
     anchor: str | None = None
     free: bool = False
     tolerance: float | None = None  # as written: metres (position) or degrees (orientation); None: the default
+    at_least: bool = False  # a position template met while d >= D / λ (u keeps away from v), not d <= λD
     source: dict = field(default_factory=dict, compare=False, repr=False)  # the text as written
 
     @property
@@ -147,7 +148,8 @@ class Template:
     @property
     def cost_tolerance(self) -> float:
         """The largest cost (Eq. 6 or Eq. 7, at λ = 1) at which the constraint counts as met: a position
-        ``tolerance`` of t metres is ``1 - exp(-t)`` (d at most t beyond λD), an orientation one of a
+        ``tolerance`` of t metres is ``1 - exp(-t)`` (d at most t beyond λD, or with ``at least`` at most t short of
+        D / λ), an orientation one of a
         degrees ``(1 - cos a) / 2`` (s at least cos a). Without one: 0.01 and 15 degrees."""
         if self.kind == "position":
             return 0.01 if self.tolerance is None else -math.expm1(-self.tolerance)
@@ -788,8 +790,8 @@ class _Checker:
             if key not in data:
                 raise self.error(path, f"missing key {key!r}: {_a(kind)} template needs {', '.join(needs)}")
         forbidden = {"position": ("s", "parent", "anchor", "free"),
-                     "orientation": ("D", "d", "parent", "anchor", "free"),
-                     "attachment": ("D", "d", "s", "lambda", "tolerance")}[kind]
+                     "orientation": ("D", "d", "parent", "anchor", "free", "at least"),
+                     "attachment": ("D", "d", "s", "lambda", "tolerance", "at least")}[kind]
         for key in forbidden:
             if key in data:
                 raise self.doc.error(path + (key,), f"{_a(kind)} template takes no {key!r}", key=True)
@@ -801,6 +803,10 @@ class _Checker:
                 D = float(data["D"])
                 if D < 0:
                     raise self.error(path + ("D",), f"the target distance D must be >= 0, not {D}")
+        at_least = bool(data.get("at least", False))
+        if at_least and D_expr is None and D == 0:
+            raise self.error(path + ("D",), "with 'at least: true' the template is met while d >= D, which a "
+                             "distance always is for D = 0: give the distance u keeps from v (D > 0)")
         tolerance = data.get("tolerance")
         if tolerance is not None:
             tolerance = float(tolerance)
@@ -814,7 +820,7 @@ class _Checker:
             s=self.expression(path + ("s",)) if "s" in data else None,
             when=self.cond(path + ("when",)), weight=float(data.get("weight", 1.0)),
             auxiliary=bool(data.get("auxiliary", False)), parent=data.get("parent"), anchor=data.get("anchor"),
-            free=bool(data.get("free", False)), tolerance=tolerance, source=dict(data),
+            free=bool(data.get("free", False)), tolerance=tolerance, at_least=at_least, source=dict(data),
         )
 
     def names(self, path) -> frozenset[str] | None:

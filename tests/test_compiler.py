@@ -404,3 +404,56 @@ def test_instances_and_presence():
     assert [c.name for c in compiled.categories] == ["person", "cup", "guest"]
     assert compiled.present.tolist() == [[True, True, False], [True, False, True]]
     assert compiled.n_frames == 2 and compiled.zero_state(3).shape == (3, 2, 3, 5)
+
+
+# -- at least: a relation that must not hold -------------------------------------------------------------------
+
+APART = parse_spec("""\
+format: activity-snippets/spec
+version: 1
+venue: apart
+nodes:
+  person: {kind: character}
+  table: {kind: furniture, footprint: {box: [0.8, 0.8]}}
+edges:
+  not next to:
+    reverse: not next to by
+    templates:
+      - {name: apart, kind: position, D: 0.5, d: 'dist(u.position, v.boundary)', at least: true, tolerance: 0.05}
+      - {name: near, kind: position, D: 0.5, d: 'dist(u.position, v.boundary)'}
+""", "apart.yaml")
+
+
+def test_an_at_least_template_is_met_away_and_costs_more_the_nearer_u_comes():
+    from constraints.compiler import separation_cost
+    from constraints.testing import costs, place
+    # the table's edge at x = 0.4: d = x - 0.4 outside, 0 inside
+    got = {x: costs(APART, "not next to", place("person", x, 0.0), place("table")) for x in (2.0, 0.9, 0.7, 0.5, 0.0)}
+    assert got[2.0] == {"apart": 0.0, "near": pytest.approx(1 - math.exp(0.5 - 1.6))}
+    assert got[0.9]["apart"] == 0.0 and got[0.9]["near"] == 0.0  # d = 0.5: both exactly on their bound
+    assert got[0.7]["apart"] == pytest.approx(1 - math.exp(0.3 - 0.5)) and got[0.7]["near"] == 0.0
+    assert got[0.0]["apart"] == pytest.approx(1 - math.exp(-0.5))
+    assert 0.0 < got[0.7]["apart"] < got[0.5]["apart"] < got[0.0]["apart"]
+    # λ relaxes it: the bound is D / λ
+    assert costs(APART, "not next to", place("person", 0.7, 0.0), place("table"), lam=2.0)["apart"] == 0.0
+    assert float(separation_cost(0.1, 0.5, lam=2.0)) == pytest.approx(1 - math.exp(0.1 - 0.25))
+
+
+def test_an_at_least_template_is_met_within_its_tolerance():
+    frame = KeyframeDescription.build([("p", "person"), ("t", "table")], [("p", "t", "not next to")])
+    compiled = compile_constraints(APART, [frame])
+    state = compiled.zero_state(1)[0]
+    for x, met in ((0.86, True), (0.84, False)):  # 0.46 and 0.44 m from the edge: 0.05 m short is the limit
+        state[0, compiled.instances.index("p"), X] = x
+        report = {c.template: ok for c, _, ok in compiled.report(state)}
+        assert report["apart"] is met
+
+
+def test_at_least_takes_a_positive_D_and_only_position_templates():
+    text = APART.document.text
+    with pytest.raises(UserError, match=r"apart.yaml:11:42: .*D: with 'at least: true'.*D > 0"):
+        parse_spec(text.replace("D: 0.5, d: 'dist(u.position, v.boundary)', at least", "D: 0, d: 'dist(u.position, "
+                                "v.boundary)', at least"), "apart.yaml")
+    with pytest.raises(UserError, match=r"an orientation template takes no 'at least'"):
+        parse_spec(text.replace("{name: near, kind: position, D: 0.5, d: 'dist(u.position, v.boundary)'}",
+                                "{name: near, kind: orientation, s: '1', at least: true}"), "apart.yaml")

@@ -97,6 +97,7 @@ edges:
       - {name: face, kind: orientation, s: "dot(u.forward, -normal(v.boundary, u.position))"}
       - {name: seat, kind: orientation, s: "dot(u.head_forward, dir(u.head, v.seat))"}
       - {name: within the stool, kind: position, D: 0.0, d: "overhang(u.footprint, v.boundary)"}
+      - {name: not next to it, kind: position, D: 0.8, lambda: 1.25, d: "dist(u.hand, v.position)", at least: true}
   carry:
     reverse: carried by
     when: u is character and v is item

@@ -25,7 +25,8 @@ from constraints.testing import costs, place
 from dsl import ast
 from dsl.spec import load_spec
 
-SPEC_PATHS = sorted(str(p) for p in Path("specs").glob("*.yaml"))
+# the shipped specs, and the docs' examples (the café terrace's 'at least' template among them)
+SPEC_PATHS = sorted(str(p) for p in [*Path("specs").glob("*.yaml"), *Path("docs/examples").glob("*.yaml")])
 SPECS = {path: load_spec(path) for path in SPEC_PATHS}
 PROPERTY = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                             HealthCheck.filter_too_much])
@@ -345,7 +346,9 @@ def test_position_templates(path, edge, template, data, fixed_at, start, away, m
             except Ambiguous:
                 continue
             cost = template_cost(path, edge, template, u, poses["u"], v, poses["v"], lam=lam)
-            if expected_d < lam * D - 1e-9:  # the relation holds: exactly zero
+            if t.at_least:  # Eq. 6 turned round: met from D / λ on, growing as d falls short of it
+                check_at_least(cost, expected_d, D / lam, previous, r)
+            elif expected_d < lam * D - 1e-9:  # the relation holds: exactly zero
                 assert cost == 0.0, (r, expected_d, cost)
             elif expected_d <= lam * D + 1e-12:  # on the threshold, up to rounding
                 assert cost <= 1e-9, (r, expected_d, cost)
@@ -355,8 +358,22 @@ def test_position_templates(path, edge, template, data, fixed_at, start, away, m
                 if previous is not None and expected_d > previous[0] + 1e-6:
                     assert cost > previous[1], ("the cost must grow with the violation", r)
             if r == 0.0 and "overhang" not in ast.unparse(d):  # at the point it measures to, the distance is 0
-                assert expected_d == pytest.approx(0.0, abs=1e-9) and cost <= 1e-9
+                assert expected_d == pytest.approx(0.0, abs=1e-9)
+                assert cost <= 1e-9 if not t.at_least else cost == pytest.approx(1 - math.exp(-D / lam))
             previous = (expected_d, cost)
+
+
+def check_at_least(cost, d, bound, previous, r):
+    """An ``at least`` template's cost: 0 while d >= D / λ, ``1 - exp(d - D/λ)`` below, growing as d falls."""
+    if d > bound + 1e-9:
+        assert cost == 0.0, (r, d, cost)
+    elif d >= bound - 1e-12:
+        assert cost <= 1e-9, (r, d, cost)
+    elif d < bound - 1e-6:
+        assert cost == pytest.approx(1 - math.exp(d - bound), abs=1e-9), (r, d)
+        assert cost > 0.0
+        if previous is not None and d < previous[0] - 1e-6:
+            assert cost > previous[1], ("the cost must grow as u comes nearer", r)
 
 
 # -- orientation templates ------------------------------------------------------------------------------------

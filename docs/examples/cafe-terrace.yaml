@@ -22,6 +22,17 @@ nodes:                                # by key: a new category, after the bar's
     tops:
       top: {height: 1.05}
 
+edges:                                # by name: a new edge category, after the bar's
+  keeps clear of:                     # a relation that must not hold: u is not next to v
+    reverse: kept clear of by
+    when: u is character and v is furniture
+    templates:
+      - name: clear
+        kind: position
+        D: 0.6
+        d: dist(u.position, v.boundary)   # 0 inside the footprint
+        at least: true                    # met while d >= D: at least 0.6 m from its edge
+
 rules:
   surfaces:                           # its own first: this rule decides before the bar's (on: [bar counter])
     - when: u is glass

@@ -383,7 +383,8 @@ def _setup_scene_axes(ax, spec: Spec, bounds: tuple[float, float, float, float])
     hx, hy = spec.room_size[0] / 2, spec.room_size[1] / 2
     ax.add_patch(patches.Rectangle((-hx, -hy), 2 * hx, 2 * hy, fc="#fbfbf8", ec="none", zorder=0))
     for a, b in spec.room.walls().segments:  # the walls; a door is a gap between two of them
-        ax.add_line(Line2D((a[0], b[0]), (a[1], b[1]), color="#666666", lw=2.5, solid_capstyle="projecting", zorder=0.5))
+        ax.add_line(Line2D((a[0], b[0]), (a[1], b[1]), color="#666666", lw=2.5, solid_capstyle="projecting",
+                           zorder=0.5))
     ax.set_xlim(bounds[0], bounds[1])
     ax.set_ylim(bounds[2], bounds[3])
     ax.set_aspect("equal")

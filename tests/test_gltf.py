@@ -112,11 +112,23 @@ def test_reloads_with_one_node_per_instance_and_keyframe_times(serve_food, serve
     names = [n.name for n in document.nodes]
     ids = snippet.instance_ids
     characters = [i for i in ids if spec.categories[_category(snippet, i)].is_character]
-    assert len(document.nodes) == 1 + len(ids) + len(characters)  # floor, instances, heads
+    assert len(document.nodes) == 2 + len(ids) + len(characters)  # floor, walls, instances, heads
     assert all(names.count(i) == 1 for i in ids)
     assert sorted(n for n in names if n.endswith(" head")) == sorted(f"{c} head" for c in characters)
     scene = document.scenes[document.scene]
-    assert {document.nodes[i].name for i in scene.nodes} == {"floor", *ids}
+    assert {document.nodes[i].name for i in scene.nodes} == {"floor", "walls", *ids}
+    # the walls stand outside the room's outline, cut away at WALL_HEIGHT, with the door a gap between two pieces
+    walls = next(n for n in document.nodes if n.name == "walls")
+    mesh = document.meshes[walls.mesh]
+    assert len(mesh.primitives) == len(spec.room.walls().segments) == 5 and walls.extras["doors"] == 1
+    points = np.concatenate([_accessor(document, p.attributes.POSITION) for p in mesh.primitives]).astype(float)
+    hx, hy = spec.room_size[0] / 2, spec.room_size[1] / 2
+    x, height, z = points.T  # y-up: the room's y is -z
+    assert np.all((np.abs(x) >= hx - 1e-6) | (np.abs(z) >= hy - 1e-6))  # nothing inside the room
+    assert height.min() == 0.0 and height.max() == pytest.approx(gltf.WALL_HEIGHT)
+    door = spec.room.doors[0]
+    south = points[np.abs(z - (-door.at[1])) < gltf.WALL_THICKNESS + 1e-6]  # the south wall's pieces
+    assert not np.any(np.abs(south[:, 0] - door.at[0]) < door.width / 2 - 1e-6)  # nothing across the door
     keyframe_times = np.arange(len(snippet.keyframes)) * gltf.SECONDS_PER_KEYFRAME
     assert scene.extras["keyframe_times"] == keyframe_times.tolist()
     for sampler in document.animations[0].samplers:

@@ -169,6 +169,19 @@ def test_page_loads_without_console_errors(loaded):
     assert driver.title == "serve food (restaurant)"
 
 
+def test_the_walls_stand_around_the_room_with_a_gap_at_the_door(loaded):
+    driver, _ = loaded
+    walls = np.array(driver.execute_script("return snippetViewer.walls()"))
+    assert len(walls) == 5  # four walls, the south one in two pieces either side of the front door
+    x0, y0, z0, x1, y1, z1 = walls.T
+    assert np.allclose(z0, 0.0) and np.allclose(z1, 1.0)
+    hx, hy = 4.0, 3.0  # the restaurant is 8 x 6 m
+    outside = (x1 <= -hx + 1e-4) | (x0 >= hx - 1e-4) | (y1 <= -hy + 1e-4) | (y0 >= hy - 1e-4)
+    assert outside.all()  # every piece stands outside the floor
+    south = walls[y1 <= -hy + 1e-4]
+    assert len(south) == 2 and sorted(np.round([south[:, 3].min(), south[:, 0].max()], 4)) == [-0.5, 0.5]
+
+
 def _canvas_pixels(driver) -> np.ndarray:
     from PIL import Image
 

@@ -33,6 +33,10 @@ SECONDS_PER_KEYFRAME = 2.0
 CIRCLE_SEGMENTS = 24
 HEAD_SIZE = (0.2, 0.17, 0.22)  # x (forward), y, z: the head's box around the head anchor
 FLOOR_THICKNESS = 0.02
+# the walls are cut away at a metre (what stands in the room stays in sight from above), 10 cm thick, outside
+# the room's outline; a door is a gap between two of them
+WALL_HEIGHT = 1.0
+WALL_THICKNESS = 0.1
 
 # glTF enums
 _FLOAT, _UNSIGNED_SHORT, _UNSIGNED_INT = 5126, 5123, 5125
@@ -43,6 +47,7 @@ _TRIANGLES = 4
 FURNITURE_COLOUR = (0.45, 0.30, 0.17, 1.0)
 ITEM_COLOUR = (0.80, 0.16, 0.12, 1.0)
 FLOOR_COLOUR = (0.62, 0.62, 0.60, 1.0)
+WALL_COLOUR = (0.80, 0.79, 0.75, 1.0)
 NOSE_COLOUR = (0.05, 0.05, 0.12, 1.0)
 CHARACTER_COLOURS = ((0.10, 0.30, 0.85, 1.0), (0.15, 0.55, 0.90, 1.0), (0.25, 0.20, 0.70, 1.0),
                      (0.05, 0.45, 0.65, 1.0), (0.35, 0.45, 0.95, 1.0))
@@ -238,6 +243,22 @@ def head_parts(category) -> tuple[MeshPart, MeshPart]:
     return head, nose
 
 
+def wall_outlines(spec) -> list[np.ndarray]:
+    """The footprint of each wall piece (counter-clockwise, z-up): ``WALL_THICKNESS`` outside its segment.
+
+    >>> from dsl.spec import load_spec
+    >>> [o.round(2).tolist() for o in wall_outlines(load_spec("specs/kitchen.yaml"))][-1]   # east of the door
+    [[0.45, -2.1], [0.45, -2.2], [3.0, -2.2], [3.0, -2.1]]
+    """
+    walls = spec.room.walls()
+    out = []
+    for (a, b), (nx, ny) in zip(walls.segments, walls.normals, strict=True):
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        offset = WALL_THICKNESS * np.array([nx, ny])
+        out.append(np.array([a, a + offset, b + offset, b]))
+    return out
+
+
 def to_y_up(points: np.ndarray) -> np.ndarray:
     """``(x, y, z)`` z-up to glTF's y-up ``(x, z, -y)``.
 
@@ -403,6 +424,12 @@ def export_glb(snippet: Snippet, spec, samples=None) -> bytes:
     floor = builder.mesh("floor", [(box((width, depth, FLOOR_THICKNESS), (0.0, 0.0, -FLOOR_THICKNESS / 2)),
                                     builder.material("floor", FLOOR_COLOUR))])
     roots = [builder.node({"name": "floor", "mesh": floor})]
+    walls = wall_outlines(spec)
+    if walls:
+        material = builder.material("wall", WALL_COLOUR)
+        mesh = builder.mesh("walls", [(prism(outline, 0.0, WALL_HEIGHT), material) for outline in walls])
+        roots.append(builder.node({"name": "walls", "mesh": mesh, "extras": {"part": "walls",
+                                                                             "doors": len(spec.room.doors)}}))
 
     time_accessor = builder.accessor(times, "SCALAR", bounds=True)
     samplers, channels = [], []

@@ -97,6 +97,17 @@ const [roomX, roomY] = DATA.room;
 const floor = new THREE.Mesh(new THREE.PlaneGeometry(roomX, roomY), material(DATA.floorColour));
 floor.rotation.x = -Math.PI / 2; // the plane lies in x-y: turn it onto the y-up floor
 scene.add(floor);
+const wallMeshes = [];
+for (const flat of DATA.walls || []) { // each wall piece's footprint, z-up (x, y pairs), cut away at wallHeight
+  const shape = new THREE.Shape();
+  for (let i = 0; i < flat.length; i += 2) (i ? shape.lineTo : shape.moveTo).call(shape, flat[i], flat[i + 1]);
+  const wall = new THREE.Mesh(new THREE.ExtrudeGeometry(shape, { depth: DATA.wallHeight, bevelEnabled: false }),
+    material(DATA.wallColour));
+  wall.rotation.x = -Math.PI / 2; // the shape lies in x-y and extrudes along +z: stand it on the y-up floor
+  wall.name = "wall";
+  scene.add(wall);
+  wallMeshes.push(wall);
+}
 const gridPoints = []; // half-metre lines over the room's floor only
 for (let x = -roomX / 2; x <= roomX / 2 + EPS; x += 0.5) gridPoints.push(x, 0.003, -roomY / 2, x, 0.003, roomY / 2);
 for (let y = -roomY / 2; y <= roomY / 2 + EPS; y += 0.5) gridPoints.push(-roomX / 2, 0.003, y, roomX / 2, 0.003, y);
@@ -474,5 +485,10 @@ window.snippetViewer = {
   instanceVisible: (id) => (byId.has(id) ? sample(byId.get(id), time).visible : null),
   label: (id) => (byId.has(id) ? sample(byId.get(id), time).label : null),
   graphNodes: () => [...svg.querySelectorAll("g[data-id]")].map((g) => g.getAttribute("data-id")),
+  // each wall piece's bounds in the snippet's z-up frame: [x0, y0, z0, x1, y1, z1]
+  walls: () => wallMeshes.map((w) => {
+    const b = new THREE.Box3().setFromObject(w);
+    return [b.min.x, -b.max.z, b.min.y, b.max.x, -b.min.z, b.max.y];
+  }),
 };
 document.body.dataset.ready = "true";

@@ -170,6 +170,8 @@ def viewer_data(snippet: Snippet, spec, animation) -> dict:
                                     for e in frame.edges]})
     return {"label": snippet.label, "venue": snippet.venue, "source": snippet.source,
             "room": [float(x) for x in spec.room_size], "floorColour": _hex(gltf.FLOOR_COLOUR),
+            "walls": [_rounded(outline.reshape(-1)) for outline in gltf.wall_outlines(spec)],
+            "wallColour": _hex(gltf.WALL_COLOUR), "wallHeight": gltf.WALL_HEIGHT,
             "times": _rounded(times), "keyframeTimes": _rounded(keyframe_times), "holdEnds": _rounded(hold_ends),
             "categories": categories, "instances": instances, "labelNames": label_names,
             "keyframes": keyframes, "edgeColours": edge_colours(spec)}

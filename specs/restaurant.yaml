@@ -24,8 +24,20 @@ characters:
 
 nodes:
   customer: {kind: character, roles: [guest]}
-  waiter: {kind: character, roles: [staff]}
-  waitress: {kind: character, roles: [staff]}
+  # the staff stand and walk all the time: their legs are under their hips, not forward like a sitter's knees
+  # (a waiter walking up to a seated guest does not sweep a chair's seat with the knees)
+  waiter:
+    kind: character
+    roles: [staff]
+    bands:
+      - {name: legs, from: 0.0, to: 0.6, footprint: {circle: 0.14}, offset: [0.05, 0.0]}
+      - {name: torso, from: 0.6, to: 1.45, footprint: {circle: 0.2}}
+  waitress:
+    kind: character
+    roles: [staff]
+    bands:
+      - {name: legs, from: 0.0, to: 0.6, footprint: {circle: 0.14}, offset: [0.05, 0.0]}
+      - {name: torso, from: 0.6, to: 1.45, footprint: {circle: 0.2}}
 
   table:
     kind: furniture

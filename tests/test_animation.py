@@ -355,10 +355,10 @@ def test_a_leaving_character_walks_out_of_the_room(spec):
     assert first < last < second  # seen walking out during the transition, not in keyframe 2
     assert not w.visible[last + 1:].any()
     x, y = w.positions[last, :2]
-    reach = 0.15 + 0.14  # the restaurant is 8 × 6 m; the knees reach furthest from the centre
+    reach = 0.2  # the restaurant is 8 × 6 m; a standing waiter's torso reaches furthest (the legs are under it)
     door = spec.room.doors[0]  # the front door, 1 m wide in the middle of the south wall: it leaves through it
     assert door.at == (0.0, -3.0)
-    assert abs(x - door.at[0]) < door.width / 2 and -3.0 + reach - 0.01 <= y < -3.0 + reach + 0.08
+    assert abs(x - door.at[0]) < door.width / 2 and -3.0 + reach <= y < -3.0 + reach + 0.1, (x, y)
     steps = np.hypot(*np.diff(w.positions[shown, :2], axis=0).T)
     assert steps.max() <= 1.2 / animation.fps + 1e-9  # it walks there: no jump
     assert w.labels[last] == "walking" and w.labels[last + 1] == "absent"
@@ -380,7 +380,8 @@ def test_an_arriving_character_walks_in_from_the_edge(spec):
     assert first < shown[0] < second and np.all(np.diff(shown) == 1)  # there from its entry on
     x, y = w.positions[shown[0], :2]
     door = spec.room.doors[0]  # it comes in through the front door, in the middle of the south wall
-    assert -3.0 + 0.29 - 0.01 <= y < -3.0 + 0.29 + 0.08 and abs(x - door.at[0]) < door.width / 2
+    reach = 0.2  # a standing waiter's torso reaches furthest (the legs are under it)
+    assert -3.0 + reach <= y < -3.0 + reach + 0.1 and abs(x - door.at[0]) < door.width / 2, (x, y)
     assert w.labels[shown[0]] == "walking"
     assert np.hypot(*np.diff(w.positions[shown, :2], axis=0).T).max() <= 1.2 / animation.fps + 1e-9
     assert tuple(w.positions[second]) == (-0.8, -1.8, 0.0) and w.yaw[second] == 0.3

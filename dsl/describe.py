@@ -22,7 +22,7 @@ def describe_templates(spec: Spec) -> list[dict]:
     >>> [(r["kind"], r["conditions"]) for r in rows if r["edge"] == "hold"]
     [('attachment', 'u is character and v is item')]
     >>> [(r["template"], r["tolerance"], r["tolerance unit"]) for r in rows if r["edge"] == "talk to"]
-    [('orientation', 15.0, 'degrees'), ('position', 0.01005, 'm')]
+    [('head towards', 15.0, 'degrees'), ('body towards', 60.0, 'degrees'), ('position', 0.01005, 'm')]
     """
     rows = []
     for edge in spec.edges.values():

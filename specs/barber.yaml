@@ -148,6 +148,11 @@ edges:
         kind: orientation
         s: dot(u.head_forward, dir(u.head, v.head))
         when: u is character and v is character
+      - name: body towards      # the body turns to whom it talks to, within 60 degrees: the head does the rest
+        kind: orientation
+        s: dot(u.forward, dir(u.position, v.position))
+        when: u is staff and v is character   # staff stand; a seated guest's body keeps to its seat
+        tolerance: 60
       - name: within earshot
         kind: position
         D: 1.5

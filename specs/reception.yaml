@@ -144,6 +144,11 @@ edges:
         kind: orientation
         s: dot(u.head_forward, dir(u.head, v.head))
         when: u is character and v is character
+      - name: body towards      # the body turns to whom it talks to, within 60 degrees: the head does the rest
+        kind: orientation
+        s: dot(u.forward, dir(u.position, v.position))
+        when: u is character and v is character   # nobody sits here
+        tolerance: 60
       # across the desk: 0.8 m of desk plus a body on each side
       - name: within earshot
         kind: position

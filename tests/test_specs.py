@@ -285,3 +285,25 @@ def test_kitchen_soup_is_cooked_in_the_pot_and_served_in_a_dish():
     assert all(frames[cooking].has(f"onion{i}", "pot1", "inside") for i in (1, 2, 3)) and cooking < ready
     # both chefs take part
     assert {c.u for c in compiled.constraints if c.u.startswith("chef")} == {"chef1", "chef2"}
+
+
+@pytest.mark.parametrize("path, talker, partner", [("specs/restaurant.yaml", "waiter", "customer"),
+                                                   ("specs/barber.yaml", "barber", "customer"),
+                                                   ("specs/reception.yaml", "customer", "receptionist"),
+                                                   ("specs/reception.yaml", "receptionist", "customer")])
+def test_talk_to_turns_a_standing_talkers_body_within_60_degrees(path, talker, partner):
+    from constraints.testing import costs
+    spec = load_spec(path)
+    template = next(t for t in spec.edges["talk to"].templates if t.name == "body towards")
+    assert template.met_within == 60.0 and template.cost_tolerance == pytest.approx(0.25)
+    for turn in (0.0, 0.5, 1.0, math.pi / 3, 1.2, math.pi / 2, math.pi):  # the body this far off the partner
+        got = costs(path, "talk to", place(talker, 0.0, 0.0, facing=turn), place(partner, 1.0, 0.0))["body towards"]
+        assert got == pytest.approx((1 - math.cos(turn)) / 2, abs=1e-12)
+        assert (got <= template.cost_tolerance + 1e-12) == (turn <= math.pi / 3 + 1e-9)
+
+
+@pytest.mark.parametrize("path", ["specs/restaurant.yaml", "specs/barber.yaml"])
+def test_a_seated_guests_body_keeps_to_its_seat_when_it_talks(path):
+    from constraints.testing import costs
+    got = costs(path, "talk to", place("customer", 0.0, 0.0, facing=math.pi / 2), place("customer", 1.0, 0.0))
+    assert "body towards" not in got and got["head towards"] > 0.4  # only the head turns

@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install browser run test lint fuzz bench bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size data models eval clean
+.PHONY: install browser run test lint fuzz bench bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size data models eval venues clean
 
 install: $(STAMP)
 
@@ -65,6 +65,15 @@ bench-spec-size: $(STAMP)
 PLAY_LABELS ?= "cook onion soup"
 bench-play: $(STAMP)
 	$(PY) benchmarks/bench_play.py --labels $(PLAY_LABELS) --sessions 20 --steps 20
+
+# The two example venues written from the docs alone (examples/venues/NOTES.md): each one's data from its
+# script, then its model (20 epochs, about 2 and 3.5 minutes on one thread of the shared 2-core machine).
+venues: $(STAMP)
+	mkdir -p data
+	$(PY) examples/venues/make_data.py --venue clinic -o data/venue-clinic.jsonl
+	$(PY) examples/venues/make_data.py --venue bar -o data/venue-bar.jsonl
+	OMP_NUM_THREADS=1 $(VENV)/bin/snippet train --data data/venue-clinic.jsonl --out examples/venues/models/clinic.pt --epochs 20 --quiet
+	OMP_NUM_THREADS=1 $(VENV)/bin/snippet train --data data/venue-bar.jsonl --out examples/venues/models/bar.pt --epochs 20 --quiet
 
 # Training datasets (README, "Training data"): one line per dataset, each written whole or not at all.
 data: $(STAMP)

@@ -11,6 +11,7 @@ the check and the exports (scipy.ndimage, shapely) are imported inside those ada
 
 from __future__ import annotations
 
+import hashlib
 import json
 import signal
 import sys
@@ -21,6 +22,7 @@ from constraints.compiler import check_descriptions, compile_constraints
 from constraints.errors import CompileError
 from dsl.describe import describe_categories, describe_rules, describe_templates
 from dsl.spec import load_spec
+from snippet import guard
 from snippet.errors import DataError, UserError
 from snippet.guard import check_output_file
 from snippet.io import (
@@ -572,20 +574,41 @@ def check(args) -> int:
     from app.export import gltf
 
     path = Path(args.snippet)
+    spec_path = args.spec
     if path.is_dir():
-        path = path / "snippet.json"
+        folder, path = path, path / "snippet.json"
         if not path.is_file():
             raise UserError(f"{args.snippet}: no snippet.json in this folder (give a run's output folder or an "
                             "instantiated snippet file)")
+        if spec_path is None:
+            spec_path = _recorded_spec(folder)
     if not args.tolerance >= 0:
         raise UserError(f"--tolerance must be 0 or more metres, got {args.tolerance}")
-    snippet, spec = gltf.load_posed(str(path), args.spec)
+    snippet, spec = gltf.load_posed(str(path), spec_path)
     verdict = check_snippet(snippet, spec, tolerance=args.tolerance, walks=not args.keyframes_only)
     if args.json:
         print(json.dumps({"snippet": str(path), "spec": shown_path(spec.path), **verdict.to_dict()}, indent=2))
     else:
         print(f"{path}: {format_verdict(verdict, limit=args.limit)}")
     return 0 if verdict.passed else 1
+
+
+def _recorded_spec(folder: Path) -> str | None:
+    """The spec a run's folder was made with, as its report.json records it (``snippet run --spec``), when that
+    file is still there unchanged (its SHA-256); else None, and the venue's shipped spec judges."""
+    report = folder / "report.json"
+    if not report.is_file():
+        return None
+    try:
+        recorded = guard.read_json(report, UserError).get("spec", {})
+        name, digest = recorded.get("file"), recorded.get("sha256")
+        if not isinstance(name, str) or not Path(name).is_file():
+            return None
+        if hashlib.sha256(guard.read_bytes(name, UserError)).hexdigest() != digest:
+            return None
+    except (UserError, AttributeError):
+        return None
+    return name
 
 
 def report_dict(result) -> dict:

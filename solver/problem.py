@@ -126,12 +126,12 @@ class Problem:
         for group in compiled.groups:
             if dependencies(group.expression, group.u_category, group.v_category).names_room:
                 self.walled[group.u_index] = True
-        # the centre furniture: the first instance of the spec's centre category (else of any furniture)
-        # that no constraint places in the room
+        # the centre furniture: the first instance of the spec's centre category, else the first furniture
+        # that no constraint places in the room (the walls hold such pieces in place)
         centre = None
         for i, c in enumerate(cats):
-            if not self.pinned and c.kind == "furniture" and (spec.center is None or c.name == spec.center) \
-                    and not self.walled[i]:
+            if not self.pinned and c.kind == "furniture" and (c.name == spec.center if spec.center is not None
+                                                              else not self.walled[i]):
                 centre = i
                 break
         self.centre = centre

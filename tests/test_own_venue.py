@@ -191,6 +191,17 @@ def test_snippet_run_with_the_own_spec_writes_every_file(clinic, tmp_path, capsy
     # the run's keyframes instantiate in the own venue through the single-purpose command as well
     assert main(["instantiate", str(out / "keyframes.json"), "--spec", str(clinic["spec"]), "-o",
                  str(tmp_path / "again.json"), "--iterations", "200", "--quiet"]) == 0
+    # snippet check judges the folder with the spec its report names, without --spec
+    capsys.readouterr()
+    assert main(["check", str(out), "--json"]) in (0, 1)
+    assert json.loads(capsys.readouterr().out)["spec"] == str(clinic["spec"])
+    # a spec changed since the run is not trusted: the venue has no shipped spec, so that is one message
+    changed = tmp_path / "changed.yaml"
+    changed.write_text(Path(clinic["spec"]).read_text() + "\n# edited\n")
+    report["spec"] = {"file": str(changed), "sha256": "0" * 64}
+    (out / "report.json").write_text(json.dumps(report))
+    assert main(["check", str(out)]) == 2
+    assert "no shipped spec" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("command", ["run", "play", "generate"])

@@ -266,3 +266,20 @@ def test_a_walker_who_leaves_goes_out_through_the_door():
     hx, hy = doorless.room_size[0] / 2, doorless.room_size[1] / 2
     assert min(hx - abs(end[0]), hy - abs(end[1])) < 0.5
     assert math.dist(end[:2], start[:2]) <= math.dist(last[:2], start[:2]) + 1e-9
+
+
+def test_an_explicit_centre_is_fixed_even_when_a_placement_rule_names_the_room():
+    text = SHELVES.replace("room: {size: [4.0, 3.0],", "room: {size: [4.0, 3.0], center: crate,") + """  - name: square
+    when: u is crate
+    templates:
+      - {name: square, kind: orientation, s: "2 * (2 * dot(u.forward, normal(walls, u.position)) ^ 2 - 1) ^ 2 - 1"}
+"""
+    spec = parse_spec(text, "store.yaml")
+    nodes = [("shelf0", "shelf"), ("crate", "crate"), ("clerk", "clerk")]
+    snippet = Snippet("stock", "store room", (KeyframeDescription.build(nodes, [("clerk", "crate", "next to")]),))
+    result = instantiate(compile_constraints(spec, snippet.keyframes), seed=0, iterations=400, label="stock")
+    assert pose_row(result.snippet.poses[0]["crate"]).tolist() == [0.0, 0.0, 0.0, 0.0, 0.0]
+    # without room.center, the first furniture no placement rule names the room is fixed: here none is free
+    free = parse_spec(text.replace(" center: crate,", ""), "store.yaml")
+    result = instantiate(compile_constraints(free, snippet.keyframes), seed=0, iterations=400, label="stock")
+    assert pose_row(result.snippet.poses[0]["crate"]).tolist() != [0.0, 0.0, 0.0, 0.0, 0.0]

@@ -66,7 +66,7 @@ def test_json_output_parses_and_matches_the_spec(capsys, path):
 
 def test_the_restaurant_table_shows_the_templates(capsys):
     _, out, _ = run(capsys, "compile", "specs/restaurant.yaml")
-    line = next(line for line in out.splitlines() if line.startswith("talk to") and "position" in line)
+    line = next(line for line in out.splitlines() if line.startswith("talk to") and re.search(r"\sposition\s", line))
     assert "dist(u.position, v.position)" in line and re.search(r"\s1\.5\s+1\s", line)
     assert "implicit 'just put down': add 'in contact with' when u is character and had(hold) and not has(hold)" \
         in out

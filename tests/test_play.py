@@ -217,10 +217,11 @@ def test_a_move_puts_the_player_there_without_a_keyframe(server):
 
 
 def _furniture_in_the_room(state) -> str:
-    """A furniture whose centre the player could stand at were it not there (away from the walls)."""
-    half_x, half_y = state["room"][0] / 2 - 0.3, state["room"][1] / 2 - 0.3
+    """A furniture whose centre the player could stand at were it not there (its body inside the walls: the
+    kitchen's fixtures stand with their backs to the walls, their centres 0.3 m from them)."""
+    half_x, half_y = state["room"][0] / 2 - 0.3 + 1e-6, state["room"][1] / 2 - 0.3 + 1e-6
     return next(n["id"] for n in state["nodes"] if n["kind"] == "furniture"
-                and abs(state["poses"][n["id"]]["x"]) < half_x and abs(state["poses"][n["id"]]["y"]) < half_y)
+                and abs(state["poses"][n["id"]]["x"]) <= half_x and abs(state["poses"][n["id"]]["y"]) <= half_y)
 
 
 @pytest.mark.parametrize("where, expected", [

@@ -368,6 +368,7 @@ placement:
         # cos(4a) of the angle a between the counter's forward and the nearest wall's normal: 1 at every
         # quarter turn, -1 half-way between
         s: 2 * (2 * dot(u.forward, normal(walls, u.position)) ^ 2 - 1) ^ 2 - 1
+        tolerance: 12         # degrees of 4a: 3 degrees of turn (a counter 10 degrees off the walls looks askew)
       - name: within the room
         kind: position
         D: 0.0
@@ -387,6 +388,7 @@ placement:
         kind: orientation
         s: dot(u.forward, -normal(walls, u.position))
         weight: 5
+        tolerance: 3          # degrees: square to its wall, as a fitted kitchen is
       - name: within the room
         kind: position
         D: 0.0

@@ -377,12 +377,8 @@ def compile_constraints(spec: Spec, keyframes: Sequence[KeyframeDescription]) ->
                 d, s = spec.bind(template, cu, cv, facts)
                 expression = d if template.kind == "position" else s
                 key = (category, template.name, cu.name, cv.name, ast.unparse(expression))
-                group = groups.get(key)
-                if group is None:
-                    D = static_value(template.D_expr, cu, cv) if template.D_expr is not None else template.D
-                    group = groups[key] = ConstraintGroup(template, cu, cv, expression, D)
-                group.instances.append(ConstraintInstance(k, u, v, category, template.name, template.kind,
-                                                          implicit))
+                _group(groups, key, template, cu, cv, expression).instances.append(
+                    ConstraintInstance(k, u, v, category, template.name, template.kind, implicit))
         # placement: where each instance stands on its own (a shelf with its back to a wall), u = v; furniture
         # keeps one pose through the snippet, so its placement is one constraint, where it first appears
         for node in keyframes[k].nodes:
@@ -392,13 +388,8 @@ def compile_constraints(spec: Spec, keyframes: Sequence[KeyframeDescription]) ->
             for template in spec.placement_for(category):
                 expression = template.d if template.kind == "position" else template.s
                 key = ("placement", template.edge, template.name, category.name)
-                group = groups.get(key)
-                if group is None:
-                    D = static_value(template.D_expr, category, category) if template.D_expr is not None \
-                        else template.D
-                    group = groups[key] = ConstraintGroup(template, category, category, expression, D)
-                group.instances.append(ConstraintInstance(k, node.id, node.id, template.edge, template.name,
-                                                          template.kind))
+                _group(groups, key, template, category, category, expression).instances.append(
+                    ConstraintInstance(k, node.id, node.id, template.edge, template.name, template.kind))
     _check_attachments(attachments, keyframes)
     attachments = _assign_hands(attachments, instances)
     for group in groups.values():
@@ -406,6 +397,16 @@ def compile_constraints(spec: Spec, keyframes: Sequence[KeyframeDescription]) ->
         group.finalise(index)
     return CompiledConstraints(spec, keyframes, ids, [instances[i] for i in ids], list(groups.values()),
                                attachments, present)
+
+
+def _group(groups: dict[tuple, ConstraintGroup], key: tuple, template: Template, u: Category, v: Category,
+           expression: ast.Node) -> ConstraintGroup:
+    """The group of ``key``, made on first use with the template's target distance for the pair."""
+    group = groups.get(key)
+    if group is None:
+        D = static_value(template.D_expr, u, v) if template.D_expr is not None else template.D
+        group = groups[key] = ConstraintGroup(template, u, v, expression, D)
+    return group
 
 
 def _check_frame(spec: Spec, frame: KeyframeDescription, k: int, instances: dict[str, Category]):

@@ -32,40 +32,32 @@ def describe_templates(spec: Spec) -> list[dict]:
                          "weight": None, "auxiliary": False, "at least": False, "tolerance": None,
                          "tolerance unit": None})
             continue
-        for t in edge.templates:
-            parts = [c for c in (edge.when, t.when) if c is not None]
-            conditions = " and ".join(
-                f"({_text(c)})" if len(parts) > 1 and isinstance(c, ast.BoolOp) and c.op == "or" else _text(c)
-                for c in parts)
-            extra = ""
-            if t.kind == "attachment":
-                extra = f"parent {t.parent}, anchor {t.anchor}" + (", free on the surface" if t.free else "")
-            rows.append({
-                "edge": edge.name, "template": t.name, "kind": t.kind,
-                "D": (_text(t.D_expr) if t.D_expr is not None else t.D) if t.kind == "position" else None,
-                "lambda": t.lam if t.kind == "position" else None,
-                "distance": _text(t.d), "suitability": _text(t.s) or extra,
-                "conditions": conditions, "reverse": edge.reverse, "weight": t.weight,
-                "auxiliary": t.auxiliary, "at least": t.at_least,
-                # when it counts as met, in its unit (the default filled in; see Template.cost_tolerance)
-                "tolerance": None if t.kind == "attachment" else round(t.met_within, 6),
-                "tolerance unit": {"position": "m", "orientation": "degrees"}.get(t.kind),
-            })
+        rows.extend(_row(edge.name, t, edge.when, edge.reverse) for t in edge.templates)
     for rule in spec.placement:  # templates of one instance alone: its edge column names the rule
-        for t in rule.templates:
-            parts = [c for c in (rule.when, t.when) if c is not None]
-            rows.append({
-                "edge": f"placement: {rule.name}", "template": t.name, "kind": t.kind,
-                "D": (_text(t.D_expr) if t.D_expr is not None else t.D) if t.kind == "position" else None,
-                "lambda": t.lam if t.kind == "position" else None,
-                "distance": _text(t.d), "suitability": _text(t.s),
-                "conditions": " and ".join(f"({_text(c)})" if len(parts) > 1 and isinstance(c, ast.BoolOp)
-                                           and c.op == "or" else _text(c) for c in parts),
-                "reverse": None, "weight": t.weight, "auxiliary": t.auxiliary, "at least": t.at_least,
-                "tolerance": round(t.met_within, 6),
-                "tolerance unit": {"position": "m", "orientation": "degrees"}[t.kind],
-            })
+        rows.extend(_row(f"placement: {rule.name}", t, rule.when, None) for t in rule.templates)
     return rows
+
+
+def _row(edge: str, t, when, reverse) -> dict:
+    """The table row of one template of an edge category (or a placement rule) whose own ``when`` is ``when``."""
+    parts = [c for c in (when, t.when) if c is not None]
+    conditions = " and ".join(
+        f"({_text(c)})" if len(parts) > 1 and isinstance(c, ast.BoolOp) and c.op == "or" else _text(c)
+        for c in parts)
+    extra = ""
+    if t.kind == "attachment":
+        extra = f"parent {t.parent}, anchor {t.anchor}" + (", free on the surface" if t.free else "")
+    return {
+        "edge": edge, "template": t.name, "kind": t.kind,
+        "D": (_text(t.D_expr) if t.D_expr is not None else t.D) if t.kind == "position" else None,
+        "lambda": t.lam if t.kind == "position" else None,
+        "distance": _text(t.d), "suitability": _text(t.s) or extra,
+        "conditions": conditions, "reverse": reverse, "weight": t.weight,
+        "auxiliary": t.auxiliary, "at least": t.at_least,
+        # when it counts as met, in its unit (the default filled in; see Template.cost_tolerance)
+        "tolerance": None if t.kind == "attachment" else round(t.met_within, 6),
+        "tolerance unit": {"position": "m", "orientation": "degrees"}.get(t.kind),
+    }
 
 
 def describe_rules(spec: Spec) -> dict:

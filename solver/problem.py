@@ -136,6 +136,10 @@ class Problem:
                 break
         self.centre = centre
         self.walls = spec.room.walls()
+        # the walls as arrays, once: wall moves read them at every proposal
+        self._wall_segments = np.asarray(self.walls.segments, dtype=float).reshape(-1, 2, 2)  # (S, 2, 2)
+        self._wall_normals = np.asarray(self.walls.normals, dtype=float).reshape(-1, 2)  # out of the room
+        self._wall_lengths = np.hypot(*(self._wall_segments[:, 1] - self._wall_segments[:, 0]).T)
 
         # top surfaces of furniture instances: rows (instance, centre x, centre y, half x, half y, height)
         surfaces: list[tuple] = []
@@ -1006,8 +1010,7 @@ class Problem:
         the room or, with ``turns``, a quarter turn from it a quarter of the time each way and back. Given
         its positions ``here`` (x, y arrays), half of the rows slide instead: along the nearest wall, by a
         normal step of ``step`` metres, facing the room."""
-        segments = np.asarray(self.walls.segments, dtype=float)  # (S, 2, 2)
-        lengths = np.hypot(*(segments[:, 1] - segments[:, 0]).T)
+        segments, lengths = self._wall_segments, self._wall_lengths
         piece = rng.choice(len(lengths), size=batch, p=lengths / lengths.sum())
         along = rng.random(batch)
         turn = np.zeros(batch)
@@ -1024,7 +1027,7 @@ class Problem:
             moved = t[np.arange(batch), nearest] + rng.normal(0.0, step, size=batch) / lengths[nearest]
             along = np.where(slide, np.clip(moved, 0.0, 1.0), along)
             turn = np.where(slide, 0.0, turn)
-        return wall_poses(self.compiled.categories[i], self.walls, piece, along, turn)
+        return wall_poses(self.compiled.categories[i], segments, self._wall_normals, piece, along, turn)
 
 
 @dataclass
@@ -1124,13 +1127,13 @@ def _inscribed(category) -> float:
     return out
 
 
-def wall_poses(category, walls, piece: np.ndarray, along: np.ndarray, turn: np.ndarray):
-    """Poses flush against walls: for each row, wall segment ``piece`` at ``along`` (0 to 1 of its length)
-    and a quarter turn ``turn`` (0: facing into the room), the position at which the turned footprint
-    touches the wall. ``(x, y, yaw)`` arrays."""
-    a = np.asarray([seg[0] for seg in walls.segments], dtype=float)[piece]
-    b = np.asarray([seg[1] for seg in walls.segments], dtype=float)[piece]
-    normal = np.asarray(walls.normals, dtype=float)[piece]  # out of the room
+def wall_poses(category, segments: np.ndarray, normals: np.ndarray, piece: np.ndarray, along: np.ndarray,
+               turn: np.ndarray):
+    """Poses flush against walls (``segments`` ``(S, 2, 2)``, outward ``normals`` ``(S, 2)``): for each row, wall
+    segment ``piece`` at ``along`` (0 to 1 of its length) and a quarter turn ``turn`` (0: facing into the
+    room), the position at which the turned footprint touches the wall. ``(x, y, yaw)`` arrays."""
+    a, b = segments[piece, 0], segments[piece, 1]
+    normal = normals[piece]  # out of the room
     yaw = np.arctan2(-normal[:, 1], -normal[:, 0]) + turn * (np.pi / 2)
     poly = category.footprint.polygon()
     points = np.asarray(poly if poly is not None else [category.footprint.offset], dtype=float)

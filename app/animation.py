@@ -29,9 +29,12 @@ How the instances move between keyframe k and k + 1:
   it waits, slows down, stops and goes on, and arrives only where it can then stand for good; a step
   waits until it is clear. When waiting on its way is not enough (the way is taken for long, or
   someone stands on it), it also tries two detours, around the places where the others stand and also
-  around where they walk, and takes whichever arrives first. A walk that finds no way at all is moved
-  to the front of the order once and the transition is planned again; one that still finds none keeps
-  what it can (the torsos touching, then less), and is reported.
+  around where they walk, and takes whichever arrives first. A walk hemmed in by walkers still to be
+  planned (round where they stand it would squeeze past furniture or them, or find no way at all) lets
+  them go first and waits for them (once per pair: a chef boxed in at a counter by two others walks
+  out once they have gone, as people do, rather than through the chopping board). A walk that finds
+  no way at all is moved to the front of the order once and the transition is planned again; one that
+  still finds none keeps what it can (the torsos touching, then less), and is reported.
 * Characters that **leave** (in keyframe k, not in k + 1) walk to the nearest point of the room's edge
   (nearest by walking; a spec declares no doors) and vanish there; characters that **arrive** appear
   at the edge point nearest their pose (by walking), as late as lets them arrive soonest, and walk in.
@@ -326,6 +329,9 @@ class _Grid:
         self.nx = max(2, int(math.ceil(room[0] / resolution)))
         self.ny = max(2, int(math.ceil(room[1] / resolution)))
         self.rx, self.ry = room[0] / self.nx, room[1] / self.ny
+        # how far a point may be from the centre of its cell: a field read at the cell is off by up to this,
+        # so walks keep this much more off what they could touch wherever they can
+        self.error = 0.5 * math.hypot(self.rx, self.ry)
         xs = -self.hx + self.rx * (np.arange(self.nx) + 0.5)
         ys = -self.hy + self.ry * (np.arange(self.ny) + 0.5)
         self.gx, self.gy = np.meshgrid(xs, ys)  # (ny, nx)
@@ -943,7 +949,7 @@ class _Animator:
             job.nominal = (np.zeros(len(self._step_over(job.start, job.end).poses)), 0)
             return
         job.slack = self._slack(obstacles, job)
-        job.cost = walking_cost(job.slack, 0.0)
+        job.cost = walking_cost(job.slack, self.grid.error)
         job.route = self._route(job, job.cost)
         job.nominal = self._nominal(job, job.route)
 
@@ -1106,32 +1112,53 @@ class _Animator:
 
     def _plan_all(self, jobs: list[_Job]) -> dict[str, _Plan]:
         """Prioritised planning: the longest walk first (arrivals last), each around those before it. A
-        walk that finds no way goes to the front once and all are planned again; at the front again and
-        still without a way, it keeps what distance it can."""
+        walk hemmed in by walkers still to be planned (its way round where they stand would squeeze past
+        furniture, and its own way would not) lets them go first, once per pair, and waits for them
+        instead. A walk that finds no way goes to the front once and all are planned again; at the front
+        again and still without a way, it keeps what distance it can."""
         order = sorted(jobs, key=lambda j: (j.mode == "enter", -len(j.nominal[0]), j.index))
         promoted: set[str] = set()
+        after: set[tuple[str, str]] = set()  # (a, b): a has let b go first
         while True:
             movers: list[_Mover] = []
             plans: dict[str, _Plan] = {}
-            failed = None
+            failed = deferred = None
             for index, job in enumerate(order):
-                plan = self._plan(job, movers, order[index + 1:], relax=job.node_id in promoted)
+                later = order[index + 1:]
+                plan = self._plan(job, movers, later, relax=job.node_id in promoted)
+                if isinstance(plan, list):  # hemmed in by these
+                    first = [b for b in plan if (job.node_id, b.node_id) not in after
+                             and (b.node_id, job.node_id) not in after]
+                    if first:
+                        after.update((job.node_id, b.node_id) for b in first)
+                        deferred = order[:index] + first + [job] + [j for j in later if j not in first]
+                        break
+                    plan = self._plan(job, movers, later, relax=job.node_id in promoted, defer=False)
                 if plan is None:
                     failed = job
                     break
                 plans[job.node_id] = plan
                 movers.append(plan.mover)
+            if deferred is not None:
+                order = deferred
+                continue
             if failed is None:
                 return plans
             promoted.add(failed.node_id)
             order = [failed] + [j for j in order if j is not failed]
 
-    def _plan(self, job: _Job, movers: list[_Mover], later: list[_Job], relax: bool) -> _Plan | None:
-        """One walk around the movers planned before it (None: no way found, unless ``relax``)."""
+    def _plan(self, job: _Job, movers: list[_Mover], later: list[_Job], relax: bool,
+              defer: bool = True) -> _Plan | list[_Job] | None:
+        """One walk around the movers planned before it (None: no way found, unless ``relax``). With
+        ``defer``, the walkers of ``later`` that hem it in (a list) when its way round where they stand
+        squeezes past furniture or them more than its own way squeezes past furniture, or when it finds no
+        way at all while they stand there."""
         needs = [self._need(job, m) for m in movers]
         if job.mode == "step":
             return self._plan_step(job, movers, needs, relax)
-        route, slack = self._around_the_waiting(job, later)
+        route, slack, near = self._around_the_waiting(job, later)
+        if defer and near and self._squeeze(job, route, slack) < min(self._squeeze(job, job.route), 0.0) - 0.01:
+            return near
         s, turn = job.nominal if route is job.route else self._nominal(job, route)
         motion = self._walk_motion(job, route, s, turn, 0)
         if all(_closest(motion.positions, np.array(motion.visible), motion.after, m)[0] >= need - 1e-9
@@ -1154,7 +1181,7 @@ class _Animator:
                     best = (base, timed)
                     break
         if best is None:
-            return None
+            return near if defer and near else None  # no way while they stand there: let them go first
         route, (s, turn, first) = best
         return self._finish(job, route, self._walk_motion(job, route, s, turn, first), movers, needs)
 
@@ -1170,10 +1197,19 @@ class _Animator:
                 return self._finish(job, job.route, motion, movers, needs)
         return self._finish(job, job.route, shift, movers, needs) if relax else None
 
-    def _around_the_waiting(self, job: _Job, later: list[_Job]) -> tuple[_Route, np.ndarray]:
+    def _squeeze(self, job: _Job, route: _Route, slack: np.ndarray | None = None) -> float:
+        """How far a route goes into the room of furniture and characters standing still (the job's slack,
+        or ``slack``), beyond its ends (0 when it keeps clear, negative metres otherwise)."""
+        if route.length <= 0:
+            return 0.0
+        along = route.at(np.append(np.arange(0.0, route.length, 0.02), route.length))
+        slack = (job.slack if slack is None else slack)[self.grid.cells(along[:, 0], along[:, 1])]
+        return min(float(slack.min()) - min(float(slack[0]), float(slack[-1]), 0.0), 0.0)
+
+    def _around_the_waiting(self, job: _Job, later: list[_Job]) -> tuple[_Route, np.ndarray, list[_Job]]:
         """The walk's way around the places where the walkers planned after it stand when the transition
-        starts (they have not moved yet as far as it knows), and its slack field: its shortest way and its
-        own slack when none stands near that way."""
+        starts (they have not moved yet as far as it knows), its slack field and those walkers: its
+        shortest way and its own slack when none stands near that way."""
         grid = self.grid
         near = []
         along = job.route.at(np.append(np.arange(0.0, job.route.length, 0.02), job.route.length))
@@ -1186,13 +1222,13 @@ class _Animator:
                 if mine is not None:  # never a wall around its own ends
                     need = min(need, float(np.hypot(*(mine[:2] - where))) - 1e-6)
             if need > 0 and float(np.hypot(*(along - where).T).min()) < need + 0.1:
-                near.append((where, need))
+                near.append((where, need, other))
         if not near:
-            return job.route, job.slack
+            return job.route, job.slack, []
         slack = job.slack.copy()
-        for (x, y), need in near:
+        for (x, y), need, _ in near:
             np.minimum(slack, np.hypot(grid.gx - x, grid.gy - y) - need, out=slack)
-        return self._route(job, walking_cost(slack, 0.0)), slack
+        return self._route(job, walking_cost(slack, grid.error)), slack, [other for _, _, other in near]
 
     def _candidates(self, job: _Job, route: _Route, slack: np.ndarray, movers: list[_Mover], needs: list[float]):
         """Ways to try: ``route``, then around where the others stand for a while, then also around where
@@ -1221,7 +1257,7 @@ class _Animator:
                 mask = np.zeros(slack.shape, dtype=bool)
                 mask[grid.cells(shown[:, 0], shown[:, 1])] = True
                 swept |= distance_transform_edt(~mask, sampling=(grid.ry, grid.rx)) < need
-        cost = walking_cost(slack, 0.0)
+        cost = walking_cost(slack, grid.error)
         yield self._route(job, cost)
         yield self._route(job, cost + DETOUR_COST * swept)
 

@@ -181,9 +181,10 @@ class _Moves:
         # partners: for each variable, (frames, own instances, partner instances, reaches) of its constraints
         self.partners = []
         for rows in problem.partners():
-            table = np.array(rows, dtype=float).reshape(-1, 4)
+            table = np.array(rows, dtype=float).reshape(-1, 5)
             self.partners.append((table[:, 0].astype(np.intp), table[:, 1].astype(np.intp),
-                                  table[:, 2].astype(np.intp), table[:, 3].copy()))
+                                  table[:, 2].astype(np.intp), table[:, 3].copy(), table[:, 4].astype(np.intp)))
+        self.outlines = problem.outlines
 
     def pick(self, rng: np.random.Generator, vi: int) -> tuple[str, bool]:
         """A move for variable ``vi``: its name, and whether it carries the items lying on the variable."""
@@ -201,7 +202,7 @@ class _Moves:
             if "surface" in params and rng.random() < 0.25:
                 move = "jump"
             elif ("x" in params and "yaw" in params and len(self.partners[vi][0])
-                  and (self.stage != STAGE_2D or self.furniture[vi]) and rng.random() < self.place):
+                  and rng.random() < self.place):
                 move = "place"
         carry = bool(self.children[vi]) and move != "head" and rng.random() < self.carry
         return move, carry
@@ -288,12 +289,15 @@ class _Moves:
         return new
 
     def _near_partner(self, state, rng, vi, B, approach=False):
-        """Per chain, a random constraint partner of ``vi``: a wanted position within reach of it (half of
-        the time in front of it: where one stands to face what faces one), the partner's pose and the
-        variable's own pose, in the partner's keyframe. With ``approach``, a third of the wanted
-        positions are a step from the own position toward the partner instead: a small move that keeps
-        the rest of the arrangement (two seated guests drawing their chairs closer to talk)."""
-        frames, owners, others, reaches = self.partners[vi]
+        """Per chain, a random constraint partner of ``vi``: a wanted position within reach of it, the
+        partner's pose and the variable's own pose, in the partner's keyframe. Where the constraint
+        measures to the partner's boundary or one of its sides, the position lies just outside a random
+        point of that outline (within the target distance, facing it); otherwise half of the time in front
+        of the partner (where one stands to face what faces one), else in any direction. With
+        ``approach``, a third of the wanted positions are a step from the own position toward the partner
+        instead: a small move that keeps the rest of the arrangement (two seated guests drawing their
+        chairs closer to talk)."""
+        frames, owners, others, reaches, lines = self.partners[vi]
         pick = (rng.random(B) * len(frames)).astype(np.intp)
         frame = frames[pick]
         rows = np.arange(B)
@@ -303,6 +307,18 @@ class _Moves:
                              rng.uniform(-np.pi, np.pi, size=B))
         radius = reaches[pick] * rng.uniform(0.5, 1.0, size=B)
         wx, wy = target[:, X_COL] + radius * np.cos(direction), target[:, Y_COL] + radius * np.sin(direction)
+        line = lines[pick]
+        for o in np.unique(line[line >= 0]):
+            hit = np.flatnonzero(line == o)
+            a, d, normal, share, D = self.outlines[o]
+            segment = np.minimum(np.searchsorted(share, rng.random(len(hit))), len(a) - 1)
+            along = rng.random(len(hit))[:, None]
+            out = max(D, 0.05) * rng.uniform(0.3, 1.0, size=len(hit))[:, None]
+            local = a[segment] + along * d[segment] + out * normal[segment]
+            yaw = target[hit, YAW_COL]
+            cos, sin = np.cos(yaw), np.sin(yaw)
+            wx[hit] = target[hit, X_COL] + cos * local[:, 0] - sin * local[:, 1]
+            wy[hit] = target[hit, Y_COL] + sin * local[:, 0] + cos * local[:, 1]
         if approach:
             closer = rng.random(B) < 1 / 3
             step = rng.uniform(0.05, 0.5, size=B)

@@ -1,4 +1,4 @@
-"""Colliders: bounding circles for the coarse 2D stage, height-banded footprints for the fine 3D stage.
+"""Colliders: footprints on the floor for the coarse 2D stage, height-banded footprints for the fine 3D stage.
 
 Both compute a penetration depth in metres per colliding pair, for a batch of states at once. In 3D
 two bands collide only where their world height ranges overlap, so a sitter's legs (0-0.6 m) pass
@@ -25,29 +25,6 @@ def _band_shape(footprint: Footprint) -> tuple[int, float, float, float, float]:
     centre = (lo + hi) / 2
     half = (hi - lo) / 2
     return BOX, float(centre[0]), float(centre[1]), float(half[0]), float(half[1])
-
-
-class CirclePairs:
-    """2D: pairs of bounding circles in the same keyframe."""
-
-    def __init__(self, frames: np.ndarray, a: np.ndarray, b: np.ndarray, reach: np.ndarray):
-        self.frames, self.a, self.b, self.reach = frames, a, b, reach  # reach: the sum of the radii
-
-    def __len__(self):
-        return len(self.frames)
-
-    def select(self, keep: np.ndarray) -> CirclePairs:
-        """The pairs where the boolean mask ``keep`` (one entry per pair) is true."""
-        return CirclePairs(self.frames[keep], self.a[keep], self.b[keep], self.reach[keep])
-
-    def penetration(self, state: np.ndarray) -> np.ndarray:
-        """(B, P) overlap depth of each pair."""
-        if len(self.frames) == 0:
-            return np.zeros((state.shape[0], 0))
-        pa = state[:, self.frames, self.a]
-        pb = state[:, self.frames, self.b]
-        d = np.hypot(pa[..., X] - pb[..., X], pa[..., Y] - pb[..., Y])
-        return np.maximum(self.reach - d, 0.0)
 
 
 class _Part:
@@ -186,6 +163,12 @@ def _box_box(dx, dy, c1, s1, hx1, hy1, c2, s2, hx2, hy2):
         gap = r1 + r2 - np.abs(ux * dx + uy * dy)
         overlap = gap if overlap is None else np.minimum(overlap, gap)
     return overlap
+
+
+def footprint_row(category) -> tuple:
+    """(type, ox, oy, hx, hy, low, high) of a category's whole footprint, at every height: the coarse 2D
+    stage's collider."""
+    return (*_band_shape(category.footprint), -np.inf, np.inf)
 
 
 def band_rows(category) -> list[tuple]:

@@ -53,8 +53,10 @@ import numpy as np
 
 from constraints.analysis import dependencies
 from constraints.compiler import CompiledConstraints, ConstraintGroup
+from dsl import ast
+from dsl.spec import Category
 from snippet.state import HEAD, YAW, X, Y, Z
-from solver.colliders import CIRCLE, BandPairs, CirclePairs, band_rows
+from solver.colliders import CIRCLE, BandPairs, band_rows, footprint_row
 
 COLLISION_WEIGHT = 10.0  # cost per metre of penetration: one 10 cm overlap weighs one unmet constraint
 HEAD_LIMIT = np.pi / 2  # a head turns at most 90 degrees from the body
@@ -514,7 +516,7 @@ class Problem:
         height the two instances can take (a seat under a table top) is left out: it is always zero; one
         whose ranges always overlap skips the height comparison."""
         cats = self.compiled.categories
-        circles, bands_a, bands_b, band_pairs, check = [], [], [], [], []
+        floor, bands_a, bands_b, band_pairs, check = [], [], [], [], []
         seen: set = set()
         for k in range(self.n_frames):
             ids = [i for i in range(self.n_instances) if self.compiled.present[k, i]]
@@ -525,7 +527,7 @@ class Problem:
                     vi, vj = self.variables[self.var_of[k, i]], self.variables[self.var_of[k, j]]
                     # 2D: only placed roots (characters, furniture, loose items); items on surfaces are skipped
                     if self._placed_root(vi) and self._placed_root(vj):
-                        circles.append((k, i, j, cats[i].radius + cats[j].radius))
+                        floor.append((k, i, j))
                     # 3D: every band pair, held items' too
                     signature = (self._signature(k, i), self._signature(k, j))
                     if signature in seen:  # the same variables in an earlier keyframe: counted once
@@ -542,9 +544,13 @@ class Problem:
                             check.append(not (self.prune and all(meet)))
                             bands_a.append(ra)
                             bands_b.append(rb)
-        c = np.array(circles, dtype=float).reshape(-1, 4)
-        self.circle_pairs = CirclePairs(c[:, 0].astype(np.intp), c[:, 1].astype(np.intp), c[:, 2].astype(np.intp),
-                                        c[:, 3])
+        # 2D: footprints on the floor, whatever their heights (a desk's box, not its bounding circle: a
+        # receptionist stands 0.4 m behind a 2 m desk, well inside the circle round it)
+        f = np.array(floor, dtype=np.intp).reshape(-1, 3)
+        rows = [footprint_row(c) for c in cats]
+        shape_fa = np.array([rows[i] for i in f[:, 1]], dtype=float).reshape(-1, 7)
+        shape_fb = np.array([rows[j] for j in f[:, 2]], dtype=float).reshape(-1, 7)
+        self.floor_pairs = BandPairs(f[:, 0], f[:, 1], f[:, 2], shape_fa, shape_fb, np.zeros(len(f), dtype=bool))
         p = np.array(band_pairs, dtype=np.intp).reshape(-1, 3)
         shape_a = np.array(bands_a, dtype=float).reshape(-1, 7)
         shape_b = np.array(bands_b, dtype=float).reshape(-1, 7)
@@ -555,6 +561,8 @@ class Problem:
             turns = (shape[:, 0] != CIRCLE) | (shape[:, 1] != 0) | (shape[:, 2] != 0)
             return np.where(turns, XYZ | _BIT[YAW], XYZ)
         self._band_reads = (p[:, 0], p[:, 1], p[:, 2], reads(shape_a).astype(np.int64), reads(shape_b).astype(np.int64))
+        self._floor_reads = (f[:, 0], f[:, 1], f[:, 2], (reads(shape_fa) & ~_BIT[Z]).astype(np.int64),
+                             (reads(shape_fb) & ~_BIT[Z]).astype(np.int64))
 
     def _placed_root(self, var: Variable) -> bool:
         """Whether a variable takes part in the 2D stage's circle colliders: free and fixed ones, and pinned
@@ -609,30 +617,75 @@ class Problem:
             self.groups.append(_regroup(parts[0][0], instances, self.index))
             self._group_reads.append(reads[key])
 
-    def partners(self) -> list[list[tuple[int, int, int, float]]]:
-        """Per variable: (frame, own instance, partner instance, reach) for each of its constraints.
+    def partners(self) -> list[list[tuple[int, int, int, float, int]]]:
+        """Per variable: (frame, own instance, partner instance, reach, outline) for each of its constraints.
 
         ``reach`` is how far from the partner's position the variable's instance may stand: the
         target distance plus the partner's radius (a boundary distance is measured from its edge); for
-        an orientation, 2 m. A variable that places others (a chair its sitter) also gets their
-        partners, with itself as the own instance: moving the chair is how the sitter gets there.
+        an orientation, 2 m. ``outline`` indexes :attr:`outlines` when the constraint measures the own
+        instance's distance to the partner's boundary or to one of its sides (-1 otherwise): proposals
+        then land just outside that outline, where the constraint can be met (behind a desk, not at its
+        far end). A variable that places others (a chair its sitter) also gets their partners, with
+        itself as the own instance: moving the chair is how the sitter gets there.
         """
         cats = self.compiled.categories
         out: list[list] = [[] for _ in self.variables]
+        self.outlines: list[tuple[np.ndarray, np.ndarray, np.ndarray, float]] = []
+        known: dict[tuple, int] = {}
         for group in self.groups:
+            label = _outline_label(group.expression) if group.kind == "position" else None
             for c in group.instances:
                 u, v = self.index[c.u], self.index[c.v]
                 reach = max(group.D, 0.1) + cats[v].radius if group.kind == "position" else 2.0
+                outline = -1
+                if label is not None:
+                    key = (cats[v].name, label, group.D)
+                    if key not in known:
+                        known[key] = self._outline(cats[v], label, group.D)
+                    outline = known[key]
                 for own, other in ((u, v), (v, u)):
+                    line = outline if own == u else -1
                     vi = self.var_of[c.frame, own]
-                    out[vi].append((c.frame, own, other, reach))
+                    out[vi].append((c.frame, own, other, reach, line))
                     chain, placed = [own], own
                     while self.variables[self.var_of[c.frame, placed]].kind == "attached":
                         placed = self._parents[(c.frame, placed)][0]
                         chain.append(placed)
                     if placed != own and other not in chain:
-                        out[self.var_of[c.frame, placed]].append((c.frame, placed, other, reach))
+                        out[self.var_of[c.frame, placed]].append((c.frame, placed, other, reach, line))
         return out
+
+    def _outline(self, category: Category, label: tuple[str, str | None], D: float) -> int:
+        """Add a category's boundary (``("boundary", None)``) or side (``("side", name)``) to
+        :attr:`outlines` as segments in its local frame, their outward normals, cumulative lengths and the
+        constraint's target distance; its index, or -1 where the category has no such outline."""
+        fp = category.footprint
+        if label[0] == "side":
+            points = category.sides.get(label[1])
+            if not points or len(points) < 2:
+                return -1
+            pts = np.asarray(points, dtype=float)
+            a, b = pts[:-1], pts[1:]
+        else:
+            poly = fp.polygon()
+            if poly is None:  # a circle, as a 24-gon
+                t = np.linspace(0.0, 2 * np.pi, 25)[:-1]
+                poly = np.stack([fp.offset[0] + fp.radius * np.cos(t), fp.offset[1] + fp.radius * np.sin(t)], 1)
+            pts = np.asarray(poly, dtype=float)
+            a, b = pts, np.roll(pts, -1, axis=0)
+        d = b - a
+        length = np.hypot(d[:, 0], d[:, 1])
+        keep = length > 1e-9
+        if not keep.any():
+            return -1
+        a, d, length = a[keep], d[keep], length[keep]
+        normal = np.stack([d[:, 1], -d[:, 0]], axis=1) / length[:, None]
+        centre = np.asarray(fp.centroid(), dtype=float)
+        mid = a + d / 2
+        flip = np.einsum("ij,ij->i", normal, mid - centre) < 0  # outward: away from the footprint's centre
+        normal[flip] *= -1
+        self.outlines.append((a, d, normal, np.cumsum(length) / length.sum(), float(D)))
+        return len(self.outlines) - 1
 
     def children(self, vi: int) -> list[int]:
         """Surface-bound variables that may rest on variable ``vi``'s instance (items on a table)."""
@@ -781,20 +834,18 @@ class Problem:
             if keep.any():
                 groups.append(_regroup(group, [c for c, k in zip(group.instances, keep, strict=True) if k], self.index))
                 kept.append((gi, np.flatnonzero(keep)))
-        cp = self.circle_pairs
-        circle_keep = self._touched(changed, cp.frames, cp.a, cp.b, XY, XY)
-        circles = cp.select(circle_keep)
+        floor = self.floor_pairs.select(self._touched(changed, *self._floor_reads))
         bands = self.band_pairs.select(self._touched(changed, *self._band_reads))
         rows = changed != 0
         decoder = self._make_decoder(rows, kind == "head")
         # where the local terms sit in the stage's term vector (term_costs), in local order
         places = {}
-        for stage, pairs in ((STAGE_2D, np.flatnonzero(circle_keep)),
+        for stage, pairs in ((STAGE_2D, np.concatenate([p.order for p in floor.parts] or [np.zeros(0, np.intp)])),
                              (STAGE_3D, np.concatenate([p.order for p in bands.parts] or [np.zeros(0, np.intp)]))):
             offsets, pair_place, _, _ = self.term_layout(stage)
             index = [offsets[gi] + m for gi, m in kept if gi in offsets] + [pair_place[pairs]]
             places[stage] = np.concatenate(index).astype(np.intp)
-        cache[key] = LocalTerms([g for g in groups if g.kind == "position"], groups, circles, bands, decoder,
+        cache[key] = LocalTerms([g for g in groups if g.kind == "position"], groups, floor, bands, decoder,
                                 places[STAGE_2D], places[STAGE_3D])
         return cache[key]
 
@@ -813,16 +864,13 @@ class Problem:
                 n += len(group.instances)
                 weights += [group.template.weight] * len(group.instances)
                 tolerance += [group.tolerance] * len(group.instances)
-        if stage == STAGE_2D:
-            pairs = len(self.circle_pairs)
-            place = n + np.arange(pairs)
-        else:
-            pairs = len(self.band_pairs)
-            place = np.zeros(pairs, dtype=np.intp)
-            at = n
-            for part in self.band_pairs.parts:
-                place[part.order] = at + np.arange(len(part.order))
-                at += len(part.order)
+        colliders = self.floor_pairs if stage == STAGE_2D else self.band_pairs
+        pairs = len(colliders)
+        place = np.zeros(pairs, dtype=np.intp)
+        at = n
+        for part in colliders.parts:  # penetration lists the pairs part by part
+            place[part.order] = at + np.arange(len(part.order))
+            at += len(part.order)
         weights += [self.collision_weight] * pairs
         tolerance += [COLLISION_TOLERANCE] * pairs
         cache[stage] = (offsets, place, np.array(weights), np.array(tolerance))
@@ -834,7 +882,7 @@ class Problem:
         of ``kind`` on variable ``vi`` can change, in the order of ``local(vi, kind).terms(stage)``."""
         terms = self.local(vi, kind)
         parts = [group.costs(state, lam) for group in (terms.groups_2d if stage == STAGE_2D else terms.groups_3d)]
-        pairs = terms.circles if stage == STAGE_2D else terms.bands
+        pairs = terms.floor if stage == STAGE_2D else terms.bands
         if len(pairs):
             parts.append(pairs.penetration(state))
         if not parts:
@@ -848,7 +896,7 @@ class Problem:
         total = np.zeros(state.shape[0])
         for group in terms.groups_2d if stage == STAGE_2D else terms.groups_3d:
             total += group.cost(state, lam)
-        pairs = terms.circles if stage == STAGE_2D else terms.bands
+        pairs = terms.floor if stage == STAGE_2D else terms.bands
         if len(pairs):
             total += self.collision_weight * pairs.penetration(state).sum(axis=1)
         return total
@@ -886,13 +934,11 @@ class Problem:
         for group, (u_reads, v_reads) in zip(self.groups, self._group_reads, strict=True):
             if group.kind in kinds:
                 blocks.append(block(group.frames, group.u_index, group.v_index, u_reads, v_reads))
-        if stage == STAGE_2D:
-            cp = self.circle_pairs
-            blocks.append(block(cp.frames, cp.a, cp.b, XY, XY))
-        else:
-            pairs = block(*self._band_reads)
-            order = [part.order for part in self.band_pairs.parts]
-            blocks.append(pairs[np.concatenate(order)] if order else pairs)
+        reads, colliders = ((self._floor_reads, self.floor_pairs) if stage == STAGE_2D
+                            else (self._band_reads, self.band_pairs))
+        pairs = block(*reads)
+        order = [part.order for part in colliders.parts]
+        blocks.append(pairs[np.concatenate(order)] if order else pairs)
         cache[stage] = np.concatenate(blocks, axis=0)
         return cache[stage]
 
@@ -933,7 +979,7 @@ class Problem:
 
     def collision_depth(self, state: np.ndarray, stage: str) -> np.ndarray:
         """(B, P) penetration depth per collider pair of the stage."""
-        pairs = self.circle_pairs if stage == STAGE_2D else self.band_pairs
+        pairs = self.floor_pairs if stage == STAGE_2D else self.band_pairs
         return pairs.penetration(state)
 
     def cost(self, params: np.ndarray, lam: float | None = 1.0, stage: str = STAGE_3D) -> np.ndarray:
@@ -1044,7 +1090,7 @@ class LocalTerms:
 
     groups_2d: list[ConstraintGroup]  # the position groups
     groups_3d: list[ConstraintGroup]  # all of them
-    circles: CirclePairs
+    floor: BandPairs  # the 2D stage's footprint pairs
     bands: BandPairs
     decoder: _Decoder
     places_2d: np.ndarray  # where each term sits in the stage's term vector (Problem.term_layout)
@@ -1177,3 +1223,16 @@ def _regroup(group: ConstraintGroup, instances: list, index: dict[str, int]) -> 
     out = replace(group, instances=list(instances))
     out.finalise(index)
     return out
+
+
+def _outline_label(expression) -> tuple[str, str | None] | None:
+    """Whether a position expression measures to v's boundary or one of its sides: ``("boundary", None)``,
+    ``("side", name)`` or ``None``."""
+    found = None
+    for node in ast.walk(expression):
+        if isinstance(node, ast.Attr) and isinstance(node.target, ast.Name) and node.target.name == "v":
+            if node.name == "side":
+                return ("side", node.label)
+            if node.name in ("boundary", "footprint"):
+                found = ("boundary", None)
+    return found

@@ -438,3 +438,24 @@ def test_walkers_among_walkers_are_deterministic(spec):
             assert getattr(track, name).tobytes() == getattr(other, name).tobytes()
         assert (track.labels, track.parent, track.anchors) == (other.labels, other.parent, other.anchors)
     assert check_snippet(snippet, spec, first).passed
+
+
+def test_a_walker_hemmed_in_by_others_lets_them_go_first():
+    """Keyframes 10-11 of a generated "prepare cake" (seed 2; the solver's output, kept as it was): three
+    chefs at the mixer, chef-4 between the counter and the two others. Its walk is the longest, so it was
+    planned first, round where the others stand: 10 cm into the chopping board. It lets them go first and
+    waits (planned first, it reports "squeezes 10 cm into chopping-board-7's room")."""
+    spec = load_spec("specs/kitchen.yaml")
+    snippet = read_snippet(ROOT / "tests" / "data" / "kitchen-hemmed-in.json")
+    animation = animate(snippet, spec)
+    assert animation.problems == () and check_snippet(snippet, spec, animation).passed
+    chef = animation.tracks["chef-4"]
+    leaves = int(np.flatnonzero(np.hypot(*(chef.positions[:, :2] - chef.positions[0, :2]).T) > 0.05)[0])
+    first = []
+    for other in ("chef-12", "chef-15"):
+        track = animation.tracks[other]
+        apart = _distances(animation, "chef-4", other)
+        assert apart.min() >= min(0.45, apart[0]) - 1e-9  # never closer than the clearance, or than at the start
+        started = int(np.flatnonzero(np.hypot(*(track.positions[:, :2] - track.positions[0, :2]).T) > 0.05)[0])
+        first.append(started < leaves)
+    assert any(first)  # who was in its way is on the way first

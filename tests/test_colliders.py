@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from solver.colliders import BOX, CIRCLE, BandPairs, CirclePairs
+from solver.colliders import BOX, CIRCLE, BandPairs, footprint_row
 
 
 def pairs(shape_a, shape_b):
@@ -61,8 +61,22 @@ def test_offsets_turn_with_the_instance():
     assert facing_it[0, 0] == pytest.approx(0.15) and facing_away[0, 0] == 0.0
 
 
-def test_circle_pairs():
+def test_floor_pairs_are_footprints_at_every_height():
+    """The 2D stage's colliders: a 2 x 0.8 m desk is its box, not its bounding circle (1.08 m)."""
+    from dsl.geometry import Footprint
+
+    class Desk:
+        footprint = Footprint("box", size=(0.8, 2.0))
+
+    class Person:
+        footprint = Footprint("circle", radius=0.25)
+
     one = np.array([0], dtype=np.intp)
-    circles = CirclePairs(one, one, one + 1, np.array([0.5]))
-    assert circles.penetration(state((0, 0, 0, 0), (0.3, 0.4, 0, 0)))[0, 0] == pytest.approx(0.0)
-    assert circles.penetration(state((0, 0, 0, 0), (0.3, 0.0, 0, 0)))[0, 0] == pytest.approx(0.2)
+    floor = BandPairs(one, one, one + 1, np.array([footprint_row(Desk)]), np.array([footprint_row(Person)]),
+                      np.zeros(1, dtype=bool))
+    behind = floor.penetration(state((0, 0, 0, 0), (-0.7, 0.0, 0.9, 0)))  # 0.3 m behind, whatever its height
+    assert behind[0, 0] == pytest.approx(0.0)
+    assert floor.penetration(state((0, 0, 0, 0), (-0.5, 0.0, 0, 0)))[0, 0] == pytest.approx(0.15)
+    assert floor.penetration(state((0, 0, 0, math.pi / 2), (-0.7, 0.0, 0, 0)))[0, 0] == pytest.approx(0.55)
+
+

@@ -352,3 +352,47 @@ def test_polish_never_raises_the_cost(take_orders):
         before, after = problem.cost(np.stack([x, polished]), 1.0, STAGE_3D)
         assert after <= before + 1e-12
         assert np.all(polished >= problem.lower) and np.all(polished <= problem.upper)
+
+
+def test_proposals_for_a_side_land_just_outside_that_side():
+    """A receptionist bound to the desk's back side (a side rule) is proposed places behind the desk,
+    within the template's 0.4 m, not at its ends or in front of it."""
+    from solver.backends import _Moves
+
+    problem = Problem(compiled_for(next(p for p in PROBLEMS if p.name == "front-desk-reception")))
+    moves = _Moves(problem, STAGE_3D, 0.1, 0.6)
+    vi = problem.var_of[0, problem.index["receptionist"]]
+    frames, owners, others, reaches, lines = moves.partners[vi]
+    desk = problem.index["desk"]
+    assert (lines[others == desk] >= 0).any()  # its position constraint with the desk (not its facing)
+    rng = np.random.default_rng(2)
+    S = problem.decode(problem.random_params(rng, 400, STAGE_3D))
+    side = (others == desk) & (lines >= 0)
+    moves.partners[vi] = tuple(a[side][:1] for a in moves.partners[vi])  # that constraint only
+    wx, wy, target, _ = moves._near_partner(S, rng, vi, 400)
+    # in the desk's frame: its back side is x = -0.4, y in [-1, 1]
+    c, s = np.cos(target[:, YAW]), np.sin(target[:, YAW])
+    dx, dy = wx - target[:, X], wy - target[:, Y]
+    lx, ly = c * dx + s * dy, -s * dx + c * dy
+    assert np.all(lx <= -0.4 + 1e-9) and np.all(lx >= -0.8 - 1e-9) and np.all(np.abs(ly) <= 1.0 + 1e-9)
+
+
+def test_the_coarse_stage_sees_a_long_desk_as_its_box():
+    """2D colliders are footprints: standing 0.3 m behind a 2 m desk is free in the coarse stage (inside
+    the desk's bounding circle of 1.08 m, which it used to be charged for)."""
+    problem = Problem(compiled_for(next(p for p in PROBLEMS if p.name == "front-desk-reception")))
+    state = np.zeros((1, problem.n_frames, problem.n_instances, 5))
+    state[..., X] = np.arange(problem.n_instances) * 2.0 - 4.0  # everybody far apart
+    state[..., Y] = 3.0
+    desk, receptionist = problem.index["desk"], problem.index["receptionist"]
+    state[0, :, desk, :] = 0.0
+    state[0, :, receptionist, X], state[0, :, receptionist, Y] = -0.7, 0.0
+    pairs = problem.floor_pairs
+    mask = np.zeros(len(pairs), dtype=bool)
+    for part in pairs.parts:
+        pair = ((part.a == desk) & (part.b == receptionist)) | ((part.a == receptionist) & (part.b == desk))
+        mask[part.order[pair]] = True
+    between = pairs.select(mask)
+    assert len(between) and np.all(between.penetration(state) == 0.0)
+    state[0, :, receptionist, X] = -0.5  # now its 0.25 m circle reaches 0.15 m into the desk
+    assert np.allclose(between.penetration(state), 0.15)

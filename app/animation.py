@@ -329,9 +329,6 @@ class _Grid:
         self.nx = max(2, int(math.ceil(room[0] / resolution)))
         self.ny = max(2, int(math.ceil(room[1] / resolution)))
         self.rx, self.ry = room[0] / self.nx, room[1] / self.ny
-        # how far a point may be from the centre of its cell: a field read at the cell is off by up to this,
-        # so walks keep this much more off what they could touch wherever they can
-        self.error = 0.5 * math.hypot(self.rx, self.ry)
         xs = -self.hx + self.rx * (np.arange(self.nx) + 0.5)
         ys = -self.hy + self.ry * (np.arange(self.ny) + 0.5)
         self.gx, self.gy = np.meshgrid(xs, ys)  # (ny, nx)
@@ -949,7 +946,7 @@ class _Animator:
             job.nominal = (np.zeros(len(self._step_over(job.start, job.end).poses)), 0)
             return
         job.slack = self._slack(obstacles, job)
-        job.cost = walking_cost(job.slack, self.grid.error)
+        job.cost = walking_cost(job.slack, 0.0)
         job.route = self._route(job, job.cost)
         job.nominal = self._nominal(job, job.route)
 
@@ -1228,7 +1225,7 @@ class _Animator:
         slack = job.slack.copy()
         for (x, y), need, _ in near:
             np.minimum(slack, np.hypot(grid.gx - x, grid.gy - y) - need, out=slack)
-        return self._route(job, walking_cost(slack, grid.error)), slack, [other for _, _, other in near]
+        return self._route(job, walking_cost(slack, 0.0)), slack, [other for _, _, other in near]
 
     def _candidates(self, job: _Job, route: _Route, slack: np.ndarray, movers: list[_Mover], needs: list[float]):
         """Ways to try: ``route``, then around where the others stand for a while, then also around where
@@ -1257,7 +1254,7 @@ class _Animator:
                 mask = np.zeros(slack.shape, dtype=bool)
                 mask[grid.cells(shown[:, 0], shown[:, 1])] = True
                 swept |= distance_transform_edt(~mask, sampling=(grid.ry, grid.rx)) < need
-        cost = walking_cost(slack, grid.error)
+        cost = walking_cost(slack, 0.0)
         yield self._route(job, cost)
         yield self._route(job, cost + DETOUR_COST * swept)
 

@@ -72,7 +72,8 @@ def describe_rules(spec: Spec) -> dict:
                       for r in spec.placement],
         "doors": [{"at": list(d.at), "width": d.width} for d in spec.room.doors],
         "descriptions": [{"name": r.name, "rule": r.describe(), "default": not r.path,
-                          **({"except": sorted(r.exempt)} if r.exempt else {})} for r in spec.description_rules],
+                          **({"except": sorted(r.exempt)} if r.exempt else {}),
+                          **({"with": sorted(r.needs)} if r.needs else {})} for r in spec.description_rules],
     }
 
 

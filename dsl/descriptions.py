@@ -49,6 +49,7 @@ class DescriptionRule:
     most: int | None = None
     path: tuple = ()  # where the spec declares it (empty for a default rule)
     exempt: frozenset[str] = frozenset()  # categories or roles of partners that are not counted (menus stack)
+    needs: frozenset[str] = frozenset()  # the rule applies only to a node with a partner of these (a pot with soup)
 
     def counts(self, link: Link) -> bool:
         return link.anchor in self.links or link.edge in self.links
@@ -63,6 +64,8 @@ class DescriptionRule:
         every node is the parent of <= 2 hand links
         """
         who = f"a {self.when!r} node" if self.when else "every node"
+        if self.needs:
+            who += f" linked to a {'/'.join(sorted(self.needs))}"
         if self.most is None:
             bounds, n = f">= {self.least}", self.least
         elif self.least == self.most:
@@ -178,6 +181,8 @@ def violations(spec, frame: KeyframeDescription, links: Iterable[Link], k: int =
             # the other ends, each once: two links to one parent (held and also touching it) are one attachment
             partners = tuple(dict.fromkeys(link.parent if rule.role == "child" else link.child for link in links
                                            if rule.counts(link) and getattr(link, rule.role) == node.id))
+            if rule.needs and not any(rule.needs & _labels(spec, frame, p) for p in partners):
+                continue
             if rule.exempt:
                 partners = tuple(p for p in partners if not rule.exempt & _labels(spec, frame, p))
             if len(partners) < rule.least or (rule.most is not None and len(partners) > rule.most):

@@ -874,8 +874,13 @@ class _Checker:
                 if label not in labels_of(self.categories):
                     raise self.error(path + ("except", j), f"unknown category or role {label!r}; "
                                      f"{did_you_mean(label, labels_of(self.categories))}")
+            needs = data.get("with", [])
+            for j, label in enumerate(needs):
+                if label not in labels_of(self.categories):
+                    raise self.error(path + ("with", j), f"unknown category or role {label!r}; "
+                                     f"{did_you_mean(label, labels_of(self.categories))}")
             own.append(DescriptionRule(name, frozenset(data["links"]), data.get("role", "child"), when, least, most,
-                                       path, frozenset(exempt)))
+                                       path, frozenset(exempt), frozenset(needs)))
         names = [rule.name for rule in own]
         for i, rule in enumerate(own):
             if rule.name in names[:i]:

@@ -355,6 +355,13 @@ descriptions:
     role: parent
     except: [ingredient]
     at most: 1
+  # a soup fills its pot (its 0.11 m disc in the pot's 0.16 m): once it is there, the onions have become it,
+  # and nothing else goes in until it is served
+  - name: a food fills its container
+    links: [inside]
+    role: parent
+    with: [food]
+    at most: 1
 
 # Where the fixtures stand, whatever the keyframes say: as in the game, along the walls, each with its back to
 # one and its front to the room, which leaves the middle of the kitchen free for the chefs to walk; counters

@@ -40,7 +40,8 @@ def test_a_spec_gets_the_defaults_whose_statuses_and_anchors_it_has():
                      "held, or on or in one thing"]
     assert [r.name for r in KITCHEN.description_rules if not r.path] == ["at most two items in hand",
                                                                           "held, or on or in one thing"]
-    assert [r.name for r in KITCHEN.description_rules if r.path] == ["one food in a container"]
+    assert [r.name for r in KITCHEN.description_rules if r.path] == ["one food in a container",
+                                                                      "a food fills its container"]
     assert {r.name for r in DEFAULT_RULES} >= {r.name for r in RESTAURANT.description_rules if not r.path}
 
 
@@ -66,6 +67,17 @@ def test_menus_stack_in_the_restaurant_plates_do_not():
     plates = [("w", p, "hold") for p in ("p1", "p2", "p3")]
     assert broken_by(RESTAURANT, waiter, menus) == []
     assert broken_by(RESTAURANT, waiter, plates) == [("at most two items in hand", "w", 3)]
+
+
+def test_a_soup_fills_its_pot_but_onions_share_one():
+    """The kitchen's `with: [food]` rule: a container that holds a food holds nothing else, ingredients
+    included; without a food, any number of ingredients go in."""
+    kitchen = KITCHEN
+    nodes = [("p", "pot"), ("o1", "onion"), ("o2", "onion"), ("s", "soup")]
+    assert broken_by(kitchen, nodes, [("o1", "p", "inside"), ("o2", "p", "inside")]) == []
+    assert broken_by(kitchen, nodes, [("s", "p", "inside")]) == []
+    assert broken_by(kitchen, nodes, [("o1", "p", "inside"), ("s", "p", "inside")]) == [
+        ("a food fills its container", "p", 2)]
 
 
 def test_a_sitter_needs_a_seat_and_two_links_to_one_parent_count_once():
@@ -95,6 +107,9 @@ def test_a_sitter_needs_a_seat_and_two_links_to_one_parent_count_once():
      "descriptions[0].at most: 'at most' (1) is below 'at least' (3)", "1}"),
     ("  - {name: r, links: [hand], except: [mug], at most: 1}\n",
      "descriptions[0].except[0]: unknown category or role 'mug'; valid: 'character', 'cup', 'desk', 'furniture', "
+     "'graspable', 'item', 'movable', 'object', 'person', 'seating', 'staff', 'stool'", "mug"),
+    ("  - {name: r, links: [hand], with: [mug], at most: 1}\n",
+     "descriptions[0].with[0]: unknown category or role 'mug'; valid: 'character', 'cup', 'desk', 'furniture', "
      "'graspable', 'item', 'movable', 'object', 'person', 'seating', 'staff', 'stool'", "mug"),
     ("  - {name: nobody flies, off: true}\n",
      "descriptions[0].name: 'off' switches off a default rule, and there is none named 'nobody flies'; valid: "

@@ -616,6 +616,30 @@ class Problem:
             instances = [group.instances[m] for group, keep in parts for m in keep]
             self.groups.append(_regroup(parts[0][0], instances, self.index))
             self._group_reads.append(reads[key])
+        # the coarse stage's groups: positions, and orientations that turn nothing but furniture (a mirror facing
+        # its user, a chair turned to what its sitter watches, a fixture facing the room): furniture turns in 2D,
+        # so where it stands and which way it faces are settled together, before the fine stage
+        self.coarse = [self._coarse(group, u_reads, v_reads)
+                       for group, (u_reads, v_reads) in zip(self.groups, self._group_reads, strict=True)]
+
+    def _coarse(self, group: ConstraintGroup, u_reads: int, v_reads: int) -> bool:
+        """Whether a group is a term of the coarse stage: a position, or an orientation that turns nothing but
+        furniture (its instances' yaw and head reads are furniture's)."""
+        if group.kind == "position":
+            return True
+        if group.kind != "orientation":
+            return False
+        cats, turns = self.compiled.categories, _BIT[YAW] | _BIT[HEAD]
+        return all(not reads & turns or all(cats[self.index[i]].kind == "furniture" for i in names)
+                   for names, reads in (({c.u for c in group.instances}, u_reads),
+                                        ({c.v for c in group.instances}, v_reads)))
+
+    def in_stage(self, gi: int, stage: str) -> bool:
+        """Whether group ``gi`` is a term of the stage: in 2D :attr:`coarse`; in 3D every position and
+        orientation group."""
+        if stage == STAGE_2D:
+            return self.coarse[gi]
+        return self.groups[gi].kind in ("position", "orientation")
 
     def partners(self) -> list[list[tuple[int, int, int, float, int]]]:
         """Per variable: (frame, own instance, partner instance, reach, outline) for each of its constraints.
@@ -845,7 +869,8 @@ class Problem:
             offsets, pair_place, _, _ = self.term_layout(stage)
             index = [offsets[gi] + m for gi, m in kept if gi in offsets] + [pair_place[pairs]]
             places[stage] = np.concatenate(index).astype(np.intp)
-        cache[key] = LocalTerms([g for g in groups if g.kind == "position"], groups, floor, bands, decoder,
+        coarse = [g for g, (gi, _) in zip(groups, kept, strict=True) if self.coarse[gi]]
+        cache[key] = LocalTerms(coarse, groups, floor, bands, decoder,
                                 places[STAGE_2D], places[STAGE_3D])
         return cache[key]
 
@@ -856,10 +881,9 @@ class Problem:
         cache = self.__dict__.setdefault("_term_layout", {})
         if stage in cache:
             return cache[stage]
-        kinds = ("position",) if stage == STAGE_2D else ("position", "orientation")
         offsets, weights, tolerance, n = {}, [], [], 0
         for gi, group in enumerate(self.groups):
-            if group.kind in kinds:
+            if self.in_stage(gi, stage):
                 offsets[gi] = n
                 n += len(group.instances)
                 weights += [group.template.weight] * len(group.instances)
@@ -904,8 +928,7 @@ class Problem:
     def term_costs(self, state: np.ndarray, lam: float | None, stage: str, weighted: bool = True) -> np.ndarray:
         """Every term of the stage's cost, ``(B, T)``: each constraint instance, then each collider pair's
         penetration, weighted as in :meth:`cost` (or not), in the order of :meth:`incidence`."""
-        kinds = ("position",) if stage == STAGE_2D else ("position", "orientation")
-        parts = [group.costs(state, lam) for group in self.groups if group.kind in kinds]
+        parts = [group.costs(state, lam) for gi, group in enumerate(self.groups) if self.in_stage(gi, stage)]
         parts.append(self.collision_depth(state, stage))
         out = np.concatenate(parts, axis=1)
         return out * self.term_layout(stage)[2] if weighted else out
@@ -914,8 +937,8 @@ class Problem:
         """``(B, T)``: which terms of :meth:`term_costs` are unmet (a constraint beyond its tolerance, a
         collision deeper than 1 cm) in each parameter vector."""
         state = self.decode(params)
-        kinds = ("position",) if stage == STAGE_2D else ("position", "orientation")
-        parts = [group.costs(state, 1.0) > group.tolerance for group in self.groups if group.kind in kinds]
+        parts = [group.costs(state, 1.0) > group.tolerance for gi, group in enumerate(self.groups)
+                 if self.in_stage(gi, stage)]
         parts.append(self.collision_depth(state, stage) > COLLISION_TOLERANCE)
         return np.concatenate(parts, axis=1)
 
@@ -924,15 +947,14 @@ class Problem:
         cache = self.__dict__.setdefault("_incidence", {})
         if stage in cache:
             return cache[stage]
-        kinds = ("position",) if stage == STAGE_2D else ("position", "orientation")
         blocks = []
         changed = [self.changed(vi, "all") for vi in range(len(self.variables))]
 
         def block(*rows):
             return np.stack([self._touched(moved, *rows) for moved in changed], axis=1).astype(float)
 
-        for group, (u_reads, v_reads) in zip(self.groups, self._group_reads, strict=True):
-            if group.kind in kinds:
+        for gi, (group, (u_reads, v_reads)) in enumerate(zip(self.groups, self._group_reads, strict=True)):
+            if self.in_stage(gi, stage):
                 blocks.append(block(group.frames, group.u_index, group.v_index, u_reads, v_reads))
         reads, colliders = ((self._floor_reads, self.floor_pairs) if stage == STAGE_2D
                             else (self._band_reads, self.band_pairs))
@@ -945,15 +967,18 @@ class Problem:
     def orient_greedily(self, params: np.ndarray, directions: int = 16, sweeps: int = 2) -> np.ndarray:
         """Starting orientations for the fine stage: each variable's yaw (then head) in turn takes the best
         of ``directions`` evenly spaced angles, for every row of the batch at once (rows that repeat
-        another, as a population after selection does, are worked out once)."""
+        another, as a population after selection does, are worked out once). Furniture keeps its yaw: the
+        coarse stage turned it."""
         X, again = np.unique(np.asarray(params, dtype=float), axis=0, return_inverse=True)
         B = X.shape[0]
         state = self.decode(X)
         angles = np.linspace(-np.pi, np.pi, directions, endpoint=False)
+        # furniture keeps the yaw the coarse stage gave it, with where it stands (its turning terms are there)
+        furniture = [self.compiled.categories[var.instance].kind == "furniture" for var in self.variables]
         for _ in range(sweeps):
             for vi, var in enumerate(self.variables):
                 for role in ("yaw", "head"):
-                    if role not in var.params:
+                    if role not in var.params or role == "yaw" and furniture[vi]:
                         continue
                     p = var.params[role]
                     trial = np.repeat(X, directions, axis=0)
@@ -970,10 +995,9 @@ class Problem:
     # -- cost ----------------------------------------------------------------------------------------------
 
     def constraint_cost(self, state: np.ndarray, lam: float | None, stage: str) -> np.ndarray:
-        kinds = ("position",) if stage == STAGE_2D else ("position", "orientation")
         total = np.zeros(state.shape[0])
-        for group in self.groups:
-            if group.kind in kinds:
+        for gi, group in enumerate(self.groups):
+            if self.in_stage(gi, stage):
                 total += group.cost(state, lam)
         return total
 
@@ -990,16 +1014,22 @@ class Problem:
 
     def stage_report(self, state: np.ndarray, stage: str) -> list[tuple]:
         """(constraint instance, cost, satisfied) of every constraint a stage optimises, in one state."""
-        kinds = ("position",) if stage == STAGE_2D else ("position", "orientation")
-        return [(c, cost, ok) for c, cost, ok in self.compiled.report(state) if c.kind in kinds]
+        if stage != STAGE_2D:
+            return [(c, cost, ok) for c, cost, ok in self.compiled.report(state)
+                    if c.kind in ("position", "orientation")]
+        coarse = set()
+        for group in self.compiled.groups:  # every instance, those counted once across linked frames included
+            depends = dependencies(group.expression, group.u_category, group.v_category)
+            if self._coarse(group, depends.reads_u, depends.reads_v):
+                coarse.update(id(c) for c in group.instances)
+        return [(c, cost, ok) for c, cost, ok in self.compiled.report(state) if id(c) in coarse]
 
     def met(self, params: np.ndarray, stage: str) -> np.ndarray:
         """Whether every constraint of the stage is within tolerance and nothing collides: ``(B,)``."""
         state = self.decode(params)
-        kinds = ("position",) if stage == STAGE_2D else ("position", "orientation")
         ok = np.ones(state.shape[0], dtype=bool)
-        for group in self.groups:
-            if group.kind in kinds:
+        for gi, group in enumerate(self.groups):
+            if self.in_stage(gi, stage):
                 ok &= (group.costs(state, 1.0) <= group.tolerance).all(axis=1)
         depth = self.collision_depth(state, stage)
         return ok & (depth <= COLLISION_TOLERANCE).all(axis=1)
@@ -1088,7 +1118,7 @@ class _Decoder:
 class LocalTerms:
     """What one kind of move on one variable can change (see :meth:`Problem.local`)."""
 
-    groups_2d: list[ConstraintGroup]  # the position groups
+    groups_2d: list[ConstraintGroup]  # the coarse stage's groups (Problem.coarse)
     groups_3d: list[ConstraintGroup]  # all of them
     floor: BandPairs  # the 2D stage's footprint pairs
     bands: BandPairs

@@ -8,7 +8,7 @@ description: Barber shop with a barber chair, a mirror station, waiting chairs, 
 
 room:
   size: [6.0, 5.0]          # x and y extent, centred on the origin
-  center: barber chair      # the furniture category fixed at the room's centre
+  center: mirror            # the mirror station stands at the room's centre, facing +x; the chair is turned to it
   doors:                    # customers come in and leave through the shop door, in the middle of the south wall
     - {at: [0.0, -2.5], width: 1.0}
 

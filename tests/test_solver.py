@@ -219,34 +219,36 @@ def test_moves_stay_in_bounds_and_touch_one_variable(stage):
 
 
 def test_a_carried_furniture_keeps_the_items_on_it_in_place():
-    # the mirror station turns; the tools lying on its counter stay where they are in the world
+    # the lectern turns; the laptop and the pointer lying on its top stay where they are in the world
     from solver.backends import _Moves
 
-    problem = Problem(compiled_for(next(p for p in PROBLEMS if p.name == "barber-service")))
+    problem = Problem(compiled_for(next(p for p in PROBLEMS if p.name == "presentation")))
     moves = _Moves(problem, STAGE_3D, 0.35, 0.6)
-    mirror = problem.var_of[0, problem.index["mirror"]]
-    assert moves.children[mirror]
+    lectern = problem.var_of[0, problem.index["lectern"]]
+    assert moves.children[lectern]
     rng = np.random.default_rng(7)
     X = problem.random_params(rng, 16, STAGE_3D)
-    # every tool along the counter's axes, half way from the middle to where its footprint would reach the
-    # edge of the 0.4 x 0.9 m top (2.5 to 8 cm): any turn keeps it on the top
-    for child in moves.children[mirror]:
+    # every item half way from the middle to where its footprint would reach the edge of the 0.5 x 0.6 m
+    # top along its depth (3 to 9 cm from the middle): any turn keeps it on the top
+    for child in moves.children[lectern]:
         var = problem.variables[child]
-        X[:, var.params["sx"]], X[:, var.params["sy"]], X[:, var.params["yaw"]] = 0.5, 0.0, 0.0
+        X[:, var.params["sx"]], X[:, var.params["sy"]] = 0.5, 0.0
+        if "yaw" in var.params:
+            X[:, var.params["yaw"]] = 0.0
         if "surface" in var.params:
             X[:, var.params["surface"]] = 0.5
     S = problem.decode(X)
     for carry, still in ((True, True), (False, False)):
         new = X.copy()
         turn = rng.uniform(0.5, 1.5, size=len(X))
-        new[:, problem.variables[mirror].params["yaw"]] = problem.clip_columns(
-            X[:, problem.variables[mirror].params["yaw"]] + turn, problem.variables[mirror].params["yaw"])
+        new[:, problem.variables[lectern].params["yaw"]] = problem.clip_columns(
+            X[:, problem.variables[lectern].params["yaw"]] + turn, problem.variables[lectern].params["yaw"])
         if carry:
-            moves._carry(X, new, S, mirror)
+            moves._carry(X, new, S, lectern)
         after = problem.decode(new)
-        for child in moves.children[mirror]:
+        for child in moves.children[lectern]:
             var = problem.variables[child]
-            on = problem.chosen_parent(child, X) == problem.index["mirror"]
+            on = problem.chosen_parent(child, X) == problem.index["lectern"]
             k, i = var.frames[0], var.instance
             shift = np.hypot(after[:, k, i, 0] - S[:, k, i, 0], after[:, k, i, 1] - S[:, k, i, 1])
             assert on.any()
@@ -289,10 +291,16 @@ def test_every_backend_improves_every_reference_problem(backend, problem_ref):
     assert np.all(result.x >= problem.lower - 1e-9) and np.all(result.x <= problem.upper + 1e-9)
     assert result.fun == pytest.approx(float(problem.cost(result.x[None], 1.0, STAGE_2D)[0]))
     assert result.fun <= float(problem.cost(start, 1.0, STAGE_2D)[0]) + 1e-9
-    # the same report for every backend: the best state's poses and its position constraints
+    # the same report for every backend: the best state's poses and the coarse stage's constraints, every
+    # position and the orientations of furniture (a mirror facing its user), in the compiled order
     assert result.poses.shape == (problem.n_frames, problem.n_instances, 5)
-    positions = [c for c in problem.compiled.constraints if c.kind == "position"]
-    assert [row[0] for row in result.report] == positions and result.message
+    reported = [row[0] for row in result.report]
+    assert [c for c in reported if c.kind == "position"] == [c for c in problem.compiled.constraints
+                                                             if c.kind == "position"] and result.message
+    furniture = {i for i, c in zip(problem.compiled.instances, problem.compiled.categories, strict=True)
+                 if c.kind == "furniture"}
+    assert all(c.kind == "orientation" and {c.u, c.v} & furniture for c in reported if c.kind != "position")
+    assert reported == [c for c in problem.compiled.constraints if c in reported]
     again = solver.minimize(problem, STAGE_2D, iterations=budget, rng=7, x0=start, lambda_start=1.0)
     np.testing.assert_array_equal(again.x, result.x)  # one seed, one answer
 
@@ -396,3 +404,21 @@ def test_the_coarse_stage_sees_a_long_desk_as_its_box():
     assert len(between) and np.all(between.penetration(state) == 0.0)
     state[0, :, receptionist, X] = -0.5  # now its 0.25 m circle reaches 0.15 m into the desk
     assert np.allclose(between.penetration(state), 0.15)
+
+
+def test_the_coarse_stage_turns_furniture_by_its_orientation_constraints():
+    """In 2D furniture turns, so the orientations that turn nothing else are settled there with the
+    positions: the mirror facing its user, the chair turned to the mirror. A character's facing waits for
+    the fine stage (in 2D characters have no yaw), and the fine stage's start keeps furniture's yaw."""
+    problem = Problem(compiled_for(next(p for p in PROBLEMS if p.name == "barber-service")))
+    coarse = {g.template.name for g, c in zip(problem.groups, problem.coarse, strict=True)
+              if c and g.kind == "orientation"}
+    fine = {g.template.name for g in problem.groups if g.kind == "orientation"}
+    assert {"faces back", "the seat turns to it"} <= coarse
+    assert "head towards" in fine - coarse and "face the furniture" in fine - coarse
+    rng = np.random.default_rng(3)
+    X = problem.random_params(rng, 4, STAGE_2D)
+    start = problem.orient_greedily(X)
+    furniture = [d for d, dim in enumerate(problem.dims) if dim.role == "yaw"
+                 and problem.compiled.categories[problem.variables[dim.variable].instance].kind == "furniture"]
+    assert furniture and np.array_equal(start[:, furniture], X[:, furniture])

@@ -95,6 +95,11 @@ class ConstraintInstance:
     template: str  # the template's name
     kind: str
     implicit: str | None = None  # the implicit rule that added the edge, if any
+    v_frame: int | None = None  # v's keyframe where it is not ``frame`` (a placement between keyframes)
+
+    @property
+    def frame_of_v(self) -> int:
+        return self.frame if self.v_frame is None else self.v_frame
 
 
 @dataclass(frozen=True)
@@ -227,6 +232,7 @@ class ConstraintGroup:
     instances: list[ConstraintInstance] = field(default_factory=list)
     room: Room | None = None  # the spec's room, which the names room and walls stand for
     frames: np.ndarray = None
+    v_frames: np.ndarray = None  # v's keyframes: ``frames`` but for a placement between keyframes
     u_index: np.ndarray = None
     v_index: np.ndarray = None
     _fn: object = None
@@ -245,11 +251,12 @@ class ConstraintGroup:
 
     def finalise(self, index: dict[str, int]):
         self.frames = np.array([c.frame for c in self.instances], dtype=np.intp)
+        self.v_frames = np.array([c.frame_of_v for c in self.instances], dtype=np.intp)
         self.u_index = np.array([index[c.u] for c in self.instances], dtype=np.intp)
         self.v_index = np.array([index[c.v] for c in self.instances], dtype=np.intp)
         self._n_instances = len(index)
         self._u_side = _Side(self.frames, self.u_index, self._n_instances)
-        self._v_side = _Side(self.frames, self.v_index, self._n_instances)
+        self._v_side = _Side(self.v_frames, self.v_index, self._n_instances)
         self._fn = compile_batch(self.expression, self.u_category, self.v_category, self.room)
 
     def _evaluate(self, state: np.ndarray | StateBatch) -> tuple[np.ndarray, bool]:
@@ -263,7 +270,7 @@ class ConstraintGroup:
             flat = state.reshape(state.shape[0], -1)
             return self._fn(_GatheredPoses(flat, self._u_side), _GatheredPoses(flat, self._v_side)), False
         return self._fn(geo.ArrayPoses(state[:, self.frames, self.u_index]),
-                        geo.ArrayPoses(state[:, self.frames, self.v_index])), False
+                        geo.ArrayPoses(state[:, self.v_frames, self.v_index])), False
 
     def _check_shape(self, shape):
         if len(shape) != 4 or shape[2:] != (self._n_instances, COLUMNS):
@@ -386,10 +393,16 @@ def compile_constraints(spec: Spec, keyframes: Sequence[KeyframeDescription]) ->
             if category.kind == "furniture" and k and present[:k, index[node.id]].any():
                 continue
             for template in spec.placement_for(category):
+                before = None
+                if template.between:  # v is u in the keyframe before: only where it was there
+                    if category.kind == "furniture" or not k or not present[k - 1, index[node.id]]:
+                        continue
+                    before = k - 1
                 expression = template.d if template.kind == "position" else template.s
                 key = ("placement", template.edge, template.name, category.name)
                 _group(groups, key, template, category, category, expression).instances.append(
-                    ConstraintInstance(k, node.id, node.id, template.edge, template.name, template.kind))
+                    ConstraintInstance(k, node.id, node.id, template.edge, template.name, template.kind,
+                                       v_frame=before))
     _check_attachments(attachments, keyframes)
     attachments = _assign_hands(attachments, instances)
     for group in groups.values():

@@ -392,7 +392,7 @@ class ReferenceEvaluator:
 
     def __init__(self, compiled):
         index = {node_id: i for i, node_id in enumerate(compiled.instances)}
-        self.rows: list[tuple[int, int, int, ScalarClosure, str, float, float]] = []
+        self.rows: list[tuple[int, int, int, ScalarClosure, str, float, float, int]] = []  # ..., v's keyframe
         for group in compiled.groups:
             template = group.template
             fn = scalar_expression(group.expression, group.u_category, group.v_category, compiled.spec.room)
@@ -403,7 +403,7 @@ class ReferenceEvaluator:
             for instance in group.instances:
                 kind = "separation" if template.kind == "position" and template.at_least else template.kind
                 self.rows.append((instance.frame, index[instance.u], index[instance.v], fn, kind, D,
-                                  float(template.lam)))
+                                  float(template.lam), instance.frame_of_v))
 
     def values(self, state) -> list[float]:
         """d(u, v) or s(u, v) of every constraint for one state ``(F, N, 5)``."""
@@ -416,12 +416,12 @@ class ReferenceEvaluator:
                 poses[key] = Pose(*map(float, rows[frame][i][:5]))
             return poses[key]
 
-        return [float(fn(pose(frame, u), pose(frame, v))) for frame, u, v, fn, _, _, _ in self.rows]
+        return [float(fn(pose(frame, u), pose(v_frame, v))) for frame, u, v, fn, _, _, _, v_frame in self.rows]
 
     def costs(self, state, lam: float | None = None) -> list[float]:
         """Unweighted cost of every constraint (Eq. 6 or Eq. 7) for one state ``(F, N, 5)``."""
         out = []
-        for value, (_, _, _, _, kind, D, template_lam) in zip(self.values(state), self.rows, strict=True):
+        for value, (_, _, _, _, kind, D, template_lam, _) in zip(self.values(state), self.rows, strict=True):
             if kind == "position":
                 out.append(position_cost(value, D, template_lam if lam is None else lam))
             elif kind == "separation":

@@ -84,16 +84,21 @@ def costs(spec: Spec | str | Path, edge: str, u: Placed, v: Placed, *, lam: floa
     return out
 
 
-def placement_costs(spec: Spec | str | Path, u: Placed, *, lam: float | None = None) -> dict[str, float]:
-    """Cost of each placement template (``placement:``) that applies to ``u``, by template name."""
+def placement_costs(spec: Spec | str | Path, u: Placed, *, before: Placed | None = None,
+                    lam: float | None = None) -> dict[str, float]:
+    """Cost of each placement template (``placement:``) that applies to ``u``, by template name; with
+    ``before``, ``u``'s pose in the keyframe before, whose templates ``between keyframes`` read as ``v``."""
     spec = _spec(spec)
-    compiled = compile_constraints(spec, [KeyframeDescription((Node("u", u.category),), ())])
+    frames = [KeyframeDescription((Node("u", u.category),), ())] * (1 if before is None else 2)
+    compiled = compile_constraints(spec, frames)
     state = compiled.zero_state()
-    state[0, 0, 0, [X, Y, Z, YAW, HEAD]] = u.x, u.y, u.z, u.facing, u.head
+    for k, pose in enumerate([u] if before is None else [before, u]):
+        state[0, k, 0, [X, Y, Z, YAW, HEAD]] = pose.x, pose.y, pose.z, pose.facing, pose.head
     out: dict[str, float] = {}
     for group in compiled.groups:
         for instance, value in zip(group.instances, group.costs(state, lam)[0], strict=True):
-            out[instance.template] = out.get(instance.template, 0.0) + float(value)
+            if instance.frame == len(frames) - 1:
+                out[instance.template] = out.get(instance.template, 0.0) + float(value)
     return out
 
 

@@ -132,6 +132,7 @@ class Template:
     free: bool = False
     tolerance: float | None = None  # as written: metres (position) or degrees (orientation); None: the default
     at_least: bool = False  # a position template met while d >= D / λ (u keeps away from v), not d <= λD
+    between: bool = False  # a placement template of two keyframes: v is u in the keyframe before
     source: dict = field(default_factory=dict, compare=False, repr=False)  # the text as written
 
     @property
@@ -203,7 +204,8 @@ class ImplicitRule:
 @dataclass(frozen=True)
 class PlacementRule:
     """Where an instance stands on its own, whatever its edges (``placement:``): a shelf with its back to a
-    wall, a counter square to the room. Its templates are position and orientation templates of u alone."""
+    wall, a counter square to the room. Its templates are position and orientation templates of u alone, or, with
+    ``between keyframes``, of u and v, the same instance in the keyframe before (a waiter walks at most so far)."""
 
     name: str
     when: ast.Node | None
@@ -653,9 +655,11 @@ class _Checker:
                 if self.spec.condition(rule.when, c, c) is False or self.spec.condition(template.when, c, c) is False:
                     continue
                 for node in ast.walk(template.d if key == "d" else template.s):
-                    if isinstance(node, ast.Attr) and isinstance(node.target, ast.Name) and node.target.name == "v":
-                        raise self.error(template.path + (key,), "a placement template is about u alone: "
-                                         "write u, not v", node)
+                    if (not template.between and isinstance(node, ast.Attr) and isinstance(node.target, ast.Name)
+                            and node.target.name == "v"):
+                        raise self.error(template.path + (key,), "a placement template is about u alone: write "
+                                         "u, not v (or, with 'between keyframes: true', v for u in the keyframe "
+                                         "before)", node)
                 self.type_of(template.d if key == "d" else template.s, c, c, template.path + (key,), want=SCALAR)
 
     def check_fits(self, spec: Spec):
@@ -776,6 +780,10 @@ class _Checker:
                 same = [j for j, k in enumerate(kinds) if k == t.get("kind")]
                 t = {**t, "name": t.get("kind") if len(same) == 1 else f"{t.get('kind')}{same.index(i) + 1}"}
             template = self.template(name, i, t, path + ("templates", i))
+            if template.between:
+                raise self.doc.error(path + ("templates", i, "between keyframes"), "'between keyframes' is for "
+                                     "placement templates (u now, v the same instance in the keyframe before); an "
+                                     "edge's template is about two instances of one keyframe", key=True)
             if template.name in seen_names:
                 raise self.error(path + ("templates", i, "name"), f"two templates named {template.name!r}")
             seen_names.add(template.name)
@@ -791,7 +799,7 @@ class _Checker:
                 raise self.error(path, f"missing key {key!r}: {_a(kind)} template needs {', '.join(needs)}")
         forbidden = {"position": ("s", "parent", "anchor", "free"),
                      "orientation": ("D", "d", "parent", "anchor", "free", "at least"),
-                     "attachment": ("D", "d", "s", "lambda", "tolerance", "at least")}[kind]
+                     "attachment": ("D", "d", "s", "lambda", "tolerance", "at least", "between keyframes")}[kind]
         for key in forbidden:
             if key in data:
                 raise self.doc.error(path + (key,), f"{_a(kind)} template takes no {key!r}", key=True)
@@ -820,7 +828,8 @@ class _Checker:
             s=self.expression(path + ("s",)) if "s" in data else None,
             when=self.cond(path + ("when",)), weight=float(data.get("weight", 1.0)),
             auxiliary=bool(data.get("auxiliary", False)), parent=data.get("parent"), anchor=data.get("anchor"),
-            free=bool(data.get("free", False)), tolerance=tolerance, at_least=at_least, source=dict(data),
+            free=bool(data.get("free", False)), tolerance=tolerance, at_least=at_least,
+            between=bool(data.get("between keyframes", False)), source=dict(data),
         )
 
     def names(self, path) -> frozenset[str] | None:

@@ -266,7 +266,7 @@ class Problem:
             if depends.reads_u & _BIT[column]:
                 out[group.frames, group.u_index] = True
             if depends.reads_v & _BIT[column]:
-                out[group.frames, group.v_index] = True
+                out[group.v_frames, group.v_index] = True
         return out
 
     def _fitting_turns(self, i: int, row: int) -> np.ndarray:
@@ -603,7 +603,7 @@ class Problem:
             depends = dependencies(group.expression, group.u_category, group.v_category)
             for m, c in enumerate(group.instances):
                 key = (self._signature(c.frame, self.index[c.u], depends.position_only_u),
-                       self._signature(c.frame, self.index[c.v], depends.position_only_v))
+                       self._signature(c.frame_of_v, self.index[c.v], depends.position_only_v))
                 if key not in seen:
                     seen.add(key)
                     keep.append(m)
@@ -667,6 +667,8 @@ class Problem:
                     if key not in known:
                         known[key] = self._outline(cats[v], label, group.D)
                     outline = known[key]
+                if c.v_frame is not None:  # between keyframes: the partner is the instance itself, earlier
+                    continue
                 for own, other in ((u, v), (v, u)):
                     line = outline if own == u else -1
                     vi = self.var_of[c.frame, own]
@@ -834,13 +836,15 @@ class Problem:
         return out
 
     @staticmethod
-    def _touched(changed: np.ndarray, frames, a, b, reads_a, reads_b) -> np.ndarray:
-        """Which terms (over rows ``(frames, a)`` and ``(frames, b)``, reading those columns) a change sees."""
+    def _touched(changed: np.ndarray, frames, a, b, reads_a, reads_b, frames_b=None) -> np.ndarray:
+        """Which terms (over rows ``(frames, a)`` and ``(frames_b, b)``, ``frames_b`` being ``frames`` unless
+        given, reading those columns) a change sees."""
         frames = np.asarray(frames, dtype=np.intp)
         if not len(frames):
             return np.zeros(0, dtype=bool)
+        frames_b = frames if frames_b is None else np.asarray(frames_b, dtype=np.intp)
         return ((changed[frames, np.asarray(a, dtype=np.intp)] & reads_a)
-                | (changed[frames, np.asarray(b, dtype=np.intp)] & reads_b)) != 0
+                | (changed[frames_b, np.asarray(b, dtype=np.intp)] & reads_b)) != 0
 
     def local(self, vi: int, kind: str = "all") -> LocalTerms:
         """The constraint instances and collider pairs that a move of ``kind`` on variable ``vi`` can
@@ -854,7 +858,7 @@ class Problem:
         changed = self.changed(vi, kind)
         groups, kept = [], []
         for gi, (group, (u_reads, v_reads)) in enumerate(zip(self.groups, self._group_reads, strict=True)):
-            keep = self._touched(changed, group.frames, group.u_index, group.v_index, u_reads, v_reads)
+            keep = self._touched(changed, group.frames, group.u_index, group.v_index, u_reads, v_reads, group.v_frames)
             if keep.any():
                 groups.append(_regroup(group, [c for c, k in zip(group.instances, keep, strict=True) if k], self.index))
                 kept.append((gi, np.flatnonzero(keep)))
@@ -955,7 +959,7 @@ class Problem:
 
         for gi, (group, (u_reads, v_reads)) in enumerate(zip(self.groups, self._group_reads, strict=True)):
             if self.in_stage(gi, stage):
-                blocks.append(block(group.frames, group.u_index, group.v_index, u_reads, v_reads))
+                blocks.append(block(group.frames, group.u_index, group.v_index, u_reads, v_reads, group.v_frames))
         reads, colliders = ((self._floor_reads, self.floor_pairs) if stage == STAGE_2D
                             else (self._band_reads, self.band_pairs))
         pairs = block(*reads)

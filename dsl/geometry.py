@@ -184,6 +184,21 @@ class Room:
                 start = max(start, high)
         return Walls(tuple(segments), tuple(normals))
 
+    def wall(self, side: str) -> Walls:
+        """One wall of the rectangle, its door openings cut out: ``north`` (+y), ``south`` (-y), ``east`` (+x)
+        or ``west`` (-x); ``north_wall`` and the others in an expression.
+
+        >>> Room((4.0, 2.0), (Door((0.0, -1.0), 1.0),)).wall("south").segments
+        (((-2.0, -1.0), (-0.5, -1.0)), ((0.5, -1.0), (2.0, -1.0)))
+        """
+        normal = WALL_NORMALS[side]
+        walls = self.walls()
+        keep = [i for i, n in enumerate(walls.normals) if abs(n[0] - normal[0]) + abs(n[1] - normal[1]) < 1e-9]
+        return Walls(tuple(walls.segments[i] for i in keep), (normal,) * len(keep))
+
+
+WALL_NORMALS: dict[str, Point2] = {"north": (0.0, 1.0), "south": (0.0, -1.0), "east": (1.0, 0.0), "west": (-1.0, 0.0)}
+
 
 def _segment_distance(p: Point2, a: Point2, b: Point2) -> float:
     ex, ey = b[0] - a[0], b[1] - a[1]

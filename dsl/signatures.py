@@ -469,6 +469,9 @@ NAMES: dict[str, RoomValue] = {n.name: n for n in (
     RoomValue("room", SHAPE, "the room's floor: a closed shape, its outline", lambda room: room.floor()),
     RoomValue("walls", SHAPE, "the room's walls: the outline's segments that no door opens, with their normals "
               "pointing out of the room", lambda room: room.walls()),
+    *(RoomValue(f"{side}_wall", SHAPE, f"the room's {side} wall ({axis}), as walls: its segments that no door opens",
+                lambda room, side=side: room.wall(side))
+      for side, axis in (("north", "+y"), ("south", "-y"), ("east", "+x"), ("west", "-x"))),
 )}
 
 

@@ -177,7 +177,8 @@ def test_unknown_function():
 
 def test_unknown_name():
     check(broken("d: dist(u.position, v.position)", "d: dist(u.position, v.position) * tau"),
-          "edges.near.templates[0].d: unknown name 'tau'; valid: 'pi', 'room', 'u', 'v', 'walls'", "tau")
+          "edges.near.templates[0].d: unknown name 'tau'; valid: 'east_wall', 'north_wall', 'pi', 'room', "
+          "'south_wall', 'u', 'v', 'walls', 'west_wall'", "tau")
 
 
 def test_wrong_argument_types():

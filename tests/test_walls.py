@@ -113,7 +113,8 @@ def test_walls_and_room_in_an_expression_agree_between_the_evaluators():
     shelf = spec.categories["shelf"]
     rng = np.random.default_rng(3)
     for text in ("dist(u.side(back), walls)", "dot(u.forward, -normal(walls, u.position))",
-                 "overhang(u.footprint, room)", "dist(u.position, walls)"):
+                 "overhang(u.footprint, room)", "dist(u.position, walls)", "dist(u.side(back), north_wall)",
+                 "dot(u.forward, -normal(south_wall, u.position))", "dist(u.position, west_wall)"):
         node = parse_expression(text)
         batch = evaluate.compile_expression(node, shelf, shelf, spec.room)
         scalar = ref.scalar_expression(node, shelf, shelf, spec.room)
@@ -283,3 +284,43 @@ def test_an_explicit_centre_is_fixed_even_when_a_placement_rule_names_the_room()
     free = parse_spec(text.replace(" center: crate,", ""), "store.yaml")
     result = instantiate(compile_constraints(free, snippet.keyframes), seed=0, iterations=400, label="stock")
     assert pose_row(result.snippet.poses[0]["crate"]).tolist() != [0.0, 0.0, 0.0, 0.0, 0.0]
+
+
+# -- naming one wall ----------------------------------------------------------------------------------------------
+
+
+NORTH = SHELVES.replace('d: "dist(u.side(back), walls)"', 'd: "dist(u.side(back), north_wall)"').replace(
+    's: "dot(u.forward, -normal(walls, u.position))"', 's: "dot(u.forward, -normal(north_wall, u.position))"')
+
+
+def test_one_wall_by_its_name_is_that_side_of_the_room():
+    spec = parse_spec(NORTH, "store.yaml")
+    room = spec.room
+    assert [n for n in room.wall("south").normals] == [(0.0, -1.0), (0.0, -1.0)]  # cut by the door
+    assert sum(math.dist(a, b) for a, b in room.wall("south").segments) == pytest.approx(4.0 - 1.0)
+    assert room.wall("east").segments == (((2.0, -1.5), (2.0, 1.5)),)
+    # a shelf with its back to the north wall costs nothing there and something against the west wall
+    north = placement_costs(spec, place("shelf", 0.0, 1.5 - 0.2, facing=-math.pi / 2))
+    west = placement_costs(spec, place("shelf", -2.0 + 0.2, 0.0, facing=0.0))
+    assert north["back to a wall"] == 0.0 and north["facing the room"] == pytest.approx(0.0, abs=1e-12)
+    assert west["back to a wall"] > 0.5 and west["facing the room"] == pytest.approx(0.5)
+    # `walls` finds the nearest wall wherever the shelf stands
+    assert placement_costs(shelves(), place("shelf", -2.0 + 0.2, 0.0, facing=0.0))["back to a wall"] == 0.0
+
+
+def test_the_solver_puts_the_shelf_on_the_named_wall():
+    spec = parse_spec(NORTH, "store.yaml")
+    nodes = [("shelf", "shelf"), ("crate", "crate"), ("clerk", "clerk")]
+    snippet = Snippet("stock", "store room", (KeyframeDescription.build(nodes, [("clerk", "shelf", "next to")]),))
+    for seed in (0, 1, 2):
+        result = instantiate(compile_constraints(spec, snippet.keyframes), seed=seed, iterations=600, label="stock")
+        shelf = result.snippet.poses[0]["shelf"]
+        assert shelf.position[1] == pytest.approx(1.5 - 0.2, abs=0.02)  # its back on y = 1.5
+        assert abs(math.remainder(shelf.orientation + math.pi / 2, 2 * math.pi)) < math.radians(5)
+        assert result.satisfied == result.total
+
+
+def test_a_misspelt_wall_is_one_message_that_lists_the_names():
+    with pytest.raises(SpecError) as info:
+        parse_spec(NORTH.replace("north_wall, u.position", "nort_wall, u.position"), "store.yaml")
+    assert "nort_wall" in info.value.message and "north_wall" in info.value.message

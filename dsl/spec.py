@@ -55,6 +55,9 @@ EDGE_TESTS = ("had", "has", "will")
 # a template's tolerance when it declares none: metres of distance beyond λD (a cost of 0.01, as the solver
 # has always counted a position as met), degrees of turn
 DEFAULT_TOLERANCE = {"position": -math.log(0.99), "orientation": 15.0}
+# a placement orientation (a fixture square to its wall) is met within 3 degrees unless it says otherwise: furniture
+# 10 degrees off its wall looks askew, where a person 10 degrees off whom they face does not
+PLACEMENT_ORIENTATION_TOLERANCE = 3.0
 
 WALKING_CLEARANCE = 0.05  # metres between two characters' torsos while one walks, when the spec sets none
 
@@ -640,7 +643,10 @@ class _Checker:
             if t["kind"] == "attachment":
                 raise self.error(path + ("templates", j, "kind"), "a placement template is a position or an "
                                  "orientation template: an attachment needs an edge between two instances")
-            templates.append(self.template(data["name"], j, t, path + ("templates", j)))
+            template = self.template(data["name"], j, t, path + ("templates", j))
+            if template.kind == "orientation" and template.tolerance is None:
+                template = replace(template, tolerance=PLACEMENT_ORIENTATION_TOLERANCE)
+            templates.append(template)
         return PlacementRule(data["name"], self.cond(path + ("when",)), tuple(templates), path)
 
     def check_placement(self, rule: PlacementRule):

@@ -287,6 +287,29 @@ def _scalar_unit(a):
     return a[0] / length, a[1] / length, a[2] / length
 
 
+def _along(a, b):
+    """The signed length of ``a`` along ``b``'s direction (0 when ``b`` is the zero vector)."""
+    return _dot(a, _unit(b))
+
+
+def _across(a, b):
+    """The length of ``a``'s part square to ``b``: ``a`` less its projection on ``b``."""
+    u = _unit(b)
+    t = _along(a, b)
+    return _norm(tuple(x - t * y for x, y in zip(a, u, strict=True)))
+
+
+def _scalar_along(a, b) -> float:
+    u = _scalar_unit(b)
+    return a[0] * u[0] + a[1] * u[1] + a[2] * u[2]
+
+
+def _scalar_across(a, b) -> float:
+    u = _scalar_unit(b)
+    t = a[0] * u[0] + a[1] * u[1] + a[2] * u[2]
+    return math.sqrt(sum((a[i] - t * u[i]) ** 2 for i in range(3)))
+
+
 def _direction(p, q):
     return planar.direction_xy(p[0], p[1], q[0], q[1]) + (0.0,)
 
@@ -368,6 +391,10 @@ FUNCTIONS: dict[str, Function] = {f.name: f for f in (
              _direction, _scalar_direction),
     Function("norm", (((VECTOR,), SCALAR),), "length of a vector", _norm, _scalar_length),
     Function("unit", _one(VECTOR), "a vector scaled to unit length", _unit, _scalar_unit),
+    Function("along", (((VECTOR, VECTOR), SCALAR),), "along(a, b): the signed length of a along b's direction "
+             "(how far in front of v: along(u.position - v.position, v.forward))", _along, _scalar_along),
+    Function("across", (((VECTOR, VECTOR), SCALAR),), "across(a, b): the length of a's part square to b (how "
+             "far to v's side: across(u.position - v.position, v.forward))", _across, _scalar_across),
     Function("nearest", (((SHAPE, POINT), POINT),), "the point of a shape's boundary nearest to a point",
              _nearest, lambda shape, point: shape.nearest(point)),
     Function("normal", (((SHAPE, POINT), VECTOR),),

@@ -190,15 +190,14 @@ edges:
         d: dist(u.position, nearest(v.boundary, u.position))
         when: v is furniture and u is not character
       # a chef stands at the fixture's front (the side rule below), facing it, not beyond either end of it:
-      # beyond an end the offset from the nearest point of the front has a part along the front (across
+      # beyond an end the offset from the nearest point of the front has a part along the front (square to
       # v.forward), which counts three times more, so the chef stays within 0.1 m of the front's span
       - name: in front of the fixture
         kind: position
         D: 0.4
         d: >-
           dist(u.position, nearest(v.boundary, u.position))
-          + 3 * norm(u.position - nearest(v.boundary, u.position)
-                 - dot(u.position - nearest(v.boundary, u.position), v.forward) * v.forward)
+          + 3 * across(u.position - nearest(v.boundary, u.position), v.forward)
         when: v is furniture and u is character
       - name: near
         kind: position

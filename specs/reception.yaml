@@ -62,7 +62,7 @@ edges:
         d: dist(u.position, nearest(v.boundary, u.position))
         when: v is furniture and not (u is character and v is desk)
       # A desk is served across its front or back, not round its ends. Beyond an end of the side, u's
-      # offset from the nearest side point has a part along the desk (across v.forward); it counts three
+      # offset from the nearest side point has a part along the desk (square to v.forward); it counts three
       # times more, so u stays within 0.1 m of the side's span. Between the ends that part is zero and
       # this is the template above.
       - name: across the desk
@@ -70,8 +70,7 @@ edges:
         D: 0.4
         d: >-
           dist(u.position, nearest(v.boundary, u.position))
-          + 3 * norm(u.position - nearest(v.boundary, u.position)
-                 - dot(u.position - nearest(v.boundary, u.position), v.forward) * v.forward)
+          + 3 * across(u.position - nearest(v.boundary, u.position), v.forward)
         when: u is character and v is desk
       - name: near
         kind: position

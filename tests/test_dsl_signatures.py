@@ -288,3 +288,15 @@ def test_the_type_checker_folds_constants_with_the_scalar_forms():
         parse_spec(SPEC % "dist(u.position, v.position) / (v.radius - v.radius * 2 ^ 0)", "probe.yaml")
     parse_spec(SPEC % "dist(u.position, v.position) / -(v.radius ^ 2)", "probe.yaml")
     assert math.isinf(OPERATORS["^"].scalar(10.0, 400.0))
+
+
+def test_along_and_across_split_an_offset_by_a_direction():
+    """along: how far in front; across: how far to the side, either way (the reception's 'across the desk')."""
+    along, across = FUNCTIONS["along"], FUNCTIONS["across"]
+    assert along.scalar((1.0, 2.0, 0.0), (2.0, 0.0, 0.0)) == pytest.approx(1.0)
+    assert along.scalar((-1.0, 2.0, 0.0), (2.0, 0.0, 0.0)) == pytest.approx(-1.0)
+    assert across.scalar((1.0, -2.0, 0.0), (2.0, 0.0, 0.0)) == pytest.approx(2.0)
+    assert along.scalar((1.0, 2.0, 0.0), (0.0, 0.0, 0.0)) == 0.0  # no direction: nothing along it
+    offsets = (np.array([1.0, 3.0]), np.array([-2.0, 4.0]), 0.0)
+    batch = across.batch(offsets, (np.array([0.0, 0.6]), np.array([1.0, 0.8]), 0.0))
+    assert np.allclose(batch, [1.0, 0.0])

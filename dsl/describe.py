@@ -44,6 +44,8 @@ def _row(edge: str, t, when, reverse) -> dict:
     conditions = " and ".join(
         f"({_text(c)})" if len(parts) > 1 and isinstance(c, ast.BoolOp) and c.op == "or" else _text(c)
         for c in parts)
+    if t.between:  # a placement between keyframes: say what v is
+        conditions = (f"{conditions}; " if conditions else "") + "v is u in the keyframe before"
     extra = ""
     if t.kind == "attachment":
         extra = f"parent {t.parent}, anchor {t.anchor}" + (", free on the surface" if t.free else "")

@@ -264,8 +264,9 @@ class _Moves:
             wx, wy, target, _ = self._near_partner(state, rng, vi, B)
             columns = [p["x"], p["y"]]
             new[:, columns] = np.clip(np.stack([wx, wy], axis=1), problem.lower[columns], problem.upper[columns])
-            facing = np.arctan2(target[:, Y_COL] - new[:, p["y"]], target[:, X_COL] - new[:, p["x"]])
-            new[:, p["yaw"]] = _wrap(facing + rng.normal(0.0, 0.1, size=B))
+            if self.stage != STAGE_2D or self.furniture[vi]:  # (in 2D a character has no yaw yet)
+                facing = np.arctan2(target[:, Y_COL] - new[:, p["y"]], target[:, X_COL] - new[:, p["x"]])
+                new[:, p["yaw"]] = _wrap(facing + rng.normal(0.0, 0.1, size=B))
         else:  # a turn of the body (or object) or of the head
             column = p[name]
             angle = rng.normal(0.0, self.angle_step * lam * (0.5 if name == "head" else 1.0), size=B)

@@ -525,14 +525,14 @@ class Problem:
                     if self._exempt(k, i, j):
                         continue
                     vi, vj = self.variables[self.var_of[k, i]], self.variables[self.var_of[k, j]]
+                    signature = (self._signature(k, i), self._signature(k, j))
+                    if signature in seen:  # the same variables in an earlier keyframe: counted once, in both stages
+                        continue
+                    seen.add(signature)
                     # 2D: only placed roots (characters, furniture, loose items); items on surfaces are skipped
                     if self._placed_root(vi) and self._placed_root(vj):
                         floor.append((k, i, j))
                     # 3D: every band pair, held items' too
-                    signature = (self._signature(k, i), self._signature(k, j))
-                    if signature in seen:  # the same variables in an earlier keyframe: counted once
-                        continue
-                    seen.add(signature)
                     zi, zj = self._heights.get((k, i), {0.0}), self._heights.get((k, j), {0.0})
                     for ra in band_rows(cats[i]):
                         for rb in band_rows(cats[j]):
@@ -607,7 +607,12 @@ class Problem:
                 if key not in seen:
                     seen.add(key)
                     keep.append(m)
-            key = (group.template.key, group.D, depends.key)
+            # merged only where the terms are the same: the same template (its weight, λ, tolerance and kind of
+            # cost, not only its name), target distance and closure, and the same stage (a chair's facing of its
+            # table is coarse, a customer's of the same table is not)
+            t = group.template
+            coarse = self._coarse(group, depends.reads_u, depends.reads_v)
+            key = (t.key, t.kind, t.weight, t.lam, t.tolerance, t.at_least, t.between, group.D, depends.key, coarse)
             merged.setdefault(key, []).append((group, keep))
             reads.setdefault(key, (depends.reads_u, depends.reads_v))
         self.groups: list[ConstraintGroup] = []
@@ -619,8 +624,7 @@ class Problem:
         # the coarse stage's groups: positions, and orientations that turn nothing but furniture (a mirror facing
         # its user, a chair turned to what its sitter watches, a fixture facing the room): furniture turns in 2D,
         # so where it stands and which way it faces are settled together, before the fine stage
-        self.coarse = [self._coarse(group, u_reads, v_reads)
-                       for group, (u_reads, v_reads) in zip(self.groups, self._group_reads, strict=True)]
+        self.coarse = [key[-1] for key in merged]
 
     def _coarse(self, group: ConstraintGroup, u_reads: int, v_reads: int) -> bool:
         """Whether a group is a term of the coarse stage: a position, or an orientation that turns nothing but
@@ -657,6 +661,8 @@ class Problem:
         self.outlines: list[tuple[np.ndarray, np.ndarray, np.ndarray, float]] = []
         known: dict[tuple, int] = {}
         for group in self.groups:
+            if group.kind == "position" and group.template.at_least:
+                continue  # keeping away from v: a place near it is what such a constraint refuses
             label = _outline_label(group.expression) if group.kind == "position" else None
             for c in group.instances:
                 u, v = self.index[c.u], self.index[c.v]
@@ -667,7 +673,7 @@ class Problem:
                     if key not in known:
                         known[key] = self._outline(cats[v], label, group.D)
                     outline = known[key]
-                if c.v_frame is not None:  # between keyframes: the partner is the instance itself, earlier
+                if c.v_frame is not None or c.u == c.v:  # a placement: the partner would be the instance itself
                     continue
                 for own, other in ((u, v), (v, u)):
                     line = outline if own == u else -1
@@ -1267,6 +1273,6 @@ def _outline_label(expression) -> tuple[str, str | None] | None:
         if isinstance(node, ast.Attr) and isinstance(node.target, ast.Name) and node.target.name == "v":
             if node.name == "side":
                 return ("side", node.label)
-            if node.name in ("boundary", "footprint"):
+            if node.name == "boundary":  # (not v.footprint: overhang(u.footprint, v.footprint) wants u inside)
                 found = ("boundary", None)
     return found

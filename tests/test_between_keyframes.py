@@ -91,3 +91,10 @@ def test_misplaced_between_keyframes_is_one_message_at_its_place():
     with pytest.raises(SpecError) as info:
         short_walks(SHORT_WALKS.replace("        between keyframes: true\n", ""))
     assert "a placement template is about u alone" in info.value.message and "between keyframes" in info.value.message
+
+
+def test_compile_lists_what_v_is():
+    from dsl.describe import describe_templates
+
+    rows = [r for r in describe_templates(short_walks()) if r["edge"] == "placement: short walks"]
+    assert rows[0]["conditions"] == "u is waiter; v is u in the keyframe before"

@@ -301,6 +301,10 @@ def test_every_backend_improves_every_reference_problem(backend, problem_ref):
                  if c.kind == "furniture"}
     assert all(c.kind == "orientation" and {c.u, c.v} & furniture for c in reported if c.kind != "position")
     assert reported == [c for c in problem.compiled.constraints if c in reported]
+    # and the report is what the solver's 2D stage optimises: every instance of its coarse orientation groups
+    coarse = {id(c) for g, flag in zip(problem.groups, problem.coarse, strict=True) if flag and g.kind == "orientation"
+              for c in g.instances}
+    assert coarse <= {id(c) for c in reported if c.kind == "orientation"}
     again = solver.minimize(problem, STAGE_2D, iterations=budget, rng=7, x0=start, lambda_start=1.0)
     np.testing.assert_array_equal(again.x, result.x)  # one seed, one answer
 
@@ -422,3 +426,18 @@ def test_the_coarse_stage_turns_furniture_by_its_orientation_constraints():
     furniture = [d for d, dim in enumerate(problem.dims) if dim.role == "yaw"
                  and problem.compiled.categories[problem.variables[dim.variable].instance].kind == "furniture"]
     assert furniture and np.array_equal(start[:, furniture], X[:, furniture])
+
+
+def test_a_chair_facing_its_table_is_coarse_where_its_sitter_facing_the_same_table_is_not(take_orders):
+    """Groups that compute one closure are merged only within a stage: the chair's 'face the furniture' turns
+    furniture alone (2D), the customer's reads the customer's yaw (3D)."""
+    compiled, problem = take_orders
+    cats = dict(zip(compiled.instances, compiled.categories, strict=True))
+    seen = set()
+    for group, flag in zip(problem.groups, problem.coarse, strict=True):
+        if group.kind != "orientation":
+            continue
+        kinds = {cats[c.u].kind for c in group.instances}
+        assert len(kinds) == 1 or not flag  # never a chair and a person in one coarse group
+        seen.add((kinds.pop() if len(kinds) == 1 else "mixed", flag))
+    assert ("furniture", True) in seen and ("character", False) in seen

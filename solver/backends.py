@@ -162,7 +162,8 @@ class _Moves:
     """
 
     # the pose columns each move can change, as Problem.local knows them
-    TERMS = {"position": "position", "yaw": "yaw", "head": "head", "jump": "all", "place": "all", "wall": "all"}
+    TERMS = {"position": "position", "yaw": "yaw", "head": "head", "jump": "all", "hop": "position", "place": "all",
+             "wall": "all"}
 
     def __init__(self, problem: Problem, stage: str, step: float, angle_step: float, guided: float = 0.3,
                  place: float = 0.25, carry: float = 0.5):
@@ -201,6 +202,8 @@ class _Moves:
         if move == "position":
             if "surface" in params and rng.random() < 0.25:
                 move = "jump"
+            elif "sx" in params and rng.random() < 0.1:
+                move = "hop"  # anywhere on its top: out of a crowded corner that small steps cannot leave
             elif ("x" in params and "yaw" in params and len(self.partners[vi][0])
                   and rng.random() < self.place):
                 move = "place"
@@ -248,6 +251,9 @@ class _Moves:
                 sx, sy = problem.surface_coordinates(vi, X, wx, wy, parent)
                 values[guided, 0], values[guided, 1] = sx[guided], sy[guided]
             new[:, columns] = np.clip(values, -1.0, 1.0)
+        elif name == "hop":  # a fresh place on the same top
+            new[:, p["sx"]] = rng.uniform(-1.0, 1.0, size=B)
+            new[:, p["sy"]] = rng.uniform(-1.0, 1.0, size=B)
         elif name == "jump":
             new[:, p["surface"]] = rng.integers(0, len(problem.variables[vi].candidates), size=B) + 0.5
             new[:, p["sx"]] = rng.uniform(-1.0, 1.0, size=B)

@@ -215,7 +215,7 @@ def test_moves_stay_in_bounds_and_touch_one_variable(stage):
         changed = set(np.flatnonzero((new != X).any(axis=0)))
         assert changed <= allowed
     names = {name for name, _ in seen}
-    assert {"position", "yaw"} <= names and (stage == STAGE_2D or {"head", "place"} <= names)
+    assert {"position", "yaw", "hop"} <= names and (stage == STAGE_2D or {"head", "place"} <= names)
 
 
 def test_a_carried_furniture_keeps_the_items_on_it_in_place():

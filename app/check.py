@@ -22,7 +22,7 @@ What it measures, per keyframe:
   boundary of their Minkowski difference), the largest over the pair's band pairs. It is exact for
   circles and convex polygons (every shipped footprint); a non-convex polygon is cut into triangles and
   the depth is the largest over the pieces, a lower bound. Only the direct attachment pair is exempt
-  (a sitter and its seat, a holder and the held item, an item and what it rests on or in; an item
+  (a sitter and its seat, a holder and the held item, an item and the top it rests on or in; an item
   worn at its wearer's position shares the wearer's exemptions), and what the spec lets share a place
   (items in one container whose top ``shares``, items of a category that ``stacks`` in one hand). Two
   plates on one table or two people at one table are not exempt.
@@ -31,9 +31,14 @@ What it measures, per keyframe:
   **unsupported**: it would fall) and its footprint wholly on it (else **overhang**, by the largest
   distance from a point of its footprint to the top's polygon). An item on or in another *item*
   (``anchor: position``: soup in a dish) rests on the parent's top, at the parent's base plus the
-  parent's height, within the parent's footprint. A loose item (nobody holds it, no edge places it)
-  must rest on some furniture top; on the floor it is **unsupported** where the spec gives it a
-  surface to rest on and one is in the keyframe.
+  parent's height, within the parent's footprint. An item on the floor by an edge (``anchor: floor``) has
+  its base at 0 (else **unsupported**) and its footprint in the room (else **overhang**); one ``under`` a
+  furniture (``anchor: under``) has its base on the floor the furniture stands on and its footprint within
+  the furniture's (else **overhang**), and neither is exempt from colliding with its parent: a bag under a
+  table collides with its legs, and with its top if it is too tall. A loose item (nobody holds it, no edge
+  places it) must rest on some furniture top, or on the floor where the spec's surface rules name the
+  floor for it; on the floor it is **unsupported** where they do not and the spec gives it a surface to
+  rest on that is in the keyframe.
 * **off-seat / off-hand / off-anchor.** A sitter at its seat anchor (the seat's planar point, at the
   seat's base height), a held item at one of its holder's hand anchors, a worn item at its wearer's position:
   the 3D distance from where it should be.
@@ -474,10 +479,15 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> l
     exempt: set[frozenset[str]] = set()
     parent_of: dict[str, Link] = {}
     for link in links:
-        exempt.add(frozenset((link.child, link.parent)))
         parent_of.setdefault(link.child, link)
         child, parent = link.child, link.parent
         cc, pc = cats[child], cats[parent]
+        if link.anchor in ("floor", "under"):  # on the floor, by or under its parent: it collides with it
+            failure = _on_floor(cc, poses[child], parent, pc, poses[parent], link.anchor, room, tolerance)
+            if failure is not None:
+                fail(failure[0], [child, parent], failure[1], f"{failure[2]} ({link.edge})")
+            continue
+        exempt.add(frozenset((link.child, link.parent)))
         here = np.array(poses[child].position, dtype=float)
         if link.anchor in ("seat", "hand") or (link.anchor == "position" and pc.kind != "item"):
             if link.anchor == "seat":
@@ -533,12 +543,15 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> l
             continue
         allowed = set(spec.surfaces_for(category))
         if z <= tolerance:
+            if spec.floor_for(category):  # rules.surfaces lets it rest on the floor (the room holds its bands)
+                continue
             places = [c for c in candidates if cats[c[0]].name in allowed]
             if places:
                 gap = min(abs(c[2] - z) for c in places)
                 fail("unsupported", [node_id], gap,
                      f"on the floor, though a loose {category.name} rests on "
-                     f"{' or '.join(sorted({cats[c[0]].name for c in places}))} in this venue")
+                     f"{' or '.join(sorted({cats[c[0]].name for c in places}))} in this venue "
+                     "(rules.surfaces does not name the floor for it)")
             continue
         if candidates:
             gap = min(max(abs(z - c[2]), c[1].distance(Point(x, y))) for c in candidates)
@@ -588,6 +601,29 @@ def _tops(category: Category, pose, owner: str) -> list[tuple[Polygon, float, st
     x, y, z, yaw = _pose(pose)
     return [(pose_footprint(top.footprint, x, y, yaw).polygon, z + top.height, f"the {name} of {owner}")
             for name, top in category.tops.items()]
+
+
+def _on_floor(category: Category, pose, parent: str, parent_category: Category, parent_pose,
+              anchor: str, room: Polygon, tolerance: float) -> tuple[str, float, str] | None:
+    """Whether the child of a ``floor`` link rests on the floor with its footprint in the room, or the child of an
+    ``under`` link on the floor its parent stands on with its footprint within the parent's: None, or (kind,
+    depth, detail). That it is below what it is under is the collision check's: it is not exempt from it."""
+    x, y, z, yaw = _pose(pose)
+    footprint = pose_footprint(category.footprint, x, y, yaw).polygon
+    if anchor == "under":
+        px, py, floor, pyaw = _pose(parent_pose)
+        outline, name = pose_footprint(parent_category.footprint, px, py, pyaw).polygon, f"the footprint of {parent}"
+    else:
+        floor, outline, name = 0.0, room, "the room"
+    gap = z - floor
+    if abs(gap) > tolerance:
+        return ("unsupported", abs(gap), f"its base is at z = {z:.3f} m, the floor at {floor:.3f} m "
+                                         f"({abs(gap):.3f} m {'above' if gap > 0 else 'below'} it)")
+    beyond = _outside(footprint, outline)
+    if beyond > tolerance:
+        return ("overhang", beyond, f"it reaches {beyond:.3f} m beyond {name}"
+                                    f"{', which it lies under' if anchor == 'under' else ''}")
+    return None
 
 
 def _support(node_id: str, category: Category, pose, tops: list[tuple[Polygon, float, str]],

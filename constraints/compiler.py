@@ -109,7 +109,7 @@ class Attachment:
     frame: int
     child: str
     parent: str
-    anchor: str  # seat | hand | top | position
+    anchor: str  # seat | hand | top | position | floor | under
     free: bool  # the child slides on the parent's top surface rather than being fixed to it
     edge: str
     hand: int = 0  # anchor hand: which of the parent's hands (Category.hands) holds the child

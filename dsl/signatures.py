@@ -403,6 +403,11 @@ FUNCTIONS: dict[str, Function] = {f.name: f for f in (
     Function("overhang", (((SHAPE, SHAPE), SCALAR),),
              "how far the first shape reaches outside the second, a closed shape: 0 when it lies wholly inside",
              lambda inner, outer: outer.overhang_xy(inner), lambda inner, outer: outer.overhang(inner)),
+    Function("within", (((SHAPE, SHAPE), SCALAR),),
+             "how far the first shape is from lying wholly inside the second at the second's height: its overhang "
+             "plus the height between them (within(u.footprint, v.footprint): on the floor under v)",
+             lambda inner, outer: outer.overhang_xy(inner) + np.abs(inner.z - outer.z),
+             lambda inner, outer: outer.overhang(inner) + abs(inner.z - outer.z)),
     Function("exp", _one(), "e to the power x", np.exp, _exp),
     Function("log", _one(), "natural logarithm", np.log, _log),
     Function("sqrt", _one(), "square root", np.sqrt, _sqrt),

@@ -109,6 +109,15 @@ class Category:
             heights.append(self.head.height)
         return max(heights, default=0.0)
 
+    @property
+    def clearance(self) -> float:
+        """The free height under the category: where the lowest of its bands that do not stand on the floor
+        starts (a table's top at 0.7 m over its legs); its height where every band stands on the floor. What
+        stands on the floor (legs, a pedestal, a solid body) is an obstacle the colliders keep things under it
+        clear of."""
+        raised = [b.low for b in self.bands if b.low > 0.0]
+        return min(raised) if raised else self.height
+
     def has(self, need: str | None) -> bool:
         return need is None or bool(getattr(self, need))
 
@@ -188,11 +197,27 @@ class RegionRule:
     path: tuple
 
 
+# the name in a surface rule's `on` that stands for the room's floor rather than a category or role
+FLOOR = "floor"
+# the anchors of an attachment that puts its child on the floor: anywhere in the room, or within the parent's
+# footprint; besides dsl.descriptions' ANCHORS (seat, hand, top, position)
+FLOOR_ANCHORS = ("floor", "under")
+# the default description rule that a floor link counts in too: what rests on the floor is not also held or on a top
+ONE_PLACE = "held, or on or in one thing"
+
+
 @dataclass(frozen=True)
 class SurfaceRule:
+    """Where an item nobody holds may rest (``rules.surfaces``): the tops of the categories or roles ``on`` names,
+    and the room's floor where ``on`` names ``floor``."""
+
     when: ast.Node
     on: tuple[str, ...]
     path: tuple
+
+    @property
+    def floor(self) -> bool:
+        return FLOOR in self.on
 
 
 @dataclass(frozen=True)
@@ -348,10 +373,27 @@ class Spec:
     def surfaces_for(self, item: Category) -> list[str]:
         """Furniture categories whose top surfaces an unattached item may rest on."""
         with_tops = [c.name for c in self.categories.values() if c.kind == "furniture" and c.tops]
-        for rule in self.surface_rules:
-            if self.condition(rule.when, item, item):
-                return [name for name in with_tops if self.categories[name].labels & set(rule.on)]
+        rule = self._surface_rule(item)
+        if rule is not None:
+            return [name for name in with_tops if self.categories[name].labels & set(rule.on)]
         return with_tops
+
+    def floor_for(self, item: Category) -> bool:
+        """Whether an unattached item may rest on the floor: the first surface rule that applies to it names
+        ``floor`` in its ``on`` (without one, an item rests on a furniture top).
+
+        >>> spec = parse_spec("format: activity-snippets/spec\\nversion: 1\\nvenue: v\\nnodes:\\n"
+        ...                   "  bowl: {kind: item, footprint: {circle: 0.1}}\\nedges: {e: {reverse: f}}\\n"
+        ...                   "rules: {surfaces: [{when: u is bowl, on: [floor]}]}\\n", "v.yaml")
+        >>> spec.floor_for(spec.categories["bowl"]), spec.surfaces_for(spec.categories["bowl"])
+        (True, [])
+        """
+        rule = self._surface_rule(item)
+        return rule is not None and rule.floor
+
+    def _surface_rule(self, item: Category) -> SurfaceRule | None:
+        """The first surface rule whose ``when`` holds for the item (u and v both the item), if any."""
+        return next((rule for rule in self.surface_rules if self.condition(rule.when, item, item)), None)
 
 
 # -- loading --------------------------------------------------------------------------------------------
@@ -851,6 +893,8 @@ class _Checker:
         attaching = {e.name: {t.anchor for t in e.templates if t.kind == "attachment"} for e in edges.values()}
         attaching = {name: anchors for name, anchors in attaching.items() if anchors}
         anchors = set().union(*attaching.values())
+        # the anchors a message names: the four every venue speaks of, and the floor's where this one uses them
+        named = [*ANCHORS, *(a for a in FLOOR_ANCHORS if a in anchors)]
         statuses = [e.name for e in edges.values() if e.is_self]
         defaults = {rule.name for rule in DEFAULT_RULES}
         own, off = [], []
@@ -865,16 +909,16 @@ class _Checker:
                 continue
             if "links" not in data:
                 raise self.error(path, "a description rule names the 'links' it counts: attachment anchors "
-                                 f"({', '.join(ANCHORS)}) or edge categories with an attachment template")
+                                 f"({', '.join(named)}) or edge categories with an attachment template")
             for j, link in enumerate(data["links"]):
-                if link in ANCHORS:
+                if link in ANCHORS or link in FLOOR_ANCHORS:
                     if link not in anchors:
                         raise self.error(path + ("links", j), f"no attachment template of this spec has the anchor "
                                          f"{link!r}; its anchors: {', '.join(sorted(anchors)) or 'none'}")
                 elif link not in attaching:
-                    raise self.error(path + ("links", j), f"{link!r} is neither an anchor ({', '.join(ANCHORS)}) "
+                    raise self.error(path + ("links", j), f"{link!r} is neither an anchor ({', '.join(named)}) "
                                      "nor an edge category with an attachment template; "
-                                     f"{did_you_mean(link, [*ANCHORS, *attaching])}")
+                                     f"{did_you_mean(link, [*named, *attaching])}")
             when = data.get("when")
             if when is not None and when not in statuses:
                 raise self.error(path + ("when",), f"'when' names a status, and {when!r} is none; "
@@ -900,7 +944,10 @@ class _Checker:
         for i, rule in enumerate(own):
             if rule.name in names[:i]:
                 raise self.error(rule.path + ("name",), f"a second description rule named {rule.name!r}")
-        return rules_for(own, off, statuses, anchors, attaching)
+        # 'held, or on or in one thing' counts the floor links this spec has (a bag under the table is not in a hand)
+        floor = frozenset(FLOOR_ANCHORS) & anchors
+        return tuple(replace(rule, links=rule.links | floor) if rule.name == ONE_PLACE and not rule.path else rule
+                     for rule in rules_for(own, off, statuses, anchors, attaching))
 
     # -- checking ---------------------------------------------------------------------------------------
 
@@ -955,15 +1002,19 @@ class _Checker:
         self.check_condition(template.when, path + ("when",))
         pairs = self.pair_representatives(edge, template)
         if template.kind == "attachment":
-            need = {"seat": "seat", "hand": "hand", "top": "tops", "position": None}[template.anchor]
+            need = {"seat": "seat", "hand": "hand", "top": "tops"}.get(template.anchor)
             for u, v in pairs:
-                parent = u if template.parent == "u" else v
+                parent, child = (u, v) if template.parent == "u" else (v, u)
                 if not parent.has(need):
                     raise self.error(path + ("anchor",), f"{template.edge!r} may connect {u.name!r} -> {v.name!r}, "
                                      f"but the parent {parent.name!r} has no {template.anchor}; narrow the edge's "
                                      f"or the template's 'when', or give {parent.name!r} a {need}")
             if template.free and template.anchor != "top":
                 raise self.error(path + ("free",), "'free' applies to anchor: top (the child slides on the surface)")
+            if template.anchor in ("floor", "under"):
+                # every pair, not one per group: the groups do not tell heights apart
+                for u, v in self.spec.pairs(edge, template):
+                    self.check_on_the_floor(template, u, v, *((u, v) if template.parent == "u" else (v, u)))
             return
         if template.D_expr is not None:
             for u, v in pairs or [(None, None)]:
@@ -973,6 +1024,27 @@ class _Checker:
             for expr in self.spec.bind(template, u, v):
                 if expr is not None:
                     self.type_of(expr, u, v, path + (key,), want=SCALAR)
+
+    def check_on_the_floor(self, template: Template, u: Category, v: Category, parent: Category, child: Category):
+        """An ``anchor: floor`` or ``anchor: under`` child is an item (furniture and characters stand on the floor
+        anyway); an ``under`` parent is furniture with room under it for the child's height."""
+        path = template.path + ("anchor",)
+        if child.kind != "item":
+            raise self.error(path, f"{template.edge!r} may connect {u.name!r} -> {v.name!r}, but the child "
+                             f"{child.name!r} is not an item ({child.kind}): only an item is put on the floor by an "
+                             "attachment (characters and furniture stand there anyway); narrow the edge's or the "
+                             "template's 'when'")
+        if template.anchor != "under":
+            return
+        if parent.kind != "furniture":
+            raise self.error(path, f"{template.edge!r} may connect {u.name!r} -> {v.name!r}, but the parent "
+                             f"{parent.name!r} is not furniture ({parent.kind}): an item goes under furniture; "
+                             "narrow the edge's or the template's 'when'")
+        if child.height > parent.clearance + 1e-9:
+            raise self.error(path, f"{template.edge!r} may put {child.name!r} ({child.height:g} m tall) under "
+                             f"{parent.name!r}, which has {parent.clearance:g} m of room under it (its clearance: "
+                             "where its lowest band above the floor starts); narrow the 'when', or lower the "
+                             "child's bands or raise the parent's")
 
     # -- category pairs, grouped --------------------------------------------------------------------------
     # A template is checked for every category pair it may apply to, and a vocabulary of hundreds of categories
@@ -1035,9 +1107,16 @@ class _Checker:
             self.check_condition(rule.when, rule.path + ("when",))
             for i, label in enumerate(rule.on):
                 holders = [c for c in spec.categories.values() if label in c.labels]
+                if label == FLOOR:
+                    if holders:
+                        also = (f"the category {FLOOR!r}" if holders[0].name == FLOOR
+                                else f"{holders[0].name!r} has the role {FLOOR!r}")
+                        raise self.error(rule.path + ("on", i), f"'{FLOOR}' here is the room's floor, and {also} "
+                                         "too: rename that category or role")
+                    continue
                 if not holders:
                     raise self.error(rule.path + ("on", i), f"unknown category or role {label!r}; "
-                                     f"{did_you_mean(label, spec.labels)}")
+                                     f"{did_you_mean(label, [*spec.labels, FLOOR])}")
                 if not any(c.tops for c in holders):
                     raise self.error(rule.path + ("on", i), f"no {label!r} has a top surface")
         for rule in spec.implicit:

@@ -16,18 +16,23 @@ its parent's anchor (a held item at the hand the compiler gave it, ``Attachment.
 item on top of it, at the parent's height); in the fine stage it keeps its own orientation (section
 6.1.3), kept relative to the parent's so that turning a chair turns its sitter. A child ``above`` a
 furniture (or ``free`` in a container) slides on the parent's top surface in the parent's frame; a
-movable item attached to nobody is bound to one of the furniture top surfaces the spec allows and may
-jump between them. Either way its centre ranges over the top's box shrunk by its footprint's extent at
-its turn, and a turn at which it would not fit becomes the nearest one at which it does, so that the
-whole footprint stays on the top; with no constraint that turns it, it lies square to the top. One
-centre furniture is fixed at the origin.
+movable item attached to nobody is bound to one of the furniture top surfaces the spec allows (and the
+room's floor, where its surface rule names the floor) and may jump between them. Either way its centre
+ranges over the top's box shrunk by its footprint's extent at its turn, and a turn at which it would not
+fit becomes the nearest one at which it does, so that the whole footprint stays on the top; with no
+constraint that turns it, it lies square to the top. A child ``under`` a furniture slides in the same way
+on the floor within the parent's footprint; an item whose only place is the floor (an ``anchor: floor``
+child, a loose item with no top here) is a free instance on the floor. One centre furniture is fixed at
+the origin.
 Positions stay inside the room with every band and everything carried. A character's head has a
 variable only where a constraint reads it (a gaze); elsewhere it looks ahead (head yaw 0).
 
 Colliders. Every pair of instances in a keyframe collides, held items included, except a child and its
 direct parent (or the tops it may rest on), a worn item and what its wearer is exempt from, and items
 of a category that ``stacks`` piled in one hand: two plates on a table, three onions in a pot and a held
-plate against a guest are kept apart.
+plate against a guest are kept apart. What rests on the floor is not exempt from what it is under or by
+(a bag under a table and the table's legs), and an item that may rest on the floor is exempt from a top's
+owner only in the bands it would meet resting on that top.
 
 Pinned instances (real ones measured in a room, section 7.4; the player's character, section 7.3) have
 no parameters: ``Problem(compiled, pinned=...)`` gives their pose per keyframe and the decoder writes it
@@ -54,7 +59,7 @@ import numpy as np
 from constraints.analysis import dependencies
 from constraints.compiler import CompiledConstraints, ConstraintGroup
 from dsl import ast
-from dsl.spec import Category
+from dsl.spec import FLOOR_ANCHORS, Category
 from snippet.state import HEAD, YAW, X, Y, Z
 from solver.colliders import CIRCLE, BandPairs, band_rows, footprint_row
 
@@ -143,20 +148,23 @@ class Problem:
         self._wall_normals = np.asarray(self.walls.normals, dtype=float).reshape(-1, 2)  # out of the room
         self._wall_lengths = np.hypot(*(self._wall_segments[:, 1] - self._wall_segments[:, 0]).T)
 
-        # top surfaces of furniture instances: rows (instance, centre x, centre y, half x, half y, height)
+        # top surfaces of furniture instances: rows (instance, centre x, centre y, half x, half y, height); after
+        # them the floor under each furniture instance (anchor: under) and the room's floor (instance -1: no
+        # parent; a floor item's centre ranges over the room shrunk by its footprint, so all of it is inside)
         surfaces: list[tuple] = []
         surface_rows: dict[int, list[int]] = {}
         for i, c in enumerate(cats):
             for top in c.tops.values():
                 surface_rows.setdefault(i, []).append(len(surfaces))
-                fp = top.footprint
-                if fp.shape == "circle":
-                    h = fp.radius / np.sqrt(2)
-                    surfaces.append((i, fp.offset[0], fp.offset[1], h, h, top.height))
-                else:
-                    poly = np.asarray(fp.polygon())
-                    lo, hi = poly.min(0), poly.max(0)
-                    surfaces.append((i, *((lo + hi) / 2), *((hi - lo) / 2), top.height))
+                surfaces.append((i, *_box(top.footprint), top.height))
+        self._floor_rows_from = len(surfaces)  # rows before this are tops (see on_floor)
+        under_rows: dict[int, int] = {}
+        for i, c in enumerate(cats):
+            if c.kind == "furniture":
+                under_rows[i] = len(surfaces)
+                surfaces.append((i, *_box(c.footprint), 0.0))
+        self.floor_row = len(surfaces)
+        surfaces.append((-1, 0.0, 0.0, self.room[0], self.room[1], 0.0))
         self.surfaces = np.asarray(surfaces, dtype=float).reshape(-1, 6)
 
         interactions = [[set() for _ in range(N)] for _ in range(F)]
@@ -173,6 +181,10 @@ class Problem:
                 return ("fixed",)
             if a is not None:
                 parent = index[a.parent]
+                if a.anchor == "floor":  # anywhere on the room's floor, as a free item: the parent only owns the link
+                    return ("free",)
+                if a.anchor == "under":  # on the floor within the parent's footprint
+                    return ("surface", ((parent, under_rows[parent]),))
                 if a.free:
                     rows = [r for r in surface_rows.get(parent, [])]
                     return ("surface", tuple((parent, r) for r in rows))
@@ -181,8 +193,12 @@ class Problem:
                 allowed = set(spec.surfaces_for(cats[i]))
                 rows = tuple((j, r) for j in range(N) if present[k, j] and cats[j].name in allowed
                              for r in surface_rows.get(j, []))
+                if rows and spec.floor_for(cats[i]):  # rules.surfaces names the floor: one more place it may rest
+                    rows += ((-1, self.floor_row),)
                 if rows:
                     return ("surface", rows)
+            # on the floor, where nothing else is allowed (or the venue has nowhere else for it in this keyframe):
+            # a free item, placed in metres and colliding in both stages as anything on the floor does
             return ("free",)
 
         variables: list[Variable] = []
@@ -242,13 +258,17 @@ class Problem:
         self._build_colliders()
         self._build_groups()
 
+    def on_floor(self, row: int) -> bool:
+        """Whether surface row ``row`` is the floor (the room's, or under a furniture) rather than a top."""
+        return row >= self._floor_rows_from
+
     def _reach(self, k: int, i: int) -> float:
         """How far from its position an instance's bands reach in keyframe k, with the bands of what hangs on
         it (a sitter, the items in its hands: a held bag must not poke through a wall either)."""
         cats = self.compiled.categories
         out = _band_reach(cats[i])
         for (frame, child), a in self._attach.items():
-            if frame != k or self.index[a.parent] != i or a.free or a.anchor == "top":
+            if frame != k or self.index[a.parent] != i or a.free or a.anchor in ("top", "floor", "under"):
                 continue
             hands = cats[i].hands or (cats[i].hand,)
             anchor = {"seat": cats[i].seat, "hand": hands[a.hand % len(hands)]}.get(a.anchor)
@@ -349,7 +369,7 @@ class Problem:
                     self._parents[(k, var.instance)] = (parent,)
                 elif var.kind == "surface":
                     surface_levels.setdefault(level, []).append((k, var.instance, var))
-                    self._parents[(k, var.instance)] = tuple(sorted({p for p, _ in var.candidates}))
+                    self._parents[(k, var.instance)] = tuple(sorted({p for p, _ in var.candidates if p >= 0}))
         self._level_entries = [(rigid_levels.get(level, []), surface_levels.get(level, []))
                                for level in sorted(set(rigid_levels) | set(surface_levels))]
         self._children: dict[tuple[int, int], list[int]] = {}
@@ -436,8 +456,8 @@ class Problem:
         if var.kind == "attached":
             parent = self.index[self._attach[(k, self.compiled.instances[i])].parent]
             return 1 + self._depth(k, parent, seen | {i})
-        if var.kind == "surface":
-            return 1 + max(self._depth(k, p, seen | {i}) for p, _ in var.candidates)
+        if var.kind == "surface":  # the room's floor (parent -1) is placed by nothing
+            return 1 + max((self._depth(k, p, seen | {i}) for p, _ in var.candidates if p >= 0), default=0)
         return 0
 
     def decode(self, params: np.ndarray) -> np.ndarray:
@@ -454,7 +474,8 @@ class Problem:
         return state
 
     def supports(self, params: np.ndarray) -> list[dict[str, str]]:
-        """Which furniture each surface-bound item rests on, per keyframe, for one parameter vector."""
+        """Which furniture each surface-bound item rests on, per keyframe, for one parameter vector (an item on
+        the floor, under a furniture or not, rests on none)."""
         out = [dict() for _ in range(self.n_frames)]
         for var in self.variables:
             if var.kind != "surface":
@@ -462,7 +483,10 @@ class Problem:
             c = 0
             if "surface" in var.params:
                 c = int(np.clip(np.floor(params[var.params["surface"]]), 0, len(var.candidates) - 1))
-            parent = self.compiled.instances[var.candidates[c][0]]
+            parent, row = var.candidates[c]
+            if self.on_floor(row):
+                continue
+            parent = self.compiled.instances[parent]
             for k in var.frames:
                 out[k][self.compiled.instances[var.instance]] = parent
         return out
@@ -475,7 +499,10 @@ class Problem:
         surfaces it may rest on); an item worn at its wearer's position and whatever the wearer is exempt
         from; two items of one category that ``stacks`` on one parent (a pile of menus); two items on or in
         one parent whose top ``shares`` (ingredients mixing in a bowl). Anything else
-        collides: two plates on one table, a held plate and a seated guest, three onions in one pot."""
+        collides: two plates on one table, a held plate and a seated guest, three onions in one pot. What rests
+        on the floor is exempt from nothing: a bag under a table keeps clear of its legs (the top, above it,
+        never meets it), one that may rest on a table or on the floor is exempt from the table only where it
+        would meet it resting on its top (:meth:`_rest_heights`)."""
         if j in self._supports(k, i) or i in self._supports(k, j):
             return True
         for child, other in ((i, j), (j, i)):
@@ -494,15 +521,25 @@ class Problem:
 
     def _supports(self, k: int, i: int) -> set[int]:
         """What an instance hangs on or rests on in keyframe k: its attachment's parent (pinned or not), or
-        the furniture a surface-bound item may rest on."""
+        the furniture a surface-bound item may rest on. Not the parent of a ``floor`` or ``under`` link, nor
+        the tops an item that may also rest on the floor may rest on (see :meth:`_rest_heights`)."""
         out = set()
         a = self._attach.get((k, self.compiled.instances[i]))
-        if a is not None:
+        if a is not None and a.anchor not in FLOOR_ANCHORS:
             out.add(self.index[a.parent])
         var = self.variables[self.var_of[k, i]]
-        if var.kind == "surface":
+        if var.kind == "surface" and not any(self.on_floor(r) for _, r in var.candidates):
             out.update(p for p, _ in var.candidates)
         return out
+
+    def _rest_heights(self, k: int, i: int, j: int) -> list[float]:
+        """The heights above j's base at which item i may rest on one of j's tops in keyframe k, where i may
+        also rest on the floor: its band pairs with j that meet at one of these heights are exempt (a pot's
+        walls around what lies in it), the others collide (a bag on the floor against a desk's body)."""
+        var = self.variables[self.var_of[k, i]]
+        if var.kind != "surface" or not any(self.on_floor(r) for _, r in var.candidates):
+            return []
+        return [float(self.surfaces[r, 5]) for p, r in var.candidates if p == j and not self.on_floor(r)]
 
     def _wearer(self, k: int, i: int) -> int | None:
         """The character an item is worn by (attached at its position) in keyframe k, if any."""
@@ -534,8 +571,12 @@ class Problem:
                         floor.append((k, i, j))
                     # 3D: every band pair, held items' too
                     zi, zj = self._heights.get((k, i), {0.0}), self._heights.get((k, j), {0.0})
+                    rests_i, rests_j = self._rest_heights(k, i, j), self._rest_heights(k, j, i)
                     for ra in band_rows(cats[i]):
                         for rb in band_rows(cats[j]):
+                            if (any(_overlap(h + ra[5], h + ra[6], rb[5], rb[6]) for h in rests_i)
+                                    or any(_overlap(ra[5], ra[6], h + rb[5], h + rb[6]) for h in rests_j)):
+                                continue  # what meets where one rests on the other's top
                             meet = [min(a + ra[6], b + rb[6]) - max(a + ra[5], b + rb[5]) > 1e-9
                                     for a in zi for b in zj]
                             if self.prune and not any(meet):
@@ -583,7 +624,7 @@ class Problem:
             parent = self.index[self._attach[(k, self.compiled.instances[i])].parent]
             return (() if position_only else own) + self._signature(k, parent)
         if var.kind == "surface":
-            return own + tuple(s for p, _ in var.candidates for s in self._signature(k, p))
+            return own + tuple(s for p, _ in var.candidates if p >= 0 for s in self._signature(k, p))
         return own
 
     def _build_groups(self):
@@ -739,6 +780,8 @@ class Problem:
         if "surface" in var.params:
             choice = np.clip(np.floor(params[:, var.params["surface"]]).astype(np.intp), 0, len(var.candidates) - 1)
         rows = self.surfaces[np.array([r for _, r in var.candidates], dtype=np.intp)[choice]]
+        # on the room's floor the frame is the room's, whatever pose the caller read for parent -1
+        parent_pose = np.where((rows[:, 0] < 0)[:, None], 0.0, parent_pose)
         dx, dy = x - parent_pose[:, X], y - parent_pose[:, Y]
         cos, sin = np.cos(parent_pose[:, YAW]), np.sin(parent_pose[:, YAW])
         lx, ly = cos * dx + sin * dy, -sin * dx + cos * dy
@@ -754,7 +797,8 @@ class Problem:
         return np.clip((lx - rows[:, 1]) / hx, -1, 1), np.clip((ly - rows[:, 2]) / hy, -1, 1)
 
     def chosen_parent(self, vi: int, params: np.ndarray) -> np.ndarray:
-        """The instance a surface variable rests on, per row of ``params``."""
+        """The instance a surface variable rests on, per row of ``params``: -1 for the room's floor (whose
+        pose :meth:`surface_coordinates` takes to be the origin's, whatever it is given)."""
         var = self.variables[vi]
         parents = np.array([p for p, _ in var.candidates], dtype=np.intp)
         if "surface" not in var.params:
@@ -766,7 +810,7 @@ class Problem:
         all) in turn takes the best of a small pattern of nearby values (turns of up to 20 degrees, shifts
         of up to 5 cm), judged by the terms it touches. It never raises the cost: the current value is
         one of the candidates. An item on a top also tries the four turns square to the top (a bag along a
-        narrow counter)."""
+        narrow counter), and one that may rest on the floor shifts of up to 5 cm there too."""
         x = np.array(params, dtype=float, copy=True)
         state = self.decode(x[None])
         for _ in range(sweeps):
@@ -797,6 +841,9 @@ class Problem:
                     yield int(vi), roles, pattern, kind
             if var.kind == "surface" and "yaw" in var.params:
                 yield int(vi), ("yaw",), self._SQUARE, "all"
+            if var.kind == "surface" and any(r == self.floor_row for _, r in var.candidates):
+                # the room's floor is metres wide: shifts of up to 5 cm there, not the tops' fraction of a top
+                yield int(vi), ("sx", "sy"), self._SHIFTS / self.surfaces[self.floor_row, 3:5], "position"
 
     def _square_up(self, vi: int, x: np.ndarray, state: np.ndarray):
         """The polish step of an item on a top: the current parameters, or the item turned in place square to
@@ -1166,6 +1213,8 @@ def _apply(decoder: _Decoder, params: np.ndarray, state: np.ndarray, surfaces: n
             parent = cand_parent[entries, choice]  # (B, E)
             row = surfaces[cand_row[entries, choice]]  # (B, E, 6)
             P = state[np.arange(B)[:, None], f[None, :], parent]
+            if (parent < 0).any():  # the room's floor: the origin, facing +x
+                P = np.where((parent < 0)[..., None], 0.0, P)
             # the item's centre ranges over the surface's box shrunk by the item's extent at its turn, so that
             # its whole footprint stays on a box top (and in a round one: the box is the circle's inner square)
             turn = np.where(yaw_param >= 0, params[:, yaw_param], cand_fit[entries, choice])  # relative to the top
@@ -1196,6 +1245,23 @@ def _fitting(turn, radius, vertices, half_x, half_y, table, index):
             turn = np.where(use, snapped, turn)
             ex, ey = _extents(turn, radius, vertices)
     return turn, ex, ey
+
+
+def _overlap(low_a: float, high_a: float, low_b: float, high_b: float) -> bool:
+    """Whether two height ranges overlap by more than touching."""
+    return min(high_a, high_b) - max(low_a, low_b) > 1e-9
+
+
+def _box(footprint) -> tuple[float, float, float, float]:
+    """The box of a surface of this footprint (a top, the floor under a furniture) that what rests on it keeps
+    within, in its owner's frame: (centre x, centre y, half x, half y), a polygon's bounding box, a circle's
+    inner square."""
+    if footprint.shape == "circle":
+        h = footprint.radius / np.sqrt(2)
+        return footprint.offset[0], footprint.offset[1], h, h
+    poly = np.asarray(footprint.polygon())
+    lo, hi = poly.min(0), poly.max(0)
+    return (*((lo + hi) / 2), *((hi - lo) / 2))
 
 
 def _inscribed(category) -> float:

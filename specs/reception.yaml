@@ -177,6 +177,19 @@ edges:
         D: 0.0
         d: min(overhang(u.footprint, v.top(upper)), overhang(u.footprint, v.top(lower)))
 
+  under:
+    reverse: has under it
+    description: an item on the floor under a furniture (the receptionist's bag under the desk)
+    when: u is item and v is furniture
+    templates:
+      - kind: attachment      # on the floor within the parent's footprint, clear of its bands there
+        parent: v
+        anchor: under
+      - name: under it        # and all of it is there (the attachment keeps it on the floor the desk stands on)
+        kind: position
+        D: 0.0
+        d: overhang(u.footprint, v.footprint)
+
   # statuses: self edges, used for animation labels only
   walking: {self: true}
   standing: {self: true}

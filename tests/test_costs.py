@@ -91,7 +91,9 @@ def test_the_production_path_calls_them(monkeypatch, take_orders):
     for stage in (STAGE_2D, STAGE_3D):
         calls.update(position=0, orientation=0)
         problem.term_costs(states, 1.0, stage)
-        assert calls["position"] > 0 and (calls["orientation"] > 0) == (stage == STAGE_3D)
+        # in 2D the orientations that turn only furniture (a chair facing its table) count too
+        coarse = any(flag and g.kind == "orientation" for g, flag in zip(problem.groups, problem.coarse, strict=True))
+        assert calls["position"] > 0 and (calls["orientation"] > 0) == (stage == STAGE_3D or coarse)
     vi = int(problem.movable(STAGE_3D)[0])
     calls.update(position=0, orientation=0)
     problem.local_term_costs(states, vi, 1.0, STAGE_3D, "all")

@@ -236,6 +236,12 @@ class Oracle:
                 return sum(a * b for a, b in zip(args[0], args[1], strict=True))
             if f == "norm":
                 return math.sqrt(sum(x * x for x in args[0]))
+            if f in ("along", "across"):  # the part of a along b, and the rest
+                length = math.sqrt(sum(x * x for x in args[1]))
+                unit = tuple(x / length for x in args[1]) if length > 1e-12 else (0.0, 0.0, 0.0)
+                t = sum(a * b for a, b in zip(args[0], unit, strict=True))
+                return t if f == "along" else math.sqrt(sum((a - t * b) ** 2 for a, b in zip(args[0], unit,
+                                                                                               strict=True)))
             if f == "clip":
                 return min(max(args[0], args[1]), args[2])
             if f in ("min", "max"):

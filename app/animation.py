@@ -29,12 +29,24 @@ How the instances move between keyframe k and k + 1:
   it waits, slows down, stops and goes on, and arrives only where it can then stand for good; a step
   waits until it is clear. When waiting on its way is not enough (the way is taken for long, or
   someone stands on it), it also tries two detours, around the places where the others stand and also
-  around where they walk, and takes whichever arrives first. A walk hemmed in by walkers still to be
-  planned (round where they stand it would squeeze past furniture or them, or find no way at all) lets
-  them go first and waits for them (once per pair: a chef boxed in at a counter by two others walks
-  out once they have gone, as people do, rather than through the chopping board). A walk that finds
-  no way at all is moved to the front of the order once and the transition is planned again; one that
-  still finds none keeps what it can (the torsos touching, then less), and is reported.
+  around where they walk, and takes whichever arrives first. Where none of these ways, however timed,
+  keeps clear (or only one that squeezes past furniture), it **searches space and time together**: the
+  cells of the walking grid it may be in at each step of ``SPACE_TIME_STEP`` samples (clear of the
+  furniture and the characters standing still, no deeper than at its own ends near them; the clearance
+  from each walker planned before it at those samples; round the places where those planned after it
+  stand), grown by a step's walk each step, until it is at its pose where it may then stay. The way
+  through those cells, with whatever it takes (stepping back into open floor while another comes,
+  waiting in a side place, going round behind), is then timed as any other walk, or, where no timing
+  within the acceleration limit keeps clear, walked as the search found it (at the walking speed at
+  most, starting and stopping at once). A step (a short shift) that waiting cannot clear is searched
+  the same way: it steps out of the way and back. A walk hemmed in by walkers still to be planned (round where they
+  stand it would squeeze past furniture or them, or find no way at all) lets them go first and waits
+  for them (once per pair: a chef boxed in at a counter by two others walks out once they have gone,
+  as people do, rather than through the chopping board); where that leaves it no way either, it takes
+  its own way past where they stand, and they, planned after it, step out of it. A walk that finds no
+  way at all is moved to the front of the order once and the transition is planned again; one that
+  still finds none (nor does the search: there is no way, as in a dead end one person wide) keeps what
+  it can (the torsos touching, then less), and is reported.
 * Characters that **leave** (in keyframe k, not in k + 1) walk to the nearest point of the room's edge
   (nearest by walking; a spec declares no doors) and vanish there; characters that **arrive** appear
   at the edge point nearest their pose (by walking), as late as lets them arrive soonest, and walk in.
@@ -94,6 +106,7 @@ VERTICAL_CONTACT = 1e-3  # bands meeting over less height than this only touch
 PATIENCE = 1.0  # seconds of waiting on the shortest path accepted before detours are tried
 DWELL = 0.5  # seconds a walker stands in one place before others plan around that place
 DETOUR_COST = 3.0  # extra cost per metre of walking where another walker walks
+SPACE_TIME_STEP = 2  # samples per step of the space-time search (the fallback when no timed way keeps clear)
 
 
 @dataclass(frozen=True)
@@ -372,6 +385,14 @@ class _Grid:
         graph = csr_matrix((weights, self.targets, self.indptr), shape=(n, n))
         return dijkstra(graph, directed=True, indices=source, return_predecessors=True, limit=limit)
 
+    def distances(self, cost: np.ndarray, sources: np.ndarray) -> np.ndarray:
+        """The cost of the cheapest walk from the nearest of ``sources`` (flat cell indices) to every cell."""
+        flat = cost.ravel()
+        weights = self.lengths * 0.5 * (flat[self.sources] + flat[self.targets])
+        n = self.nx * self.ny
+        graph = csr_matrix((weights, self.targets, self.indptr), shape=(n, n))
+        return dijkstra(graph, directed=True, indices=np.asarray(sources, dtype=int), min_only=True)
+
 
 def walking_cost(clearance: np.ndarray, radius: float, margin: float = 0.1) -> np.ndarray:
     """Cost per metre of walking through a place ``clearance`` metres from the nearest obstacle.
@@ -605,6 +626,139 @@ def _schedule(free: np.ndarray, static: np.ndarray, levels: int, start: int, *, 
         i -= 1
     units.reverse()
     return np.array(units, dtype=int), start + i
+
+
+def _dilate(mask: np.ndarray, offsets: np.ndarray, moves: np.ndarray) -> np.ndarray:
+    """The cells one step of ``offsets`` (rows (di, dj)) away from a cell of ``mask`` where ``moves[o]``
+    lets a step of offset o start (the cells of ``mask`` with (0, 0) among them); nothing from beyond the
+    grid's edge."""
+    out = np.zeros_like(mask)
+    ny, nx = mask.shape
+    for (di, dj), allowed in zip(offsets, moves, strict=True):
+        source = (slice(max(-di, 0), ny - max(di, 0)), slice(max(-dj, 0), nx - max(dj, 0)))
+        out[max(di, 0):ny + min(di, 0), max(dj, 0):nx + min(dj, 0)] |= mask[source] & allowed[source]
+    return out
+
+
+def _moves(static: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Per offset (di, dj), the cells from which a straight step by it crosses only cells of ``static``
+    (the cells its line passes through, at both where it runs along a cell boundary).
+
+    >>> static = np.ones((3, 4), dtype=bool)
+    >>> static[1, 1] = False
+    >>> _moves(static, np.array([(0, 2), (2, 2)]))[:, 0].astype(int).tolist()  # from the top row
+    [[1, 1, 0, 0], [0, 0, 0, 0]]
+    """
+    ny, nx = static.shape
+    out = np.ones((len(offsets),) + static.shape, dtype=bool)
+    for n, (di, dj) in enumerate(offsets):
+        length = max(abs(int(di)), abs(int(dj)), 1)
+        crossed = set()
+        for w in np.linspace(0.0, 1.0, 4 * length + 1):
+            for ri in {math.floor(w * di + 0.5), math.ceil(w * di - 0.5)}:
+                for rj in {math.floor(w * dj + 0.5), math.ceil(w * dj - 0.5)}:
+                    crossed.add((ri, rj))
+        for ri, rj in sorted(crossed):
+            shifted = np.zeros_like(static)
+            shifted[max(-ri, 0):ny - max(ri, 0), max(-rj, 0):nx - max(rj, 0)] = \
+                static[max(ri, 0):ny + min(ri, 0), max(rj, 0):nx + min(rj, 0)]
+            out[n] &= shifted
+    return out
+
+
+def _earliest_path(free: np.ndarray, after: np.ndarray, start: int | None, sources: np.ndarray | None,
+                   goal: np.ndarray, offsets: np.ndarray, moves: np.ndarray, rank: np.ndarray, *, park: bool,
+                   hold: int, horizon: int) -> tuple[np.ndarray, int] | None:
+    """The earliest way to a goal over the cells of a grid in space-time (a breadth-first search over
+    (step, cell): the cells reachable at each step, grown by one step of ``offsets`` and cut to where it
+    may be).
+
+    ``free[τ]`` (a (ny, nx) mask) says where the walker may be at step τ, for τ up to ``len(free) - 1``;
+    ``after`` from then on. It is in cell ``start`` (a flat index) at step 0, wherever that is, and stays
+    there for ``hold`` steps; with ``start`` None (an arrival, not there before) it may first be in any
+    free cell of ``sources`` at any step. A step moves it by one row of ``offsets`` ((di, dj), (0, 0)
+    among them: it may stand), from the cells where ``moves`` (one mask per offset) lets it. It must
+    reach a cell of ``goal`` (the one of least ``rank`` when several are reached at once), at a step from
+    which, if ``park``, it may stay there for good. Returns (the flat cell per step from the first step it
+    is there to its arrival, that first step), or None when no way up to step ``horizon`` exists.
+
+    Back from the goal it stays where it is when it could have been there a step earlier, and otherwise
+    comes from the cell of least ``rank`` (ties: the lowest index): it gets everywhere as early as it can
+    and waits where it must, as late as it can.
+
+    >>> free = np.ones((12, 3, 7), dtype=bool)
+    >>> free[:, 1:, 3] = False  # a wall with a gap at the top row ...
+    >>> free[2:8, 0, 3] = False  # ... closed from step 2 to 7
+    >>> offsets = np.array([(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)])
+    >>> rank = np.abs(np.arange(7) - 0.0)[None].repeat(3, 0)  # the distance from the left edge
+    >>> goal = np.zeros((3, 7), dtype=bool)
+    >>> goal[2, 6] = True
+    >>> moves = np.ones((9, 3, 7), dtype=bool)
+    >>> cells, first = _earliest_path(free, free[-1], 14, None, goal, offsets, moves, rank, park=True, hold=0,
+    ...                               horizon=50)
+    >>> first, [divmod(int(c), 7) for c in cells]  # up to the gap, waits there until it opens, then on
+    (0, [(2, 0), (1, 1), (0, 2), (0, 2), (0, 2), (0, 2), (0, 2), (0, 2), (0, 3), (0, 4), (1, 5), (2, 6)])
+    >>> free[:, 0, 3] = False  # the gap closed for good: no way
+    >>> _earliest_path(free, free[-1], 14, None, goal, offsets, moves, rank, park=True, hold=0, horizon=50) is None
+    True
+    """
+    last = free.shape[0] - 1
+    ny, nx = free.shape[1:]
+
+    def row(t: int) -> np.ndarray:
+        return free[t] if t <= last else after
+
+    targets = np.flatnonzero(goal)
+    if park:
+        # ok[t, g]: goal cell g is free from step t on, for good
+        ok = np.logical_and.accumulate(free[::-1].reshape(last + 1, -1)[:, targets], axis=0)[::-1] & \
+            after.ravel()[targets]
+    reach = np.zeros((ny, nx), dtype=bool)
+    if start is not None:
+        reach.flat[start] = True  # where it is at the start, whatever is there
+    else:
+        reach = sources & row(0)
+    history = [reach]
+    t = 0
+    while True:
+        arrived = reach.ravel()[targets]
+        if park:
+            arrived = arrived & (ok[t] if t <= last else after.ravel()[targets])
+        if arrived.any():
+            break
+        if t >= horizon:
+            return None
+        nxt = (reach if t < hold else _dilate(reach, offsets, moves)) & row(t + 1)
+        if sources is not None:
+            nxt |= sources & row(t + 1)
+        t += 1
+        if t > last + 1 and np.array_equal(nxt, reach):
+            return None  # the world stands still and so does every reachable cell: never
+        if not nxt.any() and sources is None:
+            return None
+        reach = nxt
+        history.append(reach)
+    candidates = targets[arrived]
+    cell = int(candidates[np.lexsort((candidates, rank.ravel()[candidates]))[0]])
+    cells = [cell]
+    while t > 0:
+        if sources is not None and sources.flat[cell] and row(t).flat[cell]:
+            break  # it comes in here
+        previous = history[t - 1]
+        if not previous.flat[cell]:
+            i, j = divmod(cell, nx)
+            pi, pj = i - offsets[:, 0], j - offsets[:, 1]
+            inside = np.flatnonzero((pi >= 0) & (pi < ny) & (pj >= 0) & (pj < nx))
+            pi, pj = pi[inside], pj[inside]
+            keep = previous[pi, pj] & moves[inside, pi, pj]
+            flat = pi[keep] * nx + pj[keep]
+            if not len(flat):  # pragma: no cover - every reachable cell has a predecessor
+                raise AssertionError("a reachable cell without a predecessor")
+            cell = int(flat[np.lexsort((flat, rank.ravel()[flat]))[0]])
+        cells.append(cell)
+        t -= 1
+    cells.reverse()
+    return np.array(cells, dtype=int), t
 
 
 def _trapezoid(length: float, speed: float, accel: float) -> tuple[float, callable]:
@@ -967,18 +1121,7 @@ class _Animator:
                 costs, predecessors = grid.dijkstra(cost, source)
         else:  # the edge cell cheapest to reach, where the body is just inside the walls
             costs, predecessors = grid.dijkstra(cost, source)
-            ring = (grid.walls >= job.body.reach) & (grid.walls < job.body.reach + 1.5 * max(grid.rx, grid.ry))
-            if not ring.any():
-                ring = grid.walls >= grid.walls.max() - 1e-9
-            if self.doors:  # through a door: the ring's cells in front of one, the body within its opening
-                at_door = np.zeros_like(ring)
-                for dx, dy, half in self.doors:
-                    at_door |= np.hypot(grid.gx - dx, grid.gy - dy) <= max(half - job.body.reach, 0.0) + \
-                        job.body.reach + 1.5 * max(grid.rx, grid.ry)
-                if (ring & at_door).any():
-                    ring = ring & at_door
-            open_ring = ring & (job.slack >= 0)
-            candidates = np.flatnonzero(open_ring if open_ring.any() else ring)
+            candidates = self._edge_cells(job)
             target = int(candidates[np.argmin(costs[candidates])])
         cells = [target]
         while cells[-1] != source:
@@ -1007,6 +1150,23 @@ class _Animator:
         elif job.mode == "exit":
             route.end = np.array([points[-1][0], points[-1][1], job.start[Z], route.heading(route.length), 0.0])
         return route
+
+    def _edge_cells(self, job: _Job) -> np.ndarray:
+        """The flat cells where a leaver may leave the room or an arrival come in: the body just inside the
+        walls, in front of a door where the spec has doors, and clear of the furniture where any is."""
+        grid = self.grid
+        ring = (grid.walls >= job.body.reach) & (grid.walls < job.body.reach + 1.5 * max(grid.rx, grid.ry))
+        if not ring.any():
+            ring = grid.walls >= grid.walls.max() - 1e-9
+        if self.doors:  # through a door: the ring's cells in front of one, the body within its opening
+            at_door = np.zeros_like(ring)
+            for dx, dy, half in self.doors:
+                at_door |= np.hypot(grid.gx - dx, grid.gy - dy) <= max(half - job.body.reach, 0.0) + \
+                    job.body.reach + 1.5 * max(grid.rx, grid.ry)
+            if (ring & at_door).any():
+                ring = ring & at_door
+        open_ring = ring & (job.slack >= 0)
+        return np.flatnonzero(open_ring if open_ring.any() else ring)
 
     def _segment_cost(self, cost: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
         """The cost of walking straight from a to b (the trapezoid rule over half-cell samples), and the
@@ -1149,13 +1309,20 @@ class _Animator:
         """One walk around the movers planned before it (None: no way found, unless ``relax``). With
         ``defer``, the walkers of ``later`` that hem it in (a list) when its way round where they stand
         squeezes past furniture or them more than its own way squeezes past furniture, or when it finds no
-        way at all while they stand there."""
+        way at all while they stand there; without, it then takes its own way past them. Where no timing of
+        its ways keeps clear, or only of one that squeezes past furniture, it searches space-time
+        (:meth:`_space_time`) before it gives up or (``relax``) comes closer than it should."""
         needs = [self._need(job, m) for m in movers]
         if job.mode == "step":
-            return self._plan_step(job, movers, needs, relax)
+            return self._plan_step(job, movers, needs, later, relax)
         route, slack, near = self._around_the_waiting(job, later)
-        if defer and near and self._squeeze(job, route, slack) < min(self._squeeze(job, job.route), 0.0) - 0.01:
-            return near
+        # round where they stand, past the furniture or them (each measured beyond its own ends)
+        squeeze = min(self._squeeze(job, route), self._squeeze(job, route, slack))
+        if near and squeeze < min(self._squeeze(job, job.route), 0.0) - 0.01:
+            if defer:
+                return near
+            # they went first already and it found no way then: it takes its own way, they step out of it
+            route, slack, later = job.route, job.slack, [other for other in later if other not in near]
         s, turn = job.nominal if route is job.route else self._nominal(job, route)
         motion = self._walk_motion(job, route, s, turn, 0)
         if all(_closest(motion.positions, np.array(motion.visible), motion.after, m)[0] >= need - 1e-9
@@ -1170,6 +1337,11 @@ class _Animator:
                 best = (route, timed)
             if best is not None and len(best[1][0]) - 1 <= patience:
                 break
+        if best is None or self._squeeze(job, best[0]) < min(self._squeeze(job, job.route), 0.0) - 0.01:
+            # no timed way keeps clear of them, or only one that squeezes past furniture: search space-time
+            found = self._space_time(job, movers, needs, later)
+            if found is not None:
+                return found
         if best is None and relax:
             for share in (1.0, 0.75, 0.5, 0.25, 0.0):  # the torsos touching, then overlapping more and more
                 relaxed = [min(need, share * (job.body.torso + m.torso)) for m, need in zip(movers, needs, strict=True)]
@@ -1182,8 +1354,10 @@ class _Animator:
         route, (s, turn, first) = best
         return self._finish(job, route, self._walk_motion(job, route, s, turn, first), movers, needs)
 
-    def _plan_step(self, job: _Job, movers: list[_Mover], needs: list[float], relax: bool) -> _Plan | None:
-        """A short shift, made as soon as it keeps clear of the movers (it waits for them to pass)."""
+    def _plan_step(self, job: _Job, movers: list[_Mover], needs: list[float], later: list[_Job],
+                   relax: bool) -> _Plan | None:
+        """A short shift, made as soon as it keeps clear of the movers (it waits for them to pass); where
+        waiting cannot do, it steps out of their way and back (:meth:`_space_time`)."""
         shift = self._step_over(job.start, job.end)
         last = max((len(m.positions) for m in movers), default=0)
         for delay in range(last + 2):
@@ -1192,6 +1366,9 @@ class _Animator:
             if all(_closest(motion.positions, visible, True, m)[0] >= need - 1e-9
                    for m, need in zip(movers, needs, strict=True)):
                 return self._finish(job, job.route, motion, movers, needs)
+        found = self._space_time(job, movers, needs, later)
+        if found is not None:
+            return found
         return self._finish(job, job.route, shift, movers, needs) if relax else None
 
     def _squeeze(self, job: _Job, route: _Route, slack: np.ndarray | None = None) -> float:
@@ -1286,6 +1463,190 @@ class _Animator:
         mover = _Mover(job.node_id, positions, visible, motion.after, job.body.torso,
                        None if job.mode == "enter" else job.start[:2], None if job.mode == "exit" else job.end[:2])
         return _Plan(motion, mover, problems)
+
+    # -- the fallback: a search in space-time ----------------------------------------------------------------
+
+    def _space_time(self, job: _Job, movers: list[_Mover], needs: list[float], later: list[_Job]) -> _Plan | None:
+        """A walk found by searching space and time together, for when none of the ways of
+        :meth:`_candidates`, however timed, keeps clear (:func:`_earliest_path`): the cells of the walking
+        grid it may be in at each step of ``SPACE_TIME_STEP`` samples are those clear of the furniture and
+        the characters standing still (near its own ends: no deeper than there, less deep with every step
+        away), at least ``needs[m]`` from each mover at the samples of that step and the samples next to
+        it, and round the places where the walkers of ``later`` stand; each step it walks at most the
+        walking speed, straight over such cells, until it is at its goal where it may then stay (a leaver:
+        at the room's edge; an arrival comes in at the edge when it may). The cells it went through, its
+        waits and detours kept, are its way. That way is timed as any other (:meth:`_timed`: first pulled
+        straight between the places where it waits, then cell by cell); where no timing within the
+        acceleration limit keeps clear, it is walked as the search found it (:meth:`_as_found`). None when
+        no way exists, or none of these keeps clear."""
+        grid = self.grid
+        m = SPACE_TIME_STEP
+        if job.slack is None:  # a step: no way was needed until now
+            job.slack = self._slack(job.obstacles, job)
+        slack = job.slack.copy()
+        for other in later:  # round where those planned after it stand (they have not moved, as far as it knows)
+            if other.mode == "enter":
+                continue
+            where = other.start[:2]
+            need = job.body.torso + other.body.torso + self.clearance
+            for mine in (job.start, job.end):
+                if mine is not None:  # never a wall around its own ends
+                    need = min(need, float(np.hypot(*(mine[:2] - where))) - 1e-6)
+            if need > 0:
+                np.minimum(slack, np.hypot(grid.gx - where[0], grid.gy - where[1]) - need, out=slack)
+        # the cells of its own ends stand for the ends themselves: the distances to the movers are measured
+        # from there, and near them it may be as deep in the furniture as there, a little less with every step
+        gx, gy = grid.gx.copy(), grid.gy.copy()
+        threshold = np.zeros(slack.shape)
+        ends = []
+        for pose in (job.start, job.end):
+            if pose is None:
+                continue
+            i, j = grid.cell(pose[X], pose[Y])
+            ends.append(i * grid.nx + j)
+            gx[i, j], gy[i, j] = pose[X], pose[Y]
+            np.minimum(threshold, slack[i, j] - 1e-9 + 0.5 * np.hypot(grid.gx - pose[X], grid.gy - pose[Y]),
+                       out=threshold)
+        static = slack >= threshold
+        static.flat[ends] = True
+        # the movers: a step's mask keeps clear of them at its sample and the samples next to it, so that a
+        # walk straight from one step's cell to the next keeps clear in between as well
+        last = max((len(mover.positions) for mover in movers), default=1)
+        steps = last // m + 2
+        samples = m * steps + m
+        free = np.repeat(static[None], steps + 1, axis=0)
+        after = static.copy()
+        for mover, need in zip(movers, needs, strict=True):
+            if need <= 0:
+                continue
+            positions, shown = mover.extended(samples)
+            for step in range(steps + 1):
+                window = range(max(0, m * step - m + 1), m * step + m)
+                for t in (t for t in window if shown[t]):
+                    self._clear_around(free[step], gx, gy, positions[t], need)
+            if mover.stays:
+                self._clear_around(after, gx, gy, mover.positions[-1], need)
+        cost = walking_cost(slack, 0.0)
+        if job.mode == "enter":
+            start, sources = None, np.zeros(static.shape, dtype=bool)
+            sources.flat[self._edge_cells(job)] = True
+            rank = grid.distances(cost, np.flatnonzero(sources)).reshape(static.shape)
+        else:
+            start, sources = ends[0], None
+            rank = grid.distances(cost, [start]).reshape(static.shape)
+        goal = np.zeros(static.shape, dtype=bool)
+        if job.mode == "exit":
+            goal.flat[self._edge_cells(job)] = True
+        else:
+            goal.flat[ends[-1]] = True
+        reach = self.speed * m / self.fps  # a step's walk at the walking speed
+        offsets = np.array([(di, dj) for di in range(-3 * m, 3 * m + 1) for dj in range(-3 * m, 3 * m + 1)
+                            if math.hypot(di * grid.ry, dj * grid.rx) <= reach + 1e-9])
+        moves = _moves(static, offsets)
+        # it turns on the spot before it walks: it stays at its start as long as the first heading of the
+        # way found takes to turn to (and again, twice at most: with the turn it may set off elsewhere)
+        found, hold = None, 0
+        for _ in range(3):
+            path = _earliest_path(free, after, start, sources, goal, offsets, moves, rank, park=job.mode != "exit",
+                                  hold=-(-hold // m), horizon=steps + grid.nx + grid.ny)
+            if path is None:
+                break
+            found = (path, hold)
+            route = self._space_route(job, path[0], None)
+            turn = 0 if job.mode == "enter" else self._turn_frames(route.start, route.heading(0.0))
+            if turn <= hold:
+                break
+            hold = turn
+        if found is None:
+            return None
+        (cells, first), hold = found
+        for pulled in (cost, None):  # timed within the acceleration limit, as any other way
+            route = self._space_route(job, cells, pulled)
+            timed = self._timed(job, route, movers, needs) if movers else (*self._nominal(job, route), 0)
+            if timed is not None:
+                plan = self._finish(job, route, self._walk_motion(job, route, *timed), movers, needs)
+                if not plan.problems:
+                    return plan
+        return self._as_found(job, cells, first, hold, movers, needs)
+
+    def _as_found(self, job: _Job, cells: np.ndarray, first: int, hold: int, movers: list[_Mover],
+                  needs: list[float]) -> _Plan | None:
+        """The walk through the cells of a space-time search (one per step from step ``first``) timed as
+        the search found it: straight from one step's cell to the next, at most the walking speed (but
+        starting and stopping at once), after ``hold`` samples of turning on the spot. None where it does
+        not keep clear after all (between the steps)."""
+        m = SPACE_TIME_STEP
+        route = self._space_route(job, cells, None)
+        along = np.zeros(len(cells))  # metres along the route at each step
+        index = 0
+        for n in range(1, len(cells)):
+            index += cells[n] != cells[n - 1]
+            along[n] = route.cumulative[min(index, len(route.cumulative) - 1)]
+        steps = m * (first + np.arange(len(cells)))
+        s = list(np.interp(np.arange(steps[-1] + 1), steps, along))
+        limit = self.speed / self.fps
+        for t in range(1, len(s)):  # the first cell's centre lies up to half a cell off its start
+            s[t] = min(s[t], s[t - 1] + limit)
+        while s[-1] < route.length - 1e-12:
+            s.append(min(route.length, s[-1] + limit))
+        s[-1] = route.length
+        arrival = job.mode == "enter"
+        motion = self._walk_motion(job, route, np.array(s), 0 if arrival else hold, m * first if arrival else 0)
+        visible = np.array(motion.visible if motion.visible is not None else [True] * len(motion.poses))
+        if any(_closest(motion.positions, visible, motion.after, mover)[0] < need - 0.005
+               for mover, need in zip(movers, needs, strict=True)):
+            return None
+        plan = self._finish(job, route, motion, movers, needs)
+        return None if plan.problems else plan
+
+    def _clear_around(self, mask: np.ndarray, gx: np.ndarray, gy: np.ndarray, centre: np.ndarray,
+                      radius: float) -> None:
+        """Takes out of ``mask`` the cells whose points (``gx``, ``gy``) lie within ``radius`` of ``centre``."""
+        grid = self.grid
+        i0, j0 = grid.cell(centre[0] - radius, centre[1] - radius)
+        i1, j1 = grid.cell(centre[0] + radius, centre[1] + radius)
+        box = (slice(i0, i1 + 1), slice(j0, j1 + 1))
+        mask[box] &= (gx[box] - centre[0]) ** 2 + (gy[box] - centre[1]) ** 2 >= radius * radius
+
+    def _space_route(self, job: _Job, cells: np.ndarray, cost: np.ndarray | None) -> _Route:
+        """The way through the cells a space-time search found (one per step, waits repeating a cell): from
+        the job's start to its end (an arrival from its first cell, a leaver to its last), pulled straight
+        over ``cost`` between the places where it waits (None: cell by cell)."""
+        grid = self.grid
+        points, pinned = [], []
+        for n, cell in enumerate(cells):
+            if n and cell == cells[n - 1]:
+                pinned[-1] = True  # it waits here
+                continue
+            if n == 0 and job.mode != "enter":
+                points.append(np.array(job.start[:2], dtype=float))
+            else:
+                points.append(grid.centre(cell))
+            pinned.append(n == 0)
+        if job.mode != "exit":
+            if len(points) == 1:
+                points.append(np.array(job.end[:2], dtype=float))
+                pinned.append(True)
+            else:
+                points[-1] = np.array(job.end[:2], dtype=float)
+        pinned[-1] = True
+        points = np.array(points)
+        if cost is not None and len(points) > 2:
+            pulled = [points[:1]]
+            corners = np.flatnonzero(pinned)  # its first and last point among them
+            for a, b in zip(corners[:-1], corners[1:], strict=True):
+                stretch = points[a:b + 1]
+                flat = cost[grid.cells(stretch[:, 0], stretch[:, 1])]
+                pulled.append(self._pull(stretch, flat, cost)[1:])
+            points = np.concatenate(pulled)
+        if len(points) == 1:
+            points = np.repeat(points, 2, axis=0)
+        route = _Route(points, job.start, job.end)
+        if job.mode == "enter":
+            route.start = np.array([points[0][0], points[0][1], job.end[Z], route.heading(0.0), 0.0])
+        elif job.mode == "exit":
+            route.end = np.array([points[-1][0], points[-1][1], job.start[Z], route.heading(route.length), 0.0])
+        return route
 
     # -- motions ------------------------------------------------------------------------------------------------
 

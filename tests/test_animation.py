@@ -459,3 +459,90 @@ def test_a_walker_hemmed_in_by_others_lets_them_go_first():
         started = int(np.flatnonzero(np.hypot(*(track.positions[:, :2] - track.positions[0, :2]).T) > 0.05)[0])
         first.append(started < leaves)
     assert any(first)  # who was in its way is on the way first
+
+
+# -- the space-time search: where no timed way keeps clear ------------------------------------------------------
+
+
+def _chefs_at_the_counters(sealed: bool) -> Snippet:
+    """Two chefs 0.6 m apart in front of a row of five counters along the kitchen's south wall (their torsos
+    0.05 m off the counters' fronts) swap places; ``sealed``: two more counters across the way and one at each
+    end close them in a box one person wide."""
+    counters = {f"counter-{i}": ObjectPose((-1.2 + 0.6 * i, -1.8, 0.0), 0.0) for i in range(5)}
+    if sealed:
+        for name, x, y in (("counter-n0", -0.3, -0.7), ("counter-n1", 0.3, -0.7), ("counter-w", -0.9, -1.2),
+                           ("counter-e", 0.9, -1.2)):
+            counters[name] = ObjectPose((x, y, 0.0), 0.0)
+    frame = KeyframeDescription.build([(c, "counter") for c in counters] + [("chef-a", "chef"), ("chef-b", "chef")])
+    west, east = CharacterPose((-0.3, -1.25, 0.0), -math.pi / 2), CharacterPose((0.3, -1.25, 0.0), -math.pi / 2)
+    return Snippet("cook onion soup", "kitchen", (frame, frame),
+                   ({**counters, "chef-a": west, "chef-b": east}, {**counters, "chef-a": east, "chef-b": west}))
+
+
+def test_chefs_swapping_places_at_a_counter_step_out_of_each_others_way():
+    """Each chef starts where the other is going, the counters on one side, open floor on the other. The one
+    planned first walks straight over; none of the second's ways, however timed, keeps clear of it (before the
+    space-time search it walked through it: their torso centres 5 mm apart, reported crowded). It steps back
+    into the open floor while the first comes, and goes round behind it."""
+    spec = load_spec(ROOT / "specs" / "kitchen.yaml")
+    snippet = _chefs_at_the_counters(sealed=False)
+    animation = animate(snippet, spec)
+    assert animation.problems == () and check_snippet(snippet, spec, animation).passed
+    assert _distances(animation, "chef-a", "chef-b").min() >= 0.2 + 0.2 + 0.05 - 0.005  # torsos and clearance
+    a, b = animation.tracks["chef-a"], animation.tracks["chef-b"]
+    assert max(t.positions[:, 1].max() for t in (a, b)) > -1.25 + 0.4  # somebody left the counters' front
+    for track, end in ((a, (0.3, -1.25, 0.0)), (b, (-0.3, -1.25, 0.0))):
+        assert tuple(track.positions[-1]) == end and track.positions[:, 1].min() >= -1.25 - 1e-9
+        assert np.hypot(*np.diff(track.positions[:, :2], axis=0).T).max() <= 1.2 / animation.fps + 1e-9
+        assert _wrapped(np.diff(track.yaw)).max() <= math.pi / animation.fps + 1e-9
+
+
+def test_chefs_shut_in_one_person_wide_cannot_swap_and_it_is_reported():
+    """The same swap closed in a box one person wide: no way exists, in space or in time. The walk keeps what
+    it can, and says so; the checker sees the same."""
+    spec = load_spec(ROOT / "specs" / "kitchen.yaml")
+    snippet = _chefs_at_the_counters(sealed=True)
+    animation = animate(snippet, spec)
+    [problem] = animation.problems
+    assert problem.kind == "crowded" and {problem.character, *problem.others} == {"chef-a", "chef-b"}
+    assert "cannot keep clear" in problem.why
+    [failure] = check_snippet(snippet, spec, animation).failures
+    assert failure.kind == "walker-clearance" and abs(failure.time - problem.time) < 0.3
+    for name, end in (("chef-a", (0.3, -1.25, 0.0)), ("chef-b", (-0.3, -1.25, 0.0))):
+        assert tuple(animation.tracks[name].positions[-1]) == end  # and they still get there
+
+
+def test_a_chef_leaves_a_nook_before_another_comes_to_it():
+    """Keyframes 14-15 of a generated "cook onion soup" (seed 8; the solver's output, kept as it was in
+    tests/data/kitchen-nook-swap.json): chef-22 stands in a nook between a counter and a pot, where chef-9 is
+    going; its own pose is on chef-9's way there. Planned second, no timing of its ways keeps clear (before the
+    space-time search their torso centres came 0.04 m apart): it walks out of the nook past its pose, waits
+    there while chef-9 goes by, and comes back."""
+    spec = load_spec(ROOT / "specs" / "kitchen.yaml")
+    snippet = read_snippet(ROOT / "tests" / "data" / "kitchen-nook-swap.json")
+    animation = animate(snippet, spec)
+    assert animation.problems == () and check_snippet(snippet, spec, animation).passed
+    assert _distances(animation, "chef-9", "chef-22").min() >= 0.45 - 0.005
+    chef = animation.tracks["chef-22"]
+    end = snippet.poses[1]["chef-22"].position
+    assert tuple(chef.positions[-1]) == end
+    assert chef.positions[:, 0].min() < end[0] - 0.3  # it waits on beyond its pose, out of chef-9's way
+    assert np.hypot(*np.diff(chef.positions[:, :2], axis=0).T).max() <= 1.2 / animation.fps + 1e-9
+
+
+def test_a_chef_stepping_a_little_steps_out_of_the_way_and_back():
+    """Keyframes 2-3 of the reference cook-onion-soup instantiated with seed 0 (the solver's output, kept as it
+    was in tests/data/kitchen-step-aside.json): chef1 walks out of a corner between a dish dispenser and a pot,
+    past chef2, who only shifts 5 cm. Waiting cannot let chef1 by (before the space-time search their torso
+    centres came 0.18 m apart): chef2 steps out of its way and back."""
+    spec = load_spec(ROOT / "specs" / "kitchen.yaml")
+    snippet = read_snippet(ROOT / "tests" / "data" / "kitchen-step-aside.json")
+    animation = animate(snippet, spec)
+    assert animation.problems == () and check_snippet(snippet, spec, animation).passed
+    apart = _distances(animation, "chef1", "chef2")
+    assert apart.min() >= apart[0] - 0.005  # never closer than where both keyframes have them (0.42 m)
+    chef = animation.tracks["chef2"]
+    start, end = snippet.poses[0]["chef2"].position, snippet.poses[1]["chef2"].position
+    assert math.dist(start, end) < 0.1 and tuple(chef.positions[-1]) == end
+    assert np.hypot(*(chef.positions[:, :2] - start[:2]).T).max() > 0.2  # out of the way
+    assert "walking" in chef.labels

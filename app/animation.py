@@ -1142,6 +1142,12 @@ class _Animator:
         else:
             points[-1] = job.end[:2]
         points = self._pull(points, flat[np.asarray(cells if len(cells) > 1 else cells * 2)], cost)
+        return self._route_through(job, points)
+
+    @staticmethod
+    def _route_through(job: _Job, points: np.ndarray) -> _Route:
+        """The route along ``points`` (a single point made a standstill), with an arrival's start and a
+        leaver's end at the room's edge, facing the way it walks."""
         if len(points) == 1:
             points = np.repeat(points, 2, axis=0)
         route = _Route(points, job.start, job.end)
@@ -1639,14 +1645,7 @@ class _Animator:
                 flat = cost[grid.cells(stretch[:, 0], stretch[:, 1])]
                 pulled.append(self._pull(stretch, flat, cost)[1:])
             points = np.concatenate(pulled)
-        if len(points) == 1:
-            points = np.repeat(points, 2, axis=0)
-        route = _Route(points, job.start, job.end)
-        if job.mode == "enter":
-            route.start = np.array([points[0][0], points[0][1], job.end[Z], route.heading(0.0), 0.0])
-        elif job.mode == "exit":
-            route.end = np.array([points[-1][0], points[-1][1], job.start[Z], route.heading(route.length), 0.0])
-        return route
+        return self._route_through(job, points)
 
     # -- motions ------------------------------------------------------------------------------------------------
 

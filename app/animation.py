@@ -102,6 +102,7 @@ from snippet.state import HEAD, YAW, X, Y, Z, pose_row
 
 MIN_SPEED = 1e-4  # metres per sample below which a character counts as standing still
 DEFAULT_CLEARANCE = WALKING_CLEARANCE  # metres between two characters' torsos that walkers keep (dsl.spec's)
+PIVOT = 0.3  # metres from a walk's end within which it turns about its knees where turning on the spot hits furniture
 VERTICAL_CONTACT = 1e-3  # bands meeting over less height than this only touch
 PATIENCE = 1.0  # seconds of waiting on the shortest path accepted before detours are tried
 DWELL = 0.5  # seconds a walker stands in one place before others plan around that place
@@ -372,6 +373,27 @@ class _Grid:
         j = np.clip(np.floor((x + self.hx) / self.rx).astype(int), 0, self.nx - 1)
         return i, j
 
+    def sample(self, field: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """``field`` (a value per cell centre) at the points ``(x, y)``, interpolated bilinearly between the
+        four nearest centres (held flat beyond the outer ones). A distance field read at the cell a point
+        falls in is off by up to half a cell's diagonal; read this way it is off by far less, so a straight
+        segment that passes a corner between two cell centres is seen as close as it comes.
+
+        >>> grid = _Grid((1.0, 1.0), 0.1)
+        >>> east = 0.5 - grid.gx  # the distance from the east wall
+        >>> x, y = np.array([0.31, 0.39, 0.44]), np.zeros(3)
+        >>> grid.sample(east, x, y).round(3).tolist(), east[grid.cells(x, y)].round(3).tolist()
+        ([0.19, 0.11, 0.06], [0.15, 0.15, 0.05])
+        """
+        fx = np.clip((np.asarray(x, dtype=float) + self.hx) / self.rx - 0.5, 0.0, self.nx - 1.0)
+        fy = np.clip((np.asarray(y, dtype=float) + self.hy) / self.ry - 0.5, 0.0, self.ny - 1.0)
+        j0 = np.minimum(np.floor(fx).astype(int), self.nx - 2)
+        i0 = np.minimum(np.floor(fy).astype(int), self.ny - 2)
+        wx, wy = fx - j0, fy - i0
+        top = field[i0, j0] * (1 - wx) + field[i0, j0 + 1] * wx
+        bottom = field[i0 + 1, j0] * (1 - wx) + field[i0 + 1, j0 + 1] * wx
+        return top * (1 - wy) + bottom * wy
+
     def centre(self, flat: int) -> np.ndarray:
         i, j = divmod(int(flat), self.nx)
         return np.array([self.gx[i, j], self.gy[i, j]])
@@ -419,10 +441,20 @@ class _Body:
     reach: float
     bands: tuple[tuple[float, float, float], ...]  # (low, high, reach)
     torso: float
+    # per band (low, high, x, y, radius): a circle round (x, y) in the body's frame that holds the band
+    circles: tuple[tuple[float, float, float, float, float], ...] = ()
 
     @classmethod
     def of(cls, category: Category) -> _Body:
         bands = tuple((b.low, b.high, b.footprint.bounding_radius()) for b in category.bands)
+        circles = []
+        for b in category.bands:
+            fp = b.footprint
+            if fp.shape == "circle":
+                circles.append((b.low, b.high, *fp.offset, fp.radius))
+            else:
+                cx, cy = fp.centroid()
+                circles.append((b.low, b.high, cx, cy, max(math.hypot(px - cx, py - cy) for px, py in fp.polygon())))
         named = [b for b in category.bands if b.name == "torso"]
         band = named[0] if named else max(category.bands, key=lambda b: b.footprint.bounding_radius())
         fp = band.footprint
@@ -431,7 +463,7 @@ class _Body:
         else:
             cx, cy = fp.centroid()
             torso = math.hypot(cx, cy) + max(math.hypot(px - cx, py - cy) for px, py in fp.polygon())
-        return cls(max(r for *_, r in bands), bands, torso)
+        return cls(max(r for *_, r in bands), bands, torso, tuple(circles))
 
     def reach_between(self, low: float, high: float) -> float | None:
         """The reach of the bands that share more than a touch of height with ``[low, high]`` (heights
@@ -993,10 +1025,17 @@ class _Animator:
             jobs.append(self._job(k, i, "walk" if distance >= self.step else "step", index))
         problems = []
         if jobs:
-            obstacles = self._obstacles(k, set(still))
-            for job in jobs:
-                self._prepare(job, obstacles)
-            plans = self._plan_all(jobs)
+            plans = self._plan_jobs(k, jobs, still)
+            standing = [i for i in still if i in a and i in b and pa[i].parent is None and pb[i].parent is None]
+            aside = self._in_the_way(k, plans, standing)
+            if aside:  # people standing in a walker's way step aside and back, if that does better
+                more = jobs + [self._job(k, i, "step", self.ids.index(i)) for i in aside]
+                others = [i for i in still if i not in aside]
+                tried = self._plan_jobs(k, more, others)
+                if sum(len(p.problems) for p in tried.values()) < sum(len(p.problems) for p in plans.values()):
+                    plans, jobs = tried, more
+                    for i in aside:
+                        del own[i]
             for job in jobs:
                 own[job.node_id] = plans[job.node_id].motion
                 problems += plans[job.node_id].problems
@@ -1007,6 +1046,28 @@ class _Animator:
             if i in a or i in b:
                 self._resolve(k, i, segment, own)
         return segment
+
+    def _plan_jobs(self, k: int, jobs: list[_Job], still: list[str]) -> dict[str, _Plan]:
+        """Every walk of transition k planned around the furniture and the characters of ``still``."""
+        obstacles = self._obstacles(k, set(still))
+        for job in jobs:
+            self._prepare(job, obstacles)
+        return self._plan_all(jobs)
+
+    def _in_the_way(self, k: int, plans: dict[str, _Plan], standing: list[str]) -> list[str]:
+        """The characters of ``standing`` (on their feet, not moving) near a walk that could not keep
+        clear: within reach of its way (torsos, the clearance and a step), in transition order."""
+        near: set[str] = set()
+        for plan in plans.values():
+            if not plan.problems:
+                continue
+            shown = plan.mover.positions[plan.mover.visible]
+            for i in standing:
+                where = self.poses[k][i][:2]
+                need = plan.mover.torso + self._body(self.categories[i]).torso + self.clearance + self.step
+                if len(shown) and float(np.hypot(*(shown - where).T).min()) < need:
+                    near.add(i)
+        return [i for i in standing if i in near]
 
     # -- the still world of a transition -------------------------------------------------------------------------
 
@@ -1175,14 +1236,15 @@ class _Animator:
         return np.flatnonzero(open_ring if open_ring.any() else ring)
 
     def _segment_cost(self, cost: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
-        """The cost of walking straight from a to b (the trapezoid rule over half-cell samples), and the
-        highest cost per metre on the way."""
+        """The cost of walking straight from a to b (the trapezoid rule over half-cell samples, the field
+        interpolated between cell centres), the highest cost per metre on the way, and the higher of its
+        two ends'."""
         length = float(np.hypot(*(b - a)))
         n = max(2, int(math.ceil(length / (0.5 * min(self.grid.rx, self.grid.ry)))) + 1)
         w = np.linspace(0.0, 1.0, n)
-        i, j = self.grid.cells(a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]))
-        c = cost[i, j]
-        return length * (float(c.sum()) - 0.5 * float(c[0] + c[-1])) / (n - 1), float(c.max())
+        c = self.grid.sample(cost, a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]))
+        total = length * (float(c.sum()) - 0.5 * float(c[0] + c[-1])) / (n - 1)
+        return total, float(c.max()), float(max(c[0], c[-1]))
 
     def _pull(self, points: np.ndarray, point_cost: np.ndarray, cost: np.ndarray) -> np.ndarray:
         """String pulling: from each corner, go straight to the farthest later point of the grid path
@@ -1197,9 +1259,9 @@ class _Animator:
             best = i + 1
             j = i + 2
             while j < n:
-                total, worst = self._segment_cost(cost, points[i], points[j])
+                total, worst, ends = self._segment_cost(cost, points[i], points[j])
                 if (total <= (spent[j] - spent[i]) * (1 + 1e-9) + 1e-9
-                        and worst <= float(point_cost[i:j + 1].max()) + 1e-9):
+                        and worst <= max(float(point_cost[i:j + 1].max()), ends) + 1e-9):
                     best = j
                     j += 1
                 else:
@@ -1210,9 +1272,30 @@ class _Animator:
 
     # -- timing -----------------------------------------------------------------------------------------------
 
-    def _turn_frames(self, start: np.ndarray, target: float) -> int:
-        """Samples of turning on the spot toward the way out (within 30°), the head to the front."""
-        yaw, head, n = float(start[YAW]), float(start[HEAD]), 0
+    def _clear_at(self, job: _Job, x: float, y: float, yaw: float) -> float:
+        """How far the walker's body, posed at (x, y) turned to ``yaw``, is from the walls and the
+        furniture (each band's circle against the bands it shares height with; negative: inside)."""
+        c, s = math.cos(yaw), math.sin(yaw)
+        best = math.inf
+        for low, high, ox, oy, radius in job.body.circles:
+            px, py = x + c * ox - s * oy, y + s * ox + c * oy
+            wall = min(self.grid.hx - abs(px), self.grid.hy - abs(py))
+            best = min(best, wall - radius)
+            for obstacle in job.obstacles:
+                if obstacle.torso is not None or obstacle.node_id in job.exclude:
+                    continue
+                if min(obstacle.high - job.z, high) - max(obstacle.low - job.z, low) <= VERTICAL_CONTACT:
+                    continue
+                best = min(best, float(self.grid.sample(obstacle.field, px, py)) - radius)
+        return best
+
+    def _turn_frames(self, job: _Job, route: _Route) -> int:
+        """Samples of turning on the spot toward the way out (within 30°), the head to the front (none for
+        an arrival)."""
+        if job.mode == "enter":
+            return 0
+        target = route.heading(0.0)
+        yaw, head, n = float(route.start[YAW]), float(route.start[HEAD]), 0
         while abs(wrap_angle(target - yaw)) > math.radians(30) or head != 0.0:
             yaw = _approach(yaw, target, self.turn_step, True)
             head = _approach(head, 0.0, self.turn_step, False)
@@ -1223,7 +1306,7 @@ class _Animator:
 
     def _nominal(self, job: _Job, route: _Route) -> tuple[np.ndarray, int]:
         """The walk on its own: turn, then the trapezoid: distance along the route per sample."""
-        turn = 0 if job.mode == "enter" else self._turn_frames(route.start, route.heading(0.0))
+        turn = self._turn_frames(job, route)
         total, travelled = _trapezoid(route.length, self.speed, self.accel)
         walk = int(math.ceil(total * self.fps))
         s = [0.0] * (turn + 1) + [travelled(j / self.fps) for j in range(1, walk)] + ([route.length] if walk else [])
@@ -1237,7 +1320,7 @@ class _Animator:
         S = int(math.ceil(length / self.unit - 1e-9)) if length > 0 else 0
         unit = length / S if S else 0.0
         points = route.at(np.arange(S + 1) * unit)
-        turn = 0 if job.mode == "enter" else self._turn_frames(route.start, route.heading(0.0))
+        turn = self._turn_frames(job, route)
         last = max(len(m.positions) for m in movers)
         free = np.ones((last + 1, S + 1), dtype=bool)
         low, high = points.min(axis=0), points.max(axis=0)
@@ -1383,7 +1466,7 @@ class _Animator:
         if route.length <= 0:
             return 0.0
         along = route.at(np.append(np.arange(0.0, route.length, 0.02), route.length))
-        slack = (job.slack if slack is None else slack)[self.grid.cells(along[:, 0], along[:, 1])]
+        slack = self.grid.sample(job.slack if slack is None else slack, along[:, 0], along[:, 1])
         return min(float(slack.min()) - min(float(slack[0]), float(slack[-1]), 0.0), 0.0)
 
     def _around_the_waiting(self, job: _Job, later: list[_Job]) -> tuple[_Route, np.ndarray, list[_Job]]:
@@ -1450,7 +1533,7 @@ class _Animator:
             s = np.append(np.arange(0.0, route.length, 0.02), route.length)
             along = route.at(s)
             i, j = self.grid.cells(along[:, 0], along[:, 1])
-            slack = job.slack[i, j]
+            slack = self.grid.sample(job.slack, along[:, 0], along[:, 1])
             worst = int(np.argmin(slack))
             if slack[worst] < min(slack[0], slack[-1], 0.0) - 0.01:
                 culprit = self._culprit(job.obstacles, job, int(i[worst]), int(j[worst]))
@@ -1559,7 +1642,7 @@ class _Animator:
                 break
             found = (path, hold)
             route = self._space_route(job, path[0], None)
-            turn = 0 if job.mode == "enter" else self._turn_frames(route.start, route.heading(0.0))
+            turn = self._turn_frames(job, route)
             if turn <= hold:
                 break
             hold = turn
@@ -1715,6 +1798,7 @@ class _Animator:
             poses.append(current.copy())
             moving.append(False)
             visible.append(False)
+            self._pivot_near_ends(job, route, poses, s)
             return _Motion(poses, moving, path=route.points, visible=visible, after=False)
         # turn into the keyframe's body and head yaw
         while current[YAW] != end[YAW] or current[HEAD] != end[HEAD]:
@@ -1725,7 +1809,50 @@ class _Animator:
             moving.append(False)
             visible.append(True)
         poses[-1] = end.copy()
+        self._pivot_near_ends(job, route, poses, s)
         return _Motion(poses, moving, path=route.points, visible=visible)
+
+    def _pivot_near_ends(self, job: _Job, route: _Route, poses: list[np.ndarray], s: np.ndarray) -> None:
+        """Where turning near an end of the walk swings a band of the body held forward of its centre (the
+        knees) deeper into the furniture than the keyframe's pose has it, it turns about that band instead,
+        as one turns on one's feet: within ``PIVOT`` metres of the end the position gives way by what the
+        band would have swung, less with every centimetre walked. Changes ``poses`` in place, and only
+        where that keeps the body further from the furniture (by more than 2 mm)."""
+        offsets = [(ox, oy) for *_, ox, oy, _ in job.body.circles if ox or oy]
+        if not offsets or len(poses) < 3:
+            return
+        n = len(poses)
+        along = np.array([float(s[t]) if t < len(s) else route.length for t in range(n)])
+        ends = []
+        if job.mode != "enter":
+            ends.append((0, along))
+        if job.mode != "exit":
+            ends.append((n - 1, route.length - along))
+        for anchor, gone in ends:
+            weight = np.clip(1.0 - gone / PIVOT, 0.0, 1.0)
+            region = [t for t in range(n) if weight[t] > 0 and t != anchor]
+            if not region:
+                continue
+            yaw0 = float(poses[anchor][YAW])
+            before = min(self._clear_at(job, poses[t][X], poses[t][Y], float(poses[t][YAW])) for t in region)
+            here = self._clear_at(job, poses[anchor][X], poses[anchor][Y], yaw0)
+            if before >= min(here, 0.0) - 0.002:
+                continue
+            best = None
+            for ox, oy in offsets:
+                shifted = {}
+                for t in region:
+                    yaw = float(poses[t][YAW])
+                    dx = (math.cos(yaw0) - math.cos(yaw)) * ox - (math.sin(yaw0) - math.sin(yaw)) * oy
+                    dy = (math.sin(yaw0) - math.sin(yaw)) * ox + (math.cos(yaw0) - math.cos(yaw)) * oy
+                    shifted[t] = (poses[t][X] + weight[t] * dx, poses[t][Y] + weight[t] * dy)
+                worst = min(self._clear_at(job, x, y, float(poses[t][YAW])) for t, (x, y) in shifted.items())
+                if worst > before + 0.002 and (best is None or worst > best[0]):
+                    best = (worst, shifted)
+            if best is not None:
+                for t, (x, y) in best[1].items():
+                    poses[t] = poses[t].copy()
+                    poses[t][X], poses[t][Y] = x, y
 
     # -- everyone's samples in one transition --------------------------------------------------------------------
 

@@ -546,3 +546,37 @@ def test_a_chef_stepping_a_little_steps_out_of_the_way_and_back():
     assert math.dist(start, end) < 0.1 and tuple(chef.positions[-1]) == end
     assert np.hypot(*(chef.positions[:, :2] - start[:2]).T).max() > 0.2  # out of the way
     assert "walking" in chef.labels
+
+
+def test_a_chef_standing_in_the_way_steps_aside_and_comes_back():
+    """Keyframes 5-6 of a generated "cook onion soup" (seed 9; the solver's output, kept as it was in
+    tests/data/kitchen-make-way.json): chef-12 crosses the kitchen to a corner between a counter, a pot and
+    the wall, and chef-9 stands at the only way in for both keyframes. Planned round chef-9 as furniture, the
+    walk squeezed 12 cm into counter-2 (reported blocked; the checker saw the same). Now chef-9 steps out of
+    the way while chef-12 goes by, and comes back to its pose."""
+    spec = load_spec(ROOT / "specs" / "kitchen.yaml")
+    snippet = read_snippet(ROOT / "tests" / "data" / "kitchen-make-way.json")
+    animation = animate(snippet, spec)
+    assert animation.problems == () and check_snippet(snippet, spec, animation).passed
+    assert _distances(animation, "chef-9", "chef-12").min() >= 0.45 - 0.005  # torsos and clearance
+    chef = animation.tracks["chef-9"]
+    here = snippet.poses[0]["chef-9"].position
+    assert snippet.poses[1]["chef-9"].position == here and tuple(chef.positions[-1]) == here
+    assert np.hypot(*(chef.positions[:, :2] - here[:2]).T).max() > 0.3 and "walking" in chef.labels
+    assert np.hypot(*np.diff(chef.positions[:, :2], axis=0).T).max() <= 1.2 / animation.fps + 1e-9
+
+
+def test_turning_by_a_chair_turns_about_the_knees():
+    """Keyframes 11-12 of a generated "barber service" (seed 3; tests/data/barber-turn-by-a-chair.json):
+    barber-1 stands with its knees (the legs band, 5 cm forward of its centre) 2 mm from a waiting chair and
+    turns toward the chair's side to walk off. Turned on the spot, its knees swung 1.7 cm into the chair's
+    seat (the checker's walker-collision; the walk's own test, yaw-blind, saw nothing). It turns about its
+    knees instead, near its ends: clear all the way, and still where the keyframes have it."""
+    spec = load_spec(ROOT / "specs" / "barber.yaml")
+    snippet = read_snippet(ROOT / "tests" / "data" / "barber-turn-by-a-chair.json")
+    animation = animate(snippet, spec)
+    assert animation.problems == () and check_snippet(snippet, spec, animation).passed
+    barber = animation.tracks["barber-1"]
+    start, end = snippet.poses[0]["barber-1"].position, snippet.poses[1]["barber-1"].position
+    assert tuple(barber.positions[0]) == start and tuple(barber.positions[-1]) == end
+    assert np.hypot(*np.diff(barber.positions[:, :2], axis=0).T).max() <= 1.2 / animation.fps + 1e-9

@@ -1202,7 +1202,7 @@ class _Animator:
             points[0] = job.start[:2]
         else:
             points[-1] = job.end[:2]
-        points = self._pull(points, flat[np.asarray(cells if len(cells) > 1 else cells * 2)], cost)
+        points = self._pull(job, points, flat[np.asarray(cells if len(cells) > 1 else cells * 2)], cost)
         return self._route_through(job, points)
 
     @staticmethod
@@ -1236,32 +1236,70 @@ class _Animator:
         return np.flatnonzero(open_ring if open_ring.any() else ring)
 
     def _segment_cost(self, cost: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
-        """The cost of walking straight from a to b (the trapezoid rule over half-cell samples, the field
-        interpolated between cell centres), the highest cost per metre on the way, and the higher of its
-        two ends'."""
+        """The cost of walking straight from a to b (the trapezoid rule over half-cell samples), and the
+        highest cost per metre on the way."""
         length = float(np.hypot(*(b - a)))
         n = max(2, int(math.ceil(length / (0.5 * min(self.grid.rx, self.grid.ry)))) + 1)
         w = np.linspace(0.0, 1.0, n)
-        c = self.grid.sample(cost, a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]))
-        total = length * (float(c.sum()) - 0.5 * float(c[0] + c[-1])) / (n - 1)
-        return total, float(c.max()), float(max(c[0], c[-1]))
+        i, j = self.grid.cells(a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]))
+        c = cost[i, j]
+        return length * (float(c.sum()) - 0.5 * float(c[0] + c[-1])) / (n - 1), float(c.max())
 
-    def _pull(self, points: np.ndarray, point_cost: np.ndarray, cost: np.ndarray) -> np.ndarray:
+    def _exact_slack(self, job: _Job, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The job's slack (:meth:`_slack`) at the points ``(x, y)`` themselves, not at the cells they fall
+        in: each obstacle's distance field read between cell centres (:meth:`_Grid.sample`), less its
+        margin, the least of them. (Reading the least field between centres would not do: where two
+        obstacles are equally near, in a passage between them, it is lower between the centres than on
+        either.) The field of the least is 1-Lipschitz, so only obstacles within a cell's diagonal of the
+        least at a point's cell can be the least there."""
+        grid = self.grid
+        x, y = np.atleast_1d(np.asarray(x, dtype=float)), np.atleast_1d(np.asarray(y, dtype=float))
+        i, j = grid.cells(x, y)
+        near = job.slack[i, j] + 2 * math.hypot(grid.rx, grid.ry)
+        out = np.minimum(grid.hx - np.abs(x), grid.hy - np.abs(y)) - job.body.reach
+        for obstacle in job.obstacles:
+            if obstacle.node_id in job.exclude:
+                continue
+            margin = self._margin(obstacle, job)
+            if margin is None:
+                continue
+            close = obstacle.field[i, j] - margin < near
+            if close.any():
+                value = grid.sample(obstacle.field, x[close], y[close]) - margin
+                out[close] = np.minimum(out[close], value)
+        return out
+
+    def _pull(self, job: _Job, points: np.ndarray, point_cost: np.ndarray, cost: np.ndarray) -> np.ndarray:
         """String pulling: from each corner, go straight to the farthest later point of the grid path
         whose straight segment costs no more than the stretch of path it replaces, in all and at its worst
         (so a walk that starts inside an inflated zone leaves it as the grid path does, cuts no other
-        corner and squeezes no deeper)."""
+        corner and squeezes no deeper), and comes no nearer the furniture and the characters standing still
+        than that stretch where it matters: into their room only as far as the stretch goes (the cost
+        read at the cells a segment crosses misses a corner it cuts between two cell centres)."""
         steps = np.hypot(*np.diff(points, axis=0).T) * 0.5 * (point_cost[:-1] + point_cost[1:])
         spent = np.concatenate([[0.0], np.cumsum(steps)])
+        exact = self._exact_slack(job, points[:, 0], points[:, 1]) if job.slack is not None else None
+        half_diagonal = 0.5 * math.hypot(self.grid.rx, self.grid.ry)
         out = [points[0]]
         i, n = 0, len(points)
         while i < n - 1:
             best = i + 1
             j = i + 2
             while j < n:
-                total, worst, ends = self._segment_cost(cost, points[i], points[j])
-                if (total <= (spent[j] - spent[i]) * (1 + 1e-9) + 1e-9
-                        and worst <= max(float(point_cost[i:j + 1].max()), ends) + 1e-9):
+                total, worst = self._segment_cost(cost, points[i], points[j])
+                ok = (total <= (spent[j] - spent[i]) * (1 + 1e-9) + 1e-9
+                      and worst <= float(point_cost[i:j + 1].max()) + 1e-9)
+                if ok and exact is not None:
+                    a, b = points[i], points[j]
+                    m = max(2, int(math.ceil(float(np.hypot(*(b - a))) / 0.02))) + 1
+                    w = np.linspace(0.0, 1.0, m)
+                    x, y = a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1])
+                    floor = min(float(exact[i:j + 1].min()), 0.0) - 1e-3
+                    # the slack at a point is at least its cell's less half a cell's diagonal: read exactly
+                    # only where that could be below the floor
+                    doubt = job.slack[self.grid.cells(x, y)] - half_diagonal < floor
+                    ok = not doubt.any() or float(self._exact_slack(job, x[doubt], y[doubt]).min()) >= floor
+                if ok:
                     best = j
                     j += 1
                 else:
@@ -1272,21 +1310,21 @@ class _Animator:
 
     # -- timing -----------------------------------------------------------------------------------------------
 
-    def _clear_at(self, job: _Job, x: float, y: float, yaw: float) -> float:
-        """How far the walker's body, posed at (x, y) turned to ``yaw``, is from the walls and the
+    def _clear_at(self, job: _Job, x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+        """How far the walker's body, posed at each (x, y) turned to ``yaw``, is from the walls and the
         furniture (each band's circle against the bands it shares height with; negative: inside)."""
-        c, s = math.cos(yaw), math.sin(yaw)
-        best = math.inf
+        x, y, yaw = (np.atleast_1d(np.asarray(v, dtype=float)) for v in (x, y, yaw))
+        c, s = np.cos(yaw), np.sin(yaw)
+        best = np.full(len(x), np.inf)
         for low, high, ox, oy, radius in job.body.circles:
             px, py = x + c * ox - s * oy, y + s * ox + c * oy
-            wall = min(self.grid.hx - abs(px), self.grid.hy - abs(py))
-            best = min(best, wall - radius)
+            np.minimum(best, np.minimum(self.grid.hx - np.abs(px), self.grid.hy - np.abs(py)) - radius, out=best)
             for obstacle in job.obstacles:
                 if obstacle.torso is not None or obstacle.node_id in job.exclude:
                     continue
                 if min(obstacle.high - job.z, high) - max(obstacle.low - job.z, low) <= VERTICAL_CONTACT:
                     continue
-                best = min(best, float(self.grid.sample(obstacle.field, px, py)) - radius)
+                np.minimum(best, self.grid.sample(obstacle.field, px, py) - radius, out=best)
         return best
 
     def _turn_frames(self, job: _Job, route: _Route) -> int:
@@ -1466,7 +1504,11 @@ class _Animator:
         if route.length <= 0:
             return 0.0
         along = route.at(np.append(np.arange(0.0, route.length, 0.02), route.length))
-        slack = self.grid.sample(job.slack if slack is None else slack, along[:, 0], along[:, 1])
+        exact = self._exact_slack(job, along[:, 0], along[:, 1])
+        if slack is not None:  # where the walkers still to come stand: their disks, read at the cells
+            cells = self.grid.cells(along[:, 0], along[:, 1])
+            exact = np.where(slack[cells] < job.slack[cells] - 1e-12, np.minimum(exact, slack[cells]), exact)
+        slack = exact
         return min(float(slack.min()) - min(float(slack[0]), float(slack[-1]), 0.0), 0.0)
 
     def _around_the_waiting(self, job: _Job, later: list[_Job]) -> tuple[_Route, np.ndarray, list[_Job]]:
@@ -1533,7 +1575,7 @@ class _Animator:
             s = np.append(np.arange(0.0, route.length, 0.02), route.length)
             along = route.at(s)
             i, j = self.grid.cells(along[:, 0], along[:, 1])
-            slack = self.grid.sample(job.slack, along[:, 0], along[:, 1])
+            slack = self._exact_slack(job, along[:, 0], along[:, 1])
             worst = int(np.argmin(slack))
             if slack[worst] < min(slack[0], slack[-1], 0.0) - 0.01:
                 culprit = self._culprit(job.obstacles, job, int(i[worst]), int(j[worst]))
@@ -1726,7 +1768,7 @@ class _Animator:
             for a, b in zip(corners[:-1], corners[1:], strict=True):
                 stretch = points[a:b + 1]
                 flat = cost[grid.cells(stretch[:, 0], stretch[:, 1])]
-                pulled.append(self._pull(stretch, flat, cost)[1:])
+                pulled.append(self._pull(job, stretch, flat, cost)[1:])
             points = np.concatenate(pulled)
         return self._route_through(job, points)
 
@@ -1830,29 +1872,30 @@ class _Animator:
             ends.append((n - 1, route.length - along))
         for anchor, gone in ends:
             weight = np.clip(1.0 - gone / PIVOT, 0.0, 1.0)
-            region = [t for t in range(n) if weight[t] > 0 and t != anchor]
-            if not region:
+            region = np.array([t for t in range(n) if weight[t] > 0 and t != anchor], dtype=int)
+            if not len(region):
                 continue
+            x, y = np.array([poses[t][X] for t in region]), np.array([poses[t][Y] for t in region])
+            if self._exact_slack(job, x, y).min() >= -1e-3:
+                continue  # its reach, whatever its yaw, keeps clear there
+            yaws = np.array([float(poses[t][YAW]) for t in region])
             yaw0 = float(poses[anchor][YAW])
-            before = min(self._clear_at(job, poses[t][X], poses[t][Y], float(poses[t][YAW])) for t in region)
-            here = self._clear_at(job, poses[anchor][X], poses[anchor][Y], yaw0)
+            before = float(self._clear_at(job, x, y, yaws).min())
+            here = float(self._clear_at(job, poses[anchor][X], poses[anchor][Y], yaw0)[0])
             if before >= min(here, 0.0) - 0.002:
                 continue
             best = None
             for ox, oy in offsets:
-                shifted = {}
-                for t in region:
-                    yaw = float(poses[t][YAW])
-                    dx = (math.cos(yaw0) - math.cos(yaw)) * ox - (math.sin(yaw0) - math.sin(yaw)) * oy
-                    dy = (math.sin(yaw0) - math.sin(yaw)) * ox + (math.cos(yaw0) - math.cos(yaw)) * oy
-                    shifted[t] = (poses[t][X] + weight[t] * dx, poses[t][Y] + weight[t] * dy)
-                worst = min(self._clear_at(job, x, y, float(poses[t][YAW])) for t, (x, y) in shifted.items())
+                cd, sd = math.cos(yaw0) - np.cos(yaws), math.sin(yaw0) - np.sin(yaws)
+                sx = x + weight[region] * (cd * ox - sd * oy)
+                sy = y + weight[region] * (sd * ox + cd * oy)
+                worst = float(self._clear_at(job, sx, sy, yaws).min())
                 if worst > before + 0.002 and (best is None or worst > best[0]):
-                    best = (worst, shifted)
+                    best = (worst, sx, sy)
             if best is not None:
-                for t, (x, y) in best[1].items():
+                for t, px, py in zip(region, best[1], best[2], strict=True):
                     poses[t] = poses[t].copy()
-                    poses[t][X], poses[t][Y] = x, y
+                    poses[t][X], poses[t][Y] = px, py
 
     # -- everyone's samples in one transition --------------------------------------------------------------------
 

@@ -109,6 +109,7 @@ def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stage
                                        callback=callback))
     # the same local polish after every backend: small turns and shifts, one variable at a time
     best = problem.polish(results[-1].x)
+    best = problem.polish(best, seek=True)  # then toward each term's tolerance (see Problem.polish)
     state = problem.decode(best[None])[0]
     fun = float(problem.cost(best[None], 1.0, STAGE_3D)[0])
     report = [ConstraintReport(c, cost, ok) for c, cost, ok in compiled.report(state)]  # each template's tolerance

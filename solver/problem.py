@@ -71,6 +71,7 @@ STAGE_2D, STAGE_3D = "2d", "3d"
 # (Eq. 7 cost <= (1 - cos 15°) / 2); a collision is 1 cm of overlap
 TOLERANCE = {"position": 0.01, "orientation": float((1 - np.cos(np.radians(15))) / 2)}  # the defaults
 COLLISION_TOLERANCE = 0.01
+SEEK = 0.8  # the met-seeking polish aims each term at this share of its tolerance (Problem.polish)
 
 # pose columns as bits: what a move changes, what a term reads
 _BIT = {c: 1 << c for c in (X, Y, Z, YAW, HEAD)}
@@ -805,24 +806,29 @@ class Problem:
             return np.full(len(params), parents[0])
         return parents[np.clip(np.floor(params[:, var.params["surface"]]).astype(np.intp), 0, len(parents) - 1)]
 
-    def polish(self, params: np.ndarray, sweeps: int = 2, variables=None) -> np.ndarray:
+    def polish(self, params: np.ndarray, sweeps: int = 2, variables=None, seek: bool = False) -> np.ndarray:
         """A deterministic local search on one parameter vector: each variable (of ``variables``, default
         all) in turn takes the best of a small pattern of nearby values (turns of up to 20 degrees, shifts
         of up to 5 cm), judged by the terms it touches. It never raises the cost: the current value is
         one of the candidates. An item on a top also tries the four turns square to the top (a bag along a
-        narrow counter), and one that may rest on the floor shifts of up to 5 cm there too."""
+        narrow counter), and one that may rest on the floor shifts of up to 5 cm there too.
+
+        With ``seek`` the cost it judges by is the constraints' own plus, for each term, how far it lies
+        beyond ``SEEK`` of its tolerance, counted in tolerances: the annealing's sum of costs settles where
+        conflicting terms balance, often each a little beyond its tolerance (a guest 16 degrees off the desk
+        it should face, at 15); this pass trades slack that met terms have for unmet ones."""
         x = np.array(params, dtype=float, copy=True)
         state = self.decode(x[None])
         for _ in range(sweeps):
             for vi, roles, pattern, kind in self._polish_steps(variables):
                 columns = np.array([self.variables[vi].params[r] for r in roles])
                 if pattern is self._SQUARE:
-                    x, state = self._square_up(vi, x, state)
+                    x, state = self._square_up(vi, x, state, seek)
                     continue
                 trial = np.repeat(x[None], len(pattern), axis=0)
                 trial[:, columns] = self.clip_columns(x[columns] + pattern, columns)
                 trial_state = self.decode_move(trial, np.repeat(state, len(pattern), axis=0), vi, kind)
-                best = int(np.argmin(self.local_cost(trial_state, vi, 1.0, STAGE_3D, kind)))
+                best = int(np.argmin(self.local_cost(trial_state, vi, 1.0, STAGE_3D, kind, seek)))
                 x, state = trial[best], trial_state[best:best + 1]
         return x
 
@@ -845,7 +851,7 @@ class Problem:
                 # the room's floor is metres wide: shifts of up to 5 cm there, not the tops' fraction of a top
                 yield int(vi), ("sx", "sy"), self._SHIFTS / self.surfaces[self.floor_row, 3:5], "position"
 
-    def _square_up(self, vi: int, x: np.ndarray, state: np.ndarray):
+    def _square_up(self, vi: int, x: np.ndarray, state: np.ndarray, seek: bool = False):
         """The polish step of an item on a top: the current parameters, or the item turned in place square to
         the top (four turns, each keeping its world position where the turn lets it), whichever costs least."""
         var = self.variables[vi]
@@ -858,7 +864,7 @@ class Problem:
                                           np.full(len(self._SQUARE), here[Y]), np.repeat(parent[None], 4, axis=0))
         trial[1:, var.params["sx"]], trial[1:, var.params["sy"]] = sx, sy
         trial_state = self.decode_move(trial, np.repeat(state, len(trial), axis=0), vi, "all")
-        best = int(np.argmin(self.local_cost(trial_state, vi, 1.0, STAGE_3D, "all")))
+        best = int(np.argmin(self.local_cost(trial_state, vi, 1.0, STAGE_3D, "all", seek)))
         return trial[best], trial_state[best:best + 1]
 
     def polish_evaluations(self, sweeps: int = 2, variables=None) -> int:
@@ -970,16 +976,27 @@ class Problem:
             return np.zeros((state.shape[0], 0))
         return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)
 
-    def local_cost(self, state: np.ndarray, vi: int, lam: float | None, stage: str, kind: str = "all") -> np.ndarray:
+    def local_cost(self, state: np.ndarray, vi: int, lam: float | None, stage: str, kind: str = "all",
+                   seek: bool = False) -> np.ndarray:
         """The part of :meth:`cost` that a move of ``kind`` on variable ``vi`` can change, for a batch of
-        decoded states."""
+        decoded states. With ``seek``, each term also costs what it lies beyond ``SEEK`` of its tolerance, in
+        tolerances (:meth:`polish`'s second pass)."""
         terms = self.local(vi, kind)
         total = np.zeros(state.shape[0])
         for group in terms.groups_2d if stage == STAGE_2D else terms.groups_3d:
-            total += group.cost(state, lam)
+            if seek:
+                costs = group.costs(state, lam)
+                limit = SEEK * group.tolerance
+                total += group.template.weight * (costs.sum(axis=1) + (np.maximum(costs - limit, 0.0) / limit).sum(axis=1))
+            else:
+                total += group.cost(state, lam)
         pairs = terms.floor if stage == STAGE_2D else terms.bands
         if len(pairs):
-            total += self.collision_weight * pairs.penetration(state).sum(axis=1)
+            depth = pairs.penetration(state)
+            total += self.collision_weight * depth.sum(axis=1)
+            if seek:
+                limit = SEEK * COLLISION_TOLERANCE
+                total += self.collision_weight * (np.maximum(depth - limit, 0.0) / limit).sum(axis=1)
         return total
 
     def term_costs(self, state: np.ndarray, lam: float | None, stage: str, weighted: bool = True) -> np.ndarray:

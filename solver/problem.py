@@ -83,6 +83,17 @@ ALL = XYZ | _BIT[YAW] | _BIT[HEAD]
 MOVE_COLUMNS = {"position": XY, "yaw": _BIT[YAW], "head": _BIT[HEAD], "all": ALL}
 
 
+def _unmet_share(costs: np.ndarray, tolerance) -> np.ndarray:
+    """How unmet each cost is, for the met-seeking polish: 0 up to ``SEEK`` of its tolerance, rising
+    linearly to 1 at the tolerance, 1 beyond.
+
+    >>> _unmet_share(np.array([0.0, 0.8, 0.9, 1.0, 5.0]), 1.0).round(2).tolist()
+    [0.0, 0.0, 0.5, 1.0, 1.0]
+    """
+    tolerance = np.asarray(tolerance, dtype=float)
+    return np.clip((costs - SEEK * tolerance) / ((1.0 - SEEK) * tolerance), 0.0, 1.0)
+
+
 @dataclass
 class Variable:
     """One pose variable: an instance over a run of keyframes."""
@@ -813,10 +824,11 @@ class Problem:
         one of the candidates. An item on a top also tries the four turns square to the top (a bag along a
         narrow counter), and one that may rest on the floor shifts of up to 5 cm there too.
 
-        With ``seek`` the cost it judges by is the constraints' own plus, for each term, how far it lies
-        beyond ``SEEK`` of its tolerance, counted in tolerances: the annealing's sum of costs settles where
-        conflicting terms balance, often each a little beyond its tolerance (a guest 16 degrees off the desk
-        it should face, at 15); this pass trades slack that met terms have for unmet ones."""
+        With ``seek`` the cost it judges by is the constraints' own plus a count of the unmet terms, each
+        eased in from ``SEEK`` of its tolerance (a collision counts ``collision_weight`` terms): the
+        annealing's sum of costs settles where conflicting terms balance, often each a little beyond its
+        tolerance (a guest 16 degrees off the desk it should face, at 15); this pass trades slack that met
+        terms have for unmet ones, and never a collision for a constraint."""
         x = np.array(params, dtype=float, copy=True)
         state = self.decode(x[None])
         for _ in range(sweeps):
@@ -979,15 +991,15 @@ class Problem:
     def local_cost(self, state: np.ndarray, vi: int, lam: float | None, stage: str, kind: str = "all",
                    seek: bool = False) -> np.ndarray:
         """The part of :meth:`cost` that a move of ``kind`` on variable ``vi`` can change, for a batch of
-        decoded states. With ``seek``, each term also costs what it lies beyond ``SEEK`` of its tolerance, in
-        tolerances (:meth:`polish`'s second pass)."""
+        decoded states. With ``seek`` (:meth:`polish`'s second pass), each term also costs its weight times
+        how unmet it is (:func:`_unmet_share`: 0 within ``SEEK`` of its tolerance, 1 at it and beyond), a
+        collision ``collision_weight`` times that."""
         terms = self.local(vi, kind)
         total = np.zeros(state.shape[0])
         for group in terms.groups_2d if stage == STAGE_2D else terms.groups_3d:
             if seek:
                 costs = group.costs(state, lam)
-                limit = SEEK * group.tolerance
-                total += group.template.weight * (costs.sum(axis=1) + (np.maximum(costs - limit, 0.0) / limit).sum(axis=1))
+                total += group.template.weight * (costs.sum(axis=1) + _unmet_share(costs, group.tolerance).sum(axis=1))
             else:
                 total += group.cost(state, lam)
         pairs = terms.floor if stage == STAGE_2D else terms.bands
@@ -995,8 +1007,7 @@ class Problem:
             depth = pairs.penetration(state)
             total += self.collision_weight * depth.sum(axis=1)
             if seek:
-                limit = SEEK * COLLISION_TOLERANCE
-                total += self.collision_weight * (np.maximum(depth - limit, 0.0) / limit).sum(axis=1)
+                total += self.collision_weight * _unmet_share(depth, COLLISION_TOLERANCE).sum(axis=1)
         return total
 
     def term_costs(self, state: np.ndarray, lam: float | None, stage: str, weighted: bool = True) -> np.ndarray:

@@ -20,8 +20,9 @@ characters:
     - {name: torso, from: 0.6, to: 1.45, footprint: {circle: 0.2}}
   head: {height: 1.6, offset: [0.05, 0.0]}
   hands:                                # held items go to the first free hand: right, then left
-    - {height: 1.0, offset: [0.3, -0.15]}
-    - {height: 1.0, offset: [0.3, 0.15]}
+    # at 1.15 m, over the 1.1 m counter: a guest at the desk holds a form or a bag above it, not in it
+    - {height: 1.15, offset: [0.3, -0.15]}
+    - {height: 1.15, offset: [0.3, 0.15]}
 
 nodes:
   receptionist: {kind: character, roles: [staff]}
@@ -86,10 +87,14 @@ edges:
   in contact with:
     reverse: contacted by
     templates:
-      # within reach: v's footprint no further than 0.3 m from u (section 6.1.1's D for contact)
+      # within reach: v's footprint no further than 0.5 m from u. Section 6.1.1's default is 0.3 m, but
+      # across this desk nobody reaches that: the torsos keep 0.2 m off the counter and the worktop, so a
+      # customer stands at least 0.6 m in front of the desk's middle and the receptionist 0.6 m behind it,
+      # and a form slid across between them (contacted by one, then the other, resting where it lies) is
+      # never within 0.3 m of both. Leaning over a counter, an arm reaches about 0.5 m past the body.
       - name: reach
         kind: position
-        D: 0.3
+        D: 0.5
         d: dist(u.position, v.boundary)
         when: v is not character
       # two torsos (0.2 m each) keep their centres 0.4 m apart; an arm reaches 0.2 m further

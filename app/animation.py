@@ -13,12 +13,18 @@ How the instances move between keyframe k and k + 1:
   the shortest way). Each furniture band is inflated by the reach of the walker's bands that share its
   heights (the torso passes over a seat, the knees do not), a standing character by both torsos and
   ``clearance``, the room's walls by the walker's whole reach. The grid path is pulled straight
-  wherever a straight segment costs no more, in all and at its worst, then walked at ``speed`` with a
-  trapezoid speed profile (``accel``). The body first turns on the spot toward the way it walks, turns
-  with the path (at most ``turn_rate``), turns toward the keyframe's body yaw over the last ``step``
-  metres and then into it; the head relaxes to the front while walking and turns into the keyframe's
-  head yaw at the end. A character that only shifts a little (under ``step`` metres) turns on the spot
-  into the keyframe's yaws and steps there.
+  wherever a straight segment costs no more, in all and at its worst, and goes no deeper into the
+  furniture's room than the stretch it replaces, measured at the segment's own points (each obstacle's
+  distance field read between cell centres: the cell a point falls in is up to half a diagonal off, and
+  a segment cutting a corner between two centres squeezed 1-2.5 cm into a counter); it is then walked at
+  ``speed`` with a trapezoid speed profile (``accel``). The body first turns on the spot toward the way
+  it walks, turns with the path (at most ``turn_rate``), turns toward the keyframe's body yaw over the
+  last ``step`` metres and then into it; the head relaxes to the front while walking and turns into the
+  keyframe's head yaw at the end. Near either end, where turning on the spot would swing a band held
+  forward of the body's centre (the knees) deeper into furniture than the keyframe's pose has it, the
+  body turns about that band instead, as one turns on one's feet (``PIVOT`` metres, fading out). A
+  character that only shifts a little (under ``step`` metres) turns on the spot into the keyframe's yaws
+  and steps there.
 * **Walkers avoid each other** (prioritised planning in space-time). The walks and steps of a
   transition are planned one after another, the longest first (arrivals last, ties in instance order);
   each treats the sampled trajectories of those planned before it as moving obstacles whose torso
@@ -47,6 +53,11 @@ How the instances move between keyframe k and k + 1:
   way at all is moved to the front of the order once and the transition is planned again; one that
   still finds none (nor does the search: there is no way, as in a dead end one person wide) keeps what
   it can (the torsos touching, then less), and is reported.
+* **People standing in the way make way.** Where a transition's walks could not keep clear, it is planned
+  again with the characters on their feet who stand still within reach of such a walk (torsos, the
+  clearance and a step) made short steps that start and end where they stand: planned after the walker,
+  they step out of its way and come back (the space-time search above), as a chef at the pass steps back
+  to let another into the corner behind. The plan with fewer problems is kept, the first one on a tie.
 * Characters that **leave** (in keyframe k, not in k + 1) walk to the nearest point of the room's edge
   (nearest by walking; a spec declares no doors) and vanish there; characters that **arrive** appear
   at the edge point nearest their pose (by walking), as late as lets them arrive soonest, and walk in.

@@ -993,9 +993,10 @@ class _Checker:
             elif isinstance(node, ast.EdgeTest):
                 if node.when not in EDGE_TESTS:
                     raise self.error(path, f"unknown test {node.when!r}; {did_you_mean(node.when, EDGE_TESTS)}"
-                                     " (had, has, will test an edge u -> v in the previous, current, next keyframe)",
+                                     " (had, has, will test an edge u -> v, or a status of u, in the previous, "
+                                     "current, next keyframe)",
                                      node)
-                self.check_edge_name(node.category, path, interaction=True, node=node)
+                self.check_edge_name(node.category, path, node=node)  # a status: u's own, in that keyframe
 
     def check_template(self, edge: EdgeCategory, template: Template):
         path = template.path

@@ -402,10 +402,12 @@ placement:
         weight: 20            # a centimetre through a wall weighs as much as a 2 cm collision
 
 implicit:
-  # Section 6.1.1: after a character puts an item down, or before it picks one up, it is near the item
+  # Section 6.1.1: after a character puts an item down, or before it picks one up, it is near the item;
+  # not when it is walking in that keyframe: it put the item down on its way out, or picks it up on its
+  # way (the animation hands the item over where the walk passes it), and its edges say where it is
   - name: just put down
-    when: u is character and had(hold) and not has(hold)
+    when: u is character and had(hold) and not has(hold) and not has(walking)
     add: in contact with
   - name: about to pick up
-    when: u is character and will(hold) and not has(hold)
+    when: u is character and will(hold) and not has(hold) and not has(walking)
     add: in contact with

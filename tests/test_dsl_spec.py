@@ -141,14 +141,30 @@ def test_unknown_edge_category_in_an_edge_test(test):
     check(text, "implicit[0].when: unknown edge category 'hols'; did you mean 'hold'?", f"{test}(hols)")
 
 
-def test_a_status_in_an_edge_test():
-    check(broken("had(hold)", "had(walking)"),
-          "implicit[0].when: 'walking' is a status (self) category; an interaction category is needed", "had(walking)")
+def test_a_status_in_an_edge_test_is_u_s_own():
+    """``has(walking)`` in a condition: u walks in that keyframe (its self edge), not an edge u -> v."""
+    from constraints.compiler import compile_constraints
+    from snippet.model import Edge, KeyframeDescription
+    spec = load_spec("specs/kitchen.yaml")
+    frame = KeyframeDescription.build([("chef-1", "chef"), ("onion-2", "onion"), ("counter-3", "counter")],
+                                      [Edge("chef-1", "onion-2", frozenset({"hold"}))])
+    for status, added in (("standing", True), ("walking", False)):
+        after = KeyframeDescription.build([("chef-1", "chef"), ("onion-2", "onion"), ("counter-3", "counter")],
+                                          [Edge("chef-1", "chef-1", frozenset({status})),
+                                           Edge("onion-2", "counter-3", frozenset({"above"}))])
+        compiled = compile_constraints(spec, [frame, after])
+        contact = [c for c in compiled.constraints if c.frame == 1 and c.edge == "in contact with"]
+        assert bool(contact) == added, status
+
+
+def test_an_unknown_status_in_an_edge_test():
+    check(broken("had(hold)", "had(walkin)"), "implicit[0].when: unknown edge category 'walkin'; did you mean "
+          "'walking'?", "had(walkin)")
 
 
 def test_unknown_edge_test():
     e = check(broken("had(hold)", "hadd(hold)"), "implicit[0].when: unknown test 'hadd'; did you mean 'had'? (had, "
-              "has, will test an edge u -> v in the previous, current, next keyframe)", "hadd")
+              "has, will test an edge u -> v, or a status of u, in the previous, current, next keyframe)", "hadd")
     assert "did you mean 'had'" in str(e)
 
 

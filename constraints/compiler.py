@@ -456,10 +456,12 @@ def _check_frame(spec: Spec, frame: KeyframeDescription, k: int, instances: dict
 def _facts(keyframes, k: int, u: str, v: str):
     """had/has/will for u -> v around keyframe k: an interaction on the edge u -> v, a status on u's own
     (statuses go on self edges only, interactions never do)."""
-    def facts(when: str, category: str) -> bool:
+    def facts(when: str, category: str, anyone: bool = False) -> bool:
         j = {"had": k - 1, "has": k, "will": k + 1}[when]
         if not 0 <= j < len(keyframes):
             return False
+        if anyone:
+            return keyframes[j].has_from(u, category)
         return keyframes[j].has(u, v, category) or keyframes[j].has(u, u, category)
     return facts
 

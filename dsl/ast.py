@@ -73,10 +73,11 @@ class Is(Node):
 @dataclass(frozen=True)
 class EdgeTest(Node):
     """``has(hold)``, ``had(hold)``, ``will(hold)``: is there an edge u -> v of this category in the
-    current, the previous or the next keyframe."""
+    current, the previous or the next keyframe; ``has(on the side of, any)``: from u to any node."""
 
     when: str  # "had" | "has" | "will"
     category: str
+    target: str = "v"  # "v" | "any"
 
 
 @dataclass(frozen=True)
@@ -173,7 +174,8 @@ def _unparse(node: Node, outer: int) -> str:
     if isinstance(node, Is):
         return f"{node.subject} is {'not ' if node.negated else ''}{_label(node.label)}"
     if isinstance(node, EdgeTest):
-        return f"{node.when}({_label(node.category)})"
+        to = "" if node.target == "v" else f", {node.target}"
+        return f"{node.when}({_label(node.category)}{to})"
     if isinstance(node, Const):
         return "true" if node.value else "false"
     raise TypeError(f"not an expression node: {node!r}")

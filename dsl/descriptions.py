@@ -126,9 +126,13 @@ class Violation:
 def edge_facts(frames: Sequence[KeyframeDescription], k: int, u: str, v: str):
     """The had/has/will tests of a spec condition for u -> v in keyframe k (as the constraint compiler): an
     interaction on u -> v, or a status of u."""
-    def facts(when: str, category: str) -> bool:
+    def facts(when: str, category: str, anyone: bool = False) -> bool:
         j = {"had": k - 1, "has": k, "will": k + 1}[when]
-        return 0 <= j < len(frames) and (frames[j].has(u, v, category) or frames[j].has(u, u, category))
+        if not 0 <= j < len(frames):
+            return False
+        if anyone:
+            return frames[j].has_from(u, category)
+        return frames[j].has(u, v, category) or frames[j].has(u, u, category)
     return facts
 
 

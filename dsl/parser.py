@@ -139,6 +139,11 @@ class _ToAst(lark.Transformer):
         return ast.EdgeTest(*self._pos(meta), str(when), category)
 
     @lark.v_args(meta=True)
+    def edge_test_to(self, meta, children):
+        when, category, target = children
+        return ast.EdgeTest(*self._pos(meta), str(when), category, str(target))
+
+    @lark.v_args(meta=True)
     def and_(self, meta, children):
         return ast.BoolOp(*self._pos(meta), "and", *children)
 

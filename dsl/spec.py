@@ -241,10 +241,11 @@ class PlacementRule:
     path: tuple
 
 
-EdgeFacts = Callable[[str, str], bool | None]  # (when: had|has|will, category) -> known truth or None
+# (when: had|has|will, category[, anyone]) -> known truth or None; ``anyone``: an edge from u to any node
+EdgeFacts = Callable[..., bool | None]
 
 
-def _unknown_facts(when: str, category: str) -> None:
+def _unknown_facts(when: str, category: str, anyone: bool = False) -> None:
     return None
 
 
@@ -309,7 +310,7 @@ class Spec:
             category = u if cond.subject == "u" else v
             return (cond.label in category.labels) != cond.negated
         if isinstance(cond, ast.EdgeTest):
-            return facts(cond.when, cond.category)
+            return facts(cond.when, cond.category) if cond.target == "v" else facts(cond.when, cond.category, True)
         if isinstance(cond, ast.Not):
             inner = self.condition(cond.operand, u, v, facts)
             return None if inner is None else not inner
@@ -997,6 +998,13 @@ class _Checker:
                                      "current, next keyframe)",
                                      node)
                 self.check_edge_name(node.category, path, node=node)  # a status: u's own, in that keyframe
+                if node.target != "v":
+                    if node.target != "any":
+                        raise self.error(path, f"{node.when}() takes an edge category and, optionally, 'any' "
+                                         f"(an edge from u to any node), not {node.target!r}", node)
+                    if self.edges[node.category].is_self:
+                        raise self.error(path, f"{node.category!r} is a status (self) category: "
+                                         f"{node.when}({node.category}) already tests u's own", node)
 
     def check_template(self, edge: EdgeCategory, template: Template):
         path = template.path

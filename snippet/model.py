@@ -116,6 +116,10 @@ class KeyframeDescription:
         edge = self._edge_index.get((source, target))
         return edge is not None and category in edge.categories
 
+    def has_from(self, source: str, category: str) -> bool:
+        """Whether an edge of ``category`` goes from ``source`` to another node."""
+        return any(e.source == source and e.target != source and category in e.categories for e in self.edges)
+
     def statuses(self, node_id: str) -> frozenset[str]:
         edge = self._edge_index.get((node_id, node_id))
         return edge.categories if edge else frozenset()

@@ -403,11 +403,12 @@ placement:
 
 implicit:
   # Section 6.1.1: after a character puts an item down, or before it picks one up, it is near the item;
-  # not when it is walking in that keyframe: it put the item down on its way out, or picks it up on its
-  # way (the animation hands the item over where the walk passes it), and its edges say where it is
+  # not when that keyframe has it walking or at a fixture already: it put the item down on its way (an
+  # onion into the pot, then off to the dispenser for the next), or picks it up on its way, the animation
+  # hands the item over where the walk passes it, and the keyframe's own edges say where it is
   - name: just put down
-    when: u is character and had(hold) and not has(hold) and not has(walking)
+    when: u is character and had(hold) and not has(hold) and not has(walking) and not has("on the side of", any)
     add: in contact with
   - name: about to pick up
-    when: u is character and will(hold) and not has(hold) and not has(walking)
+    when: u is character and will(hold) and not has(hold) and not has(walking) and not has("on the side of", any)
     add: in contact with

@@ -157,6 +157,32 @@ def test_a_status_in_an_edge_test_is_u_s_own():
         assert bool(contact) == added, status
 
 
+def test_an_edge_to_anyone_in_an_edge_test():
+    """``has(on the side of, any)``: u is on the side of some node, whichever; the kitchen's "just put down"
+    asks no contact of a chef who stands at another fixture in that keyframe."""
+    from constraints.compiler import compile_constraints
+    from snippet.model import Edge, KeyframeDescription
+    spec = load_spec("specs/kitchen.yaml")
+    nodes = [("chef-1", "chef"), ("onion-2", "onion"), ("pot-3", "pot"), ("onion-dispenser-4", "onion dispenser")]
+    before = KeyframeDescription.build(nodes, [Edge("chef-1", "onion-2", frozenset({"hold"}))])
+    for at, added in ((None, True), ("onion-dispenser-4", False)):
+        edges = [Edge("chef-1", "chef-1", frozenset({"standing"})), Edge("onion-2", "pot-3", frozenset({"inside"}))]
+        if at:
+            edges.append(Edge("chef-1", at, frozenset({"on the side of"})))
+        compiled = compile_constraints(spec, [before, KeyframeDescription.build(nodes, edges)])
+        contact = [c for c in compiled.constraints if c.frame == 1 and c.edge == "in contact with"]
+        assert bool(contact) == added, at
+    assert ast.unparse(spec.implicit[0].when).endswith('not has("on the side of", any)')
+
+
+@pytest.mark.parametrize("wrong, message", [
+    ("has(hold, anyone)", "has() takes an edge category and, optionally, 'any' (an edge from u to any node), not "
+                          "'anyone'"),
+    ("has(walking, any)", "'walking' is a status (self) category: has(walking) already tests u's own")])
+def test_a_wrong_second_argument_in_an_edge_test(wrong, message):
+    check(broken("had(hold)", wrong), f"implicit[0].when: {message}", wrong)
+
+
 def test_an_unknown_status_in_an_edge_test():
     check(broken("had(hold)", "had(walkin)"), "implicit[0].when: unknown edge category 'walkin'; did you mean "
           "'walking'?", "had(walkin)")

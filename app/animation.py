@@ -844,8 +844,8 @@ class _Animator:
         out = [{n.id: _Placement() for n in frame.nodes} for frame in self.snippet.keyframes]
         for a in compiled.attachments:
             out[a.frame][a.child] = _Placement(a.parent, a.anchor)
-        # a loose item above the floor rests on a furniture top (the solver binds it to one, section
-        # 6.2.1, but the snippet file does not say which): find it, so that it rides along
+        # a loose item above the floor rests on a top, a furniture's or an item's (the solver binds it to one,
+        # section 6.2.1, but the snippet file does not say which): find it, so that it rides along
         for k, frame in enumerate(self.snippet.keyframes):
             for node in frame.nodes:
                 category = self.categories[node.id]
@@ -854,19 +854,21 @@ class _Animator:
                 pose = self.poses[k][node.id]
                 if pose[Z] <= 1e-3:
                     continue
-                support = self._support(k, pose)
+                support = self._support(k, pose, node.id)
                 if support is not None:
                     out[k][node.id] = _Placement(support, "surface")
         return out
 
-    def _support(self, k: int, pose: np.ndarray) -> str | None:
-        for other in self.snippet.keyframes[k].nodes:
+    def _support(self, k: int, pose: np.ndarray, node_id: str | None = None) -> str | None:
+        """The instance whose top a loose item at ``pose`` lies on: a furniture's, else another item's (food on a
+        plate; a top above the item's base, so that two items never lie on each other)."""
+        nodes = self.snippet.keyframes[k].nodes
+        for other in [n for n in nodes if self.categories[n.id].kind == "furniture"] + \
+                [n for n in nodes if self.categories[n.id].kind == "item" and n.id != node_id]:
             category = self.categories[other.id]
-            if category.kind != "furniture":
-                continue
             base = self.poses[k][other.id]
             for top in category.tops.values():
-                if abs(base[Z] + top.height - pose[Z]) > 0.02:
+                if abs(base[Z] + top.height - pose[Z]) > 0.02 or (category.kind == "item" and top.height <= 1e-6):
                     continue
                 shape = geo.pose_shape(geo.LocalShape.from_footprint(top.footprint), base)
                 # one-element arrays: the polygon distance works in place, which numpy scalars refuse
@@ -1748,10 +1750,16 @@ class _Animator:
             pose = a[node_id] if in_a else b[node_id]
             placement = pa if in_a else pb
             holder = placement.parent
-            if (holder is not None and holder in own and (holder in a) != (holder in b)
-                    and (holder in a) == in_a and placement.anchor in ("hand", "position")):
-                # held (or worn) by a character that leaves or arrives: comes and goes with it
-                parent = self._resolve(k, holder, segment, own)
+            parent = None
+            if holder is not None and (holder in a) != (holder in b) and (holder in a) == in_a:
+                if holder in own and placement.anchor in ("hand", "position"):
+                    parent = self._resolve(k, holder, segment, own)
+                elif placement.anchor in ("top", "surface") and not self.categories[holder].is_character:
+                    # on a tray that comes or goes in someone's hands: with it, where it is seen on the way
+                    parent = self._resolve(k, holder, segment, own)
+                    parent = parent if any(parent.visible[1:n]) else None
+            if parent is not None:
+                # held (or worn) by a character that leaves or arrives, or on what it carries: comes and goes with it
                 rel = relative_pose((a if in_a else b)[holder], pose)
                 label = label_a if in_a else label_b
                 shown = list(parent.visible)

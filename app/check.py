@@ -26,25 +26,28 @@ What it measures, per keyframe:
   worn at its wearer's position shares the wearer's exemptions), and what the spec lets share a place
   (items in one container whose top ``shares``, items of a category that ``stacks`` in one hand). Two
   plates on one table or two people at one table are not exempt.
-* **Support.** An item ``above`` a top, or in a container's top (``anchor: top`` in the spec), must have
-  its base at the top's height (else **unsupported**, by the vertical gap), its centre on the top (else
-  **unsupported**: it would fall) and its footprint wholly on it (else **overhang**, by the largest
-  distance from a point of its footprint to the top's polygon). An item on or in another *item*
-  (``anchor: position``: soup in a dish) rests on the parent's top, at the parent's base plus the
-  parent's height, within the parent's footprint. An item on the floor by an edge (``anchor: floor``) has
-  its base at 0 (else **unsupported**) and its footprint in the room (else **overhang**); one ``under`` a
-  furniture (``anchor: under``) has its base on the floor the furniture stands on and its footprint within
-  the furniture's (else **overhang**), and neither is exempt from colliding with its parent: a bag under a
-  table collides with its legs, and with its top if it is too tall. A loose item (nobody holds it, no edge
-  places it) must rest on some furniture top, or on the floor where the spec's surface rules name the
-  floor for it; on the floor it is **unsupported** where they do not and the spec gives it a surface to
-  rest on that is in the keyframe.
+* **Support.** An item ``above`` a top, or in a container's top (``anchor: top`` in the spec: a furniture's
+  top, or an item's, a glass on a tray), must have its base at the top's height (else **unsupported**, by
+  the vertical gap), its centre on the top (else **unsupported**: it would fall) and its footprint wholly on
+  it (else **overhang**, by the largest distance from a point of its footprint to the top's polygon); on the
+  top its link names (``top: shelf``), else on one of the parent's tops. An item on or in another *item*
+  (``anchor: position``: soup in a dish) rests on the parent's top, at the parent's base plus the parent's
+  height, within the parent's footprint. An item on the floor by an edge (``anchor: floor``) has its base at
+  0 (else **unsupported**) and its footprint in the room (else **overhang**); one ``under`` a furniture
+  (``anchor: under``) has its base on the floor the furniture stands on and its footprint within the
+  furniture's (else **overhang**), and neither is exempt from colliding with its parent: a bag under a table
+  collides with its legs, and with its top if it is too tall. A loose item (nobody holds it, no edge places
+  it) must rest on some top, a furniture's or an item's (food on a plate), or on the floor where the spec's
+  surface rules name the floor for it; on the floor it is **unsupported** where they do not and the spec
+  gives it a surface to rest on that is in the keyframe.
 * **off-seat / off-hand / off-anchor.** A sitter at its seat anchor (the seat's planar point, at the
   seat's base height), a held item at one of its holder's hand anchors, a worn item at its wearer's position:
   the 3D distance from where it should be.
 * **out-of-room.** Every band footprint inside the spec's room rectangle: how far it reaches outside.
 * **description.** Statuses and attachments that contradict each other, by the spec's description rules
-  (:mod:`dsl.descriptions`: a sitter has a seat, two hands at most, held or on one thing, ...).
+  (:mod:`dsl.descriptions`: a sitter has a seat, two hands at most, held or on one thing, ...), and a top
+  with a ``capacity`` that holds more: the children whose links name it (or mean it: a parent's only top)
+  and the items that lie on it without such a link (loose, or free on a parent with several tops).
 
 Over the animation (every sample of ``app.animation.animate`` between keyframes; the keyframes
 themselves are checked above): **walker-clearance**, the torso circles of a walking character and any
@@ -68,7 +71,7 @@ from shapely.geometry import MultiPoint, Point, Polygon
 from shapely.geometry import box as shapely_box
 
 from app.animation import Animation, animate
-from dsl.descriptions import Link, attachments, violations
+from dsl.descriptions import CAPACITY, Link, attachments, over_capacity, violations
 from dsl.geometry import Footprint
 from dsl.spec import Category, Spec
 from snippet.errors import UserError
@@ -459,9 +462,11 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> l
         out.append(Failure(kind, tuple(instances), None if depth is None else float(depth), keyframe=number,
                            detail=detail))
 
-    # description rules: the spec's, as the compiler applies them to what it compiles
+    # description rules: the spec's, as the compiler applies them to what it compiles (a top's capacity is counted
+    # below, with the items that lie on it with no link that names it)
     for broken in violations(spec, frame, links, k):
-        fail("description", [broken.node, *sorted(broken.partners)], None, f"{broken.rule.name}: {broken.reason}")
+        if broken.top is None:
+            fail("description", [broken.node, *sorted(broken.partners)], None, f"{broken.rule.name}: {broken.reason}")
 
     shapes = {i: _bands(cats[i], poses[i]) for i in ids}
 
@@ -478,6 +483,7 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> l
     # attachments: where each child should be
     exempt: set[frozenset[str]] = set()
     parent_of: dict[str, Link] = {}
+    on_top: dict[tuple[str, str], list[str]] = {}  # (owner, top name) -> what lies on or in that top
     for link in links:
         parent_of.setdefault(link.child, link)
         child, parent = link.child, link.parent
@@ -507,12 +513,16 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> l
             continue
         if cc.kind == "character":
             continue  # a character on a top: not something the shipped specs declare
-        # an item on (or in) a top, or on another item
-        if pc.kind == "item":
+        # an item on (or in) a top (a furniture's or an item's: the one its link names, if it names one), or on
+        # another item (anchor: position, a soup in a dish)
+        if link.anchor == "position":
             px, py, pz, pyaw = _pose(poses[parent])
-            tops = [(pose_footprint(pc.footprint, px, py, pyaw).polygon, pz + pc.height, f"the top of {parent}")]
+            tops = [(pose_footprint(pc.footprint, px, py, pyaw).polygon, pz + pc.height, f"the top of {parent}", None)]
         else:
-            tops = _tops(pc, poses[parent], parent)
+            tops = [top for top in _tops(pc, poses[parent], parent) if link.top in (None, top[3])]
+            if tops:
+                name = link.top or _resting_on(cc, poses[child], tops)[3]
+                on_top.setdefault((parent, name), []).append(child)
         failure = _support(child, cc, poses[child], tops, tolerance)
         if failure is not None:
             kind, depth, detail = failure
@@ -521,7 +531,8 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> l
     # worn items (attached at a character's position) share their wearer's exemptions
     worn = {link.child: link.parent for link in links if link.anchor == "position" and cats[link.parent].kind != "item"}
 
-    # loose items: on some furniture top, or on the floor where the venue has nowhere for them
+    # loose items: on some top (a furniture's, or an item's: food on a plate), or on the floor where the venue has
+    # nowhere for them
     for node_id in ids:
         category = cats[node_id]
         if category.kind != "item" or node_id in parent_of:
@@ -529,14 +540,15 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> l
         x, y, z, _ = _pose(poses[node_id])
         candidates = []
         for other in ids:
-            if other != node_id and cats[other].kind == "furniture":
-                for polygon, height, name in _tops(cats[other], poses[other], other):
-                    candidates.append((other, polygon, height, name))
+            if other != node_id and cats[other].kind in ("furniture", "item"):  # an item without tops gives none
+                for polygon, height, name, top in _tops(cats[other], poses[other], other):
+                    candidates.append((other, polygon, height, name, top))
         resting = [c for c in candidates if abs(z - c[2]) <= tolerance and shapely.intersects_xy(c[1], x, y)]
         if resting:
             footprint = pose_footprint(category.footprint, x, y, _pose(poses[node_id])[3]).polygon
             chosen = min(resting, key=lambda c: (_outside(footprint, c[1]), c[0]))
             exempt.add(frozenset((node_id, chosen[0])))
+            on_top.setdefault((chosen[0], chosen[4]), []).append(node_id)
             failure = _support(node_id, category, poses[node_id], [chosen[1:]], tolerance)
             if failure is not None:
                 fail(failure[0], [node_id, chosen[0]], failure[1], f"{failure[2]} (resting there, no edge)")
@@ -559,17 +571,24 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> l
             gap = z
         fail("unsupported", [node_id], gap, f"its base floats at z = {z:.3f} m over nothing that holds it")
 
+    # a top's capacity: what lies on or in it, by the links that name it and where the others lie
+    for (owner, name), children in on_top.items():
+        capacity = cats[owner].tops[name].capacity
+        if capacity is not None and len(set(children)) > capacity:
+            children = sorted(set(children))
+            fail("description", [owner, *children], None, f"{CAPACITY}: {over_capacity(name, children, capacity)}")
+
     # what the spec lets share a place: items on or in one parent whose top shares (ingredients mixing in a
     # bowl), and items of one category that stacks held by one holder (a pile of menus in one hand)
-    by_parent: dict[tuple[str, str], list[str]] = {}
+    by_parent: dict[tuple[str, str], list[Link]] = {}
     for link in links:
-        by_parent.setdefault((link.parent, link.anchor), []).append(link.child)
+        by_parent.setdefault((link.parent, link.anchor), []).append(link)
     for (parent, anchor), children in by_parent.items():
         for i, a in enumerate(children):
             for b in children[i + 1:]:
-                if (anchor == "top" and cats[parent].shares) or (
-                        anchor == "hand" and cats[a] is cats[b] and cats[a].stacks):
-                    exempt.add(frozenset((a, b)))
+                if (anchor == "top" and _share(cats[parent], a, b)) or (
+                        anchor == "hand" and cats[a.child] is cats[b.child] and cats[a.child].stacks):
+                    exempt.add(frozenset((a.child, b.child)))
 
     for child, wearer in worn.items():
         for pair in list(exempt):
@@ -596,11 +615,27 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> l
     return out
 
 
-def _tops(category: Category, pose, owner: str) -> list[tuple[Polygon, float, str]]:
-    """The furniture's top surfaces posed: (polygon, world height, name)."""
+def _tops(category: Category, pose, owner: str) -> list[tuple[Polygon, float, str, str]]:
+    """An instance's top surfaces posed: (polygon, world height, what to call it, the top's name)."""
     x, y, z, yaw = _pose(pose)
-    return [(pose_footprint(top.footprint, x, y, yaw).polygon, z + top.height, f"the {name} of {owner}")
+    return [(pose_footprint(top.footprint, x, y, yaw).polygon, z + top.height, f"the {name} of {owner}", name)
             for name, top in category.tops.items()]
+
+
+def _share(owner: Category, a: Link, b: Link) -> bool:
+    """Whether two children on tops of one owner may overlap: they are on one top (or a link names none) and the
+    tops they are on share (the category's, where a link names none)."""
+    if a.top is not None and b.top is not None and a.top != b.top:
+        return False
+    return all(owner.tops[link.top].shares if link.top is not None else owner.shares for link in (a, b))
+
+
+def _resting_on(category: Category, pose, tops: list[tuple]) -> tuple:
+    """Of ``tops`` (as :func:`_tops` gives them), the one an item lies on: nearest its base's height, then the one
+    it reaches least beyond."""
+    x, y, z, yaw = _pose(pose)
+    footprint = pose_footprint(category.footprint, x, y, yaw).polygon
+    return min(tops, key=lambda t: (abs(z - t[1]), _outside(footprint, t[0])))
 
 
 def _on_floor(category: Category, pose, parent: str, parent_category: Category, parent_pose,
@@ -626,14 +661,15 @@ def _on_floor(category: Category, pose, parent: str, parent_category: Category, 
     return None
 
 
-def _support(node_id: str, category: Category, pose, tops: list[tuple[Polygon, float, str]],
+def _support(node_id: str, category: Category, pose, tops: list[tuple],
              tolerance: float) -> tuple[str, float, str] | None:
-    """Whether an item rests wholly on one of ``tops`` at its height: None, or (kind, depth, detail)."""
+    """Whether an item rests wholly on one of ``tops`` ((polygon, world height, what to call it, ...)) at its
+    height: None, or (kind, depth, detail)."""
     if not tops:
         return ("unsupported", _pose(pose)[2], "its parent has no top to rest on")
     x, y, z, yaw = _pose(pose)
     footprint = pose_footprint(category.footprint, x, y, yaw).polygon
-    polygon, height, name = min(tops, key=lambda t: (abs(z - t[1]), _outside(footprint, t[0])))
+    polygon, height, name = _resting_on(category, pose, tops)[:3]
     gap = z - height
     if abs(gap) > tolerance:
         return ("unsupported", abs(gap), f"its base is at z = {z:.3f} m, {name} at {height:.3f} m "

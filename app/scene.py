@@ -204,8 +204,8 @@ def _check_attachments(scene: Scene, spec, compiled, data: dict) -> None:
                 gap = math.hypot(gap, cz - pz - anchor.height)
             if gap > ANCHOR_TOLERANCE:
                 problem = f"is {gap:.2f} m from the {a.anchor} of {a.parent!r} ({a.edge!r})"
-        elif a.anchor == "top":
-            top = next(iter(pc.tops.values()))
+        elif a.anchor == "top":  # the top the link names, else the one at the child's height (a desk's lower top)
+            top = pc.tops[a.top] if a.top else min(pc.tops.values(), key=lambda s: abs(cz - pz - s.height))
             fp = top.footprint
             if fp.shape == "circle":
                 off = max(math.hypot(lx - fp.offset[0], ly - fp.offset[1]) - fp.radius, 0.0)

@@ -21,7 +21,7 @@ from constraints import geometry as geo
 from constraints.errors import CompileError, edge_where
 from constraints.evaluate import compile_batch, static_value
 from dsl import ast
-from dsl.descriptions import attachments, violations
+from dsl.descriptions import attachments, top_meant, violations
 from dsl.errors import did_you_mean
 from dsl.geometry import Room
 from dsl.spec import Category, Spec, Template
@@ -113,6 +113,7 @@ class Attachment:
     free: bool  # the child slides on the parent's top surface rather than being fixed to it
     edge: str
     hand: int = 0  # anchor hand: which of the parent's hands (Category.hands) holds the child
+    top: str | None = None  # anchor top: which of the parent's tops (None: any of them, the solver picks; top_meant)
 
 
 class StateBatch:
@@ -379,7 +380,8 @@ def compile_constraints(spec: Spec, keyframes: Sequence[KeyframeDescription]) ->
                     continue
                 if template.kind == "attachment":
                     child, parent = (v, u) if template.parent == "u" else (u, v)
-                    attachments.append(Attachment(k, child, parent, template.anchor, template.free, category))
+                    top = top_meant(template, cu if template.parent == "u" else cv)
+                    attachments.append(Attachment(k, child, parent, template.anchor, template.free, category, top=top))
                     continue
                 d, s = spec.bind(template, cu, cv, facts)
                 expression = d if template.kind == "position" else s

@@ -48,7 +48,8 @@ def _row(edge: str, t, when, reverse) -> dict:
         conditions = (f"{conditions}; " if conditions else "") + "v is u in the keyframe before"
     extra = ""
     if t.kind == "attachment":
-        extra = f"parent {t.parent}, anchor {t.anchor}" + (", free on the surface" if t.free else "")
+        extra = (f"parent {t.parent}, anchor {t.anchor}" + (f", its top {t.top!r}" if t.top else "")
+                 + (", free on the surface" if t.free else ""))
     return {
         "edge": edge, "template": t.name, "kind": t.kind,
         "D": (_text(t.D_expr) if t.D_expr is not None else t.D) if t.kind == "position" else None,

@@ -28,12 +28,35 @@ ROLES = ("child", "parent")
 
 @dataclass(frozen=True)
 class Link:
-    """One attachment in a keyframe: ``child`` follows ``parent`` at the parent's ``anchor``, through ``edge``."""
+    """One attachment in a keyframe: ``child`` follows ``parent`` at the parent's ``anchor``, through ``edge``; for
+    ``anchor: top``, on the parent's ``top`` of that name (None: on whichever of its tops, see :func:`top_meant`)."""
 
     child: str
     parent: str
     edge: str
     anchor: str
+    top: str | None = None
+
+
+def top_meant(template, parent) -> str | None:
+    """Which top of ``parent`` (a category) an attachment ``template`` with ``anchor: top`` puts its child on: the
+    template's own ``top``; else the parent's first declared top, unless the child is ``free`` on a parent with
+    several (the reception desk's upper and lower tops), where the solver picks one: None. None for any other
+    anchor.
+
+    >>> from dsl.spec import load_spec
+    >>> reception, restaurant = load_spec("specs/reception.yaml"), load_spec("specs/restaurant.yaml")
+    >>> top_meant(reception.edges["above"].templates[0], reception.categories["desk"])     # upper or lower
+    >>> top_meant(restaurant.edges["above"].templates[0], restaurant.categories["table"])
+    'top'
+    """
+    if template.anchor != "top":
+        return None
+    if template.top is not None:
+        return template.top
+    if not parent.tops or (template.free and len(parent.tops) > 1):
+        return None
+    return next(iter(parent.tops))
 
 
 @dataclass(frozen=True)
@@ -97,6 +120,7 @@ class Violation:
     count: int  # how many others the node is linked to (the bounds are on this)
     partners: tuple[str, ...]  # those others
     edges: tuple[str, ...] = ()  # the spec's edge categories whose links the rule counts
+    top: str | None = None  # a top's capacity (rule.most) is exceeded: the top's name, the partners on it
 
     def _what(self) -> tuple[str, str]:
         """``("is sitting but the child of no 'sit on' link", "at least 1")``: what the node has, and the bound."""
@@ -111,16 +135,30 @@ class Violation:
 
     @property
     def reason(self) -> str:
-        """``is sitting but the child of no 'sit on' link (at least 1)``."""
+        """``is sitting but the child of no 'sit on' link (at least 1)``; for a top's capacity, ``has 4 items on its
+        top 'top' (g1, g2, g3, g4), more than its capacity of 3``."""
+        if self.top is not None:
+            return over_capacity(self.top, self.partners, self.rule.most)
         what, bound = self._what()
         return f"{what} ({bound})"
 
     @property
     def message(self) -> str:
         """``'customer-7' (customer) is sitting but the child of no 'sit on' link (at least 1; rule 'sitting needs
-        a seat')``."""
+        a seat')``; ``'tray-1' (tray) has 4 items on its top 'top' (...), more than its capacity of 3``."""
+        if self.top is not None:
+            return f"{self.node!r} ({self.category}) {self.reason}"
         what, bound = self._what()
         return f"{self.node!r} ({self.category}) {what} ({bound}; rule {self.rule.name!r})"
+
+
+def over_capacity(top: str, children: Sequence[str], capacity: int) -> str:
+    """What a top holding more than its capacity has, in words (the compiler's and ``snippet check``'s).
+
+    >>> over_capacity("top", ["glass-1", "glass-2"], 1)
+    "has 2 items on its top 'top' (glass-1, glass-2), more than its capacity of 1"
+    """
+    return f"has {len(children)} items on its top {top!r} ({', '.join(children)}), more than its capacity of {capacity}"
 
 
 def edge_facts(frames: Sequence[KeyframeDescription], k: int, u: str, v: str):
@@ -155,7 +193,8 @@ def attachments(spec, frames: Sequence[KeyframeDescription], k: int) -> list[Lin
         for template in edge.templates:
             if template.kind == "attachment" and spec.condition(template.when, cu, cv, facts):
                 child, parent = (v, u) if template.parent == "u" else (u, v)
-                out.append(Link(child, parent, category, template.anchor))
+                out.append(Link(child, parent, category, template.anchor,
+                                top_meant(template, cu if template.parent == "u" else cv)))
     return out
 
 
@@ -189,6 +228,28 @@ def violations(spec, frame: KeyframeDescription, links: Iterable[Link], k: int =
                 edges = tuple(sorted(e.name for e in spec.edges.values() if e.name in rule.links or any(
                     t.kind == "attachment" and t.anchor in rule.links for t in e.templates)))
                 out.append(Violation(rule, k, node.id, node.category, len(partners), partners, edges))
+        out.extend(_over_capacity(spec, node, links, k))
+    return out
+
+
+CAPACITY = "capacity"  # the name of the rule a top's capacity is (a Violation's rule, in messages)
+
+
+def _over_capacity(spec, node, links: list[Link], k: int) -> list[Violation]:
+    """A node whose top has a ``capacity`` and more children linked onto it (``anchor: top`` links that mean that
+    top, each child once): one violation per such top. A free child on a parent with several tops is on none of
+    them here (the solver keeps it within the capacities, ``snippet check`` counts where it lies)."""
+    category = spec.categories.get(node.category)
+    out = []
+    for name, top in (category.tops.items() if category is not None else ()):
+        if top.capacity is None:
+            continue
+        children = tuple(dict.fromkeys(link.child for link in links
+                                       if link.parent == node.id and link.anchor == "top" and link.top == name))
+        if len(children) > top.capacity:
+            rule = DescriptionRule(CAPACITY, frozenset({"top"}), "parent", most=top.capacity)
+            edges = tuple(sorted({link.edge for link in links if link.parent == node.id and link.child in children}))
+            out.append(Violation(rule, k, node.id, node.category, len(children), children, edges, top=name))
     return out
 
 

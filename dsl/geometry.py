@@ -92,12 +92,14 @@ class Band:
 
 @dataclass(frozen=True)
 class Surface:
-    """A top surface at ``height`` that items can rest on."""
+    """A top surface at ``height`` (above its owner's base) that items can rest on: a table's top, a pot's inside,
+    a tray's."""
 
     name: str
     height: float
     footprint: Footprint
     shares: bool = False  # what rests on or in it may overlap (ingredients mixing in a bowl)
+    capacity: int | None = None  # at most this many items on or in it at once (None: as many as fit)
 
 
 @dataclass(frozen=True)

@@ -142,6 +142,7 @@ class Template:
     parent: str | None = None  # attachment: "u" or "v"
     anchor: str | None = None
     free: bool = False
+    top: str | None = None  # attachment with anchor: top: which of the parent's tops (None: see top_meant)
     tolerance: float | None = None  # as written: metres (position) or degrees (orientation); None: the default
     at_least: bool = False  # a position template met while d >= D / λ (u keeps away from v), not d <= λD
     between: bool = False  # a placement template of two keyframes: v is u in the keyframe before
@@ -208,12 +209,14 @@ ONE_PLACE = "held, or on or in one thing"
 
 @dataclass(frozen=True)
 class SurfaceRule:
-    """Where an item nobody holds may rest (``rules.surfaces``): the tops of the categories or roles ``on`` names,
-    and the room's floor where ``on`` names ``floor``."""
+    """Where an item nobody holds may rest (``rules.surfaces``): the tops of the categories or roles ``on`` names
+    (furniture, or items with tops: a plate), only those named ``tops`` where the rule gives them, and the room's
+    floor where ``on`` names ``floor``."""
 
     when: ast.Node
     on: tuple[str, ...]
     path: tuple
+    tops: tuple[str, ...] | None = None
 
     @property
     def floor(self) -> bool:
@@ -371,12 +374,31 @@ class Spec:
                 yield u, v
 
     def surfaces_for(self, item: Category) -> list[str]:
-        """Furniture categories whose top surfaces an unattached item may rest on."""
-        with_tops = [c.name for c in self.categories.values() if c.kind == "furniture" and c.tops]
+        """Categories whose top surfaces an unattached item may rest on: those the first surface rule that
+        applies to it names (furniture, or items with tops: food on a plate) that have a top it allows; without
+        such a rule, every furniture category with a top.
+
+        >>> spec = parse_spec("format: activity-snippets/spec\\nversion: 1\\nvenue: v\\nnodes:\\n"
+        ...                   "  table: {kind: furniture, footprint: {box: [1, 1]}, tops: {top: {height: 0.75}}}\\n"
+        ...                   "  plate: {kind: item, footprint: {circle: 0.13}, tops: {top: {height: 0.02}}}\\n"
+        ...                   "  food: {kind: item, footprint: {circle: 0.1}}\\nedges: {e: {reverse: f}}\\n"
+        ...                   "rules: {surfaces: [{when: u is food, on: [plate, table]}]}\\n", "v.yaml")
+        >>> spec.surfaces_for(spec.categories["food"]), spec.surfaces_for(spec.categories["plate"])
+        (['table', 'plate'], ['table'])
+        """
         rule = self._surface_rule(item)
-        if rule is not None:
-            return [name for name in with_tops if self.categories[name].labels & set(rule.on)]
-        return with_tops
+        if rule is None:
+            return [c.name for c in self.categories.values() if c.kind == "furniture" and c.tops]
+        return [c.name for c in self.categories.values() if c.kind in ("furniture", "item") and c.labels & set(rule.on)
+                and self.tops_for(item, c)]
+
+    def tops_for(self, item: Category, holder: Category) -> list[str]:
+        """The names of the tops of ``holder`` an unattached item may rest on, in the holder's order: those the
+        item's surface rule names in ``tops`` (every top where it names none, or where no rule applies)."""
+        rule = self._surface_rule(item)
+        if rule is None or rule.tops is None:
+            return list(holder.tops)
+        return [name for name in holder.tops if name in rule.tops]
 
     def floor_for(self, item: Category) -> bool:
         """Whether an unattached item may rest on the floor: the first surface rule that applies to it names
@@ -655,7 +677,8 @@ class _Checker:
                                           self.cond(("rules", "regions", i, "when")), r["point"],
                                           ("rules", "regions", i)) for i, r in enumerate(rules.get("regions", []))),
             surface_rules=tuple(SurfaceRule(self.cond(("rules", "surfaces", i, "when")), tuple(r["on"]),
-                                            ("rules", "surfaces", i)) for i, r in enumerate(rules.get("surfaces", []))),
+                                            ("rules", "surfaces", i), tuple(r["tops"]) if "tops" in r else None)
+                                for i, r in enumerate(rules.get("surfaces", []))),
             implicit=tuple(ImplicitRule(r["name"], self.cond(("implicit", i, "when")), r["add"], ("implicit", i),
                                         r.get("via")) for i, r in enumerate(data.get("implicit", []))),
             document=self.doc,
@@ -761,9 +784,10 @@ class _Checker:
         tops = {}
         for top_name, top in data.get("tops", {}).items():
             top_fp = _footprint(top["footprint"], top.get("offset", (0, 0))) if "footprint" in top else footprint
-            tops[top_name] = Surface(top_name, float(top["height"]), top_fp, bool(top.get("shares", False)))
-        if tops and kind != "furniture":
-            raise self.error(path + ("tops",), "only furniture has top surfaces")
+            tops[top_name] = Surface(top_name, float(top["height"]), top_fp, bool(top.get("shares", False)),
+                                     int(top["capacity"]) if "capacity" in top else None)
+        if tops and kind == "character":  # furniture (a table, a pot) and items (a tray, a plate) have tops
+            raise self.error(path + ("tops",), "a character has no top surfaces: furniture and items have them")
         sides = dict(footprint.default_sides())
         for side_name, points in data.get("sides", {}).items():
             sides[side_name] = tuple(tuple(map(float, p)) for p in points)
@@ -845,8 +869,8 @@ class _Checker:
         for key in needs:
             if key not in data:
                 raise self.error(path, f"missing key {key!r}: {_a(kind)} template needs {', '.join(needs)}")
-        forbidden = {"position": ("s", "parent", "anchor", "free"),
-                     "orientation": ("D", "d", "parent", "anchor", "free", "at least"),
+        forbidden = {"position": ("s", "parent", "anchor", "free", "top"),
+                     "orientation": ("D", "d", "parent", "anchor", "free", "at least", "top"),
                      "attachment": ("D", "d", "s", "lambda", "tolerance", "at least", "between keyframes")}[kind]
         for key in forbidden:
             if key in data:
@@ -876,7 +900,7 @@ class _Checker:
             s=self.expression(path + ("s",)) if "s" in data else None,
             when=self.cond(path + ("when",)), weight=float(data.get("weight", 1.0)),
             auxiliary=bool(data.get("auxiliary", False)), parent=data.get("parent"), anchor=data.get("anchor"),
-            free=bool(data.get("free", False)), tolerance=tolerance, at_least=at_least,
+            free=bool(data.get("free", False)), top=data.get("top"), tolerance=tolerance, at_least=at_least,
             between=bool(data.get("between keyframes", False)), source=dict(data),
         )
 
@@ -1011,6 +1035,8 @@ class _Checker:
                                      f"or the template's 'when', or give {parent.name!r} a {need}")
             if template.free and template.anchor != "top":
                 raise self.error(path + ("free",), "'free' applies to anchor: top (the child slides on the surface)")
+            if template.top is not None:
+                self.check_named_top(template, pairs)
             if template.anchor in ("floor", "under"):
                 # every pair, not one per group: the groups do not tell heights apart
                 for u, v in self.spec.pairs(edge, template):
@@ -1024,6 +1050,26 @@ class _Checker:
             for expr in self.spec.bind(template, u, v):
                 if expr is not None:
                     self.type_of(expr, u, v, path + (key,), want=SCALAR)
+
+    def check_named_top(self, template: Template, pairs: list[tuple[Category, Category]]):
+        """An attachment's ``top`` goes with ``anchor: top`` and names a top that every parent it may attach to
+        has (one group of categories per top names: the pairs are told apart by them)."""
+        path = template.path + ("top",)
+        if template.anchor != "top":
+            raise self.error(path, f"'top' names which of the parent's tops the child goes on: it goes with "
+                             f"anchor: top, not anchor: {template.anchor}")
+        parents = [u if template.parent == "u" else v for u, v in pairs]
+        if not any(template.top in parent.tops for parent in parents):
+            names = sorted({name for parent in parents for name in parent.tops})
+            raise self.error(path, f"unknown top {template.top!r}: no parent this template may attach to has one; "
+                             f"{did_you_mean(template.top, names) if names else 'they have no tops'}")
+        for u, v in pairs:
+            parent = u if template.parent == "u" else v
+            if template.top not in parent.tops:
+                raise self.error(path, f"{template.edge!r} may connect {u.name!r} -> {v.name!r}, but the parent "
+                                 f"{parent.name!r} has no top {template.top!r} (its tops: {', '.join(parent.tops)}); "
+                                 f"narrow the edge's or the template's 'when', or give {parent.name!r} a top "
+                                 f"{template.top!r}")
 
     def check_on_the_floor(self, template: Template, u: Category, v: Category, parent: Category, child: Category):
         """An ``anchor: floor`` or ``anchor: under`` child is an item (furniture and characters stand on the floor
@@ -1119,6 +1165,7 @@ class _Checker:
                                      f"{did_you_mean(label, [*spec.labels, FLOOR])}")
                 if not any(c.tops for c in holders):
                     raise self.error(rule.path + ("on", i), f"no {label!r} has a top surface")
+            self.check_rule_tops(rule)
         for rule in spec.implicit:
             self.check_condition(rule.when, rule.path + ("when",))
             self.check_edge_name(rule.add, rule.path + ("add",), interaction=True)
@@ -1132,6 +1179,23 @@ class _Checker:
                         raise self.error(rule.path + ("when",), f"the rule may add {rule.add!r} from {u.name!r} to "
                                          f"{v.name!r}, which {rule.add!r} does not allow (its when: "
                                          f"{ast.unparse(edge.when)}); narrow the rule's 'when'")
+
+    def check_rule_tops(self, rule: SurfaceRule):
+        """A surface rule's ``tops`` name tops of what its ``on`` names, and each of those has one of them."""
+        if rule.tops is None:
+            return
+        holders = [c for c in self.categories.values() if c.tops and c.labels & set(rule.on)]
+        names = list(dict.fromkeys(name for c in holders for name in c.tops))
+        for j, name in enumerate(rule.tops):
+            if name not in names:
+                raise self.error(rule.path + ("tops", j), f"unknown top {name!r}: nothing the rule's 'on' names has "
+                                 f"one; {did_you_mean(name, names)}")
+        for holder in holders:
+            if not set(rule.tops) & set(holder.tops):
+                label = next(label for label in rule.on if label in holder.labels)
+                raise self.error(rule.path + ("tops",), f"{holder.name!r} (named by {label!r} in 'on') has none of "
+                                 f"the tops {', '.join(rule.tops)} (its tops: {', '.join(holder.tops)}); name its "
+                                 "tops here, or leave it out of 'on'")
 
     def type_of(self, node: ast.Node, u: Category | None, v: Category | None, path, *, static=False,
                 want: str | None = None) -> str:

@@ -30,10 +30,11 @@ def _band_shape(footprint: Footprint) -> tuple[int, float, float, float, float]:
 class _Part:
     """Band pairs of one shape combination: ``cc`` (two circles), ``bc`` (a box and a circle) or ``bb``."""
 
-    def __init__(self, kind, order, frames, a, b, shape_a, shape_b, check):
+    def __init__(self, kind, order, frames, a, b, shape_a, shape_b, check, rests):
         self.kind, self.order, self.frames, self.a, self.b = kind, order, frames, a, b
-        self.shape_a, self.shape_b, self.check = shape_a, shape_b, check
+        self.shape_a, self.shape_b, self.check, self.rests = shape_a, shape_b, check, rests
         self.checked = bool(check.any())  # whether any pair's height ranges may miss each other
+        self.resting = bool(np.isfinite(rests).any())  # whether a pair is exempt where one rests on the other
         # constants as contiguous columns, read once per evaluation
         self.ox_a, self.oy_a, self.hx_a, self.hy_a, self.lo_a, self.hi_a = (shape_a[:, c].copy() for c in range(1, 7))
         self.ox_b, self.oy_b, self.hx_b, self.hy_b, self.lo_b, self.hi_b = (shape_b[:, c].copy() for c in range(1, 7))
@@ -55,7 +56,7 @@ class _Part:
         if not keep.any():
             return None
         return _Part(self.kind, self.order[keep], self.frames[keep], self.a[keep], self.b[keep], self.shape_a[keep],
-                     self.shape_b[keep], self.check[keep])
+                     self.shape_b[keep], self.check[keep], self.rests[keep])
 
     def penetration(self, state: np.ndarray) -> np.ndarray:
         poses = state[:, self.row_frames, self.row_instances]  # (B, rows, 5)
@@ -74,11 +75,14 @@ class _Part:
         else:
             pen = self.radius - np.sqrt(dx * dx + dy * dy)
         np.maximum(pen, 0.0, out=pen)
-        if self.checked:
+        if self.checked or self.resting:
             z = poses[..., Z]
             za, zb = np.take(z, self.in_a, axis=1), np.take(z, self.in_b, axis=1)
+        if self.checked:
             overlap = np.minimum(za + self.hi_a, zb + self.hi_b) - np.maximum(za + self.lo_a, zb + self.lo_b)
             pen[overlap <= 1e-9] = 0.0
+        if self.resting:  # one rests on the other's top (food on the plate it may also lie beside): no collision
+            pen[(np.abs((za - zb)[..., None] - self.rests[None]) <= 1e-6).any(axis=-1)] = 0.0
         return pen
 
 
@@ -88,18 +92,23 @@ class BandPairs:
     ``penetration`` lists the pairs part by part (:attr:`parts`), not in the order given; each part's
     ``order`` holds the pairs' places in that order. ``check`` says which pairs need their height
     ranges compared (default: all); a caller that knows two bands always share heights leaves it out.
+    ``rests`` ``(P, R)`` gives, per pair, the heights of a's base above b's (nan: none) at which the two do not
+    collide, one resting on the other's top: an item that may lie on a plate or beside it on the table is exempt
+    from the plate only where it lies on it.
     """
 
-    def __init__(self, frames, a, b, shape_a, shape_b, check=None):
+    def __init__(self, frames, a, b, shape_a, shape_b, check=None, rests=None):
         self.count = len(frames)
         check = np.ones(len(frames), dtype=bool) if check is None else np.asarray(check, dtype=bool)
+        rests = np.full((len(frames), 1), np.nan) if rests is None else np.asarray(rests, dtype=float)
         ta = shape_a[:, 0] if len(frames) else np.zeros(0)
         tb = shape_b[:, 0] if len(frames) else np.zeros(0)
         order = np.arange(len(frames))
         self.parts = []
         cc = (ta == CIRCLE) & (tb == CIRCLE)
         if cc.any():
-            self.parts.append(_Part("cc", order[cc], frames[cc], a[cc], b[cc], shape_a[cc], shape_b[cc], check[cc]))
+            self.parts.append(_Part("cc", order[cc], frames[cc], a[cc], b[cc], shape_a[cc], shape_b[cc], check[cc],
+                                    rests[cc]))
         circle_first = (ta == CIRCLE) & (tb == BOX)
         bc = ((ta == BOX) & (tb == CIRCLE)) | circle_first
         if bc.any():
@@ -107,10 +116,11 @@ class BandPairs:
             turn = swap[:, None]
             first = (frames[bc], np.where(swap, b[bc], a[bc]), np.where(swap, a[bc], b[bc]),
                      np.where(turn, shape_b[bc], shape_a[bc]), np.where(turn, shape_a[bc], shape_b[bc]))
-            self.parts.append(_Part("bc", order[bc], *first, check[bc]))
+            self.parts.append(_Part("bc", order[bc], *first, check[bc], np.where(turn, -rests[bc], rests[bc])))
         bb = (ta == BOX) & (tb == BOX)
         if bb.any():
-            self.parts.append(_Part("bb", order[bb], frames[bb], a[bb], b[bb], shape_a[bb], shape_b[bb], check[bb]))
+            self.parts.append(_Part("bb", order[bb], frames[bb], a[bb], b[bb], shape_a[bb], shape_b[bb], check[bb],
+                                    rests[bb]))
 
     def __len__(self):
         return self.count

@@ -15,9 +15,12 @@ attached child (a sitter on a chair, an item in a hand) has no position of its o
 its parent's anchor (a held item at the hand the compiler gave it, ``Attachment.hand``; an item on an
 item on top of it, at the parent's height); in the fine stage it keeps its own orientation (section
 6.1.3), kept relative to the parent's so that turning a chair turns its sitter. A child ``above`` a
-furniture (or ``free`` in a container) slides on the parent's top surface in the parent's frame; a
-movable item attached to nobody is bound to one of the furniture top surfaces the spec allows (and the
-room's floor, where its surface rule names the floor) and may jump between them. Either way its centre
+furniture (or ``free`` in a container), and any child on an item's top (glasses on a tray), slides on the
+parent's top surface in the parent's frame, on the top its link names (else any of them, or the first where it
+is not free); a movable item attached to nobody is bound to one of the top surfaces the spec allows, of
+furniture or of items (and the room's floor, where its surface rule names the floor) and may jump between
+them, never onto what rests on it, and a top with a ``capacity`` is offered to no more items than it has room
+for (:meth:`Problem._resting_places`). Either way its centre
 ranges over the top's box shrunk by its footprint's extent at its turn, and a turn at which it would not
 fit becomes the nearest one at which it does, so that the whole footprint stays on the top; with no
 constraint that turns it, it lies square to the top. A child ``under`` a furniture slides in the same way
@@ -27,12 +30,13 @@ the origin.
 Positions stay inside the room with every band and everything carried. A character's head has a
 variable only where a constraint reads it (a gaze); elsewhere it looks ahead (head yaw 0).
 
-Colliders. Every pair of instances in a keyframe collides, held items included, except a child and its
-direct parent (or the tops it may rest on), a worn item and what its wearer is exempt from, and items
-of a category that ``stacks`` piled in one hand: two plates on a table, three onions in a pot and a held
-plate against a guest are kept apart. What rests on the floor is not exempt from what it is under or by
-(a bag under a table and the table's legs), and an item that may rest on the floor is exempt from a top's
-owner only in the bands it would meet resting on that top.
+Colliders. Every pair of instances in a keyframe collides, held items included, except a child and its direct
+parent (or the tops it may rest on), a worn item and what its wearer is exempt from, and items of a category
+that ``stacks`` piled in one hand: two plates on a table, three onions in a pot, three glasses on a tray and a
+held plate against a guest are kept apart; an item that may lie on an item's top or elsewhere (food on a plate
+or beside it) is exempt from that item only where it lies on it. What rests on the floor is not exempt from
+what it is under or by (a bag under a table and the table's legs), and an item that may rest on the floor is
+exempt from a top's owner only in the bands it would meet resting on that top.
 
 Pinned instances (real ones measured in a room, section 7.4; the player's character, section 7.3) have
 no parameters: ``Problem(compiled, pinned=...)`` gives their pose per keyframe and the decoder writes it
@@ -153,9 +157,11 @@ class Problem:
         # parent; a floor item's centre ranges over the room shrunk by its footprint, so all of it is inside)
         surfaces: list[tuple] = []
         surface_rows: dict[int, list[int]] = {}
+        self._top_rows: dict[tuple[int, str], int] = {}  # (instance, top name) -> its row
         for i, c in enumerate(cats):
-            for top in c.tops.values():
+            for name, top in c.tops.items():
                 surface_rows.setdefault(i, []).append(len(surfaces))
+                self._top_rows[(i, name)] = len(surfaces)
                 surfaces.append((i, *_box(top.footprint), top.height))
         self._floor_rows_from = len(surfaces)  # rows before this are tops (see on_floor)
         under_rows: dict[int, int] = {}
@@ -166,6 +172,8 @@ class Problem:
         self.floor_row = len(surfaces)
         surfaces.append((-1, 0.0, 0.0, self.room[0], self.room[1], 0.0))
         self.surfaces = np.asarray(surfaces, dtype=float).reshape(-1, 6)
+
+        places = self._resting_places(surface_rows)
 
         interactions = [[set() for _ in range(N)] for _ in range(F)]
         for k, frame in enumerate(compiled.keyframes):
@@ -185,14 +193,12 @@ class Problem:
                     return ("free",)
                 if a.anchor == "under":  # on the floor within the parent's footprint
                     return ("surface", ((parent, under_rows[parent]),))
-                if a.free:
-                    rows = [r for r in surface_rows.get(parent, [])]
-                    return ("surface", tuple((parent, r) for r in rows))
+                if a.anchor == "top" and (a.free or cats[parent].kind == "item"):
+                    # free on the parent's top, or on an item's (a tray's: a fixed point would stack its glasses)
+                    return ("surface", places[(k, i)])
                 return ("attached", parent, a.anchor)
             if cats[i].kind == "item":
-                allowed = set(spec.surfaces_for(cats[i]))
-                rows = tuple((j, r) for j in range(N) if present[k, j] and cats[j].name in allowed
-                             for r in surface_rows.get(j, []))
+                rows = places.get((k, i), ())
                 if rows and spec.floor_for(cats[i]):  # rules.surfaces names the floor: one more place it may rest
                     rows += ((-1, self.floor_row),)
                 if rows:
@@ -257,6 +263,57 @@ class Problem:
         self._build_decoder()
         self._build_colliders()
         self._build_groups()
+
+    def _resting_places(self, surface_rows: dict[int, list[int]]) -> dict[tuple[int, int], tuple[tuple[int, int], ...]]:
+        """``(keyframe, instance) -> ((parent, surface row), ...)``: the tops an item may rest on there, for the
+        items that rest on a top of their own choosing: a free child of an ``anchor: top`` link (on the top its link
+        names, else on any of the parent's), the child of an item's top (a glass on a tray), and an item nobody
+        holds (on the tops of what ``rules.surfaces`` allows it that are in the keyframe, furniture's and items').
+
+        Two limits keep every choice possible: an item never rests on what rests on it, however far down (a loose
+        item is offered an item's top only where that item does not, through links and the places offered before
+        it, rest on it; items in instance order); and a top with a ``capacity`` is offered to no more items than it
+        has room for after the children its links put there (to the free children first, then to the loose items,
+        in instance order), so that no choice can overfill it. An item that the capacities leave with no top keeps
+        its tops (and ``snippet check`` reports the overfilled one)."""
+        compiled, spec, cats = self.compiled, self.compiled.spec, self.compiled.categories
+        out: dict[tuple[int, int], tuple[tuple[int, int], ...]] = {}
+        capacity = {row: top.capacity for (i, name), row in self._top_rows.items()
+                    if (top := cats[i].tops[name]).capacity is not None}
+        for k in range(self.n_frames):
+            here = [j for j in range(self.n_instances) if compiled.present[k, j]]
+            links = {self.index[child]: a for (frame, child), a in self._attach.items() if frame == k}
+            rests_on: dict[int, set[int]] = {i: {self.index[a.parent]} for i, a in links.items()}
+            room = dict(capacity)
+            for a in links.values():  # what the links put on a top they name (or mean): taken first
+                if a.anchor == "top" and a.top is not None:
+                    row = self._top_rows[(self.index[a.parent], a.top)]
+                    if row in room:
+                        room[row] -= 1
+            for i, a in sorted(links.items()):
+                parent = self.index[a.parent]
+                if a.anchor != "top" or not (a.free or cats[parent].kind == "item"):
+                    continue
+                if a.top is not None:
+                    out[(k, i)] = ((parent, self._top_rows[(parent, a.top)]),)
+                else:
+                    out[(k, i)] = _offer([(parent, r) for r in surface_rows.get(parent, [])], room)
+            for i in here:
+                if cats[i].kind != "item" or i in links:
+                    continue
+                allowed = set(spec.surfaces_for(cats[i]))
+                rows = []
+                for j in here:
+                    if j == i or cats[j].name not in allowed:
+                        continue
+                    if cats[j].kind == "item":
+                        if _reaches(rests_on, j, i):  # it rests on this item: this item cannot rest on it
+                            continue
+                        rests_on.setdefault(i, set()).add(j)
+                    rows += [(j, self._top_rows[(j, name)]) for name in spec.tops_for(cats[i], cats[j])]
+                if rows:
+                    out[(k, i)] = _offer(rows, room)
+        return out
 
     def on_floor(self, row: int) -> bool:
         """Whether surface row ``row`` is the floor (the room's, or under a furniture) rather than a top."""
@@ -355,8 +412,8 @@ class Problem:
                     parent = self.index[a.parent]
                     hands = cats[parent].hands or (cats[parent].hand,)
                     anchor = {"seat": cats[parent].seat, "hand": hands[a.hand % len(hands)]}.get(a.anchor)
-                    if a.anchor == "top":
-                        row = self.surfaces[[r for r in range(len(self.surfaces)) if self.surfaces[r, 0] == parent][0]]
+                    if a.anchor == "top":  # the top it names, else the first (a free child is a surface variable)
+                        row = self.surfaces[self._top_rows[(parent, a.top or next(iter(cats[parent].tops)))]]
                         offset, height = (row[1], row[2]), row[5]
                     elif anchor is None:
                         # at the parent's position: on top of an item (soup in a dish), at a wearer's base
@@ -512,7 +569,9 @@ class Problem:
         cats = self.compiled.categories
         a, b = self._attach.get((k, self.compiled.instances[i])), self._attach.get((k, self.compiled.instances[j]))
         if (a is not None and b is not None and a.parent == b.parent and a.anchor == b.anchor == "top"
-                and cats[self.index[a.parent]].shares):  # mixing in one bowl
+                and (a.top == b.top or None in (a.top, b.top))
+                and all(cats[self.index[a.parent]].tops[x.top].shares if x.top else cats[self.index[a.parent]].shares
+                        for x in (a, b))):  # mixing in one bowl
             return True
         if cats[i] is cats[j] and cats[i].stacks:  # piled in one hand
             return (a is not None and b is not None and a.anchor == b.anchor == "hand" and a.parent == b.parent
@@ -529,15 +588,26 @@ class Problem:
             out.add(self.index[a.parent])
         var = self.variables[self.var_of[k, i]]
         if var.kind == "surface" and not any(self.on_floor(r) for _, r in var.candidates):
-            out.update(p for p, _ in var.candidates)
+            # an item it may lie beside is not one (:meth:`_choice_rests`: food beside a plate on the table)
+            out.update(p for p, _ in var.candidates if not self._choice_rests(k, i, p))
         return out
+
+    def _choice_rests(self, k: int, i: int, j: int) -> list[float]:
+        """The heights above item j's base at which item i, which may rest on j's tops or elsewhere in keyframe k,
+        rests on j: their band pairs collide except where i's base is at one of them (food on the plate, not beside
+        it on the table). Empty where j is not an item, or i rests on j alone."""
+        var = self.variables[self.var_of[k, i]]
+        if var.kind != "surface" or self.compiled.categories[j].kind != "item" or \
+                len({p for p, _ in var.candidates}) < 2:
+            return []
+        return [float(self.surfaces[r, 5]) for p, r in var.candidates if p == j]
 
     def _rest_heights(self, k: int, i: int, j: int) -> list[float]:
         """The heights above j's base at which item i may rest on one of j's tops in keyframe k, where i may
         also rest on the floor: its band pairs with j that meet at one of these heights are exempt (a pot's
         walls around what lies in it), the others collide (a bag on the floor against a desk's body)."""
         var = self.variables[self.var_of[k, i]]
-        if var.kind != "surface" or not any(self.on_floor(r) for _, r in var.candidates):
+        if var.kind != "surface" or not any(self.on_floor(r) for _, r in var.candidates) or self._choice_rests(k, i, j):
             return []
         return [float(self.surfaces[r, 5]) for p, r in var.candidates if p == j and not self.on_floor(r)]
 
@@ -553,7 +623,7 @@ class Problem:
         height the two instances can take (a seat under a table top) is left out: it is always zero; one
         whose ranges always overlap skips the height comparison."""
         cats = self.compiled.categories
-        floor, bands_a, bands_b, band_pairs, check = [], [], [], [], []
+        floor, bands_a, bands_b, band_pairs, check, rests = [], [], [], [], [], []
         seen: set = set()
         for k in range(self.n_frames):
             ids = [i for i in range(self.n_instances) if self.compiled.present[k, i]]
@@ -572,6 +642,8 @@ class Problem:
                     # 3D: every band pair, held items' too
                     zi, zj = self._heights.get((k, i), {0.0}), self._heights.get((k, j), {0.0})
                     rests_i, rests_j = self._rest_heights(k, i, j), self._rest_heights(k, j, i)
+                    # i's base above j's where one lies on the other's top, and may lie elsewhere
+                    lying = [*self._choice_rests(k, i, j), *(-h for h in self._choice_rests(k, j, i))]
                     for ra in band_rows(cats[i]):
                         for rb in band_rows(cats[j]):
                             if (any(_overlap(h + ra[5], h + ra[6], rb[5], rb[6]) for h in rests_i)
@@ -585,6 +657,7 @@ class Problem:
                             check.append(not (self.prune and all(meet)))
                             bands_a.append(ra)
                             bands_b.append(rb)
+                            rests.append(lying)
         # 2D: footprints on the floor, whatever their heights (a desk's box, not its bounding circle: a
         # receptionist stands 0.4 m behind a 2 m desk, well inside the circle round it)
         f = np.array(floor, dtype=np.intp).reshape(-1, 3)
@@ -595,7 +668,9 @@ class Problem:
         p = np.array(band_pairs, dtype=np.intp).reshape(-1, 3)
         shape_a = np.array(bands_a, dtype=float).reshape(-1, 7)
         shape_b = np.array(bands_b, dtype=float).reshape(-1, 7)
-        self.band_pairs = BandPairs(p[:, 0], p[:, 1], p[:, 2], shape_a, shape_b, np.array(check, dtype=bool))
+        width = max((len(r) for r in rests), default=0) or 1
+        rest = np.array([r + [np.nan] * (width - len(r)) for r in rests], dtype=float).reshape(-1, width)
+        self.band_pairs = BandPairs(p[:, 0], p[:, 1], p[:, 2], shape_a, shape_b, np.array(check, dtype=bool), rest)
 
         # what each pair reads: positions, and the yaw unless the band is a circle on the instance's centre
         def reads(shape):
@@ -1245,6 +1320,31 @@ def _fitting(turn, radius, vertices, half_x, half_y, table, index):
             turn = np.where(use, snapped, turn)
             ex, ey = _extents(turn, radius, vertices)
     return turn, ex, ey
+
+
+def _offer(rows: list[tuple[int, int]], room: dict[int, int]) -> tuple[tuple[int, int], ...]:
+    """The (parent, surface row) places an item is offered: those whose top has ``room`` left (or no capacity),
+    taking one place on each; all of them where every one is full (the check reports the overfilled top)."""
+    kept = [(p, r) for p, r in rows if r not in room or room[r] > 0]
+    if not kept:
+        return tuple(rows)
+    for _, r in kept:
+        if r in room:
+            room[r] -= 1
+    return tuple(kept)
+
+
+def _reaches(rests_on: dict[int, set[int]], start: int, goal: int) -> bool:
+    """Whether instance ``start`` rests on ``goal``, directly or through what it rests on (``rests_on``)."""
+    stack, seen = [start], set()
+    while stack:
+        node = stack.pop()
+        if node == goal:
+            return True
+        if node not in seen:
+            seen.add(node)
+            stack.extend(rests_on.get(node, ()))
+    return False
 
 
 def _overlap(low_a: float, high_a: float, low_b: float, high_b: float) -> bool:

@@ -57,7 +57,13 @@ nodes:
       - {name: back, from: 0.47, to: 0.95, footprint: {box: [0.06, 0.45]}, offset: [-0.2, 0.0]}
     seat: {height: 0.47}
 
-  plate: {kind: item, footprint: {circle: 0.13}, bands: [{from: 0.0, to: 0.03}]}
+  # a plate's top is its well, inside the rim: one serving of food lies there, and goes where the plate goes
+  plate:
+    kind: item
+    footprint: {circle: 0.13}
+    bands: [{from: 0.0, to: 0.03}]
+    tops:
+      top: {height: 0.02, footprint: {circle: 0.11}, capacity: 1}
   food: {kind: item, footprint: {circle: 0.1}, bands: [{from: 0.0, to: 0.08}]}
   menu: {kind: item, roles: [facing], stacks: true, footprint: {box: [0.3, 0.22]}, bands: [{from: 0.0, to: 0.01}]}
   wine glass: {kind: item, footprint: {circle: 0.04}, bands: [{from: 0.0, to: 0.2}]}
@@ -159,7 +165,7 @@ edges:
 
   above:
     reverse: below
-    when: u is item and v is surface
+    when: u is item and v is surface or u is food and v is plate    # on a table, or food on a plate
     templates:
       - kind: attachment      # the child slides freely on the parent's top surface
         parent: v
@@ -183,6 +189,8 @@ rules:
   regions: []
   # where an unattached movable item may be bound
   surfaces:
+    - when: u is food                 # food nobody holds lies on a plate (one serving each), or on the table
+      on: [plate, table]
     - when: u is item
       on: [table]
 

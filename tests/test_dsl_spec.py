@@ -359,10 +359,14 @@ def test_a_band_upside_down():
     check(text, "nodes.desk.bands[0].to: a band ends above where it starts: from 0.7 to 0.2", "0.2}")
 
 
-def test_only_furniture_has_tops():
-    check(broken("  cup: {kind: item, footprint: {circle: 0.05}}",
-                 "  cup: {kind: item, footprint: {circle: 0.05}, tops: {rim: {height: 0.1}}}"),
-          "nodes.cup.tops: only furniture has top surfaces", "{rim")
+def test_a_character_has_no_tops():
+    # furniture and items have them (a table, a tray: docs/spec-language.md "Tops on items"); a person does not
+    check(broken("  person: {kind: character, roles: [staff]}",
+                 "  person: {kind: character, roles: [staff], tops: {head: {height: 1.7}}}"),
+          "nodes.person.tops: a character has no top surfaces: furniture and items have them", "{head")
+    spec = parse_spec(broken("  cup: {kind: item, footprint: {circle: 0.05}}",
+                             "  cup: {kind: item, footprint: {circle: 0.05}, tops: {rim: {height: 0.1}}}"), "t.yaml")
+    assert spec.categories["cup"].tops["rim"].height == 0.1
 
 
 def test_only_characters_have_heads():

@@ -251,7 +251,7 @@ def scene_marks(categories: Mapping[str, Category], poses: Mapping[str, np.ndarr
             if not seat:
                 marks.append(Mark("text", ((x, y),), 1.2, text=label, size=6, edge=FURNITURE_TEXT))
         elif category.kind == "item":
-            z = 6 if node_id in held else 3
+            z = _item_layer(node_id, categories, attachments, held)
             marks.append(_footprint_mark(category, pose, zorder=z, fill=ITEM_FILL, edge=OBJECT_COLOUR))
             marks.append(Mark("text", ((x, y - category.radius - 0.04),), z + 0.1, text=label, size=6,
                               edge=OBJECT_COLOUR, anchor="mt", box=True))
@@ -285,6 +285,19 @@ def scene_marks(categories: Mapping[str, Category], poses: Mapping[str, np.ndarr
                               edge=ATTACH_COLOUR, width=1.2))
             marks.append(Mark("circle", ((float(c[0]), float(c[1])),), 6.5, fill=ATTACH_COLOUR, radius=0.025))
     return sorted(marks, key=lambda m: m.zorder)  # stable: ties keep their order
+
+
+def _item_layer(node_id: str, categories: Mapping[str, Category], attachments: Mapping[str, tuple[str, str]],
+                held: set[str], depth: int = 0) -> float:
+    """The drawing order of an item: held ones over the rest, and one on another item's top (a glass on a tray, food
+    on a plate) just over that item."""
+    if node_id in held:
+        return 6
+    parent, anchor = attachments.get(node_id, (None, None))
+    if (anchor in ("top", "surface") and parent in categories and categories[parent].kind == "item"
+            and depth < len(categories)):
+        return _item_layer(parent, categories, attachments, held, depth + 1) + 0.3
+    return 3
 
 
 def paint_matplotlib(ax, marks: list[Mark]):

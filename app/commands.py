@@ -487,7 +487,8 @@ def compile_spec(args) -> int:
 
     lines = [f"  side: {r['side']} of v when {r['when']}{scope(r)}" for r in rules["sides"]]
     lines += [f"  region: v.{r['point']} when {r['when']}{scope(r)}" for r in rules["regions"]]
-    lines += [f"  surface: on {', '.join(r['on'])} when {r['when']}" for r in rules["surfaces"]]
+    lines += [f"  surface: on {', '.join(r['on'])}" + (f" (their tops {', '.join(r['tops'])})" if r.get("tops") else "")
+              + f" when {r['when']}" for r in rules["surfaces"]]
     lines += [f"  implicit {r['name']!r}: add {r['add']!r} when {r['when']}"
               + (f" (via {r['via']!r})" if r.get("via") else "") for r in rules["implicit"]]
     lines += [f"  description {r['name']!r}{' (default)' if r['default'] else ''}: {r['rule']}"

@@ -6,8 +6,8 @@ Three sets, each judged by ``app.check.check_snippet`` (shapely; it shares no ge
   cook onion soup and prepare cake, seeds 0..N-1 (``--seeds``), without the pictures: the same draws,
   the same solver budget and the same animation as the run;
 - the reference problems (``examples/*.json``), seeds 0..4;
-- crowded scenes made here: a table set for six and one set for eight with two waiters, and a counter
-  with twelve items beside a chef.
+- crowded scenes made here: a table set for six and one set for eight with two waiters, a dinner for four
+  with each customer's food on their plate, and a counter with twelve items beside a chef.
 
 For each run: whether it passes (nothing over 1 cm at the keyframes or in the animation, no support or
 description failure, walker clearance never below 0), the failures per kind, the solver's constraints met,
@@ -61,6 +61,18 @@ def table_for(n: int, waiters: int = 2) -> Snippet:
     return Snippet("serve food", "restaurant", (KeyframeDescription.build(nodes, edges),))
 
 
+def dinner_for(n: int) -> Snippet:
+    """One keyframe: n customers seated at one table, each with their food on their plate, and a waiter."""
+    nodes = [("table", "table"), ("waiter", "waiter")]
+    edges = [("waiter", "waiter", "standing"), ("waiter", "table", "on the side of")]
+    for i in range(1, n + 1):
+        nodes += [(f"chair{i}", "chair"), (f"customer{i}", "customer"), (f"plate{i}", "plate"), (f"food{i}", "food")]
+        edges += [(f"customer{i}", f"chair{i}", "sit on"), (f"customer{i}", f"customer{i}", "sitting"),
+                  (f"customer{i}", "table", "on the side of"), (f"plate{i}", "table", "above"),
+                  (f"plate{i}", f"customer{i}", "belong"), (f"food{i}", f"plate{i}", "above")]
+    return Snippet("serve food", "restaurant", (KeyframeDescription.build(nodes, edges),))
+
+
 def counter_with(n: int) -> Snippet:
     """One keyframe: n items on one counter (onions, tomatoes and two dishes) and a chef beside it."""
     nodes = [("counter", "counter"), ("chef", "chef")]
@@ -74,6 +86,7 @@ def counter_with(n: int) -> Snippet:
 
 CROWDED = {"table for 6, 2 waiters": (table_for(6), "restaurant"),
            "table for 8, 2 waiters": (table_for(8), "restaurant"),
+           "dinner for 4, food on plates": (dinner_for(4), "restaurant"),
            "counter with 12 items": (counter_with(12), "kitchen")}
 
 

@@ -69,7 +69,8 @@ def describe_rules(spec: Spec) -> dict:
                   for r in spec.side_rules],
         "regions": [{"edges": sorted(r.edges) if r.edges else None, "when": _text(r.when), "point": r.point}
                     for r in spec.region_rules],
-        "surfaces": [{"when": _text(r.when), "on": list(r.on)} for r in spec.surface_rules],
+        "surfaces": [{"when": _text(r.when), "on": list(r.on), **({"tops": list(r.tops)} if r.tops else {})}
+                     for r in spec.surface_rules],
         "implicit": [{"name": r.name, "when": _text(r.when), "add": r.add, "via": r.via} for r in spec.implicit],
         "placement": [{"name": r.name, "when": _text(r.when), "templates": [t.name for t in r.templates]}
                       for r in spec.placement],
@@ -90,7 +91,9 @@ def describe_categories(spec: Spec) -> list[dict]:
             shape = f"circle r {fp.radius:g}"
         else:
             shape = f"polygon ({len(fp.vertices)} vertices)"
+        capacity = {name: top.capacity for name, top in c.tops.items() if top.capacity is not None}
         rows.append({"category": c.name, "kind": c.kind, "roles": sorted(c.roles), "footprint": shape,
                      "bands": [[b.name, b.low, b.high] for b in c.bands], "tops": sorted(c.tops),
+                     **({"capacity": capacity} if capacity else {}),  # a top's, where one has a capacity
                      "sides": sorted(c.sides), "radius": round(c.radius, 4)})
     return rows

@@ -531,8 +531,8 @@ class Problem:
         return state
 
     def supports(self, params: np.ndarray) -> list[dict[str, str]]:
-        """Which furniture each surface-bound item rests on, per keyframe, for one parameter vector (an item on
-        the floor, under a furniture or not, rests on none)."""
+        """What each surface-bound item rests on (a furniture, or an item: food on a plate), per keyframe, for one
+        parameter vector (an item on the floor, under a furniture or not, rests on none)."""
         out = [dict() for _ in range(self.n_frames)]
         for var in self.variables:
             if var.kind != "surface":

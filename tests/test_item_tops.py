@@ -6,6 +6,7 @@ independent check (app/check.py: on the item's top, at its height, not over its 
 
 from __future__ import annotations
 
+import json
 import math
 from itertools import combinations
 
@@ -228,6 +229,21 @@ def test_a_free_child_on_a_parent_with_several_tops_counts_where_it_lies():
                     [("a", "cabinet", "above"), ("b", "cabinet", "above")])
     assert [link.top for link in attachments(spec, [frame], 0)] == [None, None]
     check_descriptions(spec, [frame])
+
+
+def test_compile_lists_the_capacities_and_the_rules_tops(tmp_path, capsys):
+    spec_path = tmp_path / "hall.yaml"
+    spec_path.write_text(HALL.replace("- {when: u is item, on: [table]}", "- {when: u is cup, on: [cabinet], tops: "
+                                      "[shelf]}\n    - {when: u is item, on: [table]}"), encoding="utf-8")
+    assert main(["compile", str(spec_path)]) == 0
+    out = capsys.readouterr().out
+    assert "  surface: on cabinet (their tops shelf) when u is cup" in out
+    assert "parent v, anchor top, its top 'shelf', free on the surface" in out
+    assert main(["compile", str(spec_path), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert {row["category"]: row.get("capacity") for row in data["categories"] if row["tops"]} == {
+        "table": None, "cabinet": None, "tray": {"top": 3}, "plate": {"top": 1}, "board": None}
+    assert data["rules"]["surfaces"][2] == {"when": "u is cup", "on": ["cabinet"], "tops": ["shelf"]}
 
 
 def test_compile_keyframes_reports_the_capacity(tmp_path, capsys):

@@ -280,6 +280,8 @@ class Problem:
         out: dict[tuple[int, int], tuple[tuple[int, int], ...]] = {}
         capacity = {row: top.capacity for (i, name), row in self._top_rows.items()
                     if (top := cats[i].tops[name]).capacity is not None}
+        allowed: dict[str, set[str]] = {}  # item category -> the categories whose tops it may rest on
+        tops: dict[tuple[str, str], list[str]] = {}  # (item category, holder category) -> those tops' names
         for k in range(self.n_frames):
             here = [j for j in range(self.n_instances) if compiled.present[k, j]]
             links = {self.index[child]: a for (frame, child), a in self._attach.items() if frame == k}
@@ -301,16 +303,20 @@ class Problem:
             for i in here:
                 if cats[i].kind != "item" or i in links:
                     continue
-                allowed = set(spec.surfaces_for(cats[i]))
+                if cats[i].name not in allowed:
+                    allowed[cats[i].name] = set(spec.surfaces_for(cats[i]))
                 rows = []
                 for j in here:
-                    if j == i or cats[j].name not in allowed:
+                    if j == i or cats[j].name not in allowed[cats[i].name]:
                         continue
                     if cats[j].kind == "item":
                         if _reaches(rests_on, j, i):  # it rests on this item: this item cannot rest on it
                             continue
                         rests_on.setdefault(i, set()).add(j)
-                    rows += [(j, self._top_rows[(j, name)]) for name in spec.tops_for(cats[i], cats[j])]
+                    key = (cats[i].name, cats[j].name)
+                    if key not in tops:
+                        tops[key] = spec.tops_for(cats[i], cats[j])
+                    rows += [(j, self._top_rows[(j, name)]) for name in tops[key]]
                 if rows:
                     out[(k, i)] = _offer(rows, room)
         return out

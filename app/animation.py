@@ -860,21 +860,29 @@ class _Animator:
         return out
 
     def _support(self, k: int, pose: np.ndarray, node_id: str | None = None) -> str | None:
-        """The instance whose top a loose item at ``pose`` lies on: a furniture's, else another item's (food on a
-        plate; a top above the item's base, so that two items never lie on each other)."""
-        nodes = self.snippet.keyframes[k].nodes
-        for other in [n for n in nodes if self.categories[n.id].kind == "furniture"] + \
-                [n for n in nodes if self.categories[n.id].kind == "item" and n.id != node_id]:
-            category = self.categories[other.id]
-            base = self.poses[k][other.id]
-            for top in category.tops.values():
-                if abs(base[Z] + top.height - pose[Z]) > 0.02 or (category.kind == "item" and top.height <= 1e-6):
+        """The instance whose top a loose item at ``pose`` lies on: the first furniture top under it within 2 cm of
+        its base, unless an item's top under it is nearer its base (food on a plate, 2 cm above the table the plate
+        stands on; an item's top lies above the item's base, so that two items never lie on each other)."""
+        def under(kind: str):  # (instance, height gap) of each top of that kind under the item, in node order
+            for other in self.snippet.keyframes[k].nodes:
+                category = self.categories[other.id]
+                if category.kind != kind or other.id == node_id:
                     continue
-                shape = geo.pose_shape(geo.LocalShape.from_footprint(top.footprint), base)
-                # one-element arrays: the polygon distance works in place, which numpy scalars refuse
-                if float(geo.distance_xy(shape, pose[X:X + 1], pose[Y:Y + 1])[0]) <= 1e-6:
-                    return other.id
-        return None
+                base = self.poses[k][other.id]
+                for top in category.tops.values():
+                    gap = abs(base[Z] + top.height - pose[Z])
+                    if gap > 0.02 or kind == "item" and top.height <= 1e-6:
+                        continue
+                    shape = geo.pose_shape(geo.LocalShape.from_footprint(top.footprint), base)
+                    # one-element arrays: the polygon distance works in place, which numpy scalars refuse
+                    if float(geo.distance_xy(shape, pose[X:X + 1], pose[Y:Y + 1])[0]) <= 1e-6:
+                        yield other.id, gap
+
+        found, best = next(under("furniture"), (None, np.inf))
+        for other, gap in under("item"):
+            if gap < best:
+                found, best = other, gap
+        return found
 
     # -- labels --------------------------------------------------------------------------------------------------
 

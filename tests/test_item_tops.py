@@ -26,7 +26,7 @@ from dsl.errors import SpecError
 from dsl.spec import load_spec, parse_spec
 from snippet.io import write_snippet
 from snippet.model import KeyframeDescription as G
-from snippet.model import ObjectPose, Snippet
+from snippet.model import CharacterPose, ObjectPose, Snippet
 from snippet.state import YAW, X, Y, Z
 from solver.pipeline import instantiate
 from solver.problem import STAGE_3D, Problem
@@ -410,6 +410,24 @@ def test_glasses_ride_on_a_tray_that_comes_and_goes(hall):
         assert np.allclose(offset[:, 2], 0.02)
         assert np.allclose(np.hypot(offset[:, 0], offset[:, 1]), np.hypot(*offset[0, :2]))
     assert check_snippet(snippet, hall, motion).passed
+
+
+def test_loose_food_on_a_plate_goes_where_the_plate_goes(hall):
+    """No edge puts the food on the plate: the animation finds it there (not on the table 2 cm below) and carries
+    it with the plate from the table to the waiter's hand."""
+    nodes = [("table", "table"), ("sam", "waiter"), ("plate", "plate"), ("soup", "food")]
+    frames = (G.build(nodes, [("plate", "table", "above")]), G.build(nodes, [("sam", "plate", "hold")]))
+    poses = ({"table": ObjectPose((0.0, 0.0, 0.0), 0.0), "sam": CharacterPose((-0.8, 0.0, 0.0), 0.0),
+              "plate": ObjectPose((-0.2, 0.1, 0.75), 0.0), "soup": ObjectPose((-0.2, 0.1, 0.77), 0.0)},
+             {"table": ObjectPose((0.0, 0.0, 0.0), 0.0), "sam": CharacterPose((-0.8, 0.0, 0.0), 0.0),
+              "plate": ObjectPose((-0.5, -0.15, 1.0), 0.0), "soup": ObjectPose((-0.5, -0.15, 1.02), 0.0)})
+    snippet = Snippet("serve", "hall", frames, poses)
+    motion = animate(snippet, hall)
+    soup, plate = motion.tracks["soup"], motion.tracks["plate"]
+    assert soup.parent[0] == soup.parent[-1] == "plate"
+    assert np.allclose(soup.positions - plate.positions, [0.0, 0.0, 0.02])
+    assert plate.positions[:, 2].min() < 0.76 and plate.positions[:, 2].max() > 0.99  # it was lifted
+    assert check_snippet(snippet, hall, motion).passed, format_verdict(check_snippet(snippet, hall, motion))
 
 
 def test_the_picture_draws_a_glass_over_the_tray_it_lies_on(hall):

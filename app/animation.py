@@ -13,12 +13,18 @@ How the instances move between keyframe k and k + 1:
   the shortest way). Each furniture band is inflated by the reach of the walker's bands that share its
   heights (the torso passes over a seat, the knees do not), a standing character by both torsos and
   ``clearance``, the room's walls by the walker's whole reach. The grid path is pulled straight
-  wherever a straight segment costs no more, in all and at its worst, then walked at ``speed`` with a
-  trapezoid speed profile (``accel``). The body first turns on the spot toward the way it walks, turns
-  with the path (at most ``turn_rate``), turns toward the keyframe's body yaw over the last ``step``
-  metres and then into it; the head relaxes to the front while walking and turns into the keyframe's
-  head yaw at the end. A character that only shifts a little (under ``step`` metres) turns on the spot
-  into the keyframe's yaws and steps there.
+  wherever a straight segment costs no more, in all and at its worst, and goes no deeper into the
+  furniture's room than the stretch it replaces, measured at the segment's own points (each obstacle's
+  distance field read between cell centres: the cell a point falls in is up to half a diagonal off, and
+  a segment cutting a corner between two centres squeezed 1-2.5 cm into a counter); it is then walked at
+  ``speed`` with a trapezoid speed profile (``accel``). The body first turns on the spot toward the way
+  it walks, turns with the path (at most ``turn_rate``), turns toward the keyframe's body yaw over the
+  last ``step`` metres and then into it; the head relaxes to the front while walking and turns into the
+  keyframe's head yaw at the end. Near either end, where turning on the spot would swing a band held
+  forward of the body's centre (the knees) deeper into furniture than the keyframe's pose has it, the
+  body turns about that band instead, as one turns on one's feet (``PIVOT`` metres, fading out). A
+  character that only shifts a little (under ``step`` metres) turns on the spot into the keyframe's yaws
+  and steps there.
 * **Walkers avoid each other** (prioritised planning in space-time). The walks and steps of a
   transition are planned one after another, the longest first (arrivals last, ties in instance order);
   each treats the sampled trajectories of those planned before it as moving obstacles whose torso
@@ -47,6 +53,11 @@ How the instances move between keyframe k and k + 1:
   way at all is moved to the front of the order once and the transition is planned again; one that
   still finds none (nor does the search: there is no way, as in a dead end one person wide) keeps what
   it can (the torsos touching, then less), and is reported.
+* **People standing in the way make way.** Where a transition's walks could not keep clear, it is planned
+  again with the characters on their feet who stand still within reach of such a walk (torsos, the
+  clearance and a step) made short steps that start and end where they stand: planned after the walker,
+  they step out of its way and come back (the space-time search above), as a chef at the pass steps back
+  to let another into the corner behind. The plan with fewer problems is kept, the first one on a tie.
 * Characters that **leave** (in keyframe k, not in k + 1) walk to the nearest point of the room's edge
   (nearest by walking; a spec declares no doors) and vanish there; characters that **arrive** appear
   at the edge point nearest their pose (by walking), as late as lets them arrive soonest, and walk in.
@@ -102,6 +113,7 @@ from snippet.state import HEAD, YAW, X, Y, Z, pose_row
 
 MIN_SPEED = 1e-4  # metres per sample below which a character counts as standing still
 DEFAULT_CLEARANCE = WALKING_CLEARANCE  # metres between two characters' torsos that walkers keep (dsl.spec's)
+PIVOT = 0.3  # metres from a walk's end within which it turns about its knees where turning on the spot hits furniture
 VERTICAL_CONTACT = 1e-3  # bands meeting over less height than this only touch
 PATIENCE = 1.0  # seconds of waiting on the shortest path accepted before detours are tried
 DWELL = 0.5  # seconds a walker stands in one place before others plan around that place
@@ -372,6 +384,27 @@ class _Grid:
         j = np.clip(np.floor((x + self.hx) / self.rx).astype(int), 0, self.nx - 1)
         return i, j
 
+    def sample(self, field: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """``field`` (a value per cell centre) at the points ``(x, y)``, interpolated bilinearly between the
+        four nearest centres (held flat beyond the outer ones). A distance field read at the cell a point
+        falls in is off by up to half a cell's diagonal; read this way it is off by far less, so a straight
+        segment that passes a corner between two cell centres is seen as close as it comes.
+
+        >>> grid = _Grid((1.0, 1.0), 0.1)
+        >>> east = 0.5 - grid.gx  # the distance from the east wall
+        >>> x, y = np.array([0.31, 0.39, 0.44]), np.zeros(3)
+        >>> grid.sample(east, x, y).round(3).tolist(), east[grid.cells(x, y)].round(3).tolist()
+        ([0.19, 0.11, 0.06], [0.15, 0.15, 0.05])
+        """
+        fx = np.clip((np.asarray(x, dtype=float) + self.hx) / self.rx - 0.5, 0.0, self.nx - 1.0)
+        fy = np.clip((np.asarray(y, dtype=float) + self.hy) / self.ry - 0.5, 0.0, self.ny - 1.0)
+        j0 = np.minimum(np.floor(fx).astype(int), self.nx - 2)
+        i0 = np.minimum(np.floor(fy).astype(int), self.ny - 2)
+        wx, wy = fx - j0, fy - i0
+        top = field[i0, j0] * (1 - wx) + field[i0, j0 + 1] * wx
+        bottom = field[i0 + 1, j0] * (1 - wx) + field[i0 + 1, j0 + 1] * wx
+        return top * (1 - wy) + bottom * wy
+
     def centre(self, flat: int) -> np.ndarray:
         i, j = divmod(int(flat), self.nx)
         return np.array([self.gx[i, j], self.gy[i, j]])
@@ -419,10 +452,20 @@ class _Body:
     reach: float
     bands: tuple[tuple[float, float, float], ...]  # (low, high, reach)
     torso: float
+    # per band (low, high, x, y, radius): a circle round (x, y) in the body's frame that holds the band
+    circles: tuple[tuple[float, float, float, float, float], ...] = ()
 
     @classmethod
     def of(cls, category: Category) -> _Body:
         bands = tuple((b.low, b.high, b.footprint.bounding_radius()) for b in category.bands)
+        circles = []
+        for b in category.bands:
+            fp = b.footprint
+            if fp.shape == "circle":
+                circles.append((b.low, b.high, *fp.offset, fp.radius))
+            else:
+                cx, cy = fp.centroid()
+                circles.append((b.low, b.high, cx, cy, max(math.hypot(px - cx, py - cy) for px, py in fp.polygon())))
         named = [b for b in category.bands if b.name == "torso"]
         band = named[0] if named else max(category.bands, key=lambda b: b.footprint.bounding_radius())
         fp = band.footprint
@@ -431,7 +474,7 @@ class _Body:
         else:
             cx, cy = fp.centroid()
             torso = math.hypot(cx, cy) + max(math.hypot(px - cx, py - cy) for px, py in fp.polygon())
-        return cls(max(r for *_, r in bands), bands, torso)
+        return cls(max(r for *_, r in bands), bands, torso, tuple(circles))
 
     def reach_between(self, low: float, high: float) -> float | None:
         """The reach of the bands that share more than a touch of height with ``[low, high]`` (heights
@@ -1003,10 +1046,17 @@ class _Animator:
             jobs.append(self._job(k, i, "walk" if distance >= self.step else "step", index))
         problems = []
         if jobs:
-            obstacles = self._obstacles(k, set(still))
-            for job in jobs:
-                self._prepare(job, obstacles)
-            plans = self._plan_all(jobs)
+            plans = self._plan_jobs(k, jobs, still)
+            standing = [i for i in still if i in a and i in b and pa[i].parent is None and pb[i].parent is None]
+            aside = self._in_the_way(k, plans, standing)
+            if aside:  # people standing in a walker's way step aside and back, if that does better
+                more = jobs + [self._job(k, i, "step", self.ids.index(i)) for i in aside]
+                others = [i for i in still if i not in aside]
+                tried = self._plan_jobs(k, more, others)
+                if sum(len(p.problems) for p in tried.values()) < sum(len(p.problems) for p in plans.values()):
+                    plans, jobs = tried, more
+                    for i in aside:
+                        del own[i]
             for job in jobs:
                 own[job.node_id] = plans[job.node_id].motion
                 problems += plans[job.node_id].problems
@@ -1017,6 +1067,28 @@ class _Animator:
             if i in a or i in b:
                 self._resolve(k, i, segment, own)
         return segment
+
+    def _plan_jobs(self, k: int, jobs: list[_Job], still: list[str]) -> dict[str, _Plan]:
+        """Every walk of transition k planned around the furniture and the characters of ``still``."""
+        obstacles = self._obstacles(k, set(still))
+        for job in jobs:
+            self._prepare(job, obstacles)
+        return self._plan_all(jobs)
+
+    def _in_the_way(self, k: int, plans: dict[str, _Plan], standing: list[str]) -> list[str]:
+        """The characters of ``standing`` (on their feet, not moving) near a walk that could not keep
+        clear: within reach of its way (torsos, the clearance and a step), in transition order."""
+        near: set[str] = set()
+        for plan in plans.values():
+            if not plan.problems:
+                continue
+            shown = plan.mover.positions[plan.mover.visible]
+            for i in standing:
+                where = self.poses[k][i][:2]
+                need = plan.mover.torso + self._body(self.categories[i]).torso + self.clearance + self.step
+                if len(shown) and float(np.hypot(*(shown - where).T).min()) < need:
+                    near.add(i)
+        return [i for i in standing if i in near]
 
     # -- the still world of a transition -------------------------------------------------------------------------
 
@@ -1151,7 +1223,7 @@ class _Animator:
             points[0] = job.start[:2]
         else:
             points[-1] = job.end[:2]
-        points = self._pull(points, flat[np.asarray(cells if len(cells) > 1 else cells * 2)], cost)
+        points = self._pull(job, points, flat[np.asarray(cells if len(cells) > 1 else cells * 2)], cost)
         return self._route_through(job, points)
 
     @staticmethod
@@ -1194,13 +1266,41 @@ class _Animator:
         c = cost[i, j]
         return length * (float(c.sum()) - 0.5 * float(c[0] + c[-1])) / (n - 1), float(c.max())
 
-    def _pull(self, points: np.ndarray, point_cost: np.ndarray, cost: np.ndarray) -> np.ndarray:
+    def _exact_slack(self, job: _Job, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The job's slack (:meth:`_slack`) at the points ``(x, y)`` themselves, not at the cells they fall
+        in: each obstacle's distance field read between cell centres (:meth:`_Grid.sample`), less its
+        margin, the least of them. (Reading the least field between centres would not do: where two
+        obstacles are equally near, in a passage between them, it is lower between the centres than on
+        either.) The field of the least is 1-Lipschitz, so only obstacles within a cell's diagonal of the
+        least at a point's cell can be the least there."""
+        grid = self.grid
+        x, y = np.atleast_1d(np.asarray(x, dtype=float)), np.atleast_1d(np.asarray(y, dtype=float))
+        i, j = grid.cells(x, y)
+        near = job.slack[i, j] + 2 * math.hypot(grid.rx, grid.ry)
+        out = np.minimum(grid.hx - np.abs(x), grid.hy - np.abs(y)) - job.body.reach
+        for obstacle in job.obstacles:
+            if obstacle.node_id in job.exclude:
+                continue
+            margin = self._margin(obstacle, job)
+            if margin is None:
+                continue
+            close = obstacle.field[i, j] - margin < near
+            if close.any():
+                value = grid.sample(obstacle.field, x[close], y[close]) - margin
+                out[close] = np.minimum(out[close], value)
+        return out
+
+    def _pull(self, job: _Job, points: np.ndarray, point_cost: np.ndarray, cost: np.ndarray) -> np.ndarray:
         """String pulling: from each corner, go straight to the farthest later point of the grid path
         whose straight segment costs no more than the stretch of path it replaces, in all and at its worst
         (so a walk that starts inside an inflated zone leaves it as the grid path does, cuts no other
-        corner and squeezes no deeper)."""
+        corner and squeezes no deeper), and comes no nearer the furniture and the characters standing still
+        than that stretch where it matters: into their room only as far as the stretch goes (the cost
+        read at the cells a segment crosses misses a corner it cuts between two cell centres)."""
         steps = np.hypot(*np.diff(points, axis=0).T) * 0.5 * (point_cost[:-1] + point_cost[1:])
         spent = np.concatenate([[0.0], np.cumsum(steps)])
+        exact = self._exact_slack(job, points[:, 0], points[:, 1]) if job.slack is not None else None
+        half_diagonal = 0.5 * math.hypot(self.grid.rx, self.grid.ry)
         out = [points[0]]
         i, n = 0, len(points)
         while i < n - 1:
@@ -1208,8 +1308,19 @@ class _Animator:
             j = i + 2
             while j < n:
                 total, worst = self._segment_cost(cost, points[i], points[j])
-                if (total <= (spent[j] - spent[i]) * (1 + 1e-9) + 1e-9
-                        and worst <= float(point_cost[i:j + 1].max()) + 1e-9):
+                ok = (total <= (spent[j] - spent[i]) * (1 + 1e-9) + 1e-9
+                      and worst <= float(point_cost[i:j + 1].max()) + 1e-9)
+                if ok and exact is not None:
+                    a, b = points[i], points[j]
+                    m = max(2, int(math.ceil(float(np.hypot(*(b - a))) / 0.02))) + 1
+                    w = np.linspace(0.0, 1.0, m)
+                    x, y = a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1])
+                    floor = min(float(exact[i:j + 1].min()), 0.0) - 1e-3
+                    # the slack at a point is at least its cell's less half a cell's diagonal: read exactly
+                    # only where that could be below the floor
+                    doubt = job.slack[self.grid.cells(x, y)] - half_diagonal < floor
+                    ok = not doubt.any() or float(self._exact_slack(job, x[doubt], y[doubt]).min()) >= floor
+                if ok:
                     best = j
                     j += 1
                 else:
@@ -1220,9 +1331,30 @@ class _Animator:
 
     # -- timing -----------------------------------------------------------------------------------------------
 
-    def _turn_frames(self, start: np.ndarray, target: float) -> int:
-        """Samples of turning on the spot toward the way out (within 30°), the head to the front."""
-        yaw, head, n = float(start[YAW]), float(start[HEAD]), 0
+    def _clear_at(self, job: _Job, x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+        """How far the walker's body, posed at each (x, y) turned to ``yaw``, is from the walls and the
+        furniture (each band's circle against the bands it shares height with; negative: inside)."""
+        x, y, yaw = (np.atleast_1d(np.asarray(v, dtype=float)) for v in (x, y, yaw))
+        c, s = np.cos(yaw), np.sin(yaw)
+        best = np.full(len(x), np.inf)
+        for low, high, ox, oy, radius in job.body.circles:
+            px, py = x + c * ox - s * oy, y + s * ox + c * oy
+            np.minimum(best, np.minimum(self.grid.hx - np.abs(px), self.grid.hy - np.abs(py)) - radius, out=best)
+            for obstacle in job.obstacles:
+                if obstacle.torso is not None or obstacle.node_id in job.exclude:
+                    continue
+                if min(obstacle.high - job.z, high) - max(obstacle.low - job.z, low) <= VERTICAL_CONTACT:
+                    continue
+                np.minimum(best, self.grid.sample(obstacle.field, px, py) - radius, out=best)
+        return best
+
+    def _turn_frames(self, job: _Job, route: _Route) -> int:
+        """Samples of turning on the spot toward the way out (within 30°), the head to the front (none for
+        an arrival)."""
+        if job.mode == "enter":
+            return 0
+        target = route.heading(0.0)
+        yaw, head, n = float(route.start[YAW]), float(route.start[HEAD]), 0
         while abs(wrap_angle(target - yaw)) > math.radians(30) or head != 0.0:
             yaw = _approach(yaw, target, self.turn_step, True)
             head = _approach(head, 0.0, self.turn_step, False)
@@ -1233,7 +1365,7 @@ class _Animator:
 
     def _nominal(self, job: _Job, route: _Route) -> tuple[np.ndarray, int]:
         """The walk on its own: turn, then the trapezoid: distance along the route per sample."""
-        turn = 0 if job.mode == "enter" else self._turn_frames(route.start, route.heading(0.0))
+        turn = self._turn_frames(job, route)
         total, travelled = _trapezoid(route.length, self.speed, self.accel)
         walk = int(math.ceil(total * self.fps))
         s = [0.0] * (turn + 1) + [travelled(j / self.fps) for j in range(1, walk)] + ([route.length] if walk else [])
@@ -1247,7 +1379,7 @@ class _Animator:
         S = int(math.ceil(length / self.unit - 1e-9)) if length > 0 else 0
         unit = length / S if S else 0.0
         points = route.at(np.arange(S + 1) * unit)
-        turn = 0 if job.mode == "enter" else self._turn_frames(route.start, route.heading(0.0))
+        turn = self._turn_frames(job, route)
         last = max(len(m.positions) for m in movers)
         free = np.ones((last + 1, S + 1), dtype=bool)
         low, high = points.min(axis=0), points.max(axis=0)
@@ -1393,7 +1525,11 @@ class _Animator:
         if route.length <= 0:
             return 0.0
         along = route.at(np.append(np.arange(0.0, route.length, 0.02), route.length))
-        slack = (job.slack if slack is None else slack)[self.grid.cells(along[:, 0], along[:, 1])]
+        exact = self._exact_slack(job, along[:, 0], along[:, 1])
+        if slack is not None:  # where the walkers still to come stand: their disks, read at the cells
+            cells = self.grid.cells(along[:, 0], along[:, 1])
+            exact = np.where(slack[cells] < job.slack[cells] - 1e-12, np.minimum(exact, slack[cells]), exact)
+        slack = exact
         return min(float(slack.min()) - min(float(slack[0]), float(slack[-1]), 0.0), 0.0)
 
     def _around_the_waiting(self, job: _Job, later: list[_Job]) -> tuple[_Route, np.ndarray, list[_Job]]:
@@ -1460,7 +1596,7 @@ class _Animator:
             s = np.append(np.arange(0.0, route.length, 0.02), route.length)
             along = route.at(s)
             i, j = self.grid.cells(along[:, 0], along[:, 1])
-            slack = job.slack[i, j]
+            slack = self._exact_slack(job, along[:, 0], along[:, 1])
             worst = int(np.argmin(slack))
             if slack[worst] < min(slack[0], slack[-1], 0.0) - 0.01:
                 culprit = self._culprit(job.obstacles, job, int(i[worst]), int(j[worst]))
@@ -1569,7 +1705,7 @@ class _Animator:
                 break
             found = (path, hold)
             route = self._space_route(job, path[0], None)
-            turn = 0 if job.mode == "enter" else self._turn_frames(route.start, route.heading(0.0))
+            turn = self._turn_frames(job, route)
             if turn <= hold:
                 break
             hold = turn
@@ -1653,7 +1789,7 @@ class _Animator:
             for a, b in zip(corners[:-1], corners[1:], strict=True):
                 stretch = points[a:b + 1]
                 flat = cost[grid.cells(stretch[:, 0], stretch[:, 1])]
-                pulled.append(self._pull(stretch, flat, cost)[1:])
+                pulled.append(self._pull(job, stretch, flat, cost)[1:])
             points = np.concatenate(pulled)
         return self._route_through(job, points)
 
@@ -1725,6 +1861,7 @@ class _Animator:
             poses.append(current.copy())
             moving.append(False)
             visible.append(False)
+            self._pivot_near_ends(job, route, poses, s)
             return _Motion(poses, moving, path=route.points, visible=visible, after=False)
         # turn into the keyframe's body and head yaw
         while current[YAW] != end[YAW] or current[HEAD] != end[HEAD]:
@@ -1735,7 +1872,51 @@ class _Animator:
             moving.append(False)
             visible.append(True)
         poses[-1] = end.copy()
+        self._pivot_near_ends(job, route, poses, s)
         return _Motion(poses, moving, path=route.points, visible=visible)
+
+    def _pivot_near_ends(self, job: _Job, route: _Route, poses: list[np.ndarray], s: np.ndarray) -> None:
+        """Where turning near an end of the walk swings a band of the body held forward of its centre (the
+        knees) deeper into the furniture than the keyframe's pose has it, it turns about that band instead,
+        as one turns on one's feet: within ``PIVOT`` metres of the end the position gives way by what the
+        band would have swung, less with every centimetre walked. Changes ``poses`` in place, and only
+        where that keeps the body further from the furniture (by more than 2 mm)."""
+        offsets = [(ox, oy) for *_, ox, oy, _ in job.body.circles if ox or oy]
+        if not offsets or len(poses) < 3:
+            return
+        n = len(poses)
+        along = np.array([float(s[t]) if t < len(s) else route.length for t in range(n)])
+        ends = []
+        if job.mode != "enter":
+            ends.append((0, along))
+        if job.mode != "exit":
+            ends.append((n - 1, route.length - along))
+        for anchor, gone in ends:
+            weight = np.clip(1.0 - gone / PIVOT, 0.0, 1.0)
+            region = np.array([t for t in range(n) if weight[t] > 0 and t != anchor], dtype=int)
+            if not len(region):
+                continue
+            x, y = np.array([poses[t][X] for t in region]), np.array([poses[t][Y] for t in region])
+            if self._exact_slack(job, x, y).min() >= -1e-3:
+                continue  # its reach, whatever its yaw, keeps clear there
+            yaws = np.array([float(poses[t][YAW]) for t in region])
+            yaw0 = float(poses[anchor][YAW])
+            before = float(self._clear_at(job, x, y, yaws).min())
+            here = float(self._clear_at(job, poses[anchor][X], poses[anchor][Y], yaw0)[0])
+            if before >= min(here, 0.0) - 0.002:
+                continue
+            best = None
+            for ox, oy in offsets:
+                cd, sd = math.cos(yaw0) - np.cos(yaws), math.sin(yaw0) - np.sin(yaws)
+                sx = x + weight[region] * (cd * ox - sd * oy)
+                sy = y + weight[region] * (sd * ox + cd * oy)
+                worst = float(self._clear_at(job, sx, sy, yaws).min())
+                if worst > before + 0.002 and (best is None or worst > best[0]):
+                    best = (worst, sx, sy)
+            if best is not None:
+                for t, px, py in zip(region, best[1], best[2], strict=True):
+                    poses[t] = poses[t].copy()
+                    poses[t][X], poses[t][Y] = px, py
 
     # -- everyone's samples in one transition --------------------------------------------------------------------
 

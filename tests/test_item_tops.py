@@ -25,8 +25,8 @@ from dsl.descriptions import attachments, violations
 from dsl.errors import SpecError
 from dsl.spec import load_spec, parse_spec
 from snippet.io import write_snippet
-from snippet.model import KeyframeDescription as G
 from snippet.model import CharacterPose, ObjectPose, Snippet
+from snippet.model import KeyframeDescription as G
 from snippet.state import YAW, X, Y, Z
 from solver.pipeline import instantiate
 from solver.problem import STAGE_3D, Problem

@@ -48,7 +48,8 @@ def _row(edge: str, t, when, reverse) -> dict:
         conditions = (f"{conditions}; " if conditions else "") + "v is u in the keyframe before"
     extra = ""
     if t.kind == "attachment":
-        extra = f"parent {t.parent}, anchor {t.anchor}" + (", free on the surface" if t.free else "")
+        extra = (f"parent {t.parent}, anchor {t.anchor}" + (f", its top {t.top!r}" if t.top else "")
+                 + (", free on the surface" if t.free else ""))
     return {
         "edge": edge, "template": t.name, "kind": t.kind,
         "D": (_text(t.D_expr) if t.D_expr is not None else t.D) if t.kind == "position" else None,
@@ -68,7 +69,8 @@ def describe_rules(spec: Spec) -> dict:
                   for r in spec.side_rules],
         "regions": [{"edges": sorted(r.edges) if r.edges else None, "when": _text(r.when), "point": r.point}
                     for r in spec.region_rules],
-        "surfaces": [{"when": _text(r.when), "on": list(r.on)} for r in spec.surface_rules],
+        "surfaces": [{"when": _text(r.when), "on": list(r.on), **({"tops": list(r.tops)} if r.tops else {})}
+                     for r in spec.surface_rules],
         "implicit": [{"name": r.name, "when": _text(r.when), "add": r.add, "via": r.via} for r in spec.implicit],
         "placement": [{"name": r.name, "when": _text(r.when), "templates": [t.name for t in r.templates]}
                       for r in spec.placement],
@@ -89,7 +91,9 @@ def describe_categories(spec: Spec) -> list[dict]:
             shape = f"circle r {fp.radius:g}"
         else:
             shape = f"polygon ({len(fp.vertices)} vertices)"
+        capacity = {name: top.capacity for name, top in c.tops.items() if top.capacity is not None}
         rows.append({"category": c.name, "kind": c.kind, "roles": sorted(c.roles), "footprint": shape,
                      "bands": [[b.name, b.low, b.high] for b in c.bands], "tops": sorted(c.tops),
+                     **({"capacity": capacity} if capacity else {}),  # a top's, where one has a capacity
                      "sides": sorted(c.sides), "radius": round(c.radius, 4)})
     return rows

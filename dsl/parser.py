@@ -100,6 +100,8 @@ class _ToAst(lark.Transformer):
         text = str(token)
         return text[1:-1] if token.type == "STRING" else text
 
+    edge = label
+
     @lark.v_args(meta=True)
     def attr(self, meta, children):
         target, name = children

@@ -453,6 +453,8 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> l
         raise UserError(f"$.poses[{k}]: no pose for {', '.join(missing)} (every node of a keyframe needs one)")
     cats = {i: _category(spec, frame, i, k) for i in ids}
     links = attachments(spec, snippet.keyframes, k)
+    # characters a `lie` link lays on a bed: their bodies are their lying bodies
+    lying = {link.child for link in links if link.anchor == "lie" and cats[link.child].lying is not None}
     out: list[Failure] = []
 
     def fail(kind, instances, depth, detail):
@@ -463,7 +465,7 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> l
     for broken in violations(spec, frame, links, k):
         fail("description", [broken.node, *sorted(broken.partners)], None, f"{broken.rule.name}: {broken.reason}")
 
-    shapes = {i: _bands(cats[i], poses[i]) for i in ids}
+    shapes = {i: _lying_bands(cats[i], poses[i]) if i in lying else _bands(cats[i], poses[i]) for i in ids}
 
     # the room
     hx, hy = spec.room_size[0] / 2, spec.room_size[1] / 2
@@ -486,6 +488,11 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> l
             failure = _on_floor(cc, poses[child], parent, pc, poses[parent], link.anchor, room, tolerance)
             if failure is not None:
                 fail(failure[0], [child, parent], failure[1], f"{failure[2]} ({link.edge})")
+            continue
+        if link.anchor == "lie":  # on the bed's mattress, along it, the head at its head end; not exempt from it
+            if child in lying and pc.lie is not None:
+                for kind, depth, detail in _lies(cc, poses[child], parent, pc, poses[parent], tolerance):
+                    fail(kind, [child, parent], depth, f"{detail} ({link.edge})")
             continue
         exempt.add(frozenset((link.child, link.parent)))
         here = np.array(poses[child].position, dtype=float)
@@ -579,7 +586,7 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> l
                     exempt.add(frozenset((child, other)))
 
     # collisions
-    reach = {i: _reach(cats[i]) for i in ids}
+    reach = {i: _lying_reach(cats[i]) if i in lying else _reach(cats[i]) for i in ids}
     for a_index, a in enumerate(ids):
         xa, ya = poses[a].position[0], poses[a].position[1]
         for b in ids[a_index + 1:]:
@@ -593,6 +600,63 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> l
             if depth > tolerance:
                 fail("collision", [first, second], depth,
                      f"{sa.name} of {first} into {sb.name} of {second} ({overlap:.3f} m of height in common)")
+    return out
+
+
+def _lying_outline(category: Category) -> Footprint:
+    """A character's lying body as the spec declares it (``lying``: length by width), centred on its position."""
+    return Footprint("box", size=(category.lying.length, category.lying.width))
+
+
+def _lying_bands(category: Category, pose) -> list[Shape]:
+    """A lying character's body: its lying box from its base (the mattress) up by its depth."""
+    x, y, z, yaw = _pose(pose)
+    return [pose_footprint(_lying_outline(category), x, y, yaw, z, z + category.lying.depth, "lying body")]
+
+
+def _lying_reach(category: Category) -> float:
+    return math.hypot(category.lying.length / 2, category.lying.width / 2)
+
+
+def _lying_head(category: Category, x: float, y: float, z: float, yaw: float) -> np.ndarray:
+    """Where the head of a character lying at (x, y, z) facing ``yaw`` is: its standing head point tipped back
+    a quarter turn about the body's centre (``length / 2 - height`` towards the feet, ``depth / 2 + offset``
+    up), as the spec language says a lying body is."""
+    body, head = category.lying, category.head
+    along, side = body.length / 2 - head.height, head.offset[1]
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([x + c * along - s * side, y + s * along + c * side, z + body.depth / 2 + head.offset[0]])
+
+
+def _lies(category: Category, pose, parent: str, parent_category: Category, parent_pose,
+          tolerance: float) -> list[tuple[str, float, str]]:
+    """Whether a character lies on its bed as the bed's place to lie lays it: its body's centre at the place's
+    point at the mattress (**off-anchor**), its head at the head end, along the bed (**off-anchor**: how far
+    the head is from where it would be, the body turned as the place says), all of its lying body on the bed's
+    footprint (**overhang**)."""
+    out = []
+    x, y, z, yaw = _pose(pose)
+    bx, by, bz, byaw = _pose(parent_pose)
+    lie = parent_category.lie
+    c, s = math.cos(byaw), math.sin(byaw)
+    place = np.array([bx + c * lie.offset[0] - s * lie.offset[1], by + s * lie.offset[0] + c * lie.offset[1],
+                      bz + lie.height])
+    gap = float(np.linalg.norm(np.array([x, y, z]) - place))
+    if gap > tolerance:
+        out.append(("off-anchor", gap, f"its body's centre is {gap:.3f} m from the place to lie of {parent} "
+                                       f"({math.hypot(x - place[0], y - place[1]):.3f} m across, at z = {z:.3f} m "
+                                       f"for the mattress at {place[2]:.3f} m)"))
+    # the way it lies: its feet to the foot end, away from the way the head lies
+    wanted = math.atan2(-(s * lie.head[0] + c * lie.head[1]), -(c * lie.head[0] - s * lie.head[1]))
+    off = float(np.linalg.norm(_lying_head(category, x, y, z, yaw) - _lying_head(category, x, y, z, wanted)))
+    if off > tolerance:
+        turn = abs(math.degrees(math.remainder(yaw - wanted, 2 * math.pi)))
+        out.append(("off-anchor", off, f"its head is {off:.3f} m from the head end of {parent}: it lies {turn:.0f}° "
+                                       "off the way the bed lays it"))
+    body = pose_footprint(_lying_outline(category), x, y, yaw).polygon
+    beyond = _outside(body, pose_footprint(parent_category.footprint, bx, by, byaw).polygon)
+    if beyond > tolerance:
+        out.append(("overhang", beyond, f"its lying body reaches {beyond:.3f} m beyond {parent}"))
     return out
 
 
@@ -682,6 +746,14 @@ def _check_walks(snippet: Snippet, spec: Spec, animation: Animation, tolerance: 
             torsos[i] = (fp.centroid(), max(math.hypot(px - fp.centroid()[0], py - fp.centroid()[1])
                                             for px, py in fp.polygon()), band.low, band.high)
     reach = {i: _reach(categories[i]) for i in tracks}
+    # a character lying in bed (at the samples it hangs on a bed's place to lie) is its lying body: a walker keeps
+    # clear of that as of furniture, not of a standing torso at the middle of the bed
+    lies = {i: np.array([anchor == "lie" for anchor in tracks[i].anchors], dtype=bool)
+            if len(tracks[i].anchors) and categories[i].lying is not None else np.zeros(len(animation.times), bool)
+            for i in characters}
+    for i in characters:
+        if lies[i].any():
+            reach[i] = max(reach[i], _lying_reach(categories[i]))
     frames = [int(f) for f in animation.keyframe_frames]
     hold = animation.hold_frames
     failures: list[Failure] = []
@@ -698,6 +770,8 @@ def _check_walks(snippet: Snippet, spec: Spec, animation: Animation, tolerance: 
         track = tracks[i]
         x, y, z = (float(v) for v in track.positions[row])
         yaw = float(track.yaw[row])
+        if i in lies and lies[i][row]:
+            return _lying_bands(categories[i], CharacterPose((x, y, z), yaw))
         return [pose_footprint(b.footprint, x, y, yaw, z + b.low, z + b.high, b.name) for b in categories[i].bands]
 
     for k in range(len(frames) - 1):
@@ -711,7 +785,8 @@ def _check_walks(snippet: Snippet, spec: Spec, animation: Animation, tolerance: 
         # walker-clearance: torso circles of a walker and any other character
         for x_index, a in enumerate(characters):
             for b in characters[x_index + 1:]:
-                both = tracks[a].visible[rows] & tracks[b].visible[rows] & (walking[a] | walking[b])
+                both = (tracks[a].visible[rows] & tracks[b].visible[rows] & (walking[a] | walking[b])
+                        & ~lies[a][rows] & ~lies[b][rows])  # one lying in bed: below, with the furniture
                 if not both.any():
                     continue
                 (_, ra, la, ha), (_, rb, lb, hb) = torsos[a], torsos[b]
@@ -738,14 +813,16 @@ def _check_walks(snippet: Snippet, spec: Spec, animation: Animation, tolerance: 
         for frame in (k, k + 1):
             for link in attachments(spec, snippet.keyframes, frame):
                 linked.add(frozenset((link.child, link.parent)))
+        in_bed = [i for i in characters if lies[i][rows].any()]
         for a in characters:
             if not walking[a].any():
                 continue
-            for f in furniture:
+            for f in furniture + [i for i in in_bed if i != a]:
                 if frozenset((a, f)) in linked:
                     continue
                 episode = _Episode()
-                for j in np.flatnonzero(walking[a] & tracks[f].visible[rows]):
+                there = tracks[f].visible[rows] & (lies[f][rows] if f in lies else True)
+                for j in np.flatnonzero(walking[a] & there):
                     row = int(rows[j])
                     pa, pf = tracks[a].positions[row], tracks[f].positions[row]
                     if math.hypot(pa[0] - pf[0], pa[1] - pf[1]) >= reach[a] + reach[f]:
@@ -760,7 +837,8 @@ def _check_walks(snippet: Snippet, spec: Spec, animation: Animation, tolerance: 
                 if episode.depth <= tolerance:
                     continue
                 at_ends = max((_collision(bands_at(a, int(r)), bands_at(f, int(r)))[0] for r in ends
-                               if tracks[a].visible[r] and tracks[f].visible[r]), default=0.0)
+                               if tracks[a].visible[r] and tracks[f].visible[r]
+                               and (f not in lies or lies[f][r])), default=0.0)
                 if episode.depth <= at_ends + tolerance:
                     continue
                 failures.append(Failure(

@@ -24,7 +24,7 @@ from dsl import ast
 from dsl.descriptions import attachments, violations
 from dsl.errors import did_you_mean
 from dsl.geometry import Room
-from dsl.spec import Category, Spec, Template
+from dsl.spec import LIE, Category, Spec, Template
 from snippet.model import KeyframeDescription
 from snippet.state import COLUMNS, HEAD, YAW
 
@@ -309,10 +309,19 @@ class CompiledConstraints:
     groups: list[ConstraintGroup]
     attachments: list[Attachment]
     present: np.ndarray  # (F, N) bool: which instances exist in which keyframe
+    lying: np.ndarray | None = None  # (F, N) bool: characters a `lie` attachment lays on a bed; None: nobody lies
 
     @property
     def n_frames(self) -> int:
         return len(self.keyframes)
+
+    def category(self, k: int, i: int) -> Category:
+        """The geometry of instance i in keyframe k: its category's, or, where it lies on a bed, its lying body's
+        (:attr:`dsl.spec.Category.lying_posture`: its footprint, band, head and hands lying down)."""
+        category = self.categories[i]
+        if self.lying is not None and self.lying[k, i]:
+            return category.lying_posture
+        return category
 
     @property
     def constraints(self) -> list[ConstraintInstance]:
@@ -362,6 +371,7 @@ def compile_constraints(spec: Spec, keyframes: Sequence[KeyframeDescription]) ->
         for node in frame.nodes:
             present[k, index[node.id]] = True
 
+    lying = _lying(spec, keyframes, index)
     groups: dict[tuple, ConstraintGroup] = {}
     attachments: list[Attachment] = []
     for k in range(len(keyframes)):
@@ -384,7 +394,12 @@ def compile_constraints(spec: Spec, keyframes: Sequence[KeyframeDescription]) ->
                 d, s = spec.bind(template, cu, cv, facts)
                 expression = d if template.kind == "position" else s
                 key = (category, template.name, cu.name, cv.name, ast.unparse(expression))
-                _group(groups, key, template, cu, cv, expression).instances.append(
+                pu, pv = cu, cv  # the geometry the closure reads: a lying character's is its lying body's
+                if lying is not None and (lying[k, index[u]] or lying[k, index[v]]):
+                    pu = cu.lying_posture if lying[k, index[u]] else cu
+                    pv = cv.lying_posture if lying[k, index[v]] else cv
+                    key += ("lying", bool(lying[k, index[u]]), bool(lying[k, index[v]]))
+                _group(groups, key, template, pu, pv, expression).instances.append(
                     ConstraintInstance(k, u, v, category, template.name, template.kind, implicit))
         # placement: where each instance stands on its own (a shelf with its back to a wall), u = v; furniture
         # keeps one pose through the snippet, so its placement is one constraint, where it first appears
@@ -409,7 +424,20 @@ def compile_constraints(spec: Spec, keyframes: Sequence[KeyframeDescription]) ->
         group.room = spec.room
         group.finalise(index)
     return CompiledConstraints(spec, keyframes, ids, [instances[i] for i in ids], list(groups.values()),
-                               attachments, present)
+                               attachments, present, lying)
+
+
+def _lying(spec: Spec, keyframes: Sequence[KeyframeDescription], index: dict[str, int]) -> np.ndarray | None:
+    """``(F, N)``: where a character lies (the child of a ``lie`` link, :func:`dsl.descriptions.attachments`);
+    None in a snippet where nobody does (a spec without a place to lie never looks)."""
+    if not any(t.kind == "attachment" and t.anchor == LIE for t in spec.templates):
+        return None
+    out = np.zeros((len(keyframes), len(index)), dtype=bool)
+    for k in range(len(keyframes)):
+        for link in attachments(spec, keyframes, k):
+            if link.anchor == LIE:
+                out[k, index[link.child]] = True
+    return out if out.any() else None
 
 
 def _group(groups: dict[tuple, ConstraintGroup], key: tuple, template: Template, u: Category, v: Category,
@@ -548,6 +576,11 @@ def _check_attachments(attachments: list[Attachment], keyframes: Sequence[Keyfra
             raise CompileError(f"{a.child!r} is attached to both {other.parent!r} ({other.edge}) and "
                                f"{a.parent!r} ({a.edge}) in one keyframe",
                                *edge_where(frame, a.frame, source, target, a.edge))
+        if other is not None and LIE in (a.anchor, other.anchor) and a.anchor != other.anchor:
+            frame = keyframes[a.frame]
+            raise CompileError(f"{a.child!r} both lies on and is attached to {a.parent!r} ({other.edge} and "
+                               f"{a.edge}) in one keyframe: one lies on a bed, or sits on it, not both",
+                               *edge_where(frame, a.frame, a.child, a.parent, a.edge))
         parents[key] = a
     # an attachment cycle (a holds b, b holds a) cannot be merged into one hierarchy
     for (frame, child), a in parents.items():

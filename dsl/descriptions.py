@@ -85,6 +85,16 @@ DEFAULT_RULES: tuple[DescriptionRule, ...] = (
     DescriptionRule("held, or on or in one thing", frozenset({"hand", "top", "position"}), "child", most=1),
 )
 
+# Lying down (a `lie` link lays a character on a bed): defaults of a spec whose attachments lie, and only there.
+LYING_RULES: tuple[DescriptionRule, ...] = (
+    DescriptionRule("lying needs a bed", frozenset({"lie"}), "child", when="lying", least=1),
+    DescriptionRule("standing is not lying", frozenset({"lie"}), "child", when="standing", most=0),
+    DescriptionRule("walking is not lying", frozenset({"lie"}), "child", when="walking", most=0),
+    DescriptionRule("sitting is not lying", frozenset({"lie"}), "child", when="sitting", most=0),
+    DescriptionRule("lying is not seated", frozenset({"seat"}), "child", when="lying", most=0),
+    DescriptionRule("one bed at a time", frozenset({"lie"}), "child", most=1),
+)
+
 
 @dataclass(frozen=True)
 class Violation:
@@ -213,7 +223,13 @@ def rules_for(spec_rules: Sequence[DescriptionRule], off: Iterable[str], statuse
     """
     own = {rule.name for rule in spec_rules}
     off, statuses, known = set(off), set(statuses), set(anchors) | set(edges)
-    defaults = tuple(rule for rule in DEFAULT_RULES
+    defaults = tuple(rule for rule in defaults_for(anchors)
                      if rule.name not in own and rule.name not in off
                      and (rule.when is None or rule.when in statuses) and rule.links & known)
     return defaults + tuple(spec_rules)
+
+
+def defaults_for(anchors: Iterable[str]) -> tuple[DescriptionRule, ...]:
+    """The default rules a spec with attachments of these ``anchors`` may have: :data:`DEFAULT_RULES`, and
+    :data:`LYING_RULES` where one of them lays a character on a bed (``lie``)."""
+    return DEFAULT_RULES + (LYING_RULES if "lie" in set(anchors) else ())

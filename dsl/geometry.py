@@ -80,6 +80,117 @@ def signed_area(vertices) -> float:
     return total / 2
 
 
+def outline_points(footprint: Footprint, segments: int = 32) -> tuple[Point2, ...]:
+    """A footprint's outline as polygon vertices, counter-clockwise: a circle's as a regular ``segments``-gon
+    through the circle (what the spec checks measure a lying body against; the solver has its own shapes)."""
+    if footprint.shape != "circle":
+        return footprint.polygon()
+    ox, oy = footprint.offset
+    step = 2 * math.pi / segments
+    return tuple((ox + footprint.radius * math.cos(i * step), oy + footprint.radius * math.sin(i * step))
+                 for i in range(segments))
+
+
+def point_in_polygon(point: Point2, vertices) -> bool:
+    """Whether a point lies in a simple polygon or on its edge.
+
+    >>> square = ((0, 0), (1, 0), (1, 1), (0, 1))
+    >>> point_in_polygon((0.5, 0.5), square), point_in_polygon((1.0, 0.5), square), point_in_polygon((1.5, 0), square)
+    (True, True, False)
+    """
+    x, y = point
+    inside = False
+    n = len(vertices)
+    for i in range(n):
+        (x0, y0), (x1, y1) = vertices[i], vertices[(i + 1) % n]
+        if _segment_distance(point, (x0, y0), (x1, y1)) <= 1e-9:
+            return True
+        if (y0 > y) != (y1 > y) and x < x0 + (y - y0) * (x1 - x0) / (y1 - y0):
+            inside = not inside
+    return inside
+
+
+def polygons_meet(a, b, margin: float = 1e-3) -> bool:
+    """Whether two simple polygons overlap by more than touching: the first shrunk towards its centroid by
+    ``margin`` metres (a body resting against a headboard only touches it) crosses the second's edges, or one
+    has a vertex inside the other.
+
+    >>> square = ((0, 0), (1, 0), (1, 1), (0, 1))
+    >>> polygons_meet(square, ((1, 0), (2, 0), (2, 1), (1, 1))), polygons_meet(square, ((0.9, 0), (2, 0), (2, 1)))
+    (False, True)
+    """
+    cx, cy = sum(x for x, _ in a) / len(a), sum(y for _, y in a) / len(a)
+    shrunk = []
+    for x, y in a:
+        d = math.hypot(x - cx, y - cy)
+        f = max(d - margin, 0.0) / d if d > 0 else 0.0
+        shrunk.append((cx + (x - cx) * f, cy + (y - cy) * f))
+    if any(point_in_polygon(p, b) for p in shrunk) or any(_strictly_inside(p, shrunk) for p in b):
+        return True
+    for i in range(len(shrunk)):
+        for j in range(len(b)):
+            if _segments_cross(shrunk[i], shrunk[(i + 1) % len(shrunk)], b[j], b[(j + 1) % len(b)]):
+                return True
+    return False
+
+
+def polygon_covers(outer, inner) -> bool:
+    """Whether a simple polygon lies wholly in another (edges may touch): its vertices in it, and no edge of
+    the other crossing it (a notch).
+
+    >>> room = ((0, 0), (4, 0), (4, 4), (0, 4))
+    >>> polygon_covers(room, ((1, 1), (4, 1), (4, 2), (1, 2))), polygon_covers(room, ((3, 1), (5, 1), (5, 2)))
+    (True, False)
+    """
+    if not all(point_in_polygon(p, outer) for p in inner):
+        return False
+    if any(_strictly_inside(q, inner) for q in outer):
+        return False
+    return not any(_segments_cross(inner[i], inner[(i + 1) % len(inner)], outer[j], outer[(j + 1) % len(outer)])
+                   for i in range(len(inner)) for j in range(len(outer)))
+
+
+def chord(vertices, point: Point2, direction: Point2) -> tuple[float, float]:
+    """How far a polygon reaches from ``point`` (inside it) along the unit ``direction`` and against it, to its
+    boundary: ``(ahead, behind)``; the length of the place to lie of a bed along its body's line.
+
+    >>> chord(((1.0, -0.5), (1.0, 0.5), (-1.0, 0.5), (-1.0, -0.5)), (0.25, 0.0), (-1.0, 0.0))
+    (1.25, 0.75)
+    """
+    out = []
+    for sign in (1.0, -1.0):
+        dx, dy = sign * direction[0], sign * direction[1]
+        best = math.inf
+        n = len(vertices)
+        for i in range(n):
+            (x0, y0), (x1, y1) = vertices[i], vertices[(i + 1) % n]
+            ex, ey = x1 - x0, y1 - y0
+            denominator = dx * ey - dy * ex
+            if abs(denominator) < 1e-12:
+                continue
+            wx, wy = x0 - point[0], y0 - point[1]
+            t = (wx * ey - wy * ex) / denominator  # along the ray
+            s = (wx * dy - wy * dx) / denominator  # along the edge
+            if t >= -1e-12 and -1e-12 <= s <= 1 + 1e-12:
+                best = min(best, max(t, 0.0))
+        out.append(0.0 if best == math.inf else best)
+    return out[0], out[1]
+
+
+def _strictly_inside(point: Point2, vertices) -> bool:
+    return point_in_polygon(point, vertices) and all(
+        _segment_distance(point, vertices[i], vertices[(i + 1) % len(vertices)]) > 1e-9 for i in range(len(vertices)))
+
+
+def _segments_cross(p: Point2, q: Point2, r: Point2, s: Point2) -> bool:
+    """Whether segment pq properly crosses segment rs (touching at an end does not count)."""
+    def side(a, b, c):
+        return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+
+    d1, d2, d3, d4 = side(r, s, p), side(r, s, q), side(p, q, r), side(p, q, s)
+    return d1 * d2 < -1e-18 and d3 * d4 < -1e-18
+
+
 @dataclass(frozen=True)
 class Band:
     """A collider of the fine 3D stage: a footprint extruded between two heights."""
@@ -114,6 +225,59 @@ class Anchor:
 
     height: float
     offset: Point2 = (0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class LiePlace:
+    """A furniture's place to lie (a bed, a couch, an examination couch): the point a lying body's centre goes
+    to (``offset`` in the local frame, ``height`` above the furniture's base: the top of the mattress) and the
+    way its head lies (``head``, a unit direction in the local frame). Like an :class:`Anchor`, it is a point
+    (``v.lie`` in an expression).
+
+    >>> bed = LiePlace(0.55, (0.0, 0.0), (-1.0, 0.0))     # the head towards the back (-x)
+    >>> bed.turn                                           # the lying body faces its foot end, +x
+    0.0
+    >>> round(LiePlace(0.55, (0.0, 0.0), (0.0, 1.0)).turn, 6)   # head to the left: it faces right
+    -1.570796
+    """
+
+    height: float
+    offset: Point2
+    head: Point2
+
+    @property
+    def turn(self) -> float:
+        """The yaw of the lying body relative to the furniture: a lying character faces its foot end (as one
+        propped up on the pillow looks), away from the way its head lies."""
+        return math.atan2(-self.head[1], -self.head[0]) + 0.0
+
+
+@dataclass(frozen=True)
+class LyingBody:
+    """A character's body lying down: a box ``length`` from head to foot, ``width`` across, ``depth`` high from
+    where it lies. Its frame: the body's centre, facing its feet (+x towards the feet). A point of the standing
+    body ``h`` up and ``x`` ahead lies ``length / 2 - h`` towards the feet from the centre and ``depth / 2 + x``
+    up (the body tipped back by a quarter turn about its centre): the head, 1.6 m up, lies 0.75 m behind the
+    centre of a 1.7 m body, towards the head end.
+
+    >>> body = LyingBody(1.7, 0.4, 0.25)
+    >>> body.point(Anchor(1.6, (0.05, 0.0)))
+    Anchor(height=0.175, offset=(-0.75, 0.0))
+    >>> body.footprint().polygon()[0]
+    (0.85, -0.2)
+    """
+
+    length: float
+    width: float
+    depth: float
+
+    def footprint(self) -> Footprint:
+        return Footprint("box", size=(self.length, self.width))
+
+    def point(self, anchor: Anchor) -> Anchor:
+        """Where a point of the standing body (a head, a hand) is on the lying one."""
+        return Anchor(round(self.depth / 2 + anchor.offset[0], 12),
+                      (round(self.length / 2 - anchor.height, 12) + 0.0, anchor.offset[1]))
 
 
 @dataclass(frozen=True)

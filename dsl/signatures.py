@@ -471,6 +471,7 @@ ATTRIBUTES: dict[str, Attribute] = {a.name: a for a in (
     _anchor("head", "a character's head point", "head"),
     _anchor("hand", "a character's hand point (where held items go)", "hand"),
     _anchor("seat", "the seat point of a seat (where a sitter goes)", "seat"),
+    _anchor("lie", "the point of a place to lie (a bed) where a lying body's centre goes, at the mattress", "lie"),
     _BOUNDARY,
     replace(_BOUNDARY, name="footprint", help="same as boundary"),
     Attribute("side", SHAPE, "side(name): a named side of the footprint (a box has front, back, left, right)",

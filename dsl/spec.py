@@ -20,9 +20,23 @@ from pathlib import Path
 import jsonschema
 
 from dsl import ast
-from dsl.descriptions import ANCHORS, DEFAULT_RULES, DescriptionRule, rules_for
+from dsl.descriptions import ANCHORS, DescriptionRule, defaults_for, rules_for
 from dsl.errors import SpecError, did_you_mean
-from dsl.geometry import Anchor, Band, Door, Footprint, Room, Surface
+from dsl.geometry import (
+    Anchor,
+    Band,
+    Door,
+    Footprint,
+    LiePlace,
+    LyingBody,
+    Room,
+    Surface,
+    chord,
+    outline_points,
+    point_in_polygon,
+    polygon_covers,
+    polygons_meet,
+)
 from dsl.parser import parse_condition, parse_expression
 from dsl.signatures import (
     ATTRIBUTES,
@@ -83,6 +97,8 @@ class Category:
     produces: frozenset[str] = frozenset()  # item categories this one is a source of (dispenser, pot)
     hands: tuple[Anchor, ...] = ()  # a character's hands, the first is ``hand``: where held items go, in turn
     stacks: bool = False  # items of this category attached to one parent may overlap each other (a pile of menus)
+    lie: LiePlace | None = None  # furniture: a place to lie (a bed), where a `lie` attachment lays a character
+    lying: LyingBody | None = None  # characters: the body lying down (declared, or from the standing bands)
 
     @cached_property  # read for every category pair a condition is evaluated for: built once
     def labels(self) -> frozenset[str]:
@@ -120,6 +136,32 @@ class Category:
 
     def has(self, need: str | None) -> bool:
         return need is None or bool(getattr(self, need))
+
+    @cached_property
+    def lying_posture(self) -> Category:
+        """The character lying down, as the solver and the constraints see it wherever a ``lie`` attachment lays
+        it on a bed: the same category (name, kind, roles) whose footprint and only band are its lying body
+        (:class:`~dsl.geometry.LyingBody`, from the mattress up) and whose head and hands are where they lie, in
+        the lying frame (its position the body's centre, its yaw towards its feet). Itself for a category that
+        cannot lie (no ``lying`` body).
+
+        >>> man = parse_spec("format: activity-snippets/spec\\nversion: 1\\nvenue: v\\nnodes:\\n"
+        ...                  "  man: {kind: character, lying: {length: 1.8, width: 0.5, depth: 0.2}}\\n"
+        ...                  "edges: {e: {reverse: f}}\\n", "v.yaml").categories["man"]
+        >>> lying = man.lying_posture
+        >>> lying.name, lying.footprint.size, [(b.name, b.low, b.high) for b in lying.bands]
+        ('man', (1.8, 0.5), [('body', 0.0, 0.2)])
+        >>> lying.head                                         # 1.6 m up on the standing body: behind the centre
+        Anchor(height=0.15, offset=(-0.7, 0.0))
+        """
+        if self.lying is None:
+            return self
+        body = self.lying
+        outline = body.footprint()
+        return replace(self, footprint=outline, bands=(Band("body", 0.0, body.depth, outline),),
+                       head=None if self.head is None else body.point(self.head),
+                       hand=None if self.hand is None else body.point(self.hand),
+                       hands=tuple(body.point(h) for h in self.hands), lying=None)
 
 
 @dataclass(frozen=True)
@@ -202,6 +244,10 @@ FLOOR = "floor"
 # the anchors of an attachment that puts its child on the floor: anywhere in the room, or within the parent's
 # footprint; besides dsl.descriptions' ANCHORS (seat, hand, top, position)
 FLOOR_ANCHORS = ("floor", "under")
+# the anchor of an attachment that lays a character on a furniture's place to lie (a bed)
+LIE = "lie"
+# the anchors only a spec that uses them speaks of (its messages name them), besides ANCHORS
+OWN_ANCHORS = (*FLOOR_ANCHORS, LIE)
 # the default description rule that a floor link counts in too: what rests on the floor is not also held or on a top
 ONE_PLACE = "held, or on or in one thing"
 
@@ -600,6 +646,33 @@ def _mirror_pair(hand: Anchor) -> tuple[Anchor, Anchor]:
     return hand, Anchor(hand.height, (hand.offset[0], -hand.offset[1]))
 
 
+LYING_DEPTH = 0.25  # metres from the mattress to the top of a body lying on its back, when the spec gives none
+HEAD_TOP = 0.1  # metres from the head point to the top of the head: a lying body's length reaches there
+
+
+def _lying_body(data: dict, bands: tuple[Band, ...], head: Anchor | None) -> LyingBody:
+    """A character's lying body: its ``lying`` as declared, the rest from its standing body: as long as it is
+    tall (to the top of its head), as wide as its widest band, ``LYING_DEPTH`` deep."""
+    tall = max([b.high for b in bands] + ([head.height + HEAD_TOP] if head is not None else []))
+    wide = 2 * max(_half_width(b.footprint) for b in bands)
+    return LyingBody(float(data.get("length", round(tall, 9))), float(data.get("width", round(wide, 9))),
+                     float(data.get("depth", LYING_DEPTH)))
+
+
+def _half_width(footprint: Footprint) -> float:
+    """How far a footprint reaches to the left or right of its owner's forward axis."""
+    if footprint.shape == "circle":
+        return abs(footprint.offset[1]) + footprint.radius
+    return max(abs(y) for _, y in footprint.polygon())
+
+
+def _inside(footprint: Footprint, point) -> bool:
+    """Whether a point of the local frame lies within a footprint (on its edge counts)."""
+    if footprint.shape == "circle":
+        return math.dist(point, footprint.offset) <= footprint.radius + 1e-9
+    return point_in_polygon(point, footprint.polygon())
+
+
 def _anchor(data: dict | None) -> Anchor | None:
     if data is None:
         return None
@@ -778,9 +851,49 @@ class _Checker:
             raise self.error(path + (key,), "only characters have a head and hands")
         if data.get("stacks") and kind != "item":
             raise self.error(path + ("stacks",), "only items stack")
+        lie = self.lie_place(data, path, footprint, sides) if "lie" in data else None
+        lying = None
+        if kind == "character":
+            lying = _lying_body(data.get("lying", defaults.get("lying", {})), tuple(bands), head)
+        elif "lying" in data:
+            raise self.error(path + ("lying",), "only characters lie down (a 'lying' body); a bed has a 'lie'")
         return Category(name, kind, frozenset(data.get("roles", [])), footprint, tuple(bands), tops, sides,
                         _anchor(data.get("seat")), head, hands[0] if hands else None,
-                        frozenset(data.get("produces", [])), hands, bool(data.get("stacks", False)))
+                        frozenset(data.get("produces", [])), hands, bool(data.get("stacks", False)), lie, lying)
+
+    def lie_place(self, data: dict, path, footprint: Footprint, sides: dict) -> LiePlace:
+        """A furniture's ``lie``: its height, the point in its footprint where a lying body's centre goes, and
+        the way the head lies, a side's name (from the footprint's centre towards the side's middle) or a
+        direction [x, y]."""
+        lie = data["lie"]
+        path = path + ("lie",)
+        if data["kind"] != "furniture":
+            raise self.error(path, "only furniture has a place to lie (a bed, a couch)")
+        offset = tuple(map(float, lie.get("offset", (0.0, 0.0))))
+        if not _inside(footprint, offset):
+            raise self.error(path + ("offset",) if "offset" in lie else path,
+                             f"the place to lie {list(offset)} is outside the footprint: a lying body's centre goes "
+                             "there")
+        head = lie["head"]
+        if isinstance(head, str):
+            if head not in sides:
+                raise self.error(path + ("head",), f"no side {head!r} to put the head at; "
+                                 f"{did_you_mean(head, sides) if sides else 'the footprint has no sides'} "
+                                 "(or give a direction [x, y])")
+            points = sides[head]
+            cx, cy = footprint.centroid()
+            direction = (sum(p[0] for p in (points[0], points[-1])) / 2 - cx,
+                         sum(p[1] for p in (points[0], points[-1])) / 2 - cy)
+        else:
+            if len(head) != 2:
+                raise self.error(path + ("head",), f"the way the head lies is a side's name or a direction [x, y], "
+                                 f"not {len(head)} numbers")
+            direction = (float(head[0]), float(head[1]))
+        length = math.hypot(*direction)
+        if length < 1e-9:
+            raise self.error(path + ("head",), "the way the head lies has no direction: give a side away from the "
+                             "footprint's centre, or [x, y] other than [0, 0]")
+        return LiePlace(float(lie["height"]), offset, (direction[0] / length + 0.0, direction[1] / length + 0.0))
 
     def hands(self, data: dict, defaults: dict, path) -> tuple[Anchor, ...]:
         """A character's hands: its own ``hands`` (or ``hand`` and its mirror image), else the ``characters``
@@ -895,9 +1008,9 @@ class _Checker:
         attaching = {name: anchors for name, anchors in attaching.items() if anchors}
         anchors = set().union(*attaching.values())
         # the anchors a message names: the four every venue speaks of, and the floor's where this one uses them
-        named = [*ANCHORS, *(a for a in FLOOR_ANCHORS if a in anchors)]
+        named = [*ANCHORS, *(a for a in OWN_ANCHORS if a in anchors)]
         statuses = [e.name for e in edges.values() if e.is_self]
-        defaults = {rule.name for rule in DEFAULT_RULES}
+        defaults = {rule.name for rule in defaults_for(anchors)}
         own, off = [], []
         for i, data in enumerate(self.data.get("descriptions", [])):
             path = ("descriptions", i)
@@ -912,7 +1025,7 @@ class _Checker:
                 raise self.error(path, "a description rule names the 'links' it counts: attachment anchors "
                                  f"({', '.join(named)}) or edge categories with an attachment template")
             for j, link in enumerate(data["links"]):
-                if link in ANCHORS or link in FLOOR_ANCHORS:
+                if link in ANCHORS or link in OWN_ANCHORS:
                     if link not in anchors:
                         raise self.error(path + ("links", j), f"no attachment template of this spec has the anchor "
                                          f"{link!r}; its anchors: {', '.join(sorted(anchors)) or 'none'}")
@@ -1011,7 +1124,7 @@ class _Checker:
         self.check_condition(template.when, path + ("when",))
         pairs = self.pair_representatives(edge, template)
         if template.kind == "attachment":
-            need = {"seat": "seat", "hand": "hand", "top": "tops"}.get(template.anchor)
+            need = {"seat": "seat", "hand": "hand", "top": "tops", "lie": "lie"}.get(template.anchor)
             for u, v in pairs:
                 parent, child = (u, v) if template.parent == "u" else (v, u)
                 if not parent.has(need):
@@ -1020,10 +1133,11 @@ class _Checker:
                                      f"or the template's 'when', or give {parent.name!r} a {need}")
             if template.free and template.anchor != "top":
                 raise self.error(path + ("free",), "'free' applies to anchor: top (the child slides on the surface)")
-            if template.anchor in ("floor", "under"):
-                # every pair, not one per group: the groups do not tell heights apart
+            if template.anchor in ("floor", "under", "lie"):
+                # every pair, not one per group: the groups do not tell heights (and lengths) apart
+                check = self.check_on_the_floor if template.anchor != "lie" else self.check_lying
                 for u, v in self.spec.pairs(edge, template):
-                    self.check_on_the_floor(template, u, v, *((u, v) if template.parent == "u" else (v, u)))
+                    check(template, u, v, *((u, v) if template.parent == "u" else (v, u)))
             return
         if template.D_expr is not None:
             for u, v in pairs or [(None, None)]:
@@ -1054,6 +1168,39 @@ class _Checker:
                              f"{parent.name!r}, which has {parent.clearance:g} m of room under it (its clearance: "
                              "where its lowest band above the floor starts); narrow the 'when', or lower the "
                              "child's bands or raise the parent's")
+
+    def check_lying(self, template: Template, u: Category, v: Category, parent: Category, child: Category):
+        """The child of a ``lie`` link is a character, and its lying body fits its parent's place to lie: all of
+        it on the parent's footprint (a bed long and wide enough for it) and clear of the parent's bands above
+        the mattress (a headboard, a bed's side rails)."""
+        path = template.path + ("anchor",)
+        if child.kind != "character":
+            raise self.error(path, f"{template.edge!r} may connect {u.name!r} -> {v.name!r}, but the child "
+                             f"{child.name!r} is not a character ({child.kind}): only characters lie down; narrow "
+                             "the edge's or the template's 'when'")
+        lie, body = parent.lie, child.lying
+        c, s = math.cos(lie.turn), math.sin(lie.turn)
+        corners = tuple((lie.offset[0] + c * x - s * y, lie.offset[1] + s * x + c * y)
+                        for x, y in body.footprint().polygon())
+        outline = outline_points(parent.footprint)
+        if not polygon_covers(outline, corners):
+            head, feet = chord(outline, lie.offset, lie.head)
+            left, right = chord(outline, lie.offset, (-lie.head[1], lie.head[0]))
+            raise self.error(path, f"{template.edge!r} may lay {child.name!r} on {parent.name!r}, which is too small "
+                             f"for its lying body ({body.length:g} m from head to foot, {body.width:g} m wide: "
+                             f"{body.length / 2:g} m and {body.width / 2:g} m each way from its centre); from the "
+                             f"place to lie the footprint reaches {head:.3g} m towards the head, {feet:.3g} m towards "
+                             f"the feet and {min(left, right):.3g} m to the nearer side; make {parent.name!r} bigger, "
+                             f"move its 'lie' point, or give {child.name!r} a smaller 'lying' body")
+        low, high = lie.height, lie.height + body.depth
+        for band in parent.bands:
+            if min(band.high, high) - max(band.low, low) <= 1e-9:
+                continue  # under the mattress, or above the body
+            if polygons_meet(corners, outline_points(band.footprint)):
+                raise self.error(path, f"{template.edge!r} may lay {child.name!r} on {parent.name!r} with its lying "
+                                 f"body ({low:g} to {high:g} m up) inside the band {band.name!r} of {parent.name!r} "
+                                 f"({band.low:g} to {band.high:g} m): move the 'lie' point clear of it, or give "
+                                 f"{child.name!r} a smaller 'lying' body")
 
     # -- category pairs, grouped --------------------------------------------------------------------------
     # A template is checked for every category pair it may apply to, and a vocabulary of hundreds of categories

@@ -195,8 +195,9 @@ class _Moves:
             move = "yaw" if self.furniture[vi] and rng.random() < 0.3 else "position"
         elif has_position and rng.random() < 0.2:
             move = "position"
-        else:  # (an item lying square on a top has no yaw of its own)
-            move = "head" if "head" in params and rng.random() < 0.3 else "yaw" if "yaw" in params else "position"
+        else:  # (an item lying square on a top has no yaw of its own, nor has a character lying in bed)
+            move = "head" if "head" in params and rng.random() < 0.3 else "yaw" if "yaw" in params else \
+                "position" if has_position else "head"
         if move in ("position", "yaw") and self.walled[vi] and rng.random() < 0.5:
             move = "wall"
         if move == "position":

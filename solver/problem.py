@@ -59,7 +59,7 @@ import numpy as np
 from constraints.analysis import dependencies
 from constraints.compiler import CompiledConstraints, ConstraintGroup
 from dsl import ast
-from dsl.spec import FLOOR_ANCHORS, Category
+from dsl.spec import FLOOR_ANCHORS, LIE, Category
 from snippet.state import HEAD, YAW, X, Y, Z
 from solver.colliders import CIRCLE, BandPairs, band_rows, footprint_row
 
@@ -255,9 +255,10 @@ class Problem:
                     add(vi, "surface", 0.0, len(var.candidates) - 1e-9)
                 add(vi, "sx", -1.0, 1.0)
                 add(vi, "sy", -1.0, 1.0)
-            # an item on a top that no constraint turns lies square to it, the way it fits best (_fit_yaw)
+            # an item on a top that no constraint turns lies square to it, the way it fits best (_fit_yaw); a
+            # character lying on a bed lies along it, the way its place to lie says (no turn of its own)
             square = var.kind == "surface" and not turned[var.frames, var.instance].any()
-            if var.kind not in ("fixed", "pinned") and not square:
+            if var.kind not in ("fixed", "pinned") and not square and not self._lies(var):
                 add(vi, "yaw", -np.pi, np.pi)
             if var.kind not in ("fixed", "pinned"):
                 if var.character and gaze[var.frames, var.instance].any():
@@ -270,6 +271,12 @@ class Problem:
         self._build_colliders()
         self._build_groups()
 
+    def _lies(self, var: Variable) -> bool:
+        """Whether a variable is a character lying on a bed (the child of a ``lie`` link in its frames)."""
+        if var.kind != "attached":
+            return False
+        return self._attach[(var.frames[0], self.compiled.instances[var.instance])].anchor == LIE
+
     def on_floor(self, row: int) -> bool:
         """Whether surface row ``row`` is the floor (the room's, or under a furniture) rather than a top."""
         return row >= self._floor_rows_from
@@ -277,13 +284,13 @@ class Problem:
     def _reach(self, k: int, i: int) -> float:
         """How far from its position an instance's bands reach in keyframe k, with the bands of what hangs on
         it (a sitter, the items in its hands: a held bag must not poke through a wall either)."""
-        cats = self.compiled.categories
-        out = _band_reach(cats[i])
+        own = self.compiled.category(k, i)  # lying on a bed: its lying body
+        out = _band_reach(own)
         for (frame, child), a in self._attach.items():
             if frame != k or self.index[a.parent] != i or a.free or a.anchor in ("top", "floor", "under"):
                 continue
-            hands = cats[i].hands or (cats[i].hand,)
-            anchor = {"seat": cats[i].seat, "hand": hands[a.hand % len(hands)]}.get(a.anchor)
+            hands = own.hands or (own.hand,)
+            anchor = {"seat": own.seat, "hand": hands[a.hand % len(hands)], LIE: own.lie}.get(a.anchor)
             offset = float(np.hypot(*anchor.offset)) if anchor is not None else 0.0
             out = max(out, offset + self._reach(k, self.index[child]))
         return out
@@ -365,8 +372,9 @@ class Problem:
                 if var.kind == "attached":
                     a = self._attach[(k, self.compiled.instances[var.instance])]
                     parent = self.index[a.parent]
-                    hands = cats[parent].hands or (cats[parent].hand,)
-                    anchor = {"seat": cats[parent].seat, "hand": hands[a.hand % len(hands)]}.get(a.anchor)
+                    holder = self.compiled.category(k, parent)  # a lying holder's hands are where they lie
+                    hands = holder.hands or (holder.hand,)
+                    anchor = {"seat": holder.seat, "hand": hands[a.hand % len(hands)], LIE: holder.lie}.get(a.anchor)
                     if a.anchor == "top":
                         row = self.surfaces[[r for r in range(len(self.surfaces)) if self.surfaces[r, 0] == parent][0]]
                         offset, height = (row[1], row[2]), row[5]
@@ -377,7 +385,10 @@ class Problem:
                         offset, height = anchor.offset, anchor.height
                     if a.anchor == "seat":
                         height = 0.0  # a sitter's own frame stays on the floor; its bands start there
-                    rigid_levels.setdefault(level, []).append((k, var.instance, parent, offset[0], offset[1], height))
+                    entry = (k, var.instance, parent, offset[0], offset[1], height)
+                    if a.anchor == LIE:  # it lies along the bed at the mattress, facing its foot end
+                        entry += (anchor.turn,)
+                    rigid_levels.setdefault(level, []).append(entry)
                     self._parents[(k, var.instance)] = (parent,)
                 elif var.kind == "surface":
                     surface_levels.setdefault(level, []).append((k, var.instance, var))
@@ -397,7 +408,7 @@ class Problem:
         # the heights an instance's base can take (items may jump between surfaces of different heights)
         self._heights: dict[tuple[int, int], set[float]] = {key: {pose[Z]} for key, pose in self.pinned.items()}
         for rigid, surface in self._level_entries:
-            for k, child, parent, _, _, h in rigid:
+            for k, child, parent, _, _, h, *_ in rigid:
                 self._heights[(k, child)] = {z + h for z in self._heights.get((k, parent), {0.0})}
             for k, child, var in surface:
                 self._heights[(k, child)] = {z + self.surfaces[row, 5] for parent, row in var.candidates
@@ -411,14 +422,18 @@ class Problem:
         direct_arrays = tuple(direct[:, m].copy() for m in range(4))
         levels = []
         for rigid_entries, surface_entries in () if head_only else self._level_entries:
-            rigid = np.array([e for e in rigid_entries if keep[e[0], e[1]]], dtype=float).reshape(-1, 6)
+            kept = [e for e in rigid_entries if keep[e[0], e[1]]]
+            rigid = np.array([e[:6] for e in kept], dtype=float).reshape(-1, 6)
             entries = [e for e in surface_entries if keep[e[0], e[1]]]
             if not len(rigid) and not entries:
                 continue
             rigid_arrays = None
             if len(rigid):
+                # a lying character's yaw is its bed's plus the place's turn (nan: a child that keeps its own)
+                turns = np.array([e[6] if len(e) > 6 else np.nan for e in kept]) if any(len(e) > 6 for e in kept) \
+                    else None
                 rigid_arrays = (rigid[:, 0].astype(np.intp), rigid[:, 1].astype(np.intp), rigid[:, 2].astype(np.intp),
-                                rigid[:, 3], rigid[:, 4], rigid[:, 5])
+                                rigid[:, 3], rigid[:, 4], rigid[:, 5], turns)
             surface_arrays = None
             if entries:
                 width = max(len(v.candidates) for _, _, v in entries)
@@ -508,7 +523,8 @@ class Problem:
     def _exempt(self, k: int, i: int, j: int) -> bool:
         """Whether two instances never collide in keyframe k: a child and its direct parent (a sitter and
         its seat, a holder and what it holds, an item and what it rests on or in, a loose item and the
-        surfaces it may rest on); an item worn at its wearer's position and whatever the wearer is exempt
+        surfaces it may rest on; not a character lying on a bed and the bed: it lies on the mattress, which it
+        only touches, and clear of a headboard); an item worn at its wearer's position and whatever the wearer is exempt
         from; two items of one category that ``stacks`` on one parent (a pile of menus); two items on or in
         one parent whose top ``shares`` (ingredients mixing in a bowl). Anything else
         collides: two plates on one table, a held plate and a seated guest, three onions in one pot. What rests
@@ -533,11 +549,11 @@ class Problem:
 
     def _supports(self, k: int, i: int) -> set[int]:
         """What an instance hangs on or rests on in keyframe k: its attachment's parent (pinned or not), or
-        the furniture a surface-bound item may rest on. Not the parent of a ``floor`` or ``under`` link, nor
+        the furniture a surface-bound item may rest on. Not the parent of a ``floor``, ``under`` or ``lie`` link, nor
         the tops an item that may also rest on the floor may rest on (see :meth:`_rest_heights`)."""
         out = set()
         a = self._attach.get((k, self.compiled.instances[i]))
-        if a is not None and a.anchor not in FLOOR_ANCHORS:
+        if a is not None and a.anchor not in FLOOR_ANCHORS and a.anchor != LIE:
             out.add(self.index[a.parent])
         var = self.variables[self.var_of[k, i]]
         if var.kind == "surface" and not any(self.on_floor(r) for _, r in var.candidates):
@@ -584,8 +600,8 @@ class Problem:
                     # 3D: every band pair, held items' too
                     zi, zj = self._heights.get((k, i), {0.0}), self._heights.get((k, j), {0.0})
                     rests_i, rests_j = self._rest_heights(k, i, j), self._rest_heights(k, j, i)
-                    for ra in band_rows(cats[i]):
-                        for rb in band_rows(cats[j]):
+                    for ra in band_rows(self.compiled.category(k, i)):  # a lying character: its lying body
+                        for rb in band_rows(self.compiled.category(k, j)):
                             if (any(_overlap(h + ra[5], h + ra[6], rb[5], rb[6]) for h in rests_i)
                                     or any(_overlap(ra[5], ra[6], h + rb[5], h + rb[6]) for h in rests_j)):
                                 continue  # what meets where one rests on the other's top
@@ -719,12 +735,13 @@ class Problem:
             label = _outline_label(group.expression) if group.kind == "position" else None
             for c in group.instances:
                 u, v = self.index[c.u], self.index[c.v]
-                reach = max(group.D, 0.1) + cats[v].radius if group.kind == "position" else 2.0
+                partner = self.compiled.category(c.frame_of_v, v)  # a lying partner: its lying body
+                reach = max(group.D, 0.1) + partner.radius if group.kind == "position" else 2.0
                 outline = -1
                 if label is not None:
-                    key = (cats[v].name, label, group.D)
+                    key = (cats[v].name, partner is not cats[v], label, group.D)
                     if key not in known:
-                        known[key] = self._outline(cats[v], label, group.D)
+                        known[key] = self._outline(partner, label, group.D)
                     outline = known[key]
                 if c.v_frame is not None or c.u == c.v:  # a placement: the partner would be the instance itself
                     continue
@@ -1223,14 +1240,17 @@ def _apply(decoder: _Decoder, params: np.ndarray, state: np.ndarray, surfaces: n
     B = params.shape[0]
     for rigid, surface in decoder.levels:
         if rigid is not None:
-            f, child, parent, ox, oy, h = rigid
+            f, child, parent, ox, oy, h, turns = rigid
             P = state[:, f, parent]
             yaw = P[..., YAW]
             c, s = np.cos(yaw), np.sin(yaw)
             state[:, f, child, X] = P[..., X] + c * ox - s * oy
             state[:, f, child, Y] = P[..., Y] + s * ox + c * oy
             state[:, f, child, Z] = P[..., Z] + h
-            state[:, f, child, YAW] += yaw  # a child's yaw is kept in its parent's frame
+            if turns is None:
+                state[:, f, child, YAW] += yaw  # a child's yaw is kept in its parent's frame
+            else:  # ... but a lying character's is its bed's turned by its place to lie: it has none of its own
+                state[:, f, child, YAW] = np.where(np.isnan(turns), state[:, f, child, YAW] + yaw, yaw + turns)
         if surface is not None:
             (f, child, surface_param, multi, sx_param, sy_param, count, cand_parent, cand_row, entries, yaw_param,
              radius, vertices, cand_fit, cand_turns) = surface

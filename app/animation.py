@@ -106,7 +106,8 @@ from scipy.sparse.csgraph import dijkstra
 
 from constraints import geometry as geo
 from constraints.compiler import compile_constraints
-from dsl.spec import WALKING_CLEARANCE, Category, Spec
+from dsl.geometry import chord, outline_points
+from dsl.spec import LIE, WALKING_CLEARANCE, Category, Spec
 from snippet.errors import UserError
 from snippet.model import CHARACTER, OBJECT, POSTURES, Snippet, shortest_turn, wrap_angle
 from snippet.state import HEAD, YAW, X, Y, Z, pose_row
@@ -118,6 +119,8 @@ VERTICAL_CONTACT = 1e-3  # bands meeting over less height than this only touch
 PATIENCE = 1.0  # seconds of waiting on the shortest path accepted before detours are tried
 DWELL = 0.5  # seconds a walker stands in one place before others plan around that place
 DETOUR_COST = 3.0  # extra cost per metre of walking where another walker walks
+BED_SECONDS = 1.5  # a character takes this long to get up out of bed, or to lie down in it
+ROOM_TO_STAND = 0.1  # metres of room around a body beside a bed for it to stand up there (or lie down from)
 SPACE_TIME_STEP = 2  # samples per step of the space-time search (the fallback when no timed way keeps clear)
 
 
@@ -139,6 +142,9 @@ class Track:
     labels: tuple[str, ...]  # (T,) symbolic animation label
     parent: tuple[str | None, ...]  # (T,) who holds / seats / carries it, None when free
     anchors: tuple[str | None, ...] = ()  # (T,) the attachment's anchor, None when free
+    # (T,) how far a character's body is laid down: 1 lying in bed (anchor ``lie``), 0 upright, between while it
+    # gets up or lies down; None for an instance that never lies
+    recline: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -862,6 +868,7 @@ class _Animator:
         self.step = step
         self.grasp_frames = max(1, int(round(grasp * fps)))
         self.min_frames = max(1, int(round(min_transition * fps)))
+        self.bed_frames = max(2, int(round(BED_SECONDS * fps)))  # getting up, or lying down
         self.clearance = clearance
         # the timing search's speeds: 0..levels units a sample, one level more or less a sample at most
         self.levels = max(1, int(math.ceil(speed * self.fps / accel - 1e-9)))
@@ -929,7 +936,7 @@ class _Animator:
             if posture in statuses:
                 return posture
         if self.categories[node_id].is_character:
-            return "sitting" if placement.anchor == "seat" else "standing"
+            return {"seat": "sitting", LIE: "lying"}.get(placement.anchor, "standing")
         return "held" if placement.anchor == "hand" else "idle"
 
     # -- the timeline ------------------------------------------------------------------------------------------
@@ -941,6 +948,7 @@ class _Animator:
         labels: dict[str, list[str]] = {i: [] for i in self.ids}
         parents: dict[str, list[str | None]] = {i: [] for i in self.ids}
         anchors: dict[str, list[str | None]] = {i: [] for i in self.ids}
+        reclines: dict[str, list[float]] = {i: [] for i in self.ids}  # 1 lying in bed, 0 upright
         first = {i: next(k for k in range(K) if i in self.poses[k]) for i in self.ids}
         last_seen = {i: self.poses[first[i]][i] for i in self.ids}
         keyframe_frames = []
@@ -958,6 +966,7 @@ class _Animator:
                     labels[node_id].append(self.label(k, node_id) if present else "absent")
                     parents[node_id].append(placement.parent)
                     anchors[node_id].append(placement.anchor)
+                    reclines[node_id].append(1.0 if placement.anchor == LIE else 0.0)
                 if present:
                     last_seen[node_id] = pose
             n += self.hold_frames
@@ -977,12 +986,16 @@ class _Animator:
                         labels[node_id].append("absent")
                         parents[node_id].append(None)
                         anchors[node_id].append(None)
+                        reclines[node_id].append(0.0)
                     else:
                         columns[node_id].append(entry.poses[j])
                         visible[node_id].append(entry.visible[j])
                         labels[node_id].append(entry.labels[j])
                         parents[node_id].append(entry.parents[j])
                         anchors[node_id].append(entry.anchors[j])
+                        given = entry.recline[j] if entry.recline is not None else None
+                        reclines[node_id].append(given if given is not None else
+                                                 1.0 if entry.anchors[j] == LIE else 0.0)
             n += length - 1
         times = np.arange(n) / self.fps
         frames = np.array(keyframe_frames, dtype=int)
@@ -997,12 +1010,14 @@ class _Animator:
             yaw[~held] = np.remainder(yaw[~held] + np.pi, 2 * np.pi) - np.pi
             yaw[~held & (yaw == -np.pi)] = np.pi
             category = self.categories[node_id]
+            recline = np.array(reclines[node_id], dtype=float)
             tracks[node_id] = Track(
                 id=node_id, category=category.name, kind=CHARACTER if category.is_character else OBJECT,
                 positions=rows[:, [X, Y, Z]].copy(), yaw=yaw,
                 head=rows[:, HEAD].copy() if category.is_character else np.zeros(n),
                 visible=np.array(visible[node_id], dtype=bool), labels=tuple(labels[node_id]),
-                parent=tuple(parents[node_id]), anchors=tuple(anchors[node_id]))
+                parent=tuple(parents[node_id]), anchors=tuple(anchors[node_id]),
+                recline=recline if recline.any() else None)
         order = {node_id: i for i, node_id in enumerate(self.ids)}
         problems.sort(key=lambda p: (p.transition, p.time, order[p.character], p.kind))
         return Animation(times=times, keyframe_times=times[frames], tracks=tracks, fps=self.fps,
@@ -1017,23 +1032,25 @@ class _Animator:
         own: dict[str, _Motion] = {}
         jobs: list[_Job] = []
         still: list[str] = []  # characters that stand (or sit) where they are: obstacles to the walkers
+        rises, lies = self._bedsides(k)  # who gets out of bed, who into it: the place beside the bed they stand
         for index, i in enumerate(self.ids):
             if not self.categories[i].is_character or (i not in a and i not in b):
                 continue
             if i not in b or i not in a:
-                jobs.append(self._job(k, i, "exit" if i in a else "enter", index))
+                jobs.append(self._job(k, i, "exit" if i in a else "enter", index, rises.get(i), lies.get(i)))
                 continue
             if pa[i].parent is not None and pa[i].parent == pb[i].parent and pa[i].anchor == pb[i].anchor:
                 # seated on the same seat at both ends: turns in its seat
                 own[i] = self._turn_in_place(relative_pose(a[pa[i].parent], a[i]), relative_pose(b[pb[i].parent], b[i]))
                 still.append(i)
                 continue
-            distance = float(np.hypot(*(b[i][:2] - a[i][:2])))
+            start, end = rises.get(i, a[i]), lies.get(i, b[i])  # out of bed it walks from beside it, and so in
+            distance = float(np.hypot(*(end[:2] - start[:2])))
             if distance <= 1e-3:
-                own[i] = self._turn_in_place(a[i], b[i])
+                own[i] = self._turn_in_place(start, end)
                 still.append(i)
                 continue
-            jobs.append(self._job(k, i, "walk" if distance >= self.step else "step", index))
+            jobs.append(self._job(k, i, "walk" if distance >= self.step else "step", index, rises.get(i), lies.get(i)))
         problems = []
         if jobs:
             plans = self._plan_jobs(k, jobs, still)
@@ -1050,6 +1067,8 @@ class _Animator:
             for job in jobs:
                 own[job.node_id] = plans[job.node_id].motion
                 problems += plans[job.node_id].problems
+        if rises or lies:
+            problems = self._in_and_out_of_bed(k, own, rises, lies, problems)
         frames = max([self.min_frames] + [len(m.poses) - 1 for m in own.values()])
         segment = _Segment(frames)
         segment.problems = problems
@@ -1156,13 +1175,16 @@ class _Animator:
 
     # -- routes ----------------------------------------------------------------------------------------------
 
-    def _job(self, k: int, node_id: str, mode: str, index: int) -> _Job:
-        start = self.poses[k][node_id] if mode != "enter" else None
-        end = self.poses[k + 1][node_id] if mode != "exit" else None
+    def _job(self, k: int, node_id: str, mode: str, index: int, rise: np.ndarray | None = None,
+             lie: np.ndarray | None = None) -> _Job:
+        """``rise`` and ``lie``: the pose beside the bed it gets out of in keyframe k (the walk starts there) and
+        the one beside the bed it lies down in in keyframe k + 1 (the walk ends there)."""
+        start = (self.poses[k][node_id] if rise is None else rise) if mode != "enter" else None
+        end = (self.poses[k + 1][node_id] if lie is None else lie) if mode != "exit" else None
         exclude = {node_id}  # its own seats (left or reached) are no obstacle, nor is the walker itself
-        for placement in (self.placements[k].get(node_id), self.placements[k + 1].get(node_id)):
-            if placement is not None and placement.parent is not None:
-                exclude.add(placement.parent)
+        for placement, beside in ((self.placements[k].get(node_id), rise), (self.placements[k + 1].get(node_id), lie)):
+            if placement is not None and placement.parent is not None and beside is None:
+                exclude.add(placement.parent)  # (a bed is: it walks round it from beside it, and so to it)
         return _Job(node_id, mode, start, end, self._body(self.categories[node_id]), frozenset(exclude), index)
 
     def _prepare(self, job: _Job, obstacles: list[_Obstacle]) -> None:
@@ -1908,6 +1930,107 @@ class _Animator:
                     poses[t] = poses[t].copy()
                     poses[t][X], poses[t][Y] = px, py
 
+    # -- in and out of bed -------------------------------------------------------------------------------------
+
+    def _bedsides(self, k: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """Who gets out of bed in transition k (lying in keyframe k, not in that bed in k + 1) and who gets into
+        one (lying in k + 1, not in that bed in k), each with the pose beside the bed it stands at."""
+        a, b = self.poses[k], self.poses[k + 1]
+        pa, pb = self.placements[k], self.placements[k + 1]
+        rises, lies = {}, {}
+        for i in self.ids:
+            if not self.categories[i].is_character:
+                continue
+            if i in a and i in b and pa[i].parent == pb[i].parent and pa[i].anchor == pb[i].anchor:
+                continue  # in the same bed at both ends (or in no bed): it turns there
+            if i in a and pa[i].anchor == LIE:
+                rises[i] = self._bedside(k, k, i, pa[i].parent, b[i] if i in b and pb[i].anchor != LIE else None)
+            if i in b and pb[i].anchor == LIE:
+                lies[i] = self._bedside(k, k + 1, i, pb[i].parent, a[i] if i in a and pa[i].anchor != LIE else None)
+        return rises, lies
+
+    def _bedside(self, k: int, frame: int, node_id: str, bed: str, toward: np.ndarray | None = None) -> np.ndarray:
+        """Where a character lying on ``bed`` in keyframe ``frame`` (k or k + 1) stands up in transition k (or
+        stands before it lies down): beside the bed's long side, level with the body (up to 0.6 m towards the
+        feet or the head), its back to the bed. Of the places with room to stand (``ROOM_TO_STAND`` from the walls, the other
+        furniture and the other characters where both keyframes of the transition have them) the nearest to where
+        it walks to (or comes from), ``toward``; without one, or where none has room, the one with the most room
+        (the first when several have as much)."""
+        pose, place = self.poses[frame][bed], self.categories[bed].lie
+        reach = self._body(self.categories[node_id]).reach
+        poses = geo.ArrayPoses(pose)
+        across = (-place.head[1], place.head[0])  # the bed's left of the lying body, in its frame
+        outline = outline_points(self.categories[bed].footprint)
+        places = []  # (room, place)
+        for side in (1.0, -1.0):
+            gap = chord(outline, place.offset, (side * across[0], side * across[1]))[0] + reach + 0.05
+            for along in (0.0, 0.3, -0.3, 0.6, -0.6):  # beside the hips, or towards the feet or the head
+                lx = place.offset[0] + side * across[0] * gap - place.head[0] * along
+                ly = place.offset[1] + side * across[1] * gap - place.head[1] * along
+                x, y = (float(c) for c in geo.to_world(poses, lx, ly))
+                facing = math.atan2(*reversed(geo.rotate(poses, side * across[0], side * across[1])))
+                room = min(self._room_at(f, node_id, bed, x, y, reach) for f in (k, k + 1))
+                places.append((room, np.array([x, y, 0.0, float(facing), 0.0])))
+        roomy = [place for room, place in places if room >= ROOM_TO_STAND]
+        if toward is not None and roomy:
+            return min(roomy, key=lambda place: float(np.hypot(*(place[:2] - toward[:2]))))
+        return max(places, key=lambda entry: entry[0])[1]  # (max keeps the first of equals)
+
+    def _room_at(self, k: int, node_id: str, bed: str, x: float, y: float, reach: float) -> float:
+        """How much room a character standing at (x, y) in keyframe k has: its distance to the walls, to the
+        other furniture and to the other characters, less its reach (and theirs)."""
+        hx, hy = self.spec.room_size[0] / 2, self.spec.room_size[1] / 2
+        out = min(hx - abs(x), hy - abs(y)) - reach
+        px, py = np.array([x]), np.array([y])
+        for other in self.snippet.keyframes[k].nodes:
+            category, pose = self.categories[other.id], self.poses[k][other.id]
+            if other.id in (node_id, bed) or category.kind == "item":
+                continue
+            if category.is_character:
+                out = min(out, float(np.hypot(pose[X] - x, pose[Y] - y)) - 2 * reach - self.clearance)
+                continue
+            shape = geo.pose_shape(geo.LocalShape.from_footprint(category.footprint), pose)
+            out = min(out, float(geo.distance_xy(shape, px, py)[0]) - reach)
+        return out
+
+    def _in_and_out_of_bed(self, k: int, own: dict[str, _Motion], rises: dict[str, np.ndarray],
+                           lies: dict[str, np.ndarray], problems: list) -> list:
+        """Getting up before the walk and lying down after it: who gets out of bed first sits up and stands
+        beside it while everyone else waits where keyframe k has them (the walks were planned from beside the
+        bed, all starting together); who gets into bed walks to beside it, then lies down. Returns the walks'
+        problems at their samples after the wait."""
+        wait = self.bed_frames if rises else 0
+        for i, motion in list(own.items()):
+            if i in rises:
+                own[i] = _chain(self._bed_motion(self.poses[k][i], rises[i], 1.0, 0.0, "getting up"), motion)
+            elif wait:
+                own[i] = _delayed(motion, wait)
+        for i, beside in lies.items():
+            if i in own:
+                own[i] = _chain(own[i], self._bed_motion(beside, self.poses[k + 1][i], 0.0, 1.0, "lying down"))
+        for i in set(rises) | set(lies):
+            if i in own:
+                _stand_between(own[i])
+        return [(who, kind, why, j + wait, others) for who, kind, why, j, others in problems]
+
+    def _bed_motion(self, start: np.ndarray, end: np.ndarray, before: float, after: float, label: str) -> _Motion:
+        """Getting up (``before`` 1, ``after`` 0) or lying down (0 to 1) between a pose on the bed and one beside
+        it, over ``bed_frames`` samples: the body swings round and tips up (or back) as it moves, eased."""
+        n = self.bed_frames
+        poses, phase, recline = [start.copy()], [None], [None]
+        turn = shortest_turn(float(start[YAW]), float(end[YAW]))
+        for j in range(1, n + 1):
+            w = float(_ease(j / n))
+            pose = start.copy()
+            pose[[X, Y, Z]] = start[[X, Y, Z]] + w * (end[[X, Y, Z]] - start[[X, Y, Z]])
+            pose[YAW] = start[YAW] + w * turn
+            pose[HEAD] = start[HEAD] + w * (end[HEAD] - start[HEAD])
+            poses.append(pose)
+            phase.append(label if j < n else None)
+            recline.append(before + w * (after - before) if j < n else None)
+        poses[-1] = end.copy()
+        return _Motion(poses, [False] * (n + 1), phase=phase, recline=recline)
+
     # -- everyone's samples in one transition --------------------------------------------------------------------
 
     def _resolve(self, k: int, node_id: str, segment: _Segment, own: dict[str, _Motion]) -> _Entry:
@@ -1922,7 +2045,7 @@ class _Animator:
         label_a = self.label(k, node_id) if in_a else "absent"
         label_b = self.label(k + 1, node_id) if in_b else "absent"
         if node_id in own and not (in_a and in_b):  # a character walking out of the room or into it
-            entry = self._comes_or_goes(own[node_id], n, pa, pb, label_a, label_b)
+            entry = _postured(self._comes_or_goes(own[node_id], n, pa, pb, label_a, label_b), own[node_id])
             segment.tracks[node_id] = entry
             return entry
         if not (in_a and in_b):
@@ -1978,7 +2101,7 @@ class _Animator:
                         labels.append(label_b)
                         parent_ids.append(pb.parent)
                         anchor_ids.append(pb.anchor)
-            entry = _Entry(poses, [True] * (n + 1), labels, parent_ids, anchor_ids)
+            entry = _postured(_Entry(poses, [True] * (n + 1), labels, parent_ids, anchor_ids), motion)
             segment.tracks[node_id] = entry
             return entry
 
@@ -2075,10 +2198,72 @@ class _Motion:
     path: np.ndarray | None = None
     visible: list[bool] | None = None  # None: there all along
     after: bool = True  # there after its last sample (False: a leaver, gone)
+    # getting up or lying down: per sample the label it has then (None: as any motion's) and how far it is
+    # laid down (None: as its placement says); None for a motion with neither
+    phase: list[str | None] | None = None
+    recline: list[float | None] | None = None
 
     @property
     def positions(self) -> np.ndarray:
         return np.array([p[:2] for p in self.poses])
+
+
+def _postured(entry: _Entry, motion: _Motion) -> _Entry:
+    """An entry with what a motion in or out of bed says of its samples: the label while it gets up, stands
+    beside the bed or lies down (hanging on nothing then), and how far it is laid down."""
+    if motion.phase is None:
+        return entry
+    n = len(entry.poses)
+    phase = motion.phase + [motion.phase[-1]] * (n - len(motion.phase))
+    recline = motion.recline + [motion.recline[-1]] * (n - len(motion.recline))
+    for j, label in enumerate(phase[:n]):
+        if label is not None and entry.visible[j]:
+            entry.labels[j], entry.parents[j], entry.anchors[j] = label, None, None
+    entry.recline = recline[:n]
+    return entry
+
+
+def _chain(first: _Motion, then: _Motion) -> _Motion:
+    """One motion after the other (``then`` starts where ``first`` ends)."""
+    def joined(a, b, default):
+        if a is None and b is None:
+            return None
+        a = a if a is not None else [default] * len(first.poses)
+        b = b if b is not None else [default] * len(then.poses)
+        return a + b[1:]
+
+    visible = joined(first.visible, then.visible, True)
+    return _Motion(first.poses + then.poses[1:], first.moving + then.moving[1:],
+                   then.path if then.path is not None else first.path, visible, then.after,
+                   joined(first.phase, then.phase, None), joined(first.recline, then.recline, None))
+
+
+def _delayed(motion: _Motion, samples: int) -> _Motion:
+    """The motion after ``samples`` samples of waiting at its start (there or not, as at its start)."""
+    wait = _Motion([motion.poses[0].copy() for _ in range(samples + 1)], [False] * (samples + 1),
+                   visible=None if motion.visible is None else [motion.visible[0]] * (samples + 1))
+    return _chain(wait, motion)
+
+
+def _stand_between(motion: _Motion) -> None:
+    """Label ``standing`` what a motion in or out of bed does beside the bed: from getting up to the first step
+    (or to its end), and from the last step to lying down, so that the samples there hang on no bed."""
+    n = len(motion.poses)
+    phase = motion.phase if motion.phase is not None else [None] * n
+    moving = motion.moving
+    steps = [j for j in range(n) if moving[j]]
+    first, last = (steps[0], steps[-1]) if steps else (n, -1)
+    ups = [j for j in range(n) if phase[j] == "getting up"]
+    downs = [j for j in range(n) if phase[j] == "lying down"]
+    if ups:
+        for j in range(ups[-1] + 1, first if steps else (downs[0] if downs else n)):
+            phase[j] = "standing"
+    if downs:
+        for j in range(max(last + 1, ups[-1] + 1 if ups else 0), downs[0]):
+            phase[j] = "standing"
+    motion.phase = phase
+    if motion.recline is None:
+        motion.recline = [None] * n
 
 
 @dataclass
@@ -2088,6 +2273,7 @@ class _Entry:
     labels: list[str]
     parents: list[str | None]
     anchors: list[str | None]
+    recline: list[float | None] | None = None  # how far laid down (None: as the anchor says, 1 for `lie`)
 
 
 class _Segment:

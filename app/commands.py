@@ -227,7 +227,7 @@ def export(args) -> int:
 
     output = _file_to_write(args.output)
     snippet, spec = gltf.load_posed(args.snippet, args.spec)
-    samples = gltf.keyframe_samples(snippet) if args.keyframes_only else animate(snippet, spec)
+    samples = gltf.keyframe_samples(snippet, spec=spec) if args.keyframes_only else animate(snippet, spec)
     data = gltf.export_glb(snippet, spec, samples)
     atomic_write_bytes(output, data)
     print(f"wrote {output} ({len(data) / 1e3:.0f} kB: {len(samples.tracks)} instances, {len(snippet.keyframes)} "

@@ -16,8 +16,10 @@ A spec author checks that a template means what they intended without running th
 
 ``cost`` sums the templates of one edge category that apply to the pair (position costs use the
 template's λ unless ``lam`` is given); ``costs`` gives them one by one. Attachments are hard links,
-not costs, and do not appear. ``placement_costs`` gives the costs of the spec's placement templates for
-one instance alone (a shelf with its back to a wall):
+not costs, and do not appear. A character placed ``lying_on=place("bed", ...)`` lies on that bed, where
+its place to lie lays it (its lying body, head and hands: docs/spec-language.md, "Lying down"), linked to it
+by the spec's edge that lays a character there. ``placement_costs`` gives the costs of the spec's placement
+templates for one instance alone (a shelf with its back to a wall):
 
 >>> placement_costs("specs/kitchen.yaml", place("oven", 0.0, 2.1 - 0.3, facing=-math.pi / 2))
 {'back to a wall': 0.0, 'facing the room': 0.0, 'within the room': 0.0}
@@ -39,7 +41,8 @@ from snippet.state import HEAD, YAW, X, Y, Z
 
 @dataclass(frozen=True)
 class Placed:
-    """An instance placed by hand: category, position, body (or object) yaw, head yaw (relative)."""
+    """An instance placed by hand: category, position, body (or object) yaw, head yaw (relative); a character
+    ``lying_on`` a bed lies where the bed's place to lie lays it."""
 
     category: str
     x: float = 0.0
@@ -47,12 +50,44 @@ class Placed:
     z: float = 0.0
     facing: float = 0.0
     head: float = 0.0
+    lying_on: Placed | None = None
 
 
 def place(category: str, x: float = 0.0, y: float = 0.0, *, z: float = 0.0, facing: float = 0.0,
-          head: float = 0.0) -> Placed:
-    """An instance of ``category`` at (x, y, z) facing ``facing`` radians from +x, head turned ``head``."""
-    return Placed(category, float(x), float(y), float(z), float(facing), float(head))
+          head: float = 0.0, lying_on: Placed | None = None) -> Placed:
+    """An instance of ``category`` at (x, y, z) facing ``facing`` radians from +x, head turned ``head``; with
+    ``lying_on`` (a placed bed), lying on it instead, along it at its mattress (x, y, z and facing unused)."""
+    if lying_on is not None and (x, y, z, facing) != (0.0, 0.0, 0.0, 0.0):
+        raise ValueError("a character lying on a bed lies where the bed lays it: give the bed's place, not its own")
+    return Placed(category, float(x), float(y), float(z), float(facing), float(head), lying_on)
+
+
+def _pose(spec: Spec, placed: Placed) -> tuple[float, float, float, float, float]:
+    """(x, y, z, yaw, head) of a placed instance: its own, or where its bed's place to lie lays it."""
+    bed = placed.lying_on
+    if bed is None:
+        return placed.x, placed.y, placed.z, placed.facing, placed.head
+    lie = spec.categories[bed.category].lie
+    if lie is None:
+        raise ValueError(f"{bed.category!r} has no place to lie ('lie')")
+    c, s = np.cos(bed.facing), np.sin(bed.facing)
+    return (bed.x + c * lie.offset[0] - s * lie.offset[1], bed.y + s * lie.offset[0] + c * lie.offset[1],
+            bed.z + lie.height, bed.facing + lie.turn, placed.head)
+
+
+def _lie_edge(spec: Spec, child: str, bed: str) -> Edge:
+    """The edge that lays a ``child`` on a ``bed``: of the spec's first edge category with a ``lie`` attachment
+    for the pair, in the direction its template's parent says."""
+    cc, cb = spec.categories[child], spec.categories[bed]
+    for edge in spec.edges.values():
+        for template in edge.templates:
+            if template.kind != "attachment" or template.anchor != "lie":
+                continue
+            u, v = (cc, cb) if template.parent == "v" else (cb, cc)
+            if spec.condition(edge.when, u, v) is not False and spec.condition(template.when, u, v) is not False:
+                ends = ("{id}", "{id} bed") if template.parent == "v" else ("{id} bed", "{id}")
+                return Edge(*ends, frozenset({edge.name}))
+    raise ValueError(f"no edge of the spec lays a {child!r} on a {bed!r} (an attachment with anchor: lie)")
 
 
 @lru_cache(maxsize=32)
@@ -70,12 +105,18 @@ def costs(spec: Spec | str | Path, edge: str, u: Placed, v: Placed, *, lam: floa
     if edge in spec.edges and spec.edges[edge].templates and \
             all(t.kind == "attachment" for t in spec.edges[edge].templates):
         raise ValueError(f"{edge!r} has only attachment templates: hard links for the solver, not costs")
-    frame = KeyframeDescription((Node("u", u.category), Node("v", v.category)),
-                                (Edge("u", "v", frozenset({edge})),))
-    compiled = compile_constraints(spec, [frame])
+    nodes, edges = [Node("u", u.category), Node("v", v.category)], [Edge("u", "v", frozenset({edge}))]
+    placed_at = {"u": u, "v": v}
+    for name, placed in (("u", u), ("v", v)):
+        if placed.lying_on is not None:  # its bed, and the edge that lays it there
+            nodes.append(Node(f"{name} bed", placed.lying_on.category))
+            link = _lie_edge(spec, placed.category, placed.lying_on.category)
+            edges.append(Edge(link.source.format(id=name), link.target.format(id=name), link.categories))
+            placed_at[f"{name} bed"] = placed.lying_on
+    compiled = compile_constraints(spec, [KeyframeDescription(tuple(nodes), tuple(edges))])
     state = compiled.zero_state()
-    for i, placed in ((compiled.instances.index("u"), u), (compiled.instances.index("v"), v)):
-        state[0, 0, i, [X, Y, Z, YAW, HEAD]] = placed.x, placed.y, placed.z, placed.facing, placed.head
+    for name, placed in placed_at.items():
+        state[0, 0, compiled.instances.index(name), [X, Y, Z, YAW, HEAD]] = _pose(spec, placed)
     out: dict[str, float] = {}
     for group in compiled.groups:
         for instance, value in zip(group.instances, group.costs(state, lam)[0], strict=True):

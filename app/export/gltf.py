@@ -22,7 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dsl.spec import Spec, load_spec
+from dsl.descriptions import attachments
+from dsl.spec import LIE, Spec, load_spec
 from snippet.errors import DataError, UserError
 from snippet.io import read_snippet
 from snippet.model import CharacterPose, Snippet
@@ -71,6 +72,7 @@ class KeyframeTrack:
     yaw: np.ndarray  # (K,) body or object yaw
     head: np.ndarray  # (K,) head yaw relative to the body
     visible: np.ndarray  # (K,) bool
+    recline: np.ndarray | None = None  # (K,) 1 where a character lies in bed (as ``Track.recline``), else None
 
 
 @dataclass(frozen=True)
@@ -82,11 +84,13 @@ class KeyframeSamples:
     tracks: dict[str, KeyframeTrack]
 
 
-def keyframe_samples(snippet: Snippet, seconds_per_keyframe: float = SECONDS_PER_KEYFRAME) -> KeyframeSamples:
+def keyframe_samples(snippet: Snippet, seconds_per_keyframe: float = SECONDS_PER_KEYFRAME,
+                     spec: Spec | None = None) -> KeyframeSamples:
     """The keyframe poses as samples, one every ``seconds_per_keyframe`` seconds.
 
     An instance absent from a keyframe keeps the pose of the nearest keyframe where it is present (so
-    it neither slides in from the origin nor jumps while invisible) and is marked invisible there.
+    it neither slides in from the origin nor jumps while invisible) and is marked invisible there. With the
+    ``spec``, a character that a ``lie`` attachment lays on a bed in a keyframe lies there (``recline`` 1).
 
     Examples
     --------
@@ -100,6 +104,10 @@ def keyframe_samples(snippet: Snippet, seconds_per_keyframe: float = SECONDS_PER
         raise DataError("the snippet has no poses: instantiate it first (snippet instantiate KEYFRAMES --spec ...)")
     n = len(snippet.keyframes)
     times = np.arange(n, dtype=float) * seconds_per_keyframe
+    lying = [set() for _ in range(n)]
+    if spec is not None and any(t.kind == "attachment" and t.anchor == LIE for t in spec.templates):
+        lying = [{link.child for link in attachments(spec, snippet.keyframes, k) if link.anchor == LIE}
+                 for k in range(n)]
     tracks = {}
     for node_id in snippet.instance_ids:
         present = [k for k in range(n) if node_id in snippet.poses[k]]
@@ -114,7 +122,9 @@ def keyframe_samples(snippet: Snippet, seconds_per_keyframe: float = SECONDS_PER
             row = pose_row(snippet.poses[nearest][node_id])
             positions[k], yaw[k], head[k] = row[[X, Y, Z]], row[YAW], row[HEAD]
             visible[k] = nearest == k
-        tracks[node_id] = KeyframeTrack(node_id, category, kind, positions, yaw, head, visible)
+        recline = np.array([float(node_id in lying[k]) for k in range(n)])
+        tracks[node_id] = KeyframeTrack(node_id, category, kind, positions, yaw, head, visible,
+                                        recline if recline.any() else None)
     return KeyframeSamples(times, times.copy(), tracks)
 
 
@@ -269,6 +279,58 @@ def to_y_up(points: np.ndarray) -> np.ndarray:
     return np.stack([points[..., 0], points[..., 2], -points[..., 1]], axis=-1)
 
 
+def lying_pivot(category) -> tuple[float, float]:
+    """Where a character's figure turns about to lie down, from its lying position (the body's centre on the
+    mattress): half its lying length towards its feet, and up by half its lying depth, or by as far as its figure
+    reaches behind it where that is more (its torso's radius: the figure lies on the mattress, not in it).
+
+    >>> from dsl.spec import load_spec
+    >>> lying_pivot(load_spec("examples/venues/hospital-bay.yaml").categories["patient"])
+    (0.875, 0.2)
+    """
+    body = category.lying
+    behind = max((b.footprint.radius - b.footprint.offset[0] if b.footprint.shape == "circle" else
+                  -min(x for x, _ in b.footprint.polygon())) for b in category.bands)
+    return body.length / 2, max(body.depth / 2, behind)
+
+
+def reclined(positions: np.ndarray, yaw: np.ndarray, recline: np.ndarray, pivot: tuple[float, float]):
+    """Where a character's figure stands and how it is tipped, where it is laid down by ``recline`` (0 upright, 1
+    lying, per sample): its base (the feet, its node's origin, z-up) and the angle it is tipped back by about
+    its left-right axis, a quarter turn lying. Lying, the figure's middle is over the pose's position (the body's
+    centre on the mattress) with its feet towards the way it faces (``pivot``: :func:`lying_pivot`), as the spec
+    language lays a lying body; between, it is part of the way there.
+
+    >>> base, tilt = reclined(np.array([[1.0, 0.0, 0.55]]), np.array([0.0]), np.array([1.0]), (0.85, 0.1))
+    >>> base.round(6).tolist(), round(float(tilt[0]), 6)
+    ([[1.85, 0.0, 0.65]], 1.570796)
+    """
+    r = np.asarray(recline, dtype=float)
+    yaw = np.asarray(yaw, dtype=float)
+    base = np.array(positions, dtype=float, copy=True)
+    base[:, 0] += np.cos(yaw) * pivot[0] * r
+    base[:, 1] += np.sin(yaw) * pivot[0] * r
+    base[:, 2] += pivot[1] * r
+    return base, r * (math.pi / 2)
+
+
+def body_quaternions(yaw: np.ndarray, tilt: np.ndarray) -> np.ndarray:
+    """A body turned by ``yaw`` about the project's +z and tipped back by ``tilt`` about its own left-right axis
+    (its head towards its back) as glTF quaternions ``(x, y, z, w)``: the tilt about +Z, then the yaw about +Y,
+    each in the hemisphere of the one before.
+
+    >>> body_quaternions(np.array([0.0]), np.array([math.pi / 2])).round(6).tolist()
+    [[0.0, 0.0, 0.707107, 0.707107]]
+    """
+    sy, cy = np.sin(np.asarray(yaw, float) / 2), np.cos(np.asarray(yaw, float) / 2)
+    sz, cz = np.sin(np.asarray(tilt, float) / 2), np.cos(np.asarray(tilt, float) / 2)
+    quats = np.stack([sy * sz, sy * cz, cy * sz, cy * cz], axis=1)
+    for i in range(1, len(quats)):
+        if np.dot(quats[i], quats[i - 1]) < 0:
+            quats[i] = -quats[i]
+    return quats
+
+
 def yaw_quaternions(yaw: np.ndarray) -> np.ndarray:
     """Yaw about the project's +z as glTF quaternions ``(x, y, z, w)`` about +Y, each in the hemisphere of the one
     before so that linear (slerp) interpolation turns the short way.
@@ -391,7 +453,7 @@ def export_glb(snippet: Snippet, spec, samples=None) -> bytes:
     if snippet.venue != spec.venue:
         raise UserError(f"the snippet is for venue {snippet.venue!r}, the spec ({spec.path}) for {spec.venue!r}")
     if samples is None:
-        samples = keyframe_samples(snippet)
+        samples = keyframe_samples(snippet, spec=spec)
     unknown = sorted({t.category for t in samples.tracks.values()} - set(spec.categories))
     if unknown:
         raise UserError(f"{spec.path}: no category {unknown[0]!r} in venue {spec.venue!r} "
@@ -444,6 +506,11 @@ def export_glb(snippet: Snippet, spec, samples=None) -> bytes:
         visible = np.asarray(track.visible, dtype=bool)
         positions = to_y_up(fill_hidden(track.positions, visible))
         body_q = yaw_quaternions(fill_hidden(track.yaw, visible))
+        recline = getattr(track, "recline", None)
+        if recline is not None and spec.categories[track.category].lying is not None:  # lying figures lie
+            base, tilt = reclined(fill_hidden(track.positions, visible), fill_hidden(track.yaw, visible),
+                                  fill_hidden(recline, visible), lying_pivot(spec.categories[track.category]))
+            positions, body_q = to_y_up(base), body_quaternions(fill_hidden(track.yaw, visible), tilt)
         scale = np.repeat(visible.astype(float)[:, None], 3, axis=1)
         body_mesh, head_mesh = meshes[track.category]
         node = {"name": node_id, "mesh": body_mesh, "translation": [float(np.float32(x)) for x in positions[0]],

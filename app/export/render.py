@@ -224,13 +224,15 @@ def _footprint_mark(category: Category, pose: np.ndarray, **style) -> Mark:
 
 def scene_marks(categories: Mapping[str, Category], poses: Mapping[str, np.ndarray],
                 attachments: Mapping[str, tuple[str, str]], labels: Mapping[str, str] | None = None,
-                only: set[str] | None = None, real: frozenset[str] = frozenset()) -> list[Mark]:
+                only: set[str] | None = None, real: frozenset[str] = frozenset(),
+                reclines: Mapping[str, float] | None = None) -> list[Mark]:
     """What the top-down view shows, in drawing order: ``poses`` id -> (x, y, z, yaw, head);
     ``attachments`` child -> (parent, anchor); ``labels`` id -> text after the id (statuses or the
     animation label); ``only`` keeps the marks of some ids; ``real`` ids (a real scene's instances) are
-    labelled ``(real)``."""
+    labelled ``(real)``; ``reclines`` id -> how far a character is laid down (1 lying in bed: drawn lying
+    along it, :func:`_lying_marks`; missing: upright)."""
     marks: list[Mark] = []
-    seats = {parent for parent, anchor in attachments.values() if anchor == "seat"}
+    seats = {parent for parent, anchor in attachments.values() if anchor in ("seat", "lie")}  # beds too
     held = {child for child, (_, anchor) in attachments.items() if anchor == "hand"}
     for node_id in sorted(poses):
         if only is not None and node_id not in only:
@@ -255,6 +257,8 @@ def scene_marks(categories: Mapping[str, Category], poses: Mapping[str, np.ndarr
             marks.append(_footprint_mark(category, pose, zorder=z, fill=ITEM_FILL, edge=OBJECT_COLOUR))
             marks.append(Mark("text", ((x, y - category.radius - 0.04),), z + 0.1, text=label, size=6,
                               edge=OBJECT_COLOUR, anchor="mt", box=True))
+        elif reclines and reclines.get(node_id, 0.0) > 0.0 and category.lying is not None:
+            marks += _lying_marks(category, pose, reclines[node_id], label)
         else:
             radius = category.radius
             marks.append(Mark("circle", ((x, y),), 4, fill=CHARACTER_COLOUR, edge="white", radius=radius))
@@ -285,6 +289,36 @@ def scene_marks(categories: Mapping[str, Category], poses: Mapping[str, np.ndarr
                               edge=ATTACH_COLOUR, width=1.2))
             marks.append(Mark("circle", ((float(c[0]), float(c[1])),), 6.5, fill=ATTACH_COLOUR, radius=0.025))
     return sorted(marks, key=lambda m: m.zorder)  # stable: ties keep their order
+
+
+def _lying_marks(category: Category, pose: np.ndarray, recline: float, label: str) -> list[Mark]:
+    """A character laid down by ``recline`` (1 lying, less while it gets up or lies down) seen from above: its
+    body as long as it reaches along the floor (its lying length tipped by recline × 90°) and as wide as its
+    lying body, from its feet (half its lying length ahead of its position when lying) back to its head, the
+    head's disk and gaze at the head end, as the 3D page and the glTF lay it down."""
+    body, radius = category.lying, category.radius
+    x, y, yaw = float(pose[0]), float(pose[1]), float(pose[3])
+    c, si = math.cos(yaw), math.sin(yaw)
+    tip = math.sin(recline * math.pi / 2)
+    fx, fy = x + c * body.length / 2 * recline, y + si * body.length / 2 * recline  # the feet
+    reach = max(body.length * tip, 2 * radius)  # how far back from the feet the body lies on the floor's plane
+    w = body.width / 2
+
+    def at(along: float, side: float) -> tuple[float, float]:  # back from the feet, to the left
+        return (fx - c * along - si * side, fy - si * along + c * side)
+
+    outline = (at(0.0, -w), at(0.0, w), at(reach, w), at(reach, -w))
+    marks = [Mark("polygon", outline, 4, fill=CHARACTER_COLOUR, edge="white", width=1.0)]
+    head = category.head.height * tip if category.head is not None else reach
+    hx, hy = at(min(head, reach), 0.0 if category.head is None else category.head.offset[1])
+    gaze = yaw + float(pose[4])
+    marks.append(Mark("polygon", (at(0.0, -0.6 * w), at(0.0, 0.6 * w), (fx + c * 0.4 * w, fy + si * 0.4 * w)), 5,
+                      fill=BODY_COLOUR))  # which way it faces: a dark nose at its feet
+    marks.append(Mark("circle", ((hx, hy),), 5.4, fill="white", edge=HEAD_COLOUR, width=1.2, radius=0.32 * radius))
+    marks.append(Mark("line", ((hx, hy), (hx + 1.9 * radius * math.cos(gaze), hy + 1.9 * radius * math.sin(gaze))),
+                      5.5, edge=HEAD_COLOUR, width=1.6))
+    marks.append(Mark("text", ((x, y + w + 0.05),), 7, text=label, size=6.5, edge=BODY_COLOUR, anchor="mb", box=True))
+    return marks
 
 
 def paint_matplotlib(ax, marks: list[Mark]):
@@ -411,9 +445,11 @@ def keyframe_figure(snippet: Snippet, spec: Spec, k: int, animation: Animation, 
     attachments = {node_id: (t.parent[i], t.anchors[i]) for node_id, t in animation.tracks.items()
                    if t.visible[i] and t.parent[i] is not None}
     rows = {node_id: pose_row(pose) for node_id, pose in snippet.poses[k].items()}
+    reclines = {node_id: float(t.recline[i]) for node_id, t in animation.tracks.items()
+                if getattr(t, "recline", None) is not None and t.visible[i]}
     paint_matplotlib(scene_ax, scene_marks(categories, rows, attachments,
                                            {n.id: ", ".join(sorted(frame.statuses(n.id))) for n in frame.nodes},
-                                           real=snippet.fixed_ids))
+                                           real=snippet.fixed_ids, reclines=reclines))
     scene_ax.set_title(f"instantiated ({snippet.venue})", fontsize=9)
     handles = legend_handles(snippet, colours)
     handles += [Line2D([], [], color=BODY_COLOUR, marker=">", ls="", label="body direction"),
@@ -473,8 +509,8 @@ def gif_frames(snippet: Snippet, spec: Spec, animation: Animation) -> list[Image
     n = len(animation.times)
     static = {i for i, t in tracks.items() if categories[i].kind == "furniture" and t.visible.all()
               and np.ptp(t.positions, axis=0).max() == 0 and np.ptp(t.yaw) == 0 and len(set(t.labels)) == 1}
-    # a seat's outline changes with its sitter: such furniture is redrawn
-    static -= {p for t in tracks.values() for p, a in zip(t.parent, t.anchors, strict=True) if a == "seat"}
+    # a seat's outline changes with its sitter (a bed's with who lies in it): such furniture is redrawn
+    static -= {p for t in tracks.values() for p, a in zip(t.parent, t.anchors, strict=True) if a in ("seat", "lie")}
 
     def state(i: int):
         poses = {node_id: np.array([*t.positions[i], t.yaw[i], t.head[i]]) for node_id, t in tracks.items()
@@ -482,7 +518,9 @@ def gif_frames(snippet: Snippet, spec: Spec, animation: Animation) -> list[Image
         attachments = {node_id: (t.parent[i], t.anchors[i]) for node_id, t in tracks.items()
                        if t.visible[i] and t.parent[i] is not None and t.parent[i] in poses}
         labels = {node_id: tracks[node_id].labels[i] for node_id in poses}
-        return poses, attachments, labels
+        reclines = {node_id: float(tracks[node_id].recline[i]) for node_id in poses
+                    if getattr(tracks[node_id], "recline", None) is not None}
+        return poses, attachments, labels, reclines
 
     ids = [i for i, t in tracks.items() for _ in range(int(t.visible.sum()))]
     points = np.concatenate([t.positions[t.visible, :2] for t in tracks.values()])
@@ -496,7 +534,7 @@ def gif_frames(snippet: Snippet, spec: Spec, animation: Animation) -> list[Image
     canvas = FigureCanvasAgg(fig)
     ax = fig.add_axes((0.09, 0.45 / height, 0.89, axes_height / height))
     _setup_scene_axes(ax, spec, bounds)
-    poses, attachments, labels = state(0)
+    poses, attachments, labels, _ = state(0)
     paint_matplotlib(ax, scene_marks(categories, poses, {}, labels, only=static, real=snippet.fixed_ids))
     fig.text(0.5, 1 - 0.45 / height, f"{snippet.label!r} ({snippet.venue})", ha="center", va="center", fontsize=8,
              color="#555555")
@@ -512,10 +550,10 @@ def gif_frames(snippet: Snippet, spec: Spec, animation: Animation) -> list[Image
     title_at = (background.width / 2, 0.2 * dpi)
     frames = []
     for i in range(n):
-        poses, attachments, labels = state(i)
+        poses, attachments, labels, reclines = state(i)
         image = background.copy()
         painter.paint(image, scene_marks(categories, poses, attachments, labels, only=set(poses) - static,
-                                         real=snippet.fixed_ids))
+                                         real=snippet.fixed_ids, reclines=reclines))
         k = animation.keyframe_at(i)
         # a held keyframe's frames are all alike (its time is when it is reached), so they merge into one
         # long GIF frame: the pause

@@ -147,6 +147,9 @@ def viewer_data(snippet: Snippet, spec, animation) -> dict:
             else:
                 entry["colour"] = _hex(gltf.FURNITURE_COLOUR if category.kind == "furniture" else gltf.ITEM_COLOUR)
             categories[track.category] = entry
+        if getattr(track, "recline", None) is not None and category.lying is not None:
+            # where a lying figure turns about: ahead of its centre and up (gltf.lying_pivot)
+            categories[track.category]["lying"] = [round(v, 4) for v in gltf.lying_pivot(category)]
         visible = np.asarray(track.visible, dtype=bool)
         labels = []
         for label in track.labels:
@@ -160,7 +163,10 @@ def viewer_data(snippet: Snippet, spec, animation) -> dict:
             "positions": _rounded(gltf.fill_hidden(track.positions, visible)),
             "yaw": _rounded(gltf.fill_hidden(track.yaw, visible)),
             "head": _rounded(gltf.fill_hidden(track.head, visible)),
-            "visible": [int(v) for v in visible], "labels": labels})
+            "visible": [int(v) for v in visible], "labels": labels,
+            # how far laid down (1 lying in bed), only for a figure that lies: app/export/postures.js tips it
+            **({"recline": _rounded(gltf.fill_hidden(track.recline, visible))}
+               if getattr(track, "recline", None) is not None and category.lying is not None else {})})
     keyframes = []
     for frame in snippet.keyframes:
         keyframes.append({"nodes": [{"id": n.id, "category": n.category,
@@ -246,9 +252,10 @@ _PAGE = """<!doctype html>
 
 def render_html(snippet: Snippet, spec, animation, *, three: Path | None = None) -> str:
     """The complete page for a snippet, its spec and its animation."""
-    data = json.dumps(viewer_data(snippet, spec, animation), separators=(",", ":"), ensure_ascii=False,
-                      allow_nan=False)
+    page = viewer_data(snippet, spec, animation)
     viewer = resources.files("app.export").joinpath("viewer.js").read_text(encoding="utf-8")
+    if any("recline" in inst for inst in page["instances"]):  # lying figures: the module that lays them down
+        viewer += "\n" + resources.files("app.export").joinpath("postures.js").read_text(encoding="utf-8")
     if "</script" in viewer.lower() or "<!--" in viewer:
         raise AssertionError("viewer.js must not contain '</script' or '<!--': it is inlined into a script element")
     title = f"{snippet.label} ({snippet.venue})".replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
@@ -256,7 +263,8 @@ def render_html(snippet: Snippet, spec, animation, *, three: Path | None = None)
     return (_PAGE.replace("@TITLE@", title)
             .replace("@IMPORTMAP@", json.dumps(three_import_map(three), separators=(",", ":")))
             .replace("@VIEWER@", viewer)
-            .replace("@DATA@", data.replace("<", "\\u003c")))
+            .replace("@DATA@", json.dumps(page, separators=(",", ":"), ensure_ascii=False,
+                                          allow_nan=False).replace("<", "\\u003c")))
 
 
 # -- the command ------------------------------------------------------------------------------------------------

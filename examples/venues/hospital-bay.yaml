@@ -1,5 +1,6 @@
-# A hospital bay: a bed with its head to the wall, a bedside cabinet, a visitor's chair. A patient lies in the
-# bed, a nurse comes to the bedside on her rounds, a visitor sits by; the patient gets up and lies down again.
+# A hospital bay: a bed with its head to the wall, a bedside cabinet, an over-bed table whose top reaches over
+# the patient, a visitor's chair. A patient lies in the bed, a nurse comes to the bedside on her rounds, a
+# visitor sits by; the patient gets up and lies down again.
 # The venue of docs/spec-language.md's "Lying down" (issue 14). Units are metres and radians; in every local
 # frame +x is forward and +y is left.
 format: activity-snippets/spec
@@ -41,6 +42,15 @@ nodes:
       - {name: body, from: 0.0, to: 0.8}
     tops:
       top: {height: 0.8}
+  over-bed table:                        # its top reaches across the bed over the lying body, its pedestal beside it
+    kind: furniture
+    roles: [surface]
+    footprint: {box: [0.45, 0.75]}
+    bands:
+      - {name: top, from: 0.85, to: 0.9}
+      - {name: pedestal, from: 0.0, to: 0.85, footprint: {box: [0.45, 0.08]}, offset: [0.0, -0.335]}
+    tops:
+      top: {height: 0.9}
   chair:
     kind: furniture
     roles: [seating]
@@ -83,6 +93,23 @@ edges:
       - name: facing the bed
         kind: orientation
         s: dot(u.forward, -normal(v.boundary, u.position))
+
+  over:                                    # the over-bed table across the bed, level with the body
+    reverse: has over it
+    when: u is "over-bed table" and v is bed
+    templates:
+      - name: level with the body
+        kind: position
+        D: 0.25
+        d: abs(along(u.position - v.lie, v.forward))
+      - name: its top over the bed       # its middle 0.25 m from the bed's: the pedestal (0.335 m to its side)
+        kind: position                   # just clear of the 1 m bed's side, the top over the body
+        D: 0.03
+        d: abs(across(u.position - v.position, v.forward) - 0.25)
+      - name: across the bed
+        kind: orientation
+        s: abs(dot(u.forward, v.forward))
+        tolerance: 5
 
   beside:                                  # a piece of furniture at another's side (the chair by the bed)
     reverse: has beside it
@@ -133,21 +160,35 @@ edges:
 rules:
   surfaces:
     - when: u is item
-      on: [bedside cabinet]
+      on: [bedside cabinet, over-bed table]
 
 placement:
-  - name: head to the wall                 # the bed's head end and the cabinet's back against a wall
-    when: u is bed or u is "bedside cabinet"
+  - name: in the room                      # all of every piece inside the room: the walls hold the layout, and no
+    when: u is furniture                   # piece is pinned at the room's centre
     templates:
-      - name: back to a wall
-        kind: position
-        D: 0.0
-        d: dist(u.side(back), walls)
-        weight: 5
-      - name: facing the room
-        kind: orientation
-        s: dot(u.forward, -normal(walls, u.position))
       - name: within the room
         kind: position
         D: 0.0
         d: overhang(u.footprint, room)
+  - name: room around the bed              # a walkway 1 m wide along both long sides: 1.5 m out from the middle
+    when: u is bed                         # of the 1 m wide bed is still in the room
+    templates:
+      - name: walkway on the left
+        kind: position
+        D: 0.0
+        d: dist(u.position + 1.5 * normal(u.side(left), u.position), room)
+      - name: walkway on the right
+        kind: position
+        D: 0.0
+        d: dist(u.position + 1.5 * normal(u.side(right), u.position), room)
+  - name: head to the wall                 # the bed's head end and the cabinet's back against the wall across
+    when: u is bed or u is "bedside cabinet"   # the room from the door (a bed's head in the doorway would block it)
+    templates:
+      - name: back to the wall
+        kind: position
+        D: 0.0
+        d: dist(u.side(back), west_wall)
+        weight: 5
+      - name: facing the room
+        kind: orientation
+        s: dot(u.forward, -normal(west_wall, u.position))

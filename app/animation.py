@@ -1952,10 +1952,10 @@ class _Animator:
     def _bedside(self, k: int, frame: int, node_id: str, bed: str, toward: np.ndarray | None = None) -> np.ndarray:
         """Where a character lying on ``bed`` in keyframe ``frame`` (k or k + 1) stands up in transition k (or
         stands before it lies down): beside the bed's long side, level with the body (up to 0.6 m towards the
-        feet or the head), its back to the bed. Of the places with room to stand (``ROOM_TO_STAND`` from the walls, the other
-        furniture and the other characters where both keyframes of the transition have them) the nearest to where
-        it walks to (or comes from), ``toward``; without one, or where none has room, the one with the most room
-        (the first when several have as much)."""
+        feet or the head), its back to the bed. Of the places with room to stand (``ROOM_TO_STAND`` from the
+        walls, the other furniture and the other characters where both keyframes of the transition have them) the
+        nearest to where it walks to (or comes from), ``toward``; without one, or where none has room, the one
+        with the most room (the first when several have as much)."""
         pose, place = self.poses[frame][bed], self.categories[bed].lie
         reach = self._body(self.categories[node_id]).reach
         poses = geo.ArrayPoses(pose)

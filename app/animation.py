@@ -58,6 +58,11 @@ How the instances move between keyframe k and k + 1:
   clearance and a step) made short steps that start and end where they stand: planned after the walker,
   they step out of its way and come back (the space-time search above), as a chef at the pass steps back
   to let another into the corner behind. The plan with fewer problems is kept, the first one on a tie.
+* A character that **gets out of bed** (lying on one in keyframe k, not in k + 1) first sits up and stands
+  beside it, on the long side with room to stand nearest where it goes (``getting up``, ``BED_SECONDS``),
+  while everyone else waits where keyframe k has them, and then walks from there: the walks are planned from
+  beside the bed, round it. One that **gets into bed** walks to beside it and then lies down (``lying
+  down``). ``Track.recline`` says how far its body is laid down at each sample (1 lying, 0 upright).
 * Characters that **leave** (in keyframe k, not in k + 1) walk to the nearest point of the room's edge
   (nearest by walking; a spec declares no doors) and vanish there; characters that **arrive** appear
   at the edge point nearest their pose (by walking), as late as lets them arrive soonest, and walk in.
@@ -85,7 +90,8 @@ they come, and when.
 
 Each instance gets a symbolic animation label per sample: the keyframe's self statuses (the most
 specific one: ``eating`` over ``sitting``), ``walking`` while a character walks (waits on the way
-included), otherwise ``sitting`` (on a seat) / ``standing`` for characters and ``held`` / ``idle`` for
+included), ``getting up`` / ``lying down`` (and ``standing`` beside the bed between that and the walk),
+otherwise ``sitting`` (on a seat) / ``lying`` (in bed) / ``standing`` for characters and ``held`` / ``idle`` for
 objects, ``absent`` while not there.
 
 Deterministic: no randomness, no clocks, and every choice (order, ties) is by instance order and index,

@@ -15,14 +15,17 @@ What it measures, per keyframe:
   posed at the instance's pose (x, y, yaw) and spanning ``z + from`` to ``z + to``, ``z`` the pose's base
   height as written (0 for the floor; the top of the furniture an item rests on; hand height for a held
   item). A sitter's frame stays at its seat's base, as the solver writes it: its bands start on the
-  floor and its legs go under a table top.
+  floor and its legs go under a table top. A character lying on a bed (the child of a ``lie`` link) is its
+  lying body instead, as the spec declares it (``lying``: a box ``length`` by ``width`` centred on its
+  position, from its base, the mattress, up by ``depth``).
 * **collision.** For every pair of instances with bands whose height ranges overlap by more than 1 mm,
   the *penetration depth*: the length of the shortest horizontal translation that separates the two
   posed band footprints (the minimum translation distance, the distance from the origin to the
   boundary of their Minkowski difference), the largest over the pair's band pairs. It is exact for
   circles and convex polygons (every shipped footprint); a non-convex polygon is cut into triangles and
   the depth is the largest over the pieces, a lower bound. Only the direct attachment pair is exempt
-  (a sitter and its seat, a holder and the held item, an item and the top it rests on or in; an item
+  (a sitter and its seat, a holder and the held item, an item and the top it rests on or in, but not a
+  lying character and its bed: it lies on the mattress, which it only touches, and clear of a headboard; an item
   worn at its wearer's position shares the wearer's exemptions), and what the spec lets share a place
   (items in one container whose top ``shares``, items of a category that ``stacks`` in one hand). Two
   plates on one table or two people at one table are not exempt.
@@ -41,7 +44,10 @@ What it measures, per keyframe:
   rest on that is in the keyframe.
 * **off-seat / off-hand / off-anchor.** A sitter at its seat anchor (the seat's planar point, at the
   seat's base height), a held item at one of its holder's hand anchors, a worn item at its wearer's position:
-  the 3D distance from where it should be.
+  the 3D distance from where it should be. A lying character (**off-anchor**, **overhang**): its body's
+  centre at its bed's place to lie (``lie``: the point, at the mattress), its head at the head end (how far
+  its head is from where it would be were it turned along the bed as ``lie.head`` says), all of its lying
+  body on the bed's footprint.
 * **out-of-room.** Every band footprint inside the spec's room rectangle: how far it reaches outside.
 * **description.** Statuses and attachments that contradict each other, by the spec's description rules
   (:mod:`dsl.descriptions`: a sitter has a seat, two hands at most, held or on one thing, ...).
@@ -50,7 +56,8 @@ Over the animation (every sample of ``app.animation.animate`` between keyframes;
 themselves are checked above): **walker-clearance**, the torso circles of a walking character and any
 other character must not overlap (clearance = centre distance − r_a − r_b ≥ 0; the failure's depth is
 the overlap), and **walker-collision**, a walking character's bands against furniture bands (the
-penetration depth above; its own seat of either end of the walk is exempt). One failure per pair and
+penetration depth above; its own seat of either end of the walk is exempt). A character lying in bed at a
+sample is its lying body there: a walker keeps clear of it as of furniture. One failure per pair and
 transition, at its worst sample, and only where the walk is worse than the two keyframes it joins.
 
 A failure is reported when its size exceeds ``tolerance`` (1 cm); a description failure always is.

@@ -14,7 +14,9 @@ them (cross-frame links, section 6.2.1); furniture keeps one variable for the wh
 attached child (a sitter on a chair, an item in a hand) has no position of its own: it is placed at
 its parent's anchor (a held item at the hand the compiler gave it, ``Attachment.hand``; an item on an
 item on top of it, at the parent's height); in the fine stage it keeps its own orientation (section
-6.1.3), kept relative to the parent's so that turning a chair turns its sitter. A child ``above`` a
+6.1.3), kept relative to the parent's so that turning a chair turns its sitter; a character lying on a bed
+(``anchor: lie``) lies along it at its mattress, turned as the bed's place to lie says, with no turn of its
+own, and its colliders are its lying body (``CompiledConstraints.category``). A child ``above`` a
 furniture (or ``free`` in a container) slides on the parent's top surface in the parent's frame; a
 movable item attached to nobody is bound to one of the furniture top surfaces the spec allows (and the
 room's floor, where its surface rule names the floor) and may jump between them. Either way its centre

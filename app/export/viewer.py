@@ -8,7 +8,9 @@ glTF export), the animation samples of :func:`app.animation.animate` and the key
 Playback pauses at each keyframe, as in the paper's video, while the side panel shows that
 keyframe's graph (characters blue, objects red, edges coloured by category, statuses under their
 node) and every instance's animation label. The page exposes ``window.snippetViewer`` (``seek(t)``,
-``instancePosition(id)``, ``keyframe()``, ...) for tests and scripting.
+``instancePosition(id)``, ``keyframe()``, ...) for tests and scripting. Where a character lies in bed,
+``postures.js`` (appended to the viewer's module only then) tips its figure back as the glTF export does, and
+adds ``snippetViewer.figure(id)`` and ``snippetViewer.recline(id)``.
 """
 
 from __future__ import annotations

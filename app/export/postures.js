@@ -6,6 +6,7 @@
 // export does (app/export/gltf.py, reclined).
 
 const RECLINED = DATA.instances.filter((inst) => inst.recline);
+const UPRIGHT = new Map(RECLINED.map((inst) => [inst.id, objects.get(inst.id).height])); // for the labels' height
 
 function reclineAt(inst, t) {
   const [i, j, f] = bracket(t);
@@ -25,6 +26,8 @@ function layDown() {
     group.position.set(bx, z + rise * r, -by);
     // three's "YXZ": the tip about the body's own axis first, then the turn about +Y (the glTF's yaw ∘ tilt)
     group.rotation.set(0, s.yaw, r * Math.PI / 2, "YXZ");
+    // its label over the figure as it is: over the lying body, not 1.6 m above the bed
+    objects.get(inst.id).height = UPRIGHT.get(inst.id) * (1 - r) + 2 * rise * r;
   }
 }
 

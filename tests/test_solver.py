@@ -441,3 +441,19 @@ def test_a_chair_facing_its_table_is_coarse_where_its_sitter_facing_the_same_tab
         assert len(kinds) == 1 or not flag  # never a chair and a person in one coarse group
         seen.add((kinds.pop() if len(kinds) == 1 else "mixed", flag))
     assert ("furniture", True) in seen and ("character", False) in seen
+
+
+@pytest.mark.parametrize("name, venue", [("front-desk-reception", "reception"), ("cook-onion-soup", "kitchen")])
+def test_the_met_seeking_polish_leaves_fewer_terms_unmet(name, venue):
+    """From a random start, the plain polish settles where the summed costs balance, many terms a little beyond
+    their tolerances; the second, met-seeking pass (counting unmet terms, a collision as ten) leaves fewer
+    unmet, collisions included, and never more collisions."""
+    snippet = read_snippet(f"examples/{name}.json")
+    problem = Problem(compile_constraints(load_spec(f"specs/{venue}.yaml"), snippet.keyframes))
+    x = problem.random_params(np.random.default_rng(0), 1, STAGE_3D)[0]
+    plain = problem.polish(x)
+    seek = problem.polish(plain, seek=True)
+    before, after = (problem.violations(p[None], STAGE_3D)[0] for p in (plain, seek))
+    assert after.sum() < before.sum()
+    pairs = len(problem.collision_depth(problem.decode(x[None]), STAGE_3D)[0])  # the collision terms come last
+    assert after[len(after) - pairs:].sum() <= before[len(before) - pairs:].sum()

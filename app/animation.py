@@ -455,6 +455,15 @@ def walking_cost(clearance: np.ndarray, radius: float, margin: float = 0.1) -> n
     return np.where(clearance < radius, 200.0 + 1000.0 * (radius - clearance), near)
 
 
+def _holding_circle(fp) -> tuple[float, float, float]:
+    """(x, y, radius): a circle in the body's frame that holds a band's footprint: the circle itself, or round a
+    box's or polygon's centroid through its farthest corner."""
+    if fp.shape == "circle":
+        return (*fp.offset, fp.radius)
+    cx, cy = fp.centroid()
+    return cx, cy, max(math.hypot(px - cx, py - cy) for px, py in fp.polygon())
+
+
 @dataclass(frozen=True)
 class _Body:
     """What of a character's body meets what while it walks: per band its height range and its reach
@@ -470,23 +479,11 @@ class _Body:
     @classmethod
     def of(cls, category: Category) -> _Body:
         bands = tuple((b.low, b.high, b.footprint.bounding_radius()) for b in category.bands)
-        circles = []
-        for b in category.bands:
-            fp = b.footprint
-            if fp.shape == "circle":
-                circles.append((b.low, b.high, *fp.offset, fp.radius))
-            else:
-                cx, cy = fp.centroid()
-                circles.append((b.low, b.high, cx, cy, max(math.hypot(px - cx, py - cy) for px, py in fp.polygon())))
+        circles = tuple((b.low, b.high, *_holding_circle(b.footprint)) for b in category.bands)
         named = [b for b in category.bands if b.name == "torso"]
         band = named[0] if named else max(category.bands, key=lambda b: b.footprint.bounding_radius())
-        fp = band.footprint
-        if fp.shape == "circle":
-            torso = math.hypot(*fp.offset) + fp.radius
-        else:
-            cx, cy = fp.centroid()
-            torso = math.hypot(cx, cy) + max(math.hypot(px - cx, py - cy) for px, py in fp.polygon())
-        return cls(max(r for *_, r in bands), bands, torso, tuple(circles))
+        cx, cy, radius = _holding_circle(band.footprint)
+        return cls(max(r for *_, r in bands), bands, math.hypot(cx, cy) + radius, circles)
 
     def reach_between(self, low: float, high: float) -> float | None:
         """The reach of the bands that share more than a touch of height with ``[low, high]`` (heights
@@ -1161,29 +1158,27 @@ class _Animator:
             return obstacle.torso + job.body.torso + self.clearance
         return job.body.reach_between(obstacle.low - job.z, obstacle.high - job.z)
 
-    def _slack(self, obstacles: list[_Obstacle], job: _Job) -> np.ndarray:
-        """Per cell, how far the walker's body would be from touching anything still (negative: inside)."""
-        body = job.body
-        slack = self.grid.walls - body.reach
+    def _margins(self, obstacles: list[_Obstacle], job: _Job):
+        """(obstacle, margin) of each obstacle the walker must keep from: not its own, not one it passes
+        over or under."""
         for obstacle in obstacles:
             if obstacle.node_id in job.exclude:
                 continue
             margin = self._margin(obstacle, job)
-            if margin is None:
-                continue
+            if margin is not None:
+                yield obstacle, margin
+
+    def _slack(self, obstacles: list[_Obstacle], job: _Job) -> np.ndarray:
+        """Per cell, how far the walker's body would be from touching anything still (negative: inside)."""
+        slack = self.grid.walls - job.body.reach
+        for obstacle, margin in self._margins(obstacles, job):
             np.minimum(slack, obstacle.field - margin, out=slack)
         return slack
 
     def _culprit(self, obstacles: list[_Obstacle], job: _Job, i: int, j: int) -> str:
         """What is nearest the walker's body at cell (i, j)."""
-        body = job.body
-        best, name = float(self.grid.walls[i, j] - body.reach), "the wall"
-        for obstacle in obstacles:
-            if obstacle.node_id in job.exclude:
-                continue
-            margin = self._margin(obstacle, job)
-            if margin is None:
-                continue
+        best, name = float(self.grid.walls[i, j] - job.body.reach), "the wall"
+        for obstacle, margin in self._margins(obstacles, job):
             value = float(obstacle.field[i, j] - margin)
             if value < best:
                 best, name = value, obstacle.node_id
@@ -1306,12 +1301,7 @@ class _Animator:
         i, j = grid.cells(x, y)
         near = job.slack[i, j] + 2 * math.hypot(grid.rx, grid.ry)
         out = np.minimum(grid.hx - np.abs(x), grid.hy - np.abs(y)) - job.body.reach
-        for obstacle in job.obstacles:
-            if obstacle.node_id in job.exclude:
-                continue
-            margin = self._margin(obstacle, job)
-            if margin is None:
-                continue
+        for obstacle, margin in self._margins(job.obstacles, job):
             close = obstacle.field[i, j] - margin < near
             if close.any():
                 value = grid.sample(obstacle.field, x[close], y[close]) - margin

@@ -21,7 +21,7 @@ from constraints import geometry as geo
 from constraints.errors import CompileError, edge_where
 from constraints.evaluate import compile_batch, static_value
 from dsl import ast
-from dsl.descriptions import attachments, top_meant, violations
+from dsl.descriptions import attachments, edge_facts, top_meant, violations
 from dsl.errors import did_you_mean
 from dsl.geometry import Room
 from dsl.spec import LIE, Category, Spec, Template
@@ -379,7 +379,7 @@ def compile_constraints(spec: Spec, keyframes: Sequence[KeyframeDescription]) ->
         for u, v, category, implicit in _edges_with_implicit(spec, keyframes, k):
             cu, cv = instances[u], instances[v]
             edge = spec.edges[category]
-            facts = _facts(keyframes, k, u, v)
+            facts = edge_facts(keyframes, k, u, v)
             if implicit is not None and spec.condition(edge.when, cu, cv, facts) is False:
                 continue  # an implied edge the category does not allow here: the rule does not apply
             if spec.condition(edge.when, cu, cv, facts) is False:
@@ -483,19 +483,6 @@ def _check_frame(spec: Spec, frame: KeyframeDescription, k: int, instances: dict
                                        f"(when: {ast.unparse(status.when)})", *where)
 
 
-def _facts(keyframes, k: int, u: str, v: str):
-    """had/has/will for u -> v around keyframe k: an interaction on the edge u -> v, a status on u's own
-    (statuses go on self edges only, interactions never do)."""
-    def facts(when: str, category: str, anyone: bool = False) -> bool:
-        j = {"had": k - 1, "has": k, "will": k + 1}[when]
-        if not 0 <= j < len(keyframes):
-            return False
-        if anyone:
-            return keyframes[j].has_from(u, category)
-        return keyframes[j].has(u, v, category) or keyframes[j].has(u, u, category)
-    return facts
-
-
 def _edges_with_implicit(spec: Spec, keyframes, k: int):
     """The interactions of keyframe k, then the implicit ones the spec's rules add (section 6.1.1)."""
     frame = keyframes[k]
@@ -514,7 +501,7 @@ def _edges_with_implicit(spec: Spec, keyframes, k: int):
                 if nu.id == nv.id or frame.has(nu.id, nv.id, rule.add) or (nu.id, nv.id, rule.add) in added:
                     continue
                 cu, cv = spec.categories[nu.category], spec.categories[nv.category]
-                if any(w != nv.id and spec.condition(rule.when, cu, cv, _facts(keyframes, k, w, nv.id))
+                if any(w != nv.id and spec.condition(rule.when, cu, cv, edge_facts(keyframes, k, w, nv.id))
                        for w in readers):
                     added.add((nu.id, nv.id, rule.add))
                     yield nu.id, nv.id, rule.add, rule.name

@@ -172,8 +172,9 @@ def over_capacity(top: str, children: Sequence[str], capacity: int) -> str:
 
 
 def edge_facts(frames: Sequence[KeyframeDescription], k: int, u: str, v: str):
-    """The had/has/will tests of a spec condition for u -> v in keyframe k (as the constraint compiler): an
-    interaction on u -> v, or a status of u."""
+    """The had/has/will tests of a spec condition for u -> v in keyframe k (the constraint compiler's too): an
+    interaction on u -> v, a status of u (statuses go on self edges only, interactions never do), or with
+    ``anyone`` an interaction from u to any node; false before the first keyframe and after the last."""
     def facts(when: str, category: str, anyone: bool = False) -> bool:
         j = {"had": k - 1, "has": k, "will": k + 1}[when]
         if not 0 <= j < len(frames):

@@ -53,7 +53,9 @@ What it measures, per keyframe:
 * **description.** Statuses and attachments that contradict each other, by the spec's description rules
   (:mod:`dsl.descriptions`: a sitter has a seat, two hands at most, held or on one thing, ...), and a top
   with a ``capacity`` that holds more: the children whose links name it (or mean it: a parent's only top)
-  and the items that lie on it without such a link (loose, or free on a parent with several tops).
+  and the items that lie on it without such a link (loose, or free on a parent with several tops). An item on
+  or in a top with a ``headroom`` that is taller than that is a **collision** with what is above the top (a
+  shelf, a lid), by how far it reaches into it.
 
 Over the animation (every sample of ``app.animation.animate`` between keyframes; the keyframes
 themselves are checked above): **walker-clearance**, the torso circles of a walking character and any
@@ -78,7 +80,7 @@ from shapely.geometry import MultiPoint, Point, Polygon
 from shapely.geometry import box as shapely_box
 
 from app.animation import Animation, animate
-from dsl.descriptions import CAPACITY, Link, attachments, over_capacity, violations
+from dsl.descriptions import CAPACITY, HEADROOM, Link, attachments, over_capacity, too_tall, violations
 from dsl.geometry import Footprint
 from dsl.spec import Category, Spec
 from snippet.errors import UserError
@@ -591,6 +593,13 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> l
         if capacity is not None and len(set(children)) > capacity:
             children = sorted(set(children))
             fail("description", [owner, *children], None, f"{CAPACITY}: {over_capacity(name, children, capacity)}")
+        headroom = cats[owner].tops[name].headroom
+        for child in sorted(set(children)) if headroom is not None else ():
+            over = cats[child].height - headroom  # it reaches into the shelf or the lid above the top
+            if over > tolerance:
+                fail("collision", [child, owner], over,
+                     f"{HEADROOM}: {owner} {too_tall(name, child, cats[child].height, headroom)}: it reaches "
+                     f"{over:.3f} m into what is above it")
 
     # what the spec lets share a place: items on or in one parent whose top shares (ingredients mixing in a
     # bowl), and items of one category that stacks held by one holder (a pile of menus in one hand)

@@ -92,8 +92,10 @@ def describe_categories(spec: Spec) -> list[dict]:
         else:
             shape = f"polygon ({len(fp.vertices)} vertices)"
         capacity = {name: top.capacity for name, top in c.tops.items() if top.capacity is not None}
+        headroom = {name: top.headroom for name, top in c.tops.items() if top.headroom is not None}
         rows.append({"category": c.name, "kind": c.kind, "roles": sorted(c.roles), "footprint": shape,
                      "bands": [[b.name, b.low, b.high] for b in c.bands], "tops": sorted(c.tops),
                      **({"capacity": capacity} if capacity else {}),  # a top's, where one has a capacity
+                     **({"headroom": headroom} if headroom else {}),  # a top's, where one has a headroom
                      "sides": sorted(c.sides), "radius": round(c.radius, 4)})
     return rows

@@ -130,7 +130,8 @@ class Violation:
     count: int  # how many others the node is linked to (the bounds are on this)
     partners: tuple[str, ...]  # those others
     edges: tuple[str, ...] = ()  # the spec's edge categories whose links the rule counts
-    top: str | None = None  # a top's capacity (rule.most) is exceeded: the top's name, the partners on it
+    top: str | None = None  # a top's capacity (rule.most) or headroom is exceeded: the top's name, the partners on it
+    detail: str | None = None  # what the node has, in words, where the rule is a top's headroom
 
     def _what(self) -> tuple[str, str]:
         """``("is sitting but the child of no 'sit on' link", "at least 1")``: what the node has, and the bound."""
@@ -147,6 +148,8 @@ class Violation:
     def reason(self) -> str:
         """``is sitting but the child of no 'sit on' link (at least 1)``; for a top's capacity, ``has 4 items on its
         top 'top' (g1, g2, g3, g4), more than its capacity of 3``."""
+        if self.detail is not None:
+            return self.detail
         if self.top is not None:
             return over_capacity(self.top, self.partners, self.rule.most)
         what, bound = self._what()
@@ -169,6 +172,15 @@ def over_capacity(top: str, children: Sequence[str], capacity: int) -> str:
     "has 2 items on its top 'top' (glass-1, glass-2), more than its capacity of 1"
     """
     return f"has {len(children)} items on its top {top!r} ({', '.join(children)}), more than its capacity of {capacity}"
+
+
+def too_tall(top: str, child: str, height: float, headroom: float) -> str:
+    """What a top holding an item taller than its headroom has, in words (the compiler's and ``snippet check``'s).
+
+    >>> too_tall("shelf", "bottle-1", 0.32, 0.25)
+    "has bottle-1 (0.32 m tall) on its top 'shelf', which has 0.25 m of headroom"
+    """
+    return f"has {child} ({height:g} m tall) on its top {top!r}, which has {headroom:g} m of headroom"
 
 
 def edge_facts(frames: Sequence[KeyframeDescription], k: int, u: str, v: str):
@@ -245,10 +257,12 @@ def violations(spec, frame: KeyframeDescription, links: Iterable[Link], k: int =
                     t.kind == "attachment" and t.anchor in rule.links for t in e.templates)))
                 out.append(Violation(rule, k, node.id, node.category, len(partners), partners, edges))
         out.extend(_over_capacity(spec, node, links, k))
+        out.extend(_too_tall(spec, frame, node, links, k))
     return out
 
 
 CAPACITY = "capacity"  # the name of the rule a top's capacity is (a Violation's rule, in messages)
+HEADROOM = "headroom"  # the name of the rule a top's headroom is
 
 
 def _over_capacity(spec, node, links: list[Link], k: int) -> list[Violation]:
@@ -266,6 +280,25 @@ def _over_capacity(spec, node, links: list[Link], k: int) -> list[Violation]:
             rule = DescriptionRule(CAPACITY, frozenset({"top"}), "parent", most=top.capacity)
             edges = tuple(sorted({link.edge for link in links if link.parent == node.id and link.child in children}))
             out.append(Violation(rule, k, node.id, node.category, len(children), children, edges, top=name))
+    return out
+
+
+def _too_tall(spec, frame: KeyframeDescription, node, links: list[Link], k: int) -> list[Violation]:
+    """A node whose top has a ``headroom`` and a child linked onto it (``anchor: top`` links that mean that top)
+    taller than that (a bottle too tall for the shelf it is put on): one violation per such child."""
+    category = spec.categories.get(node.category)
+    out = []
+    for name, top in (category.tops.items() if category is not None else ()):
+        if top.headroom is None:
+            continue
+        for link in links:
+            if link.parent != node.id or link.anchor != "top" or link.top != name:
+                continue
+            child = spec.categories.get(frame.node(link.child).category)
+            if child is not None and child.height > top.headroom + 1e-9:
+                rule = DescriptionRule(HEADROOM, frozenset({"top"}), "parent")
+                out.append(Violation(rule, k, node.id, node.category, 1, (link.child,), (link.edge,), top=name,
+                                     detail=too_tall(name, link.child, child.height, top.headroom)))
     return out
 
 

@@ -211,6 +211,7 @@ class Surface:
     footprint: Footprint
     shares: bool = False  # what rests on or in it may overlap (ingredients mixing in a bowl)
     capacity: int | None = None  # at most this many items on or in it at once (None: as many as fit)
+    headroom: float | None = None  # how tall an item fits on or in it (a shelf under the next one; None: any)
 
 
 @dataclass(frozen=True)

@@ -859,7 +859,8 @@ class _Checker:
         for top_name, top in data.get("tops", {}).items():
             top_fp = _footprint(top["footprint"], top.get("offset", (0, 0))) if "footprint" in top else footprint
             tops[top_name] = Surface(top_name, float(top["height"]), top_fp, bool(top.get("shares", False)),
-                                     int(top["capacity"]) if "capacity" in top else None)
+                                     int(top["capacity"]) if "capacity" in top else None,
+                                     float(top["headroom"]) if "headroom" in top else None)
         if tops and kind == "character":  # furniture (a table, a pot) and items (a tray, a plate) have tops
             raise self.error(path + ("tops",), "a character has no top surfaces: furniture and items have them")
         sides = dict(footprint.default_sides())

@@ -21,8 +21,9 @@ furniture (or ``free`` in a container), and any child on an item's top (glasses 
 parent's top surface in the parent's frame, on the top its link names (else any of them, or the first where it
 is not free); a movable item attached to nobody is bound to one of the top surfaces the spec allows, of
 furniture or of items (and the room's floor, where its surface rule names the floor) and may jump between
-them, never onto what rests on it, and a top with a ``capacity`` is offered to no more items than it has room
-for (:meth:`Problem._resting_places`). Either way its centre
+them, never onto what rests on it, a top with a ``capacity`` is offered to no more items than it has room
+for, and a top with a ``headroom`` to no item taller than that (:meth:`Problem._resting_places`). Either way its
+centre
 ranges over the top's box shrunk by its footprint's extent at its turn, and a turn at which it would not
 fit becomes the nearest one at which it does, so that the whole footprint stays on the top; with no
 constraint that turns it, it lies square to the top. A child ``under`` a furniture slides in the same way
@@ -289,12 +290,15 @@ class Problem:
         item is offered an item's top only where that item does not, through links and the places offered before
         it, rest on it; items in instance order); and a top with a ``capacity`` is offered to no more items than it
         has room for after the children its links put there (to the free children first, then to the loose items,
-        in instance order), so that no choice can overfill it. An item that the capacities leave with no top keeps
-        its tops (and ``snippet check`` reports the overfilled one)."""
+        in instance order), so that no choice can overfill it; a top with a ``headroom`` is offered to no item
+        taller than that. An item that the capacities or headrooms leave with no top keeps its tops (and ``snippet
+        check`` reports the overfilled one, or the item too tall for it)."""
         compiled, spec, cats = self.compiled, self.compiled.spec, self.compiled.categories
         out: dict[tuple[int, int], tuple[tuple[int, int], ...]] = {}
         capacity = {row: top.capacity for (i, name), row in self._top_rows.items()
                     if (top := cats[i].tops[name]).capacity is not None}
+        headroom = {row: top.headroom for (i, name), row in self._top_rows.items()
+                    if (top := cats[i].tops[name]).headroom is not None}
         allowed: dict[str, set[str]] = {}  # item category -> the categories whose tops it may rest on
         tops: dict[tuple[str, str], list[str]] = {}  # (item category, holder category) -> those tops' names
         for k in range(self.n_frames):
@@ -314,7 +318,8 @@ class Problem:
                 if a.top is not None:
                     out[(k, i)] = ((parent, self._top_rows[(parent, a.top)]),)
                 else:
-                    out[(k, i)] = _offer([(parent, r) for r in surface_rows.get(parent, [])], room)
+                    out[(k, i)] = _offer(_headroom_for([(parent, r) for r in surface_rows.get(parent, [])],
+                                                  cats[i].height, headroom), room)
             for i in here:
                 if cats[i].kind != "item" or i in links:
                     continue
@@ -333,7 +338,7 @@ class Problem:
                         tops[key] = spec.tops_for(cats[i], cats[j])
                     rows += [(j, self._top_rows[(j, name)]) for name in tops[key]]
                 if rows:
-                    out[(k, i)] = _offer(rows, room)
+                    out[(k, i)] = _offer(_headroom_for(rows, cats[i].height, headroom), room)
         return out
 
     def _lies(self, var: Variable) -> bool:
@@ -1376,6 +1381,13 @@ def _fitting(turn, radius, vertices, half_x, half_y, table, index):
             turn = np.where(use, snapped, turn)
             ex, ey = _extents(turn, radius, vertices)
     return turn, ex, ey
+
+
+def _headroom_for(rows: list[tuple[int, int]], height: float, headroom: dict[int, float]) -> list[tuple[int, int]]:
+    """The (parent, surface row) places whose top has the ``headroom`` (or none) for an item ``height`` tall; all
+    of them where none has (the check reports the item too tall for where it rests)."""
+    kept = [(p, r) for p, r in rows if r not in headroom or height <= headroom[r] + 1e-9]
+    return kept or rows
 
 
 def _offer(rows: list[tuple[int, int]], room: dict[int, int]) -> tuple[tuple[int, int], ...]:

@@ -258,11 +258,13 @@ def violations(spec, frame: KeyframeDescription, links: Iterable[Link], k: int =
                 out.append(Violation(rule, k, node.id, node.category, len(partners), partners, edges))
         out.extend(_over_capacity(spec, node, links, k))
         out.extend(_too_tall(spec, frame, node, links, k))
+        out.extend(_overfull(spec, frame, node, links, k))
     return out
 
 
 CAPACITY = "capacity"  # the name of the rule a top's capacity is (a Violation's rule, in messages)
 HEADROOM = "headroom"  # the name of the rule a top's headroom is
+ROOM_ON_TOP = "room on the top"  # the rule that what is linked onto a top fits on it without overlapping
 
 
 def _over_capacity(spec, node, links: list[Link], k: int) -> list[Violation]:
@@ -299,6 +301,40 @@ def _too_tall(spec, frame: KeyframeDescription, node, links: list[Link], k: int)
                 rule = DescriptionRule(HEADROOM, frozenset({"top"}), "parent")
                 out.append(Violation(rule, k, node.id, node.category, 1, (link.child,), (link.edge,), top=name,
                                      detail=too_tall(name, link.child, child.height, top.headroom)))
+    return out
+
+
+def overfull(top: str, children: Sequence[str], covered: float, area: float) -> str:
+    """What a top with more linked onto it than its area holds has, in words.
+
+    >>> overfull("top", ["b1", "b2"], 0.0816, 0.06)  # doctest: +ELLIPSIS
+    "has 2 items on its top 'top' (b1, b2) whose footprints cover 0.082 m², more than the top's 0.060 m²: they ..."
+    """
+    shown = ", ".join(children) if len(children) <= 8 else f"{', '.join(children[:6])}, … {len(children) - 6} more"
+    return (f"has {len(children)} items on its top {top!r} ({shown}) whose footprints cover "
+            f"{covered:.3f} m², more than the top's {area:.3f} m²: they cannot lie on it without overlapping")
+
+
+def _overfull(spec, frame: KeyframeDescription, node, links: list[Link], k: int) -> list[Violation]:
+    """A top (one that does not ``share``) whose linked children's footprints (``anchor: top`` links that mean
+    it) cover more than its own footprint's area: no placement puts them all on it apart, so the description
+    asks the impossible. A necessary condition only: items whose areas fit may still not pack."""
+    category = spec.categories.get(node.category)
+    out = []
+    for name, top in (category.tops.items() if category is not None else ()):
+        if top.shares:
+            continue
+        children = tuple(dict.fromkeys(link.child for link in links
+                                       if link.parent == node.id and link.anchor == "top" and link.top == name))
+        kinds = [spec.categories.get(frame.node(child).category) for child in children]
+        if len(children) < 2 or any(kind is None for kind in kinds):
+            continue
+        covered, area = sum(kind.footprint.area for kind in kinds), top.footprint.area
+        if covered > area + 1e-9:
+            rule = DescriptionRule(ROOM_ON_TOP, frozenset({"top"}), "parent")
+            edges = tuple(sorted({link.edge for link in links if link.parent == node.id and link.child in children}))
+            out.append(Violation(rule, k, node.id, node.category, len(children), children, edges, top=name,
+                                 detail=overfull(name, children, covered, area)))
     return out
 
 

@@ -61,6 +61,17 @@ class Footprint:
         return {"front": ((fx, fy0), (fx, fy1)), "left": ((fx, fy1), (bx, by1)),
                 "back": ((bx, by1), (bx, by0)), "right": ((bx, by0), (fx, fy0))}
 
+    @property
+    def area(self) -> float:
+        """The footprint's area in square metres.
+
+        >>> Footprint("box", size=(0.6, 1.1)).area, round(Footprint("circle", radius=0.1).area, 4)
+        (0.66, 0.0314)
+        """
+        if self.shape == "circle":
+            return math.pi * self.radius ** 2
+        return abs(signed_area(self.polygon()))
+
     def centroid(self) -> Point2:
         if self.shape == "circle":
             return self.offset

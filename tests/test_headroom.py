@@ -139,3 +139,34 @@ def test_the_check_reports_an_item_taller_than_its_shelf(pantry):
                                           "0.4 m of headroom: it reaches 0.100 m into what is above it")
     poses["bottle"] = ObjectPose((0.0, 0.2, 0.9), 0.0)  # on the top: no headroom there
     assert check_snippet(Snippet("stock", "pantry", (frame,), (poses,)), pantry).passed
+
+
+# -- room on a top: what is linked onto it must fit on it ---------------------------------------------------
+
+
+def crowded_shelf(n: int) -> G:
+    return G.build([("cabinet", "cabinet")] + [(f"cup-{i:02}", "cup") for i in range(n)],
+                   [(f"cup-{i:02}", "cabinet", "shelved") for i in range(n)])
+
+
+def test_more_cups_than_a_shelf_s_area_holds_are_refused(pantry):
+    # the shelf is 0.36 x 0.76 m (0.2736 m²), a cup 0.04 m round (0.00503 m²): 54 fit by area, 55 do not
+    check_descriptions(pantry, [crowded_shelf(54)])
+    with pytest.raises(CompileError) as info:
+        check_descriptions(pantry, [crowded_shelf(55)])
+    assert str(info.value) == (
+        "$.keyframes[0]: keyframe 1: 'cabinet' (cabinet) has 55 items on its top 'shelf' (cup-00, cup-01, cup-02, "
+        "cup-03, cup-04, cup-05, … 49 more) whose footprints cover 0.276 m², more than the top's 0.274 m²: they "
+        "cannot lie on it without overlapping")
+    shared = parse_spec(PANTRY.replace("headroom: 0.4}", "headroom: 0.4, shares: true}"), "pantry.yaml")
+    check_descriptions(shared, [crowded_shelf(55)])  # a top that shares holds what overlaps
+
+
+def test_instantiate_refuses_an_overfull_top_and_writes_nothing(tmp_path, capsys):
+    spec_path, keyframes, out = tmp_path / "pantry.yaml", tmp_path / "k.json", tmp_path / "s.json"
+    spec_path.write_text(PANTRY, encoding="utf-8")
+    write_snippet(Snippet("stock", "pantry", (crowded_shelf(60),)), keyframes)
+    assert main(["instantiate", str(keyframes), "--spec", str(spec_path), "-o", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "they cannot lie on it without overlapping" in err and "Traceback" not in err
+    assert not out.exists()

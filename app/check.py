@@ -43,12 +43,12 @@ What it measures, per keyframe:
   it) must rest on some top, a furniture's or an item's (food on a plate), or on the floor where the spec's
   surface rules name the floor for it; on the floor it is **unsupported** where they do not and the spec
   gives it a surface to rest on that is in the keyframe.
-* **off-seat / off-hand / off-anchor.** A sitter at its seat anchor (the seat's planar point, at the
-  seat's base height), a held item at one of its holder's hand anchors, a worn item at its wearer's position:
-  the 3D distance from where it should be. A lying character (**off-anchor**, **overhang**): its body's
-  centre at its bed's place to lie (``lie``: the point, at the mattress), its head at the head end (how far
-  its head is from where it would be were it turned along the bed as ``lie.head`` says), all of its lying
-  body on the bed's footprint.
+* **off-seat / off-hand / off-anchor.** A sitter at a seat anchor of its seat (the nearest of its
+  ``seats``: the seat's planar point, at the seat's base height), a held item at one of its holder's hand anchors,
+  a worn item at its wearer's position: the 3D distance from where it should be. A lying character
+  (**off-anchor**, **overhang**): its body's centre at its bed's place to lie (``lie``: the point, at the
+  mattress), its head at the head end (how far its head is from where it would be were it turned along the bed
+  as ``lie.head`` says), all of its lying body on the bed's footprint.
 * **out-of-room.** Every band footprint inside the spec's room rectangle: how far it reaches outside.
 * **description.** Statuses and attachments that contradict each other, by the spec's description rules
   (:mod:`dsl.descriptions`: a sitter has a seat, two hands at most, held or on one thing, ...), and a top
@@ -512,10 +512,12 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> l
         exempt.add(frozenset((link.child, link.parent)))
         here = np.array(poses[child].position, dtype=float)
         if link.anchor in ("seat", "hand") or (link.anchor == "position" and pc.kind != "item"):
-            if link.anchor == "seat":
-                target = _anchor_point(pc.seat, poses[parent])
-                target[2] = poses[parent].position[2]  # a sitter's frame stays at its seat's base
-                kind, what = "off-seat", f"the seat of {parent}"
+            if link.anchor == "seat":  # whichever of the parent's seats is nearest (a sofa for three)
+                seats = [_anchor_point(seat, poses[parent]) for seat in (pc.seats or (pc.seat,))]
+                for seat in seats:
+                    seat[2] = poses[parent].position[2]  # a sitter's frame stays at its seat's base
+                target = min(seats, key=lambda point: float(np.linalg.norm(here - point)))
+                kind, what = "off-seat", f"the {'nearest ' if len(seats) > 1 else ''}seat of {parent}"
             elif link.anchor == "hand":  # whichever of the holder's hands is nearest
                 hands = [_anchor_point(hand, poses[parent]) for hand in (pc.hands or (pc.hand,))]
                 target = min(hands, key=lambda point: float(np.linalg.norm(here - point)))

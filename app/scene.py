@@ -197,13 +197,15 @@ def _check_attachments(scene: Scene, spec, compiled, data: dict) -> None:
         pz = parent.position[2]
         lx, ly = local_point(parent, cx, cy)  # the child in the parent's frame
         problem = None
-        if a.anchor in ("hand", "seat"):
-            anchor = pc.hand if a.anchor == "hand" else pc.seat
-            gap = math.hypot(lx - anchor.offset[0], ly - anchor.offset[1])
+        if a.anchor in ("hand", "seat"):  # the nearest of the parent's hands or seats
+            anchors = (pc.hands or (pc.hand,)) if a.anchor == "hand" else (pc.seats or (pc.seat,))
+            gaps = [math.hypot(lx - p.offset[0], ly - p.offset[1]) for p in anchors]
             if a.anchor == "hand":
-                gap = math.hypot(gap, cz - pz - anchor.height)
+                gaps = [math.hypot(g, cz - pz - p.height) for g, p in zip(gaps, anchors, strict=True)]
+            gap = min(gaps)
             if gap > ANCHOR_TOLERANCE:
-                problem = f"is {gap:.2f} m from the {a.anchor} of {a.parent!r} ({a.edge!r})"
+                nearest = "nearest " if len(anchors) > 1 else ""
+                problem = f"is {gap:.2f} m from the {nearest}{a.anchor} of {a.parent!r} ({a.edge!r})"
         elif a.anchor == "top":  # the top the link names, else the one at the child's height (a desk's lower top)
             top = pc.tops[a.top] if a.top else min(pc.tops.values(), key=lambda s: abs(cz - pz - s.height))
             fp = top.footprint

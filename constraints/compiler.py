@@ -112,7 +112,8 @@ class Attachment:
     anchor: str  # seat | hand | top | position | floor | under
     free: bool  # the child slides on the parent's top surface rather than being fixed to it
     edge: str
-    hand: int = 0  # anchor hand: which of the parent's hands (Category.hands) holds the child
+    hand: int = 0  # anchor hand: which of the parent's hands (Category.hands) holds the child; anchor seat: which
+    # of its seats (Category.seats) the child sits on
     top: str | None = None  # anchor top: which of the parent's tops (None: any of them, the solver picks; top_meant)
 
 
@@ -526,29 +527,32 @@ def check_descriptions(spec: Spec, keyframes: Sequence[KeyframeDescription]) -> 
 
 
 def _assign_hands(attachments: list[Attachment], categories: dict[str, Category]) -> list[Attachment]:
-    """Which hand holds each held item (``Attachment.hand``): the one it was in the keyframe before, else
-    a free one (the first free of the holder's ``hands``, items in id order); an item of a category that
-    ``stacks`` joins a hand that holds its category already. With every hand taken, the least loaded."""
+    """Which hand holds each held item, and which seat each sitter takes (``Attachment.hand``): the one it had
+    in the keyframe before, else a free one (the first free of the parent's ``hands`` or ``seats``, children in id
+    order); an item of a category that ``stacks`` joins a hand that holds its category already. With every hand
+    or seat taken, the least loaded (and the description rules usually refuse it)."""
     out = list(attachments)
-    before: dict[tuple[str, str], int] = {}
+    before: dict[tuple[str, str, str], int] = {}
     for k in sorted({a.frame for a in attachments}):
-        held = [(n, a) for n, a in enumerate(out) if a.frame == k and a.anchor == "hand"]
-        now: dict[tuple[str, str], int] = {}
-        for parent in dict.fromkeys(a.parent for _, a in held):
-            items = sorted(((n, a) for n, a in held if a.parent == parent),
-                           key=lambda item: ((item[1].child, parent) not in before, item[1].child))
-            count = max(len(categories[parent].hands), 1)
-            load: dict[int, list[str]] = {h: [] for h in range(count)}
-            for n, a in items:
-                kind = categories[a.child]
-                hand = before.get((a.child, parent))
-                if hand is None or hand >= count or (load[hand] and not (kind.stacks and kind.name in load[hand])):
-                    piles = [h for h in range(count) if kind.stacks and kind.name in load[h]]
-                    free = [h for h in range(count) if not load[h]]
-                    hand = (piles or free or [min(range(count), key=lambda h: len(load[h]))])[0]
-                load[hand].append(kind.name)
-                now[(a.child, parent)] = hand
-                out[n] = replace(a, hand=hand)
+        now: dict[tuple[str, str, str], int] = {}
+        for anchor in ("hand", "seat"):
+            linked = [(n, a) for n, a in enumerate(out) if a.frame == k and a.anchor == anchor]
+            for parent in dict.fromkeys(a.parent for _, a in linked):
+                children = sorted(((n, a) for n, a in linked if a.parent == parent),
+                                  key=lambda item: ((anchor, item[1].child, parent) not in before, item[1].child))
+                slots = categories[parent].hands if anchor == "hand" else categories[parent].seats
+                count = max(len(slots), 1)
+                load: dict[int, list[str]] = {h: [] for h in range(count)}
+                for n, a in children:
+                    kind = categories[a.child]
+                    slot = before.get((anchor, a.child, parent))
+                    if slot is None or slot >= count or (load[slot] and not (kind.stacks and kind.name in load[slot])):
+                        piles = [h for h in range(count) if kind.stacks and kind.name in load[h]]
+                        free = [h for h in range(count) if not load[h]]
+                        slot = (piles or free or [min(range(count), key=lambda h: len(load[h]))])[0]
+                    load[slot].append(kind.name)
+                    now[(anchor, a.child, parent)] = slot
+                    out[n] = replace(a, hand=slot)
         before = now
     return out
 

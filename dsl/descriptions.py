@@ -73,6 +73,7 @@ class DescriptionRule:
     path: tuple = ()  # where the spec declares it (empty for a default rule)
     exempt: frozenset[str] = frozenset()  # categories or roles of partners that are not counted (menus stack)
     needs: frozenset[str] = frozenset()  # the rule applies only to a node with a partner of these (a pot with soup)
+    per_seat: bool = False  # ``most`` is per seat of the node's category (its ``seats``; one where it has a seat)
 
     def counts(self, link: Link) -> bool:
         return link.anchor in self.links or link.edge in self.links
@@ -95,7 +96,14 @@ class DescriptionRule:
             bounds, n = (f"exactly {self.least}" if self.least else "no"), self.least or 1
         else:
             bounds, n = (f"{self.least} to {self.most}" if self.least else f"<= {self.most}"), self.most
-        return f"{who} is the {self.role} of {bounds} {'/'.join(sorted(self.links))} link{'s' * (n != 1)}"
+        each = " per seat it has" if self.per_seat else ""
+        return f"{who} is the {self.role} of {bounds} {'/'.join(sorted(self.links))} link{'s' * (n != 1)}{each}"
+
+    def bound(self, category) -> int | None:
+        """``most`` for a node of ``category``: per seat for a ``per_seat`` rule (a sofa for three takes three)."""
+        if self.most is None or not self.per_seat or category is None:
+            return self.most
+        return self.most * max(len(category.seats), 1)
 
 
 # Universal rules of plausible descriptions; a spec gets each one where the status and anchors it names exist.
@@ -106,6 +114,7 @@ DEFAULT_RULES: tuple[DescriptionRule, ...] = (
     DescriptionRule("one seat at a time", frozenset({"seat"}), "child", most=1),
     DescriptionRule("at most two items in hand", frozenset({"hand"}), "parent", most=2),
     DescriptionRule("held, or on or in one thing", frozenset({"hand", "top", "position"}), "child", most=1),
+    DescriptionRule("a sitter per seat", frozenset({"seat"}), "parent", most=1, per_seat=True),
 )
 
 # Lying down (a `lie` link lays a character on a bed): defaults of a spec whose attachments lie, and only there.
@@ -132,6 +141,7 @@ class Violation:
     edges: tuple[str, ...] = ()  # the spec's edge categories whose links the rule counts
     top: str | None = None  # a top's capacity (rule.most) or headroom is exceeded: the top's name, the partners on it
     detail: str | None = None  # what the node has, in words, where the rule is a top's headroom
+    most: int | None = None  # the rule's upper bound for this node, where it differs (per seat)
 
     def _what(self) -> tuple[str, str]:
         """``("is sitting but the child of no 'sit on' link", "at least 1")``: what the node has, and the bound."""
@@ -141,7 +151,8 @@ class Violation:
         else:
             has = (f"the {self.rule.role} of {self.count} {kinds} link{'s' * (self.count != 1)} "
                    f"({', '.join(self.partners)})")
-        bound = f"at least {self.rule.least}" if self.count < self.rule.least else f"at most {self.rule.most}"
+        most = self.rule.most if self.most is None else self.most
+        bound = f"at least {self.rule.least}" if self.count < self.rule.least else f"at most {most}"
         return f"{f'is {self.rule.when} but ' if self.rule.when else 'is '}{has}", bound
 
     @property
@@ -252,10 +263,12 @@ def violations(spec, frame: KeyframeDescription, links: Iterable[Link], k: int =
                 continue
             if rule.exempt:
                 partners = tuple(p for p in partners if not rule.exempt & _labels(spec, frame, p))
-            if len(partners) < rule.least or (rule.most is not None and len(partners) > rule.most):
+            most = rule.bound(spec.categories.get(node.category))
+            if len(partners) < rule.least or (most is not None and len(partners) > most):
                 edges = tuple(sorted(e.name for e in spec.edges.values() if e.name in rule.links or any(
                     t.kind == "attachment" and t.anchor in rule.links for t in e.templates)))
-                out.append(Violation(rule, k, node.id, node.category, len(partners), partners, edges))
+                out.append(Violation(rule, k, node.id, node.category, len(partners), partners, edges,
+                                     most=most if most != rule.most else None))
         out.extend(_over_capacity(spec, node, links, k))
         out.extend(_too_tall(spec, frame, node, links, k))
         out.extend(_overfull(spec, frame, node, links, k))

@@ -99,6 +99,7 @@ class Category:
     stacks: bool = False  # items of this category attached to one parent may overlap each other (a pile of menus)
     lie: LiePlace | None = None  # furniture: a place to lie (a bed), where a `lie` attachment lays a character
     lying: LyingBody | None = None  # characters: the body lying down (declared, or from the standing bands)
+    seats: tuple[Anchor, ...] = ()  # every seat, the first is ``seat``: where sitters go, in turn (a sofa for three)
 
     @cached_property  # read for every category pair a condition is evaluated for: built once
     def labels(self) -> frozenset[str]:
@@ -882,9 +883,19 @@ class _Checker:
             lying = _lying_body(data.get("lying", defaults.get("lying", {})), tuple(bands), head)
         elif "lying" in data:
             raise self.error(path + ("lying",), "only characters lie down (a 'lying' body); a bed has a 'lie'")
+        seats = self.seats(data, path)
         return Category(name, kind, frozenset(data.get("roles", [])), footprint, tuple(bands), tops, sides,
-                        _anchor(data.get("seat")), head, hands[0] if hands else None,
-                        frozenset(data.get("produces", [])), hands, bool(data.get("stacks", False)), lie, lying)
+                        seats[0] if seats else None, head, hands[0] if hands else None,
+                        frozenset(data.get("produces", [])), hands, bool(data.get("stacks", False)), lie, lying, seats)
+
+    def seats(self, data: dict, path) -> tuple[Anchor, ...]:
+        """A category's seats: its ``seats`` (every one, in order), or its one ``seat``; empty when it has none."""
+        if "seat" in data and "seats" in data:
+            raise self.error(path + ("seats",), "give 'seat' (one seat) or 'seats' (every seat, the first is "
+                             "v.seat), not both")
+        if "seats" in data:
+            return tuple(_anchor(seat) for seat in data["seats"])
+        return (_anchor(data["seat"]),) if data.get("seat") is not None else ()
 
     def lie_place(self, data: dict, path, footprint: Footprint, sides: dict) -> LiePlace:
         """A furniture's ``lie``: its height, the point in its footprint where a lying body's centre goes, and

@@ -49,7 +49,7 @@ def json_path(parts) -> str:
 def check_format(data, name: str, fmt: str, version: int, error: type[DataError] = DataError) -> None:
     """A versioned file's ``format`` and ``version``, when given, must be ``fmt`` and ``version``."""
     if isinstance(data, dict) and data.get("format") not in (None, fmt):
-        raise error(f"{name}: $.format: expected {fmt!r} here, but the file says {data.get('format')!r}")
+        raise error(f"{name}: $.format: must be {fmt!r} here, not {data.get('format')!r}")
     if isinstance(data, dict) and data.get("format") == fmt and data.get("version") not in (None, version):
         raise error(f"{name}: $.version: version {data.get('version')!r} is not supported (this is "
                     f"version {version})")

@@ -359,8 +359,7 @@ class Problem:
         for (frame, child), a in self._attach.items():
             if frame != k or self.index[a.parent] != i or a.free or a.anchor in ("top", "floor", "under"):
                 continue
-            hands = own.hands or (own.hand,)
-            anchor = {"seat": own.seat, "hand": hands[a.hand % len(hands)], LIE: own.lie}.get(a.anchor)
+            anchor = _anchor_of(own, a)
             offset = float(np.hypot(*anchor.offset)) if anchor is not None else 0.0
             out = max(out, offset + self._reach(k, self.index[child]))
         return out
@@ -443,8 +442,7 @@ class Problem:
                     a = self._attach[(k, self.compiled.instances[var.instance])]
                     parent = self.index[a.parent]
                     holder = self.compiled.category(k, parent)  # a lying holder's hands are where they lie
-                    hands = holder.hands or (holder.hand,)
-                    anchor = {"seat": holder.seat, "hand": hands[a.hand % len(hands)], LIE: holder.lie}.get(a.anchor)
+                    anchor = _anchor_of(holder, a)
                     if a.anchor == "top":  # the top it names, else the first (a free child is a surface variable)
                         row = self.surfaces[self._top_rows[(parent, a.top or next(iter(cats[parent].tops)))]]
                         offset, height = (row[1], row[2]), row[5]
@@ -1381,6 +1379,17 @@ def _fitting(turn, radius, vertices, half_x, half_y, table, index):
             turn = np.where(use, snapped, turn)
             ex, ey = _extents(turn, radius, vertices)
     return turn, ex, ey
+
+
+def _anchor_of(parent, a):
+    """The anchor of ``parent`` (a category) that attachment ``a`` holds its child at: the seat it sits on (of the
+    parent's ``seats``), the hand that holds it, the place to lie; None for any other anchor."""
+    if a.anchor == "seat":
+        return parent.seats[a.hand % len(parent.seats)] if parent.seats else parent.seat
+    if a.anchor == "hand":
+        hands = parent.hands or (parent.hand,)
+        return hands[a.hand % len(hands)]
+    return parent.lie if a.anchor == LIE else None
 
 
 def _headroom_for(rows: list[tuple[int, int]], height: float, headroom: dict[int, float]) -> list[tuple[int, int]]:

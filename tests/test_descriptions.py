@@ -37,7 +37,7 @@ def test_a_spec_gets_the_defaults_whose_statuses_and_anchors_it_has():
     names = [r.name for r in parse_spec(MINI).description_rules]
     # MINI has sit on (seat), hold (hand), walking; no sitting, no standing, nothing on a top
     assert names == ["walking is not seated", "one seat at a time", "at most two items in hand",
-                     "held, or on or in one thing"]
+                     "held, or on or in one thing", "a sitter per seat"]
     assert [r.name for r in KITCHEN.description_rules if not r.path] == ["at most two items in hand",
                                                                           "held, or on or in one thing"]
     assert [r.name for r in KITCHEN.description_rules if r.path] == ["one food in a container",
@@ -113,7 +113,8 @@ def test_a_sitter_needs_a_seat_and_two_links_to_one_parent_count_once():
      "'graspable', 'item', 'movable', 'object', 'person', 'seating', 'staff', 'stool'", "mug"),
     ("  - {name: nobody flies, off: true}\n",
      "descriptions[0].name: 'off' switches off a default rule, and there is none named 'nobody flies'; valid: "
-     "'at most two items in hand', 'held, or on or in one thing', 'one seat at a time', 'sitting needs a seat', "
+     "'a sitter per seat', 'at most two items in hand', 'held, or on or in one thing', 'one seat at a time', "
+     "'sitting needs a seat', "
      "'standing is not seated', 'walking is not seated'", "nobody"),
 ])
 def test_a_broken_rule_is_one_message_at_its_place(rule, message, needle):

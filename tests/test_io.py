@@ -128,7 +128,7 @@ def test_an_empty_category_list():
 
 def test_a_wrong_format_or_version():
     assert error_for(lambda d: d.update(format="activity-snippets/spec")) == (
-        "orders.json: $.format: expected 'activity-snippets/snippet' here, but the file says 'activity-snippets/spec'")
+        "orders.json: $.format: must be 'activity-snippets/snippet' here, not 'activity-snippets/spec'")
     assert error_for(lambda d: d.update(version=7)) == (
         "orders.json: $.version: version 7 is not supported (this is version 1)")
     assert error_for(lambda d: d.pop("version")) == "orders.json: $: 'version' is required: it must be 1"

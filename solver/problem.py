@@ -22,7 +22,8 @@ parent's top surface in the parent's frame, on the top its link names (else any 
 is not free); a movable item attached to nobody is bound to one of the top surfaces the spec allows, of
 furniture or of items (and the room's floor, where its surface rule names the floor) and may jump between
 them, never onto what rests on it, a top with a ``capacity`` is offered to no more items than it has room
-for, and a top with a ``headroom`` to no item taller than that (:meth:`Problem._resting_places`). Either way its
+for, a top with a ``headroom`` to no item taller than that, and no top to an item whose footprint fits it at no
+turn (:meth:`Problem._resting_places`). Either way its
 centre
 ranges over the top's box shrunk by its footprint's extent at its turn, and a turn at which it would not
 fit becomes the nearest one at which it does, so that the whole footprint stays on the top; with no
@@ -173,10 +174,12 @@ class Problem:
         surfaces: list[tuple] = []
         surface_rows: dict[int, list[int]] = {}
         self._top_rows: dict[tuple[int, str], int] = {}  # (instance, top name) -> its row
+        self._top_shapes: dict[int, object] = {}  # a top's row -> its footprint (a round top is not its box)
         for i, c in enumerate(cats):
             for name, top in c.tops.items():
                 surface_rows.setdefault(i, []).append(len(surfaces))
                 self._top_rows[(i, name)] = len(surfaces)
+                self._top_shapes[len(surfaces)] = top.footprint
                 surfaces.append((i, *_box(top.footprint), top.height))
         self._floor_rows_from = len(surfaces)  # rows before this are tops (see on_floor)
         under_rows: dict[int, int] = {}
@@ -291,7 +294,7 @@ class Problem:
         it, rest on it; items in instance order); and a top with a ``capacity`` is offered to no more items than it
         has room for after the children its links put there (to the free children first, then to the loose items,
         in instance order), so that no choice can overfill it; a top with a ``headroom`` is offered to no item
-        taller than that. An item that the capacities or headrooms leave with no top keeps its tops (and ``snippet
+        taller than that, and a top to no item whose footprint fits it at no turn (:meth:`_room_for`). An item that the capacities or headrooms leave with no top keeps its tops (and ``snippet
         check`` reports the overfilled one, or the item too tall for it)."""
         compiled, spec, cats = self.compiled, self.compiled.spec, self.compiled.categories
         out: dict[tuple[int, int], tuple[tuple[int, int], ...]] = {}
@@ -318,8 +321,8 @@ class Problem:
                 if a.top is not None:
                     out[(k, i)] = ((parent, self._top_rows[(parent, a.top)]),)
                 else:
-                    out[(k, i)] = _offer(_headroom_for([(parent, r) for r in surface_rows.get(parent, [])],
-                                                  cats[i].height, headroom), room)
+                    out[(k, i)] = _offer(self._room_for(i, [(parent, r) for r in surface_rows.get(parent, [])],
+                                                        headroom), room)
             for i in here:
                 if cats[i].kind != "item" or i in links:
                     continue
@@ -338,7 +341,7 @@ class Problem:
                         tops[key] = spec.tops_for(cats[i], cats[j])
                     rows += [(j, self._top_rows[(j, name)]) for name in tops[key]]
                 if rows:
-                    out[(k, i)] = _offer(_headroom_for(rows, cats[i].height, headroom), room)
+                    out[(k, i)] = _offer(self._room_for(i, rows, headroom), room)
         return out
 
     def _lies(self, var: Variable) -> bool:
@@ -376,6 +379,28 @@ class Problem:
             if depends.reads_v & _BIT[column]:
                 out[group.v_frames, group.v_index] = True
         return out
+
+    def _room_for(self, i: int, rows: list[tuple[int, int]], headroom: dict[int, float]) -> list[tuple[int, int]]:
+        """The (parent, surface row) places that have room for instance i: its footprint fits the top at some turn
+        (a 0.35 m tray does not lie on a 0.3 m deep shelf), and the top's ``headroom`` (if any) is at least its
+        height; all of them where none has (the check reports where it overhangs or is too tall)."""
+        category = self.compiled.categories[i]
+        kept = [(p, r) for p, r in rows if self._fits(i, r)
+                and (r not in headroom or category.height <= headroom[r] + 1e-9)]
+        return kept or rows
+
+    def _fits(self, i: int, row: int) -> bool:
+        """Whether instance i's footprint fits surface ``row`` at some turn: within a round top's circle (its reach
+        from its centre), within a box top at one of the turns :meth:`_fitting_turns` tries."""
+        top = self._top_shapes.get(row)
+        if top is not None and top.shape == "circle":
+            return self.compiled.categories[i].footprint.bounding_radius() <= top.radius + 1e-9
+        if not np.isnan(self._fitting_turns(i, row)).all():
+            return True
+        radius, vertices = self._extent_shapes([i])  # square to the top, or a quarter turn (a tray on a tray)
+        ex, ey = _extents(np.array([[0.0], [np.pi / 2]]), radius, vertices)
+        half = self.surfaces[row, 3:5]
+        return bool(((ex[:, 0] <= half[0] + 1e-9) & (ey[:, 0] <= half[1] + 1e-9)).any())
 
     def _fitting_turns(self, i: int, row: int) -> np.ndarray:
         """``(360,)``: for each 1-degree bin of turns relative to surface ``row`` (from -180), the nearest
@@ -1390,13 +1415,6 @@ def _anchor_of(parent, a):
         hands = parent.hands or (parent.hand,)
         return hands[a.hand % len(hands)]
     return parent.lie if a.anchor == LIE else None
-
-
-def _headroom_for(rows: list[tuple[int, int]], height: float, headroom: dict[int, float]) -> list[tuple[int, int]]:
-    """The (parent, surface row) places whose top has the ``headroom`` (or none) for an item ``height`` tall; all
-    of them where none has (the check reports the item too tall for where it rests)."""
-    kept = [(p, r) for p, r in rows if r not in headroom or height <= headroom[r] + 1e-9]
-    return kept or rows
 
 
 def _offer(rows: list[tuple[int, int]], room: dict[int, int]) -> tuple[tuple[int, int], ...]:

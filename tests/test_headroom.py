@@ -41,6 +41,7 @@ nodes:
       shelf: {height: 0.45, footprint: {box: [0.36, 0.76]}, headroom: 0.4}
   cup: {kind: item, footprint: {circle: 0.04}, bands: [{from: 0.0, to: 0.1}]}
   bottle: {kind: item, footprint: {circle: 0.05}, bands: [{from: 0.0, to: 0.5}]}
+  board: {kind: item, footprint: {box: [0.4, 0.5]}, bands: [{from: 0.0, to: 0.02}]}
 edges:
   shelved:
     reverse: shelves
@@ -112,6 +113,21 @@ def test_a_loose_item_is_offered_only_the_tops_it_fits_under(pantry):
         snippet = instantiate(problem.compiled, seed=seed).snippet
         assert snippet.poses[0]["bottle"].position[2] == pytest.approx(0.9)  # on the top, never on the shelf
         verdict = check_snippet(snippet, pantry)
+        assert verdict.passed, format_verdict(verdict)
+
+
+def test_a_loose_item_is_offered_only_the_tops_its_footprint_fits_on(pantry):
+    """A 0.4 x 0.5 m board fits the cabinet's 0.4 x 0.8 m top, not its 0.36 m deep shelf at any turn: before,
+    it was offered the shelf too and hung over its edge there."""
+    frame = G.build([("cabinet", "cabinet"), ("board", "board"), ("cup", "cup")], [])
+    problem = Problem(compile_constraints(pantry, [frame]))
+    top = problem._top_rows[(problem.index["cabinet"], "top")]
+    shelf = problem._top_rows[(problem.index["cabinet"], "shelf")]
+    offered = {problem.compiled.instances[v.instance]: sorted(row for _, row in v.candidates)
+               for v in problem.variables if v.kind == "surface"}
+    assert offered == {"board": [top], "cup": sorted([top, shelf])}
+    for seed in range(3):
+        verdict = check_snippet(instantiate(problem.compiled, seed=seed).snippet, pantry)
         assert verdict.passed, format_verdict(verdict)
 
 

@@ -294,8 +294,9 @@ class Problem:
         it, rest on it; items in instance order); and a top with a ``capacity`` is offered to no more items than it
         has room for after the children its links put there (to the free children first, then to the loose items,
         in instance order), so that no choice can overfill it; a top with a ``headroom`` is offered to no item
-        taller than that, and a top to no item whose footprint fits it at no turn (:meth:`_room_for`). An item that the capacities or headrooms leave with no top keeps its tops (and ``snippet
-        check`` reports the overfilled one, or the item too tall for it)."""
+        taller than that, and a top to no item whose footprint fits it at no turn (:meth:`_room_for`). An item
+        that these leave with no top keeps its tops (and ``snippet check`` reports the overfilled one, the item too
+        tall for it or the overhang)."""
         compiled, spec, cats = self.compiled, self.compiled.spec, self.compiled.categories
         out: dict[tuple[int, int], tuple[tuple[int, int], ...]] = {}
         capacity = {row: top.capacity for (i, name), row in self._top_rows.items()

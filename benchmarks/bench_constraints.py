@@ -186,6 +186,79 @@ def keep_freed_memory() -> bool:
     return mallopt(mmap_threshold, 32 << 20) == 1 and mallopt(trim_threshold, 1 << 30) == 1
 
 
+# every venue's own templates (walls, named walls, along/across, overhang, within, lying, between keyframes, item
+# tops): a snippet per venue, its keyframes from a file or drawn once from a model (activity, model, spec)
+VENUES = [
+    ("kitchen", "specs/kitchen.yaml", "examples/cook-onion-soup.json"),
+    ("reception", "specs/reception.yaml", "examples/front-desk-reception.json"),
+    ("barber shop", "specs/barber.yaml", "examples/barber-service.json"),
+    ("presentation room", "specs/presentation.yaml", "examples/presentation.json"),
+    ("hospital bay", "examples/venues/hospital-bay.yaml", "tests/data/hospital-bay-rounds.json"),
+    ("walk-in clinic", "examples/venues/clinic-waiting-room.yaml",
+     ("check in and wait", "examples/venues/models/clinic.pt")),
+    ("cocktail bar", "examples/venues/cocktail-bar.yaml", ("order a drink", "examples/venues/models/bar.pt")),
+]
+
+
+def venue_keyframes(spec_path: str, source) -> list[KeyframeDescription]:
+    """A venue's keyframes: a snippet file's, or one sample drawn (seed 0) from a model of the venue."""
+    if isinstance(source, str):
+        from snippet.io import read_snippet
+
+        return list(read_snippet(str(ROOT / source)).keyframes)
+    from app.run import draw_keyframes, load_inputs
+
+    activity, model_path = source
+    model, _, spec, _ = load_inputs(activity, None, str(ROOT / model_path), None, str(ROOT / spec_path))
+    return list(draw_keyframes(model.trained.model, activity, 0, 20, spec).compiled.keyframes)
+
+
+def template_rates(states: int, repeats: int, seed: int) -> tuple[list[dict], list[dict]]:
+    """Per venue: its constraints, the vectorised evaluations/s of all its groups (the batch read once) and the
+    per-state loop's over 50 states; per venue and template (edge, template name): its constraint instances,
+    the vectorised evaluations/s of its groups alone (small groups are dominated by the per-call overhead) and
+    the largest disagreement with the loop (which must be ~0)."""
+    rows, venues = [], []
+    for venue, spec_path, source in VENUES:
+        spec = load_spec(str(ROOT / spec_path))
+        compiled = compile_constraints(spec, venue_keyframes(spec_path, source))
+        state = random_states(compiled, states, seed)
+        batch = StateBatch(state)
+        evaluator = ReferenceEvaluator(compiled)
+        loop_states = min(50, states)
+        start = time.perf_counter()
+        loop = np.asarray([evaluator.costs(state[b]) for b in range(loop_states)])  # (S, M) in constraint order
+        loop_seconds = time.perf_counter() - start
+        per: dict[tuple[str, str], dict] = {}
+        offset = 0  # the groups' instances, concatenated, are the compiled constraints in order (the loop's)
+        for group in compiled.groups:
+            group.costs(batch)  # warm-up
+            seconds = statistics.median(timed(lambda g=group, b=batch: g.costs(b), repeats)[0])
+            key = (group.template.edge, group.template.name)
+            row = per.setdefault(key, {"venue": venue, "edge": key[0], "template": key[1],
+                                       "kind": group.template.kind, "constraints": 0, "seconds": 0.0,
+                                       "disagreement": 0.0, "columns": []})
+            members = list(range(offset, offset + len(group.instances)))
+            offset += len(members)
+            vector = group.costs(StateBatch(state[:loop_states]))
+            row["disagreement"] = max(row["disagreement"], float(np.max(np.abs(vector - loop[:, members]))))
+            row["constraints"] += len(members)
+            row["seconds"] += seconds
+            row["columns"] += members
+        total = len(compiled.constraints)
+        whole = statistics.median(timed(lambda c=compiled, x=state: [g.costs(StateBatch(x)) for g in c.groups],
+                                        repeats)[0])
+        venues.append({"venue": venue, "spec": spec_path, "keyframes": compiled.n_frames, "constraints": total,
+                       "evaluations_per_second": states * total / whole,
+                       "loop_evaluations_per_second": loop_states * total / loop_seconds,
+                       "ratio": (states * total / whole) / (loop_states * total / loop_seconds)})
+        for row in per.values():
+            row.pop("columns")
+            row["evaluations_per_second"] = states * row["constraints"] / row.pop("seconds")
+            rows.append(row)
+    return venues, rows
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--states", type=int, default=1000, help="batch size of the vectorised run (1000)")
@@ -196,6 +269,7 @@ def main(argv=None) -> int:
     parser.add_argument("--spec", default=str(ROOT / "specs" / "restaurant.yaml"))
     parser.add_argument("--output", default=str(ROOT / "benchmarks" / "results" / "constraints.json"))
     parser.add_argument("--profile", action="store_true", help="print a cProfile of the vectorised run")
+    parser.add_argument("--no-venues", action="store_true", help="skip the per-template rates of the other venues")
     args = parser.parse_args(argv)
 
     pinning = pin_to_one_core()
@@ -241,6 +315,8 @@ def main(argv=None) -> int:
         tuned_times, tuned_faults = timed(lambda: vectorised_costs(compiled, state), args.repeats)
         tuned_rate = evaluations / statistics.median(tuned_times)
 
+    venues, templates = ([], []) if args.no_venues else template_rates(min(args.states, 200), args.repeats, args.seed)
+
     ratio = vector_rate / loop_rate
     kinds = collections.Counter(c.kind for c in constraints)
     edges = collections.Counter(c.edge + (f" ({c.implicit})" if c.implicit else "") for c in constraints)
@@ -267,6 +343,12 @@ def main(argv=None) -> int:
                  "evaluations_per_second": loop_rate},
         "ratio": ratio,
         "max_abs_disagreement": disagreement,
+        "templates": {"states": min(args.states, 200), "loop_states": 50,
+                      "note": "each venue's snippet (a file, or drawn once from its model at seed 0), compiled with "
+                              "its spec; per venue: vectorised and per-state loop evaluations/s; per template: the "
+                              "vectorised evaluations/s of its groups alone and the largest disagreement with the "
+                              "loop",
+                      "venues": venues, "rows": templates},
         "targets": {"evaluations_per_second": TARGET_RATE, "ratio": TARGET_RATIO,
                     "met": bool(vector_rate >= TARGET_RATE and ratio >= TARGET_RATIO)},
     }
@@ -299,6 +381,18 @@ def main(argv=None) -> int:
     print(f"targets: >= {TARGET_RATE:.0e} evaluations/s: {'met' if vector_rate >= TARGET_RATE else 'MISSED'}; "
           f">= {TARGET_RATIO:.0f}x the loop: {'met' if ratio >= TARGET_RATIO else 'MISSED'}; "
           f"largest disagreement {disagreement:.1e}")
+    if templates:
+        print()
+        print(f"{'venue':<18}{'constraints':>12}{'vectorised/s':>14}{'loop/s':>10}{'ratio':>8}")
+        for row in venues:
+            print(f"{row['venue']:<18}{row['constraints']:>12}{row['evaluations_per_second']:>14.2e}"
+                  f"{row['loop_evaluations_per_second']:>10.2e}{row['ratio']:>7.0f}x")
+        print()
+        print(f"{'venue':<18}{'edge / template':<52}{'n':>6}{'evals/s':>11}{'disagree':>10}")
+        for row in templates:
+            name = f"{row['edge']} / {row['template']}"[:50]
+            print(f"{row['venue']:<18}{name:<52}{row['constraints']:>6}{row['evaluations_per_second']:>11.2e}"
+                  f"{row['disagreement']:>10.1e}")
     print(f"written to {output.relative_to(ROOT) if output.is_relative_to(ROOT) else output}")
     return 0
 

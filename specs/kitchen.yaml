@@ -268,10 +268,12 @@ edges:
   talk to:
     reverse: talked to by
     templates:
+      # one head points one way: a chef who watches something in the same keyframe (the pot, while telling the
+      # other chef the soup is on) keeps the eyes on it and talks over the shoulder; "look at" says where
       - name: head towards
         kind: orientation
         s: dot(u.head_forward, dir(u.head, v.head))
-        when: u is character and v is character
+        when: u is character and v is character and not has("look at", any)
       - name: within earshot
         kind: position
         D: 1.5

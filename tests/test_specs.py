@@ -307,3 +307,16 @@ def test_a_seated_guests_body_keeps_to_its_seat_when_it_talks(path):
     from constraints.testing import costs
     got = costs(path, "talk to", place("customer", 0.0, 0.0, facing=math.pi / 2), place("customer", 1.0, 0.0))
     assert "body towards" not in got and got["head towards"] > 0.4  # only the head turns
+
+
+def test_a_chef_watching_the_pot_while_talking_keeps_the_eyes_on_the_pot():
+    """One head points one way: in the reference onion soup's fourth keyframe chef1 looks at the pot and talks
+    to chef2 at the dish dispenser; only the look turns its head (the talk's other templates stay)."""
+    compiled = compiled_example("cook-onion-soup.json")
+    frame = compiled.keyframes[3]
+    assert frame.has("chef1", "pot1", "look at") and frame.has("chef1", "chef2", "talk to")
+    talk = {c.template for c in compiled.constraints if c.frame == 3 and (c.u, c.v) == ("chef1", "chef2")}
+    assert talk == {"within earshot"}
+    heads = {(c.u, c.v) for c in compiled.constraints if c.frame == 3 and c.template == "head towards"}
+    assert heads == {("chef1", "pot1"), ("chef2", "chef1")}  # chef2 talks without looking elsewhere: it turns
+

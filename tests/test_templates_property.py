@@ -34,7 +34,7 @@ PROPERTY = settings(max_examples=25, deadline=None, suppress_health_check=[Healt
 
 def facts_for(edge):
     """What the one-keyframe description of ``constraints.testing`` knows: u -> v has ``edge``, nothing else."""
-    return lambda when, category: when == "has" and category == edge
+    return lambda when, category, anyone=False, others=False: when == "has" and category == edge and not others
 
 
 def cases(kind):

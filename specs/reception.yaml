@@ -215,6 +215,12 @@ rules:
   regions: []
   # where an unattached movable item may be bound
   surfaces:
+    # a guest's bag lies on the counter's upper top, on the guest's side: the receptionist's worktop behind it
+    # is where the forms are written, out of a guest's reach from the front (a guest would have to walk round
+    # the desk to fetch the bag)
+    - when: u is bag
+      on: [desk]
+      tops: [upper]
     - when: u is item
       on: [desk]
 

@@ -320,3 +320,11 @@ def test_a_chef_watching_the_pot_while_talking_keeps_the_eyes_on_the_pot():
     heads = {(c.u, c.v) for c in compiled.constraints if c.frame == 3 and c.template == "head towards"}
     assert heads == {("chef1", "pot1"), ("chef2", "chef1")}  # chef2 talks without looking elsewhere: it turns
 
+
+def test_a_guests_bag_lies_on_the_reception_desks_upper_top_only():
+    """A bag nobody holds goes on the counter's upper top, the guest's side; the receptionist's worktop behind it
+    is for the forms, which may lie on either top."""
+    spec = load_spec("specs/reception.yaml")
+    bag, documents, desk = (spec.categories[name] for name in ("bag", "documents", "desk"))
+    assert spec.tops_for(bag, desk) == ["upper"]
+    assert spec.tops_for(documents, desk) == ["upper", "lower"]

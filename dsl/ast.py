@@ -73,11 +73,12 @@ class Is(Node):
 @dataclass(frozen=True)
 class EdgeTest(Node):
     """``has(hold)``, ``had(hold)``, ``will(hold)``: is there an edge u -> v of this category in the
-    current, the previous or the next keyframe; ``has(on the side of, any)``: from u to any node."""
+    current, the previous or the next keyframe; ``has(on the side of, any)``: from u to any node;
+    ``has(hold, others)``: from any node but u to v (somebody else holds v)."""
 
     when: str  # "had" | "has" | "will"
     category: str
-    target: str = "v"  # "v" | "any"
+    target: str = "v"  # "v" | "any" | "others"
 
 
 @dataclass(frozen=True)

@@ -173,14 +173,17 @@ def over_capacity(top: str, children: Sequence[str], capacity: int) -> str:
 
 def edge_facts(frames: Sequence[KeyframeDescription], k: int, u: str, v: str):
     """The had/has/will tests of a spec condition for u -> v in keyframe k (the constraint compiler's too): an
-    interaction on u -> v, a status of u (statuses go on self edges only, interactions never do), or with
-    ``anyone`` an interaction from u to any node; false before the first keyframe and after the last."""
-    def facts(when: str, category: str, anyone: bool = False) -> bool:
+    interaction on u -> v, a status of u (statuses go on self edges only, interactions never do), with
+    ``anyone`` an interaction from u to any node, with ``others`` one from any node but u to v; false before the
+    first keyframe and after the last."""
+    def facts(when: str, category: str, anyone: bool = False, others: bool = False) -> bool:
         j = {"had": k - 1, "has": k, "will": k + 1}[when]
         if not 0 <= j < len(frames):
             return False
         if anyone:
             return frames[j].has_from(u, category)
+        if others:
+            return frames[j].has_to(v, category, besides=u)
         return frames[j].has(u, v, category) or frames[j].has(u, u, category)
     return facts
 

@@ -290,11 +290,12 @@ class PlacementRule:
     path: tuple
 
 
-# (when: had|has|will, category[, anyone]) -> known truth or None; ``anyone``: an edge from u to any node
+# (when: had|has|will, category[, anyone][, others]) -> known truth or None; ``anyone``: an edge from u to any
+# node; ``others``: an edge from any node but u to v
 EdgeFacts = Callable[..., bool | None]
 
 
-def _unknown_facts(when: str, category: str, anyone: bool = False) -> None:
+def _unknown_facts(when: str, category: str, anyone: bool = False, others: bool = False) -> None:
     return None
 
 
@@ -359,6 +360,8 @@ class Spec:
             category = u if cond.subject == "u" else v
             return (cond.label in category.labels) != cond.negated
         if isinstance(cond, ast.EdgeTest):
+            if cond.target == "others":
+                return facts(cond.when, cond.category, others=True)
             return facts(cond.when, cond.category) if cond.target == "v" else facts(cond.when, cond.category, True)
         if isinstance(cond, ast.Not):
             inner = self.condition(cond.operand, u, v, facts)
@@ -1136,9 +1139,10 @@ class _Checker:
                                      node)
                 self.check_edge_name(node.category, path, node=node)  # a status: u's own, in that keyframe
                 if node.target != "v":
-                    if node.target != "any":
+                    if node.target not in ("any", "others"):
                         raise self.error(path, f"{node.when}() takes an edge category and, optionally, 'any' "
-                                         f"(an edge from u to any node), not {node.target!r}", node)
+                                         f"(an edge from u to any node) or 'others' (an edge from any node but u "
+                                         f"to v), not {node.target!r}", node)
                     if self.edges[node.category].is_self:
                         raise self.error(path, f"{node.category!r} is a status (self) category: "
                                          f"{node.when}({node.category}) already tests u's own", node)

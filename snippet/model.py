@@ -120,6 +120,12 @@ class KeyframeDescription:
         """Whether an edge of ``category`` goes from ``source`` to another node."""
         return any(e.source == source and e.target != source and category in e.categories for e in self.edges)
 
+    def has_to(self, target: str, category: str, besides: str) -> bool:
+        """Whether an edge of ``category`` goes to ``target`` from a node other than ``besides`` and ``target``
+        (somebody else holds the form)."""
+        return any(e.target == target and e.source not in (target, besides) and category in e.categories
+                   for e in self.edges)
+
     def statuses(self, node_id: str) -> frozenset[str]:
         edge = self._edge_index.get((node_id, node_id))
         return edge.categories if edge else frozenset()

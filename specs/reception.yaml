@@ -225,10 +225,12 @@ rules:
       on: [desk]
 
 implicit:
-  # Section 6.1.1: after a character puts an item down, or before it picks one up, it is near the item
+  # Section 6.1.1: after a character puts an item down, or before it picks one up, it is near the item; not
+  # when somebody else holds it in that keyframe: the receptionist handed the form to the guest (or is about
+  # to), it was never put down, and across the 0.8 m desk neither reaches the other's hand
   - name: just put down
-    when: u is character and had(hold) and not has(hold)
+    when: u is character and had(hold) and not has(hold) and not has(hold, others)
     add: in contact with
   - name: about to pick up
-    when: u is character and will(hold) and not has(hold)
+    when: u is character and will(hold) and not has(hold) and not has(hold, others)
     add: in contact with

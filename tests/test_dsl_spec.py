@@ -176,8 +176,8 @@ def test_an_edge_to_anyone_in_an_edge_test():
 
 
 @pytest.mark.parametrize("wrong, message", [
-    ("has(hold, anyone)", "has() takes an edge category and, optionally, 'any' (an edge from u to any node), not "
-                          "'anyone'"),
+    ("has(hold, anyone)", "has() takes an edge category and, optionally, 'any' (an edge from u to any node) or "
+                          "'others' (an edge from any node but u to v), not 'anyone'"),
     ("has(walking, any)", "'walking' is a status (self) category: has(walking) already tests u's own")])
 def test_a_wrong_second_argument_in_an_edge_test(wrong, message):
     check(broken("had(hold)", wrong), f"implicit[0].when: {message}", wrong)

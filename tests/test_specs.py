@@ -328,3 +328,22 @@ def test_a_guests_bag_lies_on_the_reception_desks_upper_top_only():
     bag, documents, desk = (spec.categories[name] for name in ("bag", "documents", "desk"))
     assert spec.tops_for(bag, desk) == ["upper"]
     assert spec.tops_for(documents, desk) == ["upper", "lower"]
+
+
+def test_a_form_handed_across_the_reception_desk_asks_no_contact_with_the_others_hand():
+    """The receptionist writes on a form and hands it to the guest: neither is asked to reach the form in the
+    other's hand (0.8 m of desk between them); a form put on the desk is still one its writer stays near."""
+    spec = load_spec("specs/reception.yaml")
+    people = [("rita", "receptionist"), ("gus", "customer"), ("desk", "desk"), ("form", "documents")]
+    from snippet.model import KeyframeDescription as Frame
+    writing = Frame.build(people, [("rita", "form", "hold"), ("rita", "desk", "on the side of"),
+                                   ("gus", "desk", "on the side of")])
+    handed = Frame.build(people, [("gus", "form", "hold"), ("rita", "desk", "on the side of"),
+                                  ("gus", "desk", "on the side of")])
+    left = Frame.build(people, [("form", "desk", "above"), ("rita", "desk", "on the side of"),
+                                ("gus", "desk", "on the side of")])
+    implied = [{(c.frame, c.u, c.v, c.implicit) for c in compile_constraints(spec, frames).constraints if c.implicit}
+               for frames in ([writing, handed], [writing, left], [left, handed])]
+    assert implied[0] == set()
+    assert implied[1] == {(1, "rita", "form", "just put down")}
+    assert implied[2] == {(0, "gus", "form", "about to pick up")}  # picked up from the desk: near it before

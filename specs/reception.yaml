@@ -215,14 +215,22 @@ rules:
   regions: []
   # where an unattached movable item may be bound
   surfaces:
+    # a guest's bag lies on the counter's upper top, on the guest's side: the receptionist's worktop behind it
+    # is where the forms are written, out of a guest's reach from the front (a guest would have to walk round
+    # the desk to fetch the bag)
+    - when: u is bag
+      on: [desk]
+      tops: [upper]
     - when: u is item
       on: [desk]
 
 implicit:
-  # Section 6.1.1: after a character puts an item down, or before it picks one up, it is near the item
+  # Section 6.1.1: after a character puts an item down, or before it picks one up, it is near the item; not
+  # when somebody else holds it in that keyframe: the receptionist handed the form to the guest (or is about
+  # to), it was never put down, and across the 0.8 m desk neither reaches the other's hand
   - name: just put down
-    when: u is character and had(hold) and not has(hold)
+    when: u is character and had(hold) and not has(hold) and not has(hold, others)
     add: in contact with
   - name: about to pick up
-    when: u is character and will(hold) and not has(hold)
+    when: u is character and will(hold) and not has(hold) and not has(hold, others)
     add: in contact with

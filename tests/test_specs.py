@@ -307,3 +307,43 @@ def test_a_seated_guests_body_keeps_to_its_seat_when_it_talks(path):
     from constraints.testing import costs
     got = costs(path, "talk to", place("customer", 0.0, 0.0, facing=math.pi / 2), place("customer", 1.0, 0.0))
     assert "body towards" not in got and got["head towards"] > 0.4  # only the head turns
+
+
+def test_a_chef_watching_the_pot_while_talking_keeps_the_eyes_on_the_pot():
+    """One head points one way: in the reference onion soup's fourth keyframe chef1 looks at the pot and talks
+    to chef2 at the dish dispenser; only the look turns its head (the talk's other templates stay)."""
+    compiled = compiled_example("cook-onion-soup.json")
+    frame = compiled.keyframes[3]
+    assert frame.has("chef1", "pot1", "look at") and frame.has("chef1", "chef2", "talk to")
+    talk = {c.template for c in compiled.constraints if c.frame == 3 and (c.u, c.v) == ("chef1", "chef2")}
+    assert talk == {"within earshot"}
+    heads = {(c.u, c.v) for c in compiled.constraints if c.frame == 3 and c.template == "head towards"}
+    assert heads == {("chef1", "pot1"), ("chef2", "chef1")}  # chef2 talks without looking elsewhere: it turns
+
+
+def test_a_guests_bag_lies_on_the_reception_desks_upper_top_only():
+    """A bag nobody holds goes on the counter's upper top, the guest's side; the receptionist's worktop behind it
+    is for the forms, which may lie on either top."""
+    spec = load_spec("specs/reception.yaml")
+    bag, documents, desk = (spec.categories[name] for name in ("bag", "documents", "desk"))
+    assert spec.tops_for(bag, desk) == ["upper"]
+    assert spec.tops_for(documents, desk) == ["upper", "lower"]
+
+
+def test_a_form_handed_across_the_reception_desk_asks_no_contact_with_the_others_hand():
+    """The receptionist writes on a form and hands it to the guest: neither is asked to reach the form in the
+    other's hand (0.8 m of desk between them); a form put on the desk is still one its writer stays near."""
+    spec = load_spec("specs/reception.yaml")
+    people = [("rita", "receptionist"), ("gus", "customer"), ("desk", "desk"), ("form", "documents")]
+    from snippet.model import KeyframeDescription as Frame
+    writing = Frame.build(people, [("rita", "form", "hold"), ("rita", "desk", "on the side of"),
+                                   ("gus", "desk", "on the side of")])
+    handed = Frame.build(people, [("gus", "form", "hold"), ("rita", "desk", "on the side of"),
+                                  ("gus", "desk", "on the side of")])
+    left = Frame.build(people, [("form", "desk", "above"), ("rita", "desk", "on the side of"),
+                                ("gus", "desk", "on the side of")])
+    implied = [{(c.frame, c.u, c.v, c.implicit) for c in compile_constraints(spec, frames).constraints if c.implicit}
+               for frames in ([writing, handed], [writing, left], [left, handed])]
+    assert implied[0] == set()
+    assert implied[1] == {(1, "rita", "form", "just put down")}
+    assert implied[2] == {(0, "gus", "form", "about to pick up")}  # picked up from the desk: near it before

@@ -74,6 +74,9 @@ DEFAULT_TOLERANCE = {"position": -math.log(0.99), "orientation": 15.0}
 PLACEMENT_ORIENTATION_TOLERANCE = 3.0
 
 WALKING_CLEARANCE = 0.05  # metres between two characters' torsos while one walks, when the spec sets none
+# metres a passage between two fixtures is wider than the widest torso plus the walking clearance, when the spec
+# sets no `walking: passage`: the animation's paths keep a little off the furniture (app.animation.walking_cost)
+PASSAGE_MARGIN = 0.05
 
 
 def labels_of(categories: dict) -> frozenset[str]:
@@ -318,12 +321,37 @@ class Spec:
     description_rules: tuple[DescriptionRule, ...] = ()
     # metres every walker keeps between its torso and another character's (the spec's `walking: clearance`)
     walking_clearance: float = WALKING_CLEARANCE
+    # metres a gap between two fixtures must be to be a passage (the spec's `walking: passage`; None: the widest
+    # torso, the clearance and PASSAGE_MARGIN, see passage_width; 0: no passage rule)
+    walking_passage: float | None = None
     placement: tuple[PlacementRule, ...] = ()
     room: Room | None = None  # the floor, its walls and doors (room_size is its size)
 
     def __post_init__(self):
         if self.room is None:
             object.__setattr__(self, "room", Room(self.room_size))
+
+    def passage_width(self) -> float:
+        """The narrowest gap a walker passes through between two fixtures (``walking: passage``), in metres: by
+        default the widest character's torso (its ``torso`` band, else its widest) across, the walking clearance
+        and ``PASSAGE_MARGIN``. The solver closes a narrower gap or opens it to this (docs/spec-language.md,
+        "Passages"); 0 when the spec turns the rule off or has no characters.
+
+        >>> from snippet.resources import shipped_spec
+        >>> round(load_spec(shipped_spec("kitchen")).passage_width(), 3)   # 2 x 0.2 m torso, 0.05 m clearance, 0.05
+        0.5
+        """
+        if self.walking_passage is not None:
+            return self.walking_passage
+        torsos = []
+        for category in self.categories.values():
+            if category.is_character and category.bands:
+                named = [b for b in category.bands if b.name == "torso"]
+                band = named[0] if named else max(category.bands, key=lambda b: b.footprint.bounding_radius())
+                torsos.append(band.footprint.bounding_radius())
+        if not torsos:
+            return 0.0
+        return 2 * max(torsos) + self.walking_clearance + PASSAGE_MARGIN
 
     def placement_for(self, category: Category) -> list[Template]:
         """The placement templates that apply to instances of a category, rule by rule."""
@@ -758,6 +786,7 @@ class _Checker:
             document=self.doc,
             description_rules=self.description_rules(edges),
             walking_clearance=float(data.get("walking", {}).get("clearance", WALKING_CLEARANCE)),
+            walking_passage=(float(data["walking"]["passage"]) if "passage" in data.get("walking", {}) else None),
             placement=tuple(self.placement_rule(i, r) for i, r in enumerate(data.get("placement", []))),
             room=Room(size, tuple(Door(tuple(map(float, d["at"])), float(d["width"])) for d in room.get("doors", []))),
         )

@@ -3,6 +3,10 @@
 Both compute a penetration depth in metres per colliding pair, for a batch of states at once. In 3D
 two bands collide only where their world height ranges overlap, so a sitter's legs (0-0.6 m) pass
 under a table top (0.70-0.75 m) while the torso may not cross it (section 6.2.2).
+
+A pair may instead be a *passage* pair (``widths``): two fixtures on the floor, whose gap should be closed or at
+least a walker wide. Its term is :func:`passage_cost` of the gap between the two footprints, in metres like a
+depth, so that the backends treat it as one more collider.
 """
 
 from __future__ import annotations
@@ -27,12 +31,25 @@ def _band_shape(footprint: Footprint) -> tuple[int, float, float, float, float]:
     return BOX, float(centre[0]), float(centre[1]), float(half[0]), float(half[1])
 
 
-class _Part:
-    """Band pairs of one shape combination: ``cc`` (two circles), ``bc`` (a box and a circle) or ``bb``."""
+def passage_cost(gap: np.ndarray, width) -> np.ndarray:
+    """How far a gap between two footprints is from a closed one or a passage ``width`` wide: ``min(gap, width -
+    gap)`` for a gap in (0, width), else 0 (touching or overlapping: the collision's business; wide enough).
 
-    def __init__(self, kind, order, frames, a, b, shape_a, shape_b, check, rests):
+    >>> passage_cost(np.array([-0.1, 0.0, 0.1, 0.25, 0.4, 0.5, 0.9]), 0.5).round(3).tolist()
+    [0.0, 0.0, 0.1, 0.25, 0.1, 0.0, 0.0]
+    """
+    gap = np.asarray(gap, dtype=float)
+    return np.clip(np.minimum(gap, width - gap), 0.0, None)
+
+
+class _Part:
+    """Band pairs of one shape combination: ``cc`` (two circles), ``bc`` (a box and a circle) or ``bb``; with
+    ``width`` (one per pair), passage pairs of that combination (:func:`passage_cost`), else colliders."""
+
+    def __init__(self, kind, order, frames, a, b, shape_a, shape_b, check, rests, width=None):
         self.kind, self.order, self.frames, self.a, self.b = kind, order, frames, a, b
         self.shape_a, self.shape_b, self.check, self.rests = shape_a, shape_b, check, rests
+        self.width = width
         self.checked = bool(check.any())  # whether any pair's height ranges may miss each other
         self.resting = bool(np.isfinite(rests).any())  # whether a pair is exempt where one rests on the other
         # constants as contiguous columns, read once per evaluation
@@ -56,7 +73,8 @@ class _Part:
         if not keep.any():
             return None
         return _Part(self.kind, self.order[keep], self.frames[keep], self.a[keep], self.b[keep], self.shape_a[keep],
-                     self.shape_b[keep], self.check[keep], self.rests[keep])
+                     self.shape_b[keep], self.check[keep], self.rests[keep],
+                     None if self.width is None else self.width[keep])
 
     def penetration(self, state: np.ndarray) -> np.ndarray:
         poses = state[:, self.row_frames, self.row_instances]  # (B, rows, 5)
@@ -74,6 +92,12 @@ class _Part:
             pen = _box_circle(dx, dy, ac, as_, self.hx_a, self.hy_a, self.radius)
         else:
             pen = self.radius - np.sqrt(dx * dx + dy * dy)
+        if self.width is not None:  # a passage: the gap, exact for two boxes (the separating axis' is less)
+            gap = -pen
+            if self.kind == "bb":
+                gap = np.where(pen < 0.0, _box_gap(dx, dy, ac, as_, self.hx_a, self.hy_a, bc, bs, self.hx_b, self.hy_b),
+                               0.0)
+            return passage_cost(gap, self.width)
         np.maximum(pen, 0.0, out=pen)
         if self.checked or self.resting:
             z = poses[..., Z]
@@ -95,32 +119,41 @@ class BandPairs:
     ``rests`` ``(P, R)`` gives, per pair, the heights of a's base above b's (nan: none) at which the two do not
     collide, one resting on the other's top: an item that may lie on a plate or beside it on the table is exempt
     from the plate only where it lies on it.
+    ``widths`` ``(P,)`` makes the pairs with a width above 0 passage pairs (:func:`passage_cost` of their gap, at
+    any height) and leaves the others colliders.
     """
 
-    def __init__(self, frames, a, b, shape_a, shape_b, check=None, rests=None):
+    def __init__(self, frames, a, b, shape_a, shape_b, check=None, rests=None, widths=None):
         self.count = len(frames)
         check = np.ones(len(frames), dtype=bool) if check is None else np.asarray(check, dtype=bool)
         rests = np.full((len(frames), 1), np.nan) if rests is None else np.asarray(rests, dtype=float)
+        widths = np.zeros(len(frames)) if widths is None else np.asarray(widths, dtype=float)
         ta = shape_a[:, 0] if len(frames) else np.zeros(0)
         tb = shape_b[:, 0] if len(frames) else np.zeros(0)
         order = np.arange(len(frames))
         self.parts = []
-        cc = (ta == CIRCLE) & (tb == CIRCLE)
-        if cc.any():
-            self.parts.append(_Part("cc", order[cc], frames[cc], a[cc], b[cc], shape_a[cc], shape_b[cc], check[cc],
-                                    rests[cc]))
-        circle_first = (ta == CIRCLE) & (tb == BOX)
-        bc = ((ta == BOX) & (tb == CIRCLE)) | circle_first
-        if bc.any():
-            swap = circle_first[bc]  # put the box first
-            turn = swap[:, None]
-            first = (frames[bc], np.where(swap, b[bc], a[bc]), np.where(swap, a[bc], b[bc]),
-                     np.where(turn, shape_b[bc], shape_a[bc]), np.where(turn, shape_a[bc], shape_b[bc]))
-            self.parts.append(_Part("bc", order[bc], *first, check[bc], np.where(turn, -rests[bc], rests[bc])))
-        bb = (ta == BOX) & (tb == BOX)
-        if bb.any():
-            self.parts.append(_Part("bb", order[bb], frames[bb], a[bb], b[bb], shape_a[bb], shape_b[bb], check[bb],
-                                    rests[bb]))
+        for passage in (False, True):
+            of = (widths > 0) == passage
+
+            def width(mask):
+                return widths[mask] if passage else None
+            cc = (ta == CIRCLE) & (tb == CIRCLE) & of
+            if cc.any():
+                self.parts.append(_Part("cc", order[cc], frames[cc], a[cc], b[cc], shape_a[cc], shape_b[cc], check[cc],
+                                        rests[cc], width(cc)))
+            circle_first = (ta == CIRCLE) & (tb == BOX) & of
+            bc = ((ta == BOX) & (tb == CIRCLE) & of) | circle_first
+            if bc.any():
+                swap = circle_first[bc]  # put the box first
+                turn = swap[:, None]
+                first = (frames[bc], np.where(swap, b[bc], a[bc]), np.where(swap, a[bc], b[bc]),
+                         np.where(turn, shape_b[bc], shape_a[bc]), np.where(turn, shape_a[bc], shape_b[bc]))
+                self.parts.append(_Part("bc", order[bc], *first, check[bc], np.where(turn, -rests[bc], rests[bc]),
+                                        width(bc)))
+            bb = (ta == BOX) & (tb == BOX) & of
+            if bb.any():
+                self.parts.append(_Part("bb", order[bb], frames[bb], a[bb], b[bb], shape_a[bb], shape_b[bb], check[bb],
+                                        rests[bb], width(bb)))
 
     def __len__(self):
         return self.count
@@ -133,7 +166,8 @@ class BandPairs:
         return out
 
     def penetration(self, state: np.ndarray) -> np.ndarray:
-        """(B, P) overlap depth of each band pair whose world height ranges overlap."""
+        """(B, P) overlap depth of each band pair whose world height ranges overlap; a passage pair's
+        :func:`passage_cost`."""
         out = [part.penetration(state) for part in self.parts]
         if not out:
             return np.zeros((state.shape[0], 0))
@@ -173,6 +207,21 @@ def _box_box(dx, dy, c1, s1, hx1, hy1, c2, s2, hx2, hy2):
         gap = r1 + r2 - np.abs(ux * dx + uy * dy)
         overlap = gap if overlap is None else np.minimum(overlap, gap)
     return overlap
+
+
+def _box_gap(dx, dy, c1, s1, hx1, hy1, c2, s2, hx2, hy2):
+    """The distance between two boxes that do not overlap (as :func:`_box_box` takes them): the least distance from
+    a corner of one to the other, which is where two convex shapes apart come nearest."""
+    out = None
+    for (cx, cy, ca, sa, hxa, hya, cb, sb, hxb, hyb) in ((dx, dy, c1, s1, hx1, hy1, c2, s2, hx2, hy2),
+                                                        (-dx, -dy, c2, s2, hx2, hy2, c1, s1, hx1, hy1)):
+        # the corners of the second box, seen from the first box's centre
+        for u, v in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+            px = cx + cb * (u * hxb) - sb * (v * hyb)
+            py = cy + sb * (u * hxb) + cb * (v * hyb)
+            gap = -_box_circle(px, py, ca, sa, hxa, hya, 0.0)
+            out = gap if out is None else np.minimum(out, gap)
+    return out
 
 
 def footprint_row(category) -> tuple:

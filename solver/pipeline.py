@@ -147,6 +147,9 @@ def find_collisions(problem: Problem, state: np.ndarray) -> list[Collision]:
     worst: dict[tuple[int, int, int], float] = {}
     offset = 0
     for part in problem.band_pairs.parts:
+        if part.width is not None:  # a passage between two fixtures: no overlap
+            offset += len(part.frames)
+            continue
         for m in range(len(part.frames)):
             d = depth[offset + m]
             if d > COLLISION_TOLERANCE:

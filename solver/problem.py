@@ -694,19 +694,27 @@ class Problem:
                             bands_a.append(ra)
                             bands_b.append(rb)
                             rests.append(lying)
+        # passages, after the colliders in both stages: two fixtures' whole footprints on the floor
+        passages = self._passages()
+        walk = self.compiled.spec.passage_width()
         # 2D: footprints on the floor, whatever their heights (a desk's box, not its bounding circle: a
         # receptionist stands 0.4 m behind a 2 m desk, well inside the circle round it)
-        f = np.array(floor, dtype=np.intp).reshape(-1, 3)
+        f = np.array(floor + passages, dtype=np.intp).reshape(-1, 3)
+        widths = np.r_[np.zeros(len(floor)), np.full(len(passages), walk)]
         rows = [footprint_row(c) for c in cats]
         shape_fa = np.array([rows[i] for i in f[:, 1]], dtype=float).reshape(-1, 7)
         shape_fb = np.array([rows[j] for j in f[:, 2]], dtype=float).reshape(-1, 7)
-        self.floor_pairs = BandPairs(f[:, 0], f[:, 1], f[:, 2], shape_fa, shape_fb, np.zeros(len(f), dtype=bool))
-        p = np.array(band_pairs, dtype=np.intp).reshape(-1, 3)
-        shape_a = np.array(bands_a, dtype=float).reshape(-1, 7)
-        shape_b = np.array(bands_b, dtype=float).reshape(-1, 7)
+        self.floor_pairs = BandPairs(f[:, 0], f[:, 1], f[:, 2], shape_fa, shape_fb, np.zeros(len(f), dtype=bool),
+                                     widths=widths)
+        p = np.array(band_pairs + passages, dtype=np.intp).reshape(-1, 3)
+        shape_a = np.array(bands_a + [rows[i] for _, i, _ in passages], dtype=float).reshape(-1, 7)
+        shape_b = np.array(bands_b + [rows[j] for _, _, j in passages], dtype=float).reshape(-1, 7)
         width = max((len(r) for r in rests), default=0) or 1
-        rest = np.array([r + [np.nan] * (width - len(r)) for r in rests], dtype=float).reshape(-1, width)
-        self.band_pairs = BandPairs(p[:, 0], p[:, 1], p[:, 2], shape_a, shape_b, np.array(check, dtype=bool), rest)
+        rest = np.array([r + [np.nan] * (width - len(r)) for r in rests + [[]] * len(passages)],
+                        dtype=float).reshape(-1, width)
+        self.band_pairs = BandPairs(p[:, 0], p[:, 1], p[:, 2], shape_a, shape_b,
+                                    np.array(check + [False] * len(passages), dtype=bool), rest,
+                                    widths=np.r_[np.zeros(len(band_pairs)), np.full(len(passages), walk)])
 
         # what each pair reads: positions, and the yaw unless the band is a circle on the instance's centre
         def reads(shape):
@@ -715,6 +723,29 @@ class Problem:
         self._band_reads = (p[:, 0], p[:, 1], p[:, 2], reads(shape_a).astype(np.int64), reads(shape_b).astype(np.int64))
         self._floor_reads = (f[:, 0], f[:, 1], f[:, 2], (reads(shape_fa) & ~_BIT[Z]).astype(np.int64),
                              (reads(shape_fb) & ~_BIT[Z]).astype(np.int64))
+
+    def _passages(self) -> list[tuple[int, int, int]]:
+        """``(keyframe, i, j)``: the pairs of fixtures (furniture with no seat) whose gap is a passage term, once per
+        pair of variables (a fixture keeps one through the snippet), where one of them moves and the spec has a
+        passage width (:meth:`dsl.spec.Spec.passage_width`). A seat is left out: its sitter places it, at a table
+        or beside another seat, and nobody walks between a chair and its table."""
+        if self.compiled.spec.passage_width() <= 0:
+            return []
+        cats = self.compiled.categories
+        fixture = [c.kind == "furniture" and c.seat is None for c in cats]
+        out, seen = [], set()
+        for k in range(self.n_frames):
+            ids = [i for i in range(self.n_instances) if self.compiled.present[k, i] and fixture[i]]
+            for x, i in enumerate(ids):
+                for j in ids[x + 1:]:
+                    vi, vj = self.variables[self.var_of[k, i]], self.variables[self.var_of[k, j]]
+                    if not (vi.params or vj.params) or self._exempt(k, i, j):
+                        continue
+                    key = (self.var_of[k, i], self.var_of[k, j])
+                    if key not in seen:
+                        seen.add(key)
+                        out.append((k, i, j))
+        return out
 
     def _placed_root(self, var: Variable) -> bool:
         """Whether a variable takes part in the 2D stage's circle colliders: free and fixed ones, and pinned

@@ -4,8 +4,10 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from solver.colliders import BOX, CIRCLE, BandPairs, footprint_row
+from solver.colliders import BOX, CIRCLE, BandPairs, footprint_row, passage_cost
 
 
 def pairs(shape_a, shape_b):
@@ -80,3 +82,41 @@ def test_floor_pairs_are_footprints_at_every_height():
     assert floor.penetration(state((0, 0, 0, math.pi / 2), (-0.7, 0.0, 0, 0)))[0, 0] == pytest.approx(0.55)
 
 
+
+
+def test_passage_cost_is_zero_closed_or_wide_and_peaks_half_way():
+    gaps = np.linspace(-0.2, 0.8, 101)
+    cost = passage_cost(gaps, 0.5)
+    assert np.all(cost[(gaps <= 0) | (gaps >= 0.5)] == 0.0)
+    inside = (gaps > 0) & (gaps < 0.5)
+    assert np.all(cost[inside] > 0) and np.allclose(cost[inside], np.minimum(gaps, 0.5 - gaps)[inside])
+    assert cost.max() == pytest.approx(0.25)
+
+
+def _shapely(row, x, y, yaw):
+    from shapely import affinity
+    from shapely.geometry import Point, box
+    kind, ox, oy, hx, hy = row[:5]
+    shape = Point(ox, oy).buffer(hx, 256) if kind == CIRCLE else box(ox - hx, oy - hy, ox + hx, oy + hy)
+    return affinity.translate(affinity.rotate(shape, yaw, origin=(0, 0), use_radians=True), x, y)
+
+
+size = st.floats(0.05, 0.8)
+place = st.floats(-1.5, 1.5)
+turn = st.floats(-math.pi, math.pi)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.sampled_from([BOX, CIRCLE]), st.sampled_from([BOX, CIRCLE]), size, size, size, size, place, place, turn,
+       place, place, turn)
+def test_a_passage_pair_costs_the_passage_of_the_gap_between_the_footprints(ka, kb, ha, wa, hb, wb, xa, ya, ta, xb,
+                                                                             yb, tb):
+    """Whatever the shapes and poses: the passage cost of the shapely distance between the two footprints (0 where
+    they overlap), so a pair is free exactly when closed or at least the width apart."""
+    row_a = (ka, 0.0, 0.0, ha, ha if ka == CIRCLE else wa, -np.inf, np.inf)
+    row_b = (kb, 0.1, 0.0, hb, hb if kb == CIRCLE else wb, -np.inf, np.inf)
+    one = np.array([0], dtype=np.intp)
+    pair = BandPairs(one, one, one + 1, np.array([row_a]), np.array([row_b]), np.zeros(1, bool), widths=[0.5])
+    cost = pair.penetration(state((xa, ya, 0, ta), (xb, yb, 0, tb)))[0, 0]
+    gap = _shapely(row_a, xa, ya, ta).distance(_shapely(row_b, xb, yb, tb))
+    assert cost == pytest.approx(float(passage_cost(gap, 0.5)), abs=2e-4)

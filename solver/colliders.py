@@ -128,32 +128,9 @@ class BandPairs:
         check = np.ones(len(frames), dtype=bool) if check is None else np.asarray(check, dtype=bool)
         rests = np.full((len(frames), 1), np.nan) if rests is None else np.asarray(rests, dtype=float)
         widths = np.zeros(len(frames)) if widths is None else np.asarray(widths, dtype=float)
-        ta = shape_a[:, 0] if len(frames) else np.zeros(0)
-        tb = shape_b[:, 0] if len(frames) else np.zeros(0)
-        order = np.arange(len(frames))
-        self.parts = []
-        for passage in (False, True):
-            of = (widths > 0) == passage
-
-            def width(mask):
-                return widths[mask] if passage else None
-            cc = (ta == CIRCLE) & (tb == CIRCLE) & of
-            if cc.any():
-                self.parts.append(_Part("cc", order[cc], frames[cc], a[cc], b[cc], shape_a[cc], shape_b[cc], check[cc],
-                                        rests[cc], width(cc)))
-            circle_first = (ta == CIRCLE) & (tb == BOX) & of
-            bc = ((ta == BOX) & (tb == CIRCLE) & of) | circle_first
-            if bc.any():
-                swap = circle_first[bc]  # put the box first
-                turn = swap[:, None]
-                first = (frames[bc], np.where(swap, b[bc], a[bc]), np.where(swap, a[bc], b[bc]),
-                         np.where(turn, shape_b[bc], shape_a[bc]), np.where(turn, shape_a[bc], shape_b[bc]))
-                self.parts.append(_Part("bc", order[bc], *first, check[bc], np.where(turn, -rests[bc], rests[bc]),
-                                        width(bc)))
-            bb = (ta == BOX) & (tb == BOX) & of
-            if bb.any():
-                self.parts.append(_Part("bb", order[bb], frames[bb], a[bb], b[bb], shape_a[bb], shape_b[bb], check[bb],
-                                        rests[bb], width(bb)))
+        passage = widths > 0
+        self.parts = [*_parts(~passage, frames, a, b, shape_a, shape_b, check, rests),
+                      *_parts(passage, frames, a, b, shape_a, shape_b, check, rests, widths)]
 
     def __len__(self):
         return self.count
@@ -172,6 +149,35 @@ class BandPairs:
         if not out:
             return np.zeros((state.shape[0], 0))
         return out[0] if len(out) == 1 else np.concatenate(out, axis=1)
+
+
+def _parts(which, frames, a, b, shape_a, shape_b, check, rests, widths=None) -> list[_Part]:
+    """The parts of the pairs where ``which`` holds, one per shape combination (a box first where one is a circle);
+    with ``widths``, passage parts."""
+    ta = shape_a[:, 0] if len(frames) else np.zeros(0)
+    tb = shape_b[:, 0] if len(frames) else np.zeros(0)
+    order = np.arange(len(frames))
+
+    def width(mask):
+        return None if widths is None else widths[mask]
+    out = []
+    cc = (ta == CIRCLE) & (tb == CIRCLE) & which
+    if cc.any():
+        out.append(_Part("cc", order[cc], frames[cc], a[cc], b[cc], shape_a[cc], shape_b[cc], check[cc], rests[cc],
+                         width(cc)))
+    circle_first = (ta == CIRCLE) & (tb == BOX) & which
+    bc = ((ta == BOX) & (tb == CIRCLE) & which) | circle_first
+    if bc.any():
+        swap = circle_first[bc]  # put the box first
+        turn = swap[:, None]
+        first = (frames[bc], np.where(swap, b[bc], a[bc]), np.where(swap, a[bc], b[bc]),
+                 np.where(turn, shape_b[bc], shape_a[bc]), np.where(turn, shape_a[bc], shape_b[bc]))
+        out.append(_Part("bc", order[bc], *first, check[bc], np.where(turn, -rests[bc], rests[bc]), width(bc)))
+    bb = (ta == BOX) & (tb == BOX) & which
+    if bb.any():
+        out.append(_Part("bb", order[bb], frames[bb], a[bb], b[bb], shape_a[bb], shape_b[bb], check[bb], rests[bb],
+                         width(bb)))
+    return out
 
 
 def _frame(x, y, trig, rows, ox, oy, offset: bool, turn: bool):

@@ -215,18 +215,22 @@ def _box_box(dx, dy, c1, s1, hx1, hy1, c2, s2, hx2, hy2):
     return overlap
 
 
+_CORNERS = np.array([1.0, 1.0, -1.0, -1.0]), np.array([1.0, -1.0, 1.0, -1.0])
+
+
 def _box_gap(dx, dy, c1, s1, hx1, hy1, c2, s2, hx2, hy2):
     """The distance between two boxes that do not overlap (as :func:`_box_box` takes them): the least distance from
     a corner of one to the other, which is where two convex shapes apart come nearest."""
+    u, v = _CORNERS
     out = None
-    for (cx, cy, ca, sa, hxa, hya, cb, sb, hxb, hyb) in ((dx, dy, c1, s1, hx1, hy1, c2, s2, hx2, hy2),
-                                                        (-dx, -dy, c2, s2, hx2, hy2, c1, s1, hx1, hy1)):
-        # the corners of the second box, seen from the first box's centre
-        for u, v in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
-            px = cx + cb * (u * hxb) - sb * (v * hyb)
-            py = cy + sb * (u * hxb) + cb * (v * hyb)
-            gap = -_box_circle(px, py, ca, sa, hxa, hya, 0.0)
-            out = gap if out is None else np.minimum(out, gap)
+    for cx, cy, ca, sa, hxa, hya, cb, sb, hxb, hyb in ((dx, dy, c1, s1, hx1, hy1, c2, s2, hx2, hy2),
+                                                      (-dx, -dy, c2, s2, hx2, hy2, c1, s1, hx1, hy1)):
+        # the second box's four corners (last axis), seen from the first box's centre
+        cx, cy, ca, sa, cb, sb = (w[..., None] for w in (cx, cy, ca, sa, cb, sb))
+        ux, vy = u * np.asarray(hxb)[..., None], v * np.asarray(hyb)[..., None]
+        px, py = cx + cb * ux - sb * vy, cy + sb * ux + cb * vy
+        gap = -_box_circle(px, py, ca, sa, np.asarray(hxa)[..., None], np.asarray(hya)[..., None], 0.0).max(axis=-1)
+        out = gap if out is None else np.minimum(out, gap)
     return out
 
 

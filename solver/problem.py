@@ -40,6 +40,11 @@ or beside it) is exempt from that item only where it lies on it. What rests on t
 what it is under or by (a bag under a table and the table's legs), and an item that may rest on the floor is
 exempt from a top's owner only in the bands it would meet resting on that top.
 
+Passages. Two fixtures (furniture with no seat) either touch or leave a walker's width between them: after each
+stage's colliders come passage pairs, the two whole footprints on the floor, whose term is
+:func:`solver.colliders.passage_cost` of their gap against the spec's ``walking: passage``
+(:meth:`dsl.spec.Spec.passage_width`), weighted and met like a collision; ``find_collisions`` leaves them out.
+
 Pinned instances (real ones measured in a room, section 7.4; the player's character, section 7.3) have
 no parameters: ``Problem(compiled, pinned=...)`` gives their pose per keyframe and the decoder writes it
 as given (``z`` included), so they stay exactly where they were measured or put; what is attached to

@@ -28,10 +28,13 @@ def kitchen(tmp_path, passage=None):
     return load_spec(path)
 
 
-def two_counters(spec):
-    """One keyframe: two counters and a chef at the first one."""
+def two_counters(spec, between=False):
+    """One keyframe: two counters and a chef at the first one or, ``between``, reaching into both: from there a
+    solver without passages leaves the chef between them, the counters 1-45 cm apart."""
+    edges = ([("chef", "a", "in contact with"), ("chef", "b", "in contact with")] if between
+             else [("chef", "a", "on the side of")])
     frame = KeyframeDescription.build([("a", "counter"), ("b", "counter"), ("chef", "chef")],
-                                      [("chef", "chef", "standing"), ("chef", "a", "on the side of")])
+                                      [("chef", "chef", "standing"), *edges])
     return compile_constraints(spec, (frame,))
 
 
@@ -102,14 +105,21 @@ def test_the_polish_closes_or_opens_a_narrow_gap(tmp_path):
     assert 0.05 < without < width - 0.05, without
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_solved_counters_touch_or_leave_a_passage(seed):
-    problem = Problem(two_counters(load_spec(KITCHEN)))
-    result = instantiate(problem.compiled, seed=seed, iterations=300)
-    poses = result.snippet.poses[0]
+def solved_gap(spec, seed):
+    problem = Problem(two_counters(spec, between=True))
+    poses = instantiate(problem.compiled, seed=seed, iterations=300).snippet.poses[0]
     state = np.zeros((1, problem.n_instances, 5))
     for name in ("a", "b"):
         pose = poses[name]
         state[0, problem.index[name], [X, Y, YAW]] = (pose.position[0], pose.position[1], pose.orientation)
-    between = gap(problem, state)
-    assert between <= 0.01 or between >= problem.compiled.spec.passage_width() - 0.01, between
+    return gap(problem, state)
+
+
+def test_solved_counters_a_chef_reaches_into_touch_or_leave_a_passage(tmp_path):
+    """A chef reaching into two counters: solved, they touch or stand a walker's width apart; without the passage
+    rule the chef ends between them in a gap narrower than that (1-45 cm at seeds 0-7)."""
+    width = load_spec(KITCHEN).passage_width()
+    gaps = [solved_gap(load_spec(KITCHEN), seed) for seed in range(3)]
+    assert all(g <= 0.01 or g >= width - 0.01 for g in gaps), gaps
+    without = [solved_gap(kitchen(tmp_path, 0), seed) for seed in range(3)]
+    assert any(0.01 < g < width - 0.01 for g in without), without

@@ -400,6 +400,17 @@ placement:
         D: 0.0
         d: overhang(u.footprint, room)
         weight: 20            # a centimetre through a wall weighs as much as a 2 cm collision
+  # a counter against a wall stands flush with it; an island leaves a passage to it a chef walks through: the
+  # solver's passages between two fixtures (docs/spec-language.md, "Passages"), here against the walls. 0.5 m is
+  # the kitchen's walking passage (a 0.4 m chef, the 0.05 m clearance and 0.05 m)
+  - name: a passage to the walls
+    when: u is counter
+    templates:
+      - name: flush or a walker off the walls
+        kind: position
+        D: 0.0
+        d: max(0, min(dist(u.footprint, walls), 0.5 - dist(u.footprint, walls)))
+        weight: 10
 
 implicit:
   # Section 6.1.1: after a character puts an item down, or before it picks one up, it is near the item;

@@ -124,6 +124,17 @@ class LocalShape:
         return float((lo[0] + hi[0]) / 2), float((lo[1] + hi[1]) / 2), float((hi[0] - lo[0]) / 2), \
             float((hi[1] - lo[1]) / 2)
 
+    @cached_property
+    def reflex(self) -> tuple[tuple[float, float], ...]:
+        """The corners of a closed polygon that turn inwards (an L's inner corner), in the local frame: where
+        a shape with every vertex inside may still reach out between two of them (see :func:`overhang_xy`)."""
+        if not self.closed or self.a is None:
+            return ()
+        a = self.a
+        before, after = a - np.roll(a, 1, axis=0), np.roll(a, -1, axis=0) - a
+        turn = before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0]  # counter-clockwise: < 0 turns inwards
+        return tuple(map(tuple, a[turn < -EPS].tolist()))
+
     def posed(self, poses: Poses) -> PosedShape:
         """This shape placed by a batch of its owner's poses."""
         return PosedShape(self, poses)
@@ -509,9 +520,12 @@ def overhang_xy(outer: PosedShape, inner: PosedShape):
     lies wholly inside, else the largest distance from a point of ``inner`` to ``outer``.
 
     A circle reaches its radius beyond its centre's signed distance to the boundary; a polygon (or
-    polyline) as far as its farthest vertex. Exact for a convex ``outer`` (every box and circle); for a
-    non-convex one a polygon's edge may leave it between two vertices inside. Against an open shape (a
-    named side) every point counts as outside.
+    polyline) as far as its farthest vertex. Exact for a convex ``outer`` (every box and circle). A
+    non-convex one (a room's L-shaped outline) has corners that turn inwards, and a closed polygon with every
+    vertex inside may still reach out between two of them, round such a corner: then it reaches out at
+    least as far as that corner lies inside it (its depth, from the polygon's nearest edge), which counts
+    too; 0 still means inside wherever the notch is no narrower than the inner shape's edges are long.
+    Against an open shape (a named side) every point counts as outside.
     """
     local = inner.local
     box = outer.local.rectangle
@@ -539,6 +553,10 @@ def overhang_xy(outer: PosedShape, inner: PosedShape):
         else:
             d = distance_xy(outer, qx, qy)
         worst = d if worst is None else np.maximum(worst, d)
+    if local.closed and outer.local.reflex:  # an inward corner of the outer shape inside the inner one
+        for px, py in outer.local.reflex:
+            qx, qy = to_world(outer.poses, px, py)
+            worst = np.maximum(worst, -signed_distance_xy(inner, qx, qy))
     return worst
 
 

@@ -275,7 +275,15 @@ def overhang(outer: WorldShape, inner: WorldShape) -> float:
     points = [(ax, ay) for ax, ay, *_ in inner.segments]
     if not inner.closed:
         points.append(inner.segments[-1][2:4])
-    return max(distance_to_shape((x, y, 0.0), outer) for x, y in points)
+    worst = max(distance_to_shape((x, y, 0.0), outer) for x, y in points)
+    if inner.closed and outer.closed and outer.centre is None:
+        # the corners where the outer polygon turns inwards (counter-clockwise: the next edge turns right),
+        # each as deep as it lies inside the inner polygon
+        for i, (ax, ay, bx, by, _, _) in enumerate(outer.segments):
+            px, py = outer.segments[i - 1][0], outer.segments[i - 1][1]
+            if (ax - px) * (by - ay) - (ay - py) * (bx - ax) < -EPS and _inside(inner, ax, ay):
+                worst = max(worst, math.sqrt(_closest_on_segments(inner, ax, ay)[0]))
+    return worst
 
 
 def shape_distance(first: WorldShape, second: WorldShape) -> float:

@@ -313,7 +313,8 @@ class Walls:
 
 @dataclass(frozen=True)
 class Room:
-    """The venue's floor: a ``size`` (x, y) rectangle centred on the origin, its walls and its doors.
+    """The venue's floor: a ``size`` (x, y) rectangle centred on the origin, or the simple polygon ``corners``
+    (the spec's ``room.outline``; ``size`` is then the extent of its bounding box); its walls and its doors.
 
     Examples
     --------
@@ -324,14 +325,56 @@ class Room:
     [((-2.0, -1.0), (-0.5, -1.0)), ((0.5, -1.0), (2.0, -1.0))]
     >>> room.walls().normals[-1]
     (0.0, -1.0)
+
+    An L: its corners given either way round, kept counter-clockwise; its north wall is two segments.
+
+    >>> bar = Room((4.0, 4.0), corners=((-2, -2), (-2, 2), (0, 2), (0, 0), (2, 0), (2, -2)))
+    >>> bar.outline()[:3], bar.bounds
+    (((2.0, -2.0), (2.0, 0.0), (0.0, 0.0)), (-2.0, -2.0, 2.0, 2.0))
+    >>> bar.wall("north").segments
+    (((2.0, 0.0), (0.0, 0.0)), ((0.0, 2.0), (-2.0, 2.0)))
+    >>> bar.contains((1.0, 1.0)), bar.contains((-1.0, 1.0))
+    (False, True)
     """
 
     size: Point2
     doors: tuple[Door, ...] = ()
+    corners: tuple[Point2, ...] | None = None  # the outline's vertices, counter-clockwise; None: the rectangle
+
+    def __post_init__(self):
+        if self.corners is not None:
+            corners = tuple((float(x), float(y)) for x, y in self.corners)
+            if signed_area(corners) < 0:
+                corners = tuple(reversed(corners))
+            object.__setattr__(self, "corners", corners)
+
+    @property
+    def shaped(self) -> bool:
+        """Whether the room is an outline of its own rather than the ``size`` rectangle."""
+        return self.corners is not None
 
     def outline(self) -> tuple[Point2, ...]:
         """The floor's corners, counter-clockwise (as a footprint's ``polygon``)."""
+        if self.corners is not None:
+            return self.corners
         return Footprint("box", size=self.size).polygon()
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """The outline's bounding box, ``(x min, y min, x max, y max)``: ``±size / 2`` for a rectangle."""
+        xs, ys = [x for x, _ in self.outline()], [y for _, y in self.outline()]
+        return min(xs), min(ys), max(xs), max(ys)
+
+    def contains(self, point: Point2) -> bool:
+        """Whether a point lies on the floor (on its outline counts)."""
+        return point_in_polygon(point, self.outline())
+
+    def depth(self, point: Point2) -> float:
+        """How far a point is inside the floor from its outline (negative outside): the room a body centred
+        there has to every wall, doors or not."""
+        corners = self.outline()
+        gap = min(_segment_distance(point, a, b) for a, b in zip(corners, corners[1:] + corners[:1], strict=True))
+        return gap if self.contains(point) else -gap
 
     def floor(self) -> Footprint:
         """The floor as a closed shape: ``room`` in an expression."""
@@ -363,8 +406,9 @@ class Room:
         return Walls(tuple(segments), tuple(normals))
 
     def wall(self, side: str) -> Walls:
-        """One wall of the rectangle, its door openings cut out: ``north`` (+y), ``south`` (-y), ``east`` (+x)
-        or ``west`` (-x); ``north_wall`` and the others in an expression.
+        """One wall, its door openings cut out: the segments whose outward normal is ``north`` (+y), ``south``
+        (-y), ``east`` (+x) or ``west`` (-x); ``north_wall`` and the others in an expression. An outline's slanted
+        segments belong to none of them; an L has two segments facing north.
 
         >>> Room((4.0, 2.0), (Door((0.0, -1.0), 1.0),)).wall("south").segments
         (((-2.0, -1.0), (-0.5, -1.0)), ((0.5, -1.0), (2.0, -1.0)))
@@ -373,6 +417,41 @@ class Room:
         walls = self.walls()
         keep = [i for i, n in enumerate(walls.normals) if abs(n[0] - normal[0]) + abs(n[1] - normal[1]) < 1e-9]
         return Walls(tuple(walls.segments[i] for i in keep), (normal,) * len(keep))
+
+
+def outline_problem(corners) -> tuple[int | None, str] | None:
+    """What makes ``corners`` no room's outline, with the corner it is at (``None``: the whole outline), or
+    ``None``: fewer than three corners, two neighbours the same, edges that cross, touch or fold back (the
+    outline of a room must be simple), or a zero area.
+
+    >>> outline_problem(((0, 0), (2, 0), (0, 2), (2, 2)))      # a bow tie
+    (1, 'its edge from corner 1 crosses (or touches) the edge from corner 3: an outline must be simple')
+    >>> outline_problem(((0, 0), (2, 0), (2, 2))) is None
+    True
+    """
+    n = len(corners)
+    if n < 3:
+        return None, f"an outline needs at least 3 corners, not {n}"
+    for i in range(n):
+        if math.dist(corners[i], corners[(i + 1) % n]) < 1e-6:
+            return (i + 1) % n, f"corner {(i + 1) % n} is corner {i} again"
+    edges = [(corners[i], corners[(i + 1) % n]) for i in range(n)]
+    for i in range(n):
+        for j in range(i + 1, n):
+            (p, q), (r, s) = edges[i], edges[j]
+            if j == i + 1 or (i == 0 and j == n - 1):  # neighbours share a corner: they must not fold back
+                shared, far_i, far_j = (q, p, s) if j == i + 1 else (p, q, r)
+                if _segment_distance(far_j, far_i, shared) < 1e-9 or _segment_distance(far_i, far_j, shared) < 1e-9:
+                    return (j if j == i + 1 else i), f"the edges on either side of corner {j if j == i + 1 else i} " \
+                        "fold back along each other"
+                continue
+            if _segments_cross(p, q, r, s) or min(_segment_distance(p, r, s), _segment_distance(q, r, s),
+                                                  _segment_distance(r, p, q), _segment_distance(s, p, q)) < 1e-9:
+                return i, (f"its edge from corner {i} crosses (or touches) the edge from corner {j}: an outline "
+                           "must be simple")
+    if abs(signed_area(corners)) < 1e-6:
+        return None, "it encloses no area"
+    return None
 
 
 WALL_NORMALS: dict[str, Point2] = {"north": (0.0, 1.0), "south": (0.0, -1.0), "east": (1.0, 0.0), "west": (-1.0, 0.0)}

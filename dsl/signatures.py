@@ -375,6 +375,14 @@ def _clip(x: float, low: float, high: float) -> float:
     return _smallest(_largest(x, low), high)
 
 
+def _point(x, y, z=0.0):
+    return x, y, z
+
+
+def _scalar_point(x: float, y: float, z: float = 0.0):
+    return float(x), float(y), float(z)
+
+
 def _one(kind: str = SCALAR) -> tuple[Signature, ...]:
     return (((kind,), kind),)
 
@@ -408,6 +416,14 @@ FUNCTIONS: dict[str, Function] = {f.name: f for f in (
              "plus the height between them (within(u.footprint, v.footprint): on the floor under v)",
              lambda inner, outer: outer.overhang_xy(inner) + np.abs(inner.z - outer.z),
              lambda inner, outer: outer.overhang(inner) + abs(inner.z - outer.z)),
+    Function("point", (((SCALAR, SCALAR), POINT), ((SCALAR, SCALAR, SCALAR), POINT)),
+             "point(x, y) or point(x, y, z): the point at those coordinates of the room (metres from its origin; "
+             "z = 0, the floor, unless given)", _point, _scalar_point),
+    Function("x", ((((POINT,), SCALAR),)), "x(p): a point's x coordinate in the room (x(u.position) < 0: u stands "
+             "west of the origin)", lambda p: p[0], lambda p: p[0]),
+    Function("y", ((((POINT,), SCALAR),)), "y(p): a point's y coordinate in the room", lambda p: p[1],
+             lambda p: p[1]),
+    Function("z", ((((POINT,), SCALAR),)), "z(p): a point's height above the floor", lambda p: p[2], lambda p: p[2]),
     Function("exp", _one(), "e to the power x", np.exp, _exp),
     Function("log", _one(), "natural logarithm", np.log, _log),
     Function("sqrt", _one(), "square root", np.sqrt, _sqrt),

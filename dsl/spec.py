@@ -33,6 +33,7 @@ from dsl.geometry import (
     Surface,
     chord,
     outline_points,
+    outline_problem,
     point_in_polygon,
     polygon_covers,
     polygons_meet,
@@ -241,6 +242,10 @@ class RegionRule:
     path: tuple
 
 
+# the placement rule that keeps every footprint inside a room of its own outline (_Checker.inside_outline): its
+# edge name in listings and the solver's, and its weight (as a collision's: ten per metre of overhang, near zero)
+INSIDE_OUTLINE = "inside the room"
+INSIDE_OUTLINE_WEIGHT = 10.0
 # the name in a surface rule's `on` that stands for the room's floor rather than a category or role
 FLOOR = "floor"
 # the anchors of an attachment that puts its child on the floor: anywhere in the room, or within the parent's
@@ -739,11 +744,11 @@ class _Checker:
         self.edges = edges
         self.check_reverse_names(edges)
         rules = data.get("rules", {})
-        room = data.get("room", {})
-        size = tuple(map(float, room.get("size", (10.0, 10.0))))
+        room = self.room(data.get("room", {}))
+        size = room.size
         spec = Spec(
             path=self.doc.path, venue=data["venue"], description=data.get("description", ""),
-            room_size=size, center=room.get("center"),
+            room_size=size, center=data.get("room", {}).get("center"),
             categories=categories, edges=edges,
             side_rules=tuple(SideRule(self.names(("rules", "sides", i, "edges")),
                                       self.cond(("rules", "sides", i, "when")), r["side"], ("rules", "sides", i))
@@ -759,8 +764,9 @@ class _Checker:
             document=self.doc,
             description_rules=self.description_rules(edges),
             walking_clearance=float(data.get("walking", {}).get("clearance", WALKING_CLEARANCE)),
-            placement=tuple(self.placement_rule(i, r) for i, r in enumerate(data.get("placement", []))),
-            room=Room(size, tuple(Door(tuple(map(float, d["at"])), float(d["width"])) for d in room.get("doors", []))),
+            placement=tuple(self.placement_rule(i, r) for i, r in enumerate(data.get("placement", [])))
+            + self.inside_outline(room),
+            room=room,
         )
         self.spec = spec
         self.check_room(spec)
@@ -775,6 +781,38 @@ class _Checker:
             self.check_placement(rule)
         self.check_fits(spec)
         return spec
+
+    def room(self, data: dict) -> Room:
+        """The room: its ``size`` rectangle centred on the origin, or the simple polygon of its ``outline``."""
+        doors = tuple(Door(tuple(map(float, d["at"])), float(d["width"])) for d in data.get("doors", []))
+        if "outline" not in data:
+            return Room(tuple(map(float, data.get("size", (10.0, 10.0)))), doors)
+        if "size" in data:
+            raise self.error(("room", "size"), "a room has a size (a rectangle centred on the origin) or an outline "
+                             "(its corners), not both: leave out the size, the outline's extent is the room's")
+        corners = tuple(tuple(map(float, p)) for p in data["outline"])
+        problem = outline_problem(corners)
+        if problem is not None:
+            corner, message = problem
+            raise self.error(("room", "outline") + (() if corner is None else (corner,)),
+                             f"this outline is no room's floor: {message}")
+        xs, ys = [x for x, _ in corners], [y for _, y in corners]
+        room = Room((max(xs) - min(xs), max(ys) - min(ys)), doors, corners)
+        if room.depth((0.0, 0.0)) <= 0.0:
+            raise self.error(("room", "outline"), "the origin (0, 0) must lie inside the outline: the solver fixes "
+                             "the centre furniture there; move the corners so that it does")
+        return room
+
+    def inside_outline(self, room: Room) -> tuple[PlacementRule, ...]:
+        """A room of its own outline keeps every instance's footprint inside it with a placement rule of its own
+        (``INSIDE_OUTLINE``): the solver's bounds are the outline's bounding box, which holds the notch of an
+        L too. None for a rectangle, whose bounds are the room."""
+        if not room.shaped:
+            return ()
+        path = ("room", "outline")
+        template = Template(INSIDE_OUTLINE, 0, "position", "footprint inside the outline", path, D=0.0,
+                            d=parse_expression("overhang(u.footprint, room)"), weight=INSIDE_OUTLINE_WEIGHT)
+        return (PlacementRule(INSIDE_OUTLINE, None, (template,), path),)
 
     def placement_rule(self, index: int, data: dict) -> PlacementRule:
         path = ("placement", index)
@@ -811,20 +849,34 @@ class _Checker:
     def check_fits(self, spec: Spec):
         """Everything that stands on the floor fits in the room, and every door lies on a wall."""
         hx, hy = spec.room_size[0] / 2, spec.room_size[1] / 2
+        # the widest a room is: half its size for a rectangle, the deepest point of an outline's floor
+        room, widest = spec.room, min(hx, hy)
+        if room.shaped:
+            x0, y0, x1, y1 = room.bounds
+            widest = max(room.depth((x0 + (x1 - x0) * i / 40, y0 + (y1 - y0) * j / 40))
+                         for i in range(41) for j in range(41))
         for name, category in self.categories.items():
             if category.kind == "item":
                 continue
             extent = _floor_extent(category)
-            if extent > min(hx, hy) and name != spec.center:
+            if extent > widest and name != spec.center:
+                where = (f"more than half of the {spec.room_size[0]:g} x {spec.room_size[1]:g} m room" if not room.shaped
+                         else f"more than the {widest:.3g} m the outline's floor is wide, from its widest point")
                 raise self.error(("nodes", name, "footprint"), f"{name!r} reaches {extent:.3g} m from its centre, "
-                                 f"more than half of the {spec.room_size[0]:g} x {spec.room_size[1]:g} m room: it "
-                                 "cannot stand in it at every turn; make the room bigger or the footprint smaller")
+                                 f"{where}: it cannot stand in it at every turn; make the room bigger or the footprint "
+                                 "smaller")
+        if room.shaped and spec.center is not None and _floor_extent(spec.categories[spec.center]) > room.depth((0, 0)):
+            raise self.error(("room", "center"), f"the centre {spec.center!r} stands at the origin, "
+                             f"{room.depth((0, 0)):.3g} m from the outline's nearest wall, and reaches "
+                             f"{_floor_extent(spec.categories[spec.center]):.3g} m from its centre: move the outline's "
+                             "corners so that it fits there")
         walls = spec.room.walls()
         for i, door in enumerate(spec.room.doors):
             if spec.room.wall_of(door.at, 0.01) is None:
+                where = (f"{spec.room_size[0]:g} x {spec.room_size[1]:g} m room (walls at x = ±{hx:g}, y = ±{hy:g})"
+                         if not room.shaped else "room's outline (a door's centre lies on one of its edges, within 1 cm)")
                 raise self.error(("room", "doors", i, "at"), f"the door at {list(door.at)} is not on a wall of the "
-                                 f"{spec.room_size[0]:g} x {spec.room_size[1]:g} m room (walls at x = ±{hx:g}, "
-                                 f"y = ±{hy:g})")
+                                 f"{where}")
             if door.width <= 0:
                 raise self.error(("room", "doors", i, "width"), f"a door's width must be > 0, not {door.width:g}")
         if spec.room.doors and not walls.segments:

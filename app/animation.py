@@ -112,7 +112,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from constraints import geometry as geo
 from constraints.compiler import compile_constraints
-from dsl.geometry import chord, outline_points
+from dsl.geometry import Room, chord, outline_points
 from dsl.spec import LIE, WALKING_CLEARANCE, Category, Spec
 from snippet.errors import UserError
 from snippet.model import CHARACTER, OBJECT, POSTURES, Snippet, shortest_turn, wrap_angle
@@ -361,15 +361,24 @@ class _Grid:
     """Cell centres of the room at a resolution, and the 8-neighbour steps between them (a CSR layout,
     built once: only the weights change from one walk to the next)."""
 
-    def __init__(self, room: tuple[float, float], resolution: float):
+    def __init__(self, room: tuple[float, float], resolution: float, shape: Room | None = None):
+        """``room``: the size of the rectangle centred on the origin; with ``shape``, a room of its own outline,
+        the grid covers the outline's bounding box and its cells outside the outline are behind the walls (a
+        negative distance to them: no walker's reach fits there)."""
         self.hx, self.hy = room[0] / 2, room[1] / 2
+        self.x0, self.y0 = -self.hx, -self.hy  # the grid's lower corner
+        self.outline = None
+        if shape is not None and shape.shaped:
+            self.x0, self.y0, x1, y1 = shape.bounds
+            self.hx, self.hy = (x1 - self.x0) / 2, (y1 - self.y0) / 2
+            self.outline = np.asarray(shape.outline(), dtype=float)
         self.nx = max(2, int(math.ceil(room[0] / resolution)))
         self.ny = max(2, int(math.ceil(room[1] / resolution)))
         self.rx, self.ry = room[0] / self.nx, room[1] / self.ny
-        xs = -self.hx + self.rx * (np.arange(self.nx) + 0.5)
-        ys = -self.hy + self.ry * (np.arange(self.ny) + 0.5)
+        xs = self.x0 + self.rx * (np.arange(self.nx) + 0.5)
+        ys = self.y0 + self.ry * (np.arange(self.ny) + 0.5)
         self.gx, self.gy = np.meshgrid(xs, ys)  # (ny, nx)
-        self.walls = np.minimum(self.hx - np.abs(self.gx), self.hy - np.abs(self.gy))
+        self.walls = self.wall_distance(self.gx, self.gy)
         index = np.arange(self.nx * self.ny).reshape(self.ny, self.nx)
         sources, targets, lengths = [], [], []
         for dy in (-1, 0, 1):
@@ -386,14 +395,36 @@ class _Grid:
         self.sources, self.targets, self.lengths = sources[order], targets[order], lengths[order]
         self.indptr = np.concatenate([[0], np.cumsum(np.bincount(self.sources, minlength=self.nx * self.ny))])
 
+    def wall_distance(self, x, y):
+        """How far points are inside the room from its walls (negative outside; the doors are walls here):
+        the rectangle's nearest side, or an outline's nearest edge.
+
+        >>> from dsl.geometry import Room
+        >>> grid = _Grid((4.0, 4.0), 0.5, Room((4.0, 4.0), corners=((-2, -2), (2, -2), (2, 0), (0, 0), (0, 2), (-2, 2))))
+        >>> grid.wall_distance(np.array([-1.0, 1.0, 1.0]), np.array([-1.0, -1.0, 1.0])).tolist()
+        [1.0, 1.0, -1.0]
+        """
+        if self.outline is None:
+            return np.minimum(self.hx - np.abs(x), self.hy - np.abs(y))
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        gap = np.full(np.broadcast(x, y).shape, np.inf)
+        inside = np.zeros(gap.shape, dtype=bool)
+        for (ax, ay), (bx, by) in zip(self.outline.tolist(), np.roll(self.outline, -1, axis=0).tolist(), strict=True):
+            ex, ey = bx - ax, by - ay
+            t = np.clip(((x - ax) * ex + (y - ay) * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+            np.minimum(gap, np.hypot(x - ax - t * ex, y - ay - t * ey), out=gap)
+            if ay != by:
+                inside ^= ((ay > y) != (by > y)) & (x < ax + (y - ay) * ex / ey)
+        return np.where(inside, gap, -gap)
+
     def cell(self, x: float, y: float) -> tuple[int, int]:
-        i = int(np.clip(math.floor((y + self.hy) / self.ry), 0, self.ny - 1))
-        j = int(np.clip(math.floor((x + self.hx) / self.rx), 0, self.nx - 1))
+        i = int(np.clip(math.floor((y - self.y0) / self.ry), 0, self.ny - 1))
+        j = int(np.clip(math.floor((x - self.x0) / self.rx), 0, self.nx - 1))
         return i, j
 
     def cells(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        i = np.clip(np.floor((y + self.hy) / self.ry).astype(int), 0, self.ny - 1)
-        j = np.clip(np.floor((x + self.hx) / self.rx).astype(int), 0, self.nx - 1)
+        i = np.clip(np.floor((y - self.y0) / self.ry).astype(int), 0, self.ny - 1)
+        j = np.clip(np.floor((x - self.x0) / self.rx).astype(int), 0, self.nx - 1)
         return i, j
 
     def sample(self, field: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -408,8 +439,8 @@ class _Grid:
         >>> grid.sample(east, x, y).round(3).tolist(), east[grid.cells(x, y)].round(3).tolist()
         ([0.19, 0.11, 0.06], [0.15, 0.15, 0.05])
         """
-        fx = np.clip((np.asarray(x, dtype=float) + self.hx) / self.rx - 0.5, 0.0, self.nx - 1.0)
-        fy = np.clip((np.asarray(y, dtype=float) + self.hy) / self.ry - 0.5, 0.0, self.ny - 1.0)
+        fx = np.clip((np.asarray(x, dtype=float) - self.x0) / self.rx - 0.5, 0.0, self.nx - 1.0)
+        fy = np.clip((np.asarray(y, dtype=float) - self.y0) / self.ry - 0.5, 0.0, self.ny - 1.0)
         j0 = np.minimum(np.floor(fx).astype(int), self.nx - 2)
         i0 = np.minimum(np.floor(fy).astype(int), self.ny - 2)
         wx, wy = fx - j0, fy - i0
@@ -884,7 +915,7 @@ class _Animator:
             if missing:
                 raise UserError(f"$.poses[{k}]: no pose for {', '.join(missing)} (every node of a keyframe needs one)")
         self.placements = self._placements(compiled)
-        self.grid = _Grid(spec.room_size, resolution)
+        self.grid = _Grid(spec.room_size, resolution, spec.room)
         # the doors, where leavers go out and arrivals come in: (centre x, centre y, half width)
         self.doors = [(door.at[0], door.at[1], door.width / 2) for door in spec.room.doors]
         self.bodies: dict[str, _Body] = {}
@@ -1300,7 +1331,7 @@ class _Animator:
         x, y = np.atleast_1d(np.asarray(x, dtype=float)), np.atleast_1d(np.asarray(y, dtype=float))
         i, j = grid.cells(x, y)
         near = job.slack[i, j] + 2 * math.hypot(grid.rx, grid.ry)
-        out = np.minimum(grid.hx - np.abs(x), grid.hy - np.abs(y)) - job.body.reach
+        out = grid.wall_distance(x, y) - job.body.reach
         for obstacle, margin in self._margins(job.obstacles, job):
             close = obstacle.field[i, j] - margin < near
             if close.any():
@@ -1357,7 +1388,7 @@ class _Animator:
         best = np.full(len(x), np.inf)
         for low, high, ox, oy, radius in job.body.circles:
             px, py = x + c * ox - s * oy, y + s * ox + c * oy
-            np.minimum(best, np.minimum(self.grid.hx - np.abs(px), self.grid.hy - np.abs(py)) - radius, out=best)
+            np.minimum(best, self.grid.wall_distance(px, py) - radius, out=best)
             for obstacle in job.obstacles:
                 if obstacle.torso is not None or obstacle.node_id in job.exclude:
                     continue
@@ -1985,8 +2016,7 @@ class _Animator:
     def _room_at(self, k: int, node_id: str, bed: str, x: float, y: float, reach: float) -> float:
         """How much room a character standing at (x, y) in keyframe k has: its distance to the walls, to the
         other furniture and to the other characters, less its reach (and theirs)."""
-        hx, hy = self.spec.room_size[0] / 2, self.spec.room_size[1] / 2
-        out = min(hx - abs(x), hy - abs(y)) - reach
+        out = float(self.grid.wall_distance(np.array(x), np.array(y))) - reach
         px, py = np.array([x]), np.array([y])
         for other in self.snippet.keyframes[k].nodes:
             category, pose = self.categories[other.id], self.poses[k][other.id]

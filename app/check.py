@@ -49,7 +49,8 @@ What it measures, per keyframe:
   (**off-anchor**, **overhang**): its body's centre at its bed's place to lie (``lie``: the point, at the
   mattress), its head at the head end (how far its head is from where it would be were it turned along the bed
   as ``lie.head`` says), all of its lying body on the bed's footprint.
-* **out-of-room.** Every band footprint inside the spec's room rectangle: how far it reaches outside.
+* **out-of-room.** Every band footprint inside the spec's room: its rectangle, or the polygon of its ``outline``
+  (an L, a room with a notch): how far it reaches outside.
 * **description.** Statuses and attachments that contradict each other, by the spec's description rules
   (:mod:`dsl.descriptions`: a sitter has a seat, two hands at most, held or on one thing, ...), and a top
   with a ``capacity`` that holds more: the children whose links name it (or mean it: a parent's only top)
@@ -322,7 +323,8 @@ def penetration_depth(a: Shape, b: Shape) -> float:
 
 def _outside(polygon: Polygon, region: Polygon) -> float:
     """How far ``polygon`` reaches outside ``region``: the largest distance from a vertex of the part of
-    ``polygon`` outside ``region`` to ``region`` (exact for a convex region)."""
+    ``polygon`` outside ``region`` to ``region`` (exact for a convex region; for an L-shaped room, never 0 where
+    a part is outside: that part has a vertex off the region)."""
     if region.covers(polygon):
         return 0.0
     rest = polygon.difference(region)
@@ -483,13 +485,13 @@ def _check_keyframe(snippet: Snippet, spec: Spec, k: int, tolerance: float) -> l
 
     # the room
     hx, hy = spec.room_size[0] / 2, spec.room_size[1] / 2
-    room = shapely_box(-hx, -hy, hx, hy)
+    room = Polygon(spec.room.outline()) if spec.room.shaped else shapely_box(-hx, -hy, hx, hy)
+    named = (f"the {spec.room_size[0]:g} × {spec.room_size[1]:g} m room" if not spec.room.shaped
+             else f"the room's outline ({len(spec.room.outline())} corners)")
     for node_id in ids:
         worst = max((_outside(s.polygon, room), s.name) for s in shapes[node_id])
         if worst[0] > tolerance:
-            fail("out-of-room", [node_id], worst[0],
-                 f"its {worst[1]} reaches {worst[0]:.3f} m outside the {spec.room_size[0]:g} × "
-                 f"{spec.room_size[1]:g} m room")
+            fail("out-of-room", [node_id], worst[0], f"its {worst[1]} reaches {worst[0]:.3f} m outside {named}")
 
     # attachments: where each child should be
     exempt: set[frozenset[str]] = set()

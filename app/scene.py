@@ -133,11 +133,16 @@ def scene_from_dict(data, spec, path: str = "<scene>") -> Scene:
                 raise SceneError(f"{where}: {name!r} is an object: give its \"orientation\", not \"body\"/\"head\"")
             pose = ObjectPose(position, float(entry["orientation"]))
         x, y, z = position
-        if not (-hx <= x <= hx and -hy <= y <= hy):
+        if spec.room.shaped:  # a room of its own outline: on its floor, every footprint corner within 1 cm of it
+            if not spec.room.contains((x, y)):
+                raise SceneError(f"{where}: position ({x:g}, {y:g}) is outside the room's outline")
+            if any(spec.room.depth(corner) < -0.01 for corner in _footprint_corners(category, pose)):
+                raise SceneError(f"{where}: its footprint reaches outside the room's outline")
+        if not spec.room.shaped and not (-hx <= x <= hx and -hy <= y <= hy):
             raise SceneError(f"{where}: position ({x:g}, {y:g}) is outside the room, which spans "
                              f"[{-hx:g}, {hx:g}] x [{-hy:g}, {hy:g}] m")
         corners = _footprint_corners(category, pose)
-        if any(abs(cx) > hx + 0.01 or abs(cy) > hy + 0.01 for cx, cy in corners):
+        if not spec.room.shaped and any(abs(cx) > hx + 0.01 or abs(cy) > hy + 0.01 for cx, cy in corners):
             raise SceneError(f"{where}: its footprint reaches outside the room, which spans "
                              f"[{-hx:g}, {hx:g}] x [{-hy:g}, {hy:g}] m")
         if category.kind != "item" and abs(z) > 1e-6:

@@ -563,6 +563,8 @@ def _merge(base: Document, own: Document) -> Document:
         for key, value in (theirs or {}).items():
             if section == "characters" and key in ("hand", "hands") and {"hand", "hands"} & set(mine or {}):
                 continue  # the spec's own hands replace the base's, whichever way either declares them
+            if section == "room" and key in ("size", "outline") and {"size", "outline"} & set(mine or {}):
+                continue  # the spec's own floor replaces the base's, a rectangle's size or an outline
             merged[key] = value
             take((section, key), base, (section, key))
         for key, value in (mine or {}).items():

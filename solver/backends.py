@@ -241,7 +241,10 @@ class _Moves:
             if guided is not None:
                 wx, wy, _, _ = self._near_partner(state, rng, vi, B, approach=True)
                 values[guided, 0], values[guided, 1] = wx[guided], wy[guided]
-            new[:, columns] = np.clip(values, problem.lower[columns], problem.upper[columns])
+            values = np.clip(values, problem.lower[columns], problem.upper[columns])
+            off = ~problem.inside_floor(values[:, 0], values[:, 1])  # into an outline's notch: it stays put
+            values[off] = X[np.ix_(off, columns)]
+            new[:, columns] = values
         elif name == "position":  # an item on a surface: its local coordinates in [-1, 1]
             columns = [p["sx"], p["sy"]]
             values = X[:, columns] + rng.normal(0.0, 2.0 * self.step * lam, size=(B, 2))

@@ -67,7 +67,7 @@ import numpy as np
 from constraints.analysis import dependencies
 from constraints.compiler import CompiledConstraints, ConstraintGroup
 from dsl import ast
-from dsl.spec import FLOOR_ANCHORS, LIE, Category
+from dsl.spec import FLOOR_ANCHORS, INSIDE_OUTLINE, LIE, Category
 from snippet.state import HEAD, YAW, X, Y, Z
 from solver.colliders import CIRCLE, BandPairs, band_rows, footprint_row
 
@@ -134,7 +134,12 @@ class Problem:
         spec = compiled.spec
         self.n_frames = F = compiled.n_frames
         self.n_instances = N = len(compiled.instances)
-        self.room = (spec.room_size[0] / 2, spec.room_size[1] / 2)
+        # the room's bounding box (the rectangle itself, or round an outline) as (centre x, centre y, half x, half
+        # y); an outline's notches are kept clear by its placement rule and by proposals (inside_floor)
+        x0, y0, x1, y1 = spec.room.bounds
+        self.room = ((x1 - x0) / 2, (y1 - y0) / 2)
+        self.room_centre = ((x0 + x1) / 2, (y0 + y1) / 2)
+        self._floor_outline = np.asarray(spec.room.outline(), dtype=float) if spec.room.shaped else None
         cats = compiled.categories
         present = compiled.present
         attach = {(a.frame, a.child): a for a in compiled.attachments}
@@ -150,7 +155,9 @@ class Problem:
         # instances a constraint places in the room itself (a shelf with its back to a wall): they may stand
         # as close to a wall as their footprint lets them, and the room, not a centre, anchors the frame
         self.walled = np.zeros(N, dtype=bool)
-        for group in compiled.groups:
+        for group in compiled.groups:  # (the rule that keeps all inside an outline places nothing against a wall)
+            if group.template.edge == INSIDE_OUTLINE:
+                continue
             if dependencies(group.expression, group.u_category, group.v_category).names_room:
                 self.walled[group.u_index] = True
         # the centre furniture: the first instance of the spec's centre category, else the first furniture
@@ -188,7 +195,7 @@ class Problem:
                 under_rows[i] = len(surfaces)
                 surfaces.append((i, *_box(c.footprint), 0.0))
         self.floor_row = len(surfaces)
-        surfaces.append((-1, 0.0, 0.0, self.room[0], self.room[1], 0.0))
+        surfaces.append((-1, *self.room_centre, self.room[0], self.room[1], 0.0))
         self.surfaces = np.asarray(surfaces, dtype=float).reshape(-1, 6)
 
         places = self._resting_places(surface_rows)
@@ -249,6 +256,7 @@ class Problem:
         # parameter layout
         dims: list[Dim] = []
         hx, hy = self.room
+        cx, cy = self.room_centre
 
         def add(var_index: int, role: str, lo: float, hi: float):
             variables[var_index].params[role] = len(dims)
@@ -260,8 +268,8 @@ class Problem:
                 radius = min(max(self._reach(k, var.instance) for k in var.frames), hx, hy)
                 if self.walled[var.instance]:  # its own constraints keep the rest inside (overhang of room)
                     radius = min(radius, _inscribed(cats[var.instance]))
-                add(vi, "x", -hx + radius, hx - radius)
-                add(vi, "y", -hy + radius, hy - radius)
+                add(vi, "x", cx - hx + radius, cx + hx - radius)
+                add(vi, "y", cy - hy + radius, cy + hy - radius)
             if var.kind == "surface":
                 if len(var.candidates) > 1:
                     add(vi, "surface", 0.0, len(var.candidates) - 1e-9)
@@ -1285,6 +1293,18 @@ class Problem:
             still = [d.role == "head" or d.role == "yaw" and
                      cats[self.variables[d.variable].instance].kind != "furniture" for d in self.dims]
             X0[:, still] = 0.0
+        # in a room of its own outline, what stands on the floor starts on it: a position in the bounding box's
+        # notch (an L's missing corner) is drawn again, up to 20 times
+        if self._floor_outline is not None:
+            for var in self.variables:
+                if "x" not in var.params:
+                    continue
+                cols = [var.params["x"], var.params["y"]]
+                for _ in range(20):
+                    out = ~self.inside_floor(X0[:, cols[0]], X0[:, cols[1]])
+                    if not out.any():
+                        break
+                    X0[np.ix_(out, cols)] = rng.uniform(self.lower[cols], self.upper[cols], size=(int(out.sum()), 2))
         # what stands against a wall starts against a random one, facing the room
         for var in self.variables:
             if self.walled[var.instance] and {"x", "y", "yaw"} <= var.params.keys() and self.walls.segments:
@@ -1293,6 +1313,21 @@ class Problem:
                 X0[:, cols] = np.clip(np.stack([x, y], axis=1), self.lower[cols], self.upper[cols])
                 X0[:, var.params["yaw"]] = yaw
         return X0
+
+    def inside_floor(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Whether points ``(x, y)`` lie on the room's floor: inside its outline (even-odd rule; on an edge
+        counts either way), everywhere in a rectangular room (its bounds keep positions in it)."""
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        if self._floor_outline is None:
+            return np.ones(np.broadcast(x, y).shape, dtype=bool)
+        a, b = self._floor_outline, np.roll(self._floor_outline, -1, axis=0)
+        inside = np.zeros(np.broadcast(x, y).shape, dtype=bool)
+        for (ax, ay), (bx, by) in zip(a.tolist(), b.tolist(), strict=True):
+            if ay == by:
+                continue
+            straddles = (ay > y) != (by > y)
+            inside ^= straddles & (x < ax + (y - ay) * (bx - ax) / (by - ay))
+        return inside
 
     def wall_move(self, rng: np.random.Generator, i: int, batch: int, turns: bool = True,
                   here: tuple[np.ndarray, np.ndarray] | None = None, step: float = 0.3):

@@ -1,7 +1,7 @@
 """glTF 2.0 binary (``.glb``) export of an instantiated snippet, for Blender, Unity or any engine.
 
-One scene: a floor the size of the spec's room, and one node per instance whose mesh is built from
-the spec's geometry (each height band extruded from its footprint: boxes, cylinders, prisms). A
+One scene: a floor the size of the spec's room (the polygon of its outline, where it has one), and one
+node per instance whose mesh is built from the spec's geometry (each height band extruded from its footprint: boxes, cylinders, prisms). A
 character's node carries its body; a child node carries its head, so the head's yaw relative to the
 body (section 4.2, θ_ch) animates on its own. One animation moves every instance: translation and
 rotation at the sample times, and scale 0 (STEP) while an instance is absent from the keyframes. A character
@@ -485,8 +485,9 @@ def export_glb(snippet: Snippet, spec, samples=None) -> bytes:
                 (category_parts(category), builder.material(category.kind, kind_colour))]), None)
 
     width, depth = spec.room_size
-    floor = builder.mesh("floor", [(box((width, depth, FLOOR_THICKNESS), (0.0, 0.0, -FLOOR_THICKNESS / 2)),
-                                    builder.material("floor", FLOOR_COLOUR))])
+    slab = (prism(np.asarray(spec.room.outline(), dtype=float), -FLOOR_THICKNESS, 0.0) if spec.room.shaped
+            else box((width, depth, FLOOR_THICKNESS), (0.0, 0.0, -FLOOR_THICKNESS / 2)))  # an outline's own floor
+    floor = builder.mesh("floor", [(slab, builder.material("floor", FLOOR_COLOUR))])
     roots = [builder.node({"name": "floor", "mesh": floor})]
     walls = wall_outlines(spec)
     if walls:
@@ -566,10 +567,12 @@ def check_within_reach(snippet: Snippet, spec: Spec, name: str) -> None:
     """Every pose lies within the room grown by its own size on every side (and 0 to 100 m up): a posed
     instance kilometres away is a broken file, and drawing or animating it would take unbounded memory."""
     half = np.asarray(spec.room_size[:2], dtype=float) * 1.5
+    x0, y0, x1, y1 = spec.room.bounds
+    centre = ((x0 + x1) / 2, (y0 + y1) / 2)  # the origin, but for an outline not centred on it
     for k, frame in enumerate(snippet.poses or ()):
         for node_id, pose in frame.items():
             x, y, z = pose.position
-            if abs(x) > half[0] or abs(y) > half[1] or not -1.0 <= z <= 100.0:
+            if abs(x - centre[0]) > half[0] or abs(y - centre[1]) > half[1] or not -1.0 <= z <= 100.0:
                 raise DataError(f"{name}: $.poses[{k}].{node_id}.position: ({x:g}, {y:g}, {z:g}) lies far outside "
                                 f"the {spec.room_size[0]:g} x {spec.room_size[1]:g} m room of the {spec.venue} "
                                 f"(at most {half[0]:g}, {half[1]:g} m from its centre)")

@@ -412,9 +412,10 @@ def scene_bounds(spec: Spec, categories: Mapping[str, Category], points: np.ndar
     >>> [round(b, 2) for b in bounds]  # the table's bounding circle (0.72 m) and the waiter's, 3 m across
     [-1.24, 1.76, -1.49, 1.51]
     """
-    hx, hy = spec.room_size[0] / 2 + 0.1, spec.room_size[1] / 2 + 0.1
+    x0, y0, x1, y1 = spec.room.bounds  # (an outline's bounding box)
+    x0, y0, x1, y1 = x0 - 0.1, y0 - 0.1, x1 + 0.1, y1 + 0.1
     if not ids:  # an empty keyframe (a generator may sample one): the whole room
-        return -hx, hx, -hy, hy
+        return x0, x1, y0, y1
     radius = np.array([categories[i].radius for i in ids])
     lo = np.min(points - radius[:, None], axis=0) - margin
     hi = np.max(points + radius[:, None], axis=0) + margin
@@ -422,14 +423,17 @@ def scene_bounds(spec: Spec, categories: Mapping[str, Category], points: np.ndar
         if hi[axis] - lo[axis] < smallest:
             middle = (hi[axis] + lo[axis]) / 2
             lo[axis], hi[axis] = middle - smallest / 2, middle + smallest / 2
-    lo = np.maximum(lo, (-hx, -hy))
-    hi = np.minimum(hi, (hx, hy))
+    lo = np.maximum(lo, (x0, y0))
+    hi = np.minimum(hi, (x1, y1))
     return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
 
 
 def _setup_scene_axes(ax, spec: Spec, bounds: tuple[float, float, float, float]):
     hx, hy = spec.room_size[0] / 2, spec.room_size[1] / 2
-    ax.add_patch(patches.Rectangle((-hx, -hy), 2 * hx, 2 * hy, fc="#fbfbf8", ec="none", zorder=0))
+    if spec.room.shaped:  # the floor of its own outline, the notch of an L left blank
+        ax.add_patch(patches.Polygon(spec.room.outline(), closed=True, fc="#fbfbf8", ec="none", zorder=0))
+    else:
+        ax.add_patch(patches.Rectangle((-hx, -hy), 2 * hx, 2 * hy, fc="#fbfbf8", ec="none", zorder=0))
     for a, b in spec.room.walls().segments:  # the walls; a door is a gap between two of them
         ax.add_line(Line2D((a[0], b[0]), (a[1], b[1]), color="#666666", lw=2.5, solid_capstyle="projecting",
                            zorder=0.5))

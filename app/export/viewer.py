@@ -10,13 +10,16 @@ keyframe's graph (characters blue, objects red, edges coloured by category, stat
 node) and every instance's animation label. The page exposes ``window.snippetViewer`` (``seek(t)``,
 ``instancePosition(id)``, ``keyframe()``, ...) for tests and scripting. Where a character lies in bed,
 ``postures.js`` (appended to the viewer's module only then) tips its figure back as the glTF export does, and
-adds ``snippetViewer.figure(id)`` and ``snippetViewer.recline(id)``.
+adds ``snippetViewer.figure(id)`` and ``snippetViewer.recline(id)``. A room of its own outline (an L)
+brings ``outline.js`` (appended likewise): the floor and its half-metre grid follow the outline, not its
+bounding box.
 """
 
 from __future__ import annotations
 
 import base64
 import json
+import math
 import os
 from importlib import resources
 from pathlib import Path
@@ -182,7 +185,46 @@ def viewer_data(snippet: Snippet, spec, animation) -> dict:
             "wallColour": _hex(gltf.WALL_COLOUR), "wallHeight": gltf.WALL_HEIGHT,
             "times": _rounded(times), "keyframeTimes": _rounded(keyframe_times), "holdEnds": _rounded(hold_ends),
             "categories": categories, "instances": instances, "labelNames": label_names,
-            "keyframes": keyframes, "edgeColours": edge_colours(spec)}
+            "keyframes": keyframes, "edgeColours": edge_colours(spec),
+            **({"outline": _rounded(np.asarray(spec.room.outline(), dtype=float).reshape(-1)),
+                "floorGrid": _rounded(floor_grid(spec.room))} if spec.room.shaped else {})}
+
+
+def floor_grid(room, step: float = 0.5) -> np.ndarray:
+    """The half-metre lines over a room's floor as segment ends ``(x0, y0, x1, y1)`` per row: each line at a
+    multiple of ``step`` across the outline's bounding box, cut where it leaves the outline (an L's notch has
+    none).
+
+    >>> from dsl.geometry import Room
+    >>> lines = floor_grid(Room((2.0, 2.0), corners=((-1, -1), (1, -1), (1, 0), (0, 0), (0, 1), (-1, 1))), 1.0)
+    >>> lines.tolist()[:3]     # x = -1 and x = 0 run the room's height, x = 1 only along the notch's edge
+    [[-1.0, -1.0, -1.0, 1.0], [0.0, -1.0, 0.0, 1.0], [1.0, -1.0, 1.0, 0.0]]
+    """
+    corners = np.asarray(room.outline(), dtype=float)
+    x0, y0, x1, y1 = room.bounds
+    out = []
+    for axis, low, high, other_low, other_high in ((0, x0, x1, y0, y1), (1, y0, y1, x0, x1)):
+        for c in np.arange(math.ceil(low / step - 1e-9), math.floor(high / step + 1e-9) + 1) * step:
+            # where the line at c crosses the outline's edges, pieces alternately inside and outside
+            a, b = corners[:, axis], np.roll(corners[:, axis], -1)
+            p, q = corners[:, 1 - axis], np.roll(corners[:, 1 - axis], -1)
+            hits = []
+            for ai, bi, pi, qi in zip(a, b, p, q, strict=True):
+                if ai == bi:  # along the line or parallel to it: the neighbours' crossings count
+                    continue
+                t = (c - ai) / (bi - ai)
+                if 0.0 <= t <= 1.0:
+                    hits.append(pi + t * (qi - pi))
+            hits = sorted(set(round(h, 9) for h in hits))
+            pieces: list[list[float]] = []  # the stretches between crossings that lie on the floor, joined up
+            for start, end in zip(hits, hits[1:], strict=False):
+                if room.contains((c, (start + end) / 2) if axis == 0 else ((start + end) / 2, c)):
+                    if pieces and pieces[-1][1] == start:
+                        pieces[-1][1] = end
+                    else:
+                        pieces.append([start, end])
+            out += [(c, start, c, end) if axis == 0 else (start, c, end, c) for start, end in pieces]
+    return np.asarray(out, dtype=float).reshape(-1, 4)
 
 
 # -- the page -------------------------------------------------------------------------------------------------------
@@ -258,6 +300,8 @@ def render_html(snippet: Snippet, spec, animation, *, three: Path | None = None)
     viewer = resources.files("app.export").joinpath("viewer.js").read_text(encoding="utf-8")
     if any("recline" in inst for inst in page["instances"]):  # lying figures: the module that lays them down
         viewer += "\n" + resources.files("app.export").joinpath("postures.js").read_text(encoding="utf-8")
+    if "outline" in page:  # a room of its own outline: the module that lays its floor
+        viewer += "\n" + resources.files("app.export").joinpath("outline.js").read_text(encoding="utf-8")
     if "</script" in viewer.lower() or "<!--" in viewer:
         raise AssertionError("viewer.js must not contain '</script' or '<!--': it is inlined into a script element")
     title = f"{snippet.label} ({snippet.venue})".replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")

@@ -531,7 +531,9 @@ class Session:
         me = self.spec.categories[self.keyframe.node(self.player).category]
         radius = me.radius
         hx, hy = self.spec.room_size[0] / 2 - radius, self.spec.room_size[1] / 2 - radius
-        if not (-hx <= x <= hx and -hy <= y <= hy):
+        inside = (self.spec.room.depth((x, y)) >= radius if self.spec.room.shaped  # an outline's own floor
+                  else -hx <= x <= hx and -hy <= y <= hy)
+        if not inside:
             raise IllegalAction(f"({x:.2f}, {y:.2f}) is outside the {self.spec.venue}")
         poses = self.view_poses()
         held = set(self.held())

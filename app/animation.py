@@ -400,7 +400,8 @@ class _Grid:
         the rectangle's nearest side, or an outline's nearest edge.
 
         >>> from dsl.geometry import Room
-        >>> grid = _Grid((4.0, 4.0), 0.5, Room((4.0, 4.0), corners=((-2, -2), (2, -2), (2, 0), (0, 0), (0, 2), (-2, 2))))
+        >>> l_room = Room((4.0, 4.0), corners=((-2, -2), (2, -2), (2, 0), (0, 0), (0, 2), (-2, 2)))
+        >>> grid = _Grid((4.0, 4.0), 0.5, l_room)
         >>> grid.wall_distance(np.array([-1.0, 1.0, 1.0]), np.array([-1.0, -1.0, 1.0])).tolist()
         [1.0, 1.0, -1.0]
         """

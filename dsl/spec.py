@@ -862,8 +862,9 @@ class _Checker:
                 continue
             extent = _floor_extent(category)
             if extent > widest and name != spec.center:
-                where = (f"more than half of the {spec.room_size[0]:g} x {spec.room_size[1]:g} m room" if not room.shaped
-                         else f"more than the {widest:.3g} m the outline's floor is wide, from its widest point")
+                where = (f"more than the {widest:.3g} m the outline's floor is wide, from its widest point"
+                         if room.shaped else
+                         f"more than half of the {spec.room_size[0]:g} x {spec.room_size[1]:g} m room")
                 raise self.error(("nodes", name, "footprint"), f"{name!r} reaches {extent:.3g} m from its centre, "
                                  f"{where}: it cannot stand in it at every turn; make the room bigger or the footprint "
                                  "smaller")
@@ -875,8 +876,9 @@ class _Checker:
         walls = spec.room.walls()
         for i, door in enumerate(spec.room.doors):
             if spec.room.wall_of(door.at, 0.01) is None:
-                where = (f"{spec.room_size[0]:g} x {spec.room_size[1]:g} m room (walls at x = ±{hx:g}, y = ±{hy:g})"
-                         if not room.shaped else "room's outline (a door's centre lies on one of its edges, within 1 cm)")
+                where = ("room's outline (a door's centre lies on one of its edges, within 1 cm)" if room.shaped
+                         else f"{spec.room_size[0]:g} x {spec.room_size[1]:g} m room (walls at x = ±{hx:g}, "
+                         f"y = ±{hy:g})")
                 raise self.error(("room", "doors", i, "at"), f"the door at {list(door.at)} is not on a wall of the "
                                  f"{where}")
             if door.width <= 0:

@@ -117,6 +117,31 @@ edges:
 """
 
 
+# The zoo in an L-shaped room (an outline with its north-east corner cut away, its bounding box off the
+# origin), with placement templates that read the outline's walls, named walls and points.
+LROOM = ZOO.replace("venue: zoo\nroom: {size: [6.0, 6.0]}",
+                    "venue: lroom\nroom: {outline: [[-3, -3], [3.5, -3], [3.5, 0.5], [1, 0.5], [1, 3], [-3, 3]]}") + """
+placement:
+  - name: about the room
+    templates:
+      - {name: in the L, kind: position, D: 0.0, d: "overhang(u.footprint, room)"}
+      - {name: boundary in the L, kind: position, D: 0.0, d: "overhang(u.boundary, room)"}
+      - {name: north, kind: position, D: 0.2, d: "dist(u.position, north_wall) + dist(u.footprint, east_wall)"}
+      - name: off the west wall at y = 1
+        kind: position
+        D: 0.0
+        d: "abs(dist(u.footprint, west_wall) - 0.9) + abs(y(u.position) - 1)"
+      - name: a point
+        kind: position
+        D: 0.5
+        d: "dist(u.position, point(-1.5, 1)) + dist(point(2, -1, 0.5), u.footprint)"
+      - {name: coordinates, kind: position, D: 1.0, d: "abs(x(u.position) - 0.5 * y(u.position)) + z(point(0, 0, 1))"}
+      - {name: to walls, kind: position, D: 0.0, d: "dist3(u.position, nearest(walls, point(x(u.position), 1)))"}
+      - {name: face the corner, kind: orientation, s: "dot(u.forward, dir(u.position, point(1, 0.5)))"}
+      - {name: away from the wall, kind: orientation, s: "dot(u.forward, -normal(walls, u.position))"}
+"""
+
+
 def _zoo_keyframes() -> list[KeyframeDescription]:
     nodes = [("r1", "robot"), ("r2", "robot"), ("counter", "counter"), ("stool", "stool"), ("cup", "cup")]
     return [
@@ -148,6 +173,8 @@ def _examples() -> list[str]:
 def _compiled(name: str) -> CompiledConstraints:
     if name == "zoo":
         return compile_constraints(parse_spec(ZOO, "zoo.yaml"), _zoo_keyframes())
+    if name == "lroom":
+        return compile_constraints(parse_spec(LROOM, "lroom.yaml"), _zoo_keyframes())
     snippet = read_snippet(ROOT / "examples" / name)
     return compile_constraints(_specs()[snippet.venue], snippet.keyframes)
 
@@ -157,7 +184,7 @@ def _evaluator(name: str) -> ReferenceEvaluator:
     return ReferenceEvaluator(_compiled(name))
 
 
-CASES = ["zoo", *_examples()]
+CASES = ["zoo", "lroom", *_examples()]
 
 
 def _states(compiled: CompiledConstraints, seed: int, layout: str, batch: int) -> np.ndarray:

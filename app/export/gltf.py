@@ -1,12 +1,12 @@
 """glTF 2.0 binary (``.glb``) export of an instantiated snippet, for Blender, Unity or any engine.
 
 One scene: a floor the size of the spec's room (the polygon of its outline, where it has one), and one
-node per instance whose mesh is built from the spec's geometry (each height band extruded from its footprint: boxes, cylinders, prisms). A
-character's node carries its body; a child node carries its head, so the head's yaw relative to the
-body (section 4.2, θ_ch) animates on its own. One animation moves every instance: translation and
-rotation at the sample times, and scale 0 (STEP) while an instance is absent from the keyframes. A character
-lying in bed (``recline`` of its samples) has its node tipped back about its feet, lying along the bed with
-its head at the head end (:func:`reclined`).
+node per instance whose mesh is built from the spec's geometry (each height band extruded from its
+footprint: boxes, cylinders, prisms). A character's node carries its body; a child node carries its head,
+so the head's yaw relative to the body (section 4.2, θ_ch) animates on its own. One animation moves every
+instance: translation and rotation at the sample times, and scale 0 (STEP) while an instance is absent from
+the keyframes. A character lying in bed (``recline`` of its samples) has its node tipped back about its feet,
+lying along the bed with its head at the head end (:func:`reclined`).
 
 The project's frame is z-up (positions ``(x, y, z)``, yaw about +z, +x forward); glTF is y-up with
 +z towards the viewer, so a point ``(x, y, z)`` is written as ``(x, z, -y)`` — a proper rotation, so

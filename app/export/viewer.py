@@ -203,7 +203,7 @@ def floor_grid(room, step: float = 0.5) -> np.ndarray:
     corners = np.asarray(room.outline(), dtype=float)
     x0, y0, x1, y1 = room.bounds
     out = []
-    for axis, low, high, other_low, other_high in ((0, x0, x1, y0, y1), (1, y0, y1, x0, x1)):
+    for axis, low, high in ((0, x0, x1), (1, y0, y1)):
         for c in np.arange(math.ceil(low / step - 1e-9), math.floor(high / step + 1e-9) + 1) * step:
             # where the line at c crosses the outline's edges, pieces alternately inside and outside
             a, b = corners[:, axis], np.roll(corners[:, axis], -1)

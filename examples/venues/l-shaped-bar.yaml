@@ -14,7 +14,7 @@ room:                                  # by key: the outline replaces the bar's 
     - [-1.75, -3.0]
     - [1.75, -3.0]                     # the street door's wall, south
     - [1.75, 0.5]                      # the bar's east wall up to the wing
-    - [3.75, 0.5]                      # the wing's south wall: it faces north, like the bar's far north wall
+    - [3.75, 0.5]                      # the wing's south wall, facing the notch: a second south wall
     - [3.75, 3.0]
     - [-1.75, 3.0]
 

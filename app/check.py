@@ -323,11 +323,14 @@ def penetration_depth(a: Shape, b: Shape) -> float:
 
 def _outside(polygon: Polygon, region: Polygon) -> float:
     """How far ``polygon`` reaches outside ``region``: the largest distance from a vertex of the part of
-    ``polygon`` outside ``region`` to ``region`` (exact for a convex region; for an L-shaped room, never 0 where
-    a part is outside: that part has a vertex off the region)."""
+    ``polygon`` outside ``region`` to ``region`` (exact for a convex region). Against a region that is not
+    convex (an L-shaped room) that part may touch the region at every vertex, a sliver cut off by an inward
+    corner: its edges are measured too, every 5 mm."""
     if region.covers(polygon):
         return 0.0
     rest = polygon.difference(region)
+    if region.convex_hull.area - region.area > 1e-9:
+        rest = shapely.segmentize(rest, 0.005)
     points = shapely.get_coordinates(rest)
     if len(points) == 0:
         return 0.0

@@ -862,7 +862,7 @@ class _Checker:
                 continue
             extent = _floor_extent(category)
             if extent > widest and name != spec.center:
-                where = (f"more than the {widest:.3g} m the outline's floor is wide, from its widest point"
+                where = (f"more than the {widest:.3g} m from the outline's deepest point to its nearest wall"
                          if room.shaped else
                          f"more than half of the {spec.room_size[0]:g} x {spec.room_size[1]:g} m room")
                 raise self.error(("nodes", name, "footprint"), f"{name!r} reaches {extent:.3g} m from its centre, "

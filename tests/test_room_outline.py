@@ -356,3 +356,41 @@ def test_a_coordinate_of_a_fixed_point_is_static_but_of_a_position_is_not():
     bad = POINTS.replace("D: 0, d: 'EXPR'", "D: 'x(u.position)', d: 'dist(u.position, point(0, 0))'")
     with pytest.raises(SpecError, match="D must not depend on poses"):
         parse_spec(bad, "office.yaml")
+
+
+def test_the_gltf_floor_is_the_outline_and_validates(l_restaurant, tmp_path):
+    import shutil
+    import subprocess
+
+    import pygltflib
+    path, out = l_restaurant
+    spec, snippet = load_spec(path), read_snippet(out)
+    data = gltf.export_glb(snippet, spec)
+    glb = tmp_path / "l.glb"
+    glb.write_bytes(data)
+    node = shutil.which("node")
+    if node is not None and (ROOT / "node_modules" / "gltf-validator").is_dir():
+        done = subprocess.run([node, str(ROOT / "tests" / "js" / "validate_gltf.mjs"), str(glb)], capture_output=True,
+                              text=True, cwd=ROOT, timeout=60)
+        assert done.returncode == 0 and json.loads(done.stdout)["issues"]["numErrors"] == 0
+    document = pygltflib.GLTF2.load_from_bytes(data)
+    floor = next(m for m in document.meshes if m.name == "floor")
+    accessor = document.accessors[floor.primitives[0].attributes.POSITION]
+    view = document.bufferViews[accessor.bufferView]
+    blob = document.binary_blob()
+    start = view.byteOffset + (accessor.byteOffset or 0)
+    points = np.frombuffer(blob[start:start + accessor.count * 12], dtype=np.float32).reshape(-1, 3)
+    top = {(round(float(x), 4), round(float(-z), 4)) for x, y, z in points if abs(y) < 1e-6}  # y-up: (x, z, -y)
+    assert top == {(float(x), float(y)) for x, y in spec.room.outline()}
+
+
+def test_the_play_session_refuses_the_notch_and_draws_the_outline(l_restaurant):
+    from app.interactive.session import IllegalAction, Session, session_state
+    from generator.checkpoint import load_model
+    path, _ = l_restaurant
+    spec = load_spec(path)
+    session = Session(load_model(ROOT / "generator" / "models" / "venues.pt"), spec, "serve food", seed=0)
+    state = session_state(session)
+    assert np.asarray(state["outline"]).reshape(-1, 2).tolist() == [list(c) for c in spec.room.outline()]
+    with pytest.raises(IllegalAction, match="outside"):
+        session.move(2.5, 1.5)  # inside the bounding box, in the notch

@@ -225,7 +225,10 @@
   function drawScene() {
     if (!state) return;
     const ratio = window.devicePixelRatio || 1;
-    const [roomX, roomY] = state.room;
+    // a room of its own outline (x, y pairs): the canvas holds it about the origin, as it holds the rectangle
+    const outline = state.outline;
+    const reach = (axis) => 2 * Math.max(...outline.filter((_, i) => i % 2 === axis).map(Math.abs));
+    const [roomX, roomY] = outline ? [reach(0), reach(1)] : state.room;
     const margin = 18;
     const width = canvas.clientWidth || 600;
     const scale = Math.min((width - 2 * margin) / roomX, (Math.max(window.innerHeight - 190, 260) - 2 * margin) / roomY);
@@ -240,15 +243,30 @@
 
     // the floor, with a metre grid
     const [x0, y0] = toCanvas(-roomX / 2, roomY / 2);
-    c.fillStyle = FLOOR;
-    c.fillRect(x0, y0, roomX * scale, roomY * scale);
+    let floor = null; // the outline's path: the floor's fill, the grid's clip and the walls' stroke
+    if (outline) {
+      floor = new Path2D();
+      for (let i = 0; i < outline.length; i += 2) {
+        const [px, py] = toCanvas(outline[i], outline[i + 1]);
+        if (i) floor.lineTo(px, py); else floor.moveTo(px, py);
+      }
+      floor.closePath();
+      c.save();
+      c.fillStyle = FLOOR;
+      c.fill(floor);
+      c.clip(floor);
+    } else {
+      c.fillStyle = FLOOR;
+      c.fillRect(x0, y0, roomX * scale, roomY * scale);
+    }
     c.strokeStyle = "#e6e3dc";
     c.lineWidth = 1;
     for (let x = Math.ceil(-roomX / 2); x <= roomX / 2; x += 1) line(x, -roomY / 2, x, roomY / 2);
     for (let y = Math.ceil(-roomY / 2); y <= roomY / 2; y += 1) line(-roomX / 2, y, roomX / 2, y);
+    if (floor) c.restore();
     c.strokeStyle = "#555";
     c.lineWidth = 2;
-    c.strokeRect(x0, y0, roomX * scale, roomY * scale);
+    if (floor) c.stroke(floor); else c.strokeRect(x0, y0, roomX * scale, roomY * scale);
 
     const statuses = new Map();
     for (const e of state.edges) if (e.source === e.target) statuses.set(e.source, e.categories.join(", "));

@@ -726,6 +726,8 @@ def session_state(session: Session, message: str = "") -> dict:
     return {
         "label": session.label, "venue": session.spec.venue,
         "room": [float(v) for v in session.spec.room_size],
+        **({"outline": [float(v) for corner in session.spec.room.outline() for v in corner]}
+           if session.spec.room.shaped else {}),  # a room of its own outline: the page draws its polygon
         "player": session.player, "keyframe": len(session.keyframes),
         "categories": categories,
         "nodes": [{"id": n.id, "category": n.category, "kind": session.spec.categories[n.category].kind,

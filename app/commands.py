@@ -486,6 +486,8 @@ def compile_spec(args) -> int:
         return f" (edges: {', '.join(rule['edges'])})" if rule["edges"] else ""
 
     lines = [f"  side: {r['side']} of v when {r['when']}{scope(r)}" for r in rules["sides"]]
+    if "outline" in rules:  # a room of its own outline: its corners, the floor the instances keep to
+        lines.insert(0, "  room: the outline " + ", ".join(f"({x:g}, {y:g})" for x, y in rules["outline"]))
     lines += [f"  region: v.{r['point']} when {r['when']}{scope(r)}" for r in rules["regions"]]
     lines += [f"  surface: on {', '.join(r['on'])}" + (f" (their tops {', '.join(r['tops'])})" if r.get("tops") else "")
               + f" when {r['when']}" for r in rules["surfaces"]]

@@ -75,6 +75,7 @@ def describe_rules(spec: Spec) -> dict:
         "placement": [{"name": r.name, "when": _text(r.when), "templates": [t.name for t in r.templates]}
                       for r in spec.placement],
         "doors": [{"at": list(d.at), "width": d.width} for d in spec.room.doors],
+        **({"outline": [list(corner) for corner in spec.room.outline()]} if spec.room.shaped else {}),
         "descriptions": [{"name": r.name, "rule": r.describe(), "default": not r.path,
                           **({"except": sorted(r.exempt)} if r.exempt else {}),
                           **({"with": sorted(r.needs)} if r.needs else {})} for r in spec.description_rules],

@@ -524,7 +524,8 @@ def overhang_xy(outer: PosedShape, inner: PosedShape):
     non-convex one (a room's L-shaped outline) has corners that turn inwards, and a closed polygon with every
     vertex inside may still reach out between two of them, round such a corner: then it reaches out at
     least as far as that corner lies inside it (its depth, from the polygon's nearest edge), which counts
-    too; 0 still means inside wherever the notch is no narrower than the inner shape's edges are long.
+    too: 0 then means inside, unless an edge of the polygon spans a notch narrower than itself and encloses
+    none of its corners.
     Against an open shape (a named side) every point counts as outside.
     """
     local = inner.local

@@ -31,7 +31,9 @@ constraint that turns it, it lies square to the top. A child ``under`` a furnitu
 on the floor within the parent's footprint; an item whose only place is the floor (an ``anchor: floor``
 child, a loose item with no top here) is a free instance on the floor. One centre furniture is fixed at
 the origin.
-Positions stay inside the room with every band and everything carried. A character's head has a
+Positions stay inside the room with every band and everything carried (in a room of its own outline, inside
+its bounding box, and on its floor by the outline's placement rule, random starts and moves that keep off its
+notches: ``inside_floor``). A character's head has a
 variable only where a constraint reads it (a gaze); elsewhere it looks ahead (head yaw 0).
 
 Colliders. Every pair of instances in a keyframe collides, held items included, except a child and its direct
@@ -134,8 +136,8 @@ class Problem:
         spec = compiled.spec
         self.n_frames = F = compiled.n_frames
         self.n_instances = N = len(compiled.instances)
-        # the room's bounding box (the rectangle itself, or round an outline) as (centre x, centre y, half x, half
-        # y); an outline's notches are kept clear by its placement rule and by proposals (inside_floor)
+        # the room's bounding box (the rectangle itself, or the box round an outline): its half sizes and its
+        # centre; an outline's notches are kept clear by its placement rule and by proposals (inside_floor)
         x0, y0, x1, y1 = spec.room.bounds
         self.room = ((x1 - x0) / 2, (y1 - y0) / 2)
         self.room_centre = ((x0 + x1) / 2, (y0 + y1) / 2)

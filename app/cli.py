@@ -21,6 +21,8 @@ MAX_KEYFRAMES = 200  # snippet.io.MAX_KEYFRAMES: the most a keyframe file may ho
 MAX_HIDDEN = 1024  # generator.model.MAX_HIDDEN: a checkpoint's config is held to the same bounds
 MAX_ROUNDS = 16  # generator.model.MAX_ROUNDS
 MIN_TEMPERATURE, MAX_TEMPERATURE = 0.01, 100.0
+FORMATS_HELP = ("the files to make, comma-separated: keyframes, snippet, pictures, gif, html, glb, or 'dataset' "
+                "(keyframes and snippet: nothing drawn) or 'all' (the default); report.json is always written")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -52,6 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     main_job.add_argument("--scene", metavar="ROOM.json",
                           help="a real scene (section 7.4): measured instances and relations that stay as they are; "
                                "the generator adds virtual ones around them")
+    main_job.add_argument("--formats", default="all", help=FORMATS_HELP)
     main_job.add_argument("-o", "--output", required=True, help="folder to write (made whole or not at all)")
     main_job.add_argument("--force", action="store_true", help="replace the output folder if it exists")
     main_job.add_argument("--quiet", action="store_true", help="no progress display on stderr")

@@ -273,7 +273,8 @@ def summary(out: Path, report: dict, lines: list[str], seconds: float, verdict=N
     if pictures:
         shown.append(f"{pictures[0]} … {pictures[-1]}" if len(pictures) > 1 else pictures[0])
     rows.append(f"wrote {out}/: {', '.join(shown)}")
-    rows.append(f"open {out}/snippet.html in a browser to watch it in 3D")
+    if "snippet.html" in report["files"]:
+        rows.append(f"open {out}/snippet.html in a browser to watch it in 3D")
     return "\n".join(rows)
 
 

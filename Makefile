@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install browser run test lint fuzz bench bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size data models eval venues clean
+.PHONY: install browser run test lint fuzz bench bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch data models eval venues clean
 
 install: $(STAMP)
 
@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml package.json package-lock.json
 	$(PIP) install --quiet --upgrade pip
 	# the CPU build of torch that lies on disk, before the project's own range could pull a CUDA build
 	$(PIP) install --quiet torch==2.13.0
-	$(PIP) install --quiet -e '.[dev,data]'
+	$(PIP) install --quiet -e '.[dev,data,ray]'
 	$(PIP) install --quiet --no-deps overcooked-ai==1.1.0
 	# three.js for the browser viewer, the Khronos glTF validator for the tests (package-lock.json pins both)
 	npm ci --silent --no-audit --no-fund
@@ -60,6 +60,11 @@ bench-plausibility: $(STAMP)
 # loading and checking a generated spec of 10 to 400 node categories and 30 edge categories
 bench-spec-size: $(STAMP)
 	$(PY) benchmarks/bench_spec_size.py
+
+# snippets per hour of `snippet batch` (dataset-only and complete, 1 and 2 workers, process pool and Ray), Ray's
+# overhead per task, the projection for 100,000 snippets; results in benchmarks/results/batch.json
+bench-batch: $(STAMP)
+	$(PY) benchmarks/bench_batch.py
 
 # 20 scripted interactive sessions of 21 keyframes per label (needs the training data: make data)
 PLAY_LABELS ?= "cook onion soup"

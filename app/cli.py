@@ -60,6 +60,36 @@ def build_parser() -> argparse.ArgumentParser:
     main_job.add_argument("--quiet", action="store_true", help="no progress display on stderr")
     main_job.set_defaults(run=_command("run_main"))
 
+    batch = commands.add_parser("batch", help="many snippets of one activity, one folder per seed, each the files "
+                                "`snippet run --seed S` writes; local processes, or a Ray cluster; resumable")
+    batch.add_argument("--activity", required=True, help='activity label, e.g. "serve food"')
+    where = batch.add_mutually_exclusive_group()
+    where.add_argument("--venue", help="shipped venue whose spec instantiates it (default: the venue the model "
+                       "learnt the activity in)")
+    where.add_argument("--spec", metavar="SPEC.yaml", help="your own venue spec; its venue: must be the one the "
+                       "model learnt the activity in")
+    which = batch.add_mutually_exclusive_group(required=True)
+    which.add_argument("--count", type=_at_least(1, MAX_SEED + 1), help="seeds 0 to N-1")
+    which.add_argument("--seeds", metavar="A:B", help="seeds A to B-1")
+    batch.add_argument("--model", help="generator checkpoint (default: the shipped model that knows the activity)")
+    batch.add_argument("--iterations", type=_at_least(2, MAX_ITERATIONS), default=None,
+                       help="the solver's iteration budget over both stages (default: the solver's default)")
+    batch.add_argument("--max-keyframes", type=_at_least(1, MAX_KEYFRAMES), default=20,
+                       help="most keyframes (default 20)")
+    batch.add_argument("--scene", metavar="ROOM.json", help="a real scene (section 7.4) every snippet keeps")
+    batch.add_argument("--formats", default="dataset", help=FORMATS_HELP.replace("'all' (the default)", "'all'")
+                       + " (default: dataset)")
+    batch.add_argument("--workers", type=_at_least(1, 1024), default=None,
+                       help="worker processes (default: the cores of this machine; with --ray ADDRESS: the "
+                            "cluster's CPUs)")
+    batch.add_argument("--ray", metavar="auto|ADDRESS", help="run on Ray: 'auto' starts a local Ray, an address "
+                       "joins that cluster (pip install 'activity-snippets[ray]')")
+    batch.add_argument("--nice", type=_at_least(0, 19), default=None,
+                       help="the workers' niceness (default: this process's)")
+    batch.add_argument("-o", "--output", required=True, help="the batch's folder; run again to resume it")
+    batch.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    batch.set_defaults(run=_command("batch"))
+
     play = commands.add_parser("play", help="play an activity (section 7.3): a local page where you move one "
                                "character with the keyboard and pick its actions; the rest of the scene answers")
     play.add_argument("--activity", required=True, help='activity label, e.g. "cook onion soup"')

@@ -32,8 +32,6 @@ from snippet.io import (
     edge_place,
     read_json,
     read_snippet,
-    snippet_from_dict,
-    snippet_to_dict,
     write_snippet,
 )
 from snippet.model import Snippet
@@ -64,6 +62,55 @@ def run_main(args) -> int:
     phases.done()
     print(end_to_end.summary(out, made.report, made.lines, phases.total(), made.verdict))
     return 0
+
+
+def batch(args) -> int:
+    """``snippet batch --activity L [--venue V | --spec S] --count N | --seeds A:B -o DIR [--formats F]
+    [--workers K] [--ray auto|ADDRESS]``: one snippet per seed (:func:`app.batch.run_batch`); exit 1 where a seed
+    failed twice."""
+    from app import batch as many
+    from app.make import parse_formats
+
+    formats = parse_formats(args.formats)
+    seeds = _seeds(args.count, args.seeds)
+    absolute = {name: str(Path(value).resolve()) if value else None
+                for name, value in (("spec", args.spec), ("model", args.model), ("scene", args.scene))}
+    for name, value in absolute.items():
+        if value and not Path(value).is_file():
+            raise UserError(f"--{name} {getattr(args, name)}: no such file")
+    job = many.Job(args.activity, venue=args.venue, formats=formats, iterations=args.iterations,
+                   max_keyframes=args.max_keyframes, **absolute)
+    _check_inputs(job)
+    out = Path(args.output)
+    try:
+        summary = many.run_batch(job, seeds, out, workers=args.workers, ray=args.ray, niceness=args.nice,
+                                 progress=not args.quiet)
+    except KeyboardInterrupt:
+        print(f"interrupted: {out} holds only complete snippets; run the same command again to take it up",
+              file=sys.stderr)
+        raise
+    print(many.summary_table(summary, out))
+    return 1 if summary.failed else 0
+
+
+def _seeds(count: int | None, seeds: str | None) -> list[int]:
+    """``--count N`` (seeds 0 to N-1) or ``--seeds A:B`` (A to B-1)."""
+    import re
+
+    if seeds is None:
+        return list(range(count))
+    match = re.fullmatch(r"\s*(\d+)\s*:\s*(\d+)\s*", seeds)
+    low, high = (int(match.group(1)), int(match.group(2))) if match else (0, -1)
+    if not match or not low < high <= 2**32:
+        raise UserError(f"--seeds {seeds}: expected A:B, seeds A to B-1, with 0 <= A < B <= {2**32}")
+    return list(range(low, high))
+
+
+def _check_inputs(job) -> None:
+    """A mistake in the activity, venue, spec, model or scene, said once here before any worker starts."""
+    from app.make import load
+
+    load(job.activity, venue=job.venue, spec=job.spec, model=job.model, scene=job.scene, html="html" in job.formats)
 
 
 def play(args) -> int:

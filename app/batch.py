@@ -189,9 +189,13 @@ class PoolRunner:
             self.executor.shutdown(wait=False, cancel_futures=True)
             self.executor = None
 
-    def close(self) -> None:
+    def close(self, abort: bool = False) -> None:
+        """Stop the pool: after the tasks under way, or, with ``abort`` (an interrupt), at once."""
         if self.executor is not None:
-            self.executor.shutdown(wait=True, cancel_futures=True)
+            if abort:  # the workers are ours to end: nothing they were making is kept
+                for process in list(getattr(self.executor, "_processes", {}).values()):
+                    process.terminate()
+            self.executor.shutdown(wait=not abort, cancel_futures=True)
             self.executor = None
 
     @property
@@ -245,7 +249,7 @@ class RayRunner:
                 outcomes.append({"seed": seed, "ok": False, "message": f"{LOST}: {type(error).__name__}"})
         return outcomes
 
-    def close(self) -> None:
+    def close(self, abort: bool = False) -> None:
         for ref in self.refs:
             self.ray.cancel(ref, force=True)
         self.refs.clear()
@@ -416,6 +420,7 @@ def run_batch(job: Job, seeds: Sequence[int], out: str | Path, *, workers: int |
     cpu = 0.0
     submitted: dict[int, float] = {}
     runner = (RayRunner(workers, ray, niceness) if ray else PoolRunner(workers, niceness)) if todo else None
+    ended = False
     try:
         while todo or (runner is not None and runner.busy):
             while todo and runner.busy < runner.workers:
@@ -458,9 +463,10 @@ def run_batch(job: Job, seeds: Sequence[int], out: str | Path, *, workers: int |
                     note = (f"{finished}/{bar.total} seeds, {len(made)} made, "
                             f"{len([s for s in failed if attempts[s] >= ATTEMPTS])} failed, {rate:.0f}/h, ETA {eta}")
                     bar.update(finished, note)
+        ended = True
     finally:
         if runner is not None:
-            runner.close()
+            runner.close(abort=not ended)
         if bar is not None:
             bar.close()
     return Summary(len(seeds), made, skipped, failed, retried, time.perf_counter() - started, cpu, entries)

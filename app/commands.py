@@ -56,7 +56,7 @@ def run_main(args) -> int:
     phases = end_to_end.Phases(args.quiet)
     made = make_snippet(args.activity, args.seed, venue=args.venue, spec=args.spec, model=args.model,
                         scene=args.scene, formats=formats, iterations=args.iterations,
-                        max_keyframes=args.max_keyframes, phases=phases)
+                        max_keyframes=args.max_keyframes, phases=phases, parallel=True)
     phases.start("write", f"writing {out}/")
     made.write(out, force=args.force)
     phases.done()

@@ -144,13 +144,15 @@ class Result:
 def make_snippet(activity: str, seed: int, *, venue: str | None = None, spec: str | Path | None = None,
                  model: str | Path | None = None, scene: str | Path | None = None,
                  formats: Sequence[str] = FORMATS, iterations: int | None = None, max_keyframes: int = 20,
-                 phases: end_to_end.Phases | None = None) -> Result:
+                 phases: end_to_end.Phases | None = None, parallel: bool = False) -> Result:
     """Generate one snippet of ``activity`` with ``seed`` and make the files of ``formats`` (module docstring).
 
     ``venue`` (a shipped venue) or ``spec`` (a spec file of the venue the model learnt the activity in); ``model``:
     a checkpoint (default: the shipped one that knows ``activity``); ``scene``: a real scene file (section 7.4);
     ``iterations``: the solver's budget (default :data:`solver.pipeline.DEFAULT_ITERATIONS`); ``phases``: what
-    times each phase and says so (:class:`app.run.Phases`; default: quiet).
+    times each phase and says so (:class:`app.run.Phases`; default: quiet); ``parallel``: draw the GIF and some
+    of the keyframe pictures in a second process (:class:`_Beside`; the same bytes), for a run that has the
+    machine to itself (a batch's workers already use every core).
 
     Raises
     ------
@@ -219,15 +221,22 @@ def make_snippet(activity: str, seed: int, *, venue: str | None = None, spec: st
     phases.done("passed" if verdict.passed else f"{len(verdict.failures)} failures")
 
     files = {name: made[name] for name in ("keyframes.json", "snippet.json") if name.split(".")[0] in formats}
+    beside = _Beside(posed, spec_, pictures) if parallel and "pictures" in formats and "gif" in formats else None
     if "pictures" in formats:
-        phases.start("render", f"drawing {len(posed.keyframes)} keyframe pictures")
+        n = len(posed.keyframes)
+        phases.start("render", f"drawing {n} keyframe pictures" + (" (and the GIF beside)" if beside else ""))
         # render's own files, so the pictures are byte for byte those of `snippet render OUT/snippet.json`
-        files.update(render.picture_files(render.keyframe_images(posed, spec_, pictures)))
+        if beside is not None:
+            images = beside.keyframe_images()
+        else:
+            images = render.keyframe_images(posed, spec_, pictures)
+        files.update(render.picture_files(images))
         phases.done()
 
     if "gif" in formats:
         phases.start("gif", "painting the GIF")
-        files["snippet.gif"] = render.gif_bytes(render.gif_frames(posed, spec_, pictures), render.GIF_FPS)
+        files["snippet.gif"] = beside.gif() if beside else render.gif_bytes(render.gif_frames(posed, spec_, pictures),
+                                                                            render.GIF_FPS)
         phases.done(f"{len(pictures.times)} frames")
 
     if "html" in formats:
@@ -253,3 +262,67 @@ def make_snippet(activity: str, seed: int, *, venue: str | None = None, spec: st
                                      motion=motion, scene=scene_)
     files["report.json"] = dumps(report).encode("utf-8")
     return Result(activity, seed, files, report, lines, verdict)
+
+
+# -- the second core --------------------------------------------------------------------------------------------
+
+_BESIDE: tuple | None = None  # what a forked drawer draws from: (snippet, spec, animation), inherited, not sent
+
+
+def _draw_beside(keyframes: Sequence[int]) -> tuple[bytes, list]:
+    from app.export import render
+
+    posed, spec, pictures = _BESIDE
+    gif = render.gif_bytes(render.gif_frames(posed, spec, pictures), render.GIF_FPS)
+    return gif, render.keyframe_images(posed, spec, pictures, keyframes)
+
+
+class _Beside:
+    """The GIF and the last keyframe pictures, drawn in a forked process while this one draws the first
+    pictures: a GIF frame costs about a tenth of a keyframe picture, so the split gives each side about half
+    the drawing. Each picture and frame is drawn as it would be alone (the same code, the same state), so the
+    bytes are those of one process. Where fork is not to be had (not on Linux), it all runs here."""
+
+    FRAMES_PER_PICTURE = 10  # GIF frames costing about one picture (serve food 0: 464 frames 4.3 s, 11 pictures 10.2 s)
+
+    def __init__(self, posed, spec, pictures):
+        import multiprocessing
+
+        self.posed, self.spec, self.pictures = posed, spec, pictures
+        n = len(posed.keyframes)
+        gif_cost = len(pictures.times) / self.FRAMES_PER_PICTURE
+        self.split = min(max(int(round((n + gif_cost) / 2)), 1), n)  # this process draws pictures [0, split)
+        self.future = self.pool = None
+        if "fork" not in multiprocessing.get_all_start_methods():
+            return
+        from concurrent.futures import ProcessPoolExecutor
+
+        global _BESIDE
+        _BESIDE = (posed, spec, pictures)
+        try:
+            self.pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork"))
+            self.future = self.pool.submit(_draw_beside, range(self.split, n))  # forks now, with _BESIDE set
+        finally:
+            _BESIDE = None
+
+    def keyframe_images(self) -> list:
+        from app.export import render
+
+        if self.future is None:
+            return render.keyframe_images(self.posed, self.spec, self.pictures)
+        mine = render.keyframe_images(self.posed, self.spec, self.pictures, range(self.split))
+        self.gif_data, theirs = self._result()
+        return mine + theirs
+
+    def gif(self) -> bytes:
+        from app.export import render
+
+        if self.future is None:
+            return render.gif_bytes(render.gif_frames(self.posed, self.spec, self.pictures), render.GIF_FPS)
+        return self.gif_data
+
+    def _result(self):
+        try:
+            return self.future.result()
+        finally:
+            self.pool.shutdown(wait=True)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import io
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -489,12 +489,17 @@ def png_bytes(image: Image.Image) -> bytes:
     return buffer.getvalue()
 
 
-def keyframe_images(snippet: Snippet, spec: Spec, animation: Animation) -> list[Image.Image]:
+def keyframe_images(snippet: Snippet, spec: Spec, animation: Animation,
+                    keyframes: Sequence[int] | None = None) -> list[Image.Image]:
+    """Each keyframe's picture (``keyframes``: only those, by index; each picture is the same whichever are
+    drawn, so two processes can share them out)."""
     layout = graph_layout(snippet)
     colours = edge_colours(spec)
     categories = _categories(snippet, spec)
     images = []
-    for k, frame in enumerate(snippet.poses):
+    chosen = range(len(snippet.poses)) if keyframes is None else keyframes
+    for k in chosen:
+        frame = snippet.poses[k]
         # each keyframe's own view: one for all would shrink a scene to the far end of the longest walk
         bounds = scene_bounds(spec, categories, np.array([p.position[:2] for p in frame.values()]), list(frame))
         images.append(_figure_image(keyframe_figure(snippet, spec, k, animation, layout, colours, bounds)))

@@ -400,6 +400,7 @@ def run_batch(job: Job, seeds: Sequence[int], out: str | Path, *, workers: int |
     process's); ``on_written(seed)`` is called after each snippet's folder and manifest line are in place.
     """
     out = Path(out)
+    seeds = list(dict.fromkeys(seeds))  # each once
     stream = stream or sys.stderr
     folder = BatchFolder(out, job)
     folder.open()

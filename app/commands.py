@@ -48,15 +48,20 @@ def run_main(args) -> int:
     """``snippet run --activity LABEL [--venue V] [--seed N] [--model M] [--iterations N] [--formats F] [--force]
     -o OUT/``: one :func:`app.make.make_snippet`, written as the folder ``OUT``."""
     from app import run as end_to_end
-    from app.make import make_snippet, parse_formats
+    from app.make import NoFit, make_snippet, parse_formats
 
     out = Path(args.output)
     formats = parse_formats(getattr(args, "formats", None) or "all")
     end_to_end.check_output(out, args.force)
     phases = end_to_end.Phases(args.quiet)
-    made = make_snippet(args.activity, args.seed, venue=args.venue, spec=args.spec, model=args.model,
-                        scene=args.scene, formats=formats, iterations=args.iterations,
-                        max_keyframes=args.max_keyframes, phases=phases, parallel=True)
+    try:
+        made = make_snippet(args.activity, args.seed, venue=args.venue, spec=args.spec, model=args.model,
+                            scene=args.scene, formats=formats, iterations=args.iterations,
+                            max_keyframes=args.max_keyframes, phases=phases, parallel=True)
+    except NoFit as error:
+        hint = (f"; the model learnt {args.activity!r} in the {error.learnt}: leave out --venue or pass --venue "
+                f"{error.learnt!r}" if error.learnt != error.venue else "; try another --seed")
+        raise UserError(f"{error}{hint}") from None
     phases.start("write", f"writing {out}/")
     made.write(out, force=args.force)
     phases.done()

@@ -1,14 +1,15 @@
 """Benchmark ``snippet batch`` (run by `make bench-batch`): snippets per hour on this machine.
 
 For dataset-only formats (keyframes and snippet JSON, the report) and complete ones (every file ``snippet run``
-writes), with 1 and 2 workers, in the process pool and on Ray's local cluster, all in this one run: the
-batch's wall time (starting the workers and Ray included: a short batch pays it), snippets per hour, the CPU
-seconds per snippet in its worker, the speed-up of 2 workers over 1, and the runners' overhead per task (the
-time from submitting a seed to its files in this process, less the worker's own time; median over the tasks
-that were not their worker's first, whose start and imports it would otherwise count). Every configuration's
-files are compared with the first's (``report.json`` but its timings): ``identical`` says they are the same.
-Then a projection of 100,000 snippets on 1, 10 and 100 machines like this one (2 cores), from the measured CPU
-seconds per snippet plus Ray's overhead per task, assuming the tasks spread evenly.
+writes), with 1 and 2 workers, in the process pool and on Ray's local cluster, all in this one run: the batch's
+wall time (starting the workers and Ray included: a short batch pays it), snippets per hour, the CPU seconds per
+snippet in its worker, the cores the workers got (their CPU seconds over the wall time), the speed-up of 2 workers
+over 1, and the runners' overhead per task (the time from submitting a seed to its files in this process, less the
+worker's own time; median over the tasks that were not their worker's first, whose start and imports it would
+otherwise count). Every configuration's files are compared with the first's (``report.json`` but its timings):
+``identical`` says they are the same. Then a projection of 100,000 snippets on 1, 10 and 100 machines like this one
+(2 cores), from the measured CPU seconds per snippet plus Ray's overhead per task, assuming the tasks spread
+evenly.
 
 ``steady per hour``: the rate after every worker sent its first snippet (their start, imports and model loading
 left out: what a long batch runs at). The load average of the machine is recorded before and after each
@@ -85,6 +86,8 @@ def measure(job: Job, seeds: list[int], workers: int, ray: str | None, work: Pat
             "first_result_s": round(arrived[0] - started, 2) if arrived else None,
             "cpu_per_snippet": round(statistics.mean(cpu), 2) if cpu else None,
             "worker_wall_per_snippet": round(statistics.mean(wall), 2) if wall else None,
+            # the cores the batch's workers got, on average: on a shared machine, less than ``workers``
+            "cores_used": round(sum(cpu) / seconds, 2),
             "overhead_warm_median": round(statistics.median(warm), 3) if warm else None,
             "overhead_all": [x["timings"]["overhead"] for x in ok],
             "load_before": before, "load_after": _load(), "folder": out}
@@ -172,10 +175,11 @@ def main() -> int:
     table = [[r["runner"], str(r["workers"]), "dataset" if r["formats"] == list(DATASET) else "complete",
               str(r["made"]), f"{r['seconds']:.1f}", f"{r['per_hour']:.0f}",
               f"{r['steady_per_hour']:.0f}" if r["steady_per_hour"] else "-", f"{r['cpu_per_snippet']}",
+              f"{r['cores_used']}",
               f"{r['overhead_warm_median']}", " ".join(map(str, r["load_before"][:1] + r["load_after"][:1])),
               "yes" if r["identical"] else "NO"] for r in rows]
     print(format_table(["runner", "workers", "formats", "made", "wall s", "per hour", "steady per hour", "CPU s each",
-                        "overhead s", "load 1 min (before after)", "identical"], table))
+                        "cores used", "overhead s", "load 1 min (before after)", "identical"], table))
     print("speed-up 2 workers over 1:", speedups)
     for name, p in projection.items():
         print(f"100,000 {name} snippets: " + ", ".join(f"{m} machines {p[f'{m}_machines_hours']} h" for m in MACHINES))

@@ -197,6 +197,7 @@ VENUES = [
     ("walk-in clinic", "examples/venues/clinic-waiting-room.yaml",
      ("check in and wait", "examples/venues/models/clinic.pt")),
     ("cocktail bar", "examples/venues/cocktail-bar.yaml", ("order a drink", "examples/venues/models/bar.pt")),
+    ("L-shaped bar", "examples/venues/l-shaped-bar.yaml", ("order a drink", "examples/venues/models/bar.pt")),
 ]
 
 
@@ -323,7 +324,8 @@ def main(argv=None) -> int:
     result = {
         "command": "make bench-constraints",
         "machine": {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine(),
-                    "python": platform.python_version(), "numpy": np.__version__, "pinning": pinning},
+                    "python": platform.python_version(), "numpy": np.__version__, "pinning": pinning,
+                    "load_average": [round(x, 2) for x in os.getloadavg()]},  # other work on the machine
         "snippet": {"keyframes": len(keyframes), "instances": len(compiled.instances),
                     "constraints": n_constraints, "groups": len(compiled.groups),
                     "attachments": len(compiled.attachments), "kinds": dict(kinds),

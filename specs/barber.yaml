@@ -35,6 +35,11 @@ nodes:
       - {name: seat, from: 0.0, to: 0.55}
       - {name: back, from: 0.55, to: 1.15, footprint: {box: [0.08, 0.55]}, offset: [-0.235, 0.0]}
     seat: {height: 0.55}
+    sides:
+      # where a barber works: beside the sitter's shoulders and behind the chair (its rear half and its back),
+      # not in front of it, where the sitter's legs are and where a barber would stand between the customer
+      # and the mirror the customer looks into
+      working: [[0.0, 0.275], [-0.275, 0.275], [-0.275, -0.275], [0.0, -0.275]]
   waiting chair:
     kind: furniture
     roles: [seating]
@@ -132,7 +137,16 @@ edges:
         kind: orientation
         auxiliary: true
         s: dot(v.forward, dir(v.position, u.position))
-        when: v is facing
+        when: v is facing and u is not seating
+      # the same for the seat turned to the mirror (the implicit rule "the chair faces the mirror"): one term for
+      # the whole snippet (furniture keeps its pose), against the barbers' edges to the chair in every keyframe,
+      # so it weighs as much as several of them (as the kitchen's fixtures' placement does)
+      - name: faces the seat
+        kind: orientation
+        auxiliary: true
+        s: dot(v.forward, dir(v.position, u.position))
+        when: v is facing and u is seating
+        weight: 5
       # a seat turns to what its sitter watches (the implicit rule "the chair faces the mirror"): the 0.9 m
       # mirror station a metre away spans 25 degrees either way of its centre
       - name: the seat turns to it
@@ -214,6 +228,10 @@ rules:
     - edges: [on the side of, next to]
       when: v is mirror
       side: front
+    # a barber works at the barber chair's working side (see the barber chair), not at its front
+    - edges: [on the side of, next to]
+      when: u is barber and v is "barber chair"
+      side: working
   # Section 6.1.1: a barber's contact with a customer reaches the customer's head
   regions:
     - edges: [in contact with]
@@ -227,10 +245,10 @@ rules:
 implicit:
   # Section 6.1.1: after a character puts an item down, or before it picks one up, it is near the item
   - name: just put down
-    when: u is character and had(hold) and not has(hold)
+    when: u is character and had(hold) and not has(hold) and not has("on the side of", any)
     add: in contact with
   - name: about to pick up
-    when: u is character and will(hold) and not has(hold)
+    when: u is character and will(hold) and not has(hold) and not has("on the side of", any)
     add: in contact with
   # the barber chair faces the mirror its customer looks into, itself, not only through the sitter
   - name: the chair faces the mirror

@@ -256,7 +256,36 @@ def test_barber_contact_reaches_the_customers_head():
     assert group_expressions(compiled, "next to", "customer", "mirror") == {
         "dist(u.position, nearest(v.side(front), u.position))"}
     # contact with items is unchanged
-    assert group_expressions(compiled, "in contact with", "barber", "scissors") == {"dist(u.position, v.boundary)"}
+    spec = specs_by_venue()["barber shop"]
+    reach = spec.edges["in contact with"].templates[0]
+    barber, scissors = spec.categories["barber"], spec.categories["scissors"]
+    assert ast.unparse(spec.bind(reach, barber, scissors)[0]) == "dist(u.position, v.boundary)"
+
+
+def test_a_barber_works_beside_and_behind_the_barber_chair_not_in_front_of_it():
+    """The barber chair's working side (its rear half and its back): a barber between the chair and the mirror,
+    where the sitter's legs are, is not at its side; one beside the sitter's shoulder or behind the chair is."""
+    chair = place("barber chair")  # facing +x, as the mirror it faces is in front of it
+    in_front = cost("specs/barber.yaml", "on the side of", place("barber", 0.6, 0.0, facing=math.pi), chair)
+    beside = cost("specs/barber.yaml", "on the side of", place("barber", -0.1, -0.5, facing=math.pi / 2), chair)
+    behind = cost("specs/barber.yaml", "on the side of", place("barber", -0.55, 0.0, facing=0.0), chair)
+    assert in_front > 0.1 and beside == 0.0 and behind == 0.0
+
+
+def test_a_barber_at_the_chair_puts_the_comb_down_on_the_way():
+    """As in the kitchen: after putting an item down (or before picking one up) a barber is near it, unless the
+    keyframe has the barber at the barber chair already; and a customer is turned to the mirror by a heavier term
+    on the chair than on each sitter (furniture has one pose for the whole snippet)."""
+    from snippet.model import KeyframeDescription as Frame
+    spec = specs_by_venue()["barber shop"]
+    nodes = [("bob", "barber"), ("comb", "comb"), ("mirror", "mirror"), ("chair", "barber chair")]
+    holding = Frame.build(nodes, [("bob", "comb", "hold")])
+    for at_chair, contact in ((False, True), (True, False)):
+        edges = [("comb", "mirror", "above")] + ([("bob", "chair", "on the side of")] if at_chair else [])
+        compiled = compile_constraints(spec, [holding, Frame.build(nodes, edges)])
+        assert any(c.implicit == "just put down" for c in compiled.constraints) == contact, at_chair
+    weights = {t.name: t.weight for t in spec.edges["look at"].templates}
+    assert weights["faces the seat"] > weights["faces back"]
 
 
 def test_barber_region_rule_changes_the_cost():

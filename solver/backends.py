@@ -149,10 +149,15 @@ class _Moves:
     turn), ``place`` (a position and the yaw that faces a constraint partner from there: a mirror moved
     in front of its chair, turned to it), and ``carry``, added to a furniture's position, yaw or place
     move, which keeps the items lying on it where they are in the world (a turned mirror station keeps
-    the tools within the barber's reach). In the fine stage position moves have probability 0.2 and
-    rotations 0.8, a character's rotations body 0.7 / head 0.3 (section 6.2.2); in the coarse stage
-    positions move, and furniture also turns (0.3): position constraints are measured on its boundary
-    and sides.
+    the tools within the barber's reach), and ``group``: a furniture translated and turned about its
+    position together with the characters standing at it (:meth:`Problem.group`: a barber chair, its
+    customer and the barbers at the customer's head), who keep their places and turns relative to it, as
+    what lies on it or sits in it already does; one piece at a time cannot move such a cluster without
+    breaking the constraints that hold it together. A furniture with such a group picks it with
+    probability ``group`` (so runs with none draw the same numbers as before). In the fine stage
+    position moves have probability 0.2 and rotations 0.8, a character's rotations body 0.7 / head 0.3
+    (section 6.2.2); in the coarse stage positions move, and furniture also turns (0.3): position
+    constraints are measured on its boundary and sides.
 
     Within a move, a share ``guided`` of the chains make a data-driven proposal: a position jumps next
     to a constraint partner (half of the time in front of it) or steps toward it, a body or head turns
@@ -163,12 +168,13 @@ class _Moves:
 
     # the pose columns each move can change, as Problem.local knows them
     TERMS = {"position": "position", "yaw": "yaw", "head": "head", "jump": "all", "hop": "position", "place": "all",
-             "wall": "all"}
+             "wall": "all", "group": "group"}
 
     def __init__(self, problem: Problem, stage: str, step: float, angle_step: float, guided: float = 0.3,
-                 place: float = 0.25, carry: float = 0.5):
+                 place: float = 0.25, carry: float = 0.5, group: float = 0.2):
         self.problem, self.stage = problem, stage
         self.step, self.angle_step, self.guided, self.place, self.carry = step, angle_step, guided, place, carry
+        self.group = group
         self.movable = problem.movable(stage)
         cats = problem.compiled.categories
         self.params = [var.params for var in problem.variables]
@@ -186,11 +192,15 @@ class _Moves:
             self.partners.append((table[:, 0].astype(np.intp), table[:, 1].astype(np.intp),
                                   table[:, 2].astype(np.intp), table[:, 3].copy(), table[:, 4].astype(np.intp)))
         self.outlines = problem.outlines
+        # the characters a group move of each furniture carries along
+        self.groups = [problem.group(vi) if self.furniture[vi] else [] for vi in range(len(problem.variables))]
 
     def pick(self, rng: np.random.Generator, vi: int) -> tuple[str, bool]:
         """A move for variable ``vi``: its name, and whether it carries the items lying on the variable."""
         params = self.params[vi]
         has_position = "x" in params or "sx" in params
+        if self.groups[vi] and rng.random() < self.group:
+            return "group", False
         if self.stage == STAGE_2D:
             move = "yaw" if self.furniture[vi] and rng.random() < 0.3 else "position"
         elif has_position and rng.random() < 0.2:
@@ -267,6 +277,8 @@ class _Moves:
             columns = [p["x"], p["y"]]
             new[:, columns] = np.clip(np.stack([x, y], axis=1), problem.lower[columns], problem.upper[columns])
             new[:, p["yaw"]] = yaw
+        elif name == "group":
+            self._group(X, new, rng, vi, lam)
         elif name == "place":
             wx, wy, target, _ = self._near_partner(state, rng, vi, B)
             columns = [p["x"], p["y"]]
@@ -334,6 +346,29 @@ class _Moves:
             wy = np.where(closer, me[:, Y_COL] + step * (target[:, Y_COL] - me[:, Y_COL]), wy)
         return wx, wy, target, me
 
+    def _group(self, X, new, rng, vi, lam):
+        """Furniture ``vi`` shifted and (in half of the chains) turned about its position, the characters
+        of its group moved rigidly with it: the same shift, the same turn about the furniture's position,
+        their body turned by as much (in the fine stage: in the coarse one a character has no yaw yet)."""
+        problem = self.problem
+        B = len(X)
+        p = self.params[vi]
+        x0, y0 = X[:, p["x"]], X[:, p["y"]]
+        shift = rng.normal(0.0, self.step * lam, size=(B, 2))
+        turn = rng.normal(0.0, self.angle_step * lam, size=B) * (rng.random(B) < 0.5)
+        columns = [p["x"], p["y"]]
+        new[:, columns] = np.clip(np.stack([x0, y0], axis=1) + shift, problem.lower[columns], problem.upper[columns])
+        new[:, p["yaw"]] = _wrap(X[:, p["yaw"]] + turn)
+        cos, sin = np.cos(turn), np.sin(turn)
+        for member in self.groups[vi]:
+            q = self.params[member]
+            dx, dy = X[:, q["x"]] - x0, X[:, q["y"]] - y0
+            moved = np.stack([x0 + shift[:, 0] + cos * dx - sin * dy, y0 + shift[:, 1] + sin * dx + cos * dy], axis=1)
+            columns = [q["x"], q["y"]]
+            new[:, columns] = np.clip(moved, problem.lower[columns], problem.upper[columns])
+            if "yaw" in q and self.stage != STAGE_2D:
+                new[:, q["yaw"]] = _wrap(X[:, q["yaw"]] + turn)
+
     def _carry(self, X, new, state, vi):
         """Items lying on furniture ``vi`` keep their world positions as it moves (clipped to its top)."""
         problem = self.problem
@@ -392,7 +427,7 @@ class SimulatedAnnealing(Backend):
     name = "anneal"
     defaults = {"chains": 16, "t_start": 0.5, "t_end": 1e-3, "phases": 3, "step": 0.35, "angle_step": 0.6,
                 "refine_t_start": 0.05, "refine_step": 0.1, "resample": 100, "guided": 0.3, "place": 0.25,
-                "carry": 0.5, "focus": 0.5, "tries": 3, "polish_every": 100}
+                "carry": 0.5, "group": 0.2, "focus": 0.5, "tries": 3, "polish_every": 100}
 
     def minimize(self, problem, stage, *, iterations, rng, x0=None, lambda_start=1.0, callback=None):
         rng = normalise_rng(rng)
@@ -407,7 +442,7 @@ class SimulatedAnnealing(Backend):
         refine = stage != STAGE_2D and x0 is not None
         t_start = o["refine_t_start"] if refine else o["t_start"]
         moves = _Moves(problem, stage, o["refine_step"] if refine else o["step"], o["angle_step"], o["guided"],
-                       o["place"], o["carry"])
+                       o["place"], o["carry"], o["group"])
         phases = max(int(o["phases"]), 1) if lambda_start > 1 else 1
         lams = [lambda_start - (lambda_start - 1.0) * p / max(phases - 1, 1) for p in range(phases)]
         if phases == 1:

@@ -87,8 +87,8 @@ XY = _BIT[X] | _BIT[Y]
 XYZ = XY | _BIT[Z]
 ALL = XYZ | _BIT[YAW] | _BIT[HEAD]
 # a position move shifts x and y (within one surface, for an item); "all" is a jump between surfaces
-# or a compound move
-MOVE_COLUMNS = {"position": XY, "yaw": _BIT[YAW], "head": _BIT[HEAD], "all": ALL}
+# or a compound move; "group" moves a furniture and the characters at it (Problem.group)
+MOVE_COLUMNS = {"position": XY, "yaw": _BIT[YAW], "head": _BIT[HEAD], "all": ALL, "group": ALL}
 
 
 def _unmet_share(costs: np.ndarray, tolerance) -> np.ndarray:
@@ -901,6 +901,32 @@ class Problem:
         self.outlines.append((a, d, normal, np.cumsum(length) / length.sum(), float(D)))
         return len(self.outlines) - 1
 
+    def group(self, vi: int) -> list[int]:
+        """The characters a group move of furniture variable ``vi`` carries along (cached): the variables,
+        placed in the room by their own position and yaw, of the characters that a constraint ties to it
+        or to what it places (a barber at the barber chair, or at the customer sitting in it; see
+        :meth:`partners`). Empty for anything but a free furniture with a position and a yaw."""
+        groups = self.__dict__.get("_groups_of")
+        if groups is None:
+            outlines = self.__dict__.get("outlines")
+            rows = self.partners()
+            if outlines is not None:  # partners() rebuilds the same outlines: keep the list callers hold
+                self.outlines = outlines
+            cats = self.compiled.categories
+            groups = []
+            for owner, var in enumerate(self.variables):
+                out: set[int] = set()
+                if var.kind == "free" and cats[var.instance].kind == "furniture" and \
+                        {"x", "y", "yaw"} <= var.params.keys():
+                    for frame, _, other, _, _ in rows[owner]:
+                        member = int(self.var_of[frame, other])
+                        mv = self.variables[member]
+                        if member != owner and mv.character and mv.kind == "free" and {"x", "y"} <= mv.params.keys():
+                            out.add(member)
+                groups.append(sorted(out))
+            self._groups_of = groups
+        return groups[vi]
+
     def children(self, vi: int) -> list[int]:
         """Surface-bound variables that may rest on variable ``vi``'s instance (items on a table)."""
         var = self.variables[vi]
@@ -1018,7 +1044,13 @@ class Problem:
     def changed(self, vi: int, kind: str = "all") -> np.ndarray:
         """``(F, N)``: the pose columns (bit masks) that a move of ``kind`` on variable ``vi`` can change
         in each keyframe and instance: the moved instance's own in its frames and, through the attachment
-        hierarchy, those of everything placed on it. A head turn changes only its own head column."""
+        hierarchy, those of everything placed on it. A head turn changes only its own head column; a
+        group move (:meth:`group`) changes everything of the furniture and of the characters it carries."""
+        if kind == "group":  # the furniture's and its group's poses, every column of them
+            out = self.changed(vi, "all")
+            for member in self.group(vi):
+                out |= self.changed(member, "all")
+            return out
         var = self.variables[vi]
         out = np.zeros((self.n_frames, self.n_instances), dtype=np.int64)
         mask = MOVE_COLUMNS[kind]

@@ -11,7 +11,7 @@ from dsl.spec import load_spec
 from snippet.io import read_snippet
 from snippet.resources import reference_problems
 from snippet.state import HEAD, YAW, X, Y, Z
-from solver.backends import BACKENDS, StageResult, get_backend
+from solver.backends import BACKENDS, StageResult, _Moves, get_backend
 from solver.errors import SolverError
 from solver.pipeline import instantiate
 from solver.problem import STAGE_2D, STAGE_3D, Problem
@@ -159,6 +159,62 @@ def test_each_kind_of_move_evaluates_only_what_it_can_change(problem_ref):
             skipped += sum(len(g.instances) for g in problem.local(vi, "all").groups_3d) - \
                 sum(len(g.instances) for g in terms.groups_3d)
     assert skipped > 0  # some terms ignore some moves (a distance between positions ignores a turn)
+
+
+def test_a_group_move_carries_the_characters_at_a_furniture_and_evaluates_what_it_changes():
+    # the barber chair's group: the barbers standing at it or at its customer move rigidly with it, the
+    # customer sits in it; the union of the touched terms gives exactly the full cost's difference
+    problem = Problem(compiled_for(next(p for p in PROBLEMS if p.name == "barber-service")))
+    cats = problem.compiled.categories
+    chairs = [vi for vi, var in enumerate(problem.variables) if cats[var.instance].name == "barber chair"]
+    assert chairs and all(problem.group(vi) for vi in chairs)
+    for vi in chairs:
+        assert all(problem.variables[m].character and problem.variables[m].kind == "free" for m in problem.group(vi))
+    assert not any(problem.group(vi) for vi, var in enumerate(problem.variables)
+                   if cats[var.instance].kind != "furniture")
+    moves = _Moves(problem, STAGE_3D, 0.35, 0.6)
+    rng = np.random.default_rng(5)
+    params = problem.random_params(rng, 8, STAGE_3D)
+    state = problem.decode(params)
+
+    def inside(x, var):  # chains whose move the room's bounds did not clip
+        columns = [var.params["x"], var.params["y"]]
+        return np.all((x[:, columns] > problem.lower[columns]) & (x[:, columns] < problem.upper[columns]), axis=1)
+
+    for vi in chairs:
+        moved = moves.propose(params, rng, 1.0, state, vi, ("group", False))
+        decoded = problem.decode_move(moved, state.copy(), vi, "group")
+        new_state = problem.decode(moved)
+        np.testing.assert_array_equal(decoded, new_state)
+        # each member: the chair's shift and its turn about the chair's position, the body turned as much
+        chair = problem.variables[vi]
+        k = chair.frames[0]
+        turn = new_state[:, k, chair.instance, YAW] - state[:, k, chair.instance, YAW]
+        assert np.abs(np.sin(turn)).max() > 0.01  # some chains turn
+        cos, sin = np.cos(turn), np.sin(turn)
+        for m in problem.group(vi):
+            member = problem.variables[m]
+            f = member.frames[0]
+            before = state[:, f, member.instance, [X, Y]] - state[:, f, chair.instance, [X, Y]]
+            after = new_state[:, f, member.instance, [X, Y]] - new_state[:, f, chair.instance, [X, Y]]
+            rotated = np.stack([cos * before[:, 0] - sin * before[:, 1], sin * before[:, 0] + cos * before[:, 1]], 1)
+            rigid = inside(moved, member) & inside(moved, chair)
+            assert rigid.any()
+            np.testing.assert_allclose(after[rigid], rotated[rigid], atol=1e-9)
+            body = new_state[:, f, member.instance, YAW] - state[:, f, member.instance, YAW]
+            np.testing.assert_allclose(np.sin(body - turn), 0, atol=1e-9)
+        for stage in (STAGE_2D, STAGE_3D):
+            full = problem.cost(moved, 1.0, stage) - problem.cost(params, 1.0, stage)
+            local = (problem.local_cost(decoded, vi, 1.0, stage, "group")
+                     - problem.local_cost(state, vi, 1.0, stage, "group"))
+            np.testing.assert_allclose(local, full, atol=1e-9)
+            places = problem.local(vi, "group").places(stage)
+            before, after = (problem.term_costs(s, 1.0, stage, weighted=False) for s in (state, decoded))
+            np.testing.assert_array_equal(problem.local_term_costs(decoded, vi, 1.0, stage, "group"),
+                                          after[:, places])
+            others = np.setdiff1d(np.arange(before.shape[1]), places)
+            np.testing.assert_array_equal(after[:, others], before[:, others])
+            assert len(places) > len(problem.local(vi, "all").places(stage))
 
 
 def test_band_pairs_that_can_never_meet_are_left_out():

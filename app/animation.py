@@ -24,7 +24,8 @@ How the instances move between keyframe k and k + 1:
   forward of the body's centre (the knees) deeper into furniture than the keyframe's pose has it, the
   body turns about that band instead, as one turns on one's feet (``PIVOT`` metres, fading out). A
   character that only shifts a little (under ``step`` metres) turns on the spot into the keyframe's yaws
-  and steps there.
+  and steps there, straight, unless that goes deeper into the furniture's room than where it starts and
+  ends (``STEP_SQUEEZE``): then it walks the way round.
 * **Walkers avoid each other** (prioritised planning in space-time). The walks and steps of a
   transition are planned one after another, the longest first (arrivals last, ties in instance order);
   each treats the sampled trajectories of those planned before it as moving obstacles whose torso
@@ -127,6 +128,7 @@ DWELL = 0.5  # seconds a walker stands in one place before others plan around th
 DETOUR_COST = 3.0  # extra cost per metre of walking where another walker walks
 BED_SECONDS = 1.5  # a character takes this long to get up out of bed, or to lie down in it
 ROOM_TO_STAND = 0.1  # metres of room around a body beside a bed for it to stand up there (or lie down from)
+STEP_SQUEEZE = 1e-3  # how much deeper than at its ends a short shift may go into furniture's room (m) and stay a step
 SPACE_TIME_STEP = 2  # samples per step of the space-time search (the fallback when no timed way keeps clear)
 
 
@@ -1200,10 +1202,16 @@ class _Animator:
 
     def _prepare(self, job: _Job, obstacles: list[_Obstacle]) -> None:
         job.obstacles = obstacles
-        if job.mode == "step":  # a short shift: no way to find, only when to make it
+        if job.mode == "step":  # a short shift: no way to find, only when to make it ...
             job.route = _Route(np.array([job.start[:2], job.end[:2]]), job.start, job.end)
-            job.nominal = (np.zeros(len(self._step_over(job.start, job.end).poses)), 0)
-            return
+            job.slack = self._slack(obstacles, job)
+            if self._squeeze(job, job.route) >= -STEP_SQUEEZE:
+                job.nominal = (np.zeros(len(self._step_over(job.start, job.end).poses)), 0)
+                return
+            # ... unless straight over it would go deeper into the furniture's room than where it starts
+            # and ends (a barber 0.5 cm off the barber chair's back shifting 17 cm along it went 1.4 cm into
+            # it): it walks the way round, as any walk does
+            job.mode = "walk"
         job.slack = self._slack(obstacles, job)
         job.cost = walking_cost(job.slack, 0.0)
         job.route = self._route(job, job.cost)

@@ -580,3 +580,24 @@ def test_turning_by_a_chair_turns_about_the_knees():
     start, end = snippet.poses[0]["barber-1"].position, snippet.poses[1]["barber-1"].position
     assert tuple(barber.positions[0]) == start and tuple(barber.positions[-1]) == end
     assert np.hypot(*np.diff(barber.positions[:, :2], axis=0).T).max() <= 1.2 / animation.fps + 1e-9
+
+
+def test_a_short_shift_that_would_graze_a_chair_walks_round_it():
+    """Keyframes 13-14 of a generated "barber service" (seed 5; tests/data/barber-step-along-a-chair.json):
+    barber-14 stands 0.5 cm off the barber chair's back and shifts 17 cm along it, under the walking ``step``.
+    Stepped over straight, its torso went 1.4 cm into the chair's back on the way (the checker's
+    walker-collision). It walks the way round instead: clear all the way, and still where the keyframes have it."""
+    spec = load_spec(ROOT / "specs" / "barber.yaml")
+    snippet = read_snippet(ROOT / "tests" / "data" / "barber-step-along-a-chair.json")
+    start, end = (np.array(frame["barber-14"].position) for frame in snippet.poses)
+    assert np.hypot(*(end - start)[:2]) < 0.25  # a short shift: a step, were it not for the chair
+    animation = animate(snippet, spec)
+    assert animation.problems == () and check_snippet(snippet, spec, animation).passed
+    barber = animation.tracks["barber-14"]
+    assert np.allclose(barber.positions[0], start) and np.allclose(barber.positions[-1], end)
+    # not the straight line between its ends: round the chair's back
+    d = end[:2] - start[:2]
+    rel = barber.positions[:, :2] - start[:2]
+    off = np.abs(d[0] * rel[:, 1] - d[1] * rel[:, 0]) / np.hypot(*d)
+    assert off.max() > 0.005
+    assert np.hypot(*np.diff(barber.positions[:, :2], axis=0).T).max() <= 1.2 / animation.fps + 1e-9

@@ -31,7 +31,9 @@ constraint that turns it, it lies square to the top. A child ``under`` a furnitu
 on the floor within the parent's footprint; an item whose only place is the floor (an ``anchor: floor``
 child, a loose item with no top here) is a free instance on the floor. One centre furniture is fixed at
 the origin.
-Positions stay inside the room with every band and everything carried. A character's head has a
+Positions stay inside the room with every band and everything carried (in a room of its own outline, inside
+its bounding box, and on its floor by the outline's placement rule, random starts and moves that keep off its
+notches: ``inside_floor``). A character's head has a
 variable only where a constraint reads it (a gaze); elsewhere it looks ahead (head yaw 0).
 
 Colliders. Every pair of instances in a keyframe collides, held items included, except a child and its direct
@@ -41,6 +43,11 @@ held plate against a guest are kept apart; an item that may lie on an item's top
 or beside it) is exempt from that item only where it lies on it. What rests on the floor is not exempt from
 what it is under or by (a bag under a table and the table's legs), and an item that may rest on the floor is
 exempt from a top's owner only in the bands it would meet resting on that top.
+
+Passages. Two fixtures (furniture with no seat) either touch or leave a walker's width between them: after each
+stage's colliders come passage pairs, the two whole footprints on the floor, whose term is
+:func:`solver.colliders.passage_cost` of their gap against the spec's ``walking: passage``
+(:meth:`dsl.spec.Spec.passage_width`), weighted and met like a collision; ``find_collisions`` leaves them out.
 
 Pinned instances (real ones measured in a room, section 7.4; the player's character, section 7.3) have
 no parameters: ``Problem(compiled, pinned=...)`` gives their pose per keyframe and the decoder writes it
@@ -67,7 +74,7 @@ import numpy as np
 from constraints.analysis import dependencies
 from constraints.compiler import CompiledConstraints, ConstraintGroup
 from dsl import ast
-from dsl.spec import FLOOR_ANCHORS, LIE, Category
+from dsl.spec import FLOOR_ANCHORS, INSIDE_OUTLINE, LIE, Category
 from snippet.state import HEAD, YAW, X, Y, Z
 from solver.colliders import CIRCLE, BandPairs, band_rows, footprint_row
 
@@ -134,7 +141,12 @@ class Problem:
         spec = compiled.spec
         self.n_frames = F = compiled.n_frames
         self.n_instances = N = len(compiled.instances)
-        self.room = (spec.room_size[0] / 2, spec.room_size[1] / 2)
+        # the room's bounding box (the rectangle itself, or the box round an outline): its half sizes and its
+        # centre; an outline's notches are kept clear by its placement rule and by proposals (inside_floor)
+        x0, y0, x1, y1 = spec.room.bounds
+        self.room = ((x1 - x0) / 2, (y1 - y0) / 2)
+        self.room_centre = ((x0 + x1) / 2, (y0 + y1) / 2)
+        self._floor_outline = np.asarray(spec.room.outline(), dtype=float) if spec.room.shaped else None
         cats = compiled.categories
         present = compiled.present
         attach = {(a.frame, a.child): a for a in compiled.attachments}
@@ -150,7 +162,9 @@ class Problem:
         # instances a constraint places in the room itself (a shelf with its back to a wall): they may stand
         # as close to a wall as their footprint lets them, and the room, not a centre, anchors the frame
         self.walled = np.zeros(N, dtype=bool)
-        for group in compiled.groups:
+        for group in compiled.groups:  # (the rule that keeps all inside an outline places nothing against a wall)
+            if group.template.edge == INSIDE_OUTLINE:
+                continue
             if dependencies(group.expression, group.u_category, group.v_category).names_room:
                 self.walled[group.u_index] = True
         # the centre furniture: the first instance of the spec's centre category, else the first furniture
@@ -188,7 +202,7 @@ class Problem:
                 under_rows[i] = len(surfaces)
                 surfaces.append((i, *_box(c.footprint), 0.0))
         self.floor_row = len(surfaces)
-        surfaces.append((-1, 0.0, 0.0, self.room[0], self.room[1], 0.0))
+        surfaces.append((-1, *self.room_centre, self.room[0], self.room[1], 0.0))
         self.surfaces = np.asarray(surfaces, dtype=float).reshape(-1, 6)
 
         places = self._resting_places(surface_rows)
@@ -249,6 +263,7 @@ class Problem:
         # parameter layout
         dims: list[Dim] = []
         hx, hy = self.room
+        cx, cy = self.room_centre
 
         def add(var_index: int, role: str, lo: float, hi: float):
             variables[var_index].params[role] = len(dims)
@@ -260,8 +275,8 @@ class Problem:
                 radius = min(max(self._reach(k, var.instance) for k in var.frames), hx, hy)
                 if self.walled[var.instance]:  # its own constraints keep the rest inside (overhang of room)
                     radius = min(radius, _inscribed(cats[var.instance]))
-                add(vi, "x", -hx + radius, hx - radius)
-                add(vi, "y", -hy + radius, hy - radius)
+                add(vi, "x", cx - hx + radius, cx + hx - radius)
+                add(vi, "y", cy - hy + radius, cy + hy - radius)
             if var.kind == "surface":
                 if len(var.candidates) > 1:
                     add(vi, "surface", 0.0, len(var.candidates) - 1e-9)
@@ -723,19 +738,27 @@ class Problem:
                             bands_a.append(ra)
                             bands_b.append(rb)
                             rests.append(lying)
+        # passages, after the colliders in both stages: two fixtures' whole footprints on the floor
+        passages = self._passages()
+        walk = self.compiled.spec.passage_width()
         # 2D: footprints on the floor, whatever their heights (a desk's box, not its bounding circle: a
         # receptionist stands 0.4 m behind a 2 m desk, well inside the circle round it)
-        f = np.array(floor, dtype=np.intp).reshape(-1, 3)
+        f = np.array(floor + passages, dtype=np.intp).reshape(-1, 3)
+        widths = np.r_[np.zeros(len(floor)), np.full(len(passages), walk)]
         rows = [footprint_row(c) for c in cats]
         shape_fa = np.array([rows[i] for i in f[:, 1]], dtype=float).reshape(-1, 7)
         shape_fb = np.array([rows[j] for j in f[:, 2]], dtype=float).reshape(-1, 7)
-        self.floor_pairs = BandPairs(f[:, 0], f[:, 1], f[:, 2], shape_fa, shape_fb, np.zeros(len(f), dtype=bool))
-        p = np.array(band_pairs, dtype=np.intp).reshape(-1, 3)
-        shape_a = np.array(bands_a, dtype=float).reshape(-1, 7)
-        shape_b = np.array(bands_b, dtype=float).reshape(-1, 7)
+        self.floor_pairs = BandPairs(f[:, 0], f[:, 1], f[:, 2], shape_fa, shape_fb, np.zeros(len(f), dtype=bool),
+                                     widths=widths)
+        p = np.array(band_pairs + passages, dtype=np.intp).reshape(-1, 3)
+        shape_a = np.array(bands_a + [rows[i] for _, i, _ in passages], dtype=float).reshape(-1, 7)
+        shape_b = np.array(bands_b + [rows[j] for _, _, j in passages], dtype=float).reshape(-1, 7)
         width = max((len(r) for r in rests), default=0) or 1
-        rest = np.array([r + [np.nan] * (width - len(r)) for r in rests], dtype=float).reshape(-1, width)
-        self.band_pairs = BandPairs(p[:, 0], p[:, 1], p[:, 2], shape_a, shape_b, np.array(check, dtype=bool), rest)
+        rest = np.array([r + [np.nan] * (width - len(r)) for r in rests + [[]] * len(passages)],
+                        dtype=float).reshape(-1, width)
+        self.band_pairs = BandPairs(p[:, 0], p[:, 1], p[:, 2], shape_a, shape_b,
+                                    np.array(check + [False] * len(passages), dtype=bool), rest,
+                                    widths=np.r_[np.zeros(len(band_pairs)), np.full(len(passages), walk)])
 
         # what each pair reads: positions, and the yaw unless the band is a circle on the instance's centre
         def reads(shape):
@@ -744,6 +767,29 @@ class Problem:
         self._band_reads = (p[:, 0], p[:, 1], p[:, 2], reads(shape_a).astype(np.int64), reads(shape_b).astype(np.int64))
         self._floor_reads = (f[:, 0], f[:, 1], f[:, 2], (reads(shape_fa) & ~_BIT[Z]).astype(np.int64),
                              (reads(shape_fb) & ~_BIT[Z]).astype(np.int64))
+
+    def _passages(self) -> list[tuple[int, int, int]]:
+        """``(keyframe, i, j)``: the pairs of fixtures (furniture with no seat) whose gap is a passage term, once per
+        pair of variables (a fixture keeps one through the snippet), where one of them moves and the spec has a
+        passage width (:meth:`dsl.spec.Spec.passage_width`). A seat is left out: its sitter places it, at a table
+        or beside another seat, and nobody walks between a chair and its table."""
+        if self.compiled.spec.passage_width() <= 0:
+            return []
+        cats = self.compiled.categories
+        fixture = [c.kind == "furniture" and c.seat is None for c in cats]
+        out, seen = [], set()
+        for k in range(self.n_frames):
+            ids = [i for i in range(self.n_instances) if self.compiled.present[k, i] and fixture[i]]
+            for x, i in enumerate(ids):
+                for j in ids[x + 1:]:
+                    vi, vj = self.variables[self.var_of[k, i]], self.variables[self.var_of[k, j]]
+                    if not (vi.params or vj.params) or self._exempt(k, i, j):
+                        continue
+                    key = (self.var_of[k, i], self.var_of[k, j])
+                    if key not in seen:
+                        seen.add(key)
+                        out.append((k, i, j))
+        return out
 
     def _placed_root(self, var: Variable) -> bool:
         """Whether a variable takes part in the 2D stage's circle colliders: free and fixed ones, and pinned
@@ -1317,6 +1363,18 @@ class Problem:
             still = [d.role == "head" or d.role == "yaw" and
                      cats[self.variables[d.variable].instance].kind != "furniture" for d in self.dims]
             X0[:, still] = 0.0
+        # in a room of its own outline, what stands on the floor starts on it: a position in the bounding box's
+        # notch (an L's missing corner) is drawn again, up to 20 times
+        if self._floor_outline is not None:
+            for var in self.variables:
+                if "x" not in var.params:
+                    continue
+                cols = [var.params["x"], var.params["y"]]
+                for _ in range(20):
+                    out = ~self.inside_floor(X0[:, cols[0]], X0[:, cols[1]])
+                    if not out.any():
+                        break
+                    X0[np.ix_(out, cols)] = rng.uniform(self.lower[cols], self.upper[cols], size=(int(out.sum()), 2))
         # what stands against a wall starts against a random one, facing the room
         for var in self.variables:
             if self.walled[var.instance] and {"x", "y", "yaw"} <= var.params.keys() and self.walls.segments:
@@ -1325,6 +1383,21 @@ class Problem:
                 X0[:, cols] = np.clip(np.stack([x, y], axis=1), self.lower[cols], self.upper[cols])
                 X0[:, var.params["yaw"]] = yaw
         return X0
+
+    def inside_floor(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Whether points ``(x, y)`` lie on the room's floor: inside its outline (even-odd rule; on an edge
+        counts either way), everywhere in a rectangular room (its bounds keep positions in it)."""
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        if self._floor_outline is None:
+            return np.ones(np.broadcast(x, y).shape, dtype=bool)
+        a, b = self._floor_outline, np.roll(self._floor_outline, -1, axis=0)
+        inside = np.zeros(np.broadcast(x, y).shape, dtype=bool)
+        for (ax, ay), (bx, by) in zip(a.tolist(), b.tolist(), strict=True):
+            if ay == by:
+                continue
+            straddles = (ay > y) != (by > y)
+            inside ^= straddles & (x < ax + (y - ay) * (bx - ax) / (by - ay))
+        return inside
 
     def wall_move(self, rng: np.random.Generator, i: int, batch: int, turns: bool = True,
                   here: tuple[np.ndarray, np.ndarray] | None = None, step: float = 0.3):

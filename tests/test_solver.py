@@ -251,6 +251,7 @@ def test_violations_are_what_met_denies_and_incidence_says_who_can_fix_them(take
 
 @pytest.mark.parametrize("stage", [STAGE_2D, STAGE_3D])
 def test_moves_stay_in_bounds_and_touch_one_variable(stage):
+    # (or, a group move, a furniture and the characters at it)
     from solver.backends import _Moves
 
     problem = Problem(compiled_for(next(p for p in PROBLEMS if p.name == "barber-service")))
@@ -268,10 +269,15 @@ def test_moves_stay_in_bounds_and_touch_one_variable(stage):
         allowed = set(problem.variables[vi].params.values())
         if move[1]:  # carried items get new places on the turned or moved furniture
             allowed |= {c for child in moves.children[vi] for c in problem.variables[child].params.values()}
+        if move[0] == "group":  # the characters at the furniture move with it: their positions (and, 3D, yaws)
+            roles = ("x", "y") if stage == STAGE_2D else ("x", "y", "yaw")
+            allowed -= {problem.variables[vi].params[r] for r in ("head",) if r in problem.variables[vi].params}
+            allowed |= {problem.variables[m].params[r] for m in problem.group(vi) for r in roles
+                        if r in problem.variables[m].params}
         changed = set(np.flatnonzero((new != X).any(axis=0)))
         assert changed <= allowed
     names = {name for name, _ in seen}
-    assert {"position", "yaw", "hop"} <= names and (stage == STAGE_2D or {"head", "place"} <= names)
+    assert {"position", "yaw", "hop", "group"} <= names and (stage == STAGE_2D or {"head", "place"} <= names)
 
 
 def test_a_carried_furniture_keeps_the_items_on_it_in_place():

@@ -32,6 +32,15 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_USAGE)
 
 
+def _venue_or_spec(command: argparse.ArgumentParser) -> None:
+    """``--venue`` (a shipped venue) or ``--spec`` (the user's own), for the commands that run a model's activity."""
+    where = command.add_mutually_exclusive_group()
+    where.add_argument("--venue", help="shipped venue whose spec instantiates it (default: the venue the model "
+                       "learnt the activity in)")
+    where.add_argument("--spec", metavar="SPEC.yaml", help="your own venue spec; its venue: must be the one the "
+                       "model learnt the activity in")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="snippet", description="Generate and instantiate activity snippets.")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -39,11 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     main_job = commands.add_parser("run", help="the main job: generate an activity, instantiate it in its venue and "
                                    "write keyframes, snippet, report, pictures, GIF, 3D page and glTF to a folder")
     main_job.add_argument("--activity", required=True, help='activity label, e.g. "serve food"')
-    where = main_job.add_mutually_exclusive_group()
-    where.add_argument("--venue", help="shipped venue whose spec instantiates it (default: the venue the model "
-                       "learnt the activity in)")
-    where.add_argument("--spec", metavar="SPEC.yaml", help="your own venue spec; its venue: must be the one the "
-                       "model learnt the activity in")
+    _venue_or_spec(main_job)
     main_job.add_argument("--seed", type=_seed, default=0, help="random seed of generation and instantiation "
                           "(default 0); same seed, same files")
     main_job.add_argument("--model", help="generator checkpoint (default: the shipped model that knows the activity)")
@@ -63,11 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
     batch = commands.add_parser("batch", help="many snippets of one activity, one folder per seed, each the files "
                                 "`snippet run --seed S` writes; local processes, or a Ray cluster; resumable")
     batch.add_argument("--activity", required=True, help='activity label, e.g. "serve food"')
-    where = batch.add_mutually_exclusive_group()
-    where.add_argument("--venue", help="shipped venue whose spec instantiates it (default: the venue the model "
-                       "learnt the activity in)")
-    where.add_argument("--spec", metavar="SPEC.yaml", help="your own venue spec; its venue: must be the one the "
-                       "model learnt the activity in")
+    _venue_or_spec(batch)
     which = batch.add_mutually_exclusive_group(required=True)
     which.add_argument("--count", type=_at_least(1, MAX_SEED + 1), help="seeds 0 to N-1")
     which.add_argument("--seeds", metavar="A:B", help="seeds A to B-1")

@@ -114,8 +114,8 @@ def drawing(activity: str, repeats: int) -> dict:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--activity", default="serve food")
-    parser.add_argument("--dataset-seeds", type=int, default=8, help="seeds per dataset-only configuration")
-    parser.add_argument("--complete-seeds", type=int, default=4, help="seeds per complete configuration")
+    parser.add_argument("--dataset-seeds", type=int, default=32, help="seeds per dataset-only configuration")
+    parser.add_argument("--complete-seeds", type=int, default=8, help="seeds per complete configuration")
     parser.add_argument("--runners", default="pool,ray")
     parser.add_argument("--drawing-repeats", type=int, default=2, help="complete runs each way, serial and parallel")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "batch.json"))

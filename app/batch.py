@@ -117,10 +117,12 @@ def _start_worker(niceness: int | None) -> None:
 
 
 def _ray_make_one(job: Job, seed: int) -> dict:
+    import ray
     import torch
 
     torch.set_num_threads(1)
-    return make_one(job, seed)
+    # which of the cluster's nodes made it (the manifest's ``node``): on a cluster, where a seed ran
+    return make_one(job, seed) | {"node": ray.get_runtime_context().get_node_id()}
 
 
 # -- runners: submit a seed, wait for outcomes ------------------------------------------------------------------
@@ -222,8 +224,9 @@ class RayRunner:
         env = {name: "1" for name in THREAD_VARIABLES} | {"PYTHONPATH": path}
         with _worker_environment({"RAY_worker_niceness": str(niceness or 0)}):
             if address == "auto":
-                ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False, log_to_driver=False,
-                         runtime_env={"env_vars": env}, configure_logging=False)
+                # "local": a new cluster of its own, never one another program left running on this machine
+                ray.init(address="local", num_cpus=workers or os.cpu_count() or 1, include_dashboard=False,
+                         log_to_driver=False, runtime_env={"env_vars": env}, configure_logging=False)
             else:
                 try:
                     ray.init(address=address, log_to_driver=False, runtime_env={"env_vars": env},
@@ -268,10 +271,12 @@ def sha256(data: bytes) -> str:
 
 
 def manifest_entry(seed: int, files: dict[str, bytes], *, attempt: int | None = None, cpu: float | None = None,
-                   wall: float | None = None, overhead: float | None = None, worker: int | None = None) -> dict:
+                   wall: float | None = None, overhead: float | None = None, worker: int | None = None,
+                   node: str | None = None) -> dict:
     """A made seed's manifest line: its files and their SHA-256, the solver's constraints met, the check's
     verdict (from its ``report.json``) and timings (the report's per phase; ``cpu`` and ``wall`` of the whole
-    call in its worker; ``overhead``: the time from submitting it to its files here, less ``wall``)."""
+    call in its worker; ``overhead``: the time from submitting it to its files here, less ``wall``); ``worker``,
+    the process id that made it, and on Ray ``node``, the id of the cluster node it ran on."""
     report = json.loads(files["report.json"])
     verdict = report["plausibility"]
     timings = dict(report["timings"])
@@ -282,7 +287,8 @@ def manifest_entry(seed: int, files: dict[str, bytes], *, attempt: int | None = 
             "constraints": report["constraints"],
             "check": {"passed": verdict["passed"], "failures": len(verdict["failures"]),
                       "counts": verdict["counts"]},
-            "timings": timings, **({"worker": worker} if worker is not None else {})}
+            "timings": timings, **({"worker": worker} if worker is not None else {}),
+            **({"node": node} if node is not None else {})}
 
 
 def _read_folder(folder: Path) -> dict[str, bytes]:
@@ -437,7 +443,7 @@ def run_batch(job: Job, seeds: Sequence[int], out: str | Path, *, workers: int |
                     folder.write(seed, outcome["files"])
                     entry = manifest_entry(seed, outcome["files"], attempt=attempts[seed], cpu=outcome["cpu"],
                                            wall=outcome["wall"], overhead=outcome["overhead"],
-                                           worker=outcome["worker"])
+                                           worker=outcome["worker"], node=outcome.get("node"))
                     folder.append(entry)
                     entries.append(entry)
                     made.append(seed)

@@ -6,9 +6,14 @@ Dataset-only formats, the tiny generator and a small solver budget keep it quick
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
+import socket
+import subprocess
+import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -115,6 +120,59 @@ def test_a_batch_on_rays_local_cluster_equals_the_pools(pooled, tiny_model_path,
     for seed in chosen:
         _same(out / many.folder_name(seed), tmp_path / "ray" / many.folder_name(seed))
     assert len({line["worker"] for line in _lines(tmp_path / "ray")}) >= 1
+
+
+@contextlib.contextmanager
+def _two_node_cluster(temp: Path):
+    """A Ray cluster of two nodes on this machine, one CPU each, started as a user starts one with Ray's own
+    ``ray start`` (a head, then a second node joining its address; workers at niceness 0); its address. Both are
+    killed with their process groups after."""
+    ray_cli = Path(sys.executable).with_name("ray")
+    with socket.socket() as free:
+        free.bind(("127.0.0.1", 0))
+        port = free.getsockname()[1]
+    address = f"127.0.0.1:{port}"
+    env = os.environ | {"RAY_worker_niceness": "0", "RAY_USAGE_STATS_ENABLED": "0"}
+    common = ["--block", "--num-cpus=1", "--node-ip-address=127.0.0.1"]
+    nodes = [subprocess.Popen([str(ray_cli), "start", "--head", f"--port={port}", "--include-dashboard=false",
+                               f"--temp-dir={temp}", *common], env=env, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL, start_new_session=True)]
+    try:
+        deadline = time.monotonic() + 60
+        while subprocess.run([str(ray_cli), "status", f"--address={address}"], env=env, capture_output=True).returncode:
+            assert time.monotonic() < deadline and nodes[0].poll() is None, "the Ray head did not start"
+            time.sleep(0.5)
+        nodes.append(subprocess.Popen([str(ray_cli), "start", f"--address={address}", *common], env=env,
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True))
+        while b"2 node" not in _alive_nodes(ray_cli, address, env):
+            assert time.monotonic() < deadline and nodes[1].poll() is None, "the second Ray node did not join"
+            time.sleep(0.5)
+        yield address
+    finally:
+        for node in nodes:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(node.pid, signal.SIGKILL)
+            node.wait()
+
+
+def _alive_nodes(ray_cli: Path, address: str, env: dict) -> bytes:
+    status = subprocess.run([str(ray_cli), "status", f"--address={address}"], env=env, capture_output=True).stdout
+    active = status.split(b"Active:")[-1].split(b"Pending:")[0]
+    return b"%d node" % active.count(b"node_")
+
+
+def test_a_batch_joining_a_two_node_ray_cluster_by_address_equals_the_pools(pooled, tiny_model_path, tmp_path):
+    """``--ray ADDRESS``: the batch joins a cluster somebody started, its seeds run on both nodes at once (two
+    in flight, one CPU per node and per task), and every file is the pool's, byte for byte."""
+    pytest.importorskip("ray")
+    out, chosen, _ = pooled
+    # Ray's sockets live under its temp folder, whose path must stay short (a Unix socket's is at most 107 bytes)
+    with tempfile.TemporaryDirectory(prefix="ray-", dir="/tmp") as temp, _two_node_cluster(Path(temp)) as address:
+        summary = many.run_batch(_job(tiny_model_path), chosen, tmp_path / "cluster", ray=address, progress=False)
+    assert sorted(summary.made) == sorted(chosen) and not summary.failed
+    for seed in chosen:
+        _same(out / many.folder_name(seed), tmp_path / "cluster" / many.folder_name(seed))
+    assert len({line["node"] for line in _lines(tmp_path / "cluster")}) == 2
 
 
 def test_a_worker_killed_midway_and_the_batch_still_makes_every_seed_once(pooled, tiny_model_path, seeds, tmp_path):

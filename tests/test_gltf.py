@@ -4,9 +4,6 @@ deterministic, and `snippet export` handles bad input with one message."""
 
 import json
 import math
-import shutil
-import subprocess
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -15,16 +12,17 @@ import pytest
 
 from app.cli import main
 from app.export import gltf
+from app.export.skeleton import BONES
 from constraints.compiler import compile_constraints
 from dsl.spec import load_spec
 from snippet.io import atomic_write_bytes, read_snippet, write_snippet
 from snippet.model import CharacterPose
 from snippet.resources import reference_problems
 from solver.pipeline import instantiate
+from tests.gltf_tools import Glb, assert_valid, validate
 
 ROOT = Path(__file__).resolve().parent.parent
 POSED = ROOT / "tests" / "data" / "serve-food-posed.json"
-VALIDATOR = ROOT / "tests" / "js" / "validate_gltf.mjs"
 
 
 def _posed(example: str, spec_path: str, iterations: int = 300):
@@ -50,25 +48,13 @@ def serve_food_glb(serve_food, tmp_path_factory):
     return path
 
 
-def validate(path: Path) -> dict:
-    node = shutil.which("node")
-    if node is None or not (ROOT / "node_modules" / "gltf-validator").is_dir():
-        pytest.skip("node or node_modules/gltf-validator is missing (make install runs npm ci)")
-    done = subprocess.run([node, str(VALIDATOR), str(path)], capture_output=True, text=True, cwd=ROOT, timeout=60)
-    assert done.returncode == 0, done.stderr
-    return json.loads(done.stdout)
-
-
-def test_khronos_validator_finds_no_errors(serve_food_glb):
-    report = validate(serve_food_glb)
-    issues = report["issues"]
-    for message in issues["messages"]:
-        if message["severity"] >= 1:  # 0 errors, 1 warnings, 2 infos, 3 hints: show everything else
-            warnings.warn(f"gltf-validator: {message['code']} at {message.get('pointer')}: {message['message']}",
-                          stacklevel=1)
-    errors = [m for m in issues["messages"] if m["severity"] == 0]
-    assert issues["numErrors"] == 0, errors
-    assert report["info"]["animationCount"] == 1 and report["info"]["totalTriangleCount"] > 100
+def test_khronos_validator_finds_no_errors_nor_warnings(serve_food, serve_food_glb):
+    report = assert_valid(serve_food_glb)
+    snippet, spec = serve_food
+    characters = [i for i in snippet.instance_ids if spec.categories[_category(snippet, i)].is_character]
+    info = report["info"]
+    # the whole snippet, one per character, one per status span
+    assert info["animationCount"] > 1 + len(characters) and info["totalTriangleCount"] > 100
 
 
 def test_the_validator_does_catch_a_broken_file(serve_food, tmp_path):
@@ -112,11 +98,13 @@ def test_reloads_with_one_node_per_instance_and_keyframe_times(serve_food, serve
     names = [n.name for n in document.nodes]
     ids = snippet.instance_ids
     characters = [i for i in ids if spec.categories[_category(snippet, i)].is_character]
-    assert len(document.nodes) == 2 + len(ids) + len(characters)  # floor, walls, instances, heads
-    assert all(names.count(i) == 1 for i in ids)
-    assert sorted(n for n in names if n.endswith(" head")) == sorted(f"{c} head" for c in characters)
+    # floor, walls, a node per instance, a joint per bone and a body per character
+    assert len(document.nodes) == 2 + len(ids) + len(characters) * (len(BONES) + 1)
+    assert all(names.count(i) == 1 for i in ids) and names.count("hips") == len(characters)
+    assert sorted(n for n in names if n.endswith(" body")) == sorted(f"{c} body" for c in characters)
     scene = document.scenes[document.scene]
-    assert {document.nodes[i].name for i in scene.nodes} == {"floor", "walls", *ids}
+    assert {document.nodes[i].name for i in scene.nodes} == {"floor", "walls", *ids, *(f"{c} body" for c in characters)}
+    assert [s.name for s in document.skins] == characters and all(len(s.joints) == len(BONES) for s in document.skins)
     # the walls stand outside the room's outline, cut away at WALL_HEIGHT, with the door a gap between two pieces
     walls = next(n for n in document.nodes if n.name == "walls")
     mesh = document.meshes[walls.mesh]
@@ -139,30 +127,96 @@ def _category(snippet, node_id):
     return next(f.node(node_id).category for f in snippet.keyframes if node_id in f)
 
 
+def _heading(q) -> float:
+    """The project's yaw of the forward (+x) axis of a y-up rotation ``(x, y, z, w)``."""
+    x, y, z, w = q
+    forward = np.array([1 - 2 * (y * y + z * z), 2 * (x * y + z * w), 2 * (x * z - y * w)])  # y-up
+    return math.atan2(-forward[2], forward[0])
+
+
 def test_translation_rotation_and_head_match_the_poses_in_y_up(serve_food, serve_food_glb):
-    snippet, _ = serve_food
+    """Objects: their node's translation and yaw are the pose's. Characters: the hips stand over the position (or
+    sit on the seat), the chest faces the body's yaw and the head the body's plus the head's (the joints' world
+    rotations, composed from the file's node hierarchy)."""
+    snippet, spec = serve_food
     document = pygltflib.GLTF2().load(str(serve_food_glb))
+    glb = Glb.read(serve_food_glb)
     index = {n.name: i for i, n in enumerate(document.nodes)}
     checked = 0
     for k, poses in enumerate(snippet.poses):
         for node_id, pose in poses.items():
-            channels = _channels(document, index[node_id])
             x, y, z = pose.position
+            if isinstance(pose, CharacterPose):
+                times, values = glb.sample(glb.animation())
+                cache = {}
+                for bone, yaw in (("chest", pose.yaw), ("head", pose.yaw + pose.head)):
+                    world = glb.world_matrices(glb.node_index(bone, id=node_id), values, len(times), cache)[k]
+                    forward = world[:3, 0]
+                    assert math.isclose(math.cos(math.atan2(-forward[2], forward[0]) - yaw), 1.0, abs_tol=1e-6)
+                hips = glb.world_matrices(glb.node_index("hips", id=node_id), values, len(times), cache)[k, :3, 3]
+                seated = any(link_child == node_id for link_child in _seated(snippet, spec, k))
+                if not seated:
+                    np.testing.assert_allclose(hips[[0, 2]], [x, -y], atol=1e-5)
+                    assert 0.75 < hips[1] < 0.92
+                else:
+                    assert hips[1] == pytest.approx(spec.categories["chair"].seat.height, abs=0.03)
+                checked += 1
+                continue
+            channels = _channels(document, index[node_id])
             translation = _accessor(document, channels["translation"].output)[k]
             np.testing.assert_allclose(translation, [x, z, -y], atol=1e-6)
             yaw = pose.yaw
             q = _accessor(document, channels["rotation"].output)[k]
             # a yaw about +z is a turn about glTF's +Y: forward +x goes to (cos, 0, -sin) = project (cos, sin, 0)
             assert abs(q[0]) < 1e-7 and abs(q[2]) < 1e-7
-            assert math.isclose(math.cos(2 * math.atan2(q[1], q[3])), math.cos(yaw), abs_tol=1e-5)
-            assert math.isclose(math.sin(2 * math.atan2(q[1], q[3])), math.sin(yaw), abs_tol=1e-5)
-            if isinstance(pose, CharacterPose):
-                head = _channels(document, index[f"{node_id} head"])["rotation"]
-                qh = _accessor(document, head.output)[k]
-                assert math.isclose(2 * math.atan2(qh[1], qh[3]) % (2 * math.pi), pose.head % (2 * math.pi),
-                                    abs_tol=1e-5)
+            assert math.isclose(math.cos(_heading(q)), math.cos(yaw), abs_tol=1e-5)
+            assert math.isclose(math.sin(_heading(q)), math.sin(yaw), abs_tol=1e-5)
             checked += 1
     assert checked == sum(len(p) for p in snippet.poses)
+
+
+def _seated(snippet, spec, k):
+    from dsl.descriptions import attachments
+
+    return [link.child for link in attachments(spec, snippet.keyframes, k) if link.anchor == "seat"]
+
+
+@pytest.fixture(scope="module")
+def serve_food_animated(serve_food, tmp_path_factory):
+    from app.animation import animate
+
+    snippet, spec = serve_food
+    path = tmp_path_factory.mktemp("glb") / "serve-food-animated.glb"
+    atomic_write_bytes(path, gltf.export_glb(snippet, spec, animate(snippet, spec)))
+    return path
+
+
+def test_characters_carry_their_statuses_and_the_time_range(serve_food, serve_food_animated):
+    snippet, spec = serve_food
+    document = pygltflib.GLTF2().load(str(serve_food_animated))
+    scene = document.scenes[document.scene]
+    # the whole snippet: to the end of the last keyframe's hold
+    assert scene.extras["start"] == 0.0 and scene.extras["end"] > scene.extras["keyframe_times"][-1]
+    assert scene.extras["fps"] == 20.0
+    customer = next(n for n in document.nodes if n.name == "customer1")
+    spans = customer.extras["statuses"]
+    eating = [s for s in spans if s["status"] == "eating"]
+    # keyframes 3-5 and 7 (0-based) have customer1 eating: two spans, each a clip of its own named by the status
+    assert [k for k, f in enumerate(snippet.keyframes) if "eating" in f.statuses("customer1")] == [3, 4, 5, 7]
+    assert len(eating) == 2 and all(s["start"] < s["end"] for s in spans)
+    names = [a.name for a in document.animations]
+    assert names[0] == snippet.label and "customer1" in names and "waitress" in names
+    assert "customer1 eating" in names and "customer1 eating (2)" in names
+    clip = document.animations[names.index("customer1 eating")]
+    times = _accessor(document, clip.samplers[0].input)
+    assert times[0] == pytest.approx(eating[0]["start"], abs=1e-5) and times[-1] == pytest.approx(eating[0]["end"],
+                                                                                                   abs=1e-5)
+    assert clip.extras == {"id": "customer1", "status": "eating", "start": eating[0]["start"], "end": eating[0]["end"]}
+    # a clip's samples are the whole animation's, sliced
+    whole = document.animations[names.index("customer1")]
+    first = int(np.searchsorted(_accessor(document, whole.samplers[0].input), times[0] - 1e-6))
+    part = _accessor(document, clip.samplers[5].output)
+    np.testing.assert_array_equal(part, _accessor(document, whole.samplers[5].output)[first:first + len(part)])
 
 
 def test_an_absent_instance_has_scale_zero_and_stays_where_it_appears(serve_food, serve_food_glb):
@@ -191,7 +245,7 @@ def test_meshes_have_the_spec_sizes_and_face_outwards(serve_food, serve_food_glb
     np.testing.assert_allclose(position.min, [-0.4, 0.0, -0.6], atol=1e-6)
     np.testing.assert_allclose(position.max, [0.4, 0.75, 0.6], atol=1e-6)
     waitress = document.accessors[meshes["waitress"].primitives[0].attributes.POSITION]
-    assert math.isclose(waitress.max[1], 1.45, abs_tol=1e-6)  # the torso band's top
+    assert math.isclose(waitress.max[1], 1.7, abs_tol=0.02) and math.isclose(waitress.min[1], 0.0, abs_tol=1e-6)
     for mesh in document.meshes:
         for primitive in mesh.primitives:
             points = _accessor(document, primitive.attributes.POSITION).astype(float)
@@ -234,18 +288,19 @@ def test_the_interpolated_animation_exports_with_its_samples(serve_food, tmp_pat
     animation = animate(snippet, spec)
     path = tmp_path / "dense.glb"
     atomic_write_bytes(path, gltf.export_glb(snippet, spec, animation))
-    assert validate(path)["issues"]["numErrors"] == 0
+    assert_valid(path)
     document = pygltflib.GLTF2().load(str(path))
     sampler = document.animations[0].samplers[0]
     np.testing.assert_allclose(_accessor(document, sampler.input), animation.times, atol=1e-5)
     np.testing.assert_allclose(document.scenes[0].extras["keyframe_times"], animation.keyframe_times)
-    index = {n.name: i for i, n in enumerate(document.nodes)}
-    channels = _channels(document, index["waitress"])
-    translation = _accessor(document, channels["translation"].output)
+    glb = Glb.read(path)
+    times, joints = glb.joints("waitress")
+    np.testing.assert_allclose(times, animation.times, atol=1e-5)
+    hips = joints["hips"]
     for k, frame in enumerate(animation.keyframe_frames):
-        x, y, z = snippet.poses[k]["waitress"].position
-        np.testing.assert_allclose(translation[frame], [x, z, -y], atol=1e-5)
-    steps = np.linalg.norm(np.diff(translation, axis=0), axis=1)
+        x, y, _ = snippet.poses[k]["waitress"].position
+        np.testing.assert_allclose(hips[frame, :2], [x, y], atol=1e-5)
+    steps = np.linalg.norm(np.diff(hips, axis=0), axis=1)
     assert steps.max() < 0.2 and steps.sum() > 1.0  # walks in small steps, and does walk
 
 
@@ -256,7 +311,7 @@ def test_export_command_writes_a_valid_glb(serve_food, tmp_path, capsys):
     assert main(["export", str(tmp_path / "s.json"), "-o", str(out), "--spec", "specs/restaurant.yaml"]) == 0
     assert out.read_bytes()[:4] == b"glTF"
     assert str(out) in capsys.readouterr().out
-    assert validate(out)["issues"]["numErrors"] == 0
+    assert_valid(out)
     document = pygltflib.GLTF2().load(str(out))
     assert document.accessors[document.animations[0].samplers[0].input].count > 10 * len(snippet.keyframes)
 
@@ -302,5 +357,4 @@ def test_every_reference_problem_exports_without_validator_errors(problem, tmp_p
     snippet, spec = _posed(problem.keyframes.name, str(problem.spec), iterations=40)
     path = tmp_path / f"{problem.name}.glb"
     atomic_write_bytes(path, gltf.export_glb(snippet, spec))
-    issues = validate(path)["issues"]
-    assert issues["numErrors"] == 0 and issues["numWarnings"] == 0, issues["messages"]
+    assert_valid(path)

@@ -9,14 +9,11 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
-import subprocess
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-import pygltflib
 import pytest
 from shapely.geometry import Point, Polygon
 
@@ -25,6 +22,7 @@ from app.check import check_snippet, format_verdict, pose_footprint
 from app.cli import main
 from app.export import gltf, viewer
 from app.export.render import scene_marks
+from app.export.skeleton import rig_for
 from constraints.compiler import check_descriptions, compile_constraints
 from constraints.errors import CompileError
 from constraints.testing import costs, place
@@ -35,6 +33,7 @@ from snippet.io import read_snippet
 from snippet.model import CharacterPose, KeyframeDescription, ObjectPose, Snippet
 from solver.pipeline import instantiate
 from solver.problem import Problem
+from tests.gltf_tools import Glb, assert_valid
 
 ROOT = Path(__file__).resolve().parent.parent
 BAY = ROOT / "examples" / "venues" / "hospital-bay.yaml"
@@ -402,28 +401,14 @@ def test_the_gltf_lays_the_figure_down_and_validates(bay, rounds, motion, tmp_pa
     data = gltf.export_glb(rounds.snippet, bay, motion)
     path = tmp_path / "rounds.glb"
     path.write_bytes(data)
-    node = shutil.which("node")
-    if node is not None and (ROOT / "node_modules" / "gltf-validator").is_dir():
-        done = subprocess.run([node, str(ROOT / "tests" / "js" / "validate_gltf.mjs"), str(path)], capture_output=True,
-                              text=True, cwd=ROOT, timeout=60)
-        assert done.returncode == 0 and json.loads(done.stdout)["issues"]["numErrors"] == 0
-    document = pygltflib.GLTF2.load_from_bytes(data)
-    index = {n.name: i for i, n in enumerate(document.nodes)}
-
-    def channel(name, path):
-        animation = document.animations[0]
-        sampler = next(animation.samplers[c.sampler] for c in animation.channels
-                       if c.target.node == index[name] and c.target.path == path)
-        accessor = document.accessors[sampler.output]
-        view = document.bufferViews[accessor.bufferView]
-        blob = document.binary_blob()[view.byteOffset:view.byteOffset + view.byteLength]
-        return np.frombuffer(blob, dtype=np.float32).reshape(accessor.count, -1)
-
-    rotation, translation = channel("patient", "rotation"), channel("patient", "translation")
+    assert_valid(path, required=False)
+    glb = Glb(data)
+    times, values = glb.sample(glb.animation())
+    hips = glb.world_matrices(glb.node_index("hips", id="patient"), values, len(times), {})
+    hip_height = rig_for(bay, "patient").rest[0, 2]
     for k, standing in ((0, False), (3, True)):
         j = int(motion.keyframe_frames[k])
-        x, y, z, w = (float(c) for c in rotation[j])
-        up = np.array([2 * (x * y - z * w), 1 - 2 * (x * x + z * z), 2 * (y * z + x * w)])  # the body's +Y, y-up
+        up = hips[j, :3, 1]  # the hips' +Y (y-up): the body's axis from the feet up
         pose = rounds.snippet.poses[k]["patient"]
         if standing:
             assert up == pytest.approx([0, 1, 0], abs=1e-5)
@@ -432,7 +417,8 @@ def test_the_gltf_lays_the_figure_down_and_validates(bay, rounds, motion, tmp_pa
         head_way = np.array([-math.cos(pose.body), 0.0, math.sin(pose.body)])  # (x, z, -y) of -forward
         assert up == pytest.approx(head_way, abs=1e-5)
         feet = np.array(pose.position) + 0.875 * np.array([math.cos(pose.body), math.sin(pose.body), 0.0])
-        assert translation[j] == pytest.approx([feet[0], 0.55 + 0.2, -feet[1]], abs=1e-5)
+        feet_y_up = np.array([feet[0], 0.55 + 0.2, -feet[1]])
+        assert hips[j, :3, 3] == pytest.approx(feet_y_up + head_way * hip_height, abs=1e-5)
     plain = gltf.export_glb(read_snippet(ROOT / "tests" / "data" / "serve-food-posed.json"),
                             load_spec(ROOT / "specs" / "restaurant.yaml"))
     assert plain == gltf.export_glb(read_snippet(ROOT / "tests" / "data" / "serve-food-posed.json"),

@@ -359,20 +359,15 @@ def test_a_coordinate_of_a_fixed_point_is_static_but_of_a_position_is_not():
 
 
 def test_the_gltf_floor_is_the_outline_and_validates(l_restaurant, tmp_path):
-    import shutil
-    import subprocess
-
     import pygltflib
+
+    from tests.gltf_tools import assert_valid
     path, out = l_restaurant
     spec, snippet = load_spec(path), read_snippet(out)
     data = gltf.export_glb(snippet, spec)
     glb = tmp_path / "l.glb"
     glb.write_bytes(data)
-    node = shutil.which("node")
-    if node is not None and (ROOT / "node_modules" / "gltf-validator").is_dir():
-        done = subprocess.run([node, str(ROOT / "tests" / "js" / "validate_gltf.mjs"), str(glb)], capture_output=True,
-                              text=True, cwd=ROOT, timeout=60)
-        assert done.returncode == 0 and json.loads(done.stdout)["issues"]["numErrors"] == 0
+    assert_valid(glb, required=False)
     document = pygltflib.GLTF2.load_from_bytes(data)
     floor = next(m for m in document.meshes if m.name == "floor")
     accessor = document.accessors[floor.primitives[0].attributes.POSITION]

@@ -1,12 +1,17 @@
 """glTF 2.0 binary (``.glb``) export of an instantiated snippet, for Blender, Unity or any engine.
 
-One scene: a floor the size of the spec's room (the polygon of its outline, where it has one), and one
-node per instance whose mesh is built from the spec's geometry (each height band extruded from its
-footprint: boxes, cylinders, prisms). A character's node carries its body; a child node carries its head,
-so the head's yaw relative to the body (section 4.2, θ_ch) animates on its own. One animation moves every
-instance: translation and rotation at the sample times, and scale 0 (STEP) while an instance is absent from
-the keyframes. A character lying in bed (``recline`` of its samples) has its node tipped back about its feet,
-lying along the bed with its head at the head end (:func:`reclined`).
+One scene: a floor the size of the spec's room (the polygon of its outline, where it has one), one node per
+furniture and item whose mesh is built from the spec's geometry (each height band extruded from its footprint:
+boxes, cylinders, prisms), and per character a skinned body: an armature node (the character's id, its statuses
+in ``extras``) holding the joints of :mod:`app.export.skeleton` (VRM / Unity humanoid bone names), and a scene-root
+mesh node skinned to them (``skins``, ``JOINTS_0`` / ``WEIGHTS_0``, inverse bind matrices). The joints carry the
+postures (standing, walking with planted feet, sitting on the seat, lying, holding, the statuses' arm cycles), the
+head the solved head yaw (section 4.2, θ_ch). An instance absent from the keyframes has scale 0 (STEP; a
+character's on its hips joint).
+
+Animations: the first moves everything over the whole snippet (an importer that plays, or takes its frame range
+from, one animation shows all of it); then one per character and one per status span; the scene's ``extras``
+give the time range and the keyframe times.
 
 The project's frame is z-up (positions ``(x, y, z)``, yaw about +z, +x forward); glTF is y-up with
 +z towards the viewer, so a point ``(x, y, z)`` is written as ``(x, z, -y)`` — a proper rotation, so
@@ -24,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from app.export.skeleton import BONES, body_mesh, lying_pivot, motions, reclined  # noqa: F401  (the page and the tests read them here)
 from dsl.descriptions import attachments
 from dsl.spec import LIE, Spec, load_spec
 from snippet.errors import DataError, UserError
@@ -42,7 +48,7 @@ WALL_HEIGHT = 1.0
 WALL_THICKNESS = 0.1
 
 # glTF enums
-_FLOAT, _UNSIGNED_SHORT, _UNSIGNED_INT = 5126, 5123, 5125
+_FLOAT, _UNSIGNED_BYTE, _UNSIGNED_SHORT, _UNSIGNED_INT = 5126, 5121, 5123, 5125
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
 _TRIANGLES = 4
 
@@ -281,58 +287,6 @@ def to_y_up(points: np.ndarray) -> np.ndarray:
     return np.stack([points[..., 0], points[..., 2], -points[..., 1]], axis=-1)
 
 
-def lying_pivot(category) -> tuple[float, float]:
-    """Where a character's figure turns about to lie down, from its lying position (the body's centre on the
-    mattress): half its lying length towards its feet, and up by half its lying depth, or by as far as its figure
-    reaches behind it where that is more (its torso's radius: the figure lies on the mattress, not in it).
-
-    >>> from dsl.spec import load_spec
-    >>> lying_pivot(load_spec("examples/venues/hospital-bay.yaml").categories["patient"])
-    (0.875, 0.2)
-    """
-    body = category.lying
-    behind = max((b.footprint.radius - b.footprint.offset[0] if b.footprint.shape == "circle" else
-                  -min(x for x, _ in b.footprint.polygon())) for b in category.bands)
-    return body.length / 2, max(body.depth / 2, behind)
-
-
-def reclined(positions: np.ndarray, yaw: np.ndarray, recline: np.ndarray, pivot: tuple[float, float]):
-    """Where a character's figure stands and how it is tipped, where it is laid down by ``recline`` (0 upright, 1
-    lying, per sample): its base (the feet, its node's origin, z-up) and the angle it is tipped back by about
-    its left-right axis, a quarter turn lying. Lying, the figure's middle is over the pose's position (the body's
-    centre on the mattress) with its feet towards the way it faces (``pivot``: :func:`lying_pivot`), as the spec
-    language lays a lying body; between, it is part of the way there.
-
-    >>> base, tilt = reclined(np.array([[1.0, 0.0, 0.55]]), np.array([0.0]), np.array([1.0]), (0.85, 0.1))
-    >>> base.round(6).tolist(), round(float(tilt[0]), 6)
-    ([[1.85, 0.0, 0.65]], 1.570796)
-    """
-    r = np.asarray(recline, dtype=float)
-    yaw = np.asarray(yaw, dtype=float)
-    base = np.array(positions, dtype=float, copy=True)
-    base[:, 0] += np.cos(yaw) * pivot[0] * r
-    base[:, 1] += np.sin(yaw) * pivot[0] * r
-    base[:, 2] += pivot[1] * r
-    return base, r * (math.pi / 2)
-
-
-def body_quaternions(yaw: np.ndarray, tilt: np.ndarray) -> np.ndarray:
-    """A body turned by ``yaw`` about the project's +z and tipped back by ``tilt`` about its own left-right axis
-    (its head towards its back) as glTF quaternions ``(x, y, z, w)``: the tilt about +Z, then the yaw about +Y,
-    each in the hemisphere of the one before.
-
-    >>> body_quaternions(np.array([0.0]), np.array([math.pi / 2])).round(6).tolist()
-    [[0.0, 0.0, 0.707107, 0.707107]]
-    """
-    sy, cy = np.sin(np.asarray(yaw, float) / 2), np.cos(np.asarray(yaw, float) / 2)
-    sz, cz = np.sin(np.asarray(tilt, float) / 2), np.cos(np.asarray(tilt, float) / 2)
-    quats = np.stack([sy * sz, sy * cz, cy * sz, cy * cz], axis=1)
-    for i in range(1, len(quats)):
-        if np.dot(quats[i], quats[i - 1]) < 0:
-            quats[i] = -quats[i]
-    return quats
-
-
 def yaw_quaternions(yaw: np.ndarray) -> np.ndarray:
     """Yaw about the project's +z as glTF quaternions ``(x, y, z, w)`` about +Y, each in the hemisphere of the one
     before so that linear (slerp) interpolation turns the short way.
@@ -388,6 +342,54 @@ class _Builder:
         self.gltf["accessors"].append(accessor)
         return len(self.gltf["accessors"]) - 1
 
+    def typed(self, array: np.ndarray, kind: str, component: int, target: int | None = None) -> int:
+        """An accessor of integers (``JOINTS_0``: unsigned bytes or shorts) or matrices (``MAT4``, column-major)."""
+        dtype = {_UNSIGNED_BYTE: np.uint8, _UNSIGNED_SHORT: np.uint16, _FLOAT: np.float32}[component]
+        data = np.ascontiguousarray(np.asarray(array).astype(dtype))
+        accessor = {"bufferView": self.view(data.tobytes(), target), "componentType": component,
+                    "count": int(len(data)), "type": kind}
+        self.gltf["accessors"].append(accessor)
+        return len(self.gltf["accessors"]) - 1
+
+    def animation_input(self, times: np.ndarray) -> tuple[int, int]:
+        """The sample times' view and accessor (with their bounds, as the format wants of inputs)."""
+        index = self.accessor(times, "SCALAR", bounds=True)
+        return self.gltf["accessors"][index]["bufferView"], index
+
+    def animation_output(self, values: np.ndarray, kind: str) -> tuple[int, int]:
+        index = self.accessor(values, kind)
+        return self.gltf["accessors"][index]["bufferView"], index
+
+    def slice(self, view: int, values, kind: str, offset: int, count: int | None = None, bounds: bool = False) -> int:
+        """An accessor over part of an existing view (``offset`` bytes in): a span's samples without a copy."""
+        accessor = {"bufferView": view, "byteOffset": int(offset), "componentType": _FLOAT,
+                    "count": int(count if count is not None else len(values)), "type": kind}
+        if bounds:
+            data = np.asarray(values, dtype=np.float32).reshape(len(values), -1)
+            accessor["min"] = [float(x) for x in data.min(axis=0)]
+            accessor["max"] = [float(x) for x in data.max(axis=0)]
+        self.gltf["accessors"].append(accessor)
+        return len(self.gltf["accessors"]) - 1
+
+    def skinned_mesh(self, name: str, mesh, material: int) -> int:
+        """A mesh whose vertices follow up to four joints each (a :class:`~app.export.skeleton.SkinnedMesh`)."""
+        position = self.accessor(to_y_up(mesh.positions), "VEC3", _ARRAY_BUFFER, bounds=True)
+        normal = self.accessor(to_y_up(mesh.normals), "VEC3", _ARRAY_BUFFER)
+        joints = self.typed(mesh.joints, "VEC4", _UNSIGNED_BYTE if mesh.joints.max() < 256 else _UNSIGNED_SHORT,
+                            _ARRAY_BUFFER)
+        weights = self.accessor(mesh.weights, "VEC4", _ARRAY_BUFFER)
+        indices = self.accessor(mesh.indices, "SCALAR_INDEX", _ELEMENT_ARRAY_BUFFER)
+        self.gltf["meshes"].append({"name": name, "primitives": [{
+            "attributes": {"POSITION": position, "NORMAL": normal, "JOINTS_0": joints, "WEIGHTS_0": weights},
+            "indices": indices, "material": material, "mode": _TRIANGLES}]})
+        return len(self.gltf["meshes"]) - 1
+
+    def skin(self, name: str, joints: list[int], inverse_bind: np.ndarray) -> int:
+        matrices = self.typed(np.transpose(inverse_bind, (0, 2, 1)).reshape(len(joints), 16), "MAT4", _FLOAT)
+        self.gltf.setdefault("skins", []).append({"name": name, "joints": joints, "skeleton": joints[0],
+                                                  "inverseBindMatrices": matrices})
+        return len(self.gltf["skins"]) - 1
+
     def material(self, name: str, colour) -> int:
         if name not in self.material_index:
             self.gltf["materials"].append({"name": name, "pbrMetallicRoughness": {
@@ -438,8 +440,29 @@ def fill_hidden(values: np.ndarray, visible: np.ndarray) -> np.ndarray:
     return values
 
 
+def to_y_up_quaternions(quats: np.ndarray) -> np.ndarray:
+    """Rotations of the project's z-up frame ``(x, y, z, w)`` as glTF's y-up ones: the axis turns as a point does.
+
+    >>> to_y_up_quaternions(np.array([[0.0, 0.0, math.sin(0.5), math.cos(0.5)]])).round(6).tolist()   # about +z
+    [[0.0, 0.479426, -0.0, 0.877583]]
+    """
+    q = np.asarray(quats, dtype=float)
+    return np.stack([q[..., 0], q[..., 2], -q[..., 1], q[..., 3]], axis=-1)
+
+
 def export_glb(snippet: Snippet, spec, samples=None) -> bytes:
     """The snippet as glTF 2.0 binary bytes.
+
+    Characters are skinned meshes: a node per character (its armature, with its statuses in ``extras``) holding
+    the joints of :mod:`app.export.skeleton` (VRM humanoid bone names), and a scene-root mesh node skinned to them
+    (4 weights per vertex, inverse bind matrices). Furniture and items are a node each with its mesh.
+
+    Animations: the first, named by the snippet's label, moves everything over the whole snippet (an importer that
+    plays one animation, or sets its frame range from one, as Blender does, shows all of it); then one per
+    character (its joints alone) and one per status span of a character (``"<id> <status>"``, over the span's
+    time, ``extras`` saying which). The three share their samples: the spans' accessors are slices of the
+    character's. The scene's ``extras`` hold the time range (``start``, ``end`` seconds, ``fps``) and the
+    keyframe times.
 
     Parameters
     ----------
@@ -466,23 +489,21 @@ def export_glb(snippet: Snippet, spec, samples=None) -> bytes:
 
     builder = _Builder()
     character_names = sorted(name for name, c in spec.categories.items() if c.is_character)
-    meshes: dict[str, tuple[int, int | None]] = {}
+    bodies = motions(snippet, spec, samples)
+    meshes: dict[str, int] = {}
     for track in samples.tracks.values():
         if track.category in meshes:
             continue
         category = spec.categories[track.category]
         if category.is_character:
             colour = CHARACTER_COLOURS[character_names.index(track.category) % len(CHARACTER_COLOURS)]
-            body = builder.mesh(track.category, [(category_parts(category), builder.material(track.category, colour))])
-            head, nose = head_parts(category)
-            head_mesh = builder.mesh(f"{track.category} head", [
-                (head, builder.material(f"{track.category} head", tuple(min(1.0, c * 1.3) for c in colour[:3]) + (1,))),
-                (nose, builder.material("nose", NOSE_COLOUR))])
-            meshes[track.category] = (body, head_mesh)
+            rig = next(m.rig for m in bodies.values() if m.rig.category == track.category)
+            meshes[track.category] = builder.skinned_mesh(track.category, body_mesh(rig),
+                                                          builder.material(track.category, colour))
         else:
             kind_colour = FURNITURE_COLOUR if category.kind == "furniture" else ITEM_COLOUR
-            meshes[track.category] = (builder.mesh(track.category, [
-                (category_parts(category), builder.material(category.kind, kind_colour))]), None)
+            meshes[track.category] = builder.mesh(track.category, [
+                (category_parts(category), builder.material(category.kind, kind_colour))])
 
     width, depth = spec.room_size
     slab = (prism(np.asarray(spec.room.outline(), dtype=float), -FLOOR_THICKNESS, 0.0) if spec.room.shaped
@@ -496,51 +517,104 @@ def export_glb(snippet: Snippet, spec, samples=None) -> bytes:
         roots.append(builder.node({"name": "walls", "mesh": mesh, "extras": {"part": "walls",
                                                                              "doors": len(spec.room.doors)}}))
 
-    time_accessor = builder.accessor(times, "SCALAR", bounds=True)
-    samplers, channels = [], []
-
-    def channel(node: int, path: str, values: np.ndarray, kind: str, interpolation: str = "LINEAR"):
-        samplers.append({"input": time_accessor, "output": builder.accessor(values, kind),
-                         "interpolation": interpolation})
-        channels.append({"sampler": len(samplers) - 1, "target": {"node": node, "path": path}})
+    time_view, time_accessor = builder.animation_input(times)
+    everything: list[tuple[int, str, int, str]] = []  # (node, path, output accessor, interpolation)
+    per_character: list[tuple[str, list[tuple[int, str, int, str]]]] = []
+    # name, extras, (node, path, view, bytes per sample, interpolation)
+    spans: list[tuple[str, dict, list[tuple[int, str, int, int, str]]]] = []
 
     real = snippet.fixed_ids  # a real scene's instances (section 7.4), marked in their extras
     for node_id, track in samples.tracks.items():
         visible = np.asarray(track.visible, dtype=bool)
+        scale = np.repeat(visible.astype(float)[:, None], 3, axis=1)
+        extras = {"id": node_id, "category": track.category, "kind": track.kind, "real": node_id in real}
+        if node_id in bodies:
+            body = bodies[node_id]
+            channels = []
+            joints = []
+            rotations = to_y_up_quaternions(body.rotations)
+            for j, bone in enumerate(BONES):
+                joint = {"name": bone, "extras": {"id": node_id, "bone": bone}}
+                if j == 0:
+                    joint["translation"] = [float(np.float32(x)) for x in to_y_up(body.root[:1])[0]]
+                    joint["scale"] = [float(x) for x in scale[0]]
+                else:
+                    joint["translation"] = [float(np.float32(x)) for x in to_y_up(body.rig.offsets[j:j + 1])[0]]
+                joint["rotation"] = [float(np.float32(x)) for x in rotations[0, j]]
+                joints.append(builder.node(joint))
+            for j, p in enumerate(body.rig.parents):
+                if p >= 0:
+                    builder.gltf["nodes"][joints[p]].setdefault("children", []).append(joints[j])
+            extras["statuses"] = [{"status": name, "start": round(start, 6), "end": round(end, 6)}
+                                  for name, start, end in body.statuses]
+            extras["skeleton"] = "VRM 1.0 humanoid bone names"
+            armature = builder.node({"name": node_id, "children": [joints[0]], "extras": extras})
+            roots.append(armature)
+            rest = body.rig.rest
+            inverse = np.tile(np.eye(4), (len(BONES), 1, 1))
+            inverse[:, :3, 3] = -to_y_up(rest)
+            skin = builder.skin(node_id, joints, inverse)
+            roots.append(builder.node({"name": f"{node_id} body", "mesh": meshes[track.category], "skin": skin,
+                                       "extras": {"id": node_id, "part": "body"}}))
+            outputs = [(joints[0], "translation", builder.animation_output(to_y_up(body.root), "VEC3"), "LINEAR"),
+                       (joints[0], "scale", builder.animation_output(scale, "VEC3"), "STEP")]
+            outputs += [(joints[j], "rotation", builder.animation_output(rotations[:, j], "VEC4"), "LINEAR")
+                        for j in range(len(BONES))]
+            channels = [(node, path, accessor, interp) for node, path, (_, accessor), interp in outputs]
+            everything += channels
+            per_character.append((node_id, channels))
+            for name, start, end in body.statuses:
+                first = int(np.searchsorted(times, start - 1e-9))
+                last = int(np.searchsorted(times, end + 1e-9)) - 1
+                if last <= first:
+                    continue
+                taken = sum(1 for n, _, _ in spans if n.startswith(f"{node_id} {name}"))
+                label = f"{node_id} {name}" + (f" ({taken + 1})" if taken else "")
+                spans.append((label, {"id": node_id, "status": name, "start": round(start, 6), "end": round(end, 6),
+                                      "first": first, "last": last},
+                              [(node, path, view, width, interp) for node, path, (view, _), interp, width in
+                               ((node, path, out, interp, 4 * (3 if path != "rotation" else 4))
+                                for node, path, out, interp in outputs)]))
+            continue
         positions = to_y_up(fill_hidden(track.positions, visible))
         body_q = yaw_quaternions(fill_hidden(track.yaw, visible))
-        recline = getattr(track, "recline", None)
-        if recline is not None and spec.categories[track.category].lying is not None:  # lying figures lie
-            base, tilt = reclined(fill_hidden(track.positions, visible), fill_hidden(track.yaw, visible),
-                                  fill_hidden(recline, visible), lying_pivot(spec.categories[track.category]))
-            positions, body_q = to_y_up(base), body_quaternions(fill_hidden(track.yaw, visible), tilt)
-        scale = np.repeat(visible.astype(float)[:, None], 3, axis=1)
-        body_mesh, head_mesh = meshes[track.category]
-        node = {"name": node_id, "mesh": body_mesh, "translation": [float(np.float32(x)) for x in positions[0]],
+        node = {"name": node_id, "mesh": meshes[track.category],
+                "translation": [float(np.float32(x)) for x in positions[0]],
                 "rotation": [float(np.float32(x)) for x in body_q[0]], "scale": [float(x) for x in scale[0]],
-                "extras": {"id": node_id, "category": track.category, "kind": track.kind,
-                           "real": node_id in real}}
+                "extras": extras}
         index = builder.node(node)
         roots.append(index)
-        channel(index, "translation", positions, "VEC3")
-        channel(index, "rotation", body_q, "VEC4")
-        channel(index, "scale", scale, "VEC3", "STEP")
-        if head_mesh is not None:
-            category = spec.categories[track.category]
-            anchor = to_y_up(np.array([[*category.head.offset, category.head.height]]))[0]
-            head_q = yaw_quaternions(fill_hidden(track.head, visible))
-            head = builder.node({"name": f"{node_id} head", "mesh": head_mesh,
-                                 "translation": [float(x) for x in anchor],
-                                 "rotation": [float(np.float32(x)) for x in head_q[0]],
-                                 "extras": {"id": node_id, "part": "head"}})
-            node["children"] = [head]
-            channel(head, "rotation", head_q, "VEC4")
+        everything += [(index, "translation", builder.animation_output(positions, "VEC3")[1], "LINEAR"),
+                       (index, "rotation", builder.animation_output(body_q, "VEC4")[1], "LINEAR"),
+                       (index, "scale", builder.animation_output(scale, "VEC3")[1], "STEP")]
 
+    def animation(name, channels, time, extras=None):
+        samplers, out = [], []
+        for node, path, accessor, interp in channels:
+            samplers.append({"input": time, "output": accessor, "interpolation": interp})
+            out.append({"sampler": len(samplers) - 1, "target": {"node": node, "path": path}})
+        entry = {"name": name, "samplers": samplers, "channels": out}
+        if extras:
+            entry["extras"] = extras
+        return entry
+
+    animations = [animation(snippet.label, everything, time_accessor, {"whole": True})]
+    animations += [animation(node_id, channels, time_accessor, {"id": node_id}) for node_id, channels in per_character]
+    for name, extras, channels in spans:
+        first, last = extras.pop("first"), extras.pop("last")
+        span_time = builder.slice(time_view, times[first:last + 1], "SCALAR", 4 * first, bounds=True)
+        sliced = [(node, path, builder.slice(view, None, "VEC3" if width == 12 else "VEC4", width * first,
+                                             count=last - first + 1), interp)
+                  for node, path, view, width, interp in channels]
+        animations.append(animation(name, sliced, span_time, extras))
+    duration = float(times[-1])
+    fps = (len(times) - 1) / (times[-1] - times[0]) if len(times) > 1 else 0.0
     builder.gltf["scenes"].append({"name": snippet.label, "nodes": roots, "extras": {
         "label": snippet.label, "venue": snippet.venue, "source": snippet.source,
         "keyframe_times": [float(t) for t in np.asarray(samples.keyframe_times, dtype=float)],
+        "start": float(times[0]), "end": duration, "fps": round(float(fps), 6),
         "frame": "y-up; the project's (x, y, z) z-up is written (x, z, -y)"}})
-    builder.gltf["animations"] = [{"name": snippet.label, "samplers": samplers, "channels": channels}]
+    builder.gltf["animations"] = animations
     return builder.glb()
 
 

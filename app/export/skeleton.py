@@ -67,6 +67,7 @@ STEP_LIFT = 0.07  # metres a swinging foot lifts at its highest
 TURN_TRAVEL = 0.15  # metres of gait per radian turned on the spot (turning is done in small steps)
 DOUBLE_SUPPORT = 0.2  # the part of a step both feet are on the floor
 MOVING = 1e-4  # metres (or radians) per sample above which an upright character counts as moving
+DENSE_FPS = 5.0  # samples per second from which the samples are an animation (below: the keyframes alone)
 REACH = 0.97  # the part of a limb's length IK stretches it to at most (a straight limb cannot be bent by IK)
 
 
@@ -568,7 +569,7 @@ def motions(snippet: Snippet, spec: Spec, animation) -> dict[str, Motion]:
     >>> sorted(moved), moved["waitress"].rotations.shape[1:]
     (['customer1', 'customer2', 'waitress'], (21, 4))
     >>> moved["customer1"].statuses[:2]
-    (('sitting', 0.0, 31.45), ('eating', 9.95, 21.85))
+    (('sitting', 0.0, 31.45), ('eating', 9.95, 21.9))
     """
     tracks, effect = _tracks(snippet, spec, animation)
     times = np.asarray(animation.times, dtype=float)
@@ -593,7 +594,9 @@ class _Poser:
         self.tracks, self.effect, self.times, self.fps, self.table = tracks, effect, times, fps, table
         self.n = len(times)
         self.rest = rig.rest
-        self.blend = max(1, int(round(BLEND * fps)))
+        # the keyframes alone (a sample every few seconds) are posed each on its own: no steps, no blends between
+        self.dense = fps >= DENSE_FPS
+        self.blend = max(1, int(round(BLEND * fps))) if self.dense else 0
         v = track.visible
         self.visible = v
         self.pos = _nearest_fill(track.positions, v)
@@ -623,7 +626,8 @@ class _Poser:
                     k = j
                     while k + 1 < self.n and on[k + 1]:
                         k += 1
-                    spans.append((name, float(self.times[j]), float(self.times[k])))
+                    end = self.times[k + 1] if k + 1 < self.n else self.times[k]  # until the next sample
+                    spans.append((name, float(self.times[j]), float(end)))
                     j = k + 1
                 else:
                     j += 1
@@ -682,7 +686,7 @@ class _Poser:
         n = self.n
         targets, masks = np.zeros((2, n, 3)), np.zeros((2, n), dtype=bool)
         cid = self.track.id
-        grasp = max(1, int(round(0.6 * self.fps)))
+        grasp = max(1, int(round(0.6 * self.fps))) if self.dense else 0
         anchors = np.array([(h[0], h[1]) for h in self.rig.hands[:2]] + [(0.3, 0.15)] * (2 - len(self.rig.hands[:2])))
         side_of_anchor = [0 if a[1] <= 0 else 1 for a in anchors]
         c, s = np.cos(self.yaw), np.sin(self.yaw)
@@ -773,16 +777,21 @@ class _Poser:
         hand_targets, hand_weights = self.hands(body_yaw, hips, sit)
         lean = self.lean(hips, pelvis, hand_targets, hand_weights, twist)
         lean = np.where(lie > 0, 0.0, lean)
-        spine_local = _rot(2, twist * 0.5) @ _rot(1, lean * 0.6)
-        chest_local = _rot(2, twist * 0.5) @ _rot(1, lean * 0.4)
+        # each upper-body bone's world rotation: its heading (yaw about +z), then its pitch about its own left axis,
+        # so that the head faces exactly the body's yaw plus the head's, however the spine bends
         nod = self.nod()
-        neck_local = _rot(2, self.head * 0.35) @ _rot(1, -lean * 0.5 + nod * 0.5)
-        head_local = _rot(2, self.head * 0.65) @ _rot(1, nod * 0.5)
         local = np.tile(np.eye(3), (n, len(BONES), 1, 1))
         local[:, 0] = pelvis
-        for name, m in (("spine", spine_local), ("chest", chest_local), ("neck", neck_local), ("head", head_local)):
-            local[:, INDEX[name]] = m
-        for name in ("spine", "chest", "neck", "head", "leftShoulder", "rightShoulder"):
+        upper_body = (("spine", pelvis_yaw + 0.5 * twist, -tilt + 0.6 * lean),
+                      ("chest", body_yaw, -tilt + lean),
+                      ("neck", body_yaw + 0.35 * self.head, -tilt + 0.5 * lean + 0.5 * nod),
+                      ("head", body_yaw + self.head, -tilt + 0.5 * lean + nod))
+        for name, heading, pitch in upper_body:
+            b = INDEX[name]
+            world[:, b] = _rot(2, heading) @ _rot(1, pitch)
+            local[:, b] = np.swapaxes(world[:, PARENTS[b]], -1, -2) @ world[:, b]
+            pos[:, b] = pos[:, PARENTS[b]] + np.einsum("tij,j->ti", world[:, PARENTS[b]], rig.offsets[b])
+        for name in ("leftShoulder", "rightShoulder"):
             self._fk(world, pos, local, INDEX[name])
 
         # the arms: two-bone IK to the hands' targets, elbows down and back
@@ -859,7 +868,7 @@ class _Poser:
         moving = np.zeros(n, dtype=bool)
         moving[1:] |= travel > MOVING
         moving[:-1] |= travel > MOVING
-        moving = (moving | walking) & upright & self.visible
+        moving = (moving | walking) & upright & self.visible & self.dense
         j = 0
         while j < n:
             if not moving[j]:

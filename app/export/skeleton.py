@@ -66,6 +66,7 @@ BLEND = 0.4  # seconds a change of posture takes
 STEP_LIFT = 0.07  # metres a swinging foot lifts at its highest
 TURN_TRAVEL = 0.15  # metres of gait per radian turned on the spot (turning is done in small steps)
 DOUBLE_SUPPORT = 0.2  # the part of a step both feet are on the floor
+LIFT_OFF = 0.12  # the part of a swing at each end where the foot only lifts (or sets down), not moving on
 MOVING = 1e-4  # metres (or radians) per sample above which an upright character counts as moving
 DENSE_FPS = 5.0  # samples per second from which the samples are an animation (below: the keyframes alone)
 REACH = 0.97  # the part of a limb's length IK stretches it to at most (a straight limb cannot be bent by IK)
@@ -906,8 +907,10 @@ class _Poser:
             y = body_yaw[idx[i0]] * (1 - w) + body_yaw[idx[i]] * w
             return p, np.array([-math.sin(y), math.cos(y)]), y
 
-        # plants: (foot, travel where it lands, swing from, swing to); both feet start where they stand
-        plants = [feet[0, start, :2].copy(), feet[1, start, :2].copy()]
+        # plants: (foot, travel where it lands, swing from, swing to); both feet start where they stand and end
+        # where they stand at the end
+        stand_start, stand_end = feet[:, start, :2].copy(), feet[:, end, :2].copy()
+        plants = [stand_start[0], stand_start[1]]
         plant_yaw = [body_yaw[start], body_yaw[start]]
         steps = []
         for i in range(1, count + 2):
@@ -925,7 +928,7 @@ class _Poser:
             sign = -1.0 if foot == 0 else 1.0
             target = p + sign * spread * lft
             if land >= total:
-                target = feet[foot, end, :2]
+                target = stand_end[foot]
                 y = body_yaw[end]
             a = plants[foot]
             ya = plant_yaw[foot]
@@ -933,7 +936,8 @@ class _Poser:
                 if d < w0:
                     continue
                 u = 1.0 if d >= w1 else (d - w0) / max(w1 - w0, 1e-9)
-                e = float(_ease(u))
+                # the foot lifts before it moves and is down before it stops: no scuff over the floor
+                e = float(_ease((u - LIFT_OFF) / (1.0 - 2 * LIFT_OFF)))
                 feet[foot, jj, :2] = a + (target - a) * e
                 yaws[foot, jj] = ya + (y - ya) * e
                 lift[foot, jj] = STEP_LIFT * self.s * math.sin(math.pi * u) if u < 1.0 else 0.0
@@ -943,7 +947,7 @@ class _Poser:
             first = next((w0 for f, _, w0, _ in steps if f == foot), total)
             for jj, d in zip(idx, dist, strict=True):
                 if d < first:
-                    feet[foot, jj, :2] = feet[foot, start, :2]
+                    feet[foot, jj, :2] = stand_start[foot]
                     yaws[foot, jj] = body_yaw[start]
 
     def hands(self, body_yaw, hips, sit):

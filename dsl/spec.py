@@ -227,6 +227,42 @@ class EdgeCategory:
     templates: tuple[Template, ...]
     when: ast.Node | None = None  # which (u, v) pairs the category may connect
     description: str = ""
+    # the spec's own `gesture:` (None: DEFAULT_GESTURES by the name; a motion of NO_GESTURE: none at all)
+    gesture: Gesture | None = None
+
+
+# What a status (or an interaction, for its source) makes a character's arms do in the exported bodies
+# (app.export.skeleton): a motion of this vocabulary, on an arm, over a cycle of `period` seconds.
+GESTURE_MOTIONS = ("to mouth", "stir", "chop", "cut", "point", "present", "talk", "wave", "raise hand", "clap",
+                   "write", "pour", "shake", "read")
+GESTURE_ARMS = ("right", "left")
+NO_GESTURE = "none"
+
+
+@dataclass(frozen=True)
+class Gesture:
+    """An arm cycle: ``motion`` (one of :data:`GESTURE_MOTIONS`), the ``arm`` doing it (two-handed motions use
+    both) and the seconds of one ``period``."""
+
+    motion: str
+    arm: str = "right"
+    period: float = 2.0
+
+
+# the gestures of the shipped venues' statuses and interactions, by name; a spec's `gesture:` keys add to them or
+# replace them (`gesture: none` for none)
+DEFAULT_GESTURES: dict[str, Gesture] = {
+    "eating": Gesture("to mouth", "right", 3.0), "drinking": Gesture("to mouth", "left", 4.0),
+    "ordering": Gesture("talk", "right", 2.0), "pouring": Gesture("pour", "right", 2.0),
+    "cooking": Gesture("stir", "right", 1.5), "chopping": Gesture("chop", "right", 0.5),
+    "presenting": Gesture("present", "right", 2.5), "pointing": Gesture("point", "right", 2.0),
+    "raising hand": Gesture("raise hand", "right", 2.0), "clapping": Gesture("clap", "right", 0.5),
+    "cutting": Gesture("cut", "right", 1.0), "combing": Gesture("cut", "right", 1.5),
+    "applying gel": Gesture("cut", "right", 2.0), "cutting hair": Gesture("cut", "right", 1.0),
+    "greeting": Gesture("wave", "right", 1.0), "writing": Gesture("write", "right", 1.0),
+    "reading": Gesture("read", "right", 4.0), "shaking": Gesture("shake", "right", 0.4),
+    "talk to": Gesture("talk", "right", 2.0), "talking": Gesture("talk", "right", 2.0),
+}
 
 
 @dataclass(frozen=True)
@@ -337,6 +373,20 @@ class Spec:
     def __post_init__(self):
         if self.room is None:
             object.__setattr__(self, "room", Room(self.room_size))
+
+    def gesture_of(self, edge: str) -> Gesture | None:
+        """What the edge category ``edge`` makes a character's arms do (its source's, for an interaction): the
+        spec's ``gesture:``, else the default of its name (:data:`DEFAULT_GESTURES`); None for none.
+
+        >>> spec = load_spec("specs/restaurant.yaml")
+        >>> spec.gesture_of("eating"), spec.gesture_of("walking")
+        (Gesture(motion='to mouth', arm='right', period=3.0), None)
+        """
+        category = self.edges.get(edge)
+        own = category.gesture if category is not None else None
+        if own is not None:
+            return None if own.motion == NO_GESTURE else own
+        return DEFAULT_GESTURES.get(edge)
 
     def passage_width(self) -> float:
         """The narrowest gap a walker passes through between two fixtures (``walking: passage``), in metres: by
@@ -1075,7 +1125,21 @@ class _Checker:
             seen_names.add(template.name)
             templates.append(template)
         return EdgeCategory(name, is_self, data.get("reverse"), tuple(templates), self.cond(path + ("when",)),
-                            data.get("description", ""))
+                            data.get("description", ""), self.gesture(data.get("gesture"), path + ("gesture",)))
+
+    def gesture(self, data, path) -> Gesture | None:
+        """An edge's ``gesture:``: a motion's name, or ``{motion, arm, period}``."""
+        if data is None:
+            return None
+        given = {"motion": data} if isinstance(data, str) else dict(data)
+        motion = given["motion"]
+        where = path if isinstance(data, str) else path + ("motion",)
+        if motion != NO_GESTURE and motion not in GESTURE_MOTIONS:
+            raise self.error(where, f"no gesture {motion!r}: {did_you_mean(motion, (*GESTURE_MOTIONS, NO_GESTURE))}")
+        arm = given.get("arm", "right")
+        if arm not in GESTURE_ARMS:
+            raise self.error(path + ("arm",), f"no arm {arm!r}: {did_you_mean(arm, GESTURE_ARMS)}")
+        return Gesture(motion, arm, float(given.get("period", 2.0)))
 
     def template(self, edge: str, index: int, data: dict, path) -> Template:
         kind = data["kind"]

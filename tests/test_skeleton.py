@@ -208,7 +208,7 @@ def test_the_eating_arm_cycles(serve_food):
     during = (motion.times > start + 1) & (motion.times < end - 1)
     talking = (motion.times > 3.5) & (motion.times < 6.5)  # keyframe 2: customer1 talks to the waitress
     hand = joints[:, sk.INDEX["rightHand"], 2]
-    assert np.ptp(hand[during]) > 0.3 and 0.02 < np.ptp(hand[talking]) < 0.12
+    assert np.ptp(hand[during]) > 0.25 and 0.02 < np.ptp(hand[talking]) < 0.12
 
 
 def test_keyframes_alone_are_posed_too(restaurant):
@@ -241,3 +241,32 @@ def test_the_body_mesh_is_skinned_to_the_rig(restaurant):
     torso = (mesh.joints[:, 0] == sk.INDEX["chest"]) & (mesh.weights[:, 0] == 1.0)
     radial = mesh.positions[torso, :2] - rig.rest[sk.INDEX["chest"], :2]
     assert np.all(np.sum(radial * mesh.normals[torso, :2], axis=1) > 0)
+
+
+def test_every_gesture_motion_of_the_spec_language_has_a_shape():
+    from dsl.spec import DEFAULT_GESTURES, GESTURE_MOTIONS
+
+    assert set(sk.GESTURE_SHAPES) == set(GESTURE_MOTIONS)
+    assert all(g.motion in GESTURE_MOTIONS for g in DEFAULT_GESTURES.values())
+
+
+def test_a_spec_gesture_changes_the_arms(serve_food):
+    """`gesture:` on a status replaces the default: eating with the left hand, or not at all."""
+    snippet, spec, animation, moved = serve_food
+    from dsl.spec import Gesture
+
+    def eating(gesture):
+        edges = {**spec.edges, "eating": replace(spec.edges["eating"], gesture=gesture)}
+        return sk.motions(snippet, replace(spec, edges=edges), animation)["customer1"]
+
+    (start, end), = [(s, e) for name, s, e in moved["customer1"].statuses if name == "eating"][:1]
+    during = (animation.times > start + 1) & (animation.times < end - 1)
+
+    def swing(motion, bone):
+        return np.ptp(sk.world_joints(motion)[during, sk.INDEX[bone], 2])
+
+    assert swing(moved["customer1"], "rightHand") > 0.25 and swing(moved["customer1"], "leftHand") < 0.05
+    left = eating(Gesture("to mouth", "left", 3.0))
+    assert swing(left, "leftHand") > 0.25 and swing(left, "rightHand") < 0.05
+    still = eating(Gesture("none"))
+    assert swing(still, "leftHand") < 0.05 and swing(still, "rightHand") < 0.05

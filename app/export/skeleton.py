@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dsl.descriptions import attachments
-from dsl.spec import Spec
+from dsl.spec import DEFAULT_GESTURES, Gesture, Spec
 from snippet.model import Snippet
 
 BONES: tuple[str, ...] = (
@@ -329,9 +329,10 @@ def world_joints(motion: Motion) -> np.ndarray:
 
 # -- gestures: the arm cycles of statuses ------------------------------------------------------------------------
 
-# Each motion named in dsl.spec's GESTURE_MOTIONS: the hand's path relative to its shoulder, in the chest's frame
-# (x forward, y towards the body's middle, z up; metres at the reference stature): centre + a cos(2πφ) + b sin(2πφ)
-# over a cycle of `period` seconds; `both`: both hands do it (mirrored), else the gesture's arm.
+# Each motion of dsl.spec's GESTURE_MOTIONS (a spec's `gesture:` names one): the hand's path relative to its
+# shoulder, in the chest's frame (x forward, y towards the body's middle, z up; metres at the reference stature):
+# centre + a cos(2πφ) + b sin(2πφ) over a cycle of `period` seconds; `both`: both hands do it (mirrored), else the
+# gesture's arm.
 @dataclass(frozen=True)
 class GestureShape:
     centre: tuple[float, float, float]
@@ -341,7 +342,7 @@ class GestureShape:
 
 
 GESTURE_SHAPES: dict[str, GestureShape] = {
-    "to mouth": GestureShape((0.27, 0.1, -0.2), (-0.1, 0.06, 0.28)),  # from the table to the mouth and back
+    "to mouth": GestureShape((0.265, 0.11, -0.05), (-0.115, 0.06, 0.15)),  # from the plate to the mouth and back
     "stir": GestureShape((0.38, 0.1, -0.38), (0.06, 0.0, 0.0), (0.0, 0.06, 0.0)),
     "chop": GestureShape((0.38, 0.08, -0.4), (0.0, 0.0, 0.07)),
     "cut": GestureShape((0.4, 0.1, 0.0), (0.03, 0.0, 0.03), (0.0, 0.04, 0.0), both=True),  # hands at a head's height
@@ -358,41 +359,10 @@ GESTURE_SHAPES: dict[str, GestureShape] = {
 }
 
 
-@dataclass(frozen=True)
-class Gesture:
-    """What a status (or an interaction, for its source) makes a character's arms do: a motion of
-    :data:`GESTURE_SHAPES`, the arm (``right`` / ``left``; ``both`` motions use both) and the cycle's seconds."""
-
-    motion: str
-    arm: str = "right"
-    period: float = 2.0
-
-
-DEFAULT_GESTURES: dict[str, Gesture] = {
-    "eating": Gesture("to mouth", "right", 3.0), "drinking": Gesture("to mouth", "left", 4.0),
-    "ordering": Gesture("talk", "right", 2.0), "pouring": Gesture("pour", "right", 2.0),
-    "cooking": Gesture("stir", "right", 1.5), "chopping": Gesture("chop", "right", 0.5),
-    "presenting": Gesture("present", "right", 2.5), "pointing": Gesture("point", "right", 2.0),
-    "raising hand": Gesture("raise hand", "right", 2.0), "clapping": Gesture("clap", "right", 0.5),
-    "cutting": Gesture("cut", "right", 1.0), "combing": Gesture("cut", "right", 1.5),
-    "applying gel": Gesture("cut", "right", 2.0), "cutting hair": Gesture("cut", "right", 1.0),
-    "greeting": Gesture("wave", "right", 1.0), "writing": Gesture("write", "right", 1.0),
-    "reading": Gesture("read", "right", 4.0), "shaking": Gesture("shake", "right", 0.4),
-    "talk to": Gesture("talk", "right", 2.0), "talking": Gesture("talk", "right", 2.0),
-}
-
-
 def gestures_of(spec: Spec) -> dict[str, Gesture]:
-    """The gesture of each edge category name: the defaults, with what the spec's edge categories declare."""
-    table = dict(DEFAULT_GESTURES)
-    for name, edge in spec.edges.items():
-        own = getattr(edge, "gesture", None)
-        if own is not None:
-            if own.motion == "none":
-                table.pop(name, None)
-            else:
-                table[name] = Gesture(own.motion, own.arm, own.period)
-    return table
+    """The gesture of each edge category name the spec has or the defaults know (``Spec.gesture_of``)."""
+    names = sorted(set(spec.edges) | set(DEFAULT_GESTURES))
+    return {name: g for name in names if (g := spec.gesture_of(name)) is not None}
 
 
 # -- postures --------------------------------------------------------------------------------------------------

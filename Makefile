@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install browser run test lint fuzz bench bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch data models eval venues clean
+.PHONY: install browser run test lint fuzz bench bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch bench-bodies data models eval venues clean
 
 install: $(STAMP)
 
@@ -65,6 +65,11 @@ bench-spec-size: $(STAMP)
 # overhead per task, the projection for 100,000 snippets; results in benchmarks/results/batch.json
 bench-batch: $(STAMP)
 	$(PY) benchmarks/bench_batch.py
+
+# the exported bodies measured from the .glb (pelvis on the seat, feet on the floor, no sliding, the hand at the
+# held item) over 7 labels x 2 seeds, and make run's export time and size; results in benchmarks/results/bodies.json
+bench-bodies: $(STAMP)
+	$(PY) benchmarks/bench_bodies.py
 
 # 20 scripted interactive sessions of 21 keyframes per label (needs the training data: make data)
 PLAY_LABELS ?= "cook onion soup"

@@ -66,6 +66,7 @@ BLEND = 0.4  # seconds a change of posture takes
 STEP_LIFT = 0.07  # metres a swinging foot lifts at its highest
 TURN_TRAVEL = 0.15  # metres of gait per radian turned on the spot (turning is done in small steps)
 DOUBLE_SUPPORT = 0.2  # the part of a step both feet are on the floor
+SWING_SECONDS = 0.3  # the shortest swing of a foot: a quicker shift steps in time, not in distance
 LIFT_OFF = 0.12  # the part of a swing at each end where the foot only lifts (or sets down), not moving on
 MOVING = 1e-4  # metres (or radians) per sample above which an upright character counts as moving
 DENSE_FPS = 5.0  # samples per second from which the samples are an animation (below: the keyframes alone)
@@ -849,14 +850,16 @@ class _Poser:
             while k + 1 < n and moving[k + 1]:
                 k += 1
             start, end = max(j - 1, 0), min(k + 1, n - 1)
-            self._steps(feet, yaws, lift, start, end, travel, body_yaw, left, spread, ankle)
+            self._steps(feet, yaws, lift, start, end, travel, body_yaw, left, spread, upright & self.visible & ~moving)
             j = k + 1
         return feet, yaws, lift
 
-    def _steps(self, feet, yaws, lift, start, end, travel, body_yaw, left, spread, ankle):
+    def _steps(self, feet, yaws, lift, start, end, travel, body_yaw, left, spread, free):
         """Steps over samples start..end: plants every ``ell`` metres of travel, alternating feet (right first),
         the last foot closing beside the other at the end; each foot swings while the hips travel the part of a
-        step before it lands, and stays planted otherwise."""
+        step before it lands, and stays planted otherwise. A shift too quick for its steps (a swing of fewer than
+        :data:`SWING_SAMPLES`) steps in time instead, over as many of the ``free`` samples standing around it as it
+        needs: the feet step across while the body shifts."""
         dist = np.concatenate([[0.0], np.cumsum(travel[start:end])])
         total = dist[-1]
         if total < 1e-6:
@@ -879,9 +882,6 @@ class _Poser:
 
         # plants: (foot, travel where it lands, swing from, swing to); both feet start where they stand and end
         # where they stand at the end
-        stand_start, stand_end = feet[:, start, :2].copy(), feet[:, end, :2].copy()
-        plants = [stand_start[0], stand_start[1]]
-        plant_yaw = [body_yaw[start], body_yaw[start]]
         steps = []
         for i in range(1, count + 2):
             foot = 0 if i % 2 else 1
@@ -893,6 +893,29 @@ class _Poser:
                 land = total
                 w0, w1 = total - (0.5 - DOUBLE_SUPPORT / 2) * ell, total
             steps.append((foot, land, w0, w1))
+        progress = dist
+        shortest = min(int(np.sum((dist >= w0) & (dist <= w1))) for _, _, w0, w1 in steps)
+        swing = max(2, int(round(SWING_SECONDS * self.fps)))
+        if shortest < swing:  # too quick to step in distance: step in time over a longer stretch
+            want = swing * (count + 1) + 2
+            before = after = 0
+            while end - start + before + after < want:
+                grew = False
+                if start - before - 1 >= 0 and free[start - before - 1]:
+                    before += 1
+                    grew = True
+                if end - start + before + after < want and end + after + 1 < self.n and free[end + after + 1]:
+                    after += 1
+                    grew = True
+                if not grew:
+                    break
+            start, end = start - before, end + after
+            idx = np.arange(start, end + 1)
+            dist = np.concatenate([np.zeros(before), dist, np.full(after, total)])
+            progress = np.linspace(0.0, total, len(idx))
+        stand_start, stand_end = feet[:, start, :2].copy(), feet[:, end, :2].copy()
+        plants = [stand_start[0], stand_start[1]]
+        plant_yaw = [body_yaw[start], body_yaw[start]]
         for foot, land, w0, w1 in steps:
             p, lft, y = at(land)
             sign = -1.0 if foot == 0 else 1.0
@@ -902,7 +925,7 @@ class _Poser:
                 y = body_yaw[end]
             a = plants[foot]
             ya = plant_yaw[foot]
-            for jj, d in zip(idx, dist, strict=True):
+            for jj, d in zip(idx, progress, strict=True):
                 if d < w0:
                     continue
                 u = 1.0 if d >= w1 else (d - w0) / max(w1 - w0, 1e-9)
@@ -915,7 +938,7 @@ class _Poser:
         # a foot that has not stepped yet stays where it stood
         for foot in (0, 1):
             first = next((w0 for f, _, w0, _ in steps if f == foot), total)
-            for jj, d in zip(idx, dist, strict=True):
+            for jj, d in zip(idx, progress, strict=True):
                 if d < first:
                     feet[foot, jj, :2] = stand_start[foot]
                     yaws[foot, jj] = body_yaw[start]

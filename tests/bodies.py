@@ -15,6 +15,8 @@ Measures, in metres:
 - ``holding``: the nearer hand joint's distance from the item it holds (the item's node in the file), while the
   item hangs on the character's hand;
 - ``lowest_joint``: the lowest joint over every visible sample (below 0: under the floor);
+- ``upright_hips``: the hips joint's height above the floor while standing or walking (a walker's legs bend a
+  little; far lower is a crouch, a sign of feet left behind);
 - ``facing``: a sitter's hips' yaw against its chair's (radians).
 """
 
@@ -67,7 +69,8 @@ def measure(glb: Glb, animation, spec) -> dict[str, list[float]]:
     """Every measure's values over the characters of a .glb made from ``animation`` (``app.animation.animate``'s
     samples of the snippet) in ``spec``'s venue: a list per measure (one value per sample or per step)."""
     out: dict[str, list[float]] = {k: [] for k in ("pelvis", "sitting_feet", "standing_feet", "walking_support",
-                                                  "slide", "holding", "lowest_joint", "facing")}
+                                                  "slide", "holding", "lowest_joint", "facing",
+                                                  "upright_hips")}
     fps = (len(animation.times) - 1) / (animation.times[-1] - animation.times[0])
     settle = int(round(SETTLE * fps))
     items = {i: t for i, t in animation.tracks.items() if t.kind != "character"}
@@ -97,6 +100,7 @@ def measure(glb: Glb, animation, spec) -> dict[str, list[float]]:
             out["facing"].append(abs(math.remainder(yaw - float(chair.yaw[j]), 2 * math.pi)))
         standing = _inner(visible & ~seated & ~lying & ~walking, settle)
         out["standing_feet"] += [float(v) for v in lower[standing]]
+        out["upright_hips"] += [float(v) for v in (joints["hips"][:, 2] - floor)[standing | walking]]
         if walking.any():
             out["walking_support"].append(float(np.mean(lower[walking] <= FOOT_ON_FLOOR)))
         for f in range(2):
@@ -119,14 +123,14 @@ def measure(glb: Glb, animation, spec) -> dict[str, list[float]]:
 
 def summary(values: dict[str, list[float]]) -> dict[str, dict]:
     """Count, worst, 95th percentile and median of each measure (worst: the largest distance from the ideal, or
-    the lowest for ``lowest_joint`` and ``walking_support``)."""
+    the lowest for ``lowest_joint``, ``walking_support`` and ``upright_hips``)."""
     out = {}
     for name, v in values.items():
         a = np.asarray(v, dtype=float)
         if not len(a):
             out[name] = {"count": 0}
             continue
-        low = name in ("lowest_joint", "walking_support")
+        low = name in ("lowest_joint", "walking_support", "upright_hips")
         magnitude = a if low else np.abs(a)
         out[name] = {"count": int(len(a)), "worst": round(float(magnitude.min() if low else magnitude.max()), 4),
                      "p95": round(float(np.percentile(magnitude, 5 if low else 95)), 4),

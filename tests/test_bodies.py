@@ -31,6 +31,7 @@ def _meets_the_bounds(values):
             assert np.abs(values[name]).max() < bound, (name, summary(values)[name])
     assert min(values["lowest_joint"]) >= -1e-4
     assert all(share == 1.0 for share in values["walking_support"])
+    assert min(values["upright_hips"]) > 0.75  # 0.9 m standing tall: knees at most a little bent
     if values["facing"]:
         assert max(values["facing"]) < 1e-3
 

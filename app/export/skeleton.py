@@ -836,11 +836,10 @@ class _Poser:
         step_xy = np.linalg.norm(np.diff(self.pos[:, :2], axis=0), axis=1)
         step_turn = np.abs(np.diff(body_yaw))
         travel = step_xy + TURN_TRAVEL * s * step_turn
-        walking = np.array([lab == "walking" for lab in self.track.labels])
         moving = np.zeros(n, dtype=bool)
         moving[1:] |= travel > MOVING
         moving[:-1] |= travel > MOVING
-        moving = (moving | walking) & upright & self.visible & self.dense
+        moving = moving & upright & self.visible & self.dense  # a walker that waits on its way stands
         j = 0
         while j < n:
             if not moving[j]:
@@ -896,7 +895,7 @@ class _Poser:
         progress = dist
         shortest = min(int(np.sum((dist >= w0) & (dist <= w1))) for _, _, w0, w1 in steps)
         swing = max(2, int(round(SWING_SECONDS * self.fps)))
-        if shortest < swing:  # too quick to step in distance: step in time over a longer stretch
+        if shortest < swing and count == 1:  # a shift too quick to step in distance: step in time, longer
             want = swing * (count + 1) + 2
             before = after = 0
             while end - start + before + after < want:

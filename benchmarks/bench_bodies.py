@@ -12,6 +12,9 @@ meshes at every tenth sample.
 Then ``make run``'s snippet (``snippet run --activity "serve food" -o out/serve-food --force``): the run's own
 timing of its glb phase and the file's size, and the export timed again here in CPU seconds (best of three).
 
+``--picture PATH`` also draws three moments of that snippet from the .glb as a user would see them (the skinned
+meshes and the furniture, matplotlib; the README's docs/images/bodies-serve-food.png).
+
 Prints a table and writes benchmarks/results/bodies.json. Measures; asserts nothing.
 """
 
@@ -92,7 +95,63 @@ def generated(labels, seeds: int, iterations: int):
     return rows, values
 
 
-def make_run() -> dict:
+def draw(glb: Glb, moments: list[float], path: str) -> None:
+    """The skinned bodies (and the furniture and items) at a few times, from the file alone."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    from tests.gltf_tools import z_up
+
+    times, values = glb.sample(glb.animation())
+    fig = plt.figure(figsize=(5 * len(moments), 5))
+    for n, moment in enumerate(moments):
+        f = int(np.argmin(np.abs(times - moment)))
+        ax = fig.add_subplot(1, len(moments), n + 1, projection="3d")
+        # around the characters (the room is larger than what they do); the floor is the plot's bottom pane
+        bodies = np.concatenate([glb.skinned_vertices(c, [f])[0] for c in glb.characters()])
+        (x0, y0), (x1, y1) = bodies[:, :2].min(axis=0) - 0.5, bodies[:, :2].max(axis=0) + 0.5
+        side = max(x1 - x0, y1 - y0, 2.0)
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        x0, x1, y0, y1 = cx - side / 2, cx + side / 2, cy - side / 2, cy + side / 2
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+        ax.set_zlim(0, side)
+        ax.set_box_aspect((1, 1, 1))
+        cache: dict = {}
+        for i, node in enumerate(glb.json["nodes"]):
+            if "mesh" not in node or node.get("name") in ("floor", "walls"):
+                continue
+            for primitive in glb.json["meshes"][node["mesh"]]["primitives"]:
+                if "skin" not in node:  # only what stands near the characters
+                    m = glb.world_matrices(i, values, len(times), cache)[f]
+                    near = z_up(m[:3, 3][None])[0]
+                    if not (x0 - 0.3 < near[0] < x1 + 0.3 and y0 - 0.3 < near[1] < y1 + 0.3):
+                        continue
+                triangles = glb.accessor(primitive["indices"]).astype(int).reshape(-1, 3)
+                if "skin" in node:
+                    character = glb.json["skins"][node["skin"]]["name"]
+                    points, colour = glb.skinned_vertices(character, [f])[0], "tab:blue"
+                else:
+                    m = glb.world_matrices(i, values, len(times), cache)[f]
+                    local = glb.accessor(primitive["attributes"]["POSITION"]).astype(float)
+                    points = z_up(local @ m[:3, :3].T + m[:3, 3])
+                    colour = "tab:red" if node.get("extras", {}).get("kind") == "object" and \
+                        np.ptp(points[:, 2]) < 0.35 else "tan"
+                ax.add_collection3d(Poly3DCollection(points[triangles], facecolor=colour, edgecolor="k",
+                                                     linewidths=0.05, alpha=0.95 if colour == "tab:blue" else 0.6))
+        ax.view_init(elev=22, azim=-65)
+        ax.set_xticklabels([])
+        ax.set_yticklabels([])
+        ax.set_zticklabels([])
+        ax.set_title(f"t = {times[f]:.1f} s")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def make_run(picture: str | None = None) -> dict:
     """``make run``'s snippet: the run's glb phase and the file, then the export timed again (CPU, best of three)."""
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / "serve-food"
@@ -111,6 +170,9 @@ def make_run() -> dict:
             times.append(cpu() - started)
         assert data == (out / "snippet.glb").read_bytes(), "the run's .glb is the export of its snippet.json"
         glb = Glb(data)
+        if picture:
+            duration = float(animation.times[-1])
+            draw(glb, [0.3 * duration, 0.55 * duration, 0.8 * duration], picture)
         return {"command": 'snippet run --activity "serve food" -o out/serve-food --force',
                 "glb_bytes": size, "run_glb_phase_s": report["timings"].get("glb"),
                 "export_cpu_s": round(min(times), 3), "characters": len(glb.characters()),
@@ -124,12 +186,13 @@ def main() -> int:
     parser.add_argument("--seeds", type=int, default=2, help="seeds per label (default 2)")
     parser.add_argument("--iterations", type=int, default=DEFAULT_ITERATIONS)
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "bodies.json"))
+    parser.add_argument("--picture", help="draw three moments of make run's snippet from its .glb into this PNG")
     args = parser.parse_args()
     started = time.perf_counter()
     load = os.getloadavg()
     rows, values = generated(args.labels, args.seeds, args.iterations)
     total = summary(values)
-    run = make_run()
+    run = make_run(args.picture)
     print(f"{'measure':16s} {'count':>7s} {'worst':>8s} {'p95':>8s} {'median':>8s} {'bound':>7s}")
     for name, s in total.items():
         if s["count"]:

@@ -662,6 +662,7 @@ class _Poser:
         anchors = np.array([(h[0], h[1]) for h in self.rig.hands[:2]] + [(0.3, 0.15)] * (2 - len(self.rig.hands[:2])))
         side_of_anchor = [0 if a[1] <= 0 else 1 for a in anchors]
         c, s = np.cos(self.yaw), np.sin(self.yaw)
+        claims = []  # (held or passing, item, its hand per sample, its samples)
         for item_id in sorted(self.tracks):
             item = self.tracks[item_id]
             if item.kind == "character":
@@ -670,19 +671,22 @@ class _Poser:
             holding &= item.visible & self.visible
             if not holding.any():
                 continue
-            # passing into or out of the hand: free and visible next to a sample held
-            free = np.array([p is None for p in item.parent]) & item.visible
-            near = _cone_max(holding.astype(float), grasp) > 0
-            passing = free & near & ~holding
-            on = holding | passing
             rel = item.positions - self.pos
             lx, ly = c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]
-            for j in np.flatnonzero(on):
-                d = (anchors[:, 0] - lx[j]) ** 2 + (anchors[:, 1] - ly[j]) ** 2
-                hand = side_of_anchor[int(np.argmin(d))]
-                if not masks[hand, j]:
-                    masks[hand, j] = True
-                    targets[hand, j] = item.positions[j]
+            d = (anchors[None, :, 0] - lx[:, None]) ** 2 + (anchors[None, :, 1] - ly[:, None]) ** 2
+            hand = np.array(side_of_anchor)[np.argmin(d, axis=1)]
+            # passing into or out of the hand: free and visible next to a sample held, in that sample's hand
+            free = np.array([p is None for p in item.parent]) & item.visible & self.visible
+            passing = free & (_cone_max(holding.astype(float), grasp) > 0) & ~holding
+            hand = np.where(passing, _nearest_fill(hand.astype(float), holding).astype(int), hand)
+            claims.append((0, item, hand, holding))
+            claims.append((1, item, hand, passing))
+        # what a hand holds comes first; an item passing into or out of it only where it holds nothing
+        for _, item, hand, samples in sorted(claims, key=lambda claim: claim[0]):
+            for j in np.flatnonzero(samples):
+                if not masks[hand[j], j]:
+                    masks[hand[j], j] = True
+                    targets[hand[j], j] = item.positions[j]
         return targets, masks
 
     # -- the posture ----------------------------------------------------------------------------------------------

@@ -62,8 +62,9 @@ def test_reference_problems_bodies_meet_the_bounds(name):
 
 
 def test_the_judge_sees_a_body_that_floats_and_a_hand_that_lets_go(serve_food, tmp_path):
-    """The bounds above could fail: the same file with the sitters' hips raised 10 cm and the waitress's hands
-    pulled back to her sides fails them, as read back from the edited file."""
+    """The bounds above could fail: the same file with a sitter's hips raised 10 cm and the waitress drifting
+    off her path (1 cm a sample, from half a metre) fails them, as read back from the edited file: the pelvis off
+    the seat, the hand off the plate, the feet sliding during their steps."""
     snippet, spec = serve_food
     animation = animate(snippet, spec)
     data = gltf.export_glb(snippet, spec, animation)
@@ -78,12 +79,12 @@ def test_the_judge_sees_a_body_that_floats_and_a_hand_that_lets_go(serve_food, t
         if name == "customer1":
             values[:, 1] += 0.1
         else:
-            values[:, 0] += 0.5  # the whole waitress, hands and all, half a metre off
+            values[:, 0] += 0.5 + 0.01 * np.arange(len(values))  # the whole waitress, drifting
         view = document["bufferViews"][document["accessors"][accessor]["bufferView"]]
         blob = bytearray(glb.blob)
         start = view.get("byteOffset", 0) + document["accessors"][accessor].get("byteOffset", 0)
         blob[start:start + values.nbytes] = values.astype(np.float32).tobytes()
         glb.blob = bytes(blob)
     judged = measure(glb, animation, spec)
-    assert max(judged["pelvis"]) > 0.09 and min(judged["holding"]) > 0.15
+    assert max(judged["pelvis"]) > 0.09 and min(judged["holding"]) > 0.15 and max(judged["slide"]) > 0.05
     assert json.dumps(summary(judged))  # the summary is plain data

@@ -752,7 +752,7 @@ class _Poser:
         twist = _wrap(body_yaw - pelvis_yaw)
         hand_targets, hand_weights = self.hands(body_yaw, hips, sit)
         lean = self.lean(hips, pelvis, hand_targets, hand_weights, twist)
-        lean = np.where(lie > 0, 0.0, lean)
+        lean = np.where(lie >= 1.0, 0.0, lean)  # lying flat, no; getting up, it sits up to reach
         # each upper-body bone's world rotation: its heading (yaw about +z), then its pitch about its own left axis,
         # so that the head faces exactly the body's yaw plus the head's, however the spine bends
         nod = self.nod()

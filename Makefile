@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install browser run test lint fuzz bench bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch data models eval venues clean
+.PHONY: install browser run test lint fuzz bench blender bench-blender bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch data models eval venues clean
 
 install: $(STAMP)
 
@@ -106,6 +106,27 @@ eval: $(STAMP)
 	  --data data/overcooked-human.jsonl --json benchmarks/results/eval-kitchen.json
 	$(VENV)/bin/snippet eval --model generator/models/venues.pt --data data/synthetic.jsonl \
 	  --json benchmarks/results/eval-venues.json
+
+# Blender as a user opens the files (README, "Blender"): Blender's own Python module `bpy` from PyPI, in a venv of its
+# own (.venv-blender: bpy pins its own numpy and is ~1.5 GB installed), then benchmarks/blender_check.py imports
+# `make run`'s .glb (and .usda) there: armatures, actions, frame range, and three rendered frames for the README.
+BLENDER_VENV ?= .venv-blender
+# the newest bpy with a wheel for Python 3.11 (`pip download bpy` for cp311 picks it; bpy 5 needs Python 3.13)
+BPY_VERSION ?= 4.5.18
+BLENDER_STAMP := $(BLENDER_VENV)/.installed-$(BPY_VERSION)
+blender: $(BLENDER_STAMP)
+
+$(BLENDER_STAMP):
+	$(PYTHON) -m venv $(BLENDER_VENV)
+	$(BLENDER_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(BLENDER_VENV)/bin/python -m pip install --quiet bpy==$(BPY_VERSION)
+	touch $@
+
+BLENDER_OUT ?= out/serve-food
+bench-blender: $(STAMP) $(BLENDER_STAMP)
+	test -f $(BLENDER_OUT)/snippet.glb -a -f $(BLENDER_OUT)/snippet.usda || \
+	  $(VENV)/bin/snippet run --activity "serve food" --formats default,usd -o $(BLENDER_OUT) --force --quiet
+	$(BLENDER_VENV)/bin/python benchmarks/blender_check.py $(BLENDER_OUT)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info

@@ -21,8 +21,9 @@ MAX_KEYFRAMES = 200  # snippet.io.MAX_KEYFRAMES: the most a keyframe file may ho
 MAX_HIDDEN = 1024  # generator.model.MAX_HIDDEN: a checkpoint's config is held to the same bounds
 MAX_ROUNDS = 16  # generator.model.MAX_ROUNDS
 MIN_TEMPERATURE, MAX_TEMPERATURE = 0.01, 100.0
-FORMATS_HELP = ("the files to make, comma-separated: keyframes, snippet, pictures, gif, html, glb, or 'dataset' "
-                "(keyframes and snippet: nothing drawn) or 'all' (the default); report.json is always written")
+FORMATS_HELP = ("the files to make, comma-separated: keyframes, snippet, pictures, gif, html, glb, bvh (a BVH file "
+                "per character), usd (snippet.usda), or 'dataset' (keyframes and snippet: nothing drawn), 'default' "
+                "(all but bvh and usd: the default) or 'all'; report.json is always written")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -59,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     main_job.add_argument("--scene", metavar="ROOM.json",
                           help="a real scene (section 7.4): measured instances and relations that stay as they are; "
                                "the generator adds virtual ones around them")
-    main_job.add_argument("--formats", default="all", help=FORMATS_HELP)
+    main_job.add_argument("--formats", default="default", help=FORMATS_HELP)
     main_job.add_argument("-o", "--output", required=True, help="folder to write (made whole or not at all)")
     main_job.add_argument("--force", action="store_true", help="replace the output folder if it exists")
     main_job.add_argument("--quiet", action="store_true", help="no progress display on stderr")
@@ -78,7 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--max-keyframes", type=_at_least(1, MAX_KEYFRAMES), default=20,
                        help="most keyframes (default 20)")
     batch.add_argument("--scene", metavar="ROOM.json", help="a real scene (section 7.4) every snippet keeps")
-    batch.add_argument("--formats", default="dataset", help=FORMATS_HELP.replace("'all' (the default)", "'all'")
+    batch.add_argument("--formats", default="dataset", help=FORMATS_HELP.replace(": the default", "")
                        + " (default: dataset)")
     batch.add_argument("--workers", type=_at_least(1, 1024), default=None,
                        help="worker processes (default: the cores of this machine; with --ray ADDRESS: the "
@@ -204,9 +205,14 @@ def build_parser() -> argparse.ArgumentParser:
                                "to 10 times); its venue: must be the one the model learnt the activity in")
     generate.set_defaults(run=_command("generate"))
 
-    export = commands.add_parser("export", help="an instantiated snippet as glTF 2.0 binary (.glb) for any 3D tool")
+    export = commands.add_parser("export", help="an instantiated snippet as glTF 2.0 binary (.glb), BVH (one file per "
+                                 "character) or USD (UsdSkel) for 3D tools, engines and motion-capture tools")
     export.add_argument("snippet", help="instantiated snippet file (JSON, with poses)")
-    export.add_argument("-o", "--output", required=True, help="file to write (.glb)")
+    export.add_argument("-o", "--output", required=True, help="file to write (.glb; .usda, .usdc or .usd), or for bvh "
+                        "the folder to write (one <character>.bvh each)")
+    export.add_argument("--format", choices=("glb", "bvh", "usd"), default="glb",
+                        help="glb (default): glTF 2.0 binary; bvh: y-up, centimetres; usd: UsdSkel, z-up, metres")
+    export.add_argument("--force", action="store_true", help="bvh: replace the output folder if it exists")
     export.add_argument("--spec", help="venue spec (YAML; default: the shipped spec of the snippet's venue)")
     export.add_argument("--keyframes-only", action="store_true",
                         help="animate only the keyframe poses (default: the interpolated animation, walks included)")

@@ -51,7 +51,7 @@ def run_main(args) -> int:
     from app.make import NoFit, make_snippet, parse_formats
 
     out = Path(args.output)
-    formats = parse_formats(getattr(args, "formats", None) or "all")
+    formats = parse_formats(getattr(args, "formats", None) or "default")
     end_to_end.check_output(out, args.force)
     phases = end_to_end.Phases(args.quiet)
     try:
@@ -198,18 +198,60 @@ def _file_to_write(path: str) -> Path:
 
 
 def export(args) -> int:
-    """``snippet export SNIPPET -o FILE.glb [--spec SPEC] [--keyframes-only]``."""
+    """``snippet export SNIPPET -o OUT [--format glb|bvh|usd] [--spec SPEC] [--keyframes-only] [--force]``.
+
+    ``glb``: ``OUT`` is the .glb file; ``usd``: a .usda (text), .usdc or .usd file; ``bvh``: a folder, one
+    ``<character>.bvh`` per character, written whole or not at all."""
     # what animates, checks and exports (scipy.ndimage, shapely): only the commands that do it load it
+    from app import run as end_to_end
     from app.animation import animate
     from app.export import gltf
 
-    output = _file_to_write(args.output)
+    kind = args.format
+    if kind in ("bvh", "usd") and args.keyframes_only:
+        raise UserError(f"--keyframes-only is for --format glb: the {kind} file carries the characters' postures, "
+                        "which come from the whole animation")
+    if kind == "usd":
+        from app.export import usd
+
+        suffix = Path(args.output).suffix.lower()
+        if suffix not in usd.FORMATS:
+            raise UserError(f"-o {args.output}: a USD file's name ends in {', '.join(usd.FORMATS)} "
+                            "(.usda text, .usdc binary)")
+    if kind == "bvh":
+        output = Path(args.output)
+        if output.suffix.lower() == ".bvh":
+            raise UserError(f"-o {args.output}: --format bvh writes a folder, one <character>.bvh per character; "
+                            "name the folder (e.g. -o out/bvh)")
+        end_to_end.check_output(output, args.force)  # before any work: new, or a folder snippet wrote
+    else:
+        output = _file_to_write(args.output)
     snippet, spec = gltf.load_posed(args.snippet, args.spec)
     samples = gltf.keyframe_samples(snippet, spec=spec) if args.keyframes_only else animate(snippet, spec)
-    data = gltf.export_glb(snippet, spec, samples)
-    atomic_write_bytes(output, data)
-    print(f"wrote {output} ({len(data) / 1e3:.0f} kB: {len(samples.tracks)} instances, {len(snippet.keyframes)} "
-          f"keyframes, {len(samples.times)} samples over {float(samples.times[-1]):.1f} s)")
+    if kind == "glb":
+        data = gltf.export_glb(snippet, spec, samples)
+        atomic_write_bytes(output, data)
+        print(f"wrote {output} ({len(data) / 1e3:.0f} kB: {len(samples.tracks)} instances, {len(snippet.keyframes)} "
+              f"keyframes, {len(samples.times)} samples over {float(samples.times[-1]):.1f} s)")
+        return 0
+    from app.export import skeleton
+
+    motions = skeleton.motions(snippet, spec, samples)
+    if kind == "usd":
+        data = usd.export_usd(snippet, spec, samples, suffix=suffix, motions=motions)
+        atomic_write_bytes(output, data)
+        print(f"wrote {output} ({len(data) / 1e3:.0f} kB: {len(motions)} skinned characters, "
+              f"{len(samples.tracks) - len(motions)} objects, {len(samples.times)} time codes over "
+              f"{float(samples.times[-1]):.1f} s, z-up, metres)")
+        return 0
+    from app.export import bvh
+
+    files = bvh.bvh_files(motions)
+    if not files:
+        raise UserError(f"{args.snippet}: the snippet has no characters: a BVH file is a character's motion")
+    end_to_end.write_folder(files, output, force=args.force)
+    print(f"wrote {output}/: {', '.join(sorted(files))} ({len(samples.times)} frames at {samples.fps:g} per second, "
+          "y-up, centimetres)")
     return 0
 
 

@@ -12,10 +12,11 @@ sampling. Nothing of a call is kept but those inputs, and every random stream is
 checks this). ``report.json``'s ``timings`` are the one part that differs between runs.
 
 Formats (``formats``, :func:`parse_formats`): ``keyframes`` (keyframes.json), ``snippet`` (snippet.json),
-``pictures`` (keyframes.png and keyframe-NN.png), ``gif``, ``html`` (the 3D page), ``glb``; ``report.json`` is
-always made. The dataset-only formats (:data:`DATASET`: keyframes and snippet) skip all drawing: no picture
-animation, no matplotlib, no page, no glTF; the walks are still animated, because the independent check judges
-them and the report says what it found.
+``pictures`` (keyframes.png and keyframe-NN.png), ``gif``, ``html`` (the 3D page), ``glb`` (:data:`DEFAULT`, what
+``snippet run`` makes unless told), and ``bvh`` (``<character>.bvh`` each) and ``usd`` (snippet.usda); ``all`` is
+every one of them. ``report.json`` is always made. The dataset-only formats (:data:`DATASET`: keyframes and
+snippet) skip all drawing: no picture animation, no matplotlib, no page, no glTF; the walks are still animated,
+because the independent check judges them and the report says what it found.
 """
 
 from __future__ import annotations
@@ -31,15 +32,17 @@ from snippet.io import dumps, snippet_from_dict, snippet_to_dict
 from snippet.model import Snippet
 from snippet.resources import shown_path
 
-FORMATS = ("keyframes", "snippet", "pictures", "gif", "html", "glb")
+FORMATS = ("keyframes", "snippet", "pictures", "gif", "html", "glb", "bvh", "usd")
+DEFAULT = ("keyframes", "snippet", "pictures", "gif", "html", "glb")  # what `snippet run` makes unless told
 DATASET = ("keyframes", "snippet")  # the dataset-only formats: no drawing at all
-FORMAT_SETS = {"all": FORMATS, "dataset": DATASET}
+FORMAT_SETS = {"default": DEFAULT, "all": FORMATS, "dataset": DATASET}
+SKELETAL = ("bvh", "usd")  # the formats made from the characters' skeletons (app/export/skeleton.py)
 DRAWN = ("pictures", "gif")  # the formats drawn from the picture animation (render's frame rate)
 
 
 def parse_formats(text: str | Iterable[str]) -> tuple[str, ...]:
-    """The formats named by ``text`` (``all``, ``dataset``, or a comma-separated list of :data:`FORMATS` and
-    those two), in :data:`FORMATS` order.
+    """The formats named by ``text`` (``default``, ``all``, ``dataset``, or a comma-separated list of
+    :data:`FORMATS` and those sets), in :data:`FORMATS` order.
 
     Examples
     --------
@@ -47,10 +50,12 @@ def parse_formats(text: str | Iterable[str]) -> tuple[str, ...]:
     ('keyframes', 'snippet')
     >>> parse_formats("glb,snippet")
     ('snippet', 'glb')
-    >>> parse_formats("png")
+    >>> parse_formats("default,usd")
+    ('keyframes', 'snippet', 'pictures', 'gif', 'html', 'glb', 'usd')
+    >>> parse_formats("png")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    snippet.errors.UserError: unknown format 'png'; formats: all, dataset, keyframes, snippet, pictures, gif, html, glb
+    snippet.errors.UserError: unknown format 'png'; formats: default, all, dataset, keyframes, snippet, ..., bvh, usd
     """
     names = [n.strip() for n in text.split(",")] if isinstance(text, str) else list(text)
     chosen: set[str] = set()
@@ -152,7 +157,7 @@ class Result:
 
 def make_snippet(activity: str, seed: int, *, venue: str | None = None, spec: str | Path | None = None,
                  model: str | Path | None = None, scene: str | Path | None = None,
-                 formats: Sequence[str] = FORMATS, iterations: int | None = None, max_keyframes: int = 20,
+                 formats: Sequence[str] = DEFAULT, iterations: int | None = None, max_keyframes: int = 20,
                  phases: end_to_end.Phases | None = None, parallel: bool = False) -> Result:
     """Generate one snippet of ``activity`` with ``seed`` and make the files of ``formats`` (module docstring).
 
@@ -259,6 +264,25 @@ def make_snippet(activity: str, seed: int, *, venue: str | None = None, spec: st
         phases.start("glb", "exporting glTF")
         files["snippet.glb"] = gltf.export_glb(posed, spec_, motion)
         phases.done()
+
+    if any(f in formats for f in SKELETAL):
+        from app.export import skeleton
+
+        phases.start("skeletons", "posing the characters' skeletons")
+        motions = skeleton.motions(posed, spec_, motion)
+        phases.done(f"{len(motions)} characters")
+        if "bvh" in formats:
+            from app.export import bvh
+
+            phases.start("bvh", "exporting BVH, one file per character")
+            files.update(bvh.bvh_files(motions))
+            phases.done()
+        if "usd" in formats:
+            from app.export import usd
+
+            phases.start("usd", "exporting USD")
+            files["snippet.usda"] = usd.export_usd(posed, spec_, motion, motions=motions)
+            phases.done()
 
     lines = end_to_end.keyframe_lines(posed.keyframes)
     timings = {**phases.seconds, "total": phases.total()}  # the total up to here: writing the folder is not in it

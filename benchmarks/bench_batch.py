@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from app.batch import MANIFEST_FILE, Job, folder_name, run_batch  # noqa: E402
-from app.make import DATASET, FORMATS  # noqa: E402
+from app.make import DATASET, DEFAULT  # noqa: E402  (DEFAULT: what `snippet run` writes)
 from snippet.text import format_table  # noqa: E402
 
 SNIPPETS = 100_000
@@ -103,7 +103,7 @@ def drawing(activity: str, repeats: int) -> dict:
     files = {}
     for _ in range(repeats):
         for name, parallel in (("serial", False), ("parallel", True)):
-            made = make_snippet(activity, 0, formats=FORMATS, parallel=parallel)
+            made = make_snippet(activity, 0, formats=DEFAULT, parallel=parallel)
             seconds[name].append(made.report["timings"]["render"] + made.report["timings"]["gif"])
             files[name] = {k: v for k, v in made.files.items() if k != "report.json"}
     return {"seed": 0, "repeats": repeats, "seconds": seconds, "load": _load(),
@@ -123,7 +123,7 @@ def main() -> int:
     runners = [None if r == "pool" else "auto" for r in args.runners.split(",")]
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench-batch-") as work:
-        for formats, count in ((DATASET, args.dataset_seeds), (FORMATS, args.complete_seeds)):
+        for formats, count in ((DATASET, args.dataset_seeds), (DEFAULT, args.complete_seeds)):
             job = Job(args.activity, formats=formats)
             seeds = list(range(count))
             reference = None
@@ -147,7 +147,7 @@ def main() -> int:
 
     speedups = {}
     for runner in ("pool", "ray"):
-        for name, formats in (("dataset", DATASET), ("complete", FORMATS)):
+        for name, formats in (("dataset", DATASET), ("complete", DEFAULT)):
             one, two = find(runner, 1, formats), find(runner, 2, formats)
             if one and two:
                 speedups[f"{runner} {name}"] = round(one["seconds"] / two["seconds"], 2)
@@ -156,7 +156,7 @@ def main() -> int:
     pool_warm = [r["overhead_warm_median"] for r in rows if r["runner"] == "pool"
                  and r["overhead_warm_median"] is not None]
     projection = {}
-    for name, formats in (("dataset", DATASET), ("complete", FORMATS)):
+    for name, formats in (("dataset", DATASET), ("complete", DEFAULT)):
         one = find("pool", 1, formats)
         if one is None or one["cpu_per_snippet"] is None:
             continue

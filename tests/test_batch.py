@@ -227,7 +227,9 @@ def test_the_command_line(pooled, tiny_model_path, seeds, tmp_path, capsys):
 
 
 def test_formats():
-    assert parse_formats("all") == ("keyframes", "snippet", "pictures", "gif", "html", "glb")
+    assert parse_formats("default") == ("keyframes", "snippet", "pictures", "gif", "html", "glb")
+    assert parse_formats("all") == ("keyframes", "snippet", "pictures", "gif", "html", "glb", "bvh", "usd")
+    assert parse_formats("usd,glb,bvh") == ("glb", "bvh", "usd")
     assert parse_formats("dataset,gif") == ("keyframes", "snippet", "gif")
     with pytest.raises(UserError, match="unknown format 'mp4'"):
         parse_formats("snippet,mp4")

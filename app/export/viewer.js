@@ -131,12 +131,66 @@ function categoryParts(name) {
   return built.get(name);
 }
 
-const objects = new Map(); // id -> {group, head}
+// -- the articulated figures: a three.js SkinnedMesh per character on its own skeleton --------------------------
+// DATA.categories[c] has the rig (bones, parents, rest offsets, y-up) and the skinned body; each instance has the
+// hips' world position (root) and every bone's local rotation (rotations, quaternions x, y, z, w) per sample,
+// slerped between samples. The rest pose is a T-pose with every bone's axes aligned with the world's.
+
+const skinGeometries = new Map();
+function skinGeometry(name) {
+  if (!skinGeometries.has(name)) {
+    const skin = DATA.categories[name].skin;
+    const g = geometry(skin);
+    g.setAttribute("skinIndex", new THREE.Uint16BufferAttribute(skin.joints, 4));
+    g.setAttribute("skinWeight", new THREE.Float32BufferAttribute(skin.weights, 4));
+    skinGeometries.set(name, g);
+  }
+  return skinGeometries.get(name);
+}
+
+function buildFigure(inst) {
+  const c = DATA.categories[inst.category];
+  const bones = c.bones.map((name) => {
+    const bone = new THREE.Bone();
+    bone.name = name;
+    return bone;
+  });
+  c.parents.forEach((p, j) => {
+    bones[j].position.fromArray(c.offsets, 3 * j);
+    if (p >= 0) bones[p].add(bones[j]);
+  });
+  const mesh = new THREE.SkinnedMesh(skinGeometry(inst.category), material(c.colour));
+  mesh.name = `${inst.id} body`;
+  mesh.add(bones[0]);
+  mesh.bind(new THREE.Skeleton(bones)); // the bones at rest now: their inverses are the rest pose's
+  mesh.frustumCulled = false; // the rest pose's bounds say nothing of where the figure walks to
+  return { mesh, bones, quat: new Float32Array(4) };
+}
+
+function poseFigure(inst, figure, t) {
+  const [i, j, f] = bracket(t);
+  const J = figure.bones.length;
+  const root = inst.root;
+  figure.bones[0].position.set(...[0, 1, 2].map((c) => root[3 * i + c] * (1 - f) + root[3 * j + c] * f));
+  for (let b = 0; b < J; b++) {
+    THREE.Quaternion.slerpFlat(figure.quat, 0, inst.rotations, 4 * (i * J + b), inst.rotations, 4 * (j * J + b), f);
+    figure.bones[b].quaternion.fromArray(figure.quat);
+  }
+}
+
+const objects = new Map(); // id -> {group, head, height, figure (an articulated one's skeleton)}
 for (const inst of DATA.instances) {
   const c = DATA.categories[inst.category];
-  const parts = categoryParts(inst.category);
   const group = new THREE.Group();
   group.name = inst.id;
+  if (inst.rotations) { // an articulated figure: the group stays at the origin, the skeleton carries it
+    const figure = buildFigure(inst);
+    group.add(figure.mesh);
+    scene.add(group);
+    objects.set(inst.id, { group, head: null, height: c.height, figure });
+    continue;
+  }
+  const parts = categoryParts(inst.category);
   group.add(new THREE.Mesh(parts.body, parts.bodyMaterial));
   let head = null;
   if (c.kind === "character") {
@@ -242,6 +296,11 @@ for (const inst of DATA.instances) {
   tags.set(inst.id, { tag, state });
 }
 
+function headBone(figure) {
+  if (figure.head === undefined) figure.head = Math.max(0, figure.bones.findIndex((b) => b.name === "head"));
+  return figure.head;
+}
+
 function placeTags(states) {
   const show = $("show-tags").checked;
   const width = view.clientWidth;
@@ -251,7 +310,14 @@ function placeTags(states) {
     const { tag, state } = tags.get(inst.id);
     const s = states.get(inst.id);
     const [x, y, z] = s.position;
-    point.set(x, z + objects.get(inst.id).height + 0.12, -y).project(camera);
+    const { figure } = objects.get(inst.id);
+    if (figure) { // over the figure's head as it is posed: standing, seated or lying
+      figure.bones[headBone(figure)].getWorldPosition(point);
+      point.y += 0.3;
+      point.project(camera);
+    } else {
+      point.set(x, z + objects.get(inst.id).height + 0.12, -y).project(camera);
+    }
     const onScreen = point.z < 1 && Math.abs(point.x) <= 1.05 && Math.abs(point.y) <= 1.05;
     const tagged = DATA.categories[inst.category].kind !== "furniture"; // furniture has no label worth a tag
     tag.style.display = show && tagged && s.visible && onScreen && renderer ? "" : "none";
@@ -395,11 +461,16 @@ function setTime(t) {
   time = Math.min(DURATION, Math.max(0, Number(t) || 0));
   current = new Map(DATA.instances.map((inst) => [inst.id, sample(inst, time)]));
   for (const [id, s] of current) {
-    const { group, head } = objects.get(id);
-    const [x, y, z] = s.position;
-    group.position.set(x, z, -y);
-    group.rotation.y = s.yaw;
+    const { group, head, figure } = objects.get(id);
     group.visible = s.visible;
+    if (figure) {
+      poseFigure(byId.get(id), figure, time);
+      group.updateMatrixWorld(true);
+    } else {
+      const [x, y, z] = s.position;
+      group.position.set(x, z, -y);
+      group.rotation.y = s.yaw;
+    }
     if (head) head.rotation.y = s.head;
     const { row, label } = stateRows.get(id);
     row.style.opacity = s.visible ? "1" : "0.35";
@@ -485,6 +556,23 @@ window.snippetViewer = {
   instanceVisible: (id) => (byId.has(id) ? sample(byId.get(id), time).visible : null),
   label: (id) => (byId.has(id) ? sample(byId.get(id), time).label : null),
   graphNodes: () => [...svg.querySelectorAll("g[data-id]")].map((g) => g.getAttribute("data-id")),
+  // an articulated figure's bones: their names, and each bone's world position now (z-up, metres)
+  boneNames: (id) => (objects.get(id)?.figure ? objects.get(id).figure.bones.map((b) => b.name) : null),
+  bones: (id) => {
+    const figure = objects.get(id)?.figure;
+    if (!figure) return null;
+    figure.mesh.updateMatrixWorld(true);
+    const p = new THREE.Vector3();
+    return figure.bones.map((b) => { b.getWorldPosition(p); return [p.x, -p.z, p.y]; });
+  },
+  // the figure's world box as drawn (its skinned vertices) in the z-up frame: [x0, y0, z0, x1, y1, z1]
+  figureBox: (id) => {
+    const { group, figure } = objects.get(id) || {};
+    if (!group) return null;
+    group.updateMatrixWorld(true);
+    const b = new THREE.Box3().setFromObject(figure ? figure.mesh : group.children[0], true);
+    return [b.min.x, -b.max.z, b.min.y, b.max.x, -b.min.z, b.max.y];
+  },
   // each wall piece's bounds in the snippet's z-up frame: [x0, y0, z0, x1, y1, z1]
   walls: () => wallMeshes.map((w) => {
     const b = new THREE.Box3().setFromObject(w);

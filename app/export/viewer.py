@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.export import gltf
+from app.export import gltf, skeleton
 from snippet.errors import UserError
 from snippet.model import Snippet
 from snippet.resources import shipped_root
@@ -118,8 +118,45 @@ def edge_colours(spec) -> dict[str, str]:
     return {name: EDGE_PALETTE[i % len(EDGE_PALETTE)] for i, name in enumerate(names)}
 
 
-def viewer_data(snippet: Snippet, spec, animation) -> dict:
-    """Everything the page shows, as plain JSON-ready data (positions in the project's z-up frame)."""
+def _quaternions_y_up(quats: np.ndarray) -> np.ndarray:
+    # the same turn in three's y-up frame: the axis mapped as a point is, (x, y, z) -> (x, z, -y)
+    quats = np.asarray(quats, dtype=float)
+    return np.stack([quats[..., 0], quats[..., 2], -quats[..., 1], quats[..., 3]], axis=-1)
+
+
+def _rig_data(rig, body) -> dict:
+    """A character category's skeleton and skinned body for three.js: bones, parents, rest offsets (y-up) and the
+    body mesh with four bone indices and weights per vertex (:func:`app.export.skeleton.body_mesh`)."""
+    return {"bones": list(rig.bones), "parents": [int(p) for p in rig.parents],
+            "offsets": _rounded(gltf.to_y_up(np.asarray(rig.offsets, dtype=float))),
+            "skin": {"positions": _rounded(gltf.to_y_up(body.positions)),
+                     "normals": _rounded(gltf.to_y_up(body.normals)), "indices": [int(i) for i in body.indices],
+                     "joints": [int(j) for j in np.asarray(body.joints).reshape(-1)],
+                     "weights": _rounded(body.weights)}}
+
+
+def _motion_data(motion) -> dict:
+    """One character's skeleton over the animation: the hips' world position (y-up) and every bone's local
+    rotation (y-up quaternions x, y, z, w) per sample; absent samples take the nearest present one."""
+    visible = np.asarray(motion.visible, dtype=bool)
+    rotations = np.asarray(motion.rotations, dtype=float)
+    if visible.any() and not visible.all():
+        present = np.flatnonzero(visible)
+        rotations = rotations[present[np.abs(present[None, :] - np.arange(len(rotations))[:, None]).argmin(axis=1)]]
+    rotations = _quaternions_y_up(rotations)
+    # each sample's quaternion in the hemisphere of the one before: slerp between them turns the short way
+    flip = np.ones(rotations.shape[:2])
+    for i in range(1, len(rotations)):
+        flip[i] = np.where(np.sum(rotations[i] * rotations[i - 1] * flip[i - 1][:, None], axis=1) < 0,
+                           -flip[i - 1], flip[i - 1])
+    return {"root": _rounded(gltf.to_y_up(gltf.fill_hidden(motion.root, visible))),
+            "rotations": _rounded(rotations * flip[..., None])}
+
+
+def viewer_data(snippet: Snippet, spec, animation, motions: dict | None = None) -> dict:
+    """Everything the page shows, as plain JSON-ready data (positions in the project's z-up frame; the characters'
+    skeletons in three's y-up one). ``motions``: the characters' :func:`app.export.skeleton.motions` of
+    ``animation``, made here when not given."""
     if snippet.venue != spec.venue:
         raise UserError(f"the snippet is for venue {snippet.venue!r}, the spec ({spec.path}) for {spec.venue!r}")
     times = np.asarray(animation.times, dtype=float)
@@ -132,6 +169,8 @@ def viewer_data(snippet: Snippet, spec, animation) -> dict:
         hold_ends = times[np.minimum(np.asarray(frames) + max(getattr(animation, "hold_frames", 1), 1) - 1,
                                      len(times) - 1)]
     character_names = sorted(name for name, c in spec.categories.items() if c.is_character)
+    if motions is None:
+        motions = skeleton.motions(snippet, spec, animation)
     categories, label_names, instances = {}, [], []
     real = snippet.fixed_ids
     for node_id, track in animation.tracks.items():
@@ -142,7 +181,12 @@ def viewer_data(snippet: Snippet, spec, animation) -> dict:
         if track.category not in categories:
             entry = {"kind": category.kind, "body": _mesh_data(gltf.category_parts(category)),
                      "height": round(category.height, 4)}
-            if category.is_character:
+            if category.is_character and node_id in motions:  # an articulated figure: a three.js SkinnedMesh
+                colour = gltf.CHARACTER_COLOURS[character_names.index(track.category) % len(gltf.CHARACTER_COLOURS)]
+                rig = motions[node_id].rig
+                entry = {"kind": category.kind, "height": round(category.height, 4), "colour": _hex(colour),
+                         **_rig_data(rig, skeleton.body_mesh(rig))}
+            elif category.is_character:
                 colour = gltf.CHARACTER_COLOURS[character_names.index(track.category) % len(gltf.CHARACTER_COLOURS)]
                 head, nose = gltf.head_parts(category)
                 entry.update(colour=_hex(colour), head=_mesh_data(head), nose=_mesh_data(nose),
@@ -152,7 +196,9 @@ def viewer_data(snippet: Snippet, spec, animation) -> dict:
             else:
                 entry["colour"] = _hex(gltf.FURNITURE_COLOUR if category.kind == "furniture" else gltf.ITEM_COLOUR)
             categories[track.category] = entry
-        if getattr(track, "recline", None) is not None and category.lying is not None:
+        skinned = node_id in motions
+        reclines = getattr(track, "recline", None) is not None and category.lying is not None and not skinned
+        if reclines:
             # where a lying figure turns about: ahead of its centre and up (gltf.lying_pivot)
             categories[track.category]["lying"] = [round(v, 4) for v in gltf.lying_pivot(category)]
         visible = np.asarray(track.visible, dtype=bool)
@@ -169,9 +215,10 @@ def viewer_data(snippet: Snippet, spec, animation) -> dict:
             "yaw": _rounded(gltf.fill_hidden(track.yaw, visible)),
             "head": _rounded(gltf.fill_hidden(track.head, visible)),
             "visible": [int(v) for v in visible], "labels": labels,
-            # how far laid down (1 lying in bed), only for a figure that lies: app/export/postures.js tips it
-            **({"recline": _rounded(gltf.fill_hidden(track.recline, visible))}
-               if getattr(track, "recline", None) is not None and category.lying is not None else {})})
+            # the skeleton's samples: its posture (sitting, lying, walking ...) is in the bones' rotations
+            **(_motion_data(motions[node_id]) if skinned else {}),
+            # how far laid down (1 lying in bed), only for a cylinder figure that lies: app/export/postures.js tips it
+            **({"recline": _rounded(gltf.fill_hidden(track.recline, visible))} if reclines else {})})
     keyframes = []
     for frame in snippet.keyframes:
         keyframes.append({"nodes": [{"id": n.id, "category": n.category,
@@ -294,9 +341,9 @@ _PAGE = """<!doctype html>
 """
 
 
-def render_html(snippet: Snippet, spec, animation, *, three: Path | None = None) -> str:
-    """The complete page for a snippet, its spec and its animation."""
-    page = viewer_data(snippet, spec, animation)
+def render_html(snippet: Snippet, spec, animation, *, three: Path | None = None, motions: dict | None = None) -> str:
+    """The complete page for a snippet, its spec and its animation (``motions``: as :func:`viewer_data`)."""
+    page = viewer_data(snippet, spec, animation, motions)
     viewer = resources.files("app.export").joinpath("viewer.js").read_text(encoding="utf-8")
     if any("recline" in inst for inst in page["instances"]):  # lying figures: the module that lays them down
         viewer += "\n" + resources.files("app.export").joinpath("postures.js").read_text(encoding="utf-8")

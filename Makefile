@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install browser run test lint fuzz bench blender bench-blender bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch data models eval venues clean
+.PHONY: install browser run test lint fuzz bench blender bench-blender shots bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch data models eval venues clean
 
 install: $(STAMP)
 
@@ -106,6 +106,11 @@ eval: $(STAMP)
 	  --data data/overcooked-human.jsonl --json benchmarks/results/eval-kitchen.json
 	$(VENV)/bin/snippet eval --model generator/models/venues.pt --data data/synthetic.jsonl \
 	  --json benchmarks/results/eval-venues.json
+
+# The README's screenshots of the 3D page: `make run`'s snippet.html in headless Chromium at three times
+shots: $(STAMP) browser
+	test -f out/serve-food/snippet.html || $(VENV)/bin/snippet run --activity "serve food" -o out/serve-food --force --quiet
+	$(PY) benchmarks/viewer_shots.py out/serve-food
 
 # Blender as a user opens the files (README, "Blender"): Blender's own Python module `bpy` from PyPI, in a venv of its
 # own (.venv-blender: bpy pins its own numpy and is ~1.5 GB installed), then benchmarks/blender_check.py imports

@@ -255,3 +255,42 @@ def test_absent_samples_take_the_nearest_present_pose():
     joints, _, frames = parse_bvh(bvh.bvh_text(Motion("a", RIG, motion.times, motion.root, motion.rotations,
                                                       visible)))
     np.testing.assert_allclose(frames[0], frames[2])
+
+
+# -- the characters of a real snippet ---------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def serve_food_motions():
+    from pathlib import Path
+
+    from app.animation import animate
+    from app.export import skeleton
+    from dsl.spec import load_spec
+    from snippet.io import read_snippet
+
+    root = Path(__file__).resolve().parent.parent
+    spec = load_spec(root / "specs" / "restaurant.yaml")
+    snippet = read_snippet(root / "tests" / "data" / "serve-food-posed.json")
+    animation = animate(snippet, spec)
+    return skeleton, skeleton.motions(snippet, spec, animation), animation
+
+
+def test_every_character_of_a_snippet_within_a_millimetre(serve_food_motions):
+    skeleton, motions, animation = serve_food_motions
+    files = bvh.bvh_files(motions)
+    assert sorted(files) == sorted(f"{c}.bvh" for c, t in animation.tracks.items() if t.kind == "character")
+    for character, motion in motions.items():
+        joints, frame_time, frames = parse_bvh(files[f"{character}.bvh"].decode())
+        assert [j.name for j in joints][:5] == ["hips", "spine", "chest", "neck", "head"]
+        assert sorted(j.name for j in joints) == sorted(skeleton.BONES)
+        assert frame_time == pytest.approx(1 / animation.fps) and len(frames) == len(animation.times)
+        expected = skeleton.world_joints(motion)
+        order = [motion.rig.bones.index(j.name) for j in joints]
+        worst = 0.0
+        for t in range(0, len(frames), 7):
+            if not motion.visible[t]:
+                continue
+            got = _z_up_metres(forward_kinematics(joints, frames[t]))
+            worst = max(worst, float(np.linalg.norm(got - expected[t, order], axis=1).max()))
+        assert worst < 1e-3, (character, worst)

@@ -23,7 +23,7 @@ from shapely.geometry import Point, Polygon
 from app.animation import animate
 from app.check import check_snippet, format_verdict, pose_footprint
 from app.cli import main
-from app.export import gltf, viewer
+from app.export import gltf, skeleton, viewer
 from app.export.render import scene_marks
 from constraints.compiler import check_descriptions, compile_constraints
 from constraints.errors import CompileError
@@ -453,38 +453,38 @@ def page(bay, rounds, motion, tmp_path_factory):
     return path
 
 
-def test_only_a_page_with_a_lying_figure_carries_the_postures(page):
-    html = page.read_text(encoding="utf-8")
-    postures = (ROOT / "app" / "export" / "postures.js").read_text(encoding="utf-8")
-    assert postures in html
-    spec = load_spec(ROOT / "specs" / "restaurant.yaml")
-    snippet = read_snippet(ROOT / "tests" / "data" / "serve-food-posed.json")
-    assert "snippetViewer.figure" not in viewer.render_html(snippet, spec, animate(snippet, spec))
-
-
 @pytest.fixture(scope="module")
 def browser():
     from chromium import headless_chromium
     yield from headless_chromium("snippet-lying-", flags=("--window-size=1200,800", "--enable-unsafe-swiftshader"))
 
 
-def test_the_page_shows_the_patient_lying_and_standing(browser, page, motion):
+def test_the_page_shows_the_patient_lying_and_standing(browser, page, bay, rounds, motion):
+    """The patient's articulated figure (its skeleton from app/export/skeleton.py, skinned in three.js) lies along
+    the bed on the mattress at the keyframes it lies in, and stands on the floor at the one it is up."""
     browser.get(page.as_uri())
     deadline = time.monotonic() + 30
     while not browser.execute_script("return !!(document.body && document.body.dataset.ready)"):
         assert time.monotonic() < deadline, browser.get_log("browser")
         time.sleep(0.1)
     assert browser.execute_script("return snippetViewer.webgl") is True
+    joints = skeleton.world_joints(skeleton.motions(rounds.snippet, bay, motion)["patient"])
+    mattress = bay.categories["bed"].lie.height
+    stature = bay.categories["patient"].height
     for k, lying in ((0, True), (3, False), (4, True)):
-        t = float(motion.keyframe_times[k])
-        box = browser.execute_script(f"snippetViewer.seek({t}); return snippetViewer.figure('patient')")
+        frame = int(motion.keyframe_frames[k])
+        t = float(motion.times[frame])
+        box = browser.execute_script(f"snippetViewer.seek({t}); return snippetViewer.figureBox('patient')")
+        bones = np.array(browser.execute_script("return snippetViewer.bones('patient')"))
+        assert np.linalg.norm(bones - joints[frame], axis=1).max() < 0.01  # the page's skeleton is the exported one
         extent = np.array(box[3:]) - np.array(box[:3])
-        assert browser.execute_script("return snippetViewer.recline('patient')") == (1 if lying else 0)
-        if lying:  # 1.45 m of body (the head is its own node) along the bed, 0.4 m thick, on the mattress
-            assert max(extent[:2]) > 1.4 and extent[2] == pytest.approx(0.4, abs=0.01)
-            assert box[2] == pytest.approx(0.55, abs=0.01)
-        else:
-            assert extent[2] == pytest.approx(1.45, abs=0.01) and box[2] == pytest.approx(0.0, abs=0.01)
+        if lying:  # the body along the bed, thin, on the mattress
+            assert max(extent[:2]) > 0.8 * stature and extent[2] < 0.45, (k, box)
+            # on it, not in it (the body's back 8 cm over it today: the skeleton lies as the cylinder figures did,
+            # turned about a pivot as high as their torso's radius, and the skinned torso is thinner)
+            assert mattress - 0.01 < box[2] < mattress + 0.1, (k, box, mattress)
+        else:  # on its feet: as tall as it is, the soles on the floor
+            assert extent[2] == pytest.approx(stature, abs=0.12) and box[2] == pytest.approx(0.0, abs=0.02), (k, box)
     assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []
 
 

@@ -186,3 +186,58 @@ def test_a_usda_file_opens_again(tmp_path, serve_food):
     reopened = Usd.Stage.Open(str(path))
     assert usd.check_stage(reopened) == []
     assert len([p for p in reopened.Traverse() if p.IsA(UsdSkel.Animation)]) == 3
+
+
+# -- the characters' own skeletons (app/export/skeleton.py) ---------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def real(serve_food):
+    from app.export import skeleton
+
+    snippet, spec, animation = serve_food
+    motions = skeleton.motions(snippet, spec, animation)
+    data = usd.export_usd(snippet, spec, animation, motions=motions)
+    stage = Usd.Stage.CreateInMemory("real.usda")
+    stage.GetRootLayer().ImportFromString(data.decode("utf-8"))
+    return skeleton, motions, stage, data
+
+
+def test_the_exported_snippet_complies(real):
+    _, _, stage, _ = real
+    assert usd.check_stage(stage) == []
+
+
+def test_the_skeletons_joints_and_skinned_bodies(real):
+    skeleton, motions, stage, _ = real
+    for node_id, motion in motions.items():
+        root = UsdSkel.Root(stage.GetPrimAtPath(f"/Snippet/Characters/{node_id}"))
+        cache = UsdSkel.Cache()
+        cache.Populate(root, Usd.PrimDefaultPredicate)
+        query = cache.GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath(f"/Snippet/Characters/{node_id}/Skeleton")))
+        body = stage.GetPrimAtPath(f"/Snippet/Characters/{node_id}/Body")
+        skinning = cache.GetSkinningQuery(body)
+        matrices = skeleton.world_matrices(motion)
+        joints = skeleton.world_joints(motion)
+        mesh = skeleton.body_mesh(motion.rig)
+        rest = usd.rest_world(np.asarray(motion.rig.offsets), motion.rig.parents)
+        for i in (0, len(motion.times) // 2, len(motion.times) - 1):
+            xforms = query.ComputeJointWorldTransforms(UsdGeom.XformCache(float(i)))
+            got = np.array([m.ExtractTranslation() for m in xforms])
+            assert np.linalg.norm(got - joints[i], axis=1).max() < 1e-3, (node_id, i)
+            points = UsdGeom.Mesh(body).GetPointsAttr().Get()
+            assert skinning.ComputeSkinnedPoints(query.ComputeSkinningTransforms(float(i)), points, float(i))
+            # linear blend skinning written out here: each bone's world matrix after its rest translation undone
+            blended = np.zeros_like(mesh.positions)
+            for slot in range(mesh.joints.shape[1]):
+                j = mesh.joints[:, slot]
+                moved = (np.einsum("vab,vb->va", matrices[i, j, :3, :3], mesh.positions - rest[j])
+                         + matrices[i, j, :3, 3])
+                blended += mesh.weights[:, slot, None] * moved
+            assert np.abs(np.array(points) - blended).max() < 2e-3, (node_id, i)
+
+
+def test_the_exported_snippet_gives_the_same_bytes(real, serve_food):
+    _, motions, _, data = real
+    snippet, spec, animation = serve_food
+    assert usd.export_usd(snippet, spec, animation, motions=motions) == data

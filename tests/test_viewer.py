@@ -15,7 +15,7 @@ from chromium import headless_chromium
 
 from app.animation import animate
 from app.cli import main
-from app.export import viewer
+from app.export import skeleton, viewer
 from dsl.spec import load_spec
 from snippet.errors import UserError
 from snippet.io import read_snippet, write_snippet
@@ -238,6 +238,80 @@ def test_the_graph_panel_follows_the_keyframes(loaded, serve_food):
     assert "plate2" not in snippet.keyframes[0]
     driver.execute_script("snippetViewer.seek(0)")
     assert driver.execute_script("return snippetViewer.instanceVisible('plate2')") is False
+
+
+# -- the articulated figures ----------------------------------------------------------------------------------
+
+
+def test_the_data_carries_each_characters_skeleton(serve_food, page):
+    snippet, spec, animation = serve_food
+    data = _embedded(page.read_text(encoding="utf-8"))
+    motions = skeleton.motions(snippet, spec, animation)
+    for inst in data["instances"]:
+        if inst["kind"] != "character":
+            assert "rotations" not in inst
+            continue
+        motion = motions[inst["id"]]
+        category = data["categories"][inst["category"]]
+        assert category["bones"] == list(motion.rig.bones) and category["parents"] == list(motion.rig.parents)
+        joints = len(motion.rig.bones)
+        assert len(inst["rotations"]) == len(animation.times) * joints * 4
+        assert len(inst["root"]) == len(animation.times) * 3
+        skin = category["skin"]
+        assert len(skin["joints"]) == len(skin["weights"]) == len(skin["positions"]) // 3 * 4
+        assert max(skin["joints"]) < joints
+
+
+def _figure_joints(driver, node_id: str, t: float) -> np.ndarray:
+    return np.array(driver.execute_script(f"snippetViewer.seek({t}); return snippetViewer.bones('{node_id}')"))
+
+
+def test_the_figures_bones_are_where_the_skeleton_has_them(loaded, serve_food):
+    """The page's three.js skeleton (its own forward kinematics of the slerped samples) against
+    app.export.skeleton.world_joints at sample times and between two samples."""
+    driver, _ = loaded
+    snippet, spec, animation = serve_food
+    motions = skeleton.motions(snippet, spec, animation)
+    for node_id, motion in motions.items():
+        joints = skeleton.world_joints(motion)
+        names = driver.execute_script(f"return snippetViewer.boneNames('{node_id}')")
+        assert names == list(motion.rig.bones)
+        for i in (0, len(animation.times) // 3, len(animation.times) - 1):
+            if not motion.visible[i]:
+                continue
+            got = _figure_joints(driver, node_id, float(animation.times[i]))
+            error = np.linalg.norm(got - joints[i], axis=1).max()
+            assert error < 0.01, (node_id, i, error)  # the page's data keeps 4 decimals of each quaternion
+
+
+def test_the_bones_move_between_two_times(loaded, serve_food):
+    driver, _ = loaded
+    _, _, animation = serve_food
+    walker = "waitress"  # she walks the snippet through
+    k = animation.keyframe_times
+    early = _figure_joints(driver, walker, float(k[0]))
+    later = _figure_joints(driver, walker, float((k[1] + k[2]) / 2))
+    moved = np.linalg.norm(later - early, axis=1)
+    assert moved.min() > 0.05, moved  # every bone has gone somewhere
+    # and the posture changed, not only the place: the bones' positions relative to the hips differ
+    relative = np.linalg.norm((later - later[0]) - (early - early[0]), axis=1)
+    assert relative.max() > 0.03, relative
+
+
+def test_a_sitters_hips_are_at_seat_height_in_the_page(loaded, serve_food):
+    driver, _ = loaded
+    snippet, spec, animation = serve_food
+    seat = spec.categories["chair"].seat.height
+    track = animation.tracks["customer1"]
+    seated = [i for i, a in enumerate(track.anchors) if a == "seat"]
+    assert seated
+    for i in (seated[0], seated[len(seated) // 2]):
+        joints = _figure_joints(driver, "customer1", float(animation.times[i]))
+        hips = joints[0]
+        assert hips[2] == pytest.approx(seat, abs=0.03), hips
+        box = driver.execute_script("return snippetViewer.figureBox('customer1')")
+        assert box[2] == pytest.approx(0.0, abs=0.03), box  # the feet on the floor, none below it
+        assert box[5] < spec.categories["customer"].height - 0.2, box  # seated: lower than standing
 
 
 def test_play_advances_time(loaded):

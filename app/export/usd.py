@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.export import gltf
+from app.export import gltf, skeleton
 from snippet.errors import UserError
 
 DIGITS = 5  # decimals kept of every number written: 10 µm, 1e-5 of a quaternion
@@ -279,8 +279,6 @@ def stage_bytes(stage, suffix: str = ".usda") -> bytes:
 def export_usd(snippet, spec, animation, suffix: str = ".usda", motions: dict | None = None) -> bytes:
     """The snippet's stage (:func:`build_stage`, the characters' skeletons and motions from
     :mod:`app.export.skeleton`, or ``motions`` made from ``animation`` already) as the bytes of a ``suffix`` file."""
-    from app.export import skeleton
-
     if motions is None:
         motions = skeleton.motions(snippet, spec, animation)
     meshes = {}

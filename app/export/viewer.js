@@ -115,18 +115,11 @@ const gridGeometry = new THREE.BufferGeometry();
 gridGeometry.setAttribute("position", new THREE.Float32BufferAttribute(gridPoints, 3));
 scene.add(new THREE.LineSegments(gridGeometry, new THREE.LineBasicMaterial({ color: 0x8c8c88 })));
 
-const built = new Map(); // category -> {body, head, nose, materials}
+const built = new Map(); // an object category -> {body, bodyMaterial}
 function categoryParts(name) {
   if (!built.has(name)) {
     const c = DATA.categories[name];
-    const parts = { body: geometry(c.body), bodyMaterial: material(c.colour) };
-    if (c.kind === "character") {
-      parts.head = geometry(c.head);
-      parts.nose = geometry(c.nose);
-      parts.headMaterial = material(c.headColour);
-      parts.noseMaterial = material([0.05, 0.05, 0.12]);
-    }
-    built.set(name, parts);
+    built.set(name, { body: geometry(c.body), bodyMaterial: material(c.colour) });
   }
   return built.get(name);
 }
@@ -178,30 +171,21 @@ function poseFigure(inst, figure, t) {
   }
 }
 
-const objects = new Map(); // id -> {group, head, height, figure (an articulated one's skeleton)}
+const objects = new Map(); // id -> {group, height, figure (a character's skeleton and skinned body)}
 for (const inst of DATA.instances) {
   const c = DATA.categories[inst.category];
   const group = new THREE.Group();
   group.name = inst.id;
-  if (inst.rotations) { // an articulated figure: the group stays at the origin, the skeleton carries it
-    const figure = buildFigure(inst);
+  let figure = null;
+  if (inst.rotations) { // a character: the group stays at the origin, the skeleton carries the figure
+    figure = buildFigure(inst);
     group.add(figure.mesh);
-    scene.add(group);
-    objects.set(inst.id, { group, head: null, height: c.height, figure });
-    continue;
-  }
-  const parts = categoryParts(inst.category);
-  group.add(new THREE.Mesh(parts.body, parts.bodyMaterial));
-  let head = null;
-  if (c.kind === "character") {
-    head = new THREE.Group();
-    head.position.set(...c.headAnchor);
-    head.add(new THREE.Mesh(parts.head, parts.headMaterial));
-    head.add(new THREE.Mesh(parts.nose, parts.noseMaterial));
-    group.add(head);
+  } else {
+    const parts = categoryParts(inst.category);
+    group.add(new THREE.Mesh(parts.body, parts.bodyMaterial));
   }
   scene.add(group);
-  objects.set(inst.id, { group, head, height: c.height });
+  objects.set(inst.id, { group, height: c.height, figure });
 }
 
 // -- camera: orbit around a target (drag), pan (shift-drag or right-drag), zoom (wheel) -------------------------
@@ -461,7 +445,7 @@ function setTime(t) {
   time = Math.min(DURATION, Math.max(0, Number(t) || 0));
   current = new Map(DATA.instances.map((inst) => [inst.id, sample(inst, time)]));
   for (const [id, s] of current) {
-    const { group, head, figure } = objects.get(id);
+    const { group, figure } = objects.get(id);
     group.visible = s.visible;
     if (figure) {
       poseFigure(byId.get(id), figure, time);
@@ -471,7 +455,6 @@ function setTime(t) {
       group.position.set(x, z, -y);
       group.rotation.y = s.yaw;
     }
-    if (head) head.rotation.y = s.head;
     const { row, label } = stateRows.get(id);
     row.style.opacity = s.visible ? "1" : "0.35";
     label.textContent = s.visible ? s.label || "" : "(absent)";

@@ -7,12 +7,13 @@ glTF export), the animation samples of :func:`app.animation.animate` and the key
 
 Playback pauses at each keyframe, as in the paper's video, while the side panel shows that
 keyframe's graph (characters blue, objects red, edges coloured by category, statuses under their
-node) and every instance's animation label. The page exposes ``window.snippetViewer`` (``seek(t)``,
-``instancePosition(id)``, ``keyframe()``, ...) for tests and scripting. Where a character lies in bed,
-``postures.js`` (appended to the viewer's module only then) tips its figure back as the glTF export does, and
-adds ``snippetViewer.figure(id)`` and ``snippetViewer.recline(id)``. A room of its own outline (an L)
-brings ``outline.js`` (appended likewise): the floor and its half-metre grid follow the outline, not its
-bounding box.
+node) and every instance's animation label. Each character is an articulated figure, a three.js ``SkinnedMesh``
+on the skeleton of :mod:`app.export.skeleton` (its rig, its skinned body, and per sample the hips' place and every
+bone's rotation, slerped between samples), so it stands, walks, sits, lies, holds and gestures as the glTF, BVH and
+USD files have it. The page exposes ``window.snippetViewer`` (``seek(t)``, ``instancePosition(id)``,
+``keyframe()``, ``bones(id)``, ``figureBox(id)``, ...) for tests and scripting. A room of its own outline (an L)
+brings ``outline.js`` (appended to the viewer's module only then): the floor and its half-metre grid follow the
+outline, not its bounding box.
 """
 
 from __future__ import annotations
@@ -179,28 +180,15 @@ def viewer_data(snippet: Snippet, spec, animation, motions: dict | None = None) 
                             f"(it has: {', '.join(sorted(spec.categories))})")
         category = spec.categories[track.category]
         if track.category not in categories:
-            entry = {"kind": category.kind, "body": _mesh_data(gltf.category_parts(category)),
-                     "height": round(category.height, 4)}
-            if category.is_character and node_id in motions:  # an articulated figure: a three.js SkinnedMesh
+            entry = {"kind": category.kind, "height": round(category.height, 4)}
+            if category.is_character:  # an articulated figure: a three.js SkinnedMesh
                 colour = gltf.CHARACTER_COLOURS[character_names.index(track.category) % len(gltf.CHARACTER_COLOURS)]
                 rig = motions[node_id].rig
-                entry = {"kind": category.kind, "height": round(category.height, 4), "colour": _hex(colour),
-                         **_rig_data(rig, skeleton.body_mesh(rig))}
-            elif category.is_character:
-                colour = gltf.CHARACTER_COLOURS[character_names.index(track.category) % len(gltf.CHARACTER_COLOURS)]
-                head, nose = gltf.head_parts(category)
-                entry.update(colour=_hex(colour), head=_mesh_data(head), nose=_mesh_data(nose),
-                             headColour=_hex(tuple(min(1.0, c * 1.3) for c in colour[:3])),
-                             headAnchor=_rounded(gltf.to_y_up(np.array([[*category.head.offset,
-                                                                         category.head.height]]))))
+                entry.update(colour=_hex(colour), **_rig_data(rig, skeleton.body_mesh(rig)))
             else:
+                entry["body"] = _mesh_data(gltf.category_parts(category))
                 entry["colour"] = _hex(gltf.FURNITURE_COLOUR if category.kind == "furniture" else gltf.ITEM_COLOUR)
             categories[track.category] = entry
-        skinned = node_id in motions
-        reclines = getattr(track, "recline", None) is not None and category.lying is not None and not skinned
-        if reclines:
-            # where a lying figure turns about: ahead of its centre and up (gltf.lying_pivot)
-            categories[track.category]["lying"] = [round(v, 4) for v in gltf.lying_pivot(category)]
         visible = np.asarray(track.visible, dtype=bool)
         labels = []
         for label in track.labels:
@@ -215,10 +203,8 @@ def viewer_data(snippet: Snippet, spec, animation, motions: dict | None = None) 
             "yaw": _rounded(gltf.fill_hidden(track.yaw, visible)),
             "head": _rounded(gltf.fill_hidden(track.head, visible)),
             "visible": [int(v) for v in visible], "labels": labels,
-            # the skeleton's samples: its posture (sitting, lying, walking ...) is in the bones' rotations
-            **(_motion_data(motions[node_id]) if skinned else {}),
-            # how far laid down (1 lying in bed), only for a cylinder figure that lies: app/export/postures.js tips it
-            **({"recline": _rounded(gltf.fill_hidden(track.recline, visible))} if reclines else {})})
+            # a character's skeleton samples: its posture (sitting, lying, walking ...) is in the bones' rotations
+            **(_motion_data(motions[node_id]) if category.is_character else {})})
     keyframes = []
     for frame in snippet.keyframes:
         keyframes.append({"nodes": [{"id": n.id, "category": n.category,
@@ -345,8 +331,6 @@ def render_html(snippet: Snippet, spec, animation, *, three: Path | None = None,
     """The complete page for a snippet, its spec and its animation (``motions``: as :func:`viewer_data`)."""
     page = viewer_data(snippet, spec, animation, motions)
     viewer = resources.files("app.export").joinpath("viewer.js").read_text(encoding="utf-8")
-    if any("recline" in inst for inst in page["instances"]):  # lying figures: the module that lays them down
-        viewer += "\n" + resources.files("app.export").joinpath("postures.js").read_text(encoding="utf-8")
     if "outline" in page:  # a room of its own outline: the module that lays its floor
         viewer += "\n" + resources.files("app.export").joinpath("outline.js").read_text(encoding="utf-8")
     if "</script" in viewer.lower() or "<!--" in viewer:

@@ -208,9 +208,6 @@ def export(args) -> int:
     from app.export import gltf
 
     kind = args.format
-    if kind in ("bvh", "usd") and args.keyframes_only:
-        raise UserError(f"--keyframes-only is for --format glb: the {kind} file carries the characters' postures, "
-                        "which come from the whole animation")
     if kind == "usd":
         from app.export import usd
 
@@ -250,7 +247,8 @@ def export(args) -> int:
     if not files:
         raise UserError(f"{args.snippet}: the snippet has no characters: a BVH file is a character's motion")
     end_to_end.write_folder(files, output, force=args.force)
-    print(f"wrote {output}/: {', '.join(sorted(files))} ({len(samples.times)} frames at {samples.fps:g} per second, "
+    rate = bvh.evenly_sampled(samples.times)[1]
+    print(f"wrote {output}/: {', '.join(sorted(files))} ({len(samples.times)} frames at {rate:g} per second, "
           "y-up, centimetres)")
     return 0
 

@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install browser run test lint fuzz bench blender bench-blender shots bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch data models eval venues clean
+.PHONY: install browser run test lint fuzz bench blender bench-blender shots bench-formats bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch data models eval venues clean
 
 install: $(STAMP)
 
@@ -106,6 +106,11 @@ eval: $(STAMP)
 	  --data data/overcooked-human.jsonl --json benchmarks/results/eval-kitchen.json
 	$(VENV)/bin/snippet eval --model generator/models/venues.pt --data data/synthetic.jsonl \
 	  --json benchmarks/results/eval-venues.json
+
+# export times and file sizes of `make run`'s snippet (glb, page, BVH, USD); results in benchmarks/results/formats.json
+bench-formats: $(STAMP)
+	test -f out/serve-food/snippet.json || $(VENV)/bin/snippet run --activity "serve food" -o out/serve-food --force --quiet
+	$(PY) benchmarks/bench_formats.py out/serve-food
 
 # The README's screenshots of the 3D page: `make run`'s snippet.html in headless Chromium at three times
 shots: $(STAMP) browser

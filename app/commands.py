@@ -53,7 +53,7 @@ def run_main(args) -> int:
     out = Path(args.output)
     formats = parse_formats(getattr(args, "formats", None) or "default")
     end_to_end.check_output(out, args.force)
-    phases = end_to_end.Phases(args.quiet)
+    phases = end_to_end.Phases(args.quiet, names=end_to_end.phases_for(formats))
     try:
         made = make_snippet(args.activity, args.seed, venue=args.venue, spec=args.spec, model=args.model,
                             scene=args.scene, formats=formats, iterations=args.iterations,

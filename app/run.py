@@ -59,6 +59,20 @@ if TYPE_CHECKING:  # torch: generator.sampling is imported when a run samples
 REPORT_FORMAT = "activity-snippets/run-report"
 REPORT_VERSION = 1
 PHASES = ("load", "generate", "instantiate", "animate", "check", "render", "gif", "html", "glb", "write")
+# a run whose formats ask for BVH or USD poses the characters' skeletons and writes them, before it writes the folder
+SKELETAL_PHASES = ("skeletons", "bvh", "usd")
+ALL_PHASES = (*PHASES[:-1], *SKELETAL_PHASES, PHASES[-1])
+
+
+def phases_for(formats) -> tuple[str, ...]:
+    """The phases a run of ``formats`` counts in its progress lines: :data:`PHASES`, and the skeletons' where BVH
+    or USD is asked for.
+
+    >>> phases_for(("snippet", "usd"))[-4:]
+    ('glb', 'skeletons', 'usd', 'write')
+    """
+    skeletal = [name for name in SKELETAL_PHASES[1:] if name in formats]
+    return (*PHASES[:-1], *(["skeletons", *skeletal] if skeletal else []), PHASES[-1])
 # the checker's kinds that report.json lists as collisions: instances in one another, at keyframes or walking
 COLLISION_KINDS = ("collision", "walker-collision", "walker-clearance")
 MAX_DRAWS = 10  # samples drawn for one the venue's spec accepts (see draw_accepted)
@@ -220,8 +234,8 @@ def build_report(*, activity, venue, seed, model, spec_path, drawn, max_keyframe
 class Phases:
     """Times each phase and says on stderr what it is doing (nothing with ``quiet``)."""
 
-    def __init__(self, quiet: bool, stream=None):
-        self.quiet = quiet
+    def __init__(self, quiet: bool, stream=None, names: tuple[str, ...] = PHASES):
+        self.quiet, self.names = quiet, names
         self.stream = stream or sys.stderr
         self.seconds: dict[str, float] = {}
         self.started = time.perf_counter()
@@ -229,7 +243,7 @@ class Phases:
     def start(self, name: str, what: str) -> None:
         self.name, self.t0 = name, time.perf_counter()
         if not self.quiet:
-            self.stream.write(f"[{PHASES.index(name) + 1}/{len(PHASES)}] {what}\n")
+            self.stream.write(f"[{self.names.index(name) + 1}/{len(self.names)}] {what}\n")
             self.stream.flush()
 
     def done(self, note: str = "") -> None:
@@ -265,7 +279,7 @@ def summary(out: Path, report: dict, lines: list[str], seconds: float, verdict=N
         kinds = ", ".join(f"{kind} {n}" for kind, n in sorted(Counter(p["kind"] for p in problems).items()))
         rows.append(f"walks: {len(problems)} could not keep clear ({kinds}; report.json animation.problems)")
     timings = report["timings"]
-    rows.append(f"time: {seconds:.1f} s (" + ", ".join(f"{name} {timings[name]:.1f}" for name in PHASES
+    rows.append(f"time: {seconds:.1f} s (" + ", ".join(f"{name} {timings[name]:.1f}" for name in ALL_PHASES
                                                     if name in timings) + ")")
     names = sorted(report["files"]) + ["report.json"]
     pictures = [n for n in names if n.startswith("keyframe-")]

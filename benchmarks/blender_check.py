@@ -9,9 +9,11 @@ What it measures, from the glTF file's own JSON as the truth it compares against
 
 * the .glb: bpy.ops.import_scene.gltf; one armature per character (the file's skins), each armature's bones; the
   actions (one per character plus one per status span: each of the file's animations must be found among the
-  imported actions); the scene's frame range (it must cover the whole snippet: the file's last keyframe time at
-  the scene's frame rate); import seconds (CPU).
-* the .usda (where the folder has one): bpy.ops.wm.usd_import; armatures, meshes, the frame range.
+  imported actions) and how far they reach (they must cover the whole snippet: its last sample time at the
+  scene's frame rate); the scene's frame range as imported (reported: Blender's importer sets none); import
+  seconds (CPU).
+* the .usda (where the folder has one): bpy.ops.wm.usd_import; armatures, skinned meshes, actions, the scene's
+  frame range and rate as imported.
 * three frames of the .glb's scene rendered (Workbench where Blender can draw here, else Cycles on the CPU) into
   docs/images/blender-<n>.png, at the times the README's viewer screenshots are taken.
 
@@ -78,6 +80,8 @@ def check_glb(path: Path) -> dict:
     actions = sorted(a.name for a in bpy.data.actions)
     missing = [name for name in animations if not any(action.startswith(name) or name in action for action in actions)]
     frame_end_needed = math.floor(end * fps + 1e-6)
+    # the importer keys each action at time × the scene's rate; an action's range is what a user can play
+    action_end = max((float(a.frame_range[1]) for a in bpy.data.actions), default=0.0)
     result = {
         "file": str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path),
         "import_cpu_seconds": round(seconds, 2), "import_wall_seconds": round(wall, 2),
@@ -91,11 +95,16 @@ def check_glb(path: Path) -> dict:
                               and any(m.type == "ARMATURE" for m in o.modifiers)),
         "scene_fps": fps, "frame_start": scene.frame_start, "frame_end": scene.frame_end,
         "snippet_seconds": round(end, 3), "frame_end_needed": frame_end_needed,
+        "actions_frame_end": round(action_end, 2),
+        # Blender's glTF importer (4.5) sets no scene range from any field of a file: it keeps 1-250 whatever the
+        # file says (the snippet's range is in the scene's extras, imported as the scene's custom properties)
+        "scene_frame_range_covers_snippet": scene.frame_start <= 1 and scene.frame_end >= frame_end_needed,
+        "scene_custom_properties": sorted(k for k in scene.keys() if not k.startswith("_")),
     }
     result["checks"] = {
         "one armature per character": len(found) == len(skins) and len(skins) > 0,
         "every animation imported as an action": not missing and len(animations) > 0,
-        "frame range covers the snippet": scene.frame_start <= 1 and scene.frame_end >= frame_end_needed,
+        "the actions cover the whole snippet": action_end >= frame_end_needed - 1,
     }
     return result
 
@@ -121,8 +130,9 @@ def check_usd(path: Path) -> dict:
     return result
 
 
-def render_frames(path: Path, engine: str, size: tuple[int, int]) -> dict:
-    """The .glb's scene at three times, from a camera above one corner looking at the middle of the room."""
+def render_frames(path: Path, engine: str, size: tuple[int, int], duration: float) -> dict:
+    """The .glb's scene at three times of its ``duration`` (seconds), from a camera above one corner looking at
+    the middle of the room."""
     empty_scene()
     bpy.ops.import_scene.gltf(filepath=str(path))
     scene = bpy.context.scene
@@ -161,17 +171,17 @@ def render_frames(path: Path, engine: str, size: tuple[int, int]) -> dict:
     scene.render.resolution_x, scene.render.resolution_y = size
     scene.render.resolution_percentage = 100
     scene.render.image_settings.file_format = "PNG"
-    duration = scene.frame_end / fps
     IMAGES.mkdir(parents=True, exist_ok=True)
     shots = []
     for n, fraction in enumerate(SHOT_FRACTIONS, start=1):
-        frame = max(1, int(round(fraction * duration * fps)))
-        scene.frame_set(frame)
+        seconds = round(fraction * duration, 2)  # benchmarks/viewer_shots.py's times
+        frame = seconds * fps  # the importer keys time t at frame t × fps
+        scene.frame_set(int(frame), subframe=frame - int(frame))
         target = IMAGES / f"blender-{n}.png"
         scene.render.filepath = str(target)
         start = cpu_seconds()
         bpy.ops.render.render(write_still=True)
-        shots.append({"file": str(target.relative_to(ROOT)), "frame": frame, "seconds": round(frame / fps, 2),
+        shots.append({"file": str(target.relative_to(ROOT)), "frame": round(frame, 2), "seconds": seconds,
                       "render_cpu_seconds": round(cpu_seconds() - start, 2)})
     return {"engine": engine, "size": list(size), "frames": shots}
 
@@ -197,7 +207,7 @@ def main(argv=None) -> int:
         problems = []
         for engine in engines:
             try:
-                result["render"] = render_frames(glb, engine, (960, 600))
+                result["render"] = render_frames(glb, engine, (960, 600), result["glb"]["snippet_seconds"])
                 break
             except Exception as error:  # Workbench needs an OpenGL context, which a headless machine may lack
                 problems.append(f"{engine}: {error}")
@@ -208,7 +218,8 @@ def main(argv=None) -> int:
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     print(json.dumps({"checks": checks, "armatures": result["glb"]["armatures"], "actions": result["glb"]["actions"],
-                      "frame range": [result["glb"]["frame_start"], result["glb"]["frame_end"]],
+                      "scene frame range": [result["glb"]["frame_start"], result["glb"]["frame_end"]],
+                      "actions' end": result["glb"]["actions_frame_end"],
                       "usd": result.get("usd"), "render": result.get("render", result.get("render_problems"))},
                      indent=2))
     print(f"wrote {RESULTS.relative_to(ROOT)}")

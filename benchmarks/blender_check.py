@@ -171,6 +171,9 @@ def render_frames(path: Path, engine: str, size: tuple[int, int], duration: floa
     scene.render.resolution_x, scene.render.resolution_y = size
     scene.render.resolution_percentage = 100
     scene.render.image_settings.file_format = "PNG"
+    scene.render.image_settings.color_mode = "RGB"  # 8-bit RGB, compressed: a README picture, not a plate
+    scene.render.image_settings.color_depth = "8"
+    scene.render.image_settings.compression = 100
     IMAGES.mkdir(parents=True, exist_ok=True)
     shots = []
     for n, fraction in enumerate(SHOT_FRACTIONS, start=1):

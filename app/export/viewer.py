@@ -144,14 +144,9 @@ def _motion_data(motion) -> dict:
     if visible.any() and not visible.all():
         present = np.flatnonzero(visible)
         rotations = rotations[present[np.abs(present[None, :] - np.arange(len(rotations))[:, None]).argmin(axis=1)]]
-    rotations = _quaternions_y_up(rotations)
-    # each sample's quaternion in the hemisphere of the one before: slerp between them turns the short way
-    flip = np.ones(rotations.shape[:2])
-    for i in range(1, len(rotations)):
-        flip[i] = np.where(np.sum(rotations[i] * rotations[i - 1] * flip[i - 1][:, None], axis=1) < 0,
-                           -flip[i - 1], flip[i - 1])
+    # (three's Quaternion.slerpFlat turns the short way between two samples whatever their signs)
     return {"root": _rounded(gltf.to_y_up(gltf.fill_hidden(motion.root, visible))),
-            "rotations": _rounded(rotations * flip[..., None])}
+            "rotations": _rounded(_quaternions_y_up(rotations))}
 
 
 def viewer_data(snippet: Snippet, spec, animation, motions: dict | None = None) -> dict:

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dsl.descriptions import attachments
-from dsl.spec import Spec
+from dsl.spec import DEFAULT_GESTURES, Gesture, Spec
 from snippet.model import Snippet
 
 BONES: tuple[str, ...] = (
@@ -66,6 +66,8 @@ BLEND = 0.4  # seconds a change of posture takes
 STEP_LIFT = 0.07  # metres a swinging foot lifts at its highest
 TURN_TRAVEL = 0.15  # metres of gait per radian turned on the spot (turning is done in small steps)
 DOUBLE_SUPPORT = 0.2  # the part of a step both feet are on the floor
+SWING_SECONDS = 0.3  # the shortest swing of a foot: a quicker shift steps in time, not in distance
+LIFT_OFF = 0.12  # the part of a swing at each end where the foot only lifts (or sets down), not moving on
 MOVING = 1e-4  # metres (or radians) per sample above which an upright character counts as moving
 DENSE_FPS = 5.0  # samples per second from which the samples are an animation (below: the keyframes alone)
 REACH = 0.97  # the part of a limb's length IK stretches it to at most (a straight limb cannot be bent by IK)
@@ -328,9 +330,10 @@ def world_joints(motion: Motion) -> np.ndarray:
 
 # -- gestures: the arm cycles of statuses ------------------------------------------------------------------------
 
-# Each motion named in dsl.spec's GESTURE_MOTIONS: the hand's path relative to its shoulder, in the chest's frame
-# (x forward, y towards the body's middle, z up; metres at the reference stature): centre + a cos(2πφ) + b sin(2πφ)
-# over a cycle of `period` seconds; `both`: both hands do it (mirrored), else the gesture's arm.
+# Each motion of dsl.spec's GESTURE_MOTIONS (a spec's `gesture:` names one): the hand's path relative to its
+# shoulder, in the chest's frame (x forward, y towards the body's middle, z up; metres at the reference stature):
+# centre + a cos(2πφ) + b sin(2πφ) over a cycle of `period` seconds; `both`: both hands do it (mirrored), else the
+# gesture's arm.
 @dataclass(frozen=True)
 class GestureShape:
     centre: tuple[float, float, float]
@@ -340,7 +343,7 @@ class GestureShape:
 
 
 GESTURE_SHAPES: dict[str, GestureShape] = {
-    "to mouth": GestureShape((0.27, 0.1, -0.2), (-0.1, 0.06, 0.28)),  # from the table to the mouth and back
+    "to mouth": GestureShape((0.265, 0.11, -0.05), (-0.115, 0.06, 0.15)),  # from the plate to the mouth and back
     "stir": GestureShape((0.38, 0.1, -0.38), (0.06, 0.0, 0.0), (0.0, 0.06, 0.0)),
     "chop": GestureShape((0.38, 0.08, -0.4), (0.0, 0.0, 0.07)),
     "cut": GestureShape((0.4, 0.1, 0.0), (0.03, 0.0, 0.03), (0.0, 0.04, 0.0), both=True),  # hands at a head's height
@@ -357,41 +360,10 @@ GESTURE_SHAPES: dict[str, GestureShape] = {
 }
 
 
-@dataclass(frozen=True)
-class Gesture:
-    """What a status (or an interaction, for its source) makes a character's arms do: a motion of
-    :data:`GESTURE_SHAPES`, the arm (``right`` / ``left``; ``both`` motions use both) and the cycle's seconds."""
-
-    motion: str
-    arm: str = "right"
-    period: float = 2.0
-
-
-DEFAULT_GESTURES: dict[str, Gesture] = {
-    "eating": Gesture("to mouth", "right", 3.0), "drinking": Gesture("to mouth", "left", 4.0),
-    "ordering": Gesture("talk", "right", 2.0), "pouring": Gesture("pour", "right", 2.0),
-    "cooking": Gesture("stir", "right", 1.5), "chopping": Gesture("chop", "right", 0.5),
-    "presenting": Gesture("present", "right", 2.5), "pointing": Gesture("point", "right", 2.0),
-    "raising hand": Gesture("raise hand", "right", 2.0), "clapping": Gesture("clap", "right", 0.5),
-    "cutting": Gesture("cut", "right", 1.0), "combing": Gesture("cut", "right", 1.5),
-    "applying gel": Gesture("cut", "right", 2.0), "cutting hair": Gesture("cut", "right", 1.0),
-    "greeting": Gesture("wave", "right", 1.0), "writing": Gesture("write", "right", 1.0),
-    "reading": Gesture("read", "right", 4.0), "shaking": Gesture("shake", "right", 0.4),
-    "talk to": Gesture("talk", "right", 2.0), "talking": Gesture("talk", "right", 2.0),
-}
-
-
 def gestures_of(spec: Spec) -> dict[str, Gesture]:
-    """The gesture of each edge category name: the defaults, with what the spec's edge categories declare."""
-    table = dict(DEFAULT_GESTURES)
-    for name, edge in spec.edges.items():
-        own = getattr(edge, "gesture", None)
-        if own is not None:
-            if own.motion == "none":
-                table.pop(name, None)
-            else:
-                table[name] = Gesture(own.motion, own.arm, own.period)
-    return table
+    """The gesture of each edge category name the spec has or the defaults know (``Spec.gesture_of``)."""
+    names = sorted(set(spec.edges) | set(DEFAULT_GESTURES))
+    return {name: g for name in names if (g := spec.gesture_of(name)) is not None}
 
 
 # -- postures --------------------------------------------------------------------------------------------------
@@ -690,6 +662,7 @@ class _Poser:
         anchors = np.array([(h[0], h[1]) for h in self.rig.hands[:2]] + [(0.3, 0.15)] * (2 - len(self.rig.hands[:2])))
         side_of_anchor = [0 if a[1] <= 0 else 1 for a in anchors]
         c, s = np.cos(self.yaw), np.sin(self.yaw)
+        claims = []  # (held or passing, item, its hand per sample, its samples)
         for item_id in sorted(self.tracks):
             item = self.tracks[item_id]
             if item.kind == "character":
@@ -698,19 +671,22 @@ class _Poser:
             holding &= item.visible & self.visible
             if not holding.any():
                 continue
-            # passing into or out of the hand: free and visible next to a sample held
-            free = np.array([p is None for p in item.parent]) & item.visible
-            near = _cone_max(holding.astype(float), grasp) > 0
-            passing = free & near & ~holding
-            on = holding | passing
             rel = item.positions - self.pos
             lx, ly = c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]
-            for j in np.flatnonzero(on):
-                d = (anchors[:, 0] - lx[j]) ** 2 + (anchors[:, 1] - ly[j]) ** 2
-                hand = side_of_anchor[int(np.argmin(d))]
-                if not masks[hand, j]:
-                    masks[hand, j] = True
-                    targets[hand, j] = item.positions[j]
+            d = (anchors[None, :, 0] - lx[:, None]) ** 2 + (anchors[None, :, 1] - ly[:, None]) ** 2
+            hand = np.array(side_of_anchor)[np.argmin(d, axis=1)]
+            # passing into or out of the hand: free and visible next to a sample held, in that sample's hand
+            free = np.array([p is None for p in item.parent]) & item.visible & self.visible
+            passing = free & (_cone_max(holding.astype(float), grasp) > 0) & ~holding
+            hand = np.where(passing, _nearest_fill(hand.astype(float), holding).astype(int), hand)
+            claims.append((0, item, hand, holding))
+            claims.append((1, item, hand, passing))
+        # what a hand holds comes first; an item passing into or out of it only where it holds nothing
+        for _, item, hand, samples in sorted(claims, key=lambda claim: claim[0]):
+            for j in np.flatnonzero(samples):
+                if not masks[hand[j], j]:
+                    masks[hand[j], j] = True
+                    targets[hand[j], j] = item.positions[j]
         return targets, masks
 
     # -- the posture ----------------------------------------------------------------------------------------------
@@ -776,7 +752,7 @@ class _Poser:
         twist = _wrap(body_yaw - pelvis_yaw)
         hand_targets, hand_weights = self.hands(body_yaw, hips, sit)
         lean = self.lean(hips, pelvis, hand_targets, hand_weights, twist)
-        lean = np.where(lie > 0, 0.0, lean)
+        lean = np.where(lie >= 1.0, 0.0, lean)  # lying flat, no; getting up, it sits up to reach
         # each upper-body bone's world rotation: its heading (yaw about +z), then its pitch about its own left axis,
         # so that the head faces exactly the body's yaw plus the head's, however the spine bends
         nod = self.nod()
@@ -864,11 +840,10 @@ class _Poser:
         step_xy = np.linalg.norm(np.diff(self.pos[:, :2], axis=0), axis=1)
         step_turn = np.abs(np.diff(body_yaw))
         travel = step_xy + TURN_TRAVEL * s * step_turn
-        walking = np.array([lab == "walking" for lab in self.track.labels])
         moving = np.zeros(n, dtype=bool)
         moving[1:] |= travel > MOVING
         moving[:-1] |= travel > MOVING
-        moving = (moving | walking) & upright & self.visible & self.dense
+        moving = moving & upright & self.visible & self.dense  # a walker that waits on its way stands
         j = 0
         while j < n:
             if not moving[j]:
@@ -878,14 +853,16 @@ class _Poser:
             while k + 1 < n and moving[k + 1]:
                 k += 1
             start, end = max(j - 1, 0), min(k + 1, n - 1)
-            self._steps(feet, yaws, lift, start, end, travel, body_yaw, left, spread, ankle)
+            self._steps(feet, yaws, lift, start, end, travel, body_yaw, left, spread, upright & self.visible & ~moving)
             j = k + 1
         return feet, yaws, lift
 
-    def _steps(self, feet, yaws, lift, start, end, travel, body_yaw, left, spread, ankle):
+    def _steps(self, feet, yaws, lift, start, end, travel, body_yaw, left, spread, free):
         """Steps over samples start..end: plants every ``ell`` metres of travel, alternating feet (right first),
         the last foot closing beside the other at the end; each foot swings while the hips travel the part of a
-        step before it lands, and stays planted otherwise."""
+        step before it lands, and stays planted otherwise. A shift too quick for its steps (a swing of fewer than
+        :data:`SWING_SAMPLES`) steps in time instead, over as many of the ``free`` samples standing around it as it
+        needs: the feet step across while the body shifts."""
         dist = np.concatenate([[0.0], np.cumsum(travel[start:end])])
         total = dist[-1]
         if total < 1e-6:
@@ -906,9 +883,8 @@ class _Poser:
             y = body_yaw[idx[i0]] * (1 - w) + body_yaw[idx[i]] * w
             return p, np.array([-math.sin(y), math.cos(y)]), y
 
-        # plants: (foot, travel where it lands, swing from, swing to); both feet start where they stand
-        plants = [feet[0, start, :2].copy(), feet[1, start, :2].copy()]
-        plant_yaw = [body_yaw[start], body_yaw[start]]
+        # plants: (foot, travel where it lands, swing from, swing to); both feet start where they stand and end
+        # where they stand at the end
         steps = []
         for i in range(1, count + 2):
             foot = 0 if i % 2 else 1
@@ -920,20 +896,44 @@ class _Poser:
                 land = total
                 w0, w1 = total - (0.5 - DOUBLE_SUPPORT / 2) * ell, total
             steps.append((foot, land, w0, w1))
+        progress = dist
+        shortest = min(int(np.sum((dist >= w0) & (dist <= w1))) for _, _, w0, w1 in steps)
+        swing = max(2, int(round(SWING_SECONDS * self.fps)))
+        if shortest < swing and count == 1:  # a shift too quick to step in distance: step in time, longer
+            want = swing * (count + 1) + 2
+            before = after = 0
+            while end - start + before + after < want:
+                grew = False
+                if start - before - 1 >= 0 and free[start - before - 1]:
+                    before += 1
+                    grew = True
+                if end - start + before + after < want and end + after + 1 < self.n and free[end + after + 1]:
+                    after += 1
+                    grew = True
+                if not grew:
+                    break
+            start, end = start - before, end + after
+            idx = np.arange(start, end + 1)
+            dist = np.concatenate([np.zeros(before), dist, np.full(after, total)])
+            progress = np.linspace(0.0, total, len(idx))
+        stand_start, stand_end = feet[:, start, :2].copy(), feet[:, end, :2].copy()
+        plants = [stand_start[0], stand_start[1]]
+        plant_yaw = [body_yaw[start], body_yaw[start]]
         for foot, land, w0, w1 in steps:
             p, lft, y = at(land)
             sign = -1.0 if foot == 0 else 1.0
             target = p + sign * spread * lft
             if land >= total:
-                target = feet[foot, end, :2]
+                target = stand_end[foot]
                 y = body_yaw[end]
             a = plants[foot]
             ya = plant_yaw[foot]
-            for jj, d in zip(idx, dist, strict=True):
+            for jj, d in zip(idx, progress, strict=True):
                 if d < w0:
                     continue
                 u = 1.0 if d >= w1 else (d - w0) / max(w1 - w0, 1e-9)
-                e = float(_ease(u))
+                # the foot lifts before it moves and is down before it stops: no scuff over the floor
+                e = float(_ease((u - LIFT_OFF) / (1.0 - 2 * LIFT_OFF)))
                 feet[foot, jj, :2] = a + (target - a) * e
                 yaws[foot, jj] = ya + (y - ya) * e
                 lift[foot, jj] = STEP_LIFT * self.s * math.sin(math.pi * u) if u < 1.0 else 0.0
@@ -941,9 +941,9 @@ class _Poser:
         # a foot that has not stepped yet stays where it stood
         for foot in (0, 1):
             first = next((w0 for f, _, w0, _ in steps if f == foot), total)
-            for jj, d in zip(idx, dist, strict=True):
+            for jj, d in zip(idx, progress, strict=True):
                 if d < first:
-                    feet[foot, jj, :2] = feet[foot, start, :2]
+                    feet[foot, jj, :2] = stand_start[foot]
                     yaws[foot, jj] = body_yaw[start]
 
     def hands(self, body_yaw, hips, sit):

@@ -282,12 +282,12 @@ def test_the_figures_bones_are_where_the_skeleton_has_them(loaded, serve_food):
             got = _figure_joints(driver, node_id, float(animation.times[i]))
             error = np.linalg.norm(got - joints[i], axis=1).max()
             assert error < 0.01, (node_id, i, error)  # the page's data keeps 4 decimals of each quaternion
-        # between two samples (a twentieth of a second apart) the slerped pose lies between theirs: where the hips
-        # move most while no joint moves more than 5 cm in the step (a chord and an arc differ little there)
-        steps = np.linalg.norm(np.diff(joints, axis=0), axis=2)
-        smooth = np.flatnonzero((steps.max(axis=1) < 0.05) & motion.visible[:-1] & motion.visible[1:])
-        i = int(smooth[np.argmax(steps[smooth, 0])])
-        assert steps[i, 0] > 0.005, (node_id, steps[i, 0])  # a step that moves
+        # between two samples (a twentieth of a second apart) the slerped pose lies between theirs: where a joint
+        # moves most while none moves more than 5 cm in the step (a chord and an arc differ little there)
+        steps = np.linalg.norm(np.diff(joints, axis=0), axis=2).max(axis=1)
+        smooth = np.flatnonzero((steps < 0.05) & motion.visible[:-1] & motion.visible[1:])
+        i = int(smooth[np.argmax(steps[smooth])])
+        assert steps[i] > 0.01, (node_id, steps[i])  # a step that moves
         middle = _figure_joints(driver, node_id, float(animation.times[i] + animation.times[i + 1]) / 2)
         assert np.linalg.norm(middle - (joints[i] + joints[i + 1]) / 2, axis=1).max() < 0.01
 

@@ -14,6 +14,8 @@ What it measures, from the glTF file's own JSON as the truth it compares against
   seconds (CPU).
 * the .usda (where the folder has one): bpy.ops.wm.usd_import; armatures, skinned meshes, actions, the scene's
   frame range and rate as imported.
+* one .bvh (where the folder has them): bpy.ops.import_anim.bvh at scale 0.01; the armature, its bones, the
+  frames, the scene's rate and range as the importer sets them, the hips' height at the first frame.
 * three frames of the .glb's scene rendered (Workbench where Blender can draw here, else Cycles on the CPU) into
   docs/images/blender-<n>.png, at the times the README's viewer screenshots are taken.
 
@@ -130,6 +132,30 @@ def check_usd(path: Path) -> dict:
     return result
 
 
+def check_bvh(path: Path) -> dict:
+    """One character's .bvh through Blender's own BVH importer (scale 0.01: the file is in centimetres)."""
+    empty_scene()
+    text = path.read_text(encoding="utf-8")
+    frames = int(text.split("Frames:")[1].split()[0])
+    start = cpu_seconds()
+    bpy.ops.import_anim.bvh(filepath=str(path), global_scale=0.01, update_scene_fps=True, update_scene_duration=True)
+    seconds = cpu_seconds() - start
+    scene = bpy.context.scene
+    found = armatures()
+    action = found[0].animation_data.action if found and found[0].animation_data else None
+    # the hips' height at the first frame, in metres: the file's root position channel, read back by Blender
+    scene.frame_set(scene.frame_start)
+    hips = found[0].pose.bones[0] if found else None
+    height = (found[0].matrix_world @ hips.head).z if hips else None
+    return {"file": str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path),
+            "import_cpu_seconds": round(seconds, 2), "armatures": len(found),
+            "bones": len(found[0].data.bones) if found else 0, "frames_in_file": frames,
+            "action_frames": (round(action.frame_range[1] - action.frame_range[0] + 1, 2) if action else None),
+            "scene_fps": scene.render.fps / scene.render.fps_base,
+            "frame_start": scene.frame_start, "frame_end": scene.frame_end,
+            "hips_height_first_frame": round(height, 3) if height is not None else None}
+
+
 def render_frames(path: Path, engine: str, size: tuple[int, int], duration: float) -> dict:
     """The .glb's scene at three times of its ``duration`` (seconds), from a camera above one corner looking at
     the middle of the room."""
@@ -205,6 +231,9 @@ def main(argv=None) -> int:
     usda = folder / "snippet.usda"
     if usda.is_file():
         result["usd"] = check_usd(usda)
+    bvhs = sorted(folder.glob("*.bvh"))
+    if bvhs:
+        result["bvh"] = check_bvh(bvhs[0])
     if not args.no_render:
         engines = ["BLENDER_WORKBENCH", "CYCLES"] if args.engine == "auto" else [args.engine]
         problems = []
@@ -223,7 +252,8 @@ def main(argv=None) -> int:
     print(json.dumps({"checks": checks, "armatures": result["glb"]["armatures"], "actions": result["glb"]["actions"],
                       "scene frame range": [result["glb"]["frame_start"], result["glb"]["frame_end"]],
                       "actions' end": result["glb"]["actions_frame_end"],
-                      "usd": result.get("usd"), "render": result.get("render", result.get("render_problems"))},
+                      "usd": result.get("usd"), "bvh": result.get("bvh"),
+                      "render": result.get("render", result.get("render_problems"))},
                      indent=2))
     print(f"wrote {RESULTS.relative_to(ROOT)}")
     return 0 if result["passed"] else 1

@@ -7,12 +7,13 @@ glTF export), the animation samples of :func:`app.animation.animate` and the key
 
 Playback pauses at each keyframe, as in the paper's video, while the side panel shows that
 keyframe's graph (characters blue, objects red, edges coloured by category, statuses under their
-node) and every instance's animation label. The page exposes ``window.snippetViewer`` (``seek(t)``,
-``instancePosition(id)``, ``keyframe()``, ...) for tests and scripting. Where a character lies in bed,
-``postures.js`` (appended to the viewer's module only then) tips its figure back as the glTF export does, and
-adds ``snippetViewer.figure(id)`` and ``snippetViewer.recline(id)``. A room of its own outline (an L)
-brings ``outline.js`` (appended likewise): the floor and its half-metre grid follow the outline, not its
-bounding box.
+node) and every instance's animation label. Each character is an articulated figure, a three.js ``SkinnedMesh``
+on the skeleton of :mod:`app.export.skeleton` (its rig, its skinned body, and per sample the hips' place and every
+bone's rotation, slerped between samples), so it stands, walks, sits, lies, holds and gestures as the glTF, BVH and
+USD files have it. The page exposes ``window.snippetViewer`` (``seek(t)``, ``instancePosition(id)``,
+``keyframe()``, ``bones(id)``, ``figureBox(id)``, ...) for tests and scripting. A room of its own outline (an L)
+brings ``outline.js`` (appended to the viewer's module only then): the floor and its half-metre grid follow the
+outline, not its bounding box.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.export import gltf
+from app.export import gltf, skeleton
 from snippet.errors import UserError
 from snippet.model import Snippet
 from snippet.resources import shipped_root
@@ -118,8 +119,40 @@ def edge_colours(spec) -> dict[str, str]:
     return {name: EDGE_PALETTE[i % len(EDGE_PALETTE)] for i, name in enumerate(names)}
 
 
-def viewer_data(snippet: Snippet, spec, animation) -> dict:
-    """Everything the page shows, as plain JSON-ready data (positions in the project's z-up frame)."""
+def _quaternions_y_up(quats: np.ndarray) -> np.ndarray:
+    # the same turn in three's y-up frame: the axis mapped as a point is, (x, y, z) -> (x, z, -y)
+    quats = np.asarray(quats, dtype=float)
+    return np.stack([quats[..., 0], quats[..., 2], -quats[..., 1], quats[..., 3]], axis=-1)
+
+
+def _rig_data(rig, body) -> dict:
+    """A character category's skeleton and skinned body for three.js: bones, parents, rest offsets (y-up) and the
+    body mesh with four bone indices and weights per vertex (:func:`app.export.skeleton.body_mesh`)."""
+    return {"bones": list(rig.bones), "parents": [int(p) for p in rig.parents],
+            "offsets": _rounded(gltf.to_y_up(np.asarray(rig.offsets, dtype=float))),
+            "skin": {"positions": _rounded(gltf.to_y_up(body.positions)),
+                     "normals": _rounded(gltf.to_y_up(body.normals)), "indices": [int(i) for i in body.indices],
+                     "joints": [int(j) for j in np.asarray(body.joints).reshape(-1)],
+                     "weights": _rounded(body.weights)}}
+
+
+def _motion_data(motion) -> dict:
+    """One character's skeleton over the animation: the hips' world position (y-up) and every bone's local
+    rotation (y-up quaternions x, y, z, w) per sample; absent samples take the nearest present one."""
+    visible = np.asarray(motion.visible, dtype=bool)
+    rotations = np.asarray(motion.rotations, dtype=float)
+    if visible.any() and not visible.all():
+        present = np.flatnonzero(visible)
+        rotations = rotations[present[np.abs(present[None, :] - np.arange(len(rotations))[:, None]).argmin(axis=1)]]
+    # (three's Quaternion.slerpFlat turns the short way between two samples whatever their signs)
+    return {"root": _rounded(gltf.to_y_up(gltf.fill_hidden(motion.root, visible))),
+            "rotations": _rounded(_quaternions_y_up(rotations))}
+
+
+def viewer_data(snippet: Snippet, spec, animation, motions: dict | None = None) -> dict:
+    """Everything the page shows, as plain JSON-ready data (positions in the project's z-up frame; the characters'
+    skeletons in three's y-up one). ``motions``: the characters' :func:`app.export.skeleton.motions` of
+    ``animation``, made here when not given."""
     if snippet.venue != spec.venue:
         raise UserError(f"the snippet is for venue {snippet.venue!r}, the spec ({spec.path}) for {spec.venue!r}")
     times = np.asarray(animation.times, dtype=float)
@@ -132,6 +165,8 @@ def viewer_data(snippet: Snippet, spec, animation) -> dict:
         hold_ends = times[np.minimum(np.asarray(frames) + max(getattr(animation, "hold_frames", 1), 1) - 1,
                                      len(times) - 1)]
     character_names = sorted(name for name, c in spec.categories.items() if c.is_character)
+    if motions is None:
+        motions = skeleton.motions(snippet, spec, animation)
     categories, label_names, instances = {}, [], []
     real = snippet.fixed_ids
     for node_id, track in animation.tracks.items():
@@ -140,21 +175,15 @@ def viewer_data(snippet: Snippet, spec, animation) -> dict:
                             f"(it has: {', '.join(sorted(spec.categories))})")
         category = spec.categories[track.category]
         if track.category not in categories:
-            entry = {"kind": category.kind, "body": _mesh_data(gltf.category_parts(category)),
-                     "height": round(category.height, 4)}
-            if category.is_character:
+            entry = {"kind": category.kind, "height": round(category.height, 4)}
+            if category.is_character:  # an articulated figure: a three.js SkinnedMesh
                 colour = gltf.CHARACTER_COLOURS[character_names.index(track.category) % len(gltf.CHARACTER_COLOURS)]
-                head, nose = gltf.head_parts(category)
-                entry.update(colour=_hex(colour), head=_mesh_data(head), nose=_mesh_data(nose),
-                             headColour=_hex(tuple(min(1.0, c * 1.3) for c in colour[:3])),
-                             headAnchor=_rounded(gltf.to_y_up(np.array([[*category.head.offset,
-                                                                         category.head.height]]))))
+                rig = motions[node_id].rig
+                entry.update(colour=_hex(colour), **_rig_data(rig, skeleton.body_mesh(rig)))
             else:
+                entry["body"] = _mesh_data(gltf.category_parts(category))
                 entry["colour"] = _hex(gltf.FURNITURE_COLOUR if category.kind == "furniture" else gltf.ITEM_COLOUR)
             categories[track.category] = entry
-        if getattr(track, "recline", None) is not None and category.lying is not None:
-            # where a lying figure turns about: ahead of its centre and up (gltf.lying_pivot)
-            categories[track.category]["lying"] = [round(v, 4) for v in gltf.lying_pivot(category)]
         visible = np.asarray(track.visible, dtype=bool)
         labels = []
         for label in track.labels:
@@ -169,9 +198,8 @@ def viewer_data(snippet: Snippet, spec, animation) -> dict:
             "yaw": _rounded(gltf.fill_hidden(track.yaw, visible)),
             "head": _rounded(gltf.fill_hidden(track.head, visible)),
             "visible": [int(v) for v in visible], "labels": labels,
-            # how far laid down (1 lying in bed), only for a figure that lies: app/export/postures.js tips it
-            **({"recline": _rounded(gltf.fill_hidden(track.recline, visible))}
-               if getattr(track, "recline", None) is not None and category.lying is not None else {})})
+            # a character's skeleton samples: its posture (sitting, lying, walking ...) is in the bones' rotations
+            **(_motion_data(motions[node_id]) if category.is_character else {})})
     keyframes = []
     for frame in snippet.keyframes:
         keyframes.append({"nodes": [{"id": n.id, "category": n.category,
@@ -294,12 +322,10 @@ _PAGE = """<!doctype html>
 """
 
 
-def render_html(snippet: Snippet, spec, animation, *, three: Path | None = None) -> str:
-    """The complete page for a snippet, its spec and its animation."""
-    page = viewer_data(snippet, spec, animation)
+def render_html(snippet: Snippet, spec, animation, *, three: Path | None = None, motions: dict | None = None) -> str:
+    """The complete page for a snippet, its spec and its animation (``motions``: as :func:`viewer_data`)."""
+    page = viewer_data(snippet, spec, animation, motions)
     viewer = resources.files("app.export").joinpath("viewer.js").read_text(encoding="utf-8")
-    if any("recline" in inst for inst in page["instances"]):  # lying figures: the module that lays them down
-        viewer += "\n" + resources.files("app.export").joinpath("postures.js").read_text(encoding="utf-8")
     if "outline" in page:  # a room of its own outline: the module that lays its floor
         viewer += "\n" + resources.files("app.export").joinpath("outline.js").read_text(encoding="utf-8")
     if "</script" in viewer.lower() or "<!--" in viewer:

@@ -5,8 +5,10 @@ plain values. Each adapter prints what it wrote and returns the exit code; a use
 :class:`~snippet.errors.UserError`, which :func:`app.cli.main` prints as one message with exit code 2.
 
 The packages behind the commands that need torch (the generator), matplotlib (the pictures), or the animation,
-the check and the exports (scipy.ndimage, shapely) are imported inside those adapters, so that the other commands
-(``snippet compile``, ``instantiate``'s loading, the data commands) start without them.
+the check and the exports (scipy.ndimage, shapely) are imported inside those adapters, and only once the command's
+inputs are known to be there and well formed, so that ``snippet compile``, the data commands and every refusal of a
+bad input start without them (well under half a second: ``tests/test_startup.py`` checks what is imported). An
+activity no model knows is found in the checkpoints' headers without torch (:mod:`generator.header`).
 """
 
 from __future__ import annotations
@@ -18,8 +20,6 @@ import sys
 import time
 from pathlib import Path
 
-from constraints.compiler import check_descriptions, compile_constraints
-from constraints.errors import CompileError
 from dsl.describe import describe_categories, describe_rules, describe_templates
 from dsl.spec import load_spec
 from snippet import guard
@@ -38,8 +38,6 @@ from snippet.model import Snippet
 from snippet.progress import ProgressBar
 from snippet.resources import shipped_spec, shown_path
 from snippet.text import format_table
-from solver import pipeline
-from solver.backends import get_backend
 
 MAX_CONSTRAINTS = 10_000  # constraint instances of one keyframe file (1,136 for 64 instances in 8 keyframes: 45 s)
 
@@ -167,7 +165,6 @@ def play(args) -> int:
 def render(args) -> int:
     """``snippet render SNIPPET.json -o OUT/ [--spec SPEC.yaml] [--force] [--no-gif]``."""
     from app import run as end_to_end
-    from app.export import render as pictures  # matplotlib: only the commands that draw load it
 
     snippet = read_snippet(args.snippet)
     if snippet.poses is None:
@@ -182,6 +179,8 @@ def render(args) -> int:
     from app.export.gltf import check_within_reach
 
     check_within_reach(snippet, spec, args.snippet)  # a pose kilometres away would overflow the drawing
+    from app.export import render as pictures  # matplotlib: once the input is known good, and only to draw
+
     try:
         files = pictures.render_files(snippet, spec, gif=not args.no_gif)
     except UserError as error:
@@ -199,12 +198,11 @@ def _file_to_write(path: str) -> Path:
 
 def export(args) -> int:
     """``snippet export SNIPPET -o FILE.glb [--spec SPEC] [--keyframes-only]``."""
-    # what animates, checks and exports (scipy.ndimage, shapely): only the commands that do it load it
-    from app.animation import animate
     from app.export import gltf
 
     output = _file_to_write(args.output)
     snippet, spec = gltf.load_posed(args.snippet, args.spec)
+    from app.animation import animate  # scipy: once the input is known good
     samples = gltf.keyframe_samples(snippet, spec=spec) if args.keyframes_only else animate(snippet, spec)
     data = gltf.export_glb(snippet, spec, samples)
     atomic_write_bytes(output, data)
@@ -215,13 +213,12 @@ def export(args) -> int:
 
 def view(args) -> int:
     """``snippet view SNIPPET -o FILE.html [--spec SPEC]``."""
-    # what animates, checks and exports (scipy.ndimage, shapely): only the commands that do it load it
-    from app.animation import animate
     from app.export import gltf, viewer
 
     output = _file_to_write(args.output)
     three = viewer.find_three()  # before any work: a missing three.js is the user's set-up, not their snippet
     snippet, spec = gltf.load_posed(args.snippet, args.spec)
+    from app.animation import animate  # scipy: once the input is known good
     page = viewer.render_html(snippet, spec, animate(snippet, spec), three=three)
     atomic_write_text(output, page)
     print(f"wrote {output} ({len(page.encode('utf-8')) / 1e6:.1f} MB: {len(snippet.instance_ids)} instances, "
@@ -231,9 +228,12 @@ def view(args) -> int:
 
 def train(args) -> int:
     """``snippet train``."""
-    from generator import training  # torch: only the generator's commands load the generator
+    from generator.errors import DatasetError
 
     _file_to_write(args.out)  # before the data is read: a place that takes the checkpoint
+    # the data file's own checks (generator.dataset.read_dataset's first), before torch is imported
+    guard.regular_file(args.data, DatasetError, folder="is a folder, not a dataset file", limit=guard.MAX_DATA_BYTES)
+    from generator import training  # torch: only the generator's commands load the generator
 
     options = training.TrainingOptions(epochs=args.epochs, batch=args.batch, learning_rate=args.lr,
                                        patience=args.patience, seed=args.seed, hidden=args.hidden, rounds=args.rounds,
@@ -255,9 +255,6 @@ def train(args) -> int:
 
 def evaluate(args) -> int:
     """``snippet eval``: load the data and the models, evaluate, print the table (and write ``--json``)."""
-    # torch: only the generator's commands load the generator
-    from generator import evaluate as evaluation
-    from generator.checkpoint import load_model
     from generator.dataset import read_dataset
 
     if args.json and Path(args.json).is_dir():
@@ -268,13 +265,17 @@ def evaluate(args) -> int:
     sequences = read_dataset(args.data)
     if not sequences:
         raise UserError(f"{args.data}: the dataset holds no sequences")
-    models = {}
-    for option, path, name in (("--model", args.model, "model"), ("--ablation", args.ablation, "no temporal")):
-        if path is None:
-            continue
+    given = [(option, path, name) for option, path, name in (("--model", args.model, "model"),
+                                                              ("--ablation", args.ablation, "no temporal"))
+             if path is not None]
+    for option, path, _ in given:
         if not Path(path).is_file():
             raise UserError(f"{path}: no such model file ({option})")
-        models[name] = load_model(path)
+    # torch: only the generator's commands load the generator, once their inputs are known to be there
+    from generator import evaluate as evaluation
+    from generator.checkpoint import load_model
+
+    models = {name: load_model(path) for _, path, name in given}
     for name, model in models.items():
         if not set(model.labels) & {s.snippet.label for s in sequences}:
             raise UserError(f"the {name} knows the labels {', '.join(model.labels)}; {args.data} has none of them")
@@ -379,13 +380,19 @@ def data_moma(args) -> int:
 def generate(args) -> int:
     """``snippet generate --activity LABEL -o FILE [--model M] [--seed N] [--temperature T] [--init PARTIAL]
     [--spec SPEC]``: with ``--spec``, the first sample that venue spec accepts (:func:`app.run.draw_accepted`)."""
+    from generator.header import check_model_file, shipped_model_for
+
+    _file_to_write(args.output)
+    spec = load_spec(args.spec) if args.spec else None  # a mistake in the spec, before the model is read
+    if args.model:
+        check_model_file(args.model)  # before torch is imported
+    else:
+        shipped_model_for(args.activity)  # an unknown activity, from the files' headers: before torch is imported
     # torch: only the generator's commands load the generator
     from generator.checkpoint import default_model_for, load_model
     from generator.errors import GenerationError
     from generator.sampling import Sampler
 
-    _file_to_write(args.output)
-    spec = load_spec(args.spec) if args.spec else None  # a mistake in the spec, before the model is read
     model = load_model(args.model) if args.model else default_model_for(args.activity)
     venue = model.vocabulary.venue_of(args.activity) if args.activity in model.labels else None
     if spec is not None and venue is not None:
@@ -492,6 +499,10 @@ def compile_spec(args) -> int:
 
 
 def _load_for(spec_path: str, keyframes_path: str):
+    # the constraint compiler (and through it numpy's linear algebra): only for the commands that compile keyframes
+    from constraints.compiler import check_descriptions, compile_constraints
+    from constraints.errors import CompileError
+
     spec = load_spec(spec_path)
     snippet = read_snippet(keyframes_path)
     if snippet.venue != spec.venue:
@@ -513,15 +524,18 @@ def _load_for(spec_path: str, keyframes_path: str):
 
 def instantiate(args) -> int:
     """``snippet instantiate KEYFRAMES --spec SPEC -o OUT [--backend B] [--stages S] [--seed N] ...``."""
-    # what animates, checks and exports (scipy.ndimage, shapely): only the commands that do it load it
-    from app.check import check_snippet, format_verdict
-    from app.run import SUMMARY_FAILURES
+    from solver import pipeline
+    from solver.backends import get_backend
 
     get_backend(args.backend)  # an unknown name fails before any work
     for output in (args.output, args.report):
         if output:
             _file_to_write(output)
     spec, snippet, compiled = _load_for(args.spec, args.keyframes)
+    # what checks (shapely, scipy): once the inputs are known good
+    from app.check import check_snippet, format_verdict
+    from app.run import SUMMARY_FAILURES
+
     iterations = args.iterations or (pipeline.DEFAULT_ITERATIONS if args.backend == "anneal" else 100)
     bar = None if args.quiet else ProgressBar(iterations, f"instantiating ({args.backend})")
     offset = {"2d": 0}
@@ -550,8 +564,6 @@ def instantiate(args) -> int:
 def check(args) -> int:
     """``snippet check OUT/ | SNIPPET.json [--spec SPEC] [--json] [--keyframes-only] [--tolerance M]``: the
     independent verdict; exit 0 when it passes, 1 when it finds failures (2 for bad input, as everywhere)."""
-    # what animates, checks and exports (scipy.ndimage, shapely): only the commands that do it load it
-    from app.check import check_snippet, format_verdict
     from app.export import gltf
 
     path = Path(args.snippet)
@@ -566,6 +578,8 @@ def check(args) -> int:
     if not args.tolerance >= 0:
         raise UserError(f"--tolerance must be 0 or more metres, got {args.tolerance}")
     snippet, spec = gltf.load_posed(str(path), spec_path)
+    from app.check import check_snippet, format_verdict  # shapely, scipy: once the input is known good
+
     verdict = check_snippet(snippet, spec, tolerance=args.tolerance, walks=not args.keyframes_only)
     if args.json:
         print(json.dumps({"snippet": str(path), "spec": shown_path(spec.path), **verdict.to_dict()}, indent=2))

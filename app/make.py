@@ -169,9 +169,6 @@ def make_snippet(activity: str, seed: int, *, venue: str | None = None, spec: st
         Bad input (an unknown activity or venue, a spec of another venue); :class:`NoFit`: no draw of the
         generator that the venue's spec accepts.
     """
-    # what animates, checks and exports (scipy.ndimage, shapely): loaded by the runs that do it
-    from app.animation import animate
-    from app.check import check_snippet
     from solver import pipeline
 
     formats = parse_formats(formats)
@@ -185,6 +182,9 @@ def make_snippet(activity: str, seed: int, *, venue: str | None = None, spec: st
     inputs = load(activity, venue=venue, spec=spec, model=model, scene=scene, html="html" in formats)
     loaded, spec_path, spec_, scene_ = inputs.model, inputs.spec_path, inputs.spec, inputs.scene
     phases.done(inputs.note)
+    # what animates and checks (scipy.ndimage, shapely): after the inputs, so that a bad one is refused at once
+    from app.animation import animate
+    from app.check import check_snippet
 
     phases.start("generate", f"generating keyframe descriptions for {activity!r} (seed {seed})"
                  + (" around the real scene" if scene_ else ""))

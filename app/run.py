@@ -42,10 +42,10 @@ from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING, TypeVar
 
-from app.check import format_verdict
 from app.scene import locks_for, read_scene
 from constraints.compiler import CompiledConstraints, check_descriptions, compile_constraints
 from dsl.spec import load_spec
+from generator.header import check_model_file, labels_of, shipped_model_for
 from snippet import guard
 from snippet.errors import UserError
 from snippet.model import KeyframeDescription
@@ -259,6 +259,8 @@ def summary(out: Path, report: dict, lines: list[str], seconds: float, verdict=N
     rows.append(f"constraints met (the solver's costs): {c['satisfied']}/{c['total']} "
                 f"({c['satisfied'] / max(c['total'], 1):.1%})")
     if verdict is not None:
+        from app.check import format_verdict  # shapely and scipy: not for a run refused before any work
+
         rows.append(format_verdict(verdict, limit=SUMMARY_FAILURES))
     problems = report.get("animation", {}).get("problems", [])
     if problems:
@@ -316,6 +318,14 @@ def check_output(out: Path, force: bool) -> None:
 
 
 def _load_model(activity: str, model_path: str | None) -> _Model:
+    # an activity no model knows is found in the checkpoints' headers, before torch is imported (seconds)
+    if model_path:
+        check_model_file(model_path)
+        labels = labels_of(model_path)
+        if labels is not None and activity not in labels:
+            raise UserError(f"unknown activity {activity!r}; {model_path} knows: {', '.join(repr(x) for x in labels)}")
+    else:
+        shipped_model_for(activity)
     from generator.checkpoint import default_model_for, load_model  # torch: loaded when a model is
 
     if model_path:

@@ -7,6 +7,8 @@ tokens, shifted to the place of the expression inside the spec file.
 from __future__ import annotations
 
 import math
+import os
+import stat
 from dataclasses import dataclass, field
 from functools import cache
 from importlib import resources
@@ -42,11 +44,32 @@ class Origin:
         return self.line + line - 1, column
 
 
+CACHE_ENV = "SNIPPET_CACHE"  # a folder for the parser tables (default: $XDG_CACHE_HOME or ~/.cache, activity-snippets)
+
+
+def _cache_file() -> str | bool:
+    """Where Lark keeps the grammar's LALR tables between processes, or False where no folder of this user's
+    takes them. Building them is a fifth of a second, every process that reads a spec; the file is keyed by the
+    grammar's, the options' and Lark's hash (Lark checks it and builds again when any changed), and lies in a
+    folder only this user can write, since Lark reads it with pickle."""
+    base = os.environ.get(CACHE_ENV) or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "activity-snippets")
+    try:
+        os.makedirs(base, mode=0o700, exist_ok=True)
+        info = os.stat(base)
+        if not stat.S_ISDIR(info.st_mode) or info.st_uid != os.getuid() or info.st_mode & 0o022 \
+                or not os.access(base, os.W_OK):
+            return False
+    except (OSError, AttributeError):  # no home, a read-only one; no getuid off POSIX
+        return False
+    return os.path.join(base, "expressions.lark.tables")
+
+
 @cache
 def _parser() -> lark.Lark:
     grammar = resources.files("dsl").joinpath("expressions.lark").read_text()
     return lark.Lark(grammar, start=["expr", "cond"], parser="lalr", propagate_positions=True,
-                     maybe_placeholders=True)
+                     maybe_placeholders=True, cache=_cache_file())
 
 
 _TOKEN_NAMES = {

@@ -24,10 +24,10 @@ import torch
 
 from generator.encoding import encode, transition_nll
 from generator.errors import CheckpointError, GenerationError
+from generator.header import check_model_file, shipped_model_for, unknown_activity
 from generator.model import MAX_VOCABULARY, GraphGenerator, ModelConfig
 from generator.sampling import generate
 from generator.vocabulary import GeneratorVocabulary
-from snippet import guard
 from snippet.io import atomic_write_bytes
 from snippet.model import KeyframeDescription
 from snippet.resources import models_folder, shipped_models
@@ -61,11 +61,7 @@ def save_checkpoint(path: str | Path, model: GraphGenerator, training: dict, res
 def read_checkpoint(path: str | Path) -> dict:
     """Load and check a checkpoint file's plain data (no model built)."""
     path = Path(path)
-    if not path.exists():
-        raise CheckpointError(f"{path}: no such model file")
-    if path.is_dir():
-        raise CheckpointError(f"{path}: is a folder, not a model file")
-    guard.regular_file(path, CheckpointError, limit=guard.MAX_DATA_BYTES)  # no device, no FIFO, a bounded size
+    check_model_file(path)
     try:
         with warnings.catch_warnings():  # torch's remarks on foreign pickles: the message below says it all
             warnings.simplefilter("ignore")
@@ -190,7 +186,13 @@ def load_model(path: str | Path) -> TrainedGenerator:
 
 
 def default_model_for(label: str) -> TrainedGenerator:
-    """The shipped model that knows ``label``; an unknown label lists every shipped label."""
+    """The shipped model that knows ``label``; an unknown label lists every shipped label.
+
+    The labels are looked up in the files' headers first (:func:`generator.header.shipped_model_for`, no
+    weights read), so only the model that knows the label is loaded."""
+    path = shipped_model_for(label)
+    if path is not None:
+        return load_model(path)
     known: list[str] = []
     for path in shipped_models():
         model = load_model(path)
@@ -199,5 +201,4 @@ def default_model_for(label: str) -> TrainedGenerator:
         known.extend(model.labels)
     if not known:
         raise GenerationError(f"no default models in {models_folder()}; run `make models` or give a checkpoint")
-    raise GenerationError(f"unknown activity {label!r}; the default models know: "
-                          f"{', '.join(repr(x) for x in sorted(set(known)))}")
+    raise unknown_activity(label, known)

@@ -448,42 +448,120 @@ def _setup_scene_axes(ax, spec: Spec, bounds: tuple[float, float, float, float])
 # -- keyframe pictures -------------------------------------------------------------------------------------------
 
 
-def keyframe_figure(snippet: Snippet, spec: Spec, k: int, animation: Animation, layout, colours,
-                    bounds: tuple[float, float, float, float]) -> Figure:
-    """The graph of keyframe k beside its instantiated scene (``bounds``: the part of the room shown),
-    with a legend underneath."""
-    categories = _categories(snippet, spec)
-    frame = snippet.keyframes[k]
-    fig = Figure(figsize=(11, 5.5), dpi=DPI)
-    graph_ax, scene_ax = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.25]})
-    draw_graph(graph_ax, frame, layout, spec, colours)
-    graph_ax.set_title(f"keyframe {k + 1} of {len(snippet.keyframes)}: description", fontsize=9)
-    _setup_scene_axes(scene_ax, spec, bounds)
-    i = int(animation.keyframe_frames[k])
-    attachments = {node_id: (t.parent[i], t.anchors[i]) for node_id, t in animation.tracks.items()
-                   if t.visible[i] and t.parent[i] is not None}
-    rows = {node_id: pose_row(pose) for node_id, pose in snippet.poses[k].items()}
-    reclines = {node_id: float(t.recline[i]) for node_id, t in animation.tracks.items()
-                if getattr(t, "recline", None) is not None and t.visible[i]}
-    paint_matplotlib(scene_ax, scene_marks(categories, rows, attachments,
-                                           {n.id: ", ".join(sorted(frame.statuses(n.id))) for n in frame.nodes},
-                                           real=snippet.fixed_ids, reclines=reclines))
-    scene_ax.set_title(f"instantiated ({snippet.venue})", fontsize=9)
+def keyframe_handles(snippet: Snippet, colours: Mapping[str, str]) -> list:
+    """The legend of every keyframe picture of ``snippet`` (its keyframe descriptions are enough)."""
     handles = legend_handles(snippet, colours)
     handles += [Line2D([], [], color=BODY_COLOUR, marker=">", ls="", label="body direction"),
                 Line2D([], [], color=HEAD_COLOUR, lw=2, label="head direction"),
                 Line2D([], [], color=ATTACH_COLOUR, lw=1.2, marker="o", ms=3, label="held (at the hand)"),
                 patches.Patch(fc=FURNITURE_FILL, ec=CHARACTER_COLOUR, lw=2, label="occupied seat")]
-    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 7), fontsize=7, frameon=False)
-    fig.suptitle(f"{snippet.label!r}", fontsize=10)
-    fig.subplots_adjust(left=0.02, right=0.98, top=0.91, bottom=0.14, wspace=0.08)
-    return fig
+    return handles
 
 
-def _figure_image(fig: Figure) -> Image.Image:
-    canvas = FigureCanvasAgg(fig)
-    canvas.draw()
-    return Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy())
+class KeyframePicture:
+    """The graph of keyframe k beside its instantiated scene, with a legend underneath, drawn in two steps.
+
+    :meth:`draw_description` draws the figure's background and the description's panel, which need only the
+    keyframe descriptions (``snippet`` may have no poses yet: ``snippet run`` draws them while the solver places
+    the instances); :meth:`draw_scene` then draws the scene's panel, the title and the legend over a copy of that.
+    Agg paints one artist after the other into one buffer, and the figure's drawing order is patch, description,
+    scene, title, legend, so the two steps give the very pixels of drawing the figure whole."""
+
+    def __init__(self, snippet: Snippet, spec: Spec, k: int, layout, colours, handles: list):
+        self.k = k
+        self.fig = fig = Figure(figsize=(11, 5.5), dpi=DPI)
+        self.graph_ax, self.scene_ax = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.25]})
+        draw_graph(self.graph_ax, snippet.keyframes[k], layout, spec, colours)
+        self.graph_ax.set_title(f"keyframe {k + 1} of {len(snippet.keyframes)}: description", fontsize=9)
+        self.legend = fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 7), fontsize=7,
+                                 frameon=False)
+        self.title = fig.suptitle(f"{snippet.label!r}", fontsize=10)
+        fig.subplots_adjust(left=0.02, right=0.98, top=0.91, bottom=0.14, wspace=0.08)
+        self.canvas = FigureCanvasAgg(fig)
+        self.saved = None
+
+    def draw_description(self) -> None:
+        """The background and the description's panel, kept for :meth:`draw_scene`."""
+        later = (self.scene_ax, self.title, self.legend)
+        for artist in later:
+            artist.set_visible(False)
+        renderer = self.canvas.get_renderer()
+        renderer.clear()
+        self.fig.draw(renderer)
+        self.saved = renderer.copy_from_bbox(self.fig.bbox)
+        for artist in later:
+            artist.set_visible(True)
+
+    def draw_scene(self, snippet: Snippet, spec: Spec, animation: Animation,
+                   bounds: tuple[float, float, float, float]) -> Image.Image:
+        """The whole picture: the instantiated scene of keyframe k (``bounds``: the part of the room shown) over
+        what :meth:`draw_description` drew."""
+        if self.saved is None:
+            self.draw_description()
+        k, scene_ax = self.k, self.scene_ax
+        categories = _categories(snippet, spec)
+        frame = snippet.keyframes[k]
+        _setup_scene_axes(scene_ax, spec, bounds)
+        i = int(animation.keyframe_frames[k])
+        attachments = {node_id: (t.parent[i], t.anchors[i]) for node_id, t in animation.tracks.items()
+                       if t.visible[i] and t.parent[i] is not None}
+        rows = {node_id: pose_row(pose) for node_id, pose in snippet.poses[k].items()}
+        reclines = {node_id: float(t.recline[i]) for node_id, t in animation.tracks.items()
+                    if getattr(t, "recline", None) is not None and t.visible[i]}
+        paint_matplotlib(scene_ax, scene_marks(categories, rows, attachments,
+                                               {n.id: ", ".join(sorted(frame.statuses(n.id))) for n in frame.nodes},
+                                               real=snippet.fixed_ids, reclines=reclines))
+        scene_ax.set_title(f"instantiated ({snippet.venue})", fontsize=9)
+        drawn = (self.fig.patch, self.graph_ax)
+        for artist in drawn:
+            artist.set_visible(False)
+        renderer = self.canvas.get_renderer()
+        renderer.restore_region(self.saved)
+        self.fig.draw(renderer)
+        for artist in drawn:
+            artist.set_visible(True)
+        return Image.fromarray(np.asarray(renderer.buffer_rgba())[..., :3].copy())
+
+
+class KeyframePictures:
+    """Every keyframe picture of a snippet (:class:`KeyframePicture`), the descriptions' halves drawable from its
+    keyframe descriptions alone, before its poses exist."""
+
+    def __init__(self, snippet: Snippet, spec: Spec):
+        self.snippet, self.spec = snippet, spec
+        self.layout = graph_layout(snippet)
+        self.colours = edge_colours(spec)
+        self.handles = keyframe_handles(snippet, self.colours)
+        self.pictures: dict[int, KeyframePicture] = {}
+
+    def picture(self, k: int) -> KeyframePicture:
+        if k not in self.pictures:
+            self.pictures[k] = KeyframePicture(self.snippet, self.spec, k, self.layout, self.colours, self.handles)
+        return self.pictures[k]
+
+    def draw_descriptions(self, keyframes: Sequence[int] | None = None) -> None:
+        for k in range(len(self.snippet.keyframes)) if keyframes is None else keyframes:
+            self.picture(k).draw_description()
+
+    def images(self, posed: Snippet, animation: Animation, keyframes: Sequence[int] | None = None,
+               done=None) -> list[Image.Image]:
+        """The pictures of ``keyframes`` (default: all) of ``posed``, the snippet with poses whose keyframe
+        descriptions these are; ``done(k, image)`` is told of each as it is drawn."""
+        if posed.keyframes != self.snippet.keyframes or posed.label != self.snippet.label:
+            raise ValueError("the posed snippet's keyframe descriptions are not those drawn")
+        categories = _categories(posed, self.spec)
+        out = []
+        for k in range(len(posed.poses)) if keyframes is None else keyframes:
+            frame = posed.poses[k]
+            # each keyframe's own view: one for all would shrink a scene to the far end of the longest walk
+            bounds = scene_bounds(self.spec, categories, np.array([p.position[:2] for p in frame.values()]),
+                                  list(frame))
+            image = self.picture(k).draw_scene(posed, self.spec, animation, bounds)
+            self.pictures.pop(k)  # a figure is drawn once: its memory goes back
+            out.append(image)
+            if done is not None:
+                done(k, image)
+        return out
 
 
 def png_bytes(image: Image.Image) -> bytes:
@@ -497,17 +575,7 @@ def keyframe_images(snippet: Snippet, spec: Spec, animation: Animation,
                     keyframes: Sequence[int] | None = None) -> list[Image.Image]:
     """Each keyframe's picture (``keyframes``: only those, by index; each picture is the same whichever are
     drawn, so two processes can share them out)."""
-    layout = graph_layout(snippet)
-    colours = edge_colours(spec)
-    categories = _categories(snippet, spec)
-    images = []
-    chosen = range(len(snippet.poses)) if keyframes is None else keyframes
-    for k in chosen:
-        frame = snippet.poses[k]
-        # each keyframe's own view: one for all would shrink a scene to the far end of the longest walk
-        bounds = scene_bounds(spec, categories, np.array([p.position[:2] for p in frame.values()]), list(frame))
-        images.append(_figure_image(keyframe_figure(snippet, spec, k, animation, layout, colours, bounds)))
-    return images
+    return KeyframePictures(snippet, spec).images(snippet, animation, keyframes)
 
 
 def grid_image(images: list[Image.Image], columns: int = 2) -> Image.Image:

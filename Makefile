@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install browser run test lint fuzz bench bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch data models eval venues clean
+.PHONY: install browser run test lint fuzz bench bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch bench-run data models eval venues clean
 
 install: $(STAMP)
 
@@ -60,6 +60,12 @@ bench-plausibility: $(STAMP)
 # loading and checking a generated spec of 10 to 400 node categories and 30 edge categories
 bench-spec-size: $(STAMP)
 	$(PY) benchmarks/bench_spec_size.py
+
+# the main job (`make run`'s snippet) from the shell, wall and CPU per phase, and the start-up of --help, compile
+# and refusals of bad input (median of 5); BASELINE=main also measures that revision, alternately, and compares
+# the files byte for byte; results in benchmarks/results/run.json
+bench-run: $(STAMP)
+	$(PY) benchmarks/bench_run.py $(if $(BASELINE),--baseline $(BASELINE))
 
 # snippets per hour of `snippet batch` (dataset-only and complete, 1 and 2 workers, process pool and Ray), Ray's
 # overhead per task, the projection for 100,000 snippets; results in benchmarks/results/batch.json

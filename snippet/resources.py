@@ -79,16 +79,35 @@ def shown_path(path: str | Path) -> str:
         return str(path)
 
 
+# libyaml's parser where PyYAML has it: the same data, a tenth of the time (every run reads every shipped spec)
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+_VENUES: dict[tuple, dict[str, Path]] = {}  # each folder's answer, kept while none of its files changes
+
+
 def _shipped(folder: Path) -> dict[str, Path]:
+    paths = sorted(folder.glob("*.yaml"))
+    key = (str(folder), *((p.name, *_stamp(p)) for p in paths))
+    if key in _VENUES:
+        return dict(_VENUES[key])
     specs: dict[str, Path] = {}
-    for path in sorted(folder.glob("*.yaml")):
+    for path in paths:
         try:
-            venue = (yaml.safe_load(path.read_text(encoding="utf-8")) or {}).get("venue")
-        except (OSError, yaml.YAMLError):
+            data = yaml.load(path.read_text(encoding="utf-8"), Loader=_LOADER) or {}
+            venue = data.get("venue") if isinstance(data, dict) else None
+        except (OSError, yaml.YAMLError, UnicodeDecodeError):
             continue  # a broken shipped spec is reported by load_spec when someone asks for it by path
         if isinstance(venue, str):
             specs.setdefault(venue, path)  # the first file (by name) of a venue wins
-    return specs
+    _VENUES[key] = specs
+    return dict(specs)
+
+
+def _stamp(path: Path) -> tuple[int | None, int | None]:
+    try:
+        info = path.stat()
+    except OSError:
+        return None, None
+    return info.st_mtime_ns, info.st_size
 
 
 def shipped_specs(folder: Path | None = None) -> dict[str, Path]:

@@ -296,3 +296,33 @@ def test_a_sample_the_spec_refuses_is_drawn_again_from_the_same_stream(monkeypat
     assert len(drawn.compiled.constraints) > 0
     with pytest.raises(UserError, match=r"is attached to both .* \(and 1 more draws failed too\)"):
         draw_keyframes(None, LABEL, 7, MAX_KEYFRAMES, spec, draws=2)
+
+
+def test_the_drawing_process_ends_with_a_run_that_fails_before_the_pictures(model, seed, tmp_path, monkeypatch):
+    """`snippet run` draws its pictures in a second process started after loading; a run that fails midway
+    leaves neither that process nor a folder."""
+    import multiprocessing
+
+    from app import run as end_to_end
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("the solver broke")
+
+    monkeypatch.setattr(end_to_end, "instantiate_keyframes", broken)
+    with pytest.raises(RuntimeError, match="the solver broke"):
+        _run(tmp_path / "out", "--quiet", model=model, seed=seed)
+    assert multiprocessing.active_children() == [] and list(tmp_path.iterdir()) == []
+
+
+def test_a_failure_in_the_drawing_process_is_the_runs(model, seed, tmp_path, monkeypatch):
+    import multiprocessing
+
+    from app.export import render
+
+    def broken(self, *args, **kwargs):
+        raise ValueError("the drawing broke")
+
+    monkeypatch.setattr(render.KeyframePictures, "images", broken)  # inherited by the forked drawing process
+    with pytest.raises(ValueError, match="the drawing broke"):
+        _run(tmp_path / "out", "--quiet", model=model, seed=seed)
+    assert multiprocessing.active_children() == [] and list(tmp_path.iterdir()) == []

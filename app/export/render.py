@@ -366,6 +366,7 @@ class PilPainter:
         self.scale = float(np.hypot(*self.ex))  # pixels per metre
         self.points_px = dpi / 72.0
         self.fonts: dict[float, ImageFont.FreeTypeFont] = {}
+        self.ink: dict[str | None, int | str | None] = {}  # a colour's palette index (:meth:`inks`)
 
     def px(self, point) -> tuple[float, float]:
         x, y = point
@@ -378,27 +379,38 @@ class PilPainter:
             self.fonts[size] = ImageFont.truetype(path, max(6, int(round(size * self.points_px))))
         return self.fonts[size]
 
+    def inks(self, image: Image.Image) -> None:
+        """Use the palette indices of ``image``'s colours (a palette image whose copies are painted): PIL looks a
+        colour's name up in a frame's palette at every mark, rebuilding the palette's index for every copy;
+        the index is the same, the pixels too."""
+        for colour in (*MARK_COLOURS, "white"):
+            rgb = ImageColor.getrgb(colour)
+            if rgb in image.palette.colors:  # never one the painting would add to a frame's palette
+                self.ink[colour] = image.palette.getcolor(rgb, image)
+
     def paint(self, image: Image.Image, marks: list[Mark]):
         draw = ImageDraw.Draw(image)
+        ink = self.ink
         for m in marks:
             width = max(1, int(round(m.width * self.points_px)))
+            fill, edge = ink.get(m.fill, m.fill), ink.get(m.edge, m.edge)
             if m.kind == "polygon":
-                draw.polygon([self.px(p) for p in m.points], fill=m.fill, outline=m.edge,
+                draw.polygon([self.px(p) for p in m.points], fill=fill, outline=edge,
                              width=width if m.edge else 0)
             elif m.kind == "circle":
                 cx, cy = self.px(m.points[0])
                 r = m.radius * self.scale
-                draw.ellipse((cx - r, cy - r, cx + r, cy + r), fill=m.fill, outline=m.edge,
+                draw.ellipse((cx - r, cy - r, cx + r, cy + r), fill=fill, outline=edge,
                              width=width if m.edge else 0)
             elif m.kind == "line":
-                draw.line([self.px(p) for p in m.points], fill=m.edge, width=width)
+                draw.line([self.px(p) for p in m.points], fill=edge, width=width)
             else:
                 at = self.px(m.points[0])
                 font = self.font(m.size)
                 if m.box:
                     left, top, right, bottom = draw.textbbox(at, m.text, font=font, anchor=m.anchor)
-                    draw.rectangle((left - 2, top - 1, right + 2, bottom + 1), fill="#ffffff")
-                draw.text(at, m.text, fill=m.edge, font=font, anchor=m.anchor)
+                    draw.rectangle((left - 2, top - 1, right + 2, bottom + 1), fill=ink.get("#ffffff", "#ffffff"))
+                draw.text(at, m.text, fill=edge, font=font, anchor=m.anchor)
 
 
 def scene_bounds(spec: Spec, categories: Mapping[str, Category], points: np.ndarray, ids: list[str],
@@ -493,9 +505,9 @@ class KeyframePicture:
             artist.set_visible(True)
 
     def draw_scene(self, snippet: Snippet, spec: Spec, animation: Animation,
-                   bounds: tuple[float, float, float, float]) -> Image.Image:
+                   bounds: tuple[float, float, float, float], legend: dict | None = None) -> Image.Image:
         """The whole picture: the instantiated scene of keyframe k (``bounds``: the part of the room shown) over
-        what :meth:`draw_description` drew."""
+        what :meth:`draw_description` drew (``legend``: :meth:`_draw_legend`'s, shared by a snippet's pictures)."""
         if self.saved is None:
             self.draw_description()
         k, scene_ax = self.k, self.scene_ax
@@ -512,15 +524,47 @@ class KeyframePicture:
                                                {n.id: ", ".join(sorted(frame.statuses(n.id))) for n in frame.nodes},
                                                real=snippet.fixed_ids, reclines=reclines))
         scene_ax.set_title(f"instantiated ({snippet.venue})", fontsize=9)
-        drawn = (self.fig.patch, self.graph_ax)
-        for artist in drawn:
+        hidden = (self.fig.patch, self.graph_ax, self.legend)  # drawn before, and the legend: drawn last, below
+        for artist in hidden:
             artist.set_visible(False)
         renderer = self.canvas.get_renderer()
         renderer.restore_region(self.saved)
         self.fig.draw(renderer)
-        for artist in drawn:
+        for artist in hidden:
             artist.set_visible(True)
+        self._draw_legend(renderer, legend)
         return Image.fromarray(np.asarray(renderer.buffer_rgba())[..., :3].copy())
+
+    def _draw_legend(self, renderer, kept: dict | None) -> None:
+        """The legend, the figure's last artist: the same for every keyframe of a snippet, painted over the same
+        pixels it gives the same pixels, so ``kept`` (one dict for a snippet's pictures) holds what it painted
+        once and where, and a picture whose pixels there are those it was painted over takes them as they are.
+        The first picture measures where the legend paints (every pixel it changed must lie inside the kept
+        region, a margin from its edge); where it does not, or ``kept`` is None, the legend is drawn."""
+        pixels = np.asarray(renderer.buffer_rgba())
+        if kept and "after" in kept:
+            rows, columns = kept["region"]
+            if np.array_equal(pixels[rows, columns], kept["before"]):
+                pixels[rows, columns] = kept["after"]
+                return
+        if kept is None or "after" in kept or kept.get("off"):
+            self.legend.draw(renderer)
+            return
+        before = pixels.copy()
+        self.legend.draw(renderer)
+        margin = 6
+        box = self.legend.get_window_extent(renderer)
+        height, width = pixels.shape[:2]
+        top, bottom = max(0, height - math.ceil(box.y1) - margin), min(height, height - math.floor(box.y0) + margin)
+        left, right = max(0, math.floor(box.x0) - margin), min(width, math.ceil(box.x1) + margin)
+        changed = np.argwhere((pixels != before).any(axis=2))
+        inside = len(changed) > 0 and (changed[:, 0].min() >= top + 2 and changed[:, 0].max() < bottom - 2
+                                       and changed[:, 1].min() >= left + 2 and changed[:, 1].max() < right - 2)
+        if not inside:
+            kept["off"] = True  # it paints beyond its box: every picture draws it
+            return
+        rows, columns = slice(top, bottom), slice(left, right)
+        kept.update(region=(rows, columns), before=before[rows, columns].copy(), after=pixels[rows, columns].copy())
 
 
 class KeyframePictures:
@@ -533,6 +577,7 @@ class KeyframePictures:
         self.colours = edge_colours(spec)
         self.handles = keyframe_handles(snippet, self.colours)
         self.pictures: dict[int, KeyframePicture] = {}
+        self.legend: dict = {}  # the legend painted once (KeyframePicture._draw_legend)
 
     def picture(self, k: int) -> KeyframePicture:
         if k not in self.pictures:
@@ -556,7 +601,7 @@ class KeyframePictures:
             # each keyframe's own view: one for all would shrink a scene to the far end of the longest walk
             bounds = scene_bounds(self.spec, categories, np.array([p.position[:2] for p in frame.values()]),
                                   list(frame))
-            image = self.picture(k).draw_scene(posed, self.spec, animation, bounds)
+            image = self.picture(k).draw_scene(posed, self.spec, animation, bounds, self.legend)
             self.pictures.pop(k)  # a figure is drawn once: its memory goes back
             out.append(image)
             if done is not None:
@@ -638,13 +683,12 @@ def gif_frames(snippet: Snippet, spec: Spec, animation: Animation) -> list[Image
     for colour in MARK_COLOURS:
         background.palette.getcolor(ImageColor.getrgb(colour), background)
     painter = PilPainter(ax, background.height, dpi)
+    painter.inks(background)
     title_at = (background.width / 2, 0.2 * dpi)
     frames = []
+    previous = None
     for i in range(n):
         poses, attachments, labels, reclines = state(i)
-        image = background.copy()
-        painter.paint(image, scene_marks(categories, poses, attachments, labels, only=set(poses) - static,
-                                         real=snippet.fixed_ids, reclines=reclines))
         k = animation.keyframe_at(i)
         # a held keyframe's frames are all alike (its time is when it is reached), so they merge into one
         # long GIF frame: the pause
@@ -652,9 +696,19 @@ def gif_frames(snippet: Snippet, spec: Spec, animation: Animation) -> list[Image
             heading = f"t = {animation.keyframe_times[k]:4.1f} s   keyframe {k + 1} / {len(animation.keyframe_times)}"
         else:
             heading = f"t = {animation.times[i]:4.1f} s   transition"
-        ImageDraw.Draw(image).text(title_at, heading, fill=KEYFRAME_TITLE if k is not None else TITLE,
-                                   font=painter.font(10), anchor="mm")
+        # what a frame shows, all of it: a frame like the one before is that frame again, not painted twice
+        shown = (heading, sorted((node_id, tuple(pose.tolist())) for node_id, pose in poses.items()),
+                 sorted(attachments.items()), sorted(labels.items()), sorted(reclines.items()))
+        if previous is not None and shown == previous[0]:
+            frames.append(previous[1])
+            continue
+        image = background.copy()
+        painter.paint(image, scene_marks(categories, poses, attachments, labels, only=set(poses) - static,
+                                         real=snippet.fixed_ids, reclines=reclines))
+        title = painter.ink.get(KEYFRAME_TITLE if k is not None else TITLE, KEYFRAME_TITLE if k is not None else TITLE)
+        ImageDraw.Draw(image).text(title_at, heading, fill=title, font=painter.font(10), anchor="mm")
         frames.append(image)
+        previous = (shown, image)
     return frames
 
 

@@ -181,7 +181,7 @@ def make_snippet(activity: str, seed: int, *, venue: str | None = None, spec: st
     phases.start("load", "loading the generator and the venue's spec")
     inputs = load(activity, venue=venue, spec=spec, model=model, scene=scene, html="html" in formats)
     phases.done(inputs.note)
-    drawer = _Drawer.start(inputs.spec) if parallel and "pictures" in formats else None
+    drawer = _Drawer.start(inputs.spec, gif="gif" in formats) if parallel and "pictures" in formats else None
     try:
         return _make(activity, seed, formats, iterations, max_keyframes, phases, inputs, drawer)
     finally:
@@ -228,13 +228,14 @@ def _make(activity: str, seed: int, formats: tuple[str, ...], iterations: int, m
     posed = snippet_from_dict(json.loads(made["snippet.json"]), "snippet.json")
     drawing = any(f in formats for f in DRAWN)
     render = None
-    if drawing:
-        from app.export import render  # matplotlib: only once there is something to draw
+    if drawing and drawer is None:
+        from app.export import render  # matplotlib: only once there is something to draw, and not beside a drawer
+    from app.export import frames  # the GIF's frames, painted with PIL
 
     phases.start("animate", "animating between keyframes")
     # the pictures and the GIF sample at render's frame rate; the page and the glTF file at animate's
     # default one, so that `snippet view` / `snippet export` of snippet.json give the same bytes
-    pictures = animate(posed, spec_, fps=render.GIF_FPS) if drawing else None
+    pictures = animate(posed, spec_, fps=frames.GIF_FPS) if drawing else None
     if drawer is not None:  # the scenes' halves, drawn while this process animates, checks and paints the GIF
         drawer.scenes(posed, pictures)
     motion = animate(posed, spec_)
@@ -251,8 +252,9 @@ def _make(activity: str, seed: int, formats: tuple[str, ...], iterations: int, m
         phases.start("render", f"drawing {n} keyframe pictures"
                      + (" (and the GIF beside)" if drawer is not None and "gif" in formats else ""))
         if drawer is not None:
-            if "gif" in formats:
-                gif = render.gif_bytes(render.gif_frames(posed, spec_, pictures), render.GIF_FPS)
+            if "gif" in formats:  # painted here over the background the drawer drew first
+                gif = frames.gif_bytes(frames.paint_frames(drawer.gif_canvas(), posed, spec_, pictures),
+                                       frames.GIF_FPS)
             files.update(drawer.pictures())
         else:
             # render's own files, so the pictures are byte for byte those of `snippet render OUT/snippet.json`
@@ -262,7 +264,7 @@ def _make(activity: str, seed: int, formats: tuple[str, ...], iterations: int, m
     if "gif" in formats:
         phases.start("gif", "painting the GIF")
         files["snippet.gif"] = gif if gif is not None else render.gif_bytes(render.gif_frames(posed, spec_, pictures),
-                                                                              render.GIF_FPS)
+                                                                              frames.GIF_FPS)
         phases.done(f"{len(pictures.times)} frames")
 
     if "html" in formats:
@@ -296,24 +298,26 @@ def _make(activity: str, seed: int, formats: tuple[str, ...], iterations: int, m
 class _Drawer:
     """The keyframe pictures drawn in a forked process as their inputs become known: the descriptions' halves
     (:meth:`app.export.render.KeyframePicture.draw_description`) once the keyframes are generated, while this
-    process instantiates them; the scenes' halves and the PNG files once they are posed and animated, while this
-    process animates at the page's rate, checks and paints the GIF. Each picture is drawn by the code and from the
-    state that draw it in one process, so the bytes are the same. The process inherits the spec and
-    matplotlib's import happens there, beside the generator's sampling; where fork is not to be had (not on Linux),
-    there is no drawer and the pictures are drawn here."""
+    process instantiates them; once they are posed and animated, first the GIF's background
+    (:func:`app.export.render.gif_canvas`), then the scenes' halves and the pictures' PNG files, while this process
+    animates at the page's rate, checks, paints the GIF's frames over that background with PIL
+    (:func:`app.export.frames.paint_frames`) and encodes the grid. Matplotlib is imported only there, beside the
+    generator's sampling. Each picture and frame is drawn by the code and from the state that draw it in one
+    process, so the bytes are the same. Where fork is not to be had (not on Linux), there is no drawer and
+    everything is drawn here."""
 
     def __init__(self, process, connection):
         self.process, self.connection = process, connection
 
     @classmethod
-    def start(cls, spec) -> _Drawer | None:
+    def start(cls, spec, *, gif: bool) -> _Drawer | None:
         import multiprocessing
 
         if "fork" not in multiprocessing.get_all_start_methods():
             return None
         context = multiprocessing.get_context("fork")
         here, there = context.Pipe()
-        process = context.Process(target=_draw, args=(there, spec), name="snippet-drawer", daemon=True)
+        process = context.Process(target=_draw, args=(there, spec, gif), name="snippet-drawer", daemon=True)
         process.start()
         there.close()
         return cls(process, here)
@@ -324,16 +328,26 @@ class _Drawer:
     def scenes(self, posed: Snippet, animation) -> None:
         self.connection.send((posed, animation))
 
-    def pictures(self) -> dict[str, bytes]:
-        """The picture files (:func:`app.export.render.picture_files`); the drawer's error raised here."""
+    def _receive(self, expected: str):
         try:
             kind, value = self.connection.recv()
         except EOFError:
-            raise RuntimeError(f"the drawing process ended without the pictures (exit code "
+            raise RuntimeError(f"the drawing process ended without the {expected} (exit code "
                                f"{self.process.exitcode})") from None
         if kind == "error":
             raise value
         return value
+
+    def gif_canvas(self):
+        """The GIF's background (:func:`app.export.render.gif_canvas`), the first thing the drawer draws."""
+        return self._receive("GIF's background")
+
+    def pictures(self) -> dict[str, bytes]:
+        """The picture files (:func:`app.export.render.picture_files`); the drawer's error raised here."""
+        from app.export import frames
+
+        singles, grid = self._receive("pictures")
+        return {**singles, "keyframes.png": frames.png_bytes(grid)}
 
     def close(self) -> None:
         """Ends the drawer: at once when the run ended before the pictures were drawn (an error, Ctrl-C)."""
@@ -344,7 +358,7 @@ class _Drawer:
             self.process.join()
 
 
-def _draw(connection, spec) -> None:
+def _draw(connection, spec, gif: bool) -> None:
     """The drawer's side of :class:`_Drawer`."""
     try:
         from app.export import render
@@ -353,9 +367,14 @@ def _draw(connection, spec) -> None:
         prepared = render.KeyframePictures(keyframes, spec)
         prepared.draw_descriptions()
         posed, animation = connection.recv()
+        if gif:
+            connection.send(("canvas", render.gif_canvas(posed, spec, animation)))
         if posed.keyframes != keyframes.keyframes or posed.label != keyframes.label:
             prepared = render.KeyframePictures(posed, spec)  # not the descriptions drawn: all of it again
-        connection.send(("pictures", render.picture_files(prepared.images(posed, animation))))
+        images = prepared.images(posed, animation)
+        singles = render.picture_files(images, grid=False)
+        # the grid's PNG is encoded by the run, which has painted the GIF's frames by then: both finish together
+        connection.send(("pictures", (singles, render.grid_image(images))))
     except (EOFError, KeyboardInterrupt, BrokenPipeError):  # the run ended first: nothing to draw for
         return
     except BaseException as error:  # noqa: BLE001 - the run raises it, where it is reported as any of its own

@@ -42,12 +42,13 @@ from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING, TypeVar
 
-from app.scene import locks_for, read_scene
+from app.scene import SceneError, locks_for, scene_from_dict
 from constraints.compiler import CompiledConstraints, check_descriptions, compile_constraints
 from dsl.spec import load_spec
 from generator.header import check_model_file, labels_of, shipped_model_for
 from snippet import guard
 from snippet.errors import UserError
+from snippet.io import read_json
 from snippet.model import KeyframeDescription
 from snippet.progress import ProgressBar
 from snippet.resources import known_venues, shipped_spec, shown_path
@@ -373,6 +374,7 @@ def load_inputs(activity: str, venue: str | None, model_path: str | None, scene_
         given = load_spec(spec_file)  # a mistake in the user's spec, before the models are read
     elif venue:
         _spec_path(venue)  # an unknown venue, before the models are read
+    scene_data = read_json(scene_path, SceneError) if scene_path else None  # a missing or broken file, too
     model = _load_model(activity, model_path)
     learnt = model.vocabulary.venue_of(activity)
     if given is not None:
@@ -385,7 +387,7 @@ def load_inputs(activity: str, venue: str | None, model_path: str | None, scene_
     if scene_path:
         from generator.sampling import Sampler  # torch: as the model
 
-        scene = read_scene(scene_path, spec)
+        scene = scene_from_dict(scene_data, spec, str(scene_path))
         Sampler(model.trained.model, activity).check(scene.partial_graph(), f"{scene_path}: the real scene")
     return model, spec_path, spec, scene
 

@@ -251,7 +251,7 @@ def test_a_failure_midway_leaves_no_folder(model, seed, tmp_path, monkeypatch):
 
 
 def test_an_interrupted_forced_run_keeps_the_old_folder(model, seed, tmp_path, monkeypatch, capsys):
-    from app.export import render
+    from app.export import frames  # the run paints the GIF with it (its drawing process drew the background)
 
     out = tmp_path / "out"
     guard.write_folder({"old.txt": b"the previous run"}, out)  # a folder snippet wrote, so --force may replace it
@@ -259,7 +259,7 @@ def test_an_interrupted_forced_run_keeps_the_old_folder(model, seed, tmp_path, m
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(render, "gif_bytes", interrupted)
+    monkeypatch.setattr(frames, "gif_bytes", interrupted)
     assert _run(out, "--force", "--quiet", model=model, seed=seed) == 130
     assert "interrupted" in capsys.readouterr().err
     assert [p.name for p in tmp_path.iterdir()] == ["out"]

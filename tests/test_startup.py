@@ -36,6 +36,8 @@ CASES = [
                                  "--quiet"], 2, "unknown venue 'moon base'"),
     ("run an unknown format", ["run", "--activity", "serve food", "--formats", "png", "-o", "{tmp}/out",
                                "--quiet"], 2, "unknown format 'png'"),
+    ("run with a missing scene", ["run", "--activity", "serve food", "--scene", "missing.json", "-o", "{tmp}/out",
+                                  "--quiet"], 2, "missing.json: no such file"),
     ("batch an unknown activity", ["batch", "--activity", "juggle", "--count", "2", "-o", "{tmp}/batch",
                                    "--quiet"], 2, "unknown activity 'juggle'"),
     ("play an unknown activity", ["play", "--activity", "juggle"], 2, "unknown activity 'juggle'"),

@@ -16,11 +16,9 @@ complete or not at all. Same input, same bytes: PNGs and the GIF carry no timest
 
 from __future__ import annotations
 
-import io
 import math
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -34,31 +32,41 @@ from matplotlib import font_manager, patches  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
-from PIL import Image, ImageColor, ImageDraw, ImageFont  # noqa: E402
+from PIL import Image, ImageColor  # noqa: E402
 
 from app.animation import Animation, animate  # noqa: E402
-from constraints import geometry as geo  # noqa: E402
+from app.export.frames import (  # noqa: E402, F401 - the marks, the PIL painter and the GIF's frames, named here too
+    ATTACH_COLOUR,
+    BODY_COLOUR,
+    CHARACTER_COLOUR,
+    FURNITURE_EDGE,
+    FURNITURE_FILL,
+    FURNITURE_TEXT,
+    GIF_FPS,
+    HEAD_COLOUR,
+    ITEM_FILL,
+    KEYFRAME_TITLE,
+    MARK_COLOURS,
+    OBJECT_COLOUR,
+    TITLE,
+    GifCanvas,
+    Mark,
+    PilPainter,
+    _categories,
+    frame_state,
+    gif_bytes,
+    paint_frames,
+    png_bytes,
+    scene_marks,
+    static_furniture,
+)
 from dsl.spec import Category, Spec  # noqa: E402
 from snippet import guard  # noqa: E402
 from snippet.errors import UserError  # noqa: E402
 from snippet.model import Snippet  # noqa: E402
 from snippet.state import pose_row  # noqa: E402
 
-CHARACTER_COLOUR = "#2f6fd0"  # blue nodes (Fig. 3)
-OBJECT_COLOUR = "#d8413a"  # red nodes (Fig. 3)
-FURNITURE_FILL = "#e9dcc6"
-FURNITURE_EDGE = "#8a6f4d"
-ITEM_FILL = "#f4b3ad"
-HEAD_COLOUR = "#f08c00"
-BODY_COLOUR = "#12326b"
-FURNITURE_TEXT = "#5a4630"
-TITLE = "#222222"
-KEYFRAME_TITLE = "#b00020"
-ATTACH_COLOUR = "#333333"
-MARK_COLOURS = (CHARACTER_COLOUR, OBJECT_COLOUR, FURNITURE_FILL, FURNITURE_EDGE, ITEM_FILL, HEAD_COLOUR,
-                BODY_COLOUR, ATTACH_COLOUR, FURNITURE_TEXT, TITLE, KEYFRAME_TITLE, "#ffffff")
 DPI = 100
-GIF_FPS = 10.0
 
 
 # -- colours and layout shared by every keyframe ------------------------------------------------------------
@@ -127,17 +135,6 @@ def _spread(points: np.ndarray, spacing: float = 0.5, rounds: int = 300) -> np.n
     return points
 
 
-def _categories(snippet: Snippet, spec: Spec) -> dict[str, Category]:
-    out = {}
-    for k, frame in enumerate(snippet.keyframes):
-        for i, node in enumerate(frame.nodes):
-            if node.category not in spec.categories:
-                raise UserError(f"$.keyframes[{k}].nodes[{i}].category: {node.category!r} is not a category of "
-                                f"the {spec.venue!r} spec ({spec.path})")
-            out.setdefault(node.id, spec.categories[node.category])
-    return out
-
-
 # -- the graph panel -------------------------------------------------------------------------------------------
 
 
@@ -194,147 +191,6 @@ def legend_handles(snippet: Snippet, colours: Mapping[str, str]) -> list:
 # -- the top-down panel ----------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class Mark:
-    """One thing drawn in the top-down view, in world coordinates (metres), for either painter.
-
-    ``kind``: ``polygon`` (``points``), ``circle`` (``points[0]``, ``radius``), ``line`` (``points``)
-    or ``text`` (``points[0]``, ``text``, ``size`` in points, ``anchor`` as PIL's: ``mt`` middle-top, ...).
-    Widths are in points.
-    """
-
-    kind: str
-    points: tuple[tuple[float, float], ...]
-    zorder: float
-    fill: str | None = None
-    edge: str | None = None
-    width: float = 1.0
-    radius: float = 0.0
-    text: str = ""
-    size: float = 6.5
-    anchor: str = "mm"
-    box: bool = False
-
-
-def _footprint_mark(category: Category, pose: np.ndarray, **style) -> Mark:
-    shape = geo.pose_shape(geo.LocalShape.from_footprint(category.footprint), pose)
-    if shape.local.centre is not None:
-        return Mark("circle", (tuple(float(c) for c in shape.centre),), radius=shape.local.radius, **style)
-    return Mark("polygon", tuple((float(a), float(b)) for a, b in shape.a), **style)
-
-
-def scene_marks(categories: Mapping[str, Category], poses: Mapping[str, np.ndarray],
-                attachments: Mapping[str, tuple[str, str]], labels: Mapping[str, str] | None = None,
-                only: set[str] | None = None, real: frozenset[str] = frozenset(),
-                reclines: Mapping[str, float] | None = None) -> list[Mark]:
-    """What the top-down view shows, in drawing order: ``poses`` id -> (x, y, z, yaw, head);
-    ``attachments`` child -> (parent, anchor); ``labels`` id -> text after the id (statuses or the
-    animation label); ``only`` keeps the marks of some ids; ``real`` ids (a real scene's instances) are
-    labelled ``(real)``; ``reclines`` id -> how far a character is laid down (1 lying in bed: drawn lying
-    along it, :func:`_lying_marks`; missing: upright)."""
-    marks: list[Mark] = []
-    seats = {parent for parent, anchor in attachments.values() if anchor in ("seat", "lie")}  # beds too
-    held = {child for child, (_, anchor) in attachments.items() if anchor == "hand"}
-    for node_id in sorted(poses):
-        if only is not None and node_id not in only:
-            continue
-        category, pose = categories[node_id], np.asarray(poses[node_id], float)
-        x, y = float(pose[0]), float(pose[1])
-        text = labels.get(node_id) if labels else None
-        name = f"{node_id} (real)" if node_id in real else node_id
-        label = name if not text or text == "idle" else f"{name}: {text}"
-        if category.kind == "furniture":
-            seat = node_id in seats  # the seat of a sitter: outlined in the sitter's colour
-            marks.append(_footprint_mark(category, pose, zorder=1, fill=FURNITURE_FILL,
-                                         edge=CHARACTER_COLOUR if seat else FURNITURE_EDGE, width=2.2 if seat else 1.0))
-            front = category.sides.get("front")
-            if front:  # which way it faces: its front side, drawn heavier
-                world = tuple(tuple(float(v) for v in geo.to_world(geo.ArrayPoses(pose), px, py)) for px, py in front)
-                marks.append(Mark("line", world, 1.1, edge=FURNITURE_EDGE, width=2.4))
-            if not seat:
-                marks.append(Mark("text", ((x, y),), 1.2, text=label, size=6, edge=FURNITURE_TEXT))
-        elif category.kind == "item":
-            z = _item_layer(node_id, categories, attachments, held)
-            marks.append(_footprint_mark(category, pose, zorder=z, fill=ITEM_FILL, edge=OBJECT_COLOUR))
-            marks.append(Mark("text", ((x, y - category.radius - 0.04),), z + 0.1, text=label, size=6,
-                              edge=OBJECT_COLOUR, anchor="mt", box=True))
-        elif reclines and reclines.get(node_id, 0.0) > 0.0 and category.lying is not None:
-            marks += _lying_marks(category, pose, reclines[node_id], label)
-        else:
-            radius = category.radius
-            marks.append(Mark("circle", ((x, y),), 4, fill=CHARACTER_COLOUR, edge="white", radius=radius))
-            body = float(pose[3])
-            c, si = math.cos(body), math.sin(body)
-            # body direction: a wide dark nose on the body's front rim
-            nose = ((x + 1.45 * radius * c, y + 1.45 * radius * si),
-                    (x + 0.55 * radius * c - 0.5 * radius * si, y + 0.55 * radius * si + 0.5 * radius * c),
-                    (x + 0.55 * radius * c + 0.5 * radius * si, y + 0.55 * radius * si - 0.5 * radius * c))
-            marks.append(Mark("polygon", nose, 5, fill=BODY_COLOUR))
-            # head direction: an orange line from a small head disk at the head anchor
-            hx, hy = x, y
-            if category.head is not None:
-                hx, hy, _ = (float(v) for v in geo.anchor_point(category.head, pose))
-            gaze = body + float(pose[4])
-            marks.append(Mark("circle", ((hx, hy),), 5.4, fill="white", edge=HEAD_COLOUR, width=1.2,
-                              radius=0.32 * radius))
-            tip = (hx + 1.9 * radius * math.cos(gaze), hy + 1.9 * radius * math.sin(gaze))
-            marks.append(Mark("line", ((hx, hy), tip), 5.5, edge=HEAD_COLOUR, width=1.6))
-            marks.append(Mark("text", ((x, y + radius + 0.05),), 7, text=label, size=6.5, edge=BODY_COLOUR,
-                              anchor="mb", box=True))
-    for child, (parent, anchor) in sorted(attachments.items()):
-        if only is not None and child not in only and parent not in only:
-            continue
-        if anchor == "hand" and child in poses and parent in poses:  # held: tied to the holder
-            c, p = poses[child], poses[parent]
-            marks.append(Mark("line", ((float(p[0]), float(p[1])), (float(c[0]), float(c[1]))), 6.2,
-                              edge=ATTACH_COLOUR, width=1.2))
-            marks.append(Mark("circle", ((float(c[0]), float(c[1])),), 6.5, fill=ATTACH_COLOUR, radius=0.025))
-    return sorted(marks, key=lambda m: m.zorder)  # stable: ties keep their order
-
-
-def _item_layer(node_id: str, categories: Mapping[str, Category], attachments: Mapping[str, tuple[str, str]],
-                held: set[str], depth: int = 0) -> float:
-    """The drawing order of an item: held ones over the rest, and one on another item's top (a glass on a tray, food
-    on a plate) just over that item."""
-    if node_id in held:
-        return 6
-    parent, anchor = attachments.get(node_id, (None, None))
-    if (anchor in ("top", "surface") and parent in categories and categories[parent].kind == "item"
-            and depth < len(categories)):
-        return _item_layer(parent, categories, attachments, held, depth + 1) + 0.3
-    return 3
-
-
-def _lying_marks(category: Category, pose: np.ndarray, recline: float, label: str) -> list[Mark]:
-    """A character laid down by ``recline`` (1 lying, less while it gets up or lies down) seen from above: its
-    body as long as it reaches along the floor (its lying length tipped by recline × 90°) and as wide as its
-    lying body, from its feet (half its lying length ahead of its position when lying) back to its head, the
-    head's disk and gaze at the head end, as the 3D page and the glTF lay it down."""
-    body, radius = category.lying, category.radius
-    x, y, yaw = float(pose[0]), float(pose[1]), float(pose[3])
-    c, si = math.cos(yaw), math.sin(yaw)
-    tip = math.sin(recline * math.pi / 2)
-    fx, fy = x + c * body.length / 2 * recline, y + si * body.length / 2 * recline  # the feet
-    reach = max(body.length * tip, 2 * radius)  # how far back from the feet the body lies on the floor's plane
-    w = body.width / 2
-
-    def at(along: float, side: float) -> tuple[float, float]:  # back from the feet, to the left
-        return (fx - c * along - si * side, fy - si * along + c * side)
-
-    outline = (at(0.0, -w), at(0.0, w), at(reach, w), at(reach, -w))
-    marks = [Mark("polygon", outline, 4, fill=CHARACTER_COLOUR, edge="white", width=1.0)]
-    head = category.head.height * tip if category.head is not None else reach
-    hx, hy = at(min(head, reach), 0.0 if category.head is None else category.head.offset[1])
-    gaze = yaw + float(pose[4])
-    marks.append(Mark("polygon", (at(0.0, -0.6 * w), at(0.0, 0.6 * w), (fx + c * 0.4 * w, fy + si * 0.4 * w)), 5,
-                      fill=BODY_COLOUR))  # which way it faces: a dark nose at its feet
-    marks.append(Mark("circle", ((hx, hy),), 5.4, fill="white", edge=HEAD_COLOUR, width=1.2, radius=0.32 * radius))
-    marks.append(Mark("line", ((hx, hy), (hx + 1.9 * radius * math.cos(gaze), hy + 1.9 * radius * math.sin(gaze))),
-                      5.5, edge=HEAD_COLOUR, width=1.6))
-    marks.append(Mark("text", ((x, y + w + 0.05),), 7, text=label, size=6.5, edge=BODY_COLOUR, anchor="mb", box=True))
-    return marks
-
-
 def paint_matplotlib(ax, marks: list[Mark]):
     """Draw marks on matplotlib axes in data coordinates."""
     for m in marks:
@@ -352,65 +208,6 @@ def paint_matplotlib(ax, marks: list[Mark]):
             va = {"t": "top", "m": "center", "b": "bottom"}[m.anchor[1]]
             box = {"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.75} if m.box else None
             ax.text(*m.points[0], m.text, ha=ha, va=va, fontsize=m.size, color=m.edge, zorder=m.zorder, bbox=box)
-
-
-class PilPainter:
-    """Draw marks straight into a PIL image through the affine map of matplotlib axes (world -> pixels):
-    about a hundred times faster than matplotlib for a GIF's hundreds of frames."""
-
-    def __init__(self, ax, height: int, dpi: float):
-        origin, ex, ey = ax.transData.transform([(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)])
-        self.origin = np.array([origin[0], height - origin[1]])
-        self.ex = np.array([ex[0] - origin[0], origin[1] - ex[1]])
-        self.ey = np.array([ey[0] - origin[0], origin[1] - ey[1]])
-        self.scale = float(np.hypot(*self.ex))  # pixels per metre
-        self.points_px = dpi / 72.0
-        self.fonts: dict[float, ImageFont.FreeTypeFont] = {}
-        self.ink: dict[str | None, int | str | None] = {}  # a colour's palette index (:meth:`inks`)
-
-    def px(self, point) -> tuple[float, float]:
-        x, y = point
-        p = self.origin + x * self.ex + y * self.ey
-        return float(p[0]), float(p[1])
-
-    def font(self, size: float):
-        if size not in self.fonts:
-            path = font_manager.findfont(font_manager.FontProperties(family="DejaVu Sans"))
-            self.fonts[size] = ImageFont.truetype(path, max(6, int(round(size * self.points_px))))
-        return self.fonts[size]
-
-    def inks(self, image: Image.Image) -> None:
-        """Use the palette indices of ``image``'s colours (a palette image whose copies are painted): PIL looks a
-        colour's name up in a frame's palette at every mark, rebuilding the palette's index for every copy;
-        the index is the same, the pixels too."""
-        for colour in (*MARK_COLOURS, "white"):
-            rgb = ImageColor.getrgb(colour)
-            if rgb in image.palette.colors:  # never one the painting would add to a frame's palette
-                self.ink[colour] = image.palette.getcolor(rgb, image)
-
-    def paint(self, image: Image.Image, marks: list[Mark]):
-        draw = ImageDraw.Draw(image)
-        ink = self.ink
-        for m in marks:
-            width = max(1, int(round(m.width * self.points_px)))
-            fill, edge = ink.get(m.fill, m.fill), ink.get(m.edge, m.edge)
-            if m.kind == "polygon":
-                draw.polygon([self.px(p) for p in m.points], fill=fill, outline=edge,
-                             width=width if m.edge else 0)
-            elif m.kind == "circle":
-                cx, cy = self.px(m.points[0])
-                r = m.radius * self.scale
-                draw.ellipse((cx - r, cy - r, cx + r, cy + r), fill=fill, outline=edge,
-                             width=width if m.edge else 0)
-            elif m.kind == "line":
-                draw.line([self.px(p) for p in m.points], fill=edge, width=width)
-            else:
-                at = self.px(m.points[0])
-                font = self.font(m.size)
-                if m.box:
-                    left, top, right, bottom = draw.textbbox(at, m.text, font=font, anchor=m.anchor)
-                    draw.rectangle((left - 2, top - 1, right + 2, bottom + 1), fill=ink.get("#ffffff", "#ffffff"))
-                draw.text(at, m.text, fill=edge, font=font, anchor=m.anchor)
 
 
 def scene_bounds(spec: Spec, categories: Mapping[str, Category], points: np.ndarray, ids: list[str],
@@ -609,13 +406,6 @@ class KeyframePictures:
         return out
 
 
-def png_bytes(image: Image.Image) -> bytes:
-    """The PNG file of ``image`` as every picture of the project is encoded: the same image, the same bytes."""
-    buffer = io.BytesIO()
-    image.save(buffer, format="PNG", optimize=False, compress_level=6)  # no text chunks, no time stamp
-    return buffer.getvalue()
-
-
 def keyframe_images(snippet: Snippet, spec: Spec, animation: Animation,
                     keyframes: Sequence[int] | None = None) -> list[Image.Image]:
     """Each keyframe's picture (``keyframes``: only those, by index; each picture is the same whichever are
@@ -637,27 +427,12 @@ def grid_image(images: list[Image.Image], columns: int = 2) -> Image.Image:
 # -- the GIF ----------------------------------------------------------------------------------------------------
 
 
-def gif_frames(snippet: Snippet, spec: Spec, animation: Animation) -> list[Image.Image]:
-    """Top-down frames of the animation, one per sample. Matplotlib draws the axes, the room and the
-    furniture that never changes once; each frame draws the rest over a copy of that (:class:`PilPainter`)."""
+def gif_canvas(snippet: Snippet, spec: Spec, animation: Animation) -> GifCanvas:
+    """What every GIF frame is painted over (:func:`app.export.frames.paint_frames`): matplotlib draws the axes,
+    the room and the furniture that never changes once, as a palette image holding the marks' colours."""
     categories = _categories(snippet, spec)
     tracks = animation.tracks
-    n = len(animation.times)
-    static = {i for i, t in tracks.items() if categories[i].kind == "furniture" and t.visible.all()
-              and np.ptp(t.positions, axis=0).max() == 0 and np.ptp(t.yaw) == 0 and len(set(t.labels)) == 1}
-    # a seat's outline changes with its sitter (a bed's with who lies in it): such furniture is redrawn
-    static -= {p for t in tracks.values() for p, a in zip(t.parent, t.anchors, strict=True) if a in ("seat", "lie")}
-
-    def state(i: int):
-        poses = {node_id: np.array([*t.positions[i], t.yaw[i], t.head[i]]) for node_id, t in tracks.items()
-                 if t.visible[i]}
-        attachments = {node_id: (t.parent[i], t.anchors[i]) for node_id, t in tracks.items()
-                       if t.visible[i] and t.parent[i] is not None and t.parent[i] in poses}
-        labels = {node_id: tracks[node_id].labels[i] for node_id in poses}
-        reclines = {node_id: float(tracks[node_id].recline[i]) for node_id in poses
-                    if getattr(tracks[node_id], "recline", None) is not None}
-        return poses, attachments, labels, reclines
-
+    static = static_furniture(categories, animation)
     ids = [i for i, t in tracks.items() for _ in range(int(t.visible.sum()))]
     points = np.concatenate([t.positions[t.visible, :2] for t in tracks.values()])
     bounds = scene_bounds(spec, categories, points, ids)
@@ -670,7 +445,7 @@ def gif_frames(snippet: Snippet, spec: Spec, animation: Animation) -> list[Image
     canvas = FigureCanvasAgg(fig)
     ax = fig.add_axes((0.09, 0.45 / height, 0.89, axes_height / height))
     _setup_scene_axes(ax, spec, bounds)
-    poses, attachments, labels, _ = state(0)
+    poses, _, labels, _ = frame_state(animation, 0)
     paint_matplotlib(ax, scene_marks(categories, poses, {}, labels, only=static, real=snippet.fixed_ids))
     fig.text(0.5, 1 - 0.45 / height, f"{snippet.label!r} ({snippet.venue})", ha="center", va="center", fontsize=8,
              color="#555555")
@@ -682,63 +457,31 @@ def gif_frames(snippet: Snippet, spec: Spec, animation: Animation) -> list[Image
                               dither=Image.Dither.NONE)
     for colour in MARK_COLOURS:
         background.palette.getcolor(ImageColor.getrgb(colour), background)
-    painter = PilPainter(ax, background.height, dpi)
-    painter.inks(background)
-    title_at = (background.width / 2, 0.2 * dpi)
-    frames = []
-    previous = None
-    for i in range(n):
-        poses, attachments, labels, reclines = state(i)
-        k = animation.keyframe_at(i)
-        # a held keyframe's frames are all alike (its time is when it is reached), so they merge into one
-        # long GIF frame: the pause
-        if k is not None:
-            heading = f"t = {animation.keyframe_times[k]:4.1f} s   keyframe {k + 1} / {len(animation.keyframe_times)}"
-        else:
-            heading = f"t = {animation.times[i]:4.1f} s   transition"
-        # what a frame shows, all of it: a frame like the one before is that frame again, not painted twice
-        shown = (heading, sorted((node_id, tuple(pose.tolist())) for node_id, pose in poses.items()),
-                 sorted(attachments.items()), sorted(labels.items()), sorted(reclines.items()))
-        if previous is not None and shown == previous[0]:
-            frames.append(previous[1])
-            continue
-        image = background.copy()
-        painter.paint(image, scene_marks(categories, poses, attachments, labels, only=set(poses) - static,
-                                         real=snippet.fixed_ids, reclines=reclines))
-        title = painter.ink.get(KEYFRAME_TITLE if k is not None else TITLE, KEYFRAME_TITLE if k is not None else TITLE)
-        ImageDraw.Draw(image).text(title_at, heading, fill=title, font=painter.font(10), anchor="mm")
-        frames.append(image)
-        previous = (shown, image)
-    return frames
+    # the axes' map from metres to the picture's pixels (rows down)
+    origin, ex, ey = ax.transData.transform([(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)])
+    rows = background.height
+    return GifCanvas(background, np.array([origin[0], rows - origin[1]]),
+                     np.array([ex[0] - origin[0], origin[1] - ex[1]]), np.array([ey[0] - origin[0], origin[1] - ey[1]]),
+                     dpi,
+                     str(font_manager.findfont(font_manager.FontProperties(family="DejaVu Sans"))), static,
+                     (background.width / 2, 0.2 * dpi))
 
 
-def gif_bytes(frames: list[Image.Image], fps: float) -> bytes:
-    """An endlessly looping GIF of palette frames (as :func:`gif_frames` paints them), repeated frames
-    merged into longer ones."""
-    indexed, durations = [], []
-    step = int(round(1000 / fps))
-    previous = None
-    for image in frames:
-        data = image.tobytes()
-        if data == previous:
-            durations[-1] += step
-            continue
-        previous = data
-        indexed.append(image)
-        durations.append(step)
-    buffer = io.BytesIO()
-    indexed[0].save(buffer, format="GIF", save_all=True, append_images=indexed[1:], duration=durations, loop=0,
-                    optimize=False, disposal=1)
-    return buffer.getvalue()
+def gif_frames(snippet: Snippet, spec: Spec, animation: Animation) -> list[Image.Image]:
+    """Top-down frames of the animation, one per sample: :func:`gif_canvas`, then
+    :func:`app.export.frames.paint_frames`."""
+    return paint_frames(gif_canvas(snippet, spec, animation), snippet, spec, animation)
 
 
 # -- writing a folder ---------------------------------------------------------------------------------------------
 
 
-def picture_files(images: list[Image.Image]) -> dict[str, bytes]:
-    """The keyframe pictures as files: ``keyframe-NN.png`` each, and ``keyframes.png`` (all of them in a grid)."""
+def picture_files(images: list[Image.Image], *, grid: bool = True) -> dict[str, bytes]:
+    """The keyframe pictures as files: ``keyframe-NN.png`` each, and ``keyframes.png`` (all of them in a grid;
+    not with ``grid=False``: :func:`png_bytes` of :func:`grid_image`)."""
     files = {f"keyframe-{k + 1:02d}.png": png_bytes(image) for k, image in enumerate(images)}
-    files["keyframes.png"] = png_bytes(grid_image(images))
+    if grid:
+        files["keyframes.png"] = png_bytes(grid_image(images))
     return files
 
 

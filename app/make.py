@@ -343,11 +343,11 @@ class _Drawer:
         return self._receive("GIF's background")
 
     def pictures(self) -> dict[str, bytes]:
-        """The picture files (:func:`app.export.render.picture_files`); the drawer's error raised here."""
+        """The picture files (:func:`app.export.frames.picture_files`); the drawer's error raised here."""
         from app.export import frames
 
-        singles, grid = self._receive("pictures")
-        return {**singles, "keyframes.png": frames.png_bytes(grid)}
+        singles = frames.picture_files(self._receive("pictures"), grid=False)
+        return {**singles, "keyframes.png": self._receive("grid of the pictures")}
 
     def close(self) -> None:
         """Ends the drawer: at once when the run ended before the pictures were drawn (an error, Ctrl-C)."""
@@ -372,9 +372,10 @@ def _draw(connection, spec, gif: bool) -> None:
         if posed.keyframes != keyframes.keyframes or posed.label != keyframes.label:
             prepared = render.KeyframePictures(posed, spec)  # not the descriptions drawn: all of it again
         images = prepared.images(posed, animation)
-        singles = render.picture_files(images, grid=False)
-        # the grid's PNG is encoded by the run, which has painted the GIF's frames by then: both finish together
-        connection.send(("pictures", (singles, render.grid_image(images))))
+        # the pictures' own PNG files are encoded by the run, which has painted the GIF's frames by then, while
+        # this process encodes the grid's: both finish together
+        connection.send(("images", images))
+        connection.send(("grid", render.png_bytes(render.grid_image(images))))
     except (EOFError, KeyboardInterrupt, BrokenPipeError):  # the run ended first: nothing to draw for
         return
     except BaseException as error:  # noqa: BLE001 - the run raises it, where it is reported as any of its own

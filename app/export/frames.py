@@ -352,3 +352,26 @@ def png_bytes(image: Image.Image) -> bytes:
     buffer = io.BytesIO()
     image.save(buffer, format="PNG", optimize=False, compress_level=6)  # no text chunks, no time stamp
     return buffer.getvalue()
+
+
+# -- the pictures' files -------------------------------------------------------------------------------------
+
+
+def grid_image(images: list[Image.Image], columns: int = 2) -> Image.Image:
+    """Keyframe pictures side by side, ``columns`` to a row, on white."""
+    width, height = images[0].size
+    rows = math.ceil(len(images) / columns)
+    columns = min(columns, len(images))
+    sheet = Image.new("RGB", (columns * width, rows * height), "white")
+    for m, image in enumerate(images):
+        sheet.paste(image, ((m % columns) * width, (m // columns) * height))
+    return sheet
+
+
+def picture_files(images: list[Image.Image], *, grid: bool = True) -> dict[str, bytes]:
+    """The keyframe pictures as files: ``keyframe-NN.png`` each, and ``keyframes.png`` (all of them in a grid;
+    not with ``grid=False``: :func:`png_bytes` of :func:`grid_image`)."""
+    files = {f"keyframe-{k + 1:02d}.png": png_bytes(image) for k, image in enumerate(images)}
+    if grid:
+        files["keyframes.png"] = png_bytes(grid_image(images))
+    return files

@@ -55,7 +55,9 @@ from app.export.frames import (  # noqa: E402, F401 - the marks, the PIL painter
     _categories,
     frame_state,
     gif_bytes,
+    grid_image,
     paint_frames,
+    picture_files,
     png_bytes,
     scene_marks,
     static_furniture,
@@ -413,17 +415,6 @@ def keyframe_images(snippet: Snippet, spec: Spec, animation: Animation,
     return KeyframePictures(snippet, spec).images(snippet, animation, keyframes)
 
 
-def grid_image(images: list[Image.Image], columns: int = 2) -> Image.Image:
-    """Keyframe pictures side by side, ``columns`` to a row, on white."""
-    width, height = images[0].size
-    rows = math.ceil(len(images) / columns)
-    columns = min(columns, len(images))
-    sheet = Image.new("RGB", (columns * width, rows * height), "white")
-    for m, image in enumerate(images):
-        sheet.paste(image, ((m % columns) * width, (m // columns) * height))
-    return sheet
-
-
 # -- the GIF ----------------------------------------------------------------------------------------------------
 
 
@@ -474,15 +465,6 @@ def gif_frames(snippet: Snippet, spec: Spec, animation: Animation) -> list[Image
 
 
 # -- writing a folder ---------------------------------------------------------------------------------------------
-
-
-def picture_files(images: list[Image.Image], *, grid: bool = True) -> dict[str, bytes]:
-    """The keyframe pictures as files: ``keyframe-NN.png`` each, and ``keyframes.png`` (all of them in a grid;
-    not with ``grid=False``: :func:`png_bytes` of :func:`grid_image`)."""
-    files = {f"keyframe-{k + 1:02d}.png": png_bytes(image) for k, image in enumerate(images)}
-    if grid:
-        files["keyframes.png"] = png_bytes(grid_image(images))
-    return files
 
 
 def render_files(snippet: Snippet, spec: Spec, *, gif: bool = True) -> dict[str, bytes]:

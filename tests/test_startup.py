@@ -2,8 +2,8 @@
 
 Each case runs :func:`app.cli.main` in one fresh interpreter (a subprocess, one for all the cases), and after each
 case the test reads which of torch, matplotlib, scipy, shapely, networkx and ray are in ``sys.modules``: importing
-any of them costs from a tenth of a second to seconds, and a refusal must come at once (README, "The main job and start-up"). What is
-asserted is what was imported, never a time; ``make bench-run`` measures the times.
+any of them costs from a tenth of a second to seconds, and a refusal must come at once (README, "The main job and
+start-up"). What is asserted is what was imported, never a time; ``make bench-run`` measures the times.
 """
 
 from __future__ import annotations

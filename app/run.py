@@ -42,12 +42,13 @@ from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING, TypeVar
 
-from app.check import format_verdict
-from app.scene import locks_for, read_scene
+from app.scene import SceneError, locks_for, scene_from_dict
 from constraints.compiler import CompiledConstraints, check_descriptions, compile_constraints
 from dsl.spec import load_spec
+from generator.header import check_model_file, labels_of, shipped_model_for
 from snippet import guard
 from snippet.errors import UserError
+from snippet.io import read_json
 from snippet.model import KeyframeDescription
 from snippet.progress import ProgressBar
 from snippet.resources import known_venues, shipped_spec, shown_path
@@ -273,6 +274,8 @@ def summary(out: Path, report: dict, lines: list[str], seconds: float, verdict=N
     rows.append(f"constraints met (the solver's costs): {c['satisfied']}/{c['total']} "
                 f"({c['satisfied'] / max(c['total'], 1):.1%})")
     if verdict is not None:
+        from app.check import format_verdict  # shapely and scipy: not for a run refused before any work
+
         rows.append(format_verdict(verdict, limit=SUMMARY_FAILURES))
     problems = report.get("animation", {}).get("problems", [])
     if problems:
@@ -330,6 +333,14 @@ def check_output(out: Path, force: bool) -> None:
 
 
 def _load_model(activity: str, model_path: str | None) -> _Model:
+    # an activity no model knows is found in the checkpoints' headers, before torch is imported (seconds)
+    if model_path:
+        check_model_file(model_path)
+        labels = labels_of(model_path)
+        if labels is not None and activity not in labels:
+            raise UserError(f"unknown activity {activity!r}; {model_path} knows: {', '.join(repr(x) for x in labels)}")
+    else:
+        shipped_model_for(activity)
     from generator.checkpoint import default_model_for, load_model  # torch: loaded when a model is
 
     if model_path:
@@ -377,6 +388,7 @@ def load_inputs(activity: str, venue: str | None, model_path: str | None, scene_
         given = load_spec(spec_file)  # a mistake in the user's spec, before the models are read
     elif venue:
         _spec_path(venue)  # an unknown venue, before the models are read
+    scene_data = read_json(scene_path, SceneError) if scene_path else None  # a missing or broken file, too
     model = _load_model(activity, model_path)
     learnt = model.vocabulary.venue_of(activity)
     if given is not None:
@@ -389,7 +401,7 @@ def load_inputs(activity: str, venue: str | None, model_path: str | None, scene_
     if scene_path:
         from generator.sampling import Sampler  # torch: as the model
 
-        scene = read_scene(scene_path, spec)
+        scene = scene_from_dict(scene_data, spec, str(scene_path))
         Sampler(model.trained.model, activity).check(scene.partial_graph(), f"{scene_path}: the real scene")
     return model, spec_path, spec, scene
 

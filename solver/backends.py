@@ -457,6 +457,17 @@ class SimulatedAnnealing(Backend):
         W = np.empty((chains * (1 + tries), problem.n_frames, problem.n_instances, 5))
         S = W[:chains]  # the chains' decoded states, a view: candidates follow them in W
         S[:] = problem.decode(X)
+        # the candidates' rows are the chains' own but where the last move changed them: only those are copied
+        # back after each iteration (a whole copy of every state costs as much as a large snippet is big)
+        C_rows = W[chains:].reshape(chains * tries, -1, 5)  # (chains * tries, F * N, 5) views
+        S_rows = S.reshape(chains, -1, 5)
+
+        def resync(rows=None):  # the candidates' rows from the chains' states again
+            if rows is None:
+                W[chains:].reshape(chains, tries, *S.shape[1:])[:] = S[:, None]
+            else:
+                C_rows[:, rows] = np.repeat(S_rows[:, rows], tries, axis=0)
+        resync()
         # every term of every chain's cost (constraint costs, penetration depths), kept up to date move by
         # move: a move's old terms are read here, only its candidates are evaluated
         _, _, weights, tolerance = problem.term_layout(stage)
@@ -464,11 +475,11 @@ class SimulatedAnnealing(Backend):
         C = T @ weights
         nfev = chains
         movable = moves.movable
-        incidence = problem.incidence(stage)[:, movable] if len(movable) else None
+        incidence = problem.incidence(stage)[:, movable] if len(movable) else None  # sparse: (terms, movable)
         focus = float(o["focus"])
 
         def refocus():  # selection weights: uniform, plus the cost of the terms each variable can change
-            heat = (T.mean(axis=0) * weights) @ incidence
+            heat = incidence.T @ (T.mean(axis=0) * weights)
             total = heat.sum()
             share = np.full(len(movable), 1.0 / len(movable))
             if total > 0 and focus > 0:
@@ -506,35 +517,37 @@ class SimulatedAnnealing(Backend):
             kind = moves.terms(*move)
             # `tries` candidates per chain after the current states in W: only the rows the move changes
             # are decoded again, only the terms it can change are evaluated
-            W[chains:].reshape(chains, tries, *S.shape[1:])[:] = S[:, None]
             proposal = moves.propose(np.repeat(X, tries, axis=0) if tries > 1 else X, rng, lam, W[chains:], vi, move)
             problem.decode_move(proposal, W[chains:], vi, kind)
-            places = problem.local(vi, kind).places(stage)
+            local = problem.local(vi, kind)
+            places = local.places(stage)
             new_terms = problem.local_term_costs(W[chains:], vi, lam, stage, kind)
             C_new = np.repeat(C - T[:, places] @ weights[places], tries) + new_terms @ weights[places]
             nfev += chains * tries
             if tries > 1:  # one candidate per chain, drawn by its Boltzmann weight (Eq. 8)
                 pick = np.arange(chains) * tries + metropolis.choose(C_new.reshape(chains, tries), rng)
                 proposal, new_terms, C_new = proposal[pick], new_terms[pick], C_new[pick]
-                S_new = W[chains + pick]
             else:
-                S_new = W[chains:]
+                pick = np.arange(chains)
             accept = metropolis.accept(C, C_new, rng)  # Eq. 9
             if accept.any():
                 X[accept] = proposal[accept]
-                S[accept] = S_new[accept]
+                moved = np.flatnonzero(accept)
+                S_rows[np.ix_(moved, local.rows)] = C_rows[np.ix_(pick[moved], local.rows)]
                 T[np.ix_(accept, places)] = new_terms[accept]
                 C[accept] = C_new[accept]
                 if phase == phases - 1:
                     j = int(np.argmin(C))
                     if C[j] < best_c:
                         best_x, best_c, best_t = X[j].copy(), float(C[j]), T[j].copy()
+            resync(local.rows)
             if o["resample"] and (i + 1) % o["resample"] == 0:
                 if chains > 1:  # selection: the worse half of the chains continue from copies of the better half
                     order = np.argsort(C, kind="stable")
                     half = chains // 2
                     worse, better = order[chains - half:], order[:half]
                     X[worse], S[worse], T[worse] = X[better], S[better], T[better]
+                    resync()
                 C = T @ weights  # exact sums again, rather than sums of differences
                 cumulative = refocus()
             shown = best_c if best_c < math.inf else float(C.min())  # before the final phase: the current best
@@ -555,13 +568,14 @@ class SimulatedAnnealing(Backend):
                     # a nearly met state often needs only small turns and shifts of the variables of its
                     # unmet terms: polish those, and let the worst chain continue from the result
                     polished = nit
-                    touched = movable[incidence[violated].any(axis=0)]
+                    touched = movable[incidence.T @ violated.astype(float) > 0]
                     x = problem.polish(best_x, 1, touched)
                     terms = problem.term_costs(problem.decode(x[None]), 1.0, stage, weighted=False)[0]
                     nfev += problem.polish_evaluations(1, touched) + 1
                     if terms @ weights < best_c:
                         w = int(np.argmax(C))
                         X[w], S[w], T[w] = x, problem.decode(x[None])[0], terms
+                        resync()
                         C[w] = terms @ weights
                         best_x, best_c, best_t = x.copy(), float(C[w]), terms.copy()
                         history[i] = best_c

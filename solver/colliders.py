@@ -72,9 +72,12 @@ class _Part:
         keep = keep[self.order]
         if not keep.any():
             return None
-        return _Part(self.kind, self.order[keep], self.frames[keep], self.a[keep], self.b[keep], self.shape_a[keep],
-                     self.shape_b[keep], self.check[keep], self.rests[keep],
-                     None if self.width is None else self.width[keep])
+        return self.take(np.flatnonzero(keep))
+
+    def take(self, at: np.ndarray) -> _Part:
+        """The part of the pairs at the ascending positions ``at`` of this part."""
+        return _Part(self.kind, self.order[at], self.frames[at], self.a[at], self.b[at], self.shape_a[at],
+                     self.shape_b[at], self.check[at], self.rests[at], None if self.width is None else self.width[at])
 
     def penetration(self, state: np.ndarray) -> np.ndarray:
         poses = state[:, self.row_frames, self.row_instances]  # (B, rows, 5)
@@ -139,6 +142,26 @@ class BandPairs:
         """The pairs where the boolean mask ``keep`` (one entry per pair, in the given order) is true."""
         out = BandPairs.__new__(BandPairs)
         out.parts = [p for p in (part.select(keep) for part in self.parts) if p is not None]
+        out.count = sum(len(p.frames) for p in out.parts)
+        return out
+
+    def take(self, pairs: np.ndarray) -> BandPairs:
+        """:meth:`select` of the pairs at the ascending places ``pairs`` (in the given order), without a mask over
+        all of them: a move's few pairs out of a large snippet's many."""
+        where = self.__dict__.get("_where")
+        if where is None:  # each pair's part and its position in that part
+            part_of, at = np.zeros(self.count, dtype=np.intp), np.zeros(self.count, dtype=np.intp)
+            for j, part in enumerate(self.parts):
+                part_of[part.order] = j
+                at[part.order] = np.arange(len(part.order))
+            where = self._where = (part_of, at)
+        pairs = np.asarray(pairs, dtype=np.intp)
+        out = BandPairs.__new__(BandPairs)
+        out.parts = []
+        for j, part in enumerate(self.parts):
+            mine = where[1][pairs[where[0][pairs] == j]]  # ascending, as the part's own order is
+            if len(mine):
+                out.parts.append(part.take(mine))
         out.count = sum(len(p.frames) for p in out.parts)
         return out
 

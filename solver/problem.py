@@ -1124,6 +1124,33 @@ class Problem:
         return ((changed[frames, np.asarray(a, dtype=np.intp)] & reads_a)
                 | (changed[frames_b, np.asarray(b, dtype=np.intp)] & reads_b)) != 0
 
+    def _readers(self) -> tuple[list[_Readers], _Readers, _Readers]:
+        """The terms by the pose rows they read (cached): one index per group, one per stage's collider pairs."""
+        readers = self.__dict__.get("_reader_index")
+        if readers is None:
+            N = self.n_instances
+            groups = [_Readers(N, group.frames, group.u_index, group.v_index, u_reads, v_reads, group.v_frames)
+                      for group, (u_reads, v_reads) in zip(self.groups, self._group_reads, strict=True)]
+            readers = self._reader_index = (groups, _Readers(N, *self._floor_reads), _Readers(N, *self._band_reads))
+        return readers
+
+    def touched_terms(self, vi: int, kind: str = "all"):
+        """What a move of ``kind`` on variable ``vi`` can change: per group, the ascending indices of its instances
+        that read a changed column (``[(group index, indices), ...]``, groups with none left out), and those of the
+        2D and the 3D stage's collider pairs. The terms :meth:`_touched` keeps, found from the changed pose rows
+        (:class:`_Readers`) rather than by testing every term: a move sees a few of a large snippet's terms."""
+        changed = self.changed(vi, kind)
+        flat = changed.reshape(-1)
+        rows = np.flatnonzero(flat)
+        masks = flat[rows]
+        groups, floor, bands = self._readers()
+        kept = []
+        for gi, readers in enumerate(groups):
+            at = readers.touched(rows, masks)
+            if len(at):
+                kept.append((gi, at))
+        return kept, floor.touched(rows, masks), bands.touched(rows, masks)
+
     def local(self, vi: int, kind: str = "all") -> LocalTerms:
         """The constraint instances and collider pairs that a move of ``kind`` on variable ``vi`` can
         change, and the decoder of the pose rows it changes (cached). A term is left out when none of the
@@ -1133,16 +1160,11 @@ class Problem:
         cache = self.__dict__.setdefault("_local_cache", {})
         if key in cache:
             return cache[key]
-        changed = self.changed(vi, kind)
-        groups, kept = [], []
-        for gi, (group, (u_reads, v_reads)) in enumerate(zip(self.groups, self._group_reads, strict=True)):
-            keep = self._touched(changed, group.frames, group.u_index, group.v_index, u_reads, v_reads, group.v_frames)
-            if keep.any():
-                groups.append(_regroup(group, [c for c, k in zip(group.instances, keep, strict=True) if k], self.index))
-                kept.append((gi, np.flatnonzero(keep)))
-        floor = self.floor_pairs.select(self._touched(changed, *self._floor_reads))
-        bands = self.band_pairs.select(self._touched(changed, *self._band_reads))
-        rows = changed != 0
+        kept, floor_pairs, band_pairs = self.touched_terms(vi, kind)
+        groups = [_regroup(self.groups[gi], [self.groups[gi].instances[m] for m in at], self.index) for gi, at in kept]
+        floor = self.floor_pairs.take(floor_pairs)
+        bands = self.band_pairs.take(band_pairs)
+        rows = self.changed(vi, kind) != 0
         decoder = self._make_decoder(rows, kind == "head")
         # where the local terms sit in the stage's term vector (term_costs), in local order
         places = {}
@@ -1153,7 +1175,7 @@ class Problem:
             places[stage] = np.concatenate(index).astype(np.intp)
         coarse = [g for g, (gi, _) in zip(groups, kept, strict=True) if self.coarse[gi]]
         cache[key] = LocalTerms(coarse, groups, floor, bands, decoder,
-                                places[STAGE_2D], places[STAGE_3D])
+                                places[STAGE_2D], places[STAGE_3D], np.flatnonzero(rows))
         return cache[key]
 
     def term_layout(self, stage: str):
@@ -1234,26 +1256,27 @@ class Problem:
         parts.append(self.collision_depth(state, stage) > COLLISION_TOLERANCE)
         return np.concatenate(parts, axis=1)
 
-    def incidence(self, stage: str) -> np.ndarray:
-        """``(T, V)``: 1 where a move of variable v can change term t of :meth:`term_costs` (cached)."""
+    def incidence(self, stage: str):
+        """``(T, V)``, sparse (``scipy.sparse.csc_array``): 1 where a move of variable v can change term t of
+        :meth:`term_costs` (cached). A term is changed by the few variables that place the rows it reads, so a
+        dense matrix of a large snippet would be nearly all zeros: terms times variables, 8 bytes each."""
+        from scipy import sparse  # (the solver's own dependency; loaded with the first incidence asked for)
+
         cache = self.__dict__.setdefault("_incidence", {})
         if stage in cache:
             return cache[stage]
-        blocks = []
-        changed = [self.changed(vi, "all") for vi in range(len(self.variables))]
-
-        def block(*rows):
-            return np.stack([self._touched(moved, *rows) for moved in changed], axis=1).astype(float)
-
-        for gi, (group, (u_reads, v_reads)) in enumerate(zip(self.groups, self._group_reads, strict=True)):
-            if self.in_stage(gi, stage):
-                blocks.append(block(group.frames, group.u_index, group.v_index, u_reads, v_reads, group.v_frames))
-        reads, colliders = ((self._floor_reads, self.floor_pairs) if stage == STAGE_2D
-                            else (self._band_reads, self.band_pairs))
-        pairs = block(*reads)
-        order = [part.order for part in colliders.parts]
-        blocks.append(pairs[np.concatenate(order)] if order else pairs)
-        cache[stage] = np.concatenate(blocks, axis=0)
+        offsets, pair_place, weights, _ = self.term_layout(stage)
+        rows, columns = [], []
+        for vi in range(len(self.variables)):
+            kept, floor, bands = self.touched_terms(vi, "all")
+            places = [offsets[gi] + at for gi, at in kept if gi in offsets]
+            places.append(pair_place[floor if stage == STAGE_2D else bands])
+            places = np.concatenate(places)
+            rows.append(places)
+            columns.append(np.full(len(places), vi, dtype=np.intp))
+        rows = np.concatenate(rows) if rows else np.zeros(0, dtype=np.intp)
+        columns = np.concatenate(columns) if columns else np.zeros(0, dtype=np.intp)
+        cache[stage] = sparse.csc_array((np.ones(len(rows)), (rows, columns)), shape=(len(weights), len(self.variables)))
         return cache[stage]
 
     def orient_greedily(self, params: np.ndarray, directions: int = 16, sweeps: int = 2) -> np.ndarray:
@@ -1425,6 +1448,37 @@ class Problem:
         return wall_poses(self.compiled.categories[i], segments, self._wall_normals, piece, along, turn)
 
 
+class _Readers:
+    """One family of terms (a group's constraint instances, a stage's collider pairs) by the pose rows they read:
+    each term reads a row of u (or a) with one bit mask of columns and a row of v (or b) with another. Sorted by
+    row, so that the terms a change reaches are found by bisection in the rows it changes, not by testing all of
+    them (:meth:`Problem._touched` does the same test on every term)."""
+
+    def __init__(self, n_instances: int, frames, a, b, reads_a, reads_b, frames_b=None):
+        frames = np.asarray(frames, dtype=np.intp)
+        frames_b = frames if frames_b is None else np.asarray(frames_b, dtype=np.intp)
+        count = len(frames)
+        rows = np.concatenate([frames * n_instances + np.asarray(a, dtype=np.intp),
+                               frames_b * n_instances + np.asarray(b, dtype=np.intp)])
+        masks = np.concatenate([np.broadcast_to(np.asarray(reads_a, dtype=np.int64), (count,)),
+                                np.broadcast_to(np.asarray(reads_b, dtype=np.int64), (count,))])
+        order = np.argsort(rows, kind="stable")
+        self.rows, self.masks = rows[order], masks[order]
+        self.terms = np.concatenate([np.arange(count), np.arange(count)])[order]
+
+    def touched(self, rows: np.ndarray, masks: np.ndarray) -> np.ndarray:
+        """The ascending indices of the terms that read one of the flat pose rows ``rows`` (keyframe * N +
+        instance) in one of the columns of its ``masks``."""
+        start = np.searchsorted(self.rows, rows, side="left")
+        count = np.searchsorted(self.rows, rows, side="right") - start
+        total = int(count.sum())
+        if not total:
+            return np.zeros(0, dtype=np.intp)
+        at = np.repeat(start - np.cumsum(count) + count, count) + np.arange(total)
+        hit = (self.masks[at] & np.repeat(masks, count)) != 0
+        return np.unique(self.terms[at[hit]])
+
+
 @dataclass
 class _Decoder:
     """How to compute some pose rows from parameters: direct copies, then derived rows level by level."""
@@ -1444,6 +1498,7 @@ class LocalTerms:
     decoder: _Decoder
     places_2d: np.ndarray  # where each term sits in the stage's term vector (Problem.term_layout)
     places_3d: np.ndarray
+    rows: np.ndarray = None  # the flat pose rows (keyframe * N + instance) the move can change, ascending
 
     def places(self, stage: str) -> np.ndarray:
         return self.places_2d if stage == STAGE_2D else self.places_3d

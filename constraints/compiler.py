@@ -259,7 +259,8 @@ class ConstraintGroup:
         self._n_instances = len(index)
         self._u_side = _Side(self.frames, self.u_index, self._n_instances)
         self._v_side = _Side(self.v_frames, self.v_index, self._n_instances)
-        self._fn = compile_batch(self.expression, self.u_category, self.v_category, self.room)
+        if self._fn is None:  # a group made from another (dataclasses.replace: other instances) keeps its closure
+            self._fn = compile_batch(self.expression, self.u_category, self.v_category, self.room)
 
     def _evaluate(self, state: np.ndarray | StateBatch) -> tuple[np.ndarray, bool]:
         """The closure's values and whether they are laid out ``(M, B)`` (from a :class:`StateBatch`)."""
@@ -352,6 +353,34 @@ class CompiledConstraints:
 
     def zero_state(self, batch: int = 1) -> np.ndarray:
         return np.zeros((batch, self.n_frames, len(self.instances), 5))
+
+    def subset(self, instances: Sequence[int], constrained: Sequence[int] | None = None) -> CompiledConstraints:
+        """The snippet of only some instances (indices, ascending), in every keyframe: their nodes, the edges
+        between them, the attachments of their children; the constraint instances of those of ``constrained``
+        (default: all of them), so that the others are there only to be kept clear of (a group's neighbours,
+        pinned where they were placed: :mod:`solver.decompose`). Every constraint of a kept instance must be
+        between kept instances."""
+        keep = [self.instances[i] for i in instances]
+        kept = set(keep)
+        ruled = kept if constrained is None else {self.instances[i] for i in constrained}
+        index = {node_id: i for i, node_id in enumerate(keep)}
+        keyframes = tuple(KeyframeDescription(tuple(n for n in frame.nodes if n.id in kept),
+                                              tuple(e for e in frame.edges if e.source in kept and e.target in kept))
+                          for frame in self.keyframes)
+        groups = []
+        for group in self.groups:
+            mine = [c for c in group.instances if c.u in ruled]
+            if any(c.v not in ruled for c in mine):
+                raise ValueError("a kept constraint instance reaches an instance that is not kept")
+            if mine:
+                part = replace(group, instances=mine)
+                part.finalise(index)
+                groups.append(part)
+        attachments = [a for a in self.attachments if a.child in kept]
+        columns = np.asarray(instances, dtype=np.intp)
+        lying = None if self.lying is None else self.lying[:, columns]
+        return CompiledConstraints(self.spec, keyframes, keep, [self.categories[i] for i in instances], groups,
+                                   attachments, self.present[:, columns], lying)
 
 
 def compile_constraints(spec: Spec, keyframes: Sequence[KeyframeDescription]) -> CompiledConstraints:

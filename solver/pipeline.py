@@ -14,13 +14,16 @@ import numpy as np
 
 from constraints.compiler import CompiledConstraints, ConstraintInstance
 from snippet.model import Snippet
-from snippet.state import pose_from_row, pose_row
+from snippet.state import HEAD, YAW, X, Y, Z, pose_from_row, pose_row
 from solver.backends import Callback, StageResult, get_backend, normalise_rng
+from solver.decompose import independent_groups
 from solver.errors import SolverError
 from solver.problem import COLLISION_TOLERANCE, STAGE_2D, STAGE_3D, Problem
 
 DEFAULT_ITERATIONS = 2000
+ITERATIONS_PER_VARIABLE = 20  # the least budget per variable of the fine stage, where it is more (budget)
 SHARE_2D = 0.2  # of the iteration budget, in the two-stage pipeline
+DECOMPOSE_FROM = 1000  # constraint instances: a snippet this large is solved group by group (instantiate)
 
 
 @dataclass
@@ -76,24 +79,23 @@ class Instantiation:
         return self.stages[-1].stop_reason
 
 
-def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stages: int = 2, seed: int | None = 0,
-                iterations: int = DEFAULT_ITERATIONS, options: dict | None = None,
-                callback: Callback | None = None, label: str = "", source: str | None = None,
-                pinned=None) -> Instantiation:
-    """Place and pose every instance of every keyframe.
+def budget(problem: Problem, iterations: int | None = None) -> int:
+    """The iteration budget of one solve: ``iterations`` where given; else :data:`DEFAULT_ITERATIONS`, or
+    :data:`ITERATIONS_PER_VARIABLE` for each variable the fine stage moves where that is more (a 40-keyframe
+    table of ten has some 150 of them: every one of them is moved some 20 times, as in a small snippet).
 
-    ``pinned``: poses that stay exactly as given (real instances, section 7.4; the player's character,
-    section 7.3): one mapping ``instance id -> Pose`` for every keyframe the instance is in, or a sequence
-    of such mappings, one per keyframe.
+    >>> from types import SimpleNamespace
+    >>> few, many = (SimpleNamespace(movable=lambda stage, n=n: range(n)) for n in (40, 400))
+    >>> budget(few), budget(many), budget(many, 500)
+    (2000, 8000, 500)
     """
-    if stages not in (1, 2):
-        raise SolverError(f"stages must be 1 or 2, not {stages}")
-    if iterations < 2:
-        raise SolverError(f"iterations must be at least 2, not {iterations}")
-    started = time.perf_counter()
-    solver = get_backend(backend, **(options or {}))
-    rng = normalise_rng(seed)
-    problem = Problem(compiled, pinned=pin_rows(compiled, pinned))
+    if iterations is not None:
+        return iterations
+    return max(DEFAULT_ITERATIONS, ITERATIONS_PER_VARIABLE * len(problem.movable(STAGE_3D)))
+
+
+def _solve(problem: Problem, solver, stages: int, iterations: int, rng, callback) -> tuple[list[StageResult], np.ndarray]:
+    """The stages of one problem and the local polish after them: the stages' results and the best parameters."""
     results = []
     if stages == 2:
         n2 = max(int(iterations * SHARE_2D), 1)
@@ -110,13 +112,84 @@ def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stage
     # the same local polish after every backend: small turns and shifts, one variable at a time
     best = problem.polish(results[-1].x)
     best = problem.polish(best, seek=True)  # then toward each term's tolerance (see Problem.polish)
-    state = problem.decode(best[None])[0]
-    fun = float(problem.cost(best[None], 1.0, STAGE_3D)[0])
+    return results, best
+
+
+def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stages: int = 2, seed: int | None = 0,
+                iterations: int | None = None, options: dict | None = None,
+                callback: Callback | None = None, label: str = "", source: str | None = None,
+                pinned=None, decompose: bool | None = None) -> Instantiation:
+    """Place and pose every instance of every keyframe.
+
+    ``pinned``: poses that stay exactly as given (real instances, section 7.4; the player's character,
+    section 7.3): one mapping ``instance id -> Pose`` for every keyframe the instance is in, or a sequence
+    of such mappings, one per keyframe.
+
+    ``iterations``: the budget of each solve; None scales it with the problem (:func:`budget`).
+
+    ``decompose``: solve the independent groups of instances (:func:`solver.decompose.independent_groups`: tables
+    that share nobody) one after the other, each with a budget of its own and the groups before it pinned where
+    they were put, so that it keeps clear of them; None does so for a snippet of at least
+    :data:`DECOMPOSE_FROM` constraints with no pins, where one solve of everything would share one budget
+    among them all. The verdict (report, collisions, cost) is always the whole snippet's.
+    """
+    if stages not in (1, 2):
+        raise SolverError(f"stages must be 1 or 2, not {stages}")
+    if iterations is not None and iterations < 2:
+        raise SolverError(f"iterations must be at least 2, not {iterations}")
+    started = time.perf_counter()
+    solver = get_backend(backend, **(options or {}))
+    rng = normalise_rng(seed)
+    pins = pin_rows(compiled, pinned)
+    groups = independent_groups(compiled) if not pins and decompose is not False else []
+    if decompose is None:
+        decompose = len(groups) > 1 and sum(len(g.instances) for g in compiled.groups) >= DECOMPOSE_FROM
+    if decompose and len(groups) > 1:
+        results, state, supports = _solve_groups(compiled, groups, solver, stages, iterations, rng, callback)
+        problem = Problem(compiled)
+        fun = float(problem.constraint_cost(state[None], 1.0, STAGE_3D)[0]
+                    + problem.collision_weight * problem.collision_depth(state[None], STAGE_3D).sum())
+    else:
+        problem = Problem(compiled, pinned=pins)
+        results, best = _solve(problem, solver, stages, budget(problem, iterations), rng, callback)
+        state = problem.decode(best[None])[0]
+        fun = float(problem.cost(best[None], 1.0, STAGE_3D)[0])
+        supports = problem.supports(best)
     report = [ConstraintReport(c, cost, ok) for c, cost, ok in compiled.report(state)]  # each template's tolerance
     collisions = find_collisions(problem, state)
     snippet = Snippet(label, compiled.spec.venue, compiled.keyframes, poses_from_state(compiled, state), source)
     return Instantiation(snippet, fun, results, report, collisions, time.perf_counter() - started, backend,
-                         seed if isinstance(seed, int) else None, stages, problem.supports(best))
+                         seed if isinstance(seed, int) else None, stages, supports)
+
+
+def _solve_groups(compiled: CompiledConstraints, groups: list[list[int]], solver, stages: int,
+                  iterations: int | None, rng, callback):
+    """Each independent group solved on its own, in order (the one with the room's centre furniture first, which
+    anchors the room), with every instance of the groups before it pinned where it was put and only the pairs
+    that a move of its own can change (:class:`Problem` without ``fixed_pairs``). Returns every solve's stage
+    results, the whole snippet's state ``(F, N, 5)`` and what each surface-bound item rests on."""
+    spec, cats = compiled.spec, compiled.categories
+    centre = next((i for i, c in enumerate(cats) if c.kind == "furniture" and c.name == spec.center), None)
+    groups = sorted(groups, key=lambda members: (centre not in members, members[0]))
+    F, N = compiled.n_frames, len(compiled.instances)
+    state = np.zeros((F, N, 5))
+    supports: list[dict[str, str]] = [{} for _ in range(F)]
+    results: list[StageResult] = []
+    placed: list[int] = []
+    for members in groups:
+        ids = sorted(placed + members)
+        pins = {(k, compiled.instances[i]): tuple(float(state[k, i, c]) for c in (X, Y, Z, YAW, HEAD))
+                for i in placed for k in range(F) if compiled.present[k, i]}
+        problem = Problem(compiled.subset(ids, members), pinned=pins, fixed_pairs=False)
+        stage_results, best = _solve(problem, solver, stages, budget(problem, iterations), rng, callback)
+        results += stage_results
+        solved = problem.decode(best[None])[0]
+        columns = np.asarray(ids, dtype=np.intp)
+        state[:, columns] = np.where(compiled.present[:, columns, None], solved, 0.0)
+        for k, rests in enumerate(problem.supports(best)):
+            supports[k].update(rests)
+        placed += members
+    return results, state, supports
 
 
 def pin_rows(compiled: CompiledConstraints, pinned) -> dict[tuple[int, str], tuple[float, ...]]:

@@ -133,10 +133,14 @@ class Problem:
     """The cost landscape of one snippet's instantiation."""
 
     def __init__(self, compiled: CompiledConstraints, *, collision_weight: float = COLLISION_WEIGHT,
-                 prune: bool = True, pinned: dict[tuple[int, str], tuple[float, ...]] | None = None):
-        """``pinned``: ``(keyframe, instance id) -> (x, y, z, yaw, head)``, poses that stay as given."""
+                 prune: bool = True, pinned: dict[tuple[int, str], tuple[float, ...]] | None = None,
+                 fixed_pairs: bool = True):
+        """``pinned``: ``(keyframe, instance id) -> (x, y, z, yaw, head)``, poses that stay as given. Without
+        ``fixed_pairs`` the colliders of two pinned instances are left out: no move changes them (the groups
+        placed before the one being solved, :mod:`solver.decompose`, need only be kept clear of)."""
         self.compiled = compiled
         self.collision_weight = collision_weight
+        self.fixed_pairs = fixed_pairs
         self.prune = prune  # leave out band pairs that can never meet (see _build_colliders)
         spec = compiled.spec
         self.n_frames = F = compiled.n_frames
@@ -709,6 +713,8 @@ class Problem:
             ids = [i for i in range(self.n_instances) if self.compiled.present[k, i]]
             for x, i in enumerate(ids):
                 for j in ids[x + 1:]:
+                    if not self.fixed_pairs and (k, i) in self.pinned and (k, j) in self.pinned:
+                        continue
                     if self._exempt(k, i, j):
                         continue
                     vi, vj = self.variables[self.var_of[k, i]], self.variables[self.var_of[k, j]]

@@ -1,0 +1,130 @@
+"""Instantiation that scales: independent groups solved one after another, the budget rule, and the sparse
+structures (a row index of the terms, sparse incidence) against the dense ones they replace."""
+
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from constraints.compiler import compile_constraints
+from dsl.spec import load_spec
+from snippet.io import read_snippet
+from snippet.model import KeyframeDescription
+from snippet.resources import reference_problems, shipped_spec
+from snippet.state import pose_row
+from solver.decompose import independent_groups
+from solver.pipeline import DEFAULT_ITERATIONS, ITERATIONS_PER_VARIABLE, budget, instantiate
+from solver.problem import STAGE_2D, STAGE_3D, Problem
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+from dinner_service import dinner_service, dinner_spec  # noqa: E402
+
+RESTAURANT = load_spec(shipped_spec("restaurant"))
+
+
+@pytest.fixture(scope="module")
+def dinner(tmp_path_factory):
+    spec = dinner_spec(2, tmp_path_factory.mktemp("spec"))
+    return compile_constraints(spec, dinner_service(2, 6).keyframes)
+
+
+def test_tables_that_share_nobody_are_groups_of_their_own(dinner):
+    groups = independent_groups(dinner)
+    assert len(groups) == 2 and sorted(i for g in groups for i in g) == list(range(len(dinner.instances)))
+    for g in groups:  # each group is one table's: its number is in every member's id (table1, chair1.2, ...)
+        numbers = {re.match(r"[a-z]+(\d+)", dinner.instances[i]).group(1) for i in g}
+        assert len(numbers) == 1
+
+
+def test_a_loose_item_joins_every_group_it_may_rest_on():
+    # a menu nobody holds may lie on either table: the two tables are one group then
+    nodes = [("t1", "table"), ("t2", "table"), ("w1", "waiter"), ("w2", "waiter"), ("menu", "menu")]
+    edges = [("w1", "t1", "on the side of"), ("w2", "t2", "on the side of")]
+    compiled = compile_constraints(RESTAURANT, [KeyframeDescription.build(nodes, edges)])
+    assert len(independent_groups(compiled)) == 1
+    held = [("w1", "t1", "on the side of"), ("w2", "t2", "on the side of"), ("w2", "menu", "hold")]
+    compiled = compile_constraints(RESTAURANT, [KeyframeDescription.build(nodes, held)])
+    assert sorted(len(g) for g in independent_groups(compiled)) == [2, 3]  # held: it goes with its holder
+
+
+def test_a_subset_of_everything_costs_what_the_whole_does(dinner):
+    whole = dinner.subset(range(len(dinner.instances)))
+    state = np.random.default_rng(1).normal(0.0, 1.0, (3, dinner.n_frames, len(dinner.instances), 5))
+    np.testing.assert_allclose(whole.cost(state), dinner.cost(state))
+    group = independent_groups(dinner)[1]
+    part = dinner.subset(group)
+    assert part.instances == [dinner.instances[i] for i in group]
+    assert len(part.constraints) == sum(1 for c in dinner.constraints if c.u in set(part.instances))
+    np.testing.assert_allclose(part.cost(state[:, :, group]), dinner.subset(group).cost(state[:, :, group]))
+
+
+def test_the_first_group_is_solved_as_it_would_be_alone(dinner):
+    # the group with the room's centre goes first, with nothing pinned: the same problem as that group alone
+    decomposed = instantiate(dinner, seed=3, iterations=300, decompose=True)
+    first = independent_groups(dinner)[0]
+    alone = instantiate(dinner.subset(first), seed=3, iterations=300, decompose=False)
+    for k, poses in enumerate(alone.snippet.poses):
+        for node_id, pose in poses.items():
+            assert decomposed.snippet.poses[k][node_id] == pose
+    # and the verdict is the whole snippet's
+    assert decomposed.total == len(dinner.constraints)
+    assert len(decomposed.stages) == 4  # two stages per group
+
+
+def test_later_groups_keep_clear_of_the_groups_pinned_before_them(dinner):
+    result = instantiate(dinner, seed=0, decompose=True)
+    assert result.collisions == []
+    assert result.satisfied / result.total >= 0.98
+    # the cost returned is the whole problem's at the returned poses
+    problem = Problem(dinner)
+    state = np.zeros((dinner.n_frames, len(dinner.instances), 5))
+    for k, poses in enumerate(result.snippet.poses):
+        for node_id, pose in poses.items():
+            state[k, dinner.instances.index(node_id)] = pose_row(pose)
+    cost = problem.constraint_cost(state[None], 1.0, STAGE_3D) + \
+        problem.collision_weight * problem.collision_depth(state[None], STAGE_3D).sum(axis=1)
+    assert result.fun == pytest.approx(float(cost[0]), abs=1e-9)
+
+
+def test_small_snippets_are_solved_whole_by_default(dinner):
+    assert sum(len(g.instances) for g in dinner.groups) < 1000
+    a = instantiate(dinner, seed=2, iterations=200)
+    b = instantiate(dinner, seed=2, iterations=200, decompose=False)
+    assert a.snippet.poses == b.snippet.poses
+
+
+def test_the_budget_scales_with_the_variables_the_fine_stage_moves(tmp_path):
+    small = Problem(compile_constraints(load_spec(reference_problems()[0].spec),
+                                        read_snippet(reference_problems()[0].keyframes).keyframes))
+    assert budget(small) == DEFAULT_ITERATIONS  # a small snippet keeps the fixed budget
+    assert budget(small, 123) == 123  # a budget given is the budget
+    big = Problem(compile_constraints(dinner_spec(2, tmp_path), dinner_service(2, 20).keyframes))
+    assert ITERATIONS_PER_VARIABLE * len(big.movable(STAGE_3D)) > DEFAULT_ITERATIONS
+    assert budget(big) == ITERATIONS_PER_VARIABLE * len(big.movable(STAGE_3D))
+
+
+@pytest.mark.parametrize("name", [p.name for p in reference_problems()])
+def test_sparse_structures_equal_the_dense_ones(name):
+    p = next(p for p in reference_problems() if p.name == name)
+    problem = Problem(compile_constraints(load_spec(p.spec), read_snippet(p.keyframes).keyframes))
+    for stage in (STAGE_2D, STAGE_3D):
+        offsets, pair_place, _, _ = problem.term_layout(stage)
+        dense = np.zeros(problem.incidence(stage).shape)
+        for vi in range(len(problem.variables)):
+            changed = problem.changed(vi, "all")
+            for gi, (group, (u_reads, v_reads)) in enumerate(zip(problem.groups, problem._group_reads, strict=True)):
+                if gi in offsets:
+                    keep = problem._touched(changed, group.frames, group.u_index, group.v_index, u_reads, v_reads,
+                                            group.v_frames)
+                    dense[offsets[gi] + np.flatnonzero(keep), vi] = 1.0
+            reads = problem._floor_reads if stage == STAGE_2D else problem._band_reads
+            dense[pair_place[np.flatnonzero(problem._touched(changed, *reads))], vi] = 1.0
+        np.testing.assert_array_equal(problem.incidence(stage).toarray(), dense)
+    for vi in range(len(problem.variables)):  # a move's pairs taken by index are the pairs selected by mask
+        for kind in ("position", "yaw", "head", "all"):
+            changed = problem.changed(vi, kind)
+            mask = problem._touched(changed, *problem._band_reads)
+            taken, chosen = problem.band_pairs.take(np.flatnonzero(mask)), problem.band_pairs.select(mask)
+            assert [list(p.order) for p in taken.parts] == [list(p.order) for p in chosen.parts]

@@ -17,6 +17,7 @@ from dsl.geometry import Footprint
 from snippet.state import YAW, X, Y, Z
 
 CIRCLE, BOX = 0, 1
+_CULL_FROM = 16  # pairs in a part from which its evaluation first drops the pairs too far apart to meet
 
 
 def _band_shape(footprint: Footprint) -> tuple[int, float, float, float, float]:
@@ -67,6 +68,14 @@ class _Part:
         rows, where = np.unique(np.concatenate([frames * n + a, frames * n + b]), return_inverse=True)
         self.row_frames, self.row_instances = rows // n, rows % n
         self.in_a, self.in_b = where[:len(frames)], where[len(frames):]
+        # how far apart two positions may be with the pair still meeting (a passage: still narrower than its
+        # width): each band's reach from its owner's position, a box's half diagonal or a circle's radius beyond
+        # its offset. Pairs further apart than that in every state are not computed: their depth is 0 exactly
+        reach = sum(np.hypot(shape[:, 1], shape[:, 2]) + np.where(shape[:, 0] == CIRCLE, shape[:, 3],
+                                                                  np.hypot(shape[:, 3], shape[:, 4]))
+                    for shape in (shape_a, shape_b))
+        reach = reach + (0.0 if width is None else width) + 1e-6
+        self.reach2 = reach * reach
 
     def select(self, keep: np.ndarray) -> _Part | None:
         keep = keep[self.order]
@@ -81,35 +90,56 @@ class _Part:
 
     def penetration(self, state: np.ndarray) -> np.ndarray:
         poses = state[:, self.row_frames, self.row_instances]  # (B, rows, 5)
+        if len(self.frames) >= _CULL_FROM:  # a broad phase: only the pairs near enough to meet in some state
+            x, y = poses[..., X], poses[..., Y]
+            dx = np.take(x, self.in_b, axis=1) - np.take(x, self.in_a, axis=1)
+            dy = np.take(y, self.in_b, axis=1) - np.take(y, self.in_a, axis=1)
+            near = (dx * dx + dy * dy < self.reach2).any(axis=0)
+            count = int(near.sum())
+            if count < len(near):
+                out = np.zeros((state.shape[0], len(near)))
+                if count:
+                    out[:, near] = self._depth(poses, np.flatnonzero(near))
+                return out
+        return self._depth(poses, None)
+
+    def _depth(self, poses: np.ndarray, at: np.ndarray | None) -> np.ndarray:
+        """The depths (or passage costs) of the pairs at positions ``at`` of the part (None: all), ``(B, len(at))``,
+        from the part's pose rows ``poses``: each pair's by its own shapes, the same in any subset."""
+        def of(values):
+            return values if at is None or np.ndim(values) == 0 else values[at]
         x, y = poses[..., X], poses[..., Y]
         trig = None
         if self.turn_a or self.offset_a or self.turn_b or self.offset_b:
             yaw = poses[..., YAW]
             trig = np.cos(yaw), np.sin(yaw)
-        ax, ay, ac, as_ = _frame(x, y, trig, self.in_a, self.ox_a, self.oy_a, self.offset_a, self.turn_a)
-        bx, by, bc, bs = _frame(x, y, trig, self.in_b, self.ox_b, self.oy_b, self.offset_b, self.turn_b)
+        in_a, in_b = of(self.in_a), of(self.in_b)
+        ax, ay, ac, as_ = _frame(x, y, trig, in_a, of(self.ox_a), of(self.oy_a), self.offset_a, self.turn_a)
+        bx, by, bc, bs = _frame(x, y, trig, in_b, of(self.ox_b), of(self.oy_b), self.offset_b, self.turn_b)
         dx, dy = bx - ax, by - ay
+        hx_a, hy_a = of(self.hx_a), of(self.hy_a)
         if self.kind == "bb":
-            pen = _box_box(dx, dy, ac, as_, self.hx_a, self.hy_a, bc, bs, self.hx_b, self.hy_b)
+            pen = _box_box(dx, dy, ac, as_, hx_a, hy_a, bc, bs, of(self.hx_b), of(self.hy_b))
         elif self.kind == "bc":
-            pen = _box_circle(dx, dy, ac, as_, self.hx_a, self.hy_a, self.radius)
+            pen = _box_circle(dx, dy, ac, as_, hx_a, hy_a, of(self.radius))
         else:
-            pen = self.radius - np.sqrt(dx * dx + dy * dy)
+            pen = of(self.radius) - np.sqrt(dx * dx + dy * dy)
         if self.width is not None:  # a passage: the gap, exact for two boxes (the separating axis' is less)
             gap = -pen
             if self.kind == "bb":
-                gap = np.where(pen < 0.0, _box_gap(dx, dy, ac, as_, self.hx_a, self.hy_a, bc, bs, self.hx_b, self.hy_b),
+                gap = np.where(pen < 0.0, _box_gap(dx, dy, ac, as_, hx_a, hy_a, bc, bs, of(self.hx_b), of(self.hy_b)),
                                0.0)
-            return passage_cost(gap, self.width)
+            return passage_cost(gap, of(self.width))
         np.maximum(pen, 0.0, out=pen)
         if self.checked or self.resting:
             z = poses[..., Z]
-            za, zb = np.take(z, self.in_a, axis=1), np.take(z, self.in_b, axis=1)
+            za, zb = np.take(z, in_a, axis=1), np.take(z, in_b, axis=1)
         if self.checked:
-            overlap = np.minimum(za + self.hi_a, zb + self.hi_b) - np.maximum(za + self.lo_a, zb + self.lo_b)
+            overlap = np.minimum(za + of(self.hi_a), zb + of(self.hi_b)) - np.maximum(za + of(self.lo_a),
+                                                                                    zb + of(self.lo_b))
             pen[overlap <= 1e-9] = 0.0
         if self.resting:  # one rests on the other's top (food on the plate it may also lie beside): no collision
-            pen[(np.abs((za - zb)[..., None] - self.rests[None]) <= 1e-6).any(axis=-1)] = 0.0
+            pen[(np.abs((za - zb)[..., None] - of(self.rests)[None]) <= 1e-6).any(axis=-1)] = 0.0
         return pen
 
 

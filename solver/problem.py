@@ -709,6 +709,12 @@ class Problem:
         cats = self.compiled.categories
         floor, bands_a, bands_b, band_pairs, check, rests = [], [], [], [], [], []
         seen: set = set()
+        shapes: dict[int, list[tuple]] = {}
+
+        def rows_of(category):  # each category's band rows once: a large snippet asks for them per pair
+            if id(category) not in shapes:
+                shapes[id(category)] = band_rows(category)
+            return shapes[id(category)]
         for k in range(self.n_frames):
             ids = [i for i in range(self.n_instances) if self.compiled.present[k, i]]
             for x, i in enumerate(ids):
@@ -730,8 +736,8 @@ class Problem:
                     rests_i, rests_j = self._rest_heights(k, i, j), self._rest_heights(k, j, i)
                     # i's base above j's where one lies on the other's top, and may lie elsewhere
                     lying = [*self._choice_rests(k, i, j), *(-h for h in self._choice_rests(k, j, i))]
-                    for ra in band_rows(self.compiled.category(k, i)):  # a lying character: its lying body
-                        for rb in band_rows(self.compiled.category(k, j)):
+                    for ra in rows_of(self.compiled.category(k, i)):  # a lying character: its lying body
+                        for rb in rows_of(self.compiled.category(k, j)):
                             if (any(_overlap(h + ra[5], h + ra[6], rb[5], rb[6]) for h in rests_i)
                                     or any(_overlap(ra[5], ra[6], h + rb[5], h + rb[6]) for h in rests_j)):
                                 continue  # what meets where one rests on the other's top

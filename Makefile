@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install browser run test lint fuzz bench bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch data models eval venues clean
+.PHONY: install browser run test lint fuzz bench bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch bench-scale data models eval venues clean
 
 install: $(STAMP)
 
@@ -65,6 +65,11 @@ bench-spec-size: $(STAMP)
 # overhead per task, the projection for 100,000 snippets; results in benchmarks/results/batch.json
 bench-batch: $(STAMP)
 	$(PY) benchmarks/bench_batch.py
+
+# instantiation against instances (10 -> 100) and keyframes (5 -> 40) on dinner services, with fitted exponents;
+# results in benchmarks/results/scale.json, the plot in docs/images/scale.png (README, "Scaling")
+bench-scale: $(STAMP)
+	$(PY) benchmarks/bench_scale.py
 
 # 20 scripted interactive sessions of 21 keyframes per label (needs the training data: make data)
 PLAY_LABELS ?= "cook onion soup"

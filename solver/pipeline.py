@@ -21,7 +21,7 @@ from solver.errors import SolverError
 from solver.problem import COLLISION_TOLERANCE, STAGE_2D, STAGE_3D, Problem
 
 DEFAULT_ITERATIONS = 2000
-ITERATIONS_PER_VARIABLE = 20  # the least budget per variable of the fine stage, where it is more (budget)
+ITERATIONS_PER_VARIABLE = 40  # the least budget per variable of the fine stage, where it is more (budget)
 SHARE_2D = 0.2  # of the iteration budget, in the two-stage pipeline
 DECOMPOSE_FROM = 1000  # constraint instances: a snippet this large is solved group by group (instantiate)
 
@@ -145,18 +145,16 @@ def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stage
     if decompose is None:
         decompose = len(groups) > 1 and sum(len(g.instances) for g in compiled.groups) >= DECOMPOSE_FROM
     if decompose and len(groups) > 1:
-        results, state, supports = _solve_groups(compiled, groups, solver, stages, iterations, rng, callback)
-        problem = Problem(compiled)
-        fun = float(problem.constraint_cost(state[None], 1.0, STAGE_3D)[0]
-                    + problem.collision_weight * problem.collision_depth(state[None], STAGE_3D).sum())
+        results, state, supports, fun, collisions = _solve_groups(compiled, groups, solver, stages, iterations, rng,
+                                                                  callback)
     else:
         problem = Problem(compiled, pinned=pins)
         results, best = _solve(problem, solver, stages, budget(problem, iterations), rng, callback)
         state = problem.decode(best[None])[0]
         fun = float(problem.cost(best[None], 1.0, STAGE_3D)[0])
         supports = problem.supports(best)
+        collisions = find_collisions(problem, state)
     report = [ConstraintReport(c, cost, ok) for c, cost, ok in compiled.report(state)]  # each template's tolerance
-    collisions = find_collisions(problem, state)
     snippet = Snippet(label, compiled.spec.venue, compiled.keyframes, poses_from_state(compiled, state), source)
     return Instantiation(snippet, fun, results, report, collisions, time.perf_counter() - started, backend,
                          seed if isinstance(seed, int) else None, stages, supports)
@@ -167,7 +165,9 @@ def _solve_groups(compiled: CompiledConstraints, groups: list[list[int]], solver
     """Each independent group solved on its own, in order (the one with the room's centre furniture first, which
     anchors the room), with every instance of the groups before it pinned where it was put and only the pairs
     that a move of its own can change (:class:`Problem` without ``fixed_pairs``). Returns every solve's stage
-    results, the whole snippet's state ``(F, N, 5)`` and what each surface-bound item rests on."""
+    results, the whole snippet's state ``(F, N, 5)``, what each surface-bound item rests on, the sum of the solves'
+    final costs and their collisions: every pair of instances that may collide is a pair of one solve (the later
+    group's), so no problem of the whole snippet is built."""
     spec, cats = compiled.spec, compiled.categories
     centre = next((i for i, c in enumerate(cats) if c.kind == "furniture" and c.name == spec.center), None)
     groups = sorted(groups, key=lambda members: (centre not in members, members[0]))
@@ -176,6 +176,7 @@ def _solve_groups(compiled: CompiledConstraints, groups: list[list[int]], solver
     supports: list[dict[str, str]] = [{} for _ in range(F)]
     results: list[StageResult] = []
     placed: list[int] = []
+    fun, collisions = 0.0, []
     for members in groups:
         ids = sorted(placed + members)
         pins = {(k, compiled.instances[i]): tuple(float(state[k, i, c]) for c in (X, Y, Z, YAW, HEAD))
@@ -188,8 +189,12 @@ def _solve_groups(compiled: CompiledConstraints, groups: list[list[int]], solver
         state[:, columns] = np.where(compiled.present[:, columns, None], solved, 0.0)
         for k, rests in enumerate(problem.supports(best)):
             supports[k].update(rests)
+        fun += float(problem.cost(best[None], 1.0, STAGE_3D)[0])
+        collisions += find_collisions(problem, solved)
         placed += members
-    return results, state, supports
+    order = {node_id: i for i, node_id in enumerate(compiled.instances)}
+    collisions.sort(key=lambda c: (c.frame, *sorted((order[c.a], order[c.b]))))
+    return results, state, supports, fun, collisions
 
 
 def pin_rows(compiled: CompiledConstraints, pinned) -> dict[tuple[int, str], tuple[float, ...]]:

@@ -252,7 +252,10 @@ class Problem:
                     previous_key = None
                     continue
                 klass = classify(k, i)
-                key = klass if cats[i].kind == "furniture" else (klass, frozenset(interactions[k][i]))
+                # furniture keeps one variable; so does, without fixed pairs, a pinned instance while its pose stays
+                # (its pairs with a moving instance's variable are then one term, not one per keyframe)
+                key = klass if cats[i].kind == "furniture" or (klass[0] == "pinned" and not fixed_pairs) else \
+                    (klass, frozenset(interactions[k][i]))
                 if key != previous_key:
                     kind = klass[0]
                     var = Variable(i, [], kind, cats[i].is_character)

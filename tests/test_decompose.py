@@ -15,7 +15,7 @@ from snippet.model import KeyframeDescription
 from snippet.resources import reference_problems, shipped_spec
 from snippet.state import pose_row
 from solver.decompose import independent_groups
-from solver.pipeline import DEFAULT_ITERATIONS, ITERATIONS_PER_VARIABLE, budget, instantiate
+from solver.pipeline import DEFAULT_ITERATIONS, ITERATIONS_PER_VARIABLE, budget, find_collisions, instantiate
 from solver.problem import STAGE_2D, STAGE_3D, Problem
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
@@ -75,17 +75,20 @@ def test_the_first_group_is_solved_as_it_would_be_alone(dinner):
 
 def test_later_groups_keep_clear_of_the_groups_pinned_before_them(dinner):
     result = instantiate(dinner, seed=0, decompose=True)
-    assert result.collisions == []
     assert result.satisfied / result.total >= 0.98
-    # the cost returned is the whole problem's at the returned poses
+    # what the solves report colliding is what a problem of the whole snippet finds at the returned poses
     problem = Problem(dinner)
     state = np.zeros((dinner.n_frames, len(dinner.instances), 5))
     for k, poses in enumerate(result.snippet.poses):
         for node_id, pose in poses.items():
             state[k, dinner.instances.index(node_id)] = pose_row(pose)
-    cost = problem.constraint_cost(state[None], 1.0, STAGE_3D) + \
-        problem.collision_weight * problem.collision_depth(state[None], STAGE_3D).sum(axis=1)
-    assert result.fun == pytest.approx(float(cost[0]), abs=1e-9)
+    whole = find_collisions(problem, state)
+    assert {(c.a, c.b) for c in result.collisions} == {(c.a, c.b) for c in whole}
+    assert whole == []
+    apart = state.copy()  # and a collision between groups is found: a waiter of table 2 put on table 1's
+    a, b = dinner.instances.index("waiter2"), dinner.instances.index("table1")
+    apart[:, a, :2] = apart[:, b, :2]
+    assert any({c.a, c.b} == {"waiter2", "table1"} for c in find_collisions(problem, apart))
 
 
 def test_small_snippets_are_solved_whole_by_default(dinner):

@@ -1,0 +1,182 @@
+"""How instantiation scales (run by `make bench-scale`): time, memory and quality against instances and keyframes.
+
+Dinner services (``benchmarks/dinner_service.py``: ten instances a table, three seated customers and a waiter
+each) of 1 to 10 tables (10 to 100 instances) at 20 keyframes, and of 5 to 40 keyframes at 8 tables, plus the
+issue's target, 10 tables over 40 keyframes. Each run is a fresh process (one core: numpy's threads pinned to 1)
+that compiles the snippet and instantiates it at the default budget (:func:`solver.pipeline.budget`) with seed
+0, then animates it and has ``snippet check`` (``app.check.check_snippet``) judge it as
+``benchmarks/bench_plausibility.py`` does. Measured per run: the CPU seconds of compiling and of instantiating,
+the process's peak resident memory, constraints met, collisions, the check's verdict and the iterations spent.
+Fitted: the exponent of CPU time and of memory against instances, keyframes and constraints (least squares on
+the logarithms). Prints a table, writes benchmarks/results/scale.json and draws docs/images/scale.png. Measures;
+asserts nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):  # one core
+    os.environ.setdefault(_name, "1")
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+INSTANCES = (1, 2, 4, 6, 8, 10)  # tables, at KEYFRAMES_AT keyframes
+INSTANCES_AT = 20
+KEYFRAMES = (5, 10, 20, 40)  # at KEYFRAMES_TABLES tables
+KEYFRAMES_TABLES = 8
+TARGET = (10, 40)
+
+
+def one(tables: int, keyframes: int, check: bool) -> dict:
+    """One run, in this process: what :func:`main` records of it."""
+    from constraints.compiler import check_descriptions, compile_constraints
+    from dinner_service import dinner_service, dinner_spec
+    from solver.pipeline import instantiate
+
+    snippet = dinner_service(tables, keyframes)
+    with tempfile.TemporaryDirectory() as folder:
+        spec = dinner_spec(tables, folder)
+        started = time.process_time()
+        compiled = compile_constraints(spec, snippet.keyframes)
+        check_descriptions(spec, snippet.keyframes)
+        compiled_at = time.process_time()
+        result = instantiate(compiled, seed=0, label=snippet.label)
+        solved_at = time.process_time()
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # kilobytes on Linux
+        out = {"tables": tables, "keyframes": keyframes, "instances": len(compiled.instances),
+               "constraints": result.total, "compile_cpu_s": round(compiled_at - started, 2),
+               "solve_cpu_s": round(solved_at - compiled_at, 2), "peak_mb": round(peak / 2 ** 20, 1),
+               "met": round(result.satisfied / result.total, 4), "collisions": len(result.collisions),
+               "iterations": result.nit, "solves": len(result.stages) // result.n_stages}
+        if check:
+            from bench_plausibility import judge
+
+            verdict, animated, checked = judge(result.snippet, spec)
+            out.update(passed=verdict["passed"], failures={k: n for k, n in verdict["counts"].items() if n},
+                       animate_s=round(animated, 2), check_s=round(checked, 2))
+    return out
+
+
+def fit(xs, ys) -> float:
+    """The exponent b of y = a x^b by least squares on the logarithms.
+
+    >>> round(fit([1, 2, 4, 8], [3, 6, 12, 24]), 6), round(fit([1, 2, 4], [1, 4, 16]), 6)
+    (1.0, 2.0)
+    """
+    import numpy as np
+
+    return float(np.polyfit(np.log(np.asarray(xs, dtype=float)), np.log(np.asarray(ys, dtype=float)), 1)[0])
+
+
+def plot(runs: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sweeps = (("instances", [r for r in runs if r["sweep"] == "instances"]),
+              ("keyframes", [r for r in runs if r["sweep"] == "keyframes"]))
+    figure, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    for name, rows in sweeps:
+        if not rows:
+            continue
+        label = f"{name} ({INSTANCES_AT} keyframes)" if name == "instances" else f"keyframes ({KEYFRAMES_TABLES} tables)"
+        c = [r["constraints"] for r in rows]
+        axes[0].loglog(c, [r["solve_cpu_s"] for r in rows], "o-", label=label)
+        axes[1].loglog(c, [r["peak_mb"] for r in rows], "o-", label=label)
+        axes[2].semilogx(c, [100 * r["met"] for r in rows], "o-", label=label)
+    target = [r for r in runs if r["sweep"] == "target"]
+    for r in target:
+        axes[0].loglog([r["constraints"]], [r["solve_cpu_s"]], "k*", markersize=12, label="10 tables, 40 keyframes")
+        axes[1].loglog([r["constraints"]], [r["peak_mb"]], "k*", markersize=12)
+        axes[2].semilogx([r["constraints"]], [100 * r["met"]], "k*", markersize=12)
+    c = sorted(r["constraints"] for r in runs)
+    if c:
+        axes[0].loglog([c[0], c[-1]], [60.0 * c[0] / 8000, 60.0 * c[-1] / 8000], ":", color="grey",
+                       label="linear, 60 s at 8,000")
+        axes[1].loglog([c[0], c[-1]], [50.0 * c[0] / 1000, 50.0 * c[-1] / 1000], ":", color="grey",
+                       label="50 MB per 1,000")
+    axes[2].axhline(98, color="grey", linestyle=":", label="98%")
+    for ax, title in zip(axes, ("instantiation CPU seconds", "peak memory (MB)", "constraints met (%)"), strict=True):
+        ax.set_title(title)
+        ax.set_xlabel("constraints")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=7)
+    axes[1].legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--one", nargs=2, type=int, metavar=("TABLES", "KEYFRAMES"), help=argparse.SUPPRESS)
+    parser.add_argument("--no-check", action="store_true", help="leave out the animation and snippet check")
+    parser.add_argument("--quick", action="store_true", help="only the smaller sizes (up to 4 tables, 10 keyframes)")
+    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "scale.json"))
+    parser.add_argument("--plot", default=str(ROOT / "docs" / "images" / "scale.png"))
+    args = parser.parse_args()
+    if args.one:  # a child: one run, its record on stdout
+        print(json.dumps(one(*args.one, check=not args.no_check)))
+        return 0
+    plan = [("instances", t, INSTANCES_AT) for t in INSTANCES] + \
+           [("keyframes", KEYFRAMES_TABLES, k) for k in KEYFRAMES] + [("target", *TARGET)]
+    if args.quick:
+        plan = [(s, t, k) for s, t, k in plan if t <= 4 and k <= 10] or [("instances", 1, 5), ("instances", 2, 5)]
+    started = time.perf_counter()
+    runs, done = [], {}
+    for sweep, tables, keyframes in plan:
+        if (tables, keyframes) not in done:
+            command = [sys.executable, __file__, "--one", str(tables), str(keyframes)] + \
+                (["--no-check"] if args.no_check else [])
+            output = subprocess.run(command, check=True, capture_output=True, text=True).stdout
+            done[(tables, keyframes)] = json.loads(output.strip().splitlines()[-1])
+        runs.append({"sweep": sweep, **done[(tables, keyframes)]})
+        r = runs[-1]
+        print(f"  {sweep:9s} {tables:2d} tables {keyframes:2d} keyframes: {r['constraints']:5d} constraints, "
+              f"{r['solve_cpu_s']:6.1f} CPU s, {r['peak_mb']:6.0f} MB, met {r['met']:.1%}, "
+              f"{r['collisions']} collisions" + (f", check {'pass' if r['passed'] else r['failures']}"
+                                                 if "passed" in r else ""), file=sys.stderr, flush=True)
+    fits = {}
+    for sweep, x in (("instances", "instances"), ("keyframes", "keyframes")):
+        rows = [r for r in runs if r["sweep"] == sweep]
+        if len(rows) >= 2:
+            fits[sweep] = {"time_vs_" + x: round(fit([r[x] for r in rows], [r["solve_cpu_s"] for r in rows]), 2),
+                           "memory_vs_" + x: round(fit([r[x] for r in rows], [r["peak_mb"] for r in rows]), 2),
+                           "time_vs_constraints": round(fit([r["constraints"] for r in rows],
+                                                            [r["solve_cpu_s"] for r in rows]), 2),
+                           "memory_vs_constraints": round(fit([r["constraints"] for r in rows],
+                                                              [r["peak_mb"] for r in rows]), 2)}
+    print(f"{'sweep':10s} {'tables':>6s} {'kf':>3s} {'inst':>5s} {'constr':>7s} {'CPU s':>7s} {'MB':>6s} "
+          f"{'MB/1k':>6s} {'met':>7s} {'coll':>4s} {'check':>6s}")
+    for r in runs:
+        print(f"{r['sweep']:10s} {r['tables']:6d} {r['keyframes']:3d} {r['instances']:5d} {r['constraints']:7d} "
+              f"{r['solve_cpu_s']:7.1f} {r['peak_mb']:6.0f} {1000 * r['peak_mb'] / r['constraints']:6.1f} "
+              f"{r['met']:7.1%} {r['collisions']:4d} {('pass' if r.get('passed') else 'FAIL') if 'passed' in r else '-':>6s}")
+    for sweep, f in fits.items():
+        print(f"{sweep}: " + ", ".join(f"{k} ^{v}" for k, v in f.items()))
+    load = os.getloadavg()
+    record = {"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+              "load_average": [round(x, 2) for x in load], "seconds": round(time.perf_counter() - started),
+              "runs": runs, "fits": fits}
+    Path(args.out).write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
+    print(f"wrote {args.out}")
+    if args.plot:
+        plot(runs, Path(args.plot))
+        print(f"wrote {args.plot}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,7 +1,7 @@
 """How instantiation scales (run by `make bench-scale`): time, memory and quality against instances and keyframes.
 
 Dinner services (``benchmarks/dinner_service.py``: ten instances a table, three seated customers and a waiter
-each) of 1 to 10 tables (10 to 100 instances) at 20 keyframes, and of 5 to 40 keyframes at 8 tables, plus the
+each) of 1 to 10 tables (10 to 100 instances) at 10 keyframes, and of 5 to 40 keyframes at 4 tables, plus the
 issue's target, 10 tables over 40 keyframes. Each run is a fresh process (one core: numpy's threads pinned to 1)
 that compiles the snippet and instantiates it at the default budget (:func:`solver.pipeline.budget`) with seed
 0, then animates it and has ``snippet check`` (``app.check.check_snippet``) judge it as
@@ -32,17 +32,18 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-INSTANCES = (1, 2, 4, 6, 8, 10)  # tables, at KEYFRAMES_AT keyframes
-INSTANCES_AT = 20
+INSTANCES = (1, 2, 4, 6, 8, 10)  # tables, at INSTANCES_AT keyframes
+INSTANCES_AT = 10
 KEYFRAMES = (5, 10, 20, 40)  # at KEYFRAMES_TABLES tables
-KEYFRAMES_TABLES = 8
+KEYFRAMES_TABLES = 4
 TARGET = (10, 40)
 
 
 def one(tables: int, keyframes: int, check: bool) -> dict:
     """One run, in this process: what :func:`main` records of it."""
-    from constraints.compiler import check_descriptions, compile_constraints
     from dinner_service import dinner_service, dinner_spec
+
+    from constraints.compiler import check_descriptions, compile_constraints
     from solver.pipeline import instantiate
 
     snippet = dinner_service(tables, keyframes)
@@ -92,7 +93,8 @@ def plot(runs: list[dict], path: Path) -> None:
     for name, rows in sweeps:
         if not rows:
             continue
-        label = f"{name} ({INSTANCES_AT} keyframes)" if name == "instances" else f"keyframes ({KEYFRAMES_TABLES} tables)"
+        label = (f"{name} ({INSTANCES_AT} keyframes)" if name == "instances"
+                 else f"keyframes ({KEYFRAMES_TABLES} tables)")
         c = [r["constraints"] for r in rows]
         axes[0].loglog(c, [r["solve_cpu_s"] for r in rows], "o-", label=label)
         axes[1].loglog(c, [r["peak_mb"] for r in rows], "o-", label=label)
@@ -163,7 +165,8 @@ def main() -> int:
     for r in runs:
         print(f"{r['sweep']:10s} {r['tables']:6d} {r['keyframes']:3d} {r['instances']:5d} {r['constraints']:7d} "
               f"{r['solve_cpu_s']:7.1f} {r['peak_mb']:6.0f} {1000 * r['peak_mb'] / r['constraints']:6.1f} "
-              f"{r['met']:7.1%} {r['collisions']:4d} {('pass' if r.get('passed') else 'FAIL') if 'passed' in r else '-':>6s}")
+              f"{r['met']:7.1%} {r['collisions']:4d} "
+              f"{('pass' if r.get('passed') else 'FAIL') if 'passed' in r else '-':>6s}")
     for sweep, f in fits.items():
         print(f"{sweep}: " + ", ".join(f"{k} ^{v}" for k, v in f.items()))
     load = os.getloadavg()

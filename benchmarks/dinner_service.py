@@ -7,7 +7,8 @@ edge tuples). In every keyframe the customers sit on their chairs at their table
 talks; each waiter goes round a five-keyframe cycle (walking in, taking an order at the table, carrying a
 plate, standing with it at the table, putting it down), so that one table's two plates arrive one at a time and
 stay on the table for the rest of the snippet; after them it stands at the table talking to a customer. Ten
-instances a table, as in the issue's measurements (8 tables: 80 instances). The tables share nobody: each waiter serves its own.
+instances a table, as in the issue's measurements (8 tables: 80 instances). The tables share nobody: each waiter
+serves its own.
 
 ``dinner_spec(tables, folder)`` writes the restaurant spec with a room big enough for the tables (a 3 m by
 3 m cell each on a grid, at least the restaurant's own 8 m by 6 m) and loads it: the same venue, only the

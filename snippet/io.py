@@ -25,7 +25,7 @@ VERSION = 1
 MAX_INSTANCES = 100  # instances in one keyframe
 MAX_EDGES = 1000  # edges in one keyframe
 MAX_KEYFRAMES = 200  # keyframes in one file
-MAX_PLACEMENTS = 4000  # instances summed over a file's keyframes: what the solver places (10 tables x 40 keyframes: 3,978)
+MAX_PLACEMENTS = 4000  # instances summed over a file's keyframes: what the solver places (10 tables x 40: 3,978)
 
 
 @cache

@@ -94,7 +94,8 @@ def budget(problem: Problem, iterations: int | None = None) -> int:
     return max(DEFAULT_ITERATIONS, ITERATIONS_PER_VARIABLE * len(problem.movable(STAGE_3D)))
 
 
-def _solve(problem: Problem, solver, stages: int, iterations: int, rng, callback) -> tuple[list[StageResult], np.ndarray]:
+def _solve(problem: Problem, solver, stages: int, iterations: int, rng,
+           callback) -> tuple[list[StageResult], np.ndarray]:
     """The stages of one problem and the local polish after them: the stages' results and the best parameters."""
     results = []
     if stages == 2:

@@ -1291,7 +1291,8 @@ class Problem:
             columns.append(np.full(len(places), vi, dtype=np.intp))
         rows = np.concatenate(rows) if rows else np.zeros(0, dtype=np.intp)
         columns = np.concatenate(columns) if columns else np.zeros(0, dtype=np.intp)
-        cache[stage] = sparse.csc_array((np.ones(len(rows)), (rows, columns)), shape=(len(weights), len(self.variables)))
+        shape = (len(weights), len(self.variables))
+        cache[stage] = sparse.csc_array((np.ones(len(rows)), (rows, columns)), shape=shape)
         return cache[stage]
 
     def orient_greedily(self, params: np.ndarray, directions: int = 16, sweeps: int = 2) -> np.ndarray:

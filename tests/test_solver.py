@@ -246,7 +246,8 @@ def test_violations_are_what_met_denies_and_incidence_says_who_can_fix_them(take
             for p in var.params.values():
                 moved[:, p] = other[:, p]
             change = np.abs(problem.term_costs(problem.decode(moved), 1.0, stage) - base).max(axis=0)
-            assert np.all(change[incidence[:, [vi]].toarray()[:, 0] == 0] == 0)  # a term a variable cannot change stays put
+            unchanged = incidence[:, [vi]].toarray()[:, 0] == 0
+            assert np.all(change[unchanged] == 0)  # a term a variable cannot change stays put
 
 
 @pytest.mark.parametrize("stage", [STAGE_2D, STAGE_3D])

@@ -124,13 +124,16 @@ def plot(runs: list[dict], path: Path) -> None:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--one", nargs=2, type=int, metavar=("TABLES", "KEYFRAMES"), help=argparse.SUPPRESS)
-    parser.add_argument("--no-check", action="store_true", help="leave out the animation and snippet check")
+    parser.add_argument("--check", choices=("all", "target", "none"), default="all",
+                        help="which runs are animated and checked (default: all)")
+    parser.add_argument("--reuse", nargs="*", default=[],
+                        help="files of records a `--one` run printed at this commit: those sizes are not run again")
     parser.add_argument("--quick", action="store_true", help="only the smaller sizes (up to 4 tables, 10 keyframes)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "scale.json"))
     parser.add_argument("--plot", default=str(ROOT / "docs" / "images" / "scale.png"))
     args = parser.parse_args()
     if args.one:  # a child: one run, its record on stdout
-        print(json.dumps(one(*args.one, check=not args.no_check)))
+        print(json.dumps(one(*args.one, check=args.check != "none")))
         return 0
     plan = [("instances", t, INSTANCES_AT) for t in INSTANCES] + \
            [("keyframes", KEYFRAMES_TABLES, k) for k in KEYFRAMES] + [("target", *TARGET)]
@@ -139,9 +142,15 @@ def main() -> int:
     started = time.perf_counter()
     runs, done = [], {}
     for sweep, tables, keyframes in plan:
+        for path in args.reuse:  # (read when a size is due: a run made beside this one may have ended since)
+            lines = Path(path).read_text(encoding="utf-8").strip().splitlines() if Path(path).exists() else []
+            if lines:
+                record = json.loads(lines[-1])
+                done.setdefault((record["tables"], record["keyframes"]), record)
         if (tables, keyframes) not in done:
+            checked = args.check == "all" or args.check == "target" and sweep == "target"
             command = [sys.executable, __file__, "--one", str(tables), str(keyframes)] + \
-                (["--no-check"] if args.no_check else [])
+                ([] if checked else ["--check", "none"])
             output = subprocess.run(command, check=True, capture_output=True, text=True).stdout
             done[(tables, keyframes)] = json.loads(output.strip().splitlines()[-1])
         runs.append({"sweep": sweep, **done[(tables, keyframes)]})

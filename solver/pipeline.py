@@ -81,8 +81,9 @@ class Instantiation:
 
 def budget(problem: Problem, iterations: int | None = None) -> int:
     """The iteration budget of one solve: ``iterations`` where given; else :data:`DEFAULT_ITERATIONS`, or
-    :data:`ITERATIONS_PER_VARIABLE` for each variable the fine stage moves where that is more (a 40-keyframe
-    table of ten has some 150 of them: every one of them is moved some 20 times, as in a small snippet).
+    :data:`ITERATIONS_PER_VARIABLE` for each variable the fine stage moves where that is more: a dinner table of ten
+    instances over 40 keyframes has 149 of them and gets 5,960 iterations, where the reference problems' 19-29
+    get 70-105 each from the 2,000.
 
     >>> from types import SimpleNamespace
     >>> few, many = (SimpleNamespace(movable=lambda stage, n=n: range(n)) for n in (40, 400))

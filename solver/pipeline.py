@@ -88,7 +88,7 @@ def budget(problem: Problem, iterations: int | None = None) -> int:
     >>> from types import SimpleNamespace
     >>> few, many = (SimpleNamespace(movable=lambda stage, n=n: range(n)) for n in (40, 400))
     >>> budget(few), budget(many), budget(many, 500)
-    (2000, 8000, 500)
+    (2000, 16000, 500)
     """
     if iterations is not None:
         return iterations

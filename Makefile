@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install browser run test lint fuzz bench blender bench-blender shots bench-formats bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch bench-bodies data models eval venues clean bench-run
+.PHONY: install browser run test lint fuzz bench blender bench-blender shots bench-formats bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch bench-bodies data models eval venues clean bench-run bench-scale
 
 install: $(STAMP)
 
@@ -76,6 +76,11 @@ bench-batch: $(STAMP)
 # held item) over 7 labels x 2 seeds, and make run's export time and size; results in benchmarks/results/bodies.json
 bench-bodies: $(STAMP)
 	$(PY) benchmarks/bench_bodies.py
+
+# instantiation against instances (10 -> 100) and keyframes (5 -> 40) on dinner services, with fitted exponents;
+# results in benchmarks/results/scale.json, the plot in docs/images/scale.png (README, "Scaling")
+bench-scale: $(STAMP)
+	$(PY) benchmarks/bench_scale.py
 
 # 20 scripted interactive sessions of 21 keyframes per label (needs the training data: make data)
 PLAY_LABELS ?= "cook onion soup"

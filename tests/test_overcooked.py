@@ -1,5 +1,7 @@
 """Overcooked human play -> activity snippets: a hand-made game, the real package trials, bad pickles."""
 
+import ast
+import json
 import os
 import pickle
 import re
@@ -99,26 +101,27 @@ def test_hand_made_game_gives_the_expected_edges():
     (snippet,) = trial_snippets(hand_made_trial())  # the events after the delivery end no dish
     assert snippet.label == "cook onion soup" and snippet.venue == "kitchen" and snippet.source == "overcooked-human"
     frames = snippet.keyframes
-    assert len(frames) == 12
-    take, first_in, second, on_counter, taken_back, second_in, third, cooking, ready, dish, plated, served = frames
+    # the dish's history starts with its first onion going into the pot (taking it from the dispenser is before)
+    assert len(frames) == 11
+    first_in, second, on_counter, taken_back, second_in, third, cooking, ready, dish, plated, served = frames
     # fixtures that take part are in every keyframe; items only while they exist
     # counter1 is (3, 2) that chef 2 faces, counter2 (1, 2) below chef 1, counter3 (2, 2)
     fixtures = {"onion_dispenser1", "counter1", "pot1", "counter2", "dish_dispenser1", "counter3", "serving_window1"}
     for frame in frames:
         assert {n.id for n in frame.nodes if "_" in n.id or n.category in ("pot", "counter")} == fixtures
-    assert [n.id for n in take.nodes] == ["chef1", "chef2", "onion_dispenser1", "counter1", "pot1", "counter2",
-                                          "dish_dispenser1", "counter3", "serving_window1", "onion1"]
+    assert [n.id for n in first_in.nodes] == ["chef1", "chef2", "pot1", "counter1", "onion_dispenser1", "counter2",
+                                              "dish_dispenser1", "counter3", "serving_window1", "onion1"]
     # picking up at the dispenser
-    assert has(take, "chef1", "hold", "onion1") and has(take, "chef1", "in contact with", "onion_dispenser1")
-    assert has(take, "chef1", "on the side of", "onion_dispenser1") and has(take, "chef1", "look at",
-                                                                             "onion_dispenser1")
-    assert has(take, "chef2", "on the side of", "counter1") and not has(take, "chef2", "in contact with", "counter1")
-    assert has(take, "chef1", "standing") and has(take, "chef2", "standing")
+    assert has(second, "chef1", "hold", "onion2") and has(second, "chef1", "in contact with", "onion_dispenser1")
+    assert has(second, "chef1", "on the side of", "onion_dispenser1") and has(second, "chef1", "look at",
+                                                                               "onion_dispenser1")
+    assert has(second, "chef2", "on the side of", "counter1") and not has(second, "chef2", "in contact with",
+                                                                           "counter1")
+    assert has(second, "chef1", "standing") and has(second, "chef2", "standing")
     # into the pot
     assert has(first_in, "onion1", "inside", "pot1") and has(first_in, "chef1", "in contact with", "pot1")
     assert first_in.edge("chef1", "onion1") is None and not has(first_in, "pot1", "cooking")
     # an item keeps its identity through a counter
-    assert has(second, "chef1", "hold", "onion2")
     assert has(on_counter, "onion2", "above", "counter2") and on_counter.edge("chef1", "onion2") is None
     assert has(taken_back, "chef1", "hold", "onion2") and "onion3" not in taken_back
     assert has(second_in, "onion2", "inside", "pot1")
@@ -146,7 +149,7 @@ def test_hand_made_game_compiles_against_the_kitchen_spec():
     compiled = compile_constraints(KITCHEN, snippet.keyframes)
     assert compiled.n_frames == len(snippet.keyframes)
     # the hold and inside edges become attachments (the held onion follows the hand)
-    assert any(a.edge == "hold" and a.child == "onion1" for a in compiled.attachments)
+    assert any(a.edge == "hold" and a.child == "onion2" for a in compiled.attachments)
 
 
 def test_walking_is_a_move_in_the_step_before():
@@ -156,8 +159,49 @@ def test_walking_is_a_move_in_the_step_before():
     game[13]["players"][0]["position"] = [2, 1]
     game[14]["players"][0]["position"] = [3, 1]  # chef 1 moves while chef 2 plates
     (snippet,) = trial_snippets(as_trial(game))
-    plated = snippet.keyframes[10]
+    plated = snippet.keyframes[9]
     assert has(plated, "chef1", "walking") and has(plated, "chef2", "standing")
+
+
+def overlapping_dishes_game() -> list[dict]:
+    """Two dishes from one pot: the second one's first onion goes in while the first dish is still being served."""
+    game = hand_made_game()[:15]  # up to chef 2 plating the first soup
+    states = [
+        ([player((1, 1), LEFT), player((3, 1), UP, soup(3, 23))], []),                  # 15 chef 2 to the window
+        ([player((1, 1), LEFT, onion()), player((3, 1), UP, soup(3, 23))], []),         # 16 chef 1: an onion
+        ([player((1, 1), UP), player((3, 1), UP, soup(3, 23))], [pot(1, 0)]),           # 17 into the pot: dish 2
+        ([player((1, 1), UP), player((3, 1), UP)], [pot(1, 0)]),                        # 18 dish 1 delivered
+        ([player((1, 1), LEFT, onion()), player((3, 1), UP)], [pot(1, 0)]),             # 19
+        ([player((1, 1), UP), player((3, 1), UP)], [pot(2, 0)]),                        # 20
+        ([player((1, 1), LEFT, onion()), player((3, 1), UP)], [pot(2, 0)]),             # 21
+        ([player((1, 1), UP), player((3, 1), UP)], [pot(3, 1)]),                        # 22 cooking
+        ([player((1, 1), UP), player((3, 1), UP)], [pot(3, 20)]),                       # 23 ready
+        ([player((1, 1), UP), player((3, 1), RIGHT, {"name": "dish"})], [pot(3, 21)]),  # 24 a dish
+        ([player((2, 1), DOWN), player((1, 1), UP, {"name": "dish"})], [pot(3, 22)]),   # 25 swap places
+        ([player((2, 1), DOWN), player((1, 1), UP, soup(3, 23))], []),                  # 26 plated
+        ([player((1, 1), DOWN), player((3, 1), UP, soup(3, 23))], []),                  # 27
+        ([player((1, 1), DOWN), player((3, 1), UP)], []),                               # 28 dish 2 delivered
+    ]
+    game += [{"players": players, "objects": {f"{o['position'][0]},{o['position'][1]}": o for o in objects},
+              "order_list": ["onion"], "pot_explosion": False} for players, objects in states]
+    return game
+
+
+def test_a_dish_started_before_the_previous_delivery_keeps_its_start():
+    first, second = trial_snippets(as_trial(overlapping_dishes_game()))
+    onions = [{n.id for n in frame.nodes if n.category == "onion"} for frame in second.keyframes]
+    start = second.keyframes[0]
+    # it starts with its first onion going into the pot (step 17), before the first dish is served (step 18)
+    assert onions[0] == {"onion1"} and has(start, "onion1", "inside", "pot1")
+    assert has(start, "chef1", "in contact with", "pot1") and start.edge("chef1", "onion1") is None
+    assert set().union(*onions) == {"onion1", "onion2", "onion3"}
+    assert has(second.keyframes[-1], "dish1", "above", "serving_window1")
+    # each history holds its own items only: the first dish's last keyframe has no onion of the second
+    assert not any(n.category == "onion" for n in first.keyframes[-1].nodes)
+    assert has(first.keyframes[-1], "dish1", "above", "serving_window1")
+    # and the chef's touch of the pot for the second dish is not part of the first dish
+    assert all(not has(frame, "chef1", "in contact with", "pot1") or any(n.category == "onion" for n in frame.nodes)
+               for frame in first.keyframes[:7])
 
 
 # -- through the pickles: a tiny trials table written here ---------------------------------------------------
@@ -181,7 +225,7 @@ def test_cli_converts_a_trials_folder(tmp_path, capsys):
     folder = write_tables(tmp_path / "trials", [hand_made_game()] * 3, [hand_made_game()])
     out = tmp_path / "out" / "overcooked.jsonl"
     assert main(["data", "overcooked", "--trials", str(folder), "-o", str(out)]) == 0
-    assert "4 sequences, 48 keyframes" in capsys.readouterr().out
+    assert "4 sequences, 44 keyframes" in capsys.readouterr().out
     sequences = read_dataset(out)
     assert [s.id for s in sequences] == [f"clean_{name}_trials/made/worker{w}/dish01"
                                          for name, w in (("train", 1), ("train", 2), ("train", 3), ("test", 1))]
@@ -290,7 +334,7 @@ def test_real_trials_convert_and_compile(package_files):
         # every reward of the game is one delivery found in the states
         assert sum(len(e.delivered) for e in events) == int((rows.reward > 0).sum()) > 10
         snippets = trial_snippets(trial)
-        assert len(snippets) >= int((rows.reward > 0).sum()) - 5
+        assert len(snippets) == int((rows.reward > 0).sum())
         for snippet in snippets[:: max(1, len(snippets) // 6)]:
             assert snippet.label == "cook onion soup" and len(snippet.keyframes) >= 2
             compile_constraints(KITCHEN, snippet.keyframes)
@@ -311,6 +355,54 @@ def test_real_conversion_keeps_the_package_split(package_files):
     test = [s for s in sequences if s.id.startswith("clean_test_trials/")]
     assert train and test and len(train) + len(test) == len(sequences)
     assert {s.split for s in test} == {"test"} and {s.split for s in train} == {"train"}
+
+
+def _literal(text):
+    try:
+        return json.loads(text)
+    except ValueError:
+        return ast.literal_eval(text)
+
+
+def deliveries_in_the_table(table) -> dict[tuple[str, int], int]:
+    """Per trial (layout, worker), the dishes delivered, counted from the table alone with pandas: the game scores
+    5 for each soup served in the step from a row's state to its next state; in each scoring row, that many chefs
+    hold a soup in the state, face a serving window (``S``) and hold nothing in the next state."""
+    scored = table[table["reward"] > 0]
+    for row in scored.itertuples():
+        grid = _literal(row.layout)
+        state, after = _literal(row.state), _literal(row.next_state)
+        served = 0
+        for before, now in zip(state["players"], after["players"], strict=True):
+            held, kept = before.get("held_object"), now.get("held_object")
+            (x, y), (dx, dy) = before["position"], before["orientation"]
+            served += bool(held and held["name"] == "soup" and not kept and grid[y + dy][x + dx] == "S")
+        assert served * 5 == row.reward, (row.layout_name, row.workerid_num, row.cur_gameloop)
+    counts = (table.groupby(["layout_name", "workerid_num"])["reward"].sum() / 5).astype(int)
+    return {(layout, int(worker)): int(n) for (layout, worker), n in counts.items()}
+
+
+def test_every_delivered_dish_of_every_trial_is_one_snippet(package_files):
+    """The issue's count: the deliveries of each trial, from the trial data itself, against the dataset's snippets."""
+    sequences = overcooked.convert()
+    snippets: dict[tuple[str, str, int], int] = {}
+    for s in sequences:
+        pickle_name, layout, worker, _ = s.id.split("/")
+        key = (pickle_name, layout, int(worker.removeprefix("worker")))
+        snippets[key] = snippets.get(key, 0) + 1
+    total = 0
+    for path in package_files.values():
+        delivered = deliveries_in_the_table(overcooked.load_trials_table(path))
+        assert len(delivered) in (37, 39)
+        for (layout, worker), n in delivered.items():
+            assert snippets.get((path.stem, layout, worker), 0) == n, (path.stem, layout, worker)
+        total += sum(delivered.values())
+    assert len(sequences) == total == 1363
+    by_split = {split: sum(s.split == split for s in sequences) for split in ("train", "validation", "test")}
+    assert by_split == {"train": 593, "validation": 100, "test": 670}  # the README's counts
+    for s in sequences[::97]:  # each ends with its dish served
+        assert any("above" in e.categories and e.target.startswith("serving_window")
+                   for e in s.snippet.keyframes[-1].edges)
 
 
 def test_missing_pandas_is_one_message(tmp_path, capsys, monkeypatch):

@@ -30,10 +30,16 @@ Conversion (section 5.4's treatment of MOMA, applied to game states):
   the fixture it acted on, in that event's keyframe), ``next to`` (chefs on neighbouring tiles); statuses
   ``walking`` / ``standing`` (the chef moved in the step before the keyframe, or not), ``cooking`` (a pot
   whose soup cooks), ``ready`` (a soup done and waiting in its pot).
-- Segmentation: one snippet per delivered dish, from the keyframe after the previous delivery to this
-  delivery; labelled by the recipe, ``cook onion soup`` for three onions (the only recipe in these layouts).
-  Events after a trial's last delivery end no dish and are not used. Consecutive keyframes with the same
-  structure are dropped (section 5.4). Ids are renumbered per snippet in order of appearance.
+- Segmentation: one snippet per delivered dish, its whole causal history (:func:`dish_history`): the soup is
+  followed back to the pot it cooked in and the ingredients that went into it; the snippet runs from the first
+  of them going into the pot to the delivery, and its keyframes are the events in which one of the dish's items
+  (its ingredients, the soup, the dish) moves, whichever chef moves it. Its keyframes show those items only:
+  dishes cooked at the same time are each their own snippet, so histories overlap in time and none is cut
+  short by another's delivery. Every delivery of every trial is one snippet (the trials' ``reward`` column
+  counts 5 per delivered soup; the last row's ``next_state`` is read too, as a game's last delivery can be in
+  it). Labelled by the recipe, ``cook onion soup`` for three onions (the only recipe in these layouts).
+  Consecutive keyframes with the same structure are dropped (section 5.4). Ids are renumbered per snippet in
+  order of appearance.
 - Splits: the package's own. Test trials give ``test``; train trials give ``train`` and, for a tenth of them
   (4 of 39) chosen by a seeded hash of the trial, ``validation`` (every snippet of a trial in one split).
 """
@@ -63,7 +69,6 @@ VENUE = "kitchen"
 VALIDATION_SHARE = 0.1  # of the package's train trials
 COOK_TIME = 20  # steps a full pot cooks before the soup is ready (the 2019 study's game setting)
 SOUP_SIZE = 3  # ingredients that fill a pot and start it cooking
-MIN_KEYFRAMES = 2  # a dish served in its only event (plated before the previous delivery) has no transition
 
 # grid letters -> specs/kitchen.yaml node categories
 FIXTURES = {"X": "counter", "P": "pot", "O": "onion dispenser", "T": "tomato dispenser", "D": "dish dispenser",
@@ -186,8 +191,12 @@ def trials_of(table, name: str, where: str, limit: int | None = None) -> list[Tr
         rows = rows.sort_values("cur_gameloop", kind="stable")
         key = f"{name}/{layout_name}/worker{worker}"
         layout = _parse_layout(rows["layout"].iloc[0], f"{where}: trial {key}")
-        states = tuple(parse_state(text, f"{where}: trial {key}, step {step}")
-                       for step, text in enumerate(rows["state"]))
+        texts = list(rows["state"])
+        if "next_state" in rows.columns and isinstance(rows["next_state"].iloc[-1], str | dict):
+            # a row's reward is earned in the step to its next state: the last row's next state can hold a
+            # delivery (the last dish of a game) that no row's state shows
+            texts.append(rows["next_state"].iloc[-1])
+        states = tuple(parse_state(text, f"{where}: trial {key}, step {step}") for step, text in enumerate(texts))
         out.append(Trial(key, str(layout_name), layout, states))
     return out
 
@@ -445,12 +454,20 @@ def fixture_id(category: str, cell: tuple[int, int]) -> str:
     return f"{category}@{cell[0]},{cell[1]}"
 
 
-def event_keyframe(event: Event, previous_state: Mapping, fixtures: Mapping) -> KeyframeDescription:
-    """The keyframe description of one event (trial-wide ids; fixtures only where they have an edge)."""
+def event_keyframe(event: Event, previous_state: Mapping, fixtures: Mapping,
+                   relevant: frozenset[str] | None = None) -> KeyframeDescription:
+    """The keyframe description of one event (trial-wide ids; fixtures only where they have an edge).
+
+    ``relevant``: the ids of the items of one dish's history (:func:`dish_history`); items outside it are left
+    out, with their edges, and so are the chefs' contacts with fixtures that hold none of them. None: every item.
+    """
     held, tiles, pot_phase = event.world
     chefs = ("chef1", "chef2")
     nodes: dict[str, str] = {c: "chef" for c in chefs}
     edges: list[tuple[str, str, str]] = []
+
+    def keep(item: _Item) -> bool:
+        return relevant is None or item.id in relevant
 
     def fixture(cell) -> str:
         node_id = fixture_id(fixtures[cell], cell)
@@ -463,9 +480,10 @@ def event_keyframe(event: Event, previous_state: Mapping, fixtures: Mapping) -> 
         moved = list(player["position"]) != list(previous_state["players"][i]["position"])
         edges.append((chef, chef, "walking" if moved else "standing"))
         for item in held[i][:1]:
-            nodes[item.id] = item.category
-            edges.append((chef, item.id, "hold"))
-        if len(held[i]) == 2:
+            if keep(item):
+                nodes[item.id] = item.category
+                edges.append((chef, item.id, "hold"))
+        if len(held[i]) == 2 and keep(held[i][0]) and keep(held[i][1]):
             nodes[held[i][1].id] = held[i][1].category
             edges.append((held[i][1].id, held[i][0].id, "inside"))
         cell = _facing(player)
@@ -479,9 +497,10 @@ def event_keyframe(event: Event, previous_state: Mapping, fixtures: Mapping) -> 
     if abs(x0 - x1) + abs(y0 - y1) == 1:
         edges.append(("chef1", "chef2", "next to"))
     for i, cell in event.acted:
-        if cell in fixtures:
+        if cell in fixtures and (relevant is None or _touches(event, i, cell, relevant)):
             edges.append((chefs[i], fixture(cell), "in contact with"))
     for cell, items in sorted(tiles.items()):
+        items = [item for item in items if keep(item)]
         if cell not in fixtures or not items:
             continue
         place = fixture(cell)
@@ -500,6 +519,8 @@ def event_keyframe(event: Event, previous_state: Mapping, fixtures: Mapping) -> 
             if len(items) == 2:
                 edges.append((items[1].id, items[0].id, "inside"))
     for _, cell, items in event.delivered:  # the dish just set on the window, the soup in it
+        if not all(keep(item) for item in items):
+            continue
         place = fixture(cell)
         dish, soup = items
         nodes[dish.id], nodes[soup.id] = dish.category, soup.category
@@ -507,21 +528,88 @@ def event_keyframe(event: Event, previous_state: Mapping, fixtures: Mapping) -> 
     return KeyframeDescription.build(list(nodes.items()), edges)
 
 
+def _touches(event: Event, chef: int, cell: tuple[int, int], relevant: frozenset[str]) -> bool:
+    """Whether the action of ``chef`` on ``cell`` in ``event`` moved one of the ``relevant`` items: the chef holds
+    one now, or the tile does, or the chef delivered one there (what the chef put down or took is in one of them)."""
+    held, tiles, _ = event.world
+    if any(item.id in relevant for item in held[chef]) or any(item.id in relevant for item in tiles.get(cell, ())):
+        return True
+    return any(i == chef and any(item.id in relevant for item in items) for i, _, items in event.delivered)
+
+
+def _placement(event: Event, relevant: frozenset[str]) -> tuple:
+    """Where each relevant item is in ``event``: held by which chef, on or in which tile (with a pot's phase)."""
+    held, tiles, pot_phase = event.world
+    where = []
+    for i, items in enumerate(held):
+        where += [(item.id, "held", i) for item in items if item.id in relevant]
+    for cell, items in tiles.items():
+        where += [(item.id, cell, pot_phase.get(cell)) for item in items if item.id in relevant]
+    for _, cell, items in event.delivered:
+        where += [(item.id, "served", cell) for item in items if item.id in relevant]
+    return tuple(sorted(where, key=repr))
+
+
+@dataclass(frozen=True)
+class DishHistory:
+    """One delivered dish's causal history: the events (indices into the trial's) and the items it is made of."""
+
+    events: tuple[int, ...]  # from the first ingredient into its pot to the delivery, those that move its items
+    items: frozenset[str]  # the ingredients, the soup, the dish
+
+
+def dish_history(events: list[Event], k: int, delivery: tuple) -> DishHistory:
+    """The history of the dish delivered in ``events[k]`` (``delivery``: one of its ``delivered`` entries).
+
+    The soup is followed back to the pot it became ready in, and that pot's ingredients in the event before
+    (they were inside it while it cooked); the history starts at the first event in which one of them is in
+    that pot: the first ingredient going in. A soup that was never seen in a pot (the converter could not follow
+    it) starts at the first event that holds the soup or its dish. Its events are the first and every later one,
+    up to the delivery, in which one of its items moves (by either chef: the other chef's actions on the same
+    pot, dish or soup are part of it).
+    """
+    _, _, (dish, soup) = delivery
+    items = {dish.id, soup.id}
+    ready_at, pot = None, None
+    for j in range(k + 1):
+        _, tiles, pot_phase = events[j].world
+        cell = next((c for c in pot_phase if any(it.id == soup.id for it in tiles.get(c, ()))), None)
+        if cell is not None:
+            ready_at, pot = j, cell
+            break
+    start = None
+    if ready_at is not None and ready_at > 0:
+        ingredients = {it.id for it in events[ready_at - 1].world[1].get(pot, ()) if it.category in INGREDIENTS}
+        items |= ingredients
+        for j in range(ready_at):
+            if any(it.id in ingredients for it in events[j].world[1].get(pot, ())):
+                start = j
+                break
+    relevant = frozenset(items)
+    if start is None:
+        start = next(j for j in range(k + 1) if _placement(events[j], relevant))
+    chosen, previous = [], None
+    for j in range(start, k + 1):
+        placement = _placement(events[j], relevant)
+        if j == start or placement != previous:
+            chosen.append(j)
+        previous = placement
+    return DishHistory(tuple(chosen), relevant)
+
+
 def trial_snippets(trial: Trial) -> list[Snippet]:
-    """One snippet per delivered dish (see the module docstring)."""
+    """One snippet per delivered dish, its whole causal history (see the module docstring)."""
     fixtures = grid_fixtures(trial.layout)
     events = trial_events(trial)
     snippets = []
-    start = 0
     states = trial.states
     for k, event in enumerate(events):
-        if not event.delivered:
-            continue
-        frames = [event_keyframe(e, states[e.step - 1], fixtures) for e in events[start:k + 1]]
-        start = k + 1
-        frames = drop_repeats(frames)
-        if len(frames) >= MIN_KEYFRAMES:
-            snippets.append(Snippet(f"cook {event.recipe} soup", VENUE, _with_fixtures(frames), source=SOURCE))
+        for delivery in event.delivered:
+            history = dish_history(events, k, delivery)
+            recipe = _soup_state(_held_object(states[event.step - 1], delivery[0]), "")[0]
+            frames = drop_repeats(event_keyframe(events[j], states[events[j].step - 1], fixtures, history.items)
+                                  for j in history.events)
+            snippets.append(Snippet(f"cook {recipe} soup", VENUE, _with_fixtures(frames), source=SOURCE))
     return snippets
 
 

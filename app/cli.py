@@ -182,6 +182,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="message passing rounds T (default 3)")
     train.add_argument("--no-temporal", action="store_true",
                        help="the ablation without the temporal module (Eq. 5): no memory of earlier keyframes")
+    train.add_argument("--no-rules", action="store_true",
+                       help="train without the venue spec's rules as masks (by default the model gives probability "
+                            "zero to what the spec forbids, in training and sampling alike)")
     train.add_argument("--seed", type=_seed, default=0, help="random seed (default 0)")
     train.add_argument("--resume", action="store_true", help="continue the unfinished training in --out")
     train.add_argument("--device", default="cpu", help="torch device (default cpu; e.g. cuda)")

@@ -237,7 +237,7 @@ def train(args) -> int:
 
     options = training.TrainingOptions(epochs=args.epochs, batch=args.batch, learning_rate=args.lr,
                                        patience=args.patience, seed=args.seed, hidden=args.hidden, rounds=args.rounds,
-                                       temporal=not args.no_temporal)
+                                       temporal=not args.no_temporal, rules=not args.no_rules)
     if not args.lr > 0:
         raise UserError(f"--lr must be positive, got {args.lr}")
     try:
@@ -275,6 +275,9 @@ def evaluate(args) -> int:
         if not Path(path).is_file():
             raise UserError(f"{path}: no such model file ({option})")
         models[name] = load_model(path)
+    for name in list(models):  # each generator sampled alone (no sampling rule) and with the sampler's rules
+        models[f"{name} alone"] = models[name].alone()
+        models[f"{name} + rules"] = models.pop(name)
     for name, model in models.items():
         if not set(model.labels) & {s.snippet.label for s in sequences}:
             raise UserError(f"the {name} knows the labels {', '.join(model.labels)}; {args.data} has none of them")

@@ -1,8 +1,8 @@
 """Generator checkpoints: one ``torch.save`` file of plain data, loaded with ``weights_only=True``.
 
-Contents: ``format``/``version``; the model's ``config`` and ``vocabulary`` (plain lists); ``state_dict``, the
-weights with the best validation loss; ``training`` — the command, the data file and its SHA-256, epochs,
-the loss history, the seed; and, while training is unfinished, ``resume`` — the current weights, the
+Contents: ``format``/``version``; the model's ``config``, ``vocabulary`` and spec ``rules`` (plain lists);
+``state_dict``, the weights with the best validation loss; ``training`` — the command, the data file and its
+SHA-256, epochs, the loss history, the seed; and, while training is unfinished, ``resume`` — the current weights, the
 optimiser's state and the early-stopping counters, so ``snippet train --resume`` picks up where it stopped.
 A finished checkpoint drops ``resume``: what ships is the best weights and how they were made.
 
@@ -25,6 +25,7 @@ import torch
 from generator.encoding import encode, transition_nll
 from generator.errors import CheckpointError, GenerationError
 from generator.model import MAX_VOCABULARY, GraphGenerator, ModelConfig
+from generator.rules import SpecRules
 from generator.sampling import generate
 from generator.vocabulary import GeneratorVocabulary
 from snippet import guard
@@ -49,6 +50,7 @@ def save_checkpoint(path: str | Path, model: GraphGenerator, training: dict, res
     path = Path(path)
     data = {"format": FORMAT, "version": VERSION, "config": model.config.to_dict(),
             "vocabulary": model.vocabulary.to_dict(),
+            "rules": {venue: rules.to_dict() for venue, rules in sorted(model.rules.items())},
             "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()},
             "training": training}
     if resume is not None:
@@ -105,7 +107,11 @@ def model_from(data: dict, path: str | Path, state: str = "state_dict") -> Graph
     except (KeyError, TypeError, ValueError, AttributeError) as error:
         raise CheckpointError(f"{path}: the checkpoint's model description is unreadable ({str(error)[:200]})") \
             from None
-    model = GraphGenerator(vocabulary, config)
+    try:
+        rules = {str(venue): SpecRules.from_dict(value) for venue, value in (data.get("rules") or {}).items()}
+    except (KeyError, TypeError, ValueError, AttributeError) as error:
+        raise CheckpointError(f"{path}: the checkpoint's spec rules are unreadable ({str(error)[:200]})") from None
+    model = GraphGenerator(vocabulary, config, rules)
     try:
         weights = data[state] if state == "state_dict" else data["resume"][state]
         bad = next((name for name, value in weights.items()
@@ -125,10 +131,16 @@ def model_from(data: dict, path: str | Path, state: str = "state_dict") -> Graph
 class TrainedGenerator:
     """A loaded generator behind the evaluation protocol: ``labels``, ``transition_nll``, ``sample``."""
 
-    def __init__(self, model: GraphGenerator, path: str | Path | None = None, info: dict | None = None):
+    def __init__(self, model: GraphGenerator, path: str | Path | None = None, info: dict | None = None,
+                 restrict: bool = True):
         self.model = model
         self.path = None if path is None else Path(path)
         self.info = info or {}
+        self.restrict = restrict  # False: samples of the model alone, no sampling rule (generator.sampling)
+
+    def alone(self) -> TrainedGenerator:
+        """The same model sampled without the sampler's rules (what it learnt, and its spec's rules, only)."""
+        return TrainedGenerator(self.model, self.path, self.info, restrict=False)
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -169,7 +181,7 @@ class TrainedGenerator:
         with torch.no_grad():
             for start in range(0, len(sequences), batch):
                 chunk = sequences[start:start + batch]
-                encoded = encode(self.vocabulary, chunk, rng)
+                encoded = encode(self.vocabulary, chunk, rng, rules=self.model.rules)
                 nll = transition_nll(self.model, encoded).tolist()
                 offset = 0
                 for keyframes, _ in chunk:
@@ -180,7 +192,7 @@ class TrainedGenerator:
     def sample(self, label: str, rng=None, temperature: float = 1.0, max_keyframes: int = 20,
                init: KeyframeDescription | None = None) -> list[KeyframeDescription]:
         return generate(self.model, label, rng=rng, temperature=temperature, max_keyframes=max_keyframes,
-                        init=init).keyframes
+                        init=init, restrict=self.restrict).keyframes
 
 
 def load_model(path: str | Path) -> TrainedGenerator:

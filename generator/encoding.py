@@ -22,6 +22,7 @@ import torch
 import torch.nn.functional as F
 
 from generator.model import GraphGenerator
+from generator.rules import RuleState, SpecRules
 from generator.transitions import AddEdge, AddNode, DeleteEdge, DeleteNode, decision_sequence
 from generator.vocabulary import GeneratorVocabulary
 from snippet.model import KeyframeDescription
@@ -98,11 +99,13 @@ def support_by_pair(vocabulary: GeneratorVocabulary, venue: str) -> dict[tuple[s
 
 
 def add_edge_candidates(vocabulary: GeneratorVocabulary, support: dict, nodes: dict[str, str],
-                        excluded: set[tuple[str, str, str]]) -> tuple[list[tuple[str, str, str]], int]:
+                        excluded: set[tuple[str, str, str]], rules: SpecRules | None = None,
+                        ) -> tuple[list[tuple[str, str, str]], int]:
     """The add-edges module's supported candidates (in node order, then category) and how many others there are.
 
     A candidate is a (source, target, category) with a status category on a self pair or an interaction on
     two nodes, not in ``excluded`` (existing or deleted in this transition; all of those are valid triples).
+    With ``rules`` the others (OTHER's pool) are only those the venue's spec allows.
     """
     statuses, interactions = set(vocabulary.statuses), set(vocabulary.interactions)
     by_category: dict[str, list[str]] = {}
@@ -116,6 +119,11 @@ def add_edge_candidates(vocabulary: GeneratorVocabulary, support: dict, nodes: d
                 kinds = statuses if u == v else interactions
                 candidates.extend((u, v, c) for c in categories if c in kinds and (u, v, c) not in excluded)
     candidates.sort(key=lambda t: (position[t[0]], position[t[1]], t[2]))
+    if rules is not None:
+        def allowed(t):
+            return (nodes[t[0]], nodes[t[1]], t[2]) in rules.allowed
+        n_valid = rules.allowed_count(nodes, statuses, interactions) - sum(map(allowed, excluded))
+        return candidates, n_valid - sum(map(allowed, candidates))
     n = len(nodes)
     n_valid = n * (n - 1) * len(interactions) + n * len(statuses) - len(excluded)
     return candidates, n_valid - len(candidates)
@@ -151,6 +159,8 @@ class TeacherBatch:
     ae_targets: torch.Tensor  # (T, S) 0 = STOP, 1 = OTHER, 2 + k = candidate k, -1 padding
     ae_chosen: torch.Tensor  # (T, S) 2 + k of the triple each step adds (also for OTHER), -1 for STOP
     ae_other: torch.Tensor  # (T, S) candidates left in OTHER at each step (0: OTHER impossible)
+    ae_barred: torch.Tensor | None = None  # (T, S, 2 + K) what the spec's rules bar at each step (generator.rules)
+    exempted: int = 0  # decisions of the data that a rule bars, scored as allowed
 
     @property
     def n_transitions(self) -> int:
@@ -180,15 +190,19 @@ def _pad(rows: list[list[int]], fill: int = -1, width: int | None = None) -> tor
 
 
 def encode(vocabulary: GeneratorVocabulary, sequences: Sequence[tuple[Sequence[KeyframeDescription], str]],
-           rng=None, orders: Sequence[Sequence[Sequence]] | None = None) -> TeacherBatch:
+           rng=None, orders: Sequence[Sequence[Sequence]] | None = None,
+           rules: dict[str, SpecRules] | None = None) -> TeacherBatch:
     """Encode ``(keyframes, label)`` pairs with one random decision order per transition drawn from ``rng``,
-    or with the given ``orders`` (per sequence, per transition, the decisions in order)."""
+    or with the given ``orders`` (per sequence, per transition, the decisions in order). ``rules``: per venue,
+    the spec's rules the model is trained under (:mod:`generator.rules`): each add-edges step's barred choices."""
     rng = np.random.default_rng(rng)
     phase1, phase2 = GraphUnion(vocabulary), GraphUnion(vocabulary)
     labels, lengths, sequence_graphs = [], [], []
     t_seq, t_k, ga, gb, gc, gd = [], [], [], [], [], []
     dn_c, dn_t, de_u, de_v, de_cat, de_t, an_t, an_rows = ([] for _ in range(8))
     ae_u, ae_v, ae_cat, ae_hidden, ae_t, ae_chosen, ae_other = ([] for _ in range(7))
+    ae_barred: list[list[np.ndarray]] = []
+    exempted = 0
     supports = {}
     for b, (keyframes, label) in enumerate(sequences):
         labels.append(vocabulary.label_index[label])
@@ -252,14 +266,30 @@ def encode(vocabulary: GeneratorVocabulary, sequences: Sequence[tuple[Sequence[K
             # an edge deleted in this transition is no candidate either: re-adding it would undo a decision
             excluded = set(stored_edges(edges)) | {(d.source, d.target, d.category) for d in decisions
                                                    if isinstance(d, DeleteEdge)}
-            candidates, n_other = add_edge_candidates(vocabulary, supports[venue], nodes, excluded)
+            venue_rules = (rules or {}).get(venue)
+            candidates, n_other = add_edge_candidates(vocabulary, supports[venue], nodes, excluded, venue_rules)
             index = {c: i for i, c in enumerate(candidates)}
             targets, chosen, other = [], [], []
             hidden = [False] * len(candidates)
-            for d in decisions:
-                if not isinstance(d, AddEdge):
+            supported = list(candidates)
+            state = None if venue_rules is None else RuleState(
+                venue_rules, nodes, edges, [d.node for d in added] if k > 0 else ())
+            barred_rows = []
+            for d in [*decisions, None]:
+                if d is not None and not isinstance(d, AddEdge):
                     continue
-                triple = (d.source, d.target, d.category)
+                triple = None if d is None else (d.source, d.target, d.category)
+                if state is not None:
+                    row = np.zeros(2 + len(supported), dtype=bool)
+                    row[2:] = state.barred_mask(supported)
+                    row[0] = state.must_continue(supported, row[2:])
+                    target = 0 if triple is None else (2 + index[triple] if triple in index else None)
+                    if target is not None and row[target]:
+                        row[target] = False  # the data does what the rule bars: scored as allowed
+                        exempted += 1
+                    barred_rows.append(row)
+                if triple is None:
+                    break
                 other.append(n_other)
                 if triple in index:
                     targets.append(2 + index[triple])
@@ -269,7 +299,14 @@ def encode(vocabulary: GeneratorVocabulary, sequences: Sequence[tuple[Sequence[K
                     chosen.append(2 + len(candidates))
                     candidates.append(triple)
                     hidden.append(True)
-                    n_other -= 1
+                    if state is not None and not state.allowed(triple):
+                        other[-1] += 1  # outside the spec's pool: counted into it for this step
+                        exempted += 1
+                    else:
+                        n_other -= 1
+                if state is not None:
+                    state.add(triple)
+            ae_barred.append(barred_rows)
             ae_t.append(targets + [0])
             ae_chosen.append(chosen + [-1])
             ae_other.append(other + [n_other])
@@ -283,7 +320,20 @@ def encode(vocabulary: GeneratorVocabulary, sequences: Sequence[tuple[Sequence[K
         torch.tensor(t_k, dtype=torch.long), torch.tensor(ga), torch.tensor(gb), torch.tensor(gc), torch.tensor(gd),
         _pad(dn_c), _pad(dn_t), _pad(de_u), _pad(de_v), _pad(de_cat), _pad(de_t), _pad(an_t), _pad(an_rows),
         _pad(ae_u), _pad(ae_v), _pad(ae_cat), _pad(ae_hidden, fill=1).bool(), _pad(ae_t), _pad(ae_chosen),
-        _pad(ae_other, fill=0))
+        _pad(ae_other, fill=0), _barred(ae_barred, ae_t, ae_u), exempted)
+
+
+def _barred(rows: list[list[np.ndarray]], targets: list[list[int]], columns: list[list[int]]) -> torch.Tensor | None:
+    """The rules' barred choices as one ``(T, S, 2 + K)`` tensor (None when no transition has rules)."""
+    if not any(rows):
+        return None
+    steps = max(len(t) for t in targets)
+    width = 2 + max([len(c) for c in columns] + [1])
+    out = np.zeros((len(rows), steps, width), dtype=bool)
+    for i, transition_rows in enumerate(rows):
+        for s, row in enumerate(transition_rows):
+            out[i, s, :len(row)] = row
+    return torch.from_numpy(out)
 
 
 def _gather_rows(h: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
@@ -385,6 +435,8 @@ def transition_nll(model: GraphGenerator, batch: TeacherBatch) -> torch.Tensor:
     mask = _exclusive_cumsum(taken.to(torch.int32), dim=1) > 0
     fixed_columns = torch.zeros((batch.ae_hidden.shape[0], 2), dtype=torch.bool, device=batch.ae_hidden.device)
     mask = mask | torch.cat([fixed_columns, batch.ae_hidden], dim=1)[:, None, :]
+    if batch.ae_barred is not None:
+        mask = mask | batch.ae_barred[:, :mask.shape[1], :mask.shape[2]]
     other_empty = F.pad((batch.ae_other == 0)[..., None], (1, scores.shape[-1] - 2))  # column 1 only
     logp = torch.log_softmax(scores.masked_fill(mask | other_empty, NEG), dim=-1)
     picked = logp.gather(-1, batch.ae_targets.clamp(min=0)[..., None]).squeeze(-1)

@@ -1,7 +1,10 @@
 """``snippet eval``: the generator against its baselines on a dataset's held-out test split (issue 5).
 
 For every model (the generator's checkpoint, optionally its ablation without the temporal module, and the
-Markov baseline over edit operations fitted here on the train split, :mod:`generator.baselines`):
+Markov baseline over edit operations fitted here on the train split, :mod:`generator.baselines`) — each
+generator twice, sampled *alone* (``restrict=False``: what it learnt and its spec's rules, :mod:`generator.rules`)
+and *with rules* (the sampler's rules mined from the training support, :mod:`generator.sampling`, as every
+command samples):
 
 - the negative log-likelihood per transition of the test sequences (:class:`generator.protocol.SequenceModel`;
   the same random decision order for every model: one seeded generator per test sequence);
@@ -293,11 +296,15 @@ def evaluate(models: Mapping[str, SequenceModel], sequences, samples: int = 20, 
                                      [s.snippet.label for s in parts["train"]])
     caches = {"distances": EditDistance(), "structures": {}}  # the training side, prepared once for all
     results: dict[str, dict] = {}
+    scored: dict[int, NLLResult] = {}  # one model sampled two ways (alone, with rules) has one likelihood
     for name, model in models.items():
-        progress, update = bar(len(parts["test"]), f"{name}: test NLL")
-        nll = sequences_nll(model, parts["test"], seed, update)
-        if progress:
-            progress.close()
+        key = id(getattr(model, "model", model))
+        if key not in scored:
+            progress, update = bar(len(parts["test"]), f"{name}: test NLL")
+            scored[key] = sequences_nll(model, parts["test"], seed, update)
+            if progress:
+                progress.close()
+        nll = scored[key]
         known = [label for label in labels if label in model.labels]
         progress, update = bar(len(known) * samples, f"{name}: sampling")
         generated = generate(model, labels, samples, seed, max_keyframes, update)

@@ -32,6 +32,9 @@ scored one by one; all the others share one OTHER candidate, within which the ch
 paper's remark on too many keys (section 5.2) made exact: it is still a distribution over every candidate
 (a test sequence with an unseen triple has a finite NLL), at a twentieth of the cost.
 
+The venue spec's rules (:mod:`generator.rules`) are part of the distribution: what they bar has probability
+zero in training and in sampling alike (``rules``, per venue; empty for a model trained without them).
+
 One deliberate simplification of DGMG, for speed: node states are propagated once when each module starts
 (four times per transition) rather than after every decision; within a module, the decisions already taken
 reach later ones through the memory m (the sum of the chosen keys) and the chosen candidates are masked.
@@ -42,11 +45,13 @@ in one batched pass (:mod:`generator.encoding`).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
 import torch
 from torch import nn
 
+from generator.rules import SpecRules
 from generator.vocabulary import GeneratorVocabulary
 
 MAX_HIDDEN = 1024  # app.cli's --hidden bound; the shipped models have 64
@@ -104,10 +109,12 @@ class PairKeys(nn.Module):
 class GraphGenerator(nn.Module):
     """The generator's parameters and its differentiable parts; sampling is :mod:`generator.sampling`."""
 
-    def __init__(self, vocabulary: GeneratorVocabulary, config: ModelConfig = ModelConfig()):
+    def __init__(self, vocabulary: GeneratorVocabulary, config: ModelConfig = ModelConfig(),
+                 rules: Mapping[str, SpecRules] | None = None):
         super().__init__()
         self.vocabulary = vocabulary
         self.config = config
+        self.rules: dict[str, SpecRules] = dict(rules or {})  # per venue: the spec's rules it is trained under
         H = config.hidden
         n_nodes, n_edges = len(vocabulary.node_categories), vocabulary.n_edge_categories
         self.n_node_categories, self.n_edge_categories = n_nodes, n_edges

@@ -44,6 +44,7 @@ import torch
 from generator.encoding import GraphUnion, add_edge_candidates, stored_edges, support_by_pair
 from generator.errors import GenerationError
 from generator.model import GraphGenerator
+from generator.rules import RuleState
 from generator.transitions import AddEdge, AddNode, Decision, DeleteEdge, DeleteNode
 from snippet.model import Edge, KeyframeDescription, Node
 
@@ -131,6 +132,7 @@ class Sampler:
             for c in vocabulary.categories_of(label):
                 self.node_allowed[vocabulary.node_index[c]] = True
         self.support = support_by_pair(vocabulary, vocabulary.venue_of(label))
+        self.rules = model.rules.get(vocabulary.venue_of(label))  # the spec's, part of the model: always applied
         self.signature_rules = {c: vocabulary.signatures_of(c) for c in vocabulary.node_categories}
         self.co_target_rules = {c: vocabulary.co_targets_of(c) for c in vocabulary.node_categories}
         self.n_edges = n_edges
@@ -309,7 +311,9 @@ class Sampler:
         h, summary, rows = self._propagate(g, new_states)
         memory = h.new_zeros(H)
         excluded = set(stored_edges(g.edges)) | set(undone)
-        candidates, n_other = add_edge_candidates(self.vocabulary, self.support, g.nodes, excluded)
+        candidates, n_other = add_edge_candidates(self.vocabulary, self.support, g.nodes, excluded, self.rules)
+        state = None if self.rules is None else RuleState(self.rules, dict(g.nodes), g.edges,
+                                                          list(new_states) if arrivals else ())
         index_of = {t: i for i, t in enumerate(candidates)}
         keys = self._edge_keys(candidates, h, rows)
         blocked = torch.tensor([False, self.restrict or n_other == 0 or bool(locks)]
@@ -331,23 +335,29 @@ class Sampler:
                 n_other -= 1
                 blocked[1] = blocked[1] or n_other == 0
             memory = add_edge(triple, memory)
+            if state is not None:
+                state.add(triple)
             taken.append(d)
         arrived = [n for n in new_states if arrivals]
         for _ in range(MAX_STEPS):
             mask = blocked.clone()
+            if state is not None:  # the spec's rules (generator.rules), as in training
+                barred = state.barred_mask(candidates)
+                mask[2:] |= torch.from_numpy(barred)
+                mask[0] |= state.must_continue(candidates, barred)
             if self.restrict:  # the learned structure: signatures that go together, ways of arriving
                 present, targets = self._all_signatures(g), self._out_targets(g)
                 mask[2:] |= torch.tensor([not self._fits(g, t, present, targets) for t in candidates],
                                          dtype=torch.bool)
-                mask[0] = self._must_continue(g, arrived, candidates, mask)
-            if mask[1:].all() and not mask[0]:
+                mask[0] |= self._must_continue(g, arrived, candidates, mask)
+            if mask[1:].all():
                 break
             scores = model.add_edge_scores(self._query(summary, s, memory), keys[None])[0, 0]
             index, logp = self._choose(scores, mask)
             if index == 0:
                 logp_total += logp
                 break
-            if index == 1:  # OTHER: uniform among the candidates off the support
+            if index == 1:  # OTHER: uniform among the candidates off the support (that the spec allows)
                 pool = self._off_support(g, excluded | other_taken, index_of)
                 triple = pool[int(self.rng.integers(len(pool)))]
                 logp -= float(np.log(n_other))
@@ -359,6 +369,8 @@ class Sampler:
                 blocked[index] = True
             logp_total += logp
             memory = add_edge(triple, memory)
+            if state is not None:
+                state.add(triple)
             taken.append(AddEdge(*triple))
         return g, logp_total, taken
 
@@ -445,7 +457,8 @@ class Sampler:
             for v in g.nodes:
                 for c in (self.vocabulary.statuses if u == v else self.vocabulary.interactions):
                     triple = (u, v, c)
-                    if triple not in excluded and triple not in supported:
+                    if triple not in excluded and triple not in supported and (
+                            self.rules is None or (g.nodes[u], g.nodes[v], c) in self.rules.allowed):
                         out.append(triple)
         return out
 

@@ -25,6 +25,7 @@ from generator.dataset import read_dataset
 from generator.encoding import encode, transition_nll
 from generator.errors import CheckpointError, DatasetError, TrainingError
 from generator.model import GraphGenerator, ModelConfig
+from generator.rules import rules_for
 from generator.vocabulary import GeneratorVocabulary
 from snippet.errors import UserError
 from snippet.progress import ProgressBar
@@ -44,6 +45,7 @@ class TrainingOptions:
     temporal: bool = True
     residual: bool = True  # ModelConfig.residual
     clip: float = 5.0  # gradient norm
+    rules: bool = True  # train under the venue specs' rules (generator.rules), where a venue has a shipped spec
 
 
 def _pairs(sequences):
@@ -57,7 +59,7 @@ def evaluate_nll(model: GraphGenerator, pairs, seed, device="cpu", batch: int = 
     model.eval()
     with torch.no_grad():
         for start in range(0, len(pairs), batch):
-            encoded = encode(model.vocabulary, pairs[start:start + batch], rng).to(device)
+            encoded = encode(model.vocabulary, pairs[start:start + batch], rng, rules=model.rules).to(device)
             total += float(transition_nll(model, encoded).sum())
             count += encoded.n_transitions
     return total / max(count, 1)
@@ -79,7 +81,7 @@ def train(data: str | Path, out: str | Path, options: TrainingOptions = Training
     vocabulary = GeneratorVocabulary.from_sequences(sequences)
     torch.manual_seed(options.seed)
     config = ModelConfig(options.hidden, options.rounds, options.temporal, options.residual)
-    model = GraphGenerator(vocabulary, config)
+    model = GraphGenerator(vocabulary, config, rules_for(sequences, vocabulary) if options.rules else None)
     optimizer = torch.optim.Adam(model.parameters(), lr=options.learning_rate)
     record = {"command": list(command or []), "data": str(data), "data_sha256": data_hash,
               "options": asdict(options), "epochs_done": 0, "best_epoch": 0, "best_validation_nll": None,
@@ -94,7 +96,8 @@ def train(data: str | Path, out: str | Path, options: TrainingOptions = Training
     _optimizer_to(optimizer, device)
     train_pairs, validation_pairs = _pairs(train_set), _pairs(validation)
     started = time.perf_counter() - record["seconds"]
-    for epoch in range(record["epochs_done"] + 1, options.epochs + 1):
+    run_started, first_epoch = time.perf_counter(), record["epochs_done"] + 1
+    for epoch in range(first_epoch, options.epochs + 1):
         rng = np.random.default_rng([options.seed, epoch])
         order = rng.permutation(len(train_pairs))
         n_batches = math.ceil(len(order) / options.batch)
@@ -103,7 +106,7 @@ def train(data: str | Path, out: str | Path, options: TrainingOptions = Training
         total, count = 0.0, 0
         for b in range(n_batches):
             chunk = [train_pairs[i] for i in order[b * options.batch:(b + 1) * options.batch]]
-            encoded = encode(vocabulary, chunk, rng).to(device)
+            encoded = encode(vocabulary, chunk, rng, rules=model.rules).to(device)
             nll = transition_nll(model, encoded)
             loss = nll.sum() / encoded.n_transitions
             if not bool(torch.isfinite(loss)):  # nothing is written: the checkpoint keeps its last finite epoch
@@ -115,7 +118,9 @@ def train(data: str | Path, out: str | Path, options: TrainingOptions = Training
             total += float(nll.detach().sum())
             count += encoded.n_transitions
             if bar is not None:
-                bar.update(b + 1, f"train NLL {total / count:.3f}/transition")
+                left = eta(time.perf_counter() - run_started, epoch - first_epoch, b + 1, n_batches,
+                           options.epochs - first_epoch + 1)
+                bar.update(b + 1, f"train NLL {total / count:.3f}/transition, {left}")
         if bar is not None:
             bar.close()
         if not all(bool(torch.isfinite(p).all()) for p in model.parameters()):
@@ -150,13 +155,25 @@ def train(data: str | Path, out: str | Path, options: TrainingOptions = Training
     return record
 
 
+def eta(elapsed: float, epochs_done: int, batches_done: int, batches: int, epochs: int) -> str:
+    """``ETA 2:05`` for the epoch budget (early stopping may end sooner), from the rate of this run so far.
+
+    >>> eta(30.0, 1, 5, 10, 4)  # 15 of 40 batches in 30 s: 25 more take 50 s
+    'ETA 0:50'
+    """
+    done = epochs_done * batches + batches_done
+    left = (epochs * batches - done) * elapsed / max(done, 1)
+    minutes, seconds = divmod(int(round(left)), 60)
+    return f"ETA {minutes}:{seconds:02d}"
+
+
 def _diverged(what: str, options: TrainingOptions):
     raise TrainingError(f"training stopped: {what} (learning rate {options.learning_rate:g}); no checkpoint was "
                         "written for it: train again with a smaller learning rate")
 
 
 def _write(out, model, best, optimizer, record, bad_epochs, final):
-    shipped = GraphGenerator(model.vocabulary, model.config)
+    shipped = GraphGenerator(model.vocabulary, model.config, model.rules)
     shipped.load_state_dict(best)
     resume = None
     if not final:

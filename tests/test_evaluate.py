@@ -159,3 +159,18 @@ def test_a_file_that_is_not_a_checkpoint(tmp_path, dataset, capsys):
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "Traceback" not in err
 
+
+
+def test_a_generator_is_reported_alone_and_with_the_sampling_rules(tiny_model_path, tiny_dataset, tmp_path, capsys):
+    """`snippet eval` samples the model two ways, side by side: alone (what it learnt, with its spec's rules) and
+    with the sampler's rules mined from the training data; one model, so one test NLL."""
+    out = tmp_path / "report.json"
+    assert main(["eval", "--model", str(tiny_model_path), "--data", str(tiny_dataset), "--samples", "3",
+                 "--max-keyframes", "5", "--json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert list(report["results"]) == ["model alone", "model + rules", "Markov", REFERENCE]
+    alone, ruled = report["results"]["model alone"], report["results"]["model + rules"]
+    assert alone["nll_per_transition"] == ruled["nll_per_transition"]
+    assert alone["sequences"] == ruled["sequences"] == 6
+    header = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("metric"))
+    assert "model alone" in header and "model + rules" in header

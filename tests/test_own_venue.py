@@ -290,11 +290,11 @@ def _eval(clinic, tmp_path, *extra) -> dict:
 
 def test_snippet_eval_judges_validity_with_the_own_spec(clinic, tmp_path, capsys):
     without = _eval(clinic, tmp_path)
-    assert without["results"]["model"]["valid_keyframes"] is None  # no shipped spec: n/a
+    assert without["results"]["model + rules"]["valid_keyframes"] is None  # no shipped spec: n/a
     assert "valid keyframes                   n/a" in capsys.readouterr().out
     report = _eval(clinic, tmp_path, "--spec", str(clinic["spec"]))
     assert report["specs"] == {LABEL: str(clinic["spec"])}
-    for column in ("model", "Markov", "test data"):
+    for column in ("model alone", "model + rules", "Markov", "test data"):
         rate = report["results"][column]["valid_keyframes"]
         assert isinstance(rate, float) and 0 <= rate <= 1 and not math.isnan(rate), (column, rate)
     assert report["results"]["test data"]["valid_keyframes"] == 1.0  # the hand-written data fits its own spec

@@ -1,0 +1,385 @@
+"""The venue spec's description rules as masks on the generator's decisions, in training and in sampling.
+
+A model trained with rules (``snippet train``, the default where the dataset's venue has a shipped spec) gives
+probability zero to what its venue's spec forbids, and is trained that way: the teacher-forced likelihood is
+normalised over the same allowed decisions the sampler draws from (:mod:`generator.encoding`,
+:mod:`generator.sampling`). So the rules are part of the model — read from the spec, not mined from the data —
+and hold whether sampling is restricted to the training support or not (``restrict=False``).
+
+What the spec says, compiled into plain data (:class:`SpecRules`, stored in the checkpoint: a model samples
+without its spec file):
+
+- which (source category, target category, edge category) the spec allows at all (an edge's ``when``, a
+  status's ``when`` for its node; conditions on other edges count as allowed): the add-edges module's
+  candidates, the supported ones and those inside OTHER, are only those;
+- attachments (``hold``, ``above``, ``inside``, ``sit on``, ...: the spec's attachment templates) give a child
+  one parent: no candidate attaches a child that already has another parent (an onion is not in a hand and in
+  a pot, a dish not held by two chefs);
+- the description rules' upper bounds (:mod:`dsl.descriptions`: at most two items in hand, one food in a
+  container, a sitter per seat, ...): no candidate takes a node past one;
+- the lower bounds (a sitting node has a seat) and causality (section 8: an item that enters after the first
+  keyframe is carried by a character or at a source that ``produces`` it): the add-edges module may not STOP
+  while a node falls short of one and a remaining allowed candidate would mend it, and an item that entered
+  without a cause yet is attached only where that gives it one (an onion does not enter inside a pot).
+
+A decision of the training data that a rule forbids is scored as if the rule allowed it (the real data's few
+re-identified onions, see :data:`generator.data.overcooked`), so every test sequence keeps a finite NLL;
+:attr:`RuleState.exempted` counts them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dsl.spec import load_spec
+from snippet.errors import UserError
+from snippet.resources import shipped_spec
+
+
+@dataclass(frozen=True)
+class Bound:
+    """One description rule as counts: a node of a category in ``categories`` (with status ``when``) is the
+    ``role`` of at least ``least`` and at most ``most[category]`` links counted by ``links`` (anchors or edge
+    categories); partners of ``exempt`` categories are not counted; with ``needs`` the rule applies only to a
+    node with a partner of one of those categories."""
+
+    name: str
+    links: frozenset[str]
+    role: str
+    when: str | None
+    least: int
+    most: dict[str, int | None]  # per node category
+    exempt: frozenset[str] = frozenset()
+    needs: frozenset[str] = frozenset()
+
+    def counts(self, anchor: str, edge: str) -> bool:
+        return anchor in self.links or edge in self.links
+
+
+@dataclass(frozen=True)
+class SpecRules:
+    """One venue's rules (see the module docstring), in the categories of the model's vocabulary."""
+
+    venue: str
+    allowed: frozenset[tuple[str, str, str]]
+    attaching: dict[tuple[str, str, str], tuple[tuple[str, str], ...]]  # triple -> ((child end "u"/"v", anchor),)
+    characters: frozenset[str]
+    movable: frozenset[str]
+    produces: dict[str, frozenset[str]]
+    bounds: tuple[Bound, ...] = ()
+    _allowed_by_pair: dict = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        by_pair: dict[tuple[str, str], set[str]] = {}
+        for u, v, c in self.allowed:
+            by_pair.setdefault((u, v), set()).add(c)
+        object.__setattr__(self, "_allowed_by_pair", by_pair)
+
+    @classmethod
+    def from_spec(cls, spec, vocabulary) -> SpecRules:
+        """Compile ``spec``'s rules over ``vocabulary``'s categories (categories the spec lacks allow nothing)."""
+        categories = [c for c in vocabulary.node_categories if c in spec.categories]
+        allowed, attaching = set(), {}
+        for cu in categories:
+            u = spec.categories[cu]
+            for c in vocabulary.statuses:
+                edge = spec.edges.get(c)
+                if edge is not None and edge.is_self and spec.condition(edge.when, u, u) is not False:
+                    allowed.add((cu, cu, c))
+            for cv in categories:
+                v = spec.categories[cv]
+                for c in vocabulary.interactions:
+                    edge = spec.edges.get(c)
+                    if edge is None or edge.is_self or spec.condition(edge.when, u, v) is False:
+                        continue
+                    allowed.add((cu, cv, c))
+                    links = tuple(("v" if t.parent == "u" else "u", t.anchor) for t in edge.templates
+                                  if t.kind == "attachment" and spec.condition(t.when, u, v) is not False)
+                    if links:
+                        attaching[(cu, cv, c)] = links
+        bounds = []
+        for rule in spec.description_rules:
+            if rule.least == 0 and rule.most is None:
+                continue
+
+            def having(labels):
+                return frozenset(c for c in categories if labels & spec.categories[c].labels)
+
+            bounds.append(Bound(rule.name, frozenset(rule.links), rule.role, rule.when, rule.least,
+                                {c: rule.bound(spec.categories[c]) for c in categories},
+                                having(rule.exempt), having(rule.needs)))
+        return cls(spec.venue, frozenset(allowed), attaching,
+                   frozenset(c for c in categories if spec.categories[c].is_character),
+                   frozenset(c for c in categories if "movable" in spec.categories[c].labels),
+                   {c: frozenset(spec.categories[c].produces) for c in categories if spec.categories[c].produces},
+                   tuple(bounds))
+
+    # -- plain data for the checkpoint --------------------------------------------------------------------
+
+    def to_dict(self) -> dict:
+        return {"venue": self.venue, "allowed": sorted(list(t) for t in self.allowed),
+                "attaching": sorted([list(t), [list(x) for x in links]] for t, links in self.attaching.items()),
+                "characters": sorted(self.characters), "movable": sorted(self.movable),
+                "produces": {c: sorted(p) for c, p in sorted(self.produces.items())},
+                "bounds": [{"name": b.name, "links": sorted(b.links), "role": b.role, "when": b.when,
+                            "least": b.least, "most": dict(sorted(b.most.items())), "exempt": sorted(b.exempt),
+                            "needs": sorted(b.needs)} for b in self.bounds]}
+
+    @classmethod
+    def from_dict(cls, data: Mapping) -> SpecRules:
+        return cls(str(data["venue"]), frozenset(tuple(map(str, t)) for t in data["allowed"]),
+                   {tuple(map(str, t)): tuple((str(e), str(a)) for e, a in links) for t, links in data["attaching"]},
+                   frozenset(map(str, data["characters"])), frozenset(map(str, data["movable"])),
+                   {str(c): frozenset(map(str, p)) for c, p in data["produces"].items()},
+                   tuple(Bound(str(b["name"]), frozenset(b["links"]), str(b["role"]), b["when"], int(b["least"]),
+                               {str(c): (None if m is None else int(m)) for c, m in b["most"].items()},
+                               frozenset(b["exempt"]), frozenset(b["needs"])) for b in data["bounds"]))
+
+    # -- counts -------------------------------------------------------------------------------------------
+
+    def allowed_count(self, nodes: Mapping[str, str], statuses: Iterable[str], interactions: Iterable[str]) -> int:
+        """How many (source, target, category) over ``nodes`` the spec allows (self pairs: statuses only)."""
+        statuses, interactions = set(statuses), set(interactions)
+        count: dict[str, int] = {}
+        for category in nodes.values():
+            count[category] = count.get(category, 0) + 1
+        total = 0
+        for (cu, cv), edges in self._allowed_by_pair.items():
+            if cu not in count or cv not in count:
+                continue
+            if cu == cv:
+                total += count[cu] * len(edges & statuses)
+                total += count[cu] * (count[cu] - 1) * len(edges & interactions)
+            else:
+                total += count[cu] * count[cv] * len(edges & interactions)
+        return total
+
+    def links_of(self, nodes: Mapping[str, str], triple: tuple[str, str, str]) -> tuple[tuple[str, str, str], ...]:
+        """The attachment links an edge makes: ``(child, parent, anchor)``."""
+        u, v, c = triple
+        return tuple((u, v, a) if end == "u" else (v, u, a)
+                     for end, a in self.attaching.get((nodes[u], nodes[v], c), ()))
+
+
+class RuleState:
+    """One add-edges module's graph under the rules: which candidates are barred, whether STOP is.
+
+    ``nodes`` and ``edges`` are the graph when the module starts (plain data, not changed here); ``arrived`` the
+    nodes added in this transition that need a cause (none in the first keyframe, which sets the scene)."""
+
+    def __init__(self, rules: SpecRules, nodes: Mapping[str, str], edges: Mapping[tuple[str, str], set[str]],
+                 arrived: Iterable[str] = ()):
+        self.rules = rules
+        self.nodes = nodes
+        self.edges: dict[tuple[str, str], set[str]] = {pair: set(c) for pair, c in edges.items()}
+        self.parents: dict[str, set[str]] = {}
+        self.links: list[tuple[str, str, str, str]] = []  # (child, parent, anchor, edge)
+        self.statuses: dict[str, set[str]] = {}
+        self.exempted = 0
+        for (s, t), categories in self.edges.items():
+            for c in categories:
+                self._record((s, t, c))
+        self.arrived = [n for n in arrived if nodes.get(n) in rules.movable]
+        self._static: dict[tuple[str, str, str], bool] = {}
+        self._mask = None
+        self._dirty = True
+        self._uncaused_cache = None
+        self._status_bounds = {b.when for b in rules.bounds if b.when is not None}
+
+    def _record(self, triple):
+        u, v, c = triple
+        if u == v:
+            self.statuses.setdefault(u, set()).add(c)
+            return
+        for child, parent, anchor in self.rules.links_of(self.nodes, triple):
+            self.parents.setdefault(child, set()).add(parent)
+            self.links.append((child, parent, anchor, c))
+
+    def add(self, triple: tuple[str, str, str]) -> None:
+        """The module adds ``triple``."""
+        u, v, c = triple
+        self.edges.setdefault((u, v), set()).add(c)
+        self._record(triple)
+        self._uncaused_cache = None
+        if self.arrived and u != v:
+            self._dirty = True  # a new cause changes what an arrived item may be attached to
+        if (u == v and c in self._status_bounds) or (u != v and self.rules.attaching.get(
+                (self.nodes[u], self.nodes[v], c))):
+            self._dirty = True
+
+    def allowed(self, triple) -> bool:
+        u, v, c = triple
+        return (self.nodes[u], self.nodes[v], c) in self.rules.allowed
+
+    # -- bounds -------------------------------------------------------------------------------------------
+
+    def _applies(self, bound: Bound, node: str) -> bool:
+        return bound.when is None or bound.when in self.statuses.get(node, ())
+
+    def _partners(self, bound: Bound, node: str, extra: tuple = ()) -> set[str]:
+        out = set()
+        for child, parent, anchor, edge in (*self.links, *extra):
+            if bound.counts(anchor, edge) and (child if bound.role == "child" else parent) == node:
+                out.add(parent if bound.role == "child" else child)
+        return out
+
+    def _over(self, bound: Bound, node: str, partners: set[str]) -> bool:
+        most = bound.most.get(self.nodes[node])
+        if most is None or not self._applies(bound, node):
+            return False
+        if bound.needs and not any(self.nodes[p] in bound.needs for p in partners):
+            return False
+        return len([p for p in partners if self.nodes[p] not in bound.exempt]) > most
+
+    def barred(self, triple: tuple[str, str, str]) -> bool:
+        """Whether the spec forbids adding ``triple`` now."""
+        if not self._allowed_static(triple):
+            return True
+        u, v, c = triple
+        if u == v:  # a status: bounds that start to apply with it (standing is not seated)
+            for bound in self.rules.bounds:
+                if bound.when == c and self._over_with_status(bound, u):
+                    return True
+            return False
+        new = self.rules.links_of(self.nodes, triple)
+        for child, parent, _ in new:
+            if self.parents.get(child, set()) - {parent}:
+                return True  # one parent per child
+            if child in self._uncaused() and not self._mends_cause(triple, [child]):
+                return True  # an item that enters is attached where it has a cause, or not yet
+        if not new:
+            return False
+        extra = tuple((child, parent, anchor, c) for child, parent, anchor in new)
+        for bound in self.rules.bounds:
+            if not any(bound.counts(anchor, c) for _, _, anchor in new):
+                continue
+            for child, parent, anchor in new:
+                node = child if bound.role == "child" else parent
+                if bound.counts(anchor, c) and self._over(bound, node, self._partners(bound, node, extra)):
+                    return True
+        return False
+
+    def _over_with_status(self, bound: Bound, node: str) -> bool:
+        self.statuses.setdefault(node, set()).add(bound.when)
+        try:
+            return self._over(bound, node, self._partners(bound, node))
+        finally:
+            self.statuses[node].discard(bound.when)
+
+    def barred_mask(self, candidates: list[tuple[str, str, str]]) -> np.ndarray:
+        """:meth:`barred` of every candidate; recomputed only after an addition that can change it (a link, or a
+        status that a bound depends on)."""
+        key = (id(candidates), len(candidates))
+        if self._mask is None or self._mask[0] != key:
+            mask = np.fromiter((self.barred(t) for t in candidates), dtype=bool, count=len(candidates))
+            # what can change: attachments (parents, bounds, causes) and statuses a bound depends on
+            dynamic = [i for i, (u, v, c) in enumerate(candidates) if self._allowed_static((u, v, c)) and (
+                c in self._status_bounds if u == v else (self.nodes[u], self.nodes[v], c) in self.rules.attaching)]
+            self._mask = (key, mask, dynamic)
+        elif self._dirty:
+            mask, dynamic = self._mask[1], self._mask[2]
+            for i in dynamic:
+                mask[i] = self.barred(candidates[i])
+        self._dirty = False
+        return self._mask[1]
+
+    def _allowed_static(self, triple) -> bool:
+        allowed = self._static.get(triple)
+        if allowed is None:
+            allowed = self._static[triple] = self.allowed(triple)
+        return allowed
+
+    # -- what must still come ------------------------------------------------------------------------------
+
+    def _chain(self, node: str) -> list[str]:
+        chain, todo = [], [node]
+        while todo:
+            n = todo.pop()
+            if n in chain:
+                continue
+            chain.append(n)
+            todo.extend(self.parents.get(n, ()))
+        return chain
+
+    def caused(self, item: str) -> bool:
+        """The causality metric's test (:func:`generator.metrics.item_causes`): carried, or at a source."""
+        chain = self._chain(item)
+        if any(self.nodes[n] in self.rules.characters for n in chain[1:]):
+            return True
+        linked = set(chain)
+        wanted = self.nodes[item]
+        neighbours = linked - {item}
+        for (s, t), categories in self.edges.items():
+            if categories and (s in linked) != (t in linked):
+                neighbours.add(t if s in linked else s)
+        return any(wanted in self.rules.produces.get(self.nodes[n], ()) for n in neighbours)
+
+    def _short(self) -> list[tuple[Bound, str]]:
+        out = []
+        for bound in self.rules.bounds:
+            if bound.least <= 0:
+                continue
+            for node, category in self.nodes.items():
+                if category in bound.most and self._applies(bound, node):
+                    partners = self._partners(bound, node)
+                    if bound.needs and not any(self.nodes[p] in bound.needs for p in partners):
+                        continue
+                    if len([p for p in partners if self.nodes[p] not in bound.exempt]) < bound.least:
+                        out.append((bound, node))
+        return out
+
+    def _uncaused(self) -> list[str]:
+        if self._uncaused_cache is None:
+            self._uncaused_cache = [n for n in self.arrived if not self.caused(n)]
+        return self._uncaused_cache
+
+    def must_continue(self, candidates: list[tuple[str, str, str]], barred: np.ndarray) -> bool:
+        """STOP is barred while an arrived item has no cause, or a node is short of a lower bound, and an open
+        candidate would mend it."""
+        uncaused = self._uncaused()
+        short = self._short()
+        if not uncaused and not short:
+            return False
+        for i, triple in enumerate(candidates):
+            if barred[i]:
+                continue
+            u, v, c = triple
+            if uncaused and u != v and self._mends_cause(triple, uncaused):
+                return True
+            for bound, node in short:
+                if node in (u, v) and any(bound.counts(anchor, c) and (child if bound.role == "child" else parent)
+                                          == node for child, parent, anchor in self.rules.links_of(self.nodes, triple)):
+                    return True
+        return False
+
+    def _mends_cause(self, triple, uncaused) -> bool:
+        u, v, c = triple
+        touched = [n for n in uncaused if n in (u, v) or set(self._chain(n)) & {u, v}]
+        if not touched:
+            return False
+        saved_edges, saved_parents, saved_links, dirty = self.edges, self.parents, self.links, self._dirty
+        cache = self._uncaused_cache
+        self.edges = {pair: set(cs) for pair, cs in self.edges.items()}
+        self.parents = {child: set(ps) for child, ps in self.parents.items()}
+        self.links = list(self.links)
+        try:
+            self.add(triple)
+            return any(self.caused(n) for n in touched)
+        finally:
+            self.edges, self.parents, self.links, self._dirty = saved_edges, saved_parents, saved_links, dirty
+            self._uncaused_cache = cache
+
+
+def rules_for(sequences, vocabulary) -> dict[str, SpecRules]:
+    """The rules of every venue of ``sequences`` that has a shipped spec (others: none, with no mask)."""
+    out = {}
+    for venue in sorted({s.snippet.venue for s in sequences}):
+        try:
+            spec = load_spec(shipped_spec(venue))
+        except UserError:
+            continue
+        out[venue] = SpecRules.from_spec(spec, vocabulary)
+    return out

@@ -1,0 +1,129 @@
+"""The venue spec's rules as masks of the generator: compiled from the spec, the same in training and sampling."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+import generator.sampling as sampling
+from dsl.spec import load_spec
+from generator.dataset import read_dataset
+from generator.encoding import encode, transition_nll
+from generator.metrics import causality, validity
+from generator.model import GraphGenerator, ModelConfig
+from generator.rules import RuleState, SpecRules, rules_for
+from generator.vocabulary import GeneratorVocabulary
+from snippet.model import KeyframeDescription
+
+KITCHEN = load_spec("specs/kitchen.yaml")
+RESTAURANT = load_spec("specs/restaurant.yaml")
+
+
+@pytest.fixture(scope="module")
+def setup(tiny_dataset):
+    sequences = read_dataset(tiny_dataset)
+    vocabulary = GeneratorVocabulary.from_sequences(sequences)
+    rules = rules_for(sequences, vocabulary)
+    torch.manual_seed(0)
+    model = GraphGenerator(vocabulary, ModelConfig(hidden=16, rounds=2), rules).eval()
+    torch.manual_seed(0)
+    plain = GraphGenerator(vocabulary, ModelConfig(hidden=16, rounds=2)).eval()
+    pairs = [(s.snippet.keyframes, s.snippet.label) for s in sequences]
+    return vocabulary, model, plain, pairs
+
+
+def kitchen_rules() -> SpecRules:
+    vocabulary = GeneratorVocabulary(("chef", "onion", "pot", "onion dispenser", "dish", "soup"),
+                                     ("hold", "inside", "above", "look at"), ("standing", "cooking"),
+                                     ("cook onion soup",), ("kitchen",), (("chef", "onion"),), (("kitchen", ()),))
+    return SpecRules.from_spec(KITCHEN, vocabulary)
+
+
+def test_compiled_rules_say_what_the_kitchen_spec_says():
+    rules = kitchen_rules()
+    assert ("chef", "onion", "hold") in rules.allowed and ("onion", "chef", "hold") not in rules.allowed
+    assert ("pot", "pot", "cooking") in rules.allowed and ("chef", "pot", "inside") not in rules.allowed
+    assert rules.links_of({"c": "chef", "o": "onion"}, ("c", "o", "hold")) == (("o", "c", "hand"),)
+    assert "onion" in rules.produces["onion dispenser"] and "chef" in rules.characters
+    assert SpecRules.from_dict(rules.to_dict()) == rules
+
+
+def test_an_attached_item_takes_no_second_parent_and_a_hand_no_third_item():
+    rules = kitchen_rules()
+    nodes = {"c": "chef", "d": "chef", "o": "onion", "p": "pot", "x": "onion", "y": "onion"}
+    state = RuleState(rules, nodes, {("c", "o"): {"hold"}})
+    assert state.barred(("d", "o", "hold")) and state.barred(("o", "p", "inside"))
+    assert not state.barred(("c", "o", "look at")) and not state.barred(("c", "x", "hold"))
+    assert state.barred(("o", "c", "hold"))  # the spec allows no item to hold a chef
+    state.add(("c", "x", "hold"))
+    assert state.barred(("c", "y", "hold"))  # at most two items in hand
+
+
+def test_stop_waits_for_an_item_to_have_a_cause():
+    rules = kitchen_rules()
+    nodes = {"c": "chef", "o": "onion", "k": "onion dispenser"}
+    state = RuleState(rules, nodes, {}, arrived=["o"])
+    candidates = [("c", "o", "hold"), ("c", "k", "look at")]
+    assert state.must_continue(candidates, state.barred_mask(candidates))
+    assert not state.must_continue(candidates, [True, False])  # nothing left that would give it one
+    state.add(("c", "o", "hold"))
+    assert state.caused("o") and not state.must_continue(candidates, state.barred_mask(candidates))
+    # the first keyframe sets the scene: nothing in it needs a cause
+    assert not RuleState(rules, nodes, {}).must_continue(candidates, [False, False])
+
+
+def test_sampler_and_teacher_forcing_agree_under_the_rules(setup, monkeypatch):
+    """With the rules the model is one distribution in both code paths: the sampler's log-probability of what it
+    drew equals minus the teacher-forced NLL of the same decisions, with the same masks."""
+    vocabulary, model, _, pairs = setup
+    monkeypatch.setattr(sampling, "MAX_STEPS", 10_000)
+    monkeypatch.setattr(sampling, "MAX_NODES", 10_000)
+    with torch.no_grad():
+        model.add_node[2].bias[-1] += 2.5
+        model.stop_keys[2] *= 4
+    checked = 0
+    try:
+        for seed in range(30):
+            result = sampling.generate(model, pairs[0][1], rng=seed, max_keyframes=4, restrict=False)
+            if result.stopped != "terminated" or not any(result.decisions):
+                continue
+            with torch.no_grad():
+                batch = encode(vocabulary, [(result.keyframes, pairs[0][1])], orders=[result.decisions],
+                               rules=model.rules)
+                nll = transition_nll(model, batch)
+            assert batch.ae_barred is not None and batch.exempted == 0
+            assert result.log_probability == pytest.approx(-float(nll.sum()), rel=1e-4, abs=1e-3)
+            checked += 1
+    finally:
+        with torch.no_grad():
+            model.add_node[2].bias[-1] -= 2.5
+            model.stop_keys[2] /= 4
+    assert checked >= 3
+
+
+def test_an_untrained_model_under_the_rules_breaks_none_of_them(setup):
+    """Even random weights sample valid keyframes when the spec's rules are part of the model; the same weights
+    without them do not."""
+    vocabulary, model, plain, pairs = setup
+    label = pairs[0][1]
+    with_rules = [sampling.generate(model, label, rng=seed, max_keyframes=6, restrict=False).keyframes
+                  for seed in range(8)]
+    without = [sampling.generate(plain, label, rng=seed, max_keyframes=6, restrict=False).keyframes
+               for seed in range(8)]
+    ruled, free = validity(RESTAURANT, with_rules), validity(RESTAURANT, without)
+    assert ruled.keyframe_rate > free.keyframe_rate
+    assert not any("two parents" in r or "two characters" in r or "not allowed" in r for r in ruled.reasons)
+    assert causality(RESTAURANT, with_rules).uncaused <= causality(RESTAURANT, without).uncaused
+
+
+def test_training_data_is_scored_under_the_rules_with_finite_nll(setup):
+    vocabulary, model, plain, pairs = setup
+    batch = encode(vocabulary, pairs[:4], rng=0, rules=model.rules)
+    assert batch.ae_barred is not None and batch.ae_barred.any()
+    with torch.no_grad():
+        ruled = transition_nll(model, batch)
+        free = transition_nll(model, encode(vocabulary, pairs[:4], rng=0))
+    assert torch.isfinite(ruled).all()
+    # a normalisation over fewer choices: the same weights give the data at least the probability
+    assert float(ruled.sum()) < float(free.sum())
+    assert KeyframeDescription(()) is not None

@@ -22,7 +22,7 @@ import torch
 import torch.nn.functional as F
 
 from generator.model import GraphGenerator
-from generator.rules import RuleState, SpecRules
+from generator.rules import RuleState, SpecRules, entry_barred
 from generator.transitions import AddEdge, AddNode, DeleteEdge, DeleteNode, decision_sequence
 from generator.vocabulary import GeneratorVocabulary
 from snippet.model import KeyframeDescription
@@ -161,6 +161,7 @@ class TeacherBatch:
     ae_other: torch.Tensor  # (T, S) candidates left in OTHER at each step (0: OTHER impossible)
     ae_barred: torch.Tensor | None = None  # (T, S, 2 + K) what the spec's rules bar at each step (generator.rules)
     exempted: int = 0  # decisions of the data that a rule bars, scored as allowed
+    an_barred: torch.Tensor | None = None  # (T, S, 1 + categories) the add-nodes categories the rules bar
 
     @property
     def n_transitions(self) -> int:
@@ -202,6 +203,7 @@ def encode(vocabulary: GeneratorVocabulary, sequences: Sequence[tuple[Sequence[K
     dn_c, dn_t, de_u, de_v, de_cat, de_t, an_t, an_rows = ([] for _ in range(8))
     ae_u, ae_v, ae_cat, ae_hidden, ae_t, ae_chosen, ae_other = ([] for _ in range(7))
     ae_barred: list[list[np.ndarray]] = []
+    an_barred: list[list[np.ndarray]] = []
     exempted = 0
     supports = {}
     for b, (keyframes, label) in enumerate(sequences):
@@ -254,8 +256,21 @@ def encode(vocabulary: GeneratorVocabulary, sequences: Sequence[tuple[Sequence[K
                 gc.append(gb[-1])
             added = [d for d in decisions if isinstance(d, AddNode)]
             an_t.append([vocabulary.node_index[d.category] + 1 for d in added] + [0])
-            for d in added:
-                nodes[d.node] = d.category
+            venue_rules = (rules or {}).get(vocabulary.venue_of(label))
+            entry_rows = []
+            for i, d in enumerate([*added, None]):
+                if venue_rules is not None and k > 0:
+                    row = np.zeros(1 + len(vocabulary.node_categories), dtype=bool)
+                    row[1:] = entry_barred(venue_rules, vocabulary.node_categories, nodes, edges,
+                                           [a.node for a in added[:i]])
+                    target = 0 if d is None else vocabulary.node_index[d.category] + 1
+                    if row[target]:
+                        row[target] = False  # the data does what the rule bars: scored as allowed
+                        exempted += 1
+                    entry_rows.append(row)
+                if d is not None:
+                    nodes[d.node] = d.category
+            an_barred.append(entry_rows)
             # add edges, from that graph plus the new nodes
             rows = phase2.add(nodes, edges)
             gd.append(phase2.n_graphs - 1)
@@ -320,15 +335,15 @@ def encode(vocabulary: GeneratorVocabulary, sequences: Sequence[tuple[Sequence[K
         torch.tensor(t_k, dtype=torch.long), torch.tensor(ga), torch.tensor(gb), torch.tensor(gc), torch.tensor(gd),
         _pad(dn_c), _pad(dn_t), _pad(de_u), _pad(de_v), _pad(de_cat), _pad(de_t), _pad(an_t), _pad(an_rows),
         _pad(ae_u), _pad(ae_v), _pad(ae_cat), _pad(ae_hidden, fill=1).bool(), _pad(ae_t), _pad(ae_chosen),
-        _pad(ae_other, fill=0), _barred(ae_barred, ae_t, ae_u), exempted)
+        _pad(ae_other, fill=0), _barred(ae_barred, _pad(ae_t).shape[1], 2 + _pad(ae_u).shape[1]),
+        exempted, _barred(an_barred, _pad(an_t).shape[1], 1 + len(vocabulary.node_categories)))
 
 
-def _barred(rows: list[list[np.ndarray]], targets: list[list[int]], columns: list[list[int]]) -> torch.Tensor | None:
-    """The rules' barred choices as one ``(T, S, 2 + K)`` tensor (None when no transition has rules)."""
+def _barred(rows: list[list[np.ndarray]], steps: int, width: int) -> torch.Tensor | None:
+    """The rules' barred choices of every transition and step as one ``(T, steps, width)`` tensor (None when no
+    transition has rules)."""
     if not any(rows):
         return None
-    steps = max(len(t) for t in targets)
-    width = 2 + max([len(c) for c in columns] + [1])
     out = np.zeros((len(rows), steps, width), dtype=bool)
     for i, transition_rows in enumerate(rows):
         for s, row in enumerate(transition_rows):
@@ -411,6 +426,8 @@ def transition_nll(model: GraphGenerator, batch: TeacherBatch) -> torch.Tensor:
     chosen = model.node_embedding(categories) * (batch.an_targets > 0)[..., None]
     q = queries(summary1[batch.graph_c], _exclusive_cumsum(chosen))
     scores = model.add_node_scores(q)
+    if batch.an_barred is not None:
+        scores = scores.masked_fill(batch.an_barred[:, :scores.shape[1], :], NEG)
     steps = batch.an_targets >= 0
     logp = torch.log_softmax(scores, dim=-1).gather(-1, batch.an_targets.clamp(min=0)[..., None]).squeeze(-1)
     nll = nll - (logp * steps).sum(dim=1)

@@ -256,10 +256,11 @@ def _specs_for(sequences, given: Sequence = ()) -> tuple[dict[str, object], dict
 
 def evaluate(models: Mapping[str, SequenceModel], sequences, samples: int = 20, seed: int = 0,
              max_keyframes: int = 20, markov: bool = True, show_progress: bool = True, stream=None,
-             specs: Sequence = ()) -> dict:
+             specs: Sequence = (), reference: bool = True) -> dict:
     """Evaluate ``models`` (name -> model) and, with ``markov``, the Markov baseline fitted on the train split;
-    returns the report as plain data (see :func:`format_report`). ``specs``: checked specs (the user's own
-    venues) that judge validity and causality for their venue instead of the shipped ones. Raises
+    returns the report as plain data (see :func:`format_report`); ``reference=False`` leaves out the test data
+    column. ``specs``: checked specs (the user's own venues) that judge validity and causality for their venue
+    instead of the shipped ones. Raises
     :class:`UserError` for a dataset without a train or a test split, or a spec of a venue it does not have."""
     parts = split(sequences)
     if not parts["test"]:
@@ -318,6 +319,9 @@ def evaluate(models: Mapping[str, SequenceModel], sequences, samples: int = 20, 
                          "nll_infinite": nll.infinite, "nll_skipped_sequences": nll.skipped,
                          "labels_unknown": [label for label in labels if label not in model.labels],
                          **metrics.to_dict()}
+    report["results"] = results
+    if not reference:
+        return report
     # the reference: the real test sequences (distance, novelty, uniqueness on a seeded subset of N per label)
     test_by_label: dict[str, list] = {}
     for s in parts["test"]:

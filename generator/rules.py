@@ -20,7 +20,9 @@ without its spec file):
 - the lower bounds (a sitting node has a seat) and causality (section 8: an item that enters after the first
   keyframe is carried by a character or at a source that ``produces`` it): the add-edges module may not STOP
   while a node falls short of one and a remaining allowed candidate would mend it, and an item that entered
-  without a cause yet is attached only where that gives it one (an onion does not enter inside a pot).
+  without a cause yet is attached only where that gives it one (an onion does not enter inside a pot); the
+  add-nodes module adds an item only where it can have one (:func:`entry_barred`: a source of it, or a free
+  hand that may hold it).
 
 A decision of the training data that a rule forbids is scored as if the rule allowed it (the real data's few
 re-identified onions, see :data:`generator.data.overcooked`), so every test sequence keeps a finite NLL;
@@ -156,6 +158,11 @@ class SpecRules:
             else:
                 total += count[cu] * count[cv] * len(edges & interactions)
         return total
+
+    def may_hold(self, character: str, item: str) -> bool:
+        """Whether a ``character`` may attach an ``item`` to itself by some edge (a hold)."""
+        return any(cu == character and cv == item and any(end == "v" for end, _ in links)
+                   for (cu, cv, _), links in self.attaching.items())
 
     def links_of(self, nodes: Mapping[str, str], triple: tuple[str, str, str]) -> tuple[tuple[str, str, str], ...]:
         """The attachment links an edge makes: ``(child, parent, anchor)``."""
@@ -371,6 +378,38 @@ class RuleState:
         finally:
             self.edges, self.parents, self.links, self._dirty = saved_edges, saved_parents, saved_links, dirty
             self._uncaused_cache = cache
+
+
+def entry_barred(rules: SpecRules, categories: Iterable[str], nodes: Mapping[str, str],
+                 edges: Mapping[tuple[str, str], set[str]], added: Iterable[str]) -> np.ndarray:
+    """The add-nodes module's barred categories (in ``categories`` order): a movable item may enter after the
+    first keyframe only where it can have a cause — a node here produces it, or a character that may hold it
+    has a hand free for it (the hand bound, less what it holds and the items already added in this module that
+    no source here produces). ``nodes``: the graph now (the items added so far included); ``edges``: its edges."""
+    produced = set().union(*(rules.produces.get(c, ()) for c in nodes.values()))
+    hand = {}
+    for bound in rules.bounds:
+        if bound.role == "parent" and "hand" in bound.links and bound.when is None:
+            for category, most in bound.most.items():
+                if most is not None:
+                    hand[category] = min(hand.get(category, most), most)
+    held: dict[str, set[str]] = {}
+    for (s, t), cs in edges.items():
+        for c in cs:
+            if s != t:
+                for child, parent, anchor in rules.links_of(nodes, (s, t, c)):
+                    if anchor == "hand":
+                        held.setdefault(parent, set()).add(child)
+    free = {n: hand.get(c, 10**6) - len(held.get(n, ())) for n, c in nodes.items() if c in rules.characters}
+    pending = sum(nodes[n] in rules.movable and nodes[n] not in produced for n in added)
+    out = []
+    for category in categories:
+        if category not in rules.movable or category in produced:
+            out.append(False)
+            continue
+        slots = sum(max(f, 0) for n, f in free.items() if rules.may_hold(nodes[n], category))
+        out.append(slots <= pending)
+    return np.array(out, dtype=bool)
 
 
 def rules_for(sequences, vocabulary) -> dict[str, SpecRules]:

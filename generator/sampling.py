@@ -25,6 +25,8 @@ person or object, the player's character, what the player just acted on) is neve
 neither adds nor removes its outgoing edges and statuses — only what others do to it (a virtual waiter
 may talk to a real customer); and no edge of an ``attaching`` category (``hold``: the target rides on the
 source) is added to a locked target, which must stay where it was measured or put.
+The venue spec's rules a model was trained under (:mod:`generator.rules`) are part of its distribution and
+apply in every transition, restricted or not: they are masks of the model, the same in training.
 ``restrict=False`` samples the model's whole distribution (whose log-probability then equals the
 teacher-forced likelihood of the same decisions, which the tests use).
 
@@ -44,7 +46,7 @@ import torch
 from generator.encoding import GraphUnion, add_edge_candidates, stored_edges, support_by_pair
 from generator.errors import GenerationError
 from generator.model import GraphGenerator
-from generator.rules import RuleState
+from generator.rules import RuleState, entry_barred
 from generator.transitions import AddEdge, AddNode, Decision, DeleteEdge, DeleteNode
 from snippet.model import Edge, KeyframeDescription, Node
 
@@ -295,16 +297,22 @@ class Sampler:
             memory = add(d.node, d.category, memory)
             taken.append(d)
         invalid = torch.cat([torch.tensor([False]), ~self.node_allowed])
+        added_here: list[str] = [d.node for d in forced_by[AddNode]]
         for _ in range(MAX_STEPS):
             full = len(g.nodes) >= MAX_NODES
             scores = model.add_node_scores(self._query(summary, s, memory))[0, 0]
-            index, logp = self._choose(scores, invalid | torch.tensor([False] + [full] * (len(invalid) - 1)))
+            barred = invalid | torch.tensor([False] + [full] * (len(invalid) - 1))
+            if self.rules is not None and arrivals:  # the spec's rules (generator.rules), as in training
+                barred[1:] |= torch.from_numpy(entry_barred(self.rules, self.vocabulary.node_categories, g.nodes,
+                                                            g.edges, added_here))
+            index, logp = self._choose(scores, barred)
             logp_total += logp
             if index == 0:
                 break
             category = self.vocabulary.node_categories[index - 1]
             node = self._new_id(g, category)
             memory = add(node, category, memory)
+            added_here.append(node)
             taken.append(AddNode(node, category))
 
         # (4) add edges: the supported candidates one by one, all others together as OTHER (generator.model)

@@ -11,7 +11,7 @@ from generator.dataset import read_dataset
 from generator.encoding import encode, transition_nll
 from generator.metrics import causality, validity
 from generator.model import GraphGenerator, ModelConfig
-from generator.rules import RuleState, SpecRules, rules_for
+from generator.rules import RuleState, SpecRules, entry_barred, rules_for
 from generator.vocabulary import GeneratorVocabulary
 from snippet.model import KeyframeDescription
 
@@ -127,3 +127,19 @@ def test_training_data_is_scored_under_the_rules_with_finite_nll(setup):
     # a normalisation over fewer choices: the same weights give the data at least the probability
     assert float(ruled.sum()) < float(free.sum())
     assert KeyframeDescription(()) is not None
+
+
+def test_an_item_enters_only_where_it_can_have_a_cause():
+    rules = kitchen_rules()
+    categories = ("chef", "onion", "dish", "pot")
+    full = {"c": "chef", "a": "onion", "b": "onion"}
+    hands_full = {("c", "a"): {"hold"}, ("c", "b"): {"hold"}}
+    # both hands hold something and nothing here makes an onion or a dish: neither may enter; a chef or a pot may
+    assert list(entry_barred(rules, categories, full, hands_full, [])) == [False, True, True, False]
+    # an onion dispenser makes onions: an onion may enter at it
+    at_source = {**full, "k": "onion dispenser"}
+    assert list(entry_barred(rules, categories, at_source, hands_full, [])) == [False, False, True, False]
+    # one hand free: one item may enter, not a second one that would need it too
+    one_free = {("c", "a"): {"hold"}}
+    assert not entry_barred(rules, categories, full, one_free, [])[2]
+    assert entry_barred(rules, categories, {**full, "d": "dish"}, one_free, ["d"])[1]

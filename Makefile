@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install browser run test lint fuzz bench bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch data models eval venues clean
+.PHONY: install browser run test lint fuzz bench bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch data models eval seeds venues clean
 
 install: $(STAMP)
 
@@ -106,6 +106,12 @@ eval: $(STAMP)
 	  --data data/overcooked-human.jsonl --json benchmarks/results/eval-kitchen.json
 	$(VENV)/bin/snippet eval --model generator/models/venues.pt --data data/synthetic.jsonl \
 	  --json benchmarks/results/eval-venues.json
+
+# Is the temporal module worth it (issue 16)? Seeds 0-2 of the model and of its no-temporal ablation on both
+# datasets (checkpoints in data/seeds/, not shipped), test NLL and GED of each: benchmarks/results/seeds-*.json.
+seeds: $(STAMP) data
+	OMP_NUM_THREADS=1 $(PY) benchmarks/seed_study.py --data data/overcooked-human.jsonl --name kitchen
+	OMP_NUM_THREADS=1 $(PY) benchmarks/seed_study.py --data data/synthetic.jsonl --name venues
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info

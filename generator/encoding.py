@@ -256,13 +256,16 @@ def encode(vocabulary: GeneratorVocabulary, sequences: Sequence[tuple[Sequence[K
                 gc.append(gb[-1])
             added = [d for d in decisions if isinstance(d, AddNode)]
             an_t.append([vocabulary.node_index[d.category] + 1 for d in added] + [0])
-            venue_rules = (rules or {}).get(vocabulary.venue_of(label))
+            venue = vocabulary.venue_of(label)
+            if venue not in supports:
+                supports[venue] = support_by_pair(vocabulary, venue)
+            venue_rules = (rules or {}).get(venue)
             entry_rows = []
             for i, d in enumerate([*added, None]):
                 if venue_rules is not None and k > 0:
                     row = np.zeros(1 + len(vocabulary.node_categories), dtype=bool)
                     row[1:] = entry_barred(venue_rules, vocabulary.node_categories, nodes, edges,
-                                           [a.node for a in added[:i]])
+                                           [a.node for a in added[:i]], supports[venue])
                     target = 0 if d is None else vocabulary.node_index[d.category] + 1
                     if row[target]:
                         row[target] = False  # the data does what the rule bars: scored as allowed

@@ -72,6 +72,9 @@ class SpecRules:
     movable: frozenset[str]
     produces: dict[str, frozenset[str]]
     bounds: tuple[Bound, ...] = ()
+    # an item enters only where an edge the model can choose (the training support) would give it its cause;
+    # False in checkpoints written before the field, trained without it (where any source or free hand will do)
+    entry_supported: bool = True
     _allowed_by_pair: dict = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -128,7 +131,8 @@ class SpecRules:
                 "produces": {c: sorted(p) for c, p in sorted(self.produces.items())},
                 "bounds": [{"name": b.name, "links": sorted(b.links), "role": b.role, "when": b.when,
                             "least": b.least, "most": dict(sorted(b.most.items())), "exempt": sorted(b.exempt),
-                            "needs": sorted(b.needs)} for b in self.bounds]}
+                            "needs": sorted(b.needs)} for b in self.bounds],
+                "entry_supported": self.entry_supported}
 
     @classmethod
     def from_dict(cls, data: Mapping) -> SpecRules:
@@ -138,7 +142,8 @@ class SpecRules:
                    {str(c): frozenset(map(str, p)) for c, p in data["produces"].items()},
                    tuple(Bound(str(b["name"]), frozenset(b["links"]), str(b["role"]), b["when"], int(b["least"]),
                                {str(c): (None if m is None else int(m)) for c, m in b["most"].items()},
-                               frozenset(b["exempt"]), frozenset(b["needs"])) for b in data["bounds"]))
+                               frozenset(b["exempt"]), frozenset(b["needs"])) for b in data["bounds"]),
+                   bool(data.get("entry_supported", False)))
 
     # -- counts -------------------------------------------------------------------------------------------
 
@@ -381,12 +386,21 @@ class RuleState:
 
 
 def entry_barred(rules: SpecRules, categories: Iterable[str], nodes: Mapping[str, str],
-                 edges: Mapping[tuple[str, str], set[str]], added: Iterable[str]) -> np.ndarray:
+                 edges: Mapping[tuple[str, str], set[str]], added: Iterable[str],
+                 support: Mapping[tuple[str, str], Iterable[str]] | None = None) -> np.ndarray:
     """The add-nodes module's barred categories (in ``categories`` order): a movable item may enter after the
     first keyframe only where it can have a cause — a node here produces it, or a character that may hold it
     has a hand free for it (the hand bound, less what it holds and the items already added in this module that
-    no source here produces). ``nodes``: the graph now (the items added so far included); ``edges``: its edges."""
-    produced = set().union(*(rules.produces.get(c, ()) for c in nodes.values()))
+    no source here produces). ``nodes``: the graph now (the items added so far included); ``edges``: its edges.
+    With ``support`` (the add-edges module's candidates per category pair) and ``rules.entry_supported``, a
+    source or a hand counts only where a candidate edge joins it to the item (the model cannot give a cause
+    through an edge it never chooses one by one)."""
+    strict = support is not None and rules.entry_supported
+
+    def joined(a: str, b: str) -> bool:
+        return not strict or bool(support.get((a, b))) or bool(support.get((b, a)))
+
+    produced = {item for c in set(nodes.values()) for item in rules.produces.get(c, ()) if joined(item, c)}
     hand = {}
     for bound in rules.bounds:
         if bound.role == "parent" and "hand" in bound.links and bound.when is None:
@@ -407,7 +421,8 @@ def entry_barred(rules: SpecRules, categories: Iterable[str], nodes: Mapping[str
         if category not in rules.movable or category in produced:
             out.append(False)
             continue
-        slots = sum(max(f, 0) for n, f in free.items() if rules.may_hold(nodes[n], category))
+        slots = sum(max(f, 0) for n, f in free.items()
+                    if rules.may_hold(nodes[n], category) and joined(nodes[n], category))
         out.append(slots <= pending)
     return np.array(out, dtype=bool)
 

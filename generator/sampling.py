@@ -304,7 +304,7 @@ class Sampler:
             barred = invalid | torch.tensor([False] + [full] * (len(invalid) - 1))
             if self.rules is not None and arrivals:  # the spec's rules (generator.rules), as in training
                 barred[1:] |= torch.from_numpy(entry_barred(self.rules, self.vocabulary.node_categories, g.nodes,
-                                                            g.edges, added_here))
+                                                            g.edges, added_here, self.support))
             index, logp = self._choose(scores, barred)
             logp_total += logp
             if index == 0:

@@ -143,3 +143,18 @@ def test_an_item_enters_only_where_it_can_have_a_cause():
     one_free = {("c", "a"): {"hold"}}
     assert not entry_barred(rules, categories, full, one_free, [])[2]
     assert entry_barred(rules, categories, {**full, "d": "dish"}, one_free, ["d"])[1]
+
+
+def test_a_source_counts_only_where_the_model_has_an_edge_to_it():
+    """An onion dispenser makes onions, but where no candidate edge joins an onion to it (the training support),
+    the model could never give the onion that cause: with the hands full it may not enter."""
+    rules = kitchen_rules()
+    nodes = {"c": "chef", "a": "onion", "b": "onion", "k": "onion dispenser"}
+    hands_full = {("c", "a"): {"hold"}, ("c", "b"): {"hold"}}
+    support = {("chef", "onion"): ("hold",), ("chef", "onion dispenser"): ("look at",)}
+    assert not entry_barred(rules, ("onion",), nodes, hands_full, [])[0]
+    assert entry_barred(rules, ("onion",), nodes, hands_full, [], support)[0]
+    assert not entry_barred(rules, ("onion",), nodes, hands_full, [], {**support, ("onion", "onion dispenser"):
+                                                                       ("above",)})[0]
+    old = SpecRules.from_dict({k: v for k, v in rules.to_dict().items() if k != "entry_supported"})
+    assert not old.entry_supported and not entry_barred(old, ("onion",), nodes, hands_full, [], support)[0]

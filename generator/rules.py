@@ -75,6 +75,8 @@ class SpecRules:
     # an item enters only where an edge the model can choose (the training support) would give it its cause;
     # False in checkpoints written before the field, trained without it (where any source or free hand will do)
     entry_supported: bool = True
+    # a hand stays free for an item that entered and has no cause yet (False in checkpoints before the field)
+    reserve_hands: bool = True
     _allowed_by_pair: dict = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -132,7 +134,7 @@ class SpecRules:
                 "bounds": [{"name": b.name, "links": sorted(b.links), "role": b.role, "when": b.when,
                             "least": b.least, "most": dict(sorted(b.most.items())), "exempt": sorted(b.exempt),
                             "needs": sorted(b.needs)} for b in self.bounds],
-                "entry_supported": self.entry_supported}
+                "entry_supported": self.entry_supported, "reserve_hands": self.reserve_hands}
 
     @classmethod
     def from_dict(cls, data: Mapping) -> SpecRules:
@@ -143,7 +145,7 @@ class SpecRules:
                    tuple(Bound(str(b["name"]), frozenset(b["links"]), str(b["role"]), b["when"], int(b["least"]),
                                {str(c): (None if m is None else int(m)) for c, m in b["most"].items()},
                                frozenset(b["exempt"]), frozenset(b["needs"])) for b in data["bounds"]),
-                   bool(data.get("entry_supported", False)))
+                   bool(data.get("entry_supported", False)), bool(data.get("reserve_hands", False)))
 
     # -- counts -------------------------------------------------------------------------------------------
 
@@ -163,6 +165,12 @@ class SpecRules:
             else:
                 total += count[cu] * count[cv] * len(edges & interactions)
         return total
+
+    def hand_bound(self, category: str) -> int | None:
+        """At most how many items a node of ``category`` holds (the description rules' hand bound), or None."""
+        bounds = [b.most.get(category) for b in self.bounds if b.role == "parent" and "hand" in b.links
+                  and b.when is None and b.most.get(category) is not None]
+        return min(bounds) if bounds else None
 
     def may_hold(self, character: str, item: str) -> bool:
         """Whether a ``character`` may attach an ``item`` to itself by some edge (a hold)."""
@@ -257,11 +265,14 @@ class RuleState:
                     return True
             return False
         new = self.rules.links_of(self.nodes, triple)
-        for child, parent, _ in new:
+        for child, parent, anchor in new:
             if self.parents.get(child, set()) - {parent}:
                 return True  # one parent per child
             if child in self._uncaused() and not self._mends_cause(triple, [child]):
                 return True  # an item that enters is attached where it has a cause, or not yet
+            if (self.rules.reserve_hands and anchor == "hand" and child not in self._uncaused()
+                    and self._free_hands(parent) - 1 < self._needing_hands(parent)):
+                return True  # the last free hand is kept for an item that entered without a cause
         if not new:
             return False
         extra = tuple((child, parent, anchor, c) for child, parent, anchor in new)
@@ -342,6 +353,21 @@ class RuleState:
                     if len([p for p in partners if self.nodes[p] not in bound.exempt]) < bound.least:
                         out.append((bound, node))
         return out
+
+    def _free_hands(self, character: str) -> int:
+        most = self.rules.hand_bound(self.nodes[character])
+        if most is None:
+            return 10**6
+        return most - len({child for child, parent, anchor, _ in self.links if parent == character
+                           and anchor == "hand"})
+
+    def _needing_hands(self, character: str) -> int:
+        """The uncaused arrived items only ``character`` may still hold (no other character has a free hand)."""
+        others = [n for n, c in self.nodes.items() if c in self.rules.characters and n != character
+                  and self._free_hands(n) > 0]
+        return sum(self.rules.may_hold(self.nodes[character], self.nodes[item])
+                   and not any(self.rules.may_hold(self.nodes[n], self.nodes[item]) for n in others)
+                   for item in self._uncaused())
 
     def _uncaused(self) -> list[str]:
         if self._uncaused_cache is None:

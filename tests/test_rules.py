@@ -158,3 +158,13 @@ def test_a_source_counts_only_where_the_model_has_an_edge_to_it():
                                                                        ("above",)})[0]
     old = SpecRules.from_dict({k: v for k, v in rules.to_dict().items() if k != "entry_supported"})
     assert not old.entry_supported and not entry_barred(old, ("onion",), nodes, hands_full, [], support)[0]
+
+
+def test_a_hand_stays_free_for_an_item_that_entered_without_a_cause():
+    """A chef with one free hand and a new onion to carry does not spend that hand on another item first."""
+    rules = kitchen_rules()
+    nodes = {"c": "chef", "old": "onion", "held": "onion", "new": "onion"}
+    state = RuleState(rules, nodes, {("c", "held"): {"hold"}}, arrived=["new"])
+    assert state.barred(("c", "old", "hold")) and not state.barred(("c", "new", "hold"))
+    old = SpecRules.from_dict({k: v for k, v in rules.to_dict().items() if k != "reserve_hands"})
+    assert not RuleState(old, nodes, {("c", "held"): {"hold"}}, arrived=["new"]).barred(("c", "old", "hold"))

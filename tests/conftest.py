@@ -36,7 +36,8 @@ def tiny_model_path(tiny_dataset, tmp_path_factory):
     from generator.training import TrainingOptions, train
 
     path = tmp_path_factory.mktemp("model") / "tiny.pt"
-    train(tiny_dataset, path, TrainingOptions(epochs=3, hidden=16, batch=4, seed=0), progress=False)
+    # without the spec's rules (generator.rules): the tests of rejected draws need a model that makes them
+    train(tiny_dataset, path, TrainingOptions(epochs=3, hidden=16, batch=4, seed=0, rules=False), progress=False)
     return path
 
 

@@ -36,11 +36,11 @@ def kitchen():
     retrained model still has one)."""
     model = load_model(ROOT / "generator" / "models" / "kitchen.pt")
     spec = load_spec(ROOT / "specs" / "kitchen.yaml")
-    for seed in range(30):
+    for seed in range(100):  # the whole-dish kitchen model (issue 16) starts so at seed 48
         session = Session(model, spec, LABEL, seed=seed)
         if len(session.held()) == 1 and any(a.verb == "get" for a in session.actions()):
             return model, spec, seed
-    pytest.fail(f"no seed of 0-29 starts {LABEL!r} with one item in hand next to a dispenser")
+    pytest.fail(f"no seed of 0-99 starts {LABEL!r} with one item in hand next to a dispenser")
 
 
 def _serve(session) -> PlayServer:

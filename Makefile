@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install browser run test lint fuzz bench blender bench-blender shots bench-formats bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch bench-bodies data models eval venues clean bench-run bench-scale
+.PHONY: install browser run test lint fuzz bench blender bench-blender shots bench-formats bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch bench-bodies data models eval venues clean bench-run bench-scale seeds
 
 install: $(STAMP)
 
@@ -153,6 +153,12 @@ bench-blender: $(STAMP) $(BLENDER_STAMP)
 	test -f $(BLENDER_OUT)/snippet.glb -a -f $(BLENDER_OUT)/snippet.usda || \
 	  $(VENV)/bin/snippet run --activity "serve food" --formats default,usd -o $(BLENDER_OUT) --force --quiet
 	$(BLENDER_VENV)/bin/python benchmarks/blender_check.py $(BLENDER_OUT)
+
+# Is the temporal module worth it (issue 16)? Seeds 0-2 of the model and of its no-temporal ablation on both
+# datasets (checkpoints in data/seeds/, not shipped), test NLL and GED of each: benchmarks/results/seeds-*.json.
+seeds: $(STAMP) data
+	OMP_NUM_THREADS=1 $(PY) benchmarks/seed_study.py --data data/overcooked-human.jsonl --name kitchen
+	OMP_NUM_THREADS=1 $(PY) benchmarks/seed_study.py --data data/synthetic.jsonl --name venues
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info

@@ -1,7 +1,10 @@
 """``snippet eval``: the generator against its baselines on a dataset's held-out test split (issue 5).
 
 For every model (the generator's checkpoint, optionally its ablation without the temporal module, and the
-Markov baseline over edit operations fitted here on the train split, :mod:`generator.baselines`):
+Markov baseline over edit operations fitted here on the train split, :mod:`generator.baselines`) — each
+generator twice, sampled *alone* (``restrict=False``: what it learnt and its spec's rules, :mod:`generator.rules`)
+and *with rules* (the sampler's rules mined from the training support, :mod:`generator.sampling`, as every
+command samples):
 
 - the negative log-likelihood per transition of the test sequences (:class:`generator.protocol.SequenceModel`;
   the same random decision order for every model: one seeded generator per test sequence);
@@ -253,10 +256,11 @@ def _specs_for(sequences, given: Sequence = ()) -> tuple[dict[str, object], dict
 
 def evaluate(models: Mapping[str, SequenceModel], sequences, samples: int = 20, seed: int = 0,
              max_keyframes: int = 20, markov: bool = True, show_progress: bool = True, stream=None,
-             specs: Sequence = ()) -> dict:
+             specs: Sequence = (), reference: bool = True) -> dict:
     """Evaluate ``models`` (name -> model) and, with ``markov``, the Markov baseline fitted on the train split;
-    returns the report as plain data (see :func:`format_report`). ``specs``: checked specs (the user's own
-    venues) that judge validity and causality for their venue instead of the shipped ones. Raises
+    returns the report as plain data (see :func:`format_report`); ``reference=False`` leaves out the test data
+    column. ``specs``: checked specs (the user's own venues) that judge validity and causality for their venue
+    instead of the shipped ones. Raises
     :class:`UserError` for a dataset without a train or a test split, or a spec of a venue it does not have."""
     parts = split(sequences)
     if not parts["test"]:
@@ -293,11 +297,15 @@ def evaluate(models: Mapping[str, SequenceModel], sequences, samples: int = 20, 
                                      [s.snippet.label for s in parts["train"]])
     caches = {"distances": EditDistance(), "structures": {}}  # the training side, prepared once for all
     results: dict[str, dict] = {}
+    scored: dict[int, NLLResult] = {}  # one model sampled two ways (alone, with rules) has one likelihood
     for name, model in models.items():
-        progress, update = bar(len(parts["test"]), f"{name}: test NLL")
-        nll = sequences_nll(model, parts["test"], seed, update)
-        if progress:
-            progress.close()
+        key = id(getattr(model, "model", model))
+        if key not in scored:
+            progress, update = bar(len(parts["test"]), f"{name}: test NLL")
+            scored[key] = sequences_nll(model, parts["test"], seed, update)
+            if progress:
+                progress.close()
+        nll = scored[key]
         known = [label for label in labels if label in model.labels]
         progress, update = bar(len(known) * samples, f"{name}: sampling")
         generated = generate(model, labels, samples, seed, max_keyframes, update)
@@ -311,6 +319,9 @@ def evaluate(models: Mapping[str, SequenceModel], sequences, samples: int = 20, 
                          "nll_infinite": nll.infinite, "nll_skipped_sequences": nll.skipped,
                          "labels_unknown": [label for label in labels if label not in model.labels],
                          **metrics.to_dict()}
+    report["results"] = results
+    if not reference:
+        return report
     # the reference: the real test sequences (distance, novelty, uniqueness on a seeded subset of N per label)
     test_by_label: dict[str, list] = {}
     for s in parts["test"]:

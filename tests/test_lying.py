@@ -417,8 +417,16 @@ def test_the_gltf_lays_the_figure_down_and_validates(bay, rounds, motion, tmp_pa
         head_way = np.array([-math.cos(pose.body), 0.0, math.sin(pose.body)])  # (x, z, -y) of -forward
         assert up == pytest.approx(head_way, abs=1e-5)
         feet = np.array(pose.position) + 0.875 * np.array([math.cos(pose.body), math.sin(pose.body), 0.0])
-        feet_y_up = np.array([feet[0], 0.55 + 0.2, -feet[1]])
+        # the pivot as high over the mattress as the skinned body reaches behind its bones (its torso's half depth)
+        feet_y_up = np.array([feet[0], 0.55 + 0.12, -feet[1]])
         assert hips[j, :3, 3] == pytest.approx(feet_y_up + head_way * hip_height, abs=1e-5)
+    # the body rests on the mattress while it lies: its lowest skinned vertex (from the file) at it, within 2 cm
+    # over it (8 cm before the pivot followed the skinned body: it was the cylinder figures' 0.2 m torso radius)
+    mattress = bay.categories["bed"].lie.height
+    lying = np.flatnonzero((np.nan_to_num(motion.tracks["patient"].recline) >= 1.0) & motion.tracks["patient"].visible)
+    assert len(lying) > 100
+    lowest = glb.skinned_vertices("patient", lying)[..., 2].min(axis=1) - motion.tracks["bed"].positions[lying, 2]
+    assert lowest.min() > mattress - 0.002 and lowest.max() < mattress + 0.02, (lowest.min(), lowest.max())
     plain = gltf.export_glb(read_snippet(ROOT / "tests" / "data" / "serve-food-posed.json"),
                             load_spec(ROOT / "specs" / "restaurant.yaml"))
     assert plain == gltf.export_glb(read_snippet(ROOT / "tests" / "data" / "serve-food-posed.json"),
@@ -466,9 +474,8 @@ def test_the_page_shows_the_patient_lying_and_standing(browser, page, bay, round
         extent = np.array(box[3:]) - np.array(box[:3])
         if lying:  # the body along the bed, thin, on the mattress
             assert max(extent[:2]) > 0.8 * stature and extent[2] < 0.45, (k, box)
-            # on it, not in it (the body's back 8 cm over it today: the skeleton lies as the cylinder figures did,
-            # turned about a pivot as high as their torso's radius, and the skinned torso is thinner)
-            assert mattress - 0.01 < box[2] < mattress + 0.1, (k, box, mattress)
+            # on it, not in it nor over it: the skinned back within 2 cm over the mattress
+            assert mattress - 0.005 < box[2] < mattress + 0.02, (k, box, mattress)
         else:  # on its feet: as tall as it is, the soles on the floor
             assert extent[2] == pytest.approx(stature, abs=0.12) and box[2] == pytest.approx(0.0, abs=0.02), (k, box)
     assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []

@@ -415,19 +415,20 @@ def _unwrap_fill(yaw: np.ndarray, good: np.ndarray) -> np.ndarray:
     return np.unwrap(_nearest_fill(yaw, good))
 
 
-def lying_pivot(category) -> tuple[float, float]:
+def lying_pivot(category, rig: Rig) -> tuple[float, float]:
     """Where a character's figure turns about to lie down, from its lying position (the body's centre on the
-    mattress): half its lying length towards its feet, and up by half its lying depth, or by as far as its figure
-    reaches behind it where that is more (its torso's radius: the figure lies on the mattress, not in it).
+    mattress): half its lying length towards its feet, and up by as far as its skinned body (:func:`body_mesh`
+    of ``rig``) reaches behind its bones, so that lying on its back the body rests on the mattress, neither in it
+    nor over it (its torso's half depth, 0.12 m at 1.7 m tall; the spec's footprint bands, the cylinders the
+    figures were before the skeleton, are 0.2 m in radius and left the skinned back 8 cm over the mattress).
 
     >>> from dsl.spec import load_spec
-    >>> lying_pivot(load_spec("examples/venues/hospital-bay.yaml").categories["patient"])
-    (0.875, 0.2)
+    >>> bay = load_spec("examples/venues/hospital-bay.yaml")
+    >>> lying_pivot(bay.categories["patient"], rig_for(bay, "patient"))
+    (0.875, 0.12)
     """
-    body = category.lying
-    behind = max((b.footprint.radius - b.footprint.offset[0] if b.footprint.shape == "circle" else
-                  -min(x for x, _ in b.footprint.polygon())) for b in category.bands)
-    return body.length / 2, max(body.depth / 2, behind)
+    behind = -float(body_mesh(rig).positions[:, 0].min())  # the rest pose faces +x: its back is the lowest x
+    return category.lying.length / 2, round(behind, 6)
 
 
 def reclined(positions: np.ndarray, yaw: np.ndarray, recline: np.ndarray, pivot: tuple[float, float]):
@@ -738,7 +739,7 @@ class _Poser:
         tilt = np.zeros(n)
         category = self.spec.categories[self.track.category]
         if lie.any() and category.lying is not None:
-            feet_base, tilt = reclined(base, body_yaw, lie, lying_pivot(category))
+            feet_base, tilt = reclined(base, body_yaw, lie, lying_pivot(category, rig))
             up = np.stack([-np.sin(tilt) * np.cos(body_yaw), -np.sin(tilt) * np.sin(body_yaw), np.cos(tilt)], axis=1)
             lying_hips = feet_base + up * hip_rest
             hips = np.where((lie > 0)[:, None], lying_hips, hips)

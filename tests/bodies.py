@@ -17,7 +17,20 @@ Measures, in metres:
 - ``lowest_joint``: the lowest joint over every visible sample (below 0: under the floor);
 - ``upright_hips``: the hips joint's height above the floor while standing or walking (a walker's legs bend a
   little; far lower is a crouch, a sign of feet left behind);
-- ``facing``: a sitter's hips' yaw against its chair's (radians).
+- ``facing``: a sitter's hips' yaw against its chair's (radians);
+- ``foot_speed``: per swing of a foot (a run of samples its foot joint, the ankle, moves in, the character
+  upright), its highest speed over the floor over one sample against the walker's pace then: the hips' highest
+  speed within :data:`PACE_WINDOW` of the sample (about a step either side: a foot that closes beside the other as
+  the walker stops swings while the hips slow down), or :data:`SLOW_WALK` where that is more (a walker turning on
+  the spot steps too); a ratio, bounded by :data:`FOOT_SPEED`.
+  :func:`swings` gives each swing's time, speed and pace.
+
+The bound on a foot's speed: in a walk each foot swings for about 40% of the gait cycle and covers a stride (two
+steps) while the body covers the same stride over the whole cycle, so a swinging foot moves on average 2.5 times
+as fast as the walker; a smooth swing (speeding up from the lift-off, slowing down to the landing) peaks at about
+1.5 times its average, so near 3.75 times. A foot faster than 4 times the walker's pace over a sample is a jump,
+not a step (serve-food's waitress: 0.33 m in 0.05 s, 5.5 times her 1.2 m/s, before the steps were spread over the
+whole swing).
 """
 
 from __future__ import annotations
@@ -31,6 +44,10 @@ from tests.gltf_tools import Glb
 SETTLE = 0.5  # seconds at each end of a seated or a standing stretch left out (sitting down, stopping)
 CONTACT = 0.03  # metres: a foot this near the floor is on it (a step's contact)
 FOOT_ON_FLOOR = 0.02  # metres: the issue's bound for feet on the floor
+FOOT_SPEED = 4.0  # a swinging foot's speed at most this many times the walker's pace (see above)
+SLOW_WALK = 0.5  # m/s: the least pace a foot's speed is judged against (turning on the spot, a first step)
+MOVES = 0.05  # m/s: a foot faster than this over a sample swings
+PACE_WINDOW = 0.5  # seconds either side of a sample over which the walker's pace is its hips' highest speed
 
 
 def _runs(mask: np.ndarray):
@@ -70,7 +87,7 @@ def measure(glb: Glb, animation, spec) -> dict[str, list[float]]:
     samples of the snippet) in ``spec``'s venue: a list per measure (one value per sample or per step)."""
     out: dict[str, list[float]] = {k: [] for k in ("pelvis", "sitting_feet", "standing_feet", "walking_support",
                                                   "slide", "holding", "lowest_joint", "facing",
-                                                  "upright_hips")}
+                                                  "upright_hips", "foot_speed")}
     fps = (len(animation.times) - 1) / (animation.times[-1] - animation.times[0])
     settle = int(round(SETTLE * fps))
     items = {i: t for i, t in animation.tracks.items() if t.kind != "character"}
@@ -118,6 +135,38 @@ def measure(glb: Glb, animation, spec) -> dict[str, list[float]]:
                 item_positions[item_id] = glb.node_track(item_id)[1]
             gap = np.linalg.norm(hands - item_positions[item_id][:, None], axis=2).min(axis=1)
             out["holding"] += [float(g) for g in gap[held]]
+    out["foot_speed"] = [swing["speed"] / swing["pace"] for swing in swings(glb, animation)]
+    return out
+
+
+def swings(glb: Glb, animation) -> list[dict]:
+    """Every swing of a foot over the characters of a .glb (``measure``'s ``animation``): the character, the foot,
+    the time of the sample it moves fastest over (its start), that speed over the floor (m/s, the foot joint read
+    from the file) and the walker's pace then (m/s, as ``measure``'s ``foot_speed`` says), while the character is
+    upright (not seated, lying or hidden)."""
+    out = []
+    for character in glb.characters():
+        times, joints = glb.joints(character)
+        track = animation.tracks[character]
+        visible = np.asarray(track.visible, bool)
+        seated = np.array([a == "seat" for a in track.anchors])
+        lying = np.zeros(len(times), bool) if track.recline is None else np.nan_to_num(track.recline) > 0
+        upright = visible & ~seated & ~lying
+        both = upright[:-1] & upright[1:]  # the sample intervals judged
+        dt = np.diff(times)
+        hips = np.linalg.norm(np.diff(joints["hips"][:, :2], axis=0), axis=1) / dt
+        # the walker's pace about a sample: its hips' highest speed within half a second either side (a step: a foot
+        # closing beside the other as the walker stops swings while the hips slow down)
+        window = max(1, int(round(PACE_WINDOW / float(np.median(dt)))))
+        moving = np.where(both, hips, 0.0)
+        pace = np.max(np.lib.stride_tricks.sliding_window_view(np.pad(moving, window), 2 * window + 1), axis=1)
+        pace = np.maximum(pace, SLOW_WALK)
+        for foot in ("rightFoot", "leftFoot"):
+            speed = np.linalg.norm(np.diff(joints[foot][:, :2], axis=0), axis=1) / dt
+            for j, k in _runs(both & (speed > MOVES)):
+                i = j + int(np.argmax(speed[j:k + 1] / pace[j:k + 1]))
+                out.append({"character": character, "foot": foot, "time": round(float(times[i]), 4),
+                            "speed": float(speed[i]), "pace": float(pace[i])})
     return out
 
 

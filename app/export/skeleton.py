@@ -67,7 +67,8 @@ STEP_LIFT = 0.07  # metres a swinging foot lifts at its highest
 TURN_TRAVEL = 0.15  # metres of gait per radian turned on the spot (turning is done in small steps)
 DOUBLE_SUPPORT = 0.2  # the part of a step both feet are on the floor
 SWING_SECONDS = 0.3  # the shortest swing of a foot: a quicker shift steps in time, not in distance
-LIFT_OFF = 0.12  # the part of a swing at each end where the foot only lifts (or sets down), not moving on
+LIFT_OFF = 0.05  # the part of a swing at each end where the foot only lifts (or sets down), not moving on
+SWING_RAMP = 0.2  # the part of a swing's move at each end where the foot speeds up (or slows down)
 MOVING = 1e-4  # metres (or radians) per sample above which an upright character counts as moving
 DENSE_FPS = 5.0  # samples per second from which the samples are an animation (below: the keyframes alone)
 REACH = 0.97  # the part of a limb's length IK stretches it to at most (a straight limb cannot be bent by IK)
@@ -392,6 +393,41 @@ def _ramped(mask: np.ndarray, width: int) -> np.ndarray:
 def _ease(w):
     w = np.clip(w, 0.0, 1.0)
     return w * w * (3.0 - 2.0 * w)
+
+
+def _swing_ease(w, ramp: float = SWING_RAMP):
+    """How far along its move a swinging foot is (0 to 1) at ``w`` (0 to 1) of the move: its speed rises smoothly
+    over the first ``ramp`` of the move, holds, and falls over the last, so it peaks at ``1 / (1 - ramp)`` times
+    its average (a smoothstep's peaks at 1.5 times: a foot that must cover a stride in a swing moves no faster
+    than it has to).
+
+    >>> [round(float(_swing_ease(w)), 4) for w in (0.0, 0.25, 0.5, 1.0)]
+    [0.0, 0.1875, 0.5, 1.0]
+    >>> w = np.linspace(0.0, 1.0, 10001)
+    >>> round(float(np.diff(_swing_ease(w)).max() * 10000), 3)   # the peak speed against the average
+    1.25
+    """
+    w = np.clip(np.asarray(w, dtype=float), 0.0, 1.0)
+    top = 1.0 / (1.0 - ramp)
+
+    def rising(x):  # the integral of a smoothstep of x / ramp over [0, x], x <= ramp
+        y = x / ramp
+        return top * ramp * (y ** 3 - y ** 4 / 2)
+
+    return np.where(w < ramp, rising(w), np.where(w > 1.0 - ramp, 1.0 - rising(1.0 - w),
+                                                   top * (ramp / 2 + w - ramp)))
+
+
+def _swing_lift(u):
+    """How high a swinging foot is (0 to 1 of :data:`STEP_LIFT`) at ``u`` (0 to 1) of its swing: up and down as a
+    sine's arch, but twice as quick off the floor and onto it (clear of it by the time it moves on, at
+    :data:`LIFT_OFF`).
+
+    >>> [round(float(_swing_lift(u)), 3) for u in (0.0, LIFT_OFF, 0.5, 1.0)]
+    [0.0, 0.288, 1.0, 0.0]
+    """
+    arch = np.sin(math.pi * np.clip(np.asarray(u, dtype=float), 0.0, 1.0))
+    return arch * (2.0 - arch)
 
 
 def _nearest_fill(values: np.ndarray, good: np.ndarray) -> np.ndarray:
@@ -840,7 +876,7 @@ class _Poser:
         # travel: how far the hips go (and turn) between samples while upright and moving
         step_xy = np.linalg.norm(np.diff(self.pos[:, :2], axis=0), axis=1)
         step_turn = np.abs(np.diff(body_yaw))
-        travel = step_xy + TURN_TRAVEL * s * step_turn
+        travel = np.hypot(step_xy, TURN_TRAVEL * s * step_turn)  # a turn on the way adds little to the walk
         moving = np.zeros(n, dtype=bool)
         moving[1:] |= travel > MOVING
         moving[:-1] |= travel > MOVING
@@ -934,10 +970,10 @@ class _Poser:
                     continue
                 u = 1.0 if d >= w1 else (d - w0) / max(w1 - w0, 1e-9)
                 # the foot lifts before it moves and is down before it stops: no scuff over the floor
-                e = float(_ease((u - LIFT_OFF) / (1.0 - 2 * LIFT_OFF)))
+                e = float(_swing_ease((u - LIFT_OFF) / (1.0 - 2 * LIFT_OFF)))
                 feet[foot, jj, :2] = a + (target - a) * e
                 yaws[foot, jj] = ya + (y - ya) * e
-                lift[foot, jj] = STEP_LIFT * self.s * math.sin(math.pi * u) if u < 1.0 else 0.0
+                lift[foot, jj] = STEP_LIFT * self.s * float(_swing_lift(u)) if u < 1.0 else 0.0
             plants[foot], plant_yaw[foot] = target, y
         # a foot that has not stepped yet stays where it stood
         for foot in (0, 1):

@@ -10,10 +10,13 @@ What it measures, from the glTF file's own JSON as the truth it compares against
 * the .glb: bpy.ops.import_scene.gltf; one armature per character (the file's skins), each armature's bones; the
   actions (one per character plus one per status span: each of the file's animations must be found among the
   imported actions) and how far they reach (they must cover the whole snippet: its last sample time at the
-  scene's frame rate); the scene's frame range as imported (reported: Blender's importer sets none); import
-  seconds (CPU).
+  scene's frame rate); the scene's frame range and rate as imported (reported: Blender's importer sets neither,
+  1-250 at 24 fps); import seconds (CPU). Then again through app/export/blender_import.py, the script a user runs
+  in Blender (``blender --python "$(python -m app.export.blender_import)" -- snippet.glb``): the scene's rate must
+  be the file's (its scene extras' ``fps``) and its range the whole snippet.
 * the .usda (where the folder has one): bpy.ops.wm.usd_import; armatures, skinned meshes, actions, the scene's
-  frame range and rate as imported.
+  frame range and rate as imported (the range from the stage's time codes; the rate stays 24 fps though the stage
+  says 20), and through the script (the stage's rate).
 * one .bvh (where the folder has them): bpy.ops.import_anim.bvh at scale 0.01; the armature, its bones, the
   frames, the scene's rate and range as the importer sets them, the hips' height at the first frame.
 * three frames of the .glb's scene rendered (Workbench where Blender can draw here, else Cycles on the CPU) into
@@ -38,6 +41,7 @@ import bpy
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results" / "blender.json"
+SCRIPT = ROOT / "app" / "export" / "blender_import.py"  # Blender's Python alone: loaded by its path, not app's
 IMAGES = ROOT / "docs" / "images"
 SHOT_FRACTIONS = (0.12, 0.5, 0.85)  # of the snippet's duration: the three frames (the README's viewer shots too)
 
@@ -54,6 +58,36 @@ def glb_json(path: Path) -> dict:
         raise SystemExit(f"{path}: not a glTF 2.0 binary file")
     length, kind = struct.unpack_from("<I4s", data, 12)
     return json.loads(data[20:20 + length].decode("utf-8"))
+
+
+def import_script():
+    """app/export/blender_import.py as a module (it imports nothing of the project)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("blender_import", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def scene_timing() -> dict:
+    scene = bpy.context.scene
+    return {"fps": scene.render.fps / scene.render.fps_base, "frame_start": scene.frame_start,
+            "frame_end": scene.frame_end}
+
+
+def with_script(path: Path, fps: float, end: float) -> dict:
+    """The file opened by the import script: the scene's rate and range, and whether they show the snippet (the
+    rate the file's, the range from its first sample's frame to its last's)."""
+    empty_scene()
+    opened = import_script().open_snippet(path, bpy)
+    timing = scene_timing()
+    needed = math.floor(end * fps + 1e-6)
+    actions_end = max((float(a.frame_range[1]) for a in bpy.data.actions), default=0.0)
+    return {**timing, "frame_end_needed": needed, "actions_frame_end": round(actions_end, 2),
+            "script_says": opened,
+            "shows_the_whole_snippet_at_its_rate": abs(timing["fps"] - fps) < 1e-6 and timing["frame_start"] <= 0
+            and timing["frame_end"] >= needed and abs(actions_end - needed) <= 1}
 
 
 def empty_scene() -> None:
@@ -103,12 +137,21 @@ def check_glb(path: Path) -> dict:
         "scene_frame_range_covers_snippet": scene.frame_start <= 1 and scene.frame_end >= frame_end_needed,
         "scene_custom_properties": sorted(k for k in scene.keys() if not k.startswith("_")),
     }
+    extras = (gltf.get("scenes") or [{}])[0].get("extras", {})
+    result["file_fps"] = extras.get("fps")
+    result["with_import_script"] = with_script(path, float(extras.get("fps", 24.0)), end)
     result["checks"] = {
         "one armature per character": len(found) == len(skins) and len(skins) > 0,
         "every animation imported as an action": not missing and len(animations) > 0,
         "the actions cover the whole snippet": action_end >= frame_end_needed - 1,
+        "with the import script: the whole snippet at the file's rate":
+            result["with_import_script"]["shows_the_whole_snippet_at_its_rate"],
     }
     return result
+
+
+def usda_rate(path: Path) -> float | None:
+    return import_script().usd_rate(path)
 
 
 def check_usd(path: Path) -> dict:
@@ -129,6 +172,13 @@ def check_usd(path: Path) -> dict:
         "scene_fps": scene.render.fps / scene.render.fps_base,
         "frame_start": scene.frame_start, "frame_end": scene.frame_end,
     }
+    rate = usda_rate(path)
+    result["stage_fps"] = rate
+    if rate:
+        end = scene.frame_end / rate  # the importer's range: the stage's time codes, one frame each
+        result["with_import_script"] = with_script(path, rate, end)
+        result["checks"] = {"with the import script: the whole snippet at the stage's rate":
+                            result["with_import_script"]["shows_the_whole_snippet_at_its_rate"]}
     return result
 
 
@@ -245,12 +295,14 @@ def main(argv=None) -> int:
                 problems.append(f"{engine}: {error}")
         if problems:
             result["render_problems"] = problems
-    checks = result["glb"]["checks"]
+    checks = {**result["glb"]["checks"], **{f"usd: {k}": v for k, v in result.get("usd", {}).get("checks", {}).items()}}
     result["passed"] = all(checks.values())
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     print(json.dumps({"checks": checks, "armatures": result["glb"]["armatures"], "actions": result["glb"]["actions"],
                       "scene frame range": [result["glb"]["frame_start"], result["glb"]["frame_end"]],
+                      "with the import script": {k: result["glb"]["with_import_script"][k]
+                                                 for k in ("fps", "frame_start", "frame_end")},
                       "actions' end": result["glb"]["actions_frame_end"],
                       "usd": result.get("usd"), "bvh": result.get("bvh"),
                       "render": result.get("render", result.get("render_problems"))},

@@ -43,12 +43,13 @@ from snippet.errors import UserError  # noqa: E402
 from snippet.io import dumps, read_snippet, snippet_from_dict, snippet_to_dict  # noqa: E402
 from snippet.resources import shipped_spec  # noqa: E402
 from solver.pipeline import DEFAULT_ITERATIONS  # noqa: E402
-from tests.bodies import measure, summary  # noqa: E402
+from tests.bodies import FOOT_SPEED, measure, summary, swings  # noqa: E402
 from tests.gltf_tools import Glb  # noqa: E402
 
 LABELS = ("serve food", "take orders", "serve wine", "front desk reception", "barber service", "presentation",
           "cook onion soup")
-BOUNDS = {"pelvis": 0.03, "sitting_feet": 0.02, "standing_feet": 0.02, "slide": 0.02, "holding": 0.03}
+BOUNDS = {"pelvis": 0.03, "sitting_feet": 0.02, "standing_feet": 0.02, "slide": 0.02, "holding": 0.03,
+          "foot_speed": FOOT_SPEED}  # metres, and foot_speed: times the walker's pace (tests/bodies.py)
 
 
 def cpu() -> float:
@@ -88,7 +89,10 @@ def generated(labels, seeds: int, iterations: int):
             table = summary(judged)
             row = {"label": label, "seed": seed, "venue": spec.venue, "characters": len(glb.characters()),
                    "samples": len(animation.times), "glb_bytes": len(data), "export_cpu_s": round(export_cpu, 3),
-                   "lowest_vertex": round(lowest_vertex(glb, animation), 4), "measures": table}
+                   "lowest_vertex": round(lowest_vertex(glb, animation), 4), "measures": table,
+                   # every swing of a foot faster than FOOT_SPEED times its walker's pace (a jump)
+                   "foot_jumps": [{**s, "speed": round(s["speed"], 3), "pace": round(s["pace"], 3)}
+                                  for s in swings(glb, animation) if s["speed"] > FOOT_SPEED * s["pace"]]}
             rows.append(row)
             worst = {k: table[k].get("worst") for k in BOUNDS}
             print(f"  {label} seed {seed}: {row['characters']} characters, worst {worst}", file=sys.stderr)

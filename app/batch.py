@@ -154,7 +154,8 @@ class PoolRunner:
         workers = workers or os.cpu_count() or 1
         self.workers, self.niceness, self.max_tasks = workers, niceness, max_tasks
         self.executor = None
-        self.futures: dict = {}
+        self.futures: dict = {}  # future -> its seed
+        self.pools: dict = {}  # future -> the pool it was given to
 
     def _executor(self):
         import multiprocessing
@@ -167,8 +168,16 @@ class PoolRunner:
         return self.executor
 
     def submit(self, job: Job, seed: int) -> None:
+        from concurrent.futures.process import BrokenProcessPool
+
         with _worker_environment():
-            self.futures[self._executor().submit(make_one, job, seed)] = seed
+            try:
+                future = self._executor().submit(make_one, job, seed)
+            except BrokenProcessPool:  # a worker died since the last wait: its seeds come back lost from the
+                self._retire()         # next waits, and a new pool takes this one
+                future = self._executor().submit(make_one, job, seed)
+        self.futures[future] = seed
+        self.pools[future] = self.executor
 
     def wait(self) -> list[dict]:
         from concurrent.futures import FIRST_COMPLETED
@@ -178,12 +187,13 @@ class PoolRunner:
         done, _ = wait_for(list(self.futures), return_when=FIRST_COMPLETED)
         outcomes = []
         for future in done:
-            seed = self.futures.pop(future)
+            seed, pool = self.futures.pop(future), self.pools.pop(future)
             try:
                 outcomes.append(future.result())
             except BrokenProcessPool:
                 outcomes.append({"seed": seed, "ok": False, "message": LOST})
-                self._retire()
+                if pool is self.executor:  # not a new pool that already replaced the broken one
+                    self._retire()
         return outcomes
 
     def _retire(self) -> None:

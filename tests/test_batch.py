@@ -209,6 +209,36 @@ def test_a_worker_killed_midway_and_the_batch_still_makes_every_seed_once(pooled
         _same(out / many.folder_name(seed), tmp_path / "b" / many.folder_name(seed))
 
 
+def test_a_seed_submitted_after_a_worker_died_goes_to_a_new_pool(tiny_model_path, seeds):
+    """The pool breaks when a worker dies, before the batch's next wait sees it: a seed submitted in between is
+    given to a new pool (it raised BrokenProcessPool from submit and ended the batch), the lost one comes back
+    lost, and the new pool is not retired by it."""
+    runner = many.PoolRunner(workers=1)
+    first, second = seeds["small"][:2]
+    try:
+        runner.submit(_job(tiny_model_path), first)
+        broken = runner.executor
+        deadline = time.monotonic() + 60
+        while not getattr(broken, "_processes", None):
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        for process in list(broken._processes.values()):
+            os.kill(process.pid, signal.SIGKILL)
+        while not broken._broken:
+            assert time.monotonic() < deadline, "the pool never noticed its worker died"
+            time.sleep(0.05)
+        runner.submit(_job(tiny_model_path), second)
+        assert runner.executor is not broken
+        outcomes = []
+        while runner.busy:
+            outcomes += runner.wait()
+    finally:
+        runner.close(abort=True)
+    by_seed = {outcome["seed"]: outcome for outcome in outcomes}
+    assert by_seed[first] == {"seed": first, "ok": False, "message": many.LOST}
+    assert by_seed[second]["ok"], by_seed[second]
+
+
 def test_an_interrupted_batch_leaves_complete_snippets_and_is_taken_up(pooled, tiny_model_path, seeds, tmp_path):
     out, _, _ = pooled
     chosen = seeds["small"][:3]

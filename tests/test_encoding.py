@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 import torch
 
-import generator.sampling as sampling
 from generator.dataset import read_dataset
 from generator.encoding import encode, transition_nll
 from generator.model import GraphGenerator, ModelConfig
 from generator.transitions import AddEdge, decision_sequence
 from generator.vocabulary import GeneratorVocabulary
 from snippet.model import KeyframeDescription
+from tests.short_samples import short_samples
 
 
 @pytest.fixture(scope="module")
@@ -71,30 +71,17 @@ def test_sampler_and_teacher_forcing_agree_on_the_probability_of_a_sample(setup,
     """The sampler's log-probability of what it drew equals minus the teacher-forced NLL of the same decisions:
     the two code paths compute one distribution."""
     vocabulary, model, pairs = setup
-    monkeypatch.setattr(sampling, "MAX_STEPS", 10_000)
-    monkeypatch.setattr(sampling, "MAX_NODES", 10_000)
-    with torch.no_grad():  # a model that stops often enough for short samples
-        model.add_node[2].bias[-1] += 2.5
-        model.stop_keys[2] *= 4
     checked = off_support = 0
-    try:
-        for seed in range(30):
-            result = sampling.generate(model, pairs[0][1], rng=seed, max_keyframes=4, restrict=False)
-            if result.stopped != "terminated" or not any(result.decisions):
-                continue
-            with torch.no_grad():
-                nll = transition_nll(model, encode(vocabulary, [(result.keyframes, pairs[0][1])],
-                                                   orders=[result.decisions]))
-            assert result.log_probability == pytest.approx(-float(nll.sum()), rel=1e-4, abs=1e-3)
-            checked += 1
-            support = set(vocabulary.triples_of(vocabulary.venue_of(pairs[0][1])))
-            frames = {d: g for g, ds in zip(result.keyframes, result.decisions, strict=True) for d in ds}
-            off_support += sum(isinstance(d, AddEdge) and (g.node(d.source).category, g.node(d.target).category,
-                                                             d.category) not in support for d, g in frames.items())
-    finally:
+    for result in short_samples(model, pairs[0][1], monkeypatch):
         with torch.no_grad():
-            model.add_node[2].bias[-1] -= 2.5
-            model.stop_keys[2] /= 4
+            nll = transition_nll(model, encode(vocabulary, [(result.keyframes, pairs[0][1])],
+                                               orders=[result.decisions]))
+        assert result.log_probability == pytest.approx(-float(nll.sum()), rel=1e-4, abs=1e-3)
+        checked += 1
+        support = set(vocabulary.triples_of(vocabulary.venue_of(pairs[0][1])))
+        frames = {d: g for g, ds in zip(result.keyframes, result.decisions, strict=True) for d in ds}
+        off_support += sum(isinstance(d, AddEdge) and (g.node(d.source).category, g.node(d.target).category,
+                                                         d.category) not in support for d, g in frames.items())
     assert checked >= 3
     assert off_support >= 1  # the OTHER path (uniform among unseen triples) was exercised too
 

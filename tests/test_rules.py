@@ -14,6 +14,7 @@ from generator.model import GraphGenerator, ModelConfig
 from generator.rules import RuleState, SpecRules, entry_barred, rules_for
 from generator.vocabulary import GeneratorVocabulary
 from snippet.model import KeyframeDescription
+from tests.short_samples import short_samples
 
 KITCHEN = load_spec("specs/kitchen.yaml")
 RESTAURANT = load_spec("specs/restaurant.yaml")
@@ -76,28 +77,15 @@ def test_sampler_and_teacher_forcing_agree_under_the_rules(setup, monkeypatch):
     """With the rules the model is one distribution in both code paths: the sampler's log-probability of what it
     drew equals minus the teacher-forced NLL of the same decisions, with the same masks."""
     vocabulary, model, _, pairs = setup
-    monkeypatch.setattr(sampling, "MAX_STEPS", 10_000)
-    monkeypatch.setattr(sampling, "MAX_NODES", 10_000)
-    with torch.no_grad():
-        model.add_node[2].bias[-1] += 2.5
-        model.stop_keys[2] *= 4
     checked = 0
-    try:
-        for seed in range(30):
-            result = sampling.generate(model, pairs[0][1], rng=seed, max_keyframes=4, restrict=False)
-            if result.stopped != "terminated" or not any(result.decisions):
-                continue
-            with torch.no_grad():
-                batch = encode(vocabulary, [(result.keyframes, pairs[0][1])], orders=[result.decisions],
-                               rules=model.rules)
-                nll = transition_nll(model, batch)
-            assert batch.ae_barred is not None and batch.exempted == 0
-            assert result.log_probability == pytest.approx(-float(nll.sum()), rel=1e-4, abs=1e-3)
-            checked += 1
-    finally:
+    for result in short_samples(model, pairs[0][1], monkeypatch):
         with torch.no_grad():
-            model.add_node[2].bias[-1] -= 2.5
-            model.stop_keys[2] /= 4
+            batch = encode(vocabulary, [(result.keyframes, pairs[0][1])], orders=[result.decisions],
+                           rules=model.rules)
+            nll = transition_nll(model, batch)
+        assert batch.ae_barred is not None and batch.exempted == 0
+        assert result.log_probability == pytest.approx(-float(nll.sum()), rel=1e-4, abs=1e-3)
+        checked += 1
     assert checked >= 3
 
 

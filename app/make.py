@@ -21,7 +21,10 @@ because the independent check judges them and the report says what it found.
 
 from __future__ import annotations
 
+import importlib
 import json
+import pickle
+import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -164,10 +167,9 @@ def make_snippet(activity: str, seed: int, *, venue: str | None = None, spec: st
     ``venue`` (a shipped venue) or ``spec`` (a spec file of the venue the model learnt the activity in); ``model``:
     a checkpoint (default: the shipped one that knows ``activity``); ``scene``: a real scene file (section 7.4);
     ``iterations``: the solver's budget (default :data:`solver.pipeline.DEFAULT_ITERATIONS`); ``phases``: what
-    times each phase and says so (:class:`app.run.Phases`; default: quiet); ``parallel``: draw the keyframe
-    pictures in a second process, started once the inputs are loaded, while this one generates, instantiates,
-    animates, checks and paints the GIF (:class:`_Drawer`; the same bytes), for a run that has the machine to
-    itself (a batch's workers already use every core).
+    times each phase and says so (:class:`app.run.Phases`; default: quiet); ``parallel``: for a run that has the
+    machine to itself (a batch's workers already use every core), the work in three processes (:func:`_make_forked`:
+    the generator's in one forked at once, the pictures in one forked once the spec is known; the same bytes).
 
     Raises
     ------
@@ -182,39 +184,58 @@ def make_snippet(activity: str, seed: int, *, venue: str | None = None, spec: st
     # the solver's own default budget (the one its benchmark measures): the main job stays within its 30 s
     # with it, the pictures and the GIF taking more of the time than the solver (README, "The main job")
     iterations = iterations or pipeline.DEFAULT_ITERATIONS
+    where = {"venue": venue, "spec": spec, "model": model, "scene": scene}
+    if parallel and _Forked.available():
+        return _make_forked(activity, seed, formats, iterations, max_keyframes, phases, where)
 
-    phases.start("load", "loading the generator and the venue's spec")
-    inputs = load(activity, venue=venue, spec=spec, model=model, scene=scene, html="html" in formats)
+    phases.start("load", LOADING)
+    inputs = load(activity, html="html" in formats, **where)
     phases.done(inputs.note)
-    drawer = _Drawer.start(inputs.spec, gif="gif" in formats) if parallel and "pictures" in formats else None
+    phases.start("generate", _generating(activity, seed, inputs.scene))
+    drawn = _generate(activity, seed, max_keyframes, inputs)
+    phases.done(_generated(drawn, inputs))
+    return _finish(activity, seed, formats, iterations, max_keyframes, phases, inputs, drawn, None)
+
+
+LOADING = "loading the generator and the venue's spec"
+
+
+def _generating(activity: str, seed: int, scene) -> str:
+    return f"generating keyframe descriptions for {activity!r} (seed {seed})" + (" around the real scene" if scene
+                                                                                  else "")
+
+
+def _generated(drawn: end_to_end.Drawn, inputs: Inputs) -> str:
+    """What the generate phase says it made."""
+    keyframes = drawn.sample.keyframes
+    instances = {node.id for frame in keyframes for node in frame.nodes}
+    redrawn = f", {len(drawn.rejected)} earlier draws broke the spec's rules" if drawn.rejected else ""
+    return f"{len(keyframes)} keyframes, {len(instances)} instances{redrawn}"
+
+
+def _generate(activity: str, seed: int, max_keyframes: int, inputs: Inputs) -> end_to_end.Drawn:
+    """The keyframes of ``seed``: the first draw of the generator that the venue's spec accepts."""
+    loaded, spec_ = inputs.model, inputs.spec
     try:
-        return _make(activity, seed, formats, iterations, max_keyframes, phases, inputs, drawer)
-    finally:
-        if drawer is not None:
-            drawer.close()
+        return end_to_end.draw_keyframes(loaded.trained.model, activity, seed, max_keyframes, spec_,
+                                         scene=inputs.scene)
+    except UserError as error:
+        raise NoFit(f"the keyframes generated for {activity!r} do not fit the {spec_.venue} spec "
+                    f"({shown_path(inputs.spec_path)}): {error}", learnt=loaded.vocabulary.venue_of(activity),
+                    venue=spec_.venue) from None
 
 
-def _make(activity: str, seed: int, formats: tuple[str, ...], iterations: int, max_keyframes: int,
-          phases: end_to_end.Phases, inputs: Inputs, drawer: _Drawer | None) -> Result:
-    """:func:`make_snippet` once its inputs are loaded (``drawer``: the second process that draws the pictures)."""
+def _finish(activity: str, seed: int, formats: tuple[str, ...], iterations: int, max_keyframes: int,
+            phases: end_to_end.Phases, inputs: Inputs, drawn: end_to_end.Drawn, drawer: _Drawer | None) -> Result:
+    """:func:`make_snippet` once the keyframes are drawn (``drawer``: the second process that draws the pictures)."""
     # what animates and checks (scipy.ndimage, shapely): after the inputs, so that a bad one is refused at once
     from app.animation import animate
     from app.check import check_snippet
 
     loaded, spec_path, spec_, scene_ = inputs.model, inputs.spec_path, inputs.spec, inputs.scene
     quiet = phases.quiet
-    phases.start("generate", f"generating keyframe descriptions for {activity!r} (seed {seed})"
-                 + (" around the real scene" if scene_ else ""))
-    try:
-        drawn = end_to_end.draw_keyframes(loaded.trained.model, activity, seed, max_keyframes, spec_, scene=scene_)
-    except UserError as error:
-        raise NoFit(f"the keyframes generated for {activity!r} do not fit the {spec_.venue} spec "
-                    f"({shown_path(spec_path)}): {error}", learnt=loaded.vocabulary.venue_of(activity),
-                    venue=spec_.venue) from None
     sample, compiled = drawn.sample, drawn.compiled
     keyframes = Snippet(activity, spec_.venue, tuple(sample.keyframes), source=f"generated by {loaded.name}")
-    redrawn = f", {len(drawn.rejected)} earlier draws broke the spec's rules" if drawn.rejected else ""
-    phases.done(f"{len(sample.keyframes)} keyframes, {len(keyframes.instance_ids)} instances{redrawn}")
     keyframes_file = dumps(snippet_to_dict(keyframes)).encode("utf-8")
     if drawer is not None:  # the descriptions' halves of the pictures, drawn while the solver places the instances
         drawer.descriptions(snippet_from_dict(json.loads(keyframes_file), "keyframes.json"))
@@ -241,7 +262,7 @@ def _make(activity: str, seed: int, formats: tuple[str, ...], iterations: int, m
     # the pictures and the GIF sample at render's frame rate; the page and the glTF file at animate's
     # default one, so that `snippet view` / `snippet export` of snippet.json give the same bytes
     pictures = animate(posed, spec_, fps=frames.GIF_FPS) if drawing else None
-    if drawer is not None:  # the scenes' halves, drawn while this process animates, checks and paints the GIF
+    if drawer is not None:  # the scenes' halves, drawn while this process animates, checks, exports and paints the GIF
         drawer.scenes(posed, pictures)
     motion = animate(posed, spec_)
     phases.done(f"{motion.duration:.1f} s of animation")
@@ -251,27 +272,7 @@ def _make(activity: str, seed: int, formats: tuple[str, ...], iterations: int, m
     phases.done("passed" if verdict.passed else f"{len(verdict.failures)} failures")
 
     files = {name: made[name] for name in ("keyframes.json", "snippet.json") if name.split(".")[0] in formats}
-    gif = None
-    if "pictures" in formats:
-        n = len(posed.keyframes)
-        phases.start("render", f"drawing {n} keyframe pictures"
-                     + (" (and the GIF beside)" if drawer is not None and "gif" in formats else ""))
-        if drawer is not None:
-            if "gif" in formats:  # painted here over the background the drawer drew first
-                gif = frames.gif_bytes(frames.paint_frames(drawer.gif_canvas(), posed, spec_, pictures),
-                                       frames.GIF_FPS)
-            files.update(drawer.pictures())
-        else:
-            # render's own files, so the pictures are byte for byte those of `snippet render OUT/snippet.json`
-            files.update(render.picture_files(render.keyframe_images(posed, spec_, pictures)))
-        phases.done()
-
-    if "gif" in formats:
-        phases.start("gif", "painting the GIF")
-        files["snippet.gif"] = gif if gif is not None else render.gif_bytes(render.gif_frames(posed, spec_, pictures),
-                                                                              frames.GIF_FPS)
-        phases.done(f"{len(pictures.times)} frames")
-
+    # the page and the glTF file before the pictures: a drawer draws the pictures meanwhile
     if "html" in formats:
         from app.export import viewer
 
@@ -284,6 +285,25 @@ def _make(activity: str, seed: int, formats: tuple[str, ...], iterations: int, m
 
         phases.start("glb", "exporting glTF")
         files["snippet.glb"] = gltf.export_glb(posed, spec_, motion)
+        phases.done()
+
+    if "gif" in formats:
+        phases.start("gif", "painting the GIF")
+        if drawer is not None and "pictures" in formats:  # painted here over the background the drawer drew first
+            gif = frames.gif_bytes(frames.paint_frames(drawer.gif_canvas(), posed, spec_, pictures), frames.GIF_FPS)
+        else:
+            gif = render.gif_bytes(render.gif_frames(posed, spec_, pictures), frames.GIF_FPS)
+        files["snippet.gif"] = gif
+        phases.done(f"{len(pictures.times)} frames")
+
+    if "pictures" in formats:
+        n = len(posed.keyframes)
+        phases.start("render", f"drawing {n} keyframe pictures" + (" (in the drawing process)" if drawer else ""))
+        if drawer is not None:
+            files.update(drawer.pictures())
+        else:
+            # render's own files, so the pictures are byte for byte those of `snippet render OUT/snippet.json`
+            files.update(render.picture_files(render.keyframe_images(posed, spec_, pictures)))
         phases.done()
 
     if any(f in formats for f in SKELETAL):
@@ -316,35 +336,197 @@ def _make(activity: str, seed: int, formats: tuple[str, ...], iterations: int, m
     return Result(activity, seed, files, report, lines, verdict)
 
 
-# -- the second core --------------------------------------------------------------------------------------------
+# -- three processes ------------------------------------------------------------------------------------------
 
 
-class _Drawer:
-    """The keyframe pictures drawn in a forked process as their inputs become known: the descriptions' halves
-    (:meth:`app.export.render.KeyframePicture.draw_description`) once the keyframes are generated, while this
-    process instantiates them; once they are posed and animated, first the GIF's background
-    (:func:`app.export.render.gif_canvas`), then the scenes' halves and the pictures' PNG files, while this process
-    animates at the page's rate, checks, paints the GIF's frames over that background with PIL
-    (:func:`app.export.frames.paint_frames`) and encodes the grid. Matplotlib is imported only there, beside the
-    generator's sampling. Each picture and frame is drawn by the code and from the state that draw it in one
-    process, so the bytes are the same. Where fork is not to be had (not on Linux), there is no drawer and
-    everything is drawn here."""
+@dataclass(frozen=True)
+class _Sampled:
+    """What the report needs of the generator's sample (:class:`generator.sampling.SampleResult`), without torch."""
+
+    keyframes: list
+    log_probability: float
+    stopped: str
+
+
+def _make_forked(activity: str, seed: int, formats: tuple[str, ...], iterations: int, max_keyframes: int,
+                 phases: end_to_end.Phases, where: dict) -> Result:
+    """:func:`make_snippet` in three processes, for one run on a machine of its own (two cores: each of the run's
+    stretches keeps both busy, and this process, the one every later stage waits for, never waits for torch).
+
+    - Every refusal of a bad input is made here first, without torch (:func:`app.run.check_inputs`).
+    - A forked process (:class:`_Generator`) imports torch, loads the model and samples the keyframes, while this
+      one imports what animates, checks, exports and draws (scipy.ndimage, shapely, matplotlib), then reads the
+      venue's spec the generator's process found and forks the drawing process (:class:`_Drawer`) with all of it.
+    - Once the keyframes come: this process instantiates them while the drawer draws the descriptions' halves of
+      the pictures; then it animates, checks, makes the page and the glTF file and paints the GIF while the drawer
+      draws the scenes' halves and encodes the pictures' PNG files.
+
+    Every file is made by the code and from the inputs that make it in one process, so the bytes are the same
+    (the keyframes are compiled again here: :func:`constraints.compiler.compile_constraints` is deterministic)."""
+    from app.scene import scene_from_dict
+
+    three = None
+    if "html" in formats:  # a missing three.js is the set-up's fault, found before any work (as load does)
+        from app.export import viewer
+
+        three = viewer.find_three()
+    named = {k: str(v) if v else None for k, v in where.items()}
+    given, scene_data = end_to_end.check_inputs(activity, named["venue"], named["model"], named["scene"],
+                                                where["spec"])
+    phases.start("load", LOADING)
+    generator = _Generator.start(activity, seed, max_keyframes, where)
+    drawer = None
+    try:
+        # what this process needs after the keyframes, imported while the generator's loads torch and samples
+        import app.animation  # noqa: F401
+        import app.check  # noqa: F401
+        from app.export import frames  # noqa: F401
+
+        if "pictures" in formats:
+            from app.export import render  # noqa: F401 - the drawing process, forked from here, draws with it
+        for name in ("html", "glb"):
+            if name in formats:
+                importlib.import_module({"html": "app.export.viewer", "glb": "app.export.gltf"}[name])
+        model, spec_path, note, seconds = generator.loaded()
+        phases.done(note, seconds)
+        spec_ = given if given is not None else end_to_end.load_spec(spec_path)
+        scene_ = scene_from_dict(scene_data, spec_, named["scene"]) if named["scene"] else None
+        inputs = Inputs(model, Path(spec_path), spec_, scene_, three, note)
+        if "pictures" in formats:
+            drawer = _Drawer.start(spec_, gif="gif" in formats)
+        phases.start("generate", _generating(activity, seed, scene_))
+        sample, rejected, seconds = generator.generated()
+        drawn = end_to_end.Drawn(sample, end_to_end.compile_constraints(spec_, sample.keyframes), rejected)
+        phases.done(_generated(drawn, inputs), seconds)
+        return _finish(activity, seed, formats, iterations, max_keyframes, phases, inputs, drawn, drawer)
+    finally:
+        generator.close()
+        if drawer is not None:
+            drawer.close()
+
+
+# -- the other processes ---------------------------------------------------------------------------------------
+
+
+class _Forked:
+    """A forked process and this process's end of the pipe to it: what it sends is ``(kind, value)``, an error of
+    its own ``("error", exception)``, raised here as the run's."""
+
+    what = "forked process"
 
     def __init__(self, process, connection):
         self.process, self.connection = process, connection
 
-    @classmethod
-    def start(cls, spec, *, gif: bool) -> _Drawer | None:
+    @staticmethod
+    def available() -> bool:
+        """Whether processes can be forked here (Linux: yes; elsewhere everything runs in this process)."""
         import multiprocessing
 
-        if "fork" not in multiprocessing.get_all_start_methods():
-            return None
+        return "fork" in multiprocessing.get_all_start_methods()
+
+    @classmethod
+    def _fork(cls, target, args: tuple, name: str):
+        import multiprocessing
+
         context = multiprocessing.get_context("fork")
         here, there = context.Pipe()
-        process = context.Process(target=_draw, args=(there, spec, gif), name="snippet-drawer", daemon=True)
+        process = context.Process(target=target, args=(there, *args), name=name, daemon=True)
         process.start()
         there.close()
         return cls(process, here)
+
+    def _receive(self, expected: str) -> tuple[str, object]:
+        try:
+            kind, value = self.connection.recv()
+        except EOFError:
+            raise RuntimeError(f"the {self.what} ended without the {expected} (exit code "
+                               f"{self.process.exitcode})") from None
+        if kind == "error":
+            raise value
+        return kind, value
+
+    def close(self) -> None:
+        """Ends the process: at once when the run ended before it was done (an error, Ctrl-C)."""
+        self.connection.close()  # a process still waiting for its inputs reads the end of the pipe and stops
+        self.process.join(timeout=2)
+        if self.process.is_alive():  # still working for no one
+            self.process.terminate()
+            self.process.join()
+
+
+def _send_error(connection, error: BaseException) -> None:
+    """The forked process's error, sent to the run, which raises it as any of its own; one that would not come
+    back whole (it does not pickle, or not back) in words, a user's error as a user's error."""
+    try:
+        pickle.loads(pickle.dumps(error))
+    except Exception:  # noqa: BLE001 - any exception at all: said in words
+        kind = UserError if isinstance(error, UserError) else RuntimeError
+        error = kind(str(error) if kind is UserError else f"{type(error).__name__}: {error}")
+    connection.send(("error", error))
+
+
+class _Generator(_Forked):
+    """The generator's process: forked before torch is imported, it imports torch, loads the model
+    (:func:`load`) and samples the keyframes (:func:`_generate`), sending what it loaded (:meth:`loaded`) and then
+    the sample (:meth:`generated`). Nothing of torch comes back: the model as :class:`app.run.ModelInfo`, the sample
+    as :class:`_Sampled`."""
+
+    what = "generator's process"
+
+    @classmethod
+    def start(cls, activity: str, seed: int, max_keyframes: int, where: dict) -> _Generator:
+        return cls._fork(_generate_there, (activity, seed, max_keyframes, where), "snippet-generator")
+
+    def loaded(self) -> tuple:
+        """``(model, spec path, the note saying what was loaded, seconds)``."""
+        return self._receive("model")[1]
+
+    def generated(self) -> tuple:
+        """``(sample, why each earlier draw was refused, seconds)``; :class:`NoFit` where no draw fits."""
+        kind, value = self._receive("keyframes")
+        if kind == "nofit":
+            message, learnt, venue = value
+            raise NoFit(message, learnt=learnt, venue=venue)
+        return value
+
+
+def _generate_there(connection, activity: str, seed: int, max_keyframes: int, where: dict) -> None:
+    """The generator's side of :class:`_Generator`."""
+    try:
+        started = time.perf_counter()
+        inputs = load(activity, html=False, **where)
+        connection.send(("loaded", (inputs.model.info(), inputs.spec_path, inputs.note,
+                                    time.perf_counter() - started)))
+        started = time.perf_counter()
+        try:
+            drawn = _generate(activity, seed, max_keyframes, inputs)
+        except NoFit as misfit:
+            connection.send(("nofit", (str(misfit), misfit.learnt, misfit.venue)))
+            return
+        sample = _Sampled(list(drawn.sample.keyframes), float(drawn.sample.log_probability), drawn.sample.stopped)
+        connection.send(("generated", (sample, tuple(drawn.rejected), time.perf_counter() - started)))
+    except (EOFError, KeyboardInterrupt, BrokenPipeError):  # the run ended first: nothing to send
+        return
+    except BaseException as error:  # noqa: BLE001 - the run raises it, where it is reported as any of its own
+        _send_error(connection, error)
+    finally:
+        connection.close()
+
+
+class _Drawer(_Forked):
+    """The keyframe pictures drawn in a forked process as their inputs become known: the descriptions' halves
+    (:meth:`app.export.render.KeyframePicture.draw_description`) once the keyframes are generated, while this
+    process instantiates them; once they are posed and animated, first the GIF's background
+    (:func:`app.export.render.gif_canvas`), then the scenes' halves and the pictures' PNG files, while this process
+    animates at the page's rate, checks, makes the page and the glTF file and paints the GIF's frames over that
+    background with PIL (:func:`app.export.frames.paint_frames`). Each picture and frame is drawn by the code and
+    from the state that draw it in one process, so the bytes are the same."""
+
+    what = "drawing process"
+
+    @classmethod
+    def start(cls, spec, *, gif: bool) -> _Drawer:
+        return cls._fork(_draw, (spec, gif), "snippet-drawer")
 
     def descriptions(self, keyframes: Snippet) -> None:
         self.connection.send(keyframes)
@@ -352,34 +534,13 @@ class _Drawer:
     def scenes(self, posed: Snippet, animation) -> None:
         self.connection.send((posed, animation))
 
-    def _receive(self, expected: str):
-        try:
-            kind, value = self.connection.recv()
-        except EOFError:
-            raise RuntimeError(f"the drawing process ended without the {expected} (exit code "
-                               f"{self.process.exitcode})") from None
-        if kind == "error":
-            raise value
-        return value
-
     def gif_canvas(self):
         """The GIF's background (:func:`app.export.render.gif_canvas`), the first thing the drawer draws."""
-        return self._receive("GIF's background")
+        return self._receive("GIF's background")[1]
 
     def pictures(self) -> dict[str, bytes]:
         """The picture files (:func:`app.export.frames.picture_files`); the drawer's error raised here."""
-        from app.export import frames
-
-        singles = frames.picture_files(self._receive("pictures"), grid=False)
-        return {**singles, "keyframes.png": self._receive("grid of the pictures")}
-
-    def close(self) -> None:
-        """Ends the drawer: at once when the run ended before the pictures were drawn (an error, Ctrl-C)."""
-        self.connection.close()  # a drawer still waiting for its inputs reads the end of the pipe and stops
-        self.process.join(timeout=2)
-        if self.process.is_alive():  # still drawing what no one will read
-            self.process.terminate()
-            self.process.join()
+        return self._receive("pictures")[1]
 
 
 def _draw(connection, spec, gif: bool) -> None:
@@ -395,17 +556,10 @@ def _draw(connection, spec, gif: bool) -> None:
             connection.send(("canvas", render.gif_canvas(posed, spec, animation)))
         if posed.keyframes != keyframes.keyframes or posed.label != keyframes.label:
             prepared = render.KeyframePictures(posed, spec)  # not the descriptions drawn: all of it again
-        images = prepared.images(posed, animation)
-        # the pictures' own PNG files are encoded by the run, which has painted the GIF's frames by then, while
-        # this process encodes the grid's: both finish together
-        connection.send(("images", images))
-        connection.send(("grid", render.png_bytes(render.grid_image(images))))
+        connection.send(("pictures", render.picture_files(prepared.images(posed, animation))))
     except (EOFError, KeyboardInterrupt, BrokenPipeError):  # the run ended first: nothing to draw for
         return
     except BaseException as error:  # noqa: BLE001 - the run raises it, where it is reported as any of its own
-        try:
-            connection.send(("error", error))
-        except Exception:  # noqa: BLE001 - an exception that does not pickle: said in words
-            connection.send(("error", RuntimeError(f"drawing the pictures: {type(error).__name__}: {error}")))
+        _send_error(connection, error)
     finally:
         connection.close()

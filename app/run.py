@@ -59,7 +59,8 @@ if TYPE_CHECKING:  # torch: generator.sampling is imported when a run samples
 
 REPORT_FORMAT = "activity-snippets/run-report"
 REPORT_VERSION = 1
-PHASES = ("load", "generate", "instantiate", "animate", "check", "render", "gif", "html", "glb", "write")
+# the page and the glTF file before the pictures: where a drawing process draws those, this one makes these meanwhile
+PHASES = ("load", "generate", "instantiate", "animate", "check", "html", "glb", "gif", "render", "write")
 # a run whose formats ask for BVH or USD poses the characters' skeletons and writes them, before it writes the folder
 SKELETAL_PHASES = ("skeletons", "bvh", "usd")
 ALL_PHASES = (*PHASES[:-1], *SKELETAL_PHASES, PHASES[-1])
@@ -70,7 +71,7 @@ def phases_for(formats) -> tuple[str, ...]:
     or USD is asked for.
 
     >>> phases_for(("snippet", "usd"))[-4:]
-    ('glb', 'skeletons', 'usd', 'write')
+    ('render', 'skeletons', 'usd', 'write')
     """
     skeletal = [name for name in SKELETAL_PHASES[1:] if name in formats]
     return (*PHASES[:-1], *(["skeletons", *skeletal] if skeletal else []), PHASES[-1])
@@ -247,8 +248,9 @@ class Phases:
             self.stream.write(f"[{self.names.index(name) + 1}/{len(self.names)}] {what}\n")
             self.stream.flush()
 
-    def done(self, note: str = "") -> None:
-        seconds = time.perf_counter() - self.t0
+    def done(self, note: str = "", seconds: float | None = None) -> None:
+        """The phase ended; ``seconds``: how long it took where another process timed it (else since :meth:`start`)."""
+        seconds = time.perf_counter() - self.t0 if seconds is None else seconds
         self.seconds[self.name] = seconds
         if not self.quiet:
             self.stream.write(f"      {seconds:.1f} s{f': {note}' if note else ''}\n")
@@ -314,6 +316,21 @@ class _Model:
     def vocabulary(self):
         return self.trained.vocabulary
 
+    def info(self) -> ModelInfo:
+        """What the report says of the model, without its weights (no torch to unpickle it)."""
+        return ModelInfo(self.path, self.sha256, self.name, self.vocabulary)
+
+
+@dataclass(frozen=True)
+class ModelInfo:
+    """A :class:`_Model` without its weights: what a process that samples nothing needs of it (the report's
+    file, SHA-256 and name, the vocabulary's venues)."""
+
+    path: Path
+    sha256: str
+    name: str
+    vocabulary: object  # generator.vocabulary.GeneratorVocabulary
+
 
 def _file_sha256(path: Path) -> str:
     digest = hashlib.sha256()
@@ -332,8 +349,8 @@ def check_output(out: Path, force: bool) -> None:
         raise UserError(f"{exists}; pass --force to replace it") from None
 
 
-def _load_model(activity: str, model_path: str | None) -> _Model:
-    # an activity no model knows is found in the checkpoints' headers, before torch is imported (seconds)
+def check_model(activity: str, model_path: str | None) -> None:
+    """An activity no model knows, found in the checkpoints' headers before torch is imported (seconds)."""
     if model_path:
         check_model_file(model_path)
         labels = labels_of(model_path)
@@ -341,6 +358,10 @@ def _load_model(activity: str, model_path: str | None) -> _Model:
             raise UserError(f"unknown activity {activity!r}; {model_path} knows: {', '.join(repr(x) for x in labels)}")
     else:
         shipped_model_for(activity)
+
+
+def _load_model(activity: str, model_path: str | None) -> _Model:
+    """The model :func:`check_model` has found, loaded with torch."""
     from generator.checkpoint import default_model_for, load_model  # torch: loaded when a model is
 
     if model_path:
@@ -372,6 +393,23 @@ def match_venue(spec, learnt: str, what: str) -> None:
                         f"spec whose venue: is {learnt!r}")
 
 
+def check_inputs(activity: str, venue: str | None, model_path: str | None, scene_path: str | None,
+                 spec_file: str | Path | None = None):
+    """The refusals :func:`load_inputs` makes before torch is imported, in its order: ``--venue`` with ``--spec``,
+    a mistake in the user's spec, an unknown venue, a missing or broken scene file, an activity no model knows
+    (:func:`check_model`). Returns ``(the user's spec or None, the scene file's data or None)``."""
+    if venue and spec_file:
+        raise UserError("give --venue (a shipped venue) or --spec (a spec file), not both")
+    given = None
+    if spec_file:
+        given = load_spec(spec_file)  # a mistake in the user's spec, before the models are read
+    elif venue:
+        _spec_path(venue)  # an unknown venue, before the models are read
+    scene_data = read_json(scene_path, SceneError) if scene_path else None  # a missing or broken file, too
+    check_model(activity, model_path)
+    return given, scene_data
+
+
 def load_inputs(activity: str, venue: str | None, model_path: str | None, scene_path: str | None,
                 spec_file: str | Path | None = None):
     """What ``snippet run`` and ``snippet play`` start from: ``(model, spec path, spec, scene or None)``.
@@ -381,14 +419,7 @@ def load_inputs(activity: str, venue: str | None, model_path: str | None, scene_
     ``venue``, or of the venue the model learnt the activity in; the scene, read and checked against both
     (categories the model does not know, real instances the activity never has), before any work.
     """
-    if venue and spec_file:
-        raise UserError("give --venue (a shipped venue) or --spec (a spec file), not both")
-    given = None
-    if spec_file:
-        given = load_spec(spec_file)  # a mistake in the user's spec, before the models are read
-    elif venue:
-        _spec_path(venue)  # an unknown venue, before the models are read
-    scene_data = read_json(scene_path, SceneError) if scene_path else None  # a missing or broken file, too
+    given, scene_data = check_inputs(activity, venue, model_path, scene_path, spec_file)
     model = _load_model(activity, model_path)
     learnt = model.vocabulary.venue_of(activity)
     if given is not None:
@@ -527,10 +558,9 @@ def instantiate_keyframes(compiled, seed: int, iterations: int, label: str, sour
 
 
 def write_folder(files: dict[str, bytes], out: Path, *, force: bool) -> Path:
-    """Write ``files`` as the folder ``out``, complete or not at all (:func:`app.export.render.write_folder`),
-    creating the folders above it first (``-o out/serve-food`` on a fresh checkout)."""
-    from app.export import render  # matplotlib: the run has drawn its pictures with it by now
-
+    """Write ``files`` as the folder ``out``, complete or not at all (:func:`snippet.guard.write_folder`),
+    creating the folders above it first (``-o out/serve-food`` on a fresh checkout). Nothing of matplotlib: a run
+    whose pictures a drawing process drew never imports it."""
     parent = out.parent if str(out.parent) else Path(".")
     created = [p for p in [parent, *parent.parents] if not p.exists()]
     try:
@@ -538,7 +568,10 @@ def write_folder(files: dict[str, bytes], out: Path, *, force: bool) -> Path:
     except OSError as error:
         raise UserError(f"{out}: cannot create {parent}: {error.strerror or error}") from None
     try:
-        return render.write_folder(files, out, force=force)
+        try:
+            return guard.write_folder(files, out, force=force)
+        except guard.FolderExists as exists:
+            raise UserError(f"{exists}; pass --force to replace it") from None
     except BaseException:
         for folder in created:  # innermost first: only the folders this run made, and only if still empty
             try:

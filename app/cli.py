@@ -345,6 +345,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BUG
 
 
+def entry() -> None:
+    """The ``snippet`` command (and ``python -m app``): :func:`main`, then out. After ``snippet run`` the process
+    leaves at once (``os._exit``, once stdout and stderr are flushed): the interpreter's teardown of the modules a
+    run imported (scipy, shapely, matplotlib) costs a fifth of a second of a run that is over, its folder written
+    and its processes joined. Every other command, whose libraries may have work left at exit (Ray's cluster for a
+    batch), ends as Python ends."""
+    argv = sys.argv[1:]
+    code = main(argv)
+    if argv[:1] == ["run"]:
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        except OSError:  # a closed pipe: nothing more to say
+            pass
+        os._exit(code)
+    sys.exit(code)
+
+
 def bug_report(error: BaseException, argv: Sequence[str]) -> str:
     """Write ``error``'s traceback to a log file and return the one line that says it is a bug and where
     the log is. ``SNIPPET_TRACEBACK=1`` makes :func:`main` raise the error instead (the tests do)."""
@@ -371,4 +389,4 @@ def bug_report(error: BaseException, argv: Sequence[str]) -> str:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -58,8 +58,8 @@ class Phases(end_to_end.Phases):
     def start(self, name, what):
         self.c0 = time.process_time()
         super().start(name, what)
-    def done(self, note=""):
-        super().done(note)
+    def done(self, note="", *seconds):  # seconds: a phase another process timed (this tree; not the baseline)
+        super().done(note, *seconds)
         self.cpu[self.name] = time.process_time() - self.c0
 
 phases = Phases(quiet=True)

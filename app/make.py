@@ -272,19 +272,31 @@ def _finish(activity: str, seed: int, formats: tuple[str, ...], iterations: int,
     phases.done("passed" if verdict.passed else f"{len(verdict.failures)} failures")
 
     files = {name: made[name] for name in ("keyframes.json", "snippet.json") if name.split(".")[0] in formats}
+    posed_once: dict = {}
+
+    def skeletons() -> dict:
+        """The characters' skeletons posed over ``motion`` (:func:`app.export.skeleton.motions`): once, for the
+        page, the glTF file, BVH and USD (each of which would pose them again if not given them)."""
+        if not posed_once:
+            from app.export import skeleton
+
+            posed_once["motions"] = skeleton.motions(posed, spec_, motion)
+        return posed_once["motions"]
+
     # the page and the glTF file before the pictures: a drawer draws the pictures meanwhile
     if "html" in formats:
         from app.export import viewer
 
         phases.start("html", "making the 3D viewer page")
-        files["snippet.html"] = viewer.render_html(posed, spec_, motion, three=inputs.three).encode("utf-8")
+        files["snippet.html"] = viewer.render_html(posed, spec_, motion, three=inputs.three,
+                                                   motions=skeletons()).encode("utf-8")
         phases.done()
 
     if "glb" in formats:
         from app.export import gltf
 
         phases.start("glb", "exporting glTF")
-        files["snippet.glb"] = gltf.export_glb(posed, spec_, motion)
+        files["snippet.glb"] = gltf.export_glb(posed, spec_, motion, bodies=skeletons())
         phases.done()
 
     if "gif" in formats:
@@ -307,10 +319,8 @@ def _finish(activity: str, seed: int, formats: tuple[str, ...], iterations: int,
         phases.done()
 
     if any(f in formats for f in SKELETAL):
-        from app.export import skeleton
-
         phases.start("skeletons", "posing the characters' skeletons")
-        motions = skeleton.motions(posed, spec_, motion)
+        motions = skeletons()  # posed already where the page or the glTF file is made
         phases.done(f"{len(motions)} characters")
         if "bvh" in formats:
             from app.export import bvh

@@ -450,7 +450,7 @@ def to_y_up_quaternions(quats: np.ndarray) -> np.ndarray:
     return np.stack([q[..., 0], q[..., 2], -q[..., 1], q[..., 3]], axis=-1)
 
 
-def export_glb(snippet: Snippet, spec, samples=None) -> bytes:
+def export_glb(snippet: Snippet, spec, samples=None, *, bodies: dict | None = None) -> bytes:
     """The snippet as glTF 2.0 binary bytes.
 
     Characters are skinned meshes: a node per character (its armature, with its statuses in ``extras``) holding
@@ -474,6 +474,9 @@ def export_glb(snippet: Snippet, spec, samples=None) -> bytes:
         What the animation channels carry: anything with ``times``, ``keyframe_times`` and ``tracks`` (id ->
         track with ``positions``, ``yaw``, ``head``, ``visible``), such as ``app.animation.animate``'s
         result; default: the keyframe poses alone (:func:`keyframe_samples`).
+    bodies:
+        The characters' :func:`app.export.skeleton.motions` of ``samples`` where they are already posed (the page's,
+        :func:`app.export.viewer.render_html`); made here when not given.
     """
     if snippet.venue != spec.venue:
         raise UserError(f"the snippet is for venue {snippet.venue!r}, the spec ({spec.path}) for {spec.venue!r}")
@@ -489,7 +492,8 @@ def export_glb(snippet: Snippet, spec, samples=None) -> bytes:
 
     builder = _Builder()
     character_names = sorted(name for name, c in spec.categories.items() if c.is_character)
-    bodies = motions(snippet, spec, samples)
+    if bodies is None:
+        bodies = motions(snippet, spec, samples)
     meshes: dict[str, int] = {}
     for track in samples.tracks.values():
         if track.category in meshes:

@@ -392,8 +392,10 @@ def _make_forked(activity: str, seed: int, formats: tuple[str, ...], iterations:
         import app.check  # noqa: F401
         from app.export import frames  # noqa: F401
 
-        if "pictures" in formats:
-            from app.export import render  # noqa: F401 - the drawing process, forked from here, draws with it
+        if "pictures" in formats:  # the drawing process, forked from here, draws with them
+            import scipy.optimize  # noqa: F401 - what networkx lays the pictures' graphs out with, imported then
+
+            from app.export import render  # noqa: F401
         for name in ("html", "glb"):
             if name in formats:
                 importlib.import_module({"html": "app.export.viewer", "glb": "app.export.gltf"}[name])
@@ -558,6 +560,7 @@ def _draw(connection, spec, gif: bool) -> None:
     try:
         from app.export import render
 
+        render.warm_up(spec)  # while the generator samples: the first picture's loading, not on the run's way
         keyframes = connection.recv()
         prepared = render.KeyframePictures(keyframes, spec)
         prepared.draw_descriptions()

@@ -262,3 +262,40 @@ def test_gif_frames_painted_with_palette_indices_are_those_painted_with_colour_n
     assert [f.tobytes() for f in fast] == [f.tobytes() for f in plain]
     assert [f.getpalette() for f in fast] == [f.getpalette() for f in plain]
     assert render.gif_bytes(fast, render.GIF_FPS) == render.gif_bytes(plain, render.GIF_FPS)
+
+
+def test_gif_frames_painted_with_kept_text_bitmaps_are_those_pil_draws_each_time(monkeypatch):
+    spec = load_spec(ROOT / "specs" / "restaurant.yaml")
+    snippet = read_snippet(WALK)
+    animation = animate(snippet, spec, fps=render.GIF_FPS)
+    kept = render.gif_frames(snippet, spec, animation)
+    monkeypatch.setattr(render.PilPainter, "text", lambda self, draw, at, text, size, anchor, fill: draw.text(
+        at, text, fill=fill, font=self.font(size), anchor=anchor))
+    monkeypatch.setattr(render.PilPainter, "textbbox", lambda self, draw, at, text, size, anchor: draw.textbbox(
+        at, text, font=self.font(size), anchor=anchor))
+    plain = render.gif_frames(snippet, spec, animation)
+    assert [f.tobytes() for f in kept] == [f.tobytes() for f in plain]
+    assert render.gif_bytes(kept, render.GIF_FPS) == render.gif_bytes(plain, render.GIF_FPS)
+
+
+def test_a_kept_text_bitmap_sets_the_pixels_pil_sets_at_any_offset():
+    from matplotlib import font_manager
+    from PIL import ImageDraw
+
+    font = str(font_manager.findfont(font_manager.FontProperties(family="DejaVu Sans")))
+    painter = render.PilPainter(np.zeros(2), np.array([1.0, 0.0]), np.array([0.0, -1.0]), 100, font)
+    places = [(40.25, 30.5), (40.75, 30.0), (40.25, 30.5), (-3.6, 12.2), (55.0, -2.3), (118.9, 60.49)]
+    for text, anchor, fill in [("customer-28: eating", "mb", 3), ("plate-30", "mt", 5), ("two\nlines", "la", 3),
+                               ("by name", "mm", "#2f6fd0")]:
+        ours, theirs = (Image.new("P", (120, 60), 0) for _ in range(2))
+        for image in (ours, theirs):
+            image.putpalette([v for i in range(256) for v in (i, 255 - i, (7 * i) % 256)])
+        for at in places:
+            draw = ImageDraw.Draw(ours)
+            assert painter.textbbox(draw, at, text, 6.5, anchor) == draw.textbbox(
+                at, text, font=painter.font(6.5), anchor=anchor)
+            painter.text(draw, at, text, 6.5, anchor, fill)
+            ImageDraw.Draw(theirs).text(at, text, fill=fill, font=painter.font(6.5), anchor=anchor)
+        assert ours.tobytes() == theirs.tobytes() and ours.getpalette() == theirs.getpalette(), text
+        assert np.asarray(ours).any()
+    assert any(key[0] == "customer-28: eating" for key in painter.stamps)  # kept, and used again at (40.25, 30.5)

@@ -207,6 +207,8 @@ class PilPainter:
         self.font_path = font_path
         self.fonts: dict[float, ImageFont.FreeTypeFont] = {}
         self.ink: dict[str | None, int | str | None] = {}  # a colour's palette index (:meth:`inks`)
+        self.boxes: dict[tuple, tuple[float, float, float, float]] = {}  # (text, size, anchor, mode) -> its bbox
+        self.stamps: dict[tuple, tuple] = {}  # a text's bitmap and offset (:meth:`text`)
 
     def px(self, point) -> tuple[float, float]:
         x, y = point
@@ -245,11 +247,46 @@ class PilPainter:
                 draw.line([self.px(p) for p in m.points], fill=edge, width=width)
             else:
                 at = self.px(m.points[0])
-                font = self.font(m.size)
                 if m.box:
-                    left, top, right, bottom = draw.textbbox(at, m.text, font=font, anchor=m.anchor)
+                    left, top, right, bottom = self.textbbox(draw, at, m.text, m.size, m.anchor)
                     draw.rectangle((left - 2, top - 1, right + 2, bottom + 1), fill=ink.get("#ffffff", "#ffffff"))
-                draw.text(at, m.text, fill=edge, font=font, anchor=m.anchor)
+                self.text(draw, at, m.text, m.size, m.anchor, edge)
+
+    def textbbox(self, draw: ImageDraw.ImageDraw, at: tuple[float, float], text: str, size: float,
+                 anchor: str | None) -> tuple[float, float, float, float]:
+        """``draw.textbbox(at, text, font=..., anchor=anchor)``: for one line of text, the font's box of it anchored
+        at the origin (``font.getbbox``, kept per text: a label's text, size and anchor repeat over the frames, its
+        place seldom) moved to ``at``."""
+        if "\n" in text:
+            return draw.textbbox(at, text, font=self.font(size), anchor=anchor)
+        key = (text, size, anchor, draw.fontmode)
+        if key not in self.boxes:
+            self.boxes[key] = self.font(size).getbbox(text, draw.fontmode, anchor=anchor)
+        left, top, right, bottom = self.boxes[key]
+        return left + at[0], top + at[1], right + at[0], bottom + at[1]
+
+    def text(self, draw: ImageDraw.ImageDraw, at: tuple[float, float], text: str, size: float,
+             anchor: str | None, fill) -> None:
+        """``draw.text(at, text, fill=fill, font=..., anchor=anchor)``, the same pixels, each text rendered once
+        per fractional offset.
+
+        What ``ImageDraw.text`` does with one line of text in a font of FreeType's: the font renders it into a
+        bitmap (``font.getmask2``) that depends on the text, the font, the anchor, the draw's font mode and the
+        fractional part of ``at``, which the draw then sets into the image at the integer part plus the bitmap's
+        offset, in ``fill``. A label's text repeats over the frames, and a resting instance's place too: the
+        bitmap is kept per text and fractional offset. A fill that is not a palette index, or a text of more than
+        one line, is drawn by ``ImageDraw.text`` itself."""
+        if not isinstance(fill, int) or "\n" in text:
+            draw.text(at, text, fill=fill, font=self.font(size), anchor=anchor)
+            return
+        x, y = at
+        ink = draw.draw.draw_ink(fill)
+        start = (math.modf(x)[0], math.modf(y)[0])
+        key = (text, size, anchor, start, draw.fontmode, ink)
+        if key not in self.stamps:
+            self.stamps[key] = self.font(size).getmask2(text, draw.fontmode, anchor=anchor, ink=ink, start=start)
+        mask, offset = self.stamps[key]
+        draw.draw.draw_bitmap((int(x) + offset[0], int(y) + offset[1]), mask, ink)
 
 
 # -- the GIF --------------------------------------------------------------------------------------------------

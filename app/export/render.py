@@ -65,7 +65,7 @@ from app.export.frames import (  # noqa: E402, F401 - the marks, the PIL painter
 from dsl.spec import Category, Spec  # noqa: E402
 from snippet import guard  # noqa: E402
 from snippet.errors import UserError  # noqa: E402
-from snippet.model import Snippet  # noqa: E402
+from snippet.model import KeyframeDescription, Snippet  # noqa: E402
 from snippet.state import pose_row  # noqa: E402
 
 DPI = 100
@@ -406,6 +406,16 @@ class KeyframePictures:
             if done is not None:
                 done(k, image)
         return out
+
+
+def warm_up(spec: Spec) -> None:
+    """Draw one throwaway keyframe description (two instances of the venue's first categories, unconnected): what
+    matplotlib and networkx load the first time a picture is drawn (fonts, Agg's caches, the layout's optimiser)
+    is loaded then, by a drawing process that waits for the keyframes (``snippet run``'s), not once they are
+    there. Nothing is kept but those caches, which change no pixel of a later picture."""
+    frame = KeyframeDescription.build([(f"warm-up-{i}", category) for i, category in
+                                       enumerate(sorted(spec.categories)[:2])], [])
+    KeyframePictures(Snippet("warm-up", spec.venue, (frame,), source="warm-up"), spec).draw_descriptions()
 
 
 def keyframe_images(snippet: Snippet, spec: Spec, animation: Animation,

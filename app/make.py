@@ -551,14 +551,18 @@ class _Drawer(_Forked):
         return self._receive("GIF's background")[1]
 
     def pictures(self) -> dict[str, bytes]:
-        """The picture files (:func:`app.export.frames.picture_files`); the drawer's error raised here."""
-        return self._receive("pictures")[1]
+        """The picture files (:func:`app.export.frames.picture_files`): those the drawer encoded, and the others
+        encoded here from the images it sent; the drawer's error raised here."""
+        from app.export import frames
+
+        files, images = self._receive("pictures")[1]
+        return {**files, **{frames.picture_name(k): frames.png_bytes(image) for k, image in images.items()}}
 
 
 def _draw(connection, spec, gif: bool) -> None:
     """The drawer's side of :class:`_Drawer`."""
     try:
-        from app.export import render
+        from app.export import frames, render
 
         render.warm_up(spec)  # while the generator samples: the first picture's loading, not on the run's way
         keyframes = connection.recv()
@@ -569,7 +573,13 @@ def _draw(connection, spec, gif: bool) -> None:
             connection.send(("canvas", render.gif_canvas(posed, spec, animation)))
         if posed.keyframes != keyframes.keyframes or posed.label != keyframes.label:
             prepared = render.KeyframePictures(posed, spec)  # not the descriptions drawn: all of it again
-        connection.send(("pictures", render.picture_files(prepared.images(posed, animation))))
+        images = prepared.images(posed, animation)
+        # the grid's PNG file and the first half of the pictures' are encoded here, the others by the run, which
+        # has painted the GIF by then: both end together (the files are the same whoever encodes them)
+        mine = (len(images) + 1) // 2
+        files = {frames.picture_name(k): frames.png_bytes(images[k]) for k in range(mine)}
+        files["keyframes.png"] = frames.png_bytes(frames.grid_image(images))
+        connection.send(("pictures", (files, {k: images[k] for k in range(mine, len(images))})))
     except (EOFError, KeyboardInterrupt, BrokenPipeError):  # the run ended first: nothing to draw for
         return
     except BaseException as error:  # noqa: BLE001 - the run raises it, where it is reported as any of its own

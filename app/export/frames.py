@@ -405,10 +405,15 @@ def grid_image(images: list[Image.Image], columns: int = 2) -> Image.Image:
     return sheet
 
 
+def picture_name(k: int) -> str:
+    """The file name of keyframe ``k``'s picture (from 0): ``keyframe-01.png`` for the first."""
+    return f"keyframe-{k + 1:02d}.png"
+
+
 def picture_files(images: list[Image.Image], *, grid: bool = True) -> dict[str, bytes]:
     """The keyframe pictures as files: ``keyframe-NN.png`` each, and ``keyframes.png`` (all of them in a grid;
     not with ``grid=False``: :func:`png_bytes` of :func:`grid_image`)."""
-    files = {f"keyframe-{k + 1:02d}.png": png_bytes(image) for k, image in enumerate(images)}
+    files = {picture_name(k): png_bytes(image) for k, image in enumerate(images)}
     if grid:
         files["keyframes.png"] = png_bytes(grid_image(images))
     return files

@@ -2,10 +2,11 @@
 
 **The main job**: ``snippet run --activity "serve food" -o OUT --force --quiet`` (what ``make run`` does) run
 ``--repeats`` times as a command of its own: its wall time from the shell, its CPU seconds (the command's and its
-drawing process's, user and system), and per phase the wall seconds its ``report.json`` records and the main
-process's CPU seconds (one more run through :func:`app.make.make_snippet`, what the command calls, with a
-:class:`app.run.Phases` that also reads the process's CPU clock; the drawing process's CPU is its own column, it
-works beside the phases).
+other processes', the generator's and the drawer's, user and system), and per phase the wall seconds its
+``report.json`` records and the main process's CPU seconds (one more run through :func:`app.make.make_snippet`,
+what the command calls, with a :class:`app.run.Phases` that also reads the process's CPU clock; the other
+processes' CPU is its own column, they work beside the phases: where the generator's process loads and samples,
+the main process's CPU in those phases is its own imports meanwhile).
 
 **Start-up**: ``snippet --help``, ``snippet compile specs/restaurant.yaml`` and refusals of bad input (an unknown
 activity for ``generate`` and ``run``, an unknown venue, a missing snippet for ``render``): the median of
@@ -197,8 +198,8 @@ def main() -> int:
         rows.append([f"  {phase}: wall / main CPU"] + [
             f"{results['trees'][n]['phases'].get('wall', {}).get(phase, '-')} / "
             f"{results['trees'][n]['phases'].get('cpu', {}).get(phase, '-')}" for n in names])
-    rows.append(["  drawing process CPU"] + [f"{results['trees'][n]['phases'].get('drawer_cpu', '-')} s"
-                                             for n in names])
+    rows.append(["  other processes' CPU (generator, drawer)"] + [
+        f"{results['trees'][n]['phases'].get('drawer_cpu', '-')} s" for n in names])
     for command in STARTUP:
         rows.append([f"{command} (median wall / CPU)"] + [
             f"{results['trees'][n]['startup'][command]['wall_median']} / "

@@ -326,3 +326,37 @@ def test_a_failure_in_the_drawing_process_is_the_runs(model, seed, tmp_path, mon
     with pytest.raises(ValueError, match="the drawing broke"):
         _run(tmp_path / "out", "--quiet", model=model, seed=seed)
     assert multiprocessing.active_children() == [] and list(tmp_path.iterdir()) == []
+
+
+def test_a_failure_in_the_generators_process_is_the_runs(model, seed, tmp_path, monkeypatch):
+    """`snippet run` samples in a process of its own (the only one that imports torch); its error is the run's,
+    and a failed run leaves neither that process, nor the drawing process, nor a folder."""
+    import multiprocessing
+
+    from app import run as end_to_end
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("the sampler broke")
+
+    monkeypatch.setattr(end_to_end, "draw_keyframes", broken)  # inherited by the forked generator's process
+    with pytest.raises(RuntimeError, match="the sampler broke"):
+        _run(tmp_path / "out", "--quiet", model=model, seed=seed)
+    assert multiprocessing.active_children() == [] and list(tmp_path.iterdir()) == []
+
+
+def test_the_runs_own_process_never_imports_torch(model, seed, tmp_path):
+    """The generator's process imports torch and samples, the drawing process draws the pictures: the run's own
+    process, which every later stage waits for, never imports torch (a second of its time)."""
+    import os
+    import subprocess
+    import sys
+
+    driver = ("import sys; from app.cli import main; code = main(sys.argv[1:]); "
+              "print(code, 'torch' in sys.modules)")
+    argv = ["run", "--activity", LABEL, "--seed", str(seed), "--iterations", str(ITERATIONS), "--max-keyframes",
+            str(MAX_KEYFRAMES), "--model", str(model), "-o", str(tmp_path / "out"), "--quiet"]
+    done = subprocess.run([sys.executable, "-c", driver, *argv], cwd=ROOT, capture_output=True, text=True,
+                          timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[-1] == "0 False"
+    assert (tmp_path / "out" / "keyframes.png").is_file() and (tmp_path / "out" / "snippet.gif").is_file()

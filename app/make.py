@@ -9,7 +9,8 @@ The inputs (the generator checkpoint, the venue's spec, a real scene, the three.
 loaded once per process and kept (:func:`load`): the second call in a process, or in a batch worker, starts at
 sampling. Nothing of a call is kept but those inputs, and every random stream is seeded by the call's own
 ``seed``, so the files of a seed are the same whatever ran before it in the process (``tests/test_batch.py``
-checks this). ``report.json``'s ``timings`` are the one part that differs between runs.
+checks this). ``report.json``'s ``timings`` are the one part that differs between runs. A ``parallel`` call (what
+``snippet run`` makes, one per process) loads the model in the generator's process it forks, afresh each time.
 
 Formats (``formats``, :func:`parse_formats`): ``keyframes`` (keyframes.json), ``snippet`` (snippet.json),
 ``pictures`` (keyframes.png and keyframe-NN.png), ``gif``, ``html`` (the 3D page), ``glb`` (:data:`DEFAULT`, what

@@ -369,8 +369,8 @@ def _make_forked(activity: str, seed: int, formats: tuple[str, ...], iterations:
       one imports what animates, checks, exports and draws (scipy.ndimage, shapely, matplotlib), then reads the
       venue's spec the generator's process found and forks the drawing process (:class:`_Drawer`) with all of it.
     - Once the keyframes come: this process instantiates them while the drawer draws the descriptions' halves of
-      the pictures; then it animates, checks, makes the page and the glTF file and paints the GIF while the drawer
-      draws the scenes' halves and encodes the pictures' PNG files.
+      the pictures; then it animates, checks, makes the page and the glTF file, paints the GIF and encodes half of
+      the pictures' PNG files while the drawer draws the scenes' halves and encodes the grid's and the others'.
 
     Every file is made by the code and from the inputs that make it in one process, so the bytes are the same
     (the keyframes are compiled again here: :func:`constraints.compiler.compile_constraints` is deterministic)."""

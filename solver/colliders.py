@@ -76,6 +76,14 @@ class _Part:
                     for shape in (shape_a, shape_b))
         reach = reach + (0.0 if width is None else width) + 1e-6
         self.reach2 = reach * reach
+        # the broad phase first tests each pair of pose rows once, at the largest reach of its band pairs (a walker
+        # against a table: one test for all of their bands), then only the band pairs of the rows found near
+        count = len(self.row_frames)
+        rows, self.row_pair = np.unique(self.in_a * count + self.in_b, return_inverse=True)
+        self.row_pair = self.row_pair.reshape(-1)
+        self.pair_a, self.pair_b = rows // count, rows % count
+        self.pair_reach2 = np.zeros(len(rows))
+        np.maximum.at(self.pair_reach2, self.row_pair, self.reach2)
 
     def select(self, keep: np.ndarray) -> _Part | None:
         keep = keep[self.order]
@@ -92,9 +100,17 @@ class _Part:
         poses = state[:, self.row_frames, self.row_instances]  # (B, rows, 5)
         if len(self.frames) >= _CULL_FROM:  # a broad phase: only the pairs near enough to meet in some state
             x, y = poses[..., X], poses[..., Y]
-            dx = np.take(x, self.in_b, axis=1) - np.take(x, self.in_a, axis=1)
-            dy = np.take(y, self.in_b, axis=1) - np.take(y, self.in_a, axis=1)
-            near = (dx * dx + dy * dy < self.reach2).any(axis=0)
+            if len(self.pair_a) < len(self.frames):  # rows first: a pair of rows too far apart for its widest bands
+                dx = np.take(x, self.pair_b, axis=1) - np.take(x, self.pair_a, axis=1)
+                dy = np.take(y, self.pair_b, axis=1) - np.take(y, self.pair_a, axis=1)
+                candidates = np.flatnonzero((dx * dx + dy * dy < self.pair_reach2).any(axis=0)[self.row_pair])
+            else:
+                candidates = np.arange(len(self.frames))
+            # then each candidate band pair at its own reach: the same pairs as testing all of them
+            dx = np.take(x, self.in_b[candidates], axis=1) - np.take(x, self.in_a[candidates], axis=1)
+            dy = np.take(y, self.in_b[candidates], axis=1) - np.take(y, self.in_a[candidates], axis=1)
+            near = np.zeros(len(self.frames), dtype=bool)
+            near[candidates] = (dx * dx + dy * dy < self.reach2[candidates]).any(axis=0)
             count = int(near.sum())
             if count < len(near):
                 out = np.zeros((state.shape[0], len(near)))

@@ -19,11 +19,13 @@ from solver.backends import Callback, StageResult, get_backend, normalise_rng
 from solver.decompose import independent_groups
 from solver.errors import SolverError
 from solver.problem import COLLISION_TOLERANCE, STAGE_2D, STAGE_3D, Problem
+from solver.reach import unreachable
 
 DEFAULT_ITERATIONS = 2000
 ITERATIONS_PER_VARIABLE = 40  # the least budget per variable of the fine stage, where it is more (budget)
 SHARE_2D = 0.2  # of the iteration budget, in the two-stage pipeline
 DECOMPOSE_FROM = 1000  # constraint instances: a snippet this large is solved group by group (instantiate)
+RESOLVES = 2  # further solves of what puts a walker where no way leads (solver.reach), at most, per solve
 
 
 @dataclass
@@ -134,6 +136,13 @@ def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stage
     they were put, so that it keeps clear of them; None does so for a snippet of at least
     :data:`DECOMPOSE_FROM` constraints with no pins, where one solve of everything would share one budget
     among them all. The verdict (report, collisions, cost) is always the whole snippet's.
+
+    A solve that leaves a character standing where no way leads from its pose before or after
+    (:func:`solver.reach.unreachable`: a waiter in a pocket between a table, its chairs and the wall) is done
+    again, up to :data:`RESOLVES` times, with the generator where the last solve left it, and the solve with the
+    fewest such walks is kept (the first on a tie): the whole problem, or the group of each such walker with every
+    other group pinned where it is. Where every walk has a way, nothing is solved again and the result is that of
+    the one solve. ``Instantiation.stages`` holds every solve's stages, in order.
     """
     if stages not in (1, 2):
         raise SolverError(f"stages must be 1 or 2, not {stages}")
@@ -153,6 +162,16 @@ def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stage
         problem = Problem(compiled, pinned=pins)
         results, best = _solve(problem, solver, stages, budget(problem, iterations), rng, callback)
         state = problem.decode(best[None])[0]
+        blocked = unreachable(compiled, state)
+        for _ in range(RESOLVES if blocked else 0):  # a walker where no way leads: solve it all again
+            again, other = _solve(problem, solver, stages, budget(problem, iterations), rng, callback)
+            results += again
+            other_state = problem.decode(other[None])[0]
+            still = unreachable(compiled, other_state)
+            if len(still) < len(blocked):
+                best, state, blocked = other, other_state, still
+            if not blocked:
+                break
         fun = float(problem.cost(best[None], 1.0, STAGE_3D)[0])
         supports = problem.supports(best)
         collisions = find_collisions(problem, state)
@@ -166,10 +185,12 @@ def _solve_groups(compiled: CompiledConstraints, groups: list[list[int]], solver
                   iterations: int | None, rng, callback):
     """Each independent group solved on its own, in order (the one with the room's centre furniture first, which
     anchors the room), with every instance of the groups before it pinned where it was put and only the pairs
-    that a move of its own can change (:class:`Problem` without ``fixed_pairs``). Returns every solve's stage
-    results, the whole snippet's state ``(F, N, 5)``, what each surface-bound item rests on, the sum of the solves'
-    final costs and their collisions: every pair of instances that may collide is a pair of one solve (the later
-    group's), so no problem of the whole snippet is built."""
+    that a move of its own can change (:class:`Problem` without ``fixed_pairs``). Then each group with a walker
+    where no way leads (:func:`solver.reach.unreachable`) is solved again with every other group pinned, up to
+    :data:`RESOLVES` times, keeping the solve with the fewest such walks. Returns every solve's stage results, the
+    whole snippet's state ``(F, N, 5)``, what each surface-bound item rests on, the sum of the kept solves' final
+    costs and their collisions: every pair of instances that may collide is a pair of one solve (the later group's,
+    or the one solved again), so no problem of the whole snippet is built."""
     spec, cats = compiled.spec, compiled.categories
     centre = next((i for i, c in enumerate(cats) if c.kind == "furniture" and c.name == spec.center), None)
     groups = sorted(groups, key=lambda members: (centre not in members, members[0]))
@@ -177,26 +198,64 @@ def _solve_groups(compiled: CompiledConstraints, groups: list[list[int]], solver
     state = np.zeros((F, N, 5))
     supports: list[dict[str, str]] = [{} for _ in range(F)]
     results: list[StageResult] = []
-    placed: list[int] = []
-    fun, collisions = 0.0, []
-    for members in groups:
-        ids = sorted(placed + members)
+    kept: list[tuple[float, list[Collision], list[dict[str, str]]]] = []  # per group: cost, collisions, supports
+
+    def solve(members: list[int], placed: list[int]):
+        """The constraints of ``members`` solved with ``placed`` pinned (the two may share the centre furniture):
+        the stage results, the ids solved and their state, the cost, the collisions, the supports."""
+        ids = sorted(set(placed) | set(members))
         pins = {(k, compiled.instances[i]): tuple(float(state[k, i, c]) for c in (X, Y, Z, YAW, HEAD))
                 for i in placed for k in range(F) if compiled.present[k, i]}
         problem = Problem(compiled.subset(ids, members), pinned=pins, fixed_pairs=False)
         stage_results, best = _solve(problem, solver, stages, budget(problem, iterations), rng, callback)
-        results += stage_results
         solved = problem.decode(best[None])[0]
+        return (stage_results, ids, solved, float(problem.cost(best[None], 1.0, STAGE_3D)[0]),
+                find_collisions(problem, solved), problem.supports(best))
+
+    def write(ids: list[int], solved: np.ndarray) -> None:
         columns = np.asarray(ids, dtype=np.intp)
         state[:, columns] = np.where(compiled.present[:, columns, None], solved, 0.0)
-        for k, rests in enumerate(problem.supports(best)):
-            supports[k].update(rests)
-        fun += float(problem.cost(best[None], 1.0, STAGE_3D)[0])
-        collisions += find_collisions(problem, solved)
+
+    placed: list[int] = []
+    for members in groups:
+        stage_results, ids, solved, fun, collisions, rests = solve(members, placed)
+        results += stage_results
+        write(ids, solved)
+        kept.append((fun, collisions, rests))
         placed += members
+    blocked = unreachable(compiled, state)
+    owner = {i: g for g, members in enumerate(groups) for i in members}
+    for g in sorted({owner[b.instance] for b in blocked}):
+        members = groups[g]
+        mine = set(members)
+        # the others pinned where they are (the centre furniture too, where it is this group's: it anchors the room)
+        others = [i for i in range(N) if i not in mine or i == centre]
+        count = sum(b.instance in mine for b in blocked)
+        for _ in range(RESOLVES):
+            previous = state.copy()
+            stage_results, ids, solved, fun, collisions, rests = solve(members, others)
+            results += stage_results
+            write(ids, solved)
+            still = unreachable(compiled, state)
+            now = sum(b.instance in mine for b in still)
+            if now >= count:
+                state[:] = previous
+                continue
+            count, blocked = now, still
+            for h, (other_fun, other_collisions, other_rests) in enumerate(kept):  # the pairs with it are its own now
+                kept[h] = (other_fun, [c for c in other_collisions
+                                       if compiled.instances.index(c.a) not in mine
+                                       and compiled.instances.index(c.b) not in mine], other_rests)
+            kept[g] = (fun, collisions, rests)
+            if not count:
+                break
+    for _, _, rests in kept:
+        for k, items in enumerate(rests):
+            supports[k].update(items)
     order = {node_id: i for i, node_id in enumerate(compiled.instances)}
+    collisions = [c for _, group_collisions, _ in kept for c in group_collisions]
     collisions.sort(key=lambda c: (c.frame, *sorted((order[c.a], order[c.b]))))
-    return results, state, supports, fun, collisions
+    return results, state, supports, sum(fun for fun, _, _ in kept), collisions
 
 
 def pin_rows(compiled: CompiledConstraints, pinned) -> dict[tuple[int, str], tuple[float, ...]]:

@@ -1,0 +1,200 @@
+"""Whether the characters who walk between two keyframes can get from one pose to the other.
+
+The solver places every keyframe on its own terms (constraints, colliders); nothing in its cost says that a
+waiter standing at a table can get there. In a crowded room it may put one in a pocket: between a table, two
+chairs and the wall, where every way in is narrower than a torso. The keyframes are met, but the animation
+(:mod:`app.animation`) then has to squeeze the walk through a chair, and ``snippet check`` rightly fails it
+(``walker-collision``, ``walker-clearance``). :func:`unreachable` finds such walks after a solve, so that the
+pipeline can solve again what put them there (:func:`solver.pipeline.instantiate`).
+
+A walker is a character standing in both keyframes of a transition (attached to nothing: not seated, not lying,
+not held) whose position changes. Its obstacles are what stays put over the transition and what the check
+measures a walk against: every furniture band that shares heights with one of the walker's bands, inflated by
+that band's reach (a torso passes over a seat, the knees do not), the torso circle of every character present
+and still at both ends (a seated guest, one standing by), inflated by the walker's torso, and the room's walls
+(the walker's position keeps its reach inside, as the solver's bounds do). Characters that walk too are not
+obstacles: they make way in time, which the animation plans. An obstacle that either end already reaches into
+(a waiter standing right at the table's edge) is inflated only as far as it leaves both ends clear: the check
+asks only that a walk go no deeper than the keyframes it joins. The walk is possible when both ends are in one
+4-connected component of the free cells of a grid over the room (``resolution`` metres; a cell is blocked when
+its centre is nearer an obstacle than the inflation less half a cell, so that the grid is not stricter than the
+exact shapes).
+
+Deterministic and cheap: a few hundred small array operations per transition, one labelling per walk.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from constraints.compiler import CompiledConstraints
+from snippet.state import YAW, X, Y, Z
+from solver.colliders import CIRCLE, band_rows
+
+RESOLUTION = 0.04  # metres per grid cell
+STILL = 1e-3  # metres: a character that moves less than this over a transition stands still
+MOVES = 0.01  # metres: a walker's position changes by more than this
+TOLERANCE = 0.01  # metres: how much deeper than at its ends a walk may go (the check's tolerance)
+
+
+@dataclass(frozen=True)
+class Blocked:
+    """A walk that no way keeps clear: ``instance`` (an index into ``compiled.instances``) from keyframe ``frame``
+    to ``frame + 1``."""
+
+    frame: int
+    instance: int
+
+
+def _torso(category) -> tuple[float, float, float, float, float]:
+    """(offset x, offset y, radius, low, high) of a character's torso band: the one named ``torso``, else its widest
+    (as ``snippet check`` takes it); a box band as its bounding circle."""
+    bands = list(category.bands)
+    named = [b for b in bands if b.name == "torso"]
+    band = named[0] if named else max(bands, key=lambda b: b.footprint.bounding_radius())
+    fp = band.footprint
+    if fp.shape == "circle":
+        return (*fp.offset, fp.radius, band.low, band.high)
+    cx, cy = fp.centroid()
+    return cx, cy, max(np.hypot(px - cx, py - cy) for px, py in fp.polygon()), band.low, band.high
+
+
+def _reaches(rows) -> list[tuple[float, float, float]]:
+    """(reach from the position, low, high) of each band row (:func:`solver.colliders.band_rows`)."""
+    out = []
+    for kind, ox, oy, hx, hy, low, high in rows:
+        size = hx if kind == CIRCLE else float(np.hypot(hx, hy))
+        out.append((float(np.hypot(ox, oy)) + size, low, high))
+    return out
+
+
+class _Grid:
+    def __init__(self, compiled: CompiledConstraints, resolution: float):
+        x0, y0, x1, y1 = compiled.spec.room.bounds
+        self.x0, self.y0, self.resolution = x0, y0, resolution
+        self.nx, self.ny = max(int(np.ceil((x1 - x0) / resolution)), 1), max(int(np.ceil((y1 - y0) / resolution)), 1)
+        self.xs = x0 + (np.arange(self.nx) + 0.5) * resolution
+        self.ys = y0 + (np.arange(self.ny) + 0.5) * resolution
+        self.bounds = (x0, y0, x1, y1)
+        room = compiled.spec.room
+        self.floor = np.ones((self.nx, self.ny), dtype=bool)
+        if room.shaped:  # an outline's notches are no floor
+            from shapely import contains_xy
+            from shapely.geometry import Polygon
+
+            gx, gy = np.meshgrid(self.xs, self.ys, indexing="ij")
+            self.floor = contains_xy(Polygon(room.outline()), gx, gy)
+
+    def cell(self, x: float, y: float) -> tuple[int, int]:
+        return (min(max(int((x - self.x0) / self.resolution), 0), self.nx - 1),
+                min(max(int((y - self.y0) / self.resolution), 0), self.ny - 1))
+
+    def window(self, x: float, y: float, reach: float):
+        """The index ranges of the cells whose centres lie within ``reach`` of (x, y) along both axes."""
+        i0, i1 = np.searchsorted(self.xs, [x - reach, x + reach])
+        j0, j1 = np.searchsorted(self.ys, [y - reach, y + reach])
+        return slice(int(i0), int(i1)), slice(int(j0), int(j1))
+
+
+def _distance(grid: _Grid, window, shape, pose) -> np.ndarray:
+    """Distances from the centres of the cells in ``window`` to a band footprint ``shape`` (a band row) posed at
+    ``pose`` (x, y, yaw): 0 inside it."""
+    kind, ox, oy, hx, hy = shape[:5]
+    x, y, yaw = pose
+    c, s = np.cos(yaw), np.sin(yaw)
+    cx, cy = x + c * ox - s * oy, y + s * ox + c * oy
+    dx = grid.xs[window[0]][:, None] - cx
+    dy = grid.ys[window[1]][None, :] - cy
+    if kind == CIRCLE:
+        return np.maximum(np.hypot(dx, dy) - hx, 0.0)
+    lx, ly = np.abs(c * dx + s * dy) - hx, np.abs(-s * dx + c * dy) - hy
+    return np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0))
+
+
+def _point_distance(shape, pose, px: float, py: float) -> float:
+    kind, ox, oy, hx, hy = shape[:5]
+    x, y, yaw = pose
+    c, s = np.cos(yaw), np.sin(yaw)
+    dx, dy = px - (x + c * ox - s * oy), py - (y + s * ox + c * oy)
+    if kind == CIRCLE:
+        return max(float(np.hypot(dx, dy)) - hx, 0.0)
+    lx, ly = abs(c * dx + s * dy) - hx, abs(-s * dx + c * dy) - hy
+    return float(np.hypot(max(lx, 0.0), max(ly, 0.0)))
+
+
+def unreachable(compiled: CompiledConstraints, state: np.ndarray, resolution: float = RESOLUTION) -> list[Blocked]:
+    """The walks of ``state`` ``(F, N, 5)`` (a solved snippet) that no way keeps clear of what stays put (see the
+    module's docstring), in keyframe and instance order."""
+    F, N = state.shape[:2]
+    if F < 2:
+        return []
+    cats = compiled.categories
+    attached = {(a.frame, compiled.instances.index(a.child)) for a in compiled.attachments} if compiled.attachments \
+        else set()
+    grid: _Grid | None = None
+    out: list[Blocked] = []
+    for k in range(F - 1):
+        both = compiled.present[k] & compiled.present[k + 1]
+        moved = np.hypot(*(state[k + 1, :, :2] - state[k, :, :2]).T)
+        walkers = [i for i in range(N) if both[i] and cats[i].is_character and (k, i) not in attached
+                   and (k + 1, i) not in attached and moved[i] > MOVES]
+        if not walkers:
+            continue
+        if grid is None:
+            grid = _Grid(compiled, resolution)
+        # what stays put: furniture bands, the torsos of the characters still at both ends
+        bands = []  # (band row, pose (x, y, yaw), world low, world high, own index)
+        torsos = []  # (centre x, centre y, radius, world low, world high, own index)
+        for i in np.flatnonzero(both).tolist():
+            if cats[i].kind == "furniture":
+                pose = (float(state[k, i, X]), float(state[k, i, Y]), float(state[k, i, YAW]))
+                z = float(state[k, i, Z])
+                bands += [(row, pose, z + row[5], z + row[6], i) for row in band_rows(compiled.category(k, i))]
+            elif cats[i].is_character and moved[i] < STILL and i not in walkers:
+                ox, oy, radius, low, high = _torso(compiled.category(k, i))
+                x, y, yaw, z = (float(state[k, i, c]) for c in (X, Y, YAW, Z))
+                c, s = np.cos(yaw), np.sin(yaw)
+                torsos.append((x + c * ox - s * oy, y + s * ox + c * oy, radius, z + low, z + high, i))
+        for i in walkers:
+            out += [Blocked(k, i)] if not _walkable(grid, compiled, state, k, i, bands, torsos) else []
+    return out
+
+
+def _walkable(grid: _Grid, compiled, state, k: int, i: int, bands, torsos) -> bool:
+    category = compiled.category(k, i)
+    own = _reaches(band_rows(category))
+    ox, oy, torso, t_low, t_high = _torso(category)
+    ends = [(float(state[f, i, X]), float(state[f, i, Y])) for f in (k, k + 1)]
+    base = float(state[k, i, Z])
+    blocked = np.zeros((grid.nx, grid.ny), dtype=bool)
+    slack = grid.resolution / 2 + TOLERANCE
+    obstacles = []  # (shape row, pose, inflation)
+    for row, pose, low, high, _ in bands:
+        reach = max((r for r, lo, hi in own if min(base + hi, high) - max(base + lo, low) > 1e-3), default=None)
+        if reach is not None:
+            obstacles.append((row, pose, reach))
+    for x, y, radius, low, high, _ in torsos:
+        if min(base + t_high, high) - max(base + t_low, low) > 1e-3:
+            obstacles.append(((CIRCLE, 0.0, 0.0, radius, radius), (x, y, 0.0), torso + float(np.hypot(ox, oy))))
+    for shape, pose, inflation in obstacles:
+        # no deeper than either end already is: the ends' own distance bounds the inflation
+        near = min(_point_distance(shape, pose, px, py) for px, py in ends)
+        inflation = min(inflation, near) - slack
+        if inflation <= 0:
+            continue
+        window = grid.window(pose[0], pose[1], inflation + shape[3] + shape[4] + float(np.hypot(shape[1], shape[2])))
+        blocked[window] |= _distance(grid, window, shape, pose) < inflation
+    # the walls: the position keeps the walker's reach inside the room (as the solver's bounds do), less the slack
+    reach = max(r for r, _, _ in own)
+    x0, y0, x1, y1 = grid.bounds
+    margin = reach - slack
+    blocked[(grid.xs < x0 + margin) | (grid.xs > x1 - margin), :] = True
+    blocked[:, (grid.ys < y0 + margin) | (grid.ys > y1 - margin)] = True
+    blocked |= ~grid.floor
+    a, b = grid.cell(*ends[0]), grid.cell(*ends[1])
+    blocked[a] = blocked[b] = False
+    labels, _ = ndimage.label(~blocked)
+    return bool(labels[a] == labels[b])

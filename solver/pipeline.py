@@ -25,6 +25,7 @@ DEFAULT_ITERATIONS = 2000
 ITERATIONS_PER_VARIABLE = 40  # the least budget per variable of the fine stage, where it is more (budget)
 SHARE_2D = 0.2  # of the iteration budget, in the two-stage pipeline
 DECOMPOSE_FROM = 1000  # constraint instances: a snippet this large is solved group by group (instantiate)
+NEAR = 0.5  # metres round where the coarse stage put a group, which its fine stage keeps to (_solve_groups)
 RESOLVES = 2  # further solves of what puts a walker where no way leads (solver.reach), at most, per solve
 
 
@@ -98,13 +99,18 @@ def budget(problem: Problem, iterations: int | None = None) -> int:
 
 
 def _solve(problem: Problem, solver, stages: int, iterations: int, rng,
-           callback) -> tuple[list[StageResult], np.ndarray]:
-    """The stages of one problem and the local polish after them: the stages' results and the best parameters."""
+           callback, fine=None) -> tuple[list[StageResult], np.ndarray, Problem]:
+    """The stages of one problem and the local polish after them: the stages' results, the best parameters and
+    the problem they are of: ``fine(coarse result)``, where given, may give the fine stage and the polish another
+    problem of the same parameters (:func:`_solve_groups`: one that knows only the neighbours near the group)."""
     results = []
     if stages == 2:
         n2 = max(int(iterations * SHARE_2D), 1)
         coarse = solver.minimize(problem, STAGE_2D, iterations=n2, rng=rng, lambda_start=2.0, callback=callback)
         results.append(coarse)
+        if fine is not None:
+            problem = fine(problem, coarse)
+            coarse.population = problem.clip(coarse.population)
         # orientations were not part of the 2D stage: give the fine stage greedy ones to start from
         start = problem.orient_greedily(coarse.population)
         fine = solver.minimize(problem, STAGE_3D, iterations=iterations - n2, rng=rng, x0=start,
@@ -116,7 +122,7 @@ def _solve(problem: Problem, solver, stages: int, iterations: int, rng,
     # the same local polish after every backend: small turns and shifts, one variable at a time
     best = problem.polish(results[-1].x)
     best = problem.polish(best, seek=True)  # then toward each term's tolerance (see Problem.polish)
-    return results, best
+    return results, best, problem
 
 
 def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stages: int = 2, seed: int | None = 0,
@@ -160,11 +166,11 @@ def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stage
                                                                   callback)
     else:
         problem = Problem(compiled, pinned=pins)
-        results, best = _solve(problem, solver, stages, budget(problem, iterations), rng, callback)
+        results, best, _ = _solve(problem, solver, stages, budget(problem, iterations), rng, callback)
         state = problem.decode(best[None])[0]
         blocked = unreachable(compiled, state)
         for _ in range(RESOLVES if blocked else 0):  # a walker where no way leads: solve it all again
-            again, other = _solve(problem, solver, stages, budget(problem, iterations), rng, callback)
+            again, other, _ = _solve(problem, solver, stages, budget(problem, iterations), rng, callback)
             results += again
             other_state = problem.decode(other[None])[0]
             still = unreachable(compiled, other_state)
@@ -207,10 +213,20 @@ def _solve_groups(compiled: CompiledConstraints, groups: list[list[int]], solver
         pins = {(k, compiled.instances[i]): tuple(float(state[k, i, c]) for c in (X, Y, Z, YAW, HEAD))
                 for i in placed for k in range(F) if compiled.present[k, i]}
         problem = Problem(compiled.subset(ids, members), pinned=pins, fixed_pairs=False)
-        stage_results, best = _solve(problem, solver, stages, budget(problem, iterations), rng, callback)
-        solved = problem.decode(best[None])[0]
-        return (stage_results, ids, solved, float(problem.cost(best[None], 1.0, STAGE_3D)[0]),
-                find_collisions(problem, solved), problem.supports(best))
+
+        def near(whole: Problem, coarse: StageResult) -> Problem:
+            """The fine stage's problem: each position of the group within ``NEAR`` of where the coarse stage put
+            it, without the band pairs of pinned neighbours that cannot reach it there (their depth is 0 at every
+            state it can take): a later group's moves no longer carry the far groups' pairs."""
+            if not placed:
+                return whole
+            return Problem(compiled.subset(ids, members), pinned=pins, fixed_pairs=False, around=coarse.x, near=NEAR)
+
+        stage_results, best, used = _solve(problem, solver, stages, budget(problem, iterations), rng, callback,
+                                           fine=near)
+        solved = used.decode(best[None])[0]
+        return (stage_results, ids, solved, float(used.cost(best[None], 1.0, STAGE_3D)[0]),
+                find_collisions(used, solved), used.supports(best))
 
     def write(ids: list[int], solved: np.ndarray) -> None:
         columns = np.asarray(ids, dtype=np.intp)

@@ -6,7 +6,8 @@ issue's target, 10 tables over 40 keyframes. Each run is a fresh process (one co
 that compiles the snippet and instantiates it at the default budget (:func:`solver.pipeline.budget`) with seed
 0, then animates it and has ``snippet check`` (``app.check.check_snippet``) judge it as
 ``benchmarks/bench_plausibility.py`` does. Measured per run: the CPU seconds of compiling and of instantiating,
-the process's peak resident memory, constraints met, collisions, the check's verdict and the iterations spent.
+the wall seconds of instantiating and the load average after it, the process's peak resident memory,
+constraints met, collisions, the check's verdict and the iterations spent.
 Fitted: the exponent of CPU time and of memory against instances, keyframes and constraints (least squares on
 the logarithms). Prints a table, writes benchmarks/results/scale.json and draws docs/images/scale.png. Measures;
 asserts nothing.
@@ -53,12 +54,15 @@ def one(tables: int, keyframes: int, check: bool) -> dict:
         compiled = compile_constraints(spec, snippet.keyframes)
         check_descriptions(spec, snippet.keyframes)
         compiled_at = time.process_time()
+        wall = time.perf_counter()
         result = instantiate(compiled, seed=0, label=snippet.label)
         solved_at = time.process_time()
+        wall = time.perf_counter() - wall
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # kilobytes on Linux
         out = {"tables": tables, "keyframes": keyframes, "instances": len(compiled.instances),
                "constraints": result.total, "compile_cpu_s": round(compiled_at - started, 2),
-               "solve_cpu_s": round(solved_at - compiled_at, 2), "peak_mb": round(peak / 2 ** 20, 1),
+               "solve_cpu_s": round(solved_at - compiled_at, 2), "solve_wall_s": round(wall, 2),
+               "load_average": round(os.getloadavg()[0], 2), "peak_mb": round(peak / 2 ** 20, 1),
                "met": round(result.satisfied / result.total, 4), "collisions": len(result.collisions),
                "iterations": result.nit, "solves": len(result.stages) // result.n_stages}
         if check:
@@ -156,7 +160,8 @@ def main() -> int:
         runs.append({"sweep": sweep, **done[(tables, keyframes)]})
         r = runs[-1]
         print(f"  {sweep:9s} {tables:2d} tables {keyframes:2d} keyframes: {r['constraints']:5d} constraints, "
-              f"{r['solve_cpu_s']:6.1f} CPU s, {r['peak_mb']:6.0f} MB, met {r['met']:.1%}, "
+              f"{r['solve_cpu_s']:6.1f} CPU s, {r.get('solve_wall_s', float('nan')):6.1f} s, {r['peak_mb']:6.0f} MB, "
+              f"met {r['met']:.1%}, "
               f"{r['collisions']} collisions" + (f", check {'pass' if r['passed'] else r['failures']}"
                                                  if "passed" in r else ""), file=sys.stderr, flush=True)
     fits = {}
@@ -169,11 +174,12 @@ def main() -> int:
                                                             [r["solve_cpu_s"] for r in rows]), 2),
                            "memory_vs_constraints": round(fit([r["constraints"] for r in rows],
                                                               [r["peak_mb"] for r in rows]), 2)}
-    print(f"{'sweep':10s} {'tables':>6s} {'kf':>3s} {'inst':>5s} {'constr':>7s} {'CPU s':>7s} {'MB':>6s} "
-          f"{'MB/1k':>6s} {'met':>7s} {'coll':>4s} {'check':>6s}")
+    print(f"{'sweep':10s} {'tables':>6s} {'kf':>3s} {'inst':>5s} {'constr':>7s} {'CPU s':>7s} {'wall s':>7s} "
+          f"{'MB':>6s} {'MB/1k':>6s} {'met':>7s} {'coll':>4s} {'check':>6s}")
     for r in runs:
         print(f"{r['sweep']:10s} {r['tables']:6d} {r['keyframes']:3d} {r['instances']:5d} {r['constraints']:7d} "
-              f"{r['solve_cpu_s']:7.1f} {r['peak_mb']:6.0f} {1000 * r['peak_mb'] / r['constraints']:6.1f} "
+              f"{r['solve_cpu_s']:7.1f} {r.get('solve_wall_s', float('nan')):7.1f} {r['peak_mb']:6.0f} "
+              f"{1000 * r['peak_mb'] / r['constraints']:6.1f} "
               f"{r['met']:7.1%} {r['collisions']:4d} "
               f"{('pass' if r.get('passed') else 'FAIL') if 'passed' in r else '-':>6s}")
     for sweep, f in fits.items():

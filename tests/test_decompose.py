@@ -131,3 +131,26 @@ def test_sparse_structures_equal_the_dense_ones(name):
             mask = problem._touched(changed, *problem._band_reads)
             taken, chosen = problem.band_pairs.take(np.flatnonzero(mask)), problem.band_pairs.select(mask)
             assert [list(p.order) for p in taken.parts] == [list(p.order) for p in chosen.parts]
+
+
+def test_a_fine_stage_around_a_coarse_result_drops_only_pairs_that_cannot_meet(dinner):
+    # the second table's group, the first's pinned where a solve put it; the fine stage's problem keeps each position
+    # within 0.5 m of a coarse result and leaves out the pinned pairs that cannot reach it there
+    first, second = independent_groups(dinner)
+    placed = instantiate(dinner.subset(first), seed=0, iterations=200, decompose=False)
+    pins = {(k, node_id): tuple(pose_row(pose)) for k, poses in enumerate(placed.snippet.poses)
+            for node_id, pose in poses.items()}
+    part = dinner.subset(sorted(first + second), second)
+    whole = Problem(part, pinned=pins, fixed_pairs=False)
+    x0 = whole.random_params(np.random.default_rng(4), 1, STAGE_3D)[0]
+    local = Problem(part, pinned=pins, fixed_pairs=False, around=x0, near=0.5)
+    assert len(local.band_pairs) < len(whole.band_pairs)
+    assert [(d.role, d.variable) for d in local.dims] == [(d.role, d.variable) for d in whole.dims]
+    xy = [d for d, dim in enumerate(local.dims) if dim.role in ("x", "y")]
+    assert (local.lower[xy] >= x0[xy] - 0.5 - 1e-12).all() and (local.upper[xy] <= x0[xy] + 0.5 + 1e-12).all()
+    rng = np.random.default_rng(5)
+    X = local.clip(x0 + rng.normal(0.0, 0.4, size=(64, local.dim)))  # anywhere the bounds allow
+    X[:, xy] = rng.uniform(local.lower[xy], local.upper[xy], size=(64, len(xy)))
+    np.testing.assert_allclose(local.cost(X), whole.cost(X), rtol=0, atol=1e-12)
+    far = whole.clip(x0 + 3.0)  # beyond the bounds the dropped pairs may meet: not the same problem there
+    assert local.clip(far[None])[0][xy].tolist() != far[xy].tolist()

@@ -881,11 +881,11 @@ def _check_walks(snippet: Snippet, spec: Spec, animation: Animation, tolerance: 
                     continue
                 episode = _Episode()
                 there = tracks[f].visible[rows] & (lies[f][rows] if f in lies else True)
-                for j in np.flatnonzero(walking[a] & there):
+                # only the samples where the two come within reach of each other (all at once, then one by one)
+                gap = tracks[a].positions[rows, :2] - tracks[f].positions[rows, :2]
+                within = np.hypot(gap[:, 0], gap[:, 1]) < reach[a] + reach[f]
+                for j in np.flatnonzero(walking[a] & there & within):
                     row = int(rows[j])
-                    pa, pf = tracks[a].positions[row], tracks[f].positions[row]
-                    if math.hypot(pa[0] - pf[0], pa[1] - pf[1]) >= reach[a] + reach[f]:
-                        continue
                     depth, sa, sf, _ = _collision(bands_at(a, row), bands_at(f, row))
                     if depth > tolerance:
                         t = float(animation.times[row])

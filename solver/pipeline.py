@@ -220,7 +220,7 @@ def _solve_groups(compiled: CompiledConstraints, groups: list[list[int]], solver
             state it can take): a later group's moves no longer carry the far groups' pairs."""
             if not placed:
                 return whole
-            return Problem(compiled.subset(ids, members), pinned=pins, fixed_pairs=False, around=coarse.x, near=NEAR)
+            return whole.confine(coarse.x, NEAR)
 
         stage_results, best, used = _solve(problem, solver, stages, budget(problem, iterations), rng, callback,
                                            fine=near)

@@ -134,14 +134,10 @@ class Problem:
 
     def __init__(self, compiled: CompiledConstraints, *, collision_weight: float = COLLISION_WEIGHT,
                  prune: bool = True, pinned: dict[tuple[int, str], tuple[float, ...]] | None = None,
-                 fixed_pairs: bool = True, around: np.ndarray | None = None, near: float = 0.5):
+                 fixed_pairs: bool = True):
         """``pinned``: ``(keyframe, instance id) -> (x, y, z, yaw, head)``, poses that stay as given. Without
         ``fixed_pairs`` the colliders of two pinned instances are left out: no move changes them (the groups
-        placed before the one being solved, :mod:`solver.decompose`, need only be kept clear of). ``around``: a
-        parameter vector of this problem's layout (a coarse stage's result) that every position keeps within
-        ``near`` metres of, along each axis; the fine-stage band pairs of a pinned instance that then cannot reach
-        the other one's bands are left out (their depth is 0 at every state the bounds allow: a group's fine stage
-        among far neighbours, :func:`solver.pipeline.instantiate`)."""
+        placed before the one being solved, :mod:`solver.decompose`, need only be kept clear of)."""
         self.compiled = compiled
         self.collision_weight = collision_weight
         self.fixed_pairs = fixed_pairs
@@ -304,14 +300,6 @@ class Problem:
         self.dims = dims
         self.lower = np.array([d.lo for d in dims])
         self.upper = np.array([d.hi for d in dims])
-        self._around = None
-        if around is not None:  # positions within `near` of the given ones
-            self._around = np.asarray(around, dtype=float)
-            self._near = float(near)
-            for d, dim in enumerate(dims):
-                if dim.role in ("x", "y"):
-                    self.lower[d] = min(max(self.lower[d], self._around[d] - near), self.upper[d])
-                    self.upper[d] = max(min(self.upper[d], self._around[d] + near), self.lower[d])
         self.circular = np.array([d.role == "yaw" for d in dims], dtype=bool)
         self._build_decoder()
         self._build_colliders()
@@ -646,6 +634,71 @@ class Problem:
                 out[k][self.compiled.instances[var.instance]] = parent
         return out
 
+    def confine(self, around: np.ndarray, near: float) -> Problem:
+        """This problem with every position kept within ``near`` metres, along each axis, of its value in
+        ``around`` (a parameter vector: a coarse stage's result) and without the band pairs of a pinned instance
+        that then cannot reach the other one's bands: their depth is 0 at every state the bounds allow, so the
+        cost is the same there (a later group's fine stage among far neighbours, :func:`solver.pipeline.instantiate`;
+        passages are all kept). The same parameters; nothing is built again but the caches of the terms."""
+        out = Problem.__new__(Problem)
+        out.__dict__.update({key: value for key, value in self.__dict__.items()
+                             if key not in ("_local_cache", "_term_layout", "_incidence", "_reader_index")})
+        around = np.asarray(around, dtype=float)
+        out.lower, out.upper = self.lower.copy(), self.upper.copy()
+        for d, dim in enumerate(self.dims):
+            if dim.role in ("x", "y"):
+                out.lower[d] = min(max(out.lower[d], around[d] - near), out.upper[d])
+                out.upper[d] = max(min(out.upper[d], around[d] + near), out.lower[d])
+        F, N = self.n_frames, self.n_instances
+        pinned = np.zeros((F, N), dtype=bool)
+        spot = np.zeros((F, N, 2))
+        for (k, i), pose in self.pinned.items():
+            pinned[k, i], spot[k, i] = True, pose[:2]
+        # the box each moving position keeps in, and how far beyond it what places it may put it
+        box = np.tile(np.array([-np.inf, -np.inf, np.inf, np.inf]), (F, N, 1))
+        extra = np.zeros((F, N))
+        for k, i in zip(*np.nonzero(self.compiled.present & ~pinned), strict=True):
+            found = self._box(int(k), int(i), around, near)
+            if found is not None:
+                box[k, i], extra[k, i] = found
+        keep = np.ones(len(self.band_pairs), dtype=bool)
+        for part in self.band_pairs.parts:
+            if part.width is not None:
+                continue
+            f, a, b = part.frames, part.a, part.b
+            pa, pb = pinned[f, a], pinned[f, b]
+            fixed, moving = np.where(pa, a, b), np.where(pa, b, a)
+            p, q = spot[f, fixed], box[f, moving]
+            gap = np.hypot(np.maximum(np.maximum(q[:, 0] - p[:, 0], p[:, 0] - q[:, 2]), 0.0),
+                           np.maximum(np.maximum(q[:, 1] - p[:, 1], p[:, 1] - q[:, 3]), 0.0))
+            reach = sum(np.hypot(shape[:, 1], shape[:, 2]) + np.where(shape[:, 0] == CIRCLE, shape[:, 3],
+                                                                      np.hypot(shape[:, 3], shape[:, 4]))
+                        for shape in (part.shape_a, part.shape_b))
+            keep[part.order] = ~((pa != pb) & (gap > reach + extra[f, moving] + 1e-6))
+        out.band_pairs = self.band_pairs.select(keep)
+        out._band_reads = tuple(column[keep] for column in self._band_reads)
+        return out
+
+    def _box(self, k: int, i: int, around: np.ndarray, near: float):
+        """The box (x0, y0, x1, y1) that instance i's position keeps in, in keyframe k, where each position keeps
+        within ``near`` of ``around``, and how far beyond it what places it may put it (a sitter at its chair's
+        seat, an item on a top: each parent's reach and 0.5 m); None where that is not known (an item that may
+        rest on several parents, or on the floor)."""
+        extra = 0.0
+        while True:
+            var = self.variables[self.var_of[k, i]]
+            if var.kind == "free" and "x" in var.params:
+                x, y = around[var.params["x"]], around[var.params["y"]]
+                return (x - near, y - near, x + near, y + near), extra
+            if var.kind in ("fixed", "pinned"):
+                x, y = self.pinned.get((k, i), (0.0, 0.0))[:2]
+                return (x, y, x, y), extra
+            parents = self._parents.get((k, i), ())
+            if var.kind not in ("attached", "surface") or len(parents) != 1:
+                return None
+            i = parents[0]
+            extra += _band_reach(self.compiled.category(k, i)) + 0.5
+
     # -- colliders -----------------------------------------------------------------------------------------
 
     def _exempt(self, k: int, i: int, j: int) -> bool:
@@ -760,8 +813,6 @@ class Problem:
                                     for a in zi for b in zj]
                             if self.prune and not any(meet):
                                 continue
-                            if self._around is not None and self._apart(k, i, j, ra, rb):
-                                continue
                             band_pairs.append((k, i, j))
                             check.append(not (self.prune and all(meet)))
                             bands_a.append(ra)
@@ -796,42 +847,6 @@ class Problem:
         self._band_reads = (p[:, 0], p[:, 1], p[:, 2], reads(shape_a).astype(np.int64), reads(shape_b).astype(np.int64))
         self._floor_reads = (f[:, 0], f[:, 1], f[:, 2], (reads(shape_fa) & ~_BIT[Z]).astype(np.int64),
                              (reads(shape_fb) & ~_BIT[Z]).astype(np.int64))
-
-    def _apart(self, k: int, i: int, j: int, ra, rb) -> bool:
-        """Whether bands ``ra`` of i and ``rb`` of j can never meet in keyframe k where one of them is pinned and
-        the other's position keeps within the bounds ``around`` gives it (see ``__init__``)."""
-        if ((k, i) in self.pinned) == ((k, j) in self.pinned):
-            return False
-        fixed, moving = (i, j) if (k, i) in self.pinned else (j, i)
-        box = self._box(k, moving)
-        if box is None:
-            return False
-        (x0, y0, x1, y1), extra = box
-        px, py = self.pinned[(k, fixed)][0], self.pinned[(k, fixed)][1]
-        gap = float(np.hypot(max(x0 - px, 0.0, px - x1), max(y0 - py, 0.0, py - y1)))
-        reach = sum(float(np.hypot(r[1], r[2])) + (r[3] if r[0] == CIRCLE else float(np.hypot(r[3], r[4])))
-                    for r in (ra, rb))
-        return gap > reach + extra + 1e-6
-
-    def _box(self, k: int, i: int):
-        """The box instance i's position keeps within in keyframe k under the bounds, and how far beyond it what
-        places it may put it (a sitter at its chair's seat, an item on a top: each parent's reach and 0.5 m);
-        None where that is not known (an item that may rest on several parents)."""
-        extra = 0.0
-        while True:
-            var = self.variables[self.var_of[k, i]]
-            if var.kind == "free" and "x" in var.params:
-                x, y = self._around[var.params["x"]], self._around[var.params["y"]]
-                n = self._near
-                return (x - n, y - n, x + n, y + n), extra
-            if var.kind in ("fixed", "pinned"):
-                pose = self.pinned.get((k, i), (0.0, 0.0))
-                return (pose[0], pose[1], pose[0], pose[1]), extra
-            parents = self._parents.get((k, i), ())
-            if len(parents) != 1:
-                return None
-            i = parents[0]
-            extra += _band_reach(self.compiled.category(k, i)) + 0.5
 
     def _passages(self) -> list[tuple[int, int, int]]:
         """``(keyframe, i, j)``: the pairs of fixtures (furniture with no seat) whose gap is a passage term, once per

@@ -143,7 +143,7 @@ def test_a_fine_stage_around_a_coarse_result_drops_only_pairs_that_cannot_meet(d
     part = dinner.subset(sorted(first + second), second)
     whole = Problem(part, pinned=pins, fixed_pairs=False)
     x0 = whole.random_params(np.random.default_rng(4), 1, STAGE_3D)[0]
-    local = Problem(part, pinned=pins, fixed_pairs=False, around=x0, near=0.5)
+    local = whole.confine(x0, 0.5)
     assert len(local.band_pairs) < len(whole.band_pairs)
     assert [(d.role, d.variable) for d in local.dims] == [(d.role, d.variable) for d in whole.dims]
     xy = [d for d, dim in enumerate(local.dims) if dim.role in ("x", "y")]

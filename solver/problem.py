@@ -676,6 +676,9 @@ class Problem:
                         for shape in (part.shape_a, part.shape_b))
             keep[part.order] = ~((pa != pb) & (gap > reach + extra[f, moving] + 1e-6))
         out.band_pairs = self.band_pairs.select(keep)
+        renumber = np.cumsum(keep) - 1  # the kept pairs' places in the new order
+        for part in out.band_pairs.parts:
+            part.order = renumber[part.order]
         out._band_reads = tuple(column[keep] for column in self._band_reads)
         return out
 

@@ -152,5 +152,10 @@ def test_a_fine_stage_around_a_coarse_result_drops_only_pairs_that_cannot_meet(d
     X = local.clip(x0 + rng.normal(0.0, 0.4, size=(64, local.dim)))  # anywhere the bounds allow
     X[:, xy] = rng.uniform(local.lower[xy], local.upper[xy], size=(64, len(xy)))
     np.testing.assert_allclose(local.cost(X), whole.cost(X), rtol=0, atol=1e-12)
+    # the annealer's incremental costs on it (each move's few terms, Problem.local) agree with its whole cost
+    from solver.backends import get_backend
+
+    result = get_backend("anneal", chains=4).minimize(local, STAGE_3D, iterations=30, rng=0, x0=x0)
+    assert result.fun == pytest.approx(float(whole.cost(result.x[None])[0]), abs=1e-9)
     far = whole.clip(x0 + 3.0)  # beyond the bounds the dropped pairs may meet: not the same problem there
     assert local.clip(far[None])[0][xy].tolist() != far[xy].tolist()

@@ -22,7 +22,7 @@ from solver.problem import COLLISION_TOLERANCE, STAGE_2D, STAGE_3D, Problem
 from solver.reach import unreachable
 
 DEFAULT_ITERATIONS = 2000
-ITERATIONS_PER_VARIABLE = 40  # the least budget per variable of the fine stage, where it is more (budget)
+ITERATIONS_PER_VARIABLE = 20  # the least budget per variable of the fine stage, where it is more (budget)
 SHARE_2D = 0.2  # of the iteration budget, in the two-stage pipeline
 DECOMPOSE_FROM = 1000  # constraint instances: a snippet this large is solved group by group (instantiate)
 NEAR = 0.5  # metres round where the coarse stage put a group, which its fine stage keeps to (_solve_groups)
@@ -85,13 +85,13 @@ class Instantiation:
 def budget(problem: Problem, iterations: int | None = None) -> int:
     """The iteration budget of one solve: ``iterations`` where given; else :data:`DEFAULT_ITERATIONS`, or
     :data:`ITERATIONS_PER_VARIABLE` for each variable the fine stage moves where that is more: a dinner table of ten
-    instances over 40 keyframes has 149 of them and gets 5,960 iterations, where the reference problems' 19-29
+    instances over 40 keyframes has 149 of them and gets 2,980 iterations, where the reference problems' 19-29
     get 70-105 each from the 2,000.
 
     >>> from types import SimpleNamespace
     >>> few, many = (SimpleNamespace(movable=lambda stage, n=n: range(n)) for n in (40, 400))
     >>> budget(few), budget(many), budget(many, 500)
-    (2000, 16000, 500)
+    (2000, 8000, 500)
     """
     if iterations is not None:
         return iterations

@@ -17,8 +17,8 @@ obstacles: they make way in time, which the animation plans. An obstacle that ei
 (a waiter standing right at the table's edge) is inflated only as far as it leaves both ends clear: the check
 asks only that a walk go no deeper than the keyframes it joins. The walk is possible when both ends are in one
 4-connected component of the free cells of a grid over the room (``resolution`` metres; a cell is blocked when
-its centre is nearer an obstacle than the inflation less half a cell, so that the grid is not stricter than the
-exact shapes).
+its centre is nearer an obstacle than the inflation less the check's tolerance: a way that squeezes 1.6 cm past
+a chair's back is no way, as the check sees it).
 
 Deterministic and cheap: a few hundred small array operations per transition, one labelling per walk.
 """
@@ -34,7 +34,7 @@ from constraints.compiler import CompiledConstraints
 from snippet.state import YAW, X, Y, Z
 from solver.colliders import CIRCLE, band_rows
 
-RESOLUTION = 0.04  # metres per grid cell
+RESOLUTION = 0.02  # metres per grid cell
 STILL = 1e-3  # metres: a character that moves less than this over a transition stands still
 MOVES = 0.01  # metres: a walker's position changes by more than this
 TOLERANCE = 0.01  # metres: how much deeper than at its ends a walk may go (the check's tolerance)
@@ -170,7 +170,7 @@ def _walkable(grid: _Grid, compiled, state, k: int, i: int, bands, torsos) -> bo
     ends = [(float(state[f, i, X]), float(state[f, i, Y])) for f in (k, k + 1)]
     base = float(state[k, i, Z])
     blocked = np.zeros((grid.nx, grid.ny), dtype=bool)
-    slack = grid.resolution / 2 + TOLERANCE
+    slack = TOLERANCE
     obstacles = []  # (shape row, pose, inflation)
     for row, pose, low, high, _ in bands:
         reach = max((r for r, lo, hi in own if min(base + hi, high) - max(base + lo, low) > 1e-3), default=None)

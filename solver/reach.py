@@ -28,7 +28,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 from constraints.compiler import CompiledConstraints
 from snippet.state import YAW, X, Y, Z
@@ -196,5 +195,7 @@ def _walkable(grid: _Grid, compiled, state, k: int, i: int, bands, torsos) -> bo
     blocked |= ~grid.floor
     a, b = grid.cell(*ends[0]), grid.cell(*ends[1])
     blocked[a] = blocked[b] = False
+    from scipy import ndimage  # (the solver's own dependency, loaded with the first walk looked at: not at start-up)
+
     labels, _ = ndimage.label(~blocked)
     return bool(labels[a] == labels[b])

@@ -634,6 +634,74 @@ class Problem:
                 out[k][self.compiled.instances[var.instance]] = parent
         return out
 
+    def confine(self, around: np.ndarray, near: float) -> Problem:
+        """This problem with every position kept within ``near`` metres, along each axis, of its value in
+        ``around`` (a parameter vector: a coarse stage's result) and without the band pairs of a pinned instance
+        that then cannot reach the other one's bands: their depth is 0 at every state the bounds allow, so the
+        cost is the same there (a later group's fine stage among far neighbours, :func:`solver.pipeline.instantiate`;
+        passages are all kept). The same parameters; nothing is built again but the caches of the terms."""
+        out = Problem.__new__(Problem)
+        out.__dict__.update({key: value for key, value in self.__dict__.items()
+                             if key not in ("_local_cache", "_term_layout", "_incidence", "_reader_index")})
+        around = np.asarray(around, dtype=float)
+        out.lower, out.upper = self.lower.copy(), self.upper.copy()
+        for d, dim in enumerate(self.dims):
+            if dim.role in ("x", "y"):
+                out.lower[d] = min(max(out.lower[d], around[d] - near), out.upper[d])
+                out.upper[d] = max(min(out.upper[d], around[d] + near), out.lower[d])
+        F, N = self.n_frames, self.n_instances
+        pinned = np.zeros((F, N), dtype=bool)
+        spot = np.zeros((F, N, 2))
+        for (k, i), pose in self.pinned.items():
+            pinned[k, i], spot[k, i] = True, pose[:2]
+        # the box each moving position keeps in, and how far beyond it what places it may put it
+        box = np.tile(np.array([-np.inf, -np.inf, np.inf, np.inf]), (F, N, 1))
+        extra = np.zeros((F, N))
+        for k, i in zip(*np.nonzero(self.compiled.present & ~pinned), strict=True):
+            found = self._box(int(k), int(i), around, near)
+            if found is not None:
+                box[k, i], extra[k, i] = found
+        keep = np.ones(len(self.band_pairs), dtype=bool)
+        for part in self.band_pairs.parts:
+            if part.width is not None:
+                continue
+            f, a, b = part.frames, part.a, part.b
+            pa, pb = pinned[f, a], pinned[f, b]
+            fixed, moving = np.where(pa, a, b), np.where(pa, b, a)
+            p, q = spot[f, fixed], box[f, moving]
+            gap = np.hypot(np.maximum(np.maximum(q[:, 0] - p[:, 0], p[:, 0] - q[:, 2]), 0.0),
+                           np.maximum(np.maximum(q[:, 1] - p[:, 1], p[:, 1] - q[:, 3]), 0.0))
+            reach = sum(np.hypot(shape[:, 1], shape[:, 2]) + np.where(shape[:, 0] == CIRCLE, shape[:, 3],
+                                                                      np.hypot(shape[:, 3], shape[:, 4]))
+                        for shape in (part.shape_a, part.shape_b))
+            keep[part.order] = ~((pa != pb) & (gap > reach + extra[f, moving] + 1e-6))
+        out.band_pairs = self.band_pairs.select(keep)
+        renumber = np.cumsum(keep) - 1  # the kept pairs' places in the new order
+        for part in out.band_pairs.parts:
+            part.order = renumber[part.order]
+        out._band_reads = tuple(column[keep] for column in self._band_reads)
+        return out
+
+    def _box(self, k: int, i: int, around: np.ndarray, near: float):
+        """The box (x0, y0, x1, y1) that instance i's position keeps in, in keyframe k, where each position keeps
+        within ``near`` of ``around``, and how far beyond it what places it may put it (a sitter at its chair's
+        seat, an item on a top: each parent's reach and 0.5 m); None where that is not known (an item that may
+        rest on several parents, or on the floor)."""
+        extra = 0.0
+        while True:
+            var = self.variables[self.var_of[k, i]]
+            if var.kind == "free" and "x" in var.params:
+                x, y = around[var.params["x"]], around[var.params["y"]]
+                return (x - near, y - near, x + near, y + near), extra
+            if var.kind in ("fixed", "pinned"):
+                x, y = self.pinned.get((k, i), (0.0, 0.0))[:2]
+                return (x, y, x, y), extra
+            parents = self._parents.get((k, i), ())
+            if var.kind not in ("attached", "surface") or len(parents) != 1:
+                return None
+            i = parents[0]
+            extra += _band_reach(self.compiled.category(k, i)) + 0.5
+
     # -- colliders -----------------------------------------------------------------------------------------
 
     def _exempt(self, k: int, i: int, j: int) -> bool:

@@ -22,7 +22,7 @@ import torch
 import torch.nn.functional as F
 
 from generator.model import GraphGenerator
-from generator.rules import RuleState, SpecRules, entry_barred
+from generator.rules import DeleteState, RuleState, SpecRules, entry_barred, foreign_barred
 from generator.transitions import AddEdge, AddNode, DeleteEdge, DeleteNode, decision_sequence
 from generator.vocabulary import GeneratorVocabulary
 from snippet.model import KeyframeDescription
@@ -162,6 +162,7 @@ class TeacherBatch:
     ae_barred: torch.Tensor | None = None  # (T, S, 2 + K) what the spec's rules bar at each step (generator.rules)
     exempted: int = 0  # decisions of the data that a rule bars, scored as allowed
     an_barred: torch.Tensor | None = None  # (T, S, 1 + categories) the add-nodes categories the rules bar
+    de_stop_barred: torch.Tensor | None = None  # (T, S) the delete-edges steps whose STOP the rules bar
 
     @property
     def n_transitions(self) -> int:
@@ -205,7 +206,8 @@ def encode(vocabulary: GeneratorVocabulary, sequences: Sequence[tuple[Sequence[K
     ae_barred: list[list[np.ndarray]] = []
     an_barred: list[list[np.ndarray]] = []
     exempted = 0
-    supports = {}
+    supports, foreign = {}, {}
+    de_stop: list[list[bool]] = []
     for b, (keyframes, label) in enumerate(sequences):
         labels.append(vocabulary.label_index[label])
         lengths.append(len(keyframes))
@@ -244,6 +246,22 @@ def encode(vocabulary: GeneratorVocabulary, sequences: Sequence[tuple[Sequence[K
             de_cat.append([vocabulary.edge_index[c] for _, _, c in candidates])
             de_t.append([candidates.index((d.source, d.target, d.category)) + 1
                          for d in decisions if isinstance(d, DeleteEdge)] + [0])
+            venue = vocabulary.venue_of(label)
+            venue_rules = (rules or {}).get(venue)
+            stop_rows = []
+            if venue_rules is not None:  # STOP barred while a node it could mend breaks a lower bound
+                delete_state = DeleteState(venue_rules, nodes, edges)
+                blocked = np.zeros(len(candidates), dtype=bool)
+                for target in de_t[-1]:
+                    barred = delete_state.must_continue(candidates, blocked)
+                    if barred and target == 0:
+                        barred = False  # the data does what the rule bars: scored as allowed
+                        exempted += 1
+                    stop_rows.append(barred)
+                    if target:
+                        blocked[target - 1] = True
+                        delete_state.remove(candidates[target - 1])
+            de_stop.append(stop_rows)
             for d in decisions:
                 if isinstance(d, DeleteEdge):
                     edges[(d.source, d.target)].discard(d.category)
@@ -261,11 +279,15 @@ def encode(vocabulary: GeneratorVocabulary, sequences: Sequence[tuple[Sequence[K
                 supports[venue] = support_by_pair(vocabulary, venue)
             venue_rules = (rules or {}).get(venue)
             entry_rows = []
+            if venue_rules is not None and venue not in foreign:
+                foreign[venue] = foreign_barred(venue_rules, vocabulary.node_categories)
             for i, d in enumerate([*added, None]):
-                if venue_rules is not None and k > 0:
+                if venue_rules is not None and (k > 0 or venue_rules.known is not None):
                     row = np.zeros(1 + len(vocabulary.node_categories), dtype=bool)
-                    row[1:] = entry_barred(venue_rules, vocabulary.node_categories, nodes, edges,
-                                           [a.node for a in added[:i]], supports[venue])
+                    row[1:] = foreign[venue]
+                    if k > 0:
+                        row[1:] |= entry_barred(venue_rules, vocabulary.node_categories, nodes, edges,
+                                                [a.node for a in added[:i]], supports[venue])
                     target = 0 if d is None else vocabulary.node_index[d.category] + 1
                     if row[target]:
                         row[target] = False  # the data does what the rule bars: scored as allowed
@@ -339,7 +361,18 @@ def encode(vocabulary: GeneratorVocabulary, sequences: Sequence[tuple[Sequence[K
         _pad(dn_c), _pad(dn_t), _pad(de_u), _pad(de_v), _pad(de_cat), _pad(de_t), _pad(an_t), _pad(an_rows),
         _pad(ae_u), _pad(ae_v), _pad(ae_cat), _pad(ae_hidden, fill=1).bool(), _pad(ae_t), _pad(ae_chosen),
         _pad(ae_other, fill=0), _barred(ae_barred, _pad(ae_t).shape[1], 2 + _pad(ae_u).shape[1]),
-        exempted, _barred(an_barred, _pad(an_t).shape[1], 1 + len(vocabulary.node_categories)))
+        exempted, _barred(an_barred, _pad(an_t).shape[1], 1 + len(vocabulary.node_categories)),
+        _stop_barred(de_stop, _pad(de_t).shape[1]))
+
+
+def _stop_barred(rows: list[list[bool]], steps: int) -> torch.Tensor | None:
+    """Each delete-edges step's barred STOP as one ``(T, steps)`` tensor (None when no STOP is ever barred)."""
+    if not any(any(r) for r in rows):
+        return None
+    out = np.zeros((len(rows), steps), dtype=bool)
+    for i, transition_rows in enumerate(rows):
+        out[i, :len(transition_rows)] = transition_rows
+    return torch.from_numpy(out)
 
 
 def _barred(rows: list[list[np.ndarray]], steps: int, width: int) -> torch.Tensor | None:
@@ -422,6 +455,9 @@ def transition_nll(model: GraphGenerator, batch: TeacherBatch) -> torch.Tensor:
     chosen = chosen * (batch.de_targets > 0)[..., None]
     q = queries(summary1[batch.graph_b], _exclusive_cumsum(chosen))
     invalid = torch.cat([torch.zeros_like(batch.de_category[:, :1], dtype=torch.bool), batch.de_category < 0], 1)
+    if batch.de_stop_barred is not None:  # (T, S, C): the rules' barred STOP at each step
+        invalid = invalid[:, None, :].expand(-1, batch.de_targets.shape[1], -1).clone()
+        invalid[:, :, 0] |= batch.de_stop_barred[:, :invalid.shape[1]]
     nll = nll + _choice_nll(model.delete_edge_scores(q, keys), batch.de_targets, invalid)
 
     # add nodes

@@ -22,7 +22,14 @@ without its spec file):
   while a node falls short of one and a remaining allowed candidate would mend it, and an item that entered
   without a cause yet is attached only where that gives it one (an onion does not enter inside a pot); the
   add-nodes module adds an item only where it can have one (:func:`entry_barred`: a source of it, or a free
-  hand that may hold it).
+  hand that may hold it);
+- a lower bound that holds with a status is kept through the whole transition: the add-edges module adds no
+  ``sitting`` to a node that has no seat while no open candidate would give it one (every seat taken), and the
+  delete-edges module may not STOP while a node that lost its seat (its link deleted, or its seat in the
+  delete-nodes module) still has ``sitting`` (:class:`DeleteState`); no training transition moves a seated
+  sitter to another seat;
+- the node categories of the venue's spec (:func:`foreign_barred`): a model of several venues adds no node of
+  another venue's category (a bun in the barber shop), in any keyframe.
 
 A decision of the training data that a rule forbids is scored as if the rule allowed it (the real data's few
 re-identified onions, see :data:`generator.data.overcooked`), so every test sequence keeps a finite NLL;
@@ -77,6 +84,16 @@ class SpecRules:
     entry_supported: bool = True
     # a hand stays free for an item that entered and has no cause yet (False in checkpoints before the field)
     reserve_hands: bool = True
+    # the node categories of the venue's spec: the add-nodes module adds no other (a bun in the barber shop);
+    # None in checkpoints written before the field, trained without that mask
+    known: frozenset[str] | None = None
+    # a free hand counts for an item's entry only where a candidate edge would put the item in it (a customer may
+    # hold a plate, but the model only looks at one: no plate enters at a table of customers); False before
+    entry_held: bool = True
+    # a lower bound that holds with a status (sitting needs a seat) is kept through the transition: the status is
+    # not added where no open candidate gives the node its link, and the delete-edges module does not stop while
+    # a node it could mend falls short (False in checkpoints before the field)
+    lower_bounds: bool = True
     _allowed_by_pair: dict = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -122,7 +139,7 @@ class SpecRules:
                    frozenset(c for c in categories if spec.categories[c].is_character),
                    frozenset(c for c in categories if "movable" in spec.categories[c].labels),
                    {c: frozenset(spec.categories[c].produces) for c in categories if spec.categories[c].produces},
-                   tuple(bounds))
+                   tuple(bounds), known=frozenset(categories))
 
     # -- plain data for the checkpoint --------------------------------------------------------------------
 
@@ -134,7 +151,9 @@ class SpecRules:
                 "bounds": [{"name": b.name, "links": sorted(b.links), "role": b.role, "when": b.when,
                             "least": b.least, "most": dict(sorted(b.most.items())), "exempt": sorted(b.exempt),
                             "needs": sorted(b.needs)} for b in self.bounds],
-                "entry_supported": self.entry_supported, "reserve_hands": self.reserve_hands}
+                "entry_supported": self.entry_supported, "reserve_hands": self.reserve_hands,
+                **({} if self.known is None else {"known": sorted(self.known)}), "lower_bounds": self.lower_bounds,
+                "entry_held": self.entry_held}
 
     @classmethod
     def from_dict(cls, data: Mapping) -> SpecRules:
@@ -145,7 +164,9 @@ class SpecRules:
                    tuple(Bound(str(b["name"]), frozenset(b["links"]), str(b["role"]), b["when"], int(b["least"]),
                                {str(c): (None if m is None else int(m)) for c, m in b["most"].items()},
                                frozenset(b["exempt"]), frozenset(b["needs"])) for b in data["bounds"]),
-                   bool(data.get("entry_supported", False)), bool(data.get("reserve_hands", False)))
+                   bool(data.get("entry_supported", False)), bool(data.get("reserve_hands", False)),
+                   None if data.get("known") is None else frozenset(map(str, data["known"])),
+                   bool(data.get("entry_held", False)), bool(data.get("lower_bounds", False)))
 
     # -- counts -------------------------------------------------------------------------------------------
 
@@ -286,11 +307,14 @@ class RuleState:
         return False
 
     def _over_with_status(self, bound: Bound, node: str) -> bool:
-        self.statuses.setdefault(node, set()).add(bound.when)
+        statuses = self.statuses.setdefault(node, set())
+        if bound.when in statuses:  # already there (an added candidate's own mask is recomputed too): no change
+            return self._over(bound, node, self._partners(bound, node))
+        statuses.add(bound.when)
         try:
             return self._over(bound, node, self._partners(bound, node))
         finally:
-            self.statuses[node].discard(bound.when)
+            statuses.discard(bound.when)
 
     def barred_mask(self, candidates: list[tuple[str, str, str]]) -> np.ndarray:
         """:meth:`barred` of every candidate; recomputed only after an addition that can change it (a link, or a
@@ -301,13 +325,76 @@ class RuleState:
             # what can change: attachments (parents, bounds, causes) and statuses a bound depends on
             dynamic = [i for i, (u, v, c) in enumerate(candidates) if self._allowed_static((u, v, c)) and (
                 c in self._status_bounds if u == v else (self.nodes[u], self.nodes[v], c) in self.rules.attaching)]
-            self._mask = (key, mask, dynamic)
+            lower = self._lower_candidates(candidates) if self.rules.lower_bounds else []
+            self._mask = (key, mask, dynamic, lower)
         elif self._dirty:
             mask, dynamic = self._mask[1], self._mask[2]
             for i in dynamic:
                 mask[i] = self.barred(candidates[i])
         self._dirty = False
-        return self._mask[1]
+        return self._seats_kept(candidates, self._mask[1], self._mask[3])
+
+    def _lower_candidates(self, candidates) -> list:
+        """Per lower bound that holds with a status: the candidates adding that status, and those adding a link
+        it counts (``(index, node, partner)``)."""
+        out = []
+        for bound in self.rules.bounds:
+            if bound.least <= 0 or bound.when is None:
+                continue
+            statuses, links, conflicts = [], [], []
+            # statuses that forbid what the bound needs (walking is not seated)
+            against = {b.when for b in self.rules.bounds if b.when is not None and b.role == bound.role
+                       and b.links & bound.links and b.least == 0}
+            for i, (u, v, c) in enumerate(candidates):
+                if not self._allowed_static((u, v, c)):
+                    continue
+                if u == v:
+                    if c == bound.when:
+                        statuses.append((i, u))
+                    elif c in against and any(b.when == c and b.most.get(self.nodes[u]) == 0 for b in self.rules.bounds
+                                              if b.links & bound.links and b.role == bound.role):
+                        conflicts.append((i, u))
+                    continue
+                for child, parent, anchor in self.rules.links_of(self.nodes, (u, v, c)):
+                    if bound.counts(anchor, c):
+                        links.append((i, child, parent) if bound.role == "child" else (i, parent, child))
+            if statuses or links or conflicts:
+                out.append((bound, statuses, links, conflicts))
+        return out
+
+    def _seats_kept(self, candidates, mask: np.ndarray, lower: list) -> np.ndarray:
+        """``mask`` with what a lower bound that holds with a status (``sitting`` needs a seat) bars besides: the
+        status where the node has no such link and the open candidates leave none for it (every seat taken, or
+        kept for sitters that have none yet); a link for a node that needs none that takes the last partner
+        (seat) a node short of the bound could still take; and, for a node short of it, a status that forbids
+        such links (a sitter without a seat does not start walking)."""
+        if not lower:
+            return mask
+        out = mask.copy()
+        for bound, statuses, links, conflicts in lower:
+            options: dict[str, set[str]] = {}
+            for j, node, partner in links:
+                u, v, c = candidates[j]
+                if not mask[j] and c not in self.edges.get((u, v), ()):
+                    options.setdefault(node, set()).add(partner)
+            short = [n for b, n in self._short() if b is bound]
+            free = set().union(*(options.get(n, ()) for n in short)) if short else set()
+            for i, node in statuses:
+                if out[i] or node in short:
+                    continue
+                if len([p for p in self._partners(bound, node) if self.nodes[p] not in bound.exempt]) >= bound.least:
+                    continue
+                mine = options.get(node, set())
+                if not mine or len(free | mine) < len(short) + 1:
+                    out[i] = True
+            for i, node in conflicts:  # a sitter without a seat does not start walking: it could never sit
+                if node in short:
+                    out[i] = True
+            if short:
+                for j, node, partner in links:
+                    if not out[j] and node not in short and partner in free and len(free) - 1 < len(short):
+                        out[j] = True
+        return out
 
     def _allowed_static(self, triple) -> bool:
         allowed = self._static.get(triple)
@@ -411,6 +498,76 @@ class RuleState:
             self._uncaused_cache = cache
 
 
+def foreign_barred(rules: SpecRules, categories: Iterable[str]) -> np.ndarray:
+    """The add-nodes module's barred categories (in ``categories`` order) of every transition, the first included:
+    those the venue's spec does not have (a model of several venues adds no bun to a barber shop). None barred
+    for rules of a checkpoint written before :attr:`SpecRules.known`."""
+    categories = list(categories)
+    if rules.known is None:
+        return np.zeros(len(categories), dtype=bool)
+    return np.array([c not in rules.known for c in categories], dtype=bool)
+
+
+class DeleteState:
+    """One delete-edges module's graph under the rules: STOP is barred while a node falls short of a lower bound
+    that holds with a status (``sitting`` needs a seat) and deleting that status, an open candidate, would mend it.
+
+    The add-edges module cannot delete a status, and no transition of the training data moves a sitter from one
+    seat to another while it stays seated, so a sitter whose seat link went (or whose seat was deleted in the
+    delete-nodes module) stops sitting in the same transition. ``nodes`` and ``edges``: the graph when the module
+    starts (not changed here)."""
+
+    def __init__(self, rules: SpecRules, nodes: Mapping[str, str], edges: Mapping[tuple[str, str], set[str]]):
+        self.rules = rules
+        self.nodes = nodes
+        self.bounds = [b for b in rules.bounds if b.least > 0 and b.when is not None] if rules.lower_bounds else []
+        self.statuses = {s: set(cs) for (s, t), cs in edges.items() if s == t} if self.bounds else {}
+        self.links: dict[tuple[str, str, str], tuple[tuple[str, str, str], ...]] = {}
+        if self.bounds:
+            for (s, t), cs in edges.items():
+                for c in cs:
+                    if s != t and (links := rules.links_of(nodes, (s, t, c))):
+                        self.links[(s, t, c)] = links
+        self._short: list[tuple[str, str]] | None = None
+
+    def remove(self, triple: tuple[str, str, str]) -> None:
+        """The module deletes ``triple``."""
+        if not self.bounds:
+            return
+        u, v, c = triple
+        if u == v:
+            self.statuses.get(u, set()).discard(c)
+        else:
+            self.links.pop(triple, None)
+        self._short = None
+
+    def short(self) -> list[tuple[str, str]]:
+        """``(node, status)`` of every node short of a lower bound that holds with ``status``."""
+        if self._short is None:
+            self._short = []
+            for bound in self.bounds:
+                for node, category in self.nodes.items():
+                    if category not in bound.most or bound.when not in self.statuses.get(node, ()):
+                        continue
+                    partners = {(parent if bound.role == "child" else child)
+                                for (_, _, c), links in self.links.items() for child, parent, anchor in links
+                                if bound.counts(anchor, c) and (child if bound.role == "child" else parent) == node}
+                    if bound.needs and not any(self.nodes[p] in bound.needs for p in partners):
+                        continue
+                    if len([p for p in partners if self.nodes[p] not in bound.exempt]) < bound.least:
+                        self._short.append((node, bound.when))
+        return self._short
+
+    def must_continue(self, candidates: list[tuple[str, str, str]], blocked) -> bool:
+        """Whether STOP is barred: a node is short (:meth:`short`) and deleting its status is an open candidate
+        (``blocked[i]``: candidate i is not)."""
+        short = self.short()
+        if not short:
+            return False
+        wanted = {(node, node, status) for node, status in short}
+        return any(not blocked[i] and t in wanted for i, t in enumerate(candidates))
+
+
 def entry_barred(rules: SpecRules, categories: Iterable[str], nodes: Mapping[str, str],
                  edges: Mapping[tuple[str, str], set[str]], added: Iterable[str],
                  support: Mapping[tuple[str, str], Iterable[str]] | None = None) -> np.ndarray:
@@ -425,6 +582,12 @@ def entry_barred(rules: SpecRules, categories: Iterable[str], nodes: Mapping[str
 
     def joined(a: str, b: str) -> bool:
         return not strict or bool(support.get((a, b))) or bool(support.get((b, a)))
+
+    def holds(character: str, item: str) -> bool:  # a candidate edge that puts the item in the character's hand
+        if not (strict and rules.entry_held):
+            return joined(character, item)
+        return any(end == "v" for c in support.get((character, item), ())
+                   for end, _ in rules.attaching.get((character, item, c), ()))
 
     produced = {item for c in set(nodes.values()) for item in rules.produces.get(c, ()) if joined(item, c)}
     hand = {}
@@ -448,7 +611,7 @@ def entry_barred(rules: SpecRules, categories: Iterable[str], nodes: Mapping[str
             out.append(False)
             continue
         slots = sum(max(f, 0) for n, f in free.items()
-                    if rules.may_hold(nodes[n], category) and joined(nodes[n], category))
+                    if rules.may_hold(nodes[n], category) and holds(nodes[n], category))
         out.append(slots <= pending)
     return np.array(out, dtype=bool)
 

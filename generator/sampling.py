@@ -46,7 +46,7 @@ import torch
 from generator.encoding import GraphUnion, add_edge_candidates, stored_edges, support_by_pair
 from generator.errors import GenerationError
 from generator.model import GraphGenerator
-from generator.rules import RuleState, entry_barred
+from generator.rules import DeleteState, RuleState, entry_barred, foreign_barred
 from generator.transitions import AddEdge, AddNode, Decision, DeleteEdge, DeleteNode
 from snippet.model import Edge, KeyframeDescription, Node
 
@@ -135,6 +135,8 @@ class Sampler:
                 self.node_allowed[vocabulary.node_index[c]] = True
         self.support = support_by_pair(vocabulary, vocabulary.venue_of(label))
         self.rules = model.rules.get(vocabulary.venue_of(label))  # the spec's, part of the model: always applied
+        self.foreign = (None if self.rules is None
+                        else torch.from_numpy(foreign_barred(self.rules, vocabulary.node_categories)))
         self.signature_rules = {c: vocabulary.signatures_of(c) for c in vocabulary.node_categories}
         self.co_target_rules = {c: vocabulary.co_targets_of(c) for c in vocabulary.node_categories}
         self.n_edges = n_edges
@@ -248,6 +250,7 @@ class Sampler:
                                              torch.tensor([self.vocabulary.edge_index[c] for _, _, c in candidates]))
         blocked = torch.tensor([False] + [(u, v) in g.fixed_pairs or not locks.allows(u, v, c)
                                           for u, v, c in candidates])
+        delete_state = None if self.rules is None else DeleteState(self.rules, g.nodes, g.edges)
         for d in forced_by[DeleteEdge]:
             if (d.source, d.target, d.category) not in candidates:
                 if {d.source, d.target} & deleted:  # gone with a node deleted in module 1
@@ -260,17 +263,25 @@ class Sampler:
             i = candidates.index((d.source, d.target, d.category))
             blocked[i + 1] = True
             memory = memory + keys[i]
+            if delete_state is not None:
+                delete_state.remove(candidates[i])
             taken.append(d)
         for _ in range(MAX_STEPS):
             if blocked[1:].all():
                 break
+            mask = blocked
+            if delete_state is not None and delete_state.must_continue(candidates, blocked[1:]):
+                mask = blocked.clone()  # the spec's rules (generator.rules), as in training
+                mask[0] = True
             index, logp = self._choose(model.delete_edge_scores(self._query(summary, s, memory), keys[None])[0, 0],
-                                       blocked)
+                                       mask)
             logp_total += logp
             if index == 0:
                 break
             blocked[index] = True
             memory = memory + keys[index - 1]
+            if delete_state is not None:
+                delete_state.remove(candidates[index - 1])
             taken.append(DeleteEdge(*candidates[index - 1]))
         undone = []
         chosen = {(d.source, d.target, d.category) for d in taken if isinstance(d, DeleteEdge)}
@@ -297,6 +308,8 @@ class Sampler:
             memory = add(d.node, d.category, memory)
             taken.append(d)
         invalid = torch.cat([torch.tensor([False]), ~self.node_allowed])
+        if self.rules is not None:  # the categories of the venue's spec only (generator.rules), as in training
+            invalid[1:] |= self.foreign
         added_here: list[str] = [d.node for d in forced_by[AddNode]]
         for _ in range(MAX_STEPS):
             full = len(g.nodes) >= MAX_NODES

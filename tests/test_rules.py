@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 import torch
 
@@ -11,7 +13,8 @@ from generator.dataset import read_dataset
 from generator.encoding import encode, transition_nll
 from generator.metrics import causality, validity
 from generator.model import GraphGenerator, ModelConfig
-from generator.rules import RuleState, SpecRules, entry_barred, rules_for
+from generator.rules import DeleteState, RuleState, SpecRules, entry_barred, foreign_barred, rules_for
+from generator.transitions import AddEdge, AddNode, DeleteEdge, DeleteNode
 from generator.vocabulary import GeneratorVocabulary
 from snippet.model import KeyframeDescription
 from tests.short_samples import short_samples
@@ -156,3 +159,140 @@ def test_a_hand_stays_free_for_an_item_that_entered_without_a_cause():
     assert state.barred(("c", "old", "hold")) and not state.barred(("c", "new", "hold"))
     old = SpecRules.from_dict({k: v for k, v in rules.to_dict().items() if k != "reserve_hands"})
     assert not RuleState(old, nodes, {("c", "held"): {"hold"}}, arrived=["new"]).barred(("c", "old", "hold"))
+
+
+def restaurant_rules() -> SpecRules:
+    vocabulary = GeneratorVocabulary(("customer", "chair", "table", "onion"), ("sit on", "look at"),
+                                     ("sitting", "standing", "walking"), ("serve food",), ("restaurant",),
+                                     (("customer", "chair", "table"),), (("restaurant", ()),))
+    return SpecRules.from_spec(RESTAURANT, vocabulary)
+
+
+def test_a_category_of_another_venue_never_enters():
+    """The restaurant's rules know its own categories only: an onion (the kitchen's) is barred from the add-nodes
+    module; a checkpoint's rules of before the field bar nothing."""
+    rules = restaurant_rules()
+    assert list(foreign_barred(rules, ("customer", "onion", "chair"))) == [False, True, False]
+    assert SpecRules.from_dict(rules.to_dict()) == rules
+    old = SpecRules.from_dict({k: v for k, v in rules.to_dict().items() if k != "known"})
+    assert old.known is None and not foreign_barred(old, ("onion",)).any()
+
+
+def test_the_sampler_adds_no_category_the_spec_lacks(setup):
+    """With the restaurant's spec narrowed to leave out plates, no sampled keyframe has one, in the first keyframe
+    or later; with the spec as it is, the same seeds add plates (so the check could fail)."""
+    vocabulary, model, _, pairs = setup
+    label, venue = pairs[0][1], vocabulary.venue_of(pairs[0][1])
+    rules = model.rules[venue]
+    assert "plate" in rules.known
+
+    def plates(m):
+        return sum(n.category == "plate" for seed in range(6) for g in sampling.generate(
+            m, label, rng=seed, max_keyframes=4, restrict=False).keyframes for n in g.nodes)
+
+    assert plates(model) > 0
+    narrowed = GraphGenerator(vocabulary, model.config, {venue: dataclasses.replace(rules, known=rules.known - {
+        "plate"})}).eval()
+    narrowed.load_state_dict(model.state_dict())
+    assert plates(narrowed) == 0
+
+
+def test_a_sitter_that_lost_its_seat_may_not_stop_deleting_until_it_stands():
+    rules = restaurant_rules()
+    nodes = {"c": "customer", "k": "chair"}
+    edges = {("c", "k"): {"sit on"}, ("c", "c"): {"sitting"}}
+    candidates = [("c", "c", "sitting"), ("c", "k", "sit on")]
+    state = DeleteState(rules, nodes, edges)
+    assert not state.must_continue(candidates, [False, False])  # seated: STOP is free
+    state.remove(("c", "k", "sit on"))
+    assert state.short() == [("c", "sitting")]
+    assert state.must_continue(candidates, [False, True])  # sitting on nothing: it must go
+    assert not state.must_continue(candidates, [True, True])  # nothing left that would mend it
+    state.remove(("c", "c", "sitting"))
+    assert not state.must_continue(candidates, [True, True])
+    # the seat deleted in the delete-nodes module: the same
+    assert DeleteState(rules, {"c": "customer"}, {("c", "c"): {"sitting"}}).must_continue(candidates[:1], [False])
+    old = SpecRules.from_dict({k: v for k, v in rules.to_dict().items() if k != "lower_bounds"})
+    assert not DeleteState(old, {"c": "customer"}, {("c", "c"): {"sitting"}}).must_continue(candidates[:1], [False])
+
+
+def test_sitting_is_not_added_where_no_seat_is_free():
+    rules = restaurant_rules()
+    nodes = {"a": "customer", "b": "customer", "k": "chair"}
+    candidates = [("a", "a", "sitting"), ("a", "k", "sit on"), ("b", "b", "sitting"), ("b", "k", "sit on")]
+    state = RuleState(rules, nodes, {})
+    assert not state.barred_mask(candidates).any()  # one free chair: either may sit
+    state.add(("a", "k", "sit on"))
+    assert list(state.barred_mask(candidates)) == [False, False, True, True]  # b has no seat left to sit on
+
+
+
+def test_a_status_just_added_keeps_its_bounds_when_the_mask_is_recomputed():
+    """Recomputing the mask of the status just added (a candidate like any other) leaves the node walking: a
+    walker takes no seat (it once did, the status dropped while its own mask was checked)."""
+    rules = restaurant_rules()
+    candidates = [("b", "b", "walking"), ("b", "k", "sit on")]
+    state = RuleState(rules, {"b": "customer", "k": "chair"}, {})
+    assert not state.barred_mask(candidates).any()
+    state.add(("b", "b", "walking"))
+    assert state.barred_mask(candidates)[1] and state.barred(("b", "k", "sit on"))
+
+
+def test_a_barred_delete_stop_has_probability_zero_and_the_data_stays_finite(setup):
+    """A sitter whose seat goes (its chair deleted) stops sitting in the same transition: the sampler never
+    leaves it sitting on nothing, and teacher forcing scores the transition that stands it up with a finite NLL,
+    the STOP before the status went barred."""
+    vocabulary, model, _, pairs = setup
+    label = pairs[0][1]
+    seated = KeyframeDescription.build([("c", "customer"), ("k", "chair"), ("t", "table")],
+                                       [("c", "k", "sit on"), ("c", "c", "sitting"), ("c", "t", "look at")])
+    for seed in range(12):
+        result = sampling.Sampler(model, label, seed, restrict=False).sample(
+            1, history=[seated], forced=[DeleteNode("k")], terminate=False)
+        after = result.keyframes[0]
+        assert not any(e.is_self and "sitting" in e.categories for e in after.edges if e.source == "c")
+    stood = KeyframeDescription.build([("c", "customer"), ("t", "table")], [("c", "t", "look at")])
+    order = [[AddNode("c", "customer"), AddNode("k", "chair"), AddNode("t", "table"), AddEdge("c", "k", "sit on"),
+              AddEdge("c", "c", "sitting"), AddEdge("c", "t", "look at")],
+             [DeleteNode("k"), DeleteEdge("c", "c", "sitting")]]
+    batch = encode(vocabulary, [([seated, stood], label)], orders=[order], rules=model.rules)
+    assert batch.de_stop_barred is not None and batch.exempted == 0
+    assert batch.de_stop_barred[1].tolist()[:2] == [True, False]  # before "sitting" went, then after
+    with torch.no_grad():
+        assert torch.isfinite(transition_nll(model, batch)).all()
+
+
+def test_a_seat_is_kept_for_a_sitter_that_has_none():
+    """A sitter without a seat and one free chair: nobody else takes the chair, and no third node starts sitting."""
+    rules = restaurant_rules()
+    nodes = {"a": "customer", "b": "customer", "c": "customer", "k": "chair"}
+    candidates = [("a", "k", "sit on"), ("b", "k", "sit on"), ("c", "c", "sitting")]
+    state = RuleState(rules, nodes, {("a", "a"): {"sitting"}})
+    assert list(state.barred_mask(candidates)) == [False, True, True]
+    state.add(("a", "k", "sit on"))
+    assert list(state.barred_mask(candidates)) == [False, True, True]  # a sits; the chair has its sitter
+
+
+def test_a_hand_counts_for_an_entry_only_where_the_model_can_put_the_item_in_it():
+    """The spec lets a customer hold a plate, but where the candidates only let it look at one, a plate may not
+    enter at a table of customers (nothing would carry it); with a candidate hold it may."""
+    vocabulary = GeneratorVocabulary(("customer", "plate", "table"), ("hold", "look at"), ("sitting",),
+                                     ("serve food",), ("restaurant",), (("customer", "plate", "table"),),
+                                     (("restaurant", ()),))
+    rules = SpecRules.from_spec(RESTAURANT, vocabulary)
+    nodes = {"c": "customer", "t": "table"}
+    looks = {("customer", "plate"): ("look at",)}
+    assert rules.may_hold("customer", "plate")
+    assert entry_barred(rules, ("plate",), nodes, {}, [], looks)[0]
+    assert not entry_barred(rules, ("plate",), nodes, {}, [], {("customer", "plate"): ("hold", "look at")})[0]
+    old = SpecRules.from_dict({k: v for k, v in rules.to_dict().items() if k != "entry_held"})
+    assert not entry_barred(old, ("plate",), nodes, {}, [], looks)[0]
+
+
+def test_a_sitter_without_a_seat_does_not_start_walking():
+    rules = restaurant_rules()
+    candidates = [("a", "a", "walking"), ("a", "k", "sit on"), ("b", "b", "walking")]
+    state = RuleState(rules, {"a": "customer", "b": "customer", "k": "chair"}, {("a", "a"): {"sitting"}})
+    assert list(state.barred_mask(candidates)) == [True, False, False]
+    state.add(("a", "k", "sit on"))
+    assert not state.barred_mask(candidates)[2]

@@ -6,7 +6,9 @@ ablation without the temporal module (``--no-temporal``), each with the epochs o
 (one likelihood, whatever the sampling) and the GED of 20 sequences per label, sampled alone (no sampling
 rule), to the closest training sequence — and their mean and spread (sample standard deviation) per variant.
 Checkpoints are written to ``--models`` (not shipped; a checkpoint already there is reused), the figures to
-``--out``. Run with ``make seeds`` (both datasets); CPU, one torch thread.
+``--out``. Run with ``make seeds`` (both datasets); CPU, one torch thread. Two variants can run side by side
+(``--variants model`` and ``--variants "no temporal"``, each with its own ``--out``), then one run with
+``--reuse`` of both logs writes the figures of all.
 """
 
 from __future__ import annotations
@@ -59,7 +61,17 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default=None)
     parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS),
                         help="train and evaluate only these (the figures then cover the checkpoints already there)")
+    parser.add_argument("--reuse", nargs="+", default=[], metavar="LOG",
+                        help="runs already measured: the JSON lines an earlier run printed (two variants run side by "
+                             "side, each with --variants, then one run over both with --reuse of their logs); a "
+                             "checkpoint with a run there is neither trained nor evaluated again")
     args = parser.parse_args(argv)
+    measured = {}
+    for log in args.reuse:
+        for line in Path(log).read_text().splitlines():
+            if line.startswith("{"):
+                run = json.loads(line)
+                measured[run["checkpoint"]] = run
     out = Path(args.out or ROOT / f"benchmarks/results/seeds-{args.name}.json")
     folder = Path(args.models)
     folder.mkdir(parents=True, exist_ok=True)
@@ -69,6 +81,9 @@ def main(argv=None) -> int:
         for seed in args.seeds:
             path = folder / f"{args.name}-{variant.replace(' ', '-')}-seed{seed}.pt"
             if variant not in args.variants and not path.exists():
+                continue
+            if str(path) in measured:
+                runs.append(measured[str(path)])
                 continue
             cpu = train(args.data, path, seed, args.epochs, extra) if variant in args.variants else float("nan")
             model = load_model(path)

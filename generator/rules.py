@@ -321,10 +321,14 @@ class RuleState:
         status that a bound depends on)."""
         key = (id(candidates), len(candidates))
         if self._mask is None or self._mask[0] != key:
-            mask = np.fromiter((self.barred(t) for t in candidates), dtype=bool, count=len(candidates))
-            # what can change: attachments (parents, bounds, causes) and statuses a bound depends on
-            dynamic = [i for i, (u, v, c) in enumerate(candidates) if self._allowed_static((u, v, c)) and (
+            static = np.fromiter((self._allowed_static(t) for t in candidates), dtype=bool, count=len(candidates))
+            # what can change: attachments (parents, bounds, causes) and statuses a bound depends on; any other
+            # candidate is barred exactly when the spec does not allow it (barred() says no more of it)
+            dynamic = [i for i, (u, v, c) in enumerate(candidates) if static[i] and (
                 c in self._status_bounds if u == v else (self.nodes[u], self.nodes[v], c) in self.rules.attaching)]
+            mask = ~static
+            for i in dynamic:
+                mask[i] = self.barred(candidates[i])
             lower = self._lower_candidates(candidates) if self.rules.lower_bounds else []
             self._mask = (key, mask, dynamic, lower)
         elif self._dirty:

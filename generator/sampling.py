@@ -139,6 +139,7 @@ class Sampler:
                         else torch.from_numpy(foreign_barred(self.rules, vocabulary.node_categories)))
         self.signature_rules = {c: vocabulary.signatures_of(c) for c in vocabulary.node_categories}
         self.co_target_rules = {c: vocabulary.co_targets_of(c) for c in vocabulary.node_categories}
+        self._signature_fits: dict[tuple, bool] = {}  # (category, signature, the node's signatures) -> _fits' test
         self.n_edges = n_edges
         self.counter = 0
         # every id this sampler has seen or made: a new node never takes the id of one that left earlier
@@ -186,7 +187,11 @@ class Sampler:
         logits = (scores / self.temperature).masked_fill(invalid, float("-inf"))
         logp = torch.log_softmax(logits.double(), dim=0)
         p = torch.exp(logp).numpy()
-        index = int(self.rng.choice(len(p), p=p / p.sum()))
+        # numpy's Generator.choice(len(p), p=q) without its checks: the same cumulative sum, normalisation and one
+        # uniform draw searched on the right, so the same index for the same seed
+        cdf = (p / p.sum()).cumsum()
+        cdf /= cdf[-1]
+        index = int(cdf.searchsorted(self.rng.random(), side="right"))
         return index, float(logp[index])
 
     def _new_id(self, g: _Graph, category: str) -> str:
@@ -201,17 +206,19 @@ class Sampler:
     # -- a transition ---------------------------------------------------------------------------------
 
     def transition(self, g: _Graph, s: torch.Tensor, forced: Sequence[Decision] = (),
-                   arrivals: bool = True, locks: Locks = NO_LOCKS) -> tuple[_Graph, float, list]:
+                   arrivals: bool = True, locks: Locks = NO_LOCKS, propagated=None) -> tuple[_Graph, float, list]:
         """G_{k+1} from G_k: the four modules, ``forced`` decisions first in their modules. ``arrivals``: new nodes
         must arrive one of the ways their category does (not for the first keyframe, which sets the scene).
-        ``locks``: what the model's own decisions may not touch (forced decisions may)."""
+        ``locks``: what the model's own decisions may not touch (forced decisions may). ``propagated``: ``g``'s
+        :meth:`_propagate` already made (the temporal step's); a module whose graph is the one before it (nothing
+        deleted) reuses its states rather than propagating the same graph again — the same numbers."""
         model, H = self.model, self.H
         g = g.copy()
         logp_total, taken = 0.0, []
         forced_by = {kind: [d for d in forced if isinstance(d, kind)] for kind in (DeleteNode, DeleteEdge, AddNode,
                                                                                      AddEdge)}
         # (1) delete nodes
-        h, summary, rows = self._propagate(g)
+        h, summary, rows = propagated if propagated is not None else self._propagate(g)
         order = list(g.nodes)
         memory = h.new_zeros(H)
         deleted: set[str] = set()
@@ -241,7 +248,8 @@ class Sampler:
         g.fixed_pairs = {pair for pair in g.fixed_pairs if pair in g.edges}
 
         # (2) delete edges (a stored category; the reverse is implicit and goes with it)
-        h, summary, rows = self._propagate(g)
+        if deleted:
+            h, summary, rows = self._propagate(g)
         candidates = stored_edges(g.edges)
         memory = h.new_zeros(H)
         if candidates:
@@ -292,7 +300,8 @@ class Sampler:
         g.edges = {pair: c for pair, c in g.edges.items() if c}
 
         # (3) add nodes
-        h, summary, rows = self._propagate(g)
+        if undone:
+            h, summary, rows = self._propagate(g)
         memory = h.new_zeros(H)
         new_states: dict[str, torch.Tensor] = {}
 
@@ -329,7 +338,8 @@ class Sampler:
             taken.append(AddNode(node, category))
 
         # (4) add edges: the supported candidates one by one, all others together as OTHER (generator.model)
-        h, summary, rows = self._propagate(g, new_states)
+        if new_states:
+            h, summary, rows = self._propagate(g, new_states)
         memory = h.new_zeros(H)
         excluded = set(stored_edges(g.edges)) | set(undone)
         candidates, n_other = add_edge_candidates(self.vocabulary, self.support, g.nodes, excluded, self.rules)
@@ -360,6 +370,7 @@ class Sampler:
                 state.add(triple)
             taken.append(d)
         arrived = [n for n in new_states if arrivals]
+        unfit, by_node, changed = None, {}, set()  # restricted: candidates that do not fit (_fits), per end node
         for _ in range(MAX_STEPS):
             mask = blocked.clone()
             if state is not None:  # the spec's rules (generator.rules), as in training
@@ -368,8 +379,18 @@ class Sampler:
                 mask[0] |= state.must_continue(candidates, barred)
             if self.restrict:  # the learned structure: signatures that go together, ways of arriving
                 present, targets = self._all_signatures(g), self._out_targets(g)
-                mask[2:] |= torch.tensor([not self._fits(g, t, present, targets) for t in candidates],
-                                         dtype=torch.bool)
+                # a candidate's fit depends on its two ends only: recomputed where an added edge touched one
+                if unfit is None:
+                    unfit = np.array([not self._fits(g, t, present, targets) for t in candidates], dtype=bool)
+                    for i, (u, v, _) in enumerate(candidates):
+                        by_node.setdefault(u, []).append(i)
+                        if v != u:
+                            by_node.setdefault(v, []).append(i)
+                else:
+                    for i in sorted({i for node in changed for i in by_node.get(node, ())}):
+                        unfit[i] = not self._fits(g, candidates[i], present, targets)
+                changed.clear()
+                mask[2:] |= torch.from_numpy(unfit)
                 mask[0] |= self._must_continue(g, arrived, candidates, mask)
             if mask[1:].all():
                 break
@@ -390,6 +411,7 @@ class Sampler:
                 blocked[index] = True
             logp_total += logp
             memory = add_edge(triple, memory)
+            changed.update(triple[:2])
             if state is not None:
                 state.add(triple)
             taken.append(AddEdge(*triple))
@@ -410,11 +432,17 @@ class Sampler:
                         return False
         ends = [(u, ("self", c))] if u == v else [(u, ("out", c)), (v, ("in", c))]
         for node, sig in ends:
-            repeated, together = self.signature_rules[g.nodes[node]]
             here = present.get(node, ())
-            if sig in here and sig not in repeated:
-                return False
-            if any(other != sig and frozenset((other, sig)) not in together for other in here):
+            key = (g.nodes[node], sig, frozenset(here))
+            fits = self._signature_fits.get(key)
+            if fits is None:  # a node's category and signatures decide it: the same answer for every node alike
+                repeated, together = self.signature_rules[key[0]]
+                fits = not (sig in here and sig not in repeated) and not any(
+                    other != sig and frozenset((other, sig)) not in together for other in here)
+                if len(self._signature_fits) > 100_000:
+                    self._signature_fits.clear()
+                self._signature_fits[key] = fits
+            if not fits:
                 return False
         return True
 
@@ -483,12 +511,13 @@ class Sampler:
                         out.append(triple)
         return out
 
-    def _transition_with_arrivals(self, g: _Graph, s: torch.Tensor, forced, arrivals: bool, locks: Locks = NO_LOCKS):
+    def _transition_with_arrivals(self, g: _Graph, s: torch.Tensor, forced, arrivals: bool, locks: Locks = NO_LOCKS,
+                                  propagated=None):
         """A transition whose new nodes all arrived a learned way (restricted sampling): rejection, up to
         :data:`RETRIES` draws, so the result is the model's transition conditioned on that; if every draw
         fails, the last one without the nodes that did not arrive properly (and their edges)."""
         for _ in range(RETRIES if self.restrict and arrivals else 1):
-            g_next, logp, taken = self.transition(g, s, forced, arrivals, locks)
+            g_next, logp, taken = self.transition(g, s, forced, arrivals, locks, propagated)
             if not (self.restrict and arrivals):
                 return g_next, logp, taken
             stray = {d.node for d in taken if isinstance(d, AddNode) and d not in forced
@@ -551,8 +580,8 @@ class Sampler:
         keyframes, decisions, total = [], [], 0.0
         stopped = "max keyframes"
         for k in range(max_keyframes):
-            _, summary, _ = self._propagate(g)
-            s, state = model.step(summary[None], self.label_tensor, state)
+            propagated = self._propagate(g)
+            s, state = model.step(propagated[1][None], self.label_tensor, state)
             stop = torch.sigmoid(model.stop_logit(s) / self.temperature).double().item()
             # a sequence has at least one keyframe, and forced decisions (a player's move) always make one
             if terminate and (k > 0 or (history and not first_forced)) and self.rng.random() < stop:
@@ -561,7 +590,8 @@ class Sampler:
                 break
             total += float(np.log1p(-stop))
             g_next, logp, taken = self._transition_with_arrivals(g, s[0], first_forced if k == 0 else (),
-                                                                 arrivals=k > 0 or bool(history), locks=locks)
+                                                                 arrivals=k > 0 or bool(history), locks=locks,
+                                                                 propagated=propagated)
             if init is not None and k == 0:
                 g_next.fixed_nodes |= {n.id for n in init.nodes if n.fixed}
                 g_next.fixed_pairs |= {(e.source, e.target) for e in init.edges if e.fixed}

@@ -193,6 +193,11 @@ class SpecRules:
                   and b.when is None and b.most.get(category) is not None]
         return min(bounds) if bounds else None
 
+    def hand_exempt(self) -> frozenset[str]:
+        """The item categories the hand bounds do not count (menus stack in one hand): they take no hand."""
+        bounds = [b.exempt for b in self.bounds if b.role == "parent" and "hand" in b.links and b.when is None]
+        return frozenset.intersection(*bounds) if bounds else frozenset()
+
     def may_hold(self, character: str, item: str) -> bool:
         """Whether a ``character`` may attach an ``item`` to itself by some edge (a hold)."""
         return any(cu == character and cv == item and any(end == "v" for end, _ in links)
@@ -229,6 +234,7 @@ class RuleState:
         self._dirty = True
         self._uncaused_cache = None
         self._status_bounds = {b.when for b in rules.bounds if b.when is not None}
+        self._hand_exempt = rules.hand_exempt()
 
     def _record(self, triple):
         u, v, c = triple
@@ -292,6 +298,7 @@ class RuleState:
             if child in self._uncaused() and not self._mends_cause(triple, [child]):
                 return True  # an item that enters is attached where it has a cause, or not yet
             if (self.rules.reserve_hands and anchor == "hand" and child not in self._uncaused()
+                    and self.nodes[child] not in self._hand_exempt
                     and self._free_hands(parent) - 1 < self._needing_hands(parent)):
                 return True  # the last free hand is kept for an item that entered without a cause
         if not new:
@@ -450,13 +457,14 @@ class RuleState:
         if most is None:
             return 10**6
         return most - len({child for child, parent, anchor, _ in self.links if parent == character
-                           and anchor == "hand"})
+                           and anchor == "hand" and self.nodes[child] not in self._hand_exempt})
 
     def _needing_hands(self, character: str) -> int:
         """The uncaused arrived items only ``character`` may still hold (no other character has a free hand)."""
         others = [n for n, c in self.nodes.items() if c in self.rules.characters and n != character
                   and self._free_hands(n) > 0]
         return sum(self.rules.may_hold(self.nodes[character], self.nodes[item])
+                   and self.nodes[item] not in self._hand_exempt
                    and not any(self.rules.may_hold(self.nodes[n], self.nodes[item]) for n in others)
                    for item in self._uncaused())
 
@@ -600,23 +608,26 @@ def entry_barred(rules: SpecRules, categories: Iterable[str], nodes: Mapping[str
             for category, most in bound.most.items():
                 if most is not None:
                     hand[category] = min(hand.get(category, most), most)
+    exempt = rules.hand_exempt()  # menus stack: they take no hand
     held: dict[str, set[str]] = {}
     for (s, t), cs in edges.items():
         for c in cs:
             if s != t:
                 for child, parent, anchor in rules.links_of(nodes, (s, t, c)):
-                    if anchor == "hand":
+                    if anchor == "hand" and nodes[child] not in exempt:
                         held.setdefault(parent, set()).add(child)
     free = {n: hand.get(c, 10**6) - len(held.get(n, ())) for n, c in nodes.items() if c in rules.characters}
-    pending = sum(nodes[n] in rules.movable and nodes[n] not in produced for n in added)
+    pending = sum(nodes[n] in rules.movable and nodes[n] not in produced and nodes[n] not in exempt for n in added)
     out = []
     for category in categories:
         if category not in rules.movable or category in produced:
             out.append(False)
             continue
-        slots = sum(max(f, 0) for n, f in free.items()
-                    if rules.may_hold(nodes[n], category) and holds(nodes[n], category))
-        out.append(slots <= pending)
+        holders = [f for n, f in free.items() if rules.may_hold(nodes[n], category) and holds(nodes[n], category)]
+        if category in exempt:  # a hand that holds anything holds one more of these
+            out.append(not holders)
+            continue
+        out.append(sum(max(f, 0) for f in holders) <= pending)
     return np.array(out, dtype=bool)
 
 

@@ -296,3 +296,22 @@ def test_a_sitter_without_a_seat_does_not_start_walking():
     assert list(state.barred_mask(candidates)) == [True, False, False]
     state.add(("a", "k", "sit on"))
     assert not state.barred_mask(candidates)[2]
+
+
+def test_menus_stack_in_one_hand_without_taking_it():
+    """The restaurant's hand bound does not count menus: a waiter with two menus takes a third (the data's take
+    orders does, which the rules once barred), and a menu may enter at a waiter whose hands are full."""
+    vocabulary = GeneratorVocabulary(("waiter", "menu", "plate"), ("hold",), ("walking",), ("take orders",),
+                                     ("restaurant",), (("waiter", "menu", "plate"),), (("restaurant", ()),))
+    rules = SpecRules.from_spec(RESTAURANT, vocabulary)
+    assert rules.hand_exempt() == {"menu"}
+    nodes = {"w": "waiter", "a": "menu", "b": "menu", "c": "menu", "p": "plate", "q": "plate"}
+    state = RuleState(rules, nodes, {("w", "a"): {"hold"}, ("w", "b"): {"hold"}})
+    assert not state.barred(("w", "c", "hold")) and not state.barred(("w", "p", "hold"))
+    state.add(("w", "p", "hold"))
+    state.add(("w", "q", "hold"))
+    assert not state.barred(("w", "c", "hold"))  # two plates and two menus: a menu still goes on the stack
+    full = {("w", "p"): {"hold"}, ("w", "q"): {"hold"}}
+    support = {("waiter", "menu"): ("hold",), ("waiter", "plate"): ("hold",)}
+    assert list(entry_barred(rules, ("menu", "plate"), {"w": "waiter", "p": "plate", "q": "plate"}, full, [],
+                             support)) == [False, True]

@@ -65,6 +65,8 @@ class GeneratorVocabulary:
     together: tuple[tuple[str, tuple[tuple[tuple[str, str], tuple[str, str]], ...]], ...] = ()
     # per node category: pairs of outgoing interaction categories that always share their target
     co_targets: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = ()
+    # per label: the most nodes of each category one training keyframe holds (a serve food has one table)
+    label_counts: tuple[tuple[str, tuple[tuple[str, int], ...]], ...] = ()
     node_index: dict = field(init=False, repr=False, compare=False)
     edge_index: dict = field(init=False, repr=False, compare=False)
     label_index: dict = field(init=False, repr=False, compare=False)
@@ -88,6 +90,11 @@ class GeneratorVocabulary:
 
     def categories_of(self, label: str) -> tuple[str, ...]:
         return self.label_node_categories[self.label_index[label]]
+
+    def most_of(self, label: str) -> dict[str, int]:
+        """The most nodes of each category one training keyframe of ``label`` holds; empty for a checkpoint
+        written before the field existed (no bound)."""
+        return dict(dict(self.label_counts).get(label, ()))
 
     def triples_of(self, venue: str) -> tuple[tuple[str, str, str], ...]:
         return dict(self.venue_triples).get(venue, ())
@@ -114,6 +121,7 @@ class GeneratorVocabulary:
         statuses: set[str] = set()
         venues: dict[str, Counter] = {}
         label_nodes: dict[str, set[str]] = {}
+        most: dict[str, Counter] = {}
         triples: dict[str, set[tuple[str, str, str]]] = {}
         for sequence in sequences:
             snippet = sequence.snippet
@@ -121,11 +129,15 @@ class GeneratorVocabulary:
             seen_nodes = label_nodes.setdefault(snippet.label, set())
             seen_triples = triples.setdefault(snippet.venue, set())
             train = sequence.split == "train"
+            bound = most.setdefault(snippet.label, Counter())
             for frame in snippet.keyframes:
                 for node in frame.nodes:
                     nodes.add(node.category)
                     if train:
                         seen_nodes.add(node.category)
+                if train:
+                    for category, n in Counter(node.category for node in frame.nodes).items():
+                        bound[category] = max(bound[category], n)
                 for edge in frame.edges:
                     (statuses if edge.is_self else interactions).update(edge.categories)
                     if train:
@@ -144,7 +156,8 @@ class GeneratorVocabulary:
                    tuple(venues[label].most_common(1)[0][0] for label in labels),
                    tuple(tuple(sorted(label_nodes[label])) for label in labels),
                    tuple((venue, tuple(sorted(t))) for venue, t in sorted(triples.items())),
-                   introductions, repeated, together, _co_targets(train_set))
+                   introductions, repeated, together, _co_targets(train_set),
+                   tuple((label, tuple(sorted(most[label].items()))) for label in labels))
 
     def to_dict(self) -> dict:
         return {"node_categories": list(self.node_categories), "interactions": list(self.interactions),
@@ -154,7 +167,8 @@ class GeneratorVocabulary:
                 "introductions": [[c, [list(p) for p in ways]] for c, ways in self.introductions],
                 "repeated": [[c, [list(x) for x in sigs]] for c, sigs in self.repeated],
                 "together": [[c, [[list(a), list(b)] for a, b in pairs]] for c, pairs in self.together],
-                "co_targets": [[c, [list(p) for p in pairs]] for c, pairs in self.co_targets]}
+                "co_targets": [[c, [list(p) for p in pairs]] for c, pairs in self.co_targets],
+                "label_counts": [[label, [list(p) for p in counts]] for label, counts in self.label_counts]}
 
     @classmethod
     def from_dict(cls, data: dict) -> GeneratorVocabulary:
@@ -166,7 +180,9 @@ class GeneratorVocabulary:
                    tuple((c, tuple(tuple(x) for x in sigs)) for c, sigs in data["repeated"]),
                    tuple((c, tuple((tuple(a), tuple(b)) for a, b in pairs)) for c, pairs in data["together"]),
                    # checkpoints written before the field existed sample without the rule
-                   tuple((c, tuple(tuple(p) for p in pairs)) for c, pairs in data.get("co_targets", ())))
+                   tuple((c, tuple(tuple(p) for p in pairs)) for c, pairs in data.get("co_targets", ())),
+                   tuple((label, tuple((c, int(n)) for c, n in counts))
+                         for label, counts in data.get("label_counts", ())))
 
 
 CO_TARGET_SUPPORT = 20  # keyframes a pair must be seen in, always on one target, to become a rule

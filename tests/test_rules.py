@@ -315,3 +315,29 @@ def test_menus_stack_in_one_hand_without_taking_it():
     support = {("waiter", "menu"): ("hold",), ("waiter", "plate"): ("hold",)}
     assert list(entry_barred(rules, ("menu", "plate"), {"w": "waiter", "p": "plate", "q": "plate"}, full, [],
                              support)) == [False, True]
+
+
+def test_restricted_samples_hold_no_more_of_a_category_than_a_training_keyframe_of_the_label(setup):
+    """The sampler's count rule (restricted sampling only): no keyframe holds more nodes of a category than one
+    training keyframe of the label does (a serve food has one table). The untrained model goes over the bound
+    once the rule is off, so the rule is what holds it."""
+    from collections import Counter
+
+    vocabulary, model, _, pairs = setup
+    label = pairs[0][1]
+    most = vocabulary.most_of(label)
+    assert most and all(n >= 1 for n in most.values())
+
+    def worst(bounded: bool) -> int:
+        over = 0
+        for seed in range(6):
+            sampler = sampling.Sampler(model, label, seed, restrict=True)
+            if not bounded:
+                sampler.most = {}
+            for frame in sampler.sample(6, terminate=False).keyframes:
+                held = Counter(node.category for node in frame.nodes)
+                over = max([over, *(held[c] - most.get(c, held[c]) for c in held)])
+        return over
+
+    assert worst(True) <= 0
+    assert worst(False) > 0

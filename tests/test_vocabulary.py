@@ -141,3 +141,19 @@ def test_restricted_samples_keep_interactions_that_share_a_target_on_one_target(
                                                                        max_keyframes=10, restrict=False).keyframes)
     assert restricted == 0
     assert unrestricted > 0
+
+
+def test_the_most_of_a_category_per_label_comes_from_the_train_split_and_survives_a_round_trip():
+    from generator.dataset import Sequence
+    from snippet.model import KeyframeDescription, Snippet
+
+    two = KeyframeDescription.build([("t", "table"), ("u", "table"), ("c", "customer")], [])
+    one = KeyframeDescription.build([("t", "table"), ("c", "customer"), ("d", "customer")], [])
+    sequences = [Sequence("a", "train", Snippet("serve", "restaurant", (one,), source="x")),
+                 Sequence("b", "test", Snippet("serve", "restaurant", (two,), source="x"))]
+    vocabulary = GeneratorVocabulary.from_sequences(sequences)
+    assert vocabulary.most_of("serve") == {"table": 1, "customer": 2}  # the test split's two tables do not count
+    data = vocabulary.to_dict()
+    assert GeneratorVocabulary.from_dict(data) == vocabulary
+    del data["label_counts"]  # a checkpoint written before the field: no bound
+    assert GeneratorVocabulary.from_dict(data).most_of("serve") == {}

@@ -152,12 +152,16 @@ def play(args) -> int:
         raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGTERM, stop)
+    # SIGINT (Ctrl-C) stops the game even where the process was started with it ignored (a non-interactive
+    # shell's background job, `nohup ... &`, whose children inherit SIG_IGN and then never stopped on it)
+    previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         server.serve_forever()
     except KeyboardInterrupt:
         say(f"stopped after {len(session.keyframes)} keyframes")
     finally:
         signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous_int)
         server.server_close()
     return 0
 

@@ -168,7 +168,9 @@ class GeneratorVocabulary:
                 "repeated": [[c, [list(x) for x in sigs]] for c, sigs in self.repeated],
                 "together": [[c, [[list(a), list(b)] for a, b in pairs]] for c, pairs in self.together],
                 "co_targets": [[c, [list(p) for p in pairs]] for c, pairs in self.co_targets],
-                "label_counts": [[label, [list(p) for p in counts]] for label, counts in self.label_counts]}
+                # absent where empty: a checkpoint written before the field reads back as it was stored
+                **({"label_counts": [[label, [list(p) for p in counts]] for label, counts in self.label_counts]}
+                   if self.label_counts else {})}
 
     @classmethod
     def from_dict(cls, data: dict) -> GeneratorVocabulary:

@@ -33,6 +33,7 @@ ROOT = Path(__file__).resolve().parent.parent
 LABEL = "serve food"
 ITERATIONS = 60
 MAX_KEYFRAMES = 3
+SEARCH = 400  # seeds looked at for the fixture's small and failing ones
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +43,7 @@ def seeds(tiny_model_path) -> dict:
     spec = load_spec(ROOT / "specs" / "restaurant.yaml")
     trained = load_model(tiny_model_path)
     small, failing = [], None
-    for s in range(40):
+    for s in range(SEARCH):
         if len(small) >= 4 and failing is not None:
             break
         try:
@@ -53,7 +54,8 @@ def seeds(tiny_model_path) -> dict:
         if all(len(f.nodes) <= 12 for f in keyframes):
             small.append(s)
     if len(small) < 4 or failing is None:
-        pytest.fail(f"seeds 0..39 of the tiny model: {len(small)} small, failing {failing}; the test needs 4 and 1")
+        pytest.fail(f"seeds 0..{SEARCH - 1} of the tiny model: {len(small)} small, failing {failing}; "
+                    "the test needs 4 and 1")
     return {"small": small, "failing": failing}
 
 

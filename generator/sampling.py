@@ -36,6 +36,7 @@ Budgets are counts, never time: at most ``max_keyframes`` keyframes, and per mod
 
 from __future__ import annotations
 
+import math
 import re
 from collections import Counter
 from collections.abc import Sequence
@@ -138,8 +139,10 @@ class Sampler:
         self.rules = model.rules.get(vocabulary.venue_of(label))  # the spec's, part of the model: always applied
         self.foreign = (None if self.rules is None
                         else torch.from_numpy(foreign_barred(self.rules, vocabulary.node_categories)))
-        # restricted: no more nodes of a category than one training keyframe of the label holds
+        # restricted: no more nodes of a category than one training keyframe of the label holds (no bound where the
+        # checkpoint has none); in the vocabulary's order, as the add-nodes mask is
         self.most = vocabulary.most_of(label) if restrict else {}
+        self._bounds = [(c, self.most.get(c, math.inf)) for c in vocabulary.node_categories]
         self.signature_rules = {c: vocabulary.signatures_of(c) for c in vocabulary.node_categories}
         self.co_target_rules = {c: vocabulary.co_targets_of(c) for c in vocabulary.node_categories}
         self._signature_fits: dict[tuple, bool] = {}  # (category, signature, the node's signatures) -> _fits' test
@@ -329,8 +332,7 @@ class Sampler:
             barred = invalid | torch.tensor([False] + [full] * (len(invalid) - 1))
             if self.most:  # the most of a category the label's training keyframes hold (a serve food: one table)
                 held = Counter(g.nodes.values())
-                barred[1:] |= torch.tensor([held[c] >= self.most.get(c, held[c] + 1)
-                                            for c in self.vocabulary.node_categories])
+                barred[1:] |= torch.tensor([held[c] >= bound for c, bound in self._bounds])
             if self.rules is not None and arrivals:  # the spec's rules (generator.rules), as in training
                 barred[1:] |= torch.from_numpy(entry_barred(self.rules, self.vocabulary.node_categories, g.nodes,
                                                             g.edges, added_here, self.support))

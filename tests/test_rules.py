@@ -333,7 +333,7 @@ def test_restricted_samples_hold_no_more_of_a_category_than_a_training_keyframe_
         for seed in range(6):
             sampler = sampling.Sampler(model, label, seed, restrict=True)
             if not bounded:
-                sampler.most = {}
+                sampler.most = {}  # the rule off
             for frame in sampler.sample(6, terminate=False).keyframes:
                 held = Counter(node.category for node in frame.nodes)
                 over = max([over, *(held[c] - most.get(c, held[c]) for c in held)])

@@ -60,11 +60,12 @@ class StageResult:
 
     @property
     def success(self) -> bool:
-        return self.stop_reason in ("budget", "converged", "callback")
+        return self.stop_reason in ("budget", "converged", "met", "callback")
 
     @property
     def message(self) -> str:
         return {"budget": "iteration budget spent", "converged": "every constraint met, nothing colliding",
+                "met": "every constraint met after the polish, nothing colliding",
                 "callback": "stopped by the callback"}.get(self.stop_reason, self.stop_reason)
 
     def finish(self, problem: Problem) -> StageResult:
@@ -425,12 +426,19 @@ class SimulatedAnnealing(Backend):
     a best state that is not there yet gets the pipeline's local polish (small turns and shifts,
     :meth:`Problem.polish`) on the variables of its unmet terms only, and the worst chain continues from
     the result if it is better: the last few degrees and centimetres are where random moves are slowest.
+
+    The budget rule (early stop): in the fine stage's final phase, every ``finish_every`` iterations, the best
+    state gets the pipeline's whole polish (:meth:`Problem.finish`) where it has fewer unmet terms than at the
+    last such try; where the polished state meets every term, the stage stops there (``stop_reason`` "met") and
+    returns it, marked ``extra["finished"]`` so that the pipeline does not polish it again. The annealing goes on
+    lowering a cost whose terms are all met long before the budget is spent; the polish meets the last few.
     """
 
     name = "anneal"
     defaults = {"chains": 16, "t_start": 0.5, "t_end": 1e-3, "phases": 3, "step": 0.35, "angle_step": 0.6,
                 "refine_t_start": 0.05, "refine_step": 0.1, "resample": 100, "guided": 0.3, "place": 0.25,
-                "carry": 0.5, "group": 0.2, "focus": 0.5, "tries": 3, "polish_every": 100}
+                "carry": 0.5, "group": 0.2, "focus": 0.5, "tries": 3, "polish_every": 100,
+                "finish_every": 200}
 
     def minimize(self, problem, stage, *, iterations, rng, x0=None, lambda_start=1.0, callback=None):
         rng = normalise_rng(rng)
@@ -492,6 +500,7 @@ class SimulatedAnnealing(Backend):
             best_x, best_c, best_t = X[j].copy(), float(C[j]), T[j].copy()
         checked = math.inf  # the best cost at the last convergence check
         polish_every, polished = int(o["polish_every"]), 0
+        finish_every, finish_unmet, finished = int(o["finish_every"]), len(tolerance) + 1, False
         history = np.empty(iterations)
         stop = "budget"
         metropolis = Metropolis(t_start)  # Eq. 8-9 at the current temperature
@@ -582,6 +591,18 @@ class SimulatedAnnealing(Backend):
                         if not (terms > tolerance).any():
                             stop = "converged"
                             break
+            if (finish_every and stage != STAGE_2D and best_x is not None and nit % finish_every == 0
+                    and nit < iterations):
+                unmet = int((best_t > tolerance).sum())
+                if unmet < finish_unmet:  # fewer unmet terms than at the last try: polish it all (budget rule)
+                    finish_unmet = unmet
+                    x = problem.finish(best_x)
+                    terms = problem.term_costs(problem.decode(x[None]), 1.0, stage, weighted=False)[0]
+                    nfev += 2 * problem.polish_evaluations() + 1
+                    if not (terms > tolerance).any():
+                        best_x, best_t, finished = x, terms, True
+                        stop = "met"
+                        break
         if best_x is not None:  # the incremental sums drift by rounding: report the exact cost
             best_c = float(problem.cost(best_x[None], 1.0 if lams[-1] == 1.0 else lams[-1], stage)[0])
         if best_x is None or lams[-1] != 1.0:  # stopped before the final phase, or a relaxed run: judge at λ = 1
@@ -590,7 +611,7 @@ class SimulatedAnnealing(Backend):
             j = int(np.argmin(C1))
             best_x, best_c = X[j].copy(), float(C1[j])
         return StageResult(best_x, best_c, nit, nfev, history[:nit], stop, X.copy(), self.name, stage,
-                           {"chains": chains, "phases": phases, "lambdas": lams}).finish(problem)
+                           {"chains": chains, "phases": phases, "lambdas": lams, "finished": finished}).finish(problem)
 
 
 class _Objective:

@@ -119,9 +119,9 @@ def _solve(problem: Problem, solver, stages: int, iterations: int, rng,
     else:  # the ablation of Fig. 9: straight to 3D, with the same relaxation schedule
         results.append(solver.minimize(problem, STAGE_3D, iterations=iterations, rng=rng, lambda_start=2.0,
                                        callback=callback))
-    # the same local polish after every backend: small turns and shifts, one variable at a time
-    best = problem.polish(results[-1].x)
-    best = problem.polish(best, seek=True)  # then toward each term's tolerance (see Problem.polish)
+    # the same local polish after every backend: small turns and shifts, one variable at a time, then toward
+    # each term's tolerance (Problem.finish); a stage that stopped on a finished state (the budget rule) has had it
+    best = results[-1].x if results[-1].extra.get("finished") else problem.finish(results[-1].x)
     return results, best, problem
 
 

@@ -1128,6 +1128,10 @@ class Problem:
                 x, state = trial[best], trial_state[best:best + 1]
         return x
 
+    def finish(self, params: np.ndarray) -> np.ndarray:
+        """The polish every solve ends with: two plain sweeps over every variable, then two met-seeking ones."""
+        return self.polish(self.polish(params), seek=True)
+
     _TURNS = np.radians(np.arange(-20, 21, 2.5))[:, None]
     _SHIFTS = np.array([(dx, dy) for dx in (-0.05, -0.02, 0, 0.02, 0.05) for dy in (-0.05, -0.02, 0, 0.02, 0.05)])
     _SQUARE = np.array([0.0, np.pi / 2, np.pi, -np.pi / 2])[:, None]

@@ -142,7 +142,7 @@ class StateBatch:
         self._trig: dict[bool, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def column(self, k: int, rows: np.ndarray) -> np.ndarray:
-        return np.take(self.table[k], rows, axis=0)
+        return self.table[k].take(rows, axis=0)
 
     def cos_sin(self, rows: np.ndarray, unique_rows: np.ndarray, head: bool):
         """Cosine and sine of the yaw (with ``head``: body plus head yaw) of pose rows: ``(M, B)`` each."""
@@ -159,7 +159,7 @@ class StateBatch:
             cos[missing] = np.cos(yaw)
             sin[missing] = np.sin(yaw)
             done[missing] = True
-        return np.take(cos, rows, axis=0), np.take(sin, rows, axis=0)
+        return cos.take(rows, axis=0), sin.take(rows, axis=0)
 
 
 class _Side:
@@ -170,6 +170,9 @@ class _Side:
         self.offsets = self.rows * COLUMNS  # positions in a flattened state row (F * N * 5,)
         unique, inverse = np.unique(self.rows, return_inverse=True)
         self.unique_rows = unique
+        # each column's positions, made once: a solver reads them at every evaluation
+        self.columns = tuple(self.offsets + k for k in range(COLUMNS))
+        self.unique_columns = tuple(unique * COLUMNS + k for k in range(COLUMNS))
         # several instances of the group may share a pose (one table, many plates on it): their
         # cosines and sines are computed once and then copied
         self.shared = len(unique) < len(self.rows)
@@ -203,15 +206,15 @@ class _GatheredPoses(geo.Poses):
         self.side = side
 
     def column(self, k: int) -> np.ndarray:
-        return np.take(self.flat, self.side.offsets + k, axis=1)
+        return self.flat.take(self.side.columns[k], axis=1)
 
     def _trig(self, angle):
         side = self.side
         if not side.shared:
             yaw = angle(self.column)
             return np.cos(yaw), np.sin(yaw)
-        yaw = angle(lambda k: np.take(self.flat, side.unique_rows * COLUMNS + k, axis=1))
-        return np.take(np.cos(yaw), side.inverse, axis=1), np.take(np.sin(yaw), side.inverse, axis=1)
+        yaw = angle(lambda k: self.flat.take(side.unique_columns[k], axis=1))
+        return np.cos(yaw).take(side.inverse, axis=1), np.sin(yaw).take(side.inverse, axis=1)
 
     @cached_property
     def cos_sin(self):

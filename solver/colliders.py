@@ -101,14 +101,14 @@ class _Part:
         if len(self.frames) >= _CULL_FROM:  # a broad phase: only the pairs near enough to meet in some state
             x, y = poses[..., X], poses[..., Y]
             if len(self.pair_a) < len(self.frames):  # rows first: a pair of rows too far apart for its widest bands
-                dx = np.take(x, self.pair_b, axis=1) - np.take(x, self.pair_a, axis=1)
-                dy = np.take(y, self.pair_b, axis=1) - np.take(y, self.pair_a, axis=1)
+                dx = x.take(self.pair_b, axis=1) - x.take(self.pair_a, axis=1)
+                dy = y.take(self.pair_b, axis=1) - y.take(self.pair_a, axis=1)
                 candidates = np.flatnonzero((dx * dx + dy * dy < self.pair_reach2).any(axis=0)[self.row_pair])
             else:
                 candidates = np.arange(len(self.frames))
             # then each candidate band pair at its own reach: the same pairs as testing all of them
-            dx = np.take(x, self.in_b[candidates], axis=1) - np.take(x, self.in_a[candidates], axis=1)
-            dy = np.take(y, self.in_b[candidates], axis=1) - np.take(y, self.in_a[candidates], axis=1)
+            dx = x.take(self.in_b[candidates], axis=1) - x.take(self.in_a[candidates], axis=1)
+            dy = y.take(self.in_b[candidates], axis=1) - y.take(self.in_a[candidates], axis=1)
             near = np.zeros(len(self.frames), dtype=bool)
             near[candidates] = (dx * dx + dy * dy < self.reach2[candidates]).any(axis=0)
             count = int(near.sum())
@@ -149,7 +149,7 @@ class _Part:
         np.maximum(pen, 0.0, out=pen)
         if self.checked or self.resting:
             z = poses[..., Z]
-            za, zb = np.take(z, in_a, axis=1), np.take(z, in_b, axis=1)
+            za, zb = z.take(in_a, axis=1), z.take(in_b, axis=1)
         if self.checked:
             overlap = np.minimum(za + of(self.hi_a), zb + of(self.hi_b)) - np.maximum(za + of(self.lo_a),
                                                                                     zb + of(self.lo_b))
@@ -253,10 +253,10 @@ def _frame(x, y, trig, rows, ox, oy, offset: bool, turn: bool):
     """World centre (x, y) of one side's band footprints, and the cosine and sine of their yaw where
     ``turn`` (else None), from the part's pose rows: ``rows`` picks each pair's; ``offset`` says whether
     any band sits off its owner's centre."""
-    x, y = np.take(x, rows, axis=1), np.take(y, rows, axis=1)
+    x, y = x.take(rows, axis=1), y.take(rows, axis=1)
     if not (offset or turn):
         return x, y, None, None
-    c, s = np.take(trig[0], rows, axis=1), np.take(trig[1], rows, axis=1)
+    c, s = trig[0].take(rows, axis=1), trig[1].take(rows, axis=1)
     if offset:
         x, y = x + c * ox - s * oy, y + s * ox + c * oy
     return x, y, c, s

@@ -642,7 +642,8 @@ class Problem:
         passages are all kept). The same parameters; nothing is built again but the caches of the terms."""
         out = Problem.__new__(Problem)
         out.__dict__.update({key: value for key, value in self.__dict__.items()
-                             if key not in ("_local_cache", "_term_layout", "_incidence", "_reader_index")})
+                             if key not in ("_local_cache", "_term_layout", "_incidence", "_reader_index",
+                                            "_touched_cache")})
         around = np.asarray(around, dtype=float)
         out.lower, out.upper = self.lower.copy(), self.upper.copy()
         for d, dim in enumerate(self.dims):
@@ -1226,6 +1227,9 @@ class Problem:
         that read a changed column (``[(group index, indices), ...]``, groups with none left out), and those of the
         2D and the 3D stage's collider pairs. The terms :meth:`_touched` keeps, found from the changed pose rows
         (:class:`_Readers`) rather than by testing every term: a move sees a few of a large snippet's terms."""
+        cache = self.__dict__.setdefault("_touched_cache", {})
+        if (vi, kind) in cache:  # (both stages' incidence asks for every variable's)
+            return cache[(vi, kind)]
         changed = self.changed(vi, kind)
         flat = changed.reshape(-1)
         rows = np.flatnonzero(flat)
@@ -1236,7 +1240,8 @@ class Problem:
             at = readers.touched(rows, masks)
             if len(at):
                 kept.append((gi, at))
-        return kept, floor.touched(rows, masks), bands.touched(rows, masks)
+        cache[(vi, kind)] = kept, floor.touched(rows, masks), bands.touched(rows, masks)
+        return cache[(vi, kind)]
 
     def local(self, vi: int, kind: str = "all") -> LocalTerms:
         """The constraint instances and collider pairs that a move of ``kind`` on variable ``vi`` can
@@ -1343,12 +1348,10 @@ class Problem:
         parts.append(self.collision_depth(state, stage) > COLLISION_TOLERANCE)
         return np.concatenate(parts, axis=1)
 
-    def incidence(self, stage: str):
-        """``(T, V)``, sparse (``scipy.sparse.csc_array``): 1 where a move of variable v can change term t of
+    def incidence(self, stage: str) -> Incidence:
+        """``(T, V)``, sparse (:class:`Incidence`): 1 where a move of variable v can change term t of
         :meth:`term_costs` (cached). A term is changed by the few variables that place the rows it reads, so a
         dense matrix of a large snippet would be nearly all zeros: terms times variables, 8 bytes each."""
-        from scipy import sparse  # (the solver's own dependency; loaded with the first incidence asked for)
-
         cache = self.__dict__.setdefault("_incidence", {})
         if stage in cache:
             return cache[stage]
@@ -1364,7 +1367,7 @@ class Problem:
         rows = np.concatenate(rows) if rows else np.zeros(0, dtype=np.intp)
         columns = np.concatenate(columns) if columns else np.zeros(0, dtype=np.intp)
         shape = (len(weights), len(self.variables))
-        cache[stage] = sparse.csc_array((np.ones(len(rows)), (rows, columns)), shape=shape)
+        cache[stage] = Incidence(rows, columns, shape)
         return cache[stage]
 
     def orient_greedily(self, params: np.ndarray, directions: int = 16, sweeps: int = 2) -> np.ndarray:
@@ -1534,6 +1537,39 @@ class Problem:
             along = np.where(slide, np.clip(moved, 0.0, 1.0), along)
             turn = np.where(slide, 0.0, turn)
         return wall_poses(self.compiled.categories[i], segments, self._wall_normals, piece, along, turn)
+
+
+class Incidence:
+    """A sparse 0/1 matrix ``(T, V)`` as the (row, column) places of its ones, each at most once: what the solver
+    asks of :meth:`Problem.incidence`, its columns (``m[:, columns]``), products with a vector either way
+    (``m @ v``, ``m.T @ w``) and, for tests, ``toarray()``. (scipy.sparse did this, and took 0.2 s to import.)"""
+
+    def __init__(self, rows: np.ndarray, columns: np.ndarray, shape: tuple[int, int]):
+        self.rows, self.columns = np.asarray(rows, dtype=np.intp), np.asarray(columns, dtype=np.intp)
+        self.shape = tuple(shape)
+
+    @property
+    def T(self) -> Incidence:
+        return Incidence(self.columns, self.rows, self.shape[::-1])
+
+    def __getitem__(self, key) -> Incidence:
+        rows, columns = key
+        if rows != slice(None):
+            raise IndexError("an incidence matrix takes columns only: m[:, columns]")
+        columns = np.asarray(columns, dtype=np.intp).reshape(-1)
+        where = np.full(self.shape[1], -1, dtype=np.intp)
+        where[columns] = np.arange(len(columns))
+        keep = where[self.columns] >= 0
+        return Incidence(self.rows[keep], where[self.columns[keep]], (self.shape[0], len(columns)))
+
+    def __matmul__(self, vector: np.ndarray) -> np.ndarray:
+        vector = np.asarray(vector, dtype=float)
+        return np.bincount(self.rows, weights=vector[self.columns], minlength=self.shape[0])
+
+    def toarray(self) -> np.ndarray:
+        out = np.zeros(self.shape)
+        out[self.rows, self.columns] = 1.0
+        return out
 
 
 class _Readers:

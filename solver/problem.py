@@ -134,10 +134,12 @@ class Problem:
 
     def __init__(self, compiled: CompiledConstraints, *, collision_weight: float = COLLISION_WEIGHT,
                  prune: bool = True, pinned: dict[tuple[int, str], tuple[float, ...]] | None = None,
-                 fixed_pairs: bool = True):
+                 fixed_pairs: bool = True, anchored: bool = True):
         """``pinned``: ``(keyframe, instance id) -> (x, y, z, yaw, head)``, poses that stay as given. Without
         ``fixed_pairs`` the colliders of two pinned instances are left out: no move changes them (the groups
-        placed before the one being solved, :mod:`solver.decompose`, need only be kept clear of)."""
+        placed before the one being solved, :mod:`solver.decompose`, need only be kept clear of). Without
+        ``anchored`` no centre furniture is fixed even where nothing is pinned (a group's fine stage among only
+        the neighbours it can meet, where its coarse stage has placed it already: :mod:`solver.pipeline`)."""
         self.compiled = compiled
         self.collision_weight = collision_weight
         self.fixed_pairs = fixed_pairs
@@ -175,8 +177,8 @@ class Problem:
         # that no constraint places in the room (the walls hold such pieces in place)
         centre = None
         for i, c in enumerate(cats):
-            if not self.pinned and c.kind == "furniture" and (c.name == spec.center if spec.center is not None
-                                                              else not self.walled[i]):
+            if anchored and not self.pinned and c.kind == "furniture" and (
+                    c.name == spec.center if spec.center is not None else not self.walled[i]):
                 centre = i
                 break
         self.centre = centre
@@ -381,7 +383,7 @@ class Problem:
         """How far from its position an instance's bands reach in keyframe k, with the bands of what hangs on
         it (a sitter, the items in its hands: a held bag must not poke through a wall either)."""
         own = self.compiled.category(k, i)  # lying on a bed: its lying body
-        out = _band_reach(own)
+        out = band_reach(own)
         for (frame, child), a in self._attach.items():
             if frame != k or self.index[a.parent] != i or a.free or a.anchor in ("top", "floor", "under"):
                 continue
@@ -701,7 +703,7 @@ class Problem:
             if var.kind not in ("attached", "surface") or len(parents) != 1:
                 return None
             i = parents[0]
-            extra += _band_reach(self.compiled.category(k, i)) + 0.5
+            extra += band_reach(self.compiled.category(k, i)) + 0.5
 
     # -- colliders -----------------------------------------------------------------------------------------
 
@@ -1115,18 +1117,21 @@ class Problem:
         tolerance (a guest 16 degrees off the desk it should face, at 15); this pass trades slack that met
         terms have for unmet ones, and never a collision for a constraint."""
         x = np.array(params, dtype=float, copy=True)
-        state = self.decode(x[None])
+        # the trials' states, kept equal to the current state but in the rows the last step changed: only those
+        # rows are decoded and copied again (a copy of the whole state per trial costs as much as a large snippet)
+        trials = _Trials(self.decode(x[None])[0], max(len(self._TURNS), len(self._SHIFTS), 1 + len(self._SQUARE)))
         for _ in range(sweeps):
             for vi, roles, pattern, kind in self._polish_steps(variables):
                 columns = np.array([self.variables[vi].params[r] for r in roles])
                 if pattern is self._SQUARE:
-                    x, state = self._square_up(vi, x, state, seek)
+                    x = self._square_up(vi, x, trials, seek)
                     continue
                 trial = np.repeat(x[None], len(pattern), axis=0)
                 trial[:, columns] = self.clip_columns(x[columns] + pattern, columns)
-                trial_state = self.decode_move(trial, np.repeat(state, len(pattern), axis=0), vi, kind)
+                trial_state = self.decode_move(trial, trials.states(len(pattern)), vi, kind)
                 best = int(np.argmin(self.local_cost(trial_state, vi, 1.0, STAGE_3D, kind, seek)))
-                x, state = trial[best], trial_state[best:best + 1]
+                x = trial[best]
+                trials.keep(best, self.local(vi, kind).rows)
         return x
 
     def finish(self, params: np.ndarray) -> np.ndarray:
@@ -1152,21 +1157,23 @@ class Problem:
                 # the room's floor is metres wide: shifts of up to 5 cm there, not the tops' fraction of a top
                 yield int(vi), ("sx", "sy"), self._SHIFTS / self.surfaces[self.floor_row, 3:5], "position"
 
-    def _square_up(self, vi: int, x: np.ndarray, state: np.ndarray, seek: bool = False):
+    def _square_up(self, vi: int, x: np.ndarray, trials: _Trials, seek: bool = False):
         """The polish step of an item on a top: the current parameters, or the item turned in place square to
         the top (four turns, each keeping its world position where the turn lets it), whichever costs least."""
         var = self.variables[vi]
+        state = trials.current()
         trial = np.repeat(x[None], 1 + len(self._SQUARE), axis=0)
         trial[1:, var.params["yaw"]] = self._SQUARE[:, 0]
         k = var.frames[0]
-        here = state[0, k, var.instance]
-        parent = state[0, k, int(self.chosen_parent(vi, x[None])[0])]
+        here = state[0, k, var.instance].copy()
+        parent = state[0, k, int(self.chosen_parent(vi, x[None])[0])].copy()
         sx, sy = self.surface_coordinates(vi, trial[1:], np.full(len(self._SQUARE), here[X]),
                                           np.full(len(self._SQUARE), here[Y]), np.repeat(parent[None], 4, axis=0))
         trial[1:, var.params["sx"]], trial[1:, var.params["sy"]] = sx, sy
-        trial_state = self.decode_move(trial, np.repeat(state, len(trial), axis=0), vi, "all")
+        trial_state = self.decode_move(trial, trials.states(len(trial)), vi, "all")
         best = int(np.argmin(self.local_cost(trial_state, vi, 1.0, STAGE_3D, "all", seek)))
-        return trial[best], trial_state[best:best + 1]
+        trials.keep(best, self.local(vi, "all").rows)
+        return trial[best]
 
     def polish_evaluations(self, sweeps: int = 2, variables=None) -> int:
         """How many states :meth:`polish` evaluates."""
@@ -1377,7 +1384,10 @@ class Problem:
         coarse stage turned it."""
         X, again = np.unique(np.asarray(params, dtype=float), axis=0, return_inverse=True)
         B = X.shape[0]
-        state = self.decode(X)
+        # each row's trials (directions of them, one after the other), equal to the row's state but in the rows the
+        # last step changed: only those are decoded and copied again (see polish)
+        buffer = np.repeat(self.decode(X), directions, axis=0)
+        flat = buffer.reshape(B * directions, -1, 5)
         angles = np.linspace(-np.pi, np.pi, directions, endpoint=False)
         # furniture keeps the yaw the coarse stage gave it, with where it stands (its turning terms are there)
         furniture = [self.compiled.categories[var.instance].kind == "furniture" for var in self.variables]
@@ -1392,10 +1402,12 @@ class Problem:
                     if role == "head":
                         values = np.clip(values, -HEAD_LIMIT, HEAD_LIMIT)
                     trial[:, p] = values
-                    trial_state = self.decode_move(trial, np.repeat(state, directions, axis=0), vi, role)
-                    cost = self.local_cost(trial_state, vi, 1.0, STAGE_3D, role).reshape(B, directions)
+                    self.decode_move(trial, buffer, vi, role)
+                    cost = self.local_cost(buffer, vi, 1.0, STAGE_3D, role).reshape(B, directions)
                     pick = np.arange(B) * directions + np.argmin(cost, axis=1)
-                    X, state = trial[pick], trial_state[pick]
+                    X = trial[pick]
+                    rows = self.local(vi, role).rows
+                    flat[:, rows] = np.repeat(flat[pick][:, rows], directions, axis=0)
         return X[again.reshape(-1)]
 
     # -- cost ----------------------------------------------------------------------------------------------
@@ -1537,6 +1549,28 @@ class Problem:
             along = np.where(slide, np.clip(moved, 0.0, 1.0), along)
             turn = np.where(slide, 0.0, turn)
         return wall_poses(self.compiled.categories[i], segments, self._wall_normals, piece, along, turn)
+
+
+class _Trials:
+    """A batch of trial states of one parameter vector (:meth:`Problem.polish`): every row equal to the current
+    state but where the last step decoded its trials, which :meth:`keep` sets from the trial kept."""
+
+    def __init__(self, state: np.ndarray, size: int):
+        self.buffer = np.repeat(state[None], size, axis=0)  # (size, F, N, 5)
+        self.flat = self.buffer.reshape(size, -1, 5)
+
+    def states(self, count: int) -> np.ndarray:
+        """The first ``count`` trial states (a view, to decode a step's trials into)."""
+        return self.buffer[:count]
+
+    def current(self) -> np.ndarray:
+        """``(1, F, N, 5)``: the current state (a view)."""
+        return self.buffer[:1]
+
+    def keep(self, best: int, rows: np.ndarray) -> None:
+        """Trial ``best`` becomes the current state: its pose ``rows`` (flat keyframe * N + instance, the rows the
+        step changed) are copied into every trial."""
+        self.flat[:, rows] = self.flat[best, rows]
 
 
 class Incidence:
@@ -1781,7 +1815,7 @@ def wall_poses(category, segments: np.ndarray, normals: np.ndarray, piece: np.nd
     return x, y, (yaw + np.pi) % (2 * np.pi) - np.pi
 
 
-def _band_reach(category) -> float:
+def band_reach(category) -> float:
     """The radius around an instance's position that holds its footprint and every band's."""
     out = category.radius
     for band in category.bands:

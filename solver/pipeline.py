@@ -336,35 +336,22 @@ _SHARED: dict = {}  # the compiled snippet and the backend, for the forked worke
 
 def _coarse_then_fine(compiled, groups, solver, iterations, streams, callback, workers, pins_of):
     """The two-stage solve of :func:`_solve_groups`: yields, per group in order, (final cost, collisions, supports,
-    stage results, ids of its problem, their state)."""
+    stage results, ids of its problem, their state). With more than one worker the coarse stages go on here while
+    the fine stages whose earlier neighbours are finished run in forked processes."""
     F, N = compiled.n_frames, len(compiled.instances)
-    coarse_state = np.zeros((F, N, 5))
-    tasks: list[_FineTask] = []
+    margin = compiled.spec.passage_width()
+    coarse_state, final = np.zeros((F, N, 5)), np.zeros((F, N, 5))
     coarse_results: list[StageResult] = []
     regions: list[np.ndarray] = []
-    placed: list[int] = []
-    for g, members in enumerate(groups):  # the coarse stages, in order, each among the earlier coarse results
-        ids = sorted(set(placed) | set(members))
-        problem = Problem(compiled.subset(ids, members), pinned=pins_of(placed, coarse_state), fixed_pairs=False)
-        n = budget(problem, iterations)
-        n2 = max(int(n * SHARE_2D), 1)
-        coarse = solver.minimize(problem, STAGE_2D, iterations=n2, rng=streams[g], lambda_start=2.0, callback=callback)
-        coarse_results.append(coarse)
-        solved = problem.decode(coarse.x[None])[0]
-        mine = [ids.index(i) for i in members]
-        coarse_state[:, members] = np.where(compiled.present[:, members, None], solved[:, mine], 0.0)
-        regions.append(_regions(problem, members, ids, coarse.x, NEAR if placed else None))
-        # the fine stage meets only the earlier groups whose regions come within reach of its own
-        after = sorted(h for h in range(g) if _meet(regions[h], regions[g], compiled.spec.passage_width()))
-        near = sorted({i for h in after for i in groups[h]} | set(members))
-        tasks.append(_FineTask(g, members, near, {}, coarse.x, coarse.population, n - n2, streams[g], bool(placed),
-                               after, [(d.role, d.lo, d.hi) for d in problem.dims]))
-        placed += members
     done: dict[int, tuple] = {}
-    final = np.zeros((F, N, 5))
+    waiting: list[_FineTask] = []
 
     def ready(task: _FineTask) -> _FineTask:
-        task.pins = pins_of([i for h in task.after for i in groups[h]], final)
+        """The task, with the instances of its earlier neighbours that can meet its region pinned where their fine
+        stages put them (the others cannot meet it: their pairs cost nothing at any state it may take)."""
+        near = _within_reach(compiled, [i for h in task.after for i in groups[h]], final, regions[task.group], margin)
+        task.ids = sorted(set(near) | set(task.members))
+        task.pins = pins_of(near, final)
         return task
 
     def finished(g: int, outcome) -> None:
@@ -376,38 +363,95 @@ def _coarse_then_fine(compiled, groups, solver, iterations, streams, callback, w
             last = stage_results[-1]
             callback(Progress(STAGE_3D, last.nit, last.nit, last.fun))
 
+    def startable() -> list[_FineTask]:
+        out = [t for t in waiting if all(h in done for h in t.after)]
+        for t in out:
+            waiting.remove(t)
+        return out
+
     _SHARED.update(compiled=compiled, solver=solver, callback=callback if workers == 1 else None)
+    pool = None
+    running: dict = {}
+    if workers > 1:
+        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"))
+
+    def collect(block: bool) -> None:
+        """Finished fine stages taken in (at least one of those running, with ``block``), in group order."""
+        if not running:
+            return
+        complete, _ = wait(running, timeout=None if block else 0, return_when=FIRST_COMPLETED)
+        for future in sorted(complete, key=lambda f: running[f]):
+            finished(running.pop(future), future.result())
+
     try:
-        if workers == 1 or len(groups) < 2:
-            for task in tasks:  # in order: every group's neighbours before it
-                finished(task.group, _fine(ready(task)))
-        else:
-            _run_parallel(tasks, workers, ready, finished)
+        placed: list[int] = []
+        for g, members in enumerate(groups):  # the coarse stages, in order, each among the earlier coarse results
+            ids = sorted(set(placed) | set(members))
+            problem = Problem(compiled.subset(ids, members), pinned=pins_of(placed, coarse_state), fixed_pairs=False)
+            n = budget(problem, iterations)
+            n2 = max(int(n * SHARE_2D), 1)
+            coarse = solver.minimize(problem, STAGE_2D, iterations=n2, rng=streams[g], lambda_start=2.0,
+                                     callback=callback)
+            coarse_results.append(coarse)
+            solved = problem.decode(coarse.x[None])[0]
+            mine = [ids.index(i) for i in members]
+            coarse_state[:, members] = np.where(compiled.present[:, members, None], solved[:, mine], 0.0)
+            regions.append(_regions(problem, members, ids, coarse.x, NEAR if placed else None))
+            # the fine stage meets only the earlier groups whose regions come within reach of its own
+            after = [h for h in range(g) if _meet(regions[h], regions[g], margin)]
+            waiting.append(_FineTask(g, members, [], {}, coarse.x, coarse.population, n - n2, streams[g],
+                                     bool(placed), after, [(d.role, d.lo, d.hi) for d in problem.dims]))
+            placed += members
+            if pool is not None:  # what can start now, while the next coarse stage is solved here
+                collect(block=False)
+                for task in startable():
+                    running[pool.submit(_fine, ready(task))] = task.group
+        while waiting or running:
+            if pool is None:
+                for task in startable():  # in order: every group's earlier neighbours before it
+                    finished(task.group, _fine(ready(task)))
+                continue
+            for task in startable():
+                running[pool.submit(_fine, ready(task))] = task.group
+            collect(block=True)
     finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
         _SHARED.clear()
     for g in range(len(groups)):
         fun, collisions, rests, stage_results, ids, solved = done[g]
         yield fun, collisions, rests, [coarse_results[g], *stage_results], ids, solved
 
 
-def _run_parallel(tasks: list[_FineTask], workers: int, ready, finished) -> None:
-    """The fine stages by ``workers`` forked processes, each task once the tasks it comes after are finished."""
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-
-    waiting = list(tasks)
-    running: dict = {}
-    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)),
-                             mp_context=multiprocessing.get_context("fork")) as pool:
-        finished_groups: set[int] = set()
-        while waiting or running:
-            for task in [t for t in waiting if set(t.after) <= finished_groups]:
-                waiting.remove(task)
-                running[pool.submit(_fine, ready(task))] = task.group
-            complete, _ = wait(running, return_when=FIRST_COMPLETED)
-            for future in sorted(complete, key=lambda f: running[f]):
-                g = running.pop(future)
-                finished(g, future.result())
-                finished_groups.add(g)
+def _within_reach(compiled, candidates: list[int], final: np.ndarray, region: np.ndarray, margin: float) -> list[int]:
+    """Those of ``candidates`` (instances placed where ``final`` says) whose bands come within ``margin`` of the
+    region (:func:`_regions`) of some member in a keyframe, with what they hang on (a sitter's chair)."""
+    out: set[int] = set()
+    for i in candidates:
+        for k in np.flatnonzero(compiled.present[:, i]).tolist():
+            boxes = region[k][~np.isnan(region[k, :, 0])]
+            if not len(boxes):
+                continue
+            x, y = final[k, i, X], final[k, i, Y]
+            gap = np.hypot(np.maximum(np.maximum(boxes[:, 0] - x, x - boxes[:, 2]), 0.0),
+                           np.maximum(np.maximum(boxes[:, 1] - y, y - boxes[:, 3]), 0.0))
+            if (gap <= band_reach(compiled.category(k, i)) + margin + 1e-6).any():
+                out.add(i)
+                break
+    parents: dict[int, set[int]] = {}
+    index = {node_id: i for i, node_id in enumerate(compiled.instances)}
+    for a in compiled.attachments:
+        parents.setdefault(index[a.child], set()).add(index[a.parent])
+    allowed = set(candidates)
+    stack = list(out)
+    while stack:  # an attachment's parent comes with its child
+        for parent in parents.get(stack.pop(), ()):
+            if parent in allowed and parent not in out:
+                out.add(parent)
+                stack.append(parent)
+    return sorted(out)
 
 
 def _fine(task: _FineTask):

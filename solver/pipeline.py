@@ -7,8 +7,6 @@ is not an error: the result is the best effort, and the report says what is unme
 
 from __future__ import annotations
 
-import multiprocessing
-import os
 import time
 from dataclasses import dataclass, field
 
@@ -17,10 +15,10 @@ import numpy as np
 from constraints.compiler import CompiledConstraints, ConstraintInstance
 from snippet.model import Snippet
 from snippet.state import HEAD, YAW, X, Y, Z, pose_from_row, pose_row
-from solver.backends import Callback, Progress, StageResult, get_backend, normalise_rng
+from solver.backends import Callback, StageResult, get_backend, normalise_rng
 from solver.decompose import independent_groups
 from solver.errors import SolverError
-from solver.problem import COLLISION_TOLERANCE, STAGE_2D, STAGE_3D, Problem, band_reach
+from solver.problem import COLLISION_TOLERANCE, STAGE_2D, STAGE_3D, Problem
 from solver.reach import unreachable
 
 DEFAULT_ITERATIONS = 2000
@@ -130,7 +128,7 @@ def _solve(problem: Problem, solver, stages: int, iterations: int, rng,
 def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stages: int = 2, seed: int | None = 0,
                 iterations: int | None = None, options: dict | None = None,
                 callback: Callback | None = None, label: str = "", source: str | None = None,
-                pinned=None, decompose: bool | None = None, workers: int | None = None) -> Instantiation:
+                pinned=None, decompose: bool | None = None) -> Instantiation:
     """Place and pose every instance of every keyframe.
 
     ``pinned``: poses that stay exactly as given (real instances, section 7.4; the player's character,
@@ -144,9 +142,6 @@ def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stage
     they were put, so that it keeps clear of them; None does so for a snippet of at least
     :data:`DECOMPOSE_FROM` constraints with no pins, where one solve of everything would share one budget
     among them all. The verdict (report, collisions, cost) is always the whole snippet's.
-
-    ``workers``: processes that solve the groups' fine stages side by side where they cannot meet (see
-    :func:`_solve_groups`); None: one per core this process may use. The output is the same for any number.
 
     A solve that leaves a character standing where no way leads from its pose before or after
     (:func:`solver.reach.unreachable`: a waiter in a pocket between a table, its chairs and the wall) is done
@@ -168,7 +163,7 @@ def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stage
         decompose = len(groups) > 1 and sum(len(g.instances) for g in compiled.groups) >= DECOMPOSE_FROM
     if decompose and len(groups) > 1:
         results, state, supports, fun, collisions = _solve_groups(compiled, groups, solver, stages, iterations, rng,
-                                                                  callback, _workers(workers))
+                                                                  callback)
     else:
         problem = Problem(compiled, pinned=pins)
         results, best, _ = _solve(problem, solver, stages, budget(problem, iterations), rng, callback)
@@ -192,21 +187,8 @@ def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stage
                          seed if isinstance(seed, int) else None, stages, supports)
 
 
-def _workers(workers: int | None) -> int:
-    """The processes :func:`_solve_groups` may use: ``workers``, or one per core this process may run on; 1 where
-    processes cannot be forked (the workers inherit the compiled snippet rather than receive it: its closures do
-    not pickle)."""
-    if workers is not None and workers < 1:
-        raise SolverError(f"workers must be at least 1, not {workers}")
-    if "fork" not in multiprocessing.get_all_start_methods():
-        return 1
-    if workers is None:
-        workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-    return workers
-
-
 def _solve_groups(compiled: CompiledConstraints, groups: list[list[int]], solver, stages: int,
-                  iterations: int | None, rng, callback, workers: int = 1):
+                  iterations: int | None, rng, callback):
     """Each independent group solved on its own, in order (the one with the room's centre furniture first, which
     anchors the room), with every instance of the groups before it pinned where it was put and only the pairs
     that a move of its own can change (:class:`Problem` without ``fixed_pairs``). Then each group with a walker
@@ -214,14 +196,7 @@ def _solve_groups(compiled: CompiledConstraints, groups: list[list[int]], solver
     :data:`RESOLVES` times, keeping the solve with the fewest such walks. Returns every solve's stage results, the
     whole snippet's state ``(F, N, 5)``, what each surface-bound item rests on, the sum of the kept solves' final
     costs and their collisions: every pair of instances that may collide is a pair of one solve (the later group's,
-    or the one solved again), so no problem of the whole snippet is built.
-
-    Two stages: the coarse stages run in order, each among the coarse results of the groups before it. Each fine
-    stage keeps within :data:`NEAR` of its coarse result (the first group's, which anchors the room, excepted), so
-    a group's fine stage can meet only the earlier groups whose regions come within reach of its own
-    (:func:`_regions`): it is solved among their fine results alone, after them, and groups that cannot meet are
-    solved side by side by ``workers`` processes. Each group draws from a random stream of its own (the first from
-    ``rng`` itself, as it would alone), so the result is the same whichever process solves it and in what order."""
+    or the one solved again), so no problem of the whole snippet is built."""
     spec, cats = compiled.spec, compiled.categories
     centre = next((i for i, c in enumerate(cats) if c.kind == "furniture" and c.name == spec.center), None)
     groups = sorted(groups, key=lambda members: (centre not in members, members[0]))
@@ -230,17 +205,14 @@ def _solve_groups(compiled: CompiledConstraints, groups: list[list[int]], solver
     supports: list[dict[str, str]] = [{} for _ in range(F)]
     results: list[StageResult] = []
     kept: list[tuple[float, list[Collision], list[dict[str, str]]]] = []  # per group: cost, collisions, supports
-    streams = [rng, *rng.spawn(len(groups))]  # group g > 0 draws from streams[g]; solves again from streams[-1]
 
-    def pins_of(placed, where: np.ndarray):
-        return {(k, compiled.instances[i]): tuple(float(where[k, i, c]) for c in (X, Y, Z, YAW, HEAD))
-                for i in placed for k in range(F) if compiled.present[k, i]}
-
-    def solve(members: list[int], placed: list[int], stream):
+    def solve(members: list[int], placed: list[int]):
         """The constraints of ``members`` solved with ``placed`` pinned (the two may share the centre furniture):
         the stage results, the ids solved and their state, the cost, the collisions, the supports."""
         ids = sorted(set(placed) | set(members))
-        problem = Problem(compiled.subset(ids, members), pinned=pins_of(placed, state), fixed_pairs=False)
+        pins = {(k, compiled.instances[i]): tuple(float(state[k, i, c]) for c in (X, Y, Z, YAW, HEAD))
+                for i in placed for k in range(F) if compiled.present[k, i]}
+        problem = Problem(compiled.subset(ids, members), pinned=pins, fixed_pairs=False)
 
         def near(whole: Problem, coarse: StageResult) -> Problem:
             """The fine stage's problem: each position of the group within ``NEAR`` of where the coarse stage put
@@ -250,33 +222,23 @@ def _solve_groups(compiled: CompiledConstraints, groups: list[list[int]], solver
                 return whole
             return whole.confine(coarse.x, NEAR)
 
-        stage_results, best, used = _solve(problem, solver, stages, budget(problem, iterations), stream, callback,
+        stage_results, best, used = _solve(problem, solver, stages, budget(problem, iterations), rng, callback,
                                            fine=near)
         solved = used.decode(best[None])[0]
         return (stage_results, ids, solved, float(used.cost(best[None], 1.0, STAGE_3D)[0]),
                 find_collisions(used, solved), used.supports(best))
 
-    def write(ids: list[int], solved: np.ndarray, only=None) -> None:
-        if only is not None:  # the columns of ``only`` among ``ids``
-            solved = solved[:, [ids.index(i) for i in only]]
-            ids = only
+    def write(ids: list[int], solved: np.ndarray) -> None:
         columns = np.asarray(ids, dtype=np.intp)
         state[:, columns] = np.where(compiled.present[:, columns, None], solved, 0.0)
 
-    if stages == 2:
-        for fun, collisions, rests, stage_results, ids, solved in _coarse_then_fine(
-                compiled, groups, solver, iterations, streams, callback, workers, pins_of):
-            results += stage_results
-            kept.append((fun, collisions, rests))
-            write(ids, solved, groups[len(kept) - 1])
-    else:  # one stage: each group in turn among the results of the groups before it
-        placed: list[int] = []
-        for g, members in enumerate(groups):
-            stage_results, ids, solved, fun, collisions, rests = solve(members, placed, streams[g])
-            results += stage_results
-            write(ids, solved)
-            kept.append((fun, collisions, rests))
-            placed += members
+    placed: list[int] = []
+    for members in groups:
+        stage_results, ids, solved, fun, collisions, rests = solve(members, placed)
+        results += stage_results
+        write(ids, solved)
+        kept.append((fun, collisions, rests))
+        placed += members
     blocked = unreachable(compiled, state)
     owner = {i: g for g, members in enumerate(groups) for i in members}
     for g in sorted({owner[b.instance] for b in blocked}):
@@ -287,7 +249,7 @@ def _solve_groups(compiled: CompiledConstraints, groups: list[list[int]], solver
         count = sum(b.instance in mine for b in blocked)
         for _ in range(RESOLVES):
             previous = state.copy()
-            stage_results, ids, solved, fun, collisions, rests = solve(members, others, streams[-1])
+            stage_results, ids, solved, fun, collisions, rests = solve(members, others)
             results += stage_results
             write(ids, solved)
             still = unreachable(compiled, state)
@@ -310,204 +272,6 @@ def _solve_groups(compiled: CompiledConstraints, groups: list[list[int]], solver
     collisions = [c for _, group_collisions, _ in kept for c in group_collisions]
     collisions.sort(key=lambda c: (c.frame, *sorted((order[c.a], order[c.b]))))
     return results, state, supports, sum(fun for fun, _, _ in kept), collisions
-
-
-@dataclass
-class _FineTask:
-    """What one group's fine stage needs, all of it picklable (:func:`_fine`): its members, the earlier groups
-    whose regions reach its own and the ids of the problem (members and those neighbours), the neighbours' pins, its
-    coarse result, its budget and its random stream."""
-
-    group: int
-    members: list[int]
-    ids: list[int]
-    pins: dict
-    coarse_x: np.ndarray
-    population: np.ndarray
-    iterations: int
-    rng: np.random.Generator
-    confine: bool  # within NEAR of the coarse result, among pinned neighbours (every group but the first)
-    after: list[int]  # the earlier groups it can meet, whose fine results it is solved among
-    layout: list[tuple]  # the coarse problem's parameters (role, bounds), which the fine problem's must be
-
-
-_SHARED: dict = {}  # the compiled snippet and the backend, for the forked workers of _coarse_then_fine
-
-
-def _coarse_then_fine(compiled, groups, solver, iterations, streams, callback, workers, pins_of):
-    """The two-stage solve of :func:`_solve_groups`: yields, per group in order, (final cost, collisions, supports,
-    stage results, ids of its problem, their state). With more than one worker the coarse stages go on here while
-    the fine stages whose earlier neighbours are finished run in forked processes."""
-    F, N = compiled.n_frames, len(compiled.instances)
-    margin = compiled.spec.passage_width()
-    coarse_state, final = np.zeros((F, N, 5)), np.zeros((F, N, 5))
-    coarse_results: list[StageResult] = []
-    regions: list[np.ndarray] = []
-    done: dict[int, tuple] = {}
-    waiting: list[_FineTask] = []
-
-    def ready(task: _FineTask) -> _FineTask:
-        """The task, with the instances of its earlier neighbours that can meet its region pinned where their fine
-        stages put them (the others cannot meet it: their pairs cost nothing at any state it may take)."""
-        near = _within_reach(compiled, [i for h in task.after for i in groups[h]], final, regions[task.group], margin)
-        task.ids = sorted(set(near) | set(task.members))
-        task.pins = pins_of(near, final)
-        return task
-
-    def finished(g: int, outcome) -> None:
-        done[g] = outcome
-        stage_results, ids, solved = outcome[3], outcome[4], outcome[5]
-        mine = [ids.index(i) for i in groups[g]]
-        final[:, groups[g]] = np.where(compiled.present[:, groups[g], None], solved[:, mine], 0.0)
-        if callback is not None and workers > 1:  # (a worker's own progress is not seen)
-            last = stage_results[-1]
-            callback(Progress(STAGE_3D, last.nit, last.nit, last.fun))
-
-    def startable() -> list[_FineTask]:
-        out = [t for t in waiting if all(h in done for h in t.after)]
-        for t in out:
-            waiting.remove(t)
-        return out
-
-    _SHARED.update(compiled=compiled, solver=solver, callback=callback if workers == 1 else None)
-    pool = None
-    running: dict = {}
-    if workers > 1:
-        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"))
-
-    def collect(block: bool) -> None:
-        """Finished fine stages taken in (at least one of those running, with ``block``), in group order."""
-        if not running:
-            return
-        complete, _ = wait(running, timeout=None if block else 0, return_when=FIRST_COMPLETED)
-        for future in sorted(complete, key=lambda f: running[f]):
-            finished(running.pop(future), future.result())
-
-    try:
-        placed: list[int] = []
-        for g, members in enumerate(groups):  # the coarse stages, in order, each among the earlier coarse results
-            ids = sorted(set(placed) | set(members))
-            problem = Problem(compiled.subset(ids, members), pinned=pins_of(placed, coarse_state), fixed_pairs=False)
-            n = budget(problem, iterations)
-            n2 = max(int(n * SHARE_2D), 1)
-            coarse = solver.minimize(problem, STAGE_2D, iterations=n2, rng=streams[g], lambda_start=2.0,
-                                     callback=callback)
-            coarse_results.append(coarse)
-            solved = problem.decode(coarse.x[None])[0]
-            mine = [ids.index(i) for i in members]
-            coarse_state[:, members] = np.where(compiled.present[:, members, None], solved[:, mine], 0.0)
-            regions.append(_regions(problem, members, ids, coarse.x, NEAR if placed else None))
-            # the fine stage meets only the earlier groups whose regions come within reach of its own
-            after = [h for h in range(g) if _meet(regions[h], regions[g], margin)]
-            waiting.append(_FineTask(g, members, [], {}, coarse.x, coarse.population, n - n2, streams[g],
-                                     bool(placed), after, [(d.role, d.lo, d.hi) for d in problem.dims]))
-            placed += members
-            if pool is not None:  # what can start now, while the next coarse stage is solved here
-                collect(block=False)
-                for task in startable():
-                    running[pool.submit(_fine, ready(task))] = task.group
-        while waiting or running:
-            if pool is None:
-                for task in startable():  # in order: every group's earlier neighbours before it
-                    finished(task.group, _fine(ready(task)))
-                continue
-            for task in startable():
-                running[pool.submit(_fine, ready(task))] = task.group
-            collect(block=True)
-    finally:
-        if pool is not None:
-            pool.shutdown(cancel_futures=True)
-        _SHARED.clear()
-    for g in range(len(groups)):
-        fun, collisions, rests, stage_results, ids, solved = done[g]
-        yield fun, collisions, rests, [coarse_results[g], *stage_results], ids, solved
-
-
-def _within_reach(compiled, candidates: list[int], final: np.ndarray, region: np.ndarray, margin: float) -> list[int]:
-    """Those of ``candidates`` (instances placed where ``final`` says) whose bands come within ``margin`` of the
-    region (:func:`_regions`) of some member in a keyframe, with what they hang on (a sitter's chair)."""
-    out: set[int] = set()
-    for i in candidates:
-        for k in np.flatnonzero(compiled.present[:, i]).tolist():
-            boxes = region[k][~np.isnan(region[k, :, 0])]
-            if not len(boxes):
-                continue
-            x, y = final[k, i, X], final[k, i, Y]
-            gap = np.hypot(np.maximum(np.maximum(boxes[:, 0] - x, x - boxes[:, 2]), 0.0),
-                           np.maximum(np.maximum(boxes[:, 1] - y, y - boxes[:, 3]), 0.0))
-            if (gap <= band_reach(compiled.category(k, i)) + margin + 1e-6).any():
-                out.add(i)
-                break
-    parents: dict[int, set[int]] = {}
-    index = {node_id: i for i, node_id in enumerate(compiled.instances)}
-    for a in compiled.attachments:
-        parents.setdefault(index[a.child], set()).add(index[a.parent])
-    allowed = set(candidates)
-    stack = list(out)
-    while stack:  # an attachment's parent comes with its child
-        for parent in parents.get(stack.pop(), ()):
-            if parent in allowed and parent not in out:
-                out.add(parent)
-                stack.append(parent)
-    return sorted(out)
-
-
-def _fine(task: _FineTask):
-    """One group's fine stage and polish, among the fine results of the earlier groups it can meet (``task.pins``):
-    (final cost, collisions, supports, its stage results, the ids of its problem, their state)."""
-    compiled, solver, callback = _SHARED["compiled"], _SHARED["solver"], _SHARED["callback"]
-    problem = Problem(compiled.subset(task.ids, task.members), pinned=task.pins, fixed_pairs=False, anchored=False) \
-        if task.confine else Problem(compiled.subset(task.ids, task.members), fixed_pairs=False)
-    if [(d.role, d.lo, d.hi) for d in problem.dims] != task.layout:  # (the same instances move, within the same room)
-        raise SolverError(f"group {task.group}: its fine problem's parameters are not its coarse problem's")
-    if task.confine:
-        problem = problem.confine(task.coarse_x, NEAR)
-    population = problem.clip(task.population)
-    start = problem.orient_greedily(population)
-    fine = solver.minimize(problem, STAGE_3D, iterations=task.iterations, rng=task.rng, x0=start, lambda_start=1.0,
-                           callback=callback)
-    best = fine.x if fine.extra.get("finished") else problem.finish(fine.x)
-    solved = problem.decode(best[None])[0]
-    return (float(problem.cost(best[None], 1.0, STAGE_3D)[0]), find_collisions(problem, solved),
-            problem.supports(best), [fine], task.ids, solved)
-
-
-def _regions(problem: Problem, members: list[int], ids: list[int], x: np.ndarray, near: float | None) -> np.ndarray:
-    """``(F, M, 4)``: per keyframe and member, the box (x0, y0, x1, y1) that its bands keep within while each position
-    keeps within ``near`` of its value in ``x`` (Problem.confine); infinite where that is not known (an item that may
-    rest on several tops) or where nothing is confined (``near`` None); nan where the member is not in the
-    keyframe."""
-    F = problem.n_frames
-    out = np.tile(np.array([-np.inf, -np.inf, np.inf, np.inf]), (F, len(members), 1))
-    if near is None:
-        return out
-    for m, i in enumerate(members):
-        at = ids.index(i)
-        for k in range(F):
-            if not problem.compiled.present[k, at]:
-                out[k, m] = np.nan  # absent: meets nothing
-                continue
-            found = problem._box(k, at, x, near)
-            if found is None:
-                continue
-            (x0, y0, x1, y1), extra = found
-            reach = band_reach(problem.compiled.category(k, at)) + extra
-            out[k, m] = (x0 - reach, y0 - reach, x1 + reach, y1 + reach)
-    return out
-
-
-def _meet(a: np.ndarray, b: np.ndarray, margin: float) -> bool:
-    """Whether two groups' regions (:func:`_regions`) come within ``margin`` of each other in some keyframe (a
-    passage's width: two fixtures nearer than that cost, even apart)."""
-    for k in range(a.shape[0]):
-        boxes_a, boxes_b = a[k][~np.isnan(a[k, :, 0])][:, None], b[k][~np.isnan(b[k, :, 0])][None, :]
-        apart = ((boxes_a[..., 0] - boxes_b[..., 2] > margin) | (boxes_b[..., 0] - boxes_a[..., 2] > margin)
-                 | (boxes_a[..., 1] - boxes_b[..., 3] > margin) | (boxes_b[..., 1] - boxes_a[..., 3] > margin))
-        if not apart.all():
-            return True
-    return False
 
 
 def pin_rows(compiled: CompiledConstraints, pinned) -> dict[tuple[int, str], tuple[float, ...]]:

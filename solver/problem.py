@@ -134,12 +134,10 @@ class Problem:
 
     def __init__(self, compiled: CompiledConstraints, *, collision_weight: float = COLLISION_WEIGHT,
                  prune: bool = True, pinned: dict[tuple[int, str], tuple[float, ...]] | None = None,
-                 fixed_pairs: bool = True, anchored: bool = True):
+                 fixed_pairs: bool = True):
         """``pinned``: ``(keyframe, instance id) -> (x, y, z, yaw, head)``, poses that stay as given. Without
         ``fixed_pairs`` the colliders of two pinned instances are left out: no move changes them (the groups
-        placed before the one being solved, :mod:`solver.decompose`, need only be kept clear of). Without
-        ``anchored`` no centre furniture is fixed even where nothing is pinned (a group's fine stage among only
-        the neighbours it can meet, where its coarse stage has placed it already: :mod:`solver.pipeline`)."""
+        placed before the one being solved, :mod:`solver.decompose`, need only be kept clear of)."""
         self.compiled = compiled
         self.collision_weight = collision_weight
         self.fixed_pairs = fixed_pairs
@@ -177,8 +175,8 @@ class Problem:
         # that no constraint places in the room (the walls hold such pieces in place)
         centre = None
         for i, c in enumerate(cats):
-            if anchored and not self.pinned and c.kind == "furniture" and (
-                    c.name == spec.center if spec.center is not None else not self.walled[i]):
+            if not self.pinned and c.kind == "furniture" and (c.name == spec.center if spec.center is not None
+                                                              else not self.walled[i]):
                 centre = i
                 break
         self.centre = centre

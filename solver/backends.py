@@ -427,11 +427,13 @@ class SimulatedAnnealing(Backend):
     :meth:`Problem.polish`) on the variables of its unmet terms only, and the worst chain continues from
     the result if it is better: the last few degrees and centimetres are where random moves are slowest.
 
-    The budget rule (early stop): in the fine stage's final phase, every ``finish_every`` iterations, the best
-    state gets the pipeline's whole polish (:meth:`Problem.finish`) where it has fewer unmet terms than at the
-    last such try; where the polished state meets every term, the stage stops there (``stop_reason`` "met") and
-    returns it, marked ``extra["finished"]`` so that the pipeline does not polish it again. The annealing goes on
-    lowering a cost whose terms are all met long before the budget is spent; the polish meets the last few.
+    The budget rule (early stop): in the fine stage's final phase, after ``finish_every`` iterations and then
+    after twice as many as at the last try (200, 400, 800, ...), the best state gets the pipeline's whole polish
+    (:meth:`Problem.finish`) where it has fewer unmet terms than at the last try; where the polished state meets
+    every term, the stage stops there (``stop_reason`` "met") and returns it, marked ``extra["finished"]`` so
+    that the pipeline does not polish it again. The annealing goes on lowering a cost whose terms are all met
+    long before the budget is spent; the polish meets the last few. (A try costs about as much as a few hundred
+    iterations of a large problem: hence the doubling.)
     """
 
     name = "anneal"
@@ -500,7 +502,7 @@ class SimulatedAnnealing(Backend):
             best_x, best_c, best_t = X[j].copy(), float(C[j]), T[j].copy()
         checked = math.inf  # the best cost at the last convergence check
         polish_every, polished = int(o["polish_every"]), 0
-        finish_every, finish_unmet, finished = int(o["finish_every"]), len(tolerance) + 1, False
+        finish_at, finish_unmet, finished = int(o["finish_every"]), len(tolerance) + 1, False
         history = np.empty(iterations)
         stop = "budget"
         metropolis = Metropolis(t_start)  # Eq. 8-9 at the current temperature
@@ -591,11 +593,10 @@ class SimulatedAnnealing(Backend):
                         if not (terms > tolerance).any():
                             stop = "converged"
                             break
-            if (finish_every and stage != STAGE_2D and best_x is not None and nit % finish_every == 0
-                    and nit < iterations):
+            if finish_at and stage != STAGE_2D and best_x is not None and nit >= finish_at and nit < iterations:
                 unmet = int((best_t > tolerance).sum())
                 if unmet < finish_unmet:  # fewer unmet terms than at the last try: polish it all (budget rule)
-                    finish_unmet = unmet
+                    finish_unmet, finish_at = unmet, 2 * nit
                     x = problem.finish(best_x)
                     terms = problem.term_costs(problem.decode(x[None]), 1.0, stage, weighted=False)[0]
                     nfev += 2 * problem.polish_evaluations() + 1

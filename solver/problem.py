@@ -381,7 +381,7 @@ class Problem:
         """How far from its position an instance's bands reach in keyframe k, with the bands of what hangs on
         it (a sitter, the items in its hands: a held bag must not poke through a wall either)."""
         own = self.compiled.category(k, i)  # lying on a bed: its lying body
-        out = band_reach(own)
+        out = _band_reach(own)
         for (frame, child), a in self._attach.items():
             if frame != k or self.index[a.parent] != i or a.free or a.anchor in ("top", "floor", "under"):
                 continue
@@ -701,7 +701,7 @@ class Problem:
             if var.kind not in ("attached", "surface") or len(parents) != 1:
                 return None
             i = parents[0]
-            extra += band_reach(self.compiled.category(k, i)) + 0.5
+            extra += _band_reach(self.compiled.category(k, i)) + 0.5
 
     # -- colliders -----------------------------------------------------------------------------------------
 
@@ -1813,7 +1813,7 @@ def wall_poses(category, segments: np.ndarray, normals: np.ndarray, piece: np.nd
     return x, y, (yaw + np.pi) % (2 * np.pi) - np.pi
 
 
-def band_reach(category) -> float:
+def _band_reach(category) -> float:
     """The radius around an instance's position that holds its footprint and every band's."""
     out = category.radius
     for band in category.bands:

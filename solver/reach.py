@@ -20,7 +20,9 @@ asks only that a walk go no deeper than the keyframes it joins. The walk is poss
 its centre is nearer an obstacle than the inflation less the check's tolerance: a way that squeezes 1.6 cm past
 a chair's back is no way, as the check sees it).
 
-Deterministic and cheap: a few hundred small array operations per transition, one labelling per walk.
+Deterministic and cheap: a few hundred small array operations per transition, one labelling per walk; and none
+where the straight way between the two ends keeps clear of every inflated obstacle and of the walls by two cells
+(the cells that way crosses are then free, and they join its ends).
 """
 
 from __future__ import annotations
@@ -80,6 +82,7 @@ class _Grid:
         self.bounds = (x0, y0, x1, y1)
         room = compiled.spec.room
         self.floor = np.ones((self.nx, self.ny), dtype=bool)
+        self.shaped = room.shaped
         if room.shaped:  # an outline's notches are no floor
             from shapely import contains_xy
             from shapely.geometry import Polygon
@@ -111,6 +114,48 @@ def _distance(grid: _Grid, window, shape, pose) -> np.ndarray:
         return np.maximum(np.hypot(dx, dy) - hx, 0.0)
     lx, ly = np.abs(c * dx + s * dy) - hx, np.abs(-s * dx + c * dy) - hy
     return np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0))
+
+
+def _segment_distance(shape, pose, a: tuple[float, float], b: tuple[float, float]) -> float:
+    """The least distance from the segment a-b to a band footprint ``shape`` posed at ``pose``: 0 where they meet."""
+    kind, ox, oy, hx, hy = shape[:5]
+    x, y, yaw = pose
+    c, s = np.cos(yaw), np.sin(yaw)
+    cx, cy = x + c * ox - s * oy, y + s * ox + c * oy
+    # the segment in the footprint's own frame
+    (ax, ay), (bx, by) = ((c * (px - cx) + s * (py - cy), -s * (px - cx) + c * (py - cy)) for px, py in (a, b))
+    if kind == CIRCLE:
+        return max(_to_segment(0.0, 0.0, ax, ay, bx, by) - hx, 0.0)
+    if _crosses_box(ax, ay, bx, by, hx, hy):
+        return 0.0
+    ends = min(float(np.hypot(max(abs(px) - hx, 0.0), max(abs(py) - hy, 0.0))) for px, py in ((ax, ay), (bx, by)))
+    corners = min(_to_segment(u * hx, v * hy, ax, ay, bx, by) for u in (-1.0, 1.0) for v in (-1.0, 1.0))
+    return min(ends, corners)
+
+
+def _to_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
+    dx, dy = bx - ax, by - ay
+    length = dx * dx + dy * dy
+    t = 0.0 if length <= 0.0 else min(max(((px - ax) * dx + (py - ay) * dy) / length, 0.0), 1.0)
+    return float(np.hypot(px - (ax + t * dx), py - (ay + t * dy)))
+
+
+def _crosses_box(ax: float, ay: float, bx: float, by: float, hx: float, hy: float) -> bool:
+    """Whether the segment a-b meets the box [-hx, hx] x [-hy, hy] (Liang-Barsky clipping)."""
+    t0, t1 = 0.0, 1.0
+    for p, q in ((-(bx - ax), ax + hx), (bx - ax, hx - ax), (-(by - ay), ay + hy), (by - ay, hy - ay)):
+        if p == 0.0:
+            if q < 0.0:
+                return False
+            continue
+        t = q / p
+        if p < 0.0:
+            t0 = max(t0, t)
+        else:
+            t1 = min(t1, t)
+        if t0 > t1:
+            return False
+    return True
 
 
 def _point_distance(shape, pose, px: float, py: float) -> float:
@@ -178,18 +223,25 @@ def _walkable(grid: _Grid, compiled, state, k: int, i: int, bands, torsos) -> bo
     for x, y, radius, low, high, _ in torsos:
         if min(base + t_high, high) - max(base + t_low, low) > 1e-3:
             obstacles.append(((CIRCLE, 0.0, 0.0, radius, radius), (x, y, 0.0), torso + float(np.hypot(ox, oy))))
+    inflated = []
     for shape, pose, inflation in obstacles:
         # no deeper than either end already is: the ends' own distance bounds the inflation
         near = min(_point_distance(shape, pose, px, py) for px, py in ends)
         inflation = min(inflation, near) - slack
-        if inflation <= 0:
-            continue
-        window = grid.window(pose[0], pose[1], inflation + shape[3] + shape[4] + float(np.hypot(shape[1], shape[2])))
-        blocked[window] |= _distance(grid, window, shape, pose) < inflation
-    # the walls: the position keeps the walker's reach inside the room (as the solver's bounds do), less the slack
+        if inflation > 0:
+            inflated.append((shape, pose, inflation))
     reach = max(r for r, _, _ in own)
     x0, y0, x1, y1 = grid.bounds
     margin = reach - slack
+    clear = 2.0 * grid.resolution  # the cells the straight way crosses have their centres this near it, and less
+    if not grid.shaped and all(x0 + margin + clear <= px <= x1 - margin - clear
+                               and y0 + margin + clear <= py <= y1 - margin - clear for px, py in ends) \
+            and all(_segment_distance(shape, pose, *ends) >= inflation + clear for shape, pose, inflation in inflated):
+        return True  # the straight way is clear
+    for shape, pose, inflation in inflated:
+        window = grid.window(pose[0], pose[1], inflation + shape[3] + shape[4] + float(np.hypot(shape[1], shape[2])))
+        blocked[window] |= _distance(grid, window, shape, pose) < inflation
+    # the walls: the position keeps the walker's reach inside the room (as the solver's bounds do), less the slack
     blocked[(grid.xs < x0 + margin) | (grid.xs > x1 - margin), :] = True
     blocked[:, (grid.ys < y0 + margin) | (grid.ys > y1 - margin)] = True
     blocked |= ~grid.floor

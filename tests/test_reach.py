@@ -9,6 +9,7 @@ from dsl.spec import load_spec
 from snippet.model import KeyframeDescription
 from snippet.resources import shipped_spec
 from snippet.state import YAW, X, Y
+from solver.colliders import CIRCLE
 from solver.reach import unreachable
 
 RESTAURANT = load_spec(shipped_spec("restaurant"))  # an 8 m by 6 m room: x in [-4, 4]
@@ -49,3 +50,41 @@ def test_who_stands_still_or_barely_shifts_walks_nowhere(moved):
 def test_a_walker_out_of_the_pocket_is_as_stuck_as_one_walking_in():
     compiled, state, w = walk(["north", "south", "west"], start=(3.6, 0.0), end=(-2.0, 1.0))
     assert [b.instance for b in unreachable(compiled, state)] == [w]
+
+
+def test_a_clear_straight_way_says_what_the_grid_says(monkeypatch):
+    """The shortcut (a straight way clear of every inflated obstacle by two cells) never says walkable where the
+    grid's labelling says not: random walks among the pocket's tables, with the shortcut and without it."""
+    from solver import reach
+
+    rng = np.random.default_rng(7)
+    compiled, state, w = walk(["north", "south", "west"])
+    states = []
+    for _ in range(40):
+        s = state.copy()
+        s[0, w, [X, Y]] = rng.uniform([-3.6, -2.6], [3.8, 2.6])
+        s[1, w, [X, Y]] = rng.uniform([-3.6, -2.6], [3.8, 2.6])
+        states.append(s)
+    fast = [unreachable(compiled, s) for s in states]
+    calls = []
+
+    def never_clear(*args):
+        calls.append(args)
+        return 0.0
+    monkeypatch.setattr(reach, "_segment_distance", never_clear)
+    assert [unreachable(compiled, s) for s in states] == fast
+    assert calls  # the shortcut was asked, and answered with the grid
+    assert sum(not f for f in fast) > 5 and sum(bool(f) for f in fast) > 0  # both verdicts were tested
+
+
+def test_the_distance_from_a_segment_to_a_box_and_a_circle():
+    from solver.colliders import BOX
+    from solver.reach import _segment_distance
+
+    box = (BOX, 0.0, 0.0, 1.0, 0.5)  # 2 m by 1 m, at the origin unturned
+    assert _segment_distance(box, (0.0, 0.0, 0.0), (-3.0, 0.0), (3.0, 0.0)) == 0.0  # straight through
+    assert _segment_distance(box, (0.0, 0.0, 0.0), (-3.0, 1.5), (3.0, 1.5)) == pytest.approx(1.0)  # passing by
+    assert _segment_distance(box, (0.0, 0.0, 0.0), (2.0, 2.0), (3.0, 3.0)) == pytest.approx(np.hypot(1.0, 1.5))
+    assert _segment_distance(box, (0.0, 0.0, np.pi / 2), (-3.0, 1.5), (3.0, 1.5)) == pytest.approx(0.5)  # turned
+    circle = (CIRCLE, 0.0, 0.0, 0.5, 0.5)
+    assert _segment_distance(circle, (1.0, 1.0, 0.0), (-2.0, 0.0), (2.0, 0.0)) == pytest.approx(0.5)

@@ -789,16 +789,17 @@ class Problem:
             return shapes[id(category)]
         for k in range(self.n_frames):
             ids = [i for i in range(self.n_instances) if self.compiled.present[k, i]]
+            signature_of = {i: self._signature(k, i) for i in ids}  # (asked for once per instance, not per pair)
             for x, i in enumerate(ids):
                 for j in ids[x + 1:]:
                     if not self.fixed_pairs and (k, i) in self.pinned and (k, j) in self.pinned:
                         continue
-                    if self._exempt(k, i, j):
-                        continue
-                    vi, vj = self.variables[self.var_of[k, i]], self.variables[self.var_of[k, j]]
-                    signature = (self._signature(k, i), self._signature(k, j))
+                    signature = (signature_of[i], signature_of[j])
                     if signature in seen:  # the same variables in an earlier keyframe: counted once, in both stages
                         continue
+                    if self._exempt(k, i, j):  # (after the look-up: a pair seen before was not exempt)
+                        continue
+                    vi, vj = self.variables[self.var_of[k, i]], self.variables[self.var_of[k, j]]
                     seen.add(signature)
                     # 2D: only placed roots (characters, furniture, loose items); items on surfaces are skipped
                     if self._placed_root(vi) and self._placed_root(vj):

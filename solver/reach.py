@@ -247,7 +247,38 @@ def _walkable(grid: _Grid, compiled, state, k: int, i: int, bands, torsos) -> bo
     blocked |= ~grid.floor
     a, b = grid.cell(*ends[0]), grid.cell(*ends[1])
     blocked[a] = blocked[b] = False
-    from scipy import ndimage  # (the solver's own dependency, loaded with the first walk looked at: not at start-up)
+    return connected(~blocked, a, b)
 
-    labels, _ = ndimage.label(~blocked)
-    return bool(labels[a] == labels[b])
+
+def connected(free: np.ndarray, a: tuple[int, int], b: tuple[int, int]) -> bool:
+    """Whether cells ``a`` and ``b`` of the boolean grid ``free`` ``(nx, ny)`` are in one 4-connected component of
+    its true cells (what a labelling says, as ``scipy.ndimage.label``'s default structure does; without scipy,
+    which takes 0.3 s to import): the free runs of each row, joined where runs of neighbouring rows share a
+    column, by union-find."""
+    if not (free[a] and free[b]):
+        return False
+    nx, ny = free.shape
+    width = ny + 1
+    edges = np.diff(np.pad(free.astype(np.int8), ((0, 0), (1, 1))), axis=1)
+    rows, starts = np.nonzero(edges == 1)  # row by row, left to right: each run's first cell and one past its last
+    _, stops = np.nonzero(edges == -1)
+    start_keys, stop_keys = rows * width + starts, rows * width + stops
+    # the runs of the next row that share a column with each run: a contiguous range of them
+    lo = np.searchsorted(stop_keys, (rows + 1) * width + starts, side="right")
+    hi = np.searchsorted(start_keys, (rows + 1) * width + stops, side="left")
+    parent = list(range(len(rows)))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+    for run, (first, last) in enumerate(zip(lo.tolist(), hi.tolist(), strict=True)):
+        for other in range(first, last):
+            x, y = find(run), find(other)
+            if x != y:
+                parent[max(x, y)] = min(x, y)
+
+    def run_of(cell: tuple[int, int]) -> int:
+        return int(np.searchsorted(start_keys, cell[0] * width + cell[1] + 1, side="left")) - 1
+    return find(run_of(a)) == find(run_of(b))

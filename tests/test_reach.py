@@ -88,3 +88,23 @@ def test_the_distance_from_a_segment_to_a_box_and_a_circle():
     assert _segment_distance(box, (0.0, 0.0, np.pi / 2), (-3.0, 1.5), (3.0, 1.5)) == pytest.approx(0.5)  # turned
     circle = (CIRCLE, 0.0, 0.0, 0.5, 0.5)
     assert _segment_distance(circle, (1.0, 1.0, 0.0), (-2.0, 0.0), (2.0, 0.0)) == pytest.approx(0.5)
+
+
+def test_connected_says_what_a_labelling_says():
+    from scipy import ndimage
+
+    from solver.reach import connected
+
+    rng = np.random.default_rng(3)
+    for density in (0.3, 0.45, 0.6):
+        for _ in range(20):
+            free = rng.random((23, 17)) > density
+            labels, _ = ndimage.label(free)
+            for _ in range(10):
+                a = (int(rng.integers(23)), int(rng.integers(17)))
+                b = (int(rng.integers(23)), int(rng.integers(17)))
+                expected = bool(free[a] and free[b] and labels[a] == labels[b])
+                assert connected(free, a, b) == expected
+    one = np.ones((5, 5), dtype=bool)
+    one[2, :] = False  # a wall across the rows: no way from one side to the other
+    assert not connected(one, (0, 0), (4, 4)) and connected(one, (0, 0), (1, 4))

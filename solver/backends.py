@@ -428,7 +428,8 @@ class SimulatedAnnealing(Backend):
     the result if it is better: the last few degrees and centimetres are where random moves are slowest.
 
     The budget rule (early stop): in the fine stage's final phase, after ``finish_every`` iterations and then
-    after twice as many as at the last try (200, 400, 800, ...), the best state gets the pipeline's whole polish
+    after ``finish_growth`` times as many as at the last try (200, 400, 800, ...; at least ``finish_every``
+    more), the best state gets the pipeline's whole polish
     (:meth:`Problem.finish`) where it has fewer unmet terms than at the last try; where the polished state meets
     every term, the stage stops there (``stop_reason`` "met") and returns it, marked ``extra["finished"]`` so
     that the pipeline does not polish it again. The annealing goes on lowering a cost whose terms are all met
@@ -440,7 +441,7 @@ class SimulatedAnnealing(Backend):
     defaults = {"chains": 16, "t_start": 0.5, "t_end": 1e-3, "phases": 3, "step": 0.35, "angle_step": 0.6,
                 "refine_t_start": 0.05, "refine_step": 0.1, "resample": 100, "guided": 0.3, "place": 0.25,
                 "carry": 0.5, "group": 0.2, "focus": 0.5, "tries": 3, "polish_every": 100,
-                "finish_every": 200}
+                "finish_every": 200, "finish_growth": 2.0}
 
     def minimize(self, problem, stage, *, iterations, rng, x0=None, lambda_start=1.0, callback=None):
         rng = normalise_rng(rng)
@@ -503,6 +504,7 @@ class SimulatedAnnealing(Backend):
         checked = math.inf  # the best cost at the last convergence check
         polish_every, polished = int(o["polish_every"]), 0
         finish_at, finish_unmet, finished = int(o["finish_every"]), len(tolerance) + 1, False
+        finish_at_least = finish_at
         history = np.empty(iterations)
         stop = "budget"
         metropolis = Metropolis(t_start)  # Eq. 8-9 at the current temperature
@@ -596,7 +598,8 @@ class SimulatedAnnealing(Backend):
             if finish_at and stage != STAGE_2D and best_x is not None and nit >= finish_at and nit < iterations:
                 unmet = int((best_t > tolerance).sum())
                 if unmet < finish_unmet:  # fewer unmet terms than at the last try: polish it all (budget rule)
-                    finish_unmet, finish_at = unmet, 2 * nit
+                    finish_unmet = unmet
+                    finish_at = max(nit + finish_at_least, int(o["finish_growth"] * nit))
                     x = problem.finish(best_x)
                     terms = problem.term_costs(problem.decode(x[None]), 1.0, stage, weighted=False)[0]
                     nfev += 2 * problem.polish_evaluations() + 1

@@ -428,20 +428,21 @@ class SimulatedAnnealing(Backend):
     the result if it is better: the last few degrees and centimetres are where random moves are slowest.
 
     The budget rule (early stop): in the fine stage's final phase, after ``finish_every`` iterations and then
-    after ``finish_growth`` times as many as at the last try (200, 400, 800, ...; at least ``finish_every``
-    more), the best state gets the pipeline's whole polish
+    ``finish_every`` more after the last try (or ``finish_growth`` times as many as at it, where that is more),
+    the best state gets the pipeline's whole polish
     (:meth:`Problem.finish`) where it has fewer unmet terms than at the last try; where the polished state meets
     every term, the stage stops there (``stop_reason`` "met") and returns it, marked ``extra["finished"]`` so
     that the pipeline does not polish it again. The annealing goes on lowering a cost whose terms are all met
     long before the budget is spent; the polish meets the last few. (A try costs about as much as a few hundred
-    iterations of a large problem: hence the doubling.)
+    iterations of a large problem; on the 10-table, 40-keyframe dinner service tries every 200 iterations cost
+    less and met more than tries after 200, 400, 800, ... iterations, measured side by side.)
     """
 
     name = "anneal"
     defaults = {"chains": 16, "t_start": 0.5, "t_end": 1e-3, "phases": 3, "step": 0.35, "angle_step": 0.6,
                 "refine_t_start": 0.05, "refine_step": 0.1, "resample": 100, "guided": 0.3, "place": 0.25,
                 "carry": 0.5, "group": 0.2, "focus": 0.5, "tries": 3, "polish_every": 100,
-                "finish_every": 200, "finish_growth": 2.0}
+                "finish_every": 200, "finish_growth": 1.0}
 
     def minimize(self, problem, stage, *, iterations, rng, x0=None, lambda_start=1.0, callback=None):
         rng = normalise_rng(rng)

@@ -30,8 +30,10 @@ apply in every transition, restricted or not: they are masks of the model, the s
 ``restrict=False`` samples the model's whole distribution (whose log-probability then equals the
 teacher-forced likelihood of the same decisions, which the tests use).
 
-Budgets are counts, never time: at most ``max_keyframes`` keyframes, and per module at most
-:data:`MAX_STEPS` decisions, so sampling always ends.
+Budgets are counts, never time: at most ``max_keyframes`` keyframes, at most :data:`MAX_NODES` nodes, and per
+module at most :data:`MAX_STEPS` decisions — in the two edge modules, :data:`STEPS_PER_NODE` per node of the graph
+where that is more (:func:`edge_budget`: a keyframe of 64 nodes may need more than 64 new edges, and a budget cut
+short of them left sitters without their seats while STOP was still barred) — so sampling always ends.
 """
 
 from __future__ import annotations
@@ -52,9 +54,22 @@ from generator.rules import DeleteState, RuleState, entry_barred, foreign_barred
 from generator.transitions import AddEdge, AddNode, Decision, DeleteEdge, DeleteNode
 from snippet.model import Edge, KeyframeDescription, Node
 
-MAX_STEPS = 64  # decisions per module per transition
+MAX_STEPS = 64  # decisions per module per transition (the edge modules: see edge_budget)
 MAX_NODES = 64  # nodes per keyframe
+# the edge modules' decisions per node where more than MAX_STEPS: the training data (both datasets) holds at most
+# 2.6 edges per node in a keyframe and adds at most 1.9 per node in a transition
+STEPS_PER_NODE = 4
 RETRIES = 10  # draws of a transition until its new nodes all arrived a learned way (restricted sampling)
+
+
+def edge_budget(nodes: int) -> int:
+    """The most decisions of an edge module (delete edges, add edges) on a graph of ``nodes`` nodes: the budget
+    grows with the graph, so it cuts only a module gone astray, never one short of what a large keyframe needs.
+
+    >>> edge_budget(10), edge_budget(16), edge_budget(64)
+    (64, 64, 256)
+    """
+    return max(MAX_STEPS, STEPS_PER_NODE * nodes)
 
 
 @dataclass
@@ -280,7 +295,7 @@ class Sampler:
             if delete_state is not None:
                 delete_state.remove(candidates[i])
             taken.append(d)
-        for _ in range(MAX_STEPS):
+        for _ in range(edge_budget(len(g.nodes))):
             if blocked[1:].all():
                 break
             mask = blocked
@@ -380,7 +395,7 @@ class Sampler:
             taken.append(d)
         arrived = [n for n in new_states if arrivals]
         unfit, by_node, changed = None, {}, set()  # restricted: candidates that do not fit (_fits), per end node
-        for _ in range(MAX_STEPS):
+        for _ in range(edge_budget(len(g.nodes))):
             mask = blocked.clone()
             if state is not None:  # the spec's rules (generator.rules), as in training
                 barred = state.barred_mask(candidates)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from generator import sampling
 from generator.dataset import read_dataset
 from generator.errors import GenerationError
 from generator.sampling import Sampler, generate
@@ -48,6 +49,37 @@ def test_max_keyframes_is_a_budget(tiny_model):
         result = generate(tiny_model.model, LABEL, rng=seed, max_keyframes=2)
         assert len(result.keyframes) <= 2
         assert result.stopped in ("terminated", "max keyframes")
+
+
+class _NoEdgeStop:
+    """The model, with the add-edges module's STOP never chosen: the module runs until its budget."""
+
+    def __init__(self, model):
+        self.model = model
+
+    def __getattr__(self, name):
+        return getattr(self.model, name)
+
+    def add_edge_scores(self, query, keys):
+        scores = self.model.add_edge_scores(query, keys).clone()
+        scores[..., 0] = -1e4
+        return scores
+
+
+@pytest.mark.parametrize("customers", [2, 9])
+def test_the_edge_modules_budget_grows_with_the_graph(tiny_model, monkeypatch, customers):
+    """A large keyframe may need more new edges than MAX_STEPS (a sitter per chair): the add-edges module may take
+    STEPS_PER_NODE decisions per node where that is more; a small graph keeps MAX_STEPS."""
+    monkeypatch.setattr(sampling, "MAX_STEPS", 6)
+    monkeypatch.setattr(sampling, "STEPS_PER_NODE", 1)
+    init = KeyframeDescription((Node("t", "table"), *(Node(f"c{i}", "customer") for i in range(customers))))
+    sampler = Sampler(tiny_model.model, LABEL, 0, restrict=False)  # OTHER open: candidates never run out
+    sampler.model = _NoEdgeStop(tiny_model.model)
+    result = sampler.sample(1, init=init)
+    nodes = len(result.keyframes[0].nodes)
+    added = [d for d in result.decisions[0] if isinstance(d, AddEdge)]
+    assert len(added) == sampling.edge_budget(nodes) == max(6, nodes)
+    assert (len(added) > 6) == (nodes > 6)
 
 
 def test_a_partial_graph_is_completed_and_its_fixed_parts_survive_every_keyframe(tiny_model):

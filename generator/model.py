@@ -145,22 +145,25 @@ class GraphGenerator(nn.Module):
         return self.node_embedding(categories)
 
     def propagate(self, h: torch.Tensor, source: torch.Tensor, target: torch.Tensor,
-                  edge_features: torch.Tensor) -> torch.Tensor:
+                  edge_features: torch.Tensor, table: torch.Tensor | None = None) -> torch.Tensor:
         """T rounds of Eq. 1 over message edges ``source -> target`` with multi-hot ``edge_features``
-        ``(M, 2|E|)``; returns the node states ``(N, H)``."""
+        ``(M, 2|E|)``; returns the node states ``(N, H)``. ``table``: :meth:`edge_table`, made once by a caller
+        that propagates many graphs with the same weights (the sampler)."""
         if source.numel() == 0:
             zero = h.new_zeros(h.shape)
             for update in self.updates:
                 h = update(zero, h)
             return h
-        table = torch.sigmoid(self.edge_gate(self.edge_embedding.weight)) * self.edge_feature(
-            self.edge_embedding.weight)  # Eq. 2 per category; a sum over a pair's categories is a product
-        h_edge = edge_features @ table
+        h_edge = edge_features @ (self.edge_table() if table is None else table)
         for message, update in zip(self.messages, self.updates, strict=True):
             m = message(torch.cat([h[source], h[target], h_edge], dim=1))
             a = h.new_zeros(h.shape).index_add(0, target, m)
             h = update(a, h)
         return h
+
+    def edge_table(self) -> torch.Tensor:
+        """Eq. 2 per edge category, ``(2|E|, H)``: a sum over a pair's categories is a product with it."""
+        return torch.sigmoid(self.edge_gate(self.edge_embedding.weight)) * self.edge_feature(self.edge_embedding.weight)
 
     def summarise(self, h: torch.Tensor, graph: torch.Tensor, n_graphs: int) -> torch.Tensor:
         """``h_G`` of every graph, Eq. 4: ``(n_graphs, H)``; an empty graph's summary is zero."""
@@ -186,10 +189,20 @@ class GraphGenerator(nn.Module):
 
     # -- modules (scores before masking; the last axis is [STOP, candidates...]) ------------------------
 
+    # Each scoring module is its keys (made once per module: they do not change within it) and the scores of a
+    # query against them (every step); the sampler calls the two apart, teacher forcing together.
+
     def delete_node_scores(self, query: torch.Tensor, h_candidates: torch.Tensor) -> torch.Tensor:
         """``query (R, S, 3H)``, candidate node states ``(R, N, H)`` → ``(R, S, 1 + N)``."""
-        keys = torch.cat([self.stop_keys[0].expand(h_candidates.shape[0], 1, -1),
+        return self.delete_node_scores_of(query, self.delete_node_keys(h_candidates))
+
+    def delete_node_keys(self, h_candidates: torch.Tensor) -> torch.Tensor:
+        """``(R, N, H)`` candidate node states → ``(R, 1 + N, H)``: STOP's key, then the candidates'."""
+        return torch.cat([self.stop_keys[0].expand(h_candidates.shape[0], 1, -1),
                           self.delete_node_key(h_candidates)], dim=1)
+
+    def delete_node_scores_of(self, query: torch.Tensor, keys: torch.Tensor) -> torch.Tensor:
+        """``query (R, S, 3H)`` against :meth:`delete_node_keys` ``(R, 1 + N, H)`` → ``(R, S, 1 + N)``."""
         return torch.einsum("rsh,rnh->rsn", self.delete_node_query(query), keys) * self.scale
 
     def delete_node_memory(self, h_chosen: torch.Tensor) -> torch.Tensor:
@@ -200,8 +213,15 @@ class GraphGenerator(nn.Module):
 
     def delete_edge_scores(self, query: torch.Tensor, keys: torch.Tensor) -> torch.Tensor:
         """``query (R, S, 3H)``, candidate edge keys ``(R, E, H)`` → ``(R, S, 1 + E)``."""
-        keys = torch.cat([self.stop_keys[1].expand(keys.shape[0], 1, -1), keys], dim=1)
-        return torch.einsum("rsh,reh->rse", self.delete_edge_query(query), keys) * self.scale
+        return self.delete_edge_scores_of(query, self.delete_edge_table(keys))
+
+    def delete_edge_table(self, keys: torch.Tensor) -> torch.Tensor:
+        """Candidate edge keys ``(R, E, H)`` → ``(R, 1 + E, H)``: STOP's key first."""
+        return torch.cat([self.stop_keys[1].expand(keys.shape[0], 1, -1), keys], dim=1)
+
+    def delete_edge_scores_of(self, query: torch.Tensor, table: torch.Tensor) -> torch.Tensor:
+        """``query (R, S, 3H)`` against :meth:`delete_edge_table` ``(R, 1 + E, H)`` → ``(R, S, 1 + E)``."""
+        return torch.einsum("rsh,reh->rse", self.delete_edge_query(query), table) * self.scale
 
     def add_node_scores(self, query: torch.Tensor) -> torch.Tensor:
         """``(..., 3H)`` → ``(..., 1 + n_node_categories)``: STOP first, like the attention modules."""
@@ -218,5 +238,12 @@ class GraphGenerator(nn.Module):
     def add_edge_scores(self, query: torch.Tensor, keys: torch.Tensor) -> torch.Tensor:
         """``query (R, S, 3H)``, keys of the supported candidates ``(R, K, H)`` → ``(R, S, 2 + K)``: STOP, OTHER
         (every candidate off the support, together), then the candidates."""
-        fixed = self.stop_keys[2:4].expand(keys.shape[0], 2, -1)
-        return torch.einsum("rsh,rkh->rsk", self.add_edge_query(query), torch.cat([fixed, keys], dim=1)) * self.scale
+        return self.add_edge_scores_of(query, self.add_edge_table(keys))
+
+    def add_edge_table(self, keys: torch.Tensor) -> torch.Tensor:
+        """Keys of the supported candidates ``(R, K, H)`` → ``(R, 2 + K, H)``: STOP's and OTHER's first."""
+        return torch.cat([self.stop_keys[2:4].expand(keys.shape[0], 2, -1), keys], dim=1)
+
+    def add_edge_scores_of(self, query: torch.Tensor, table: torch.Tensor) -> torch.Tensor:
+        """``query (R, S, 3H)`` against :meth:`add_edge_table` ``(R, 2 + K, H)`` → ``(R, S, 2 + K)``."""
+        return torch.einsum("rsh,rkh->rsk", self.add_edge_query(query), table) * self.scale

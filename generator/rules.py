@@ -95,12 +95,14 @@ class SpecRules:
     # a node it could mend falls short (False in checkpoints before the field)
     lower_bounds: bool = True
     _allowed_by_pair: dict = field(default=None, init=False, repr=False, compare=False)
+    _pair_counts: dict = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         by_pair: dict[tuple[str, str], set[str]] = {}
         for u, v, c in self.allowed:
             by_pair.setdefault((u, v), set()).add(c)
         object.__setattr__(self, "_allowed_by_pair", by_pair)
+        object.__setattr__(self, "_pair_counts", {})
 
     @classmethod
     def from_spec(cls, spec, vocabulary) -> SpecRules:
@@ -172,19 +174,20 @@ class SpecRules:
 
     def allowed_count(self, nodes: Mapping[str, str], statuses: Iterable[str], interactions: Iterable[str]) -> int:
         """How many (source, target, category) over ``nodes`` the spec allows (self pairs: statuses only)."""
-        statuses, interactions = set(statuses), set(interactions)
+        key = (frozenset(statuses), frozenset(interactions))
+        per_pair = self._pair_counts.get(key)
+        if per_pair is None:  # (statuses, interactions) allowed per category pair: the same for every graph
+            statuses, interactions = key
+            per_pair = self._pair_counts[key] = {pair: (len(edges & statuses), len(edges & interactions))
+                                                 for pair, edges in self._allowed_by_pair.items()}
         count: dict[str, int] = {}
         for category in nodes.values():
             count[category] = count.get(category, 0) + 1
         total = 0
-        for (cu, cv), edges in self._allowed_by_pair.items():
-            if cu not in count or cv not in count:
-                continue
-            if cu == cv:
-                total += count[cu] * len(edges & statuses)
-                total += count[cu] * (count[cu] - 1) * len(edges & interactions)
-            else:
-                total += count[cu] * count[cv] * len(edges & interactions)
+        for cu, n_u in count.items():
+            for cv, n_v in count.items():
+                n_statuses, n_interactions = per_pair.get((cu, cv), (0, 0))
+                total += n_u * n_statuses + n_u * (n_u - 1) * n_interactions if cu == cv else n_u * n_v * n_interactions
         return total
 
     def hand_bound(self, category: str) -> int | None:
@@ -233,6 +236,7 @@ class RuleState:
         self._mask = None
         self._dirty = True
         self._uncaused_cache = None
+        self._short_cache = None  # _short(): it changes only with a link or a status
         self._status_bounds = {b.when for b in rules.bounds if b.when is not None}
         self._hand_exempt = rules.hand_exempt()
 
@@ -249,8 +253,11 @@ class RuleState:
         """The module adds ``triple``."""
         u, v, c = triple
         self.edges.setdefault((u, v), set()).add(c)
+        links = len(self.links)
         self._record(triple)
         self._uncaused_cache = None
+        if u == v or len(self.links) != links:
+            self._short_cache = None
         if self.arrived and u != v:
             self._dirty = True  # a new cause changes what an arrived item may be attached to
         if (u == v and c in self._status_bounds) or (u != v and self.rules.attaching.get(
@@ -439,6 +446,11 @@ class RuleState:
         return any(wanted in self.rules.produces.get(self.nodes[n], ()) for n in neighbours)
 
     def _short(self) -> list[tuple[Bound, str]]:
+        if self._short_cache is None:
+            self._short_cache = self._short_now()
+        return self._short_cache
+
+    def _short_now(self) -> list[tuple[Bound, str]]:
         out = []
         for bound in self.rules.bounds:
             if bound.least <= 0:
@@ -498,7 +510,7 @@ class RuleState:
         if not touched:
             return False
         saved_edges, saved_parents, saved_links, dirty = self.edges, self.parents, self.links, self._dirty
-        cache = self._uncaused_cache
+        cache, short = self._uncaused_cache, self._short_cache
         self.edges = {pair: set(cs) for pair, cs in self.edges.items()}
         self.parents = {child: set(ps) for child, ps in self.parents.items()}
         self.links = list(self.links)
@@ -507,7 +519,7 @@ class RuleState:
             return any(self.caused(n) for n in touched)
         finally:
             self.edges, self.parents, self.links, self._dirty = saved_edges, saved_parents, saved_links, dirty
-            self._uncaused_cache = cache
+            self._uncaused_cache, self._short_cache = cache, short
 
 
 def foreign_barred(rules: SpecRules, categories: Iterable[str]) -> np.ndarray:

@@ -154,6 +154,8 @@ class Sampler:
         self.rules = model.rules.get(vocabulary.venue_of(label))  # the spec's, part of the model: always applied
         self.foreign = (None if self.rules is None
                         else torch.from_numpy(foreign_barred(self.rules, vocabulary.node_categories)))
+        self._node_allowed = self.node_allowed.numpy()  # the add-nodes module's masks are numpy (see _choose)
+        self._foreign = None if self.foreign is None else self.foreign.numpy()
         # restricted: no more nodes of a category than one training keyframe of the label holds (no bound where the
         # checkpoint has none); in the vocabulary's order, as the add-nodes mask is
         self.most = vocabulary.most_of(label) if restrict else {}
@@ -165,6 +167,7 @@ class Sampler:
         self.counter = 0
         # every id this sampler has seen or made: a new node never takes the id of one that left earlier
         self.used_ids: set[str] = set()
+        self._edge_table = None  # the model's Eq. 2 table, made once per sample (_propagate)
 
     # -- checks -------------------------------------------------------------------------------------
 
@@ -197,23 +200,27 @@ class Sampler:
         if new_states:
             index = torch.tensor([rows[n] for n in new_states])
             h = h.index_put((index,), torch.stack(list(new_states.values())))
-        h = self.model.propagate(h, t["source"], t["target"], t["features"])
+        if self._edge_table is None:
+            self._edge_table = self.model.edge_table()
+        h = self.model.propagate(h, t["source"], t["target"], t["features"], self._edge_table)
         return h, self.model.summarise(h, t["graph"], 1)[0], rows
 
     def _query(self, summary, s, memory):
         return torch.cat([summary, s, memory])[None, None, :]
 
-    def _choose(self, scores: torch.Tensor, invalid: torch.Tensor) -> tuple[int, float]:
-        """Sample an index of ``scores`` (1-D) where not ``invalid``; returns it and its log-probability."""
-        logits = (scores / self.temperature).masked_fill(invalid, float("-inf"))
-        logp = torch.log_softmax(logits.double(), dim=0)
+    def _choose(self, scores: torch.Tensor, invalid: np.ndarray) -> tuple[int, float]:
+        """Sample an index of ``scores`` (1-D) where not ``invalid`` (a boolean array: the masks are numpy, whose
+        small operations cost a tenth of torch's); returns it and its log-probability."""
+        if self.temperature != 1.0:  # x / 1.0 is x: the same logits without the division
+            scores = scores / self.temperature
+        logp = torch.log_softmax(scores.masked_fill(torch.from_numpy(invalid), float("-inf")).double(), dim=0)
         p = torch.exp(logp).numpy()
         # numpy's Generator.choice(len(p), p=q) without its checks: the same cumulative sum, normalisation and one
         # uniform draw searched on the right, so the same index for the same seed
         cdf = (p / p.sum()).cumsum()
         cdf /= cdf[-1]
         index = int(cdf.searchsorted(self.rng.random(), side="right"))
-        return index, float(logp[index])
+        return index, float(logp.numpy()[index])
 
     def _new_id(self, g: _Graph, category: str) -> str:
         stem = re.sub(r"[^a-z0-9]+", "-", category.lower()).strip("-") or "node"
@@ -248,12 +255,13 @@ class Sampler:
             memory = memory + h[rows[d.node]]
             taken.append(d)
         h_nodes = h[[rows[n] for n in order]] if order else h.new_zeros((0, H))
-        blocked = torch.tensor([False] + [n in g.fixed_nodes or n in deleted or n in locks.nodes or n in locks.kept
-                                          for n in order])
+        blocked = np.array([False] + [n in g.fixed_nodes or n in deleted or n in locks.nodes or n in locks.kept
+                                      for n in order])
+        node_keys = model.delete_node_keys(h_nodes[None])  # the same every step: made once
         for _ in range(MAX_STEPS):
             if blocked[1:].all():
                 break
-            scores = model.delete_node_scores(self._query(summary, s, memory), h_nodes[None])[0, 0]
+            scores = model.delete_node_scores_of(self._query(summary, s, memory), node_keys)[0, 0]
             index, logp = self._choose(scores, blocked)
             logp_total += logp
             if index == 0:
@@ -277,8 +285,7 @@ class Sampler:
             keys = model.delete_edge_keys_of(h[[rows[u] for u, _, _ in candidates]],
                                              h[[rows[v] for _, v, _ in candidates]],
                                              torch.tensor([self.vocabulary.edge_index[c] for _, _, c in candidates]))
-        blocked = torch.tensor([False] + [(u, v) in g.fixed_pairs or not locks.allows(u, v, c)
-                                          for u, v, c in candidates])
+        blocked = np.array([False] + [(u, v) in g.fixed_pairs or not locks.allows(u, v, c) for u, v, c in candidates])
         delete_state = None if self.rules is None else DeleteState(self.rules, g.nodes, g.edges)
         for d in forced_by[DeleteEdge]:
             if (d.source, d.target, d.category) not in candidates:
@@ -295,14 +302,16 @@ class Sampler:
             if delete_state is not None:
                 delete_state.remove(candidates[i])
             taken.append(d)
+        if candidates:
+            edge_keys = model.delete_edge_table(keys[None])  # STOP's key and the candidates': made once
         for _ in range(edge_budget(len(g.nodes))):
             if blocked[1:].all():
                 break
             mask = blocked
             if delete_state is not None and delete_state.must_continue(candidates, blocked[1:]):
-                mask = blocked.clone()  # the spec's rules (generator.rules), as in training
+                mask = blocked.copy()  # the spec's rules (generator.rules), as in training
                 mask[0] = True
-            index, logp = self._choose(model.delete_edge_scores(self._query(summary, s, memory), keys[None])[0, 0],
+            index, logp = self._choose(model.delete_edge_scores_of(self._query(summary, s, memory), edge_keys)[0, 0],
                                        mask)
             logp_total += logp
             if index == 0:
@@ -337,20 +346,21 @@ class Sampler:
             self.used_ids.add(d.node)
             memory = add(d.node, d.category, memory)
             taken.append(d)
-        invalid = torch.cat([torch.tensor([False]), ~self.node_allowed])
+        invalid = np.concatenate([[False], ~self._node_allowed])
         if self.rules is not None:  # the categories of the venue's spec only (generator.rules), as in training
-            invalid[1:] |= self.foreign
+            invalid[1:] |= self._foreign
         added_here: list[str] = [d.node for d in forced_by[AddNode]]
         for _ in range(MAX_STEPS):
-            full = len(g.nodes) >= MAX_NODES
             scores = model.add_node_scores(self._query(summary, s, memory))[0, 0]
-            barred = invalid | torch.tensor([False] + [full] * (len(invalid) - 1))
+            barred = invalid.copy()
+            if len(g.nodes) >= MAX_NODES:
+                barred[1:] = True
             if self.most:  # the most of a category the label's training keyframes hold (a serve food: one table)
                 held = Counter(g.nodes.values())
-                barred[1:] |= torch.tensor([held[c] >= bound for c, bound in self._bounds])
+                barred[1:] |= np.array([held[c] >= bound for c, bound in self._bounds])
             if self.rules is not None and arrivals:  # the spec's rules (generator.rules), as in training
-                barred[1:] |= torch.from_numpy(entry_barred(self.rules, self.vocabulary.node_categories, g.nodes,
-                                                            g.edges, added_here, self.support))
+                barred[1:] |= entry_barred(self.rules, self.vocabulary.node_categories, g.nodes, g.edges, added_here,
+                                           self.support)
             index, logp = self._choose(scores, barred)
             logp_total += logp
             if index == 0:
@@ -371,8 +381,8 @@ class Sampler:
                                                           list(new_states) if arrivals else ())
         index_of = {t: i for i, t in enumerate(candidates)}
         keys = self._edge_keys(candidates, h, rows)
-        blocked = torch.tensor([False, self.restrict or n_other == 0 or bool(locks)]
-                               + [not locks.allows(*t) for t in candidates])
+        blocked = np.array([False, self.restrict or n_other == 0 or bool(locks)]
+                           + [not locks.allows(*t) for t in candidates])
         other_taken: set[tuple[str, str, str]] = set()
 
         def add_edge(triple, memory):
@@ -394,31 +404,39 @@ class Sampler:
                 state.add(triple)
             taken.append(d)
         arrived = [n for n in new_states if arrivals]
-        unfit, by_node, changed = None, {}, set()  # restricted: candidates that do not fit (_fits), per end node
+        # restricted: candidates that do not fit (_fits), per end node; every node's signatures and interaction
+        # targets, kept up to date as edges are added (this module only adds)
+        unfit, by_node, changed = None, {}, set()
+        present: dict[str, set] = {}
+        targets: dict[str, dict[str, set[str]]] = {}
+        frozen: dict[str, frozenset] = {}
+        table = model.add_edge_table(keys[None])  # STOP's, OTHER's and the candidates' keys: made once
         for _ in range(edge_budget(len(g.nodes))):
-            mask = blocked.clone()
+            mask = blocked.copy()
             if state is not None:  # the spec's rules (generator.rules), as in training
                 barred = state.barred_mask(candidates)
-                mask[2:] |= torch.from_numpy(barred)
+                mask[2:] |= barred
                 mask[0] |= state.must_continue(candidates, barred)
             if self.restrict:  # the learned structure: signatures that go together, ways of arriving
-                present, targets = self._all_signatures(g), self._out_targets(g)
                 # a candidate's fit depends on its two ends only: recomputed where an added edge touched one
                 if unfit is None:
-                    unfit = np.array([not self._fits(g, t, present, targets) for t in candidates], dtype=bool)
+                    present, targets = self._all_signatures(g), self._out_targets(g)
+                    unfit = np.array([not self._fits(g, t, present, targets, frozen) for t in candidates], dtype=bool)
                     for i, (u, v, _) in enumerate(candidates):
                         by_node.setdefault(u, []).append(i)
                         if v != u:
                             by_node.setdefault(v, []).append(i)
                 else:
+                    for node in changed:
+                        frozen.pop(node, None)
                     for i in sorted({i for node in changed for i in by_node.get(node, ())}):
-                        unfit[i] = not self._fits(g, candidates[i], present, targets)
+                        unfit[i] = not self._fits(g, candidates[i], present, targets, frozen)
                 changed.clear()
-                mask[2:] |= torch.from_numpy(unfit)
+                mask[2:] |= unfit
                 mask[0] |= self._must_continue(g, arrived, candidates, mask)
             if mask[1:].all():
                 break
-            scores = model.add_edge_scores(self._query(summary, s, memory), keys[None])[0, 0]
+            scores = model.add_edge_scores_of(self._query(summary, s, memory), table)[0, 0]
             index, logp = self._choose(scores, mask)
             if index == 0:
                 logp_total += logp
@@ -436,17 +454,21 @@ class Sampler:
             logp_total += logp
             memory = add_edge(triple, memory)
             changed.update(triple[:2])
+            if unfit is not None:
+                self._add_signature(triple, present, targets)
             if state is not None:
                 state.add(triple)
             taken.append(AddEdge(*triple))
         return g, logp_total, taken
 
     def _fits(self, g: _Graph, triple: tuple[str, str, str], present: dict[str, set],
-              targets: dict[str, dict[str, set[str]]] | None = None) -> bool:
+              targets: dict[str, dict[str, set[str]]] | None = None, frozen: dict[str, frozenset] | None = None,
+              ) -> bool:
         """Whether adding ``triple`` keeps both ends within the signatures their categories carry in training,
         and the source's interactions that always share a target on one target; ``present``: every node's
         signatures now (:meth:`_all_signatures`), ``targets`` every node's interaction targets
-        (:meth:`_out_targets`)."""
+        (:meth:`_out_targets`); ``frozen``: a cache of ``present``'s sets frozen, per node (the caller drops a
+        node's entry when its signatures change)."""
         u, v, c = triple
         if u != v and targets is not None:
             pairs = self.co_target_rules[g.nodes[u]]
@@ -457,7 +479,11 @@ class Sampler:
         ends = [(u, ("self", c))] if u == v else [(u, ("out", c)), (v, ("in", c))]
         for node, sig in ends:
             here = present.get(node, ())
-            key = (g.nodes[node], sig, frozenset(here))
+            if frozen is None:
+                signatures = frozenset(here)
+            elif (signatures := frozen.get(node)) is None:
+                signatures = frozen[node] = frozenset(here)
+            key = (g.nodes[node], sig, signatures)
             fits = self._signature_fits.get(key)
             if fits is None:  # a node's category and signatures decide it: the same answer for every node alike
                 repeated, together = self.signature_rules[key[0]]
@@ -479,6 +505,19 @@ class Sampler:
                 for c in categories:
                     out.setdefault(s, {}).setdefault(c, set()).add(t)
         return out
+
+    @staticmethod
+    def _add_signature(triple: tuple[str, str, str], present: dict[str, set[tuple[str, str]]],
+                       targets: dict[str, dict[str, set[str]]]) -> None:
+        """:meth:`_all_signatures` and :meth:`_out_targets` after adding ``triple`` to the graph they were made
+        of (the same sets as making them again)."""
+        u, v, c = triple
+        if u == v:
+            present.setdefault(u, set()).add(("self", c))
+        else:
+            present.setdefault(u, set()).add(("out", c))
+            present.setdefault(v, set()).add(("in", c))
+            targets.setdefault(u, {}).setdefault(c, set()).add(v)
 
     @staticmethod
     def _all_signatures(g: _Graph) -> dict[str, set[tuple[str, str]]]:
@@ -566,10 +605,12 @@ class Sampler:
         caller (``snippet run``, ``generate``, ``play``) samples through here."""
         threads = torch.get_num_threads()
         torch.set_num_threads(1)
+        self._edge_table = None
         try:
             with torch.inference_mode():
                 return self._sample(max_keyframes, init, history, forced, locks, terminate)
         finally:
+            self._edge_table = None
             torch.set_num_threads(threads)
 
     def _sample(self, max_keyframes: int = 20, init: KeyframeDescription | None = None,

@@ -60,8 +60,8 @@ class _NoEdgeStop:
     def __getattr__(self, name):
         return getattr(self.model, name)
 
-    def add_edge_scores(self, query, keys):
-        scores = self.model.add_edge_scores(query, keys).clone()
+    def add_edge_scores_of(self, query, table):
+        scores = self.model.add_edge_scores_of(query, table).clone()
         scores[..., 0] = -1e4
         return scores
 

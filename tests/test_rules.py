@@ -341,3 +341,34 @@ def test_restricted_samples_hold_no_more_of_a_category_than_a_training_keyframe_
 
     assert worst(True) <= 0
     assert worst(False) > 0
+
+
+def test_the_allowed_count_is_every_allowed_triple_over_the_nodes():
+    """OTHER's pool size (the spec's allowed triples over a graph, per category pair counted once per rules object)
+    equals counting the triples one by one, for every mix of categories and for the same rules asked again."""
+    rules = restaurant_rules()
+    statuses, interactions = ("sitting", "walking"), ("sit on", "look at", "talk to")
+    for nodes in ({"a": "customer", "b": "customer", "k": "chair"}, {"a": "customer", "k": "chair", "j": "chair"},
+                  {"a": "customer"}, {}):
+        brute = sum((nodes[u], nodes[v], c) in rules.allowed for u in nodes for v in nodes
+                    for c in (statuses if u == v else interactions))
+        assert rules.allowed_count(nodes, statuses, interactions) == brute
+        assert rules.allowed_count(nodes, set(statuses), list(interactions)) == brute  # the cache's key is the set
+    assert rules.allowed_count({"a": "customer", "k": "chair"}, statuses, interactions) > 0
+
+
+def test_the_shortfall_follows_links_and_statuses_but_not_other_edges():
+    """The lower bounds' shortfall (a sitter without its seat) is kept between additions that cannot change it
+    (a look), and made again after a link or a status; a cause tried on a copy leaves it as it was."""
+    rules = restaurant_rules()
+    nodes = {"a": "customer", "k": "chair", "b": "customer"}
+    candidates = [("a", "k", "sit on"), ("a", "b", "look at")]
+    state = RuleState(rules, nodes, {})
+    assert state._short() == []
+    state.add(("a", "a", "sitting"))
+    assert [node for _, node in state._short()] == ["a"]
+    assert state.must_continue(candidates, state.barred_mask(candidates))
+    state.add(("a", "b", "look at"))
+    assert [node for _, node in state._short()] == ["a"]
+    state.add(("a", "k", "sit on"))
+    assert state._short() == [] and not state.must_continue(candidates, state.barred_mask(candidates))

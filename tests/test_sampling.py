@@ -144,3 +144,17 @@ def test_a_fixed_node_the_label_cannot_use_is_reported(tiny_model):
 def test_temperature_must_be_positive(tiny_model):
     with pytest.raises(GenerationError, match="temperature must be positive"):
         Sampler(tiny_model.model, LABEL, temperature=0)
+
+
+def test_the_signatures_kept_up_to_date_are_those_made_again(tiny_model):
+    """The add-edges module keeps every node's signatures and interaction targets up to date edge by edge; they are
+    the sets made again from the graph (so the signature rule sees the same)."""
+    graph = sampling._Graph({"w": "waitress", "t": "table", "c": "customer"}, {("c", "t"): {"on the side of"}})
+    present, targets = sampling.Sampler._all_signatures(graph), sampling.Sampler._out_targets(graph)
+    for triple in [("w", "w", "standing"), ("w", "t", "look at"), ("c", "w", "look at"), ("w", "c", "look at"),
+                   ("w", "t", "on the side of")]:
+        graph.edges.setdefault(triple[:2], set()).add(triple[2])
+        sampling.Sampler._add_signature(triple, present, targets)
+        assert present == sampling.Sampler._all_signatures(graph)
+        assert targets == sampling.Sampler._out_targets(graph)
+    assert targets["w"]["look at"] == {"t", "c"} and ("self", "standing") in present["w"]

@@ -262,9 +262,11 @@ def _finish(activity: str, seed: int, formats: tuple[str, ...], iterations: int,
     phases.start("animate", "animating between keyframes")
     # the pictures and the GIF sample at render's frame rate; the page and the glTF file at animate's
     # default one, so that `snippet view` / `snippet export` of snippet.json give the same bytes
-    pictures = animate(posed, spec_, fps=frames.GIF_FPS) if drawing else None
-    if drawer is not None:  # the scenes' halves, drawn while this process animates, checks, exports and paints the GIF
-        drawer.scenes(posed, pictures)
+    pictures = None
+    if drawer is not None:  # it animates at the GIF's rate while this process animates at the page's
+        drawer.scenes(posed)
+    elif drawing:
+        pictures = animate(posed, spec_, fps=frames.GIF_FPS)
     motion = animate(posed, spec_)
     phases.done(f"{motion.duration:.1f} s of animation")
 
@@ -302,8 +304,14 @@ def _finish(activity: str, seed: int, formats: tuple[str, ...], iterations: int,
 
     if "gif" in formats:
         phases.start("gif", "painting the GIF")
-        if drawer is not None and "pictures" in formats:  # painted here over the background the drawer drew first
-            gif = frames.gif_bytes(frames.paint_frames(drawer.gif_canvas(), posed, spec_, pictures), frames.GIF_FPS)
+        if drawer is not None:  # its first frames painted here over the drawer's background, the others there
+            pictures, canvas, split = drawer.gif_start()
+            if split is None:  # no place to share the frames out at: the drawer paints them all
+                gif = drawer.gif()
+            else:
+                head = frames.gif_bytes(frames.paint_frames(canvas, posed, spec_, pictures, range(split)),
+                                        frames.GIF_FPS)
+                gif = frames.gif_join(head, drawer.gif())
         else:
             gif = render.gif_bytes(render.gif_frames(posed, spec_, pictures), frames.GIF_FPS)
         files["snippet.gif"] = gif
@@ -394,9 +402,10 @@ def _make_forked(activity: str, seed: int, formats: tuple[str, ...], iterations:
         from app.export import frames  # noqa: F401
 
         if "pictures" in formats:  # the drawing process, forked from here, draws with them
-            import scipy.optimize  # noqa: F401 - what networkx lays the pictures' graphs out with, imported then
+            import networkx  # noqa: F401 - what lays the pictures' graphs out, with scipy.optimize
+            import scipy.optimize  # noqa: F401
 
-            from app.export import render  # noqa: F401
+            from app.export import pictures, render  # noqa: F401 - render: matplotlib, the GIF's background
         for name in ("html", "glb"):
             if name in formats:
                 importlib.import_module({"html": "app.export.viewer", "glb": "app.export.gltf"}[name])
@@ -527,13 +536,14 @@ def _generate_there(connection, activity: str, seed: int, max_keyframes: int, wh
 
 
 class _Drawer(_Forked):
-    """The keyframe pictures drawn in a forked process as their inputs become known: the descriptions' halves
-    (:meth:`app.export.render.KeyframePicture.draw_description`) once the keyframes are generated, while this
-    process instantiates them; once they are posed and animated, first the GIF's background
-    (:func:`app.export.render.gif_canvas`), then the scenes' halves and the pictures' PNG files, while this process
-    animates at the page's rate, checks, makes the page and the glTF file and paints the GIF's frames over that
-    background with PIL (:func:`app.export.frames.paint_frames`). Each picture and frame is drawn by the code and
-    from the state that draw it in one process, so the bytes are the same."""
+    """The keyframe pictures and half the GIF drawn in a forked process as their inputs become known: the
+    descriptions' tiles (:meth:`app.export.pictures.KeyframePicture.draw_description`) once the keyframes are
+    generated, while this process instantiates them; once they are posed, the animation at the GIF's rate and the
+    GIF's background (:func:`app.export.render.gif_canvas`), sent here, then the GIF's last frames
+    (:func:`app.export.frames.gif_tail`), the scenes' tiles and the pictures' PNG files, while this process animates
+    at the page's rate, checks, makes the page and the glTF file and paints the GIF's first frames over that
+    background (:func:`app.export.frames.paint_frames`). Each picture and frame is drawn by the code and from the
+    state that draw it in one process, so the bytes are the same."""
 
     what = "drawing process"
 
@@ -544,12 +554,18 @@ class _Drawer(_Forked):
     def descriptions(self, keyframes: Snippet) -> None:
         self.connection.send(keyframes)
 
-    def scenes(self, posed: Snippet, animation) -> None:
-        self.connection.send((posed, animation))
+    def scenes(self, posed: Snippet) -> None:
+        self.connection.send(posed)
 
-    def gif_canvas(self):
-        """The GIF's background (:func:`app.export.render.gif_canvas`), the first thing the drawer draws."""
+    def gif_start(self) -> tuple:
+        """``(the animation at the GIF's rate, the GIF's background, the sample from which the drawer paints the
+        frames, or None: it paints them all)``, the first things the drawer makes of the poses."""
         return self._receive("GIF's background")[1]
+
+    def gif(self) -> bytes:
+        """The GIF's frames from the split on (:func:`app.export.frames.gif_tail`), or the whole GIF's bytes where
+        there is no split."""
+        return self._receive("GIF's frames")[1]
 
     def pictures(self) -> dict[str, bytes]:
         """The picture files (:func:`app.export.frames.picture_files`): those the drawer encoded, and the others
@@ -560,24 +576,39 @@ class _Drawer(_Forked):
         return {**files, **{frames.picture_name(k): frames.png_bytes(image) for k, image in images.items()}}
 
 
+GIF_SHARE = 0.45  # how much of the GIF's frames `snippet run`'s main process paints: it animates the page too
+PNG_SHARE = 0.5  # how many of the pictures' PNG files (and the grid's) the drawing process encodes
+
+
 def _draw(connection, spec, gif: bool) -> None:
     """The drawer's side of :class:`_Drawer`."""
     try:
-        from app.export import frames, render
+        from app.animation import animate
+        from app.export import frames, pictures, render
 
-        render.warm_up(spec)  # while the generator samples: the first picture's loading, not on the run's way
+        pictures.warm_up(spec)  # while the generator samples: the first picture's loading, not on the run's way
         keyframes = connection.recv()
-        prepared = render.KeyframePictures(keyframes, spec)
+        prepared = pictures.KeyframePictures(keyframes, spec)
         prepared.draw_descriptions()
-        posed, animation = connection.recv()
+        posed = connection.recv()
+        animation = animate(posed, spec, fps=frames.GIF_FPS)
         if gif:
-            connection.send(("canvas", render.gif_canvas(posed, spec, animation)))
+            canvas = render.gif_canvas(posed, spec, animation)
+            split = frames.gif_split(animation, GIF_SHARE)
+            connection.send(("canvas", (animation, canvas, split)))
+            n = len(animation.times)
+            if split is None:
+                data = frames.gif_bytes(frames.paint_frames(canvas, posed, spec, animation), frames.GIF_FPS)
+            else:
+                data = frames.gif_tail(frames.paint_frames(canvas, posed, spec, animation, range(split - 1, n)),
+                                       frames.GIF_FPS)
+            connection.send(("gif", data))
         if posed.keyframes != keyframes.keyframes or posed.label != keyframes.label:
-            prepared = render.KeyframePictures(posed, spec)  # not the descriptions drawn: all of it again
+            prepared = pictures.KeyframePictures(posed, spec)  # not the descriptions drawn: all of it again
         images = prepared.images(posed, animation)
-        # the grid's PNG file and the first half of the pictures' are encoded here, the others by the run, which
-        # has painted the GIF by then: both end together (the files are the same whoever encodes them)
-        mine = (len(images) + 1) // 2
+        # the grid's PNG file and some of the pictures' are encoded here, the others by the run, which has painted
+        # its part of the GIF by then: both end together (the files are the same whoever encodes them)
+        mine = int(round(PNG_SHARE * len(images)))
         files = {frames.picture_name(k): frames.png_bytes(images[k]) for k in range(mine)}
         files["keyframes.png"] = frames.png_bytes(frames.grid_image(images))
         connection.send(("pictures", (files, {k: images[k] for k in range(mine, len(images))})))

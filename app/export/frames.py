@@ -330,16 +330,18 @@ def frame_state(animation: Animation, i: int):
     return poses, attachments, labels, reclines
 
 
-def paint_frames(canvas: GifCanvas, snippet: Snippet, spec: Spec, animation: Animation) -> list[Image.Image]:
-    """Top-down frames of the animation, one per sample, each the rest of the scene painted over a copy of the
-    canvas's background (:class:`PilPainter`)."""
+def paint_frames(canvas: GifCanvas, snippet: Snippet, spec: Spec, animation: Animation,
+                 samples: range | None = None) -> list[Image.Image]:
+    """Top-down frames of the animation, one per sample (``samples``: only those, a frame the same whichever
+    others are painted), each the rest of the scene painted over a copy of the canvas's background
+    (:class:`PilPainter`)."""
     categories = _categories(snippet, spec)
     background, static = canvas.background, canvas.static
     painter = PilPainter(canvas.origin, canvas.ex, canvas.ey, canvas.dpi, canvas.font_path)
     painter.inks(background)
     frames = []
     previous = None
-    for i in range(len(animation.times)):
+    for i in range(len(animation.times)) if samples is None else samples:
         poses, attachments, labels, reclines = frame_state(animation, i)
         k = animation.keyframe_at(i)
         # a held keyframe's frames are all alike (its time is when it is reached), so they merge into one
@@ -382,6 +384,64 @@ def gif_bytes(frames: list[Image.Image], fps: float) -> bytes:
     indexed[0].save(buffer, format="GIF", save_all=True, append_images=indexed[1:], duration=durations, loop=0,
                     optimize=False, disposal=1)
     return buffer.getvalue()
+
+
+def gif_split(animation: Animation, share: float) -> int | None:
+    """Where two processes can share a GIF's frames out (:func:`gif_tail`): the first sample from ``share`` of the
+    animation on that, like the sample before it, is a transition's (their titles' times differ, so their frames
+    do: neither merges into the other); None where there is none."""
+    n = len(animation.times)
+    for i in range(max(1, int(share * n)), n):
+        if animation.keyframe_at(i) is None and animation.keyframe_at(i - 1) is None:
+            return i
+    return None
+
+
+def _gif_blocks(data: bytes) -> list[tuple[int, int, int]]:
+    """The blocks of a GIF file after its header and global colour table: ``(kind, start, end)`` each, ``kind``
+    the introducer (0x21 an extension, whose label is the next byte; 0x2C an image; 0x3B the trailer)."""
+    if data[:6] not in (b"GIF87a", b"GIF89a"):
+        raise ValueError("not a GIF file")
+    packed = data[10]
+    at = 13 + (3 << ((packed & 7) + 1) if packed & 0x80 else 0)
+    blocks = []
+    while at < len(data):
+        kind, start = data[at], at
+        if kind == 0x3B:
+            blocks.append((kind, start, at + 1))
+            break
+        if kind == 0x21:
+            at += 2
+        elif kind == 0x2C:
+            local = data[at + 9]
+            at += 10 + (3 << ((local & 7) + 1) if local & 0x80 else 0) + 1  # and the LZW code size
+        else:
+            raise ValueError(f"a GIF block of kind {kind:#x} at byte {at}")
+        while data[at]:  # data sub-blocks, each its length first, to an empty one
+            at += data[at] + 1
+        at += 1
+        blocks.append((kind, start, at))
+    return blocks
+
+
+def gif_tail(frames: list[Image.Image], fps: float) -> bytes:
+    """The frames after ``frames[0]`` of :func:`gif_bytes` of a GIF whose frame before them is ``frames[0]`` (and
+    differs from ``frames[1]``), as that GIF's bytes hold them: each frame is written as its change from the one
+    before, so a process that paints the GIF's last frames writes their part of the file (:func:`gif_join`)."""
+    if len(frames) < 2 or frames[0].tobytes() == frames[1].tobytes():
+        raise ValueError("a GIF's tail starts at a frame unlike the one before it")
+    data = gif_bytes(frames, fps)
+    blocks = _gif_blocks(data)
+    controls = [start for kind, start, _ in blocks if kind == 0x21 and data[start + 1] == 0xF9]
+    return data[controls[1]:blocks[-1][1]]  # from the second frame's graphic control to the trailer
+
+
+def gif_join(head: bytes, tail: bytes) -> bytes:
+    """A GIF of :func:`gif_bytes` ``head``'s frames, then those of :func:`gif_tail` ``tail``'s: the bytes of the
+    GIF of all of them."""
+    if not head.endswith(b";"):
+        raise ValueError("a GIF's head ends with its trailer")
+    return head[:-1] + tail + b";"
 
 
 def png_bytes(image: Image.Image) -> bytes:

@@ -65,7 +65,7 @@ bench-spec-size: $(STAMP)
 # and refusals of bad input (median of 5); BASELINE=main also measures that revision, alternately, and compares
 # the files byte for byte; results in benchmarks/results/run.json
 bench-run: $(STAMP)
-	$(PY) benchmarks/bench_run.py $(if $(BASELINE),--baseline $(BASELINE))
+	$(PY) benchmarks/bench_run.py $(if $(BASELINE),--baseline $(BASELINE)) $(if $(REPEATS),--repeats $(REPEATS))
 
 # snippets per hour of `snippet batch` (dataset-only and complete, 1 and 2 workers, process pool and Ray), Ray's
 # overhead per task, the projection for 100,000 snippets; results in benchmarks/results/batch.json

@@ -12,9 +12,11 @@ the main process's CPU in those phases is its own imports meanwhile).
 activity for ``generate`` and ``run``, an unknown venue, a missing snippet for ``render``): the median of
 ``--startup-repeats`` wall times, and its CPU seconds.
 
-With ``--baseline REV`` (e.g. ``main``) the same measures run on that revision too (``git archive`` into a
-temporary folder, the same interpreter and three.js), alternately with this tree, and the files of the main job
-are compared byte for byte (``report.json`` but its ``timings``): ``identical``. The load average is recorded
+With ``--baseline REV`` (e.g. ``74dff92``, main before the pictures were painted with PIL) the same measures run on
+that revision too (``git archive`` into a temporary folder, the same interpreter and three.js), alternately with
+this tree, and the files of the main job are compared byte for byte (``report.json`` but its ``timings``):
+``identical`` (every file), ``kept_identical`` (:data:`KEPT`: the JSON files, the page, the glTF file and the GIF;
+the keyframe pictures' PNG files differ from a baseline that drew them with matplotlib). The load average is recorded
 before and after each measure: on a shared machine wall times grow with the other work, CPU seconds much less.
 Prints a table and writes benchmarks/results/run.json. Measures; asserts nothing.
 """
@@ -39,6 +41,8 @@ sys.path.insert(0, str(ROOT))
 from snippet.text import format_table  # noqa: E402
 
 ACTIVITY = "serve food"
+# the files whose bytes a faster run keeps (report.json but its timings)
+KEPT = ("keyframes.json", "snippet.json", "report.json", "snippet.glb", "snippet.html", "snippet.gif")
 STARTUP = {
     "--help": ["--help"],
     "compile": ["compile", "specs/restaurant.yaml"],
@@ -189,6 +193,11 @@ def main() -> int:
             theirs = _files(work / f"{args.baseline.replace(' ', '-').replace('/', '-')}-0")
             results["identical"] = ours == theirs
             results["differing_files"] = sorted(n for n in set(ours) | set(theirs) if ours.get(n) != theirs.get(n))
+            # the files that must not change with the drawing's speed (the pictures' PNG files may: a renderer of
+            # their own since 74dff92), and the manifest, which lists every file's SHA-256
+            kept = [n for n in sorted(set(ours) | set(theirs)) if n in KEPT]
+            results["kept_files"] = kept
+            results["kept_identical"] = all(ours.get(n) == theirs.get(n) for n in kept)
 
     names = list(results["trees"])
     phase_names = list(next(iter(results["trees"].values()))["phases"].get("wall", {}))
@@ -208,6 +217,7 @@ def main() -> int:
     if args.baseline:
         print(f"files identical: {results['identical']}" + (f" (differ: {', '.join(results['differing_files'])})"
                                                             if results["differing_files"] else ""))
+        print(f"{', '.join(results['kept_files'])} identical: {results['kept_identical']}")
     Path(args.out).write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
     print(f"wrote {args.out}", file=sys.stderr)
     return 0

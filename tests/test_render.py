@@ -208,47 +208,20 @@ def test_an_empty_keyframe_shows_the_whole_room():
 # -- drawn in parts, the same pixels -----------------------------------------------------------------------------
 
 
-def _whole(picture: render.KeyframePicture) -> np.ndarray:
-    """The picture's figure drawn whole by matplotlib, every artist at once: what the two steps must give."""
-    picture.canvas.draw()
-    return np.asarray(picture.canvas.buffer_rgba())[..., :3].copy()
-
-
-def test_a_picture_drawn_in_two_steps_is_the_picture_drawn_whole():
-    """The description's half first, the scene's over it, the legend painted once for all: the pixels of the
-    figure drawn whole, keyframe by keyframe (and a changed scene shows: the comparison can fail)."""
+def test_a_picture_drawn_in_two_steps_is_the_picture_drawn_at_once():
+    """The descriptions' tiles first (as the run's drawing process paints them, before the poses), the scenes'
+    later: the pixels of each picture painted in one go, whichever pictures are painted (and a changed scene
+    shows: the comparison can fail)."""
     spec = load_spec(ROOT / "specs" / "restaurant.yaml")
     snippet = read_snippet(WALK)
     animation = animate(snippet, spec, fps=render.GIF_FPS)
     pictures = render.KeyframePictures(snippet, spec)
-    pictures.draw_descriptions()  # all halves first, as the run's drawing process does
-    kept = list(pictures.pictures.values())
+    pictures.draw_descriptions()  # all descriptions first, as the run's drawing process does
     images = pictures.images(snippet, animation)
-    assert "after" in pictures.legend  # the legend was painted once and taken by the later pictures
-    for picture, image in zip(kept, images, strict=True):
-        assert np.array_equal(np.asarray(image), _whole(picture)), picture.k
-    # a scene other than the one drawn whole differs: the test would see a wrong composition
+    at_once = [render.keyframe_images(snippet, spec, animation, [k])[0] for k in range(len(snippet.keyframes))]
+    for k, (image, whole) in enumerate(zip(images, at_once, strict=True)):
+        assert np.array_equal(np.asarray(image), np.asarray(whole)), k
     assert not np.array_equal(np.asarray(images[0]), np.asarray(images[-1]))
-    assert [np.asarray(i).tobytes() for i in render.keyframe_images(snippet, spec, animation)] == \
-        [np.asarray(i).tobytes() for i in images]
-
-
-def test_the_legend_is_drawn_where_its_pixels_are_not_those_it_was_painted_over():
-    spec = load_spec(ROOT / "specs" / "restaurant.yaml")
-    snippet = read_snippet(WALK)
-    animation = animate(snippet, spec, fps=render.GIF_FPS)
-    pictures = render.KeyframePictures(snippet, spec)
-    first = pictures.images(snippet, animation, [0])[0]
-    rows, columns = pictures.legend["region"]
-    pictures.legend["before"] = pictures.legend["before"].copy()
-    pictures.legend["before"][0, 0, 0] ^= 1  # as if another picture had something else under the legend
-    pictures.legend["after"] = np.zeros_like(pictures.legend["after"])  # what it must then not paste
-    picture = pictures.picture(1)
-    image = picture.draw_scene(snippet, spec, animation, render.scene_bounds(
-        spec, render._categories(snippet, spec), np.array([p.position[:2] for p in snippet.poses[1].values()]),
-        list(snippet.poses[1])), pictures.legend)
-    assert np.array_equal(np.asarray(image), _whole(picture))
-    assert np.asarray(image)[rows, columns].any() and np.asarray(first)[rows, columns].any()
 
 
 def test_gif_frames_painted_with_palette_indices_are_those_painted_with_colour_names(monkeypatch):

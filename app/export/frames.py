@@ -86,61 +86,34 @@ def _footprint_mark(category: Category, pose: np.ndarray, **style) -> Mark:
 def scene_marks(categories: Mapping[str, Category], poses: Mapping[str, np.ndarray],
                 attachments: Mapping[str, tuple[str, str]], labels: Mapping[str, str] | None = None,
                 only: set[str] | None = None, real: frozenset[str] = frozenset(),
-                reclines: Mapping[str, float] | None = None) -> list[Mark]:
+                reclines: Mapping[str, float] | None = None, kept: dict | None = None) -> list[Mark]:
     """What the top-down view shows, in drawing order: ``poses`` id -> (x, y, z, yaw, head);
     ``attachments`` child -> (parent, anchor); ``labels`` id -> text after the id (statuses or the
     animation label); ``only`` keeps the marks of some ids; ``real`` ids (a real scene's instances) are
     labelled ``(real)``; ``reclines`` id -> how far a character is laid down (1 lying in bed: drawn lying
-    along it, :func:`_lying_marks`; missing: upright)."""
+    along it, :func:`_lying_marks`; missing: upright). ``kept``: a dict that holds each instance's marks by what
+    they are made of (:func:`_instance_marks`), for a caller that asks again and again (the GIF's frames: an
+    instance at rest has the same marks from frame to frame)."""
     marks: list[Mark] = []
     seats = {parent for parent, anchor in attachments.values() if anchor in ("seat", "lie")}  # beds too
     held = {child for child, (_, anchor) in attachments.items() if anchor == "hand"}
     for node_id in sorted(poses):
         if only is not None and node_id not in only:
             continue
-        category, pose = categories[node_id], np.asarray(poses[node_id], float)
-        x, y = float(pose[0]), float(pose[1])
+        category, pose = categories[node_id], poses[node_id]
         text = labels.get(node_id) if labels else None
-        name = f"{node_id} (real)" if node_id in real else node_id
-        label = name if not text or text == "idle" else f"{name}: {text}"
-        if category.kind == "furniture":
-            seat = node_id in seats  # the seat of a sitter: outlined in the sitter's colour
-            marks.append(_footprint_mark(category, pose, zorder=1, fill=FURNITURE_FILL,
-                                         edge=CHARACTER_COLOUR if seat else FURNITURE_EDGE, width=2.2 if seat else 1.0))
-            front = category.sides.get("front")
-            if front:  # which way it faces: its front side, drawn heavier
-                world = tuple(tuple(float(v) for v in geo.to_world(geo.ArrayPoses(pose), px, py)) for px, py in front)
-                marks.append(Mark("line", world, 1.1, edge=FURNITURE_EDGE, width=2.4))
-            if not seat:
-                marks.append(Mark("text", ((x, y),), 1.2, text=label, size=6, edge=FURNITURE_TEXT))
-        elif category.kind == "item":
-            z = _item_layer(node_id, categories, attachments, held)
-            marks.append(_footprint_mark(category, pose, zorder=z, fill=ITEM_FILL, edge=OBJECT_COLOUR))
-            marks.append(Mark("text", ((x, y - category.radius - 0.04),), z + 0.1, text=label, size=6,
-                              edge=OBJECT_COLOUR, anchor="mt", box=True))
-        elif reclines and reclines.get(node_id, 0.0) > 0.0 and category.lying is not None:
-            marks += _lying_marks(category, pose, reclines[node_id], label)
-        else:
-            radius = category.radius
-            marks.append(Mark("circle", ((x, y),), 4, fill=CHARACTER_COLOUR, edge="white", radius=radius))
-            body = float(pose[3])
-            c, si = math.cos(body), math.sin(body)
-            # body direction: a wide dark nose on the body's front rim
-            nose = ((x + 1.45 * radius * c, y + 1.45 * radius * si),
-                    (x + 0.55 * radius * c - 0.5 * radius * si, y + 0.55 * radius * si + 0.5 * radius * c),
-                    (x + 0.55 * radius * c + 0.5 * radius * si, y + 0.55 * radius * si - 0.5 * radius * c))
-            marks.append(Mark("polygon", nose, 5, fill=BODY_COLOUR))
-            # head direction: an orange line from a small head disk at the head anchor
-            hx, hy = x, y
-            if category.head is not None:
-                hx, hy, _ = (float(v) for v in geo.anchor_point(category.head, pose))
-            gaze = body + float(pose[4])
-            marks.append(Mark("circle", ((hx, hy),), 5.4, fill="white", edge=HEAD_COLOUR, width=1.2,
-                              radius=0.32 * radius))
-            tip = (hx + 1.9 * radius * math.cos(gaze), hy + 1.9 * radius * math.sin(gaze))
-            marks.append(Mark("line", ((hx, hy), tip), 5.5, edge=HEAD_COLOUR, width=1.6))
-            marks.append(Mark("text", ((x, y + radius + 0.05),), 7, text=label, size=6.5, edge=BODY_COLOUR,
-                              anchor="mb", box=True))
+        recline = reclines.get(node_id, 0.0) if reclines else 0.0
+        layer = _item_layer(node_id, categories, attachments, held) if category.kind == "item" else 0.0
+        if kept is None:
+            marks += _instance_marks(node_id, category, np.asarray(pose, float), text, node_id in seats, layer,
+                                     recline, node_id in real)
+            continue
+        key = (node_id, tuple(np.asarray(pose, float).tolist()), text, node_id in seats, layer, recline,
+               node_id in real)
+        if key not in kept:
+            kept[key] = _instance_marks(node_id, category, np.asarray(pose, float), text, node_id in seats, layer,
+                                        recline, node_id in real)
+        marks += kept[key]
     for child, (parent, anchor) in sorted(attachments.items()):
         if only is not None and child not in only and parent not in only:
             continue
@@ -150,6 +123,53 @@ def scene_marks(categories: Mapping[str, Category], poses: Mapping[str, np.ndarr
                               edge=ATTACH_COLOUR, width=1.2))
             marks.append(Mark("circle", ((float(c[0]), float(c[1])),), 6.5, fill=ATTACH_COLOUR, radius=0.025))
     return sorted(marks, key=lambda m: m.zorder)  # stable: ties keep their order
+
+
+def _instance_marks(node_id: str, category: Category, pose: np.ndarray, text: str | None, seat: bool, z: float,
+                    recline: float, real: bool) -> list[Mark]:
+    """One instance's marks in :func:`scene_marks` (``seat``: a sitter's seat; ``z``: an item's drawing order,
+    :func:`_item_layer`; ``recline``: how far a character is laid down; ``real``: a real scene's)."""
+    marks: list[Mark] = []
+    x, y = float(pose[0]), float(pose[1])
+    name = f"{node_id} (real)" if real else node_id
+    label = name if not text or text == "idle" else f"{name}: {text}"
+    if category.kind == "furniture":  # a sitter's seat: outlined in the sitter's colour
+        marks.append(_footprint_mark(category, pose, zorder=1, fill=FURNITURE_FILL,
+                                     edge=CHARACTER_COLOUR if seat else FURNITURE_EDGE, width=2.2 if seat else 1.0))
+        front = category.sides.get("front")
+        if front:  # which way it faces: its front side, drawn heavier
+            world = tuple(tuple(float(v) for v in geo.to_world(geo.ArrayPoses(pose), px, py)) for px, py in front)
+            marks.append(Mark("line", world, 1.1, edge=FURNITURE_EDGE, width=2.4))
+        if not seat:
+            marks.append(Mark("text", ((x, y),), 1.2, text=label, size=6, edge=FURNITURE_TEXT))
+    elif category.kind == "item":
+        marks.append(_footprint_mark(category, pose, zorder=z, fill=ITEM_FILL, edge=OBJECT_COLOUR))
+        marks.append(Mark("text", ((x, y - category.radius - 0.04),), z + 0.1, text=label, size=6,
+                          edge=OBJECT_COLOUR, anchor="mt", box=True))
+    elif recline > 0.0 and category.lying is not None:
+        marks += _lying_marks(category, pose, recline, label)
+    else:
+        radius = category.radius
+        marks.append(Mark("circle", ((x, y),), 4, fill=CHARACTER_COLOUR, edge="white", radius=radius))
+        body = float(pose[3])
+        c, si = math.cos(body), math.sin(body)
+        # body direction: a wide dark nose on the body's front rim
+        nose = ((x + 1.45 * radius * c, y + 1.45 * radius * si),
+                (x + 0.55 * radius * c - 0.5 * radius * si, y + 0.55 * radius * si + 0.5 * radius * c),
+                (x + 0.55 * radius * c + 0.5 * radius * si, y + 0.55 * radius * si - 0.5 * radius * c))
+        marks.append(Mark("polygon", nose, 5, fill=BODY_COLOUR))
+        # head direction: an orange line from a small head disk at the head anchor
+        hx, hy = x, y
+        if category.head is not None:
+            hx, hy, _ = (float(v) for v in geo.anchor_point(category.head, pose))
+        gaze = body + float(pose[4])
+        marks.append(Mark("circle", ((hx, hy),), 5.4, fill="white", edge=HEAD_COLOUR, width=1.2,
+                          radius=0.32 * radius))
+        tip = (hx + 1.9 * radius * math.cos(gaze), hy + 1.9 * radius * math.sin(gaze))
+        marks.append(Mark("line", ((hx, hy), tip), 5.5, edge=HEAD_COLOUR, width=1.6))
+        marks.append(Mark("text", ((x, y + radius + 0.05),), 7, text=label, size=6.5, edge=BODY_COLOUR,
+                          anchor="mb", box=True))
+    return marks
 
 
 def _item_layer(node_id: str, categories: Mapping[str, Category], attachments: Mapping[str, tuple[str, str]],
@@ -341,6 +361,7 @@ def paint_frames(canvas: GifCanvas, snippet: Snippet, spec: Spec, animation: Ani
     painter.inks(background)
     frames = []
     previous = None
+    kept: dict = {}  # each instance's marks, by what they are made of: the same from frame to frame at rest
     for i in range(len(animation.times)) if samples is None else samples:
         poses, attachments, labels, reclines = frame_state(animation, i)
         k = animation.keyframe_at(i)
@@ -358,7 +379,7 @@ def paint_frames(canvas: GifCanvas, snippet: Snippet, spec: Spec, animation: Ani
             continue
         image = background.copy()
         painter.paint(image, scene_marks(categories, poses, attachments, labels, only=set(poses) - static,
-                                         real=snippet.fixed_ids, reclines=reclines))
+                                         real=snippet.fixed_ids, reclines=reclines, kept=kept))
         title = painter.ink.get(KEYFRAME_TITLE if k is not None else TITLE, KEYFRAME_TITLE if k is not None else TITLE)
         ImageDraw.Draw(image).text(canvas.title_at, heading, fill=title, font=painter.font(10), anchor="mm")
         frames.append(image)
@@ -447,7 +468,9 @@ def gif_join(head: bytes, tail: bytes) -> bytes:
 def png_bytes(image: Image.Image) -> bytes:
     """The PNG file of ``image`` as every picture of the project is encoded: the same image, the same bytes."""
     buffer = io.BytesIO()
-    image.save(buffer, format="PNG", optimize=False, compress_level=6)  # no text chunks, no time stamp
+    # no text chunks, no time stamp; zlib's fastest level: half the CPU of its default for 10% more bytes (the
+    # pictures painted with PIL: still a quarter smaller than the matplotlib ones at the default level)
+    image.save(buffer, format="PNG", optimize=False, compress_level=1)
     return buffer.getvalue()
 
 

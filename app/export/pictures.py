@@ -355,8 +355,9 @@ def draw_scene_axes(tile: Tile, spec: Spec, bounds: tuple[float, float, float, f
     # the frame, the ticks and their labels
     draw = tile.draw
     line = max(1, int(round(points(0.8))))
-    a, b = tile.at(left, top), tile.at(right, bottom)
-    draw.rectangle((a[0], a[1], b[0], b[1]), outline="black", width=line)
+    # the frame on whole pixels of the picture: one crisp dark pixel wide, not two grey ones
+    a, b = tile.at(round(left) - 1, round(top) - 1), tile.at(round(right) + 1, round(bottom) + 1)
+    draw.rectangle((a[0], a[1], b[0] - 1, b[1] - 1), outline="black", width=SUPER)
     tick = points(3.5) / SUPER
     for value in _ticks(x0, x1, max(1, min(9, int((right - left) * 72 / DPI // 18))))[0]:
         x = left + (value - x0) * scale

@@ -648,13 +648,14 @@ class _Poser:
         interactions the character is the source of."""
         frames = self.snippet.keyframes
         cid = self.track.id
-        names_at = []
-        for k in self.effect:
+        per_keyframe: dict[int, set[str]] = {}  # a keyframe's names, once: a sample holds its keyframe's
+        for k in set(self.effect):
             frame = frames[k]
             names = set(frame.statuses(cid)) if cid in frame else set()
             if cid in frame:
                 names |= {c for u, _, c in frame.interactions() if u == cid}
-            names_at.append(names)
+            per_keyframe[k] = names
+        names_at = [per_keyframe[k] for k in self.effect]
         out = []
         for name in sorted(set().union(*names_at) if names_at else ()):
             gesture = self.table.get(name)
@@ -1056,9 +1057,10 @@ class _Poser:
         """A small nod while the character talks to someone (an interaction whose gesture is ``talk``)."""
         frames = self.snippet.keyframes
         cid = self.track.id
-        talking = np.array([cid in frames[k] and any(
+        talks = {k: cid in frames[k] and any(  # per keyframe, once
             u == cid and self.table.get(c) is not None and self.table[c].motion == "talk"
-            for u, _, c in frames[k].interactions()) for k in self.effect])
+            for u, _, c in frames[k].interactions()) for k in set(self.effect)}
+        talking = np.array([talks[k] for k in self.effect])
         w = _ramped(talking & self.visible, self.blend) * talking
         return 0.06 * np.sin(2 * math.pi * self.times / 1.3) * w
 

@@ -96,12 +96,13 @@ def _data_url(source: str) -> str:
 
 def _mesh_data(part: gltf.MeshPart) -> dict:
     return {"positions": _rounded(gltf.to_y_up(part.positions)), "normals": _rounded(gltf.to_y_up(part.normals)),
-            "indices": [int(i) for i in part.indices]}
+            "indices": np.asarray(part.indices).reshape(-1).tolist()}
 
 
 def _rounded(array, digits: int = 4) -> list[float]:
     # a fixed precision keeps the page small and its bytes stable across platforms' last-bit differences
-    return [0.0 if v == 0 else v for v in np.round(np.asarray(array, dtype=float).reshape(-1), digits).tolist()]
+    # (+ 0.0: a rounded -0.0 written as 0.0, as every zero is)
+    return (np.round(np.asarray(array, dtype=float).reshape(-1), digits) + 0.0).tolist()
 
 
 def _hex(colour) -> list[float]:
@@ -131,8 +132,9 @@ def _rig_data(rig, body) -> dict:
     return {"bones": list(rig.bones), "parents": [int(p) for p in rig.parents],
             "offsets": _rounded(gltf.to_y_up(np.asarray(rig.offsets, dtype=float))),
             "skin": {"positions": _rounded(gltf.to_y_up(body.positions)),
-                     "normals": _rounded(gltf.to_y_up(body.normals)), "indices": [int(i) for i in body.indices],
-                     "joints": [int(j) for j in np.asarray(body.joints).reshape(-1)],
+                     "normals": _rounded(gltf.to_y_up(body.normals)),
+                     "indices": np.asarray(body.indices).reshape(-1).tolist(),
+                     "joints": np.asarray(body.joints).reshape(-1).tolist(),
                      "weights": _rounded(body.weights)}}
 
 

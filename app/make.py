@@ -546,6 +546,7 @@ class _Drawer(_Forked):
     state that draw it in one process, so the bytes are the same."""
 
     what = "drawing process"
+    drawn: dict[str, bytes] | None = None  # the picture files, once received
 
     @classmethod
     def start(cls, spec, *, gif: bool) -> _Drawer:
@@ -562,26 +563,55 @@ class _Drawer(_Forked):
         frames, or None: it paints them all)``, the first things the drawer makes of the poses."""
         return self._receive("GIF's background")[1]
 
+    def pictures(self) -> dict[str, bytes]:
+        """The picture files (:func:`app.export.frames.picture_files`), which the drawer sends before the GIF's
+        frames; its error raised here."""
+        if self.drawn is None:
+            self.drawn = self._receive("pictures")[1]
+        return self.drawn
+
     def gif(self) -> bytes:
         """The GIF's frames from the split on (:func:`app.export.frames.gif_tail`), or the whole GIF's bytes where
         there is no split."""
+        self.pictures()  # sent first
         return self._receive("GIF's frames")[1]
 
-    def pictures(self) -> dict[str, bytes]:
-        """The picture files (:func:`app.export.frames.picture_files`): those the drawer encoded, and the others
-        encoded here from the images it sent; the drawer's error raised here."""
-        from app.export import frames
 
-        files, images = self._receive("pictures")[1]
-        return {**files, **{frames.picture_name(k): frames.png_bytes(image) for k, image in images.items()}}
+GIF_SHARE = 0.4  # how much of the GIF's frames `snippet run`'s main process paints (the drawer: the pictures too)
 
 
-GIF_SHARE = 0.45  # how much of the GIF's frames `snippet run`'s main process paints: it animates the page too
-PNG_SHARE = 0.5  # how many of the pictures' PNG files (and the grid's) the drawing process encodes
+class _Sender:
+    """What a forked process sends, sent in order by a thread of its own: a send blocks once the pipe's buffer is full
+    until the other end reads, and the run reads the GIF's background or its last frames only when it needs them,
+    while the drawer has more to draw meanwhile."""
+
+    def __init__(self, connection):
+        import queue
+        import threading
+
+        self.connection, self.queue = connection, queue.SimpleQueue()
+        self.thread = threading.Thread(target=self._run, name="snippet-drawer-sender", daemon=True)
+        self.thread.start()
+
+    def send(self, item) -> None:
+        self.queue.put(item)
+
+    def _run(self) -> None:
+        while (item := self.queue.get()) is not None:
+            try:
+                self.connection.send(item)
+            except (BrokenPipeError, EOFError, OSError):  # the run ended first: no one to send to
+                return
+
+    def close(self) -> None:
+        """Once everything queued is sent."""
+        self.queue.put(None)
+        self.thread.join()
 
 
 def _draw(connection, spec, gif: bool) -> None:
     """The drawer's side of :class:`_Drawer`."""
+    sender = _Sender(connection)
     try:
         from app.animation import animate
         from app.export import frames, pictures, render
@@ -592,29 +622,27 @@ def _draw(connection, spec, gif: bool) -> None:
         prepared.draw_descriptions()
         posed = connection.recv()
         animation = animate(posed, spec, fps=frames.GIF_FPS)
-        if gif:
+        split = None
+        if gif:  # what the run paints the GIF's first frames with, sent first
             canvas = render.gif_canvas(posed, spec, animation)
             split = frames.gif_split(animation, GIF_SHARE)
-            connection.send(("canvas", (animation, canvas, split)))
-            n = len(animation.times)
+            sender.send(("canvas", (animation, canvas, split)))
+        if posed.keyframes != keyframes.keyframes or posed.label != keyframes.label:
+            prepared = pictures.KeyframePictures(posed, spec)  # not the descriptions drawn: all of it again
+        # the pictures and their files, then the GIF's last frames: the run paints the first ones meanwhile, after
+        # the page and the glTF file, and both end together (the files are the same whoever makes them)
+        sender.send(("pictures", frames.picture_files(prepared.images(posed, animation))))
+        if gif:
             if split is None:
                 data = frames.gif_bytes(frames.paint_frames(canvas, posed, spec, animation), frames.GIF_FPS)
             else:
-                data = frames.gif_tail(frames.paint_frames(canvas, posed, spec, animation, range(split - 1, n)),
-                                       frames.GIF_FPS)
-            connection.send(("gif", data))
-        if posed.keyframes != keyframes.keyframes or posed.label != keyframes.label:
-            prepared = pictures.KeyframePictures(posed, spec)  # not the descriptions drawn: all of it again
-        images = prepared.images(posed, animation)
-        # the grid's PNG file and some of the pictures' are encoded here, the others by the run, which has painted
-        # its part of the GIF by then: both end together (the files are the same whoever encodes them)
-        mine = int(round(PNG_SHARE * len(images)))
-        files = {frames.picture_name(k): frames.png_bytes(images[k]) for k in range(mine)}
-        files["keyframes.png"] = frames.png_bytes(frames.grid_image(images))
-        connection.send(("pictures", (files, {k: images[k] for k in range(mine, len(images))})))
+                data = frames.gif_tail(frames.paint_frames(canvas, posed, spec, animation,
+                                                           range(split - 1, len(animation.times))), frames.GIF_FPS)
+            sender.send(("gif", data))
     except (EOFError, KeyboardInterrupt, BrokenPipeError):  # the run ended first: nothing to draw for
         return
     except BaseException as error:  # noqa: BLE001 - the run raises it, where it is reported as any of its own
-        _send_error(connection, error)
+        _send_error(sender, error)
     finally:
+        sender.close()
         connection.close()

@@ -15,8 +15,9 @@ activity for ``generate`` and ``run``, an unknown venue, a missing snippet for `
 With ``--baseline REV`` (e.g. ``74dff92``, main before the pictures were painted with PIL) the same measures run on
 that revision too (``git archive`` into a temporary folder, the same interpreter and three.js), alternately with
 this tree, and the files of the main job are compared byte for byte (``report.json`` but its ``timings``):
-``identical`` (every file), ``kept_identical`` (:data:`KEPT`: the JSON files, the page, the glTF file and the GIF;
-the keyframe pictures' PNG files differ from a baseline that drew them with matplotlib). The load average is recorded
+``identical`` (every file), ``kept_identical`` (:data:`KEPT`: the JSON files, the page, the glTF file and the GIF,
+report.json without the PNG files' SHA-256; the keyframe pictures' PNG files differ from a baseline that drew them
+with matplotlib). The load average is recorded
 before and after each measure: on a shared machine wall times grow with the other work, CPU seconds much less.
 Prints a table and writes benchmarks/results/run.json. Measures; asserts nothing.
 """
@@ -41,7 +42,7 @@ sys.path.insert(0, str(ROOT))
 from snippet.text import format_table  # noqa: E402
 
 ACTIVITY = "serve food"
-# the files whose bytes a faster run keeps (report.json but its timings)
+# the files whose bytes a faster run keeps (report.json but its timings and the pictures' SHA-256)
 KEPT = ("keyframes.json", "snippet.json", "report.json", "snippet.glb", "snippet.html", "snippet.gif")
 STARTUP = {
     "--help": ["--help"],
@@ -110,6 +111,15 @@ def _files(folder: Path) -> dict[str, bytes]:
             data = json.dumps(manifest, sort_keys=True).encode()
         out[path.name] = data
     return out
+
+
+def _kept(name: str, data: bytes | None) -> bytes | None:
+    """What of a file :data:`KEPT` compares: all of it, but report.json's SHA-256 of the pictures' PNG files."""
+    if name != "report.json" or data is None:
+        return data
+    entries = json.loads(data)  # _files' list of (key, value), the timings left out already
+    entries = [[k, {f: h for f, h in v.items() if not f.endswith(".png")} if k == "files" else v] for k, v in entries]
+    return json.dumps(entries).encode()
 
 
 def main_job(tree: Path, work: Path, name: str) -> dict:
@@ -197,7 +207,7 @@ def main() -> int:
             # their own since 74dff92), and the manifest, which lists every file's SHA-256
             kept = [n for n in sorted(set(ours) | set(theirs)) if n in KEPT]
             results["kept_files"] = kept
-            results["kept_identical"] = all(ours.get(n) == theirs.get(n) for n in kept)
+            results["kept_identical"] = all(_kept(n, ours.get(n)) == _kept(n, theirs.get(n)) for n in kept)
 
     names = list(results["trees"])
     phase_names = list(next(iter(results["trees"].values()))["phases"].get("wall", {}))

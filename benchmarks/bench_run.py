@@ -117,8 +117,8 @@ def _kept(name: str, data: bytes | None) -> bytes | None:
     """What of a file :data:`KEPT` compares: all of it, but report.json's SHA-256 of the pictures' PNG files."""
     if name != "report.json" or data is None:
         return data
-    entries = json.loads(data)  # _files' list of (key, value), the timings left out already
-    entries = [[k, {f: h for f, h in v.items() if not f.endswith(".png")} if k == "files" else v] for k, v in entries]
+    entries = json.loads(data)  # _files' lists of [key, value] (objects too), the timings left out already
+    entries = [[k, [[f, h] for f, h in v if not f.endswith(".png")] if k == "files" else v] for k, v in entries]
     return json.dumps(entries).encode()
 
 

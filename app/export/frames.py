@@ -86,61 +86,34 @@ def _footprint_mark(category: Category, pose: np.ndarray, **style) -> Mark:
 def scene_marks(categories: Mapping[str, Category], poses: Mapping[str, np.ndarray],
                 attachments: Mapping[str, tuple[str, str]], labels: Mapping[str, str] | None = None,
                 only: set[str] | None = None, real: frozenset[str] = frozenset(),
-                reclines: Mapping[str, float] | None = None) -> list[Mark]:
+                reclines: Mapping[str, float] | None = None, kept: dict | None = None) -> list[Mark]:
     """What the top-down view shows, in drawing order: ``poses`` id -> (x, y, z, yaw, head);
     ``attachments`` child -> (parent, anchor); ``labels`` id -> text after the id (statuses or the
     animation label); ``only`` keeps the marks of some ids; ``real`` ids (a real scene's instances) are
     labelled ``(real)``; ``reclines`` id -> how far a character is laid down (1 lying in bed: drawn lying
-    along it, :func:`_lying_marks`; missing: upright)."""
+    along it, :func:`_lying_marks`; missing: upright). ``kept``: a dict that holds each instance's marks by what
+    they are made of (:func:`_instance_marks`), for a caller that asks again and again (the GIF's frames: an
+    instance at rest has the same marks from frame to frame)."""
     marks: list[Mark] = []
     seats = {parent for parent, anchor in attachments.values() if anchor in ("seat", "lie")}  # beds too
     held = {child for child, (_, anchor) in attachments.items() if anchor == "hand"}
     for node_id in sorted(poses):
         if only is not None and node_id not in only:
             continue
-        category, pose = categories[node_id], np.asarray(poses[node_id], float)
-        x, y = float(pose[0]), float(pose[1])
+        category, pose = categories[node_id], poses[node_id]
         text = labels.get(node_id) if labels else None
-        name = f"{node_id} (real)" if node_id in real else node_id
-        label = name if not text or text == "idle" else f"{name}: {text}"
-        if category.kind == "furniture":
-            seat = node_id in seats  # the seat of a sitter: outlined in the sitter's colour
-            marks.append(_footprint_mark(category, pose, zorder=1, fill=FURNITURE_FILL,
-                                         edge=CHARACTER_COLOUR if seat else FURNITURE_EDGE, width=2.2 if seat else 1.0))
-            front = category.sides.get("front")
-            if front:  # which way it faces: its front side, drawn heavier
-                world = tuple(tuple(float(v) for v in geo.to_world(geo.ArrayPoses(pose), px, py)) for px, py in front)
-                marks.append(Mark("line", world, 1.1, edge=FURNITURE_EDGE, width=2.4))
-            if not seat:
-                marks.append(Mark("text", ((x, y),), 1.2, text=label, size=6, edge=FURNITURE_TEXT))
-        elif category.kind == "item":
-            z = _item_layer(node_id, categories, attachments, held)
-            marks.append(_footprint_mark(category, pose, zorder=z, fill=ITEM_FILL, edge=OBJECT_COLOUR))
-            marks.append(Mark("text", ((x, y - category.radius - 0.04),), z + 0.1, text=label, size=6,
-                              edge=OBJECT_COLOUR, anchor="mt", box=True))
-        elif reclines and reclines.get(node_id, 0.0) > 0.0 and category.lying is not None:
-            marks += _lying_marks(category, pose, reclines[node_id], label)
-        else:
-            radius = category.radius
-            marks.append(Mark("circle", ((x, y),), 4, fill=CHARACTER_COLOUR, edge="white", radius=radius))
-            body = float(pose[3])
-            c, si = math.cos(body), math.sin(body)
-            # body direction: a wide dark nose on the body's front rim
-            nose = ((x + 1.45 * radius * c, y + 1.45 * radius * si),
-                    (x + 0.55 * radius * c - 0.5 * radius * si, y + 0.55 * radius * si + 0.5 * radius * c),
-                    (x + 0.55 * radius * c + 0.5 * radius * si, y + 0.55 * radius * si - 0.5 * radius * c))
-            marks.append(Mark("polygon", nose, 5, fill=BODY_COLOUR))
-            # head direction: an orange line from a small head disk at the head anchor
-            hx, hy = x, y
-            if category.head is not None:
-                hx, hy, _ = (float(v) for v in geo.anchor_point(category.head, pose))
-            gaze = body + float(pose[4])
-            marks.append(Mark("circle", ((hx, hy),), 5.4, fill="white", edge=HEAD_COLOUR, width=1.2,
-                              radius=0.32 * radius))
-            tip = (hx + 1.9 * radius * math.cos(gaze), hy + 1.9 * radius * math.sin(gaze))
-            marks.append(Mark("line", ((hx, hy), tip), 5.5, edge=HEAD_COLOUR, width=1.6))
-            marks.append(Mark("text", ((x, y + radius + 0.05),), 7, text=label, size=6.5, edge=BODY_COLOUR,
-                              anchor="mb", box=True))
+        recline = reclines.get(node_id, 0.0) if reclines else 0.0
+        layer = _item_layer(node_id, categories, attachments, held) if category.kind == "item" else 0.0
+        if kept is None:
+            marks += _instance_marks(node_id, category, np.asarray(pose, float), text, node_id in seats, layer,
+                                     recline, node_id in real)
+            continue
+        key = (node_id, tuple(np.asarray(pose, float).tolist()), text, node_id in seats, layer, recline,
+               node_id in real)
+        if key not in kept:
+            kept[key] = _instance_marks(node_id, category, np.asarray(pose, float), text, node_id in seats, layer,
+                                        recline, node_id in real)
+        marks += kept[key]
     for child, (parent, anchor) in sorted(attachments.items()):
         if only is not None and child not in only and parent not in only:
             continue
@@ -150,6 +123,53 @@ def scene_marks(categories: Mapping[str, Category], poses: Mapping[str, np.ndarr
                               edge=ATTACH_COLOUR, width=1.2))
             marks.append(Mark("circle", ((float(c[0]), float(c[1])),), 6.5, fill=ATTACH_COLOUR, radius=0.025))
     return sorted(marks, key=lambda m: m.zorder)  # stable: ties keep their order
+
+
+def _instance_marks(node_id: str, category: Category, pose: np.ndarray, text: str | None, seat: bool, z: float,
+                    recline: float, real: bool) -> list[Mark]:
+    """One instance's marks in :func:`scene_marks` (``seat``: a sitter's seat; ``z``: an item's drawing order,
+    :func:`_item_layer`; ``recline``: how far a character is laid down; ``real``: a real scene's)."""
+    marks: list[Mark] = []
+    x, y = float(pose[0]), float(pose[1])
+    name = f"{node_id} (real)" if real else node_id
+    label = name if not text or text == "idle" else f"{name}: {text}"
+    if category.kind == "furniture":  # a sitter's seat: outlined in the sitter's colour
+        marks.append(_footprint_mark(category, pose, zorder=1, fill=FURNITURE_FILL,
+                                     edge=CHARACTER_COLOUR if seat else FURNITURE_EDGE, width=2.2 if seat else 1.0))
+        front = category.sides.get("front")
+        if front:  # which way it faces: its front side, drawn heavier
+            world = tuple(tuple(float(v) for v in geo.to_world(geo.ArrayPoses(pose), px, py)) for px, py in front)
+            marks.append(Mark("line", world, 1.1, edge=FURNITURE_EDGE, width=2.4))
+        if not seat:
+            marks.append(Mark("text", ((x, y),), 1.2, text=label, size=6, edge=FURNITURE_TEXT))
+    elif category.kind == "item":
+        marks.append(_footprint_mark(category, pose, zorder=z, fill=ITEM_FILL, edge=OBJECT_COLOUR))
+        marks.append(Mark("text", ((x, y - category.radius - 0.04),), z + 0.1, text=label, size=6,
+                          edge=OBJECT_COLOUR, anchor="mt", box=True))
+    elif recline > 0.0 and category.lying is not None:
+        marks += _lying_marks(category, pose, recline, label)
+    else:
+        radius = category.radius
+        marks.append(Mark("circle", ((x, y),), 4, fill=CHARACTER_COLOUR, edge="white", radius=radius))
+        body = float(pose[3])
+        c, si = math.cos(body), math.sin(body)
+        # body direction: a wide dark nose on the body's front rim
+        nose = ((x + 1.45 * radius * c, y + 1.45 * radius * si),
+                (x + 0.55 * radius * c - 0.5 * radius * si, y + 0.55 * radius * si + 0.5 * radius * c),
+                (x + 0.55 * radius * c + 0.5 * radius * si, y + 0.55 * radius * si - 0.5 * radius * c))
+        marks.append(Mark("polygon", nose, 5, fill=BODY_COLOUR))
+        # head direction: an orange line from a small head disk at the head anchor
+        hx, hy = x, y
+        if category.head is not None:
+            hx, hy, _ = (float(v) for v in geo.anchor_point(category.head, pose))
+        gaze = body + float(pose[4])
+        marks.append(Mark("circle", ((hx, hy),), 5.4, fill="white", edge=HEAD_COLOUR, width=1.2,
+                          radius=0.32 * radius))
+        tip = (hx + 1.9 * radius * math.cos(gaze), hy + 1.9 * radius * math.sin(gaze))
+        marks.append(Mark("line", ((hx, hy), tip), 5.5, edge=HEAD_COLOUR, width=1.6))
+        marks.append(Mark("text", ((x, y + radius + 0.05),), 7, text=label, size=6.5, edge=BODY_COLOUR,
+                          anchor="mb", box=True))
+    return marks
 
 
 def _item_layer(node_id: str, categories: Mapping[str, Category], attachments: Mapping[str, tuple[str, str]],
@@ -330,16 +350,19 @@ def frame_state(animation: Animation, i: int):
     return poses, attachments, labels, reclines
 
 
-def paint_frames(canvas: GifCanvas, snippet: Snippet, spec: Spec, animation: Animation) -> list[Image.Image]:
-    """Top-down frames of the animation, one per sample, each the rest of the scene painted over a copy of the
-    canvas's background (:class:`PilPainter`)."""
+def paint_frames(canvas: GifCanvas, snippet: Snippet, spec: Spec, animation: Animation,
+                 samples: range | None = None) -> list[Image.Image]:
+    """Top-down frames of the animation, one per sample (``samples``: only those, a frame the same whichever
+    others are painted), each the rest of the scene painted over a copy of the canvas's background
+    (:class:`PilPainter`)."""
     categories = _categories(snippet, spec)
     background, static = canvas.background, canvas.static
     painter = PilPainter(canvas.origin, canvas.ex, canvas.ey, canvas.dpi, canvas.font_path)
     painter.inks(background)
     frames = []
     previous = None
-    for i in range(len(animation.times)):
+    kept: dict = {}  # each instance's marks, by what they are made of: the same from frame to frame at rest
+    for i in range(len(animation.times)) if samples is None else samples:
         poses, attachments, labels, reclines = frame_state(animation, i)
         k = animation.keyframe_at(i)
         # a held keyframe's frames are all alike (its time is when it is reached), so they merge into one
@@ -356,7 +379,7 @@ def paint_frames(canvas: GifCanvas, snippet: Snippet, spec: Spec, animation: Ani
             continue
         image = background.copy()
         painter.paint(image, scene_marks(categories, poses, attachments, labels, only=set(poses) - static,
-                                         real=snippet.fixed_ids, reclines=reclines))
+                                         real=snippet.fixed_ids, reclines=reclines, kept=kept))
         title = painter.ink.get(KEYFRAME_TITLE if k is not None else TITLE, KEYFRAME_TITLE if k is not None else TITLE)
         ImageDraw.Draw(image).text(canvas.title_at, heading, fill=title, font=painter.font(10), anchor="mm")
         frames.append(image)
@@ -384,10 +407,70 @@ def gif_bytes(frames: list[Image.Image], fps: float) -> bytes:
     return buffer.getvalue()
 
 
+def gif_split(animation: Animation, share: float) -> int | None:
+    """Where two processes can share a GIF's frames out (:func:`gif_tail`): the first sample from ``share`` of the
+    animation on that, like the sample before it, is a transition's (their titles' times differ, so their frames
+    do: neither merges into the other); None where there is none."""
+    n = len(animation.times)
+    for i in range(max(1, int(share * n)), n):
+        if animation.keyframe_at(i) is None and animation.keyframe_at(i - 1) is None:
+            return i
+    return None
+
+
+def _gif_blocks(data: bytes) -> list[tuple[int, int, int]]:
+    """The blocks of a GIF file after its header and global colour table: ``(kind, start, end)`` each, ``kind``
+    the introducer (0x21 an extension, whose label is the next byte; 0x2C an image; 0x3B the trailer)."""
+    if data[:6] not in (b"GIF87a", b"GIF89a"):
+        raise ValueError("not a GIF file")
+    packed = data[10]
+    at = 13 + (3 << ((packed & 7) + 1) if packed & 0x80 else 0)
+    blocks = []
+    while at < len(data):
+        kind, start = data[at], at
+        if kind == 0x3B:
+            blocks.append((kind, start, at + 1))
+            break
+        if kind == 0x21:
+            at += 2
+        elif kind == 0x2C:
+            local = data[at + 9]
+            at += 10 + (3 << ((local & 7) + 1) if local & 0x80 else 0) + 1  # and the LZW code size
+        else:
+            raise ValueError(f"a GIF block of kind {kind:#x} at byte {at}")
+        while data[at]:  # data sub-blocks, each its length first, to an empty one
+            at += data[at] + 1
+        at += 1
+        blocks.append((kind, start, at))
+    return blocks
+
+
+def gif_tail(frames: list[Image.Image], fps: float) -> bytes:
+    """The frames after ``frames[0]`` of :func:`gif_bytes` of a GIF whose frame before them is ``frames[0]`` (and
+    differs from ``frames[1]``), as that GIF's bytes hold them: each frame is written as its change from the one
+    before, so a process that paints the GIF's last frames writes their part of the file (:func:`gif_join`)."""
+    if len(frames) < 2 or frames[0].tobytes() == frames[1].tobytes():
+        raise ValueError("a GIF's tail starts at a frame unlike the one before it")
+    data = gif_bytes(frames, fps)
+    blocks = _gif_blocks(data)
+    controls = [start for kind, start, _ in blocks if kind == 0x21 and data[start + 1] == 0xF9]
+    return data[controls[1]:blocks[-1][1]]  # from the second frame's graphic control to the trailer
+
+
+def gif_join(head: bytes, tail: bytes) -> bytes:
+    """A GIF of :func:`gif_bytes` ``head``'s frames, then those of :func:`gif_tail` ``tail``'s: the bytes of the
+    GIF of all of them."""
+    if not head.endswith(b";"):
+        raise ValueError("a GIF's head ends with its trailer")
+    return head[:-1] + tail + b";"
+
+
 def png_bytes(image: Image.Image) -> bytes:
     """The PNG file of ``image`` as every picture of the project is encoded: the same image, the same bytes."""
     buffer = io.BytesIO()
-    image.save(buffer, format="PNG", optimize=False, compress_level=6)  # no text chunks, no time stamp
+    # no text chunks, no time stamp; zlib's fastest level: half the CPU of its default for 10% more bytes (the
+    # pictures painted with PIL: still a quarter smaller than the matplotlib ones at the default level)
+    image.save(buffer, format="PNG", optimize=False, compress_level=1)
     return buffer.getvalue()
 
 

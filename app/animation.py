@@ -473,20 +473,31 @@ class _Grid:
         return dijkstra(graph, directed=True, indices=np.asarray(sources, dtype=int), min_only=True)
 
 
-def walking_cost(clearance: np.ndarray, radius: float, margin: float = 0.1) -> np.ndarray:
+def walking_cost(clearance: np.ndarray, radius: float, margin: float = 0.1, hard: np.ndarray | None = None
+                 ) -> np.ndarray:
     """Cost per metre of walking through a place ``clearance`` metres from the nearest obstacle.
 
     1 in the open; up to 5 within ``margin`` of the inflated obstacles (paths keep a little off the
     furniture); from 200 upwards where the walker's body would overlap an obstacle, growing with the
     depth so that a walk starting inside leaves the shortest way. (The animation passes a field of
-    slack, the clearance already less the reach, with ``radius`` 0.)
+    slack, the clearance already less the reach, with ``radius`` 0.) ``hard``, a second such field of
+    slack (already less its reach), says where the body would overlap what ``snippet check`` measures (the
+    clearance between characters is kept where there is room, not measured): 2,000 more there, and ten
+    times as steep, so that a walk squeezes past a standing character's clearance before it goes into a
+    chair.
 
     >>> walking_cost(np.array([1.0, 0.3, 0.25, 0.1, 0.0]), 0.25).round(2).tolist()
     [1.0, 3.0, 5.0, 350.0, 450.0]
+    >>> walking_cost(np.array([-0.04, -0.01]), 0.0, hard=np.array([0.01, -0.01])).round(2).tolist()
+    [240.0, 2310.0]
     """
     clearance = np.asarray(clearance, float)
     near = 1.0 + 4.0 * np.clip((radius + margin - clearance) / margin, 0.0, 1.0)
-    return np.where(clearance < radius, 200.0 + 1000.0 * (radius - clearance), near)
+    cost = np.where(clearance < radius, 200.0 + 1000.0 * (radius - clearance), near)
+    if hard is not None:
+        hard = np.asarray(hard, float)
+        cost = cost + np.where(hard < radius, 2000.0 + 10000.0 * (radius - hard), 0.0)
+    return cost
 
 
 def _holding_circle(fp) -> tuple[float, float, float]:
@@ -586,10 +597,14 @@ class _Job:
     exclude: frozenset[str]
     index: int
     slack: np.ndarray | None = None
+    hard: np.ndarray | None = None  # the slack with the hard margins (what the check measures)
     cost: np.ndarray | None = None
     route: _Route | None = None
     nominal: tuple[np.ndarray, int] | None = None  # the trapezoid: distance per sample, samples of turning
     obstacles: list[_Obstacle] = field(default_factory=list)
+    # (obstacle, margin, hard margin, floor) per obstacle it keeps from, and the walls' floor: _Animator._keep
+    keep: list[tuple[_Obstacle, float, float, float]] = field(default_factory=list)
+    wall_floor: float = 0.0
 
     @property
     def z(self) -> float:
@@ -1192,27 +1207,78 @@ class _Animator:
             return obstacle.torso + job.body.torso + self.clearance
         return job.body.reach_between(obstacle.low - job.z, obstacle.high - job.z)
 
-    def _margins(self, obstacles: list[_Obstacle], job: _Job):
-        """(obstacle, margin) of each obstacle the walker must keep from: not its own, not one it passes
-        over or under."""
-        for obstacle in obstacles:
+    def _clearance(self, job: _Job, obstacle: _Obstacle, margin: float, x: np.ndarray, y: np.ndarray,
+                   yaw: np.ndarray) -> np.ndarray:
+        """How far the walker's body posed at each (x, y) turned to ``yaw`` is from one obstacle (negative:
+        into it): for furniture, each band's circle against the band if they share height (inf where none
+        does), as ``app.check`` measures a band against a band; for a standing character, the torso centres'
+        distance less ``margin`` (both torsos and the clearance)."""
+        if obstacle.torso is not None:
+            return self.grid.sample(obstacle.field, x, y) - margin
+        c, s = np.cos(yaw), np.sin(yaw)
+        best = np.full(len(x), np.inf)
+        for low, high, ox, oy, radius in job.body.circles:
+            if min(obstacle.high - job.z, high) - max(obstacle.low - job.z, low) <= VERTICAL_CONTACT:
+                continue
+            np.minimum(best, self.grid.sample(obstacle.field, x + c * ox - s * oy, y + s * ox + c * oy) - radius,
+                       out=best)
+        return best
+
+    def _keep(self, job: _Job) -> None:
+        """What the walker keeps from each obstacle of ``job.obstacles`` and from the walls: ``job.keep``,
+        per obstacle (obstacle, margin, hard margin, floor), and ``job.wall_floor``.
+
+        The margin is :meth:`_margin`; the hard margin is what ``app.check`` measures (a standing character:
+        the torsos without the clearance, which is kept where there is room for it); each is no more than
+        the distance the walk's own ends (its keyframes' poses) keep from that obstacle: an obstacle one of
+        them already comes closer to, the walk may come as close to on the way, and no closer. Each obstacle
+        has its own, as the check judges a walk against each piece of furniture and each character by what
+        the two keyframes it joins show of that pair: a waiter who ends his walk 4 cm into a seated
+        customer's room may not pass 4 cm into a chair's back on the way (nor lose the clearance to one
+        character because his end is close to another). The ``floor`` (<= 0) is how deep the ends' true
+        bands (each band's footprint at the pose's yaw, as the check poses it) go into the obstacle, for
+        :meth:`_clear_at` (a standing character's: 0, its hard margin being no more than the ends keep)."""
+        ends = [pose for pose in (job.start if job.mode != "enter" else None, job.end if job.mode != "exit" else None)
+                if pose is not None]
+        x = np.array([p[X] for p in ends])
+        y = np.array([p[Y] for p in ends])
+        yaw = np.array([p[YAW] for p in ends])
+        job.keep = []
+        for obstacle in job.obstacles:
             if obstacle.node_id in job.exclude:
                 continue
             margin = self._margin(obstacle, job)
-            if margin is not None:
-                yield obstacle, margin
+            if margin is None:
+                continue
+            hard = margin - self.clearance if obstacle.torso is not None else margin
+            if ends:
+                near = float(self.grid.sample(obstacle.field, x, y).min())
+                margin, hard = min(margin, near), min(hard, near)
+                floor = min(float(self._clearance(job, obstacle, hard, x, y, yaw).min()), 0.0)
+            else:
+                floor = 0.0
+            job.keep.append((obstacle, margin, hard, floor))
+        walls = self.grid.wall_distance(x, y) - job.body.reach
+        job.wall_floor = min(float(walls.min()), 0.0) if ends else 0.0
 
-    def _slack(self, obstacles: list[_Obstacle], job: _Job) -> np.ndarray:
-        """Per cell, how far the walker's body would be from touching anything still (negative: inside)."""
-        slack = self.grid.walls - job.body.reach
-        for obstacle, margin in self._margins(obstacles, job):
+    def _margins(self, job: _Job, hard: bool = False):
+        """(obstacle, margin) of each obstacle the walker must keep from: not its own, not one it passes
+        over or under; with ``hard``, the margins ``app.check`` measures (:meth:`_keep`)."""
+        for obstacle, margin, firm, _ in job.keep:
+            yield obstacle, firm if hard else margin
+
+    def _slack(self, job: _Job, hard: bool = False) -> np.ndarray:
+        """Per cell, how far the walker's body would be from touching anything still (negative: inside), with
+        the margins of :meth:`_margins`."""
+        slack = self.grid.walls - job.body.reach - job.wall_floor
+        for obstacle, margin in self._margins(job, hard):
             np.minimum(slack, obstacle.field - margin, out=slack)
         return slack
 
-    def _culprit(self, obstacles: list[_Obstacle], job: _Job, i: int, j: int) -> str:
+    def _culprit(self, job: _Job, i: int, j: int) -> str:
         """What is nearest the walker's body at cell (i, j)."""
-        best, name = float(self.grid.walls[i, j] - job.body.reach), "the wall"
-        for obstacle, margin in self._margins(obstacles, job):
+        best, name = float(self.grid.walls[i, j] - job.body.reach - job.wall_floor), "the wall"
+        for obstacle, margin in self._margins(job):
             value = float(obstacle.field[i, j] - margin)
             if value < best:
                 best, name = value, obstacle.node_id
@@ -1234,9 +1300,10 @@ class _Animator:
 
     def _prepare(self, job: _Job, obstacles: list[_Obstacle]) -> None:
         job.obstacles = obstacles
+        self._keep(job)
         if job.mode == "step":  # a short shift: no way to find, only when to make it ...
             job.route = _Route(np.array([job.start[:2], job.end[:2]]), job.start, job.end)
-            job.slack = self._slack(obstacles, job)
+            job.slack = self._slack(job)
             if self._squeeze(job, job.route) >= -STEP_SQUEEZE:
                 job.nominal = (np.zeros(len(self._step_over(job.start, job.end).poses)), 0)
                 return
@@ -1244,8 +1311,9 @@ class _Animator:
             # and ends (a barber 0.5 cm off the barber chair's back shifting 17 cm along it went 1.4 cm into
             # it): it walks the way round, as any walk does
             job.mode = "walk"
-        job.slack = self._slack(obstacles, job)
-        job.cost = walking_cost(job.slack, 0.0)
+        job.slack = self._slack(job)
+        job.hard = self._slack(job, hard=True)
+        job.cost = walking_cost(job.slack, 0.0, hard=job.hard)
         job.route = self._route(job, job.cost)
         job.nominal = self._nominal(job, job.route)
 
@@ -1329,8 +1397,8 @@ class _Animator:
         c = cost[i, j]
         return length * (float(c.sum()) - 0.5 * float(c[0] + c[-1])) / (n - 1), float(c.max())
 
-    def _exact_slack(self, job: _Job, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """The job's slack (:meth:`_slack`) at the points ``(x, y)`` themselves, not at the cells they fall
+    def _exact_slack(self, job: _Job, x: np.ndarray, y: np.ndarray, hard: bool = False) -> np.ndarray:
+        """The job's slack (:meth:`_slack`; with ``hard``, its hard slack) at the points ``(x, y)`` themselves, not at the cells they fall
         in: each obstacle's distance field read between cell centres (:meth:`_Grid.sample`), less its
         margin, the least of them. (Reading the least field between centres would not do: where two
         obstacles are equally near, in a passage between them, it is lower between the centres than on
@@ -1339,9 +1407,9 @@ class _Animator:
         grid = self.grid
         x, y = np.atleast_1d(np.asarray(x, dtype=float)), np.atleast_1d(np.asarray(y, dtype=float))
         i, j = grid.cells(x, y)
-        near = job.slack[i, j] + 2 * math.hypot(grid.rx, grid.ry)
-        out = grid.wall_distance(x, y) - job.body.reach
-        for obstacle, margin in self._margins(job.obstacles, job):
+        near = (job.hard if hard else job.slack)[i, j] + 2 * math.hypot(grid.rx, grid.ry)
+        out = grid.wall_distance(x, y) - job.body.reach - job.wall_floor
+        for obstacle, margin in self._margins(job, hard):
             close = obstacle.field[i, j] - margin < near
             if close.any():
                 value = grid.sample(obstacle.field, x[close], y[close]) - margin
@@ -1357,7 +1425,9 @@ class _Animator:
         read at the cells a segment crosses misses a corner it cuts between two cell centres)."""
         steps = np.hypot(*np.diff(points, axis=0).T) * 0.5 * (point_cost[:-1] + point_cost[1:])
         spent = np.concatenate([[0.0], np.cumsum(steps)])
-        exact = self._exact_slack(job, points[:, 0], points[:, 1]) if job.slack is not None else None
+        # the slack and the hard slack (what the check measures) at the path's points, each a floor of its own
+        tiers = [(field, self._exact_slack(job, points[:, 0], points[:, 1], hard=field is job.hard))
+                 for field in (job.slack, job.hard) if field is not None]
         half_diagonal = 0.5 * math.hypot(self.grid.rx, self.grid.ry)
         out = [points[0]]
         i, n = 0, len(points)
@@ -1368,16 +1438,21 @@ class _Animator:
                 total, worst = self._segment_cost(cost, points[i], points[j])
                 ok = (total <= (spent[j] - spent[i]) * (1 + 1e-9) + 1e-9
                       and worst <= float(point_cost[i:j + 1].max()) + 1e-9)
-                if ok and exact is not None:
+                if ok and tiers:
                     a, b = points[i], points[j]
                     m = max(2, int(math.ceil(float(np.hypot(*(b - a))) / 0.02))) + 1
                     w = np.linspace(0.0, 1.0, m)
                     x, y = a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1])
-                    floor = min(float(exact[i:j + 1].min()), 0.0) - 1e-3
-                    # the slack at a point is at least its cell's less half a cell's diagonal: read exactly
-                    # only where that could be below the floor
-                    doubt = job.slack[self.grid.cells(x, y)] - half_diagonal < floor
-                    ok = not doubt.any() or float(self._exact_slack(job, x[doubt], y[doubt]).min()) >= floor
+                    cells = self.grid.cells(x, y)
+                    for field, exact in tiers:
+                        floor = min(float(exact[i:j + 1].min()), 0.0) - 1e-3
+                        # the slack at a point is at least its cell's less half a cell's diagonal: read exactly
+                        # only where that could be below the floor
+                        doubt = field[cells] - half_diagonal < floor
+                        if doubt.any() and float(self._exact_slack(job, x[doubt], y[doubt], hard=field is job.hard
+                                                                   ).min()) < floor:
+                            ok = False
+                            break
                 if ok:
                     best = j
                     j += 1
@@ -1390,20 +1465,17 @@ class _Animator:
     # -- timing -----------------------------------------------------------------------------------------------
 
     def _clear_at(self, job: _Job, x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-        """How far the walker's body, posed at each (x, y) turned to ``yaw``, is from the walls and the
-        furniture (each band's circle against the bands it shares height with; negative: inside)."""
+        """How far the walker's body, posed at each (x, y) turned to ``yaw``, is from going deeper into the
+        walls, the furniture or a character standing still than the walk's own ends go into each
+        (:meth:`_clearance` less the obstacle's floor, :meth:`_keep`; negative: deeper)."""
         x, y, yaw = (np.atleast_1d(np.asarray(v, dtype=float)) for v in (x, y, yaw))
         c, s = np.cos(yaw), np.sin(yaw)
         best = np.full(len(x), np.inf)
-        for low, high, ox, oy, radius in job.body.circles:
+        for _, _, ox, oy, radius in job.body.circles:
             px, py = x + c * ox - s * oy, y + s * ox + c * oy
-            np.minimum(best, self.grid.wall_distance(px, py) - radius, out=best)
-            for obstacle in job.obstacles:
-                if obstacle.torso is not None or obstacle.node_id in job.exclude:
-                    continue
-                if min(obstacle.high - job.z, high) - max(obstacle.low - job.z, low) <= VERTICAL_CONTACT:
-                    continue
-                np.minimum(best, self.grid.sample(obstacle.field, px, py) - radius, out=best)
+            np.minimum(best, self.grid.wall_distance(px, py) - radius - job.wall_floor, out=best)
+        for obstacle, _, hard, floor in job.keep:
+            np.minimum(best, self._clearance(job, obstacle, hard, x, y, yaw) - floor, out=best)
         return best
 
     def _turn_frames(self, job: _Job, route: _Route) -> int:
@@ -1612,7 +1684,7 @@ class _Animator:
         slack = job.slack.copy()
         for (x, y), need, _ in near:
             np.minimum(slack, np.hypot(grid.gx - x, grid.gy - y) - need, out=slack)
-        return self._route(job, walking_cost(slack, 0.0)), slack, [other for _, _, other in near]
+        return self._route(job, walking_cost(slack, 0.0, hard=job.hard)), slack, [other for _, _, other in near]
 
     def _candidates(self, job: _Job, route: _Route, slack: np.ndarray, movers: list[_Mover], needs: list[float]):
         """Ways to try: ``route``, then around where the others stand for a while, then also around where
@@ -1641,7 +1713,7 @@ class _Animator:
                 mask = np.zeros(slack.shape, dtype=bool)
                 mask[grid.cells(shown[:, 0], shown[:, 1])] = True
                 swept |= distance_transform_edt(~mask, sampling=(grid.ry, grid.rx)) < need
-        cost = walking_cost(slack, 0.0)
+        cost = walking_cost(slack, 0.0, hard=job.hard)
         yield self._route(job, cost)
         yield self._route(job, cost + DETOUR_COST * swept)
 
@@ -1657,7 +1729,7 @@ class _Animator:
             slack = self._exact_slack(job, along[:, 0], along[:, 1])
             worst = int(np.argmin(slack))
             if slack[worst] < min(slack[0], slack[-1], 0.0) - 0.01:
-                culprit = self._culprit(job.obstacles, job, int(i[worst]), int(j[worst]))
+                culprit = self._culprit(job, int(i[worst]), int(j[worst]))
                 where = {"walk": "to its pose", "exit": "out of the room", "enter": "in from the room's edge"}[job.mode]
                 sample = int(np.argmin(np.hypot(*(positions - along[worst]).T)))
                 problems.append((job.node_id, "blocked", f"no way {where} keeps clear of the furniture and the "
@@ -1692,7 +1764,9 @@ class _Animator:
         grid = self.grid
         m = SPACE_TIME_STEP
         if job.slack is None:  # a step: no way was needed until now
-            job.slack = self._slack(job.obstacles, job)
+            job.slack = self._slack(job)
+        if job.hard is None:
+            job.hard = self._slack(job, hard=True)
         slack = job.slack.copy()
         for other in later:  # round where those planned after it stand (they have not moved, as far as it knows)
             if other.mode == "enter":
@@ -1736,7 +1810,7 @@ class _Animator:
                     self._clear_around(free[step], gx, gy, positions[t], need)
             if mover.stays:
                 self._clear_around(after, gx, gy, mover.positions[-1], need)
-        cost = walking_cost(slack, 0.0)
+        cost = walking_cost(slack, 0.0, hard=job.hard)
         if job.mode == "enter":
             start, sources = None, np.zeros(static.shape, dtype=bool)
             sources.flat[self._edge_cells(job)] = True
@@ -1955,8 +2029,6 @@ class _Animator:
             if not len(region):
                 continue
             x, y = np.array([poses[t][X] for t in region]), np.array([poses[t][Y] for t in region])
-            if self._exact_slack(job, x, y).min() >= -1e-3:
-                continue  # its reach, whatever its yaw, keeps clear there
             yaws = np.array([float(poses[t][YAW]) for t in region])
             yaw0 = float(poses[anchor][YAW])
             before = float(self._clear_at(job, x, y, yaws).min())

@@ -129,6 +129,7 @@ DETOUR_COST = 3.0  # extra cost per metre of walking where another walker walks
 BED_SECONDS = 1.5  # a character takes this long to get up out of bed, or to lie down in it
 ROOM_TO_STAND = 0.1  # metres of room around a body beside a bed for it to stand up there (or lie down from)
 STEP_SQUEEZE = 1e-3  # how much deeper than at its ends a short shift may go into furniture's room (m) and stay a step
+NEAR = 0.1  # metres beyond which _Animator._clear_at reads no obstacle (nothing is near)
 SPACE_TIME_STEP = 2  # samples per step of the space-time search (the fallback when no timed way keeps clear)
 
 
@@ -1275,10 +1276,16 @@ class _Animator:
             np.minimum(slack, obstacle.field - margin, out=slack)
         return slack
 
-    def _culprit(self, job: _Job, i: int, j: int) -> str:
-        """What is nearest the walker's body at cell (i, j)."""
+    def _hard_slack(self, job: _Job) -> np.ndarray:
+        """The slack with the hard margins (:meth:`_slack`): ``job.slack`` itself where no margin differs."""
+        if job.slack is not None and all(margin == hard for _, margin, hard, _ in job.keep):
+            return job.slack
+        return self._slack(job, hard=True)
+
+    def _culprit(self, job: _Job, i: int, j: int, hard: bool = False) -> str:
+        """What is nearest the walker's body at cell (i, j) (with ``hard``, by the hard margins)."""
         best, name = float(self.grid.walls[i, j] - job.body.reach - job.wall_floor), "the wall"
-        for obstacle, margin in self._margins(job):
+        for obstacle, margin in self._margins(job, hard):
             value = float(obstacle.field[i, j] - margin)
             if value < best:
                 best, name = value, obstacle.node_id
@@ -1312,7 +1319,7 @@ class _Animator:
             # it): it walks the way round, as any walk does
             job.mode = "walk"
         job.slack = self._slack(job)
-        job.hard = self._slack(job, hard=True)
+        job.hard = self._hard_slack(job)
         job.cost = walking_cost(job.slack, 0.0, hard=job.hard)
         job.route = self._route(job, job.cost)
         job.nominal = self._nominal(job, job.route)
@@ -1426,8 +1433,9 @@ class _Animator:
         steps = np.hypot(*np.diff(points, axis=0).T) * 0.5 * (point_cost[:-1] + point_cost[1:])
         spent = np.concatenate([[0.0], np.cumsum(steps)])
         # the slack and the hard slack (what the check measures) at the path's points, each a floor of its own
+        fields = [job.slack] + ([job.hard] if job.hard is not None and job.hard is not job.slack else [])
         tiers = [(field, self._exact_slack(job, points[:, 0], points[:, 1], hard=field is job.hard))
-                 for field in (job.slack, job.hard) if field is not None]
+                 for field in fields if field is not None]
         half_diagonal = 0.5 * math.hypot(self.grid.rx, self.grid.ry)
         out = [points[0]]
         i, n = 0, len(points)
@@ -1467,14 +1475,22 @@ class _Animator:
     def _clear_at(self, job: _Job, x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> np.ndarray:
         """How far the walker's body, posed at each (x, y) turned to ``yaw``, is from going deeper into the
         walls, the furniture or a character standing still than the walk's own ends go into each
-        (:meth:`_clearance` less the obstacle's floor, :meth:`_keep`; negative: deeper)."""
+        (:meth:`_clearance` less the obstacle's floor, :meth:`_keep`; negative: deeper). Read no further than
+        ``NEAR`` metres: more reads as ``NEAR`` (an obstacle whose field at the points' cells says it is
+        farther than that from the body is not read at all)."""
         x, y, yaw = (np.atleast_1d(np.asarray(v, dtype=float)) for v in (x, y, yaw))
         c, s = np.cos(yaw), np.sin(yaw)
-        best = np.full(len(x), np.inf)
+        best = np.full(len(x), NEAR)
         for _, _, ox, oy, radius in job.body.circles:
             px, py = x + c * ox - s * oy, y + s * ox + c * oy
             np.minimum(best, self.grid.wall_distance(px, py) - radius - job.wall_floor, out=best)
+        cells = self.grid.cells(x, y)
+        half_diagonal = 0.5 * math.hypot(self.grid.rx, self.grid.ry)
         for obstacle, _, hard, floor in job.keep:
+            # the field at a point is at least its cell's less half a cell's diagonal, and every band lies within
+            # the body's reach of its position (a standing character: the hard margin): a lower bound
+            if float(obstacle.field[cells].min()) - half_diagonal - max(hard, job.body.reach) - floor >= NEAR:
+                continue
             np.minimum(best, self._clearance(job, obstacle, hard, x, y, yaw) - floor, out=best)
         return best
 
@@ -1721,20 +1737,28 @@ class _Animator:
         """The plan of a walk, with what it could not do."""
         problems = []
         positions = motion.positions
-        # squeezed past furniture or standing characters, more than at its ends
+        # squeezed past furniture or standing characters (what the check measures), more than at its ends; or,
+        # short of that, closer to a standing character than the clearance
         if route.length > 0 and job.mode != "step":
             s = np.append(np.arange(0.0, route.length, 0.02), route.length)
             along = route.at(s)
             i, j = self.grid.cells(along[:, 0], along[:, 1])
+            hard = self._exact_slack(job, along[:, 0], along[:, 1], hard=True) if job.hard is not None else None
             slack = self._exact_slack(job, along[:, 0], along[:, 1])
-            worst = int(np.argmin(slack))
-            if slack[worst] < min(slack[0], slack[-1], 0.0) - 0.01:
-                culprit = self._culprit(job, int(i[worst]), int(j[worst]))
-                where = {"walk": "to its pose", "exit": "out of the room", "enter": "in from the room's edge"}[job.mode]
-                sample = int(np.argmin(np.hypot(*(positions - along[worst]).T)))
-                problems.append((job.node_id, "blocked", f"no way {where} keeps clear of the furniture and the "
-                                 f"characters standing still: it squeezes {-slack[worst] * 100:.0f} cm into "
-                                 f"{culprit}'s room", sample, (culprit,)))
+            where = {"walk": "to its pose", "exit": "out of the room", "enter": "in from the room's edge"}[job.mode]
+            for field, kind in ((hard, "blocked"), (slack, "crowded")):
+                if field is None:
+                    continue
+                worst = int(np.argmin(field))
+                if field[worst] < min(field[0], field[-1], 0.0) - 0.01:
+                    culprit = self._culprit(job, int(i[worst]), int(j[worst]), hard=kind == "blocked")
+                    sample = int(np.argmin(np.hypot(*(positions - along[worst]).T)))
+                    why = (f"no way {where} keeps clear of the furniture and the characters standing still: it "
+                           f"squeezes {-field[worst] * 100:.0f} cm into {culprit}'s room" if kind == "blocked" else
+                           f"no way {where} keeps the clearance from the characters standing still: it passes "
+                           f"{-field[worst] * 100:.0f} cm into {culprit}'s clearance")
+                    problems.append((job.node_id, kind, why, sample, (culprit,)))
+                    break
         visible = np.array(motion.visible if motion.visible is not None else [True] * len(motion.poses))
         for mover, need in zip(movers, needs, strict=True):
             distance, sample = _closest(positions, visible, motion.after, mover)
@@ -1766,7 +1790,7 @@ class _Animator:
         if job.slack is None:  # a step: no way was needed until now
             job.slack = self._slack(job)
         if job.hard is None:
-            job.hard = self._slack(job, hard=True)
+            job.hard = self._hard_slack(job)
         slack = job.slack.copy()
         for other in later:  # round where those planned after it stand (they have not moved, as far as it knows)
             if other.mode == "enter":

@@ -1405,12 +1405,12 @@ class _Animator:
         return length * (float(c.sum()) - 0.5 * float(c[0] + c[-1])) / (n - 1), float(c.max())
 
     def _exact_slack(self, job: _Job, x: np.ndarray, y: np.ndarray, hard: bool = False) -> np.ndarray:
-        """The job's slack (:meth:`_slack`; with ``hard``, its hard slack) at the points ``(x, y)`` themselves, not at the cells they fall
-        in: each obstacle's distance field read between cell centres (:meth:`_Grid.sample`), less its
-        margin, the least of them. (Reading the least field between centres would not do: where two
-        obstacles are equally near, in a passage between them, it is lower between the centres than on
-        either.) The field of the least is 1-Lipschitz, so only obstacles within a cell's diagonal of the
-        least at a point's cell can be the least there."""
+        """The job's slack (:meth:`_slack`; with ``hard``, its hard slack) at the points ``(x, y)`` themselves,
+        not at the cells they fall in: each obstacle's distance field read between cell centres
+        (:meth:`_Grid.sample`), less its margin, the least of them. (Reading the least field between centres
+        would not do: where two obstacles are equally near, in a passage between them, it is lower between
+        the centres than on either.) The field of the least is 1-Lipschitz, so only obstacles within a cell's
+        diagonal of the least at a point's cell can be the least there."""
         grid = self.grid
         x, y = np.atleast_1d(np.asarray(x, dtype=float)), np.atleast_1d(np.asarray(y, dtype=float))
         i, j = grid.cells(x, y)
@@ -1434,8 +1434,8 @@ class _Animator:
         spent = np.concatenate([[0.0], np.cumsum(steps)])
         # the slack and the hard slack (what the check measures) at the path's points, each a floor of its own
         fields = [job.slack] + ([job.hard] if job.hard is not None and job.hard is not job.slack else [])
-        tiers = [(field, self._exact_slack(job, points[:, 0], points[:, 1], hard=field is job.hard))
-                 for field in fields if field is not None]
+        tiers = [(values, self._exact_slack(job, points[:, 0], points[:, 1], hard=values is job.hard))
+                 for values in fields if values is not None]
         half_diagonal = 0.5 * math.hypot(self.grid.rx, self.grid.ry)
         out = [points[0]]
         i, n = 0, len(points)
@@ -1452,12 +1452,12 @@ class _Animator:
                     w = np.linspace(0.0, 1.0, m)
                     x, y = a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1])
                     cells = self.grid.cells(x, y)
-                    for field, exact in tiers:
+                    for values, exact in tiers:
                         floor = min(float(exact[i:j + 1].min()), 0.0) - 1e-3
                         # the slack at a point is at least its cell's less half a cell's diagonal: read exactly
                         # only where that could be below the floor
-                        doubt = field[cells] - half_diagonal < floor
-                        if doubt.any() and float(self._exact_slack(job, x[doubt], y[doubt], hard=field is job.hard
+                        doubt = values[cells] - half_diagonal < floor
+                        if doubt.any() and float(self._exact_slack(job, x[doubt], y[doubt], hard=values is job.hard
                                                                    ).min()) < floor:
                             ok = False
                             break
@@ -1746,17 +1746,17 @@ class _Animator:
             hard = self._exact_slack(job, along[:, 0], along[:, 1], hard=True) if job.hard is not None else None
             slack = self._exact_slack(job, along[:, 0], along[:, 1])
             where = {"walk": "to its pose", "exit": "out of the room", "enter": "in from the room's edge"}[job.mode]
-            for field, kind in ((hard, "blocked"), (slack, "crowded")):
-                if field is None:
+            for values, kind in ((hard, "blocked"), (slack, "crowded")):
+                if values is None:
                     continue
-                worst = int(np.argmin(field))
-                if field[worst] < min(field[0], field[-1], 0.0) - 0.01:
+                worst = int(np.argmin(values))
+                if values[worst] < min(values[0], values[-1], 0.0) - 0.01:
                     culprit = self._culprit(job, int(i[worst]), int(j[worst]), hard=kind == "blocked")
                     sample = int(np.argmin(np.hypot(*(positions - along[worst]).T)))
                     why = (f"no way {where} keeps clear of the furniture and the characters standing still: it "
-                           f"squeezes {-field[worst] * 100:.0f} cm into {culprit}'s room" if kind == "blocked" else
+                           f"squeezes {-values[worst] * 100:.0f} cm into {culprit}'s room" if kind == "blocked" else
                            f"no way {where} keeps the clearance from the characters standing still: it passes "
-                           f"{-field[worst] * 100:.0f} cm into {culprit}'s clearance")
+                           f"{-values[worst] * 100:.0f} cm into {culprit}'s clearance")
                     problems.append((job.node_id, kind, why, sample, (culprit,)))
                     break
         visible = np.array(motion.visible if motion.visible is not None else [True] * len(motion.poses))

@@ -601,3 +601,77 @@ def test_a_short_shift_that_would_graze_a_chair_walks_round_it():
     off = np.abs(d[0] * rel[:, 1] - d[1] * rel[:, 0]) / np.hypot(*d)
     assert off.max() > 0.005
     assert np.hypot(*np.diff(barber.positions[:, :2], axis=0).T).max() <= 1.2 / animation.fps + 1e-9
+
+
+def _walking(animation, who: str) -> np.ndarray:
+    track = animation.tracks[who]
+    return np.array([label == "walking" for label in track.labels]) & track.visible
+
+
+def _apart(animation, first: str, second: str, rows) -> np.ndarray:
+    """Centre distances of two characters at ``rows`` (the torsos have no offset)."""
+    return np.hypot(*(animation.tracks[first].positions[rows, :2] - animation.tracks[second].positions[rows, :2]).T)
+
+
+def _band_depth(spec, animation, who: str, band: str, other: str, other_band: str, rows) -> np.ndarray:
+    """How deep ``who``'s band goes into ``other``'s band at each of ``rows`` (0 apart), measured as the check
+    poses them (shapely)."""
+    from app.check import penetration_depth, pose_footprint
+
+    def posed(node_id, name, row):
+        track = animation.tracks[node_id]
+        b = next(b for b in spec.categories[track.category].bands if b.name == name)
+        x, y, z = track.positions[row]
+        return pose_footprint(b.footprint, x, y, track.yaw[row], z + b.low, z + b.high, name)
+
+    return np.array([penetration_depth(posed(who, band, r), posed(other, other_band, r)) for r in rows])
+
+
+def test_the_turn_at_a_walks_start_keeps_off_a_seated_guest():
+    """Keyframes 4-5 of a generated "take orders" (seed 2; tests/data/restaurant-pivot-by-a-guest.json):
+    waiter-8 stands 41 cm from seated customer-2 (inside the 45 cm of torsos and clearance) and turns to walk
+    away. Turning about its knees near the walk's start (the pivot, which read only the furniture) moved its
+    torso 2.3 cm into the customer's (the checker's walker-clearance, 0.377 m apart). The pivot now weighs the
+    characters standing still as well: no closer to the customer than the keyframe has it, less the check's
+    tolerance."""
+    spec = load_spec(ROOT / "specs" / "restaurant.yaml")
+    snippet = read_snippet(ROOT / "tests" / "data" / "restaurant-pivot-by-a-guest.json")
+    animation = animate(snippet, spec)
+    assert check_snippet(snippet, spec, animation).passed
+    rows = np.flatnonzero(_walking(animation, "waiter-8"))
+    assert len(rows) and _apart(animation, "waiter-8", "customer-2", rows).min() >= 0.4 - 0.01  # torsos 0.2 m each
+
+
+def test_a_walk_that_ends_close_to_a_guest_keeps_off_a_chair_back_on_the_way():
+    """Keyframes 12-13 of a generated "serve wine" (seed 2; tests/data/restaurant-past-a-chair-back.json):
+    waiter-14 starts between two seated customers, 4.8 cm inside customer-12's torsos-and-clearance. The walk
+    used to be allowed as deep into anything as its ends went into something, and its way passed 1.6 cm into
+    the back of chair-8 (customer-12's chair), which its ends keep clear of (the checker's walker-collision).
+    Each obstacle now has its own allowance, as the check judges each pair: the chair's back none, and the
+    clearance to the customers gives way first where there is no room for both."""
+    spec = load_spec(ROOT / "specs" / "restaurant.yaml")
+    snippet = read_snippet(ROOT / "tests" / "data" / "restaurant-past-a-chair-back.json")
+    animation = animate(snippet, spec)
+    assert check_snippet(snippet, spec, animation).passed
+    rows = np.flatnonzero(_walking(animation, "waiter-14"))
+    assert len(rows) and _band_depth(spec, animation, "waiter-14", "torso", "chair-8", "back", rows).max() <= 0.01
+    assert all(p.kind != "blocked" for p in animation.problems)  # what it gave up is clearance, not room
+
+
+def test_in_a_pocket_behind_a_chair_the_clearance_gives_way_before_the_chair():
+    """Keyframes 2-3 of a generated "barber service" (seed 1; tests/data/barber-pocket-behind-the-chair.json):
+    barber-8 walks to a pocket between the barber chair's back and customer-1 seated on a waiting chair, 0.2 cm
+    off the back and 41 cm from the customer. The way in kept the 5 cm clearance from the customer as firmly as
+    the chair's room and went 2.2 cm into the chair's back (the checker's walker-collision). The clearance is
+    kept where there is room for it: here the way in passes nearer the customer (never overlapping its torso by
+    more than the check's tolerance) and keeps off the chair's back."""
+    spec = load_spec(ROOT / "specs" / "barber.yaml")
+    snippet = read_snippet(ROOT / "tests" / "data" / "barber-pocket-behind-the-chair.json")
+    animation = animate(snippet, spec)
+    assert check_snippet(snippet, spec, animation).passed
+    rows = np.flatnonzero(_walking(animation, "barber-8"))
+    assert len(rows) and _band_depth(spec, animation, "barber-8", "torso", "barber-chair-3", "back", rows).max() <= 0.01
+    assert _apart(animation, "barber-8", "customer-1", rows).min() >= 0.4 - 0.01
+    track = animation.tracks["barber-8"]
+    assert tuple(track.positions[0]) == snippet.poses[0]["barber-8"].position
+    assert tuple(track.positions[-1]) == snippet.poses[1]["barber-8"].position

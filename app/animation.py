@@ -12,9 +12,17 @@ How the instances move between keyframe k and k + 1:
   that starts or ends close to furniture, or inside an inflated zone, still has a path and leaves it
   the shortest way). Each furniture band is inflated by the reach of the walker's bands that share its
   heights (the torso passes over a seat, the knees do not), a standing character by both torsos and
-  ``clearance``, the room's walls by the walker's whole reach. The grid path is pulled straight
+  ``clearance``, the room's walls by the walker's whole reach; each of these no further than the walk's own
+  ends keep from it (each its own, as ``snippet check`` judges a walk against each pair: a waiter who ends
+  his walk 4 cm inside a seated customer's torsos and clearance may come that close to that customer on the
+  way, and no closer to a chair's back than his ends are). The clearance is kept where there is room for
+  it: the walking cost has a second, far steeper tier where the body itself would overlap what the check
+  measures (furniture, a torso), so that a way into a pocket (behind a barber chair, between its back and a
+  seated customer) passes nearer the customer than the clearance before it goes into the chair; such a walk
+  reports ``crowded``. The grid path is pulled straight
   wherever a straight segment costs no more, in all and at its worst, and goes no deeper into the
-  furniture's room than the stretch it replaces, measured at the segment's own points (each obstacle's
+  furniture's room (the clearance included, and without it) than the stretch it replaces, measured at the
+  segment's own points (each obstacle's
   distance field read between cell centres: the cell a point falls in is up to half a diagonal off, and
   a segment cutting a corner between two centres squeezed 1-2.5 cm into a counter); it is then walked at
   ``speed`` with a trapezoid speed profile (``accel``). The body first turns on the spot toward the way
@@ -22,7 +30,9 @@ How the instances move between keyframe k and k + 1:
   last ``step`` metres and then into it; the head relaxes to the front while walking and turns into the
   keyframe's head yaw at the end. Near either end, where turning on the spot would swing a band held
   forward of the body's centre (the knees) deeper into furniture than the keyframe's pose has it, the
-  body turns about that band instead, as one turns on one's feet (``PIVOT`` metres, fading out). A
+  body turns about that band instead, as one turns on one's feet (``PIVOT`` metres, fading out), unless
+  that does worse: each band at its yaw against the furniture, the torso against the characters standing
+  still (a waiter turning away from a seated guest does not swing his torso into the guest's). A
   character that only shifts a little (under ``step`` metres) turns on the spot into the keyframe's yaws
   and steps there, straight, unless that goes deeper into the furniture's room than where it starts and
   ends (``STEP_SQUEEZE``): then it walks the way round.
@@ -87,7 +97,7 @@ the transition, the kind, why, when, who else), for the run's report to show, in
 ``blocked`` when no way to its pose (or out of the room, or in) keeps out of the furniture and the
 characters standing still — it squeezes through where that hurts least, and the problem says by how
 much and past what; ``crowded`` when it could not keep the clearance from another walker — how close
-they come, and when.
+they come, and when — or from a character standing still (by how much, and whose).
 
 Each instance gets a symbolic animation label per sample: the keyframe's self statuses (the most
 specific one: ``eating`` over ``sitting``), ``walking`` while a character walks (waits on the way
@@ -174,7 +184,8 @@ class WalkProblem:
     """Something a walk between keyframes ``transition`` and ``transition + 1`` (0-based) could not do.
 
     ``kind`` is ``blocked`` (no way keeps out of the furniture and the characters standing still: it
-    squeezes through) or ``crowded`` (it could not keep the clearance from the walkers in ``others``);
+    squeezes through) or ``crowded`` (it could not keep the clearance from the walkers in ``others``, or
+    from a character standing still where there was room only for the bodies);
     ``why`` says it in words, with sizes; ``time`` is the animation time (seconds) where it is worst.
 
     >>> print(WalkProblem("waiter-2", 3, "crowded", "comes within 0.31 m of customer-1", 12.5, ("customer-1",)))

@@ -1256,6 +1256,8 @@ class _Animator:
         y = np.array([p[Y] for p in ends])
         yaw = np.array([p[YAW] for p in ends])
         job.keep = []
+        cells = self.grid.cells(x, y)
+        half_diagonal = 0.5 * math.hypot(self.grid.rx, self.grid.ry)
         for obstacle in job.obstacles:
             if obstacle.node_id in job.exclude:
                 continue
@@ -1263,7 +1265,9 @@ class _Animator:
             if margin is None:
                 continue
             hard = margin - self.clearance if obstacle.torso is not None else margin
-            if ends:
+            # read at the ends only where they may be nearer than the margin or the body's reach (the field at a
+            # point is at least its cell's less half a cell's diagonal)
+            if ends and float(obstacle.field[cells].min()) - half_diagonal < max(margin, job.body.reach):
                 near = float(self.grid.sample(obstacle.field, x, y).min())
                 margin, hard = min(margin, near), min(hard, near)
                 floor = min(float(self._clearance(job, obstacle, hard, x, y, yaw).min()), 0.0)
@@ -1422,17 +1426,36 @@ class _Animator:
         would not do: where two obstacles are equally near, in a passage between them, it is lower between
         the centres than on either.) The field of the least is 1-Lipschitz, so only obstacles within a cell's
         diagonal of the least at a point's cell can be the least there."""
+        soft, firm = self._exact_slacks(job, x, y, both=bool(hard))
+        return firm if hard else soft
+
+    def _exact_slacks(self, job: _Job, x: np.ndarray, y: np.ndarray, both: bool = True
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """The slack and the hard slack at the points (:meth:`_exact_slack`), each obstacle's field read once
+        for both (``both`` False: the slack twice, where the hard slack is the slack)."""
         grid = self.grid
         x, y = np.atleast_1d(np.asarray(x, dtype=float)), np.atleast_1d(np.asarray(y, dtype=float))
         i, j = grid.cells(x, y)
-        near = (job.hard if hard else job.slack)[i, j] + 2 * math.hypot(grid.rx, grid.ry)
-        out = grid.wall_distance(x, y) - job.body.reach - job.wall_floor
-        for obstacle, margin in self._margins(job, hard):
-            close = obstacle.field[i, j] - margin < near
-            if close.any():
-                value = grid.sample(obstacle.field, x[close], y[close]) - margin
-                out[close] = np.minimum(out[close], value)
-        return out
+        reach = 2 * math.hypot(grid.rx, grid.ry)
+        walls = grid.wall_distance(x, y) - job.body.reach - job.wall_floor
+        soft, firm = walls.copy(), walls
+        near_soft = job.slack[i, j] + reach
+        near_firm = job.hard[i, j] + reach if both and job.hard is not None else None
+        for obstacle, margin, hard, _ in job.keep:
+            values = obstacle.field[i, j]
+            close = values - margin < near_soft
+            if near_firm is not None:
+                close_firm = values - hard < near_firm
+                every = close | close_firm
+            else:
+                every = close
+            if not every.any():
+                continue
+            read = grid.sample(obstacle.field, x[every], y[every])
+            soft[every] = np.minimum(soft[every], np.where(close[every], read - margin, np.inf))
+            if near_firm is not None:
+                firm[every] = np.minimum(firm[every], np.where(close_firm[every], read - hard, np.inf))
+        return soft, (firm if near_firm is not None else soft)
 
     def _pull(self, job: _Job, points: np.ndarray, point_cost: np.ndarray, cost: np.ndarray) -> np.ndarray:
         """String pulling: from each corner, go straight to the farthest later point of the grid path
@@ -1444,9 +1467,9 @@ class _Animator:
         steps = np.hypot(*np.diff(points, axis=0).T) * 0.5 * (point_cost[:-1] + point_cost[1:])
         spent = np.concatenate([[0.0], np.cumsum(steps)])
         # the slack and the hard slack (what the check measures) at the path's points, each a floor of its own
-        fields = [job.slack] + ([job.hard] if job.hard is not None and job.hard is not job.slack else [])
-        tiers = [(values, self._exact_slack(job, points[:, 0], points[:, 1], hard=values is job.hard))
-                 for values in fields if values is not None]
+        two = job.hard is not None and job.hard is not job.slack
+        if job.slack is not None:
+            exact = self._exact_slacks(job, points[:, 0], points[:, 1], both=two)
         half_diagonal = 0.5 * math.hypot(self.grid.rx, self.grid.ry)
         out = [points[0]]
         i, n = 0, len(points)
@@ -1457,21 +1480,22 @@ class _Animator:
                 total, worst = self._segment_cost(cost, points[i], points[j])
                 ok = (total <= (spent[j] - spent[i]) * (1 + 1e-9) + 1e-9
                       and worst <= float(point_cost[i:j + 1].max()) + 1e-9)
-                if ok and tiers:
+                if ok and job.slack is not None:
                     a, b = points[i], points[j]
                     m = max(2, int(math.ceil(float(np.hypot(*(b - a))) / 0.02))) + 1
                     w = np.linspace(0.0, 1.0, m)
                     x, y = a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1])
                     cells = self.grid.cells(x, y)
-                    for values, exact in tiers:
-                        floor = min(float(exact[i:j + 1].min()), 0.0) - 1e-3
-                        # the slack at a point is at least its cell's less half a cell's diagonal: read exactly
-                        # only where that could be below the floor
-                        doubt = values[cells] - half_diagonal < floor
-                        if doubt.any() and float(self._exact_slack(job, x[doubt], y[doubt], hard=values is job.hard
-                                                                   ).min()) < floor:
-                            ok = False
-                            break
+                    fields = (job.slack, job.hard) if two else (job.slack,)
+                    floors = [min(float(e[i:j + 1].min()), 0.0) - 1e-3 for e in exact[:len(fields)]]
+                    # the slack at a point is at least its cell's less half a cell's diagonal: read exactly only
+                    # where that could be below the floor
+                    doubt = np.zeros(len(x), dtype=bool)
+                    for values, floor in zip(fields, floors, strict=True):
+                        doubt |= values[cells] - half_diagonal < floor
+                    if doubt.any():
+                        read = self._exact_slacks(job, x[doubt], y[doubt], both=two)
+                        ok = all(float(r.min()) >= floor for r, floor in zip(read, floors, strict=False))
                 if ok:
                     best = j
                     j += 1

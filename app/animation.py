@@ -26,7 +26,10 @@ How the instances move between keyframe k and k + 1:
   distance field read between cell centres: the cell a point falls in is up to half a diagonal off, and
   a segment cutting a corner between two centres squeezed 1-2.5 cm into a counter); it is then walked at
   ``speed`` with a trapezoid speed profile (``accel``). The body first turns on the spot toward the way
-  it walks, turns with the path (at most ``turn_rate``), turns toward the keyframe's body yaw over the
+  it walks (a turn of at least ``LONG_WAY`` the longer way round where the shorter would swing the body
+  deeper into something than the turn's two poses are and the longer does better; where neither does and
+  setting off turning as it goes keeps clearer, it does that, as one steps out of a corner), turns with the
+  path (at most ``turn_rate``), turns toward the keyframe's body yaw over the
   last ``step`` metres and then into it; the head relaxes to the front while walking and turns into the
   keyframe's head yaw at the end. Near either end, where turning on the spot would swing a band held
   forward of the body's centre (the knees) deeper into furniture than the keyframe's pose has it, the
@@ -131,6 +134,8 @@ from snippet.state import HEAD, YAW, X, Y, Z, pose_row
 
 MIN_SPEED = 1e-4  # metres per sample below which a character counts as standing still
 DEFAULT_CLEARANCE = WALKING_CLEARANCE  # metres between two characters' torsos that walkers keep (dsl.spec's)
+LONG_WAY = math.pi / 2  # radians: a turn on the spot this large may go the other way round where that keeps clear
+WALK_OUT = 2  # the way round of a walk that sets off without turning on the spot (_Animator._way)
 PIVOT = 0.3  # metres from a walk's end within which it turns about its knees where turning on the spot hits furniture
 VERTICAL_CONTACT = 1e-3  # bands meeting over less height than this only touch
 PATIENCE = 1.0  # seconds of waiting on the shortest path accepted before detours are tried
@@ -358,9 +363,13 @@ def _blend(a: np.ndarray, b: np.ndarray, w) -> np.ndarray:
     return out
 
 
-def _approach(current: float, target: float, limit: float, circular: bool) -> float:
-    """One rate-limited step from ``current`` toward ``target`` (exactly ``target`` once within reach)."""
+def _approach(current: float, target: float, limit: float, circular: bool, way: int = 0) -> float:
+    """One rate-limited step from ``current`` toward ``target`` (exactly ``target`` once within reach); an angle
+    (``circular``) the shorter way round, or with ``way`` (+1 anticlockwise, -1 clockwise) that way where the
+    turn left is at least ``LONG_WAY`` (a walker turning away from a chair beside it)."""
     diff = wrap_angle(target - current) if circular else target - current
+    if way and diff * way < 0 and abs(diff) >= LONG_WAY:
+        diff += way * 2 * math.pi
     if abs(diff) <= limit:
         return target
     return current + math.copysign(limit, diff)
@@ -582,6 +591,7 @@ class _Route:
     def __post_init__(self):
         self.cumulative = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(self.points, axis=0).T))])
         self.length = float(self.cumulative[-1])
+        self.ways: dict[str, int] = {}  # the way round it turns at its start and its end: _Animator._way
 
     def at(self, s):
         """Points ``s`` metres along (a float gives one point (2,), an array (n, 2))."""
@@ -1529,15 +1539,69 @@ class _Animator:
             np.minimum(best, self._clearance(job, obstacle, hard, x, y, yaw) - floor, out=best)
         return best
 
+    def _way(self, job: _Job, route: _Route, which: str) -> int:
+        """Which way round the walker turns on the spot at the ``start`` or the ``end`` of ``route`` (+1
+        anticlockwise, -1 clockwise, 0 the shorter): the shorter, unless turning that way swings the body
+        deeper into the walls, the furniture or a character standing still than either pose of the turn goes
+        and the longer way round does better (by more than 2 mm). Only a turn of at least ``LONG_WAY``."""
+        if which in route.ways:
+            return route.ways[which]
+        if which == "start":
+            pose, yaw0, yaw1 = route.start, route.heading(0.0), float(route.start[YAW])
+        else:
+            pose, yaw0, yaw1 = route.end, route.heading(max(route.length - self.step, 0.0)), float(route.end[YAW])
+        diff = wrap_angle(yaw0 - yaw1)  # from the keyframe's yaw to the way's (a turn either way sweeps the same)
+        way = 0
+        if abs(diff) >= LONG_WAY:
+            x, y = float(pose[X]), float(pose[Y])
+
+            def worst(sweep: float) -> float:
+                yaws = yaw1 + np.linspace(0.0, sweep, int(math.ceil(abs(sweep) / self.turn_step)) + 2)
+                return float(self._clear_at(job, np.full(len(yaws), x), np.full(len(yaws), y), yaws).min())
+
+            here = float(self._clear_at(job, np.array([x, x]), np.array([y, y]), np.array([yaw1, yaw0])).min())
+            short = worst(diff)
+            if short < min(here, 0.0) - 0.002:
+                longer = worst(diff - math.copysign(2 * math.pi, diff))
+                best = max(short, longer)
+                if longer > short + 0.002:
+                    # the turn from the keyframe's yaw goes -sign(diff) the long way: at the start it is made
+                    # toward the way, at the end from the way to the keyframe's yaw, the other way about
+                    way = int(-math.copysign(1, diff)) if which == "start" else int(math.copysign(1, diff))
+                if which == "start" and self._walk_out(job, route) > best + 0.002:
+                    way = WALK_OUT
+        route.ways[which] = way
+        return way
+
+    def _walk_out(self, job: _Job, route: _Route) -> float:
+        """How clear (:meth:`_clear_at`) a walk that starts without turning on the spot keeps: it sets off along
+        its way turning as it goes (at most ``turn_rate``), as one steps out of a corner too tight to turn in."""
+        total, travelled = _trapezoid(route.length, self.speed, self.accel)
+        yaw, target = float(route.start[YAW]), route.heading(0.0)
+        xs, ys, yaws = [], [], []
+        for j in range(1, int(math.ceil(total * self.fps)) + 1):
+            along = travelled(j / self.fps)
+            yaw = _approach(yaw, route.heading(along), self.turn_step, True)
+            px, py = route.at(along)
+            xs.append(px), ys.append(py), yaws.append(yaw)
+            if abs(wrap_angle(target - yaw)) <= math.radians(30) and along > PIVOT:
+                break
+        if not xs:
+            return -math.inf
+        return float(self._clear_at(job, np.array(xs), np.array(ys), np.array(yaws)).min())
+
     def _turn_frames(self, job: _Job, route: _Route) -> int:
         """Samples of turning on the spot toward the way out (within 30°), the head to the front (none for
         an arrival)."""
         if job.mode == "enter":
             return 0
         target = route.heading(0.0)
+        way = self._way(job, route, "start")
+        if way == WALK_OUT:
+            return 0
         yaw, head, n = float(route.start[YAW]), float(route.start[HEAD]), 0
         while abs(wrap_angle(target - yaw)) > math.radians(30) or head != 0.0:
-            yaw = _approach(yaw, target, self.turn_step, True)
+            yaw = _approach(yaw, target, self.turn_step, True, way)
             head = _approach(head, 0.0, self.turn_step, False)
             n += 1
             if n > 10 * self.fps:  # pragma: no cover - a turn takes at most π / turn_rate
@@ -2025,13 +2089,16 @@ class _Animator:
         the keyframe's pose, or (a leaver) is gone the sample after it reaches the edge."""
         start, end = route.start, route.end
         length = route.length
+        start_way = self._way(job, route, "start") if job.mode != "enter" else 0
+        start_way = 0 if start_way == WALK_OUT else start_way  # (no turn on the spot: ``turn`` is 0)
+        end_way = self._way(job, route, "end") if job.mode != "exit" else 0
         poses = [start.copy()]
         moving = [False]
         current = start.copy()
         for t in range(1, len(s)):
             current = current.copy()
             if t <= turn:  # turn on the spot toward the way out, the head to the front
-                current[YAW] = _approach(current[YAW], route.heading(0.0), self.turn_step, True)
+                current[YAW] = _approach(current[YAW], route.heading(0.0), self.turn_step, True, start_way)
                 current[HEAD] = _approach(current[HEAD], 0.0, self.turn_step, False)
                 moving.append(False)
             else:  # walk, turning with the path
@@ -2041,7 +2108,7 @@ class _Animator:
                     # the last ``step`` metres it steps into the keyframe's pose already turning to its yaw
                     near = job.mode != "exit" and length - s[t] < self.step
                     target = end[YAW] if near else route.heading(float(s[t]))
-                    current[YAW] = _approach(current[YAW], target, self.turn_step, True)
+                    current[YAW] = _approach(current[YAW], target, self.turn_step, True, end_way if near else 0)
                 moving.append(t >= first)
             poses.append(current)
         current = current.copy()
@@ -2057,7 +2124,7 @@ class _Animator:
         # turn into the keyframe's body and head yaw
         while current[YAW] != end[YAW] or current[HEAD] != end[HEAD]:
             current = current.copy()
-            current[YAW] = _approach(current[YAW], end[YAW], self.turn_step, True)
+            current[YAW] = _approach(current[YAW], end[YAW], self.turn_step, True, end_way)
             current[HEAD] = _approach(current[HEAD], end[HEAD], self.turn_step, False)
             poses.append(current)
             moving.append(False)

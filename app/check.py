@@ -58,12 +58,12 @@ What it measures, per keyframe:
   or in a top with a ``headroom`` that is taller than that is a **collision** with what is above the top (a
   shelf, a lid), by how far it reaches into it.
 
-Over the animation (every sample of ``app.animation.animate`` between keyframes; the keyframes
-themselves are checked above): **walker-clearance**, the torso circles of a walking character and any
-other character must not overlap (clearance = centre distance − r_a − r_b ≥ 0; the failure's depth is
-the overlap), and **walker-collision**, a walking character's bands against furniture bands (the
-penetration depth above; its own seat of either end of the walk is exempt). A character lying in bed at a
-sample is its lying body there: a walker keeps clear of it as of furniture. One failure per pair and
+Over the animation (every sample of ``app.animation.animate`` between keyframes; the keyframes themselves are
+checked above): **walker-clearance**, the torso circles of a walking character (labelled ``walking``, or moving at
+all: a turn in place is judged as a step) and any other character must not overlap (clearance = centre distance −
+r_a − r_b ≥ 0; the failure's depth is the overlap), and **walker-collision**, a walking character's bands against
+furniture bands (the penetration depth above; its own seat of either end of the walk is exempt). A character lying
+in bed at a sample is its lying body there: a walker keeps clear of it as of furniture. One failure per pair and
 transition, at its worst sample, and only where the walk is worse than the two keyframes it joins.
 
 A failure is reported when its size exceeds ``tolerance`` (1 cm); a description failure always is.
@@ -790,6 +790,21 @@ def _torso(category: Category):
     return named[0] if named else max(bands, key=lambda b: b.footprint.bounding_radius())
 
 
+MOVED = 1e-6  # m or rad between two samples: the body moved there
+
+
+def _moving(track, rows: np.ndarray) -> np.ndarray:
+    """The samples ``rows`` at which a character is shown on its way: labelled ``walking``, or having moved since
+    the sample before (a turn about its knees at a walk's end is labelled ``standing`` but moves the body: the
+    user sees it all the same)."""
+    walking = np.array([track.labels[r] == "walking" for r in rows], dtype=bool)
+    before = np.maximum(rows - 1, 0)
+    step = np.hypot(*(track.positions[rows, :2] - track.positions[before, :2]).T)
+    turn = np.abs(np.angle(np.exp(1j * (track.yaw[rows] - track.yaw[before]))))
+    moved = ((step > MOVED) | (turn > MOVED)) & track.visible[before]
+    return (walking | moved) & track.visible[rows]
+
+
 def _check_walks(snippet: Snippet, spec: Spec, animation: Animation, tolerance: float) -> tuple[list[Failure], int]:
     tracks = animation.tracks
     categories = {i: spec.categories[t.category] for i, t in tracks.items()}
@@ -839,8 +854,7 @@ def _check_walks(snippet: Snippet, spec: Spec, animation: Animation, tolerance: 
             continue
         checked += len(rows)
         ends = np.array([frames[k], frames[k + 1]])
-        walking = {i: np.array([tracks[i].labels[r] == "walking" for r in rows]) & tracks[i].visible[rows]
-                   for i in characters}
+        walking = {i: _moving(tracks[i], rows) for i in characters}
         # walker-clearance: torso circles of a walker and any other character
         for x_index, a in enumerate(characters):
             for b in characters[x_index + 1:]:

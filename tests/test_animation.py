@@ -675,3 +675,19 @@ def test_in_a_pocket_behind_a_chair_the_clearance_gives_way_before_the_chair():
     track = animation.tracks["barber-8"]
     assert tuple(track.positions[0]) == snippet.poses[0]["barber-8"].position
     assert tuple(track.positions[-1]) == snippet.poses[1]["barber-8"].position
+
+
+def test_a_turn_on_the_spot_beside_a_chair_goes_the_other_way_round():
+    """Keyframes 15-16 of a generated "serve wine" (seed 2; tests/data/restaurant-turn-away-from-a-chair.json):
+    waiter-14 stands pouring with chair-1's seat beside it and turns 2.8 rad on the spot to walk away. The
+    shorter way round swung its legs 4.4 cm into the seat (labelled ``pouring``, not ``walking``: the check used
+    to judge walking samples only); the longer way round keeps clear, so it turns that way."""
+    spec = load_spec(ROOT / "specs" / "restaurant.yaml")
+    snippet = read_snippet(ROOT / "tests" / "data" / "restaurant-turn-away-from-a-chair.json")
+    animation = animate(snippet, spec)
+    assert check_snippet(snippet, spec, animation).passed
+    track = animation.tracks["waiter-14"]
+    rows = np.arange(len(track.labels))
+    assert _band_depth(spec, animation, "waiter-14", "legs", "chair-1", "seat", rows).max() <= 0.01
+    turned = np.diff(np.unwrap(track.yaw[: int(np.flatnonzero(_walking(animation, "waiter-14"))[0])]))
+    assert turned.sum() < -math.pi / 2  # clockwise; the shorter way round (2.8 rad) is anticlockwise

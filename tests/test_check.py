@@ -7,6 +7,7 @@ import json
 import math
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from app.animation import animate
@@ -222,6 +223,30 @@ def test_a_walker_through_the_table(restaurant):
     x = straight[int(round(failure.time * through.fps)), 0]
     assert failure.depth == pytest.approx(0.2 + 0.4 - abs(x), abs=1e-9)  # its radius plus its centre's depth
     assert failure.depth > 0.5
+
+
+def test_a_body_that_moves_is_judged_whatever_its_label(restaurant):
+    """A turn about the knees at a walk's end is labelled ``standing`` but moves the body: the user sees it go
+    through the table all the same, so the check judges every sample at which a character moved."""
+    nodes = [("table", "table"), ("waiter", "waiter")]
+    frame = KeyframeDescription.build(nodes, [("waiter", "waiter", "walking")])
+    start = {"table": ObjectPose((0.0, 0.0, 0.0), 0.0), "waiter": CharacterPose((-1.5, 0.0, 0.0), 0.0)}
+    end = dict(start, waiter=CharacterPose((1.5, 0.0, 0.0), 0.0))
+    snippet = Snippet("test", "restaurant", (frame, frame), (start, end))
+    animation = animate(snippet, restaurant)
+    track = animation.tracks["waiter"]
+    straight = track.positions.copy()
+    straight[:, 1] = 0.0
+    standing = replace(track, positions=straight, labels=("standing",) * len(track.labels))
+    failure = only(check_snippet(snippet, restaurant, replace(animation, tracks=dict(animation.tracks,
+                                                                                     waiter=standing))),
+                   "walker-collision")
+    assert failure.instances == ("waiter", "table") and failure.depth > 0.5
+    # held still in the middle of the table the whole transition, it moves at no sample: the keyframes judge it
+    still = np.repeat(straight[len(straight) // 2][None], len(straight), axis=0)
+    held = replace(track, positions=still, yaw=np.zeros(len(straight)), labels=("standing",) * len(track.labels))
+    verdict = check_snippet(snippet, restaurant, replace(animation, tracks=dict(animation.tracks, waiter=held)))
+    assert not [f for f in verdict.failures if f.kind in ("walker-collision", "walker-clearance")]
 
 
 def test_a_sitting_customer_without_a_seat(restaurant):

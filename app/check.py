@@ -791,17 +791,22 @@ def _torso(category: Category):
 
 
 MOVED = 1e-6  # m or rad between two samples: the body moved there
+# getting into and out of bed: the body between standing and lying, which neither's bands describe (a standing
+# body raised to the mattress reaches into an over-bed table that the lying one passes under): not judged here
+IN_BED = frozenset({"lying down", "getting up"})
 
 
 def _moving(track, rows: np.ndarray) -> np.ndarray:
     """The samples ``rows`` at which a character is shown on its way: labelled ``walking``, or having moved since
-    the sample before (a turn about its knees at a walk's end is labelled ``standing`` but moves the body: the
-    user sees it all the same)."""
-    walking = np.array([track.labels[r] == "walking" for r in rows], dtype=bool)
+    the sample before (a turn on the spot at a walk's start carries the keyframe's status, ``standing`` or
+    ``pouring``, but moves the body: the user sees it all the same), but for getting into or out of bed."""
+    labels = [track.labels[r] for r in rows]
+    walking = np.array([label == "walking" for label in labels], dtype=bool)
     before = np.maximum(rows - 1, 0)
     step = np.hypot(*(track.positions[rows, :2] - track.positions[before, :2]).T)
     turn = np.abs(np.angle(np.exp(1j * (track.yaw[rows] - track.yaw[before]))))
     moved = ((step > MOVED) | (turn > MOVED)) & track.visible[before]
+    moved &= np.array([label not in IN_BED for label in labels], dtype=bool)
     return (walking | moved) & track.visible[rows]
 
 

@@ -642,7 +642,8 @@ class Problem:
         passages are all kept). The same parameters; nothing is built again but the caches of the terms."""
         out = Problem.__new__(Problem)
         out.__dict__.update({key: value for key, value in self.__dict__.items()
-                             if key not in ("_local_cache", "_term_layout", "_incidence", "_reader_index")})
+                             if key not in ("_local_cache", "_term_layout", "_incidence", "_reader_index",
+                                            "_touched_cache")})
         around = np.asarray(around, dtype=float)
         out.lower, out.upper = self.lower.copy(), self.upper.copy()
         for d, dim in enumerate(self.dims):
@@ -788,16 +789,17 @@ class Problem:
             return shapes[id(category)]
         for k in range(self.n_frames):
             ids = [i for i in range(self.n_instances) if self.compiled.present[k, i]]
+            signature_of = {i: self._signature(k, i) for i in ids}  # (asked for once per instance, not per pair)
             for x, i in enumerate(ids):
                 for j in ids[x + 1:]:
                     if not self.fixed_pairs and (k, i) in self.pinned and (k, j) in self.pinned:
                         continue
-                    if self._exempt(k, i, j):
-                        continue
-                    vi, vj = self.variables[self.var_of[k, i]], self.variables[self.var_of[k, j]]
-                    signature = (self._signature(k, i), self._signature(k, j))
+                    signature = (signature_of[i], signature_of[j])
                     if signature in seen:  # the same variables in an earlier keyframe: counted once, in both stages
                         continue
+                    if self._exempt(k, i, j):  # (after the look-up: a pair seen before was not exempt)
+                        continue
+                    vi, vj = self.variables[self.var_of[k, i]], self.variables[self.var_of[k, j]]
                     seen.add(signature)
                     # 2D: only placed roots (characters, furniture, loose items); items on surfaces are skipped
                     if self._placed_root(vi) and self._placed_root(vj):
@@ -1114,19 +1116,26 @@ class Problem:
         tolerance (a guest 16 degrees off the desk it should face, at 15); this pass trades slack that met
         terms have for unmet ones, and never a collision for a constraint."""
         x = np.array(params, dtype=float, copy=True)
-        state = self.decode(x[None])
+        # the trials' states, kept equal to the current state but in the rows the last step changed: only those
+        # rows are decoded and copied again (a copy of the whole state per trial costs as much as a large snippet)
+        trials = _Trials(self.decode(x[None])[0], max(len(self._TURNS), len(self._SHIFTS), 1 + len(self._SQUARE)))
         for _ in range(sweeps):
             for vi, roles, pattern, kind in self._polish_steps(variables):
                 columns = np.array([self.variables[vi].params[r] for r in roles])
                 if pattern is self._SQUARE:
-                    x, state = self._square_up(vi, x, state, seek)
+                    x = self._square_up(vi, x, trials, seek)
                     continue
                 trial = np.repeat(x[None], len(pattern), axis=0)
                 trial[:, columns] = self.clip_columns(x[columns] + pattern, columns)
-                trial_state = self.decode_move(trial, np.repeat(state, len(pattern), axis=0), vi, kind)
+                trial_state = self.decode_move(trial, trials.states(len(pattern)), vi, kind)
                 best = int(np.argmin(self.local_cost(trial_state, vi, 1.0, STAGE_3D, kind, seek)))
-                x, state = trial[best], trial_state[best:best + 1]
+                x = trial[best]
+                trials.keep(best, self.local(vi, kind).rows)
         return x
+
+    def finish(self, params: np.ndarray) -> np.ndarray:
+        """The polish every solve ends with: two plain sweeps over every variable, then two met-seeking ones."""
+        return self.polish(self.polish(params), seek=True)
 
     _TURNS = np.radians(np.arange(-20, 21, 2.5))[:, None]
     _SHIFTS = np.array([(dx, dy) for dx in (-0.05, -0.02, 0, 0.02, 0.05) for dy in (-0.05, -0.02, 0, 0.02, 0.05)])
@@ -1147,21 +1156,23 @@ class Problem:
                 # the room's floor is metres wide: shifts of up to 5 cm there, not the tops' fraction of a top
                 yield int(vi), ("sx", "sy"), self._SHIFTS / self.surfaces[self.floor_row, 3:5], "position"
 
-    def _square_up(self, vi: int, x: np.ndarray, state: np.ndarray, seek: bool = False):
+    def _square_up(self, vi: int, x: np.ndarray, trials: _Trials, seek: bool = False):
         """The polish step of an item on a top: the current parameters, or the item turned in place square to
         the top (four turns, each keeping its world position where the turn lets it), whichever costs least."""
         var = self.variables[vi]
+        state = trials.current()
         trial = np.repeat(x[None], 1 + len(self._SQUARE), axis=0)
         trial[1:, var.params["yaw"]] = self._SQUARE[:, 0]
         k = var.frames[0]
-        here = state[0, k, var.instance]
-        parent = state[0, k, int(self.chosen_parent(vi, x[None])[0])]
+        here = state[0, k, var.instance].copy()
+        parent = state[0, k, int(self.chosen_parent(vi, x[None])[0])].copy()
         sx, sy = self.surface_coordinates(vi, trial[1:], np.full(len(self._SQUARE), here[X]),
                                           np.full(len(self._SQUARE), here[Y]), np.repeat(parent[None], 4, axis=0))
         trial[1:, var.params["sx"]], trial[1:, var.params["sy"]] = sx, sy
-        trial_state = self.decode_move(trial, np.repeat(state, len(trial), axis=0), vi, "all")
+        trial_state = self.decode_move(trial, trials.states(len(trial)), vi, "all")
         best = int(np.argmin(self.local_cost(trial_state, vi, 1.0, STAGE_3D, "all", seek)))
-        return trial[best], trial_state[best:best + 1]
+        trials.keep(best, self.local(vi, "all").rows)
+        return trial[best]
 
     def polish_evaluations(self, sweeps: int = 2, variables=None) -> int:
         """How many states :meth:`polish` evaluates."""
@@ -1222,6 +1233,9 @@ class Problem:
         that read a changed column (``[(group index, indices), ...]``, groups with none left out), and those of the
         2D and the 3D stage's collider pairs. The terms :meth:`_touched` keeps, found from the changed pose rows
         (:class:`_Readers`) rather than by testing every term: a move sees a few of a large snippet's terms."""
+        cache = self.__dict__.setdefault("_touched_cache", {})
+        if (vi, kind) in cache:  # (both stages' incidence asks for every variable's)
+            return cache[(vi, kind)]
         changed = self.changed(vi, kind)
         flat = changed.reshape(-1)
         rows = np.flatnonzero(flat)
@@ -1232,7 +1246,8 @@ class Problem:
             at = readers.touched(rows, masks)
             if len(at):
                 kept.append((gi, at))
-        return kept, floor.touched(rows, masks), bands.touched(rows, masks)
+        cache[(vi, kind)] = kept, floor.touched(rows, masks), bands.touched(rows, masks)
+        return cache[(vi, kind)]
 
     def local(self, vi: int, kind: str = "all") -> LocalTerms:
         """The constraint instances and collider pairs that a move of ``kind`` on variable ``vi`` can
@@ -1339,12 +1354,10 @@ class Problem:
         parts.append(self.collision_depth(state, stage) > COLLISION_TOLERANCE)
         return np.concatenate(parts, axis=1)
 
-    def incidence(self, stage: str):
-        """``(T, V)``, sparse (``scipy.sparse.csc_array``): 1 where a move of variable v can change term t of
+    def incidence(self, stage: str) -> Incidence:
+        """``(T, V)``, sparse (:class:`Incidence`): 1 where a move of variable v can change term t of
         :meth:`term_costs` (cached). A term is changed by the few variables that place the rows it reads, so a
         dense matrix of a large snippet would be nearly all zeros: terms times variables, 8 bytes each."""
-        from scipy import sparse  # (the solver's own dependency; loaded with the first incidence asked for)
-
         cache = self.__dict__.setdefault("_incidence", {})
         if stage in cache:
             return cache[stage]
@@ -1360,7 +1373,7 @@ class Problem:
         rows = np.concatenate(rows) if rows else np.zeros(0, dtype=np.intp)
         columns = np.concatenate(columns) if columns else np.zeros(0, dtype=np.intp)
         shape = (len(weights), len(self.variables))
-        cache[stage] = sparse.csc_array((np.ones(len(rows)), (rows, columns)), shape=shape)
+        cache[stage] = Incidence(rows, columns, shape)
         return cache[stage]
 
     def orient_greedily(self, params: np.ndarray, directions: int = 16, sweeps: int = 2) -> np.ndarray:
@@ -1370,7 +1383,10 @@ class Problem:
         coarse stage turned it."""
         X, again = np.unique(np.asarray(params, dtype=float), axis=0, return_inverse=True)
         B = X.shape[0]
-        state = self.decode(X)
+        # each row's trials (directions of them, one after the other), equal to the row's state but in the rows the
+        # last step changed: only those are decoded and copied again (see polish)
+        buffer = np.repeat(self.decode(X), directions, axis=0)
+        flat = buffer.reshape(B * directions, -1, 5)
         angles = np.linspace(-np.pi, np.pi, directions, endpoint=False)
         # furniture keeps the yaw the coarse stage gave it, with where it stands (its turning terms are there)
         furniture = [self.compiled.categories[var.instance].kind == "furniture" for var in self.variables]
@@ -1385,10 +1401,12 @@ class Problem:
                     if role == "head":
                         values = np.clip(values, -HEAD_LIMIT, HEAD_LIMIT)
                     trial[:, p] = values
-                    trial_state = self.decode_move(trial, np.repeat(state, directions, axis=0), vi, role)
-                    cost = self.local_cost(trial_state, vi, 1.0, STAGE_3D, role).reshape(B, directions)
+                    self.decode_move(trial, buffer, vi, role)
+                    cost = self.local_cost(buffer, vi, 1.0, STAGE_3D, role).reshape(B, directions)
                     pick = np.arange(B) * directions + np.argmin(cost, axis=1)
-                    X, state = trial[pick], trial_state[pick]
+                    X = trial[pick]
+                    rows = self.local(vi, role).rows
+                    flat[:, rows] = np.repeat(flat[pick][:, rows], directions, axis=0)
         return X[again.reshape(-1)]
 
     # -- cost ----------------------------------------------------------------------------------------------
@@ -1530,6 +1548,61 @@ class Problem:
             along = np.where(slide, np.clip(moved, 0.0, 1.0), along)
             turn = np.where(slide, 0.0, turn)
         return wall_poses(self.compiled.categories[i], segments, self._wall_normals, piece, along, turn)
+
+
+class _Trials:
+    """A batch of trial states of one parameter vector (:meth:`Problem.polish`): every row equal to the current
+    state but where the last step decoded its trials, which :meth:`keep` sets from the trial kept."""
+
+    def __init__(self, state: np.ndarray, size: int):
+        self.buffer = np.repeat(state[None], size, axis=0)  # (size, F, N, 5)
+        self.flat = self.buffer.reshape(size, -1, 5)
+
+    def states(self, count: int) -> np.ndarray:
+        """The first ``count`` trial states (a view, to decode a step's trials into)."""
+        return self.buffer[:count]
+
+    def current(self) -> np.ndarray:
+        """``(1, F, N, 5)``: the current state (a view)."""
+        return self.buffer[:1]
+
+    def keep(self, best: int, rows: np.ndarray) -> None:
+        """Trial ``best`` becomes the current state: its pose ``rows`` (flat keyframe * N + instance, the rows the
+        step changed) are copied into every trial."""
+        self.flat[:, rows] = self.flat[best, rows]
+
+
+class Incidence:
+    """A sparse 0/1 matrix ``(T, V)`` as the (row, column) places of its ones, each at most once: what the solver
+    asks of :meth:`Problem.incidence`, its columns (``m[:, columns]``), products with a vector either way
+    (``m @ v``, ``m.T @ w``) and, for tests, ``toarray()``. (scipy.sparse did this, and took 0.2 s to import.)"""
+
+    def __init__(self, rows: np.ndarray, columns: np.ndarray, shape: tuple[int, int]):
+        self.rows, self.columns = np.asarray(rows, dtype=np.intp), np.asarray(columns, dtype=np.intp)
+        self.shape = tuple(shape)
+
+    @property
+    def T(self) -> Incidence:
+        return Incidence(self.columns, self.rows, self.shape[::-1])
+
+    def __getitem__(self, key) -> Incidence:
+        rows, columns = key
+        if rows != slice(None):
+            raise IndexError("an incidence matrix takes columns only: m[:, columns]")
+        columns = np.asarray(columns, dtype=np.intp).reshape(-1)
+        where = np.full(self.shape[1], -1, dtype=np.intp)
+        where[columns] = np.arange(len(columns))
+        keep = where[self.columns] >= 0
+        return Incidence(self.rows[keep], where[self.columns[keep]], (self.shape[0], len(columns)))
+
+    def __matmul__(self, vector: np.ndarray) -> np.ndarray:
+        vector = np.asarray(vector, dtype=float)
+        return np.bincount(self.rows, weights=vector[self.columns], minlength=self.shape[0])
+
+    def toarray(self) -> np.ndarray:
+        out = np.zeros(self.shape)
+        out[self.rows, self.columns] = 1.0
+        return out
 
 
 class _Readers:

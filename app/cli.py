@@ -235,7 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--spec", help="venue spec (YAML; default: the shipped spec of the snippet's venue)")
     render.add_argument("--force", action="store_true", help="replace the output folder if it exists")
     render.add_argument("--no-gif", action="store_true", help="keyframe pictures only")
-    render.set_defaults(run=_command("render"))
+    render.set_defaults(run=_render)
 
     evaluation = commands.add_parser("eval", help="the generator against its baselines on a test split (NLL, "
                                      "distance, novelty, validity, causality, labels)")
@@ -264,6 +264,17 @@ def _command(name: str):
 
         return getattr(commands, name)(args)
     return run
+
+
+def _render(args) -> int:
+    """``snippet render``: its snippet read (a missing or malformed file refused) before the adapter's module and
+    the spec language it imports (a third of a second) are."""
+    from snippet.io import read_snippet
+
+    args.read = read_snippet(args.snippet)
+    from app import commands
+
+    return commands.render(args)
 
 
 def _at_least(lowest: int, highest: int | None = None):

@@ -170,7 +170,7 @@ def render(args) -> int:
     """``snippet render SNIPPET.json -o OUT/ [--spec SPEC.yaml] [--force] [--no-gif]``."""
     from app import run as end_to_end
 
-    snippet = read_snippet(args.snippet)
+    snippet = args.read if getattr(args, "read", None) is not None else read_snippet(args.snippet)
     if snippet.poses is None:
         raise UserError(f"{args.snippet}: $.poses: this file has keyframe descriptions but no poses; instantiate "
                         f"it first: snippet instantiate {args.snippet} --spec SPEC.yaml -o SNIPPET.json")

@@ -1583,7 +1583,9 @@ class _Animator:
             along = travelled(j / self.fps)
             yaw = _approach(yaw, route.heading(along), self.turn_step, True)
             px, py = route.at(along)
-            xs.append(px), ys.append(py), yaws.append(yaw)
+            xs.append(px)
+            ys.append(py)
+            yaws.append(yaw)
             if abs(wrap_angle(target - yaw)) <= math.radians(30) and along > PIVOT:
                 break
         if not xs:

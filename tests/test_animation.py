@@ -627,6 +627,15 @@ def _band_depth(spec, animation, who: str, band: str, other: str, other_band: st
     return np.array([penetration_depth(posed(who, band, r), posed(other, other_band, r)) for r in rows])
 
 
+def _passing_fixture(venue: str, name: str):
+    """The spec, the snippet of ``tests/data/<name>.json`` and its animation, which the check must pass."""
+    spec = load_spec(ROOT / "specs" / f"{venue}.yaml")
+    snippet = read_snippet(ROOT / "tests" / "data" / f"{name}.json")
+    animation = animate(snippet, spec)
+    assert check_snippet(snippet, spec, animation).passed
+    return spec, snippet, animation
+
+
 def test_the_turn_at_a_walks_start_keeps_off_a_seated_guest():
     """Keyframes 4-5 of a generated "take orders" (seed 2; tests/data/restaurant-pivot-by-a-guest.json):
     waiter-8 stands 41 cm from seated customer-2 (inside the 45 cm of torsos and clearance) and turns to walk
@@ -634,10 +643,7 @@ def test_the_turn_at_a_walks_start_keeps_off_a_seated_guest():
     torso 2.3 cm into the customer's (the checker's walker-clearance, 0.377 m apart). The pivot now weighs the
     characters standing still as well: no closer to the customer than the keyframe has it, less the check's
     tolerance."""
-    spec = load_spec(ROOT / "specs" / "restaurant.yaml")
-    snippet = read_snippet(ROOT / "tests" / "data" / "restaurant-pivot-by-a-guest.json")
-    animation = animate(snippet, spec)
-    assert check_snippet(snippet, spec, animation).passed
+    spec, snippet, animation = _passing_fixture("restaurant", "restaurant-pivot-by-a-guest")
     rows = np.flatnonzero(_walking(animation, "waiter-8"))
     assert len(rows) and _apart(animation, "waiter-8", "customer-2", rows).min() >= 0.4 - 0.01  # torsos 0.2 m each
 
@@ -649,10 +655,7 @@ def test_a_walk_that_ends_close_to_a_guest_keeps_off_a_chair_back_on_the_way():
     the back of chair-8 (customer-12's chair), which its ends keep clear of (the checker's walker-collision).
     Each obstacle now has its own allowance, as the check judges each pair: the chair's back none, and the
     clearance to the customers gives way first where there is no room for both."""
-    spec = load_spec(ROOT / "specs" / "restaurant.yaml")
-    snippet = read_snippet(ROOT / "tests" / "data" / "restaurant-past-a-chair-back.json")
-    animation = animate(snippet, spec)
-    assert check_snippet(snippet, spec, animation).passed
+    spec, snippet, animation = _passing_fixture("restaurant", "restaurant-past-a-chair-back")
     rows = np.flatnonzero(_walking(animation, "waiter-14"))
     assert len(rows) and _band_depth(spec, animation, "waiter-14", "torso", "chair-8", "back", rows).max() <= 0.01
     assert all(p.kind != "blocked" for p in animation.problems)  # what it gave up is clearance, not room
@@ -665,10 +668,7 @@ def test_in_a_pocket_behind_a_chair_the_clearance_gives_way_before_the_chair():
     the chair's room and went 2.2 cm into the chair's back (the checker's walker-collision). The clearance is
     kept where there is room for it: here the way in passes nearer the customer (never overlapping its torso by
     more than the check's tolerance) and keeps off the chair's back."""
-    spec = load_spec(ROOT / "specs" / "barber.yaml")
-    snippet = read_snippet(ROOT / "tests" / "data" / "barber-pocket-behind-the-chair.json")
-    animation = animate(snippet, spec)
-    assert check_snippet(snippet, spec, animation).passed
+    spec, snippet, animation = _passing_fixture("barber", "barber-pocket-behind-the-chair")
     rows = np.flatnonzero(_walking(animation, "barber-8"))
     assert len(rows) and _band_depth(spec, animation, "barber-8", "torso", "barber-chair-3", "back", rows).max() <= 0.01
     assert _apart(animation, "barber-8", "customer-1", rows).min() >= 0.4 - 0.01
@@ -682,10 +682,7 @@ def test_a_turn_on_the_spot_beside_a_chair_goes_the_other_way_round():
     waiter-14 stands pouring with chair-1's seat beside it and turns 2.8 rad on the spot to walk away. The
     shorter way round swung its legs 4.4 cm into the seat (labelled ``pouring``, not ``walking``: the check used
     to judge walking samples only); the longer way round keeps clear, so it turns that way."""
-    spec = load_spec(ROOT / "specs" / "restaurant.yaml")
-    snippet = read_snippet(ROOT / "tests" / "data" / "restaurant-turn-away-from-a-chair.json")
-    animation = animate(snippet, spec)
-    assert check_snippet(snippet, spec, animation).passed
+    spec, snippet, animation = _passing_fixture("restaurant", "restaurant-turn-away-from-a-chair")
     track = animation.tracks["waiter-14"]
     rows = np.arange(len(track.labels))
     assert _band_depth(spec, animation, "waiter-14", "legs", "chair-1", "seat", rows).max() <= 0.01

@@ -205,18 +205,25 @@ def test_walkers_whose_paths_cross_at_the_same_time(restaurant):
     assert clean.passed, format_verdict(clean)
 
 
-def test_a_walker_through_the_table(restaurant):
+def walk_past_the_table(restaurant):
+    """A waiter walking 3 m along a line through a table's centre: the snippet, its animation, the waiter's
+    track and the track's positions pulled onto that straight line (through the table)."""
     nodes = [("table", "table"), ("waiter", "waiter")]
     frame = KeyframeDescription.build(nodes, [("waiter", "waiter", "walking")])
     start = {"table": ObjectPose((0.0, 0.0, 0.0), 0.0), "waiter": CharacterPose((-1.5, 0.0, 0.0), 0.0)}
     end = dict(start, waiter=CharacterPose((1.5, 0.0, 0.0), 0.0))
     snippet = Snippet("test", "restaurant", (frame, frame), (start, end))
     animation = animate(snippet, restaurant)
-    assert check_snippet(snippet, restaurant, animation).passed  # the animation walks around the table
-    # the same samples pulled onto the straight line through the table
     track = animation.tracks["waiter"]
     straight = track.positions.copy()
     straight[:, 1] = 0.0
+    return snippet, animation, track, straight
+
+
+def test_a_walker_through_the_table(restaurant):
+    snippet, animation, track, straight = walk_past_the_table(restaurant)
+    assert check_snippet(snippet, restaurant, animation).passed  # the animation walks around the table
+    # the same samples pulled onto the straight line through the table
     through = replace(animation, tracks=dict(animation.tracks, waiter=replace(track, positions=straight)))
     failure = only(check_snippet(snippet, restaurant, through), "walker-collision")
     assert failure.instances == ("waiter", "table") and "torso of waiter into top of table" in failure.detail
@@ -228,15 +235,7 @@ def test_a_walker_through_the_table(restaurant):
 def test_a_body_that_moves_is_judged_whatever_its_label(restaurant):
     """A turn about the knees at a walk's end is labelled ``standing`` but moves the body: the user sees it go
     through the table all the same, so the check judges every sample at which a character moved."""
-    nodes = [("table", "table"), ("waiter", "waiter")]
-    frame = KeyframeDescription.build(nodes, [("waiter", "waiter", "walking")])
-    start = {"table": ObjectPose((0.0, 0.0, 0.0), 0.0), "waiter": CharacterPose((-1.5, 0.0, 0.0), 0.0)}
-    end = dict(start, waiter=CharacterPose((1.5, 0.0, 0.0), 0.0))
-    snippet = Snippet("test", "restaurant", (frame, frame), (start, end))
-    animation = animate(snippet, restaurant)
-    track = animation.tracks["waiter"]
-    straight = track.positions.copy()
-    straight[:, 1] = 0.0
+    snippet, animation, track, straight = walk_past_the_table(restaurant)
     standing = replace(track, positions=straight, labels=("standing",) * len(track.labels))
     failure = only(check_snippet(snippet, restaurant, replace(animation, tracks=dict(animation.tracks,
                                                                                      waiter=standing))),

@@ -110,17 +110,17 @@ def _start_worker(niceness: int | None) -> None:
         current = os.nice(0)
         if niceness > current:
             os.nice(niceness - current)
-    import torch
-
-    torch.set_num_threads(1)
-    torch.set_num_interop_threads(1)
+    torch = sys.modules.get("torch")  # sampling is numpy's (generator.inference): torch only where already loaded
+    if torch is not None:
+        torch.set_num_threads(1)
 
 
 def _ray_make_one(job: Job, seed: int) -> dict:
     import ray
-    import torch
 
-    torch.set_num_threads(1)
+    torch = sys.modules.get("torch")  # as _start_worker
+    if torch is not None:
+        torch.set_num_threads(1)
     # which of the cluster's nodes made it (the manifest's ``node``): on a cluster, where a seed ran
     return make_one(job, seed) | {"node": ray.get_runtime_context().get_node_id()}
 

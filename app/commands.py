@@ -129,16 +129,11 @@ def play(args) -> int:
     model, spec_path, spec, scene = end_to_end.load_inputs(activity, args.venue, args.model, args.scene, args.spec)
     say(f"  {end_to_end.loaded_note(model, spec_path, scene)}")
 
-    # the server (http.server) and the session (its sampler loads torch): only `snippet play` needs them
-    import torch
-
+    # the server (http.server) and the session: only `snippet play` needs them; the session samples with numpy
+    # (generator.inference), no torch and no thread pool of its own
     from app.interactive.play import HOST, PlayServer
     from app.interactive.session import Session
 
-    # one torch thread for the whole game, set once here: the server steps the session from its request
-    # threads, and each sample resizing torch's pool there (Sampler.sample's own guard) raced its shutdown
-    # (the process aborted on SIGTERM, exit -6, when the machine was loaded)
-    torch.set_num_threads(1)
     say(f"starting {activity!r} in the {spec.venue} (seed {args.seed})")
     session = Session(model.trained, spec, activity, seed=args.seed, scene=scene, player=args.player)
     try:
@@ -436,7 +431,7 @@ def generate(args) -> int:
         check_model_file(args.model)  # before torch is imported
     else:
         shipped_model_for(args.activity)  # an unknown activity, from the files' headers: before torch is imported
-    # torch: only the generator's commands load the generator
+    # the generator's model, read and sampled with numpy (generator.weights, generator.inference): no torch
     from generator.checkpoint import default_model_for, load_model
     from generator.errors import GenerationError
     from generator.sampling import Sampler
@@ -455,7 +450,7 @@ def generate(args) -> int:
                                   f"{len(partial.keyframes)}")
         init = partial.keyframes[0]
     started = time.perf_counter()
-    sampler = Sampler(model.model, args.activity, args.seed, args.temperature)
+    sampler = Sampler(model.inference, args.activity, args.seed, args.temperature)
     rejected: tuple[str, ...] = ()
     try:
         if spec is None:

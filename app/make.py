@@ -218,7 +218,7 @@ def _generate(activity: str, seed: int, max_keyframes: int, inputs: Inputs) -> e
     """The keyframes of ``seed``: the first draw of the generator that the venue's spec accepts."""
     loaded, spec_ = inputs.model, inputs.spec
     try:
-        return end_to_end.draw_keyframes(loaded.trained.model, activity, seed, max_keyframes, spec_,
+        return end_to_end.draw_keyframes(loaded.trained.inference, activity, seed, max_keyframes, spec_,
                                          scene=inputs.scene)
     except UserError as error:
         raise NoFit(f"the keyframes generated for {activity!r} do not fit the {spec_.venue} spec "
@@ -373,7 +373,7 @@ def _make_forked(activity: str, seed: int, formats: tuple[str, ...], iterations:
     stretches keeps both busy, and this process, the one every later stage waits for, never waits for torch).
 
     - Every refusal of a bad input is made here first, without torch (:func:`app.run.check_inputs`).
-    - A forked process (:class:`_Generator`) imports torch, loads the model and samples the keyframes, while this
+    - A forked process (:class:`_Generator`) loads the model and samples the keyframes (numpy), while this
       one imports what animates, checks, exports and draws (scipy.ndimage, shapely, matplotlib), then reads the
       venue's spec the generator's process found and forks the drawing process (:class:`_Drawer`) with all of it.
     - Once the keyframes come: this process instantiates them while the drawer draws the descriptions' halves of
@@ -396,7 +396,7 @@ def _make_forked(activity: str, seed: int, formats: tuple[str, ...], iterations:
     generator = _Generator.start(activity, seed, max_keyframes, where)
     drawer = None
     try:
-        # what this process needs after the keyframes, imported while the generator's loads torch and samples
+        # what this process needs after the keyframes, imported while the generator's process loads and samples
         import app.animation  # noqa: F401
         import app.check  # noqa: F401
         from app.export import frames  # noqa: F401
@@ -488,10 +488,10 @@ def _send_error(connection, error: BaseException) -> None:
 
 
 class _Generator(_Forked):
-    """The generator's process: forked before torch is imported, it imports torch, loads the model
-    (:func:`load`) and samples the keyframes (:func:`_generate`), sending what it loaded (:meth:`loaded`) and then
-    the sample (:meth:`generated`). Nothing of torch comes back: the model as :class:`app.run.ModelInfo`, the sample
-    as :class:`_Sampled`."""
+    """The generator's process: forked at once, it loads the model (:func:`load`: the checkpoint read without torch,
+    :mod:`generator.weights`) and samples the keyframes with numpy (:func:`_generate`), sending what it loaded
+    (:meth:`loaded`) and then the sample (:meth:`generated`), while this process imports what it needs after them.
+    What comes back is plain: the model as :class:`app.run.ModelInfo`, the sample as :class:`_Sampled`."""
 
     what = "generator's process"
 

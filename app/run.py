@@ -361,8 +361,8 @@ def check_model(activity: str, model_path: str | None) -> None:
 
 
 def _load_model(activity: str, model_path: str | None) -> _Model:
-    """The model :func:`check_model` has found, loaded with torch."""
-    from generator.checkpoint import default_model_for, load_model  # torch: loaded when a model is
+    """The model :func:`check_model` has found, loaded for sampling (numpy, no torch: :mod:`generator.weights`)."""
+    from generator.checkpoint import default_model_for, load_model
 
     if model_path:
         trained = load_model(model_path)
@@ -430,10 +430,10 @@ def load_inputs(activity: str, venue: str | None, model_path: str | None, scene_
         spec = load_spec(spec_path)
     scene = None
     if scene_path:
-        from generator.sampling import Sampler  # torch: as the model
+        from generator.sampling import Sampler
 
         scene = scene_from_dict(scene_data, spec, str(scene_path))
-        Sampler(model.trained.model, activity).check(scene.partial_graph(), f"{scene_path}: the real scene")
+        Sampler(model.trained.inference, activity).check(scene.partial_graph(), f"{scene_path}: the real scene")
     return model, spec_path, spec, scene
 
 
@@ -519,7 +519,7 @@ def draw_keyframes(model, activity: str, seed: int, max_keyframes: int, spec, dr
     UserError
         No draw compiles; the message is the first draw's problem and the number of draws.
     """
-    from generator.sampling import Sampler  # torch: loaded when a run samples
+    from generator.sampling import Sampler
 
     sampler = Sampler(model, activity, seed, 1.0)
     init, locks = (scene.partial_graph(), locks_for(scene, spec)) if scene is not None else (None, None)

@@ -21,6 +21,13 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from generator.graphs import (  # noqa: F401 - re-exported: training's and the tests' names
+    GraphUnion,
+    add_edge_candidates,
+    graph_state,
+    stored_edges,
+    support_by_pair,
+)
 from generator.model import GraphGenerator
 from generator.rules import DeleteState, RuleState, SpecRules, entry_barred, foreign_barred
 from generator.transitions import AddEdge, AddNode, DeleteEdge, DeleteNode, decision_sequence
@@ -28,105 +35,6 @@ from generator.vocabulary import GeneratorVocabulary
 from snippet.model import KeyframeDescription
 
 NEG = -1e9  # a masked score: exp underflows to exactly 0 after log_softmax, and 0 * NEG stays finite
-
-
-class GraphUnion:
-    """A disjoint union of graphs being built: node categories, message edges with multi-hot categories."""
-
-    def __init__(self, vocabulary: GeneratorVocabulary):
-        self.vocabulary = vocabulary
-        self.categories: list[int] = []
-        self.graph: list[int] = []
-        self.source: list[int] = []
-        self.target: list[int] = []
-        self.features: list[tuple[int, int]] = []  # (message edge row, category column)
-        self.n_graphs = 0
-
-    def add(self, nodes: dict[str, str], edges: dict[tuple[str, str], set[str]]) -> dict[str, int]:
-        """Add one graph; returns ``{node id: row}``. Unknown categories raise ``KeyError``."""
-        g = self.n_graphs
-        self.n_graphs += 1
-        rows = {}
-        for node, category in nodes.items():
-            rows[node] = len(self.categories)
-            self.categories.append(self.vocabulary.node_index[category])
-            self.graph.append(g)
-        n_edges = self.vocabulary.n_edge_categories
-        messages: dict[tuple[int, int], set[int]] = {}
-        for (s, t), categories in edges.items():
-            forward = messages.setdefault((rows[s], rows[t]), set())
-            reverse = messages.setdefault((rows[t], rows[s]), set()) if s != t else None
-            for c in categories:
-                index = self.vocabulary.edge_index[c]
-                forward.add(index)
-                if reverse is not None:  # f_ia(e): the reverse direction's own embedding
-                    reverse.add(n_edges + index)
-        for (s, t), columns in sorted(messages.items()):
-            row = len(self.source)
-            self.source.append(s)
-            self.target.append(t)
-            self.features.extend((row, c) for c in sorted(columns))
-        return rows
-
-    def tensors(self) -> dict[str, torch.Tensor]:
-        features = torch.zeros((len(self.source), 2 * self.vocabulary.n_edge_categories))
-        if self.features:
-            rows, columns = zip(*self.features, strict=True)
-            features[list(rows), list(columns)] = 1.0
-        return {"categories": torch.tensor(self.categories, dtype=torch.long),
-                "graph": torch.tensor(self.graph, dtype=torch.long),
-                "source": torch.tensor(self.source, dtype=torch.long),
-                "target": torch.tensor(self.target, dtype=torch.long),
-                "features": features, "n_graphs": self.n_graphs}
-
-
-def graph_state(g: KeyframeDescription) -> tuple[dict[str, str], dict[tuple[str, str], set[str]]]:
-    """A keyframe as mutable plain data: ``{id: category}`` in node order and ``{(s, t): {categories}}``."""
-    return {n.id: n.category for n in g.nodes}, {(e.source, e.target): set(e.categories) for e in g.edges}
-
-
-def stored_edges(edges: dict[tuple[str, str], set[str]]) -> list[tuple[str, str, str]]:
-    """Every stored (source, target, category), sorted: the delete-edges module's candidates in order."""
-    return sorted((s, t, c) for (s, t), categories in edges.items() for c in categories)
-
-
-def support_by_pair(vocabulary: GeneratorVocabulary, venue: str) -> dict[tuple[str, str], tuple[str, ...]]:
-    """The venue's supported edge categories per (source category, target category)."""
-    out: dict[tuple[str, str], list[str]] = {}
-    for u, v, c in vocabulary.triples_of(venue):
-        out.setdefault((u, v), []).append(c)
-    return {pair: tuple(sorted(c)) for pair, c in out.items()}
-
-
-def add_edge_candidates(vocabulary: GeneratorVocabulary, support: dict, nodes: dict[str, str],
-                        excluded: set[tuple[str, str, str]], rules: SpecRules | None = None,
-                        ) -> tuple[list[tuple[str, str, str]], int]:
-    """The add-edges module's supported candidates (in node order, then category) and how many others there are.
-
-    A candidate is a (source, target, category) with a status category on a self pair or an interaction on
-    two nodes, not in ``excluded`` (existing or deleted in this transition; all of those are valid triples).
-    With ``rules`` the others (OTHER's pool) are only those the venue's spec allows.
-    """
-    statuses, interactions = set(vocabulary.statuses), set(vocabulary.interactions)
-    by_category: dict[str, list[str]] = {}
-    for node, category in nodes.items():
-        by_category.setdefault(category, []).append(node)
-    position = {node: i for i, node in enumerate(nodes)}
-    candidates = []
-    for (cu, cv), categories in support.items():
-        for u in by_category.get(cu, ()):
-            for v in by_category.get(cv, ()):
-                kinds = statuses if u == v else interactions
-                candidates.extend((u, v, c) for c in categories if c in kinds and (u, v, c) not in excluded)
-    candidates.sort(key=lambda t: (position[t[0]], position[t[1]], t[2]))
-    if rules is not None:
-        def allowed(t):
-            return (nodes[t[0]], nodes[t[1]], t[2]) in rules.allowed
-        n_valid = rules.allowed_count(nodes, statuses, interactions) - sum(map(allowed, excluded))
-        return candidates, n_valid - sum(map(allowed, candidates))
-    n = len(nodes)
-    n_valid = n * (n - 1) * len(interactions) + n * len(statuses) - len(excluded)
-    return candidates, n_valid - len(candidates)
 
 
 @dataclass

@@ -45,11 +45,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-import torch
 
-from generator.encoding import GraphUnion, add_edge_candidates, stored_edges, support_by_pair
 from generator.errors import GenerationError
-from generator.model import GraphGenerator
+from generator.graphs import GraphUnion, add_edge_candidates, stored_edges, support_by_pair
+from generator.inference import InferenceModel, sigmoid
 from generator.rules import DeleteState, RuleState, entry_barred, foreign_barred
 from generator.transitions import AddEdge, AddNode, Decision, DeleteEdge, DeleteNode
 from snippet.model import Edge, KeyframeDescription, Node
@@ -129,22 +128,23 @@ class _Graph:
 class Sampler:
     """Draws sequences from ``model`` for one label; ``rng`` a seed or ``numpy.random.Generator``."""
 
-    def __init__(self, model: GraphGenerator, label: str, rng=None, temperature: float = 1.0, restrict: bool = True):
+    def __init__(self, model, label: str, rng=None, temperature: float = 1.0, restrict: bool = True):
+        model = InferenceModel.of(model)  # numpy (generator.inference): a checkpoint's, or a torch model's weights
         vocabulary = model.vocabulary
         if label not in vocabulary.label_index:
             raise GenerationError(f"unknown activity label {label!r}; this model knows: "
                                   f"{', '.join(repr(x) for x in vocabulary.labels)}")
         if not temperature > 0:
             raise GenerationError(f"temperature must be positive, got {temperature}")
-        self.model = model.eval()
+        self.model = model
         self.vocabulary = vocabulary
         self.label = label
-        self.label_tensor = torch.tensor([vocabulary.label_index[label]])
+        self.label_index = np.array([vocabulary.label_index[label]], dtype=np.int64)
         self.rng = np.random.default_rng(rng)
         self.temperature = temperature
         self.H = model.config.hidden
         n_nodes, n_edges = model.n_node_categories, model.n_edge_categories
-        self.node_allowed = torch.ones(n_nodes, dtype=torch.bool)
+        self.node_allowed = np.ones(n_nodes, dtype=bool)
         self.restrict = restrict
         if restrict:
             self.node_allowed[:] = False
@@ -152,10 +152,7 @@ class Sampler:
                 self.node_allowed[vocabulary.node_index[c]] = True
         self.support = support_by_pair(vocabulary, vocabulary.venue_of(label))
         self.rules = model.rules.get(vocabulary.venue_of(label))  # the spec's, part of the model: always applied
-        self.foreign = (None if self.rules is None
-                        else torch.from_numpy(foreign_barred(self.rules, vocabulary.node_categories)))
-        self._node_allowed = self.node_allowed.numpy()  # the add-nodes module's masks are numpy (see _choose)
-        self._foreign = None if self.foreign is None else self.foreign.numpy()
+        self.foreign = None if self.rules is None else foreign_barred(self.rules, vocabulary.node_categories)
         # restricted: no more nodes of a category than one training keyframe of the label holds (no bound where the
         # checkpoint has none); in the vocabulary's order, as the add-nodes mask is
         self.most = vocabulary.most_of(label) if restrict else {}
@@ -167,7 +164,7 @@ class Sampler:
         self.counter = 0
         # every id this sampler has seen or made: a new node never takes the id of one that left earlier
         self.used_ids: set[str] = set()
-        self._edge_table = None  # the model's Eq. 2 table, made once per sample (_propagate)
+        self._edge_table = self.model.edge_table()  # the model's Eq. 2 table: the same for every graph
 
     # -- checks -------------------------------------------------------------------------------------
 
@@ -192,35 +189,35 @@ class Sampler:
 
     # -- one graph's states ----------------------------------------------------------------------------
 
-    def _propagate(self, g: _Graph, new_states: dict[str, torch.Tensor] | None = None):
+    def _propagate(self, g: _Graph, new_states: dict[str, np.ndarray] | None = None):
         union = GraphUnion(self.vocabulary)
         rows = union.add(g.nodes, g.edges)
-        t = union.tensors()
-        h = self.model.node_states(t["categories"])
+        t = union.arrays()
+        h = self.model.node_states(t["categories"])  # a new array (numpy's fancy indexing copies)
         if new_states:
-            index = torch.tensor([rows[n] for n in new_states])
-            h = h.index_put((index,), torch.stack(list(new_states.values())))
-        if self._edge_table is None:
-            self._edge_table = self.model.edge_table()
+            h[[rows[n] for n in new_states]] = np.stack(list(new_states.values()))
         h = self.model.propagate(h, t["source"], t["target"], t["features"], self._edge_table)
         return h, self.model.summarise(h, t["graph"], 1)[0], rows
 
     def _query(self, summary, s, memory):
-        return torch.cat([summary, s, memory])[None, None, :]
+        return np.concatenate([summary, s, memory])[None, None, :]
 
-    def _choose(self, scores: torch.Tensor, invalid: np.ndarray) -> tuple[int, float]:
-        """Sample an index of ``scores`` (1-D) where not ``invalid`` (a boolean array: the masks are numpy, whose
-        small operations cost a tenth of torch's); returns it and its log-probability."""
+    def _choose(self, scores: np.ndarray, invalid: np.ndarray) -> tuple[int, float]:
+        """Sample an index of ``scores`` (1-D float32) where not ``invalid`` (a boolean array); returns it and its
+        log-probability (a log-softmax in float64, as torch's ``log_softmax(x.double())``)."""
         if self.temperature != 1.0:  # x / 1.0 is x: the same logits without the division
-            scores = scores / self.temperature
-        logp = torch.log_softmax(scores.masked_fill(torch.from_numpy(invalid), float("-inf")).double(), dim=0)
-        p = torch.exp(logp).numpy()
+            scores = scores / np.float32(self.temperature)
+        x = scores.astype(np.float64)
+        x[invalid] = -np.inf
+        x -= x.max()
+        logp = x - np.log(np.exp(x).sum())
+        p = np.exp(logp)
         # numpy's Generator.choice(len(p), p=q) without its checks: the same cumulative sum, normalisation and one
         # uniform draw searched on the right, so the same index for the same seed
         cdf = (p / p.sum()).cumsum()
         cdf /= cdf[-1]
         index = int(cdf.searchsorted(self.rng.random(), side="right"))
-        return index, float(logp.numpy()[index])
+        return index, float(logp[index])
 
     def _new_id(self, g: _Graph, category: str) -> str:
         stem = re.sub(r"[^a-z0-9]+", "-", category.lower()).strip("-") or "node"
@@ -233,7 +230,7 @@ class Sampler:
 
     # -- a transition ---------------------------------------------------------------------------------
 
-    def transition(self, g: _Graph, s: torch.Tensor, forced: Sequence[Decision] = (),
+    def transition(self, g: _Graph, s: np.ndarray, forced: Sequence[Decision] = (),
                    arrivals: bool = True, locks: Locks = NO_LOCKS, propagated=None) -> tuple[_Graph, float, list]:
         """G_{k+1} from G_k: the four modules, ``forced`` decisions first in their modules. ``arrivals``: new nodes
         must arrive one of the ways their category does (not for the first keyframe, which sets the scene).
@@ -248,13 +245,13 @@ class Sampler:
         # (1) delete nodes
         h, summary, rows = propagated if propagated is not None else self._propagate(g)
         order = list(g.nodes)
-        memory = h.new_zeros(H)
+        memory = np.zeros(H, dtype=np.float32)
         deleted: set[str] = set()
         for d in forced_by[DeleteNode]:
             deleted.add(d.node)
             memory = memory + h[rows[d.node]]
             taken.append(d)
-        h_nodes = h[[rows[n] for n in order]] if order else h.new_zeros((0, H))
+        h_nodes = h[[rows[n] for n in order]] if order else np.zeros((0, H), dtype=np.float32)
         blocked = np.array([False] + [n in g.fixed_nodes or n in deleted or n in locks.nodes or n in locks.kept
                                       for n in order])
         node_keys = model.delete_node_keys(h_nodes[None])  # the same every step: made once
@@ -280,11 +277,11 @@ class Sampler:
         if deleted:
             h, summary, rows = self._propagate(g)
         candidates = stored_edges(g.edges)
-        memory = h.new_zeros(H)
+        memory = np.zeros(H, dtype=np.float32)
         if candidates:
             keys = model.delete_edge_keys_of(h[[rows[u] for u, _, _ in candidates]],
                                              h[[rows[v] for _, v, _ in candidates]],
-                                             torch.tensor([self.vocabulary.edge_index[c] for _, _, c in candidates]))
+                                             np.array([self.vocabulary.edge_index[c] for _, _, c in candidates]))
         blocked = np.array([False] + [(u, v) in g.fixed_pairs or not locks.allows(u, v, c) for u, v, c in candidates])
         delete_state = None if self.rules is None else DeleteState(self.rules, g.nodes, g.edges)
         for d in forced_by[DeleteEdge]:
@@ -332,23 +329,23 @@ class Sampler:
         # (3) add nodes
         if undone:
             h, summary, rows = self._propagate(g)
-        memory = h.new_zeros(H)
-        new_states: dict[str, torch.Tensor] = {}
+        memory = np.zeros(H, dtype=np.float32)
+        new_states: dict[str, np.ndarray] = {}
 
         def add(node: str, category: str, memory):
             query = self._query(summary, s, memory)[0, 0]
-            c = torch.tensor(self.vocabulary.node_index[category])
+            c = self.vocabulary.node_index[category]
             new_states[node] = model.new_node_state(c, query)
             g.nodes[node] = category
-            return memory + model.node_embedding(c)
+            return memory + model.node_states(c)
 
         for d in forced_by[AddNode]:
             self.used_ids.add(d.node)
             memory = add(d.node, d.category, memory)
             taken.append(d)
-        invalid = np.concatenate([[False], ~self._node_allowed])
+        invalid = np.concatenate([[False], ~self.node_allowed])
         if self.rules is not None:  # the categories of the venue's spec only (generator.rules), as in training
-            invalid[1:] |= self._foreign
+            invalid[1:] |= self.foreign
         added_here: list[str] = [d.node for d in forced_by[AddNode]]
         for _ in range(MAX_STEPS):
             scores = model.add_node_scores(self._query(summary, s, memory))[0, 0]
@@ -374,7 +371,7 @@ class Sampler:
         # (4) add edges: the supported candidates one by one, all others together as OTHER (generator.model)
         if new_states:
             h, summary, rows = self._propagate(g, new_states)
-        memory = h.new_zeros(H)
+        memory = np.zeros(H, dtype=np.float32)
         excluded = set(stored_edges(g.edges)) | set(undone)
         candidates, n_other = add_edge_candidates(self.vocabulary, self.support, g.nodes, excluded, self.rules)
         state = None if self.rules is None else RuleState(self.rules, dict(g.nodes), g.edges,
@@ -556,11 +553,11 @@ class Sampler:
                     return True
         return False
 
-    def _edge_keys(self, triples, h, rows) -> torch.Tensor:
+    def _edge_keys(self, triples, h, rows) -> np.ndarray:
         if not triples:
-            return h.new_zeros((0, self.H))
+            return np.zeros((0, self.H), dtype=np.float32)
         return self.model.add_edge_keys_of(h[[rows[u] for u, _, _ in triples]], h[[rows[v] for _, v, _ in triples]],
-                                           torch.tensor([self.vocabulary.edge_index[c] for _, _, c in triples]))
+                                           np.array([self.vocabulary.edge_index[c] for _, _, c in triples]))
 
     def _off_support(self, g: _Graph, excluded, supported) -> list[tuple[str, str, str]]:
         """Every valid (source, target, category) off the support, in node order then category."""
@@ -574,7 +571,7 @@ class Sampler:
                         out.append(triple)
         return out
 
-    def _transition_with_arrivals(self, g: _Graph, s: torch.Tensor, forced, arrivals: bool, locks: Locks = NO_LOCKS,
+    def _transition_with_arrivals(self, g: _Graph, s: np.ndarray, forced, arrivals: bool, locks: Locks = NO_LOCKS,
                                   propagated=None):
         """A transition whose new nodes all arrived a learned way (restricted sampling): rejection, up to
         :data:`RETRIES` draws, so the result is the model's transition conditioned on that; if every draw
@@ -599,19 +596,9 @@ class Sampler:
     def sample(self, max_keyframes: int = 20, init: KeyframeDescription | None = None,
                history: Sequence[KeyframeDescription] = (), forced: Sequence[Decision] = (),
                locks: Locks = NO_LOCKS, terminate: bool = True) -> SampleResult:
-        """See :meth:`_sample`; runs on one torch thread: the tensors are tiny, and a second thread only waits
-        (on a busy machine, thread hand-offs cost more than the arithmetic: on the 2-core development machine,
-        shared with other jobs, the first sample of a run took 15 s with two threads and 0.15 s with one). Every
-        caller (``snippet run``, ``generate``, ``play``) samples through here."""
-        threads = torch.get_num_threads()
-        torch.set_num_threads(1)
-        self._edge_table = None
-        try:
-            with torch.inference_mode():
-                return self._sample(max_keyframes, init, history, forced, locks, terminate)
-        finally:
-            self._edge_table = None
-            torch.set_num_threads(threads)
+        """See :meth:`_sample`. Every caller (``snippet run``, ``generate``, ``play``) samples through here; the
+        arithmetic is numpy's (:mod:`generator.inference`), so sampling imports no torch and starts no thread pool."""
+        return self._sample(max_keyframes, init, history, forced, locks, terminate)
 
     def _sample(self, max_keyframes: int = 20, init: KeyframeDescription | None = None,
                 history: Sequence[KeyframeDescription] = (), forced: Sequence[Decision] = (),
@@ -633,7 +620,7 @@ class Sampler:
             self.check(frame, f"keyframe {k + 1}")
             self.used_ids.update(node.id for node in frame.nodes)
             _, summary, _ = self._propagate(g)
-            _, state = model.step(summary[None], self.label_tensor, state)
+            _, state = model.step(summary[None], self.label_index, state)
             g = _Graph.of(frame)
         if init is not None:
             self.check(init, "the partial graph")
@@ -646,8 +633,8 @@ class Sampler:
         stopped = "max keyframes"
         for k in range(max_keyframes):
             propagated = self._propagate(g)
-            s, state = model.step(propagated[1][None], self.label_tensor, state)
-            stop = torch.sigmoid(model.stop_logit(s) / self.temperature).double().item()
+            s, state = model.step(propagated[1][None], self.label_index, state)
+            stop = float(sigmoid(model.stop_logit(s) / np.float32(self.temperature))[0])
             # a sequence has at least one keyframe, and forced decisions (a player's move) always make one
             if terminate and (k > 0 or (history and not first_forced)) and self.rng.random() < stop:
                 total += float(np.log(stop))
@@ -668,7 +655,7 @@ class Sampler:
         return SampleResult(keyframes, total, decisions, stopped)
 
 
-def generate(model: GraphGenerator, label: str, *, rng=None, temperature: float = 1.0, max_keyframes: int = 20,
+def generate(model, label: str, *, rng=None, temperature: float = 1.0, max_keyframes: int = 20,
              init: KeyframeDescription | None = None, restrict: bool = True, locks: Locks = NO_LOCKS) -> SampleResult:
     """One sequence for ``label`` (see :class:`Sampler`)."""
     return Sampler(model, label, rng, temperature, restrict).sample(max_keyframes, init, locks=locks)

@@ -146,7 +146,8 @@ class Session:
     Parameters
     ----------
     model:
-        A :class:`generator.model.GraphGenerator` (or a loaded checkpoint with ``.model``).
+        A loaded checkpoint (:func:`generator.checkpoint.load_model`), its numpy model
+        (:class:`generator.inference.InferenceModel`) or a torch :class:`generator.model.GraphGenerator`.
     spec:
         The venue's checked spec (:func:`dsl.spec.load_spec`).
     label:
@@ -162,9 +163,10 @@ class Session:
     def __init__(self, model, spec, label: str, *, seed: int = 0, scene=None, player: str | None = None,
                  step_iterations: int = STEP_ITERATIONS, first_iterations: int = FIRST_ITERATIONS,
                  max_keyframes: int = 200):
-        from generator.sampling import Sampler  # torch: loaded when a session starts
+        from generator.inference import InferenceModel
+        from generator.sampling import Sampler
 
-        self.model = getattr(model, "model", model)
+        self.model = InferenceModel.of(model)  # numpy: sampling imports no torch
         self.spec = spec
         self.label = label
         self.seed = seed
@@ -558,7 +560,7 @@ class Session:
         """Take ``action`` (section 7.3): the partial next keyframe, completed by the generator, posed by the solver.
 
         Raises :class:`IllegalAction` (and changes nothing) if the action is not legal now."""
-        from generator.sampling import Locks  # torch: as the session's sampler
+        from generator.sampling import Locks
 
         started = time.perf_counter()
         if not isinstance(action, Action):

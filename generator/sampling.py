@@ -334,7 +334,7 @@ class Sampler:
 
         def add(node: str, category: str, memory):
             query = self._query(summary, s, memory)[0, 0]
-            c = self.vocabulary.node_index[category]
+            c = np.array(self.vocabulary.node_index[category])  # 0-d: an index, as torch's embedding takes it
             new_states[node] = model.new_node_state(c, query)
             g.nodes[node] = category
             return memory + model.node_states(c)

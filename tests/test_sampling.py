@@ -61,7 +61,7 @@ class _NoEdgeStop:
         return getattr(self.model, name)
 
     def add_edge_scores_of(self, query, table):
-        scores = self.model.add_edge_scores_of(query, table).clone()
+        scores = self.model.add_edge_scores_of(query, table).copy()
         scores[..., 0] = -1e4
         return scores
 
@@ -74,7 +74,7 @@ def test_the_edge_modules_budget_grows_with_the_graph(tiny_model, monkeypatch, c
     monkeypatch.setattr(sampling, "STEPS_PER_NODE", 1)
     init = KeyframeDescription((Node("t", "table"), *(Node(f"c{i}", "customer") for i in range(customers))))
     sampler = Sampler(tiny_model.model, LABEL, 0, restrict=False)  # OTHER open: candidates never run out
-    sampler.model = _NoEdgeStop(tiny_model.model)
+    sampler.model = _NoEdgeStop(sampler.model)
     result = sampler.sample(1, init=init)
     nodes = len(result.keyframes[0].nodes)
     added = [d for d in result.decisions[0] if isinstance(d, AddEdge)]

@@ -104,8 +104,8 @@ def make_one(job: Job, seed: int) -> dict:
 
 
 def _start_worker(niceness: int | None) -> None:
-    """A pool worker's start: its niceness and one torch thread (the thread variables are in its environment
-    from :func:`_worker_environment`, before numpy or torch was imported)."""
+    """A pool worker's start: its niceness and one thread (the thread variables are in its environment from
+    :func:`_worker_environment`, before numpy was imported; sampling imports no torch)."""
     if niceness is not None:
         current = os.nice(0)
         if niceness > current:

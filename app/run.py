@@ -54,7 +54,7 @@ from snippet.progress import ProgressBar
 from snippet.resources import known_venues, shipped_spec, shown_path
 from solver.pipeline import instantiate
 
-if TYPE_CHECKING:  # torch: generator.sampling is imported when a run samples
+if TYPE_CHECKING:  # generator.sampling is imported when a run samples
     from generator.sampling import SampleResult
 
 REPORT_FORMAT = "activity-snippets/run-report"

@@ -1,1 +1,1 @@
-"""The keyframe description generator (torch): model, training, sampling, datasets and metrics."""
+"""The keyframe description generator: the model and its training (torch), sampling (numpy), datasets and metrics."""

@@ -7,8 +7,8 @@ zip's other members. :func:`read_header` unpickles it with every tensor, storage
 placeholder, and refuses any other class than ``OrderedDict`` (so nothing a foreign pickle names is ever run).
 
 This is a fast path, never the verdict on a file: whatever it cannot read (not a zip, another pickle, a class it does
-not know, a format or version it does not expect) gives ``None``, and the caller loads the file with torch
-(:func:`generator.checkpoint.read_checkpoint`), whose errors say what is wrong with it.
+not know, a format or version it does not expect) gives ``None``, and the caller loads the whole file
+(:func:`generator.checkpoint.load_model`, :mod:`generator.weights`), whose errors say what is wrong with it.
 """
 
 from __future__ import annotations

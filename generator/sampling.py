@@ -30,6 +30,10 @@ apply in every transition, restricted or not: they are masks of the model, the s
 ``restrict=False`` samples the model's whole distribution (whose log-probability then equals the
 teacher-forced likelihood of the same decisions, which the tests use).
 
+The arithmetic is numpy's (:class:`generator.inference.InferenceModel`, the model's forward pass in float32): a
+checkpoint loads and samples without torch. A torch :class:`generator.model.GraphGenerator` given to
+:class:`Sampler` is sampled through its weights as they are at that moment.
+
 Budgets are counts, never time: at most ``max_keyframes`` keyframes, at most :data:`MAX_NODES` nodes, and per
 module at most :data:`MAX_STEPS` decisions — in the two edge modules, :data:`STEPS_PER_NODE` per node of the graph
 where that is more (:func:`edge_budget`: a keyframe of 64 nodes may need more than 64 new edges, and a budget cut

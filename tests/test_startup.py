@@ -1,4 +1,5 @@
-"""Start-up: `snippet --help`, `snippet compile` and every refusal of a bad input run without the heavy packages.
+"""Start-up: `snippet --help`, `snippet compile`, every refusal of a bad input and `snippet generate` run without the
+heavy packages.
 
 Each case runs :func:`app.cli.main` in one fresh interpreter (a subprocess, one for all the cases), and after each
 case the test reads which of torch, matplotlib, scipy, shapely, networkx and ray are in ``sys.modules``: importing
@@ -50,6 +51,9 @@ CASES = [
     ("train on missing data", ["train", "--data", "missing.jsonl", "--out", "{tmp}/m.pt", "--quiet"], 2,
      "missing.jsonl: no such file"),
     ("evaluate missing data", ["eval", "--data", "missing.jsonl"], 2, "missing.jsonl: no such file"),
+    # sampling itself is numpy's (generator.inference): generating keyframes imports none of them either
+    ("generate keyframes", ["generate", "--activity", "serve food", "--max-keyframes", "3", "-o", "{tmp}/k.json"], 0,
+     "k.json: 3 keyframes"),
 ]
 
 # one interpreter runs every case in turn and reports, after each, its exit code, its output and the heavy

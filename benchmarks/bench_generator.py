@@ -117,7 +117,8 @@ def main(argv=None) -> int:
           f"{torch_imported}")
     out = {"command": "make bench-generator" + (f" (--seeds {args.seeds})" if args.seeds != 10 else ""),
            "machine": platform.machine(), "python": platform.python_version(), "numpy": np.__version__,
-           "sampler": "numpy (generator.inference), one thread", "torch_imported_to_sample": torch_imported,
+           "sampler": "numpy (generator.inference)",
+           "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS"), "torch_imported_to_sample": torch_imported,
            "import_sampling_s": round(sampling_import[0], 3), "import_sampling_cpu_s": round(sampling_import[1], 3),
            "import_torch_s_no_longer_paid": round(torch_import[0], 3),
            "import_torch_cpu_s_no_longer_paid": round(torch_import[1], 3), "torch": metadata.version("torch"),

@@ -21,6 +21,7 @@ Training and ``--resume`` keep ``torch.load`` (:func:`generator.checkpoint.read_
 from __future__ import annotations
 
 import collections
+import math
 import pickle
 import zipfile
 from pathlib import Path
@@ -66,6 +67,8 @@ def _rebuild_tensor(storage, offset, size, stride, requires_grad=False, hooks=No
         raise _Damaged("a tensor of an unreadable shape")
     if any(x == 0 for x in size):
         return np.zeros(size, dtype=storage.dtype)
+    if math.prod(size) > storage.size:  # a view repeating its storage's values (stride 0): never a weight
+        raise _Damaged(f"a tensor of shape {size} holds more values than its storage of {storage.size}")
     last = offset + sum((n - 1) * s for n, s in zip(size, stride, strict=True))
     if last >= storage.size:
         raise _Damaged(f"a tensor of shape {size} reaches past its storage of {storage.size} values")
@@ -98,6 +101,8 @@ class _WeightsUnpickler(pickle.Unpickler):
         if key not in self.storages:
             member = f"{self.folder}/data/{key}"
             info = self.archive.getinfo(member)  # KeyError: no such member, a damaged file
+            if info.compress_type != zipfile.ZIP_STORED:  # torch.save stores; a compressed member may be a bomb
+                raise _Damaged(f"storage {key} is compressed")
             if info.file_size != count * kind.dtype.itemsize:
                 raise _Damaged(f"storage {key} holds {info.file_size} bytes, not {count} values of {kind.dtype}")
             self.storages[key] = np.frombuffer(self.archive.read(member), dtype=kind.dtype)
@@ -121,8 +126,8 @@ def read_weights(path: str | Path) -> object:
                 raise _Damaged("no data.pkl" if not names else "two data.pkl")
             folder = names[0].split("/")[0]
             info = archive.getinfo(names[0])
-            if info.file_size > MAX_PICKLE_BYTES:
-                raise _Damaged(f"a data.pkl of {info.file_size} bytes")
+            if info.file_size > MAX_PICKLE_BYTES or info.compress_type != zipfile.ZIP_STORED:
+                raise _Damaged(f"a data.pkl of {info.file_size} bytes, compress type {info.compress_type}")
             if f"{folder}/byteorder" in archive.namelist():
                 order = archive.read(f"{folder}/byteorder")
                 if order != b"little":

@@ -110,6 +110,22 @@ def test_a_tensor_past_its_storage_is_damaged_not_read(tmp_path):
         read_weights(path)
 
 
+def test_a_repeated_view_and_a_compressed_storage_are_refused(tmp_path):
+    """What torch.save never writes for weights, and could cost the memory of the machine: a view with more values
+    than its storage (stride 0), a storage compressed in the archive."""
+    torch.save({"x": torch.zeros(1).expand(1000)}, tmp_path / "view.pt")
+    with pytest.raises(CheckpointError, match="holds more values than its storage"):
+        read_weights(tmp_path / "view.pt")
+    torch.save({"x": torch.zeros(1000)}, tmp_path / "x.pt")
+    with zipfile.ZipFile(tmp_path / "x.pt") as archive, zipfile.ZipFile(tmp_path / "packed.pt", "w") as packed:
+        for info in archive.infolist():
+            packed.writestr(info.filename, archive.read(info), compress_type=zipfile.ZIP_DEFLATED
+                            if "/data/" in info.filename else zipfile.ZIP_STORED)
+    assert read_weights(tmp_path / "x.pt")["x"].shape == (1000,)
+    with pytest.raises(CheckpointError, match="compressed"):
+        read_weights(tmp_path / "packed.pt")
+
+
 def test_the_numpy_modules_compute_what_torch_does(shipped):
     """Every part the sampler uses, on random inputs: the same numbers to float32 rounding (a GRU or LSTM gate
     order, a transposed weight or a missing bias would be off by far more)."""

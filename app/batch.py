@@ -104,23 +104,23 @@ def make_one(job: Job, seed: int) -> dict:
 
 
 def _start_worker(niceness: int | None) -> None:
-    """A pool worker's start: its niceness and one torch thread (the thread variables are in its environment
-    from :func:`_worker_environment`, before numpy or torch was imported)."""
+    """A pool worker's start: its niceness and one thread (the thread variables are in its environment from
+    :func:`_worker_environment`, before numpy was imported; sampling imports no torch)."""
     if niceness is not None:
         current = os.nice(0)
         if niceness > current:
             os.nice(niceness - current)
-    import torch
-
-    torch.set_num_threads(1)
-    torch.set_num_interop_threads(1)
+    torch = sys.modules.get("torch")  # sampling is numpy's (generator.inference): torch only where already loaded
+    if torch is not None:
+        torch.set_num_threads(1)
 
 
 def _ray_make_one(job: Job, seed: int) -> dict:
     import ray
-    import torch
 
-    torch.set_num_threads(1)
+    torch = sys.modules.get("torch")  # as _start_worker
+    if torch is not None:
+        torch.set_num_threads(1)
     # which of the cluster's nodes made it (the manifest's ``node``): on a cluster, where a seed ran
     return make_one(job, seed) | {"node": ray.get_runtime_context().get_node_id()}
 

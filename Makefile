@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install browser run test lint fuzz bench blender bench-blender shots bench-formats bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch bench-bodies data models eval venues clean bench-run bench-scale seeds
+.PHONY: install browser run test lint fuzz bench blender bench-blender shots bench-formats bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch bench-bodies data models eval venues clean bench-run bench-scale seeds uncaused
 
 install: $(STAMP)
 
@@ -159,6 +159,11 @@ bench-blender: $(STAMP) $(BLENDER_STAMP)
 seeds: $(STAMP) data
 	OMP_NUM_THREADS=1 $(PY) benchmarks/seed_study.py --data data/overcooked-human.jsonl --name kitchen
 	OMP_NUM_THREADS=1 $(PY) benchmarks/seed_study.py --data data/synthetic.jsonl --name venues
+
+# Which items seed 1 of the venues model adds without cause alone, and why (issue 16): the seed study's venues
+# checkpoints in data/seeds/ (make seeds), their draws traced decision by decision: benchmarks/results/uncaused-seed1.json.
+uncaused: $(STAMP) data
+	OMP_NUM_THREADS=1 $(PY) benchmarks/uncaused_study.py --data data/synthetic.jsonl --models data/seeds
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info

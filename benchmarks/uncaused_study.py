@@ -436,8 +436,10 @@ def main(argv=None) -> int:
                                    "validation_nll": h["validation_nll"]} for h in model.info.get("history", [])],
                "best_validation_nll": model.info.get("best_validation_nll")}
         run["eval_samples"] = sample_counts(model, labels, specs, arrivals, range(args.samples))
+        run["extra_samples"] = sample_counts(model, labels, specs, arrivals,
+                                             range(args.samples, args.samples + args.extra))
         items = []
-        for where in run["eval_samples"]["where"]:
+        for where in run["eval_samples"]["where"] + run["extra_samples"]["where"]:
             if where["uncaused"]:
                 index = labels.index(where["label"])
                 frames = draw(model, index, where["label"], where["sample"])
@@ -446,9 +448,7 @@ def main(argv=None) -> int:
                     items.append({"label": where["label"], "sample": where["sample"], "rng": where["rng"], **item,
                                   "introductions_of_category": record["introductions_of"][item["category"]],
                                   "training_arrivals_of_category_in_label": dict(ways)})
-        run["uncaused"] = items
-        run["extra_samples"] = sample_counts(model, labels, specs, arrivals,
-                                             range(args.samples, args.samples + args.extra))
+        run["uncaused"] = items  # on eval's sample seeds (sample < --samples) and on the further ones
         runs[name] = run
     traced = []
     for name, run in runs.items():

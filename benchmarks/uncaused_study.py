@@ -16,16 +16,18 @@ Reads the seed study's checkpoints (``benchmarks/seed_study.py``: ``--models``, 
    the budget, STOP's probability before the spec's rules barred it, the probability the model gave the edges
    that would have given the items a cause). The other checkpoints' draws on the same sample seeds, side by side.
 3. **Whether it is seed 1's or chance.** The same counts over ``--extra`` further sample seeds per label
-   (j = samples .. samples + extra - 1), with two counts of what the training data never shows: transitions
-   after the first keyframe that add more nodes than any training transition of their label, and nodes of a
-   category that never enters a sequence of its label after the first keyframe in training. And, teacher
-   forced on the held-out splits (validation and test, the data's own decision orders from
-   ``default_rng([0, 0, i])``), the probability each model's add-nodes module puts on such a category at each
-   step of a transition after the first keyframe (under the spec's rules, as the model samples alone), and the
-   validation NLL per label; the checkpoints' training curves.
+   (j = samples .. samples + extra - 1; the items found there are traced too), with three counts of what the
+   training data never shows: transitions after the first keyframe that add more nodes than any training
+   transition of their label, nodes of a category that never enters a sequence of its label after the first
+   keyframe in training, and nodes deleted of a category no training transition of the label deletes. And,
+   teacher forced on the held-out splits (validation and test, the data's own decision orders from
+   ``default_rng([0, 0, i])``), the probability each model's add-nodes and delete-nodes modules put on such a
+   category in a transition after the first keyframe (under the spec's rules, as the model samples alone), and
+   the NLL per label; the checkpoints' training curves.
 
 Measures and records (``--out``, default ``benchmarks/results/uncaused-seed1.json``); asserts nothing. Run with
-``make uncaused`` (CPU, one torch thread, about 10 minutes of CPU).
+``make uncaused`` after ``make seeds`` (the checkpoints are not shipped): CPU, one torch thread, about 7 minutes
+of CPU for the six checkpoints.
 """
 
 from __future__ import annotations

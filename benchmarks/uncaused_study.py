@@ -172,12 +172,17 @@ def sample_counts(model, labels, specs, arrivals, samples: range) -> dict:
 # -- one draw again, with every decision's probabilities ---------------------------------------------------
 
 
+def _softmax(x: np.ndarray) -> np.ndarray:
+    e = np.exp(x - x.max())
+    return e / e.sum()
+
+
 @contextmanager
 def recording(model, sampler: Sampler, log: list):
     """Record every decision ``sampler`` takes (its module, the probabilities, the add-edges module's candidates
     and rule state); the draws are the sampler's own (the same random numbers)."""
     current = {"module": None, "transition": -1}
-    net = model.model
+    net = sampler.model  # the numpy model the sampler scores with (generator.inference)
     saved = {}
     for attribute, name in MODULES.items():
         method = getattr(net, attribute)
@@ -196,8 +201,8 @@ def recording(model, sampler: Sampler, log: list):
     def recorded(scores, invalid):
         index, logp = choose(scores, invalid)
         caller = sys._getframe(1).f_locals
-        raw = torch.softmax(scores.double(), 0).numpy()
-        masked = torch.softmax(scores.double().masked_fill(torch.from_numpy(invalid), float("-inf")), 0).numpy()
+        raw = _softmax(scores.astype(np.float64))
+        masked = _softmax(np.where(invalid, -np.inf, scores.astype(np.float64)))
         entry = {"transition": current["transition"], "module": current["module"], "index": index,
                  "stop_barred": bool(invalid[0]), "p_stop_unmasked": float(raw[0]), "p_stop": float(masked[0]),
                  "p_chosen": float(masked[index]), "probabilities": masked}
@@ -240,7 +245,7 @@ def top(probabilities, names, n: int = 5) -> list[list]:
 
 def trace(model, label_index: int, label: str, j: int, items: list[dict]) -> dict:
     """Draw sample j again, recording its decisions, and describe the transitions that added ``items``."""
-    net = model.model
+    net = model.inference
     vocabulary = net.vocabulary
     rules = net.rules.get(vocabulary.venue_of(label))
     sampler = Sampler(net, label, np.random.default_rng([0, 1, label_index, j]), restrict=False)

@@ -217,3 +217,79 @@ def test_no_split_where_the_animation_ends_in_a_held_keyframe():
     n = len(animation.times)
     last = max(i for i in range(n) if animation.keyframe_at(i) is None)
     assert frames.gif_split(animation, (last + 1) / n) is None
+
+
+# -- the bodies drawn are the bodies the check measures ----------------------------------------------------------
+
+# make run-like poses in the restaurant (metres, radians; 90° faces +y, towards a table there), each pair with
+# whether the independent check finds the two colliding, and at which band
+BODIES = {
+    "two sitters 0.45 m apart": ([("customer", 0.0, 0.0, math.pi / 2), ("customer", 0.45, 0.0, math.pi / 2)], None),
+    "a waiter standing beside a sitter": ([("customer", 0.0, 0.0, math.pi / 2), ("waiter", 0.44, 0.05, math.pi / 2)],
+                                          None),
+    # the waiter's torso over the sitter's knees: one above the other, which the check lets be
+    "a waiter over a sitter's knees": ([("customer", 0.0, 0.0, math.pi / 2), ("waiter", 0.26, 0.33, 0.0)], None),
+    "two sitters 0.35 m apart": ([("customer", 0.0, 0.0, math.pi / 2), ("customer", 0.35, 0.0, math.pi / 2)], "torso"),
+    "two sitters knee to knee": ([("customer", 0.0, 0.0, 0.0), ("customer", 0.5, 0.0, math.pi)], "legs"),
+}
+
+
+def _body_shapes(spec, category: str, x: float, y: float, yaw: float) -> dict[str, list]:
+    """What the top-down view paints of a character's body: its marks by band (the torso's solid, the legs' light)."""
+    marks = frames.scene_marks({"a": spec.categories[category]}, {"a": np.array([x, y, 0.0, yaw, 0.0])}, {})
+    return {"torso": [m for m in marks if m.fill == frames.CHARACTER_COLOUR],
+            "legs": [m for m in marks if m.fill == frames.LEGS_FILL]}
+
+
+def _painted(mark, scale: float = 200.0) -> np.ndarray:
+    """The pixels one mark paints (True), alone on a white canvas 4 m across at ``scale`` pixels a metre."""
+    size = int(4 * scale)
+    image = Image.new("RGB", (size, size), "white")
+    painter = frames.PilPainter(np.array([size / 2, size / 2]), np.array([scale, 0.0]), np.array([0.0, -scale]),
+                                pictures.DPI, pictures.font_file())
+    painter.paint(image, [mark])
+    return np.asarray(image).astype(int).sum(axis=-1) < 3 * 255 - 30
+
+
+@pytest.mark.parametrize("name", sorted(BODIES))
+def test_characters_are_drawn_as_the_bodies_the_check_measures_overlapping_only_where_it_fails(name):
+    """The top-down view draws a character's bands (its torso, its legs) as the independent check poses and measures
+    them, not its 0.25 m bounding disc: two of one band overlap in the drawing (their geometry and their painted
+    pixels) where, and only where, the check finds those bands colliding."""
+    from app.check import check_snippet, penetration_depth, pose_footprint
+    from snippet.model import CharacterPose, KeyframeDescription, Snippet
+
+    spec = load_spec(ROOT / "specs" / "restaurant.yaml")
+    bodies, colliding = BODIES[name]
+    frame = KeyframeDescription.build([(f"c{m}", category) for m, (category, *_) in enumerate(bodies)], [])
+    poses = {f"c{m}": CharacterPose((x, y, 0.0), yaw) for m, (_, x, y, yaw) in enumerate(bodies)}
+    verdict = check_snippet(Snippet("bodies", "restaurant", (frame,), (poses,)), spec, walks=False)
+    collisions = [f for f in verdict.failures if f.kind == "collision"]
+    assert bool(collisions) == (colliding is not None), format(collisions)
+    drawn = [_body_shapes(spec, category, x, y, yaw) for category, x, y, yaw in bodies]
+    for band in ("torso", "legs"):
+        # the check's depth between the two characters' bands of that name (the same heights: both on the floor)
+        posed = [[pose_footprint(b.footprint, x, y, yaw, b.low, b.high, b.name)
+                  for b in spec.categories[category].bands if b.name == band] for category, x, y, yaw in bodies]
+        depth = max(penetration_depth(p, q) for p in posed[0] for q in posed[1])
+        assert (depth > 0.01) == (colliding == band), (band, depth)
+        (a,), (b,) = drawn[0][band], drawn[1][band]
+        assert a.kind == b.kind == "circle"
+        # the geometry painted is the check's: the same centres and radii
+        for marks, shapes in zip((a, b), posed, strict=True):
+            assert marks.radius == pytest.approx(shapes[0].radius)
+            assert marks.points[0] == pytest.approx(shapes[0].centre)
+        overlap = a.radius + b.radius - math.dist(a.points[0], b.points[0])
+        assert overlap == pytest.approx(depth if depth > 0 else overlap, abs=1e-9)
+        assert (overlap > 0) == (colliding == band), (band, overlap)
+        shared = int((_painted(a) & _painted(b)).sum())  # the pixels both paint
+        assert (shared > 0) == (colliding == band), (band, shared)
+    # a torso is never drawn under another's legs: the legs lie beneath every torso, whatever their order
+    assert max(m.zorder for d in drawn for m in d["legs"]) < min(m.zorder for d in drawn for m in d["torso"])
+    # its facing shows: the nose points where it faces, inside its torso
+    for (category, x, y, yaw), shapes in zip(bodies, drawn, strict=True):
+        marks = frames.scene_marks({"a": spec.categories[category]}, {"a": np.array([x, y, 0.0, yaw, 0.0])}, {})
+        (nose,) = [m for m in marks if m.fill == frames.BODY_COLOUR]
+        tip = np.array(nose.points[0]) - (x, y)
+        assert np.dot(tip, (math.cos(yaw), math.sin(yaw))) == pytest.approx(np.hypot(*tip))
+        assert np.hypot(*tip) < shapes["torso"][0].radius

@@ -35,8 +35,10 @@ FURNITURE_TEXT = "#5a4630"
 TITLE = "#222222"
 KEYFRAME_TITLE = "#b00020"
 ATTACH_COLOUR = "#333333"
+LEGS_FILL = "#a9c3ec"  # a character's bands below its torso: its legs, a sitter's knees
+LEGS_Z = 2.5  # over the furniture (a sitter's knees under a table top), under the items on it
 MARK_COLOURS = (CHARACTER_COLOUR, OBJECT_COLOUR, FURNITURE_FILL, FURNITURE_EDGE, ITEM_FILL, HEAD_COLOUR,
-                BODY_COLOUR, ATTACH_COLOUR, FURNITURE_TEXT, TITLE, KEYFRAME_TITLE, "#ffffff")
+                BODY_COLOUR, ATTACH_COLOUR, FURNITURE_TEXT, TITLE, KEYFRAME_TITLE, "#ffffff", LEGS_FILL)
 GIF_FPS = 10.0
 
 
@@ -149,26 +151,77 @@ def _instance_marks(node_id: str, category: Category, pose: np.ndarray, text: st
     elif recline > 0.0 and category.lying is not None:
         marks += _lying_marks(category, pose, recline, label)
     else:
-        radius = category.radius
-        marks.append(Mark("circle", ((x, y),), 4, fill=CHARACTER_COLOUR, edge="white", radius=radius))
-        body = float(pose[3])
-        c, si = math.cos(body), math.sin(body)
-        # body direction: a wide dark nose on the body's front rim
-        nose = ((x + 1.45 * radius * c, y + 1.45 * radius * si),
-                (x + 0.55 * radius * c - 0.5 * radius * si, y + 0.55 * radius * si + 0.5 * radius * c),
-                (x + 0.55 * radius * c + 0.5 * radius * si, y + 0.55 * radius * si - 0.5 * radius * c))
-        marks.append(Mark("polygon", nose, 5, fill=BODY_COLOUR))
-        # head direction: an orange line from a small head disk at the head anchor
-        hx, hy = x, y
-        if category.head is not None:
-            hx, hy, _ = (float(v) for v in geo.anchor_point(category.head, pose))
-        gaze = body + float(pose[4])
-        marks.append(Mark("circle", ((hx, hy),), 5.4, fill="white", edge=HEAD_COLOUR, width=1.2,
-                          radius=0.32 * radius))
-        tip = (hx + 1.9 * radius * math.cos(gaze), hy + 1.9 * radius * math.sin(gaze))
-        marks.append(Mark("line", ((hx, hy), tip), 5.5, edge=HEAD_COLOUR, width=1.6))
-        marks.append(Mark("text", ((x, y + radius + 0.05),), 7, text=label, size=6.5, edge=BODY_COLOUR,
-                          anchor="mb", box=True))
+        marks += _body_marks(category, pose, label)
+    return marks
+
+
+def torso_band(category: Category):
+    """The band a character's body is drawn and judged by between keyframes (:func:`app.check._torso`'s choice):
+    the band named ``torso``, else its widest."""
+    bands = list(category.bands)
+    named = [b for b in bands if b.name == "torso"]
+    return named[0] if named else max(bands, key=lambda b: b.footprint.bounding_radius())
+
+
+def posed_band(footprint, x: float, y: float, yaw: float) -> tuple[str, tuple, float]:
+    """A band's footprint (local frame, its offset included) posed at (x, y) turned by ``yaw``, as
+    :func:`app.check.pose_footprint` poses it: ``("circle", (centre,), radius)`` or ``("polygon", vertices, 0)``."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    if footprint.shape == "circle":
+        ox, oy = footprint.offset
+        return "circle", ((x + c * ox - s * oy, y + s * ox + c * oy),), float(footprint.radius)
+    return "polygon", tuple((x + c * px - s * py, y + s * px + c * py) for px, py in footprint.polygon()), 0.0
+
+
+def _inner_radius(kind: str, points: tuple, radius: float) -> tuple[tuple[float, float], float]:
+    """A posed shape's centre and the radius of a disc about it that the shape holds (a polygon's: the
+    nearest of its edges' lines to its vertices' mean)."""
+    if kind == "circle":
+        return points[0], radius
+    cx, cy = (sum(p[0] for p in points) / len(points), sum(p[1] for p in points) / len(points))
+    near = min(abs((bx - ax) * (cy - ay) - (by - ay) * (cx - ax)) / max(math.hypot(bx - ax, by - ay), 1e-12)
+               for (ax, ay), (bx, by) in zip(points, points[1:] + points[:1], strict=True))
+    return (cx, cy), near
+
+
+def _body_marks(category: Category, pose: np.ndarray, label: str) -> list[Mark]:
+    """An upright character (standing, walking or sitting: its bands are the same, as the independent check
+    measures them, its frame at its seat's base) seen from above: each of its bands' footprints as the check poses
+    it, the torso's (:func:`torso_band`) solid in the characters' blue, the others (the legs, reaching forward under
+    a table where a sitter's knees go) lighter and underneath: what is drawn overlapping at one band's height is
+    what the check finds overlapping there, and a torso over another's knees is one above the other. Which way it
+    faces: a dark nose inside the torso and the legs' offset; the head's disc and gaze from the head's anchor."""
+    marks: list[Mark] = []
+    x, y, body = float(pose[0]), float(pose[1]), float(pose[3])
+    if not category.bands:  # no colliders declared: its footprint is its body
+        kind, points, radius = posed_band(category.footprint, x, y, body)
+        torso, rest = (kind, points, radius), []
+    else:
+        chosen = torso_band(category)
+        torso = posed_band(chosen.footprint, x, y, body)
+        rest = [posed_band(b.footprint, x, y, body) for b in sorted(category.bands, key=lambda b: (b.low, b.high))
+                if b is not chosen]
+    for kind, points, radius in rest:
+        marks.append(Mark(kind, points, LEGS_Z, fill=LEGS_FILL, edge=CHARACTER_COLOUR, width=0.8, radius=radius))
+    kind, points, radius = torso
+    marks.append(Mark(kind, points, 4, fill=CHARACTER_COLOUR, edge="white", radius=radius))
+    (cx, cy), r = _inner_radius(kind, points, radius)
+    c, si = math.cos(body), math.sin(body)
+    # body direction: a dark nose inside the torso, its tip at the front rim
+    nose = ((cx + 0.95 * r * c, cy + 0.95 * r * si),
+            (cx + 0.4 * r * c - 0.5 * r * si, cy + 0.4 * r * si + 0.5 * r * c),
+            (cx + 0.4 * r * c + 0.5 * r * si, cy + 0.4 * r * si - 0.5 * r * c))
+    marks.append(Mark("polygon", nose, 5, fill=BODY_COLOUR))
+    # head direction: an orange line from a small head disk at the head anchor
+    hx, hy = x, y
+    if category.head is not None:
+        hx, hy, _ = (float(v) for v in geo.anchor_point(category.head, pose))
+    gaze = body + float(pose[4])
+    marks.append(Mark("circle", ((hx, hy),), 5.4, fill="white", edge=HEAD_COLOUR, width=1.2, radius=0.3 * r))
+    tip = (hx + 2.4 * r * math.cos(gaze), hy + 2.4 * r * math.sin(gaze))
+    marks.append(Mark("line", ((hx, hy), tip), 5.5, edge=HEAD_COLOUR, width=1.6))
+    top = max(p[1] + radius for p in points) if kind == "circle" else max(p[1] for p in points)
+    marks.append(Mark("text", ((x, top + 0.05),), 7, text=label, size=6.5, edge=BODY_COLOUR, anchor="mb", box=True))
     return marks
 
 

@@ -36,6 +36,7 @@ from app.export.frames import (
     CHARACTER_COLOUR,
     FURNITURE_FILL,
     HEAD_COLOUR,
+    LEGS_FILL,
     OBJECT_COLOUR,
     PilPainter,
     _categories,
@@ -401,7 +402,8 @@ def legend_entries(snippet: Snippet, colours: Mapping[str, str]) -> list[tuple[s
     if any(node.fixed for frame in snippet.keyframes for node in frame.nodes):
         entries += [("square", "#777777", "real"), ("dot", "#777777", "virtual")]
     entries += [("line", colours.get(c, "black"), c) for c in used]
-    entries += [("triangle", BODY_COLOUR, "body direction"), ("line", HEAD_COLOUR, "head direction"),
+    entries += [("legs", LEGS_FILL, "legs (below the torso)"), ("triangle", BODY_COLOUR, "body direction"),
+                ("line", HEAD_COLOUR, "head direction"),
                 ("held", ATTACH_COLOUR, "held (at the hand)"), ("seat", CHARACTER_COLOUR, "occupied seat")]
     return entries
 
@@ -433,6 +435,9 @@ def draw_legend(tile: Tile, entries: list[tuple[str, str, str]]) -> None:
             half = points(8) / 2  # an 8-point marker
             if kind == "dot":
                 draw.ellipse((cx - half, cy - half, cx + half, cy + half), fill=colour)
+            elif kind == "legs":  # a character's lower bands: light, outlined in the characters' blue
+                draw.ellipse((cx - half, cy - half, cx + half, cy + half), fill=colour, outline=CHARACTER_COLOUR,
+                             width=int(round(points(0.8))))
             elif kind == "square":
                 draw.rectangle((cx - half, cy - half, cx + half, cy + half), fill=colour)
             elif kind == "triangle":  # matplotlib's ">" marker

@@ -3,8 +3,9 @@
 Per keyframe, the keyframe description graph (characters blue, objects red, interaction edges
 coloured by category, statuses written on their nodes, a legend) beside a top-down view of the
 instantiated scene (real instances of a scene file, ``fixed`` nodes, are squares in the graph and virtual
-ones circles, as in the paper's Fig. 13): footprints from the spec's geometry, each character's body
-direction (arrow) and head direction (orange line from the head), held items at the hand and tied to their
+ones circles, as in the paper's Fig. 13): footprints from the spec's geometry, each character as the bands the
+independent check measures (its torso solid, its legs lighter beneath: :func:`app.export.frames._body_marks`), its
+body direction (a nose) and head direction (orange line from the head), held items at the hand and tied to their
 holder by a line, seated characters on a seat outlined in the sitter's colour, a character lying in bed along it
 (its lying body, the head at the head end; the bed outlined as a seat is). ``snippet.gif`` plays the animation of
 :mod:`app.animation` top-down, pausing at each keyframe, with every instance's animation label.

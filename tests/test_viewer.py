@@ -90,6 +90,36 @@ def test_a_less_than_sign_in_the_data_cannot_end_the_script(serve_food):
     assert "<title></script>" not in html
 
 
+def _page_as_json_dumps_writes_it(snippet, spec, animation) -> str:
+    """The page as it was put together before its data's floats were written by viewer._Floats: one json.dumps of
+    the plain data, and one replace after another."""
+    data = viewer.viewer_data(snippet, spec, animation)
+    text = viewer.resources.files("app.export").joinpath("viewer.js").read_text(encoding="utf-8")
+    if "outline" in data:
+        text += "\n" + viewer.resources.files("app.export").joinpath("outline.js").read_text(encoding="utf-8")
+    title = f"{snippet.label} ({snippet.venue})".replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+    return (viewer._PAGE.replace("@TITLE@", title)
+            .replace("@IMPORTMAP@", json.dumps(viewer.three_import_map(), separators=(",", ":")))
+            .replace("@VIEWER@", text)
+            .replace("@DATA@", json.dumps(data, separators=(",", ":"), ensure_ascii=False,
+                                          allow_nan=False).replace("<", "\\u003c")))
+
+
+@pytest.mark.parametrize("label", ["serve food", "</script><b>x", "@DATA@ and @VIEWER@", "ünïcödé \u2028 \x00"])
+def test_the_page_is_the_bytes_json_dumps_writes(serve_food, label):
+    """The page's data written by viewer._json (each distinct float repr-ed once) is json.dumps's, byte for byte,
+    whatever the label (one that names the page's placeholders is put in as the replaces put it)."""
+    from dataclasses import replace
+
+    snippet, spec, animation = serve_food
+    snippet = replace(snippet, label=label)
+    assert viewer.render_html(snippet, spec, animation) == _page_as_json_dumps_writes_it(snippet, spec, animation)
+    floats = viewer._Floats(np.array([0.1, 1e-4, 123456.7891, 1e20, 0.0, 5.0] * 100))
+    assert floats.json() == json.dumps(floats.tolist(), separators=(",", ":"))
+    with pytest.raises(ValueError, match="not JSON compliant"):
+        viewer._Floats(np.array([0.0, np.nan] * 200)).json()
+
+
 def test_missing_three_is_one_clear_message(monkeypatch, tmp_path):
     monkeypatch.setattr(viewer, "ROOT", tmp_path)
     monkeypatch.chdir(tmp_path)

@@ -434,10 +434,23 @@ def fill_hidden(values: np.ndarray, visible: np.ndarray) -> np.ndarray:
     good = np.asarray(visible, dtype=bool) & np.isfinite(values).reshape(len(values), -1).all(axis=1)
     if good.all() or not good.any():
         return np.nan_to_num(values)
-    indices = np.flatnonzero(good)
-    for i in np.flatnonzero(~good):
-        values[i] = values[indices[np.argmin(np.abs(indices - i))]]
+    bad = np.flatnonzero(~good)
+    values[bad] = values[nearest_of(np.flatnonzero(good), bad)]
     return values
+
+
+def nearest_of(present: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """For each of ``rows``, the nearest of the sorted sample indices ``present`` (of two as near, the earlier):
+    ``present[np.abs(present[None, :] - rows[:, None]).argmin(axis=1)]`` without its rows × present matrix.
+
+    >>> nearest_of(np.array([2, 3, 7]), np.array([0, 1, 4, 5, 6, 9])).tolist()
+    [2, 2, 3, 3, 7, 7]
+    """
+    present, rows = np.asarray(present), np.asarray(rows)
+    after = np.clip(np.searchsorted(present, rows), 0, len(present) - 1)
+    before = np.maximum(after - 1, 0)
+    take_before = np.abs(rows - present[before]) <= np.abs(present[after] - rows)
+    return present[np.where(take_before, before, after)]
 
 
 def to_y_up_quaternions(quats: np.ndarray) -> np.ndarray:

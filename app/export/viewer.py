@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import base64
 import json
+import json.encoder
 import math
 import os
 from importlib import resources
@@ -99,10 +100,74 @@ def _mesh_data(part: gltf.MeshPart) -> dict:
             "indices": np.asarray(part.indices).reshape(-1).tolist()}
 
 
-def _rounded(array, digits: int = 4) -> list[float]:
+class _Floats:
+    """A flat array of rounded floats in the page's data (:func:`_rounded`): a JSON list of them, written by
+    :func:`_json` at a fraction of what ``json.dumps`` of the list takes (``tolist`` and ``repr`` of every one of
+    hundreds of thousands of samples), with the same bytes."""
+
+    __slots__ = ("values",)
+
+    def __init__(self, values: np.ndarray):
+        self.values = values
+
+    def tolist(self) -> list[float]:
+        return self.values.tolist()
+
+    def json(self) -> str:
+        """``json.dumps(self.tolist(), separators=(",", ":"), allow_nan=False)``: each number as ``repr`` writes
+        it (what json writes of a float), each distinct one ``repr``-ed once: a page's samples repeat (an instance at
+        rest, a body's vertices), a 70 000-sample run's page has some 18 000 distinct numbers in 740 000."""
+        values = self.values
+        if not np.isfinite(values).all():
+            raise ValueError("Out of range float values are not JSON compliant")
+        if len(values) < 256:
+            return "[" + ",".join(map(repr, values.tolist())) + "]"
+        # (no -0.0 among them, which np.unique would merge with 0.0: _rounded adds 0.0 to every number)
+        distinct, inverse = np.unique(values, return_inverse=True)
+        texts = np.array([repr(v) for v in distinct.tolist()], dtype=object)
+        return "[" + ",".join(texts[inverse.reshape(-1)].tolist()) + "]"
+
+
+def _rounded(array, digits: int = 4) -> _Floats:
     # a fixed precision keeps the page small and its bytes stable across platforms' last-bit differences
     # (+ 0.0: a rounded -0.0 written as 0.0, as every zero is)
-    return (np.round(np.asarray(array, dtype=float).reshape(-1), digits) + 0.0).tolist()
+    return _Floats(np.round(np.asarray(array, dtype=float).reshape(-1), digits) + 0.0)
+
+
+def _plain(data):
+    """The page's data with every :class:`_Floats` a list: plain JSON-ready data."""
+    if isinstance(data, dict):
+        return {k: _plain(v) for k, v in data.items()}
+    if isinstance(data, list):
+        return [_plain(v) for v in data]
+    return data.tolist() if isinstance(data, _Floats) else data
+
+
+def _json(data) -> str:
+    """``json.dumps(_plain(data), separators=(",", ":"), ensure_ascii=False, allow_nan=False)``, the same bytes,
+    its :class:`_Floats` written by :meth:`_Floats.json` and the rest by json (a list whose first item is a number
+    or a string: the whole list at once)."""
+    if isinstance(data, _Floats):
+        return data.json()
+    if isinstance(data, dict):
+        if not all(isinstance(k, str) for k in data):
+            raise TypeError("the page's data has string keys only")
+        return "{" + ",".join(f"{_string(k)}:{_json(v)}" for k, v in data.items()) + "}"
+    if isinstance(data, str):
+        return _string(data)
+    if isinstance(data, list) and data and isinstance(data[0], (dict, list, _Floats)):
+        return "[" + ",".join(_json(v) for v in data) + "]"
+    try:
+        return _dumps(data)
+    except TypeError:  # a list of numbers that holds a _Floats further on
+        return "[" + ",".join(_json(v) for v in data) + "]"
+
+
+def _dumps(data) -> str:
+    return json.dumps(data, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+
+
+_string = json.encoder.encode_basestring  # a str as json.dumps(..., ensure_ascii=False) writes it
 
 
 def _hex(colour) -> list[float]:
@@ -145,7 +210,7 @@ def _motion_data(motion) -> dict:
     rotations = np.asarray(motion.rotations, dtype=float)
     if visible.any() and not visible.all():
         present = np.flatnonzero(visible)
-        rotations = rotations[present[np.abs(present[None, :] - np.arange(len(rotations))[:, None]).argmin(axis=1)]]
+        rotations = rotations[gltf.nearest_of(present, np.arange(len(rotations)))]
     # (three's Quaternion.slerpFlat turns the short way between two samples whatever their signs)
     return {"root": _rounded(gltf.to_y_up(gltf.fill_hidden(motion.root, visible))),
             "rotations": _rounded(_quaternions_y_up(rotations))}
@@ -155,6 +220,11 @@ def viewer_data(snippet: Snippet, spec, animation, motions: dict | None = None) 
     """Everything the page shows, as plain JSON-ready data (positions in the project's z-up frame; the characters'
     skeletons in three's y-up one). ``motions``: the characters' :func:`app.export.skeleton.motions` of
     ``animation``, made here when not given."""
+    return _plain(_page_data(snippet, spec, animation, motions))
+
+
+def _page_data(snippet: Snippet, spec, animation, motions: dict | None = None) -> dict:
+    """:func:`viewer_data`, its float samples :class:`_Floats`."""
     if snippet.venue != spec.venue:
         raise UserError(f"the snippet is for venue {snippet.venue!r}, the spec ({spec.path}) for {spec.venue!r}")
     times = np.asarray(animation.times, dtype=float)
@@ -326,7 +396,7 @@ _PAGE = """<!doctype html>
 
 def render_html(snippet: Snippet, spec, animation, *, three: Path | None = None, motions: dict | None = None) -> str:
     """The complete page for a snippet, its spec and its animation (``motions``: as :func:`viewer_data`)."""
-    page = viewer_data(snippet, spec, animation, motions)
+    page = _page_data(snippet, spec, animation, motions)
     viewer = resources.files("app.export").joinpath("viewer.js").read_text(encoding="utf-8")
     if "outline" in page:  # a room of its own outline: the module that lays its floor
         viewer += "\n" + resources.files("app.export").joinpath("outline.js").read_text(encoding="utf-8")
@@ -334,11 +404,20 @@ def render_html(snippet: Snippet, spec, animation, *, three: Path | None = None,
         raise AssertionError("viewer.js must not contain '</script' or '<!--': it is inlined into a script element")
     title = f"{snippet.label} ({snippet.venue})".replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
     # every '<' in the JSON is inside a string: \\u003c keeps the script element's content from ending early
-    return (_PAGE.replace("@TITLE@", title)
-            .replace("@IMPORTMAP@", json.dumps(three_import_map(three), separators=(",", ":")))
-            .replace("@VIEWER@", viewer)
-            .replace("@DATA@", json.dumps(page, separators=(",", ":"), ensure_ascii=False,
-                                          allow_nan=False).replace("<", "\\u003c")))
+    parts = (("@TITLE@", title), ("@IMPORTMAP@", json.dumps(three_import_map(three), separators=(",", ":"))),
+             ("@VIEWER@", viewer), ("@DATA@", _json(page).replace("<", "\\u003c")))
+    if any("@" in text for _, text in parts[:-1]):  # what one part brings in, the next replace would see
+        out = _PAGE
+        for name, text in parts:
+            out = out.replace(name, text)
+        return out
+    # each name is in the page once: the page's pieces between them and the parts, joined once
+    places = sorted((_PAGE.index(name), name, text) for name, text in parts)
+    pieces, at = [], 0
+    for start, name, text in places:
+        pieces += [_PAGE[at:start], text]
+        at = start + len(name)
+    return "".join([*pieces, _PAGE[at:]])
 
 
 # -- the command ------------------------------------------------------------------------------------------------

@@ -577,7 +577,10 @@ class _Drawer(_Forked):
         return self._receive("GIF's frames")[1]
 
 
-GIF_SHARE = 0.4  # how much of the GIF's frames `snippet run`'s main process paints (the drawer: the pictures too)
+# how much of the GIF's frames `snippet run`'s main process paints (the drawer: the pictures too): where the two
+# end together on make run's snippet (benchmarks/timeline_run.py: at 0.4 the run waited for the drawer's last
+# frames, at 0.6 the drawer for the run's; the page and the glTF file made faster left the run more time)
+GIF_SHARE = 0.55
 
 
 class _Sender:

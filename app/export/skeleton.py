@@ -395,6 +395,32 @@ def _ease(w):
     return w * w * (3.0 - 2.0 * w)
 
 
+def _short_way(quats: np.ndarray) -> None:
+    """Turn each bone's quaternion of each sample (``quats``: samples × bones × 4) into the hemisphere of the one
+    before it, as it is left (one after another: a sample is flipped where it and the one before, as that one is
+    left, point apart), in place.
+
+    A sample's flip is the one before's times the sign of their dot product as they came (a negated quaternion's
+    dot product is the negated one, exactly), so the flips are the running product of those signs, but where a dot
+    product is exactly zero (no flip there, whatever came before): one at a time from there.
+
+    >>> q = np.array([[[1.0, 0, 0, 0]], [[-1.0, 0, 0, 0]], [[-0.6, 0.8, 0, 0]], [[0.0, 0, 1.0, 0]]])
+    >>> _short_way(q); q[:, 0, :2].tolist()
+    [[1.0, 0.0], [1.0, -0.0], [0.6, -0.8], [0.0, 0.0]]
+    """
+    if len(quats) < 2:
+        return
+    dots = np.sum(quats[1:] * quats[:-1], axis=-1)
+    if (dots == 0).any():
+        for j in range(1, len(quats)):
+            flip = np.sum(quats[j] * quats[j - 1], axis=-1) < 0
+            quats[j, flip] *= -1
+        return
+    signs = np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=0)
+    flipped = signs < 0
+    quats[1:][flipped] *= -1
+
+
 def _swing_ease(w, ramp: float = SWING_RAMP):
     """How far along its move a swinging foot is (0 to 1) at ``w`` (0 to 1) of the move: its speed rises smoothly
     over the first ``ramp`` of the move, holds, and falls over the last, so it peaks at ``1 / (1 - ramp)`` times
@@ -851,9 +877,7 @@ class _Poser:
 
         quats = matrix_to_quat(local)
         # each bone's quaternions in the hemisphere of the sample before, so that interpolation turns the short way
-        for j in range(1, n):
-            flip = np.sum(quats[j] * quats[j - 1], axis=-1) < 0
-            quats[j, flip] *= -1
+        _short_way(quats)
         return Motion(self.track.id, rig, self.times.copy(), hips, quats, self.visible.copy(), self.statuses())
 
     def _fk(self, world, pos, local, b):

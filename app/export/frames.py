@@ -274,7 +274,8 @@ class PilPainter:
     matplotlib for a GIF's hundreds of frames. ``font_path``: the text's font file (matplotlib's DejaVu Sans)."""
 
     def __init__(self, origin: np.ndarray, ex: np.ndarray, ey: np.ndarray, dpi: float, font_path: str):
-        self.origin, self.ex, self.ey = origin, ex, ey
+        self.ex, self.ey = ex, ey
+        self.origin = origin
         self.scale = float(np.hypot(*self.ex))  # pixels per metre
         self.points_px = dpi / 72.0
         self.font_path = font_path
@@ -283,10 +284,22 @@ class PilPainter:
         self.boxes: dict[tuple, tuple[float, float, float, float]] = {}  # (text, size, anchor, mode) -> its bbox
         self.stamps: dict[tuple, tuple] = {}  # a text's bitmap and offset (:meth:`text`)
 
+    @property
+    def origin(self) -> np.ndarray:
+        return self._origin
+
+    @origin.setter
+    def origin(self, origin: np.ndarray) -> None:
+        self._origin = origin
+        # the map's numbers as floats: px is called for every point of every mark of every frame
+        self._map = tuple(float(v) for v in (origin[0], origin[1], self.ex[0], self.ex[1], self.ey[0], self.ey[1]))
+
     def px(self, point) -> tuple[float, float]:
+        """The pixel of a world point: ``origin + x ex + y ey``, in that order (numpy's arithmetic on the arrays
+        gives the same floats)."""
         x, y = point
-        p = self.origin + x * self.ex + y * self.ey
-        return float(p[0]), float(p[1])
+        ox, oy, exx, exy, eyx, eyy = self._map
+        return ox + x * exx + y * eyx, oy + x * exy + y * eyy
 
     def font(self, size: float):
         if size not in self.fonts:
@@ -319,7 +332,10 @@ class PilPainter:
             elif m.kind == "line":
                 draw.line([self.px(p) for p in m.points], fill=edge, width=width)
             else:
-                at = self.px(m.points[0])
+                # a label on a whole pixel: its bitmap is rendered once per text, not again for each place a walker's
+                # label passes through (FreeType renders at the point's fraction of a pixel)
+                x, y = self.px(m.points[0])
+                at = (math.floor(x + 0.5), math.floor(y + 0.5))
                 if m.box:
                     left, top, right, bottom = self.textbbox(draw, at, m.text, m.size, m.anchor)
                     draw.rectangle((left - 2, top - 1, right + 2, bottom + 1), fill=ink.get("#ffffff", "#ffffff"))

@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: install browser run test lint fuzz bench blender bench-blender shots bench-formats bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch bench-bodies data models eval venues clean bench-run bench-scale seeds
+.PHONY: install browser run test lint fuzz bench blender bench-blender shots bench-formats bench-constraints bench-solver bench-generator bench-play bench-plausibility bench-spec-size bench-batch bench-bodies data models eval venues clean bench-run bench-scale seeds bench-timeline
 
 install: $(STAMP)
 
@@ -66,6 +66,11 @@ bench-spec-size: $(STAMP)
 # the files byte for byte; results in benchmarks/results/run.json
 bench-run: $(STAMP)
 	$(PY) benchmarks/bench_run.py $(if $(BASELINE),--baseline $(BASELINE)) $(if $(REPEATS),--repeats $(REPEATS))
+
+# when each of `snippet run`'s three processes is busy with what, for make run's snippet (one run; prints a table per
+# process, nested steps indented; results in benchmarks/results/timeline.json)
+bench-timeline: $(STAMP)
+	$(PY) benchmarks/timeline_run.py --json benchmarks/results/timeline.json
 
 # snippets per hour of `snippet batch` (dataset-only and complete, 1 and 2 workers, process pool and Ray), Ray's
 # overhead per task, the projection for 100,000 snippets; results in benchmarks/results/batch.json

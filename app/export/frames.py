@@ -1,11 +1,12 @@
 """The top-down view's marks and the GIF's frames, painted with PIL alone (no matplotlib).
 
-:func:`scene_marks` says what the top-down view shows (footprints, body and head directions, held items, labels) as
-:class:`Mark` s in world coordinates; :mod:`app.export.render` draws them with matplotlib in the keyframe pictures,
-and :class:`PilPainter` paints them straight into a GIF frame. :func:`paint_frames` paints every frame of the
-animation over the background that :func:`app.export.render.gif_canvas` draws with matplotlib once (the axes, the
-room, the furniture that never changes): a process that has the background (``snippet run`` gets it from its
-drawing process) paints the GIF without importing matplotlib.
+:func:`scene_marks` says what the top-down view shows (footprints, each character as the bands the independent check
+measures, body and head directions, held items, labels) as :class:`Mark` s in world coordinates; :class:`PilPainter`
+paints them into the keyframe pictures' scenes (:mod:`app.export.pictures`) and straight into a GIF frame
+(:mod:`app.export.render` draws the GIF background's static furniture with matplotlib). :func:`paint_frames` paints
+every frame of the animation over the background that :func:`app.export.render.gif_canvas` draws with matplotlib once
+(the axes, the room, the furniture that never changes): a process that has the background (``snippet run`` gets it
+from its drawing process) paints the GIF without importing matplotlib.
 """
 
 from __future__ import annotations

@@ -2097,6 +2097,7 @@ class _Animator:
         poses = [start.copy()]
         moving = [False]
         current = start.copy()
+        floor = None  # how clear the start keeps (at most 0): the walk's first steps turn no deeper (_turn_clear)
         for t in range(1, len(s)):
             current = current.copy()
             if t <= turn:  # turn on the spot toward the way out, the head to the front
@@ -2110,7 +2111,12 @@ class _Animator:
                     # the last ``step`` metres it steps into the keyframe's pose already turning to its yaw
                     near = job.mode != "exit" and length - s[t] < self.step
                     target = end[YAW] if near else route.heading(float(s[t]))
-                    current[YAW] = _approach(current[YAW], target, self.turn_step, True, end_way if near else 0)
+                    yaw = _approach(current[YAW], target, self.turn_step, True, end_way if near else 0)
+                    if not near and job.mode != "enter" and s[t] < PIVOT and yaw != current[YAW]:
+                        if floor is None:
+                            floor = min(float(self._clear_at(job, start[X], start[Y], start[YAW])[0]), 0.0)
+                        yaw = self._turn_clear(job, current, yaw, floor)
+                    current[YAW] = yaw
                 moving.append(t >= first)
             poses.append(current)
         current = current.copy()
@@ -2134,6 +2140,20 @@ class _Animator:
         poses[-1] = end.copy()
         self._pivot_near_ends(job, route, poses, s)
         return _Motion(poses, moving, path=route.points, visible=visible)
+
+    def _turn_clear(self, job: _Job, pose: np.ndarray, yaw: float, floor: float) -> float:
+        """The yaw a walk's first steps (within ``PIVOT`` metres of its start) turn ``pose`` to, toward ``yaw``
+        (one step of turning with the path): all the way, half of it, or not at all, whichever turns furthest and
+        keeps the body no deeper into the walls, the furniture or a character standing still (:meth:`_clear_at`)
+        than ``floor``, the start's own; where none does, whichever keeps clearest. The turn on the spot stops
+        within 30 degrees of the way's heading, which looks 0.4 m ahead: a waiter standing with his knees 2 mm
+        off a chair's seat, whose way leaves past the seat's corner, would swing his knees 1.1 cm into it facing
+        the way before he has stepped out from beside it. He steps out first, then turns the rest of the way."""
+        here = float(pose[YAW])
+        yaws = np.array([yaw, here + 0.5 * wrap_angle(yaw - here), here])
+        clear = self._clear_at(job, np.full(3, float(pose[X])), np.full(3, float(pose[Y])), yaws)
+        keeps = np.flatnonzero(clear >= floor)
+        return float(yaws[keeps[0]] if len(keeps) else yaws[int(np.argmax(clear))])
 
     def _pivot_near_ends(self, job: _Job, route: _Route, poses: list[np.ndarray], s: np.ndarray) -> None:
         """Where turning near an end of the walk swings a band of the body held forward of its centre (the

@@ -627,9 +627,10 @@ def _band_depth(spec, animation, who: str, band: str, other: str, other_band: st
     return np.array([penetration_depth(posed(who, band, r), posed(other, other_band, r)) for r in rows])
 
 
-def _passing_fixture(venue: str, name: str):
-    """The spec, the snippet of ``tests/data/<name>.json`` and its animation, which the check must pass."""
-    spec = load_spec(ROOT / "specs" / f"{venue}.yaml")
+def _passing_fixture(venue: str, name: str, spec=None):
+    """The spec (the shipped venue's, or ``spec``), the snippet of ``tests/data/<name>.json`` and its animation,
+    which the check must pass."""
+    spec = spec if spec is not None else load_spec(ROOT / "specs" / f"{venue}.yaml")
     snippet = read_snippet(ROOT / "tests" / "data" / f"{name}.json")
     animation = animate(snippet, spec)
     assert check_snippet(snippet, spec, animation).passed
@@ -688,3 +689,28 @@ def test_a_turn_on_the_spot_beside_a_chair_goes_the_other_way_round():
     assert _band_depth(spec, animation, "waiter-14", "legs", "chair-1", "seat", rows).max() <= 0.01
     turned = np.diff(np.unwrap(track.yaw[: int(np.flatnonzero(_walking(animation, "waiter-14"))[0])]))
     assert turned.sum() < -math.pi / 2  # clockwise; the shorter way round (2.8 rad) is anticlockwise
+
+
+def test_a_walk_out_from_beside_a_seat_steps_out_before_it_turns_to_its_way(tmp_path):
+    """Keyframes 7-8 of the 10-table, 40-keyframe dinner service (benchmarks/dinner_service.py, solved with seed
+    0), table 3 only (tests/data/restaurant-step-out-past-a-seat.json), in that service's 12 m by 9 m room:
+    waiter3 stands facing the table with his knees 2 mm off chair3.3's seat, and his way out leaves past the
+    seat's corner. The turn on the spot stops within 30 degrees of the way's heading (which looks 0.4 m ahead),
+    and the walk's first steps turned the rest while he had moved under 3 cm: facing the way there puts his
+    knees into the seat, and they went 1.1 cm in (the checker's walker-collision). The first steps now turn
+    only as far as keeps the body as clear as the start, and the rest once he has stepped out."""
+    path = tmp_path / "restaurant-12-by-9.yaml"
+    path.write_text("format: activity-snippets/spec\nversion: 1\nvenue: restaurant\n"
+                    f"extends: {(ROOT / 'specs' / 'restaurant.yaml').resolve()}\n"
+                    "room: {size: [12.0, 9.0], center: table, doors: [{at: [0.0, -4.5], width: 1.0}]}\n",
+                    encoding="utf-8")
+    spec, snippet, animation = _passing_fixture("restaurant", "restaurant-step-out-past-a-seat", load_spec(path))
+    track = animation.tracks["waiter3"]
+    rows = np.arange(len(track.labels))
+    assert _band_depth(spec, animation, "waiter3", "legs", "chair3.3", "seat", rows).max() <= 0.005
+    walking = np.flatnonzero(_walking(animation, "waiter3"))
+    turned = np.abs(np.diff(np.unwrap(track.yaw)))
+    assert turned.max() <= math.pi / 20 + 1e-9  # the turn rate (pi rad/s at 20 samples a second) still bounds it
+    # it does face its way soon after stepping out: within 30 degrees of the way 0.3 m along
+    heading = np.arctan2(*np.diff(track.positions[walking[10]:walking[12], :2], axis=0).sum(axis=0)[::-1])
+    assert abs(math.remainder(float(track.yaw[walking[11]] - heading), 2 * math.pi)) <= math.radians(30)

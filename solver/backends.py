@@ -436,13 +436,24 @@ class SimulatedAnnealing(Backend):
     long before the budget is spent; the polish meets the last few. (A try costs about as much as a few hundred
     iterations of a large problem; on the 10-table, 40-keyframe dinner service tries every 200 iterations cost
     less and met more than tries after 200, 400, 800, ... iterations, measured side by side.)
+
+    The cap on the tries: a failed try changes nothing of the search (its polished state is dropped), so it is
+    pure cost, and a stage that never meets everything paid for every one (a 4-table, 10-keyframe dinner
+    service tried 3 and 6 times in its two solves, 0.9 s each, and took 27-30 CPU s against 20-22 without the
+    rule). A stage stops trying after ``finish_tries`` tries, or after a try whose polish still leaves more than
+    ``finish_left`` terms unmet: then it is far from meeting, and the annealing's last iterations rarely close
+    that. (Measured on the 10-table, 40-keyframe service: each of the seven groups that stopped met at its
+    first, second or third try, and where that came after failed ones, each of those had left one or two
+    terms unmet; the three groups that never met left three at their first try and went on trying up to seven
+    times; the 4 x 10 service's first tries left four and seven.) Where the stop comes within the cap the
+    result is the same as without it.
     """
 
     name = "anneal"
     defaults = {"chains": 16, "t_start": 0.5, "t_end": 1e-3, "phases": 3, "step": 0.35, "angle_step": 0.6,
                 "refine_t_start": 0.05, "refine_step": 0.1, "resample": 100, "guided": 0.3, "place": 0.25,
                 "carry": 0.5, "group": 0.2, "focus": 0.5, "tries": 3, "polish_every": 100,
-                "finish_every": 200, "finish_growth": 1.0}
+                "finish_every": 200, "finish_growth": 1.0, "finish_tries": 3, "finish_left": 2}
 
     def minimize(self, problem, stage, *, iterations, rng, x0=None, lambda_start=1.0, callback=None):
         rng = normalise_rng(rng)
@@ -506,6 +517,7 @@ class SimulatedAnnealing(Backend):
         polish_every, polished = int(o["polish_every"]), 0
         finish_at, finish_unmet, finished = int(o["finish_every"]), len(tolerance) + 1, False
         finish_at_least = finish_at
+        tried = 0  # the budget rule's failed tries so far
         history = np.empty(iterations)
         stop = "budget"
         metropolis = Metropolis(t_start)  # Eq. 8-9 at the current temperature
@@ -604,10 +616,14 @@ class SimulatedAnnealing(Backend):
                     x = problem.finish(best_x)
                     terms = problem.term_costs(problem.decode(x[None]), 1.0, stage, weighted=False)[0]
                     nfev += 2 * problem.polish_evaluations() + 1
-                    if not (terms > tolerance).any():
+                    left = int((terms > tolerance).sum())
+                    if not left:
                         best_x, best_t, finished = x, terms, True
                         stop = "met"
                         break
+                    tried += 1
+                    if tried >= int(o["finish_tries"]) or left > int(o["finish_left"]):
+                        finish_at = 0  # the cap: no more tries in this stage (a failed one changed nothing)
         if best_x is not None:  # the incremental sums drift by rounding: report the exact cost
             best_c = float(problem.cost(best_x[None], 1.0 if lams[-1] == 1.0 else lams[-1], stage)[0])
         if best_x is None or lams[-1] != 1.0:  # stopped before the final phase, or a relaxed run: judge at λ = 1

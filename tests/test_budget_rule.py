@@ -94,3 +94,18 @@ def test_the_incidence_multiplies_as_its_dense_matrix(serve_wine):
         np.testing.assert_array_equal(incidence[:, some].toarray(), dense[:, some])
         with pytest.raises(IndexError):
             incidence[1:, some]
+
+
+def test_a_failed_try_changes_nothing_so_the_cap_on_tries_changes_no_result():
+    """The reference serve food problem's fine stage tries twice and fails (the polished best still leaves terms
+    unmet) before it converges on its own: capped after one failed try (``finish_tries``) or after any try that
+    leaves a term unmet (``finish_left``), the stages find the very same states, for fewer evaluations."""
+    compiled = compiled_for("serve-food")
+    uncapped = instantiate(compiled, seed=0, iterations=1000, options={"finish_tries": 10 ** 9, "finish_left": 10 ** 9})
+    assert uncapped.stages[-1].stop_reason == "converged"
+    for cap in ({"finish_tries": 1}, {"finish_left": 0}):
+        capped = instantiate(compiled, seed=0, iterations=1000, options=cap)
+        assert capped.nfev < uncapped.nfev  # tries it did not make
+        for a, b in zip(uncapped.stages, capped.stages, strict=True):
+            np.testing.assert_array_equal(a.x, b.x)
+        assert capped.fun == uncapped.fun

@@ -40,8 +40,9 @@ KEYFRAMES_TABLES = 4
 TARGET = (10, 40)
 
 
-def one(tables: int, keyframes: int, check: bool) -> dict:
-    """One run, in this process: what :func:`main` records of it."""
+def one(tables: int, keyframes: int, check: bool, options: dict | None = None) -> dict:
+    """One run, in this process: what :func:`main` records of it (``options``: the solver backend's, e.g.
+    ``{"finish_every": 0}`` to compare without the budget rule)."""
     from dinner_service import dinner_service, dinner_spec
 
     from constraints.compiler import check_descriptions, compile_constraints
@@ -55,7 +56,7 @@ def one(tables: int, keyframes: int, check: bool) -> dict:
         check_descriptions(spec, snippet.keyframes)
         compiled_at = time.process_time()
         wall = time.perf_counter()
-        result = instantiate(compiled, seed=0, label=snippet.label)
+        result = instantiate(compiled, seed=0, label=snippet.label, options=options)
         solved_at = time.process_time()
         wall = time.perf_counter() - wall
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # kilobytes on Linux
@@ -64,7 +65,8 @@ def one(tables: int, keyframes: int, check: bool) -> dict:
                "solve_cpu_s": round(solved_at - compiled_at, 2), "solve_wall_s": round(wall, 2),
                "load_average": round(os.getloadavg()[0], 2), "peak_mb": round(peak / 2 ** 20, 1),
                "met": round(result.satisfied / result.total, 4), "collisions": len(result.collisions),
-               "iterations": result.nit, "solves": len(result.stages) // result.n_stages}
+               "iterations": result.nit, "solves": len(result.stages) // result.n_stages,
+               **({"options": options} if options else {})}
         if check:
             from bench_plausibility import judge
 
@@ -132,12 +134,13 @@ def main() -> int:
                         help="which runs are animated and checked (default: all)")
     parser.add_argument("--reuse", nargs="*", default=[],
                         help="files of records a `--one` run printed at this commit: those sizes are not run again")
+    parser.add_argument("--options", type=json.loads, default=None, help=argparse.SUPPRESS)  # with --one
     parser.add_argument("--quick", action="store_true", help="only the smaller sizes (up to 4 tables, 10 keyframes)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "scale.json"))
     parser.add_argument("--plot", default=str(ROOT / "docs" / "images" / "scale.png"))
     args = parser.parse_args()
     if args.one:  # a child: one run, its record on stdout
-        print(json.dumps(one(*args.one, check=args.check != "none")))
+        print(json.dumps(one(*args.one, check=args.check != "none", options=args.options)))
         return 0
     plan = [("instances", t, INSTANCES_AT) for t in INSTANCES] + \
            [("keyframes", KEYFRAMES_TABLES, k) for k in KEYFRAMES] + [("target", *TARGET)]

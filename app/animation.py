@@ -2101,7 +2101,12 @@ class _Animator:
         for t in range(1, len(s)):
             current = current.copy()
             if t <= turn:  # turn on the spot toward the way out, the head to the front
-                current[YAW] = _approach(current[YAW], route.heading(0.0), self.turn_step, True, start_way)
+                yaw = _approach(current[YAW], route.heading(0.0), self.turn_step, True, start_way)
+                if yaw != current[YAW]:
+                    if floor is None:
+                        floor = min(float(self._clear_at(job, start[X], start[Y], start[YAW])[0]), 0.0)
+                    yaw = self._turn_clear(job, current, yaw, floor)
+                current[YAW] = yaw
                 current[HEAD] = _approach(current[HEAD], 0.0, self.turn_step, False)
                 moving.append(False)
             else:  # walk, turning with the path
@@ -2142,13 +2147,15 @@ class _Animator:
         return _Motion(poses, moving, path=route.points, visible=visible)
 
     def _turn_clear(self, job: _Job, pose: np.ndarray, yaw: float, floor: float) -> float:
-        """The yaw a walk's first steps (within ``PIVOT`` metres of its start) turn ``pose`` to, toward ``yaw``
-        (one step of turning with the path): all the way, half of it, or not at all, whichever turns furthest and
-        keeps the body no deeper into the walls, the furniture or a character standing still (:meth:`_clear_at`)
-        than ``floor``, the start's own; where none does, whichever keeps clearest. The turn on the spot stops
-        within 30 degrees of the way's heading, which looks 0.4 m ahead: a waiter standing with his knees 2 mm
-        off a chair's seat, whose way leaves past the seat's corner, would swing his knees 1.1 cm into it facing
-        the way before he has stepped out from beside it. He steps out first, then turns the rest of the way."""
+        """The yaw the turn on the spot at a walk's start and its first steps (within ``PIVOT`` metres of the
+        start) turn ``pose`` to, toward ``yaw`` (one step of the turn): all the way, half of it, or not at all,
+        whichever turns furthest and keeps the body no deeper into the walls, the furniture or a character standing
+        still (:meth:`_clear_at`) than ``floor``, the start's own; where none does, whichever keeps clearest. The
+        turn on the spot stops within 30 degrees of the way's heading, which looks 0.4 m ahead, and the first
+        steps turn the rest: a waiter standing with his knees 2 mm off a chair's seat, whose way leaves past the
+        seat's corner, swung his knees 1.1 cm into it facing the way before he had stepped out from beside it
+        (and one turning on the spot toward such a way, 1.8 cm). He turns as far as keeps clear, steps out, then
+        turns the rest of the way."""
         here = float(pose[YAW])
         yaws = np.array([yaw, here + 0.5 * wrap_angle(yaw - here), here])
         clear = self._clear_at(job, np.full(3, float(pose[X])), np.full(3, float(pose[Y])), yaws)

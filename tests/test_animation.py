@@ -691,6 +691,17 @@ def test_a_turn_on_the_spot_beside_a_chair_goes_the_other_way_round():
     assert turned.sum() < -math.pi / 2  # clockwise; the shorter way round (2.8 rad) is anticlockwise
 
 
+def _dinner_room(folder: Path, x: float, y: float):
+    """The restaurant spec in a dinner service's room (benchmarks/dinner_service.py: x by y metres, its door in
+    the middle of the south wall)."""
+    path = folder / f"restaurant-{x:g}-by-{y:g}.yaml"
+    path.write_text("format: activity-snippets/spec\nversion: 1\nvenue: restaurant\n"
+                    f"extends: {(ROOT / 'specs' / 'restaurant.yaml').resolve()}\n"
+                    f"room: {{size: [{x}, {y}], center: table, doors: [{{at: [0.0, {-y / 2}], width: 1.0}}]}}\n",
+                    encoding="utf-8")
+    return load_spec(path)
+
+
 def test_a_walk_out_from_beside_a_seat_steps_out_before_it_turns_to_its_way(tmp_path):
     """Keyframes 7-8 of the 10-table, 40-keyframe dinner service (benchmarks/dinner_service.py, solved with seed
     0), table 3 only (tests/data/restaurant-step-out-past-a-seat.json), in that service's 12 m by 9 m room:
@@ -699,12 +710,8 @@ def test_a_walk_out_from_beside_a_seat_steps_out_before_it_turns_to_its_way(tmp_
     and the walk's first steps turned the rest while he had moved under 3 cm: facing the way there puts his
     knees into the seat, and they went 1.1 cm in (the checker's walker-collision). The first steps now turn
     only as far as keeps the body as clear as the start, and the rest once he has stepped out."""
-    path = tmp_path / "restaurant-12-by-9.yaml"
-    path.write_text("format: activity-snippets/spec\nversion: 1\nvenue: restaurant\n"
-                    f"extends: {(ROOT / 'specs' / 'restaurant.yaml').resolve()}\n"
-                    "room: {size: [12.0, 9.0], center: table, doors: [{at: [0.0, -4.5], width: 1.0}]}\n",
-                    encoding="utf-8")
-    spec, snippet, animation = _passing_fixture("restaurant", "restaurant-step-out-past-a-seat", load_spec(path))
+    spec, snippet, animation = _passing_fixture("restaurant", "restaurant-step-out-past-a-seat",
+                                                _dinner_room(tmp_path, 12.0, 9.0))
     track = animation.tracks["waiter3"]
     rows = np.arange(len(track.labels))
     assert _band_depth(spec, animation, "waiter3", "legs", "chair3.3", "seat", rows).max() <= 0.005
@@ -714,3 +721,19 @@ def test_a_walk_out_from_beside_a_seat_steps_out_before_it_turns_to_its_way(tmp_
     # it does face its way soon after stepping out: within 30 degrees of the way 0.3 m along
     heading = np.arctan2(*np.diff(track.positions[walking[10]:walking[12], :2], axis=0).sum(axis=0)[::-1])
     assert abs(math.remainder(float(track.yaw[walking[11]] - heading), 2 * math.pi)) <= math.radians(30)
+
+
+def test_a_turn_on_the_spot_toward_a_way_past_a_seat_turns_only_as_far_as_keeps_clear(tmp_path):
+    """Keyframes 9-10 of the 4-table, 10-keyframe dinner service (benchmarks/dinner_service.py, seed 0), table 1
+    only (tests/data/restaurant-turn-toward-a-way-past-a-seat.json), in that service's 9 m by 6 m room: waiter1
+    turns 135 degrees on the spot, the shorter way, toward a way that leaves past chair1.3's seat; facing the way
+    there puts his knees into the seat, and the turn swung them 1.8 cm in (1.0 cm with the first steps alone
+    mended; the checker's walker-collision). The turn now pauses where going on would go deeper than the start,
+    and finishes as he steps out."""
+    spec, snippet, animation = _passing_fixture("restaurant", "restaurant-turn-toward-a-way-past-a-seat",
+                                                _dinner_room(tmp_path, 9.0, 6.0))
+    track = animation.tracks["waiter1"]
+    rows = np.arange(len(track.labels))
+    assert _band_depth(spec, animation, "waiter1", "legs", "chair1.3", "seat", rows).max() <= 0.005
+    assert np.abs(np.diff(np.unwrap(track.yaw))).max() <= math.pi / 20 + 1e-9
+    assert tuple(track.positions[-1]) == snippet.poses[1]["waiter1"].position

@@ -784,10 +784,8 @@ class _Episode:
 
 
 def _torso(category: Category):
-    """The torso band of a character: the band named ``torso``, else its widest one."""
-    bands = list(category.bands)
-    named = [b for b in bands if b.name == "torso"]
-    return named[0] if named else max(bands, key=lambda b: b.footprint.bounding_radius())
+    """The torso band of a character (:attr:`dsl.spec.Category.torso`: the band named ``torso``, else its widest)."""
+    return category.torso
 
 
 MOVED = 1e-6  # m or rad between two samples: the body moved there

@@ -124,6 +124,15 @@ class Category:
         return self.footprint.bounding_radius()
 
     @property
+    def torso(self) -> Band | None:
+        """The band a character's body is judged and drawn by between keyframes: the band named ``torso``, else its
+        widest; None without bands."""
+        named = [b for b in self.bands if b.name == "torso"]
+        if named:
+            return named[0]
+        return max(self.bands, key=lambda b: b.footprint.bounding_radius(), default=None)
+
+    @property
     def height(self) -> float:
         heights = [b.high for b in self.bands] + [s.height for s in self.tops.values()]
         if self.head:

@@ -199,6 +199,26 @@ def test_the_state_for_the_page_is_json_and_lists_the_actions(kitchen_model):
     assert state["keyframe"] == 2 and state["last"]["action"] == "wait" and len(state["history"]) == 2
 
 
+def test_the_page_draws_characters_as_the_checks_bands(kitchen_model):
+    # the play page's top-down view draws a character as the bands app/check.py measures (the torso solid, the
+    # rest beneath), not its bounding footprint: the state carries them, in the character's frame, torso marked
+    session = new_session(kitchen_model)
+    state = json.loads(json.dumps(session_state(session)))
+    characters = {n["category"] for n in state["nodes"] if session.spec.categories[n["category"]].is_character}
+    assert characters
+    for name, category in state["categories"].items():
+        spec = session.spec.categories[name]
+        if not spec.is_character:
+            assert "bands" not in category
+            continue
+        bands = category["bands"]
+        assert [b["name"] for b in bands] == [b.name for b in sorted(spec.bands, key=lambda b: (b.low, b.high))]
+        assert [b["name"] for b in bands if b["torso"]] == [spec.torso.name]
+        torso = next(b for b in bands if b["torso"])
+        assert torso["circle"] == pytest.approx(spec.torso.footprint.radius, abs=1e-4)
+        assert torso["circle"] < category["footprint"]["circle"]  # smaller than the disc it used to draw
+
+
 def test_the_scripted_player_prefers_progress(kitchen_model):
     assert score(Action("serve", target="w", item="x", edge="above")) > score(Action("get", target="d",
                                                                                        category="onion"))

@@ -157,11 +157,9 @@ def _instance_marks(node_id: str, category: Category, pose: np.ndarray, text: st
 
 
 def torso_band(category: Category):
-    """The band a character's body is drawn and judged by between keyframes (:func:`app.check._torso`'s choice):
-    the band named ``torso``, else its widest."""
-    bands = list(category.bands)
-    named = [b for b in bands if b.name == "torso"]
-    return named[0] if named else max(bands, key=lambda b: b.footprint.bounding_radius())
+    """The band a character's body is drawn and judged by between keyframes (:attr:`dsl.spec.Category.torso`, the
+    check's choice): the band named ``torso``, else its widest."""
+    return category.torso
 
 
 def posed_band(footprint, x: float, y: float, yaw: float) -> tuple[str, tuple, float]:

@@ -12,6 +12,7 @@
   const FURNITURE_TEXT = "#5a4630";
   const ITEM_FILL = "#f4b3ad";
   const BODY = "#12326b";
+  const LEGS = "#a9c3ec"; // a character's bands below its torso, as app/export/frames.py paints them
   const HEAD = "#f08c00";
   const PLAYER = "#f2b705";
   const NEW = "#0a9a5c";
@@ -320,8 +321,10 @@
   }
 
   function footprintPath(node) {
-    const pose = state.poses[node.id];
-    const footprint = state.categories[node.category].footprint;
+    shapePath(state.categories[node.category].footprint, state.poses[node.id]);
+  }
+
+  function shapePath(footprint, pose) { // a footprint ({circle, offset} or {polygon}) of an instance's frame, posed
     const c = context;
     c.beginPath();
     if (footprint.polygon) {
@@ -393,9 +396,13 @@
     const c = context;
     const pose = state.poses[node.id];
     const isPlayer = node.id === state.player;
-    const footprint = state.categories[node.category].footprint;
-    const radius = (footprint.circle || 0.25) * view.scale;
-    const [x, y] = toCanvas(pose.x, pose.y);
+    const category = state.categories[node.category];
+    // drawn as the bands the independent check measures (app/check.py): the torso solid, the others (legs, a
+    // sitter's knees) lighter and beneath, so that bodies drawn apart are apart by the check; no bands: the footprint
+    const bands = category.bands || [];
+    const torso = bands.find((b) => b.torso) || category.footprint;
+    const radius = (torso.circle || 0.2) * view.scale;
+    const [x, y] = toCanvas(...(torso.circle ? placed(pose, torso.offset[0], torso.offset[1]) : [pose.x, pose.y]));
     if (isPlayer && state.reach) { // where the player can act: the footprint of a target within reach
       c.beginPath();
       c.arc(x, y, state.reach * view.scale, 0, 2 * Math.PI);
@@ -405,8 +412,16 @@
       c.stroke();
       c.setLineDash([]);
     }
-    c.beginPath();
-    c.arc(x, y, radius, 0, 2 * Math.PI);
+    for (const band of bands) {
+      if (band.torso) continue;
+      shapePath(band, pose);
+      c.fillStyle = LEGS;
+      c.fill();
+      c.lineWidth = 0.8;
+      c.strokeStyle = CHARACTER;
+      c.stroke();
+    }
+    shapePath(torso, pose);
     c.fillStyle = isPlayer ? "#5b8fe6" : CHARACTER;
     c.fill();
     c.lineWidth = isPlayer ? 4 : hover.has(node.id) ? 3 : 1.5;
@@ -414,12 +429,14 @@
     c.setLineDash(node.real ? [4, 3] : []);
     c.stroke();
     c.setLineDash([]);
-    // the body's direction (a wedge on the rim) and the head's (a line from the centre); screen y points down
+    // the body's direction (a nose inside the torso, its tip at the front rim) and the head's (a line from the
+    // centre); screen y points down
     const body = -pose.yaw;
+    const [cb, sb] = [Math.cos(body), Math.sin(body)];
     c.beginPath();
-    c.moveTo(x + Math.cos(body) * radius * 1.45, y + Math.sin(body) * radius * 1.45);
-    c.lineTo(x + Math.cos(body + 0.5) * radius, y + Math.sin(body + 0.5) * radius);
-    c.lineTo(x + Math.cos(body - 0.5) * radius, y + Math.sin(body - 0.5) * radius);
+    c.moveTo(x + 0.95 * radius * cb, y + 0.95 * radius * sb);
+    c.lineTo(x + 0.4 * radius * cb - 0.5 * radius * sb, y + 0.4 * radius * sb + 0.5 * radius * cb);
+    c.lineTo(x + 0.4 * radius * cb + 0.5 * radius * sb, y + 0.4 * radius * sb - 0.5 * radius * cb);
     c.closePath();
     c.fillStyle = BODY;
     c.fill();

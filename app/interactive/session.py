@@ -706,8 +706,20 @@ def _pose_dict(pose: Pose) -> dict:
     return out
 
 
+def _bands_dict(category) -> list[dict]:
+    """A character's bands as the play page draws them from above: each band's footprint in the character's frame
+    (the independent check's shapes, :mod:`app.check`), lowest first, the torso (:attr:`dsl.spec.Category.torso`)
+    marked; empty for a category without bands."""
+    torso = category.torso
+    return [{**_shape_dict(b.footprint), "name": b.name, "torso": b is torso}
+            for b in sorted(category.bands, key=lambda b: (b.low, b.high))]
+
+
 def _footprint_dict(category) -> dict:
-    footprint = category.footprint
+    return _shape_dict(category.footprint)
+
+
+def _shape_dict(footprint) -> dict:
     if footprint.shape == "circle":
         return {"circle": round(footprint.radius, 4), "offset": [round(v, 4) for v in footprint.offset]}
     return {"polygon": [[round(a, 4), round(b, 4)] for a, b in footprint.polygon()]}
@@ -723,7 +735,8 @@ def session_state(session: Session, message: str = "") -> dict:
     for node in frame.nodes:
         c = session.spec.categories[node.category]
         categories.setdefault(node.category, {"kind": c.kind, "footprint": _footprint_dict(c),
-                                              "height": round(c.height, 4)})
+                                              "height": round(c.height, 4),
+                                              **({"bands": _bands_dict(c)} if c.is_character else {})})
     last = session.steps[-1] if session.steps else None
     return {
         "label": session.label, "venue": session.spec.venue,

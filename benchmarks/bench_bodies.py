@@ -72,7 +72,7 @@ def generated(labels, seeds: int, iterations: int):
         model, _, spec, _ = load_inputs(label, None, None, None)
         for seed in range(seeds):
             try:
-                drawn = draw_keyframes(model.trained.model, label, seed, 20, spec)
+                drawn = draw_keyframes(model.trained.inference, label, seed, 20, spec)
             except UserError as error:
                 rows.append({"label": label, "seed": seed, "error": str(error)})
                 continue

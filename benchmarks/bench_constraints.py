@@ -211,7 +211,7 @@ def venue_keyframes(spec_path: str, source) -> list[KeyframeDescription]:
 
     activity, model_path = source
     model, _, spec, _ = load_inputs(activity, None, str(ROOT / model_path), None, str(ROOT / spec_path))
-    return list(draw_keyframes(model.trained.model, activity, 0, 20, spec).compiled.keyframes)
+    return list(draw_keyframes(model.trained.inference, activity, 0, 20, spec).compiled.keyframes)
 
 
 def template_rates(states: int, repeats: int, seed: int) -> tuple[list[dict], list[dict]]:

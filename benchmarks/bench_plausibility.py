@@ -117,7 +117,7 @@ def generated(seeds: int, iterations: int, labels=LABELS) -> list[dict]:
         model, _, spec, _ = load_inputs(label, None, None, None)
         for seed in range(seeds):
             try:
-                drawn = draw_keyframes(model.trained.model, label, seed, 20, spec)
+                drawn = draw_keyframes(model.trained.inference, label, seed, 20, spec)
             except UserError as error:
                 out.append({"set": label, "seed": seed, "passed": False, "error": str(error)})
                 continue

@@ -404,20 +404,10 @@ def render_html(snippet: Snippet, spec, animation, *, three: Path | None = None,
         raise AssertionError("viewer.js must not contain '</script' or '<!--': it is inlined into a script element")
     title = f"{snippet.label} ({snippet.venue})".replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
     # every '<' in the JSON is inside a string: \\u003c keeps the script element's content from ending early
-    parts = (("@TITLE@", title), ("@IMPORTMAP@", json.dumps(three_import_map(three), separators=(",", ":"))),
-             ("@VIEWER@", viewer), ("@DATA@", _json(page).replace("<", "\\u003c")))
-    if any("@" in text for _, text in parts[:-1]):  # what one part brings in, the next replace would see
-        out = _PAGE
-        for name, text in parts:
-            out = out.replace(name, text)
-        return out
-    # each name is in the page once: the page's pieces between them and the parts, joined once
-    places = sorted((_PAGE.index(name), name, text) for name, text in parts)
-    pieces, at = [], 0
-    for start, name, text in places:
-        pieces += [_PAGE[at:start], text]
-        at = start + len(name)
-    return "".join([*pieces, _PAGE[at:]])
+    return (_PAGE.replace("@TITLE@", title)
+            .replace("@IMPORTMAP@", json.dumps(three_import_map(three), separators=(",", ":")))
+            .replace("@VIEWER@", viewer)
+            .replace("@DATA@", _json(page).replace("<", "\\u003c")))
 
 
 # -- the command ------------------------------------------------------------------------------------------------

@@ -2097,15 +2097,19 @@ class _Animator:
         poses = [start.copy()]
         moving = [False]
         current = start.copy()
-        floor = None  # how clear the start keeps (at most 0): the walk's first steps turn no deeper (_turn_clear)
+        floor = []  # how clear the start keeps (at most 0), once asked: the walk's first steps turn no deeper
+
+        def turn_clear(pose: np.ndarray, yaw: float) -> float:  # :meth:`_turn_clear` against the start's clearance
+            if not floor:
+                floor.append(min(float(self._clear_at(job, start[X], start[Y], start[YAW])[0]), 0.0))
+            return self._turn_clear(job, pose, yaw, floor[0])
+
         for t in range(1, len(s)):
             current = current.copy()
             if t <= turn:  # turn on the spot toward the way out, the head to the front
                 yaw = _approach(current[YAW], route.heading(0.0), self.turn_step, True, start_way)
                 if yaw != current[YAW]:
-                    if floor is None:
-                        floor = min(float(self._clear_at(job, start[X], start[Y], start[YAW])[0]), 0.0)
-                    yaw = self._turn_clear(job, current, yaw, floor)
+                    yaw = turn_clear(current, yaw)
                 current[YAW] = yaw
                 current[HEAD] = _approach(current[HEAD], 0.0, self.turn_step, False)
                 moving.append(False)
@@ -2118,9 +2122,7 @@ class _Animator:
                     target = end[YAW] if near else route.heading(float(s[t]))
                     yaw = _approach(current[YAW], target, self.turn_step, True, end_way if near else 0)
                     if not near and job.mode != "enter" and s[t] < PIVOT and yaw != current[YAW]:
-                        if floor is None:
-                            floor = min(float(self._clear_at(job, start[X], start[Y], start[YAW])[0]), 0.0)
-                        yaw = self._turn_clear(job, current, yaw, floor)
+                        yaw = turn_clear(current, yaw)
                     current[YAW] = yaw
                 moving.append(t >= first)
             poses.append(current)

@@ -783,11 +783,6 @@ class _Episode:
     detail: str = ""
 
 
-def _torso(category: Category):
-    """The torso band of a character (:attr:`dsl.spec.Category.torso`: the band named ``torso``, else its widest)."""
-    return category.torso
-
-
 MOVED = 1e-6  # m or rad between two samples: the body moved there
 # getting into and out of bed: the body between standing and lying, which neither's bands describe (a standing
 # body raised to the mattress reaches into an over-bed table that the lying one passes under): not judged here
@@ -815,7 +810,7 @@ def _check_walks(snippet: Snippet, spec: Spec, animation: Animation, tolerance: 
     furniture = sorted(i for i, c in categories.items() if c.kind == "furniture")
     torsos = {}
     for i in characters:
-        band = _torso(categories[i])
+        band = categories[i].torso  # the band named torso, else its widest
         fp = band.footprint
         if fp.shape == "circle":
             torsos[i] = (fp.offset, fp.radius, band.low, band.high)

@@ -107,15 +107,14 @@ def scene_marks(categories: Mapping[str, Category], poses: Mapping[str, np.ndarr
         text = labels.get(node_id) if labels else None
         recline = reclines.get(node_id, 0.0) if reclines else 0.0
         layer = _item_layer(node_id, categories, attachments, held) if category.kind == "item" else 0.0
+        pose = np.asarray(pose, float)
+        made = (text, node_id in seats, layer, recline, node_id in real)  # what its marks are made of, but the pose
         if kept is None:
-            marks += _instance_marks(node_id, category, np.asarray(pose, float), text, node_id in seats, layer,
-                                     recline, node_id in real)
+            marks += _instance_marks(node_id, category, pose, *made)
             continue
-        key = (node_id, tuple(np.asarray(pose, float).tolist()), text, node_id in seats, layer, recline,
-               node_id in real)
+        key = (node_id, tuple(pose.tolist()), *made)
         if key not in kept:
-            kept[key] = _instance_marks(node_id, category, np.asarray(pose, float), text, node_id in seats, layer,
-                                        recline, node_id in real)
+            kept[key] = _instance_marks(node_id, category, pose, *made)
         marks += kept[key]
     for child, (parent, anchor) in sorted(attachments.items()):
         if only is not None and child not in only and parent not in only:
@@ -156,12 +155,6 @@ def _instance_marks(node_id: str, category: Category, pose: np.ndarray, text: st
     return marks
 
 
-def torso_band(category: Category):
-    """The band a character's body is drawn and judged by between keyframes (:attr:`dsl.spec.Category.torso`, the
-    check's choice): the band named ``torso``, else its widest."""
-    return category.torso
-
-
 def posed_band(footprint, x: float, y: float, yaw: float) -> tuple[str, tuple, float]:
     """A band's footprint (local frame, its offset included) posed at (x, y) turned by ``yaw``, as
     :func:`app.check.pose_footprint` poses it: ``("circle", (centre,), radius)`` or ``("polygon", vertices, 0)``."""
@@ -186,17 +179,18 @@ def _inner_radius(kind: str, points: tuple, radius: float) -> tuple[tuple[float,
 def _body_marks(category: Category, pose: np.ndarray, label: str) -> list[Mark]:
     """An upright character (standing, walking or sitting: its bands are the same, as the independent check
     measures them, its frame at its seat's base) seen from above: each of its bands' footprints as the check poses
-    it, the torso's (:func:`torso_band`) solid in the characters' blue, the others (the legs, reaching forward under
-    a table where a sitter's knees go) lighter and underneath: what is drawn overlapping at one band's height is
-    what the check finds overlapping there, and a torso over another's knees is one above the other. Which way it
-    faces: a dark nose inside the torso and the legs' offset; the head's disc and gaze from the head's anchor."""
+    it, the torso's (:attr:`dsl.spec.Category.torso`, the check's) solid in the characters' blue, the others (the
+    legs, reaching forward under a table where a sitter's knees go) lighter and underneath: what is drawn
+    overlapping at one band's height is what the check finds overlapping there, and a torso over another's knees is
+    one above the other. Which way it faces: a dark nose inside the torso and the legs' offset; the head's disc and
+    gaze from the head's anchor."""
     marks: list[Mark] = []
     x, y, body = float(pose[0]), float(pose[1]), float(pose[3])
     if not category.bands:  # no colliders declared: its footprint is its body
         kind, points, radius = posed_band(category.footprint, x, y, body)
         torso, rest = (kind, points, radius), []
     else:
-        chosen = torso_band(category)
+        chosen = category.torso
         torso = posed_band(chosen.footprint, x, y, body)
         rest = [posed_band(b.footprint, x, y, body) for b in sorted(category.bands, key=lambda b: (b.low, b.high))
                 if b is not chosen]

@@ -24,7 +24,12 @@ from solver.reach import unreachable
 DEFAULT_ITERATIONS = 2000
 ITERATIONS_PER_VARIABLE = 20  # the least budget per variable of the fine stage, where it is more (budget)
 SHARE_2D = 0.2  # of the iteration budget, in the two-stage pipeline
-DECOMPOSE_FROM = 1000  # constraint instances: a snippet this large is solved group by group (instantiate)
+# constraint instances: a snippet this large is solved group by group (instantiate). Where the two cost the same:
+# dinner services side by side (CPU s, whole / by group): 2 tables over 10 keyframes (420 constraints) 2.3 / 2.6,
+# 3 over 10 (641) 7.7 / 7.3, 2 over 20 (920) 10.0 / 3.7 and 4 over 10 (868) 21.2 / 10.1, meeting 889 and 861
+# of their terms whole against all of them by group. Below it, each group's own least budget (DEFAULT_ITERATIONS)
+# would cost more than it saves: the kitchen's snippets of 2-5 small groups and 70-190 constraints
+DECOMPOSE_FROM = 600
 NEAR = 0.5  # metres round where the coarse stage put a group, which its fine stage keeps to (_solve_groups)
 RESOLVES = 2  # further solves of what puts a walker where no way leads (solver.reach), at most, per solve
 

@@ -15,7 +15,14 @@ from snippet.model import KeyframeDescription
 from snippet.resources import reference_problems, shipped_spec
 from snippet.state import pose_row
 from solver.decompose import independent_groups
-from solver.pipeline import DEFAULT_ITERATIONS, ITERATIONS_PER_VARIABLE, budget, find_collisions, instantiate
+from solver.pipeline import (
+    DECOMPOSE_FROM,
+    DEFAULT_ITERATIONS,
+    ITERATIONS_PER_VARIABLE,
+    budget,
+    find_collisions,
+    instantiate,
+)
 from solver.problem import STAGE_2D, STAGE_3D, Problem
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
@@ -92,7 +99,7 @@ def test_later_groups_keep_clear_of_the_groups_pinned_before_them(dinner):
 
 
 def test_small_snippets_are_solved_whole_by_default(dinner):
-    assert sum(len(g.instances) for g in dinner.groups) < 1000
+    assert sum(len(g.instances) for g in dinner.groups) < DECOMPOSE_FROM
     a = instantiate(dinner, seed=2, iterations=200)
     b = instantiate(dinner, seed=2, iterations=200, decompose=False)
     assert a.snippet.poses == b.snippet.poses

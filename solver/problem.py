@@ -67,6 +67,7 @@ cost differences are exact and cheap.
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -790,10 +791,12 @@ class Problem:
         for k in range(self.n_frames):
             ids = [i for i in range(self.n_instances) if self.compiled.present[k, i]]
             signature_of = {i: self._signature(k, i) for i in ids}  # (asked for once per instance, not per pair)
+            # without fixed pairs, a pinned instance pairs only with the instances that move (a later group of a
+            # large snippet has every earlier one pinned: their pairs among themselves are most of all pairs)
+            held = set() if self.fixed_pairs else {i for i in ids if (k, i) in self.pinned}
+            free = [i for i in ids if i not in held]
             for x, i in enumerate(ids):
-                for j in ids[x + 1:]:
-                    if not self.fixed_pairs and (k, i) in self.pinned and (k, j) in self.pinned:
-                        continue
+                for j in free[bisect.bisect_right(free, i):] if i in held else ids[x + 1:]:
                     signature = (signature_of[i], signature_of[j])
                     if signature in seen:  # the same variables in an earlier keyframe: counted once, in both stages
                         continue

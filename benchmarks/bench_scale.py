@@ -8,6 +8,9 @@ that compiles the snippet and instantiates it at the default budget (:func:`solv
 ``benchmarks/bench_plausibility.py`` does. Measured per run: the CPU seconds of compiling and of instantiating,
 the wall seconds of instantiating and the load average after it, the process's peak resident memory,
 constraints met, collisions, the check's verdict and the iterations spent.
+With ``--seeds N`` every size of the two sweeps runs with solver seeds 0 to N-1 (the target with seed 0): one seed's
+time depends on whether its groups meet early (the budget rule) or spend their whole budget, so the table, the
+fits and the plot take each size's median (:func:`medians`), and every seed's run is kept in the record.
 Fitted: the exponent of CPU time and of memory against instances, keyframes and constraints (least squares on
 the logarithms). Prints a table, writes benchmarks/results/scale.json and draws docs/images/scale.png. Measures;
 asserts nothing.
@@ -40,9 +43,9 @@ KEYFRAMES_TABLES = 4
 TARGET = (10, 40)
 
 
-def one(tables: int, keyframes: int, check: bool, options: dict | None = None) -> dict:
+def one(tables: int, keyframes: int, check: bool, options: dict | None = None, seed: int = 0) -> dict:
     """One run, in this process: what :func:`main` records of it (``options``: the solver backend's, e.g.
-    ``{"finish_every": 0}`` to compare without the budget rule)."""
+    ``{"finish_every": 0}`` to compare without the budget rule; ``seed``: the solver's)."""
     from dinner_service import dinner_service, dinner_spec
 
     from constraints.compiler import check_descriptions, compile_constraints
@@ -56,11 +59,11 @@ def one(tables: int, keyframes: int, check: bool, options: dict | None = None) -
         check_descriptions(spec, snippet.keyframes)
         compiled_at = time.process_time()
         wall = time.perf_counter()
-        result = instantiate(compiled, seed=0, label=snippet.label, options=options)
+        result = instantiate(compiled, seed=seed, label=snippet.label, options=options)
         solved_at = time.process_time()
         wall = time.perf_counter() - wall
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # kilobytes on Linux
-        out = {"tables": tables, "keyframes": keyframes, "instances": len(compiled.instances),
+        out = {"tables": tables, "keyframes": keyframes, "seed": seed, "instances": len(compiled.instances),
                "constraints": result.total, "compile_cpu_s": round(compiled_at - started, 2),
                "solve_cpu_s": round(solved_at - compiled_at, 2), "solve_wall_s": round(wall, 2),
                "load_average": round(os.getloadavg()[0], 2), "peak_mb": round(peak / 2 ** 20, 1),
@@ -127,6 +130,43 @@ def plot(runs: list[dict], path: Path) -> None:
     figure.savefig(path, dpi=110)
 
 
+def medians(runs: list[dict]) -> list[dict]:
+    """One record per size of ``runs`` (each seed's): the median of its seeds' CPU and wall seconds and peak memory,
+    the lowest share met, the most collisions, passed only where every seed passed, and each seed's CPU seconds.
+
+    >>> rows = [{"sweep": "instances", "tables": 1, "keyframes": 5, "seed": s, "solve_cpu_s": c, "solve_wall_s": c,
+    ...          "peak_mb": 50.0, "met": m, "collisions": 0, "passed": p, "failures": f}
+    ...         for s, c, m, p, f in ((0, 2.0, 1.0, True, {}), (1, 9.0, 0.99, False, {"walker-collision": 1}),
+    ...                                (2, 3.0, 1.0, True, {}))]
+    >>> [(r["solve_cpu_s"], r["met"], r["passed"], r["failures"], r["cpu_s_by_seed"]) for r in medians(rows)]
+    [(3.0, 0.99, False, {'walker-collision': 1}, [2.0, 9.0, 3.0])]
+    """
+    import statistics
+
+    out: dict[tuple, dict] = {}
+    for r in runs:
+        out.setdefault((r["sweep"], r["tables"], r["keyframes"]), []).append(r)
+    sizes = []
+    for rows in out.values():
+        record = {k: v for k, v in rows[0].items() if k != "seed"}
+        for key in ("solve_cpu_s", "solve_wall_s", "peak_mb", "compile_cpu_s", "iterations", "animate_s", "check_s"):
+            if all(key in r for r in rows):
+                record[key] = statistics.median(r[key] for r in rows)
+        record["met"] = min(r["met"] for r in rows)
+        record["collisions"] = max(r["collisions"] for r in rows)
+        if all("passed" in r for r in rows):
+            record["passed"] = all(r["passed"] for r in rows)
+            failures: dict[str, int] = {}
+            for r in rows:
+                for kind, n in r.get("failures", {}).items():
+                    failures[kind] = failures.get(kind, 0) + n
+            record["failures"] = failures
+        record["seeds"] = len(rows)
+        record["cpu_s_by_seed"] = [r["solve_cpu_s"] for r in rows]
+        sizes.append(record)
+    return sizes
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--one", nargs=2, type=int, metavar=("TABLES", "KEYFRAMES"), help=argparse.SUPPRESS)
@@ -135,12 +175,16 @@ def main() -> int:
     parser.add_argument("--reuse", nargs="*", default=[],
                         help="files of records a `--one` run printed at this commit: those sizes are not run again")
     parser.add_argument("--options", type=json.loads, default=None, help=argparse.SUPPRESS)  # with --one
+    parser.add_argument("--seeds", type=int, default=1,
+                        help="solver seeds 0..N-1 at each size of the two sweeps (default 1; the target: seed 0); "
+                             "the table, the fits and the plot take each size's median")
+    parser.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)  # with --one
     parser.add_argument("--quick", action="store_true", help="only the smaller sizes (up to 4 tables, 10 keyframes)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "scale.json"))
     parser.add_argument("--plot", default=str(ROOT / "docs" / "images" / "scale.png"))
     args = parser.parse_args()
     if args.one:  # a child: one run, its record on stdout
-        print(json.dumps(one(*args.one, check=args.check != "none", options=args.options)))
+        print(json.dumps(one(*args.one, check=args.check != "none", options=args.options, seed=args.seed)))
         return 0
     plan = [("instances", t, INSTANCES_AT) for t in INSTANCES] + \
            [("keyframes", KEYFRAMES_TABLES, k) for k in KEYFRAMES] + [("target", *TARGET)]
@@ -153,23 +197,25 @@ def main() -> int:
             lines = Path(path).read_text(encoding="utf-8").strip().splitlines() if Path(path).exists() else []
             if lines:
                 record = json.loads(lines[-1])
-                done.setdefault((record["tables"], record["keyframes"]), record)
-        if (tables, keyframes) not in done:
-            checked = args.check == "all" or args.check == "target" and sweep == "target"
-            command = [sys.executable, __file__, "--one", str(tables), str(keyframes)] + \
-                ([] if checked else ["--check", "none"])
-            output = subprocess.run(command, check=True, capture_output=True, text=True).stdout
-            done[(tables, keyframes)] = json.loads(output.strip().splitlines()[-1])
-        runs.append({"sweep": sweep, **done[(tables, keyframes)]})
-        r = runs[-1]
-        print(f"  {sweep:9s} {tables:2d} tables {keyframes:2d} keyframes: {r['constraints']:5d} constraints, "
-              f"{r['solve_cpu_s']:6.1f} CPU s, {r.get('solve_wall_s', float('nan')):6.1f} s, {r['peak_mb']:6.0f} MB, "
-              f"met {r['met']:.1%}, "
-              f"{r['collisions']} collisions" + (f", check {'pass' if r['passed'] else r['failures']}"
-                                                 if "passed" in r else ""), file=sys.stderr, flush=True)
+                done.setdefault((record["tables"], record["keyframes"], record.get("seed", 0)), record)
+        for seed in range(1 if sweep == "target" else max(args.seeds, 1)):
+            if (tables, keyframes, seed) not in done:
+                checked = args.check == "all" or args.check == "target" and sweep == "target"
+                command = [sys.executable, __file__, "--one", str(tables), str(keyframes), "--seed", str(seed)] + \
+                    ([] if checked else ["--check", "none"])
+                output = subprocess.run(command, check=True, capture_output=True, text=True).stdout
+                done[(tables, keyframes, seed)] = json.loads(output.strip().splitlines()[-1])
+            runs.append({"sweep": sweep, "seed": seed, **done[(tables, keyframes, seed)]})
+            r = runs[-1]
+            print(f"  {sweep:9s} {tables:2d} tables {keyframes:2d} keyframes seed {seed}: {r['constraints']:5d} "
+                  f"constraints, {r['solve_cpu_s']:6.1f} CPU s, {r.get('solve_wall_s', float('nan')):6.1f} s, "
+                  f"{r['peak_mb']:6.0f} MB, met {r['met']:.1%}, "
+                  f"{r['collisions']} collisions" + (f", check {'pass' if r['passed'] else r['failures']}"
+                                                     if "passed" in r else ""), file=sys.stderr, flush=True)
+    sizes = medians(runs)
     fits = {}
     for sweep, x in (("instances", "instances"), ("keyframes", "keyframes")):
-        rows = [r for r in runs if r["sweep"] == sweep]
+        rows = [r for r in sizes if r["sweep"] == sweep]
         if len(rows) >= 2:
             fits[sweep] = {"time_vs_" + x: round(fit([r[x] for r in rows], [r["solve_cpu_s"] for r in rows]), 2),
                            "memory_vs_" + x: round(fit([r[x] for r in rows], [r["peak_mb"] for r in rows]), 2),
@@ -179,7 +225,7 @@ def main() -> int:
                                                               [r["peak_mb"] for r in rows]), 2)}
     print(f"{'sweep':10s} {'tables':>6s} {'kf':>3s} {'inst':>5s} {'constr':>7s} {'CPU s':>7s} {'wall s':>7s} "
           f"{'MB':>6s} {'MB/1k':>6s} {'met':>7s} {'coll':>4s} {'check':>6s}")
-    for r in runs:
+    for r in sizes:
         print(f"{r['sweep']:10s} {r['tables']:6d} {r['keyframes']:3d} {r['instances']:5d} {r['constraints']:7d} "
               f"{r['solve_cpu_s']:7.1f} {r.get('solve_wall_s', float('nan')):7.1f} {r['peak_mb']:6.0f} "
               f"{1000 * r['peak_mb'] / r['constraints']:6.1f} "
@@ -190,11 +236,11 @@ def main() -> int:
     load = os.getloadavg()
     record = {"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
               "load_average": [round(x, 2) for x in load], "seconds": round(time.perf_counter() - started),
-              "runs": runs, "fits": fits}
+              "seeds": max(args.seeds, 1), "runs": runs, "sizes": sizes, "fits": fits}
     Path(args.out).write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
     print(f"wrote {args.out}")
     if args.plot:
-        plot(runs, Path(args.plot))
+        plot(sizes, Path(args.plot))
         print(f"wrote {args.plot}")
     return 0
 

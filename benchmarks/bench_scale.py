@@ -167,6 +167,44 @@ def medians(runs: list[dict]) -> list[dict]:
     return sizes
 
 
+def report(sizes: list[dict], fits: dict) -> None:
+    """The table of each size (its seeds' medians) and the fitted exponents, printed."""
+    print(f"{'sweep':10s} {'tables':>6s} {'kf':>3s} {'inst':>5s} {'constr':>7s} {'CPU s':>7s} {'wall s':>7s} "
+          f"{'MB':>6s} {'MB/1k':>6s} {'met':>7s} {'coll':>4s} {'check':>6s} {'s/table':>7s}")
+    for r in sizes:
+        print(f"{r['sweep']:10s} {r['tables']:6d} {r['keyframes']:3d} {r['instances']:5d} {r['constraints']:7d} "
+              f"{r['solve_cpu_s']:7.1f} {r.get('solve_wall_s', float('nan')):7.1f} {r['peak_mb']:6.0f} "
+              f"{1000 * r['peak_mb'] / r['constraints']:6.1f} "
+              f"{r['met']:7.1%} {r['collisions']:4d} "
+              f"{('pass' if r.get('passed') else 'FAIL') if 'passed' in r else '-':>6s} "
+              f"{r['solve_cpu_s'] / r['tables']:7.2f}")
+    for sweep, f in fits.items():
+        print(f"{sweep}: " + ", ".join(f"{k} ^{v}" for k, v in f.items()))
+
+
+SURROUNDED_FROM = 4  # tables from which a dinner service's tables have neighbours round them (fitted apart)
+
+
+def fitted(sizes: list[dict]) -> dict:
+    """The exponents of CPU time and peak memory against instances (or keyframes) and constraints, per sweep; for
+    the instance sweep also over the sizes of at least :data:`SURROUNDED_FROM` tables (``instances_surrounded``):
+    a table alone or beside one other has nobody round it to keep clear of and meets early (3-seed medians at 10
+    keyframes: 1.1 CPU s a table at 1 table, 1.5 at 2, then 2.4-3.4 from 4 on), so the whole sweep's exponent
+    mixes how crowded a table is with how many there are."""
+    fits = {}
+    for sweep, x, least in (("instances", "instances", 1), ("keyframes", "keyframes", 1),
+                            ("instances_surrounded", "instances", SURROUNDED_FROM)):
+        rows = [r for r in sizes if r["sweep"] == sweep.split("_")[0] and r["tables"] >= least]
+        if len(rows) >= 2:
+            fits[sweep] = {"time_vs_" + x: round(fit([r[x] for r in rows], [r["solve_cpu_s"] for r in rows]), 2),
+                           "memory_vs_" + x: round(fit([r[x] for r in rows], [r["peak_mb"] for r in rows]), 2),
+                           "time_vs_constraints": round(fit([r["constraints"] for r in rows],
+                                                            [r["solve_cpu_s"] for r in rows]), 2),
+                           "memory_vs_constraints": round(fit([r["constraints"] for r in rows],
+                                                              [r["peak_mb"] for r in rows]), 2)}
+    return fits
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--one", nargs=2, type=int, metavar=("TABLES", "KEYFRAMES"), help=argparse.SUPPRESS)
@@ -179,12 +217,26 @@ def main() -> int:
                         help="solver seeds 0..N-1 at each size of the two sweeps (default 1; the target: seed 0); "
                              "the table, the fits and the plot take each size's median")
     parser.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)  # with --one
+    parser.add_argument("--refit", metavar="FILE",
+                        help="run nothing: fit, tabulate and plot the runs a saved record (--out's) holds, and write "
+                             "the record again with them")
     parser.add_argument("--quick", action="store_true", help="only the smaller sizes (up to 4 tables, 10 keyframes)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "scale.json"))
     parser.add_argument("--plot", default=str(ROOT / "docs" / "images" / "scale.png"))
     args = parser.parse_args()
     if args.one:  # a child: one run, its record on stdout
         print(json.dumps(one(*args.one, check=args.check != "none", options=args.options, seed=args.seed)))
+        return 0
+    if args.refit:
+        record = json.loads(Path(args.refit).read_text(encoding="utf-8"))
+        record["sizes"] = medians(record["runs"])
+        record["fits"] = fitted(record["sizes"])
+        report(record["sizes"], record["fits"])
+        Path(args.refit).write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
+        print(f"wrote {args.refit}")
+        if args.plot:
+            plot(record["sizes"], Path(args.plot))
+            print(f"wrote {args.plot}")
         return 0
     plan = [("instances", t, INSTANCES_AT) for t in INSTANCES] + \
            [("keyframes", KEYFRAMES_TABLES, k) for k in KEYFRAMES] + [("target", *TARGET)]
@@ -213,26 +265,8 @@ def main() -> int:
                   f"{r['collisions']} collisions" + (f", check {'pass' if r['passed'] else r['failures']}"
                                                      if "passed" in r else ""), file=sys.stderr, flush=True)
     sizes = medians(runs)
-    fits = {}
-    for sweep, x in (("instances", "instances"), ("keyframes", "keyframes")):
-        rows = [r for r in sizes if r["sweep"] == sweep]
-        if len(rows) >= 2:
-            fits[sweep] = {"time_vs_" + x: round(fit([r[x] for r in rows], [r["solve_cpu_s"] for r in rows]), 2),
-                           "memory_vs_" + x: round(fit([r[x] for r in rows], [r["peak_mb"] for r in rows]), 2),
-                           "time_vs_constraints": round(fit([r["constraints"] for r in rows],
-                                                            [r["solve_cpu_s"] for r in rows]), 2),
-                           "memory_vs_constraints": round(fit([r["constraints"] for r in rows],
-                                                              [r["peak_mb"] for r in rows]), 2)}
-    print(f"{'sweep':10s} {'tables':>6s} {'kf':>3s} {'inst':>5s} {'constr':>7s} {'CPU s':>7s} {'wall s':>7s} "
-          f"{'MB':>6s} {'MB/1k':>6s} {'met':>7s} {'coll':>4s} {'check':>6s}")
-    for r in sizes:
-        print(f"{r['sweep']:10s} {r['tables']:6d} {r['keyframes']:3d} {r['instances']:5d} {r['constraints']:7d} "
-              f"{r['solve_cpu_s']:7.1f} {r.get('solve_wall_s', float('nan')):7.1f} {r['peak_mb']:6.0f} "
-              f"{1000 * r['peak_mb'] / r['constraints']:6.1f} "
-              f"{r['met']:7.1%} {r['collisions']:4d} "
-              f"{('pass' if r.get('passed') else 'FAIL') if 'passed' in r else '-':>6s}")
-    for sweep, f in fits.items():
-        print(f"{sweep}: " + ", ".join(f"{k} ^{v}" for k, v in f.items()))
+    fits = fitted(sizes)
+    report(sizes, fits)
     load = os.getloadavg()
     record = {"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
               "load_average": [round(x, 2) for x in load], "seconds": round(time.perf_counter() - started),

@@ -146,6 +146,9 @@ ROOM_TO_STAND = 0.1  # metres of room around a body beside a bed for it to stand
 STEP_SQUEEZE = 1e-3  # how much deeper than at its ends a short shift may go into furniture's room (m) and stay a step
 NEAR = 0.1  # metres beyond which _Animator._clear_at reads no obstacle (nothing is near)
 SPACE_TIME_STEP = 2  # samples per step of the space-time search (the fallback when no timed way keeps clear)
+WIDEN_STEP = 0.02  # metres between the samples of a squeezed stretch of way moved into its gap's widest line
+WIDEN_OFFSETS = 9  # offsets tried each way, within half a grid cell, per sample (_Animator._widen)
+WIDEN_PULL = 0.05  # metres of slack a sample gives up per metre it moves off the grid's way
 
 
 @dataclass(frozen=True)
@@ -1387,7 +1390,46 @@ class _Animator:
         else:
             points[-1] = job.end[:2]
         points = self._pull(job, points, flat[np.asarray(cells if len(cells) > 1 else cells * 2)], cost)
-        return self._route_through(job, points)
+        return self._route_through(job, self._widen(job, points))
+
+    def _widen(self, job: _Job, points: np.ndarray) -> np.ndarray:
+        """Where the way squeezes deeper into something than ``snippet check`` lets it (its hard slack below 0 on
+        the way, the ends' own depth already allowed for), that stretch taken through the gap's widest line: the
+        grid's way runs through cell centres, 5 cm apart, and a gap narrower than a body may be widest between
+        them (a waiter's way between a chair's back and the next table went 1.6 cm into the back at a cell
+        centre, where 2 cm beside it the gap has room for him). The stretch is resampled every ``WIDEN_STEP``
+        and each sample moves, by up to half a cell each way, to the offset that keeps it clearest (less
+        ``WIDEN_PULL`` per metre moved, so that it keeps straight where that does not matter); only samples
+        that gain are moved."""
+        if job.hard is None or len(points) < 2:
+            return points
+        lengths = np.hypot(*np.diff(points, axis=0).T)
+        along = np.concatenate([[0.0], np.cumsum(lengths)])
+        if along[-1] <= 0:
+            return points
+        s = np.linspace(0.0, along[-1], max(2, int(math.ceil(along[-1] / WIDEN_STEP)) + 1))
+        x, y = np.interp(s, along, points[:, 0]), np.interp(s, along, points[:, 1])
+        hard = self._exact_slacks(job, x, y)[1]
+        tight = np.flatnonzero(hard[1:-1] < 0.0) + 1  # (the ends stay where the keyframes put them)
+        if not len(tight):
+            return points
+        reach = 0.5 * min(self.grid.rx, self.grid.ry)
+        offsets = np.linspace(-reach, reach, WIDEN_OFFSETS)
+        ox, oy = (v.ravel() for v in np.meshgrid(offsets, offsets))
+        tx, ty = (x[tight, None] + ox[None]).ravel(), (y[tight, None] + oy[None]).ravel()
+        tried = self._exact_slacks(job, tx, ty)[1].reshape(len(tight), -1)
+        score = tried - WIDEN_PULL * np.hypot(ox, oy)[None]
+        best = np.argmax(score, axis=1)
+        gains = tried[np.arange(len(tight)), best] > hard[tight]
+        moved_x, moved_y = x.copy(), y.copy()
+        moved_x[tight[gains]] += ox[best[gains]]
+        moved_y[tight[gains]] += oy[best[gains]]
+        if not gains.any():
+            return points
+        # the way: its own corners before and after the squeezed samples' stretch, the samples within it
+        first, last = s[tight[0] - 1], s[tight[-1] + 1]
+        inside = np.column_stack([moved_x, moved_y])[tight[0] - 1:tight[-1] + 2]
+        return np.concatenate([points[along < first], inside, points[along > last]])
 
     @staticmethod
     def _route_through(job: _Job, points: np.ndarray) -> _Route:

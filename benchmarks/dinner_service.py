@@ -34,7 +34,7 @@ def room_size(tables: int) -> tuple[float, float]:
     """The floor (x, y extent in metres) for ``tables`` tables: a grid of 3 m cells, at least 8 m by 6 m.
 
     >>> room_size(1), room_size(8), room_size(10)
-    ((8.0, 6.0), (12.0, 9.0), (12.0, 9.0))
+    ((8.0, 6.0), (12.0, 6.0), (12.0, 9.0))
     """
     columns = math.ceil(math.sqrt(tables * 4 / 3))
     rows = math.ceil(tables / columns)

@@ -737,3 +737,18 @@ def test_a_turn_on_the_spot_toward_a_way_past_a_seat_turns_only_as_far_as_keeps_
     assert _band_depth(spec, animation, "waiter1", "legs", "chair1.3", "seat", rows).max() <= 0.005
     assert np.abs(np.diff(np.unwrap(track.yaw))).max() <= math.pi / 20 + 1e-9
     assert tuple(track.positions[-1]) == snippet.poses[1]["waiter1"].position
+
+
+def test_a_way_through_a_gap_takes_its_widest_line_between_the_grid_cells(tmp_path):
+    """Keyframes 5-6 of the 8-table, 10-keyframe dinner service (benchmarks/dinner_service.py, solved with seed
+    1; tests/data/restaurant-through-a-gap-between-cells.json), in that service's 12 m by 6 m room: waiter6's way
+    to his table passes between chair7.3's back and the next table through a gap a little wider than his body.
+    The walking grid's way runs through cell centres 5 cm apart, and the cells it could take all had his torso
+    1.6 cm into the back's room; the walk went 1.2 cm into the back (the checker's walker-collision). The
+    squeezed stretch is now resampled and moved, within half a cell, into the gap's widest line: clear of it."""
+    spec, snippet, animation = _passing_fixture("restaurant", "restaurant-through-a-gap-between-cells",
+                                                _dinner_room(tmp_path, 12.0, 6.0))
+    rows = np.flatnonzero(_walking(animation, "waiter6"))
+    assert len(rows) and _band_depth(spec, animation, "waiter6", "torso", "chair7.3", "back", rows).max() <= 0.005
+    track = animation.tracks["waiter6"]
+    assert tuple(track.positions[-1]) == snippet.poses[1]["waiter6"].position  # the way still ends where it should

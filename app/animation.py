@@ -1403,13 +1403,13 @@ class _Animator:
         that gain are moved."""
         if job.hard is None or len(points) < 2:
             return points
-        lengths = np.hypot(*np.diff(points, axis=0).T)
-        along = np.concatenate([[0.0], np.cumsum(lengths)])
-        if along[-1] <= 0:
+        way = _Route(points, job.start, job.end)
+        if way.length <= 0:
             return points
-        s = np.linspace(0.0, along[-1], max(2, int(math.ceil(along[-1] / WIDEN_STEP)) + 1))
-        x, y = np.interp(s, along, points[:, 0]), np.interp(s, along, points[:, 1])
-        hard = self._exact_slacks(job, x, y)[1]
+        s = np.linspace(0.0, way.length, max(2, int(math.ceil(way.length / WIDEN_STEP)) + 1))
+        x, y = way.at(s).T
+        two = job.hard is not job.slack  # (else the hard slack is the slack: read once)
+        hard = self._exact_slacks(job, x, y, both=two)[1]
         tight = np.flatnonzero(hard[1:-1] < 0.0) + 1  # (the ends stay where the keyframes put them)
         if not len(tight):
             return points
@@ -1417,19 +1417,18 @@ class _Animator:
         offsets = np.linspace(-reach, reach, WIDEN_OFFSETS)
         ox, oy = (v.ravel() for v in np.meshgrid(offsets, offsets))
         tx, ty = (x[tight, None] + ox[None]).ravel(), (y[tight, None] + oy[None]).ravel()
-        tried = self._exact_slacks(job, tx, ty)[1].reshape(len(tight), -1)
-        score = tried - WIDEN_PULL * np.hypot(ox, oy)[None]
-        best = np.argmax(score, axis=1)
+        tried = self._exact_slacks(job, tx, ty, both=two)[1].reshape(len(tight), -1)
+        best = np.argmax(tried - WIDEN_PULL * np.hypot(ox, oy)[None], axis=1)
         gains = tried[np.arange(len(tight)), best] > hard[tight]
-        moved_x, moved_y = x.copy(), y.copy()
-        moved_x[tight[gains]] += ox[best[gains]]
-        moved_y[tight[gains]] += oy[best[gains]]
         if not gains.any():
             return points
+        x, y = x.copy(), y.copy()
+        x[tight[gains]] += ox[best[gains]]
+        y[tight[gains]] += oy[best[gains]]
         # the way: its own corners before and after the squeezed samples' stretch, the samples within it
         first, last = s[tight[0] - 1], s[tight[-1] + 1]
-        inside = np.column_stack([moved_x, moved_y])[tight[0] - 1:tight[-1] + 2]
-        return np.concatenate([points[along < first], inside, points[along > last]])
+        inside = np.column_stack([x, y])[tight[0] - 1:tight[-1] + 2]
+        return np.concatenate([points[way.cumulative < first], inside, points[way.cumulative > last]])
 
     @staticmethod
     def _route_through(job: _Job, points: np.ndarray) -> _Route:

@@ -192,17 +192,27 @@ def fitted(sizes: list[dict]) -> dict:
     keyframes: 1.1 CPU s a table at 1 table, 1.5 at 2, then 2.4-3.4 from 4 on), so the whole sweep's exponent
     mixes how crowded a table is with how many there are."""
     fits = {}
-    for sweep, x, least in (("instances", "instances", 1), ("keyframes", "keyframes", 1),
-                            ("instances_surrounded", "instances", SURROUNDED_FROM)):
-        rows = [r for r in sizes if r["sweep"] == sweep.split("_")[0] and r["tables"] >= least]
+    for name, sweep, x, least in (("instances", "instances", "instances", 1),
+                                  ("keyframes", "keyframes", "keyframes", 1),
+                                  ("instances_surrounded", "instances", "instances", SURROUNDED_FROM)):
+        rows = [r for r in sizes if r["sweep"] == sweep and r["tables"] >= least]
         if len(rows) >= 2:
-            fits[sweep] = {"time_vs_" + x: round(fit([r[x] for r in rows], [r["solve_cpu_s"] for r in rows]), 2),
-                           "memory_vs_" + x: round(fit([r[x] for r in rows], [r["peak_mb"] for r in rows]), 2),
-                           "time_vs_constraints": round(fit([r["constraints"] for r in rows],
-                                                            [r["solve_cpu_s"] for r in rows]), 2),
-                           "memory_vs_constraints": round(fit([r["constraints"] for r in rows],
-                                                              [r["peak_mb"] for r in rows]), 2)}
+            fits[name] = {"time_vs_" + x: round(fit([r[x] for r in rows], [r["solve_cpu_s"] for r in rows]), 2),
+                          "memory_vs_" + x: round(fit([r[x] for r in rows], [r["peak_mb"] for r in rows]), 2),
+                          "time_vs_constraints": round(fit([r["constraints"] for r in rows],
+                                                           [r["solve_cpu_s"] for r in rows]), 2),
+                          "memory_vs_constraints": round(fit([r["constraints"] for r in rows],
+                                                             [r["peak_mb"] for r in rows]), 2)}
     return fits
+
+
+def write(record: dict, out: Path, plot_path: str | None) -> None:
+    """The record as JSON at ``out``, and its sizes plotted at ``plot_path`` (none: no plot)."""
+    out.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
+    print(f"wrote {out}")
+    if plot_path:
+        plot(record["sizes"], Path(plot_path))
+        print(f"wrote {plot_path}")
 
 
 def main() -> int:
@@ -232,11 +242,7 @@ def main() -> int:
         record["sizes"] = medians(record["runs"])
         record["fits"] = fitted(record["sizes"])
         report(record["sizes"], record["fits"])
-        Path(args.refit).write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
-        print(f"wrote {args.refit}")
-        if args.plot:
-            plot(record["sizes"], Path(args.plot))
-            print(f"wrote {args.plot}")
+        write(record, Path(args.refit), args.plot)
         return 0
     plan = [("instances", t, INSTANCES_AT) for t in INSTANCES] + \
            [("keyframes", KEYFRAMES_TABLES, k) for k in KEYFRAMES] + [("target", *TARGET)]
@@ -271,11 +277,7 @@ def main() -> int:
     record = {"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
               "load_average": [round(x, 2) for x in load], "seconds": round(time.perf_counter() - started),
               "seeds": max(args.seeds, 1), "runs": runs, "sizes": sizes, "fits": fits}
-    Path(args.out).write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
-    print(f"wrote {args.out}")
-    if args.plot:
-        plot(sizes, Path(args.plot))
-        print(f"wrote {args.plot}")
+    write(record, Path(args.out), args.plot)
     return 0
 
 

@@ -96,10 +96,41 @@ class _Part:
         return _Part(self.kind, self.order[at], self.frames[at], self.a[at], self.b[at], self.shape_a[at],
                      self.shape_b[at], self.check[at], self.rests[at], None if self.width is None else self.width[at])
 
+    def _turned(self):
+        """The part's pose rows whose yaw some pair reads (a side with a box or an offset band), and each pair's
+        place among them on either side (-1 where that side reads no yaw): a walker's circle against a table reads
+        only the table's yaw, so a move's trigonometry need not take the cosine of every walker row (cached)."""
+        cache = self.__dict__.get("_turned_rows")
+        if cache is None:
+            sides = [rows for rows, reads in ((self.in_a, self.turn_a or self.offset_a),
+                                              (self.in_b, self.turn_b or self.offset_b)) if reads]
+            turned = np.unique(np.concatenate(sides)) if sides else np.zeros(0, dtype=np.intp)
+            place = np.full(len(self.row_frames), -1, dtype=np.intp)
+            place[turned] = np.arange(len(turned))
+            cache = self._turned_rows = (turned, place[self.in_a], place[self.in_b])
+        return cache
+
+    def _reader(self, state: np.ndarray):
+        """A function of a pose column that gives that column of the part's pose rows, ``(B, rows)`` and contiguous,
+        each gathered from ``state`` ``(B, F, N, 5)`` once; the state's rows flat, and each part row's start in
+        them."""
+        B, _, n, width = state.shape
+        flat = state.reshape(B, -1)
+        starts = self.__dict__.get("_starts")
+        if starts is None or starts[0] != (n, width):
+            starts = self._starts = ((n, width), (self.row_frames * n + self.row_instances) * width)
+        start, columns = starts[1], {}
+
+        def column(c: int) -> np.ndarray:
+            if c not in columns:
+                columns[c] = flat.take(start + c, axis=1)
+            return columns[c]
+        return column, flat, start
+
     def penetration(self, state: np.ndarray) -> np.ndarray:
-        poses = state[:, self.row_frames, self.row_instances]  # (B, rows, 5)
+        column, flat, start = self._reader(state)
         if len(self.frames) >= _CULL_FROM:  # a broad phase: only the pairs near enough to meet in some state
-            x, y = poses[..., X], poses[..., Y]
+            x, y = column(X), column(Y)
             if len(self.pair_a) < len(self.frames):  # rows first: a pair of rows too far apart for its widest bands
                 dx = x.take(self.pair_b, axis=1) - x.take(self.pair_a, axis=1)
                 dy = y.take(self.pair_b, axis=1) - y.take(self.pair_a, axis=1)
@@ -115,23 +146,34 @@ class _Part:
             if count < len(near):
                 out = np.zeros((state.shape[0], len(near)))
                 if count:
-                    out[:, near] = self._depth(poses, np.flatnonzero(near))
+                    out[:, near] = self._depth(column, flat, start, np.flatnonzero(near))
                 return out
-        return self._depth(poses, None)
+        return self._depth(column, flat, start, None)
 
-    def _depth(self, poses: np.ndarray, at: np.ndarray | None) -> np.ndarray:
+    def _depth(self, column, flat: np.ndarray, start: np.ndarray, at: np.ndarray | None) -> np.ndarray:
         """The depths (or passage costs) of the pairs at positions ``at`` of the part (None: all), ``(B, len(at))``,
-        from the part's pose rows ``poses``: each pair's by its own shapes, the same in any subset."""
+        from the part's pose columns (:meth:`_reader`): each pair's by its own shapes, the same in any subset."""
         def of(values):
             return values if at is None or np.ndim(values) == 0 else values[at]
-        x, y = poses[..., X], poses[..., Y]
-        trig = None
-        if self.turn_a or self.offset_a or self.turn_b or self.offset_b:
-            yaw = poses[..., YAW]
-            trig = np.cos(yaw), np.sin(yaw)
+        x, y = column(X), column(Y)
         in_a, in_b = of(self.in_a), of(self.in_b)
-        ax, ay, ac, as_ = _frame(x, y, trig, in_a, of(self.ox_a), of(self.oy_a), self.offset_a, self.turn_a)
-        bx, by, bc, bs = _frame(x, y, trig, in_b, of(self.ox_b), of(self.oy_b), self.offset_b, self.turn_b)
+        trig, place_a, place_b = None, None, None
+        if self.turn_a or self.offset_a or self.turn_b or self.offset_b:
+            turned, place_a, place_b = self._turned()
+            place_a, place_b = of(place_a), of(place_b)
+            reads = (self.turn_a or self.offset_a) + (self.turn_b or self.offset_b)
+            if at is not None and reads * len(at) < len(turned):  # fewer pairs than turned rows: each pair's own
+                def trig(rows, _):
+                    yaw = flat.take(start[rows] + YAW, axis=1)
+                    return np.cos(yaw), np.sin(yaw)
+            else:  # each turned row's once
+                yaw = flat.take(start[turned] + YAW, axis=1)
+                cos, sin = np.cos(yaw), np.sin(yaw)
+
+                def trig(_, places):
+                    return cos.take(places, axis=1), sin.take(places, axis=1)
+        ax, ay, ac, as_ = _frame(x, y, trig, in_a, place_a, of(self.ox_a), of(self.oy_a), self.offset_a, self.turn_a)
+        bx, by, bc, bs = _frame(x, y, trig, in_b, place_b, of(self.ox_b), of(self.oy_b), self.offset_b, self.turn_b)
         dx, dy = bx - ax, by - ay
         hx_a, hy_a = of(self.hx_a), of(self.hy_a)
         if self.kind == "bb":
@@ -148,7 +190,7 @@ class _Part:
             return passage_cost(gap, of(self.width))
         np.maximum(pen, 0.0, out=pen)
         if self.checked or self.resting:
-            z = poses[..., Z]
+            z = column(Z)
             za, zb = z.take(in_a, axis=1), z.take(in_b, axis=1)
         if self.checked:
             overlap = np.minimum(za + of(self.hi_a), zb + of(self.hi_b)) - np.maximum(za + of(self.lo_a),
@@ -249,14 +291,15 @@ def _parts(which, frames, a, b, shape_a, shape_b, check, rests, widths=None) -> 
     return out
 
 
-def _frame(x, y, trig, rows, ox, oy, offset: bool, turn: bool):
+def _frame(x, y, trig, rows, places, ox, oy, offset: bool, turn: bool):
     """World centre (x, y) of one side's band footprints, and the cosine and sine of their yaw where
-    ``turn`` (else None), from the part's pose rows: ``rows`` picks each pair's; ``offset`` says whether
-    any band sits off its owner's centre."""
+    ``turn`` (else None), from the part's pose columns ``x``, ``y`` ``(B, rows)``: ``rows`` picks each pair's, and
+    ``trig(rows, places)`` gives their yaw's cosine and sine (``places``: their places among the turned rows);
+    ``offset`` says whether any band sits off its owner's centre."""
     x, y = x.take(rows, axis=1), y.take(rows, axis=1)
     if not (offset or turn):
         return x, y, None, None
-    c, s = trig[0].take(rows, axis=1), trig[1].take(rows, axis=1)
+    c, s = trig(rows, places)
     if offset:
         x, y = x + c * ox - s * oy, y + s * ox + c * oy
     return x, y, c, s

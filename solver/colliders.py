@@ -51,12 +51,16 @@ class _Part:
         self.kind, self.order, self.frames, self.a, self.b = kind, order, frames, a, b
         self.shape_a, self.shape_b, self.check, self.rests = shape_a, shape_b, check, rests
         self.width = width
+        self.width_column = None if width is None else np.asarray(width, dtype=float)[:, None]
         self.checked = bool(check.any())  # whether any pair's height ranges may miss each other
         self.resting = bool(np.isfinite(rests).any())  # whether a pair is exempt where one rests on the other
-        # constants as contiguous columns, read once per evaluation
-        self.ox_a, self.oy_a, self.hx_a, self.hy_a, self.lo_a, self.hi_a = (shape_a[:, c].copy() for c in range(1, 7))
-        self.ox_b, self.oy_b, self.hx_b, self.hy_b, self.lo_b, self.hi_b = (shape_b[:, c].copy() for c in range(1, 7))
-        self.radius = shape_b[:, 3] + (shape_a[:, 3] if kind == "cc" else 0.0)
+        # constants, read once per evaluation: the part computes with one row per pair and one column per state,
+        # so each pair's constants are a column (P, 1)
+        self.ox_a, self.oy_a, self.hx_a, self.hy_a, self.lo_a, self.hi_a = (shape_a[:, c, None].copy()
+                                                                            for c in range(1, 7))
+        self.ox_b, self.oy_b, self.hx_b, self.hy_b, self.lo_b, self.hi_b = (shape_b[:, c, None].copy()
+                                                                            for c in range(1, 7))
+        self.radius = (shape_b[:, 3] + (shape_a[:, 3] if kind == "cc" else 0.0))[:, None]
         # which trigonometry the part needs: offsets turn with their owner, boxes are turned. Each pair's
         # formula depends only on its own shapes, so a pair costs the same bits in any subset of pairs
         self.offset_a = bool(np.any(self.ox_a) or np.any(self.oy_a))
@@ -75,7 +79,7 @@ class _Part:
                                                                   np.hypot(shape[:, 3], shape[:, 4]))
                     for shape in (shape_a, shape_b))
         reach = reach + (0.0 if width is None else width) + 1e-6
-        self.reach2 = reach * reach
+        self.reach2 = (reach * reach)[:, None]
         # the broad phase first tests each pair of pose rows once, at the largest reach of its band pairs (a walker
         # against a table: one test for all of their bands), then only the band pairs of the rows found near
         count = len(self.row_frames)
@@ -83,7 +87,8 @@ class _Part:
         self.row_pair = self.row_pair.reshape(-1)
         self.pair_a, self.pair_b = rows // count, rows % count
         self.pair_reach2 = np.zeros(len(rows))
-        np.maximum.at(self.pair_reach2, self.row_pair, self.reach2)
+        np.maximum.at(self.pair_reach2, self.row_pair, self.reach2[:, 0])
+        self.pair_reach2 = self.pair_reach2[:, None]
 
     def select(self, keep: np.ndarray) -> _Part | None:
         keep = keep[self.order]
@@ -111,9 +116,9 @@ class _Part:
         return cache
 
     def _reader(self, state: np.ndarray):
-        """A function of a pose column that gives that column of the part's pose rows, ``(B, rows)`` and contiguous,
-        each gathered from ``state`` ``(B, F, N, 5)`` once; the state's rows flat, and each part row's start in
-        them."""
+        """A function of a pose column that gives that column of the part's pose rows, ``(rows, B)`` and contiguous
+        (a pair's gathers then copy whole rows), each gathered from ``state`` ``(B, F, N, 5)`` once; the state's rows
+        flat, and each part row's start in them."""
         B, _, n, width = state.shape
         flat = state.reshape(B, -1)
         starts = self.__dict__.get("_starts")
@@ -123,7 +128,7 @@ class _Part:
 
         def column(c: int) -> np.ndarray:
             if c not in columns:
-                columns[c] = flat.take(start + c, axis=1)
+                columns[c] = np.ascontiguousarray(flat.take(start + c, axis=1).T)
             return columns[c]
         return column, flat, start
 
@@ -132,26 +137,26 @@ class _Part:
         if len(self.frames) >= _CULL_FROM:  # a broad phase: only the pairs near enough to meet in some state
             x, y = column(X), column(Y)
             if len(self.pair_a) < len(self.frames):  # rows first: a pair of rows too far apart for its widest bands
-                dx = x.take(self.pair_b, axis=1) - x.take(self.pair_a, axis=1)
-                dy = y.take(self.pair_b, axis=1) - y.take(self.pair_a, axis=1)
-                candidates = np.flatnonzero((dx * dx + dy * dy < self.pair_reach2).any(axis=0)[self.row_pair])
+                dx = x.take(self.pair_b, axis=0) - x.take(self.pair_a, axis=0)
+                dy = y.take(self.pair_b, axis=0) - y.take(self.pair_a, axis=0)
+                candidates = np.flatnonzero((dx * dx + dy * dy < self.pair_reach2).any(axis=1)[self.row_pair])
             else:
                 candidates = np.arange(len(self.frames))
             # then each candidate band pair at its own reach: the same pairs as testing all of them
-            dx = x.take(self.in_b[candidates], axis=1) - x.take(self.in_a[candidates], axis=1)
-            dy = y.take(self.in_b[candidates], axis=1) - y.take(self.in_a[candidates], axis=1)
+            dx = x.take(self.in_b[candidates], axis=0) - x.take(self.in_a[candidates], axis=0)
+            dy = y.take(self.in_b[candidates], axis=0) - y.take(self.in_a[candidates], axis=0)
             near = np.zeros(len(self.frames), dtype=bool)
-            near[candidates] = (dx * dx + dy * dy < self.reach2[candidates]).any(axis=0)
+            near[candidates] = (dx * dx + dy * dy < self.reach2[candidates]).any(axis=1)
             count = int(near.sum())
             if count < len(near):
                 out = np.zeros((state.shape[0], len(near)))
                 if count:
-                    out[:, near] = self._depth(column, flat, start, np.flatnonzero(near))
+                    out[:, near] = self._depth(column, flat, start, np.flatnonzero(near)).T
                 return out
-        return self._depth(column, flat, start, None)
+        return self._depth(column, flat, start, None).T
 
     def _depth(self, column, flat: np.ndarray, start: np.ndarray, at: np.ndarray | None) -> np.ndarray:
-        """The depths (or passage costs) of the pairs at positions ``at`` of the part (None: all), ``(B, len(at))``,
+        """The depths (or passage costs) of the pairs at positions ``at`` of the part (None: all), ``(len(at), B)``,
         from the part's pose columns (:meth:`_reader`): each pair's by its own shapes, the same in any subset."""
         def of(values):
             return values if at is None or np.ndim(values) == 0 else values[at]
@@ -164,14 +169,14 @@ class _Part:
             reads = (self.turn_a or self.offset_a) + (self.turn_b or self.offset_b)
             if at is not None and reads * len(at) < len(turned):  # fewer pairs than turned rows: each pair's own
                 def trig(rows, _):
-                    yaw = flat.take(start[rows] + YAW, axis=1)
+                    yaw = np.ascontiguousarray(flat.take(start[rows] + YAW, axis=1).T)
                     return np.cos(yaw), np.sin(yaw)
             else:  # each turned row's once
-                yaw = flat.take(start[turned] + YAW, axis=1)
+                yaw = np.ascontiguousarray(flat.take(start[turned] + YAW, axis=1).T)
                 cos, sin = np.cos(yaw), np.sin(yaw)
 
                 def trig(_, places):
-                    return cos.take(places, axis=1), sin.take(places, axis=1)
+                    return cos.take(places, axis=0), sin.take(places, axis=0)
         ax, ay, ac, as_ = _frame(x, y, trig, in_a, place_a, of(self.ox_a), of(self.oy_a), self.offset_a, self.turn_a)
         bx, by, bc, bs = _frame(x, y, trig, in_b, place_b, of(self.ox_b), of(self.oy_b), self.offset_b, self.turn_b)
         dx, dy = bx - ax, by - ay
@@ -187,17 +192,17 @@ class _Part:
             if self.kind == "bb":
                 gap = np.where(pen < 0.0, _box_gap(dx, dy, ac, as_, hx_a, hy_a, bc, bs, of(self.hx_b), of(self.hy_b)),
                                0.0)
-            return passage_cost(gap, of(self.width))
+            return passage_cost(gap, of(self.width_column))
         np.maximum(pen, 0.0, out=pen)
         if self.checked or self.resting:
             z = column(Z)
-            za, zb = z.take(in_a, axis=1), z.take(in_b, axis=1)
+            za, zb = z.take(in_a, axis=0), z.take(in_b, axis=0)
         if self.checked:
             overlap = np.minimum(za + of(self.hi_a), zb + of(self.hi_b)) - np.maximum(za + of(self.lo_a),
                                                                                     zb + of(self.lo_b))
             pen[overlap <= 1e-9] = 0.0
         if self.resting:  # one rests on the other's top (food on the plate it may also lie beside): no collision
-            pen[(np.abs((za - zb)[..., None] - of(self.rests)[None]) <= 1e-6).any(axis=-1)] = 0.0
+            pen[(np.abs((za - zb)[..., None] - of(self.rests)[:, None]) <= 1e-6).any(axis=-1)] = 0.0
         return pen
 
 
@@ -293,10 +298,10 @@ def _parts(which, frames, a, b, shape_a, shape_b, check, rests, widths=None) -> 
 
 def _frame(x, y, trig, rows, places, ox, oy, offset: bool, turn: bool):
     """World centre (x, y) of one side's band footprints, and the cosine and sine of their yaw where
-    ``turn`` (else None), from the part's pose columns ``x``, ``y`` ``(B, rows)``: ``rows`` picks each pair's, and
+    ``turn`` (else None), from the part's pose columns ``x``, ``y`` ``(rows, B)``: ``rows`` picks each pair's, and
     ``trig(rows, places)`` gives their yaw's cosine and sine (``places``: their places among the turned rows);
     ``offset`` says whether any band sits off its owner's centre."""
-    x, y = x.take(rows, axis=1), y.take(rows, axis=1)
+    x, y = x.take(rows, axis=0), y.take(rows, axis=0)
     if not (offset or turn):
         return x, y, None, None
     c, s = trig(rows, places)

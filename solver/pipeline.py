@@ -7,8 +7,6 @@ is not an error: the result is the best effort, and the report says what is unme
 
 from __future__ import annotations
 
-import multiprocessing
-import os
 import time
 from dataclasses import dataclass, field
 
@@ -32,9 +30,6 @@ SHARE_2D = 0.2  # of the iteration budget, in the two-stage pipeline
 # of their terms whole against all of them by group. Below it, each group's own least budget (DEFAULT_ITERATIONS)
 # would cost more than it saves: the kitchen's snippets of 2-5 small groups and 70-190 constraints
 DECOMPOSE_FROM = 600
-# whether a decomposed solve may work a group's next coarse stage out beside it in a second process (_second_core);
-# a batch's workers, one per core already, set it False
-BESIDE = True
 NEAR = 0.5  # metres round where the coarse stage put a group, which its fine stage keeps to (_solve_groups)
 RESOLVES = 2  # further solves of what puts a walker where no way leads (solver.reach), at most, per solve
 
@@ -109,16 +104,14 @@ def budget(problem: Problem, iterations: int | None = None) -> int:
 
 
 def _solve(problem: Problem, solver, stages: int, iterations: int, rng,
-           callback, fine=None, coarse: StageResult | None = None) -> tuple[list[StageResult], np.ndarray, Problem]:
+           callback, fine=None) -> tuple[list[StageResult], np.ndarray, Problem]:
     """The stages of one problem and the local polish after them: the stages' results, the best parameters and
     the problem they are of: ``fine(coarse result)``, where given, may give the fine stage and the polish another
-    problem of the same parameters (:func:`_solve_groups`: one that knows only the neighbours near the group).
-    ``coarse``: the coarse stage's result where it was found already (:func:`_solve_groups` ahead of its group)."""
+    problem of the same parameters (:func:`_solve_groups`: one that knows only the neighbours near the group)."""
     results = []
     if stages == 2:
         n2 = max(int(iterations * SHARE_2D), 1)
-        if coarse is None:
-            coarse = _coarse(problem, solver, iterations, rng, callback)
+        coarse = solver.minimize(problem, STAGE_2D, iterations=n2, rng=rng, lambda_start=2.0, callback=callback)
         results.append(coarse)
         if fine is not None:
             problem = fine(problem, coarse)
@@ -137,98 +130,10 @@ def _solve(problem: Problem, solver, stages: int, iterations: int, rng,
     return results, best, problem
 
 
-def _streams(rng: np.random.Generator, count: int) -> list[np.random.Generator]:
-    """``count`` generators of their own from ``rng``, without drawing on it (spawned from its seed sequence; one
-    that has none gives their seeds)."""
-    try:
-        return rng.spawn(count)
-    except (TypeError, ValueError):  # a generator made from a bit generator's state: no seed sequence
-        return [np.random.default_rng(seed) for seed in rng.integers(0, 2 ** 63, size=count)]
-
-
-def _second_core() -> bool:
-    """Whether a decomposed solve works each next group's coarse stage out in a second process: where
-    :data:`BESIDE`, this process may fork (not a daemon, fork there) and it may run on more than one core."""
-    if not BESIDE or multiprocessing.current_process().daemon or "fork" not in multiprocessing.get_all_start_methods():
-        return False
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:  # no affinity to read (macOS)
-        cores = os.cpu_count() or 1
-    return cores > 1
-
-
-def _keep_ahead(problem: Problem, found: StageResult, guessed: float) -> StageResult | None:
-    """``found``, a coarse stage of ``problem`` found ahead among guessed poses of the group before it, where its
-    best chain costs no more (``guessed``: its cost there) among that group's final poses: the stage, marked
-    ``extra["ahead"]``; else None, and it is found again."""
-    if float(problem.cost(found.population, 1.0, STAGE_2D).min()) <= guessed + 1e-9:
-        found.extra["ahead"] = True
-        return found
-    return None
-
-
-def _shown(callback: Callback) -> Callback:
-    """``callback`` for progress only: what it returns is not asked (a stage found ahead runs to its budget
-    wherever it runs, so that where it runs does not change it)."""
-    def show(progress):
-        callback(progress)
-    return show
-
-
-class _Beside:
-    """``function(callback)`` worked out beside the caller: with ``parallel``, in a forked process while the caller
-    goes on (where one cannot start, or dies, here when asked for); else when its result is asked for, with
-    ``callback``. Either way the same result: ``function`` draws on nothing that the caller changes meanwhile."""
-
-    def __init__(self, function, callback, parallel: bool):
-        self.function, self.callback, self.process = function, callback, None
-        if parallel:
-            try:
-                context = multiprocessing.get_context("fork")
-                self.receive, send = context.Pipe(duplex=False)
-                self.process = context.Process(target=_beside, args=(function, send), daemon=True)
-                self.process.start()
-                send.close()
-            except (OSError, ValueError, AssertionError):  # no fork here, or no room for a process
-                self.process = None
-
-    def result(self):
-        if self.process is not None:
-            try:
-                out = self.receive.recv()
-            except (EOFError, OSError):  # the process died (out of memory, killed): work it out here
-                out = None
-            finally:
-                self.receive.close()
-                self.process.join()
-                self.process = None
-            if out is not None:
-                return out
-        return self.function(self.callback)
-
-
-def _beside(function, send) -> None:
-    """A :class:`_Beside` process's work: the result, or None where it failed (the caller works it out again
-    and meets the failure itself)."""
-    try:
-        out = function(None)
-    except BaseException:  # noqa: BLE001 - reported by the caller's own try
-        out = None
-    send.send(out)
-    send.close()
-
-
-def _coarse(problem: Problem, solver, iterations: int, rng, callback) -> StageResult:
-    """The coarse 2D stage of a two-stage solve of ``iterations`` in all."""
-    return solver.minimize(problem, STAGE_2D, iterations=max(int(iterations * SHARE_2D), 1), rng=rng,
-                           lambda_start=2.0, callback=callback)
-
-
 def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stages: int = 2, seed: int | None = 0,
                 iterations: int | None = None, options: dict | None = None,
                 callback: Callback | None = None, label: str = "", source: str | None = None,
-                pinned=None, decompose: bool | None = None, parallel: bool | None = None) -> Instantiation:
+                pinned=None, decompose: bool | None = None) -> Instantiation:
     """Place and pose every instance of every keyframe.
 
     ``pinned``: poses that stay exactly as given (real instances, section 7.4; the player's character,
@@ -236,10 +141,6 @@ def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stage
     of such mappings, one per keyframe.
 
     ``iterations``: the budget of each solve; None scales it with the problem (:func:`budget`).
-
-    ``parallel``: where a decomposed solve finds each next group's coarse stage while the group before it is in
-    its fine stage, whether in a second process (:class:`_Beside`); None: where this process has a second core and
-    may fork (:func:`_second_core`). The result is the same either way.
 
     ``decompose``: solve the independent groups of instances (:func:`solver.decompose.independent_groups`: tables
     that share nobody) one after the other, each with a budget of its own and the groups before it pinned where
@@ -266,9 +167,8 @@ def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stage
     if decompose is None:
         decompose = len(groups) > 1 and sum(len(g.instances) for g in compiled.groups) >= DECOMPOSE_FROM
     if decompose and len(groups) > 1:
-        beside = _second_core() if parallel is None else parallel
         results, state, supports, fun, collisions = _solve_groups(compiled, groups, solver, stages, iterations, rng,
-                                                                  callback, beside)
+                                                                  callback)
     else:
         problem = Problem(compiled, pinned=pins)
         results, best, _ = _solve(problem, solver, stages, budget(problem, iterations), rng, callback)
@@ -293,14 +193,10 @@ def instantiate(compiled: CompiledConstraints, *, backend: str = "anneal", stage
 
 
 def _solve_groups(compiled: CompiledConstraints, groups: list[list[int]], solver, stages: int,
-                  iterations: int | None, rng, callback, beside: bool = False):
+                  iterations: int | None, rng, callback):
     """Each independent group solved on its own, in order (the one with the room's centre furniture first, which
     anchors the room), with every instance of the groups before it pinned where it was put and only the pairs
-    that a move of its own can change (:class:`Problem` without ``fixed_pairs``). Each group's coarse stage but the
-    first's is found ahead, beside the fine stage of the group before it (:class:`_Beside`: in a second process where
-    there is a second core), with that group pinned where its own coarse stage put it; it is kept where its best
-    chain costs no more among that group's final poses (``extra["ahead"]`` True), else found again there (False).
-    Then each group with a walker
+    that a move of its own can change (:class:`Problem` without ``fixed_pairs``). Then each group with a walker
     where no way leads (:func:`solver.reach.unreachable`) is solved again with every other group pinned, up to
     :data:`RESOLVES` times, keeping the solve with the fewest such walks. Returns every solve's stage results, the
     whole snippet's state ``(F, N, 5)``, what each surface-bound item rests on, the sum of the kept solves' final
@@ -315,19 +211,13 @@ def _solve_groups(compiled: CompiledConstraints, groups: list[list[int]], solver
     results: list[StageResult] = []
     kept: list[tuple[float, list[Collision], list[dict[str, str]]]] = []  # per group: cost, collisions, supports
 
-    def build(members: list[int], placed: list[int], where: np.ndarray) -> Problem:
-        """The problem of ``members`` with ``placed`` pinned where ``where`` ``(F, N, 5)`` has them."""
-        ids = sorted(set(placed) | set(members))
-        pins = {(k, compiled.instances[i]): tuple(float(where[k, i, c]) for c in (X, Y, Z, YAW, HEAD))
-                for i in placed for k in range(F) if compiled.present[k, i]}
-        return Problem(compiled.subset(ids, members), pinned=pins, fixed_pairs=False)
-
-    def solve(members: list[int], placed: list[int], problem=None, coarse=None):
+    def solve(members: list[int], placed: list[int]):
         """The constraints of ``members`` solved with ``placed`` pinned (the two may share the centre furniture):
-        the stage results, the ids solved and their state, the cost, the collisions, the supports; ``problem``,
-        ``coarse``: its problem and coarse stage where they are found already."""
+        the stage results, the ids solved and their state, the cost, the collisions, the supports."""
         ids = sorted(set(placed) | set(members))
-        problem = build(members, placed, state) if problem is None else problem
+        pins = {(k, compiled.instances[i]): tuple(float(state[k, i, c]) for c in (X, Y, Z, YAW, HEAD))
+                for i in placed for k in range(F) if compiled.present[k, i]}
+        problem = Problem(compiled.subset(ids, members), pinned=pins, fixed_pairs=False)
 
         def near(whole: Problem, coarse: StageResult) -> Problem:
             """The fine stage's problem: each position of the group within ``NEAR`` of where the coarse stage put
@@ -338,7 +228,7 @@ def _solve_groups(compiled: CompiledConstraints, groups: list[list[int]], solver
             return whole.confine(coarse.x, NEAR)
 
         stage_results, best, used = _solve(problem, solver, stages, budget(problem, iterations), rng, callback,
-                                           fine=near, coarse=coarse)
+                                           fine=near)
         solved = used.decode(best[None])[0]
         return (stage_results, ids, solved, float(used.cost(best[None], 1.0, STAGE_3D)[0]),
                 find_collisions(used, solved), used.supports(best))
@@ -348,44 +238,8 @@ def _solve_groups(compiled: CompiledConstraints, groups: list[list[int]], solver
         state[:, columns] = np.where(compiled.present[:, columns, None], solved, 0.0)
 
     placed: list[int] = []
-    # a generator of its own for each coarse stage found ahead, wherever it runs; the rest draw on ``rng`` in turn,
-    # so that the first group is solved as it would be alone
-    streams = _streams(rng, len(groups)) if stages == 2 else []
-    coming: _Beside | None = None  # the next group's coarse stage, found beside this one's fine stage
-
-    def ahead(g: int, problem: Problem, coarse: StageResult) -> _Beside:
-        """Group ``g + 1``'s coarse stage among the groups before it as they will be, but for group ``g``, which
-        stands where its coarse stage put it: found while group ``g``'s fine stage runs (in a second process where
-        there is a second core), and kept where its best chain costs no more among ``g``'s final poses
-        (:func:`_keep_ahead`). It draws on copies only (the state, its own generator), so where it runs does not
-        change what it finds."""
-        guess = state.copy()
-        ids = sorted(set(placed) | set(groups[g]))
-        columns = np.asarray(ids, dtype=np.intp)
-        guess[:, columns] = np.where(compiled.present[:, columns, None], problem.decode(coarse.x[None])[0], 0.0)
-        following, before, generator = groups[g + 1], placed + groups[g], streams[g + 1]
-
-        def find(shown):
-            problem = build(following, before, guess)
-            found = _coarse(problem, solver, budget(problem, iterations), generator, shown)
-            return found, float(problem.cost(found.population, 1.0, STAGE_2D).min())
-        return _Beside(find, None if callback is None else _shown(callback), beside)
-
-    for g, members in enumerate(groups):
-        if stages == 1:
-            stage_results, ids, solved, fun, collisions, rests = solve(members, placed)
-        else:
-            problem = build(members, placed, state)
-            coarse = None
-            if coming is not None:
-                found, guessed = coming.result()
-                coarse = _keep_ahead(problem, found, guessed)
-            if coarse is None:
-                coarse = _coarse(problem, solver, budget(problem, iterations), rng, callback)
-                if coming is not None:  # found ahead, it cost more among the real poses: found again here
-                    coarse.extra["ahead"] = False
-            coming = ahead(g, problem, coarse) if g + 1 < len(groups) else None
-            stage_results, ids, solved, fun, collisions, rests = solve(members, placed, problem, coarse)
+    for members in groups:
+        stage_results, ids, solved, fun, collisions, rests = solve(members, placed)
         results += stage_results
         write(ids, solved)
         kept.append((fun, collisions, rests))

@@ -14,14 +14,11 @@ from snippet.io import read_snippet
 from snippet.model import KeyframeDescription
 from snippet.resources import reference_problems, shipped_spec
 from snippet.state import pose_row
-from solver.backends import StageResult
 from solver.decompose import independent_groups
 from solver.pipeline import (
     DECOMPOSE_FROM,
     DEFAULT_ITERATIONS,
     ITERATIONS_PER_VARIABLE,
-    _Beside,
-    _keep_ahead,
     budget,
     find_collisions,
     instantiate,
@@ -81,56 +78,6 @@ def test_the_first_group_is_solved_as_it_would_be_alone(dinner):
     # and the verdict is the whole snippet's
     assert decomposed.total == len(dinner.constraints)
     assert len(decomposed.stages) == 4  # two stages per group
-
-
-@pytest.mark.parametrize("seed", [0, 4])
-def test_a_coarse_stage_found_ahead_in_a_second_process_is_the_one_found_here(dinner, seed):
-    # the second table's coarse stage is found beside the first table's fine stage: in a forked process or here, the
-    # same stage, kept or found again alike, and the same poses
-    beside = instantiate(dinner, seed=seed, iterations=300, decompose=True, parallel=True)
-    here = instantiate(dinner, seed=seed, iterations=300, decompose=True, parallel=False)
-    assert beside.snippet.poses == here.snippet.poses
-    marks = [s.extra.get("ahead") for s in beside.stages if s.stage == STAGE_2D]
-    assert marks[0] is None and marks[1] in (True, False)  # the first group's is its own; the second's found ahead
-    assert marks == [s.extra.get("ahead") for s in here.stages if s.stage == STAGE_2D]
-    assert [s.nit for s in beside.stages] == [s.nit for s in here.stages]
-
-
-class _Costs:
-    """A problem whose coarse cost of each state is given."""
-
-    def __init__(self, costs):
-        self.costs = np.asarray(costs, dtype=float)
-
-    def cost(self, population, lam, stage):
-        assert lam == 1.0 and stage == STAGE_2D and len(population) == len(self.costs)
-        return self.costs
-
-
-def test_a_coarse_stage_found_ahead_is_kept_only_where_the_real_neighbours_cost_no_more():
-    def found():
-        return StageResult(np.zeros(2), 0.0, 10, 10, np.zeros(10), "budget", population=np.zeros((3, 2)))
-    # its best chain cost 0.2 among the guessed poses
-    assert _keep_ahead(_Costs([0.5, 0.2, 0.9]), found(), 0.2).extra["ahead"] is True  # the same: kept
-    assert _keep_ahead(_Costs([0.5, 0.1, 0.9]), found(), 0.2) is not None  # less (its neighbour moved away): kept
-    assert _keep_ahead(_Costs([0.5, 0.3, 0.9]), found(), 0.2) is None  # more: found again
-
-
-def test_work_beside_is_done_here_where_its_process_dies_and_fails_here_as_it_would_there():
-    import os
-
-    def dies_there(callback):
-        if callback is None:  # in the forked process
-            os._exit(3)
-        return 42
-    assert _Beside(dies_there, lambda progress: None, True).result() == 42
-    assert _Beside(lambda callback: 7, None, True).result() == 7
-    assert _Beside(lambda callback: 7, None, False).result() == 7
-
-    def fails(callback):
-        raise ValueError("no room")
-    with pytest.raises(ValueError, match="no room"):
-        _Beside(fails, None, True).result()
 
 
 def test_later_groups_keep_clear_of_the_groups_pinned_before_them(dinner):

@@ -98,8 +98,8 @@ def band_pairs(problem, a, b, frame=0):
         for n, (k, i, j) in enumerate(zip(part.frames, part.a, part.b, strict=True)):
             if k != frame or {int(i), int(j)} != {ia, ib}:
                 continue
-            first = (float(part.lo_a[n]), float(part.hi_a[n]))
-            second = (float(part.lo_b[n]), float(part.hi_b[n]))
+            first = (float(part.lo_a[n, 0]), float(part.hi_a[n, 0]))
+            second = (float(part.lo_b[n, 0]), float(part.hi_b[n, 0]))
             out.add((first, second) if int(i) == ia else (second, first))
     return out
 

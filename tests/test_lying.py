@@ -237,8 +237,8 @@ def test_the_lying_patient_has_no_turn_of_its_own_and_its_lying_body_collides(ba
     for part in problem.band_pairs.parts:
         for n, (k, a, b) in enumerate(zip(part.frames, part.a, part.b, strict=True)):
             if k == 0 and i in (a, b):
-                heights.add((float(part.lo_a[n]), float(part.hi_a[n])) if a == i else
-                            (float(part.lo_b[n]), float(part.hi_b[n])))
+                heights.add((float(part.lo_a[n, 0]), float(part.hi_a[n, 0])) if a == i else
+                            (float(part.lo_b[n, 0]), float(part.hi_b[n, 0])))
     assert heights == {(0.0, 0.25)}  # its lying body (from the mattress), not the standing legs and torso
     # not exempt from its bed: the lying body and the headboard (whose heights meet) are a collider pair
     bed = problem.index["bed"]

@@ -51,7 +51,6 @@ class _Part:
         self.kind, self.order, self.frames, self.a, self.b = kind, order, frames, a, b
         self.shape_a, self.shape_b, self.check, self.rests = shape_a, shape_b, check, rests
         self.width = width
-        self.width_column = None if width is None else np.asarray(width, dtype=float)[:, None]
         self.checked = bool(check.any())  # whether any pair's height ranges may miss each other
         self.resting = bool(np.isfinite(rests).any())  # whether a pair is exempt where one rests on the other
         # constants, read once per evaluation: the part computes with one row per pair and one column per state,
@@ -192,7 +191,7 @@ class _Part:
             if self.kind == "bb":
                 gap = np.where(pen < 0.0, _box_gap(dx, dy, ac, as_, hx_a, hy_a, bc, bs, of(self.hx_b), of(self.hy_b)),
                                0.0)
-            return passage_cost(gap, of(self.width_column))
+            return passage_cost(gap, of(self.width)[:, None])  # a pair's width: a column, as its gap
         np.maximum(pen, 0.0, out=pen)
         if self.checked or self.resting:
             z = column(Z)

@@ -113,6 +113,15 @@ def _start_worker(niceness: int | None) -> None:
     torch = sys.modules.get("torch")  # sampling is numpy's (generator.inference): torch only where already loaded
     if torch is not None:
         torch.set_num_threads(1)
+    _one_process()
+
+
+def _one_process() -> None:
+    """A worker solves in its own process only (no second one beside a solve's annealing, solver.beside.BESIDE):
+    the pool already has a worker on every core."""
+    import solver.beside
+
+    solver.beside.BESIDE = False
 
 
 def _ray_make_one(job: Job, seed: int) -> dict:
@@ -121,6 +130,7 @@ def _ray_make_one(job: Job, seed: int) -> dict:
     torch = sys.modules.get("torch")  # as _start_worker
     if torch is not None:
         torch.set_num_threads(1)
+    _one_process()
     # which of the cluster's nodes made it (the manifest's ``node``): on a cluster, where a seed ran
     return make_one(job, seed) | {"node": ray.get_runtime_context().get_node_id()}
 

@@ -2,11 +2,14 @@
 
 Dinner services (``benchmarks/dinner_service.py``: ten instances a table, three seated customers and a waiter
 each) of 1 to 10 tables (10 to 100 instances) at 10 keyframes, and of 5 to 40 keyframes at 4 tables, plus the
-issue's target, 10 tables over 40 keyframes. Each run is a fresh process (one core: numpy's threads pinned to 1)
-that compiles the snippet and instantiates it at the default budget (:func:`solver.pipeline.budget`) with seed
-0, then animates it and has ``snippet check`` (``app.check.check_snippet``) judge it as
-``benchmarks/bench_plausibility.py`` does. Measured per run: the CPU seconds of compiling and of instantiating,
-the wall seconds of instantiating and the load average after it, the process's peak resident memory,
+issue's target, 10 tables over 40 keyframes. Each run is a fresh process (numpy's threads pinned to 1; where the
+machine has a second core, the budget rule's tries of a large stage are worked out in forked processes beside the
+annealing, ``solver.beside``) that compiles the snippet and instantiates it at the default budget
+(:func:`solver.pipeline.budget`) with seed 0, then animates it and has ``snippet check``
+(``app.check.check_snippet``) judge it as ``benchmarks/bench_plausibility.py`` does. Measured per run: the CPU
+seconds of compiling and of instantiating (this process's and the tries' processes', which are also kept apart as
+``beside_cpu_s``), the wall seconds of instantiating and the load average after it, the process's peak resident
+memory and the largest of the tries' processes' (``beside_peak_mb``: forks, sharing the first's pages),
 constraints met, collisions, the check's verdict and the iterations spent.
 With ``--seeds N`` every size of the two sweeps runs with solver seeds 0 to N-1 (the target with seed 0): one seed's
 time depends on whether its groups meet early (the budget rule) or spend their whole budget, so the table, the
@@ -59,13 +62,19 @@ def one(tables: int, keyframes: int, check: bool, options: dict | None = None, s
         check_descriptions(spec, snippet.keyframes)
         compiled_at = time.process_time()
         wall = time.perf_counter()
+        beside = resource.getrusage(resource.RUSAGE_CHILDREN)
         result = instantiate(compiled, seed=seed, label=snippet.label, options=options)
         solved_at = time.process_time()
         wall = time.perf_counter() - wall
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # kilobytes on Linux
+        # the second processes the budget rule's tries are worked out in (solver.beside), each joined by now
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        beside_cpu = (after.ru_utime + after.ru_stime) - (beside.ru_utime + beside.ru_stime)
         out = {"tables": tables, "keyframes": keyframes, "seed": seed, "instances": len(compiled.instances),
                "constraints": result.total, "compile_cpu_s": round(compiled_at - started, 2),
-               "solve_cpu_s": round(solved_at - compiled_at, 2), "solve_wall_s": round(wall, 2),
+               "solve_cpu_s": round(solved_at - compiled_at + beside_cpu, 2), "solve_wall_s": round(wall, 2),
+               "beside_cpu_s": round(beside_cpu, 2),
+               "beside_peak_mb": round(after.ru_maxrss * 1024 / 2 ** 20, 1) if beside_cpu > 0 else 0.0,
                "load_average": round(os.getloadavg()[0], 2), "peak_mb": round(peak / 2 ** 20, 1),
                "met": round(result.satisfied / result.total, 4), "collisions": len(result.collisions),
                "iterations": result.nit, "solves": len(result.stages) // result.n_stages,
@@ -149,7 +158,8 @@ def medians(runs: list[dict]) -> list[dict]:
     sizes = []
     for rows in out.values():
         record = {k: v for k, v in rows[0].items() if k != "seed"}
-        for key in ("solve_cpu_s", "solve_wall_s", "peak_mb", "compile_cpu_s", "iterations", "animate_s", "check_s"):
+        for key in ("solve_cpu_s", "solve_wall_s", "peak_mb", "beside_cpu_s", "beside_peak_mb", "compile_cpu_s",
+                    "iterations", "animate_s", "check_s"):
             if all(key in r for r in rows):
                 record[key] = statistics.median(r[key] for r in rows)
         record["met"] = min(r["met"] for r in rows)

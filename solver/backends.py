@@ -15,15 +15,21 @@ import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
 from snippet.state import YAW as YAW_COL
 from snippet.state import X as X_COL
 from snippet.state import Y as Y_COL
+from solver.beside import Beside, second_core
 from solver.errors import SolverError
 from solver.metropolis import Metropolis
 from solver.problem import STAGE_2D, Problem
+
+# the least variables of a stage whose budget rule's tries are worked out beside it (solver.beside), where a second
+# core is free: below it a try costs less than starting a process does
+BESIDE_FROM = 40
 
 
 @dataclass
@@ -447,6 +453,12 @@ class SimulatedAnnealing(Backend):
     terms unmet; the three groups that never met left three at their first try and went on trying up to seven
     times; the 4 x 10 service's first tries left four and seven.) Where the stop comes within the cap the
     result is the same as without it.
+
+    The tries beside the annealing (:class:`_Tries`): where the machine has a second core and the stage at least
+    :data:`BESIDE_FROM` variables, each try is worked out in a forked process while the annealing goes on, and
+    a try that meets every term ends the stage as it was when that try was due (its iterations, chains, evaluations
+    and generator): the same result, without the failed tries' time (the 10-table, 40-keyframe service's ten
+    failed tries, about 6 of its 60-70 s, go to the second core).
     """
 
     name = "anneal"
@@ -517,7 +529,11 @@ class SimulatedAnnealing(Backend):
         polish_every, polished = int(o["polish_every"]), 0
         finish_at, finish_unmet, finished = int(o["finish_every"]), len(tolerance) + 1, False
         finish_at_least = finish_at
-        tried = 0  # the budget rule's failed tries so far
+        # the tries, in the order they are due: worked out beside the annealing where a second core is free
+        rule = _Tries(problem, stage, tolerance, int(o["finish_tries"]), int(o["finish_left"]),
+                       bool(finish_at) and stage != STAGE_2D and len(problem.variables) >= BESIDE_FROM
+                       and second_core())
+        met = None  # the try that met every term
         history = np.empty(iterations)
         stop = "budget"
         metropolis = Metropolis(t_start)  # Eq. 8-9 at the current temperature
@@ -608,22 +624,23 @@ class SimulatedAnnealing(Backend):
                         if not (terms > tolerance).any():
                             stop = "converged"
                             break
-            if finish_at and stage != STAGE_2D and best_x is not None and nit >= finish_at and nit < iterations:
+            if (finish_at and stage != STAGE_2D and best_x is not None and nit >= finish_at and nit < iterations
+                    and not rule.capped):
                 unmet = int((best_t > tolerance).sum())
                 if unmet < finish_unmet:  # fewer unmet terms than at the last try: polish it all (budget rule)
                     finish_unmet = unmet
                     finish_at = max(nit + finish_at_least, int(o["finish_growth"] * nit))
-                    x = problem.finish(best_x)
-                    terms = problem.term_costs(problem.decode(x[None]), 1.0, stage, weighted=False)[0]
-                    nfev += 2 * problem.polish_evaluations() + 1
-                    left = int((terms > tolerance).sum())
-                    if not left:
-                        best_x, best_t, finished = x, terms, True
-                        stop = "met"
-                        break
-                    tried += 1
-                    if tried >= int(o["finish_tries"]) or left > int(o["finish_left"]):
-                        finish_at = 0  # the cap: no more tries in this stage (a failed one changed nothing)
+                    rule.due(best_x, nit, X, nfev, rng)
+            if rule.waiting and (met := rule.settle()) is not None:
+                break
+        if met is None and rule.waiting:  # tries still under way or due when the loop ended, settled in order
+            met = rule.settle(wait=True)
+        rule.close()
+        nfev += rule.evaluations
+        if met is not None:  # a try met every term: the stage ends as it was when that try was due
+            best_x, best_t, finished, stop = met.x, met.terms, True, "met"
+            nit, X, nfev = met.nit, met.chains, met.nfev + rule.evaluations
+            rng.bit_generator.state = met.generator
         if best_x is not None:  # the incremental sums drift by rounding: report the exact cost
             best_c = float(problem.cost(best_x[None], 1.0 if lams[-1] == 1.0 else lams[-1], stage)[0])
         if best_x is None or lams[-1] != 1.0:  # stopped before the final phase, or a relaxed run: judge at λ = 1
@@ -632,7 +649,91 @@ class SimulatedAnnealing(Backend):
             j = int(np.argmin(C1))
             best_x, best_c = X[j].copy(), float(C1[j])
         return StageResult(best_x, best_c, nit, nfev, history[:nit], stop, X.copy(), self.name, stage,
-                           {"chains": chains, "phases": phases, "lambdas": lams, "finished": finished}).finish(problem)
+                           {"chains": chains, "phases": phases, "lambdas": lams, "finished": finished,
+                            "tries": rule.settled}).finish(problem)
+
+
+@dataclass
+class _Try:
+    """One try of the budget rule: the best state when it was due, and the stage as it was then (its iterations,
+    its chains' states, its evaluations but the tries', its generator's state); once settled, the polished state
+    and its terms."""
+
+    start: np.ndarray
+    nit: int
+    chains: np.ndarray
+    nfev: int
+    generator: dict
+    x: np.ndarray | None = None
+    terms: np.ndarray | None = None
+
+
+class _Tries:
+    """The budget rule's tries of one annealing stage, settled in the order they were due.
+
+    A failed try changes nothing of the search, so where each try is due does not depend on how the ones before it
+    came out: only whether there are any more does (the first that meets every term ends the stage where it was due;
+    the cap ends the tries). So with ``beside``, each try is worked out in a second process (:mod:`solver.beside`),
+    one at a time, while the annealing goes on; a try due while another is under way waits its turn, from the best
+    state it was due with. Tries due after the cap are dropped, and the stage that one met ends as it was when that
+    try was due: the result is the same as working every try out at once where it is due (without ``beside``)."""
+
+    def __init__(self, problem: Problem, stage: str, tolerance: np.ndarray, most: int, left_most: int, beside: bool):
+        self.problem, self.stage, self.tolerance = problem, stage, tolerance
+        self.most, self.left_most, self.beside = most, left_most, beside
+        self.queue: list[_Try] = []  # due, not begun
+        self.running: tuple[Beside, _Try] | None = None
+        self.tried = 0  # failed tries settled
+        self.settled = 0  # tries settled, failed or not
+        self.capped = False
+        self.evaluations = 0  # the states the settled tries evaluated
+        self._per_try = None
+
+    @property
+    def waiting(self) -> bool:
+        return self.running is not None or bool(self.queue)
+
+    def due(self, best_x: np.ndarray, nit: int, chains: np.ndarray, nfev: int, rng: np.random.Generator) -> None:
+        self.queue.append(_Try(best_x.copy(), nit, chains.copy(), nfev, rng.bit_generator.state))
+
+    def settle(self, wait: bool = False) -> _Try | None:
+        """Settle, in order, the tries that are done (with ``wait``, all of them) and begin the next: the first
+        that met every term, or None."""
+        while True:
+            if self.running is None:
+                if not self.queue or self.capped:
+                    self.queue.clear()
+                    return None
+                due = self.queue.pop(0)
+                self.running = (Beside(partial(_finished, self.problem, due.start, self.stage), self.beside), due)
+            job, due = self.running
+            if self.beside and not wait and not job.ready():
+                return None
+            due.x, due.terms = job.result()
+            self.running = None
+            self.settled += 1
+            if self._per_try is None:
+                self._per_try = 2 * self.problem.polish_evaluations() + 1
+            self.evaluations += self._per_try
+            left = int((due.terms > self.tolerance).sum())
+            if not left:
+                self.queue.clear()
+                return due
+            self.tried += 1
+            if self.tried >= self.most or left > self.left_most:
+                self.capped = True  # the cap: no more tries in this stage (a failed one changed nothing)
+
+    def close(self) -> None:
+        if self.running is not None:
+            self.running[0].close()
+            self.running = None
+        self.queue.clear()
+
+
+def _finished(problem: Problem, x: np.ndarray, stage: str) -> tuple[np.ndarray, np.ndarray]:
+    """A try of the budget rule: ``x`` with the pipeline's whole polish, and the polished state's terms."""
+    x = problem.finish(x)
+    return x, problem.term_costs(problem.decode(x[None]), 1.0, stage, weighted=False)[0]
 
 
 class _Objective:

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from functools import cached_property
 
 import numpy as np
 
@@ -189,11 +188,11 @@ class _BatchPoses(geo.Poses):
     def column(self, k: int) -> np.ndarray:
         return self.batch.column(k, self.side.rows)
 
-    @cached_property
+    @geo.lazy
     def cos_sin(self):
         return self.batch.cos_sin(self.side.rows, self.side.unique_rows, False)
 
-    @cached_property
+    @geo.lazy
     def head_cos_sin(self):
         return self.batch.cos_sin(self.side.rows, self.side.unique_rows, True)
 
@@ -216,11 +215,11 @@ class _GatheredPoses(geo.Poses):
         yaw = angle(lambda k: self.flat.take(side.unique_columns[k], axis=1))
         return np.cos(yaw).take(side.inverse, axis=1), np.sin(yaw).take(side.inverse, axis=1)
 
-    @cached_property
+    @geo.lazy
     def cos_sin(self):
         return self._trig(lambda column: column(YAW))
 
-    @cached_property
+    @geo.lazy
     def head_cos_sin(self):
         return self._trig(lambda column: column(YAW) + column(HEAD))
 

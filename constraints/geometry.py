@@ -21,7 +21,6 @@ forms, and is imported here. Those forms reach a shape only through :meth:`Local
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 
@@ -36,6 +35,24 @@ TIE = 1e-12
 # A point is beyond a segment's outer side when its offset from the nearest point makes more than this
 # cosine with the outward normal: on the side's own line (a tie inside a corner) rounding decides nothing.
 SIDE = 1e-9
+
+
+class lazy:  # noqa: N801 - a decorator, named as functools.cached_property is
+    """A property computed on first use and kept in the instance's ``__dict__``: :func:`functools.cached_property`
+    without the lock Python 3.11 takes at each first use (a pose batch's columns and turns are first read about
+    700,000 times in a large solve, each on a new batch: the lock cost about 2% of it)."""
+
+    def __init__(self, function):
+        self.function, self.__doc__ = function, function.__doc__
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def __get__(self, instance, owner=None):
+        if instance is None:
+            return self
+        value = instance.__dict__[self.name] = self.function(instance)
+        return value
 
 
 @dataclass(frozen=True)
@@ -97,7 +114,7 @@ class LocalShape:
         normals[flip] *= -1
         return cls(False, height, a, b, normals)
 
-    @cached_property
+    @lazy
     def segments(self) -> tuple[Segment, ...]:
         """The segments as plain floats, for the per-segment loops of the ``*_xy`` functions."""
         if self.a is None:
@@ -108,11 +125,11 @@ class LocalShape:
             out.append(Segment(ax, ay, bx, by, ex, ey, 1.0 / max(ex * ex + ey * ey, EPS), nx, ny))
         return tuple(out)
 
-    @cached_property
+    @lazy
     def centre_xy(self) -> tuple[float, float]:
         return float(self.centre[0]), float(self.centre[1])
 
-    @cached_property
+    @lazy
     def rectangle(self) -> tuple[float, float, float, float] | None:
         """(centre x, centre y, half x, half y) when the shape is a closed rectangle along its local axes
         (every box footprint and top), else None: the shortcut of :func:`overhang_xy`."""
@@ -124,7 +141,7 @@ class LocalShape:
         return float((lo[0] + hi[0]) / 2), float((lo[1] + hi[1]) / 2), float((hi[0] - lo[0]) / 2), \
             float((hi[1] - lo[1]) / 2)
 
-    @cached_property
+    @lazy
     def reflex(self) -> tuple[tuple[float, float], ...]:
         """The corners of a closed polygon that turn inwards (an L's inner corner), in the local frame: where
         a shape with every vertex inside may still reach out between two of them (see :func:`overhang_xy`)."""
@@ -150,32 +167,32 @@ class Poses:
     def column(self, k: int) -> np.ndarray:
         raise NotImplementedError
 
-    @cached_property
+    @lazy
     def x(self) -> np.ndarray:
         return self.column(X)
 
-    @cached_property
+    @lazy
     def y(self) -> np.ndarray:
         return self.column(Y)
 
-    @cached_property
+    @lazy
     def z(self) -> np.ndarray:
         return self.column(Z)
 
-    @cached_property
+    @lazy
     def yaw(self) -> np.ndarray:
         return self.column(YAW)
 
-    @cached_property
+    @lazy
     def head(self) -> np.ndarray:
         return self.column(HEAD)
 
-    @cached_property
+    @lazy
     def cos_sin(self) -> tuple[np.ndarray, np.ndarray]:
         """Cosine and sine of the body (or object) yaw."""
         return np.cos(self.yaw), np.sin(self.yaw)
 
-    @cached_property
+    @lazy
     def head_cos_sin(self) -> tuple[np.ndarray, np.ndarray]:
         """Cosine and sine of the head's world yaw (body yaw plus head yaw)."""
         yaw = self.yaw + self.head
@@ -189,7 +206,7 @@ class StillPoses(Poses):
     def column(self, k: int) -> np.ndarray:
         return np.zeros(())
 
-    @cached_property
+    @lazy
     def cos_sin(self) -> tuple[np.ndarray, np.ndarray]:
         return np.ones(()), np.zeros(())
 
@@ -223,12 +240,12 @@ class PosedShape:
     def closed(self) -> bool:
         return self.local.closed
 
-    @cached_property
+    @lazy
     def z(self) -> np.ndarray:
         """The height of the shape in the world: ``(B, M)``."""
         return self.poses.z + self.local.height if self.local.height else self.poses.z
 
-    @cached_property
+    @lazy
     def centre_xy(self) -> tuple[np.ndarray, np.ndarray]:
         """A circle's centre in the world, one array per coordinate."""
         ox, oy = self.local.centre_xy
@@ -268,19 +285,19 @@ class PosedShape:
             y += self.poses.y[..., None]
         return np.stack([x, y], axis=-1)
 
-    @cached_property
+    @lazy
     def a(self) -> np.ndarray | None:
         return None if self.local.a is None else self._place(self.local.a, True)
 
-    @cached_property
+    @lazy
     def b(self) -> np.ndarray | None:
         return None if self.local.b is None else self._place(self.local.b, True)
 
-    @cached_property
+    @lazy
     def normals(self) -> np.ndarray | None:
         return None if self.local.normals is None else self._place(self.local.normals, False)
 
-    @cached_property
+    @lazy
     def centre(self) -> np.ndarray | None:
         if self.local.centre is None:
             return None

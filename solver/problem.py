@@ -1228,7 +1228,8 @@ class Problem:
             N = self.n_instances
             groups = [_Readers(N, group.frames, group.u_index, group.v_index, u_reads, v_reads, group.v_frames)
                       for group, (u_reads, v_reads) in zip(self.groups, self._group_reads, strict=True)]
-            readers = self._reader_index = (groups, _Readers(N, *self._floor_reads), _Readers(N, *self._band_reads))
+            readers = self._reader_index = (_Readers.joined(groups), _Readers(N, *self._floor_reads),
+                                            _Readers(N, *self._band_reads))
         return readers
 
     def touched_terms(self, vi: int, kind: str = "all"):
@@ -1243,12 +1244,12 @@ class Problem:
         flat = changed.reshape(-1)
         rows = np.flatnonzero(flat)
         masks = flat[rows]
-        groups, floor, bands = self._readers()
-        kept = []
-        for gi, readers in enumerate(groups):
-            at = readers.touched(rows, masks)
-            if len(at):
-                kept.append((gi, at))
+        (groups, starts), floor, bands = self._readers()
+        # every group's terms at once, numbered group after group: split back into each group's own indices
+        found = groups.touched(rows, masks)
+        owner = np.searchsorted(starts, found, side="right") - 1
+        bounds = [0, *(np.flatnonzero(np.diff(owner)) + 1).tolist(), len(found)] if len(found) else [0]
+        kept = [(int(owner[a]), found[a:b] - starts[owner[a]]) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
         cache[(vi, kind)] = kept, floor.touched(rows, masks), bands.touched(rows, masks)
         return cache[(vi, kind)]
 
@@ -1625,6 +1626,21 @@ class _Readers:
         order = np.argsort(rows, kind="stable")
         self.rows, self.masks = rows[order], masks[order]
         self.terms = np.concatenate([np.arange(count), np.arange(count)])[order]
+
+    @classmethod
+    def joined(cls, families: list[_Readers]) -> tuple[_Readers, np.ndarray]:
+        """The families as one, each family's terms numbered after the ones before it, and where each family's
+        numbers start: one search finds what a change reaches in all of them."""
+        sizes = [int(f.terms.max(initial=-1)) + 1 for f in families]
+        starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
+        out = cls.__new__(cls)
+        rows = np.concatenate([f.rows for f in families] or [np.zeros(0, dtype=np.intp)])
+        order = np.argsort(rows, kind="stable")
+        out.rows = rows[order]
+        out.masks = np.concatenate([f.masks for f in families] or [np.zeros(0, dtype=np.int64)])[order]
+        out.terms = np.concatenate([f.terms + start for f, start in zip(families, starts, strict=False)]
+                                   or [np.zeros(0, dtype=np.intp)])[order]
+        return out, starts
 
     def touched(self, rows: np.ndarray, masks: np.ndarray) -> np.ndarray:
         """The ascending indices of the terms that read one of the flat pose rows ``rows`` (keyframe * N +

@@ -138,6 +138,11 @@ def test_sparse_structures_equal_the_dense_ones(name):
             mask = problem._touched(changed, *problem._band_reads)
             taken, chosen = problem.band_pairs.take(np.flatnonzero(mask)), problem.band_pairs.select(mask)
             assert [list(p.order) for p in taken.parts] == [list(p.order) for p in chosen.parts]
+            # each group's terms the move reaches, found for all groups in one search, as tested one by one
+            tested = [(gi, np.flatnonzero(problem._touched(changed, g.frames, g.u_index, g.v_index, u, v, g.v_frames)))
+                      for gi, (g, (u, v)) in enumerate(zip(problem.groups, problem._group_reads, strict=True))]
+            assert [(gi, list(at)) for gi, at in problem.touched_terms(vi, kind)[0]] == \
+                [(gi, list(at)) for gi, at in tested if len(at)]
 
 
 def test_a_fine_stage_around_a_coarse_result_drops_only_pairs_that_cannot_meet(dinner):

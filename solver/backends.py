@@ -22,14 +22,10 @@ import numpy as np
 from snippet.state import YAW as YAW_COL
 from snippet.state import X as X_COL
 from snippet.state import Y as Y_COL
-from solver.beside import Beside, second_core
+from solver.beside import BESIDE_FROM, Beside, second_core
 from solver.errors import SolverError
 from solver.metropolis import Metropolis
 from solver.problem import STAGE_2D, Problem
-
-# the least variables of a stage whose budget rule's tries are worked out beside it (solver.beside), where a second
-# core is free: below it a try costs less than starting a process does
-BESIDE_FROM = 40
 
 
 @dataclass

@@ -15,6 +15,9 @@ import os
 # whether work may be handed to a second process at all: a batch worker sets it False (the pool already has a
 # worker on every core, app.batch)
 BESIDE = True
+# the least variables of a stage whose budget rule's tries are worked out beside it (solver.backends._Tries), where a
+# second core is free: below it a try costs less than starting a process does
+BESIDE_FROM = 40
 
 
 def second_core() -> bool:

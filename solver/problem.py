@@ -1360,14 +1360,16 @@ class Problem:
 
     def incidence(self, stage: str) -> Incidence:
         """``(T, V)``, sparse (:class:`Incidence`): 1 where a move of variable v can change term t of
-        :meth:`term_costs` (cached). A term is changed by the few variables that place the rows it reads, so a
-        dense matrix of a large snippet would be nearly all zeros: terms times variables, 8 bytes each."""
+        :meth:`term_costs` (cached), for the variables the stage moves (:meth:`movable`; the others' columns are
+        empty: a later group's problem holds a variable for each of the many instances pinned round it, which no
+        move changes). A term is changed by the few variables that place the rows it reads, so a dense matrix of a
+        large snippet would be nearly all zeros: terms times variables, 8 bytes each."""
         cache = self.__dict__.setdefault("_incidence", {})
         if stage in cache:
             return cache[stage]
         offsets, pair_place, weights, _ = self.term_layout(stage)
         rows, columns = [], []
-        for vi in range(len(self.variables)):
+        for vi in self.movable(stage):
             kept, floor, bands = self.touched_terms(vi, "all")
             places = [offsets[gi] + at for gi, at in kept if gi in offsets]
             places.append(pair_place[floor if stage == STAGE_2D else bands])

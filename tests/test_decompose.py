@@ -122,7 +122,7 @@ def test_sparse_structures_equal_the_dense_ones(name):
     for stage in (STAGE_2D, STAGE_3D):
         offsets, pair_place, _, _ = problem.term_layout(stage)
         dense = np.zeros(problem.incidence(stage).shape)
-        for vi in range(len(problem.variables)):
+        for vi in problem.movable(stage):  # the others' columns are empty
             changed = problem.changed(vi, "all")
             for gi, (group, (u_reads, v_reads)) in enumerate(zip(problem.groups, problem._group_reads, strict=True)):
                 if gi in offsets:

@@ -28,14 +28,17 @@ where the straight way between the two ends keeps clear of every inflated obstac
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
 from constraints.compiler import CompiledConstraints
 from snippet.state import YAW, X, Y, Z
+from solver.beside import Beside, second_core
 from solver.colliders import CIRCLE, band_rows
 
 RESOLUTION = 0.02  # metres per grid cell
+SPLIT_FROM = 8  # transitions from which a second process judges half of them, where a second core is free
 STILL = 1e-3  # metres: a character that moves less than this over a transition stands still
 MOVES = 0.01  # metres: a walker's position changes by more than this
 TOLERANCE = 0.01  # metres: how much deeper than at its ends a walk may go (the check's tolerance)
@@ -171,16 +174,30 @@ def _point_distance(shape, pose, px: float, py: float) -> float:
 
 def unreachable(compiled: CompiledConstraints, state: np.ndarray, resolution: float = RESOLUTION) -> list[Blocked]:
     """The walks of ``state`` ``(F, N, 5)`` (a solved snippet) that no way keeps clear of what stays put (see the
-    module's docstring), in keyframe and instance order."""
+    module's docstring), in keyframe and instance order. Each transition is judged on its own: where a second core
+    is free and there are at least :data:`SPLIT_FROM` transitions, a forked process judges the later half of them
+    while this one judges the earlier (:mod:`solver.beside`), with the same verdicts."""
+    F = state.shape[0]
+    if F - 1 >= SPLIT_FROM and second_core():
+        half = F // 2
+        later = Beside(partial(_unreachable, compiled, state, resolution, half, F - 1), True)
+        return _unreachable(compiled, state, resolution, 0, half) + later.result()
+    return _unreachable(compiled, state, resolution, 0, F - 1)
+
+
+def _unreachable(compiled: CompiledConstraints, state: np.ndarray, resolution: float, first: int,
+                 last: int) -> list[Blocked]:
+    """:func:`unreachable` of the transitions from keyframe ``first`` to ``last`` (the walks from keyframe k to k + 1
+    for k in ``range(first, last)``)."""
     F, N = state.shape[:2]
-    if F < 2:
+    if F < 2 or first >= last:
         return []
     cats = compiled.categories
     attached = {(a.frame, compiled.instances.index(a.child)) for a in compiled.attachments} if compiled.attachments \
         else set()
     grid: _Grid | None = None
     out: list[Blocked] = []
-    for k in range(F - 1):
+    for k in range(first, last):
         both = compiled.present[k] & compiled.present[k + 1]
         moved = np.hypot(*(state[k + 1, :, :2] - state[k, :, :2]).T)
         walkers = [i for i in range(N) if both[i] and cats[i].is_character and (k, i) not in attached

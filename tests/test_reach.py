@@ -108,3 +108,35 @@ def test_connected_says_what_a_labelling_says():
     one = np.ones((5, 5), dtype=bool)
     one[2, :] = False  # a wall across the rows: no way from one side to the other
     assert not connected(one, (0, 0), (4, 4)) and connected(one, (0, 0), (1, 4))
+
+
+def test_the_later_transitions_judged_in_a_second_process_get_the_same_verdicts(monkeypatch):
+    """Each transition is judged on its own, so a second process judging the later half of them (where a second
+    core is free) finds the very walks one process finds, in the same order: 12 keyframes of a waiter walking to
+    random spots among the pocket's tables, some into it."""
+    from solver import reach
+
+    names = ["north", "south", "west"]
+    nodes = [(name, "table") for name in names] + [("waiter", "waiter")]
+    frames = [KeyframeDescription.build(nodes, [("waiter", "waiter", "standing")]) for _ in range(12)]
+    compiled = compile_constraints(RESTAURANT, frames)
+    state = np.zeros((12, len(compiled.instances), 5))
+    for name in names:
+        state[:, compiled.instances.index(name), [X, Y]] = TABLES[name]
+    w = compiled.instances.index("waiter")
+    rng = np.random.default_rng(3)
+    state[:, w, [X, Y]] = rng.uniform([-3.6, -2.6], [3.8, 2.6], size=(12, 2))
+    state[[2, 7, 10], w, X], state[[2, 7, 10], w, Y] = 3.6, 0.0  # into the pocket and out again
+    monkeypatch.setattr(reach, "second_core", lambda: False)
+    alone = unreachable(compiled, state)
+    assert len(alone) >= 4  # the walks into the pocket and out of it
+    begun = []
+
+    class Recorded(reach.Beside):
+        def __init__(self, work, parallel):
+            super().__init__(work, parallel)
+            begun.append(self.process is not None)
+    monkeypatch.setattr(reach, "second_core", lambda: True)
+    monkeypatch.setattr(reach, "Beside", Recorded)
+    assert unreachable(compiled, state) == alone
+    assert begun == [True]  # the later half was judged in a second process

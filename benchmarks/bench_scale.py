@@ -211,6 +211,10 @@ def fitted(sizes: list[dict]) -> dict:
                           "memory_vs_" + x: round(fit([r[x] for r in rows], [r["peak_mb"] for r in rows]), 2),
                           "time_vs_constraints": round(fit([r["constraints"] for r in rows],
                                                            [r["solve_cpu_s"] for r in rows]), 2),
+                          # the wall's too: where a second core takes some of the work (solver.beside), less
+                          **({"wall_vs_constraints": round(fit([r["constraints"] for r in rows],
+                                                               [r["solve_wall_s"] for r in rows]), 2)}
+                             if all("solve_wall_s" in r for r in rows) else {}),
                           "memory_vs_constraints": round(fit([r["constraints"] for r in rows],
                                                              [r["peak_mb"] for r in rows]), 2)}
     return fits

@@ -114,12 +114,18 @@ def plot(runs: list[dict], path: Path) -> None:
         label = (f"{name} ({INSTANCES_AT} keyframes)" if name == "instances"
                  else f"keyframes ({KEYFRAMES_TABLES} tables)")
         c = [r["constraints"] for r in rows]
-        axes[0].loglog(c, [r["solve_cpu_s"] for r in rows], "o-", label=label)
+        line, = axes[0].loglog(c, [r["solve_cpu_s"] for r in rows], "o-", label=label + ", CPU")
+        if all("solve_wall_s" in r for r in rows):  # the wall: less where a second core takes some of the work
+            axes[0].loglog(c, [r["solve_wall_s"] for r in rows], "o--", color=line.get_color(), fillstyle="none",
+                           label=label + ", wall")
         axes[1].loglog(c, [r["peak_mb"] for r in rows], "o-", label=label)
         axes[2].semilogx(c, [100 * r["met"] for r in rows], "o-", label=label)
     target = [r for r in runs if r["sweep"] == "target"]
     for r in target:
         axes[0].loglog([r["constraints"]], [r["solve_cpu_s"]], "k*", markersize=12, label="10 tables, 40 keyframes")
+        if "solve_wall_s" in r:
+            axes[0].loglog([r["constraints"]], [r["solve_wall_s"]], "k*", markersize=12, fillstyle="none",
+                           label="... its wall")
         axes[1].loglog([r["constraints"]], [r["peak_mb"]], "k*", markersize=12)
         axes[2].semilogx([r["constraints"]], [100 * r["met"]], "k*", markersize=12)
     c = sorted(r["constraints"] for r in runs)
@@ -129,7 +135,7 @@ def plot(runs: list[dict], path: Path) -> None:
         axes[1].loglog([c[0], c[-1]], [50.0 * c[0] / 1000, 50.0 * c[-1] / 1000], ":", color="grey",
                        label="50 MB per 1,000")
     axes[2].axhline(98, color="grey", linestyle=":", label="98%")
-    for ax, title in zip(axes, ("instantiation CPU seconds", "peak memory (MB)", "constraints met (%)"), strict=True):
+    for ax, title in zip(axes, ("instantiation seconds", "peak memory (MB)", "constraints met (%)"), strict=True):
         ax.set_title(title)
         ax.set_xlabel("constraints")
         ax.grid(True, which="both", alpha=0.3)

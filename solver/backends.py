@@ -22,7 +22,8 @@ import numpy as np
 from snippet.state import YAW as YAW_COL
 from snippet.state import X as X_COL
 from snippet.state import Y as Y_COL
-from solver.beside import BESIDE_FROM, Beside, second_core
+from solver import beside as _beside
+from solver.beside import Beside, second_core
 from solver.errors import SolverError
 from solver.metropolis import Metropolis
 from solver.problem import STAGE_2D, Problem
@@ -451,10 +452,11 @@ class SimulatedAnnealing(Backend):
     result is the same as without it.
 
     The tries beside the annealing (:class:`_Tries`): where the machine has a second core and the stage at least
-    :data:`BESIDE_FROM` variables, each try is worked out in a forked process while the annealing goes on, and
-    a try that meets every term ends the stage as it was when that try was due (its iterations, chains, evaluations
-    and generator): the same result, without the failed tries' time (the 10-table, 40-keyframe service's ten
-    failed tries, about 6 of its 60-70 s, go to the second core).
+    :data:`solver.beside.BESIDE_FROM` variables, each try is worked out in a forked process while the annealing goes
+    on, and a try that meets every term ends the stage as it was when that try was due (its iterations, chains,
+    evaluations and generator): the same result, without the failed tries' time (the 10-table, 40-keyframe
+    service's ten failed tries, about 6 of its 60-70 s, go to the second core). Only the callback sees more: the
+    annealing goes on, and reports its iterations, until the try that met is in.
     """
 
     name = "anneal"
@@ -527,7 +529,7 @@ class SimulatedAnnealing(Backend):
         finish_at_least = finish_at
         # the tries, in the order they are due: worked out beside the annealing where a second core is free
         rule = _Tries(problem, stage, tolerance, int(o["finish_tries"]), int(o["finish_left"]),
-                       bool(finish_at) and stage != STAGE_2D and len(problem.variables) >= BESIDE_FROM
+                       bool(finish_at) and stage != STAGE_2D and len(problem.variables) >= _beside.BESIDE_FROM
                        and second_core())
         met = None  # the try that met every term
         history = np.empty(iterations)
@@ -701,7 +703,9 @@ class _Tries:
                     self.queue.clear()
                     return None
                 due = self.queue.pop(0)
-                self.running = (Beside(partial(_finished, self.problem, due.start, self.stage), self.beside), due)
+                # a try begun while the stage waits for it is worked out here: a process would only be waited for
+                work = partial(_finished, self.problem, due.start, self.stage)
+                self.running = (Beside(work, self.beside and not wait), due)
             job, due = self.running
             if self.beside and not wait and not job.ready():
                 return None

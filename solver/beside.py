@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import sys
+import threading
 
 # whether work may be handed to a second process at all: a batch worker sets it False (the pool already has a
 # worker on every core, app.batch)
@@ -20,10 +22,17 @@ BESIDE = True
 BESIDE_FROM = 40
 
 
+# seconds a second process may take before its work is done here instead (it hung: the same result, later)
+PATIENCE = 300.0
+
+
 def second_core() -> bool:
-    """Whether work may go to a second process: where :data:`BESIDE`, this process may fork (it is not a daemon
-    process, fork exists here) and it may run on more than one core."""
-    if not BESIDE or multiprocessing.current_process().daemon or "fork" not in multiprocessing.get_all_start_methods():
+    """Whether work may go to a second process: where :data:`BESIDE`, on Linux (where a fork is safe after what
+    numpy loads; macOS lists fork but its frameworks are not), in a process with no other thread (a fork copies only
+    the forking thread: a lock another one held, as under ``snippet play``'s server, would stay held in the copy),
+    not a daemon process, and able to run on more than one core."""
+    if (not BESIDE or not sys.platform.startswith("linux") or threading.active_count() > 1
+            or multiprocessing.current_process().daemon or "fork" not in multiprocessing.get_all_start_methods()):
         return False
     try:
         cores = len(os.sched_getaffinity(0))
@@ -39,19 +48,25 @@ class Beside:
     def __init__(self, function, parallel: bool):
         self.function, self.process, self.receive = function, None, None
         if parallel:
+            send = None
             try:
                 context = multiprocessing.get_context("fork")
                 self.receive, send = context.Pipe(duplex=False)
                 self.process = context.Process(target=_work, args=(function, send), daemon=True)
                 self.process.start()
-                send.close()
             except (OSError, ValueError, AssertionError):  # no fork here, or no room for a process
                 self.process = None
+                if self.receive is not None:
+                    self.receive.close()
+            finally:
+                if send is not None:
+                    send.close()  # the child's end: once the child exits, recv here sees the end of the pipe
 
     def ready(self) -> bool:
-        """Whether asking for the result would not wait (worked out here: only when asked, so not ready)."""
+        """Whether asking for the result would not wait for another process: it is in, that process is gone, or none
+        was started (the work is then done here, when asked for)."""
         if self.process is None:
-            return False
+            return True
         try:
             return self.receive.poll()
         except (EOFError, OSError):
@@ -59,9 +74,9 @@ class Beside:
 
     def result(self):
         if self.process is not None:
-            try:
-                out = self.receive.recv()
-            except (EOFError, OSError):  # the process died (out of memory, killed): work it out here
+            try:  # a process that died (out of memory, killed) or hung: the work is done here
+                out = self.receive.recv() if self.receive.poll(PATIENCE) else None
+            except (EOFError, OSError):
                 out = None
             finally:
                 self.close()

@@ -3,13 +3,13 @@
 Dinner services (``benchmarks/dinner_service.py``: ten instances a table, three seated customers and a waiter
 each) of 1 to 10 tables (10 to 100 instances) at 10 keyframes, and of 5 to 40 keyframes at 4 tables, plus the
 issue's target, 10 tables over 40 keyframes. Each run is a fresh process (numpy's threads pinned to 1; where the
-machine has a second core, the budget rule's tries of a large stage are worked out in forked processes beside the
-annealing, ``solver.beside``) that compiles the snippet and instantiates it at the default budget
+machine has a second core, the budget rule's tries of a large stage and half of the walks' check are worked out in
+forked processes, ``solver.beside``) that compiles the snippet and instantiates it at the default budget
 (:func:`solver.pipeline.budget`) with seed 0, then animates it and has ``snippet check``
 (``app.check.check_snippet``) judge it as ``benchmarks/bench_plausibility.py`` does. Measured per run: the CPU
-seconds of compiling and of instantiating (this process's and the tries' processes', which are also kept apart as
+seconds of compiling and of instantiating (this process's and the second processes', which are also kept apart as
 ``beside_cpu_s``), the wall seconds of instantiating and the load average after it, the process's peak resident
-memory and the largest of the tries' processes' (``beside_peak_mb``: forks, sharing the first's pages),
+memory and the largest of the second processes' (``beside_peak_mb``: forks, sharing the first's pages),
 constraints met, collisions, the check's verdict and the iterations spent.
 With ``--seeds N`` every size of the two sweeps runs with solver seeds 0 to N-1 (the target with seed 0): one seed's
 time depends on whether its groups meet early (the budget rule) or spend their whole budget, so the table, the
@@ -67,7 +67,7 @@ def one(tables: int, keyframes: int, check: bool, options: dict | None = None, s
         solved_at = time.process_time()
         wall = time.perf_counter() - wall
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # kilobytes on Linux
-        # the second processes the budget rule's tries are worked out in (solver.beside), each joined by now
+        # the second processes (solver.beside: the budget rule's tries, half of the walks' check), each joined by now
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         beside_cpu = (after.ru_utime + after.ru_stime) - (beside.ru_utime + beside.ru_stime)
         out = {"tables": tables, "keyframes": keyframes, "seed": seed, "instances": len(compiled.instances),

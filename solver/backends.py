@@ -634,11 +634,11 @@ class SimulatedAnnealing(Backend):
         if met is None and rule.waiting:  # tries still under way or due when the loop ended, settled in order
             met = rule.settle(wait=True)
         rule.close()
-        nfev += rule.evaluations
         if met is not None:  # a try met every term: the stage ends as it was when that try was due
             best_x, best_t, finished, stop = met.x, met.terms, True, "met"
-            nit, X, nfev = met.nit, met.chains, met.nfev + rule.evaluations
+            nit, X, nfev = met.nit, met.chains, met.nfev
             rng.bit_generator.state = met.generator
+        nfev += rule.evaluations  # the settled tries' (to the one that met)
         if best_x is not None:  # the incremental sums drift by rounding: report the exact cost
             best_c = float(problem.cost(best_x[None], 1.0 if lams[-1] == 1.0 else lams[-1], stage)[0])
         if best_x is None or lams[-1] != 1.0:  # stopped before the final phase, or a relaxed run: judge at λ = 1

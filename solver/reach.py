@@ -189,9 +189,9 @@ def _unreachable(compiled: CompiledConstraints, state: np.ndarray, resolution: f
                  last: int) -> list[Blocked]:
     """:func:`unreachable` of the transitions from keyframe ``first`` to ``last`` (the walks from keyframe k to k + 1
     for k in ``range(first, last)``)."""
-    F, N = state.shape[:2]
-    if F < 2 or first >= last:
+    if first >= last:
         return []
+    N = state.shape[1]
     cats = compiled.categories
     attached = {(a.frame, compiled.instances.index(a.child)) for a in compiled.attachments} if compiled.attachments \
         else set()

@@ -16,16 +16,18 @@ RESTAURANT = load_spec(shipped_spec("restaurant"))  # an 8 m by 6 m room: x in [
 TABLES = {"north": (3.6, 0.9), "south": (3.6, -0.9), "west": (2.8, 0.0)}  # 0.8 m by 1.2 m tops, square to the room
 
 
-def walk(tables, start=(-2.0, 0.0), end=(3.6, 0.0)):
-    """The compiled snippet and a state: a waiter walking from ``start`` to ``end`` among ``tables``."""
+def walk(tables, start=(-2.0, 0.0), end=(3.6, 0.0), path=None):
+    """The compiled snippet and a state: a waiter walking from ``start`` to ``end`` among ``tables`` (or through
+    the places of ``path``, one keyframe each)."""
+    places = np.asarray([start, end] if path is None else path, dtype=float)
     nodes = [(name, "table") for name in tables] + [("waiter", "waiter")]
-    frames = [KeyframeDescription.build(nodes, [("waiter", "waiter", "standing")]) for _ in range(2)]
+    frames = [KeyframeDescription.build(nodes, [("waiter", "waiter", "standing")]) for _ in range(len(places))]
     compiled = compile_constraints(RESTAURANT, frames)
-    state = np.zeros((2, len(compiled.instances), 5))
+    state = np.zeros((len(places), len(compiled.instances), 5))
     for name in tables:
         state[:, compiled.instances.index(name), [X, Y]] = TABLES[name]
     w = compiled.instances.index("waiter")
-    state[0, w, [X, Y]], state[1, w, [X, Y]] = start, end
+    state[:, w, X], state[:, w, Y] = places[:, 0], places[:, 1]
     state[:, w, YAW] = 0.0
     return compiled, state, w
 
@@ -116,17 +118,9 @@ def test_the_later_transitions_judged_in_a_second_process_get_the_same_verdicts(
     random spots among the pocket's tables, some into it."""
     from solver import reach
 
-    names = ["north", "south", "west"]
-    nodes = [(name, "table") for name in names] + [("waiter", "waiter")]
-    frames = [KeyframeDescription.build(nodes, [("waiter", "waiter", "standing")]) for _ in range(12)]
-    compiled = compile_constraints(RESTAURANT, frames)
-    state = np.zeros((12, len(compiled.instances), 5))
-    for name in names:
-        state[:, compiled.instances.index(name), [X, Y]] = TABLES[name]
-    w = compiled.instances.index("waiter")
-    rng = np.random.default_rng(3)
-    state[:, w, [X, Y]] = rng.uniform([-3.6, -2.6], [3.8, 2.6], size=(12, 2))
-    state[[2, 7, 10], w, X], state[[2, 7, 10], w, Y] = 3.6, 0.0  # into the pocket and out again
+    path = np.random.default_rng(3).uniform([-3.6, -2.6], [3.8, 2.6], size=(12, 2))
+    path[[2, 7, 10]] = 3.6, 0.0  # into the pocket and out again
+    compiled, state, _ = walk(["north", "south", "west"], path=path)
     monkeypatch.setattr(reach, "second_core", lambda: False)
     alone = unreachable(compiled, state)
     assert len(alone) >= 4  # the walks into the pocket and out of it

@@ -374,8 +374,11 @@ def _make_forked(activity: str, seed: int, formats: tuple[str, ...], iterations:
 
     - Every refusal of a bad input is made here first, without torch (:func:`app.run.check_inputs`).
     - A forked process (:class:`_Generator`) loads the model and samples the keyframes (numpy), while this
-      one imports what animates, checks, exports and draws (scipy.ndimage, shapely, matplotlib), then reads the
-      venue's spec the generator's process found and forks the drawing process (:class:`_Drawer`) with all of it.
+      one imports what animates, checks and exports (scipy.ndimage, shapely), then reads the venue's spec the
+      generator's process found.
+    - The drawing process (:class:`_Drawer`) is forked at once too, but waits for the keyframes: then it imports
+      what it draws with (matplotlib, networkx, scipy.optimize) and reads the same spec, on the core the generator's
+      process leaves, while this one instantiates (imported here, matplotlib would be on every later stage's way).
     - Once the keyframes come: this process instantiates them while the drawer draws the descriptions' halves of
       the pictures; then it animates, checks, makes the page and the glTF file, paints the GIF and encodes half of
       the pictures' PNG files while the drawer draws the scenes' halves and encodes the grid's and the others'.
@@ -396,16 +399,13 @@ def _make_forked(activity: str, seed: int, formats: tuple[str, ...], iterations:
     generator = _Generator.start(activity, seed, max_keyframes, where)
     drawer = None
     try:
+        if "pictures" in formats:  # forked at once too: it imports what it draws with (matplotlib) itself
+            drawer = _Drawer.start(given, gif="gif" in formats)
         # what this process needs after the keyframes, imported while the generator's process loads and samples
         import app.animation  # noqa: F401
         import app.check  # noqa: F401
         from app.export import frames  # noqa: F401
 
-        if "pictures" in formats:  # the drawing process, forked from here, draws with them
-            import networkx  # noqa: F401 - what lays the pictures' graphs out, with scipy.optimize
-            import scipy.optimize  # noqa: F401
-
-            from app.export import pictures, render  # noqa: F401 - render: matplotlib, the GIF's background
         for name in ("html", "glb"):
             if name in formats:
                 importlib.import_module({"html": "app.export.viewer", "glb": "app.export.gltf"}[name])
@@ -414,10 +414,10 @@ def _make_forked(activity: str, seed: int, formats: tuple[str, ...], iterations:
         spec_ = given if given is not None else end_to_end.load_spec(spec_path)
         scene_ = scene_from_dict(scene_data, spec_, named["scene"]) if named["scene"] else None
         inputs = Inputs(model, Path(spec_path), spec_, scene_, three, note)
-        if "pictures" in formats:
-            drawer = _Drawer.start(spec_, gif="gif" in formats)
         phases.start("generate", _generating(activity, seed, scene_))
         sample, rejected, seconds = generator.generated()
+        if drawer is not None:  # its start: once the generator's process is done, a core is its own
+            drawer.spec(spec_path)
         drawn = end_to_end.Drawn(sample, end_to_end.compile_constraints(spec_, sample.keyframes), rejected)
         phases.done(_generated(drawn, inputs), seconds)
         return _finish(activity, seed, formats, iterations, max_keyframes, phases, inputs, drawn, drawer)
@@ -549,8 +549,13 @@ class _Drawer(_Forked):
     drawn: dict[str, bytes] | None = None  # the picture files, once received
 
     @classmethod
-    def start(cls, spec, *, gif: bool) -> _Drawer:
-        return cls._fork(_draw, (spec, gif), "snippet-drawer")
+    def start(cls, given, *, gif: bool) -> _Drawer:
+        """Forked with the run's ``given`` spec (a user's ``--spec``, read before the fork) or None: then it reads the
+        venue's spec from the path :meth:`spec` sends, as this process does."""
+        return cls._fork(_draw, (given, gif), "snippet-drawer")
+
+    def spec(self, path: str | Path) -> None:
+        self.connection.send(str(path))
 
     def descriptions(self, keyframes: Snippet) -> None:
         self.connection.send(keyframes)
@@ -612,14 +617,20 @@ class _Sender:
         self.thread.join()
 
 
-def _draw(connection, spec, gif: bool) -> None:
+def _draw(connection, given, gif: bool) -> None:
     """The drawer's side of :class:`_Drawer`."""
     sender = _Sender(connection)
     try:
-        from app.animation import animate
-        from app.export import frames, pictures, render
+        path = connection.recv()  # once the keyframes are generated: the run instantiates them meanwhile
+        # what it draws with, imported here while the run instantiates (before, it would share the generator's core)
+        import networkx  # noqa: F401 - what lays the pictures' graphs out, with scipy.optimize
+        import scipy.optimize  # noqa: F401
 
-        pictures.warm_up(spec)  # while the generator samples: the first picture's loading, not on the run's way
+        from app.animation import animate
+        from app.export import frames, pictures, render  # render: matplotlib, the GIF's background
+
+        spec = given if given is not None else end_to_end.load_spec(path)  # the run reads the same file the same way
+        pictures.warm_up(spec)  # the first picture's loading, before the keyframes' descriptions are drawn
         keyframes = connection.recv()
         prepared = pictures.KeyframePictures(keyframes, spec)
         prepared.draw_descriptions()

@@ -344,19 +344,20 @@ def test_a_failure_in_the_generators_process_is_the_runs(model, seed, tmp_path, 
     assert multiprocessing.active_children() == [] and list(tmp_path.iterdir()) == []
 
 
-def test_the_runs_own_process_never_imports_torch(model, seed, tmp_path):
-    """The generator's process imports torch and samples, the drawing process draws the pictures: the run's own
-    process, which every later stage waits for, never imports torch (a second of its time)."""
+def test_the_runs_own_process_never_imports_torch_nor_matplotlib(model, seed, tmp_path):
+    """The generator's process imports torch and samples, the drawing process imports matplotlib and draws the
+    pictures: the run's own process, which every later stage waits for, imports neither (a second and half a
+    second of its time)."""
     import os
     import subprocess
     import sys
 
     driver = ("import sys; from app.cli import main; code = main(sys.argv[1:]); "
-              "print(code, 'torch' in sys.modules)")
+              "print(code, 'torch' in sys.modules, 'matplotlib' in sys.modules)")
     argv = ["run", "--activity", LABEL, "--seed", str(seed), "--iterations", str(ITERATIONS), "--max-keyframes",
             str(MAX_KEYFRAMES), "--model", str(model), "-o", str(tmp_path / "out"), "--quiet"]
     done = subprocess.run([sys.executable, "-c", driver, *argv], cwd=ROOT, capture_output=True, text=True,
                           timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert done.returncode == 0, done.stderr
-    assert done.stdout.splitlines()[-1] == "0 False"
+    assert done.stdout.splitlines()[-1] == "0 False False"
     assert (tmp_path / "out" / "keyframes.png").is_file() and (tmp_path / "out" / "snippet.gif").is_file()

@@ -18,6 +18,7 @@ from snippet.state import YAW, X, Y, Z
 
 CIRCLE, BOX = 0, 1
 _CULL_FROM = 16  # pairs in a part from which its evaluation first drops the pairs too far apart to meet
+_SPARSE = 3  # where at most a third of a part's (pair, state) entries are near, those entries are computed alone
 
 
 def _band_shape(footprint: Footprint) -> tuple[int, float, float, float, float]:
@@ -141,14 +142,24 @@ class _Part:
                 candidates = np.flatnonzero((dx * dx + dy * dy < self.pair_reach2).any(axis=1)[self.row_pair])
             else:
                 candidates = np.arange(len(self.frames))
-            # then each candidate band pair at its own reach: the same pairs as testing all of them
+            # then each candidate band pair at its own reach, in each state: the same pairs as testing all of them
             dx = x.take(self.in_b[candidates], axis=0) - x.take(self.in_a[candidates], axis=0)
             dy = y.take(self.in_b[candidates], axis=0) - y.take(self.in_a[candidates], axis=0)
+            within = dx * dx + dy * dy < self.reach2[candidates]
+            entries = int(np.count_nonzero(within))
+            B = state.shape[0]
+            if entries * _SPARSE <= len(self.frames) * B:  # few (pair, state) near: each of those alone
+                out = np.zeros((B, len(self.frames)))
+                if entries:
+                    at, states = np.nonzero(within)
+                    at = candidates[at]
+                    out[states, at] = self._depth_entries(flat, start, at, states)
+                return out
             near = np.zeros(len(self.frames), dtype=bool)
-            near[candidates] = (dx * dx + dy * dy < self.reach2[candidates]).any(axis=1)
+            near[candidates] = within.any(axis=1)
             count = int(near.sum())
             if count < len(near):
-                out = np.zeros((state.shape[0], len(near)))
+                out = np.zeros((B, len(near)))
                 if count:
                     out[:, near] = self._depth(column, flat, start, np.flatnonzero(near)).T
                 return out
@@ -178,6 +189,40 @@ class _Part:
                     return cos.take(places, axis=0), sin.take(places, axis=0)
         ax, ay, ac, as_ = _frame(x, y, trig, in_a, place_a, of(self.ox_a), of(self.oy_a), self.offset_a, self.turn_a)
         bx, by, bc, bs = _frame(x, y, trig, in_b, place_b, of(self.ox_b), of(self.oy_b), self.offset_b, self.turn_b)
+
+        def heights():
+            z = column(Z)
+            return z.take(in_a, axis=0), z.take(in_b, axis=0)
+        return self._meet(of, ax, ay, ac, as_, bx, by, bc, bs, heights)
+
+    def _depth_entries(self, flat: np.ndarray, start: np.ndarray, at: np.ndarray, states: np.ndarray) -> np.ndarray:
+        """The depths (or passage costs) ``(E,)`` of the pair at position ``at[e]`` of the part in state ``states[e]``,
+        each entry e by the same formula, on the same numbers, as :meth:`_depth` computes it in that state: where few
+        of a move's many (pair, state) entries are near (a walker's 48 candidates against an earlier table's many
+        pinned chairs), only those are computed."""
+        def of(values):  # a pair's constants, one row per entry: (E, 1), as the pose values are
+            return values if np.ndim(values) == 0 else values[at]
+
+        def value(rows, c):
+            return flat[states, start[rows] + c][:, None]
+
+        def side(rows, ox, oy, offset: bool, turn: bool):
+            x, y = value(rows, X), value(rows, Y)
+            if not (offset or turn):
+                return x, y, None, None
+            yaw = value(rows, YAW)
+            c, s = np.cos(yaw), np.sin(yaw)
+            if offset:
+                x, y = x + c * ox - s * oy, y + s * ox + c * oy
+            return x, y, c, s
+        in_a, in_b = self.in_a[at], self.in_b[at]
+        ax, ay, ac, as_ = side(in_a, of(self.ox_a), of(self.oy_a), self.offset_a, self.turn_a)
+        bx, by, bc, bs = side(in_b, of(self.ox_b), of(self.oy_b), self.offset_b, self.turn_b)
+        return self._meet(of, ax, ay, ac, as_, bx, by, bc, bs, lambda: (value(in_a, Z), value(in_b, Z)))[:, 0]
+
+    def _meet(self, of, ax, ay, ac, as_, bx, by, bc, bs, heights) -> np.ndarray:
+        """The depths (or passage costs) from both sides' world centres and yaws' cosines and sines, ``of`` the
+        pairs' constants in the same rows, and ``heights()`` both sides' base heights."""
         dx, dy = bx - ax, by - ay
         hx_a, hy_a = of(self.hx_a), of(self.hy_a)
         if self.kind == "bb":
@@ -194,8 +239,7 @@ class _Part:
             return passage_cost(gap, of(self.width)[:, None])  # a pair's width: a column, as its gap
         np.maximum(pen, 0.0, out=pen)
         if self.checked or self.resting:
-            z = column(Z)
-            za, zb = z.take(in_a, axis=0), z.take(in_b, axis=0)
+            za, zb = heights()
         if self.checked:
             overlap = np.minimum(za + of(self.hi_a), zb + of(self.hi_b)) - np.maximum(za + of(self.lo_a),
                                                                                     zb + of(self.lo_b))

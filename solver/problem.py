@@ -717,10 +717,10 @@ class Problem:
         on the floor is exempt from nothing: a bag under a table keeps clear of its legs (the top, above it,
         never meets it), one that may rest on a table or on the floor is exempt from the table only where it
         would meet it resting on its top (:meth:`_rest_heights`)."""
-        if j in self._supports(k, i) or i in self._supports(k, j):
+        if j in self._supports_of(k, i) or i in self._supports_of(k, j):
             return True
         for child, other in ((i, j), (j, i)):
-            wearer = self._wearer(k, child)
+            wearer = self._wearer_of(k, child)
             if wearer is not None and wearer != other and self._exempt(k, wearer, other):
                 return True
         cats = self.compiled.categories
@@ -734,6 +734,21 @@ class Problem:
             return (a is not None and b is not None and a.anchor == b.anchor == "hand" and a.parent == b.parent
                     and a.hand == b.hand)
         return False
+
+    def _supports_of(self, k: int, i: int) -> set[int]:
+        """:meth:`_supports`, worked out once per instance and keyframe (a large snippet's colliders ask per pair)."""
+        memo = self.__dict__.setdefault("_supports_memo", {})
+        out = memo.get((k, i))
+        if out is None:
+            out = memo[k, i] = self._supports(k, i)
+        return out
+
+    def _wearer_of(self, k: int, i: int) -> int | None:
+        """:meth:`_wearer`, worked out once per instance and keyframe."""
+        memo = self.__dict__.setdefault("_wearer_memo", {})
+        if (k, i) not in memo:
+            memo[k, i] = self._wearer(k, i)
+        return memo[k, i]
 
     def _supports(self, k: int, i: int) -> set[int]:
         """What an instance hangs on or rests on in keyframe k: its attachment's parent (pinned or not), or
@@ -780,14 +795,42 @@ class Problem:
         height the two instances can take (a seat under a table top) is left out: it is always zero; one
         whose ranges always overlap skips the height comparison."""
         cats = self.compiled.categories
-        floor, bands_a, bands_b, band_pairs, check, rests = [], [], [], [], [], []
+        floor: list[tuple[int, int, int]] = []
+        # the 3D band pairs: keyframe, instances, each side's band (its row in `table`), whether their heights are
+        # compared; and where a run of them rests on the other's top at some heights, ``(first, count, heights)``
+        frames_of, a_of, b_of, bands_a, bands_b, check, lying_at = [], [], [], [], [], [], []
         seen: set = set()
-        shapes: dict[int, list[tuple]] = {}
+        table: list[tuple] = []  # every band row once
+        shapes: dict[int, list[int]] = {}
+        # the band pairs two instances make, by what decides them (their categories, base heights and rests): a
+        # large snippet's many pairs of a walker and an earlier group's chairs share a few of these
+        made: dict[tuple, tuple[list[int], list[int], list[bool]]] = {}
 
-        def rows_of(category):  # each category's band rows once: a large snippet asks for them per pair
+        def rows_of(category) -> list[int]:  # each category's band rows once: a large snippet asks for them per pair
             if id(category) not in shapes:
-                shapes[id(category)] = band_rows(category)
+                rows = band_rows(category)
+                shapes[id(category)] = list(range(len(table), len(table) + len(rows)))
+                table.extend(rows)
             return shapes[id(category)]
+
+        def bands_of(cat_i, cat_j, zi, zj, rests_i, rests_j) -> tuple[list[int], list[int], list[bool]]:
+            """Each band pair kept: i's band, j's band (their rows in ``table``) and whether their heights are
+            compared."""
+            out: tuple[list[int], list[int], list[bool]] = ([], [], [])
+            for x in rows_of(cat_i):  # a lying character: its lying body
+                ra = table[x]
+                for y in rows_of(cat_j):
+                    rb = table[y]
+                    if (any(_overlap(h + ra[5], h + ra[6], rb[5], rb[6]) for h in rests_i)
+                            or any(_overlap(ra[5], ra[6], h + rb[5], h + rb[6]) for h in rests_j)):
+                        continue  # what meets where one rests on the other's top
+                    meet = [min(a + ra[6], b + rb[6]) - max(a + ra[5], b + rb[5]) > 1e-9 for a in zi for b in zj]
+                    if self.prune and not any(meet):
+                        continue
+                    out[0].append(x)
+                    out[1].append(y)
+                    out[2].append(not (self.prune and all(meet)))
+            return out
         for k in range(self.n_frames):
             ids = [i for i in range(self.n_instances) if self.compiled.present[k, i]]
             signature_of = {i: self._signature(k, i) for i in ids}  # (asked for once per instance, not per pair)
@@ -812,20 +855,20 @@ class Problem:
                     rests_i, rests_j = self._rest_heights(k, i, j), self._rest_heights(k, j, i)
                     # i's base above j's where one lies on the other's top, and may lie elsewhere
                     lying = [*self._choice_rests(k, i, j), *(-h for h in self._choice_rests(k, j, i))]
-                    for ra in rows_of(self.compiled.category(k, i)):  # a lying character: its lying body
-                        for rb in rows_of(self.compiled.category(k, j)):
-                            if (any(_overlap(h + ra[5], h + ra[6], rb[5], rb[6]) for h in rests_i)
-                                    or any(_overlap(ra[5], ra[6], h + rb[5], h + rb[6]) for h in rests_j)):
-                                continue  # what meets where one rests on the other's top
-                            meet = [min(a + ra[6], b + rb[6]) - max(a + ra[5], b + rb[5]) > 1e-9
-                                    for a in zi for b in zj]
-                            if self.prune and not any(meet):
-                                continue
-                            band_pairs.append((k, i, j))
-                            check.append(not (self.prune and all(meet)))
-                            bands_a.append(ra)
-                            bands_b.append(rb)
-                            rests.append(lying)
+                    cat_i, cat_j = self.compiled.category(k, i), self.compiled.category(k, j)
+                    key = (id(cat_i), id(cat_j), frozenset(zi), frozenset(zj), tuple(rests_i), tuple(rests_j))
+                    kept = made.get(key)
+                    if kept is None:
+                        kept = made[key] = bands_of(cat_i, cat_j, zi, zj, rests_i, rests_j)
+                    n = len(kept[0])
+                    if lying and n:
+                        lying_at.append((len(frames_of), n, lying))
+                    frames_of.extend([k] * n)
+                    a_of.extend([i] * n)
+                    b_of.extend([j] * n)
+                    bands_a.extend(kept[0])
+                    bands_b.extend(kept[1])
+                    check.extend(kept[2])
         # passages, after the colliders in both stages: two fixtures' whole footprints on the floor
         passages = self._passages()
         walk = self.compiled.spec.passage_width()
@@ -838,15 +881,20 @@ class Problem:
         shape_fb = np.array([rows[j] for j in f[:, 2]], dtype=float).reshape(-1, 7)
         self.floor_pairs = BandPairs(f[:, 0], f[:, 1], f[:, 2], shape_fa, shape_fb, np.zeros(len(f), dtype=bool),
                                      widths=widths)
-        p = np.array(band_pairs + passages, dtype=np.intp).reshape(-1, 3)
-        shape_a = np.array(bands_a + [rows[i] for _, i, _ in passages], dtype=float).reshape(-1, 7)
-        shape_b = np.array(bands_b + [rows[j] for _, _, j in passages], dtype=float).reshape(-1, 7)
-        width = max((len(r) for r in rests), default=0) or 1
-        rest = np.array([r + [np.nan] * (width - len(r)) for r in rests + [[]] * len(passages)],
-                        dtype=float).reshape(-1, width)
+        count = len(frames_of)
+        p = np.concatenate([np.array([frames_of, a_of, b_of], dtype=np.intp).reshape(3, -1).T,
+                            np.array(passages, dtype=np.intp).reshape(-1, 3)])
+        bands = np.array(table, dtype=float).reshape(-1, 7)
+        shape_a = np.concatenate([bands[np.array(bands_a, dtype=np.intp)],
+                                  np.array([rows[i] for _, i, _ in passages], dtype=float).reshape(-1, 7)])
+        shape_b = np.concatenate([bands[np.array(bands_b, dtype=np.intp)],
+                                  np.array([rows[j] for _, _, j in passages], dtype=float).reshape(-1, 7)])
+        rest = np.full((len(p), max((len(h) for _, _, h in lying_at), default=0) or 1), np.nan)
+        for first, n, heights in lying_at:
+            rest[first:first + n, :len(heights)] = heights
         self.band_pairs = BandPairs(p[:, 0], p[:, 1], p[:, 2], shape_a, shape_b,
-                                    np.array(check + [False] * len(passages), dtype=bool), rest,
-                                    widths=np.r_[np.zeros(len(band_pairs)), np.full(len(passages), walk)])
+                                    np.r_[np.array(check, dtype=bool), np.zeros(len(passages), dtype=bool)], rest,
+                                    widths=np.r_[np.zeros(count), np.full(len(passages), walk)])
 
         # what each pair reads: positions, and the yaw unless the band is a circle on the instance's centre
         def reads(shape):

@@ -120,3 +120,38 @@ def test_a_passage_pair_costs_the_passage_of_the_gap_between_the_footprints(ka, 
     cost = pair.penetration(state((xa, ya, 0, ta), (xb, yb, 0, tb)))[0, 0]
     gap = _shapely(row_a, xa, ya, ta).distance(_shapely(row_b, xb, yb, tb))
     assert cost == pytest.approx(float(passage_cost(gap, 0.5)), abs=2e-4)
+
+
+@pytest.mark.parametrize("spread", [1.0, 6.0])
+def test_the_broad_phase_and_the_near_entries_alone_give_the_bits_of_every_pair_computed(monkeypatch, spread):
+    """Many pairs of every shape combination (offsets, compared heights, rests on a top, passages) in a batch of
+    states, some near and most far: the depths with the broad phase, computed for the near (pair, state) entries
+    alone or for the near pairs in every state, are bit for bit those of every pair in every state."""
+    from solver import colliders
+
+    rng = np.random.default_rng(7)
+    n_pairs, frames, instances, B = 120, 3, 12, 24
+    kinds = rng.integers(0, 2, size=(n_pairs, 2))
+
+    def rows(kind):
+        r = rng.uniform(0.1, 0.6, size=(len(kind), 2))
+        lo = rng.choice([0.0, 0.4, 0.7], size=len(kind))
+        offset = rng.choice([0.0, 0.2], size=len(kind)), rng.choice([0.0, -0.1], size=len(kind))
+        return np.column_stack([kind, *offset, r[:, 0], np.where(kind == CIRCLE, r[:, 0], r[:, 1]), lo, lo + 0.5])
+    f = rng.integers(0, frames, n_pairs)
+    a = rng.integers(0, instances // 2, n_pairs)
+    b = a + rng.integers(1, instances // 2, n_pairs)
+    rests = np.where(rng.random((n_pairs, 1)) < 0.2, 0.7, np.nan)
+    widths = np.where(rng.random(n_pairs) < 0.15, 0.6, 0.0)
+    pairs = BandPairs(f, a, b, rows(kinds[:, 0]), rows(kinds[:, 1]), rng.random(n_pairs) < 0.5, rests, widths=widths)
+    s = np.zeros((B, frames, instances, 5))
+    s[..., 0:2] = rng.uniform(-spread, spread, size=(B, frames, instances, 2))
+    s[..., 2] = rng.choice([0.0, 0.7], size=(B, frames, instances))
+    s[..., 3] = rng.uniform(-math.pi, math.pi, size=(B, frames, instances))
+    whole = np.concatenate([part._depth(part._reader(s)[0], *part._reader(s)[1:], None).T for part in pairs.parts],
+                           axis=1)
+    assert np.count_nonzero(whole) and np.count_nonzero(whole) < whole.size  # some pairs meet, not all
+    for sparse in (10**18, 1):  # the near pairs in every state; the near (pair, state) entries alone
+        monkeypatch.setattr(colliders, "_SPARSE", sparse)
+        got = pairs.penetration(s)
+        assert got.shape == whole.shape and np.array_equal(got, whole) and not np.signbit(got).any()

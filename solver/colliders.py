@@ -48,12 +48,14 @@ class _Part:
     """Band pairs of one shape combination: ``cc`` (two circles), ``bc`` (a box and a circle) or ``bb``; with
     ``width`` (one per pair), passage pairs of that combination (:func:`passage_cost`), else colliders."""
 
+    # what each pair has of its own, a row each: a part of some of the pairs takes these rows as they are
+    _PER_PAIR = ("order", "frames", "a", "b", "shape_a", "shape_b", "check", "rests", "ox_a", "oy_a", "hx_a", "hy_a",
+                 "lo_a", "hi_a", "ox_b", "oy_b", "hx_b", "hy_b", "lo_b", "hi_b", "radius", "reach2")
+
     def __init__(self, kind, order, frames, a, b, shape_a, shape_b, check, rests, width=None):
         self.kind, self.order, self.frames, self.a, self.b = kind, order, frames, a, b
         self.shape_a, self.shape_b, self.check, self.rests = shape_a, shape_b, check, rests
         self.width = width
-        self.checked = bool(check.any())  # whether any pair's height ranges may miss each other
-        self.resting = bool(np.isfinite(rests).any())  # whether a pair is exempt where one rests on the other
         # constants, read once per evaluation: the part computes with one row per pair and one column per state,
         # so each pair's constants are a column (P, 1)
         self.ox_a, self.oy_a, self.hx_a, self.hy_a, self.lo_a, self.hi_a = (shape_a[:, c, None].copy()
@@ -61,6 +63,21 @@ class _Part:
         self.ox_b, self.oy_b, self.hx_b, self.hy_b, self.lo_b, self.hi_b = (shape_b[:, c, None].copy()
                                                                             for c in range(1, 7))
         self.radius = (shape_b[:, 3] + (shape_a[:, 3] if kind == "cc" else 0.0))[:, None]
+        # how far apart two positions may be with the pair still meeting (a passage: still narrower than its
+        # width): each band's reach from its owner's position, a box's half diagonal or a circle's radius beyond
+        # its offset. Pairs further apart than that in every state are not computed: their depth is 0 exactly
+        reach = sum(np.hypot(shape[:, 1], shape[:, 2]) + np.where(shape[:, 0] == CIRCLE, shape[:, 3],
+                                                                  np.hypot(shape[:, 3], shape[:, 4]))
+                    for shape in (shape_a, shape_b))
+        reach = reach + (0.0 if width is None else width) + 1e-6
+        self.reach2 = (reach * reach)[:, None]
+        self._index()
+
+    def _index(self) -> None:
+        """What the part's pairs share: its flags and its pose rows (from the pairs' own rows)."""
+        kind, frames, a, b = self.kind, self.frames, self.a, self.b
+        self.checked = bool(self.check.any())  # whether any pair's height ranges may miss each other
+        self.resting = bool(np.isfinite(self.rests).any())  # whether a pair is exempt where one rests on the other
         # which trigonometry the part needs: offsets turn with their owner, boxes are turned. Each pair's
         # formula depends only on its own shapes, so a pair costs the same bits in any subset of pairs
         self.offset_a = bool(np.any(self.ox_a) or np.any(self.oy_a))
@@ -72,14 +89,6 @@ class _Part:
         rows, where = np.unique(np.concatenate([frames * n + a, frames * n + b]), return_inverse=True)
         self.row_frames, self.row_instances = rows // n, rows % n
         self.in_a, self.in_b = where[:len(frames)], where[len(frames):]
-        # how far apart two positions may be with the pair still meeting (a passage: still narrower than its
-        # width): each band's reach from its owner's position, a box's half diagonal or a circle's radius beyond
-        # its offset. Pairs further apart than that in every state are not computed: their depth is 0 exactly
-        reach = sum(np.hypot(shape[:, 1], shape[:, 2]) + np.where(shape[:, 0] == CIRCLE, shape[:, 3],
-                                                                  np.hypot(shape[:, 3], shape[:, 4]))
-                    for shape in (shape_a, shape_b))
-        reach = reach + (0.0 if width is None else width) + 1e-6
-        self.reach2 = (reach * reach)[:, None]
         # the broad phase first tests each pair of pose rows once, at the largest reach of its band pairs (a walker
         # against a table: one test for all of their bands), then only the band pairs of the rows found near
         count = len(self.row_frames)
@@ -97,9 +106,15 @@ class _Part:
         return self.take(np.flatnonzero(keep))
 
     def take(self, at: np.ndarray) -> _Part:
-        """The part of the pairs at the ascending positions ``at`` of this part."""
-        return _Part(self.kind, self.order[at], self.frames[at], self.a[at], self.b[at], self.shape_a[at],
-                     self.shape_b[at], self.check[at], self.rests[at], None if self.width is None else self.width[at])
+        """The part of the pairs at the ascending positions ``at`` of this part: each pair's rows taken as they are
+        (the same numbers as building the part from those pairs), what they share worked out again."""
+        out = _Part.__new__(_Part)
+        out.kind = self.kind
+        for name in self._PER_PAIR:
+            setattr(out, name, getattr(self, name)[at])
+        out.width = None if self.width is None else self.width[at]
+        out._index()
+        return out
 
     def _turned(self):
         """The part's pose rows whose yaw some pair reads (a side with a box or an offset band), and each pair's

@@ -228,7 +228,7 @@ class _Part:
             yaw = value(rows, YAW)
             c, s = np.cos(yaw), np.sin(yaw)
             if offset:
-                x, y = x + c * ox - s * oy, y + s * ox + c * oy
+                x, y = _turned_offset(x, y, c, s, ox, oy)
             return x, y, c, s
         in_a, in_b = self.in_a[at], self.in_b[at]
         ax, ay, ac, as_ = side(in_a, of(self.ox_a), of(self.oy_a), self.offset_a, self.turn_a)
@@ -364,8 +364,14 @@ def _frame(x, y, trig, rows, places, ox, oy, offset: bool, turn: bool):
         return x, y, None, None
     c, s = trig(rows, places)
     if offset:
-        x, y = x + c * ox - s * oy, y + s * ox + c * oy
+        x, y = _turned_offset(x, y, c, s, ox, oy)
     return x, y, c, s
+
+
+def _turned_offset(x, y, c, s, ox, oy):
+    """The centre of a band offset by (ox, oy) from its owner at (x, y), turned by (c, s): the one formula both
+    :meth:`_Part._depth` and :meth:`_Part._depth_entries` place offset bands with, so they give the same bits."""
+    return x + c * ox - s * oy, y + s * ox + c * oy
 
 
 def _box_circle(dx, dy, c, s, hx, hy, r):

@@ -264,6 +264,20 @@ class ConstraintGroup:
         if self._fn is None:  # a group made from another (dataclasses.replace: other instances) keeps its closure
             self._fn = compile_batch(self.expression, self.u_category, self.v_category, self.room)
 
+    def subset(self, at) -> ConstraintGroup:
+        """The group of its instances at the ascending positions ``at``: the same template and closure, its arrays
+        sliced rather than made again from the instances (a solver's move reaches a few instances of many groups,
+        and builds that group once per stage and kind of move)."""
+        at = np.asarray(at, dtype=np.intp)
+        if len(at) == len(self.instances):
+            return self
+        out = replace(self, instances=[self.instances[m] for m in at])
+        out.frames, out.v_frames, out.u_index, out.v_index = (values[at] for values in
+                                                              (self.frames, self.v_frames, self.u_index, self.v_index))
+        out._u_side = _Side(out.frames, out.u_index, out._n_instances)
+        out._v_side = _Side(out.v_frames, out.v_index, out._n_instances)
+        return out
+
     def _evaluate(self, state: np.ndarray | StateBatch) -> tuple[np.ndarray, bool]:
         """The closure's values and whether they are laid out ``(M, B)`` (from a :class:`StateBatch`)."""
         if isinstance(state, StateBatch):

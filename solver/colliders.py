@@ -73,17 +73,20 @@ class _Part:
         self.reach2 = (reach * reach)[:, None]
         self._index()
 
-    def _index(self) -> None:
-        """What the part's pairs share: its flags and its pose rows (from the pairs' own rows)."""
-        kind, frames, a, b = self.kind, self.frames, self.a, self.b
+    def _flags(self) -> None:
         self.checked = bool(self.check.any())  # whether any pair's height ranges may miss each other
         self.resting = bool(np.isfinite(self.rests).any())  # whether a pair is exempt where one rests on the other
         # which trigonometry the part needs: offsets turn with their owner, boxes are turned. Each pair's
         # formula depends only on its own shapes, so a pair costs the same bits in any subset of pairs
         self.offset_a = bool(np.any(self.ox_a) or np.any(self.oy_a))
         self.offset_b = bool(np.any(self.ox_b) or np.any(self.oy_b))
-        self.turn_a = kind != "cc"
-        self.turn_b = kind == "bb"
+        self.turn_a = self.kind != "cc"
+        self.turn_b = self.kind == "bb"
+
+    def _index(self) -> None:
+        """What the part's pairs share: its flags and its pose rows (from the pairs' own rows)."""
+        frames, a, b = self.frames, self.a, self.b
+        self._flags()
         # the pose rows the part reads, each once: many pairs share one (a sitter against every table band)
         n = int(max(a.max(initial=0), b.max(initial=0))) + 1
         rows, where = np.unique(np.concatenate([frames * n + a, frames * n + b]), return_inverse=True)
@@ -113,8 +116,31 @@ class _Part:
         for name in self._PER_PAIR:
             setattr(out, name, getattr(self, name)[at])
         out.width = None if self.width is None else self.width[at]
-        out._index()
+        out._index_within(self, at)
         return out
+
+    def _index_within(self, whole: _Part, at: np.ndarray) -> None:
+        """:meth:`_index` of the pairs at positions ``at`` of ``whole``, from ``whole``'s own: its pose rows and
+        pairs of rows that those pairs use, kept in ``whole``'s order (which is theirs sorted), instead of sorting
+        them again. The same arrays as :meth:`_index` makes (a move's part, taken from a large snippet's many pairs,
+        is built once per stage and kind of move, a few iterations' worth of work on a later group's coarse stage)."""
+        self._flags()
+        in_a, in_b = whole.in_a[at], whole.in_b[at]
+        used = np.zeros(len(whole.row_frames), dtype=bool)
+        used[in_a] = True
+        used[in_b] = True
+        rows = np.flatnonzero(used)  # ascending: whole's rows are sorted by (frame, instance), so these are too
+        renumber = np.cumsum(used) - 1
+        self.row_frames, self.row_instances = whole.row_frames[rows], whole.row_instances[rows]
+        self.in_a, self.in_b = renumber[in_a], renumber[in_b]
+        # the pairs of rows, in whole's order: by first row, then second, as the renumbered rows sort them too
+        pair_used = np.zeros(len(whole.pair_a), dtype=bool)
+        pair_used[whole.row_pair[at]] = True
+        self.pair_a, self.pair_b = renumber[whole.pair_a[pair_used]], renumber[whole.pair_b[pair_used]]
+        self.row_pair = (np.cumsum(pair_used) - 1)[whole.row_pair[at]]
+        self.pair_reach2 = np.zeros(len(self.pair_a))
+        np.maximum.at(self.pair_reach2, self.row_pair, self.reach2[:, 0])
+        self.pair_reach2 = self.pair_reach2[:, None]
 
     def _turned(self):
         """The part's pose rows whose yaw some pair reads (a side with a box or an offset band), and each pair's

@@ -1311,7 +1311,7 @@ class Problem:
         if key in cache:
             return cache[key]
         kept, floor_pairs, band_pairs = self.touched_terms(vi, kind)
-        groups = [_regroup(self.groups[gi], [self.groups[gi].instances[m] for m in at], self.index) for gi, at in kept]
+        groups = [self.groups[gi].subset(at) for gi, at in kept]
         floor = self.floor_pairs.take(floor_pairs)
         bands = self.band_pairs.take(band_pairs)
         rows = self.changed(vi, kind) != 0

@@ -155,3 +155,26 @@ def test_the_broad_phase_and_the_near_entries_alone_give_the_bits_of_every_pair_
         monkeypatch.setattr(colliders, "_SPARSE", sparse)
         got = pairs.penetration(s)
         assert got.shape == whole.shape and np.array_equal(got, whole) and not np.signbit(got).any()
+
+
+def test_a_part_taken_from_a_larger_one_is_indexed_as_one_built_from_its_pairs():
+    """``take`` works out a subset's pose rows and pairs of rows from the larger part's (``_index_within``): the same
+    arrays, in the same order, as indexing the subset's pairs afresh (``_index``), for subsets small and large."""
+    rng = np.random.default_rng(5)
+    n_pairs, frames, instances = 300, 4, 30
+    kind = rng.integers(0, 2, size=(n_pairs, 2))
+    shape = [np.column_stack([k, rng.uniform(-0.2, 0.2, n_pairs), np.zeros(n_pairs), rng.uniform(0.1, 0.5, n_pairs),
+                              rng.uniform(0.1, 0.5, n_pairs), np.zeros(n_pairs), np.ones(n_pairs)]) for k in kind.T]
+    a = rng.integers(0, instances - 1, n_pairs)
+    b = np.minimum(a + 1 + rng.integers(0, 5, n_pairs), instances - 1)
+    pairs = BandPairs(rng.integers(0, frames, n_pairs), a, b, *shape)
+    fields = ("row_frames", "row_instances", "in_a", "in_b", "pair_a", "pair_b", "row_pair", "pair_reach2")
+    for part in pairs.parts:
+        for size in (1, 3, len(part.frames) // 2, len(part.frames)):
+            at = np.sort(rng.choice(len(part.frames), size=size, replace=False))
+            taken = part.take(at)
+            fresh = part.take(at)
+            fresh._index()
+            for name in fields + ("checked", "resting", "offset_a", "offset_b", "turn_a", "turn_b"):
+                got, want = getattr(taken, name), getattr(fresh, name)
+                assert np.array_equal(got, want) and np.asarray(got).dtype.kind == np.asarray(want).dtype.kind, name

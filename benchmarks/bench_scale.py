@@ -15,8 +15,8 @@ With ``--seeds N`` every size of the two sweeps runs with solver seeds 0 to N-1 
 time depends on whether its groups meet early (the budget rule) or spend their whole budget, so the table, the
 fits and the plot take each size's median (:func:`medians`), and every seed's run is kept in the record.
 Fitted: the exponent of CPU time and of memory against instances, keyframes and constraints (least squares on
-the logarithms). Prints a table, writes benchmarks/results/scale.json and draws docs/images/scale.png. Measures;
-asserts nothing.
+the logarithms), and the time's split into the iterations' and the CPU seconds per iteration's. Prints a table,
+writes benchmarks/results/scale.json and draws docs/images/scale.png. Measures; asserts nothing.
 """
 
 from __future__ import annotations
@@ -107,7 +107,8 @@ def plot(runs: list[dict], path: Path) -> None:
 
     sweeps = (("instances", [r for r in runs if r["sweep"] == "instances"]),
               ("keyframes", [r for r in runs if r["sweep"] == "keyframes"]))
-    figure, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    figure, axes = plt.subplots(1, 4, figsize=(17, 3.8))
+    per_iteration = axes[3].twinx()  # the time is the iterations times each one's cost: both, against constraints
     for name, rows in sweeps:
         if not rows:
             continue
@@ -120,6 +121,10 @@ def plot(runs: list[dict], path: Path) -> None:
                            label=label + ", wall")
         axes[1].loglog(c, [r["peak_mb"] for r in rows], "o-", label=label)
         axes[2].semilogx(c, [100 * r["met"] for r in rows], "o-", label=label)
+        if all(r.get("iterations") for r in rows):
+            axes[3].loglog(c, [r["iterations"] for r in rows], "o-", label=label + ", iterations")
+            per_iteration.semilogx(c, [1000 * r["solve_cpu_s"] / r["iterations"] for r in rows], "s:",
+                                   color=line.get_color(), fillstyle="none", label=label + ", CPU ms each (right)")
     target = [r for r in runs if r["sweep"] == "target"]
     for r in target:
         axes[0].loglog([r["constraints"]], [r["solve_cpu_s"]], "k*", markersize=12, label="10 tables, 40 keyframes")
@@ -128,6 +133,10 @@ def plot(runs: list[dict], path: Path) -> None:
                            label="... its wall")
         axes[1].loglog([r["constraints"]], [r["peak_mb"]], "k*", markersize=12)
         axes[2].semilogx([r["constraints"]], [100 * r["met"]], "k*", markersize=12)
+        if r.get("iterations"):
+            axes[3].loglog([r["constraints"]], [r["iterations"]], "k*", markersize=12)
+            per_iteration.semilogx([r["constraints"]], [1000 * r["solve_cpu_s"] / r["iterations"]], "ks",
+                                   fillstyle="none")
     c = sorted(r["constraints"] for r in runs)
     if c:
         axes[0].loglog([c[0], c[-1]], [60.0 * c[0] / 8000, 60.0 * c[-1] / 8000], ":", color="grey",
@@ -135,12 +144,18 @@ def plot(runs: list[dict], path: Path) -> None:
         axes[1].loglog([c[0], c[-1]], [50.0 * c[0] / 1000, 50.0 * c[-1] / 1000], ":", color="grey",
                        label="50 MB per 1,000")
     axes[2].axhline(98, color="grey", linestyle=":", label="98%")
-    for ax, title in zip(axes, ("instantiation seconds", "peak memory (MB)", "constraints met (%)"), strict=True):
+    per_iteration.set_ylim(bottom=0)
+    per_iteration.set_ylabel("CPU ms an iteration")
+    for ax, title in zip(axes, ("instantiation seconds", "peak memory (MB)", "constraints met (%)",
+                                "iterations (CPU ms each: right)"), strict=True):
         ax.set_title(title)
         ax.set_xlabel("constraints")
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=7)
     axes[1].legend(fontsize=7)
+    handles, labels = axes[3].get_legend_handles_labels()
+    more = per_iteration.get_legend_handles_labels()
+    axes[3].legend(handles + more[0], labels + more[1], fontsize=6, loc="lower right")
     figure.tight_layout()
     figure.savefig(path, dpi=110)
 
@@ -206,7 +221,9 @@ def fitted(sizes: list[dict]) -> dict:
     the instance sweep also over the sizes of at least :data:`SURROUNDED_FROM` tables (``instances_surrounded``):
     a table alone or beside one other has nobody round it to keep clear of and meets early (3-seed medians at 10
     keyframes: 1.1 CPU s a table at 1 table, 1.5 at 2, then 2.4-3.4 from 4 on), so the whole sweep's exponent
-    mixes how crowded a table is with how many there are."""
+    mixes how crowded a table is with how many there are. The time's exponent against constraints is also split into
+    the iterations' and the CPU seconds per iteration's (their sum, as the logarithms add): whether a larger snippet
+    costs more because it needs more iterations or because each costs more."""
     fits = {}
     for name, sweep, x, least in (("instances", "instances", "instances", 1),
                                   ("keyframes", "keyframes", "keyframes", 1),
@@ -223,6 +240,11 @@ def fitted(sizes: list[dict]) -> dict:
                              if all("solve_wall_s" in r for r in rows) else {}),
                           "memory_vs_constraints": round(fit([r["constraints"] for r in rows],
                                                              [r["peak_mb"] for r in rows]), 2)}
+            if all(r.get("iterations") for r in rows):  # the time's exponent, split: how many iterations, how dear
+                fits[name]["iterations_vs_constraints"] = round(fit([r["constraints"] for r in rows],
+                                                                    [r["iterations"] for r in rows]), 2)
+                fits[name]["cpu_per_iteration_vs_constraints"] = round(
+                    fit([r["constraints"] for r in rows], [r["solve_cpu_s"] / r["iterations"] for r in rows]), 2)
     return fits
 
 

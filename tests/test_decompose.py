@@ -171,3 +171,33 @@ def test_a_fine_stage_around_a_coarse_result_drops_only_pairs_that_cannot_meet(d
     assert result.fun == pytest.approx(float(whole.cost(result.x[None])[0]), abs=1e-9)
     far = whole.clip(x0 + 3.0)  # beyond the bounds the dropped pairs may meet: not the same problem there
     assert local.clip(far[None])[0][xy].tolist() != far[xy].tolist()
+
+
+@pytest.mark.parametrize("name", ["serve-food", "cook-onion-soup"])
+def test_a_groups_subset_is_the_group_made_again_from_those_instances(name):
+    """``ConstraintGroup.subset`` (a move's groups, sliced from the whole group's arrays) gives the arrays and the
+    costs of the group made again from the same instances (``finalise``), for subsets of one instance to all."""
+    from dataclasses import replace
+
+    p = next(p for p in reference_problems() if p.name == name)
+    problem = Problem(compile_constraints(load_spec(p.spec), read_snippet(p.keyframes).keyframes))
+    rng = np.random.default_rng(3)
+    state = problem.decode(problem.random_params(rng, 4, STAGE_3D))
+    checked = 0
+    for group in problem.groups:
+        n = len(group.instances)
+        for size in sorted({1, max(n // 2, 1), n}):
+            at = np.sort(rng.choice(n, size=size, replace=False))
+            got = group.subset(at)
+            made = replace(group, instances=[group.instances[m] for m in at])
+            made.finalise(problem.index)
+            for field in ("frames", "v_frames", "u_index", "v_index"):
+                assert np.array_equal(getattr(got, field), getattr(made, field)), field
+            for side in ("_u_side", "_v_side"):
+                a, b = getattr(got, side), getattr(made, side)
+                assert np.array_equal(a.rows, b.rows) and np.array_equal(a.unique_rows, b.unique_rows)
+                assert np.array_equal(a.inverse, b.inverse) and a.shared == b.shared
+            assert got.instances == made.instances
+            assert np.array_equal(got.costs(state, 1.0), made.costs(state, 1.0))
+            checked += size < n
+    assert checked  # some subsets were proper ones

@@ -98,9 +98,7 @@ class _Part:
         rows, self.row_pair = np.unique(self.in_a * count + self.in_b, return_inverse=True)
         self.row_pair = self.row_pair.reshape(-1)
         self.pair_a, self.pair_b = rows // count, rows % count
-        self.pair_reach2 = np.zeros(len(rows))
-        np.maximum.at(self.pair_reach2, self.row_pair, self.reach2[:, 0])
-        self.pair_reach2 = self.pair_reach2[:, None]
+        self._pair_reach()
 
     def select(self, keep: np.ndarray) -> _Part | None:
         keep = keep[self.order]
@@ -138,9 +136,13 @@ class _Part:
         pair_used[whole.row_pair[at]] = True
         self.pair_a, self.pair_b = renumber[whole.pair_a[pair_used]], renumber[whole.pair_b[pair_used]]
         self.row_pair = (np.cumsum(pair_used) - 1)[whole.row_pair[at]]
-        self.pair_reach2 = np.zeros(len(self.pair_a))
-        np.maximum.at(self.pair_reach2, self.row_pair, self.reach2[:, 0])
-        self.pair_reach2 = self.pair_reach2[:, None]
+        self._pair_reach()
+
+    def _pair_reach(self) -> None:
+        """Each pair of pose rows' reach: the largest squared reach of its band pairs, a column (the broad phase's)."""
+        reach2 = np.zeros(len(self.pair_a))
+        np.maximum.at(reach2, self.row_pair, self.reach2[:, 0])
+        self.pair_reach2 = reach2[:, None]
 
     def _turned(self):
         """The part's pose rows whose yaw some pair reads (a side with a box or an offset band), and each pair's
